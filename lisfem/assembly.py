@@ -1,0 +1,278 @@
+"""Energy, volumes and constraints of a scene, with exact derivatives, assembled sparsely.
+
+Layer: kernels + assembly. Each term is a per-element function (``lisfem.elements`` for edges,
+user formulas for point terms and level sets); its gradient and Hessian come from JAX autodiff
+(``jax.grad``/``jax.hessian``, no hand-written derivatives) evaluated over all elements with
+``jax.vmap`` under ``jax.jit``; the element Hessians are scattered into a ``scipy.sparse`` matrix.
+Only the terms the scene declares are compiled and evaluated: no bodies, no content kernel
+values are used; no gravity, the moment term has weight zero and is skipped at trace time.
+
+Shapes are padded to power-of-two buckets (padded elements have zero weight and sit on a dummy
+segment of length 1, so their values, gradients and Hessians are exactly zero and finite), so a
+refinement or a sweep compiles a handful of shapes, not one per mesh.
+
+Unknowns are the coordinates of the free (non-fixed) vertices, flattened ``[x0, y0, x1, y1, ...]``.
+The Lagrangian is ``L = E - sum_b nu_b (V_b - V_b^0) - sum_k mu_k g_k``; with this sign the
+multiplier of a volume constraint is the pressure ``P_b = dE*/dV_b``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import scipy.sparse as sp
+
+from lisfem._jax import jax, jnp
+from lisfem.elements import element_for
+from lisfem.scene import Scene
+
+_MIN_BUCKET = 8
+
+
+def bucket(n: int) -> int:
+    """The padded size for ``n`` elements: the next power of two, at least 8."""
+    return max(_MIN_BUCKET, 1 << max(0, int(n - 1).bit_length()))
+
+
+# --- compiled kernels (cached per element type / formula, and by JAX per shape) -------------
+
+@lru_cache(maxsize=None)
+def _edge_kernels(model: str, with_gravity: bool):
+    el = element_for(model)
+
+    def energy(q, tension, w_grav):
+        p0, p1 = q[:2], q[2:]
+        e = tension * el.measure(p0, p1)
+        if with_gravity:
+            e = e + w_grav * el.moment(p0, p1)
+        return e
+
+    def content(q):
+        return el.content(q[:2], q[2:])
+
+    def lagrangian(q, tension, w_grav, w_content):
+        return energy(q, tension, w_grav) - w_content * content(q)
+
+    def full(q, tension, w_grav, w_content):
+        return (energy(q, tension, w_grav), jax.grad(energy)(q, tension, w_grav),
+                content(q), jax.grad(content)(q),
+                jax.hessian(lagrangian)(q, tension, w_grav, w_content))
+
+    def values(q, tension, w_grav):
+        return energy(q, tension, w_grav), content(q)
+
+    return jax.jit(jax.vmap(full)), jax.jit(jax.vmap(values))
+
+
+@lru_cache(maxsize=None)
+def _point_kernels(func):
+    def f(p):
+        return func(p[0], p[1])
+
+    def full(p):
+        return f(p), jax.grad(f)(p), jax.hessian(f)(p)
+
+    return jax.jit(jax.vmap(full)), jax.jit(jax.vmap(f))
+
+
+def _pad_index(idx: np.ndarray, size: int, fill: int) -> np.ndarray:
+    out = np.full(size, fill, dtype=np.int64)
+    out[: len(idx)] = idx
+    return out
+
+
+@dataclass
+class Linearization:
+    """Values and first/second derivatives at one state (free-dof space, length ``n``)."""
+
+    energy: float
+    grad: np.ndarray          # (n,) dE/dX
+    volumes: np.ndarray       # (B,) body volumes
+    volume_jac: np.ndarray    # (B, n) dV_b/dX, dense (B is small)
+    cons: np.ndarray          # (m,) level-set values g_k at the constrained vertices
+    cons_jac: sp.csr_matrix   # (m, n)
+    hess: sp.csr_matrix       # (n, n) Hessian of the Lagrangian at the given multipliers
+
+
+class Problem:
+    """A scene's topology compiled once: index maps, padded arrays, kernels.
+
+    Create one per topology (mesh); evaluate it at any coordinates of that topology.
+    """
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+        nv = scene.n_vertices
+        self.free = ~scene.fixed
+        # dof index of coordinate (v, c); -1 for fixed vertices
+        dof = -np.ones((nv + 2, 2), dtype=np.int64)
+        free_idx = np.flatnonzero(self.free)
+        dof[free_idx, 0] = 2 * np.arange(len(free_idx))
+        dof[free_idx, 1] = 2 * np.arange(len(free_idx)) + 1
+        self.dof = dof
+        self.n = 2 * len(free_idx)
+        self._dummy = (nv, nv + 1)  # two dummy vertices (0,0), (1,0) for padded edges
+
+        # --- edges
+        ne = scene.n_edges
+        self.ne_pad = bucket(ne)
+        self.e0 = _pad_index(scene.edges[:, 0], self.ne_pad, nv)
+        self.e1 = _pad_index(scene.edges[:, 1], self.ne_pad, nv + 1)
+        self.tension = np.zeros(self.ne_pad)
+        self.tension[:ne] = scene.tensions
+        nb = len(scene.bodies)
+        self.body_names = tuple(b.name for b in scene.bodies)
+        self.targets = np.array([b.target for b in scene.bodies], dtype=np.float64)
+        inc = np.zeros((self.ne_pad, nb))  # signed edge-body incidence
+        for j, b in enumerate(scene.bodies):
+            for k, s in zip(b.edges, b.signs):
+                inc[k, j] += s
+        self.incidence = inc
+        self.with_gravity = bool(scene.gravity) and any(b.density for b in scene.bodies)
+        dens = np.array([b.density for b in scene.bodies]) if nb else np.zeros(0)
+        self.w_grav = inc @ (scene.gravity * dens) if self.with_gravity else np.zeros(self.ne_pad)
+        self._edge_full, self._edge_values = _edge_kernels(scene.model, self.with_gravity)
+        edofs = np.concatenate([dof[self.e0], dof[self.e1]], axis=1)  # (Ep, 4)
+        self._edge_dofs = edofs
+
+        # --- point terms: (kernel, padded vertex idx, weights, body index or -1)
+        self._points = []
+        for pt in scene.point_terms:
+            npad = bucket(len(pt.vertices))
+            vid = _pad_index(np.asarray(pt.vertices, dtype=np.int64), npad, pt.vertices[0])
+            w = np.zeros(npad)
+            w[: len(pt.weights)] = pt.weights
+            bidx = -1 if pt.body is None else self.body_names.index(pt.body)
+            full, vals = _point_kernels(pt.func)
+            self._points.append((full, vals, vid, w, bidx))
+
+        # --- level-set constraints on free vertices: one row per (vertex, constraint)
+        rows = {}
+        for v, cs in enumerate(scene.vertex_constraints):
+            if not self.free[v]:
+                continue
+            for c in cs:
+                rows.setdefault(c, []).append(v)
+        self._cons = []
+        self.cons_vertices = []  # (vertex, constraint) per row, in row order
+        for c, verts in sorted(rows.items()):
+            npad = bucket(len(verts))
+            vid = _pad_index(np.asarray(verts), npad, verts[0])
+            full, vals = _point_kernels(scene.constraints[c].formula)
+            self._cons.append((full, vals, vid, len(verts), c))
+            self.cons_vertices.extend((v, c) for v in verts)
+        self.m = len(self.cons_vertices)
+
+    # -- coordinates ---------------------------------------------------------------------------
+    def pack(self, coords: np.ndarray) -> np.ndarray:
+        return np.asarray(coords, dtype=np.float64)[self.free].ravel()
+
+    def unpack(self, X: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
+        out = np.array(self.scene.vertices if base is None else base, dtype=np.float64)
+        out[self.free] = np.asarray(X).reshape(-1, 2)
+        return out
+
+    def _padded_coords(self, coords):
+        return np.concatenate([coords, [[0.0, 0.0], [1.0, 0.0]]], axis=0)
+
+    # -- evaluation ----------------------------------------------------------------------------
+    def values(self, coords: np.ndarray):
+        """``(energy, volumes, constraint values)`` at vertex coordinates ``coords`` (N, 2)."""
+        P = self._padded_coords(coords)
+        q = np.concatenate([P[self.e0], P[self.e1]], axis=1)
+        e, c = self._edge_values(q, self.tension, self.w_grav)
+        e, c = np.asarray(e), np.asarray(c)
+        energy = float(e.sum())
+        vols = self.incidence.T @ c
+        for _, vals, vid, w, bidx in self._points:
+            f = np.asarray(vals(P[vid])) @ w
+            if bidx < 0:
+                energy += float(f)
+            else:
+                vols[bidx] += f
+        cons = self._cons_values(P)
+        return energy, vols, cons
+
+    def _cons_values(self, P):
+        out = [np.asarray(vals(P[vid]))[:k] for _, vals, vid, k, _ in self._cons]
+        return np.concatenate(out) if out else np.zeros(0)
+
+    def linearize(self, coords: np.ndarray, nu_b: np.ndarray, nu_c: np.ndarray) -> Linearization:
+        """Energy, volumes, constraints, their gradients, and the Lagrangian Hessian."""
+        n = self.n
+        P = self._padded_coords(coords)
+        q = np.concatenate([P[self.e0], P[self.e1]], axis=1)
+        w_content = self.incidence @ nu_b if len(nu_b) else np.zeros(self.ne_pad)
+        e, ge, c, gc, he = (np.asarray(a) for a in
+                            self._edge_full(q, self.tension, self.w_grav, w_content))
+        edofs = self._edge_dofs
+        ok = edofs >= 0
+        grad = np.zeros(n)
+        np.add.at(grad, edofs[ok], ge[ok])
+        nb = len(self.body_names)
+        vols = self.incidence.T @ c
+        vjac = np.zeros((nb, n))
+        for j in range(nb):
+            sel = self.incidence[:, j] != 0
+            if np.any(sel):
+                g = gc[sel] * self.incidence[sel, j][:, None]
+                d = edofs[sel]
+                m = d >= 0
+                np.add.at(vjac[j], d[m], g[m])
+        okk = ok[:, :, None] & ok[:, None, :]
+        rows = [np.broadcast_to(edofs[:, :, None], he.shape)[okk]]
+        cols = [np.broadcast_to(edofs[:, None, :], he.shape)[okk]]
+        data = [he[okk]]
+        energy = float(e.sum())
+
+        for full, _, vid, w, bidx in self._points:
+            f, g, h = (np.asarray(a) for a in full(P[vid]))
+            d = self.dof[vid]  # (k, 2)
+            m = d >= 0
+            if bidx < 0:
+                energy += float(f @ w)
+                np.add.at(grad, d[m], (g * w[:, None])[m])
+                coef = w
+            else:
+                vols[bidx] += f @ w
+                np.add.at(vjac[bidx], d[m], (g * w[:, None])[m])
+                coef = -nu_b[bidx] * w
+            mm = m[:, :, None] & m[:, None, :]
+            rows.append(np.broadcast_to(d[:, :, None], h.shape)[mm])
+            cols.append(np.broadcast_to(d[:, None, :], h.shape)[mm])
+            data.append((h * coef[:, None, None])[mm])
+
+        cons, crow, ccol, cval = [], [], [], []
+        r0 = 0
+        for full, _, vid, k, _c in self._cons:
+            f, g, h = (np.asarray(a)[:k] for a in full(P[vid]))
+            d = self.dof[vid[:k]]  # all free by construction
+            cons.append(f)
+            crow.append(np.repeat(np.arange(r0, r0 + k), 2))
+            ccol.append(d.ravel())
+            cval.append(g.ravel())
+            mu = nu_c[r0: r0 + k]
+            rows.append(np.broadcast_to(d[:, :, None], h.shape).ravel())
+            cols.append(np.broadcast_to(d[:, None, :], h.shape).ravel())
+            data.append((-mu[:, None, None] * h).ravel())
+            r0 += k
+        cons = np.concatenate(cons) if cons else np.zeros(0)
+        cjac = sp.csr_matrix(
+            (np.concatenate(cval) if cval else np.zeros(0),
+             (np.concatenate(crow) if crow else np.zeros(0, int),
+              np.concatenate(ccol) if ccol else np.zeros(0, int))), shape=(self.m, n))
+        hess = sp.coo_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(n, n)).tocsr()
+        return Linearization(energy, grad, vols, vjac, cons, cjac, hess)
+
+
+def evaluate(scene: Scene):
+    """Energy and body volumes of a scene at its current coordinates (no solve).
+
+    Returns ``(energy, {body name: volume})``.
+    """
+    prob = Problem(scene)
+    e, v, _ = prob.values(np.asarray(scene.vertices))
+    return e, dict(zip(prob.body_names, map(float, v)))

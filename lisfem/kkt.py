@@ -1,0 +1,103 @@
+"""The Newton/KKT linear system, solved as a sparse block bordered by the few volume rows.
+
+The system at one Newton step is
+
+    [ H + shift   C^T   J^T ] [ d   ]   [ -g   ]
+    [ C           0     0   ] [ w_c ] = [ -c_c ]
+    [ J           0     0   ] [ w_b ]   [ -c_b ]
+
+with ``H`` the (sparse, banded) Hessian of the Lagrangian, ``C`` the sparse Jacobian of the
+vertex level-set constraints, and ``J`` the dense Jacobian of the ``B`` body volumes (``B`` is
+small). The new multipliers are ``-w``. The sparse block ``M = [[H, C^T], [C, 0]]`` is factored
+once by SuperLU (``scipy.sparse.linalg.splu``, with partial pivoting: ``M`` is indefinite), and
+the volume rows are eliminated through the ``B x B`` Schur complement ``S = J_ M^-1 J_^T``.
+This keeps the cost linear in the number of vertices, where one sparse LU of the whole matrix
+with its dense rows fills in (DESIGN.md measured 33 s at 65k vertices).
+
+Before factoring, the whole matrix is equilibrated symmetrically (Ruiz scaling of rows and
+columns by their infinity norms), which removes the conditioning caused by edges of very
+different lengths (a tiny ridge next to a large droplet). The ``shift`` (Levenberg term) is added
+to the diagonal of the *scaled* H block, so it acts relative to each unknown's own stiffness.
+
+The factorisation object :class:`BorderedKKT` is kept by the solver and returned with the
+solution, so later steps (implicit differentiation of equilibria with respect to parameters)
+can reuse it for new right-hand sides.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+
+class SingularKKT(RuntimeError):
+    """The KKT matrix could not be factored (singular to working precision)."""
+
+
+def _ruiz(A: sp.csr_matrix, iters: int = 4) -> np.ndarray:
+    """Symmetric Ruiz equilibration: ``D`` with rows and columns of ``D A D`` of norm ~ 1."""
+    d = np.ones(A.shape[0])
+    B = A.tocsr().copy()
+    for _ in range(iters):
+        r = np.sqrt(np.asarray(abs(B).max(axis=1).todense()).ravel())
+        r[r == 0] = 1.0
+        d /= r
+        Dr = sp.diags(1.0 / r)
+        B = Dr @ B @ Dr
+    return d
+
+
+class BorderedKKT:
+    """Factorisation of one KKT matrix; ``solve`` applies its inverse to new right-hand sides."""
+
+    def __init__(self, H: sp.spmatrix, C: sp.spmatrix, J: np.ndarray, shift: float = 0.0):
+        n, m, nb = H.shape[0], C.shape[0], J.shape[0]
+        self.n, self.m, self.nb = n, m, nb
+        full = sp.bmat([[H, C.T, sp.csr_matrix(J.T)],
+                        [C, None, None],
+                        [sp.csr_matrix(J), None, None]], format="csr") if (m or nb) else H.tocsr()
+        if full.shape != (n + m + nb, n + m + nb):  # bmat drops empty blocks' shapes
+            full = sp.csr_matrix(full, shape=(n + m + nb, n + m + nb))
+        d = _ruiz(full)
+        self.d = d
+        dm = d[: n + m]
+        M = sp.bmat([[H, C.T], [C, None]], format="csc") if m else sp.csc_matrix(H)
+        Ms = sp.diags(dm) @ M @ sp.diags(dm)
+        if shift:
+            Ms = Ms + sp.diags(np.r_[np.full(n, shift), np.zeros(m)])
+        try:
+            self.lu = spla.splu(sp.csc_matrix(Ms), permc_spec="COLAMD",
+                                options=dict(SymmetricMode=False))
+        except RuntimeError as exc:  # "Factor is exactly singular"
+            raise SingularKKT(str(exc)) from None
+        diagU = self.lu.U.diagonal()
+        if not np.all(np.isfinite(diagU)) or np.min(np.abs(diagU)) == 0:
+            raise SingularKKT("zero pivot in the KKT factorisation")
+        self.Js = None
+        if nb:
+            db = d[n + m:]
+            Jb = np.zeros((nb, n + m))
+            Jb[:, :n] = J
+            self.Js = (Jb * dm[None, :]) * db[:, None]          # scaled border (nb, n+m)
+            self.Y = self.lu.solve(np.ascontiguousarray(self.Js.T))  # M^-1 Js^T
+            self.S = self.Js @ self.Y
+            if not np.all(np.isfinite(self.S)):
+                raise SingularKKT("non-finite Schur complement")
+            cond = np.linalg.cond(self.S) if nb else 1.0
+            if not np.isfinite(cond) or cond > 1e14:
+                raise SingularKKT(f"volume rows are dependent (Schur condition {cond:.2e})")
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """Solve the unscaled system ``K z = rhs`` (``rhs`` of length n + m + nb)."""
+        n, m, nb = self.n, self.m, self.nb
+        d = self.d
+        r = rhs * d
+        y0 = self.lu.solve(r[: n + m])
+        if nb:
+            wb = np.linalg.solve(self.S, self.Js @ y0 - r[n + m:])
+            y = y0 - self.Y @ wb
+            z = np.r_[y, wb]
+        else:
+            z = y0
+        return z * d

@@ -1,0 +1,235 @@
+"""The declarative scene: what a problem *is*, independent of how it is solved.
+
+A :class:`Scene` lists vertices, edges, bodies, level-set constraints and the optional terms
+(point energies, point contents, gravity) that make up the total energy. The solver assembles
+exactly the terms a scene declares and nothing else; there is no LIS-specific code here.
+
+Coordinates
+    ``model="string"``: points ``(x, y)`` in the plane; energies are per unit depth.
+    ``model="axisymmetric"``: points ``(r, z)`` of a generating curve in the half plane
+    ``r >= 0``, revolved about the ``z`` axis (``r = 0``); energies and volumes are those of the
+    swept surface and solid.
+
+Signs
+    A body's volume is the signed content of its oriented boundary edges, positive for a
+    counter-clockwise boundary (2D area ``= integral of -y dx``, Surface Evolver's ``edge_area``
+    convention; it vanishes along ``y = 0`` and along vertical lines, so a boundary that is closed
+    by the substrate or the axis need not list those pieces). Pressures are Lagrange multipliers
+    ``P_i = dE*/dV_i`` (Surface Evolver's convention).
+
+Scenes are immutable; mesh operations return new scenes. Vertex and edge indices are stable
+under refinement: new vertices and edges are appended, so indices held by point terms and
+landmarks stay valid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Callable, Mapping
+
+import numpy as np
+
+MODELS = ("string", "axisymmetric")
+
+
+# --- level-set constraints and point terms ---------------------------------------------------
+
+def substrate_y0(x, y):
+    """Level set of the substrate ``y = 0``."""
+    return y
+
+
+def axis_x0(x, y):
+    """Level set of the symmetry line / axis ``x = 0``."""
+    return x
+
+
+def coordinate_x(x, y):
+    """``x``: wetted length to a contact point at ``x`` (2D, from the mirror line)."""
+    return x
+
+
+def disc_area(x, y):
+    """``pi x^2``: area of the wetted disc of radius ``x`` (axisymmetric)."""
+    return np.pi * x * x
+
+
+@dataclass(frozen=True, eq=False)
+class LevelSet:
+    """A constraint ``formula(x, y) = 0`` on the vertices that declare it.
+
+    ``formula`` must be JAX-traceable (it is differentiated twice). Module-level functions are
+    compiled once and reused across scenes; closures compile once per scene.
+    """
+
+    name: str
+    formula: Callable
+
+
+@dataclass(frozen=True, eq=False)
+class PointTerm:
+    """A sum over vertices ``sum_i weights[i] * func(x_i, y_i)``.
+
+    ``body is None``: an energy term (for example a wetting energy ``coefficient * x``).
+    ``body = name``: a content term added to that body's volume (Surface Evolver's constraint
+    ``CONTENT`` integrands in the string model).
+    """
+
+    name: str
+    vertices: tuple
+    weights: tuple
+    func: Callable
+    body: str | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Body:
+    """A body bounded by oriented edges. ``edges`` are edge indices, ``signs`` +1 or -1.
+
+    ``target``: the prescribed volume (area in 2D). ``density`` only matters with gravity.
+    """
+
+    name: str
+    edges: tuple
+    signs: tuple
+    target: float
+    density: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """A declarative problem. Arrays are read-only numpy arrays.
+
+    vertices        (N, 2) float coordinates (see module docstring for the model's meaning)
+    edges           (E, 2) int vertex indices (tail, head)
+    tensions        (E,) line tension of each edge (energy per unit length, or per unit area)
+    fixed           (N,) bool: fixed vertices are not unknowns
+    vertex_constraints  tuple of N tuples of indices into ``constraints``
+    constraints     tuple of :class:`LevelSet`
+    bodies          tuple of :class:`Body`
+    point_terms     tuple of :class:`PointTerm`
+    gravity         gravitational acceleration g (energy ``g * density * integral y dV``); 0 = off
+    edge_interface  (E,) int index into ``interface_names`` (which interface an edge belongs to)
+    interface_names names of interfaces, e.g. ``("wg", "ow", "og")``
+    landmarks       named vertices, e.g. ``{"triple": 7}``
+    metadata        free-form information (builder parameters), never read by the solver
+    """
+
+    model: str
+    vertices: np.ndarray
+    edges: np.ndarray
+    tensions: np.ndarray
+    fixed: np.ndarray
+    vertex_constraints: tuple
+    constraints: tuple = ()
+    bodies: tuple = ()
+    point_terms: tuple = ()
+    gravity: float = 0.0
+    edge_interface: np.ndarray | None = None
+    interface_names: tuple = ()
+    landmarks: Mapping = field(default_factory=dict)
+    metadata: Mapping = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.model not in MODELS:
+            raise ValueError(f"unknown model {self.model!r}; expected one of {MODELS}")
+        v = np.array(self.vertices, dtype=np.float64).reshape(-1, 2)
+        e = np.array(self.edges, dtype=np.int64).reshape(-1, 2)
+        t = np.broadcast_to(np.asarray(self.tensions, dtype=np.float64), (len(e),)).copy()
+        f = np.broadcast_to(np.asarray(self.fixed, dtype=bool), (len(v),)).copy()
+        ei = (np.zeros(len(e), dtype=np.int64) if self.edge_interface is None
+              else np.asarray(self.edge_interface, dtype=np.int64).copy())
+        for name, arr in (("vertices", v), ("edges", e), ("tensions", t), ("fixed", f),
+                          ("edge_interface", ei)):
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        vc = tuple(tuple(int(c) for c in cs) for cs in self.vertex_constraints)
+        object.__setattr__(self, "vertex_constraints", vc)
+        object.__setattr__(self, "landmarks", dict(self.landmarks))
+        object.__setattr__(self, "metadata", dict(self.metadata))
+        self.validate()
+
+    # -- checks ----------------------------------------------------------------------------
+    def validate(self):
+        """Raise ``ValueError`` naming the first inconsistency found."""
+        n, m = len(self.vertices), len(self.edges)
+        if not np.all(np.isfinite(self.vertices)):
+            bad = int(np.argwhere(~np.isfinite(self.vertices))[0, 0])
+            raise ValueError(f"vertex {bad} has a non-finite coordinate")
+        if m and (self.edges.min() < 0 or self.edges.max() >= n):
+            raise ValueError("an edge refers to a vertex that does not exist")
+        if m and np.any(self.edges[:, 0] == self.edges[:, 1]):
+            bad = int(np.argwhere(self.edges[:, 0] == self.edges[:, 1])[0, 0])
+            raise ValueError(f"edge {bad} joins a vertex to itself")
+        if not np.all(np.isfinite(self.tensions)):
+            raise ValueError("an edge tension is not finite")
+        if len(self.vertex_constraints) != n:
+            raise ValueError("vertex_constraints must have one entry per vertex")
+        for i, cs in enumerate(self.vertex_constraints):
+            for c in cs:
+                if not 0 <= c < len(self.constraints):
+                    raise ValueError(f"vertex {i} refers to constraint {c}, which does not exist")
+        names = [b.name for b in self.bodies]
+        if len(set(names)) != len(names):
+            raise ValueError(f"duplicate body names in {names}")
+        for b in self.bodies:
+            if len(b.edges) != len(b.signs):
+                raise ValueError(f"body {b.name!r}: edges and signs differ in length")
+            if any(not 0 <= k < m for k in b.edges):
+                raise ValueError(f"body {b.name!r} refers to an edge that does not exist")
+            if any(s not in (1, -1) for s in b.signs):
+                raise ValueError(f"body {b.name!r}: edge signs must be +1 or -1")
+            if not np.isfinite(b.target):
+                raise ValueError(f"body {b.name!r} has a non-finite target volume")
+        for pt in self.point_terms:
+            if len(pt.vertices) != len(pt.weights):
+                raise ValueError(f"point term {pt.name!r}: vertices and weights differ in length")
+            if any(not 0 <= k < n for k in pt.vertices):
+                raise ValueError(f"point term {pt.name!r} refers to a vertex that does not exist")
+            if pt.body is not None and pt.body not in names:
+                raise ValueError(f"point term {pt.name!r} adds content to unknown body {pt.body!r}")
+        if len(self.edge_interface) != m:
+            raise ValueError("edge_interface must have one entry per edge")
+        if self.model == "axisymmetric" and np.any(self.vertices[:, 0] < -1e-12):
+            bad = int(np.argmin(self.vertices[:, 0]))
+            raise ValueError(f"axisymmetric vertex {bad} has a negative radius "
+                             f"{self.vertices[bad, 0]:g}")
+        for k, v in self.landmarks.items():
+            if not 0 <= v < n:
+                raise ValueError(f"landmark {k!r} refers to vertex {v}, which does not exist")
+
+    # -- convenience -----------------------------------------------------------------------
+    @property
+    def n_vertices(self) -> int:
+        return len(self.vertices)
+
+    @property
+    def n_edges(self) -> int:
+        return len(self.edges)
+
+    def body(self, name: str) -> Body:
+        for b in self.bodies:
+            if b.name == name:
+                return b
+        raise KeyError(f"no body named {name!r}; bodies are {[b.name for b in self.bodies]}")
+
+    def with_vertices(self, vertices) -> "Scene":
+        """The same scene with new coordinates (same topology)."""
+        return replace(self, vertices=np.asarray(vertices, dtype=np.float64))
+
+    def with_targets(self, targets: Mapping[str, float]) -> "Scene":
+        """The same scene with new target volumes for the named bodies."""
+        unknown = set(targets) - {b.name for b in self.bodies}
+        if unknown:
+            raise KeyError(f"unknown bodies {sorted(unknown)}")
+        bodies = tuple(replace(b, target=float(targets[b.name])) if b.name in targets else b
+                       for b in self.bodies)
+        return replace(self, bodies=bodies)
+
+    def interface_edges(self, name: str) -> np.ndarray:
+        """Indices of the edges of the named interface."""
+        k = self.interface_names.index(name)
+        return np.flatnonzero(self.edge_interface == k)
+
+    def vertex_degree(self) -> np.ndarray:
+        return np.bincount(self.edges.ravel(), minlength=self.n_vertices)

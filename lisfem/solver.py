@@ -1,0 +1,383 @@
+"""Newton's method on the KKT system of a scene, and the default coarse-to-fine minimiser.
+
+``newton(scene)`` solves on the scene's mesh as given; ``minimize(scene)`` first resamples every
+chain (see :mod:`lisfem.mesh`) to a few edges, solves there from the scene's initial guess, then
+refines (new vertices on the local circles) and re-solves, level by level, up to the scene's own
+resolution. DESIGN.md records why this is the default: full Newton from a crude guess at a fine
+resolution folds the curves; coarse to fine converges in 2-3 steps per level.
+
+Newton step. Unknowns are all free vertex coordinates; the step solves the KKT system of the
+Lagrangian ``L = E - sum nu_b (V_b - V_b^0) - sum mu_k g_k`` (``lisfem.kkt``) and returns new
+multipliers; ``nu_b`` is the pressure ``P_b = dE*/dV_b`` of body ``b``.
+
+Globalisation. An l1 merit function ``E + sum rho_i |c_i|`` with backtracking (Armijo); the
+penalty weights grow to exceed the multipliers. If the step is not a descent direction of the
+merit, or has negative curvature, or the matrix is singular (a free bubble can translate), a
+Levenberg shift is added to the diagonal of the equilibrated Hessian block and raised until the
+step is acceptable; after each good step it is lowered again, and it is zero near convergence,
+so the final iterations are exact Newton steps (quadratic convergence). Near the solution
+(scaled residual below ``1e-5``) full steps are taken without a line search, which avoids the
+Maratos effect of the l1 merit. A step that would shrink an edge to under 1/100 of its length,
+or put an axisymmetric vertex at a negative radius, is shortened.
+
+Tangential sliding. Moving vertices along their curve changes the energy only at second order
+in the edge length: the softest reduced-Hessian eigenvalue falls as N^-3 (DESIGN.md). lisfem keeps
+the tangential degrees of freedom on purpose, because the discrete minimiser they lead to is
+the one with equal-angle (regular-polygon) arcs whose errors are exactly second order, and
+handles the mode's conditioning instead: the KKT matrix is equilibrated (Ruiz scaling, which also
+fixes the 100x shorter edges of tiny ridges) and factored with pivoting, and the Levenberg
+shift, when present, damps the soft mode first.
+
+Convergence: the scaled KKT residual ``max|dL/dX| / F`` (F = largest tension, times the size of
+the scene in the axisymmetric model) below ``tol`` (1e-10), every relative volume error below
+``vol_rtol`` (1e-12), and every level-set value below ``tol`` times the scene size.
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from lisfem.assembly import Problem
+from lisfem.kkt import BorderedKKT, SingularKKT
+from lisfem.mesh import chain_edge_counts, level_counts, refine, resample
+from lisfem.scene import Scene
+
+log = logging.getLogger(__name__)
+
+# status codes
+CONVERGED, MAX_ITER, LINE_SEARCH, SINGULAR, NON_FINITE = 0, 1, 2, 3, 4
+_MESSAGES = {
+    CONVERGED: "converged",
+    MAX_ITER: "maximum number of Newton iterations reached",
+    LINE_SEARCH: "line search failed: no step decreases the merit function",
+    SINGULAR: "KKT system singular even with a large Levenberg shift",
+    NON_FINITE: "non-finite energy, volume or derivative",
+}
+
+
+class SaddleWarning(UserWarning):
+    """The reduced Hessian at the end of a solve is not positive definite."""
+
+
+class SolveError(RuntimeError):
+    """Raised by ``minimize(..., throw=True)`` when the solve does not converge."""
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Result of :func:`minimize` / :func:`newton` (SciPy-like names).
+
+    x            (N, 2) final vertex coordinates (``scene.vertices``)
+    scene        the final mesh (a :class:`~lisfem.scene.Scene`)
+    energy       total energy E of the declared terms
+    success, status, message   convergence flag, code (0 converged) and text
+    nit          Newton iterations, all levels
+    history      one record per iteration: level, iteration, energy, residual, volume_error,
+                 step, shift
+    pressures    body name -> Lagrange multiplier ``P = dE*/dV``
+    volumes      body name -> volume at the end
+    residual     final scaled KKT residual; ``volume_error`` final max relative volume error
+    levels       per coarse-to-fine level: edges per chain, vertices, iterations, residual
+    min_reduced_eigenvalue  smallest eigenvalue of the reduced Hessian (None if not computed)
+    warnings     texts of warnings raised (for example a saddle)
+    kkt          factorisation of the last KKT matrix (reusable for new right-hand sides)
+    """
+
+    x: np.ndarray
+    scene: Scene
+    energy: float
+    success: bool
+    status: int
+    message: str
+    nit: int
+    history: tuple
+    pressures: Mapping
+    volumes: Mapping
+    residual: float
+    volume_error: float
+    levels: tuple = ()
+    min_reduced_eigenvalue: float | None = None
+    warnings: tuple = ()
+    kkt: object = field(default=None, repr=False, compare=False)
+
+    @property
+    def mesh(self) -> Scene:
+        return self.scene
+
+
+def _scales(scene: Scene):
+    V = np.asarray(scene.vertices)
+    L = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0))) or 1.0
+    tmax = float(np.max(np.abs(scene.tensions))) if scene.n_edges else 1.0
+    F = tmax * (L if scene.model == "axisymmetric" else 1.0)
+    dim = 3 if scene.model == "axisymmetric" else 2
+    vols = np.array([abs(b.target) for b in scene.bodies])
+    vscale = np.where(vols > 0, vols, L ** dim) if len(vols) else vols
+    return L, F or 1.0, vscale
+
+
+def _initial_multipliers(lin):
+    """Least-squares multipliers: minimise |grad E - A^T nu| with A = [J; C]."""
+    A = sp.vstack([sp.csr_matrix(lin.volume_jac), lin.cons_jac]).tocsr()
+    if A.shape[0] == 0:
+        return np.zeros(0), np.zeros(0)
+    nu = spla.lsqr(A.T, lin.grad, atol=1e-15, btol=1e-15, iter_lim=10 * A.shape[0] + 100)[0]
+    nb = lin.volume_jac.shape[0]
+    return nu[:nb], nu[nb:]
+
+
+def _min_norm_step(lin, cvec):
+    """The least-norm ``d`` with ``A d = -c`` (A: constraint rows, level sets then volumes)."""
+    A = sp.vstack([lin.cons_jac, sp.csr_matrix(lin.volume_jac)]).tocsr()
+    if A.shape[0] == 0:
+        return np.zeros(lin.grad.shape[0])
+    AAt = (A @ A.T).toarray() if A.shape[0] <= 2000 else (A @ A.T).tocsc()
+    y = np.linalg.lstsq(AAt, cvec, rcond=None)[0] if A.shape[0] <= 2000 else spla.spsolve(AAt, cvec)
+    return -(A.T @ y)
+
+
+def _valid_step(prob: Problem, old: np.ndarray, new: np.ndarray, old_len: np.ndarray) -> bool:
+    if not np.all(np.isfinite(new)):
+        return False
+    e = prob.scene.edges
+    L = np.linalg.norm(new[e[:, 1]] - new[e[:, 0]], axis=1)
+    if np.any(L < 1e-2 * old_len):
+        return False
+    if prob.scene.model == "axisymmetric":
+        scale = float(np.max(np.abs(old))) or 1.0
+        if np.any(new[prob.free, 0] < -1e-12 * scale):
+            return False
+    return True
+
+
+def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level, history):
+    scene = prob.scene
+    L, F, vscale = _scales(scene)
+    n, m = prob.n, prob.m
+    targets = prob.targets
+    X = prob.pack(coords)
+    base = np.array(coords, dtype=np.float64)
+    shift = 0.0
+    rho = None
+    edges = scene.edges
+    kkt = None
+    status = MAX_ITER
+    lin = None
+    res = verr = np.inf
+    it = 0
+    need_multipliers = nu_b is None or nu_c is None or len(nu_c) != m
+    for it in range(max_iter + 1):
+        C = prob.unpack(X, base)
+        if need_multipliers:
+            lin0 = prob.linearize(C, np.zeros(len(targets)), np.zeros(m))
+            nb0, nc0 = _initial_multipliers(lin0)
+            nu_b = nb0 if nu_b is None or len(nu_b) != len(targets) else nu_b
+            nu_c = nc0
+            need_multipliers = False
+        lin = prob.linearize(C, nu_b, nu_c)
+        vals = [lin.energy, lin.grad, lin.volumes, lin.cons, lin.hess.data]
+        if not all(np.all(np.isfinite(v)) for v in vals):
+            status = NON_FINITE
+            break
+        r = lin.grad - lin.volume_jac.T @ nu_b - lin.cons_jac.T @ nu_c
+        res = float(np.max(np.abs(r)) / F) if n else 0.0
+        cvol = lin.volumes - targets
+        verr = float(np.max(np.abs(cvol) / vscale)) if len(cvol) else 0.0
+        cerr = float(np.max(np.abs(lin.cons)) / L) if m else 0.0
+        history.append(dict(level=level, iteration=it, energy=lin.energy, residual=res,
+                            volume_error=verr, constraint_error=cerr, shift=shift))
+        log.debug("level %d it %d E=%.15g res=%.3e verr=%.3e", level, it, lin.energy, res, verr)
+        if res <= tol and verr <= vol_rtol and cerr <= tol:
+            status = CONVERGED
+            break
+        if it == max_iter:
+            break
+        cvec = np.r_[lin.cons, cvol]
+        cscale = np.r_[np.full(m, L), vscale]
+        local = res < 1e-5 and verr < 1e-6 and cerr < 1e-6
+        rhs = np.r_[-lin.grad, -lin.cons, -cvol]
+        normal_step = _min_norm_step(lin, cvec)
+        step = None
+        for attempt in range(12):
+            try:
+                kkt = BorderedKKT(lin.hess, lin.cons_jac, lin.volume_jac, shift=shift)
+                z = kkt.solve(rhs)
+            except SingularKKT:
+                shift = max(1e-8, 100 * shift)
+                continue
+            d = z[:n]
+            nu_new = -z[n:]
+            big = np.max(np.abs(d)) > 0.5 * L if n else False
+            descent = lin.grad @ d
+            nu_all = np.r_[nu_c, nu_b]
+            nn = np.r_[nu_new[:m], nu_new[m:]]
+            rho_try = np.maximum(rho if rho is not None else 0, 1.5 * np.maximum(np.abs(nn), np.abs(nu_all)) + 1e-12 * F)
+            dphi = descent - rho_try @ np.abs(cvec)
+            ok = np.all(np.isfinite(z)) and not big
+            if ok and not local:
+                # curvature of the shifted Hessian along the step's tangential part only: the
+                # normal part restores the constraints and may see any curvature
+                dt = d - normal_step
+                curv = dt @ (lin.hess @ dt) + shift * np.sum((dt / kkt.d[:n]) ** 2)
+                ok = dphi < 0 and curv >= -1e-12 * (abs(descent) + 1e-300)
+            if ok:
+                step = (d, nu_new, dphi, rho_try)
+                break
+            shift = max(1e-8, 100 * shift)
+        if step is None:
+            status = SINGULAR
+            break
+        d, nu_new, dphi, rho = step
+        old_len = np.linalg.norm(C[edges[:, 1]] - C[edges[:, 0]], axis=1)
+        phi0 = lin.energy + rho @ np.abs(cvec)
+        alpha = 1.0
+        accepted = False
+        while alpha > 1e-10:
+            Ct = prob.unpack(X + alpha * d, base)
+            if _valid_step(prob, C, Ct, old_len):
+                e_t, v_t, c_t = prob.values(Ct)
+                cv_t = np.r_[c_t, v_t - targets]
+                phi = e_t + rho @ np.abs(cv_t)
+                armijo = phi <= phi0 + 1e-4 * alpha * dphi
+                flat = abs(phi - phi0) <= 1e-14 * max(1.0, abs(phi0))
+                # near the solution accept a full step whose merit rises only at second order
+                # while the constraints improve (the Maratos effect), never a wild one
+                maratos = (local and phi - phi0 <= 1e-8 * max(1.0, abs(phi0))
+                           and np.all(np.abs(cv_t) <= 10 * np.abs(cvec) + 1e-13 * cscale))
+                if np.isfinite(phi) and (armijo or flat or maratos):
+                    accepted = True
+                    break
+            alpha *= 0.5
+        if not accepted:
+            if shift < 1e6:  # try again with a larger shift before giving up
+                shift = max(1e-8 if local else 1e-6, 100 * shift)
+                continue
+            status = LINE_SEARCH
+            break
+        history[-1]["step"] = alpha
+        X = X + alpha * d
+        nu_c = nu_c + alpha * (nu_new[:m] - nu_c)
+        nu_b = nu_b + alpha * (nu_new[m:] - nu_b)
+        shift = 0.0 if shift < 1e-12 else shift / 10
+    C = prob.unpack(X, base)
+    return dict(coords=C, nu_b=nu_b, nu_c=nu_c, status=status, nit=it, lin=lin, kkt=kkt,
+                residual=res, volume_error=verr)
+
+
+def _reduced_min_eig(lin, dense_limit: int = 1500):
+    """Smallest eigenvalue of the Hessian of the Lagrangian on the constraints' tangent space."""
+    H = lin.hess
+    A = sp.vstack([sp.csr_matrix(lin.volume_jac), lin.cons_jac]).tocsr()
+    n = H.shape[0]
+    if n == 0:
+        return None
+    if n <= dense_limit:
+        Z = sla.null_space(A.toarray()) if A.shape[0] else np.eye(n)
+        if Z.shape[1] == 0:
+            return None
+        return float(np.linalg.eigvalsh(Z.T @ (H @ Z)).min())
+    AAt = (A @ A.T).toarray()
+    AAt_inv = np.linalg.pinv(AAt)
+    sigma = float(abs(H).sum(axis=1).max())
+
+    def proj(v):
+        return v - A.T @ (AAt_inv @ (A @ v))
+
+    def mv(v):
+        pv = proj(v)
+        return proj(H @ pv) + sigma * (v - pv)
+
+    op = spla.LinearOperator((n, n), matvec=mv, dtype=np.float64)
+    try:
+        w = spla.eigsh(op, k=1, which="SA", maxiter=2000, tol=1e-6, return_eigenvectors=False)
+        return float(w.min())
+    except spla.ArpackNoConvergence as exc:
+        return float(exc.eigenvalues.min()) if len(exc.eigenvalues) else None
+
+
+def _finish(prob, out, history, levels, check_stability, throw):
+    scene = prob.scene.with_vertices(out["coords"])
+    lin = out["lin"]
+    status = out["status"]
+    msgs = []
+    min_eig = None
+    if check_stability and status == CONVERGED and lin is not None:
+        min_eig = _reduced_min_eig(lin)
+        hscale = float(abs(lin.hess).max()) if lin.hess.nnz else 1.0
+        if min_eig is not None and min_eig < -1e-9 * hscale:
+            text = (f"the reduced Hessian is not positive definite (smallest eigenvalue "
+                    f"{min_eig:.3e}): the equilibrium is a saddle, not a minimum")
+            msgs.append(text)
+            warnings.warn(text, SaddleWarning, stacklevel=3)
+    energy = lin.energy if lin is not None else float("nan")
+    sol = Solution(
+        x=scene.vertices, scene=scene, energy=float(energy), success=status == CONVERGED,
+        status=status, message=_MESSAGES[status], nit=sum(lv["nit"] for lv in levels),
+        history=tuple(history),
+        pressures=MappingProxyType(dict(zip(prob.body_names, map(float, out["nu_b"])))),
+        volumes=MappingProxyType(dict(zip(prob.body_names, map(float, lin.volumes)))) if lin else {},
+        residual=float(out["residual"]), volume_error=float(out["volume_error"]),
+        levels=tuple(levels), min_reduced_eigenvalue=min_eig, warnings=tuple(msgs),
+        kkt=out["kkt"])
+    if throw and not sol.success:
+        raise SolveError(f"{sol.message} (level {len(levels)}, residual {sol.residual:.3e}, "
+                         f"volume error {sol.volume_error:.3e})")
+    return sol
+
+
+def newton(scene: Scene, *, tol: float = 1e-10, vol_rtol: float = 1e-12, max_iter: int = 50,
+           pressures: Mapping | None = None, check_stability: bool = True,
+           throw: bool = False) -> Solution:
+    """Newton/KKT iterations on the scene's mesh as given (no refinement).
+
+    ``pressures`` seeds the volume multipliers (body name -> value); otherwise they start from a
+    least-squares fit. ``max_iter=1`` is one Newton step (Surface Evolver's ``hessian``).
+    """
+    prob = Problem(scene)
+    nu_b = None if pressures is None else np.array([pressures[b] for b in prob.body_names])
+    history: list = []
+    out = _newton(prob, np.asarray(scene.vertices), nu_b, None, tol=tol, vol_rtol=vol_rtol,
+                  max_iter=max_iter, level=0, history=history)
+    levels = [dict(edges=chain_edge_counts(scene), vertices=scene.n_vertices, nit=out["nit"],
+                   residual=out["residual"])]
+    return _finish(prob, out, history, levels, check_stability, throw)
+
+
+def minimize(scene: Scene, *, coarse: int = 4, refine_levels: bool = True, tol: float = 1e-10,
+             vol_rtol: float = 1e-12, max_iter: int = 50, check_stability: bool = True,
+             throw: bool = False) -> Solution:
+    """Minimise the scene's energy at its target volumes, coarse to fine (the default).
+
+    The scene's own mesh sets the final resolution: every chain is first resampled to at most
+    ``coarse`` edges (halving), solved, then refined level by level back to its own edge count,
+    each level starting from the previous equilibrium and pressures. ``refine_levels=False``
+    solves on the given mesh only. Failures are reported in the result (``success``, ``status``,
+    ``message``) or raised as :class:`SolveError` with ``throw=True``.
+    """
+    schedule = level_counts(chain_edge_counts(scene), coarse) if refine_levels else [None]
+    current = scene if schedule[0] is None or len(schedule) == 1 else resample(scene, schedule[0])
+    history: list = []
+    levels: list = []
+    nu_b = None
+    prob = out = None
+    for k, counts in enumerate(schedule):
+        if k > 0:
+            current = refine(prob.scene.with_vertices(out["coords"]), counts)
+        prob = Problem(current)
+        out = _newton(prob, np.asarray(current.vertices), nu_b, None, tol=tol, vol_rtol=vol_rtol,
+                      max_iter=max_iter, level=k, history=history)
+        levels.append(dict(edges=chain_edge_counts(current), vertices=current.n_vertices,
+                           nit=out["nit"], residual=out["residual"]))
+        if out["status"] != CONVERGED:
+            break
+        nu_b = out["nu_b"]
+    return _finish(prob, out, history, levels, check_stability, throw)
