@@ -107,6 +107,7 @@ class If(Cmd):
 class Unsupported(Cmd):
     name: str
     text: str = ""
+    path: str = ""
 
 
 TOGGLES = frozenset("""
@@ -172,7 +173,7 @@ class _Parser:
                 pass
             parts.append(str(t.value) if t.kind != "str" else '"%s"' % t.value)
             self.s.next()
-        return Unsupported(start.line, start.col, name, " ".join(parts))
+        return Unsupported(start.line, start.col, name, " ".join(parts), self.path)
 
     # -- grammar --------------------------------------------------------------------------
     def parse_list(self, closing: bool) -> list:

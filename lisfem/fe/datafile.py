@@ -484,6 +484,7 @@ class _Reader:
         s = self.s
         for t in self.element_lines():
             vid, vt = self.element_id(self.vertex_ids, "vertex")
+            xt = s.peek()
             x = self.coordinate("x" if self.model == "string" else "r (x)")
             y = self.coordinate("y" if self.model == "string" else "z (y)")
             v = dict(id=vid, xy=[x, y], fixed=False, cons=[], tok=vt, attrs={})
@@ -519,7 +520,7 @@ class _Reader:
                                    f"CONSTRAINT n or an attribute declared with DEFINE", a)
             if self.model == "axisymmetric" and v["xy"][0] < 0:
                 raise self.err(f"axisymmetric vertex {vid} has a negative radius "
-                               f"{v['xy'][0]:g}: expected r >= 0", vt)
+                               f"{v['xy'][0]:g}: expected r >= 0", xt)
             self.vertex_ids[vid] = len(self.vertices)
             self.vertices.append(v)
 

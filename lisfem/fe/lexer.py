@@ -199,13 +199,13 @@ def tokenize(text: str, path: str = "<string>", mode: str = "data", *,
             col += j + 1 - i
             i = j + 1
             continue
-        if ch.isdigit() or (ch == "." and i + 1 < n and text[i + 1].isdigit()):
+        if ch in "0123456789" or (ch == "." and i + 1 < n and text[i + 1] in "0123456789"):
             m = _NUM_RE.match(text, i)
             emit("num", _parse_number(m.group(0)), line, col)
             col += m.end() - i
             i = m.end()
             continue
-        if ch.isalpha() or ch == "_":
+        if ch.isascii() and (ch.isalpha() or ch == "_"):
             m = _IDENT_RE.match(text, i)
             word = m.group(0)
             emit("ident", word, line, col)
