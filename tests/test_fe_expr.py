@@ -126,3 +126,12 @@ def test_conditional_formula_gradient():
 def test_consecutive_coordinates(coords, xy):
     m = load_fe(f"STRING\nSPACE_DIMENSION 2\nvertices\n1 {coords}\n2 0 0\nedges\n1 1 2\n")
     assert tuple(m.scene.vertices[0]) == pytest.approx(xy)
+
+
+def test_constant_formula_is_differentiable_and_vectorised():
+    import jax
+
+    f = compile_formula(parse_text("2*pi"), {})
+    assert float(jax.grad(f)(1.0, 2.0)) == 0.0
+    assert np.asarray(jax.vmap(f)(np.zeros(3), np.zeros(3))).shape == (3,)
+    assert f.numpy(np.zeros(4), np.zeros(4)).shape == (4,)

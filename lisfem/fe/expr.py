@@ -520,15 +520,20 @@ class Formula:
         if self._jax is None:
             jnp = _jnp()
             self._jax = _build(self.node, jnp, _xp_funcs(jnp), self._coordmap(), self.env)
-        return self._jax(*args)
+            self._jnp = jnp
+        r = self._jax(*args)
+        if isinstance(r, float):          # a constant formula: keep the argument's shape/type
+            r = r + self._jnp.zeros_like(self._jnp.asarray(args[0], dtype=float))
+        return r
 
     def numpy(self, *args):
         if self._np is None:
             import numpy as np
             self._np = _build(self.node, np, _xp_funcs(np), self._coordmap(), self.env)
         import numpy as np
+        args = [np.asarray(a, dtype=float) for a in args]
         with np.errstate(all="ignore"):
-            return self._np(*[np.asarray(a, dtype=float) for a in args])
+            return self._np(*args) + np.zeros_like(args[0])
 
     def __repr__(self):
         return f"Formula({self.source!r})"
