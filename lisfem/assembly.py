@@ -28,11 +28,11 @@ from lisfem._jax import jax, jnp
 from lisfem.elements import element_for
 from lisfem.scene import Scene
 
-_MIN_BUCKET = 8
+_MIN_BUCKET = 64
 
 
 def bucket(n: int) -> int:
-    """The padded size for ``n`` elements: the next power of two, at least 8."""
+    """The padded size for ``n`` elements: the next power of two, at least 64."""
     return max(_MIN_BUCKET, 1 << max(0, int(n - 1).bit_length()))
 
 
@@ -60,10 +60,7 @@ def _edge_kernels(model: str, with_gravity: bool):
                 content(q), jax.grad(content)(q),
                 jax.hessian(lagrangian)(q, tension, w_grav, w_content))
 
-    def values(q, tension, w_grav):
-        return energy(q, tension, w_grav), content(q)
-
-    return jax.jit(jax.vmap(full)), jax.jit(jax.vmap(values))
+    return jax.jit(jax.vmap(full))
 
 
 @lru_cache(maxsize=None)
@@ -74,7 +71,7 @@ def _point_kernels(func):
     def full(p):
         return f(p), jax.grad(f)(p), jax.hessian(f)(p)
 
-    return jax.jit(jax.vmap(full)), jax.jit(jax.vmap(f))
+    return jax.jit(jax.vmap(full))
 
 
 def _pad_index(idx: np.ndarray, size: int, fill: int) -> np.ndarray:
@@ -133,7 +130,7 @@ class Problem:
         self.with_gravity = bool(scene.gravity) and any(b.density for b in scene.bodies)
         dens = np.array([b.density for b in scene.bodies]) if nb else np.zeros(0)
         self.w_grav = inc @ (scene.gravity * dens) if self.with_gravity else np.zeros(self.ne_pad)
-        self._edge_full, self._edge_values = _edge_kernels(scene.model, self.with_gravity)
+        self._edge_full = _edge_kernels(scene.model, self.with_gravity)
         edofs = np.concatenate([dof[self.e0], dof[self.e1]], axis=1)  # (Ep, 4)
         self._edge_dofs = edofs
 
@@ -145,8 +142,7 @@ class Problem:
             w = np.zeros(npad)
             w[: len(pt.weights)] = pt.weights
             bidx = -1 if pt.body is None else self.body_names.index(pt.body)
-            full, vals = _point_kernels(pt.func)
-            self._points.append((full, vals, vid, w, bidx))
+            self._points.append((_point_kernels(pt.func), vid, w, bidx))
 
         # --- level-set constraints on free vertices: one row per (vertex, constraint)
         rows = {}
@@ -160,8 +156,7 @@ class Problem:
         for c, verts in sorted(rows.items()):
             npad = bucket(len(verts))
             vid = _pad_index(np.asarray(verts), npad, verts[0])
-            full, vals = _point_kernels(scene.constraints[c].formula)
-            self._cons.append((full, vals, vid, len(verts), c))
+            self._cons.append((_point_kernels(scene.constraints[c].formula), vid, len(verts)))
             self.cons_vertices.extend((v, c) for v in verts)
         self.m = len(self.cons_vertices)
 
@@ -179,25 +174,26 @@ class Problem:
 
     # -- evaluation ----------------------------------------------------------------------------
     def values(self, coords: np.ndarray):
-        """``(energy, volumes, constraint values)`` at vertex coordinates ``coords`` (N, 2)."""
+        """``(energy, volumes, constraint values)`` at vertex coordinates ``coords`` (N, 2).
+
+        Uses the same compiled kernels as :meth:`linearize` (one compilation per shape instead
+        of two; compilation, not arithmetic, dominates at these sizes).
+        """
         P = self._padded_coords(coords)
         q = np.concatenate([P[self.e0], P[self.e1]], axis=1)
-        e, c = self._edge_values(q, self.tension, self.w_grav)
-        e, c = np.asarray(e), np.asarray(c)
-        energy = float(e.sum())
-        vols = self.incidence.T @ c
-        for _, vals, vid, w, bidx in self._points:
-            f = np.asarray(vals(P[vid])) @ w
+        zero = np.zeros(self.ne_pad)
+        e, _, c, _, _ = self._edge_full(q, self.tension, self.w_grav, zero)
+        energy = float(np.asarray(e).sum())
+        vols = self.incidence.T @ np.asarray(c)
+        for full, vid, w, bidx in self._points:
+            f = np.asarray(full(P[vid])[0]) @ w
             if bidx < 0:
                 energy += float(f)
             else:
                 vols[bidx] += f
-        cons = self._cons_values(P)
+        out = [np.asarray(full(P[vid])[0])[:k] for full, vid, k in self._cons]
+        cons = np.concatenate(out) if out else np.zeros(0)
         return energy, vols, cons
-
-    def _cons_values(self, P):
-        out = [np.asarray(vals(P[vid]))[:k] for _, vals, vid, k, _ in self._cons]
-        return np.concatenate(out) if out else np.zeros(0)
 
     def linearize(self, coords: np.ndarray, nu_b: np.ndarray, nu_c: np.ndarray) -> Linearization:
         """Energy, volumes, constraints, their gradients, and the Lagrangian Hessian."""
@@ -227,7 +223,7 @@ class Problem:
         data = [he[okk]]
         energy = float(e.sum())
 
-        for full, _, vid, w, bidx in self._points:
+        for full, vid, w, bidx in self._points:
             f, g, h = (np.asarray(a) for a in full(P[vid]))
             d = self.dof[vid]  # (k, 2)
             m = d >= 0
@@ -246,7 +242,7 @@ class Problem:
 
         cons, crow, ccol, cval = [], [], [], []
         r0 = 0
-        for full, _, vid, k, _c in self._cons:
+        for full, vid, k in self._cons:
             f, g, h = (np.asarray(a)[:k] for a in full(P[vid]))
             d = self.dof[vid[:k]]  # all free by construction
             cons.append(f)

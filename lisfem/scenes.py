@@ -89,7 +89,7 @@ def _arc(p0, phi0, phi1, drop, n):
 
 def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_g: float,
                 theta_ow_cb: float, theta_og_cb: float, droplet_volume: float,
-                oil_volume: float, resolution: int = 64) -> Scene:
+                oil_volume: float, resolution: int = 128) -> Scene:
     """A droplet on a liquid-infused substrate with its lubricant ridge (half scene).
 
     Angles in radians: the Neumann angles ``theta_o + theta_w + theta_g = 2 pi`` (each in

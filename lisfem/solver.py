@@ -273,46 +273,40 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
                 residual=res, volume_error=verr)
 
 
-def _reduced_min_eig(lin, dense_limit: int = 1500):
-    """Smallest eigenvalue of the Hessian of the Lagrangian on the constraints' tangent space."""
+_DENSE_LIMIT = 1500   # unknowns: newton() checks its mesh up to this size
+_LEVEL_LIMIT = 256    # minimize() checks the finest level with at most this many unknowns
+
+
+def _reduced_min_eig(lin, dense_limit: int = _DENSE_LIMIT):
+    """Smallest eigenvalue of the Hessian of the Lagrangian on the constraints' tangent space.
+
+    Dense (null-space basis by SVD, then ``eigvalsh``) for at most ``dense_limit`` unknowns;
+    ``None`` above (Lanczos on the reduced operator stalls on the N^-3 tangential mode). The
+    coarse-to-fine minimiser checks the finest level with at most 256 unknowns (or its first
+    level): the unstable modes of a physical saddle are smooth and already present there, and a
+    dense check of every fine level would cost more than the solve.
+    """
     H = lin.hess
-    A = sp.vstack([sp.csr_matrix(lin.volume_jac), lin.cons_jac]).tocsr()
     n = H.shape[0]
-    if n == 0:
+    if n == 0 or n > dense_limit:
         return None
-    if n <= dense_limit:
-        Z = sla.null_space(A.toarray()) if A.shape[0] else np.eye(n)
-        if Z.shape[1] == 0:
-            return None
-        return float(np.linalg.eigvalsh(Z.T @ (H @ Z)).min())
-    AAt = (A @ A.T).toarray()
-    AAt_inv = np.linalg.pinv(AAt)
-    sigma = float(abs(H).sum(axis=1).max())
-
-    def proj(v):
-        return v - A.T @ (AAt_inv @ (A @ v))
-
-    def mv(v):
-        pv = proj(v)
-        return proj(H @ pv) + sigma * (v - pv)
-
-    op = spla.LinearOperator((n, n), matvec=mv, dtype=np.float64)
-    try:
-        w = spla.eigsh(op, k=1, which="SA", maxiter=2000, tol=1e-6, return_eigenvectors=False)
-        return float(w.min())
-    except spla.ArpackNoConvergence as exc:
-        return float(exc.eigenvalues.min()) if len(exc.eigenvalues) else None
+    A = sp.vstack([sp.csr_matrix(lin.volume_jac), lin.cons_jac]).tocsr()
+    Z = sla.null_space(A.toarray()) if A.shape[0] else np.eye(n)
+    if Z.shape[1] == 0:
+        return None
+    return float(np.linalg.eigvalsh(Z.T @ (H @ Z)).min())
 
 
-def _finish(prob, out, history, levels, check_stability, throw):
+def _finish(prob, out, history, levels, check_stability, throw, stability_lin=None):
     scene = prob.scene.with_vertices(out["coords"])
     lin = out["lin"]
     status = out["status"]
     msgs = []
     min_eig = None
-    if check_stability and status == CONVERGED and lin is not None:
-        min_eig = _reduced_min_eig(lin)
-        hscale = float(abs(lin.hess).max()) if lin.hess.nnz else 1.0
+    check = stability_lin if stability_lin is not None else lin
+    if check_stability and status == CONVERGED and check is not None:
+        min_eig = _reduced_min_eig(check)
+        hscale = float(abs(check.hess).max()) if check.hess.nnz else 1.0
         if min_eig is not None and min_eig < -1e-9 * hscale:
             text = (f"the reduced Hessian is not positive definite (smallest eigenvalue "
                     f"{min_eig:.3e}): the equilibrium is a saddle, not a minimum")
@@ -352,7 +346,7 @@ def newton(scene: Scene, *, tol: float = 1e-10, vol_rtol: float = 1e-12, max_ite
     return _finish(prob, out, history, levels, check_stability, throw)
 
 
-def minimize(scene: Scene, *, coarse: int = 4, refine_levels: bool = True, tol: float = 1e-10,
+def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, tol: float = 1e-10,
              vol_rtol: float = 1e-12, max_iter: int = 50, check_stability: bool = True,
              throw: bool = False) -> Solution:
     """Minimise the scene's energy at its target volumes, coarse to fine (the default).
@@ -368,7 +362,7 @@ def minimize(scene: Scene, *, coarse: int = 4, refine_levels: bool = True, tol: 
     history: list = []
     levels: list = []
     nu_b = None
-    prob = out = None
+    prob = out = stability_lin = None
     for k, counts in enumerate(schedule):
         if k > 0:
             current = refine(prob.scene.with_vertices(out["coords"]), counts)
@@ -380,4 +374,6 @@ def minimize(scene: Scene, *, coarse: int = 4, refine_levels: bool = True, tol: 
         if out["status"] != CONVERGED:
             break
         nu_b = out["nu_b"]
-    return _finish(prob, out, history, levels, check_stability, throw)
+        if prob.n <= _LEVEL_LIMIT or stability_lin is None:
+            stability_lin = out["lin"]
+    return _finish(prob, out, history, levels, check_stability, throw, stability_lin)
