@@ -267,3 +267,272 @@ def level_counts(counts: list[int], coarse: int = 4) -> list[list[int]]:
     while max(levels[-1]) > coarse:
         levels.append([max(1, (c + 1) // 2) if c > coarse else c for c in levels[-1]])
     return levels[::-1]
+
+
+# --- length-driven refinement and coarsening, redistribution, tangle checks -----------------
+
+def refine_long(scene: Scene, max_length: float) -> Scene:
+    """Split once every chain edge longer than ``max_length`` (Surface Evolver's ``l``).
+
+    The new vertex goes on the local circle, as in :func:`refine`. Edges at most ``max_length``
+    long, and every special vertex, are left alone. Call it repeatedly to reach the bound
+    everywhere (each call at most halves the longest edge).
+    """
+    if not (np.isfinite(max_length) and max_length > 0):
+        raise ValueError(f"max_length must be a positive number, got {max_length!r}")
+    out = []
+    for ch in chains(scene):
+        P = _chain_points(scene, ch)
+        L = np.linalg.norm(np.diff(P, axis=0), axis=1)
+        out.append((ch, _split_points(P, ch.closed, L > max_length)))
+    return rebuild(scene, out)
+
+
+def _keep_for_min_length(P: np.ndarray, min_length: float) -> np.ndarray:
+    """Indices of the points of a chain to keep so no edge is shorter than ``min_length``.
+
+    The end points are always kept; interior points are dropped greedily from the start, and
+    the last kept interior point is dropped when the final edge would be too short (a chain
+    shorter than ``min_length`` becomes one edge).
+    """
+    keep = [0]
+    for i in range(1, len(P) - 1):
+        if np.linalg.norm(P[i] - P[keep[-1]]) >= min_length:
+            keep.append(i)
+    while len(keep) > 1 and np.linalg.norm(P[-1] - P[keep[-1]]) < min_length:
+        keep.pop()
+    keep.append(len(P) - 1)
+    return np.asarray(keep)
+
+
+def delete_short(scene: Scene, min_length: float) -> Scene:
+    """Remove plain chain vertices so that no chain edge is shorter than ``min_length``
+    (Surface Evolver's ``t``, edge weeding).
+
+    Special vertices (triple points, contact vertices, fixed or constrained vertices, chain
+    ends, landmarks, vertices of point terms) are never removed, so an edge between two special
+    vertices may stay shorter than the bound. Removed vertices are simply deleted: the kept
+    vertices do not move.
+    """
+    if not (np.isfinite(min_length) and min_length >= 0):
+        raise ValueError(f"min_length must be a non-negative number, got {min_length!r}")
+    out = []
+    for ch in chains(scene):
+        P = _chain_points(scene, ch)
+        out.append((ch, P[_keep_for_min_length(P, min_length)]))
+    return rebuild(scene, out)
+
+
+def coarsen(scene: Scene, factor: int = 2, *, min_edges: int = 1) -> Scene:
+    """Remove plain vertices so every chain keeps about ``1/factor`` of its edges (at least
+    ``min_edges``, never more than it has). The kept vertices do not move; special vertices are
+    never removed. The inverse of ``factor``-fold uniform refinement on a converged shape.
+    """
+    factor = int(factor)
+    if factor < 1:
+        raise ValueError(f"factor must be an integer >= 1, got {factor!r}")
+    out = []
+    for ch in chains(scene):
+        P = _chain_points(scene, ch)
+        ne = len(P) - 1
+        m = min(ne, max(int(min_edges), -(-ne // factor)))
+        idx = np.unique(np.round(np.linspace(0, ne, m + 1)).astype(int))
+        out.append((ch, P[idx]))
+    return rebuild(scene, out)
+
+
+def _edge_curvatures(P: np.ndarray, closed: bool) -> np.ndarray:
+    """Curvature of the local circle of each edge: the mean of the Menger curvatures of the
+    vertex triples it belongs to (the same circle as :func:`refine` uses), vectorised."""
+    Q = np.r_[P[-2:-1], P, P[1:2]] if closed else P
+    a, b, c = Q[:-2], Q[1:-1], Q[2:]
+    ab, bc, ac = b - a, c - b, c - a
+    cross = ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0]
+    den = (np.linalg.norm(ab, axis=1) * np.linalg.norm(bc, axis=1) * np.linalg.norm(ac, axis=1))
+    k = np.where(den > 0, 2.0 * cross / np.where(den > 0, den, 1.0), 0.0)
+    if closed:        # k[j] is the curvature at vertex j (j = 0..ne-1, vertex ne = vertex 0)
+        return 0.5 * (k[:-1] + k[1:]) if len(k) > 1 else k
+    ne = len(P) - 1
+    if ne == 1:
+        return np.zeros(1)
+    # k[j] is at interior vertex j+1; edge i touches vertices i and i+1
+    left = np.r_[np.nan, k]     # curvature at vertex i (nan at the first end)
+    right = np.r_[k, np.nan]    # curvature at vertex i+1
+    both = np.column_stack([left[:ne], right[:ne]])
+    return np.nanmean(both, axis=1)
+
+
+def _arc_point(a, b, kappa, t):
+    """Points at arc-length fraction ``t`` along the arc of signed curvature ``kappa`` from
+    ``a`` to ``b`` (vectorised over rows; falls back to the chord for flat or over-half arcs)."""
+    chord = b - a
+    L = np.linalg.norm(chord, axis=1)
+    half = 0.5 * kappa * L
+    arc = (np.abs(half) < 1) & (np.abs(kappa) * L > 1e-12) & (L > 0)
+    out = a + t[:, None] * chord
+    if np.any(arc):
+        k, Lc, tt = kappa[arc], L[arc], t[arc]
+        u = chord[arc] / Lc[:, None]
+        nl = np.column_stack([-u[:, 1], u[:, 0]])
+        beta = np.arcsin(half[arc])           # half the turning angle of the arc
+        # centre at the left normal distance cos(beta)/k from the chord midpoint
+        phi = beta * (2 * tt - 1)             # angle from the arc's middle
+        along = np.sin(phi) / k               # projection on the chord direction
+        off = (np.cos(phi) - np.cos(beta)) / k   # distance from the chord, to the right of it
+        mid = 0.5 * (a[arc] + b[arc])
+        out[arc] = mid + along[:, None] * u - off[:, None] * nl
+    return out
+
+
+def _arc_lengths(P: np.ndarray, kappa: np.ndarray) -> np.ndarray:
+    L = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    half = 0.5 * kappa * L
+    ok = (np.abs(half) < 1) & (np.abs(kappa) * L > 1e-12)
+    out = L.copy()
+    out[ok] = 2 * np.arcsin(half[ok]) / kappa[ok]
+    return out
+
+
+def redistribute_points(P: np.ndarray, m: int | None = None, closed: bool = False) -> np.ndarray:
+    """``m + 1`` points (default: as many as ``P``) equally spaced in arc length along the
+    piecewise-circular curve through ``P`` (each edge replaced by its local-circle arc).
+
+    End points are kept exactly. The arcs reproduce a smooth curve to O(h^3) (a circle exactly),
+    so moving vertices along them changes the shape by O(h^3) at most.
+    """
+    P = np.asarray(P, dtype=np.float64)
+    ne = len(P) - 1
+    m = ne if m is None else int(m)
+    if ne < 1 or m < 1:
+        raise ValueError("a chain needs at least one edge")
+    kappa = _edge_curvatures(P, closed)
+    s_edge = _arc_lengths(P, kappa)
+    s = np.r_[0.0, np.cumsum(s_edge)]
+    target = np.linspace(0.0, s[-1], m + 1)[1:-1]
+    i = np.clip(np.searchsorted(s, target, side="right") - 1, 0, ne - 1)
+    t = np.where(s_edge[i] > 0, (target - s[i]) / np.where(s_edge[i] > 0, s_edge[i], 1), 0.0)
+    inner = _arc_point(P[i], P[i + 1], kappa[i], np.clip(t, 0.0, 1.0))
+    return np.r_[P[:1], inner, P[-1:]]
+
+
+def redistribute(scene: Scene, counts: list[int] | None = None) -> Scene:
+    """Tangential redistribution: move the plain vertices of every chain to equal arc-length
+    spacing along the local-circle interpolation of the current vertices.
+
+    The shape changes by O(h^3) (not at all on circular arcs, up to round-off); special
+    vertices do not move. ``counts`` optionally sets a new number of edges per chain (in the
+    order of :func:`chains`): a resampling on the arcs rather than on the chords
+    (:func:`resample`).
+    """
+    out = []
+    for i, ch in enumerate(chains(scene)):
+        P = _chain_points(scene, ch)
+        m = None if counts is None else max(1, int(counts[i]))
+        out.append((ch, redistribute_points(P, m, ch.closed)))
+    return rebuild(scene, out)
+
+
+def _orient(ax, ay, bx, by, cx, cy):
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+
+
+def _segments_intersect(p0, p1, q0, q1) -> np.ndarray:
+    """Row-wise: does segment p0-p1 meet segment q0-q1 (touching counts)?"""
+    o1 = _orient(p0[:, 0], p0[:, 1], p1[:, 0], p1[:, 1], q0[:, 0], q0[:, 1])
+    o2 = _orient(p0[:, 0], p0[:, 1], p1[:, 0], p1[:, 1], q1[:, 0], q1[:, 1])
+    o3 = _orient(q0[:, 0], q0[:, 1], q1[:, 0], q1[:, 1], p0[:, 0], p0[:, 1])
+    o4 = _orient(q0[:, 0], q0[:, 1], q1[:, 0], q1[:, 1], p1[:, 0], p1[:, 1])
+    proper = (np.sign(o1) * np.sign(o2) <= 0) & (np.sign(o3) * np.sign(o4) <= 0)
+    # all four zero: collinear; they meet only if their extents overlap
+    lo_p, hi_p = np.minimum(p0, p1), np.maximum(p0, p1)
+    lo_q, hi_q = np.minimum(q0, q1), np.maximum(q0, q1)
+    overlap = np.all((lo_p <= hi_q) & (lo_q <= hi_p), axis=1)
+    return proper & overlap
+
+
+def _candidate_pairs(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Pairs ``(i, j)``, ``i < j``, of boxes that may overlap: a multi-level grid hash.
+
+    Each box gets the grid level whose cell size is at least its size (so it touches at most
+    2 x 2 cells there) and is registered in the cells it touches at that level and every coarser
+    level that some box uses. Two boxes are paired when the larger one's native cells meet the
+    smaller one's registration at the larger one's level. Work and output grow about linearly
+    with the number of boxes for curves (few boxes per cell), whatever the spread of sizes.
+    """
+    n = len(lo)
+    origin = lo.min(axis=0)
+    extent = float(np.max(hi.max(axis=0) - origin)) or 1.0
+    size = np.max(hi - lo, axis=1)
+    # the finest cell: the smallest box, but at most 2^24 cells across the scene (keys fit)
+    base = max(float(size[size > 0].min()) if np.any(size > 0) else extent, extent * 2.0 ** -24)
+    level = np.maximum(0, np.ceil(np.log2(np.maximum(size, base) / base) - 1e-12)).astype(np.int64)
+    ids = np.arange(n)
+    keys_r, box_r, keys_n, box_n = [], [], [], []
+    offset = 0
+    for L in np.unique(level):
+        cell = base * 2.0 ** int(L)
+        ncell = int(np.floor(extent / cell)) + 3
+        sel = level <= L
+        b = ids[sel]
+        c0 = np.floor((lo[sel] - origin) / cell).astype(np.int64)
+        c1 = np.floor((hi[sel] - origin) / cell).astype(np.int64)
+        native = level[sel] == L
+        for dx in (0, 1):
+            for dy in (0, 1):
+                cx, cy = c0[:, 0] + dx, c0[:, 1] + dy
+                ok = (cx <= c1[:, 0]) & (cy <= c1[:, 1])
+                key = offset + cx[ok] * ncell + cy[ok]
+                keys_r.append(key)
+                box_r.append(b[ok])
+                nat = native[ok]
+                keys_n.append(key[nat])
+                box_n.append(b[ok][nat])
+        offset += ncell * ncell
+    rk, rb = np.concatenate(keys_r), np.concatenate(box_r)
+    nk, nb = np.concatenate(keys_n), np.concatenate(box_n)
+    order = np.argsort(rk, kind="stable")
+    rk, rb = rk[order], rb[order]
+    start = np.searchsorted(rk, nk, side="left")
+    stop = np.searchsorted(rk, nk, side="right")
+    counts = stop - start
+    total = int(counts.sum())
+    if total == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    first = np.repeat(nb, counts)
+    offs = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
+    second = rb[np.repeat(start, counts) + offs]
+    i, j = np.minimum(first, second), np.maximum(first, second)
+    keep = i != j
+    code = np.unique(i[keep] * np.int64(n) + j[keep])   # n^2 < 2^63 for any mesh in memory
+    return np.stack([code // n, code % n], axis=1)
+
+
+def crossing_pairs(coords, edges) -> np.ndarray:
+    """Pairs ``(i, j)`` of non-adjacent edges (no shared vertex) that intersect or touch."""
+    X = np.asarray(coords, dtype=np.float64)
+    E = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    if len(E) < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    p0, p1 = X[E[:, 0]], X[E[:, 1]]
+    lo, hi = np.minimum(p0, p1), np.maximum(p0, p1)
+    pairs = _candidate_pairs(lo, hi)
+    if len(pairs) == 0:
+        return pairs
+    a, b = E[pairs[:, 0]], E[pairs[:, 1]]
+    adjacent = ((a[:, 0] == b[:, 0]) | (a[:, 0] == b[:, 1]) | (a[:, 1] == b[:, 0])
+                | (a[:, 1] == b[:, 1]))
+    pairs = pairs[~adjacent]
+    if len(pairs) == 0:
+        return pairs
+    i, j = pairs[:, 0], pairs[:, 1]
+    boxes = np.all((lo[i] <= hi[j]) & (lo[j] <= hi[i]), axis=1)
+    pairs = pairs[boxes]
+    i, j = pairs[:, 0], pairs[:, 1]
+    hit = _segments_intersect(p0[i], p1[i], p0[j], p1[j])
+    return pairs[hit]
+
+
+def edges_cross(coords, edges) -> bool:
+    """Do any two non-adjacent edges intersect (or touch)? Vectorised, about linear in the
+    number of edges (a multi-level grid hash, so tiny and large edges mix cheaply)."""
+    return len(crossing_pairs(coords, edges)) > 0

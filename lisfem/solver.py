@@ -145,7 +145,19 @@ def _min_norm_step(lin, cvec):
     return -(A.T @ y)
 
 
+_TANGLE_CACHE: list = [None, False]   # [coordinates array of the last checked start, tangled?]
+
+
 def _valid_step(prob: Problem, old: np.ndarray, new: np.ndarray, old_len: np.ndarray) -> bool:
+    """Is the trial position acceptable? The line search halves the step until it is.
+
+    Rejected: non-finite coordinates; an edge shrinking to under 1/100 of its length; an
+    axisymmetric vertex at a negative radius; and a step that makes two non-adjacent edges
+    cross or touch (``lisfem.mesh.edges_cross``, about linear in the number of edges). The
+    crossing check is skipped when the start of the step is already tangled (a crude initial
+    guess), so such a mesh can still untangle; whether the start is tangled is computed once
+    per Newton iteration (the solver passes the same ``old`` array for every trial).
+    """
     if not np.all(np.isfinite(new)):
         return False
     e = prob.scene.edges
@@ -156,6 +168,12 @@ def _valid_step(prob: Problem, old: np.ndarray, new: np.ndarray, old_len: np.nda
         scale = float(np.max(np.abs(old))) or 1.0
         if np.any(new[prob.free, 0] < -1e-12 * scale):
             return False
+    from lisfem.mesh import edges_cross
+
+    if _TANGLE_CACHE[0] is not old:
+        _TANGLE_CACHE[0], _TANGLE_CACHE[1] = old, edges_cross(old, e)
+    if not _TANGLE_CACHE[1] and edges_cross(new, e):
+        return False
     return True
 
 
