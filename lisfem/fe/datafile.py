@@ -28,6 +28,14 @@ lisfem extensions (not Surface Evolver keywords)
     Names the interface an edge belongs to (``Scene.interface_names``/``edge_interface``).
 ``LANDMARK name`` (vertex attribute)
     Names a vertex (``Scene.landmarks``), e.g. ``landmark triple``.
+``NAME name`` (body attribute)
+    Names a body (default ``body1``, ``body2``, ... by SE number), e.g. ``name droplet``;
+    ``FeModel.body_ids`` maps SE numbers to these names.
+LIS angle parameters (a naming convention)
+    PARAMETERs named ``theta_o``, ``theta_w``, ``theta_g``, ``theta_ow_cb``, ``theta_og_cb``
+    are taken as the LIS droplet's Neumann and Cassie-Baxter angles in **degrees** and copied
+    into ``scene.metadata`` in **radians** (the Python API's unit), so
+    :func:`lisfem.measure.measure_lis` can evaluate the paper's predictions (Eq. 13).
 
 Conventions, determined by running Surface Evolver 2.70 on small files (tests/fe_files)
 -------------------------------------------------------------------------------------
@@ -660,6 +668,15 @@ class _Reader:
                 elif w == "pressure":
                     raise self.err("bodies with a prescribed PRESSURE are not supported yet: "
                                    "expected VOLUME", k)
+                elif w == "name":
+                    nt = s.peek()
+                    if nt.kind != "ident":
+                        raise self.expected("a body name", nt)
+                    s.next()
+                    if any(o.get("name") == nt.value for o in self.bodies):
+                        raise self.err(f"duplicate body name {nt.value!r}: expected a new "
+                                       f"name", nt)
+                    b["name"] = nt.value
                 elif w in self.attributes["body"]:
                     self.attr_values("body", w)
                 else:
@@ -735,7 +752,7 @@ class _Reader:
         bodies = []
         body_names = {}
         for b in self.bodies:
-            name = f"body{b['id']}"
+            name = b.get("name") or f"body{b['id']}"
             body_names[b["id"]] = name
             edges_b, signs_b = [], []
             for fi, fs in b["faces"]:
@@ -777,6 +794,9 @@ class _Reader:
         landmarks = {v["landmark"]: i for i, v in enumerate(self.vertices) if "landmark" in v}
         has_density = any(b["density"] for b in self.bodies)
         meta = dict(self.metadata)
+        for k in LIS_ANGLE_PARAMETERS:
+            if k in self.env:
+                meta[k] = math.radians(self.env[k])
         meta.update(
             source=self.path,
             edge_fixed=tuple(bool(e["fixed"]) for e in self.edges),
@@ -823,6 +843,7 @@ def _one(x, y):
     return x * 0 + 1.0
 
 
+LIS_ANGLE_PARAMETERS = ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")
 _SECTION_WORDS = frozenset({"vertices", "edges", "faces", "facets", "bodies", "read"})
 _VERTEX_WORDS = frozenset({"fixed", "constraint", "constraints", "bare", "landmark", "boundary"})
 
