@@ -165,14 +165,14 @@ class LevelsResult:
         return bool(self.solution.success)
 
 
-def _schedule(scene: Scene, coarse: int) -> list:
-    return level_counts(chain_edge_counts(scene), coarse)
+def _schedule(scene: Scene, coarse: int, counts=None) -> list:
+    return level_counts(chain_edge_counts(scene) if counts is None else list(counts), coarse)
 
 
-def _one_pass(scene, coarse, pressures, newton_kw, check_stability):
+def _one_pass(scene, coarse, pressures, newton_kw, check_stability, counts=None):
     from lisfem import solver
 
-    schedule = _schedule(scene, coarse)
+    schedule = _schedule(scene, coarse, counts)
     current = scene if len(schedule) == 1 else resample(scene, schedule[0])
     sols = []
     press = pressures
@@ -204,7 +204,7 @@ def _combine(sols):
 
 
 def solve_levels(scene: Scene, *, coarse: int = _DEFAULT_COARSE, pressures: Mapping | None = None,
-                 retry: bool = True, tol: float = 1e-10, vol_rtol: float = 1e-12,
+                 retry: bool = True, counts=None, tol: float = 1e-10, vol_rtol: float = 1e-12,
                  max_iter: int = 50, check_stability: bool = True) -> LevelsResult:
     """Coarse-to-fine solve that keeps every level (the schedule of :func:`lisfem.minimize`).
 
@@ -214,16 +214,18 @@ def solve_levels(scene: Scene, *, coarse: int = _DEFAULT_COARSE, pressures: Mapp
     ``scene`` with a doubled coarse level (up to the scene's resolution: a direct solve): a
     too-coarse first level can misrepresent a near-spreading oil (theta_w near 180 deg, a weak
     oil-gas tension) and lead Newton astray, where 16 or 32 edges converge at once.
+    ``counts``: the final edges per chain (default: the scene's own), so a coarse scene can be
+    refined up to a finer target.
     """
     t0 = time.perf_counter()
-    top = max(chain_edge_counts(scene))
+    top = max(chain_edge_counts(scene) if counts is None else counts)
     c = max(1, int(coarse))
     attempts = []
     kw = dict(tol=tol, vol_rtol=vol_rtol, max_iter=max_iter)
     while True:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            sols = _one_pass(scene, c, pressures, kw, check_stability)
+            sols = _one_pass(scene, c, pressures, kw, check_stability, counts)
         ok = sols[-1].success
         attempts.append(dict(coarse=c, success=ok, message=sols[-1].message, levels=len(sols)))
         if ok or not retry or c >= top:
@@ -318,7 +320,7 @@ def estimate_levels(level_measures: Sequence[Mapping], edges: Sequence[int], *, 
 
 def solve_with_error(scene: Scene, *, coarse: int = _DEFAULT_COARSE, levels: int = 3,
                      order: float | None = 2.0, measure: Callable | None | str = "auto",
-                     pressures: Mapping | None = None, retry: bool = True,
+                     pressures: Mapping | None = None, retry: bool = True, counts=None,
                      **solver_kw) -> ErrorEstimate:
     """Solve coarse to fine and return the measured quantities with Richardson error estimates.
 
@@ -333,7 +335,8 @@ def solve_with_error(scene: Scene, *, coarse: int = _DEFAULT_COARSE, levels: int
         raise ValueError("levels must be at least 2")
     if measure == "auto":
         measure = _default_measure(scene)
-    res = solve_levels(scene, coarse=coarse, pressures=pressures, retry=retry, **solver_kw)
+    res = solve_levels(scene, coarse=coarse, pressures=pressures, retry=retry, counts=counts,
+                       **solver_kw)
     good = [s for s in res.level_solutions if s.success]
     lm = tuple(_measure_dict(s, measure) for s in good[-levels:])
     ed = tuple(max(chain_edge_counts(s.scene)) for s in good[-levels:])

@@ -1,0 +1,183 @@
+"""Continuation sweeps, CSV resume, and Richardson error estimates checked against exact 2D."""
+
+import math
+
+import numpy as np
+import pytest
+
+from lisfem import reference, scenes
+from lisfem.extrapolate import richardson, solve_levels, solve_with_error
+from lisfem.sweep import continue_from, read_csv, sweep
+
+d = np.radians
+ANGLES = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
+              theta_og_cb=d(15))
+FIXED = dict(ANGLES, droplet_volume=1.0, resolution=32)
+
+
+def exact(oil, **angles):
+    a = dict(ANGLES, **angles)
+    return reference.lis_2d_exact(**a, droplet_area=1.0, oil_area=oil)
+
+
+# --- Richardson on synthetic sequences ---------------------------------------------------------
+
+def test_richardson_recovers_a_second_order_sequence():
+    h = np.array([1.0, 0.5, 0.25])
+    v = 3.0 + 0.7 * h ** 2 + 0.05 * h ** 3
+    r = richardson(v, 2, order=2)
+    assert r.asymptotic and abs(r.order - 2) < 0.2
+    assert abs(r.extrapolated - 3.0) < abs(v[-1] - 3.0) / 20
+    assert r.error >= abs(v[-1] - 3.0)
+    assert r.extrapolated_error >= abs(r.extrapolated - 3.0)
+    r_obs = richardson(v, 2)            # observed order
+    assert abs(r_obs.order_used - r.order) < 1e-12
+
+
+def test_richardson_is_conservative_outside_the_asymptotic_range():
+    h = np.array([1.0, 0.5, 0.25])
+    v = 1.0 + 0.5 * h ** 2 - 2.0 * h ** 4        # differences change character
+    r = richardson(v, 2, order=2)
+    assert r.error >= abs(v[-1] - 1.0)
+    with pytest.raises(ValueError, match="at least two"):
+        richardson([1.0])
+    with pytest.raises(ValueError, match="observed order needs three"):
+        richardson([1.0, 1.1])
+    with pytest.raises(ValueError, match="ratios"):
+        richardson([1.0, 1.1, 1.2], 1.0)
+
+
+# --- estimates against the exact 2D equilibrium (and Eq. 13) -----------------------------------
+
+@pytest.mark.parametrize("oil", [1e-4, 0.01])
+def test_error_estimates_bound_the_true_error(oil):
+    ref = exact(oil)
+    s = scenes.lis_droplet(**ANGLES, droplet_volume=1.0, oil_volume=oil, resolution=64)
+    est = solve_with_error(s)
+    assert est.success and est.edges == (16, 32, 64)
+    m = est.measures
+    # Eq. 13 (alpha = 1) is exact in 2D: at the exact ratio it gives the exact angle
+    eq13 = math.acos(float(__import__("lisfem").analytic.cos_theta_app(
+        ref.pressure_ratio, *ANGLES.values(), 1.0)))
+    assert abs(eq13 - ref.theta_app) < 1e-10
+    for name, true in (("theta_app", ref.theta_app), ("pressure_droplet", ref.dP_wg),
+                       ("pressure_oil", ref.dP_og), ("energy", ref.energy),
+                       ("pressure_ratio", ref.pressure_ratio)):
+        r = est.estimates[name]
+        err = abs(m[name] - true)
+        assert r.error >= err, (name, r.error, err)
+        assert r.error <= 20 * err + 1e-12, (name, r.error, err)     # and not absurdly loose
+        assert abs(r.extrapolated - true) < 0.2 * err + 1e-13, name
+    # the extrapolated ratio and angle satisfy Eq. 13 better than the finest level does
+    fin = abs(m["theta_app"] - m["theta_app_eq13"])
+    ex_ratio = est.estimates["pressure_ratio"].extrapolated
+    ex13 = math.acos(float(__import__("lisfem").analytic.cos_theta_app(
+        ex_ratio, *ANGLES.values(), 1.0)))
+    assert abs(est.estimates["theta_app"].extrapolated - ex13) < 0.1 * fin
+
+
+# --- sweeps ------------------------------------------------------------------------------------
+
+def test_continue_from_takes_targets_and_tensions_by_name():
+    s1 = scenes.lis_droplet(**ANGLES, droplet_volume=1.0, oil_volume=0.001, resolution=8)
+    a2 = dict(ANGLES, theta_w=d(150), theta_g=d(170))
+    s2 = scenes.lis_droplet(**a2, droplet_volume=1.0, oil_volume=0.01, resolution=8)
+    w = continue_from(s1, s2)
+    assert np.array_equal(w.vertices, s1.vertices)
+    assert w.body("oil").target == 0.01 and w.body("droplet").target == 0.5
+    for name in ("wg", "ow", "og"):
+        assert np.all(w.tensions[w.interface_edges(name)] == s2.tensions[s2.interface_edges(name)][0])
+    assert w.metadata["theta_w"] == d(150)
+    assert w.point_terms[1].weights == s2.point_terms[1].weights
+    free = scenes.free_bubble(resolution=8)
+    assert continue_from(s1, free) is None
+
+
+def test_sweep_continuation_csv_resume_and_failures(tmp_path):
+    path = tmp_path / "sweep.csv"
+    values = [1e-4, 1e-3, 1e-2, 5.0, 0.1]       # 10x jumps, and one impossible ridge
+    res = sweep(scenes.lis_droplet, "oil_volume", values, fixed=FIXED, csv=path)
+    rows = res.rows
+    assert [r["oil_volume"] for r in rows] == values
+    assert [r["success"] for r in rows] == [True, True, True, False, True]
+    assert rows[0]["start"] == "builder"
+    assert all(r["start"] == "continuation" for r in rows[1:3])
+    assert rows[4]["start"] == "continuation"          # from the last good point (0.01)
+    assert "engulf" in rows[3]["message"]
+    assert rows[1]["nit_march"] > 0                     # the 10x jump was walked in steps
+    for r, v in zip(rows, values):
+        if not r["success"]:
+            continue
+        ref = exact(v)
+        assert abs(r["theta_app"] - ref.theta_app) <= r["theta_app_error"]
+        assert abs(r["theta_app_extrapolated"] - ref.theta_app) < abs(r["theta_app"] - ref.theta_app)
+        assert abs(r["pressure_ratio"] - ref.pressure_ratio) <= r["pressure_ratio_error"]
+        assert abs(r["theta_app_minus_eq13"]) < d(0.01)
+        assert len(r["nit_levels"].split(";")) == 3      # 8 -> 16 -> 32
+    # the file holds every row, readable and equal to the result
+    back = read_csv(path)
+    assert len(back) == len(values)
+    assert back[2]["theta_app"] == rows[2]["theta_app"]
+    assert back[3]["success"] is False and "engulf" in back[3]["message"]
+    # resume: an interrupted sweep (first two rows kept) recomputes only the missing values
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines[:3]) + "\n")
+    res2 = sweep(scenes.lis_droplet, "oil_volume", values, fixed=FIXED, csv=path)
+    assert [r["start"] for r in res2.rows][:2] == ["builder", "continuation"]  # loaded as is
+    assert res2.rows[0]["seconds"] == rows[0]["seconds"]       # not recomputed
+    assert res2.rows[2]["seconds"] != rows[2]["seconds"]       # recomputed
+    assert abs(res2.rows[2]["theta_app"] - rows[2]["theta_app"]) < 1e-9
+    assert len(read_csv(path)) == len(values)
+
+
+def test_sweep_over_a_non_volume_parameter():
+    def builder(theta_w, **kw):
+        return scenes.lis_droplet(theta_w=theta_w, theta_g=2 * np.pi - d(40) - theta_w, **kw)
+
+    fixed = dict(theta_o=d(40), theta_ow_cb=d(15), theta_og_cb=d(15), droplet_volume=1.0,
+                 oil_volume=0.002, resolution=32)
+    res = sweep(builder, "theta_w", [d(150), d(160), d(170)], fixed=fixed)
+    assert all(res.success)
+    # angles changed: the builder's guess (with the right angles) is the start, not continuation
+    assert [r["start"] for r in res.rows] == ["builder"] * 3
+    for r, tw in zip(res.rows, (150, 160, 170)):
+        ref = exact(0.002, theta_w=d(tw), theta_g=d(320 - tw))
+        assert abs(r["theta_app"] - ref.theta_app) <= r["theta_app_error"]
+
+
+def test_solve_levels_retries_a_failing_coarse_level(monkeypatch):
+    from lisfem import solver
+    from lisfem.mesh import chain_edge_counts
+
+    real = solver.newton
+    calls = []
+
+    def flaky(scene, **kw):       # a first level of at most 8 edges per chain "fails"
+        sol = real(scene, **kw)
+        calls.append(max(chain_edge_counts(scene)))
+        if calls[-1] <= 8:
+            from dataclasses import replace
+            return replace(sol, success=False, status=1, message="forced failure")
+        return sol
+
+    monkeypatch.setattr(solver, "newton", flaky)
+    s = scenes.lis_droplet(**ANGLES, droplet_volume=1.0, oil_volume=0.002, resolution=32)
+    res = solve_levels(s, coarse=8)
+    assert res.success and res.coarse == 16
+    assert [a["coarse"] for a in res.attempts] == [8, 16]
+    assert [lv["edges"][0] for lv in res.solution.levels] == [16, 32]
+    bad = solve_levels(s, coarse=8, retry=False)
+    assert not bad.success and "forced failure" in bad.solution.message
+
+
+def test_near_spreading_oil_converges_with_honest_error():
+    # theta_w = 178 deg: the oil-gas tension is 0.054 and the oil nearly spreads
+    a = dict(ANGLES, theta_w=d(178), theta_g=d(142))
+    s = scenes.lis_droplet(**a, droplet_volume=1.0, oil_volume=0.002, resolution=64)
+    est = solve_with_error(s)
+    assert est.success
+    ref = reference.lis_2d_exact(**a, droplet_area=1.0, oil_area=0.002)
+    r = est.estimates["theta_app"]
+    assert abs(r.value - ref.theta_app) <= r.error
+    assert abs(r.extrapolated - ref.theta_app) < 0.1 * abs(r.value - ref.theta_app)
+    assert abs(r.extrapolated - ref.theta_app) < d(0.01)
