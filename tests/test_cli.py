@@ -1,0 +1,146 @@
+"""The lisfem command line, called through main(argv)."""
+
+import csv
+import io
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from lisfem.cli import main
+
+HERE = os.path.dirname(__file__)
+ROOT = os.path.abspath(os.path.join(HERE, os.pardir))
+DATA = os.path.join(ROOT, "datafiles")
+FE = os.path.join(HERE, "fe_files")
+
+
+def _main(argv):
+    out = io.StringIO()
+    code = main(argv, out=out)
+    return code, out.getvalue()
+
+
+def test_check_ok_and_errors(tmp_path):
+    code, text = _main(["check", os.path.join(FE, "slidestr.fe")])
+    assert code == 0 and "ok" in text and "volume at load 0.626911249145721" in text
+    bad = tmp_path / "bad.fe"
+    bad.write_text("STRING\nSPACE_DIMENSION 2\nvertices\n1 0 0\n2 1 0\nedges\n1 1 3\n")
+    code, text = _main(["check", str(bad)])
+    assert code == 1
+    assert text.strip() == f"{bad}:7:5: vertex 3 is not defined: expected a vertex number " \
+                           f"from the VERTICES section"
+
+
+def test_check_does_not_import_jax():
+    code = ("import sys; from lisfem.cli import main; "
+            f"rc = main(['check', {os.path.join(FE, 'sessile2d.fe')!r}]); "
+            "assert rc == 0; assert 'jax' not in sys.modules, 'jax imported'")
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+
+
+def test_run_summary_and_exports(tmp_path):
+    js, vtu, png = tmp_path / "r.json", tmp_path / "r.vtu", tmp_path / "r.png"
+    code, text = _main(["run", os.path.join(DATA, "lis_droplet_axi.fe"), "--resolution", "16",
+                        "--json", str(js), "--vtk", str(vtu), "--plot", str(png)])
+    assert code == 0
+    for word in ("energy", "droplet", "oil", "theta_app", "Eq. 13", "pressure ratio"):
+        assert word in text
+    data = json.loads(js.read_text())
+    with open(os.path.join(DATA, "lis_droplet_axi.fe"), "rb") as fh:
+        import hashlib
+        assert data["input_sha256"] == hashlib.sha256(fh.read()).hexdigest()
+    from lisfem import __version__
+    assert data["lisfem_version"] == __version__
+    assert set(data["bodies"]) == {"droplet", "oil"}
+    assert data["bodies"]["oil"]["volume"] == pytest.approx(0.002, rel=1e-10)
+    assert data["bodies"]["droplet"]["pressure"] > 0 > data["bodies"]["oil"]["pressure"]
+    assert f"{data['energy']:.15g}" in text
+    assert data["lis"]["pressure_ratio"] == pytest.approx(
+        -data["bodies"]["droplet"]["pressure"] / data["bodies"]["oil"]["pressure"], rel=1e-14)
+    assert data["n_edges"] == 48
+    import meshio
+    m = meshio.read(vtu)
+    lines = m.cells_dict["line"]
+    quads = m.cells_dict["quad"]
+    assert len(lines) == 48 and len(quads) == 48 * 64
+    V = np.array(data["mesh"]["vertices"])
+    np.testing.assert_allclose(m.points[: len(V)][:, [0, 2]], V, atol=1e-14)
+    # every revolved point lies at its vertex's radius and height
+    P = m.points[len(V):].reshape(64, len(V), 3)
+    np.testing.assert_allclose(np.hypot(P[..., 0], P[..., 1]), np.broadcast_to(V[:, 0], (64, len(V))),
+                               atol=1e-14)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_run_string_vtk_and_se_commands(tmp_path):
+    vtu = tmp_path / "b.vtu"
+    code, text = _main(["run", os.path.join(FE, "bubble.fe"), "--commands",
+                        "gogo; hessian; v", "--vtk", str(vtu)])
+    assert code == 0
+    assert "pressure" in text.splitlines()[0]
+    import meshio
+    m = meshio.read(vtu)
+    assert len(m.cells_dict["line"]) == 32 and np.all(m.points[:, 2] == 0)
+    n = 32
+    assert f"{2 * np.sqrt(n * np.tan(np.pi / n)):.12f}"[:12] in text
+
+
+def test_run_set_parameter_and_errors(tmp_path):
+    js = tmp_path / "s.json"
+    code, _ = _main(["run", os.path.join(DATA, "sessile_drop_2d.fe"), "--set", "theta_young=90",
+                     "--resolution", "16", "-q", "--json", str(js)])
+    assert code == 0
+    data = json.loads(js.read_text())
+    R = np.sqrt(2 / np.pi)        # half disc of area 1 at 90 degrees
+    assert data["bodies"]["drop"]["pressure"] == pytest.approx(1 / R, rel=3e-3)
+    assert data["parameters"]["theta_young"] == 90
+    code, _ = _main(["run", os.path.join(DATA, "sessile_drop_2d.fe"), "--set", "nosuch=1"])
+    assert code == 1
+    code, _ = _main(["run", os.path.join(FE, "bubble.fe"), "--commands", "gogo; zoom"])
+    assert code == 1
+    assert _main(["run"])[0] == 2
+
+
+def test_sweep_writes_rows_and_resumes(tmp_path):
+    out = tmp_path / "sw.csv"
+    argv = ["sweep", os.path.join(DATA, "sessile_drop_2d.fe"), "--set",
+            "theta_young=60:120:3", "--resolution", "16", "--csv", str(out), "-q"]
+    assert _main(argv)[0] == 0
+    rows = list(csv.DictReader(open(out)))
+    assert [float(r["theta_young"]) for r in rows] == [60.0, 90.0, 120.0]
+    # each row equals a single run at that value
+    js = tmp_path / "one.json"
+    _main(["run", os.path.join(DATA, "sessile_drop_2d.fe"), "--set", "theta_young=120",
+           "--resolution", "16", "-q", "--json", str(js)])
+    one = json.loads(js.read_text())
+    assert float(rows[2]["drop_pressure"]) == pytest.approx(one["bodies"]["drop"]["pressure"],
+                                                            rel=1e-13)
+    # resume: extend the range; only the new value is solved and appended
+    argv[3] = "theta_young=60:150:4"
+    assert _main(argv)[0] == 0
+    rows = list(csv.DictReader(open(out)))
+    assert [float(r["theta_young"]) for r in rows] == [60.0, 90.0, 120.0, 150.0]
+
+
+def test_lis_subcommand_matches_builder(tmp_path):
+    js = tmp_path / "l.json"
+    code, text = _main(["lis", "--resolution", "16", "--oil-volume", "0.01", "--json", str(js)])
+    assert code == 0 and "theta_app" in text
+    data = json.loads(js.read_text())
+    from lisfem import scenes
+    from lisfem.engine import Engine
+    d = np.radians
+    sc = scenes.lis_droplet("string", theta_o=d(40), theta_w=d(160), theta_g=d(160),
+                            theta_ow_cb=d(15), theta_og_cb=d(15), droplet_volume=1,
+                            oil_volume=0.01, resolution=16)
+    sol = Engine(sc).solve()
+    assert data["energy"] == pytest.approx(sol.energy, rel=1e-12)
+    assert data["bodies"]["oil"]["pressure"] == pytest.approx(sol.pressures["oil"], rel=1e-9)
+    assert data["parameters"]["theta_o"] == 40
