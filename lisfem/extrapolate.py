@@ -203,6 +203,35 @@ def _combine(sols):
                    min_reduced_eigenvalue=min_eig, warnings=warn)
 
 
+def diagnose(scene: Scene) -> list:
+    """Conditions under which the scene can have no equilibrium, as readable texts (empty
+    when none is found). Checked: the Neumann triangle at every vertex where three edges of
+    different interfaces meet (strict triangle inequality of their tensions); for a 2D LIS
+    droplet scene with its angles in the metadata, the existence of the exact arc equilibrium
+    (:func:`lisfem.reference.lis_2d_exact`), which fails when the ridge would reach the axis.
+    """
+    out = []
+    deg = scene.vertex_degree()
+    for v in np.flatnonzero(deg == 3):
+        e = np.flatnonzero((scene.edges[:, 0] == v) | (scene.edges[:, 1] == v))
+        t = np.sort(np.abs(scene.tensions[e]))
+        if t[2] >= t[0] + t[1]:
+            out.append(f"the Neumann triangle cannot close at vertex {int(v)}: tension "
+                       f"{t[2]:.6g} >= {t[0]:.6g} + {t[1]:.6g} (the weakest two), so the "
+                       "strongest interface pulls the junction away (complete spreading)")
+    md = scene.metadata
+    keys = ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")
+    if (not out and scene.model == "string" and md.get("kind") == "lis_droplet"
+            and all(k in md for k in keys)):
+        from lisfem import reference
+        try:
+            drop, oil = scene.body("droplet").target, scene.body("oil").target
+            reference.lis_2d_exact(*(md[k] for k in keys), droplet_area=2 * drop, oil_area=oil)
+        except (ValueError, KeyError) as exc:
+            out.append(f"no 2D equilibrium exists for these volumes: {exc}")
+    return out
+
+
 def solve_levels(scene: Scene, *, coarse: int = _DEFAULT_COARSE, pressures: Mapping | None = None,
                  retry: bool = True, counts=None, tol: float = 1e-10, vol_rtol: float = 1e-12,
                  max_iter: int = 50, check_stability: bool = True) -> LevelsResult:
@@ -236,9 +265,14 @@ def solve_levels(scene: Scene, *, coarse: int = _DEFAULT_COARSE, pressures: Mapp
     for w in caught:   # re-raise the warnings of the pass that is returned
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     sol = _combine(sols)
-    if not ok and len(attempts) > 1:
-        tried = ", ".join(str(a["coarse"]) for a in attempts)
-        sol = replace(sol, message=f"{sol.message} (tried coarse levels {tried})")
+    if not ok:
+        msg = sol.message
+        if len(attempts) > 1:
+            msg += " (tried coarse levels " + ", ".join(str(a["coarse"]) for a in attempts) + ")"
+        why = diagnose(scene)
+        if why:
+            msg += "; " + "; ".join(why)
+        sol = replace(sol, message=msg)
     return LevelsResult(solution=sol, level_solutions=tuple(sols), coarse=c,
                         attempts=tuple(attempts), seconds=time.perf_counter() - t0)
 

@@ -322,19 +322,24 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
             continue
         eq13 = fresh.model == "string"
         start, label, nit_march = fresh, "builder", 0
+        counts = chain_edge_counts(fresh)
+        c_use = coarse
         if continuation and prev is not None:
             warm = continue_from(prev.scene, fresh)
             if warm is not None and continuation != "all" and not _targets_only(prev.scene, fresh):
                 warm = None    # another physical parameter changed: the builder's guess is better
             if warm is not None:
                 start, label = warm, "continuation"
+                # near the previous equilibrium the levels below those of the error estimate
+                # are not needed: coarsen to N / 2^(error_levels - 1) (at least ``coarse``)
+                c_use = max(coarse, max(counts) // 2 ** (error_levels - 1))
                 newton_kw = {k: v for k, v in solver_kw.items() if k != "check_stability"}
-                marched, nit_march = march_targets(warm, {b.name: b.target for b in prev.scene.bodies},
-                                        coarse=coarse, **newton_kw)
+                marched, nit_march = march_targets(
+                    warm, {b.name: b.target for b in prev.scene.bodies}, coarse=c_use,
+                    **newton_kw)
                 if marched is not None:
                     start = marched
-        counts = chain_edge_counts(fresh)
-        est = solve_with_error(start, coarse=coarse, levels=error_levels, measure=measure,
+        est = solve_with_error(start, coarse=c_use, levels=error_levels, measure=measure,
                                retry=retry, counts=counts, **solver_kw)
         if not est.success and label == "continuation":
             log.info("%s=%r: continuation failed (%s); from the builder's guess", parameter,

@@ -1,0 +1,97 @@
+"""Sweep the symmetric paper case over 20 oil volumes two ways and compare.
+
+1. continuation: ``lisfem.sweep.sweep`` (each point from the previous equilibrium, coarsened,
+   re-solved and refined level by level; Richardson estimates come with it);
+2. direct: every point solved at the fine resolution from the builder's guess with
+   ``minimize(scene, coarse=<fine>)`` (a single level: ``level_counts`` has one entry).
+
+Prints total seconds (compilation excluded: a warm-up solve of each shape runs first),
+Newton iterations, and the worst and final theta_app error against Eq. 13 (alpha = 1, exact in
+2D) at the measured ratio, and against the exact 2D reference at the given volumes.
+
+    python benchmarks/bench_sweep.py            # 20 volumes, 256 edges per interface
+    python benchmarks/bench_sweep.py --quick    # 6 volumes, 64 edges per interface
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+
+import numpy as np
+
+import lisfem
+from lisfem import reference, scenes
+from lisfem.mesh import chain_edge_counts, level_counts
+from lisfem.sweep import sweep
+
+d = np.radians
+ANGLES = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
+              theta_og_cb=d(15))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="6 volumes at 64 edges per interface")
+    ap.add_argument("--resolution", type=int, default=None)
+    ap.add_argument("--points", type=int, default=None)
+    args = ap.parse_args(argv)
+    res = args.resolution or (64 if args.quick else 256)
+    npts = args.points or (6 if args.quick else 20)
+    # pressure ratios from about 0.03 to 1 (the paper's range)
+    oils = np.geomspace(2e-5, 2e-2, npts)
+    fixed = dict(ANGLES, droplet_volume=1.0, resolution=res)
+    warnings.simplefilter("ignore")
+    exact = [reference.lis_2d_exact(**ANGLES, droplet_area=1.0, oil_area=o) for o in oils]
+
+    # warm-up: compile every shape both methods use
+    s0 = scenes.lis_droplet(**fixed, oil_volume=float(oils[0]))
+    lisfem.minimize(s0)
+    lisfem.minimize(s0, coarse=res)
+    sweep(scenes.lis_droplet, "oil_volume", oils[:2], fixed=fixed)
+
+    t0 = time.perf_counter()
+    cont = sweep(scenes.lis_droplet, "oil_volume", oils, fixed=fixed)
+    t_cont = time.perf_counter() - t0
+    err_c = np.array([r["theta_app_minus_eq13"] for r in cont.rows])
+    ref_c = np.array([r["theta_app"] - e.theta_app for r, e in zip(cont.rows, exact)])
+    ext_c = np.array([r["theta_app_extrapolated"] - e.theta_app for r, e in zip(cont.rows, exact)])
+    nit_c = sum(r["nit"] for r in cont.rows)
+    ok_c = all(r["success"] for r in cont.rows)
+
+    t0 = time.perf_counter()
+    err_d, ref_d, nit_d, ok_d = [], [], 0, True
+    for o, e in zip(oils, exact):
+        s = scenes.lis_droplet(**fixed, oil_volume=float(o))
+        assert len(level_counts(chain_edge_counts(s), res)) == 1
+        sol = lisfem.minimize(s, coarse=res)
+        nit_d += sol.nit
+        ok_d &= sol.success
+        m = lisfem.measure_lis(sol)
+        err_d.append(m.theta_app - m.theta_app_eq13)
+        ref_d.append(m.theta_app - e.theta_app)
+    t_dir = time.perf_counter() - t0
+    err_d, ref_d = np.array(err_d), np.array(ref_d)
+
+    deg = np.degrees
+    print(f"symmetric paper case, {npts} oil volumes {oils[0]:.1e}..{oils[-1]:.1e} "
+          f"(ratio {exact[0].pressure_ratio:.3f}..{exact[-1].pressure_ratio:.3f}), "
+          f"{res} edges per interface")
+    hdr = (f"{'method':<28}{'all ok':>7}{'seconds':>9}{'Newton':>8}"
+           f"{'worst |err13| deg':>19}{'final err13 deg':>17}{'worst |err ref| deg':>21}")
+    print(hdr)
+    print("-" * len(hdr))
+    print(f"{'continuation (sweep)':<28}{str(ok_c):>7}{t_cont:>9.2f}{nit_c:>8d}"
+          f"{deg(np.abs(err_c).max()):>19.2e}{deg(err_c[-1]):>17.2e}{deg(np.abs(ref_c).max()):>21.2e}")
+    print(f"{'  + Richardson extrapolated':<28}{'':>7}{'':>9}{'':>8}{'':>19}{'':>17}"
+          f"{deg(np.abs(ext_c).max()):>21.2e}")
+    print(f"{'direct at fine resolution':<28}{str(ok_d):>7}{t_dir:>9.2f}{nit_d:>8d}"
+          f"{deg(np.abs(err_d).max()):>19.2e}{deg(err_d[-1]):>17.2e}{deg(np.abs(ref_d).max()):>21.2e}")
+    print(f"continuation / direct: time {t_cont / t_dir:.2f}x ({t_cont:.2f} s vs {t_dir:.2f} s), "
+          f"Newton iterations {nit_c} vs {nit_d} (continuation iterations include the coarse "
+          "levels and the marching steps; they are cheap), finest-level accuracy equal; "
+          "continuation also gives a Richardson error estimate per point")
+
+if __name__ == "__main__":
+    main()

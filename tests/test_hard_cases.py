@@ -1,0 +1,182 @@
+"""Hard cases that must stay numerically stable, each checked against the exact 2D solution.
+
+The oracle is the exact 2D arc construction (``lisfem.reference.lis_2d_exact``, no Eq. 13) and
+Eq. 13 with alpha = 1, which is exact in 2D.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import lisfem
+from lisfem import analytic, reference, scenes
+from lisfem.extrapolate import solve_levels, solve_with_error
+from lisfem.mesh import edges_cross
+
+d = np.radians
+PAPER = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
+             theta_og_cb=d(15))
+
+
+def angles(**kw):
+    return dict(PAPER, **kw)
+
+
+def oil_for_ratio(ratio, **a):
+    return reference.lis_2d_from_ratio(ratio, **angles(**a)).oil_area
+
+
+def eq13(ratio, a):
+    keys = ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")
+    return math.acos(float(analytic.cos_theta_app(ratio, *(a[k] for k in keys), 1.0)))
+
+
+def check_mesh(sol, tol=1e-10):
+    """No crossing edges, every constrained vertex on its constraint, positive edge lengths."""
+    s = sol.scene
+    V = s.vertices
+    assert not edges_cross(V, s.edges)
+    L = np.linalg.norm(V[s.edges[:, 1]] - V[s.edges[:, 0]], axis=1)
+    assert np.all(L > 0)
+    size = float(np.ptp(V, axis=0).max())
+    for i, cs in enumerate(s.vertex_constraints):
+        for c in cs:
+            g = float(s.constraints[c].formula(*V[i]))
+            assert abs(g) <= tol * size, (i, s.constraints[c].name, g)
+
+
+def solve(res=64, oil=0.002, **a):
+    a = angles(**a)
+    s = scenes.lis_droplet(**a, droplet_volume=1.0, oil_volume=oil, resolution=res)
+    sol = lisfem.minimize(s)
+    assert sol.success, sol.message
+    check_mesh(sol)
+    return sol, lisfem.measure_lis(sol), reference.lis_2d_exact(**a, droplet_area=1.0,
+                                                               oil_area=oil)
+
+
+# --- vanishing ridges --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("ratio", [1e-3, 1e-2])
+def test_tiny_ridge(ratio):
+    oil = oil_for_ratio(ratio)
+    sol, m, ref = solve(oil=oil)
+    assert oil < 1e-6 or ratio > 1e-3          # at ratio 1e-3 the ridge holds 5e-8 of the area
+    assert abs(m.pressure_ratio - ratio) < 0.01 * ratio
+    assert abs(m.theta_app - m.theta_app_eq13) < d(0.01)
+    assert abs(m.theta_app - ref.theta_app) < d(0.01)
+    # the ridge is resolved as finely as the droplet: 64 edges on each interface
+    assert sol.levels[-1]["edges"] == [64, 64, 64]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ratio", [1e-3, 3e-4])
+def test_tiny_ridge_after_refinement(ratio):
+    sol, m, ref = solve(res=256, oil=oil_for_ratio(ratio))
+    assert abs(m.theta_app - ref.theta_app) < d(0.001)
+    assert abs(m.theta_app - m.theta_app_eq13) < d(0.001)
+
+
+# --- large ridges ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("ratio", [2.0, 10.0])
+def test_large_ridge(ratio):
+    sol, m, ref = solve(oil=oil_for_ratio(ratio))
+    assert abs(m.pressure_ratio - ratio) < 0.01 * ratio
+    assert abs(m.theta_app - m.theta_app_eq13) < d(0.01)
+    assert abs(m.theta_app - ref.theta_app) < d(0.01)
+
+
+# --- Neumann and CB angles near their limits ---------------------------------------------------
+
+@pytest.mark.parametrize("tw", [142.0, 178.0])
+def test_neumann_angles_near_their_limits(tw):
+    a = angles(theta_w=d(tw), theta_g=d(320 - tw))
+    s = scenes.lis_droplet(**a, droplet_volume=1.0, oil_volume=0.002, resolution=64)
+    est = solve_with_error(s)
+    assert est.success, est.solution.message
+    check_mesh(est.solution)
+    ref = reference.lis_2d_exact(**a, droplet_area=1.0, oil_area=0.002)
+    r = est.estimates["theta_app"]
+    assert abs(r.value - ref.theta_app) <= r.error
+    assert abs(r.extrapolated - ref.theta_app) < d(0.001)
+    assert abs(eq13(ref.pressure_ratio, a) - ref.theta_app) < 1e-9
+
+
+@pytest.mark.parametrize("cb", [(1.0, 1.0), (1.0, 89.0), (89.0, 1.0)])
+def test_cb_angles_near_zero_and_ninety(cb):
+    a = angles(theta_ow_cb=d(cb[0]), theta_og_cb=d(cb[1]))
+    s = scenes.lis_droplet(**a, droplet_volume=1.0, oil_volume=0.002, resolution=64)
+    est = solve_with_error(s)
+    assert est.success, est.solution.message
+    check_mesh(est.solution)
+    ref = reference.lis_2d_exact(**a, droplet_area=1.0, oil_area=0.002)
+    for name, true in (("theta_app", ref.theta_app), ("pressure_ratio", ref.pressure_ratio)):
+        r = est.estimates[name]
+        assert abs(r.value - true) <= r.error, name
+        assert abs(r.extrapolated - true) < 0.1 * abs(r.value - true) + 1e-12, name
+    assert abs(est.estimates["theta_app"].extrapolated - ref.theta_app) < d(0.001)
+
+
+# --- Surface Evolver's failures: lisfem's defaults, from the builder's guess -----------------
+
+@pytest.mark.parametrize("tw", [145.0, 150.0])
+def test_se_hessian_too_singular_cases(tw):
+    sol, m, ref = solve(theta_w=d(tw), theta_g=d(320 - tw))
+    assert abs(m.theta_app - ref.theta_app) < d(0.01)
+    assert abs(m.theta_app - m.theta_app_eq13) < d(0.01)
+    assert sol.nit <= 40
+
+
+def test_se_tangled_small_ridge_at_170():
+    a = dict(theta_w=d(170), theta_g=d(150))
+    sol, m, ref = solve(oil=oil_for_ratio(0.1, **a), **a)
+    assert abs(m.pressure_ratio - 0.1) < 1e-3
+    assert abs(m.theta_app - ref.theta_app) < d(0.01)
+    assert abs(m.theta_app - m.theta_app_eq13) < d(0.01)
+
+
+@pytest.mark.slow
+def test_se_small_ridge_after_two_refinements():
+    # SE needed the lubricant volume shrunk in steps after two refinements; lisfem refines a
+    # tiny ridge to 256 edges per interface directly
+    a = dict(theta_w=d(170), theta_g=d(150))
+    sol, m, ref = solve(res=256, oil=oil_for_ratio(0.02, **a), **a)
+    assert abs(m.theta_app - ref.theta_app) < d(0.001)
+
+
+# --- no equilibrium: clear errors, no NaN, no endless loop -------------------------------------
+
+def test_no_equilibrium_ridge_engulfs_the_droplet():
+    with pytest.raises(ValueError, match="engulf"):
+        scenes.lis_droplet(**PAPER, droplet_volume=1.0, oil_volume=5.0, resolution=16)
+    # bypassing the builder: a converged scene asked for a ridge that cannot exist
+    s = scenes.lis_droplet(**PAPER, droplet_volume=1.0, oil_volume=0.5, resolution=16)
+    good = lisfem.minimize(s)
+    res = solve_levels(good.scene.with_targets({"oil": 5.0}))
+    sol = res.solution
+    assert not sol.success
+    assert "no 2D equilibrium" in sol.message and "axis" in sol.message
+    assert np.all(np.isfinite(sol.x)) and math.isfinite(sol.energy)
+    assert sol.nit <= 50 * 2 * len(sol.levels) * len(res.attempts)
+
+
+def test_no_equilibrium_neumann_triangle_cannot_close():
+    with pytest.raises(ValueError, match="theta_w"):
+        scenes.lis_droplet(**angles(theta_w=d(200), theta_g=d(120)), droplet_volume=1.0,
+                           oil_volume=0.002, resolution=16)
+    with pytest.raises(ValueError, match="sum to 2 pi"):
+        scenes.lis_droplet(**angles(theta_w=d(150)), droplet_volume=1.0, oil_volume=0.002,
+                           resolution=16)
+    # tensions that violate the triangle inequality (the oil spreads over the droplet)
+    s = scenes.lis_droplet(**PAPER, droplet_volume=1.0, oil_volume=0.002, resolution=16)
+    t = s.tensions.copy()
+    t[s.interface_edges("ow")] = 0.3
+    t[s.interface_edges("og")] = 0.3
+    from dataclasses import replace
+    bad = replace(s, tensions=t)
+    res = solve_levels(bad)
+    assert not res.success
+    assert "Neumann triangle cannot close" in res.solution.message
+    assert np.all(np.isfinite(res.solution.x))
