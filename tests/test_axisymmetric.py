@@ -1,0 +1,283 @@
+"""The axisymmetric (3D) model: exact checks, convergence orders, and the LIS droplet against an
+independent Young-Laplace shooting solution (``lisfem.reference.lis_axisymmetric_reference``).
+
+Eq. 13 with alpha = 2 is only an approximation in 3D (DESIGN.md, "3D is not Eq. 13"): it is never
+an oracle here. The 3D solver is validated by convergence under refinement and against the exact
+reference; Eq. 13 is only compared, to document how far off the paper's approximation is.
+
+Resolutions: ``free_bubble`` and ``sessile_drop`` default to 64 edges on their generating curve;
+``lis_droplet`` to 128 edges per interface. The fast tier solves LIS droplets at 64 edges per
+interface and extrapolates from the solver's last three levels (16/32/64); the slow tier repeats
+at 128 (32/64/128).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+import pytest
+
+import lisfem
+from lisfem import analytic, reference, scenes
+from lisfem.extrapolate import solve_levels, solve_with_error
+from lisfem.measure import fit_circle
+
+D = np.radians
+SYM = (D(40), D(160), D(160), D(15), D(15))
+ASYM = (D(40), D(150), D(170), D(15), D(15))
+CASES = {"sym": SYM, "asym": ASYM}
+# oil volumes (droplet volume 1): exact pressure ratios sym 0.095 / 0.495 / 1.43,
+# asym 0.071 / 0.369 / 1.08
+OILS = (5e-4, 1e-2, 5e-2)
+
+
+def order_fit(ns, errs):
+    """Least-squares slope of -log|err| against log(n)."""
+    return -np.polyfit(np.log(ns), np.log(np.abs(errs)), 1)[0]
+
+
+def lis_scene(ang, oil, n):
+    to, tw, tg, cow, cog = ang
+    return scenes.lis_droplet("axisymmetric", theta_o=to, theta_w=tw, theta_g=tg,
+                              theta_ow_cb=cow, theta_og_cb=cog, droplet_volume=1.0,
+                              oil_volume=oil, resolution=n)
+
+
+@functools.lru_cache(maxsize=None)
+def lis_estimate(case, oil, n):
+    est = solve_with_error(lis_scene(CASES[case], oil, n), levels=3)
+    assert est.success, est.solution.message
+    return est
+
+
+@functools.lru_cache(maxsize=None)
+def lis_ref(case, oil):
+    return reference.lis_axisymmetric_reference(*CASES[case], 1.0, oil)
+
+
+# --- exact checks ----------------------------------------------------------------------------
+
+@functools.lru_cache(maxsize=None)
+def sphere(n):
+    sol = lisfem.minimize(scenes.free_bubble("axisymmetric", volume=1.0, resolution=n))
+    assert sol.success, sol.message
+    return sol
+
+
+def test_free_sphere_at_default_resolution():
+    """Free bubble of volume 1 (default 64 edges, pole to pole): a sphere, P = 2 gamma/R."""
+    sol = lisfem.minimize(scenes.free_bubble("axisymmetric", volume=1.0))
+    assert sol.success, sol.message
+    assert sol.scene.n_edges == 64
+    ex = reference.sphere_exact(1.0)
+    assert sol.volumes["bubble"] == pytest.approx(1.0, rel=1e-12)
+    assert sol.pressures["bubble"] == pytest.approx(ex.pressure, rel=1e-4)
+    assert sol.energy == pytest.approx(ex.energy, rel=1e-4)
+    # the vertices lie on a sphere only to second order: near the poles the discrete minimiser
+    # leaves longer edges (see the issue-5 report); the fitted radius is 1.1e-3 off at 64 edges
+    # and its centre 7e-4 R off the axis, both falling 4x per doubling
+    c, R = fit_circle(sol.x)
+    assert R == pytest.approx(ex.radius, rel=2e-3) and abs(c[0]) < 2e-3 * R
+
+
+def test_free_sphere_convergence_order():
+    ex = reference.sphere_exact(1.0)
+    ns = (16, 32, 64)
+    ep = [sphere(n).pressures["bubble"] / ex.pressure - 1 for n in ns]
+    ee = [sphere(n).energy / ex.energy - 1 for n in ns]
+    assert order_fit(ns, ep) >= 1.8
+    assert order_fit(ns, ee) >= 1.8
+    assert order_fit(ns, [fit_circle(sphere(n).x)[1] / ex.radius - 1 for n in ns]) >= 1.8
+    # the pressure is dE*/dV: on a sphere E = (36 pi)^(1/3) V^(2/3), so P = 2 E / (3 V) exactly,
+    # also for the discrete minimiser (scaling), whatever its discretisation error
+    for n in ns:
+        s = sphere(n)
+        assert 2 * s.energy == pytest.approx(3 * s.pressures["bubble"] * s.volumes["bubble"],
+                                             rel=1e-10)
+
+
+def cap_angle(sol):
+    """Young angle of the circle fitted to the generating curve (centre below the substrate for
+    theta < 90 deg): cos(theta) = -y_c / R."""
+    c, R = fit_circle(sol.x)
+    return float(np.arccos(-c[1] / R)), c, R
+
+
+def check_cap(sol, theta, rtol, angle=True):
+    ex = reference.cap_3d_exact(1.0, theta)
+    assert sol.volumes["drop"] == pytest.approx(1.0, rel=1e-12)
+    assert sol.pressures["drop"] == pytest.approx(ex.pressure, rel=rtol)
+    assert sol.energy == pytest.approx(ex.energy, rel=rtol)
+    contact = sol.x[sol.scene.landmarks["contact"], 0]
+    assert contact == pytest.approx(ex.contact_radius, rel=rtol)
+    if angle:
+        th, c, R = cap_angle(sol)
+        assert th == pytest.approx(theta, rel=rtol)
+        assert R == pytest.approx(ex.radius, rel=rtol)
+
+
+@functools.lru_cache(maxsize=None)
+def cap(theta_deg, n=None):
+    kw = {} if n is None else dict(resolution=n)
+    s = scenes.sessile_drop("axisymmetric", volume=1.0, theta_young=D(theta_deg), **kw)
+    return lisfem.minimize(s)
+
+
+def test_sessile_hemisphere_at_default_resolution():
+    """Young angle 90 deg: a hemisphere (the wetting term vanishes; axis and substrate remain)."""
+    sol = cap(90)
+    assert sol.success, sol.message
+    assert sol.scene.n_edges == 64
+    check_cap(sol, np.pi / 2, 1e-4, angle=False)
+
+
+_APEX = ("the discrete minimiser under-resolves the axis: the edge at the apex is 1.7x (64 "
+         "edges) to 5x (256) longer than the others and the apex vertex sits O(h^1.5) off the "
+         "sphere, so the circle fit of all vertices is 2.5e-4 off at 64 edges (5e-5 without "
+         "the two vertices next to the axis); see the issue-5 report")
+
+
+@pytest.mark.xfail(strict=True, reason=_APEX)
+def test_sessile_hemisphere_contact_angle_by_circle_fit_at_default_resolution():
+    sol = cap(90)
+    assert sol.success, sol.message
+    check_cap(sol, np.pi / 2, 1e-4)
+
+
+def test_sessile_hemisphere_convergence_order():
+    ex = reference.cap_3d_exact(1.0, np.pi / 2)
+    ns = (16, 32, 64)
+    sols = [cap(90, n) for n in ns]
+    assert all(s.success for s in sols)
+    assert order_fit(ns, [s.pressures["drop"] / ex.pressure - 1 for s in sols]) >= 1.8
+    assert order_fit(ns, [s.energy / ex.energy - 1 for s in sols]) >= 1.8
+    assert order_fit(ns, [cap_angle(s)[0] / (np.pi / 2) - 1 for s in sols]) >= 1.8
+
+
+_CAP_BUG = ("solver globalisation: minimize(sessile_drop('axisymmetric', theta_young != ~80-90 "
+            "deg)) stalls on its first level (the last edge collapses onto the contact vertex, "
+            "backtracking to steps ~1e-6); see the issue-5 report")
+
+
+@pytest.mark.xfail(strict=True, reason=_CAP_BUG)
+@pytest.mark.parametrize("theta_deg", [60, 120])
+def test_sessile_cap_young_angle_at_default_resolution(theta_deg):
+    """A sessile drop without lubricant is a spherical cap with the Young angle."""
+    sol = cap(theta_deg)
+    assert sol.success, sol.message
+    check_cap(sol, D(theta_deg), 1e-4)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=_CAP_BUG)
+@pytest.mark.parametrize("theta_deg", [60, 120])
+def test_sessile_cap_convergence_order(theta_deg):
+    th = D(theta_deg)
+    ex = reference.cap_3d_exact(1.0, th)
+    ns = (16, 32, 64, 128)
+    sols = [cap(theta_deg, n) for n in ns]
+    assert all(s.success for s in sols)
+    assert order_fit(ns, [s.pressures["drop"] / ex.pressure - 1 for s in sols]) >= 1.8
+    assert order_fit(ns, [cap_angle(s)[0] / th - 1 for s in sols]) >= 1.8
+
+
+# --- the LIS droplet against the exact Young-Laplace reference ---------------------------------
+
+def _lis_params():
+    out = []
+    for case in CASES:
+        for oil in OILS:
+            out.append(pytest.param(case, oil, 64, id=f"{case}-{oil:g}-64"))
+            out.append(pytest.param(case, oil, 128, id=f"{case}-{oil:g}-128",
+                                    marks=pytest.mark.slow))
+    return out
+
+
+@pytest.mark.parametrize("case, oil, n", _lis_params())
+def test_lis_theta_app_and_pressures_match_young_laplace_reference(case, oil, n):
+    est = lis_estimate(case, oil, n)
+    ref = lis_ref(case, oil)
+    th = est.estimates["theta_app"]
+    assert th.asymptotic          # observed order within 25% of 2
+    err_ext = math.degrees(abs(th.extrapolated - ref.theta_app))
+    err_fine = math.degrees(abs(th.value - ref.theta_app))
+    assert err_ext < 0.01                         # the issue's requirement
+    assert err_fine <= math.degrees(th.error)     # the finest level's error estimate is honest
+    # pressures: second order, 2e-4 relative at 64 edges per interface, 1e-5 extrapolated
+    for key, exact in (("pressure_droplet", ref.dP_wg), ("pressure_oil", ref.dP_og)):
+        e = est.estimates[key]
+        assert e.value == pytest.approx(exact, rel=2e-4)
+        assert e.extrapolated == pytest.approx(exact, rel=1e-5)
+    assert est.estimates["energy"].extrapolated == pytest.approx(ref.energy, rel=1e-5)
+    assert est.measures["pressure_ratio"] == pytest.approx(ref.pressure_ratio, rel=1e-3)
+    # triple line and ridge foot
+    for key in ("r", "h", "a", "b"):
+        assert est.estimates[key].extrapolated == pytest.approx(getattr(ref, key), rel=1e-4)
+
+
+def test_lis_converges_at_second_order():
+    """Observed order of theta_app, the pressures and the energy over 16/32/64."""
+    est = lis_estimate("sym", 1e-2, 64)
+    for key in ("theta_app", "pressure_droplet", "pressure_oil", "energy"):
+        assert est.estimates[key].order >= 1.8, key
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_theta_app_tends_to_vanishing_ridge_angle(case):
+    """As the ridge vanishes, theta_app -> theta_app^S (Eq. 2), monotonically, and the gap
+    closes like the ridge height (~ sqrt of the ring's volume)."""
+    ang = CASES[case]
+    ts = float(analytic.theta_app_vanishing(*ang))
+    oils = (1e-2, 1e-3, 1e-4, 1e-5)
+    gaps = []
+    for oil in oils:
+        # solve_levels: minimize's schedule, retried from a finer coarse level if the first
+        # fails (asym at 1e-4 and 1e-5: minimize stalls at 8 edges, 16 converges)
+        sol = solve_levels(lis_scene(ang, oil, 32)).solution
+        assert sol.success, sol.message
+        m = lisfem.measure_lis(sol)
+        assert m.theta_app_s == pytest.approx(ts, abs=1e-14)
+        gaps.append(ts - m.theta_app)
+    gaps = np.array(gaps)
+    assert np.all(gaps > 0)                       # the ridge lowers the angle
+    assert np.all(np.diff(gaps) < 0)              # and less so as it shrinks
+    slope = np.polyfit(np.log(oils), np.log(gaps), 1)[0]
+    assert 0.4 < slope < 0.6                      # gap ~ V_o^(1/2) -> 0
+
+
+def test_energy_identities():
+    """2E = 3 sum(dP V) (scaling) and the first law dE = dP_wg dV_w + dP_og dV_o, by central
+    differences of the converged energy against the target volumes."""
+    sol = lisfem.minimize(lis_scene(SYM, 1e-2, 32))
+    assert sol.success
+    P, V = sol.pressures, sol.volumes
+    assert 2 * sol.energy == pytest.approx(3 * (P["droplet"] * V["droplet"]
+                                                + P["oil"] * V["oil"]), rel=1e-10)
+    for body in ("droplet", "oil"):
+        h = 1e-4 * V[body]
+        e = []
+        for s in (+1, -1):
+            moved = sol.scene.with_targets({body: V[body] + s * h})
+            r = lisfem.newton(moved, pressures=P)
+            assert r.success, r.message
+            e.append(r.energy)
+        dE = (e[0] - e[1]) / (2 * h)
+        assert dE == pytest.approx(P[body], rel=1e-6), body
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_eq13_alpha2_is_off_by_more_than_the_solver_and_reference_disagree(case):
+    """At a pressure ratio ~0.4-0.5 lisfem (extrapolated) and the Young-Laplace reference agree
+    to ~1e-3 deg; Eq. 13 with alpha = 2 at the same ratio is off by tenths of a degree."""
+    est = lis_estimate(case, 1e-2, 64)
+    ref = lis_ref(case, 1e-2)
+    th = est.estimates["theta_app"]
+    mutual = abs(th.extrapolated - ref.theta_app) + th.extrapolated_error
+    eq13 = float(analytic.theta_app(ref.pressure_ratio, *CASES[case], 2.0))
+    assert abs(eq13 - ref.theta_app) > 50 * mutual
+    # the measured Eq. 13 field is Eq. 13 at the measured ratio
+    assert est.measures["theta_app_eq13"] == pytest.approx(
+        float(analytic.theta_app(est.measures["pressure_ratio"], *CASES[case], 2.0)), abs=1e-12)
