@@ -64,6 +64,19 @@ def _edge_kernels(model: str, with_gravity: bool):
 
 
 @lru_cache(maxsize=None)
+def _length_kernel():
+    """Edge length with its gradient and Hessian (for the solver's spacing constraints)."""
+    def length(q):
+        d = q[2:] - q[:2]
+        return jnp.sqrt(d[0] * d[0] + d[1] * d[1])
+
+    def full(q):
+        return length(q), jax.grad(length)(q), jax.hessian(length)(q)
+
+    return jax.jit(jax.vmap(full))
+
+
+@lru_cache(maxsize=None)
 def _point_kernels(func):
     def f(p):
         return func(p[0], p[1])
@@ -194,6 +207,14 @@ class Problem:
         out = [np.asarray(full(P[vid])[0])[:k] for full, vid, k in self._cons]
         cons = np.concatenate(out) if out else np.zeros(0)
         return energy, vols, cons
+
+    def edge_lengths(self, coords: np.ndarray):
+        """Edge lengths ``(E,)``, their gradients ``(E, 4)`` and Hessians ``(E, 4, 4)`` with
+        respect to ``(x0, y0, x1, y1)``, and the dof indices ``(E, 4)`` (-1 for fixed)."""
+        P = self._padded_coords(coords)
+        q = np.concatenate([P[self.e0], P[self.e1]], axis=1)
+        L, g, h = (np.asarray(a)[: self.scene.n_edges] for a in _length_kernel()(q))
+        return L, g, h, self._edge_dofs[: self.scene.n_edges]
 
     def linearize(self, coords: np.ndarray, nu_b: np.ndarray, nu_c: np.ndarray) -> Linearization:
         """Energy, volumes, constraints, their gradients, and the Lagrangian Hessian."""

@@ -445,7 +445,8 @@ class Engine:
             return
         from lisfem.solver import newton
         self._tell(f"g {n}: Newton on {self.scene.n_vertices} vertices")
-        sol = newton(self.scene, max_iter=int(n), pressures=self._seed(), check_stability=False)
+        sol = newton(self.scene, max_iter=int(n), pressures=self._seed(), check_stability=False,
+                     spacing=False)   # every coordinate free, as SE with hessian_normal off
         self._adopt(sol)
 
     def _seed(self):

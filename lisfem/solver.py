@@ -46,9 +46,9 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from lisfem.assembly import Problem
+from lisfem.assembly import Linearization, Problem
 from lisfem.kkt import BorderedKKT, SingularKKT
-from lisfem.mesh import chain_edge_counts, level_counts, refine, resample
+from lisfem.mesh import chain_edge_counts, edges_cross, level_counts, refine, resample
 from lisfem.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -125,38 +125,110 @@ def _scales(scene: Scene):
     return L, F or 1.0, vscale
 
 
-def _initial_multipliers(lin):
-    """Least-squares multipliers: minimise |grad E - A^T nu| with A = [J; C]."""
-    A = sp.vstack([sp.csr_matrix(lin.volume_jac), lin.cons_jac]).tocsr()
-    if A.shape[0] == 0:
-        return np.zeros(0), np.zeros(0)
-    nu = spla.lsqr(A.T, lin.grad, atol=1e-15, btol=1e-15, iter_lim=10 * A.shape[0] + 100)[0]
-    nb = lin.volume_jac.shape[0]
-    return nu[:nb], nu[nb:]
+def _projector(lin):
+    """Factorisation of ``[[I, A^T], [A, 0]]`` with ``A = [C; J]`` (None without constraints).
+
+    Gives least-squares multipliers and least-norm constraint corrections through the same
+    sparse bordered solve as the Newton step (linear cost; no dense ``A A^T``).
+    """
+    if lin.cons_jac.shape[0] + lin.volume_jac.shape[0] == 0:
+        return None
+    n = lin.grad.shape[0]
+    return BorderedKKT(sp.identity(n, format="csr"), lin.cons_jac, lin.volume_jac)
 
 
-def _min_norm_step(lin, cvec):
-    """The least-norm ``d`` with ``A d = -c`` (A: constraint rows, level sets then volumes)."""
-    A = sp.vstack([lin.cons_jac, sp.csr_matrix(lin.volume_jac)]).tocsr()
-    if A.shape[0] == 0:
-        return np.zeros(lin.grad.shape[0])
-    AAt = (A @ A.T).toarray() if A.shape[0] <= 2000 else (A @ A.T).tocsc()
-    y = np.linalg.lstsq(AAt, cvec, rcond=None)[0] if A.shape[0] <= 2000 else spla.spsolve(AAt, cvec)
-    return -(A.T @ y)
+def _initial_multipliers(lin, proj):
+    """Least-squares multipliers: minimise |grad E - A^T nu| (level sets, then volumes)."""
+    m, nb = lin.cons_jac.shape[0], lin.volume_jac.shape[0]
+    if proj is None:
+        return np.zeros(nb), np.zeros(m)
+    n = lin.grad.shape[0]
+    w = proj.solve(np.r_[lin.grad, np.zeros(m + nb)])[n:]
+    return w[m:], w[:m]
 
 
-_TANGLE_CACHE: list = [None, False]   # [coordinates array of the last checked start, tangled?]
+def _min_norm_step(lin, proj, cvec):
+    """The least-norm ``d`` with ``A d = -c`` (``cvec``: level sets then volumes)."""
+    n = lin.grad.shape[0]
+    if proj is None:
+        return np.zeros(n)
+    return proj.solve(np.r_[np.zeros(n), -cvec])[:n]
 
 
-def _valid_step(prob: Problem, old: np.ndarray, new: np.ndarray, old_len: np.ndarray) -> bool:
+class _Spacing:
+    """Edge-length ratio constraints along every chain: the solver's answer to sliding.
+
+    Sliding vertices along their curve is a null direction of the Hessian where a curve is
+    straight and a near-null one where it is curved (the softest eigenvalue falls as N^-3), and
+    far from equilibrium it can cluster vertices (next to the axis, in the axisymmetric model).
+    Each chain therefore keeps the ratios of consecutive edge lengths it has at the start of a
+    solve: one constraint ``L_a - rho L_b = 0`` per plain vertex, treated like a level set (its
+    own KKT row and multiplier, its curvature in the Hessian of the Lagrangian). After uniform
+    refinement the ratios are 1: every chain has equal edges. In the 2D string model with one
+    tension per chain the unconstrained discrete minimiser already has equal edges (its arcs
+    are regular polygons), so these constraints change nothing there but the conditioning; in
+    the axisymmetric model they select the equal-spacing discretisation, which is second-order
+    accurate like any other. Adaptive grading (unequal edges set by a mesh operation) is kept.
+    """
+
+    def __init__(self, prob: Problem, coords, enabled: bool = True):
+        from lisfem.mesh import chains
+
+        a, b = [], []
+        for ch in (chains(prob.scene) if enabled else ()):
+            if len(ch.edges) > 1 and prob.free[list(ch.vertices[1:-1] if not ch.closed
+                                                   else ch.vertices[1:])].any():
+                a.extend(ch.edges[:-1])
+                b.extend(ch.edges[1:])
+        self.a = np.array(a, dtype=np.int64)
+        self.b = np.array(b, dtype=np.int64)
+        self.k = len(a)
+        self.n = prob.n
+        self.prob = prob
+        e = prob.scene.edges
+        L = np.linalg.norm(coords[e[:, 1]] - coords[e[:, 0]], axis=1)
+        self.rho = L[self.a] / L[self.b] if self.k else np.zeros(0)
+
+    def values(self, coords):
+        e = self.prob.scene.edges
+        L = np.linalg.norm(coords[e[:, 1]] - coords[e[:, 0]], axis=1)
+        return L[self.a] - self.rho * L[self.b]
+
+    def augment(self, lin, coords, sigma):
+        """``lin`` with these constraints appended to the level-set rows (multipliers sigma)."""
+        if not self.k:
+            return lin
+        L, g, h, dofs = self.prob.edge_lengths(coords)
+        k, n = self.k, self.n
+        rows = np.r_[np.repeat(np.arange(k), 4), np.repeat(np.arange(k), 4)]
+        cols = np.r_[dofs[self.a].ravel(), dofs[self.b].ravel()]
+        vals = np.r_[g[self.a].ravel(), -(self.rho[:, None] * g[self.b]).ravel()]
+        ok = cols >= 0
+        jac = sp.csr_matrix((vals[ok], (rows[ok], cols[ok])), shape=(k, n))
+        w = np.zeros(len(L))            # Hessian of -sigma . (L_a - rho L_b): sum_e w_e H(L_e)
+        np.add.at(w, self.a, -sigma)
+        np.add.at(w, self.b, sigma * self.rho)
+        sel = np.flatnonzero(w)
+        d = dofs[sel]
+        hb = h[sel] * w[sel, None, None]
+        m2 = (d[:, :, None] >= 0) & (d[:, None, :] >= 0)
+        H = sp.csr_matrix((hb[m2], (np.broadcast_to(d[:, :, None], hb.shape)[m2],
+                                    np.broadcast_to(d[:, None, :], hb.shape)[m2])), shape=(n, n))
+        return Linearization(lin.energy, lin.grad, lin.volumes, lin.volume_jac,
+                             np.r_[lin.cons, L[self.a] - self.rho * L[self.b]],
+                             sp.vstack([lin.cons_jac, jac]).tocsr(), (lin.hess + H).tocsr())
+
+
+def _valid_step(prob: Problem, old: np.ndarray, new: np.ndarray, old_len: np.ndarray,
+                start_tangled: bool) -> bool:
     """Is the trial position acceptable? The line search halves the step until it is.
 
     Rejected: non-finite coordinates; an edge shrinking to under 1/100 of its length; an
     axisymmetric vertex at a negative radius; and a step that makes two non-adjacent edges
     cross or touch (``lisfem.mesh.edges_cross``, about linear in the number of edges). The
     crossing check is skipped when the start of the step is already tangled (a crude initial
-    guess), so such a mesh can still untangle; whether the start is tangled is computed once
-    per Newton iteration (the solver passes the same ``old`` array for every trial).
+    guess), so such a mesh can still untangle; ``start_tangled`` is computed once per Newton
+    iteration by the caller.
     """
     if not np.all(np.isfinite(new)):
         return False
@@ -168,16 +240,62 @@ def _valid_step(prob: Problem, old: np.ndarray, new: np.ndarray, old_len: np.nda
         scale = float(np.max(np.abs(old))) or 1.0
         if np.any(new[prob.free, 0] < -1e-12 * scale):
             return False
-    from lisfem.mesh import edges_cross
-
-    if _TANGLE_CACHE[0] is not old:
-        _TANGLE_CACHE[0], _TANGLE_CACHE[1] = old, edges_cross(old, e)
-    if not _TANGLE_CACHE[1] and edges_cross(new, e):
+    if not start_tangled and edges_cross(new, e):
         return False
     return True
 
 
-def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level, history):
+def _line_search(prob, spacing, X, d, base, C, old_len, lin, proj, rho, cvec, cscale, phi0,
+                 dphi, local):
+    """Backtracking on the l1 merit ``E + rho . |c|``; returns ``(alpha, X_new)`` or
+    ``(0, None)``.
+
+    The full step is tried first, then the full step plus a second-order correction (the
+    least-norm move back onto the linearised constraints, evaluated at the trial point), which
+    avoids the Maratos effect (a good Newton step rejected because the constraints' curvature
+    raises the merit), then halved steps.
+    """
+    targets = prob.targets
+    start_tangled = edges_cross(C, prob.scene.edges)
+
+    def merit(Xt):
+        Ct = prob.unpack(Xt, base)
+        if not _valid_step(prob, C, Ct, old_len, start_tangled):
+            return None, None
+        e_t, v_t, c_t = prob.values(Ct)
+        cv_t = np.r_[c_t, spacing.values(Ct), v_t - targets]
+        return e_t + rho @ np.abs(cv_t), cv_t
+
+    def acceptable(phi, cv_t, alpha):
+        if phi is None or not np.isfinite(phi):
+            return False
+        armijo = phi <= phi0 + 1e-4 * alpha * dphi
+        flat = abs(phi - phi0) <= 1e-14 * max(1.0, abs(phi0))
+        # near the solution accept a full step whose merit rises only at second order while
+        # the constraints improve, never a wild one
+        maratos = (local and phi - phi0 <= 1e-8 * max(1.0, abs(phi0))
+                   and np.all(np.abs(cv_t) <= 10 * np.abs(cvec) + 1e-13 * cscale))
+        return armijo or flat or maratos
+
+    phi, cv_t = merit(X + d)
+    if acceptable(phi, cv_t, 1.0):
+        return 1.0, X + d
+    if cv_t is not None and len(cv_t):
+        X_soc = X + d + _min_norm_step(lin, proj, cv_t)
+        phi_s, cv_s = merit(X_soc)
+        if acceptable(phi_s, cv_s, 1.0):
+            return 1.0, X_soc
+    alpha = 0.5
+    while alpha > 1e-10:
+        phi, cv_t = merit(X + alpha * d)
+        if acceptable(phi, cv_t, alpha):
+            return alpha, X + alpha * d
+        alpha *= 0.5
+    return 0.0, None
+
+
+def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level, history,
+            spacing=True):
     scene = prob.scene
     L, F, vscale = _scales(scene)
     n, m = prob.n, prob.m
@@ -192,16 +310,19 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
     lin = None
     res = verr = np.inf
     it = 0
-    need_multipliers = nu_b is None or nu_c is None or len(nu_c) != m
+    spacing = _Spacing(prob, base, enabled=spacing)
+    m_all = m + spacing.k          # level-set rows, then spacing rows
+    need_multipliers = nu_b is None or nu_c is None or len(nu_c) != m_all
     for it in range(max_iter + 1):
         C = prob.unpack(X, base)
         if need_multipliers:
-            lin0 = prob.linearize(C, np.zeros(len(targets)), np.zeros(m))
-            nb0, nc0 = _initial_multipliers(lin0)
+            lin0 = spacing.augment(prob.linearize(C, np.zeros(len(targets)), np.zeros(m)), C,
+                                   np.zeros(spacing.k))
+            nb0, nc0 = _initial_multipliers(lin0, _projector(lin0))
             nu_b = nb0 if nu_b is None or len(nu_b) != len(targets) else nu_b
             nu_c = nc0
             need_multipliers = False
-        lin = prob.linearize(C, nu_b, nu_c)
+        lin = spacing.augment(prob.linearize(C, nu_b, nu_c[:m]), C, nu_c[m:])
         vals = [lin.energy, lin.grad, lin.volumes, lin.cons, lin.hess.data]
         if not all(np.all(np.isfinite(v)) for v in vals):
             status = NON_FINITE
@@ -210,7 +331,7 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
         res = float(np.max(np.abs(r)) / F) if n else 0.0
         cvol = lin.volumes - targets
         verr = float(np.max(np.abs(cvol) / vscale)) if len(cvol) else 0.0
-        cerr = float(np.max(np.abs(lin.cons)) / L) if m else 0.0
+        cerr = float(np.max(np.abs(lin.cons)) / L) if m_all else 0.0
         history.append(dict(level=level, iteration=it, energy=lin.energy, residual=res,
                             volume_error=verr, constraint_error=cerr, shift=shift))
         log.debug("level %d it %d E=%.15g res=%.3e verr=%.3e", level, it, lin.energy, res, verr)
@@ -220,10 +341,18 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
         if it == max_iter:
             break
         cvec = np.r_[lin.cons, cvol]
-        cscale = np.r_[np.full(m, L), vscale]
+        cscale = np.r_[np.full(m_all, L), vscale]
         local = res < 1e-5 and verr < 1e-6 and cerr < 1e-6
         rhs = np.r_[-lin.grad, -lin.cons, -cvol]
-        normal_step = _min_norm_step(lin, cvec)
+        proj = _projector(lin)
+        normal_step = _min_norm_step(lin, proj, cvec)
+        if res <= tol:
+            # stationary already: only the constraints are off. Restore them with the least-norm
+            # correction, which (unlike a Newton step) is blind to exact null modes such as the
+            # rotation of a free bubble
+            history[-1]["step"] = "restore"
+            X = X + normal_step
+            continue
         step = None
         for attempt in range(12):
             try:
@@ -237,8 +366,8 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
             big = np.max(np.abs(d)) > 0.5 * L if n else False
             descent = lin.grad @ d
             nu_all = np.r_[nu_c, nu_b]
-            nn = np.r_[nu_new[:m], nu_new[m:]]
-            rho_try = np.maximum(rho if rho is not None else 0, 1.5 * np.maximum(np.abs(nn), np.abs(nu_all)) + 1e-12 * F)
+            rho_try = np.maximum(rho if rho is not None else 0,
+                                 1.5 * np.maximum(np.abs(nu_new), np.abs(nu_all)) + 1e-12 * F)
             dphi = descent - rho_try @ np.abs(cvec)
             ok = np.all(np.isfinite(z)) and not big
             if ok and not local:
@@ -257,24 +386,9 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
         d, nu_new, dphi, rho = step
         old_len = np.linalg.norm(C[edges[:, 1]] - C[edges[:, 0]], axis=1)
         phi0 = lin.energy + rho @ np.abs(cvec)
-        alpha = 1.0
-        accepted = False
-        while alpha > 1e-10:
-            Ct = prob.unpack(X + alpha * d, base)
-            if _valid_step(prob, C, Ct, old_len):
-                e_t, v_t, c_t = prob.values(Ct)
-                cv_t = np.r_[c_t, v_t - targets]
-                phi = e_t + rho @ np.abs(cv_t)
-                armijo = phi <= phi0 + 1e-4 * alpha * dphi
-                flat = abs(phi - phi0) <= 1e-14 * max(1.0, abs(phi0))
-                # near the solution accept a full step whose merit rises only at second order
-                # while the constraints improve (the Maratos effect), never a wild one
-                maratos = (local and phi - phi0 <= 1e-8 * max(1.0, abs(phi0))
-                           and np.all(np.abs(cv_t) <= 10 * np.abs(cvec) + 1e-13 * cscale))
-                if np.isfinite(phi) and (armijo or flat or maratos):
-                    accepted = True
-                    break
-            alpha *= 0.5
+        alpha, X_new = _line_search(prob, spacing, X, d, base, C, old_len, lin, proj, rho,
+                                    cvec, cscale, phi0, dphi, local)
+        accepted = X_new is not None
         if not accepted:
             if shift < 1e6:  # try again with a larger shift before giving up
                 shift = max(1e-8 if local else 1e-6, 100 * shift)
@@ -282,9 +396,9 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
             status = LINE_SEARCH
             break
         history[-1]["step"] = alpha
-        X = X + alpha * d
-        nu_c = nu_c + alpha * (nu_new[:m] - nu_c)
-        nu_b = nu_b + alpha * (nu_new[m:] - nu_b)
+        X = X_new
+        nu_c = nu_c + alpha * (nu_new[:m_all] - nu_c)
+        nu_b = nu_b + alpha * (nu_new[m_all:] - nu_b)
         shift = 0.0 if shift < 1e-12 else shift / 10
     C = prob.unpack(X, base)
     return dict(coords=C, nu_b=nu_b, nu_c=nu_c, status=status, nit=it, lin=lin, kkt=kkt,
@@ -348,17 +462,19 @@ def _finish(prob, out, history, levels, check_stability, throw, stability_lin=No
 
 def newton(scene: Scene, *, tol: float = 1e-10, vol_rtol: float = 1e-12, max_iter: int = 50,
            pressures: Mapping | None = None, check_stability: bool = True,
-           throw: bool = False) -> Solution:
+           throw: bool = False, spacing: bool = True) -> Solution:
     """Newton/KKT iterations on the scene's mesh as given (no refinement).
 
     ``pressures`` seeds the volume multipliers (body name -> value); otherwise they start from a
     least-squares fit. ``max_iter=1`` is one Newton step (Surface Evolver's ``hessian``).
+    ``spacing=False`` drops the edge-ratio constraints (see ``_Spacing``): every coordinate is
+    then free, which is the discrete problem Surface Evolver solves with ``hessian_normal off``.
     """
     prob = Problem(scene)
     nu_b = None if pressures is None else np.array([pressures[b] for b in prob.body_names])
     history: list = []
     out = _newton(prob, np.asarray(scene.vertices), nu_b, None, tol=tol, vol_rtol=vol_rtol,
-                  max_iter=max_iter, level=0, history=history)
+                  max_iter=max_iter, level=0, history=history, spacing=spacing)
     levels = [dict(edges=chain_edge_counts(scene), vertices=scene.n_vertices, nit=out["nit"],
                    residual=out["residual"])]
     return _finish(prob, out, history, levels, check_stability, throw)
@@ -366,14 +482,16 @@ def newton(scene: Scene, *, tol: float = 1e-10, vol_rtol: float = 1e-12, max_ite
 
 def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, tol: float = 1e-10,
              vol_rtol: float = 1e-12, max_iter: int = 50, check_stability: bool = True,
-             throw: bool = False) -> Solution:
+             throw: bool = False, spacing: bool = True) -> Solution:
     """Minimise the scene's energy at its target volumes, coarse to fine (the default).
 
     The scene's own mesh sets the final resolution: every chain is first resampled to at most
     ``coarse`` edges (halving), solved, then refined level by level back to its own edge count,
     each level starting from the previous equilibrium and pressures. ``refine_levels=False``
     solves on the given mesh only. Failures are reported in the result (``success``, ``status``,
-    ``message``) or raised as :class:`SolveError` with ``throw=True``.
+    ``message``) or raised as :class:`SolveError` with ``throw=True``. ``spacing`` keeps the
+    ratios of consecutive edge lengths along each chain (equal after refinement); see
+    ``_Spacing`` and :func:`newton`.
     """
     schedule = level_counts(chain_edge_counts(scene), coarse) if refine_levels else [None]
     current = scene if schedule[0] is None or len(schedule) == 1 else resample(scene, schedule[0])
@@ -386,7 +504,7 @@ def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, tol: 
             current = refine(prob.scene.with_vertices(out["coords"]), counts)
         prob = Problem(current)
         out = _newton(prob, np.asarray(current.vertices), nu_b, None, tol=tol, vol_rtol=vol_rtol,
-                      max_iter=max_iter, level=k, history=history)
+                      max_iter=max_iter, level=k, history=history, spacing=spacing)
         levels.append(dict(edges=chain_edge_counts(current), vertices=current.n_vertices,
                            nit=out["nit"], residual=out["residual"]))
         if out["status"] != CONVERGED:

@@ -187,12 +187,12 @@ def test_valid_step_rejects_a_step_that_tangles():
     old = np.asarray(s.vertices)
     e = s.edges
     old_len = np.linalg.norm(old[e[:, 1]] - old[e[:, 0]], axis=1)
-    assert _valid_step(prob, old, old.copy(), old_len)
+    assert _valid_step(prob, old, old.copy(), old_len, False)
     new = old.copy()
     k = int(s.edges[s.interface_edges("og")[2], 0])
     c = s.landmarks["contact_ow"]
     new[k] = old[c] + [-0.02, 0.005]      # an og vertex jumps under the ow interface
     assert mesh.edges_cross(new, e)
-    assert not _valid_step(prob, old, new, old_len)
+    assert not _valid_step(prob, old, new, old_len, False)
     # from an already tangled start the check is off, so a solve can still untangle
-    assert _valid_step(prob, new, new.copy(), old_len)
+    assert _valid_step(prob, new, new.copy(), old_len, True)

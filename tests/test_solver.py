@@ -108,7 +108,9 @@ def test_saddle_is_reported():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         ok = lisfem.newton(base.scene)
-    assert ok.min_reduced_eigenvalue > 0 and not ok.warnings
+    # the circle's rotation is an exact symmetry: a zero eigenvalue, not a saddle
+    assert ok.min_reduced_eigenvalue > -1e-9 * abs(sol.min_reduced_eigenvalue)
+    assert not ok.warnings
 
 
 def test_solution_is_frozen_and_reusable_factorisation():
