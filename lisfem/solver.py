@@ -11,22 +11,29 @@ Lagrangian ``L = E - sum nu_b (V_b - V_b^0) - sum mu_k g_k`` (``lisfem.kkt``) an
 multipliers; ``nu_b`` is the pressure ``P_b = dE*/dV_b`` of body ``b``.
 
 Globalisation. An l1 merit function ``E + sum rho_i |c_i|`` with backtracking (Armijo); the
-penalty weights grow to exceed the multipliers. If the step is not a descent direction of the
-merit, or has negative curvature, or the matrix is singular (a free bubble can translate), a
-Levenberg shift is added to the diagonal of the equilibrated Hessian block and raised until the
-step is acceptable; after each good step it is lowered again, and it is zero near convergence,
-so the final iterations are exact Newton steps (quadratic convergence). Near the solution
-(scaled residual below ``1e-5``) full steps are taken without a line search, which avoids the
-Maratos effect of the l1 merit. A step that would shrink an edge to under 1/100 of its length,
-or put an axisymmetric vertex at a negative radius, is shortened.
+penalty weights grow to exceed the multipliers. The full step is tried first, then with a
+second-order correction (the least-norm move back onto the linearised constraints, against the
+Maratos effect), then halved. If the step is not a descent direction of the merit, has negative
+curvature on the constraints' tangent space, or the matrix is singular (a free bubble can
+translate), a Levenberg shift is added to the diagonal of the equilibrated Hessian block and
+raised until the step is acceptable; after each good step it is lowered again and it is zero
+near convergence, so the final iterations are exact Newton steps (quadratic convergence). Once
+the residual is below ``tol`` only the constraints are restored (least-norm correction). A step
+that would shrink an edge to under 1/100 of its length, put an axisymmetric vertex at a
+negative radius, or make two edges cross is shortened.
 
-Tangential sliding. Moving vertices along their curve changes the energy only at second order
-in the edge length: the softest reduced-Hessian eigenvalue falls as N^-3 (DESIGN.md). lisfem keeps
-the tangential degrees of freedom on purpose, because the discrete minimiser they lead to is
-the one with equal-angle (regular-polygon) arcs whose errors are exactly second order, and
-handles the mode's conditioning instead: the KKT matrix is equilibrated (Ruiz scaling, which also
-fixes the 100x shorter edges of tiny ridges) and factored with pivoting, and the Levenberg
-shift, when present, damps the soft mode first.
+Tangential sliding. Moving vertices along their curve is a null (straight curves) or near-null
+(curved: the softest reduced-Hessian eigenvalue falls as N^-3, DESIGN.md) direction, and far
+from equilibrium it lets vertices cluster. lisfem handles it on purpose with edge-ratio
+constraints (``_Spacing``): each chain keeps the ratios of consecutive edge lengths it has when
+a solve starts (all 1 after uniform refinement), one KKT row per plain vertex. In the 2D string
+model the unconstrained discrete minimiser of a chain of one tension already has equal edges
+(regular-polygon arcs), so the answer is unchanged and only the conditioning and the iteration
+count improve (2-3 Newton steps per level); in the axisymmetric model the equal-spacing
+discretisation is selected, second-order accurate like any other. ``spacing=False`` frees every
+coordinate (Surface Evolver's ``hessian_normal off``; the engine's ``g`` and ``hessian`` use it).
+The KKT matrix is equilibrated (Ruiz scaling, which also handles the 100x shorter edges of tiny
+ridges) and factored with pivoting.
 
 Convergence: the scaled KKT residual ``max|dL/dX| / F`` (F = largest tension, times the size of
 the scene in the axisymmetric model) below ``tol`` (1e-10), every relative volume error below
