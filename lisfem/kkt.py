@@ -35,16 +35,19 @@ class SingularKKT(RuntimeError):
     """The KKT matrix could not be factored (singular to working precision)."""
 
 
-def _ruiz(A: sp.csr_matrix, iters: int = 4) -> np.ndarray:
+def _ruiz(A: sp.spmatrix, iters: int = 3) -> np.ndarray:
     """Symmetric Ruiz equilibration: ``D`` with rows and columns of ``D A D`` of norm ~ 1."""
-    d = np.ones(A.shape[0])
-    B = A.tocsr().copy()
+    A = sp.csr_matrix(A)
+    n = A.shape[0]
+    rows = np.repeat(np.arange(n), np.diff(A.indptr))
+    cols = A.indices
+    vals = np.abs(A.data)
+    d = np.ones(n)
     for _ in range(iters):
-        r = np.sqrt(np.asarray(abs(B).max(axis=1).todense()).ravel())
+        r = np.zeros(n)
+        np.maximum.at(r, rows, vals * d[rows] * d[cols])
         r[r == 0] = 1.0
-        d /= r
-        Dr = sp.diags(1.0 / r)
-        B = Dr @ B @ Dr
+        d /= np.sqrt(r)
     return d
 
 

@@ -49,9 +49,8 @@ from types import MappingProxyType
 from typing import Mapping
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
+from threadpoolctl import threadpool_limits
 
 from lisfem.assembly import Linearization, Problem
 from lisfem.kkt import BorderedKKT, SingularKKT
@@ -352,7 +351,7 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
         local = res < 1e-5 and verr < 1e-6 and cerr < 1e-6
         rhs = np.r_[-lin.grad, -lin.cons, -cvol]
         proj = _projector(lin)
-        normal_step = _min_norm_step(lin, proj, cvec)
+        normal_step = _min_norm_step(lin, proj, cvec) if (res <= tol or not local) else None
         if res <= tol:
             # stationary already: only the constraints are off. Restore them with the least-norm
             # correction, which (unlike a Newton step) is blind to exact null modes such as the
@@ -419,7 +418,7 @@ _LEVEL_LIMIT = 256    # minimize() checks the finest level with at most this man
 def _reduced_min_eig(lin, dense_limit: int = _DENSE_LIMIT):
     """Smallest eigenvalue of the Hessian of the Lagrangian on the constraints' tangent space.
 
-    Dense (null-space basis by SVD, then ``eigvalsh``) for at most ``dense_limit`` unknowns;
+    Dense (null-space basis by QR, then ``eigvalsh``) for at most ``dense_limit`` unknowns;
     ``None`` above (Lanczos on the reduced operator stalls on the N^-3 tangential mode). The
     coarse-to-fine minimiser checks the finest level with at most 256 unknowns (or its first
     level): the unstable modes of a physical saddle are smooth and already present there, and a
@@ -429,8 +428,24 @@ def _reduced_min_eig(lin, dense_limit: int = _DENSE_LIMIT):
     n = H.shape[0]
     if n == 0 or n > dense_limit:
         return None
-    A = sp.vstack([sp.csr_matrix(lin.volume_jac), lin.cons_jac]).tocsr()
-    Z = sla.null_space(A.toarray()) if A.shape[0] else np.eye(n)
+    # small dense algebra: with other processes on the cores, multithreaded BLAS spins (measured
+    # 18 ms alone, 0.8-1.1 s beside a running benchmark); one thread is as fast here
+    with threadpool_limits(1):
+        return _reduced_min_eig_dense(H, lin)
+
+
+def _reduced_min_eig_dense(H, lin):
+    n = H.shape[0]
+    A = sp.vstack([sp.csr_matrix(lin.volume_jac), lin.cons_jac]).toarray()
+    if A.shape[0]:
+        # null-space basis from a complete QR of A^T (cheaper than an SVD; A has full row rank
+        # unless constraints repeat, which the rank test catches)
+        Q, R = np.linalg.qr(A.T, mode="complete")
+        dr = np.abs(np.diag(R)) if R.size else np.zeros(0)
+        rank = int(np.sum(dr > 1e-12 * (dr.max() if dr.size else 1.0)))
+        Z = Q[:, rank:]
+    else:
+        Z = np.eye(n)
     if Z.shape[1] == 0:
         return None
     return float(np.linalg.eigvalsh(Z.T @ (H @ Z)).min())
