@@ -51,6 +51,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from lisfem.mesh import _arc_midpoint, _signed_curvature
 from lisfem.scene import PointTerm, Scene
 
 log = logging.getLogger(__name__)
@@ -89,28 +90,7 @@ def _extend_vertex_meta(md: dict, n_old: int, n_new: int) -> dict:
     return out
 
 
-# --- geometry helpers -----------------------------------------------------------------------
-
-def _signed_curvature(a, b, c):
-    ab, bc, ac = b - a, c - b, c - a
-    cross = ab[0] * ac[1] - ab[1] * ac[0]
-    den = np.linalg.norm(ab) * np.linalg.norm(bc) * np.linalg.norm(ac)
-    return 0.0 if den == 0 else 2.0 * cross / den
-
-
-def _arc_midpoint(a, b, kappa):
-    m = 0.5 * (a + b)
-    t = b - a
-    L = np.linalg.norm(t)
-    if L == 0 or kappa == 0:
-        return m
-    nl = np.array([-t[1], t[0]]) / L
-    half = 0.5 * kappa * L
-    if abs(half) >= 1:
-        return m
-    sag = (1.0 - np.sqrt(1.0 - half * half)) / kappa
-    return m - sag * nl
-
+# --- geometry helpers (the arc midpoint is mesh.py's, so `r` here and mesh.refine agree) ----
 
 def _formula_value_and_grad(f, p):
     vg = getattr(f, "value_and_grad", None)
