@@ -52,7 +52,7 @@ from dataclasses import replace
 import numpy as np
 
 from lisfem.mesh import _arc_midpoint, _signed_curvature
-from lisfem.scene import PointTerm, Scene
+from lisfem.scene import Scene
 
 log = logging.getLogger(__name__)
 

@@ -15,9 +15,9 @@ of formal); outside it the estimate takes the smaller of the two orders and ``F_
 error of ``v*`` itself is estimated from the two last extrapolants. Estimates never go below a
 round-off floor.
 
-:func:`solve_levels` is the coarse-to-fine schedule with every level kept (and a retry with a
-finer coarse level if a coarse level fails); :func:`solve_with_error` measures every level and
-extrapolates each measured quantity, the energy and the pressures.
+:func:`solve_levels` is :func:`lisfem.minimize` with every level kept (the minimiser keeps them,
+and retries from a finer coarse level if a level fails); :func:`solve_with_error` measures every
+level and extrapolates each measured quantity, the energy and the pressures.
 """
 
 from __future__ import annotations
@@ -25,14 +25,13 @@ from __future__ import annotations
 import logging
 import math
 import time
-import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from lisfem.mesh import chain_edge_counts, level_counts, refine, resample
+from lisfem.mesh import chain_edge_counts
 from lisfem.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -165,44 +164,6 @@ class LevelsResult:
         return bool(self.solution.success)
 
 
-def _schedule(scene: Scene, coarse: int, counts=None) -> list:
-    return level_counts(chain_edge_counts(scene) if counts is None else list(counts), coarse)
-
-
-def _one_pass(scene, coarse, pressures, newton_kw, check_stability, counts=None):
-    from lisfem import solver
-
-    schedule = _schedule(scene, coarse, counts)
-    current = scene if len(schedule) == 1 else resample(scene, schedule[0])
-    sols = []
-    press = pressures
-    for k, counts in enumerate(schedule):
-        if k > 0:
-            current = refine(sols[-1].scene, counts)
-        # the stability check is dense: only on small levels (the unstable modes of a physical
-        # saddle are smooth and already present there), as lisfem.minimize does
-        small = 2 * current.n_vertices <= solver._LEVEL_LIMIT
-        sol = solver.newton(current, pressures=press,
-                            check_stability=check_stability and (small or k == 0), **newton_kw)
-        sols.append(replace(sol, history=tuple(dict(h, level=k) for h in sol.history)))
-        if not sol.success:
-            break
-        press = dict(sol.pressures)
-    return sols
-
-
-def _combine(sols):
-    last = sols[-1]
-    levels = tuple(dict(edges=chain_edge_counts(s.scene), vertices=s.scene.n_vertices,
-                        nit=s.nit, residual=s.residual) for s in sols)
-    history = tuple(h for s in sols for h in s.history)
-    checked = [s for s in sols if s.min_reduced_eigenvalue is not None]
-    min_eig = checked[-1].min_reduced_eigenvalue if checked else None
-    warn = tuple(w for s in checked[-1:] for w in s.warnings)
-    return replace(last, nit=sum(s.nit for s in sols), history=history, levels=levels,
-                   min_reduced_eigenvalue=min_eig, warnings=warn)
-
-
 def diagnose(scene: Scene) -> list:
     """Conditions under which the scene can have no equilibrium, as readable texts (empty
     when none is found). Checked: the Neumann triangle at every vertex where three edges of
@@ -235,46 +196,17 @@ def diagnose(scene: Scene) -> list:
 def solve_levels(scene: Scene, *, coarse: int = _DEFAULT_COARSE, pressures: Mapping | None = None,
                  retry: bool = True, counts=None, tol: float = 1e-10, vol_rtol: float = 1e-12,
                  max_iter: int = 50, check_stability: bool = True) -> LevelsResult:
-    """Coarse-to-fine solve that keeps every level (the schedule of :func:`lisfem.minimize`).
+    """:func:`lisfem.minimize` (coarse to fine, with its retry from a finer coarse level),
+    returned with every level's solution, the tries and the wall time."""
+    from lisfem.solver import minimize
 
-    Every chain is resampled to at most ``coarse`` edges, solved with Newton, then refined
-    (new vertices on local circles) and re-solved level by level up to the scene's own
-    resolution. If a level fails and ``retry`` is set, the whole schedule is restarted from
-    ``scene`` with a doubled coarse level (up to the scene's resolution: a direct solve): a
-    too-coarse first level can misrepresent a near-spreading oil (theta_w near 180 deg, a weak
-    oil-gas tension) and lead Newton astray, where 16 or 32 edges converge at once.
-    ``counts``: the final edges per chain (default: the scene's own), so a coarse scene can be
-    refined up to a finer target.
-    """
     t0 = time.perf_counter()
-    top = max(chain_edge_counts(scene) if counts is None else counts)
-    c = max(1, int(coarse))
-    attempts = []
-    kw = dict(tol=tol, vol_rtol=vol_rtol, max_iter=max_iter)
-    while True:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            sols = _one_pass(scene, c, pressures, kw, check_stability, counts)
-        ok = sols[-1].success
-        attempts.append(dict(coarse=c, success=ok, message=sols[-1].message, levels=len(sols)))
-        if ok or not retry or c >= top:
-            break
-        log.info("coarse level %d failed at level %d (%s); retrying with %d", c, len(sols),
-                 sols[-1].message, 2 * c)
-        c *= 2
-    for w in caught:   # re-raise the warnings of the pass that is returned
-        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-    sol = _combine(sols)
-    if not ok:
-        msg = sol.message
-        if len(attempts) > 1:
-            msg += " (tried coarse levels " + ", ".join(str(a["coarse"]) for a in attempts) + ")"
-        why = diagnose(scene)
-        if why:
-            msg += "; " + "; ".join(why)
-        sol = replace(sol, message=msg)
-    return LevelsResult(solution=sol, level_solutions=tuple(sols), coarse=c,
-                        attempts=tuple(attempts), seconds=time.perf_counter() - t0)
+    sol = minimize(scene, coarse=coarse, retry=retry, counts=counts, pressures=pressures,
+                   tol=tol, vol_rtol=vol_rtol, max_iter=max_iter,
+                   check_stability=check_stability)
+    return LevelsResult(solution=sol, level_solutions=sol.level_solutions,
+                        coarse=sol.attempts[-1]["coarse"], attempts=sol.attempts,
+                        seconds=time.perf_counter() - t0)
 
 
 # --- measured quantities with error estimates -------------------------------------------------

@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from lisfem.scene import Body, PointTerm, Scene
+from lisfem.scene import Scene
 
 
 @dataclass(frozen=True)

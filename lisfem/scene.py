@@ -190,7 +190,8 @@ class Scene:
                 raise ValueError(f"point term {pt.name!r} adds content to unknown body {pt.body!r}")
         if len(self.edge_interface) != m:
             raise ValueError("edge_interface must have one entry per edge")
-        if self.model == "axisymmetric" and np.any(self.vertices[:, 0] < -1e-12):
+        scale = max(1.0, float(np.max(np.abs(self.vertices)))) if n else 1.0
+        if self.model == "axisymmetric" and np.any(self.vertices[:, 0] < -1e-12 * scale):
             bad = int(np.argmin(self.vertices[:, 0]))
             raise ValueError(f"axisymmetric vertex {bad} has a negative radius "
                              f"{self.vertices[bad, 0]:g}")

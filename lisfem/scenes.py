@@ -201,7 +201,7 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
 
 
 def free_bubble(model: str = "string", *, volume: float = np.pi, tension: float = 1.0,
-                resolution: int = 64, aspect: float = 1.3) -> Scene:
+                resolution: int = 128, aspect: float = 1.3) -> Scene:
     """A free closed curve (2D) or a free bubble (3D) of given area/volume.
 
     Exact answer: a circle of radius R with pressure ``tension/R`` (2D) or a sphere with pressure
@@ -237,7 +237,7 @@ def free_bubble(model: str = "string", *, volume: float = np.pi, tension: float 
 
 
 def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: float = np.pi / 2,
-                 tension: float = 1.0, resolution: int = 64) -> Scene:
+                 tension: float = 1.0, resolution: int = 128) -> Scene:
     """A drop on the substrate with Young angle ``theta_young`` (radians), half scene.
 
     The wetting energy is ``-tension cos(theta_young)`` times the wetted measure (a point term on

@@ -96,6 +96,8 @@ class Solution:
     min_reduced_eigenvalue  smallest eigenvalue of the reduced Hessian (None if not computed)
     warnings     texts of warnings raised (for example a saddle)
     kkt          factorisation of the last KKT matrix (reusable for new right-hand sides)
+    level_solutions  one Solution per coarse-to-fine level, coarse to fine (minimize only)
+    attempts     one record per try of the schedule: coarse, success, message, levels
     """
 
     x: np.ndarray
@@ -114,6 +116,8 @@ class Solution:
     min_reduced_eigenvalue: float | None = None
     warnings: tuple = ()
     kkt: object = field(default=None, repr=False, compare=False)
+    level_solutions: tuple = field(default=(), repr=False, compare=False)
+    attempts: tuple = ()
 
     @property
     def mesh(self) -> Scene:
@@ -243,7 +247,7 @@ def _valid_step(prob: Problem, old: np.ndarray, new: np.ndarray, old_len: np.nda
     if np.any(L < 1e-2 * old_len):
         return False
     if prob.scene.model == "axisymmetric":
-        scale = float(np.max(np.abs(old))) or 1.0
+        scale = max(1.0, float(np.max(np.abs(new))))   # the same bound as Scene.validate
         if np.any(new[prob.free, 0] < -1e-12 * scale):
             return False
     if not start_tangled and edges_cross(new, e):
@@ -451,7 +455,8 @@ def _reduced_min_eig_dense(H, lin):
     return float(np.linalg.eigvalsh(Z.T @ (H @ Z)).min())
 
 
-def _finish(prob, out, history, levels, check_stability, throw, stability_lin=None):
+def _finish(prob, out, history, levels, check_stability, throw, stability_lin=None,
+            level_solutions=(), attempts=(), message=None):
     scene = prob.scene.with_vertices(out["coords"])
     lin = out["lin"]
     status = out["status"]
@@ -469,13 +474,13 @@ def _finish(prob, out, history, levels, check_stability, throw, stability_lin=No
     energy = lin.energy if lin is not None else float("nan")
     sol = Solution(
         x=scene.vertices, scene=scene, energy=float(energy), success=status == CONVERGED,
-        status=status, message=_MESSAGES[status], nit=sum(lv["nit"] for lv in levels),
+        status=status, message=message or _MESSAGES[status], nit=sum(lv["nit"] for lv in levels),
         history=tuple(history),
         pressures=MappingProxyType(dict(zip(prob.body_names, map(float, out["nu_b"])))),
         volumes=MappingProxyType(dict(zip(prob.body_names, map(float, lin.volumes)))) if lin else {},
         residual=float(out["residual"]), volume_error=float(out["volume_error"]),
         levels=tuple(levels), min_reduced_eigenvalue=min_eig, warnings=tuple(msgs),
-        kkt=out["kkt"])
+        kkt=out["kkt"], level_solutions=level_solutions, attempts=attempts)
     if throw and not sol.success:
         raise SolveError(f"{sol.message} (level {len(levels)}, residual {sol.residual:.3e}, "
                          f"volume error {sol.volume_error:.3e})")
@@ -502,36 +507,96 @@ def newton(scene: Scene, *, tol: float = 1e-10, vol_rtol: float = 1e-12, max_ite
     return _finish(prob, out, history, levels, check_stability, throw)
 
 
-def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, tol: float = 1e-10,
-             vol_rtol: float = 1e-12, max_iter: int = 50, check_stability: bool = True,
-             throw: bool = False, spacing: bool = True) -> Solution:
-    """Minimise the scene's energy at its target volumes, coarse to fine (the default).
+def _level_solution(prob, out, history, level):
+    """A light Solution for one level of a coarse-to-fine solve (no stability check)."""
+    lin = out["lin"]
+    scene = prob.scene.with_vertices(out["coords"])
+    return Solution(
+        x=scene.vertices, scene=scene,
+        energy=float(lin.energy) if lin is not None else float("nan"),
+        success=out["status"] == CONVERGED, status=out["status"],
+        message=_MESSAGES[out["status"]], nit=out["nit"], history=tuple(history),
+        pressures=MappingProxyType(dict(zip(prob.body_names, map(float, out["nu_b"]))))
+        if out["nu_b"] is not None else MappingProxyType({}),
+        volumes=MappingProxyType(dict(zip(prob.body_names, map(float, lin.volumes))))
+        if lin is not None else MappingProxyType({}),
+        residual=float(out["residual"]), volume_error=float(out["volume_error"]),
+        levels=(level,))
 
-    The scene's own mesh sets the final resolution: every chain is first resampled to at most
-    ``coarse`` edges (halving), solved, then refined level by level back to its own edge count,
-    each level starting from the previous equilibrium and pressures. ``refine_levels=False``
-    solves on the given mesh only. Failures are reported in the result (``success``, ``status``,
-    ``message``) or raised as :class:`SolveError` with ``throw=True``. ``spacing`` keeps the
-    ratios of consecutive edge lengths along each chain (equal after refinement); see
-    ``_Spacing`` and :func:`newton`.
-    """
-    schedule = level_counts(chain_edge_counts(scene), coarse) if refine_levels else [None]
-    current = scene if schedule[0] is None or len(schedule) == 1 else resample(scene, schedule[0])
+
+def _coarse_to_fine(scene, coarse, counts, pressures, opts):
+    """One pass of the schedule; returns (prob, out, history, levels, level_solutions, lin)."""
+    schedule = (level_counts(chain_edge_counts(scene) if counts is None else list(counts), coarse)
+                if coarse is not None else [None])
+    current = scene if schedule[0] is None or (len(schedule) == 1 and counts is None) \
+        else resample(scene, schedule[0])
     history: list = []
     levels: list = []
+    level_sols: list = []
     nu_b = None
     prob = out = stability_lin = None
-    for k, counts in enumerate(schedule):
+    for k, counts_k in enumerate(schedule):
         if k > 0:
-            current = refine(prob.scene.with_vertices(out["coords"]), counts)
+            current = refine(prob.scene.with_vertices(out["coords"]), counts_k)
         prob = Problem(current)
-        out = _newton(prob, np.asarray(current.vertices), nu_b, None, tol=tol, vol_rtol=vol_rtol,
-                      max_iter=max_iter, level=k, history=history, spacing=spacing)
+        if k == 0 and pressures is not None:
+            nu_b = np.array([pressures[b] for b in prob.body_names], dtype=float)
+        start = len(history)
+        out = _newton(prob, np.asarray(current.vertices), nu_b, None, history=history, level=k,
+                      **opts)
         levels.append(dict(edges=chain_edge_counts(current), vertices=current.n_vertices,
                            nit=out["nit"], residual=out["residual"]))
+        level_sols.append(_level_solution(prob, out, history[start:], levels[-1]))
         if out["status"] != CONVERGED:
             break
         nu_b = out["nu_b"]
         if prob.n <= _LEVEL_LIMIT or stability_lin is None:
             stability_lin = out["lin"]
-    return _finish(prob, out, history, levels, check_stability, throw, stability_lin)
+    return prob, out, history, levels, level_sols, stability_lin
+
+
+def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry: bool = True,
+             counts=None, pressures: Mapping | None = None, tol: float = 1e-10,
+             vol_rtol: float = 1e-12, max_iter: int = 50, check_stability: bool = True,
+             throw: bool = False, spacing: bool = True) -> Solution:
+    """Minimise the scene's energy at its target volumes, coarse to fine (the default).
+
+    Every chain is first resampled to at most ``coarse`` edges (halving), solved, then refined
+    level by level up to ``counts`` edges per chain (default: the scene's own mesh), each level
+    starting from the previous equilibrium and pressures (``pressures`` seeds the first level).
+    If a level fails and ``retry`` is set, the whole schedule restarts with the coarse level
+    doubled (up to a direct solve): a too-coarse first level can misrepresent a near-spreading
+    oil. ``refine_levels=False`` solves on the given mesh only. The result keeps every level
+    (``level_solutions``, for error estimates) and every try (``attempts``). Failures are
+    reported in the result (``success``, ``status``, ``message``, which then also names any
+    condition that rules out an equilibrium, see :func:`lisfem.diagnose`) or raised as
+    :class:`SolveError` with ``throw=True``. ``spacing`` keeps the ratios of consecutive edge
+    lengths along each chain (equal after refinement); see ``_Spacing`` and :func:`newton`.
+    """
+    opts = dict(tol=tol, vol_rtol=vol_rtol, max_iter=max_iter, spacing=spacing)
+    top = max(chain_edge_counts(scene) if counts is None else counts, default=1)
+    c = max(1, int(coarse)) if refine_levels else None
+    attempts = []
+    while True:
+        prob, out, history, levels, level_sols, stability_lin = _coarse_to_fine(
+            scene, c, counts if refine_levels else None, pressures, opts)
+        ok = out["status"] == CONVERGED
+        attempts.append(dict(coarse=c, success=ok, message=_MESSAGES[out["status"]],
+                             levels=len(levels)))
+        if ok or not retry or c is None or c >= top:
+            break
+        log.info("coarse level %d failed at level %d (%s); retrying with %d", c, len(levels),
+                 _MESSAGES[out["status"]], 2 * c)
+        c *= 2
+    message = None
+    if not ok:
+        from lisfem.extrapolate import diagnose
+
+        message = _MESSAGES[out["status"]]
+        if len(attempts) > 1:
+            message += " (tried coarse levels " + ", ".join(str(a["coarse"]) for a in attempts) + ")"
+        why = diagnose(scene)
+        if why:
+            message += "; " + "; ".join(why)
+    return _finish(prob, out, history, levels, check_stability, throw, stability_lin,
+                   level_solutions=tuple(level_sols), attempts=tuple(attempts), message=message)

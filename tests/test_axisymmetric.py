@@ -5,8 +5,8 @@ Eq. 13 with alpha = 2 is only an approximation in 3D (DESIGN.md, "3D is not Eq. 
 an oracle here. The 3D solver is validated by convergence under refinement and against the exact
 reference; Eq. 13 is only compared, to document how far off the paper's approximation is.
 
-Resolutions: ``free_bubble`` and ``sessile_drop`` default to 64 edges on their generating curve;
-``lis_droplet`` to 128 edges per interface. The fast tier solves LIS droplets at 64 edges per
+Resolutions: every builder defaults to 128 edges (on the generating curve for ``free_bubble`` and
+``sessile_drop``, per interface for ``lis_droplet``). The fast tier solves LIS droplets at 64 edges per
 interface and extrapolates from the solver's last three levels (16/32/64); the slow tier repeats
 at 128 (32/64/128).
 """
@@ -68,18 +68,11 @@ def sphere(n=None):
     return sol
 
 
-_DEFAULT_64 = ("at the builders' default 64 edges the sphere's pressure and energy are 1.007e-4 "
-               "off (the spacing constraints of f4ea72c; 8.7e-5 with free sliding before): the "
-               "1e-4 requirement holds from 128 edges (2.5e-5); see the issue-5 report")
-
-
-@pytest.mark.parametrize("n", [pytest.param(None, id="default-64",
-                                            marks=pytest.mark.xfail(strict=True, reason=_DEFAULT_64)),
-                               pytest.param(128, id="128")])
+@pytest.mark.parametrize("n", [pytest.param(None, id="default-128"), pytest.param(256, id="256")])
 def test_free_sphere_pressure_energy_volume(n):
     """Free bubble of volume 1 (pole to pole on the axis): a sphere, P = 2 gamma/R."""
     sol = sphere(n)
-    assert sol.scene.n_edges == (64 if n is None else n)
+    assert sol.scene.n_edges == (128 if n is None else n)
     ex = reference.sphere_exact(1.0)
     assert sol.volumes["bubble"] == pytest.approx(1.0, rel=1e-12)
     assert sol.pressures["bubble"] == pytest.approx(ex.pressure, rel=1e-4)
@@ -119,18 +112,14 @@ def cap(theta_deg, n=None):
     return sol
 
 
-_CAP120 = ("at the default 64 edges the 120-deg cap's circle-fit angle is 1.27e-4 relative off "
-           "(pressure 4e-5): the 1e-4 requirement holds from 128 edges; see the issue-5 report")
-
-
-@pytest.mark.parametrize("theta_deg", [
-    60, 90, pytest.param(120, marks=pytest.mark.xfail(strict=True, reason=_CAP120))])
+@pytest.mark.parametrize("theta_deg", [60, 90, 120])
 def test_sessile_cap_at_default_resolution(theta_deg):
     """A sessile drop without lubricant is a spherical cap with the Young angle (measured by a
-    circle fit of the generating curve), the right pressure and volume: 1e-4 at 64 edges."""
+    circle fit of the generating curve), the right pressure and volume: 1e-4 at the default 128
+    edges (at 64 the 120-deg cap's angle is 1.27e-4 off, the sphere's pressure 1.007e-4)."""
     th = D(theta_deg)
     sol = cap(theta_deg)
-    assert sol.scene.n_edges == 64
+    assert sol.scene.n_edges == 128
     ex = reference.cap_3d_exact(1.0, th)
     assert sol.volumes["drop"] == pytest.approx(1.0, rel=1e-12)
     assert sol.pressures["drop"] == pytest.approx(ex.pressure, rel=1e-4)

@@ -7,6 +7,7 @@ import pytest
 
 from lisfem import reference, scenes
 from lisfem.extrapolate import richardson, solve_levels, solve_with_error
+from lisfem.mesh import chain_edge_counts
 from lisfem.sweep import continue_from, read_csv, sweep
 
 d = np.radians
@@ -147,27 +148,24 @@ def test_sweep_over_a_non_volume_parameter():
 
 def test_solve_levels_retries_a_failing_coarse_level(monkeypatch):
     from lisfem import solver
-    from lisfem.mesh import chain_edge_counts
 
-    real = solver.newton
-    calls = []
+    real = solver._newton
 
-    def flaky(scene, **kw):       # a first level of at most 8 edges per chain "fails"
-        sol = real(scene, **kw)
-        calls.append(max(chain_edge_counts(scene)))
-        if calls[-1] <= 8:
-            from dataclasses import replace
-            return replace(sol, success=False, status=1, message="forced failure")
-        return sol
+    def flaky(prob, *args, **kw):       # a first level of at most 8 edges per chain "fails"
+        out = real(prob, *args, **kw)
+        if kw["level"] == 0 and max(chain_edge_counts(prob.scene)) <= 8:
+            out = dict(out, status=solver.MAX_ITER)
+        return out
 
-    monkeypatch.setattr(solver, "newton", flaky)
+    monkeypatch.setattr(solver, "_newton", flaky)
     s = scenes.lis_droplet(**ANGLES, droplet_volume=1.0, oil_volume=0.002, resolution=32)
     res = solve_levels(s, coarse=8)
     assert res.success and res.coarse == 16
     assert [a["coarse"] for a in res.attempts] == [8, 16]
     assert [lv["edges"][0] for lv in res.solution.levels] == [16, 32]
+    assert len(res.level_solutions) == 2 and all(ls.success for ls in res.level_solutions)
     bad = solve_levels(s, coarse=8, retry=False)
-    assert not bad.success and "forced failure" in bad.solution.message
+    assert not bad.success and "maximum number of Newton iterations" in bad.solution.message
 
 
 def test_near_spreading_oil_converges_with_honest_error():
