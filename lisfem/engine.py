@@ -56,7 +56,6 @@ from lisfem.scene import Scene
 
 log = logging.getLogger(__name__)
 
-COARSE_LADDER = (4, 8, 16)
 EDGE_META = ("edge_constraints", "edge_fixed", "edge_no_refine")
 _EDGE_DEFAULT = {"edge_constraints": (), "edge_fixed": False, "edge_no_refine": False}
 
@@ -522,26 +521,16 @@ class Engine:
             before = self.scene
             self._set_scene(remap_edge_meta(before, refine(before, counts)))
 
-    def solve(self, *, resolution: int | None = None, coarse=COARSE_LADDER, **kw):
+    def solve(self, *, resolution: int | None = None, **kw):
         """lisfem's default: refine to ``resolution`` edges per chain (if given), then minimise
-        coarse to fine (:func:`lisfem.solver.minimize`) on that mesh.
-
-        ``coarse`` is the coarsest level's edges per chain, or a sequence of them tried in turn
-        until one converges (default ``(4, 8, 16)``: 4 edges per interface is the calibrated
-        starting level of DESIGN.md; the others are fallbacks).
-        """
+        coarse to fine (:func:`lisfem.solver.minimize`, which retries from a finer coarse level
+        by itself if a level fails) on that mesh."""
         from lisfem.solver import minimize
         if resolution:
             self.refine_to(resolution)
         before = self.scene
-        ladder = (coarse,) if isinstance(coarse, int) else tuple(coarse)
-        for c in ladder:
-            self._tell(f"solving coarse to fine from {c} edges per curve, "
-                       f"{before.n_vertices} vertices")
-            sol = minimize(before, coarse=c, **kw)
-            if sol.success:
-                break
-            log.info("coarse-to-fine solve from %d edges per curve failed (%s)", c, sol.message)
+        self._tell(f"solving coarse to fine, {before.n_vertices} vertices")
+        sol = minimize(before, **kw)
         self.solution = None
         self._adopt(sol)
         self._set_scene(remap_edge_meta(before, sol.scene))

@@ -24,9 +24,9 @@ negative radius, or make two edges cross is shortened.
 
 Tangential sliding. Moving vertices along their curve is a null (straight curves) or near-null
 (curved: the softest reduced-Hessian eigenvalue falls as N^-3, DESIGN.md) direction, and far
-from equilibrium it lets vertices cluster. lisfem handles it on purpose with edge-ratio
-constraints (``_Spacing``): each chain keeps the ratios of consecutive edge lengths it has when
-a solve starts (all 1 after uniform refinement), one KKT row per plain vertex. In the 2D string
+from equilibrium it lets vertices cluster. lisfem handles it on purpose with equal-edge
+constraints (``_Spacing``): each chain keeps its edges equal in length, one KKT row per plain
+vertex. In the 2D string
 model the unconstrained discrete minimiser of a chain of one tension already has equal edges
 (regular-polygon arcs), so the answer is unchanged and only the conditioning and the iteration
 count improve (2-3 Newton steps per level); in the axisymmetric model the equal-spacing
@@ -166,22 +166,22 @@ def _min_norm_step(lin, proj, cvec):
 
 
 class _Spacing:
-    """Edge-length ratio constraints along every chain: the solver's answer to sliding.
+    """Equal-edge constraints along every chain: the solver's answer to sliding.
 
     Sliding vertices along their curve is a null direction of the Hessian where a curve is
     straight and a near-null one where it is curved (the softest eigenvalue falls as N^-3), and
     far from equilibrium it can cluster vertices (next to the axis, in the axisymmetric model).
-    Each chain therefore keeps the ratios of consecutive edge lengths it has at the start of a
-    solve: one constraint ``L_a - rho L_b = 0`` per plain vertex, treated like a level set (its
-    own KKT row and multiplier, its curvature in the Hessian of the Lagrangian). After uniform
-    refinement the ratios are 1: every chain has equal edges. In the 2D string model with one
+    Each chain therefore keeps its edges equal in length: one constraint ``L_a - L_b = 0`` per
+    plain vertex (consecutive edges a, b), treated like a level set (its own KKT row and
+    multiplier, its curvature in the Hessian of the Lagrangian). In the 2D string model with one
     tension per chain the unconstrained discrete minimiser already has equal edges (its arcs
     are regular polygons), so these constraints change nothing there but the conditioning; in
     the axisymmetric model they select the equal-spacing discretisation, which is second-order
-    accurate like any other. Adaptive grading (unequal edges set by a mesh operation) is kept.
+    accurate like any other. (Graded meshes, from ``refine_long`` for instance, are solved with
+    ``spacing=False``.)
     """
 
-    def __init__(self, prob: Problem, coords, enabled: bool = True):
+    def __init__(self, prob: Problem, enabled: bool = True):
         from lisfem.mesh import chains
 
         a, b = [], []
@@ -195,14 +195,11 @@ class _Spacing:
         self.k = len(a)
         self.n = prob.n
         self.prob = prob
-        e = prob.scene.edges
-        L = np.linalg.norm(coords[e[:, 1]] - coords[e[:, 0]], axis=1)
-        self.rho = L[self.a] / L[self.b] if self.k else np.zeros(0)
 
     def values(self, coords):
         e = self.prob.scene.edges
         L = np.linalg.norm(coords[e[:, 1]] - coords[e[:, 0]], axis=1)
-        return L[self.a] - self.rho * L[self.b]
+        return L[self.a] - L[self.b]
 
     def augment(self, lin, coords, sigma):
         """``lin`` with these constraints appended to the level-set rows (multipliers sigma)."""
@@ -212,12 +209,12 @@ class _Spacing:
         k, n = self.k, self.n
         rows = np.r_[np.repeat(np.arange(k), 4), np.repeat(np.arange(k), 4)]
         cols = np.r_[dofs[self.a].ravel(), dofs[self.b].ravel()]
-        vals = np.r_[g[self.a].ravel(), -(self.rho[:, None] * g[self.b]).ravel()]
+        vals = np.r_[g[self.a].ravel(), -g[self.b].ravel()]
         ok = cols >= 0
         jac = sp.csr_matrix((vals[ok], (rows[ok], cols[ok])), shape=(k, n))
-        w = np.zeros(len(L))            # Hessian of -sigma . (L_a - rho L_b): sum_e w_e H(L_e)
+        w = np.zeros(len(L))            # Hessian of -sigma . (L_a - L_b): sum_e w_e H(L_e)
         np.add.at(w, self.a, -sigma)
-        np.add.at(w, self.b, sigma * self.rho)
+        np.add.at(w, self.b, sigma)
         sel = np.flatnonzero(w)
         d = dofs[sel]
         hb = h[sel] * w[sel, None, None]
@@ -225,7 +222,7 @@ class _Spacing:
         H = sp.csr_matrix((hb[m2], (np.broadcast_to(d[:, :, None], hb.shape)[m2],
                                     np.broadcast_to(d[:, None, :], hb.shape)[m2])), shape=(n, n))
         return Linearization(lin.energy, lin.grad, lin.volumes, lin.volume_jac,
-                             np.r_[lin.cons, L[self.a] - self.rho * L[self.b]],
+                             np.r_[lin.cons, L[self.a] - L[self.b]],
                              sp.vstack([lin.cons_jac, jac]).tocsr(), (lin.hess + H).tocsr())
 
 
@@ -320,7 +317,7 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
     lin = None
     res = verr = np.inf
     it = 0
-    spacing = _Spacing(prob, base, enabled=spacing)
+    spacing = _Spacing(prob, enabled=spacing)
     m_all = m + spacing.k          # level-set rows, then spacing rows
     need_multipliers = nu_b is None or nu_c is None or len(nu_c) != m_all
     for it in range(max_iter + 1):
@@ -494,7 +491,7 @@ def newton(scene: Scene, *, tol: float = 1e-10, vol_rtol: float = 1e-12, max_ite
 
     ``pressures`` seeds the volume multipliers (body name -> value); otherwise they start from a
     least-squares fit. ``max_iter=1`` is one Newton step (Surface Evolver's ``hessian``).
-    ``spacing=False`` drops the edge-ratio constraints (see ``_Spacing``): every coordinate is
+    ``spacing=False`` drops the equal-edge constraints (see ``_Spacing``): every coordinate is
     then free, which is the discrete problem Surface Evolver solves with ``hessian_normal off``.
     """
     prob = Problem(scene)
@@ -570,8 +567,8 @@ def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry
     (``level_solutions``, for error estimates) and every try (``attempts``). Failures are
     reported in the result (``success``, ``status``, ``message``, which then also names any
     condition that rules out an equilibrium, see :func:`lisfem.diagnose`) or raised as
-    :class:`SolveError` with ``throw=True``. ``spacing`` keeps the ratios of consecutive edge
-    lengths along each chain (equal after refinement); see ``_Spacing`` and :func:`newton`.
+    :class:`SolveError` with ``throw=True``. ``spacing`` keeps the edges of each chain equal in
+    length; see ``_Spacing`` and :func:`newton`.
     """
     opts = dict(tol=tol, vol_rtol=vol_rtol, max_iter=max_iter, spacing=spacing)
     top = max(chain_edge_counts(scene) if counts is None else counts, default=1)
