@@ -37,7 +37,11 @@ ridges) and factored with pivoting.
 
 Convergence: the scaled KKT residual ``max|dL/dX| / F`` (F = largest tension, times the size of
 the scene in the axisymmetric model) below ``tol`` (1e-10), every relative volume error below
-``vol_rtol`` (1e-12), and every level-set value below ``tol`` times the scene size.
+``vol_rtol`` (1e-12), and every level-set value below ``tol`` times the scene size -- or below the
+round-off floor where that is larger: float64 coordinates move the forces by up to
+``10 eps |x| max|H_ii|`` and a body's volume by ``10 eps |x| sum|dV/dx|``, which a ridge 1e-8 of
+the droplet's area at 256 edges per interface reaches first (its edges are 1e-6 long). The
+floor is recorded in ``history`` (``residual_floor``).
 """
 
 from __future__ import annotations
@@ -163,6 +167,9 @@ def _min_norm_step(lin, proj, cvec):
     if proj is None:
         return np.zeros(n)
     return proj.solve(np.r_[np.zeros(n), -cvec])[:n]
+
+
+_EPS = float(np.finfo(float).eps)
 
 
 class _Spacing:
@@ -339,10 +346,20 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
         cvol = lin.volumes - targets
         verr = float(np.max(np.abs(cvol) / vscale)) if len(cvol) else 0.0
         cerr = float(np.max(np.abs(lin.cons)) / L) if m_all else 0.0
+        # round-off floors: coordinates carry a relative error eps, which moves the forces by
+        # up to eps |x| max|H_ii| and the volumes by eps |x| sum|dV/dx| (tiny ridges next to a
+        # large droplet reach these before the requested tolerances)
+        xmax = float(np.max(np.abs(C))) if len(C) else 1.0
+        res_floor = 10 * _EPS * xmax * float(np.max(np.abs(lin.hess.diagonal()))) / F if n else 0.0
+        vol_floor = (10 * _EPS * xmax * np.abs(lin.volume_jac).sum(axis=1) / vscale
+                     if len(cvol) else np.zeros(0))
+        res_tol = max(tol, res_floor)
+        vol_ok = bool(np.all(np.abs(cvol) / vscale <= np.maximum(vol_rtol, vol_floor)))
         history.append(dict(level=level, iteration=it, energy=lin.energy, residual=res,
-                            volume_error=verr, constraint_error=cerr, shift=shift))
+                            volume_error=verr, constraint_error=cerr, shift=shift,
+                            residual_floor=res_floor))
         log.debug("level %d it %d E=%.15g res=%.3e verr=%.3e", level, it, lin.energy, res, verr)
-        if res <= tol and verr <= vol_rtol and cerr <= tol:
+        if res <= res_tol and vol_ok and cerr <= tol:
             status = CONVERGED
             break
         if it == max_iter:
@@ -352,8 +369,8 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
         local = res < 1e-5 and verr < 1e-6 and cerr < 1e-6
         rhs = np.r_[-lin.grad, -lin.cons, -cvol]
         proj = _projector(lin)
-        normal_step = _min_norm_step(lin, proj, cvec) if (res <= tol or not local) else None
-        if res <= tol:
+        normal_step = _min_norm_step(lin, proj, cvec) if (res <= res_tol or not local) else None
+        if res <= res_tol:
             # stationary already: only the constraints are off. Restore them with the least-norm
             # correction, which (unlike a Newton step) is blind to exact null modes such as the
             # rotation of a free bubble
