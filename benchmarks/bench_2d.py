@@ -46,8 +46,10 @@ def accuracy_table(resolutions, oil):
 
 
 def step_scaling(max_vertices):
-    print("\nseconds per Newton step (linearise + bordered KKT factor and solve), warm")
-    print(f"{'vertices':>8} {'linearise s':>11} {'KKT s':>8} {'per vertex us':>13}")
+    print("\nseconds per Newton step, warm: the kernels and the bordered KKT solve alone, and one")
+    print("whole lisfem.newton iteration (set-up of the topology, spacing rows, least-norm")
+    print("projector, line search) on a refined equilibrium")
+    print(f"{'vertices':>8} {'linearise s':>11} {'KKT s':>8} {'newton(1) s':>11} {'per vertex us':>13}")
     s = scenes.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=2e-3, resolution=64)
     sol = lisfem.minimize(s)
     scene = sol.scene
@@ -69,8 +71,13 @@ def step_scaling(max_vertices):
             kkt = BorderedKKT(lin.hess, lin.cons_jac, lin.volume_jac)
             kkt.solve(np.r_[-lin.grad, -lin.cons, -(lin.volumes - prob.targets)])
         t_kkt = (time.perf_counter() - t0) / reps
-        print(f"{scene.n_vertices:>8} {t_lin:>11.4f} {t_kkt:>8.4f} "
-              f"{1e6 * (t_lin + t_kkt) / scene.n_vertices:>13.2f}")
+        press = dict(sol.pressures)
+        lisfem.newton(scene, max_iter=1, pressures=press, check_stability=False)
+        t0 = time.perf_counter()
+        lisfem.newton(scene, max_iter=1, pressures=press, check_stability=False)
+        t_it = time.perf_counter() - t0
+        print(f"{scene.n_vertices:>8} {t_lin:>11.4f} {t_kkt:>8.4f} {t_it:>11.4f} "
+              f"{1e6 * t_it / scene.n_vertices:>13.2f}")
         scene = refine(scene)
 
 

@@ -37,11 +37,6 @@ class Chain:
         return self.vertices[0] == self.vertices[-1]
 
 
-def _edge_signature(scene: Scene, memb: dict, e: int, o: int):
-    return (float(scene.tensions[e]), int(scene.edge_interface[e]),
-            tuple(sorted((b, s * o) for b, s in memb.get(e, {}).items())))
-
-
 def _membership(scene: Scene) -> dict:
     memb: dict = {}
     for j, b in enumerate(scene.bodies):
@@ -61,19 +56,28 @@ def special_vertices(scene: Scene) -> np.ndarray:
         spec[list(pt.vertices)] = True
     for v in scene.landmarks.values():
         spec[v] = True
-    memb = _membership(scene)
-    # a degree-2 vertex whose two edges differ (as seen along a path through it) is special
-    inc = [[] for _ in range(n)]
-    for e, (a, b) in enumerate(scene.edges):
-        inc[a].append((e, +1))   # edge leaves a
-        inc[b].append((e, -1))   # edge enters b
-    for v in np.flatnonzero(~spec):
-        (e1, s1), (e2, s2) = inc[v]
-        # path comes in through e1 and leaves through e2: orientation along path
-        o1 = -s1  # e1 enters v along the path if it ends at v (s1 = -1 -> o1 = +1)
-        o2 = s2
-        if _edge_signature(scene, memb, e1, o1) != _edge_signature(scene, memb, e2, o2):
-            spec[v] = True
+    # a degree-2 vertex whose two edges differ (as seen along a path through it) is special:
+    # other tension, interface, or signed body membership relative to the path (vectorised)
+    E = scene.edges
+    m = len(E)
+    if m == 0:
+        return spec
+    ends = np.concatenate([E[:, 0], E[:, 1]])
+    eid = np.concatenate([np.arange(m), np.arange(m)])
+    leaves = np.concatenate([np.ones(m), -np.ones(m)])      # +1: the edge leaves the vertex
+    order = np.argsort(ends, kind="stable")
+    first = np.searchsorted(ends[order], np.arange(n))
+    cand = np.flatnonzero(~spec)
+    k1, k2 = order[first[cand]], order[first[cand] + 1]
+    e1, e2 = eid[k1], eid[k2]
+    o1, o2 = -leaves[k1], leaves[k2]      # along the path: in through e1, out through e2
+    inc = np.zeros((m, len(scene.bodies)))
+    for j, b in enumerate(scene.bodies):
+        np.add.at(inc[:, j], list(b.edges), list(b.signs))
+    differs = ((scene.tensions[e1] != scene.tensions[e2])
+               | (scene.edge_interface[e1] != scene.edge_interface[e2])
+               | np.any(inc[e1] * o1[:, None] != inc[e2] * o2[:, None], axis=1))
+    spec[cand[differs]] = True
     return spec
 
 
