@@ -31,7 +31,7 @@ standard output is a terminal.
 from __future__ import annotations
 
 import argparse
-import csv
+import io
 import logging
 import math
 import os
@@ -305,65 +305,57 @@ def _sweep_values(start, stop, count):
     return [start + (stop - start) * i / (count - 1) for i in range(count)]
 
 
+def prepare_scene(path, sets=None, resolution=None):
+    """The scene ``lisfem run`` would solve: loaded, READ section run, refined to the
+    resolution (``--resolution`` or the file's ``PARAMETER resolution``)."""
+    from lisfem.engine import Engine
+    from lisfem.fe import execute
+    model = _load(path, sets)
+    engine = Engine(model.scene)
+    execute(model, list(model.read_commands), engine, io.StringIO())
+    if resolution is None:
+        r = model.parameters.get("resolution")
+        resolution = int(r) if r else None
+    if resolution:
+        engine.refine_to(resolution)
+    return engine.scene
+
+
 def cmd_sweep(args, out) -> int:
+    """Continuation sweep (:func:`lisfem.sweep.sweep`): rows are appended to ``--csv`` as they
+    finish, and a rerun skips the values already there."""
     from lisfem.fe import FeError
+    from lisfem.sweep import sweep
     values, ranges = _parse_sets(args.set, allow_range=True)
     if len(ranges) != 1:
         print("lisfem: sweep needs exactly one --set NAME=START:STOP:COUNT", file=sys.stderr)
         return 2
     (name, (start, stop, count)), = ranges.items()
     enable_compilation_cache()
-    done = set()
-    fields = None
-    if args.csv and os.path.exists(args.csv) and os.path.getsize(args.csv) > 0:
-        with open(args.csv, newline="") as fh:
-            rd = csv.DictReader(fh)
-            fields = rd.fieldnames
-            for row in rd:
-                try:
-                    done.add(float(row[name]))
-                except (KeyError, ValueError, TypeError):
-                    pass
-    fh = open(args.csv, "a", newline="") if args.csv else None
-    writer = None
-    header = None
-    status = 0
-    progress = Progress(out, _isatty(out) and not args.quiet)
-    try:
-        for k, val in enumerate(_sweep_values(start, stop, count)):
-            if any(math.isclose(val, d, rel_tol=1e-12, abs_tol=1e-300) for d in done):
-                continue
-            progress(f"{name} = {val:g} ({k + 1}/{count})")
-            try:
-                model, engine = run_file(args.file, {**values, name: val}, None,
-                                         args.resolution, out=out)
-            except FeError as exc:
-                progress.done()
-                print(f"lisfem: {exc}", file=sys.stderr)
-                return 1
-            row = _sweep_row(name, val, engine)
-            if header is None:
-                header = fields or list(row)
-                if fh:
-                    writer = csv.DictWriter(fh, fieldnames=header, extrasaction="ignore")
-                    if not fields:
-                        writer.writeheader()
-                if not args.quiet:
-                    progress.done()
-                    print(",".join(header), file=out)
-            if writer is not None:
-                writer.writerow(row)
-                fh.flush()
-            if not args.quiet:
-                progress.done()
-                print(",".join(_csv_cell(row.get(c)) for c in header), file=out)
-            if not row["success"]:
-                status = 3
-    finally:
-        progress.done()
-        if fh:
-            fh.close()
-    return status
+    try:   # report a bad file before any solve
+        prepare_scene(args.file, {**values, name: start}, args.resolution)
+    except FeError as exc:
+        print(f"lisfem: {exc}", file=sys.stderr)
+        return 1
+
+    def build(**kw):
+        return prepare_scene(args.file, {**values, **kw}, args.resolution)
+
+    res = sweep(build, name, _sweep_values(start, stop, count), csv=args.csv, resume=True)
+    if not args.quiet:   # a summary in degrees; the CSV has every column (radians)
+        deg = {"theta_app_deg": "theta_app", "theta_app_error_deg": "theta_app_error",
+               "theta_app_eq13_deg": "theta_app_eq13"}
+        cols = [name, "success", *deg, "energy", "nit", "seconds"]
+        cols = [c for c in cols if any(deg.get(c, c) in r for r in res.rows)]
+        print(",".join(cols), file=out)
+        for r in res.rows:
+            cells = []
+            for c in cols:
+                v = r.get(deg.get(c, c))
+                cells.append(_csv_cell(math.degrees(v) if c in deg and isinstance(v, float)
+                                       else v))
+            print(",".join(cells), file=out)
+    return 0 if all(res.success) else 3
 
 
 def _csv_cell(v):
@@ -372,21 +364,6 @@ def _csv_cell(v):
     if isinstance(v, float):
         return f"{v:.15g}"
     return str(v)
-
-
-def _sweep_row(name, val, engine) -> dict:
-    from lisfem import export
-    sol = engine.solution
-    row = {name: val, "energy": engine.total_energy, "success": bool(sol and sol.success),
-           "nit": engine.nit, "n_vertices": engine.scene.n_vertices}
-    for b in engine.scene.bodies:
-        row[f"{b.name}_volume"] = engine.volume(b.name)
-        row[f"{b.name}_pressure"] = engine.pressure(b.name)
-    lis = export.lis_measures(engine.scene, engine.pressures) if engine.scene.bodies else None
-    if lis:
-        for k in ("theta_app_deg", "theta_app_eq13_deg", "h", "r", "pressure_ratio"):
-            row[k] = lis[k]
-    return row
 
 
 def cmd_lis(args, out) -> int:

@@ -120,7 +120,7 @@ def test_sweep_writes_rows_and_resumes(tmp_path):
     _main(["run", os.path.join(DATA, "sessile_drop_2d.fe"), "--set", "theta_young=120",
            "--resolution", "16", "-q", "--json", str(js)])
     one = json.loads(js.read_text())
-    assert float(rows[2]["drop_pressure"]) == pytest.approx(one["bodies"]["drop"]["pressure"],
+    assert float(rows[2]["pressure_drop"]) == pytest.approx(one["bodies"]["drop"]["pressure"],
                                                             rel=1e-13)
     # resume: extend the range; only the new value is solved and appended
     argv[3] = "theta_young=60:150:4"
