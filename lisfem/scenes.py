@@ -87,6 +87,9 @@ def _arc(p0, phi0, phi1, drop, n):
     return out
 
 
+_GUESS_POINTS = 32   # arc points used while sizing the initial guess (Newton fixes the rest)
+
+
 def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_g: float,
                 theta_ow_cb: float, theta_og_cb: float, droplet_volume: float,
                 oil_volume: float, resolution: int = 128) -> Scene:
@@ -121,7 +124,7 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
     theta_s = float(np.arccos(cos_s))
     v_drop = droplet_volume / 2 if model == "string" else droplet_volume
 
-    def build(R, h):
+    def build(R, h, n=n):
         yc = -R * np.cos(theta_s)
         if h - yc >= R:
             return None
@@ -139,7 +142,7 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
         return wg, ow, og
 
     def oil_of(R, h):
-        g = build(R, h)
+        g = build(R, h, _GUESS_POINTS)
         if g is None:
             return None
         _, ow, og = g
@@ -149,7 +152,7 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
     geom = None
     for _ in range(4):
         cap_h = R * (1 - np.cos(theta_s))
-        hs = np.geomspace(1e-9 * R, 0.9 * cap_h, 200)
+        hs = np.geomspace(1e-9 * R, 0.9 * cap_h, 60)
         vals = [oil_of(R, h) for h in hs]
         ok = [i for i, v in enumerate(vals) if v is not None and v > 0]
         if not ok or max(vals[i] for i in ok) < oil_volume:
@@ -159,11 +162,11 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
         i_hi = next(i for i in ok if vals[i] >= oil_volume)
         lo = hs[max(ok[0], i_hi - 1)] if i_hi > ok[0] else hs[ok[0]] * 1e-3
         h = brentq(lambda hh: (oil_of(R, hh) or 0.0) - oil_volume, lo, hs[i_hi], xtol=1e-14 * R)
-        geom = build(R, h)
-        wg, ow, og = geom
+        wg, ow, og = build(R, h, _GUESS_POINTS)
         drop = polygon_content(np.r_[[[0.0, 0.0]], ow[::-1], wg[::-1][1:]], model)
+        R_sized = R
         R *= (v_drop / drop) ** (1 / (2 if model == "string" else 3))
-    wg, ow, og = geom
+    wg, ow, og = build(R, h) or build(R_sized, h)
 
     verts = np.r_[wg, ow[1:], og[1:]]
     T, C1, C2 = n, 2 * n, 3 * n
