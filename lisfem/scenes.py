@@ -150,9 +150,9 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
 
     R = _cap_radius(v_drop, theta_s, model)
     geom = None
-    for _ in range(4):
+    for _ in range(3):
         cap_h = R * (1 - np.cos(theta_s))
-        hs = np.geomspace(1e-9 * R, 0.9 * cap_h, 60)
+        hs = np.geomspace(1e-9 * R, 0.9 * cap_h, 40)
         vals = [oil_of(R, h) for h in hs]
         ok = [i for i, v in enumerate(vals) if v is not None and v > 0]
         if not ok or max(vals[i] for i in ok) < oil_volume:
@@ -161,7 +161,8 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
                 f"droplet of volume {droplet_volume:g}: the ridge would engulf the droplet")
         i_hi = next(i for i in ok if vals[i] >= oil_volume)
         lo = hs[max(ok[0], i_hi - 1)] if i_hi > ok[0] else hs[ok[0]] * 1e-3
-        h = brentq(lambda hh: (oil_of(R, hh) or 0.0) - oil_volume, lo, hs[i_hi], xtol=1e-14 * R)
+        h = brentq(lambda hh: (oil_of(R, hh) or 0.0) - oil_volume, lo, hs[i_hi], xtol=1e-12 * lo,
+                   rtol=1e-10)
         wg, ow, og = build(R, h, _GUESS_POINTS)
         drop = polygon_content(np.r_[[[0.0, 0.0]], ow[::-1], wg[::-1][1:]], model)
         R_sized = R

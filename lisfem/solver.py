@@ -151,6 +151,18 @@ def _projector(lin):
     return BorderedKKT(sp.identity(n, format="csr"), lin.cons_jac, lin.volume_jac)
 
 
+def _lazy(make):
+    """A callable that computes ``make()`` once, on first call."""
+    box = []
+
+    def get():
+        if not box:
+            box.append(make())
+        return box[0]
+
+    return get
+
+
 def _initial_multipliers(lin, proj):
     """Least-squares multipliers: minimise |grad E - A^T nu| (level sets, then volumes)."""
     m, nb = lin.cons_jac.shape[0], lin.volume_jac.shape[0]
@@ -162,11 +174,15 @@ def _initial_multipliers(lin, proj):
 
 
 def _min_norm_step(lin, proj, cvec):
-    """The least-norm ``d`` with ``A d = -c`` (``cvec``: level sets then volumes)."""
+    """The least-norm ``d`` with ``A d = -c`` (``cvec``: level sets then volumes).
+
+    ``proj`` is a callable returning the :func:`_projector` factorisation (built on first use:
+    most iterations near the solution never need it)."""
     n = lin.grad.shape[0]
-    if proj is None:
+    P = proj()
+    if P is None:
         return np.zeros(n)
-    return proj.solve(np.r_[np.zeros(n), -cvec])[:n]
+    return P.solve(np.r_[np.zeros(n), -cvec])[:n]
 
 
 _EPS = float(np.finfo(float).eps)
@@ -368,7 +384,7 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
         cscale = np.r_[np.full(m_all, L), vscale]
         local = res < 1e-5 and verr < 1e-6 and cerr < 1e-6
         rhs = np.r_[-lin.grad, -lin.cons, -cvol]
-        proj = _projector(lin)
+        proj = _lazy(lambda lin=lin: _projector(lin))
         normal_step = _min_norm_step(lin, proj, cvec) if (res <= res_tol or not local) else None
         if res <= res_tol:
             # stationary already: only the constraints are off. Restore them with the least-norm
