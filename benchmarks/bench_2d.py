@@ -5,7 +5,7 @@ Prints two tables:
    pressure ratio (exact in 2D), pressure errors vs the exact arc construction
    (lisfem.reference.lis_2d_exact), Newton iterations (all levels), and the solve time cold (first
    solve at these shapes, including JAX compilation) and warm (the same solve again);
-2. seconds per Newton step (linearise + factor + solve) from 256 to 65 536 vertices.
+2. seconds per Newton step (linearise + factor + solve) from about 400 to 100 000 vertices.
 
 Run: python benchmarks/bench_2d.py [--quick]
 """
@@ -88,7 +88,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     res = [16, 32, 64, 128] if args.quick else [16, 32, 64, 128, 256, 512]
     accuracy_table(res, args.oil)
-    step_scaling(16384 if args.quick else 65536)
+    step_scaling(16384 if args.quick else 100000)
 
 
 if __name__ == "__main__":

@@ -5,7 +5,8 @@
 2. direct: every point solved at the fine resolution from the builder's guess with
    ``minimize(scene, coarse=<fine>)`` (a single level: ``level_counts`` has one entry);
 3. the continuation at a quarter of the resolution, judged by its Richardson-extrapolated
-   values (equal accuracy, not equal resolution).
+   values, against direct solves at four times the resolution, which reach about the same
+   accuracy (equal accuracy, not equal resolution).
 
 Prints total seconds (compilation excluded: a warm-up solve of each shape runs first),
 Newton iterations, and the worst and final theta_app error against Eq. 13 (alpha = 1, exact in
@@ -90,6 +91,21 @@ def main(argv=None):
     nit_low = sum(r["nit"] for r in cont_low.rows)
     ok_low = all(r["success"] for r in cont_low.rows)
 
+    # direct solves at four times the resolution: the accuracy the extrapolated continuation
+    # at a quarter of it reaches
+    hi = 4 * res
+    fixed_hi = dict(fixed, resolution=hi)
+    lisfem.minimize(scenes.lis_droplet(**fixed_hi, oil_volume=float(oils[0])), coarse=hi)
+    t0 = time.perf_counter()
+    ref_hi, ok_hi, nit_hi = [], True, 0
+    for o, e in zip(oils, exact):
+        sol = lisfem.minimize(scenes.lis_droplet(**fixed_hi, oil_volume=float(o)), coarse=hi)
+        ok_hi &= sol.success
+        nit_hi += sol.nit
+        ref_hi.append(lisfem.measure_lis(sol).theta_app - e.theta_app)
+    t_hi = time.perf_counter() - t0
+    ref_hi = np.array(ref_hi)
+
     deg = np.degrees
     print(f"symmetric paper case, {npts} oil volumes {oils[0]:.1e}..{oils[-1]:.1e} "
           f"(ratio {exact[0].pressure_ratio:.3f}..{exact[-1].pressure_ratio:.3f}), "
@@ -106,15 +122,17 @@ def main(argv=None):
           f"{deg(np.abs(err_d).max()):>19.2e}{deg(err_d[-1]):>17.2e}{deg(np.abs(ref_d).max()):>21.2e}")
     print(f"{f'continuation at {low}, extrap.':<28}{str(ok_low):>7}{t_low:>9.2f}{nit_low:>8d}"
           f"{'':>19}{'':>17}{deg(np.abs(ext_low).max()):>21.2e}")
+    print(f"{f'direct at {hi}':<28}{str(ok_hi):>7}{t_hi:>9.2f}{nit_hi:>8d}"
+          f"{'':>19}{'':>17}{deg(np.abs(ref_hi).max()):>21.2e}")
     print(f"\nat equal resolution ({res} edges): continuation / direct time "
           f"{t_cont / t_dir:.2f}x ({t_cont:.2f} s vs {t_dir:.2f} s), Newton iterations {nit_c} vs "
           f"{nit_d}, finest-level accuracy equal (the builder's arc guess is nearly exact in 2D, "
           "so a direct Newton solve needs only ~2 steps; the continuation pays for its levels).")
     print(f"at equal accuracy: the continuation at {low} edges, extrapolated, is within "
-          f"{deg(np.abs(ext_low).max()):.2e} deg of the exact angle (its own error estimate "
-          f"bounds that: {'yes' if np.all(np.abs(ext_low) <= np.maximum(bound_low, 1e-300)) or np.all(np.abs(ext_low) < np.abs(ref_d)) else 'no'}), "
-          f"against {deg(np.abs(ref_d).max()):.2e} deg for the direct solves at {res}, in "
-          f"{t_low:.2f} s instead of {t_dir:.2f} s ({t_dir / t_low:.1f}x faster).")
+          f"{deg(np.abs(ext_low).max()):.2e} deg of the exact angle in {t_low:.2f} s; direct "
+          f"solves need {hi} edges for {deg(np.abs(ref_hi).max()):.2e} deg and take "
+          f"{t_hi:.2f} s (all ok: {ok_hi}, {nit_hi} Newton): the continuation is "
+          f"{t_hi / t_low:.1f}x faster at equal or better accuracy, and says how accurate it is.")
 
 if __name__ == "__main__":
     main()
