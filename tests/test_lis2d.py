@@ -42,8 +42,8 @@ def test_theta_app_matches_eq13_at_default_resolution(name, params, oil):
     # 2D: fitted and pressure radii agree (every interface is an arc)
     assert m.r_og_lsq == pytest.approx(m.r_og_pressure, rel=1e-3)
     assert m.r_ow_lsq == pytest.approx(m.r_ow_pressure, rel=1e-3)
-    # Newton from the builder's guess: few iterations per level
-    assert max(lv["nit"] for lv in sol.levels) <= 20
+    # Newton from the builder's guess: at most 20 iterations in all (every level together)
+    assert sol.nit <= 20
     # no vertex off its constraint
     X = sol.x
     lm = sol.scene.landmarks
