@@ -35,17 +35,15 @@ class SingularKKT(RuntimeError):
     """The KKT matrix could not be factored (singular to working precision)."""
 
 
-def _ruiz(A: sp.spmatrix, iters: int = 3) -> np.ndarray:
-    """Symmetric Ruiz equilibration: ``D`` with rows and columns of ``D A D`` of norm ~ 1."""
-    A = sp.csr_matrix(A)
-    n = A.shape[0]
-    rows = np.repeat(np.arange(n), np.diff(A.indptr))
-    cols = A.indices
-    vals = np.abs(A.data)
-    d = np.ones(n)
+def _ruiz(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, size: int,
+          iters: int = 3) -> np.ndarray:
+    """Symmetric Ruiz equilibration of the matrix given as triplets: ``D`` such that the rows
+    and columns of ``D A D`` have infinity norms ~ 1."""
+    a = np.abs(vals)
+    d = np.ones(size)
     for _ in range(iters):
-        r = np.zeros(n)
-        np.maximum.at(r, rows, vals * d[rows] * d[cols])
+        r = np.zeros(size)
+        np.maximum.at(r, rows, a * d[rows] * d[cols])
         r[r == 0] = 1.0
         d /= np.sqrt(r)
     return d
@@ -57,20 +55,24 @@ class BorderedKKT:
     def __init__(self, H: sp.spmatrix, C: sp.spmatrix, J: np.ndarray, shift: float = 0.0):
         n, m, nb = H.shape[0], C.shape[0], J.shape[0]
         self.n, self.m, self.nb = n, m, nb
-        full = sp.bmat([[H, C.T, sp.csr_matrix(J.T)],
-                        [C, None, None],
-                        [sp.csr_matrix(J), None, None]], format="csr") if (m or nb) else H.tocsr()
-        if full.shape != (n + m + nb, n + m + nb):  # bmat drops empty blocks' shapes
-            full = sp.csr_matrix(full, shape=(n + m + nb, n + m + nb))
-        d = _ruiz(full)
+        # the whole symmetric matrix as triplets (no scipy block assembly: its overhead was 90%
+        # of a small factorisation), for the equilibration; then the sparse block alone
+        Hc, Cc = H.tocoo(), sp.coo_matrix(C)
+        jr, jc = np.nonzero(J)
+        rows = np.concatenate([Hc.row, n + Cc.row, Cc.col, n + m + jr, jc])
+        cols = np.concatenate([Hc.col, Cc.col, n + Cc.row, jc, n + m + jr])
+        vals = np.concatenate([Hc.data, Cc.data, Cc.data, J[jr, jc], J[jr, jc]])
+        d = _ruiz(rows, cols, vals, n + m + nb)
         self.d = d
         dm = d[: n + m]
-        M = sp.bmat([[H, C.T], [C, None]], format="csc") if m else sp.csc_matrix(H)
-        Ms = sp.diags(dm) @ M @ sp.diags(dm)
+        blk = (rows < n + m) & (cols < n + m)
+        r, c = rows[blk], cols[blk]
+        v = vals[blk] * dm[r] * dm[c]
         if shift:
-            Ms = Ms + sp.diags(np.r_[np.full(n, shift), np.zeros(m)])
+            r, c, v = np.r_[r, np.arange(n)], np.r_[c, np.arange(n)], np.r_[v, np.full(n, shift)]
+        Ms = sp.csc_matrix((v, (r, c)), shape=(n + m, n + m))
         try:
-            self.lu = spla.splu(sp.csc_matrix(Ms), permc_spec="COLAMD",
+            self.lu = spla.splu(Ms, permc_spec="COLAMD",
                                 options=dict(SymmetricMode=False))
         except RuntimeError as exc:  # "Factor is exactly singular"
             raise SingularKKT(str(exc)) from None
