@@ -128,11 +128,13 @@ def main(argv=None):
           f"{t_cont / t_dir:.2f}x ({t_cont:.2f} s vs {t_dir:.2f} s), Newton iterations {nit_c} vs "
           f"{nit_d}, finest-level accuracy equal (the builder's arc guess is nearly exact in 2D, "
           "so a direct Newton solve needs only ~2 steps; the continuation pays for its levels).")
-    print(f"at equal accuracy: the continuation at {low} edges, extrapolated, is within "
+    print(f"at comparable accuracy: the continuation at {low} edges, extrapolated, is within "
           f"{deg(np.abs(ext_low).max()):.2e} deg of the exact angle in {t_low:.2f} s; direct "
           f"solves need {hi} edges for {deg(np.abs(ref_hi).max()):.2e} deg and take "
-          f"{t_hi:.2f} s (all ok: {ok_hi}, {nit_hi} Newton): the continuation is "
-          f"{t_hi / t_low:.1f}x faster at equal or better accuracy, and says how accurate it is.")
+          f"{t_hi:.2f} s (all ok: {ok_hi}, {nit_hi} Newton): at comparable accuracy "
+          f"({'better' if np.abs(ext_low).max() <= np.abs(ref_hi).max() else 'worse'} by "
+          f"{max(np.abs(ext_low).max(), np.abs(ref_hi).max()) / min(np.abs(ext_low).max(), np.abs(ref_hi).max()):.2f}x) "
+          f"the continuation takes {t_hi / t_low:.2f}x less time, and says how accurate it is.")
 
 if __name__ == "__main__":
     main()
