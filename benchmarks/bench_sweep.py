@@ -87,7 +87,6 @@ def main(argv=None):
     t_low = time.perf_counter() - t0
     ext_low = np.array([r["theta_app_extrapolated"] - e.theta_app
                         for r, e in zip(cont_low.rows, exact)])
-    bound_low = np.array([r["theta_app_error"] for r in cont_low.rows])
     nit_low = sum(r["nit"] for r in cont_low.rows)
     ok_low = all(r["success"] for r in cont_low.rows)
 

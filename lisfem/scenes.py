@@ -149,7 +149,6 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
         return polygon_content(np.r_[og[::-1], ow[1:]], model)
 
     R = _cap_radius(v_drop, theta_s, model)
-    geom = None
     for _ in range(3):
         cap_h = R * (1 - np.cos(theta_s))
         hs = np.geomspace(1e-9 * R, 0.9 * cap_h, 40)

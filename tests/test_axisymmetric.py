@@ -13,7 +13,6 @@ at 128 (32/64/128).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 

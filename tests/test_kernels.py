@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from lisfem._jax import jax, jnp
-from lisfem.assembly import Problem, _edge_kernels, _point_kernels
+from lisfem.assembly import Problem
 from lisfem.elements import AxisymmetricSegment, StringSegment
 from lisfem.scene import Body, LevelSet, PointTerm, Scene, coordinate_x, disc_area
 

@@ -29,7 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .errors import FeError
-from .expr import Name, Node, Num, Stream, parse_expr
+from .expr import Node, Num, Stream, parse_expr
 from .lexer import Token, tokenize
 
 

@@ -72,8 +72,8 @@ import numpy as np
 from ..scene import Body, LevelSet, PointTerm, Scene
 from . import commands as C
 from .errors import FeError
-from .expr import Formula, Name, Stream, compile_formula, const_eval, parse_expr
-from .lexer import Token, tokenize
+from .expr import Stream, compile_formula, const_eval, parse_expr
+from .lexer import tokenize
 
 
 @dataclass(frozen=True, eq=False)
