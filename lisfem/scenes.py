@@ -90,6 +90,32 @@ def _arc(p0, phi0, phi1, drop, n):
 _GUESS_POINTS = 32   # arc points used while sizing the initial guess (Newton fixes the rest)
 
 
+def _ridge_height(oil_of, target, cap_height, R, near=None):
+    """The ridge height whose initial-guess ridge holds ``target`` (None if none does).
+
+    ``oil_of(h)`` is the guess ridge's content (None where no ridge can be drawn). With ``near``
+    (the height of a previous, slightly different cap) a bracket around it is tried first;
+    otherwise, or if that fails, a scan from 1e-9 R to 0.9 of the cap height brackets the
+    root for ``brentq``.
+    """
+    def f(hh):
+        return (oil_of(hh) or 0.0) - target
+
+    if near is not None:
+        lo, hi = 0.5 * near, min(2.0 * near, 0.9 * cap_height)
+        flo, fhi = f(lo), f(hi)
+        if oil_of(lo) is not None and flo < 0 < fhi:
+            return brentq(f, lo, hi, xtol=1e-12 * lo, rtol=1e-10)
+    hs = np.geomspace(1e-9 * R, 0.9 * cap_height, 40)
+    vals = [oil_of(hh) for hh in hs]
+    ok = [i for i, v in enumerate(vals) if v is not None and v > 0]
+    if not ok or max(vals[i] for i in ok) < target:
+        return None
+    i_hi = next(i for i in ok if vals[i] >= target)
+    lo = hs[max(ok[0], i_hi - 1)] if i_hi > ok[0] else hs[ok[0]] * 1e-3
+    return brentq(f, lo, hs[i_hi], xtol=1e-12 * lo, rtol=1e-10)
+
+
 def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_g: float,
                 theta_ow_cb: float, theta_og_cb: float, droplet_volume: float,
                 oil_volume: float, resolution: int = 128) -> Scene:
@@ -149,19 +175,13 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
         return polygon_content(np.r_[og[::-1], ow[1:]], model)
 
     R = _cap_radius(v_drop, theta_s, model)
+    h = None
     for _ in range(3):
-        cap_h = R * (1 - np.cos(theta_s))
-        hs = np.geomspace(1e-9 * R, 0.9 * cap_h, 40)
-        vals = [oil_of(R, h) for h in hs]
-        ok = [i for i, v in enumerate(vals) if v is not None and v > 0]
-        if not ok or max(vals[i] for i in ok) < oil_volume:
+        h = _ridge_height(lambda hh: oil_of(R, hh), oil_volume, R * (1 - np.cos(theta_s)), R, h)
+        if h is None:
             raise ValueError(
                 f"cannot build an initial ridge holding oil_volume={oil_volume:g} next to a "
                 f"droplet of volume {droplet_volume:g}: the ridge would engulf the droplet")
-        i_hi = next(i for i in ok if vals[i] >= oil_volume)
-        lo = hs[max(ok[0], i_hi - 1)] if i_hi > ok[0] else hs[ok[0]] * 1e-3
-        h = brentq(lambda hh: (oil_of(R, hh) or 0.0) - oil_volume, lo, hs[i_hi], xtol=1e-12 * lo,
-                   rtol=1e-10)
         wg, ow, og = build(R, h, _GUESS_POINTS)
         drop = polygon_content(np.r_[[[0.0, 0.0]], ow[::-1], wg[::-1][1:]], model)
         R_sized = R
