@@ -1,6 +1,6 @@
 """Sweep the symmetric paper case over 20 oil volumes two ways and compare.
 
-1. continuation: ``lisfem.sweep.sweep`` (each point from the previous equilibrium, coarsened,
+1. continuation: ``lisfem.sweep`` (each point from the previous equilibrium, coarsened,
    re-solved and refined level by level; Richardson estimates come with it);
 2. direct: every point solved at the fine resolution from the builder's guess with
    ``minimize(scene, coarse=<fine>)`` (a single level: ``level_counts`` has one entry);
@@ -27,7 +27,7 @@ import numpy as np
 import lisfem
 from lisfem import reference, scenes
 from lisfem.mesh import chain_edge_counts, level_counts
-from lisfem.sweep import sweep
+from lisfem.sweeps import sweep
 
 d = np.radians
 ANGLES = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),

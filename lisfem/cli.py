@@ -322,10 +322,10 @@ def prepare_scene(path, sets=None, resolution=None):
 
 
 def cmd_sweep(args, out) -> int:
-    """Continuation sweep (:func:`lisfem.sweep.sweep`): rows are appended to ``--csv`` as they
+    """Continuation sweep (:func:`lisfem.sweep`): rows are appended to ``--csv`` as they
     finish, and a rerun skips the values already there."""
     from lisfem.fe import FeError
-    from lisfem.sweep import sweep
+    from lisfem.sweeps import sweep
     values, ranges = _parse_sets(args.set, allow_range=True)
     if len(ranges) != 1:
         print("lisfem: sweep needs exactly one --set NAME=START:STOP:COUNT", file=sys.stderr)

@@ -15,3 +15,14 @@ def test_import_lisfem_and_analytic_do_not_import_jax():
     code = "import sys, lisfem, lisfem.analytic; print('jax' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_public_functions_are_not_shadowed_by_submodules():
+    """``lisfem.sweep`` is the function even after its module has been imported."""
+    import importlib
+
+    importlib.import_module("lisfem.sweeps")
+    importlib.import_module("lisfem.extrapolate")
+    for name, (_, attr) in lisfem._LAZY.items():
+        if attr is not None:      # declared as a function or class, not a module
+            assert not isinstance(getattr(lisfem, name), type(lisfem)), f"lisfem.{name}"

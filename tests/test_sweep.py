@@ -8,7 +8,7 @@ import pytest
 from lisfem import reference, scenes
 from lisfem.extrapolate import richardson, solve_levels, solve_with_error
 from lisfem.mesh import chain_edge_counts
-from lisfem.sweep import continue_from, read_csv, sweep
+from lisfem.sweeps import continue_from, read_csv, sweep
 
 d = np.radians
 ANGLES = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
