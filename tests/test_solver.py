@@ -142,3 +142,23 @@ def test_scene_validation_errors():
     with pytest.raises(ValueError, match="unknown model"):
         lisfem.Scene(model="torus", vertices=[[0.0, 0], [1, 1]], edges=[[0, 1]],
                      tensions=1.0, fixed=False, vertex_constraints=((), ()))
+
+
+def test_gravity_sessile_drop_first_law_and_flattening():
+    """With gravity the drop flattens, and its pressure is still dE*/dV (central differences of
+    re-solved equilibria), an independent check of the gravity term's multiplier."""
+    from dataclasses import replace
+
+    def drop(volume, g):
+        s = scenes.sessile_drop(volume=volume, theta_young=np.radians(100), resolution=32)
+        body = replace(s.bodies[0], density=1.0)
+        return lisfem.minimize(replace(s, bodies=(body,), gravity=g))
+
+    flat, round_ = drop(1.0, 2.0), drop(1.0, 0.0)
+    assert flat.success and round_.success
+    apex = flat.scene.landmarks["apex"]
+    assert flat.x[apex, 1] < 0.97 * round_.x[apex, 1]
+    dv = 1e-4
+    e = [drop(1.0 + k * dv, 2.0).energy for k in (-1, 1)]
+    # the half scene holds half the area: dE_half / dV_half with V_half = V / 2
+    assert (e[1] - e[0]) / dv == pytest.approx(flat.pressures["drop"], rel=1e-6)
