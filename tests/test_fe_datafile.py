@@ -293,3 +293,11 @@ def test_undefined_constraint_and_unsupported_features():
 def test_missing_file():
     with pytest.raises(FeError, match="cannot read file"):
         load_fe("/nonexistent/dir/x.fe")
+
+
+def test_three_coordinates_without_space_dimension_name_se_default():
+    """Surface Evolver's default SPACE_DIMENSION is 3 (its popstr.fe example): the error says
+    so instead of asking for a vertex attribute."""
+    text = "STRING\nvertices\n1 0 0 0 fixed\n2 1 0 0 fixed\nedges\n1 1 2\n"
+    e = _err(text)
+    assert "default is SPACE_DIMENSION 3" in e.message and (e.line, e.column) == (3, 7)

@@ -153,6 +153,7 @@ class _Reader:
         self.model = "string"
         self.axisym_tok = None
         self.string_seen = False
+        self.space_dimension_declared = False
         self.gravity = 1.0
         self.constraints: list = []       # dicts: name, formula, energy, content, global
         self.constraint_ids: dict = {}
@@ -267,6 +268,8 @@ class _Reader:
             if n != want:
                 raise self.err(f"{w.upper()} {n} is not supported: lisfem reads the 2D string "
                                f"model ({w.upper()} {want})", nt)
+            if w == "space_dimension":
+                self.space_dimension_declared = True
             return
         if w in ("parameter", "optimizing_parameter", "optimising_parameter"):
             nt = s.peek()
@@ -501,6 +504,10 @@ class _Reader:
                 if a.kind in ("nl", "eof"):
                     break
                 if a.kind != "ident":
+                    if not self.space_dimension_declared and self.model == "string":
+                        raise self.err("a third vertex coordinate: Surface Evolver's default is "
+                                       "SPACE_DIMENSION 3, and lisfem reads plane string files "
+                                       "only (declare SPACE_DIMENSION 2)", a)
                     raise self.expected("a vertex attribute (FIXED, CONSTRAINT n, ...) — "
                                         "vertices have 2 coordinates in SPACE_DIMENSION 2", a)
                 w = a.lower
