@@ -99,11 +99,12 @@ class Linearization:
 
     energy: float
     grad: np.ndarray          # (n,) dE/dX
-    volumes: np.ndarray       # (B,) body volumes
-    volume_jac: np.ndarray    # (B, n) dV_b/dX, dense (B is small)
+    volumes: np.ndarray       # (B,) volumes of the volume-constrained bodies
+    volume_jac: np.ndarray    # (B, n) their dV_b/dX, dense (B is small)
     cons: np.ndarray          # (m,) level-set values g_k at the constrained vertices
     cons_jac: sp.csr_matrix   # (m, n)
     hess: sp.csr_matrix       # (n, n) Hessian of the Lagrangian at the given multipliers
+    all_volumes: np.ndarray | None = None   # every body's volume (prescribed-pressure ones too)
 
 
 class Problem:
@@ -133,8 +134,15 @@ class Problem:
         self.tension = np.zeros(self.ne_pad)
         self.tension[:ne] = scene.tensions
         nb = len(scene.bodies)
-        self.body_names = tuple(b.name for b in scene.bodies)
-        self.targets = np.array([b.target for b in scene.bodies], dtype=np.float64)
+        # bodies with a prescribed volume carry a constraint and a multiplier; bodies with a
+        # prescribed pressure P add -P V to the energy (their "multiplier" is fixed at P)
+        self.all_body_names = tuple(b.name for b in scene.bodies)
+        self.constrained = np.array([j for j, b in enumerate(scene.bodies) if b.pressure is None],
+                                    dtype=np.int64)
+        self.body_names = tuple(self.all_body_names[j] for j in self.constrained)
+        self.targets = np.array([scene.bodies[j].target for j in self.constrained], dtype=float)
+        self.fixed_pressure = np.array([0.0 if b.pressure is None else b.pressure
+                                        for b in scene.bodies])
         inc = np.zeros((self.ne_pad, nb))  # signed edge-body incidence
         for j, b in enumerate(scene.bodies):
             for k, s in zip(b.edges, b.signs):
@@ -154,7 +162,7 @@ class Problem:
             vid = _pad_index(np.asarray(pt.vertices, dtype=np.int64), npad, pt.vertices[0])
             w = np.zeros(npad)
             w[: len(pt.weights)] = pt.weights
-            bidx = -1 if pt.body is None else self.body_names.index(pt.body)
+            bidx = -1 if pt.body is None else self.all_body_names.index(pt.body)
             self._points.append((_point_kernels(pt.func), vid, w, bidx))
 
         # --- level-set constraints on free vertices: one row per (vertex, constraint)
@@ -186,9 +194,16 @@ class Problem:
         return np.concatenate([coords, [[0.0, 0.0], [1.0, 0.0]]], axis=0)
 
     # -- evaluation ----------------------------------------------------------------------------
-    def values(self, coords: np.ndarray):
+    def _nu_full(self, nu_b):
+        """Multipliers of all bodies: the given ones, and the prescribed pressures."""
+        nu = self.fixed_pressure.copy()
+        nu[self.constrained] = nu_b
+        return nu
+
+    def values(self, coords: np.ndarray, all_bodies: bool = False):
         """``(energy, volumes, constraint values)`` at vertex coordinates ``coords`` (N, 2).
 
+        ``volumes``: of the volume-constrained bodies (``all_bodies=True``: of every body).
         Uses the same compiled kernels as :meth:`linearize` (one compilation per shape instead
         of two; compilation, not arithmetic, dominates at these sizes).
         """
@@ -206,7 +221,8 @@ class Problem:
                 vols[bidx] += f
         out = [np.asarray(full(P[vid])[0])[:k] for full, vid, k in self._cons]
         cons = np.concatenate(out) if out else np.zeros(0)
-        return energy, vols, cons
+        energy -= float(self.fixed_pressure @ vols) if len(vols) else 0.0
+        return energy, (vols if all_bodies else vols[self.constrained]), cons
 
     def edge_lengths(self, coords: np.ndarray):
         """Edge lengths ``(E,)``, their gradients ``(E, 4)`` and Hessians ``(E, 4, 4)`` with
@@ -221,14 +237,15 @@ class Problem:
         n = self.n
         P = self._padded_coords(coords)
         q = np.concatenate([P[self.e0], P[self.e1]], axis=1)
-        w_content = self.incidence @ nu_b if len(nu_b) else np.zeros(self.ne_pad)
+        nu_all = self._nu_full(nu_b)
+        w_content = self.incidence @ nu_all if len(nu_all) else np.zeros(self.ne_pad)
         e, ge, c, gc, he = (np.asarray(a) for a in
                             self._edge_full(q, self.tension, self.w_grav, w_content))
         edofs = self._edge_dofs
         ok = edofs >= 0
         grad = np.zeros(n)
         np.add.at(grad, edofs[ok], ge[ok])
-        nb = len(self.body_names)
+        nb = len(self.all_body_names)
         vols = self.incidence.T @ c
         vjac = np.zeros((nb, n))
         for j in range(nb):
@@ -255,7 +272,7 @@ class Problem:
             else:
                 vols[bidx] += f @ w
                 np.add.at(vjac[bidx], d[m], (g * w[:, None])[m])
-                coef = -nu_b[bidx] * w
+                coef = -nu_all[bidx] * w
             mm = m[:, :, None] & m[:, None, :]
             rows.append(np.broadcast_to(d[:, :, None], h.shape)[mm])
             cols.append(np.broadcast_to(d[:, None, :], h.shape)[mm])
@@ -282,7 +299,11 @@ class Problem:
               np.concatenate(ccol) if ccol else np.zeros(0, int))), shape=(self.m, n))
         hess = sp.coo_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
                              shape=(n, n)).tocsr()
-        return Linearization(energy, grad, vols, vjac, cons, cjac, hess)
+        if np.any(self.fixed_pressure):   # the -P V energy of prescribed-pressure bodies
+            energy -= float(self.fixed_pressure @ vols)
+            grad -= self.fixed_pressure @ vjac
+        cb = self.constrained
+        return Linearization(energy, grad, vols[cb], vjac[cb], cons, cjac, hess, all_volumes=vols)
 
 
 def evaluate(scene: Scene):
@@ -291,5 +312,5 @@ def evaluate(scene: Scene):
     Returns ``(energy, {body name: volume})``.
     """
     prob = Problem(scene)
-    e, v, _ = prob.values(np.asarray(scene.vertices))
-    return e, dict(zip(prob.body_names, map(float, v)))
+    e, v, _ = prob.values(np.asarray(scene.vertices), all_bodies=True)
+    return e, dict(zip(prob.all_body_names, map(float, v)))

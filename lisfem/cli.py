@@ -212,7 +212,8 @@ def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
     if sc.bodies:
         L.append(f"  {'body':<12}  {'volume':>22}  {'target':>22}  {'pressure':>22}")
         for b in sc.bodies:
-            L.append(f"  {b.name:<12}  {engine.volume(b.name):22.15g}  {b.target:22.15g}  "
+            target = f"{b.target:22.15g}" if b.pressure is None else f"{'(pressure)':>22}"
+            L.append(f"  {b.name:<12}  {engine.volume(b.name):22.15g}  {target}  "
                      f"{engine.pressure(b.name):22.15g}")
     if lis:
         deg = "\N{DEGREE SIGN}"
@@ -292,8 +293,9 @@ def cmd_check(args, out) -> int:
               f"{len(sc.bodies)} bodies, {len(model.commands)} user commands", file=out)
         print(f"  energy at load {femeasure.energy(sc):.15g}", file=out)
         for b in sc.bodies:
-            print(f"  body {b.name}: volume at load {vols[b.name]:.15g}, target "
-                  f"{b.target:.15g}", file=out)
+            what = (f"target {b.target:.15g}" if b.pressure is None
+                    else f"prescribed pressure {b.pressure:.15g}")
+            print(f"  body {b.name}: volume at load {vols[b.name]:.15g}, {what}", file=out)
         for note in model.notes:
             log.info("%s:%s", path, note)
     return status

@@ -384,7 +384,8 @@ class Engine:
 
     def __init__(self, scene: Scene, *, progress=None):
         self.scene = scene
-        self.pressures = {b.name: 0.0 for b in scene.bodies}
+        self.pressures = {b.name: (0.0 if b.pressure is None else float(b.pressure))
+                          for b in scene.bodies}
         self.solution = None
         self.nit = 0
         self.progress = progress
@@ -492,10 +493,17 @@ class Engine:
     def pressure(self, body: str) -> float:
         return float(self.pressures.get(body, 0.0))
 
-    def target(self, body: str) -> float:
-        return float(self.scene.body(body).target)
+    def target(self, body: str) -> float | None:
+        """The body's target volume (None for a body with a prescribed pressure)."""
+        b = self.scene.body(body)
+        return None if b.pressure is not None else float(b.target)
 
     def set_target(self, body: str, value: float):
+        """``set body[n] target v``: a prescribed-pressure body becomes a fixed-volume one."""
+        b = self.scene.body(body)
+        if b.pressure is not None:
+            self._set_scene(replace(self.scene, bodies=tuple(
+                replace(x, pressure=None) if x.name == body else x for x in self.scene.bodies)))
         self._set_scene(self.scene.with_targets({body: float(value)}))
 
     # -- lisfem's default ---------------------------------------------------------------------

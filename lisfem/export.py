@@ -89,8 +89,10 @@ def result_dict(scene, *, energy, pressures, volumes=None, solution=None, nit=No
     if volumes is None:
         from lisfem.assembly import evaluate
         volumes = evaluate(scene)[1]
-    bodies = {b.name: dict(volume=float(volumes[b.name]), target=float(b.target),
-                           pressure=float(pressures.get(b.name, 0.0)), density=float(b.density))
+    bodies = {b.name: dict(volume=float(volumes[b.name]),
+                           target=None if b.pressure is not None else float(b.target),
+                           pressure=float(pressures.get(b.name, 0.0)), density=float(b.density),
+                           prescribed_pressure=b.pressure is not None)
               for b in scene.bodies}
     out = dict(
         lisfem_version=__version__, input=source, input_sha256=input_sha256,

@@ -87,6 +87,9 @@ class Body:
     """A body bounded by oriented edges. ``edges`` are edge indices, ``signs`` +1 or -1.
 
     ``target``: the prescribed volume (area in 2D). ``density`` only matters with gravity.
+    ``pressure``: if given, the body has a prescribed pressure instead of a prescribed volume
+    (Surface Evolver's body ``PRESSURE``): the energy gets ``-pressure * volume`` and no volume
+    constraint is imposed; ``target`` is then only informational.
     """
 
     name: str
@@ -94,6 +97,7 @@ class Body:
     signs: tuple
     target: float
     density: float = 0.0
+    pressure: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -181,6 +185,8 @@ class Scene:
                 raise ValueError(f"body {b.name!r}: edge signs must be +1 or -1")
             if not np.isfinite(b.target):
                 raise ValueError(f"body {b.name!r} has a non-finite target volume")
+            if b.pressure is not None and not np.isfinite(b.pressure):
+                raise ValueError(f"body {b.name!r} has a non-finite prescribed pressure")
         for pt in self.point_terms:
             if len(pt.vertices) != len(pt.weights):
                 raise ValueError(f"point term {pt.name!r}: vertices and weights differ in length")

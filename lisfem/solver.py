@@ -134,7 +134,7 @@ def _scales(scene: Scene):
     tmax = float(np.max(np.abs(scene.tensions))) if scene.n_edges else 1.0
     F = tmax * (L if scene.model == "axisymmetric" else 1.0)
     dim = 3 if scene.model == "axisymmetric" else 2
-    vols = np.array([abs(b.target) for b in scene.bodies])
+    vols = np.array([abs(b.target) for b in scene.bodies if b.pressure is None])
     vscale = np.where(vols > 0, vols, L ** dim) if len(vols) else vols
     return L, F or 1.0, vscale
 
@@ -246,7 +246,8 @@ class _Spacing:
                                     np.broadcast_to(d[:, None, :], hb.shape)[m2])), shape=(n, n))
         return Linearization(lin.energy, lin.grad, lin.volumes, lin.volume_jac,
                              np.r_[lin.cons, L[self.a] - L[self.b]],
-                             sp.vstack([lin.cons_jac, jac]).tocsr(), (lin.hess + H).tocsr())
+                             sp.vstack([lin.cons_jac, jac]).tocsr(), (lin.hess + H).tocsr(),
+                             all_volumes=lin.all_volumes)
 
 
 def _valid_step(prob: Problem, old: np.ndarray, new: np.ndarray, old_len: np.ndarray,
@@ -506,8 +507,7 @@ def _finish(prob, out, history, levels, check_stability, throw, stability_lin=No
         x=scene.vertices, scene=scene, energy=float(energy), success=status == CONVERGED,
         status=status, message=message or _MESSAGES[status], nit=sum(lv["nit"] for lv in levels),
         history=tuple(history),
-        pressures=MappingProxyType(dict(zip(prob.body_names, map(float, out["nu_b"])))),
-        volumes=MappingProxyType(dict(zip(prob.body_names, map(float, lin.volumes)))) if lin else {},
+        pressures=_pressures(prob, out["nu_b"]), volumes=_volumes(prob, lin),
         residual=float(out["residual"]), volume_error=float(out["volume_error"]),
         levels=tuple(levels), min_reduced_eigenvalue=min_eig, warnings=tuple(msgs),
         kkt=out["kkt"], level_solutions=level_solutions, attempts=attempts)
@@ -537,6 +537,20 @@ def newton(scene: Scene, *, tol: float = 1e-10, vol_rtol: float = 1e-12, max_ite
     return _finish(prob, out, history, levels, check_stability, throw)
 
 
+def _pressures(prob, nu_b):
+    """Body name -> pressure: the multipliers, and the prescribed pressures."""
+    out = {b.name: float(b.pressure) for b in prob.scene.bodies if b.pressure is not None}
+    if nu_b is not None:
+        out.update(zip(prob.body_names, map(float, nu_b)))
+    return MappingProxyType({name: out[name] for name in prob.all_body_names if name in out})
+
+
+def _volumes(prob, lin):
+    if lin is None:
+        return MappingProxyType({})
+    return MappingProxyType(dict(zip(prob.all_body_names, map(float, lin.all_volumes))))
+
+
 def _level_solution(prob, out, history, level):
     """A light Solution for one level of a coarse-to-fine solve (no stability check)."""
     lin = out["lin"]
@@ -546,10 +560,7 @@ def _level_solution(prob, out, history, level):
         energy=float(lin.energy) if lin is not None else float("nan"),
         success=out["status"] == CONVERGED, status=out["status"],
         message=_MESSAGES[out["status"]], nit=out["nit"], history=tuple(history),
-        pressures=MappingProxyType(dict(zip(prob.body_names, map(float, out["nu_b"]))))
-        if out["nu_b"] is not None else MappingProxyType({}),
-        volumes=MappingProxyType(dict(zip(prob.body_names, map(float, lin.volumes))))
-        if lin is not None else MappingProxyType({}),
+        pressures=_pressures(prob, out["nu_b"]), volumes=_volumes(prob, lin),
         residual=float(out["residual"]), volume_error=float(out["volume_error"]),
         levels=(level,))
 

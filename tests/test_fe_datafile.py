@@ -241,7 +241,7 @@ def _line_of(text, needle):
     ("3  1 1", "3  1 abc", "abc", "non-numeric y coordinate"),
     ("3  1 1", "3  1 1 + wobble", "wobble", "undefined parameter 'wobble'"),
     ("1  1  volume 1", "1  1  volume 2*w", "w", "undefined parameter 'w'"),
-    ("1  1  volume 1", "1  1  volume 1 pressure 2", "pressure", "PRESSURE"),
+    ("1  1  volume 1", "1  1  volume 1 pressure 2", "pressure", "both VOLUME and PRESSURE"),
     ("1  1  volume 1", "1  2  volume 1", "2  volume", "face 2 is not defined"),
     ("SPACE_DIMENSION 2", "SPACE_DIMENSION 3", "3", "SPACE_DIMENSION 3 is not supported"),
     ("3  1 1", "3  1 1 2", "2", "2 coordinates"),
@@ -286,7 +286,7 @@ def test_undefined_constraint_and_unsupported_features():
                                                        "QUANTITY"),
                         ("STRING\nconstraint 1 nonnegative formula: y\n", "one-sided"),
                         ("STRING\nvertices\n1 0 0\n2 1 0\nedges\n1 1 2\nfaces\n1 1\nbodies\n1 1\n",
-                         "no VOLUME")]:
+                         "neither VOLUME nor PRESSURE")]:
         assert words in _err(text).message
 
 

@@ -55,9 +55,10 @@ Conventions, determined by running Surface Evolver 2.70 on small files (tests/fe
 Not supported (an FeError naming the keyword): SOAPFILM / surface dimension 2, space dimension
 3, QUADRATIC, TORUS/PERIODIC, SYMMETRY_GROUP, METRIC, BOUNDARY (parametric), one-sided
 (NONNEGATIVE/NONPOSITIVE) and CONVEX constraints, QUANTITY / METHOD_INSTANCE (named quantities;
-use the AXISYMMETRIC extension for surfaces of revolution), body ``PRESSURE`` (prescribed
-pressure: the energy ``-P V`` is not a point term; planned), bodies without ``VOLUME``,
-top-level ``PRESSURE`` (ideal gas), PHASEFILE / PHASE tensions.
+use the AXISYMMETRIC extension for surfaces of revolution), bodies with neither ``VOLUME`` nor
+``PRESSURE`` (or both), top-level ``PRESSURE`` (ideal gas), PHASEFILE / PHASE tensions.
+A body ``PRESSURE p`` is a prescribed-pressure body (``Body.pressure``: energy ``-p V``, no
+volume constraint), as in Surface Evolver.
 """
 
 from __future__ import annotations
@@ -652,7 +653,8 @@ class _Reader:
             if not faces:
                 raise self.expected(f"the face numbers of body {bid} (a body needs a face)",
                                     s.peek())
-            b = dict(id=bid, faces=faces, volume=None, density=0.0, volconst=0.0, tok=bt)
+            b = dict(id=bid, faces=faces, volume=None, pressure=None, density=0.0, volconst=0.0,
+                     tok=bt)
             while True:
                 k = s.peek()
                 if k.kind in ("nl", "eof"):
@@ -673,8 +675,8 @@ class _Reader:
                     self.const()
                     self.notes.append(f"{k.line}: body {w.upper()} ignored")
                 elif w == "pressure":
-                    raise self.err("bodies with a prescribed PRESSURE are not supported yet: "
-                                   "expected VOLUME", k)
+                    b["pressure"] = self.const("a pressure value")
+                    b["pressure_tok"] = k
                 elif w == "name":
                     nt = s.peek()
                     if nt.kind != "ident":
@@ -689,10 +691,14 @@ class _Reader:
                 else:
                     raise self.err(f"unknown body attribute {k.value!r}: expected VOLUME, "
                                    f"DENSITY or VOLCONST", k)
-            if b["volume"] is None:
-                raise self.err(f"body {bid} has no VOLUME: lisfem needs a prescribed volume "
-                               f"(free and prescribed-pressure bodies are not supported yet)",
+            if b["volume"] is None and b["pressure"] is None:
+                raise self.err(f"body {bid} has neither VOLUME nor PRESSURE: lisfem needs a "
+                               f"prescribed volume or pressure (free bodies are not supported)",
                                bt)
+            if b["volume"] is not None and b["pressure"] is not None:
+                raise self.err(f"body {bid} has both VOLUME and PRESSURE: expected one of them "
+                               f"(a prescribed pressure replaces the volume constraint)",
+                               b["pressure_tok"])
             self.body_ids[bid] = len(self.bodies)
             self.bodies.append(b)
 
@@ -766,8 +772,10 @@ class _Reader:
                 for ei, es in self.faces[fi]["edges"]:
                     edges_b.append(ei)
                     signs_b.append(fs * es)
-            bodies.append(Body(name, tuple(edges_b), tuple(signs_b), float(b["volume"]),
-                               float(b["density"])))
+            bodies.append(Body(name, tuple(edges_b), tuple(signs_b),
+                               float(b["volume"]) if b["volume"] is not None else 0.0,
+                               float(b["density"]),
+                               None if b["pressure"] is None else float(b["pressure"])))
             for k, c in enumerate(self.constraints):
                 if c["content"] is None:
                     continue
@@ -830,6 +838,12 @@ class _Reader:
                 landmarks=landmarks, metadata=meta)
         except ValueError as exc:
             raise FeError(f"inconsistent scene: {exc}", self.path, 1, 1) from None
+        if any(b.pressure is not None for b in scene.bodies):
+            # a prescribed-pressure body has no target; record its volume at load instead
+            from .measure import body_volumes
+            vols = body_volumes(scene)
+            scene = scene.with_targets({b.name: vols[b.name] for b in scene.bodies
+                                        if b.pressure is not None})
         defs = {}
         read_cmds = []
         for cmd in self.read_cmds:

@@ -7,6 +7,7 @@ the tests that compare a loaded scene with the numbers Surface Evolver prints on
 Formulas (string model, Surface Evolver's conventions):
     energy  = sum tension * length + sum point energies
               + G * sum_bodies density * integral y dA      (integral y dA = sum -(y0^2+y0 y1+y1^2)/6 dx)
+              - sum over prescribed-pressure bodies of P * volume
     volume  = sum over signed edges of -(y0 + y1)/2 * (x1 - x0)   (SE edge_area: -integral y dx)
               + content point terms
 Axisymmetric ((r, z), axis r = 0): area = pi (r0 + r1) * length; volume = -integral 2 pi r z dr
@@ -82,4 +83,7 @@ def energy(scene) -> float:
                 rm, zm = (x0 + x1) / 2, (y0 + y1) / 2
                 m = -np.pi * (x1 - x0) * (x0 * y0 ** 2 + 4 * rm * zm ** 2 + x1 * y1 ** 2) / 6
             e += scene.gravity * b.density * float(np.dot(s, m))
+    if any(b.pressure is not None for b in scene.bodies):   # prescribed pressure: -P V
+        vols = body_volumes(scene)
+        e -= sum(b.pressure * vols[b.name] for b in scene.bodies if b.pressure is not None)
     return e

@@ -208,7 +208,9 @@ class _Context:
         print("Body          target volume           actual volume          pressure",
               file=self.out)
         for num, name in sorted(self.body_ids.items()):
-            print(f"{num:3d}  {e.target(name):22.15g}  {e.volume(name):22.15g}  "
+            t = e.target(name)
+            target = f"{t:22.15g}" if t is not None else f"{'------------':>22}"
+            print(f"{num:3d}  {target}  {e.volume(name):22.15g}  "
                   f"{e.pressure(name):17.15g}", file=self.out)
 
     def printf(self, c: C.Printf) -> str:
