@@ -159,7 +159,8 @@ def continue_from(previous: Scene, fresh: Scene) -> Scene | None:
     """``previous``'s mesh and shape with ``fresh``'s physical data, or ``None`` when the two
     scenes are not the same kind of problem.
 
-    Taken from ``fresh`` by name: body targets (and densities), the tension of every interface,
+    Taken from ``fresh`` by name: body targets, densities and prescribed pressures, the tension
+    of every interface,
     point-term weights and functions, gravity and metadata. Needed for a match: the same model,
     interface, body, point-term, constraint and landmark names, and one tension per interface.
     """
@@ -182,7 +183,7 @@ def continue_from(previous: Scene, fresh: Scene) -> Scene | None:
     names = previous.interface_names
     tensions = np.array([tf[names[k]] for k in previous.edge_interface]) if names else \
         previous.tensions
-    bodies = tuple(replace(b, target=f.target, density=f.density)
+    bodies = tuple(replace(b, target=f.target, density=f.density, pressure=f.pressure)
                    for b, f in zip(previous.bodies, fresh.bodies))
     points = tuple(replace(f, vertices=p.vertices)
                    for p, f in zip(previous.point_terms, fresh.point_terms))
@@ -234,6 +235,8 @@ def _targets_only(previous: Scene, fresh: Scene) -> bool:
     """Do the two scenes differ only in body targets (same tensions, weights, gravity)?"""
     tp, tf = _interface_tensions(previous), _interface_tensions(fresh)
     if tp != tf or previous.gravity != fresh.gravity:
+        return False
+    if any(p.pressure != f.pressure for p, f in zip(previous.bodies, fresh.bodies)):
         return False
     return all(p.weights == f.weights and p.func is f.func
                for p, f in zip(previous.point_terms, fresh.point_terms))
