@@ -160,9 +160,9 @@ def continue_from(previous: Scene, fresh: Scene) -> Scene | None:
     scenes are not the same kind of problem.
 
     Taken from ``fresh`` by name: body targets, densities and prescribed pressures, the tension
-    of every interface,
-    point-term weights and functions, gravity and metadata. Needed for a match: the same model,
-    interface, body, point-term, constraint and landmark names, and one tension per interface.
+    of every interface, point-term weights and functions, gravity and metadata. Needed for a
+    match: the same model, interface, body, point-term, constraint and landmark names, and one
+    tension per interface.
     """
     if previous.model != fresh.model or previous.interface_names != fresh.interface_names:
         return None
