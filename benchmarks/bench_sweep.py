@@ -3,7 +3,8 @@
 1. continuation: ``lisfem.sweep`` (each point from the previous equilibrium, coarsened,
    re-solved and refined level by level; Richardson estimates come with it);
 2. direct: every point solved at the fine resolution from the builder's guess with
-   ``minimize(scene, coarse=<fine>)`` (a single level: ``level_counts`` has one entry);
+   ``minimize(scene, coarse=<fine>)`` (a single level: ``level_counts`` has one entry), and,
+   for reference, every point solved independently with the default coarse-to-fine schedule;
 3. the continuation at a quarter of the resolution, judged by its Richardson-extrapolated
    values, against direct solves at four times the resolution, which reach about the same
    accuracy (equal accuracy, not equal resolution).
@@ -77,6 +78,18 @@ def main(argv=None):
     t_dir = time.perf_counter() - t0
     err_d, ref_d = np.array(err_d), np.array(ref_d)
 
+    # every point solved independently with the default schedule (coarse to fine from the
+    # builder's guess, no continuation): what a user without sweeps would run
+    t0 = time.perf_counter()
+    ref_def, ok_def, nit_def = [], True, 0
+    for o, e in zip(oils, exact):
+        sol = lisfem.minimize(scenes.lis_droplet(**fixed, oil_volume=float(o)))
+        ok_def &= sol.success
+        nit_def += sol.nit
+        ref_def.append(lisfem.measure_lis(sol).theta_app - e.theta_app)
+    t_def = time.perf_counter() - t0
+    ref_def = np.array(ref_def)
+
     # the same continuation at a quarter of the resolution, judged by its extrapolated values:
     # what accuracy per second buys when the error estimate is used
     low = max(8, res // 4)
@@ -117,13 +130,18 @@ def main(argv=None):
           f"{deg(np.abs(err_c).max()):>19.2e}{deg(err_c[-1]):>17.2e}{deg(np.abs(ref_c).max()):>21.2e}")
     print(f"{'  + Richardson extrapolated':<28}{'':>7}{'':>9}{'':>8}{'':>19}{'':>17}"
           f"{deg(np.abs(ext_c).max()):>21.2e}")
+    print(f"{'independent default solves':<28}{str(ok_def):>7}{t_def:>9.2f}{nit_def:>8d}"
+          f"{'':>19}{'':>17}{deg(np.abs(ref_def).max()):>21.2e}")
     print(f"{'direct at fine resolution':<28}{str(ok_d):>7}{t_dir:>9.2f}{nit_d:>8d}"
           f"{deg(np.abs(err_d).max()):>19.2e}{deg(err_d[-1]):>17.2e}{deg(np.abs(ref_d).max()):>21.2e}")
     print(f"{f'continuation at {low}, extrap.':<28}{str(ok_low):>7}{t_low:>9.2f}{nit_low:>8d}"
           f"{'':>19}{'':>17}{deg(np.abs(ext_low).max()):>21.2e}")
     print(f"{f'direct at {hi}':<28}{str(ok_hi):>7}{t_hi:>9.2f}{nit_hi:>8d}"
           f"{'':>19}{'':>17}{deg(np.abs(ref_hi).max()):>21.2e}")
-    print(f"\nat equal resolution ({res} edges): continuation / direct time "
+    print(f"\nagainst independent default (coarse-to-fine) solves at {res} edges the continuation "
+          f"takes {t_cont / t_def:.2f}x the time ({t_cont:.2f} s vs {t_def:.2f} s), with an error "
+          "estimate per point.")
+    print(f"at equal resolution ({res} edges): continuation / direct time "
           f"{t_cont / t_dir:.2f}x ({t_cont:.2f} s vs {t_dir:.2f} s), Newton iterations {nit_c} vs "
           f"{nit_d}, finest-level accuracy equal (the builder's arc guess is nearly exact in 2D, "
           "so a direct Newton solve needs only ~2 steps; the continuation pays for its levels).")
