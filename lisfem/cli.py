@@ -168,26 +168,40 @@ def _load(path, sets):
     return load_fe(path, parameters=sets or None)
 
 
+def _load_and_read(path, sets, out, progress=None):
+    """Load the file and run its READ section, as Surface Evolver does on load.
+
+    Returns ``(model, engine, quit)``, ``quit`` true if the READ section ran ``quit``."""
+    from lisfem.engine import Engine
+    from lisfem.fe import execute
+    model = _load(path, sets)
+    engine = Engine(model.scene, progress=progress)
+    quit_ = execute(model, list(model.read_commands), engine, out)
+    return model, engine, quit_
+
+
+def _resolution(model, resolution):
+    """``--resolution`` if given, else the file's ``PARAMETER resolution`` (None: own mesh)."""
+    if resolution is None:
+        r = model.parameters.get("resolution")
+        resolution = int(r) if r else None
+    return resolution
+
+
 def run_file(path, sets=None, commands=None, resolution=None, out=None, progress=None):
     """Load, run the READ section, then ``commands`` or the default solve.
 
     Returns ``(model, engine)``; ``engine.solution`` is the last solve.
     """
-    from lisfem.engine import Engine
     from lisfem.fe import execute
-    model = _load(path, sets)
     out = out if out is not None else sys.stdout
-    engine = Engine(model.scene, progress=progress)
-    quit_ = execute(model, list(model.read_commands), engine, out)
+    model, engine, quit_ = _load_and_read(path, sets, out, progress)
     if quit_:
         return model, engine
     if commands:
         execute(model, commands, engine, out)
     else:
-        if resolution is None:
-            r = model.parameters.get("resolution")
-            resolution = int(r) if r else None
-        engine.solve(resolution=resolution)
+        engine.solve(resolution=_resolution(model, resolution))
     return model, engine
 
 
@@ -310,14 +324,8 @@ def _sweep_values(start, stop, count):
 def prepare_scene(path, sets=None, resolution=None):
     """The scene ``lisfem run`` would solve: loaded, READ section run, refined to the
     resolution (``--resolution`` or the file's ``PARAMETER resolution``)."""
-    from lisfem.engine import Engine
-    from lisfem.fe import execute
-    model = _load(path, sets)
-    engine = Engine(model.scene)
-    execute(model, list(model.read_commands), engine, io.StringIO())
-    if resolution is None:
-        r = model.parameters.get("resolution")
-        resolution = int(r) if r else None
+    model, engine, _ = _load_and_read(path, sets, io.StringIO())
+    resolution = _resolution(model, resolution)
     if resolution:
         engine.refine_to(resolution)
     return engine.scene

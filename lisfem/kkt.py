@@ -89,7 +89,7 @@ class BorderedKKT:
             self.S = self.Js @ self.Y
             if not np.all(np.isfinite(self.S)):
                 raise SingularKKT("non-finite Schur complement")
-            cond = np.linalg.cond(self.S) if nb else 1.0
+            cond = np.linalg.cond(self.S)
             if not np.isfinite(cond) or cond > 1e14:
                 raise SingularKKT(f"volume rows are dependent (Schur condition {cond:.2e})")
 
