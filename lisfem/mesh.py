@@ -16,6 +16,7 @@ their constraints, point terms and landmarks are remapped.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -81,19 +82,55 @@ def special_vertices(scene: Scene) -> np.ndarray:
     return spec
 
 
+_CHAIN_CACHE: "OrderedDict[tuple, tuple]" = OrderedDict()
+_CHAIN_CACHE_SIZE = 64
+
+
+def _topology_key(scene: Scene) -> tuple:
+    """Everything :func:`chains` depends on (the topology and the per-edge and per-vertex
+    attributes, not the coordinates); hashing it costs ~50 us at 800 vertices, walking the
+    chains ~3 ms."""
+    return (scene.model, scene.n_vertices, scene.edges.tobytes(), scene.fixed.tobytes(),
+            scene.tensions.tobytes(), scene.edge_interface.tobytes(), scene.vertex_constraints,
+            tuple((b.edges, b.signs) for b in scene.bodies),
+            tuple(pt.vertices for pt in scene.point_terms),
+            tuple(sorted(scene.landmarks.items())))
+
+
+def _remember(key: tuple, found: tuple) -> None:
+    _CHAIN_CACHE[key] = found
+    _CHAIN_CACHE.move_to_end(key)
+    while len(_CHAIN_CACHE) > _CHAIN_CACHE_SIZE:
+        _CHAIN_CACHE.popitem(last=False)
+
+
 def chains(scene: Scene) -> list[Chain]:
     """All chains of the scene, each walked from a special vertex (or an anchor of a loop).
 
     Ordered by their smallest edge index; :func:`rebuild` creates edges chain by chain in this
-    order, so chain ``i`` of a rebuilt scene is chain ``i`` of the original.
+    order, so chain ``i`` of a rebuilt scene is chain ``i`` of the original. The result depends
+    only on the topology, so it is cached by it (a Newton solve asks for the chains of the same
+    mesh at every new position; :func:`rebuild` records the chains it creates).
     """
+    key = _topology_key(scene)
+    found = _CHAIN_CACHE.get(key)
+    if found is None:
+        found = tuple(_walk_chains(scene))
+        _remember(key, found)
+    else:
+        _CHAIN_CACHE.move_to_end(key)
+    return list(found)
+
+
+def _walk_chains(scene: Scene) -> list[Chain]:
     n = scene.n_vertices
     spec = special_vertices(scene)
     adj = [[] for _ in range(n)]
-    for e, (a, b) in enumerate(scene.edges):
+    for e, (a, b) in enumerate(scene.edges.tolist()):
         adj[a].append((e, b, +1))
         adj[b].append((e, a, -1))
-    used = np.zeros(scene.n_edges, dtype=bool)
+    spec = spec.tolist()
+    used = [False] * scene.n_edges
     out = []
 
     def walk(start, e, nxt, o):
@@ -113,16 +150,17 @@ def chains(scene: Scene) -> list[Chain]:
         verts.append(v)
         return Chain(tuple(verts), tuple(edges), tuple(ori))
 
-    for s in np.flatnonzero(spec):
+    for s in [i for i, f in enumerate(spec) if f]:
         for e, nb, o in adj[s]:
             if not used[e]:
                 out.append(walk(s, e, nb, o))
     # loops with no special vertex: anchor at their smallest vertex
-    while not used.all():
-        e = int(np.flatnonzero(~used)[0])
-        a = int(scene.edges[e, 0])
+    for e in range(scene.n_edges):
+        if used[e]:
+            continue
+        a, b = (int(v) for v in scene.edges[e])
         spec[a] = True
-        out.append(walk(a, e, int(scene.edges[e, 1]), +1))
+        out.append(walk(a, e, b, +1))
         spec[a] = False
     # a canonical order that rebuild() preserves: by the smallest edge index of each chain
     out.sort(key=lambda ch: min(ch.edges))
@@ -153,20 +191,17 @@ def _arc_midpoint(a, b, kappa):
 
 
 def _split_points(P: np.ndarray, closed: bool, which: np.ndarray) -> np.ndarray:
-    """Insert arc midpoints after the points ``P[i]`` of the edges marked in ``which``."""
-    ne = len(P) - 1
-    out = [P[0]]
-    for i in range(ne):
-        a, b = P[i], P[i + 1]
-        if which[i]:
-            ks = []
-            if i > 0 or closed:
-                ks.append(_signed_curvature(P[i - 1] if i > 0 else P[-2], a, b))
-            if i < ne - 1 or closed:
-                ks.append(_signed_curvature(a, b, P[i + 2] if i < ne - 1 else P[1]))
-            out.append(_arc_midpoint(a, b, float(np.mean(ks)) if ks else 0.0))
-        out.append(b)
-    return np.array(out)
+    """Insert arc midpoints after the points ``P[i]`` of the edges marked in ``which``.
+
+    The arc of edge ``i`` is its local circle (:func:`_edge_curvatures`: the mean Menger
+    curvature of the vertex triples the edge belongs to); vectorised."""
+    P = np.asarray(P, dtype=np.float64)
+    sel = np.flatnonzero(which)
+    if len(sel) == 0:
+        return P.copy()
+    kappa = _edge_curvatures(P, closed)[sel]
+    mids = _arc_point(P[sel], P[sel + 1], kappa, np.full(len(sel), 0.5))
+    return np.insert(P, sel + 1, mids, axis=0)
 
 
 def _resample_polyline(P: np.ndarray, m: int) -> np.ndarray:
@@ -180,47 +215,64 @@ def _resample_polyline(P: np.ndarray, m: int) -> np.ndarray:
 
 
 def rebuild(scene: Scene, chain_points: list[tuple[Chain, np.ndarray]]) -> Scene:
-    """A new scene whose chains follow the given polylines (end points must be unchanged)."""
+    """A new scene whose chains follow the given polylines (end points must be unchanged).
+
+    ``chain_points`` lists every chain of :func:`chains` with its new points. The special
+    vertices come first, in their order; then the new interior vertices and the edges chain by
+    chain. The chains of the new scene are recorded for :func:`chains`.
+    """
     spec_mask = special_vertices(scene)
-    spec = np.flatnonzero(spec_mask)
     for ch, _ in chain_points:   # anchors of closed loops become kept vertices too
-        if ch.vertices[0] not in set(spec):
-            spec = np.sort(np.r_[spec, ch.vertices[0]])
-    new_index = {int(v): i for i, v in enumerate(spec)}
-    verts = [scene.vertices[v] for v in spec]
-    fixed = [bool(scene.fixed[v]) for v in spec]
-    vcons = [scene.vertex_constraints[v] for v in spec]
+        spec_mask[ch.vertices[0]] = True
+    spec = np.flatnonzero(spec_mask)
+    new_index = np.full(scene.n_vertices, -1, dtype=np.int64)
+    new_index[spec] = np.arange(len(spec))
+    V0 = np.asarray(scene.vertices)
     memb = _membership(scene)
-    edges, tens, iface = [], [], []
+    nv, ne = len(spec), 0
+    vert_blocks, edge_blocks, tens, iface = [V0[spec]], [], [], []
     body_edges = [[] for _ in scene.bodies]
     body_signs = [[] for _ in scene.bodies]
+    new_chains = []
     for ch, P in chain_points:
+        P = np.asarray(P, dtype=np.float64)
         e0, o0 = ch.edges[0], ch.orient[0]
-        ids = [new_index[int(ch.vertices[0])]]
-        for p in P[1:-1]:
-            ids.append(len(verts))
-            verts.append(p)
-            fixed.append(False)
-            vcons.append(())
-        ids.append(new_index[int(ch.vertices[-1])])
-        for a, b in zip(ids[:-1], ids[1:]):
-            k = len(edges)
-            edges.append((a, b))
-            tens.append(scene.tensions[e0])
-            iface.append(scene.edge_interface[e0])
-            for j, s in memb.get(e0, {}).items():
-                if s:
-                    body_edges[j].append(k)
-                    body_signs[j].append(int(np.sign(s * o0)))
-    bodies = tuple(replace(b, edges=tuple(body_edges[j]), signs=tuple(body_signs[j]))
+        k = len(P) - 1                      # edges of the new chain
+        ids = np.r_[new_index[ch.vertices[0]], nv + np.arange(k - 1),
+                    new_index[ch.vertices[-1]]]
+        vert_blocks.append(P[1:-1])
+        edge_blocks.append(np.column_stack([ids[:-1], ids[1:]]))
+        eids = ne + np.arange(k)
+        tens.append(np.full(k, scene.tensions[e0]))
+        iface.append(np.full(k, scene.edge_interface[e0]))
+        for j, s in memb.get(e0, {}).items():
+            if s:
+                body_edges[j].append(eids)
+                body_signs[j].append(np.full(k, int(np.sign(s * o0))))
+        new_chains.append(Chain(tuple(ids.tolist()), tuple(eids.tolist()), (1,) * k))
+        nv += k - 1
+        ne += k
+    verts = np.concatenate(vert_blocks, axis=0)
+    fixed = np.r_[np.asarray(scene.fixed)[spec], np.zeros(nv - len(spec), dtype=bool)]
+    vcons = tuple(scene.vertex_constraints[v] for v in spec) + ((),) * (nv - len(spec))
+
+    def cat(blocks, dtype):
+        return tuple(np.concatenate(blocks).astype(dtype).tolist()) if blocks else ()
+
+    bodies = tuple(replace(b, edges=cat(body_edges[j], np.int64), signs=cat(body_signs[j], int))
                    for j, b in enumerate(scene.bodies))
-    points = tuple(replace(pt, vertices=tuple(new_index[int(v)] for v in pt.vertices))
+    points = tuple(replace(pt, vertices=tuple(int(new_index[v]) for v in pt.vertices))
                    for pt in scene.point_terms)
-    landmarks = {k: new_index[int(v)] for k, v in scene.landmarks.items()}
-    return replace(scene, vertices=np.array(verts), edges=np.array(edges, dtype=np.int64),
-                   tensions=np.array(tens), fixed=np.array(fixed), vertex_constraints=tuple(vcons),
-                   bodies=bodies, point_terms=points, edge_interface=np.array(iface),
-                   landmarks=landmarks)
+    landmarks = {k: int(new_index[v]) for k, v in scene.landmarks.items()}
+    out = replace(scene, vertices=verts,
+                  edges=np.concatenate(edge_blocks) if edge_blocks else np.zeros((0, 2), int),
+                  tensions=np.concatenate(tens) if tens else np.zeros(0), fixed=fixed,
+                  vertex_constraints=vcons, bodies=bodies, point_terms=points,
+                  edge_interface=np.concatenate(iface) if iface else np.zeros(0, int),
+                  landmarks=landmarks)
+    new_chains.sort(key=lambda ch: min(ch.edges))
+    _remember(_topology_key(out), tuple(new_chains))
+    return out
 
 
 def _chain_points(scene: Scene, ch: Chain) -> np.ndarray:

@@ -157,9 +157,7 @@ class Scene:
     def validate(self):
         """Raise ``ValueError`` naming the first inconsistency found."""
         n, m = len(self.vertices), len(self.edges)
-        if not np.all(np.isfinite(self.vertices)):
-            bad = int(np.argwhere(~np.isfinite(self.vertices))[0, 0])
-            raise ValueError(f"vertex {bad} has a non-finite coordinate")
+        self._validate_vertices()
         if m and (self.edges.min() < 0 or self.edges.max() >= n):
             raise ValueError("an edge refers to a vertex that does not exist")
         if m and np.any(self.edges[:, 0] == self.edges[:, 1]):
@@ -196,14 +194,20 @@ class Scene:
                 raise ValueError(f"point term {pt.name!r} adds content to unknown body {pt.body!r}")
         if len(self.edge_interface) != m:
             raise ValueError("edge_interface must have one entry per edge")
-        scale = max(1.0, float(np.max(np.abs(self.vertices)))) if n else 1.0
-        if self.model == "axisymmetric" and np.any(self.vertices[:, 0] < -1e-12 * scale):
-            bad = int(np.argmin(self.vertices[:, 0]))
-            raise ValueError(f"axisymmetric vertex {bad} has a negative radius "
-                             f"{self.vertices[bad, 0]:g}")
         for k, v in self.landmarks.items():
             if not 0 <= v < n:
                 raise ValueError(f"landmark {k!r} refers to vertex {v}, which does not exist")
+
+    def _validate_vertices(self):
+        """The checks that depend on the coordinates (all of them, for :meth:`with_vertices`)."""
+        V = self.vertices
+        if not np.all(np.isfinite(V)):
+            bad = int(np.argwhere(~np.isfinite(V))[0, 0])
+            raise ValueError(f"vertex {bad} has a non-finite coordinate")
+        scale = max(1.0, float(np.max(np.abs(V)))) if len(V) else 1.0
+        if self.model == "axisymmetric" and np.any(V[:, 0] < -1e-12 * scale):
+            bad = int(np.argmin(V[:, 0]))
+            raise ValueError(f"axisymmetric vertex {bad} has a negative radius {V[bad, 0]:g}")
 
     # -- convenience -----------------------------------------------------------------------
     @property
@@ -221,8 +225,23 @@ class Scene:
         raise KeyError(f"no body named {name!r}; bodies are {[b.name for b in self.bodies]}")
 
     def with_vertices(self, vertices) -> "Scene":
-        """The same scene with new coordinates (same topology)."""
-        return replace(self, vertices=np.asarray(vertices, dtype=np.float64))
+        """The same scene with new coordinates (same topology).
+
+        Only the coordinates are validated (the rest is unchanged and was checked when this
+        scene was made): a Newton solve makes one per level and the full check walks every
+        body edge and vertex constraint in Python."""
+        v = np.array(vertices, dtype=np.float64)
+        if v.shape != self.vertices.shape:
+            raise ValueError(f"with_vertices: expected coordinates of shape "
+                             f"{self.vertices.shape}, got {v.shape}")
+        v.setflags(write=False)
+        out = object.__new__(Scene)
+        out.__dict__.update(self.__dict__)
+        object.__setattr__(out, "vertices", v)
+        object.__setattr__(out, "landmarks", dict(self.landmarks))
+        object.__setattr__(out, "metadata", dict(self.metadata))
+        out._validate_vertices()
+        return out
 
     def with_targets(self, targets: Mapping[str, float]) -> "Scene":
         """The same scene with new target volumes for the named bodies."""

@@ -196,3 +196,66 @@ def test_valid_step_rejects_a_step_that_tangles():
     assert not _valid_step(prob, old, new, old_len, False)
     # from an already tangled start the check is off, so a solve can still untangle
     assert _valid_step(prob, new, new.copy(), old_len, True)
+
+
+def _scenes_for_chains():
+    yield lis(8)
+    yield scenes.lis_droplet("axisymmetric", theta_o=d(40), theta_w=d(160), theta_g=d(160),
+                             theta_ow_cb=d(15), theta_og_cb=d(15), droplet_volume=1.0,
+                             oil_volume=0.002, resolution=8)
+    yield scenes.free_bubble(resolution=12)
+    yield scenes.triple_junction()
+    yield loop_scene(uneven_circle(9))
+
+
+@pytest.mark.parametrize("op", ["refine", "refine_counts", "resample", "coarsen", "delete_short",
+                                "redistribute", "refine_long"])
+def test_chains_recorded_by_rebuild_match_a_fresh_walk(op):
+    """rebuild() records the chains it creates (so chains() need not walk them again); the
+    record must equal what walking the new mesh finds, for every mesh operation."""
+    for s in _scenes_for_chains():
+        counts = mesh.chain_edge_counts(s)
+        new = {"refine": lambda: mesh.refine(s),
+               "refine_counts": lambda: mesh.refine(s, [c + (c + 1) // 2 for c in counts]),
+               "resample": lambda: mesh.resample(s, [max(1, c // 2) for c in counts]),
+               "coarsen": lambda: mesh.coarsen(s, 2),
+               "delete_short": lambda: mesh.delete_short(s, 0.5 * edge_lengths(s).mean()),
+               "redistribute": lambda: mesh.redistribute(s),
+               "refine_long": lambda: mesh.refine_long(s, edge_lengths(s).mean())}[op]()
+        recorded = mesh.chains(new)
+        assert recorded == mesh._walk_chains(new)
+        # and the cache keys on topology only: moved coordinates find the same chains
+        moved = new.with_vertices(new.vertices * 1.01)
+        assert mesh.chains(moved) == recorded
+
+
+def test_refine_matches_the_pointwise_arc_midpoint():
+    """The vectorised split puts each new vertex where the scalar local-circle construction
+    (the engine's ``r``) does."""
+    s = lis(8)
+    out = mesh.refine(s)
+    for ch_old, ch_new in zip(mesh.chains(s), mesh.chains(out)):
+        P = s.vertices[list(ch_old.vertices)]
+        Q = out.vertices[list(ch_new.vertices)]
+        ne = len(P) - 1
+        for i in range(ne):
+            ks = []
+            if i > 0:
+                ks.append(mesh._signed_curvature(P[i - 1], P[i], P[i + 1]))
+            if i < ne - 1:
+                ks.append(mesh._signed_curvature(P[i], P[i + 1], P[i + 2]))
+            mid = mesh._arc_midpoint(P[i], P[i + 1], float(np.mean(ks)))
+            np.testing.assert_allclose(Q[2 * i + 1], mid, rtol=0, atol=1e-14)
+
+
+def test_with_vertices_checks_coordinates():
+    s = lis(4)
+    with pytest.raises(ValueError, match="shape"):
+        s.with_vertices(s.vertices[:-1])
+    bad = np.array(s.vertices)
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError, match="vertex 3 has a non-finite"):
+        s.with_vertices(bad)
+    moved = s.with_vertices(s.vertices + 0.01)
+    assert not moved.vertices.flags.writeable
+    assert moved.landmarks == s.landmarks and moved.landmarks is not s.landmarks
