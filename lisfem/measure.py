@@ -46,7 +46,9 @@ def fit_circle(points):
     b = (P ** 2).sum(axis=1)
     sol, *_ = np.linalg.lstsq(A, b, rcond=None)
     p = np.r_[sol[:2], np.sqrt(max(sol[2] + sol[:2] @ sol[:2], 0.0))]
-    scale = float(np.ptp(P, axis=0).max()) or 1.0
+    # converged when the step is at the round-off of the coordinates (not of the arc's size:
+    # a tiny ridge far from the origin never gets below that)
+    scale = max(float(np.ptp(P, axis=0).max()), float(np.abs(P).max())) or 1.0
     for _ in range(50):
         d = P - p[:2]
         dist = np.linalg.norm(d, axis=1)
@@ -55,7 +57,7 @@ def fit_circle(points):
         J = np.column_stack([-d / dist[:, None], -np.ones(len(P))])
         step, *_ = np.linalg.lstsq(J, -r, rcond=None)
         p = p + step
-        if np.max(np.abs(step)) <= 1e-15 * max(scale, abs(p[2])):
+        if np.max(np.abs(step)) <= 4 * np.finfo(float).eps * max(scale, abs(p[2])):
             break
     return p[:2], float(abs(p[2]))
 

@@ -51,7 +51,7 @@ def polygon_content(points: np.ndarray, model: str) -> float:
     """
     P = np.asarray(points, dtype=float)
     x0, y0 = P[:, 0], P[:, 1]
-    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
+    x1, y1 = np.concatenate([x0[1:], x0[:1]]), np.concatenate([y0[1:], y0[:1]])
     dx, dy = x1 - x0, y1 - y0
     if model == "string":
         return float(np.sum(-0.5 * (y0 + y1) * dx))
@@ -150,17 +150,25 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
     theta_s = float(np.arccos(cos_s))
     v_drop = droplet_volume / 2 if model == "string" else droplet_volume
 
-    def build(R, h, n=n):
+    def ridge(R, h, n):
+        """Triple point and the two ridge arcs for a cap of radius R cut at height h."""
         yc = -R * np.cos(theta_s)
         if h - yc >= R:
             return None
         T = np.array([np.sqrt(R * R - (h - yc) ** 2), h])
-        nrm = (T - [0.0, yc]) / R
-        theta_t = np.pi - np.arctan2(nrm[0], -nrm[1])
+        theta_t = np.pi - np.arctan2(T[0] / R, -(h - yc) / R)
         ow = _arc(T, np.pi - theta_t + theta_w, np.pi + theta_ow_cb, h, n)
         og = _arc(T, np.pi - theta_t - theta_g, -theta_og_cb, h, n)
         if ow is None or og is None or not 0 < ow[-1, 0] < og[-1, 0]:
             return None
+        return T, ow, og
+
+    def build(R, h, n=n):
+        arcs = ridge(R, h, n)
+        if arcs is None:
+            return None
+        T, ow, og = arcs
+        yc = -R * np.cos(theta_s)
         ang_t = np.arctan2(T[1] - yc, T[0])
         ang = np.linspace(np.pi / 2, ang_t, n + 1)
         wg = np.column_stack([R * np.cos(ang), yc + R * np.sin(ang)])
@@ -168,11 +176,11 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
         return wg, ow, og
 
     def oil_of(R, h):
-        g = build(R, h, _GUESS_POINTS)
+        g = ridge(R, h, _GUESS_POINTS)
         if g is None:
             return None
         _, ow, og = g
-        return polygon_content(np.r_[og[::-1], ow[1:]], model)
+        return polygon_content(np.concatenate([og[::-1], ow[1:]]), model)
 
     R = _cap_radius(v_drop, theta_s, model)
     h = None

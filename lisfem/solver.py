@@ -277,9 +277,12 @@ def _valid_step(prob: Problem, old: np.ndarray, new: np.ndarray, old_len: np.nda
 
 
 def _line_search(prob, spacing, X, d, base, C, old_len, lin, proj, rho, cvec, cscale, phi0,
-                 dphi, local):
-    """Backtracking on the l1 merit ``E + rho . |c|``; returns ``(alpha, X_new)`` or
-    ``(0, None)``.
+                 dphi, local, start_tangled=None):
+    """Backtracking on the l1 merit ``E + rho . |c|``; returns ``(alpha, X_new, checked)`` or
+    ``(0, None, False)``; ``checked``: the new point passed the crossing test.
+
+    ``start_tangled``: whether ``C`` has crossing edges, if known (a point accepted by the
+    previous line search after a crossing test is not); ``None`` computes it.
 
     The full step is tried first, then the full step plus a second-order correction (the
     least-norm move back onto the linearised constraints, evaluated at the trial point), which
@@ -287,7 +290,9 @@ def _line_search(prob, spacing, X, d, base, C, old_len, lin, proj, rho, cvec, cs
     raises the merit), then halved steps.
     """
     targets = prob.targets
-    start_tangled = edges_cross(C, prob.scene.edges)
+    if start_tangled is None:
+        start_tangled = edges_cross(C, prob.scene.edges)
+    checked = not start_tangled
 
     def merit(Xt):
         Ct = prob.unpack(Xt, base)
@@ -310,19 +315,19 @@ def _line_search(prob, spacing, X, d, base, C, old_len, lin, proj, rho, cvec, cs
 
     phi, cv_t = merit(X + d)
     if acceptable(phi, cv_t, 1.0):
-        return 1.0, X + d
+        return 1.0, X + d, checked
     if cv_t is not None and len(cv_t):
         X_soc = X + d + _min_norm_step(lin, proj, cv_t)
         phi_s, cv_s = merit(X_soc)
         if acceptable(phi_s, cv_s, 1.0):
-            return 1.0, X_soc
+            return 1.0, X_soc, checked
     alpha = 0.5
     while alpha > 1e-10:
         phi, cv_t = merit(X + alpha * d)
         if acceptable(phi, cv_t, alpha):
-            return alpha, X + alpha * d
+            return alpha, X + alpha * d, checked
         alpha *= 0.5
-    return 0.0, None
+    return 0.0, None, False
 
 
 def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level, history,
@@ -342,6 +347,7 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
     res = verr = np.inf
     it = 0
     spacing = _Spacing(prob, enabled=spacing)
+    untangled = False              # known to have no crossing edges (else tested when needed)
     m_all = m + spacing.k          # level-set rows, then spacing rows
     need_multipliers = nu_b is None or nu_c is None or len(nu_c) != m_all
     for it in range(max_iter + 1):
@@ -393,6 +399,7 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
             # rotation of a free bubble
             history[-1]["step"] = "restore"
             X = X + normal_step
+            untangled = False       # not checked: the next line search tests the start again
             continue
         step = None
         for attempt in range(12):
@@ -427,8 +434,9 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
         d, nu_new, dphi, rho = step
         old_len = np.linalg.norm(C[edges[:, 1]] - C[edges[:, 0]], axis=1)
         phi0 = lin.energy + rho @ np.abs(cvec)
-        alpha, X_new = _line_search(prob, spacing, X, d, base, C, old_len, lin, proj, rho,
-                                    cvec, cscale, phi0, dphi, local)
+        alpha, X_new, untangled = _line_search(prob, spacing, X, d, base, C, old_len, lin,
+                                               proj, rho, cvec, cscale, phi0, dphi, local,
+                                               False if untangled else None)
         accepted = X_new is not None
         if not accepted:
             if shift < 1e6:  # try again with a larger shift before giving up
