@@ -1,20 +1,22 @@
-"""Sweep the symmetric paper case over 20 oil volumes two ways and compare.
+"""Sweep the symmetric paper case over 20 oil volumes two ways: accuracy against time.
 
-1. continuation: ``lisfem.sweep`` (each point from the previous equilibrium, coarsened,
-   re-solved and refined level by level; Richardson estimates come with it);
-2. direct: every point solved at the fine resolution from the builder's guess with
-   ``minimize(scene, coarse=<fine>)`` (a single level: ``level_counts`` has one entry), and,
-   for reference, every point solved independently with the default coarse-to-fine schedule;
-3. the continuation at a quarter of the resolution, judged by its Richardson-extrapolated
-   values, against direct solves at four times the resolution, which reach about the same
-   accuracy (equal accuracy, not equal resolution).
+1. continuation: ``lisfem.sweep`` (each point from the previous equilibrium, coarsened to N/4,
+   re-solved and refined to N/2 and N, solving at every level). Its answer for a point is the
+   Richardson-extrapolated ``theta_app`` of the three levels (the sweep's
+   ``theta_app_extrapolated`` column, with an error estimate ``theta_app_extrapolated_error``).
+2. direct: every point solved once at N edges per interface from the builder's guess with
+   ``minimize(scene, coarse=N)`` (a single level: ``level_counts`` has one entry). Its answer
+   is the ``theta_app`` of that solve; it has no error estimate.
+3. for reference, every point solved independently with the default coarse-to-fine schedule.
 
-Prints total seconds (compilation excluded: a warm-up solve of each shape runs first),
-Newton iterations, and the worst and final theta_app error against Eq. 13 (alpha = 1, exact in
-2D) at the measured ratio, and against the exact 2D reference at the given volumes.
+Each method runs at several resolutions N. Errors are against the exact 2D solution at the given
+volumes (``lisfem.reference.lis_2d_exact``: circular arcs, Eq. 13 with alpha = 1), worst over
+the sweep. The summary pairs each continuation resolution with the cheapest direct resolution
+that is at least as accurate (equal accuracy), and also compares the two at equal resolution.
+Seconds exclude compilation: a warm-up solve of each mesh shape runs first.
 
-    python benchmarks/bench_sweep.py            # 20 volumes, 256 edges per interface
-    python benchmarks/bench_sweep.py --quick    # 6 volumes, 64 edges per interface
+    python benchmarks/bench_sweep.py            # 20 volumes; continuation 32..256, direct 128..4096
+    python benchmarks/bench_sweep.py --quick    # 6 volumes; continuation 32..64, direct 32..256
 """
 
 from __future__ import annotations
@@ -31,127 +33,133 @@ from lisfem.mesh import chain_edge_counts, level_counts
 from lisfem.sweeps import sweep
 
 d = np.radians
+deg = np.degrees
 ANGLES = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
               theta_og_cb=d(15))
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="6 volumes at 64 edges per interface")
-    ap.add_argument("--resolution", type=int, default=None)
-    ap.add_argument("--points", type=int, default=None)
-    args = ap.parse_args(argv)
-    res = args.resolution or (64 if args.quick else 256)
-    npts = args.points or (6 if args.quick else 20)
-    # pressure ratios from about 0.03 to 1 (the paper's range)
-    oils = np.geomspace(2e-5, 2e-2, npts)
+def continuation(oils, exact, res):
     fixed = dict(ANGLES, droplet_volume=1.0, resolution=res)
-    warnings.simplefilter("ignore")
-    exact = [reference.lis_2d_exact(**ANGLES, droplet_area=1.0, oil_area=o) for o in oils]
-
-    # warm-up: compile every shape both methods use
-    s0 = scenes.lis_droplet(**fixed, oil_volume=float(oils[0]))
-    lisfem.minimize(s0)
-    lisfem.minimize(s0, coarse=res)
-    sweep(scenes.lis_droplet, "oil_volume", oils[:2], fixed=fixed)
-
+    sweep(scenes.lis_droplet, "oil_volume", oils[:2], fixed=fixed)        # warm-up
     t0 = time.perf_counter()
-    cont = sweep(scenes.lis_droplet, "oil_volume", oils, fixed=fixed)
-    t_cont = time.perf_counter() - t0
-    err_c = np.array([r["theta_app_minus_eq13"] for r in cont.rows])
-    ref_c = np.array([r["theta_app"] - e.theta_app for r, e in zip(cont.rows, exact)])
-    ext_c = np.array([r["theta_app_extrapolated"] - e.theta_app for r, e in zip(cont.rows, exact)])
-    nit_c = sum(r["nit"] for r in cont.rows)
-    ok_c = all(r["success"] for r in cont.rows)
+    out = sweep(scenes.lis_droplet, "oil_volume", oils, fixed=fixed)
+    seconds = time.perf_counter() - t0
+    rows = out.rows
+    raw = np.array([r["theta_app"] - e.theta_app for r, e in zip(rows, exact)])
+    ext = np.array([r["theta_app_extrapolated"] - e.theta_app for r, e in zip(rows, exact)])
+    est = np.array([r["theta_app_extrapolated_error"] for r in rows])
+    return dict(method="continuation", edges=res, seconds=seconds,
+                nit=sum(r["nit"] for r in rows), ok=all(r["success"] for r in rows),
+                raw=np.abs(raw).max(), answer=np.abs(ext).max(),
+                covered=bool(np.all(np.abs(ext) <= est)), estimate=est.max())
 
+
+def direct(oils, exact, res):
+    fixed = dict(ANGLES, droplet_volume=1.0, resolution=res)
+    lisfem.minimize(scenes.lis_droplet(**fixed, oil_volume=float(oils[0])), coarse=res)
     t0 = time.perf_counter()
-    err_d, ref_d, nit_d, ok_d = [], [], 0, True
+    err, nit, ok = [], 0, True
     for o, e in zip(oils, exact):
         s = scenes.lis_droplet(**fixed, oil_volume=float(o))
         assert len(level_counts(chain_edge_counts(s), res)) == 1
         sol = lisfem.minimize(s, coarse=res)
-        nit_d += sol.nit
-        ok_d &= sol.success
-        m = lisfem.measure_lis(sol)
-        err_d.append(m.theta_app - m.theta_app_eq13)
-        ref_d.append(m.theta_app - e.theta_app)
-    t_dir = time.perf_counter() - t0
-    err_d, ref_d = np.array(err_d), np.array(ref_d)
+        nit += sol.nit
+        ok &= sol.success
+        err.append(lisfem.measure_lis(sol).theta_app - e.theta_app)
+    seconds = time.perf_counter() - t0
+    worst = float(np.abs(err).max())
+    return dict(method="direct", edges=res, seconds=seconds, nit=nit, ok=ok, raw=worst,
+                answer=worst)
 
-    # every point solved independently with the default schedule (coarse to fine from the
-    # builder's guess, no continuation): what a user without sweeps would run
+
+def independent(oils, exact, res):
+    fixed = dict(ANGLES, droplet_volume=1.0, resolution=res)
     t0 = time.perf_counter()
-    ref_def, ok_def, nit_def = [], True, 0
+    err, nit, ok = [], 0, True
     for o, e in zip(oils, exact):
         sol = lisfem.minimize(scenes.lis_droplet(**fixed, oil_volume=float(o)))
-        ok_def &= sol.success
-        nit_def += sol.nit
-        ref_def.append(lisfem.measure_lis(sol).theta_app - e.theta_app)
-    t_def = time.perf_counter() - t0
-    ref_def = np.array(ref_def)
+        ok &= sol.success
+        nit += sol.nit
+        err.append(lisfem.measure_lis(sol).theta_app - e.theta_app)
+    seconds = time.perf_counter() - t0
+    worst = float(np.abs(err).max())
+    return dict(method="independent default", edges=res, seconds=seconds, nit=nit, ok=ok,
+                raw=worst, answer=worst)
 
-    # the same continuation at a quarter of the resolution, judged by its extrapolated values:
-    # what accuracy per second buys when the error estimate is used
-    low = max(8, res // 4)
-    fixed_low = dict(fixed, resolution=low)
-    sweep(scenes.lis_droplet, "oil_volume", oils[:2], fixed=fixed_low)   # warm-up
-    t0 = time.perf_counter()
-    cont_low = sweep(scenes.lis_droplet, "oil_volume", oils, fixed=fixed_low)
-    t_low = time.perf_counter() - t0
-    ext_low = np.array([r["theta_app_extrapolated"] - e.theta_app
-                        for r, e in zip(cont_low.rows, exact)])
-    nit_low = sum(r["nit"] for r in cont_low.rows)
-    ok_low = all(r["success"] for r in cont_low.rows)
 
-    # direct solves at four times the resolution: the accuracy the extrapolated continuation
-    # at a quarter of it reaches
-    hi = 4 * res
-    fixed_hi = dict(fixed, resolution=hi)
-    lisfem.minimize(scenes.lis_droplet(**fixed_hi, oil_volume=float(oils[0])), coarse=hi)
-    t0 = time.perf_counter()
-    ref_hi, ok_hi, nit_hi = [], True, 0
-    for o, e in zip(oils, exact):
-        sol = lisfem.minimize(scenes.lis_droplet(**fixed_hi, oil_volume=float(o)), coarse=hi)
-        ok_hi &= sol.success
-        nit_hi += sol.nit
-        ref_hi.append(lisfem.measure_lis(sol).theta_app - e.theta_app)
-    t_hi = time.perf_counter() - t0
-    ref_hi = np.array(ref_hi)
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="6 volumes, N = 64")
+    ap.add_argument("--resolution", type=int, default=None,
+                    help="N: the finest continuation resolution (default 256; quick 64)")
+    ap.add_argument("--points", type=int, default=None, help="oil volumes (default 20; quick 6)")
+    ap.add_argument("--max-direct", type=int, default=None,
+                    help="finest direct resolution (default 16 N; quick 4 N)")
+    args = ap.parse_args(argv)
+    res = args.resolution or (64 if args.quick else 256)
+    npts = args.points or (6 if args.quick else 20)
+    top = args.max_direct or (4 * res if args.quick else 16 * res)
+    # pressure ratios from about 0.03 to 1 (the paper's range)
+    oils = np.geomspace(2e-5, 2e-2, npts)
+    warnings.simplefilter("ignore")
+    exact = [reference.lis_2d_exact(**ANGLES, droplet_area=1.0, oil_area=o) for o in oils]
 
-    deg = np.degrees
+    # three levels N/4, N/2, N need N >= 4 x 8 (the sweep's coarsest level)
+    cont_res = [r for r in (res // 8, res // 4, res // 2, res) if r >= 32]
+    dir_res = []
+    r = res // 2
+    while r <= top:
+        dir_res.append(r)
+        r *= 2
+    cont = [continuation(oils, exact, r) for r in cont_res]
+    dirs = [direct(oils, exact, r) for r in dir_res]
+    indep = independent(oils, exact, res)
+
     print(f"symmetric paper case, {npts} oil volumes {oils[0]:.1e}..{oils[-1]:.1e} "
-          f"(ratio {exact[0].pressure_ratio:.3f}..{exact[-1].pressure_ratio:.3f}), "
-          f"{res} edges per interface")
-    hdr = (f"{'method':<28}{'all ok':>7}{'seconds':>9}{'Newton':>8}"
-           f"{'worst |err13| deg':>19}{'final err13 deg':>17}{'worst |err ref| deg':>21}")
+          f"(pressure ratio {exact[0].pressure_ratio:.3f}..{exact[-1].pressure_ratio:.3f}); "
+          "errors: worst over the sweep against the exact 2D solution, deg")
+    hdr = (f"{'method':<22}{'edges':>6}{'all ok':>7}{'seconds':>9}{'Newton':>8}"
+           f"{'finest err':>12}{'answer err':>12}{'estimate':>10}{'covers':>8}")
     print(hdr)
     print("-" * len(hdr))
-    print(f"{'continuation (sweep)':<28}{str(ok_c):>7}{t_cont:>9.2f}{nit_c:>8d}"
-          f"{deg(np.abs(err_c).max()):>19.2e}{deg(err_c[-1]):>17.2e}{deg(np.abs(ref_c).max()):>21.2e}")
-    print(f"{'  + Richardson extrapolated':<28}{'':>7}{'':>9}{'':>8}{'':>19}{'':>17}"
-          f"{deg(np.abs(ext_c).max()):>21.2e}")
-    print(f"{'independent default solves':<28}{str(ok_def):>7}{t_def:>9.2f}{nit_def:>8d}"
-          f"{'':>19}{'':>17}{deg(np.abs(ref_def).max()):>21.2e}")
-    print(f"{'direct at fine resolution':<28}{str(ok_d):>7}{t_dir:>9.2f}{nit_d:>8d}"
-          f"{deg(np.abs(err_d).max()):>19.2e}{deg(err_d[-1]):>17.2e}{deg(np.abs(ref_d).max()):>21.2e}")
-    print(f"{f'continuation at {low}, extrap.':<28}{str(ok_low):>7}{t_low:>9.2f}{nit_low:>8d}"
-          f"{'':>19}{'':>17}{deg(np.abs(ext_low).max()):>21.2e}")
-    print(f"{f'direct at {hi}':<28}{str(ok_hi):>7}{t_hi:>9.2f}{nit_hi:>8d}"
-          f"{'':>19}{'':>17}{deg(np.abs(ref_hi).max()):>21.2e}")
-    print(f"\nagainst independent default (coarse-to-fine) solves at {res} edges the continuation "
-          f"takes {t_cont / t_def:.2f}x the time ({t_cont:.2f} s vs {t_def:.2f} s), with an error "
-          "estimate per point.")
-    print(f"at equal resolution ({res} edges): continuation / direct time "
-          f"{t_cont / t_dir:.2f}x ({t_cont:.2f} s vs {t_dir:.2f} s), Newton iterations {nit_c} vs "
-          f"{nit_d}, finest-level accuracy equal (the builder's arc guess is nearly exact in 2D, "
-          "so a direct Newton solve needs only ~2 steps; the continuation pays for its levels).")
-    print(f"at comparable accuracy: the continuation at {low} edges, extrapolated, is within "
-          f"{deg(np.abs(ext_low).max()):.2e} deg of the exact angle in {t_low:.2f} s; direct "
-          f"solves need {hi} edges for {deg(np.abs(ref_hi).max()):.2e} deg and take "
-          f"{t_hi:.2f} s (all ok: {ok_hi}, {nit_hi} Newton): at comparable accuracy "
-          f"({'better' if np.abs(ext_low).max() <= np.abs(ref_hi).max() else 'worse'} by "
-          f"{max(np.abs(ext_low).max(), np.abs(ref_hi).max()) / min(np.abs(ext_low).max(), np.abs(ref_hi).max()):.2f}x) "
-          f"the continuation takes {t_hi / t_low:.2f}x less time, and says how accurate it is.")
+    for row in cont + dirs + [indep]:
+        est = f"{deg(row['estimate']):>10.1e}" if "estimate" in row else f"{'-':>10}"
+        cov = f"{str(row['covered']):>8}" if "covered" in row else f"{'-':>8}"
+        print(f"{row['method']:<22}{row['edges']:>6d}{str(row['ok']):>7}{row['seconds']:>9.2f}"
+              f"{row['nit']:>8d}{deg(row['raw']):>12.2e}{deg(row['answer']):>12.2e}{est}{cov}")
+    print("finest err: theta_app at N edges; answer err: what the method reports (continuation:"
+          " Richardson-extrapolated from N/4, N/2, N;\ndirect: the N-edge value); estimate: the "
+          "largest error estimate of the extrapolated values, covers: every estimate >= its true "
+          "error.")
+
+    print("\nat equal accuracy (the cheapest direct resolution at least as accurate as the "
+          "continuation's answer):")
+    for c in cont:
+        good = [r for r in dirs if r["answer"] <= c["answer"]]
+        if good:
+            best = min(good, key=lambda r: r["seconds"])
+            print(f"  continuation at {c['edges']:>4}: {deg(c['answer']):.1e} deg in "
+                  f"{c['seconds']:.2f} s; direct needs {best['edges']} edges "
+                  f"({deg(best['answer']):.1e} deg) and {best['seconds']:.2f} s: the continuation "
+                  f"takes {best['seconds'] / c['seconds']:.1f}x less time")
+        else:
+            last = dirs[-1]
+            print(f"  continuation at {c['edges']:>4}: {deg(c['answer']):.1e} deg in "
+                  f"{c['seconds']:.2f} s; direct solves up to {last['edges']} edges do not reach "
+                  f"it (best {deg(last['answer']):.1e} deg in {last['seconds']:.2f} s: more than "
+                  f"{last['seconds'] / c['seconds']:.1f}x the time)")
+    c, dd = cont[-1], next((r for r in dirs if r["edges"] == res), None)
+    if dd is not None:
+        print(f"at equal resolution ({res} edges) the continuation takes "
+              f"{c['seconds'] / dd['seconds']:.2f}x the time of the direct solves "
+              f"({c['seconds']:.2f} s vs {dd['seconds']:.2f} s; finest-level errors "
+              f"{deg(c['raw']):.1e} vs {deg(dd['raw']):.1e} deg): the builder's arc guess is "
+              "nearly exact in 2D, so one direct Newton solve needs only ~2 steps, while the "
+              "continuation solves three levels;\nwhat it buys for that is an answer "
+              f"{dd['answer'] / c['answer']:.0f}x more accurate and an error estimate per point.")
+    print(f"independent default solves at {res} edges: {indep['seconds']:.2f} s, the continuation "
+          f"{c['seconds'] / indep['seconds']:.2f}x that.")
+
 
 if __name__ == "__main__":
     main()

@@ -102,8 +102,11 @@ class Linearization:
     volumes: np.ndarray       # (B,) volumes of the volume-constrained bodies
     volume_jac: np.ndarray    # (B, n) their dV_b/dX, dense (B is small)
     cons: np.ndarray          # (m,) level-set values g_k at the constrained vertices
-    cons_jac: sp.csr_matrix   # (m, n)
-    hess: sp.csr_matrix       # (n, n) Hessian of the Lagrangian at the given multipliers
+    cons_jac: sp.coo_matrix   # (m, n)
+    hess: sp.coo_matrix       # (n, n) Hessian of the Lagrangian at the given multipliers
+    # (both COO with repeated entries, one per element contribution, summed by every sparse
+    # operation: converting to CSR here, and again when the solver appends its own terms and
+    # the KKT matrix is assembled, cost more than the factorisation of a small system)
     all_volumes: np.ndarray | None = None   # every body's volume (prescribed-pressure ones too)
 
 
@@ -293,12 +296,12 @@ class Problem:
             data.append((-mu[:, None, None] * h).ravel())
             r0 += k
         cons = np.concatenate(cons) if cons else np.zeros(0)
-        cjac = sp.csr_matrix(
+        cjac = sp.coo_matrix(
             (np.concatenate(cval) if cval else np.zeros(0),
              (np.concatenate(crow) if crow else np.zeros(0, int),
               np.concatenate(ccol) if ccol else np.zeros(0, int))), shape=(self.m, n))
         hess = sp.coo_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
-                             shape=(n, n)).tocsr()
+                             shape=(n, n))
         if np.any(self.fixed_pressure):   # the -P V energy of prescribed-pressure bodies
             energy -= float(self.fixed_pressure @ vols)
             grad -= self.fixed_pressure @ vjac

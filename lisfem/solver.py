@@ -230,11 +230,16 @@ class _Spacing:
             return lin
         L, g, h, dofs = self.prob.edge_lengths(coords)
         k, n = self.k, self.n
-        rows = np.r_[np.repeat(np.arange(k), 4), np.repeat(np.arange(k), 4)]
-        cols = np.r_[dofs[self.a].ravel(), dofs[self.b].ravel()]
-        vals = np.r_[g[self.a].ravel(), -g[self.b].ravel()]
+        rows = np.concatenate([np.repeat(np.arange(k), 4), np.repeat(np.arange(k), 4)])
+        cols = np.concatenate([dofs[self.a].ravel(), dofs[self.b].ravel()])
+        vals = np.concatenate([g[self.a].ravel(), -g[self.b].ravel()])
         ok = cols >= 0
-        jac = sp.csr_matrix((vals[ok], (rows[ok], cols[ok])), shape=(k, n))
+        cj = lin.cons_jac.tocoo()
+        m = cj.shape[0]
+        cat = np.concatenate
+        jac = sp.coo_matrix((cat([cj.data, vals[ok]]), (cat([cj.row, m + rows[ok]]),
+                                                        cat([cj.col, cols[ok]]))),
+                            shape=(m + k, n))
         w = np.zeros(len(L))            # Hessian of -sigma . (L_a - L_b): sum_e w_e H(L_e)
         np.add.at(w, self.a, -sigma)
         np.add.at(w, self.b, sigma)
@@ -242,11 +247,13 @@ class _Spacing:
         d = dofs[sel]
         hb = h[sel] * w[sel, None, None]
         m2 = (d[:, :, None] >= 0) & (d[:, None, :] >= 0)
-        H = sp.csr_matrix((hb[m2], (np.broadcast_to(d[:, :, None], hb.shape)[m2],
-                                    np.broadcast_to(d[:, None, :], hb.shape)[m2])), shape=(n, n))
+        Hc = lin.hess.tocoo()
+        H = sp.coo_matrix((cat([Hc.data, hb[m2]]),
+                           (cat([Hc.row, np.broadcast_to(d[:, :, None], hb.shape)[m2]]),
+                            cat([Hc.col, np.broadcast_to(d[:, None, :], hb.shape)[m2]]))),
+                          shape=(n, n))
         return Linearization(lin.energy, lin.grad, lin.volumes, lin.volume_jac,
-                             np.r_[lin.cons, L[self.a] - L[self.b]],
-                             sp.vstack([lin.cons_jac, jac]).tocsr(), (lin.hess + H).tocsr(),
+                             cat([lin.cons, L[self.a] - L[self.b]]), jac, H,
                              all_volumes=lin.all_volumes)
 
 
@@ -348,6 +355,7 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
     it = 0
     spacing = _Spacing(prob, enabled=spacing)
     untangled = False              # known to have no crossing edges (else tested when needed)
+    proj0 = None                   # projector factorised at this point for the multipliers
     m_all = m + spacing.k          # level-set rows, then spacing rows
     need_multipliers = nu_b is None or nu_c is None or len(nu_c) != m_all
     for it in range(max_iter + 1):
@@ -355,7 +363,8 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
         if need_multipliers:
             lin0 = spacing.augment(prob.linearize(C, np.zeros(len(targets)), np.zeros(m)), C,
                                    np.zeros(spacing.k))
-            nb0, nc0 = _initial_multipliers(lin0, _projector(lin0))
+            proj0 = _projector(lin0)     # the constraints' Jacobian does not depend on the
+            nb0, nc0 = _initial_multipliers(lin0, proj0)    # multipliers: reused below
             nu_b = nb0 if nu_b is None or len(nu_b) != len(targets) else nu_b
             nu_c = nc0
             need_multipliers = False
@@ -391,7 +400,8 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
         cscale = np.r_[np.full(m_all, L), vscale]
         local = res < 1e-5 and verr < 1e-6 and cerr < 1e-6
         rhs = np.r_[-lin.grad, -lin.cons, -cvol]
-        proj = _lazy(lambda lin=lin: _projector(lin))
+        proj = _lazy(lambda lin=lin: _projector(lin)) if proj0 is None else (lambda p=proj0: p)
+        proj0 = None
         normal_step = _min_norm_step(lin, proj, cvec) if (res <= res_tol or not local) else None
         if res <= res_tol:
             # stationary already: only the constraints are off. Restore them with the least-norm
@@ -504,7 +514,7 @@ def _finish(prob, out, history, levels, check_stability, throw, stability_lin=No
     check = stability_lin if stability_lin is not None else lin
     if check_stability and status == CONVERGED and check is not None:
         min_eig = _reduced_min_eig(check)
-        hscale = float(abs(check.hess).max()) if check.hess.nnz else 1.0
+        hscale = float(abs(check.hess.tocsr()).max()) if check.hess.nnz else 1.0
         if min_eig is not None and min_eig < -1e-9 * hscale:
             text = (f"the reduced Hessian is not positive definite (smallest eigenvalue "
                     f"{min_eig:.3e}): the equilibrium is a saddle, not a minimum")

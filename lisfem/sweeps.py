@@ -49,7 +49,8 @@ class SweepResult:
     ``nit_march`` (coarse steps of a large target jump, see :func:`march_targets`), ``edges`` (finest edges per
     interface); ``energy``, ``pressure_<body>``; every float field of ``measure_lis`` for LIS
     scenes; ``<q>_extrapolated`` and ``<q>_error`` (Richardson, see :mod:`lisfem.extrapolate`)
-    for ``q`` in :data:`ESTIMATED` and the pressures; ``theta_app_minus_eq13`` for 2D LIS scenes.
+    for ``q`` in :data:`ESTIMATED` and the pressures, and ``<q>_extrapolated_error`` (the
+    estimated error of the extrapolated value); ``theta_app_minus_eq13`` for 2D LIS scenes.
     """
 
     parameter: str
@@ -256,9 +257,11 @@ def _row(parameter, value, est, start, seconds, eq13: bool) -> dict:
         if name in ESTIMATED or name.startswith("pressure_") and name != "pressure_ratio":
             row[f"{name}_extrapolated"] = r.extrapolated
             row[f"{name}_error"] = r.error
+            row[f"{name}_extrapolated_error"] = r.extrapolated_error
         if name == "pressure_ratio":
             row["pressure_ratio_extrapolated"] = r.extrapolated
             row["pressure_ratio_error"] = r.error
+            row["pressure_ratio_extrapolated_error"] = r.extrapolated_error
     if eq13 and row.get("theta_app_eq13") is not None:
         row["theta_app_minus_eq13"] = row["theta_app"] - row["theta_app_eq13"]
     if sol.warnings:
