@@ -13,7 +13,10 @@ Each method runs at several resolutions N. Errors are against the exact 2D solut
 volumes (``lisfem.reference.lis_2d_exact``: circular arcs, Eq. 13 with alpha = 1), worst over
 the sweep. The summary pairs each continuation resolution with the cheapest direct resolution
 that is at least as accurate (equal accuracy), and also compares the two at equal resolution.
-Seconds exclude compilation: a warm-up solve of each mesh shape runs first.
+Seconds exclude compilation: a warm-up solve of each mesh shape runs first. The saddle check
+is off in every method (``check_stability=False``): ``minimize`` checks a single-level solve on
+its own mesh, densely up to 1500 unknowns (80 ms a point at 128 edges, nothing from 256 on), and
+the continuation on a level of at most 256 unknowns, which would make the rows incomparable.
 
     python benchmarks/bench_sweep.py            # 20 volumes; continuation 32..256, direct 128..4096
     python benchmarks/bench_sweep.py --quick    # 6 volumes; continuation 32..64, direct 32..256
@@ -40,9 +43,9 @@ ANGLES = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
 
 def continuation(oils, exact, res):
     fixed = dict(ANGLES, droplet_volume=1.0, resolution=res)
-    sweep(scenes.lis_droplet, "oil_volume", oils[:2], fixed=fixed)        # warm-up
+    sweep(scenes.lis_droplet, "oil_volume", oils[:2], fixed=fixed, check_stability=False)
     t0 = time.perf_counter()
-    out = sweep(scenes.lis_droplet, "oil_volume", oils, fixed=fixed)
+    out = sweep(scenes.lis_droplet, "oil_volume", oils, fixed=fixed, check_stability=False)
     seconds = time.perf_counter() - t0
     rows = out.rows
     raw = np.array([r["theta_app"] - e.theta_app for r, e in zip(rows, exact)])
@@ -56,13 +59,14 @@ def continuation(oils, exact, res):
 
 def direct(oils, exact, res):
     fixed = dict(ANGLES, droplet_volume=1.0, resolution=res)
-    lisfem.minimize(scenes.lis_droplet(**fixed, oil_volume=float(oils[0])), coarse=res)
+    lisfem.minimize(scenes.lis_droplet(**fixed, oil_volume=float(oils[0])), coarse=res,
+                    check_stability=False)
     t0 = time.perf_counter()
     err, nit, ok = [], 0, True
     for o, e in zip(oils, exact):
         s = scenes.lis_droplet(**fixed, oil_volume=float(o))
         assert len(level_counts(chain_edge_counts(s), res)) == 1
-        sol = lisfem.minimize(s, coarse=res)
+        sol = lisfem.minimize(s, coarse=res, check_stability=False)
         nit += sol.nit
         ok &= sol.success
         err.append(lisfem.measure_lis(sol).theta_app - e.theta_app)
@@ -77,7 +81,8 @@ def independent(oils, exact, res):
     t0 = time.perf_counter()
     err, nit, ok = [], 0, True
     for o, e in zip(oils, exact):
-        sol = lisfem.minimize(scenes.lis_droplet(**fixed, oil_volume=float(o)))
+        sol = lisfem.minimize(scenes.lis_droplet(**fixed, oil_volume=float(o)),
+                              check_stability=False)
         ok &= sol.success
         nit += sol.nit
         err.append(lisfem.measure_lis(sol).theta_app - e.theta_app)
@@ -138,16 +143,20 @@ def main(argv=None):
         good = [r for r in dirs if r["answer"] <= c["answer"]]
         if good:
             best = min(good, key=lambda r: r["seconds"])
+            q = best["seconds"] / c["seconds"]
+            verdict = (f"the continuation takes {q:.1f}x less time" if q >= 1 else
+                       f"the direct solves take {1 / q:.1f}x less time")
             print(f"  continuation at {c['edges']:>4}: {deg(c['answer']):.1e} deg in "
                   f"{c['seconds']:.2f} s; direct needs {best['edges']} edges "
-                  f"({deg(best['answer']):.1e} deg) and {best['seconds']:.2f} s: the continuation "
-                  f"takes {best['seconds'] / c['seconds']:.1f}x less time")
+                  f"({deg(best['answer']):.1e} deg) and {best['seconds']:.2f} s: {verdict}")
         else:
             last = dirs[-1]
+            q = last["seconds"] / c["seconds"]
+            more = (f": already {q:.1f}x the time" if q >= 1 else
+                    "; finer direct solves were not run")
             print(f"  continuation at {c['edges']:>4}: {deg(c['answer']):.1e} deg in "
                   f"{c['seconds']:.2f} s; direct solves up to {last['edges']} edges do not reach "
-                  f"it (best {deg(last['answer']):.1e} deg in {last['seconds']:.2f} s: more than "
-                  f"{last['seconds'] / c['seconds']:.1f}x the time)")
+                  f"it (best {deg(last['answer']):.1e} deg in {last['seconds']:.2f} s{more})")
     c, dd = cont[-1], next((r for r in dirs if r["edges"] == res), None)
     if dd is not None:
         print(f"at equal resolution ({res} edges) the continuation takes "

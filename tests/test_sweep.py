@@ -180,3 +180,29 @@ def test_near_spreading_oil_converges_with_honest_error():
     assert abs(r.value - ref.theta_app) <= r.error
     assert abs(r.extrapolated - ref.theta_app) < 0.1 * abs(r.value - ref.theta_app)
     assert abs(r.extrapolated - ref.theta_app) < d(0.01)
+
+
+def test_a_datafile_sweep_continues_and_reuses_compiled_formulas():
+    """Each value re-reads the datafile, which compiles new Formula objects; equal formulas
+    (same text, same values of the parameters they use) must count as the same point term, so
+    the sweep continues from the previous equilibrium instead of restarting every point from
+    the file's crude guess, and they share compiled kernels."""
+    from pathlib import Path
+
+    from lisfem.assembly import _point_kernels
+    from lisfem.cli import prepare_scene
+
+    path = Path(__file__).parents[1] / "datafiles" / "lis_droplet_2d.fe"
+
+    def build(oil_volume):
+        return prepare_scene(path, {"oil_volume": oil_volume}, 16)
+
+    a, b = build(1e-3), build(2e-3)
+    assert all(p.func == q.func and hash(p.func) == hash(q.func) and p.func is not q.func
+               for p, q in zip(a.point_terms, b.point_terms))
+    assert _point_kernels(a.point_terms[0].func) is _point_kernels(b.point_terms[0].func)
+    other = prepare_scene(path, {"theta_ow_cb": 20}, 16)     # a parameter the formula uses
+    assert other.point_terms[0].func != a.point_terms[0].func
+    res = sweep(build, "oil_volume", [1e-3, 1.5e-3, 2e-3])
+    assert all(res.success)
+    assert [r["start"] for r in res.rows] == ["builder", "continuation", "continuation"]

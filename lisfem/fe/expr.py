@@ -509,6 +509,30 @@ class Formula:
         if "jax" in sys.modules:       # JAX already in use: make sure it computes in float64
             _jnp()
 
+    def _identity(self):
+        """What the function computes: its text, coordinates and the values of the parameters
+        it uses. Equal formulas (the same datafile loaded again with another value of an
+        unrelated parameter, as a sweep does) share compiled kernels and count as the same
+        term for a continuation."""
+        if getattr(self, "_key", None) is None:
+            used, stack = set(), [self.node]
+            while stack:
+                m = stack.pop()
+                if isinstance(m, Name):
+                    used.add(m.key)
+                stack.extend(v for v in vars(m).values() if isinstance(v, Node))
+                stack.extend(x for v in vars(m).values() if isinstance(v, (tuple, list))
+                             for x in v if isinstance(x, Node))
+            self._key = (self.source, self.coords,
+                         tuple(sorted((k, v) for k, v in self.env.items() if k in used)))
+        return self._key
+
+    def __eq__(self, other):
+        return isinstance(other, Formula) and self._identity() == other._identity()
+
+    def __hash__(self):
+        return hash(self._identity())
+
     def _coordmap(self):
         m = {}
         for j, c in enumerate(self.coords):
