@@ -20,6 +20,9 @@ the continuation on a level of at most 256 unknowns, which would make the rows i
 
     python benchmarks/bench_sweep.py            # 20 volumes; continuation 32..256, direct 128..4096
     python benchmarks/bench_sweep.py --quick    # 6 volumes; continuation 32..64, direct 32..256
+
+4. the same sweep from the bundled datafile (``lisfem sweep``'s way: the file re-read per value),
+   both ways at N, where the start is the file's crude polygon instead of the exact arcs.
 """
 
 from __future__ import annotations
@@ -92,6 +95,40 @@ def independent(oils, exact, res):
                 raw=worst, answer=worst)
 
 
+def datafile_rows(path, oils, exact, res):
+    """The same sweep driven from a datafile (``lisfem sweep``'s builder: the file re-read and
+    refined to ``res`` per value). Its start is a crude polygon refined on circles, not the
+    exact arcs: the case where a direct solve must find the shape from a poor guess."""
+    from lisfem.cli import prepare_scene
+
+    def build(oil_volume):
+        return prepare_scene(path, {"oil_volume": oil_volume}, res)
+
+    sweep(build, "oil_volume", oils[:2], check_stability=False)            # warm-up
+    t0 = time.perf_counter()
+    out = sweep(build, "oil_volume", oils, check_stability=False)
+    t_c = time.perf_counter() - t0
+    raw = [r["theta_app"] - e.theta_app for r, e in zip(out.rows, exact)]
+    ext = [r["theta_app_extrapolated"] - e.theta_app for r, e in zip(out.rows, exact)]
+    cont = dict(method="continuation (.fe)", edges=res, seconds=t_c,
+                nit=sum(r["nit"] for r in out.rows), ok=all(out.success),
+                raw=float(np.abs(raw).max()), answer=float(np.abs(ext).max()))
+    t0 = time.perf_counter()
+    err, nit, ok, t_build = [], 0, True, 0.0
+    for o, e in zip(oils, exact):
+        tb = time.perf_counter()
+        s = build(float(o))
+        t_build += time.perf_counter() - tb
+        sol = lisfem.minimize(s, coarse=res, check_stability=False)
+        nit += sol.nit
+        ok &= sol.success
+        err.append(lisfem.measure_lis(sol).theta_app - e.theta_app)
+    t_d = time.perf_counter() - t0
+    worst = float(np.abs(err).max())
+    return [cont, dict(method="direct (.fe)", edges=res, seconds=t_d, nit=nit, ok=ok, raw=worst,
+                       answer=worst)], t_build
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="6 volumes, N = 64")
@@ -100,6 +137,9 @@ def main(argv=None):
     ap.add_argument("--points", type=int, default=None, help="oil volumes (default 20; quick 6)")
     ap.add_argument("--max-direct", type=int, default=None,
                     help="finest direct resolution (default 16 N; quick 4 N)")
+    ap.add_argument("--datafile", default=None,
+                    help="also sweep this .fe file's oil_volume both ways at N (default: the "
+                         "bundled datafiles/lis_droplet_2d.fe; 'none' skips it)")
     args = ap.parse_args(argv)
     res = args.resolution or (64 if args.quick else 256)
     npts = args.points or (6 if args.quick else 20)
@@ -119,6 +159,11 @@ def main(argv=None):
     cont = [continuation(oils, exact, r) for r in cont_res]
     dirs = [direct(oils, exact, r) for r in dir_res]
     indep = independent(oils, exact, res)
+    fe_rows, t_build = [], 0.0
+    if (args.datafile or "").lower() != "none":
+        from pathlib import Path
+        path = args.datafile or Path(__file__).parents[1] / "datafiles" / "lis_droplet_2d.fe"
+        fe_rows, t_build = datafile_rows(path, oils, exact, res)
 
     print(f"symmetric paper case, {npts} oil volumes {oils[0]:.1e}..{oils[-1]:.1e} "
           f"(pressure ratio {exact[0].pressure_ratio:.3f}..{exact[-1].pressure_ratio:.3f}); "
@@ -127,7 +172,7 @@ def main(argv=None):
            f"{'finest err':>12}{'answer err':>12}{'estimate':>10}{'covers':>8}")
     print(hdr)
     print("-" * len(hdr))
-    for row in cont + dirs + [indep]:
+    for row in cont + dirs + [indep] + fe_rows:
         est = f"{deg(row['estimate']):>10.1e}" if "estimate" in row else f"{'-':>10}"
         cov = f"{str(row['covered']):>8}" if "covered" in row else f"{'-':>8}"
         print(f"{row['method']:<22}{row['edges']:>6d}{str(row['ok']):>7}{row['seconds']:>9.2f}"
@@ -168,6 +213,12 @@ def main(argv=None):
               f"{dd['answer'] / c['answer']:.0f}x more accurate and an error estimate per point.")
     print(f"independent default solves at {res} edges: {indep['seconds']:.2f} s, the continuation "
           f"{c['seconds'] / indep['seconds']:.2f}x that.")
+    if fe_rows:
+        fc, fd = fe_rows
+        print(f"from the datafile's crude guess at {res} edges: continuation {fc['seconds']:.2f} s "
+              f"({fc['nit']} Newton), direct {fd['seconds']:.2f} s ({fd['nit']} Newton; "
+              f"{t_build:.2f} s of each is re-reading the file per value), answers "
+              f"{deg(fc['answer']):.1e} vs {deg(fd['answer']):.1e} deg.")
 
 
 if __name__ == "__main__":
