@@ -87,6 +87,17 @@ def _point_kernels(func):
     return jax.jit(jax.vmap(full))
 
 
+def _hessian_plan(dofs: np.ndarray):
+    """For element Hessians ``(E, k, k)`` over the dofs ``(E, k)`` (-1: fixed): the flat
+    positions of the free entries, and their rows and columns in the global matrix."""
+    E, k = dofs.shape
+    ok = dofs >= 0
+    sel = np.flatnonzero(ok[:, :, None] & ok[:, None, :])
+    rows = np.broadcast_to(dofs[:, :, None], (E, k, k)).ravel()[sel]
+    cols = np.broadcast_to(dofs[:, None, :], (E, k, k)).ravel()[sel]
+    return sel, rows, cols
+
+
 def _pad_index(idx: np.ndarray, size: int, fill: int) -> np.ndarray:
     out = np.full(size, fill, dtype=np.int64)
     out[: len(idx)] = idx
@@ -157,6 +168,17 @@ class Problem:
         self._edge_full = _edge_kernels(scene.model, self.with_gravity)
         edofs = np.concatenate([dof[self.e0], dof[self.e1]], axis=1)  # (Ep, 4)
         self._edge_dofs = edofs
+        # scatter plans (topology only, so built once): flat positions of the free entries of
+        # the per-edge gradients (Ep, 4) and Hessians (Ep, 4, 4), and where they go
+        ok = edofs >= 0
+        self._g_sel = np.flatnonzero(ok)
+        self._g_idx = edofs.ravel()[self._g_sel]
+        self._h_sel, self._h_rows, self._h_cols = _hessian_plan(edofs)
+        self._vjac_plan = []      # per body: flat positions in the (Ep, 4) content gradients,
+        for j in range(nb):       # their dofs and the signed incidence of their edge
+            w4 = np.repeat(inc[:, j], 4).reshape(-1, 4)
+            sel = np.flatnonzero(ok & (w4 != 0))
+            self._vjac_plan.append((sel, edofs.ravel()[sel], w4.ravel()[sel]))
 
         # --- point terms: (kernel, padded vertex idx, weights, body index or -1)
         self._points = []
@@ -166,7 +188,10 @@ class Problem:
             w = np.zeros(npad)
             w[: len(pt.weights)] = pt.weights
             bidx = -1 if pt.body is None else self.all_body_names.index(pt.body)
-            self._points.append((_point_kernels(pt.func), vid, w, bidx))
+            d = dof[vid]                                   # (k, 2)
+            g_sel = np.flatnonzero(d >= 0)
+            plan = (g_sel, d.ravel()[g_sel], *_hessian_plan(d))
+            self._points.append((_point_kernels(pt.func), vid, w, bidx, plan))
 
         # --- level-set constraints on free vertices: one row per (vertex, constraint)
         rows = {}
@@ -180,7 +205,13 @@ class Problem:
         for c, verts in sorted(rows.items()):
             npad = bucket(len(verts))
             vid = _pad_index(np.asarray(verts), npad, verts[0])
-            self._cons.append((_point_kernels(scene.constraints[c].formula), vid, len(verts)))
+            d = dof[np.asarray(verts)]         # (k, 2), all free by construction
+            k = len(verts)
+            r0 = len(self.cons_vertices)
+            plan = (np.repeat(np.arange(r0, r0 + k), 2), d.ravel(),
+                    np.broadcast_to(d[:, :, None], (k, 2, 2)).ravel(),
+                    np.broadcast_to(d[:, None, :], (k, 2, 2)).ravel())
+            self._cons.append((_point_kernels(scene.constraints[c].formula), vid, k, plan))
             self.cons_vertices.extend((v, c) for v in verts)
         self.m = len(self.cons_vertices)
 
@@ -216,13 +247,13 @@ class Problem:
         e, _, c, _, _ = self._edge_full(q, self.tension, self.w_grav, zero)
         energy = float(np.asarray(e).sum())
         vols = self.incidence.T @ np.asarray(c)
-        for full, vid, w, bidx in self._points:
+        for full, vid, w, bidx, _ in self._points:
             f = np.asarray(full(P[vid])[0]) @ w
             if bidx < 0:
                 energy += float(f)
             else:
                 vols[bidx] += f
-        out = [np.asarray(full(P[vid])[0])[:k] for full, vid, k in self._cons]
+        out = [np.asarray(full(P[vid])[0])[:k] for full, vid, k, _ in self._cons]
         cons = np.concatenate(out) if out else np.zeros(0)
         energy -= float(self.fixed_pressure @ vols) if len(vols) else 0.0
         return energy, (vols if all_bodies else vols[self.constrained]), cons
@@ -244,55 +275,43 @@ class Problem:
         w_content = self.incidence @ nu_all if len(nu_all) else np.zeros(self.ne_pad)
         e, ge, c, gc, he = (np.asarray(a) for a in
                             self._edge_full(q, self.tension, self.w_grav, w_content))
-        edofs = self._edge_dofs
-        ok = edofs >= 0
-        grad = np.zeros(n)
-        np.add.at(grad, edofs[ok], ge[ok])
+        grad = np.bincount(self._g_idx, weights=ge.ravel()[self._g_sel], minlength=n)
         nb = len(self.all_body_names)
         vols = self.incidence.T @ c
         vjac = np.zeros((nb, n))
-        for j in range(nb):
-            sel = self.incidence[:, j] != 0
-            if np.any(sel):
-                g = gc[sel] * self.incidence[sel, j][:, None]
-                d = edofs[sel]
-                m = d >= 0
-                np.add.at(vjac[j], d[m], g[m])
-        okk = ok[:, :, None] & ok[:, None, :]
-        rows = [np.broadcast_to(edofs[:, :, None], he.shape)[okk]]
-        cols = [np.broadcast_to(edofs[:, None, :], he.shape)[okk]]
-        data = [he[okk]]
+        gcf = gc.ravel()
+        for j, (sel, idx, sgn) in enumerate(self._vjac_plan):
+            if len(sel):
+                vjac[j] = np.bincount(idx, weights=gcf[sel] * sgn, minlength=n)
+        rows, cols, data = [self._h_rows], [self._h_cols], [he.ravel()[self._h_sel]]
         energy = float(e.sum())
 
-        for full, vid, w, bidx in self._points:
+        for full, vid, w, bidx, (g_sel, g_idx, h_sel, h_rows, h_cols) in self._points:
             f, g, h = (np.asarray(a) for a in full(P[vid]))
-            d = self.dof[vid]  # (k, 2)
-            m = d >= 0
+            gw = (g * w[:, None]).ravel()[g_sel]
             if bidx < 0:
                 energy += float(f @ w)
-                np.add.at(grad, d[m], (g * w[:, None])[m])
+                grad += np.bincount(g_idx, weights=gw, minlength=n)
                 coef = w
             else:
                 vols[bidx] += f @ w
-                np.add.at(vjac[bidx], d[m], (g * w[:, None])[m])
+                vjac[bidx] += np.bincount(g_idx, weights=gw, minlength=n)
                 coef = -nu_all[bidx] * w
-            mm = m[:, :, None] & m[:, None, :]
-            rows.append(np.broadcast_to(d[:, :, None], h.shape)[mm])
-            cols.append(np.broadcast_to(d[:, None, :], h.shape)[mm])
-            data.append((h * coef[:, None, None])[mm])
+            rows.append(h_rows)
+            cols.append(h_cols)
+            data.append((h * coef[:, None, None]).ravel()[h_sel])
 
         cons, crow, ccol, cval = [], [], [], []
         r0 = 0
-        for full, vid, k in self._cons:
+        for full, vid, k, (c_rows, c_cols, h_rows, h_cols) in self._cons:
             f, g, h = (np.asarray(a)[:k] for a in full(P[vid]))
-            d = self.dof[vid[:k]]  # all free by construction
             cons.append(f)
-            crow.append(np.repeat(np.arange(r0, r0 + k), 2))
-            ccol.append(d.ravel())
+            crow.append(c_rows)
+            ccol.append(c_cols)
             cval.append(g.ravel())
             mu = nu_c[r0: r0 + k]
-            rows.append(np.broadcast_to(d[:, :, None], h.shape).ravel())
-            cols.append(np.broadcast_to(d[:, None, :], h.shape).ravel())
+            rows.append(h_rows)
+            cols.append(h_cols)
             data.append((-mu[:, None, None] * h).ravel())
             r0 += k
         cons = np.concatenate(cons) if cons else np.zeros(0)

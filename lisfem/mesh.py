@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -563,6 +564,17 @@ def _candidate_pairs(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return np.stack([code // n, code % n], axis=1)
 
 
+_ALL_PAIRS_LIMIT = 80       # edges; about where the grid hash becomes cheaper (measured)
+
+
+@lru_cache(maxsize=16)
+def _all_pairs(n: int) -> np.ndarray:
+    i, j = np.triu_indices(n, 1)
+    out = np.stack([i, j], axis=1).astype(np.int64)
+    out.setflags(write=False)
+    return out
+
+
 def crossing_pairs(coords, edges) -> np.ndarray:
     """Pairs ``(i, j)`` of non-adjacent edges (no shared vertex) that intersect or touch."""
     X = np.asarray(coords, dtype=np.float64)
@@ -571,7 +583,8 @@ def crossing_pairs(coords, edges) -> np.ndarray:
         return np.zeros((0, 2), dtype=np.int64)
     p0, p1 = X[E[:, 0]], X[E[:, 1]]
     lo, hi = np.minimum(p0, p1), np.maximum(p0, p1)
-    pairs = _candidate_pairs(lo, hi)
+    # few edges: every pair is cheaper than the grid hash's set-up
+    pairs = _all_pairs(len(E)) if len(E) <= _ALL_PAIRS_LIMIT else _candidate_pairs(lo, hi)
     if len(pairs) == 0:
         return pairs
     a, b = E[pairs[:, 0]], E[pairs[:, 1]]

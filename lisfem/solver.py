@@ -218,6 +218,16 @@ class _Spacing:
         self.k = len(a)
         self.n = prob.n
         self.prob = prob
+        if self.k:   # scatter plans (topology only): Jacobian rows, then the edges' Hessians
+            from lisfem.assembly import _hessian_plan
+            dofs = prob._edge_dofs[: prob.scene.n_edges]
+            k = self.k
+            rows = np.concatenate([np.repeat(np.arange(k), 4), np.repeat(np.arange(k), 4)])
+            cols = np.concatenate([dofs[self.a].ravel(), dofs[self.b].ravel()])
+            self._j_ok = cols >= 0
+            self._j_rows, self._j_cols = rows[self._j_ok], cols[self._j_ok]
+            self._h_edges = np.unique(np.concatenate([self.a, self.b]))
+            self._h_sel, self._h_rows, self._h_cols = _hessian_plan(dofs[self._h_edges])
 
     def values(self, coords):
         e = self.prob.scene.edges
@@ -228,30 +238,23 @@ class _Spacing:
         """``lin`` with these constraints appended to the level-set rows (multipliers sigma)."""
         if not self.k:
             return lin
-        L, g, h, dofs = self.prob.edge_lengths(coords)
+        L, g, h, _ = self.prob.edge_lengths(coords)
         k, n = self.k, self.n
-        rows = np.concatenate([np.repeat(np.arange(k), 4), np.repeat(np.arange(k), 4)])
-        cols = np.concatenate([dofs[self.a].ravel(), dofs[self.b].ravel()])
-        vals = np.concatenate([g[self.a].ravel(), -g[self.b].ravel()])
-        ok = cols >= 0
+        cat = np.concatenate
+        vals = cat([g[self.a].ravel(), -g[self.b].ravel()])[self._j_ok]
         cj = lin.cons_jac.tocoo()
         m = cj.shape[0]
-        cat = np.concatenate
-        jac = sp.coo_matrix((cat([cj.data, vals[ok]]), (cat([cj.row, m + rows[ok]]),
-                                                        cat([cj.col, cols[ok]]))),
+        jac = sp.coo_matrix((cat([cj.data, vals]), (cat([cj.row, m + self._j_rows]),
+                                                    cat([cj.col, self._j_cols]))),
                             shape=(m + k, n))
-        w = np.zeros(len(L))            # Hessian of -sigma . (L_a - L_b): sum_e w_e H(L_e)
-        np.add.at(w, self.a, -sigma)
-        np.add.at(w, self.b, sigma)
-        sel = np.flatnonzero(w)
-        d = dofs[sel]
-        hb = h[sel] * w[sel, None, None]
-        m2 = (d[:, :, None] >= 0) & (d[:, None, :] >= 0)
+        # Hessian of -sigma . (L_a - L_b): sum_e w_e H(L_e)
+        w = (np.bincount(self.b, weights=sigma, minlength=len(L))
+             - np.bincount(self.a, weights=sigma, minlength=len(L)))
+        e = self._h_edges
+        hb = (h[e] * w[e, None, None]).ravel()[self._h_sel]
         Hc = lin.hess.tocoo()
-        H = sp.coo_matrix((cat([Hc.data, hb[m2]]),
-                           (cat([Hc.row, np.broadcast_to(d[:, :, None], hb.shape)[m2]]),
-                            cat([Hc.col, np.broadcast_to(d[:, None, :], hb.shape)[m2]]))),
-                          shape=(n, n))
+        H = sp.coo_matrix((cat([Hc.data, hb]), (cat([Hc.row, self._h_rows]),
+                                                cat([Hc.col, self._h_cols]))), shape=(n, n))
         return Linearization(lin.energy, lin.grad, lin.volumes, lin.volume_jac,
                              cat([lin.cons, L[self.a] - L[self.b]]), jac, H,
                              all_volumes=lin.all_volumes)
@@ -402,13 +405,12 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
         rhs = np.r_[-lin.grad, -lin.cons, -cvol]
         proj = _lazy(lambda lin=lin: _projector(lin)) if proj0 is None else (lambda p=proj0: p)
         proj0 = None
-        normal_step = _min_norm_step(lin, proj, cvec) if (res <= res_tol or not local) else None
         if res <= res_tol:
             # stationary already: only the constraints are off. Restore them with the least-norm
             # correction, which (unlike a Newton step) is blind to exact null modes such as the
             # rotation of a free bubble
             history[-1]["step"] = "restore"
-            X = X + normal_step
+            X = X + _min_norm_step(lin, proj, cvec)
             untangled = False       # not checked: the next line search tests the start again
             continue
         step = None
@@ -430,8 +432,11 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
             ok = np.all(np.isfinite(z)) and not big
             if ok and not local:
                 # curvature of the shifted Hessian along the step's tangential part only: the
-                # normal part restores the constraints and may see any curvature
-                dt = d - normal_step
+                # normal part restores the constraints and may see any curvature. The split
+                # uses this factorisation (d_n solves the same system with -g replaced by 0, so
+                # dt = d - d_n has A dt = 0): one more solve instead of a projector factorisation
+                d_n = kkt.solve(np.concatenate([np.zeros(n), -cvec]))[:n]
+                dt = d - d_n
                 curv = dt @ (lin.hess @ dt) + shift * np.sum((dt / kkt.d[:n]) ** 2)
                 ok = dphi < 0 and curv >= -1e-12 * (abs(descent) + 1e-300)
             if ok:

@@ -139,8 +139,10 @@ def brute_force_pairs(X, E):
     return pairs
 
 
+@pytest.mark.parametrize("limit", [0, 10 ** 9], ids=["grid-hash", "all-pairs"])
 @pytest.mark.parametrize("seed", range(6))
-def test_crossing_pairs_match_brute_force(seed):
+def test_crossing_pairs_match_brute_force(seed, limit, monkeypatch):
+    monkeypatch.setattr(mesh, "_ALL_PAIRS_LIMIT", limit)    # both candidate searches
     rng = np.random.default_rng(seed)
     n = 50
     # mixed scales: segments of very different sizes, some sharing vertices
