@@ -70,7 +70,20 @@ def _turn_sign(P, centre):
 
 
 def interface_path(scene, name: str, start: int) -> np.ndarray:
-    """Vertex indices of interface ``name`` walked from vertex ``start``."""
+    """Vertex indices of interface ``name`` walked from vertex ``start``.
+
+    When the interface is one chain of :func:`lisfem.mesh.chains` (cached per topology) that
+    ends at ``start``, that chain is the path; otherwise the edges are walked."""
+    from lisfem.mesh import chains
+
+    k = scene.interface_names.index(name) if name in scene.interface_names else None
+    if k is not None:
+        n_if = int(np.count_nonzero(scene.edge_interface == k))
+        for ch in chains(scene):
+            if len(ch.edges) == n_if and scene.edge_interface[ch.edges[0]] == k and \
+                    start in (ch.vertices[0], ch.vertices[-1]) and not ch.closed:
+                v = np.array(ch.vertices)
+                return v if ch.vertices[0] == start else v[::-1]
     E = scene.edges[scene.interface_edges(name)]
     adj: dict = {}
     for a, b in E:
