@@ -354,6 +354,8 @@ def cmd_sweep(args, out) -> int:
     res = sweep(build, name, _sweep_values(start, stop, count), csv=args.csv, resume=True)
     if not args.quiet:   # a summary in degrees; the CSV has every column (radians)
         deg = {"theta_app_deg": "theta_app", "theta_app_error_deg": "theta_app_error",
+               "theta_app_extrapolated_deg": "theta_app_extrapolated",
+               "theta_app_extrapolated_error_deg": "theta_app_extrapolated_error",
                "theta_app_eq13_deg": "theta_app_eq13"}
         cols = [name, "success", *deg, "energy", "nit", "seconds"]
         cols = [c for c in cols if any(deg.get(c, c) in r for r in res.rows)]

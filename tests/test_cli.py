@@ -144,3 +144,21 @@ def test_lis_subcommand_matches_builder(tmp_path):
     assert data["energy"] == pytest.approx(sol.energy, rel=1e-12)
     assert data["bodies"]["oil"]["pressure"] == pytest.approx(sol.pressures["oil"], rel=1e-9)
     assert data["parameters"]["theta_o"] == 40
+
+
+def test_sweep_of_an_lis_datafile_continues_and_prints_the_extrapolated_angle(tmp_path):
+    out = tmp_path / "lis.csv"
+    code, text = _main(["sweep", os.path.join(DATA, "lis_droplet_2d.fe"), "--set",
+                        "oil_volume=0.001:0.002:3", "--resolution", "32", "--csv", str(out)])
+    assert code == 0
+    header = text.strip().splitlines()[0].split(",")
+    assert "theta_app_extrapolated_deg" in header and "theta_app_extrapolated_error_deg" in header
+    rows = list(csv.DictReader(open(out)))
+    assert [r["start"] for r in rows] == ["builder", "continuation", "continuation"]
+    from lisfem import reference
+    d = np.radians
+    for r in rows:     # both estimates cover the true errors (the exact 2D solution)
+        ex = reference.lis_2d_exact(d(40), d(160), d(160), d(15), d(15), droplet_area=1.0,
+                                    oil_area=float(r["oil_volume"])).theta_app
+        assert abs(float(r["theta_app"]) - ex) <= float(r["theta_app_error"])
+        assert abs(float(r["theta_app_extrapolated"]) - ex) <= float(r["theta_app_extrapolated_error"])
