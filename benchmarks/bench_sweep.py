@@ -44,55 +44,60 @@ ANGLES = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
               theta_og_cb=d(15))
 
 
-def continuation(oils, exact, res):
-    fixed = dict(ANGLES, droplet_volume=1.0, resolution=res)
-    sweep(scenes.lis_droplet, "oil_volume", oils[:2], fixed=fixed, check_stability=False)
+def continue_sweep(build, oils, exact, method, edges):
+    """``lisfem.sweep`` over the oil volumes (after a warm-up), as a table row."""
+    sweep(build, "oil_volume", oils[:2], check_stability=False)            # warm-up
     t0 = time.perf_counter()
-    out = sweep(scenes.lis_droplet, "oil_volume", oils, fixed=fixed, check_stability=False)
+    out = sweep(build, "oil_volume", oils, check_stability=False)
     seconds = time.perf_counter() - t0
     rows = out.rows
     raw = np.array([r["theta_app"] - e.theta_app for r, e in zip(rows, exact)])
     ext = np.array([r["theta_app_extrapolated"] - e.theta_app for r, e in zip(rows, exact)])
     est = np.array([r["theta_app_extrapolated_error"] for r in rows])
-    return dict(method="continuation", edges=res, seconds=seconds,
+    return dict(method=method, edges=edges, seconds=seconds,
                 nit=sum(r["nit"] for r in rows), ok=all(r["success"] for r in rows),
                 raw=np.abs(raw).max(), answer=np.abs(ext).max(),
                 covered=bool(np.all(np.abs(ext) <= est)), estimate=est.max())
 
 
-def direct(oils, exact, res):
-    fixed = dict(ANGLES, droplet_volume=1.0, resolution=res)
-    lisfem.minimize(scenes.lis_droplet(**fixed, oil_volume=float(oils[0])), coarse=res,
-                    check_stability=False)
+def solve_each(build, oils, exact, method, edges, **minimize_kw):
+    """Every point solved on its own by ``minimize(build(oil), **minimize_kw)``, as a table
+    row; the seconds spent in ``build`` are returned with it."""
+    minimize_kw.setdefault("check_stability", False)
+    lisfem.minimize(build(float(oils[0])), **minimize_kw)                    # warm-up
     t0 = time.perf_counter()
-    err, nit, ok = [], 0, True
+    err, nit, ok, t_build = [], 0, True, 0.0
     for o, e in zip(oils, exact):
-        s = scenes.lis_droplet(**fixed, oil_volume=float(o))
-        assert len(level_counts(chain_edge_counts(s), res)) == 1
-        sol = lisfem.minimize(s, coarse=res, check_stability=False)
+        tb = time.perf_counter()
+        s = build(float(o))
+        t_build += time.perf_counter() - tb
+        sol = lisfem.minimize(s, **minimize_kw)
         nit += sol.nit
         ok &= sol.success
         err.append(lisfem.measure_lis(sol).theta_app - e.theta_app)
     seconds = time.perf_counter() - t0
     worst = float(np.abs(err).max())
-    return dict(method="direct", edges=res, seconds=seconds, nit=nit, ok=ok, raw=worst,
-                answer=worst)
+    return dict(method=method, edges=edges, seconds=seconds, nit=nit, ok=ok, raw=worst,
+                answer=worst), t_build
+
+
+def builder(res):
+    fixed = dict(ANGLES, droplet_volume=1.0, resolution=res)
+    return lambda oil_volume: scenes.lis_droplet(**fixed, oil_volume=oil_volume)
+
+
+def continuation(oils, exact, res):
+    return continue_sweep(builder(res), oils, exact, "continuation", res)
+
+
+def direct(oils, exact, res):
+    s = builder(res)(float(oils[0]))
+    assert len(level_counts(chain_edge_counts(s), res)) == 1      # one level: a direct solve
+    return solve_each(builder(res), oils, exact, "direct", res, coarse=res)[0]
 
 
 def independent(oils, exact, res):
-    fixed = dict(ANGLES, droplet_volume=1.0, resolution=res)
-    t0 = time.perf_counter()
-    err, nit, ok = [], 0, True
-    for o, e in zip(oils, exact):
-        sol = lisfem.minimize(scenes.lis_droplet(**fixed, oil_volume=float(o)),
-                              check_stability=False)
-        ok &= sol.success
-        nit += sol.nit
-        err.append(lisfem.measure_lis(sol).theta_app - e.theta_app)
-    seconds = time.perf_counter() - t0
-    worst = float(np.abs(err).max())
-    return dict(method="independent default", edges=res, seconds=seconds, nit=nit, ok=ok,
-                raw=worst, answer=worst)
+    return solve_each(builder(res), oils, exact, "independent default", res)[0]
 
 
 def datafile_rows(path, oils, exact, res):
@@ -104,29 +109,9 @@ def datafile_rows(path, oils, exact, res):
     def build(oil_volume):
         return prepare_scene(path, {"oil_volume": oil_volume}, res)
 
-    sweep(build, "oil_volume", oils[:2], check_stability=False)            # warm-up
-    t0 = time.perf_counter()
-    out = sweep(build, "oil_volume", oils, check_stability=False)
-    t_c = time.perf_counter() - t0
-    raw = [r["theta_app"] - e.theta_app for r, e in zip(out.rows, exact)]
-    ext = [r["theta_app_extrapolated"] - e.theta_app for r, e in zip(out.rows, exact)]
-    cont = dict(method="continuation (.fe)", edges=res, seconds=t_c,
-                nit=sum(r["nit"] for r in out.rows), ok=all(out.success),
-                raw=float(np.abs(raw).max()), answer=float(np.abs(ext).max()))
-    t0 = time.perf_counter()
-    err, nit, ok, t_build = [], 0, True, 0.0
-    for o, e in zip(oils, exact):
-        tb = time.perf_counter()
-        s = build(float(o))
-        t_build += time.perf_counter() - tb
-        sol = lisfem.minimize(s, coarse=res, check_stability=False)
-        nit += sol.nit
-        ok &= sol.success
-        err.append(lisfem.measure_lis(sol).theta_app - e.theta_app)
-    t_d = time.perf_counter() - t0
-    worst = float(np.abs(err).max())
-    return [cont, dict(method="direct (.fe)", edges=res, seconds=t_d, nit=nit, ok=ok, raw=worst,
-                       answer=worst)], t_build
+    cont = continue_sweep(build, oils, exact, "continuation (.fe)", res)
+    dirs, t_build = solve_each(build, oils, exact, "direct (.fe)", res, coarse=res)
+    return [cont, dirs], t_build
 
 
 def main(argv=None):
