@@ -167,19 +167,21 @@ class Scene:
             raise ValueError("an edge tension is not finite")
         if len(self.vertex_constraints) != n:
             raise ValueError("vertex_constraints must have one entry per vertex")
+        nc = len(self.constraints)
         for i, cs in enumerate(self.vertex_constraints):
-            for c in cs:
-                if not 0 <= c < len(self.constraints):
-                    raise ValueError(f"vertex {i} refers to constraint {c}, which does not exist")
+            if cs and not all(0 <= c < nc for c in cs):
+                c = next(c for c in cs if not 0 <= c < nc)
+                raise ValueError(f"vertex {i} refers to constraint {c}, which does not exist")
         names = [b.name for b in self.bodies]
         if len(set(names)) != len(names):
             raise ValueError(f"duplicate body names in {names}")
         for b in self.bodies:
             if len(b.edges) != len(b.signs):
                 raise ValueError(f"body {b.name!r}: edges and signs differ in length")
-            if any(not 0 <= k < m for k in b.edges):
+            ed, sg = np.asarray(b.edges), np.asarray(b.signs)
+            if ed.size and (ed.min() < 0 or ed.max() >= m):
                 raise ValueError(f"body {b.name!r} refers to an edge that does not exist")
-            if any(s not in (1, -1) for s in b.signs):
+            if sg.size and not np.all((sg == 1) | (sg == -1)):
                 raise ValueError(f"body {b.name!r}: edge signs must be +1 or -1")
             if not np.isfinite(b.target):
                 raise ValueError(f"body {b.name!r} has a non-finite target volume")
@@ -188,7 +190,8 @@ class Scene:
         for pt in self.point_terms:
             if len(pt.vertices) != len(pt.weights):
                 raise ValueError(f"point term {pt.name!r}: vertices and weights differ in length")
-            if any(not 0 <= k < n for k in pt.vertices):
+            pv = np.asarray(pt.vertices)
+            if pv.size and (pv.min() < 0 or pv.max() >= n):
                 raise ValueError(f"point term {pt.name!r} refers to a vertex that does not exist")
             if pt.body is not None and pt.body not in names:
                 raise ValueError(f"point term {pt.name!r} adds content to unknown body {pt.body!r}")

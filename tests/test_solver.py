@@ -162,3 +162,17 @@ def test_gravity_sessile_drop_first_law_and_flattening():
     e = [drop(1.0 + k * dv, 2.0).energy for k in (-1, 1)]
     # the half scene holds half the area: dE_half / dV_half with V_half = V / 2
     assert (e[1] - e[0]) / dv == pytest.approx(flat.pressures["drop"], rel=1e-6)
+
+
+@pytest.mark.parametrize("change, match", [
+    (dict(bodies=(lisfem.Body("b", (0, 3), (1, 1), 1.0),)), "body 'b' refers to an edge"),
+    (dict(bodies=(lisfem.Body("b", (0, 1), (1, 2), 1.0),)), "body 'b': edge signs"),
+    (dict(point_terms=(lisfem.PointTerm("p", (0, 5), (1.0, 1.0), lambda x, y: x),)),
+     "point term 'p' refers to a vertex"),
+    (dict(vertex_constraints=((), (0,), ())), "vertex 1 refers to constraint 0"),
+])
+def test_scene_validation_names_the_bad_reference(change, match):
+    base = dict(model="string", vertices=[[0.0, 0], [1, 0], [0, 1]], edges=[[0, 1], [1, 2]],
+                tensions=1.0, fixed=False, vertex_constraints=((), (), ()))
+    with pytest.raises(ValueError, match=match):
+        lisfem.Scene(**{**base, **change})
