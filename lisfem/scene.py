@@ -231,8 +231,7 @@ class Scene:
         """The same scene with new coordinates (same topology).
 
         Only the coordinates are validated (the rest is unchanged and was checked when this
-        scene was made): a Newton solve makes one per level and the full check walks every
-        body edge and vertex constraint in Python."""
+        scene was made; the full check walks every vertex's constraints in Python)."""
         v = np.array(vertices, dtype=np.float64)
         if v.shape != self.vertices.shape:
             raise ValueError(f"with_vertices: expected coordinates of shape "
