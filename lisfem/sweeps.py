@@ -239,7 +239,7 @@ def _targets_only(previous: Scene, fresh: Scene) -> bool:
         return False
     if any(p.pressure != f.pressure for p, f in zip(previous.bodies, fresh.bodies)):
         return False
-    return all(p.weights == f.weights and (p.func is f.func or p.func == f.func)
+    return all(p.weights == f.weights and p.func == f.func
                for p, f in zip(previous.point_terms, fresh.point_terms))
 
 

@@ -515,14 +515,7 @@ class Formula:
         unrelated parameter, as a sweep does) share compiled kernels and count as the same
         term for a continuation."""
         if getattr(self, "_key", None) is None:
-            used, stack = set(), [self.node]
-            while stack:
-                m = stack.pop()
-                if isinstance(m, Name):
-                    used.add(m.key)
-                stack.extend(v for v in vars(m).values() if isinstance(v, Node))
-                stack.extend(x for v in vars(m).values() if isinstance(v, (tuple, list))
-                             for x in v if isinstance(x, Node))
+            used = names_in(self.node)
             self._key = (self.source, self.coords,
                          tuple(sorted((k, v) for k, v in self.env.items() if k in used)))
         return self._key
