@@ -194,12 +194,14 @@ class Problem:
             self._points.append((_point_kernels(pt.func), vid, w, bidx, plan))
 
         # --- level-set constraints on free vertices: one row per (vertex, constraint)
-        rows = {}
+        rows, walls = {}, {}
+        one_sided = [lv.one_sided for lv in scene.constraints]
         for v, cs in enumerate(scene.vertex_constraints):
-            if not self.free[v]:
-                continue
             for c in cs:
-                rows.setdefault(c, []).append(v)
+                if one_sided[c]:
+                    walls.setdefault(c, []).append(v)
+                elif self.free[v]:
+                    rows.setdefault(c, []).append(v)
         self._cons = []
         self.cons_vertices = []  # (vertex, constraint) per row, in row order
         for c, verts in sorted(rows.items()):
@@ -214,6 +216,21 @@ class Problem:
             self._cons.append((_point_kernels(scene.constraints[c].formula), vid, k, plan))
             self.cons_vertices.extend((v, c) for v in verts)
         self.m = len(self.cons_vertices)
+
+        # --- walls (one-sided level sets): every (vertex, wall) pair, fixed vertices included;
+        # the solver decides which pairs are active (held on the wall by a KKT row)
+        self._walls = []
+        wv, wc = [], []
+        for c, verts in sorted(walls.items()):
+            npad = bucket(len(verts))
+            vid = _pad_index(np.asarray(verts), npad, verts[0])
+            self._walls.append((_point_kernels(scene.constraints[c].formula), vid, len(verts)))
+            wv.extend(verts)
+            wc.extend([c] * len(verts))
+        self.wall_vertex = np.array(wv, dtype=np.int64)        # (W,) vertex of each pair
+        self.wall_constraint = np.array(wc, dtype=np.int64)    # (W,) its constraint index
+        self.wall_side = np.array([scene.constraints[c].side for c in wc], dtype=float)
+        self.wall_dofs = dof[self.wall_vertex] if wv else np.zeros((0, 2), np.int64)
 
     # -- coordinates ---------------------------------------------------------------------------
     def pack(self, coords: np.ndarray) -> np.ndarray:
@@ -257,6 +274,30 @@ class Problem:
         cons = np.concatenate(out) if out else np.zeros(0)
         energy -= float(self.fixed_pressure @ vols) if len(vols) else 0.0
         return energy, (vols if all_bodies else vols[self.constrained]), cons
+
+    @property
+    def n_walls(self) -> int:
+        return len(self.wall_vertex)
+
+    def wall_values(self, coords: np.ndarray, derivatives: bool = True):
+        """Signed wall values ``s g`` (>= 0 on the allowed side) of every (vertex, wall) pair,
+        with their gradients ``(W, 2)`` and Hessians ``(W, 2, 2)`` in the vertex's coordinates
+        (``derivatives=False``: the values only)."""
+        P = self._padded_coords(coords)
+        f, g, h = [], [], []
+        for full, vid, k in self._walls:
+            out = [np.asarray(a)[:k] for a in full(P[vid])]
+            f.append(out[0])
+            g.append(out[1])
+            h.append(out[2])
+        if not f:
+            return (np.zeros(0),) if not derivatives else (np.zeros(0), np.zeros((0, 2)),
+                                                           np.zeros((0, 2, 2)))
+        s = self.wall_side
+        vals = s * np.concatenate(f)
+        if not derivatives:
+            return (vals,)
+        return vals, s[:, None] * np.concatenate(g), s[:, None, None] * np.concatenate(h)
 
     def edge_lengths(self, coords: np.ndarray):
         """Edge lengths ``(E,)``, their gradients ``(E, 4)`` and Hessians ``(E, 4, 4)`` with

@@ -122,7 +122,7 @@ def _plain_vertices(scene: Scene) -> np.ndarray:
     n = scene.n_vertices
     deg = scene.vertex_degree()
     plain = (deg == 2) & ~scene.fixed
-    plain &= np.array([len(c) == 0 for c in scene.vertex_constraints], dtype=bool)
+    plain &= np.array([not scene.equality_constraints(v) for v in range(n)], dtype=bool)
     for pt in scene.point_terms:
         plain[list(pt.vertices)] = False
     for v in scene.landmarks.values():
@@ -194,11 +194,12 @@ def split_edges(scene: Scene, which=None) -> Scene:
         a, b = (int(i) for i in scene.edges[e])
         pa, pb = V[a], V[b]
         cons = tuple(meta["edge_constraints"][e])
+        on = [scene.constraints[c] for c in cons if not scene.constraints[c].one_sided]
         efixed = meta["edge_fixed"][e]
-        if cons or efixed:
+        if on or efixed:
             p = 0.5 * (pa + pb)
-            if cons:
-                p = project(p, [scene.constraints[c] for c in cons], size)
+            if on:
+                p = project(p, on, size)
         else:
             ks = []
             pv = neighbour(a, e)
@@ -208,6 +209,11 @@ def split_edges(scene: Scene, which=None) -> Scene:
             if nx is not None:
                 ks.append(_signed_curvature(pa, pb, V[nx]))
             p = _arc_midpoint(pa, pb, float(np.mean(ks)) if ks else 0.0)
+        # a wall of the edge holds the new vertex only where the arc would cross it
+        crossed = [lv for lv in (scene.constraints[c] for c in cons) if lv.one_sided
+                   and lv.side * _formula_value_and_grad(lv.formula, p)[0] < 0]
+        if crossed:
+            p = project(p, crossed + on, size)
         k = len(verts)
         verts.append(p)
         fixed.append(bool(efixed))

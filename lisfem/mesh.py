@@ -53,7 +53,11 @@ def special_vertices(scene: Scene) -> np.ndarray:
     n = scene.n_vertices
     deg = scene.vertex_degree()
     spec = (deg != 2) | scene.fixed
-    spec |= np.array([len(c) > 0 for c in scene.vertex_constraints], dtype=bool)
+    # equality constraints pin a vertex's role; walls (one-sided) do not: a chain runs through
+    # the vertices that merely may not cross a wall, and its new vertices inherit the walls
+    one_sided = [lv.one_sided for lv in scene.constraints]
+    spec |= np.array([any(not one_sided[c] for c in cs) for cs in scene.vertex_constraints],
+                     dtype=bool)
     for pt in scene.point_terms:
         spec[list(pt.vertices)] = True
     for v in scene.landmarks.values():
@@ -235,6 +239,7 @@ def rebuild(scene: Scene, chain_points: list[tuple[Chain, np.ndarray]]) -> Scene
     body_edges = [[] for _ in scene.bodies]
     body_signs = [[] for _ in scene.bodies]
     new_chains = []
+    chain_walls = []                        # the walls of each chain's new interior vertices
     for ch, P in chain_points:
         P = np.asarray(P, dtype=np.float64)
         e0, o0 = ch.edges[0], ch.orient[0]
@@ -251,11 +256,12 @@ def rebuild(scene: Scene, chain_points: list[tuple[Chain, np.ndarray]]) -> Scene
                 body_edges[j].append(eids)
                 body_signs[j].append(np.full(k, int(np.sign(s * o0))))
         new_chains.append(Chain(tuple(ids.tolist()), tuple(eids.tolist()), (1,) * k))
+        chain_walls.append(((_chain_walls(scene, ch),) * (k - 1)))
         nv += k - 1
         ne += k
     verts = np.concatenate(vert_blocks, axis=0)
     fixed = np.r_[np.asarray(scene.fixed)[spec], np.zeros(nv - len(spec), dtype=bool)]
-    vcons = tuple(scene.vertex_constraints[v] for v in spec) + ((),) * (nv - len(spec))
+    vcons = tuple(scene.vertex_constraints[v] for v in spec) + sum(chain_walls, ())
 
     def cat(blocks, dtype):
         return tuple(np.concatenate(blocks).astype(dtype).tolist()) if blocks else ()
@@ -274,6 +280,18 @@ def rebuild(scene: Scene, chain_points: list[tuple[Chain, np.ndarray]]) -> Scene
     new_chains.sort(key=lambda ch: min(ch.edges))
     _remember(_topology_key(out), tuple(new_chains))
     return out
+
+
+def _chain_walls(scene: Scene, ch: Chain) -> tuple:
+    """The walls (one-sided constraints) the new interior vertices of a chain declare: every
+    wall that any vertex of the chain (its ends included) declares, so a chain between a
+    walled triple point and a contact point keeps the wall on its new vertices."""
+    if not any(lv.one_sided for lv in scene.constraints):
+        return ()
+    found = set()
+    for v in ch.vertices:
+        found.update(scene.walls(v))
+    return tuple(sorted(found))
 
 
 def _chain_points(scene: Scene, ch: Chain) -> np.ndarray:

@@ -56,7 +56,14 @@ def disc_area(x, y):
 
 @dataclass(frozen=True, eq=False)
 class LevelSet:
-    """A constraint ``formula(x, y) = 0`` on the vertices that declare it.
+    """A constraint on the vertices that declare it: ``formula(x, y) = 0``, or a wall.
+
+    ``side = 0``: an equality, the vertex stays on the level set. ``side = +1`` (Surface
+    Evolver's ``NONNEGATIVE``): a one-sided constraint (a *wall*), ``formula >= 0``; ``side = -1``
+    (``NONPOSITIVE``): ``formula <= 0``. A vertex on a wall moves freely on its allowed side;
+    the solver holds it on the level set while it presses against it (an active-set KKT row
+    whose multiplier is the contact force) and releases it when it pulls away. A state with a
+    vertex on the wrong side is never reported as converged.
 
     ``formula`` must be JAX-traceable (it is differentiated twice). Module-level functions are
     compiled once and reused across scenes; closures compile once per scene.
@@ -64,6 +71,16 @@ class LevelSet:
 
     name: str
     formula: Callable
+    side: int = 0
+
+    def __post_init__(self):
+        if self.side not in (-1, 0, 1):
+            raise ValueError(f"constraint {self.name!r}: side must be -1, 0 or +1, "
+                             f"got {self.side!r}")
+
+    @property
+    def one_sided(self) -> bool:
+        return self.side != 0
 
 
 @dataclass(frozen=True, eq=False)
@@ -261,3 +278,11 @@ class Scene:
 
     def vertex_degree(self) -> np.ndarray:
         return np.bincount(self.edges.ravel(), minlength=self.n_vertices)
+
+    def equality_constraints(self, v: int) -> tuple:
+        """Indices of the equality (two-sided) level sets vertex ``v`` declares."""
+        return tuple(c for c in self.vertex_constraints[v] if not self.constraints[c].one_sided)
+
+    def walls(self, v: int) -> tuple:
+        """Indices of the one-sided level sets (walls) vertex ``v`` declares."""
+        return tuple(c for c in self.vertex_constraints[v] if self.constraints[c].one_sided)

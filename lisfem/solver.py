@@ -56,6 +56,7 @@ import numpy as np
 import scipy.sparse as sp
 from threadpoolctl import threadpool_limits
 
+from lisfem.admissibility import admissibility
 from lisfem.assembly import Linearization, Problem
 from lisfem.kkt import BorderedKKT, SingularKKT
 from lisfem.mesh import chain_edge_counts, edges_cross, level_counts, refine, resample
@@ -64,13 +65,14 @@ from lisfem.scene import Scene
 log = logging.getLogger(__name__)
 
 # status codes
-CONVERGED, MAX_ITER, LINE_SEARCH, SINGULAR, NON_FINITE = 0, 1, 2, 3, 4
+CONVERGED, MAX_ITER, LINE_SEARCH, SINGULAR, NON_FINITE, INADMISSIBLE = 0, 1, 2, 3, 4, 5
 _MESSAGES = {
     CONVERGED: "converged",
     MAX_ITER: "maximum number of Newton iterations reached",
     LINE_SEARCH: "line search failed: no step decreases the merit function",
     SINGULAR: "KKT system singular even with a large Levenberg shift",
     NON_FINITE: "non-finite energy, volume or derivative",
+    INADMISSIBLE: "stationary but not admissible",
 }
 
 
@@ -102,6 +104,8 @@ class Solution:
     kkt          factorisation of the last KKT matrix (reusable for new right-hand sides)
     level_solutions  one Solution per coarse-to-fine level, coarse to fine (minimize only)
     attempts     one record per try of the schedule: coarse, success, message, levels
+    contacts     the active set of the walls at the end: one record per vertex held on a wall
+                 (vertex, constraint name, force = its multiplier, >= 0)
     """
 
     x: np.ndarray
@@ -122,6 +126,7 @@ class Solution:
     kkt: object = field(default=None, repr=False, compare=False)
     level_solutions: tuple = field(default=(), repr=False, compare=False)
     attempts: tuple = ()
+    contacts: tuple = ()
 
     @property
     def mesh(self) -> Scene:
@@ -260,6 +265,108 @@ class _Spacing:
                              all_volumes=lin.all_volumes)
 
 
+class _Walls:
+    """The active set of the one-sided constraints (walls, ``LevelSet.side != 0``).
+
+    Every (vertex, wall) pair has the signed value ``c = s g(x_v)``, allowed where ``c >= 0``.
+    A pair is *active* while its vertex presses against the wall: it then carries the
+    equality row ``c = 0`` in the KKT system, whose multiplier ``mu`` is the contact force
+    (``grad E = mu grad c``, so ``mu >= 0`` at a contact). The line search projects a vertex
+    that a step would carry through a wall back onto it, and the pair becomes active; a pair
+    whose multiplier turns negative (the vertex pulls away) is released. This is the
+    Newton/KKT form of Surface Evolver's one-sided constraints (which project a vertex back
+    onto a ``NONNEGATIVE`` constraint after each gradient step).
+    """
+
+    def __init__(self, prob: Problem, scale: float):
+        self.prob = prob
+        W = prob.n_walls
+        self.movable = prob.free[prob.wall_vertex] if W else np.zeros(0, bool)
+        self.active = np.zeros(W, bool)
+        self.mu = np.zeros(W)
+        self.released = np.zeros(W, np.int64)   # how often each pair was released
+        self.scale = scale
+
+    @property
+    def k(self) -> int:
+        return int(self.active.sum())
+
+    def values(self, coords):
+        """Signed values of the active pairs (their constraint rows)."""
+        if not self.k:
+            return np.zeros(0)
+        return self.prob.wall_values(coords, derivatives=False)[0][self.active]
+
+    def project(self, coords, only_inactive: bool = True):
+        """``(coords, hit)``: every movable vertex on the wrong side of one of its walls moved
+        back onto it (Newton along the wall's gradient); ``hit`` marks the pairs moved."""
+        hit = np.zeros(len(self.active), bool)
+        if not len(hit):
+            return coords, hit
+        C = coords
+        allowed = self.movable & (~self.active if only_inactive else True)
+        for _ in range(20):
+            c, g, _h = self.prob.wall_values(C)
+            bad = allowed & (c < 0)
+            if not bad.any():
+                break
+            if not hit.any():
+                C = np.array(C, dtype=np.float64)
+            hit |= bad
+            # on the wall to round-off: a step of -c along the gradient, per pair
+            step = -(c[bad] / np.maximum(np.sum(g[bad] ** 2, axis=1), 1e-300))[:, None] * g[bad]
+            np.add.at(C, self.prob.wall_vertex[bad], step)
+            # a vertex exactly on the wall reads c = 0: nudge by round-off to the allowed side
+            c2 = self.prob.wall_values(C, derivatives=False)[0]
+            under = bad & (c2 < 0) & (np.abs(c2) <= 1e-14 * self.scale)
+            if under.any():
+                gn = g[under] / np.linalg.norm(g[under], axis=1)[:, None]
+                np.add.at(C, self.prob.wall_vertex[under], -c2[under, None] * gn)
+        return C, hit
+
+    def augment(self, lin, coords):
+        """``lin`` with the active pairs' rows appended to the level-set rows."""
+        if not self.k:
+            return lin
+        prob, a = self.prob, np.flatnonzero(self.active)
+        c, g, h = (arr[a] for arr in prob.wall_values(coords))
+        d = prob.wall_dofs[a]                    # (k, 2), free by construction
+        k, n = len(a), lin.grad.shape[0]
+        cat = np.concatenate
+        cj = lin.cons_jac.tocoo()
+        m = cj.shape[0]
+        jac = sp.coo_matrix((cat([cj.data, g.ravel()]),
+                             (cat([cj.row, m + np.repeat(np.arange(k), 2)]),
+                              cat([cj.col, d.ravel()]))), shape=(m + k, n))
+        Hc = lin.hess.tocoo()
+        hb = (-self.mu[a, None, None] * h).ravel()
+        rows = np.broadcast_to(d[:, :, None], (k, 2, 2)).ravel()
+        cols = np.broadcast_to(d[:, None, :], (k, 2, 2)).ravel()
+        H = sp.coo_matrix((cat([Hc.data, hb]), (cat([Hc.row, rows]), cat([Hc.col, cols]))),
+                          shape=(n, n))
+        return Linearization(lin.energy, lin.grad, lin.volumes, lin.volume_jac,
+                             cat([lin.cons, c]), jac, H, all_volumes=lin.all_volumes)
+
+    def activate(self, hit):
+        new = hit & ~self.active
+        self.active |= hit
+        self.mu[new] = 0.0
+        return bool(new.any())
+
+    def release(self, mu_active, threshold):
+        """Release the active pairs whose multiplier (``mu_active``, in active order) is below
+        ``-threshold``; returns whether any was released. A pair released three times stays."""
+        a = np.flatnonzero(self.active)
+        self.mu[a] = mu_active
+        out = a[(mu_active < -threshold) & (self.released[a] < 3)]
+        if not len(out):
+            return False
+        self.active[out] = False
+        self.mu[out] = 0.0
+        self.released[out] += 1
+        return True
+
+
 def _valid_step(prob: Problem, old: np.ndarray, new: np.ndarray, old_len: np.ndarray,
                 start_tangled: bool) -> bool:
     """Is the trial position acceptable? The line search halves the step until it is.
@@ -286,10 +393,12 @@ def _valid_step(prob: Problem, old: np.ndarray, new: np.ndarray, old_len: np.nda
     return True
 
 
-def _line_search(prob, spacing, X, d, base, C, old_len, lin, proj, rho, cvec, cscale, phi0,
-                 dphi, local, start_tangled=None):
-    """Backtracking on the l1 merit ``E + rho . |c|``; returns ``(alpha, X_new, checked)`` or
-    ``(0, None, False)``; ``checked``: the new point passed the crossing test.
+def _line_search(prob, spacing, walls, X, d, base, C, old_len, lin, proj, rho, cvec, cscale,
+                 phi0, dphi, local, start_tangled=None):
+    """Backtracking on the l1 merit ``E + rho . |c|``; returns ``(alpha, X_new, checked, hit)``
+    or ``(0, None, False, None)``; ``checked``: the new point passed the crossing test; ``hit``:
+    the wall pairs whose vertex the trial point was projected back onto its wall (each trial
+    point is projected before it is judged, so iterates never cross a wall).
 
     ``start_tangled``: whether ``C`` has crossing edges, if known (a point accepted by the
     previous line search after a crossing test is not); ``None`` computes it.
@@ -304,12 +413,15 @@ def _line_search(prob, spacing, X, d, base, C, old_len, lin, proj, rho, cvec, cs
         start_tangled = edges_cross(C, prob.scene.edges)
     checked = not start_tangled
 
+    found = {}
+
     def merit(Xt):
-        Ct = prob.unpack(Xt, base)
+        Ct, hit = walls.project(prob.unpack(Xt, base))
         if not _valid_step(prob, C, Ct, old_len, start_tangled):
             return None, None
         e_t, v_t, c_t = prob.values(Ct)
-        cv_t = np.r_[c_t, spacing.values(Ct), v_t - targets]
+        cv_t = np.r_[c_t, spacing.values(Ct), walls.values(Ct), v_t - targets]
+        found["point"] = (prob.pack(Ct), hit)
         return e_t + rho @ np.abs(cv_t), cv_t
 
     def acceptable(phi, cv_t, alpha):
@@ -325,19 +437,19 @@ def _line_search(prob, spacing, X, d, base, C, old_len, lin, proj, rho, cvec, cs
 
     phi, cv_t = merit(X + d)
     if acceptable(phi, cv_t, 1.0):
-        return 1.0, X + d, checked
+        return (1.0, *found["point"][:1], checked, found["point"][1])
     if cv_t is not None and len(cv_t):
-        X_soc = X + d + _min_norm_step(lin, proj, cv_t)
+        X_soc = found["point"][0] + _min_norm_step(lin, proj, cv_t)
         phi_s, cv_s = merit(X_soc)
         if acceptable(phi_s, cv_s, 1.0):
-            return 1.0, X_soc, checked
+            return (1.0, *found["point"][:1], checked, found["point"][1])
     alpha = 0.5
     while alpha > 1e-10:
         phi, cv_t = merit(X + alpha * d)
         if acceptable(phi, cv_t, alpha):
-            return alpha, X + alpha * d, checked
+            return (alpha, *found["point"][:1], checked, found["point"][1])
         alpha *= 0.5
-    return 0.0, None, False
+    return 0.0, None, False, None
 
 
 def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level, history,
@@ -346,8 +458,11 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
     L, F, vscale = _scales(scene)
     n, m = prob.n, prob.m
     targets = prob.targets
-    X = prob.pack(coords)
+    walls = _Walls(prob, L)
     base = np.array(coords, dtype=np.float64)
+    start, hit = walls.project(base, only_inactive=False)   # a start through a wall: onto it
+    walls.activate(hit)
+    X = prob.pack(start)
     shift = 0.0
     rho = None
     edges = scene.edges
@@ -359,24 +474,31 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
     spacing = _Spacing(prob, enabled=spacing)
     untangled = False              # known to have no crossing edges (else tested when needed)
     proj0 = None                   # projector factorised at this point for the multipliers
-    m_all = m + spacing.k          # level-set rows, then spacing rows
-    need_multipliers = nu_b is None or nu_c is None or len(nu_c) != m_all
+    m_fix = m + spacing.k          # level-set rows, then spacing rows, then active wall rows
+    need_multipliers = nu_b is None or nu_c is None or len(nu_c) != m_fix
+    mu_floor = 1e-9 * F            # a wall multiplier below -mu_floor releases its vertex
+    problem = None
     for it in range(max_iter + 1):
         C = prob.unpack(X, base)
         if need_multipliers:
-            lin0 = spacing.augment(prob.linearize(C, np.zeros(len(targets)), np.zeros(m)), C,
-                                   np.zeros(spacing.k))
+            lin0 = walls.augment(spacing.augment(
+                prob.linearize(C, np.zeros(len(targets)), np.zeros(m)), C,
+                np.zeros(spacing.k)), C)
             proj0 = _projector(lin0)     # the constraints' Jacobian does not depend on the
             nb0, nc0 = _initial_multipliers(lin0, proj0)    # multipliers: reused below
             nu_b = nb0 if nu_b is None or len(nu_b) != len(targets) else nu_b
-            nu_c = nc0
+            nu_c = nc0[:m_fix]
+            walls.mu[walls.active] = np.maximum(nc0[m_fix:], 0.0)
             need_multipliers = False
-        lin = spacing.augment(prob.linearize(C, nu_b, nu_c[:m]), C, nu_c[m:])
+        lin_base = spacing.augment(prob.linearize(C, nu_b, nu_c[:m]), C, nu_c[m:])
+        lin = walls.augment(lin_base, C)
+        m_all = m_fix + walls.k
+        nu_call = np.r_[nu_c, walls.mu[walls.active]]
         vals = [lin.energy, lin.grad, lin.volumes, lin.cons, lin.hess.data]
         if not all(np.all(np.isfinite(v)) for v in vals):
             status = NON_FINITE
             break
-        r = lin.grad - lin.volume_jac.T @ nu_b - lin.cons_jac.T @ nu_c
+        r = lin.grad - lin.volume_jac.T @ nu_b - lin.cons_jac.T @ nu_call
         res = float(np.max(np.abs(r)) / F) if n else 0.0
         cvol = lin.volumes - targets
         verr = float(np.max(np.abs(cvol) / vscale)) if len(cvol) else 0.0
@@ -392,10 +514,16 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
         vol_ok = bool(np.all(np.abs(cvol) / vscale <= np.maximum(vol_rtol, vol_floor)))
         history.append(dict(level=level, iteration=it, energy=lin.energy, residual=res,
                             volume_error=verr, constraint_error=cerr, shift=shift,
-                            residual_floor=res_floor))
-        log.debug("level %d it %d E=%.15g res=%.3e verr=%.3e", level, it, lin.energy, res, verr)
+                            residual_floor=res_floor, active_walls=walls.k))
+        log.debug("level %d it %d E=%.15g res=%.3e verr=%.3e walls=%d", level, it, lin.energy,
+                  res, verr, walls.k)
         if res <= res_tol and vol_ok and cerr <= tol:
-            status = CONVERGED
+            if walls.k and walls.release(walls.mu[walls.active], mu_floor):
+                rho = None          # a vertex pulls away from its wall: not yet a minimum
+                proj0 = None
+                continue
+            problem = admissibility(scene.with_vertices(C))
+            status = CONVERGED if not problem else INADMISSIBLE
             break
         if it == max_iter:
             break
@@ -405,16 +533,23 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
         rhs = np.r_[-lin.grad, -lin.cons, -cvol]
         proj = _lazy(lambda lin=lin: _projector(lin)) if proj0 is None else (lambda p=proj0: p)
         proj0 = None
+        if rho is not None and len(rho) != len(cvec):
+            rho = None              # the active set changed: new penalty weights
         if res <= res_tol:
             # stationary already: only the constraints are off. Restore them with the least-norm
             # correction, which (unlike a Newton step) is blind to exact null modes such as the
             # rotation of a free bubble
             history[-1]["step"] = "restore"
-            X = X + _min_norm_step(lin, proj, cvec)
+            Cn, hit = walls.project(prob.unpack(X + _min_norm_step(lin, proj, cvec), base))
+            X = prob.pack(Cn)
+            walls.activate(hit)
             untangled = False       # not checked: the next line search tests the start again
             continue
         step = None
-        for attempt in range(12):
+        released = False
+        attempt = 0
+        while attempt < 12:
+            attempt += 1
             try:
                 kkt = BorderedKKT(lin.hess, lin.cons_jac, lin.volume_jac, shift=shift)
                 z = kkt.solve(rhs)
@@ -423,11 +558,24 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
                 continue
             d = z[:n]
             nu_new = -z[n:]
+            if walls.k and not released and walls.release(nu_new[m_fix:m_all], mu_floor):
+                # a vertex pulls away from its wall: drop its row and solve again
+                released = True
+                lin = walls.augment(lin_base, C)
+                m_all = m_fix + walls.k
+                nu_call = np.r_[nu_c, walls.mu[walls.active]]
+                cvec = np.r_[lin.cons, cvol]
+                cscale = np.r_[np.full(m_all, L), vscale]
+                rhs = np.r_[-lin.grad, -lin.cons, -cvol]
+                proj = _lazy(lambda lin=lin: _projector(lin))
+                rho = None
+                attempt -= 1
+                continue
             big = np.max(np.abs(d)) > 0.5 * L if n else False
             descent = lin.grad @ d
-            nu_all = np.r_[nu_c, nu_b]
             rho_try = np.maximum(rho if rho is not None else 0,
-                                 1.5 * np.maximum(np.abs(nu_new), np.abs(nu_all)) + 1e-12 * F)
+                                 1.5 * np.maximum(np.abs(nu_new), np.abs(np.r_[nu_call, nu_b]))
+                                 + 1e-12 * F)
             dphi = descent - rho_try @ np.abs(cvec)
             ok = np.all(np.isfinite(z)) and not big
             if ok and not local:
@@ -449,9 +597,9 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
         d, nu_new, dphi, rho = step
         old_len = np.linalg.norm(C[edges[:, 1]] - C[edges[:, 0]], axis=1)
         phi0 = lin.energy + rho @ np.abs(cvec)
-        alpha, X_new, untangled = _line_search(prob, spacing, X, d, base, C, old_len, lin,
-                                               proj, rho, cvec, cscale, phi0, dphi, local,
-                                               False if untangled else None)
+        alpha, X_new, untangled, hit = _line_search(
+            prob, spacing, walls, X, d, base, C, old_len, lin, proj, rho, cvec, cscale, phi0,
+            dphi, local, False if untangled else None)
         accepted = X_new is not None
         if not accepted:
             if shift < 1e6:  # try again with a larger shift before giving up
@@ -461,12 +609,28 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
             break
         history[-1]["step"] = alpha
         X = X_new
-        nu_c = nu_c + alpha * (nu_new[:m_all] - nu_c)
+        nu_c = nu_c + alpha * (nu_new[:m_fix] - nu_c)
+        a = np.flatnonzero(walls.active)
+        walls.mu[a] = walls.mu[a] + alpha * (nu_new[m_fix:m_all] - walls.mu[a])
         nu_b = nu_b + alpha * (nu_new[m_all:] - nu_b)
+        if walls.activate(hit):
+            rho = None
         shift = 0.0 if shift < 1e-12 else shift / 10
     C = prob.unpack(X, base)
+    a = np.flatnonzero(walls.active)
+    contacts = tuple(dict(vertex=int(prob.wall_vertex[i]),
+                          constraint=scene.constraints[prob.wall_constraint[i]].name,
+                          force=float(walls.mu[i])) for i in a)
     return dict(coords=C, nu_b=nu_b, nu_c=nu_c, status=status, nit=it, lin=lin, kkt=kkt,
-                residual=res, volume_error=verr)
+                residual=res, volume_error=verr, contacts=contacts, problem=problem)
+
+
+def _status_message(out) -> str:
+    """The status text, with what makes a stationary state inadmissible."""
+    text = _MESSAGES[out["status"]]
+    if out.get("problem"):
+        text += ": " + "; ".join(out["problem"])
+    return text
 
 
 _DENSE_LIMIT = 1500   # unknowns: newton() checks its mesh up to this size
@@ -528,12 +692,13 @@ def _finish(prob, out, history, levels, check_stability, throw, stability_lin=No
     energy = lin.energy if lin is not None else float("nan")
     sol = Solution(
         x=scene.vertices, scene=scene, energy=float(energy), success=status == CONVERGED,
-        status=status, message=message or _MESSAGES[status], nit=sum(lv["nit"] for lv in levels),
+        status=status, message=message or _status_message(out), nit=sum(lv["nit"] for lv in levels),
         history=tuple(history),
         pressures=_pressures(prob, out["nu_b"]), volumes=_volumes(prob, lin),
         residual=float(out["residual"]), volume_error=float(out["volume_error"]),
         levels=tuple(levels), min_reduced_eigenvalue=min_eig, warnings=tuple(msgs),
-        kkt=out["kkt"], level_solutions=level_solutions, attempts=attempts)
+        kkt=out["kkt"], level_solutions=level_solutions, attempts=attempts,
+        contacts=out.get("contacts", ()))
     if throw and not sol.success:
         raise SolveError(f"{sol.message} (level {len(levels)}, residual {sol.residual:.3e}, "
                          f"volume error {sol.volume_error:.3e})")
@@ -582,7 +747,7 @@ def _level_solution(prob, out, history, level):
         x=scene.vertices, scene=scene,
         energy=float(lin.energy) if lin is not None else float("nan"),
         success=out["status"] == CONVERGED, status=out["status"],
-        message=_MESSAGES[out["status"]], nit=out["nit"], history=tuple(history),
+        message=_status_message(out), nit=out["nit"], history=tuple(history),
         pressures=_pressures(prob, out["nu_b"]), volumes=_volumes(prob, lin),
         residual=float(out["residual"]), volume_error=float(out["volume_error"]),
         levels=(level,))
@@ -645,18 +810,18 @@ def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry
         prob, out, history, levels, level_sols, stability_lin = _coarse_to_fine(
             scene, c, counts if refine_levels else None, pressures, opts)
         ok = out["status"] == CONVERGED
-        attempts.append(dict(coarse=c, success=ok, message=_MESSAGES[out["status"]],
+        attempts.append(dict(coarse=c, success=ok, message=_status_message(out),
                              levels=len(levels)))
         if ok or not retry or c is None or c >= top:
             break
         log.info("coarse level %d failed at level %d (%s); retrying with %d", c, len(levels),
-                 _MESSAGES[out["status"]], 2 * c)
+                 _status_message(out), 2 * c)
         c *= 2
     message = None
     if not ok:
         from lisfem.extrapolate import diagnose
 
-        message = _MESSAGES[out["status"]]
+        message = _status_message(out)
         if len(attempts) > 1:
             message += " (tried coarse levels " + ", ".join(str(a["coarse"]) for a in attempts) + ")"
         why = diagnose(scene)
