@@ -516,16 +516,21 @@ class Engine:
     def refine_to(self, resolution: int):
         """Refine (on circles) every refinable chain to at least ``resolution`` edges.
 
-        Chains whose edges carry constraints, ``FIXED`` or ``NO_REFINE`` are left alone, so their
+        Chains whose edges carry (two-sided) constraints, ``FIXED`` or ``NO_REFINE`` are left alone, so their
         attributes never need inheriting; each step at most doubles a chain (longest edges first).
         """
         from lisfem.mesh import chains, refine
+        lvs = self.scene.constraints
+
+        def on_level_set(cons):      # walls do not pin an edge: its new vertices inherit them
+            return any(not lvs[c].one_sided for c in cons)
+
         while True:
             meta = edge_meta(self.scene)
             counts, grow = [], False
             for ch in chains(self.scene):
                 ne = len(ch.edges)
-                special = any(meta["edge_constraints"][e] or meta["edge_fixed"][e]
+                special = any(on_level_set(meta["edge_constraints"][e]) or meta["edge_fixed"][e]
                               or meta["edge_no_refine"][e] for e in ch.edges)
                 target = ne if special else min(2 * ne, max(ne, int(resolution)))
                 grow |= target > ne

@@ -7,7 +7,8 @@ a crude initial guess; :func:`lisfem.minimize` does the rest. Every builder take
 revolved about ``r = 0``) where both make sense.
 
 The LIS droplet is built as a half droplet: the mirror line (2D) or axis (3D) is ``x = 0`` and
-the substrate is ``y = 0``. In 2D ``droplet_volume`` is the whole droplet's area (the half scene's
+the substrate is ``y = 0``, and a wall (a one-sided constraint ``y >= 0``) for every vertex that
+is not a contact point: no interface can pass below it. In 2D ``droplet_volume`` is the whole droplet's area (the half scene's
 body holds half of it) and ``oil_volume`` the area of one ridge; in 3D both are full volumes (the
 ridge is a ring). Pressures and every measured quantity are those of the whole droplet.
 """
@@ -23,6 +24,7 @@ from lisfem.scene import (Body, LevelSet, PointTerm, Scene, axis_x0, coordinate_
 
 AXIS = LevelSet("axis x=0", axis_x0)
 SUBSTRATE = LevelSet("substrate y=0", substrate_y0)
+WALL = LevelSet("substrate wall y>=0", substrate_y0, side=1)   # no interface below y = 0
 
 
 def _check_model(model):
@@ -216,8 +218,8 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
         PointTerm("wetting under droplet", (C1,), (g_ow * np.cos(theta_ow_cb),), wet),
         PointTerm("wetting under gas", (C2,), (-g_og * np.cos(theta_og_cb),), wet),
     )
-    vcons = [()] * len(verts)
-    vcons[0] = (0,)
+    vcons = [(2,)] * len(verts)      # every vertex: the substrate is a wall
+    vcons[0] = (0, 2)
     vcons[C1] = (1,)
     vcons[C2] = (1,)
     meta = dict(kind="lis_droplet", model=model, theta_o=theta_o, theta_w=theta_w,
@@ -226,7 +228,7 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
                 gamma_ow=g_ow, gamma_wg=g_wg, gamma_og=g_og)
     return Scene(model=model, vertices=verts, edges=edges, tensions=tensions,
                  fixed=np.zeros(len(verts), bool), vertex_constraints=tuple(vcons),
-                 constraints=(AXIS, SUBSTRATE), bodies=bodies, point_terms=points,
+                 constraints=(AXIS, SUBSTRATE, WALL), bodies=bodies, point_terms=points,
                  edge_interface=iface, interface_names=("wg", "ow", "og"),
                  landmarks=dict(apex=0, triple=T, contact_ow=C1, contact_og=C2), metadata=meta)
 
@@ -289,12 +291,12 @@ def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: flo
     verts = np.column_stack([R * np.cos(ang), yc + R * np.sin(ang)])
     verts[0, 0], verts[-1, 1] = 0.0, 0.0
     edges = np.column_stack([np.arange(n), np.arange(1, n + 1)])
-    vcons = [()] * (n + 1)
-    vcons[0], vcons[n] = (0,), (1,)
+    vcons = [(2,)] * (n + 1)        # the substrate is a wall for the free vertices
+    vcons[0], vcons[n] = (0, 2), (1,)
     wet = coordinate_x if model == "string" else disc_area
     return Scene(model=model, vertices=verts, edges=edges, tensions=np.full(n, float(tension)),
                  fixed=np.zeros(n + 1, bool), vertex_constraints=tuple(vcons),
-                 constraints=(AXIS, SUBSTRATE),
+                 constraints=(AXIS, SUBSTRATE, WALL),
                  bodies=(Body("drop", tuple(range(n)), (-1,) * n, v),),
                  point_terms=(PointTerm("wetting", (n,), (-tension * np.cos(theta_young),), wet),),
                  interface_names=("surface",), landmarks=dict(apex=0, contact=n),

@@ -281,7 +281,12 @@ class _Walls:
     def __init__(self, prob: Problem, scale: float):
         self.prob = prob
         W = prob.n_walls
-        self.movable = prob.free[prob.wall_vertex] if W else np.zeros(0, bool)
+        # a vertex that also lies on a level set is held by it (a contact point on the
+        # substrate): its walls are only checked (admissibility), never activated
+        sc = prob.scene
+        self.movable = (prob.free[prob.wall_vertex]
+                        & np.array([not sc.equality_constraints(int(v)) for v in prob.wall_vertex],
+                                   dtype=bool)) if W else np.zeros(0, bool)
         self.active = np.zeros(W, bool)
         self.mu = np.zeros(W)
         self.released = np.zeros(W, np.int64)   # how often each pair was released

@@ -33,7 +33,8 @@ def eq13(ratio, a):
 
 
 def check_mesh(sol, tol=1e-10):
-    """No crossing edges, every constrained vertex on its constraint, positive edge lengths."""
+    """No crossing edges, every constrained vertex on its constraint (on the allowed side of
+    its walls), positive edge lengths."""
     s = sol.scene
     V = s.vertices
     assert not edges_cross(V, s.edges)
@@ -42,8 +43,12 @@ def check_mesh(sol, tol=1e-10):
     size = float(np.ptp(V, axis=0).max())
     for i, cs in enumerate(s.vertex_constraints):
         for c in cs:
-            g = float(s.constraints[c].formula(*V[i]))
-            assert abs(g) <= tol * size, (i, s.constraints[c].name, g)
+            lv = s.constraints[c]
+            g = float(lv.formula(*V[i]))
+            if lv.one_sided:
+                assert lv.side * g >= -tol * size, (i, lv.name, g)
+            else:
+                assert abs(g) <= tol * size, (i, lv.name, g)
 
 
 def solve(res=64, oil=0.002, **a):

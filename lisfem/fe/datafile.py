@@ -367,6 +367,7 @@ class _Reader:
             raise self.err(f"constraint {key} is defined twice: expected a new constraint "
                            f"number", nt)
         glob = False
+        side, side_tok = 0, None
         self.skip_nl()
         while s.peek().kind == "ident" and s.peek().lower in (
                 "global", "nonwall", "convex", "nonnegative", "nonpositive", "content_rank"):
@@ -376,8 +377,7 @@ class _Reader:
             elif f.lower in ("convex",):
                 raise self.err("CONVEX constraints (gap energy) are not supported by lisfem", f)
             elif f.lower in ("nonnegative", "nonpositive"):
-                raise self.err(f"one-sided ({f.value.upper()}) constraints are not supported "
-                               f"by lisfem", f)
+                side, side_tok = (1 if f.lower == "nonnegative" else -1), f
             elif f.lower == "content_rank":
                 self.const()
             self.skip_nl()
@@ -415,9 +415,14 @@ class _Reader:
                     comp = s.peek()
                 continue
             break
+        if side and (energy is not None or content is not None):
+            raise self.err(f"constraint {key}: ENERGY or CONTENT integrands on a one-sided "
+                           f"({side_tok.value.upper()}) constraint are not supported by lisfem "
+                           f"(a vertex would count only while it touches the wall); declare "
+                           f"the integrands on a separate two-sided constraint", side_tok)
         self.constraint_ids[key] = len(self.constraints)
         self.constraints.append(dict(name=f"constraint{key}", formula=formula, energy=energy,
-                                     content=content, glob=glob, tok=nt))
+                                     content=content, glob=glob, tok=nt, side=side))
 
     # -- element sections -----------------------------------------------------------------
     def element_lines(self):
@@ -710,51 +715,71 @@ class _Reader:
     def project(self):
         """Project every vertex on constraints onto them (SE does this on load)."""
         glob = [k for k, c in enumerate(self.constraints) if c["glob"]]
+        glob_walls = [k for k in glob if self.constraints[k]["side"]]
+        for e in self.edges:     # refining an edge gives its new vertex the global walls too
+            e["cons"] = list(dict.fromkeys(list(e["cons"]) + glob_walls))
         for v in self.vertices:
             cons = list(dict.fromkeys(v["cons"] + glob))
             v["cons"] = cons
-            if not cons:
-                continue
-            p = np.array(v["xy"], dtype=float)
-            for _ in range(50):
-                vals, jac = [], []
-                for k in cons:
-                    try:
-                        g, dg = self.constraints[k]["formula"].value_and_grad(*p)
-                    except (ArithmeticError, ValueError, TypeError, OverflowError):
-                        raise self.err(f"constraint {self.constraints[k]['name']} cannot be "
-                                       f"evaluated at vertex {v['id']}", v["tok"]) from None
-                    vals.append(g)
-                    jac.append(dg)
-                vals = np.array(vals)
-                jac = np.array(jac, dtype=float)
-                if not np.all(np.isfinite(vals)) or not np.all(np.isfinite(jac)):
-                    raise self.err(f"constraint formula is not finite at vertex {v['id']}",
-                                   v["tok"])
-                if np.max(np.abs(vals)) < 1e-14:
-                    break
+            on = [k for k in cons if not self.constraints[k]["side"]]
+            if on:
+                self._project_vertex(v, on)
+            # a vertex on the wrong side of a wall is moved onto it (as SE does); else it stays
+            for k in cons:
+                c = self.constraints[k]
+                if c["side"] and c["side"] * self._constraint_value(k, v) < 0:
+                    self._project_vertex(v, on + [k])
+
+    def _constraint_value(self, k, v):
+        try:
+            return float(self.constraints[k]["formula"].value_and_grad(*v["xy"])[0])
+        except (ArithmeticError, ValueError, TypeError, OverflowError):
+            raise self.err(f"constraint {self.constraints[k]['name']} cannot be "
+                           f"evaluated at vertex {v['id']}", v["tok"]) from None
+
+    def _project_vertex(self, v, cons):
+        """Newton steps along the constraint gradients onto the level sets ``cons``."""
+        p = np.array(v["xy"], dtype=float)
+        for _ in range(50):
+            vals, jac = [], []
+            for k in cons:
                 try:
-                    step = jac.T @ np.linalg.solve(jac @ jac.T, vals)
-                except np.linalg.LinAlgError:
-                    raise self.err(f"vertex {v['id']}: constraint gradients vanish or are "
-                                   f"dependent; cannot project onto the constraints",
-                                   v["tok"]) from None
-                p = p - step
-                if not np.all(np.isfinite(p)):
-                    raise self.err(f"vertex {v['id']}: projection onto constraints failed",
-                                   v["tok"])
-            v["xy"] = [float(p[0]), float(p[1])]
-            if self.model == "axisymmetric" and v["xy"][0] < -1e-12:
-                raise self.err(f"axisymmetric vertex {v['id']} has a negative radius "
-                               f"{v['xy'][0]:g} after projection onto its constraints: "
-                               f"expected r >= 0", v["tok"])
+                    g, dg = self.constraints[k]["formula"].value_and_grad(*p)
+                except (ArithmeticError, ValueError, TypeError, OverflowError):
+                    raise self.err(f"constraint {self.constraints[k]['name']} cannot be "
+                                   f"evaluated at vertex {v['id']}", v["tok"]) from None
+                vals.append(g)
+                jac.append(dg)
+            vals = np.array(vals)
+            jac = np.array(jac, dtype=float)
+            if not np.all(np.isfinite(vals)) or not np.all(np.isfinite(jac)):
+                raise self.err(f"constraint formula is not finite at vertex {v['id']}",
+                               v["tok"])
+            if np.max(np.abs(vals)) < 1e-14:
+                break
+            try:
+                step = jac.T @ np.linalg.solve(jac @ jac.T, vals)
+            except np.linalg.LinAlgError:
+                raise self.err(f"vertex {v['id']}: constraint gradients vanish or are "
+                               f"dependent; cannot project onto the constraints",
+                               v["tok"]) from None
+            p = p - step
+            if not np.all(np.isfinite(p)):
+                raise self.err(f"vertex {v['id']}: projection onto constraints failed",
+                               v["tok"])
+        v["xy"] = [float(p[0]), float(p[1])]
+        if self.model == "axisymmetric" and v["xy"][0] < -1e-12:
+            raise self.err(f"axisymmetric vertex {v['id']} has a negative radius "
+                           f"{v['xy'][0]:g} after projection onto its constraints: "
+                           f"expected r >= 0", v["tok"])
 
     def build(self) -> FeModel:
         self.project()
         verts = np.array([v["xy"] for v in self.vertices], dtype=float).reshape(-1, 2)
         edges = np.array([[e["tail"], e["head"]] for e in self.edges], dtype=np.int64
                          ).reshape(-1, 2)
-        constraints = tuple(LevelSet(c["name"], c["formula"]) for c in self.constraints)
+        constraints = tuple(LevelSet(c["name"], c["formula"], c["side"])
+                            for c in self.constraints)
         point_terms = []
         for k, c in enumerate(self.constraints):
             if c["energy"] is not None:
