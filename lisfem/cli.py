@@ -201,8 +201,27 @@ def run_file(path, sets=None, commands=None, resolution=None, out=None, progress
     if commands:
         execute(model, commands, engine, out)
     else:
-        engine.solve(resolution=_resolution(model, resolution))
+        engine.solve(resolution=_resolution(model, resolution),
+                     start=file_start(path, model, sets))
     return model, engine
+
+
+def file_start(path, model, sets):
+    """The datafile's scene at its own PARAMETER values, when ``sets`` changed any of them
+    (None otherwise): the vertices are a guess for those values, so the solve starts there and
+    walks the parameters to the requested ones (``minimize(..., start=)``)."""
+    if not sets:
+        return None
+    from lisfem.engine import Engine
+    from lisfem.fe import execute
+    own = _load(path, None)
+    changed = {k for k, v in model.parameters.items() if own.parameters.get(k) != v}
+    if not changed - {"resolution"}:
+        return None
+    eng = Engine(own.scene)
+    if execute(own, list(own.read_commands), eng, io.StringIO()):
+        return None
+    return eng.scene
 
 
 def _fmt(v, unit=""):

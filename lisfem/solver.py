@@ -638,8 +638,7 @@ def _status_message(out) -> str:
     return text
 
 
-_DENSE_LIMIT = 1500   # unknowns: newton() checks its mesh up to this size
-_LEVEL_LIMIT = 256    # minimize() checks the finest level with at most this many unknowns
+_DENSE_LIMIT = 1500   # unknowns: the reported mesh is checked up to this size
 
 
 def _reduced_min_eig(lin, dense_limit: int = _DENSE_LIMIT):
@@ -647,9 +646,8 @@ def _reduced_min_eig(lin, dense_limit: int = _DENSE_LIMIT):
 
     Dense (null-space basis by QR, then ``eigvalsh``) for at most ``dense_limit`` unknowns;
     ``None`` above (Lanczos on the reduced operator stalls on the N^-3 tangential mode). The
-    coarse-to-fine minimiser checks the finest level with at most 256 unknowns (or its first
-    level): the unstable modes of a physical saddle are smooth and already present there, and a
-    dense check of every fine level would cost more than the solve.
+    coarse-to-fine minimiser checks the level it reports (its finest), never a coarser one: a
+    coarse level can be a saddle where the refined answer is a minimum, and the other way round.
     """
     H = lin.hess
     n = H.shape[0]
@@ -758,12 +756,52 @@ def _level_solution(prob, out, history, level):
         levels=(level,))
 
 
-def _coarse_to_fine(scene, coarse, counts, pressures, opts):
-    """One pass of the schedule; returns (prob, out, history, levels, level_solutions, lin)."""
+def _continue_parameters(start: Scene, scene: Scene, pressures, opts):
+    """Solve ``start`` (same topology as ``scene``, the data its coordinates were made for),
+    then walk its parameters to ``scene``'s (:mod:`lisfem.continuation`). Returns
+    ``(scene with the walked coordinates or None, pressures, record)``."""
+    from lisfem.continuation import scene_path, walk
+    try:
+        path = scene_path(start, scene)
+    except ValueError as exc:
+        log.info("no parameter continuation: %s", exc)
+        return None, pressures, dict(t=0.0, reason=str(exc))
+
+    def solve(sc, prev):
+        return newton(sc, pressures=None if prev is None else dict(prev.pressures),
+                      check_stability=False, **opts)
+
+    first = newton(start, pressures=pressures, check_stability=False, **opts)
+    if not first.success:
+        log.info("no parameter continuation: the start scene does not converge (%s)",
+                 first.message)
+        return None, pressures, dict(t=0.0, nit=first.nit, reason=first.message)
+    res = walk(path, solve, first)
+    record = dict(t=res.t, nit=first.nit + res.nit, steps=len(res.steps))
+    log.info("parameter continuation reached t = %g in %d steps (%d Newton iterations)",
+             res.t, len(res.steps), record["nit"])
+    if not res.success:
+        return None, pressures, record
+    return scene.with_vertices(res.solution.x), dict(res.solution.pressures), record
+
+
+def _coarse_to_fine(scene, coarse, counts, pressures, opts, start=None):
+    """One pass of the schedule; returns (prob, out, history, levels, level_solutions, lin,
+    continuation record)."""
     schedule = (level_counts(chain_edge_counts(scene) if counts is None else list(counts), coarse)
                 if coarse is not None else [None])
-    current = scene if schedule[0] is None or (len(schedule) == 1 and counts is None) \
-        else resample(scene, schedule[0])
+    direct = schedule[0] is None or (len(schedule) == 1 and counts is None)
+    current = scene if direct else resample(scene, schedule[0])
+    record = None
+    if start is not None:
+        try:
+            first = start if direct else resample(start, schedule[0])
+        except (ValueError, IndexError) as exc:
+            first = None
+            record = dict(t=0.0, reason=f"the start scene's chains differ ({exc})")
+        if first is not None:
+            walked, pressures, record = _continue_parameters(first, current, pressures, opts)
+            current = walked if walked is not None else current
     history: list = []
     levels: list = []
     level_sols: list = []
@@ -784,15 +822,14 @@ def _coarse_to_fine(scene, coarse, counts, pressures, opts):
         if out["status"] != CONVERGED:
             break
         nu_b = out["nu_b"]
-        if prob.n <= _LEVEL_LIMIT or stability_lin is None:
-            stability_lin = out["lin"]
-    return prob, out, history, levels, level_sols, stability_lin
+        stability_lin = out["lin"]     # the reported (finest) level is the one checked
+    return prob, out, history, levels, level_sols, stability_lin, record
 
 
 def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry: bool = True,
              counts=None, pressures: Mapping | None = None, tol: float = 1e-10,
              vol_rtol: float = 1e-12, max_iter: int = 50, check_stability: bool = True,
-             throw: bool = False, spacing: bool = True) -> Solution:
+             throw: bool = False, spacing: bool = True, start: Scene | None = None) -> Solution:
     """Minimise the scene's energy at its target volumes, coarse to fine (the default).
 
     Every chain is first resampled to at most ``coarse`` edges (halving), solved, then refined
@@ -800,25 +837,44 @@ def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry
     starting from the previous equilibrium and pressures (``pressures`` seeds the first level).
     If a level fails and ``retry`` is set, the whole schedule restarts with the coarse level
     doubled (up to a direct solve): a too-coarse first level can misrepresent a near-spreading
-    oil. ``refine_levels=False`` solves on the given mesh only. The result keeps every level
+    oil; if every try fails, a last one solves without the equal-edge rows (``spacing``).
+    ``refine_levels=False`` solves on the given mesh only. The result keeps every level
     (``level_solutions``, for error estimates) and every try (``attempts``). Failures are
     reported in the result (``success``, ``status``, ``message``, which then also names any
     condition that rules out an equilibrium, see :func:`lisfem.diagnose`) or raised as
     :class:`SolveError` with ``throw=True``. ``spacing`` keeps the edges of each chain equal in
     length; see ``_Spacing`` and :func:`newton`.
+
+    ``start``: a scene with the same chains whose physical data the initial coordinates were
+    made for (a datafile at its own PARAMETER values, when the caller changed some). The first
+    level then solves ``start``, walks its data to this scene's (:mod:`lisfem.continuation`)
+    on the coarse mesh, and only then refines; if that walk fails, the first level starts from
+    the coordinates as given. Each try's record in ``attempts`` says how far it got.
     """
     opts = dict(tol=tol, vol_rtol=vol_rtol, max_iter=max_iter, spacing=spacing)
     top = max(chain_edge_counts(scene) if counts is None else counts, default=1)
     c = max(1, int(coarse)) if refine_levels else None
     attempts = []
+    c0 = c
     while True:
-        prob, out, history, levels, level_sols, stability_lin = _coarse_to_fine(
-            scene, c, counts if refine_levels else None, pressures, opts)
+        prob, out, history, levels, level_sols, stability_lin, record = _coarse_to_fine(
+            scene, c, counts if refine_levels else None, pressures, opts, start)
         ok = out["status"] == CONVERGED
-        attempts.append(dict(coarse=c, success=ok, message=_status_message(out),
-                             levels=len(levels)))
-        if ok or not retry or c is None or c >= top:
+        attempts.append(dict(coarse=c, spacing=opts["spacing"], success=ok,
+                             message=_status_message(out), levels=len(levels),
+                             **({"continuation": record} if record else {})))
+        if ok or not retry:
             break
+        if c is None or c >= top:
+            if not opts["spacing"]:
+                break
+            # last resort: the equal-edge rows are a conditioning aid, not physics, and on a
+            # few edges far from equilibrium they can make the constraints dependent (Surface
+            # Evolver's slidestr.fe, 3 edges); solve with every coordinate free
+            log.info("every coarse level failed with equal-edge rows; retrying without them")
+            opts = dict(opts, spacing=False)
+            c = c0
+            continue
         log.info("coarse level %d failed at level %d (%s); retrying with %d", c, len(levels),
                  _status_message(out), 2 * c)
         c *= 2
@@ -828,7 +884,9 @@ def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry
 
         message = _status_message(out)
         if len(attempts) > 1:
-            message += " (tried coarse levels " + ", ".join(str(a["coarse"]) for a in attempts) + ")"
+            message += " (tried coarse levels " + ", ".join(
+                str(a["coarse"]) + ("" if a["spacing"] else " without equal edges")
+                for a in attempts) + ")"
         why = diagnose(scene)
         if why:
             message += "; " + "; ".join(why)
