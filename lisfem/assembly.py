@@ -275,6 +275,13 @@ class Problem:
         energy -= float(self.fixed_pressure @ vols) if len(vols) else 0.0
         return energy, (vols if all_bodies else vols[self.constrained]), cons
 
+    def constraint_gradients(self, coords: np.ndarray) -> np.ndarray:
+        """Gradients ``(m, 2)`` of the level-set rows (in the order of ``cons_vertices``) with
+        respect to their vertex's coordinates."""
+        P = self._padded_coords(coords)
+        out = [np.asarray(full(P[vid])[1])[:k] for full, vid, k, _ in self._cons]
+        return np.concatenate(out) if out else np.zeros((0, 2))
+
     @property
     def n_walls(self) -> int:
         return len(self.wall_vertex)

@@ -305,7 +305,11 @@ def cmd_run(args, out) -> int:
         for line in summary_lines(engine, lis, args.file):
             print(line, file=out)
     sol = engine.solution
-    return 3 if (sol is not None and not args.commands and not sol.success) else 0
+    if sol is not None and not args.commands and not sol.success:
+        if args.quiet:       # the warning was silenced with the summary: say why in one line
+            print(f"lisfem: {args.file}: the solve failed: {sol.message}", file=sys.stderr)
+        return 3
+    return 0
 
 
 def cmd_check(args, out) -> int:

@@ -153,7 +153,12 @@ def _projector(lin):
     if lin.cons_jac.shape[0] + lin.volume_jac.shape[0] == 0:
         return None
     n = lin.grad.shape[0]
-    return BorderedKKT(sp.identity(n, format="csr"), lin.cons_jac, lin.volume_jac)
+    try:
+        return BorderedKKT(sp.identity(n, format="csr"), lin.cons_jac, lin.volume_jac)
+    except SingularKKT:
+        # dependent constraints (a body that cannot change its volume): no least-squares
+        # multipliers or corrections; the Newton step reports the singular system
+        return None
 
 
 def _lazy(make):
@@ -278,15 +283,28 @@ class _Walls:
     onto a ``NONNEGATIVE`` constraint after each gradient step).
     """
 
-    def __init__(self, prob: Problem, scale: float):
+    def __init__(self, prob: Problem, scale: float, coords):
         self.prob = prob
         W = prob.n_walls
-        # a vertex that also lies on a level set is held by it (a contact point on the
-        # substrate): its walls are only checked (admissibility), never activated
-        sc = prob.scene
-        self.movable = (prob.free[prob.wall_vertex]
-                        & np.array([not sc.equality_constraints(int(v)) for v in prob.wall_vertex],
-                                   dtype=bool)) if W else np.zeros(0, bool)
+        self.movable = prob.free[prob.wall_vertex] if W else np.zeros(0, bool)
+        if W and prob.m:
+            # a vertex whose level set is parallel to the wall (a contact point on the
+            # substrate), or that is pinned by two level sets, is held by those: its walls are
+            # only checked (admissibility), never activated (the rows would be dependent)
+            gc = prob.constraint_gradients(coords)
+            gw = prob.wall_values(coords)[1]
+            rows: dict = {}
+            for r, (v, _c) in enumerate(prob.cons_vertices):
+                rows.setdefault(v, []).append(r)
+            for i, v in enumerate(prob.wall_vertex):
+                rs = rows.get(int(v), [])
+                if len(rs) >= 2:
+                    self.movable[i] = False
+                elif rs:
+                    a, b = gc[rs[0]], gw[i]
+                    cross = abs(a[0] * b[1] - a[1] * b[0])
+                    if cross <= 1e-6 * np.linalg.norm(a) * np.linalg.norm(b):
+                        self.movable[i] = False
         self.active = np.zeros(W, bool)
         self.mu = np.zeros(W)
         self.released = np.zeros(W, np.int64)   # how often each pair was released
@@ -463,8 +481,8 @@ def _newton(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level
     L, F, vscale = _scales(scene)
     n, m = prob.n, prob.m
     targets = prob.targets
-    walls = _Walls(prob, L)
     base = np.array(coords, dtype=np.float64)
+    walls = _Walls(prob, L, base)
     start, hit = walls.project(base, only_inactive=False)   # a start through a wall: onto it
     walls.activate(hit)
     X = prob.pack(start)
@@ -785,7 +803,7 @@ def _continue_parameters(start: Scene, scene: Scene, pressures, opts):
     return scene.with_vertices(res.solution.x), dict(res.solution.pressures), record
 
 
-def _coarse_to_fine(scene, coarse, counts, pressures, opts, start=None):
+def _coarse_to_fine(scene, coarse, counts, pressures, opts, start=None, relax_volumes=False):
     """One pass of the schedule; returns (prob, out, history, levels, level_solutions, lin,
     continuation record)."""
     schedule = (level_counts(chain_edge_counts(scene) if counts is None else list(counts), coarse)
@@ -793,12 +811,17 @@ def _coarse_to_fine(scene, coarse, counts, pressures, opts, start=None):
     direct = schedule[0] is None or (len(schedule) == 1 and counts is None)
     current = scene if direct else resample(scene, schedule[0])
     record = None
-    if start is not None:
+    if start is not None or relax_volumes:
         try:
-            first = start if direct else resample(start, schedule[0])
+            first = current if start is None else start if direct else resample(start, schedule[0])
         except (ValueError, IndexError) as exc:
             first = None
             record = dict(t=0.0, reason=f"the start scene's chains differ ({exc})")
+        if first is not None and relax_volumes:
+            # the guess holds its own volumes: relax the shape at those, then walk the volumes
+            _, vols, _ = Problem(first).values(np.asarray(first.vertices), all_bodies=True)
+            first = first.with_targets({b.name: float(v) for b, v in zip(first.bodies, vols)
+                                        if b.pressure is None and v != 0})
         if first is not None:
             walked, pressures, record = _continue_parameters(first, current, pressures, opts)
             current = walked if walked is not None else current
@@ -837,7 +860,10 @@ def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry
     starting from the previous equilibrium and pressures (``pressures`` seeds the first level).
     If a level fails and ``retry`` is set, the whole schedule restarts with the coarse level
     doubled (up to a direct solve): a too-coarse first level can misrepresent a near-spreading
-    oil; if every try fails, a last one solves without the equal-edge rows (``spacing``).
+    oil. If the first try fails, the second starts from the volumes the guess holds (the shape
+    relaxed at those, then the volumes walked to the targets, :mod:`lisfem.continuation`), the
+    usual remedy for a guess made for other parameters; if every try fails, a last one solves
+    without the equal-edge rows (``spacing``).
     ``refine_levels=False`` solves on the given mesh only. The result keeps every level
     (``level_solutions``, for error estimates) and every try (``attempts``). Failures are
     reported in the result (``success``, ``status``, ``message``, which then also names any
@@ -856,15 +882,24 @@ def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry
     c = max(1, int(coarse)) if refine_levels else None
     attempts = []
     c0 = c
+    relax = False
     while True:
         prob, out, history, levels, level_sols, stability_lin, record = _coarse_to_fine(
-            scene, c, counts if refine_levels else None, pressures, opts, start)
+            scene, c, counts if refine_levels else None, pressures, opts, start, relax)
         ok = out["status"] == CONVERGED
         attempts.append(dict(coarse=c, spacing=opts["spacing"], success=ok,
                              message=_status_message(out), levels=len(levels),
+                             volumes_from_guess=relax,
                              **({"continuation": record} if record else {})))
         if ok or not retry:
             break
+        if not relax and len(attempts) == 1:
+            # a start far from any minimum (a guess made for other parameters): relax the shape
+            # at the volumes the guess holds, then walk the volumes to the targets
+            log.info("first try failed (%s); retrying from the guess's own volumes",
+                     _status_message(out))
+            relax = True
+            continue
         if c is None or c >= top:
             if not opts["spacing"]:
                 break
@@ -886,6 +921,7 @@ def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry
         if len(attempts) > 1:
             message += " (tried coarse levels " + ", ".join(
                 str(a["coarse"]) + ("" if a["spacing"] else " without equal edges")
+                + (" from the guess's volumes" if a["volumes_from_guess"] else "")
                 for a in attempts) + ")"
         why = diagnose(scene)
         if why:

@@ -153,18 +153,35 @@ def test_se_small_ridge_after_two_refinements():
 
 # --- no equilibrium: clear errors, no NaN, no endless loop -------------------------------------
 
-def test_no_equilibrium_ridge_engulfs_the_droplet():
+def test_ridge_ten_times_the_half_droplet():
     with pytest.raises(ValueError, match="engulf"):
         scenes.lis_droplet(**PAPER, droplet_volume=1.0, oil_volume=5.0, resolution=16)
-    # bypassing the builder: a converged scene asked for a ridge that cannot exist
+    # bypassing the builder: the arc reference finds no equilibrium for this ridge, but only
+    # because its arcs may not turn past vertical ("no 2D equilibrium with arcs of the assumed
+    # topology"). One exists, found once the solver starts from the guess's own volumes: the
+    # oil-droplet arc bulges past vertical under a droplet on a narrow foot (theta_app about
+    # 20 deg). Checked independently: every interface an exact circle, the droplet's Laplace
+    # pressure gamma_wg / R_wg, nothing through the axis or the substrate, a minimum.
+    with pytest.raises(ValueError, match="assumed"):
+        reference.lis_2d_exact(**PAPER, droplet_area=1.0, oil_area=5.0)
     s = scenes.lis_droplet(**PAPER, droplet_volume=1.0, oil_volume=0.5, resolution=16)
     good = lisfem.minimize(s)
     res = solve_levels(good.scene.with_targets({"oil": 5.0}))
     sol = res.solution
-    assert not sol.success
-    assert "no 2D equilibrium" in sol.message and "axis" in sol.message
-    assert np.all(np.isfinite(sol.x)) and math.isfinite(sol.energy)
-    assert sol.nit <= 50 * 2 * len(sol.levels) * len(res.attempts)
+    assert sol.success, sol.message
+    check_mesh(sol)
+    from lisfem.measure import fit_circle
+    sc = sol.scene
+    radii = {}
+    for name in ("wg", "ow", "og"):
+        P = sc.vertices[np.unique(sc.edges[sc.interface_edges(name)])]
+        c, R = fit_circle(P)
+        assert np.abs(np.linalg.norm(P - c, axis=1) - R).max() < 1e-12 * R
+        radii[name] = R
+    # a regular polygon of 16 edges: 6.1e-5 off the circle's Laplace pressure (second order)
+    assert sol.pressures["droplet"] == pytest.approx(1.0 / radii["wg"], rel=2e-4)
+    assert sc.vertices[:, 0].min() >= 0 and sc.vertices[:, 1].min() >= -1e-12
+    assert sol.min_reduced_eigenvalue > 0
 
 
 def test_no_equilibrium_neumann_triangle_cannot_close():

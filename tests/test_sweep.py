@@ -162,7 +162,9 @@ def test_solve_levels_retries_a_failing_coarse_level(monkeypatch):
     s = scenes.lis_droplet(**ANGLES, droplet_volume=1.0, oil_volume=0.002, resolution=32)
     res = solve_levels(s, coarse=8)
     assert res.success and res.coarse == 16
-    assert [a["coarse"] for a in res.attempts] == [8, 16]
+    # 8, then 8 again from the guess's own volumes, then 16
+    assert [(a["coarse"], a["volumes_from_guess"]) for a in res.attempts] == [
+        (8, False), (8, True), (16, True)]
     assert [lv["edges"][0] for lv in res.solution.levels] == [16, 32]
     assert len(res.level_solutions) == 2 and all(ls.success for ls in res.level_solutions)
     bad = solve_levels(s, coarse=8, retry=False)
