@@ -1,17 +1,33 @@
-"""Mesh operations on a scene's curves: chains, uniform refinement on circles, resampling.
+"""Mesh operations on a scene's curves: one stack for lisfem's solver and Surface Evolver's commands.
 
 A *chain* is a maximal path of edges whose interior vertices are plain: degree 2, free, on no
-constraint, referenced by no point term or landmark, and with both edges alike (same tension,
-interface and signed body membership relative to the path). Chain end points (triple points,
-contact vertices, fixed or constrained vertices) are *special* and are never removed or moved
-by these operations. A closed loop of plain vertices gets its first vertex as an anchor.
+equality constraint, referenced by no point term or landmark, and with both edges alike (same
+tension, interface, signed body membership relative to the path, and the same carried edge
+attributes: ``edge_constraints``, ``edge_fixed``, ``edge_no_refine``, ``edge_attributes``).
+Walls (one-sided constraints) do not make a vertex special: chains run through walled vertices.
+Chain end points (triple points, contact vertices, fixed or constrained vertices) are *special*
+and are never removed or moved by these operations. A closed loop of plain vertices gets its
+first vertex as an anchor.
 
-Refinement puts each new vertex on the circle through the edge and its neighbours (the mean of
-the two local circles where both exist), not on the chord, so refining a converged polygon that
-lies on a circular arc keeps every vertex on that arc.
+Two kinds of operation, sharing the same geometry and the same carrying of attributes:
 
-Every operation returns a new :class:`~lisfem.scene.Scene`; special vertices keep their order and
-their constraints, point terms and landmarks are remapped.
+chain rebuilds (:func:`refine` with counts, :func:`resample`, :func:`coarsen`,
+:func:`redistribute`): the solver's coarse-to-fine levels. Special vertices come first, in their
+order, then each chain's new vertices and edges; every new edge takes its chain's per-edge fields
+(tension, interface, body membership, carried attributes); new interior vertices are free and
+inherit the walls declared by the chain's vertices (ends included).
+
+index-stable operations (Surface Evolver's commands): :func:`split_edges` (``r``),
+:func:`refine_long` (``l``), :func:`delete_short` (``t``), :func:`average_vertices` (``V``).
+Old vertices and edges keep their indices where Surface Evolver's do (splitting appends), a new
+vertex inherits the ``FIXED`` flag and the constraints of the edge it splits.
+
+A new vertex of a plain edge goes on the edge's local circle: the circle whose signed curvature is
+the mean of the Menger curvatures of the vertex triples along the chain that the edge belongs to,
+so refining a converged polygon that lies on a circular arc keeps every vertex on that arc.
+
+Every operation returns a new :class:`~lisfem.scene.Scene`; point terms and landmarks are
+remapped, per-vertex attributes (``vertex_attributes``) of new vertices are ``()``.
 """
 
 from __future__ import annotations
@@ -63,16 +79,14 @@ def special_vertices(scene: Scene) -> np.ndarray:
     for v in scene.landmarks.values():
         spec[v] = True
     # a degree-2 vertex whose two edges differ (as seen along a path through it) is special:
-    # other tension, interface, or signed body membership relative to the path (vectorised)
+    # other tension, interface, signed body membership relative to the path, or other carried
+    # edge attributes (so a rebuild can give a chain's new edges its attributes; vectorised)
     E = scene.edges
     m = len(E)
     if m == 0:
         return spec
-    ends = np.concatenate([E[:, 0], E[:, 1]])
-    eid = np.concatenate([np.arange(m), np.arange(m)])
+    order, first, eid = _incident_pairs(scene)
     leaves = np.concatenate([np.ones(m), -np.ones(m)])      # +1: the edge leaves the vertex
-    order = np.argsort(ends, kind="stable")
-    first = np.searchsorted(ends[order], np.arange(n))
     cand = np.flatnonzero(~spec)
     k1, k2 = order[first[cand]], order[first[cand] + 1]
     e1, e2 = eid[k1], eid[k2]
@@ -83,8 +97,44 @@ def special_vertices(scene: Scene) -> np.ndarray:
     differs = ((scene.tensions[e1] != scene.tensions[e2])
                | (scene.edge_interface[e1] != scene.edge_interface[e2])
                | np.any(inc[e1] * o1[:, None] != inc[e2] * o2[:, None], axis=1))
+    codes = _attribute_codes(scene)
+    if codes is not None:
+        differs |= codes[e1] != codes[e2]
     spec[cand[differs]] = True
     return spec
+
+
+def _attribute_codes(scene: Scene) -> np.ndarray | None:
+    """One integer per edge, equal for edges whose carried attributes (``edge_constraints``,
+    ``edge_fixed``, ``edge_no_refine``, ``edge_attributes``) are equal; None when no edge
+    carries any."""
+    if not (any(scene.edge_constraints) or scene.edge_fixed.any() or scene.edge_no_refine.any()
+            or scene.edge_attributes):
+        return None
+    keys = zip(scene.edge_constraints, scene.edge_fixed.tolist(), scene.edge_no_refine.tolist(),
+               *scene.edge_attributes.values())
+    index: dict = {}
+    return np.array([index.setdefault(k, len(index)) for k in keys], dtype=np.int64)
+
+
+def _edge_fields(scene: Scene, parent: np.ndarray) -> dict:
+    """The per-edge fields of new edges, edge ``i`` taking those of old edge ``parent[i]``
+    (keyword arguments for :func:`dataclasses.replace`)."""
+    parent = np.asarray(parent, dtype=np.int64)
+    out = dict(tensions=scene.tensions[parent], edge_interface=scene.edge_interface[parent],
+               edge_fixed=scene.edge_fixed[parent], edge_no_refine=scene.edge_no_refine[parent])
+    ec = scene.edge_constraints
+    out["edge_constraints"] = (tuple(ec[e] for e in parent.tolist()) if any(ec) else ())
+    out["edge_attributes"] = {k: tuple(v[e] for e in parent.tolist())
+                              for k, v in scene.edge_attributes.items()}
+    return out
+
+
+def _vertex_attributes(scene: Scene, parent: np.ndarray) -> dict:
+    """``vertex_attributes`` of new vertices: vertex ``i`` takes those of old vertex
+    ``parent[i]``, or ``()`` where ``parent[i] < 0`` (a created vertex)."""
+    return {k: tuple(v[p] if p >= 0 else () for p in np.asarray(parent).tolist())
+            for k, v in scene.vertex_attributes.items()}
 
 
 _CHAIN_CACHE: "OrderedDict[tuple, tuple]" = OrderedDict()
@@ -97,6 +147,8 @@ def _topology_key(scene: Scene) -> tuple:
     chains ~3 ms."""
     return (scene.model, scene.n_vertices, scene.edges.tobytes(), scene.fixed.tobytes(),
             scene.tensions.tobytes(), scene.edge_interface.tobytes(), scene.vertex_constraints,
+            scene.edge_constraints, scene.edge_fixed.tobytes(), scene.edge_no_refine.tobytes(),
+            tuple(sorted(scene.edge_attributes.items())),
             tuple((b.edges, b.signs) for b in scene.bodies),
             tuple(pt.vertices for pt in scene.point_terms),
             tuple(sorted(scene.landmarks.items())))
@@ -172,29 +224,6 @@ def _walk_chains(scene: Scene) -> list[Chain]:
     return out
 
 
-def _signed_curvature(a, b, c):
-    """Menger curvature of three points, positive for a left (counter-clockwise) turn."""
-    ab, bc, ac = b - a, c - b, c - a
-    cross = ab[0] * ac[1] - ab[1] * ac[0]
-    den = np.linalg.norm(ab) * np.linalg.norm(bc) * np.linalg.norm(ac)
-    return 0.0 if den == 0 else 2.0 * cross / den
-
-
-def _arc_midpoint(a, b, kappa):
-    """Midpoint of the arc of signed curvature ``kappa`` from ``a`` to ``b``."""
-    m = 0.5 * (a + b)
-    t = b - a
-    L = np.linalg.norm(t)
-    if L == 0 or kappa == 0:
-        return m
-    nl = np.array([-t[1], t[0]]) / L  # left normal
-    half = 0.5 * kappa * L
-    if abs(half) >= 1:  # more than a half circle: fall back to the chord
-        return m
-    sag = (1.0 - np.sqrt(1.0 - half * half)) / kappa
-    return m - sag * nl
-
-
 def _split_points(P: np.ndarray, closed: bool, which: np.ndarray) -> np.ndarray:
     """Insert arc midpoints after the points ``P[i]`` of the edges marked in ``which``.
 
@@ -219,15 +248,17 @@ def _resample_polyline(P: np.ndarray, m: int) -> np.ndarray:
     return out
 
 
-def rebuild(scene: Scene, chain_points: list[tuple[Chain, np.ndarray]]) -> Scene:
+def rebuild(scene: Scene, chain_points: list[tuple]) -> Scene:
     """A new scene whose chains follow the given polylines (end points must be unchanged).
 
-    ``chain_points`` lists every chain of :func:`chains` with its new points. The special
+    ``chain_points`` lists every chain of :func:`chains` with its new points, as ``(chain,
+    points)`` or ``(chain, points, source)``, ``source[i]`` the old vertex that point ``i`` is
+    (its ``vertex_attributes`` are kept) or -1 for a new point. The special
     vertices come first, in their order; then the new interior vertices and the edges chain by
     chain. The chains of the new scene are recorded for :func:`chains`.
     """
     spec_mask = special_vertices(scene)
-    for ch, _ in chain_points:   # anchors of closed loops become kept vertices too
+    for ch, *_ in chain_points:   # anchors of closed loops become kept vertices too
         spec_mask[ch.vertices[0]] = True
     spec = np.flatnonzero(spec_mask)
     new_index = np.full(scene.n_vertices, -1, dtype=np.int64)
@@ -235,12 +266,14 @@ def rebuild(scene: Scene, chain_points: list[tuple[Chain, np.ndarray]]) -> Scene
     V0 = np.asarray(scene.vertices)
     memb = _membership(scene)
     nv, ne = len(spec), 0
-    vert_blocks, edge_blocks, tens, iface = [V0[spec]], [], [], []
+    vert_blocks, edge_blocks, parents = [V0[spec]], [], []
     body_edges = [[] for _ in scene.bodies]
     body_signs = [[] for _ in scene.bodies]
     new_chains = []
     chain_walls = []                        # the walls of each chain's new interior vertices
-    for ch, P in chain_points:
+    sources = []
+    for ch, P, *src in chain_points:
+        sources.append(np.asarray(src[0])[1:-1] if src else np.full(len(P) - 2, -1))
         P = np.asarray(P, dtype=np.float64)
         e0, o0 = ch.edges[0], ch.orient[0]
         k = len(P) - 1                      # edges of the new chain
@@ -249,8 +282,7 @@ def rebuild(scene: Scene, chain_points: list[tuple[Chain, np.ndarray]]) -> Scene
         vert_blocks.append(P[1:-1])
         edge_blocks.append(np.column_stack([ids[:-1], ids[1:]]))
         eids = ne + np.arange(k)
-        tens.append(np.full(k, scene.tensions[e0]))
-        iface.append(np.full(k, scene.edge_interface[e0]))
+        parents.append(np.full(k, e0))
         for j, s in memb.get(e0, {}).items():
             if s:
                 body_edges[j].append(eids)
@@ -271,12 +303,13 @@ def rebuild(scene: Scene, chain_points: list[tuple[Chain, np.ndarray]]) -> Scene
     points = tuple(replace(pt, vertices=tuple(int(new_index[v]) for v in pt.vertices))
                    for pt in scene.point_terms)
     landmarks = {k: int(new_index[v]) for k, v in scene.landmarks.items()}
+    parent_v = np.concatenate([spec] + sources).astype(np.int64)
     out = replace(scene, vertices=verts,
                   edges=np.concatenate(edge_blocks) if edge_blocks else np.zeros((0, 2), int),
-                  tensions=np.concatenate(tens) if tens else np.zeros(0), fixed=fixed,
-                  vertex_constraints=vcons, bodies=bodies, point_terms=points,
-                  edge_interface=np.concatenate(iface) if iface else np.zeros(0, int),
-                  landmarks=landmarks)
+                  fixed=fixed, vertex_constraints=vcons, bodies=bodies, point_terms=points,
+                  landmarks=landmarks, vertex_attributes=_vertex_attributes(scene, parent_v),
+                  **_edge_fields(scene, np.concatenate(parents) if parents
+                                 else np.zeros(0, np.int64)))
     new_chains.sort(key=lambda ch: min(ch.edges))
     _remember(_topology_key(out), tuple(new_chains))
     return out
@@ -303,7 +336,9 @@ def chain_edge_counts(scene: Scene) -> list[int]:
 
 
 def refine(scene: Scene, counts: list[int] | None = None) -> Scene:
-    """Split edges with the new vertices on local circles (Surface Evolver's ``r``).
+    """Split chain edges with the new vertices on local circles, chain by chain (a rebuild:
+    the solver's coarse-to-fine refinement; Surface Evolver's index-stable ``r`` is
+    :func:`split_edges`, which puts the new vertices of plain edges at the same points).
 
     ``counts=None`` splits every edge. Otherwise ``counts[i]`` is the new number of edges of chain
     ``i`` (in the order of :func:`chains`), between its current count and twice it; the longest
@@ -319,7 +354,8 @@ def refine(scene: Scene, counts: list[int] | None = None) -> Scene:
         which = np.zeros(ne, dtype=bool)
         L = np.linalg.norm(np.diff(P, axis=0), axis=1)
         which[np.argsort(-L, kind="stable")[: target - ne]] = True
-        out.append((ch, _split_points(P, ch.closed, which)))
+        src = np.insert(np.asarray(ch.vertices), np.flatnonzero(which) + 1, -1)
+        out.append((ch, _split_points(P, ch.closed, which), src))
     return rebuild(scene, out)
 
 
@@ -344,59 +380,7 @@ def level_counts(counts: list[int], coarse: int = 4) -> list[list[int]]:
     return levels[::-1]
 
 
-# --- length-driven refinement and coarsening, redistribution, tangle checks -----------------
-
-def refine_long(scene: Scene, max_length: float) -> Scene:
-    """Split once every chain edge longer than ``max_length`` (Surface Evolver's ``l``).
-
-    The new vertex goes on the local circle, as in :func:`refine`. Edges at most ``max_length``
-    long, and every special vertex, are left alone. Call it repeatedly to reach the bound
-    everywhere (each call at most halves the longest edge).
-    """
-    if not (np.isfinite(max_length) and max_length > 0):
-        raise ValueError(f"max_length must be a positive number, got {max_length!r}")
-    out = []
-    for ch in chains(scene):
-        P = _chain_points(scene, ch)
-        L = np.linalg.norm(np.diff(P, axis=0), axis=1)
-        out.append((ch, _split_points(P, ch.closed, L > max_length)))
-    return rebuild(scene, out)
-
-
-def _keep_for_min_length(P: np.ndarray, min_length: float) -> np.ndarray:
-    """Indices of the points of a chain to keep so no edge is shorter than ``min_length``.
-
-    The end points are always kept; interior points are dropped greedily from the start, and
-    the last kept interior point is dropped when the final edge would be too short (a chain
-    shorter than ``min_length`` becomes one edge).
-    """
-    keep = [0]
-    for i in range(1, len(P) - 1):
-        if np.linalg.norm(P[i] - P[keep[-1]]) >= min_length:
-            keep.append(i)
-    while len(keep) > 1 and np.linalg.norm(P[-1] - P[keep[-1]]) < min_length:
-        keep.pop()
-    keep.append(len(P) - 1)
-    return np.asarray(keep)
-
-
-def delete_short(scene: Scene, min_length: float) -> Scene:
-    """Remove plain chain vertices so that no chain edge is shorter than ``min_length``
-    (Surface Evolver's ``t``, edge weeding).
-
-    Special vertices (triple points, contact vertices, fixed or constrained vertices, chain
-    ends, landmarks, vertices of point terms) are never removed, so an edge between two special
-    vertices may stay shorter than the bound. Removed vertices are simply deleted: the kept
-    vertices do not move.
-    """
-    if not (np.isfinite(min_length) and min_length >= 0):
-        raise ValueError(f"min_length must be a non-negative number, got {min_length!r}")
-    out = []
-    for ch in chains(scene):
-        P = _chain_points(scene, ch)
-        out.append((ch, P[_keep_for_min_length(P, min_length)]))
-    return rebuild(scene, out)
-
+# --- coarsening and redistribution (chain rebuilds) ---------------------------------------
 
 def coarsen(scene: Scene, factor: int = 2, *, min_edges: int = 1) -> Scene:
     """Remove plain vertices so every chain keeps about ``1/factor`` of its edges (at least
@@ -412,19 +396,24 @@ def coarsen(scene: Scene, factor: int = 2, *, min_edges: int = 1) -> Scene:
         ne = len(P) - 1
         m = min(ne, max(int(min_edges), -(-ne // factor)))
         idx = np.unique(np.round(np.linspace(0, ne, m + 1)).astype(int))
-        out.append((ch, P[idx]))
+        out.append((ch, P[idx], np.asarray(ch.vertices)[idx]))
     return rebuild(scene, out)
+
+
+def _menger(a, b, c):
+    """Signed Menger curvature of the point triples ``(a, b, c)`` (rows), positive for a left
+    (counter-clockwise) turn; 0 for a degenerate triple."""
+    ab, bc, ac = b - a, c - b, c - a
+    cross = ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0]
+    den = (np.linalg.norm(ab, axis=1) * np.linalg.norm(bc, axis=1) * np.linalg.norm(ac, axis=1))
+    return np.where(den > 0, 2.0 * cross / np.where(den > 0, den, 1.0), 0.0)
 
 
 def _edge_curvatures(P: np.ndarray, closed: bool) -> np.ndarray:
     """Curvature of the local circle of each edge: the mean of the Menger curvatures of the
     vertex triples it belongs to (the same circle as :func:`refine` uses), vectorised."""
     Q = np.r_[P[-2:-1], P, P[1:2]] if closed else P
-    a, b, c = Q[:-2], Q[1:-1], Q[2:]
-    ab, bc, ac = b - a, c - b, c - a
-    cross = ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0]
-    den = (np.linalg.norm(ab, axis=1) * np.linalg.norm(bc, axis=1) * np.linalg.norm(ac, axis=1))
-    k = np.where(den > 0, 2.0 * cross / np.where(den > 0, den, 1.0), 0.0)
+    k = _menger(Q[:-2], Q[1:-1], Q[2:])
     if closed:        # k[j] is the curvature at vertex j (j = 0..ne-1, vertex ne = vertex 0)
         return 0.5 * (k[:-1] + k[1:]) if len(k) > 1 else k
     ne = len(P) - 1
@@ -503,9 +492,266 @@ def redistribute(scene: Scene, counts: list[int] | None = None) -> Scene:
     for i, ch in enumerate(chains(scene)):
         P = _chain_points(scene, ch)
         m = None if counts is None else max(1, int(counts[i]))
-        out.append((ch, redistribute_points(P, m, ch.closed)))
+        moved = (ch, redistribute_points(P, m, ch.closed))   # the same vertices, moved
+        out.append(moved + (ch.vertices,) if m is None else moved)
     return rebuild(scene, out)
 
+
+# --- index-stable operations: Surface Evolver's r, l, t, V ----------------------------------
+
+def _value_and_grad(f, p):
+    """``f(x, y)`` and its gradient at the point ``p`` (a datafile formula's own derivative, or
+    JAX's)."""
+    vg = getattr(f, "value_and_grad", None)
+    if vg is not None:
+        g, dg = vg(float(p[0]), float(p[1]))
+        return float(g), np.asarray(dg, dtype=float)
+    from lisfem._jax import jax, jnp
+    val, grad = jax.value_and_grad(lambda q: f(q[0], q[1]))(jnp.asarray(p, dtype=jnp.float64))
+    return float(val), np.asarray(grad, dtype=float)
+
+
+def project(point, levelsets, scale: float = 1.0):
+    """Project a point onto the intersection of level sets (Newton along the gradients)."""
+    p = np.array(point, dtype=float)
+    for _ in range(50):
+        vals, jac = zip(*(_value_and_grad(ls.formula, p) for ls in levelsets))
+        vals, jac = np.array(vals), np.array(jac)
+        if np.max(np.abs(vals)) <= 1e-15 * max(scale, 1.0):
+            break
+        try:
+            p = p - jac.T @ np.linalg.solve(jac @ jac.T, vals)
+        except np.linalg.LinAlgError:
+            break
+    return p
+
+
+def _incident_pairs(scene: Scene):
+    """``(order, first, eid)``: the edges at vertex ``v`` are ``eid[order[first[v] + i]]``,
+    ``i < degree(v)``, in edge order."""
+    E = scene.edges
+    m = len(E)
+    ends = np.concatenate([E[:, 0], E[:, 1]])
+    eid = np.concatenate([np.arange(m), np.arange(m)])
+    order = np.argsort(ends, kind="stable")
+    first = np.searchsorted(ends[order], np.arange(scene.n_vertices))
+    return order, first, eid
+
+
+def _across(scene: Scene, plain: np.ndarray, v: np.ndarray, e: np.ndarray, pairs) -> np.ndarray:
+    """For each end vertex ``v[i]`` of edge ``e[i]``: the vertex at the other end of ``v``'s
+    other edge if ``v`` is plain (the previous or next vertex along the chain), else -1."""
+    order, first, eid = pairs
+    E = scene.edges
+    out = np.full(len(v), -1, dtype=np.int64)
+    ok = plain[v]
+    f = first[v[ok]]
+    e1, e2 = eid[order[f]], eid[order[f + 1]]
+    o = np.where(e1 == e[ok], e2, e1)
+    out[ok] = np.where(E[o, 0] == v[ok], E[o, 1], E[o, 0])
+    return out
+
+
+def _local_curvatures(scene: Scene, sel: np.ndarray, plain: np.ndarray) -> np.ndarray:
+    """Curvature of the local circle of the edges ``sel``: the mean of the Menger curvatures
+    of the vertex triples along the chain the edge belongs to (as :func:`_edge_curvatures`)."""
+    V = scene.vertices
+    a, b = scene.edges[sel, 0], scene.edges[sel, 1]
+    pairs = _incident_pairs(scene)
+    prev, nxt = _across(scene, plain, a, sel, pairs), _across(scene, plain, b, sel, pairs)
+    k_a = np.where(prev >= 0, _menger(V[prev], V[a], V[b]), np.nan)
+    k_b = np.where(nxt >= 0, _menger(V[a], V[b], V[nxt]), np.nan)
+    both = np.column_stack([k_a, k_b])
+    count = np.sum(~np.isnan(both), axis=1)
+    return np.where(count > 0, np.nansum(both, axis=1) / np.maximum(count, 1), 0.0)
+
+
+def split_edges(scene: Scene, which=None) -> Scene:
+    """Split the marked edges (all by default) at new vertices: Surface Evolver's ``r``.
+
+    Indices are stable: edge ``k`` keeps its tail half and ends at its new vertex; the new
+    vertices and the head halves are appended in edge order. ``NO_REFINE`` edges are never
+    split. A new vertex inherits its edge's ``FIXED`` flag and constraints, and joins the
+    ``<constraint>.energy`` point term of each (a datafile constraint's ``ENERGY``). A plain
+    edge's new vertex goes on its local circle (module docstring); a fixed edge's, or one on
+    equality constraints, at the chord midpoint projected onto those constraints. An edge's
+    wall holds the new vertex only where the point would be on the wrong side (it is then
+    projected onto that wall).
+    """
+    E = scene.n_edges
+    which = np.ones(E, bool) if which is None else np.asarray(which, bool).copy()
+    which &= ~scene.edge_no_refine
+    sel = np.flatnonzero(which)
+    if not len(sel):
+        return scene
+    V = scene.vertices
+    a, b = scene.edges[sel, 0], scene.edges[sel, 1]
+    plain = ~special_vertices(scene)
+    new = _arc_point(V[a], V[b], _local_curvatures(scene, sel, plain), np.full(len(sel), 0.5))
+    size = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0))) or 1.0
+    cons = scene.constraints
+    for i, e in enumerate(sel.tolist()):
+        ec = scene.edge_constraints[e]
+        if not ec and not scene.edge_fixed[e]:
+            continue
+        on = [cons[c] for c in ec if not cons[c].one_sided]
+        if on or scene.edge_fixed[e]:
+            new[i] = 0.5 * (V[a[i]] + V[b[i]])
+            if on:
+                new[i] = project(new[i], on, size)
+        crossed = [lv for lv in (cons[c] for c in ec) if lv.one_sided
+                   and lv.side * _value_and_grad(lv.formula, new[i])[0] < 0]
+        if crossed:
+            new[i] = project(new[i], crossed + on, size)
+    nv, ne, k = scene.n_vertices, E, len(sel)
+    vid = nv + np.arange(k)
+    edges = np.array(scene.edges)
+    edges[sel, 1] = vid
+    edges = np.r_[edges, np.column_stack([vid, b])]
+    vcons = scene.vertex_constraints + tuple(scene.edge_constraints[e] for e in sel.tolist())
+    energy = {cons[c].name + ".energy" for e in sel.tolist() for c in scene.edge_constraints[e]}
+    points = []
+    for pt in scene.point_terms:
+        if pt.body is None and pt.name in energy:
+            extra = [int(v) for v, e in zip(vid, sel.tolist())
+                     if pt.name in {cons[c].name + ".energy" for c in scene.edge_constraints[e]}]
+            pt = replace(pt, vertices=pt.vertices + tuple(extra),
+                         weights=pt.weights + (1.0,) * len(extra))
+        points.append(pt)
+    bodies = []
+    for b_ in scene.bodies:
+        sign = {}
+        for e, sg in zip(b_.edges, b_.signs):
+            sign[e] = sign.get(e, 0) + sg
+        half = [(ne + i, int(np.sign(sign[e]))) for i, e in enumerate(sel.tolist())
+                if sign.get(e, 0)]
+        bodies.append(replace(b_, edges=b_.edges + tuple(h[0] for h in half),
+                              signs=b_.signs + tuple(h[1] for h in half)))
+    return replace(scene, vertices=np.r_[V, new], edges=edges,
+                   fixed=np.r_[scene.fixed, scene.edge_fixed[sel]], vertex_constraints=vcons,
+                   bodies=tuple(bodies), point_terms=tuple(points),
+                   vertex_attributes=_vertex_attributes(scene, np.r_[np.arange(nv),
+                                                                     np.full(k, -1)]),
+                   **_edge_fields(scene, np.r_[np.arange(ne), sel]))
+
+
+def refine_long(scene: Scene, max_length: float) -> Scene:
+    """Split once every edge longer than ``max_length``: Surface Evolver's ``l``
+    (:func:`split_edges` on those edges). Call it repeatedly to reach the bound everywhere
+    (each call at most halves the longest edge)."""
+    if not (np.isfinite(max_length) and max_length > 0):
+        raise ValueError(f"max_length must be a positive number, got {max_length!r}")
+    return split_edges(scene, _lengths(scene) > max_length)
+
+
+def _lengths(scene: Scene) -> np.ndarray:
+    V, E = scene.vertices, scene.edges
+    return np.linalg.norm(V[E[:, 1]] - V[E[:, 0]], axis=1)
+
+
+def _compact(scene: Scene, keep_v: np.ndarray, keep_e: np.ndarray, edges) -> Scene:
+    """Drop the vertices and edges not kept and renumber everything that refers to them."""
+    vmap = -np.ones(scene.n_vertices, dtype=np.int64)
+    vmap[keep_v] = np.arange(int(keep_v.sum()))
+    emap = -np.ones(scene.n_edges, dtype=np.int64)
+    emap[keep_e] = np.arange(int(keep_e.sum()))
+    bodies = []
+    for b in scene.bodies:
+        pairs = [(int(emap[k]), s) for k, s in zip(b.edges, b.signs) if emap[k] >= 0]
+        bodies.append(replace(b, edges=tuple(p[0] for p in pairs),
+                              signs=tuple(p[1] for p in pairs)))
+    pts = tuple(replace(pt, vertices=tuple(int(vmap[v]) for v in pt.vertices))
+                for pt in scene.point_terms)
+    kv = np.flatnonzero(keep_v)
+    return replace(scene, vertices=scene.vertices[kv],
+                   edges=vmap[np.asarray(edges, dtype=np.int64)[keep_e]],
+                   fixed=scene.fixed[kv],
+                   vertex_constraints=tuple(scene.vertex_constraints[v] for v in kv.tolist()),
+                   bodies=tuple(bodies), point_terms=pts,
+                   landmarks={k: int(vmap[v]) for k, v in scene.landmarks.items()},
+                   vertex_attributes=_vertex_attributes(scene, kv),
+                   **_edge_fields(scene, np.flatnonzero(keep_e)))
+
+
+def delete_short(scene: Scene, min_length: float) -> Scene:
+    """Delete the edges shorter than ``min_length`` where possible: Surface Evolver's ``t``.
+
+    Shortest first, an edge is deleted by merging a plain end vertex (not special, see the
+    module docstring) into its other end, which does not move; its other edge then runs to the
+    kept vertex. ``FIXED`` edges, edges between two special vertices and merges that would close
+    a two-edge loop are left alone. Repeated until nothing more can be deleted.
+    """
+    if not (np.isfinite(min_length) and min_length >= 0):
+        raise ValueError(f"min_length must be a non-negative number, got {min_length!r}")
+    while scene.n_edges:
+        L = _lengths(scene)
+        E = scene.edges
+        plain = ~special_vertices(scene)
+        order, first, eid = _incident_pairs(scene)
+        used = np.zeros(scene.n_vertices, bool)
+        keep_v = np.ones(scene.n_vertices, bool)
+        keep_e = np.ones(scene.n_edges, bool)
+        edges = np.array(E)
+        for e in np.argsort(L, kind="stable").tolist():
+            if L[e] >= min_length:
+                break
+            if scene.edge_fixed[e]:
+                continue
+            a, b = (int(i) for i in E[e])
+            if used[a] or used[b]:
+                continue
+            for gone, kept in ((b, a), (a, b)):
+                if not plain[gone]:
+                    continue
+                f = first[gone]
+                e1, e2 = int(eid[order[f]]), int(eid[order[f + 1]])
+                other = e2 if e1 == e else e1
+                if kept in edges[other]:      # would close a two-edge loop
+                    continue
+                edges[other] = [kept if v == gone else v for v in edges[other]]
+                keep_v[gone] = False
+                keep_e[e] = False
+                used[[a, b]] = True
+                used[edges[other]] = True
+                break
+        if keep_e.all():
+            break
+        scene = _compact(scene, keep_v, keep_e, edges)
+    return scene
+
+
+def average_vertices(scene: Scene) -> Scene:
+    """Surface Evolver's ``V`` in lisfem: tangential vertex averaging.
+
+    Every plain vertex moves along the chord of its two neighbours to the projection of their
+    midpoint (simultaneously, from the old positions). This keeps a 2D body's area exactly and
+    the curve's shape to second order; Surface Evolver's ``V`` also smooths normally. In the
+    axisymmetric model radii are kept ``>= 0``.
+    """
+    if not scene.n_vertices:
+        return scene
+    plain = np.flatnonzero(~special_vertices(scene))
+    if not len(plain):
+        return scene
+    V = scene.vertices
+    order, first, eid = _incident_pairs(scene)
+    E = scene.edges
+    e1, e2 = eid[order[first[plain]]], eid[order[first[plain] + 1]]
+    n1 = np.where(E[e1, 0] == plain, E[e1, 1], E[e1, 0])
+    n2 = np.where(E[e2, 0] == plain, E[e2, 1], E[e2, 0])
+    t = V[n2] - V[n1]
+    L = np.linalg.norm(t, axis=1)
+    ok = L > 0
+    v, t = plain[ok], t[ok] / L[ok, None]
+    new = np.array(V)
+    shift = np.sum((0.5 * (V[n1[ok]] + V[n2[ok]]) - V[v]) * t, axis=1)
+    new[v] = V[v] + shift[:, None] * t
+    if scene.model == "axisymmetric":
+        new[:, 0] = np.maximum(new[:, 0], 0.0)
+    return scene.with_vertices(new)
+
+
+# --- tangle checks ---------------------------------------------------------------------------
 
 def _orient(ax, ay, bx, by, cx, cy):
     return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)

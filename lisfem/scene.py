@@ -134,6 +134,20 @@ class Scene:
     interface_names names of interfaces, e.g. ``("wg", "ow", "og")``
     landmarks       named vertices, e.g. ``{"triple": 7}``
     metadata        free-form information (builder parameters), never read by the solver
+
+    Per-edge and per-vertex attributes that the mesh operations (:mod:`lisfem.mesh`) carry to
+    the edges and vertices they create (the solver does not read them; defaults are empty):
+
+    edge_constraints  tuple of E tuples of indices into ``constraints``: the constraints an edge
+                      carries (Surface Evolver's edge ``CONSTRAINT``), inherited by the vertices
+                      that splitting the edge creates
+    edge_fixed        (E,) bool: an edge ``FIXED`` in Surface Evolver's sense (the vertices that
+                      splitting it creates are fixed; edge deletion leaves it alone)
+    edge_no_refine    (E,) bool: Surface Evolver's ``NO_REFINE`` (never split)
+    vertex_attributes name -> tuple of N values (a datafile's extra vertex attributes); new
+                      vertices get ``()``
+    edge_attributes   name -> tuple of E values (extra edge attributes); new edges take their
+                      parent edge's value
     """
 
     model: str
@@ -150,6 +164,11 @@ class Scene:
     interface_names: tuple = ()
     landmarks: Mapping = field(default_factory=dict)
     metadata: Mapping = field(default_factory=dict)
+    edge_constraints: tuple = ()
+    edge_fixed: np.ndarray | None = None
+    edge_no_refine: np.ndarray | None = None
+    vertex_attributes: Mapping = field(default_factory=dict)
+    edge_attributes: Mapping = field(default_factory=dict)
 
     def __post_init__(self):
         if self.model not in MODELS:
@@ -160,12 +179,19 @@ class Scene:
         f = np.broadcast_to(np.asarray(self.fixed, dtype=bool), (len(v),)).copy()
         ei = (np.zeros(len(e), dtype=np.int64) if self.edge_interface is None
               else np.asarray(self.edge_interface, dtype=np.int64).copy())
+        ef, nr = (np.zeros(len(e), dtype=bool) if a is None else np.array(a, dtype=bool)
+                  for a in (self.edge_fixed, self.edge_no_refine))
         for name, arr in (("vertices", v), ("edges", e), ("tensions", t), ("fixed", f),
-                          ("edge_interface", ei)):
+                          ("edge_interface", ei), ("edge_fixed", ef), ("edge_no_refine", nr)):
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         vc = tuple(tuple(int(c) for c in cs) for cs in self.vertex_constraints)
         object.__setattr__(self, "vertex_constraints", vc)
+        ec = (tuple(tuple(int(c) for c in cs) for cs in self.edge_constraints)
+              if len(self.edge_constraints) else ((),) * len(e))
+        object.__setattr__(self, "edge_constraints", ec)
+        for name in ("vertex_attributes", "edge_attributes"):
+            object.__setattr__(self, name, {k: tuple(x) for k, x in getattr(self, name).items()})
         object.__setattr__(self, "landmarks", dict(self.landmarks))
         object.__setattr__(self, "metadata", dict(self.metadata))
         self.validate()
@@ -214,6 +240,17 @@ class Scene:
                 raise ValueError(f"point term {pt.name!r} adds content to unknown body {pt.body!r}")
         if len(self.edge_interface) != m:
             raise ValueError("edge_interface must have one entry per edge")
+        for name in ("edge_fixed", "edge_no_refine", "edge_constraints"):
+            if len(getattr(self, name)) != m:
+                raise ValueError(f"{name} must have one entry per edge")
+        for i, cs in enumerate(self.edge_constraints):
+            if cs and not all(0 <= c < nc for c in cs):
+                c = next(c for c in cs if not 0 <= c < nc)
+                raise ValueError(f"edge {i} refers to constraint {c}, which does not exist")
+        for kind, count in (("vertex", n), ("edge", m)):
+            for k, vals in getattr(self, f"{kind}_attributes").items():
+                if len(vals) != count:
+                    raise ValueError(f"{kind} attribute {k!r} must have one entry per {kind}")
         for k, v in self.landmarks.items():
             if not 0 <= v < n:
                 raise ValueError(f"landmark {k!r} refers to vertex {v}, which does not exist")
@@ -258,6 +295,8 @@ class Scene:
         out.__dict__.update(self.__dict__)
         object.__setattr__(out, "vertices", v)
         object.__setattr__(out, "landmarks", dict(self.landmarks))
+        for name in ("vertex_attributes", "edge_attributes"):
+            object.__setattr__(out, name, dict(getattr(self, name)))
         object.__setattr__(out, "metadata", dict(self.metadata))
         out._validate_vertices()
         return out

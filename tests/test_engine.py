@@ -18,7 +18,8 @@ import os
 import numpy as np
 import pytest
 
-from lisfem.engine import Engine, average_vertices, delete_short_edges, split_edges
+from lisfem.engine import Engine
+from lisfem.mesh import average_vertices, delete_short, split_edges
 from lisfem.fe import execute, load_fe
 from lisfem.fe import measure as femeasure
 
@@ -125,7 +126,7 @@ def test_refine_inherits_fixed_and_constraints_like_se():
     # old indices are stable and the body keeps its area (its free edges were split)
     np.testing.assert_array_equal(sc.vertices[:7], model.scene.vertices)
     assert len(sc.body("body1").edges) == 6
-    assert sc.metadata["edge_fixed"] == (False,) * 3 + (True,) * 2 + (False,) * 3 + (True,) * 2
+    assert tuple(sc.edge_fixed) == (False,) * 3 + (True,) * 2 + (False,) * 3 + (True,) * 2
 
 
 def test_refine_new_vertex_on_constraint_joins_its_energy():
@@ -167,7 +168,7 @@ def test_delete_short_and_average():
     sc = split_edges(sc, np.arange(sc.n_edges) < 4)      # 4 short edges near the apex
     L = np.linalg.norm(np.diff(sc.vertices[sc.edges], axis=1)[:, 0], axis=1)
     short = np.median(L) * 0.75
-    out = delete_short_edges(sc, short)
+    out = delete_short(sc, short)
     assert out.n_vertices < sc.n_vertices
     assert set(out.landmarks) == set(sc.landmarks)
     for k, v in out.landmarks.items():                     # special vertices never move

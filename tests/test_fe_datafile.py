@@ -45,8 +45,8 @@ def test_slidestr_structure():
     # the facet 1 2 3 is not closed: its content comes from constraint 1 at its two ends
     (pt,) = s.point_terms
     assert pt.body == "body1" and pt.vertices == (0, 1) and pt.weights == (1.0, -1.0)
-    assert s.metadata["edge_fixed"] == (False, False, False, True, True)
-    assert s.metadata["edge_constraints"][3] == (1,)
+    assert tuple(s.edge_fixed) == (False, False, False, True, True)
+    assert s.edge_constraints[3] == (1,)
     assert set(m.commands) == {"gogo"} and m.read_commands == ()
 
 

@@ -231,23 +231,17 @@ def test_chains_recorded_by_rebuild_match_a_fresh_walk(op):
         assert mesh.chains(moved) == recorded
 
 
-def test_refine_matches_the_pointwise_arc_midpoint():
-    """The vectorised split puts each new vertex where the scalar local-circle construction
-    (the engine's ``r``) does."""
-    s = lis(8)
-    out = mesh.refine(s)
-    for ch_old, ch_new in zip(mesh.chains(s), mesh.chains(out)):
-        P = s.vertices[list(ch_old.vertices)]
-        Q = out.vertices[list(ch_new.vertices)]
-        ne = len(P) - 1
-        for i in range(ne):
-            ks = []
-            if i > 0:
-                ks.append(mesh._signed_curvature(P[i - 1], P[i], P[i + 1]))
-            if i < ne - 1:
-                ks.append(mesh._signed_curvature(P[i], P[i + 1], P[i + 2]))
-            mid = mesh._arc_midpoint(P[i], P[i + 1], float(np.mean(ks)))
-            np.testing.assert_allclose(Q[2 * i + 1], mid, rtol=0, atol=1e-14)
+def test_refine_matches_the_index_stable_split():
+    """The chain rebuild puts each new vertex where Surface Evolver's index-stable ``r``
+    (:func:`mesh.split_edges`) does: one local-circle construction for both."""
+    for s in _scenes_for_chains():
+        out = mesh.refine(s)
+        stable = mesh.split_edges(s)
+        got = stable.vertices[s.n_vertices:]
+        for ch_old, ch_new in zip(mesh.chains(s), mesh.chains(out)):
+            Q = out.vertices[list(ch_new.vertices)]
+            for i, e in enumerate(ch_old.edges):
+                np.testing.assert_allclose(Q[2 * i + 1], got[e], rtol=0, atol=1e-14)
 
 
 def test_with_vertices_checks_coordinates():

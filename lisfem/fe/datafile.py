@@ -6,7 +6,8 @@ Top section: ``STRING`` / ``SURFACE_DIMENSION 1``, ``SPACE_DIMENSION 2``, ``PARA
 constexpr`` (and ``OPTIMIZING_PARAMETER``; values overridable with ``load_fe(...,
 parameters=)``), ``CONSTRAINT n [GLOBAL] [NONWALL] FORMULA expr [ENERGY e1: expr] [CONTENT c1:
 expr]``, ``GRAVITY_CONSTANT`` (default 1, as in SE), ``DEFINE vertex|edge|facet|body ATTRIBUTE
-name REAL|INTEGER [[n]]`` (values on element lines are read and kept in ``metadata``),
+name REAL|INTEGER [[n]]`` (vertex and edge values are read into the scene's
+``vertex_attributes`` / ``edge_attributes``),
 ``SCALE_LIMIT``, ``CONSTRAINT_TOLERANCE``, ``TARGET_TOLERANCE`` (recorded), ``LINEAR``,
 ``KEEP_ORIGINALS``, ``EVOLVER_VERSION "..."``, ``#define``, ``#include``.
 
@@ -814,18 +815,13 @@ class _Reader:
                 meta[k] = math.radians(self.env[k])
         meta.update(
             source=self.path,
-            edge_fixed=tuple(bool(e["fixed"]) for e in self.edges),
-            edge_constraints=tuple(tuple(e["cons"]) for e in self.edges),
-            edge_no_refine=tuple(bool(e.get("no_refine")) for e in self.edges),
             gravity_constant=self.gravity,
             lagrange_multipliers={body_names[b["id"]]: b["lagrange_multiplier"]
                                   for b in self.bodies if "lagrange_multiplier" in b},
         )
-        for kind in ("vertex", "edge"):
-            src = self.vertices if kind == "vertex" else self.edges
-            for a in self.attributes[kind]:
-                meta[f"{kind}_attribute.{a}"] = tuple(
-                    tuple(x["attrs"].get(a, ())) for x in src)
+        extra = {kind: {a: tuple(tuple(x["attrs"].get(a, ())) for x in src)
+                        for a in self.attributes[kind]}
+                 for kind, src in (("vertex", self.vertices), ("edge", self.edges))}
         try:
             scene = Scene(
                 model=self.model, vertices=verts, edges=edges,
@@ -835,7 +831,12 @@ class _Reader:
                 constraints=constraints, bodies=tuple(bodies), point_terms=tuple(point_terms),
                 gravity=float(self.gravity) if has_density else 0.0,
                 edge_interface=np.array(iface, dtype=np.int64), interface_names=tuple(names),
-                landmarks=landmarks, metadata=meta)
+                landmarks=landmarks, metadata=meta,
+                edge_constraints=tuple(tuple(e["cons"]) for e in self.edges),
+                edge_fixed=np.array([bool(e["fixed"]) for e in self.edges], dtype=bool),
+                edge_no_refine=np.array([bool(e.get("no_refine")) for e in self.edges],
+                                        dtype=bool),
+                vertex_attributes=extra["vertex"], edge_attributes=extra["edge"])
         except ValueError as exc:
             raise FeError(f"inconsistent scene: {exc}", self.path, 1, 1) from None
         if any(b.pressure is not None for b in scene.bodies):
