@@ -29,6 +29,8 @@ _LAZY = {
     "resample": ("lisfem.mesh", "resample"),
     "refine_long": ("lisfem.mesh", "refine_long"),
     "delete_short": ("lisfem.mesh", "delete_short"),
+    "split_edges": ("lisfem.mesh", "split_edges"),
+    "average_vertices": ("lisfem.mesh", "average_vertices"),
     "coarsen": ("lisfem.mesh", "coarsen"),
     "redistribute": ("lisfem.mesh", "redistribute"),
     "edges_cross": ("lisfem.mesh", "edges_cross"),

@@ -26,6 +26,7 @@ import scipy.sparse as sp
 
 from lisfem._jax import jax, jnp
 from lisfem.elements import element_for
+from lisfem.elements import length as segment_length
 from lisfem.scene import Scene
 
 _MIN_BUCKET = 64
@@ -44,13 +45,13 @@ def _edge_kernels(model: str, with_gravity: bool):
 
     def energy(q, tension, w_grav):
         p0, p1 = q[:2], q[2:]
-        e = tension * el.measure(p0, p1)
+        e = tension * el.measure(p0, p1, jnp)
         if with_gravity:
-            e = e + w_grav * el.moment(p0, p1)
+            e = e + w_grav * el.moment(p0, p1, jnp)
         return e
 
     def content(q):
-        return el.content(q[:2], q[2:])
+        return el.content(q[:2], q[2:], jnp)
 
     def lagrangian(q, tension, w_grav, w_content):
         return energy(q, tension, w_grav) - w_content * content(q)
@@ -67,8 +68,7 @@ def _edge_kernels(model: str, with_gravity: bool):
 def _length_kernel():
     """Edge length with its gradient and Hessian (for the solver's spacing constraints)."""
     def length(q):
-        d = q[2:] - q[:2]
-        return jnp.sqrt(d[0] * d[0] + d[1] * d[1])
+        return segment_length(q[:2], q[2:], jnp)
 
     def full(q):
         return length(q), jax.grad(length)(q), jax.hessian(length)(q)

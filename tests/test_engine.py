@@ -21,7 +21,7 @@ import pytest
 from lisfem.engine import Engine
 from lisfem.mesh import average_vertices, delete_short, split_edges
 from lisfem.fe import execute, load_fe
-from lisfem.fe import measure as femeasure
+from lisfem import integrals as femeasure
 
 HERE = os.path.dirname(__file__)
 FE = os.path.join(HERE, "fe_files")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from lisfem.fe import FeError, load_fe
-from lisfem.fe.measure import body_volumes, energy
+from lisfem.integrals import body_volumes, energy
 
 HERE = os.path.dirname(__file__)
 FILES = os.path.join(HERE, "fe_files")

@@ -841,7 +841,7 @@ class _Reader:
             raise FeError(f"inconsistent scene: {exc}", self.path, 1, 1) from None
         if any(b.pressure is not None for b in scene.bodies):
             # a prescribed-pressure body has no target; record its volume at load instead
-            from .measure import body_volumes
+            from lisfem.integrals import body_volumes
             vols = body_volumes(scene)
             scene = scene.with_targets({b.name: vols[b.name] for b in scene.bodies
                                         if b.pressure is not None})

@@ -1,0 +1,71 @@
+"""A scene's energy and body volumes at its coordinates, in NumPy (no JAX, no compilation).
+
+The element formulas are :mod:`lisfem.elements`' (``xp=numpy``, all edges at once), the same
+code the assembly's JAX kernels trace, so these numbers are the solver's up to the order of the
+sums. Used where compiling kernels is not worth it: the reader (the volume at load of a
+prescribed-pressure body) and ``lisfem check`` (signed volumes at load, as the Surface Evolver
+manual advises: "Always check a new datafile when you load it to be sure the integrals come out
+right").
+
+energy  = sum tension * measure + sum point energies
+          + g * sum over bodies of density * integral y dV    (the elements' ``moment``)
+          - sum over prescribed-pressure bodies of P * volume
+volume  = sum over a body's signed edges of the elements' ``content`` + its content point terms
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lisfem.elements import element_for
+
+
+def _call(func, x, y):
+    f = getattr(func, "numpy", None)       # a datafile formula's NumPy version
+    with np.errstate(all="ignore"):
+        return np.asarray(f(x, y) if f is not None else func(x, y), dtype=float)
+
+
+def point_term_value(pt, vertices) -> float:
+    """``sum_i weights[i] * func(x_i, y_i)`` of a :class:`~lisfem.scene.PointTerm`."""
+    idx = np.asarray(pt.vertices, dtype=int)
+    if idx.size == 0:
+        return 0.0
+    x, y = vertices[idx, 0], vertices[idx, 1]
+    vals = np.broadcast_to(_call(pt.func, x, y), idx.shape)
+    return float(np.dot(np.asarray(pt.weights, dtype=float), vals))
+
+
+def _body_edges(scene, b):
+    e = np.asarray(b.edges, dtype=int)
+    V = scene.vertices
+    return V[scene.edges[e, 0]], V[scene.edges[e, 1]], np.asarray(b.signs, dtype=float)
+
+
+def body_volumes(scene) -> dict:
+    """Body name -> signed volume (area in 2D), content point terms included."""
+    el = element_for(scene.model)
+    out = {}
+    for b in scene.bodies:
+        p0, p1, s = _body_edges(scene, b)
+        total = float(np.dot(s, el.content(p0, p1))) if len(s) else 0.0
+        out[b.name] = total + sum(point_term_value(pt, scene.vertices)
+                                  for pt in scene.point_terms if pt.body == b.name)
+    return out
+
+
+def energy(scene) -> float:
+    """The total energy the solver minimises, at the scene's coordinates."""
+    el = element_for(scene.model)
+    V = scene.vertices
+    e = float(np.dot(scene.tensions, el.measure(V[scene.edges[:, 0]], V[scene.edges[:, 1]])))
+    e += sum(point_term_value(pt, V) for pt in scene.point_terms if pt.body is None)
+    if scene.gravity:
+        for b in scene.bodies:
+            if b.density and len(b.edges):
+                p0, p1, s = _body_edges(scene, b)
+                e += scene.gravity * b.density * float(np.dot(s, el.moment(p0, p1)))
+    if any(b.pressure is not None for b in scene.bodies):   # prescribed pressure: -P V
+        vols = body_volumes(scene)
+        e -= sum(b.pressure * vols[b.name] for b in scene.bodies if b.pressure is not None)
+    return e

@@ -1,0 +1,55 @@
+"""Element formulas have one source: the NumPy evaluation and the JAX kernels run the same code."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from lisfem import integrals, scenes
+from lisfem._jax import jnp
+from lisfem.assembly import evaluate
+from lisfem.elements import ELEMENTS, Element, array_module
+
+RNG = np.random.default_rng(3)
+d = np.radians
+
+
+@pytest.mark.parametrize("model", sorted(ELEMENTS))
+@pytest.mark.parametrize("term", ["measure", "content", "moment"])
+def test_numpy_over_all_edges_equals_jax_per_edge(model, term):
+    fn = getattr(ELEMENTS[model], term)
+    P0, P1 = RNG.uniform(0.1, 2.0, (2, 20, 2))
+    vec = fn(P0, P1)                                    # NumPy, all edges at once
+    assert isinstance(vec, np.ndarray) and vec.shape == (20,)
+    one = [float(fn(jnp.asarray(a), jnp.asarray(b))) for a, b in zip(P0, P1)]
+    np.testing.assert_allclose(vec, one, rtol=1e-15, atol=0)
+
+
+def test_array_module_and_element_room_for_own_dofs():
+    assert array_module(np.zeros(2)) is np and array_module(jnp.zeros(2)) is jnp
+    for el in ELEMENTS.values():
+        assert issubclass(el, Element) and el.n_dofs == 0    # straight: end points only
+
+
+@pytest.mark.parametrize("scene", [
+    scenes.lis_droplet(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
+                       theta_og_cb=d(15), droplet_volume=1.0, oil_volume=0.002, resolution=8),
+    scenes.sessile_drop("axisymmetric", volume=1.0, theta_young=1.2, resolution=8),
+    scenes.free_bubble("axisymmetric", resolution=8),
+], ids=["lis", "sessile-axi", "bubble-axi"])
+@pytest.mark.parametrize("gravity", [0.0, 2.5])
+def test_numpy_totals_equal_the_assembly(scene, gravity):
+    if gravity:
+        scene = replace(scene, gravity=gravity,
+                        bodies=tuple(replace(b, density=1.0 + j) for j, b in
+                                     enumerate(scene.bodies)))
+    e, vols = evaluate(scene)
+    assert integrals.energy(scene) == pytest.approx(e, rel=1e-13, abs=1e-14)
+    got = integrals.body_volumes(scene)
+    for k, v in vols.items():
+        assert got[k] == pytest.approx(v, rel=1e-13, abs=1e-14)
+
+
+def test_fe_measure_is_retired():
+    from lisfem.fe import measure
+    assert measure.energy is integrals.energy and measure.body_volumes is integrals.body_volumes
