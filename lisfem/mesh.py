@@ -147,7 +147,8 @@ def _topology_key(scene: Scene) -> tuple:
     chains ~3 ms."""
     return (scene.model, scene.n_vertices, scene.edges.tobytes(), scene.fixed.tobytes(),
             scene.tensions.tobytes(), scene.edge_interface.tobytes(), scene.vertex_constraints,
-            scene.edge_constraints, scene.edge_fixed.tobytes(), scene.edge_no_refine.tobytes(),
+            scene.edge_constraints if any(scene.edge_constraints) else None,
+            scene.edge_fixed.tobytes(), scene.edge_no_refine.tobytes(),
             tuple(sorted(scene.edge_attributes.items())),
             tuple((b.edges, b.signs) for b in scene.bodies),
             tuple(pt.vertices for pt in scene.point_terms),

@@ -188,7 +188,7 @@ class Scene:
         vc = tuple(tuple(int(c) for c in cs) for cs in self.vertex_constraints)
         object.__setattr__(self, "vertex_constraints", vc)
         ec = (tuple(tuple(int(c) for c in cs) for cs in self.edge_constraints)
-              if len(self.edge_constraints) else ((),) * len(e))
+              if any(self.edge_constraints) else ((),) * len(e))
         object.__setattr__(self, "edge_constraints", ec)
         for name in ("vertex_attributes", "edge_attributes"):
             object.__setattr__(self, name, {k: tuple(x) for k, x in getattr(self, name).items()})
@@ -243,7 +243,7 @@ class Scene:
         for name in ("edge_fixed", "edge_no_refine", "edge_constraints"):
             if len(getattr(self, name)) != m:
                 raise ValueError(f"{name} must have one entry per edge")
-        for i, cs in enumerate(self.edge_constraints):
+        for i, cs in enumerate(self.edge_constraints if any(self.edge_constraints) else ()):
             if cs and not all(0 <= c < nc for c in cs):
                 c = next(c for c in cs if not 0 <= c < nc)
                 raise ValueError(f"edge {i} refers to constraint {c}, which does not exist")
