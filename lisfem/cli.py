@@ -314,7 +314,7 @@ def cmd_run(args, out) -> int:
 
 def cmd_check(args, out) -> int:
     from lisfem.fe import FeError
-    from lisfem.fe import measure as femeasure
+    from lisfem import integrals as femeasure
     sets = _parse_sets(args.set)
     status = 0
     for path in args.files:

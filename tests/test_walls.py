@@ -134,7 +134,7 @@ def test_reader_one_sided_constraints(tmp_path):
     assert m.scene.vertices[0].tolist() == [0.0, 1.0]
     # GLOBAL: every vertex and every edge carries it, so refining keeps it
     assert all(1 in cs for cs in m.scene.vertex_constraints)
-    assert all(1 in cs for cs in m.scene.metadata["edge_constraints"])
+    assert all(1 in cs for cs in m.scene.edge_constraints)
 
 
 def test_new_vertices_inherit_the_chain_walls():
