@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import brentq
 
-from lisfem import analytic
+from lisfem import analytic, validation
 from lisfem.scene import (Body, LevelSet, PointTerm, Scene, axis_x0, coordinate_x, disc_area,
                           substrate_y0)
 
@@ -30,17 +30,12 @@ def _check_model(model):
         raise ValueError(f"model must be 'string' or 'axisymmetric', not {model!r}")
 
 
-def _check_resolution(resolution, minimum=2):
-    if int(resolution) != resolution or resolution < minimum:
-        raise ValueError(f"resolution must be an integer >= {minimum} (edges per interface), "
-                         f"got {resolution!r}")
-    return int(resolution)
+def _check_resolution(resolution, minimum=2, interfaces=1):
+    return validation.resolution(resolution, minimum=minimum, interfaces=interfaces)
 
 
 def _positive(name, value):
-    if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a positive number, got {value!r}")
-    return float(value)
+    return validation.volume(name, value)
 
 
 def polygon_content(points: np.ndarray, model: str) -> float:
@@ -135,13 +130,12 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
     volume.
     """
     _check_model(model)
-    n = _check_resolution(resolution)
-    analytic.validate_neumann(theta_o, theta_w, theta_g)
-    for name, v in (("theta_ow_cb", theta_ow_cb), ("theta_og_cb", theta_og_cb)):
-        if not 0 < v < np.pi:
-            raise ValueError(f"{name} must lie in (0, pi), got {v!r}")
+    n = _check_resolution(resolution, interfaces=3)
+    theta_o, theta_w, theta_g = validation.neumann(theta_o, theta_w, theta_g)
+    theta_ow_cb = validation.open_angle("theta_ow_cb", theta_ow_cb)
+    theta_og_cb = validation.open_angle("theta_og_cb", theta_og_cb)
     droplet_volume = _positive("droplet_volume", droplet_volume)
-    oil_volume = _positive("oil_volume", oil_volume)
+    oil_volume = validation.volume("oil_volume", oil_volume, reference=droplet_volume)
     g_ow, g_wg, g_og = (float(t) for t in analytic.tensions_from_neumann(theta_o, theta_w, theta_g))
     cos_s = g_og * np.cos(theta_og_cb) - g_ow * np.cos(theta_ow_cb)
     if not -1 < cos_s < 1:
@@ -279,8 +273,7 @@ def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: flo
     _check_model(model)
     n = _check_resolution(resolution)
     volume = _positive("volume", volume)
-    if not 0 < theta_young < np.pi:
-        raise ValueError(f"theta_young must lie in (0, pi), got {theta_young!r}")
+    theta_young = validation.open_angle("theta_young", theta_young)
     v = volume / 2 if model == "string" else volume
     guess = 0.5 * theta_young + 0.5 * np.pi / 2
     R = _cap_radius(v, guess, model)

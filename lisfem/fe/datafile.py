@@ -70,6 +70,7 @@ from typing import Mapping
 
 import numpy as np
 
+from .. import validation
 from ..scene import Body, LevelSet, PointTerm, Scene
 from . import commands as C
 from .errors import FeError
@@ -149,7 +150,8 @@ class _Reader:
         self.path = path
         self.toks = tokenize(text, path, "data")
         self.s = Stream(self.toks, path)
-        self.overrides = {str(k).lower(): float(v) for k, v in (parameters or {}).items()}
+        self.overrides = _overrides(parameters, path)
+        self.param_toks: dict = {}        # name -> the token of its PARAMETER declaration
         self.env: dict = {}
         self.model = "string"
         self.axisym_tok = None
@@ -246,6 +248,40 @@ class _Reader:
                 break
             getattr(self, "section_" + w)(t)
         self.check_overrides()
+        self.check_parameters()
+
+    def check_parameters(self):
+        """The parameters whose meaning lisfem knows: ``resolution`` (a whole number of edges
+        within the memory bound) and the LIS angles (degrees: each in (0, 180), the Neumann
+        angles summing to 360). Shared with the Python builders (:mod:`lisfem.validation`)."""
+        env, toks = self.env, self.param_toks
+
+        def fail(name, exc):
+            raise FeError(f"parameter {name}{_given(name, self.overrides)}: {exc}",
+                          toks[name].path or self.path, toks[name].line,
+                          toks[name].col) from None
+
+        if "resolution" in env and env["resolution"] != 0:   # 0 or absent: the file's own mesh
+            try:
+                validation.resolution(env["resolution"], interfaces=max(1, len(
+                    {e["interface"] for e in self.edges})))
+            except (TypeError, ValueError) as exc:
+                fail("resolution", exc)
+        elif "resolution" in env and "resolution" in self.overrides:
+            fail("resolution", "must be a whole number of edges per interface >= 2, got 0")
+        for k in LIS_ANGLE_PARAMETERS:
+            if k in env:
+                try:
+                    validation.open_angle(k, env[k], degrees=True)
+                except ValueError as exc:
+                    fail(k, exc)
+        neu = ("theta_o", "theta_w", "theta_g")
+        if all(k in env for k in neu):
+            try:
+                validation.neumann(*(env[k] for k in neu), degrees=True)
+            except ValueError as exc:
+                name = next((k for k in neu if k in self.overrides), "theta_o")
+                fail(name, exc)
 
     def check_overrides(self):
         unknown = sorted(set(self.overrides) - set(self.env))
@@ -295,6 +331,10 @@ class _Reader:
                         s.next()
                     self.const()
             self.env[name] = self.overrides.get(name, value)
+            self.param_toks[name] = nt
+            if not math.isfinite(self.env[name]):
+                raise self.err(f"parameter {name} = {self.env[name]!r}"
+                               f"{_given(name, self.overrides)} is not a finite number", nt)
             return
         if w == "constraint":
             return self.constraint(t)
@@ -387,6 +427,7 @@ class _Reader:
         s.next()
         formula, _ = self.formula("constraint formula")
         energy = content = None
+        f_tok: dict = {}
         while True:
             self.skip_nl()
             kt = s.peek()
@@ -404,6 +445,7 @@ class _Reader:
                     s.next()
                     f, _ = self.formula(f"constraint {which} integrand")
                     if comp.lower == prefix + "1":
+                        f_tok[which] = comp
                         if which == "energy":
                             energy = f
                         else:
@@ -417,7 +459,7 @@ class _Reader:
             break
         self.constraint_ids[key] = len(self.constraints)
         self.constraints.append(dict(name=f"constraint{key}", formula=formula, energy=energy,
-                                     content=content, glob=glob, tok=nt))
+                                     content=content, glob=glob, tok=nt, f_tok=f_tok))
 
     # -- element sections -----------------------------------------------------------------
     def element_lines(self):
@@ -749,6 +791,67 @@ class _Reader:
                                f"{v['xy'][0]:g} after projection onto its constraints: "
                                f"expected r >= 0", v["tok"])
 
+    def check_values(self, scene):
+        """Every number the expressions produced at load is finite, and every body target is a
+        volume the body can reach (same sign as at load, not zero, not vanishingly small)."""
+        from .measure import body_volumes, point_term_value
+        for e in self.edges:
+            if not math.isfinite(e["tension"]):
+                raise self.err(f"edge {e['id']}: tension is {e['tension']!r}, expected a "
+                               f"finite number", e["tok"])
+        if not math.isfinite(self.gravity):
+            raise FeError(f"GRAVITY_CONSTANT is {self.gravity!r}, expected a finite number",
+                          self.path, 1, 1)
+        by_name = {f"{c['name']}.{w}": (c, w) for c in self.constraints for w in ("energy",
+                                                                                 "content")}
+        for pt in scene.point_terms:
+            key = pt.name if pt.body is None else pt.name.rsplit(".", 1)[0]
+            if key not in by_name:
+                continue
+            val = point_term_value(pt, scene.vertices)
+            if not math.isfinite(val):
+                c, w = by_name[key]
+                idx = np.asarray(pt.vertices, dtype=int)
+                from .measure import _call
+                vals = np.broadcast_to(_call(pt.func, scene.vertices[idx, 0],
+                                             scene.vertices[idx, 1]), idx.shape)
+                bad = int(idx[np.flatnonzero(~np.isfinite(vals))[0]]) if \
+                    not np.all(np.isfinite(vals)) else int(idx[0])
+                tok = c["f_tok"].get(w, c["tok"])
+                raise self.err(f"{c['name']}: the {w} integrand is "
+                               f"{float(np.sum(vals)) if np.all(np.isfinite(vals)) else 'nan'} "
+                               f"(not finite) at vertex {self.vertices[bad]['id']} at load; "
+                               f"check the parameters it uses", tok)
+        vols = body_volumes(scene)
+        for b, body in zip(self.bodies, scene.bodies):
+            for what in ("density", "pressure"):
+                v = b.get(what)
+                if v is not None and not math.isfinite(v):
+                    raise self.err(f"body {b['id']}: {what} is {v!r}, expected a finite "
+                                   f"number", b["tok"])
+            if b["volume"] is None:
+                continue
+            t, v0 = float(b["volume"]), vols[body.name]
+            where = f"body {b['id']}" + (f" ({b['name']})" if b.get("name") else "")
+            if not math.isfinite(t):
+                raise self.err(f"{where}: volume is {t!r}, expected a finite positive number",
+                               b["tok"])
+            if t == 0:
+                raise self.err(f"{where}: volume is 0; a body needs a nonzero volume (remove "
+                               f"the body, or give it a volume)", b["tok"])
+            # content integrands and VOLCONST shift a body's volume by constants: its sign at
+            # load says nothing then; for a body bounded by edges only, it is its orientation
+            shifted = any(pt.body == body.name for pt in scene.point_terms)
+            if math.isfinite(v0) and v0 != 0 and not shifted:
+                if t * v0 < 0:
+                    raise self.err(f"{where}: volume {t:.10g} has the opposite sign of the "
+                                   f"body's volume at load ({v0:.10g}); expected a "
+                                   f"{'positive' if v0 > 0 else 'negative'} volume", b["tok"])
+                if abs(t) < validation.MIN_RELATIVE_VOLUME * abs(v0):
+                    raise self.err(f"{where}: volume {t:.6g} is too small to resolve: below "
+                                   f"{validation.MIN_RELATIVE_VOLUME:g} times the volume at "
+                                   f"load ({v0:.6g})", b["tok"])
+
     def build(self) -> FeModel:
         self.project()
         verts = np.array([v["xy"] for v in self.vertices], dtype=float).reshape(-1, 2)
@@ -838,6 +941,7 @@ class _Reader:
                 landmarks=landmarks, metadata=meta)
         except ValueError as exc:
             raise FeError(f"inconsistent scene: {exc}", self.path, 1, 1) from None
+        self.check_values(scene)
         if any(b.pressure is not None for b in scene.bodies):
             # a prescribed-pressure body has no target; record its volume at load instead
             from .measure import body_volumes
@@ -858,6 +962,22 @@ class _Reader:
                        edge_ids={e["id"]: i for i, e in enumerate(self.edges)},
                        face_ids={f["id"]: i for i, f in enumerate(self.faces)},
                        constraint_ids=dict(self.constraint_ids), notes=tuple(self.notes))
+
+
+def _overrides(parameters, path) -> dict:
+    out = {}
+    for k, v in (parameters or {}).items():
+        try:
+            out[str(k).lower()] = validation.number(f"parameter {k}", v)
+        except TypeError as exc:
+            raise FeError(str(exc), path, 0, 0) from None
+        except ValueError:
+            out[str(k).lower()] = float(v)     # nan/inf: reported at the declaration
+    return out
+
+
+def _given(name, overrides) -> str:
+    return " (given by --set)" if name in overrides else ""
 
 
 def _one(x, y):
