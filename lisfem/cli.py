@@ -151,7 +151,8 @@ def _parse_sets(items, allow_range=False):
 
 
 def _configure_logging(verbose: bool, quiet: bool):
-    level = logging.INFO if verbose else (logging.ERROR if quiet else logging.WARNING)
+    # -v: every Newton step too (the solver logs them at DEBUG)
+    level = logging.DEBUG if verbose else (logging.ERROR if quiet else logging.WARNING)
     root = logging.getLogger("lisfem")
     if not any(getattr(h, "_lisfem_cli", False) for h in root.handlers):
         h = logging.StreamHandler(sys.stderr)
@@ -165,7 +166,12 @@ def _configure_logging(verbose: bool, quiet: bool):
 
 def _load(path, sets):
     from lisfem.fe import load_fe
-    return load_fe(path, parameters=sets or None)
+    t0 = time.perf_counter()
+    model = load_fe(path, parameters=sets or None)
+    log.info("loaded %s in %.2f s: %s model, %d vertices, %d edges, %d bodies", path,
+             time.perf_counter() - t0, model.scene.model, model.scene.n_vertices,
+             model.scene.n_edges, len(model.scene.bodies))
+    return model
 
 
 def _load_and_read(path, sets, out, progress=None):
@@ -199,9 +205,14 @@ def run_file(path, sets=None, commands=None, resolution=None, out=None, progress
     if quit_:
         return model, engine
     if commands:
+        log.info("running the commands %r", commands)
         execute(model, commands, engine, out)
     else:
-        engine.solve(resolution=_resolution(model, resolution))
+        res = _resolution(model, resolution)
+        log.info("default solve: %s", f"refine to {res} edges per curve ("
+                 f"{'--resolution' if resolution else 'PARAMETER resolution'})" if res
+                 else "on the file's own mesh (no --resolution, no PARAMETER resolution)")
+        engine.solve(resolution=res)
     return model, engine
 
 
@@ -243,50 +254,138 @@ def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
     return L
 
 
+class OutputError(Exception):
+    """An output path that cannot be written (checked before the solve)."""
+
+
+def _mesh_suffixes():
+    try:
+        import meshio
+    except ImportError:
+        return None
+    return set(getattr(meshio, "extension_to_filetypes", {}) or ())
+
+
+def check_output(option: str, path: str) -> None:
+    """Raise :class:`OutputError` unless ``path`` can be written by ``option`` (``--json``,
+    ``--vtk``, ``--plot``, ``--csv``): its folder exists and is writable, it is not a folder,
+    an existing file is writable, the suffix is one the writer knows, the writer is installed."""
+    full = os.path.abspath(path)
+    folder = os.path.dirname(full)
+    if os.path.isdir(full):
+        raise OutputError(f"{option} {path}: is a folder, expected a file name")
+    if not os.path.isdir(folder):
+        raise OutputError(f"{option} {path}: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"{option} {path}: the folder {folder} is not writable")
+    if os.path.exists(full) and not os.access(full, os.W_OK):
+        raise OutputError(f"{option} {path}: the file exists and is not writable")
+    suffix = os.path.splitext(path)[1].lower()
+    if option == "--vtk":
+        known = _mesh_suffixes()
+        if known is None:
+            raise OutputError(f"{option} {path}: needs meshio (pip install meshio)")
+        name = os.path.basename(path).lower()
+        if not any(name.endswith(k) for k in known):
+            raise OutputError(f"{option} {path}: unknown mesh format {suffix or '(no suffix)'!r}"
+                              f"; use .vtu (or another meshio suffix: .vtk, .xdmf, .msh, ...)")
+    elif option == "--plot":
+        try:
+            from matplotlib.backend_bases import FigureCanvasBase
+        except ImportError:
+            raise OutputError(f"{option} {path}: needs matplotlib, which is not installed "
+                              f"(pip install matplotlib)") from None
+        kinds = FigureCanvasBase.get_supported_filetypes()
+        if suffix[1:] not in kinds:
+            raise OutputError(f"{option} {path}: unknown image format {suffix or '(no suffix)'!r}"
+                              f"; use one of {', '.join('.' + k for k in sorted(kinds))}")
+
+
+def check_outputs(args) -> None:
+    """Every output option of ``args`` checked before any solve (see :func:`check_output`)."""
+    for opt in ("json", "vtk", "plot"):
+        path = getattr(args, opt, None)
+        if path:
+            check_output("--" + opt, path)
+
+
 def _write_outputs(args, engine, model_info, out):
+    """Write --json, --vtk, --plot; a failing write is reported in one line and the others are
+    still written. Returns ``(lis, failed)``."""
     from lisfem import export
     lis = export.lis_measures(engine.scene, engine.pressures) if engine.scene.bodies else None
+    failed = 0
+
+    def attempt(option, path, write):
+        nonlocal failed
+        t0 = time.perf_counter()
+        try:
+            write()
+        except Exception as exc:    # the result is kept: report, go on with the others
+            failed += 1
+            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else \
+                f"{type(exc).__name__}: {exc}"
+            print(f"lisfem: {option} {path}: cannot write: {why}", file=sys.stderr)
+            log.debug("writing %s failed", option, exc_info=True)
+        else:
+            log.info("wrote %s %s in %.2f s", option, path, time.perf_counter() - t0)
+
     if args.json:
-        sol = engine.solution
-        vols = {b.name: engine.volume(b.name) for b in engine.scene.bodies}
-        data = export.result_dict(engine.scene, energy=engine.total_energy,
-                                  pressures=engine.pressures, volumes=vols, solution=sol,
-                                  nit=engine.nit, **model_info)
-        export.write_json(args.json, data)
+        def write_json():
+            sol = engine.solution
+            vols = {b.name: engine.volume(b.name) for b in engine.scene.bodies}
+            data = export.result_dict(engine.scene, energy=engine.total_energy,
+                                      pressures=engine.pressures, volumes=vols, solution=sol,
+                                      nit=engine.nit, **model_info)
+            export.write_json(args.json, data)
+        attempt("--json", args.json, write_json)
     if args.vtk:
-        export.write_vtk(args.vtk, engine.scene)
+        attempt("--vtk", args.vtk, lambda: export.write_vtk(args.vtk, engine.scene))
     if args.plot:
         mirror = bool(lis) and engine.scene.model == "string"
-        export.save_plot(args.plot, engine.scene, mirror=mirror,
-                         title=os.path.basename(str(model_info.get("source") or "")))
-    return lis
+        attempt("--plot", args.plot, lambda: export.save_plot(
+            args.plot, engine.scene, mirror=mirror,
+            title=os.path.basename(str(model_info.get("source") or ""))))
+    return lis, failed
+
+
+def _log_solution(engine, seconds):
+    """-v: the levels, Newton iterations and time of the last solve."""
+    sol = engine.solution
+    if sol is None:
+        return
+    for k, lv in enumerate(getattr(sol, "levels", ()) or ()):
+        log.info("level %d: edges %s, %s Newton iterations, residual %s", k,
+                 lv.get("edges"), lv.get("nit"),
+                 f"{lv['residual']:.2e}" if isinstance(lv.get("residual"), float) else "n/a")
+    log.info("solve: %s in %.2f s (%d Newton iterations)", sol.message, seconds, engine.nit)
 
 
 def cmd_run(args, out) -> int:
-    from lisfem.fe import FeError
     sets = _parse_sets(args.set)
+    check_outputs(args)
     progress = Progress(out, _isatty(out) and not args.quiet)
     enable_compilation_cache()
     handler = _attach_progress(progress)
+    t0 = time.perf_counter()
     try:
         model, engine = run_file(args.file, sets, args.commands, args.resolution, out=out,
                                  progress=progress)
-    except FeError as exc:
-        progress.done()
-        print(f"lisfem: {exc}", file=sys.stderr)
-        return 1
     finally:
         _detach_progress(handler)
-    progress.done()
+        progress.done()
+    _log_solution(engine, time.perf_counter() - t0)
     from lisfem import export
     info = dict(source=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
                 parameters=model.parameters, commands=args.commands)
-    lis = _write_outputs(args, engine, info, out)
+    lis, failed = _write_outputs(args, engine, info, out)
     if not args.quiet:
         for line in summary_lines(engine, lis, args.file):
             print(line, file=out)
     sol = engine.solution
-    return 3 if (sol is not None and not args.commands and not sol.success) else 0
+    if sol is not None and not args.commands and not sol.success:
+        return 3
+    return 1 if failed else 0
 
 
 def cmd_check(args, out) -> int:
@@ -334,7 +433,6 @@ def prepare_scene(path, sets=None, resolution=None):
 def cmd_sweep(args, out) -> int:
     """Continuation sweep (:func:`lisfem.sweep`): rows are appended to ``--csv`` as they
     finish, and a rerun skips the values already there."""
-    from lisfem.fe import FeError
     from lisfem.sweeps import sweep
     values, ranges = _parse_sets(args.set, allow_range=True)
     if len(ranges) != 1:
@@ -342,11 +440,9 @@ def cmd_sweep(args, out) -> int:
         return 2
     (name, (start, stop, count)), = ranges.items()
     enable_compilation_cache()
-    try:   # report a bad file before any solve
-        prepare_scene(args.file, {**values, name: start}, args.resolution)
-    except FeError as exc:
-        print(f"lisfem: {exc}", file=sys.stderr)
-        return 1
+    # report a bad file before any solve (every value of the range: a bad end is found now)
+    for v in sorted({start, stop}):
+        prepare_scene(args.file, {**values, name: v}, args.resolution)
 
     def build(**kw):
         return prepare_scene(args.file, {**values, **kw}, args.resolution)
@@ -379,35 +475,44 @@ def _csv_cell(v):
 
 
 def cmd_lis(args, out) -> int:
+    from lisfem import validation
+    params = dict(theta_o=args.theta_o, theta_w=args.theta_w, theta_g=args.theta_g,
+                  theta_ow_cb=args.theta_ow_cb, theta_og_cb=args.theta_og_cb)
+    # the angles in the user's unit (degrees) before the builder checks them in radians
+    validation.neumann(args.theta_o, args.theta_w, args.theta_g, degrees=True)
+    for k in ("theta_ow_cb", "theta_og_cb"):
+        validation.open_angle(k, params[k], degrees=True)
+    check_outputs(args)
     enable_compilation_cache()
     from lisfem import export, scenes
     from lisfem.engine import Engine
-    params = dict(theta_o=args.theta_o, theta_w=args.theta_w, theta_g=args.theta_g,
-                  theta_ow_cb=args.theta_ow_cb, theta_og_cb=args.theta_og_cb)
-    try:
-        scene = scenes.lis_droplet(args.model, **{k: math.radians(v) for k, v in params.items()},
-                                   droplet_volume=args.droplet_volume,
-                                   oil_volume=args.oil_volume, resolution=args.resolution)
-    except ValueError as exc:
-        print(f"lisfem: {exc}", file=sys.stderr)
-        return 1
+    t0 = time.perf_counter()
+    scene = scenes.lis_droplet(args.model, **{k: math.radians(v) for k, v in params.items()},
+                               droplet_volume=args.droplet_volume,
+                               oil_volume=args.oil_volume, resolution=args.resolution)
+    log.info("built the %s LIS droplet in %.2f s: %d edges per interface, %d vertices",
+             args.model, time.perf_counter() - t0, args.resolution, scene.n_vertices)
     progress = Progress(out, _isatty(out) and not args.quiet)
     handler = _attach_progress(progress)
+    t0 = time.perf_counter()
     try:
         engine = Engine(scene, progress=progress)
         engine.solve()
     finally:
         _detach_progress(handler)
         progress.done()
+    _log_solution(engine, time.perf_counter() - t0)
     inputs = dict(model=args.model, **params, droplet_volume=args.droplet_volume,
                   oil_volume=args.oil_volume, resolution=args.resolution)
     info = dict(source="lisfem lis", input_sha256=export.sha256_of(inputs), parameters=inputs,
                 commands=None)
-    lis = _write_outputs(args, engine, info, out)
+    lis, failed = _write_outputs(args, engine, info, out)
     if not args.quiet:
         for line in summary_lines(engine, lis, "lis"):
             print(line, file=out)
-    return 0 if engine.solution.success else 3
+    if not engine.solution.success:
+        return 3
+    return 1 if failed else 0
 
 
 def _isatty(stream) -> bool:
@@ -418,6 +523,19 @@ def _isatty(stream) -> bool:
 
 
 # --- argument parsing -----------------------------------------------------------------------
+
+def _resolution_arg(text):
+    """``--resolution``: a whole number >= 2 within the memory bound (usage error otherwise)."""
+    from lisfem import validation
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of edges, got {text!r}")
+    try:
+        return validation.resolution(value, name="--resolution")
+    except (TypeError, ValueError) as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
@@ -443,7 +561,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a PARAMETER (repeatable)")
     r.add_argument("--commands", metavar="CMDS", help='Surface Evolver commands to run '
                    'instead of the default solve, e.g. "gogo; hessian; hessian"')
-    r.add_argument("--resolution", type=int, metavar="N", help="edges per curve for the "
+    r.add_argument("--resolution", type=_resolution_arg, metavar="N", help="edges per curve for the "
                    "default solve (default: PARAMETER resolution, else the file's mesh)")
     outputs(r)
     verbosity(r)
@@ -459,7 +577,7 @@ def build_parser() -> argparse.ArgumentParser:
                    required=True)
     s.add_argument("--csv", metavar="OUT", help="append rows here (values already in the "
                    "file are skipped, so an interrupted sweep resumes)")
-    s.add_argument("--resolution", type=int, metavar="N")
+    s.add_argument("--resolution", type=_resolution_arg, metavar="N")
     verbosity(s)
 
     lp = sub.add_parser("lis", help="solve the LIS droplet built in Python (angles in degrees)")
@@ -468,23 +586,78 @@ def build_parser() -> argparse.ArgumentParser:
         lp.add_argument("--" + k.replace("_", "-"), type=float, default=v, dest=k,
                         metavar="DEG" if k.startswith("theta") else "V",
                         help=f"default {v:g}")
-    lp.add_argument("--resolution", type=int, default=128, metavar="N",
+    lp.add_argument("--resolution", type=_resolution_arg, default=128, metavar="N",
                     help="edges per interface (default 128)")
     outputs(lp)
     verbosity(lp)
     return p
 
 
+class Terminated(BaseException):
+    """SIGTERM, turned into an exception so it is handled like Ctrl-C."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def _install_sigterm():
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    try:
+        return signal.signal(signal.SIGTERM, _on_sigterm)
+    except (ValueError, OSError):   # pragma: no cover - not the main interpreter
+        return None
+
+
+def _restore_sigterm(previous):
+    if previous is not None:
+        import signal
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _report_bug(exc, verbose) -> str:
+    """Write the traceback of an internal error to a file; returns the message for the user."""
+    import tempfile
+    import traceback
+    text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    where = None
+    try:
+        fd, where = tempfile.mkstemp(prefix="lisfem-error-", suffix=".txt")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(f"lisfem {' '.join(sys.argv)}\n\n{text}")
+    except OSError:
+        where = None
+    if verbose:
+        print(text, file=sys.stderr, end="")
+    first = str(exc).splitlines()[0] if str(exc) else ""
+    msg = (f"lisfem: internal error (a bug in lisfem, please report it): "
+           f"{type(exc).__name__}{': ' + first if first else ''}")
+    if where:
+        msg += f"\nlisfem: the details (traceback) are in {where}"
+    elif not verbose:
+        msg += "\nlisfem: run again with -v to see the traceback"
+    return msg
+
+
 def main(argv=None, out=None) -> int:
-    """Entry point; returns the exit code (the console script passes it to ``sys.exit``)."""
+    """Entry point; returns the exit code (the console script passes it to ``sys.exit``).
+
+    Exit codes: 0 success, 1 input or output error, 2 usage error, 3 not converged, 4 internal
+    error (a bug: the traceback goes to a file named in the message), 130 interrupted (Ctrl-C),
+    143 terminated (SIGTERM)."""
     out = out if out is not None else sys.stdout
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:
         return int(exc.code or 0)
-    _configure_logging(getattr(args, "verbose", False), getattr(args, "quiet", False))
+    verbose = getattr(args, "verbose", False)
+    _configure_logging(verbose, getattr(args, "quiet", False))
     handler = {"run": cmd_run, "check": cmd_check, "sweep": cmd_sweep, "lis": cmd_lis}
+    previous = _install_sigterm()
     try:
         return handler[args.command](args, out)
     except SystemExit as exc:
@@ -495,6 +668,38 @@ def main(argv=None, out=None) -> int:
     except KeyboardInterrupt:
         print("lisfem: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("lisfem: terminated (SIGTERM)", file=sys.stderr)
+        return 143
+    except OutputError as exc:
+        print(f"lisfem: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        return _report_error(exc, verbose)
+    finally:
+        _restore_sigterm(previous)
+
+
+def _is_input_error(exc) -> bool:
+    """lisfem's own errors about the input (reported as ``lisfem: file:line: message``)."""
+    from lisfem.fe.errors import FeError
+    from lisfem.validation import InputError, InputTypeError
+    kinds = [FeError, InputError, InputTypeError, OSError]
+    jx = sys.modules.get("lisfem._jax")
+    if jx is not None:
+        kinds.append(jx.Float64Error)
+    return isinstance(exc, tuple(kinds))
+
+
+def _report_error(exc, verbose) -> int:
+    if _is_input_error(exc):
+        print(f"lisfem: {exc}", file=sys.stderr)
+        return 1
+    if isinstance(exc, MemoryError):
+        print("lisfem: out of memory (try a smaller --resolution)", file=sys.stderr)
+        return 1
+    print(_report_bug(exc, verbose), file=sys.stderr)
+    return 4
 
 
 if __name__ == "__main__":

@@ -56,6 +56,7 @@ import numpy as np
 import scipy.sparse as sp
 from threadpoolctl import threadpool_limits
 
+from lisfem._jax import require_float64
 from lisfem.assembly import Linearization, Problem
 from lisfem.kkt import BorderedKKT, SingularKKT
 from lisfem.mesh import chain_edge_counts, edges_cross, level_counts, refine, resample
@@ -550,6 +551,7 @@ def newton(scene: Scene, *, tol: float = 1e-10, vol_rtol: float = 1e-12, max_ite
     ``spacing=False`` drops the equal-edge constraints (see ``_Spacing``): every coordinate is
     then free, which is the discrete problem Surface Evolver solves with ``hessian_normal off``.
     """
+    require_float64()
     prob = Problem(scene)
     nu_b = None if pressures is None else np.array([pressures[b] for b in prob.body_names])
     history: list = []
@@ -637,6 +639,7 @@ def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry
     :class:`SolveError` with ``throw=True``. ``spacing`` keeps the edges of each chain equal in
     length; see ``_Spacing`` and :func:`newton`.
     """
+    require_float64()
     opts = dict(tol=tol, vol_rtol=vol_rtol, max_iter=max_iter, spacing=spacing)
     top = max(chain_edge_counts(scene) if counts is None else counts, default=1)
     c = max(1, int(coarse)) if refine_levels else None

@@ -10,6 +10,14 @@ from __future__ import annotations
 
 import math
 
+
+class InputError(ValueError):
+    """An input value out of range (a ValueError, so callers can catch either)."""
+
+
+class InputTypeError(TypeError):
+    """An input of the wrong type (a TypeError)."""
+
 #: estimated peak memory of one solve per edge (bytes), measured on the LIS droplet
 #: (``lisfem lis --resolution N``: the sparse KKT factorisation, JAX's compiled kernels and the
 #: per-level copies). Used only for the resolution bound below.
@@ -26,15 +34,15 @@ MIN_RELATIVE_VOLUME = 1e-12
 def number(name: str, value) -> float:
     """``value`` as a finite float; ``TypeError`` for a non-number, ``ValueError`` for nan/inf."""
     if isinstance(value, (str, bytes, bool)) or value is None:
-        raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+        raise InputTypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
     try:
         value = float(value)      # numpy and JAX scalars, 0-d arrays
     except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number, got {value!r} "
+        raise InputTypeError(f"{name} must be a number, got {value!r} "
                         f"({type(value).__name__})") from None
     v = float(value)
     if not math.isfinite(v):
-        raise ValueError(f"{name} must be a finite number, got {v!r}")
+        raise InputError(f"{name} must be a finite number, got {v!r}")
     return v
 
 
@@ -42,7 +50,7 @@ def positive(name: str, value) -> float:
     """A finite number > 0 (volumes, tensions)."""
     v = number(name, value)
     if not v > 0:
-        raise ValueError(f"{name} must be a positive number, got {v!r}")
+        raise InputError(f"{name} must be a positive number, got {v!r}")
     return v
 
 
@@ -51,7 +59,7 @@ def volume(name: str, value, *, reference: float | None = None) -> float:
     droplet's), also not below :data:`MIN_RELATIVE_VOLUME` times it."""
     v = positive(name, value)
     if reference is not None and v < MIN_RELATIVE_VOLUME * abs(reference):
-        raise ValueError(f"{name} = {v!r} is too small: below {MIN_RELATIVE_VOLUME:g} times "
+        raise InputError(f"{name} = {v!r} is too small: below {MIN_RELATIVE_VOLUME:g} times "
                          f"{abs(reference):.6g}, it cannot be resolved in double precision")
     return v
 
@@ -62,7 +70,7 @@ def open_angle(name: str, value, *, degrees: bool = False) -> float:
     top = 180.0 if degrees else math.pi
     if not 0.0 < v < top:
         unit = "deg" if degrees else "rad"
-        raise ValueError(f"{name} must lie strictly between 0 and {'180' if degrees else 'pi'} "
+        raise InputError(f"{name} must lie strictly between 0 and {'180' if degrees else 'pi'} "
                          f"{'degrees' if degrees else 'radians'}, got {v!r} {unit}")
     return v
 
@@ -77,7 +85,7 @@ def neumann(theta_o, theta_w, theta_g, *, degrees: bool = False, tol: float = 1e
     full = 360.0 if degrees else 2 * math.pi
     if abs(math.radians(s - full) if degrees else s - full) > tol:
         unit = "deg" if degrees else "rad"
-        raise ValueError(
+        raise InputError(
             f"the Neumann angles must sum to {'360 degrees' if degrees else '2 pi'}: "
             f"theta_o + theta_w + theta_g = {o:.10g} + {w:.10g} + {g:.10g} = {s:.10g} {unit} "
             f"(off by {s - full:.3g}); changing one angle needs a matching change of another")
@@ -94,7 +102,7 @@ def max_resolution(interfaces: int = 3) -> int:
         try:
             budget = float(env) * 1e9
         except ValueError:
-            raise ValueError(f"LISFEM_MAX_MEMORY_GB must be a number of gigabytes, got "
+            raise InputError(f"LISFEM_MAX_MEMORY_GB must be a number of gigabytes, got "
                              f"{env!r}") from None
     return max(2, int(budget / (BYTES_PER_EDGE * max(1, interfaces))))
 
@@ -106,22 +114,22 @@ def resolution(value, *, name: str = "resolution", minimum: int = 2, interfaces:
     try:
         v = number(name, value)
     except TypeError:
-        raise TypeError(f"{name} must be a whole number of edges, got {value!r} "
+        raise InputTypeError(f"{name} must be a whole number of edges, got {value!r} "
                         f"({type(value).__name__})") from None
     except ValueError:
-        raise ValueError(f"{name} must be a whole number of edges per interface, "
+        raise InputError(f"{name} must be a whole number of edges per interface, "
                          f"got {value!r}") from None
     if not math.isfinite(v) or v != int(v):
-        raise ValueError(f"{name} must be a whole number of edges per interface, got {value!r}")
+        raise InputError(f"{name} must be a whole number of edges per interface, got {value!r}")
     n = int(v)
     if n < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum} (edges per interface), "
+        raise InputError(f"{name} must be an integer >= {minimum} (edges per interface), "
                          f"got {n}")
     if check_memory:
         top = max_resolution(interfaces)
         if n > top:
             gb = n * interfaces * BYTES_PER_EDGE / 1e9
-            raise ValueError(
+            raise InputError(
                 f"{name} = {n} edges per interface would need about {gb:.3g} GB of memory "
                 f"(estimate); the limit is {top} (set LISFEM_MAX_MEMORY_GB to allow more)")
     return n
