@@ -6,7 +6,7 @@
                     [--json OUT] [--vtk OUT.vtu] [--plot OUT.png] [-q | -v]
     lisfem check FILE [--set NAME=VALUE ...]
     lisfem sweep FILE --set NAME=START:STOP:COUNT [--set NAME=VALUE ...] [--csv OUT]
-                      [--resolution N] [-q | -v]
+                      [--force] [--resolution N] [-q | -v]
     lisfem lis [--model string|axisymmetric] [--theta-o 40 --theta-w 160 --theta-g 160
                --theta-ow-cb 15 --theta-og-cb 15] [--droplet-volume 1 --oil-volume 0.002]
                [--resolution N] [--json OUT] [--vtk OUT] [--plot OUT] [-q | -v]
@@ -447,7 +447,15 @@ def cmd_sweep(args, out) -> int:
     def build(**kw):
         return prepare_scene(args.file, {**values, **kw}, args.resolution)
 
-    res = sweep(build, name, _sweep_values(start, stop, count), csv=args.csv, resume=True)
+    from lisfem import export
+    if args.csv:
+        check_output("--csv", args.csv)
+    params = _load(args.file, values).parameters
+    settings = dict(input=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
+                    parameters={k: v for k, v in params.items() if k != name},
+                    resolution=args.resolution, model=_load(args.file, values).scene.model)
+    res = sweep(build, name, _sweep_values(start, stop, count), csv=args.csv, resume=True,
+                force=args.force, settings=settings)
     if not args.quiet:   # a summary in degrees; the CSV has every column (radians)
         deg = {"theta_app_deg": "theta_app", "theta_app_error_deg": "theta_app_error",
                "theta_app_extrapolated_deg": "theta_app_extrapolated",
@@ -578,6 +586,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--csv", metavar="OUT", help="append rows here (values already in the "
                    "file are skipped, so an interrupted sweep resumes)")
     s.add_argument("--resolution", type=_resolution_arg, metavar="N")
+    s.add_argument("--force", action="store_true", help="start --csv anew when it was made "
+                   "with other settings (instead of refusing to resume it)")
     verbosity(s)
 
     lp = sub.add_parser("lis", help="solve the LIS droplet built in Python (angles in degrees)")

@@ -113,7 +113,7 @@ def test_sweep_writes_rows_and_resumes(tmp_path):
     argv = ["sweep", os.path.join(DATA, "sessile_drop_2d.fe"), "--set",
             "theta_young=60:120:3", "--resolution", "16", "--csv", str(out), "-q"]
     assert _main(argv)[0] == 0
-    rows = list(csv.DictReader(open(out)))
+    rows = list(csv.DictReader(ln for ln in open(out) if not ln.startswith("#")))
     assert [float(r["theta_young"]) for r in rows] == [60.0, 90.0, 120.0]
     # each row equals a single run at that value
     js = tmp_path / "one.json"
@@ -125,7 +125,7 @@ def test_sweep_writes_rows_and_resumes(tmp_path):
     # resume: extend the range; only the new value is solved and appended
     argv[3] = "theta_young=60:150:4"
     assert _main(argv)[0] == 0
-    rows = list(csv.DictReader(open(out)))
+    rows = list(csv.DictReader(ln for ln in open(out) if not ln.startswith("#")))
     assert [float(r["theta_young"]) for r in rows] == [60.0, 90.0, 120.0, 150.0]
 
 
@@ -153,7 +153,7 @@ def test_sweep_of_an_lis_datafile_continues_and_prints_the_extrapolated_angle(tm
     assert code == 0
     header = text.strip().splitlines()[0].split(",")
     assert "theta_app_extrapolated_deg" in header and "theta_app_extrapolated_error_deg" in header
-    rows = list(csv.DictReader(open(out)))
+    rows = list(csv.DictReader(ln for ln in open(out) if not ln.startswith("#")))
     assert [r["start"] for r in rows] == ["builder", "continuation", "continuation"]
     from lisfem import reference
     d = np.radians

@@ -123,7 +123,8 @@ def test_sweep_continuation_csv_resume_and_failures(tmp_path):
     assert back[3]["success"] is False and "engulf" in back[3]["message"]
     # resume: an interrupted sweep (first two rows kept) recomputes only the missing values
     lines = path.read_text().splitlines()
-    path.write_text("\n".join(lines[:3]) + "\n")
+    assert lines[0] == "# lisfem sweep CSV" and lines[1].startswith("# settings: ")
+    path.write_text("\n".join(lines[:5]) + "\n")     # settings, CSV header, two rows
     res2 = sweep(scenes.lis_droplet, "oil_volume", values, fixed=FIXED, csv=path)
     assert [r["start"] for r in res2.rows][:2] == ["builder", "continuation"]  # loaded as is
     assert res2.rows[0]["seconds"] == rows[0]["seconds"]       # not recomputed
