@@ -49,15 +49,65 @@ def test_element_integrands_gradient_and_hessian(element, term):
 def test_element_integrands_exact_values():
     """Exact segment integrals: length, frustum area, trapezoid area, cone volume."""
     p0, p1 = jnp.array([0.0, 1.0]), jnp.array([3.0, 5.0])
-    assert float(StringSegment.measure(p0, p1)) == pytest.approx(5.0)
-    assert float(StringSegment.content(p0, p1)) == pytest.approx(-3.0 * 3.0)  # -(1+5)/2 * 3
+    assert float(StringSegment.measure(p0, p1)) == pytest.approx(5.0, rel=1e-15)
+    assert float(StringSegment.content(p0, p1)) == pytest.approx(-3.0 * 3.0, rel=1e-15)
     # a cone: generating segment from the apex (0, h) to (R, 0); volume under it pi R^2 h / 3
     R, h = 2.0, 3.0
     a, b = jnp.array([0.0, h]), jnp.array([R, 0.0])
-    assert float(AxisymmetricSegment.content(b, a)) == pytest.approx(np.pi * R * R * h / 3)
-    assert float(AxisymmetricSegment.measure(a, b)) == pytest.approx(np.pi * R * np.hypot(R, h))
+    assert float(AxisymmetricSegment.content(b, a)) == pytest.approx(np.pi * R * R * h / 3,
+                                                                     rel=1e-14)
+    assert float(AxisymmetricSegment.measure(a, b)) == pytest.approx(np.pi * R * np.hypot(R, h),
+                                                                     rel=1e-14)
     # first moment of that cone: integral of z dV = pi R^2 h^2 / 12
-    assert float(AxisymmetricSegment.moment(b, a)) == pytest.approx(np.pi * R * R * h * h / 12)
+    assert float(AxisymmetricSegment.moment(b, a)) == pytest.approx(np.pi * R * R * h * h / 12,
+                                                                    rel=1e-14)
+
+
+# the integrals along the segment p(t) = p0 + t (p1 - p0), by 6-point Gauss-Legendre (exact for
+# the polynomials of degree <= 11 these are): an evaluation independent of lisfem.elements
+_T, _W = np.polynomial.legendre.leggauss(6)
+_T, _W = (_T + 1) / 2, _W / 2
+
+
+def _quad(p0, p1, integrand):
+    x = p0[0] + _T * (p1[0] - p0[0])
+    y = p0[1] + _T * (p1[1] - p0[1])
+    return float(np.sum(_W * integrand(x, y)))
+
+
+def _reference(element, term, p0, p1):
+    dx, dy = p1[0] - p0[0], p1[1] - p0[1]
+    L = np.hypot(dx, dy)
+    if element is StringSegment:
+        f = {"measure": lambda x, y: L + 0 * x, "content": lambda x, y: -y * dx,
+             "moment": lambda x, y: -y * y / 2 * dx}[term]
+    else:
+        f = {"measure": lambda x, y: 2 * np.pi * x * L,            # integral of 2 pi r ds
+             "content": lambda x, y: -2 * np.pi * x * y * dx,      # integral of -2 pi r z dr
+             "moment": lambda x, y: -np.pi * x * y * y * dx}[term]  # integral of -pi r z^2 dr
+    return _quad(p0, p1, f)
+
+
+@pytest.mark.parametrize("element", [StringSegment, AxisymmetricSegment])
+@pytest.mark.parametrize("term", ["measure", "content", "moment"])
+def test_element_integrands_equal_independent_quadrature_to_1e14(element, term):
+    """Every integrand, at points where each of its terms matters (signs, x0 or y0 near 0,
+    long and short segments), equals Gauss-Legendre quadrature of its definition to 1e-14
+    relative: a bias of 1e-7 in any coefficient fails."""
+    fn = getattr(element, term)
+    rng = np.random.default_rng(13)
+    pts = [rng.uniform(-2, 2, 4) for _ in range(40)] + [
+        np.array([0.0, 1.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0, 1.0]),
+        np.array([0.3, 2.0, 2.5, 0.1]), np.array([1.0, 1.0, 1.0 + 1e-3, 1.0 - 2e-3])]
+    for q in pts:
+        if element is AxisymmetricSegment:
+            q = q.copy()
+            q[0], q[2] = abs(q[0]), abs(q[2])     # radii
+        p0, p1 = q[:2], q[2:]
+        got = float(fn(jnp.asarray(p0), jnp.asarray(p1)))
+        want = _reference(element, term, p0, p1)
+        scale = _quad(p0, p1, lambda x, y: np.abs(x) * 0 + 1.0) * max(1.0, np.max(np.abs(q))) ** 3
+        assert abs(got - want) <= 1e-14 * max(abs(want), 1e-3 * scale), (q, got, want)
 
 
 def _busy_scene(model):
@@ -129,3 +179,82 @@ def test_padding_contributes_nothing():
         assembly._MIN_BUCKET = old
     assert e1 == pytest.approx(e2, rel=1e-15)
     np.testing.assert_allclose(v1, v2, rtol=1e-15)
+
+
+def _reference_lagrangian(scene, nu_b, nu_c):
+    """Energy, volumes, constraints and the Lagrangian of a scene, written directly from the
+    element integrands and the scene's data (not through lisfem.assembly)."""
+    from lisfem.elements import element_for
+    el = element_for(scene.model)
+    E = np.asarray(scene.edges)
+    t = jnp.asarray(scene.tensions)
+
+    def parts(X):
+        C = X.reshape(-1, 2)
+        p0, p1 = C[E[:, 0]], C[E[:, 1]]
+        meas = jax.vmap(el.measure)(p0, p1)
+        cont = jax.vmap(el.content)(p0, p1)
+        mom = jax.vmap(el.moment)(p0, p1)
+        energy = jnp.sum(t * meas)
+        vols = []
+        for b in scene.bodies:
+            s = jnp.asarray(b.signs, dtype=float)
+            idx = np.asarray(b.edges)
+            vols.append(jnp.sum(s * cont[idx]))
+            energy = energy + scene.gravity * b.density * jnp.sum(s * mom[idx])
+        vols = jnp.stack(vols)
+        for pt in scene.point_terms:
+            val = sum(w * pt.func(C[i, 0], C[i, 1]) for i, w in zip(pt.vertices, pt.weights))
+            if pt.body is None:
+                energy = energy + val
+            else:
+                j = [b.name for b in scene.bodies].index(pt.body)
+                vols = vols.at[j].add(val)
+        press = jnp.asarray([0.0 if b.pressure is None else b.pressure for b in scene.bodies])
+        energy = energy - jnp.sum(press * vols)
+        cons = jnp.stack([scene.constraints[c].formula(C[v, 0], C[v, 1])
+                          for v, cs in enumerate(scene.vertex_constraints) for c in cs])
+        return energy, vols, cons
+
+    free = np.array([b.pressure is None for b in scene.bodies])
+
+    def lagrangian(X):
+        e, v, c = parts(X)
+        return e - jnp.dot(jnp.asarray(nu_b), v[free]) - jnp.dot(jnp.asarray(nu_c), c)
+
+    return parts, lagrangian, free
+
+
+@pytest.mark.parametrize("model", ["string", "axisymmetric"])
+@pytest.mark.parametrize("prescribed", [False, True])
+def test_assembly_equals_an_independent_lagrangian_to_1e13(model, prescribed):
+    """The assembled energy, volumes, gradient, volume Jacobian and Lagrangian Hessian equal
+    JAX derivatives of the scene's energy written out directly (tight: round-off only, so a
+    1e-7 bias in any assembled term fails)."""
+    from dataclasses import replace
+    scene = _busy_scene(model)
+    if prescribed:     # body b at a prescribed pressure: its -P V term
+        scene = replace(scene, bodies=(scene.bodies[0], replace(scene.bodies[1], pressure=0.4)))
+    prob = Problem(scene)
+    C0 = np.asarray(scene.vertices)
+    nu_b = np.array([0.8, -1.3])[: len(prob.body_names)]
+    nu_c = np.random.default_rng(3).normal(size=prob.m)
+    lin = prob.linearize(C0, nu_b, nu_c)
+    parts, lag, free = _reference_lagrangian(scene, nu_b, nu_c)
+    X = jnp.asarray(C0.ravel())
+    e, v, c = (np.asarray(a) for a in parts(X))
+
+    def close(a, b, what):
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        assert np.max(np.abs(a - b)) <= 1e-13 * max(1.0, np.max(np.abs(b))), what
+
+    close(lin.energy, e, "energy")
+    close(lin.all_volumes, v, "volumes")
+    close(lin.cons, c, "constraints")
+    close(lin.cons_jac.toarray(), jax.jacobian(lambda X: parts(X)[2])(X), "constraint Jacobian")
+    e2, v2, _ = prob.values(C0, all_bodies=True)
+    close(e2, e, "values() energy")
+    close(v2, v, "values() volumes")
+    close(lin.grad, jax.grad(lambda X: parts(X)[0])(X), "gradient")
+    close(lin.volume_jac, jax.jacobian(lambda X: parts(X)[1][free])(X), "volume Jacobian")
+    close(lin.hess.toarray(), jax.hessian(lag)(X), "Lagrangian Hessian")
