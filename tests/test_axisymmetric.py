@@ -163,26 +163,44 @@ def _lis_params():
     return out
 
 
+#: bounds at about 4x the errors measured at 64 edges per interface (worst over OILS, per case;
+#: measured: sym / asym) -- extrapolated theta_app 2.7e-4 / 1.8e-4 deg; finest-level pressures
+#: 2.5e-5 / 1.8e-5 (droplet) and 1.0e-4 / 4.4e-5 (oil) relative; extrapolated pressures
+#: 1.6e-8 / 1.2e-8 (droplet) and 7.3e-8 / 3.3e-8 (oil); extrapolated energy 1.6e-8 / 1.2e-8;
+#: pressure ratio 7.7e-5 / 2.6e-5; extrapolated r, h, a, b 9.1e-8 / 8.3e-8. Finer meshes
+#: (128, slow) are held to the same bounds.
+LIS_TOL = {
+    "sym": dict(theta_ext_deg=1.1e-3, p_drop=1e-4, p_oil=4e-4, p_drop_ext=7e-8, p_oil_ext=3e-7,
+                energy_ext=7e-8, ratio=3e-4, geometry_ext=4e-7),
+    "asym": dict(theta_ext_deg=7e-4, p_drop=7e-5, p_oil=1.8e-4, p_drop_ext=5e-8,
+                 p_oil_ext=1.4e-7, energy_ext=5e-8, ratio=1.1e-4, geometry_ext=3.5e-7),
+}
+
+
 @pytest.mark.parametrize("case, oil, n", _lis_params())
 def test_lis_theta_app_and_pressures_match_young_laplace_reference(case, oil, n):
     est = lis_estimate(case, oil, n)
     ref = lis_ref(case, oil)
+    tol = LIS_TOL[case]
     th = est.estimates["theta_app"]
     assert th.asymptotic          # observed order within 25% of 2
     err_ext = math.degrees(abs(th.extrapolated - ref.theta_app))
     err_fine = math.degrees(abs(th.value - ref.theta_app))
-    assert err_ext < 0.01                         # the requirement
-    assert err_fine <= math.degrees(th.error)     # the finest level's error estimate is honest
-    # pressures: second order, 2e-4 relative at 64 edges per interface, 1e-5 extrapolated
-    for key, exact in (("pressure_droplet", ref.dP_wg), ("pressure_oil", ref.dP_og)):
+    assert err_ext < tol["theta_ext_deg"]
+    # the finest level's error estimate is honest and not loose (measured true/estimate 0.74-0.77)
+    assert 0.5 * math.degrees(th.error) <= err_fine <= math.degrees(th.error)
+    for key, exact, t_fine, t_ext in (
+            ("pressure_droplet", ref.dP_wg, tol["p_drop"], tol["p_drop_ext"]),
+            ("pressure_oil", ref.dP_og, tol["p_oil"], tol["p_oil_ext"])):
         e = est.estimates[key]
-        assert e.value == pytest.approx(exact, rel=2e-4)
-        assert e.extrapolated == pytest.approx(exact, rel=1e-5)
-    assert est.estimates["energy"].extrapolated == pytest.approx(ref.energy, rel=1e-5)
-    assert est.measures["pressure_ratio"] == pytest.approx(ref.pressure_ratio, rel=1e-3)
+        assert e.value == pytest.approx(exact, rel=t_fine)
+        assert e.extrapolated == pytest.approx(exact, rel=t_ext)
+    assert est.estimates["energy"].extrapolated == pytest.approx(ref.energy, rel=tol["energy_ext"])
+    assert est.measures["pressure_ratio"] == pytest.approx(ref.pressure_ratio, rel=tol["ratio"])
     # triple line and ridge foot
     for key in ("r", "h", "a", "b"):
-        assert est.estimates[key].extrapolated == pytest.approx(getattr(ref, key), rel=1e-4)
+        assert est.estimates[key].extrapolated == pytest.approx(getattr(ref, key),
+                                                                rel=tol["geometry_ext"])
 
 
 def test_lis_converges_at_second_order():
@@ -222,7 +240,7 @@ def test_energy_identities():
     assert sol.success
     P, V = sol.pressures, sol.volumes
     assert 2 * sol.energy == pytest.approx(3 * (P["droplet"] * V["droplet"]
-                                                + P["oil"] * V["oil"]), rel=1e-10)
+                                                + P["oil"] * V["oil"]), rel=2e-13)  # 4e-14
     for body in ("droplet", "oil"):
         h = 1e-4 * V[body]
         e = []
@@ -232,7 +250,8 @@ def test_energy_identities():
             assert r.success, r.message
             e.append(r.energy)
         dE = (e[0] - e[1]) / (2 * h)
-        assert dE == pytest.approx(P[body], rel=1e-6), body
+        # measured 7.2e-10 (droplet) and 1.8e-9 (oil): the O(h^2) of the central difference
+        assert dE == pytest.approx(P[body], rel={"droplet": 3e-9, "oil": 8e-9}[body]), body
 
 
 @pytest.mark.parametrize("case", list(CASES))
@@ -245,6 +264,13 @@ def test_eq13_alpha2_is_off_by_more_than_the_solver_and_reference_disagree(case)
     mutual = abs(th.extrapolated - ref.theta_app) + th.extrapolated_error
     eq13 = float(analytic.theta_app(ref.pressure_ratio, *CASES[case], 2.0))
     assert abs(eq13 - ref.theta_app) > 50 * mutual
-    # the measured Eq. 13 field is Eq. 13 at the measured ratio
-    assert est.measures["theta_app_eq13"] == pytest.approx(
-        float(analytic.theta_app(est.measures["pressure_ratio"], *CASES[case], 2.0)), abs=1e-12)
+    # the measured Eq. 13 field is Eq. 13 at the measured ratio, written out here (A, B, C of
+    # the paper's appendix) rather than through the analytic module measure_lis itself calls
+    o, w, g, cow, cog = CASES[case]
+    ratio, alpha = est.measures["pressure_ratio"], 2.0
+    k = 1.0 + ratio / alpha
+    A = math.sin(g) * math.cos(w) + k * math.sin(w) * math.cos(g)
+    B = -math.sin(g) * math.sin(w) * ratio / alpha
+    C = math.sin(g) * math.cos(cow) - k * math.sin(w) * math.cos(cog)
+    c13 = (A * C + B * math.sqrt(A * A + B * B - C * C)) / (A * A + B * B)
+    assert est.measures["theta_app_eq13"] == pytest.approx(math.acos(c13), abs=1e-12)

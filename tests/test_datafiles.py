@@ -67,8 +67,15 @@ def test_lis_2d_matches_eq13(results):
     # 2D: Eq. 13 (alpha = 1) is exact; the gap is the O(N^-2) discretisation error at N = 128
     lis = results["lis_droplet_2d"]["lis"]
     assert lis["theta_app_s_deg"] == pytest.approx(90.0, abs=1e-9)
-    assert abs(lis["theta_app_deg"] - lis["theta_app_eq13_deg"]) < 1e-3
-    assert lis["theta_app_deg"] == pytest.approx(86.24777, abs=1e-4)    # the header's number
+    # measured at N = 128: theta_app - Eq. 13 at the measured ratio -8.0e-5 deg
+    assert abs(lis["theta_app_deg"] - lis["theta_app_eq13_deg"]) < 4e-4
+    # against the exact equilibrium (lisfem.reference: 86.247764 deg), not lisfem's own output;
+    # measured error at N = 128: 8.5e-7 deg
+    from lisfem import reference
+    exact = reference.lis_2d_exact(*LIS.values(), droplet_area=1.0, oil_area=0.002)
+    assert np.degrees(exact.theta_app) == pytest.approx(86.247764, abs=5e-7)
+    assert lis["theta_app_deg"] == pytest.approx(np.degrees(exact.theta_app), abs=4e-6)
+    assert lis["pressure_ratio"] == pytest.approx(exact.pressure_ratio, rel=1e-4)
     assert lis["alpha"] == 1 and results["lis_droplet_axi"]["lis"]["alpha"] == 2
     assert list(results["lis_droplet_2d"]["bodies"]) == ["droplet", "oil"]
 
@@ -84,14 +91,15 @@ def test_exact_answers_in_headers(results):
     t = np.pi / 3
     R2 = np.sqrt(1 / (t - np.sin(t) * np.cos(t)))
     s2 = results["sessile_drop_2d"]
-    assert s2["bodies"]["drop"]["pressure"] == pytest.approx(1 / R2, rel=1e-4)
-    assert s2["energy"] == pytest.approx(R2 * (t - np.sin(t) * np.cos(t)), rel=1e-4)
+    # measured relative errors at N = 64: 1.9e-5 (2D), 1.8e-5 (axisymmetric)
+    assert s2["bodies"]["drop"]["pressure"] == pytest.approx(1 / R2, rel=8e-5)
+    assert s2["energy"] == pytest.approx(R2 * (t - np.sin(t) * np.cos(t)), rel=8e-5)
     c = np.cos(t)
     R3 = (3 / (np.pi * (2 - 3 * c + c ** 3))) ** (1 / 3)
     s3 = results["sessile_drop_axi"]
-    assert s3["bodies"]["drop"]["pressure"] == pytest.approx(2 / R3, rel=1e-4)
+    assert s3["bodies"]["drop"]["pressure"] == pytest.approx(2 / R3, rel=7e-5)
     assert s3["energy"] == pytest.approx(np.pi * R3 ** 2 * (2 * (1 - c) - c * np.sin(t) ** 2),
-                                         rel=1e-4)
+                                         rel=7e-5)
     # triple junction: straight films at the Neumann angles (exact at any resolution)
     tj = results["triple_junction"]
     V = np.array(tj["mesh"]["vertices"])

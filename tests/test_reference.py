@@ -407,12 +407,19 @@ def test_axisymmetric_radii_orderings_as_design(axi):
 
 
 def test_axisymmetric_vs_eq13_alpha2_reported(axi, axi_asym, record_property):
-    """3D is not Eq. 13: only report the difference (never tuned to it)."""
+    """3D is not Eq. 13 (never tuned to it): the difference is real and stays what it was when
+    recorded (cos(theta_app) - Eq. 13 with alpha = 2: 0.0091512 for the symmetric case at
+    pressure ratio 0.495, i.e. Eq. 13 is 0.526 deg too high; 0.000171 for the asymmetric case at
+    ratio 1.08, 0.012 deg). The shooting reference is converged to ~1e-10, so 1e-7 is loose."""
+    recorded = {id(axi): (0.009151183411160294, 0.5259213289629981),
+                id(axi_asym): (0.00017138334191357796, 0.012185706703640548)}
     for s in (axi, axi_asym):
         c13 = eq13_cos(s.pressure_ratio, s.theta_o, s.theta_w, s.theta_g, s.theta_ow_cb,
                        s.theta_og_cb, alpha=2.0)
         diff = math.cos(s.theta_app) - c13
-        assert math.isfinite(diff)
+        want_cos, want_deg = recorded[id(s)]
+        assert diff == pytest.approx(want_cos, abs=1e-7)
+        assert math.degrees(math.acos(c13) - s.theta_app) == pytest.approx(want_deg, abs=1e-5)
         msg = (f"theta_w={math.degrees(s.theta_w):.0f} ratio={s.pressure_ratio:.4f}: "
                f"theta_app={math.degrees(s.theta_app):.6f} deg, Eq.13(alpha=2)="
                f"{math.degrees(math.acos(c13)):.6f} deg, dcos={diff:+.3e}")

@@ -67,8 +67,10 @@ def test_error_estimates_bound_the_true_error(oil):
         r = est.estimates[name]
         err = abs(m[name] - true)
         assert r.error >= err, (name, r.error, err)
-        assert r.error <= 20 * err + 1e-12, (name, r.error, err)     # and not absurdly loose
-        assert abs(r.extrapolated - true) < 0.2 * err + 1e-13, name
+        # and not loose: measured estimate / true error 1.24..1.28 for every quantity
+        assert r.error <= 1.6 * err, (name, r.error, err)
+        # extrapolated error / finest error: measured 0.009..0.023 (theta_app), <= 4.6e-4 else
+        assert abs(r.extrapolated - true) < (0.1 if name == "theta_app" else 2e-3) * err, name
     # the extrapolated ratio and angle satisfy Eq. 13 better than the finest level does
     fin = abs(m["theta_app"] - m["theta_app_eq13"])
     ex_ratio = est.estimates["pressure_ratio"].extrapolated
