@@ -194,3 +194,20 @@ def test_refine_long_splits_only_long_edges():
     V, E = eng.scene.vertices, eng.scene.edges
     assert np.linalg.norm(V[E[:, 1]] - V[E[:, 0]], axis=1).min() >= 0.3
     assert 4 <= eng.vertex_count < 16 and eng.scene.n_edges == eng.vertex_count
+
+
+@pytest.mark.skipif(__import__("shutil").which("evolver") is None,
+                    reason="needs the Surface Evolver binary (evolver)")
+def test_recorded_surface_evolver_numbers_are_reproducible():
+    """With an ``evolver`` on PATH, rerun record_se.py's runs and compare with the JSON."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("record_se", os.path.join(FE, "record_se.py"))
+    rec = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(rec)
+    for fe in rec.FILES:
+        for stage, cmds in rec.STAGES.items():
+            got = rec.run(fe, cmds)
+            want = RECORDED[fe][stage]
+            for k in ("total_energy", "volume", "pressure"):
+                assert got[k] == pytest.approx(want[k], rel=1e-12, abs=1e-14), (fe, stage, k)
+            assert got["vertex_count"] == want["vertex_count"]
