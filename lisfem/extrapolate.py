@@ -195,15 +195,17 @@ def diagnose(scene: Scene) -> list:
 
 def solve_levels(scene: Scene, *, coarse: int = _DEFAULT_COARSE, pressures: Mapping | None = None,
                  retry: bool = True, counts=None, tol: float = 1e-10, vol_rtol: float = 1e-12,
-                 max_iter: int = 50, check_stability: bool = True) -> LevelsResult:
-    """:func:`lisfem.minimize` (coarse to fine, with its retry from a finer coarse level),
-    returned with every level's solution, the tries and the wall time."""
+                 max_iter: int = 50, check_stability: bool = True,
+                 start: Scene | None = None) -> LevelsResult:
+    """:func:`lisfem.minimize` (coarse to fine, with its retry from a finer coarse level and its
+    parameter continuation from ``start``), returned with every level's solution, the tries and
+    the wall time."""
     from lisfem.solver import minimize
 
     t0 = time.perf_counter()
     sol = minimize(scene, coarse=coarse, retry=retry, counts=counts, pressures=pressures,
                    tol=tol, vol_rtol=vol_rtol, max_iter=max_iter,
-                   check_stability=check_stability)
+                   check_stability=check_stability, start=start)
     return LevelsResult(solution=sol, level_solutions=sol.level_solutions,
                         coarse=sol.attempts[-1]["coarse"], attempts=sol.attempts,
                         seconds=time.perf_counter() - t0)

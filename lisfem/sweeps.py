@@ -483,9 +483,11 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
     ``coarse``: edges per interface of the first level of every point (the previous
     equilibrium is coarsened to it). ``continuation=True`` starts a point from the previous
     equilibrium when only body targets change (``oil_volume``, ``droplet_volume``); when another
-    physical parameter changes (a Neumann or CB angle) the builder's guess, which has the right
-    angles, is the better start and is used; ``continuation="all"`` continues in every case and
-    ``False`` never. ``measure``: see :func:`lisfem.extrapolate.solve_with_error`. ``error_levels``: the
+    physical parameter changes (a Neumann or CB angle, a tension) it walks that parameter from
+    the previous equilibrium on the coarse mesh (:mod:`lisfem.continuation`, through
+    ``minimize(start=)``), and falls back to the builder's guess if the walk fails;
+    ``continuation="all"`` continues from the previous shape with the new data in every case and
+    ``False`` never continues. ``measure``: see :func:`lisfem.extrapolate.solve_with_error`. ``error_levels``: the
     number of finest levels used for the Richardson estimates. ``retry``: restart a failing
     point with a finer coarse level. ``keep_solutions`` keeps every Solution in the result.
     Extra keyword arguments go to the Newton solver (``tol``, ``vol_rtol``, ``max_iter``,
@@ -554,10 +556,15 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
         start, label, nit_march = fresh, "builder", 0
         counts = chain_edge_counts(fresh)
         c_use = coarse
+        walk_from = None
         if continuation and prev is not None:
             warm = continue_from(prev.scene, fresh)
             if warm is not None and continuation != "all" and not _targets_only(prev.scene, fresh):
-                warm = None    # another physical parameter changed: the builder's guess is better
+                # another physical parameter changed (an angle, a tension): walk it from the
+                # previous equilibrium on the coarse mesh (minimize's start=); a datafile's
+                # own guess would be fitted to its file's values, not to the new ones
+                walk_from, warm = prev.scene, None
+                start, label = continue_from(prev.scene, fresh), "parameter continuation"
             if warm is not None:
                 start, label = warm, "continuation"
                 # near the previous equilibrium the levels below those of the error estimate
@@ -570,8 +577,8 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
                 if marched is not None:
                     start = marched
         est = solve_with_error(start, coarse=c_use, levels=error_levels, measure=measure,
-                               retry=retry, counts=counts, **solver_kw)
-        if not est.success and label == "continuation":
+                               retry=retry, counts=counts, start=walk_from, **solver_kw)
+        if not est.success and label != "builder":
             log.info("%s=%r: continuation failed (%s); from the builder's guess", parameter,
                      value, est.solution.message)
             est2 = solve_with_error(fresh, coarse=coarse, levels=error_levels, measure=measure,

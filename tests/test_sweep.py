@@ -143,8 +143,8 @@ def test_sweep_over_a_non_volume_parameter():
                  oil_volume=0.002, resolution=32)
     res = sweep(builder, "theta_w", [d(150), d(160), d(170)], fixed=fixed)
     assert all(res.success)
-    # angles changed: the builder's guess (with the right angles) is the start, not continuation
-    assert [r["start"] for r in res.rows] == ["builder"] * 3
+    # angles changed: walked from the previous equilibrium (not a targets-only continuation)
+    assert [r["start"] for r in res.rows] == ["builder"] + ["parameter continuation"] * 2
     for r, tw in zip(res.rows, (150, 160, 170)):
         ref = exact(0.002, theta_w=d(tw), theta_g=d(320 - tw))
         assert abs(r["theta_app"] - ref.theta_app) <= r["theta_app_error"]

@@ -263,3 +263,18 @@ def test_quiet_failure_prints_its_reason(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 3
     assert "the solve failed" in err and "bad.fe" in err
+
+
+def test_datafile_sweep_of_an_angle_walks_it_from_the_previous_equilibrium():
+    from lisfem.cli import prepare_scene
+    path = os.path.join(DATA, "lis_droplet_2d.fe")
+    values = [15.0, 50.0, 85.0]
+    res = lisfem.sweep(lambda **kw: prepare_scene(path, kw), "theta_og_cb", values)
+    assert [r["start"] for r in res.rows] == ["builder"] + ["parameter continuation"] * 2
+    for row, v in zip(res.rows, values):
+        assert row["success"]
+        r = {k: math.radians(x) for k, x in dict(theta_o=40, theta_w=160, theta_g=160,
+                                                  theta_ow_cb=15, theta_og_cb=v).items()}
+        exact = reference.lis_2d_exact(**r, droplet_area=1.0, oil_area=0.002).theta_app
+        # 128 edges per interface: 8.5e-7, 2.9e-4 and 1.2e-3 deg (the discretisation error)
+        assert math.degrees(abs(row["theta_app"] - exact)) < 4e-3
