@@ -657,25 +657,57 @@ def _status_message(out) -> str:
     return text
 
 
-_DENSE_LIMIT = 1500   # unknowns: the reported mesh is checked up to this size
+_DENSE_LIMIT = 400    # unknowns: exact dense check up to this size, Lanczos above
 
 
 def _reduced_min_eig(lin, dense_limit: int = _DENSE_LIMIT):
-    """Smallest eigenvalue of the Hessian of the Lagrangian on the constraints' tangent space.
+    """Smallest eigenvalue of the Hessian of the Lagrangian on the constraints' tangent space
+    (the constraints include the equal-edge rows, which remove the near-null sliding modes).
 
-    Dense (null-space basis by QR, then ``eigvalsh``) for at most ``dense_limit`` unknowns;
-    ``None`` above (Lanczos on the reduced operator stalls on the N^-3 tangential mode). The
-    coarse-to-fine minimiser checks the level it reports (its finest), never a coarser one: a
-    coarse level can be a saddle where the refined answer is a minimum, and the other way round.
+    Up to ``dense_limit`` unknowns: exact (null-space basis by QR, then ``eigvalsh``). Above:
+    the three eigenvalues nearest zero by shift-invert Lanczos (``scipy.sparse.linalg.eigsh``)
+    on the reduced inverse, each application one solve with the bordered KKT factorisation
+    (``x`` of ``K [x; y] = [v; 0]`` is ``Z (Z^T H Z)^-1 Z^T v``): about 7 ms at 770 unknowns
+    where the dense check takes 55 ms, and linear in the mesh. It finds the soft modes a
+    physical instability has; an unstable eigenvalue larger in magnitude than three stable ones
+    would be missed. ``None`` if the check cannot be made (dependent constraints, no
+    convergence). The coarse-to-fine minimiser checks the level it reports (its finest), never
+    a coarser one: a coarse level can be a saddle where the refined answer is a minimum, and
+    the other way round.
     """
     H = lin.hess
     n = H.shape[0]
-    if n == 0 or n > dense_limit:
+    if n == 0:
         return None
+    if n > dense_limit:
+        return _reduced_min_eig_lanczos(lin)
     # small dense algebra: with other processes on the cores, multithreaded BLAS spins (measured
     # 18 ms alone, 0.8-1.1 s beside a running benchmark); one thread is as fast here
     with threadpool_limits(1):
         return _reduced_min_eig_dense(H, lin)
+
+
+def _reduced_min_eig_lanczos(lin, k: int = 3):
+    import scipy.sparse.linalg as spla
+
+    n = lin.hess.shape[0]
+    m = lin.cons_jac.shape[0] + lin.volume_jac.shape[0]
+    if n - m < k + 2:
+        return None
+    try:
+        K = BorderedKKT(lin.hess, lin.cons_jac, lin.volume_jac)
+    except SingularKKT:
+        return None
+    zeros = np.zeros(m)
+    op = spla.LinearOperator((n, n), dtype=float,
+                             matvec=lambda v: K.solve(np.r_[np.ravel(v), zeros])[:n])
+    try:
+        nu = spla.eigsh(op, k=k, which="LM", tol=1e-8, v0=np.ones(n),
+                        return_eigenvectors=False)
+    except (spla.ArpackNoConvergence, spla.ArpackError):
+        return None
+    nu = nu[np.abs(nu) > 0]
+    return float(np.min(1.0 / nu)) if len(nu) else None
 
 
 def _reduced_min_eig_dense(H, lin):

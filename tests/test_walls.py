@@ -278,3 +278,50 @@ def test_datafile_sweep_of_an_angle_walks_it_from_the_previous_equilibrium():
         exact = reference.lis_2d_exact(**r, droplet_area=1.0, oil_area=0.002).theta_app
         # 128 edges per interface: 8.5e-7, 2.9e-4 and 1.2e-3 deg (the discretisation error)
         assert math.degrees(abs(row["theta_app"] - exact)) < 4e-3
+
+
+# --- the saddle check describes the reported level --------------------------------------------
+
+def test_stability_is_checked_on_the_reported_level():
+    s = scenes.lis_droplet(theta_o=math.radians(40), theta_w=math.radians(160),
+                           theta_g=math.radians(160), theta_ow_cb=math.radians(15),
+                           theta_og_cb=math.radians(15), droplet_volume=1.0, oil_volume=0.002,
+                           resolution=128)
+    sol = lisfem.minimize(s)
+    again = lisfem.newton(sol.scene, pressures=dict(sol.pressures))
+    assert again.nit <= 1
+    assert sol.min_reduced_eigenvalue == pytest.approx(again.min_reduced_eigenvalue, rel=1e-9)
+
+
+def test_lanczos_check_agrees_with_the_dense_one():
+    from lisfem import solver
+    s = scenes.lis_droplet(theta_o=math.radians(40), theta_w=math.radians(160),
+                           theta_g=math.radians(160), theta_ow_cb=math.radians(15),
+                           theta_og_cb=math.radians(15), droplet_volume=1.0, oil_volume=0.002,
+                           resolution=64)
+    sol = lisfem.minimize(s, check_stability=False)
+    prob = lisfem.assembly.Problem(sol.scene)
+    out = solver._newton(prob, sol.x, np.array([sol.pressures[b] for b in prob.body_names]), None,
+                         tol=1e-10, vol_rtol=1e-12, max_iter=5, level=0, history=[])
+    lin = out["lin"]
+    dense = solver._reduced_min_eig(lin, dense_limit=10 ** 6)
+    lanczos = solver._reduced_min_eig(lin, dense_limit=0)
+    assert dense > 0
+    assert lanczos == pytest.approx(dense, rel=1e-9)
+
+
+def test_lanczos_check_reports_a_saddle():
+    # a sessile drop with every energy term's sign flipped: the same shape is stationary (a
+    # maximum) at the opposite pressure; 514 unknowns, so the Lanczos path checks it
+    from dataclasses import replace
+    from lisfem.solver import SaddleWarning
+    base = lisfem.minimize(scenes.sessile_drop(theta_young=math.radians(70), resolution=256))
+    sc = base.scene
+    flipped = replace(sc, tensions=-np.asarray(sc.tensions),
+                      point_terms=tuple(replace(p, weights=tuple(-w for w in p.weights))
+                                        for p in sc.point_terms))
+    with pytest.warns(SaddleWarning):
+        sol = lisfem.newton(flipped, pressures={"drop": -base.pressures["drop"]})
+    assert sol.success and 2 * sol.scene.n_vertices > 400
+    assert sol.min_reduced_eigenvalue < 0
+    assert base.min_reduced_eigenvalue > 0
