@@ -22,6 +22,8 @@ _LAZY = {
     "Solution": ("lisfem.solver", "Solution"),
     "SolveError": ("lisfem.solver", "SolveError"),
     "SaddleWarning": ("lisfem.solver", "SaddleWarning"),
+    "check_stability": ("lisfem.solver", "check_stability"),
+    "check_admissibility": ("lisfem.admissibility", "admissibility"),
     "evaluate": ("lisfem.assembly", "evaluate"),
     "measure_lis": ("lisfem.measure", "measure_lis"),
     "LISMeasures": ("lisfem.measure", "LISMeasures"),

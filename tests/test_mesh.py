@@ -182,7 +182,7 @@ def test_converged_lis_has_no_crossings_and_a_fold_is_found():
 
 def test_valid_step_rejects_a_step_that_tangles():
     from lisfem.assembly import Problem
-    from lisfem.solver import _valid_step
+    from lisfem.solver.line_search import valid_step as _valid_step
 
     s = lis(8)
     prob = Problem(s)

@@ -1,6 +1,7 @@
 """Continuation sweeps, CSV resume, and Richardson error estimates checked against exact 2D."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -8,6 +9,7 @@ import pytest
 from lisfem import reference, scenes
 from lisfem.extrapolate import richardson, solve_levels, solve_with_error
 from lisfem.mesh import chain_edge_counts
+from lisfem.solver.status import MAX_ITER
 from lisfem.sweeps import continue_from, read_csv, sweep
 
 d = np.radians
@@ -151,17 +153,17 @@ def test_sweep_over_a_non_volume_parameter():
 
 
 def test_solve_levels_retries_a_failing_coarse_level(monkeypatch):
-    from lisfem import solver
+    from lisfem.solver import iteration
 
-    real = solver._newton
+    real = iteration.run
 
     def flaky(prob, *args, **kw):       # a first level of at most 8 edges per chain "fails"
         out = real(prob, *args, **kw)
         if kw["level"] == 0 and max(chain_edge_counts(prob.scene)) <= 8:
-            out = dict(out, status=solver.MAX_ITER)
+            out = replace(out, status=MAX_ITER)
         return out
 
-    monkeypatch.setattr(solver, "_newton", flaky)
+    monkeypatch.setattr(iteration, "run", flaky)
     s = scenes.lis_droplet(**ANGLES, droplet_volume=1.0, oil_volume=0.002, resolution=32)
     res = solve_levels(s, coarse=8)
     assert res.success and res.coarse == 16

@@ -294,18 +294,18 @@ def test_stability_is_checked_on_the_reported_level():
 
 
 def test_lanczos_check_agrees_with_the_dense_one():
-    from lisfem import solver
+    from lisfem.solver import iteration, stability
     s = scenes.lis_droplet(theta_o=math.radians(40), theta_w=math.radians(160),
                            theta_g=math.radians(160), theta_ow_cb=math.radians(15),
                            theta_og_cb=math.radians(15), droplet_volume=1.0, oil_volume=0.002,
                            resolution=64)
     sol = lisfem.minimize(s, check_stability=False)
     prob = lisfem.assembly.Problem(sol.scene)
-    out = solver._newton(prob, sol.x, np.array([sol.pressures[b] for b in prob.body_names]), None,
-                         tol=1e-10, vol_rtol=1e-12, max_iter=5, level=0, history=[])
-    lin = out["lin"]
-    dense = solver._reduced_min_eig(lin, dense_limit=10 ** 6)
-    lanczos = solver._reduced_min_eig(lin, dense_limit=0)
+    out = iteration.run(prob, sol.x, np.array([sol.pressures[b] for b in prob.body_names]), None,
+                        tol=1e-10, vol_rtol=1e-12, max_iter=5, level=0, history=[])
+    lin = out.lin
+    dense = stability.reduced_min_eigenvalue(lin, dense_limit=10 ** 6)
+    lanczos = stability.reduced_min_eigenvalue(lin, dense_limit=0)
     assert dense > 0
     assert lanczos == pytest.approx(dense, rel=1e-9)
 
@@ -325,3 +325,11 @@ def test_lanczos_check_reports_a_saddle():
     assert sol.success and 2 * sol.scene.n_vertices > 400
     assert sol.min_reduced_eigenvalue < 0
     assert base.min_reduced_eigenvalue > 0
+
+
+def test_check_stability_post_processes_a_solution():
+    s = scenes.sessile_drop(theta_young=math.radians(70), resolution=64)
+    sol = lisfem.minimize(s)
+    min_eig, saddle = lisfem.check_stability(sol)
+    assert saddle is None
+    assert min_eig == pytest.approx(sol.min_reduced_eigenvalue, rel=1e-8)

@@ -1,0 +1,224 @@
+"""The drivers: :func:`newton` on the mesh as given, and the default coarse-to-fine
+:func:`minimize`.
+
+``minimize(scene)`` first resamples every chain (see :mod:`lisfem.mesh`) to a few edges, solves
+there from the scene's initial guess, then refines (new vertices on the local circles) and
+re-solves, level by level, up to the scene's own resolution: full Newton from a crude guess at a
+fine resolution folds the curves, coarse to fine converges in 2-3 steps per level. Its retries
+(a finer coarse level, the guess's own volumes, no equal-edge rows) and the parameter
+continuation from a ``start`` scene are described in its docstring.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Mapping
+
+import numpy as np
+
+from lisfem._jax import require_float64
+from lisfem.assembly import Problem
+from lisfem.mesh import chain_edge_counts, level_counts, refine, resample
+from lisfem.scene import Scene
+from lisfem.solver import iteration
+from lisfem.solver.solution import NewtonResult, Solution, make_solution
+from lisfem.solver.stability import reduced_min_eigenvalue, saddle_message
+from lisfem.solver.status import CONVERGED, SolveError
+
+log = logging.getLogger("lisfem.solver")
+
+
+def _finish(prob, out: NewtonResult, history, levels, check_stability, throw,
+            level_solutions=(), attempts=(), message=None) -> Solution:
+    """The reported Solution; the saddle check is made on its own (finest) level."""
+    min_eig, msgs = None, []
+    if check_stability and out.converged and out.lin is not None:
+        min_eig = reduced_min_eigenvalue(out.lin)
+        text = saddle_message(min_eig, out.lin, stacklevel=3)
+        if text:
+            msgs.append(text)
+    sol = make_solution(prob, out, history, levels, nit=sum(lv["nit"] for lv in levels),
+                        message=message, min_reduced_eigenvalue=min_eig, warnings=msgs,
+                        level_solutions=level_solutions, attempts=attempts)
+    if throw and not sol.success:
+        raise SolveError(f"{sol.message} (level {len(levels)}, residual {sol.residual:.3e}, "
+                         f"volume error {sol.volume_error:.3e})")
+    return sol
+
+
+def newton(scene: Scene, *, tol: float = 1e-10, vol_rtol: float = 1e-12, max_iter: int = 50,
+           pressures: Mapping | None = None, check_stability: bool = True,
+           throw: bool = False, spacing: bool = True) -> Solution:
+    """Newton/KKT iterations on the scene's mesh as given (no refinement).
+
+    ``pressures`` seeds the volume multipliers (body name -> value); otherwise they start from a
+    least-squares fit. ``max_iter=1`` is one Newton step (Surface Evolver's ``hessian``).
+    ``spacing=False`` drops the equal-edge constraints (see :class:`~lisfem.solver.equal_edges.EqualEdges`): every coordinate is
+    then free, which is the discrete problem Surface Evolver solves with ``hessian_normal off``.
+    """
+    require_float64()
+    prob = Problem(scene)
+    nu_b = None if pressures is None else np.array([pressures[b] for b in prob.body_names])
+    history: list = []
+    out = iteration.run(prob, np.asarray(scene.vertices), nu_b, None, tol=tol, vol_rtol=vol_rtol,
+                        max_iter=max_iter, level=0, history=history, spacing=spacing)
+    levels = [dict(edges=chain_edge_counts(scene), vertices=scene.n_vertices, nit=out.nit,
+                   residual=out.residual)]
+    return _finish(prob, out, history, levels, check_stability, throw)
+
+
+def _continue_parameters(start: Scene, scene: Scene, pressures, opts):
+    """Solve ``start`` (same topology as ``scene``, the data its coordinates were made for),
+    then walk its parameters to ``scene``'s (:mod:`lisfem.continuation`). Returns
+    ``(scene with the walked coordinates or None, pressures, record)``."""
+    from lisfem.continuation import scene_path, walk
+    try:
+        path = scene_path(start, scene)
+    except ValueError as exc:
+        log.info("no parameter continuation: %s", exc)
+        return None, pressures, dict(t=0.0, reason=str(exc))
+
+    def solve(sc, prev):
+        return newton(sc, pressures=None if prev is None else dict(prev.pressures),
+                      check_stability=False, **opts)
+
+    first = newton(start, pressures=pressures, check_stability=False, **opts)
+    if not first.success:
+        log.info("no parameter continuation: the start scene does not converge (%s)",
+                 first.message)
+        return None, pressures, dict(t=0.0, nit=first.nit, reason=first.message)
+    res = walk(path, solve, first)
+    record = dict(t=res.t, nit=first.nit + res.nit, steps=len(res.steps))
+    log.info("parameter continuation reached t = %g in %d steps (%d Newton iterations)",
+             res.t, len(res.steps), record["nit"])
+    if not res.success:
+        return None, pressures, record
+    return scene.with_vertices(res.solution.x), dict(res.solution.pressures), record
+
+
+def _coarse_to_fine(scene, coarse, counts, pressures, opts, start=None, relax_volumes=False):
+    """One pass of the schedule; returns (prob, last NewtonResult, history, levels,
+    level_solutions, continuation record)."""
+    schedule = (level_counts(chain_edge_counts(scene) if counts is None else list(counts), coarse)
+                if coarse is not None else [None])
+    direct = schedule[0] is None or (len(schedule) == 1 and counts is None)
+    current = scene if direct else resample(scene, schedule[0])
+    record = None
+    if start is not None or relax_volumes:
+        try:
+            first = current if start is None else start if direct else resample(start, schedule[0])
+        except (ValueError, IndexError) as exc:
+            first = None
+            record = dict(t=0.0, reason=f"the start scene's chains differ ({exc})")
+        if first is not None and relax_volumes:
+            # the guess holds its own volumes: relax the shape at those, then walk the volumes
+            _, vols, _ = Problem(first).values(np.asarray(first.vertices), all_bodies=True)
+            first = first.with_targets({b.name: float(v) for b, v in zip(first.bodies, vols)
+                                        if b.pressure is None and v != 0})
+        if first is not None:
+            walked, pressures, record = _continue_parameters(first, current, pressures, opts)
+            current = walked if walked is not None else current
+    history: list = []
+    levels: list = []
+    level_sols: list = []
+    nu_b = None
+    prob = out = None
+    for k, counts_k in enumerate(schedule):
+        if k > 0:
+            current = refine(prob.scene.with_vertices(out.coords), counts_k)
+        prob = Problem(current)
+        if k == 0 and pressures is not None:
+            nu_b = np.array([pressures[b] for b in prob.body_names], dtype=float)
+        start = len(history)
+        out = iteration.run(prob, np.asarray(current.vertices), nu_b, None, history=history,
+                            level=k, **opts)
+        levels.append(dict(edges=chain_edge_counts(current), vertices=current.n_vertices,
+                           nit=out.nit, residual=out.residual))
+        level_sols.append(make_solution(prob, out, history[start:], (levels[-1],),
+                                        keep_kkt=False))
+        if not out.converged:
+            break
+        nu_b = out.nu_b
+    return prob, out, history, levels, level_sols, record
+
+
+def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry: bool = True,
+             counts=None, pressures: Mapping | None = None, tol: float = 1e-10,
+             vol_rtol: float = 1e-12, max_iter: int = 50, check_stability: bool = True,
+             throw: bool = False, spacing: bool = True, start: Scene | None = None) -> Solution:
+    """Minimise the scene's energy at its target volumes, coarse to fine (the default).
+
+    Every chain is first resampled to at most ``coarse`` edges (halving), solved, then refined
+    level by level up to ``counts`` edges per chain (default: the scene's own mesh), each level
+    starting from the previous equilibrium and pressures (``pressures`` seeds the first level).
+    If a level fails and ``retry`` is set, the whole schedule restarts with the coarse level
+    doubled (up to a direct solve): a too-coarse first level can misrepresent a near-spreading
+    oil. If the first try fails, the second starts from the volumes the guess holds (the shape
+    relaxed at those, then the volumes walked to the targets, :mod:`lisfem.continuation`), the
+    usual remedy for a guess made for other parameters; if every try fails, a last one solves
+    without the equal-edge rows (``spacing``).
+    ``refine_levels=False`` solves on the given mesh only. The result keeps every level
+    (``level_solutions``, for error estimates) and every try (``attempts``). Failures are
+    reported in the result (``success``, ``status``, ``message``, which then also names any
+    condition that rules out an equilibrium, see :func:`lisfem.diagnose`) or raised as
+    :class:`SolveError` with ``throw=True``. ``spacing`` keeps the edges of each chain equal in
+    length; see :class:`~lisfem.solver.equal_edges.EqualEdges` and :func:`newton`.
+
+    ``start``: a scene with the same chains whose physical data the initial coordinates were
+    made for (a datafile at its own PARAMETER values, when the caller changed some). The first
+    level then solves ``start``, walks its data to this scene's (:mod:`lisfem.continuation`)
+    on the coarse mesh, and only then refines; if that walk fails, the first level starts from
+    the coordinates as given. Each try's record in ``attempts`` says how far it got.
+    """
+    require_float64()
+    opts = dict(tol=tol, vol_rtol=vol_rtol, max_iter=max_iter, spacing=spacing)
+    top = max(chain_edge_counts(scene) if counts is None else counts, default=1)
+    c = max(1, int(coarse)) if refine_levels else None
+    attempts = []
+    c0 = c
+    relax = False
+    while True:
+        prob, out, history, levels, level_sols, record = _coarse_to_fine(
+            scene, c, counts if refine_levels else None, pressures, opts, start, relax)
+        ok = out.converged
+        attempts.append(dict(coarse=c, spacing=opts["spacing"], success=ok,
+                             message=out.message, levels=len(levels),
+                             volumes_from_guess=relax,
+                             **({"continuation": record} if record else {})))
+        if ok or not retry:
+            break
+        if not relax and len(attempts) == 1:
+            # a start far from any minimum (a guess made for other parameters): relax the shape
+            # at the volumes the guess holds, then walk the volumes to the targets
+            log.info("first try failed (%s); retrying from the guess's own volumes",
+                     out.message)
+            relax = True
+            continue
+        if c is None or c >= top:
+            if not opts["spacing"]:
+                break
+            # last resort: the equal-edge rows are a conditioning aid, not physics, and on a
+            # few edges far from equilibrium they can make the constraints dependent (Surface
+            # Evolver's slidestr.fe, 3 edges); solve with every coordinate free
+            log.info("every coarse level failed with equal-edge rows; retrying without them")
+            opts = dict(opts, spacing=False)
+            c = c0
+            continue
+        log.info("coarse level %d failed at level %d (%s); retrying with %d", c, len(levels),
+                 out.message, 2 * c)
+        c *= 2
+    message = None
+    if not ok:
+        from lisfem.extrapolate import diagnose
+
+        message = out.message
+        if len(attempts) > 1:
+            message += " (tried coarse levels " + ", ".join(
+                str(a["coarse"]) + ("" if a["spacing"] else " without equal edges")
+                + (" from the guess's volumes" if a["volumes_from_guess"] else "")
+                for a in attempts) + ")"
+        why = diagnose(scene)
+        if why:
+            message += "; " + "; ".join(why)
+    return _finish(prob, out, history, levels, check_stability, throw,
+                   level_solutions=tuple(level_sols), attempts=tuple(attempts), message=message)
