@@ -234,12 +234,6 @@ def file_start(path, model, sets):
     return eng.scene
 
 
-def _fmt(v, unit=""):
-    if v is None:
-        return "n/a"
-    return f"{v:.10g}{unit}"
-
-
 def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
     sc = engine.scene
     sol = engine.solution
@@ -259,16 +253,8 @@ def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
             L.append(f"  {b.name:<12}  {engine.volume(b.name):22.15g}  {target}  "
                      f"{engine.pressure(b.name):22.15g}")
     if lis:
-        deg = "\N{DEGREE SIGN}"
-        L.append(f"  theta_app     {_fmt(lis['theta_app_deg'], deg)}   (circle fit of the "
-                 f"droplet-gas interface)")
-        L.append(f"  Eq. 13        {_fmt(lis['theta_app_eq13_deg'], deg)}   at the measured "
-                 f"pressure ratio (alpha = {lis['alpha']:g}"
-                 f"{'; exact in 2D' if lis['alpha'] == 1 else '; an approximation in 3D'})")
-        L.append(f"  theta_app^S   {_fmt(lis['theta_app_s_deg'], deg)}   (vanishing ridge, Eq. 2)")
-        L.append(f"  h             {_fmt(lis['h'])}   (triple-point height)")
-        L.append(f"  r             {_fmt(lis['r'])}   (triple-point radius)")
-        L.append(f"  -dP_wg/dP_og  {_fmt(lis['pressure_ratio'])}   (pressure ratio)")
+        from lisfem.lis import summary_lines as lis_lines
+        L.extend(lis_lines(lis))
     return L
 
 
@@ -331,7 +317,8 @@ def _write_outputs(args, engine, model_info, out):
     """Write --json, --vtk, --plot; a failing write is reported in one line and the others are
     still written. Returns ``(lis, failed)``."""
     from lisfem import export
-    lis = export.lis_measures(engine.scene, engine.pressures) if engine.scene.bodies else None
+    from lisfem.lis import lis_block
+    lis = lis_block(engine.scene, engine.pressures)
     failed = 0
 
     def attempt(option, path, write):
@@ -354,7 +341,7 @@ def _write_outputs(args, engine, model_info, out):
             vols = {b.name: engine.volume(b.name) for b in engine.scene.bodies}
             data = export.result_dict(engine.scene, energy=engine.total_energy,
                                       pressures=engine.pressures, volumes=vols, solution=sol,
-                                      nit=engine.nit, **model_info)
+                                      nit=engine.nit, measures={"lis": lis}, **model_info)
             export.write_json(args.json, data)
         attempt("--json", args.json, write_json)
     if args.vtk:
@@ -477,10 +464,7 @@ def cmd_sweep(args, out) -> int:
     res = sweep(build, name, _sweep_values(start, stop, count), csv=args.csv, resume=True,
                 force=args.force, settings=settings)
     if not args.quiet:   # a summary in degrees; the CSV has every column (radians)
-        deg = {"theta_app_deg": "theta_app", "theta_app_error_deg": "theta_app_error",
-               "theta_app_extrapolated_deg": "theta_app_extrapolated",
-               "theta_app_extrapolated_error_deg": "theta_app_extrapolated_error",
-               "theta_app_eq13_deg": "theta_app_eq13"}
+        from lisfem.lis.report import SWEEP_DEGREE_COLUMNS as deg
         cols = [name, "success", *deg, "energy", "nit", "seconds"]
         cols = [c for c in cols if any(deg.get(c, c) in r for r in res.rows)]
         print(",".join(cols), file=out)
@@ -512,10 +496,11 @@ def cmd_lis(args, out) -> int:
         validation.open_angle(k, params[k], degrees=True)
     check_outputs(args)
     enable_compilation_cache()
-    from lisfem import export, scenes
+    from lisfem import export
     from lisfem.engine import Engine
+    from lisfem.lis import lis_droplet
     t0 = time.perf_counter()
-    scene = scenes.lis_droplet(args.model, **{k: math.radians(v) for k, v in params.items()},
+    scene = lis_droplet(args.model, **{k: math.radians(v) for k, v in params.items()},
                                droplet_volume=args.droplet_volume,
                                oil_volume=args.oil_volume, resolution=args.resolution)
     log.info("built the %s LIS droplet in %.2f s: %d edges per interface, %d vertices",

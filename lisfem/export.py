@@ -1,8 +1,9 @@
 """Results out of lisfem: JSON of every number, VTK (VTU) through meshio, matplotlib plots.
 
 ``result_dict(scene, ...)``   a plain, JSON-ready dict: energy, bodies (volume, target, pressure),
-                              solver status, LIS measures, the mesh itself, lisfem version and the
-                              sha256 of the input
+                              solver status, the caller's measured blocks (``measures``, e.g. the
+                              LIS block), the mesh itself, lisfem version and the sha256 of the
+                              input
 ``write_json(path, data)``    writes it (NaN/inf become null)
 ``write_vtk(path, scene)``    the curve as ``line`` cells (points ``(x, y, 0)``); for axisymmetric
                               scenes also the revolved surface as ``quad`` cells (the ``(r, z)``
@@ -58,33 +59,12 @@ def _clean(x):
     return str(x)
 
 
-def lis_measures(scene, pressures) -> dict | None:
-    """:func:`lisfem.measure.measure_lis` as a dict (angles also in degrees, ``*_deg``), or
-    None when the scene is not an LIS droplet (no wg/ow/og interfaces and landmarks)."""
-    need_if = {"wg", "ow", "og"}
-    need_lm = {"triple", "contact_ow", "contact_og"}
-    if not need_if <= set(scene.interface_names) or not need_lm <= set(scene.landmarks):
-        return None
-    names = [b.name for b in scene.bodies]
-    if len(names) < 2:
-        return None
-    droplet = "droplet" if "droplet" in names else names[0]
-    oil = "oil" if "oil" in names else names[1]
-    from types import SimpleNamespace
-
-    from lisfem.measure import measure_lis
-    m = measure_lis(SimpleNamespace(scene=scene, pressures=dict(pressures)), droplet=droplet,
-                    oil=oil).asdict()
-    for k in ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13",
-              "theta_app_linear", "theta_app_quadratic"):
-        m[k + "_deg"] = None if m[k] is None else math.degrees(m[k])
-    return m
-
-
 def result_dict(scene, *, energy, pressures, volumes=None, solution=None, nit=None,
                 source=None, input_sha256=None, parameters=None, commands=None,
-                extra=None) -> dict:
-    """Every number of a result, JSON-ready (see the module docstring)."""
+                measures=None, extra=None) -> dict:
+    """Every number of a result, JSON-ready (see the module docstring). ``measures``: name ->
+    a dict (or None) of measured quantities, written before the mesh (``lisfem run`` passes
+    ``{"lis": ...}``, :func:`lisfem.lis.lis_block`)."""
     from lisfem import __version__
     if volumes is None:
         from lisfem.assembly import evaluate
@@ -108,7 +88,7 @@ def result_dict(scene, *, energy, pressures, volumes=None, solution=None, nit=No
                    warnings=list(solution.warnings), levels=[dict(lv) for lv in solution.levels])
     if nit is not None:
         out["nit"] = int(nit)
-    out["lis"] = lis_measures(scene, pressures)
+    out.update(measures or {})
     out["mesh"] = dict(
         vertices=np.asarray(scene.vertices).tolist(), edges=np.asarray(scene.edges).tolist(),
         tensions=np.asarray(scene.tensions).tolist(), fixed=np.asarray(scene.fixed).tolist(),

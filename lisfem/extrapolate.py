@@ -31,6 +31,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
+from lisfem import kinds
 from lisfem.mesh import chain_edge_counts
 from lisfem.scene import Scene
 
@@ -164,35 +165,6 @@ class LevelsResult:
         return bool(self.solution.success)
 
 
-def diagnose(scene: Scene) -> list:
-    """Conditions under which the scene can have no equilibrium, as readable texts (empty
-    when none is found). Checked: the Neumann triangle at every vertex where three edges of
-    different interfaces meet (strict triangle inequality of their tensions); for a 2D LIS
-    droplet scene with its angles in the metadata, the existence of the exact arc equilibrium
-    (:func:`lisfem.reference.lis_2d_exact`), which fails when the ridge would reach the axis.
-    """
-    out = []
-    deg = scene.vertex_degree()
-    for v in np.flatnonzero(deg == 3):
-        e = np.flatnonzero((scene.edges[:, 0] == v) | (scene.edges[:, 1] == v))
-        t = np.sort(np.abs(scene.tensions[e]))
-        if t[2] >= t[0] + t[1]:
-            out.append(f"the Neumann triangle cannot close at vertex {int(v)}: tension "
-                       f"{t[2]:.6g} >= {t[0]:.6g} + {t[1]:.6g} (the weakest two), so the "
-                       "strongest interface pulls the junction away (complete spreading)")
-    md = scene.metadata
-    keys = ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")
-    if (not out and scene.model == "string" and md.get("kind") == "lis_droplet"
-            and all(k in md for k in keys)):
-        from lisfem import reference
-        try:
-            drop, oil = scene.body("droplet").target, scene.body("oil").target
-            reference.lis_2d_exact(*(md[k] for k in keys), droplet_area=2 * drop, oil_area=oil)
-        except (ValueError, KeyError) as exc:
-            out.append(f"no 2D equilibrium exists for these volumes: {exc}")
-    return out
-
-
 def solve_levels(scene: Scene, *, coarse: int = _DEFAULT_COARSE, pressures: Mapping | None = None,
                  retry: bool = True, counts=None, tol: float = 1e-10, vol_rtol: float = 1e-12,
                  max_iter: int = 50, check_stability: bool = True) -> LevelsResult:
@@ -225,10 +197,9 @@ def _measure_dict(sol, measure) -> dict:
 
 
 def _default_measure(scene):
-    if {"triple", "contact_ow", "contact_og"} <= set(scene.landmarks):
-        from lisfem.measure import measure_lis
-        return measure_lis
-    return None
+    """The measure hook of the scene's problem kind (:mod:`lisfem.kinds`), or None."""
+    kind = kinds.kind_of(scene)
+    return None if kind is None else kind.measure
 
 
 @dataclass(frozen=True)
@@ -237,7 +208,8 @@ class ErrorEstimate:
 
     solution     the finest Solution (as :func:`lisfem.minimize` returns)
     measures     the measured quantities at the finest level (name -> value): every float field of
-                 the measure (``measure_lis`` for LIS scenes), ``energy``, ``pressure_<body>``
+                 the measure (the problem kind's, see :mod:`lisfem.kinds`), ``energy``,
+                 ``pressure_<body>``
     estimates    name -> :class:`Richardson` over the last levels (empty when fewer than two
                  levels converged)
     level_measures   the same quantities at every level used, coarse to fine
@@ -293,8 +265,9 @@ def solve_with_error(scene: Scene, *, coarse: int = _DEFAULT_COARSE, levels: int
     ``levels``: how many of the finest levels enter the extrapolation (3: N/4, N/2, N).
     ``order``: the formal order (2 for lisfem's linear elements; ``None``: observed order).
     ``measure``: a function of a Solution returning a record with ``asdict()`` or a mapping;
-    ``"auto"`` uses :func:`lisfem.measure_lis` for LIS scenes and nothing otherwise (the energy
-    and pressures are always estimated). The estimate of a quantity is honest only where its
+    ``"auto"`` uses the measure hook of the scene's problem kind (:mod:`lisfem.kinds`; e.g.
+    :func:`lisfem.measure_lis` for LIS scenes) and nothing otherwise (the energy and pressures
+    are always estimated). The estimate of a quantity is honest only where its
     levels converge at the formal order; ``estimates[name].asymptotic`` says whether they do.
     """
     if levels < 2:

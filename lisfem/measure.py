@@ -1,24 +1,14 @@
-"""Geometry extraction: what the paper measures on an LIS droplet, from a solution.
+"""Geometry measured on a solved curve: circle fits and the vertex path of an interface.
 
-Works for both models: in the axisymmetric model the curves are generating curves, the droplet-
-gas interface is a spherical cap whose generating curve is a circle, ``r`` is the triple-line
-radius and the pressure radii use ``alpha = 2``.
-
-Signed radii (positive for the usual shape, matching the pressure conventions):
-``r_wg`` > 0 when the droplet-gas interface is convex, ``r_ow`` > 0 when the oil-droplet
-interface bulges into the oil (the droplet at higher pressure), ``r_og`` > 0 when the oil-gas
-interface is concave (a suction in the ridge). The pressure radii are
-``r_wg = alpha gamma_wg / dP_wg``, ``r_og = -gamma_og / dP_og``, ``r_ow = gamma_ow / (dP_wg - dP_og)``;
-in 3D they are the paper's approximations, not the exact in-plane radii.
+``circle_through`` (three points), ``fit_circle`` (least squares), ``signed_fit3`` /
+``signed_lsq`` (those radii with a sign from the path's turning direction) and
+``interface_path`` (an interface's vertices walked from one end). The quantities a layer measures
+on its scenes are built from these (e.g. :func:`lisfem.lis.measure_lis`).
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-
 import numpy as np
-
-from lisfem import analytic
 
 
 def circle_through(p0, p1, p2):
@@ -62,7 +52,7 @@ def fit_circle(points):
     return p[:2], float(abs(p[2]))
 
 
-def _turn_sign(P, centre):
+def turn_sign(P, centre):
     """+1 if the path P turns counter-clockwise about ``centre`` (centre on its left)."""
     t = P[-1] - P[0]
     w = centre - 0.5 * (P[0] + P[-1])
@@ -101,141 +91,14 @@ def interface_path(scene, name: str, start: int) -> np.ndarray:
     return np.array(path)
 
 
-@dataclass(frozen=True)
-class LISMeasures:
-    """Measured quantities of an LIS droplet (angles in radians, lengths in scene units).
-
-    theta_app        apparent angle from the circle fitted to the droplet-gas interface,
-                     evaluated at the triple point, through the droplet
-    theta_app_edge   the same from the slope of the last wg edge (first order only)
-    h, r             triple-point height and radius (x)
-    a, b             inner and outer contact radii of the ridge on the substrate
-    r_wg             radius of the fitted droplet-gas circle
-    r_ow_fit3, r_og_fit3   three-point arc radii (end points and middle point, as the paper)
-    r_ow_lsq, r_og_lsq     least-squares circle radii
-    r_wg_pressure, r_ow_pressure, r_og_pressure   radii from the Laplace pressures
-    dP_wg, dP_og     droplet and oil pressures (Lagrange multipliers, P = dE*/dV)
-    pressure_ratio   -dP_wg/dP_og
-    alpha            1 (2D) or 2 (axisymmetric)
-    theta_app_s      vanishing-ridge angle (Eq. 2)
-    theta_app_eq13, theta_app_linear, theta_app_quadratic   predictions at the measured ratio
-    h_over_r_wg      measured h / r_wg; ``cos_theta_app_eq11`` = cos(theta_app^S) + h/r_wg
-    h_eq4_fit_ow, h_eq4_fit_og, h_eq4_pressure_ow, h_eq4_pressure_og   Eq. 4 from either pair
-                     of radii (fitted three-point, or pressure) and the measured theta_app
-    """
-
-    theta_app: float
-    theta_app_edge: float
-    h: float
-    r: float
-    a: float
-    b: float
-    r_wg: float
-    r_ow_fit3: float
-    r_og_fit3: float
-    r_ow_lsq: float
-    r_og_lsq: float
-    r_wg_pressure: float
-    r_ow_pressure: float
-    r_og_pressure: float
-    dP_wg: float
-    dP_og: float
-    pressure_ratio: float
-    alpha: float
-    theta_app_s: float | None
-    theta_app_eq13: float | None
-    theta_app_linear: float | None
-    theta_app_quadratic: float | None
-    h_over_r_wg: float
-    cos_theta_app_eq11: float | None
-    h_eq4_fit_ow: float | None
-    h_eq4_fit_og: float | None
-    h_eq4_pressure_ow: float | None
-    h_eq4_pressure_og: float | None
-
-    def asdict(self) -> dict:
-        return asdict(self)
-
-
-def _signed_fit3(P, positive_turn):
+def signed_fit3(P, positive_turn) -> float:
+    """Radius of the circle through the end and middle points of the path ``P``, positive when
+    the path turns in the direction ``positive_turn`` (+1 counter-clockwise, -1 clockwise)."""
     c, R = circle_through(P[0], P[len(P) // 2], P[-1])
-    return R * (1 if _turn_sign(P, c) == positive_turn else -1)
+    return R * (1 if turn_sign(P, c) == positive_turn else -1)
 
 
-def _signed_lsq(P, positive_turn):
+def signed_lsq(P, positive_turn) -> float:
+    """Least-squares circle radius of the path ``P``, signed as :func:`signed_fit3`."""
     c, R = fit_circle(P)
-    return R * (1 if _turn_sign(P, c) == positive_turn else -1)
-
-
-def measure_lis(solution, *, droplet: str = "droplet", oil: str = "oil") -> LISMeasures:
-    """Measure an LIS droplet solution (a :class:`~lisfem.solver.Solution` or a Scene with
-    pressures given through ``solution.pressures``).
-
-    Needs a scene with interfaces ``wg``, ``ow``, ``og`` and landmarks ``triple``,
-    ``contact_ow``, ``contact_og`` (as built by :func:`lisfem.scenes.lis_droplet` or declared in
-    a datafile). Analytic predictions need the angles in ``scene.metadata``; they are ``None``
-    otherwise.
-    """
-    scene = solution.scene
-    V = np.asarray(scene.vertices)
-    for key in ("triple", "contact_ow", "contact_og"):
-        if key not in scene.landmarks:
-            raise ValueError(f"the scene has no landmark {key!r}: not an LIS droplet scene")
-    T = scene.landmarks["triple"]
-    wg = V[interface_path(scene, "wg", T)]
-    ow = V[interface_path(scene, "ow", T)]
-    og = V[interface_path(scene, "og", T)]
-    alpha = 2.0 if scene.model == "axisymmetric" else 1.0
-
-    def tension(name):
-        return float(scene.tensions[scene.interface_edges(name)[0]])
-
-    g_wg, g_ow, g_og = tension("wg"), tension("ow"), tension("og")
-    dP_wg = float(solution.pressures[droplet])
-    dP_og = float(solution.pressures[oil])
-
-    c, r_wg = fit_circle(wg)
-    r_wg *= 1 if _turn_sign(wg, c) > 0 else -1
-    # tangent of the fitted circle at the projection of T, pointing along wg away from T
-    pT = c + (wg[0] - c) / np.linalg.norm(wg[0] - c) * abs(r_wg)
-    rad = pT - c
-    tan = np.array([-rad[1], rad[0]])
-    if tan @ (wg[1] - wg[0]) < 0:
-        tan = -tan
-    theta_app = float(np.pi - np.arctan2(tan[1], tan[0]))
-    d = wg[1] - wg[0]
-    theta_app_edge = float(np.pi - np.arctan2(d[1], d[0]))
-
-    h, r = float(V[T, 1]), float(V[T, 0])
-    meas = dict(
-        theta_app=theta_app, theta_app_edge=theta_app_edge, h=h, r=r,
-        a=float(V[scene.landmarks["contact_ow"], 0]), b=float(V[scene.landmarks["contact_og"], 0]),
-        r_wg=float(r_wg),
-        r_ow_fit3=_signed_fit3(ow, -1), r_og_fit3=_signed_fit3(og, +1),
-        r_ow_lsq=_signed_lsq(ow, -1), r_og_lsq=_signed_lsq(og, +1),
-        r_wg_pressure=alpha * g_wg / dP_wg, r_ow_pressure=g_ow / (dP_wg - dP_og),
-        r_og_pressure=-g_og / dP_og, dP_wg=dP_wg, dP_og=dP_og,
-        pressure_ratio=-dP_wg / dP_og, alpha=alpha, h_over_r_wg=h / r_wg)
-    md = scene.metadata
-    keys = ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")
-    pred = dict.fromkeys(("theta_app_s", "theta_app_eq13", "theta_app_linear",
-                          "theta_app_quadratic", "cos_theta_app_eq11", "h_eq4_fit_ow",
-                          "h_eq4_fit_og", "h_eq4_pressure_ow", "h_eq4_pressure_og"))
-    if all(k in md for k in keys):
-        ang = [md[k] for k in keys]
-        ratio = meas["pressure_ratio"]
-        cs = float(analytic.cos_theta_app_vanishing(*ang))
-        pred["theta_app_s"] = float(np.arccos(cs))
-        pred["cos_theta_app_eq11"] = cs + h / r_wg
-        if ratio >= 0:
-            pred["theta_app_eq13"] = float(np.arccos(analytic.cos_theta_app(ratio, *ang, alpha)))
-            for key, fn in (("theta_app_linear", analytic.cos_theta_app_linear),
-                            ("theta_app_quadratic", analytic.cos_theta_app_quadratic)):
-                cval = float(fn(ratio, *ang, alpha))
-                pred[key] = float(np.arccos(cval)) if -1 <= cval <= 1 else None
-        tw, tg, tow, tog = md["theta_w"], md["theta_g"], md["theta_ow_cb"], md["theta_og_cb"]
-        for tag, rr_ow, rr_og in (("fit", meas["r_ow_fit3"], meas["r_og_fit3"]),
-                                  ("pressure", meas["r_ow_pressure"], meas["r_og_pressure"])):
-            h_ow, h_og = analytic.ridge_height(rr_ow, rr_og, theta_app, tw, tg, tow, tog)
-            pred[f"h_eq4_{tag}_ow"], pred[f"h_eq4_{tag}_og"] = float(h_ow), float(h_og)
-    return LISMeasures(**meas, **pred)
+    return R * (1 if turn_sign(P, c) == positive_turn else -1)

@@ -106,16 +106,17 @@ def _check_cb(theta_ow_cb: float, theta_og_cb: float) -> None:
 
 
 def neumann_tensions(theta_o: float, theta_w: float, theta_g: float) -> tuple[float, float, float]:
-    """``(gamma_wg, gamma_ow, gamma_og)`` from the Neumann angles, with ``gamma_wg = 1``."""
+    """``(gamma_ow, gamma_wg, gamma_og)`` from the Neumann angles, with ``gamma_wg = 1`` (the
+    order of :func:`lisfem.analytic.tensions_from_neumann`)."""
     _check_neumann(theta_o, theta_w, theta_g)
     so = math.sin(theta_o)
-    return 1.0, math.sin(theta_g) / so, math.sin(theta_w) / so
+    return math.sin(theta_g) / so, 1.0, math.sin(theta_w) / so
 
 
 def theta_app_vanishing_ridge(theta_o, theta_w, theta_g, theta_ow_cb, theta_og_cb) -> float:
     """``theta_app^S = arccos(gamma_og cos(theta_og_cb) - gamma_ow cos(theta_ow_cb))`` (Eq. 2)."""
     _check_cb(theta_ow_cb, theta_og_cb)
-    g_wg, g_ow, g_og = neumann_tensions(theta_o, theta_w, theta_g)
+    g_ow, g_wg, g_og = neumann_tensions(theta_o, theta_w, theta_g)
     c = (g_og * math.cos(theta_og_cb) - g_ow * math.cos(theta_ow_cb)) / g_wg
     if not (-1.0 < c < 1.0):
         raise ValueError(
@@ -410,7 +411,7 @@ def _lis2d_shape(u: float, th: tuple, h: float = 1.0) -> dict | None:
 
 
 def _lis_params(theta_o, theta_w, theta_g, theta_ow_cb, theta_og_cb) -> tuple:
-    g_wg, g_ow, g_og = neumann_tensions(theta_o, theta_w, theta_g)
+    g_ow, g_wg, g_og = neumann_tensions(theta_o, theta_w, theta_g)
     ts = theta_app_vanishing_ridge(theta_o, theta_w, theta_g, theta_ow_cb, theta_og_cb)
     return (float(theta_o), float(theta_w), float(theta_g), float(theta_ow_cb),
             float(theta_og_cb), g_wg, g_ow, g_og, ts)

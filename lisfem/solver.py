@@ -918,7 +918,7 @@ def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry
         c *= 2
     message = None
     if not ok:
-        from lisfem.extrapolate import diagnose
+        from lisfem.diagnosis import diagnose
 
         message = _status_message(out)
         if len(attempts) > 1:

@@ -1,11 +1,11 @@
 """Continuation sweeps over one control parameter (the paper's coarsen-then-refine schedule).
 
-``sweep(builder, "oil_volume", values, fixed=dict(...))`` solves one equilibrium per value. The
+``sweep(builder, "volume", values, fixed=dict(...))`` solves one equilibrium per value. The
 first value starts from the builder's guess; every next value starts from the previous
 equilibrium: its mesh is carried over with the new value's physical data (body targets,
 tensions per interface, point-term weights, taken by name from a freshly built scene, so the
-builder's own conventions, such as the half-droplet area, are respected), coarsened to a few
-edges per interface, re-solved, then refined progressively back to the resolution, solving at
+builder's own conventions, such as a half scene holding half the area, are respected),
+coarsened to a few edges per interface, re-solved, then refined progressively back to the resolution, solving at
 every level (:func:`lisfem.extrapolate.solve_levels`). The levels give Richardson error
 estimates for free (:mod:`lisfem.extrapolate`).
 
@@ -30,6 +30,7 @@ from typing import Callable, Iterable, Mapping
 
 import numpy as np
 
+from lisfem import kinds
 from lisfem.extrapolate import solve_with_error
 from lisfem.mesh import chain_edge_counts
 from lisfem.scene import Scene
@@ -37,8 +38,9 @@ from lisfem.validation import InputError
 
 log = logging.getLogger(__name__)
 
-#: quantities whose Richardson extrapolation and error estimate get their own columns
-ESTIMATED = ("theta_app", "pressure_ratio", "h", "r", "energy")
+#: quantities whose Richardson extrapolation and error estimate get their own columns (with the
+#: pressures ``pressure_<body>`` and the problem kind's ``estimated`` names)
+ESTIMATED = ("energy",)
 
 
 @dataclass(frozen=True)
@@ -48,11 +50,13 @@ class SweepResult:
     Columns: the parameter; ``success``, ``message``, ``start`` (``builder`` or
     ``continuation``), ``coarse`` (the first level's edge count used), ``seconds``, ``nit``
     (all levels and marching steps), ``nit_levels`` (per level, ``;``-separated) and
-    ``nit_march`` (coarse steps of a large target jump, see :func:`march_targets`), ``edges`` (finest edges per
-    interface); ``energy``, ``pressure_<body>``; every float field of ``measure_lis`` for LIS
-    scenes; ``<q>_extrapolated`` and ``<q>_error`` (Richardson, see :mod:`lisfem.extrapolate`)
-    for ``q`` in :data:`ESTIMATED` and the pressures, and ``<q>_extrapolated_error`` (the
-    estimated error of the extrapolated value); ``theta_app_minus_eq13`` for 2D LIS scenes.
+    ``nit_march`` (coarse steps of a large target jump, see :func:`march_targets`), ``edges``
+    (finest edges per interface); ``energy``, ``pressure_<body>``; every float field of the
+    measure (the problem kind's for ``measure="auto"``, :mod:`lisfem.kinds`);
+    ``<q>_extrapolated`` and ``<q>_error`` (Richardson, see :mod:`lisfem.extrapolate`) for ``q``
+    in :data:`ESTIMATED`, the pressures and the kind's ``estimated`` names, and
+    ``<q>_extrapolated_error`` (the estimated error of the extrapolated value); then the kind's
+    ``sweep_columns`` (for LIS scenes ``theta_app_minus_eq13``, see :mod:`lisfem.lis`).
     """
 
     parameter: str
@@ -434,7 +438,7 @@ def _targets_only(previous: Scene, fresh: Scene) -> bool:
                for p, f in zip(previous.point_terms, fresh.point_terms))
 
 
-def _row(parameter, value, est, start, seconds, eq13: bool) -> dict:
+def _row(parameter, value, est, start, seconds) -> dict:
     sol = est.solution
     row = {parameter: value, "success": bool(sol.success), "message": sol.message,
            "start": start, "coarse": est.attempts[-1]["coarse"] if est.attempts else None,
@@ -444,17 +448,15 @@ def _row(parameter, value, est, start, seconds, eq13: bool) -> dict:
     if not sol.success:
         return row
     row.update(est.measures)
+    kind = kinds.kind_of(sol.scene)
+    estimated = ESTIMATED + (kind.estimated if kind is not None else ())
     for name, r in est.estimates.items():
-        if name in ESTIMATED or name.startswith("pressure_") and name != "pressure_ratio":
+        if name in estimated or name.startswith("pressure_"):
             row[f"{name}_extrapolated"] = r.extrapolated
             row[f"{name}_error"] = r.error
             row[f"{name}_extrapolated_error"] = r.extrapolated_error
-        if name == "pressure_ratio":
-            row["pressure_ratio_extrapolated"] = r.extrapolated
-            row["pressure_ratio_error"] = r.error
-            row["pressure_ratio_extrapolated_error"] = r.extrapolated_error
-    if eq13 and row.get("theta_app_eq13") is not None:
-        row["theta_app_minus_eq13"] = row["theta_app"] - row["theta_app_eq13"]
+    if kind is not None and kind.sweep_columns is not None:
+        row.update(kind.sweep_columns(row, sol.scene))
     if sol.warnings:
         row["warnings"] = " | ".join(sol.warnings)
     return row
@@ -482,8 +484,8 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
 
     ``coarse``: edges per interface of the first level of every point (the previous
     equilibrium is coarsened to it). ``continuation=True`` starts a point from the previous
-    equilibrium when only body targets change (``oil_volume``, ``droplet_volume``); when another
-    physical parameter changes (a Neumann or CB angle) the builder's guess, which has the right
+    equilibrium when only body targets change (a volume parameter); when another
+    physical parameter changes (a tension or contact angle) the builder's guess, which has the right
     angles, is the better start and is used; ``continuation="all"`` continues in every case and
     ``False`` never. ``measure``: see :func:`lisfem.extrapolate.solve_with_error`. ``error_levels``: the
     number of finest levels used for the Richardson estimates. ``retry``: restart a failing
@@ -550,7 +552,6 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
                 _append(csv, row, extra + rows, meta)
             log.warning("%s=%r: %s", parameter, value, row["message"])
             continue
-        eq13 = fresh.model == "string"
         start, label, nit_march = fresh, "builder", 0
         counts = chain_edge_counts(fresh)
         c_use = coarse
@@ -578,7 +579,7 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
                                     retry=retry, **solver_kw)
             if est2.success:
                 est, label = est2, "builder (continuation failed)"
-        row = _row(parameter, value, est, label, time.perf_counter() - t0, eq13)
+        row = _row(parameter, value, est, label, time.perf_counter() - t0)
         row["nit_march"] = nit_march
         row["nit"] += nit_march
         rows.append(row)

@@ -55,7 +55,7 @@ def test_datafile_equals_python_builder(results, name):
         assert got["bodies"][b]["pressure"] == pytest.approx(sol.pressures[b], rel=1e-9)
         assert got["bodies"][b]["volume"] == pytest.approx(sol.volumes[b], rel=1e-11)
     if got["lis"]:
-        from lisfem.measure import measure_lis
+        from lisfem.lis import measure_lis
         m = measure_lis(sol)
         assert got["lis"]["theta_app"] == pytest.approx(m.theta_app, abs=1e-9)
         assert got["lis"]["h"] == pytest.approx(m.h, rel=1e-8)

@@ -71,7 +71,7 @@ def wrap(a):
 @pytest.mark.parametrize("tw", [145.0, 160.0, 175.0])
 def test_tensions_balance_neumann_triangle(tw):
     to, tw_, tg, _, _ = angles(tw)
-    g_wg, g_ow, g_og = ref.neumann_tensions(to, tw_, tg)
+    g_ow, g_wg, g_og = ref.neumann_tensions(to, tw_, tg)
     assert g_wg == 1.0
     theta = 1.1  # any rotation of the triangle
     t = lambda a: np.array([math.cos(a), math.sin(a)])  # noqa: E731

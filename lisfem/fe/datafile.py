@@ -36,7 +36,8 @@ LIS angle parameters (a naming convention)
     PARAMETERs named ``theta_o``, ``theta_w``, ``theta_g``, ``theta_ow_cb``, ``theta_og_cb``
     are taken as the LIS droplet's Neumann and Cassie-Baxter angles in **degrees** and copied
     into ``scene.metadata`` in **radians** (the Python API's unit), so
-    :func:`lisfem.measure.measure_lis` can evaluate the paper's predictions (Eq. 13).
+    :func:`lisfem.lis.measure_lis` can evaluate the paper's predictions (Eq. 13); the names
+    are :data:`lisfem.lis.names.ANGLE_NAMES`.
 
 Conventions, determined by running Surface Evolver 2.70 on small files (tests/fe_files)
 -------------------------------------------------------------------------------------
@@ -72,6 +73,7 @@ from typing import Mapping
 import numpy as np
 
 from .. import validation
+from ..lis.names import ANGLE_NAMES as LIS_ANGLE_PARAMETERS, NEUMANN_ANGLES
 from ..scene import Body, LevelSet, PointTerm, Scene
 from . import commands as C
 from .errors import FeError
@@ -276,7 +278,7 @@ class _Reader:
                     validation.open_angle(k, env[k], degrees=True)
                 except ValueError as exc:
                     fail(k, exc)
-        neu = ("theta_o", "theta_w", "theta_g")
+        neu = NEUMANN_ANGLES
         if all(k in env for k in neu):
             try:
                 validation.neumann(*(env[k] for k in neu), degrees=True)
@@ -1010,7 +1012,6 @@ def _one(x, y):
     return x * 0 + 1.0
 
 
-LIS_ANGLE_PARAMETERS = ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")
 _SECTION_WORDS = frozenset({"vertices", "edges", "faces", "facets", "bodies", "read"})
 _VERTEX_WORDS = frozenset({"fixed", "constraint", "constraints", "bare", "landmark", "boundary"})
 

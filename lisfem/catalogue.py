@@ -1,0 +1,163 @@
+"""Scene builders for the classic exact problems, and the pieces builders share.
+
+:func:`free_bubble`, :func:`sessile_drop`, :func:`triple_junction`: each returns a
+:class:`~lisfem.scene.Scene` at the requested resolution (edges per interface) with a crude
+initial guess; :func:`lisfem.minimize` does the rest. Builders take ``model="string"`` (plane
+curves) or ``model="axisymmetric"`` (generating curves ``(r, z)`` revolved about ``r = 0``) where
+both make sense. Half scenes have the mirror line (2D) or axis (3D) at ``x = 0`` and the
+substrate at ``y = 0``, a wall (one-sided constraint ``y >= 0``) for every vertex that is not a
+contact point. The LIS droplet is built by :func:`lisfem.lis.lis_droplet`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lisfem import validation
+from lisfem.scene import (Body, LevelSet, PointTerm, Scene, axis_x0, coordinate_x, disc_area,
+                          substrate_y0)
+
+AXIS = LevelSet("axis x=0", axis_x0)
+SUBSTRATE = LevelSet("substrate y=0", substrate_y0)
+WALL = LevelSet("substrate wall y>=0", substrate_y0, side=1)   # no interface below y = 0
+
+
+def check_model(model):
+    """Raise ValueError unless ``model`` is ``"string"`` or ``"axisymmetric"``."""
+    if model not in ("string", "axisymmetric"):
+        raise ValueError(f"model must be 'string' or 'axisymmetric', not {model!r}")
+
+
+def check_resolution(resolution, minimum=2, interfaces=1):
+    """``resolution`` (edges per interface) as a checked int (see lisfem.validation)."""
+    return validation.resolution(resolution, minimum=minimum, interfaces=interfaces)
+
+
+def check_positive(name, value):
+    """``value`` as a positive finite float (a volume or area), or a ValueError naming ``name``."""
+    return validation.volume(name, value)
+
+
+def polygon_content(points: np.ndarray, model: str) -> float:
+    """Content of a closed polygon (area in 2D, volume of revolution about x = 0 in 3D).
+
+    Positive for a counter-clockwise polygon; the same integrals as :mod:`lisfem.elements`,
+    in numpy, for building initial guesses.
+    """
+    P = np.asarray(points, dtype=float)
+    x0, y0 = P[:, 0], P[:, 1]
+    x1, y1 = np.concatenate([x0[1:], x0[:1]]), np.concatenate([y0[1:], y0[:1]])
+    dx, dy = x1 - x0, y1 - y0
+    if model == "string":
+        return float(np.sum(-0.5 * (y0 + y1) * dx))
+    return float(np.sum(-2 * np.pi * dx * (x0 * y0 + 0.5 * (x0 * dy + y0 * dx) + dx * dy / 3)))
+
+
+def cap_radius(volume, theta, model):
+    """Radius of a cap of contact angle theta holding ``volume`` (half-area in 2D)."""
+    if model == "string":
+        return np.sqrt(2 * volume / (theta - np.sin(theta) * np.cos(theta)))
+    c = np.cos(theta)
+    return (3 * volume / (np.pi * (2 - 3 * c + c ** 3))) ** (1 / 3)
+
+
+def free_bubble(model: str = "string", *, volume: float = np.pi, tension: float = 1.0,
+                resolution: int = 128, aspect: float = 1.3) -> Scene:
+    """A free closed curve (2D) or a free bubble (3D) of given area/volume.
+
+    Exact answer: a circle of radius R with pressure ``tension/R`` (2D) or a sphere with pressure
+    ``2 tension/R`` (3D). The initial guess is an ellipse of the given aspect ratio. In 3D the
+    generating curve runs from the bottom to the top of the axis (both ends on ``x = 0``).
+    """
+    check_model(model)
+    n = check_resolution(resolution, 3)
+    volume = check_positive("volume", volume)
+    if model == "string":
+        t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+        a = np.sqrt(volume / np.pi * aspect)
+        verts = np.column_stack([a * np.cos(t), a / aspect * np.sin(t)])
+        edges = np.column_stack([np.arange(n), (np.arange(n) + 1) % n])
+        vcons = [()] * n
+        constraints = ()
+    else:
+        t = np.linspace(-np.pi / 2, np.pi / 2, n + 1)
+        a = (3 * volume / (4 * np.pi) * aspect) ** (1 / 3)
+        verts = np.column_stack([a / aspect * np.cos(t), a * np.sin(t)])
+        verts[0, 0] = verts[-1, 0] = 0.0
+        edges = np.column_stack([np.arange(n), np.arange(1, n + 1)])
+        vcons = [()] * (n + 1)
+        vcons[0] = vcons[-1] = (0,)
+        constraints = (AXIS,)
+    m = len(edges)
+    return Scene(model=model, vertices=verts, edges=edges, tensions=np.full(m, float(tension)),
+                 fixed=np.zeros(len(verts), bool), vertex_constraints=tuple(vcons),
+                 constraints=constraints,
+                 bodies=(Body("bubble", tuple(range(m)), (1,) * m, volume),),
+                 interface_names=("surface",),
+                 metadata=dict(kind="free_bubble", model=model, volume=volume, tension=tension))
+
+
+def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: float = np.pi / 2,
+                 tension: float = 1.0, resolution: int = 128) -> Scene:
+    """A drop on the substrate with Young angle ``theta_young`` (radians), half scene.
+
+    The wetting energy is ``-tension cos(theta_young)`` times the wetted measure (a point term on
+    the contact vertex). In 2D ``volume`` is the whole drop's area. Exact answer: a circular arc
+    (2D) or spherical cap (3D) meeting the substrate at ``theta_young`` with pressure
+    ``tension/R`` (2D) or ``2 tension/R`` (3D). The guess is a cap at a different angle.
+    """
+    check_model(model)
+    n = check_resolution(resolution)
+    volume = check_positive("volume", volume)
+    theta_young = validation.open_angle("theta_young", theta_young)
+    v = volume / 2 if model == "string" else volume
+    guess = 0.5 * theta_young + 0.5 * np.pi / 2
+    R = cap_radius(v, guess, model)
+    yc = -R * np.cos(guess)
+    ang = np.linspace(np.pi / 2, np.pi / 2 - guess, n + 1)
+    verts = np.column_stack([R * np.cos(ang), yc + R * np.sin(ang)])
+    verts[0, 0], verts[-1, 1] = 0.0, 0.0
+    edges = np.column_stack([np.arange(n), np.arange(1, n + 1)])
+    vcons = [(2,)] * (n + 1)        # the substrate is a wall for the free vertices
+    vcons[0], vcons[n] = (0, 2), (1,)
+    wet = coordinate_x if model == "string" else disc_area
+    return Scene(model=model, vertices=verts, edges=edges, tensions=np.full(n, float(tension)),
+                 fixed=np.zeros(n + 1, bool), vertex_constraints=tuple(vcons),
+                 constraints=(AXIS, SUBSTRATE, WALL),
+                 bodies=(Body("drop", tuple(range(n)), (-1,) * n, v),),
+                 point_terms=(PointTerm("wetting", (n,), (-tension * np.cos(theta_young),), wet),),
+                 interface_names=("surface",), landmarks=dict(apex=0, contact=n),
+                 metadata=dict(kind="sessile_drop", model=model, volume=volume,
+                               theta_young=theta_young, tension=tension))
+
+
+def triple_junction(tensions=(1.0, 1.0, 1.0), *, resolution: int = 4,
+                    start=(0.15, -0.1)) -> Scene:
+    """Three straight films from fixed ends at unit distance (directions 90, 210, 330 deg) to one
+    free junction (2D). Exact answer: the junction where the tension vectors balance, so the
+    angle between films i and j satisfies the sine law (Neumann's triangle)."""
+    n = check_resolution(resolution, 1)
+    t = np.asarray(tensions, dtype=float)
+    if t.shape != (3,) or np.any(t <= 0):
+        raise ValueError("tensions must be three positive numbers")
+    if np.any(2 * t >= t.sum()):
+        raise ValueError(f"tensions {tuple(t)} violate the triangle inequality: no junction")
+    ends = np.array([[np.cos(a), np.sin(a)] for a in np.radians([90.0, 210.0, 330.0])])
+    J = np.asarray(start, dtype=float)
+    verts = [J]
+    edges, tens, iface = [], [], []
+    fixed = [False]
+    for k in range(3):
+        prev = 0
+        for i in range(1, n + 1):
+            verts.append(J + (ends[k] - J) * i / n)
+            fixed.append(i == n)
+            edges.append((prev, len(verts) - 1))
+            prev = len(verts) - 1
+            tens.append(t[k])
+            iface.append(k)
+    return Scene(model="string", vertices=np.array(verts), edges=np.array(edges),
+                 tensions=np.array(tens), fixed=np.array(fixed),
+                 vertex_constraints=tuple(() for _ in verts), edge_interface=np.array(iface),
+                 interface_names=("film0", "film1", "film2"), landmarks=dict(junction=0),
+                 metadata=dict(kind="triple_junction", tensions=tuple(t)))

@@ -1,0 +1,66 @@
+"""The LIS block of lisfem's outputs: the JSON ``lis`` entry, the summary lines, the sweep's
+LIS columns.
+
+Angles are in radians in every record; ``*_deg`` keys (JSON) and the summary lines are in
+degrees.
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+from lisfem.lis.measure import measure_lis
+from lisfem.lis.names import is_lis_scene
+
+#: angles of :class:`~lisfem.lis.measure.LISMeasures` that also get a ``*_deg`` entry
+ANGLES = ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13", "theta_app_linear",
+          "theta_app_quadratic")
+
+#: measured quantities whose Richardson extrapolation gets sweep columns
+ESTIMATED = ("theta_app", "pressure_ratio", "h", "r")
+
+#: sweep summary column (degrees) -> sweep CSV column (radians)
+SWEEP_DEGREE_COLUMNS = {"theta_app_deg": "theta_app", "theta_app_error_deg": "theta_app_error",
+                        "theta_app_extrapolated_deg": "theta_app_extrapolated",
+                        "theta_app_extrapolated_error_deg": "theta_app_extrapolated_error",
+                        "theta_app_eq13_deg": "theta_app_eq13"}
+
+
+def lis_block(scene, pressures) -> dict | None:
+    """:func:`~lisfem.lis.measure_lis` as a dict (angles also in degrees, ``*_deg``), or None
+    when the scene is not an LIS droplet (no wg/ow/og interfaces and landmarks, or fewer than
+    two bodies)."""
+    if not is_lis_scene(scene) or len(scene.bodies) < 2:
+        return None
+    m = measure_lis(SimpleNamespace(scene=scene, pressures=dict(pressures))).asdict()
+    for k in ANGLES:
+        m[k + "_deg"] = None if m[k] is None else math.degrees(m[k])
+    return m
+
+
+def _fmt(v, unit=""):
+    return "n/a" if v is None else f"{v:.10g}{unit}"
+
+
+def summary_lines(lis: dict) -> list:
+    """The summary lines of an LIS block (:func:`lis_block`), angles in degrees."""
+    deg = "\N{DEGREE SIGN}"
+    return [
+        f"  theta_app     {_fmt(lis['theta_app_deg'], deg)}   (circle fit of the "
+        f"droplet-gas interface)",
+        f"  Eq. 13        {_fmt(lis['theta_app_eq13_deg'], deg)}   at the measured "
+        f"pressure ratio (alpha = {lis['alpha']:g}"
+        f"{'; exact in 2D' if lis['alpha'] == 1 else '; an approximation in 3D'})",
+        f"  theta_app^S   {_fmt(lis['theta_app_s_deg'], deg)}   (vanishing ridge, Eq. 2)",
+        f"  h             {_fmt(lis['h'])}   (triple-point height)",
+        f"  r             {_fmt(lis['r'])}   (triple-point radius)",
+        f"  -dP_wg/dP_og  {_fmt(lis['pressure_ratio'])}   (pressure ratio)",
+    ]
+
+
+def sweep_columns(row: dict, scene) -> dict:
+    """``theta_app_minus_eq13`` for 2D scenes (where Eq. 13 is exact), when both are measured."""
+    if scene.model == "string" and row.get("theta_app_eq13") is not None:
+        return {"theta_app_minus_eq13": row["theta_app"] - row["theta_app_eq13"]}
+    return {}
