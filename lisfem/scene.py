@@ -133,7 +133,8 @@ class Scene:
     edge_interface  (E,) int index into ``interface_names`` (which interface an edge belongs to)
     interface_names names of interfaces, e.g. ``("wg", "ow", "og")``
     landmarks       named vertices, e.g. ``{"triple": 7}``
-    metadata        free-form information (builder parameters), never read by the solver
+    metadata        free-form information (builder parameters); the core never reads it, a
+                    problem kind's hooks may (:mod:`lisfem.kinds`)
 
     Per-edge and per-vertex attributes that the mesh operations (:mod:`lisfem.mesh`) carry to
     the edges and vertices they create (the solver does not read them; defaults are empty):

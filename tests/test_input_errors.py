@@ -78,11 +78,11 @@ def test_a_write_that_fails_after_the_solve_keeps_the_summary_and_other_outputs(
 # --- the top-level handler, signals, -v, float64 ---------------------------------------------
 
 def test_an_internal_error_is_reported_as_a_bug_with_the_traceback_in_a_file(monkeypatch):
-    import lisfem.cli as cli
+    import lisfem.cli.check as check_command
 
     def broken(args, out):
         raise ZeroDivisionError("planted")
-    monkeypatch.setattr(cli, "cmd_check", broken)
+    monkeypatch.setattr(check_command, "command", broken)
     code, _, err = _cli(["check", SESSILE])
     assert code == 4 and "a bug in lisfem" in err and "ZeroDivisionError: planted" in err
     where = err.split("are in ")[1].strip()
@@ -95,12 +95,13 @@ def test_an_internal_error_is_reported_as_a_bug_with_the_traceback_in_a_file(mon
 
 def test_sigterm_is_handled_like_ctrl_c():
     code = ("import os, signal, sys, time\n"
-            "import lisfem.cli as c\n"
+            "import lisfem.cli.check as c\n"
             "def slow(args, out):\n"
             "    os.kill(os.getpid(), signal.SIGTERM)\n"
             "    time.sleep(30)\n"
-            "c.cmd_check = slow\n"
-            "sys.exit(c.main(['check', 'x.fe']))\n")
+            "c.command = slow\n"
+            "from lisfem.cli import main\n"
+            "sys.exit(main(['check', 'x.fe']))\n")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                        cwd=ROOT)
     assert p.returncode == 143

@@ -9,9 +9,10 @@ import pytest
 import lisfem
 from lisfem import reference, scenes
 from lisfem.admissibility import admissibility
-from lisfem.cli import main, run_file
+from lisfem.cli import main
 from lisfem.continuation import scene_path
 from lisfem.fe import load_fe
+from lisfem.fe.driver import run_file
 from lisfem.mesh import crossing_pairs, refine, resample
 from lisfem.scene import Body, LevelSet, Scene, axis_x0, substrate_y0
 

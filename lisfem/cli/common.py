@@ -1,0 +1,178 @@
+"""What every ``lisfem`` subcommand shares: argument helpers, logging, the progress line, the
+JAX compilation cache."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+import time
+
+log = logging.getLogger("lisfem.cli")
+
+
+def enable_compilation_cache():
+    """Turn on JAX's persistent compilation cache (and float64)."""
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    path = os.environ.get("LISFEM_CACHE_DIR") or os.path.join(
+        os.path.expanduser("~"), ".cache", "lisfem", "jax")
+    try:
+        os.makedirs(path, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", path)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
+        try:
+            jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+        except AttributeError:
+            pass
+    except OSError as exc:     # a read-only home: run without the cache
+        log.info("JAX compilation cache disabled: %s", exc)
+
+
+class Progress:
+    """A one-line status display on a terminal; silent otherwise."""
+
+    def __init__(self, stream, enabled: bool):
+        self.stream = stream
+        self.enabled = enabled
+        self.t0 = time.monotonic()
+        self.width = 0
+
+    def __call__(self, text: str):
+        if not self.enabled:
+            return
+        line = f"[{time.monotonic() - self.t0:6.1f} s] {text}"[:100]
+        self.stream.write("\r" + line.ljust(self.width))
+        self.stream.flush()
+        self.width = len(line)
+
+    def done(self):
+        if self.enabled and self.width:
+            self.stream.write("\r" + " " * self.width + "\r")
+            self.stream.flush()
+            self.width = 0
+
+
+class _SolverProgress(logging.Handler):
+    """Feeds the solver's per-iteration debug records to a Progress display."""
+
+    def __init__(self, progress):
+        super().__init__(logging.DEBUG)
+        self.progress = progress
+
+    def emit(self, record):
+        if record.name == "lisfem.solver" and record.args and len(record.args) >= 3:
+            lv, it, E = record.args[:3]
+            self.progress(f"level {lv} iteration {it}  E = {E:.12g}")
+
+
+def attach_progress(progress):
+    """Show the solver's iterations on ``progress`` (a handler to pass to detach_progress)."""
+    if not progress.enabled:
+        return None
+    h = _SolverProgress(progress)
+    lg = logging.getLogger("lisfem.solver")
+    lg.addHandler(h)
+    if lg.getEffectiveLevel() > logging.DEBUG:
+        lg.setLevel(logging.DEBUG)
+        lg.propagate = False
+        h._restore = True
+    return h
+
+
+def detach_progress(h):
+    if h is not None:
+        lg = logging.getLogger("lisfem.solver")
+        lg.removeHandler(h)
+        if getattr(h, "_restore", False):
+            lg.setLevel(logging.NOTSET)
+            lg.propagate = True
+
+
+def parse_sets(items, allow_range=False):
+    """``--set NAME=VALUE`` items as ``{name: value}``; with ``allow_range`` also
+    ``NAME=START:STOP:COUNT`` items, returned apart: ``(values, ranges)``."""
+    values, ranges = {}, {}
+    for item in items or ():
+        if "=" not in item:
+            raise SystemExit(f"lisfem: --set expects NAME=VALUE, got {item!r}")
+        name, val = item.split("=", 1)
+        name = name.strip().lower()
+        if allow_range and ":" in val:
+            parts = val.split(":")
+            try:
+                if len(parts) != 3:
+                    raise ValueError
+                start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
+                if count < 1:
+                    raise ValueError
+            except ValueError:
+                raise SystemExit(f"lisfem: --set {item!r}: expected NAME=START:STOP:COUNT "
+                                 f"with a whole COUNT >= 1") from None
+            ranges[name] = (start, stop, count)
+            continue
+        try:
+            values[name] = float(val)
+        except ValueError:
+            raise SystemExit(f"lisfem: --set {item!r}: the value is not a number") from None
+    return (values, ranges) if allow_range else values
+
+
+def configure_logging(verbose: bool, quiet: bool):
+    # -v: every Newton step too (the solver logs them at DEBUG)
+    level = logging.DEBUG if verbose else (logging.ERROR if quiet else logging.WARNING)
+    root = logging.getLogger("lisfem")
+    if not any(getattr(h, "_lisfem_cli", False) for h in root.handlers):
+        h = logging.StreamHandler(sys.stderr)
+        h.setFormatter(logging.Formatter("lisfem: %(levelname)s: %(message)s"))
+        h._lisfem_cli = True
+        root.addHandler(h)
+    root.setLevel(level)
+
+
+def isatty(stream) -> bool:
+    try:
+        return stream.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+def log_solution(engine, seconds):
+    """-v: the levels, Newton iterations and time of the last solve."""
+    sol = engine.solution
+    if sol is None:
+        return
+    for k, lv in enumerate(getattr(sol, "levels", ()) or ()):
+        log.info("level %d: edges %s, %s Newton iterations, residual %s", k,
+                 lv.get("edges"), lv.get("nit"),
+                 f"{lv['residual']:.2e}" if isinstance(lv.get("residual"), float) else "n/a")
+    log.info("solve: %s in %.2f s (%d Newton iterations)", sol.message, seconds, engine.nit)
+
+
+def resolution_arg(text):
+    """``--resolution``: a whole number >= 2 within the memory bound (usage error otherwise)."""
+    from lisfem import validation
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of edges, got {text!r}")
+    try:
+        return validation.resolution(value, name="--resolution")
+    except (TypeError, ValueError) as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_verbosity(sp):
+    """``-q`` / ``-v`` on the subcommand parser ``sp``."""
+    g = sp.add_mutually_exclusive_group()
+    g.add_argument("-q", "--quiet", action="store_true", help="print no summary")
+    g.add_argument("-v", "--verbose", action="store_true", help="log what lisfem does")
+
+
+def add_outputs(sp):
+    """``--json``, ``--vtk``, ``--plot`` on the subcommand parser ``sp``."""
+    sp.add_argument("--json", metavar="OUT", help="write every number as JSON")
+    sp.add_argument("--vtk", metavar="OUT.vtu", help="write the mesh (meshio format by "
+                    "suffix; axisymmetric: also the revolved surface)")
+    sp.add_argument("--plot", metavar="OUT.png", help="plot the interfaces (matplotlib)")

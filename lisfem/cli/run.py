@@ -1,0 +1,57 @@
+"""``lisfem run FILE``: load a datafile, run its READ section, then ``--commands`` or the default
+solve (:func:`lisfem.fe.driver.run_file`); write the outputs and print the summary."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+from lisfem import export
+from lisfem.cli.common import (Progress, add_outputs, add_verbosity, attach_progress,
+                               detach_progress, enable_compilation_cache, isatty, log_solution,
+                               parse_sets, resolution_arg)
+from lisfem.cli.output import check_outputs, summary_lines, write_outputs
+from lisfem.fe.driver import run_file
+
+
+def add_parser(sub):
+    r = sub.add_parser("run", help="load a .fe datafile and solve it (or run --commands)")
+    r.add_argument("file", metavar="FILE")
+    r.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="override a PARAMETER (repeatable)")
+    r.add_argument("--commands", metavar="CMDS", help='Surface Evolver commands to run '
+                   'instead of the default solve, e.g. "gogo; hessian; hessian"')
+    r.add_argument("--resolution", type=resolution_arg, metavar="N", help="edges per curve for "
+                   "the default solve (default: PARAMETER resolution, else the file's mesh)")
+    add_outputs(r)
+    add_verbosity(r)
+    return r
+
+
+def command(args, out) -> int:
+    sets = parse_sets(args.set)
+    check_outputs(args)
+    progress = Progress(out, isatty(out) and not args.quiet)
+    enable_compilation_cache()
+    handler = attach_progress(progress)
+    t0 = time.perf_counter()
+    try:
+        model, engine = run_file(args.file, sets, args.commands, args.resolution, out=out,
+                                 progress=progress)
+    finally:
+        detach_progress(handler)
+        progress.done()
+    log_solution(engine, time.perf_counter() - t0)
+    info = dict(source=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
+                parameters=model.parameters, commands=args.commands)
+    lis, failed = write_outputs(args, engine, info, out)
+    if not args.quiet:
+        for line in summary_lines(engine, lis, args.file):
+            print(line, file=out)
+    sol = engine.solution
+    if sol is not None and not args.commands and not sol.success:
+        if args.quiet:       # the warning was silenced with the summary: say why in one line
+            print(f"lisfem: {args.file}: the solve failed: {sol.message}", file=sys.stderr)
+        return 3
+    return 1 if failed else 0
