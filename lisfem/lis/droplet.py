@@ -83,7 +83,7 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
     (apex -> triple point), ``ow`` (triple point -> inner contact) and ``og`` (triple point ->
     outer contact), each with ``resolution`` edges. The wetting energy relative to a gas-exposed
     substrate, ``gamma_ow cos(theta_ow_cb) * (wetted measure to a) - gamma_og cos(theta_og_cb) *
-    (wetted measure to b)`` (DESIGN.md), is two point terms on the contact vertices.
+    (wetted measure to b)``, is two point terms on the contact vertices.
 
     Initial guess: a cap at the vanishing-ridge angle (Eq. 2) and two circular ridge arcs leaving
     the cap at the Neumann angles and reaching the substrate at the CB angles, sized to the oil
