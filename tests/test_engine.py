@@ -27,18 +27,12 @@ HERE = os.path.dirname(__file__)
 FE = os.path.join(HERE, "fe_files")
 RECORDED = json.load(open(os.path.join(FE, "recorded_se.json")))["files"]
 
-# evolver FILE <<< 'gogo; hessian_normal off; hessian; hessian; hessian; hessian; hessian'
-# then printf "%.15g", total_energy, body[1].volume, body[1].pressure, vertex_count
-SE_FULL_NEWTON = {
-    "sessile2d.fe": dict(total_energy=1.96504149089645, volume=1.5707963267949,
-                         pressure=0.625492133655355, vertex_count=33),
-    "slidestr.fe": dict(total_energy=5.52485715836211, volume=0.7,
-                        pressure=1.30904116151297, vertex_count=12),
-}
-# evolver slidestr.fe <<< 'r; list vertices': the two vertices created on the fixed display
-# edges 4 and 5 (constraint 2), which inherit FIXED and the constraint and are projected onto it
-SE_SLIDESTR_R_FIXED = [(0.0550040931793246, 1.31804651653795),
-                       (0.669340779333547, -0.350599271570502)]
+# recorded by tests/fe_files/record_se.py: 'gogo; hessian_normal off; hessian x5' (every
+# coordinate free in SE's Newton steps) and, for slidestr.fe, the two vertices 'r' creates on
+# the fixed display edges 4 and 5 (constraint 2), which inherit FIXED and the constraint
+SE_FULL_NEWTON = {name: rec["full_newton"] for name, rec in RECORDED.items()
+                  if "full_newton" in rec}
+SE_SLIDESTR_R_FIXED = [tuple(p) for p in RECORDED["slidestr.fe"]["refined_vertices"]["xy"]]
 
 
 def _run(name, commands):

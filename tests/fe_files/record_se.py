@@ -22,6 +22,12 @@ STAGES = {
     "initial": "",
     "evolved": "gogo; hessian; hessian; hessian",
 }
+# every coordinate free in SE's Newton steps (lisfem's g/hessian solve this problem)
+FULL_NEWTON = ("sessile2d.fe", "gogo; hessian_normal off; hessian; hessian; hessian; hessian; "
+                               "hessian")
+FULL_NEWTON_FILES = ("sessile2d.fe", "slidestr.fe")
+# one refinement, then the vertices SE created on the fixed display edges of slidestr.fe
+REFINE_VERTICES = ("slidestr.fe", "r", (11, 12))
 
 
 def run(fe, cmds):
@@ -34,6 +40,19 @@ def run(fe, cmds):
                 vertex_count=int(n))
 
 
+def vertices_after(fe, cmds, ids):
+    """Coordinates of vertices ``ids`` after ``cmds`` (parsed from SE's ``list vertices``)."""
+    text = cmds + "\nlist vertices\nq\n"
+    out = subprocess.run(["evolver", fe], input=text, capture_output=True, text=True,
+                         timeout=120, cwd=HERE).stdout
+    found = {}
+    for ln in out.splitlines():
+        parts = ln.split()
+        if len(parts) >= 3 and parts[0].isdigit() and int(parts[0]) in ids:
+            found[int(parts[0])] = [float(parts[1]), float(parts[2])]
+    return [found[i] for i in ids]
+
+
 def main():
     version = subprocess.run(["evolver", "-V"], capture_output=True, text=True).stdout
     version = re.search(r"Version\s+(\S+)", version)
@@ -44,6 +63,11 @@ def main():
     for fe, about in FILES.items():
         data["files"][fe] = {"about": about, "body": "body1",
                              **{k: run(fe, c) for k, c in STAGES.items()}}
+        if fe in FULL_NEWTON_FILES:
+            data["files"][fe]["full_newton"] = run(fe, FULL_NEWTON[1])
+    fe, cmds, ids = REFINE_VERTICES
+    data["files"][fe]["refined_vertices"] = dict(commands=cmds, ids=list(ids),
+                                                 xy=vertices_after(fe, cmds, ids))
     with open(os.path.join(HERE, "recorded_se.json"), "w") as fh:
         json.dump(data, fh, indent=2)
         fh.write("\n")
