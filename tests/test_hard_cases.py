@@ -63,14 +63,17 @@ def solve(res=64, oil=0.002, **a):
 
 # --- vanishing ridges --------------------------------------------------------------------------
 
-@pytest.mark.parametrize("ratio", [1e-3, 1e-2])
-def test_tiny_ridge(ratio):
+# bounds about 3-5x the measured errors at 64 edges per interface (measured: ratio 9.9e-5
+# relative; theta_app 1.1e-7 / 1.05e-6 deg off the exact arcs, 2.0e-6 / 2.0e-5 deg off Eq. 13 at
+# the measured ratio)
+@pytest.mark.parametrize("ratio,tol_exact,tol_eq13", [(1e-3, 5e-7, 1e-5), (1e-2, 4e-6, 8e-5)])
+def test_tiny_ridge(ratio, tol_exact, tol_eq13):
     oil = oil_for_ratio(ratio)
     sol, m, ref = solve(oil=oil)
     assert oil < 1e-6 or ratio > 1e-3          # at ratio 1e-3 the ridge holds 5e-8 of the area
-    assert abs(m.pressure_ratio - ratio) < 0.01 * ratio
-    assert abs(m.theta_app - m.theta_app_eq13) < d(0.01)
-    assert abs(m.theta_app - ref.theta_app) < d(0.01)
+    assert abs(m.pressure_ratio - ratio) < 3e-4 * ratio
+    assert abs(m.theta_app - m.theta_app_eq13) < d(tol_eq13)
+    assert abs(m.theta_app - ref.theta_app) < d(tol_exact)
     # the ridge is resolved as finely as the droplet: 64 edges on each interface
     assert sol.levels[-1]["edges"] == [64, 64, 64]
 
@@ -78,25 +81,29 @@ def test_tiny_ridge(ratio):
 @pytest.mark.slow
 @pytest.mark.parametrize("ratio", [1e-3, 3e-4])
 def test_tiny_ridge_after_refinement(ratio):
+    # measured at 256 edges: 6.9e-9 / 1.4e-8 deg off exact, 1.2e-7 / 2.1e-8 deg off Eq. 13
     sol, m, ref = solve(res=256, oil=oil_for_ratio(ratio))
-    assert abs(m.theta_app - ref.theta_app) < d(0.001)
-    assert abs(m.theta_app - m.theta_app_eq13) < d(0.001)
+    assert abs(m.theta_app - ref.theta_app) < d(5e-8)
+    assert abs(m.theta_app - m.theta_app_eq13) < d(5e-7)
 
 
 # --- large ridges ------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("ratio", [2.0, 10.0])
-def test_large_ridge(ratio):
+# measured at 64 edges: ratio 6.1e-5 / 3.2e-5 relative; theta_app 6.5e-4 / 2.8e-3 deg off
+# exact, 3.4e-5 / 3.1e-3 deg off Eq. 13
+@pytest.mark.parametrize("ratio,tol_ratio,tol_exact,tol_eq13",
+                         [(2.0, 2.5e-4, 2.5e-3, 1.5e-4), (10.0, 1.5e-4, 1e-2, 1e-2)])
+def test_large_ridge(ratio, tol_ratio, tol_exact, tol_eq13):
     sol, m, ref = solve(oil=oil_for_ratio(ratio))
-    assert abs(m.pressure_ratio - ratio) < 0.01 * ratio
-    assert abs(m.theta_app - m.theta_app_eq13) < d(0.01)
-    assert abs(m.theta_app - ref.theta_app) < d(0.01)
+    assert abs(m.pressure_ratio - ratio) < tol_ratio * ratio
+    assert abs(m.theta_app - m.theta_app_eq13) < d(tol_eq13)
+    assert abs(m.theta_app - ref.theta_app) < d(tol_exact)
 
 
 # --- Neumann and CB angles near their limits ---------------------------------------------------
 
-@pytest.mark.parametrize("tw", [142.0, 178.0])
-def test_neumann_angles_near_their_limits(tw):
+@pytest.mark.parametrize("tw,tol", [(142.0, 3e-7), (178.0, 4e-4)])   # measured 5.6e-8, 1.1e-4 deg
+def test_neumann_angles_near_their_limits(tw, tol):
     a = angles(theta_w=d(tw), theta_g=d(320 - tw))
     s = scenes.lis_droplet(**a, droplet_volume=1.0, oil_volume=0.002, resolution=64)
     est = solve_with_error(s)
@@ -105,7 +112,7 @@ def test_neumann_angles_near_their_limits(tw):
     ref = reference.lis_2d_exact(**a, droplet_area=1.0, oil_area=0.002)
     r = est.estimates["theta_app"]
     assert abs(r.value - ref.theta_app) <= r.error
-    assert abs(r.extrapolated - ref.theta_app) < d(0.001)
+    assert abs(r.extrapolated - ref.theta_app) < d(tol)
     assert abs(eq13(ref.pressure_ratio, a) - ref.theta_app) < 1e-9
 
 
@@ -121,25 +128,28 @@ def test_cb_angles_near_zero_and_ninety(cb):
         r = est.estimates[name]
         assert abs(r.value - true) <= r.error, name
         assert abs(r.extrapolated - true) < 0.1 * abs(r.value - true) + 1e-12, name
-    assert abs(est.estimates["theta_app"].extrapolated - ref.theta_app) < d(0.001)
+    # measured 7.0e-6, 4.1e-6, 1.0e-6 deg
+    assert abs(est.estimates["theta_app"].extrapolated - ref.theta_app) < d(3e-5)
 
 
 # --- Surface Evolver's failures: lisfem's defaults, from the builder's guess -----------------
 
 @pytest.mark.parametrize("tw", [145.0, 150.0])
 def test_se_hessian_too_singular_cases(tw):
+    # measured at 64 edges: 1.0e-3 / 1.1e-3 deg off exact, 9.5e-4 / 9.8e-4 deg off Eq. 13
     sol, m, ref = solve(theta_w=d(tw), theta_g=d(320 - tw))
-    assert abs(m.theta_app - ref.theta_app) < d(0.01)
-    assert abs(m.theta_app - m.theta_app_eq13) < d(0.01)
+    assert abs(m.theta_app - ref.theta_app) < d(4e-3)
+    assert abs(m.theta_app - m.theta_app_eq13) < d(4e-3)
     assert sol.nit <= 40
 
 
 def test_se_tangled_small_ridge_at_170():
     a = dict(theta_w=d(170), theta_g=d(150))
     sol, m, ref = solve(oil=oil_for_ratio(0.1, **a), **a)
-    assert abs(m.pressure_ratio - 0.1) < 1e-3
+    # measured at 64 edges: ratio 3.0e-5 off, theta_app 4.3e-3 deg off exact, 4.8e-3 off Eq. 13
+    assert abs(m.pressure_ratio - 0.1) < 1.2e-4
     assert abs(m.theta_app - ref.theta_app) < d(0.01)
-    assert abs(m.theta_app - m.theta_app_eq13) < d(0.01)
+    assert abs(m.theta_app - m.theta_app_eq13) < d(0.015)
 
 
 @pytest.mark.slow
