@@ -24,7 +24,7 @@ from functools import lru_cache
 import numpy as np
 import scipy.sparse as sp
 
-from lisfem._jax import jax, jnp
+from lisfem._jax import Kernel, jax, jnp
 from lisfem.elements import element_for
 from lisfem.elements import length as segment_length
 from lisfem.scene import Scene
@@ -61,7 +61,7 @@ def _edge_kernels(model: str, with_gravity: bool):
                 content(q), jax.grad(content)(q),
                 jax.hessian(lagrangian)(q, tension, w_grav, w_content))
 
-    return jax.jit(jax.vmap(full))
+    return Kernel(jax.vmap(full), key=("edge", model, with_gravity))
 
 
 @lru_cache(maxsize=None)
@@ -73,7 +73,20 @@ def _length_kernel():
     def full(q):
         return length(q), jax.grad(length)(q), jax.hessian(length)(q)
 
-    return jax.jit(jax.vmap(full))
+    return Kernel(jax.vmap(full), key=("length",))
+
+
+def _formula_key(func):
+    """A key naming what ``func`` computes across processes, or ``None``: datafile formulas
+    (:class:`lisfem.fe.expr.Formula`) have one (their text, coordinates and parameter values);
+    Python functions do not, so their kernels are compiled in each process."""
+    ident = getattr(func, "_identity", None)
+    if ident is None or type(func).__name__ != "Formula":
+        return None
+    try:
+        return ("formula", repr(ident()))
+    except Exception:
+        return None
 
 
 @lru_cache(maxsize=None)
@@ -84,7 +97,8 @@ def _point_kernels(func):
     def full(p):
         return f(p), jax.grad(f)(p), jax.hessian(f)(p)
 
-    return jax.jit(jax.vmap(full))
+    key = _formula_key(func)
+    return Kernel(jax.vmap(full), key=None if key is None else ("point",) + key)
 
 
 def _hessian_plan(dofs: np.ndarray):
