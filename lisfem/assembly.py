@@ -30,11 +30,30 @@ from lisfem.elements import length as segment_length
 from lisfem.scene import Scene
 
 _MIN_BUCKET = 64
+_KERNEL_MIN = 1024
 
 
 def bucket(n: int) -> int:
     """The padded size for ``n`` elements: the next power of two, at least 64."""
     return max(_MIN_BUCKET, 1 << max(0, int(n - 1).bit_length()))
+
+
+def kernel_size(n: int) -> int:
+    """The batch a kernel is evaluated on for ``n`` elements: :func:`bucket`, at least 1024.
+
+    One shape serves every coarse-to-fine level up to 1024 elements, so a default solve traces
+    and compiles each kernel once (a compilation costs ~0.15 s, evaluating 1024 elements a few
+    microseconds). The NumPy side works on the first ``bucket(n)`` rows as before."""
+    return max(_KERNEL_MIN, bucket(n))
+
+
+def _pad_rows(a: np.ndarray, size: int) -> np.ndarray:
+    """``a`` with zero rows appended up to ``size`` rows."""
+    if len(a) >= size:
+        return a
+    out = np.zeros((size,) + a.shape[1:], dtype=a.dtype)
+    out[: len(a)] = a
+    return out
 
 
 # --- compiled kernels (cached per element type / formula, and by JAX per shape) -------------
@@ -112,6 +131,12 @@ def _hessian_plan(dofs: np.ndarray):
     return sel, rows, cols
 
 
+def _call(kernel, n: int, *args):
+    """The kernel's outputs at ``args`` (rows padded to its batch), cut to their first ``n``
+    rows, as NumPy arrays."""
+    return tuple(np.asarray(a)[:n] for a in kernel(*args))
+
+
 def _pad_index(idx: np.ndarray, size: int, fill: int) -> np.ndarray:
     out = np.full(size, fill, dtype=np.int64)
     out[: len(idx)] = idx
@@ -157,10 +182,14 @@ class Problem:
         # --- edges
         ne = scene.n_edges
         self.ne_pad = bucket(ne)
+        self.nk = kernel_size(ne)        # the kernels' batch (>= ne_pad; rows past it: dummy)
         self.e0 = _pad_index(scene.edges[:, 0], self.ne_pad, nv)
         self.e1 = _pad_index(scene.edges[:, 1], self.ne_pad, nv + 1)
+        self._k0 = _pad_index(self.e0, self.nk, nv)
+        self._k1 = _pad_index(self.e1, self.nk, nv + 1)
         self.tension = np.zeros(self.ne_pad)
         self.tension[:ne] = scene.tensions
+        self._k_tension = _pad_rows(self.tension, self.nk)
         nb = len(scene.bodies)
         # bodies with a prescribed volume carry a constraint and a multiplier; bodies with a
         # prescribed pressure P add -P V to the energy (their "multiplier" is fixed at P)
@@ -179,6 +208,7 @@ class Problem:
         self.with_gravity = bool(scene.gravity) and any(b.density for b in scene.bodies)
         dens = np.array([b.density for b in scene.bodies]) if nb else np.zeros(0)
         self.w_grav = inc @ (scene.gravity * dens) if self.with_gravity else np.zeros(self.ne_pad)
+        self._k_w_grav = _pad_rows(self.w_grav, self.nk)
         self._edge_full = _edge_kernels(scene.model, self.with_gravity)
         edofs = np.concatenate([dof[self.e0], dof[self.e1]], axis=1)  # (Ep, 4)
         self._edge_dofs = edofs
@@ -199,13 +229,14 @@ class Problem:
         for pt in scene.point_terms:
             npad = bucket(len(pt.vertices))
             vid = _pad_index(np.asarray(pt.vertices, dtype=np.int64), npad, pt.vertices[0])
+            kvid = _pad_index(vid, kernel_size(npad), pt.vertices[0])
             w = np.zeros(npad)
             w[: len(pt.weights)] = pt.weights
             bidx = -1 if pt.body is None else self.all_body_names.index(pt.body)
             d = dof[vid]                                   # (k, 2)
             g_sel = np.flatnonzero(d >= 0)
             plan = (g_sel, d.ravel()[g_sel], *_hessian_plan(d))
-            self._points.append((_point_kernels(pt.func), vid, w, bidx, plan))
+            self._points.append((_point_kernels(pt.func), kvid, w, bidx, plan))
 
         # --- level-set constraints on free vertices: one row per (vertex, constraint)
         rows, walls = {}, {}
@@ -220,7 +251,7 @@ class Problem:
         self.cons_vertices = []  # (vertex, constraint) per row, in row order
         for c, verts in sorted(rows.items()):
             npad = bucket(len(verts))
-            vid = _pad_index(np.asarray(verts), npad, verts[0])
+            vid = _pad_index(np.asarray(verts), kernel_size(npad), verts[0])
             d = dof[np.asarray(verts)]         # (k, 2), all free by construction
             k = len(verts)
             r0 = len(self.cons_vertices)
@@ -237,7 +268,7 @@ class Problem:
         wv, wc = [], []
         for c, verts in sorted(walls.items()):
             npad = bucket(len(verts))
-            vid = _pad_index(np.asarray(verts), npad, verts[0])
+            vid = _pad_index(np.asarray(verts), kernel_size(npad), verts[0])
             self._walls.append((_point_kernels(scene.constraints[c].formula), vid, len(verts)))
             wv.extend(verts)
             wc.extend([c] * len(verts))
@@ -273,13 +304,14 @@ class Problem:
         of two; compilation, not arithmetic, dominates at these sizes).
         """
         P = self._padded_coords(coords)
-        q = np.concatenate([P[self.e0], P[self.e1]], axis=1)
-        zero = np.zeros(self.ne_pad)
-        e, _, c, _, _ = self._edge_full(q, self.tension, self.w_grav, zero)
-        energy = float(np.asarray(e).sum())
-        vols = self.incidence.T @ np.asarray(c)
+        q = np.concatenate([P[self._k0], P[self._k1]], axis=1)
+        zero = np.zeros(self.nk)
+        e, _, c, _, _ = _call(self._edge_full, self.ne_pad, q, self._k_tension, self._k_w_grav,
+                              zero)
+        energy = float(e.sum())
+        vols = self.incidence.T @ c
         for full, vid, w, bidx, _ in self._points:
-            f = np.asarray(full(P[vid])[0]) @ w
+            f = np.asarray(full(P[vid])[0])[: len(w)] @ w
             if bidx < 0:
                 energy += float(f)
             else:
@@ -324,19 +356,19 @@ class Problem:
         """Edge lengths ``(E,)``, their gradients ``(E, 4)`` and Hessians ``(E, 4, 4)`` with
         respect to ``(x0, y0, x1, y1)``, and the dof indices ``(E, 4)`` (-1 for fixed)."""
         P = self._padded_coords(coords)
-        q = np.concatenate([P[self.e0], P[self.e1]], axis=1)
-        L, g, h = (np.asarray(a)[: self.scene.n_edges] for a in _length_kernel()(q))
+        q = np.concatenate([P[self._k0], P[self._k1]], axis=1)
+        L, g, h = _call(_length_kernel(), self.scene.n_edges, q)
         return L, g, h, self._edge_dofs[: self.scene.n_edges]
 
     def linearize(self, coords: np.ndarray, nu_b: np.ndarray, nu_c: np.ndarray) -> Linearization:
         """Energy, volumes, constraints, their gradients, and the Lagrangian Hessian."""
         n = self.n
         P = self._padded_coords(coords)
-        q = np.concatenate([P[self.e0], P[self.e1]], axis=1)
+        q = np.concatenate([P[self._k0], P[self._k1]], axis=1)
         nu_all = self._nu_full(nu_b)
         w_content = self.incidence @ nu_all if len(nu_all) else np.zeros(self.ne_pad)
-        e, ge, c, gc, he = (np.asarray(a) for a in
-                            self._edge_full(q, self.tension, self.w_grav, w_content))
+        e, ge, c, gc, he = _call(self._edge_full, self.ne_pad, q, self._k_tension,
+                                 self._k_w_grav, _pad_rows(w_content, self.nk))
         grad = np.bincount(self._g_idx, weights=ge.ravel()[self._g_sel], minlength=n)
         nb = len(self.all_body_names)
         vols = self.incidence.T @ c
@@ -349,7 +381,7 @@ class Problem:
         energy = float(e.sum())
 
         for full, vid, w, bidx, (g_sel, g_idx, h_sel, h_rows, h_cols) in self._points:
-            f, g, h = (np.asarray(a) for a in full(P[vid]))
+            f, g, h = _call(full, len(w), P[vid])
             gw = (g * w[:, None]).ravel()[g_sel]
             if bidx < 0:
                 energy += float(f @ w)
