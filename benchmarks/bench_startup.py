@@ -29,6 +29,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 def _env(cache_dir):
     env = dict(os.environ)
     env["PYTHONPATH"] = ROOT + os.pathsep + env.get("PYTHONPATH", "")
+    env.pop("LISFEM_KERNEL_CACHE", None)
     env["LISFEM_CACHE_DIR"] = cache_dir
     return env
 
@@ -61,7 +62,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=5, help="rounds (default 5); medians reported")
     ap.add_argument("--datafile", default=os.path.join("datafiles", "lis_droplet_2d.fe"))
+    ap.add_argument("--root", help="time the lisfem of another checkout (default: this one)")
     args = ap.parse_args(argv)
+    global ROOT
+    if args.root:
+        ROOT = os.path.abspath(args.root)
+        args.datafile = os.path.abspath(args.datafile)
     med, _ = measure(args.datafile, args.rounds)
     print(f"start-up of `lisfem run {args.datafile} -q`, median of {args.rounds} rounds "
           f"({platform.node()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
