@@ -23,3 +23,39 @@ def test_bench_sweep_runs_and_its_estimates_cover_the_error(capsys):
     assert cont[-1] == "True"                                 # estimates cover the true errors
     assert float(cont[-3]) < float(cont[-4]) / 10             # extrapolation buys accuracy
     assert "at equal accuracy" in out and "at equal resolution" in out
+
+
+def _load(name):
+    path = Path(__file__).parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_regression_check_passes_on_the_quick_cases(capsys, tmp_path):
+    """The baseline is what this code reaches (CI runs the same check after pytest)."""
+    mod = _load("regression")
+    assert mod.main(["--quick", "--check"]) == 0
+    assert "regression check passed" in capsys.readouterr().out
+
+
+def test_regression_check_fails_on_a_worse_case(tmp_path, capsys):
+    import json
+    mod = _load("regression")
+    data = json.loads(Path(mod.BASELINE).read_text())
+    data["cases"]["bubble2d_n64"]["errors"]["pressure_rel"] /= 10     # pretend it was better
+    data["cases"]["bubble2d_n64"]["nit"] -= 3
+    bad = tmp_path / "baseline.json"
+    bad.write_text(json.dumps(data))
+    assert mod.main(["--quick", "--check", "--baseline", str(bad)]) == 1
+    out = capsys.readouterr().out
+    assert "bubble2d_n64: pressure_rel" in out and "bubble2d_n64: nit" in out
+
+
+@pytest.mark.slow
+def test_bench_startup_runs(capsys):
+    mod = _load("bench_startup")
+    med = mod.main(["--rounds", "1"])
+    assert set(med) == {"import jax", "warm", "empty"}
+    assert "empty cache" in capsys.readouterr().out
