@@ -108,6 +108,18 @@ def kernel_cache_dir() -> str | None:
     return os.path.join(base, "lisfem-kernels") if base else None
 
 
+class _Loaded:
+    """A deserialised executable (marked, so a failure to run it falls back to compiling)."""
+
+    _lisfem_loaded = True
+
+    def __init__(self, exe):
+        self._exe = exe
+
+    def __call__(self, *args):
+        return self._exe(*args)
+
+
 class Kernel:
     """``jax.jit(fn)`` compiled ahead of time per argument shape, cached in memory and on disk.
 
@@ -131,9 +143,21 @@ class Kernel:
                     exe = self._exe[sig] = self._get(args, sig)
         stats.keys.add((self.key or id(self), sig))
         try:
-            return exe(*args)
+            return jax.block_until_ready(exe(*args))
         except (TypeError, ValueError):   # an argument of another dtype: let jit convert it
             return self.jit(*args)
+        except Exception as exc:          # a loaded executable that does not run: recompile
+            if not getattr(exe, "_lisfem_loaded", False):
+                raise
+            log.warning("cached kernel failed (%s); compiling it again", exc)
+            path = self._path(sig)
+            if path is not None:
+                try:
+                    os.remove(path)
+                except OSError:
+                    pass
+            exe = self._exe[sig] = self._compile(sig, None)
+            return exe(*args)
 
     def _path(self, sig):
         d = kernel_cache_dir()
@@ -151,11 +175,21 @@ class Kernel:
                     payload, in_tree, out_tree = pickle.load(f)
                 exe = se.deserialize_and_load(payload, in_tree, out_tree)
                 stats.loaded += 1
-                return exe
+                return _Loaded(exe)
             except Exception as exc:   # stale or unreadable: compile again and overwrite
                 log.info("kernel cache entry %s not used: %s", path, exc)
-        specs = [jax.ShapeDtypeStruct(np.shape(a), np.float64) for a in args]
-        exe = self.jit.lower(*specs).compile()
+        return self._compile(sig, path)
+
+    def _compile(self, sig, path):
+        specs = [jax.ShapeDtypeStruct(s, np.float64) for s in sig]
+        if path is None:
+            exe = self.jit.lower(*specs).compile()
+        else:
+            # compiled here, not taken from JAX's persistent cache: an executable that cache
+            # deserialised does not survive being serialised again (it fails when run)
+            from jax._src import config as _config
+            with _config.enable_compilation_cache(False):
+                exe = self.jit.lower(*specs).compile()
         stats.compiled += 1
         if path is not None:
             try:

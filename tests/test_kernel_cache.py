@@ -52,9 +52,15 @@ def test_damaged_entry_is_compiled_again(cache_dir):
 
 
 def test_no_cache_directory_writes_nothing(tmp_path):
-    assert jax.config.jax_compilation_cache_dir in (None, "")
-    assert _jax.kernel_cache_dir() is None
-    Kernel(_f, key=("test", "nodir"))(np.ones((64, 2)))
+    old = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", None)
+    try:
+        assert _jax.kernel_cache_dir() is None
+        compiled = _jax.stats.compiled
+        Kernel(_f, key=("test", "nodir"))(np.ones((64, 2)))
+        assert _jax.stats.compiled == compiled + 1
+    finally:
+        jax.config.update("jax_compilation_cache_dir", old)
 
 
 def test_other_dtype_still_evaluates():
