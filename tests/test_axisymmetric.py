@@ -67,15 +67,17 @@ def sphere(n=None):
     return sol
 
 
-@pytest.mark.parametrize("n", [pytest.param(None, id="default-128"), pytest.param(256, id="256")])
-def test_free_sphere_pressure_energy_volume(n):
+# measured: 2.5e-5 at 128 edges, 6.3e-6 at 256 (second order); bounds 4x
+@pytest.mark.parametrize("n,tol", [pytest.param(None, 1e-4, id="default-128"),
+                                   pytest.param(256, 2.5e-5, id="256")])
+def test_free_sphere_pressure_energy_volume(n, tol):
     """Free bubble of volume 1 (pole to pole on the axis): a sphere, P = 2 gamma/R."""
     sol = sphere(n)
     assert sol.scene.n_edges == (128 if n is None else n)
     ex = reference.sphere_exact(1.0)
     assert sol.volumes["bubble"] == pytest.approx(1.0, rel=1e-12)
-    assert sol.pressures["bubble"] == pytest.approx(ex.pressure, rel=1e-4)
-    assert sol.energy == pytest.approx(ex.energy, rel=1e-4)
+    assert sol.pressures["bubble"] == pytest.approx(ex.pressure, rel=tol)
+    assert sol.energy == pytest.approx(ex.energy, rel=tol)
 
 
 def test_free_sphere_convergence_order():
@@ -111,8 +113,11 @@ def cap(theta_deg, n=None):
     return sol
 
 
-@pytest.mark.parametrize("theta_deg", [60, 90, 120])
-def test_sessile_cap_at_default_resolution(theta_deg):
+# measured at 128 edges (60 / 90 / 120 deg): pressure and energy 4.5e-6 / 6.3e-6 / 9.9e-6, angle
+# 9.1e-6 / 1.6e-5 / 3.1e-5 relative; bounds about 4x
+@pytest.mark.parametrize("theta_deg,tol_p,tol_angle", [(60, 2e-5, 4e-5), (90, 2.5e-5, 7e-5),
+                                                       (120, 4e-5, 1.2e-4)])
+def test_sessile_cap_at_default_resolution(theta_deg, tol_p, tol_angle):
     """A sessile drop without lubricant is a spherical cap with the Young angle (measured by a
     circle fit of the generating curve), the right pressure and volume: 1e-4 at the default 128
     edges (at 64 the 120-deg cap's angle is 1.27e-4 off, the sphere's pressure 1.007e-4)."""
@@ -121,9 +126,9 @@ def test_sessile_cap_at_default_resolution(theta_deg):
     assert sol.scene.n_edges == 128
     ex = reference.cap_3d_exact(1.0, th)
     assert sol.volumes["drop"] == pytest.approx(1.0, rel=1e-12)
-    assert sol.pressures["drop"] == pytest.approx(ex.pressure, rel=1e-4)
-    assert sol.energy == pytest.approx(ex.energy, rel=1e-4)
-    assert cap_angle(sol)[0] == pytest.approx(th, rel=1e-4)
+    assert sol.pressures["drop"] == pytest.approx(ex.pressure, rel=tol_p)
+    assert sol.energy == pytest.approx(ex.energy, rel=tol_p)
+    assert cap_angle(sol)[0] == pytest.approx(th, rel=tol_angle)
 
 
 @pytest.mark.parametrize("theta_deg", [60, 90, 120])
@@ -138,17 +143,6 @@ def test_sessile_cap_convergence_order(theta_deg):
     assert order_fit(ns, [cap_angle(s)[2] / ex.radius - 1 for s in sols]) >= 1.8
     contact = [s.x[s.scene.landmarks["contact"], 0] / ex.contact_radius - 1 for s in sols]
     assert order_fit(ns, contact) >= 1.8
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("theta_deg", [60, 90, 120])
-def test_sessile_cap_at_128_edges(theta_deg):
-    th = D(theta_deg)
-    sol = cap(theta_deg, 128)
-    ex = reference.cap_3d_exact(1.0, th)
-    assert sol.pressures["drop"] == pytest.approx(ex.pressure, rel=1e-4)
-    assert sol.energy == pytest.approx(ex.energy, rel=1e-4)
-    assert cap_angle(sol)[0] == pytest.approx(th, rel=1e-4)
 
 
 # --- the LIS droplet against the exact Young-Laplace reference ---------------------------------
