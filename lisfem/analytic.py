@@ -2,7 +2,7 @@
 
 Pure NumPy (no JAX: this module must import fast). Every function broadcasts over NumPy arrays
 and returns NumPy floats/arrays; angles are in radians. Equation numbers follow the label map of
-``DESIGN.md`` (Eq. 1 ``eq:Young``, Eq. 2 ``eq:cosqappvm``, Eq. 3 ``eq:cosqCB``, Eq. 4
+docs/paper-corrections.md (Eq. 1 ``eq:Young``, Eq. 2 ``eq:cosqappvm``, Eq. 3 ``eq:cosqCB``, Eq. 4
 ``eq:fullsolutiongeom``, Eq. 5 ``eq:neumann``, Eq. 6 ``eq:rratio``, Eq. 11 ``eq:geometric``,
 Eq. 12 ``eq:fullsolution``, Eq. 13 ``eq:cosqappFS``, Eq. 14 ``eq:geometrictheta``, Eq. 17
 ``eq:xi``, ``eq:secondorder1/2`` for Lambda_1/Lambda_2).
@@ -28,7 +28,7 @@ Errors
     equilibrium exists raise :class:`ValueError`; no function returns NaN for them. With array
     inputs one bad element makes the whole call raise.
 
-Paper corrections applied here (see DESIGN.md, "Known typos in the paper"): Eq. 14 has its sign
+Paper corrections applied here (see docs/paper-corrections.md): Eq. 14 has its sign
 corrected (``Delta theta_app ~ -h/r``); in Eq. 13 the coefficient ``B`` keeps its sign
 (``B <= 0``), which selects the physical root, and :func:`theta_app` uses the branch-free form
 ``theta_app = atan2(b, a) + arccos(c / hypot(a, b))``.
@@ -367,7 +367,7 @@ def _abc(x, o, w, g, cow, cog):
 
 
 def theta_app_from_xi(xi, theta_o, theta_w, theta_g, theta_ow_cb, theta_og_cb):
-    """``theta_app`` from Eq. 12 written in ``xi = r_og/r_wg`` (Eq. 17; DESIGN.md typo 4).
+    """``theta_app`` from Eq. 12 written in ``xi = r_og/r_wg`` (Eq. 17; docs/paper-corrections.md, 4).
 
     Eq. 12 reads ``a cos(theta) + b sin(theta) = c`` with ``a = 1 - xi cos(theta_g)``,
     ``b = xi sin(theta_g)``, ``c = cos(theta_app^S) + xi cos(theta_og^CB)``, so
@@ -388,7 +388,7 @@ def cos_theta_app_from_xi(xi, theta_o, theta_w, theta_g, theta_ow_cb, theta_og_c
 
 
 def theta_app(pressure_ratio, theta_o, theta_w, theta_g, theta_ow_cb, theta_og_cb, alpha):
-    """Apparent angle of the full solution, Eq. 12/13, by the branch-free form of DESIGN.md typo 4.
+    """Apparent angle of the full solution, Eq. 12/13, by the branch-free form (docs/paper-corrections.md, 4).
 
     ``theta_app = atan2(b, a) + arccos(c / hypot(a, b))`` with ``xi`` from Eq. 17 and ``a, b, c``
     as in :func:`theta_app_from_xi`; same root as :func:`cos_theta_app`. Raises
@@ -472,7 +472,7 @@ def delta_theta_app(h, r):
 
     ``Delta theta_app = theta_app - theta_app^S ~ -h / r`` (first order in ``h/r``), with ``r`` the
     radius (2D: half-width) of the triple line, ``r = r_wg sin(theta_app)``. The paper prints
-    ``+h/r``; the ridge reduces the angle, as its text says (DESIGN.md typo 3).
+    ``+h/r``; the ridge reduces the angle, as its text says (docs/paper-corrections.md, 3).
     """
     return _out(-_arr(h, "h") / _arr(r, "r"))
 
@@ -496,7 +496,7 @@ class PressureRadii(NamedTuple):
 
 
 def pressure_radii(dP_wg, dP_og, gamma_ow, gamma_wg, gamma_og, alpha):
-    """Radii of curvature from the Laplace pressures (DESIGN.md "Geometry extraction").
+    """Radii of curvature from the Laplace pressures (docs/models.md, "Measurements").
 
     ``r_wg = alpha gamma_wg / dP_wg`` (exact: circle in 2D, sphere in 3D),
     ``r_og = -gamma_og / dP_og`` and ``r_ow = gamma_ow / (dP_wg - dP_og)`` (exact in 2D; in 3D the

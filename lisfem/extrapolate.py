@@ -1,8 +1,8 @@
 """Error estimates from the coarse-to-fine levels: Richardson extrapolation.
 
 Each level of a coarse-to-fine solve is a converged equilibrium at ``N/4``, ``N/2``, ``N`` edges
-per interface, and the solver is second order (DESIGN.md: theta_app, the pressures and the energy
-improve 4.00x per doubling in 2D). From the last three levels :func:`richardson` returns the
+per interface, and the solver is second order (docs/validation.md: theta_app, the pressures and the
+energy improve 4.00x per doubling in 2D). From the last three levels :func:`richardson` returns the
 observed order, the extrapolated value and an error estimate of the finest value:
 
     p   = log(|d_1| / |d_2|) / log(r)          d_1 = v_{N/2} - v_{N/4},  d_2 = v_N - v_{N/2}

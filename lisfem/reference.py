@@ -38,7 +38,7 @@ oil on its left (droplet on the right), og has the gas on its left (oil on the r
 Pressures are Surface Evolver's Lagrange multipliers ``P_i = dE/dV_i`` (gas ambient), and
 ``pressure_ratio = -dP_wg/dP_og``.
 
-Energies (relative to a gas-exposed substrate, see DESIGN.md "Energy sign conventions")
+Energies (relative to a gas-exposed substrate, see docs/models.md, "Energies")
 * 2D, **half scene** (one half droplet, one ridge, per unit depth):
   ``E = sum(gamma L) + a gamma_ow cos(theta_ow_cb) - b gamma_og cos(theta_og_cb)``. Its conjugate
   volumes are the half-droplet area ``droplet_area/2`` and the ridge area ``oil_area``:

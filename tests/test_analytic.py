@@ -75,7 +75,7 @@ def test_sine_law_round_trip_from_tensions(gow, gwg, gog):
 
 
 def test_neumann_force_balance_in_the_rotated_triangle():
-    """Tension vectors at the triple point (DESIGN.md directions) sum to zero for any theta_app."""
+    """Tension vectors at the triple point (directions of docs/paper-corrections.md, 2) sum to zero for any theta_app."""
     to, tw, tg = d([50.0, 140.0, 170.0])
     gow, gwg, gog = an.tensions_from_neumann(to, tw, tg)
     for t in d([20.0, 75.0, 130.0]):

@@ -1,7 +1,7 @@
 """The axisymmetric (3D) model: exact checks, convergence orders, and the LIS droplet against an
 independent Young-Laplace shooting solution (``lisfem.reference.lis_axisymmetric_reference``).
 
-Eq. 13 with alpha = 2 is only an approximation in 3D (DESIGN.md, "3D is not Eq. 13"): it is never
+Eq. 13 with alpha = 2 is only an approximation in 3D (docs/paper-corrections.md, "3D is not Eq. 13"): it is never
 an oracle here. The 3D solver is validated by convergence under refinement and against the exact
 reference; Eq. 13 is only compared, to document how far off the paper's approximation is.
 

@@ -58,10 +58,8 @@ def test_no_reference_outside_the_repository():
     for path in _tracked():
         if path.suffix not in {".py", ".md", ".fe", ".toml", ".txt", ".json", ""}:
             continue
-        if path.resolve() == pathlib.Path(__file__).resolve():
-            continue
         text = path.read_text(errors="replace")
-        for bad in ("DESIGN.md", "../shared"):
+        for bad in ("DESIGN" + ".md", "../" + "shared"):   # split: this file must not match
             assert bad not in text, f"{path.relative_to(ROOT)} mentions {bad}"
 
 

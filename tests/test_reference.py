@@ -399,7 +399,7 @@ def test_axisymmetric_vanishing_ridge_limit():
 
 
 def test_axisymmetric_radii_orderings_as_design(axi):
-    """DESIGN typo 7: in 3D the pressure radius underestimates the fitted r_ow and
+    """docs/paper-corrections.md, 7: in 3D the pressure radius underestimates the fitted r_ow and
     overestimates r_og (three-point fits through end points and midpoint)."""
     s = axi
     assert s.r_ow_pressure < s.r_ow_fit

@@ -4,8 +4,8 @@ Supported subset (2D string model)
 ----------------------------------
 Top section: ``STRING`` / ``SURFACE_DIMENSION 1``, ``SPACE_DIMENSION 2``, ``PARAMETER name =
 constexpr`` (and ``OPTIMIZING_PARAMETER``; values overridable with ``load_fe(...,
-parameters=)``), ``CONSTRAINT n [GLOBAL] [NONWALL] FORMULA expr [ENERGY e1: expr] [CONTENT c1:
-expr]``, ``GRAVITY_CONSTANT`` (default 1, as in SE), ``DEFINE vertex|edge|facet|body ATTRIBUTE
+parameters=)``), ``CONSTRAINT n [GLOBAL] [NONWALL] [NONNEGATIVE|NONPOSITIVE] FORMULA expr [ENERGY e1: expr]
+[CONTENT c1: expr]`` (a one-sided constraint is a wall, ``LevelSet(side=+1/-1)``), ``GRAVITY_CONSTANT`` (default 1, as in SE), ``DEFINE vertex|edge|facet|body ATTRIBUTE
 name REAL|INTEGER [[n]]`` (vertex and edge values are read into the scene's
 ``vertex_attributes`` / ``edge_attributes``),
 ``SCALE_LIMIT``, ``CONSTRAINT_TOLERANCE``, ``TARGET_TOLERANCE`` (recorded), ``LINEAR``,
@@ -55,8 +55,8 @@ Conventions, determined by running Surface Evolver 2.70 on small files (tests/fe
   ``G * density * integral y dA`` (SE's string-model gravity).
 
 Not supported (an FeError naming the keyword): SOAPFILM / surface dimension 2, space dimension
-3, QUADRATIC, TORUS/PERIODIC, SYMMETRY_GROUP, METRIC, BOUNDARY (parametric), one-sided
-(NONNEGATIVE/NONPOSITIVE) and CONVEX constraints, QUANTITY / METHOD_INSTANCE (named quantities;
+3, QUADRATIC, TORUS/PERIODIC, SYMMETRY_GROUP, METRIC, BOUNDARY (parametric), CONVEX
+constraints, ENERGY/CONTENT on a one-sided constraint, QUANTITY / METHOD_INSTANCE (named quantities;
 use the AXISYMMETRIC extension for surfaces of revolution), bodies with neither ``VOLUME`` nor
 ``PRESSURE`` (or both), top-level ``PRESSURE`` (ideal gas), PHASEFILE / PHASE tensions.
 A body ``PRESSURE p`` is a prescribed-pressure body (``Body.pressure``: energy ``-p V``, no
