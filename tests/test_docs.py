@@ -50,7 +50,7 @@ def test_generated_block_is_up_to_date(name):
     block = next(b for b in gen_docs.BLOCKS if b.name == name)
     current = gen_docs.blocks_in((ROOT / block.page).read_text())[name]
     fresh = gen_docs.generate(name)
-    assert current == fresh, (f"{block.page} block {name} is stale: run "
+    assert gen_docs.normalise(current) == gen_docs.normalise(fresh), (f"{block.page} block {name} is stale: run "
                               f"python tools/gen_docs.py --only {name}")
 
 

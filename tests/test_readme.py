@@ -24,3 +24,16 @@ def test_python_examples_run(k, tmp_path, monkeypatch):
     block = re.findall(r"```python\n(.*?)```", TEXT, re.S)[k]
     monkeypatch.chdir(tmp_path)          # examples may write files (a sweep CSV)
     exec(compile(block, f"README.md python block {k}", "exec"), {})
+
+
+def test_cli_example_runs_and_its_output_is_the_one_shown():
+    # the output shown is written by tools/gen_docs.py (block readme_cli); tests/test_docs.py
+    # compares it with a fresh run. Here: the example is a real command line lisfem accepts.
+    cmds = re.findall(r"^\$ (lisfem .*)$", TEXT, re.M)
+    assert cmds, "README shows no command-line example"
+    from lisfem.cli import build_parser
+    for cmd in cmds:
+        args = build_parser().parse_args(cmd.split()[1:])
+        datafile = getattr(args, "file", None) or getattr(args, "files", [None])[0]
+        assert datafile is None or (README.parent / datafile).is_file(), cmd
+    assert "<!-- BEGIN generated:readme_cli -->" in TEXT

@@ -4,7 +4,7 @@ Each generated block sits between ``<!-- BEGIN generated:NAME -->`` and
 ``<!-- END generated:NAME -->`` in one page; this script recomputes it and rewrites the text
 between the markers (nothing else in the page is touched).
 
-    python tools/gen_docs.py              # rewrite every block (about a minute on 2 cores)
+    python tools/gen_docs.py              # rewrite every block (about 15 s on 2 cores)
     python tools/gen_docs.py --only lis_2d analytic
     python tools/gen_docs.py --check      # exit 1 and show a diff if a page is out of date
     python tools/gen_docs.py --list
@@ -12,7 +12,8 @@ between the markers (nothing else in the page is touched).
 Every block is an accuracy result (errors against exact or independent references, iteration
 counts): deterministic on a given machine, printed to 2-4 significant digits. No timings are
 generated here (benchmarks: ``benchmarks/`` and docs/benchmarks.md). ``tests/test_docs.py``
-regenerates the quick blocks and compares them with the pages.
+regenerates every block and compares it with the page (the solver's round-off-level final
+residual masked, see :func:`normalise`).
 """
 
 from __future__ import annotations
@@ -246,20 +247,58 @@ def block_surface_evolver() -> str:
                    "vs SE with hessian_normal off, rel"], rows)
 
 
+def readme_cli_commands(text=None) -> list:
+    """The ``$ lisfem ...`` lines of README.md's ``console`` blocks, as argument lists."""
+    import shlex
+    text = (ROOT / "README.md").read_text() if text is None else text
+    cmds = []
+    for block in re.findall(r"```console\n(.*?)```", text, re.S):
+        cmds += [shlex.split(ln[2:])[1:] for ln in block.splitlines() if ln.startswith("$ lisfem ")]
+    return cmds
+
+
+def block_readme_cli() -> str:
+    """What README's command-line example prints (run in the repository root)."""
+    import contextlib
+    import os
+
+    from lisfem.cli import main
+    parts = []
+    cwd = os.getcwd()
+    try:
+        os.chdir(ROOT)
+        for argv in readme_cli_commands():
+            out = io.StringIO()
+            with contextlib.redirect_stderr(io.StringIO()):
+                code = main(argv, out=out)
+            if code != 0:
+                raise RuntimeError(f"lisfem {' '.join(argv)} exited with {code}")
+            parts.append(out.getvalue())
+    finally:
+        os.chdir(cwd)
+    return "```\n" + "".join(parts) + "```\n"
+
+
+def normalise(text: str) -> str:
+    """Text as compared by ``--check`` and the tests: the solver's final residual is at round-off
+    level (its digits vary by platform), so it is masked."""
+    return re.sub(r"residual \S+\)", "residual *)", text)
+
+
 @dataclass(frozen=True)
 class Block:
     name: str
     page: str          # relative to the repository root
     make: Callable[[], str]
-    quick: bool        # regenerated and compared by tests/test_docs.py
 
 
 BLOCKS = (
-    Block("analytic", "docs/validation.md", block_analytic, True),
-    Block("lis_2d", "docs/validation.md", block_lis_2d, True),
-    Block("catalogue", "docs/validation.md", block_catalogue, True),
-    Block("surface_evolver", "docs/validation.md", block_surface_evolver, True),
-    Block("lis_3d", "docs/validation.md", block_lis_3d, False),
+    Block("analytic", "docs/validation.md", block_analytic),
+    Block("lis_2d", "docs/validation.md", block_lis_2d),
+    Block("catalogue", "docs/validation.md", block_catalogue),
+    Block("surface_evolver", "docs/validation.md", block_surface_evolver),
+    Block("lis_3d", "docs/validation.md", block_lis_3d),
+    Block("readme_cli", "README.md", block_readme_cli),
 )
 
 
@@ -292,7 +331,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.list:
         for b in BLOCKS:
-            print(f"{b.name:16s} {b.page:22s} {'quick' if b.quick else 'slow'}  {b.make.__doc__}")
+            print(f"{b.name:16s} {b.page:22s} {b.make.__doc__}")
         return 0
     names = a.only or [b.name for b in BLOCKS]
     unknown = set(names) - {b.name for b in BLOCKS}
@@ -305,7 +344,7 @@ def main(argv=None) -> int:
         path = ROOT / b.page
         text = path.read_text()
         new = replace_block(text, b.name, generate(b.name))
-        if new == text:
+        if normalise(new) == normalise(text):
             print(f"{b.name}: up to date ({b.page})")
             continue
         if a.check:
