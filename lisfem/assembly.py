@@ -59,6 +59,32 @@ def _pad_rows(a: np.ndarray, size: int) -> np.ndarray:
 # --- compiled kernels (cached per element type / formula, and by JAX per shape) -------------
 
 @lru_cache(maxsize=None)
+def _curved_edge_kernels(model: str, element: str, with_gravity: bool):
+    """The edge kernel of a curved element: ``q = (x0, y0, x1, y1, dofs...)``."""
+    el = element_for(model, element)
+
+    def energy(q, tension, w_grav):
+        p0, p1, d = q[:2], q[2:4], q[4:]
+        e = tension * el.measure(p0, p1, d, jnp)
+        if with_gravity:
+            e = e + w_grav * el.moment(p0, p1, d, jnp)
+        return e
+
+    def content(q):
+        return el.content(q[:2], q[2:4], q[4:], jnp)
+
+    def lagrangian(q, tension, w_grav, w_content):
+        return energy(q, tension, w_grav) - w_content * content(q)
+
+    def full(q, tension, w_grav, w_content):
+        return (energy(q, tension, w_grav), jax.grad(energy)(q, tension, w_grav),
+                content(q), jax.grad(content)(q),
+                jax.hessian(lagrangian)(q, tension, w_grav, w_content))
+
+    return Kernel(jax.vmap(full), key=("edge", model, element, with_gravity))
+
+
+@lru_cache(maxsize=None)
 def _edge_kernels(model: str, with_gravity: bool):
     el = element_for(model)
 
@@ -169,24 +195,38 @@ class Problem:
     def __init__(self, scene: Scene):
         self.scene = scene
         nv = scene.n_vertices
+        ne = scene.n_edges
         self.free = ~scene.fixed
-        # dof index of coordinate (v, c); -1 for fixed vertices
-        dof = -np.ones((nv + 2, 2), dtype=np.int64)
+        # curved elements: the state has one more row per edge, its dofs (Scene.state); they
+        # are unknowns after the vertex coordinates (fixed only on a FIXED edge)
+        self.nd = scene.n_edge_dofs
+        self.nv = nv
+        nrows = nv + (ne if self.nd else 0)
+        self.n_rows = nrows
+        # dof index of coordinate (v, c) of the state; -1 for fixed vertices
+        dof = -np.ones((nrows + 2, 2), dtype=np.int64)
         free_idx = np.flatnonzero(self.free)
         dof[free_idx, 0] = 2 * np.arange(len(free_idx))
         dof[free_idx, 1] = 2 * np.arange(len(free_idx)) + 1
-        self.dof = dof
         self.n = 2 * len(free_idx)
-        self._dummy = (nv, nv + 1)  # two dummy vertices (0,0), (1,0) for padded edges
+        if self.nd:
+            self.dof_free = ~np.asarray(scene.edge_fixed, dtype=bool)
+            fe = np.flatnonzero(self.dof_free)
+            dof[nv + fe, 0] = self.n + np.arange(len(fe))
+            self.n += len(fe)
+        self.dof = dof
+        self._dummy = (nrows, nrows + 1)  # two dummy vertices (0,0), (1,0) for padded edges
 
         # --- edges
-        ne = scene.n_edges
         self.ne_pad = bucket(ne)
         self.nk = kernel_size(ne)        # the kernels' batch (>= ne_pad; rows past it: dummy)
-        self.e0 = _pad_index(scene.edges[:, 0], self.ne_pad, nv)
-        self.e1 = _pad_index(scene.edges[:, 1], self.ne_pad, nv + 1)
-        self._k0 = _pad_index(self.e0, self.nk, nv)
-        self._k1 = _pad_index(self.e1, self.nk, nv + 1)
+        self.e0 = _pad_index(scene.edges[:, 0], self.ne_pad, nrows)
+        self.e1 = _pad_index(scene.edges[:, 1], self.ne_pad, nrows + 1)
+        self._k0 = _pad_index(self.e0, self.nk, nrows)
+        self._k1 = _pad_index(self.e1, self.nk, nrows + 1)
+        if self.nd:                      # the state row of each edge's dofs (dummy: zeros)
+            self.ed_row = _pad_index(nv + np.arange(ne), self.ne_pad, nrows)
+            self._kd = _pad_index(self.ed_row, self.nk, nrows)
         self.tension = np.zeros(self.ne_pad)
         self.tension[:ne] = scene.tensions
         self._k_tension = _pad_rows(self.tension, self.nk)
@@ -209,18 +249,22 @@ class Problem:
         dens = np.array([b.density for b in scene.bodies]) if nb else np.zeros(0)
         self.w_grav = inc @ (scene.gravity * dens) if self.with_gravity else np.zeros(self.ne_pad)
         self._k_w_grav = _pad_rows(self.w_grav, self.nk)
-        self._edge_full = _edge_kernels(scene.model, self.with_gravity)
+        self._edge_full = (_edge_kernels(scene.model, self.with_gravity) if not self.nd else
+                           _curved_edge_kernels(scene.model, scene.element, self.with_gravity))
         edofs = np.concatenate([dof[self.e0], dof[self.e1]], axis=1)  # (Ep, 4)
-        self._edge_dofs = edofs
+        self._edge_dofs = edofs          # the end points' dofs (the chords, equal edges)
+        if self.nd:                      # the kernels' q: end points, then the edge's dofs
+            edofs = np.concatenate([edofs, dof[self.ed_row, : self.nd]], axis=1)
+        wq = edofs.shape[1]
         # scatter plans (topology only, so built once): flat positions of the free entries of
-        # the per-edge gradients (Ep, 4) and Hessians (Ep, 4, 4), and where they go
+        # the per-edge gradients (Ep, wq) and Hessians (Ep, wq, wq), and where they go
         ok = edofs >= 0
         self._g_sel = np.flatnonzero(ok)
         self._g_idx = edofs.ravel()[self._g_sel]
         self._h_sel, self._h_rows, self._h_cols = _hessian_plan(edofs)
-        self._vjac_plan = []      # per body: flat positions in the (Ep, 4) content gradients,
+        self._vjac_plan = []      # per body: flat positions in the (Ep, wq) content gradients,
         for j in range(nb):       # their dofs and the signed incidence of their edge
-            w4 = np.repeat(inc[:, j], 4).reshape(-1, 4)
+            w4 = np.repeat(inc[:, j], wq).reshape(-1, wq)
             sel = np.flatnonzero(ok & (w4 != 0))
             self._vjac_plan.append((sel, edofs.ravel()[sel], w4.ravel()[sel]))
 
@@ -279,15 +323,46 @@ class Problem:
 
     # -- coordinates ---------------------------------------------------------------------------
     def pack(self, coords: np.ndarray) -> np.ndarray:
-        return np.asarray(coords, dtype=np.float64)[self.free].ravel()
+        """The unknowns of a state (:attr:`Scene.state`): the free vertex coordinates
+        ``[x0, y0, x1, y1, ...]``, then (curved elements) the free edge dofs."""
+        C = self.state(coords)
+        if not self.nd:
+            return C[self.free].ravel()
+        nv = self.nv
+        return np.concatenate([C[:nv][self.free].ravel(),
+                               C[nv:, : self.nd][self.dof_free].ravel()])
 
     def unpack(self, X: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
-        out = np.array(self.scene.vertices if base is None else base, dtype=np.float64)
-        out[self.free] = np.asarray(X).reshape(-1, 2)
+        """The state with unknowns ``X`` (fixed entries from ``base``, default the scene's)."""
+        out = np.array(self.scene.state if base is None else self.state(base), dtype=np.float64)
+        X = np.asarray(X)
+        if not self.nd:
+            out[self.free] = X.reshape(-1, 2)
+            return out
+        nv, nf = self.nv, 2 * int(self.free.sum())
+        out[:nv][self.free] = X[:nf].reshape(-1, 2)
+        block = out[nv:, : self.nd]
+        block[self.dof_free] = X[nf:].reshape(-1, self.nd)
+        out[nv:, : self.nd] = block
         return out
 
+    def state(self, coords) -> np.ndarray:
+        """``coords`` as a full state: vertex coordinates alone (N, 2) get the scene's edge
+        dofs appended (curved elements); a state is returned as it is."""
+        C = np.asarray(coords, dtype=np.float64)
+        if self.nd and len(C) == self.nv:
+            C = np.concatenate([C, self.scene.state[self.nv:]])
+        return C
+
     def _padded_coords(self, coords):
-        return np.concatenate([coords, [[0.0, 0.0], [1.0, 0.0]]], axis=0)
+        return np.concatenate([self.state(coords), [[0.0, 0.0], [1.0, 0.0]]], axis=0)
+
+    def _edge_q(self, P):
+        """The edge kernels' input rows from padded state ``P``."""
+        q = [P[self._k0], P[self._k1]]
+        if self.nd:
+            q.append(P[self._kd, : self.nd])
+        return np.concatenate(q, axis=1)
 
     # -- evaluation ----------------------------------------------------------------------------
     def _nu_full(self, nu_b):
@@ -304,7 +379,7 @@ class Problem:
         of two; compilation, not arithmetic, dominates at these sizes).
         """
         P = self._padded_coords(coords)
-        q = np.concatenate([P[self._k0], P[self._k1]], axis=1)
+        q = self._edge_q(P)
         zero = np.zeros(self.nk)
         e, _, c, _, _ = _call(self._edge_full, self.ne_pad, q, self._k_tension, self._k_w_grav,
                               zero)
@@ -364,7 +439,7 @@ class Problem:
         """Energy, volumes, constraints, their gradients, and the Lagrangian Hessian."""
         n = self.n
         P = self._padded_coords(coords)
-        q = np.concatenate([P[self._k0], P[self._k1]], axis=1)
+        q = self._edge_q(P)
         nu_all = self._nu_full(nu_b)
         w_content = self.incidence @ nu_all if len(nu_all) else np.zeros(self.ne_pad)
         e, ge, c, gc, he = _call(self._edge_full, self.ne_pad, q, self._k_tension,
@@ -428,5 +503,5 @@ def evaluate(scene: Scene):
     Returns ``(energy, {body name: volume})``.
     """
     prob = Problem(scene)
-    e, v, _ = prob.values(np.asarray(scene.vertices), all_bodies=True)
+    e, v, _ = prob.values(scene.state, all_bodies=True)
     return e, dict(zip(prob.all_body_names, map(float, v)))

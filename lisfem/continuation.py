@@ -138,7 +138,7 @@ def walk(path: Callable[[float], Scene], solve: Callable, first, *, first_step: 
     steps, nit = [], 0
     while t < 1.0 and len(steps) < max_steps:
         t_new = min(1.0, t + dt)
-        scene = path(t_new).with_vertices(current.scene.vertices)
+        scene = path(t_new).with_state(current.scene.state)
         sol = solve(scene, current)
         nit += sol.nit
         steps.append(dict(t_from=t, t_to=t_new, success=bool(sol.success), nit=sol.nit))

@@ -20,10 +20,11 @@ An element type (an :class:`Element`) provides three pure functions of one edge:
 ``moment(p0, p1, xp)``   the contribution to ``integral of y dV`` (for gravity): ``-y^2/2 dx`` or
                          ``-pi x y^2 dx``.
 
-All three are exact for straight segments. Curved elements (circular-arc edges, higher-order
-generating curves) will be further :class:`Element` subclasses with ``n_dofs > 0``: degrees of
-freedom an edge carries besides its end points (a sagitta, say), passed to the three functions
-after ``p1``; the assembly only calls these functions.
+All three are exact for straight segments. Curved elements are :class:`Element` subclasses
+with ``n_dofs > 0``: degrees of freedom an edge carries besides its end points, passed to the
+three functions after ``p1`` as an array ``dofs`` whose last axis has ``n_dofs`` entries; the
+assembly only calls these functions. :class:`StringArc` is the circular-arc edge of the string
+model (one dof: the arc's turning angle ``phi``), selected by ``Scene.element = "arc"``.
 """
 
 
@@ -119,12 +120,134 @@ class AxisymmetricSegment(Element):
                               + (x0 * dy * dy + 2 * dx * y0 * dy) / 3.0 + 0.25 * dx * dy * dy)
 
 
-ELEMENTS = {"string": StringSegment, "axisymmetric": AxisymmetricSegment}
+# --- circular-arc edges (string model) -------------------------------------------------------
+
+_SMALL_PHI = 1e-3    # below: Taylor series (error ~ phi^8 relative), so derivatives stay finite
 
 
-def element_for(model: str) -> type[Element]:
-    """The element class of a model name."""
+def _safe(phi, xp):
+    """``(small, phi_s)``: where ``|phi|`` is below ``_SMALL_PHI``, and ``phi`` with those
+    entries replaced by a harmless value (the double-``where`` that keeps JAX derivatives of the
+    unused branch finite)."""
+    small = xp.abs(phi) < _SMALL_PHI
+    return small, xp.where(small, 0.5, phi)
+
+
+def arc_length_factor(phi, xp=None):
+    """``L / c = (phi/2) / sin(phi/2)``: arc length over chord length for turning angle ``phi``."""
+    xp = xp or array_module(phi)
+    small, ps = _safe(phi, xp)
+    p2 = phi * phi
+    series = 1.0 + p2 * (1.0 / 24 + p2 * (7.0 / 5760 + p2 * 31.0 / 967680))
+    return xp.where(small, series, 0.5 * ps / xp.sin(0.5 * ps))
+
+
+def _phi_minus_sin(p, xp):
+    """``p - sin p`` without cancellation (series up to ``p^21`` for ``|p| < 1``)."""
+    p2 = p * p
+    acc = 0.0
+    for k in range(10, 0, -1):           # terms (-1)^(k+1) p^(2k+1) / (2k+1)!
+        f = 1.0
+        for j in range(1, 2 * k + 2):
+            f *= j
+        acc = p2 * acc + (1.0 if k % 2 else -1.0) / f
+    return xp.where(xp.abs(p) < 1.0, p * p2 * acc, p - xp.sin(p))
+
+
+def arc_segment_factor(phi, xp=None):
+    """``A / c^2 = (phi - sin phi) / (8 sin^2(phi/2))``: signed area between the arc and its
+    chord over the chord length squared (positive for ``phi > 0``)."""
+    xp = xp or array_module(phi)
+    small, ps = _safe(phi, xp)
+    p2 = phi * phi
+    series = phi * (1.0 / 12 + p2 * (1.0 / 360 + p2 * (1.0 / 10080 + p2 / 302400)))
+    sh = xp.sin(0.5 * ps)
+    return xp.where(small, series, _phi_minus_sin(ps, xp) / (8.0 * sh * sh))
+
+
+def arc_points(p0, p1, phi, t):
+    """Points at arc-length fractions ``t`` (1D) along the arc ``p0 -> p1`` of turning angle
+    ``phi`` (NumPy; ``p0``, ``p1`` ``(E, 2)``, ``phi`` ``(E,)``; returns ``(E, len(t), 2)``).
+
+    The arc's middle is at the signed distance ``-(c/2) tan(phi/4)`` along the chord's left
+    normal (it bulges to the right of the chord for ``phi > 0``, a left turn)."""
+    p0, p1 = np.atleast_2d(p0).astype(float), np.atleast_2d(p1).astype(float)
+    phi = np.atleast_1d(np.asarray(phi, dtype=float))
+    t = np.asarray(t, dtype=float)
+    d = p1 - p0
+    c = np.hypot(d[:, 0], d[:, 1])
+    u = d / np.where(c > 0, c, 1.0)[:, None]
+    nl = np.column_stack([-u[:, 1], u[:, 0]])
+    half = 0.5 * phi
+    th = half[:, None] * (2 * t[None, :] - 1)              # angle from the arc's middle
+    small = np.abs(half) < 1e-8
+    sh = np.where(small, 1.0, np.sin(half))
+    # along-chord offset from the midpoint (c/2) sin(th)/sin(half); offset to the right of the
+    # chord (c/2) (cos th - cos half)/sin(half), both with their limits for a flat arc
+    along = np.where(small[:, None], (2 * t[None, :] - 1), np.sin(th) / sh[:, None])
+    right = np.where(small[:, None], half[:, None] * (1 - (2 * t[None, :] - 1) ** 2) / 2,
+                     (np.cos(th) - np.cos(half)[:, None]) / sh[:, None])
+    mid = 0.5 * (p0 + p1)
+    hc = 0.5 * c[:, None, None]
+    return (mid[:, None, :] + hc * along[:, :, None] * u[:, None, :]
+            - hc * right[:, :, None] * nl[:, None, :])
+
+
+def arc_turning(p0, q, p1):
+    """Turning angle of the circular arc from ``p0`` through ``q`` to ``p1`` (rows; NumPy):
+    twice the signed angle between ``q - p0`` and ``p1 - q`` (the inscribed-angle theorem)."""
+    a, b = q - p0, p1 - q
+    return 2.0 * np.arctan2(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
+                            a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1])
+
+
+class StringArc(Element):
+    """Circular-arc edge of a plane curve (the string model); energies per unit depth.
+
+    One dof per edge, ``phi = dofs[..., 0]``: the turning angle of the tangent from ``p0`` to
+    ``p1`` (radians, positive for a counter-clockwise, left turn; 0 is the straight chord;
+    ``|phi| < 2 pi``). With the chord length ``c``: radius ``c / (2 sin(phi/2))``, length
+    ``c (phi/2)/sin(phi/2)`` and content (``integral of -y dx`` along the arc) the straight
+    chord's plus the circular segment ``c^2 (phi - sin phi)/(8 sin^2(phi/2))`` (a left-turning
+    arc lies to the right of its chord, adding area to a body on its left). Series near
+    ``phi = 0`` keep every derivative finite. Gravity (``moment``) is not implemented.
+    """
+
+    model = "string"
+    dimension = 2
+    n_dofs = 1
+
+    @staticmethod
+    def measure(p0, p1, dofs, xp=None):
+        xp = xp or array_module(p0, p1, dofs)
+        return length(p0, p1, xp) * arc_length_factor(dofs[..., 0], xp)
+
+    @staticmethod
+    def content(p0, p1, dofs, xp=None):
+        xp = xp or array_module(p0, p1, dofs)
+        d = p1 - p0
+        c2 = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]
+        return (StringSegment.content(p0, p1, xp)
+                + c2 * arc_segment_factor(dofs[..., 0], xp))
+
+    @staticmethod
+    def moment(p0, p1, dofs, xp=None):
+        raise NotImplementedError("gravity with circular-arc edges is not implemented")
+
+
+ELEMENTS = {("string", "linear"): StringSegment, ("axisymmetric", "linear"): AxisymmetricSegment,
+            ("string", "arc"): StringArc}
+ELEMENT_NAMES = ("linear", "arc")
+
+
+def element_for(model: str, element: str = "linear") -> type[Element]:
+    """The element class of a model name and an element name (``"linear"``: straight edges,
+    ``"arc"``: circular arcs, string model only)."""
     try:
-        return ELEMENTS[model]
+        return ELEMENTS[(model, element)]
     except KeyError:
-        raise ValueError(f"unknown model {model!r}; expected one of {sorted(ELEMENTS)}") from None
+        if model not in {m for m, _ in ELEMENTS}:
+            raise ValueError(f"unknown model {model!r}; expected one of "
+                             f"{sorted({m for m, _ in ELEMENTS})}") from None
+        raise ValueError(f"no {element!r} element for the {model} model; expected one of "
+                         f"{sorted(e for m, e in ELEMENTS if m == model)}") from None

@@ -249,7 +249,35 @@ def _resample_polyline(P: np.ndarray, m: int) -> np.ndarray:
     return out
 
 
-def rebuild(scene: Scene, chain_points: list[tuple]) -> Scene:
+def chain_turning(scene: Scene, ch: Chain) -> np.ndarray:
+    """Turning angles of a chain's arc edges along the chain (an edge run backwards turns the
+    other way); zeros for straight edges."""
+    if not scene.n_edge_dofs:
+        return np.zeros(len(ch.edges))
+    return np.asarray(ch.orient, float) * scene.edge_dofs[list(ch.edges), 0]
+
+
+def _turning_from_polyline(P: np.ndarray, closed: bool) -> np.ndarray:
+    """Turning angle of each edge of the polyline ``P`` on its local circle (the mean Menger
+    curvature of :func:`_edge_curvatures`): ``2 asin(kappa c / 2)``."""
+    kappa = _edge_curvatures(P, closed)
+    c = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    return 2.0 * np.arcsin(np.clip(0.5 * kappa * c, -1.0, 1.0))
+
+
+def arc_polyline(P: np.ndarray, phi: np.ndarray, per_edge: int = 16) -> np.ndarray:
+    """Points along a chain of arcs through ``P`` with turning angles ``phi`` (along the chain),
+    ``per_edge`` segments per arc; the chain's vertices are kept exactly."""
+    from lisfem.elements import arc_points
+
+    P = np.asarray(P, dtype=np.float64)
+    t = np.linspace(0.0, 1.0, per_edge + 1)[:-1]
+    pts = arc_points(P[:-1], P[1:], phi, t).reshape(-1, 2)
+    return np.concatenate([pts, P[-1:]])
+
+
+def rebuild(scene: Scene, chain_points: list[tuple], *, chain_dofs: list | None = None,
+            element: str | None = None) -> Scene:
     """A new scene whose chains follow the given polylines (end points must be unchanged).
 
     ``chain_points`` lists every chain of :func:`chains` with its new points, as ``(chain,
@@ -257,7 +285,12 @@ def rebuild(scene: Scene, chain_points: list[tuple]) -> Scene:
     (its ``vertex_attributes`` are kept) or -1 for a new point. The special
     vertices come first, in their order; then the new interior vertices and the edges chain by
     chain. The chains of the new scene are recorded for :func:`chains`.
+
+    Curved elements (``element``, default the scene's): ``chain_dofs[i]`` are the turning angles
+    of chain ``i``'s new edges along it; without them they are estimated from the new points'
+    local circles.
     """
+    element = scene.element if element is None else element
     spec_mask = special_vertices(scene)
     for ch, *_ in chain_points:   # anchors of closed loops become kept vertices too
         spec_mask[ch.vertices[0]] = True
@@ -273,7 +306,11 @@ def rebuild(scene: Scene, chain_points: list[tuple]) -> Scene:
     new_chains = []
     chain_walls = []                        # the walls of each chain's new interior vertices
     sources = []
-    for ch, P, *src in chain_points:
+    turning = []
+    for i, (ch, P, *src) in enumerate(chain_points):
+        if element != "linear":
+            turning.append(np.asarray(chain_dofs[i], float) if chain_dofs is not None
+                           else _turning_from_polyline(np.asarray(P, float), ch.closed))
         sources.append(np.asarray(src[0])[1:-1] if src else np.full(len(P) - 2, -1))
         P = np.asarray(P, dtype=np.float64)
         e0, o0 = ch.edges[0], ch.orient[0]
@@ -309,6 +346,9 @@ def rebuild(scene: Scene, chain_points: list[tuple]) -> Scene:
                   edges=np.concatenate(edge_blocks) if edge_blocks else np.zeros((0, 2), int),
                   fixed=fixed, vertex_constraints=vcons, bodies=bodies, point_terms=points,
                   landmarks=landmarks, vertex_attributes=_vertex_attributes(scene, parent_v),
+                  element=element,
+                  edge_dofs=(np.concatenate(turning)[:, None] if element != "linear" and turning
+                             else None),
                   **_edge_fields(scene, np.concatenate(parents) if parents
                                  else np.zeros(0, np.int64)))
     new_chains.sort(key=lambda ch: min(ch.edges))
@@ -345,7 +385,7 @@ def refine(scene: Scene, counts: list[int] | None = None) -> Scene:
     ``i`` (in the order of :func:`chains`), between its current count and twice it; the longest
     edges are split first.
     """
-    out = []
+    out, dofs = [], []
     for i, ch in enumerate(chains(scene)):
         P = _chain_points(scene, ch)
         ne = len(ch.edges)
@@ -356,17 +396,60 @@ def refine(scene: Scene, counts: list[int] | None = None) -> Scene:
         L = np.linalg.norm(np.diff(P, axis=0), axis=1)
         which[np.argsort(-L, kind="stable")[: target - ne]] = True
         src = np.insert(np.asarray(ch.vertices), np.flatnonzero(which) + 1, -1)
-        out.append((ch, _split_points(P, ch.closed, which), src))
-    return rebuild(scene, out)
+        if scene.element == "arc":
+            # an arc splits into two arcs of half its turning angle, at its midpoint: the shape
+            # is unchanged
+            from lisfem.elements import arc_points
+
+            phi = chain_turning(scene, ch)
+            sel = np.flatnonzero(which)
+            mids = arc_points(P[sel], P[sel + 1], phi[sel], [0.5])[:, 0]
+            out.append((ch, np.insert(P, sel + 1, mids, axis=0), src))
+            dofs.append(np.repeat(np.where(which, 0.5 * phi, phi), np.where(which, 2, 1)))
+        else:
+            out.append((ch, _split_points(P, ch.closed, which), src))
+    return rebuild(scene, out, chain_dofs=dofs if scene.element == "arc" else None)
 
 
 def resample(scene: Scene, counts: list[int]) -> Scene:
     """Replace each chain by ``counts[i]`` edges equally spaced along it (coarsening)."""
+    if scene.element == "arc":
+        return _resample_arcs(scene, counts)
     out = []
     for i, ch in enumerate(chains(scene)):
         P = _chain_points(scene, ch)
         out.append((ch, _resample_polyline(P, max(1, int(counts[i])))))
     return rebuild(scene, out)
+
+
+def _resample_arcs(scene: Scene, counts, element: str = "arc") -> Scene:
+    """:func:`resample` for arc edges (or, on a straight scene, its conversion to arcs): each
+    chain's curve (its arcs, or its polyline) is cut into ``counts[i]`` pieces equal in length,
+    each replaced by the arc through its end points and its middle point (the inscribed-angle
+    theorem; exact where the curve is a circle)."""
+    from lisfem.elements import arc_turning
+
+    out, dofs = [], []
+    for i, ch in enumerate(chains(scene)):
+        P = _chain_points(scene, ch)
+        D = arc_polyline(P, chain_turning(scene, ch)) if scene.element == "arc" else P
+        m = max(1, int(counts[i]))
+        Q = P if scene.element != "arc" and len(P) - 1 == 2 * m else _resample_polyline(D, 2 * m)
+        out.append((ch, Q[::2]))
+        dofs.append(arc_turning(Q[:-1:2], Q[1::2], Q[2::2]))
+    return rebuild(scene, out, chain_dofs=dofs, element=element)
+
+
+def to_arcs(scene: Scene, counts: list[int] | None = None) -> Scene:
+    """The scene with circular-arc edges (``element="arc"``), ``counts[i]`` arcs on chain ``i``
+    (default: half its edges, at least one), each through two points of the polyline and the
+    point halfway between them along it (its own vertices where a chain has twice as many
+    edges)."""
+    if scene.model != "string":
+        raise ValueError("circular-arc edges exist in the string model only")
+    if counts is None:
+        counts = [max(1, len(ch.edges) // 2) for ch in chains(scene)]
+    return _resample_arcs(scene, counts)
 
 
 def level_counts(counts: list[int], coarse: int = 4) -> list[list[int]]:
@@ -391,14 +474,23 @@ def coarsen(scene: Scene, factor: int = 2, *, min_edges: int = 1) -> Scene:
     factor = int(factor)
     if factor < 1:
         raise ValueError(f"factor must be an integer >= 1, got {factor!r}")
-    out = []
+    out, dofs = [], []
     for ch in chains(scene):
         P = _chain_points(scene, ch)
         ne = len(P) - 1
         m = min(ne, max(int(min_edges), -(-ne // factor)))
         idx = np.unique(np.round(np.linspace(0, ne, m + 1)).astype(int))
         out.append((ch, P[idx], np.asarray(ch.vertices)[idx]))
-    return rebuild(scene, out)
+        if scene.element == "arc":   # the arc through the kept ends and a middle point
+            from lisfem.elements import arc_points, arc_turning
+
+            phi = chain_turning(scene, ch)
+            a, b = idx[:-1], idx[1:]
+            mid = np.array([arc_points(P[(i + j) // 2], P[(i + j) // 2 + 1], phi[(i + j) // 2],
+                                       [0.5])[0, 0] if (j - i) % 2 else P[(i + j) // 2]
+                            for i, j in zip(a, b)]).reshape(-1, 2)
+            dofs.append(np.where(b - a == 1, phi[a], arc_turning(P[a], mid, P[b])))
+    return rebuild(scene, out, chain_dofs=dofs if scene.element == "arc" else None)
 
 
 def _menger(a, b, c):

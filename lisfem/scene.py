@@ -149,6 +149,17 @@ class Scene:
                       vertices get ``()``
     edge_attributes   name -> tuple of E values (extra edge attributes); new edges take their
                       parent edge's value
+
+    The edge element (:mod:`lisfem.elements`):
+
+    element         ``"linear"`` (straight edges, the default) or ``"arc"`` (circular-arc edges,
+                    string model only)
+    edge_dofs       (E, k) float: the degrees of freedom each edge carries besides its end points
+                    (k = the element's ``n_dofs``: 0 for straight edges; for arcs the turning
+                    angle ``phi`` in radians, positive for a left turn from tail to head)
+
+    :attr:`state` is what the solver iterates on: the vertex coordinates, then (curved elements)
+    one row per edge holding its dofs (padded with zeros to two columns).
     """
 
     model: str
@@ -170,6 +181,8 @@ class Scene:
     edge_no_refine: np.ndarray | None = None
     vertex_attributes: Mapping = field(default_factory=dict)
     edge_attributes: Mapping = field(default_factory=dict)
+    element: str = "linear"
+    edge_dofs: np.ndarray | None = None
 
     def __post_init__(self):
         if self.model not in MODELS:
@@ -195,6 +208,12 @@ class Scene:
             object.__setattr__(self, name, {k: tuple(x) for k, x in getattr(self, name).items()})
         object.__setattr__(self, "landmarks", dict(self.landmarks))
         object.__setattr__(self, "metadata", dict(self.metadata))
+        from lisfem.elements import element_for
+        k = element_for(self.model, self.element).n_dofs      # raises on an unknown element
+        ed = (np.zeros((len(e), k)) if self.edge_dofs is None
+              else np.array(self.edge_dofs, dtype=np.float64).reshape(len(e), k))
+        ed.setflags(write=False)
+        object.__setattr__(self, "edge_dofs", ed)
         self.validate()
 
     # -- checks ----------------------------------------------------------------------------
@@ -207,6 +226,12 @@ class Scene:
         if m and np.any(self.edges[:, 0] == self.edges[:, 1]):
             bad = int(np.argwhere(self.edges[:, 0] == self.edges[:, 1])[0, 0])
             raise ValueError(f"edge {bad} joins a vertex to itself")
+        if self.edge_dofs.shape[0] != m:
+            raise ValueError("edge_dofs must have one row per edge")
+        if not np.all(np.isfinite(self.edge_dofs)):
+            raise ValueError("an edge's element dof is not finite")
+        if self.element == "arc" and m and np.max(np.abs(self.edge_dofs)) >= 2 * np.pi:
+            raise ValueError("an arc edge turns by 2 pi or more")
         if not np.all(np.isfinite(self.tensions)):
             raise ValueError("an edge tension is not finite")
         if len(self.vertex_constraints) != n:
@@ -300,6 +325,40 @@ class Scene:
             object.__setattr__(out, name, dict(getattr(self, name)))
         object.__setattr__(out, "metadata", dict(self.metadata))
         out._validate_vertices()
+        return out
+
+    @property
+    def n_edge_dofs(self) -> int:
+        """Degrees of freedom per edge besides its end points (0: straight edges)."""
+        return self.edge_dofs.shape[1]
+
+    @property
+    def state(self) -> np.ndarray:
+        """``(N + E, 2)`` for curved elements (vertex coordinates, then each edge's dofs padded
+        to two columns), else the ``(N, 2)`` vertex coordinates: what the solver iterates on."""
+        k = self.n_edge_dofs
+        if not k:
+            return self.vertices
+        rows = np.zeros((self.n_edges, 2))
+        rows[:, :k] = self.edge_dofs
+        return np.concatenate([self.vertices, rows])
+
+    def with_state(self, state) -> "Scene":
+        """The same scene at a :attr:`state` (coordinates, and the edges' dofs if curved)."""
+        k = self.n_edge_dofs
+        if not k:
+            return self.with_vertices(state)
+        S = np.asarray(state, dtype=np.float64)
+        n = self.n_vertices
+        if S.shape != (n + self.n_edges, 2):
+            raise ValueError(f"with_state: expected a state of shape {(n + self.n_edges, 2)}, "
+                             f"got {S.shape}")
+        out = self.with_vertices(S[:n])
+        ed = np.array(S[n:, :k])
+        if not np.all(np.isfinite(ed)):
+            raise ValueError("an edge's element dof is not finite")
+        ed.setflags(write=False)
+        object.__setattr__(out, "edge_dofs", ed)
         return out
 
     def with_targets(self, targets: Mapping[str, float]) -> "Scene":

@@ -10,6 +10,8 @@ are those of the whole droplet. Names: :mod:`lisfem.lis.names`.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from lisfem import analytic, validation
@@ -73,7 +75,8 @@ def _ridge_height(oil_of, target, cap_height, R, near=None):
 
 def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_g: float,
                 theta_ow_cb: float, theta_og_cb: float, droplet_volume: float,
-                oil_volume: float, resolution: int = 128) -> Scene:
+                oil_volume: float, resolution: int | None = None,
+                element: str = "linear") -> Scene:
     """A droplet on a liquid-infused substrate with its lubricant ridge (half scene).
 
     Angles in radians: the Neumann angles ``theta_o + theta_w + theta_g = 2 pi`` (each in
@@ -88,9 +91,30 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
     Initial guess: a cap at the vanishing-ridge angle (Eq. 2) and two circular ridge arcs leaving
     the cap at the Neumann angles and reaching the substrate at the CB angles, sized to the oil
     volume.
+
+    ``element``: ``"linear"`` (straight edges, ``resolution`` default 128 per interface) or
+    ``"arc"`` (circular-arc edges, string model only; ``resolution`` arcs per interface, default
+    1: at equilibrium every 2D interface is one exact arc). The arcs of the initial guess are
+    the guess's circles.
     """
+    if element not in ("linear", "arc"):
+        raise ValueError(f"element must be 'linear' or 'arc', got {element!r}")
+    if element == "arc":
+        if model != "string":
+            raise ValueError("circular-arc edges exist in the string model only; the "
+                             "axisymmetric model has straight edges")
+        m = 1 if resolution is None else int(resolution)
+        if m < 1:
+            raise ValueError(f"resolution must be at least 1 arc per interface, got {m!r}")
+        from lisfem.mesh import to_arcs
+        linear = lis_droplet(model, theta_o=theta_o, theta_w=theta_w, theta_g=theta_g,
+                             theta_ow_cb=theta_ow_cb, theta_og_cb=theta_og_cb,
+                             droplet_volume=droplet_volume, oil_volume=oil_volume,
+                             resolution=2 * m)
+        out = to_arcs(linear, [m, m, m])
+        return replace(out, metadata=dict(out.metadata, resolution=m, element="arc"))
     check_model(model)
-    n = check_resolution(resolution, interfaces=3)
+    n = check_resolution(128 if resolution is None else resolution, interfaces=3)
     theta_o, theta_w, theta_g = validation.neumann(theta_o, theta_w, theta_g)
     theta_ow_cb = validation.open_angle("theta_ow_cb", theta_ow_cb)
     theta_og_cb = validation.open_angle("theta_og_cb", theta_og_cb)

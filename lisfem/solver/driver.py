@@ -60,7 +60,7 @@ def newton(scene: Scene, *, tol: float = 1e-10, vol_rtol: float = 1e-12, max_ite
     prob = Problem(scene)
     nu_b = None if pressures is None else np.array([pressures[b] for b in prob.body_names])
     history: list = []
-    out = iteration.run(prob, np.asarray(scene.vertices), nu_b, None, tol=tol, vol_rtol=vol_rtol,
+    out = iteration.run(prob, scene.state, nu_b, None, tol=tol, vol_rtol=vol_rtol,
                         max_iter=max_iter, level=0, history=history, spacing=spacing)
     levels = [dict(edges=chain_edge_counts(scene), vertices=scene.n_vertices, nit=out.nit,
                    residual=out.residual)]
@@ -112,7 +112,7 @@ def _coarse_to_fine(scene, coarse, counts, pressures, opts, start=None, relax_vo
             record = dict(t=0.0, reason=f"the start scene's chains differ ({exc})")
         if first is not None and relax_volumes:
             # the guess holds its own volumes: relax the shape at those, then walk the volumes
-            _, vols, _ = Problem(first).values(np.asarray(first.vertices), all_bodies=True)
+            _, vols, _ = Problem(first).values(first.state, all_bodies=True)
             first = first.with_targets({b.name: float(v) for b, v in zip(first.bodies, vols)
                                         if b.pressure is None and v != 0})
         if first is not None:
@@ -125,12 +125,12 @@ def _coarse_to_fine(scene, coarse, counts, pressures, opts, start=None, relax_vo
     prob = out = None
     for k, counts_k in enumerate(schedule):
         if k > 0:
-            current = refine(prob.scene.with_vertices(out.coords), counts_k)
+            current = refine(prob.scene.with_state(out.coords), counts_k)
         prob = Problem(current)
         if k == 0 and pressures is not None:
             nu_b = np.array([pressures[b] for b in prob.body_names], dtype=float)
         start = len(history)
-        out = iteration.run(prob, np.asarray(current.vertices), nu_b, None, history=history,
+        out = iteration.run(prob, current.state, nu_b, None, history=history,
                             level=k, **opts)
         levels.append(dict(edges=chain_edge_counts(current), vertices=current.n_vertices,
                            nit=out.nit, residual=out.residual))

@@ -113,7 +113,7 @@ def run(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level, hi
                 st.rho = None       # a vertex pulls away from its wall: not yet a minimum
                 proj0 = None
                 continue
-            problems = tuple(admissibility(scene.with_vertices(C)))
+            problems = tuple(admissibility(scene.with_state(C)))
             status = CONVERGED if not problems else INADMISSIBLE
             break
         if it == max_iter:

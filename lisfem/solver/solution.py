@@ -114,7 +114,7 @@ def make_solution(prob, result: NewtonResult, history, levels, *, nit=None, mess
                   min_reduced_eigenvalue=None, warnings=(), level_solutions=(), attempts=(),
                   keep_kkt=True) -> Solution:
     """The one constructor of :class:`Solution`: from the Problem and the last Newton run."""
-    scene = prob.scene.with_vertices(result.coords)
+    scene = prob.scene.with_state(result.coords)
     lin = result.lin
     return Solution(
         x=scene.vertices, scene=scene,

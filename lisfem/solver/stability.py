@@ -109,7 +109,7 @@ def check_stability(sol, *, spacing: bool = True):
     from lisfem.solver.walls import WallActiveSet
 
     prob = Problem(sol.scene)
-    C = np.asarray(sol.scene.vertices)
+    C = sol.scene.state
     walls = WallActiveSet(prob, 1.0, C)
     held = {c["vertex"] for c in sol.contacts}
     walls.active[:] = np.isin(prob.wall_vertex, list(held)) & walls.movable
