@@ -235,19 +235,19 @@ class StringArc(Element):
         raise NotImplementedError("gravity with circular-arc edges is not implemented")
 
 
-ELEMENTS = {("string", "linear"): StringSegment, ("axisymmetric", "linear"): AxisymmetricSegment,
-            ("string", "arc"): StringArc}
-ELEMENT_NAMES = ("linear", "arc")
+ELEMENTS = {"string": StringSegment, "axisymmetric": AxisymmetricSegment}   # straight, by model
+ELEMENT_TYPES = {(m, "linear"): el for m, el in ELEMENTS.items()}        # (model, name) -> class
+ELEMENT_TYPES[("string", "arc")] = StringArc
 
 
 def element_for(model: str, element: str = "linear") -> type[Element]:
     """The element class of a model name and an element name (``"linear"``: straight edges,
     ``"arc"``: circular arcs, string model only)."""
     try:
-        return ELEMENTS[(model, element)]
+        return ELEMENT_TYPES[(model, element)]
     except KeyError:
-        if model not in {m for m, _ in ELEMENTS}:
+        if model not in ELEMENTS:
             raise ValueError(f"unknown model {model!r}; expected one of "
-                             f"{sorted({m for m, _ in ELEMENTS})}") from None
+                             f"{sorted(ELEMENTS)}") from None
         raise ValueError(f"no {element!r} element for the {model} model; expected one of "
-                         f"{sorted(e for m, e in ELEMENTS if m == model)}") from None
+                         f"{sorted(e for m, e in ELEMENT_TYPES if m == model)}") from None

@@ -36,19 +36,29 @@ def point_term_value(pt, vertices) -> float:
     return float(np.dot(np.asarray(pt.weights, dtype=float), vals))
 
 
+def _element(scene):
+    return element_for(scene.model, scene.element)
+
+
+def _ends(scene, e):
+    """The element functions' edge arguments: end points, and the edges' dofs if curved."""
+    V = scene.vertices
+    out = (V[scene.edges[e, 0]], V[scene.edges[e, 1]])
+    return out + ((scene.edge_dofs[e],) if scene.n_edge_dofs else ())
+
+
 def _body_edges(scene, b):
     e = np.asarray(b.edges, dtype=int)
-    V = scene.vertices
-    return V[scene.edges[e, 0]], V[scene.edges[e, 1]], np.asarray(b.signs, dtype=float)
+    return _ends(scene, e), np.asarray(b.signs, dtype=float)
 
 
 def body_volumes(scene) -> dict:
     """Body name -> signed volume (area in 2D), content point terms included."""
-    el = element_for(scene.model)
+    el = _element(scene)
     out = {}
     for b in scene.bodies:
-        p0, p1, s = _body_edges(scene, b)
-        total = float(np.dot(s, el.content(p0, p1))) if len(s) else 0.0
+        args, s = _body_edges(scene, b)
+        total = float(np.dot(s, el.content(*args))) if len(s) else 0.0
         out[b.name] = total + sum(point_term_value(pt, scene.vertices)
                                   for pt in scene.point_terms if pt.body == b.name)
     return out
@@ -56,15 +66,15 @@ def body_volumes(scene) -> dict:
 
 def energy(scene) -> float:
     """The total energy the solver minimises, at the scene's coordinates."""
-    el = element_for(scene.model)
+    el = _element(scene)
     V = scene.vertices
-    e = float(np.dot(scene.tensions, el.measure(V[scene.edges[:, 0]], V[scene.edges[:, 1]])))
+    e = float(np.dot(scene.tensions, el.measure(*_ends(scene, np.arange(scene.n_edges)))))
     e += sum(point_term_value(pt, V) for pt in scene.point_terms if pt.body is None)
     if scene.gravity:
         for b in scene.bodies:
             if b.density and len(b.edges):
-                p0, p1, s = _body_edges(scene, b)
-                e += scene.gravity * b.density * float(np.dot(s, el.moment(p0, p1)))
+                args, s = _body_edges(scene, b)
+                e += scene.gravity * b.density * float(np.dot(s, el.moment(*args)))
     if any(b.pressure is not None for b in scene.bodies):   # prescribed pressure: -P V
         vols = body_volumes(scene)
         e -= sum(b.pressure * vols[b.name] for b in scene.bodies if b.pressure is not None)

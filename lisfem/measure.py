@@ -102,3 +102,40 @@ def signed_lsq(P, positive_turn) -> float:
     """Least-squares circle radius of the path ``P``, signed as :func:`signed_fit3`."""
     c, R = fit_circle(P)
     return R * (1 if turn_sign(P, c) == positive_turn else -1)
+
+
+def path_turning(scene, path) -> np.ndarray:
+    """Turning angles of the edges joining consecutive vertices of ``path``, along the path
+    (an arc edge run backwards turns the other way); zeros for straight edges."""
+    path = np.asarray(path)
+    if not scene.n_edge_dofs:
+        return np.zeros(max(0, len(path) - 1))
+    index = {}
+    for e, (a, b) in enumerate(scene.edges):
+        index[(int(a), int(b))] = (e, 1.0)
+        index[(int(b), int(a))] = (e, -1.0)
+    out = []
+    for a, b in zip(path[:-1], path[1:]):
+        e, s = index[(int(a), int(b))]
+        out.append(s * scene.edge_dofs[e, 0])
+    return np.array(out)
+
+
+def path_points(scene, path, per_edge: int = 16) -> np.ndarray:
+    """Points along the vertex path: the vertices for straight edges; for arc edges
+    ``per_edge`` points per arc, exactly on it (the vertices included)."""
+    V = np.asarray(scene.vertices)[np.asarray(path)]
+    if not scene.n_edge_dofs:
+        return V
+    from lisfem.mesh import arc_polyline
+    return arc_polyline(V, path_turning(scene, path), per_edge)
+
+
+def start_tangent(scene, path) -> np.ndarray:
+    """Unit tangent of the curve at the first vertex of ``path``, pointing along it: the first
+    edge's direction, turned by minus half its turning angle for an arc."""
+    V = np.asarray(scene.vertices)
+    d = V[path[1]] - V[path[0]]
+    a = -0.5 * path_turning(scene, path[:2])[0]
+    t = np.array([np.cos(a) * d[0] - np.sin(a) * d[1], np.sin(a) * d[0] + np.cos(a) * d[1]])
+    return t / np.linalg.norm(t)

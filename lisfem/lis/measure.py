@@ -20,7 +20,8 @@ import numpy as np
 
 from lisfem import analytic
 from lisfem.lis.names import BODIES, LANDMARKS, angles_of
-from lisfem.measure import fit_circle, interface_path, signed_fit3, signed_lsq, turn_sign
+from lisfem.measure import (fit_circle, interface_path, path_points, signed_fit3, signed_lsq,
+                            start_tangent, turn_sign)
 
 
 @dataclass(frozen=True)
@@ -28,7 +29,8 @@ class LISMeasures:
     """Measured quantities of an LIS droplet (angles in radians, lengths in scene units).
 
     theta_app        apparent angle from the circle fitted to the droplet-gas interface,
-                     evaluated at the triple point, through the droplet
+                     evaluated at the triple point, through the droplet (arc edges: from the
+                     tangent of the arc at the triple point; the fits use points on the arcs)
     theta_app_edge   the same from the slope of the last wg edge (first order only)
     h, r             triple-point height and radius (x)
     a, b             inner and outer contact radii of the ridge on the substrate
@@ -107,9 +109,11 @@ def measure_lis(solution, *, droplet: str | None = None, oil: str | None = None)
         if key not in scene.landmarks:
             raise ValueError(f"the scene has no landmark {key!r}: not an LIS droplet scene")
     T = scene.landmarks["triple"]
-    wg = V[interface_path(scene, "wg", T)]
-    ow = V[interface_path(scene, "ow", T)]
-    og = V[interface_path(scene, "og", T)]
+    # the curves themselves: the vertices (straight edges) or points on the arcs (arc edges)
+    wg_path = interface_path(scene, "wg", T)
+    wg = path_points(scene, wg_path)
+    ow = path_points(scene, interface_path(scene, "ow", T))
+    og = path_points(scene, interface_path(scene, "og", T))
     alpha = 2.0 if scene.model == "axisymmetric" else 1.0
 
     def tension(name):
@@ -128,7 +132,10 @@ def measure_lis(solution, *, droplet: str | None = None, oil: str | None = None)
     if tan @ (wg[1] - wg[0]) < 0:
         tan = -tan
     theta_app = float(np.pi - np.arctan2(tan[1], tan[0]))
-    d = wg[1] - wg[0]
+    if scene.n_edge_dofs:     # arc edges: the tangent of the element's own arc at T
+        tan = start_tangent(scene, wg_path)
+        theta_app = float(np.pi - np.arctan2(tan[1], tan[0]))
+    d = V[wg_path[1]] - V[wg_path[0]]
     theta_app_edge = float(np.pi - np.arctan2(d[1], d[0]))
 
     h, r = float(V[T, 1]), float(V[T, 0])
