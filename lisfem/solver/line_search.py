@@ -82,8 +82,39 @@ def valid_step(prob: Problem, old: np.ndarray, new: np.ndarray, old_len: np.ndar
         scale = max(1.0, float(np.max(np.abs(new))))   # the same bound as Scene.validate
         if np.any(new[prob.free, 0] < -1e-12 * scale):
             return False
+    if prob.nd:
+        return _valid_arcs(prob, new, start_tangled)
     if not start_tangled and edges_cross(new, e):
         return False
+    return True
+
+
+def tangled(prob: Problem, C: np.ndarray) -> bool:
+    """Do two edges of the state ``C`` cross (arc edges: their sampled polylines)?"""
+    if not prob.nd:
+        return edges_cross(C, prob.scene.edges)
+    from lisfem.admissibility import arc_segments
+    P, E, _ = arc_segments(prob.scene.with_state(C))
+    return edges_cross(P, E)
+
+
+def _valid_arcs(prob: Problem, new: np.ndarray, start_tangled: bool) -> bool:
+    """Arc edges: each turns by less than 1.9 pi, no arc bulges through a wall between its end
+    points, and (unless the start was tangled) no two arcs cross (their sampled polylines)."""
+    from lisfem.admissibility import _WALL_TOL, arc_segments, arc_wall_values
+
+    sc = prob.scene
+    if np.any(np.abs(new[prob.nv:, 0]) >= 1.9 * np.pi):
+        return False
+    trial = sc.with_state(new)
+    V = trial.vertices
+    size = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0))) or 1.0
+    if any(v < -_WALL_TOL * size for v in arc_wall_values(trial).values()):
+        return False
+    if not start_tangled:
+        P, E, _ = arc_segments(trial)
+        if edges_cross(P, E):
+            return False
     return True
 
 
@@ -98,7 +129,7 @@ def line_search(prob: Problem, spacing, walls, X, d, base, C, old_len, lin, proj
     """
     targets = prob.targets
     if start_tangled is None:
-        start_tangled = edges_cross(C, prob.scene.edges)
+        start_tangled = tangled(prob, C)
     checked = not start_tangled
     rho = merit.rho
     found = {}
