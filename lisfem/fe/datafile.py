@@ -9,7 +9,9 @@ expr]``, ``GRAVITY_CONSTANT`` (default 1, as in SE), ``DEFINE vertex|edge|facet|
 name REAL|INTEGER [[n]]`` (vertex and edge values are read into the scene's
 ``vertex_attributes`` / ``edge_attributes``),
 ``SCALE_LIMIT``, ``CONSTRAINT_TOLERANCE``, ``TARGET_TOLERANCE`` (recorded), ``LINEAR``,
-``KEEP_ORIGINALS``, ``EVOLVER_VERSION "..."``, ``#define``, ``#include``.
+``KEEP_ORIGINALS``, ``EVOLVER_VERSION "..."``, ``#define``, ``#include``; ``QUADRATIC`` with
+``LENGTH_METHOD_NAME "circular_arc_length"`` (and ``AREA_METHOD_NAME "circular_arc_area"``): the
+circular-arc element (``Scene.element = "arc"``, straight arcs at load).
 
 Elements: ``VERTICES`` (``FIXED``, ``CONSTRAINT(S) n ...``, ``BARE``), ``EDGES``
 (``TENSION``/``DENSITY``, ``FIXED``, ``CONSTRAINT(S)``, ``COLOR``, ``NO_REFINE``, ``BARE``),
@@ -111,7 +113,8 @@ class FeModel:
 
 _UNSUPPORTED_TOP = {
     "soapfilm": "the SOAPFILM model (lisfem reads STRING-model files)",
-    "quadratic": "QUADRATIC (curved) edges",
+    "quadratic": "QUADRATIC (curved) edges without length_method_name "
+                 "\"circular_arc_length\" (lisfem's arc element is SE's circular-arc model)",
     "lagrange": "the Lagrange model", "lagrange_order": "the Lagrange model",
     "simplex_representation": "the simplex model",
     "torus": "the TORUS model", "torus_filled": "the TORUS model",
@@ -158,6 +161,8 @@ class _Reader:
         self.env: dict = {}
         self.model = "string"
         self.axisym_tok = None
+        self.quadratic_tok = None      # QUADRATIC
+        self.arc_methods: dict = {}    # length/area_method_name "circular_arc_*" tokens
         self.string_seen = False
         self.space_dimension_declared = False
         self.gravity = 1.0
@@ -301,6 +306,19 @@ class _Reader:
         if w == "axisymmetric":
             self.model = "axisymmetric"
             self.axisym_tok = t
+            return
+        if w == "quadratic":       # with the circular-arc methods: lisfem's arc element
+            self.quadratic_tok = t
+            return
+        if w in ("length_method_name", "area_method_name"):
+            nt = s.next()
+            if nt.kind != "str":
+                raise self.expected(f"a quoted method name after {w.upper()}", nt)
+            want = "circular_arc_length" if w == "length_method_name" else "circular_arc_area"
+            if nt.value.lower() != want:
+                raise self.err(f"{w.upper()} {nt.value!r} is not supported by lisfem (only "
+                               f"\"{want}\", the circular-arc element)", nt)
+            self.arc_methods[w] = nt
             return
         if w in ("surface_dimension", "space_dimension"):
             n, nt = self.integer(f"an integer after {w.upper()}")
@@ -879,6 +897,26 @@ class _Reader:
                                    f"{validation.MIN_RELATIVE_VOLUME:g} times the volume at "
                                    f"load ({v0:.6g})", b["tok"])
 
+    def element(self) -> str:
+        """``"arc"`` for SE's circular-arc model (QUADRATIC with ``length_method_name
+        "circular_arc_length"``, and ``area_method_name "circular_arc_area"`` when a body needs
+        areas), else ``"linear"``."""
+        q, m = self.quadratic_tok, self.arc_methods
+        if q is None:
+            if m:
+                t = next(iter(m.values()))
+                raise self.err("the circular-arc methods need QUADRATIC (Surface Evolver's "
+                               "circular-arc model)", t)
+            return "linear"
+        if "length_method_name" not in m:
+            raise self.err(_UNSUPPORTED_TOP["quadratic"] + " is not supported by lisfem", q)
+        if self.bodies and "area_method_name" not in m:
+            raise self.err("QUADRATIC circular-arc edges bounding a body need area_method_name "
+                           "\"circular_arc_area\" (the exact arc areas)", q)
+        if self.model != "string":
+            raise self.err("circular-arc edges exist in the string model only", q)
+        return "arc"
+
     def build(self) -> FeModel:
         self.project()
         verts = np.array([v["xy"] for v in self.vertices], dtype=float).reshape(-1, 2)
@@ -952,9 +990,13 @@ class _Reader:
         extra = {kind: {a: tuple(tuple(x["attrs"].get(a, ())) for x in src)
                         for a in self.attributes[kind]}
                  for kind, src in (("vertex", self.vertices), ("edge", self.edges))}
+        element = self.element()
+        if element == "arc":
+            self.notes.append("QUADRATIC with circular_arc_length: circular-arc edges (one "
+                              "turning angle per edge, straight at load)")
         try:
             scene = Scene(
-                model=self.model, vertices=verts, edges=edges,
+                model=self.model, vertices=verts, edges=edges, element=element,
                 tensions=np.array([e["tension"] for e in self.edges], dtype=float),
                 fixed=np.array([v["fixed"] for v in self.vertices], dtype=bool),
                 vertex_constraints=tuple(tuple(v["cons"]) for v in self.vertices),
