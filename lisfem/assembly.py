@@ -11,7 +11,10 @@ Shapes are padded to power-of-two buckets (padded elements have zero weight and 
 segment of length 1, so their values, gradients and Hessians are exactly zero and finite), so a
 refinement or a sweep compiles a handful of shapes, not one per mesh.
 
-Unknowns are the coordinates of the free (non-fixed) vertices, flattened ``[x0, y0, x1, y1, ...]``.
+Unknowns are the coordinates of the free (non-fixed) vertices, flattened ``[x0, y0, x1, y1, ...]``,
+then, for curved elements (``Scene.element = "arc"``), each edge's own dofs (its turning angle)
+unless the edge is FIXED. The solver iterates on :attr:`Scene.state` (vertex rows, then one row
+per edge holding its dofs); :meth:`Problem.pack` / :meth:`Problem.unpack` map it to the unknowns.
 The Lagrangian is ``L = E - sum_b nu_b (V_b - V_b^0) - sum_k mu_k g_k``; with this sign the
 multiplier of a volume constraint is the pressure ``P_b = dE*/dV_b``.
 """
