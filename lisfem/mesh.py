@@ -680,7 +680,14 @@ def split_edges(scene: Scene, which=None) -> Scene:
     V = scene.vertices
     a, b = scene.edges[sel, 0], scene.edges[sel, 1]
     plain = ~special_vertices(scene)
-    new = _arc_point(V[a], V[b], _local_curvatures(scene, sel, plain), np.full(len(sel), 0.5))
+    arcs = scene.element == "arc"
+    if arcs:     # arc edges: the new vertex at the arc's midpoint, two arcs of half its angle
+        from lisfem.elements import arc_points
+        phi = scene.edge_dofs[:, 0]
+        new = arc_points(V[a], V[b], phi[sel], [0.5])[:, 0]
+    else:
+        new = _arc_point(V[a], V[b], _local_curvatures(scene, sel, plain),
+                         np.full(len(sel), 0.5))
     size = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0))) or 1.0
     cons = scene.constraints
     for i, e in enumerate(sel.tolist()):
@@ -688,7 +695,7 @@ def split_edges(scene: Scene, which=None) -> Scene:
         if not ec and not scene.edge_fixed[e]:
             continue
         on = [cons[c] for c in ec if not cons[c].one_sided]
-        if on or scene.edge_fixed[e]:
+        if (on or scene.edge_fixed[e]) and not arcs:
             new[i] = 0.5 * (V[a[i]] + V[b[i]])
             if on:
                 new[i] = project(new[i], on, size)
@@ -720,7 +727,12 @@ def split_edges(scene: Scene, which=None) -> Scene:
                 if sign.get(e, 0)]
         bodies.append(replace(b_, edges=b_.edges + tuple(h[0] for h in half),
                               signs=b_.signs + tuple(h[1] for h in half)))
-    return replace(scene, vertices=np.r_[V, new], edges=edges,
+    extra = {}
+    if arcs:
+        half = phi.copy()
+        half[sel] *= 0.5
+        extra["edge_dofs"] = np.r_[half, half[sel]][:, None]
+    return replace(scene, vertices=np.r_[V, new], edges=edges, **extra,
                    fixed=np.r_[scene.fixed, scene.edge_fixed[sel]], vertex_constraints=vcons,
                    bodies=tuple(bodies), point_terms=tuple(points),
                    vertex_attributes=_vertex_attributes(scene, np.r_[np.arange(nv),

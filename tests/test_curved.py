@@ -178,3 +178,13 @@ def test_fe_quadratic_circular_arc_selects_the_arc_element():
         lisfem.load_fe(ARC_FE.replace('LENGTH_METHOD_NAME "circular_arc_length"\n', ""))
     with pytest.raises(lisfem.FeError, match="QUADRATIC"):
         lisfem.load_fe(ARC_FE.replace("QUADRATIC\n", ""))
+
+
+def test_split_edges_halves_the_arcs():
+    from lisfem.mesh import split_edges
+    sc = lisfem.minimize(_lis(PAPER, 0.05), tol=1e-13).scene
+    sp = split_edges(sc)
+    assert sp.n_edges == 6 and sp.element == "arc"
+    assert abs(integrals.energy(sp) - integrals.energy(sc)) < 1e-13
+    v0, v1 = integrals.body_volumes(sc), integrals.body_volumes(sp)
+    assert all(abs(v0[k] - v1[k]) < 1e-13 for k in v0)
