@@ -25,7 +25,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Callable, Mapping, Sequence
 
@@ -204,18 +204,73 @@ def _default_measure(scene):
     return None if kind is None else kind.measure
 
 
+#: the largest number of edges per interface :func:`solve_with_error` refines to for an
+#: accuracy target (a cap; the result says when it stopped there)
+DEFAULT_MAX_EDGES = 8192
+
+#: with an accuracy target, the first coarse-to-fine pass ends at no fewer than
+#: ``coarse * 2**START_DOUBLINGS`` edges on the largest chain (8, 16, 32, 64 by default), so the
+#: first estimate already has four levels
+START_DOUBLINGS = 3
+
+
+def best_estimate(values: Sequence[float], ratios: float | Sequence[float] = 2,
+                  order: float | None = 2.0) -> tuple:
+    """``(best, error, asymptotic)`` of one quantity from its values coarse to fine.
+
+    From the last three values (:func:`richardson`): where their observed order agrees with
+    the formal one (within 25%), ``best`` is the Richardson-extrapolated value and ``error``
+    the estimated error of the extrapolant (the difference of the last two extrapolants over
+    ``r^p - 1``, times 1.25; with a fourth value, at least the previous triple's estimate over
+    ``r^4``, which guards against two extrapolants agreeing by accident; never more than the
+    error estimate of the finest value). Otherwise ``best`` is the finest value and ``error``
+    its estimate: ``3 |d| / (r^p - 1)`` with ``d`` the last difference and ``p`` the smaller of
+    the observed and the formal order (at least 1/2), so at least ``|d|``. From two values
+    only: the finest value, ``3 |d| / (r - 1)``.
+    """
+    v = [float(x) for x in values]
+    r = list(np.broadcast_to(np.asarray(ratios, dtype=float), (max(len(v) - 1, 0),)))
+    if len(v) < 2:
+        raise ValueError("an error estimate needs at least two levels")
+    last = richardson(v[-3:], r[-2:], order)
+    if not last.asymptotic or len(v) < 3:
+        return last.value, last.error, False
+    err = last.extrapolated_error
+    if len(v) >= 4:
+        prev = richardson(v[-4:-1], r[-3:-1], order)
+        if prev.asymptotic:
+            err = max(err, prev.extrapolated_error / float(r[-1]) ** 4)
+        else:
+            err = max(err, prev.error / float(r[-1]) ** 4)
+    return last.extrapolated, min(err, last.error), True
+
+
 @dataclass(frozen=True)
 class ErrorEstimate:
     """Result of :func:`solve_with_error`.
 
-    solution     the finest Solution (as :func:`lisfem.minimize` returns)
+    solution     the finest Solution (as :func:`lisfem.minimize` returns; its ``levels`` cover
+                 every level, each with ``edges``, ``nit``, ``residual`` and ``seconds``)
     measures     the measured quantities at the finest level (name -> value): every float field of
                  the measure (the problem kind's, see :mod:`lisfem.kinds`), ``energy``,
                  ``pressure_<body>``
-    estimates    name -> :class:`Richardson` over the last levels (empty when fewer than two
-                 levels converged)
+    estimates    name -> :class:`Richardson` over the last three levels (empty when fewer than
+                 two levels converged); ``estimates[name].error`` is the error of the *finest*
+                 value
     level_measures   the same quantities at every level used, coarse to fine
     edges        edges per interface (largest chain) at those levels
+    targets      name -> absolute tolerance asked (empty without an accuracy target)
+    target_met   whether every targeted quantity met its tolerance (True without a target)
+    reason       why the refinement stopped short of the target (None when it was met)
+    missed       name -> ``(error, tolerance)`` of the quantities that missed it
+    history      one record per level, coarse to fine: ``edges`` (per chain), ``nit``,
+                 ``seconds``, ``errors`` (name -> the estimated error of ``best(name)`` with the
+                 levels up to that one; empty for the first)
+    accuracy     the target as asked (a number, a mapping, or None)
+
+    :meth:`best` is the value to report: Richardson-extrapolated where the levels are in the
+    asymptotic range, else the finest (:func:`best_estimate`); :meth:`error` its estimated
+    absolute error.
     """
 
     solution: object
@@ -226,19 +281,52 @@ class ErrorEstimate:
     attempts: tuple = ()
     seconds: float = 0.0
     levels_result: object = field(default=None, repr=False, compare=False)
+    best_values: Mapping = field(default_factory=dict)
+    best_errors: Mapping = field(default_factory=dict)
+    asymptotic: Mapping = field(default_factory=dict)
+    targets: Mapping = field(default_factory=dict)
+    target_met: bool = True
+    reason: str | None = None
+    missed: Mapping = field(default_factory=dict)
+    history: tuple = ()
+    accuracy: object = None
 
     @property
     def success(self) -> bool:
         return bool(self.solution.success)
 
     def value(self, name: str) -> float:
+        """The finest level's value."""
         return float(self.measures[name])
 
     def extrapolated(self, name: str) -> float:
         return self.estimates[name].extrapolated
 
+    def best(self, name: str) -> float:
+        """The best estimate of ``name`` (see the class docstring)."""
+        return float(self.best_values[name])
+
     def error(self, name: str) -> float:
-        return self.estimates[name].error
+        """The estimated absolute error of :meth:`best`."""
+        return float(self.best_errors[name])
+
+    @property
+    def missed_by(self) -> float:
+        """The largest ratio of estimated error to tolerance (<= 1 when the target was met;
+        nan without a target)."""
+        if not self.targets:
+            return math.nan
+        return max((self.best_errors.get(n, math.inf) / t if t > 0 else math.inf)
+                   for n, t in self.targets.items())
+
+    def summary(self) -> str:
+        """One line: target met, or by how much it was missed and why."""
+        if not self.targets:
+            return "no accuracy target"
+        if self.target_met:
+            return f"accuracy target met (largest error/tolerance {self.missed_by:.2g})"
+        worst = ", ".join(f"{n} error {e:.3g} > {t:.3g}" for n, (e, t) in self.missed.items())
+        return f"accuracy target missed by {self.missed_by:.3g}x ({worst}): {self.reason}"
 
 
 def estimate_levels(level_measures: Sequence[Mapping], edges: Sequence[int], *, levels: int = 3,
@@ -258,31 +346,206 @@ def estimate_levels(level_measures: Sequence[Mapping], edges: Sequence[int], *, 
     return out
 
 
-def solve_with_error(scene: Scene, *, coarse: int = _DEFAULT_COARSE, levels: int = 3,
-                     order: float | None = 2.0, measure: Callable | None | str = "auto",
-                     pressures: Mapping | None = None, retry: bool = True, counts=None,
-                     **solver_kw) -> ErrorEstimate:
-    """Solve coarse to fine and return the measured quantities with Richardson error estimates.
+def best_levels(level_measures: Sequence[Mapping], edges: Sequence[int], *,
+                order: float | None = 2.0) -> tuple:
+    """``(best, error, asymptotic)`` dicts of every quantity present at the last four (or
+    fewer) levels (:func:`best_estimate`)."""
+    lm = list(level_measures)[-4:]
+    ed = np.asarray(list(edges)[-4:], dtype=float)
+    best, err, asym = {}, {}, {}
+    if len(lm) < 2:
+        return best, err, asym
+    ratios = ed[1:] / ed[:-1]
+    for name in lm[-1]:
+        vals = [m.get(name) for m in lm]
+        k = len(vals)
+        while k > 0 and vals[k - 1] is not None and np.isfinite(vals[k - 1]):
+            k -= 1
+        vals, rr = vals[k:], ratios[k:]
+        if len(vals) < 2:
+            continue
+        best[name], err[name], asym[name] = best_estimate(vals, rr, order)
+    return best, err, asym
 
-    ``levels``: how many of the finest levels enter the extrapolation (3: N/4, N/2, N).
-    ``order``: the formal order (2 for lisfem's linear elements; ``None``: observed order).
+
+def reported_names(scene, measures: Mapping) -> tuple:
+    """The quantities an accuracy target applies to: ``energy``, every ``pressure_<body>`` and
+    the problem kind's ``estimated`` names (for LIS scenes theta_app, pressure_ratio, h, r)."""
+    kind = kinds.kind_of(scene)
+    extra = kind.estimated if kind is not None else ()
+    names = ["energy", *(n for n in measures if n.startswith("pressure_")), *extra]
+    return tuple(n for n in dict.fromkeys(names) if n in measures)
+
+
+def _tolerances(accuracy, names, best) -> dict:
+    if isinstance(accuracy, Mapping):
+        out = {}
+        for n, t in accuracy.items():
+            if n not in best:
+                raise ValueError(f"accuracy names {n!r}, which is not measured here; known: "
+                                 f"{', '.join(sorted(best))}")
+            out[n] = float(t)
+        return out
+    return {n: float(accuracy) * abs(best[n]) for n in names if n in best}
+
+
+def _check_accuracy(accuracy):
+    if accuracy is None:
+        return
+    vals = accuracy.values() if isinstance(accuracy, Mapping) else [accuracy]
+    for v in vals:
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) \
+                or not math.isfinite(v) or not v > 0:
+            raise ValueError(f"accuracy must be a positive number (or a mapping name -> "
+                             f"positive absolute tolerance), got {accuracy!r}")
+
+
+def _round_off(values) -> float:
+    return 1e-13 * float(max(abs(x) for x in values) or 1.0)
+
+
+def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEFAULT_MAX_EDGES,
+                     max_seconds: float | None = None, coarse: int = _DEFAULT_COARSE,
+                     levels: int = 3, order: float | None = 2.0,
+                     measure: Callable | None | str = "auto", pressures: Mapping | None = None,
+                     retry: bool = True, counts=None, **solver_kw) -> ErrorEstimate:
+    """Solve coarse to fine and return the measured quantities with error estimates.
+
+    Without ``accuracy`` the scene is solved coarse to fine up to its own mesh (or ``counts``)
+    exactly as :func:`lisfem.minimize` does, and every quantity gets its estimates from the
+    levels. With ``accuracy=A`` the resolution keeps doubling until the estimated error of
+    every reported quantity (:func:`reported_names`: the energy, each body's pressure and the
+    problem kind's names, for LIS scenes theta_app, h, r and the pressure ratio) is at most
+    ``A |best|``; ``accuracy={name: tol}`` asks absolute tolerances of the named quantities
+    only. The first pass ends at no fewer than ``coarse * 2**3`` edges on the largest chain
+    (the scene's counts doubled as needed); each further level refines the previous finest
+    equilibrium (:func:`lisfem.mesh.refine`, every chain doubled) and re-solves it with
+    :func:`lisfem.newton` from the previous pressures; no restart from coarse. It stops when the
+    target is met, when the next level would exceed ``max_edges`` edges on a chain, when
+    ``max_seconds`` have passed, or when a finer level fails to converge (the finest good
+    level is kept). A missed target leaves ``success`` true (the solve itself converged);
+    ``target_met``, ``missed``, ``missed_by`` and ``reason`` say by how much and why.
+
+    ``best(name)``: the Richardson-extrapolated value where the levels are in the asymptotic
+    range (observed order within 25% of the formal ``order``), else the finest value;
+    ``error(name)``: its estimated absolute error (:func:`best_estimate`, measured against
+    exact solutions in ``docs/accuracy.md``). ``estimates[name]`` keeps the plain Richardson
+    record of the last ``levels`` levels (``.error`` bounds the finest value).
+
     ``measure``: a function of a Solution returning a record with ``asdict()`` or a mapping;
     ``"auto"`` uses the measure hook of the scene's problem kind (:mod:`lisfem.kinds`; e.g.
     :func:`lisfem.measure_lis` for LIS scenes) and nothing otherwise (the energy and pressures
-    are always estimated). The estimate of a quantity is honest only where its
-    levels converge at the formal order; ``estimates[name].asymptotic`` says whether they do.
+    are always estimated). Other keywords (``tol``, ``vol_rtol``, ``max_iter``,
+    ``check_stability``, ``start`` for the parameter continuation) go to the solver.
     """
     if levels < 2:
         raise ValueError("levels must be at least 2")
+    _check_accuracy(accuracy)
     if measure == "auto":
         measure = _default_measure(scene)
+    t0 = time.perf_counter()
+    if accuracy is not None:
+        top = list(chain_edge_counts(scene) if counts is None else counts)
+        while top and max(top) < coarse * 2 ** START_DOUBLINGS:
+            top = [2 * c for c in top]
+        counts = top
+    check = solver_kw.pop("check_stability", True)
     res = solve_levels(scene, coarse=coarse, pressures=pressures, retry=retry, counts=counts,
-                       **solver_kw)
-    good = [s for s in res.level_solutions if s.success]
-    lm = tuple(_measure_dict(s, measure) for s in good[-levels:])
-    ed = tuple(max(chain_edge_counts(s.scene)) for s in good[-levels:])
-    est = estimate_levels(lm, ed, levels=levels, order=order) if res.success else {}
+                       check_stability=check and accuracy is None, **solver_kw)
+    good = [s for s in res.level_solutions if s.success] if res.success else []
+    sol = res.solution
+    lm = [_measure_dict(s, measure) for s in good]
+    ed = [max(chain_edge_counts(s.scene)) for s in good]
+    history = []
+    for k, lv in enumerate(sol.levels):
+        history.append(dict(edges=list(lv["edges"]), nit=int(lv["nit"]),
+                            seconds=float(lv.get("seconds", math.nan)), errors={}))
+    if res.success:
+        # estimated errors as they were after each level (the cost table of lisfem run)
+        off = len(history) - len(lm)
+        for k in range(1, len(lm)):
+            history[off + k]["errors"] = best_levels(lm[:k + 1], ed[:k + 1], order=order)[1]
+    targets: dict = {}
+    met, reason, missed = True, None, {}
+    newton_kw = {k: v for k, v in solver_kw.items()
+                 if k in ("tol", "vol_rtol", "max_iter", "spacing")}
+    extra_levels = []
+    while res.success and accuracy is not None:
+        best, err, _ = best_levels(lm, ed, order=order)
+        targets = _tolerances(accuracy, reported_names(sol.scene, lm[-1]), best)
+        floor = {n: _round_off([m[n] for m in lm[-3:]]) for n in targets}
+        missed = {n: (err.get(n, math.inf), t) for n, t in targets.items()
+                  if not (err.get(n, math.inf) <= max(t, floor[n]))}
+        if not missed:
+            met, reason = True, None
+            break
+        met = False
+        nxt = [2 * c for c in chain_edge_counts(sol.scene)]
+        if max_edges is not None and max(nxt) > max_edges:
+            reason = (f"the next level would have {max(nxt)} edges on a curve, more than "
+                      f"max_edges={max_edges}")
+            break
+        if max_seconds is not None and time.perf_counter() - t0 >= max_seconds:
+            reason = (f"max_seconds={max_seconds:g} reached ({time.perf_counter() - t0:.1f} s "
+                      f"spent)")
+            break
+        from lisfem.mesh import refine
+        from lisfem.solver import newton
+        t1 = time.perf_counter()
+        new = newton(refine(sol.scene, nxt), pressures=dict(sol.pressures),
+                     check_stability=False, **newton_kw)
+        secs = time.perf_counter() - t1
+        if not new.success:
+            reason = (f"the level with {max(nxt)} edges did not converge ({new.message}); "
+                      f"the previous level is reported")
+            log.warning("solve_with_error: %s", reason)
+            break
+        lv = dict(new.levels[0], seconds=secs)
+        extra_levels.append((new, lv))
+        sol = new
+        lm.append(_measure_dict(new, measure))
+        ed.append(max(nxt))
+        history.append(dict(edges=list(nxt), nit=int(new.nit), seconds=secs,
+                            errors=best_levels(lm, ed, order=order)[1]))
+    if extra_levels:
+        sol = _merged_solution(res.solution, extra_levels)
+    if accuracy is not None and check and sol.success:
+        sol = _with_stability(sol, solver_kw.get("spacing", True))
+    if res.success and lm:
+        best, err, asym = best_levels(lm, ed, order=order)
+    else:
+        best, err, asym = {}, {}, {}
+    if accuracy is not None and not res.success:
+        met, reason = False, "the solve failed"
+    k = max(levels, 2)
+    est = estimate_levels(lm, ed, levels=k, order=order) if res.success else {}
     finest = lm[-1] if lm and res.success else {}
-    return ErrorEstimate(solution=res.solution, measures=MappingProxyType(dict(finest)),
-                         estimates=MappingProxyType(est), level_measures=lm, edges=ed,
-                         attempts=res.attempts, seconds=res.seconds, levels_result=res)
+    return ErrorEstimate(
+        solution=sol, measures=MappingProxyType(dict(finest)), estimates=MappingProxyType(est),
+        level_measures=tuple(lm[-k:]), edges=tuple(ed[-k:]), attempts=res.attempts,
+        seconds=time.perf_counter() - t0, levels_result=res,
+        best_values=MappingProxyType(best), best_errors=MappingProxyType(err),
+        asymptotic=MappingProxyType(asym), targets=MappingProxyType(targets),
+        target_met=bool(met), reason=reason, missed=MappingProxyType(missed),
+        history=tuple(history), accuracy=accuracy)
+
+
+def _merged_solution(first, extra):
+    """The finest Solution of the doubling levels, with every level's record, history and
+    iterations (like :func:`lisfem.minimize`'s)."""
+    last = extra[-1][0]
+    levels = tuple(first.levels) + tuple(lv for _, lv in extra)
+    history = tuple(first.history) + tuple(h for s, _ in extra for h in s.history)
+    level_solutions = tuple(first.level_solutions) + tuple(s for s, _ in extra)
+    sol = replace(last, levels=levels, history=history, level_solutions=level_solutions,
+                  nit=int(first.nit) + sum(int(s.nit) for s, _ in extra),
+                  attempts=first.attempts)
+    return sol
+
+
+def _with_stability(sol, spacing=True):
+    """``sol`` with the saddle check made on its own (finest) level, as minimize does."""
+    from lisfem.solver import check_stability
+    min_eig, text = check_stability(sol, spacing=spacing)   # warns (SaddleWarning) on a saddle
+    return replace(sol, min_reduced_eigenvalue=min_eig,
+                   warnings=tuple(sol.warnings) + ((text,) if text else ()))

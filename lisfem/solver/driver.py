@@ -12,6 +12,7 @@ continuation from a ``start`` scene are described in its docstring.
 from __future__ import annotations
 
 import logging
+import time
 from typing import Mapping
 
 import numpy as np
@@ -60,10 +61,11 @@ def newton(scene: Scene, *, tol: float = 1e-10, vol_rtol: float = 1e-12, max_ite
     prob = Problem(scene)
     nu_b = None if pressures is None else np.array([pressures[b] for b in prob.body_names])
     history: list = []
+    t0 = time.perf_counter()
     out = iteration.run(prob, np.asarray(scene.vertices), nu_b, None, tol=tol, vol_rtol=vol_rtol,
                         max_iter=max_iter, level=0, history=history, spacing=spacing)
     levels = [dict(edges=chain_edge_counts(scene), vertices=scene.n_vertices, nit=out.nit,
-                   residual=out.residual)]
+                   residual=out.residual, seconds=time.perf_counter() - t0)]
     return _finish(prob, out, history, levels, check_stability, throw)
 
 
@@ -129,11 +131,11 @@ def _coarse_to_fine(scene, coarse, counts, pressures, opts, start=None, relax_vo
         prob = Problem(current)
         if k == 0 and pressures is not None:
             nu_b = np.array([pressures[b] for b in prob.body_names], dtype=float)
-        start = len(history)
+        start, t0 = len(history), time.perf_counter()
         out = iteration.run(prob, np.asarray(current.vertices), nu_b, None, history=history,
                             level=k, **opts)
         levels.append(dict(edges=chain_edge_counts(current), vertices=current.n_vertices,
-                           nit=out.nit, residual=out.residual))
+                           nit=out.nit, residual=out.residual, seconds=time.perf_counter() - t0))
         level_sols.append(make_solution(prob, out, history[start:], (levels[-1],),
                                         keep_kkt=False))
         if not out.converged:
