@@ -214,35 +214,59 @@ DEFAULT_MAX_EDGES = 8192
 START_DOUBLINGS = 3
 
 
+#: the relative size below which a quantity's level-to-level change is the solver's noise:
+#: the Newton tolerance (``tol``, scaled KKT residual, default 1e-10) times this; every error
+#: estimate is at least ``noise * |value|`` (measured: 3D pressure ratios scatter by 1e-11
+#: relative between levels at ``tol=1e-10``)
+NOISE_PER_TOL = 1.0
+
+
 def best_estimate(values: Sequence[float], ratios: float | Sequence[float] = 2,
-                  order: float | None = 2.0) -> tuple:
+                  order: float | None = 2.0, *, noise: float = 1e-10) -> tuple:
     """``(best, error, asymptotic)`` of one quantity from its values coarse to fine.
 
-    From the last three values (:func:`richardson`): where their observed order agrees with
-    the formal one (within 25%), ``best`` is the Richardson-extrapolated value and ``error``
-    the estimated error of the extrapolant (the difference of the last two extrapolants over
-    ``r^p - 1``, times 1.25; with a fourth value, at least the previous triple's estimate over
-    ``r^4``, which guards against two extrapolants agreeing by accident; never more than the
-    error estimate of the finest value). Otherwise ``best`` is the finest value and ``error``
-    its estimate: ``3 |d| / (r^p - 1)`` with ``d`` the last difference and ``p`` the smaller of
-    the observed and the formal order (at least 1/2), so at least ``|d|``. From two values
-    only: the finest value, ``3 |d| / (r - 1)``.
+    ``noise``: the relative size of the solver's noise; no error estimate is smaller than
+    ``noise * max|values|``.
+
+    The last three values decide (:func:`richardson`): unless their observed order agrees with
+    the formal one (within 25%), ``best`` is the finest value and ``error`` its estimate
+    ``3 |d| / (r^p - 1)`` (``d`` the last difference, ``p`` the smaller of the observed and the
+    formal order, at least 1/2; so at least ``|d|``). Where it agrees, ``best`` is the
+    Richardson extrapolant ``E_N = v_N + (v_N - v_{N/2}) / (r^2 - 1)`` and ``error`` is
+    estimated from the last extrapolants: with four values, ``E_{N/4}, E_{N/2}, E_N`` give the
+    order ``q`` at which the extrapolants converge, and ``error = 1.25 |E_N - E_{N/2}| /
+    (r^min(q, 2) - 1)``; extrapolants that do not converge (changing direction, or ``q < 1``)
+    mean the extrapolation is not trusted and the finest value is reported instead. With three
+    values only, ``q = 2`` is assumed. The error of the extrapolant is never more than the
+    finest value's.
     """
     v = [float(x) for x in values]
-    r = list(np.broadcast_to(np.asarray(ratios, dtype=float), (max(len(v) - 1, 0),)))
+    r = [float(x) for x in np.broadcast_to(np.asarray(ratios, dtype=float),
+                                           (max(len(v) - 1, 0),))]
     if len(v) < 2:
         raise ValueError("an error estimate needs at least two levels")
-    last = richardson(v[-3:], r[-2:], order)
+    floor = max(noise * max(abs(x) for x in v), 1e-300)
+    last = richardson(v[-3:], r[-2:], order, floor=floor)
     if not last.asymptotic or len(v) < 3:
         return last.value, last.error, False
-    err = last.extrapolated_error
-    if len(v) >= 4:
-        prev = richardson(v[-4:-1], r[-3:-1], order)
-        if prev.asymptotic:
-            err = max(err, prev.extrapolated_error / float(r[-1]) ** 4)
-        else:
-            err = max(err, prev.error / float(r[-1]) ** 4)
-    return last.extrapolated, min(err, last.error), True
+    p = last.order_used
+
+    def extrap(k):      # the extrapolant from levels k - 1 and k
+        return v[k] + (v[k] - v[k - 1]) / (r[k - 1] ** p - 1)
+
+    n = len(v) - 1
+    e_last, e_prev = extrap(n), extrap(n - 1)
+    db = e_last - e_prev
+    q = p
+    if len(v) >= 4 and abs(db) > floor:
+        da = e_prev - extrap(n - 2)
+        if da * db <= 0 or abs(da) <= abs(db):
+            return last.value, last.error, False
+        q = math.log(abs(da) / abs(db)) / math.log(r[-1])
+        if q < 1:
+            return last.value, last.error, False
+    err = max(1.25 * abs(db) / (r[-1] ** min(q, p) - 1), floor)
+    return e_last, min(err, last.error), True
 
 
 @dataclass(frozen=True)
@@ -347,7 +371,7 @@ def estimate_levels(level_measures: Sequence[Mapping], edges: Sequence[int], *, 
 
 
 def best_levels(level_measures: Sequence[Mapping], edges: Sequence[int], *,
-                order: float | None = 2.0) -> tuple:
+                order: float | None = 2.0, noise: float = 1e-10) -> tuple:
     """``(best, error, asymptotic)`` dicts of every quantity present at the last four (or
     fewer) levels (:func:`best_estimate`)."""
     lm = list(level_measures)[-4:]
@@ -364,7 +388,7 @@ def best_levels(level_measures: Sequence[Mapping], edges: Sequence[int], *,
         vals, rr = vals[k:], ratios[k:]
         if len(vals) < 2:
             continue
-        best[name], err[name], asym[name] = best_estimate(vals, rr, order)
+        best[name], err[name], asym[name] = best_estimate(vals, rr, order, noise=noise)
     return best, err, asym
 
 
@@ -398,10 +422,6 @@ def _check_accuracy(accuracy):
                 or not math.isfinite(v) or not v > 0:
             raise ValueError(f"accuracy must be a positive number (or a mapping name -> "
                              f"positive absolute tolerance), got {accuracy!r}")
-
-
-def _round_off(values) -> float:
-    return 1e-13 * float(max(abs(x) for x in values) or 1.0)
 
 
 def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEFAULT_MAX_EDGES,
@@ -444,6 +464,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     if measure == "auto":
         measure = _default_measure(scene)
     t0 = time.perf_counter()
+    noise = NOISE_PER_TOL * float(solver_kw.get("tol", 1e-10))
     if accuracy is not None:
         top = list(chain_edge_counts(scene) if counts is None else counts)
         while top and max(top) < coarse * 2 ** START_DOUBLINGS:
@@ -464,22 +485,28 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         # estimated errors as they were after each level (the cost table of lisfem run)
         off = len(history) - len(lm)
         for k in range(1, len(lm)):
-            history[off + k]["errors"] = best_levels(lm[:k + 1], ed[:k + 1], order=order)[1]
+            history[off + k]["errors"] = best_levels(lm[:k + 1], ed[:k + 1], order=order, noise=noise)[1]
     targets: dict = {}
     met, reason, missed = True, None, {}
     newton_kw = {k: v for k, v in solver_kw.items()
                  if k in ("tol", "vol_rtol", "max_iter", "spacing")}
     extra_levels = []
     while res.success and accuracy is not None:
-        best, err, _ = best_levels(lm, ed, order=order)
+        best, err, _ = best_levels(lm, ed, order=order, noise=noise)
         targets = _tolerances(accuracy, reported_names(sol.scene, lm[-1]), best)
-        floor = {n: _round_off([m[n] for m in lm[-3:]]) for n in targets}
         missed = {n: (err.get(n, math.inf), t) for n, t in targets.items()
-                  if not (err.get(n, math.inf) <= max(t, floor[n]))}
+                  if not err.get(n, math.inf) <= t}
         if not missed:
             met, reason = True, None
             break
         met = False
+        at_floor = [n for n in missed
+                    if err.get(n, math.inf) <= 1.01 * noise * max(abs(m[n]) for m in lm[-4:])]
+        if len(at_floor) == len(missed):
+            reason = (f"the estimated errors of {', '.join(at_floor)} are at the solver's noise "
+                      f"floor ({noise:.0e} relative, from tol={noise / NOISE_PER_TOL:g}); a "
+                      f"smaller tol may reach further")
+            break
         nxt = [2 * c for c in chain_edge_counts(sol.scene)]
         if max_edges is not None and max(nxt) > max_edges:
             reason = (f"the next level would have {max(nxt)} edges on a curve, more than "
@@ -506,13 +533,13 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         lm.append(_measure_dict(new, measure))
         ed.append(max(nxt))
         history.append(dict(edges=list(nxt), nit=int(new.nit), seconds=secs,
-                            errors=best_levels(lm, ed, order=order)[1]))
+                            errors=best_levels(lm, ed, order=order, noise=noise)[1]))
     if extra_levels:
         sol = _merged_solution(res.solution, extra_levels)
     if accuracy is not None and check and sol.success:
         sol = _with_stability(sol, solver_kw.get("spacing", True))
     if res.success and lm:
-        best, err, asym = best_levels(lm, ed, order=order)
+        best, err, asym = best_levels(lm, ed, order=order, noise=noise)
     else:
         best, err, asym = {}, {}, {}
     if accuracy is not None and not res.success:
