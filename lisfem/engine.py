@@ -57,6 +57,8 @@ class Engine:
     ``pressures``  body name -> pressure of the last solve (0 before any)
     ``solution``   the last :class:`~lisfem.solver.Solution` (None before any solve)
     ``nit``        Newton iterations done so far
+    ``estimate``   the :class:`~lisfem.extrapolate.ErrorEstimate` of the last
+                   :meth:`solve_with_error` (None after any other operation)
     ``progress``   optional callable ``progress(text)`` told about each operation (the CLI's
                    terminal display)
     """
@@ -66,6 +68,7 @@ class Engine:
         self.pressures = {b.name: (0.0 if b.pressure is None else float(b.pressure))
                           for b in scene.bodies}
         self.solution = None
+        self.estimate = None
         self.nit = 0
         self.progress = progress
         self.toggles: dict = {}
@@ -75,6 +78,7 @@ class Engine:
     # -- state ------------------------------------------------------------------------------
     def _set_scene(self, scene: Scene):
         self.scene = scene
+        self.estimate = None
         self._values = None
 
     def _tell(self, text: str):
@@ -90,6 +94,7 @@ class Engine:
 
     def _adopt(self, sol):
         self.solution = sol
+        self.estimate = None
         self.nit += sol.nit
         self.pressures.update({k: float(v) for k, v in sol.pressures.items()})
         self._set_scene(sol.scene)
@@ -223,3 +228,19 @@ class Engine:
         self.solution = None
         self._adopt(sol)
         return sol
+
+    def solve_with_error(self, *, resolution: int | None = None, accuracy=None, **kw):
+        """:meth:`solve` with error estimates (:func:`lisfem.extrapolate.solve_with_error`):
+        refine to ``resolution`` (if given), then solve coarse to fine and, with ``accuracy``,
+        keep doubling until the estimated errors meet it. The estimate is kept in
+        ``self.estimate``; returns it."""
+        from lisfem.extrapolate import solve_with_error
+        if resolution:
+            self.refine_to(resolution)
+        self._tell(f"solving coarse to fine, {self.scene.n_vertices} vertices"
+                   + (f", accuracy {accuracy:g}" if isinstance(accuracy, float) else ""))
+        est = solve_with_error(self.scene, accuracy=accuracy, **kw)
+        self.solution = None
+        self._adopt(est.solution)
+        self.estimate = est
+        return est

@@ -61,10 +61,15 @@ def _clean(x):
 
 def result_dict(scene, *, energy, pressures, volumes=None, solution=None, nit=None,
                 source=None, input_sha256=None, parameters=None, commands=None,
-                measures=None, extra=None) -> dict:
+                measures=None, extra=None, energy_error=None, pressure_errors=None,
+                accuracy=None) -> dict:
     """Every number of a result, JSON-ready (see the module docstring). ``measures``: name ->
     a dict (or None) of measured quantities, written before the mesh (``lisfem run`` passes
-    ``{"lis": ...}``, :func:`lisfem.lis.lis_block`)."""
+    ``{"lis": ...}``, :func:`lisfem.lis.lis_block`, whose estimated quantities carry their
+    ``<key>_error`` siblings). ``energy_error`` and ``pressure_errors`` (body -> error) are
+    written as ``energy_error`` and ``bodies.<name>.pressure_error`` (same units as the value);
+    ``accuracy`` (a dict) as the ``accuracy`` entry. ``levels[i]`` has ``edges``, ``vertices``,
+    ``nit``, ``residual`` and ``seconds``."""
     from lisfem import __version__
     if volumes is None:
         from lisfem.assembly import evaluate
@@ -74,10 +79,14 @@ def result_dict(scene, *, energy, pressures, volumes=None, solution=None, nit=No
                            pressure=float(pressures.get(b.name, 0.0)), density=float(b.density),
                            prescribed_pressure=b.pressure is not None)
               for b in scene.bodies}
+    for name, err in (pressure_errors or {}).items():
+        if name in bodies:
+            bodies[name]["pressure_error"] = float(err)
     out = dict(
         lisfem_version=__version__, input=source, input_sha256=input_sha256,
         parameters=dict(parameters or {}), commands=commands, model=scene.model,
-        energy=float(energy), bodies=bodies,
+        energy=float(energy), **({} if energy_error is None else
+                                 dict(energy_error=float(energy_error))), bodies=bodies,
         n_vertices=scene.n_vertices, n_edges=scene.n_edges,
     )
     if solution is not None:
@@ -88,6 +97,8 @@ def result_dict(scene, *, energy, pressures, volumes=None, solution=None, nit=No
                    warnings=list(solution.warnings), levels=[dict(lv) for lv in solution.levels])
     if nit is not None:
         out["nit"] = int(nit)
+    if accuracy is not None:
+        out["accuracy"] = accuracy
     out.update(measures or {})
     out["mesh"] = dict(
         vertices=np.asarray(scene.vertices).tolist(), edges=np.asarray(scene.edges).tolist(),

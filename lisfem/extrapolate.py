@@ -326,6 +326,10 @@ class ErrorEstimate:
     def extrapolated(self, name: str) -> float:
         return self.estimates[name].extrapolated
 
+    def finest_error(self, name: str) -> float:
+        """The estimated absolute error of the finest value (:meth:`value`)."""
+        return float(self.estimates[name].error)
+
     def best(self, name: str) -> float:
         """The best estimate of ``name`` (see the class docstring)."""
         return float(self.best_values[name])
@@ -354,8 +358,9 @@ class ErrorEstimate:
 
 
 def estimate_levels(level_measures: Sequence[Mapping], edges: Sequence[int], *, levels: int = 3,
-                    order: float | None = 2.0) -> dict:
-    """Richardson estimates of every quantity present at all of the last ``levels`` levels."""
+                    order: float | None = 2.0, noise: float | None = None) -> dict:
+    """Richardson estimates of every quantity present at all of the last ``levels`` levels
+    (``noise``: no error below ``noise * max|values|``; default: :func:`richardson`'s)."""
     lm = list(level_measures)[-levels:]
     ed = np.asarray(list(edges)[-levels:], dtype=float)
     if len(lm) < 2:
@@ -366,7 +371,8 @@ def estimate_levels(level_measures: Sequence[Mapping], edges: Sequence[int], *, 
         vals = [m.get(name) for m in lm]
         if any(x is None or not np.isfinite(x) for x in vals):
             continue
-        out[name] = richardson(vals, ratios, order)
+        floor = None if noise is None else max(noise * max(abs(x) for x in vals), 1e-300)
+        out[name] = richardson(vals, ratios, order, floor=floor)
     return out
 
 
@@ -545,7 +551,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     if accuracy is not None and not res.success:
         met, reason = False, "the solve failed"
     k = max(levels, 2)
-    est = estimate_levels(lm, ed, levels=k, order=order) if res.success else {}
+    est = estimate_levels(lm, ed, levels=k, order=order, noise=noise) if res.success else {}
     finest = lm[-1] if lm and res.success else {}
     return ErrorEstimate(
         solution=sol, measures=MappingProxyType(dict(finest)), estimates=MappingProxyType(est),

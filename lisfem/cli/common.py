@@ -163,6 +163,29 @@ def resolution_arg(text):
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def accuracy_arg(text):
+    """``--accuracy``: a relative tolerance, a number in (0, 1) (usage error otherwise)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a relative tolerance such as 1e-8, got "
+                                         f"{text!r}") from None
+    if not 0 < value < 1:
+        raise argparse.ArgumentTypeError(f"--accuracy must lie between 0 and 1 (relative), got "
+                                         f"{text}")
+    return value
+
+
+def add_limits(sp):
+    """``--max-edges``, ``--max-seconds``: the caps of an accuracy target."""
+    from lisfem.extrapolate import DEFAULT_MAX_EDGES
+    sp.add_argument("--max-edges", type=resolution_arg, metavar="N", default=None,
+                    help="with an accuracy target: never refine beyond N edges per curve "
+                    f"(default {DEFAULT_MAX_EDGES})")
+    sp.add_argument("--max-seconds", type=float, metavar="S", default=None,
+                    help="with an accuracy target: start no finer level after S seconds")
+
+
 def add_verbosity(sp):
     """``-q`` / ``-v`` on the subcommand parser ``sp``."""
     g = sp.add_mutually_exclusive_group()

@@ -4,6 +4,7 @@ VTK and plot files, the printed summary."""
 from __future__ import annotations
 
 import logging
+import math
 import os
 import sys
 import time
@@ -69,10 +70,79 @@ def check_outputs(args) -> None:
             check_output("--" + opt, path)
 
 
+def reported(engine) -> dict:
+    """The values ``lisfem run`` reports for the engine's last solve, with their errors:
+    ``energy``, ``energy_error``, ``pressures`` and ``pressure_errors`` (body -> value), and
+    ``estimate`` (the :class:`~lisfem.extrapolate.ErrorEstimate` or None). With an accuracy
+    target the values are the best estimates (:meth:`~lisfem.extrapolate.ErrorEstimate.best`);
+    on a pinned mesh the finest level's values with their estimated errors; after
+    ``--commands`` the engine's values without errors."""
+    est = engine.estimate if engine.estimate is not None and engine.estimate.success else None
+    energy, pressures = engine.total_energy, dict(engine.pressures)
+    out = dict(energy=energy, energy_error=None, pressures=pressures, pressure_errors={},
+               estimate=est)
+    if est is None:
+        return out
+    if est.accuracy is not None:
+        val, err = est.best, est.error
+        have = est.best_values
+    else:
+        val, err = est.value, est.finest_error
+        have = est.estimates
+    if "energy" in have:
+        out.update(energy=val("energy"), energy_error=err("energy"))
+    for b in pressures:
+        key = f"pressure_{b}"
+        if key in have:
+            pressures[b] = val(key)
+            out["pressure_errors"][b] = err(key)
+    return out
+
+
+def _pm(value, error, fmt=".15g"):
+    return f"{value:{fmt}}" + ("" if error is None else f" \N{PLUS-MINUS SIGN} {error:.2g}")
+
+
+def cost_lines(est, lis_scene: bool) -> list[str]:
+    """The table of what accuracy cost: per level edges, Newton steps, seconds and the
+    estimated errors of the main quantities (after that level), then the outcome."""
+    if est is None or not est.history:
+        return []
+    if lis_scene:
+        main = [("theta_app", "theta_app [deg]", math.degrees), ("pressure_ratio", "ratio", None)]
+    else:
+        main = [("energy", "energy", None)] + [
+            (k, k[len("pressure_"):] + " pressure", None)
+            for k in est.measures if k.startswith("pressure_")][:2]
+    main = [m for m in main if m[0] in est.measures]
+    head = f"  {'level':>5} {'edges':>7} {'Newton':>6} {'seconds':>8}" + "".join(
+        f" {'err ' + label:>18}" for _, label, _ in main)
+    L = ["  what accuracy cost (estimated errors after each level):", head]
+    for k, h in enumerate(est.history):
+        cells = []
+        for key, _, conv in main:
+            e = h["errors"].get(key)
+            cells.append(f" {'-':>18}" if e is None else f" {(conv(e) if conv else e):18.2e}")
+        secs = h.get("seconds")
+        secs = f"{secs:8.2f}" if isinstance(secs, float) and math.isfinite(secs) else f"{'':>8}"
+        L.append(f"  {k:>5} {max(h['edges']):>7} {h['nit']:>6} {secs}" + "".join(cells))
+    if est.accuracy is not None:
+        L.append(f"  accuracy      {est.summary()} (target {est.accuracy:g} relative, "
+                 f"{est.seconds:.2f} s)" if isinstance(est.accuracy, float)
+                 else f"  accuracy      {est.summary()} ({est.seconds:.2f} s)")
+    else:
+        L.append("  accuracy      mesh pinned (--resolution or PARAMETER resolution): "
+                 "the values of the finest level, with their estimated errors")
+    return L
+
+
 def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
-    """The printed summary of the engine's last solve (with the LIS block when ``lis``)."""
+    """The printed summary of the engine's last solve (with the LIS block when ``lis``):
+    after the default solve, what accuracy cost (:func:`cost_lines`) and every value with
+    ``± error``."""
     sc = engine.scene
     sol = engine.solution
+    rep = reported(engine)
     L = []
     head = f"{name}: " if name else ""
     L.append(f"{head}{sc.model} model, {sc.n_vertices} vertices, {sc.n_edges} edges")
@@ -81,22 +151,45 @@ def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
                  f"residual {sol.residual:.2e})")
         for w in sol.warnings:
             L.append(f"  warning       {w}")
-    L.append(f"  energy        {engine.total_energy:.15g}")
+    L.extend(cost_lines(rep["estimate"], bool(lis)))
+    L.append(f"  energy        {_pm(rep['energy'], rep['energy_error'])}")
     if sc.bodies:
         L.append(f"  {'body':<12}  {'volume':>22}  {'target':>22}  {'pressure':>22}")
         for b in sc.bodies:
             target = f"{b.target:22.15g}" if b.pressure is None else f"{'(pressure)':>22}"
+            err = rep["pressure_errors"].get(b.name)
             L.append(f"  {b.name:<12}  {engine.volume(b.name):22.15g}  {target}  "
-                     f"{engine.pressure(b.name):22.15g}")
+                     f"{rep['pressures'].get(b.name, 0.0):22.15g}"
+                     + ("" if err is None else f" \N{PLUS-MINUS SIGN} {err:.2g}"))
     if lis:
         L.extend(lis_summary_lines(lis))
     return L
 
 
+def accuracy_block(est) -> dict | None:
+    """The JSON ``accuracy`` entry: the target, whether it was met, by how much it was missed
+    and why, the tolerances, and the estimated errors after every level."""
+    if est is None:
+        return None
+    from lisfem.extrapolate import reported_names
+    names = reported_names(est.solution.scene, est.measures)
+    return dict(target=est.accuracy if not isinstance(est.accuracy, dict) else dict(est.accuracy),
+                mode="target" if est.accuracy is not None else "pinned",
+                met=bool(est.target_met) if est.accuracy is not None else None,
+                missed_by=est.missed_by if est.accuracy is not None else None,
+                reason=est.reason, tolerances=dict(est.targets),
+                missed={k: dict(error=e, tolerance=t) for k, (e, t) in est.missed.items()},
+                seconds=est.seconds, edges=list(est.edges),
+                level_errors=[{k: h["errors"][k] for k in names if k in h["errors"]}
+                              for h in est.history])
+
+
 def write_outputs(args, engine, model_info, out):
     """Write --json, --vtk, --plot; a failing write is reported in one line and the others are
     still written. Returns ``(lis, failed)``."""
-    lis = lis_block(engine.scene, engine.pressures)
+    rep = reported(engine)
+    est = rep["estimate"]
+    lis = lis_block(engine.scene, engine.pressures, estimate=est)
     failed = 0
 
     def attempt(option, path, write):
@@ -117,9 +210,12 @@ def write_outputs(args, engine, model_info, out):
         def write_json():
             sol = engine.solution
             vols = {b.name: engine.volume(b.name) for b in engine.scene.bodies}
-            data = export.result_dict(engine.scene, energy=engine.total_energy,
-                                      pressures=engine.pressures, volumes=vols, solution=sol,
-                                      nit=engine.nit, measures={"lis": lis}, **model_info)
+            data = export.result_dict(engine.scene, energy=rep["energy"],
+                                      pressures=rep["pressures"], volumes=vols, solution=sol,
+                                      nit=engine.nit, measures={"lis": lis},
+                                      energy_error=rep["energy_error"],
+                                      pressure_errors=rep["pressure_errors"],
+                                      accuracy=accuracy_block(est), **model_info)
             export.write_json(args.json, data)
         attempt("--json", args.json, write_json)
     if args.vtk:

@@ -1,5 +1,8 @@
 """``lisfem run FILE``: load a datafile, run its READ section, then ``--commands`` or the default
-solve (:func:`lisfem.fe.driver.run_file`); write the outputs and print the summary."""
+solve (:func:`lisfem.fe.driver.run_file`: ``--resolution N`` or the file's ``PARAMETER
+resolution`` pins the mesh; otherwise, or with ``--accuracy A``, the resolution keeps doubling
+until the estimated errors meet the target); write the outputs and print the summary (what
+accuracy cost, then every value with its error estimate)."""
 
 from __future__ import annotations
 
@@ -8,11 +11,11 @@ import sys
 import time
 
 from lisfem import export
-from lisfem.cli.common import (Progress, add_outputs, add_verbosity, attach_progress,
-                               detach_progress, enable_compilation_cache, isatty, log_solution,
-                               parse_sets, resolution_arg)
+from lisfem.cli.common import (Progress, accuracy_arg, add_limits, add_outputs, add_verbosity,
+                               attach_progress, detach_progress, enable_compilation_cache,
+                               isatty, log_solution, parse_sets, resolution_arg)
 from lisfem.cli.output import check_outputs, summary_lines, write_outputs
-from lisfem.fe.driver import run_file
+from lisfem.fe.driver import DEFAULT_ACCURACY, run_file
 
 
 def add_parser(sub):
@@ -22,8 +25,15 @@ def add_parser(sub):
                    help="override a PARAMETER (repeatable)")
     r.add_argument("--commands", metavar="CMDS", help='Surface Evolver commands to run '
                    'instead of the default solve, e.g. "gogo; hessian; hessian"')
-    r.add_argument("--resolution", type=resolution_arg, metavar="N", help="edges per curve for "
-                   "the default solve (default: PARAMETER resolution, else the file's mesh)")
+    g = r.add_mutually_exclusive_group()
+    g.add_argument("--resolution", type=resolution_arg, metavar="N", help="pin the mesh: edges "
+                   "per curve for the default solve (default: PARAMETER resolution if the file "
+                   "has one)")
+    g.add_argument("--accuracy", type=accuracy_arg, metavar="A", help="refine until every "
+                   "reported quantity's estimated error is at most A relative (overrides "
+                   "PARAMETER resolution; the default without one is "
+                   f"{DEFAULT_ACCURACY:g})")
+    add_limits(r)
     add_outputs(r)
     add_verbosity(r)
     return r
@@ -38,7 +48,8 @@ def command(args, out) -> int:
     t0 = time.perf_counter()
     try:
         model, engine = run_file(args.file, sets, args.commands, args.resolution, out=out,
-                                 progress=progress)
+                                 progress=progress, accuracy=args.accuracy,
+                                 max_edges=args.max_edges, max_seconds=args.max_seconds)
     finally:
         detach_progress(handler)
         progress.done()

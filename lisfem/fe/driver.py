@@ -2,9 +2,20 @@
 library functions.
 
 :func:`run_file` loads a datafile, runs its READ section (as Surface Evolver does on load), then
-either the given commands or lisfem's default solve (refine every free curve to the resolution,
-minimise coarse to fine, starting from the file's own PARAMETER values when they were changed:
-:func:`file_start`). :func:`prepare_scene` is the scene that solve starts from.
+either the given commands or lisfem's default solve, starting from the file's own PARAMETER
+values when they were changed (:func:`file_start`). :func:`prepare_scene` is the scene that solve
+starts from.
+
+The default solve (:func:`solve_mode`):
+
+* ``resolution`` given (``--resolution N``), or the file has ``PARAMETER resolution``: the mesh is
+  pinned; every free curve is refined to that many edges and solved coarse to fine, and every
+  reported value is the finest level's with its Richardson error estimate;
+* ``accuracy`` given (``--accuracy A``, which overrides the file's ``resolution``), or neither a
+  resolution nor an accuracy: the resolution keeps doubling until every reported quantity's
+  estimated error is at most ``A`` relative (default :data:`DEFAULT_ACCURACY`); the reported
+  values are the best estimates (extrapolated where the levels are asymptotic) with their
+  errors (:func:`lisfem.extrapolate.solve_with_error`, ``docs/accuracy.md``).
 """
 
 from __future__ import annotations
@@ -19,8 +30,15 @@ from lisfem.fe.run import execute
 
 log = logging.getLogger("lisfem.cli")
 
-__all__ = ["load", "load_and_read", "solve_resolution", "run_file", "file_start",
-           "prepare_scene"]
+__all__ = ["load", "load_and_read", "solve_resolution", "solve_mode", "run_file", "file_start",
+           "prepare_scene", "DEFAULT_ACCURACY"]
+
+#: the accuracy target of ``lisfem run`` on a datafile without ``PARAMETER resolution`` (and
+#: without ``--resolution``): relative, for the energy, every pressure and the problem kind's
+#: quantities (LIS: theta_app, h, r, the pressure ratio). 1e-6 is met in about a second for the
+#: bundled 2D files (64-256 edges per interface with extrapolation, see docs/accuracy.md) and is
+#: well above the solver's noise floor (1e-10 relative at the default tolerance).
+DEFAULT_ACCURACY = 1e-6
 
 
 def load(path, sets=None):
@@ -52,10 +70,24 @@ def solve_resolution(model, resolution):
     return resolution
 
 
-def run_file(path, sets=None, commands=None, resolution=None, out=None, progress=None):
-    """Load, run the READ section, then ``commands`` or the default solve.
+def solve_mode(model, resolution=None, accuracy=None):
+    """``(resolution, accuracy)`` of the default solve (see the module docstring): exactly one
+    is not None."""
+    if accuracy is not None:
+        return None, accuracy
+    res = solve_resolution(model, resolution)
+    if res:
+        return res, None
+    return None, DEFAULT_ACCURACY
 
-    Returns ``(model, engine)``; ``engine.solution`` is the last solve.
+
+def run_file(path, sets=None, commands=None, resolution=None, out=None, progress=None,
+             accuracy=None, **limits):
+    """Load, run the READ section, then ``commands`` or the default solve (:func:`solve_mode`;
+    ``limits``: ``max_edges``, ``max_seconds`` of an accuracy target).
+
+    Returns ``(model, engine)``; ``engine.solution`` is the last solve and, after the default
+    solve, ``engine.estimate`` its :class:`~lisfem.extrapolate.ErrorEstimate`.
     """
     out = out if out is not None else sys.stdout
     model, engine, quit_ = load_and_read(path, sets, out, progress)
@@ -65,11 +97,13 @@ def run_file(path, sets=None, commands=None, resolution=None, out=None, progress
         log.info("running the commands %r", commands)
         execute(model, commands, engine, out)
     else:
-        res = solve_resolution(model, resolution)
+        res, acc = solve_mode(model, resolution, accuracy)
         log.info("default solve: %s", f"refine to {res} edges per curve ("
                  f"{'--resolution' if resolution else 'PARAMETER resolution'})" if res
-                 else "on the file's own mesh (no --resolution, no PARAMETER resolution)")
-        engine.solve(resolution=res, start=file_start(path, model, sets))
+                 else f"refine until the estimated errors are below {acc:g} relative")
+        kw = {k: v for k, v in limits.items() if v is not None} if acc is not None else {}
+        engine.solve_with_error(resolution=res, accuracy=acc,
+                                start=file_start(path, model, sets), **kw)
     return model, engine
 
 

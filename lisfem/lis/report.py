@@ -27,35 +27,60 @@ SWEEP_DEGREE_COLUMNS = {"theta_app_deg": "theta_app", "theta_app_error_deg": "th
                         "theta_app_eq13_deg": "theta_app_eq13"}
 
 
-def lis_block(scene, pressures) -> dict | None:
+def lis_block(scene, pressures, estimate=None) -> dict | None:
     """:func:`~lisfem.lis.measure_lis` as a dict (angles also in degrees, ``*_deg``), or None
     when the scene is not an LIS droplet (no wg/ow/og interfaces and landmarks, or fewer than
-    two bodies)."""
+    two bodies).
+
+    ``estimate`` (an :class:`~lisfem.extrapolate.ErrorEstimate` of the solve): every quantity
+    it estimates gets a sibling ``<key>_error`` (same units; ``theta_app_deg_error`` in degrees);
+    with an accuracy target the values are its best estimates (``estimate.best``), on a pinned
+    mesh the finest level's with their errors (``estimate.finest_error``)."""
     if not is_lis_scene(scene) or len(scene.bodies) < 2:
         return None
     m = measure_lis(SimpleNamespace(scene=scene, pressures=dict(pressures))).asdict()
+    errors = {}
+    if estimate is not None:
+        target = estimate.accuracy is not None
+        have = estimate.best_values if target else estimate.estimates
+        for k in list(m):
+            if k in have and m[k] is not None and k != "alpha":
+                m[k] = estimate.best(k) if target else estimate.value(k)
+                errors[k] = estimate.error(k) if target else estimate.finest_error(k)
+    for k in list(m):
+        if k in errors:
+            m[k + "_error"] = errors[k]
     for k in ANGLES:
         m[k + "_deg"] = None if m[k] is None else math.degrees(m[k])
+        if k in errors:
+            m[k + "_deg_error"] = math.degrees(errors[k])
     return m
 
 
-def _fmt(v, unit=""):
-    return "n/a" if v is None else f"{v:.10g}{unit}"
+def _fmt(v, unit="", err=None):
+    if v is None:
+        return "n/a"
+    return f"{v:.10g}{unit}" + ("" if err is None else f" \N{PLUS-MINUS SIGN} {err:.2g}{unit}")
 
 
 def summary_lines(lis: dict) -> list:
-    """The summary lines of an LIS block (:func:`lis_block`), angles in degrees."""
+    """The summary lines of an LIS block (:func:`lis_block`), angles in degrees, each value
+    with ``± error`` when the block has its ``<key>_error``."""
     deg = "\N{DEGREE SIGN}"
+
+    def f(key, unit=""):
+        return _fmt(lis[key], unit, lis.get(key + "_error"))
+
     return [
-        f"  theta_app     {_fmt(lis['theta_app_deg'], deg)}   (circle fit of the "
+        f"  theta_app     {f('theta_app_deg', deg)}   (circle fit of the "
         f"droplet-gas interface)",
-        f"  Eq. 13        {_fmt(lis['theta_app_eq13_deg'], deg)}   at the measured "
+        f"  Eq. 13        {f('theta_app_eq13_deg', deg)}   at the measured "
         f"pressure ratio (alpha = {lis['alpha']:g}"
         f"{'; exact in 2D' if lis['alpha'] == 1 else '; an approximation in 3D'})",
         f"  theta_app^S   {_fmt(lis['theta_app_s_deg'], deg)}   (vanishing ridge, Eq. 2)",
-        f"  h             {_fmt(lis['h'])}   (triple-point height)",
-        f"  r             {_fmt(lis['r'])}   (triple-point radius)",
-        f"  -dP_wg/dP_og  {_fmt(lis['pressure_ratio'])}   (pressure ratio)",
+        f"  h             {f('h')}   (triple-point height)",
+        f"  r             {f('r')}   (triple-point radius)",
+        f"  -dP_wg/dP_og  {f('pressure_ratio')}   (pressure ratio)",
     ]
 
 
