@@ -214,11 +214,16 @@ DEFAULT_MAX_EDGES = 8192
 START_DOUBLINGS = 3
 
 
-#: the relative size below which a quantity's level-to-level change is the solver's noise:
-#: the Newton tolerance (``tol``, scaled KKT residual, default 1e-10) times this; every error
-#: estimate is at least ``noise * |value|`` (measured: 3D pressure ratios scatter by 1e-11
-#: relative between levels at ``tol=1e-10``)
-NOISE_PER_TOL = 1.0
+#: the solver's noise, relative: ``max(tol, NOISE_PER_RESIDUAL * the largest final scaled KKT
+#: residual of the levels used)``; every error estimate is at least ``noise * |value|``.
+#: Measured: 3D pressure ratios scatter by 1e-11 relative between levels at ``tol=1e-10``; on
+#: 2048-4096 edges the residual's round-off floor reaches 1e-10-1e-9 and 2D ridge pressures
+#: scatter by up to 5 times the residual.
+NOISE_PER_RESIDUAL = 10.0
+
+
+def _noise(tol, residuals) -> float:
+    return max(float(tol), NOISE_PER_RESIDUAL * max(residuals, default=0.0))
 
 
 def best_estimate(values: Sequence[float], ratios: float | Sequence[float] = 2,
@@ -470,7 +475,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     if measure == "auto":
         measure = _default_measure(scene)
     t0 = time.perf_counter()
-    noise = NOISE_PER_TOL * float(solver_kw.get("tol", 1e-10))
+    tol = float(solver_kw.get("tol", 1e-10))
     if accuracy is not None:
         top = list(chain_edge_counts(scene) if counts is None else counts)
         while top and max(top) < coarse * 2 ** START_DOUBLINGS:
@@ -482,6 +487,12 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     good = [s for s in res.level_solutions if s.success] if res.success else []
     sol = res.solution
     lm = [_measure_dict(s, measure) for s in good]
+    resid = [float(s.residual) for s in good]
+
+    def noise(k=None):     # the noise of the (last four) levels up to k
+        k = len(resid) if k is None else k
+        return _noise(tol, resid[max(0, k - 4):k])
+
     ed = [max(chain_edge_counts(s.scene)) for s in good]
     history = []
     for k, lv in enumerate(sol.levels):
@@ -491,14 +502,15 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         # estimated errors as they were after each level (the cost table of lisfem run)
         off = len(history) - len(lm)
         for k in range(1, len(lm)):
-            history[off + k]["errors"] = best_levels(lm[:k + 1], ed[:k + 1], order=order, noise=noise)[1]
+            history[off + k]["errors"] = best_levels(lm[:k + 1], ed[:k + 1], order=order,
+                                                   noise=noise(k + 1))[1]
     targets: dict = {}
     met, reason, missed = True, None, {}
     newton_kw = {k: v for k, v in solver_kw.items()
                  if k in ("tol", "vol_rtol", "max_iter", "spacing")}
     extra_levels = []
     while res.success and accuracy is not None:
-        best, err, _ = best_levels(lm, ed, order=order, noise=noise)
+        best, err, _ = best_levels(lm, ed, order=order, noise=noise())
         targets = _tolerances(accuracy, reported_names(sol.scene, lm[-1]), best)
         missed = {n: (err.get(n, math.inf), t) for n, t in targets.items()
                   if not err.get(n, math.inf) <= t}
@@ -507,11 +519,11 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
             break
         met = False
         at_floor = [n for n in missed
-                    if err.get(n, math.inf) <= 1.01 * noise * max(abs(m[n]) for m in lm[-4:])]
+                    if err.get(n, math.inf) <= 1.01 * noise() * max(abs(m[n]) for m in lm[-4:])]
         if len(at_floor) == len(missed):
             reason = (f"the estimated errors of {', '.join(at_floor)} are at the solver's noise "
-                      f"floor ({noise:.0e} relative, from tol={noise / NOISE_PER_TOL:g}); a "
-                      f"smaller tol may reach further")
+                      f"floor ({noise():.1e} relative: tol={tol:g}, or {NOISE_PER_RESIDUAL:g} "
+                      f"times the final KKT residuals, whose round-off grows with the mesh)")
             break
         nxt = [2 * c for c in chain_edge_counts(sol.scene)]
         if max_edges is not None and max(nxt) > max_edges:
@@ -538,20 +550,21 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         sol = new
         lm.append(_measure_dict(new, measure))
         ed.append(max(nxt))
+        resid.append(float(new.residual))
         history.append(dict(edges=list(nxt), nit=int(new.nit), seconds=secs,
-                            errors=best_levels(lm, ed, order=order, noise=noise)[1]))
+                            errors=best_levels(lm, ed, order=order, noise=noise())[1]))
     if extra_levels:
         sol = _merged_solution(res.solution, extra_levels)
     if accuracy is not None and check and sol.success:
         sol = _with_stability(sol, solver_kw.get("spacing", True))
     if res.success and lm:
-        best, err, asym = best_levels(lm, ed, order=order, noise=noise)
+        best, err, asym = best_levels(lm, ed, order=order, noise=noise())
     else:
         best, err, asym = {}, {}, {}
     if accuracy is not None and not res.success:
         met, reason = False, "the solve failed"
     k = max(levels, 2)
-    est = estimate_levels(lm, ed, levels=k, order=order, noise=noise) if res.success else {}
+    est = estimate_levels(lm, ed, levels=k, order=order, noise=noise()) if res.success else {}
     finest = lm[-1] if lm and res.success else {}
     return ErrorEstimate(
         solution=sol, measures=MappingProxyType(dict(finest)), estimates=MappingProxyType(est),
