@@ -455,6 +455,15 @@ def _row(parameter, value, est, start, seconds) -> dict:
             row[f"{name}_extrapolated"] = r.extrapolated
             row[f"{name}_error"] = r.error
             row[f"{name}_extrapolated_error"] = r.extrapolated_error
+    if est.accuracy is not None:
+        for name in est.best_values:
+            if name in estimated or name.startswith("pressure_"):
+                row[f"{name}_best"] = est.best(name)
+                row[f"{name}_best_error"] = est.error(name)
+        row.update(accuracy=est.accuracy if not isinstance(est.accuracy, Mapping) else
+                   json.dumps(_plain(dict(est.accuracy)), sort_keys=True),
+                   target_met=bool(est.target_met), accuracy_reason=est.reason or "",
+                   missed_by=est.missed_by)
     if kind is not None and kind.sweep_columns is not None:
         row.update(kind.sweep_columns(row, sol.scene))
     if sol.warnings:
@@ -479,7 +488,8 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
           fixed: Mapping | None = None, csv=None, resume: bool = True, coarse: int = 8,
           continuation: bool | str = True, measure="auto", error_levels: int = 3,
           retry: bool = True, keep_solutions: bool = False, force: bool = False,
-          settings: Mapping | None = None, **solver_kw) -> SweepResult:
+          settings: Mapping | None = None, accuracy=None, max_edges: int | None = None,
+          max_seconds: float | None = None, **solver_kw) -> SweepResult:
     """Solve ``scene_builder(**fixed, parameter=value)`` for every value, by continuation.
 
     ``coarse``: edges per interface of the first level of every point (the previous
@@ -495,6 +505,12 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
     point with a finer coarse level. ``keep_solutions`` keeps every Solution in the result.
     Extra keyword arguments go to the Newton solver (``tol``, ``vol_rtol``, ``max_iter``,
     ``check_stability``). Returns a :class:`SweepResult`.
+
+    ``accuracy`` (with ``max_edges``, ``max_seconds``): every point is refined until it meets
+    the target, as :func:`lisfem.extrapolate.solve_with_error` does (its first pass starts from
+    the continuation as usual); each row then also has ``<q>_best`` and ``<q>_best_error`` (the
+    reported value and its estimated error) for the estimated quantities, ``accuracy``,
+    ``target_met``, ``accuracy_reason`` (why it was missed) and ``missed_by``.
 
     The CSV opens with a settings block (the builder, ``parameter``, every ``fixed`` value, the
     sweep and solver options, the lisfem version, and ``settings``: anything else the caller
@@ -516,6 +532,11 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
                 solver=_plain(solver_kw), lisfem_version=__version__)
     if settings:
         meta["settings"] = _plain(dict(settings))
+    if accuracy is not None:     # only then in the settings: older CSVs keep resuming
+        meta.update(accuracy=_plain(accuracy), max_edges=max_edges, max_seconds=max_seconds)
+        solver_kw = dict(solver_kw, accuracy=accuracy,
+                         **{k: v for k, v in (("max_edges", max_edges),
+                                              ("max_seconds", max_seconds)) if v is not None})
     if csv is None:
         return _sweep(scene_builder, parameter, values, fixed, None, [], meta, coarse,
                       continuation, measure, error_levels, retry, keep_solutions, solver_kw)
@@ -572,7 +593,9 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
                 # near the previous equilibrium the levels below those of the error estimate
                 # are not needed: coarsen to N / 2^(error_levels - 1) (at least ``coarse``)
                 c_use = max(coarse, max(counts) // 2 ** (error_levels - 1))
-                newton_kw = {k: v for k, v in solver_kw.items() if k != "check_stability"}
+                newton_kw = {k: v for k, v in solver_kw.items()
+                             if k not in ("check_stability", "accuracy", "max_edges",
+                                          "max_seconds")}
                 marched, nit_march = march_targets(
                     warm, {b.name: b.target for b in prev.scene.bodies}, coarse=c_use,
                     **newton_kw)

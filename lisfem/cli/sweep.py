@@ -7,7 +7,8 @@ import math
 import os
 import sys
 
-from lisfem.cli.common import add_verbosity, enable_compilation_cache, parse_sets, resolution_arg
+from lisfem.cli.common import (accuracy_arg, add_limits, add_verbosity, enable_compilation_cache,
+                               parse_sets, resolution_arg)
 from lisfem import export
 from lisfem.cli.output import check_output
 from lisfem.fe.driver import load, prepare_scene
@@ -21,7 +22,11 @@ def add_parser(sub):
                    required=True)
     s.add_argument("--csv", metavar="OUT", help="append rows here (values already in the "
                    "file are skipped, so an interrupted sweep resumes)")
-    s.add_argument("--resolution", type=resolution_arg, metavar="N")
+    g = s.add_mutually_exclusive_group()
+    g.add_argument("--resolution", type=resolution_arg, metavar="N")
+    g.add_argument("--accuracy", type=accuracy_arg, metavar="A", help="refine every point until "
+                   "its reported quantities' estimated errors are at most A relative")
+    add_limits(s)
     s.add_argument("--force", action="store_true", help="start --csv anew when it was made "
                    "with other settings (instead of refusing to resume it)")
     add_verbosity(s)
@@ -68,10 +73,11 @@ def command(args, out) -> int:
                     parameters={k: v for k, v in params.items() if k != name},
                     resolution=args.resolution, model=load(args.file, values).scene.model)
     res = sweep(build, name, sweep_values(start, stop, count), csv=args.csv, resume=True,
-                force=args.force, settings=settings)
+                force=args.force, settings=settings, accuracy=args.accuracy,
+                max_edges=args.max_edges, max_seconds=args.max_seconds)
     if not args.quiet:   # a summary in degrees; the CSV has every column (radians)
         deg = SWEEP_DEGREE_COLUMNS
-        cols = [name, "success", *deg, "energy", "nit", "seconds"]
+        cols = [name, "success", *deg, "energy", "target_met", "edges", "nit", "seconds"]
         cols = [c for c in cols if any(deg.get(c, c) in r for r in res.rows)]
         print(",".join(cols), file=out)
         for r in res.rows:

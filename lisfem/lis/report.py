@@ -24,7 +24,9 @@ ESTIMATED = ("theta_app", "pressure_ratio", "h", "r")
 SWEEP_DEGREE_COLUMNS = {"theta_app_deg": "theta_app", "theta_app_error_deg": "theta_app_error",
                         "theta_app_extrapolated_deg": "theta_app_extrapolated",
                         "theta_app_extrapolated_error_deg": "theta_app_extrapolated_error",
-                        "theta_app_eq13_deg": "theta_app_eq13"}
+                        "theta_app_eq13_deg": "theta_app_eq13",
+                        "theta_app_best_deg": "theta_app_best",
+                        "theta_app_best_error_deg": "theta_app_best_error"}
 
 
 def lis_block(scene, pressures, estimate=None) -> dict | None:

@@ -171,6 +171,14 @@ def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry
     level then solves ``start``, walks its data to this scene's (:mod:`lisfem.continuation`)
     on the coarse mesh, and only then refines; if that walk fails, the first level starts from
     the coordinates as given. Each try's record in ``attempts`` says how far it got.
+
+    Accuracy on request: ``minimize`` stops at the given resolution and reports no error.
+    ``lisfem.solve_with_error(scene, accuracy=1e-8)`` runs this same schedule, then keeps
+    doubling the resolution from the finest equilibrium until the estimated error of the
+    energy, every pressure and the problem kind's quantities is at most 1e-8 relative (or a
+    cap ``max_edges``/``max_seconds`` is hit); ``result.best(name)`` and ``result.error(name)``
+    are the values and their error estimates, ``result.solution`` the finest Solution. Keywords
+    of this function (``tol``, ``start``, ``pressures``, ...) pass through.
     """
     require_float64()
     opts = dict(tol=tol, vol_rtol=vol_rtol, max_iter=max_iter, spacing=spacing)

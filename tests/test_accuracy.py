@@ -1,0 +1,227 @@
+"""Accuracy on request (issue 12): ``solve_with_error(accuracy=)``, ``lisfem run --accuracy``,
+the default accuracy target of a datafile without a resolution, the ``_error`` JSON keys and
+sweeps with a target. Every estimate is checked against an exact solution (``lisfem.reference``):
+an estimate may never be smaller than the true error. Measured tightness (docs/accuracy.md):
+estimate/true error 1.2-10 (typically 6) over the random 2D sets; the tolerances below are the
+asked accuracies, which the estimates meet, and the true errors are within them by 5-10x.
+"""
+
+import io
+import json
+import math
+import os
+import warnings
+
+import numpy as np
+import pytest
+
+import lisfem
+from lisfem import reference, scenes
+from lisfem.cli import main
+from lisfem.extrapolate import best_estimate, solve_with_error
+
+HERE = os.path.dirname(__file__)
+USER_FILE = os.path.join(HERE, "fe_files", "lis_ridge_user.fe")
+DATA = os.path.join(HERE, "..", "datafiles")
+
+SYM = {k: math.radians(v) for k, v in dict(theta_o=40, theta_w=160, theta_g=160,
+                                           theta_ow_cb=15, theta_og_cb=15).items()}
+USER_EXACT = reference.lis_2d_exact(**SYM, droplet_area=math.pi / 2, oil_area=0.005)
+
+
+def _sets(count, seed):
+    """Random 2D LIS sets (the sampler of tests/test_robust_start.py) with their exact answer."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < count:
+        o, w = rng.uniform(8, 172, 2)
+        g = 360 - o - w
+        if not 8 <= g <= 172:
+            continue
+        cb = rng.uniform(2, 85, 2)
+        r = {k: math.radians(v) for k, v in zip(
+            ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb"), (o, w, g, *cb))}
+        ratio = math.exp(rng.uniform(math.log(2e-3), math.log(5)))
+        try:
+            oil = reference.lis_2d_from_ratio(ratio, **r).oil_area
+            ref = reference.lis_2d_exact(**r, droplet_area=1.0, oil_area=oil)
+        except ValueError:
+            continue
+        out.append((r, oil, ref))
+    return out
+
+
+def _run(argv):
+    out = io.StringIO()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", lisfem.SaddleWarning)
+        rc = main(argv, out=out)
+    return rc, out.getvalue()
+
+
+# --- the estimator --------------------------------------------------------------------------
+
+def test_best_estimate_extrapolates_clean_second_order():
+    exact = 1.0
+    vals = [exact + 0.3 * h ** 2 + 0.2 * h ** 4 for h in (1 / 8, 1 / 16, 1 / 32, 1 / 64)]
+    best, err, asym = best_estimate(vals, 2.0)
+    assert asym
+    assert abs(best - exact) <= err <= 10 * abs(best - exact)
+
+
+def test_best_estimate_falls_back_to_the_finest_value_when_not_asymptotic():
+    vals = [1.0, 1.1, 1.05, 1.07]        # oscillating: no order
+    best, err, asym = best_estimate(vals, 2.0)
+    assert not asym and best == 1.07 and err >= 0.02
+
+
+def test_best_estimate_with_slowly_converging_extrapolants_is_still_honest():
+    # an h^2 log h term: the extrapolants converge at order < 2
+    exact = 2.0
+    vals = [exact + h ** 2 + 0.5 * h ** 2 * math.log(h) for h in (2.0 ** -k for k in range(3, 9))]
+    for k in range(4, len(vals) + 1):
+        best, err, _ = best_estimate(vals[:k], 2.0)
+        assert abs(best - exact) <= err, k
+
+
+# --- solve_with_error(accuracy=) ---------------------------------------------------------
+
+@pytest.mark.parametrize("r,oil,ref", _sets(3, 12), ids=lambda x: "")
+def test_random_2d_sets_meet_1e8_with_honest_estimates(r, oil, ref):
+    sc = scenes.lis_droplet(**r, droplet_volume=1.0, oil_volume=oil, resolution=16)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", lisfem.SaddleWarning)
+        est = solve_with_error(sc, accuracy=1e-8)
+    assert est.success and est.target_met, est.summary()
+    true = {"theta_app": ref.theta_app, "pressure_droplet": ref.dP_wg, "pressure_oil": ref.dP_og,
+            "h": ref.h, "r": ref.r, "pressure_ratio": ref.pressure_ratio, "energy": ref.energy}
+    for name, v in true.items():
+        assert abs(est.best(name) - v) <= est.error(name), name
+        assert est.error(name) <= 1e-8 * abs(est.best(name)), name
+    # the levels doubled from the finest equilibrium: consecutive edge counts, ratio 2
+    edges = [max(lv["edges"]) for lv in est.solution.levels]
+    assert all(b == 2 * a for a, b in zip(edges, edges[1:]))
+    assert all("seconds" in lv for lv in est.solution.levels)
+
+
+@pytest.mark.parametrize("label,scene,name,exact", [
+    ("circle", lambda: scenes.free_bubble("string", volume=math.pi, resolution=16),
+     "pressure_bubble", reference.circle_exact(math.pi).pressure),
+    ("cap_2d", lambda: scenes.sessile_drop("string", volume=1.0, theta_young=1.0,
+                                           resolution=16),
+     "pressure_drop", reference.cap_2d_exact(1.0, 1.0).pressure),
+    ("sphere", lambda: scenes.free_bubble("axisymmetric", volume=1.0, resolution=16),
+     "pressure_bubble", reference.sphere_exact(1.0).pressure),
+    ("cap_3d", lambda: scenes.sessile_drop("axisymmetric", volume=1.0, theta_young=1.0,
+                                           resolution=16),
+     "pressure_drop", reference.cap_3d_exact(1.0, 1.0).pressure),
+])
+def test_catalogue_meets_the_target_honestly(label, scene, name, exact):
+    est = solve_with_error(scene(), accuracy=1e-8)
+    assert est.target_met, est.summary()
+    assert abs(est.best(name) - exact) <= est.error(name) <= 1e-8 * abs(exact)
+
+
+def test_axisymmetric_lis_estimate_is_honest():
+    ang = {k: math.radians(v) for k, v in dict(theta_o=139.41, theta_w=103.47, theta_g=117.12,
+                                               theta_ow_cb=9.81, theta_og_cb=37.95).items()}
+    oil = 0.0019631
+    ref = reference.lis_axisymmetric_reference(**ang, droplet_volume=1.0, oil_volume=oil,
+                                               rtol=1e-13)
+    sc = scenes.lis_droplet("axisymmetric", **ang, droplet_volume=1.0, oil_volume=oil,
+                            resolution=16)
+    est = solve_with_error(sc, accuracy=1e-6)
+    assert est.target_met
+    for name, v in (("theta_app", ref.theta_app), ("pressure_ratio", ref.pressure_ratio),
+                    ("h", ref.h), ("pressure_oil", ref.dP_og)):
+        assert abs(est.best(name) - v) <= est.error(name) <= 1e-6 * abs(v) * 1.01, name
+
+
+def test_a_cap_is_reported_as_a_missed_target_with_the_reason():
+    sc = scenes.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=0.002, resolution=16)
+    est = solve_with_error(sc, accuracy=1e-12, max_edges=128)
+    assert est.success and not est.target_met
+    assert est.missed_by > 1 and "max_edges=128" in est.reason
+    assert max(est.edges) == 128 and est.missed
+    assert "missed" in est.summary()
+    # a mapping of absolute tolerances targets only the quantities it names
+    est2 = solve_with_error(sc, accuracy={"theta_app": 1e-5})
+    assert est2.target_met and set(est2.targets) == {"theta_app"}
+    with pytest.raises(ValueError, match="not measured"):
+        solve_with_error(sc, accuracy={"nonsense": 1e-5})
+    with pytest.raises(ValueError, match="positive"):
+        solve_with_error(sc, accuracy=-1)
+
+
+# --- the CLI on a Surface Evolver user's datafile -------------------------------------------
+
+def _json_run(tmp_path, *extra):
+    path = tmp_path / "out.json"
+    rc, text = _run(["run", USER_FILE, "--json", str(path), *extra])
+    assert rc == 0, text
+    return json.loads(path.read_text()), text
+
+
+def _check_user_file(d, rel):
+    ex = {"droplet": USER_EXACT.dP_wg, "oil": USER_EXACT.dP_og}
+    for body, exact in ex.items():
+        b = d["bodies"][body]
+        assert abs(b["pressure"] - exact) <= rel * abs(exact), body
+        assert abs(b["pressure"] - exact) <= b["pressure_error"], body
+    assert abs(d["energy"] - USER_EXACT.energy) <= d["energy_error"]
+    lis = d["lis"]
+    assert abs(lis["theta_app"] - USER_EXACT.theta_app) <= lis["theta_app_error"]
+    assert abs(lis["theta_app_deg"] - math.degrees(USER_EXACT.theta_app)) \
+        <= lis["theta_app_deg_error"]
+    for key, exact in (("h", USER_EXACT.h), ("r", USER_EXACT.r),
+                       ("pressure_ratio", USER_EXACT.pressure_ratio)):
+        assert abs(lis[key] - exact) <= lis[key + "_error"], key
+    assert all("seconds" in lv for lv in d["levels"])
+
+
+def test_user_datafile_with_the_defaults_is_within_1e5(tmp_path):
+    d, text = _json_run(tmp_path)
+    _check_user_file(d, 1e-5)
+    assert d["accuracy"]["target"] == 1e-6 and d["accuracy"]["met"]
+    assert "what accuracy cost" in text and "\N{PLUS-MINUS SIGN}" in text
+
+
+def test_user_datafile_with_accuracy_1e9_is_within_1e8(tmp_path):
+    d, _ = _json_run(tmp_path, "--accuracy", "1e-9")
+    _check_user_file(d, 1e-8)
+    assert d["accuracy"]["met"]
+
+
+def test_bundled_datafile_stays_pinned_unless_accuracy_is_given(tmp_path):
+    path = tmp_path / "p.json"
+    rc, text = _run(["run", os.path.join(DATA, "lis_droplet_2d.fe"), "--json", str(path)])
+    assert rc == 0
+    d = json.loads(path.read_text())
+    assert max(d["levels"][-1]["edges"]) == 128 and d["accuracy"]["mode"] == "pinned"
+    assert "pressure_error" in d["bodies"]["droplet"] and "mesh pinned" in text
+    rc, _ = _run(["run", os.path.join(DATA, "lis_droplet_2d.fe"), "--accuracy", "1e-7",
+                  "--json", str(path)])
+    d = json.loads(path.read_text())
+    assert d["accuracy"]["mode"] == "target" and d["accuracy"]["met"]
+    rc, _ = _run(["run", USER_FILE, "--accuracy", "1e-7", "--resolution", "64"])
+    assert rc == 2
+
+
+def test_accuracy_target_keeps_the_parameter_continuation(tmp_path):
+    d, _ = _json_run(tmp_path, "--set", "ridgearea=0.01", "--accuracy", "1e-7")
+    ex = reference.lis_2d_exact(**SYM, droplet_area=math.pi / 2, oil_area=0.01)
+    assert d["success"] and d["accuracy"]["met"]
+    assert abs(d["bodies"]["oil"]["pressure"] - ex.dP_og) <= d["bodies"]["oil"]["pressure_error"]
+
+
+def test_sweep_with_an_accuracy_target():
+    def build(oil_volume):
+        return scenes.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=oil_volume,
+                                  resolution=32)
+    res = lisfem.sweep(build, "oil_volume", [0.002, 0.004], accuracy=1e-8,
+                       check_stability=False)
+    for row in res.rows:
+        ref = reference.lis_2d_exact(**SYM, droplet_area=1.0, oil_area=row["oil_volume"])
+        assert row["target_met"]
+        assert abs(row["theta_app_best"] - ref.theta_app) <= row["theta_app_best_error"] \
+            <= 1e-8 * ref.theta_app
