@@ -36,7 +36,11 @@ def results(tmp_path_factory):
     out = {}
     for name in BUILDERS:
         path = tmp / f"{name}.json"
-        assert main(["run", os.path.join(DATA, name + ".fe"), "-q", "--json", str(path)]) == 0
+        # triple_junction.fe has no PARAMETER resolution: pin its own mesh (4 edges a film),
+        # which the builder makes; the default would be the accuracy target (docs/accuracy.md)
+        pin = ["--resolution", "4"] if name == "triple_junction" else []
+        assert main(["run", os.path.join(DATA, name + ".fe"), "-q", "--json", str(path),
+                     *pin]) == 0
         out[name] = json.loads(path.read_text())
     return out
 

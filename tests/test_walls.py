@@ -244,7 +244,8 @@ def test_slidestr_converges_with_the_defaults():
     # free-coordinate minimum g 20 reaches (SE's hessian_normal off): never below it, and on
     # 3 edges 3.7e-4 above it
     path = os.path.join(FE, "slidestr.fe")
-    _, eng = run_file(path, out=open(os.devnull, "w"))
+    # resolution=3: the file's own 3 edges, pinned (its default is an accuracy target now)
+    _, eng = run_file(path, resolution=3, out=open(os.devnull, "w"))
     _, ref = run_file(path, commands="g 20", out=open(os.devnull, "w"))
     assert eng.solution.success, eng.solution.message
     assert ref.solution.success
@@ -260,7 +261,9 @@ def test_quiet_failure_prints_its_reason(tmp_path, capsys):
                  "vertices\n1 0 0 fixed\n2 1 0 fixed\n3 0.5 0.5 constraints 1 2\n"
                  "edges\n1 1 2 fixed\n2 2 3\n3 3 1\nfaces\n1 1 2 3\n"
                  "bodies\n1 1 volume 1e9\n")
-    code = main(["run", str(f), "-q"])
+    # on its own mesh (pinned): with the default accuracy target the refined curve could
+    # balloon around the fixed vertices and hold the volume
+    code = main(["run", str(f), "-q", "--resolution", "2"])
     err = capsys.readouterr().err
     assert code == 3
     assert "the solve failed" in err and "bad.fe" in err
