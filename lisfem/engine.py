@@ -196,18 +196,11 @@ class Engine:
         most doubles a chain (longest edges first).
         """
         sc = self.scene
-        lvs = sc.constraints
-
-        def on_level_set(cons):      # walls do not pin an edge: its new vertices inherit them
-            return any(not lvs[c].one_sided for c in cons)
-
         while True:
             counts, grow = [], False
-            for ch in mesh.chains(sc):   # a chain's edges carry the same attributes
-                e, ne = ch.edges[0], len(ch.edges)
-                special = (on_level_set(sc.edge_constraints[e]) or sc.edge_fixed[e]
-                           or sc.edge_no_refine[e])
-                target = ne if special else min(2 * ne, max(ne, int(resolution)))
+            for ch, ok in zip(mesh.chains(sc), mesh.refinable_chains(sc)):
+                ne = len(ch.edges)
+                target = min(2 * ne, max(ne, int(resolution))) if ok else ne
                 grow |= target > ne
                 counts.append(target)
             if not grow:

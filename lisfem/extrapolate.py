@@ -477,9 +477,12 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     t0 = time.perf_counter()
     tol = float(solver_kw.get("tol", 1e-10))
     if accuracy is not None:
+        from lisfem.mesh import refinable_chains
         top = list(chain_edge_counts(scene) if counts is None else counts)
-        while top and max(top) < coarse * 2 ** START_DOUBLINGS:
-            top = [2 * c for c in top]
+        grow = refinable_chains(scene)
+        while top and any(grow) and max(c for c, g in zip(top, grow) if g) < \
+                coarse * 2 ** START_DOUBLINGS:
+            top = [2 * c if g else c for c, g in zip(top, grow)]
         counts = top
     check = solver_kw.pop("check_stability", True)
     res = solve_levels(scene, coarse=coarse, pressures=pressures, retry=retry, counts=counts,
@@ -525,7 +528,9 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
                       f"floor ({noise():.1e} relative: tol={tol:g}, or {NOISE_PER_RESIDUAL:g} "
                       f"times the final KKT residuals, whose round-off grows with the mesh)")
             break
-        nxt = [2 * c for c in chain_edge_counts(sol.scene)]
+        from lisfem.mesh import refinable_chains
+        nxt = [2 * c if g else c for c, g in zip(chain_edge_counts(sol.scene),
+                                                 refinable_chains(sol.scene))]
         if max_edges is not None and max(nxt) > max_edges:
             reason = (f"the next level would have {max(nxt)} edges on a curve, more than "
                       f"max_edges={max_edges}")

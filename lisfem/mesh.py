@@ -372,6 +372,22 @@ def _chain_points(scene: Scene, ch: Chain) -> np.ndarray:
     return np.asarray(scene.vertices)[list(ch.vertices)]
 
 
+def refinable_chains(scene: Scene) -> list[bool]:
+    """Per chain (in the order of :func:`chains`): may a resolution change add vertices to it?
+
+    Not when its edges are ``FIXED`` (a wire or a display edge), ``NO_REFINE``, or lie on a
+    two-sided constraint (SE semantics: their new vertices would sit on it); walls do not pin an
+    edge, its new vertices inherit them. A chain's edges carry the same attributes (chains
+    break where they change), so its first edge decides."""
+    lvs = scene.constraints
+    out = []
+    for ch in chains(scene):
+        e = ch.edges[0]
+        on_level_set = any(not lvs[c].one_sided for c in scene.edge_constraints[e])
+        out.append(not (on_level_set or scene.edge_fixed[e] or scene.edge_no_refine[e]))
+    return out
+
+
 def chain_edge_counts(scene: Scene) -> list[int]:
     return [len(ch.edges) for ch in chains(scene)]
 

@@ -21,7 +21,7 @@ _spec.loader.exec_module(gen_docs)
 
 PAGES = sorted([ROOT / "README.md", *(ROOT / "docs").glob("*.md")])
 # pages other branches write (issue 11): linked from here before they are merged
-PENDING = {"docs/accuracy.md"}     # written by the accuracy-on-request work
+PENDING: set = set()     # links to pages still being written (none now)
 
 
 def _tracked():

@@ -238,13 +238,12 @@ def test_pocket_start_converges_to_the_physical_state(tmp_path, route):
     assert math.degrees(abs(lisfem.measure_lis(sol).theta_app - exact.theta_app)) < 4e-3
 
 
-def test_slidestr_converges_with_the_defaults():
-    # Surface Evolver's own example (3 edges, gravity, a curved wall). The default solve keeps
-    # each chain's edges equal; with gravity that is a different discretisation from the
-    # free-coordinate minimum g 20 reaches (SE's hessian_normal off): never below it, and on
-    # 3 edges 3.7e-4 above it
+def test_slidestr_on_its_own_mesh_matches_g():
+    # Surface Evolver's own example (3 edges, gravity, a curved wall) on its own mesh. The
+    # default solve keeps each chain's edges equal; with gravity that is a different
+    # discretisation from the free-coordinate minimum g 20 reaches (SE's hessian_normal off):
+    # never below it, and on 3 edges 3.7e-4 above it
     path = os.path.join(FE, "slidestr.fe")
-    # resolution=3: the file's own 3 edges, pinned (its default is an accuracy target now)
     _, eng = run_file(path, resolution=3, out=open(os.devnull, "w"))
     _, ref = run_file(path, commands="g 20", out=open(os.devnull, "w"))
     assert eng.solution.success, eng.solution.message
@@ -252,6 +251,33 @@ def test_slidestr_converges_with_the_defaults():
     assert eng.solution.volumes["body1"] == pytest.approx(0.7, rel=1e-12)
     rel = eng.solution.energy / ref.solution.energy - 1
     assert 0 <= rel < 1e-3
+
+
+def test_slidestr_converges_with_the_defaults():
+    # `lisfem run slidestr.fe` as a user types it: no resolution in the file, so the default
+    # accuracy target; the fixed display edges are never refined. Checked against independent
+    # direct solves at 256 and 512 edges on the drop, extrapolated (second order: their
+    # differences fall 4.0x per doubling; the extrapolant's own error is O(N^-4), ~1e-9): the
+    # reported energy and pressure lie within their estimated errors of it
+    path = os.path.join(FE, "slidestr.fe")
+    _, eng = run_file(path, out=open(os.devnull, "w"))
+    sol, est = eng.solution, eng.estimate
+    assert sol.success, sol.message
+    assert est.target_met
+    assert chain_edges_fixed_untouched(sol.scene)
+    from lisfem.fe.driver import prepare_scene
+    a, b = (lisfem.minimize(prepare_scene(path, resolution=n)) for n in (256, 512))
+    assert a.success and b.success
+    for name, va, vb in (("energy", a.energy, b.energy),
+                         ("pressure_body1", a.pressures["body1"], b.pressures["body1"])):
+        ref = vb + (vb - va) / 3
+        assert abs(est.best(name) - ref) <= est.error(name) + 1e-9 * abs(ref), name
+
+
+def chain_edges_fixed_untouched(scene):
+    """The fixed display edges of slidestr.fe are still two single edges."""
+    fixed = np.flatnonzero(scene.edge_fixed)
+    return len(fixed) == 2
 
 
 def test_quiet_failure_prints_its_reason(tmp_path, capsys):
