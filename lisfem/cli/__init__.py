@@ -10,6 +10,8 @@
     lisfem lis [--model string|axisymmetric] [--theta-o 40 --theta-w 160 --theta-g 160
                --theta-ow-cb 15 --theta-og-cb 15] [--droplet-volume 1 --oil-volume 0.002]
                [--resolution N] [--json OUT] [--vtk OUT] [--plot OUT] [-q | -v]
+    lisfem reproduce {fig3..fig7,all} [--model string|axisymmetric|both] [--out DIR]
+                     [--quick] [--resolution N] [--no-png] [--doc PATH] [-q | -v]
 
 ``run`` loads a Surface Evolver STRING-model datafile (:mod:`lisfem.fe`), runs the top-level
 commands of its READ section (as Surface Evolver does on load), then either the ``--commands``
@@ -19,7 +21,7 @@ file's ``PARAMETER resolution`` if it has one, else its own mesh) and minimise c
 It prints a summary; for LIS scenes (interfaces wg/ow/og, landmarks triple/contact_ow/contact_og)
 also theta_app, h, r, the pressure ratio and the Eq. 13 prediction (degrees on the command line).
 
-One module per subcommand (:mod:`lisfem.cli.run`, ``check``, ``sweep``, ``lis``: each with
+One module per subcommand (:mod:`lisfem.cli.run`, ``check``, ``sweep``, ``lis``, ``reproduce``: each with
 ``add_parser(sub)`` and ``command(args, out)``), argument helpers and the progress line in
 :mod:`lisfem.cli.common`, outputs in :mod:`lisfem.cli.output`, the top-level error handler in
 :mod:`lisfem.cli.errors`. The datafile driver is the library :mod:`lisfem.fe.driver`
@@ -39,7 +41,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from lisfem.cli import check, lis, run, sweep
+from lisfem.cli import check, lis, reproduce, run, sweep
 from lisfem.cli.common import configure_logging
 from lisfem.cli.errors import run_handled
 from lisfem.fe.driver import file_start, prepare_scene, run_file
@@ -47,7 +49,7 @@ from lisfem.fe.driver import file_start, prepare_scene, run_file
 __all__ = ["main", "build_parser", "run_file", "prepare_scene", "file_start"]
 
 #: subcommand name -> its module (``add_parser``, ``command``)
-SUBCOMMANDS = {"run": run, "check": check, "sweep": sweep, "lis": lis}
+SUBCOMMANDS = {"run": run, "check": check, "sweep": sweep, "lis": lis, "reproduce": reproduce}
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,92 @@
+"""``lisfem reproduce FIGURE``: regenerate the paper's validation figures (Figs. 3-7) as CSV and
+PNG, converged, with Richardson error estimates (:mod:`lisfem.lis.figures`).
+
+::
+
+    lisfem reproduce {fig3,fig4,fig5,fig6,fig7,all} [--model string|axisymmetric|both]
+                     [--out DIR] [--quick] [--resolution N] [--no-png] [--doc PATH] [-q | -v]
+
+``--model``: default ``both`` (2D and 3D), or ``string`` with ``--quick``. ``--quick``: fewer
+points, 64 edges per interface, still theta_o = 40 deg in fig6 (under a minute warm in 2D).
+``--doc PATH`` (with ``all`` and both models) writes the paper's claims with lisfem's verdicts
+and numbers (:mod:`lisfem.lis.paper`) to PATH, e.g. ``docs/paper.md``.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+
+from lisfem.cli.common import add_verbosity, enable_compilation_cache, resolution_arg
+
+log = logging.getLogger("lisfem.cli")
+
+CHOICES = ("fig3", "fig4", "fig5", "fig6", "fig7", "all")
+
+
+def add_parser(sub):
+    p = sub.add_parser("reproduce", help="regenerate the paper's Figs. 3-7 (CSV + PNG, converged, "
+                       "with error estimates)")
+    p.add_argument("figure", choices=CHOICES, metavar="FIGURE",
+                   help="fig3, fig4, fig5, fig6, fig7 or all")
+    p.add_argument("--model", choices=("string", "axisymmetric", "both"), default=None,
+                   help="2D (string), 3D (axisymmetric) or both (default both; string with --quick)")
+    p.add_argument("--out", default="figures", metavar="DIR",
+                   help="output directory (default figures/)")
+    p.add_argument("--quick", action="store_true",
+                   help="fewer points and 64 edges per interface (under a minute warm in 2D)")
+    p.add_argument("--resolution", type=resolution_arg, default=None, metavar="N",
+                   help="edges per interface at the finest level (default 128, 64 with --quick)")
+    p.add_argument("--no-png", action="store_true", help="write the CSVs only")
+    p.add_argument("--doc", default=None, metavar="PATH",
+                   help="with 'all' and both models: write the paper's claims with lisfem's "
+                        "verdicts and numbers to PATH (e.g. docs/paper.md)")
+    add_verbosity(p)
+    return p
+
+
+def command(args, out) -> int:
+    from lisfem.lis import figures, paper
+
+    model = args.model or ("string" if args.quick else "both")
+    models = figures.MODELS if model == "both" else (model,)
+    names = figures.FIGURES if args.figure == "all" else (args.figure,)
+    if args.doc and (args.figure != "all" or len(models) != 2):
+        print("lisfem reproduce: --doc needs FIGURE 'all' and both models", file=out)
+        return 2
+    cfg = figures.settings(args.quick, args.resolution)
+    enable_compilation_cache()
+    t0 = time.perf_counter()
+    res = figures.reproduce(names, models, args.out, cfg, log=log.info, png=not args.no_png)
+    seconds = time.perf_counter() - t0
+    study = res.pop("_study")
+    if not args.quiet:
+        for name in names:
+            for line in paper.summary(name, res[name]):
+                print(line, file=out)
+            print(f"  -> {os.path.join(args.out, name + '.csv')}"
+                  + ("" if args.no_png else f", {os.path.join(args.out, name + '.png')}"), file=out)
+        print(f"{study.solves} solves ({len(study.cache)} points, {cfg.resolution} edges per "
+              f"interface) in {seconds:.1f} s", file=out)
+    if args.doc:
+        text = paper.document(res, cfg, seconds=seconds, command=_command_line(args))
+        with open(args.doc, "w") as f:
+            f.write(text)
+        if not args.quiet:
+            print(f"wrote {args.doc}", file=out)
+    return 0
+
+
+def _command_line(args) -> str:
+    parts = ["lisfem reproduce", args.figure]
+    if args.model:
+        parts += ["--model", args.model]
+    if args.quick:
+        parts.append("--quick")
+    if args.resolution:
+        parts += ["--resolution", str(args.resolution)]
+    if args.out != "figures":
+        parts += ["--out", args.out]
+    parts += ["--doc", args.doc]
+    return " ".join(parts)
