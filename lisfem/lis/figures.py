@@ -27,9 +27,10 @@ Every reported value is the Richardson extrapolation of the solver's levels
 ``<name>_error`` column (the estimated error of the extrapolated value). Slopes are fitted by
 weighted least squares from several small ratios with a free intercept and a quadratic term
 (a straight line would carry the curvature of ``cos(theta_app)`` into the slope: 0.5-1% at
-ratios 0.002-0.02); the slope's uncertainty is the fit's standard error (data errors as weights,
-scaled up by the residual scatter when that is larger). The straight-line slope is also given
-(``*_line``).
+ratios 0.002-0.02); the slope's uncertainty combines the fit's standard error (data errors as
+weights, scaled up by the residual scatter when that is larger) with an estimate of the fit's
+truncation (the change of the slope when the largest ratio is left out). The straight-line slope
+is also given (``*_line``).
 """
 
 from __future__ import annotations
@@ -281,6 +282,10 @@ def slope_row(model, angles, points) -> dict:
         y = [p[q] for p in points]
         ye = [p[q + "_error"] for p in points]
         b, be, a = fit_slope(x, y, ye, 2)
+        if len(x) >= 4:   # the fit's truncation (neglected cubic term): drop the largest ratio
+            keep = np.argsort(x)[:-1]
+            b2 = fit_slope(np.asarray(x)[keep], np.asarray(y)[keep], np.asarray(ye)[keep], 2)[0]
+            be = math.hypot(be, b - b2)
         row[col], row[col + "_error"], row[col.replace("slope", "intercept")] = b, be, a
         bl, ble, _ = fit_slope(x, y, ye, 1)
         row[col + "_line"], row[col + "_line_error"] = bl, ble
