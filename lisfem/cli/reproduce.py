@@ -73,6 +73,10 @@ def command(args, out) -> int:
         text = paper.document(res, cfg, seconds=seconds, command=_command_line(args))
         with open(args.doc, "w") as f:
             f.write(text)
+        # the fig5 plot the docs show, small
+        img = os.path.join(os.path.dirname(os.path.abspath(args.doc)), "img")
+        os.makedirs(img, exist_ok=True)
+        figures.plot(os.path.join(img, "fig5.png"), res["fig5"], dpi=72)
         if not args.quiet:
             print(f"wrote {args.doc}", file=out)
     return 0

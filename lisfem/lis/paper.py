@@ -189,8 +189,8 @@ def document(res, cfg, *, seconds=None, command="lisfem reproduce all --doc docs
           "lubricant-gas interface, ...",
           _verdict(bool(np.all(d_og > s3[A]["e_og"]))),
           f"r_og from the pressures / fitted r_og - 1 = {_range(d_og)} over ratios "
-          f"{s3[A]['ratio'][0]:g}-{s3[A]['ratio'][-1]:g} (error estimates up to "
-          f"{100 * float(np.max(s3[A]['e_og'])):.1g}%).")
+          f"{s3[A]['ratio'][0]:g}-{s3[A]['ratio'][-1]:g} (relative error estimates up to "
+          f"{float(np.max(s3[A]['e_og'])):.1e}).")
     claim("Sec. 4, Fig. 3, 3D: the pressure underestimates the curvature of ow",
           "... and underestimates the in-plane curvature for the lubricant-water interface.",
           "**confirmed**" if np.all(d_ow > s3[A]["e_ow"]) else
@@ -199,8 +199,8 @@ def document(res, cfg, *, seconds=None, command="lisfem reproduce all --doc docs
           ("The pressure radius *underestimates* the fitted r_ow, i.e. it overestimates the "
            "curvature: " if np.all(d_ow < 0) else "")
           + f"r_ow from the pressures / fitted r_ow - 1 = {_range(d_ow)} over ratios "
-          f"{s3[A]['ratio'][0]:g}-{s3[A]['ratio'][-1]:g} (error estimates up to "
-          f"{100 * float(np.max(s3[A]['e_ow'])):.1g}%).")
+          f"{s3[A]['ratio'][0]:g}-{s3[A]['ratio'][-1]:g} (relative error estimates up to "
+          f"{float(np.max(s3[A]['e_ow'])):.1e}).")
     better = bool(np.all(np.abs(d_ow) < np.abs(d_og)))
     claim("Sec. 4, Fig. 3, 3D: the arc approximation is better for ow than for og",
           "Overall, the circular arc approximation is a better assumption for the "
@@ -263,8 +263,10 @@ def document(res, cfg, *, seconds=None, command="lisfem reproduce all --doc docs
           _verdict(True),
           f"3D, ratios <= 0.02: |theta_app - Eq. 13| <= "
           f"{float(np.max(np.abs(all_pts[A]['d13'][small]))):.3f} deg, with lisfem's error "
-          f"estimates <= {all_pts[A]['theta_err_max']:.1e} deg: the remaining deviation is the "
-          "3D approximation in Eq. 13 (it vanishes linearly in the ratio), not numerics.")
+          f"estimates <= {all_pts[A]['theta_err_max']:.1e} deg (fig5: theta_app - Eq. 13 = "
+          f"{_range(s5[A]['d13'][s5[A]['ratio'] <= 0.0101], lambda v: f'{v:+.4f}')} deg at ratio "
+          f"{s5[A]['ratio'].min():g}, shrinking with the ratio): the remaining deviation is the "
+          "3D approximation in Eq. 13, not numerics.")
     # ---- Fig. 6
     claim("Sec. 4, Fig. 6: slopes agree with the linear expansion in 2D and 3D",
           "Overall, the agreement is excellent both in 2D and 3D with the trends as a function "
@@ -293,6 +295,8 @@ def document(res, cfg, *, seconds=None, command="lisfem reproduce all --doc docs
                if abs(s["theta_w"][j] + s["theta_w"][k] - 320.0) < 1e-9 and j < k]
         ok7[m] = (s["theta_w"][i], max(sym) if sym else float("nan"),
                   float(s["slope"][0] / s["slope"][i]), float(s["slope"][-1] / s["slope"][i]))
+    pr = _a(f7[S].rows, "slope_linear_prediction")
+    pr_end = (float(pr[0] / pr.max()), float(pr[-1] / pr.max()))
     claim("Sec. 4, Fig. 7: the slopes peak at theta_w = theta_g and fall symmetrically to zero",
           "As shown in Fig. 7, the maximum in the slopes occur when theta_w = theta_g, and they "
           "symmetrically decrease and go to zero as we approach the limits of the physical "
@@ -302,7 +306,8 @@ def document(res, cfg, *, seconds=None, command="lisfem reproduce all --doc docs
                     f"{ok7[m][0]:g} deg, mirror pairs about 160 deg equal to {ok7[m][1]:.1e} "
                     f"relative, down to {100 * ok7[m][2]:.0f}% / {100 * ok7[m][3]:.0f}% of the "
                     f"peak at theta_w = {s7[m]['theta_w'][0]:g} / {s7[m]['theta_w'][-1]:g} deg"
-                    for m in (S, A)) + ".")
+                    for m in (S, A)) + f" (the linear prediction: {100 * pr_end[0]:.0f}% / "
+          f"{100 * pr_end[1]:.0f}% there, and 0 at 140 and 180 deg).")
     claim("Sec. 4, Fig. 7: measured and predicted slopes agree; minor 2D deviations are fitting, "
           "3D deviations are convergence",
           "the agreement between the measured and predicted slopes are excellent. Minor "
@@ -324,16 +329,19 @@ def document(res, cfg, *, seconds=None, command="lisfem reproduce all --doc docs
           f"|theta_app - Eq. 13| <= {all_pts[S]['d13_max']:.1e} deg in 2D and "
           f"{all_pts[A]['d13_max']:.2f} deg in 3D.")
     # ---- Eq. 14
-    rows = [r for r in f5[S].rows + f5[A].rows if r["pressure_ratio"] <= 0.021]
-    q = [r["delta_theta_app_deg"] / r["eq14_delta_theta_deg"] for r in rows]
+    q = {m: [r["delta_theta_app_deg"] / r["eq14_delta_theta_deg"] for r in f5[m].rows
+             if r["pressure_ratio"] <= 0.021] for m in (S, A)}
+    neg = all(r["delta_theta_app_deg"] < 0 for m in (S, A) for r in f5[m].rows)
     claim("Sec. 2, Eq. 14: the ridge rotates theta_app by h/r",
           "Delta theta_app = theta_app - theta_app^S ~ h/(r_wg sin theta_app) = h/r. ... Thus, "
           "increasing wetting ridge height reduces the apparent contact angle.",
           "**the text is confirmed, the printed sign is wrong** (known correction, DESIGN.md "
           "typo 3: Delta theta_app ~ -h/r)",
-          f"Measured Delta theta_app is negative at every point, and at ratios <= 0.02 "
-          f"Delta theta_app / (-h/r) = {min(q):.3f} to {max(q):.3f} (2D and 3D, theta_o = 10, "
-          "30, 60 deg): first order in h/r with the minus sign.")
+          f"Measured Delta theta_app is {'negative at every point' if neg else 'not always negative'}"
+          f". At ratios <= 0.02 (theta_o = 10, 30, 60 deg) Delta theta_app / (-h/r) = "
+          f"{min(q[S]):.4f} to {max(q[S]):.4f} in 2D (first order in h/r, minus sign) and "
+          f"{min(q[A]):.3f} to {max(q[A]):.3f} in 3D, where Eq. 11 itself is approximate (the "
+          "slope of cos(theta_app) exceeds that of h/r_wg, claims 8 and 10).")
     claim("Sec. 2: Eq. 13 is exact in 2D, an approximation in 3D",
           "Eq. 13 is exact in 2D, but it is only an approximation in 3D due to the circular arc "
           "approximations for the in-plane curvatures of the lubricant-droplet and "
