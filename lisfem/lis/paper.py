@@ -264,7 +264,7 @@ def document(res, cfg, *, seconds=None, command="lisfem reproduce all --doc docs
           f"3D, ratios <= 0.02: |theta_app - Eq. 13| <= "
           f"{float(np.max(np.abs(all_pts[A]['d13'][small]))):.3f} deg, with lisfem's error "
           f"estimates <= {all_pts[A]['theta_err_max']:.1e} deg (fig5: theta_app - Eq. 13 = "
-          f"{_range(s5[A]['d13'][s5[A]['ratio'] <= 0.0101], lambda v: f'{v:+.4f}')} deg at ratio "
+          f"{_range(s5[A]['d13'][s5[A]['ratio'] <= 1.0001 * s5[A]['ratio'].min()], lambda v: f'{v:+.4f}')} deg at ratio "
           f"{s5[A]['ratio'].min():g}, shrinking with the ratio): the remaining deviation is the "
           "3D approximation in Eq. 13, not numerics.")
     # ---- Fig. 6
