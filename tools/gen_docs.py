@@ -281,8 +281,11 @@ def block_readme_cli() -> str:
 
 def normalise(text: str) -> str:
     """Text as compared by ``--check`` and the tests: the solver's final residual is at round-off
-    level (its digits vary by platform), so it is masked."""
-    return re.sub(r"residual \S+\)", "residual *)", text)
+    level (its digits vary by platform), and the seconds of the CLI's cost table are timings, so
+    both are masked."""
+    text = re.sub(r"residual \S+\)", "residual *)", text)
+    # the cost table's rows: level, edges, Newton, seconds, errors...
+    return re.sub(r"(?m)^(\s+\d+\s+\d+\s+\d+\s+)\d+\.\d+", r"\1*", text)
 
 
 @dataclass(frozen=True)
