@@ -176,3 +176,24 @@ def test_scene_validation_names_the_bad_reference(change, match):
                 tensions=1.0, fixed=False, vertex_constraints=((), (), ()))
     with pytest.raises(ValueError, match=match):
         lisfem.Scene(**{**base, **change})
+
+
+def test_floor_stall_accepts_only_a_state_stuck_at_round_off():
+    from lisfem.solver.termination import FloorStall, Residuals
+
+    def res(r, floor=1e-9, vol_ok=True, cerr=0.0):
+        return Residuals(r, 0.0, cerr, floor, max(1e-10, floor), vol_ok)
+
+    st = FloorStall()
+    # near the floor, not halving: the fourth such iterate is a stall
+    assert [st.update(res(r), 1e-10) for r in (3e-9, 2.5e-9, 4e-9, 3.1e-9)] == \
+        [False, False, False, True]
+    st = FloorStall()
+    # still halving: no stall; volumes off: the count restarts
+    assert not any(st.update(res(r), 1e-10) for r in (8e-9, 3.9e-9, 1.9e-9, 0.9e-9))
+    st = FloorStall()
+    seq = [res(3e-9), res(3e-9), res(3e-9, vol_ok=False), res(3e-9), res(3e-9)]
+    assert not any(st.update(r, 1e-10) for r in seq)
+    # far above the floor never stalls
+    st = FloorStall()
+    assert not any(st.update(res(1e-6), 1e-10) for _ in range(6))

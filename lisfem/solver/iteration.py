@@ -26,7 +26,7 @@ from lisfem.solver.line_search import Merit, line_search
 from lisfem.solver.solution import NewtonResult
 from lisfem.solver.status import CONVERGED, INADMISSIBLE, LINE_SEARCH, MAX_ITER, NON_FINITE, \
     SINGULAR
-from lisfem.solver.termination import residuals
+from lisfem.solver.termination import FloorStall, residuals
 from lisfem.solver.walls import WallActiveSet
 
 log = logging.getLogger("lisfem.solver")
@@ -80,6 +80,7 @@ def run(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level, hi
     need_multipliers = nu_b is None or nu_c is None or len(nu_c) != m_fix
     mu_floor = 1e-9 * F            # a wall multiplier below -mu_floor releases its vertex
     problems = ()
+    stall = FloorStall()
     for it in range(max_iter + 1):
         C = prob.unpack(st.X, base)
         if need_multipliers:
@@ -108,7 +109,10 @@ def run(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level, hi
                             active_walls=walls.k))
         log.debug("level %d it %d E=%.15g res=%.3e verr=%.3e walls=%d", level, it, lin.energy,
                   res.residual, res.volume_error, walls.k)
-        if res.converged(tol):
+        stalled = stall.update(res, tol)
+        if stalled:
+            history[-1]["stalled_at_floor"] = True
+        if res.converged(tol) or stalled:
             if walls.k and walls.release(walls.mu[walls.active], mu_floor):
                 st.rho = None       # a vertex pulls away from its wall: not yet a minimum
                 proj0 = None

@@ -6,7 +6,11 @@ the scene in the axisymmetric model) below ``tol`` (1e-10), every relative volum
 round-off floor where that is larger: float64 coordinates move the forces by up to
 ``10 eps |x| max|H_ii|`` and a body's volume by ``10 eps |x| sum|dV/dx|``, which a ridge 1e-8 of
 the droplet's area at 256 edges per interface reaches first (its edges are 1e-6 long). The
-floor is recorded in ``history`` (``residual_floor``).
+floor is recorded in ``history`` (``residual_floor``). The floor is an estimate: on the largest
+meshes (2e5 vertices) the round-off of the summed forces reaches a few times it, and Newton then
+wanders at that level; :class:`FloorStall` accepts such a state as converged when the residual is
+within ``FLOOR_FACTOR`` of the floor, the volumes and constraints are met, and three more full
+Newton steps have not halved the best residual (marked ``stalled_at_floor`` in ``history``).
 """
 
 from __future__ import annotations
@@ -66,3 +70,31 @@ def residuals(lin, C, nu_b, nu_call, cvol, *, L, F, vscale, tol, vol_rtol) -> Re
                  if len(cvol) else np.zeros(0))
     vol_ok = bool(np.all(np.abs(cvol) / vscale <= np.maximum(vol_rtol, vol_floor)))
     return Residuals(res, verr, cerr, res_floor, max(tol, res_floor), vol_ok)
+
+
+FLOOR_FACTOR = 10.0     # a residual this close to the round-off floor may be round-off itself
+
+
+class FloorStall:
+    """Detects Newton iterations that stall at the round-off level (see the module docstring):
+    counts the consecutive iterates that meet the volumes and constraints with a residual
+    within ``FLOOR_FACTOR`` of its floor, and reports a stall once ``patience`` of them have
+    not halved the best residual among them."""
+
+    def __init__(self, patience: int = 3):
+        self.patience = patience
+        self.best = float("inf")
+        self.since = -1
+
+    def update(self, res: Residuals, tol: float) -> bool:
+        """Record one iterate; True when it is stalled at the round-off floor."""
+        near_floor = (res.residual <= FLOOR_FACTOR * res.residual_floor and res.volumes_ok
+                      and res.constraint_error <= tol)
+        if not near_floor:
+            self.best, self.since = float("inf"), -1
+            return False
+        if res.residual < 0.5 * self.best:
+            self.best, self.since = res.residual, 0
+        else:
+            self.since += 1
+        return self.since >= self.patience
