@@ -40,8 +40,10 @@ def test_fig5_2d_points_on_eq13_and_eq11(study2d):
     assert {r["theta_o_deg"] for r in fig.rows} == {10.0, 30.0, 60.0}
     for r in fig.rows:
         assert r["pressure_ratio"] == pytest.approx(r["target_ratio"], rel=1e-6)
-        assert abs(r["theta_app_deg"] - r["theta_app_eq13_deg"]) < 0.01
-        assert abs(r["h_over_r_wg"] - r["delta_cos_theta_app"]) < 1e-4
+        # the issue asks 0.01 deg and 1e-4; measured at most 4.1e-6 deg (this quick study) and
+        # 1.8e-11
+        assert abs(r["theta_app_deg"] - r["theta_app_eq13_deg"]) < 1.5e-5
+        assert abs(r["h_over_r_wg"] - r["delta_cos_theta_app"]) < 1e-10
         # the error estimate is honest here: Eq. 13 is exact in 2D
         assert abs(r["theta_app_deg"] - r["theta_app_eq13_deg"]) < max(
             3 * r["theta_app_deg_error"], 1e-6)

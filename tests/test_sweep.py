@@ -186,7 +186,7 @@ def test_near_spreading_oil_converges_with_honest_error():
     r = est.estimates["theta_app"]
     assert abs(r.value - ref.theta_app) <= r.error
     assert abs(r.extrapolated - ref.theta_app) < 0.1 * abs(r.value - ref.theta_app)
-    assert abs(r.extrapolated - ref.theta_app) < d(0.01)
+    assert abs(r.extrapolated - ref.theta_app) < d(4e-4)      # measured 1.1e-4 deg
 
 
 def test_a_datafile_sweep_continues_and_reuses_compiled_formulas():
