@@ -24,7 +24,8 @@ All three are exact for straight segments. Curved elements are :class:`Element` 
 with ``n_dofs > 0``: degrees of freedom an edge carries besides its end points, passed to the
 three functions after ``p1`` as an array ``dofs`` whose last axis has ``n_dofs`` entries; the
 assembly only calls these functions. :class:`StringArc` is the circular-arc edge of the string
-model (one dof: the arc's turning angle ``phi``), selected by ``Scene.element = "arc"``.
+model (one dof: the arc's turning angle ``phi``), selected by ``Scene.element = "arc"``;
+:class:`AxisymmetricArc` the same arc as a generating curve (Gauss-Legendre quadrature).
 """
 
 
@@ -235,14 +236,101 @@ class StringArc(Element):
         raise NotImplementedError("gravity with circular-arc edges is not implemented")
 
 
+
+# --- circular-arc generating curves (axisymmetric model) --------------------------------------
+
+_GAUSS_POINTS = 16       # Gauss-Legendre nodes per arc: exact for the straight chord (cubic
+                         # integrands), error ~ (3 phi / 4)^32 / 32! for the arc's trigonometric
+                         # integrands (below 1e-16 relative for |phi| < pi)
+_GL_X, _GL_A = np.polynomial.legendre.leggauss(_GAUSS_POINTS)
+_GL_T, _GL_W = 0.5 * (_GL_X + 1.0), 0.5 * _GL_A         # nodes and weights on [0, 1] (sum 1)
+_SMALL_SINC = 0.1        # below: Taylor series of sin(x)/x (error ~ x^14/15!)
+
+
+def _sinc(x, xp):
+    """``sin(x)/x`` (unnormalised) with a series near 0, so every derivative is accurate."""
+    small = xp.abs(x) < _SMALL_SINC
+    xs = xp.where(small, 0.5, x)
+    x2 = x * x
+    series = 1.0 + x2 * (-1.0 / 6 + x2 * (1.0 / 120 + x2 * (-1.0 / 5040 + x2 * (
+        1.0 / 362880 + x2 * (-1.0 / 39916800 + x2 / 6227020800)))))
+    return xp.where(small, series, xp.sin(xs) / xs)
+
+
+def axi_arc_nodes(p0, p1, phi, xp=None):
+    """Points ``(x, y)`` and tangent ``(dx, dy)`` (per unit parameter) of the circular arc
+    ``p0 -> p1`` of turning angle ``phi`` at the Gauss-Legendre nodes ``t`` of ``[0, 1]``
+    (last axis: the nodes; leading axes: those of ``phi``).
+
+    With ``h = phi/2`` and the chord ``d = p1 - p0``, the tangent at ``t`` is the chord turned by
+    ``phi (t - 1/2)`` and scaled by ``L/c = 1/sinc(h)``; integrated,
+    ``p(t) = p0 + t sinc(h t)/sinc(h) R(h (t - 1)) d`` (``R``: rotation, counter-clockwise).
+    The same arc as :func:`arc_points` and :class:`StringArc`, smooth through ``phi = 0``."""
+    xp = xp or array_module(p0, p1, phi)
+    t = xp.asarray(_GL_T)
+    h = 0.5 * phi[..., None]
+    inv = 1.0 / _sinc(h, xp)
+    dx, dy = (p1[..., 0] - p0[..., 0])[..., None], (p1[..., 1] - p0[..., 1])[..., None]
+    a = h * (t - 1.0)
+    s = t * _sinc(h * t, xp) * inv
+    ca, sa = xp.cos(a), xp.sin(a)
+    x = p0[..., 0][..., None] + s * (ca * dx - sa * dy)
+    y = p0[..., 1][..., None] + s * (sa * dx + ca * dy)
+    b = phi[..., None] * (t - 0.5)
+    cb, sb = xp.cos(b), xp.sin(b)
+    return x, y, inv * (cb * dx - sb * dy), inv * (sb * dx + cb * dy)
+
+
+class AxisymmetricArc(Element):
+    """Circular-arc segment of a generating curve ``(r, z)``, revolved about ``r = 0``.
+
+    The same arc and dof as :class:`StringArc` (``phi = dofs[..., 0]``, the turning angle from
+    ``p0`` to ``p1``, positive for a left turn; 0 is the straight chord), so the 2D machinery
+    (walls along the arc, refinement, :func:`lisfem.mesh.to_arcs`, ``measure_lis``) applies
+    unchanged. The integrals over the surface of revolution have no short closed form; they are
+    Gauss-Legendre sums over ``_GAUSS_POINTS`` nodes (:func:`axi_arc_nodes`), accurate to
+    round-off (the integrands are trigonometric polynomials of degree at most 3 in the arc's
+    angle) and exact for the straight chord (cubic in ``t``), where they reproduce
+    :class:`AxisymmetricSegment`:
+
+    * measure ``2 pi integral of x ds``, with ``ds = L dt`` (``L`` the arc length);
+    * content ``-2 pi integral of x y dx`` (Green's theorem, the sign of the straight element);
+    * moment ``-pi integral of x y^2 dx``.
+    """
+
+    model = "axisymmetric"
+    dimension = 3
+    n_dofs = 1
+
+    @staticmethod
+    def measure(p0, p1, dofs, xp=None):
+        xp = xp or array_module(p0, p1, dofs)
+        x, _, _, _ = axi_arc_nodes(p0, p1, dofs[..., 0], xp)
+        L = length(p0, p1, xp) * arc_length_factor(dofs[..., 0], xp)
+        return 2.0 * xp.pi * L * xp.sum(x * _GL_W, axis=-1)
+
+    @staticmethod
+    def content(p0, p1, dofs, xp=None):
+        xp = xp or array_module(p0, p1, dofs)
+        x, y, dx, _ = axi_arc_nodes(p0, p1, dofs[..., 0], xp)
+        return -2.0 * xp.pi * xp.sum(x * y * dx * _GL_W, axis=-1)
+
+    @staticmethod
+    def moment(p0, p1, dofs, xp=None):
+        xp = xp or array_module(p0, p1, dofs)
+        x, y, dx, _ = axi_arc_nodes(p0, p1, dofs[..., 0], xp)
+        return -xp.pi * xp.sum(x * y * y * dx * _GL_W, axis=-1)
+
+
 ELEMENTS = {"string": StringSegment, "axisymmetric": AxisymmetricSegment}   # straight, by model
 ELEMENT_TYPES = {(m, "linear"): el for m, el in ELEMENTS.items()}        # (model, name) -> class
 ELEMENT_TYPES[("string", "arc")] = StringArc
+ELEMENT_TYPES[("axisymmetric", "arc")] = AxisymmetricArc
 
 
 def element_for(model: str, element: str = "linear") -> type[Element]:
     """The element class of a model name and an element name (``"linear"``: straight edges,
-    ``"arc"``: circular arcs, string model only)."""
+    ``"arc"``: circular arcs)."""
     try:
         return ELEMENT_TYPES[(model, element)]
     except KeyError:
