@@ -54,6 +54,11 @@ def admissibility(scene: Scene, wall_values: np.ndarray | None = None, *,
     if scene.model == "axisymmetric":
         for v in np.flatnonzero(V[:, 0] < -_WALL_TOL * size)[:max_messages]:
             out.append(f"vertex {int(v)} at ({V[v, 0]:.6g}, {V[v, 1]:.6g}) is through the axis")
+        if scene.n_edge_dofs:
+            for e, val in arc_axis_values(scene).items():
+                if val < -_WALL_TOL * size and len(out) < max_messages:
+                    out.append(f"arc edge {e} bulges through the axis between its end points "
+                               f"(smallest radius {val:.3g})")
     moving = np.flatnonzero(~np.all(scene.fixed[scene.edges], axis=1))
     if scene.n_edge_dofs and len(moving):     # arcs: crossings of their sampled polylines
         P, E, owner = arc_segments(scene, moving)
@@ -109,7 +114,6 @@ def arc_wall_values(scene: Scene) -> dict:
     through a wall between its end points. Exact for walls along the coordinate axes (the
     substrate ``y = 0``): the arc's points with a horizontal or vertical tangent are checked,
     with ``_SAMPLES`` points spread along it."""
-    from lisfem.elements import arc_points
     from lisfem.integrals import _call
 
     out = {}
@@ -118,18 +122,35 @@ def arc_wall_values(scene: Scene) -> dict:
         walls = set(scene.walls(int(a))) | set(scene.walls(int(b)))
         if not walls:
             continue
-        phi = float(scene.edge_dofs[e, 0])
-        t = list(np.linspace(0.0, 1.0, _SAMPLES + 1)[1:-1])
-        if abs(phi) > 1e-12:        # where the tangent angle is a multiple of pi/2
-            d = V[b] - V[a]
-            a0 = np.arctan2(d[1], d[0]) - 0.5 * phi
-            lo, hi = sorted((a0, a0 + phi))
-            for kk in range(int(np.floor(lo / (np.pi / 2))), int(np.ceil(hi / (np.pi / 2))) + 1):
-                tt = (kk * np.pi / 2 - a0) / phi
-                if 0.0 < tt < 1.0:
-                    t.append(tt)
-        P = arc_points(V[a], V[b], phi, t)[0]
+        P = _arc_check_points(V[a], V[b], float(scene.edge_dofs[e, 0]))
         for w in walls:
             lv = scene.constraints[w]
             out[(e, w)] = float(np.min(lv.side * _call(lv.formula, P[:, 0], P[:, 1])))
     return out
+
+
+def arc_axis_values(scene: Scene) -> dict:
+    """``{edge: smallest radius}`` over the interior of every arc edge of an axisymmetric scene
+    (exact: the points with a vertical tangent are among those checked): an arc may not bulge
+    through the axis ``r = 0`` between its end points."""
+    V = np.asarray(scene.vertices)
+    return {e: float(np.min(_arc_check_points(V[a], V[b], float(scene.edge_dofs[e, 0]))[:, 0]))
+            for e, (a, b) in enumerate(scene.edges)}
+
+
+def _arc_check_points(p0, p1, phi: float) -> np.ndarray:
+    """Interior points of the arc ``p0 -> p1`` checked against walls and the axis: ``_SAMPLES``
+    spread along it and those where its tangent is horizontal or vertical (the extremes in
+    each coordinate)."""
+    from lisfem.elements import arc_points
+
+    t = list(np.linspace(0.0, 1.0, _SAMPLES + 1)[1:-1])
+    if abs(phi) > 1e-12:        # where the tangent angle is a multiple of pi/2
+        d = p1 - p0
+        a0 = np.arctan2(d[1], d[0]) - 0.5 * phi
+        lo, hi = sorted((a0, a0 + phi))
+        for kk in range(int(np.floor(lo / (np.pi / 2))), int(np.ceil(hi / (np.pi / 2))) + 1):
+            tt = (kk * np.pi / 2 - a0) / phi
+            if 0.0 < tt < 1.0:
+                t.append(tt)
+    return arc_points(p0, p1, phi, t)[0]

@@ -460,9 +460,8 @@ def to_arcs(scene: Scene, counts: list[int] | None = None) -> Scene:
     """The scene with circular-arc edges (``element="arc"``), ``counts[i]`` arcs on chain ``i``
     (default: half its edges, at least one), each through two points of the polyline and the
     point halfway between them along it (its own vertices where a chain has twice as many
-    edges)."""
-    if scene.model != "string":
-        raise ValueError("circular-arc edges exist in the string model only")
+    edges). String model: :class:`lisfem.elements.StringArc`; axisymmetric model: the
+    generating curve as arcs, :class:`lisfem.elements.AxisymmetricArc`."""
     if counts is None:
         counts = [max(1, len(ch.edges) // 2) for ch in chains(scene)]
     return _resample_arcs(scene, counts)

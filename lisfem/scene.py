@@ -152,8 +152,8 @@ class Scene:
 
     The edge element (:mod:`lisfem.elements`):
 
-    element         ``"linear"`` (straight edges, the default) or ``"arc"`` (circular-arc edges,
-                    string model only)
+    element         ``"linear"`` (straight edges, the default) or ``"arc"`` (circular-arc edges;
+                    in the axisymmetric model circular-arc generating curves)
     edge_dofs       (E, k) float: the degrees of freedom each edge carries besides its end points
                     (k = the element's ``n_dofs``: 0 for straight edges; for arcs the turning
                     angle ``phi`` in radians, positive for a left turn from tail to head)

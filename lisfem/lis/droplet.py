@@ -93,17 +93,16 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
     volume.
 
     ``element``: ``"linear"`` (straight edges, ``resolution`` default 128 per interface) or
-    ``"arc"`` (circular-arc edges, string model only; ``resolution`` arcs per interface, default
-    1: at equilibrium every 2D interface is one exact arc). The arcs of the initial guess are
-    the guess's circles.
+    ``"arc"`` (circular-arc edges; ``resolution`` arcs per interface, default 1 in the string
+    model, where at equilibrium every interface is one exact arc, and 8 in the axisymmetric
+    model, whose ow and og meridians are not circles: arc generating curves,
+    :class:`lisfem.elements.AxisymmetricArc`). The arcs of the initial guess are the guess's
+    circles.
     """
     if element not in ("linear", "arc"):
         raise ValueError(f"element must be 'linear' or 'arc', got {element!r}")
     if element == "arc":
-        if model != "string":
-            raise ValueError("circular-arc edges exist in the string model only; the "
-                             "axisymmetric model has straight edges")
-        m = 1 if resolution is None else int(resolution)
+        m = (1 if model == "string" else 8) if resolution is None else int(resolution)
         if m < 1:
             raise ValueError(f"resolution must be at least 1 arc per interface, got {m!r}")
         from lisfem.mesh import to_arcs

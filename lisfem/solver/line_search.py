@@ -80,7 +80,7 @@ def valid_step(prob: Problem, old: np.ndarray, new: np.ndarray, old_len: np.ndar
         return False
     if prob.scene.model == "axisymmetric":
         scale = max(1.0, float(np.max(np.abs(new))))   # the same bound as Scene.validate
-        if np.any(new[prob.free, 0] < -1e-12 * scale):
+        if np.any(new[: prob.nv][prob.free, 0] < -1e-12 * scale):
             return False
     if prob.nd:
         return _valid_arcs(prob, new, start_tangled)
@@ -99,9 +99,9 @@ def tangled(prob: Problem, C: np.ndarray) -> bool:
 
 
 def _valid_arcs(prob: Problem, new: np.ndarray, start_tangled: bool) -> bool:
-    """Arc edges: each turns by less than 1.9 pi, no arc bulges through a wall between its end
-    points, and (unless the start was tangled) no two arcs cross (their sampled polylines)."""
-    from lisfem.admissibility import _WALL_TOL, arc_segments, arc_wall_values
+    """Arc edges: each turns by less than 1.9 pi, no arc bulges through a wall (or, axisymmetric,
+    the axis) between its end points, and (unless the start was tangled) no two arcs cross (their sampled polylines)."""
+    from lisfem.admissibility import _WALL_TOL, arc_axis_values, arc_segments, arc_wall_values
 
     sc = prob.scene
     if np.any(np.abs(new[prob.nv:, 0]) >= 1.9 * np.pi):
@@ -110,6 +110,9 @@ def _valid_arcs(prob: Problem, new: np.ndarray, start_tangled: bool) -> bool:
     V = trial.vertices
     size = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0))) or 1.0
     if any(v < -_WALL_TOL * size for v in arc_wall_values(trial).values()):
+        return False
+    if sc.model == "axisymmetric" and any(v < -_WALL_TOL * size
+                                          for v in arc_axis_values(trial).values()):
         return False
     if not start_tangled:
         P, E, _ = arc_segments(trial)
