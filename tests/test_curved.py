@@ -40,7 +40,7 @@ def test_formulas_against_dense_polygon_and_finite_derivatives():
             assert np.all(np.isfinite(np.asarray(h)))
     assert element_for("string", "arc") is StringArc
     with pytest.raises(ValueError):
-        element_for("axisymmetric", "arc")
+        element_for("axisymmetric", "quadratic")
 
 
 def _lis(th, oil, m=1):
