@@ -222,7 +222,10 @@ class Problem:
 
         # --- edges
         self.ne_pad = bucket(ne)
-        self.nk = kernel_size(ne)        # the kernels' batch (>= ne_pad; rows past it: dummy)
+        # the kernels' batch (>= ne_pad; rows past it: dummy). Curved elements: their own
+        # bucket, not the shared 1024 floor (their kernels cost ~100x a straight edge's, and an
+        # arc scene has few edges)
+        self.nk = kernel_size(ne) if not scene.n_edge_dofs else bucket(ne)
         self.e0 = _pad_index(scene.edges[:, 0], self.ne_pad, nrows)
         self.e1 = _pad_index(scene.edges[:, 1], self.ne_pad, nrows + 1)
         self._k0 = _pad_index(self.e0, self.nk, nrows)
