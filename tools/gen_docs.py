@@ -279,6 +279,34 @@ def block_readme_cli() -> str:
     return "```\n" + "".join(parts) + "```\n"
 
 
+def block_curved_axi() -> str:
+    """Axisymmetric LIS droplet with arc generating curves against the Young-Laplace shooting
+    reference: errors and observed orders at 4, 8, 16, 32 arcs per interface."""
+    import lisfem
+    from lisfem import reference
+    from lisfem.assembly import Problem
+    to, tw, tg, cow, cog = SYM
+    ref = reference.lis_axisymmetric_reference(*SYM, 1.0, 0.1, rtol=1e-12)
+    rows, prev = [], None
+    for m in (4, 8, 16, 32):
+        sol = lisfem.minimize(lisfem.lis_droplet(
+            "axisymmetric", theta_o=to, theta_w=tw, theta_g=tg, theta_ow_cb=cow,
+            theta_og_cb=cog, droplet_volume=1.0, oil_volume=0.1, element="arc", resolution=m),
+            tol=1e-13)
+        assert sol.success, sol.message
+        meas = lisfem.measure_lis(sol)
+        err = np.array([abs(_deg(meas.theta_app - ref.theta_app)),
+                        abs(sol.pressures["droplet"] / ref.dP_wg - 1),
+                        abs(sol.pressures["oil"] / ref.dP_og - 1)])
+        order = [""] * 3 if prev is None else [f"{o:.2f}" for o in np.log2(prev / err)]
+        prev = err
+        rows.append([str(m), str(Problem(sol.scene).n), f"{err[0]:.2e}", order[0],
+                     f"{err[1]:.1e}", order[1], f"{err[2]:.1e}", order[2],
+                     f"{sol.min_reduced_eigenvalue:.1e}"])
+    return _table(["arcs / interface", "unknowns", "theta_app error (deg)", "order", "dP_wg rel",
+                   "order", "dP_og rel", "order", "min reduced eig"], rows)
+
+
 def normalise(text: str) -> str:
     """Text as compared by ``--check`` and the tests: the solver's final residual is at round-off
     level (its digits vary by platform), and the seconds of the CLI's cost table are timings, so
@@ -301,6 +329,7 @@ BLOCKS = (
     Block("catalogue", "docs/validation.md", block_catalogue),
     Block("surface_evolver", "docs/validation.md", block_surface_evolver),
     Block("lis_3d", "docs/validation.md", block_lis_3d),
+    Block("curved_axi", "docs/curved-elements.md", block_curved_axi),
     Block("readme_cli", "README.md", block_readme_cli),
 )
 
