@@ -5,7 +5,8 @@ oil area 0.002), measured with the same code (:func:`lisfem.measure_lis`: circle
 droplet-gas interface), errors against the exact 2D solution (:mod:`lisfem.reference`, circular
 arcs, independent of both solvers). Surface Evolver gets the datafile with lisfem's extensions
 (INTERFACE, LANDMARK, NAME, the READ section) removed and a refine-then-Newton schedule of its
-linear string model:
+linear string model (and, in a second column, its circular-arc model: ``quadratic`` with
+``circular_arc_length`` / ``circular_arc_area``):
 
     g 2000; hessian; hessian; then k times (r; g 1000; hessian)
 
@@ -44,22 +45,30 @@ DATAFILE = os.path.join(ROOT, "datafiles", "lis_droplet_2d.fe")
 TARGETS_DEG = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
 
 
-def se_datafile(text: str) -> str:
-    """The datafile without lisfem's extensions (Surface Evolver rejects them)."""
+def se_datafile(text: str, arcs: bool = False) -> str:
+    """The datafile without lisfem's extensions (Surface Evolver rejects them); ``arcs``: with
+    Surface Evolver's circular-arc length and area methods (the run switches to its quadratic
+    model first, see :func:`se_schedule`)."""
     text = re.sub(r"\s+landmark \w+", "", text)
     text = re.sub(r"\s+interface \w+", "", text)
     text = re.sub(r"\s+name \w+", "", text)
+    if arcs:
+        text = text.replace("SPACE_DIMENSION 2", 'SPACE_DIMENSION 2\nLENGTH_METHOD_NAME '
+                            '"circular_arc_length"\nAREA_METHOD_NAME "circular_arc_area"', 1)
     return text.split("\nread")[0] + "\n"
 
 
-def se_schedule(k: int) -> str:
-    return "g 2000; hessian; hessian; " + "r; g 1000; hessian; " * k
+def se_schedule(k: int, arcs: bool = False) -> str:
+    return (("quadratic; " if arcs else "") + "g 2000; hessian; hessian; "
+            + "r; g 1000; hessian; " * k)
 
 
-def run_se(path: str, k: int):
+def run_se(path: str, k: int, arcs: bool = False):
     """Run Surface Evolver; returns (seconds, vertices {id: xy}, edges [(tail, head)],
-    pressures (droplet, oil))."""
-    cmds = (se_schedule(k) + "\n"
+    pressures (droplet, oil)). In the quadratic model the edge midpoints are vertices too; they
+    are left out of the mesh read back (the circle fits use the vertices, which lie on the
+    arcs)."""
+    cmds = (se_schedule(k, arcs) + "\n"
             'printf "PRESSURES %.17g %.17g\\n", body[1].pressure, body[2].pressure\n'
             "list vertices\nlist edges\nq\n")
     t0 = time.perf_counter()
@@ -81,7 +90,8 @@ def run_se(path: str, k: int):
                 verts[int(parts[0])] = (float(parts[1]), float(parts[2]))
             elif section == "e":
                 edges.append((int(parts[1]), int(parts[2])))
-    return seconds, verts, edges, press
+    used = {v for e in edges for v in e}
+    return seconds, {v: xy for v, xy in verts.items() if v in used}, edges, press
 
 
 def se_scene(template, verts, edges):
@@ -166,23 +176,35 @@ def main(argv=None):
         print("note: no `evolver` on the PATH (Debian package evolver-nox): Surface Evolver "
               "columns skipped")
     cache = tempfile.mkdtemp(prefix="lisfem-bench-se-")
-    se_rows, lf_rows = [], []
-    print(f"\n{'edges/iface':>11} {'SE err deg':>11} {'SE s':>7} {'lisfem err':>11} "
-          f"{'lisfem warm s':>13} {'lisfem proc s':>13}")
+    se_rows, lf_rows, se_arc_rows = [], [], []
+    print(f"\n{'edges/iface':>11} {'SE err deg':>11} {'SE s':>7} {'SE arc err':>11} "
+          f"{'SE arc s':>8} {'lisfem err':>11} {'lisfem warm s':>13} {'lisfem proc s':>13}")
     tmp = tempfile.mkdtemp(prefix="lisfem-se-")
     se_path = os.path.join(tmp, "lis_droplet_2d_se.fe")
+    se_arc_path = os.path.join(tmp, "lis_droplet_2d_se_arcs.fe")
     with open(se_path, "w") as fh:
         fh.write(se_datafile(open(DATAFILE).read()))
-    for k in range(args.max_level + 1):
-        n = 4 * 2 ** k
-        se = None
-        if have_se:
-            t_se, verts, edges, press = run_se(se_path, k)
+    with open(se_arc_path, "w") as fh:
+        fh.write(se_datafile(open(DATAFILE).read(), arcs=True))
+
+    def se_error(path, k, arcs):
+        t_se, verts, edges, press = run_se(path, k, arcs)
+        try:
             sc = se_scene(model.scene, verts, edges)
             m = lisfem.measure_lis(SimpleNamespace(scene=sc, pressures=dict(
                 droplet=press[0], oil=press[1])))
-            se = dict(n=n, err=abs(math.degrees(m.theta_app - exact.theta_app)), t=t_se)
+            return dict(n=4 * 2 ** k, err=abs(math.degrees(m.theta_app - exact.theta_app)),
+                        t=t_se)
+        except (ValueError, StopIteration, KeyError):      # SE diverged: no LIS shape
+            return dict(n=4 * 2 ** k, err=math.inf, t=t_se)
+    for k in range(args.max_level + 1):
+        n = 4 * 2 ** k
+        se = se_arc = None
+        if have_se:
+            se = se_error(se_path, k, False)
             se_rows.append(se)
+            se_arc = se_error(se_arc_path, k, True)
+            se_arc_rows.append(se_arc)
         from lisfem.fe.driver import prepare_scene
         scene = prepare_scene(DATAFILE, resolution=n)
         lisfem.minimize(scene)                     # compile this resolution's shapes
@@ -194,20 +216,41 @@ def main(argv=None):
         lf = dict(n=n, err=err, t=t_warm, t_proc=t_proc)
         lf_rows.append(lf)
         se_txt = f"{se['err']:>11.3e} {se['t']:>7.3f}" if se else f"{'-':>11} {'-':>7}"
-        print(f"{n:>11} {se_txt} {err:>11.3e} {t_warm:>13.3f} {t_proc:>13.3f}", flush=True)
+        se_arc_txt = (f"{se_arc['err']:>11.3e} {se_arc['t']:>8.3f}" if se_arc
+                      else f"{'-':>11} {'-':>8}")
+        print(f"{n:>11} {se_txt} {se_arc_txt} {err:>11.3e} {t_warm:>13.3f} {t_proc:>13.3f}",
+              flush=True)
+    # lisfem's circular-arc element (the same file's scene as arcs, m per interface)
+    from lisfem.fe.driver import prepare_scene
+    from lisfem.mesh import to_arcs
+    arc_rows = []
+    print(f"\n{'arcs/iface':>10} {'lisfem arc err':>14} {'warm s':>7}")
+    for m_arcs in (1, 2, 4):
+        sc = to_arcs(prepare_scene(DATAFILE, resolution=2 * m_arcs), None)
+        lisfem.minimize(sc, tol=1e-13)
+        t0 = time.perf_counter()
+        sol = lisfem.minimize(sc, tol=1e-13)
+        t_arc = time.perf_counter() - t0
+        err = abs(math.degrees(lisfem.measure_lis(sol).theta_app - exact.theta_app))
+        arc_rows.append(dict(n=m_arcs, err=max(err, 1e-15), t=t_arc))
+        print(f"{m_arcs:>10} {err:>14.3e} {t_arc:>7.3f}", flush=True)
     print("\ncheapest time to reach each accuracy in theta_app (seconds; - : not reached)")
-    print(f"{'target deg':>10} {'lisfem warm':>11} {'lisfem proc':>11} {'SE proc':>9} "
-          f"{'SE/lisfem proc':>14}")
+    print(f"{'target deg':>10} {'lisfem warm':>11} {'lisfem arc':>10} {'lisfem proc':>11} "
+          f"{'SE proc':>9} {'SE arc proc':>11} {'SE/lisfem proc':>14}")
     for tgt in TARGETS_DEG:
         w = cheapest(lf_rows, "err", "t", tgt)
+        wa = cheapest(arc_rows, "err", "t", tgt)
         p = cheapest(lf_rows, "err", "t_proc", tgt)
         e = cheapest(se_rows, "err", "t", tgt) if se_rows else None
-        ratio = f"{e / p:.2f}" if (e and p) else "-"
+        ea = cheapest(se_arc_rows, "err", "t", tgt) if se_arc_rows else None
+        best_se = min((x for x in (e, ea) if x is not None), default=None)
+        ratio = f"{best_se / p:.2f}" if (best_se and p) else "-"
 
         def f(x):
             return f"{x:.3f}" if x is not None else "-"
 
-        print(f"{tgt:>10.0e} {f(w):>11} {f(p):>11} {f(e):>9} {ratio:>14}")
+        print(f"{tgt:>10.0e} {f(w):>11} {f(wa):>10} {f(p):>11} {f(e):>9} {f(ea):>11} "
+              f"{ratio:>14}")
     if args.plot:
         import matplotlib
         matplotlib.use("Agg")
@@ -217,9 +260,14 @@ def main(argv=None):
                   label="lisfem (warm solve)")
         ax.loglog([r["t_proc"] for r in lf_rows], [r["err"] for r in lf_rows], "s-",
                   label="lisfem (whole process)")
+        ax.loglog([r["t"] for r in arc_rows], [r["err"] for r in arc_rows], "D-",
+                  label="lisfem, circular arcs (warm solve)")
         if se_rows:
             ax.loglog([r["t"] for r in se_rows], [r["err"] for r in se_rows], "^-",
                       label="Surface Evolver 2.70 (whole process)")
+            ok = [r for r in se_arc_rows if math.isfinite(r["err"])]
+            ax.loglog([r["t"] for r in ok], [r["err"] for r in ok], "v-",
+                      label="Surface Evolver, circular-arc model")
         ax.set_xlabel("seconds")
         ax.set_ylabel("theta_app error (deg)")
         ax.grid(True, which="both", alpha=0.3)
