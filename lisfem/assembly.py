@@ -62,19 +62,24 @@ def _pad_rows(a: np.ndarray, size: int) -> np.ndarray:
 # --- compiled kernels (cached per element type / formula, and by JAX per shape) -------------
 
 @lru_cache(maxsize=None)
-def _curved_edge_kernels(model: str, element: str, with_gravity: bool):
-    """The edge kernel of a curved element: ``q = (x0, y0, x1, y1, dofs...)``."""
+def _edge_kernels(model: str, with_gravity: bool, element: str = "linear"):
+    """The edge kernel: energy, content, their gradients and the Lagrangian's Hessian of one
+    edge, ``q = (x0, y0, x1, y1)`` for straight edges and ``(x0, y0, x1, y1, dofs...)`` for a
+    curved element (its own degrees of freedom after the end points)."""
     el = element_for(model, element)
+    curved = element != "linear"
+
+    def parts(q):         # the element formulas' arguments: end points, then any own dofs
+        return (q[:2], q[2:4], q[4:]) if curved else (q[:2], q[2:])
 
     def energy(q, tension, w_grav):
-        p0, p1, d = q[:2], q[2:4], q[4:]
-        e = tension * el.measure(p0, p1, d, jnp)
+        e = tension * el.measure(*parts(q), jnp)
         if with_gravity:
-            e = e + w_grav * el.moment(p0, p1, d, jnp)
+            e = e + w_grav * el.moment(*parts(q), jnp)
         return e
 
     def content(q):
-        return el.content(q[:2], q[2:4], q[4:], jnp)
+        return el.content(*parts(q), jnp)
 
     def lagrangian(q, tension, w_grav, w_content):
         return energy(q, tension, w_grav) - w_content * content(q)
@@ -84,32 +89,8 @@ def _curved_edge_kernels(model: str, element: str, with_gravity: bool):
                 content(q), jax.grad(content)(q),
                 jax.hessian(lagrangian)(q, tension, w_grav, w_content))
 
-    return Kernel(jax.vmap(full), key=("edge", model, element, with_gravity))
-
-
-@lru_cache(maxsize=None)
-def _edge_kernels(model: str, with_gravity: bool):
-    el = element_for(model)
-
-    def energy(q, tension, w_grav):
-        p0, p1 = q[:2], q[2:]
-        e = tension * el.measure(p0, p1, jnp)
-        if with_gravity:
-            e = e + w_grav * el.moment(p0, p1, jnp)
-        return e
-
-    def content(q):
-        return el.content(q[:2], q[2:], jnp)
-
-    def lagrangian(q, tension, w_grav, w_content):
-        return energy(q, tension, w_grav) - w_content * content(q)
-
-    def full(q, tension, w_grav, w_content):
-        return (energy(q, tension, w_grav), jax.grad(energy)(q, tension, w_grav),
-                content(q), jax.grad(content)(q),
-                jax.hessian(lagrangian)(q, tension, w_grav, w_content))
-
-    return Kernel(jax.vmap(full), key=("edge", model, with_gravity))
+    key = ("edge", model, element, with_gravity) if curved else ("edge", model, with_gravity)
+    return Kernel(jax.vmap(full), key=key)
 
 
 @lru_cache(maxsize=None)
@@ -255,8 +236,8 @@ class Problem:
         dens = np.array([b.density for b in scene.bodies]) if nb else np.zeros(0)
         self.w_grav = inc @ (scene.gravity * dens) if self.with_gravity else np.zeros(self.ne_pad)
         self._k_w_grav = _pad_rows(self.w_grav, self.nk)
-        self._edge_full = (_edge_kernels(scene.model, self.with_gravity) if not self.nd else
-                           _curved_edge_kernels(scene.model, scene.element, self.with_gravity))
+        self._edge_full = _edge_kernels(scene.model, self.with_gravity,
+                                        scene.element if self.nd else "linear")
         edofs = np.concatenate([dof[self.e0], dof[self.e1]], axis=1)  # (Ep, 4)
         self._edge_dofs = edofs          # the end points' dofs (the chords, equal edges)
         if self.nd:                      # the kernels' q: end points, then the edge's dofs

@@ -35,7 +35,8 @@ ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), os.pardir))
 
 #: the fast subset: exact kernel values, independent assembly, exact solutions
 FAST_TESTS = ["tests/test_kernels.py", "tests/test_pressure_bodies.py",
-              "tests/test_axisymmetric.py", "tests/test_solver.py"]
+              "tests/test_axisymmetric.py", "tests/test_solver.py", "tests/test_curved.py",
+              "tests/test_curved_axi.py"]
 
 #: mutants known to be equivalent (no observable change of any result): reported apart
 EQUIVALENT = {
@@ -66,7 +67,9 @@ def element_mutants(bias):
             if not isinstance(fn, ast.FunctionDef) or fn.name not in ("measure", "content",
                                                                       "moment"):
                 continue
-            ret = next(n for n in ast.walk(fn) if isinstance(n, ast.Return))
+            ret = next((n for n in ast.walk(fn) if isinstance(n, ast.Return)), None)
+            if ret is None or ret.value is None:      # a formula the element does not have
+                continue
             a, b = span(ret.value)
             out.append((f"element: {cls.name}.{fn.name} (whole)", path, a, b,
                         f"({src[a:b]}) * (1 + {bias!r})"))
@@ -86,26 +89,26 @@ def element_mutants(bias):
 
 
 ASSEMBLY = [   # (name, exact text in lisfem/assembly.py, its biased replacement)
-    ("assembly: tension * measure", "e = tension * el.measure(p0, p1)",
-     "e = tension * el.measure(p0, p1) * (1 + {b})"),
-    ("assembly: gravity moment", "e = e + w_grav * el.moment(p0, p1)",
-     "e = e + w_grav * el.moment(p0, p1) * (1 + {b})"),
-    ("assembly: content kernel", "return el.content(q[:2], q[2:])",
-     "return el.content(q[:2], q[2:]) * (1 + {b})"),
+    ("assembly: tension * measure", "e = tension * el.measure(*parts(q), jnp)",
+     "e = tension * el.measure(*parts(q), jnp) * (1 + {b})"),
+    ("assembly: gravity moment", "e = e + w_grav * el.moment(*parts(q), jnp)",
+     "e = e + w_grav * el.moment(*parts(q), jnp) * (1 + {b})"),
+    ("assembly: content kernel", "return el.content(*parts(q), jnp)",
+     "return el.content(*parts(q), jnp) * (1 + {b})"),
     ("assembly: Lagrangian content term (Hessian)", "- w_content * content(q)",
      "- w_content * content(q) * (1 + {b})"),
     ("assembly: point-term kernel", "        return func(p[0], p[1])",
      "        return func(p[0], p[1]) * (1 + {b})"),
-    ("assembly: spacing length kernel", "return jnp.sqrt(d[0] * d[0] + d[1] * d[1])",
-     "return jnp.sqrt(d[0] * d[0] + d[1] * d[1]) * (1 + {b})"),
-    ("assembly: values() energy", "energy = float(np.asarray(e).sum())",
-     "energy = float(np.asarray(e).sum()) * (1 + {b})"),
-    ("assembly: values() volumes", "vols = self.incidence.T @ np.asarray(c)",
-     "vols = self.incidence.T @ np.asarray(c) * (1 + {b})"),
-    ("assembly: linearize() energy", "energy = float(e.sum())",
-     "energy = float(e.sum()) * (1 + {b})"),
-    ("assembly: linearize() volumes", "vols = self.incidence.T @ c\n",
-     "vols = self.incidence.T @ c * (1 + {b})\n"),
+    ("assembly: spacing length kernel", "return segment_length(q[:2], q[2:], jnp)",
+     "return segment_length(q[:2], q[2:], jnp) * (1 + {b})"),
+    ("assembly: values() energy", "zero)\n        energy = float(e.sum())",
+     "zero)\n        energy = float(e.sum()) * (1 + {b})"),
+    ("assembly: values() volumes", "vols = self.incidence.T @ c\n        for full, vid, w, bidx, _ in",
+     "vols = self.incidence.T @ c * (1 + {b})\n        for full, vid, w, bidx, _ in"),
+    ("assembly: linearize() energy", "[he.ravel()[self._h_sel]]\n        energy = float(e.sum())",
+     "[he.ravel()[self._h_sel]]\n        energy = float(e.sum()) * (1 + {b})"),
+    ("assembly: linearize() volumes", "nb = len(self.all_body_names)\n        vols = self.incidence.T @ c\n",
+     "nb = len(self.all_body_names)\n        vols = self.incidence.T @ c * (1 + {b})\n"),
     ("assembly: gradient", "grad = np.bincount(self._g_idx, weights=ge.ravel()[self._g_sel], "
      "minlength=n)", "grad = np.bincount(self._g_idx, weights=ge.ravel()[self._g_sel], "
      "minlength=n) * (1 + {b})"),
