@@ -38,30 +38,9 @@ LIS_QUANTITIES = (("theta_app", "theta_app"), ("pressure_droplet", "dP_wg"),
 
 
 def random_sets(model, count, seed):
-    """``(angles in degrees, oil volume)`` sets with an exact reference (see the docstring)."""
-    rng = np.random.default_rng(seed)
-    out = []
-    while len(out) < count:
-        o, w = rng.uniform(8, 172, 2)
-        g = 360 - o - w
-        if not 8 <= g <= 172:
-            continue
-        cb = rng.uniform(2, 85, 2)
-        a = dict(theta_o=o, theta_w=w, theta_g=g, theta_ow_cb=cb[0], theta_og_cb=cb[1])
-        r = {k: math.radians(v) for k, v in a.items()}
-        try:
-            if model == "string":
-                ratio = math.exp(rng.uniform(math.log(2e-3), math.log(5)))
-                oil = reference.lis_2d_from_ratio(ratio, **r).oil_area
-                ref = reference.lis_2d_exact(**r, droplet_area=1.0, oil_area=oil)
-            else:
-                oil = math.exp(rng.uniform(math.log(1e-4), math.log(0.05)))
-                ref = reference.lis_axisymmetric_reference(**r, droplet_volume=1.0,
-                                                           oil_volume=oil, rtol=1e-13)
-        except ValueError:
-            continue
-        out.append((r, oil, ref))
-    return out
+    """``(angles in radians, oil volume, reference)`` sets (:func:`lisfem.reference.random_lis_sets`)."""
+    return [({k: math.radians(v) for k, v in deg.items()}, oil, ref)
+            for deg, oil, ref in reference.random_lis_sets(model, count, seed, rtol=1e-13)]
 
 
 def lis_truth(ref, model):

@@ -1063,3 +1063,40 @@ def scaling_check(ref) -> float:
         lhs = 2.0 * ref.energy
         rhs = 3.0 * (ref.dP_wg * ref.droplet_volume + ref.dP_og * ref.oil_volume)
     return abs(lhs - rhs) / abs(lhs)
+
+
+def random_lis_sets(model: str, count: int, seed: int, rtol: float = 1e-10) -> list:
+    """Seeded random physically valid LIS parameter sets with their exact references.
+
+    Each set: Neumann angles each in 8-172 deg summing to 360, Cassie-Baxter angles in 2-85 deg;
+    2D (``model="string"``): a pressure ratio log-uniform in 2e-3..5 and the oil area that gives
+    it exactly (:func:`lis_2d_from_ratio`), droplet area 1; axisymmetric: an oil/droplet volume
+    ratio log-uniform in 1e-4..0.05, droplet volume 1, the Young-Laplace reference at ``rtol``.
+    Sets for which no reference of the assumed topology exists are skipped. Returns a list of
+    ``(angles in degrees, oil volume, reference)``, the angles keyed ``theta_o, theta_w,
+    theta_g, theta_ow_cb, theta_og_cb``. Shared by the tests and benchmarks that sample
+    "hidden-style" sets, so they all draw the same ones for a seed.
+    """
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < count:
+        o, w = rng.uniform(8, 172, 2)
+        g = 360 - o - w
+        if not 8 <= g <= 172:
+            continue
+        cb = rng.uniform(2, 85, 2)
+        deg = dict(theta_o=o, theta_w=w, theta_g=g, theta_ow_cb=cb[0], theta_og_cb=cb[1])
+        r = {k: math.radians(v) for k, v in deg.items()}
+        try:
+            if model == "string":
+                ratio = math.exp(rng.uniform(math.log(2e-3), math.log(5)))
+                oil = lis_2d_from_ratio(ratio, **r).oil_area
+                ref = lis_2d_exact(**r, droplet_area=1.0, oil_area=oil)
+            else:
+                oil = math.exp(rng.uniform(math.log(1e-4), math.log(0.05)))
+                ref = lis_axisymmetric_reference(**r, droplet_volume=1.0, oil_volume=oil,
+                                                 rtol=rtol)
+        except ValueError:
+            continue
+        out.append((deg, oil, ref))
+    return out

@@ -30,25 +30,9 @@ USER_EXACT = reference.lis_2d_exact(**SYM, droplet_area=math.pi / 2, oil_area=0.
 
 
 def _sets(count, seed):
-    """Random 2D LIS sets (the sampler of tests/test_robust_start.py) with their exact answer."""
-    rng = np.random.default_rng(seed)
-    out = []
-    while len(out) < count:
-        o, w = rng.uniform(8, 172, 2)
-        g = 360 - o - w
-        if not 8 <= g <= 172:
-            continue
-        cb = rng.uniform(2, 85, 2)
-        r = {k: math.radians(v) for k, v in zip(
-            ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb"), (o, w, g, *cb))}
-        ratio = math.exp(rng.uniform(math.log(2e-3), math.log(5)))
-        try:
-            oil = reference.lis_2d_from_ratio(ratio, **r).oil_area
-            ref = reference.lis_2d_exact(**r, droplet_area=1.0, oil_area=oil)
-        except ValueError:
-            continue
-        out.append((r, oil, ref))
-    return out
+    """Random 2D LIS sets (:func:`lisfem.reference.random_lis_sets`) with their exact answer."""
+    return [({k: math.radians(v) for k, v in deg.items()}, oil, ref)
+            for deg, oil, ref in reference.random_lis_sets("string", count, seed)]
 
 
 def _run(argv):

@@ -29,29 +29,9 @@ DATA = os.path.join(os.path.dirname(__file__), "..", "datafiles")
 
 
 def _sets(model, count, seed):
-    rng = np.random.default_rng(seed)
-    out = []
-    while len(out) < count:
-        o, w = rng.uniform(8, 172, 2)
-        g = 360 - o - w
-        if not 8 <= g <= 172:
-            continue
-        cb = rng.uniform(2, 85, 2)
-        a = dict(theta_o=o, theta_w=w, theta_g=g, theta_ow_cb=cb[0], theta_og_cb=cb[1])
-        r = {k: math.radians(v) for k, v in a.items()}
-        try:
-            if model == "string":
-                ratio = math.exp(rng.uniform(math.log(2e-3), math.log(5)))
-                oil = reference.lis_2d_from_ratio(ratio, **r).oil_area
-                exact = reference.lis_2d_exact(**r, droplet_area=1.0, oil_area=oil).theta_app
-            else:
-                oil = math.exp(rng.uniform(math.log(1e-4), math.log(0.05)))
-                exact = reference.lis_axisymmetric_reference(
-                    **r, droplet_volume=1.0, oil_volume=oil).theta_app
-        except ValueError:
-            continue          # no equilibrium of the reference's topology: not a valid set
-        out.append((dict(a, oil_volume=oil), exact))
-    return out
+    """``(--set values, exact theta_app)`` from :func:`lisfem.reference.random_lis_sets`."""
+    return [(dict(deg, oil_volume=oil), ref.theta_app)
+            for deg, oil, ref in reference.random_lis_sets(model, count, seed)]
 
 
 def _check(model, sets, exact):
