@@ -51,11 +51,12 @@ def test_fig5_2d_points_on_eq13_and_eq11(study2d):
 
 
 def test_fig3_fig4_2d_radii_and_height(study2d):
+    # measured (extrapolated values, quick study): radii 3.0e-8, heights 1.4e-7 relative
     for r in F.compute("fig3", "string", study2d).rows:
-        assert r["r_ow_pressure"] == pytest.approx(r["r_ow_fit3"], rel=1e-4)
-        assert r["r_og_pressure"] == pytest.approx(r["r_og_fit3"], rel=1e-4)
+        assert r["r_ow_pressure"] == pytest.approx(r["r_ow_fit3"], rel=1.2e-7)
+        assert r["r_og_pressure"] == pytest.approx(r["r_og_fit3"], rel=1.2e-7)
         for k in ("h_eq4_fit", "h_eq4_pressure", "h_eq4_fit_ow", "h_eq4_pressure_og"):
-            assert r[k] == pytest.approx(r["h"], rel=1e-4)
+            assert r[k] == pytest.approx(r["h"], rel=5e-7)
 
 
 @pytest.mark.parametrize("angles", [F.symmetric(40.0), (40.0, 150.0, 170.0)])

@@ -118,7 +118,7 @@ def test_sweep_continuation_csv_resume_and_failures(tmp_path):
         assert abs(r["theta_app_extrapolated"] - ref.theta_app) < abs(r["theta_app"] - ref.theta_app)
         assert abs(r["theta_app_extrapolated"] - ref.theta_app) <= r["theta_app_extrapolated_error"]
         assert abs(r["pressure_ratio"] - ref.pressure_ratio) <= r["pressure_ratio_error"]
-        assert abs(r["theta_app_minus_eq13"]) < d(0.01)
+        assert abs(r["theta_app_minus_eq13"]) < d(8e-3)     # measured 3.4e-4 .. 2.0e-3 deg at 32 edges
         assert len(r["nit_levels"].split(";")) == 3      # 8 -> 16 -> 32
     # the file holds every row, readable and equal to the result
     back = read_csv(path)
