@@ -20,7 +20,7 @@ Times: the whole ``evolver`` process; for lisfem the whole ``lisfem run FILE --r
 process (warm compilation cache) and the solve alone in a warm process. Skipped, with a note,
 when no ``evolver`` is on the PATH (Debian package ``evolver-nox``).
 
-Usage: ``python benchmarks/bench_se.py [--max-level 5] [--plot out.png]``.
+Usage: ``python benchmarks/bench_se.py [--max-level 5] [--plot out.png] [--sweep 20]``.
 """
 
 from __future__ import annotations
@@ -79,7 +79,7 @@ def run_se(path: str, k: int, arcs: bool = False):
     press = None
     for ln in out.splitlines():
         if ln.startswith("PRESSURES"):
-            press = tuple(map(float, ln.split()[1:3]))
+            press = tuple(map(_number, ln.split()[1:3]))
         elif "Id" in ln and "X" in ln:
             section = "v"
         elif "Id" in ln and "endpoints" in ln:
@@ -92,6 +92,14 @@ def run_se(path: str, k: int, arcs: bool = False):
                 edges.append((int(parts[1]), int(parts[2])))
     used = {v for e in edges for v in e}
     return seconds, {v: xy for v, xy in verts.items() if v in used}, edges, press
+
+
+def _number(text: str) -> float:
+    """A number Surface Evolver printed; its ``(NaN)`` (a diverged run) becomes nan."""
+    try:
+        return float(text.strip("()"))
+    except ValueError:
+        return math.nan
 
 
 def se_scene(template, verts, edges):
@@ -147,6 +155,126 @@ def lisfem_process(n: int, cache: str):
         return seconds, math.radians(lis["theta_app_deg"])
 
 
+def sweep_comparison(points: int, se_arc_path: str, se_path: str, exact_of):
+    """A ``points``-point oil-volume sweep: one ``lisfem sweep`` process (straight edges at 16
+    and 128 per interface; the extrapolated column as its answer) against one Surface Evolver
+    process per point (linear model at 128 edges, arc model at 8). Prints the worst theta_app
+    error over the sweep and the total seconds of each."""
+    import lisfem
+    values = np.geomspace(1e-4, 2e-2, points)
+    print(f"\n{points}-point oil-volume sweep, oil area {values[0]:g} .. {values[-1]:g}")
+    print(f"{'method':>52} {'worst err deg':>13} {'seconds':>8}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in (16, 128):
+            csv = os.path.join(tmp, f"sweep{n}.csv")
+            env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, os.environ.get(
+                "PYTHONPATH", "")]))
+            cmd = [sys.executable, "-m", "lisfem.cli", "sweep", DATAFILE, "--set",
+                   f"oil_volume={float(values[0])!r}:{float(values[-1])!r}:{points}",
+                   "--resolution", str(n),
+                   "--csv", csv, "-q"]
+            t0 = time.perf_counter()
+            subprocess.run(cmd, env=env, check=True, capture_output=True)
+            secs = time.perf_counter() - t0
+            rows = lisfem.read_sweep_csv(csv)
+            for key, label in (("theta_app", "finest"), ("theta_app_extrapolated",
+                                                          "extrapolated")):
+                worst = max(abs(math.degrees(float(r[key]) - exact_of(float(r["oil_volume"]))))
+                            for r in rows)
+                print(f"{f'lisfem sweep (1 process), {n} edges/iface, {label}':>52} {worst:>13.3e} "
+                      f"{secs:>8.2f}")
+        if shutil.which("evolver") is None:
+            print("(no evolver on the PATH: Surface Evolver rows skipped)")
+            return
+        template = load_template()
+        for path, k, arcs, label in ((se_path, 5, False, "SE linear, 128 edges/iface"),
+                                     (se_arc_path, 1, True, "SE circular arcs, 8 edges/iface")):
+            # one Surface Evolver process per point, each from the file's crude start
+            text = open(path).read()
+            errs, total = [], 0.0
+            for v in values:
+                p = os.path.join(tmp, "point.fe")
+                with open(p, "w") as fh:
+                    fh.write(re.sub(r"PARAMETER oil_volume = \S+",
+                                    f"PARAMETER oil_volume = {float(v)!r}", text))
+                t_se, verts, edges, press = run_se(p, k, arcs)
+                total += t_se
+                errs.append(_se_error(template, verts, edges, press, exact_of(v)))
+            ok = [e for e in errs if math.isfinite(e)]
+            note = "" if len(ok) == len(errs) else f", {len(errs) - len(ok)} diverged"
+            worst = max(ok) if ok else math.inf
+            print(f"{label + f' ({points} processes{note})':>52} {worst:>13.3e} {total:>8.2f}")
+            # continuing from point to point (set body[2] target), as an SE user sweeping by
+            # hand would: one process walking down from the file's oil volume, one walking up
+            start = float(re.search(r"PARAMETER oil_volume = (\S+)", text).group(1))
+            down = [v for v in values if v <= start][::-1]
+            up = [v for v in values if v > start]
+            errs, t_se = [], 0.0
+            for leg in (down, up):
+                if leg:
+                    t, blocks = run_se_sweep(path, k, arcs, leg)
+                    t_se += t
+                    errs += [_se_error(template, *b, exact_of(v)) for b, v in zip(blocks, leg)]
+            ok = [e for e in errs if math.isfinite(e)]
+            note = "" if len(ok) == len(errs) else f", {len(errs) - len(ok)} diverged"
+            worst = max(ok) if ok else math.inf
+            print(f"{label + f' (2 processes, continued{note})':>52} {worst:>13.3e} "
+                  f"{t_se:>8.2f}")
+
+
+def _se_error(template, verts, edges, press, exact):
+    import lisfem
+    try:
+        sc = se_scene(template, verts, edges)
+        m = lisfem.measure_lis(SimpleNamespace(scene=sc, pressures=dict(droplet=press[0],
+                                                                         oil=press[1])))
+        return abs(math.degrees(m.theta_app - exact))
+    except (ValueError, StopIteration, KeyError, TypeError):     # SE diverged: no LIS shape
+        return math.inf
+
+
+def run_se_sweep(path, k, arcs, values):
+    """One Surface Evolver process: the schedule at the file's volume, then for each value
+    ``set body[2] target v; g 200; hessian x3``; returns (seconds, [(verts, edges, press)])."""
+    cmds = [se_schedule(k, arcs)]
+    for i, v in enumerate(values):
+        cmds.append(f"set body[2] target {float(v)!r}; g 200; hessian; hessian; hessian")
+        cmds.append(f'printf "POINT {i}\\n"')
+        cmds.append('printf "PRESSURES %.17g %.17g\\n", body[1].pressure, body[2].pressure')
+        cmds.append("list vertices")
+        cmds.append("list edges")
+    t0 = time.perf_counter()
+    out = subprocess.run(["evolver", path], input="\n".join(cmds) + "\nq\n",
+                         capture_output=True, text=True, timeout=1200).stdout
+    seconds = time.perf_counter() - t0
+    blocks = []
+    for chunk in re.split(r"(?m)^POINT \d+$", out)[1:]:    # the printed markers, not the echo
+        verts, edges, press, section = {}, [], None, None
+        for ln in chunk.splitlines():
+            if ln.startswith("PRESSURES"):
+                press = tuple(map(_number, ln.split()[1:3]))
+            elif "Id" in ln and "X" in ln:
+                section = "v"
+            elif "Id" in ln and "endpoints" in ln:
+                section = "e"
+            parts = ln.split()
+            if len(parts) >= 3 and parts[0].isdigit():
+                if section == "v":
+                    verts[int(parts[0])] = (float(parts[1]), float(parts[2]))
+                elif section == "e":
+                    edges.append((int(parts[1]), int(parts[2])))
+        used = {x for e in edges for x in e}
+        blocks.append(({i: xy for i, xy in verts.items() if i in used}, edges, press))
+    while len(blocks) < len(values):
+        blocks.append(({}, [], (math.nan, math.nan)))
+    return seconds, blocks
+
+
+def load_template():
+    from lisfem.fe import load_fe
+    return load_fe(DATAFILE).scene
+
+
 def cheapest(rows, key_err, key_t, target):
     ok = [r for r in rows if r[key_err] <= target]
     return min((r[key_t] for r in ok), default=None)
@@ -157,6 +285,8 @@ def main(argv=None):
     ap.add_argument("--max-level", type=int, default=5,
                     help="refinements: 4 * 2^k edges per interface, k = 0..max (default 5)")
     ap.add_argument("--plot", help="write error against seconds (log-log) to this PNG")
+    ap.add_argument("--sweep", type=int, default=20, metavar="POINTS",
+                    help="points of the oil-volume sweep comparison (0: skip; default 20)")
     args = ap.parse_args(argv)
     sys.path.insert(0, ROOT)
     import lisfem
@@ -275,6 +405,11 @@ def main(argv=None):
         fig.tight_layout()
         fig.savefig(args.plot, dpi=120)
         print(f"wrote {args.plot}")
+    if args.sweep:
+        def exact_of(oil):
+            return reference.lis_2d_exact(**a, droplet_area=model.parameters["droplet_volume"],
+                                          oil_area=oil).theta_app
+        sweep_comparison(args.sweep, se_arc_path, se_path, exact_of)
 
 
 if __name__ == "__main__":
