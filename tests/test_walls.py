@@ -363,3 +363,19 @@ def test_check_stability_post_processes_a_solution():
     min_eig, saddle = lisfem.check_stability(sol)
     assert saddle is None
     assert min_eig == pytest.approx(sol.min_reduced_eigenvalue, rel=1e-8)
+
+
+def test_a_wall_never_holds_a_vertex_that_pulls_away_at_convergence():
+    # the cap on releases (against cycling) applies during the iterations only
+    from lisfem.solver.walls import WallActiveSet
+    s = heavy_half_drop()
+    prob = lisfem.assembly.Problem(s)
+    w = WallActiveSet(prob, 1.0, np.asarray(s.vertices))
+    i = int(np.flatnonzero(w.movable)[0])
+    for _ in range(3):
+        w.active[i] = True
+        assert w.release(np.array([-1.0]), 1e-9)
+    w.active[i] = True
+    assert not w.release(np.array([-1.0]), 1e-9)              # capped: stays held
+    assert w.release(np.array([-1.0]), 1e-9, limit=None)      # the convergence test: released
+    assert not w.active[i]

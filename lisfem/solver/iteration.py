@@ -113,7 +113,7 @@ def run(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level, hi
         if stalled:
             history[-1]["stalled_at_floor"] = True
         if res.converged(tol) or stalled:
-            if walls.k and walls.release(walls.mu[walls.active], mu_floor):
+            if walls.k and walls.release(walls.mu[walls.active], mu_floor, limit=None):
                 st.rho = None       # a vertex pulls away from its wall: not yet a minimum
                 proj0 = None
                 continue

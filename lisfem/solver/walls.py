@@ -114,12 +114,16 @@ class WallActiveSet:
         self.mu[new] = 0.0
         return bool(new.any())
 
-    def release(self, mu_active, threshold):
+    def release(self, mu_active, threshold, limit: int | None = 3):
         """Release the active pairs whose multiplier (``mu_active``, in active order) is below
-        ``-threshold``; returns whether any was released. A pair released three times stays."""
+        ``-threshold``; returns whether any was released. During the iterations a pair released
+        ``limit`` times stays (against cycling between the wall and the step); the convergence
+        test passes ``limit=None``: a state with a vertex pulled off its wall is never accepted
+        as a minimum."""
         a = np.flatnonzero(self.active)
         self.mu[a] = mu_active
-        out = a[(mu_active < -threshold) & (self.released[a] < 3)]
+        neg = mu_active < -threshold
+        out = a[neg if limit is None else neg & (self.released[a] < limit)]
         if not len(out):
             return False
         self.active[out] = False
