@@ -68,16 +68,24 @@ def run_se(path: str, k: int, arcs: bool = False):
     pressures (droplet, oil)). In the quadratic model the edge midpoints are vertices too; they
     are left out of the mesh read back (the circle fits use the vertices, which lie on the
     arcs)."""
-    cmds = (se_schedule(k, arcs) + "\n"
-            'printf "PRESSURES %.17g %.17g\\n", body[1].pressure, body[2].pressure\n'
-            "list vertices\nlist edges\nq\n")
+    cmds = se_schedule(k, arcs) + "\n" + REPORT + "\nq\n"
     t0 = time.perf_counter()
     out = subprocess.run(["evolver", path], input=cmds, capture_output=True, text=True,
                          timeout=600).stdout
     seconds = time.perf_counter() - t0
-    verts, edges, section = {}, [], None
-    press = None
-    for ln in out.splitlines():
+    return (seconds, *parse_report(out))
+
+
+#: Surface Evolver commands printing what :func:`parse_report` reads
+REPORT = ('printf "PRESSURES %.17g %.17g\\n", body[1].pressure, body[2].pressure\n'
+          "list vertices\nlist edges")
+
+
+def parse_report(text: str):
+    """``(vertices {id: xy}, edges [(tail, head)], pressures (droplet, oil))`` from the output
+    of :data:`REPORT`; vertices on no edge (the quadratic model's midpoints) are left out."""
+    verts, edges, section, press = {}, [], None, (math.nan, math.nan)
+    for ln in text.splitlines():
         if ln.startswith("PRESSURES"):
             press = tuple(map(_number, ln.split()[1:3]))
         elif "Id" in ln and "X" in ln:
@@ -91,7 +99,7 @@ def run_se(path: str, k: int, arcs: bool = False):
             elif section == "e":
                 edges.append((int(parts[1]), int(parts[2])))
     used = {v for e in edges for v in e}
-    return seconds, {v: xy for v, xy in verts.items() if v in used}, edges, press
+    return {v: xy for v, xy in verts.items() if v in used}, edges, press
 
 
 def _number(text: str) -> float:
@@ -240,31 +248,13 @@ def run_se_sweep(path, k, arcs, values):
     for i, v in enumerate(values):
         cmds.append(f"set body[2] target {float(v)!r}; g 200; hessian; hessian; hessian")
         cmds.append(f'printf "POINT {i}\\n"')
-        cmds.append('printf "PRESSURES %.17g %.17g\\n", body[1].pressure, body[2].pressure')
-        cmds.append("list vertices")
-        cmds.append("list edges")
+        cmds.append(REPORT)
     t0 = time.perf_counter()
     out = subprocess.run(["evolver", path], input="\n".join(cmds) + "\nq\n",
                          capture_output=True, text=True, timeout=1200).stdout
     seconds = time.perf_counter() - t0
-    blocks = []
-    for chunk in re.split(r"(?m)^POINT \d+$", out)[1:]:    # the printed markers, not the echo
-        verts, edges, press, section = {}, [], None, None
-        for ln in chunk.splitlines():
-            if ln.startswith("PRESSURES"):
-                press = tuple(map(_number, ln.split()[1:3]))
-            elif "Id" in ln and "X" in ln:
-                section = "v"
-            elif "Id" in ln and "endpoints" in ln:
-                section = "e"
-            parts = ln.split()
-            if len(parts) >= 3 and parts[0].isdigit():
-                if section == "v":
-                    verts[int(parts[0])] = (float(parts[1]), float(parts[2]))
-                elif section == "e":
-                    edges.append((int(parts[1]), int(parts[2])))
-        used = {x for e in edges for x in e}
-        blocks.append(({i: xy for i, xy in verts.items() if i in used}, edges, press))
+    # the printed markers, not their echo
+    blocks = [parse_report(chunk) for chunk in re.split(r"(?m)^POINT \d+$", out)[1:]]
     while len(blocks) < len(values):
         blocks.append(({}, [], (math.nan, math.nan)))
     return seconds, blocks
@@ -319,14 +309,8 @@ def main(argv=None):
 
     def se_error(path, k, arcs):
         t_se, verts, edges, press = run_se(path, k, arcs)
-        try:
-            sc = se_scene(model.scene, verts, edges)
-            m = lisfem.measure_lis(SimpleNamespace(scene=sc, pressures=dict(
-                droplet=press[0], oil=press[1])))
-            return dict(n=4 * 2 ** k, err=abs(math.degrees(m.theta_app - exact.theta_app)),
-                        t=t_se)
-        except (ValueError, StopIteration, KeyError):      # SE diverged: no LIS shape
-            return dict(n=4 * 2 ** k, err=math.inf, t=t_se)
+        return dict(n=4 * 2 ** k, t=t_se,
+                    err=_se_error(model.scene, verts, edges, press, exact.theta_app))
     for k in range(args.max_level + 1):
         n = 4 * 2 ** k
         se = se_arc = None
