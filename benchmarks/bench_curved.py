@@ -25,16 +25,22 @@ D = np.radians
 SYM = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15))
 
 
-def row(element, n, oil, ex):
-    s = lisfem.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=oil, element=element,
-                           resolution=n)
+def solve(model, element, angles, oil, n):
+    """The LIS droplet solved twice: ``(Solution, cold seconds, warm seconds)`` (arcs to
+    ``tol=1e-13``, since they are exact to round-off; straight edges to the default 1e-10)."""
+    s = lisfem.lis_droplet(model, **angles, droplet_volume=1.0, oil_volume=oil,
+                           element=element, resolution=n)
     tol = 1e-13 if element == "arc" else 1e-10
     t0 = time.perf_counter()
     lisfem.minimize(s, tol=tol)
     cold = time.perf_counter() - t0
     t0 = time.perf_counter()
     sol = lisfem.minimize(s, tol=tol)
-    warm = time.perf_counter() - t0
+    return sol, cold, time.perf_counter() - t0
+
+
+def row(element, n, oil, ex):
+    sol, cold, warm = solve("string", element, SYM, oil, n)
     m = lisfem.measure_lis(sol)
     e13 = np.degrees(m.theta_app - analytic.theta_app(m.pressure_ratio, *SYM.values(), 1))
     eex = np.degrees(m.theta_app - ex.theta_app)

@@ -15,13 +15,14 @@ Run: python benchmarks/bench_curved_axi.py [--quick]
 """
 
 import argparse
-import time
 
 import numpy as np
 
 import lisfem
 from lisfem import reference
 from lisfem.assembly import Problem
+
+from bench_curved import solve as solve_lis  # noqa: E402  (benchmarks/, beside this file)
 
 D = np.radians
 CASES = {"sym": (D(40), D(160), D(160), D(15), D(15)),
@@ -30,15 +31,7 @@ KEYS = ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")
 
 
 def solve(element, ang, oil, n):
-    s = lisfem.lis_droplet("axisymmetric", **dict(zip(KEYS, ang)), droplet_volume=1.0,
-                           oil_volume=oil, element=element, resolution=n)
-    tol = 1e-13 if element == "arc" else 1e-10
-    t0 = time.perf_counter()
-    lisfem.minimize(s, tol=tol)
-    cold = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    sol = lisfem.minimize(s, tol=tol)
-    return sol, cold, time.perf_counter() - t0
+    return solve_lis("axisymmetric", element, dict(zip(KEYS, ang)), oil, n)
 
 
 def rows(element, ang, oil, ref, resolutions):
