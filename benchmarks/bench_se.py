@@ -128,11 +128,10 @@ def se_scene(template, verts, edges):
     iface = np.full(len(E), -1)
     names = ("wg", "ow", "og")
     for k0, nb in adj[T]:
-        path, prev, cur, e = [k0], T, nb, k0
+        path, cur, e = [k0], nb, k0
         while cur not in ends.values():
-            e, nxt = next((k, w) for k, w in adj[cur] if k != e)
+            e, cur = next((k, w) for k, w in adj[cur] if k != e)
             path.append(e)
-            prev, cur = cur, nxt
         name = next(n for n, v in ends.items() if v == cur)
         iface[path] = names.index(name)
     tens = {n: float(template.tensions[template.interface_edges(n)[0]]) for n in names}

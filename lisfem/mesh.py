@@ -66,7 +66,6 @@ def _membership(scene: Scene) -> dict:
 
 def special_vertices(scene: Scene) -> np.ndarray:
     """Boolean mask of the vertices that chains may not remove."""
-    n = scene.n_vertices
     deg = scene.vertex_degree()
     spec = (deg != 2) | scene.fixed
     # equality constraints pin a vertex's role; walls (one-sided) do not: a chain runs through

@@ -10,7 +10,6 @@ code: regenerate it with ``lisfem reproduce all --doc docs/paper.md``.
 from __future__ import annotations
 
 import datetime
-import math
 
 import numpy as np
 

@@ -24,7 +24,7 @@ from lisfem.scene import Scene
 from lisfem.solver import iteration
 from lisfem.solver.solution import NewtonResult, Solution, make_solution
 from lisfem.solver.stability import reduced_min_eigenvalue, saddle_message
-from lisfem.solver.status import CONVERGED, SolveError
+from lisfem.solver.status import SolveError
 
 log = logging.getLogger("lisfem.solver")
 
