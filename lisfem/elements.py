@@ -306,7 +306,7 @@ class AxisymmetricArc(Element):
     def measure(p0, p1, dofs, xp=None):
         xp = xp or array_module(p0, p1, dofs)
         x, _, _, _ = axi_arc_nodes(p0, p1, dofs[..., 0], xp)
-        L = length(p0, p1, xp) * arc_length_factor(dofs[..., 0], xp)
+        L = StringArc.measure(p0, p1, dofs, xp)          # the arc's length
         return 2.0 * xp.pi * L * xp.sum(x * _GL_W, axis=-1)
 
     @staticmethod

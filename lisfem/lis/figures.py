@@ -350,26 +350,24 @@ def compute(name: str, model: str, study: Study) -> Figure:
     return fig
 
 
+def _write_rows(path, columns, rows) -> None:
+    """``rows`` (mappings) as CSV with ``columns``; floats to 12 significant digits."""
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: (f"{v:.12g}" if isinstance(v, float) else v) for k, v in row.items()})
+
+
 def write_csv(path, figures) -> None:
     """Rows of one or more :class:`Figure` (same name, e.g. both models) to ``path``."""
     figures = list(figures)
-    cols = figures[0].columns
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
-        w.writeheader()
-        for fig in figures:
-            for row in fig.rows:
-                w.writerow({k: (f"{v:.12g}" if isinstance(v, float) else v) for k, v in row.items()})
+    _write_rows(path, figures[0].columns, (row for fig in figures for row in fig.rows))
 
 
 def write_points_csv(path, figures) -> None:
     """The solved points behind slope figures (fig6, fig7)."""
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=POINT_COLUMNS, extrasaction="ignore")
-        w.writeheader()
-        for fig in figures:
-            for row in fig.points:
-                w.writerow({k: (f"{v:.12g}" if isinstance(v, float) else v) for k, v in row.items()})
+    _write_rows(path, POINT_COLUMNS, (row for fig in figures for row in fig.points))
 
 
 # ----------------------------------------------------------------------------- plots
