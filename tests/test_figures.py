@@ -115,3 +115,14 @@ def test_document_3d_small(tmp_path):
     text = paper.document(res, cfg)
     assert text.count("\n## ") == 15 and "Verdict: **contradicted** (known correction" in text
     assert "nan" not in text
+
+
+def test_reproduce_checks_matplotlib_before_computing(tmp_path, monkeypatch, capsys):
+    # `pip install -e .` has no matplotlib: the PNGs are refused before any solve, not after
+    import sys
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    monkeypatch.setitem(sys.modules, "matplotlib.backend_bases", None)
+    out = tmp_path / "figs"
+    assert main(["reproduce", "fig5", "--quick", "--out", str(out), "-q"]) == 2
+    assert "needs matplotlib" in capsys.readouterr().err
+    assert not (out / "fig5.csv").exists()

@@ -27,10 +27,12 @@ def _mesh_suffixes():
     return set(getattr(meshio, "extension_to_filetypes", {}) or ())
 
 
-def check_output(option: str, path: str) -> None:
+def check_output(option: str, path: str, kind: str | None = None) -> None:
     """Raise :class:`OutputError` unless ``path`` can be written by ``option`` (``--json``,
     ``--vtk``, ``--plot``, ``--csv``): its folder exists and is writable, it is not a folder,
-    an existing file is writable, the suffix is one the writer knows, the writer is installed."""
+    an existing file is writable, the suffix is one the writer knows, the writer is installed.
+    ``kind`` (``"--vtk"`` or ``"--plot"``): the writer's checks for an option of another name
+    (``lisfem reproduce --out`` writes PNGs)."""
     full = os.path.abspath(path)
     folder = os.path.dirname(full)
     if os.path.isdir(full):
@@ -42,7 +44,8 @@ def check_output(option: str, path: str) -> None:
     if os.path.exists(full) and not os.access(full, os.W_OK):
         raise OutputError(f"{option} {path}: the file exists and is not writable")
     suffix = os.path.splitext(path)[1].lower()
-    if option == "--vtk":
+    kind = kind or option
+    if kind == "--vtk":
         known = _mesh_suffixes()
         if known is None:
             raise OutputError(f"{option} {path}: needs meshio (pip install meshio)")
@@ -50,7 +53,7 @@ def check_output(option: str, path: str) -> None:
         if not any(name.endswith(k) for k in known):
             raise OutputError(f"{option} {path}: unknown mesh format {suffix or '(no suffix)'!r}"
                               f"; use .vtu (or another meshio suffix: .vtk, .xdmf, .msh, ...)")
-    elif option == "--plot":
+    elif kind == "--plot":
         try:
             from matplotlib.backend_bases import FigureCanvasBase
         except ImportError:

@@ -19,6 +19,7 @@ import os
 import time
 
 from lisfem.cli.common import add_verbosity, enable_compilation_cache, resolution_arg
+from lisfem.cli.output import check_output
 
 log = logging.getLogger("lisfem.cli")
 
@@ -55,6 +56,14 @@ def command(args, out) -> int:
     if args.doc and (args.figure != "all" or len(models) != 2):
         print("lisfem reproduce: --doc needs FIGURE 'all' and both models", file=out)
         return 2
+    # every output checked before the computation (minutes for `all`): the folder, and
+    # matplotlib for the PNGs, as `lisfem run` checks its outputs
+    os.makedirs(args.out, exist_ok=True)
+    check_output("--out", os.path.join(args.out, names[0] + ".csv"))
+    if not args.no_png or args.doc:
+        check_output("--out", os.path.join(args.out, names[0] + ".png"), kind="--plot")
+    if args.doc:
+        check_output("--doc", args.doc)
     cfg = figures.settings(args.quick, args.resolution)
     enable_compilation_cache()
     t0 = time.perf_counter()
