@@ -215,7 +215,9 @@ START_DOUBLINGS = 3
 
 
 #: the solver's noise, relative: ``max(tol, NOISE_PER_RESIDUAL * the largest final scaled KKT
-#: residual of the levels used)``; every error estimate is at least ``noise * |value|``.
+#: residual of the levels used)``; every error estimate is at least ``noise * |value|``, unless
+#: :func:`roundoff_noise` measured a smaller noise for that quantity on the finest level (done
+#: only where this floor keeps a quantity from its accuracy target).
 #: Measured: 3D pressure ratios scatter by 1e-11 relative between levels at ``tol=1e-10``; on
 #: 2048-4096 edges the residual's round-off floor reaches 1e-10-1e-9 and 2D ridge pressures
 #: scatter by up to 5 times the residual.
@@ -224,6 +226,53 @@ NOISE_PER_RESIDUAL = 10.0
 
 def _noise(tol, residuals) -> float:
     return max(float(tol), NOISE_PER_RESIDUAL * max(residuals, default=0.0))
+
+
+#: full Newton steps taken from the finest equilibrium to measure each quantity's own
+#: round-off noise (:func:`roundoff_noise`), and the factor on the scatter they show
+PROBE_STEPS = 3
+PROBE_SAFETY = 10.0
+_EPS = float(np.finfo(float).eps)
+
+
+def roundoff_noise(sol, measure=None, **newton_kw) -> dict:
+    """Each measured quantity's round-off noise at the converged ``sol``, relative: ``name ->
+    PROBE_SAFETY * max_k |Q_k - Q| / |Q|`` (at least ``8 eps``), ``Q_k`` measured at the states
+    that :data:`PROBE_STEPS` more full Newton steps reach from ``sol``
+    (:func:`lisfem.solver.iteration.roundoff_probe`); empty if the probe could not step.
+
+    Why: the residual floor (:data:`NOISE_PER_RESIDUAL` times the scaled KKT residual) is one
+    number for every quantity, set by the worst component of the residual; beside a ridge
+    1e-8 of the droplet's area that is the ridge's round-off, 1e2-1e4 times the noise it
+    leaves in the angle or the pressures. A Newton step from a converged state solves the
+    KKT system with that round-off as its right-hand side, so the scatter of a quantity over
+    a few steps samples the noise in that very quantity (measured on the 2D LIS sets of
+    ``docs/accuracy.md``: 3 steps, estimates never below the true error with the factor 10).
+    """
+    from lisfem.solver import newton
+    probe = newton(sol.scene, pressures=dict(sol.pressures), check_stability=False,
+                   probe=PROBE_STEPS, **newton_kw)
+    if not probe.success or not probe.probes:
+        return {}
+    q0 = _measure_dict(sol, measure)
+    qs = [_measure_dict(replace(sol, x=p["x"], scene=sol.scene.with_state(p["x"]),
+                                energy=p["energy"], pressures=p["pressures"]), measure)
+          for p in probe.probes]
+    out = {}
+    for name, v in q0.items():
+        vals = [q.get(name) for q in qs]
+        if not math.isfinite(v) or any(x is None or not math.isfinite(x) for x in vals):
+            continue
+        spread = max(abs(x - v) for x in vals)
+        out[name] = max(PROBE_SAFETY * spread / max(abs(v), 1e-300), 8 * _EPS)
+    return out
+
+
+def _relative_noise(noise, name):
+    """The relative noise of ``name``: ``noise`` itself, or its entry where it is a mapping."""
+    if isinstance(noise, Mapping):
+        return noise[name]
+    return noise
 
 
 def best_estimate(values: Sequence[float], ratios: float | Sequence[float] = 2,
@@ -363,9 +412,10 @@ class ErrorEstimate:
 
 
 def estimate_levels(level_measures: Sequence[Mapping], edges: Sequence[int], *, levels: int = 3,
-                    order: float | None = 2.0, noise: float | None = None) -> dict:
+                    order: float | None = 2.0, noise=None) -> dict:
     """Richardson estimates of every quantity present at all of the last ``levels`` levels
-    (``noise``: no error below ``noise * max|values|``; default: :func:`richardson`'s)."""
+    (``noise``: no error below ``noise * max|values|``; a number, or a mapping name -> number;
+    default: :func:`richardson`'s)."""
     lm = list(level_measures)[-levels:]
     ed = np.asarray(list(edges)[-levels:], dtype=float)
     if len(lm) < 2:
@@ -376,15 +426,16 @@ def estimate_levels(level_measures: Sequence[Mapping], edges: Sequence[int], *, 
         vals = [m.get(name) for m in lm]
         if any(x is None or not np.isfinite(x) for x in vals):
             continue
-        floor = None if noise is None else max(noise * max(abs(x) for x in vals), 1e-300)
+        floor = None if noise is None else max(_relative_noise(noise, name)
+                                               * max(abs(x) for x in vals), 1e-300)
         out[name] = richardson(vals, ratios, order, floor=floor)
     return out
 
 
 def best_levels(level_measures: Sequence[Mapping], edges: Sequence[int], *,
-                order: float | None = 2.0, noise: float = 1e-10) -> tuple:
+                order: float | None = 2.0, noise=1e-10) -> tuple:
     """``(best, error, asymptotic)`` dicts of every quantity present at the last four (or
-    fewer) levels (:func:`best_estimate`)."""
+    fewer) levels (:func:`best_estimate`; ``noise`` a number or a mapping name -> number)."""
     lm = list(level_measures)[-4:]
     ed = np.asarray(list(edges)[-4:], dtype=float)
     best, err, asym = {}, {}, {}
@@ -399,7 +450,8 @@ def best_levels(level_measures: Sequence[Mapping], edges: Sequence[int], *,
         vals, rr = vals[k:], ratios[k:]
         if len(vals) < 2:
             continue
-        best[name], err[name], asym[name] = best_estimate(vals, rr, order, noise=noise)
+        best[name], err[name], asym[name] = best_estimate(vals, rr, order,
+                                                          noise=_relative_noise(noise, name))
     return best, err, asym
 
 
@@ -492,11 +544,20 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     lm = [_measure_dict(s, measure) for s in good]
     resid = [float(s.residual) for s in good]
 
+    # level index -> roundoff_noise there (measured only where the residual floor binds); the
+    # floor of a quantity is then the smaller of the two (docs/accuracy.md: with it no estimate
+    # fell below the true error over 72 random 2D sets, smallest ratio 1.3)
+    probed: dict = {}
+
     def noise(k=None):     # the noise of the (last four) levels up to k
         k = len(resid) if k is None else k
-        return _noise(tol, resid[max(0, k - 4):k])
+        base = _noise(tol, resid[max(0, k - 4):k])
+        if k - 1 not in probed:
+            return base
+        return {n: min(base, probed[k - 1].get(n, base)) for n in lm[k - 1]}
 
     ed = [max(chain_edge_counts(s.scene)) for s in good]
+
     history = []
     for k, lv in enumerate(sol.levels):
         history.append(dict(edges=list(lv["edges"]), nit=int(lv["nit"]),
@@ -521,12 +582,34 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
             met, reason = True, None
             break
         met = False
-        at_floor = [n for n in missed
-                    if err.get(n, math.inf) <= 1.01 * noise() * max(abs(m[n]) for m in lm[-4:])]
+
+        def floor_of(n):   # the absolute error floor of n on the current levels
+            return _relative_noise(noise(), n) * max(abs(m[n]) for m in lm[-4:])
+
+        # a missed quantity whose floor is already at its tolerance cannot meet it by
+        # refining (the round-off grows with the mesh); it stops asking for finer levels once
+        # its error is near that floor or the last doubling did not reduce it
+        now = history[-1]["errors"]
+        before = history[-2]["errors"] if len(history) >= 2 else {}
+        at_floor = [n for n in missed if 1.01 * floor_of(n) >= targets[n] and (
+            err[n] <= 3 * floor_of(n) or now.get(n, math.inf) >= before.get(n, math.inf))]
+        if at_floor and len(lm) - 1 not in probed:
+            # the residual floor binds: measure each quantity's own round-off noise at the
+            # finest level instead (a few Newton steps), then look again
+            probed[len(lm) - 1] = roundoff_noise(sol, measure, **newton_kw)
+            history[-1]["errors"] = best_levels(lm, ed, order=order, noise=noise())[1]
+            continue
         if len(at_floor) == len(missed):
-            reason = (f"the estimated errors of {', '.join(at_floor)} are at the solver's noise "
-                      f"floor ({noise():.1e} relative: tol={tol:g}, or {NOISE_PER_RESIDUAL:g} "
-                      f"times the final KKT residuals, whose round-off grows with the mesh)")
+            if probed.get(len(lm) - 1):
+                why = (f"each one's scatter over {PROBE_STEPS} more Newton steps from the "
+                       f"finest equilibrium, times {PROBE_SAFETY:g}; the edges of a tiny ridge "
+                       f"lose digits to the size of its coordinates")
+            else:
+                why = (f"{_noise(tol, resid[-4:]):.1e} relative: tol={tol:g}, or "
+                       f"{NOISE_PER_RESIDUAL:g} times the final KKT residuals, whose round-off "
+                       f"grows with the mesh")
+            reason = (f"the round-off noise of {', '.join(at_floor)} is already at their "
+                      f"tolerance ({why}), and it grows with the mesh")
             break
         from lisfem.mesh import refinable_chains
         nxt = [2 * c if g else c for c, g in zip(chain_edge_counts(sol.scene),

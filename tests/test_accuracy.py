@@ -18,7 +18,8 @@ import pytest
 import lisfem
 from lisfem import reference, scenes
 from lisfem.cli import main
-from lisfem.extrapolate import best_estimate, solve_with_error
+from lisfem.extrapolate import (NOISE_PER_RESIDUAL, _measure_dict, best_estimate, roundoff_noise,
+                                solve_with_error)
 
 HERE = os.path.dirname(__file__)
 USER_FILE = os.path.join(HERE, "fe_files", "lis_ridge_user.fe")
@@ -70,22 +71,82 @@ def test_best_estimate_with_slowly_converging_extrapolants_is_still_honest():
 
 # --- solve_with_error(accuracy=) ---------------------------------------------------------
 
-@pytest.mark.parametrize("r,oil,ref", _sets(3, 12), ids=lambda x: "")
-def test_random_2d_sets_meet_1e8_with_honest_estimates(r, oil, ref):
+#: the quantities of a LIS scene whose round-off grows with the ridge's smallness (its edges are
+#: ~1e-7 long at coordinates ~0.7 on 1024 edges per curve for an oil area 1e-8 of the droplet's)
+RIDGE_QUANTITIES = {"pressure_oil", "pressure_ratio", "h"}
+
+#: seed 1 of the shared sampler: #0, #4, #6, #12 and #18 are tiny ridges (oil areas 1e-9..5e-7)
+SEED1 = _sets(24, 1)
+QUICK = (0, 1, 4, 6, 12)
+
+
+def _check_random_set_at_1e8(r, oil, ref):
     sc = scenes.lis_droplet(**r, droplet_volume=1.0, oil_volume=oil, resolution=16)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", lisfem.SaddleWarning)
         est = solve_with_error(sc, accuracy=1e-8)
-    assert est.success and est.target_met, est.summary()
+    assert est.success, est.summary()
     true = {"theta_app": ref.theta_app, "pressure_droplet": ref.dP_wg, "pressure_oil": ref.dP_og,
             "h": ref.h, "r": ref.r, "pressure_ratio": ref.pressure_ratio, "energy": ref.energy}
-    for name, v in true.items():
+    for name, v in true.items():                 # every estimate is honest
         assert abs(est.best(name) - v) <= est.error(name), name
-        assert est.error(name) <= 1e-8 * abs(est.best(name)), name
+    # the issue's requirement: theta_app within its error, and that error at most 1e-8 relative
+    assert est.error("theta_app") <= 1e-8 * abs(est.best("theta_app"))
+    if not est.target_met:
+        # only a tiny ridge's own quantities may stop at their measured round-off noise
+        assert set(est.missed) <= RIDGE_QUANTITIES and "round-off noise" in est.reason, \
+            est.summary()
+    else:
+        for name in true:
+            assert est.error(name) <= 1e-8 * abs(est.best(name)), name
     # the levels doubled from the finest equilibrium: consecutive edge counts, ratio 2
     edges = [max(lv["edges"]) for lv in est.solution.levels]
     assert all(b == 2 * a for a, b in zip(edges, edges[1:]))
     assert all("seconds" in lv for lv in est.solution.levels)
+    return est
+
+
+@pytest.mark.parametrize("k", QUICK)
+def test_random_2d_sets_meet_1e8_with_honest_estimates(k):
+    est = _check_random_set_at_1e8(*SEED1[k])
+    if k == 0:   # an oil area 1.8e-8 of the droplet's: met with the measured noise floors
+        assert est.target_met, est.summary()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("k", [k for k in range(len(SEED1)) if k not in QUICK])
+def test_random_2d_sets_meet_1e8_with_honest_estimates_all(k):
+    _check_random_set_at_1e8(*SEED1[k])
+
+
+@pytest.mark.parametrize("k", (0, 4, 6, 12, 18))
+def test_roundoff_noise_covers_the_round_off_of_an_exact_discretisation(k):
+    """With circular-arc edges the 2D LIS droplet is exact, so what remains is round-off: the
+    measured per-quantity noise must cover it (measured: the error is at most 0.1 of it, the
+    factor PROBE_SAFETY), and for theta_app it is far below the residual-based floor."""
+    r, oil, ref = SEED1[k]
+    sc = scenes.lis_droplet(**r, droplet_volume=1.0, oil_volume=oil, resolution=256,
+                            element="arc")
+    sol = lisfem.minimize(sc)
+    m = _measure_dict(sol, lisfem.measure_lis)
+    noise = roundoff_noise(sol, lisfem.measure_lis)
+    true = {"theta_app": ref.theta_app, "pressure_droplet": ref.dP_wg, "pressure_oil": ref.dP_og,
+            "h": ref.h, "r": ref.r, "pressure_ratio": ref.pressure_ratio, "energy": ref.energy}
+    for name, v in true.items():
+        assert abs(m[name] - v) <= noise[name] * abs(v), name
+    assert noise["theta_app"] <= 1e-2 * NOISE_PER_RESIDUAL * sol.residual
+
+
+def test_newton_probe_reports_states_and_keeps_the_converged_one():
+    sc = scenes.sessile_drop("string", volume=1.0, theta_young=1.0, resolution=32)
+    sol = lisfem.minimize(sc)
+    plain = lisfem.newton(sol.scene, pressures=dict(sol.pressures))
+    probed = lisfem.newton(sol.scene, pressures=dict(sol.pressures), probe=3)
+    assert len(probed.probes) == 3 and not plain.probes
+    assert np.array_equal(probed.x, plain.x) and probed.pressures == plain.pressures
+    for p in probed.probes:   # full Newton steps at convergence: they move by round-off only
+        assert np.max(np.abs(p["x"] - plain.x)) <= 1e-13
+        assert abs(p["pressures"]["drop"] - plain.pressures["drop"]) <= 1e-12
 
 
 @pytest.mark.parametrize("label,scene,name,exact", [

@@ -49,13 +49,16 @@ def _finish(prob, out: NewtonResult, history, levels, check_stability, throw,
 
 def newton(scene: Scene, *, tol: float = 1e-10, vol_rtol: float = 1e-12, max_iter: int = 50,
            pressures: Mapping | None = None, check_stability: bool = True,
-           throw: bool = False, spacing: bool = True) -> Solution:
+           throw: bool = False, spacing: bool = True, probe: int = 0) -> Solution:
     """Newton/KKT iterations on the scene's mesh as given (no refinement).
 
     ``pressures`` seeds the volume multipliers (body name -> value); otherwise they start from a
     least-squares fit. ``max_iter=1`` is one Newton step (Surface Evolver's ``hessian``).
     ``spacing=False`` drops the equal-edge constraints (see :class:`~lisfem.solver.equal_edges.EqualEdges`): every coordinate is
     then free, which is the discrete problem Surface Evolver solves with ``hessian_normal off``.
+    ``probe=k``: after convergence, k more full Newton steps; the states they reach are in
+    ``Solution.probes`` (the result is the converged state; see
+    :func:`lisfem.solver.iteration.roundoff_probe`).
     """
     require_float64()
     prob = Problem(scene)
@@ -63,7 +66,8 @@ def newton(scene: Scene, *, tol: float = 1e-10, vol_rtol: float = 1e-12, max_ite
     history: list = []
     t0 = time.perf_counter()
     out = iteration.run(prob, scene.state, nu_b, None, tol=tol, vol_rtol=vol_rtol,
-                        max_iter=max_iter, level=0, history=history, spacing=spacing)
+                        max_iter=max_iter, level=0, history=history, spacing=spacing,
+                        probe=probe)
     levels = [dict(edges=chain_edge_counts(scene), vertices=scene.n_vertices, nit=out.nit,
                    residual=out.residual, seconds=time.perf_counter() - t0)]
     return _finish(prob, out, history, levels, check_stability, throw)

@@ -12,8 +12,9 @@ stationary state is reported as converged only if it is admissible
 
 from __future__ import annotations
 
+import copy
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -57,9 +58,12 @@ class IterState:
 
 
 def run(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level, history,
-        spacing=True) -> NewtonResult:
+        spacing=True, probe: int = 0) -> NewtonResult:
     """Newton iterations on ``prob`` from ``coords`` (multipliers ``nu_b``, ``nu_c`` or None
-    for a least-squares start); appends one record per iteration to ``history``."""
+    for a least-squares start); appends one record per iteration to ``history``. ``probe``:
+    after convergence, that many more full Newton steps are taken from the converged state
+    (:func:`roundoff_probe`); the states they reach are returned in ``probes``, the result is
+    the converged state."""
     scene = prob.scene
     L, F, vscale = scales(scene)
     m = prob.m
@@ -80,6 +84,7 @@ def run(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level, hi
     need_multipliers = nu_b is None or nu_c is None or len(nu_c) != m_fix
     mu_floor = 1e-9 * F            # a wall multiplier below -mu_floor releases its vertex
     problems = ()
+    probes = ()
     stall = FloorStall()
     for it in range(max_iter + 1):
         C = prob.unpack(st.X, base)
@@ -119,6 +124,9 @@ def run(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level, hi
                 continue
             problems = tuple(admissibility(scene.with_state(C)))
             status = CONVERGED if not problems else INADMISSIBLE
+            if probe and status == CONVERGED:
+                probes = roundoff_probe(prob, st, spacing, lin, lin_base, C, cvol, probe,
+                                        L=L, F=F, vscale=vscale, mu_floor=mu_floor)
             break
         if it == max_iter:
             break
@@ -170,4 +178,37 @@ def run(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level, hi
     return NewtonResult(coords=C, nu_b=st.nu_b, nu_c=st.nu_c, status=status, nit=it, lin=lin,
                         kkt=st.kkt, residual=np.inf if res is None else res.residual,
                         volume_error=np.inf if res is None else res.volume_error,
-                        contacts=walls.contacts(), problems=problems)
+                        contacts=walls.contacts(), problems=problems, probes=probes)
+
+
+def roundoff_probe(prob, st: IterState, spacing, lin, lin_base, C, cvol, steps, *, L, F,
+                   vscale, mu_floor) -> tuple:
+    """``steps`` full Newton steps (no line search; walls held; a Levenberg shift
+    only where the KKT matrix is singular, e.g. a free bubble's translation) from the converged
+    state ``st`` at ``C``; returns one record per state reached: ``coords``, ``nu_b``,
+    ``energy``. At convergence each step moves the state by what remains of the Newton
+    correction plus the float64 round-off of the residual it solves; the scatter of a measured
+    quantity over these states is its round-off noise (:mod:`lisfem.extrapolate` uses it as the
+    per-quantity error floor). ``st`` is left as it was; a singular step ends the probe."""
+    walls = copy.copy(st.walls)
+    walls.active, walls.mu, walls.released = (st.walls.active.copy(), st.walls.mu.copy(),
+                                              st.walls.released.copy())
+    ps = replace(st, walls=walls, shift=0.0, rho=None, kkt=None)
+    m, m_fix = prob.m, len(st.nu_c)
+    out = []
+    for _ in range(steps):
+        step = kkt_step(ps, lin, lin_base, C, cvol, L=L, F=F, vscale=vscale, local=True,
+                        mu_floor=mu_floor, max_tries=3)
+        if step is None:
+            break
+        nu = step.nu
+        ps.X = ps.X + step.d
+        ps.nu_c = nu[:m_fix]
+        walls.mu[walls.active] = nu[m_fix:m_fix + walls.k]
+        ps.nu_b = nu[m_fix + walls.k:]
+        C = prob.unpack(ps.X, ps.base)
+        lin_base = spacing.augment(prob.linearize(C, ps.nu_b, ps.nu_c[:m]), C, ps.nu_c[m:])
+        lin = walls.augment(lin_base, C)
+        cvol = lin.volumes - prob.targets
+        out.append(dict(coords=C, nu_b=np.array(ps.nu_b), energy=float(lin.energy)))
+    return tuple(out)

@@ -35,6 +35,9 @@ class Solution:
     attempts     one record per try of the schedule: coarse, success, message, levels
     contacts     the active set of the walls at the end: one record per vertex held on a wall
                  (vertex, constraint name, force = its multiplier, >= 0)
+    probes       states after extra full Newton steps from the converged one (``newton(probe=)``,
+                 for the round-off noise of measured quantities): ``x``, ``energy``,
+                 ``pressures`` each; empty unless asked
     """
 
     x: np.ndarray
@@ -56,6 +59,7 @@ class Solution:
     level_solutions: tuple = field(default=(), repr=False, compare=False)
     attempts: tuple = ()
     contacts: tuple = ()
+    probes: tuple = field(default=(), repr=False, compare=False)
 
     @property
     def mesh(self) -> Scene:
@@ -73,6 +77,8 @@ class NewtonResult:
                 state inadmissible (empty otherwise)
     nit         iterations; ``residual``, ``volume_error`` at the end
     contacts    the walls' active set (vertex, constraint, force)
+    probes      states after extra full Newton steps from the converged one (``probe=``):
+                ``coords``, ``nu_b``, ``energy`` each; empty unless asked
     """
 
     coords: np.ndarray
@@ -86,6 +92,7 @@ class NewtonResult:
     volume_error: float
     contacts: tuple = ()
     problems: tuple = ()
+    probes: tuple = ()
 
     @property
     def converged(self) -> bool:
@@ -127,4 +134,6 @@ def make_solution(prob, result: NewtonResult, history, levels, *, nit=None, mess
         levels=tuple(levels), min_reduced_eigenvalue=min_reduced_eigenvalue,
         warnings=tuple(warnings), kkt=result.kkt if keep_kkt else None,
         level_solutions=tuple(level_solutions), attempts=tuple(attempts),
-        contacts=result.contacts)
+        contacts=result.contacts,
+        probes=tuple(dict(x=p["coords"], energy=p["energy"], pressures=pressures_of(prob, p["nu_b"]))
+                     for p in result.probes))
