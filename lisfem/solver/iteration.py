@@ -188,8 +188,9 @@ def roundoff_probe(prob, st: IterState, spacing, lin, lin_base, C, cvol, steps, 
     state ``st`` at ``C``; returns one record per state reached: ``coords``, ``nu_b``,
     ``energy``. At convergence each step moves the state by what remains of the Newton
     correction plus the float64 round-off of the residual it solves; the scatter of a measured
-    quantity over these states is its round-off noise (:mod:`lisfem.extrapolate` uses it as the
-    per-quantity error floor). ``st`` is left as it was; a singular step ends the probe."""
+    quantity over these states samples its round-off noise (:func:`lisfem.extrapolate.
+    roundoff_noise` takes 10 times it as the quantity's error floor: on a tiny ridge the
+    level-to-level error of its pressure reached several times the scatter). ``st`` is left as it was; a singular step ends the probe."""
     walls = copy.copy(st.walls)
     walls.active, walls.mu, walls.released = (st.walls.active.copy(), st.walls.mu.copy(),
                                               st.walls.released.copy())
