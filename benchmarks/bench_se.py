@@ -68,12 +68,16 @@ def run_se(path: str, k: int, arcs: bool = False):
     pressures (droplet, oil)). In the quadratic model the edge midpoints are vertices too; they
     are left out of the mesh read back (the circle fits use the vertices, which lie on the
     arcs)."""
-    cmds = se_schedule(k, arcs) + "\n" + REPORT + "\nq\n"
-    t0 = time.perf_counter()
-    out = subprocess.run(["evolver", path], input=cmds, capture_output=True, text=True,
-                         timeout=600).stdout
-    seconds = time.perf_counter() - t0
+    seconds, out = run_evolver(path, se_schedule(k, arcs) + "\n" + REPORT)
     return (seconds, *parse_report(out))
+
+
+def run_evolver(path: str, commands: str, timeout: float = 600):
+    """The whole ``evolver path`` process fed ``commands`` (then ``q``): (seconds, stdout)."""
+    t0 = time.perf_counter()
+    out = subprocess.run(["evolver", path], input=commands + "\nq\n", capture_output=True,
+                         text=True, timeout=timeout).stdout
+    return time.perf_counter() - t0, out
 
 
 #: Surface Evolver commands printing what :func:`parse_report` reads
@@ -112,7 +116,10 @@ def _number(text: str) -> float:
 
 def se_scene(template, verts, edges):
     """A lisfem Scene of Surface Evolver's mesh: interfaces found by walking from the triple
-    point of ``template`` (the lisfem scene of the same file) to the apex and the contacts."""
+    point of ``template`` (the lisfem scene of the same file, string or axisymmetric) to the
+    apex and the contacts; the model, tensions and bodies (targets, and each interface's sign
+    in a body) are the template's. Surface Evolver keeps an edge's orientation when it splits
+    it, so its edges run as the template's do."""
     from lisfem.scene import Body, Scene
     ids = sorted(verts)
     index = {v: i for i, v in enumerate(ids)}
@@ -134,25 +141,30 @@ def se_scene(template, verts, edges):
             path.append(e)
         name = next(n for n, v in ends.items() if v == cur)
         iface[path] = names.index(name)
-    tens = {n: float(template.tensions[template.interface_edges(n)[0]]) for n in names}
-    drop = np.flatnonzero(iface <= 1)
-    oil = np.flatnonzero(iface >= 1)
-    return Scene(model="string", vertices=V, edges=E,
+    first = {n: int(template.interface_edges(n)[0]) for n in names}
+    tens = {n: float(template.tensions[first[n]]) for n in names}
+    bodies = []
+    for b in template.bodies:
+        by_edge = {int(e): s for e, s in zip(b.edges, b.signs)}
+        by_iface = {names.index(n): by_edge[e] for n, e in first.items() if e in by_edge}
+        mine = [k for k, i in enumerate(iface) if i in by_iface]
+        bodies.append(Body(b.name, tuple(mine), tuple(by_iface[iface[k]] for k in mine),
+                           b.target))
+    return Scene(model=template.model, vertices=V, edges=E,
                  tensions=np.array([tens[names[i]] for i in iface]),
                  fixed=np.zeros(len(V), bool), vertex_constraints=tuple(() for _ in V),
-                 bodies=(Body("droplet", tuple(drop), (1,) * len(drop), 0.5),
-                         Body("oil", tuple(oil), (1,) * len(oil), 0.002)),
+                 bodies=tuple(bodies),
                  edge_interface=iface, interface_names=names, landmarks=dict(lm),
                  metadata=dict(template.metadata))
 
 
-def lisfem_process(n: int, cache: str):
-    """The whole ``lisfem run FILE --resolution n`` process: (seconds, theta_app rad)."""
+def lisfem_process(n: int, cache: str, datafile: str = DATAFILE):
+    """The whole ``lisfem run datafile --resolution n`` process: (seconds, theta_app rad)."""
     with tempfile.TemporaryDirectory() as tmp:
         js = os.path.join(tmp, "out.json")
         env = dict(os.environ, LISFEM_CACHE_DIR=cache,
                    PYTHONPATH=os.pathsep.join([ROOT, os.environ.get("PYTHONPATH", "")]))
-        cmd = [sys.executable, "-m", "lisfem.cli", "run", DATAFILE, "--resolution", str(n),
+        cmd = [sys.executable, "-m", "lisfem.cli", "run", datafile, "--resolution", str(n),
                "-q", "--json", js]
         subprocess.run(cmd, env=env, check=True, capture_output=True)     # warm the cache
         t0 = time.perf_counter()
@@ -230,14 +242,20 @@ def sweep_comparison(points: int, se_arc_path: str, se_path: str, exact_of):
 
 
 def _se_error(template, verts, edges, press, exact):
+    m = se_measure(template, verts, edges, press)
+    return math.inf if m is None else abs(math.degrees(m.theta_app - exact))
+
+
+def se_measure(template, verts, edges, press):
+    """:func:`lisfem.measure_lis` of Surface Evolver's mesh (:func:`se_scene`) with its
+    pressures (droplet, oil); None where it diverged (no LIS shape to measure)."""
     import lisfem
     try:
         sc = se_scene(template, verts, edges)
-        m = lisfem.measure_lis(SimpleNamespace(scene=sc, pressures=dict(droplet=press[0],
-                                                                         oil=press[1])))
-        return abs(math.degrees(m.theta_app - exact))
+        return lisfem.measure_lis(SimpleNamespace(scene=sc, pressures=dict(droplet=press[0],
+                                                                            oil=press[1])))
     except (ValueError, StopIteration, KeyError, TypeError):     # SE diverged: no LIS shape
-        return math.inf
+        return None
 
 
 def run_se_sweep(path, k, arcs, values):
@@ -248,10 +266,7 @@ def run_se_sweep(path, k, arcs, values):
         cmds.append(f"set body[2] target {float(v)!r}; g 200; hessian; hessian; hessian")
         cmds.append(f'printf "POINT {i}\\n"')
         cmds.append(REPORT)
-    t0 = time.perf_counter()
-    out = subprocess.run(["evolver", path], input="\n".join(cmds) + "\nq\n",
-                         capture_output=True, text=True, timeout=1200).stdout
-    seconds = time.perf_counter() - t0
+    seconds, out = run_evolver(path, "\n".join(cmds), timeout=1200)
     # the printed markers, not their echo
     blocks = [parse_report(chunk) for chunk in re.split(r"(?m)^POINT \d+$", out)[1:]]
     while len(blocks) < len(values):
@@ -267,6 +282,26 @@ def load_template():
 def cheapest(rows, key_err, key_t, target):
     ok = [r for r in rows if r[key_err] <= target]
     return min((r[key_t] for r in ok), default=None)
+
+
+def plot_pareto(path, series):
+    """theta_app error against seconds (log-log) to the PNG ``path``; ``series``: (rows, key of
+    the seconds, matplotlib format, label), the rows' ``err`` their errors (rows that diverged,
+    an infinite error, are left out)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(5.2, 3.8))
+    for rows, key, fmt, label in series:
+        ok = [r for r in rows if math.isfinite(r["err"])]
+        ax.loglog([r[key] for r in ok], [r["err"] for r in ok], fmt, label=label)
+    ax.set_xlabel("seconds")
+    ax.set_ylabel("theta_app error (deg)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    print(f"wrote {path}")
 
 
 def main(argv=None):
@@ -365,29 +400,13 @@ def main(argv=None):
         print(f"{tgt:>10.0e} {f(w):>11} {f(wa):>10} {f(p):>11} {f(e):>9} {f(ea):>11} "
               f"{ratio:>14}")
     if args.plot:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(5.2, 3.8))
-        ax.loglog([r["t"] for r in lf_rows], [r["err"] for r in lf_rows], "o-",
-                  label="lisfem (warm solve)")
-        ax.loglog([r["t_proc"] for r in lf_rows], [r["err"] for r in lf_rows], "s-",
-                  label="lisfem (whole process)")
-        ax.loglog([r["t"] for r in arc_rows], [r["err"] for r in arc_rows], "D-",
-                  label="lisfem, circular arcs (warm solve)")
+        series = [(lf_rows, "t", "o-", "lisfem (warm solve)"),
+                  (lf_rows, "t_proc", "s-", "lisfem (whole process)"),
+                  (arc_rows, "t", "D-", "lisfem, circular arcs (warm solve)")]
         if se_rows:
-            ax.loglog([r["t"] for r in se_rows], [r["err"] for r in se_rows], "^-",
-                      label="Surface Evolver 2.70 (whole process)")
-            ok = [r for r in se_arc_rows if math.isfinite(r["err"])]
-            ax.loglog([r["t"] for r in ok], [r["err"] for r in ok], "v-",
-                      label="Surface Evolver, circular-arc model")
-        ax.set_xlabel("seconds")
-        ax.set_ylabel("theta_app error (deg)")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(args.plot, dpi=120)
-        print(f"wrote {args.plot}")
+            series += [(se_rows, "t", "^-", "Surface Evolver 2.70 (whole process)"),
+                       (se_arc_rows, "t", "v-", "Surface Evolver, circular-arc model")]
+        plot_pareto(args.plot, series)
     if args.sweep:
         def exact_of(oil):
             return reference.lis_2d_exact(**a, droplet_area=model.parameters["droplet_volume"],
