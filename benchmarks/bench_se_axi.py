@@ -25,11 +25,29 @@ as named quantities of its linear string model (x = r, y = z):
 * the constraints as in the datafile (axis x = 0 for the apex, y = 0 for the contacts, the
   substrate as a NONNEGATIVE wall).
 
-Its circular-arc model is not used: ``circular_arc_length`` / ``circular_arc_area`` are planar
-length and area, with no axisymmetric counterpart among its methods (its ``quadratic`` model
-would integrate these quantities on parabolic edges; not tried here).
+At the same mesh Surface Evolver's total energy is lisfem's (:func:`same_mesh_energy`, equal
+to round-off, printed for its finest level; ``tests/test_se_axi.py`` checks it). Its
+circular-arc model is not used: ``circular_arc_length`` / ``circular_arc_area`` are planar
+length and area, with no axisymmetric counterpart among its methods. Its ``quadratic`` model
+(these quantities on parabolic edges) was tried: energy errors of 5e-7 at 4 edges per
+interface but theta_app errors of 0.06 / 0.01 deg at 4 / 8 edges, and it diverged at 16.
 
-Usage: ``python benchmarks/bench_se_axi.py [--max-level 5] [--se-max-level 5] [--plot out.png]``.
+Schedule (linear model): ``g 2000; hessian; hessian``, then per level
+``r; g 2000; hessian; hessian`` (:func:`se_schedule`). It converges, 4x less error per
+doubling, through 1024 edges per interface (the finest level run, about 40 s; each level
+costs twice the previous). Tried, after the same start: the 2D benchmark's
+``r; g 1000; hessian`` converges to 64 edges, but at 128 its energy is further from the
+reference than at 64 (a Newton step raised it) and one more ``hessian`` diverges. These
+diverged: ``r; g 1000; hessian; hessian`` (with or without a third ``hessian``) at 64 edges,
+``r; g 1500; hessian; hessian`` at 256, ``r; g 100; hessian`` at 128, ``r; hessian; hessian``
+(no gradient steps) and ``hessian_normal off`` at 16; ``r; g 500; hessian; hessian`` was 27 deg
+off at 32. ``hessian_seek`` for ``hessian`` stalled near 0.02 deg, gradient steps alone
+(``r; g 3000``) near 0.16 deg; ``r; V; g 1000; hessian`` (vertex averaging) gave the 2D
+schedule's numbers; ``g 3000`` or ``g 4000`` per level are 5-7 % more accurate than
+``g 2000`` at 1.5-2x its time. Surface Evolver's numbers depend on the schedule: these are for
+this one.
+
+Usage: ``python benchmarks/bench_se_axi.py [--max-level 9] [--se-max-level 8] [--plot out.png]``.
 """
 
 from __future__ import annotations
