@@ -274,6 +274,16 @@ def run_se_sweep(path, k, arcs, values):
     return seconds, blocks
 
 
+def warm_solve(scene, **kw):
+    """``lisfem.minimize(scene, **kw)`` in a warm process: (Solution, seconds of a second
+    solve; the first compiles this resolution's shapes)."""
+    import lisfem
+    lisfem.minimize(scene, **kw)
+    t0 = time.perf_counter()
+    sol = lisfem.minimize(scene, **kw)
+    return sol, time.perf_counter() - t0
+
+
 def load_template():
     from lisfem.fe import load_fe
     return load_fe(DATAFILE).scene
@@ -354,11 +364,7 @@ def main(argv=None):
             se_arc = se_error(se_arc_path, k, True)
             se_arc_rows.append(se_arc)
         from lisfem.fe.driver import prepare_scene
-        scene = prepare_scene(DATAFILE, resolution=n)
-        lisfem.minimize(scene)                     # compile this resolution's shapes
-        t0 = time.perf_counter()
-        sol = lisfem.minimize(scene)
-        t_warm = time.perf_counter() - t0
+        sol, t_warm = warm_solve(prepare_scene(DATAFILE, resolution=n))
         err = abs(math.degrees(lisfem.measure_lis(sol).theta_app - exact.theta_app))
         t_proc, th_proc = lisfem_process(n, cache)
         lf = dict(n=n, err=err, t=t_warm, t_proc=t_proc)
@@ -374,11 +380,8 @@ def main(argv=None):
     arc_rows = []
     print(f"\n{'arcs/iface':>10} {'lisfem arc err':>14} {'warm s':>7}")
     for m_arcs in (1, 2, 4):
-        sc = to_arcs(prepare_scene(DATAFILE, resolution=2 * m_arcs), None)
-        lisfem.minimize(sc, tol=1e-13)
-        t0 = time.perf_counter()
-        sol = lisfem.minimize(sc, tol=1e-13)
-        t_arc = time.perf_counter() - t0
+        sol, t_arc = warm_solve(to_arcs(prepare_scene(DATAFILE, resolution=2 * m_arcs), None),
+                                tol=1e-13)
         err = abs(math.degrees(lisfem.measure_lis(sol).theta_app - exact.theta_app))
         arc_rows.append(dict(n=m_arcs, err=max(err, 1e-15), t=t_arc))
         print(f"{m_arcs:>10} {err:>14.3e} {t_arc:>7.3f}", flush=True)

@@ -256,11 +256,7 @@ def main(argv=None):
             se_rows.append(se)
             last_se = (n, run, m)
             se_txt = f"{cells(se)} {se['t']:>6.2f}"
-        scene = prepare_scene(DATAFILE, resolution=n)
-        lisfem.minimize(scene)                     # compile this resolution's shapes
-        t0 = time.perf_counter()
-        sol = lisfem.minimize(scene)
-        t_warm = time.perf_counter() - t0
+        sol, t_warm = bench_se.warm_solve(prepare_scene(DATAFILE, resolution=n))
         t_proc, th_proc = bench_se.lisfem_process(n, cache, DATAFILE)
         m = lisfem.measure_lis(sol)
         if abs(th_proc - m.theta_app) > 1e-9:     # the process must give the warm solve's answer
@@ -281,12 +277,8 @@ def main(argv=None):
     print(f"\n{'arcs/iface':>10} {'lisfem arc th':>13} {'dP_wg':>8} {'dP_og':>8} "
           f"{'energy':>8} {'warm s':>7}")
     for m_arcs in (1, 2, 4, 8, 16):
-        sc = prepare_scene(DATAFILE, resolution=max(4, 2 * m_arcs))
-        sc = to_arcs(sc, [m_arcs] * 3)
-        lisfem.minimize(sc, tol=1e-13)
-        t0 = time.perf_counter()
-        sol = lisfem.minimize(sc, tol=1e-13)
-        t_arc = time.perf_counter() - t0
+        sc = to_arcs(prepare_scene(DATAFILE, resolution=max(4, 2 * m_arcs)), [m_arcs] * 3)
+        sol, t_arc = bench_se.warm_solve(sc, tol=1e-13)
         e = errors(lisfem.measure_lis(sol), sol.energy, ref)
         arc_rows.append(dict(n=m_arcs, t=t_arc, **e))
         print(f"{m_arcs:>10} {e['err']:>13.3e} {e['dp_wg']:>8.1e} {e['dp_og']:>8.1e} "
