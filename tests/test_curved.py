@@ -1,6 +1,5 @@
 """Circular-arc edges (string model): exact circles with a handful of unknowns (issue 15)."""
 
-from dataclasses import replace
 
 import numpy as np
 import pytest
