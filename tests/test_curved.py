@@ -1,6 +1,5 @@
 """Circular-arc edges (string model): exact circles with a handful of unknowns (issue 15)."""
 
-
 import numpy as np
 import pytest
 
