@@ -114,3 +114,19 @@ def test_first_law():
         e[k] = lisfem.minimize(s).energy
     _, m = solve(SYM, oil, resolution=64)
     assert (e[1] - e[-1]) / (2 * dv) == pytest.approx(m.dP_og, rel=1e-6)
+
+
+def test_measure_lis_refuses_a_diverged_state():
+    """Non-finite pressures (a solve that failed with NON_FINITE multipliers) get a clear error,
+    not NaN measures (a Scene cannot hold non-finite coordinates at all)."""
+    from types import SimpleNamespace
+    deg = np.radians([40, 160, 160, 15, 15])
+    sc = lisfem.lis_droplet(theta_o=deg[0], theta_w=deg[1], theta_g=deg[2], theta_ow_cb=deg[3],
+                            theta_og_cb=deg[4], droplet_volume=1.5, oil_volume=0.005,
+                            resolution=8)
+    with pytest.raises(ValueError, match="non-finite pressures"):
+        lisfem.measure_lis(SimpleNamespace(scene=sc, pressures=dict(droplet=float("nan"),
+                                                                    oil=-3.0)))
+    # the output layer leaves the LIS block out for such a state instead
+    assert lisfem.lis.lis_block(sc, dict(droplet=float("nan"), oil=-3.0)) is None
+    assert lisfem.lis.lis_block(sc, dict(droplet=1.0, oil=-3.0)) is not None

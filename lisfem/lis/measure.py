@@ -122,6 +122,9 @@ def measure_lis(solution, *, droplet: str | None = None, oil: str | None = None)
     g_wg, g_ow, g_og = tension("wg"), tension("ow"), tension("og")
     dP_wg = float(solution.pressures[droplet])
     dP_og = float(solution.pressures[oil])
+    if not (np.isfinite(dP_wg) and np.isfinite(dP_og)):
+        raise ValueError(f"non-finite pressures (droplet {dP_wg}, oil {dP_og}): nothing to "
+                         f"measure (a solve that diverged?)")
 
     c, r_wg = fit_circle(wg)
     r_wg *= 1 if turn_sign(wg, c) > 0 else -1

@@ -32,13 +32,15 @@ SWEEP_DEGREE_COLUMNS = {"theta_app_deg": "theta_app", "theta_app_error_deg": "th
 def lis_block(scene, pressures, estimate=None) -> dict | None:
     """:func:`~lisfem.lis.measure_lis` as a dict (angles also in degrees, ``*_deg``), or None
     when the scene is not an LIS droplet (no wg/ow/og interfaces and landmarks, or fewer than
-    two bodies).
+    two bodies), or whose pressures are not finite (a failed solve: nothing to measure).
 
     ``estimate`` (an :class:`~lisfem.extrapolate.ErrorEstimate` of the solve): every quantity
     it estimates gets a sibling ``<key>_error`` (same units; ``theta_app_deg_error`` in degrees);
     with an accuracy target the values are its best estimates (``estimate.best``), on a pinned
     mesh the finest level's with their errors (``estimate.finest_error``)."""
     if not is_lis_scene(scene) or len(scene.bodies) < 2:
+        return None
+    if not all(math.isfinite(float(p)) for p in dict(pressures).values()):
         return None
     m = measure_lis(SimpleNamespace(scene=scene, pressures=dict(pressures))).asdict()
     errors = {}
