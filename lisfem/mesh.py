@@ -618,19 +618,42 @@ def _value_and_grad(f, p):
     return float(val), np.asarray(grad, dtype=float)
 
 
-def project(point, levelsets, scale: float = 1.0):
-    """Project a point onto the intersection of level sets (Newton along the gradients)."""
+def newton_onto(point, evaluate, tol: float, max_iter: int = 50):
+    """Least-norm Newton steps from ``point`` onto the zero set of ``evaluate(p) -> (values,
+    gradients)`` (one row per level set), until ``max|values| <= tol``.
+
+    Returns ``(point, problem)``: ``problem`` is None, or why it stopped short: ``"not
+    finite"`` (a value or gradient), ``"dependent"`` (the gradients vanish or are dependent) or
+    ``"diverged"`` (a step left the finite numbers); the point is then the last finite one.
+    Shared by :func:`project` and the datafile reader (which reports the problem with the
+    vertex's file position)."""
     p = np.array(point, dtype=float)
-    for _ in range(50):
-        vals, jac = zip(*(_value_and_grad(ls.formula, p) for ls in levelsets))
-        vals, jac = np.array(vals), np.array(jac)
-        if np.max(np.abs(vals)) <= 1e-15 * max(scale, 1.0):
+    for _ in range(max_iter):
+        vals, jac = evaluate(p)
+        vals, jac = np.asarray(vals, dtype=float), np.asarray(jac, dtype=float)
+        if not (np.all(np.isfinite(vals)) and np.all(np.isfinite(jac))):
+            return p, "not finite"
+        if np.max(np.abs(vals)) <= tol:
             break
         try:
-            p = p - jac.T @ np.linalg.solve(jac @ jac.T, vals)
+            q = p - jac.T @ np.linalg.solve(jac @ jac.T, vals)
         except np.linalg.LinAlgError:
-            break
-    return p
+            return p, "dependent"
+        if not np.all(np.isfinite(q)):
+            return p, "diverged"
+        p = q
+    return p, None
+
+
+def project(point, levelsets, scale: float = 1.0):
+    """Project a point onto the intersection of level sets (:func:`newton_onto`, to 1e-15 of
+    the scene's size); where that cannot be done the nearest point reached is returned (the
+    solver's constraint rows restore the rest)."""
+    def evaluate(p):
+        vals, jac = zip(*(_value_and_grad(ls.formula, p) for ls in levelsets))
+        return np.array(vals), np.array(jac)
+
+    return newton_onto(point, evaluate, 1e-15 * max(scale, 1.0))[0]
 
 
 def _incident_pairs(scene: Scene):

@@ -802,9 +802,11 @@ class _Reader:
                            f"evaluated at vertex {v['id']}", v["tok"]) from None
 
     def _project_vertex(self, v, cons):
-        """Newton steps along the constraint gradients onto the level sets ``cons``."""
-        p = np.array(v["xy"], dtype=float)
-        for _ in range(50):
+        """Newton steps along the constraint gradients onto the level sets ``cons``
+        (:func:`lisfem.mesh.newton_onto`, to 1e-14)."""
+        from lisfem.mesh import newton_onto
+
+        def evaluate(p):
             vals, jac = [], []
             for k in cons:
                 try:
@@ -814,23 +816,16 @@ class _Reader:
                                    f"evaluated at vertex {v['id']}", v["tok"]) from None
                 vals.append(g)
                 jac.append(dg)
-            vals = np.array(vals)
-            jac = np.array(jac, dtype=float)
-            if not np.all(np.isfinite(vals)) or not np.all(np.isfinite(jac)):
-                raise self.err(f"constraint formula is not finite at vertex {v['id']}",
-                               v["tok"])
-            if np.max(np.abs(vals)) < 1e-14:
-                break
-            try:
-                step = jac.T @ np.linalg.solve(jac @ jac.T, vals)
-            except np.linalg.LinAlgError:
-                raise self.err(f"vertex {v['id']}: constraint gradients vanish or are "
-                               f"dependent; cannot project onto the constraints",
-                               v["tok"]) from None
-            p = p - step
-            if not np.all(np.isfinite(p)):
-                raise self.err(f"vertex {v['id']}: projection onto constraints failed",
-                               v["tok"])
+            return vals, jac
+
+        p, problem = newton_onto(v["xy"], evaluate, 1e-14)
+        if problem == "not finite":
+            raise self.err(f"constraint formula is not finite at vertex {v['id']}", v["tok"])
+        if problem == "dependent":
+            raise self.err(f"vertex {v['id']}: constraint gradients vanish or are "
+                           f"dependent; cannot project onto the constraints", v["tok"])
+        if problem == "diverged":
+            raise self.err(f"vertex {v['id']}: projection onto constraints failed", v["tok"])
         v["xy"] = [float(p[0]), float(p[1])]
         if self.model == "axisymmetric" and v["xy"][0] < -1e-12:
             raise self.err(f"axisymmetric vertex {v['id']} has a negative radius "
