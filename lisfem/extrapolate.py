@@ -557,7 +557,6 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         return {n: min(base, probed[k - 1].get(n, base)) for n in lm[k - 1]}
 
     ed = [max(chain_edge_counts(s.scene)) for s in good]
-
     history = []
     for k, lv in enumerate(sol.levels):
         history.append(dict(edges=list(lv["edges"]), nit=int(lv["nit"]),
