@@ -284,6 +284,15 @@ def warm_solve(scene, **kw):
     return sol, time.perf_counter() - t0
 
 
+def have_evolver() -> bool:
+    """Whether an ``evolver`` binary is on the PATH; prints the note when it is not."""
+    if shutil.which("evolver") is None:
+        print("note: no `evolver` on the PATH (Debian package evolver-nox): Surface Evolver "
+              "columns skipped")
+        return False
+    return True
+
+
 def load_template():
     from lisfem.fe import load_fe
     return load_fe(DATAFILE).scene
@@ -335,10 +344,7 @@ def main(argv=None):
     print(f"2D LIS droplet ({os.path.relpath(DATAFILE, ROOT)}), exact theta_app "
           f"{math.degrees(exact.theta_app):.9f} deg; {time.strftime('%Y-%m-%d')}, "
           f"{os.cpu_count()} cores")
-    have_se = shutil.which("evolver") is not None
-    if not have_se:
-        print("note: no `evolver` on the PATH (Debian package evolver-nox): Surface Evolver "
-              "columns skipped")
+    have_se = have_evolver()
     cache = tempfile.mkdtemp(prefix="lisfem-bench-se-")
     se_rows, lf_rows, se_arc_rows = [], [], []
     print(f"\n{'edges/iface':>11} {'SE err deg':>11} {'SE s':>7} {'SE arc err':>11} "

@@ -56,7 +56,6 @@ import argparse
 import math
 import os
 import re
-import shutil
 import sys
 import tempfile
 import time
@@ -227,10 +226,7 @@ def main(argv=None):
     print(f"reference (Young-Laplace shooting, rtol {REF_RTOL:g}, {t_ref:.2f} s): theta_app "
           f"{math.degrees(ref.theta_app):.12f} deg, dP_wg {ref.dP_wg:.12f}, "
           f"dP_og {ref.dP_og:.12f}, energy {ref.energy:.12f}")
-    have_se = shutil.which("evolver") is not None
-    if not have_se:
-        print("note: no `evolver` on the PATH (Debian package evolver-nox): Surface Evolver "
-              "columns skipped")
+    have_se = bench_se.have_evolver()
     tmp = tempfile.mkdtemp(prefix="lisfem-se-axi-")
     se_path = os.path.join(tmp, "lis_droplet_axi_se.fe")
     with open(se_path, "w") as fh:
