@@ -573,7 +573,8 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
                  if k in ("tol", "vol_rtol", "max_iter", "spacing")}
     extra_levels = []
     while res.success and accuracy is not None:
-        best, err, _ = best_levels(lm, ed, order=order, noise=noise())
+        nz = noise()
+        best, err, _ = best_levels(lm, ed, order=order, noise=nz)
         targets = _tolerances(accuracy, reported_names(sol.scene, lm[-1]), best)
         missed = {n: (err.get(n, math.inf), t) for n, t in targets.items()
                   if not err.get(n, math.inf) <= t}
@@ -583,7 +584,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         met = False
 
         def floor_of(n):   # the absolute error floor of n on the current levels
-            return _relative_noise(noise(), n) * max(abs(m[n]) for m in lm[-4:])
+            return _relative_noise(nz, n) * max(abs(m[n]) for m in lm[-4:])
 
         # a missed quantity whose floor is already at its tolerance cannot meet it by
         # refining (the round-off grows with the mesh); it stops asking for finer levels once
