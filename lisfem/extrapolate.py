@@ -368,6 +368,7 @@ class ErrorEstimate:
     missed: Mapping = field(default_factory=dict)
     history: tuple = ()
     accuracy: object = None
+    sensitivities: object = None
 
     @property
     def success(self) -> bool:
@@ -491,7 +492,8 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
                      max_seconds: float | None = None, coarse: int = _DEFAULT_COARSE,
                      levels: int = 3, order: float | None = 2.0,
                      measure: Callable | None | str = "auto", pressures: Mapping | None = None,
-                     retry: bool = True, counts=None, **solver_kw) -> ErrorEstimate:
+                     retry: bool = True, counts=None, sensitivities=None,
+                     **solver_kw) -> ErrorEstimate:
     """Solve coarse to fine and return the measured quantities with error estimates.
 
     Without ``accuracy`` the scene is solved coarse to fine up to its own mesh (or ``counts``)
@@ -520,6 +522,10 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     :func:`lisfem.measure_lis` for LIS scenes) and nothing otherwise (the energy and pressures
     are always estimated). Other keywords (``tol``, ``vol_rtol``, ``max_iter``,
     ``check_stability``, ``start`` for the parameter continuation) go to the solver.
+
+    ``sensitivities=[parameter, ...]``: also the derivatives of every quantity with respect to
+    those parameters, each with an error estimate from the levels
+    (:func:`lisfem.sensitivity.with_errors`), in ``result.sensitivities``.
     """
     if levels < 2:
         raise ValueError("levels must be at least 2")
@@ -654,7 +660,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     k = max(levels, 2)
     est = estimate_levels(lm, ed, levels=k, order=order, noise=noise()) if res.success else {}
     finest = lm[-1] if lm and res.success else {}
-    return ErrorEstimate(
+    out = ErrorEstimate(
         solution=sol, measures=MappingProxyType(dict(finest)), estimates=MappingProxyType(est),
         level_measures=tuple(lm[-k:]), edges=tuple(ed[-k:]), attempts=res.attempts,
         seconds=time.perf_counter() - t0, levels_result=res,
@@ -662,6 +668,10 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         asymptotic=MappingProxyType(asym), targets=MappingProxyType(targets),
         target_met=bool(met), reason=reason, missed=MappingProxyType(missed),
         history=tuple(history), accuracy=accuracy)
+    if sensitivities and out.success:
+        from lisfem.sensitivity import with_errors
+        out = replace(out, sensitivities=with_errors(out, sensitivities))
+    return out
 
 
 def _merged_solution(first, extra):

@@ -41,7 +41,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from lisfem.cli import check, lis, reproduce, run, sweep
+from lisfem.cli import check, fit, lis, reproduce, run, sweep
 from lisfem.cli.common import configure_logging
 from lisfem.cli.errors import run_handled
 from lisfem.fe.driver import file_start, prepare_scene, run_file
@@ -49,7 +49,8 @@ from lisfem.fe.driver import file_start, prepare_scene, run_file
 __all__ = ["main", "build_parser", "run_file", "prepare_scene", "file_start"]
 
 #: subcommand name -> its module (``add_parser``, ``command``)
-SUBCOMMANDS = {"run": run, "check": check, "sweep": sweep, "lis": lis, "reproduce": reproduce}
+SUBCOMMANDS = {"run": run, "check": check, "sweep": sweep, "lis": lis, "reproduce": reproduce,
+               "fit": fit}
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -11,6 +11,7 @@ import sys
 import time
 
 from lisfem import export
+from lisfem.cli.fit import add_sensitivity_arg, run_sensitivities, sensitivity_lines
 from lisfem.cli.common import (Progress, accuracy_arg, add_limits, add_outputs, add_verbosity,
                                attach_progress, detach_progress, enable_compilation_cache,
                                isatty, log_solution, parse_sets, resolution_arg)
@@ -34,6 +35,7 @@ def add_parser(sub):
                    "PARAMETER resolution; the default without one is "
                    f"{DEFAULT_ACCURACY:g})")
     add_limits(r)
+    add_sensitivity_arg(r)
     add_outputs(r)
     add_verbosity(r)
     return r
@@ -56,9 +58,14 @@ def command(args, out) -> int:
     log_solution(engine, time.perf_counter() - t0)
     info = dict(source=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
                 parameters=model.parameters, commands=args.commands)
+    sens = run_sensitivities(args, engine, sets)
+    if sens is not None:
+        info["extra"] = {"sensitivities": sens.asdict()}
     lis, failed = write_outputs(args, engine, info, out)
     if not args.quiet:
         for line in summary_lines(engine, lis, args.file):
+            print(line, file=out)
+        for line in sensitivity_lines(sens) if sens is not None else ():
             print(line, file=out)
     sol = engine.solution
     if sol is not None and not args.commands and not sol.success:

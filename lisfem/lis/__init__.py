@@ -8,7 +8,7 @@ with the core (:mod:`lisfem.kinds`): any scene with the LIS interfaces and landm
 measured, diagnosed and swept as an LIS droplet.
 """
 
-from lisfem import kinds
+from lisfem import kinds, sensitivity
 from lisfem.lis.diagnosis import diagnose_lis
 from lisfem.lis.droplet import lis_droplet
 from lisfem.lis.measure import LISMeasures, body_names, measure_lis
@@ -18,6 +18,8 @@ from lisfem.lis.report import ESTIMATED, lis_block, summary_lines, sweep_columns
 PROBLEM_KIND = kinds.register(kinds.ProblemKind(
     name=KIND, matches=is_lis_scene, measure=measure_lis, diagnose=diagnose_lis,
     estimated=ESTIMATED, sweep_columns=sweep_columns))
+# the exact derivatives of the LIS quantities (lisfem.sensitivity), loaded on first use
+sensitivity.register(KIND, "lisfem.lis.differentiable")
 
 __all__ = ["lis_droplet", "measure_lis", "LISMeasures", "body_names", "diagnose_lis",
            "lis_block", "summary_lines", "sweep_columns", "ANGLE_NAMES", "KIND", "is_lis_scene",

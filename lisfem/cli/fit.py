@@ -1,0 +1,193 @@
+"""``lisfem fit FILE``: fit a datafile's PARAMETERs to measurements, and ``lisfem run
+--sensitivity``: the derivatives of every reported number with respect to PARAMETERs.
+
+::
+
+    lisfem fit FILE --data theta_app=VALUE:SIGMA [--data h=VALUE:SIGMA ...]
+                    --free NAME[=START] [--free ...] [--set NAME=VALUE ...]
+                    [--resolution N] [--json OUT] [-q | -v]
+    lisfem run FILE --sensitivity NAME[,NAME...] ...
+
+Units: the parameters in the file's own units (its LIS angle PARAMETERs in degrees); measured
+angles (``theta_app``, ``theta_app_edge``) in degrees on the command line and in the printed
+report, radians in the JSON (as every lisfem record). The derivatives in the JSON are per unit
+of the parameter, in radians for angle quantities.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+from lisfem.cli.common import (add_verbosity, enable_compilation_cache, parse_sets,
+                               resolution_arg)
+
+#: measured quantities that are angles (degrees on the command line)
+ANGLES = ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13")
+
+
+def datafile_model(path, sets=None, resolution=None):
+    """The :class:`~lisfem.sensitivity.ParameterModel` of a datafile: its PARAMETERs (with
+    ``sets`` applied) and a builder that loads it with new values, runs its READ section and
+    refines it as ``lisfem run`` would (:func:`lisfem.fe.driver.prepare_scene`)."""
+    from lisfem.fe.driver import load, prepare_scene
+    from lisfem.sensitivity import ParameterModel
+
+    own = load(path, sets)
+    values = {k: float(v) for k, v in own.parameters.items()
+              if isinstance(v, (int, float)) and k != "resolution"}
+
+    def build(v):
+        return prepare_scene(path, sets=dict(v), resolution=resolution)
+
+    return ParameterModel(build=build, values=values,
+                          note=f" (the PARAMETERs of {os.path.basename(str(path))})")
+
+
+# --- lisfem run --sensitivity ----------------------------------------------------------------
+
+def add_sensitivity_arg(parser):
+    parser.add_argument("--sensitivity", action="append", metavar="NAME[,NAME...]",
+                        help="also the derivatives of every reported number with respect to "
+                        "these PARAMETERs (exact, by implicit differentiation), with errors")
+
+
+def sensitivity_names(items):
+    out = []
+    for item in items or ():
+        out.extend(n.strip().lower() for n in item.split(",") if n.strip())
+    return list(dict.fromkeys(out))
+
+
+def run_sensitivities(args, engine, sets):
+    """The :class:`~lisfem.sensitivity.Sensitivities` of a finished ``lisfem run`` (with level
+    errors after the default solve), or None without ``--sensitivity``."""
+    names = sensitivity_names(getattr(args, "sensitivity", None))
+    if not names:
+        return None
+    from lisfem.sensitivity import sensitivities, with_errors
+    model = datafile_model(args.file, sets, getattr(args, "resolution", None))
+    est = getattr(engine, "estimate", None)
+    if est is not None and est.solution is not None and est.success:
+        return with_errors(est, names, builder=model)
+    return sensitivities(engine.solution, names, builder=model)
+
+
+def sensitivity_lines(sens) -> list:
+    """The printed table: one row per quantity, one column per parameter (value ± error)."""
+    params = list(sens.parameters)
+    lines = ["sensitivities  d(quantity)/d(PARAMETER), per unit of the file's PARAMETER "
+             "(angles in degrees)"]
+    head = f"  {'quantity':<22}" + "".join(f"{p:>30}" for p in params)
+    lines.append(head)
+    for q in sens:
+        f = math.degrees(1.0) if q in ANGLES else 1.0
+        cells = []
+        for p in params:
+            v, e = sens[q][p] * f, sens.error(q, p) * f
+            cells.append(f"{v:.10g}" + (f" ± {e:.2g}" if math.isfinite(e) else ""))
+        unit = " [deg]" if q in ANGLES else ""
+        lines.append(f"  {q + unit:<22}" + "".join(f"{c:>30}" for c in cells))
+    lines.append(f"  envelope check (dE*/dp = dL/dp): largest relative gap "
+                 f"{max(sens.envelope_gap.values()):.1e}")
+    return lines
+
+
+# --- lisfem fit ------------------------------------------------------------------------------
+
+def add_parser(sub):
+    r = sub.add_parser("fit", help="fit a datafile's PARAMETERs to measured quantities")
+    r.add_argument("file", metavar="FILE")
+    r.add_argument("--data", action="append", required=True, metavar="NAME=VALUE:SIGMA",
+                   help="a measured quantity with its 1-sigma uncertainty (repeatable; angles "
+                   "in degrees)")
+    r.add_argument("--free", action="append", required=True, metavar="NAME[=START]",
+                   help="a PARAMETER to fit, starting from START (default: the file's value)")
+    r.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="override a fixed PARAMETER (repeatable)")
+    r.add_argument("--resolution", type=resolution_arg, metavar="N",
+                   help="edges per curve (default: PARAMETER resolution, else the file's mesh)")
+    r.add_argument("--json", metavar="OUT", help="write the fit as JSON")
+    add_verbosity(r)
+    return r
+
+
+def _parse_data(items):
+    out = {}
+    for item in items or ():
+        if "=" not in item or ":" not in item.split("=", 1)[1]:
+            raise SystemExit(f"lisfem: --data expects NAME=VALUE:SIGMA, got {item!r}")
+        name, rest = item.split("=", 1)
+        name = name.strip().lower()
+        try:
+            value, sigma = (float(x) for x in rest.split(":"))
+        except ValueError:
+            raise SystemExit(f"lisfem: --data {item!r}: VALUE and SIGMA must be numbers") \
+                from None
+        if not sigma > 0:
+            raise SystemExit(f"lisfem: --data {item!r}: SIGMA must be positive")
+        if name in ANGLES:
+            value, sigma = math.radians(value), math.radians(sigma)
+        out[name] = (value, sigma)
+    return out
+
+
+def _parse_free(items, values):
+    out = {}
+    for item in items or ():
+        name, _, start = item.partition("=")
+        name = name.strip().lower()
+        if name not in values:
+            raise SystemExit(f"lisfem: --free {name!r}: the file has no such PARAMETER (it has "
+                             f"{', '.join(sorted(values))})")
+        try:
+            out[name] = float(start) if start else float(values[name])
+        except ValueError:
+            raise SystemExit(f"lisfem: --free {item!r}: START is not a number") from None
+    return out
+
+
+def command(args, out) -> int:
+    from lisfem import export
+    from lisfem.fitting import FitError, fit
+    from lisfem.sensitivity import SensitivityError
+
+    sets = parse_sets(args.set)
+    data = _parse_data(args.data)
+    enable_compilation_cache()
+    model = datafile_model(args.file, sets, args.resolution)
+    free = _parse_free(args.free, model.values)
+    try:
+        res = fit(model, data, free)
+    except (FitError, SensitivityError) as exc:
+        print(f"lisfem: {args.file}: {exc}", file=out)
+        return 1
+    if not args.quiet:
+        for line in fit_lines(res, data, args.file):
+            print(line, file=out)
+    if args.json:
+        rec = res.asdict()
+        rec.update(input=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
+                   data={k: dict(value=v, sigma=s) for k, (v, s) in data.items()},
+                   parameters=dict(model.values))
+        export.write_json(args.json, rec)
+    return 0 if res.success else 3
+
+
+def fit_lines(res, data, source) -> list:
+    lines = [f"{source}: fit of {', '.join(res.names)} to {', '.join(data)}",
+             f"  status        {res.message} ({res.nfev} equilibria, {res.njev} Jacobians)"]
+    for n in res.names:
+        lines.append(f"  {n:<13} {res.params[n]:.10g} ± {res.errors[n]:.3g}   (1 sigma)")
+    for i, a in enumerate(res.names):
+        for j, b in enumerate(res.names[:i]):
+            c = res.covariance[i, j] / math.sqrt(res.covariance[i, i] * res.covariance[j, j])
+            lines.append(f"  correlation   {a} / {b}: {c:+.4f}")
+    lines.append(f"  chi2          {res.chi2:.4g} for {res.dof} degrees of freedom")
+    for k, (v, s) in data.items():
+        f = math.degrees(1.0) if k in ANGLES else 1.0
+        q = res.quantities.get(k)
+        unit = " deg" if k in ANGLES else ""
+        lines.append(f"  {k:<13} fitted {q * f:.10g}{unit}, measured {v * f:.10g} ± "
+                     f"{s * f:.3g}{unit}")
+    return lines

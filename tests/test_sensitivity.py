@@ -1,0 +1,201 @@
+"""Exact sensitivities (lisfem.sensitivity): against the exact 2D construction, the 3D
+Young-Laplace reference and central differences of re-solved equilibria; the envelope
+theorem; the interim dF/dp; the degenerate cases."""
+
+import math
+
+import numpy as np
+import pytest
+
+import lisfem
+from lisfem.reference import lis_2d_exact, lis_axisymmetric_reference
+from lisfem.sensitivity import (SensitivityError, KKTPoint, parameter_model,
+                                residual_parameter_derivatives, sensitivities, transplant)
+
+d = np.radians
+KW = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15), theta_og_cb=d(15),
+          droplet_volume=1.0, oil_volume=2e-3)
+ORDER = ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb", "droplet_volume",
+         "oil_volume")
+#: solver quantity -> reference field
+PAIRS = (("theta_app", "theta_app"), ("h", "h"), ("r", "r"), ("a", "a"), ("b", "b"),
+         ("energy", "energy"), ("pressure_droplet", "dP_wg"), ("pressure_oil", "dP_og"),
+         ("pressure_ratio", "pressure_ratio"), ("r_wg", "r_wg"))
+PARAMS = ("oil_volume", "theta_ow_cb", "droplet_volume", "theta_og_cb")
+
+
+def ref_derivative(make, p, field, rel_step=1e-3):
+    """Five-point central difference of an exact reference in parameter p (truncation
+    ~h^4 ~ 1e-12, round-off ~1e-13/h relative)."""
+    h = rel_step * KW[p]
+    vals = []
+    for k in (-2, -1, 1, 2):
+        a = dict(KW)
+        a[p] = KW[p] + k * h
+        vals.append(getattr(make(**a), field))
+    return (vals[0] - 8 * vals[1] + 8 * vals[2] - vals[3]) / (12 * h)
+
+
+def exact_2d(**a):
+    return lis_2d_exact(*(a[k] for k in ORDER))
+
+
+@pytest.fixture(scope="module")
+def arc_2d():
+    sol = lisfem.minimize(lisfem.lis_droplet("string", element="arc", **KW))
+    assert sol.success
+    return sol, sensitivities(sol, PARAMS)
+
+
+def test_arc_2d_matches_exact_construction(arc_2d):
+    # arcs: the discrete 2D equilibrium is the exact one; measured agreement <= 1e-9 relative
+    _, S = arc_2d
+    for p in PARAMS:
+        for q, field in PAIRS:
+            fd = ref_derivative(exact_2d, p, field)
+            assert abs(S[q][p] - fd) <= 2e-8 * abs(fd) + 1e-11, (q, p, S[q][p], fd)
+
+
+def test_envelope_theorem(arc_2d):
+    # dE*/dp from dL/dp at fixed (x, nu) against the chain rule grad E . dx/dp + dE/dp
+    _, S = arc_2d
+    for p in PARAMS:
+        assert S.envelope_gap[p] < 1e-8, (p, S.envelope_gap[p])
+
+
+def test_energy_derivative_of_a_volume_is_the_pressure(arc_2d):
+    # dE*/dV_oil = P_oil (Lagrange multiplier), and the half scene holds half the droplet
+    sol, S = arc_2d
+    assert S["energy"]["oil_volume"] == pytest.approx(sol.pressures["oil"], rel=1e-9)
+    assert S["energy"]["droplet_volume"] == pytest.approx(0.5 * sol.pressures["droplet"],
+                                                          rel=1e-9)
+
+
+def test_interim_parameter_derivative_is_converged_in_its_step(arc_2d):
+    # the interim dF/dp (central difference at the fixed state): halving the step twice
+    # changes it by < 1e-9 of its size (measured 1e-11 .. 1e-10)
+    sol, _ = arc_2d
+    pt = KKTPoint(sol)
+    model = parameter_model(sol.scene)
+    a = residual_parameter_derivatives(model, sol, PARAMS, point=pt, step=1e-5)
+    b = residual_parameter_derivatives(model, sol, PARAMS, point=pt, step=2.5e-6)
+    for j in range(len(PARAMS)):
+        col = np.linalg.norm(a.residual[:, j])
+        assert np.linalg.norm(a.residual[:, j] - b.residual[:, j]) <= 1e-9 * col
+
+
+def test_linear_256_edges_with_level_errors():
+    # straight edges, 256 per interface: the derivatives extrapolated over the levels agree
+    # with the exact construction to 1e-6 relative, within their own error estimates
+    # (measured: agreement 1e-10 .. 1.2e-8, estimates 1e-9 .. 8e-8)
+    est = lisfem.solve_with_error(lisfem.lis_droplet("string", resolution=256, **KW),
+                                  sensitivities=["oil_volume", "theta_ow_cb"])
+    S = est.sensitivities
+    for p in ("oil_volume", "theta_ow_cb"):
+        for q, field in PAIRS:
+            fd = ref_derivative(exact_2d, p, field)
+            gap = abs(S[q][p] - fd)
+            assert gap <= 1e-6 * abs(fd), (q, p, S[q][p], fd)
+            assert gap <= S.error(q, p) + 1e-10 * abs(fd), (q, p, gap, S.error(q, p))
+
+
+def test_matches_finite_differences_of_resolved_equilibria():
+    # independent of the implicit differentiation: re-solve the same mesh at p +/- h (Newton
+    # from the equilibrium) and difference every quantity (measured agreement 1e-9 .. 1e-7)
+    sol = lisfem.minimize(lisfem.lis_droplet("string", resolution=32, **KW))
+    S = sensitivities(sol, ["oil_volume", "theta_ow_cb"])
+    model = parameter_model(sol.scene)
+    for p in ("oil_volume", "theta_ow_cb"):
+        h = 1e-4 * KW[p]
+        vals = []
+        for s in (-1, 1):
+            v = dict(model.values)
+            v[p] += s * h
+            sc = transplant(sol.scene, model.build(v))
+            re = lisfem.newton(sc, pressures=dict(sol.pressures), tol=1e-13)
+            assert re.success
+            m = lisfem.measure_lis(re).asdict()
+            m["energy"] = re.energy
+            m.update({f"pressure_{b}": P for b, P in re.pressures.items()})
+            vals.append(m)
+        for q in S:
+            fd = (vals[1][q] - vals[0][q]) / (2 * h)
+            assert abs(S[q][p] - fd) <= 1e-6 * abs(fd) + 1e-9, (q, p, S[q][p], fd)
+
+
+def test_axisymmetric_matches_young_laplace():
+    # 3D, arc generating curves; derivatives extrapolated over the levels against a five-point
+    # difference of the shooting reference (rtol 1e-12)
+    est = lisfem.solve_with_error(
+        lisfem.lis_droplet("axisymmetric", element="arc", resolution=16, **KW),
+        sensitivities=["oil_volume"])
+    S = est.sensitivities
+
+    def ref(**a):
+        return lis_axisymmetric_reference(*(a[k] for k in ORDER), rtol=1e-12)
+
+    for q, field in PAIRS[:3] + PAIRS[5:9]:
+        fd = ref_derivative(ref, "oil_volume", field)
+        assert abs(S[q]["oil_volume"] - fd) <= 1e-4 * abs(fd), (q, S[q]["oil_volume"], fd)
+
+
+def test_unknown_parameter_is_named(arc_2d):
+    sol, _ = arc_2d
+    with pytest.raises(SensitivityError, match="no parameter 'gravity'.*oil_volume"):
+        sensitivities(sol, ["gravity"])
+    with pytest.raises(SensitivityError, match="Neumann"):
+        sensitivities(sol, ["theta_w"])
+
+
+def test_unconverged_solution_is_refused():
+    sc = lisfem.lis_droplet("string", resolution=16, **KW)
+    bad = lisfem.newton(sc, max_iter=1)
+    assert not bad.success
+    with pytest.raises(SensitivityError, match="did not converge"):
+        sensitivities(bad, ["oil_volume"])
+
+
+def test_scene_without_parameters_is_refused():
+    from lisfem.reference import cap_2d_exact
+    make = lambda volume, theta_young: lisfem.sessile_drop(   # noqa: E731
+        "string", volume=volume, theta_young=theta_young, resolution=64)
+    sol = lisfem.minimize(make(1.0, 1.2))
+    with pytest.raises(SensitivityError, match="builder="):
+        sensitivities(sol, ["volume"])
+    # with its builder it works: dE*/dV = P/2 (the half scene holds half the drop) and dP/dtheta
+    # against the exact cap (64 edges: discretisation ~1e-4 relative)
+    S = sensitivities(sol, ["volume", "theta_young"], builder=make,
+                      params={"volume": 1.0, "theta_young": 1.2})
+    body = next(iter(sol.pressures))
+    assert S["energy"]["volume"] == pytest.approx(0.5 * sol.pressures[body], rel=1e-9)
+    h = 1e-4
+    fd = (cap_2d_exact(1.0, 1.2 + h).pressure - cap_2d_exact(1.0, 1.2 - h).pressure) / (2 * h)
+    assert S[f"pressure_{body}"]["theta_young"] == pytest.approx(fd, rel=1e-3)
+
+
+def test_saddle_is_refused(monkeypatch, arc_2d):
+    # a reduced Hessian that is not positive definite (forced here) is refused by name
+    import lisfem.solver.stability as stability
+    sol, _ = arc_2d
+    monkeypatch.setattr(stability, "reduced_min_eigenvalue", lambda lin: -1.0)
+    with pytest.raises(SensitivityError, match="saddle"):
+        sensitivities(sol, ["oil_volume"])
+    monkeypatch.setattr(stability, "reduced_min_eigenvalue", lambda lin: 0.0)
+    with pytest.raises(SensitivityError, match="fold"):
+        sensitivities(sol, ["oil_volume"])
+
+
+def test_wall_contacts_at_zero_force_are_refused(arc_2d):
+    # a contact record with zero force: the wall is about to release
+    import dataclasses
+    sol, _ = arc_2d
+    v = sol.scene.landmarks["triple"]
+    fake = dataclasses.replace(sol, contacts=({"vertex": v, "constraint": "wall",
+                                               "force": 0.0},))
+    sc = sol.scene
+    wall_verts = [i for i, cs in enumerate(sc.vertex_constraints)
+                  if any(sc.constraints[c].one_sided for c in cs)]
+    if v not in wall_verts:
+        pytest.skip("the triple point carries no wall in this scene")
+    with pytest.raises(SensitivityError, match="release|active"):
+        sensitivities(fake, ["oil_volume"])
