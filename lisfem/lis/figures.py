@@ -31,6 +31,14 @@ ratios 0.002-0.02); the slope's uncertainty combines the fit's standard error (d
 weights, scaled up by the residual scatter when that is larger) with an estimate of the fit's
 truncation (the change of the slope when the largest ratio is left out). The straight-line slope
 is also given (``*_line``).
+
+The slopes exactly (``*_exact`` columns, fig6 and fig7): at every small-ratio point the local
+slopes ``d cos(theta_app)/d ratio`` and ``d(h/r_wg)/d ratio`` are the quotients of exact
+sensitivities to the oil volume (:func:`lisfem.sensitivity.with_errors`: implicit
+differentiation at each level, extrapolated over the levels, with error estimates), and the
+slope at ratio -> 0 is the intercept of a weighted polynomial through those local slopes (one
+degree less than the value fit needs, since a local slope is the value's derivative); its error
+combines the intercept's standard error with the change when the largest ratio is left out.
 """
 
 from __future__ import annotations
@@ -127,6 +135,7 @@ class Study:
     def __init__(self, cfg: Settings, log=None):
         self.cfg = cfg
         self.cache = {}
+        self.estimates = {}    # key -> the ErrorEstimate of the point (for its sensitivities)
         self.history = {}      # (model, angles) -> [(log oil, log ratio)]
         self.solves = 0
         self.log = log or (lambda msg: None)
@@ -186,13 +195,21 @@ class Study:
         raise RuntimeError(f"{model}: could not place angles {angles} deg at pressure ratio "
                            f"{target:g} (reached {ratio:.8g})")
 
-    def point(self, model, angles, target) -> dict:
+    def point(self, model, angles, target, slopes: bool = False) -> dict:
+        """The row of one point; ``slopes``: with its exact local slopes (sensitivities)."""
         key = (model, tuple(angles), round(float(target), 12))
+        row = self._point(model, angles, target, key)
+        if slopes and "local_slope_cos_theta_app" not in row:
+            row.update(local_slopes(self.estimates[key]))
+        return row
+
+    def _point(self, model, angles, target, key) -> dict:
         if key not in self.cache:
             t0 = time.perf_counter()
             n0 = self.solves
             e, oil = self.place(model, tuple(angles), float(target))
             row = point_row(model, angles, target, e, oil)
+            self.estimates[key] = e
             row["solves"] = self.solves - n0
             row["seconds"] = round(time.perf_counter() - t0, 3)
             self.cache[key] = row
@@ -246,6 +263,41 @@ def point_row(model, angles, target, e, oil) -> dict:
 
 # ----------------------------------------------------------------------------- slopes
 
+def local_slopes(e) -> dict:
+    """``d cos(theta_app)/d ratio`` and ``d(h/r_wg)/d ratio`` at one solved point, from the exact
+    sensitivities to the oil volume (quotients of derivatives, errors propagated from theirs)."""
+    from lisfem.sensitivity import with_errors
+    sens = with_errors(e, ["oil_volume"], quantities=["theta_app", "h_over_r_wg",
+                                                      "pressure_ratio"])
+    th = _est(e, "theta_app")[0]
+    dth, eth = sens["theta_app"]["oil_volume"], sens.error("theta_app", "oil_volume")
+    dq, eq = sens["h_over_r_wg"]["oil_volume"], sens.error("h_over_r_wg", "oil_volume")
+    dr, er = sens["pressure_ratio"]["oil_volume"], sens.error("pressure_ratio", "oil_volume")
+    s_cos = -math.sin(th) * dth / dr
+    s_h = dq / dr
+    return dict(local_slope_cos_theta_app=s_cos,
+                local_slope_cos_theta_app_error=abs(s_cos) * (eth / abs(dth) + er / abs(dr)),
+                local_slope_h_over_r_wg=s_h,
+                local_slope_h_over_r_wg_error=abs(s_h) * (eq / abs(dq) + er / abs(dr)))
+
+
+def fit_intercept(x, y, yerr, degree: int = 1):
+    """Weighted least squares ``y = a + b x (+ ...)``: returns ``(a, a_error)`` (errors as
+    :func:`fit_slope`'s)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    sig = np.maximum(np.asarray(yerr, float), 1e-12 * max(1.0, float(np.max(np.abs(y)))))
+    A = np.vander(x, degree + 1, increasing=True)
+    W = 1.0 / sig ** 2
+    AtA = A.T @ (A * W[:, None])
+    coef = np.linalg.solve(AtA, A.T @ (W * y))
+    cov = np.linalg.inv(AtA)
+    dof = len(x) - (degree + 1)
+    if dof > 0:
+        chi2 = float(np.sum(W * (y - A @ coef) ** 2)) / dof
+        cov = cov * max(1.0, chi2)
+    return float(coef[0]), float(math.sqrt(cov[0, 0]))
+
+
 
 def fit_slope(x, y, yerr, degree: int = 2):
     """Weighted least squares ``y = a + b x (+ c x^2)``: returns ``(b, b_error, a)``.
@@ -289,6 +341,19 @@ def slope_row(model, angles, points) -> dict:
         row[col], row[col + "_error"], row[col.replace("slope", "intercept")] = b, be, a
         bl, ble, _ = fit_slope(x, y, ye, 1)
         row[col + "_line"], row[col + "_line_error"] = bl, ble
+    if all("local_slope_cos_theta_app" in p for p in points):
+        deg = 2 if len(x) >= 5 else 1
+        for col in ("slope_cos_theta_app", "slope_h_over_r_wg"):
+            y = [p["local_" + col] for p in points]
+            ye = [p["local_" + col + "_error"] for p in points]
+            a, ae = fit_intercept(x, y, ye, deg)
+            if len(x) >= deg + 3:   # truncation: leave out the largest ratio
+                keep = np.argsort(x)[:-1]
+                a2 = fit_intercept(np.asarray(x)[keep], np.asarray(y)[keep],
+                                   np.asarray(ye)[keep], deg)[0]
+                ae = math.hypot(ae, a - a2)
+            row[col + "_exact"], row[col + "_exact_error"] = a, ae
+            row[col + "_exact_rel_diff"] = a / pred - 1.0
     row["slope_linear_prediction"] = pred
     row["lambda_1"] = float(analytic.lambda_1(*rad))
     for col in ("slope_cos_theta_app", "slope_h_over_r_wg"):
@@ -311,7 +376,9 @@ POINT_COLUMNS = ["model", "theta_o_deg", "theta_w_deg", "theta_g_deg", "theta_ow
                  "h_eq4_fit_ow_error", "h_eq4_fit_og", "h_eq4_fit_og_error", "h_eq4_pressure",
                  "h_eq4_pressure_error", "h_eq4_pressure_ow", "h_eq4_pressure_ow_error",
                  "h_eq4_pressure_og", "h_eq4_pressure_og_error", "delta_theta_app_deg",
-                 "delta_theta_app_deg_error", "eq14_delta_theta_deg", "seconds"]
+                 "delta_theta_app_deg_error", "eq14_delta_theta_deg", "seconds",
+                 "local_slope_cos_theta_app", "local_slope_cos_theta_app_error",
+                 "local_slope_h_over_r_wg", "local_slope_h_over_r_wg_error"]
 SLOPE_COLUMNS = ["model", "theta_o_deg", "theta_w_deg", "theta_g_deg", "theta_ow_cb_deg",
                  "theta_og_cb_deg", "theta_app_s_deg", "slope_cos_theta_app",
                  "slope_cos_theta_app_error", "slope_h_over_r_wg", "slope_h_over_r_wg_error",
@@ -319,7 +386,10 @@ SLOPE_COLUMNS = ["model", "theta_o_deg", "theta_w_deg", "theta_g_deg", "theta_ow
                  "slope_h_over_r_wg_rel_diff", "slope_cos_theta_app_line",
                  "slope_cos_theta_app_line_error", "slope_h_over_r_wg_line",
                  "slope_h_over_r_wg_line_error", "intercept_cos_theta_app",
-                 "intercept_h_over_r_wg", "lambda_1", "ratios", "edges"]
+                 "intercept_h_over_r_wg", "lambda_1", "ratios", "edges",
+                 "slope_cos_theta_app_exact", "slope_cos_theta_app_exact_error",
+                 "slope_h_over_r_wg_exact", "slope_h_over_r_wg_exact_error",
+                 "slope_cos_theta_app_exact_rel_diff", "slope_h_over_r_wg_exact_rel_diff"]
 
 
 def compute(name: str, model: str, study: Study) -> Figure:
@@ -342,7 +412,7 @@ def compute(name: str, model: str, study: Study) -> Figure:
                 else [(40.0, tw, 320.0 - tw) for tw in cfg.theta_w_fig7])
         rows, points = [], []
         for angles in sets:
-            pts = [study.point(model, angles, q) for q in cfg.slope_ratios]
+            pts = [study.point(model, angles, q, slopes=True) for q in cfg.slope_ratios]
             points += pts
             rows.append(slope_row(model, angles, pts))
         fig = Figure(name, model, rows, SLOPE_COLUMNS, points)

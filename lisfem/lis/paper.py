@@ -119,6 +119,14 @@ def summary(name, figs) -> list:
             out.append(f"  {tag}: fitted slope / linear prediction - 1: cos(theta_app) "
                        f"{_range(s['cos'], _sci)}, h/r_wg {_range(s['h'], _sci)} (fit uncertainty <= "
                        f"{float(np.max(s['cos_err'])):.1e})")
+            if all("slope_cos_theta_app_exact" in r for r in f.rows):
+                ex = _a(f.rows, "slope_cos_theta_app_exact_rel_diff")
+                eh = _a(f.rows, "slope_h_over_r_wg_exact_rel_diff")
+                ee = (_a(f.rows, "slope_cos_theta_app_exact_error")
+                      / _a(f.rows, "slope_linear_prediction"))
+                out.append(f"  {tag}: exact slope (sensitivities at ratio -> 0) / linear "
+                           f"prediction - 1: cos(theta_app) {_range(ex, _sci)}, h/r_wg "
+                           f"{_range(eh, _sci)} (error <= {float(np.max(ee)):.1e})")
     return out
 
 
