@@ -185,9 +185,11 @@ def _reach_check(model: ParameterModel, data, free, scene):
     when the angles that fix it are not free: no ridge can give it (LIS droplets)."""
     if "theta_app" not in data or not isinstance(data["theta_app"], tuple):
         return
+    from lisfem import kinds
     md = scene.metadata
+    kind = kinds.kind_of(scene)
     needed = ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")
-    if md.get("kind") != "lis_droplet" or not all(k in md for k in needed) or \
+    if kind is None or kind.name != "lis_droplet" or not all(k in md for k in needed) or \
             any(k in free for k in needed):
         return
     from lisfem import analytic
@@ -276,8 +278,10 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         vals = values_of(np.asarray(u))
         try:
             sol = eq.solve(vals)
-        except (ValueError, SensitivityError) as exc:   # outside the builder's domain
-            sol, why = None, str(exc)
+        except FitError:
+            raise
+        except Exception as exc:   # outside the builder's domain (e.g. a negative volume);
+            sol, why = None, str(exc)   # reported if the fit ends there
         else:
             why = sol.message
         if sol is None or not sol.success:
@@ -356,7 +360,8 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         message = (f"the data cannot be matched exactly (chi2 = {chi2:.4g} with as many data "
                    f"as free parameters): a target is out of reach")
         md = sol.scene.metadata
-        if "theta_app" in scalars and md.get("kind") == "lis_droplet":
+        if "theta_app" in scalars and all(k in md for k in (
+                "theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")):
             from lisfem import analytic
             ts = float(np.arccos(analytic.cos_theta_app_vanishing(
                 md["theta_o"], md["theta_w"], md["theta_g"], md["theta_ow_cb"],

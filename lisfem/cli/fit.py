@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 
 from lisfem.cli.common import (add_verbosity, enable_compilation_cache, parse_sets,
                                resolution_arg)
@@ -160,7 +161,7 @@ def command(args, out) -> int:
     try:
         res = fit(model, data, free)
     except (FitError, SensitivityError) as exc:
-        print(f"lisfem: {args.file}: {exc}", file=out)
+        print(f"lisfem: {args.file}: {exc}", file=sys.stderr)
         return 1
     if not args.quiet:
         for line in fit_lines(res, data, args.file):

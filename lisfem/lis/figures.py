@@ -36,9 +36,11 @@ The slopes exactly (``*_exact`` columns, fig6 and fig7): at every small-ratio po
 slopes ``d cos(theta_app)/d ratio`` and ``d(h/r_wg)/d ratio`` are the quotients of exact
 sensitivities to the oil volume (:func:`lisfem.sensitivity.with_errors`: implicit
 differentiation at each level, extrapolated over the levels, with error estimates), and the
-slope at ratio -> 0 is the intercept of a weighted polynomial through those local slopes (one
-degree less than the value fit needs, since a local slope is the value's derivative); its error
-combines the intercept's standard error with the change when the largest ratio is left out.
+slope at ratio -> 0 is the intercept of a weighted parabola through those local slopes (a
+straight line would miss their curvature); its error combines the intercept's standard error
+with the change when the largest ratio is left out. Measured in 2D (64 edges, ratios
+0.003-0.012, theta_o = 20, 40, 60 deg): within 2e-7 .. 6e-7 of the linear expansion, which is
+exact at ratio -> 0 in 2D, where the fitted slopes are 3.5e-5 low.
 """
 
 from __future__ import annotations
@@ -342,12 +344,15 @@ def slope_row(model, angles, points) -> dict:
         bl, ble, _ = fit_slope(x, y, ye, 1)
         row[col + "_line"], row[col + "_line_error"] = bl, ble
     if all("local_slope_cos_theta_app" in p for p in points):
-        deg = 2 if len(x) >= 5 else 1
+        # local slope = b + 2 c x + 3 d x^2: a straight line through them misses the x^2 term
+        # (measured 2D, ratios 0.003-0.012: intercept 3.8e-5 low), a parabola gets within the
+        # local slopes' own error (2e-7 .. 6e-7)
+        deg = 2 if len(x) >= 4 else 1
         for col in ("slope_cos_theta_app", "slope_h_over_r_wg"):
             y = [p["local_" + col] for p in points]
             ye = [p["local_" + col + "_error"] for p in points]
             a, ae = fit_intercept(x, y, ye, deg)
-            if len(x) >= deg + 3:   # truncation: leave out the largest ratio
+            if len(x) >= deg + 2:   # truncation: leave out the largest ratio
                 keep = np.argsort(x)[:-1]
                 a2 = fit_intercept(np.asarray(x)[keep], np.asarray(y)[keep],
                                    np.asarray(ye)[keep], deg)[0]
