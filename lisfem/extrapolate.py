@@ -670,7 +670,8 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         history=tuple(history), accuracy=accuracy)
     if sensitivities and out.success:
         from lisfem.sensitivity import with_errors
-        out = replace(out, sensitivities=with_errors(out, sensitivities))
+        out = replace(out, sensitivities=with_errors(out, sensitivities,
+                                                     estimator=best_levels))
     return out
 
 

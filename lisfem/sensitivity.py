@@ -160,10 +160,17 @@ def transplant(target: Scene, source: Scene) -> Scene:
             raise SensitivityError(f"the builder's scene has no body {b.name!r}")
         s = sb[b.name]
         bodies.append(replace(b, target=s.target, density=s.density, pressure=s.pressure))
-    sp_ = {p.name: p for p in source.point_terms}
+    src_names = [p.name for p in source.point_terms]
+    if src_names == [p.name for p in target.point_terms]:
+        pairs = list(zip(target.point_terms, source.point_terms))     # in order
+    elif len(set(src_names)) == len(src_names):
+        sp_ = {p.name: p for p in source.point_terms}
+        pairs = [(p, sp_.get(p.name)) for p in target.point_terms]
+    else:
+        raise SensitivityError("the builder's scene has other point terms (with repeated "
+                               "names): no map to the solution's")
     points = []
-    for p in target.point_terms:
-        s = sp_.get(p.name)
+    for p, s in pairs:
         if s is None or len(s.weights) != len(p.weights):
             raise SensitivityError(f"point term {p.name!r} has no counterpart in the builder's "
                                    f"scene")
@@ -530,14 +537,16 @@ def level_sensitivities(level_solutions, wrt, *, builder=None, params=None, quan
     return out
 
 
-def with_errors(estimate, wrt, *, builder=None, params=None, quantities=None, levels: int = 4):
+def with_errors(estimate, wrt, *, estimator, builder=None, params=None, quantities=None,
+                levels: int = 4):
     """The finest level's :class:`Sensitivities` of an :class:`~lisfem.extrapolate.
     ErrorEstimate`, with an error estimate per derivative from the last ``levels`` levels
     (:func:`lisfem.extrapolate.best_levels`, as :func:`lisfem.solve_with_error` does for the
     quantities themselves: the Richardson extrapolant where the levels are in the asymptotic
     range, else the finest value, with its estimated error). The finest level must give them
-    (its errors raise); a coarser level that cannot is left out."""
-    from lisfem.extrapolate import best_levels
+    (its errors raise); a coarser level that cannot is left out. ``estimator`` is
+    :func:`lisfem.extrapolate.best_levels` (passed in: lisfem.extrapolate calls this function,
+    so this module does not import it)."""
     from lisfem.mesh import chain_edge_counts
 
     sol = estimate.solution
@@ -553,7 +562,7 @@ def with_errors(estimate, wrt, *, builder=None, params=None, quantities=None, le
     ed = [max(chain_edge_counts(s.scene)) for s, _ in pairs] + [max(chain_edge_counts(sol.scene))]
     errors = {q: {} for q in finest}
     if len(ms) >= 2:
-        best, err, _ = best_levels(ms, ed, noise=DERIVATIVE_NOISE)
+        best, err, _ = estimator(ms, ed, noise=DERIVATIVE_NOISE)
         for key, e in err.items():
             q, p = key.split("|")
             finest._values[q][p] = float(best[key])

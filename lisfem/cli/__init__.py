@@ -12,6 +12,8 @@
                [--resolution N] [--json OUT] [--vtk OUT] [--plot OUT] [-q | -v]
     lisfem reproduce {fig3..fig7,all} [--model string|axisymmetric|both] [--out DIR]
                      [--quick] [--resolution N] [--no-png] [--doc PATH] [-q | -v]
+    lisfem fit FILE --data NAME=VALUE:SIGMA ... --free NAME[=START] ... [--set NAME=VALUE ...]
+               [--resolution N] [--json OUT] [-q | -v]
 
 ``run`` loads a Surface Evolver STRING-model datafile (:mod:`lisfem.fe`), runs the top-level
 commands of its READ section (as Surface Evolver does on load), then either the ``--commands``
@@ -21,7 +23,10 @@ file's ``PARAMETER resolution`` if it has one, else its own mesh) and minimise c
 It prints a summary; for LIS scenes (interfaces wg/ow/og, landmarks triple/contact_ow/contact_og)
 also theta_app, h, r, the pressure ratio and the Eq. 13 prediction (degrees on the command line).
 
-One module per subcommand (:mod:`lisfem.cli.run`, ``check``, ``sweep``, ``lis``, ``reproduce``: each with
+``run --sensitivity NAME[,NAME...]`` adds the derivatives of every reported number with respect to
+those PARAMETERs; ``fit`` fits PARAMETERs to measurements (:mod:`lisfem.cli.fit`).
+
+One module per subcommand (:mod:`lisfem.cli.run`, ``check``, ``sweep``, ``lis``, ``reproduce``, ``fit``: each with
 ``add_parser(sub)`` and ``command(args, out)``), argument helpers and the progress line in
 :mod:`lisfem.cli.common`, outputs in :mod:`lisfem.cli.output`, the top-level error handler in
 :mod:`lisfem.cli.errors`. The datafile driver is the library :mod:`lisfem.fe.driver`

@@ -66,11 +66,12 @@ def run_sensitivities(args, engine, sets):
     names = sensitivity_names(getattr(args, "sensitivity", None))
     if not names:
         return None
+    from lisfem.extrapolate import best_levels
     from lisfem.sensitivity import sensitivities, with_errors
     model = datafile_model(args.file, sets, getattr(args, "resolution", None))
     est = getattr(engine, "estimate", None)
     if est is not None and est.solution is not None and est.success:
-        return with_errors(est, names, builder=model)
+        return with_errors(est, names, builder=model, estimator=best_levels)
     return sensitivities(engine.solution, names, builder=model)
 
 

@@ -268,9 +268,10 @@ def point_row(model, angles, target, e, oil) -> dict:
 def local_slopes(e) -> dict:
     """``d cos(theta_app)/d ratio`` and ``d(h/r_wg)/d ratio`` at one solved point, from the exact
     sensitivities to the oil volume (quotients of derivatives, errors propagated from theirs)."""
+    from lisfem.extrapolate import best_levels
     from lisfem.sensitivity import with_errors
-    sens = with_errors(e, ["oil_volume"], quantities=["theta_app", "h_over_r_wg",
-                                                      "pressure_ratio"])
+    sens = with_errors(e, ["oil_volume"], estimator=best_levels,
+                       quantities=["theta_app", "h_over_r_wg", "pressure_ratio"])
     th = _est(e, "theta_app")[0]
     dth, eth = sens["theta_app"]["oil_volume"], sens.error("theta_app", "oil_volume")
     dq, eq = sens["h_over_r_wg"]["oil_volume"], sens.error("h_over_r_wg", "oil_volume")
