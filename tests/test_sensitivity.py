@@ -123,9 +123,11 @@ def test_matches_finite_differences_of_resolved_equilibria():
             assert abs(S[q][p] - fd) <= 1e-6 * abs(fd) + 1e-9, (q, p, S[q][p], fd)
 
 
+@pytest.mark.slow
 def test_axisymmetric_matches_young_laplace():
     # 3D, arc generating curves; derivatives extrapolated over the levels against a five-point
-    # difference of the shooting reference (rtol 1e-12)
+    # difference of the shooting reference (rtol 1e-12); measured agreement 5e-11 .. 3e-9
+    # relative (~2 min here, most of it compiling)
     est = lisfem.solve_with_error(
         lisfem.lis_droplet("axisymmetric", element="arc", resolution=16, **KW),
         sensitivities=["oil_volume"])
