@@ -21,7 +21,7 @@ multiplier of a volume constraint is the pressure ``P_b = dE*/dV_b``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -103,6 +103,27 @@ def _length_kernel():
         return length(q), jax.grad(length)(q), jax.hessian(length)(q)
 
     return Kernel(jax.vmap(full), key=("length",))
+
+
+@lru_cache(maxsize=None)
+def _integral_kernels(term_kind, integrand, order: int, element: str):
+    """An edge-integral term's kernel: ``coef * I(q)`` of one edge, its gradient and Hessian
+    (``q`` as in :func:`_edge_kernels`; ``coef`` the term's modulus on that edge, a runtime
+    argument). ``term_kind`` builds the term again (the cache key is its integrand)."""
+    term = term_kind(name="", integrand=integrand, order=order)
+    curved = element != "linear"
+
+    def value(q, coef):
+        if curved:
+            return coef * term.element_value(q[:2], q[2:4], q[4:], jnp)
+        return coef * term.element_value(q[:2], q[2:4], None, jnp)
+
+    def full(q, coef):
+        return value(q, coef), jax.grad(value)(q, coef), jax.hessian(value)(q, coef)
+
+    key = _formula_key(integrand)
+    return Kernel(jax.vmap(full),
+                  key=None if key is None else ("integral", element, order) + key)
 
 
 def _formula_key(func):
@@ -220,13 +241,16 @@ class Problem:
         nb = len(scene.bodies)
         # bodies with a prescribed volume carry a constraint and a multiplier; bodies with a
         # prescribed pressure P add -P V to the energy (their "multiplier" is fixed at P)
-        self.all_body_names = tuple(b.name for b in scene.bodies)
-        self.constrained = np.array([j for j, b in enumerate(scene.bodies) if b.pressure is None],
-                                    dtype=np.int64)
+        # the global constraints: bodies, then constraint point terms and constraint terms
+        # (their "volumes" are the terms' values, their multipliers reported by name)
+        glob = scene.global_constraints()
+        self.all_body_names = tuple(b.name for b in glob)
+        self.constrained = np.array([j for j, b in enumerate(glob)
+                                     if getattr(b, "pressure", None) is None], dtype=np.int64)
         self.body_names = tuple(self.all_body_names[j] for j in self.constrained)
-        self.targets = np.array([scene.bodies[j].target for j in self.constrained], dtype=float)
-        self.fixed_pressure = np.array([0.0 if b.pressure is None else b.pressure
-                                        for b in scene.bodies])
+        self.targets = np.array([glob[j].target for j in self.constrained], dtype=float)
+        self.fixed_pressure = np.array([0.0 if getattr(b, "pressure", None) is None
+                                        else b.pressure for b in glob])
         inc = np.zeros((self.ne_pad, nb))  # signed edge-body incidence
         for j, b in enumerate(scene.bodies):
             for k, s in zip(b.edges, b.signs):
@@ -263,11 +287,24 @@ class Problem:
             kvid = _pad_index(vid, kernel_size(npad), pt.vertices[0])
             w = np.zeros(npad)
             w[: len(pt.weights)] = pt.weights
-            bidx = -1 if pt.body is None else self.all_body_names.index(pt.body)
+            bidx = (-1 if pt.body is None and pt.target is None
+                    else self.all_body_names.index(pt.name if pt.body is None else pt.body))
             d = dof[vid]                                   # (k, 2)
             g_sel = np.flatnonzero(d >= 0)
             plan = (g_sel, d.ravel()[g_sel], *_hessian_plan(d))
             self._points.append((_point_kernels(pt.func), kvid, w, bidx, plan))
+        self._point_names = tuple(pt.name for pt in scene.point_terms)
+
+        # --- generic edge terms (lisfem.terms.EdgeIntegral): kernel, padded modulus per edge,
+        # global-constraint index or -1 (energy)
+        self._integrals = []
+        for term in scene.terms:
+            coef = _pad_rows(np.r_[term.edge_weights(scene), np.zeros(self.ne_pad - ne)],
+                             self.nk)
+            kern = _integral_kernels(type(term), term.integrand, int(term.order),
+                                     scene.element if self.nd else "linear")
+            gidx = -1 if term.role == "energy" else self.all_body_names.index(term.name)
+            self._integrals.append((kern, coef, gidx, term.name))
 
         # --- level-set constraints on free vertices: one row per (vertex, constraint)
         rows, walls = {}, {}
@@ -352,6 +389,12 @@ class Problem:
         return np.concatenate(q, axis=1)
 
     # -- evaluation ----------------------------------------------------------------------------
+    def _all_rows(self, body_values):
+        """The bodies' values extended by zeros for the other global constraints."""
+        out = np.zeros(len(self.all_body_names))
+        out[: len(body_values)] = body_values
+        return out
+
     def _nu_full(self, nu_b):
         """Multipliers of all bodies: the given ones, and the prescribed pressures."""
         nu = self.fixed_pressure.copy()
@@ -371,7 +414,13 @@ class Problem:
         e, _, c, _, _ = _call(self._edge_full, self.ne_pad, q, self._k_tension, self._k_w_grav,
                               zero)
         energy = float(e.sum())
-        vols = self.incidence.T @ c
+        vols = self._all_rows(self.incidence.T @ c)
+        for kern, coef, gidx, _ in self._integrals:
+            f = float(np.asarray(kern(q, coef)[0])[: self.ne_pad].sum())
+            if gidx < 0:
+                energy += f
+            else:
+                vols[gidx] += f
         for full, vid, w, bidx, _ in self._points:
             f = np.asarray(full(P[vid])[0])[: len(w)] @ w
             if bidx < 0:
@@ -428,12 +477,13 @@ class Problem:
         P = self._padded_coords(coords)
         q = self._edge_q(P)
         nu_all = self._nu_full(nu_b)
-        w_content = self.incidence @ nu_all if len(nu_all) else np.zeros(self.ne_pad)
+        nbodies = self.incidence.shape[1]
+        w_content = (self.incidence @ nu_all[:nbodies] if nbodies else np.zeros(self.ne_pad))
         e, ge, c, gc, he = _call(self._edge_full, self.ne_pad, q, self._k_tension,
                                  self._k_w_grav, _pad_rows(w_content, self.nk))
         grad = np.bincount(self._g_idx, weights=ge.ravel()[self._g_sel], minlength=n)
         nb = len(self.all_body_names)
-        vols = self.incidence.T @ c
+        vols = self._all_rows(self.incidence.T @ c)
         vjac = np.zeros((nb, n))
         gcf = gc.ravel()
         for j, (sel, idx, sgn) in enumerate(self._vjac_plan):
@@ -441,6 +491,20 @@ class Problem:
                 vjac[j] = np.bincount(idx, weights=gcf[sel] * sgn, minlength=n)
         rows, cols, data = [self._h_rows], [self._h_cols], [he.ravel()[self._h_sel]]
         energy = float(e.sum())
+        for kern, coef, gidx, _ in self._integrals:
+            f, g, h = _call(kern, self.ne_pad, q, coef)
+            gi = np.bincount(self._g_idx, weights=g.ravel()[self._g_sel], minlength=n)
+            if gidx < 0:
+                energy += float(f.sum())
+                grad += gi
+                scale = 1.0
+            else:
+                vols[gidx] += float(f.sum())
+                vjac[gidx] += gi
+                scale = -nu_all[gidx]
+            rows.append(self._h_rows)
+            cols.append(self._h_cols)
+            data.append(scale * h.ravel()[self._h_sel])
 
         for full, vid, w, bidx, (g_sel, g_idx, h_sel, h_rows, h_cols) in self._points:
             f, g, h = _call(full, len(w), P[vid])
@@ -482,6 +546,99 @@ class Problem:
             grad -= self.fixed_pressure @ vjac
         cb = self.constrained
         return Linearization(energy, grad, vols[cb], vjac[cb], cons, cjac, hess, all_volumes=vols)
+
+    def coefficient_derivative(self, coords, nu_b, dcoef):
+        """``(d grad_X L, d(V - V0))`` at ``coords`` and fixed multipliers ``nu_b`` (of the
+        global constraints, ``body_names`` order) when the coefficients move by ``dcoef``
+        (address -> derivative, :mod:`lisfem.parameters`; level-set multipliers do not
+        enter: level sets take no coefficients). Every term is linear in its coefficients, so
+        this is the kernels evaluated with the derivatives in place of the coefficients (a
+        prescribed pressure times a content weight, the one product, by the product rule)."""
+        from lisfem.parameters import split
+        scene, n = self.scene, self.n
+        P = self._padded_coords(coords)
+        q = self._edge_q(P)
+        nu_all = self._nu_full(np.asarray(nu_b, dtype=float))
+        nbodies = self.incidence.shape[1]
+        d_tension = np.zeros(self.ne_pad)
+        d_grav = 0.0
+        d_dens = np.zeros(nbodies)
+        d_press = np.zeros(len(self.all_body_names))
+        d_target = np.zeros(len(self.all_body_names))
+        d_weights, d_modulus = {}, {}
+        for address, value in dcoef.items():
+            kind, name = split(address)
+            if kind == "tension":
+                k = scene.interface_names.index(name)
+                d_tension[: scene.n_edges][scene.edge_interface == k] = float(value)
+            elif kind == "gravity":
+                d_grav = float(value)
+            elif kind == "density":
+                d_dens[self.all_body_names.index(name)] = float(value)
+            elif kind == "pressure":
+                d_press[self.all_body_names.index(name)] = float(value)
+            elif kind == "target":
+                d_target[self.all_body_names.index(name)] = float(value)
+            elif kind == "weights":
+                d_weights[name] = np.asarray(value, dtype=float)
+            elif kind == "modulus":
+                d_modulus[name] = float(value)
+        dens = np.array([b.density for b in scene.bodies]) if nbodies else np.zeros(0)
+        d_wg = (self.incidence @ (d_grav * dens + scene.gravity * d_dens) if nbodies
+                else np.zeros(self.ne_pad))
+        grad = np.zeros(n)
+        dvol = np.zeros(len(self.all_body_names))
+        if np.any(d_tension) or np.any(d_wg):
+            kern = self._edge_full if (self.with_gravity or not np.any(d_wg)) else \
+                _edge_kernels(scene.model, True, scene.element if self.nd else "linear")
+            zero = np.zeros(self.nk)
+            _, ge, _, _, _ = _call(kern, self.ne_pad, q, _pad_rows(d_tension, self.nk),
+                                   _pad_rows(d_wg, self.nk), zero)
+            grad += np.bincount(self._g_idx, weights=ge.ravel()[self._g_sel], minlength=n)
+        if np.any(d_press):     # -P V of prescribed-pressure bodies: -dP grad V
+            grad -= d_press @ self._volume_jacobians(P[:-2])
+        for (full, vid, w, bidx, (g_sel, g_idx, _, _, _)), name in zip(self._points,
+                                                                      self._point_names):
+            if name not in d_weights:
+                continue
+            dw = np.zeros(len(w))
+            dw[: len(self.scene.point_terms[self._point_names.index(name)].vertices)] = \
+                d_weights[name]
+            f, g, _ = _call(full, len(w), P[vid])
+            gw = np.bincount(g_idx, weights=(g * dw[:, None]).ravel()[g_sel], minlength=n)
+            if bidx < 0:
+                grad += gw
+            else:
+                dvol[bidx] += f @ dw
+                grad -= nu_all[bidx] * gw
+        for kern, coef, gidx, name in self._integrals:
+            if name not in d_modulus:
+                continue
+            f, g, _ = _call(kern, self.ne_pad, q, (coef != 0) * d_modulus[name])
+            gi = np.bincount(self._g_idx, weights=g.ravel()[self._g_sel], minlength=n)
+            if gidx < 0:
+                grad += gi
+            else:
+                dvol[gidx] += float(f.sum())
+                grad -= nu_all[gidx] * gi
+        cb = self.constrained
+        return grad, dvol[cb] - d_target[cb]
+
+    def _volume_jacobians(self, coords):
+        """``(all global constraints, n)``: every global constraint's gradient at ``coords``
+        (prescribed-pressure bodies too: from the same scene with their pressures dropped)."""
+        lin = self.linearize(coords, np.zeros(len(self.body_names)), np.zeros(self.m))
+        vjac_all = np.zeros((len(self.all_body_names), self.n))
+        vjac_all[self.constrained] = lin.volume_jac
+        # prescribed-pressure bodies: their volume gradients, from a Problem without pressures
+        free = [j for j in range(len(self.all_body_names)) if j not in set(self.constrained)]
+        if free:
+            sc = self.scene
+            alt = Problem(replace(sc, bodies=tuple(replace(b, pressure=None) for b in sc.bodies)))
+            lin2 = alt.linearize(coords, np.zeros(len(alt.body_names)), np.zeros(alt.m))
+            for j in free:
+                vjac_all[j] = lin2.volume_jac[alt.body_names.index(self.all_body_names[j])]
+        return vjac_all
 
 
 def evaluate(scene: Scene):

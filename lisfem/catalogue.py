@@ -94,7 +94,10 @@ def free_bubble(model: str = "string", *, volume: float = np.pi, tension: float 
                  constraints=constraints,
                  bodies=(Body("bubble", tuple(range(m)), (1,) * m, volume),),
                  interface_names=("surface",),
-                 metadata=dict(kind="free_bubble", model=model, volume=volume, tension=tension))
+                 metadata=dict(kind="free_bubble", model=model, volume=volume, tension=tension),
+                 parameters=dict(volume=volume, tension=tension),
+                 laws={"tension/surface": lambda p, xp: 1.0 * p["tension"],
+                       "target/bubble": lambda p, xp: 1.0 * p["volume"]})
 
 
 def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: float = np.pi / 2,
@@ -128,7 +131,12 @@ def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: flo
                  point_terms=(PointTerm("wetting", (n,), (-tension * np.cos(theta_young),), wet),),
                  interface_names=("surface",), landmarks=dict(apex=0, contact=n),
                  metadata=dict(kind="sessile_drop", model=model, volume=volume,
-                               theta_young=theta_young, tension=tension))
+                               theta_young=theta_young, tension=tension),
+                 parameters=dict(volume=volume, theta_young=theta_young, tension=tension),
+                 laws={"tension/surface": lambda p, xp: 1.0 * p["tension"],
+                       "weights/wetting": lambda p, xp: -p["tension"] * xp.cos(p["theta_young"]),
+                       "target/drop": lambda p, xp: (0.5 if model == "string" else 1.0)
+                       * p["volume"]})
 
 
 def triple_junction(tensions=(1.0, 1.0, 1.0), *, resolution: int = 4,
@@ -160,4 +168,7 @@ def triple_junction(tensions=(1.0, 1.0, 1.0), *, resolution: int = 4,
                  tensions=np.array(tens), fixed=np.array(fixed),
                  vertex_constraints=tuple(() for _ in verts), edge_interface=np.array(iface),
                  interface_names=("film0", "film1", "film2"), landmarks=dict(junction=0),
-                 metadata=dict(kind="triple_junction", tensions=tuple(t)))
+                 metadata=dict(kind="triple_junction", tensions=tuple(t)),
+                 parameters={f"tension{k}": float(t[k]) for k in range(3)},
+                 laws={f"tension/film{k}": (lambda k: lambda p, xp: 1.0 * p[f"tension{k}"])(k)
+                       for k in range(3)})

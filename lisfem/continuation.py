@@ -9,7 +9,8 @@ re-solving from the previous equilibrium each time.
 :func:`scene_path` builds the scenes between a start and an end scene of the same topology;
 :func:`walk` follows the path with step control. Everything here is generic: what changes is
 whatever the two scenes declare differently (tensions, body targets and prescribed pressures,
-densities, gravity, point-term weights and functions); nothing names a body or an interface.
+densities, gravity, point-term weights and functions, the generic terms' moduli and targets:
+:meth:`lisfem.terms.Physics.blend`); nothing names a body or an interface.
 
 Interpolation, for ``t`` from 0 (start) to 1 (end):
 
@@ -30,7 +31,6 @@ interpolation without new kernels): :func:`scene_path` raises ``ValueError`` oth
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass, replace
 from typing import Callable
 
@@ -42,64 +42,47 @@ log = logging.getLogger(__name__)
 
 
 def _same_topology(a: Scene, b: Scene) -> str | None:
-    """Why two scenes cannot be joined by a path (None: they can)."""
+    """Why two scenes cannot be joined by a path (None: they can): the mesh must be the same,
+    and the physical data match by name (:meth:`lisfem.terms.Physics.mismatch`)."""
     if a.model != b.model:
         return f"models differ ({a.model} and {b.model})"
     if a.n_vertices != b.n_vertices or not np.array_equal(a.edges, b.edges):
         return "the meshes differ"
     if not np.array_equal(a.fixed, b.fixed) or a.vertex_constraints != b.vertex_constraints:
         return "fixed vertices or vertex constraints differ"
-    if len(a.constraints) != len(b.constraints) or any(
-            p.side != q.side or not (p.formula is q.formula or p.formula == q.formula)
-            for p, q in zip(a.constraints, b.constraints)):
+    pa, pb = a.physics(), b.physics()
+    if not pa.same_constraints(pb):
         return "constraint formulas differ"
     if [(x.name, x.edges, x.signs) for x in a.bodies] != \
             [(x.name, x.edges, x.signs) for x in b.bodies]:
         return "bodies differ"
-    if any((x.pressure is None) != (y.pressure is None) for x, y in zip(a.bodies, b.bodies)):
-        return "a body has a prescribed pressure at one end only"
     if [(p.name, p.vertices, p.body) for p in a.point_terms] != \
             [(p.name, p.vertices, p.body) for p in b.point_terms]:
         return "point terms differ"
-    return None
-
-
-def _blend(x0: float, x1: float, t: float, geometric: bool) -> float:
-    if geometric and x0 * x1 > 0:
-        return math.copysign(abs(x0) ** (1 - t) * abs(x1) ** t, x1)
-    return (1 - t) * x0 + t * x1
+    if isinstance(pa.tensions, dict) != isinstance(pb.tensions, dict):   # per edge, then
+        pa = replace(pa, tensions=np.array(a.tensions))
+        pb = replace(pb, tensions=np.array(b.tensions))
+    return pa.mismatch(pb)
 
 
 def scene_path(start: Scene, end: Scene) -> Callable[[float], Scene]:
     """``path(t)``: the scene with ``end``'s mesh data and the physical data blended from
-    ``start`` (t = 0) to ``end`` (t = 1); see the module docstring. The coordinates are
-    ``end``'s (callers replace them by the current equilibrium). Raises ``ValueError`` when the
-    two scenes do not share a topology."""
+    ``start`` (t = 0) to ``end`` (t = 1) (:meth:`lisfem.terms.Physics.blend`; see the module
+    docstring). The coordinates are ``end``'s (callers replace them by the current
+    equilibrium). Raises ``ValueError`` when the two scenes do not share a topology."""
     why = _same_topology(start, end)
     if why:
         raise ValueError(f"no parameter path between the scenes: {why}")
+    p0, p1 = start.physics(), end.physics()
+    if isinstance(p0.tensions, dict) != isinstance(p1.tensions, dict):
+        p0 = replace(p0, tensions=np.array(start.tensions))
+        p1 = replace(p1, tensions=np.array(end.tensions))
 
     def path(t: float) -> Scene:
         t = float(t)
         if t >= 1.0:
             return end
-        bodies = tuple(
-            replace(b1, target=_blend(b0.target, b1.target, t, True),
-                    density=_blend(b0.density, b1.density, t, False),
-                    pressure=None if b1.pressure is None
-                    else _blend(b0.pressure, b1.pressure, t, False))
-            for b0, b1 in zip(start.bodies, end.bodies))
-        points = []
-        for p0, p1 in zip(start.point_terms, end.point_terms):
-            w0, w1 = np.asarray(p0.weights, float), np.asarray(p1.weights, float)
-            if p0.func is p1.func or p0.func == p1.func:
-                points.append(replace(p1, weights=tuple((1 - t) * w0 + t * w1)))
-            else:
-                points.append(replace(p0, weights=tuple((1 - t) * w0)))
-                points.append(replace(p1, weights=tuple(t * w1)))
-        return replace(end, tensions=(1 - t) * start.tensions + t * end.tensions,
-                       bodies=bodies, point_terms=tuple(points),
-                       gravity=_blend(start.gravity, end.gravity, t, False))
+        return end.with_physics(p0.blend(p1, t))
 
     return path
 

@@ -7,7 +7,7 @@ prescribed-pressure body) and ``lisfem check`` (signed volumes at load, as the S
 manual advises: "Always check a new datafile when you load it to be sure the integrals come out
 right").
 
-energy  = sum tension * measure + sum point energies
+energy  = sum tension * measure + sum point energies + generic energy terms
           + g * sum over bodies of density * integral y dV    (the elements' ``moment``)
           - sum over prescribed-pressure bodies of P * volume
 volume  = sum over a body's signed edges of the elements' ``content`` + its content point terms
@@ -52,8 +52,21 @@ def _body_edges(scene, b):
     return _ends(scene, e), np.asarray(b.signs, dtype=float)
 
 
+def term_value(term, scene) -> float:
+    """A generic term's value (:mod:`lisfem.terms`): ``sum`` over edges of its element value
+    times its modulus on that edge."""
+    w = term.edge_weights(scene)
+    if not np.any(w):
+        return 0.0
+    args = _ends(scene, np.arange(scene.n_edges))
+    with np.errstate(all="ignore"):
+        vals = term.element_value(*(args if len(args) == 3 else args + (None,)), xp=np)
+    return float(np.dot(w, np.asarray(vals, dtype=float)))
+
+
 def body_volumes(scene) -> dict:
-    """Body name -> signed volume (area in 2D), content point terms included."""
+    """Body name -> signed volume (area in 2D), content point terms included; constraint
+    point terms and constraint terms (by name) -> their values."""
     el = _element(scene)
     out = {}
     for b in scene.bodies:
@@ -61,6 +74,12 @@ def body_volumes(scene) -> dict:
         total = float(np.dot(s, el.content(*args))) if len(s) else 0.0
         out[b.name] = total + sum(point_term_value(pt, scene.vertices)
                                   for pt in scene.point_terms if pt.body == b.name)
+    for pt in scene.point_terms:
+        if pt.target is not None:
+            out[pt.name] = point_term_value(pt, scene.vertices)
+    for term in scene.terms:
+        if term.role == "constraint":
+            out[term.name] = term_value(term, scene)
     return out
 
 
@@ -69,7 +88,9 @@ def energy(scene) -> float:
     el = _element(scene)
     V = scene.vertices
     e = float(np.dot(scene.tensions, el.measure(*_ends(scene, np.arange(scene.n_edges)))))
-    e += sum(point_term_value(pt, V) for pt in scene.point_terms if pt.body is None)
+    e += sum(point_term_value(pt, V) for pt in scene.point_terms
+             if pt.body is None and pt.target is None)
+    e += sum(term_value(t, scene) for t in scene.terms if t.role == "energy")
     if scene.gravity:
         for b in scene.bodies:
             if b.density and len(b.edges):

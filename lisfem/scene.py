@@ -1,7 +1,9 @@
 """The declarative scene: what a problem *is*, independent of how it is solved.
 
-A :class:`Scene` lists vertices, edges, bodies, level-set constraints and the optional terms
-(point energies, point contents, gravity) that make up the total energy. The solver assembles
+A :class:`Scene` is a mesh plus terms (:mod:`lisfem.terms`): vertices and edges, the line
+tension of each edge, bodies (volume constraints), level-set constraints, point terms, gravity
+and generic terms (edge integrals), with the named parameters their coefficients come from
+(:mod:`lisfem.parameters`). The solver assembles
 exactly the terms a scene declares and nothing else; there is no LIS-specific code here.
 
 Coordinates
@@ -97,6 +99,30 @@ class PointTerm:
     weights: tuple
     func: Callable
     body: str | None = None
+    target: float | None = None
+
+    @property
+    def role(self) -> str:
+        """``"content"`` (adds to ``body``), ``"constraint"`` (held at ``target``, its
+        multiplier reported under ``name`` with the pressures) or ``"energy"``."""
+        return "content" if self.body is not None else (
+            "energy" if self.target is None else "constraint")
+
+    def blend(self, other: "PointTerm", t: float) -> tuple:
+        """The terms between this one (t = 0) and ``other`` (t = 1): one term with blended
+        weights when the functions are the same, else both with scaled weights (so no new
+        kernel is compiled along the path)."""
+        if t >= 1.0:
+            return (other,)
+        w0, w1 = np.asarray(self.weights, float), np.asarray(other.weights, float)
+        tg = None if other.target is None else (1 - t) * self.target + t * other.target
+        if self.func is other.func or self.func == other.func:
+            return (replace(other, weights=tuple((1 - t) * w0 + t * w1), target=tg),)
+        return (replace(self, weights=tuple((1 - t) * w0)),   # (energy terms: compatible())
+                replace(other, weights=tuple(t * w1), target=tg))
+
+
+VertexTerm = PointTerm     # the generic vertex term (lisfem.terms)
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,6 +141,15 @@ class Body:
     target: float
     density: float = 0.0
     pressure: float | None = None
+
+    def blend(self, other: "Body", t: float) -> "Body":
+        """``other``'s body with the data blended from this one (t = 0): the target
+        geometrically when both are of one sign, density and pressure linearly."""
+        from lisfem.terms import blend_value
+        return replace(other, target=blend_value(self.target, other.target, t, True),
+                       density=blend_value(self.density, other.density, t),
+                       pressure=None if other.pressure is None
+                       else blend_value(self.pressure, other.pressure, t))
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,6 +193,16 @@ class Scene:
                     (k = the element's ``n_dofs``: 0 for straight edges; for arcs the turning
                     angle ``phi`` in radians, positive for a left turn from tail to head)
 
+    The generic terms and the parameters (:mod:`lisfem.terms`, :mod:`lisfem.parameters`):
+
+    terms           tuple of generic terms (:class:`lisfem.terms.EdgeIntegral`, ...): more
+                    energy, or constraints with a target (multiplier reported by name)
+    parameters      name -> float: the named parameters the scene was made for (a builder's
+                    angles and volumes, a datafile's PARAMETERs)
+    laws            coefficient address (``"tension/wg"``, ``"target/droplet"``, ...) ->
+                    JAX-traceable ``law(p, xp)`` giving that coefficient from the parameters;
+                    :meth:`with_parameters` re-evaluates them
+
     :attr:`state` is what the solver iterates on: the vertex coordinates, then (curved elements)
     one row per edge holding its dofs (padded with zeros to two columns).
     """
@@ -183,6 +228,9 @@ class Scene:
     edge_attributes: Mapping = field(default_factory=dict)
     element: str = "linear"
     edge_dofs: np.ndarray | None = None
+    terms: tuple = ()
+    parameters: Mapping = field(default_factory=dict)
+    laws: Mapping = field(default_factory=dict)
 
     def __post_init__(self):
         if self.model not in MODELS:
@@ -208,6 +256,9 @@ class Scene:
             object.__setattr__(self, name, {k: tuple(x) for k, x in getattr(self, name).items()})
         object.__setattr__(self, "landmarks", dict(self.landmarks))
         object.__setattr__(self, "metadata", dict(self.metadata))
+        object.__setattr__(self, "terms", tuple(self.terms))
+        object.__setattr__(self, "parameters", {k: float(v) for k, v in self.parameters.items()})
+        object.__setattr__(self, "laws", dict(self.laws))
         from lisfem.elements import element_for
         k = element_for(self.model, self.element).n_dofs      # raises on an unknown element
         ed = (np.zeros((len(e), k)) if self.edge_dofs is None
@@ -264,6 +315,17 @@ class Scene:
                 raise ValueError(f"point term {pt.name!r} refers to a vertex that does not exist")
             if pt.body is not None and pt.body not in names:
                 raise ValueError(f"point term {pt.name!r} adds content to unknown body {pt.body!r}")
+            if pt.target is not None and (pt.body is not None or not np.isfinite(pt.target)):
+                raise ValueError(f"point term {pt.name!r}: a constraint needs a finite target "
+                                 "and no body")
+        for term in self.terms:
+            term.check(self)
+        glob = names + [c.name for c in self.global_constraints()[len(self.bodies):]]
+        if len(set(glob)) != len(glob):
+            raise ValueError(f"bodies and constraint terms share names: {glob} (their "
+                             "multipliers are reported by name)")
+        from lisfem.parameters import check_laws
+        check_laws(self)
         if len(self.edge_interface) != m:
             raise ValueError("edge_interface must have one entry per edge")
         for name in ("edge_fixed", "edge_no_refine", "edge_constraints"):
@@ -362,13 +424,41 @@ class Scene:
         return out
 
     def with_targets(self, targets: Mapping[str, float]) -> "Scene":
-        """The same scene with new target volumes for the named bodies."""
-        unknown = set(targets) - {b.name for b in self.bodies}
+        """The same scene with new target volumes for the named bodies (or targets of the
+        named constraint terms)."""
+        unknown = set(targets) - {c.name for c in self.global_constraints()}
         if unknown:
             raise KeyError(f"unknown bodies {sorted(unknown)}")
-        bodies = tuple(replace(b, target=float(targets[b.name])) if b.name in targets else b
-                       for b in self.bodies)
-        return replace(self, bodies=bodies)
+        def new(x):
+            return replace(x, target=float(targets[x.name])) if x.name in targets else x
+        return replace(self, bodies=tuple(map(new, self.bodies)),
+                       point_terms=tuple(new(p) if p.target is not None else p
+                                         for p in self.point_terms),
+                       terms=tuple(new(t) if t.role == "constraint" else t for t in self.terms))
+
+    # -- terms, physics and parameters -------------------------------------------------------
+    def global_constraints(self) -> tuple:
+        """The objects with a target whose multiplier is reported by name: the bodies, then
+        the constraint point terms, then the constraint terms (:mod:`lisfem.terms`)."""
+        return (self.bodies + tuple(p for p in self.point_terms if p.target is not None)
+                + tuple(t for t in self.terms if t.role == "constraint"))
+
+    def physics(self):
+        """Everything of the scene that is not the mesh (:class:`lisfem.terms.Physics`): the
+        terms with their coefficients, the parameters and their laws, the metadata."""
+        from lisfem.terms import Physics
+        return Physics.of(self)
+
+    def with_physics(self, physics) -> "Scene":
+        """This mesh and state with ``physics`` (from this scene or another with the same
+        names, see :meth:`lisfem.terms.Physics.mismatch`)."""
+        return physics.apply_to(self)
+
+    def with_parameters(self, **values) -> "Scene":
+        """The same mesh with the named parameters changed and the coefficients their laws
+        give (:func:`lisfem.parameters.with_parameters`); recompiles no kernel."""
+        from lisfem.parameters import with_parameters
+        return with_parameters(self, **values)
 
     def interface_edges(self, name: str) -> np.ndarray:
         """Indices of the edges of the named interface."""

@@ -25,7 +25,7 @@ import logging
 import math
 import os
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable, Iterable, Mapping
 
 import numpy as np
@@ -340,52 +340,22 @@ def _open_csv(csv, settings, parameter, resume, force):
 
 # --- continuation -----------------------------------------------------------------------------
 
-def _interface_tensions(scene: Scene):
-    out = {}
-    for k, name in enumerate(scene.interface_names):
-        t = np.unique(scene.tensions[scene.edge_interface == k])
-        if len(t) > 1:
-            return None
-        if len(t):
-            out[name] = float(t[0])
-    return out
-
-
 def continue_from(previous: Scene, fresh: Scene) -> Scene | None:
     """``previous``'s mesh and shape with ``fresh``'s physical data, or ``None`` when the two
     scenes are not the same kind of problem.
 
-    Taken from ``fresh`` by name: body targets, densities and prescribed pressures, the tension
-    of every interface, point-term weights and functions, gravity and metadata. Needed for a
-    match: the same model, interface, body, point-term, constraint and landmark names, and one
-    tension per interface.
+    Taken from ``fresh`` by name (:meth:`lisfem.scene.Scene.with_physics`): body targets,
+    densities and prescribed pressures, the tension of every interface, point-term weights and
+    functions, constraints, generic terms, gravity, parameters and metadata. Needed for a match
+    (:meth:`lisfem.terms.Physics.mismatch`): the same model, interface, body, point-term,
+    constraint, term and landmark names, and one tension per interface.
     """
-    if previous.model != fresh.model or previous.interface_names != fresh.interface_names:
+    if previous.model != fresh.model:
         return None
-    if [b.name for b in previous.bodies] != [b.name for b in fresh.bodies]:
+    phys = fresh.physics()
+    if not isinstance(phys.tensions, dict) or previous.physics().mismatch(phys):
         return None
-    if [p.name for p in previous.point_terms] != [p.name for p in fresh.point_terms]:
-        return None
-    if [c.name for c in previous.constraints] != [c.name for c in fresh.constraints]:
-        return None
-    if set(previous.landmarks) != set(fresh.landmarks):
-        return None
-    tp, tf = _interface_tensions(previous), _interface_tensions(fresh)
-    if tp is None or tf is None or set(tp) != set(tf):
-        return None
-    if any(len(p.vertices) != len(q.vertices) for p, q in zip(previous.point_terms,
-                                                              fresh.point_terms)):
-        return None
-    names = previous.interface_names
-    tensions = np.array([tf[names[k]] for k in previous.edge_interface]) if names else \
-        previous.tensions
-    bodies = tuple(replace(b, target=f.target, density=f.density, pressure=f.pressure)
-                   for b, f in zip(previous.bodies, fresh.bodies))
-    points = tuple(replace(f, vertices=p.vertices)
-                   for p, f in zip(previous.point_terms, fresh.point_terms))
-    return replace(previous, tensions=tensions, bodies=bodies, point_terms=points,
-                   constraints=fresh.constraints, gravity=fresh.gravity,
-                   metadata=fresh.metadata)
+    return previous.with_physics(phys)
 
 
 def march_targets(scene: Scene, previous_targets: Mapping, *, coarse: int = 8,
@@ -428,14 +398,8 @@ def march_targets(scene: Scene, previous_targets: Mapping, *, coarse: int = 8,
 
 
 def _targets_only(previous: Scene, fresh: Scene) -> bool:
-    """Do the two scenes differ only in body targets (same tensions, weights, gravity)?"""
-    tp, tf = _interface_tensions(previous), _interface_tensions(fresh)
-    if tp != tf or previous.gravity != fresh.gravity:
-        return False
-    if any(p.pressure != f.pressure for p, f in zip(previous.bodies, fresh.bodies)):
-        return False
-    return all(p.weights == f.weights and p.func == f.func
-               for p, f in zip(previous.point_terms, fresh.point_terms))
+    """Do the two scenes differ only in targets (same tensions, weights, gravity)?"""
+    return previous.physics().only_targets_differ(fresh.physics())
 
 
 def _row(parameter, value, est, start, seconds) -> dict:

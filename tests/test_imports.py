@@ -14,7 +14,8 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent / "lisfem"
 #: the general core: it may offer hooks (lisfem.kinds) but names no layer
 CORE = ("scene", "elements", "integrals", "assembly", "kkt", "solver", "mesh", "continuation",
         "admissibility", "extrapolate", "sweeps", "engine", "analytic", "measure", "kinds",
-        "diagnosis", "validation", "export", "catalogue", "_jax")
+        "diagnosis", "validation", "export", "catalogue", "_jax", "terms", "parameters",
+        "parameter_derivatives")
 #: the layers on top of the core and the test oracle
 LAYERS = ("lisfem.lis", "lisfem.fe", "lisfem.cli", "lisfem.reference")
 

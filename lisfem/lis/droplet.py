@@ -21,6 +21,34 @@ from lisfem.lis.names import INTERFACES, KIND
 from lisfem.scene import Body, PointTerm, Scene, coordinate_x, disc_area
 
 
+#: the builder's named parameters (radians, and volumes as in :func:`lis_droplet`)
+PARAMETERS = ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb", "droplet_volume",
+              "oil_volume")
+
+
+def laws(model: str) -> dict:
+    """The coefficient laws of an LIS droplet scene (:mod:`lisfem.parameters`): the tensions
+    by the sine law with ``gamma_wg = 1`` (Eq. 5), the wetting weights, the targets (the half
+    scene's droplet holds half the area in 2D). JAX-traceable; the builder's numbers are
+    these laws at its arguments."""
+    half = 0.5 if model == "string" else 1.0
+
+    def g_ow(p, xp):
+        return xp.sin(p["theta_g"]) / xp.sin(p["theta_o"])
+
+    def g_og(p, xp):
+        return xp.sin(p["theta_w"]) / xp.sin(p["theta_o"])
+
+    return {
+        "tension/ow": g_ow,
+        "tension/og": g_og,
+        "weights/wetting under droplet": lambda p, xp: g_ow(p, xp) * xp.cos(p["theta_ow_cb"]),
+        "weights/wetting under gas": lambda p, xp: -g_og(p, xp) * xp.cos(p["theta_og_cb"]),
+        "target/droplet": lambda p, xp: half * p["droplet_volume"],
+        "target/oil": lambda p, xp: 1.0 * p["oil_volume"],
+    }
+
+
 def _arc(p0, phi0, phi1, drop, n):
     """n+1 points of a circular arc from p0 leaving at angle phi0, arriving at angle phi1 after a
     height drop ``drop`` > 0 (None if no such arc runs forward)."""
@@ -205,4 +233,5 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
                  fixed=np.zeros(len(verts), bool), vertex_constraints=tuple(vcons),
                  constraints=(AXIS, SUBSTRATE, WALL), bodies=bodies, point_terms=points,
                  edge_interface=iface, interface_names=INTERFACES,
-                 landmarks=dict(apex=0, triple=T, contact_ow=C1, contact_og=C2), metadata=meta)
+                 landmarks=dict(apex=0, triple=T, contact_ow=C1, contact_og=C2), metadata=meta,
+                 parameters={k: meta[k] for k in PARAMETERS}, laws=laws(model))

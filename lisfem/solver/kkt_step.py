@@ -30,6 +30,10 @@ def scales(scene: Scene):
     dim = 3 if scene.model == "axisymmetric" else 2
     vols = np.array([abs(b.target) for b in scene.bodies if b.pressure is None])
     vscale = np.where(vols > 0, vols, L ** dim) if len(vols) else vols
+    other = scene.global_constraints()[len(scene.bodies):]   # constraint terms: |target| or 1
+    if other:
+        t = np.array([abs(c.target) for c in other])
+        vscale = np.r_[vscale, np.where(t > 0, t, 1.0)]
     return L, F or 1.0, vscale
 
 
