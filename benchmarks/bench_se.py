@@ -369,7 +369,7 @@ def main(argv=None):
             se_rows.append(se)
             se_arc = se_error(se_arc_path, k, True)
             se_arc_rows.append(se_arc)
-        from lisfem.fe.driver import prepare_scene
+        from lisfem.fe.solve_file import prepare_scene
         sol, t_warm = warm_solve(prepare_scene(DATAFILE, resolution=n))
         err = abs(math.degrees(lisfem.measure_lis(sol).theta_app - exact.theta_app))
         t_proc, th_proc = lisfem_process(n, cache)
@@ -381,7 +381,7 @@ def main(argv=None):
         print(f"{n:>11} {se_txt} {se_arc_txt} {err:>11.3e} {t_warm:>13.3f} {t_proc:>13.3f}",
               flush=True)
     # lisfem's circular-arc element (the same file's scene as arcs, m per interface)
-    from lisfem.fe.driver import prepare_scene
+    from lisfem.fe.solve_file import prepare_scene
     from lisfem.mesh import to_arcs
     arc_rows = []
     print(f"\n{'arcs/iface':>10} {'lisfem arc err':>14} {'warm s':>7}")

@@ -213,7 +213,7 @@ def main(argv=None):
     sys.path.insert(0, ROOT)
     import lisfem
     from lisfem.fe import load_fe
-    from lisfem.fe.driver import prepare_scene
+    from lisfem.fe.solve_file import prepare_scene
     from lisfem.mesh import to_arcs
 
     model = load_fe(DATAFILE)

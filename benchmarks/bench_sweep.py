@@ -104,7 +104,7 @@ def datafile_rows(path, oils, exact, res):
     """The same sweep driven from a datafile (``lisfem sweep``'s builder: the file re-read and
     refined to ``res`` per value). Its start is a crude polygon refined on circles, not the
     exact arcs: the case where a direct solve must find the shape from a poor guess."""
-    from lisfem.fe.driver import prepare_scene
+    from lisfem.fe.solve_file import prepare_scene
 
     def build(oil_volume):
         return prepare_scene(path, {"oil_volume": oil_volume}, res)

@@ -56,7 +56,7 @@ _LAZY = {
     "register_kind": ("lisfem.kinds", "register"),
     "load_fe": ("lisfem.fe", "load_fe"),
     "FeError": ("lisfem.fe", "FeError"),
-    "Engine": ("lisfem.engine", "Engine"),
+    "Engine": ("lisfem.fe.session", "Engine"),
 }
 
 __all__ = ["__version__", *_LAZY]

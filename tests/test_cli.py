@@ -135,7 +135,7 @@ def test_lis_subcommand_matches_builder(tmp_path):
     assert code == 0 and "theta_app" in text
     data = json.loads(js.read_text())
     from lisfem import scenes
-    from lisfem.engine import Engine
+    from lisfem.fe.session import Engine
     d = np.radians
     sc = scenes.lis_droplet("string", theta_o=d(40), theta_w=d(160), theta_g=d(160),
                             theta_ow_cb=d(15), theta_og_cb=d(15), droplet_volume=1,

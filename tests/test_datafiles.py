@@ -10,7 +10,7 @@ import pytest
 
 from lisfem import analytic, scenes
 from lisfem.cli import main
-from lisfem.engine import Engine
+from lisfem.fe.session import Engine
 
 DATA = os.path.join(os.path.dirname(__file__), os.pardir, "datafiles")
 d = np.radians

@@ -18,7 +18,7 @@ import os
 import numpy as np
 import pytest
 
-from lisfem.engine import Engine
+from lisfem.fe.session import Engine
 from lisfem.mesh import average_vertices, delete_short, split_edges
 from lisfem.fe import execute, load_fe
 from lisfem import integrals as femeasure

@@ -13,7 +13,7 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent / "lisfem"
 
 #: the general core: it may offer hooks (lisfem.kinds) but names no layer
 CORE = ("scene", "elements", "integrals", "assembly", "kkt", "solver", "mesh", "continuation",
-        "admissibility", "extrapolate", "sweeps", "engine", "analytic", "measure", "kinds",
+        "admissibility", "extrapolate", "sweeps", "analytic", "measure", "kinds",
         "diagnosis", "validation", "export", "catalogue", "_jax")
 #: the layers on top of the core and the test oracle
 LAYERS = ("lisfem.lis", "lisfem.fe", "lisfem.cli", "lisfem.reference")
@@ -68,8 +68,8 @@ GRAPH = {m: _imports(m) for m in MODULES}
 def test_the_walk_sees_the_known_imports():
     assert "lisfem.kinds" in GRAPH["lisfem.extrapolate"]
     assert "lisfem.solver" in GRAPH["lisfem.extrapolate"]          # inside a function
-    assert "lisfem.lis.names" in GRAPH["lisfem.fe.datafile"]       # a relative import
-    assert "lisfem.fe.commands" in GRAPH["lisfem.fe.datafile"]     # ``from . import commands``
+    assert "lisfem.lis.names" in GRAPH["lisfem.fe.builder"]       # a relative import
+    assert "lisfem.fe.commands" in GRAPH["lisfem.fe.builder"]     # ``from . import commands``
 
 
 def test_no_import_cycle():

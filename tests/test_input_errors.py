@@ -44,8 +44,8 @@ def _cli(argv):
     ("--json", ".", "is a folder"),
 ])
 def test_output_paths_are_checked_before_the_solve(option, path, words, monkeypatch):
-    import lisfem.engine
-    monkeypatch.setattr(lisfem.engine.Engine, "solve", lambda *a, **k: pytest.fail("solved"))
+    import lisfem.fe.session
+    monkeypatch.setattr(lisfem.fe.session.Engine, "solve", lambda *a, **k: pytest.fail("solved"))
     code, out, err = _cli(["run", SESSILE, option, path])
     assert code == 2 and words in err and option in err and out == ""
     code, out, err = _cli(["lis", option, path])

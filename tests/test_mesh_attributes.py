@@ -7,7 +7,8 @@ import pytest
 
 import lisfem
 import lisfem.fe
-from lisfem import engine, mesh
+from lisfem import mesh
+from lisfem.fe import session as engine
 from lisfem.scene import Body, LevelSet, Scene
 
 

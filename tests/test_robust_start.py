@@ -23,7 +23,7 @@ import pytest
 import lisfem
 from lisfem import reference
 from lisfem.admissibility import admissibility
-from lisfem.fe.driver import run_file
+from lisfem.fe.solve_file import run_file
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "datafiles")
 

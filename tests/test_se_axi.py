@@ -47,7 +47,7 @@ def test_se_energy_and_volumes_of_the_start_are_lisfems(se):
 def test_se_at_32_edges_agrees_with_lisfem(se):
     mod, bench_se, path, template = se
     import lisfem
-    from lisfem.fe.driver import prepare_scene
+    from lisfem.fe.solve_file import prepare_scene
     run = mod.run_se_axi(path, 3)                       # 32 edges per interface
     # the same mesh: lisfem's energy of it is Surface Evolver's (measured 1.3e-15)
     assert abs(run["energy"] - mod.same_mesh_energy(template, run)) < 5e-15

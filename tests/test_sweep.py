@@ -197,7 +197,7 @@ def test_a_datafile_sweep_continues_and_reuses_compiled_formulas():
     from pathlib import Path
 
     from lisfem.assembly import _point_kernels
-    from lisfem.fe.driver import prepare_scene
+    from lisfem.fe.solve_file import prepare_scene
 
     path = Path(__file__).parents[1] / "datafiles" / "lis_droplet_2d.fe"
 

@@ -12,7 +12,7 @@ from lisfem.admissibility import admissibility
 from lisfem.cli import main
 from lisfem.continuation import scene_path
 from lisfem.fe import load_fe
-from lisfem.fe.driver import run_file
+from lisfem.fe.solve_file import run_file
 from lisfem.mesh import crossing_pairs, refine, resample
 from lisfem.scene import Body, LevelSet, Scene, axis_x0, substrate_y0
 
@@ -265,7 +265,7 @@ def test_slidestr_converges_with_the_defaults():
     assert sol.success, sol.message
     assert est.target_met
     assert chain_edges_fixed_untouched(sol.scene)
-    from lisfem.fe.driver import prepare_scene
+    from lisfem.fe.solve_file import prepare_scene
     a, b = (lisfem.minimize(prepare_scene(path, resolution=n)) for n in (256, 512))
     assert a.success and b.success
     for name, va, vb in (("energy", a.energy, b.energy),

@@ -223,7 +223,7 @@ def _test_engine_numbers():
 
 def block_surface_evolver() -> str:
     """lisfem's engine on the files recorded with Surface Evolver 2.70 (tests/fe_files)."""
-    from lisfem.engine import Engine
+    from lisfem.fe.session import Engine
     from lisfem.fe import execute, load_fe
     fe = ROOT / "tests" / "fe_files"
     rec = json.loads((fe / "recorded_se.json").read_text())

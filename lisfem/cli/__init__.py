@@ -15,8 +15,8 @@
 
 ``run`` loads a Surface Evolver STRING-model datafile (:mod:`lisfem.fe`), runs the top-level
 commands of its READ section (as Surface Evolver does on load), then either the ``--commands``
-(Surface Evolver's command language; ``g`` is Newton in lisfem, see :mod:`lisfem.engine`) or, by
-default, lisfem's own solve: refine every free curve to ``--resolution`` edges (default: the
+(Surface Evolver's command language; ``g`` is Newton in lisfem, see
+:mod:`lisfem.fe.session`) or, by default, lisfem's own solve: refine every free curve to ``--resolution`` edges (default: the
 file's ``PARAMETER resolution`` if it has one, else its own mesh) and minimise coarse to fine.
 It prints a summary; for LIS scenes (interfaces wg/ow/og, landmarks triple/contact_ow/contact_og)
 also theta_app, h, r, the pressure ratio and the Eq. 13 prediction (degrees on the command line).
@@ -24,7 +24,7 @@ also theta_app, h, r, the pressure ratio and the Eq. 13 prediction (degrees on t
 One module per subcommand (:mod:`lisfem.cli.run`, ``check``, ``sweep``, ``lis``, ``reproduce``: each with
 ``add_parser(sub)`` and ``command(args, out)``), argument helpers and the progress line in
 :mod:`lisfem.cli.common`, outputs in :mod:`lisfem.cli.output`, the top-level error handler in
-:mod:`lisfem.cli.errors`. The datafile driver is the library :mod:`lisfem.fe.driver`
+:mod:`lisfem.cli.errors`. Solving a datafile is the library :mod:`lisfem.fe.solve_file`
 (``run_file``, ``prepare_scene`` are re-exported here).
 
 ``check`` reports reader errors as ``file:line:col: message`` (exit code 1) without solving and
@@ -44,7 +44,7 @@ import sys
 from lisfem.cli import check, lis, reproduce, run, sweep
 from lisfem.cli.common import configure_logging
 from lisfem.cli.errors import run_handled
-from lisfem.fe.driver import file_start, prepare_scene, run_file
+from lisfem.fe.solve_file import file_start, prepare_scene, run_file
 
 __all__ = ["main", "build_parser", "run_file", "prepare_scene", "file_start"]
 

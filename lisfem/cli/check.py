@@ -8,7 +8,7 @@ import logging
 from lisfem import integrals
 from lisfem.cli.common import add_verbosity, parse_sets
 from lisfem.fe import FeError
-from lisfem.fe.driver import load
+from lisfem.fe.solve_file import load
 
 log = logging.getLogger("lisfem.cli")
 

@@ -12,7 +12,7 @@ from lisfem.cli.common import (Progress, add_outputs, add_verbosity, attach_prog
                                detach_progress, enable_compilation_cache, isatty, log_solution,
                                resolution_arg)
 from lisfem.cli.output import check_outputs, summary_lines, write_outputs
-from lisfem.engine import Engine
+from lisfem.fe.session import Engine
 from lisfem.lis import lis_droplet
 
 log = logging.getLogger("lisfem.cli")

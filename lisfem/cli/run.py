@@ -1,5 +1,5 @@
 """``lisfem run FILE``: load a datafile, run its READ section, then ``--commands`` or the default
-solve (:func:`lisfem.fe.driver.run_file`: ``--resolution N`` or the file's ``PARAMETER
+solve (:func:`lisfem.fe.solve_file.run_file`: ``--resolution N`` or the file's ``PARAMETER
 resolution`` pins the mesh; otherwise, or with ``--accuracy A``, the resolution keeps doubling
 until the estimated errors meet the target); write the outputs and print the summary (what
 accuracy cost, then every value with its error estimate)."""
@@ -15,7 +15,7 @@ from lisfem.cli.common import (Progress, accuracy_arg, add_limits, add_outputs, 
                                attach_progress, detach_progress, enable_compilation_cache,
                                isatty, log_solution, parse_sets, resolution_arg)
 from lisfem.cli.output import check_outputs, summary_lines, write_outputs
-from lisfem.fe.driver import DEFAULT_ACCURACY, run_file
+from lisfem.fe.solve_file import DEFAULT_ACCURACY, run_file
 
 
 def add_parser(sub):

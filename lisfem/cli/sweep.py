@@ -11,7 +11,7 @@ from lisfem.cli.common import (accuracy_arg, add_limits, add_verbosity, enable_c
                                parse_sets, resolution_arg)
 from lisfem import export
 from lisfem.cli.output import check_output
-from lisfem.fe.driver import load, prepare_scene
+from lisfem.fe.solve_file import load, prepare_scene
 from lisfem.lis.report import SWEEP_DEGREE_COLUMNS
 
 

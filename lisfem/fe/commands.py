@@ -1,6 +1,6 @@
 """Surface Evolver's command language (READ section, ``--commands``): a parser into an AST.
 
-Only parsing lives here; :mod:`lisfem.fe.run` executes the tree. Supported commands::
+Only parsing lives here; :mod:`lisfem.fe.interpreter` executes the tree. Supported commands::
 
     gogo := { r; { g 10; V } 40 }      user command definition (a Define node)
     { g 10; V } 40                     compound command with a repetition count

@@ -1,5 +1,8 @@
 """Surface Evolver expressions: a Pratt parser, a constant evaluator and a compiler to closures.
 
+One concept, the expression language (over 600 lines: its parser and its three evaluations,
+constant, compiled and dual-number, share the AST and must agree).
+
 Grammar and precedence (syntax.htm, high to low)::
 
     ^ **                 left associative (so 2^3^2 = 64)

@@ -1,4 +1,4 @@
-"""Execute parsed Surface Evolver commands against a lisfem engine.
+"""The interpreter: runs parsed Surface Evolver commands against a session (an engine).
 
 ``execute(model_or_state, commands, engine, out=sys.stdout)``
 

@@ -1,4 +1,4 @@
-"""The datafile driver: what ``lisfem run`` and ``lisfem sweep`` do with a ``.fe`` file, as
+"""Solving a file: what ``lisfem run`` and ``lisfem sweep`` do with a ``.fe`` file, as
 library functions.
 
 :func:`run_file` loads a datafile, runs its READ section (as Surface Evolver does on load), then
@@ -26,7 +26,7 @@ import sys
 import time
 
 from lisfem.fe.datafile import load_fe
-from lisfem.fe.run import execute
+from lisfem.fe.interpreter import execute
 
 log = logging.getLogger("lisfem.cli")
 
@@ -55,7 +55,7 @@ def load_and_read(path, sets, out, progress=None):
     """Load the file and run its READ section, as Surface Evolver does on load.
 
     Returns ``(model, engine, quit)``, ``quit`` true if the READ section ran ``quit``."""
-    from lisfem.engine import Engine
+    from lisfem.fe.session import Engine
     model = load(path, sets)
     engine = Engine(model.scene, progress=progress)
     quit_ = execute(model, list(model.read_commands), engine, out)
@@ -113,7 +113,7 @@ def file_start(path, model, sets):
     walks the parameters to the requested ones (``minimize(..., start=)``)."""
     if not sets:
         return None
-    from lisfem.engine import Engine
+    from lisfem.fe.session import Engine
     own = load(path, None)
     changed = {k for k, v in model.parameters.items() if own.parameters.get(k) != v}
     if not changed - {"resolution"}:

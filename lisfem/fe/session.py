@@ -1,4 +1,4 @@
-"""The engine behind Surface Evolver's command language: lisfem operations on a mutable state.
+"""Surface Evolver's session: the state the command language acts on, as lisfem operations.
 
 :func:`lisfem.fe.execute` runs parsed ``.fe`` commands against an engine; :class:`Engine` is
 lisfem's real one. It holds the current :class:`~lisfem.scene.Scene` (scenes are immutable; every

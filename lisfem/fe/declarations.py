@@ -1,0 +1,119 @@
+"""The typed declarations of a ``.fe`` datafile: what the reader (:mod:`lisfem.fe.reader`) makes
+of the file's grammar, before any semantic check, projection or scene building.
+
+Each element keeps the token it was declared at (``tok``), so every later step can name the
+file, line and column of what is wrong. Indices (``tail``, ``head``, ``cons``, ``faces``...)
+are positions in the declaration lists; ``id`` is the number the file gives the element.
+The declarations are filled in place by the reader and the projection (``VertexDecl.xy``);
+the builder (:mod:`lisfem.fe.builder`) turns them into a :class:`~lisfem.scene.Scene`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(eq=False)
+class ConstraintDecl:
+    """``CONSTRAINT key [GLOBAL] [NONNEGATIVE|NONPOSITIVE] FORMULA f [ENERGY e1: ..]
+    [CONTENT c1: ..]``; ``side`` +1/-1 for a one-sided (wall) constraint, 0 for a level set."""
+    key: object                 # the file's number, or lower-case name
+    name: str                   # "constraint<key>"
+    formula: object             # a compiled Formula f(x, y)
+    energy: object = None       # Formula e1(x, y) or None
+    content: object = None      # Formula c1(x, y) or None
+    glob: bool = False
+    side: int = 0
+    tok: object = None
+    f_tok: dict = field(default_factory=dict)   # "energy"/"content" -> the e1/c1 token
+
+
+@dataclass(eq=False)
+class VertexDecl:
+    id: int
+    xy: list                    # [x, y] in the plane of the problem (projected in place)
+    tok: object
+    fixed: bool = False
+    cons: list = field(default_factory=list)      # constraint indices
+    attrs: dict = field(default_factory=dict)     # DEFINEd attribute -> values
+    landmark: str | None = None
+    quantities: list = field(default_factory=list)  # named quantities/instances (name, tok)
+
+
+@dataclass(eq=False)
+class EdgeDecl:
+    id: int
+    tail: int
+    head: int
+    tok: object
+    tension: float = 1.0
+    fixed: bool = False
+    cons: list = field(default_factory=list)
+    interface: str | None = None
+    attrs: dict = field(default_factory=dict)
+    no_refine: bool = False
+    tension_tok: object = None
+    quantities: list = field(default_factory=list)  # named quantities/instances (name, tok)
+
+
+@dataclass(eq=False)
+class FaceDecl:
+    id: int
+    edges: list                 # [(edge index, sign)]
+    tok: object
+
+
+@dataclass(eq=False)
+class BodyDecl:
+    id: int
+    faces: list                 # [(face index, sign)]
+    tok: object
+    volume: float | None = None
+    pressure: float | None = None
+    density: float = 0.0
+    volconst: float = 0.0
+    name: str | None = None
+    lagrange_multiplier: float | None = None
+    pressure_tok: object = None
+
+
+@dataclass(eq=False)
+class Declarations:
+    """Everything a datafile declares (see the module docstring)."""
+    path: str
+    overrides: dict                                   # parameter values given by the caller
+    env: dict = field(default_factory=dict)           # PARAMETER name -> value
+    param_toks: dict = field(default_factory=dict)    # PARAMETER name -> its token
+    model: str = "string"                             # or "axisymmetric"
+    axisym_tok: object = None
+    quadratic_tok: object = None                      # QUADRATIC
+    arc_methods: dict = field(default_factory=dict)   # length/area_method_name tokens
+    string_seen: bool = False
+    space_dimension: int | None = None                # as declared (None: not declared)
+    space_dimension_tok: object = None
+    gravity: float = 1.0
+    constraints: list = field(default_factory=list)   # ConstraintDecl
+    constraint_ids: dict = field(default_factory=dict)
+    attributes: dict = field(default_factory=lambda: {"vertex": {}, "edge": {}, "facet": {},
+                                                      "body": {}})
+    vertices: list = field(default_factory=list)      # VertexDecl
+    vertex_ids: dict = field(default_factory=dict)
+    edges: list = field(default_factory=list)         # EdgeDecl
+    edge_ids: dict = field(default_factory=dict)
+    faces: list = field(default_factory=list)         # FaceDecl
+    face_ids: dict = field(default_factory=dict)
+    bodies: list = field(default_factory=list)        # BodyDecl
+    body_ids: dict = field(default_factory=dict)
+    metadata: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
+    read_cmds: list = field(default_factory=list)
+    quantities: dict = field(default_factory=dict)    # name -> QuantityDecl (fe.quantities)
+    instances: dict = field(default_factory=dict)     # name -> MethodInstanceDecl
+    integral_order_1d: int | None = None
+    plane: tuple | None = None                        # 3D file: the two kept axes, e.g. (0, 2)
+    xyz: list = field(default_factory=list)           # 3D file: each vertex's (x, y, z)
+
+    def error(self, message: str, tok) -> "FeError":
+        """An :class:`~lisfem.fe.errors.FeError` at ``tok`` (its file, else this file's)."""
+        from .errors import FeError
+        return FeError(message, tok.path or self.path, tok.line, tok.col)
