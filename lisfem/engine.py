@@ -61,9 +61,13 @@ class Engine:
                    :meth:`solve_with_error` (None after any other operation)
     ``progress``   optional callable ``progress(text)`` told about each operation (the CLI's
                    terminal display)
+    ``options``    the :class:`lisfem.solver.SolverOptions` of every solve (``g`` and
+                   ``hessian`` take its tolerances, with SE's free coordinates)
     """
 
-    def __init__(self, scene: Scene, *, progress=None):
+    def __init__(self, scene: Scene, *, progress=None, options=None):
+        from lisfem.solver.options import SolverOptions
+        self.options = SolverOptions.resolve(options)
         self.scene = scene
         self.pressures = {b.name: (0.0 if b.pressure is None else float(b.pressure))
                           for b in scene.bodies}
@@ -109,8 +113,9 @@ class Engine:
             return
         from lisfem.solver import newton
         self._tell(f"g {n}: Newton on {self.scene.n_vertices} vertices")
-        sol = newton(self.scene, max_iter=int(n), pressures=self._seed(), check_stability=False,
-                     spacing=False)   # every coordinate free, as SE with hessian_normal off
+        sol = newton(self.scene, pressures=self._seed(),      # every coordinate free, as SE
+                     options=self.options.replace(max_iter=int(n), check_stability=False,
+                                                  spacing=False))   # with hessian_normal off
         self._adopt(sol)
 
     def _seed(self):
@@ -217,7 +222,7 @@ class Engine:
             self.refine_to(resolution)
         before = self.scene
         self._tell(f"solving coarse to fine, {before.n_vertices} vertices")
-        sol = minimize(before, **kw)
+        sol = minimize(before, **dict(dict(options=self.options), **kw))
         self.solution = None
         self._adopt(sol)
         return sol
@@ -232,7 +237,8 @@ class Engine:
             self.refine_to(resolution)
         self._tell(f"solving coarse to fine, {self.scene.n_vertices} vertices"
                    + (f", accuracy {accuracy:g}" if isinstance(accuracy, float) else ""))
-        est = solve_with_error(self.scene, accuracy=accuracy, **kw)
+        est = solve_with_error(self.scene, accuracy=accuracy,
+                               **dict(dict(options=self.options), **kw))
         self.solution = None
         self._adopt(est.solution)
         self.estimate = est

@@ -165,19 +165,19 @@ class LevelsResult:
         return bool(self.solution.success)
 
 
-def solve_levels(scene: Scene, *, coarse: int = _DEFAULT_COARSE, pressures: Mapping | None = None,
-                 retry: bool = True, counts=None, tol: float = 1e-10, vol_rtol: float = 1e-12,
-                 max_iter: int = 50, check_stability: bool = True,
-                 start: Scene | None = None) -> LevelsResult:
+def solve_levels(scene: Scene, *, options=None, coarse: int = _DEFAULT_COARSE,
+                 pressures: Mapping | None = None, retry: bool = True, counts=None,
+                 start: Scene | None = None, **option_keywords) -> LevelsResult:
     """:func:`lisfem.minimize` (coarse to fine, with its retry from a finer coarse level and its
     parameter continuation from ``start``), returned with every level's solution, the tries and
-    the wall time."""
-    from lisfem.solver import minimize
+    the wall time. ``options``: :class:`lisfem.solver.SolverOptions` (keywords of its field
+    names override it)."""
+    from lisfem.solver import SolverOptions, minimize
 
+    opts = SolverOptions.resolve(options, **option_keywords)
     t0 = time.perf_counter()
-    sol = minimize(scene, coarse=coarse, retry=retry, counts=counts, pressures=pressures,
-                   tol=tol, vol_rtol=vol_rtol, max_iter=max_iter,
-                   check_stability=check_stability, start=start)
+    sol = minimize(scene, options=opts, coarse=coarse, retry=retry, counts=counts,
+                   pressures=pressures, start=start)
     return LevelsResult(solution=sol, level_solutions=sol.level_solutions,
                         coarse=sol.attempts[-1]["coarse"], attempts=sol.attempts,
                         seconds=time.perf_counter() - t0)
@@ -235,7 +235,7 @@ PROBE_SAFETY = 10.0
 _EPS = float(np.finfo(float).eps)
 
 
-def roundoff_noise(sol, measure=None, **newton_kw) -> dict:
+def roundoff_noise(sol, measure=None, options=None, **option_keywords) -> dict:
     """Each measured quantity's round-off noise at the converged ``sol``, relative: ``name ->
     PROBE_SAFETY * max_k |Q_k - Q| / |Q|`` (at least ``8 eps``), ``Q_k`` measured at the states
     that :data:`PROBE_STEPS` more full Newton steps reach from ``sol``
@@ -249,9 +249,9 @@ def roundoff_noise(sol, measure=None, **newton_kw) -> dict:
     a few steps samples the noise in that very quantity (measured on the 2D LIS sets of
     ``docs/accuracy.md``: 3 steps, estimates never below the true error with the factor 10).
     """
-    from lisfem.solver import newton
-    probe = newton(sol.scene, pressures=dict(sol.pressures), check_stability=False,
-                   probe=PROBE_STEPS, **newton_kw)
+    from lisfem.solver import SolverOptions, newton
+    opts = SolverOptions.resolve(options, **option_keywords).replace(check_stability=False)
+    probe = newton(sol.scene, pressures=dict(sol.pressures), options=opts, probe=PROBE_STEPS)
     if not probe.success or not probe.probes:
         return {}
     q0 = _measure_dict(sol, measure)
@@ -491,7 +491,8 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
                      max_seconds: float | None = None, coarse: int = _DEFAULT_COARSE,
                      levels: int = 3, order: float | None = 2.0,
                      measure: Callable | None | str = "auto", pressures: Mapping | None = None,
-                     retry: bool = True, counts=None, **solver_kw) -> ErrorEstimate:
+                     retry: bool = True, counts=None, start: Scene | None = None, options=None,
+                     **option_keywords) -> ErrorEstimate:
     """Solve coarse to fine and return the measured quantities with error estimates.
 
     Without ``accuracy`` the scene is solved coarse to fine up to its own mesh (or ``counts``)
@@ -518,16 +519,20 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     ``measure``: a function of a Solution returning a record with ``asdict()`` or a mapping;
     ``"auto"`` uses the measure hook of the scene's problem kind (:mod:`lisfem.kinds`; e.g.
     :func:`lisfem.measure_lis` for LIS scenes) and nothing otherwise (the energy and pressures
-    are always estimated). Other keywords (``tol``, ``vol_rtol``, ``max_iter``,
-    ``check_stability``, ``start`` for the parameter continuation) go to the solver.
+    are always estimated). ``start``: the parameter continuation's start scene
+    (:func:`lisfem.minimize`). ``options``: the :class:`lisfem.solver.SolverOptions` of every
+    solve (keywords of its field names, ``tol``, ``vol_rtol``, ``max_iter``, ``spacing``,
+    ``check_stability``, override it).
     """
+    from lisfem.solver import SolverOptions
+    opts = SolverOptions.resolve(options, **option_keywords)
     if levels < 2:
         raise ValueError("levels must be at least 2")
     _check_accuracy(accuracy)
     if measure == "auto":
         measure = _default_measure(scene)
     t0 = time.perf_counter()
-    tol = float(solver_kw.get("tol", 1e-10))
+    tol = float(opts.tol)
     if accuracy is not None:
         from lisfem.mesh import refinable_chains
         top = list(chain_edge_counts(scene) if counts is None else counts)
@@ -536,9 +541,10 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
                 coarse * 2 ** START_DOUBLINGS:
             top = [2 * c if g else c for c, g in zip(top, grow)]
         counts = top
-    check = solver_kw.pop("check_stability", True)
-    res = solve_levels(scene, coarse=coarse, pressures=pressures, retry=retry, counts=counts,
-                       check_stability=check and accuracy is None, **solver_kw)
+    check = opts.check_stability
+    res = solve_levels(scene, options=opts.replace(check_stability=check and accuracy is None),
+                       coarse=coarse, pressures=pressures, retry=retry, counts=counts,
+                       start=start)
     good = [s for s in res.level_solutions if s.success] if res.success else []
     sol = res.solution
     lm = [_measure_dict(s, measure) for s in good]
@@ -569,8 +575,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
                                                    noise=noise(k + 1))[1]
     targets: dict = {}
     met, reason, missed = True, None, {}
-    newton_kw = {k: v for k, v in solver_kw.items()
-                 if k in ("tol", "vol_rtol", "max_iter", "spacing")}
+    quiet = opts.replace(check_stability=False)      # the further levels' Newton runs
     extra_levels = []
     while res.success and accuracy is not None:
         nz = noise()
@@ -596,7 +601,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         if at_floor and len(lm) - 1 not in probed:
             # the residual floor binds: measure each quantity's own round-off noise at the
             # finest level instead (a few Newton steps), then look again
-            probed[len(lm) - 1] = roundoff_noise(sol, measure, **newton_kw)
+            probed[len(lm) - 1] = roundoff_noise(sol, measure, options=quiet)
             history[-1]["errors"] = best_levels(lm, ed, order=order, noise=noise())[1]
             continue
         if len(at_floor) == len(missed):
@@ -625,8 +630,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         from lisfem.mesh import refine
         from lisfem.solver import newton
         t1 = time.perf_counter()
-        new = newton(refine(sol.scene, nxt), pressures=dict(sol.pressures),
-                     check_stability=False, **newton_kw)
+        new = newton(refine(sol.scene, nxt), pressures=dict(sol.pressures), options=quiet)
         secs = time.perf_counter() - t1
         if not new.success:
             reason = (f"the level with {max(nxt)} edges did not converge ({new.message}); "
@@ -644,7 +648,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     if extra_levels:
         sol = _merged_solution(res.solution, extra_levels)
     if accuracy is not None and check and sol.success:
-        sol = _with_stability(sol, solver_kw.get("spacing", True))
+        sol = _with_stability(sol, opts.spacing)
     if res.success and lm:
         best, err, asym = best_levels(lm, ed, order=order, noise=noise())
     else:

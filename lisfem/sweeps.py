@@ -359,7 +359,7 @@ def continue_from(previous: Scene, fresh: Scene) -> Scene | None:
 
 
 def march_targets(scene: Scene, previous_targets: Mapping, *, coarse: int = 8,
-                  max_factor: float = 2.0, **newton_kw):
+                  max_factor: float = 2.0, options=None, **option_keywords):
     """Coarse equilibrium of ``scene`` reached from ``previous_targets`` in small steps.
 
     ``scene`` carries an equilibrium for ``previous_targets`` (body name -> volume) and the new
@@ -370,8 +370,9 @@ def march_targets(scene: Scene, previous_targets: Mapping, *, coarse: int = 8,
     ``(None, nit)`` if no marching is needed or a step fails.
     """
     from lisfem.mesh import chain_edge_counts, level_counts, resample
-    from lisfem.solver import newton
+    from lisfem.solver import SolverOptions, newton
 
+    opts = SolverOptions.resolve(options, **option_keywords).replace(check_stability=False)
     new = {b.name: b.target for b in scene.bodies}
     steps = 1
     for name, t in new.items():
@@ -388,8 +389,7 @@ def march_targets(scene: Scene, previous_targets: Mapping, *, coarse: int = 8,
         tg = {n: (previous_targets[n] ** (1 - f) * t ** f
                   if previous_targets.get(n) and previous_targets[n] * t > 0 else t)
               for n, t in new.items()}
-        sol = newton(current.with_targets(tg), pressures=press, check_stability=False,
-                     **newton_kw)
+        sol = newton(current.with_targets(tg), pressures=press, options=opts)
         nit += sol.nit
         if not sol.success:
             return None, nit
@@ -453,7 +453,7 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
           continuation: bool | str = True, measure="auto", error_levels: int = 3,
           retry: bool = True, keep_solutions: bool = False, force: bool = False,
           settings: Mapping | None = None, accuracy=None, max_edges: int | None = None,
-          max_seconds: float | None = None, **solver_kw) -> SweepResult:
+          max_seconds: float | None = None, options=None, **option_keywords) -> SweepResult:
     """Solve ``scene_builder(**fixed, parameter=value)`` for every value, by continuation.
 
     ``coarse``: edges per interface of the first level of every point (the previous
@@ -467,8 +467,9 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
     ``error_levels``: the
     number of finest levels used for the Richardson estimates. ``retry``: restart a failing
     point with a finer coarse level. ``keep_solutions`` keeps every Solution in the result.
-    Extra keyword arguments go to the Newton solver (``tol``, ``vol_rtol``, ``max_iter``,
-    ``check_stability``). Returns a :class:`SweepResult`.
+    ``options``: the :class:`lisfem.solver.SolverOptions` of every solve (keywords of its
+    field names, ``tol``, ``vol_rtol``, ``max_iter``, ``spacing``, ``check_stability``,
+    override it). Returns a :class:`SweepResult`.
 
     ``accuracy`` (with ``max_edges``, ``max_seconds``): every point is refined until it meets
     the target, as :func:`lisfem.extrapolate.solve_with_error` does (its first pass starts from
@@ -490,6 +491,12 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
     if parameter in fixed:
         raise ValueError(f"parameter {parameter!r} is also in fixed")
     values = [_plain(v) for v in values]      # plain numbers: np.float64 -> float
+    from lisfem.solver import SolverOptions
+    opts = SolverOptions.resolve(options, **option_keywords)
+    default = SolverOptions()
+    # the settings record the options that differ from the defaults (what the keywords did)
+    solver_kw = {k: getattr(opts, k) for k in SolverOptions.names()
+                 if getattr(opts, k) != getattr(default, k)}
     meta = dict(builder=_plain(scene_builder), parameter=parameter, fixed=_plain(fixed),
                 coarse=coarse, continuation=continuation, error_levels=error_levels,
                 retry=retry, measure=measure if isinstance(measure, str) else _plain(measure),
@@ -498,6 +505,8 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
         meta["settings"] = _plain(dict(settings))
     if accuracy is not None:     # only then in the settings: older CSVs keep resuming
         meta.update(accuracy=_plain(accuracy), max_edges=max_edges, max_seconds=max_seconds)
+    solver_kw = dict(options=opts)            # what every solve_with_error gets
+    if accuracy is not None:
         solver_kw = dict(solver_kw, accuracy=accuracy,
                          **{k: v for k, v in (("max_edges", max_edges),
                                               ("max_seconds", max_seconds)) if v is not None})
@@ -557,12 +566,9 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
                 # near the previous equilibrium the levels below those of the error estimate
                 # are not needed: coarsen to N / 2^(error_levels - 1) (at least ``coarse``)
                 c_use = max(coarse, max(counts) // 2 ** (error_levels - 1))
-                newton_kw = {k: v for k, v in solver_kw.items()
-                             if k not in ("check_stability", "accuracy", "max_edges",
-                                          "max_seconds")}
                 marched, nit_march = march_targets(
                     warm, {b.name: b.target for b in prev.scene.bodies}, coarse=c_use,
-                    **newton_kw)
+                    options=solver_kw["options"])
                 if marched is not None:
                     start = marched
         est = solve_with_error(start, coarse=c_use, levels=error_levels, measure=measure,

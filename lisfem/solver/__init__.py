@@ -16,6 +16,7 @@ The solver in its parts, one module each:
 ``equal_edges``     the equal-edge rows that remove tangential sliding
 ``walls``           the active set of one-sided constraints
 ``stability``       the saddle check (:func:`check_stability`)
+``options``         :class:`SolverOptions`, the options every entry point passes down
 ``solution``        :class:`Solution` and its one constructor
 ``status``          status codes and messages
 ==================  =========================================================================
@@ -36,11 +37,12 @@ the 100x shorter edges of tiny ridges) and factored with pivoting.
 """
 
 from lisfem.solver.driver import minimize, newton
+from lisfem.solver.options import SolverOptions
 from lisfem.solver.solution import NewtonResult, Solution
 from lisfem.solver.stability import check_stability
 from lisfem.solver.status import (CONVERGED, INADMISSIBLE, LINE_SEARCH, MAX_ITER, MESSAGES,
                                   NON_FINITE, SINGULAR, SaddleWarning, SolveError)
 
-__all__ = ["minimize", "newton", "Solution", "NewtonResult", "check_stability", "SaddleWarning",
+__all__ = ["minimize", "newton", "SolverOptions", "Solution", "NewtonResult", "check_stability", "SaddleWarning",
            "SolveError", "CONVERGED", "MAX_ITER", "LINE_SEARCH", "SINGULAR", "NON_FINITE",
            "INADMISSIBLE", "MESSAGES"]

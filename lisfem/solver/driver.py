@@ -22,6 +22,7 @@ from lisfem.assembly import Problem
 from lisfem.mesh import chain_edge_counts, level_counts, refine, resample
 from lisfem.scene import Scene
 from lisfem.solver import iteration
+from lisfem.solver.options import SolverOptions
 from lisfem.solver.solution import NewtonResult, Solution, make_solution
 from lisfem.solver.stability import reduced_min_eigenvalue, saddle_message
 from lisfem.solver.status import SolveError
@@ -47,11 +48,15 @@ def _finish(prob, out: NewtonResult, history, levels, check_stability, throw,
     return sol
 
 
-def newton(scene: Scene, *, tol: float = 1e-10, vol_rtol: float = 1e-12, max_iter: int = 50,
-           pressures: Mapping | None = None, check_stability: bool = True,
-           throw: bool = False, spacing: bool = True, probe: int = 0) -> Solution:
+def newton(scene: Scene, *, options: SolverOptions | None = None,
+           pressures: Mapping | None = None, throw: bool = False, probe: int = 0,
+           tol: float | None = None, vol_rtol: float | None = None, max_iter: int | None = None,
+           check_stability: bool | None = None, spacing: bool | None = None) -> Solution:
     """Newton/KKT iterations on the scene's mesh as given (no refinement).
 
+    ``options``: the :class:`~lisfem.solver.options.SolverOptions` (tolerances, iteration
+    limit, spacing, stability check); the keywords ``tol``, ``vol_rtol``, ``max_iter``,
+    ``check_stability``, ``spacing`` override its fields.
     ``pressures`` seeds the volume multipliers (body name -> value); otherwise they start from a
     least-squares fit. ``max_iter=1`` is one Newton step (Surface Evolver's ``hessian``).
     ``spacing=False`` drops the equal-edge constraints (see :class:`~lisfem.solver.equal_edges.EqualEdges`): every coordinate is
@@ -61,16 +66,17 @@ def newton(scene: Scene, *, tol: float = 1e-10, vol_rtol: float = 1e-12, max_ite
     :func:`lisfem.solver.iteration.roundoff_probe`).
     """
     require_float64()
+    opts = SolverOptions.resolve(options, tol=tol, vol_rtol=vol_rtol, max_iter=max_iter,
+                                 check_stability=check_stability, spacing=spacing)
     prob = Problem(scene)
     nu_b = None if pressures is None else np.array([pressures[b] for b in prob.body_names])
     history: list = []
     t0 = time.perf_counter()
-    out = iteration.run(prob, scene.state, nu_b, None, tol=tol, vol_rtol=vol_rtol,
-                        max_iter=max_iter, level=0, history=history, spacing=spacing,
+    out = iteration.run(prob, scene.state, nu_b, None, options=opts, level=0, history=history,
                         probe=probe)
     levels = [dict(edges=chain_edge_counts(scene), vertices=scene.n_vertices, nit=out.nit,
                    residual=out.residual, seconds=time.perf_counter() - t0)]
-    return _finish(prob, out, history, levels, check_stability, throw)
+    return _finish(prob, out, history, levels, opts.check_stability, throw)
 
 
 def _continue_parameters(start: Scene, scene: Scene, pressures, opts):
@@ -84,11 +90,13 @@ def _continue_parameters(start: Scene, scene: Scene, pressures, opts):
         log.info("no parameter continuation: %s", exc)
         return None, pressures, dict(t=0.0, reason=str(exc))
 
+    quiet = opts.replace(check_stability=False)
+
     def solve(sc, prev):
         return newton(sc, pressures=None if prev is None else dict(prev.pressures),
-                      check_stability=False, **opts)
+                      options=quiet)
 
-    first = newton(start, pressures=pressures, check_stability=False, **opts)
+    first = newton(start, pressures=pressures, options=quiet)
     if not first.success:
         log.info("no parameter continuation: the start scene does not converge (%s)",
                  first.message)
@@ -137,7 +145,7 @@ def _coarse_to_fine(scene, coarse, counts, pressures, opts, start=None, relax_vo
             nu_b = np.array([pressures[b] for b in prob.body_names], dtype=float)
         start, t0 = len(history), time.perf_counter()
         out = iteration.run(prob, current.state, nu_b, None, history=history,
-                            level=k, **opts)
+                            level=k, options=opts)
         levels.append(dict(edges=chain_edge_counts(current), vertices=current.n_vertices,
                            nit=out.nit, residual=out.residual, seconds=time.perf_counter() - t0))
         level_sols.append(make_solution(prob, out, history[start:], (levels[-1],),
@@ -148,10 +156,12 @@ def _coarse_to_fine(scene, coarse, counts, pressures, opts, start=None, relax_vo
     return prob, out, history, levels, level_sols, record
 
 
-def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry: bool = True,
-             counts=None, pressures: Mapping | None = None, tol: float = 1e-10,
-             vol_rtol: float = 1e-12, max_iter: int = 50, check_stability: bool = True,
-             throw: bool = False, spacing: bool = True, start: Scene | None = None) -> Solution:
+def minimize(scene: Scene, *, options: SolverOptions | None = None, coarse: int = 8,
+             refine_levels: bool = True, retry: bool = True, counts=None,
+             pressures: Mapping | None = None, throw: bool = False, start: Scene | None = None,
+             tol: float | None = None, vol_rtol: float | None = None,
+             max_iter: int | None = None, check_stability: bool | None = None,
+             spacing: bool | None = None) -> Solution:
     """Minimise the scene's energy at its target volumes, coarse to fine (the default).
 
     Every chain is first resampled to at most ``coarse`` edges (halving), solved, then refined
@@ -182,10 +192,16 @@ def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry
     energy, every pressure and the problem kind's quantities is at most 1e-8 relative (or a
     cap ``max_edges``/``max_seconds`` is hit); ``result.best(name)`` and ``result.error(name)``
     are the values and their error estimates, ``result.solution`` the finest Solution. Keywords
-    of this function (``tol``, ``start``, ``pressures``, ...) pass through.
+    of this function (``options``, ``start``, ``pressures``, ...) pass through.
+
+    ``options``: the :class:`~lisfem.solver.options.SolverOptions` of every Newton run (the
+    keywords ``tol``, ``vol_rtol``, ``max_iter``, ``check_stability``, ``spacing`` override
+    its fields).
     """
     require_float64()
-    opts = dict(tol=tol, vol_rtol=vol_rtol, max_iter=max_iter, spacing=spacing)
+    opts = SolverOptions.resolve(options, tol=tol, vol_rtol=vol_rtol, max_iter=max_iter,
+                                 check_stability=check_stability, spacing=spacing)
+    check_stability = opts.check_stability
     top = max(chain_edge_counts(scene) if counts is None else counts, default=1)
     c = max(1, int(coarse)) if refine_levels else None
     attempts = []
@@ -195,7 +211,7 @@ def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry
         prob, out, history, levels, level_sols, record = _coarse_to_fine(
             scene, c, counts if refine_levels else None, pressures, opts, start, relax)
         ok = out.converged
-        attempts.append(dict(coarse=c, spacing=opts["spacing"], success=ok,
+        attempts.append(dict(coarse=c, spacing=opts.spacing, success=ok,
                              message=out.message, levels=len(levels),
                              volumes_from_guess=relax,
                              **({"continuation": record} if record else {})))
@@ -209,13 +225,13 @@ def minimize(scene: Scene, *, coarse: int = 8, refine_levels: bool = True, retry
             relax = True
             continue
         if c is None or c >= top:
-            if not opts["spacing"]:
+            if not opts.spacing:
                 break
             # last resort: the equal-edge rows are a conditioning aid, not physics, and on a
             # few edges far from equilibrium they can make the constraints dependent (Surface
             # Evolver's slidestr.fe, 3 edges); solve with every coordinate free
             log.info("every coarse level failed with equal-edge rows; retrying without them")
-            opts = dict(opts, spacing=False)
+            opts = opts.replace(spacing=False)
             c = c0
             continue
         log.info("coarse level %d failed at level %d (%s); retrying with %d", c, len(levels),

@@ -24,6 +24,7 @@ from lisfem.solver.equal_edges import EqualEdges
 from lisfem.solver.kkt_step import (initial_multipliers, kkt_step, lazy, min_norm_step,
                                     projector, scales)
 from lisfem.solver.line_search import Merit, line_search
+from lisfem.solver.options import SolverOptions
 from lisfem.solver.solution import NewtonResult
 from lisfem.solver.status import CONVERGED, INADMISSIBLE, LINE_SEARCH, MAX_ITER, NON_FINITE, \
     SINGULAR
@@ -57,13 +58,18 @@ class IterState:
     untangled: bool = False
 
 
-def run(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level, history,
-        spacing=True, probe: int = 0) -> NewtonResult:
+def run(prob: Problem, coords, nu_b, nu_c, *, level, history, options=None, probe: int = 0,
+        tol=None, vol_rtol=None, max_iter=None, spacing=None) -> NewtonResult:
     """Newton iterations on ``prob`` from ``coords`` (multipliers ``nu_b``, ``nu_c`` or None
-    for a least-squares start); appends one record per iteration to ``history``. ``probe``:
+    for a least-squares start) with the :class:`~lisfem.solver.options.SolverOptions`
+    ``options`` (``tol``, ``vol_rtol``, ``max_iter``, ``spacing``; the keywords of the same
+    names override them); appends one record per iteration to ``history``. ``probe``:
     after convergence, that many more full Newton steps are taken from the converged state
     (:func:`roundoff_probe`); the states they reach are returned in ``probes``, the result is
     the converged state."""
+    opts = SolverOptions.resolve(options, tol=tol, vol_rtol=vol_rtol, max_iter=max_iter,
+                                 spacing=spacing)
+    tol, vol_rtol, max_iter, spacing = opts.tol, opts.vol_rtol, opts.max_iter, opts.spacing
     scene = prob.scene
     L, F, vscale = scales(scene)
     m = prob.m
