@@ -5,7 +5,7 @@ import pytest
 
 import lisfem
 from lisfem import scenes
-from lisfem.engine import Engine
+from lisfem.fe.session import Engine
 from lisfem.extrapolate import solve_levels, solve_with_error
 from lisfem.solver import SolverOptions, iteration
 from lisfem.sweeps import sweep
