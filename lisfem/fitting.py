@@ -109,31 +109,40 @@ class FitResult:
 
 
 class _Equilibria:
-    """Solves the builder's scene at parameter values, each continued from the last one."""
+    """Solves the builder's scene at parameter values, each continued from the last one: Newton
+    on the same mesh from the last equilibrium (the scene's declared parameters changed by
+    :func:`lisfem.parameters.with_parameters`, or the builder's data put on the mesh), the full
+    coarse-to-fine solve only when that fails."""
 
-    def __init__(self, model: ParameterModel, solve_kw):
+    def __init__(self, model: ParameterModel, names, solve_kw):
         self.model = model
+        self.names = tuple(names)
         self.solve_kw = dict(solve_kw)
         self.last = None
+        self.declared = False
         self.nfev = 0
 
     def scene(self, values):
+        if self.declared:
+            from lisfem.parameters import with_parameters
+            return with_parameters(self.last.scene, **{n: values[n] for n in self.names})
         return self.model.build(dict(values))
 
     def solve(self, values):
         from lisfem.solver import minimize, newton
         self.nfev += 1
+        if self.last is None:
+            sol = minimize(self.model.build(dict(values)), **self.solve_kw)
+            if sol.success:
+                self.last = sol
+                declared = getattr(sol.scene, "parameters", None) or {}
+                self.declared = all(n in declared for n in self.names)
+            return sol
         fresh = self.scene(values)
-        if self.last is not None:
-            sc = transplant(self.last.scene, fresh)
-            sol = newton(sc, pressures=dict(self.last.pressures), **self.solve_kw)
-            if not sol.success:
-                sol = minimize(fresh, start=self.last.scene, **self.solve_kw)
-                if sol.success and sol.scene.n_vertices != self.last.scene.n_vertices:
-                    sol = newton(transplant(self.last.scene, fresh).with_state(
-                        self.last.scene.state), pressures=dict(sol.pressures), **self.solve_kw)
-        else:
-            sol = minimize(fresh, **self.solve_kw)
+        sc = fresh if self.declared else transplant(self.last.scene, fresh)
+        sol = newton(sc, pressures=dict(self.last.pressures), **self.solve_kw)
+        if not sol.success:      # walk there from the last equilibrium's data
+            sol = minimize(sc, start=self.last.scene, refine_levels=False, **self.solve_kw)
         if sol.success:
             self.last = sol
         return sol
@@ -252,7 +261,7 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
                        f"underdetermined")
     p0 = np.array([float(free[n]) for n in names])
     scale = np.where(p0 != 0, np.abs(p0), 1.0)
-    eq = _Equilibria(model, solve_kw)
+    eq = _Equilibria(model, names, solve_kw)
 
     def values_of(u):
         v = dict(model.values)
@@ -297,7 +306,8 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         q = np.array([meas[k] for k in quantities_needed])
         res = [(q - val_s) / sig_s]
         try:
-            sens = sensitivities(sol, list(names), builder=replace(model, values=vals),
+            sens = sensitivities(sol, list(names),
+                                 builder=None if eq.declared else replace(model, values=vals),
                                  quantities=quantities_needed or ["energy"])
         except SensitivityError as exc:
             raise FitError(f"no Jacobian at {vals}: {exc}") from None

@@ -19,14 +19,20 @@ angles). The KKT matrix is factored afresh at the converged state (the solver's 
 factorisation is the previous iterate's; reusing it would carry the last step's size into
 every derivative).
 
-Parameters and ``dF/dp`` (:func:`residual_parameter_derivatives`). INTERIM: until scenes carry
-their parameters as kernel inputs, ``dF/dp`` is the central difference in ``p`` of the KKT
-residual evaluated at the FIXED converged state and multipliers, on the solution's own mesh with
-the physical data (tensions, point-term weights and functions, targets, densities, prescribed
-pressures, gravity, constraint formulas) of the scene the builder makes at ``p +/- h``: no
-re-solve. That residual is linear in the data and the data are smooth closed forms of ``p``, so
-the difference is accurate to ~1e-10 relative (measured in tests/test_sensitivity.py by
-halving ``h``); it is replaced by the exact derivative once the kernels take parameters.
+Parameters and ``dF/dp`` (:func:`residual_parameter_derivatives`). A scene that declares its
+parameters (``Scene.parameters`` with their ``laws``, :mod:`lisfem.parameters`: the builders'
+angles and volumes) gets the exact ``dF/dp`` of
+:func:`lisfem.parameter_derivatives.kkt_parameter_derivatives` (the laws differentiated by JAX,
+the assembly linear in the coefficients). The energy's and the measured quantities' explicit
+dependence (a pressure radius through its tension) are differences along the exact
+coefficient derivative, exact where they are linear in the coefficients (the energy, every
+differentiated LIS quantity). FALLBACK for scenes without declared parameters (a datafile
+until its PARAMETERs are wired as laws; a user's builder): ``dF/dp`` is the central difference
+in ``p`` of the KKT residual evaluated at the FIXED converged state and multipliers, on the
+solution's own mesh with the physical data of the scene the builder makes at ``p +/- h``
+(:func:`transplant`): no re-solve; the residual is linear in the data and the data are smooth
+closed forms of ``p``, so it agrees with the exact one to ~1e-10 relative (measured in
+tests/test_sensitivity.py, which compares the two).
 
 Degenerate equilibria raise :class:`SensitivityError`, never a number: an unconverged
 solution, a saddle or a fold (reduced Hessian not positive definite), a wall contact with
@@ -74,6 +80,7 @@ class ParameterModel:
     values: Mapping
     units: Mapping = None
     note: str = ""
+    declared: bool = False      # the scene's own parameters (exact dF/dp)
 
     @property
     def names(self) -> tuple:
@@ -111,11 +118,25 @@ def builder_model(builder: Callable, values: Mapping) -> ParameterModel:
     return ParameterModel(build=lambda v: builder(**v), values=dict(values))
 
 
+def scene_model(scene: Scene) -> ParameterModel:
+    """The parameters the scene declares (``Scene.parameters``), varied on its own mesh by
+    :func:`lisfem.parameters.with_parameters` (exact derivatives, no rebuild)."""
+    from lisfem.parameters import with_parameters
+
+    def build(values):
+        return with_parameters(scene, **{k: v for k, v in values.items()
+                                         if v != scene.parameters.get(k)})
+
+    return ParameterModel(build=build, values=dict(scene.parameters), declared=True)
+
+
 def parameter_model(scene: Scene, builder=None, params: Mapping | None = None) -> ParameterModel:
     """The scene's parameters: ``builder`` (a :class:`ParameterModel`, or a callable taking the
     parameters as keywords, with ``params`` their values), else the problem kind's hook."""
     if isinstance(builder, ParameterModel):
         return builder
+    if builder is None and getattr(scene, "parameters", None):
+        return scene_model(scene)
     if builder is not None:
         if params is None:
             sig = inspect.signature(builder)
@@ -141,6 +162,13 @@ def transplant(target: Scene, source: Scene) -> Scene:
     if source.model != target.model:
         raise SensitivityError(f"the builder makes a {source.model} scene, the solution is "
                                f"{target.model}")
+    if hasattr(target, "with_physics") and not (source.n_edges == target.n_edges
+                                                 and np.array_equal(source.edges, target.edges)):
+        try:
+            return target.with_physics(source.physics()).with_state(target.state)
+        except (ValueError, KeyError) as exc:
+            raise SensitivityError(f"the builder's scene cannot be put on the solution's mesh: "
+                                   f"{exc}") from None
     if source.n_edges == target.n_edges and np.array_equal(source.edges, target.edges):
         tensions = np.array(source.tensions)
     else:
@@ -339,15 +367,31 @@ class ParameterDerivatives:
 
 
 def residual_parameter_derivatives(scene_or_builder, solution, wrt, *, point=None,
-                                   step: float = PARAMETER_STEP) -> ParameterDerivatives:
+                                   step: float = PARAMETER_STEP,
+                                   method: str = "auto") -> ParameterDerivatives:
     """``dF/dp`` of the KKT residual at the solution's fixed state and multipliers.
 
     ``scene_or_builder``: a :class:`ParameterModel` (or anything :func:`parameter_model`
-    takes as ``builder``; None: the scene's problem kind). INTERIM implementation (module
-    docstring): central differences with the scene rebuilt at ``p +/- h`` by its builder,
-    ``h = step * max(|p|, 1e-12)``, its data put on the solution's mesh at the converged
-    state; no re-solve.
+    takes as ``builder``; None: the scene's declared parameters, else its problem kind's).
+    ``method``: ``"exact"`` (the scene's declared parameters,
+    :func:`lisfem.parameter_derivatives.kkt_parameter_derivatives`), ``"interim"`` (central
+    differences with the scene rebuilt at ``p +/- h`` by its builder, ``h = step * max(|p|,
+    1e-12)``, its data put on the solution's mesh at the converged state; no re-solve), or
+    ``"auto"``: exact where the parameters are declared.
     """
+    if method not in ("auto", "exact", "interim"):
+        raise ValueError(f"method must be 'auto', 'exact' or 'interim', got {method!r}")
+    declared = getattr(solution.scene, "parameters", None) or {}
+    if method == "exact" or (method == "auto" and (
+            scene_or_builder is None or getattr(scene_or_builder, "declared", False))
+            and declared and all(p in declared for p in wrt)):
+        missing = [p for p in wrt if p not in declared]
+        if missing:
+            raise SensitivityError(
+                f"the scene has no parameter {', '.join(map(repr, missing))}; its parameters "
+                f"are {', '.join(declared) or 'none'}")
+        pt = point if point is not None else KKTPoint(solution)
+        return _exact_derivatives(solution, list(wrt), pt)
     from lisfem.assembly import Problem
     model = (scene_or_builder if isinstance(scene_or_builder, ParameterModel)
              else parameter_model(solution.scene, scene_or_builder))
@@ -386,6 +430,47 @@ def residual_parameter_derivatives(scene_or_builder, solution, wrt, *, point=Non
         lagrangian=np.array(cols_L), energy=np.array(cols_E), scenes=scenes,
         method=f"interim: central difference (h = {step:g} |p|) of the KKT residual at the "
                f"fixed converged state, the scene rebuilt by its builder")
+
+
+def _exact_derivatives(solution, wrt, pt) -> ParameterDerivatives:
+    """The exact ``dF/dp`` of a scene with declared parameters, in :class:`KKTPoint`'s order;
+    the energy's explicit derivative by a central difference along the exact coefficient
+    derivative (the energy is linear in the coefficients: exact for any step)."""
+    from lisfem.assembly import Problem
+    from lisfem.parameter_derivatives import kkt_parameter_derivatives
+    from lisfem.parameters import apply_coefficients, coefficient_jacobian, coefficients
+
+    scene, prob = solution.scene, pt.prob
+    pd = kkt_parameter_derivatives(scene, wrt, pressures=dict(zip(prob.body_names, pt.nu_b)),
+                                   problem=prob)
+    if tuple(pd.constraint_names) != tuple(prob.body_names):
+        raise RuntimeError("kkt_parameter_derivatives orders the constraints differently")
+    n, mc, k = pt.n, len(pt.nu_c), len(wrt)
+    F = np.zeros((n + mc + len(pt.nu_b), k))
+    F[:n] = pd.d_gradient
+    F[n:n + prob.m] = pd.d_levelsets
+    F[n + mc:] = pd.d_constraints
+    jac = coefficient_jacobian(scene, wrt)
+    c0 = {a: np.asarray(v, dtype=float) for a, v in coefficients(scene).items()}
+    size = max((float(np.max(np.abs(v))) for v in c0.values() if v.size), default=1.0) or 1.0
+    dE, dL, scenes = [], [], {}
+    for j, p in enumerate(wrt):
+        dc = {a: np.asarray(v[..., j], dtype=float) for a, v in jac.items()}
+        dsize = max((float(np.max(np.abs(v))) for v in dc.values() if v.size), default=0.0)
+        if dsize == 0:
+            dE.append(0.0)
+            scenes[p] = (scene, scene, 1.0)
+        else:
+            t = 1e-3 * size / dsize
+            sm, sp_ = (apply_coefficients(scene, {a: c0[a] + s * t * dc[a] for a in c0})
+                       for s in (-1, 1))
+            Em, Ep = (Problem(x).values(pt.C)[0] for x in (sm, sp_))
+            dE.append((Ep - Em) / (2 * t))
+            scenes[p] = (sm, sp_, 2 * t)
+        dL.append(dE[-1] - float(pt.nu_b @ pd.d_constraints[:, j]))
+    return ParameterDerivatives(
+        residual=F, lagrangian=np.array(dL), energy=np.array(dE), scenes=scenes,
+        method="exact: kkt_parameter_derivatives (laws differentiated by JAX)")
 
 
 # --- the result ---------------------------------------------------------------------------------

@@ -71,17 +71,27 @@ def test_energy_derivative_of_a_volume_is_the_pressure(arc_2d):
                                                           rel=1e-9)
 
 
-def test_interim_parameter_derivative_is_converged_in_its_step(arc_2d):
-    # the interim dF/dp (central difference at the fixed state): halving the step twice
-    # changes it by < 1e-9 of its size (measured 1e-11 .. 1e-10)
+def test_interim_parameter_derivative_agrees_with_the_exact_one(arc_2d):
+    # dF/dp: the exact one (the scene's declared parameters, kkt_parameter_derivatives) against
+    # the interim central difference at the fixed state with the scene rebuilt by its builder
+    # (measured: agreement ~1e-11 of each column's size; halving the step twice changes the
+    # interim one by < 1e-10)
+    from lisfem.lis import differentiable
     sol, _ = arc_2d
     pt = KKTPoint(sol)
-    model = parameter_model(sol.scene)
-    a = residual_parameter_derivatives(model, sol, PARAMS, point=pt, step=1e-5)
-    b = residual_parameter_derivatives(model, sol, PARAMS, point=pt, step=2.5e-6)
+    builder = differentiable.parameter_model(sol.scene)
+    exact = residual_parameter_derivatives(None, sol, PARAMS, point=pt, method="exact")
+    assert exact.method.startswith("exact")
+    a = residual_parameter_derivatives(builder, sol, PARAMS, point=pt, step=1e-5,
+                                       method="interim")
+    b = residual_parameter_derivatives(builder, sol, PARAMS, point=pt, step=2.5e-6,
+                                       method="interim")
     for j in range(len(PARAMS)):
-        col = np.linalg.norm(a.residual[:, j])
+        col = np.linalg.norm(exact.residual[:, j])
+        assert np.linalg.norm(a.residual[:, j] - exact.residual[:, j]) <= 1e-9 * col
         assert np.linalg.norm(a.residual[:, j] - b.residual[:, j]) <= 1e-9 * col
+        assert a.energy[j] == pytest.approx(exact.energy[j], rel=1e-9, abs=1e-12)
+        assert a.lagrangian[j] == pytest.approx(exact.lagrangian[j], rel=1e-9, abs=1e-12)
 
 
 def test_linear_256_edges_with_level_errors():
@@ -145,8 +155,6 @@ def test_unknown_parameter_is_named(arc_2d):
     sol, _ = arc_2d
     with pytest.raises(SensitivityError, match="no parameter 'gravity'.*oil_volume"):
         sensitivities(sol, ["gravity"])
-    with pytest.raises(SensitivityError, match="Neumann"):
-        sensitivities(sol, ["theta_w"])
 
 
 def test_unconverged_solution_is_refused():

@@ -30,8 +30,8 @@ ANGLES = ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13")
 def datafile_model(path, sets=None, resolution=None):
     """The :class:`~lisfem.sensitivity.ParameterModel` of a datafile: its PARAMETERs (with
     ``sets`` applied) and a builder that loads it with new values, runs its READ section and
-    refines it as ``lisfem run`` would (:func:`lisfem.fe.driver.prepare_scene`)."""
-    from lisfem.fe.driver import load, prepare_scene
+    refines it as ``lisfem run`` would (:func:`lisfem.fe.solve_file.prepare_scene`)."""
+    from lisfem.fe.solve_file import load, prepare_scene
     from lisfem.sensitivity import ParameterModel
 
     own = load(path, sets)
