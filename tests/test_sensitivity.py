@@ -165,22 +165,32 @@ def test_unconverged_solution_is_refused():
         sensitivities(bad, ["oil_volume"])
 
 
-def test_scene_without_parameters_is_refused():
+def test_sessile_drop_declared_and_builder_parameters():
+    import dataclasses
     from lisfem.reference import cap_2d_exact
     make = lambda volume, theta_young: lisfem.sessile_drop(   # noqa: E731
         "string", volume=volume, theta_young=theta_young, resolution=64)
     sol = lisfem.minimize(make(1.0, 1.2))
-    with pytest.raises(SensitivityError, match="builder="):
-        sensitivities(sol, ["volume"])
-    # with its builder it works: dE*/dV = P/2 (the half scene holds half the drop) and dP/dtheta
-    # against the exact cap (64 edges: discretisation ~1e-4 relative)
-    S = sensitivities(sol, ["volume", "theta_young"], builder=make,
-                      params={"volume": 1.0, "theta_young": 1.2})
     body = next(iter(sol.pressures))
+    # declared parameters (exact dF/dp): dE*/dV = P/2 (the half scene holds half the drop),
+    # dP/dtheta against the exact cap (64 edges: discretisation ~1e-4 relative)
+    S = sensitivities(sol, ["volume", "theta_young"])
+    assert S.method.startswith("exact")
     assert S["energy"]["volume"] == pytest.approx(0.5 * sol.pressures[body], rel=1e-9)
     h = 1e-4
     fd = (cap_2d_exact(1.0, 1.2 + h).pressure - cap_2d_exact(1.0, 1.2 - h).pressure) / (2 * h)
     assert S[f"pressure_{body}"]["theta_young"] == pytest.approx(fd, rel=1e-3)
+    # the same through its builder (the interim central difference): agree to 1e-8
+    B = sensitivities(sol, ["volume", "theta_young"], builder=make,
+                      params={"volume": 1.0, "theta_young": 1.2})
+    assert B.method.startswith("interim")
+    for q in S:
+        for p in ("volume", "theta_young"):
+            assert B[q][p] == pytest.approx(S[q][p], rel=1e-8, abs=1e-12), (q, p)
+    # a scene that declares no parameters and has no builder: refused by name
+    bare = dataclasses.replace(sol, scene=dataclasses.replace(sol.scene, parameters={}, laws={}))
+    with pytest.raises(SensitivityError, match="builder="):
+        sensitivities(bare, ["volume"])
 
 
 def test_saddle_is_refused(monkeypatch, arc_2d):
