@@ -6,7 +6,9 @@ differentiated with respect to 5 parameters (theta_w with theta_g = 2 pi - theta
 both CB angles, both volumes):
 
 * ``sensitivities``: one KKT factorisation at the equilibrium, one back-substitution per
-  parameter, the quantities' exact gradients (warm: the measure's kernel compiled);
+  parameter, the quantities' exact gradients (warm: the measure's kernel compiled); through
+  the builder (``dF/dp`` by the fallback central difference, the scene rebuilt 10 times) and
+  with the scene's declared parameters (exact ``dF/dp``; theta_o in place of the pair);
 * ``finite differences``: 10 re-solves (p +/- h for each parameter, Newton on the same mesh from
   the equilibrium, the cheapest re-solve there is), h = 1e-4 |p|.
 
@@ -102,8 +104,29 @@ def bench(resolution, element, exact, rows):
         return max(abs(get(k) - exact[k]) / abs(exact[k]) for k in exact)
 
     label = f"{element} {resolution or ''}".strip()
-    rows.append((label, "sensitivities", warm, cold, worst(lambda k: sens[k[0]][k[1]])))
+    rows.append((label, "sensitivities (builder)", warm, cold,
+                 worst(lambda k: sens[k[0]][k[1]])))
     rows.append((label, "10 re-solves (FD)", t_fd, math.nan, worst(lambda k: fd[k])))
+    # the scene's declared parameters (exact dF/dp): theta_o alone in place of the Neumann pair
+    # (no exact reference for that: the other four are compared with the re-solves' differences)
+    declared = ["theta_o", "theta_ow_cb", "theta_og_cb", "droplet_volume", "oil_volume"]
+    sensitivities(sol, declared, quantities=names)
+    t0 = time.perf_counter()
+    ex = sensitivities(sol, declared, quantities=names)
+    t_ex = time.perf_counter() - t0
+    from lisfem.parameters import with_parameters
+    gap = 0.0
+    for p in declared[1:]:   # theta_o alone: its re-solves have no consistent Neumann angles
+        # for measure_lis's predictions, so it is timed, not compared
+        h = 1e-4 * sol.scene.parameters[p]
+        ms = [measured(lisfem.newton(with_parameters(sol.scene, **{p: sol.scene.parameters[p]
+                                                                   + s * h}),
+                                     pressures=dict(sol.pressures), tol=1e-13))
+              for s in (-1, 1)]
+        for q in names:
+            f = (ms[1][q] - ms[0][q]) / (2 * h)
+            gap = max(gap, abs(ex[q][p] - f) / max(abs(f), 1e-300))
+    rows.append((label, "sensitivities (declared)", t_ex, math.nan, gap))
 
 
 def bench_fit(resolution, element, rows):
@@ -133,7 +156,8 @@ def main(argv=None):
     for res, el in cases[:2]:
         bench_fit(res, el, rows)
     print("10 quantities x 5 parameters, 2D LIS droplet (accuracy: largest relative difference "
-          "from the exact construction; fits: from the true parameters)")
+          "from the exact construction's derivatives; 'declared': from the re-solves' "
+          "differences; fits: from the true parameters)")
     print(f"{'mesh':<12} {'method':<24} {'seconds':>9} {'cold s':>8} {'accuracy':>10}")
     for label, method, s, c, acc in rows:
         cs = "" if math.isnan(c) else f"{c:8.2f}"

@@ -268,6 +268,11 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         v.update({n: float(x) for n, x in zip(names, u * scale)})
         return v
 
+    neumann = [n for n in names if n in ("theta_o", "theta_w", "theta_g")]
+    if neumann and not isinstance(builder, ParameterModel) and \
+            getattr(builder, "__name__", "") == "lis_droplet":
+        raise FitError(f"{', '.join(neumann)} cannot be fitted alone: the Neumann angles sum to "
+                       f"2 pi; pass a builder that changes two of them together")
     first = eq.solve(values_of(p0 / scale))
     if not first.success:
         raise FitError(f"the equilibrium at the starting values does not converge "

@@ -571,18 +571,19 @@ def sensitivities(solution, wrt: Sequence[str], *, builder=None, params: Mapping
         gaps[p] = abs(env - direct) / max(abs(env), abs(direct), 1e-300)
         if "energy" in values:
             values["energy"][p] = env
-    for b in scene.bodies:
-        q = f"pressure_{b.name}"
+    prescribed = {b.name: b for b in scene.bodies if b.pressure is not None}
+    for name in solution.pressures:
+        q = f"pressure_{name}"
         if q not in values:
             continue
         for p in wrt:
-            if b.pressure is None:
-                values[q][p] = d_nu_b[p][b.name]
-            else:
+            if name in d_nu_b[p]:
+                values[q][p] = d_nu_b[p][name]
+            elif name in prescribed:
                 sm, sp_, dh = dfdp.scenes[p]
-                values[q][p] = (sp_.body(b.name).pressure - sm.body(b.name).pressure) / dh
+                values[q][p] = (sp_.body(name).pressure - sm.body(name).pressure) / dh
     kind, hooks = _hooks(scene)
-    body_q = {f"pressure_{b.name}" for b in scene.bodies}
+    body_q = {f"pressure_{b}" for b in solution.pressures}
     measured = [q for q in want if q != "energy" and q not in body_q]
     if measured:
         vals, d_state, d_press = hooks.measure_gradients(solution, tuple(measured))

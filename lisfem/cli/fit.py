@@ -67,12 +67,25 @@ def run_sensitivities(args, engine, sets):
     if not names:
         return None
     from lisfem.extrapolate import best_levels
-    from lisfem.sensitivity import sensitivities, with_errors
+    from lisfem.sensitivity import SensitivityError, sensitivities, with_errors
+    sol = engine.solution
+    if sol is None or not sol.success:
+        print(f"lisfem: {args.file}: --sensitivity: no derivatives of a solve that did not "
+              f"converge", file=sys.stderr)
+        return None
     model = datafile_model(args.file, sets, getattr(args, "resolution", None))
+    missing = [n for n in names if n not in model.values]
+    if missing:
+        raise SystemExit(f"lisfem: --sensitivity: {args.file} has no PARAMETER "
+                         f"{', '.join(missing)} (it has {', '.join(sorted(model.values))})")
     est = getattr(engine, "estimate", None)
-    if est is not None and est.solution is not None and est.success:
-        return with_errors(est, names, builder=model, estimator=best_levels)
-    return sensitivities(engine.solution, names, builder=model)
+    try:
+        if est is not None and est.success and not getattr(args, "commands", None):
+            return with_errors(est, names, builder=model, estimator=best_levels)
+        return sensitivities(sol, names, builder=model)
+    except SensitivityError as exc:
+        print(f"lisfem: {args.file}: --sensitivity: {exc}", file=sys.stderr)
+        return None
 
 
 def sensitivity_lines(sens) -> list:
