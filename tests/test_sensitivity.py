@@ -219,3 +219,22 @@ def test_wall_contacts_at_zero_force_are_refused(arc_2d):
         pytest.skip("the triple point carries no wall in this scene")
     with pytest.raises(SensitivityError, match="release|active"):
         sensitivities(fake, ["oil_volume"])
+
+
+def test_fig6_local_slope_matches_exact():
+    # the exact local slope d cos(theta_app)/d ratio of a fig6 point (sensitivities to the oil
+    # volume, extrapolated over the levels) against the exact construction at the solved ratio
+    # (measured 1e-7 relative at 64 edges; the estimate ~6e-7)
+    from lisfem.lis.figures import local_slopes
+    from lisfem.reference import lis_2d_from_ratio
+    kw = dict(KW, oil_volume=lis_2d_from_ratio(0.004, *(KW[k] for k in ORDER[:5])).oil_area)
+    est = lisfem.solve_with_error(lisfem.lis_droplet("string", resolution=64, **kw))
+    x = est.best("pressure_ratio")
+    ls = local_slopes(est)
+    h = 1e-4 * x
+    c = [math.cos(lis_2d_from_ratio(x + k * h, *(KW[k2] for k2 in ORDER[:5])).theta_app)
+         for k in (-2, -1, 1, 2)]
+    exact = (c[0] - 8 * c[1] + 8 * c[2] - c[3]) / (12 * h)
+    gap = abs(ls["local_slope_cos_theta_app"] - exact)
+    assert gap <= 1e-5 * abs(exact)
+    assert gap <= ls["local_slope_cos_theta_app_error"]
