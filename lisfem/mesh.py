@@ -344,6 +344,7 @@ def rebuild(scene: Scene, chain_points: list[tuple], *, chain_dofs: list | None 
     out = replace(scene, vertices=verts,
                   edges=np.concatenate(edge_blocks) if edge_blocks else np.zeros((0, 2), int),
                   fixed=fixed, vertex_constraints=vcons, bodies=bodies, point_terms=points,
+                  terms=tuple(t.carry(new_index) for t in scene.terms),
                   landmarks=landmarks, vertex_attributes=_vertex_attributes(scene, parent_v),
                   element=element,
                   edge_dofs=(np.concatenate(turning)[:, None] if element != "linear" and turning
@@ -810,6 +811,7 @@ def _compact(scene: Scene, keep_v: np.ndarray, keep_e: np.ndarray, edges) -> Sce
                    fixed=scene.fixed[kv],
                    vertex_constraints=tuple(scene.vertex_constraints[v] for v in kv.tolist()),
                    bodies=tuple(bodies), point_terms=pts,
+                   terms=tuple(t.carry(vmap) for t in scene.terms),
                    landmarks={k: int(vmap[v]) for k, v in scene.landmarks.items()},
                    vertex_attributes=_vertex_attributes(scene, kv),
                    **_edge_fields(scene, np.flatnonzero(keep_e)))

@@ -222,3 +222,24 @@ def test_docs_worked_example():
     assert graded.success, graded.message
     assert graded.energy > ref.energy          # x >= 0: the tension only grows
     _check_fd(graded.scene, dict(graded.pressures), ["gamma0", "slope", "volume"])
+
+
+def test_mesh_operations_carry_a_terms_vertices():
+    """Term.carry gets the old -> new vertex map from the operations that renumber."""
+    from dataclasses import dataclass
+
+    @dataclass(frozen=True, eq=False)
+    class Marked(EdgeIntegral):
+        vertex: int = 0
+
+        def carry(self, vertex_map):
+            return replace(self, vertex=int(vertex_map[self.vertex]))
+
+    s = replace(_bubble(16), landmarks=dict(mark=5),
+                terms=(Marked("m", length_integrand, modulus=0.0, vertex=5),))
+    for op in (lambda sc: lisfem.mesh.resample(sc, [8]),
+               lambda sc: lisfem.mesh.delete_short(sc, 0.5),
+               lambda sc: lisfem.mesh.refine(sc, [32])):
+        out = op(s)
+        assert out.n_vertices != s.n_vertices
+        assert out.terms[0].vertex == out.landmarks["mark"]
