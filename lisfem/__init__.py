@@ -59,6 +59,10 @@ _LAZY = {
     "Engine": ("lisfem.engine", "Engine"),
 }
 
+#: the problem kinds of the package's layers (lisfem.kinds): name -> "module:attribute",
+#: registered when a kind is first asked for (explicit, and no import at start-up)
+PROBLEM_KINDS = {"lis_droplet": "lisfem.lis.kind:PROBLEM_KIND"}
+
 __all__ = ["__version__", *_LAZY]
 
 

@@ -11,17 +11,31 @@ calls its hooks:
                            appended to a failed solve's message (:func:`lisfem.diagnose`)
 ``estimated``              measured names whose Richardson extrapolation gets sweep columns
 ``sweep_columns(row, scene)``  extra sweep columns computed from a finished row (a dict)
+``report(scene, pressures, estimate)``  the kind's JSON block (a dict, or None), written under
+                           ``report_key`` by ``lisfem run``
+``summary_lines(block)``   the printed summary lines of that block
+``degree_columns``         sweep columns shown in degrees: printed name -> column (radians)
+``datafile_parameters(values, overrides)``  ``(metadata, problems)`` from a datafile's
+                           PARAMETERs (name -> value as written): entries for ``scene.metadata``
+                           and ``(parameter, message)`` for each bad value
+``builder``                the kind's scene builder (keyword arguments), for front ends
+``modules``                name -> module path of the kind's tools for front ends (the LIS
+                           figures and paper checks of ``lisfem reproduce``), see :meth:`module`
 
-The core never imports a layer: a kind is known once its layer has been imported (``lisfem.lis``
-is imported by its builders, by ``lisfem.measure_lis`` and by the datafile reader).
+Registration is explicit: :func:`register` adds a kind, and the package declares its own
+layers' kinds in ``lisfem.PROBLEM_KINDS`` (kind name -> ``"module:attribute"``), which
+:func:`registered` and :func:`kind_of` load on first use. So a scene built by hand gets its
+kind's measurements without any import of the layer by the caller, and the core imports no
+layer (the declaration is a name, resolved only when a kind is asked for).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Callable
+from dataclasses import dataclass, field
+from importlib import import_module
+from typing import Callable, Mapping
 
-__all__ = ["ProblemKind", "register", "kind_of", "registered"]
+__all__ = ["ProblemKind", "register", "kind_of", "registered", "get"]
 
 
 @dataclass(frozen=True)
@@ -34,6 +48,22 @@ class ProblemKind:
     diagnose: Callable | None = None
     estimated: tuple = ()
     sweep_columns: Callable | None = None
+    report_key: str | None = None
+    report: Callable | None = None
+    summary_lines: Callable | None = None
+    degree_columns: Mapping = field(default_factory=dict)
+    datafile_parameters: Callable | None = None
+    builder: Callable | None = None
+    modules: Mapping = field(default_factory=dict)
+
+    def module(self, name: str):
+        """The kind's module ``name`` (``modules``: name -> module path, imported on first use;
+        e.g. the LIS figures for ``lisfem reproduce``)."""
+        try:
+            return import_module(self.modules[name])
+        except KeyError:
+            raise KeyError(f"problem kind {self.name!r} has no module {name!r}; it has "
+                           f"{sorted(self.modules)}") from None
 
 
 _KINDS: dict = {}
@@ -45,13 +75,33 @@ def register(kind: ProblemKind) -> ProblemKind:
     return kind
 
 
+def _load_declared() -> None:
+    """Register the kinds the package declares (``lisfem.PROBLEM_KINDS``) not yet known."""
+    import lisfem
+    for name, where in getattr(lisfem, "PROBLEM_KINDS", {}).items():
+        if name not in _KINDS:
+            module, _, attr = where.partition(":")
+            register(getattr(import_module(module), attr))
+
+
 def registered() -> tuple:
-    """The registered kinds, in the order of registration."""
+    """The registered kinds (the declared ones first loaded), in the order of registration."""
+    _load_declared()
     return tuple(_KINDS.values())
+
+
+def get(name: str) -> ProblemKind:
+    """The kind called ``name`` (``KeyError`` naming the known ones otherwise)."""
+    _load_declared()
+    try:
+        return _KINDS[name]
+    except KeyError:
+        raise KeyError(f"no problem kind {name!r}; known: {sorted(_KINDS)}") from None
 
 
 def kind_of(scene) -> ProblemKind | None:
     """The first registered kind whose ``matches(scene)`` is true (None if none is)."""
+    _load_declared()
     for kind in _KINDS.values():
         if kind.matches(scene):
             return kind

@@ -69,7 +69,7 @@ GRAPH = {m: _imports(m) for m in MODULES}
 def test_the_walk_sees_the_known_imports():
     assert "lisfem.kinds" in GRAPH["lisfem.extrapolate"]
     assert "lisfem.solver" in GRAPH["lisfem.extrapolate"]          # inside a function
-    assert "lisfem.lis.names" in GRAPH["lisfem.fe.datafile"]       # a relative import
+    assert "lisfem.kinds" in GRAPH["lisfem.fe.datafile"]           # a relative import
     assert "lisfem.fe.commands" in GRAPH["lisfem.fe.datafile"]     # ``from . import commands``
 
 
@@ -101,3 +101,17 @@ def test_core_imports_no_layer(name):
     bad = sorted(t for t in GRAPH[module]
                  if any(t == lay or t.startswith(lay + ".") for lay in LAYERS))
     assert not bad, f"{module} imports {bad}"
+
+
+FRONT_ENDS = sorted(m for m in MODULES if m.startswith(("lisfem.cli", "lisfem.fe")))
+
+
+@pytest.mark.parametrize("module", FRONT_ENDS)
+def test_front_ends_import_no_lis_layer(module):
+    """cli/ and fe/ reach the LIS layer only through the problem-kind registry."""
+    bad = sorted(t for t in GRAPH[module] if t == "lisfem.lis" or t.startswith("lisfem.lis."))
+    assert not bad, f"{module} imports {bad}"
+
+
+def test_the_front_end_walk_covers_both_packages():
+    assert "lisfem.cli.output" in FRONT_ENDS and "lisfem.fe.datafile" in FRONT_ENDS

@@ -40,3 +40,33 @@ def test_lis_diagnosis_names_a_missing_vanishing_ridge_angle():
     bad = replace(sc, metadata={**sc.metadata, "theta_ow_cb": D(170), "theta_og_cb": D(10)})
     (why,) = diagnose(bad)
     assert "cos(theta_app^S)" in why and "Eq. 2" in why
+
+
+def test_a_hand_built_lis_scene_gets_its_kind_in_a_fresh_process():
+    """Registration is explicit (lisfem.PROBLEM_KINDS), not a side effect of importing
+    lisfem.lis: a scene built by hand, with no import of the LIS layer, is measured."""
+    import subprocess
+    import sys
+    code = """
+import sys
+import numpy as np
+from lisfem.scene import Body, Scene
+from lisfem import kinds
+assert not any(m.startswith("lisfem.lis") for m in sys.modules), sorted(sys.modules)
+# a scene with the LIS interfaces and landmarks (the kind's matches), built by hand
+v = np.array([[0, 1], [1, 0], [1.5, 0], [2, 0]], float)
+s = Scene(model="string", vertices=v, edges=[(0, 1), (1, 2), (1, 3)], tensions=1.0,
+          fixed=np.zeros(4, bool), vertex_constraints=((),) * 4, edge_interface=[0, 1, 2],
+          interface_names=("wg", "ow", "og"),
+          landmarks=dict(triple=1, contact_ow=2, contact_og=3))
+k = kinds.kind_of(s)
+print(k.name, k.measure.__module__, k.report_key)
+"""
+    import os
+    import pathlib
+    root = str(pathlib.Path(__file__).resolve().parents[1])
+    env = dict(os.environ, PYTHONPATH=root)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                         cwd=root, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["lis_droplet", "lisfem.lis.measure", "lis"]

@@ -7,13 +7,12 @@ import logging
 import math
 import time
 
-from lisfem import export, validation
+from lisfem import export, kinds, validation
 from lisfem.cli.common import (Progress, add_outputs, add_verbosity, attach_progress,
                                detach_progress, enable_compilation_cache, isatty, log_solution,
                                resolution_arg)
 from lisfem.cli.output import check_outputs, summary_lines, write_outputs
 from lisfem.engine import Engine
-from lisfem.lis import lis_droplet
 
 log = logging.getLogger("lisfem.cli")
 
@@ -47,6 +46,7 @@ def command(args, out) -> int:
     check_outputs(args)
     enable_compilation_cache()
     t0 = time.perf_counter()
+    lis_droplet = kinds.get("lis_droplet").builder     # the LIS layer, through the registry
     scene = lis_droplet(args.model, **{k: math.radians(v) for k, v in params.items()},
                         droplet_volume=args.droplet_volume, oil_volume=args.oil_volume,
                         resolution=args.resolution)

@@ -10,7 +10,7 @@ import sys
 import time
 
 from lisfem import export
-from lisfem.lis import lis_block, summary_lines as lis_summary_lines
+from lisfem.kinds import kind_of, registered
 
 log = logging.getLogger("lisfem.cli")
 
@@ -139,9 +139,19 @@ def cost_lines(est, lis_scene: bool) -> list[str]:
     return L
 
 
+def kind_report(scene, pressures, estimate=None):
+    """``(key, block)``: the JSON block of the scene's problem kind and its key
+    (:mod:`lisfem.kinds` ``report``, e.g. ``"lis"``), or ``(None, None)``."""
+    kind = kind_of(scene)
+    if kind is None or kind.report is None:
+        return None, None
+    return kind.report_key or kind.name, kind.report(scene, pressures, estimate=estimate)
+
+
 def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
-    """The printed summary of the engine's last solve (with the LIS block when ``lis``):
-    after the default solve, what accuracy cost (:func:`cost_lines`) and every value with
+    """The printed summary of the engine's last solve (with the problem kind's block when
+    ``lis``, e.g. the LIS measurements, printed by the kind's ``summary_lines`` hook): after
+    the default solve, what accuracy cost (:func:`cost_lines`) and every value with
     ``± error``."""
     sc = engine.scene
     sol = engine.solution
@@ -164,8 +174,9 @@ def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
             L.append(f"  {b.name:<12}  {engine.volume(b.name):22.15g}  {target}  "
                      f"{rep['pressures'].get(b.name, 0.0):22.15g}"
                      + ("" if err is None else f" \N{PLUS-MINUS SIGN} {err:.2g}"))
-    if lis:
-        L.extend(lis_summary_lines(lis))
+    kind = kind_of(sc) if lis else None
+    if kind is not None and kind.summary_lines is not None:
+        L.extend(kind.summary_lines(lis))
     return L
 
 
@@ -192,7 +203,9 @@ def write_outputs(args, engine, model_info, out):
     still written. Returns ``(lis, failed)``."""
     rep = reported(engine)
     est = rep["estimate"]
-    lis = lis_block(engine.scene, engine.pressures, estimate=est)
+    key, lis = kind_report(engine.scene, engine.pressures, estimate=est)
+    # every kind's key is in the JSON (null when the scene is not of that kind): one schema
+    blocks = {k.report_key: None for k in registered() if k.report_key}
     failed = 0
 
     def attempt(option, path, write):
@@ -215,7 +228,8 @@ def write_outputs(args, engine, model_info, out):
             vols = {b.name: engine.volume(b.name) for b in engine.scene.bodies}
             data = export.result_dict(engine.scene, energy=rep["energy"],
                                       pressures=rep["pressures"], volumes=vols, solution=sol,
-                                      nit=engine.nit, measures={"lis": lis},
+                                      nit=engine.nit,
+                                      measures=dict(blocks, **({key: lis} if key else {})),
                                       energy_error=rep["energy_error"],
                                       pressure_errors=rep["pressure_errors"],
                                       accuracy=accuracy_block(est), **model_info)

@@ -48,7 +48,9 @@ def add_parser(sub):
 
 
 def command(args, out) -> int:
-    from lisfem.lis import figures, paper
+    from lisfem import kinds
+    lis = kinds.get("lis_droplet")            # the LIS layer, through the kind registry
+    figures, paper = lis.module("figures"), lis.module("paper")
 
     model = args.model or ("string" if args.quick else "both")
     models = figures.MODELS if model == "both" else (model,)

@@ -12,7 +12,6 @@ from lisfem.cli.common import (accuracy_arg, add_limits, add_verbosity, enable_c
 from lisfem import export
 from lisfem.cli.output import check_output
 from lisfem.fe.driver import load, prepare_scene
-from lisfem.lis.report import SWEEP_DEGREE_COLUMNS
 
 
 def add_parser(sub):
@@ -76,7 +75,10 @@ def command(args, out) -> int:
                 force=args.force, settings=settings, accuracy=args.accuracy,
                 max_edges=args.max_edges, max_seconds=args.max_seconds)
     if not args.quiet:   # a summary in degrees; the CSV has every column (radians)
-        deg = SWEEP_DEGREE_COLUMNS
+        from lisfem.kinds import registered
+        deg = {}                 # the problem kinds' columns shown in degrees
+        for kind in registered():
+            deg.update(kind.degree_columns)
         cols = [name, "success", *deg, "energy", "target_met", "edges", "nit", "seconds"]
         cols = [c for c in cols if any(deg.get(c, c) in r for r in res.rows)]
         print(",".join(cols), file=out)

@@ -39,7 +39,7 @@ LIS angle parameters (a naming convention)
     are taken as the LIS droplet's Neumann and Cassie-Baxter angles in **degrees** and copied
     into ``scene.metadata`` in **radians** (the Python API's unit), so
     :func:`lisfem.lis.measure_lis` can evaluate the paper's predictions (Eq. 13); the names
-    are :data:`lisfem.lis.names.ANGLE_NAMES`.
+    are the problem kinds' (``datafile_parameters`` hook, :mod:`lisfem.kinds`).
 
 Conventions, determined by running Surface Evolver 2.70 on small files (tests/fe_files)
 -------------------------------------------------------------------------------------
@@ -75,7 +75,7 @@ from typing import Mapping
 import numpy as np
 
 from .. import validation
-from ..lis.names import ANGLE_NAMES as LIS_ANGLE_PARAMETERS, NEUMANN_ANGLES
+from ..kinds import registered as registered_kinds
 from ..scene import Body, LevelSet, PointTerm, Scene
 from . import commands as C
 from .errors import FeError
@@ -277,19 +277,10 @@ class _Reader:
                 fail("resolution", exc)
         elif "resolution" in env and "resolution" in self.overrides:
             fail("resolution", "must be a whole number of edges per interface >= 2, got 0")
-        for k in LIS_ANGLE_PARAMETERS:
-            if k in env:
-                try:
-                    validation.open_angle(k, env[k], degrees=True)
-                except ValueError as exc:
-                    fail(k, exc)
-        neu = NEUMANN_ANGLES
-        if all(k in env for k in neu):
-            try:
-                validation.neumann(*(env[k] for k in neu), degrees=True)
-            except ValueError as exc:
-                name = next((k for k in neu if k in self.overrides), "theta_o")
-                fail(name, exc)
+        for kind in registered_kinds():     # the problem kinds' PARAMETERs (LIS angles)
+            if kind.datafile_parameters is not None:
+                for name, exc in kind.datafile_parameters(env, set(self.overrides))[1]:
+                    fail(name, exc)
 
     def check_overrides(self):
         unknown = sorted(set(self.overrides) - set(self.env))
@@ -973,9 +964,9 @@ class _Reader:
         landmarks = {v["landmark"]: i for i, v in enumerate(self.vertices) if "landmark" in v}
         has_density = any(b["density"] for b in self.bodies)
         meta = dict(self.metadata)
-        for k in LIS_ANGLE_PARAMETERS:
-            if k in self.env:
-                meta[k] = math.radians(self.env[k])
+        for kind in registered_kinds():     # e.g. the LIS angles, in radians
+            if kind.datafile_parameters is not None:
+                meta.update(kind.datafile_parameters(self.env)[0])
         meta.update(
             source=self.path,
             gravity_constant=self.gravity,

@@ -14,13 +14,12 @@ fig6  the small-ratio slopes of ``cos(theta_app)`` and ``h/r_wg`` against theta_
       cases), with the linear prediction ``Lambda_1 sin(theta_w)/(alpha sin(theta_o))``.
 fig7  the same slopes against theta_w for theta_o = 40 deg, theta_w in (140, 180).
 
-Placement: every point is solved at a target pressure ratio. In 2D the oil area for a ratio is
-known exactly from :func:`lisfem.reference.lis_2d_from_ratio`; it is used **only** as the first
-guess of the oil area (the issue asks for exact 2D placement), never as a reported value. The
-ratio that counts is the solver's own (Richardson-extrapolated) ``pressure_ratio``: a secant step
-on ``log(ratio)`` against ``log(oil volume)`` corrects the oil volume until the solved ratio hits
-the target to ``RATIO_RTOL``. In 3D the same secant starts from ``ratio ~ sqrt(oil)`` scaled from
-the nearest point already solved for the same angles (or a fixed first guess).
+Placement: every point is solved at a target pressure ratio. The ratio that counts is the
+solver's own (Richardson-extrapolated) ``pressure_ratio``: a secant step on ``log(ratio)``
+against ``log(oil volume)`` corrects the oil volume until the solved ratio hits the target to
+``RATIO_RTOL``. It starts from ``ratio ~ sqrt(oil)`` scaled from the nearest point already solved
+for the same angles (or ``oil = 0.05 ratio^2``), in both models; no exact solution of
+:mod:`lisfem.reference` (the tests' oracle) is used on the solve path.
 
 Every reported value is the Richardson extrapolation of the solver's levels
 (:func:`lisfem.solve_with_error`: N/4, N/2, N edges per interface) with its error estimate in the
@@ -151,11 +150,9 @@ class Study:
         return e, ratio
 
     def _first_guess(self, model, angles, target):
-        if model == "string":
-            # exact 2D placement (first guess only): the oil area of the exact solution
-            from lisfem.reference import lis_2d_from_ratio
-            rad = [math.radians(a) for a in angles] + [math.radians(CB_DEG)] * 2
-            return math.log(lis_2d_from_ratio(target, *rad, droplet_area=DROPLET_VOLUME).oil_area)
+        # no test oracle (lisfem.reference) on the solve path: in both models the ridge's
+        # pressure falls as 1/sqrt(oil), so ratio ~ sqrt(oil); oil ~ 0.05 ratio^2 holds within
+        # ~20% for the paper's angles in 2D and 3D, and the secant does the rest
         hist = self.history.get((model, angles))
         if hist:   # ratio ~ sqrt(oil), scaled from the nearest solved point
             lo, lr = min(hist, key=lambda p: abs(p[1] - math.log(target)))
