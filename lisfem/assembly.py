@@ -21,7 +21,7 @@ multiplier of a volume constraint is the pressure ``P_b = dE*/dV_b``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -546,99 +546,6 @@ class Problem:
             grad -= self.fixed_pressure @ vjac
         cb = self.constrained
         return Linearization(energy, grad, vols[cb], vjac[cb], cons, cjac, hess, all_volumes=vols)
-
-    def coefficient_derivative(self, coords, nu_b, dcoef):
-        """``(d grad_X L, d(V - V0))`` at ``coords`` and fixed multipliers ``nu_b`` (of the
-        global constraints, ``body_names`` order) when the coefficients move by ``dcoef``
-        (address -> derivative, :mod:`lisfem.parameters`; level-set multipliers do not
-        enter: level sets take no coefficients). Every term is linear in its coefficients, so
-        this is the kernels evaluated with the derivatives in place of the coefficients (a
-        prescribed pressure times a content weight, the one product, by the product rule)."""
-        from lisfem.parameters import split
-        scene, n = self.scene, self.n
-        P = self._padded_coords(coords)
-        q = self._edge_q(P)
-        nu_all = self._nu_full(np.asarray(nu_b, dtype=float))
-        nbodies = self.incidence.shape[1]
-        d_tension = np.zeros(self.ne_pad)
-        d_grav = 0.0
-        d_dens = np.zeros(nbodies)
-        d_press = np.zeros(len(self.all_body_names))
-        d_target = np.zeros(len(self.all_body_names))
-        d_weights, d_modulus = {}, {}
-        for address, value in dcoef.items():
-            kind, name = split(address)
-            if kind == "tension":
-                k = scene.interface_names.index(name)
-                d_tension[: scene.n_edges][scene.edge_interface == k] = float(value)
-            elif kind == "gravity":
-                d_grav = float(value)
-            elif kind == "density":
-                d_dens[self.all_body_names.index(name)] = float(value)
-            elif kind == "pressure":
-                d_press[self.all_body_names.index(name)] = float(value)
-            elif kind == "target":
-                d_target[self.all_body_names.index(name)] = float(value)
-            elif kind == "weights":
-                d_weights[name] = np.asarray(value, dtype=float)
-            elif kind == "modulus":
-                d_modulus[name] = float(value)
-        dens = np.array([b.density for b in scene.bodies]) if nbodies else np.zeros(0)
-        d_wg = (self.incidence @ (d_grav * dens + scene.gravity * d_dens) if nbodies
-                else np.zeros(self.ne_pad))
-        grad = np.zeros(n)
-        dvol = np.zeros(len(self.all_body_names))
-        if np.any(d_tension) or np.any(d_wg):
-            kern = self._edge_full if (self.with_gravity or not np.any(d_wg)) else \
-                _edge_kernels(scene.model, True, scene.element if self.nd else "linear")
-            zero = np.zeros(self.nk)
-            _, ge, _, _, _ = _call(kern, self.ne_pad, q, _pad_rows(d_tension, self.nk),
-                                   _pad_rows(d_wg, self.nk), zero)
-            grad += np.bincount(self._g_idx, weights=ge.ravel()[self._g_sel], minlength=n)
-        if np.any(d_press):     # -P V of prescribed-pressure bodies: -dP grad V
-            grad -= d_press @ self._volume_jacobians(P[:-2])
-        for (full, vid, w, bidx, (g_sel, g_idx, _, _, _)), name in zip(self._points,
-                                                                      self._point_names):
-            if name not in d_weights:
-                continue
-            dw = np.zeros(len(w))
-            dw[: len(self.scene.point_terms[self._point_names.index(name)].vertices)] = \
-                d_weights[name]
-            f, g, _ = _call(full, len(w), P[vid])
-            gw = np.bincount(g_idx, weights=(g * dw[:, None]).ravel()[g_sel], minlength=n)
-            if bidx < 0:
-                grad += gw
-            else:
-                dvol[bidx] += f @ dw
-                grad -= nu_all[bidx] * gw
-        for kern, coef, gidx, name in self._integrals:
-            if name not in d_modulus:
-                continue
-            f, g, _ = _call(kern, self.ne_pad, q, (coef != 0) * d_modulus[name])
-            gi = np.bincount(self._g_idx, weights=g.ravel()[self._g_sel], minlength=n)
-            if gidx < 0:
-                grad += gi
-            else:
-                dvol[gidx] += float(f.sum())
-                grad -= nu_all[gidx] * gi
-        cb = self.constrained
-        return grad, dvol[cb] - d_target[cb]
-
-    def _volume_jacobians(self, coords):
-        """``(all global constraints, n)``: every global constraint's gradient at ``coords``
-        (prescribed-pressure bodies too: from the same scene with their pressures dropped)."""
-        lin = self.linearize(coords, np.zeros(len(self.body_names)), np.zeros(self.m))
-        vjac_all = np.zeros((len(self.all_body_names), self.n))
-        vjac_all[self.constrained] = lin.volume_jac
-        # prescribed-pressure bodies: their volume gradients, from a Problem without pressures
-        free = [j for j in range(len(self.all_body_names)) if j not in set(self.constrained)]
-        if free:
-            sc = self.scene
-            alt = Problem(replace(sc, bodies=tuple(replace(b, pressure=None) for b in sc.bodies)))
-            lin2 = alt.linearize(coords, np.zeros(len(alt.body_names)), np.zeros(alt.m))
-            for j in free:
-                vjac_all[j] = lin2.volume_jac[alt.body_names.index(self.all_body_names[j])]
-        return vjac_all
 
 
 def evaluate(scene: Scene):
