@@ -243,7 +243,8 @@ def _line_of(text, needle):
     ("1  1  volume 1", "1  1  volume 2*w", "w", "undefined parameter 'w'"),
     ("1  1  volume 1", "1  1  volume 1 pressure 2", "pressure", "both VOLUME and PRESSURE"),
     ("1  1  volume 1", "1  2  volume 1", "2  volume", "face 2 is not defined"),
-    ("SPACE_DIMENSION 2", "SPACE_DIMENSION 3", "3", "SPACE_DIMENSION 3 is not supported"),
+    ("SPACE_DIMENSION 2", "SURFACE_DIMENSION 2", "2", "SURFACE_DIMENSION 2 is not supported"),
+    ("SPACE_DIMENSION 2", "SPACE_DIMENSION 4", "4", "SPACE_DIMENSION 4 is not supported"),
     ("3  1 1", "3  1 1 2", "2", "2 coordinates"),
     ("1  1 2\n", "1  1 2 tension\n", "\n", "tension value"),
 ])
@@ -295,9 +296,11 @@ def test_missing_file():
         load_fe("/nonexistent/dir/x.fe")
 
 
-def test_three_coordinates_without_space_dimension_name_se_default():
-    """Surface Evolver's default SPACE_DIMENSION is 3 (its popstr.fe example): the error says
-    so instead of asking for a vertex attribute."""
-    text = "STRING\nvertices\n1 0 0 0 fixed\n2 1 0 0 fixed\nedges\n1 1 2\n"
-    e = _err(text)
-    assert "default is SPACE_DIMENSION 3" in e.message and (e.line, e.column) == (3, 7)
+def test_three_coordinates_without_space_dimension_are_se_default():
+    """Surface Evolver's default SPACE_DIMENSION is 3 (its popstr.fe example): a file with
+    three coordinates per vertex in one coordinate plane is read as a plane problem
+    (tests/test_fe_plane.py); one vertex with a missing z is an error at that vertex."""
+    m = load_fe("STRING\nvertices\n1 0 0 0 fixed\n2 1 0 0 fixed\nedges\n1 1 2\n")
+    assert m.scene.metadata["plane"] == "xy (z = 0)"
+    e = _err("STRING\nvertices\n1 0 0 0 fixed\n2 1 0 fixed\nedges\n1 1 2\n")
+    assert "vertex 2 has 2 coordinates" in e.message and (e.line, e.column) == (4, 7)

@@ -26,6 +26,7 @@ class ConstraintDecl:
     side: int = 0
     tok: object = None
     f_tok: dict = field(default_factory=dict)   # "energy"/"content" -> the e1/c1 token
+    nodes: dict = field(default_factory=dict)   # "formula"/"energy"/"content" -> (AST, what)
 
 
 @dataclass(eq=False)

@@ -560,6 +560,7 @@ class Formula:
 
 
 COORDS_2D = ("x|x1", "y|x2")
+COORDS_3D = ("x|x1", "y|x2", "z|x3")
 
 
 def compile_formula(node: Node, env: dict, path: str = "<string>", coords=COORDS_2D,

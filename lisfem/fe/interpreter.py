@@ -35,6 +35,14 @@ from .errors import FeError
 from .expr import Attr, Index, Name, Node, Str, const_eval
 
 log = logging.getLogger(__name__)
+
+#: what some of Surface Evolver's commands lisfem refuses do (named in the refusal)
+UNSUPPORTED_WHAT = {
+    "o": "vertex popping", "O": "edge popping", "n": "notching ridges and valleys",
+    "w": "weeding small elements", "j": "jiggling", "m": "a fixed motion scale",
+    "K": "skinny-triangle refinement", "e": "extrapolation", "pop": "vertex popping",
+    "pop_edge": "edge popping", "pop_vertex": "vertex popping",
+}
 MAX_REPEAT = 10_000_000
 MAX_CALL_DEPTH = 100
 
@@ -155,8 +163,9 @@ class _Context:
             elif c.other is not None:
                 self.run(c.other)
         elif isinstance(c, C.Unsupported):
-            raise FeError(f"command {c.name!r} is not supported by lisfem",
-                          c.path or self.path, c.line, c.col)
+            what = UNSUPPORTED_WHAT.get(c.name)
+            raise FeError(f"command {c.name!r}{f' ({what})' if what else ''} is not "
+                          f"supported by lisfem", c.path or self.path, c.line, c.col)
         else:
             raise FeError(f"cannot run {type(c).__name__}", self.path, c.line, c.col)
 

@@ -20,8 +20,9 @@ from . import commands as C
 from .declarations import (BodyDecl, ConstraintDecl, Declarations, EdgeDecl, FaceDecl,
                            VertexDecl)
 from .errors import FeError
-from .expr import Stream, compile_formula, const_eval, parse_expr
+from .expr import COORDS_2D, COORDS_3D, Stream, compile_formula, const_eval, parse_expr
 from .lexer import tokenize
+from .plane import settle
 
 
 UNSUPPORTED_TOP = {
@@ -114,7 +115,15 @@ class Reader:
                 or (t.kind == "ident" and t.lower in _SECTION_WORDS):
             raise self.expected(f"a {what}")
         node = parse_expr(self.s)
-        return compile_formula(node, self.d.env, self.path, what=what), node
+        return compile_formula(node, self.d.env, self.path, self.coords(), what=what), node
+
+    def coords(self):
+        """The coordinate names a formula may use so far: ``x y`` in a plane file, ``x y z`` in
+        a (maybe planar) 3D one; :func:`lisfem.fe.plane.settle` recompiles the formulas once
+        the vertices say which (:data:`COORDS_3D`)."""
+        if self.d.space_dimension == 2 or self.d.model != "string":
+            return COORDS_2D
+        return COORDS_3D
 
     # -- top level ------------------------------------------------------------------------
     def read(self):
@@ -147,6 +156,7 @@ class Reader:
                 self.read_section()
                 break
             getattr(self, "section_" + w)(t)
+        settle(self.d)
         return self.d
 
     def top(self, w, t):
@@ -174,6 +184,8 @@ class Reader:
         if w in ("surface_dimension", "space_dimension"):
             n, nt = self.integer(f"an integer after {w.upper()}")
             want = 1 if w == "surface_dimension" else 2
+            if w == "space_dimension" and n == 3 and self.d.model == "string":
+                want = 3           # a planar 3D file runs in its plane (lisfem.fe.plane)
             if n != want:
                 raise self.err(f"{w.upper()} {n} is not supported: lisfem reads the 2D string "
                                f"model ({w.upper()} {want})", nt)
@@ -297,7 +309,8 @@ class Reader:
         if not ft.is_word("formula", "function", "equation"):
             raise self.expected("FORMULA after the constraint number", ft)
         s.next()
-        formula, _ = self.formula("constraint formula")
+        formula, node = self.formula("constraint formula")
+        nodes = {"formula": (node, "constraint formula")}
         energy = content = None
         f_tok: dict = {}
         while True:
@@ -315,9 +328,10 @@ class Reader:
                 while comp.kind == "ident" and comp.lower in (prefix + "1", prefix + "2",
                                                                prefix + "3"):
                     s.next()
-                    f, _ = self.formula(f"constraint {which} integrand")
+                    f, node = self.formula(f"constraint {which} integrand")
                     if comp.lower == prefix + "1":
                         f_tok[which] = comp
+                        nodes[which] = (node, f"constraint {which} integrand")
                         if which == "energy":
                             energy = f
                         else:
@@ -336,7 +350,7 @@ class Reader:
                            f"the integrands on a separate two-sided constraint", side_tok)
         self.d.constraint_ids[key] = len(self.d.constraints)
         self.d.constraints.append(ConstraintDecl(key, f"constraint{key}", formula, energy,
-                                                 content, glob, side, nt, f_tok))
+                                                 content, glob, side, nt, f_tok, nodes))
 
     # -- element sections -----------------------------------------------------------------
     def element_lines(self):
@@ -419,15 +433,12 @@ class Reader:
             x = self.coordinate("x" if self.d.model == "string" else "r (x)")
             y = self.coordinate("y" if self.d.model == "string" else "z (y)")
             v = VertexDecl(vid, [x, y], vt)
+            self.third_coordinate(v, x, y)
             while True:
                 a = s.peek()
                 if a.kind in ("nl", "eof"):
                     break
                 if a.kind != "ident":
-                    if self.d.space_dimension is None and self.d.model == "string":
-                        raise self.err("a third vertex coordinate: Surface Evolver's default is "
-                                       "SPACE_DIMENSION 3, and lisfem reads plane string files "
-                                       "only (declare SPACE_DIMENSION 2)", a)
                     raise self.expected("a vertex attribute (FIXED, CONSTRAINT n, ...) — "
                                         "vertices have 2 coordinates in SPACE_DIMENSION 2", a)
                 w = a.lower
@@ -458,6 +469,25 @@ class Reader:
                                f"{v.xy[0]:g}: expected r >= 0", xt)
             self.d.vertex_ids[vid] = len(self.d.vertices)
             self.d.vertices.append(v)
+
+    def third_coordinate(self, v, x, y):
+        """A vertex's z in a 3D string file (declared ``SPACE_DIMENSION 3``, or Surface
+        Evolver's default when undeclared): recorded in ``d.xyz``; the plane is chosen once
+        all vertices are read (:mod:`lisfem.fe.plane`). Every vertex has as many coordinates
+        as the first."""
+        d, a = self.d, self.s.peek()
+        has_z = a.kind not in ("nl", "eof", "ident")
+        if d.model != "string" or d.space_dimension == 2:
+            return
+        if has_z and d.vertices and not d.xyz:
+            raise self.err(f"vertex {v.id} has 3 coordinates but vertex {d.vertices[0].id} has "
+                           f"2: expected the same number for every vertex", a)
+        if not has_z:
+            if d.space_dimension == 3 or d.xyz:
+                raise self.err(f"vertex {v.id} has 2 coordinates: expected 3 (x y z) in a "
+                               f"SPACE_DIMENSION 3 file", a)
+            return
+        d.xyz.append((x, y, self.coordinate("z")))
 
     def vertex_ref(self):
         n, t = self.integer("a vertex number")
