@@ -284,7 +284,7 @@ def test_undefined_constraint_and_unsupported_features():
     e = _err("STRING\nSPACE_DIMENSION 2\nvertices\n1 0 0 constraint 4\n")
     assert (e.line, e.column) == (4, 18) and "constraint 4 is not defined" in e.message
     for text, words in [("SOAPFILM\n", "SOAPFILM"), ("STRING\nquantity q energy method x\n",
-                                                       "QUANTITY"),
+                                                       "METHOD x is not supported"),
                         ("STRING\nconstraint 1 nonnegative formula: y\nenergy:\ne1: x\n", "one-sided"),
                         ("STRING\nvertices\n1 0 0\n2 1 0\nedges\n1 1 2\nfaces\n1 1\nbodies\n1 1\n",
                          "neither VOLUME nor PRESSURE")]:

@@ -10,6 +10,7 @@ import sys
 import time
 
 from lisfem import export
+from lisfem.fe.quantities import quantity_lines, reported_quantities
 from lisfem.lis import lis_block, summary_lines as lis_summary_lines
 
 log = logging.getLogger("lisfem.cli")
@@ -148,7 +149,8 @@ def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
     rep = reported(engine)
     L = []
     head = f"{name}: " if name else ""
-    L.append(f"{head}{sc.model} model, {sc.n_vertices} vertices, {sc.n_edges} edges")
+    plane = f", plane {sc.metadata['plane']} of a 3D file" if sc.metadata.get("plane") else ""
+    L.append(f"{head}{sc.model} model{plane}, {sc.n_vertices} vertices, {sc.n_edges} edges")
     if sol is not None:
         L.append(f"  solver        {sol.message} ({engine.nit} Newton iterations, "
                  f"residual {sol.residual:.2e})")
@@ -164,6 +166,8 @@ def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
             L.append(f"  {b.name:<12}  {engine.volume(b.name):22.15g}  {target}  "
                      f"{rep['pressures'].get(b.name, 0.0):22.15g}"
                      + ("" if err is None else f" \N{PLUS-MINUS SIGN} {err:.2g}"))
+    L.extend(quantity_lines(reported_quantities(engine, rep["pressures"],
+                                                rep["pressure_errors"])))
     if lis:
         L.extend(lis_summary_lines(lis))
     return L
@@ -212,10 +216,12 @@ def write_outputs(args, engine, model_info, out):
     if args.json:
         def write_json():
             sol = engine.solution
+            q = reported_quantities(engine, rep["pressures"], rep["pressure_errors"])
+            quantities = {"quantities": q} if q else {}
             vols = {b.name: engine.volume(b.name) for b in engine.scene.bodies}
             data = export.result_dict(engine.scene, energy=rep["energy"],
                                       pressures=rep["pressures"], volumes=vols, solution=sol,
-                                      nit=engine.nit, measures={"lis": lis},
+                                      nit=engine.nit, measures={"lis": lis, **quantities},
                                       energy_error=rep["energy_error"],
                                       pressure_errors=rep["pressure_errors"],
                                       accuracy=accuracy_block(est), **model_info)

@@ -18,6 +18,7 @@ import numpy as np
 from ..lis.names import ANGLE_NAMES as LIS_ANGLE_PARAMETERS
 from ..scene import Body, LevelSet, PointTerm, Scene
 from . import commands as C
+from . import quantities
 from .errors import FeError
 
 
@@ -47,6 +48,11 @@ class FeModel:
     face_ids: dict = field(default_factory=dict)
     constraint_ids: dict = field(default_factory=dict)
     notes: tuple = ()
+
+    @property
+    def quantities(self) -> dict:
+        """Named quantities: name -> :class:`~lisfem.fe.quantities.QuantitySpec`."""
+        return dict(self.scene.metadata.get("quantities", {}))
 
 
 def build_scene(d, element: str) -> Scene:
@@ -123,13 +129,20 @@ def build_scene(d, element: str) -> Scene:
     extra = {kind: {a: tuple(tuple(x.attrs.get(a, ())) for x in src)
                     for a in d.attributes[kind]}
              for kind, src in (("vertex", d.vertices), ("edge", d.edges))}
+    tensions = np.array([e.tension for e in d.edges], dtype=float)
+    specs = quantities.build(d, tensions, extra["edge"], bodies, point_terms)
+    if specs:
+        meta["quantities"] = specs
+        meta["lagrange_multipliers"].update(
+            {q.name: q.lagrange_multiplier * q.modulus for q in d.quantities.values()
+             if q.lagrange_multiplier is not None and q.name in {b.name for b in bodies}})
     if element == "arc":
         d.notes.append("QUADRATIC with circular_arc_length: circular-arc edges (one "
                           "turning angle per edge, straight at load)")
     try:
         scene = Scene(
             model=d.model, vertices=verts, edges=edges, element=element,
-            tensions=np.array([e.tension for e in d.edges], dtype=float),
+            tensions=tensions,
             fixed=np.array([v.fixed for v in d.vertices], dtype=bool),
             vertex_constraints=tuple(tuple(v.cons) for v in d.vertices),
             constraints=constraints, bodies=tuple(bodies), point_terms=tuple(point_terms),

@@ -9,6 +9,8 @@ Only parsing lives here; :mod:`lisfem.fe.interpreter` executes the tree. Support
     hessian   hessian_seek [expr]
     print expr   printf "fmt", e1, e2 ...
     set body[1] target expr            (SetAttr)
+    set quantity q target expr         (SetQuantity; also q.target := expr)
+    list quantities                    (ListQuantities)
     name := expr   name += expr ...    (Assign)
     hessian_normal off                 toggles (Toggle)
     if expr then cmd [else cmd]
@@ -29,7 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .errors import FeError
-from .expr import Node, Num, Stream, parse_expr
+from .expr import Name, Node, Num, Stream, parse_expr
 from .lexer import Token, tokenize
 
 
@@ -88,6 +90,18 @@ class SetAttr(Cmd):
     index: Node
     attr: str                  # "target"
     value: Node
+
+
+@dataclass(frozen=True)
+class SetQuantity(Cmd):
+    name: str                  # the quantity's lower-case name (resolved when run)
+    attr: str                  # "target"
+    value: Node
+
+
+@dataclass(frozen=True)
+class ListQuantities(Cmd):
+    pass
 
 
 @dataclass(frozen=True)
@@ -232,6 +246,19 @@ class _Parser:
                 return SetAttr(t.line, t.col, "body", e.obj.index, "target", parse_expr(s))
             s.i = save
             return self.skip_unsupported(t, low)
+        if nxt.is_op(".") and not nxt.ws_before and len(word) > 1:
+            # quantity.target := expr
+            save = s.i
+            e = parse_expr(s)
+            if s.peek().is_op(":=") and getattr(e, "name", None) == "target" and \
+                    isinstance(getattr(e, "obj", None), Name):
+                s.next()
+                return SetQuantity(t.line, t.col, e.obj.key, "target", parse_expr(s))
+            s.i = save
+        if low == "list" and nxt.is_word("quantities", "quantity"):
+            s.next()
+            s.next()
+            return self._redirect(ListQuantities(t.line, t.col), t)
         if low == "set":
             return self._set(t)
         if low in ("print",):
@@ -313,6 +340,14 @@ class _Parser:
                 s.next()
                 return SetAttr(t.line, t.col, "body", idx, "target", parse_expr(s))
             return self.skip_unsupported(t, "set body " + (attr.lower or str(attr.value)))
+        if e.is_word("quantity") and s.peek(1).kind == "ident":
+            s.next()
+            nt = s.next()
+            attr = s.peek()
+            if attr.is_word("target"):
+                s.next()
+                return SetQuantity(t.line, t.col, nt.lower, "target", parse_expr(s))
+            return self.skip_unsupported(t, "set quantity " + (attr.lower or str(attr.value)))
         return self.skip_unsupported(t, "set " + (e.lower or str(e.value)))
 
     def _if(self, t: Token) -> Cmd:

@@ -80,9 +80,26 @@ class _Context:
         v = getattr(self.engine, name)
         return v() if callable(v) else v
 
+    def quantity(self, name: str, node: Node) -> dict:
+        q = getattr(self.engine, "quantities", None)
+        values = q() if callable(q) else {}
+        if name not in values:
+            raise FeError(f"quantity {name!r} does not exist: expected one of "
+                          f"{sorted(values) or 'no quantities'}", self.path, node.line,
+                          node.col)
+        return values[name]
+
     def lookup(self, node: Node):
         if isinstance(node, Name):
             return self.engine_value(node.key, node)
+        if isinstance(node, Attr) and isinstance(node.obj, Name) and \
+                node.name in ("value", "pressure", "target", "modulus"):
+            v = self.quantity(node.obj.key, node)[node.name]
+            if v is None:
+                raise FeError(f"quantity {node.obj.name!r} has no {node.name} (a "
+                              f"{self.quantity(node.obj.key, node)['kind']} quantity)",
+                              self.path, node.line, node.col)
+            return v
         if isinstance(node, Attr) and isinstance(node.obj, Index) and node.obj.base in (
                 "body", "bodies"):
             body = self.body_name(node, node.obj.index)
@@ -151,6 +168,13 @@ class _Context:
             self.out.write(self.printf(c))
         elif isinstance(c, C.SetAttr):
             e.set_target(self.body_name(c, c.index), self.eval(c.value))
+        elif isinstance(c, C.SetQuantity):
+            if self.quantity(c.name, c)["kind"] != "fixed":
+                raise FeError(f"quantity {c.name!r} is not FIXED: only a FIXED quantity has a "
+                              f"target", self.path, c.line, c.col)
+            e.set_quantity_target(c.name, self.eval(c.value))
+        elif isinstance(c, C.ListQuantities):
+            self.report_quantities()
         elif isinstance(c, C.Toggle):
             if hasattr(e, "toggle"):
                 e.toggle(c.name, c.state)
@@ -221,6 +245,21 @@ class _Context:
             target = f"{t:22.15g}" if t is not None else f"{'------------':>22}"
             print(f"{num:3d}  {target}  {e.volume(name):22.15g}  "
                   f"{e.pressure(name):17.15g}", file=self.out)
+        if getattr(e, "quantities", None) is not None and e.quantities():
+            self.report_quantities()
+
+    def report_quantities(self):
+        """``list quantities`` (and after ``v``): every named quantity's kind, value, target
+        and pressure (Lagrange multiplier of a FIXED one)."""
+        q = getattr(self.engine, "quantities", None)
+        values = q() if callable(q) else {}
+        print("Quantity            kind                   value                target"
+              "              pressure", file=self.out)
+        for name, v in values.items():
+            tgt = f"{v['target']:21.15g}" if v["target"] is not None else f"{'-':>21}"
+            prs = f"{v['pressure']:21.15g}" if v["pressure"] is not None else f"{'-':>21}"
+            print(f"{name:18s}  {v['kind']:9s}  {v['value']:21.15g} {tgt} {prs}",
+                  file=self.out)
 
     def printf(self, c: C.Printf) -> str:
         if not isinstance(c.fmt, Str):

@@ -17,6 +17,7 @@ from typing import Mapping
 
 from .. import validation
 from . import commands as C
+from . import quantities
 from .declarations import (BodyDecl, ConstraintDecl, Declarations, EdgeDecl, FaceDecl,
                            VertexDecl)
 from .errors import FeError
@@ -36,9 +37,6 @@ UNSUPPORTED_TOP = {
     "metric": "a background METRIC", "conformal_metric": "a CONFORMAL_METRIC",
     "klein_metric": "the Klein metric",
     "boundary": "parametric BOUNDARY curves (use a level-set CONSTRAINT)",
-    "quantity": "named QUANTITY declarations (use the lisfem AXISYMMETRIC keyword for "
-                "surfaces of revolution)",
-    "method_instance": "METHOD_INSTANCE declarations",
     "pressure": "the ideal-gas model (top-level PRESSURE)",
     "phasefile": "PHASEFILE (phase-dependent tensions)",
     "length_method_name": "LENGTH_METHOD_NAME", "area_method_name": "AREA_METHOD_NAME",
@@ -140,6 +138,7 @@ class Reader:
                 break
             s.next()
             self.top(w, t)
+        quantities.check_integrands(self)
         while True:
             self.skip_nl()
             t = s.peek()
@@ -222,6 +221,16 @@ class Reader:
             return
         if w == "constraint":
             return self.constraint(t)
+        if w == "quantity":
+            return quantities.parse_quantity(self, t)
+        if w == "method_instance":
+            return quantities.parse_method_instance(self, t)
+        if w in ("integral_order_1d", "integral_order"):
+            n, nt = self.integer(f"an integer after {w.upper()}")
+            if n < 1:
+                raise self.err(f"{w.upper()} {n}: expected a positive integer", nt)
+            self.d.integral_order_1d = n
+            return
         if w == "gravity_constant":
             self.d.gravity = self.const("a value after GRAVITY_CONSTANT")
             return
@@ -459,6 +468,8 @@ class Reader:
                     self.const()
                 elif w in self.d.attributes["vertex"]:
                     v.attrs[w] = self.attr_values("vertex", w)
+                elif w in self.d.quantities or w in self.d.instances:
+                    v.quantities.append(self.attachment(w, a))
                 elif w == "boundary":
                     raise self.err("parametric BOUNDARY vertices are not supported by lisfem", a)
                 else:
@@ -488,6 +499,15 @@ class Reader:
                                f"SPACE_DIMENSION 3 file", a)
             return
         d.xyz.append((x, y, self.coordinate("z")))
+
+    def attachment(self, name, tok):
+        """An element naming a quantity or method instance: ``(name, sign, tok)``, sign -1 for
+        ``name-`` (the opposite orientation)."""
+        nxt = self.s.peek()
+        if nxt.is_op("-") and not nxt.ws_before:
+            self.s.next()
+            return name, -1, tok
+        return name, 1, tok
 
     def vertex_ref(self):
         n, t = self.integer("a vertex number")
@@ -535,6 +555,8 @@ class Reader:
                     e.interface = nt.value
                 elif w in self.d.attributes["edge"]:
                     e.attrs[w] = self.attr_values("edge", w)
+                elif w in self.d.quantities or w in self.d.instances:
+                    e.quantities.append(self.attachment(w, k))
                 else:
                     raise self.err(f"unknown edge attribute {k.value!r}: expected TENSION, "
                                    f"FIXED, CONSTRAINT n, COLOR n, NO_REFINE or BARE", k)

@@ -24,8 +24,9 @@ operation replaces it) and the last pressures, and maps the commands onto lisfem
     also smooths normally).
 ``u``
     A no-op (equiangulation is inoperative in the string model, as in Surface Evolver).
-``v``, ``print``, ``printf``
-    Volumes, targets and pressures (the executor prints them).
+``v``, ``print``, ``printf``, ``list quantities``
+    Volumes, targets and pressures, and the named quantities' values, targets and pressures
+    (:meth:`Engine.quantities`; the executor prints them).
 
 Pressures are the Lagrange multipliers of the last Newton solve (``P = dE*/dV``, Surface
 Evolver's convention); 0 before the first one, as Surface Evolver reports.
@@ -186,6 +187,26 @@ class Engine:
             self._set_scene(replace(self.scene, bodies=tuple(
                 replace(x, pressure=None) if x.name == body else x for x in self.scene.bodies)))
         self._set_scene(self.scene.with_targets({body: float(value)}))
+
+    def quantities(self) -> dict:
+        """The named quantities of the datafile (:func:`lisfem.fe.quantities.quantity_values`):
+        name -> ``{"kind", "value", "target", "pressure", "modulus"}``; {} without any."""
+        specs = self.scene.metadata.get("quantities")
+        if not specs:
+            return {}
+        from lisfem.fe.quantities import quantity_values
+        return quantity_values(specs, self.scene, self.pressures)
+
+    def set_quantity_target(self, name: str, value: float):
+        """``set quantity name target v``: a FIXED area quantity's body gets ``v / modulus``."""
+        sp = self.scene.metadata["quantities"][name]
+        if sp.kind != "fixed" or sp.body is None:
+            raise ValueError(f"quantity {name!r} is not a FIXED quantity")
+        self.set_target(sp.body, float(value) / sp.modulus)
+        specs = dict(self.scene.metadata["quantities"])
+        specs[name] = replace(sp, target=float(value))
+        self._set_scene(replace(self.scene, metadata=dict(self.scene.metadata,
+                                                           quantities=specs)))
 
     # -- lisfem's default ---------------------------------------------------------------------
     def refine_to(self, resolution: int):

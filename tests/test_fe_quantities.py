@@ -1,0 +1,197 @@
+"""Surface Evolver's named quantities and method instances (lisfem/fe/quantities.py): the same
+problems written with quantities and with bodies / constraint energies give the same
+equilibrium; the commands read them; what cannot be built is refused at its line."""
+
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import lisfem
+from lisfem.fe import FeError, execute, load_fe
+from lisfem.fe.session import Engine
+from lisfem.fe.solve_file import prepare_scene, run_file
+
+ROOT = Path(__file__).resolve().parents[1]
+DROP = ROOT / "datafiles" / "sessile_drop_2d.fe"
+DROP_Q = ROOT / "datafiles" / "sessile_drop_2d_quantities.fe"
+
+SQUARE = """STRING
+SPACE_DIMENSION 2
+{decl}
+vertices
+1 0 0
+2 1 0
+3 1 1
+4 0 1
+edges
+1 1 2 {e}
+2 2 3 {e}
+3 3 4 {e}
+4 4 1 {e}
+{tail}
+"""
+
+
+def _err(text):
+    with pytest.raises(FeError) as exc:
+        load_fe(text)
+    return exc.value
+
+
+def _line(text, needle):
+    return next(k for k, ln in enumerate(text.splitlines(), 1) if needle in ln)
+
+
+def test_wetting_by_vertex_scalar_integral_is_the_level_set_energy():
+    """sessile_drop_2d.fe (a body, a constraint ENERGY) and its named-quantity form (a FIXED
+    edge_area quantity, a vertex_scalar_integral wetting energy): the same equilibrium on the
+    same mesh (measured: identical to the last digit)."""
+    a = lisfem.minimize(prepare_scene(DROP))
+    b = lisfem.minimize(prepare_scene(DROP_Q))
+    assert a.success and b.success
+    assert abs(a.energy - b.energy) < 1e-12
+    assert abs(a.pressures["drop"] - b.pressures["area"]) < 1e-10
+    np.testing.assert_allclose(a.scene.vertices, b.scene.vertices, atol=1e-10)
+
+
+def test_quantity_drop_default_run_gives_the_exact_circle():
+    """The accuracy-driven default solve of the quantity form: the pressure ``area.pressure``
+    is the exact 1/R of the circular cap (R^2 (t - sin t cos t) = 1, t = 60 deg)."""
+    t = math.radians(60)
+    R = math.sqrt(1 / (t - math.sin(t) * math.cos(t)))
+    model, eng = run_file(str(DROP_Q), accuracy=1e-6, out=io.StringIO())
+    q = eng.quantities()
+    assert q["area"]["kind"] == "fixed" and q["area"]["target"] == 0.5
+    assert abs(q["area"]["value"] - 0.5) < 1e-12
+    est = eng.estimate
+    p = est.best("pressure_area")
+    assert abs(p * R - 1) < 1e-6                     # the accuracy target, 1e-6 relative
+    assert abs(est.best("energy") / (R * (t - math.sin(t) * math.cos(t))) - 1) < 1e-6
+    # the wetting energy's value is -cos(t) * (the contact vertex's x)
+    x_contact = eng.scene.vertices[eng.scene.landmarks["contact"], 0]
+    assert abs(q["wetting"]["value"] + math.cos(t) * x_contact) < 1e-14
+
+
+def test_edge_length_energy_is_a_tension_and_area_a_body():
+    """``edge_length`` with MODULUS 2 (GLOBAL) on tension-0 edges and a FIXED ``edge_area``
+    without a BODIES section solve as tension-2 edges around a body of that area."""
+    q = SQUARE.format(decl="quantity area fixed = 1.5 method edge_area\n"
+                           "quantity len energy modulus 2 method edge_length global",
+                      e="tension 0 area", tail="")
+    body = SQUARE.format(decl="", e="tension 2", tail="faces\n1 1 2 3 4\nbodies\n1 1 volume 1.5")
+    out = []
+    for text in (q, body):
+        m = load_fe(text)
+        eng = Engine(m.scene)
+        execute(m, "r; r; r; g 20", eng, io.StringIO())
+        out.append((eng.total_energy, sorted(eng.pressures.values())))
+    assert abs(out[0][0] - out[1][0]) < 1e-12
+    assert abs(out[0][1][0] - out[1][1][0]) < 1e-10
+    # the exact circle of area 1.5 and tension 2: energy 2 * 2 sqrt(pi A), pressure 2 / R
+    assert abs(out[0][0] / (4 * math.sqrt(math.pi * 1.5)) - 1) < 2e-3     # 32 edges: 1.6e-3
+
+
+def test_commands_read_and_set_quantities():
+    text = SQUARE.format(decl="method_instance a1 method edge_area\n"
+                              "quantity area fixed = 1.5 method a1\n"
+                              "quantity len info_only method edge_length global",
+                         e="area", tail="read\n")
+    m = load_fe(text)
+    eng = Engine(m.scene)
+    out = io.StringIO()
+    execute(m, "r; r; g 20; print area.value; print len.value; print area.target; "
+               "set quantity area target 2; g 10; print area.value; "
+               "area.target := 1.5; g 10; printf \"%.12f\\n\", area.pressure; list quantities; v",
+            eng, out)
+    lines = out.getvalue().splitlines()
+    assert float(lines[0]) == pytest.approx(1.5, abs=1e-12)
+    perimeter = float(lines[1])
+    assert 2 * math.sqrt(math.pi * 1.5) < perimeter < 4 * math.sqrt(1.5)
+    assert float(lines[2]) == 1.5 and float(lines[3]) == pytest.approx(2, abs=1e-12)
+    assert abs(float(lines[4]) - 1 / math.sqrt(1.5 / math.pi)) < 0.05   # 16 edges
+    assert sum("len" in ln and "info_only" in ln for ln in lines) == 2   # list + v
+    with pytest.raises(FeError, match="quantity 'vol' does not exist"):
+        execute(m, "print vol.value", eng, io.StringIO())
+    with pytest.raises(FeError, match="not FIXED"):
+        execute(m, "set quantity len target 3", eng, io.StringIO())
+
+
+def test_modulus_of_a_fixed_area_quantity():
+    """MODULUS m scales the value: ``value = m * area = target``, and the pressure is
+    ``dE/d value`` (the body's pressure / m)."""
+    base = SQUARE.format(decl="quantity area fixed = 1.5 method edge_area", e="area", tail="")
+    scaled = SQUARE.format(decl="quantity area fixed = 3 modulus 2 method edge_area",
+                           e="area", tail="")
+    vals = []
+    for text in (base, scaled):
+        m = load_fe(text)
+        eng = Engine(m.scene)
+        execute(m, "r; r; g 20", eng, io.StringIO())
+        vals.append(eng.quantities()["area"])
+    assert vals[1]["value"] == pytest.approx(3, abs=1e-12)
+    assert vals[1]["pressure"] == pytest.approx(vals[0]["pressure"] / 2, rel=1e-12)
+
+
+def test_unbuildable_and_3d_only_methods_are_refused_at_their_line():
+    cases = [
+        ("quantity k energy method knot_energy global", "3D-only", "knot_energy"),
+        ("quantity s energy method sq_torsion global", "3D-only", "sq_torsion"),
+        ("quantity q energy method frobnicate", "METHOD frobnicate is not supported",
+         "frobnicate"),
+        ("quantity q energy method edge_scalar_integral\nscalar_integrand: x", "edge-integral",
+         "edge_scalar_integral"),
+        ("quantity q fixed = 1 method edge_vector_integral\nvector_integrand:\nq1: 0\nq2: x",
+         "edge-integral", "edge_vector_integral"),
+        ("quantity q energy function 2*x", "FUNCTION quantities", "function"),
+        ("quantity q conserved method edge_area", "CONSERVED", "conserved"),
+        ("quantity q energy method vertex_scalar_integral", "needs SCALAR_INTEGRAND",
+         "vertex_scalar_integral"),
+        ("quantity q energy method edge_area\nscalar_integrand: x", "does not belong",
+         "scalar_integrand"),
+        ("quantity q fixed = 4 method edge_length global", "FIXED total length", "quantity q"),
+        ("quantity q fixed = 4 method vertex_scalar_integral global\nscalar_integrand: x",
+         "a FIXED quantity lisfem can build", "quantity q"),
+        ("quantity q energy method edge_area\nquantity q energy method edge_length global",
+         "twice", "edge_length"),
+    ]
+    for decl, words, needle in cases:
+        text = SQUARE.format(decl=decl, e="", tail="")
+        e = _err(text)
+        assert words in e.message, (decl, e.message)
+        assert e.line == _line(text, needle), (decl, str(e))
+
+
+def test_element_attachment_errors():
+    text = SQUARE.format(decl="method_instance w method vertex_scalar_integral\n"
+                              "scalar_integrand: x", e="w", tail="")
+    e = _err(text)
+    assert "applies to vertices" in e.message and e.line == _line(text, "1 1 2 w")
+    assert "unknown edge attribute" in _err(SQUARE.format(decl="", e="nosuch", tail="")).message
+
+
+def test_integrand_quantities_are_parsed_into_declarations():
+    """The SE file of the axisymmetric LIS droplet (benchmarks/bench_se_axi.py): read into
+    typed declarations; building it waits for the core's edge-integral term, and says so at
+    the first integrand method's line."""
+    import importlib.util
+    import sys
+    path = ROOT / "benchmarks" / "bench_se_axi.py"
+    spec = importlib.util.spec_from_file_location("bench_se_axi_q", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.path.insert(0, str(path.parent))
+    spec.loader.exec_module(mod)
+    text = mod.se_axi_datafile((ROOT / "datafiles" / "lis_droplet_axi.fe").read_text())
+    from lisfem.fe.reader import Reader
+    d = Reader(text, "<se>", None).read()
+    assert {q.kind for q in d.quantities.values()} == {"energy", "fixed"}
+    vol = d.quantities["vol_droplet"]
+    assert vol.target == 1 and vol.instances[0].method == "edge_vector_integral"
+    q2 = vol.instances[0].integrands["q2"]
+    assert q2.numpy(np.array([2.0]), np.array([0.0]))[0] == pytest.approx(4 * math.pi)
+    assert any(sign == -1 for e in d.edges for name, sign, _ in e.quantities)
+    e = _err(text)
+    assert "edge-integral" in e.message and "edge_scalar_integral" in e.message or \
+        "edge_vector_integral" in e.message
