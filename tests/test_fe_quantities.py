@@ -141,10 +141,12 @@ def test_unbuildable_and_3d_only_methods_are_refused_at_their_line():
         ("quantity s energy method sq_torsion global", "3D-only", "sq_torsion"),
         ("quantity q energy method frobnicate", "METHOD frobnicate is not supported",
          "frobnicate"),
-        ("quantity q energy method edge_scalar_integral\nscalar_integrand: x", "edge-integral",
+        ("quantity q energy method edge_scalar_integral", "needs SCALAR_INTEGRAND",
          "edge_scalar_integral"),
-        ("quantity q fixed = 1 method edge_vector_integral\nvector_integrand:\nq1: 0\nq2: x",
-         "edge-integral", "edge_vector_integral"),
+        ("quantity q fixed = 1 method edge_vector_integral\nvector_integrand:\nq1: 0\nq2: x\n"
+         "method edge_area", "one edge-integral METHOD", "quantity q"),
+        ("quantity q energy method edge_vector_integral\nvector_integrand:\nq2: x",
+         "Q1", "q2: x"),
         ("quantity q energy function 2*x", "FUNCTION quantities", "function"),
         ("quantity q conserved method edge_area", "CONSERVED", "conserved"),
         ("quantity q energy method vertex_scalar_integral", "needs SCALAR_INTEGRAND",
@@ -172,26 +174,121 @@ def test_element_attachment_errors():
     assert "unknown edge attribute" in _err(SQUARE.format(decl="", e="nosuch", tail="")).message
 
 
-def test_integrand_quantities_are_parsed_into_declarations():
-    """The SE file of the axisymmetric LIS droplet (benchmarks/bench_se_axi.py): read into
-    typed declarations; building it waits for the core's edge-integral term, and says so at
-    the first integrand method's line."""
+def _se_axi_file(tmp_path):
+    """The Surface Evolver file of the axisymmetric LIS droplet as named quantities (written by
+    benchmarks/bench_se_axi.py from datafiles/lis_droplet_axi.fe), and that module."""
     import importlib.util
     import sys
     path = ROOT / "benchmarks" / "bench_se_axi.py"
+    sys.path.insert(0, str(path.parent))
     spec = importlib.util.spec_from_file_location("bench_se_axi_q", path)
     mod = importlib.util.module_from_spec(spec)
-    sys.path.insert(0, str(path.parent))
     spec.loader.exec_module(mod)
-    text = mod.se_axi_datafile((ROOT / "datafiles" / "lis_droplet_axi.fe").read_text())
+    out = tmp_path / "lis_droplet_axi_se.fe"
+    out.write_text(mod.se_axi_datafile((ROOT / "datafiles" / "lis_droplet_axi.fe").read_text()))
+    return out, mod
+
+
+def test_se_axi_quantities_are_typed_declarations(tmp_path):
     from lisfem.fe.reader import Reader
-    d = Reader(text, "<se>", None).read()
+    path, _ = _se_axi_file(tmp_path)
+    d = Reader(path.read_text(), str(path), None).read()
     assert {q.kind for q in d.quantities.values()} == {"energy", "fixed"}
     vol = d.quantities["vol_droplet"]
     assert vol.target == 1 and vol.instances[0].method == "edge_vector_integral"
     q2 = vol.instances[0].integrands["q2"]
     assert q2.numpy(np.array([2.0]), np.array([0.0]))[0] == pytest.approx(4 * math.pi)
     assert any(sign == -1 for e in d.edges for name, sign, _ in e.quantities)
-    e = _err(text)
-    assert "edge-integral" in e.message and "edge_scalar_integral" in e.message or \
-        "edge_vector_integral" in e.message
+    assert not d.bodies
+
+
+def test_se_axi_quantities_are_the_native_axisymmetric_model(tmp_path):
+    """Surface Evolver's named-quantity form of the axisymmetric droplet (string model,
+    integrals 2 pi gamma x ds and pi x^2 dy) and lisfem's AXISYMMETRIC model, on the same
+    meshes: the file's own start, then bench_se_axi's schedule (``g 2000; hessian; hessian``,
+    twice ``r; g 2000; hessian; hessian``)."""
+    path, mod = _se_axi_file(tmp_path)
+    se, native = load_fe(path), load_fe(mod.DATAFILE)
+    from lisfem.integrals import energy
+    np.testing.assert_array_equal(se.scene.vertices, native.scene.vertices)
+    assert abs(energy(se.scene) - energy(native.scene)) < 1e-12        # measured 0
+    engines = []
+    for m in (se, native):
+        eng = Engine(m.scene)
+        execute(m, mod.se_schedule(2), eng, io.StringIO())
+        engines.append(eng)
+    a, b = engines
+    np.testing.assert_allclose(a.scene.vertices, b.scene.vertices, atol=1e-10)
+    assert abs(a.total_energy - b.total_energy) < 1e-12                # measured 6.7e-15
+    q = a.quantities()
+    for name, body in (("vol_droplet", "droplet"), ("vol_oil", "oil")):
+        assert abs(q[name]["value"] - b.volume(body)) < 1e-12
+        assert abs(q[name]["pressure"] / b.pressure(body) - 1) < 1e-10  # measured 3e-15
+
+
+def test_se_axi_quantities_pinned_run_agrees_with_native_to_its_error_bars(tmp_path):
+    """``lisfem run`` on both files (PARAMETER resolution 128, the pinned mesh): the energies
+    agree to 1e-12, the pressures to far inside their estimated errors."""
+    path, mod = _se_axi_file(tmp_path)
+    _, a = run_file(str(path), out=io.StringIO())
+    _, b = run_file(mod.DATAFILE, out=io.StringIO())
+    from lisfem.cli.output import reported
+    ra, rb = reported(a), reported(b)
+    assert abs(ra["energy"] - rb["energy"]) < 1e-12                    # measured 8.9e-15
+    for name, body in (("vol_droplet", "droplet"), ("vol_oil", "oil")):
+        err = rb["pressure_errors"][body]
+        assert abs(ra["pressures"][name] - rb["pressures"][body]) < 0.01 * err  # 1e-7 of it
+        assert ra["pressure_errors"][name] == pytest.approx(err, rel=1e-3)
+
+
+def test_se_axi_quantities_accuracy_run_gives_the_young_laplace_pressures(tmp_path):
+    """The accuracy-driven run (``--accuracy 1e-6``) of the named-quantity file: the pressures
+    are the Young-Laplace shooting reference's to 1e-5 (measured 1.6e-8 and 7.3e-8)."""
+    path, mod = _se_axi_file(tmp_path)
+    model, eng = run_file(str(path), accuracy=1e-6, out=io.StringIO())
+    est = eng.estimate
+    assert est.target_met
+    ref = mod.reference_answer(model.parameters)
+    for name, exact in (("vol_droplet", ref.dP_wg), ("vol_oil", ref.dP_og)):
+        assert abs(est.best(f"pressure_{name}") / exact - 1) < 1e-5
+    assert abs(est.best("energy") / ref.energy - 1) < 1e-5             # measured 1.6e-8
+
+
+def test_json_lists_the_quantities(tmp_path):
+    import json
+    from lisfem.cli import main
+    out = tmp_path / "q.json"
+    assert main(["run", str(DROP_Q), "--json", str(out), "-q"], out=io.StringIO()) == 0
+    q = json.loads(out.read_text())["quantities"]
+    assert set(q) == {"area", "wetting"}
+    assert q["area"]["target"] == 0.5 and q["area"]["pressure_error"] > 0
+    assert q["wetting"]["pressure"] is None and q["wetting"]["kind"] == "energy"
+
+
+def test_integrand_methods_against_their_closed_forms():
+    """Length written as ``edge_general_integral sqrt(x3^2 + x4^2)`` and the area as
+    ``edge_vector_integral (-y, 0)`` (FIXED): the same equilibrium as tension-1 edges around a
+    body; an INFO_ONLY ``edge_scalar_integral 1`` is the perimeter, and an ENERGY
+    ``edge_scalar_integral`` of ``y`` is the exact integral of the straight edges."""
+    decl = ("quantity len energy method edge_general_integral global\n"
+            "scalar_integrand: sqrt(x3^2 + x4^2)\n"
+            "quantity area fixed = 1.5 method edge_vector_integral\n"
+            "vector_integrand:\nq1: -y\nq2: 0\n"
+            "quantity per info_only method edge_scalar_integral global\nscalar_integrand: 1\n"
+            "quantity ym info_only method edge_scalar_integral global\nscalar_integrand: y")
+    q = SQUARE.format(decl=decl, e="tension 0 area", tail="")
+    body = SQUARE.format(decl="", e="", tail="faces\n1 1 2 3 4\nbodies\n1 1 volume 1.5")
+    m = load_fe(q)
+    vals = Engine(m.scene).quantities()
+    assert vals["per"]["value"] == pytest.approx(4, abs=1e-14)
+    assert vals["ym"]["value"] == pytest.approx(0 + 0.5 + 1 + 0.5, abs=1e-14)
+    assert vals["area"]["value"] == pytest.approx(1, abs=1e-14)
+    out = []
+    for text in (q, body):
+        m = load_fe(text)
+        eng = Engine(m.scene)
+        execute(m, "r; r; r; g 20", eng, io.StringIO())
+        out.append((eng.total_energy, sorted(eng.pressures.values()), eng))
+    assert abs(out[0][0] - out[1][0]) < 1e-12
+    assert abs(out[0][1][0] - out[1][1][0]) < 1e-10
+    assert out[0][2].quantities()["per"]["value"] == pytest.approx(out[0][0], abs=1e-12)

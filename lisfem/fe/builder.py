@@ -130,7 +130,8 @@ def build_scene(d, element: str) -> Scene:
                     for a in d.attributes[kind]}
              for kind, src in (("vertex", d.vertices), ("edge", d.edges))}
     tensions = np.array([e.tension for e in d.edges], dtype=float)
-    specs = quantities.build(d, tensions, extra["edge"], bodies, point_terms)
+    terms = []
+    specs = quantities.build(d, tensions, extra["edge"], bodies, point_terms, terms)
     if specs:
         meta["quantities"] = specs
         meta["lagrange_multipliers"].update(
@@ -153,7 +154,8 @@ def build_scene(d, element: str) -> Scene:
             edge_fixed=np.array([bool(e.fixed) for e in d.edges], dtype=bool),
             edge_no_refine=np.array([bool(e.no_refine) for e in d.edges],
                                     dtype=bool),
-            vertex_attributes=extra["vertex"], edge_attributes=extra["edge"])
+            vertex_attributes=extra["vertex"], edge_attributes=extra["edge"],
+            terms=tuple(terms))
     except ValueError as exc:
         raise FeError(f"inconsistent scene: {exc}", d.path, 1, 1) from None
     return scene

@@ -29,9 +29,13 @@ modulus times the sum of its instances' values, each times its own modulus):
     ``f(x, y)`` at each vertex: an ENERGY quantity is a point term (a wetting energy); in a
     FIXED quantity with ``edge_area`` it is a content term of that body.
 ``edge_scalar_integral``, ``edge_vector_integral``, ``edge_general_integral``
-    ``integral f ds``, ``integral q . dx``, ``integral f(x, y, dx, dy)`` by Gauss-Legendre of
-    ``INTEGRAL_ORDER_1D``: parsed and compiled (``InstanceDecl.integrands``), built once the
-    core's edge-integral term exists; until then refused at the method's line.
+    ``integral f ds``, ``integral q . dx``, ``integral f(x, y, dx, dy)`` (tangent ``x3 x4``):
+    a :class:`lisfem.terms.EdgeIntegral` over the edges that name it, each with its
+    orientation (:class:`AttachedEdgeIntegral`: per-edge weights in an edge attribute that
+    mesh operations carry), by Gauss-Legendre exact to degree ``INTEGRAL_ORDER_1D`` (default
+    3, Surface Evolver's: 2 nodes). An ENERGY quantity is energy terms; a FIXED quantity of one
+    such instance a constraint term with the target (its multiplier is the quantity's
+    pressure, ``dE/d target``).
 
 An INFO_ONLY quantity is evaluated for the reports only (:func:`quantity_values`). Methods
 of 3D curves (knot energies, torsion, ...) and the others are refused by name at their line.
@@ -53,9 +57,12 @@ METHODS = {
     "edge_scalar_integral": ("edge", "scalar"), "edge_vector_integral": ("edge", "vector"),
     "edge_general_integral": ("edge", "general"), "vertex_scalar_integral": ("vertex", "scalar"),
 }
-#: the methods lisfem builds today (the others await the core's edge-integral term)
-BUILT = {"edge_length", "edge_tension", "density_edge_length", "edge_area",
-         "vertex_scalar_integral"}
+#: the edge integrals (lisfem.terms.EdgeIntegral, per-edge weights: AttachedEdgeIntegral)
+INTEGRALS = {"edge_scalar_integral", "edge_vector_integral", "edge_general_integral"}
+#: the methods whose instances take the orientation of ``name-`` on an element
+ORIENTABLE = {"edge_area", "edge_vector_integral"}
+#: Surface Evolver's default INTEGRAL_ORDER_1D (2.70): the degree integrated exactly
+DEFAULT_INTEGRAL_ORDER_1D = 3
 #: methods of 3D curves: refused as 3D-only features
 THREE_D_ONLY = {
     "knot_energy": "a knot energy", "edge_knot_energy": "a knot energy",
@@ -308,7 +315,9 @@ class QuantitySpec:
     ``body``: the body of a FIXED/ENERGY ``edge_area`` quantity (its value is ``modulus`` times
     the body's area); ``length_key``/``area_key``: the edge attribute holding each edge's
     factor on its length / signed area (new edges inherit it); ``point_terms``: its energy
-    point terms' names; ``vertex_terms``: INFO_ONLY ``(vertices, weights, func)``.
+    point terms' names; ``vertex_terms``: INFO_ONLY ``(vertices, weights, func)``;
+    ``terms``: its edge-integral terms' names (a FIXED one's multiplier is reported under
+    the quantity's name).
     """
     name: str
     kind: str
@@ -321,10 +330,87 @@ class QuantitySpec:
     vertex_terms: tuple = ()
     volconst: float = 0.0
     line: int = 0
+    terms: tuple = ()               # names of its scene terms (EdgeIntegral)
+    info_terms: tuple = ()          # INFO_ONLY edge integrals (not in the scene)
+
+
+class EdgeIntegrand:
+    """``f(x, y, dx, dy)`` of an edge-integral method from its compiled formulas: ``scalar``
+    ``f(x, y) |t|``, ``vector`` ``q1 dx + q2 dy``, ``general`` the formula itself. Called with
+    JAX arrays; :meth:`numpy` with NumPy ones (:class:`lisfem.terms.EdgeIntegral` uses it).
+    Equal when the formulas are (the kernels are shared)."""
+
+    def __init__(self, kind: str, formulas: tuple):
+        self.kind = kind
+        self.formulas = tuple(formulas)
+
+    def _eval(self, x, y, dx, dy, xp, numpy):
+        fs = [f.numpy if numpy else f for f in self.formulas]
+        if self.kind == "scalar":
+            return fs[0](x, y) * xp.sqrt(dx * dx + dy * dy)
+        if self.kind == "vector":
+            return fs[0](x, y) * dx + fs[1](x, y) * dy
+        return fs[0](x, y, dx, dy)
+
+    def __call__(self, x, y, dx, dy):
+        import jax.numpy as jnp
+        return self._eval(x, y, dx, dy, jnp, False)
+
+    def numpy(self, x, y, dx, dy):
+        return self._eval(x, y, dx, dy, np, True)
+
+    def __eq__(self, other):
+        return isinstance(other, EdgeIntegrand) and (self.kind, self.formulas) == (
+            other.kind, other.formulas)
+
+    def __hash__(self):
+        return hash((self.kind, self.formulas))
+
+    def __repr__(self):
+        return f"EdgeIntegrand({self.kind!r}, {self.formulas!r})"
+
+
+def _attached_edge_integral():
+    """:class:`lisfem.terms.EdgeIntegral` whose per-edge weights are ``modulus`` times the
+    scene's edge attribute ``weight_key`` (the datafile's attachments with their orientation,
+    inherited by the edges mesh operations create). Defined on first use (imports the core)."""
+    global AttachedEdgeIntegral
+    if AttachedEdgeIntegral is not None:
+        return AttachedEdgeIntegral
+    from ..terms import EdgeIntegral
+
+    @dataclass(frozen=True, eq=False)
+    class _Attached(EdgeIntegral):
+        weight_key: str = ""
+
+        def edge_weights(self, scene):
+            w = scene.edge_attributes.get(self.weight_key)
+            if w is None:
+                return np.zeros(scene.n_edges)
+            return float(self.modulus) * np.asarray(w, dtype=float).reshape(scene.n_edges)
+
+        def check(self, scene):
+            if self.weight_key not in scene.edge_attributes:
+                raise ValueError(f"term {self.name!r}: the scene has no edge attribute "
+                                 f"{self.weight_key!r}")
+
+        def compatible(self, other):
+            why = EdgeIntegral.compatible(self, other)
+            if why is None and getattr(other, "weight_key", None) != self.weight_key:
+                return f"term {self.name!r}: its edges differ"
+            return why
+
+    _Attached.__name__ = _Attached.__qualname__ = "AttachedEdgeIntegral"
+    AttachedEdgeIntegral = _Attached
+    return _Attached
+
+
+AttachedEdgeIntegral = None
 
 
 def _elements(d, inst, q):
-    """``{index: sign}`` of the elements the instance applies to."""
+    """``{index: sign}`` of the elements the instance applies to (sign +1 for a method
+    without orientation)."""
     src = d.vertices if inst.element == "vertex" else d.edges
     if inst.glob:
         return {i: 1 for i in range(len(src))}
@@ -333,6 +419,8 @@ def _elements(d, inst, q):
         for name, sign, _ in el.quantities:
             if name == inst.name or (name == q.name and inst in q.instances):
                 out[i] = out.get(i, 0) + sign
+    if inst.method not in ORIENTABLE:
+        return {i: 1 for i in out}
     return {i: s for i, s in out.items() if s}
 
 
@@ -347,9 +435,10 @@ def check_attachments(d):
                                   f"{'vertices' if inst.element == 'vertex' else 'edges'} ({inst.method})", tok)
 
 
-def build(d, tensions, edge_attributes, bodies, point_terms):
+def build(d, tensions, edge_attributes, bodies, point_terms, terms):
     """Add the quantities of ``d`` to the scene's pieces (in place: ``tensions`` array,
-    ``edge_attributes``/``bodies``/``point_terms`` lists); returns ``{name: QuantitySpec}``."""
+    ``edge_attributes``/``bodies``/``point_terms``/``terms`` lists); returns
+    ``{name: QuantitySpec}``."""
     from ..scene import Body, PointTerm
     if not d.quantities and not d.instances:
         return {}
@@ -359,17 +448,43 @@ def build(d, tensions, edge_attributes, bodies, point_terms):
                       "(not with AXISYMMETRIC or QUADRATIC)", tok.tok)
     check_attachments(d)
     specs = {}
+    order = d.integral_order_1d or DEFAULT_INTEGRAL_ORDER_1D
+    nodes = max(1, math.ceil((order + 1) / 2))      # Gauss-Legendre exact to degree order
     for q in d.quantities.values():
         body = length_key = area_key = None
-        pts, vterms = [], []
-        for inst in q.instances:
-            if inst.method not in BUILT:
-                raise d.error(f"quantity {q.name}: METHOD {inst.method} needs an edge-integral "
-                              f"term that lisfem's core does not offer yet (supported now: "
-                              f"{', '.join(sorted(BUILT))})", inst.tok)
+        pts, vterms, tnames, info_terms = [], [], [], []
+        integral_instances = [i for i in q.instances if i.method in INTEGRALS]
+        if q.kind == "fixed" and integral_instances and len(q.instances) > 1:
+            raise d.error(f"quantity {q.name}: a FIXED quantity of an edge integral and other "
+                          f"methods is not supported by lisfem (one edge-integral METHOD per "
+                          f"FIXED quantity)", q.tok)
+        for k, inst in enumerate(q.instances):
             mod = q.modulus * inst.modulus
             on = _elements(d, inst, q)
-            if inst.method in ("edge_length", "edge_tension", "density_edge_length"):
+            if inst.method in INTEGRALS:
+                key = f"quantity.{q.name}.{k}"
+                per = [0.0] * len(d.edges)
+                for i, sign in on.items():
+                    per[i] = float(sign)
+                _add_attr(edge_attributes, key, per)
+                kind = METHODS[inst.method][1]
+                fs = ((inst.integrands["f"],) if kind != "vector" else
+                      _vector_components(d, inst))
+                cls = _attached_edge_integral()
+                single = len(q.instances) == 1
+                name = q.name if single else f"{q.name}.{inst.name or k}"
+                if q.kind == "fixed":
+                    term = cls(name, EdgeIntegrand(kind, fs), mod, "constraint",
+                               float(q.target) - q.volconst, nodes, None, key)
+                else:
+                    term = cls(name, EdgeIntegrand(kind, fs), mod, "energy", None, nodes,
+                               None, key)
+                if q.kind == "info_only":
+                    info_terms.append(term)
+                else:
+                    terms.append(term)
+                    tnames.append(name)
+            elif inst.method in ("edge_length", "edge_tension", "density_edge_length"):
                 if q.kind == "fixed":
                     raise d.error(f"quantity {q.name}: a FIXED total length is not supported "
                                   f"by lisfem (a length constraint)", q.tok)
@@ -419,14 +534,27 @@ def build(d, tensions, edge_attributes, bodies, point_terms):
                                              (q.volconst / q.modulus,), _one, q.name))
             vterms = []
             body = q.name
-        elif q.kind == "fixed":
+        elif q.kind == "fixed" and not tnames:
             raise d.error(f"quantity {q.name}: a FIXED quantity lisfem can build is a body "
-                          f"area (METHOD edge_area, with vertex_scalar_integral contents)",
-                          q.tok)
+                          f"area (METHOD edge_area, with vertex_scalar_integral contents) or one "
+                          f"edge integral", q.tok)
         specs[q.name] = QuantitySpec(q.name, q.kind, q.modulus, q.target, body, length_key,
                                      area_key if body is None else None, tuple(pts),
-                                     tuple(vterms), q.volconst, q.tok.line)
+                                     tuple(vterms), q.volconst, q.tok.line, tuple(tnames),
+                                     tuple(info_terms))
     return specs
+
+
+def _vector_components(d, inst):
+    """The in-plane components of a vector integrand: ``q1 q2`` (a 3D file: those of the
+    plane's axes; the dropped one meets a zero tangent; a missing one is 0)."""
+    from .expr import Num
+    a, b = d.plane if d.plane is not None else (0, 1)
+    out = []
+    for j in (a, b):
+        f = inst.integrands.get(f"q{j + 1}")
+        out.append(f if f is not None else compile_formula(Num(0, 0, 0.0), {}, d.path))
+    return tuple(out)
 
 
 def _add_attr(edge_attributes, key, per):
@@ -446,7 +574,7 @@ def quantity_values(specs, scene, pressures=None) -> dict:
     """``{name: {"kind", "value", "target", "pressure", "modulus"}}`` of the quantities on
     ``scene`` (NumPy): a body quantity's value is ``modulus`` times the body's area and its
     pressure ``P_body / modulus`` (``dE/d value``); ``pressures``: body name -> pressure."""
-    from ..integrals import body_volumes, point_term_value
+    from ..integrals import body_volumes, point_term_value, term_value
     out = {}
     vols = None
     V = np.asarray(scene.vertices)
@@ -470,6 +598,13 @@ def quantity_values(specs, scene, pressures=None) -> dict:
         for pt in scene.point_terms:
             if pt.name in sp.point_terms:
                 value += point_term_value(pt, V)
+        by_name = {t.name: t for t in scene.terms}
+        for tn in sp.terms:
+            value += term_value(by_name[tn], scene)
+        for term in sp.info_terms:
+            value += term_value(term, scene)
+        if sp.kind == "fixed" and sp.terms:
+            pressure = float((pressures or {}).get(sp.terms[0], 0.0))
         for vs, w, f in sp.vertex_terms:
             idx = np.asarray(vs, dtype=int)
             vals = np.broadcast_to(f.numpy(V[idx, 0], V[idx, 1]), idx.shape)
@@ -492,9 +627,11 @@ def reported_quantities(engine, pressures=None, pressure_errors=None) -> dict:
     pressures = dict(engine.pressures if pressures is None else pressures)
     out = quantity_values(specs, engine.scene, pressures)
     for name, sp in specs.items():
-        err = (pressure_errors or {}).get(sp.body) if sp.body is not None else None
+        key, scale = (sp.body, sp.modulus) if sp.body is not None else (
+            sp.terms[0] if sp.terms else None, 1.0)
+        err = (pressure_errors or {}).get(key) if key is not None else None
         if out[name]["pressure"] is not None:
-            out[name]["pressure_error"] = None if err is None else float(err) / sp.modulus
+            out[name]["pressure_error"] = None if err is None else float(err) / scale
     return out
 
 
