@@ -7,7 +7,7 @@ the projection onto the constraints (:mod:`lisfem.fe.projection`) and the scene 
 
 Supported subset (2D string model)
 ----------------------------------
-Top section: ``STRING`` / ``SURFACE_DIMENSION 1``, ``SPACE_DIMENSION 2``, ``PARAMETER name =
+Top section: ``STRING`` / ``SURFACE_DIMENSION 1``, ``SPACE_DIMENSION 2`` (or 3), ``PARAMETER name =
 constexpr`` (and ``OPTIMIZING_PARAMETER``; values overridable with ``load_fe(...,
 parameters=)``), ``CONSTRAINT n [GLOBAL] [NONWALL] [NONNEGATIVE|NONPOSITIVE] FORMULA expr [ENERGY e1: expr]
 [CONTENT c1: expr]`` (a one-sided constraint is a wall, ``LevelSet(side=+1/-1)``), ``GRAVITY_CONSTANT`` (default 1, as in SE), ``DEFINE vertex|edge|facet|body ATTRIBUTE
@@ -61,11 +61,16 @@ Conventions, determined by running Surface Evolver 2.70 on small files (tests/fe
 * Gravity: ``GRAVITY_CONSTANT`` default 1; a body's ``DENSITY`` gives energy
   ``G * density * integral y dA`` (SE's string-model gravity).
 
-Not supported (an FeError naming the keyword): SOAPFILM / surface dimension 2, space dimension
-3, QUADRATIC, TORUS/PERIODIC, SYMMETRY_GROUP, METRIC, BOUNDARY (parametric), CONVEX
-constraints, ENERGY/CONTENT on a one-sided constraint, QUANTITY / METHOD_INSTANCE (named quantities;
-use the AXISYMMETRIC extension for surfaces of revolution), bodies with neither ``VOLUME`` nor
-``PRESSURE`` (or both), top-level ``PRESSURE`` (ideal gas), PHASEFILE / PHASE tensions.
+Named quantities (``QUANTITY``, ``METHOD_INSTANCE``, ``INTEGRAL_ORDER_1D``, element attachments):
+:mod:`lisfem.fe.quantities`. Three coordinates per vertex (``SPACE_DIMENSION 3``, SE's default):
+a file in one coordinate plane is a plane problem (:mod:`lisfem.fe.plane`).
+
+Not supported (an FeError naming the keyword and its line; the table in docs/datafiles.md):
+SOAPFILM / surface dimension 2, space curves (a 3D file in no coordinate plane), knot
+energies, QUADRATIC without the circular-arc methods, TORUS/PERIODIC, SYMMETRY_GROUP, METRIC,
+BOUNDARY (parametric), CONVEX constraints, ENERGY/CONTENT on a one-sided constraint, bodies
+with neither ``VOLUME`` nor ``PRESSURE`` (or both), top-level ``PRESSURE`` (ideal gas),
+PHASEFILE / PHASE tensions.
 A body ``PRESSURE p`` is a prescribed-pressure body (``Body.pressure``: energy ``-p V``, no
 volume constraint), as in Surface Evolver.
 """
