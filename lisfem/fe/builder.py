@@ -10,12 +10,11 @@ gravity, interfaces, landmarks and the attributes declared with ``DEFINE``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..lis.names import ANGLE_NAMES as LIS_ANGLE_PARAMETERS
+from ..kinds import registered as registered_kinds
 from ..scene import Body, LevelSet, PointTerm, Scene
 from . import commands as C
 from . import quantities
@@ -117,9 +116,9 @@ def build_scene(d, element: str) -> Scene:
     landmarks = {v.landmark: i for i, v in enumerate(d.vertices) if v.landmark is not None}
     has_density = any(b.density for b in d.bodies)
     meta = dict(d.metadata)
-    for k in LIS_ANGLE_PARAMETERS:
-        if k in d.env:
-            meta[k] = math.radians(d.env[k])
+    for kind in registered_kinds():     # e.g. the LIS angles, in radians
+        if kind.datafile_parameters is not None:
+            meta.update(kind.datafile_parameters(d.env)[0])
     meta.update(
         source=d.path,
         gravity_constant=d.gravity,
