@@ -94,9 +94,11 @@ class ParameterModel:
                 f"{', '.join(self.names) or 'none'}{self.note}")
 
 
-#: problem kind name -> the module holding its hooks (imported on first use):
-#: ``parameter_model(scene) -> ParameterModel``, ``measure_gradients(solution, quantities)``
-#: (values, gradients in the state and in the pressures) and ``QUANTITIES``
+#: problem kind name -> the module holding its hooks (imported on first use), for kinds that
+#: do not name one in their ``modules`` (:class:`lisfem.kinds.ProblemKind`, key
+#: ``"sensitivity"``; the LIS kind does): ``parameter_model(scene) -> ParameterModel``,
+#: ``measure_gradients(solution, quantities)`` (values, gradients in the state and in the
+#: pressures) and ``QUANTITIES``
 _HOOK_MODULES: dict = {}
 
 
@@ -108,9 +110,13 @@ def register(kind_name: str, module: str):
 def _hooks(scene):
     from importlib import import_module
     kind = kinds.kind_of(scene)
-    if kind is None or kind.name not in _HOOK_MODULES:
-        return kind, None
-    return kind, import_module(_HOOK_MODULES[kind.name])
+    if kind is None:
+        return None, None
+    if kind.name in _HOOK_MODULES:
+        return kind, import_module(_HOOK_MODULES[kind.name])
+    if "sensitivity" in getattr(kind, "modules", {}):
+        return kind, kind.module("sensitivity")
+    return kind, None
 
 
 def builder_model(builder: Callable, values: Mapping) -> ParameterModel:

@@ -18,15 +18,16 @@ import math
 import numpy as np
 
 from .. import validation
-from ..lis.names import ANGLE_NAMES as LIS_ANGLE_PARAMETERS, NEUMANN_ANGLES
+from ..kinds import registered as registered_kinds
 from .errors import FeError
 from .reader import UNSUPPORTED_TOP, given
 
 
 def check_parameters(d):
     """The parameters whose meaning lisfem knows: ``resolution`` (a whole number of edges
-    within the memory bound) and the LIS angles (degrees: each in (0, 180), the Neumann
-    angles summing to 360). Shared with the Python builders (:mod:`lisfem.validation`)."""
+    within the memory bound) and those of the problem kinds (``datafile_parameters`` hook of
+    :mod:`lisfem.kinds`; the LIS angles: degrees, each in (0, 180), the Neumann angles summing
+    to 360). Shared with the Python builders (:mod:`lisfem.validation`)."""
     env, toks = d.env, d.param_toks
 
     def fail(name, exc):
@@ -42,19 +43,10 @@ def check_parameters(d):
             fail("resolution", exc)
     elif "resolution" in env and "resolution" in d.overrides:
         fail("resolution", "must be a whole number of edges per interface >= 2, got 0")
-    for k in LIS_ANGLE_PARAMETERS:
-        if k in env:
-            try:
-                validation.open_angle(k, env[k], degrees=True)
-            except ValueError as exc:
-                fail(k, exc)
-    neu = NEUMANN_ANGLES
-    if all(k in env for k in neu):
-        try:
-            validation.neumann(*(env[k] for k in neu), degrees=True)
-        except ValueError as exc:
-            name = next((k for k in neu if k in d.overrides), "theta_o")
-            fail(name, exc)
+    for kind in registered_kinds():     # the problem kinds' PARAMETERs (the LIS angles)
+        if kind.datafile_parameters is not None:
+            for name, exc in kind.datafile_parameters(env, set(d.overrides))[1]:
+                fail(name, exc)
 
 
 def check_overrides(d):
