@@ -27,6 +27,7 @@ from functools import lru_cache
 import numpy as np
 import scipy.sparse as sp
 
+from lisfem import roundoff
 from lisfem._jax import Kernel, jax, jnp
 from lisfem.elements import element_for
 from lisfem.elements import length as segment_length
@@ -249,6 +250,9 @@ class Problem:
         self._g_sel = np.flatnonzero(ok)
         self._g_idx = edofs.ravel()[self._g_sel]
         self._h_sel, self._h_rows, self._h_cols = _hessian_plan(edofs)
+        self._g_sel, self._g_idx = roundoff.sum_order(self._g_sel, self._g_idx)   # LISFEM_PERTURB
+        self._h_sel, self._h_rows, self._h_cols = roundoff.sum_order(self._h_sel, self._h_rows,
+                                                                     self._h_cols)
         self._vjac_plan = []      # per body: flat positions in the (Ep, wq) content gradients,
         for j in range(nb):       # their dofs and the signed incidence of their edge
             w4 = np.repeat(inc[:, j], wq).reshape(-1, wq)

@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from lisfem import roundoff
 from lisfem.admissibility import admissibility
 from lisfem.assembly import Problem
 from lisfem.solver.equal_edges import EqualEdges
@@ -68,7 +69,7 @@ def run(prob: Problem, coords, nu_b, nu_c, *, tol, vol_rtol, max_iter, level, hi
     L, F, vscale = scales(scene)
     m = prob.m
     targets = prob.targets
-    base = np.array(coords, dtype=np.float64)
+    base = roundoff.initial_guess(np.array(coords, dtype=np.float64))   # LISFEM_PERTURB
     walls = WallActiveSet(prob, L, base)
     start, hit = walls.project(base, only_inactive=False)   # a start through a wall: onto it
     walls.activate(hit)

@@ -1,0 +1,29 @@
+"""Test-suite options.
+
+``--perturb=EPS[:SEED]`` runs the suite in lisfem's round-off perturbation mode
+(:mod:`lisfem.roundoff`; the same as setting ``LISFEM_PERTURB=EPS:SEED``): builders'
+coordinates, initial guesses and the order of the assembly's sums change by a seeded relative
+amount ``EPS``, as another CPU, BLAS or JAX version changes the last digits. Every test must
+pass under any seed at ``EPS = 1e-13`` (docs/accuracy.md, "Round-off").
+"""
+
+import os
+
+from lisfem import roundoff
+
+
+def pytest_addoption(parser):
+    parser.addoption("--perturb", default=None, metavar="EPS[:SEED]",
+                     help=f"round-off perturbation mode (sets {roundoff.ENV}; e.g. 1e-13:1)")
+
+
+def pytest_configure(config):
+    value = config.getoption("--perturb")
+    if value:
+        os.environ[roundoff.ENV] = value     # subprocesses (the CLI tests) inherit it
+    roundoff.settings()                      # a malformed value fails here, before any test
+
+
+def pytest_report_header(config):
+    s = roundoff.settings()
+    return f"{roundoff.ENV}: " + ("off" if s is None else f"eps={s[0]:g} seed={s[1]}")
