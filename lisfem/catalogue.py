@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lisfem import validation
+from lisfem import roundoff, validation
 from lisfem.scene import (Body, LevelSet, PointTerm, Scene, axis_x0, coordinate_x, disc_area,
                           substrate_y0)
 
@@ -89,6 +89,7 @@ def free_bubble(model: str = "string", *, volume: float = np.pi, tension: float 
         vcons[0] = vcons[-1] = (0,)
         constraints = (AXIS,)
     m = len(edges)
+    verts = roundoff.coordinates(verts)     # LISFEM_PERTURB (off by default)
     return Scene(model=model, vertices=verts, edges=edges, tensions=np.full(m, float(tension)),
                  fixed=np.zeros(len(verts), bool), vertex_constraints=tuple(vcons),
                  constraints=constraints,
@@ -121,6 +122,7 @@ def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: flo
     vcons = [(2,)] * (n + 1)        # the substrate is a wall for the free vertices
     vcons[0], vcons[n] = (0, 2), (1,)
     wet = coordinate_x if model == "string" else disc_area
+    verts = roundoff.coordinates(verts)     # LISFEM_PERTURB (off by default)
     return Scene(model=model, vertices=verts, edges=edges, tensions=np.full(n, float(tension)),
                  fixed=np.zeros(n + 1, bool), vertex_constraints=tuple(vcons),
                  constraints=(AXIS, SUBSTRATE, WALL),
@@ -156,6 +158,7 @@ def triple_junction(tensions=(1.0, 1.0, 1.0), *, resolution: int = 4,
             prev = len(verts) - 1
             tens.append(t[k])
             iface.append(k)
+    verts = roundoff.coordinates(np.array(verts))     # LISFEM_PERTURB
     return Scene(model="string", vertices=np.array(verts), edges=np.array(edges),
                  tensions=np.array(tens), fixed=np.array(fixed),
                  vertex_constraints=tuple(() for _ in verts), edge_interface=np.array(iface),

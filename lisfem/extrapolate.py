@@ -289,7 +289,11 @@ def best_estimate(values: Sequence[float], ratios: float | Sequence[float] = 2,
     Richardson extrapolant ``E_N = v_N + (v_N - v_{N/2}) / (r^2 - 1)`` and ``error`` is
     estimated from the last extrapolants: with four values, ``E_{N/4}, E_{N/2}, E_N`` give the
     order ``q`` at which the extrapolants converge, and ``error = 1.25 |E_N - E_{N/2}| /
-    (r^min(q, 2) - 1)``; extrapolants that do not converge (changing direction, or ``q < 1``)
+    (r^min(q, 2) - 1)``, where ``q`` above ``p + 2`` (faster than the next even term of the
+    expansion allows: the last two extrapolants lie on either side of the limit, their
+    difference a cancellation; measured on 3D LIS droplets at 8-64 edges) takes
+    ``|E_{N/2} - E_{N/4}| / r^(p + 2)`` in place of ``|E_N - E_{N/2}|``; extrapolants that do
+    not converge (changing direction, or ``q < 1``)
     mean the extrapolation is not trusted and the finest value is reported instead. With three
     values only, ``q = 2`` is assumed. The error of the extrapolant is never more than the
     finest value's.
@@ -319,6 +323,11 @@ def best_estimate(values: Sequence[float], ratios: float | Sequence[float] = 2,
         q = math.log(abs(da) / abs(db)) / math.log(r[-1])
         if q < 1:
             return last.value, last.error, False
+        if q > p + 2:
+            # faster than the next even term allows: the last two extrapolants straddle the
+            # limit (a cancellation), so |db| understates their error; the previous
+            # difference at order p + 2 bounds it
+            db = abs(da) / r[-1] ** (p + 2)
     err = max(1.25 * abs(db) / (r[-1] ** min(q, p) - 1), floor)
     return e_last, min(err, last.error), True
 

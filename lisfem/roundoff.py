@@ -4,10 +4,10 @@ Set ``LISFEM_PERTURB=EPS[:SEED]`` (for example ``LISFEM_PERTURB=1e-13:2``; the s
 to 0), or run ``pytest --perturb=1e-13:2`` (tests/conftest.py sets the variable, so
 subprocesses inherit it). Then, by a seeded relative amount ``|d| <= EPS``:
 
-- every builder's coordinates: a :class:`~lisfem.scene.Scene` made from new coordinates (a
-  builder, a datafile, a mesh operation) gets ``x (1 + d)`` (:func:`coordinates`); a scene
-  made from another scene's coordinates (``dataclasses.replace`` without new vertices) keeps
-  them as they are;
+- every builder's coordinates (:mod:`lisfem.catalogue`, :func:`lisfem.lis.lis_droplet`):
+  ``x (1 + d)`` (:func:`coordinates`), as another libm's ``sin``/``cos`` would give them.
+  A datafile's coordinates are decimal numbers read exactly on any machine, and mesh
+  operations copy the vertices they keep bit for bit, so neither is perturbed;
 - every initial guess: the state each Newton solve starts from (:func:`initial_guess`);
 - the order of the floating-point sums that scatter per-edge gradients and Hessians into the
   global ones (:func:`sum_order`: a seeded permutation of the scatter plan).
@@ -62,12 +62,9 @@ def _relative(a: np.ndarray, tag: int) -> np.ndarray:
     return a * (1.0 + d)
 
 
-def coordinates(given, converted: np.ndarray) -> np.ndarray:
-    """``converted`` (the float array a Scene made of ``given``), perturbed when ``given`` is
-    new coordinates, unchanged when it is another Scene's read-only array."""
-    if isinstance(given, np.ndarray) and not given.flags.writeable:
-        return converted
-    return _relative(converted, 1)
+def coordinates(vertices) -> np.ndarray:
+    """A builder's computed vertex coordinates, perturbed."""
+    return _relative(np.asarray(vertices, dtype=np.float64), 1)
 
 
 def initial_guess(state: np.ndarray) -> np.ndarray:

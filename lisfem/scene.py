@@ -29,8 +29,6 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from lisfem import roundoff
-
 MODELS = ("string", "axisymmetric")
 
 
@@ -190,7 +188,6 @@ class Scene:
         if self.model not in MODELS:
             raise ValueError(f"unknown model {self.model!r}; expected one of {MODELS}")
         v = np.array(self.vertices, dtype=np.float64).reshape(-1, 2)
-        v = roundoff.coordinates(self.vertices, v)      # LISFEM_PERTURB (off by default)
         e = np.array(self.edges, dtype=np.int64).reshape(-1, 2)
         t = np.broadcast_to(np.asarray(self.tensions, dtype=np.float64), (len(e),)).copy()
         f = np.broadcast_to(np.asarray(self.fixed, dtype=bool), (len(v),)).copy()

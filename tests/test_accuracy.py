@@ -144,8 +144,12 @@ def test_newton_probe_reports_states_and_keeps_the_converged_one():
     probed = lisfem.newton(sol.scene, pressures=dict(sol.pressures), probe=3)
     assert len(probed.probes) == 3 and not plain.probes
     assert np.array_equal(probed.x, plain.x) and probed.pressures == plain.pressures
-    for p in probed.probes:   # full Newton steps at convergence: they move by round-off only
-        assert np.max(np.abs(p["x"] - plain.x)) <= 1e-13
+    # full Newton steps at convergence move by round-off only: the coordinates (~1) by 1.4e-14
+    # here, 1.1e-13 under LISFEM_PERTURB=1e-13 (its start is 1e-13 off), the pressure by
+    # 4e-15..1.2e-14; the bounds are ~100x those and 10x below the solver's tol=1e-10, so a
+    # step that did more than round-off would still show
+    for p in probed.probes:
+        assert np.max(np.abs(p["x"] - plain.x)) <= 1e-11
         assert abs(p["pressures"]["drop"] - plain.pressures["drop"]) <= 1e-12
 
 

@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 
+from lisfem import numfmt
 from lisfem.cli import main
 
 HERE = os.path.dirname(__file__)
@@ -61,7 +62,8 @@ def test_run_summary_and_exports(tmp_path):
     assert set(data["bodies"]) == {"droplet", "oil"}
     assert data["bodies"]["oil"]["volume"] == pytest.approx(0.002, rel=1e-10)
     assert data["bodies"]["droplet"]["pressure"] > 0 > data["bodies"]["oil"]["pressure"]
-    assert f"{data['energy']:.15g}" in text
+    # the summary prints the JSON's value with its error (two digits, the value to that place)
+    assert numfmt.with_error(data["energy"], data["energy_error"]) in text
     assert data["lis"]["pressure_ratio"] == pytest.approx(
         -data["bodies"]["droplet"]["pressure"] / data["bodies"]["oil"]["pressure"], rel=1e-14)
     assert data["n_edges"] == 48
@@ -89,7 +91,10 @@ def test_run_string_vtk_and_se_commands(tmp_path):
     m = meshio.read(vtu)
     assert len(m.cells_dict["line"]) == 32 and np.all(m.points[:, 2] == 0)
     n = 32
-    assert f"{2 * np.sqrt(n * np.tan(np.pi / n)):.12f}"[:12] in text
+    # no estimate after --commands: the value to numfmt.DEFAULT_DIGITS significant digits
+    printed = next(ln.split()[1] for ln in text.splitlines() if ln.startswith("  energy"))
+    assert len(printed.replace(".", "").lstrip("0")) <= numfmt.DEFAULT_DIGITS
+    assert float(printed) == pytest.approx(2 * np.sqrt(n * np.tan(np.pi / n)), rel=1e-7)
 
 
 def test_run_set_parameter_and_errors(tmp_path):
@@ -162,3 +167,23 @@ def test_sweep_of_an_lis_datafile_continues_and_prints_the_extrapolated_angle(tm
                                     oil_area=float(r["oil_volume"])).theta_app
         assert abs(float(r["theta_app"]) - ex) <= float(r["theta_app_error"])
         assert abs(float(r["theta_app_extrapolated"]) - ex) <= float(r["theta_app_extrapolated_error"])
+
+
+def test_lis_axisymmetric_reports_theta_app_with_an_honest_error(tmp_path):
+    """``lisfem lis`` has ``run``'s accuracy semantics: the angle comes with its error, which
+    covers the Young-Laplace shooting reference (3D: no exact solution)."""
+    from lisfem import reference
+    js = tmp_path / "a.json"
+    code, text = _main(["lis", "--model", "axisymmetric", "--accuracy", "1e-5", "--json",
+                        str(js)])
+    assert code == 0
+    d = json.loads(js.read_text())
+    lis = d["lis"]
+    assert d["accuracy"]["mode"] == "target" and d["accuracy"]["met"]
+    ref = reference.lis_axisymmetric_reference(*np.radians([40, 160, 160, 15, 15]),
+                                               droplet_volume=1.0, oil_volume=0.002, rtol=1e-12)
+    err = lis["theta_app_deg_error"]
+    assert err is not None and err <= 1e-5 * lis["theta_app_deg"]
+    assert abs(lis["theta_app_deg"] - np.degrees(ref.theta_app)) <= err
+    assert abs(lis["pressure_ratio"] - ref.pressure_ratio) <= lis["pressure_ratio_error"]
+    assert numfmt.with_error(lis["theta_app_deg"], err, "\N{DEGREE SIGN}") in text

@@ -1,8 +1,9 @@
 """The docs stay true: generated numbers are what the code computes, links stay in the repository.
 
 The generated blocks of docs/ are accuracy results (errors against exact references, Newton
-iteration counts) printed to a few significant digits, so they are deterministic; this test
-recomputes every block with tools/gen_docs.py and compares. Timings are never generated.
+iteration counts) printed to a few significant digits; this test recomputes every block with
+tools/gen_docs.py and compares at the printed precision (``gen_docs.mismatch``: round-off below
+the last printed digit, which varies by machine, does not count). Timings are never generated.
 """
 
 import importlib.util
@@ -50,8 +51,9 @@ def test_generated_block_is_up_to_date(name):
     block = next(b for b in gen_docs.BLOCKS if b.name == name)
     current = gen_docs.blocks_in((ROOT / block.page).read_text())[name]
     fresh = gen_docs.generate(name)
-    assert gen_docs.normalise(current) == gen_docs.normalise(fresh), (f"{block.page} block {name} is stale: run "
-                              f"python tools/gen_docs.py --only {name}")
+    why = gen_docs.mismatch(current, fresh)      # at the printed precision: any machine
+    assert why is None, (f"{block.page} block {name} is stale ({why}): run "
+                         f"python tools/gen_docs.py --only {name}")
 
 
 def test_no_reference_outside_the_repository():

@@ -5,6 +5,7 @@ import pytest
 
 import lisfem
 from lisfem import analytic, reference, scenes
+from lisfem.extrapolate import roundoff_noise
 
 D = np.radians
 SYM = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15))
@@ -37,6 +38,17 @@ def solve(params, oil, resolution=None, **kw):
     return sol, lisfem.measure_lis(sol)
 
 
+def _eq11_noise(sol, m):
+    """The round-off noise of Eq. 11's two sides, from each quantity's measured noise
+    (:func:`lisfem.extrapolate.roundoff_noise`, relative). In the symmetric cases Eq. 11 holds
+    to round-off (measured 3e-14..5e-12 over LISFEM_PERTURB seeds, 3.4e-12 for oil 1.2e-5 on
+    one CPU against 3e-12 allowed from another's run), so the bound there is this noise:
+    2e-12..8e-11, 13-100x the measured differences."""
+    nz = roundoff_noise(sol, lisfem.measure_lis)
+    return (abs(np.sin(m.theta_app)) * nz["theta_app"] * abs(m.theta_app)
+            + abs(m.h / m.r_wg) * (nz["h"] + nz["r_wg"]))
+
+
 @pytest.mark.parametrize("name, params, oil", CASES, ids=[f"{c[0]}-{c[2]:g}" for c in CASES])
 def test_theta_app_matches_eq13_at_default_resolution(name, params, oil):
     sol, m = solve(params, oil)
@@ -49,7 +61,7 @@ def test_theta_app_matches_eq13_at_default_resolution(name, params, oil):
     assert m.h_eq4_fit_ow == pytest.approx(m.h, rel=t_h)
     assert m.h_eq4_fit_og == pytest.approx(m.h, rel=t_h)
     cs = analytic.cos_theta_app_vanishing(*params.values())
-    assert np.cos(m.theta_app) == pytest.approx(cs + m.h / m.r_wg, abs=t_eq11)
+    assert abs(np.cos(m.theta_app) - (cs + m.h / m.r_wg)) < max(t_eq11, _eq11_noise(sol, m))
     # 2D: fitted and pressure radii agree (every interface is an arc)
     assert m.r_og_lsq == pytest.approx(m.r_og_pressure, rel=t_r)
     assert m.r_ow_lsq == pytest.approx(m.r_ow_pressure, rel=t_r)

@@ -12,8 +12,10 @@ between the markers (nothing else in the page is touched).
 Every block is an accuracy result (errors against exact or independent references, iteration
 counts): deterministic on a given machine, printed to 2-4 significant digits. No timings are
 generated here (benchmarks: ``benchmarks/`` and docs/benchmarks.md). ``tests/test_docs.py``
-regenerates every block and compares it with the page (the solver's round-off-level final
-residual masked, see :func:`normalise`).
+regenerates every block and compares it with the page at the page's printed precision
+(:func:`mismatch`; the solver's round-off-level final residual and the timings masked, see
+:func:`normalise`), so the check holds on any machine; quantities at round-off level are
+printed as ``< floor`` (:func:`_small`) with the floor above their noise.
 """
 
 from __future__ import annotations
@@ -53,6 +55,11 @@ def _order(ns, errs):
     return float(-np.polyfit(np.log(ns), np.log(np.abs(errs)), 1)[0])
 
 
+#: the round-off of the degree-10 Taylor fit's coefficients (lstsq on 60 nodes): the Lambda_2
+#: difference came out 4e-11 and 1e-10 on one machine, 7e-11 on another
+FIT_NOISE = 1e-9
+
+
 def _small(x, spec=".0e", floor=1e-12):
     """``x`` formatted, or ``< floor`` when it is at round-off level (which varies by platform)."""
     return f"< {floor:.0e}" if abs(x) < floor else format(x, spec)
@@ -84,8 +91,9 @@ def block_analytic() -> str:
             printed = np.arccos(an.cos_theta_app(ratios, *case, alpha))
             root = max(root, float(np.max(np.abs(printed - an.theta_app(ratios, *case, alpha)))))
         rows.append([name, f"{_deg(an.theta_app_vanishing(*case)):.4f}",
-                     _small(abs(coef[1] - an.lambda_1(*case))),
-                     _small(abs(coef[2] - an.lambda_2(*case))), _small(_deg(root))])
+                     _small(abs(coef[1] - an.lambda_1(*case)), floor=FIT_NOISE),
+                     _small(abs(coef[2] - an.lambda_2(*case)), floor=FIT_NOISE),
+                     _small(_deg(root))])
     return _table(["case (CB 15/15)", "theta_app^S deg", "Lambda_1 vs fit", "Lambda_2 vs fit",
                    "printed root vs branch-free, deg"], rows)
 
@@ -316,6 +324,38 @@ def normalise(text: str) -> str:
     return re.sub(r"(?m)^(\s+\d+\s+\d+\s+\d+\s+)\d+\.\d+", r"\1*", text)
 
 
+_NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?(?![\w.])")
+
+
+def _last_digit(token: str) -> float:
+    """The value of one unit in the last printed digit of a number token (``9.2e-03``:
+    1e-4; ``81.672702``: 1e-6); 0 for an integer (compared exactly)."""
+    mant, _, exp = token.lower().partition("e")
+    if "." not in mant and not exp:
+        return 0.0
+    decimals = len(mant.split(".")[1]) if "." in mant else 0
+    return 10.0 ** (int(exp or 0) - decimals)
+
+
+def mismatch(page: str, fresh: str) -> str | None:
+    """None when ``fresh`` says what ``page`` says at its printed precision, else the first
+    difference: after :func:`normalise`, the text between the numbers must be equal, integers
+    (edges, iteration counts) equal, and every other number within one unit of the coarser
+    last printed digit of the two (so round-off below the printed digits, which varies by
+    machine, never makes a block stale)."""
+    a, b = normalise(page), normalise(fresh)
+    if _NUMBER.sub("#", a) != _NUMBER.sub("#", b):
+        for la, lb in zip(a.splitlines(), b.splitlines()):
+            if _NUMBER.sub("#", la) != _NUMBER.sub("#", lb):
+                return f"text differs: {la!r} against {lb!r}"
+        return "the number of lines differs"
+    for x, y in zip(_NUMBER.findall(a), _NUMBER.findall(b)):
+        unit = max(_last_digit(x), _last_digit(y))
+        if abs(float(x) - float(y)) > unit * (1 + 1e-9):
+            return f"{x} against {y} (printed to {unit:g})"
+    return None
+
+
 @dataclass(frozen=True)
 class Block:
     name: str
@@ -376,7 +416,7 @@ def main(argv=None) -> int:
         path = ROOT / b.page
         text = path.read_text()
         new = replace_block(text, b.name, generate(b.name))
-        if normalise(new) == normalise(text):
+        if mismatch(text, new) is None:
             print(f"{b.name}: up to date ({b.page})")
             continue
         if a.check:

@@ -1,5 +1,8 @@
 """``lisfem lis``: solve the LIS droplet built in Python (:func:`lisfem.lis.lis_droplet`), angles
-in degrees on the command line."""
+in degrees on the command line. ``--resolution``/``--accuracy`` as ``lisfem run``: a pinned mesh
+reports its finest level with the errors estimated from its coarse-to-fine levels; otherwise
+(``--accuracy A``, default ``1e-6``) the resolution keeps doubling until every reported
+quantity's estimated error is at most ``A`` relative. Every value is printed with its error."""
 
 from __future__ import annotations
 
@@ -8,14 +11,19 @@ import math
 import time
 
 from lisfem import export, validation
-from lisfem.cli.common import (Progress, add_outputs, add_verbosity, attach_progress,
-                               detach_progress, enable_compilation_cache, isatty, log_solution,
-                               resolution_arg)
+from lisfem.cli.common import (Progress, accuracy_arg, add_limits, add_outputs, add_verbosity,
+                               attach_progress, detach_progress, enable_compilation_cache,
+                               isatty, log_solution, resolution_arg)
 from lisfem.cli.output import check_outputs, summary_lines, write_outputs
 from lisfem.engine import Engine
+from lisfem.fe.driver import DEFAULT_ACCURACY
 from lisfem.lis import lis_droplet
 
 log = logging.getLogger("lisfem.cli")
+
+#: edges per interface of the built droplet when the resolution is not pinned (the accuracy
+#: target's first pass refines it to at least 64, as ``lisfem run`` does a datafile's polygon)
+START_RESOLUTION = 16
 
 #: the paper's symmetric case (degrees; volumes as :func:`lisfem.lis.lis_droplet` takes them)
 LIS_DEFAULTS = dict(theta_o=40.0, theta_w=160.0, theta_g=160.0, theta_ow_cb=15.0,
@@ -29,8 +37,13 @@ def add_parser(sub):
         lp.add_argument("--" + k.replace("_", "-"), type=float, default=v, dest=k,
                         metavar="DEG" if k.startswith("theta") else "V",
                         help=f"default {v:g}")
-    lp.add_argument("--resolution", type=resolution_arg, default=128, metavar="N",
-                    help="edges per interface (default 128)")
+    g = lp.add_mutually_exclusive_group()
+    g.add_argument("--resolution", type=resolution_arg, metavar="N", help="pin the mesh: "
+                   "edges per interface, the errors estimated from its coarse-to-fine levels")
+    g.add_argument("--accuracy", type=accuracy_arg, metavar="A", help="refine until every "
+                   "reported quantity's estimated error is at most A relative (the default: "
+                   f"{DEFAULT_ACCURACY:g})")
+    add_limits(lp)
     add_outputs(lp)
     add_verbosity(lp)
     return lp
@@ -47,23 +60,28 @@ def command(args, out) -> int:
     check_outputs(args)
     enable_compilation_cache()
     t0 = time.perf_counter()
+    accuracy = None if args.resolution else (args.accuracy or DEFAULT_ACCURACY)
+    built = args.resolution or START_RESOLUTION
     scene = lis_droplet(args.model, **{k: math.radians(v) for k, v in params.items()},
                         droplet_volume=args.droplet_volume, oil_volume=args.oil_volume,
-                        resolution=args.resolution)
+                        resolution=built)
     log.info("built the %s LIS droplet in %.2f s: %d edges per interface, %d vertices",
-             args.model, time.perf_counter() - t0, args.resolution, scene.n_vertices)
+             args.model, time.perf_counter() - t0, built, scene.n_vertices)
     progress = Progress(out, isatty(out) and not args.quiet)
     handler = attach_progress(progress)
     t0 = time.perf_counter()
     try:
         engine = Engine(scene, progress=progress)
-        engine.solve()
+        limits = dict(max_edges=args.max_edges, max_seconds=args.max_seconds)
+        engine.solve_with_error(accuracy=accuracy,
+                                **({k: v for k, v in limits.items() if v is not None}
+                                   if accuracy is not None else {}))
     finally:
         detach_progress(handler)
         progress.done()
     log_solution(engine, time.perf_counter() - t0)
     inputs = dict(model=args.model, **params, droplet_volume=args.droplet_volume,
-                  oil_volume=args.oil_volume, resolution=args.resolution)
+                  oil_volume=args.oil_volume, resolution=args.resolution, accuracy=accuracy)
     info = dict(source="lisfem lis", input_sha256=export.sha256_of(inputs), parameters=inputs,
                 commands=None)
     lis, failed = write_outputs(args, engine, info, out)

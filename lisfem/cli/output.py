@@ -10,6 +10,7 @@ import sys
 import time
 
 from lisfem import export
+from lisfem.numfmt import error_only, plain, with_error
 from lisfem.lis import lis_block, summary_lines as lis_summary_lines
 
 log = logging.getLogger("lisfem.cli")
@@ -102,8 +103,6 @@ def reported(engine) -> dict:
     return out
 
 
-def _pm(value, error, fmt=".15g"):
-    return f"{value:{fmt}}" + ("" if error is None else f" \N{PLUS-MINUS SIGN} {error:.2g}")
 
 
 def cost_lines(est, lis_scene: bool) -> list[str]:
@@ -125,7 +124,7 @@ def cost_lines(est, lis_scene: bool) -> list[str]:
         cells = []
         for key, _, conv in main:
             e = h["errors"].get(key)
-            cells.append(f" {'-':>18}" if e is None else f" {(conv(e) if conv else e):18.2e}")
+            cells.append(f" {error_only(None if e is None else conv(e) if conv else e):>18}")
         secs = h.get("seconds")
         secs = f"{secs:8.2f}" if isinstance(secs, float) and math.isfinite(secs) else f"{'':>8}"
         L.append(f"  {k:>5} {max(h['edges']):>7} {h['nit']:>6} {secs}" + "".join(cells))
@@ -142,7 +141,8 @@ def cost_lines(est, lis_scene: bool) -> list[str]:
 def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
     """The printed summary of the engine's last solve (with the LIS block when ``lis``):
     after the default solve, what accuracy cost (:func:`cost_lines`) and every value with
-    ``± error``."""
+    ``± error`` (:mod:`lisfem.numfmt`: two digits of error, the value to the same place; a
+    value without an estimate to ``numfmt.DEFAULT_DIGITS`` significant digits)."""
     sc = engine.scene
     sol = engine.solution
     rep = reported(engine)
@@ -155,15 +155,14 @@ def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
         for w in sol.warnings:
             L.append(f"  warning       {w}")
     L.extend(cost_lines(rep["estimate"], bool(lis)))
-    L.append(f"  energy        {_pm(rep['energy'], rep['energy_error'])}")
+    L.append(f"  energy        {with_error(rep['energy'], rep['energy_error'])}")
     if sc.bodies:
-        L.append(f"  {'body':<12}  {'volume':>22}  {'target':>22}  {'pressure':>22}")
+        L.append(f"  {'body':<12}  {'volume':>14}  {'target':>14}  pressure")
         for b in sc.bodies:
-            target = f"{b.target:22.15g}" if b.pressure is None else f"{'(pressure)':>22}"
+            target = plain(b.target) if b.pressure is None else "(pressure)"
             err = rep["pressure_errors"].get(b.name)
-            L.append(f"  {b.name:<12}  {engine.volume(b.name):22.15g}  {target}  "
-                     f"{rep['pressures'].get(b.name, 0.0):22.15g}"
-                     + ("" if err is None else f" \N{PLUS-MINUS SIGN} {err:.2g}"))
+            L.append(f"  {b.name:<12}  {plain(engine.volume(b.name)):>14}  {target:>14}  "
+                     f"{with_error(rep['pressures'].get(b.name, 0.0), err)}")
     if lis:
         L.extend(lis_summary_lines(lis))
     return L

@@ -13,6 +13,7 @@ from lisfem import export
 from lisfem.cli.output import check_output
 from lisfem.fe.driver import load, prepare_scene
 from lisfem.lis.report import SWEEP_DEGREE_COLUMNS
+from lisfem.numfmt import pair, plain
 
 
 def add_parser(sub):
@@ -41,12 +42,43 @@ def sweep_values(start, stop, count):
 
 
 def csv_cell(v):
-    """A summary cell: empty for None, 15 digits for a float."""
+    """A summary cell without an error estimate: empty for None, a float to
+    :data:`lisfem.numfmt.DEFAULT_DIGITS` significant digits."""
     if v is None:
         return ""
     if isinstance(v, float):
-        return f"{v:.15g}"
+        return plain(v)
     return str(v)
+
+
+def error_column(col: str, cols) -> str | None:
+    """The console column holding ``col``'s error (``theta_app_deg`` ->
+    ``theta_app_error_deg``, ``theta_app_best_deg`` -> ``theta_app_best_error_deg``), if shown."""
+    if col.endswith("_deg") and "error" not in col:
+        err = col[: -len("_deg")] + "_error_deg"
+        return err if err in cols else None
+    return None
+
+
+def summary_cells(row: dict, cols) -> list:
+    """One console line's cells (degrees): a value with its error column rounded to the
+    error's second significant digit (:func:`lisfem.numfmt.pair`), the error to two digits
+    (rounded up), other numbers to the default digits, seconds to 0.01 s. The CSV file keeps
+    every digit (radians)."""
+    deg = SWEEP_DEGREE_COLUMNS
+
+    def get(c):
+        v = row.get(deg.get(c, c))
+        return math.degrees(v) if c in deg and isinstance(v, float) else v
+
+    cells = {c: csv_cell(get(c)) for c in cols}
+    for c in cols:
+        e = error_column(c, cols)
+        if e is not None and isinstance(get(c), float) and isinstance(get(e), float):
+            cells[c], cells[e] = pair(get(c), get(e))
+    if isinstance(row.get("seconds"), float) and "seconds" in cells:
+        cells["seconds"] = f"{row['seconds']:.2f}"
+    return [cells[c] for c in cols]
 
 
 def command(args, out) -> int:
@@ -81,10 +113,5 @@ def command(args, out) -> int:
         cols = [c for c in cols if any(deg.get(c, c) in r for r in res.rows)]
         print(",".join(cols), file=out)
         for r in res.rows:
-            cells = []
-            for c in cols:
-                v = r.get(deg.get(c, c))
-                cells.append(csv_cell(math.degrees(v) if c in deg and isinstance(v, float)
-                                      else v))
-            print(",".join(cells), file=out)
+            print(",".join(summary_cells(r, cols)), file=out)
     return 0 if all(res.success) else 3

@@ -14,7 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from lisfem import analytic, validation
+from lisfem import analytic, roundoff, validation
 from lisfem.catalogue import (AXIS, SUBSTRATE, WALL, cap_radius, check_model, check_positive,
                               check_resolution, polygon_content)
 from lisfem.lis.names import INTERFACES, KIND
@@ -201,6 +201,7 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
                 theta_g=theta_g, theta_ow_cb=theta_ow_cb, theta_og_cb=theta_og_cb,
                 droplet_volume=droplet_volume, oil_volume=oil_volume, resolution=n,
                 gamma_ow=g_ow, gamma_wg=g_wg, gamma_og=g_og)
+    verts = roundoff.coordinates(verts)     # LISFEM_PERTURB (off by default)
     return Scene(model=model, vertices=verts, edges=edges, tensions=tensions,
                  fixed=np.zeros(len(verts), bool), vertex_constraints=tuple(vcons),
                  constraints=(AXIS, SUBSTRATE, WALL), bodies=bodies, point_terms=points,

@@ -12,6 +12,7 @@ from types import SimpleNamespace
 
 from lisfem.lis.measure import measure_lis
 from lisfem.lis.names import is_lis_scene
+from lisfem.numfmt import with_error
 
 #: angles of :class:`~lisfem.lis.measure.LISMeasures` that also get a ``*_deg`` entry
 ANGLES = ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13", "theta_app_linear",
@@ -62,14 +63,13 @@ def lis_block(scene, pressures, estimate=None) -> dict | None:
 
 
 def _fmt(v, unit="", err=None):
-    if v is None:
-        return "n/a"
-    return f"{v:.10g}{unit}" + ("" if err is None else f" \N{PLUS-MINUS SIGN} {err:.2g}{unit}")
+    return with_error(v, err, unit)    # n/a for None; plain digits without an estimate
 
 
 def summary_lines(lis: dict) -> list:
     """The summary lines of an LIS block (:func:`lis_block`), angles in degrees, each value
-    with ``± error`` when the block has its ``<key>_error``."""
+    with ``± error`` when the block has its ``<key>_error`` (:mod:`lisfem.numfmt`), else to
+    ``numfmt.DEFAULT_DIGITS`` significant digits."""
     deg = "\N{DEGREE SIGN}"
 
     def f(key, unit=""):
