@@ -16,8 +16,10 @@ true error (must be 0), the smallest and the median ratio estimate/true error.
     python benchmarks/bench_coverage.py --report /tmp/coverage.jsonl         # its tables
     python benchmarks/bench_coverage.py --quick --out /tmp/q.jsonl           # 3 + 1 sets
 
-True errors below the estimate's own round-off floor count as covered when the estimate is at
-that floor; a true error of exactly 0 gives the ratio inf (left out of the median).
+An estimate "at the noise floor" is one its floor raised (larger than the same levels' estimate
+without a floor): there the true error is below what the solver resolves, and the ratio says
+how far below; the last column is the median of the others. A true error of exactly 0 gives
+the ratio inf (left out of the medians).
 """
 
 from __future__ import annotations
@@ -110,28 +112,53 @@ def _ratio(q):
     return q["error"] / q["true_error"] if q["true_error"] > 0 else math.inf
 
 
+def _at_floor(q, edges) -> bool:
+    """Whether the estimate was raised by its noise floor: larger than the same levels'
+    estimate without one (:func:`lisfem.extrapolate.best_estimate` with ``noise=0``)."""
+    from lisfem.extrapolate import best_estimate
+    lv = q["levels"]
+    if len(lv) < 2:
+        return False
+    ed = edges[-len(lv):]
+    _, bare, _ = best_estimate(lv, [b / a for a, b in zip(ed, ed[1:])], 2.0, noise=0.0)
+    return q["error"] > 1.001 * bare
+
+
 def report(path):
     rows = [json.loads(line) for line in open(path)]
     groups = {}
     for r in rows:
         for name, q in r["quantities"].items():
             groups.setdefault((r["model"], r["accuracy"], r["seed"]), []).append(
-                (name, _ratio(q), r))
+                (name, _ratio(q), r, _at_floor(q, r["edges"])))
     print("| model | accuracy | seed | sets | estimates | below true error | smallest est/true "
-          "| median est/true |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+          "| median est/true | at the noise floor | median est/true above it |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for (model, acc, seed), items in sorted(groups.items()):
-        ratios = [x for _, x, _ in items]
+        ratios = [x for _, x, _, _ in items]
         finite = [x for x in ratios if math.isfinite(x)]
-        nsets = len({r["set"] for _, _, r in items})
+        above = [x for _, x, _, f in items if not f and math.isfinite(x)]
+        nsets = len({r["set"] for _, _, r, _ in items})
         print(f"| {'2D' if model == 'string' else '3D'} | {acc:.0e} | "
               f"{'none' if seed < 0 else seed} | {nsets} | {len(ratios)} | "
               f"{sum(x < 1 for x in ratios)} | {min(ratios):.2f} | "
-              f"{np.median(finite) if finite else math.inf:.1f} |")
+              f"{np.median(finite) if finite else math.inf:.1f} | "
+              f"{sum(f for *_, f in items)} | "
+              f"{np.median(above) if above else math.nan:.1f} |")
+    for label, keep in (("2D", "string"), ("3D", "axisymmetric"), ("all", None)):
+        items = [it for (model, _, _), v in groups.items() if keep in (None, model) for it in v]
+        if not items:
+            continue
+        ratios = [x for _, x, _, _ in items]
+        finite = [x for x in ratios if math.isfinite(x)]
+        above = [x for _, x, _, f in items if not f and math.isfinite(x)]
+        print(f"| **{label}** | all | all | | {len(ratios)} | {sum(x < 1 for x in ratios)} | "
+              f"{min(ratios):.2f} | {np.median(finite):.1f} | {sum(f for *_, f in items)} | "
+              f"{np.median(above) if above else math.nan:.1f} |")
     print()
     per = {}
     for (model, _, _), items in groups.items():
-        for name, x, _ in items:
+        for name, x, _, _ in items:
             per.setdefault((model, name), []).append(x)
     print("| model | quantity | estimates | below true error | smallest est/true | "
           "median est/true |")
@@ -142,7 +169,7 @@ def report(path):
               f"{sum(x < 1 for x in ratios)} | {min(ratios):.2f} | "
               f"{np.median(finite) if finite else math.inf:.1f} |")
     bad = [(r["model"], r["set"], r["accuracy"], r["seed"], name, round(x, 3))
-           for (_, _, _), items in groups.items() for name, x, r in items if x < 1]
+           for (_, _, _), items in groups.items() for name, x, r, _ in items if x < 1]
     failed = [(r["model"], r["set"], r["accuracy"], r["seed"]) for r in rows if not r["success"]]
     total = sum(len(v) for v in groups.values())
     print(f"\n{total} estimates over {len(rows)} solves; "

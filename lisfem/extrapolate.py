@@ -229,9 +229,13 @@ def _noise(tol, residuals) -> float:
 
 
 #: full Newton steps taken from the finest equilibrium to measure each quantity's own
-#: round-off noise (:func:`roundoff_noise`), and the factor on the scatter they show
+#: round-off noise (:func:`roundoff_noise`), and the factor on the scatter they show. The
+#: scatter of a few steps misses the part of the noise that the floating-point evaluation
+#: of the equations repeats at every step (its bias), which another CPU, BLAS or sum order
+#: changes: under LISFEM_PERTURB (:mod:`lisfem.roundoff`) the extrapolant of a tiny ridge's
+#: pressure was off by up to 11x the scatter (docs/accuracy.md, "Round-off"), so 30.
 PROBE_STEPS = 3
-PROBE_SAFETY = 10.0
+PROBE_SAFETY = 30.0
 _EPS = float(np.finfo(float).eps)
 
 
@@ -247,7 +251,7 @@ def roundoff_noise(sol, measure=None, **newton_kw) -> dict:
     leaves in the angle or the pressures. A Newton step from a converged state solves the
     KKT system with that round-off as its right-hand side, so the scatter of a quantity over
     a few steps samples the noise in that very quantity (measured on the 2D LIS sets of
-    ``docs/accuracy.md``: 3 steps, estimates never below the true error with the factor 10).
+    ``docs/accuracy.md``: 3 steps; the factor, see :data:`PROBE_SAFETY`).
     """
     from lisfem.solver import newton
     probe = newton(sol.scene, pressures=dict(sol.pressures), check_stability=False,
@@ -285,7 +289,9 @@ def best_estimate(values: Sequence[float], ratios: float | Sequence[float] = 2,
     The last three values decide (:func:`richardson`): unless their observed order agrees with
     the formal one (within 25%), ``best`` is the finest value and ``error`` its estimate
     ``3 |d| / (r^p - 1)`` (``d`` the last difference, ``p`` the smaller of the observed and the
-    formal order, at least 1/2; so at least ``|d|``). Where it agrees, ``best`` is the
+    formal order, at least 1/2; so at least ``|d|``), and at least the estimate of the three
+    values before when those were asymptotic (a convergence that broke down at the last
+    level proves no improvement). Where it agrees, ``best`` is the
     Richardson extrapolant ``E_N = v_N + (v_N - v_{N/2}) / (r^2 - 1)`` and ``error`` is
     estimated from the last extrapolants: with four values, ``E_{N/4}, E_{N/2}, E_N`` give the
     order ``q`` at which the extrapolants converge, and ``error = 1.25 |E_N - E_{N/2}| /
@@ -294,7 +300,8 @@ def best_estimate(values: Sequence[float], ratios: float | Sequence[float] = 2,
     difference a cancellation; measured on 3D LIS droplets at 8-64 edges) takes
     ``|E_{N/2} - E_{N/4}| / r^(p + 2)`` in place of ``|E_N - E_{N/2}|``; extrapolants that do
     not converge (changing direction, or ``q < 1``)
-    mean the extrapolation is not trusted and the finest value is reported instead. With three
+    mean the extrapolation is not trusted and the finest value is reported instead, its
+    error the finest value's estimate plus the noise floor. With three
     values only, ``q = 2`` is assumed. The error of the extrapolant is never more than the
     finest value's.
     """
@@ -306,7 +313,16 @@ def best_estimate(values: Sequence[float], ratios: float | Sequence[float] = 2,
     floor = max(noise * max(abs(x) for x in v), 1e-300)
     last = richardson(v[-3:], r[-2:], order, floor=floor)
     if not last.asymptotic or len(v) < 3:
-        return last.value, last.error, False
+        err = last.error
+        if len(v) >= 4:
+            # the convergence broke down at the last level (the noise of a tiny ridge's
+            # quantities at thousands of edges: measured h 3.5e-7 then 2.8e-7 off, a last
+            # difference of 7e-8): refining proved nothing, so the error is at least the one
+            # estimated a level before, when the levels were still asymptotic
+            prev = richardson(v[-4:-1], r[-3:-1], order, floor=floor)
+            if prev.asymptotic:
+                err = max(err, prev.error)
+        return last.value, err, False
     p = last.order_used
 
     def extrap(k):      # the extrapolant from levels k - 1 and k
@@ -318,11 +334,11 @@ def best_estimate(values: Sequence[float], ratios: float | Sequence[float] = 2,
     q = p
     if len(v) >= 4 and abs(db) > floor:
         da = e_prev - extrap(n - 2)
-        if da * db <= 0 or abs(da) <= abs(db):
-            return last.value, last.error, False
+        if da * db <= 0 or abs(da) <= abs(db) or math.log(abs(da) / abs(db)) < math.log(r[-1]):
+            # the extrapolants do not converge (the noise is at their differences): the finest
+            # value, its error the discretisation's estimate plus the noise, not the larger
+            return last.value, last.error + floor, False
         q = math.log(abs(da) / abs(db)) / math.log(r[-1])
-        if q < 1:
-            return last.value, last.error, False
         if q > p + 2:
             # faster than the next even term allows: the last two extrapolants straddle the
             # limit (a cancellation), so |db| understates their error; the previous

@@ -122,8 +122,8 @@ def test_random_2d_sets_meet_1e8_with_honest_estimates_all(k):
 @pytest.mark.parametrize("k", (0, 4, 6, 12, 18))
 def test_roundoff_noise_covers_the_round_off_of_an_exact_discretisation(k):
     """With circular-arc edges the 2D LIS droplet is exact, so what remains is round-off: the
-    measured per-quantity noise must cover it (measured: the error is at most 0.1 of it, the
-    factor PROBE_SAFETY), and for theta_app it is far below the residual-based floor."""
+    measured per-quantity noise must cover it (measured: the error is at most 0.03 of it, with
+    PROBE_SAFETY 30), and for theta_app it is far below the residual-based floor."""
     r, oil, ref = SEED1[k]
     sc = scenes.lis_droplet(**r, droplet_volume=1.0, oil_volume=oil, resolution=256,
                             element="arc")
@@ -134,7 +134,8 @@ def test_roundoff_noise_covers_the_round_off_of_an_exact_discretisation(k):
             "h": ref.h, "r": ref.r, "pressure_ratio": ref.pressure_ratio, "energy": ref.energy}
     for name, v in true.items():
         assert abs(m[name] - v) <= noise[name] * abs(v), name
-    assert noise["theta_app"] <= 1e-2 * NOISE_PER_RESIDUAL * sol.residual
+    # far below the residual floor: measured 2e-3..2.1e-2 of it (PROBE_SAFETY 30)
+    assert noise["theta_app"] <= 5e-2 * NOISE_PER_RESIDUAL * sol.residual
 
 
 def test_newton_probe_reports_states_and_keeps_the_converged_one():

@@ -27,7 +27,10 @@ def _main(argv):
 
 def test_check_ok_and_errors(tmp_path):
     code, text = _main(["check", os.path.join(FE, "slidestr.fe")])
-    assert code == 0 and "ok" in text and "volume at load 0.626911249145721" in text
+    assert code == 0 and "ok" in text
+    # compared above round-off (its 15th digit is the machine's)
+    vol = float(text.split("volume at load")[1].split()[0].rstrip(",;)"))
+    assert vol == pytest.approx(0.626911249145721, rel=1e-12)
     bad = tmp_path / "bad.fe"
     bad.write_text("STRING\nSPACE_DIMENSION 2\nvertices\n1 0 0\n2 1 0\nedges\n1 1 3\n")
     code, text = _main(["check", str(bad)])
