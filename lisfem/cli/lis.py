@@ -15,8 +15,8 @@ from lisfem.cli.common import (Progress, accuracy_arg, add_limits, add_outputs, 
                                attach_progress, detach_progress, enable_compilation_cache,
                                isatty, log_solution, resolution_arg)
 from lisfem.cli.output import check_outputs, summary_lines, write_outputs
-from lisfem.engine import Engine
-from lisfem.fe.driver import DEFAULT_ACCURACY
+from lisfem.fe.session import Engine
+from lisfem.fe.solve_file import DEFAULT_ACCURACY
 from lisfem.lis import lis_droplet
 
 log = logging.getLogger("lisfem.cli")

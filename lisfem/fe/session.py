@@ -1,4 +1,4 @@
-"""The engine behind Surface Evolver's command language: lisfem operations on a mutable state.
+"""Surface Evolver's session: the state the command language acts on, as lisfem operations.
 
 :func:`lisfem.fe.execute` runs parsed ``.fe`` commands against an engine; :class:`Engine` is
 lisfem's real one. It holds the current :class:`~lisfem.scene.Scene` (scenes are immutable; every
@@ -24,8 +24,9 @@ operation replaces it) and the last pressures, and maps the commands onto lisfem
     also smooths normally).
 ``u``
     A no-op (equiangulation is inoperative in the string model, as in Surface Evolver).
-``v``, ``print``, ``printf``
-    Volumes, targets and pressures (the executor prints them).
+``v``, ``print``, ``printf``, ``list quantities``
+    Volumes, targets and pressures, and the named quantities' values, targets and pressures
+    (:meth:`Engine.quantities`; the executor prints them).
 
 Pressures are the Lagrange multipliers of the last Newton solve (``P = dE*/dV``, Surface
 Evolver's convention); 0 before the first one, as Surface Evolver reports.
@@ -61,9 +62,13 @@ class Engine:
                    :meth:`solve_with_error` (None after any other operation)
     ``progress``   optional callable ``progress(text)`` told about each operation (the CLI's
                    terminal display)
+    ``options``    the :class:`lisfem.solver.SolverOptions` of every solve (``g`` and
+                   ``hessian`` take its tolerances, with SE's free coordinates)
     """
 
-    def __init__(self, scene: Scene, *, progress=None):
+    def __init__(self, scene: Scene, *, progress=None, options=None):
+        from lisfem.solver.options import SolverOptions
+        self.options = SolverOptions.resolve(options)
         self.scene = scene
         self.pressures = {b.name: (0.0 if b.pressure is None else float(b.pressure))
                           for b in scene.bodies}
@@ -109,8 +114,9 @@ class Engine:
             return
         from lisfem.solver import newton
         self._tell(f"g {n}: Newton on {self.scene.n_vertices} vertices")
-        sol = newton(self.scene, max_iter=int(n), pressures=self._seed(), check_stability=False,
-                     spacing=False)   # every coordinate free, as SE with hessian_normal off
+        sol = newton(self.scene, pressures=self._seed(),      # every coordinate free, as SE
+                     options=self.options.replace(max_iter=int(n), check_stability=False,
+                                                  spacing=False))   # with hessian_normal off
         self._adopt(sol)
 
     def _seed(self):
@@ -187,6 +193,26 @@ class Engine:
                 replace(x, pressure=None) if x.name == body else x for x in self.scene.bodies)))
         self._set_scene(self.scene.with_targets({body: float(value)}))
 
+    def quantities(self) -> dict:
+        """The named quantities of the datafile (:func:`lisfem.fe.quantities.quantity_values`):
+        name -> ``{"kind", "value", "target", "pressure", "modulus"}``; {} without any."""
+        specs = self.scene.metadata.get("quantities")
+        if not specs:
+            return {}
+        from lisfem.fe.quantities import quantity_values
+        return quantity_values(specs, self.scene, self.pressures)
+
+    def set_quantity_target(self, name: str, value: float):
+        """``set quantity name target v``: a FIXED area quantity's body gets ``v / modulus``."""
+        sp = self.scene.metadata["quantities"][name]
+        if sp.kind != "fixed" or sp.body is None:
+            raise ValueError(f"quantity {name!r} is not a FIXED quantity")
+        self.set_target(sp.body, float(value) / sp.modulus)
+        specs = dict(self.scene.metadata["quantities"])
+        specs[name] = replace(sp, target=float(value))
+        self._set_scene(replace(self.scene, metadata=dict(self.scene.metadata,
+                                                           quantities=specs)))
+
     # -- lisfem's default ---------------------------------------------------------------------
     def refine_to(self, resolution: int):
         """Refine (on circles) every refinable chain to at least ``resolution`` edges.
@@ -217,7 +243,7 @@ class Engine:
             self.refine_to(resolution)
         before = self.scene
         self._tell(f"solving coarse to fine, {before.n_vertices} vertices")
-        sol = minimize(before, **kw)
+        sol = minimize(before, **dict(dict(options=self.options), **kw))
         self.solution = None
         self._adopt(sol)
         return sol
@@ -232,7 +258,8 @@ class Engine:
             self.refine_to(resolution)
         self._tell(f"solving coarse to fine, {self.scene.n_vertices} vertices"
                    + (f", accuracy {accuracy:g}" if isinstance(accuracy, float) else ""))
-        est = solve_with_error(self.scene, accuracy=accuracy, **kw)
+        est = solve_with_error(self.scene, accuracy=accuracy,
+                               **dict(dict(options=self.options), **kw))
         self.solution = None
         self._adopt(est.solution)
         self.estimate = est
