@@ -16,9 +16,10 @@ true error (must be 0), the smallest and the median ratio estimate/true error.
     python benchmarks/bench_coverage.py --report /tmp/coverage.jsonl         # its tables
     python benchmarks/bench_coverage.py --quick --out /tmp/q.jsonl           # 3 + 1 sets
 
-An estimate "at the noise floor" is one its floor raised (larger than the same levels' estimate
-without a floor): there the true error is below what the solver resolves, and the ratio says
-how far below; the last column is the median of the others. A true error of exactly 0 gives
+An estimate "at the noise floor" is one at its solve's noise floor (the relative estimate that
+several quantities of the solve share: the residual floor is one number for all) or below it (a
+quantity's own measured floor): there the true error is below what the solver resolves, and the
+ratio says how far below; the last column is the median of the others. A true error of exactly 0 gives
 the ratio inf (left out of the medians).
 """
 
@@ -112,25 +113,36 @@ def _ratio(q):
     return q["error"] / q["true_error"] if q["true_error"] > 0 else math.inf
 
 
-def _at_floor(q, edges) -> bool:
-    """Whether the estimate was raised by its noise floor: larger than the same levels'
-    estimate without one (:func:`lisfem.extrapolate.best_estimate` with ``noise=0``)."""
-    from lisfem.extrapolate import best_estimate
-    lv = q["levels"]
-    if len(lv) < 2:
-        return False
-    ed = edges[-len(lv):]
-    _, bare, _ = best_estimate(lv, [b / a for a, b in zip(ed, ed[1:])], 2.0, noise=0.0)
-    return q["error"] > 1.001 * bare
+def _relative_estimate(q):
+    return q["error"] / max(abs(x) for x in q["levels"])
+
+
+def _solve_floor(rec):
+    """The relative noise floor of one solve: the relative estimate (error / max|levels|)
+    that two or more of its quantities share (the residual floor is one number for every
+    quantity), or None."""
+    counts = {}
+    for q in rec["quantities"].values():
+        key = float(f"{_relative_estimate(q):.4g}")
+        counts[key] = counts.get(key, 0) + 1
+    shared = [k for k, c in counts.items() if c >= 2]
+    return max(shared) if shared else None
+
+
+def _at_floor(q, floor) -> bool:
+    """Whether the estimate sits at its noise floor (the solve's shared floor, or below it:
+    a per-quantity measured floor) rather than at a discretisation estimate."""
+    return floor is not None and _relative_estimate(q) <= 1.001 * floor
 
 
 def report(path):
     rows = [json.loads(line) for line in open(path)]
     groups = {}
     for r in rows:
+        floor = _solve_floor(r)
         for name, q in r["quantities"].items():
             groups.setdefault((r["model"], r["accuracy"], r["seed"]), []).append(
-                (name, _ratio(q), r, _at_floor(q, r["edges"])))
+                (name, _ratio(q), r, _at_floor(q, floor)))
     print("| model | accuracy | seed | sets | estimates | below true error | smallest est/true "
           "| median est/true | at the noise floor | median est/true above it |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")

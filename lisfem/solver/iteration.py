@@ -196,8 +196,8 @@ def roundoff_probe(prob, st: IterState, spacing, lin, lin_base, C, cvol, steps, 
     ``energy``. At convergence each step moves the state by what remains of the Newton
     correction plus the float64 round-off of the residual it solves; the scatter of a measured
     quantity over these states samples its round-off noise (:func:`lisfem.extrapolate.
-    roundoff_noise` takes PROBE_SAFETY = 30 times it as the quantity's error floor: on a tiny ridge the
-    level-to-level error of its pressure reached several times the scatter). ``st`` is left as it was; a singular step ends the probe."""
+    roundoff_noise` takes PROBE_SAFETY = 30 times it as the quantity's error floor: on a tiny
+    ridge the level-to-level error of its pressure reached several times the scatter). ``st`` is left as it was; a singular step ends the probe."""
     walls = copy.copy(st.walls)
     walls.active, walls.mu, walls.released = (st.walls.active.copy(), st.walls.mu.copy(),
                                               st.walls.released.copy())
