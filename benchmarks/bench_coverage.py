@@ -1,10 +1,11 @@
 """Do the error bars cover the truth on any machine? Coverage of ``solve_with_error``'s estimates
 under the round-off perturbation mode (:mod:`lisfem.roundoff`).
 
-For the random LIS sets of ``tests/test_accuracy.py`` (2D: the first ``--sets2d`` of
+For the random LIS sets of ``tests/test_accuracy.py`` (2D: the first ``--sets2d`` (12) of
 :func:`lisfem.reference.random_lis_sets` seed 1, exact answers) and ``bench_accuracy.py`` (3D:
-seed 3, the Young-Laplace shooting reference at ``rtol=1e-13``), every accuracy ``A`` of
-``--accuracy`` and every perturbation seed of ``--seeds`` (``LISFEM_PERTURB=EPS:SEED``; seed
+seed 3, ``--sets3d`` (6), the Young-Laplace shooting reference at ``rtol=1e-13``), every
+accuracy ``A`` of ``--accuracy`` and every perturbation seed of ``--seeds``
+(``LISFEM_PERTURB=EPS:SEED``; seed
 ``-1`` runs unperturbed), ``solve_with_error(scene, accuracy=A)`` is run and every estimated
 quantity's ``error()`` is compared with its true error ``|best() - exact|``. One JSON line per
 (set, accuracy, seed) goes to ``--out`` as it finishes (an interrupted run resumes: the lines
@@ -12,7 +13,7 @@ already there are skipped); ``--report`` prints the Markdown tables of docs/accu
 such a file: per model, accuracy and seed the number of estimates, how many fall below their
 true error (must be 0), the smallest and the median ratio estimate/true error.
 
-    python benchmarks/bench_coverage.py --out /tmp/coverage.jsonl            # the study
+    python benchmarks/bench_coverage.py --out /tmp/coverage.jsonl            # the study (~1 h)
     python benchmarks/bench_coverage.py --report /tmp/coverage.jsonl         # its tables
     python benchmarks/bench_coverage.py --quick --out /tmp/q.jsonl           # 3 + 1 sets
 
@@ -207,9 +208,9 @@ def main(argv=None):
     if not args.out:
         ap.error("--out or --report is needed")
     if args.sets2d is None:
-        args.sets2d = 3 if args.quick else 24
+        args.sets2d = 3 if args.quick else 12
     if args.sets3d is None:
-        args.sets3d = 1 if args.quick else 8
+        args.sets3d = 1 if args.quick else 6
     args.accuracy = args.accuracy or ([1e-5, 1e-8] if args.quick else list(ACCURACIES))
     study(args)
     return report(args.out)

@@ -1,9 +1,11 @@
 """Accuracy on request (issue 12): ``solve_with_error(accuracy=)``, ``lisfem run --accuracy``,
 the default accuracy target of a datafile without a resolution, the ``_error`` JSON keys and
 sweeps with a target. Every estimate is checked against an exact solution (``lisfem.reference``):
-an estimate may never be smaller than the true error. Measured tightness (docs/accuracy.md):
-estimate/true error 1.2-10 (typically 6) over the random 2D sets; the tolerances below are the
-asked accuracies, which the estimates meet, and the true errors are within them by 5-10x.
+an estimate may never be smaller than the true error. Measured tightness (docs/accuracy.md,
+benchmarks/bench_coverage.py, also under the round-off perturbation mode): estimate/true error
+1.1-10 (median 6) over the random 2D sets where the estimate is above the noise floor; the
+tolerances below are the asked accuracies, which the estimates meet, and the true errors are
+within them by 5-10x.
 """
 
 import io
