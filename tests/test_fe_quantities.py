@@ -143,6 +143,10 @@ def test_unbuildable_and_3d_only_methods_are_refused_at_their_line():
          "frobnicate"),
         ("quantity q energy method edge_scalar_integral", "needs SCALAR_INTEGRAND",
          "edge_scalar_integral"),
+        ("quantity q energy method edge_scalar_integral global\nscalar_integrand: sqrt(x - 2)",
+         "not finite", "edge_scalar_integral"),
+        ("quantity q info_only method vertex_scalar_integral global\nscalar_integrand: log(x)",
+         "not finite", "vertex_scalar_integral"),
         ("quantity q fixed = 1 method edge_vector_integral\nvector_integrand:\nq1: 0\nq2: x\n"
          "method edge_area", "one edge-integral METHOD", "quantity q"),
         ("quantity q energy method edge_vector_integral\nvector_integrand:\nq2: x",

@@ -95,6 +95,7 @@ def check_values(d, scene):
                           f"{float(np.sum(vals)) if np.all(np.isfinite(vals)) else 'nan'} "
                           f"(not finite) at vertex {d.vertices[bad].id} at load; "
                           f"check the parameters it uses", tok)
+    _check_quantities(d, scene)
     vols = body_volumes(scene)
     for b, body in zip(d.bodies, scene.bodies):
         for what in ("density", "pressure"):
@@ -145,3 +146,29 @@ def element_type(d) -> str:
     if d.model != "string":
         raise d.error("circular-arc edges exist in the string model only", q)
     return "arc"
+
+
+def _check_quantities(d, scene):
+    """Every named quantity's terms are finite at load (an integrand such as ``sqrt(x - 2)``
+    outside its domain is reported at its METHOD, not left to the solver as a NaN)."""
+    if not d.quantities:
+        return
+    from lisfem.integrals import point_term_value, term_value
+    values = [(t.name, term_value(t, scene)) for t in scene.terms]
+    values += [(p.name, point_term_value(p, scene.vertices)) for p in scene.point_terms]
+    specs = scene.metadata.get("quantities", {})
+    for sp in specs.values():
+        for term in sp.info_terms:
+            values.append((term.name, term_value(term, scene)))
+        for vs, w, f in sp.vertex_terms:
+            idx = np.asarray(vs, dtype=int)
+            values.append((sp.name, float(np.sum(f.numpy(scene.vertices[idx, 0],
+                                                          scene.vertices[idx, 1])))))
+    for name, val in values:
+        q = d.quantities.get(name.split(".", 1)[0])
+        if q is None or math.isfinite(val):
+            continue
+        tok = q.instances[0].tok if q.instances else q.tok
+        raise d.error(f"quantity {q.name}: its value is {val!r} (not finite) at load; check "
+                      f"the integrand and the parameters it uses", tok)
+
