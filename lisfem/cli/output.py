@@ -10,7 +10,7 @@ import sys
 import time
 
 from lisfem import export
-from lisfem.fe.quantities import quantity_lines, reported_quantities
+from lisfem.fe.quantity_terms import quantity_lines, reported_quantities
 from lisfem.lis import lis_block, summary_lines as lis_summary_lines
 
 log = logging.getLogger("lisfem.cli")

@@ -1,9 +1,10 @@
 """Surface Evolver ``.fe`` datafiles: the front end, one module per step.
 
 Loading a file (:func:`load_fe`, :mod:`lisfem.fe.datafile`): ``lexer`` (tokens, ``#define``,
-``#include``) -> ``reader`` (the grammar, to the typed ``declarations``) -> ``checks`` (semantic
-checks) -> ``projection`` (vertices onto their constraints) -> ``builder`` (the ``Scene`` and
-the ``FeModel``); formulas are ``expr`` (parser and compiler to JAX). Running it: ``commands``
+``#include``) -> ``reader`` (the grammar, to the typed ``declarations``; ``plane``: a 3D
+file's plane) -> ``checks`` (semantic checks) -> ``projection`` (vertices onto their constraints) ->
+``builder`` (the ``Scene`` and the ``FeModel``; named quantities: ``quantities``,
+``quantity_terms``); formulas are ``expr`` (parser and compiler to JAX). Running it: ``commands``
 (the command language, parsed to an AST) -> ``interpreter`` (runs the AST on a session) ->
 ``session`` (:class:`Engine`, Surface Evolver's session as lisfem operations); ``solve_file``
 is what ``lisfem run``/``sweep`` do with a file (``run_file``, ``prepare_scene``).

@@ -18,7 +18,7 @@ import numpy as np
 from ..lis.names import ANGLE_NAMES as LIS_ANGLE_PARAMETERS
 from ..scene import Body, LevelSet, PointTerm, Scene
 from . import commands as C
-from . import quantities
+from . import quantity_terms
 from .errors import FeError
 
 
@@ -51,7 +51,7 @@ class FeModel:
 
     @property
     def quantities(self) -> dict:
-        """Named quantities: name -> :class:`~lisfem.fe.quantities.QuantitySpec`."""
+        """Named quantities: name -> :class:`~lisfem.fe.quantity_terms.QuantitySpec`."""
         return dict(self.scene.metadata.get("quantities", {}))
 
 
@@ -131,7 +131,7 @@ def build_scene(d, element: str) -> Scene:
              for kind, src in (("vertex", d.vertices), ("edge", d.edges))}
     tensions = np.array([e.tension for e in d.edges], dtype=float)
     terms = []
-    specs = quantities.build(d, tensions, extra["edge"], bodies, point_terms, terms)
+    specs = quantity_terms.build(d, tensions, extra["edge"], bodies, point_terms, terms)
     if specs:
         meta["quantities"] = specs
         meta["lagrange_multipliers"].update(

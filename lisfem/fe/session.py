@@ -194,12 +194,12 @@ class Engine:
         self._set_scene(self.scene.with_targets({body: float(value)}))
 
     def quantities(self) -> dict:
-        """The named quantities of the datafile (:func:`lisfem.fe.quantities.quantity_values`):
+        """The named quantities of the datafile (:func:`lisfem.fe.quantity_terms.quantity_values`):
         name -> ``{"kind", "value", "target", "pressure", "modulus"}``; {} without any."""
         specs = self.scene.metadata.get("quantities")
         if not specs:
             return {}
-        from lisfem.fe.quantities import quantity_values
+        from lisfem.fe.quantity_terms import quantity_values
         return quantity_values(specs, self.scene, self.pressures)
 
     def set_quantity_target(self, name: str, value: float):
