@@ -207,6 +207,10 @@ def build(d, tensions, edge_attributes, bodies, point_terms, terms):
                         tensions[i] += mod * dens
                 _add_attr(edge_attributes, length_key, per)
             elif inst.method == "edge_area":
+                if inst.modulus != 1:
+                    raise d.error(f"quantity {q.name}: MODULUS {inst.modulus:g} on an edge_area "
+                                  f"method is not supported by lisfem (give the quantity the "
+                                  f"modulus)", inst.tok)
                 area_key = area_key or f"quantity.{q.name}.area"
                 per = [0.0] * len(d.edges)
                 for i, sign in on.items():
@@ -223,7 +227,8 @@ def build(d, tensions, edge_attributes, bodies, point_terms, terms):
                     point_terms.append(PointTerm(nm, vs, w, f, None))
                     pts.append(nm)
                 else:
-                    vterms.append((vs, tuple(on[i] for i in vs), f))
+                    # without the quantity's modulus: a body holds value / modulus
+                    vterms.append((vs, tuple(inst.modulus * on[i] for i in vs), f))
         if area_key and q.kind in ("fixed", "energy"):
             edges_b = [i for i, x in enumerate(edge_attributes[area_key]) if x]
             if not edges_b:
