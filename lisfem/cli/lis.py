@@ -10,14 +10,13 @@ import logging
 import math
 import time
 
-from lisfem import export, validation
+from lisfem import export, kinds, validation
 from lisfem.cli.common import (Progress, accuracy_arg, add_limits, add_outputs, add_verbosity,
                                attach_progress, detach_progress, enable_compilation_cache,
                                isatty, log_solution, resolution_arg)
 from lisfem.cli.output import check_outputs, summary_lines, write_outputs
 from lisfem.fe.session import Engine
 from lisfem.fe.solve_file import DEFAULT_ACCURACY
-from lisfem.lis import lis_droplet
 
 log = logging.getLogger("lisfem.cli")
 
@@ -60,6 +59,7 @@ def command(args, out) -> int:
     check_outputs(args)
     enable_compilation_cache()
     t0 = time.perf_counter()
+    lis_droplet = kinds.get("lis_droplet").builder     # the LIS layer, through the registry
     accuracy = None if args.resolution else (args.accuracy or DEFAULT_ACCURACY)
     built = args.resolution or START_RESOLUTION
     scene = lis_droplet(args.model, **{k: math.radians(v) for k, v in params.items()},

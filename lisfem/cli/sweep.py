@@ -12,7 +12,6 @@ from lisfem.cli.common import (accuracy_arg, add_limits, add_verbosity, enable_c
 from lisfem import export
 from lisfem.cli.output import check_output
 from lisfem.fe.solve_file import load, prepare_scene
-from lisfem.lis.report import SWEEP_DEGREE_COLUMNS
 from lisfem.numfmt import pair, plain
 
 
@@ -60,12 +59,11 @@ def error_column(col: str, cols) -> str | None:
     return None
 
 
-def summary_cells(row: dict, cols) -> list:
+def summary_cells(row: dict, cols, deg: dict) -> list:
     """One console line's cells (degrees): a value with its error column rounded to the
     error's second significant digit (:func:`lisfem.numfmt.pair`), the error to two digits
     (rounded up), other numbers to the default digits, seconds to 0.01 s. The CSV file keeps
-    every digit (radians)."""
-    deg = SWEEP_DEGREE_COLUMNS
+    every digit (radians). ``deg``: console column (degrees) -> CSV column (radians)."""
 
     def get(c):
         v = row.get(deg.get(c, c))
@@ -108,10 +106,13 @@ def command(args, out) -> int:
                 force=args.force, settings=settings, accuracy=args.accuracy,
                 max_edges=args.max_edges, max_seconds=args.max_seconds)
     if not args.quiet:   # a summary in degrees; the CSV has every column (radians)
-        deg = SWEEP_DEGREE_COLUMNS
+        from lisfem.kinds import registered
+        deg = {}                 # the problem kinds' columns shown in degrees
+        for kind in registered():
+            deg.update(kind.degree_columns)
         cols = [name, "success", *deg, "energy", "target_met", "edges", "nit", "seconds"]
         cols = [c for c in cols if any(deg.get(c, c) in r for r in res.rows)]
         print(",".join(cols), file=out)
         for r in res.rows:
-            print(",".join(summary_cells(r, cols)), file=out)
+            print(",".join(summary_cells(r, cols, deg)), file=out)
     return 0 if all(res.success) else 3
