@@ -393,6 +393,7 @@ class ErrorEstimate:
     missed: Mapping = field(default_factory=dict)
     history: tuple = ()
     accuracy: object = None
+    sensitivities: object = None
 
     @property
     def success(self) -> bool:
@@ -517,7 +518,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
                      levels: int = 3, order: float | None = 2.0,
                      measure: Callable | None | str = "auto", pressures: Mapping | None = None,
                      retry: bool = True, counts=None, start: Scene | None = None, options=None,
-                     **option_keywords) -> ErrorEstimate:
+                     sensitivities=None, **option_keywords) -> ErrorEstimate:
     """Solve coarse to fine and return the measured quantities with error estimates.
 
     Without ``accuracy`` the scene is solved coarse to fine up to its own mesh (or ``counts``)
@@ -548,6 +549,10 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     (:func:`lisfem.minimize`). ``options``: the :class:`lisfem.solver.SolverOptions` of every
     solve (keywords of its field names, ``tol``, ``vol_rtol``, ``max_iter``, ``spacing``,
     ``check_stability``, override it).
+
+    ``sensitivities=[parameter, ...]``: also the derivatives of every quantity with respect to
+    those parameters, each with an error estimate from the levels
+    (:func:`lisfem.sensitivity.with_errors`), in ``result.sensitivities``.
     """
     from lisfem.solver import SolverOptions
     opts = SolverOptions.resolve(options, **option_keywords)
@@ -683,7 +688,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     k = max(levels, 2)
     est = estimate_levels(lm, ed, levels=k, order=order, noise=noise()) if res.success else {}
     finest = lm[-1] if lm and res.success else {}
-    return ErrorEstimate(
+    out = ErrorEstimate(
         solution=sol, measures=MappingProxyType(dict(finest)), estimates=MappingProxyType(est),
         level_measures=tuple(lm[-k:]), edges=tuple(ed[-k:]), attempts=res.attempts,
         seconds=time.perf_counter() - t0, levels_result=res,
@@ -691,6 +696,11 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         asymptotic=MappingProxyType(asym), targets=MappingProxyType(targets),
         target_met=bool(met), reason=reason, missed=MappingProxyType(missed),
         history=tuple(history), accuracy=accuracy)
+    if sensitivities and out.success:
+        from lisfem.sensitivity import with_errors
+        out = replace(out, sensitivities=with_errors(out, sensitivities,
+                                                     estimator=best_levels))
+    return out
 
 
 def _merged_solution(first, extra):

@@ -39,4 +39,5 @@ PROBLEM_KIND = kinds.ProblemKind(
     estimated=ESTIMATED, sweep_columns=sweep_columns, report_key="lis", report=lis_block,
     summary_lines=summary_lines, degree_columns=SWEEP_DEGREE_COLUMNS,
     datafile_parameters=datafile_parameters, builder=lis_droplet,
-    modules={"figures": "lisfem.lis.figures", "paper": "lisfem.lis.paper"})
+    modules={"figures": "lisfem.lis.figures", "paper": "lisfem.lis.paper",
+             "sensitivity": "lisfem.lis.differentiable"})
