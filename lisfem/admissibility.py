@@ -45,30 +45,19 @@ def admissibility(scene: Scene, wall_values: np.ndarray | None = None, *,
             name = scene.constraints[prob.wall_constraint[i]].name
             out.append(f"vertex {v} at ({V[v, 0]:.6g}, {V[v, 1]:.6g}) is through wall "
                        f"{name!r} (signed value {c[i]:.3g})")
-    if scene.n_edge_dofs:
-        c = arc_wall_values(scene)
-        for (e, w), val in list(c.items()):
-            if val < -_WALL_TOL * size and len(out) < max_messages:
-                out.append(f"arc edge {e} bulges through wall {scene.constraints[w].name!r} "
-                           f"between its end points (signed value {val:.3g})")
+    for (e, w), val in list(arc_wall_values(scene).items()):
+        if val < -_WALL_TOL * size and len(out) < max_messages:
+            out.append(f"arc edge {e} bulges through wall {scene.constraints[w].name!r} "
+                       f"between its end points (signed value {val:.3g})")
     if scene.model == "axisymmetric":
         for v in np.flatnonzero(V[:, 0] < -_WALL_TOL * size)[:max_messages]:
             out.append(f"vertex {int(v)} at ({V[v, 0]:.6g}, {V[v, 1]:.6g}) is through the axis")
-        if scene.n_edge_dofs:
-            for e, val in arc_axis_values(scene).items():
-                if val < -_WALL_TOL * size and len(out) < max_messages:
-                    out.append(f"arc edge {e} bulges through the axis between its end points "
-                               f"(smallest radius {val:.3g})")
+        for e, val in arc_axis_values(scene).items():
+            if val < -_WALL_TOL * size and len(out) < max_messages:
+                out.append(f"arc edge {e} bulges through the axis between its end points "
+                           f"(smallest radius {val:.3g})")
     moving = np.flatnonzero(~np.all(scene.fixed[scene.edges], axis=1))
-    if scene.n_edge_dofs and len(moving):     # arcs: crossings of their sampled polylines
-        P, E, owner = arc_segments(scene, moving)
-        sub = crossing_pairs(P, E)
-        pairs = np.unique(np.sort(np.column_stack([owner[sub[:, 0]], owner[sub[:, 1]]]), axis=1),
-                          axis=0) if len(sub) else np.zeros((0, 2), int)
-        pairs = pairs[pairs[:, 0] != pairs[:, 1]]
-    else:
-        pairs = (moving[crossing_pairs(V, scene.edges[moving])] if len(moving)
-                 else np.zeros((0, 2), int))
+    pairs = crossing_edges(scene, moving)
     names = scene.interface_names
     for i, j in pairs[:max_messages]:
         a, b = scene.edges[i], scene.edges[j]
@@ -84,45 +73,53 @@ def admissibility(scene: Scene, wall_values: np.ndarray | None = None, *,
     return out
 
 
-_SAMPLES = 16     # interior points per arc checked against walls and for crossings
-
-
-def arc_segments(scene: Scene, which=None, per_edge: int = _SAMPLES):
-    """The arc edges ``which`` (default all) as a polyline: ``(points, segments, owner)``, the
-    segments of each arc sharing points with its neighbours (its end vertices are shared with
-    the adjacent edges, so only true crossings are found); ``owner[k]`` is the edge of segment
-    ``k``."""
-    from lisfem.elements import arc_points
-
+def crossing_edges(scene: Scene, which=None) -> np.ndarray:
+    """Pairs ``(i, j)`` of the edges ``which`` (default all) that cross or touch, non-adjacent
+    ones only (:func:`lisfem.mesh.crossing_pairs` on the element's segments: the edges
+    themselves, or curved edges sampled along their curves)."""
+    from lisfem.elements import element_of
+    el = element_of(scene)
     which = np.arange(scene.n_edges) if which is None else np.asarray(which)
-    V = np.asarray(scene.vertices)
-    nv = len(V)
-    E = scene.edges[which]
-    t = np.linspace(0.0, 1.0, per_edge + 1)[1:-1]
-    inner = arc_points(V[E[:, 0]], V[E[:, 1]], scene.edge_dofs[which, 0], t)   # (k, m, 2)
-    k, m = inner.shape[:2]
-    ids = nv + np.arange(k * m).reshape(k, m)
-    chain = np.column_stack([E[:, 0], ids, E[:, 1]])                           # (k, m + 2)
-    segs = np.stack([chain[:, :-1], chain[:, 1:]], axis=-1).reshape(-1, 2)
-    owner = np.repeat(which, m + 1)
-    return np.concatenate([V, inner.reshape(-1, 2)]), segs, owner
+    if not len(which):
+        return np.zeros((0, 2), int)
+    P, E, owner = el.segments(scene.vertices, scene.edges, scene.edge_dofs, which)
+    sub = crossing_pairs(P, E)
+    if not el.samples:        # the segments are the edges
+        return owner[sub] if len(sub) else np.zeros((0, 2), int)
+    if not len(sub):
+        return np.zeros((0, 2), int)
+    pairs = np.unique(np.sort(owner[sub], axis=1), axis=0)
+    return pairs[pairs[:, 0] != pairs[:, 1]]
+
+
+def arc_segments(scene: Scene, which=None):
+    """The edges ``which`` (default all) as straight segments for crossing tests: ``(points,
+    segments, owner)`` (:meth:`lisfem.elements.Element.segments`; curved edges sampled)."""
+    from lisfem.elements import element_of
+    return element_of(scene).segments(scene.vertices, scene.edges, scene.edge_dofs, which)
 
 
 def arc_wall_values(scene: Scene) -> dict:
-    """``{(edge, wall): smallest signed value s g}`` over the interior of every arc edge, for
-    each wall (one-sided level set) declared by one of its end vertices: an arc may not bulge
-    through a wall between its end points. Exact for walls along the coordinate axes (the
-    substrate ``y = 0``): the arc's points with a horizontal or vertical tangent are checked,
-    with ``_SAMPLES`` points spread along it."""
+    """``{(edge, wall): smallest signed value s g}`` over the interior of every curved edge, for
+    each wall (one-sided level set) declared by one of its end vertices: an edge may not bulge
+    through a wall between its end points (the element's
+    :meth:`~lisfem.elements.Element.interior_points`; exact for walls along the coordinate
+    axes such as the substrate ``y = 0``). Empty for straight edges."""
+    from lisfem.elements import element_of
     from lisfem.integrals import _call
 
+    el = element_of(scene)
     out = {}
+    if not el.n_dofs:
+        return out
     V = np.asarray(scene.vertices)
     for e, (a, b) in enumerate(scene.edges):
         walls = set(scene.walls(int(a))) | set(scene.walls(int(b)))
         if not walls:
             continue
-        P = _arc_check_points(V[a], V[b], float(scene.edge_dofs[e, 0]))
+        P = el.interior_points(V[a], V[b], scene.edge_dofs[e])
+        if not len(P):
+            continue
         for w in walls:
             lv = scene.constraints[w]
             out[(e, w)] = float(np.min(lv.side * _call(lv.formula, P[:, 0], P[:, 1])))
@@ -130,27 +127,18 @@ def arc_wall_values(scene: Scene) -> dict:
 
 
 def arc_axis_values(scene: Scene) -> dict:
-    """``{edge: smallest radius}`` over the interior of every arc edge of an axisymmetric scene
-    (exact: the points with a vertical tangent are among those checked): an arc may not bulge
-    through the axis ``r = 0`` between its end points."""
+    """``{edge: smallest radius}`` over the interior of every curved edge of an axisymmetric
+    scene (the element's interior points; exact for arcs): an edge may not bulge through the
+    axis ``r = 0`` between its end points. Empty for straight edges."""
+    from lisfem.elements import element_of
+
+    el = element_of(scene)
+    if not el.n_dofs:
+        return {}
     V = np.asarray(scene.vertices)
-    return {e: float(np.min(_arc_check_points(V[a], V[b], float(scene.edge_dofs[e, 0]))[:, 0]))
-            for e, (a, b) in enumerate(scene.edges)}
-
-
-def _arc_check_points(p0, p1, phi: float) -> np.ndarray:
-    """Interior points of the arc ``p0 -> p1`` checked against walls and the axis: ``_SAMPLES``
-    spread along it and those where its tangent is horizontal or vertical (the extremes in
-    each coordinate)."""
-    from lisfem.elements import arc_points
-
-    t = list(np.linspace(0.0, 1.0, _SAMPLES + 1)[1:-1])
-    if abs(phi) > 1e-12:        # where the tangent angle is a multiple of pi/2
-        d = p1 - p0
-        a0 = np.arctan2(d[1], d[0]) - 0.5 * phi
-        lo, hi = sorted((a0, a0 + phi))
-        for kk in range(int(np.floor(lo / (np.pi / 2))), int(np.ceil(hi / (np.pi / 2))) + 1):
-            tt = (kk * np.pi / 2 - a0) / phi
-            if 0.0 < tt < 1.0:
-                t.append(tt)
-    return arc_points(p0, p1, phi, t)[0]
+    out = {}
+    for e, (a, b) in enumerate(scene.edges):
+        P = el.interior_points(V[a], V[b], scene.edge_dofs[e])
+        if len(P):
+            out[e] = float(np.min(P[:, 0]))
+    return out

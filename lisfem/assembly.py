@@ -67,7 +67,7 @@ def _edge_kernels(model: str, with_gravity: bool, element: str = "linear"):
     edge, ``q = (x0, y0, x1, y1)`` for straight edges and ``(x0, y0, x1, y1, dofs...)`` for a
     curved element (its own degrees of freedom after the end points)."""
     el = element_for(model, element)
-    curved = element != "linear"
+    curved = el.n_dofs > 0
 
     def parts(q):         # the element formulas' arguments: end points, then any own dofs
         return (q[:2], q[2:4], q[4:]) if curved else (q[:2], q[2:])

@@ -11,9 +11,12 @@ contact point. The LIS droplet is built by :func:`lisfem.lis.lis_droplet`.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from lisfem import validation
+from lisfem.elements import element_for
 from lisfem.scene import (Body, LevelSet, PointTerm, Scene, axis_x0, coordinate_x, disc_area,
                           substrate_y0)
 
@@ -61,15 +64,41 @@ def cap_radius(volume, theta, model):
     return (3 * volume / (np.pi * (2 - 3 * c + c ** 3))) ** (1 / 3)
 
 
+def with_builder_element(build, model: str, element: str, resolution, minimum: int = 1):
+    """``build(resolution)`` with the edges of ``element`` (``"linear"`` or ``"arc"``, see
+    :func:`lisfem.elements.element_for`): straight edges are built directly (default
+    resolution 128); a curved element's scene is the straight guess at twice its resolution
+    (default: the element's ``default_resolution``, at least ``minimum``) resampled to that many
+    curved edges per interface (:func:`lisfem.mesh.resample`)."""
+    el = element_for(model, element)         # raises on an unknown element
+    if not el.n_dofs:
+        return build(el.default_resolution if resolution is None else resolution)
+    m = max(minimum, el.default_resolution) if resolution is None else int(resolution)
+    if m < minimum:
+        raise ValueError(f"resolution must be at least {minimum} {el.name} edges per "
+                         f"interface, got {m!r}")
+    from lisfem.mesh import chains, resample
+    linear = build(2 * m)
+    out = resample(linear, [m] * len(chains(linear)), element=el.name)
+    return replace(out, metadata=dict(out.metadata, element=el.name, resolution=m))
+
+
 def free_bubble(model: str = "string", *, volume: float = np.pi, tension: float = 1.0,
-                resolution: int = 128, aspect: float = 1.3) -> Scene:
+                resolution: int | None = None, aspect: float = 1.3,
+                element: str = "linear") -> Scene:
     """A free closed curve (2D) or a free bubble (3D) of given area/volume.
 
     Exact answer: a circle of radius R with pressure ``tension/R`` (2D) or a sphere with pressure
     ``2 tension/R`` (3D). The initial guess is an ellipse of the given aspect ratio. In 3D the
     generating curve runs from the bottom to the top of the axis (both ends on ``x = 0``).
+    ``element``: ``"linear"`` (``resolution`` default 128) or ``"arc"`` (circular arcs,
+    default 2; :func:`with_builder_element`).
     """
     check_model(model)
+    if resolution is None or element_for(model, element).n_dofs:
+        return with_builder_element(
+            lambda n: free_bubble(model, volume=volume, tension=tension, resolution=n,
+                                  aspect=aspect), model, element, resolution, minimum=2)
     n = check_resolution(resolution, 3)
     volume = check_positive("volume", volume)
     if model == "string":
@@ -98,15 +127,28 @@ def free_bubble(model: str = "string", *, volume: float = np.pi, tension: float 
 
 
 def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: float = np.pi / 2,
-                 tension: float = 1.0, resolution: int = 128) -> Scene:
+                 tension: float = 1.0, resolution: int | None = None, gravity: float = 0.0,
+                 density: float = 1.0, element: str = "linear") -> Scene:
     """A drop on the substrate with Young angle ``theta_young`` (radians), half scene.
 
     The wetting energy is ``-tension cos(theta_young)`` times the wetted measure (a point term on
     the contact vertex). In 2D ``volume`` is the whole drop's area. Exact answer: a circular arc
     (2D) or spherical cap (3D) meeting the substrate at ``theta_young`` with pressure
     ``tension/R`` (2D) or ``2 tension/R`` (3D). The guess is a cap at a different angle.
+
+    ``gravity`` (``g``, default 0) with the drop's ``density``: the energy gains ``g density
+    integral y dV`` (gravity pulls towards ``-y``, onto the substrate; the Bond number is
+    ``density g R^2 / tension``). The drop is then no longer a circular cap: its exact shape
+    solves the Young-Laplace equation with gravity (a shooting reference). ``element``:
+    ``"linear"`` (``resolution`` default 128) or ``"arc"`` (circular arcs, default 1 in 2D,
+    8 in 3D; :func:`with_builder_element`).
     """
     check_model(model)
+    if resolution is None or element_for(model, element).n_dofs:
+        return with_builder_element(
+            lambda n: sessile_drop(model, volume=volume, theta_young=theta_young,
+                                   tension=tension, resolution=n, gravity=gravity,
+                                   density=density), model, element, resolution)
     n = check_resolution(resolution)
     volume = check_positive("volume", volume)
     theta_young = validation.open_angle("theta_young", theta_young)
@@ -124,18 +166,27 @@ def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: flo
     return Scene(model=model, vertices=verts, edges=edges, tensions=np.full(n, float(tension)),
                  fixed=np.zeros(n + 1, bool), vertex_constraints=tuple(vcons),
                  constraints=(AXIS, SUBSTRATE, WALL),
-                 bodies=(Body("drop", tuple(range(n)), (-1,) * n, v),),
+                 bodies=(Body("drop", tuple(range(n)), (-1,) * n, v,
+                              density=float(density) if gravity else 0.0),),
                  point_terms=(PointTerm("wetting", (n,), (-tension * np.cos(theta_young),), wet),),
                  interface_names=("surface",), landmarks=dict(apex=0, contact=n),
+                 gravity=float(gravity),
                  metadata=dict(kind="sessile_drop", model=model, volume=volume,
-                               theta_young=theta_young, tension=tension))
+                               theta_young=theta_young, tension=tension,
+                               **(dict(gravity=float(gravity), density=float(density))
+                                  if gravity else {})))
 
 
 def triple_junction(tensions=(1.0, 1.0, 1.0), *, resolution: int = 4,
-                    start=(0.15, -0.1)) -> Scene:
+                    start=(0.15, -0.1), element: str = "linear") -> Scene:
     """Three straight films from fixed ends at unit distance (directions 90, 210, 330 deg) to one
     free junction (2D). Exact answer: the junction where the tension vectors balance, so the
-    angle between films i and j satisfies the sine law (Neumann's triangle)."""
+    angle between films i and j satisfies the sine law (Neumann's triangle). ``element``:
+    ``"linear"`` or ``"arc"`` (``resolution`` arcs per film)."""
+    if element_for("string", element).n_dofs:
+        return with_builder_element(
+            lambda n: triple_junction(tensions, resolution=n, start=start), "string", element,
+            resolution)
     n = check_resolution(resolution, 1)
     t = np.asarray(tensions, dtype=float)
     if t.shape != (3,) or np.any(t <= 0):

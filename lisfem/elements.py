@@ -60,6 +60,18 @@ class Element:
     model: str = ""
     dimension: int = 0
     n_dofs: int = 0
+    #: the element's name on every interface (``Scene.element``, ``--element``, ``element=``)
+    name: str = "linear"
+    #: formal order of convergence of the measured quantities under uniform refinement (the
+    #: order is measured on the levels; this is the expectation it is compared with)
+    order: float = 2.0
+    #: splitting an edge keeps its shape exactly (its new vertex is then never moved onto the
+    #: edge's constraints, which would bend it)
+    exact_split: bool = False
+    #: interior points per edge for crossing tests (0: the chord is the edge)
+    samples: int = 0
+    #: a builder's default number of edges per interface with this element
+    default_resolution: int = 128
 
     @staticmethod
     def measure(p0, p1, xp=None):
@@ -72,6 +84,144 @@ class Element:
     @staticmethod
     def moment(p0, p1, xp=None):
         raise NotImplementedError
+
+    # --- geometry (NumPy). Rows are edges; ``dofs`` is ``(k, n_dofs)``, relative to each
+    # edge's own direction (tail p0 to head p1). The straight element's versions here; curved
+    # elements override them (:class:`ArcGeometry`). Chain methods take a chain's points ``P``
+    # (``(k + 1, 2)``, ``P[0] == P[-1]`` for a closed loop) and its edges' dofs along it.
+
+    @classmethod
+    def no_dofs(cls, k: int) -> np.ndarray:
+        return np.zeros((int(k), cls.n_dofs))
+
+    @classmethod
+    def oriented(cls, dofs, orient) -> np.ndarray:
+        """The dofs of edges run in the directions ``orient`` (+1 as stored, -1 backwards)."""
+        return np.asarray(dofs, float).reshape(len(orient), cls.n_dofs)
+
+    @staticmethod
+    def points(p0, p1, dofs, t) -> np.ndarray:
+        """Points at curve-length fractions ``t`` (1D) along each edge: ``(k, len(t), 2)``."""
+        p0, p1 = np.atleast_2d(p0).astype(float), np.atleast_2d(p1).astype(float)
+        t = np.asarray(t, dtype=float)
+        return p0[:, None, :] + t[None, :, None] * (p1 - p0)[:, None, :]
+
+    @staticmethod
+    def curve_lengths(p0, p1, dofs) -> np.ndarray:
+        """Length of each edge's curve (the chord for a straight edge)."""
+        return np.linalg.norm(np.atleast_2d(p1) - np.atleast_2d(p0), axis=-1)
+
+    @classmethod
+    def through(cls, p0, q, p1) -> np.ndarray:
+        """Dofs of the edges ``p0 -> p1`` whose curve passes through ``q`` (rows)."""
+        return cls.no_dofs(len(np.atleast_2d(p0)))
+
+    @staticmethod
+    def start_turn(dofs) -> np.ndarray:
+        """Angle (radians, counter-clockwise) from each edge's chord to its tangent at ``p0``."""
+        return np.zeros(len(dofs))
+
+    @staticmethod
+    def check_dofs(dofs) -> str | None:
+        """Why these edge dofs are not valid (None: they are)."""
+        return None
+
+    @classmethod
+    def interior_points(cls, p0, p1, dofs) -> np.ndarray:
+        """Points of one edge (``dofs`` its row) between its end points that walls and the axis
+        must respect: none for a straight edge (it cannot cross a flat wall, or the axis,
+        between two allowed end points)."""
+        return np.zeros((0, 2))
+
+    @classmethod
+    def segments(cls, V, E, dofs, which=None):
+        """The edges ``which`` (default all) as straight segments for crossing tests:
+        ``(points, segments, owner)``, ``owner[k]`` the edge of segment ``k``. Curved edges
+        are sampled at ``samples`` interior points each (sharing the end vertices with their
+        neighbours, so only true crossings are found)."""
+        V, E = np.asarray(V, float), np.asarray(E)
+        which = np.arange(len(E)) if which is None else np.asarray(which)
+        if not cls.samples:
+            return V, E[which], which
+        nv, Ew = len(V), E[which]
+        t = np.linspace(0.0, 1.0, cls.samples + 1)[1:-1]
+        inner = cls.points(V[Ew[:, 0]], V[Ew[:, 1]], np.asarray(dofs)[which], t)   # (k, m, 2)
+        k, m = inner.shape[:2]
+        ids = nv + np.arange(k * m).reshape(k, m)
+        chain = np.column_stack([Ew[:, 0], ids, Ew[:, 1]])
+        segs = np.stack([chain[:, :-1], chain[:, 1:]], axis=-1).reshape(-1, 2)
+        return np.concatenate([V, inner.reshape(-1, 2)]), segs, np.repeat(which, m + 1)
+
+    @classmethod
+    def split_midpoints(cls, p0, p1, dofs, kappa):
+        """Index-stable splitting (Surface Evolver's ``r``): the new vertex of each edge and
+        the dofs of both halves. A straight edge's new vertex goes on its local circle of
+        curvature ``kappa`` (:mod:`lisfem.local_circles`)."""
+        from lisfem.local_circles import arc_point
+        mid = arc_point(np.atleast_2d(p0), np.atleast_2d(p1), np.asarray(kappa, float),
+                        np.full(len(np.atleast_2d(p0)), 0.5))
+        return mid, cls.no_dofs(len(mid))
+
+    @classmethod
+    def chain_polyline(cls, P, dofs, per_edge: int = 16) -> np.ndarray:
+        """Points along the chain (its vertices kept exactly): the vertices themselves for
+        straight edges, ``per_edge`` segments per curved edge."""
+        return np.asarray(P, dtype=np.float64)
+
+    @classmethod
+    def chain_from_points(cls, P, closed: bool) -> np.ndarray:
+        """Dofs of a new chain through ``P`` estimated from the points alone."""
+        return cls.no_dofs(len(P) - 1)
+
+    @classmethod
+    def chain_split(cls, P, dofs, which, closed: bool):
+        """The marked edges split at their middles: ``(points, dofs)`` (straight edges: the
+        new points on the local circles)."""
+        from lisfem.local_circles import split_points
+        Q = split_points(P, closed, which)
+        return Q, cls.no_dofs(len(Q) - 1)
+
+    @classmethod
+    def chain_resample(cls, D, m: int, at_vertices: bool):
+        """``m`` edges equally spaced along the polyline ``D`` (a chain's curve sampled, or its
+        vertices when ``at_vertices``): ``(points, dofs)``."""
+        from lisfem.local_circles import resample_polyline
+        return resample_polyline(D, m), cls.no_dofs(m)
+
+    @classmethod
+    def chain_coarsen(cls, P, dofs, idx) -> np.ndarray:
+        """Dofs of the edges joining the kept points ``P[idx]`` (on the same curve)."""
+        return cls.no_dofs(len(idx) - 1)
+
+    @classmethod
+    def chain_redistribute(cls, P, dofs, m, closed: bool):
+        """``m`` edges (default: as many) equally spaced in length along the chain's curve
+        (straight edges: its local circles): ``(points, dofs)``."""
+        from lisfem.local_circles import redistribute_points
+        Q = redistribute_points(P, m, closed)
+        return Q, cls.no_dofs(len(Q) - 1)
+
+    @classmethod
+    def chain_average(cls, P, dofs, closed: bool):
+        """Tangential averaging (Surface Evolver's ``V`` in lisfem): each interior point (every
+        point of a closed loop) moves along the chord of its two neighbours to the projection
+        of their midpoint, simultaneously; ``(points, dofs)``."""
+        P = np.asarray(P, dtype=np.float64)
+        new = P.copy()
+        n = len(P) - 1
+        idx = np.arange(0 if closed else 1, n)
+        if len(idx):
+            prv = P[np.where(idx == 0, n - 1, idx - 1)] if closed else P[idx - 1]
+            nxt = P[idx + 1]
+            t = nxt - prv
+            L = np.linalg.norm(t, axis=1)
+            ok = L > 0
+            v, t = idx[ok], t[ok] / L[ok, None]
+            shift = np.sum((0.5 * (prv[ok] + nxt[ok]) - P[v]) * t, axis=1)
+            new[v] = P[v] + shift[:, None] * t
+            if closed:
+                new[n] = new[0]
+        return new, cls.no_dofs(n)
 
 
 class StringSegment(Element):
@@ -166,6 +316,28 @@ def arc_segment_factor(phi, xp=None):
     return xp.where(small, series, _phi_minus_sin(ps, xp) / (8.0 * sh * sh))
 
 
+_H_SERIES = (1 / 240, 1 / 4032, 1 / 86400, 1 / 2128896, 691 / 39626496000, 1 / 1642291200,
+             3617 / 177843714048000, 43867 / 66785545322496000, 174611 / 8451133291560960000,
+             77683 / 122087446228500480000, 236364091 / 12274087947331475865600000)
+
+
+def arc_segment_moment_factor(phi, xp=None):
+    """``h(phi) = 1/12 - cot(phi/2) g(phi)/2`` (``g`` :func:`arc_segment_factor`): the first
+    moment of the circular segment between the arc and its chord about the chord, over ``c^3``
+    (even in ``phi``; the segment lies on the side the arc bulges to). A series in ``phi^2``
+    for ``|phi| < 1`` (to ``phi^22``; the closed form cancels there), exact for small arcs:
+    ``phi^2/240``, the parabolic segment's ``(2/3) c s (2/5) s`` with sagitta ``s = c phi/8``."""
+    xp = xp or array_module(phi)
+    small = xp.abs(phi) < 1.0
+    ps = xp.where(small, 1.5, phi)
+    p2 = phi * phi
+    acc = 0.0
+    for a in _H_SERIES[::-1]:
+        acc = acc * p2 + a
+    closed = 1.0 / 12 - 0.5 * arc_segment_factor(ps, xp) * xp.cos(0.5 * ps) / xp.sin(0.5 * ps)
+    return xp.where(small, p2 * acc, closed)
+
+
 def arc_points(p0, p1, phi, t):
     """Points at arc-length fractions ``t`` (1D) along the arc ``p0 -> p1`` of turning angle
     ``phi`` (NumPy; ``p0``, ``p1`` ``(E, 2)``, ``phi`` ``(E,)``; returns ``(E, len(t), 2)``).
@@ -202,7 +374,164 @@ def arc_turning(p0, q, p1):
                             a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1])
 
 
-class StringArc(Element):
+
+
+class ArcGeometry:
+    """The geometry of circular-arc edges (one dof: the turning angle ``phi``, chord-relative),
+    shared by :class:`StringArc` and :class:`AxisymmetricArc`: the methods of
+    :class:`Element` for an edge that is its own circular arc. Splitting halves the turning
+    angle at the arc's middle (the shape is unchanged); every rebuild puts the new vertices on
+    the arcs and gives each new edge the arc through its end points and the old curve's point
+    halfway between them (exact where the curve is a circle)."""
+
+    name = "arc"
+    order = 4.0
+    exact_split = True
+    samples = 16
+
+    @classmethod
+    def oriented(cls, dofs, orient):
+        return np.asarray(dofs, float).reshape(len(orient), 1) * \
+            np.asarray(orient, float)[:, None]
+
+    @staticmethod
+    def points(p0, p1, dofs, t):
+        return arc_points(p0, p1, np.asarray(dofs, float).reshape(-1), t)
+
+    @staticmethod
+    def curve_lengths(p0, p1, dofs):
+        p0, p1 = np.atleast_2d(p0), np.atleast_2d(p1)
+        return (np.linalg.norm(p1 - p0, axis=-1)
+                * arc_length_factor(np.asarray(dofs, float).reshape(-1), np))
+
+    @classmethod
+    def through(cls, p0, q, p1):
+        return arc_turning(np.atleast_2d(p0), np.atleast_2d(q), np.atleast_2d(p1))[:, None]
+
+    @staticmethod
+    def start_turn(dofs):
+        return -0.5 * np.asarray(dofs, float).reshape(len(dofs), -1)[:, 0]
+
+    @staticmethod
+    def check_dofs(dofs):
+        if np.size(dofs) and np.max(np.abs(dofs)) >= 2 * np.pi:
+            return "an arc edge turns by 2 pi or more"
+        return None
+
+    @classmethod
+    def interior_points(cls, p0, p1, dofs):
+        """``samples`` points spread along the arc and those where its tangent is horizontal or
+        vertical (the extremes in each coordinate: exact for walls along the axes, such as the
+        substrate ``y = 0``, and for the axis)."""
+        phi = float(np.asarray(dofs).reshape(-1)[0])
+        t = list(np.linspace(0.0, 1.0, cls.samples + 1)[1:-1])
+        if abs(phi) > 1e-12:        # where the tangent angle is a multiple of pi/2
+            d = np.asarray(p1, float) - np.asarray(p0, float)
+            a0 = np.arctan2(d[1], d[0]) - 0.5 * phi
+            lo, hi = sorted((a0, a0 + phi))
+            for kk in range(int(np.floor(lo / (np.pi / 2))), int(np.ceil(hi / (np.pi / 2))) + 1):
+                tt = (kk * np.pi / 2 - a0) / phi
+                if 0.0 < tt < 1.0:
+                    t.append(tt)
+        return arc_points(p0, p1, phi, t)[0]
+
+    @classmethod
+    def split_midpoints(cls, p0, p1, dofs, kappa):
+        phi = np.asarray(dofs, float).reshape(-1)
+        return arc_points(p0, p1, phi, [0.5])[:, 0], 0.5 * phi[:, None]
+
+    @classmethod
+    def chain_polyline(cls, P, dofs, per_edge: int = 16):
+        P = np.asarray(P, dtype=np.float64)
+        t = np.linspace(0.0, 1.0, per_edge + 1)[:-1]
+        pts = arc_points(P[:-1], P[1:], np.asarray(dofs, float).reshape(-1), t).reshape(-1, 2)
+        return np.concatenate([pts, P[-1:]])
+
+    @classmethod
+    def chain_from_points(cls, P, closed):
+        from lisfem.local_circles import turning_from_polyline
+        return turning_from_polyline(np.asarray(P, float), closed)[:, None]
+
+    @classmethod
+    def chain_split(cls, P, dofs, which, closed):
+        P = np.asarray(P, dtype=np.float64)
+        phi = np.asarray(dofs, float).reshape(-1)
+        sel = np.flatnonzero(which)
+        mids = arc_points(P[sel], P[sel + 1], phi[sel], [0.5])[:, 0]
+        new = np.repeat(np.where(which, 0.5 * phi, phi), np.where(which, 2, 1))
+        return np.insert(P, sel + 1, mids, axis=0), new[:, None]
+
+    @classmethod
+    def chain_resample(cls, D, m, at_vertices):
+        from lisfem.local_circles import resample_polyline
+        Q = D if at_vertices and len(D) - 1 == 2 * m else resample_polyline(D, 2 * m)
+        return Q[::2], arc_turning(Q[:-1:2], Q[1::2], Q[2::2])[:, None]
+
+    @classmethod
+    def chain_coarsen(cls, P, dofs, idx):
+        phi = np.asarray(dofs, float).reshape(-1)
+        a, b = idx[:-1], idx[1:]
+        mid = np.array([arc_points(P[(i + j) // 2], P[(i + j) // 2 + 1], phi[(i + j) // 2],
+                                   [0.5])[0, 0] if (j - i) % 2 else P[(i + j) // 2]
+                        for i, j in zip(a, b)]).reshape(-1, 2)
+        return np.where(b - a == 1, phi[a], arc_turning(P[a], mid, P[b]))[:, None]
+
+    @classmethod
+    def _at(cls, P, phi, s_vertex, s):
+        """Points at curve lengths ``s`` along the chain of arcs (``s_vertex``: the lengths at
+        its vertices)."""
+        ne = len(P) - 1
+        j = np.clip(np.searchsorted(s_vertex, s, side="right") - 1, 0, ne - 1)
+        L = s_vertex[j + 1] - s_vertex[j]
+        t = np.clip(np.where(L > 0, (s - s_vertex[j]) / np.where(L > 0, L, 1.0), 0.0), 0, 1)
+        out = np.empty((len(s), 2))
+        for k in np.unique(j):     # the points on arc k (arc_points: one t-vector per arc)
+            sel = j == k
+            out[sel] = arc_points(P[k], P[k + 1], phi[k], t[sel])[0]
+        return out
+
+    @classmethod
+    def _rebuild_on(cls, P, phi, s_vertex, s_new):
+        """Points at the lengths ``s_new`` (increasing, ends included) of the chain of arcs and
+        the arcs through consecutive ones and the old curve's point halfway between them."""
+        Q = cls._at(P, phi, s_vertex, s_new)
+        mids = cls._at(P, phi, s_vertex, 0.5 * (s_new[:-1] + s_new[1:]))
+        return Q, arc_turning(Q[:-1], mids, Q[1:])[:, None]
+
+    @classmethod
+    def chain_redistribute(cls, P, dofs, m, closed):
+        P = np.asarray(P, dtype=np.float64)
+        phi = np.asarray(dofs, float).reshape(-1)
+        m = len(P) - 1 if m is None else int(m)
+        s = np.r_[0.0, np.cumsum(cls.curve_lengths(P[:-1], P[1:], phi))]
+        Q, d = cls._rebuild_on(P, phi, s, np.linspace(0.0, s[-1], m + 1))
+        Q[0], Q[-1] = P[0], P[-1]
+        return Q, d
+
+    @classmethod
+    def chain_average(cls, P, dofs, closed):
+        """Each interior point (every point of a closed loop) moves along the chain's arcs to
+        the point halfway in length between its neighbours, simultaneously; the new arcs pass
+        through the old curve's points halfway between their ends."""
+        P = np.asarray(P, dtype=np.float64)
+        phi = np.asarray(dofs, float).reshape(-1)
+        n = len(P) - 1
+        s = np.r_[0.0, np.cumsum(cls.curve_lengths(P[:-1], P[1:], phi))]
+        S = s[-1]
+        s_new = s.copy()
+        s_new[1:n] = 0.5 * (s[:n - 1] + s[2:])
+        if closed and n > 1:      # the anchor too: halfway between its neighbours across it,
+            s_new[0] = 0.5 * ((s[n - 1] - S) + s[1])          # on the loop traversed twice
+            s_new[n] = s_new[0] + S
+            s_new += S if s_new[0] < 0 else 0.0
+            Q, d = cls._rebuild_on(np.r_[P, P[1:]], np.r_[phi, phi], np.r_[s, S + s[1:]], s_new)
+            Q[-1] = Q[0]
+            return Q, d
+        Q, d = cls._rebuild_on(P, phi, s, s_new)
+        Q[0], Q[-1] = P[0], P[-1]
+        return Q, d
+
+class StringArc(ArcGeometry, Element):
     """Circular-arc edge of a plane curve (the string model); energies per unit depth.
 
     One dof per edge, ``phi = dofs[..., 0]``: the turning angle of the tangent from ``p0`` to
@@ -211,12 +540,15 @@ class StringArc(Element):
     ``c (phi/2)/sin(phi/2)`` and content (``integral of -y dx`` along the arc) the straight
     chord's plus the circular segment ``c^2 (phi - sin phi)/(8 sin^2(phi/2))`` (a left-turning
     arc lies to the right of its chord, adding area to a body on its left). Series near
-    ``phi = 0`` keep every derivative finite. Gravity (``moment``) is not implemented.
+    ``phi = 0`` keep every derivative finite. The moment (gravity) is exact too: the chord's, plus the
+    segment's area times the chord midpoint's height, plus the segment's first moment about its
+    chord (:func:`arc_segment_moment_factor`).
     """
 
     model = "string"
     dimension = 2
     n_dofs = 1
+    default_resolution = 1      # at equilibrium without gravity every interface is one arc
 
     @staticmethod
     def measure(p0, p1, dofs, xp=None):
@@ -233,7 +565,16 @@ class StringArc(Element):
 
     @staticmethod
     def moment(p0, p1, dofs, xp=None):
-        raise NotImplementedError("gravity with circular-arc edges is not implemented")
+        xp = xp or array_module(p0, p1, dofs)
+        d = p1 - p0
+        c2 = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]
+        phi = dofs[..., 0]
+        y_mid = 0.5 * (p0[..., 1] + p1[..., 1])
+        # the chord's moment, the segment's area times the chord midpoint's height, and the
+        # segment's first moment about its chord (c^3 h(phi), along the chord's right normal,
+        # whose y component is -dx/c)
+        return (StringSegment.moment(p0, p1, xp) + c2 * arc_segment_factor(phi, xp) * y_mid
+                - c2 * d[..., 0] * arc_segment_moment_factor(phi, xp))
 
 
 
@@ -281,7 +622,7 @@ def axi_arc_nodes(p0, p1, phi, xp=None):
     return x, y, inv * (cb * dx - sb * dy), inv * (sb * dx + cb * dy)
 
 
-class AxisymmetricArc(Element):
+class AxisymmetricArc(ArcGeometry, Element):
     """Circular-arc segment of a generating curve ``(r, z)``, revolved about ``r = 0``.
 
     The same arc and dof as :class:`StringArc` (``phi = dofs[..., 0]``, the turning angle from
@@ -301,6 +642,7 @@ class AxisymmetricArc(Element):
     model = "axisymmetric"
     dimension = 3
     n_dofs = 1
+    default_resolution = 8      # the ow and og meridians are not circles
 
     @staticmethod
     def measure(p0, p1, dofs, xp=None):
@@ -326,6 +668,16 @@ ELEMENTS = {"string": StringSegment, "axisymmetric": AxisymmetricSegment}   # st
 ELEMENT_TYPES = {(m, "linear"): el for m, el in ELEMENTS.items()}        # (model, name) -> class
 ELEMENT_TYPES[("string", "arc")] = StringArc
 ELEMENT_TYPES[("axisymmetric", "arc")] = AxisymmetricArc
+
+
+def element_of(scene) -> type[Element]:
+    """The element class of a scene (its model and ``element`` name)."""
+    return element_for(scene.model, scene.element)
+
+
+def element_names(model: str | None = None) -> list[str]:
+    """The element names (of one model, or of any)."""
+    return sorted({e for m, e in ELEMENT_TYPES if model is None or m == model})
 
 
 def element_for(model: str, element: str = "linear") -> type[Element]:

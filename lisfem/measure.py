@@ -104,38 +104,47 @@ def signed_lsq(P, positive_turn) -> float:
     return R * (1 if turn_sign(P, c) == positive_turn else -1)
 
 
-def path_turning(scene, path) -> np.ndarray:
-    """Turning angles of the edges joining consecutive vertices of ``path``, along the path
-    (an arc edge run backwards turns the other way); zeros for straight edges."""
+def path_dofs(scene, path) -> np.ndarray:
+    """The element dofs ``(k, n_dofs)`` of the edges joining consecutive vertices of ``path``,
+    along the path (an edge run backwards has its dofs reversed)."""
+    from lisfem.elements import element_of
     path = np.asarray(path)
-    if not scene.n_edge_dofs:
-        return np.zeros(max(0, len(path) - 1))
+    el = element_of(scene)
+    if not el.n_dofs:
+        return el.no_dofs(max(0, len(path) - 1))
     index = {}
     for e, (a, b) in enumerate(scene.edges):
         index[(int(a), int(b))] = (e, 1.0)
         index[(int(b), int(a))] = (e, -1.0)
-    out = []
-    for a, b in zip(path[:-1], path[1:]):
-        e, s = index[(int(a), int(b))]
-        out.append(s * scene.edge_dofs[e, 0])
-    return np.array(out)
+    found = [index[(int(a), int(b))] for a, b in zip(path[:-1], path[1:])]
+    if not found:
+        return el.no_dofs(0)
+    e, s = zip(*found)
+    return el.oriented(scene.edge_dofs[list(e)], np.array(s))
+
+
+def path_turning(scene, path) -> np.ndarray:
+    """Turning angles of the edges joining consecutive vertices of ``path``, along the path
+    (an arc edge run backwards turns the other way); zeros for straight edges."""
+    d = path_dofs(scene, path)
+    return d[:, 0] if d.shape[1] else np.zeros(len(d))
 
 
 def path_points(scene, path, per_edge: int = 16) -> np.ndarray:
-    """Points along the vertex path: the vertices for straight edges; for arc edges
-    ``per_edge`` points per arc, exactly on it (the vertices included)."""
+    """Points along the vertex path: the vertices for straight edges; for curved edges
+    ``per_edge`` points per edge, exactly on its curve (the vertices included)."""
+    from lisfem.elements import element_of
     V = np.asarray(scene.vertices)[np.asarray(path)]
-    if not scene.n_edge_dofs:
-        return V
-    from lisfem.mesh import arc_polyline
-    return arc_polyline(V, path_turning(scene, path), per_edge)
+    return element_of(scene).chain_polyline(V, path_dofs(scene, path), per_edge)
 
 
 def start_tangent(scene, path) -> np.ndarray:
     """Unit tangent of the curve at the first vertex of ``path``, pointing along it: the first
-    edge's direction, turned by minus half its turning angle for an arc."""
+    edge's direction, turned by the element's angle from chord to tangent (an arc: minus half
+    its turning angle)."""
+    from lisfem.elements import element_of
     V = np.asarray(scene.vertices)
     d = V[path[1]] - V[path[0]]
-    a = -0.5 * path_turning(scene, path[:2])[0]
+    a = float(element_of(scene).start_turn(path_dofs(scene, path[:2]))[0])
     t = np.array([np.cos(a) * d[0] - np.sin(a) * d[1], np.sin(a) * d[0] + np.cos(a) * d[1]])
     return t / np.linalg.norm(t)

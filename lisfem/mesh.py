@@ -38,6 +38,10 @@ from functools import lru_cache
 
 import numpy as np
 
+from lisfem.elements import element_for, element_of
+from lisfem.local_circles import (arc_lengths as _arc_lengths, arc_point as _arc_point,  # noqa: F401
+                                  edge_curvatures as _edge_curvatures, menger as _menger,
+                                  redistribute_points)
 from lisfem.scene import Scene
 
 
@@ -224,55 +228,24 @@ def _walk_chains(scene: Scene) -> list[Chain]:
     return out
 
 
-def _split_points(P: np.ndarray, closed: bool, which: np.ndarray) -> np.ndarray:
-    """Insert arc midpoints after the points ``P[i]`` of the edges marked in ``which``.
-
-    The arc of edge ``i`` is its local circle (:func:`_edge_curvatures`: the mean Menger
-    curvature of the vertex triples the edge belongs to); vectorised."""
-    P = np.asarray(P, dtype=np.float64)
-    sel = np.flatnonzero(which)
-    if len(sel) == 0:
-        return P.copy()
-    kappa = _edge_curvatures(P, closed)[sel]
-    mids = _arc_point(P[sel], P[sel + 1], kappa, np.full(len(sel), 0.5))
-    return np.insert(P, sel + 1, mids, axis=0)
-
-
-def _resample_polyline(P: np.ndarray, m: int) -> np.ndarray:
-    """``m + 1`` points equally spaced in arc length along the polyline ``P`` (ends kept)."""
-    seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
-    s = np.r_[0.0, np.cumsum(seg)]
-    t = np.linspace(0.0, s[-1], m + 1)
-    out = np.column_stack([np.interp(t, s, P[:, 0]), np.interp(t, s, P[:, 1])])
-    out[0], out[-1] = P[0], P[-1]
-    return out
+def chain_dofs(scene: Scene, ch: Chain) -> np.ndarray:
+    """The dofs of a chain's edges along the chain (``(k, n_dofs)``; an edge run backwards has
+    its dofs reversed, e.g. an arc's turning angle negated)."""
+    el = element_of(scene)
+    return el.oriented(scene.edge_dofs[list(ch.edges)], ch.orient)
 
 
 def chain_turning(scene: Scene, ch: Chain) -> np.ndarray:
-    """Turning angles of a chain's arc edges along the chain (an edge run backwards turns the
-    other way); zeros for straight edges."""
-    if not scene.n_edge_dofs:
-        return np.zeros(len(ch.edges))
-    return np.asarray(ch.orient, float) * scene.edge_dofs[list(ch.edges), 0]
-
-
-def _turning_from_polyline(P: np.ndarray, closed: bool) -> np.ndarray:
-    """Turning angle of each edge of the polyline ``P`` on its local circle (the mean Menger
-    curvature of :func:`_edge_curvatures`): ``2 asin(kappa c / 2)``."""
-    kappa = _edge_curvatures(P, closed)
-    c = np.linalg.norm(np.diff(P, axis=0), axis=1)
-    return 2.0 * np.arcsin(np.clip(0.5 * kappa * c, -1.0, 1.0))
+    """Turning angles of a chain's arc edges along the chain; zeros for straight edges."""
+    d = chain_dofs(scene, ch)
+    return d[:, 0] if d.shape[1] else np.zeros(len(ch.edges))
 
 
 def arc_polyline(P: np.ndarray, phi: np.ndarray, per_edge: int = 16) -> np.ndarray:
-    """Points along a chain of arcs through ``P`` with turning angles ``phi`` (along the chain),
-    ``per_edge`` segments per arc; the chain's vertices are kept exactly."""
-    from lisfem.elements import arc_points
-
-    P = np.asarray(P, dtype=np.float64)
-    t = np.linspace(0.0, 1.0, per_edge + 1)[:-1]
-    pts = arc_points(P[:-1], P[1:], phi, t).reshape(-1, 2)
-    return np.concatenate([pts, P[-1:]])
+    """Points along a chain of circular arcs through ``P`` with turning angles ``phi`` (along the
+    chain), ``per_edge`` segments per arc; the chain's vertices are kept exactly."""
+    from lisfem.elements import StringArc
+    return StringArc.chain_polyline(P, np.asarray(phi, float)[:, None], per_edge)
 
 
 def rebuild(scene: Scene, chain_points: list[tuple], *, chain_dofs: list | None = None,
@@ -285,11 +258,12 @@ def rebuild(scene: Scene, chain_points: list[tuple], *, chain_dofs: list | None 
     vertices come first, in their order; then the new interior vertices and the edges chain by
     chain. The chains of the new scene are recorded for :func:`chains`.
 
-    Curved elements (``element``, default the scene's): ``chain_dofs[i]`` are the turning angles
-    of chain ``i``'s new edges along it; without them they are estimated from the new points'
-    local circles.
+    ``element`` (default the scene's) is the element of the new scene; ``chain_dofs[i]`` are the
+    dofs of chain ``i``'s new edges along it (``(k, n_dofs)``); without them the element
+    estimates them from the new points (an arc: its local circle).
     """
     element = scene.element if element is None else element
+    el = element_for(scene.model, element)
     spec_mask = special_vertices(scene)
     for ch, *_ in chain_points:   # anchors of closed loops become kept vertices too
         spec_mask[ch.vertices[0]] = True
@@ -307,9 +281,9 @@ def rebuild(scene: Scene, chain_points: list[tuple], *, chain_dofs: list | None 
     sources = []
     turning = []
     for i, (ch, P, *src) in enumerate(chain_points):
-        if element != "linear":
-            turning.append(np.asarray(chain_dofs[i], float) if chain_dofs is not None
-                           else _turning_from_polyline(np.asarray(P, float), ch.closed))
+        turning.append(np.asarray(chain_dofs[i], float).reshape(len(P) - 1, el.n_dofs)
+                       if chain_dofs is not None
+                       else el.chain_from_points(np.asarray(P, float), ch.closed))
         sources.append(np.asarray(src[0])[1:-1] if src else np.full(len(P) - 2, -1))
         P = np.asarray(P, dtype=np.float64)
         e0, o0 = ch.edges[0], ch.orient[0]
@@ -346,8 +320,7 @@ def rebuild(scene: Scene, chain_points: list[tuple], *, chain_dofs: list | None 
                   fixed=fixed, vertex_constraints=vcons, bodies=bodies, point_terms=points,
                   landmarks=landmarks, vertex_attributes=_vertex_attributes(scene, parent_v),
                   element=element,
-                  edge_dofs=(np.concatenate(turning)[:, None] if element != "linear" and turning
-                             else None),
+                  edge_dofs=np.concatenate(turning) if turning else None,
                   **_edge_fields(scene, np.concatenate(parents) if parents
                                  else np.zeros(0, np.int64)))
     new_chains.sort(key=lambda ch: min(ch.edges))
@@ -392,14 +365,17 @@ def chain_edge_counts(scene: Scene) -> list[int]:
 
 
 def refine(scene: Scene, counts: list[int] | None = None) -> Scene:
-    """Split chain edges with the new vertices on local circles, chain by chain (a rebuild:
-    the solver's coarse-to-fine refinement; Surface Evolver's index-stable ``r`` is
-    :func:`split_edges`, which puts the new vertices of plain edges at the same points).
+    """Split chain edges at their middles, chain by chain (a rebuild: the solver's
+    coarse-to-fine refinement; Surface Evolver's index-stable ``r`` is :func:`split_edges`, which
+    puts the new vertices of plain edges at the same points). The element splits: a straight
+    edge's new vertex goes on its local circle, an arc splits into two arcs of half its turning
+    angle (the shape unchanged).
 
     ``counts=None`` splits every edge. Otherwise ``counts[i]`` is the new number of edges of chain
     ``i`` (in the order of :func:`chains`), between its current count and twice it; the longest
     edges are split first.
     """
+    el = element_of(scene)
     out, dofs = [], []
     for i, ch in enumerate(chains(scene)):
         P = _chain_points(scene, ch)
@@ -411,48 +387,46 @@ def refine(scene: Scene, counts: list[int] | None = None) -> Scene:
         L = np.linalg.norm(np.diff(P, axis=0), axis=1)
         which[np.argsort(-L, kind="stable")[: target - ne]] = True
         src = np.insert(np.asarray(ch.vertices), np.flatnonzero(which) + 1, -1)
-        if scene.element == "arc":
-            # an arc splits into two arcs of half its turning angle, at its midpoint: the shape
-            # is unchanged
-            from lisfem.elements import arc_points
-
-            phi = chain_turning(scene, ch)
-            sel = np.flatnonzero(which)
-            mids = arc_points(P[sel], P[sel + 1], phi[sel], [0.5])[:, 0]
-            out.append((ch, np.insert(P, sel + 1, mids, axis=0), src))
-            dofs.append(np.repeat(np.where(which, 0.5 * phi, phi), np.where(which, 2, 1)))
-        else:
-            out.append((ch, _split_points(P, ch.closed, which), src))
-    return rebuild(scene, out, chain_dofs=dofs if scene.element == "arc" else None)
+        Q, d = el.chain_split(P, chain_dofs(scene, ch), which, ch.closed)
+        out.append((ch, Q, src))
+        dofs.append(d)
+    return rebuild(scene, out, chain_dofs=dofs)
 
 
-def resample(scene: Scene, counts: list[int]) -> Scene:
-    """Replace each chain by ``counts[i]`` edges equally spaced along it (coarsening)."""
-    if scene.element == "arc":
-        return _resample_arcs(scene, counts)
-    out = []
-    for i, ch in enumerate(chains(scene)):
-        P = _chain_points(scene, ch)
-        out.append((ch, _resample_polyline(P, max(1, int(counts[i])))))
-    return rebuild(scene, out)
-
-
-def _resample_arcs(scene: Scene, counts, element: str = "arc") -> Scene:
-    """:func:`resample` for arc edges (or, on a straight scene, its conversion to arcs): each
-    chain's curve (its arcs, or its polyline) is cut into ``counts[i]`` pieces equal in length,
-    each replaced by the arc through its end points and its middle point (the inscribed-angle
-    theorem; exact where the curve is a circle)."""
-    from lisfem.elements import arc_turning
-
+def resample(scene: Scene, counts: list[int], element: str | None = None) -> Scene:
+    """Replace each chain by ``counts[i]`` edges equally spaced along it (coarsening), of the
+    element ``element`` (default: the scene's; another converts the scene, e.g.
+    :func:`to_arcs`). The chain's curve (its vertices for straight edges, its curved edges
+    sampled otherwise) is cut into equal pieces; a curved element's edges pass through the
+    curve's points halfway along them (the inscribed-angle theorem for arcs: exact on a
+    circle)."""
+    old = element_of(scene)
+    new = old if element is None else element_for(scene.model, element)
     out, dofs = [], []
     for i, ch in enumerate(chains(scene)):
         P = _chain_points(scene, ch)
-        D = arc_polyline(P, chain_turning(scene, ch)) if scene.element == "arc" else P
-        m = max(1, int(counts[i]))
-        Q = P if scene.element != "arc" and len(P) - 1 == 2 * m else _resample_polyline(D, 2 * m)
-        out.append((ch, Q[::2]))
-        dofs.append(arc_turning(Q[:-1:2], Q[1::2], Q[2::2]))
-    return rebuild(scene, out, chain_dofs=dofs, element=element)
+        D = old.chain_polyline(P, chain_dofs(scene, ch))
+        Q, d = new.chain_resample(D, max(1, int(counts[i])), at_vertices=not old.n_dofs)
+        out.append((ch, Q))
+        dofs.append(d)
+    return rebuild(scene, out, chain_dofs=dofs, element=new.name)
+
+
+def with_element(scene: Scene, element: str, counts: list[int] | None = None) -> Scene:
+    """The scene with edges of the element ``element`` (``"linear"``, ``"arc"``, see
+    :func:`lisfem.elements.element_for`), ``counts[i]`` edges on chain ``i``: by default the
+    scene itself if it already has that element, else its own counts (halved, at least one,
+    when straight edges become arcs, which are twice as accurate per edge; doubled the other
+    way). Each chain's curve is resampled (:func:`resample`)."""
+    new = element_for(scene.model, element)
+    old = element_of(scene)
+    if new is old and counts is None:
+        return scene
+    if counts is None:
+        ratio = 0.5 if (new.n_dofs and not old.n_dofs) else (2.0 if old.n_dofs and not
+                                                             new.n_dofs else 1.0)
+        counts = [max(1, int(len(ch.edges) * ratio)) for ch in chains(scene)]
+    return resample(scene, counts, element=new.name)
 
 
 def to_arcs(scene: Scene, counts: list[int] | None = None) -> Scene:
@@ -463,7 +437,7 @@ def to_arcs(scene: Scene, counts: list[int] | None = None) -> Scene:
     generating curve as arcs, :class:`lisfem.elements.AxisymmetricArc`."""
     if counts is None:
         counts = [max(1, len(ch.edges) // 2) for ch in chains(scene)]
-    return _resample_arcs(scene, counts)
+    return resample(scene, counts, element="arc")
 
 
 def level_counts(counts: list[int], coarse: int = 4) -> list[list[int]]:
@@ -483,11 +457,13 @@ def level_counts(counts: list[int], coarse: int = 4) -> list[list[int]]:
 def coarsen(scene: Scene, factor: int = 2, *, min_edges: int = 1) -> Scene:
     """Remove plain vertices so every chain keeps about ``1/factor`` of its edges (at least
     ``min_edges``, never more than it has). The kept vertices do not move; special vertices are
-    never removed. The inverse of ``factor``-fold uniform refinement on a converged shape.
+    never removed. The inverse of ``factor``-fold uniform refinement on a converged shape
+    (curved elements: each new edge through the old curve's point halfway along it).
     """
     factor = int(factor)
     if factor < 1:
         raise ValueError(f"factor must be an integer >= 1, got {factor!r}")
+    el = element_of(scene)
     out, dofs = [], []
     for ch in chains(scene):
         P = _chain_points(scene, ch)
@@ -495,113 +471,31 @@ def coarsen(scene: Scene, factor: int = 2, *, min_edges: int = 1) -> Scene:
         m = min(ne, max(int(min_edges), -(-ne // factor)))
         idx = np.unique(np.round(np.linspace(0, ne, m + 1)).astype(int))
         out.append((ch, P[idx], np.asarray(ch.vertices)[idx]))
-        if scene.element == "arc":   # the arc through the kept ends and a middle point
-            from lisfem.elements import arc_points, arc_turning
-
-            phi = chain_turning(scene, ch)
-            a, b = idx[:-1], idx[1:]
-            mid = np.array([arc_points(P[(i + j) // 2], P[(i + j) // 2 + 1], phi[(i + j) // 2],
-                                       [0.5])[0, 0] if (j - i) % 2 else P[(i + j) // 2]
-                            for i, j in zip(a, b)]).reshape(-1, 2)
-            dofs.append(np.where(b - a == 1, phi[a], arc_turning(P[a], mid, P[b])))
-    return rebuild(scene, out, chain_dofs=dofs if scene.element == "arc" else None)
-
-
-def _menger(a, b, c):
-    """Signed Menger curvature of the point triples ``(a, b, c)`` (rows), positive for a left
-    (counter-clockwise) turn; 0 for a degenerate triple."""
-    ab, bc, ac = b - a, c - b, c - a
-    cross = ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0]
-    den = (np.linalg.norm(ab, axis=1) * np.linalg.norm(bc, axis=1) * np.linalg.norm(ac, axis=1))
-    return np.where(den > 0, 2.0 * cross / np.where(den > 0, den, 1.0), 0.0)
-
-
-def _edge_curvatures(P: np.ndarray, closed: bool) -> np.ndarray:
-    """Curvature of the local circle of each edge: the mean of the Menger curvatures of the
-    vertex triples it belongs to (the same circle as :func:`refine` uses), vectorised."""
-    Q = np.r_[P[-2:-1], P, P[1:2]] if closed else P
-    k = _menger(Q[:-2], Q[1:-1], Q[2:])
-    if closed:        # k[j] is the curvature at vertex j (j = 0..ne-1, vertex ne = vertex 0)
-        return 0.5 * (k[:-1] + k[1:]) if len(k) > 1 else k
-    ne = len(P) - 1
-    if ne == 1:
-        return np.zeros(1)
-    # k[j] is at interior vertex j+1; edge i touches vertices i and i+1
-    left = np.r_[np.nan, k]     # curvature at vertex i (nan at the first end)
-    right = np.r_[k, np.nan]    # curvature at vertex i+1
-    both = np.column_stack([left[:ne], right[:ne]])
-    return np.nanmean(both, axis=1)
-
-
-def _arc_point(a, b, kappa, t):
-    """Points at arc-length fraction ``t`` along the arc of signed curvature ``kappa`` from
-    ``a`` to ``b`` (vectorised over rows; falls back to the chord for flat or over-half arcs)."""
-    chord = b - a
-    L = np.linalg.norm(chord, axis=1)
-    half = 0.5 * kappa * L
-    arc = (np.abs(half) < 1) & (np.abs(kappa) * L > 1e-12) & (L > 0)
-    out = a + t[:, None] * chord
-    if np.any(arc):
-        k, Lc, tt = kappa[arc], L[arc], t[arc]
-        u = chord[arc] / Lc[:, None]
-        nl = np.column_stack([-u[:, 1], u[:, 0]])
-        beta = np.arcsin(half[arc])           # half the turning angle of the arc
-        # centre at the left normal distance cos(beta)/k from the chord midpoint
-        phi = beta * (2 * tt - 1)             # angle from the arc's middle
-        along = np.sin(phi) / k               # projection on the chord direction
-        off = (np.cos(phi) - np.cos(beta)) / k   # distance from the chord, to the right of it
-        mid = 0.5 * (a[arc] + b[arc])
-        out[arc] = mid + along[:, None] * u - off[:, None] * nl
-    return out
-
-
-def _arc_lengths(P: np.ndarray, kappa: np.ndarray) -> np.ndarray:
-    L = np.linalg.norm(np.diff(P, axis=0), axis=1)
-    half = 0.5 * kappa * L
-    ok = (np.abs(half) < 1) & (np.abs(kappa) * L > 1e-12)
-    out = L.copy()
-    out[ok] = 2 * np.arcsin(half[ok]) / kappa[ok]
-    return out
-
-
-def redistribute_points(P: np.ndarray, m: int | None = None, closed: bool = False) -> np.ndarray:
-    """``m + 1`` points (default: as many as ``P``) equally spaced in arc length along the
-    piecewise-circular curve through ``P`` (each edge replaced by its local-circle arc).
-
-    End points are kept exactly. The arcs reproduce a smooth curve to O(h^3) (a circle exactly),
-    so moving vertices along them changes the shape by O(h^3) at most.
-    """
-    P = np.asarray(P, dtype=np.float64)
-    ne = len(P) - 1
-    m = ne if m is None else int(m)
-    if ne < 1 or m < 1:
-        raise ValueError("a chain needs at least one edge")
-    kappa = _edge_curvatures(P, closed)
-    s_edge = _arc_lengths(P, kappa)
-    s = np.r_[0.0, np.cumsum(s_edge)]
-    target = np.linspace(0.0, s[-1], m + 1)[1:-1]
-    i = np.clip(np.searchsorted(s, target, side="right") - 1, 0, ne - 1)
-    t = np.where(s_edge[i] > 0, (target - s[i]) / np.where(s_edge[i] > 0, s_edge[i], 1), 0.0)
-    inner = _arc_point(P[i], P[i + 1], kappa[i], np.clip(t, 0.0, 1.0))
-    return np.r_[P[:1], inner, P[-1:]]
+        dofs.append(el.chain_coarsen(P, chain_dofs(scene, ch), idx))
+    return rebuild(scene, out, chain_dofs=dofs)
 
 
 def redistribute(scene: Scene, counts: list[int] | None = None) -> Scene:
-    """Tangential redistribution: move the plain vertices of every chain to equal arc-length
-    spacing along the local-circle interpolation of the current vertices.
+    """Tangential redistribution: move the plain vertices of every chain to equal length
+    spacing along the chain's curve (straight edges: the local-circle interpolation of the
+    current vertices; arcs: the arcs themselves, each new arc through the old curve's point
+    halfway along it).
 
     The shape changes by O(h^3) (not at all on circular arcs, up to round-off); special
     vertices do not move. ``counts`` optionally sets a new number of edges per chain (in the
-    order of :func:`chains`): a resampling on the arcs rather than on the chords
+    order of :func:`chains`): a resampling on the curve rather than on the chords
     (:func:`resample`).
     """
-    out = []
+    el = element_of(scene)
+    out, dofs = [], []
     for i, ch in enumerate(chains(scene)):
         P = _chain_points(scene, ch)
         m = None if counts is None else max(1, int(counts[i]))
-        moved = (ch, redistribute_points(P, m, ch.closed))   # the same vertices, moved
+        Q, d = el.chain_redistribute(P, chain_dofs(scene, ch), m, ch.closed)
+        moved = (ch, Q)   # the same vertices, moved
         out.append(moved + (ch.vertices,) if m is None else moved)
-    return rebuild(scene, out)
+        dofs.append(d)
+    return rebuild(scene, out, chain_dofs=dofs)
 
 
 # --- index-stable operations: Surface Evolver's r, l, t, V ----------------------------------
@@ -717,14 +611,12 @@ def split_edges(scene: Scene, which=None) -> Scene:
     V = scene.vertices
     a, b = scene.edges[sel, 0], scene.edges[sel, 1]
     plain = ~special_vertices(scene)
-    arcs = scene.element == "arc"
-    if arcs:     # arc edges: the new vertex at the arc's midpoint, two arcs of half its angle
-        from lisfem.elements import arc_points
-        phi = scene.edge_dofs[:, 0]
-        new = arc_points(V[a], V[b], phi[sel], [0.5])[:, 0]
-    else:
-        new = _arc_point(V[a], V[b], _local_curvatures(scene, sel, plain),
-                         np.full(len(sel), 0.5))
+    el = element_of(scene)
+    # the element splits: a straight edge's new vertex on its local circle; an arc at its
+    # middle into two arcs of half its turning angle
+    new, half_dofs = el.split_midpoints(
+        V[a], V[b], scene.edge_dofs[sel],
+        np.zeros(len(sel)) if el.exact_split else _local_curvatures(scene, sel, plain))
     size = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0))) or 1.0
     cons = scene.constraints
     for i, e in enumerate(sel.tolist()):
@@ -732,7 +624,7 @@ def split_edges(scene: Scene, which=None) -> Scene:
         if not ec and not scene.edge_fixed[e]:
             continue
         on = [cons[c] for c in ec if not cons[c].one_sided]
-        if (on or scene.edge_fixed[e]) and not arcs:
+        if (on or scene.edge_fixed[e]) and not el.exact_split:
             new[i] = 0.5 * (V[a[i]] + V[b[i]])
             if on:
                 new[i] = project(new[i], on, size)
@@ -764,12 +656,9 @@ def split_edges(scene: Scene, which=None) -> Scene:
                 if sign.get(e, 0)]
         bodies.append(replace(b_, edges=b_.edges + tuple(h[0] for h in half),
                               signs=b_.signs + tuple(h[1] for h in half)))
-    extra = {}
-    if arcs:
-        half = phi.copy()
-        half[sel] *= 0.5
-        extra["edge_dofs"] = np.r_[half, half[sel]][:, None]
-    return replace(scene, vertices=np.r_[V, new], edges=edges, **extra,
+    dofs = np.array(scene.edge_dofs)
+    dofs[sel] = half_dofs
+    return replace(scene, vertices=np.r_[V, new], edges=edges, edge_dofs=np.r_[dofs, half_dofs],
                    fixed=np.r_[scene.fixed, scene.edge_fixed[sel]], vertex_constraints=vcons,
                    bodies=tuple(bodies), point_terms=tuple(points),
                    vertex_attributes=_vertex_attributes(scene, np.r_[np.arange(nv),
@@ -787,12 +676,14 @@ def refine_long(scene: Scene, max_length: float) -> Scene:
 
 
 def _lengths(scene: Scene) -> np.ndarray:
+    """Each edge's curve length (the chord for straight edges, the arc's length for arcs)."""
     V, E = scene.vertices, scene.edges
-    return np.linalg.norm(V[E[:, 1]] - V[E[:, 0]], axis=1)
+    return element_of(scene).curve_lengths(V[E[:, 0]], V[E[:, 1]], scene.edge_dofs)
 
 
-def _compact(scene: Scene, keep_v: np.ndarray, keep_e: np.ndarray, edges) -> Scene:
-    """Drop the vertices and edges not kept and renumber everything that refers to them."""
+def _compact(scene: Scene, keep_v: np.ndarray, keep_e: np.ndarray, edges, dofs=None) -> Scene:
+    """Drop the vertices and edges not kept and renumber everything that refers to them
+    (``dofs``: the edges' dofs before dropping, default the scene's)."""
     vmap = -np.ones(scene.n_vertices, dtype=np.int64)
     vmap[keep_v] = np.arange(int(keep_v.sum()))
     emap = -np.ones(scene.n_edges, dtype=np.int64)
@@ -807,6 +698,7 @@ def _compact(scene: Scene, keep_v: np.ndarray, keep_e: np.ndarray, edges) -> Sce
     kv = np.flatnonzero(keep_v)
     return replace(scene, vertices=scene.vertices[kv],
                    edges=vmap[np.asarray(edges, dtype=np.int64)[keep_e]],
+                   edge_dofs=np.asarray(scene.edge_dofs if dofs is None else dofs)[keep_e],
                    fixed=scene.fixed[kv],
                    vertex_constraints=tuple(scene.vertex_constraints[v] for v in kv.tolist()),
                    bodies=tuple(bodies), point_terms=pts,
@@ -834,6 +726,9 @@ def delete_short(scene: Scene, min_length: float) -> Scene:
         keep_v = np.ones(scene.n_vertices, bool)
         keep_e = np.ones(scene.n_edges, bool)
         edges = np.array(E)
+        dofs = np.array(scene.edge_dofs)
+        el = element_of(scene)
+        V = scene.vertices
         for e in np.argsort(L, kind="stable").tolist():
             if L[e] >= min_length:
                 break
@@ -850,6 +745,11 @@ def delete_short(scene: Scene, min_length: float) -> Scene:
                 other = e2 if e1 == e else e1
                 if kept in edges[other]:      # would close a two-edge loop
                     continue
+                if el.n_dofs:   # the merged edge's curve: through the other edge's middle
+                    mid = el.points(V[edges[other, 0]], V[edges[other, 1]], dofs[[other]],
+                                    [0.5])[0, 0]
+                    ends = [kept if v == gone else v for v in edges[other]]
+                    dofs[other] = el.through(V[ends[0]], mid, V[ends[1]])[0]
                 edges[other] = [kept if v == gone else v for v in edges[other]]
                 keep_v[gone] = False
                 keep_e[e] = False
@@ -858,39 +758,40 @@ def delete_short(scene: Scene, min_length: float) -> Scene:
                 break
         if keep_e.all():
             break
-        scene = _compact(scene, keep_v, keep_e, edges)
+        scene = _compact(scene, keep_v, keep_e, edges, dofs)
     return scene
 
 
 def average_vertices(scene: Scene) -> Scene:
-    """Surface Evolver's ``V`` in lisfem: tangential vertex averaging.
+    """Surface Evolver's ``V`` in lisfem: tangential vertex averaging, chain by chain.
 
-    Every plain vertex moves along the chord of its two neighbours to the projection of their
-    midpoint (simultaneously, from the old positions). This keeps a 2D body's area exactly and
-    the curve's shape to second order; Surface Evolver's ``V`` also smooths normally. In the
-    axisymmetric model radii are kept ``>= 0``.
+    Every plain vertex moves, simultaneously from the old positions, along its chain's curve:
+    straight edges along the chord of its two neighbours to the projection of their midpoint
+    (this keeps a 2D body's area exactly and the curve's shape to second order); arcs along the
+    arcs to the point halfway in length between its neighbours, each new arc through the old
+    curve's point halfway along it (a circle exactly). Surface Evolver's ``V`` also smooths
+    normally. Indices are kept. In the axisymmetric model radii are kept ``>= 0``.
     """
     if not scene.n_vertices:
         return scene
-    plain = np.flatnonzero(~special_vertices(scene))
-    if not len(plain):
-        return scene
-    V = scene.vertices
-    order, first, eid = _incident_pairs(scene)
-    E = scene.edges
-    e1, e2 = eid[order[first[plain]]], eid[order[first[plain] + 1]]
-    n1 = np.where(E[e1, 0] == plain, E[e1, 1], E[e1, 0])
-    n2 = np.where(E[e2, 0] == plain, E[e2, 1], E[e2, 0])
-    t = V[n2] - V[n1]
-    L = np.linalg.norm(t, axis=1)
-    ok = L > 0
-    v, t = plain[ok], t[ok] / L[ok, None]
-    new = np.array(V)
-    shift = np.sum((0.5 * (V[n1[ok]] + V[n2[ok]]) - V[v]) * t, axis=1)
-    new[v] = V[v] + shift[:, None] * t
+    el = element_of(scene)
+    new = np.array(scene.vertices)
+    dofs = np.array(scene.edge_dofs)
+    for ch in chains(scene):
+        if len(ch.edges) < 2:
+            continue
+        P = _chain_points(scene, ch)
+        Q, d = el.chain_average(P, chain_dofs(scene, ch), ch.closed)
+        inner = list(ch.vertices[:-1] if ch.closed else ch.vertices[1:-1])
+        new[inner] = Q[:-1][:len(inner)] if ch.closed else Q[1:-1]
+        dofs[list(ch.edges)] = el.oriented(d, ch.orient)
     if scene.model == "axisymmetric":
         new[:, 0] = np.maximum(new[:, 0], 0.0)
-    return scene.with_vertices(new)
+    if not el.n_dofs:
+        return scene.with_vertices(new)
+    rows = np.zeros((scene.n_edges, 2))
+    rows[:, :el.n_dofs] = dofs
+    return scene.with_state(np.concatenate([new, rows]))
 
 
 # --- tangle checks ---------------------------------------------------------------------------

@@ -230,8 +230,10 @@ class Scene:
             raise ValueError("edge_dofs must have one row per edge")
         if not np.all(np.isfinite(self.edge_dofs)):
             raise ValueError("an edge's element dof is not finite")
-        if self.element == "arc" and m and np.max(np.abs(self.edge_dofs)) >= 2 * np.pi:
-            raise ValueError("an arc edge turns by 2 pi or more")
+        from lisfem.elements import element_for
+        bad = element_for(self.model, self.element).check_dofs(self.edge_dofs)
+        if bad:
+            raise ValueError(bad)
         if not np.all(np.isfinite(self.tensions)):
             raise ValueError("an edge tension is not finite")
         if len(self.vertex_constraints) != n:

@@ -53,3 +53,51 @@ def test_numpy_totals_equal_the_assembly(scene, gravity):
 def test_fe_measure_is_retired():
     import importlib.util
     assert importlib.util.find_spec("lisfem.fe.measure") is None
+
+
+def _element_name_comparisons(path):
+    """``(line, text)`` of every comparison in a source file with an element name (a string
+    constant that names an element, alone or in a tuple/list/set literal)."""
+    import ast
+
+    from lisfem.elements import element_names
+    names = set(element_names())
+
+    def names_in(node):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str):
+            return node.value in names
+        if isinstance(node, (ast.Tuple, ast.List, ast.Set)):
+            return any(names_in(x) for x in node.elts)
+        return False
+
+    text = path.read_text()
+    out = []
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, ast.Compare) and any(names_in(x)
+                                                 for x in [node.left, *node.comparators]):
+            out.append((node.lineno, ast.get_source_segment(text, node)))
+        if isinstance(node, ast.match_case) and names_in(getattr(node.pattern, "value", None)):
+            out.append((node.pattern.lineno, "case"))
+    return out
+
+
+def test_no_module_outside_the_elements_compares_an_element_name():
+    """Elements own their geometry (issue 20): no module but lisfem/elements.py branches on an
+    element's name; the rest asks the element class (:func:`lisfem.elements.element_of`)."""
+    import pathlib
+
+    import lisfem
+    root = pathlib.Path(lisfem.__file__).parent
+    found = {str(p.relative_to(root)): hits for p in sorted(root.rglob("*.py"))
+             if p.name != "elements.py" and (hits := _element_name_comparisons(p))}
+    assert not found, f"element-name branches outside lisfem/elements.py: {found}"
+
+
+def test_the_source_walk_finds_element_name_comparisons(tmp_path):
+    """The walk above can fail: it finds each form of comparison in a planted file."""
+    bad = tmp_path / "bad.py"
+    bad.write_text('if scene.element == "arc":\n    pass\n'
+                   'x = element in ("linear", "arc")\n'
+                   'y = "linear" != e\n'
+                   'z = scene.model == "string"\n')
+    assert [line for line, _ in _element_name_comparisons(bad)] == [1, 3, 4]

@@ -986,7 +986,8 @@ class _Reader:
                         for a in self.attributes[kind]}
                  for kind, src in (("vertex", self.vertices), ("edge", self.edges))}
         element = self.element()
-        if element == "arc":
+        from lisfem.elements import element_for
+        if element_for(self.model, element).n_dofs:
             self.notes.append("QUADRATIC with circular_arc_length: circular-arc edges (one "
                               "turning angle per edge, straight at load)")
         try:

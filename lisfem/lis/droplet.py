@@ -99,19 +99,21 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
     :class:`lisfem.elements.AxisymmetricArc`). The arcs of the initial guess are the guess's
     circles.
     """
-    if element not in ("linear", "arc"):
-        raise ValueError(f"element must be 'linear' or 'arc', got {element!r}")
-    if element == "arc":
-        m = (1 if model == "string" else 8) if resolution is None else int(resolution)
+    from lisfem.elements import element_for
+    check_model(model)
+    el = element_for(model, element)     # raises on an unknown element
+    if el.n_dofs:      # a curved element: through the straight guess at twice its resolution
+        m = el.default_resolution if resolution is None else int(resolution)
         if m < 1:
-            raise ValueError(f"resolution must be at least 1 arc per interface, got {m!r}")
-        from lisfem.mesh import to_arcs
+            raise ValueError(f"resolution must be at least 1 {el.name} edge per interface, "
+                             f"got {m!r}")
+        from lisfem.mesh import resample
         linear = lis_droplet(model, theta_o=theta_o, theta_w=theta_w, theta_g=theta_g,
                              theta_ow_cb=theta_ow_cb, theta_og_cb=theta_og_cb,
                              droplet_volume=droplet_volume, oil_volume=oil_volume,
                              resolution=2 * m)
-        out = to_arcs(linear, [m, m, m])
-        return replace(out, metadata=dict(out.metadata, resolution=m, element="arc"))
+        out = resample(linear, [m, m, m], element=el.name)
+        return replace(out, metadata=dict(out.metadata, resolution=m, element=el.name))
     check_model(model)
     n = check_resolution(128 if resolution is None else resolution, interfaces=3)
     theta_o, theta_w, theta_g = validation.neumann(theta_o, theta_w, theta_g)
