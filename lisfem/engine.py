@@ -222,17 +222,27 @@ class Engine:
         self._adopt(sol)
         return sol
 
-    def solve_with_error(self, *, resolution: int | None = None, accuracy=None, **kw):
+    def set_element(self, element: str):
+        """Convert the curves to the element ``element`` (``"linear"``, ``"arc"``), same
+        edges per curve (:func:`lisfem.mesh.with_element`)."""
+        from lisfem.mesh import chain_edge_counts, with_element
+        self._set_scene(with_element(self.scene, element, chain_edge_counts(self.scene)))
+
+    def solve_with_error(self, *, resolution: int | None = None, accuracy=None,
+                         element: str | None = None, **kw):
         """:meth:`solve` with error estimates (:func:`lisfem.extrapolate.solve_with_error`):
         refine to ``resolution`` (if given), then solve coarse to fine and, with ``accuracy``,
-        keep doubling until the estimated errors meet it. The estimate is kept in
-        ``self.estimate``; returns it."""
-        from lisfem.extrapolate import solve_with_error
+        keep doubling until the estimated errors meet it; with ``accuracy`` and no
+        ``element`` the cheapest element for it (:mod:`lisfem.element_choice`). The estimate
+        is kept in ``self.estimate``; returns it."""
+        from lisfem.element_choice import solve_with_element as solve_with_error
+        if element is not None:
+            self.set_element(element)
         if resolution:
             self.refine_to(resolution)
         self._tell(f"solving coarse to fine, {self.scene.n_vertices} vertices"
                    + (f", accuracy {accuracy:g}" if isinstance(accuracy, float) else ""))
-        est = solve_with_error(self.scene, accuracy=accuracy, **kw)
+        est = solve_with_error(self.scene, accuracy=accuracy, element=element, **kw)
         self.solution = None
         self._adopt(est.solution)
         self.estimate = est

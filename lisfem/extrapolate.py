@@ -345,6 +345,8 @@ class ErrorEstimate:
                  ``seconds``, ``errors`` (name -> the estimated error of ``best(name)`` with the
                  levels up to that one; empty for the first)
     accuracy     the target as asked (a number, a mapping, or None)
+    element_choice  the element used, its measured order and why
+                 (:class:`lisfem.element_choice.ElementChoice`; None when solved directly)
 
     :meth:`best` is the value to report: Richardson-extrapolated where the levels are in the
     asymptotic range, else the finest (:func:`best_estimate`); :meth:`error` its estimated
@@ -368,6 +370,7 @@ class ErrorEstimate:
     missed: Mapping = field(default_factory=dict)
     history: tuple = ()
     accuracy: object = None
+    element_choice: object = None     # lisfem.element_choice.ElementChoice, when it chose
 
     @property
     def success(self) -> bool:

@@ -199,3 +199,12 @@ def add_outputs(sp):
     sp.add_argument("--vtk", metavar="OUT.vtu", help="write the mesh (meshio format by "
                     "suffix; axisymmetric: also the revolved surface)")
     sp.add_argument("--plot", metavar="OUT.png", help="plot the interfaces (matplotlib)")
+
+
+def add_element(sp, default_text="with --accuracy: the cheapest element for the target "
+                "(measured on short pilots); otherwise straight edges"):
+    """``--element linear|arc``: the curves' element (:mod:`lisfem.elements`)."""
+    from lisfem.elements import element_names
+    sp.add_argument("--element", choices=element_names(), default=None,
+                    help="the element of every curve: linear (straight edges) or arc "
+                    f"(circular arcs; in 3D arc generating curves). Default: {default_text}")

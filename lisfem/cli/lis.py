@@ -8,7 +8,7 @@ import math
 import time
 
 from lisfem import export, validation
-from lisfem.cli.common import (Progress, add_outputs, add_verbosity, attach_progress,
+from lisfem.cli.common import (Progress, add_element, add_outputs, add_verbosity, attach_progress,
                                detach_progress, enable_compilation_cache, isatty, log_solution,
                                resolution_arg)
 from lisfem.cli.output import check_outputs, summary_lines, write_outputs
@@ -29,8 +29,10 @@ def add_parser(sub):
         lp.add_argument("--" + k.replace("_", "-"), type=float, default=v, dest=k,
                         metavar="DEG" if k.startswith("theta") else "V",
                         help=f"default {v:g}")
-    lp.add_argument("--resolution", type=resolution_arg, default=128, metavar="N",
-                    help="edges per interface (default 128)")
+    lp.add_argument("--resolution", type=resolution_arg, default=None, metavar="N",
+                    help="edges per interface (default 128 straight edges; arcs: 1 in 2D, 8 in "
+                    "3D)")
+    add_element(lp, "linear (straight edges)")
     add_outputs(lp)
     add_verbosity(lp)
     return lp
@@ -49,9 +51,10 @@ def command(args, out) -> int:
     t0 = time.perf_counter()
     scene = lis_droplet(args.model, **{k: math.radians(v) for k, v in params.items()},
                         droplet_volume=args.droplet_volume, oil_volume=args.oil_volume,
-                        resolution=args.resolution)
+                        resolution=args.resolution, element=args.element or "linear")
     log.info("built the %s LIS droplet in %.2f s: %d edges per interface, %d vertices",
-             args.model, time.perf_counter() - t0, args.resolution, scene.n_vertices)
+             args.model, time.perf_counter() - t0, scene.metadata.get("resolution", args.resolution),
+             scene.n_vertices)
     progress = Progress(out, isatty(out) and not args.quiet)
     handler = attach_progress(progress)
     t0 = time.perf_counter()
@@ -63,7 +66,8 @@ def command(args, out) -> int:
         progress.done()
     log_solution(engine, time.perf_counter() - t0)
     inputs = dict(model=args.model, **params, droplet_volume=args.droplet_volume,
-                  oil_volume=args.oil_volume, resolution=args.resolution)
+                  oil_volume=args.oil_volume, resolution=args.resolution,
+                  **({"element": args.element} if args.element else {}))
     info = dict(source="lisfem lis", input_sha256=export.sha256_of(inputs), parameters=inputs,
                 commands=None)
     lis, failed = write_outputs(args, engine, info, out)

@@ -120,7 +120,8 @@ def cost_lines(est, lis_scene: bool) -> list[str]:
     main = [m for m in main if m[0] in est.measures]
     head = f"  {'level':>5} {'edges':>7} {'Newton':>6} {'seconds':>8}" + "".join(
         f" {'err ' + label:>18}" for _, label, _ in main)
-    L = ["  what accuracy cost (estimated errors after each level):", head]
+    L = [f"  {line}" for line in (est.element_choice.lines() if est.element_choice else [])]
+    L += ["  what accuracy cost (estimated errors after each level):", head]
     for k, h in enumerate(est.history):
         cells = []
         for key, _, conv in main:
@@ -184,7 +185,8 @@ def accuracy_block(est) -> dict | None:
                 missed={k: dict(error=e, tolerance=t) for k, (e, t) in est.missed.items()},
                 seconds=est.seconds, edges=list(est.edges),
                 level_errors=[{k: h["errors"][k] for k in names if k in h["errors"]}
-                              for h in est.history])
+                              for h in est.history],
+                element=est.element_choice.asdict() if est.element_choice else None)
 
 
 def write_outputs(args, engine, model_info, out):

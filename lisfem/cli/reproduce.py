@@ -18,7 +18,8 @@ import logging
 import os
 import time
 
-from lisfem.cli.common import add_verbosity, enable_compilation_cache, resolution_arg
+from lisfem.cli.common import (add_element, add_verbosity, enable_compilation_cache,
+                               resolution_arg)
 from lisfem.cli.output import check_output
 
 log = logging.getLogger("lisfem.cli")
@@ -40,6 +41,7 @@ def add_parser(sub):
     p.add_argument("--resolution", type=resolution_arg, default=None, metavar="N",
                    help="edges per interface at the finest level (default 128, 64 with --quick)")
     p.add_argument("--no-png", action="store_true", help="write the CSVs only")
+    add_element(p, "linear (straight edges); arc: 16 arcs per interface (8 with --quick)")
     p.add_argument("--doc", default=None, metavar="PATH",
                    help="with 'all' and both models: write the paper's claims with lisfem's "
                         "verdicts and numbers to PATH (e.g. docs/paper.md)")
@@ -64,7 +66,7 @@ def command(args, out) -> int:
         check_output("--out", os.path.join(args.out, names[0] + ".png"), kind="--plot")
     if args.doc:
         check_output("--doc", args.doc)
-    cfg = figures.settings(args.quick, args.resolution)
+    cfg = figures.settings(args.quick, args.resolution, args.element or "linear")
     enable_compilation_cache()
     t0 = time.perf_counter()
     res = figures.reproduce(names, models, args.out, cfg, log=log.info, png=not args.no_png)
@@ -99,6 +101,8 @@ def _command_line(args) -> str:
         parts.append("--quick")
     if args.resolution:
         parts += ["--resolution", str(args.resolution)]
+    if args.element:
+        parts += ["--element", args.element]
     if args.out != "figures":
         parts += ["--out", args.out]
     parts += ["--doc", args.doc]

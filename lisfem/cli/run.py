@@ -11,7 +11,8 @@ import sys
 import time
 
 from lisfem import export
-from lisfem.cli.common import (Progress, accuracy_arg, add_limits, add_outputs, add_verbosity,
+from lisfem.cli.common import (Progress, accuracy_arg, add_element, add_limits, add_outputs,
+                               add_verbosity,
                                attach_progress, detach_progress, enable_compilation_cache,
                                isatty, log_solution, parse_sets, resolution_arg)
 from lisfem.cli.output import check_outputs, summary_lines, write_outputs
@@ -33,6 +34,8 @@ def add_parser(sub):
                    "reported quantity's estimated error is at most A relative (overrides "
                    "PARAMETER resolution; the default without one is "
                    f"{DEFAULT_ACCURACY:g})")
+    add_element(r, "the file's ELEMENT line; with an accuracy target the cheapest element for "
+                "it (measured on short pilots); otherwise straight edges")
     add_limits(r)
     add_outputs(r)
     add_verbosity(r)
@@ -49,6 +52,7 @@ def command(args, out) -> int:
     try:
         model, engine = run_file(args.file, sets, args.commands, args.resolution, out=out,
                                  progress=progress, accuracy=args.accuracy,
+                                 element=args.element,
                                  max_edges=args.max_edges, max_seconds=args.max_seconds)
     finally:
         detach_progress(handler)

@@ -7,7 +7,7 @@ import math
 import os
 import sys
 
-from lisfem.cli.common import (accuracy_arg, add_limits, add_verbosity, enable_compilation_cache,
+from lisfem.cli.common import (accuracy_arg, add_element, add_limits, add_verbosity, enable_compilation_cache,
                                parse_sets, resolution_arg)
 from lisfem import export
 from lisfem.cli.output import check_output
@@ -27,6 +27,7 @@ def add_parser(sub):
     g.add_argument("--accuracy", type=accuracy_arg, metavar="A", help="refine every point until "
                    "its reported quantities' estimated errors are at most A relative")
     add_limits(s)
+    add_element(s, "linear (straight edges)")
     s.add_argument("--force", action="store_true", help="start --csv anew when it was made "
                    "with other settings (instead of refusing to resume it)")
     add_verbosity(s)
@@ -64,17 +65,29 @@ def command(args, out) -> int:
         prepare_scene(args.file, {**values, name: v}, args.resolution)
 
     def build(**kw):
-        return prepare_scene(args.file, {**values, **kw}, args.resolution)
+        scene = prepare_scene(args.file, {**values, **kw}, args.resolution)
+        if args.element:      # the same edges per curve, of the element asked for
+            from lisfem.mesh import chain_edge_counts, with_element
+            scene = with_element(scene, args.element, chain_edge_counts(scene))
+        return scene
+
+    element_kw = {}
+    if args.element:          # that element's formal order and coarse level for the estimates
+        from lisfem.element_choice import COARSE_EDGES
+        from lisfem.elements import element_for
+        el = element_for(load(args.file, values).scene.model, args.element)
+        element_kw = dict(order=el.order, coarse=COARSE_EDGES.get(el.order, 8))
 
     if args.csv:
         check_output("--csv", args.csv)
     params = load(args.file, values).parameters
     settings = dict(input=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
                     parameters={k: v for k, v in params.items() if k != name},
-                    resolution=args.resolution, model=load(args.file, values).scene.model)
+                    resolution=args.resolution, model=load(args.file, values).scene.model,
+                    **({"element": args.element} if args.element else {}))
     res = sweep(build, name, sweep_values(start, stop, count), csv=args.csv, resume=True,
                 force=args.force, settings=settings, accuracy=args.accuracy,
-                max_edges=args.max_edges, max_seconds=args.max_seconds)
+                max_edges=args.max_edges, max_seconds=args.max_seconds, **element_kw)
     if not args.quiet:   # a summary in degrees; the CSV has every column (radians)
         deg = SWEEP_DEGREE_COLUMNS
         cols = [name, "success", *deg, "energy", "target_met", "edges", "nit", "seconds"]

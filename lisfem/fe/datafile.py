@@ -21,6 +21,11 @@ not close where a constraint bounds it), ``BODIES`` (``VOLUME``, ``DENSITY``, ``
 
 lisfem extensions (not Surface Evolver keywords)
 ------------------------------------------------
+``ELEMENT linear|arc`` (top section)
+    The element the default solve (``lisfem run``) uses for every curve: straight edges or
+    circular arcs (in the axisymmetric model arc generating curves); ``--element`` overrides it.
+    Without it an accuracy target chooses the cheapest element (:mod:`lisfem.element_choice`).
+    The scene as loaded keeps straight edges (or SE's circular-arc model, ``QUADRATIC``).
 ``AXISYMMETRIC`` (top section)
     The string is the generating curve of a surface of revolution: coordinates are ``(r, z)``
     (``x`` = radius, ``y`` = height), the axis is ``r = 0``, edge tensions are energies per unit
@@ -109,6 +114,7 @@ class FeModel:
     face_ids: dict = field(default_factory=dict)
     constraint_ids: dict = field(default_factory=dict)
     notes: tuple = ()
+    element: str | None = None     # the ELEMENT line (lisfem extension), None without one
 
 
 _UNSUPPORTED_TOP = {
@@ -162,6 +168,7 @@ class _Reader:
         self.model = "string"
         self.axisym_tok = None
         self.quadratic_tok = None      # QUADRATIC
+        self.element_tok = None        # ELEMENT name (lisfem extension)
         self.arc_methods: dict = {}    # length/area_method_name "circular_arc_*" tokens
         self.string_seen = False
         self.space_dimension_declared = False
@@ -306,6 +313,12 @@ class _Reader:
         if w == "axisymmetric":
             self.model = "axisymmetric"
             self.axisym_tok = t
+            return
+        if w == "element":         # lisfem extension: ELEMENT linear|arc
+            nt = s.next()
+            if nt.kind != "ident":
+                raise self.expected("an element name after ELEMENT (linear or arc)", nt)
+            self.element_tok = nt
             return
         if w == "quadratic":       # with the circular-arc methods: lisfem's arc element
             self.quadratic_tok = t
@@ -1027,7 +1040,19 @@ class _Reader:
                        vertex_ids={v["id"]: i for i, v in enumerate(self.vertices)},
                        edge_ids={e["id"]: i for i, e in enumerate(self.edges)},
                        face_ids={f["id"]: i for i, f in enumerate(self.faces)},
-                       constraint_ids=dict(self.constraint_ids), notes=tuple(self.notes))
+                       constraint_ids=dict(self.constraint_ids), notes=tuple(self.notes),
+                       element=self.element_line())
+
+    def element_line(self) -> str | None:
+        """The ELEMENT line's element name (checked against the model's elements)."""
+        if self.element_tok is None:
+            return None
+        from lisfem.elements import element_names
+        name = self.element_tok.value.lower()
+        if name not in element_names(self.model):
+            raise self.err(f"ELEMENT {self.element_tok.value}: unknown element; expected one "
+                           f"of {', '.join(element_names(self.model))}", self.element_tok)
+        return name
 
 
 def _overrides(parameters, path) -> dict:

@@ -82,9 +82,12 @@ def solve_mode(model, resolution=None, accuracy=None):
 
 
 def run_file(path, sets=None, commands=None, resolution=None, out=None, progress=None,
-             accuracy=None, **limits):
+             accuracy=None, element=None, **limits):
     """Load, run the READ section, then ``commands`` or the default solve (:func:`solve_mode`;
-    ``limits``: ``max_edges``, ``max_seconds`` of an accuracy target).
+    ``limits``: ``max_edges``, ``max_seconds`` of an accuracy target). ``element``
+    (``--element``, else the file's ``ELEMENT`` line): the curves' element (converted after the
+    READ section); None with an accuracy target: the cheapest for it
+    (:mod:`lisfem.element_choice`).
 
     Returns ``(model, engine)``; ``engine.solution`` is the last solve and, after the default
     solve, ``engine.estimate`` its :class:`~lisfem.extrapolate.ErrorEstimate`.
@@ -93,7 +96,10 @@ def run_file(path, sets=None, commands=None, resolution=None, out=None, progress
     model, engine, quit_ = load_and_read(path, sets, out, progress)
     if quit_:
         return model, engine
+    element = element or getattr(model, "element", None)
     if commands:
+        if element:
+            engine.set_element(element)
         log.info("running the commands %r", commands)
         execute(model, commands, engine, out)
     else:
@@ -102,7 +108,7 @@ def run_file(path, sets=None, commands=None, resolution=None, out=None, progress
                  f"{'--resolution' if resolution else 'PARAMETER resolution'})" if res
                  else f"refine until the estimated errors are below {acc:g} relative")
         kw = {k: v for k, v in limits.items() if v is not None} if acc is not None else {}
-        engine.solve_with_error(resolution=res, accuracy=acc,
+        engine.solve_with_error(resolution=res, accuracy=acc, element=element,
                                 start=file_start(path, model, sets), **kw)
     return model, engine
 

@@ -75,9 +75,11 @@ class Settings:
     theta_o_fig6: tuple
     theta_w_fig7: tuple
     quick: bool = False
+    element: str = "linear"        # the curves' element (lisfem.elements)
 
 
-def settings(quick: bool = False, resolution: int | None = None) -> Settings:
+def settings(quick: bool = False, resolution: int | None = None,
+             element: str = "linear") -> Settings:
     if quick:
         s = Settings(resolution=64, ratios_fig3=(0.02, 0.1, 0.3, 1.0),
                      ratios_fig5=(0.02, 0.1, 0.5), theta_o_fig5=(10.0, 30.0, 60.0),
@@ -93,6 +95,10 @@ def settings(quick: bool = False, resolution: int | None = None) -> Settings:
                      theta_o_fig6=(10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0),
                      theta_w_fig7=(142.5, 145.0, 150.0, 155.0, 160.0, 165.0, 170.0, 175.0,
                                    177.5))
+    from lisfem.elements import element_for
+    el = element_for("string", element)      # raises on an unknown element
+    if el.n_dofs:      # curved edges: 16 (quick: 8) per interface reach 1e-7 deg in 3D
+        s = Settings(**{**s.__dict__, "resolution": 8 if quick else 16, "element": el.name})
     if resolution is not None:
         s = Settings(**{**s.__dict__, "resolution": int(resolution)})
     return s
@@ -140,8 +146,11 @@ class Study:
         scene = lis_droplet(model, theta_o=rad[0], theta_w=rad[1], theta_g=rad[2],
                             theta_ow_cb=math.radians(CB_DEG), theta_og_cb=math.radians(CB_DEG),
                             droplet_volume=DROPLET_VOLUME, oil_volume=float(oil),
-                            resolution=self.cfg.resolution)
-        e = solve_with_error(scene)
+                            resolution=self.cfg.resolution, element=self.cfg.element)
+        from lisfem.element_choice import COARSE_EDGES
+        from lisfem.elements import element_of
+        el = element_of(scene)
+        e = solve_with_error(scene, order=el.order, coarse=COARSE_EDGES.get(el.order, 8))
         self.solves += 1
         if not e.success or "pressure_ratio" not in e.estimates:
             raise RuntimeError(f"{model} solve failed at angles {angles} deg, oil volume "
