@@ -105,7 +105,8 @@ def result_dict(scene, *, energy, pressures, volumes=None, solution=None, nit=No
         tensions=np.asarray(scene.tensions).tolist(), fixed=np.asarray(scene.fixed).tolist(),
         interfaces=list(scene.interface_names),
         edge_interface=np.asarray(scene.edge_interface).tolist(),
-        landmarks=dict(scene.landmarks))
+        landmarks=dict(scene.landmarks), element=scene.element,
+        **({"edge_dofs": np.asarray(scene.edge_dofs).tolist()} if scene.n_edge_dofs else {}))
     if extra:
         out.update(extra)
     return _clean(out)
@@ -117,22 +118,32 @@ def write_json(path, data: dict):
         fh.write("\n")
 
 
+def sampled_curves(scene):
+    """The scene's curves as straight segments: ``(points, segments, owner)``, ``owner[k]`` the
+    edge of segment ``k``. Straight edges are themselves (the points are the vertices); curved
+    edges (arcs) are sampled along their curves, the vertices first
+    (:meth:`lisfem.elements.Element.segments`), so plots and exports show the element's shape."""
+    from lisfem.elements import element_of
+    return element_of(scene).segments(scene.vertices, scene.edges, scene.edge_dofs)
+
+
 def revolved_surface(scene, n_theta: int = 64):
-    """Points (M, 3) and quads (K, 4) of the axisymmetric scene's curve swept about the z axis,
-    with the index of the edge each quad comes from."""
-    V = np.asarray(scene.vertices)
+    """Points (M, 3) and quads (K, 4) of the axisymmetric scene's curve swept about the z axis
+    (curved edges sampled along their curves, :func:`sampled_curves`), with the index of the
+    edge each quad comes from."""
+    V, E_s, owner = sampled_curves(scene)
     phi = np.linspace(0.0, 2 * np.pi, n_theta, endpoint=False)
     r, z = V[:, 0], V[:, 1]
     pts = np.stack([r[None, :] * np.cos(phi)[:, None], r[None, :] * np.sin(phi)[:, None],
                     np.broadcast_to(z, (n_theta, len(z)))], axis=-1).reshape(-1, 3)
     n = len(V)
-    E = np.asarray(scene.edges)
+    E = np.asarray(E_s)
     j = np.arange(n_theta)
     jn = (j + 1) % n_theta
     a, b = E[:, 0], E[:, 1]
     quads = np.stack([j[:, None] * n + a, j[:, None] * n + b, jn[:, None] * n + b,
                       jn[:, None] * n + a], axis=-1).reshape(-1, 4)
-    edge_of = np.broadcast_to(np.arange(len(E)), (n_theta, len(E))).reshape(-1)
+    edge_of = np.broadcast_to(np.asarray(owner), (n_theta, len(E))).reshape(-1)
     return pts, quads, edge_of
 
 
@@ -140,23 +151,27 @@ def write_vtk(path, scene, n_theta: int = 64):
     """Write the curve (and, axisymmetric, the revolved surface) with meshio (format by suffix,
     e.g. ``.vtu``, ``.xdmf``)."""
     import meshio
-    V = np.asarray(scene.vertices)
-    E = np.asarray(scene.edges, dtype=np.int64)
-    iface = np.asarray(scene.edge_interface, dtype=np.int64)
-    tens = np.asarray(scene.tensions, dtype=float)
+    V, E, owner = sampled_curves(scene)          # curved edges sampled along their curves
+    E = np.asarray(E, dtype=np.int64)
+    iface = np.asarray(scene.edge_interface, dtype=np.int64)[owner]
+    tens = np.asarray(scene.tensions, dtype=float)[owner]
+    vfixed = np.r_[np.asarray(scene.fixed, bool), np.zeros(len(V) - scene.n_vertices, bool)]
     if scene.model == "axisymmetric":
         # the generating curve in the x-z plane, followed by the revolved surface
         curve = np.column_stack([V[:, 0], np.zeros(len(V)), V[:, 1]])
         spts, quads, edge_of = revolved_surface(scene, n_theta)
         points = np.vstack([curve, spts])
         cells = [("line", E), ("quad", quads + len(V))]
-        cell_data = {"interface": [iface, iface[edge_of]], "tension": [tens, tens[edge_of]]}
-        fixed = np.r_[scene.fixed, np.repeat(scene.fixed[None, :], n_theta, 0).reshape(-1)]
+        iface_all = np.asarray(scene.edge_interface, dtype=np.int64)
+        tens_all = np.asarray(scene.tensions, dtype=float)
+        cell_data = {"interface": [iface, iface_all[edge_of]],
+                     "tension": [tens, tens_all[edge_of]]}
+        fixed = np.r_[vfixed, np.repeat(vfixed[None, :], n_theta, 0).reshape(-1)]
     else:
         points = np.column_stack([V, np.zeros(len(V))])
         cells = [("line", E)]
         cell_data = {"interface": [iface], "tension": [tens]}
-        fixed = np.asarray(scene.fixed)
+        fixed = vfixed
     mesh = meshio.Mesh(points, cells, point_data={"fixed": fixed.astype(np.int64)},
                        cell_data=cell_data)
     mesh.write(path)
@@ -173,15 +188,15 @@ def plot_interfaces(scene, ax=None, *, mirror: bool = False, landmarks: bool = T
         import matplotlib.pyplot as plt
         ax = plt.gca()
     V = np.asarray(scene.vertices)
-    E = np.asarray(scene.edges)
+    P, E, owner = sampled_curves(scene)          # curved edges drawn along their curves
     names = list(scene.interface_names) or ["curve"]
     for k, name in enumerate(names):
-        idx = np.flatnonzero(np.asarray(scene.edge_interface) == k)
+        idx = np.flatnonzero(np.asarray(scene.edge_interface)[owner] == k)
         if not len(idx):
             continue
         color = f"C{k % 10}"
         for sgn in ((1, -1) if mirror else (1,)):
-            segs = V[E[idx]] * np.array([sgn, 1.0])
+            segs = P[E[idx]] * np.array([sgn, 1.0])
             xs = np.column_stack([segs[:, 0, 0], segs[:, 1, 0], np.full(len(idx), np.nan)])
             ys = np.column_stack([segs[:, 0, 1], segs[:, 1, 1], np.full(len(idx), np.nan)])
             ax.plot(xs.ravel(), ys.ravel(), color=color, label=name if sgn == 1 else None,
