@@ -680,6 +680,12 @@ def element_names(model: str | None = None) -> list[str]:
     return sorted({e for m, e in ELEMENT_TYPES if model is None or m == model})
 
 
+def carries_dofs(element: str) -> bool:
+    """Whether edges of the element named ``element`` carry dofs of their own (a curved
+    element), in any model."""
+    return any(cls.n_dofs > 0 for (_, name), cls in ELEMENT_TYPES.items() if name == element)
+
+
 def element_for(model: str, element: str = "linear") -> type[Element]:
     """The element class of a model name and an element name (``"linear"``: straight edges,
     ``"arc"``: circular arcs)."""
