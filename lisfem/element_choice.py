@@ -41,6 +41,9 @@ PILOT_EDGES = {2.0: 32, 4.0: 8}
 #: first-pass coarse level of the final solve, per element order (its first estimate then has
 #: levels coarse, 2 coarse, 4 coarse, 8 coarse)
 COARSE_EDGES = {2.0: 8, 4.0: 2}
+#: the largest relative probe scatter taken as round-off (:func:`_cover_round_off`); the
+#: largest measured is 1e-7 (a ridge 1e-4 of the droplet's height)
+ROUND_OFF_CAP = 1e-6
 #: the predicted time of the final solve: this many times the finest level's time (the levels
 #: on the way cost about as much as the finest)
 LEVELS_FACTOR = 2.0
@@ -137,10 +140,14 @@ def trial(scene: Scene, element: str, accuracy, *, measure="auto", pressures=Non
         el = element_of(start)
         p_formal = _order_of(el)
         top = PILOT_EDGES.get(p_formal, 32)
-        counts = _pilot_counts(start, top)
-        est = solve_with_error(start, counts=counts, coarse=max(1, top // 4), levels=3,
-                               order=p_formal, measure=measure, pressures=pressures,
-                               check_stability=False, **solver_kw)
+        for _ in range(3):     # a coarse level that fails is retried finer: then pilot finer
+            counts = _pilot_counts(start, top)
+            est = solve_with_error(start, counts=counts, coarse=max(1, top // 4), levels=3,
+                                   order=p_formal, measure=measure, pressures=pressures,
+                                   check_stability=False, **solver_kw)
+            if not est.success or len(est.level_measures) >= 3:
+                break
+            top *= 2
     except (ValueError, RuntimeError, FloatingPointError, np.linalg.LinAlgError) as exc:
         return ElementTrial(element, seconds=time.perf_counter() - t0, failed=str(exc)), None
     secs = time.perf_counter() - t0
@@ -251,4 +258,39 @@ def solve_with_element(scene: Scene, *, accuracy=None, element: str | None = Non
     est = solve_with_error(start, accuracy=accuracy, order=choice.order, **kw)
     if element is None:
         log.info("element %s: %s", choice.element, choice.reason)
+    chosen = next(t for t in choice.trials if t.element == choice.element)
+    if chosen.resolved and est.success:
+        est = _cover_round_off(est, chosen.resolved, kw)
     return replace(est, element_choice=choice)
+
+
+def _cover_round_off(est, resolved, kw):
+    """The estimate with the errors of the quantities the element resolves exactly raised to
+    their measured round-off noise (:func:`lisfem.extrapolate.roundoff_noise`: the scatter over
+    a few full Newton steps from the finest equilibrium, times 10).
+
+    Why: an exact element's levels differ by noise only, and every level starts from the
+    previous one, so the differences can miss the common offset the solver's tolerance leaves
+    (measured: 2.3e-7 in a tiny ridge's pressure, 8.5e-9 relative, against differences of
+    4e-9); the probe steps past that tolerance and sees it. The target is then re-checked.
+    A probe scatter above :data:`ROUND_OFF_CAP` is not round-off (full Newton steps wander
+    along a true zero mode, e.g. a free closed curve's translation) and is ignored."""
+    from lisfem.extrapolate import _default_measure, roundoff_noise
+    measure = kw.get("measure", "auto")
+    if measure == "auto":
+        measure = _default_measure(est.solution.scene)
+    newton_kw = {k: kw[k] for k in ("tol", "vol_rtol", "max_iter", "spacing") if k in kw}
+    noise = roundoff_noise(est.solution, measure, **newton_kw)
+    err = dict(est.best_errors)
+    for n in resolved:
+        if n in err and noise.get(n, math.inf) <= ROUND_OFF_CAP:
+            err[n] = max(err[n], noise[n] * abs(est.best_values[n]))
+    missed = {n: (err.get(n, math.inf), t) for n, t in est.targets.items()
+              if not err.get(n, math.inf) <= t}
+    out = replace(est, best_errors=err, missed=missed)
+    if missed and est.target_met:
+        out = replace(out, target_met=False, reason=(
+            f"the round-off noise of {', '.join(missed)} (measured by Newton steps from the "
+            f"finest equilibrium, which an exact element cannot refine away) is above the "
+            f"tolerance"))
+    return out

@@ -1,0 +1,149 @@
+"""Accuracy chooses the element (issue 25): the pilots, the measured order, honest estimates
+for the arc element (the coverage checks of tests/test_accuracy.py run for arcs too), and the
+element on every interface (``--element``, the ELEMENT datafile line)."""
+
+import io
+import math
+import os
+import warnings
+
+import numpy as np
+import pytest
+
+import lisfem
+from lisfem import reference, scenes
+from lisfem.cli import main
+from lisfem.element_choice import solve_with_element
+
+HERE = os.path.dirname(__file__)
+DATA = os.path.join(HERE, "..", "datafiles")
+SETS = [({k: math.radians(v) for k, v in deg.items()}, oil, ref)
+        for deg, oil, ref in reference.random_lis_sets("string", 8, 1)]
+
+
+def _quiet(f, *a, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", lisfem.SaddleWarning)
+        return f(*a, **kw)
+
+
+def _honest(est, true):
+    for name, v in true.items():
+        assert abs(est.best(name) - v) <= est.error(name), (name, est.best(name) - v,
+                                                            est.error(name))
+
+
+@pytest.mark.parametrize("k", (0, 1, 4, 6))
+@pytest.mark.parametrize("element", ["arc", None])
+def test_random_2d_sets_with_arcs_have_honest_estimates(k, element):
+    """The coverage check of test_accuracy for the arc element: every estimate covers the exact
+    2D answer; without an element the target chooses arcs (exact for a 2D droplet)."""
+    r, oil, ref = SETS[k]
+    sc = scenes.lis_droplet(**r, droplet_volume=1.0, oil_volume=oil, resolution=16)
+    est = _quiet(solve_with_element, sc, accuracy=1e-8, element=element)
+    assert est.success, est.summary()
+    assert est.solution.scene.element == "arc"
+    assert est.element_choice.element == "arc" and est.element_choice.asked == bool(element)
+    _honest(est, {"theta_app": ref.theta_app, "pressure_droplet": ref.dP_wg,
+                  "pressure_oil": ref.dP_og, "h": ref.h, "r": ref.r,
+                  "pressure_ratio": ref.pressure_ratio, "energy": ref.energy})
+    assert est.error("theta_app") <= 1e-8 * abs(est.best("theta_app"))
+
+
+@pytest.mark.parametrize("label,scene,name,exact", [
+    ("circle", lambda: scenes.free_bubble("string", volume=math.pi, resolution=16),
+     "pressure_bubble", reference.circle_exact(math.pi).pressure),
+    ("cap_2d", lambda: scenes.sessile_drop("string", volume=1.0, theta_young=1.0,
+                                           resolution=16),
+     "pressure_drop", reference.cap_2d_exact(1.0, 1.0).pressure),
+    ("sphere", lambda: scenes.free_bubble("axisymmetric", volume=1.0, resolution=16),
+     "pressure_bubble", reference.sphere_exact(1.0).pressure),
+    ("cap_3d", lambda: scenes.sessile_drop("axisymmetric", volume=1.0, theta_young=1.0,
+                                           resolution=16),
+     "pressure_drop", reference.cap_3d_exact(1.0, 1.0).pressure),
+])
+def test_catalogue_with_arcs_meets_the_target_honestly(label, scene, name, exact):
+    est = _quiet(solve_with_element, scene(), accuracy=1e-8, element="arc")
+    assert est.target_met, est.summary()
+    assert abs(est.best(name) - exact) <= est.error(name) <= 1e-8 * abs(exact)
+
+
+def test_axisymmetric_lis_chooses_arcs_measures_order_4_and_is_honest():
+    ang = {k: math.radians(v) for k, v in dict(theta_o=40, theta_w=160, theta_g=160,
+                                               theta_ow_cb=15, theta_og_cb=15).items()}
+    ref = reference.lis_axisymmetric_reference(**ang, droplet_volume=1.0, oil_volume=0.1,
+                                               rtol=1e-13)
+    sc = scenes.lis_droplet("axisymmetric", **ang, droplet_volume=1.0, oil_volume=0.1,
+                            resolution=16)
+    for acc in (1e-6, 1e-9):
+        est = _quiet(solve_with_element, sc, accuracy=acc)
+        ch = est.element_choice
+        assert ch.element == "arc" and not ch.asked, ch.lines()
+        assert 3.6 < ch.order < 4.4, ch.lines()             # measured 3.98-4.00
+        lin = [t for t in ch.trials if t.element == "linear"][0]
+        assert 1.8 < lin.order < 2.2 and lin.predicted_seconds > 5 * ch.trials[0].predicted_seconds
+        assert est.target_met, est.summary()
+        _honest(est, {"theta_app": ref.theta_app, "pressure_ratio": ref.pressure_ratio,
+                      "h": ref.h, "pressure_oil": ref.dP_og, "pressure_droplet": ref.dP_wg,
+                      "energy": ref.energy})
+        assert est.error("theta_app") <= acc * ref.theta_app
+        # the estimates use the measured order: the Richardson records say so
+        assert est.estimates["theta_app"].order_used == pytest.approx(ch.order)
+
+
+@pytest.mark.parametrize("model", ["string", "axisymmetric"])
+def test_sessile_drop_with_gravity_arc_estimates_cover_the_straight_edge_limit(model):
+    """Gravity: the accuracy target picks arcs (order 4); their error bars cover the limit of
+    straight edges (Richardson of 128/256/512 edges, an independent discretisation)."""
+    g, th = 2.0, math.radians(120)
+    est = _quiet(solve_with_element, scenes.sessile_drop(model, gravity=g, theta_young=th,
+                                                          resolution=16), accuracy=1e-9)
+    assert est.element_choice.element == "arc" and 3.6 < est.element_choice.order < 4.4
+    assert est.target_met, est.summary()
+    vals = []
+    for n in (128, 256, 512):
+        sol = lisfem.minimize(scenes.sessile_drop(model, gravity=g, theta_young=th,
+                                                  resolution=n), tol=1e-13)
+        vals.append((sol.energy, sol.pressures["drop"]))
+    vals = np.array(vals)
+    for k, name in enumerate(("energy", "pressure_drop")):
+        d1, d2 = vals[1, k] - vals[0, k], vals[2, k] - vals[1, k]
+        assert math.log2(abs(d1 / d2)) == pytest.approx(2.0, abs=0.1)
+        limit, lim_err = vals[2, k] + d2 / 3, abs(d2 - d1 / 4) / 3 + 1e-13 * abs(vals[2, k])
+        assert abs(est.best(name) - limit) <= est.error(name) + 3 * lim_err, \
+            (name, est.best(name) - limit, est.error(name), lim_err)
+
+
+def _run(argv):
+    out = io.StringIO()
+    rc = _quiet(main, argv, out=out)
+    return rc, out.getvalue()
+
+
+def test_cli_element_flag_and_the_report(tmp_path):
+    f = os.path.join(DATA, "lis_droplet_axi.fe")
+    rc, text = _run(["run", f, "--accuracy", "1e-6", "--json", str(tmp_path / "a.json")])
+    assert rc == 0, text
+    assert "element: arc (chosen by the accuracy target" in text and "pilot linear" in text
+    import json
+    acc = json.load(open(tmp_path / "a.json"))["accuracy"]
+    assert acc["element"]["element"] == "arc" and not acc["element"]["asked"]
+    rc, text = _run(["run", f, "--resolution", "16", "--element", "arc"])
+    assert rc == 0 and "element: arc (asked for)" in text, text
+    rc, text = _run(["lis", "--model", "axisymmetric", "--element", "arc", "--oil-volume", "0.1",
+                     "--resolution", "4"])
+    assert rc == 0 and "axisymmetric model, 13 vertices, 12 edges" in text, text
+
+
+def test_datafile_element_line(tmp_path):
+    src = open(os.path.join(DATA, "lis_droplet_axi.fe")).read().replace(
+        "PARAMETER resolution = 128", "")
+    good, bad = tmp_path / "good.fe", tmp_path / "bad.fe"
+    good.write_text("ELEMENT linear\n" + src)
+    bad.write_text("ELEMENT curvy\n" + src)
+    assert lisfem.load_fe(str(good)).element == "linear"
+    rc, text = _run(["run", str(good), "--accuracy", "1e-5"])
+    assert rc == 0 and "element: linear (asked for" in text, text
+    with pytest.raises(Exception, match=r"bad.fe:1:.*ELEMENT curvy: unknown element; expected "
+                                        r"one of arc, linear"):
+        lisfem.load_fe(str(bad))
