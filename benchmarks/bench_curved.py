@@ -70,6 +70,9 @@ def main():
         for n in arcs:
             row("arc", n, oil, ex)
 
+    from bench_curved_gravity import gravity_table  # noqa: E402  (benchmarks/, beside this file)
+    gravity_table("string", args.quick)
+
 
 if __name__ == "__main__":
     main()

@@ -71,6 +71,9 @@ def main():
         rows("linear", ang, oil, ref, linear)
         rows("arc", ang, oil, ref, arcs)
 
+    from bench_curved_gravity import gravity_table  # noqa: E402  (benchmarks/, beside this file)
+    gravity_table("axisymmetric", args.quick)
+
 
 if __name__ == "__main__":
     main()
