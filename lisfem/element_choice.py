@@ -116,6 +116,18 @@ class ElementChoice:
                             for t in self.trials])
 
 
+def _option_names():
+    from lisfem.solver.options import SolverOptions
+    return SolverOptions.names()
+
+
+def _options(kw):
+    """The solver options of the keywords ``kw`` (``options=`` and any option keywords)."""
+    from lisfem.solver.options import SolverOptions
+    return SolverOptions.resolve(kw.get("options"),
+                                 **{k: kw[k] for k in _option_names() if k in kw})
+
+
 def _pilot_counts(scene: Scene, top: int) -> list[int]:
     """Edges per chain for a pilot whose largest refinable chain has ``top`` edges."""
     from lisfem.mesh import chain_edge_counts, refinable_chains
@@ -155,7 +167,7 @@ def trial(scene: Scene, element: str, accuracy, *, measure="auto", pressures=Non
         why = est.solution.message if not est.success else "fewer than three levels"
         return ElementTrial(element, seconds=secs, failed=why), None
     lm, ed = est.level_measures, est.edges
-    tol = float(solver_kw.get("tol", 1e-10))
+    tol = float(_options(solver_kw).tol)
     resid = [float(s.residual) for s in est.levels_result.level_solutions[-3:]]
     noise = max(tol, NOISE_PER_RESIDUAL * max(resid, default=0.0))
     names = reported_names(est.solution.scene, lm[-1])
@@ -247,8 +259,8 @@ def solve_with_element(scene: Scene, *, accuracy=None, element: str | None = Non
                                reason="asked for" if element is not None else
                                "the scene's own element (no accuracy target)")
         return replace(est, element_choice=choice)
-    pilot_kw = {k: kw[k] for k in ("measure", "pressures", "tol", "vol_rtol", "max_iter",
-                                   "spacing") if k in kw}
+    pilot_kw = {k: kw[k] for k in ("measure", "pressures", "options", *_option_names())
+                if k in kw and k != "check_stability"}
     choice, start = choose_element(scene, accuracy,
                                    elements=None if element is None else [element], **pilot_kw)
     el = element_of(start)
@@ -279,8 +291,7 @@ def _cover_round_off(est, resolved, kw):
     measure = kw.get("measure", "auto")
     if measure == "auto":
         measure = _default_measure(est.solution.scene)
-    newton_kw = {k: kw[k] for k in ("tol", "vol_rtol", "max_iter", "spacing") if k in kw}
-    noise = roundoff_noise(est.solution, measure, **newton_kw)
+    noise = roundoff_noise(est.solution, measure, options=_options(kw))
     err = dict(est.best_errors)
     for n in resolved:
         if n in err and noise.get(n, math.inf) <= ROUND_OFF_CAP:

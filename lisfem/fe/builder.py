@@ -18,6 +18,7 @@ import numpy as np
 from ..lis.names import ANGLE_NAMES as LIS_ANGLE_PARAMETERS
 from ..scene import Body, LevelSet, PointTerm, Scene
 from . import commands as C
+from . import quantities
 from .errors import FeError
 
 
@@ -48,6 +49,11 @@ class FeModel:
     constraint_ids: dict = field(default_factory=dict)
     notes: tuple = ()
     element: str | None = None     # the ELEMENT line (lisfem extension), None without one
+
+    @property
+    def quantities(self) -> dict:
+        """Named quantities: name -> :class:`~lisfem.fe.quantities.QuantitySpec`."""
+        return dict(self.scene.metadata.get("quantities", {}))
 
 
 def build_scene(d, element: str) -> Scene:
@@ -124,6 +130,14 @@ def build_scene(d, element: str) -> Scene:
     extra = {kind: {a: tuple(tuple(x.attrs.get(a, ())) for x in src)
                     for a in d.attributes[kind]}
              for kind, src in (("vertex", d.vertices), ("edge", d.edges))}
+    tensions = np.array([e.tension for e in d.edges], dtype=float)
+    terms = []
+    specs = quantities.build(d, tensions, extra["edge"], bodies, point_terms, terms)
+    if specs:
+        meta["quantities"] = specs
+        meta["lagrange_multipliers"].update(
+            {q.name: q.lagrange_multiplier * q.modulus for q in d.quantities.values()
+             if q.lagrange_multiplier is not None and q.name in {b.name for b in bodies}})
     from ..elements import element_for
     if element_for(d.model, element).n_dofs:
         d.notes.append("QUADRATIC with circular_arc_length: circular-arc edges (one "
@@ -131,7 +145,7 @@ def build_scene(d, element: str) -> Scene:
     try:
         scene = Scene(
             model=d.model, vertices=verts, edges=edges, element=element,
-            tensions=np.array([e.tension for e in d.edges], dtype=float),
+            tensions=tensions,
             fixed=np.array([v.fixed for v in d.vertices], dtype=bool),
             vertex_constraints=tuple(tuple(v.cons) for v in d.vertices),
             constraints=constraints, bodies=tuple(bodies), point_terms=tuple(point_terms),
@@ -142,7 +156,8 @@ def build_scene(d, element: str) -> Scene:
             edge_fixed=np.array([bool(e.fixed) for e in d.edges], dtype=bool),
             edge_no_refine=np.array([bool(e.no_refine) for e in d.edges],
                                     dtype=bool),
-            vertex_attributes=extra["vertex"], edge_attributes=extra["edge"])
+            vertex_attributes=extra["vertex"], edge_attributes=extra["edge"],
+            terms=tuple(terms))
     except ValueError as exc:
         raise FeError(f"inconsistent scene: {exc}", d.path, 1, 1) from None
     return scene
