@@ -71,7 +71,8 @@ def main():
             row("arc", n, oil, ex)
 
     from bench_curved_gravity import gravity_table  # noqa: E402  (benchmarks/, beside this file)
-    gravity_table("string", args.quick)
+    for drop in ("sessile", "pendant"):
+        gravity_table("string", args.quick, drop)
 
 
 if __name__ == "__main__":

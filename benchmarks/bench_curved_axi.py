@@ -72,7 +72,8 @@ def main():
         rows("arc", ang, oil, ref, arcs)
 
     from bench_curved_gravity import gravity_table  # noqa: E402  (benchmarks/, beside this file)
-    gravity_table("axisymmetric", args.quick)
+    for drop in ("sessile", "pendant"):
+        gravity_table("axisymmetric", args.quick, drop)
 
 
 if __name__ == "__main__":

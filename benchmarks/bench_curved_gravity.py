@@ -2,7 +2,9 @@
 
 A sessile drop at Bond number ``density g / tension = 2`` (volume 1, Young angle 120 deg) in the
 2D string model and the axisymmetric model (``lisfem.catalogue.sessile_drop(gravity=2,
-element=...)``). One row per element and resolution (edges or arcs on the curve): unknowns,
+element=...)``), and a pendant drop below a ring of radius 1 at Bond number 1 (volume 1;
+``lisfem.catalogue.pendant_drop`` where it exists, its arcs resampled from twice as many straight
+edges). One row per element and resolution (edges or arcs on the curve): unknowns,
 the errors of the energy and the pressure against the exact drop, each with its observed order
 (log2 of the ratio to the previous row's error: each row doubles the resolution; expect 2 for
 straight edges, 4 for arcs), Newton iterations, seconds cold (first solve of these shapes,
@@ -28,11 +30,23 @@ from lisfem.assembly import Problem
 from lisfem.catalogue import sessile_drop
 
 BOND, THETA, VOLUME = 2.0, math.radians(120.0), 1.0
+PENDANT_BOND = 1.0      # rho g R^2 / gamma, ring radius 1
 
 
-def _solve(model, element, n):
-    s = sessile_drop(model, volume=VOLUME, theta_young=THETA, gravity=BOND, element=element,
-                     resolution=n)
+def _build(model, element, n, drop="sessile"):
+    if drop == "sessile":
+        return sessile_drop(model, volume=VOLUME, theta_young=THETA, gravity=BOND,
+                            element=element, resolution=n)
+    from lisfem.catalogue import pendant_drop
+    from lisfem.mesh import chain_edge_counts, with_element
+    lin = pendant_drop(model, bond=PENDANT_BOND, volume=VOLUME,
+                       resolution=2 * n if element == "arc" else n)
+    return with_element(lin, element, [n] * len(chain_edge_counts(lin))) if element == "arc" \
+        else lin
+
+
+def _solve(model, element, n, drop="sessile"):
+    s = _build(model, element, n, drop)
     t0 = time.perf_counter()
     lisfem.minimize(s, tol=1e-13)
     cold = time.perf_counter() - t0
@@ -41,15 +55,19 @@ def _solve(model, element, n):
     return sol, cold, time.perf_counter() - t0
 
 
-def exact(model):
+def exact(model, drop="sessile"):
     """``(energy, pressure, source)`` of the exact drop (half scene's energy in 2D), or None."""
     try:
-        from lisfem.young_laplace import sessile_drop_gravity
+        from lisfem import young_laplace
     except ImportError:
         return None
-    ref = sessile_drop_gravity(model, volume=VOLUME, theta_young=THETA, bond=BOND)
+    if drop == "sessile":
+        ref = young_laplace.sessile_drop_gravity(model, volume=VOLUME, theta_young=THETA,
+                                                 bond=BOND)
+    else:
+        ref = young_laplace.pendant_drop_exact(model, bond=PENDANT_BOND, volume=VOLUME)
     half = 0.5 if model == "string" else 1.0
-    return half * ref.energy, ref.pressure, "lisfem.young_laplace.sessile_drop_gravity"
+    return half * ref.energy, ref.pressure, f"lisfem.young_laplace ({drop})"
 
 
 def _limit(vals):
@@ -59,13 +77,19 @@ def _limit(vals):
     return v[-1] + d2 / (2 ** p - 1), abs(d2) / (2 ** p - 1), p
 
 
-def gravity_table(model, quick=False):
+def gravity_table(model, quick=False, drop="sessile"):
     linear = (32, 64, 128) if quick else (32, 64, 128, 256, 512)
     arcs = ((2, 4, 8) if model == "axisymmetric" else (1, 2, 4)) if quick else \
         ((2, 4, 8, 16, 32) if model == "axisymmetric" else (1, 2, 4, 8, 16))
-    runs = {el: [(n, *_solve(model, el, n)) for n in ns]
+    if drop == "pendant":
+        try:
+            from lisfem.catalogue import pendant_drop  # noqa: F401  (another engineer's builder)
+        except ImportError:
+            print(f"\n{model} pendant drop: no lisfem.catalogue.pendant_drop here; skipped")
+            return
+    runs = {el: [(n, *_solve(model, el, n, drop)) for n in ns]
             for el, ns in (("linear", linear), ("arc", arcs))}
-    ref = exact(model)
+    ref = exact(model, drop)
     lims = {el: [_limit([r[1].energy for r in rs[-3:]]), _limit([r[1].pressures["drop"]
                                                                   for r in rs[-3:]])]
             for el, rs in runs.items()}
@@ -74,8 +98,10 @@ def gravity_table(model, quick=False):
         src = "Richardson limit of the arcs' three finest rows"
     else:
         E, P, src = ref
-    print(f"\n{model} sessile drop with gravity: Bond {BOND:g}, volume {VOLUME:g}, Young angle "
-          f"120 deg; exact: {src}: energy {E:.13g}, pressure {P:.13g}")
+    what = (f"sessile drop with gravity: Bond {BOND:g}, volume {VOLUME:g}, Young angle 120 deg"
+            if drop == "sessile" else f"pendant drop below a ring of radius 1: Bond "
+            f"{PENDANT_BOND:g}, volume {VOLUME:g}")
+    print(f"\n{model} {what}; exact: {src}: energy {E:.13g}, pressure {P:.13g}")
     print(f"{'element':>7} {'n':>5} {'unknowns':>8} {'energy err':>10} {'order':>5} "
           f"{'P rel err':>10} {'order':>5} {'Newton':>6} {'cold s':>7} {'warm s':>7}")
     for el, rs in runs.items():
@@ -99,7 +125,8 @@ def main():
     ap.add_argument("--model", choices=("string", "axisymmetric"), default=None)
     args = ap.parse_args()
     for model in (args.model,) if args.model else ("string", "axisymmetric"):
-        gravity_table(model, args.quick)
+        for drop in ("sessile", "pendant"):
+            gravity_table(model, args.quick, drop)
 
 
 if __name__ == "__main__":

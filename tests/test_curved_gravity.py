@@ -139,3 +139,67 @@ def test_average_vertices_on_arcs_moves_along_the_curve_and_solves_back():
         assert n <= sol.scene.n_edges
         if n == sol.scene.n_edges:
             assert again.energy == pytest.approx(sol.energy, rel=1e-9)
+
+
+# --- against the exact drops (lisfem.young_laplace: the Young-Laplace equation with gravity) --
+
+def _pendant(model, bond, volume, n, element="linear", R=1.0):
+    """A drop hanging below a ring of radius R at y = 0 (pinned there), half scene, density 1,
+    ``gravity = bond / R^2``; the guess a half ellipse of the volume; arcs resampled from twice
+    as many straight edges."""
+    from lisfem.catalogue import AXIS
+    from lisfem.scene import Body, Scene
+    half = volume / 2 if model == "string" else volume
+    h = 4 * half / (math.pi * R) if model == "string" else 3 * half / (2 * math.pi * R * R)
+    m = 2 * n if element == "arc" else n
+    t = np.linspace(0, math.pi / 2, m + 1)
+    V = np.column_stack([R * np.sin(t), -h * np.cos(t)])
+    V[0, 0], V[-1] = 0.0, (R, 0.0)
+    vc = [()] * (m + 1)
+    vc[0] = (0,)
+    fixed = np.zeros(m + 1, bool)
+    fixed[-1] = True
+    s = Scene(model=model, vertices=V, edges=np.column_stack([np.arange(m), np.arange(1, m + 1)]),
+              tensions=np.ones(m), fixed=fixed, vertex_constraints=tuple(vc), constraints=(AXIS,),
+              bodies=(Body("drop", tuple(range(m)), (1,) * m, half, density=1.0),),
+              gravity=bond / R ** 2, interface_names=("surface",))
+    return mesh.with_element(s, element, [n]) if element == "arc" else s
+
+
+def _errors(model, build, counts, exact_energy, exact_pressure):
+    out = []
+    for n in counts:
+        sol = minimize(build(n), tol=1e-13)
+        assert sol.success, sol.message
+        half = 0.5 if model == "string" else 1.0
+        out.append((abs(sol.energy - half * exact_energy),
+                    abs(sol.pressures["drop"] - exact_pressure)))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("model", ["string", "axisymmetric"])
+@pytest.mark.parametrize("drop", ["sessile", "pendant"])
+def test_drops_with_gravity_against_the_exact_young_laplace_drop(model, drop):
+    """Arcs against straight edges against the exact drop: the errors fall at order 4 with
+    arcs and 2 with straight edges (measured: 3.9-4.2 and 2.00), and arcs at 16 per curve are
+    below 1e-7 (measured 1.4e-8 to 8e-8)."""
+    from lisfem import young_laplace
+    if drop == "sessile":
+        ex = young_laplace.sessile_drop_gravity(model, volume=1.0, theta_young=THETA, bond=G)
+
+        def build(el):
+            return lambda n: sessile_drop(model, gravity=G, theta_young=THETA, element=el,
+                                          resolution=n)
+    else:
+        ex = young_laplace.pendant_drop_exact(model, bond=1.0, volume=1.0)
+
+        def build(el):
+            return lambda n: _pendant(model, 1.0, 1.0, n, el)
+    arcs = _errors(model, build("arc"), [4, 8, 16], ex.energy, ex.pressure)
+    lines = _errors(model, build("linear"), [32, 64, 128], ex.energy, ex.pressure)
+    for k in range(2):
+        pa = np.log2(arcs[:-1, k] / arcs[1:, k])
+        pl = np.log2(lines[:-1, k] / lines[1:, k])
+        assert np.all((pa > 3.6) & (pa < 4.5)), (drop, model, k, pa)
+        assert np.all((pl > 1.9) & (pl < 2.1)), (drop, model, k, pl)
+        assert arcs[-1, k] < 3e-7 * max(1.0, abs(ex.pressure)), (drop, model, k, arcs[-1, k])

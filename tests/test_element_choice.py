@@ -92,26 +92,44 @@ def test_axisymmetric_lis_chooses_arcs_measures_order_4_and_is_honest():
 
 
 @pytest.mark.parametrize("model", ["string", "axisymmetric"])
-def test_sessile_drop_with_gravity_arc_estimates_cover_the_straight_edge_limit(model):
-    """Gravity: the accuracy target picks arcs (order 4); their error bars cover the limit of
-    straight edges (Richardson of 128/256/512 edges, an independent discretisation)."""
+def test_sessile_drop_with_gravity_arc_estimates_cover_the_exact_drop(model):
+    """Gravity: the accuracy target picks arcs (order 4); their error bars cover the exact drop
+    (lisfem.young_laplace, the Young-Laplace equation with gravity shot from the apex)."""
+    from lisfem import young_laplace
     g, th = 2.0, math.radians(120)
+    ex = young_laplace.sessile_drop_gravity(model, volume=1.0, theta_young=th, bond=g)
     est = _quiet(solve_with_element, scenes.sessile_drop(model, gravity=g, theta_young=th,
                                                           resolution=16), accuracy=1e-9)
     assert est.element_choice.element == "arc" and 3.6 < est.element_choice.order < 4.4
     assert est.target_met, est.summary()
-    vals = []
-    for n in (128, 256, 512):
-        sol = lisfem.minimize(scenes.sessile_drop(model, gravity=g, theta_young=th,
-                                                  resolution=n), tol=1e-13)
-        vals.append((sol.energy, sol.pressures["drop"]))
-    vals = np.array(vals)
-    for k, name in enumerate(("energy", "pressure_drop")):
-        d1, d2 = vals[1, k] - vals[0, k], vals[2, k] - vals[1, k]
-        assert math.log2(abs(d1 / d2)) == pytest.approx(2.0, abs=0.1)
-        limit, lim_err = vals[2, k] + d2 / 3, abs(d2 - d1 / 4) / 3 + 1e-13 * abs(vals[2, k])
-        assert abs(est.best(name) - limit) <= est.error(name) + 3 * lim_err, \
-            (name, est.best(name) - limit, est.error(name), lim_err)
+    half = 0.5 if model == "string" else 1.0
+    _honest(est, {"energy": half * ex.energy, "pressure_drop": ex.pressure})
+
+
+def test_sweep_with_arcs_continues_exactly():
+    """Sweeps and continuation with arcs: a volume sweep (continuation) and an angle sweep
+    (parameter continuation) stay exact (2D arcs) against lis_2d_exact."""
+    from lisfem.sweeps import sweep
+    d = math.radians
+    cb = d(15)
+
+    def build(theta_o, oil_volume):
+        return scenes.lis_droplet("string", theta_o=theta_o, theta_w=d(180) - theta_o / 2,
+                                  theta_g=d(180) - theta_o / 2, theta_ow_cb=cb, theta_og_cb=cb,
+                                  droplet_volume=1.0, oil_volume=oil_volume, element="arc",
+                                  resolution=4)
+
+    for name, values, fixed in (("oil_volume", [0.01, 0.02, 0.05], dict(theta_o=d(40))),
+                                ("theta_o", [d(40), d(42), d(44)], dict(oil_volume=0.02))):
+        res = _quiet(sweep, build, name, values, fixed=fixed, order=4.0, coarse=1)
+        assert all(res.success)
+        assert res.rows[-1]["start"] != "builder"
+        for r in res.rows:
+            p = {**fixed, name: r[name]}
+            t = p["theta_o"]
+            ex = reference.lis_2d_exact(t, d(180) - t / 2, d(180) - t / 2, cb, cb,
+                                        droplet_area=1.0, oil_area=p["oil_volume"])
+            assert abs(r["theta_app"] - ex.theta_app) < 1e-11
 
 
 def _run(argv):
