@@ -26,6 +26,14 @@ three functions after ``p1`` as an array ``dofs`` whose last axis has ``n_dofs``
 assembly only calls these functions. :class:`StringArc` is the circular-arc edge of the string
 model (one dof: the arc's turning angle ``phi``), selected by ``Scene.element = "arc"``;
 :class:`AxisymmetricArc` the same arc as a generating curve (Gauss-Legendre quadrature).
+
+An element also owns its geometry (NumPy classmethods; the straight versions on
+:class:`Element`, the arcs' on :class:`ArcGeometry`): points along an edge, its curve length,
+splitting, the polyline for plots and measures, the angle from chord to tangent, the points
+checked against walls and the axis, the segments for crossing tests, and the chain rebuilds of
+:mod:`lisfem.mesh`. No other module compares an element's name (``tests/test_elements.py``
+walks the source); they ask :func:`element_of`. One concept, the edge element (its integrands
+and its geometry), in one module of about 700 lines.
 """
 
 
