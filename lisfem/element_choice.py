@@ -250,14 +250,15 @@ def solve_with_element(scene: Scene, *, accuracy=None, element: str | None = Non
     from lisfem.mesh import chain_edge_counts, with_element
 
     if accuracy is None:
-        if element is not None:
-            scene = with_element(scene, element, chain_edge_counts(scene))
+        if element is None:           # the scene's own element, as before: nothing to report
+            return solve_with_error(scene, **kw)
+        scene = with_element(scene, element, chain_edge_counts(scene))
         el = element_of(scene)
         kw.setdefault("order", _order_of(el))
+        if kw.get("start") is not None:
+            kw["start"] = with_element(kw["start"], el.name, chain_edge_counts(scene))
         est = solve_with_error(scene, **kw)
-        choice = ElementChoice(el.name, float(kw["order"]), asked=element is not None,
-                               reason="asked for" if element is not None else
-                               "the scene's own element (no accuracy target)")
+        choice = ElementChoice(el.name, float(kw["order"]), asked=True, reason="asked for")
         return replace(est, element_choice=choice)
     pilot_kw = {k: kw[k] for k in ("measure", "pressures", "options", *_option_names())
                 if k in kw and k != "check_stability"}
@@ -266,6 +267,8 @@ def solve_with_element(scene: Scene, *, accuracy=None, element: str | None = Non
     el = element_of(start)
     kw = dict(kw)
     kw.pop("counts", None)
+    if kw.get("start") is not None:   # the parameter continuation's start, of the same element
+        kw["start"] = with_element(kw["start"], el.name, chain_edge_counts(start))
     kw.setdefault("coarse", COARSE_EDGES.get(_order_of(el), 8))
     est = solve_with_error(start, accuracy=accuracy, order=choice.order, **kw)
     if element is None:
