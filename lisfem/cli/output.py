@@ -10,8 +10,9 @@ import sys
 import time
 
 from lisfem import export
-from lisfem.fe.quantities import quantity_lines, reported_quantities
-from lisfem.lis import lis_block, summary_lines as lis_summary_lines
+from lisfem.fe.quantity_terms import quantity_lines, reported_quantities
+from lisfem.kinds import kind_of, registered
+from lisfem.numfmt import error_only, plain, with_error
 
 log = logging.getLogger("lisfem.cli")
 
@@ -103,8 +104,6 @@ def reported(engine) -> dict:
     return out
 
 
-def _pm(value, error, fmt=".15g"):
-    return f"{value:{fmt}}" + ("" if error is None else f" \N{PLUS-MINUS SIGN} {error:.2g}")
 
 
 def cost_lines(est, lis_scene: bool) -> list[str]:
@@ -127,7 +126,7 @@ def cost_lines(est, lis_scene: bool) -> list[str]:
         cells = []
         for key, _, conv in main:
             e = h["errors"].get(key)
-            cells.append(f" {'-':>18}" if e is None else f" {(conv(e) if conv else e):18.2e}")
+            cells.append(f" {error_only(None if e is None else conv(e) if conv else e):>18}")
         secs = h.get("seconds")
         secs = f"{secs:8.2f}" if isinstance(secs, float) and math.isfinite(secs) else f"{'':>8}"
         L.append(f"  {k:>5} {max(h['edges']):>7} {h['nit']:>6} {secs}" + "".join(cells))
@@ -141,10 +140,21 @@ def cost_lines(est, lis_scene: bool) -> list[str]:
     return L
 
 
+def kind_report(scene, pressures, estimate=None):
+    """``(key, block)``: the JSON block of the scene's problem kind and its key
+    (:mod:`lisfem.kinds` ``report``, e.g. ``"lis"``), or ``(None, None)``."""
+    kind = kind_of(scene)
+    if kind is None or kind.report is None:
+        return None, None
+    return kind.report_key or kind.name, kind.report(scene, pressures, estimate=estimate)
+
+
 def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
-    """The printed summary of the engine's last solve (with the LIS block when ``lis``):
-    after the default solve, what accuracy cost (:func:`cost_lines`) and every value with
-    ``± error``."""
+    """The printed summary of the engine's last solve (with the problem kind's block when
+    ``lis``, e.g. the LIS measurements, printed by the kind's ``summary_lines`` hook): after
+    the default solve, what accuracy cost (:func:`cost_lines`) and every value with
+    ``± error`` (:mod:`lisfem.numfmt`: two digits of error, the value to the same place; a
+    value without an estimate to ``numfmt.DEFAULT_DIGITS`` significant digits)."""
     sc = engine.scene
     sol = engine.solution
     rep = reported(engine)
@@ -158,19 +168,19 @@ def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
         for w in sol.warnings:
             L.append(f"  warning       {w}")
     L.extend(cost_lines(rep["estimate"], bool(lis)))
-    L.append(f"  energy        {_pm(rep['energy'], rep['energy_error'])}")
+    L.append(f"  energy        {with_error(rep['energy'], rep['energy_error'])}")
     if sc.bodies:
-        L.append(f"  {'body':<12}  {'volume':>22}  {'target':>22}  {'pressure':>22}")
+        L.append(f"  {'body':<12}  {'volume':>14}  {'target':>14}  pressure")
         for b in sc.bodies:
-            target = f"{b.target:22.15g}" if b.pressure is None else f"{'(pressure)':>22}"
+            target = plain(b.target) if b.pressure is None else "(pressure)"
             err = rep["pressure_errors"].get(b.name)
-            L.append(f"  {b.name:<12}  {engine.volume(b.name):22.15g}  {target}  "
-                     f"{rep['pressures'].get(b.name, 0.0):22.15g}"
-                     + ("" if err is None else f" \N{PLUS-MINUS SIGN} {err:.2g}"))
+            L.append(f"  {b.name:<12}  {plain(engine.volume(b.name)):>14}  {target:>14}  "
+                     f"{with_error(rep['pressures'].get(b.name, 0.0), err)}")
     L.extend(quantity_lines(reported_quantities(engine, rep["pressures"],
                                                 rep["pressure_errors"])))
-    if lis:
-        L.extend(lis_summary_lines(lis))
+    kind = kind_of(sc) if lis else None
+    if kind is not None and kind.summary_lines is not None:
+        L.extend(kind.summary_lines(lis))
     return L
 
 
@@ -198,7 +208,9 @@ def write_outputs(args, engine, model_info, out):
     still written. Returns ``(lis, failed)``."""
     rep = reported(engine)
     est = rep["estimate"]
-    lis = lis_block(engine.scene, engine.pressures, estimate=est)
+    key, lis = kind_report(engine.scene, engine.pressures, estimate=est)
+    # every kind's key is in the JSON (null when the scene is not of that kind): one schema
+    blocks = {k.report_key: None for k in registered() if k.report_key}
     failed = 0
 
     def attempt(option, path, write):
@@ -223,7 +235,9 @@ def write_outputs(args, engine, model_info, out):
             vols = {b.name: engine.volume(b.name) for b in engine.scene.bodies}
             data = export.result_dict(engine.scene, energy=rep["energy"],
                                       pressures=rep["pressures"], volumes=vols, solution=sol,
-                                      nit=engine.nit, measures={"lis": lis, **quantities},
+                                      nit=engine.nit,
+                                      measures=dict(blocks, **({key: lis} if key else {}),
+                                                    **quantities),
                                       energy_error=rep["energy_error"],
                                       pressure_errors=rep["pressure_errors"],
                                       accuracy=accuracy_block(est), **model_info)

@@ -12,7 +12,7 @@ from lisfem.cli.common import (accuracy_arg, add_element, add_limits, add_verbos
 from lisfem import export
 from lisfem.cli.output import check_output
 from lisfem.fe.solve_file import load, prepare_scene
-from lisfem.lis.report import SWEEP_DEGREE_COLUMNS
+from lisfem.numfmt import pair, plain
 
 
 def add_parser(sub):
@@ -42,12 +42,42 @@ def sweep_values(start, stop, count):
 
 
 def csv_cell(v):
-    """A summary cell: empty for None, 15 digits for a float."""
+    """A summary cell without an error estimate: empty for None, a float to
+    :data:`lisfem.numfmt.DEFAULT_DIGITS` significant digits."""
     if v is None:
         return ""
     if isinstance(v, float):
-        return f"{v:.15g}"
+        return plain(v)
     return str(v)
+
+
+def error_column(col: str, cols) -> str | None:
+    """The console column holding ``col``'s error (``theta_app_deg`` ->
+    ``theta_app_error_deg``, ``theta_app_best_deg`` -> ``theta_app_best_error_deg``), if shown."""
+    if col.endswith("_deg") and "error" not in col:
+        err = col[: -len("_deg")] + "_error_deg"
+        return err if err in cols else None
+    return None
+
+
+def summary_cells(row: dict, cols, deg: dict) -> list:
+    """One console line's cells (degrees): a value with its error column rounded to the
+    error's second significant digit (:func:`lisfem.numfmt.pair`), the error to two digits
+    (rounded up), other numbers to the default digits, seconds to 0.01 s. The CSV file keeps
+    every digit (radians). ``deg``: console column (degrees) -> CSV column (radians)."""
+
+    def get(c):
+        v = row.get(deg.get(c, c))
+        return math.degrees(v) if c in deg and isinstance(v, float) else v
+
+    cells = {c: csv_cell(get(c)) for c in cols}
+    for c in cols:
+        e = error_column(c, cols)
+        if e is not None and isinstance(get(c), float) and isinstance(get(e), float):
+            cells[c], cells[e] = pair(get(c), get(e))
+    if isinstance(row.get("seconds"), float) and "seconds" in cells:
+        cells["seconds"] = f"{row['seconds']:.2f}"
+    return [cells[c] for c in cols]
 
 
 def command(args, out) -> int:
@@ -89,15 +119,13 @@ def command(args, out) -> int:
                 force=args.force, settings=settings, accuracy=args.accuracy,
                 max_edges=args.max_edges, max_seconds=args.max_seconds, **element_kw)
     if not args.quiet:   # a summary in degrees; the CSV has every column (radians)
-        deg = SWEEP_DEGREE_COLUMNS
+        from lisfem.kinds import registered
+        deg = {}                 # the problem kinds' columns shown in degrees
+        for kind in registered():
+            deg.update(kind.degree_columns)
         cols = [name, "success", *deg, "energy", "target_met", "edges", "nit", "seconds"]
         cols = [c for c in cols if any(deg.get(c, c) in r for r in res.rows)]
         print(",".join(cols), file=out)
         for r in res.rows:
-            cells = []
-            for c in cols:
-                v = r.get(deg.get(c, c))
-                cells.append(csv_cell(math.degrees(v) if c in deg and isinstance(v, float)
-                                      else v))
-            print(",".join(cells), file=out)
+            print(",".join(summary_cells(r, cols, deg)), file=out)
     return 0 if all(res.success) else 3

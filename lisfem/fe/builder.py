@@ -10,15 +10,14 @@ gravity, interfaces, landmarks and the attributes declared with ``DEFINE``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..lis.names import ANGLE_NAMES as LIS_ANGLE_PARAMETERS
+from ..kinds import registered as registered_kinds
 from ..scene import Body, LevelSet, PointTerm, Scene
 from . import commands as C
-from . import quantities
+from . import quantity_terms
 from .errors import FeError
 
 
@@ -52,7 +51,7 @@ class FeModel:
 
     @property
     def quantities(self) -> dict:
-        """Named quantities: name -> :class:`~lisfem.fe.quantities.QuantitySpec`."""
+        """Named quantities: name -> :class:`~lisfem.fe.quantity_terms.QuantitySpec`."""
         return dict(self.scene.metadata.get("quantities", {}))
 
 
@@ -118,9 +117,9 @@ def build_scene(d, element: str) -> Scene:
     landmarks = {v.landmark: i for i, v in enumerate(d.vertices) if v.landmark is not None}
     has_density = any(b.density for b in d.bodies)
     meta = dict(d.metadata)
-    for k in LIS_ANGLE_PARAMETERS:
-        if k in d.env:
-            meta[k] = math.radians(d.env[k])
+    for kind in registered_kinds():     # e.g. the LIS angles, in radians
+        if kind.datafile_parameters is not None:
+            meta.update(kind.datafile_parameters(d.env)[0])
     meta.update(
         source=d.path,
         gravity_constant=d.gravity,
@@ -132,7 +131,7 @@ def build_scene(d, element: str) -> Scene:
              for kind, src in (("vertex", d.vertices), ("edge", d.edges))}
     tensions = np.array([e.tension for e in d.edges], dtype=float)
     terms = []
-    specs = quantities.build(d, tensions, extra["edge"], bodies, point_terms, terms)
+    specs = quantity_terms.build(d, tensions, extra["edge"], bodies, point_terms, terms)
     if specs:
         meta["quantities"] = specs
         meta["lagrange_multipliers"].update(
