@@ -70,6 +70,10 @@ def main():
         for n in arcs:
             row("arc", n, oil, ex)
 
+    from bench_curved_gravity import gravity_table  # noqa: E402  (benchmarks/, beside this file)
+    for drop in ("sessile", "pendant"):
+        gravity_table("string", args.quick, drop)
+
 
 if __name__ == "__main__":
     main()

@@ -71,6 +71,10 @@ def main():
         rows("linear", ang, oil, ref, linear)
         rows("arc", ang, oil, ref, arcs)
 
+    from bench_curved_gravity import gravity_table  # noqa: E402  (benchmarks/, beside this file)
+    for drop in ("sessile", "pendant"):
+        gravity_table("axisymmetric", args.quick, drop)
+
 
 if __name__ == "__main__":
     main()

@@ -29,7 +29,7 @@ import scipy.sparse as sp
 
 from lisfem import roundoff
 from lisfem._jax import Kernel, jax, jnp
-from lisfem.elements import element_for
+from lisfem.elements import carries_dofs, element_for
 from lisfem.elements import length as segment_length
 from lisfem.scene import Scene
 
@@ -68,7 +68,7 @@ def _edge_kernels(model: str, with_gravity: bool, element: str = "linear"):
     edge, ``q = (x0, y0, x1, y1)`` for straight edges and ``(x0, y0, x1, y1, dofs...)`` for a
     curved element (its own degrees of freedom after the end points)."""
     el = element_for(model, element)
-    curved = element != "linear"
+    curved = el.n_dofs > 0
 
     def parts(q):         # the element formulas' arguments: end points, then any own dofs
         return (q[:2], q[2:4], q[4:]) if curved else (q[:2], q[2:])
@@ -112,7 +112,7 @@ def _integral_kernels(term_kind, integrand, order: int, element: str):
     (``q`` as in :func:`_edge_kernels`; ``coef`` the term's modulus on that edge, a runtime
     argument). ``term_kind`` builds the term again (the cache key is its integrand)."""
     term = term_kind(name="", integrand=integrand, order=order)
-    curved = element != "linear"
+    curved = carries_dofs(element)
 
     def value(q, coef):
         if curved:

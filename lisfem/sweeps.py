@@ -453,10 +453,12 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
           continuation: bool | str = True, measure="auto", error_levels: int = 3,
           retry: bool = True, keep_solutions: bool = False, force: bool = False,
           settings: Mapping | None = None, accuracy=None, max_edges: int | None = None,
-          max_seconds: float | None = None, options=None, **option_keywords) -> SweepResult:
+          max_seconds: float | None = None, order: float = 2.0, options=None,
+          **option_keywords) -> SweepResult:
     """Solve ``scene_builder(**fixed, parameter=value)`` for every value, by continuation.
 
-    ``coarse``: edges per interface of the first level of every point (the previous
+    ``order``: the convergence order the error estimates assume (2 for straight edges, 4 for
+    circular arcs: :attr:`lisfem.elements.Element.order`). ``coarse``: edges per interface of the first level of every point (the previous
     equilibrium is coarsened to it). ``continuation=True`` starts a point from the previous
     equilibrium when only body targets change (a volume parameter); when another
     physical parameter changes (a tension or contact angle) it walks that parameter from
@@ -506,6 +508,9 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
     if accuracy is not None:     # only then in the settings: older CSVs keep resuming
         meta.update(accuracy=_plain(accuracy), max_edges=max_edges, max_seconds=max_seconds)
     solver_kw = dict(options=opts)            # what every solve_with_error gets
+    if order != 2.0:    # the element's order for the estimates (4 for arcs); only then recorded
+        meta["order"] = float(order)
+        solver_kw["order"] = float(order)
     if accuracy is not None:
         solver_kw = dict(solver_kw, accuracy=accuracy,
                          **{k: v for k, v in (("max_edges", max_edges),

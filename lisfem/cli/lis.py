@@ -11,7 +11,8 @@ import math
 import time
 
 from lisfem import export, kinds, validation
-from lisfem.cli.common import (Progress, accuracy_arg, add_limits, add_outputs, add_verbosity,
+from lisfem.cli.common import (Progress, accuracy_arg, add_element, add_limits, add_outputs,
+                               add_verbosity,
                                attach_progress, detach_progress, enable_compilation_cache,
                                isatty, log_solution, resolution_arg)
 from lisfem.cli.output import check_outputs, summary_lines, write_outputs
@@ -43,6 +44,7 @@ def add_parser(sub):
                    "reported quantity's estimated error is at most A relative (the default: "
                    f"{DEFAULT_ACCURACY:g})")
     add_limits(lp)
+    add_element(lp)
     add_outputs(lp)
     add_verbosity(lp)
     return lp
@@ -73,7 +75,7 @@ def command(args, out) -> int:
     try:
         engine = Engine(scene, progress=progress)
         limits = dict(max_edges=args.max_edges, max_seconds=args.max_seconds)
-        engine.solve_with_error(accuracy=accuracy,
+        engine.solve_with_error(accuracy=accuracy, element=args.element,
                                 **({k: v for k, v in limits.items() if v is not None}
                                    if accuracy is not None else {}))
     finally:
@@ -81,7 +83,8 @@ def command(args, out) -> int:
         progress.done()
     log_solution(engine, time.perf_counter() - t0)
     inputs = dict(model=args.model, **params, droplet_volume=args.droplet_volume,
-                  oil_volume=args.oil_volume, resolution=args.resolution, accuracy=accuracy)
+                  oil_volume=args.oil_volume, resolution=args.resolution, accuracy=accuracy,
+                  **({"element": args.element} if args.element else {}))
     info = dict(source="lisfem lis", input_sha256=export.sha256_of(inputs), parameters=inputs,
                 commands=None)
     lis, failed = write_outputs(args, engine, info, out)

@@ -47,6 +47,7 @@ class FeModel:
     face_ids: dict = field(default_factory=dict)
     constraint_ids: dict = field(default_factory=dict)
     notes: tuple = ()
+    element: str | None = None     # the ELEMENT line (lisfem extension), None without one
 
     @property
     def quantities(self) -> dict:
@@ -136,7 +137,8 @@ def build_scene(d, element: str) -> Scene:
         meta["lagrange_multipliers"].update(
             {q.name: q.lagrange_multiplier * q.modulus for q in d.quantities.values()
              if q.lagrange_multiplier is not None and q.name in {b.name for b in bodies}})
-    if element == "arc":
+    from ..elements import element_for
+    if element_for(d.model, element).n_dofs:
         d.notes.append("QUADRATIC with circular_arc_length: circular-arc edges (one "
                           "turning angle per edge, straight at load)")
     try:
@@ -187,7 +189,13 @@ def build_model(d, scene: Scene) -> "FeModel":
                    vertex_ids={v.id: i for i, v in enumerate(d.vertices)},
                    edge_ids={e.id: i for i, e in enumerate(d.edges)},
                    face_ids={f.id: i for i, f in enumerate(d.faces)},
-                   constraint_ids=dict(d.constraint_ids), notes=tuple(d.notes))
+                   constraint_ids=dict(d.constraint_ids), notes=tuple(d.notes),
+                   element=_element_line(d))
+
+
+def _element_line(d):
+    from .checks import element_line
+    return element_line(d)
 
 
 def _one(x, y):

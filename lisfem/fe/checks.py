@@ -119,6 +119,19 @@ def check_values(d, scene):
                               f"load ({v0:.6g})", b.tok)
 
 
+def element_line(d) -> str | None:
+    """The ELEMENT line's element name (lisfem extension; checked against the model's
+    elements), None without one."""
+    if d.element_tok is None:
+        return None
+    from ..elements import element_names
+    name = d.element_tok.value.lower()
+    if name not in element_names(d.model):
+        raise d.error(f"ELEMENT {d.element_tok.value}: unknown element; expected one of "
+                      f"{', '.join(element_names(d.model))}", d.element_tok)
+    return name
+
+
 def element_type(d) -> str:
     """``"arc"`` for SE's circular-arc model (QUADRATIC with ``length_method_name
     "circular_arc_length"``, and ``area_method_name "circular_arc_area"`` when a body needs

@@ -26,6 +26,11 @@ not close where a constraint bounds it), ``BODIES`` (``VOLUME``, ``DENSITY``, ``
 
 lisfem extensions (not Surface Evolver keywords)
 ------------------------------------------------
+``ELEMENT linear|arc`` (top section)
+    The element the default solve (``lisfem run``) uses for every curve: straight edges or
+    circular arcs (in the axisymmetric model arc generating curves); ``--element`` overrides it.
+    Without it an accuracy target chooses the cheapest element (:mod:`lisfem.element_choice`).
+    The scene as loaded keeps straight edges (or SE's circular-arc model, ``QUADRATIC``).
 ``AXISYMMETRIC`` (top section)
     The string is the generating curve of a surface of revolution: coordinates are ``(r, z)``
     (``x`` = radius, ``y`` = height), the axis is ``r = 0``, edge tensions are energies per unit

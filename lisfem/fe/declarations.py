@@ -88,6 +88,7 @@ class Declarations:
     model: str = "string"                             # or "axisymmetric"
     axisym_tok: object = None
     quadratic_tok: object = None                      # QUADRATIC
+    element_tok: object = None                        # ELEMENT name (lisfem extension)
     arc_methods: dict = field(default_factory=dict)   # length/area_method_name tokens
     string_seen: bool = False
     space_dimension: int | None = None                # as declared (None: not declared)

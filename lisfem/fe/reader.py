@@ -167,6 +167,12 @@ class Reader:
             self.d.model = "axisymmetric"
             self.d.axisym_tok = t
             return
+        if w == "element":         # lisfem extension: ELEMENT linear|arc
+            nt = s.next()
+            if nt.kind != "ident":
+                raise self.expected("an element name after ELEMENT (linear or arc)", nt)
+            self.d.element_tok = nt
+            return
         if w == "quadratic":       # with the circular-arc methods: lisfem's arc element
             self.d.quadratic_tok = t
             return
