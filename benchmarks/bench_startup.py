@@ -1,14 +1,30 @@
-"""Start-up of a whole ``lisfem run`` process against ``python -c "import jax"``.
+"""Start-up of a whole ``lisfem run`` process, its dependencies' import times, and the processes
+to compare it with.
 
-Each round runs, as separate processes with this checkout first on ``sys.path``:
-``python -c "import jax"`` (the reference), ``lisfem run DATAFILE -q`` with a warm cache (a
-temporary cache directory primed by one run before the rounds) and ``lisfem run DATAFILE -q``
-with an empty cache (a new temporary directory each round). It prints the median wall time of
-each and the two ratios to ``import jax`` (issue 14's targets: warm within 1.5x, empty within 3x).
-The rounds interleave the three commands, so a machine that gets busier or quieter during the run
-affects them alike.
+Every number is a median over ``--rounds`` rounds; each round runs every command once, as a
+separate process, interleaved, so a machine that gets busier or quieter during the run affects
+them alike (prefer the ratios, which are taken within the same run). Per process it records the
+wall time and the CPU time (user + system of the child, all threads).
+
+1. **Dependency import times**: ``python -X importtime -c "import M"`` for each heavy module
+   (numpy, scipy.sparse.linalg, ml_dtypes, jaxlib, jax, meshio, ``lisfem``, ``lisfem.cli``);
+   the cumulative in-process import time of M, which includes what M imports (jax includes
+   numpy and ml_dtypes), with the installed version. A dependency release that makes an import
+   slower (as ml_dtypes 0.7.0 did: +0.8 s) shows here first.
+2. **Processes**: ``python -c "import numpy, scipy.sparse.linalg"`` (the floor the target is
+   set against), ``python -c "import jax"``, ``lisfem run DATAFILE -q`` with a warm cache (a
+   temporary cache directory primed before the rounds) and with an empty one (a new directory
+   each round), Surface Evolver's whole process for the same file in its circular-arc model
+   (``bench_se``: 8 edges per interface, exact to round-off; skipped without ``evolver``), and
+   ``lisfem run`` of 10 copies of the file in one process against 10 processes (warm).
+
+``--before ROOT`` times another checkout's ``lisfem run`` in the same rounds (the "before"
+column); ``--before-path DIR`` / ``--path DIR`` put a directory first on ``PYTHONPATH`` for the
+before / this checkout's processes (e.g. a ``pip install --target`` of another ml_dtypes, to
+compare dependency versions without changing the environment).
 
 Run: python benchmarks/bench_startup.py [--rounds 5] [--datafile datafiles/lis_droplet_2d.fe]
+                                        [--before ROOT] [--before-path DIR] [--path DIR]
 """
 
 from __future__ import annotations
@@ -16,6 +32,8 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import re
+import resource
 import shutil
 import statistics
 import subprocess
@@ -23,62 +41,175 @@ import sys
 import tempfile
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+
+#: modules whose import time is printed (``python -X importtime``): module -> distribution
+DEPENDENCIES = {
+    "numpy": "numpy",
+    "scipy.sparse.linalg": "scipy",
+    "ml_dtypes": "ml_dtypes",
+    "jaxlib": "jaxlib",
+    "jax": "jax",
+    "meshio": "meshio",
+    "lisfem": None,
+    "lisfem.cli": None,
+}
+N_FILES = 10
 
 
-def _env(cache_dir):
-    env = dict(os.environ)
-    env["PYTHONPATH"] = ROOT + os.pathsep + env.get("PYTHONPATH", "")
-    env.pop("LISFEM_KERNEL_CACHE", None)
-    env["LISFEM_CACHE_DIR"] = cache_dir
-    return env
+class Side:
+    """One checkout with its ``PYTHONPATH`` (this one = "after", ``--before`` = "before")."""
+
+    def __init__(self, name, root, path=None):
+        self.name, self.root, self.path = name, os.path.abspath(root), path
+
+    def env(self, cache_dir=None):
+        env = dict(os.environ)
+        parts = [p for p in (self.path, self.root, env.get("PYTHONPATH")) if p]
+        env["PYTHONPATH"] = os.pathsep.join(parts)
+        env.pop("LISFEM_KERNEL_CACHE", None)
+        if cache_dir is not None:
+            env["LISFEM_CACHE_DIR"] = cache_dir
+        return env
 
 
-def timed(cmd, env) -> float:
-    """Wall time of one process (raises if it fails)."""
+def timed(cmd, env, cwd=ROOT, stdin=None) -> tuple[float, float]:
+    """(wall seconds, CPU seconds) of one process; raises if it fails."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run(cmd, cwd=ROOT, env=env, check=True, stdout=subprocess.DEVNULL,
-                   stderr=subprocess.PIPE)
-    return time.perf_counter() - t0
+    p = subprocess.run(cmd, cwd=cwd, env=env, input=stdin, text=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if p.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({p.returncode}): {p.stderr[-2000:]}")
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def measure(datafile: str, rounds: int, extra=()):
-    run = [sys.executable, "-m", "lisfem.cli", "run", datafile, "-q", *extra]
-    ref = [sys.executable, "-c", "import jax"]
-    times = {"import jax": [], "warm": [], "empty": []}
+def import_time(module: str, env) -> float:
+    """Cumulative in-process import time of ``module`` (seconds, ``-X importtime``)."""
+    p = subprocess.run([sys.executable, "-X", "importtime", "-c", f"import {module}"], cwd=ROOT,
+                       env=env, capture_output=True, text=True, check=True)
+    for line in p.stderr.splitlines():
+        m = re.match(r"import time:\s+\d+ \|\s+(\d+) \| (\S.*)$", line)   # depth 0 only
+        if m and m.group(2).strip() == module:
+            return int(m.group(1)) * 1e-6
+    raise RuntimeError(f"no import time for {module}")
+
+
+def versions(env) -> dict:
+    code = ("import importlib.metadata as m\nfor d in %r:\n    try: print(d, m.version(d))\n"
+            "    except Exception: print(d, '-')" % sorted({d for d in DEPENDENCIES.values() if d}))
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True).stdout
+    return dict(ln.split() for ln in out.splitlines())
+
+
+def _evolver_job(datafile, tmp):
+    """(command, stdin) of Surface Evolver's whole process on ``datafile`` in its circular-arc
+    model (bench_se's datafile and schedule, one refinement: 8 edges per interface), or None."""
+    if shutil.which("evolver") is None:
+        return None
+    sys.path.insert(0, HERE)
+    import bench_se
+    path = os.path.join(tmp, "se_arc.fe")
+    with open(datafile) as f:
+        text = bench_se.se_datafile(f.read(), arcs=True)
+    with open(path, "w") as f:
+        f.write(text)
+    return ["evolver", path], bench_se.se_schedule(1, arcs=True) + "\nq\n"
+
+
+def measure(datafile: str, rounds: int, after: Side, before: Side | None = None):
+    """Every round: each command once, interleaved. Returns ({row: [(wall, cpu), ...]},
+    {side: {module: [seconds, ...]}})."""
+    sides = [after] + ([before] if before else [])
+    py = sys.executable
+    times: dict[str, list] = {}
+    imports = {s.name: {m: [] for m in DEPENDENCIES} for s in sides}
     with tempfile.TemporaryDirectory(prefix="lisfem-bench-") as tmp:
-        warm_dir = os.path.join(tmp, "warm")
-        timed(run, _env(warm_dir))                    # prime the warm cache
+        copies = []
+        for i in range(N_FILES):
+            copies.append(os.path.join(tmp, f"file{i:02d}.fe"))
+            shutil.copyfile(datafile, copies[-1])
+        se = _evolver_job(datafile, tmp)
+        warm = {s.name: os.path.join(tmp, f"warm-{s.name}") for s in sides}
+        jobs = [("python -c 'import numpy, scipy.sparse.linalg'",
+                 [py, "-c", "import numpy, scipy.sparse.linalg"], after.env(), None),
+                ("python -c 'import jax'", [py, "-c", "import jax"], after.env(), None)]
+        for s in sides:
+            run = [py, "-m", "lisfem.cli", "run", datafile, "-q"]
+            timed(run, s.env(warm[s.name]))                     # prime the warm cache
+            jobs.append((f"lisfem run, warm cache ({s.name})", run, s.env(warm[s.name]), None))
+            jobs.append((f"lisfem run, empty cache ({s.name})", run, "empty", s))
+        if se is not None:
+            jobs.append(("Surface Evolver, arc model", se[0], after.env(), se[1]))
+        many = [py, "-m", "lisfem.cli", "run", *copies, "-q"]
+        jobs.append((f"lisfem run of {N_FILES} files, 1 process", many, after.env(warm["after"]),
+                     None))
+        jobs.append((f"lisfem run of {N_FILES} files, {N_FILES} processes", "each",
+                     after.env(warm["after"]), copies))
         for r in range(rounds):
-            times["import jax"].append(timed(ref, _env(warm_dir)))
-            times["warm"].append(timed(run, _env(warm_dir)))
-            empty = os.path.join(tmp, f"empty{r}")
-            times["empty"].append(timed(run, _env(empty)))
-            shutil.rmtree(empty, ignore_errors=True)
-    return {k: statistics.median(v) for k, v in times.items()}, times
+            for s in sides:
+                for m in DEPENDENCIES:
+                    imports[s.name][m].append(import_time(m, s.env()))
+            for name, cmd, env, extra in jobs:
+                if env == "empty":
+                    empty = os.path.join(tmp, f"empty-{extra.name}-{r}")
+                    t = timed(cmd, extra.env(empty))
+                    shutil.rmtree(empty, ignore_errors=True)
+                elif cmd == "each":
+                    ts = [timed([py, "-m", "lisfem.cli", "run", c, "-q"], env) for c in extra]
+                    t = (sum(w for w, _ in ts), sum(c for _, c in ts))
+                else:
+                    t = timed(cmd, env, stdin=extra)
+                times.setdefault(name, []).append(t)
+    return times, imports
+
+
+def report(times, imports, rounds, datafile, sides) -> dict:
+    med = {k: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v))
+           for k, v in times.items()}
+    print(f"start-up, medians of {rounds} interleaved rounds ({platform.node()}, "
+          f"{os.cpu_count()} cores, {platform.processor() or platform.machine()}, Python "
+          f"{platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M')}); datafile "
+          f"{os.path.relpath(datafile, ROOT)}")
+    print()
+    vers = {s.name: versions(s.env()) for s in sides}
+    head = "".join(f" {s.name + ' s':>10} {'version':>9}" for s in sides)
+    print(f"{'import (in-process, cumulative)':<32}{head}")
+    for m, dist in DEPENDENCIES.items():
+        cells = "".join(f" {statistics.median(imports[s.name][m]):>10.3f} "
+                        f"{vers[s.name].get(dist, '') if dist else '':>9}" for s in sides)
+        print(f"{m:<32}{cells}")
+    print()
+    floor = med["python -c 'import numpy, scipy.sparse.linalg'"][0]
+    jax = med["python -c 'import jax'"][0]
+    print(f"{'process':<40} {'wall s':>7} {'CPU s':>7} {'/ numpy+scipy':>13} {'/ jax':>6}")
+    for name, (wall, cpu) in med.items():
+        print(f"{name:<40} {wall:>7.3f} {cpu:>7.3f} {wall / floor:>13.2f} {wall / jax:>6.2f}")
+    many = med[f"lisfem run of {N_FILES} files, 1 process"][0]
+    each = med[f"lisfem run of {N_FILES} files, {N_FILES} processes"][0]
+    print(f"\n{N_FILES} files: one process {many:.2f} s, {N_FILES} processes {each:.2f} s "
+          f"({each / many:.1f}x); target for one warm run: within 2.5x numpy+scipy")
+    return {k: w for k, (w, _) in med.items()}
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=5, help="rounds (default 5); medians reported")
     ap.add_argument("--datafile", default=os.path.join("datafiles", "lis_droplet_2d.fe"))
-    ap.add_argument("--root", help="time the lisfem of another checkout (default: this one)")
+    ap.add_argument("--before", metavar="ROOT", help="also time the lisfem of another checkout")
+    ap.add_argument("--before-path", metavar="DIR", help="first on PYTHONPATH for --before")
+    ap.add_argument("--path", metavar="DIR", help="first on PYTHONPATH for this checkout")
     args = ap.parse_args(argv)
-    global ROOT
-    if args.root:
-        ROOT = os.path.abspath(args.root)
-        args.datafile = os.path.abspath(args.datafile)
-    med, _ = measure(args.datafile, args.rounds)
-    print(f"start-up of `lisfem run {args.datafile} -q`, median of {args.rounds} rounds "
-          f"({platform.node()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
-          f"{time.strftime('%Y-%m-%d')})")
-    print(f"{'process':<24} {'median s':>9} {'ratio':>6} {'target':>7}")
-    print(f"{'python -c import jax':<24} {med['import jax']:>9.3f} {1.0:>6.2f} {'':>7}")
-    print(f"{'lisfem run, warm cache':<24} {med['warm']:>9.3f} "
-          f"{med['warm'] / med['import jax']:>6.2f} {'1.5':>7}")
-    print(f"{'lisfem run, empty cache':<24} {med['empty']:>9.3f} "
-          f"{med['empty'] / med['import jax']:>6.2f} {'3.0':>7}")
-    return med
+    datafile = os.path.abspath(os.path.join(ROOT, args.datafile)
+                               if not os.path.isabs(args.datafile) else args.datafile)
+    after = Side("after", ROOT, args.path)
+    before = Side("before", args.before, args.before_path) if args.before else None
+    times, imports = measure(datafile, args.rounds, after, before)
+    return report(times, imports, args.rounds, datafile, [after] + ([before] if before else []))
 
 
 if __name__ == "__main__":

@@ -1,70 +1,64 @@
 """lisfem: Surface Evolver's core for curves and axisymmetric surfaces, in Python and JAX.
 
-The public API is re-exported here. Heavy modules (everything that imports JAX) are loaded on
-first use, so ``import lisfem`` and ``lisfem.analytic`` stay fast.
+The public API: the verbs and types a user needs, listed in :data:`_PUBLIC` (one line each,
+name -> where it lives). Everything else (mesh operations such as ``lisfem.mesh.refine``, the
+kernels, the Richardson helpers in :mod:`lisfem.extrapolate`) stays importable from its module.
+Every name is loaded on first use, so ``import lisfem`` imports neither JAX nor SciPy (nor, until
+a name is used, NumPy).
 """
 
 from importlib import import_module
 
 __version__ = "0.1.0"
 
-_LAZY = {
-    # name: (module, attribute or None for the module itself)
-    "analytic": ("lisfem.analytic", None),
-    "scenes": ("lisfem.scenes", None),
-    "catalogue": ("lisfem.catalogue", None),
-    "lis": ("lisfem.lis", None),
+#: public name -> (module, attribute; None for the module itself). Add new verbs here, one line.
+_PUBLIC = {
+    # modules
+    "analytic": ("lisfem.analytic", None),          # the paper's closed forms (NumPy)
+    "reference": ("lisfem.reference", None),        # exact solutions the tests compare with
+    "scenes": ("lisfem.scenes", None),              # every builder, one import away
+    "lis": ("lisfem.lis", None),                    # the LIS problem kind
+    # builders
     "lis_droplet": ("lisfem.lis", "lis_droplet"),
     "free_bubble": ("lisfem.catalogue", "free_bubble"),
     "sessile_drop": ("lisfem.catalogue", "sessile_drop"),
     "triple_junction": ("lisfem.catalogue", "triple_junction"),
-    "reference": ("lisfem.reference", None),
+    # a scene and its parts
     "Scene": ("lisfem.scene", "Scene"),
     "Body": ("lisfem.scene", "Body"),
     "LevelSet": ("lisfem.scene", "LevelSet"),
     "PointTerm": ("lisfem.scene", "PointTerm"),
+    # solving
     "minimize": ("lisfem.solver", "minimize"),
     "newton": ("lisfem.solver", "newton"),
+    "solve_with_error": ("lisfem.extrapolate", "solve_with_error"),
+    "sweep": ("lisfem.sweeps", "sweep"),
     "Solution": ("lisfem.solver", "Solution"),
     "SolveError": ("lisfem.solver", "SolveError"),
     "SaddleWarning": ("lisfem.solver", "SaddleWarning"),
-    "check_stability": ("lisfem.solver", "check_stability"),
-    "check_admissibility": ("lisfem.admissibility", "admissibility"),
-    "evaluate": ("lisfem.assembly", "evaluate"),
-    "measure_lis": ("lisfem.lis", "measure_lis"),
-    "LISMeasures": ("lisfem.lis", "LISMeasures"),
-    "refine": ("lisfem.mesh", "refine"),
-    "resample": ("lisfem.mesh", "resample"),
-    "refine_long": ("lisfem.mesh", "refine_long"),
-    "delete_short": ("lisfem.mesh", "delete_short"),
-    "split_edges": ("lisfem.mesh", "split_edges"),
-    "average_vertices": ("lisfem.mesh", "average_vertices"),
-    "coarsen": ("lisfem.mesh", "coarsen"),
-    "redistribute": ("lisfem.mesh", "redistribute"),
-    "edges_cross": ("lisfem.mesh", "edges_cross"),
-    "sweep": ("lisfem.sweeps", "sweep"),
+    "ErrorEstimate": ("lisfem.extrapolate", "ErrorEstimate"),
     "SweepResult": ("lisfem.sweeps", "SweepResult"),
     "read_sweep_csv": ("lisfem.sweeps", "read_csv"),
-    "continue_from": ("lisfem.sweeps", "continue_from"),
-    "richardson": ("lisfem.extrapolate", "richardson"),
-    "Richardson": ("lisfem.extrapolate", "Richardson"),
-    "solve_levels": ("lisfem.extrapolate", "solve_levels"),
-    "solve_with_error": ("lisfem.extrapolate", "solve_with_error"),
-    "ErrorEstimate": ("lisfem.extrapolate", "ErrorEstimate"),
+    # checking and measuring a solution
+    "check_stability": ("lisfem.solver", "check_stability"),
+    "check_admissibility": ("lisfem.admissibility", "admissibility"),
     "diagnose": ("lisfem.diagnosis", "diagnose"),
+    "measure_lis": ("lisfem.lis", "measure_lis"),
+    "LISMeasures": ("lisfem.lis", "LISMeasures"),
+    # problem kinds (extension point)
     "ProblemKind": ("lisfem.kinds", "ProblemKind"),
     "register_kind": ("lisfem.kinds", "register"),
+    # Surface Evolver datafiles
     "load_fe": ("lisfem.fe", "load_fe"),
     "FeError": ("lisfem.fe", "FeError"),
-    "Engine": ("lisfem.engine", "Engine"),
 }
 
-__all__ = ["__version__", *_LAZY]
+__all__ = ["__version__", *_PUBLIC]
 
 
 def __getattr__(name):
     try:
-        module, attr = _LAZY[name]
+        module, attr = _PUBLIC[name]
     except KeyError:
         raise AttributeError(f"module 'lisfem' has no attribute {name!r}") from None
     mod = import_module(module)

@@ -1,20 +1,49 @@
-"""The public API: every name re-exported by lisfem resolves, and importing lisfem is light."""
+"""The public API: the curated names of ``lisfem`` resolve, ``import lisfem`` is light, and what
+is not public stays importable from its module."""
 
+import os
 import subprocess
 import sys
 
 import lisfem
 
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), os.pardir))
+
+
+def _python(code):
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=env, check=True, timeout=300).stdout
+
 
 def test_every_public_name_resolves():
     for name in lisfem.__all__:
         assert getattr(lisfem, name) is not None, name
+    assert sorted(dir(lisfem)) == sorted(lisfem.__all__)
 
 
-def test_import_lisfem_and_analytic_do_not_import_jax():
-    code = "import sys, lisfem, lisfem.analytic; print('jax' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+def test_every_public_name_imports_in_a_fresh_process():
+    """``from lisfem import NAME`` for every name of ``__all__``, nothing imported before."""
+    names = [n for n in lisfem.__all__ if n != "__version__"]
+    out = _python(f"from lisfem import {', '.join(names)}\nprint('ok')")
+    assert out.strip() == "ok"
+
+
+def test_import_lisfem_imports_neither_jax_nor_scipy():
+    code = ("import sys, lisfem, lisfem.analytic; "
+            "print(*(m in sys.modules for m in ('jax', 'jaxlib', 'scipy')))")
+    assert _python(code).split() == ["False", "False", "False"]
+
+
+def test_mesh_operations_and_helpers_live_in_their_modules():
+    from lisfem import extrapolate, mesh
+    for name in ("refine", "resample", "refine_long", "delete_short", "split_edges",
+                 "average_vertices", "coarsen", "redistribute", "edges_cross"):
+        assert callable(getattr(mesh, name)), name
+        assert name not in lisfem.__all__ and not hasattr(lisfem, name), name
+    for name in ("richardson", "Richardson", "solve_levels"):
+        assert getattr(extrapolate, name) is not None
+        assert name not in lisfem.__all__, name
 
 
 def test_public_functions_are_not_shadowed_by_submodules():
@@ -23,6 +52,6 @@ def test_public_functions_are_not_shadowed_by_submodules():
 
     importlib.import_module("lisfem.sweeps")
     importlib.import_module("lisfem.extrapolate")
-    for name, (_, attr) in lisfem._LAZY.items():
+    for name, (_, attr) in lisfem._PUBLIC.items():
         if attr is not None:      # declared as a function or class, not a module
             assert not isinstance(getattr(lisfem, name), type(lisfem)), f"lisfem.{name}"

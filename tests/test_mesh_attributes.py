@@ -139,8 +139,9 @@ def test_the_second_stack_is_gone():
         assert not hasattr(engine, name), name
     for name in ("_signed_curvature", "_arc_midpoint"):
         assert not hasattr(mesh, name), name
-    assert lisfem.delete_short is mesh.delete_short
-    assert lisfem.refine_long is mesh.refine_long
+    # mesh operations live in lisfem.mesh only (the public namespace holds the verbs and types)
+    assert mesh.delete_short and mesh.refine_long
+    assert not hasattr(lisfem, "delete_short") and not hasattr(lisfem, "refine_long")
 
 
 def test_scene_checks_the_edge_fields():

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import lisfem
+import lisfem.mesh
 from lisfem.cli import main
 
 FILE = os.path.join(os.path.dirname(__file__), "fe_files", "meniscus.fe")
@@ -36,7 +37,7 @@ def test_meniscus_converges_to_the_exact_arc():
     errs = []
     scene = model.scene
     for _ in range(5):                 # 8 to 128 edges
-        scene = lisfem.refine(scene)
+        scene = lisfem.mesh.refine(scene)
         sol = lisfem.minimize(scene, refine_levels=False)
         assert sol.success, sol.message
         assert sol.pressures["body1"] == 0.5

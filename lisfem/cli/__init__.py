@@ -2,9 +2,10 @@
 
 ::
 
-    lisfem run FILE [--set NAME=VALUE ...] [--commands "CMDS"] [--resolution N]
-                    [--json OUT] [--vtk OUT.vtu] [--plot OUT.png] [-q | -v]
-    lisfem check FILE [--set NAME=VALUE ...]
+    lisfem run FILE... [--set NAME=VALUE ...] [--commands "CMDS"]
+                       [--resolution N | --accuracy A] [--max-edges N] [--max-seconds S]
+                       [--json OUT] [--vtk OUT.vtu] [--plot OUT.png] [-q | -v]
+    lisfem check FILE... [--set NAME=VALUE ...]
     lisfem sweep FILE --set NAME=START:STOP:COUNT [--set NAME=VALUE ...] [--csv OUT]
                       [--force] [--resolution N] [-q | -v]
     lisfem lis [--model string|axisymmetric] [--theta-o 40 --theta-w 160 --theta-g 160
@@ -16,29 +17,40 @@
 ``run`` loads a Surface Evolver STRING-model datafile (:mod:`lisfem.fe`), runs the top-level
 commands of its READ section (as Surface Evolver does on load), then either the ``--commands``
 (Surface Evolver's command language; ``g`` is Newton in lisfem, see :mod:`lisfem.engine`) or, by
-default, lisfem's own solve: refine every free curve to ``--resolution`` edges (default: the
-file's ``PARAMETER resolution`` if it has one, else its own mesh) and minimise coarse to fine.
-It prints a summary; for LIS scenes (interfaces wg/ow/og, landmarks triple/contact_ow/contact_og)
-also theta_app, h, r, the pressure ratio and the Eq. 13 prediction (degrees on the command line).
+default, lisfem's own solve coarse to fine: to ``--resolution`` edges per curve, or the file's
+``PARAMETER resolution`` if it has one; otherwise (or with ``--accuracy A``) the resolution keeps
+doubling until every reported number's estimated error is at most ``A`` relative (default
+:data:`lisfem.fe.driver.DEFAULT_ACCURACY`, 1e-6). It prints a summary with an error estimate
+for every number; for LIS scenes (interfaces wg/ow/og, landmarks triple/contact_ow/contact_og)
+also theta_app, h, r, the pressure ratio and the Eq. 13 prediction (degrees on the command
+line). Several files run one after the other in one process, each reported
+(:mod:`lisfem.cli.run`).
 
-One module per subcommand (:mod:`lisfem.cli.run`, ``check``, ``sweep``, ``lis``, ``reproduce``: each with
-``add_parser(sub)`` and ``command(args, out)``), argument helpers and the progress line in
-:mod:`lisfem.cli.common`, outputs in :mod:`lisfem.cli.output`, the top-level error handler in
+One module per subcommand (:mod:`lisfem.cli.run`, ``check``, ``sweep``, ``lis``, ``reproduce``:
+each with ``add_parser(sub)`` and ``command(args, out)``), argument helpers and the progress line
+in :mod:`lisfem.cli.common`, outputs in :mod:`lisfem.cli.output`, the top-level error handler in
 :mod:`lisfem.cli.errors`. The datafile driver is the library :mod:`lisfem.fe.driver`
 (``run_file``, ``prepare_scene`` are re-exported here).
 
-``check`` reports reader errors as ``file:line:col: message`` (exit code 1) without solving and
-without importing JAX. Exit codes: 0 success, 1 input error, 2 usage error, 3 the solve did not
-converge.
+``check`` reports reader errors as ``file:line:col: message`` without solving and without
+importing JAX. Exit codes (of every subcommand): 0 success, 1 input error (a datafile, a value,
+a file that cannot be read or written after the solve), 2 usage error (including an output path
+that cannot be written, checked before any solve), 3 the solve did not converge or its
+equilibrium is inadmissible, 4 internal error (a bug: the traceback goes to a file named in the
+message), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM). With several files, the highest
+of the files' codes.
 
 JAX's persistent compilation cache is enabled (``~/.cache/lisfem/jax``, or ``$LISFEM_CACHE_DIR``)
 because compiling, not solving, dominates a typical run. A progress line is shown only when
-standard output is a terminal.
+standard output is a terminal. The console script is :func:`console_main`: :func:`main`, then
+the process exits without the interpreter's teardown (see its docstring).
 """
 
 from __future__ import annotations
 
 import argparse
+import atexit
+import os
 import sys
 
 from lisfem.cli import check, lis, reproduce, run, sweep
@@ -46,7 +58,7 @@ from lisfem.cli.common import configure_logging
 from lisfem.cli.errors import run_handled
 from lisfem.fe.driver import file_start, prepare_scene, run_file
 
-__all__ = ["main", "build_parser", "run_file", "prepare_scene", "file_start"]
+__all__ = ["main", "console_main", "build_parser", "run_file", "prepare_scene", "file_start"]
 
 #: subcommand name -> its module (``add_parser``, ``command``)
 SUBCOMMANDS = {"run": run, "check": check, "sweep": sweep, "lis": lis, "reproduce": reproduce}
@@ -65,11 +77,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None, out=None) -> int:
-    """Entry point; returns the exit code (the console script passes it to ``sys.exit``).
-
-    Exit codes: 0 success, 1 input or output error, 2 usage error, 3 not converged, 4 internal
-    error (a bug: the traceback goes to a file named in the message), 130 interrupted (Ctrl-C),
-    143 terminated (SIGTERM)."""
+    """Entry point; returns the exit code (see the module docstring; :func:`console_main`
+    exits the process with it)."""
     out = out if out is not None else sys.stdout
     parser = build_parser()
     try:
@@ -80,3 +89,28 @@ def main(argv=None, out=None) -> int:
     configure_logging(verbose, getattr(args, "quiet", False))
     module = SUBCOMMANDS[args.command]
     return run_handled(module.command, args, out, verbose)
+
+
+def exit_now(code: int):
+    """End the process with ``code`` after the atexit handlers (logging's flush, JAX's and
+    dask's clean-ups, temporary files) and flushing the standard streams, but without the
+    interpreter's teardown: freeing every module and object of JAX, SciPy and NumPy one by one
+    costs a lisfem process about 0.2-0.4 s and changes nothing outside it (the OS reclaims the
+    memory; every output file is closed by then)."""
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):     # a closed pipe: nothing more can be said
+            pass
+    os._exit(code)
+
+
+def console_main():
+    """The ``lisfem`` console script and ``python -m lisfem.cli``: :func:`main` with the
+    command line, then :func:`exit_now`."""
+    try:
+        code = main()
+    except SystemExit as exc:      # pragma: no cover - main returns its codes
+        code = exc.code if isinstance(exc.code, int) else 1
+    exit_now(code)

@@ -1,7 +1,5 @@
 """``python -m lisfem.cli``."""
 
-import sys
+from lisfem.cli import console_main
 
-from lisfem.cli import main
-
-sys.exit(main())
+console_main()

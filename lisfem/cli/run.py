@@ -1,28 +1,40 @@
-"""``lisfem run FILE``: load a datafile, run its READ section, then ``--commands`` or the default
-solve (:func:`lisfem.fe.driver.run_file`: ``--resolution N`` or the file's ``PARAMETER
+"""``lisfem run FILE...``: for each file, load it, run its READ section, then ``--commands`` or the
+default solve (:func:`lisfem.fe.driver.run_file`: ``--resolution N`` or the file's ``PARAMETER
 resolution`` pins the mesh; otherwise, or with ``--accuracy A``, the resolution keeps doubling
 until the estimated errors meet the target); write the outputs and print the summary (what
-accuracy cost, then every value with its error estimate)."""
+accuracy cost, then every value with its error estimate).
+
+Several files run one after the other in one process (the JAX import and the compiled kernels
+are paid once), each with its own summary and outputs: with more than one file, ``--json``,
+``--vtk`` and ``--plot`` take a pattern holding ``{name}``, the file's name without its suffix
+(``--json out/{name}.json``). A file that fails (input error, not converged, internal error) is
+reported on standard error and the next one runs; the exit code is the highest of the files'
+codes (0 ok, 1 input or output error, 3 not converged, 4 internal error)."""
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 import time
 
-from lisfem import export
 from lisfem.cli.common import (Progress, accuracy_arg, add_limits, add_outputs, add_verbosity,
                                attach_progress, detach_progress, enable_compilation_cache,
                                isatty, log_solution, parse_sets, resolution_arg)
-from lisfem.cli.output import check_outputs, summary_lines, write_outputs
-from lisfem.fe.driver import DEFAULT_ACCURACY, run_file
+from lisfem.cli.errors import is_input_error, report_bug
+from lisfem.cli.output import OutputError, check_outputs
+
+#: the output options that take one path per file (``{name}`` with several files)
+PER_FILE_OUTPUTS = ("json", "vtk", "plot")
 
 
 def add_parser(sub):
-    r = sub.add_parser("run", help="load a .fe datafile and solve it (or run --commands)")
-    r.add_argument("file", metavar="FILE")
+    from lisfem.fe.driver import DEFAULT_ACCURACY
+    r = sub.add_parser("run", help="load .fe datafiles and solve each (or run --commands)")
+    r.add_argument("files", nargs="+", metavar="FILE",
+                   help="datafiles, run one after the other in this process")
     r.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="override a PARAMETER (repeatable)")
+                   help="override a PARAMETER (repeatable; applies to every file)")
     r.add_argument("--commands", metavar="CMDS", help='Surface Evolver commands to run '
                    'instead of the default solve, e.g. "gogo; hessian; hessian"')
     g = r.add_mutually_exclusive_group()
@@ -39,15 +51,51 @@ def add_parser(sub):
     return r
 
 
-def command(args, out) -> int:
-    sets = parse_sets(args.set)
-    check_outputs(args)
+def file_args(args, path: str) -> argparse.Namespace:
+    """``args`` for one file: ``file`` set, ``{name}`` in the output paths replaced by the
+    file's name without its suffix."""
+    name = os.path.splitext(os.path.basename(path))[0]
+    one = argparse.Namespace(**vars(args))
+    one.file = path
+    for opt in PER_FILE_OUTPUTS:
+        value = getattr(args, opt, None)
+        if value:
+            setattr(one, opt, value.replace("{name}", name))
+    return one
+
+
+def check_file_outputs(args) -> None:
+    """Before any solve: with several files every output path must hold ``{name}`` and the
+    files' names must differ; then each file's paths are checked (:func:`check_outputs`)."""
+    if len(args.files) > 1:
+        for opt in PER_FILE_OUTPUTS:
+            value = getattr(args, opt, None)
+            if value and "{name}" not in value:
+                raise OutputError(f"--{opt} {value}: with {len(args.files)} files the path "
+                                  "must hold {name} (the file's name without its suffix), "
+                                  f"e.g. --{opt} out/{{name}}{os.path.splitext(value)[1]}")
+        if any(getattr(args, opt, None) for opt in PER_FILE_OUTPUTS):
+            names = [os.path.splitext(os.path.basename(p))[0] for p in args.files]
+            twice = sorted({n for n in names if names.count(n) > 1})
+            if twice:
+                raise OutputError(f"several files are named {', '.join(twice)}: their outputs "
+                                  "would overwrite each other")
+    for path in args.files:
+        check_outputs(file_args(args, path))
+
+
+def run_one(args, out) -> int:
+    """Run one file (``args.file``, outputs already resolved by :func:`file_args`); print its
+    summary; returns its exit code (0 ok, 1 an output could not be written, 3 not converged).
+    Input errors are raised (the caller reports them)."""
+    from lisfem import export
+    from lisfem.cli.output import summary_lines, write_outputs
+    from lisfem.fe.driver import run_file
     progress = Progress(out, isatty(out) and not args.quiet)
-    enable_compilation_cache()
     handler = attach_progress(progress)
     t0 = time.perf_counter()
     try:
-        model, engine = run_file(args.file, sets, args.commands, args.resolution, out=out,
+        model, engine = run_file(args.file, args.sets, args.commands, args.resolution, out=out,
                                  progress=progress, accuracy=args.accuracy,
                                  max_edges=args.max_edges, max_seconds=args.max_seconds)
     finally:
@@ -66,3 +114,41 @@ def command(args, out) -> int:
             print(f"lisfem: {args.file}: the solve failed: {sol.message}", file=sys.stderr)
         return 3
     return 1 if failed else 0
+
+
+def file_failed(path: str, exc: Exception, verbose: bool) -> int:
+    """Report the error of one of several files on standard error (naming the file); returns
+    its exit code (1 input error, 4 internal error)."""
+    if is_input_error(exc) or isinstance(exc, MemoryError):
+        text = str(exc) if not isinstance(exc, MemoryError) else "out of memory"
+        print(f"lisfem: {text if path in text else f'{path}: {text}'}", file=sys.stderr)
+        return 1
+    print(report_bug(exc, verbose).replace("lisfem: ", f"lisfem: {path}: ", 1),
+          file=sys.stderr)
+    return 4
+
+
+#: what each exit code of a file means, for the closing line of a run of several files
+OUTCOMES = {0: "ok", 1: "input or output error", 3: "not converged", 4: "internal error"}
+
+
+def command(args, out) -> int:
+    args.sets = parse_sets(args.set)
+    check_file_outputs(args)
+    enable_compilation_cache()
+    codes = []
+    for k, path in enumerate(args.files):
+        if k and not args.quiet:
+            print(file=out)
+        try:
+            code = run_one(file_args(args, path), out)
+        except Exception as exc:   # one of several files: reported, then the next one runs
+            if len(args.files) == 1:
+                raise
+            code = file_failed(path, exc, args.verbose)
+        codes.append(code)
+    if len(args.files) > 1 and not args.quiet:
+        counts = {c: codes.count(c) for c in sorted(set(codes))}
+        print(f"\n{len(codes)} files: " + ", ".join(
+            f"{n} {OUTCOMES.get(c, f'exit code {c}')}" for c, n in counts.items()), file=out)
+    return max(codes)

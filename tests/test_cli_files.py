@@ -1,0 +1,136 @@
+"""``lisfem run A.fe B.fe ...`` and ``lisfem check A.fe B.fe ...``: several files in one process,
+each reported, the exit code the highest of the files' codes, outputs per file."""
+
+import io
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from lisfem.cli import main
+
+HERE = os.path.dirname(__file__)
+ROOT = os.path.abspath(os.path.join(HERE, os.pardir))
+FE = os.path.join(HERE, "fe_files")
+BUBBLE = os.path.join(FE, "bubble.fe")
+SESSILE = os.path.join(FE, "sessile2d.fe")
+FAST = ["--resolution", "16"]
+
+#: a file the reader rejects (edge 1 names a vertex that does not exist)
+BAD_READ = "STRING\nSPACE_DIMENSION 2\nvertices\n1 0 0\n2 1 0\nedges\n1 1 3\n"
+#: a body that cannot hold its volume: the solve fails (exit code 3 on its own)
+NOT_CONVERGED = ("STRING\nconstraint 1\nformula: x = 0.5\nconstraint 2\nformula: y = 0.5\n"
+                 "vertices\n1 0 0 fixed\n2 1 0 fixed\n3 0.5 0.5 constraints 1 2\n"
+                 "edges\n1 1 2 fixed\n2 2 3\n3 3 1\nfaces\n1 1 2 3\nbodies\n1 1 volume 1e9\n")
+
+
+def _main(argv, capsys):
+    out = io.StringIO()
+    code = main(argv, out=out)
+    return code, out.getvalue(), capsys.readouterr().err
+
+
+def _numbers(path):
+    data = json.loads(open(path).read())
+    return data["energy"], {b: v["pressure"] for b, v in data["bodies"].items()}
+
+
+def test_each_file_is_solved_and_reported_with_its_own_json(tmp_path, capsys):
+    pattern = str(tmp_path / "{name}.json")
+    code, text, err = _main(["run", BUBBLE, SESSILE, *FAST, "--json", pattern], capsys)
+    assert code == 0, err
+    for path in (BUBBLE, SESSILE):
+        assert f"{path}: string model" in text          # each file's summary, in order
+    assert text.index(BUBBLE) < text.index(SESSILE)
+    assert text.rstrip().endswith("2 files: 2 ok")
+    for path in (BUBBLE, SESSILE):
+        name = os.path.splitext(os.path.basename(path))[0]
+        data = json.loads((tmp_path / f"{name}.json").read_text())
+        assert data["input"] == os.path.abspath(path)
+    # nothing carries over from one file to the next: the second file's numbers are those of
+    # a process that ran it alone
+    alone = tmp_path / "alone.json"
+    code, _, err = _main(["run", SESSILE, *FAST, "--json", str(alone), "-q"], capsys)
+    assert code == 0, err
+    energy, pressures = _numbers(tmp_path / "sessile2d.json")
+    energy_alone, pressures_alone = _numbers(alone)
+    assert energy == pytest.approx(energy_alone, rel=1e-12)
+    assert pressures.keys() == pressures_alone.keys()
+    for body in pressures:
+        assert pressures[body] == pytest.approx(pressures_alone[body], rel=1e-10)
+
+
+def test_a_file_that_does_not_read_is_reported_and_the_others_still_run(tmp_path, capsys):
+    bad = tmp_path / "bad.fe"
+    bad.write_text(BAD_READ)
+    pattern = str(tmp_path / "out-{name}.json")
+    code, text, err = _main(["run", BUBBLE, str(bad), SESSILE, *FAST, "--json", pattern], capsys)
+    assert code == 1
+    assert f"{bad}:7:5: vertex 3 is not defined" in err          # the reader's error, by file
+    assert f"{BUBBLE}: string model" in text and f"{SESSILE}: string model" in text
+    assert (tmp_path / "out-bubble.json").exists() and (tmp_path / "out-sessile2d.json").exists()
+    assert not (tmp_path / "out-bad.json").exists()
+    assert "3 files: 2 ok, 1 input or output error" in text
+
+
+def test_the_exit_code_is_the_highest_of_the_files_codes(tmp_path, capsys):
+    bad = tmp_path / "bad.fe"
+    bad.write_text(BAD_READ)
+    stuck = tmp_path / "stuck.fe"
+    stuck.write_text(NOT_CONVERGED)
+    missing = tmp_path / "missing.fe"
+    code, text, err = _main(["run", str(stuck), str(bad), BUBBLE, str(missing),
+                             "--resolution", "2", "-q"], capsys)
+    assert code == 3                        # not converged (3) above input errors (1)
+    assert "stuck.fe: the solve failed" in err and "bad.fe:7:5" in err
+    assert str(missing) in err              # a file that is not there is named too
+    assert text == ""                       # -q: no summaries, no closing line
+    code, _, err = _main(["run", BUBBLE, str(bad), "--resolution", "2", "-q"], capsys)
+    assert code == 1 and "bad.fe:7:5" in err
+
+
+def test_several_files_need_a_name_pattern_for_outputs(tmp_path, capsys):
+    out = str(tmp_path / "r.json")
+    code, text, err = _main(["run", BUBBLE, SESSILE, "--json", out], capsys)
+    assert code == 2 and "{name}" in err and text == ""
+    assert not os.path.exists(out)
+    # two files of the same name would write the same output
+    other = tmp_path / "sub"
+    other.mkdir()
+    (other / "bubble.fe").write_text(open(BUBBLE).read())
+    code, _, err = _main(["run", BUBBLE, str(other / "bubble.fe"), "--json",
+                          str(tmp_path / "{name}.json")], capsys)
+    assert code == 2 and "bubble" in err
+    # without outputs the same name twice is fine
+    code, text, err = _main(["run", BUBBLE, BUBBLE, *FAST, "-q"], capsys)
+    assert code == 0, err
+
+
+def test_check_reports_every_file(tmp_path, capsys):
+    bad = tmp_path / "bad.fe"
+    bad.write_text(BAD_READ)
+    code, text, _ = _main(["check", BUBBLE, str(bad), SESSILE], capsys)
+    assert code == 1
+    lines = text.splitlines()
+    assert lines[0].startswith(f"{BUBBLE}: ok: string model")
+    assert any(ln.startswith(f"{bad}:7:5: vertex 3 is not defined") for ln in lines)
+    assert any(ln.startswith(f"{SESSILE}: ok: string model") for ln in lines)
+    code, text, _ = _main(["check", BUBBLE, SESSILE], capsys)
+    assert code == 0 and text.count(": ok: ") == 2
+
+
+def test_the_console_entry_exits_with_the_code_and_flushes_its_output(tmp_path):
+    """``python -m lisfem.cli`` (the console script's path: exit without teardown) keeps the
+    exit code and every line written, to a pipe too."""
+    bad = tmp_path / "bad.fe"
+    bad.write_text(BAD_READ)
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    r = subprocess.run([sys.executable, "-m", "lisfem.cli", "check", BUBBLE, str(bad), SESSILE],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 1, r.stderr
+    assert r.stdout.count(": ok: ") == 2 and "bad.fe:7:5" in r.stdout
+    r = subprocess.run([sys.executable, "-m", "lisfem.cli", "check", BUBBLE],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0 and r.stdout.count("\n") >= 3, r.stderr
