@@ -19,9 +19,14 @@ wall time and the CPU time (user + system of the child, all threads).
    ``lisfem run`` of 10 copies of the file in one process against 10 processes (warm).
 
 ``--before ROOT`` times another checkout's ``lisfem run`` in the same rounds (the "before"
-column); ``--before-path DIR`` / ``--path DIR`` put a directory first on ``PYTHONPATH`` for the
+rows; its ``lisfem`` package is copied to a temporary folder first, so nothing is written into
+ROOT); ``--before-path DIR`` / ``--path DIR`` put a directory first on ``PYTHONPATH`` for the
 before / this checkout's processes (e.g. a ``pip install --target`` of another ml_dtypes, to
 compare dependency versions without changing the environment).
+
+Bytecode: lisfem's processes keep their compiled bytecode (``__pycache__``), as an installed
+package has it, even where ``PYTHONDONTWRITEBYTECODE`` is set (it is on the project machine);
+one more row runs a copy of this checkout without bytecode, as such a machine runs it.
 
 Run: python benchmarks/bench_startup.py [--rounds 5] [--datafile datafiles/lis_droplet_2d.fe]
                                         [--before ROOT] [--before-path DIR] [--path DIR]
@@ -49,7 +54,7 @@ DEPENDENCIES = {
     "numpy": "numpy",
     "scipy.sparse.linalg": "scipy",
     "ml_dtypes": "ml_dtypes",
-    "jaxlib": "jaxlib",
+    "jaxlib._jax": "jaxlib",
     "jax": "jax",
     "meshio": "meshio",
     "lisfem": None,
@@ -64,17 +69,32 @@ class Side:
     def __init__(self, name, root, path=None):
         self.name, self.root, self.path = name, os.path.abspath(root), path
 
-    def env(self, cache_dir=None):
+    def env(self, cache_dir=None, bytecode=True):
+        """The processes' environment. ``bytecode``: let Python keep lisfem's compiled
+        bytecode (``__pycache__``), as an installed package has it; this machine sets
+        ``PYTHONDONTWRITEBYTECODE=1``, which makes every process compile lisfem's sources."""
         env = dict(os.environ)
         parts = [p for p in (self.path, self.root, env.get("PYTHONPATH")) if p]
         env["PYTHONPATH"] = os.pathsep.join(parts)
         env.pop("LISFEM_KERNEL_CACHE", None)
+        if bytecode:
+            env.pop("PYTHONDONTWRITEBYTECODE", None)
+        else:
+            env["PYTHONDONTWRITEBYTECODE"] = "1"
         if cache_dir is not None:
             env["LISFEM_CACHE_DIR"] = cache_dir
         return env
 
 
-def timed(cmd, env, cwd=ROOT, stdin=None) -> tuple[float, float]:
+def copy_package(root, dest) -> str:
+    """``root/lisfem`` copied to ``dest/lisfem`` without bytecode (the copy's processes write
+    theirs there, never into ``root``); returns ``dest``."""
+    shutil.copytree(os.path.join(root, "lisfem"), os.path.join(dest, "lisfem"),
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    return dest
+
+
+def timed(cmd, env, cwd, stdin=None) -> tuple[float, float]:
     """(wall seconds, CPU seconds) of one process; raises if it fails."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
@@ -87,9 +107,9 @@ def timed(cmd, env, cwd=ROOT, stdin=None) -> tuple[float, float]:
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def import_time(module: str, env) -> float:
+def import_time(module: str, env, cwd) -> float:
     """Cumulative in-process import time of ``module`` (seconds, ``-X importtime``)."""
-    p = subprocess.run([sys.executable, "-X", "importtime", "-c", f"import {module}"], cwd=ROOT,
+    p = subprocess.run([sys.executable, "-X", "importtime", "-c", f"import {module}"], cwd=cwd,
                        env=env, capture_output=True, text=True, check=True)
     for line in p.stderr.splitlines():
         m = re.match(r"import time:\s+\d+ \|\s+(\d+) \| (\S.*)$", line)   # depth 0 only
@@ -122,50 +142,61 @@ def _evolver_job(datafile, tmp):
 
 
 def measure(datafile: str, rounds: int, after: Side, before: Side | None = None):
-    """Every round: each command once, interleaved. Returns ({row: [(wall, cpu), ...]},
-    {side: {module: [seconds, ...]}})."""
-    sides = [after] + ([before] if before else [])
+    """Every round: each command once, interleaved; every process runs in its side's folder
+    (``python -c`` and ``-m`` put the working folder first on ``sys.path``). Returns
+    ({row: [(wall, cpu), ...]}, {side: {module: [seconds, ...]}}, sides)."""
     py = sys.executable
     times: dict[str, list] = {}
-    imports = {s.name: {m: [] for m in DEPENDENCIES} for s in sides}
     with tempfile.TemporaryDirectory(prefix="lisfem-bench-") as tmp:
+        if before is not None:     # a copy: its processes' bytecode is written there
+            before = Side(before.name, copy_package(before.root, os.path.join(tmp, "before")),
+                          before.path)
+        # this checkout without bytecode, as every process on this machine runs it by default
+        plain = Side(after.name, copy_package(after.root, os.path.join(tmp, "plain")),
+                     after.path)
+        sides = [after] + ([before] if before else [])
+        imports = {s.name: {m: [] for m in DEPENDENCIES} for s in sides}
         copies = []
         for i in range(N_FILES):
             copies.append(os.path.join(tmp, f"file{i:02d}.fe"))
             shutil.copyfile(datafile, copies[-1])
         se = _evolver_job(datafile, tmp)
         warm = {s.name: os.path.join(tmp, f"warm-{s.name}") for s in sides}
-        jobs = [("python -c 'import numpy, scipy.sparse.linalg'",
+
+        def run(*files):
+            return [py, "-m", "lisfem.cli", "run", *files, "-q"]
+
+        # (row, side, command, environment or "empty", stdin)
+        jobs = [("python -c 'import numpy, scipy.sparse.linalg'", after,
                  [py, "-c", "import numpy, scipy.sparse.linalg"], after.env(), None),
-                ("python -c 'import jax'", [py, "-c", "import jax"], after.env(), None)]
+                ("python -c 'import jax'", after, [py, "-c", "import jax"], after.env(), None)]
         for s in sides:
-            run = [py, "-m", "lisfem.cli", "run", datafile, "-q"]
-            timed(run, s.env(warm[s.name]))                     # prime the warm cache
-            jobs.append((f"lisfem run, warm cache ({s.name})", run, s.env(warm[s.name]), None))
-            jobs.append((f"lisfem run, empty cache ({s.name})", run, "empty", s))
+            timed(run(datafile), s.env(warm[s.name]), s.root)     # prime the warm cache
+            jobs.append((f"lisfem run, warm cache ({s.name})", s, run(datafile),
+                         s.env(warm[s.name]), None))
+            jobs.append((f"lisfem run, empty cache ({s.name})", s, run(datafile), "empty", None))
+        jobs.append(("lisfem run, warm, no .pyc (after)", plain, run(datafile),
+                     plain.env(warm["after"], bytecode=False), None))
         if se is not None:
-            jobs.append(("Surface Evolver, arc model", se[0], after.env(), se[1]))
-        many = [py, "-m", "lisfem.cli", "run", *copies, "-q"]
-        jobs.append((f"lisfem run of {N_FILES} files, 1 process", many, after.env(warm["after"]),
-                     None))
-        jobs.append((f"lisfem run of {N_FILES} files, {N_FILES} processes", "each",
-                     after.env(warm["after"]), copies))
+            jobs.append(("Surface Evolver, arc model", after, se[0], after.env(), se[1]))
+        jobs.append((f"lisfem run of {N_FILES} files, 1 process", after, run(*copies),
+                     after.env(warm["after"]), None))
         for r in range(rounds):
             for s in sides:
                 for m in DEPENDENCIES:
-                    imports[s.name][m].append(import_time(m, s.env()))
-            for name, cmd, env, extra in jobs:
+                    imports[s.name][m].append(import_time(m, s.env(), s.root))
+            for name, side, cmd, env, stdin in jobs:
                 if env == "empty":
-                    empty = os.path.join(tmp, f"empty-{extra.name}-{r}")
-                    t = timed(cmd, extra.env(empty))
+                    empty = os.path.join(tmp, f"empty-{side.name}-{r}")
+                    t = timed(cmd, side.env(empty), side.root)
                     shutil.rmtree(empty, ignore_errors=True)
-                elif cmd == "each":
-                    ts = [timed([py, "-m", "lisfem.cli", "run", c, "-q"], env) for c in extra]
-                    t = (sum(w for w, _ in ts), sum(c for _, c in ts))
                 else:
-                    t = timed(cmd, env, stdin=extra)
+                    t = timed(cmd, env, side.root, stdin)
                 times.setdefault(name, []).append(t)
-    return times, imports
+            ts = [timed(run(c), after.env(warm["after"]), after.root) for c in copies]
+            times.setdefault(f"lisfem run of {N_FILES} files, {N_FILES} processes", []).append(
+                (sum(w for w, _ in ts), sum(c for _, c in ts)))
+    return times, imports, sides
 
 
 def report(times, imports, rounds, datafile, sides) -> dict:
@@ -208,8 +239,8 @@ def main(argv=None):
                                if not os.path.isabs(args.datafile) else args.datafile)
     after = Side("after", ROOT, args.path)
     before = Side("before", args.before, args.before_path) if args.before else None
-    times, imports = measure(datafile, args.rounds, after, before)
-    return report(times, imports, args.rounds, datafile, [after] + ([before] if before else []))
+    times, imports, sides = measure(datafile, args.rounds, after, before)
+    return report(times, imports, args.rounds, datafile, sides)
 
 
 if __name__ == "__main__":

@@ -57,5 +57,9 @@ def test_regression_check_fails_on_a_worse_case(tmp_path, capsys):
 def test_bench_startup_runs(capsys):
     mod = _load("bench_startup")
     med = mod.main(["--rounds", "1"])
-    assert set(med) == {"import jax", "warm", "empty"}
-    assert "empty cache" in capsys.readouterr().out
+    for row in ("python -c 'import jax'", "lisfem run, warm cache (after)",
+                "lisfem run, empty cache (after)", "lisfem run of 10 files, 1 process",
+                "lisfem run of 10 files, 10 processes"):
+        assert row in med and med[row] > 0, row
+    out = capsys.readouterr().out
+    assert "ml_dtypes" in out and "empty cache" in out
