@@ -36,6 +36,7 @@ _PUBLIC = {
     "Solution": ("lisfem.solver", "Solution"),
     "SolveError": ("lisfem.solver", "SolveError"),
     "SaddleWarning": ("lisfem.solver", "SaddleWarning"),
+    "SolverOptions": ("lisfem.solver", "SolverOptions"),
     "ErrorEstimate": ("lisfem.extrapolate", "ErrorEstimate"),
     "SweepResult": ("lisfem.sweeps", "SweepResult"),
     "read_sweep_csv": ("lisfem.sweeps", "read_csv"),

@@ -1,8 +1,8 @@
 """``lisfem run FILE...``: for each file, load it, run its READ section, then ``--commands`` or the
-default solve (:func:`lisfem.fe.driver.run_file`: ``--resolution N`` or the file's ``PARAMETER
-resolution`` pins the mesh; otherwise, or with ``--accuracy A``, the resolution keeps doubling
-until the estimated errors meet the target); write the outputs and print the summary (what
-accuracy cost, then every value with its error estimate).
+default solve (:func:`lisfem.fe.solve_file.run_file`: ``--resolution N`` or the file's
+``PARAMETER resolution`` pins the mesh; otherwise, or with ``--accuracy A``, the resolution
+keeps doubling until the estimated errors meet the target); write the outputs and print the
+summary (what accuracy cost, then every value with its error estimate).
 
 Several files run one after the other in one process (the JAX import and the compiled kernels
 are paid once), each with its own summary and outputs: with more than one file, ``--json``,
@@ -29,7 +29,7 @@ PER_FILE_OUTPUTS = ("json", "vtk", "plot")
 
 
 def add_parser(sub):
-    from lisfem.fe.driver import DEFAULT_ACCURACY
+    from lisfem.fe.solve_file import DEFAULT_ACCURACY
     r = sub.add_parser("run", help="load .fe datafiles and solve each (or run --commands)")
     r.add_argument("files", nargs="+", metavar="FILE",
                    help="datafiles, run one after the other in this process")
@@ -90,7 +90,7 @@ def run_one(args, out) -> int:
     Input errors are raised (the caller reports them)."""
     from lisfem import export
     from lisfem.cli.output import summary_lines, write_outputs
-    from lisfem.fe.driver import run_file
+    from lisfem.fe.solve_file import run_file
     progress = Progress(out, isatty(out) and not args.quiet)
     handler = attach_progress(progress)
     t0 = time.perf_counter()
