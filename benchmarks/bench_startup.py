@@ -20,9 +20,10 @@ wall time and the CPU time (user + system of the child, all threads).
 
 ``--before ROOT`` times another checkout's ``lisfem run`` in the same rounds (the "before"
 rows; its ``lisfem`` package is copied to a temporary folder first, so nothing is written into
-ROOT); ``--before-path DIR`` / ``--path DIR`` put a directory first on ``PYTHONPATH`` for the
-before / this checkout's processes (e.g. a ``pip install --target`` of another ml_dtypes, to
-compare dependency versions without changing the environment).
+ROOT), ``--before REV`` that of a git revision of this checkout (e.g. ``main``);
+``--before-path DIR`` / ``--path DIR`` put a directory first on ``PYTHONPATH`` for the before /
+this checkout's processes (e.g. a ``pip install --target`` of another ml_dtypes, to compare
+dependency versions without changing the environment).
 
 Bytecode: lisfem's processes keep their compiled bytecode (``__pycache__``), as an installed
 package has it, even where ``PYTHONDONTWRITEBYTECODE`` is set (it is on the project machine);
@@ -67,7 +68,7 @@ class Side:
     """One checkout with its ``PYTHONPATH`` (this one = "after", ``--before`` = "before")."""
 
     def __init__(self, name, root, path=None):
-        self.name, self.root, self.path = name, os.path.abspath(root), path
+        self.name, self.root, self.path = name, root, path
 
     def env(self, cache_dir=None, bytecode=True):
         """The processes' environment. ``bytecode``: let Python keep lisfem's compiled
@@ -88,10 +89,26 @@ class Side:
 
 def copy_package(root, dest) -> str:
     """``root/lisfem`` copied to ``dest/lisfem`` without bytecode (the copy's processes write
-    theirs there, never into ``root``); returns ``dest``."""
-    shutil.copytree(os.path.join(root, "lisfem"), os.path.join(dest, "lisfem"),
-                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    theirs there, never into ``root``); ``root`` that is not a folder is a git revision of this
+    checkout (``git archive``). Returns ``dest``."""
+    if os.path.isdir(root):
+        shutil.copytree(os.path.join(root, "lisfem"), os.path.join(dest, "lisfem"),
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        return dest
+    os.makedirs(dest)
+    archive = subprocess.run(["git", "-C", ROOT, "archive", root, "lisfem"], check=True,
+                             capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", dest], input=archive, check=True)
     return dest
+
+
+def describe(root) -> str:
+    """A checkout folder, or a revision with its commit."""
+    if os.path.isdir(root):
+        return root
+    rev = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", root], check=True,
+                         capture_output=True, text=True).stdout.strip()
+    return f"{root} ({rev})"
 
 
 def timed(cmd, env, cwd, stdin=None) -> tuple[float, float]:
@@ -231,14 +248,19 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=5, help="rounds (default 5); medians reported")
     ap.add_argument("--datafile", default=os.path.join("datafiles", "lis_droplet_2d.fe"))
-    ap.add_argument("--before", metavar="ROOT", help="also time the lisfem of another checkout")
+    ap.add_argument("--before", metavar="ROOT|REV", help="also time the lisfem of another "
+                    "checkout, or of a git revision of this one")
     ap.add_argument("--before-path", metavar="DIR", help="first on PYTHONPATH for --before")
     ap.add_argument("--path", metavar="DIR", help="first on PYTHONPATH for this checkout")
     args = ap.parse_args(argv)
     datafile = os.path.abspath(os.path.join(ROOT, args.datafile)
                                if not os.path.isabs(args.datafile) else args.datafile)
-    after = Side("after", ROOT, args.path)
-    before = Side("before", args.before, args.before_path) if args.before else None
+    after = Side("after", ROOT, args.path)     # (ROOT is absolute)
+    before = None
+    if args.before:
+        before = Side("before", args.before if not os.path.isdir(args.before) else
+                      os.path.abspath(args.before), args.before_path)
+        print(f"before: {describe(args.before)}; after: {ROOT} ({describe('HEAD')})")
     times, imports, sides = measure(datafile, args.rounds, after, before)
     return report(times, imports, args.rounds, datafile, sides)
 
