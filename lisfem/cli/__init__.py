@@ -92,11 +92,16 @@ def main(argv=None, out=None) -> int:
 
 
 def exit_now(code: int):
-    """End the process with ``code`` after the atexit handlers (logging's flush, JAX's and
-    dask's clean-ups, temporary files) and flushing the standard streams, but without the
-    interpreter's teardown: freeing every module and object of JAX, SciPy and NumPy one by one
-    costs a lisfem process about 0.2-0.4 s and changes nothing outside it (the OS reclaims the
-    memory; every output file is closed by then)."""
+    """End the process with ``code`` as the interpreter would (non-daemon threads joined, the
+    atexit handlers run: logging's flush, JAX's, dask's and multiprocessing's clean-ups,
+    temporary files; the standard streams flushed) but without its teardown: freeing every
+    module and object of JAX, SciPy and NumPy one by one costs a lisfem process 0.3 s or more
+    and changes nothing outside it (the OS reclaims the memory; every output file is closed by
+    then)."""
+    import threading
+    for thread in threading.enumerate():
+        if thread is not threading.current_thread() and not thread.daemon:
+            thread.join()
     atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
         try:
