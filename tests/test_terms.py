@@ -12,7 +12,7 @@ import pytest
 
 import lisfem
 from lisfem import _jax, integrals, scenes
-from lisfem.assembly import Problem
+from lisfem.assembly import Problem, evaluate
 from lisfem.continuation import scene_path
 from lisfem.parameter_derivatives import kkt_parameter_derivatives
 from lisfem.parameters import coefficient_jacobian
@@ -52,7 +52,7 @@ def test_edge_integral_closed_form_and_numpy_agree():
     exact = float(np.sum(L * (1.0 + 0.5 * xm)))        # linear integrand: the midpoint rule
     assert integrals.term_value(s.terms[0], s) == pytest.approx(exact, rel=1e-14)
     e_np = integrals.energy(s)
-    e_jax, _ = lisfem.evaluate(s)
+    e_jax, _ = evaluate(s)
     assert e_np == pytest.approx(float(np.dot(s.tensions, L)) + exact, rel=1e-13)
     assert e_jax == pytest.approx(e_np, rel=1e-13)
 
