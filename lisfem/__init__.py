@@ -46,6 +46,13 @@ _PUBLIC = {
     "diagnose": ("lisfem.diagnosis", "diagnose"),
     "measure_lis": ("lisfem.lis", "measure_lis"),
     "LISMeasures": ("lisfem.lis", "LISMeasures"),
+    # sensitivities and fits
+    "sensitivities": ("lisfem.sensitivity", "sensitivities"),
+    "Sensitivities": ("lisfem.sensitivity", "Sensitivities"),
+    "SensitivityError": ("lisfem.sensitivity", "SensitivityError"),
+    "fit": ("lisfem.fitting", "fit"),
+    "FitResult": ("lisfem.fitting", "FitResult"),
+    "Profile": ("lisfem.fitting", "Profile"),
     # problem kinds (extension point)
     "ProblemKind": ("lisfem.kinds", "ProblemKind"),
     "register_kind": ("lisfem.kinds", "register"),
@@ -53,6 +60,10 @@ _PUBLIC = {
     "load_fe": ("lisfem.fe", "load_fe"),
     "FeError": ("lisfem.fe", "FeError"),
 }
+
+#: the problem kinds of the package's layers (lisfem.kinds): name -> "module:attribute",
+#: registered when a kind is first asked for (explicit, and no import at start-up)
+PROBLEM_KINDS = {"lis_droplet": "lisfem.lis.kind:PROBLEM_KIND"}
 
 __all__ = ["__version__", *_PUBLIC]
 

@@ -10,14 +10,14 @@ gravity, interfaces, landmarks and the attributes declared with ``DEFINE``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..lis.names import ANGLE_NAMES as LIS_ANGLE_PARAMETERS
+from ..kinds import registered as registered_kinds
 from ..scene import Body, LevelSet, PointTerm, Scene
 from . import commands as C
+from . import quantity_terms
 from .errors import FeError
 
 
@@ -47,6 +47,11 @@ class FeModel:
     face_ids: dict = field(default_factory=dict)
     constraint_ids: dict = field(default_factory=dict)
     notes: tuple = ()
+
+    @property
+    def quantities(self) -> dict:
+        """Named quantities: name -> :class:`~lisfem.fe.quantity_terms.QuantitySpec`."""
+        return dict(self.scene.metadata.get("quantities", {}))
 
 
 def build_scene(d, element: str) -> Scene:
@@ -111,9 +116,9 @@ def build_scene(d, element: str) -> Scene:
     landmarks = {v.landmark: i for i, v in enumerate(d.vertices) if v.landmark is not None}
     has_density = any(b.density for b in d.bodies)
     meta = dict(d.metadata)
-    for k in LIS_ANGLE_PARAMETERS:
-        if k in d.env:
-            meta[k] = math.radians(d.env[k])
+    for kind in registered_kinds():     # e.g. the LIS angles, in radians
+        if kind.datafile_parameters is not None:
+            meta.update(kind.datafile_parameters(d.env)[0])
     meta.update(
         source=d.path,
         gravity_constant=d.gravity,
@@ -123,13 +128,21 @@ def build_scene(d, element: str) -> Scene:
     extra = {kind: {a: tuple(tuple(x.attrs.get(a, ())) for x in src)
                     for a in d.attributes[kind]}
              for kind, src in (("vertex", d.vertices), ("edge", d.edges))}
+    tensions = np.array([e.tension for e in d.edges], dtype=float)
+    terms = []
+    specs = quantity_terms.build(d, tensions, extra["edge"], bodies, point_terms, terms)
+    if specs:
+        meta["quantities"] = specs
+        meta["lagrange_multipliers"].update(
+            {q.name: q.lagrange_multiplier * q.modulus for q in d.quantities.values()
+             if q.lagrange_multiplier is not None and q.name in {b.name for b in bodies}})
     if element == "arc":
         d.notes.append("QUADRATIC with circular_arc_length: circular-arc edges (one "
                           "turning angle per edge, straight at load)")
     try:
         scene = Scene(
             model=d.model, vertices=verts, edges=edges, element=element,
-            tensions=np.array([e.tension for e in d.edges], dtype=float),
+            tensions=tensions,
             fixed=np.array([v.fixed for v in d.vertices], dtype=bool),
             vertex_constraints=tuple(tuple(v.cons) for v in d.vertices),
             constraints=constraints, bodies=tuple(bodies), point_terms=tuple(point_terms),
@@ -140,7 +153,8 @@ def build_scene(d, element: str) -> Scene:
             edge_fixed=np.array([bool(e.fixed) for e in d.edges], dtype=bool),
             edge_no_refine=np.array([bool(e.no_refine) for e in d.edges],
                                     dtype=bool),
-            vertex_attributes=extra["vertex"], edge_attributes=extra["edge"])
+            vertex_attributes=extra["vertex"], edge_attributes=extra["edge"],
+            terms=tuple(terms))
     except ValueError as exc:
         raise FeError(f"inconsistent scene: {exc}", d.path, 1, 1) from None
     return scene
