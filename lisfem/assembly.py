@@ -13,7 +13,10 @@ refinement or a sweep compiles a handful of shapes, not one per mesh.
 
 Unknowns are the coordinates of the free (non-fixed) vertices, flattened ``[x0, y0, x1, y1, ...]``,
 then, for curved elements (``Scene.element = "arc"``), each edge's own dofs (its turning angle)
-unless the edge is FIXED. The solver iterates on :attr:`Scene.state` (vertex rows, then one row
+unless the edge is FIXED, then the curve parameter of each free vertex on a boundary curve
+(:mod:`lisfem.boundary`). The kernels see coordinates only: internally such a vertex has two
+coordinate dofs after all others (``Problem.n_coord`` of them in all), and :meth:`Problem.linearize`
+maps the derivatives to the parameters by the chain rule. The solver iterates on :attr:`Scene.state` (vertex rows, then one row
 per edge holding its dofs); :meth:`Problem.pack` / :meth:`Problem.unpack` map it to the unknowns.
 The Lagrangian is ``L = E - sum_b nu_b (V_b - V_b^0) - sum_k mu_k g_k``; with this sign the
 multiplier of a volume constraint is the pressure ``P_b = dE*/dV_b``.
@@ -201,12 +204,16 @@ class Problem:
         self.scene = scene
         nv = scene.n_vertices
         ne = scene.n_edges
-        self.free = ~scene.fixed
+        on_curve = np.asarray(scene.vertex_boundary) >= 0
+        self.free = ~scene.fixed & ~on_curve
         # curved elements: the state has one more row per edge, its dofs (Scene.state); they
         # are unknowns after the vertex coordinates (fixed only on a FIXED edge)
         self.nd = scene.n_edge_dofs
         self.nv = nv
-        nrows = nv + (ne if self.nd else 0)
+        # boundary vertices: one state row each, (p, 0), after the edge rows
+        self.on_curve = np.flatnonzero(on_curve)
+        self.p_row0 = nv + (ne if self.nd else 0)
+        nrows = self.p_row0 + len(self.on_curve)
         self.n_rows = nrows
         # dof index of coordinate (v, c) of the state; -1 for fixed vertices
         dof = -np.ones((nrows + 2, 2), dtype=np.int64)
@@ -219,6 +226,17 @@ class Problem:
             fe = np.flatnonzero(self.dof_free)
             dof[nv + fe, 0] = self.n + np.arange(len(fe))
             self.n += len(fe)
+        # free boundary vertices: their coordinates are internal dofs after all the others
+        # (n_coord in all); the unknowns hold their parameters there instead (n in all)
+        self.n_plain = self.n
+        j_free = np.flatnonzero(~scene.fixed[self.on_curve])
+        self.curve_vertex = self.on_curve[j_free]           # free boundary vertices
+        self.curve_p_row = self.p_row0 + j_free             # their parameter rows
+        nbf = len(self.curve_vertex)
+        dof[self.curve_vertex, 0] = self.n + 2 * np.arange(nbf)
+        dof[self.curve_vertex, 1] = self.n + 2 * np.arange(nbf) + 1
+        self.n_coord = self.n + 2 * nbf
+        self.n = self.n_coord
         self.dof = dof
         self._dummy = (nrows, nrows + 1)  # two dummy vertices (0,0), (1,0) for padded edges
 
@@ -344,37 +362,58 @@ class Problem:
         self.wall_constraint = np.array(wc, dtype=np.int64)    # (W,) its constraint index
         self.wall_side = np.array([scene.constraints[c].side for c in wc], dtype=float)
         self.wall_dofs = dof[self.wall_vertex] if wv else np.zeros((0, 2), np.int64)
+        self.n = self.n_plain + nbf           # the unknowns (coordinate dofs: n_coord)
 
     # -- coordinates ---------------------------------------------------------------------------
     def pack(self, coords: np.ndarray) -> np.ndarray:
         """The unknowns of a state (:attr:`Scene.state`): the free vertex coordinates
-        ``[x0, y0, x1, y1, ...]``, then (curved elements) the free edge dofs."""
+        ``[x0, y0, x1, y1, ...]``, then (curved elements) the free edge dofs, then the
+        parameters of the free boundary vertices."""
         C = self.state(coords)
-        if not self.nd:
-            return C[self.free].ravel()
         nv = self.nv
-        return np.concatenate([C[:nv][self.free].ravel(),
-                               C[nv:, : self.nd][self.dof_free].ravel()])
+        parts = [C[:nv][self.free].ravel()]
+        if self.nd:
+            parts.append(C[nv:nv + self.scene.n_edges, : self.nd][self.dof_free].ravel())
+        if len(self.curve_vertex):
+            parts.append(C[self.curve_p_row, 0])
+        return np.concatenate(parts) if len(parts) > 1 else parts[0]
 
     def unpack(self, X: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
-        """The state with unknowns ``X`` (fixed entries from ``base``, default the scene's)."""
+        """The state with unknowns ``X`` (fixed entries from ``base``, default the scene's);
+        boundary vertices are placed at their curve points."""
         out = np.array(self.scene.state if base is None else self.state(base), dtype=np.float64)
         X = np.asarray(X)
-        if not self.nd:
-            out[self.free] = X.reshape(-1, 2)
-            return out
         nv, nf = self.nv, 2 * int(self.free.sum())
         out[:nv][self.free] = X[:nf].reshape(-1, 2)
-        block = out[nv:, : self.nd]
-        block[self.dof_free] = X[nf:].reshape(-1, self.nd)
-        out[nv:, : self.nd] = block
+        if self.nd:
+            ne = self.scene.n_edges
+            block = out[nv:nv + ne, : self.nd]
+            block[self.dof_free] = X[nf: self.n_plain].reshape(-1, self.nd)
+            out[nv:nv + ne, : self.nd] = block
+        if len(self.on_curve):
+            out[self.curve_p_row, 0] = X[self.n_plain:]
+            out[self.on_curve] = self._curve_points(out)[0]
+        return out
+
+    def _curve_points(self, S):
+        """``(X, dX, d2X)`` of every boundary vertex (:attr:`on_curve` order) at state ``S``."""
+        sc = self.scene
+        p = S[self.p_row0: self.p_row0 + len(self.on_curve), 0]
+        vb = sc.vertex_boundary[self.on_curve]
+        out = [np.zeros((len(p), 2)) for _ in range(3)]
+        for k, curve in enumerate(sc.boundaries):
+            sel = np.flatnonzero(vb == k)
+            if len(sel):
+                for o, a in zip(out, curve.derivatives(p[sel])):
+                    o[sel] = a
         return out
 
     def state(self, coords) -> np.ndarray:
         """``coords`` as a full state: vertex coordinates alone (N, 2) get the scene's edge
-        dofs appended (curved elements); a state is returned as it is."""
+        dofs (curved elements) and boundary parameters appended; a state is returned as it
+        is."""
         C = np.asarray(coords, dtype=np.float64)
-        if self.nd and len(C) == self.nv:
+        if self.n_rows > self.nv and len(C) == self.nv:
             C = np.concatenate([C, self.scene.state[self.nv:]])
         return C
 
@@ -472,8 +511,45 @@ class Problem:
         return L, g, h, self._edge_dofs[: self.scene.n_edges]
 
     def linearize(self, coords: np.ndarray, nu_b: np.ndarray, nu_c: np.ndarray) -> Linearization:
-        """Energy, volumes, constraints, their gradients, and the Lagrangian Hessian."""
-        n = self.n
+        """Energy, volumes, constraints, their gradients, and the Lagrangian Hessian (in the
+        unknowns: boundary vertices by their parameters, :meth:`_to_parameters`)."""
+        lin = self._linearize_coordinates(coords, nu_b, nu_c)
+        if len(self.curve_vertex):
+            lin = self._to_parameters(lin, coords, nu_b, nu_c)
+        return lin
+
+    def _to_parameters(self, lin, coords, nu_b, nu_c) -> Linearization:
+        """``lin`` (coordinate dofs, :attr:`n_coord`) in the unknowns: the chain rule through
+        ``x = curve(p)`` for the free boundary vertices. ``T = dx/dX`` (identity on the other
+        dofs); gradient ``T^T g``, Jacobians ``J T``, Hessian ``T^T H T + diag(dL/dx . x'')``
+        with ``L`` the Lagrangian (so its multipliers' curvature of the curve is included)."""
+        n0, nc, n = self.n_plain, self.n_coord, self.n
+        S = self.state(coords)
+        j = np.searchsorted(self.on_curve, self.curve_vertex)
+        _, D1, D2 = (a[j] for a in self._curve_points(S))
+        k = len(self.curve_vertex)
+        rows = np.r_[np.arange(n0), n0 + 2 * np.arange(k), n0 + 2 * np.arange(k) + 1]
+        cols = np.r_[np.arange(n0), n0 + np.arange(k), n0 + np.arange(k)]
+        vals = np.r_[np.ones(n0), D1[:, 0], D1[:, 1]]
+        T = sp.csr_matrix((vals, (rows, cols)), shape=(nc, n))
+        dL = lin.grad - (nu_b @ lin.volume_jac if len(nu_b) else 0.0)
+        if lin.cons_jac.shape[0]:
+            dL = dL - lin.cons_jac.T @ np.asarray(nu_c)
+        dLc = np.asarray(dL)[n0:].reshape(k, 2)
+        curv = sp.coo_matrix((np.sum(dLc * D2, axis=1), (n0 + np.arange(k), n0 + np.arange(k))),
+                             shape=(n, n))
+        hess = (T.T @ lin.hess.tocsr() @ T).tocoo()
+        hess = sp.coo_matrix((np.r_[hess.data, curv.data], (np.r_[hess.row, curv.row],
+                                                            np.r_[hess.col, curv.col])),
+                             shape=(n, n))
+        return Linearization(lin.energy, T.T @ lin.grad, lin.volumes,
+                             np.asarray(lin.volume_jac @ T), lin.cons,
+                             (lin.cons_jac.tocsr() @ T).tocoo(), hess,
+                             all_volumes=lin.all_volumes)
+
+    def _linearize_coordinates(self, coords, nu_b, nu_c) -> Linearization:
+        """:meth:`linearize` in the coordinate dofs (:attr:`n_coord`)."""
+        n = self.n_coord
         P = self._padded_coords(coords)
         q = self._edge_q(P)
         nu_all = self._nu_full(nu_b)

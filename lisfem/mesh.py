@@ -38,6 +38,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from lisfem import boundary
 from lisfem.scene import Scene
 
 
@@ -67,7 +68,7 @@ def _membership(scene: Scene) -> dict:
 def special_vertices(scene: Scene) -> np.ndarray:
     """Boolean mask of the vertices that chains may not remove."""
     deg = scene.vertex_degree()
-    spec = (deg != 2) | scene.fixed
+    spec = (deg != 2) | scene.fixed | (scene.vertex_boundary >= 0)   # boundary: its curve
     # equality constraints pin a vertex's role; walls (one-sided) do not: a chain runs through
     # the vertices that merely may not cross a wall, and its new vertices inherit the walls
     one_sided = [lv.one_sided for lv in scene.constraints]
@@ -126,6 +127,8 @@ def _edge_fields(scene: Scene, parent: np.ndarray) -> dict:
     out["edge_constraints"] = (tuple(ec[e] for e in parent.tolist()) if any(ec) else ())
     out["edge_attributes"] = {k: tuple(v[e] for e in parent.tolist())
                               for k, v in scene.edge_attributes.items()}
+    if scene.boundaries:
+        out["edge_boundary"] = scene.edge_boundary[parent]
     return out
 
 
@@ -151,7 +154,8 @@ def _topology_key(scene: Scene) -> tuple:
             tuple(sorted(scene.edge_attributes.items())),
             tuple((b.edges, b.signs) for b in scene.bodies),
             tuple(pt.vertices for pt in scene.point_terms),
-            tuple(sorted(scene.landmarks.items())))
+            tuple(sorted(scene.landmarks.items())), scene.vertex_boundary.tobytes(),
+            scene.edge_boundary.tobytes())
 
 
 def _remember(key: tuple, found: tuple) -> None:
@@ -290,6 +294,9 @@ def rebuild(scene: Scene, chain_points: list[tuple], *, chain_dofs: list | None 
     local circles.
     """
     element = scene.element if element is None else element
+    if np.any(scene.edge_boundary >= 0):
+        raise ValueError("rebuilding chains of edges on a BOUNDARY curve is not supported: "
+                         "refine them with split_edges (Surface Evolver's r)")
     spec_mask = special_vertices(scene)
     for ch, *_ in chain_points:   # anchors of closed loops become kept vertices too
         spec_mask[ch.vertices[0]] = True
@@ -346,7 +353,7 @@ def rebuild(scene: Scene, chain_points: list[tuple], *, chain_dofs: list | None 
                   fixed=fixed, vertex_constraints=vcons, bodies=bodies, point_terms=points,
                   terms=tuple(t.carry(new_index) for t in scene.terms),
                   landmarks=landmarks, vertex_attributes=_vertex_attributes(scene, parent_v),
-                  element=element,
+                  **boundary.vertex_fields(scene, parent_v), element=element,
                   edge_dofs=(np.concatenate(turning)[:, None] if element != "linear" and turning
                              else None),
                   **_edge_fields(scene, np.concatenate(parents) if parents
@@ -741,6 +748,17 @@ def split_edges(scene: Scene, which=None) -> Scene:
                    and lv.side * _value_and_grad(lv.formula, new[i])[0] < 0]
         if crossed:
             new[i] = project(new[i], crossed + on, size)
+    bfields = {}
+    if scene.boundaries:      # an edge on a boundary: the new vertex at the mean parameter
+        nb = scene.edge_boundary[sel]
+        pm = np.where(nb >= 0, 0.5 * (scene.vertex_parameter[a] + scene.vertex_parameter[b]),
+                      0.0)
+        for c, curve in enumerate(scene.boundaries):
+            on_c = np.flatnonzero(nb == c)
+            if len(on_c):
+                new[on_c] = curve.points(pm[on_c])
+        bfields = dict(vertex_boundary=np.r_[scene.vertex_boundary, nb],
+                       vertex_parameter=np.r_[scene.vertex_parameter, pm])
     nv, ne, k = scene.n_vertices, E, len(sel)
     vid = nv + np.arange(k)
     edges = np.array(scene.edges)
@@ -770,7 +788,7 @@ def split_edges(scene: Scene, which=None) -> Scene:
         half = phi.copy()
         half[sel] *= 0.5
         extra["edge_dofs"] = np.r_[half, half[sel]][:, None]
-    return replace(scene, vertices=np.r_[V, new], edges=edges, **extra,
+    return replace(scene, vertices=np.r_[V, new], edges=edges, **extra, **bfields,
                    fixed=np.r_[scene.fixed, scene.edge_fixed[sel]], vertex_constraints=vcons,
                    bodies=tuple(bodies), point_terms=tuple(points),
                    vertex_attributes=_vertex_attributes(scene, np.r_[np.arange(nv),
@@ -814,6 +832,7 @@ def _compact(scene: Scene, keep_v: np.ndarray, keep_e: np.ndarray, edges) -> Sce
                    terms=tuple(t.carry(vmap) for t in scene.terms),
                    landmarks={k: int(vmap[v]) for k, v in scene.landmarks.items()},
                    vertex_attributes=_vertex_attributes(scene, kv),
+                   **boundary.vertex_fields(scene, kv),
                    **_edge_fields(scene, np.flatnonzero(keep_e)))
 
 

@@ -203,8 +203,16 @@ class Scene:
                     JAX-traceable ``law(p, xp)`` giving that coefficient from the parameters;
                     :meth:`with_parameters` re-evaluates them
 
+    Parametric boundary curves (:mod:`lisfem.boundary`):
+
+    boundaries        tuple of :class:`lisfem.boundary.BoundaryCurve`
+    vertex_boundary   (N,) int: index into ``boundaries`` of the curve a vertex sits on, -1 none
+    vertex_parameter  (N,) float: its curve parameter (the vertex is at ``curve(p)``)
+    edge_boundary     (E,) int: the curve an edge lies on (its split vertices go there), -1 none
+
     :attr:`state` is what the solver iterates on: the vertex coordinates, then (curved elements)
-    one row per edge holding its dofs (padded with zeros to two columns).
+    one row per edge holding its dofs (padded with zeros to two columns), then one row
+    ``(p, 0)`` per boundary vertex (in vertex order).
     """
 
     model: str
@@ -231,6 +239,10 @@ class Scene:
     terms: tuple = ()
     parameters: Mapping = field(default_factory=dict)
     laws: Mapping = field(default_factory=dict)
+    boundaries: tuple = ()
+    vertex_boundary: np.ndarray | None = None
+    vertex_parameter: np.ndarray | None = None
+    edge_boundary: np.ndarray | None = None
 
     def __post_init__(self):
         if self.model not in MODELS:
@@ -265,6 +277,14 @@ class Scene:
               else np.array(self.edge_dofs, dtype=np.float64).reshape(len(e), k))
         ed.setflags(write=False)
         object.__setattr__(self, "edge_dofs", ed)
+        object.__setattr__(self, "boundaries", tuple(self.boundaries))
+        for name, n, dt, fill in (("vertex_boundary", len(v), np.int64, -1),
+                                  ("vertex_parameter", len(v), np.float64, 0.0),
+                                  ("edge_boundary", len(e), np.int64, -1)):
+            a = getattr(self, name)
+            a = np.full(n, fill, dtype=dt) if a is None else np.array(a, dtype=dt).reshape(-1)
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
         self.validate()
 
     # -- checks ----------------------------------------------------------------------------
@@ -342,6 +362,33 @@ class Scene:
         for k, v in self.landmarks.items():
             if not 0 <= v < n:
                 raise ValueError(f"landmark {k!r} refers to vertex {v}, which does not exist")
+        self._validate_boundaries()
+
+    def _validate_boundaries(self):
+        nb, vb, eb = len(self.boundaries), self.vertex_boundary, self.edge_boundary
+        if len(vb) != self.n_vertices or len(self.vertex_parameter) != self.n_vertices:
+            raise ValueError("vertex_boundary and vertex_parameter must have one entry per "
+                             "vertex")
+        if len(eb) != self.n_edges:
+            raise ValueError("edge_boundary must have one entry per edge")
+        for name, a in (("vertex", vb), ("edge", eb)):
+            if a.size and (a.min() < -1 or a.max() >= nb):
+                raise ValueError(f"a {name} refers to a boundary curve that does not exist")
+        if not nb:
+            return
+        if self.model != "string":
+            raise ValueError("boundary curves exist in the string model only")
+        if not np.all(np.isfinite(self.vertex_parameter)):
+            raise ValueError("a boundary vertex's parameter is not finite")
+        for i in np.flatnonzero(vb >= 0).tolist():
+            if self.vertex_constraints[i]:
+                raise ValueError(f"vertex {i} is on a boundary curve and on a constraint: "
+                                 "expected one of them")
+        for i in np.flatnonzero(eb >= 0).tolist():
+            a, b = self.edges[i]
+            if vb[a] != eb[i] or vb[b] != eb[i]:
+                raise ValueError(f"edge {i} is on boundary {eb[i]} but its end points are "
+                                 "not both on it")
 
     def _validate_vertices(self):
         """The checks that depend on the coordinates (all of them, for :meth:`with_vertices`)."""
@@ -399,24 +446,44 @@ class Scene:
         """``(N + E, 2)`` for curved elements (vertex coordinates, then each edge's dofs padded
         to two columns), else the ``(N, 2)`` vertex coordinates: what the solver iterates on."""
         k = self.n_edge_dofs
-        if not k:
+        on = self.boundary_vertices
+        if not k and not len(on):
             return self.vertices
-        rows = np.zeros((self.n_edges, 2))
-        rows[:, :k] = self.edge_dofs
-        return np.concatenate([self.vertices, rows])
+        rows = np.zeros((self.n_edges if k else 0, 2))
+        if k:
+            rows[:, :k] = self.edge_dofs
+        prow = np.zeros((len(on), 2))
+        prow[:, 0] = self.vertex_parameter[on]
+        return np.concatenate([self.vertices, rows, prow])
+
+    @property
+    def boundary_vertices(self) -> np.ndarray:
+        """Indices of the vertices on a boundary curve (their state rows' order)."""
+        return np.flatnonzero(self.vertex_boundary >= 0)
 
     def with_state(self, state) -> "Scene":
         """The same scene at a :attr:`state` (coordinates, and the edges' dofs if curved)."""
         k = self.n_edge_dofs
-        if not k:
+        on = self.boundary_vertices
+        if not k and not len(on):
             return self.with_vertices(state)
         S = np.asarray(state, dtype=np.float64)
         n = self.n_vertices
-        if S.shape != (n + self.n_edges, 2):
-            raise ValueError(f"with_state: expected a state of shape {(n + self.n_edges, 2)}, "
+        ne = self.n_edges if k else 0
+        if S.shape != (n + ne + len(on), 2):
+            raise ValueError(f"with_state: expected a state of shape {(n + ne + len(on), 2)}, "
                              f"got {S.shape}")
         out = self.with_vertices(S[:n])
-        ed = np.array(S[n:, :k])
+        if len(on):
+            vp = np.array(self.vertex_parameter)
+            vp[on] = S[n + ne:, 0]
+            if not np.all(np.isfinite(vp)):
+                raise ValueError("a boundary vertex's parameter is not finite")
+            vp.setflags(write=False)
+            object.__setattr__(out, "vertex_parameter", vp)
+        if not k:
+            return out
+        ed = np.array(S[n:n + ne, :k])
         if not np.all(np.isfinite(ed)):
             raise ValueError("an edge's element dof is not finite")
         ed.setflags(write=False)

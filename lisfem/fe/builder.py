@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..boundary import BoundaryCurve
+from ..boundary import place as boundary_place
 from ..kinds import registered as registered_kinds
 from ..scene import Body, LevelSet, PointTerm, Scene
 from . import commands as C
@@ -57,7 +59,13 @@ class FeModel:
 def build_scene(d, element: str) -> Scene:
     """The :class:`Scene` of the (checked, projected) declarations ``d`` with ``element``
     edges (:func:`lisfem.fe.checks.element_type`)."""
+    curves = tuple(BoundaryCurve(f"boundary{b.key}", b.x, b.y) for b in d.boundaries)
+    vb = np.array([-1 if v.boundary is None else v.boundary for v in d.vertices], dtype=np.int64)
+    vp = np.array([v.parameter for v in d.vertices], dtype=float)
+    eb = np.array([-1 if e.boundary is None else e.boundary for e in d.edges], dtype=np.int64)
+    _check_boundaries(d, curves, vb, eb)
     verts = np.array([v.xy for v in d.vertices], dtype=float).reshape(-1, 2)
+    verts = boundary_place(curves, vb, vp, verts)
     edges = np.array([[e.tail, e.head] for e in d.edges], dtype=np.int64
                      ).reshape(-1, 2)
     constraints = tuple(LevelSet(c.name, c.formula, c.side)
@@ -154,10 +162,40 @@ def build_scene(d, element: str) -> Scene:
             edge_no_refine=np.array([bool(e.no_refine) for e in d.edges],
                                     dtype=bool),
             vertex_attributes=extra["vertex"], edge_attributes=extra["edge"],
-            terms=tuple(terms))
+            terms=tuple(terms), boundaries=curves, vertex_boundary=vb, vertex_parameter=vp,
+            edge_boundary=eb)
     except ValueError as exc:
         raise FeError(f"inconsistent scene: {exc}", d.path, 1, 1) from None
     return scene
+
+
+def _check_boundaries(d, curves, vb, eb):
+    """Boundary vertices: not on a constraint, and at a finite point of their curve; an
+    edge on a boundary: both end points on it."""
+    if not curves:
+        return
+    if d.model != "string":
+        raise d.error("BOUNDARY curves exist in the string model only", d.boundaries[0].tok)
+    for v in d.vertices:
+        if v.boundary is None:
+            continue
+        if v.cons:
+            raise d.error(f"vertex {v.id} is on boundary {d.boundaries[v.boundary].key} and on "
+                          f"a constraint: a vertex on a parametric boundary cannot also be on "
+                          f"a constraint", v.boundary_tok)
+        xy = curves[v.boundary].points([v.parameter])[0]
+        if not np.all(np.isfinite(xy)):
+            raise d.error(f"vertex {v.id}: boundary {d.boundaries[v.boundary].key} at "
+                          f"p1 = {v.parameter:g} is not a finite point; check its formulas",
+                          v.boundary_tok)
+    for e in d.edges:
+        if e.boundary is None:
+            continue
+        for end in (e.tail, e.head):
+            if d.vertices[end].boundary != e.boundary:
+                raise d.error(f"edge {e.id} is on boundary {d.boundaries[e.boundary].key} but "
+                              f"its vertex {d.vertices[end].id} is not: expected both end "
+                              f"points on the edge's boundary", e.boundary_tok)
 
 
 def with_pressure_body_volumes(scene: Scene) -> Scene:

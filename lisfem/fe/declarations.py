@@ -30,6 +30,15 @@ class ConstraintDecl:
 
 
 @dataclass(eq=False)
+class BoundaryDecl:
+    """``BOUNDARY key PARAMETERS 1 X1: x(p1) X2: y(p1)``: a plane parametric curve."""
+    key: int
+    x: object                   # compiled Formula x(p1)
+    y: object                   # compiled Formula y(p1)
+    tok: object = None
+
+
+@dataclass(eq=False)
 class VertexDecl:
     id: int
     xy: list                    # [x, y] in the plane of the problem (projected in place)
@@ -39,6 +48,9 @@ class VertexDecl:
     attrs: dict = field(default_factory=dict)     # DEFINEd attribute -> values
     landmark: str | None = None
     quantities: list = field(default_factory=list)  # named quantities/instances (name, tok)
+    boundary: int | None = None   # index into Declarations.boundaries (k p1 BOUNDARY b)
+    parameter: float = 0.0        # its curve parameter p1
+    boundary_tok: object = None
 
 
 @dataclass(eq=False)
@@ -55,6 +67,8 @@ class EdgeDecl:
     no_refine: bool = False
     tension_tok: object = None
     quantities: list = field(default_factory=list)  # named quantities/instances (name, tok)
+    boundary: int | None = None   # BOUNDARY b: index into Declarations.boundaries
+    boundary_tok: object = None
 
 
 @dataclass(eq=False)
@@ -95,6 +109,8 @@ class Declarations:
     gravity: float = 1.0
     constraints: list = field(default_factory=list)   # ConstraintDecl
     constraint_ids: dict = field(default_factory=dict)
+    boundaries: list = field(default_factory=list)    # BoundaryDecl
+    boundary_ids: dict = field(default_factory=dict)
     attributes: dict = field(default_factory=lambda: {"vertex": {}, "edge": {}, "facet": {},
                                                       "body": {}})
     vertices: list = field(default_factory=list)      # VertexDecl

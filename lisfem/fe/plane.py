@@ -37,6 +37,9 @@ def _recompile(d, coords, extra_env):
 def settle(d):
     """Choose the plane of a 3D file and compile the formulas for it (see the module
     docstring); in place."""
+    if d.xyz and d.boundaries:
+        raise d.error("BOUNDARY curves in a file with 3 coordinates are not supported by "
+                      "lisfem: write the plane problem in 2D (x1, x2)", d.boundaries[0].tok)
     if not d.xyz:                          # a plane file: x y only
         if d.space_dimension != 2:         # formulas were read allowing z: check again
             _recompile(d, COORDS_2D, {})

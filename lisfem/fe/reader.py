@@ -18,7 +18,7 @@ from typing import Mapping
 from .. import validation
 from . import commands as C
 from . import quantities
-from .declarations import (BodyDecl, ConstraintDecl, Declarations, EdgeDecl, FaceDecl,
+from .declarations import (BodyDecl, BoundaryDecl, ConstraintDecl, Declarations, EdgeDecl, FaceDecl,
                            VertexDecl)
 from .errors import FeError
 from .expr import COORDS_2D, COORDS_3D, Stream, compile_formula, const_eval, parse_expr
@@ -36,7 +36,6 @@ UNSUPPORTED_TOP = {
     "periodic": "PERIODIC boundary conditions", "symmetry_group": "SYMMETRY_GROUP",
     "metric": "a background METRIC", "conformal_metric": "a CONFORMAL_METRIC",
     "klein_metric": "the Klein metric",
-    "boundary": "parametric BOUNDARY curves (use a level-set CONSTRAINT)",
     "pressure": "the ideal-gas model (top-level PRESSURE)",
     "phasefile": "PHASEFILE (phase-dependent tensions)",
     "length_method_name": "LENGTH_METHOD_NAME", "area_method_name": "AREA_METHOD_NAME",
@@ -221,6 +220,10 @@ class Reader:
             return
         if w == "constraint":
             return self.constraint(t)
+        if w == "boundary":
+            return self.boundary(t)
+        if w == "interp_bdry_param":    # lisfem always interpolates (the mean parameter)
+            return
         if w == "quantity":
             return quantities.parse_quantity(self, t)
         if w == "method_instance":
@@ -255,6 +258,57 @@ class Reader:
             self.d.notes.append(f"{t.line}: {w} ignored")
             return
         raise self.err(f"unknown keyword {t.value!r}: expected {_expected_top()[2:]}", t)
+
+    def boundary(self, t):
+        """``BOUNDARY n PARAMETERS 1 X1: f(p1) X2: g(p1)``: a plane parametric curve
+        (:mod:`lisfem.boundary`). Surfaces (``PARAMETERS 2``), space curves (``X3``), CONVEX
+        and boundary ENERGY/CONTENT integrands are refused at their token."""
+        s = self.s
+        num, nt = self.integer("a boundary number")
+        if num in self.d.boundary_ids:
+            raise self.err(f"boundary {num} is defined twice: expected a new boundary number",
+                           nt)
+        if self.d.space_dimension == 3:
+            raise self.err("BOUNDARY curves in a SPACE_DIMENSION 3 file are not supported by "
+                           "lisfem: write the plane problem in 2D (x1, x2)", t)
+        kt = s.peek()
+        if not kt.is_word("parameters", "parameter"):
+            raise self.expected("PARAMETERS 1 after the boundary number", kt)
+        s.next()
+        k, kt = self.integer("the number of boundary parameters")
+        if k != 1:
+            raise self.err(f"BOUNDARY with PARAMETERS {k} (a parametric surface) is not "
+                           f"supported by lisfem: expected PARAMETERS 1 (a plane curve)", kt)
+        self.skip_nl()
+        if s.peek().is_word("convex"):
+            raise self.err("CONVEX boundaries (gap energy) are not supported by lisfem",
+                           s.peek())
+        forms = {}
+        while True:
+            self.skip_nl()
+            ft = s.peek()
+            if ft.kind == "ident" and ft.lower in ("x1", "x2", "x3"):     # (the lexer drops ':')
+                if ft.lower == "x3":
+                    raise self.err("a BOUNDARY with an x3 formula (a space curve) is not "
+                                   "supported by lisfem: boundaries are plane curves (x1, x2)",
+                                   ft)
+                s.next()
+                node = parse_expr_checked(self, "boundary formula")
+                forms[ft.lower] = compile_formula(node, self.d.env, self.path, ("p1",),
+                                                  what=f"boundary {num} {ft.lower} formula")
+                continue
+            if ft.is_word("energy", "content"):
+                raise self.err(f"{ft.lower.upper()} integrands on a BOUNDARY are not "
+                               f"supported by lisfem", ft)
+            if ft.is_word("convex"):
+                raise self.err("CONVEX boundaries (gap energy) are not supported by lisfem",
+                               ft)
+            break
+        for c in ("x1", "x2"):
+            if c not in forms:
+                raise self.expected(f"the {c.upper()}: formula of boundary {num}", s.peek())
+        self.d.boundary_ids[num] = len(self.d.boundaries)
+        self.d.boundaries.append(BoundaryDecl(num, forms["x1"], forms["x2"], t))
 
     def define(self, t):
         s = self.s
@@ -440,9 +494,15 @@ class Reader:
             vid, vt = self.element_id(self.d.vertex_ids, "vertex")
             xt = s.peek()
             x = self.coordinate("x" if self.d.model == "string" else "r (x)")
-            y = self.coordinate("y" if self.d.model == "string" else "z (y)")
-            v = VertexDecl(vid, [x, y], vt)
-            self.third_coordinate(v, x, y)
+            if s.peek().is_word("boundary"):          # k p1 BOUNDARY b: a curve parameter
+                v = VertexDecl(vid, [0.0, 0.0], vt)
+                bt = s.next()
+                v.boundary, v.boundary_tok = self.boundary_ref(), bt
+                v.parameter = x
+            else:
+                y = self.coordinate("y" if self.d.model == "string" else "z (y)")
+                v = VertexDecl(vid, [x, y], vt)
+                self.third_coordinate(v, x, y)
             while True:
                 a = s.peek()
                 if a.kind in ("nl", "eof"):
@@ -471,7 +531,8 @@ class Reader:
                 elif w in self.d.quantities or w in self.d.instances:
                     v.quantities.append(self.attachment(w, a))
                 elif w == "boundary":
-                    raise self.err("parametric BOUNDARY vertices are not supported by lisfem", a)
+                    raise self.err("BOUNDARY must follow the vertex's parameter value "
+                                   "(k p1 BOUNDARY b)", a)
                 else:
                     raise self.err(f"unknown vertex attribute {a.value!r}: expected FIXED, "
                                    f"CONSTRAINT n or an attribute declared with DEFINE", a)
@@ -499,6 +560,15 @@ class Reader:
                                f"SPACE_DIMENSION 3 file", a)
             return
         d.xyz.append((x, y, self.coordinate("z")))
+
+    def boundary_ref(self):
+        """The index of the boundary whose number follows ``BOUNDARY``."""
+        n, t = self.integer("a boundary number")
+        if n not in self.d.boundary_ids:
+            known = ", ".join(map(str, sorted(self.d.boundary_ids))) or \
+                "none (declare BOUNDARY n PARAMETERS 1 in the top section)"
+            raise self.err(f"boundary {n} is not defined: expected one of {known}", t)
+        return self.d.boundary_ids[n]
 
     def attachment(self, name, tok):
         """An element naming a quantity or method instance: ``(name, sign, tok)``, sign -1 for
@@ -545,6 +615,8 @@ class Reader:
                     self.const()
                 elif w == "no_refine":
                     e.no_refine = True
+                elif w == "boundary":
+                    e.boundary, e.boundary_tok = self.boundary_ref(), k
                 elif w in ("bare", "nodisplay"):
                     pass
                 elif w == "interface":
@@ -688,6 +760,14 @@ def _overrides(parameters, path) -> dict:
         except ValueError:
             out[str(k).lower()] = float(v)     # nan/inf: reported at the declaration
     return out
+
+
+def parse_expr_checked(reader, what):
+    """An expression after ``X1:``: refuses an empty one."""
+    t = reader.s.peek()
+    if t.kind in ("nl", "eof") or (t.kind == "op" and t.value not in ("-", "+", "(", "!")):
+        raise reader.expected(f"a {what}", t)
+    return parse_expr(reader.s)
 
 
 def given(name, overrides) -> str:

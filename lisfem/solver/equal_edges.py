@@ -26,6 +26,10 @@ class EqualEdges:
     """
 
     def __init__(self, prob: Problem, enabled: bool = True):
+        # boundary-curve vertices (lisfem.boundary) are unknowns by their parameter; the
+        # edge-length rows here are in coordinates: none then (the string model's straight
+        # chains need them for conditioning only)
+        enabled = enabled and prob.n_coord == prob.n
         a, b = [], []
         for ch in (chains(prob.scene) if enabled else ()):
             if len(ch.edges) > 1 and prob.free[list(ch.vertices[1:-1] if not ch.closed
