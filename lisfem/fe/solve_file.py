@@ -25,7 +25,10 @@ import logging
 import sys
 import time
 
+import numpy as np
+
 from lisfem.fe.datafile import load_fe
+from lisfem.fe.errors import FeError
 from lisfem.fe.interpreter import execute
 
 log = logging.getLogger("lisfem.cli")
@@ -97,6 +100,11 @@ def run_file(path, sets=None, commands=None, resolution=None, out=None, progress
         log.info("running the commands %r", commands)
         execute(model, commands, engine, out)
     else:
+        if np.any(engine.scene.edge_boundary >= 0):
+            raise FeError("the default solve refines chains by resampling them, which edges "
+                          "on a parametric BOUNDARY do not support yet: give the file's "
+                          "schedule with --commands (e.g. \"gogo\"; r splits boundary edges "
+                          "at the mean parameter)", str(path), 1, 1)
         res, acc = solve_mode(model, resolution, accuracy)
         log.info("default solve: %s", f"refine to {res} edges per curve ("
                  f"{'--resolution' if resolution else 'PARAMETER resolution'})" if res

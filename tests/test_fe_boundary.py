@@ -1,0 +1,146 @@
+"""Parametric BOUNDARY curves (lisfem/boundary.py, the fe reader): datafiles/cup_drop_boundary.fe
+(a 2D drop in a circular cup, its wetted wall a chain of edges on the boundary) agrees with
+Surface Evolver's energy on the same topology and converges to the exact circular-arc
+equilibrium; unsupported boundary features are refused by name and line."""
+
+import io
+import math
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq, minimize_scalar
+
+from lisfem.fe import FeError, execute, load_fe
+from lisfem.fe.session import Engine
+from lisfem.integrals import energy
+
+CUP = Path(__file__).resolve().parents[1] / "datafiles" / "cup_drop_boundary.fe"
+needs_evolver = pytest.mark.skipif(shutil.which("evolver") is None,
+                                   reason="no Surface Evolver (evolver) on the PATH")
+
+
+def _exact_cup_energy(R=1.0, wet=-0.5, area=0.5):
+    """The continuum minimum: wall contact at angle +-phi on the cup circle, the free surface
+    a circular arc (half angle alpha, radius r = a / sin alpha over the half chord a) closing
+    the area; energy = arc length + wet * wetted arc length 2 R phi (minimised over phi)."""
+    def cap(alpha, a):                     # area between chord and arc, signed
+        if abs(alpha) < 1e-12:
+            return 0.0
+        r = a / math.sin(alpha)
+        return r * r * (alpha - math.sin(alpha) * math.cos(alpha))
+
+    def e(phi):
+        a = R * math.sin(phi)
+        seg = R * R * (phi - math.sin(phi) * math.cos(phi))
+        alpha = brentq(lambda al: cap(al, a) - (area - seg), -3.1, 3.1, xtol=1e-15)
+        length = 2 * a * alpha / math.sin(alpha) if abs(alpha) > 1e-12 else 2 * a
+        return length + wet * 2 * R * phi
+
+    res = minimize_scalar(e, bounds=(0.3, 1.5), method="bounded",
+                          options=dict(xatol=1e-12))
+    return res.fun
+
+
+def _solve(levels):
+    m = load_fe(CUP)
+    eng = Engine(m.scene)
+    out = []
+    for k in range(levels):
+        execute(m, "g 40", eng, io.StringIO())
+        assert eng.solution.success
+        out.append(eng.total_energy)
+        if k < levels - 1:
+            execute(m, "r", eng, io.StringIO())
+    return m, eng, out
+
+
+def test_cup_drop_converges_to_the_exact_arc():
+    """Energy error vs the exact continuum minimum falls ~4x per refinement (second order)."""
+    exact = _exact_cup_energy()
+    _, eng, es = _solve(4)
+    err = [e - exact for e in es]
+    assert abs(eng.volume("body1") - 0.5) < 1e-10
+    for a, b in zip(err, err[1:]):
+        assert 3.0 < a / b < 5.0                       # measured ratios ~4
+    assert abs(err[-1]) < 1e-3                          # measured ~2.3e-4 at 56 edges
+    # the vertices on the boundary stay on the cup circle
+    sc = eng.scene
+    on = sc.boundary_vertices
+    assert len(on) > 5
+    r = np.linalg.norm(sc.vertices[on] - [0.0, 1.0], axis=1)
+    np.testing.assert_allclose(r, 1.0, atol=1e-13)
+
+
+def _evolver(path, commands):
+    out = subprocess.run(["evolver", str(path)], input=commands + "\nq\n", capture_output=True,
+                         text=True, timeout=300).stdout
+    return [float(x) for x in re.findall(r"(?m)^E (\S+)$", out)]
+
+
+@needs_evolver
+def test_cup_drop_energy_agrees_with_surface_evolver():
+    """At load (the same mesh) and at the minimum of each refined topology (SE's g steps until
+    converged; SE's r puts plain midpoints on the chord, lisfem's on the local circle: the
+    minima of one topology are the same)."""
+    m = load_fe(CUP)
+    pr = 'printf "E %.17g\\n", total_energy'
+    se = _evolver(CUP, "\n".join([pr, "g 3000", pr, "r", "g 30000", pr]))
+    assert abs(se[0] - energy(m.scene)) < 1e-13        # measured 0
+    _, _, es = _solve(2)
+    assert abs(se[1] - es[0]) < 1e-10                  # measured ~1e-14 (SE g converged)
+    assert abs(se[2] - es[1]) < 1e-10                  # measured 1.6e-12 (SE after g 26000)
+
+
+def _err(text):
+    with pytest.raises(FeError) as exc:
+        load_fe(text)
+    return exc.value
+
+
+HEAD = "STRING\nSPACE_DIMENSION 2\n"
+
+
+@pytest.mark.parametrize("decl, words, line", [
+    ("BOUNDARY 1 PARAMETERS 2\nX1: p1\nX2: p2\n", "PARAMETERS 2", 3),
+    ("BOUNDARY 1 PARAMETERS 1 CONVEX\nX1: p1\nX2: 0\n", "CONVEX", 3),
+    ("BOUNDARY 1 PARAMETERS 1\nX1: p1\nX2: 0\nX3: 1\n", "x3 formula", 6),
+    ("BOUNDARY 1 PARAMETERS 1\nX1: p1\nX2: 0\nENERGY\nE1: 1\n", "ENERGY integrands", 6),
+    ("BOUNDARY 1 PARAMETERS 1\nX1: p1\nX2: 0\nCONTENT\nC1: 1\n", "CONTENT integrands", 6),
+])
+def test_unsupported_boundary_features_are_refused_by_line(decl, words, line):
+    e = _err(HEAD + decl + "vertices\n1 0 boundary 1\n")
+    assert words in e.message and e.line == line
+
+
+def test_boundary_in_a_3d_file_is_refused():
+    e = _err("STRING\nSPACE_DIMENSION 3\nBOUNDARY 1 PARAMETERS 1\nX1: p1\nX2: 0\n")
+    assert "SPACE_DIMENSION 3" in e.message and e.line == 3
+
+
+def test_boundary_vertex_on_a_constraint_and_bad_edges_are_refused():
+    base = HEAD + "CONSTRAINT 1 FORMULA y = 0\nBOUNDARY 1 PARAMETERS 1\nX1: p1\nX2: p1^2\n"
+    e = _err(base + "vertices\n1 0 boundary 1 constraint 1\n2 1 1\nedges\n1 1 2\n")
+    assert "cannot also be on a constraint" in e.message and e.line == 8
+    e = _err(base + "vertices\n1 0 boundary 1\n2 1 1\nedges\n1 1 2 boundary 1\n")
+    assert "both end points" in e.message and e.line == 11
+    e = _err(base + "vertices\n1 0 boundary 2\n")
+    assert "boundary 2 is not defined" in e.message and e.line == 8
+
+
+def test_fixed_boundary_vertex_stays_and_free_one_slides():
+    """A free contact vertex on the parabola y = p^2 under a taut edge to a fixed point: the
+    edge's length is minimised at the parabola's nearest point to (0, 2) (p = +-sqrt(3/2));
+    a FIXED boundary vertex does not move."""
+    text = (HEAD + "BOUNDARY 1 PARAMETERS 1\nX1: p1\nX2: p1^2\nvertices\n"
+            "1 0.5 boundary 1\n2 0 2 fixed\n3 -0.3 boundary 1 fixed\nedges\n1 1 2\n2 3 2\n")
+    m = load_fe(text)
+    eng = Engine(m.scene)
+    execute(m, "g 20", eng, io.StringIO())
+    assert eng.solution.success
+    np.testing.assert_allclose(eng.scene.vertex_parameter[0], math.sqrt(1.5), atol=1e-9)
+    np.testing.assert_allclose(eng.scene.vertices[2], [-0.3, 0.09], atol=1e-15)
+    assert abs(eng.total_energy - (math.sqrt(1.5 + 0.25) + math.hypot(0.3, 1.91))) < 1e-12
