@@ -282,6 +282,8 @@ class Scene:
                                   ("vertex_parameter", len(v), np.float64, 0.0),
                                   ("edge_boundary", len(e), np.int64, -1)):
             a = getattr(self, name)
+            if a is not None and not self.boundaries and np.size(a) != n:
+                a = None      # no curves: a mesh operation's replace() keeps the defaults
             a = np.full(n, fill, dtype=dt) if a is None else np.array(a, dtype=dt).reshape(-1)
             a.setflags(write=False)
             object.__setattr__(self, name, a)

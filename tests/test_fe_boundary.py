@@ -144,3 +144,49 @@ def test_fixed_boundary_vertex_stays_and_free_one_slides():
     np.testing.assert_allclose(eng.scene.vertex_parameter[0], math.sqrt(1.5), atol=1e-9)
     np.testing.assert_allclose(eng.scene.vertices[2], [-0.3, 0.09], atol=1e-15)
     assert abs(eng.total_energy - (math.sqrt(1.5 + 0.25) + math.hypot(0.3, 1.91))) < 1e-12
+
+
+SEMI = """STRING
+SPACE_DIMENSION 2
+BOUNDARY 1 PARAMETERS 1
+X1: p1^3 + p1
+X2: 0
+vertices
+1 0.7 boundary 1
+2 0.3 0.8
+3 -0.4 0.7
+4 -0.8 boundary 1
+edges
+1 1 2
+2 2 3
+3 3 4
+faces
+1 1 2 3
+bodies
+1 1 volume 1
+"""
+
+
+def test_default_solve_with_contact_points_on_a_boundary(tmp_path):
+    """Contact points on a nonlinearly parametrised line y = 0 (no wetting energy): the
+    default accuracy-driven solve gives the exact semicircle, E = pi r with pi r^2 / 2 = 1,
+    within its error bar; both contact points stay on the curve, a diameter apart."""
+    from lisfem.fe.solve_file import run_file
+    path = tmp_path / "semi.fe"
+    path.write_text(SEMI)
+    _, eng = run_file(str(path), out=io.StringIO())
+    exact = math.pi * math.sqrt(2 / math.pi)
+    est = eng.estimate
+    err = abs(est.best("energy") - exact)
+    assert err < max(3 * est.error("energy"), 1e-8)     # measured 3.8e-8 (bar 2.4e-7)
+    sc = eng.scene
+    np.testing.assert_allclose(sc.vertices[sc.boundary_vertices, 1], 0.0, atol=1e-15)
+    x = np.sort(sc.vertices[sc.boundary_vertices, 0])    # the drop may translate along y = 0
+    assert abs((x[1] - x[0]) / 2 - math.sqrt(2 / math.pi)) < 3e-4   # measured 7e-5 (96 edges)
+
+
+def test_default_solve_refuses_edges_on_a_boundary(tmp_path):
+    from lisfem.fe.solve_file import run_file
+    with pytest.raises(FeError) as exc:
+        run_file(str(CUP), out=io.StringIO())
+    assert "--commands" in exc.value.message and "BOUNDARY" in exc.value.message

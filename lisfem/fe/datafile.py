@@ -68,7 +68,8 @@ a file in one coordinate plane is a plane problem (:mod:`lisfem.fe.plane`).
 Not supported (an FeError naming the keyword and its line; the table in docs/datafiles.md):
 SOAPFILM / surface dimension 2, space curves (a 3D file in no coordinate plane), knot
 energies, QUADRATIC without the circular-arc methods, TORUS/PERIODIC, SYMMETRY_GROUP, METRIC,
-BOUNDARY (parametric), CONVEX constraints, ENERGY/CONTENT on a one-sided constraint, bodies
+BOUNDARY surfaces, space curves and integrands (plane curves ``BOUNDARY n PARAMETERS 1`` are
+read: :mod:`lisfem.boundary`), CONVEX constraints, ENERGY/CONTENT on a one-sided constraint, bodies
 with neither ``VOLUME`` nor ``PRESSURE`` (or both), top-level ``PRESSURE`` (ideal gas),
 PHASEFILE / PHASE tensions.
 A body ``PRESSURE p`` is a prescribed-pressure body (``Body.pressure``: energy ``-p V``, no
