@@ -1,9 +1,11 @@
 """Accuracy on request (issue 12): ``solve_with_error(accuracy=)``, ``lisfem run --accuracy``,
 the default accuracy target of a datafile without a resolution, the ``_error`` JSON keys and
 sweeps with a target. Every estimate is checked against an exact solution (``lisfem.reference``):
-an estimate may never be smaller than the true error. Measured tightness (docs/accuracy.md):
-estimate/true error 1.2-10 (typically 6) over the random 2D sets; the tolerances below are the
-asked accuracies, which the estimates meet, and the true errors are within them by 5-10x.
+an estimate may never be smaller than the true error. Measured tightness (docs/accuracy.md,
+benchmarks/bench_coverage.py, also under the round-off perturbation mode): estimate/true error
+1.1-10 (median 6) over the random 2D sets where the estimate is above the noise floor; the
+tolerances below are the asked accuracies, which the estimates meet, and the true errors are
+within them by 5-10x.
 """
 
 import io
@@ -122,8 +124,8 @@ def test_random_2d_sets_meet_1e8_with_honest_estimates_all(k):
 @pytest.mark.parametrize("k", (0, 4, 6, 12, 18))
 def test_roundoff_noise_covers_the_round_off_of_an_exact_discretisation(k):
     """With circular-arc edges the 2D LIS droplet is exact, so what remains is round-off: the
-    measured per-quantity noise must cover it (measured: the error is at most 0.1 of it, the
-    factor PROBE_SAFETY), and for theta_app it is far below the residual-based floor."""
+    measured per-quantity noise must cover it (measured: the error is at most 0.03 of it, with
+    PROBE_SAFETY 30), and for theta_app it is far below the residual-based floor."""
     r, oil, ref = SEED1[k]
     sc = scenes.lis_droplet(**r, droplet_volume=1.0, oil_volume=oil, resolution=256,
                             element="arc")
@@ -134,7 +136,8 @@ def test_roundoff_noise_covers_the_round_off_of_an_exact_discretisation(k):
             "h": ref.h, "r": ref.r, "pressure_ratio": ref.pressure_ratio, "energy": ref.energy}
     for name, v in true.items():
         assert abs(m[name] - v) <= noise[name] * abs(v), name
-    assert noise["theta_app"] <= 1e-2 * NOISE_PER_RESIDUAL * sol.residual
+    # far below the residual floor: measured 2e-3..2.1e-2 of it (PROBE_SAFETY 30)
+    assert noise["theta_app"] <= 5e-2 * NOISE_PER_RESIDUAL * sol.residual
 
 
 def test_newton_probe_reports_states_and_keeps_the_converged_one():
@@ -144,8 +147,12 @@ def test_newton_probe_reports_states_and_keeps_the_converged_one():
     probed = lisfem.newton(sol.scene, pressures=dict(sol.pressures), probe=3)
     assert len(probed.probes) == 3 and not plain.probes
     assert np.array_equal(probed.x, plain.x) and probed.pressures == plain.pressures
-    for p in probed.probes:   # full Newton steps at convergence: they move by round-off only
-        assert np.max(np.abs(p["x"] - plain.x)) <= 1e-13
+    # full Newton steps at convergence move by round-off only: the coordinates (~1) by 1.4e-14
+    # here, 1.1e-13 under LISFEM_PERTURB=1e-13 (its start is 1e-13 off), the pressure by
+    # 4e-15..1.2e-14; the bounds are ~100x those and 10x below the solver's tol=1e-10, so a
+    # step that did more than round-off would still show
+    for p in probed.probes:
+        assert np.max(np.abs(p["x"] - plain.x)) <= 1e-11
         assert abs(p["pressures"]["drop"] - plain.pressures["drop"]) <= 1e-12
 
 
