@@ -527,15 +527,9 @@ class Problem:
         ``x = curve(p)`` for the free boundary vertices. ``T = dx/dX`` (identity on the other
         dofs); gradient ``T^T g``, Jacobians ``J T``, Hessian ``T^T H T + diag(dL/dx . x'')``
         with ``L`` the Lagrangian (so its multipliers' curvature of the curve is included)."""
-        n0, nc, n = self.n_plain, self.n_coord, self.n
-        S = self.state(coords)
-        j = np.searchsorted(self.on_curve, self.curve_vertex)
-        _, D1, D2 = (a[j] for a in self._curve_points(S))
+        n0, n = self.n_plain, self.n
+        T, D2 = self._chain(coords)
         k = len(self.curve_vertex)
-        rows = np.r_[np.arange(n0), n0 + 2 * np.arange(k), n0 + 2 * np.arange(k) + 1]
-        cols = np.r_[np.arange(n0), n0 + np.arange(k), n0 + np.arange(k)]
-        vals = np.r_[np.ones(n0), D1[:, 0], D1[:, 1]]
-        T = sp.csr_matrix((vals, (rows, cols)), shape=(nc, n))
         dL = lin.grad - (nu_b @ lin.volume_jac if len(nu_b) else 0.0)
         if lin.cons_jac.shape[0]:
             dL = dL - lin.cons_jac.T @ np.asarray(nu_c)
@@ -550,6 +544,23 @@ class Problem:
                              np.asarray(lin.volume_jac @ T), lin.cons,
                              (lin.cons_jac.tocsr() @ T).tocoo(), hess,
                              all_volumes=lin.all_volumes)
+
+    def coordinate_jacobian(self, coords) -> sp.csr_matrix:
+        """``T = dx/dX`` ``(n_coord, n)``: the coordinate dofs' derivatives with respect to the
+        unknowns at ``coords`` (the identity without boundary-curve vertices); a derivative
+        ``g`` in coordinates is ``T^T g`` in the unknowns."""
+        return self._chain(coords)[0]
+
+    def _chain(self, coords):
+        """``(T, d2x/dp2 (k, 2))`` at ``coords`` (:meth:`coordinate_jacobian`)."""
+        n0, nc, n = self.n_plain, self.n_coord, self.n
+        j = np.searchsorted(self.on_curve, self.curve_vertex)
+        _, D1, D2 = (a[j] for a in self._curve_points(self.state(coords)))
+        k = len(self.curve_vertex)
+        rows = np.r_[np.arange(n0), n0 + 2 * np.arange(k), n0 + 2 * np.arange(k) + 1]
+        cols = np.r_[np.arange(n0), n0 + np.arange(k), n0 + np.arange(k)]
+        vals = np.r_[np.ones(n0), D1[:, 0], D1[:, 1]]
+        return sp.csr_matrix((vals, (rows, cols)), shape=(nc, n)), D2
 
     def _linearize_coordinates(self, coords, nu_b, nu_c) -> Linearization:
         """:meth:`linearize` in the coordinate dofs (:attr:`n_coord`)."""

@@ -78,7 +78,7 @@ def coefficient_derivative(prob, coords, nu_b, dcoef):
     enter: level sets take no coefficients). Every term is linear in its coefficients, so
     this is the kernels evaluated with the derivatives in place of the coefficients (a
     prescribed pressure times a content weight, the one product, by the product rule)."""
-    scene, n = prob.scene, prob.n
+    scene, n = prob.scene, prob.n_coord     # coordinate dofs: T^T maps them to the unknowns
     P = prob._padded_coords(coords)
     q = prob._edge_q(P)
     nu_all = prob._nu_full(np.asarray(nu_b, dtype=float))
@@ -146,6 +146,8 @@ def coefficient_derivative(prob, coords, nu_b, dcoef):
             dvol[gidx] += float(f.sum())
             grad -= nu_all[gidx] * gi
     cb = prob.constrained
+    if prob.n_coord != prob.n:            # boundary-curve vertices (lisfem.boundary)
+        grad = prob.coordinate_jacobian(coords).T @ grad
     return grad, dvol[cb] - d_target[cb]
 
 def _volume_jacobians(prob, coords):

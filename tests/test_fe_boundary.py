@@ -65,8 +65,10 @@ def test_cup_drop_converges_to_the_exact_arc():
     err = [e - exact for e in es]
     assert abs(eng.volume("body1") - 0.5) < 1e-10
     for a, b in zip(err, err[1:]):
-        assert 3.0 < a / b < 5.0                       # measured ratios ~4
-    assert abs(err[-1]) < 1e-3                          # measured ~2.3e-4 at 56 edges
+        assert 3.5 < a / b < 4.5                       # measured 4.09, 4.02, 4.005
+    assert abs(err[-1]) < 5e-4                          # measured 2.1e-4 at 56 edges
+    richardson = (4 * es[-1] - es[-2]) / 3 - exact
+    assert abs(richardson) < 2e-6                       # measured 3.9e-7
     # the vertices on the boundary stay on the cup circle
     sc = eng.scene
     on = sc.boundary_vertices
@@ -190,3 +192,61 @@ def test_default_solve_refuses_edges_on_a_boundary(tmp_path):
     with pytest.raises(FeError) as exc:
         run_file(str(CUP), out=io.StringIO())
     assert "--commands" in exc.value.message and "BOUNDARY" in exc.value.message
+
+
+def _cup_after(commands):
+    m = load_fe(CUP)
+    eng = Engine(m.scene)
+    execute(m, commands, eng, io.StringIO())
+    return eng
+
+
+def test_chain_rule_gradient_and_hessian_match_finite_differences():
+    """In the unknowns (the boundary vertices' parameters among them): the Lagrangian's
+    gradient and Hessian of :meth:`Problem.linearize` are the central differences of the
+    energy and of the gradient (away from equilibrium: the load mesh, nu = 0.3)."""
+    from lisfem.assembly import Problem
+    sc = load_fe(CUP).scene
+    prob = Problem(sc)
+    assert prob.n == prob.n_coord - len(prob.curve_vertex) and len(prob.curve_vertex) == 5
+    nu = np.array([0.3])
+    X0 = prob.pack(sc.state)
+
+    def lag(X):
+        e, v, _ = prob.values(prob.unpack(X))
+        return e - nu @ (v - 0.5)
+
+    lin = prob.linearize(sc.state, nu, np.zeros(0))
+    h = 1e-5
+    eye = np.eye(prob.n)
+    g_fd = np.array([(lag(X0 + h * d) - lag(X0 - h * d)) / (2 * h) for d in eye])
+    g = lin.grad - nu @ lin.volume_jac
+    assert np.max(np.abs(g - g_fd)) < 1e-8                  # measured 6e-11
+
+    def grad(X):
+        L = prob.linearize(prob.unpack(X), nu, np.zeros(0))
+        return L.grad - nu @ L.volume_jac
+
+    H_fd = np.array([(grad(X0 + h * d) - grad(X0 - h * d)) / (2 * h) for d in eye])
+    H = lin.hess.toarray()
+    assert np.max(np.abs(H - H_fd)) < 1e-7                  # measured 1.3e-10
+
+
+def test_parameter_derivatives_through_the_chain_rule():
+    """kkt_parameter_derivatives of a tension law on a boundary scene: the central difference
+    of the gradient in the unknowns."""
+    from dataclasses import replace
+
+    from lisfem.assembly import Problem
+    from lisfem.parameter_derivatives import kkt_parameter_derivatives
+    eng = _cup_after("g 5")
+    sc = replace(eng.scene, parameters={"t": 1.3},
+                 laws={"tension/default": lambda p, xp: p["t"]}).with_parameters(t=1.3)
+    d = kkt_parameter_derivatives(sc, ["t"], pressures=eng.pressures)
+    nu = np.array([eng.pressures["body1"]])
+    h = 1e-6
+    g = [Problem(sc.with_parameters(t=1.3 + s * h)).linearize(sc.state, nu, np.zeros(0)).grad
+         for s in (1, -1)]
+    fd = (g[0] - g[1]) / (2 * h)
+    assert d.d_gradient.shape == (len(fd), 1)
+    assert np.max(np.abs(d.d_gradient[:, 0] - fd)) < 1e-8   # measured 1.3e-10
