@@ -250,3 +250,9 @@ def test_parameter_derivatives_through_the_chain_rule():
     fd = (g[0] - g[1]) / (2 * h)
     assert d.d_gradient.shape == (len(fd), 1)
     assert np.max(np.abs(d.d_gradient[:, 0] - fd)) < 1e-8   # measured 1.3e-10
+
+
+def test_boundary_in_an_axisymmetric_file_is_refused():
+    e = _err("STRING\nSPACE_DIMENSION 2\nAXISYMMETRIC\nBOUNDARY 1 PARAMETERS 1\nX1: p1\nX2: 0\n"
+             "vertices\n1 0.5 boundary 1\n2 0 1 fixed\nedges\n1 1 2\n")
+    assert "string model only" in e.message and e.line == 4
