@@ -18,6 +18,8 @@ _LAZY = {
     "free_bubble": ("lisfem.catalogue", "free_bubble"),
     "sessile_drop": ("lisfem.catalogue", "sessile_drop"),
     "triple_junction": ("lisfem.catalogue", "triple_junction"),
+    "pendant_drop": ("lisfem.catalogue", "pendant_drop"),
+    "young_laplace": ("lisfem.young_laplace", None),
     "reference": ("lisfem.reference", None),
     "Scene": ("lisfem.scene", "Scene"),
     "Body": ("lisfem.scene", "Body"),

@@ -172,3 +172,69 @@ def triple_junction(tensions=(1.0, 1.0, 1.0), *, resolution: int = 4,
                  parameters={f"tension{k}": float(t[k]) for k in range(3)},
                  laws={f"tension/film{k}": (lambda k: lambda p, xp: 1.0 * p[f"tension{k}"])(k)
                        for k in range(3)})
+
+
+def _cap_height(volume, radius, model):
+    """Height of the circular cap (2D arc) over a chord of half-width ``radius`` holding
+    ``volume`` (2D: the whole area), by bisection (the content grows monotonically)."""
+    R = radius
+
+    def content(h):
+        rho = (R * R + h * h) / (2 * h)
+        if model == "axisymmetric":
+            return np.pi * h * (3 * R * R + h * h) / 6
+        a = 2 * np.arctan2(h, R) * 2        # the arc's turning angle (twice the half angle)
+        return 0.5 * rho * rho * (a - np.sin(a))
+
+    lo, hi = 1e-9 * R, R
+    while content(hi) < volume:
+        hi *= 2
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if content(mid) < volume else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def pendant_drop(model: str = "axisymmetric", *, bond: float = 1.0, volume: float = 1.0,
+                 radius: float = 1.0, tension: float = 1.0, resolution: int = 64) -> Scene:
+    """A drop hanging below a ring (2D: a slot) of ``radius`` in the plane ``y = 0``, half scene.
+
+    The contact line is pinned on the ring (the vertex at ``(radius, 0)`` is fixed); the apex is
+    on the axis below it. Gravity pulls towards ``-y`` with Bond number ``bond = density g
+    radius^2 / tension`` (the scene has density 1 and ``gravity = bond tension / radius^2``).
+    ``volume``: the liquid below the ring's plane (2D: the whole drop's area; the half scene
+    holds half of it). The volume has a largest value along the branch (the fold: beyond it
+    no pendant drop exists); the exact branch is :mod:`lisfem.young_laplace`'s
+    :func:`~lisfem.young_laplace.pendant_drop_exact`. The initial guess is the circular cap
+    through the ring holding ``volume``.
+    """
+    check_model(model)
+    n = check_resolution(resolution)
+    volume = check_positive("volume", volume)
+    radius = check_positive("radius", radius)
+    tension = check_positive("tension", tension)
+    bond = validation.number("bond", bond)
+    if bond < 0:
+        raise validation.InputError(f"bond = {bond!r}: the Bond number must be >= 0")
+    v = volume / 2 if model == "string" else volume
+    h = _cap_height(volume, radius, model)
+    rho = (radius * radius + h * h) / (2 * h)
+    centre = -h + rho
+    # angles from the centre: the apex straight below, the ring at atan2(-centre, radius)
+    a0, a1 = -np.pi / 2, np.arctan2(-centre, radius)
+    ang = np.linspace(a0, a1, n + 1)
+    verts = np.column_stack([rho * np.cos(ang), centre + rho * np.sin(ang)])
+    verts[0, 0] = 0.0
+    verts[-1] = (radius, 0.0)
+    edges = np.column_stack([np.arange(n), np.arange(1, n + 1)])
+    vcons = [()] * (n + 1)
+    vcons[0] = (0,)
+    fixed = np.zeros(n + 1, bool)
+    fixed[n] = True
+    return Scene(model=model, vertices=verts, edges=edges, tensions=np.full(n, float(tension)),
+                 fixed=fixed, vertex_constraints=tuple(vcons), constraints=(AXIS,),
+                 bodies=(Body("drop", tuple(range(n)), (1,) * n, v, density=1.0),),
+                 gravity=bond * tension / radius ** 2,
+                 interface_names=("surface",), landmarks=dict(apex=0, contact=n),
+                 metadata=dict(kind="pendant_drop", model=model, volume=volume, bond=bond,
+                               radius=radius, tension=tension))

@@ -63,6 +63,9 @@ class SweepResult:
     rows: tuple
     solutions: tuple = ()
     settings: Mapping | None = None
+    #: folds found by ``method="arclength"`` (:class:`lisfem.arclength.Fold`: ``value``,
+    #: ``error``, the values per mesh level)
+    folds: tuple = ()
 
     def __len__(self):
         return len(self.rows)
@@ -453,7 +456,8 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
           continuation: bool | str = True, measure="auto", error_levels: int = 3,
           retry: bool = True, keep_solutions: bool = False, force: bool = False,
           settings: Mapping | None = None, accuracy=None, max_edges: int | None = None,
-          max_seconds: float | None = None, options=None, **option_keywords) -> SweepResult:
+          max_seconds: float | None = None, options=None, method: str = "natural",
+          **option_keywords) -> SweepResult:
     """Solve ``scene_builder(**fixed, parameter=value)`` for every value, by continuation.
 
     ``coarse``: edges per interface of the first level of every point (the previous
@@ -491,6 +495,11 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
     if parameter in fixed:
         raise ValueError(f"parameter {parameter!r} is also in fixed")
     values = [_plain(v) for v in values]      # plain numbers: np.float64 -> float
+    if method == "arclength":     # pseudo-arclength continuation through folds
+        from lisfem.arclength import sweep_arclength
+        return sweep_arclength(scene_builder, parameter, list(values), fixed=fixed)
+    if method != "natural":
+        raise ValueError(f"method must be 'natural' or 'arclength', not {method!r}")
     from lisfem.solver import SolverOptions
     opts = SolverOptions.resolve(options, **option_keywords)
     default = SolverOptions()
@@ -523,12 +532,34 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
                       continuation, measure, error_levels, retry, keep_solutions, solver_kw)
 
 
+def _fold_check(prev, scene_builder, fixed, parameter, prev_value, value):
+    """The parameter of a fold between ``prev_value`` (solved: ``prev``) and ``value`` (failed),
+    or None (:func:`lisfem.arclength.fold_between`)."""
+    from lisfem.arclength import fold_between
+    try:
+        other = scene_builder(**fixed, **{parameter: value})
+    except Exception:     # noqa: BLE001 - the failed point's builder already ran once
+        return None
+
+    def scene_at(lam):
+        out = continue_from(prev.scene, scene_builder(**fixed, **{parameter: lam}))
+        if out is None:
+            raise ValueError("not the same problem")
+        return out
+    found = fold_between(prev, scene_at, prev_value, value,
+                         targets_only=_targets_only(prev.scene, other))
+    if found is None or not min(prev_value, value) <= found <= max(prev_value, value):
+        return None
+    return found
+
+
 def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, continuation,
            measure, error_levels, retry, keep_solutions, solver_kw):
     extra = [r for r in done if not any(_same(r[parameter], v) for v in values)]
     rows: list = []
     sols: list = []
     prev = None       # last good Solution
+    prev_value, fold = None, None     # its parameter value; a fold found beyond it
     for value in values:
         old = next((r for r in done if _same(r[parameter], value)), None)
         if old is not None:
@@ -537,6 +568,14 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
             log.info("%s=%r: already in %s", parameter, value, csv)
             continue
         t0 = time.perf_counter()
+        if fold is not None and (value - fold[0]) * fold[1] > 0:    # beyond a fold found before
+            row = {parameter: value, "success": False, "message": fold[2], "start": "fold",
+                   "seconds": 0.0, "nit": 0}
+            rows.append(row)
+            sols.append(None)
+            if csv is not None:
+                _append(csv, row, extra + rows, meta)
+            continue
         try:
             fresh = scene_builder(**fixed, **{parameter: value})
         except Exception as exc:     # the builder's own message names the condition
@@ -573,6 +612,21 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
                     start = marched
         est = solve_with_error(start, coarse=c_use, levels=error_levels, measure=measure,
                                retry=retry, counts=counts, start=walk_from, **solver_kw)
+        if not est.success and label != "builder" and prev_value is not None:
+            found = _fold_check(prev, scene_builder, fixed, parameter, prev_value, value)
+            if found is not None:     # never a silent jump to another branch: stop here
+                msg = (f"no equilibrium beyond {parameter} = {found:.10g}: fold at "
+                       f"{parameter} = {found:.10g} (the branch turns back; "
+                       f"method='arclength' follows it)")
+                fold = (found, 1.0 if value > prev_value else -1.0, msg)
+                log.warning("%s", msg)
+                row = {parameter: value, "success": False, "message": msg, "start": "fold",
+                       "seconds": time.perf_counter() - t0, "nit": int(est.solution.nit)}
+                rows.append(row)
+                sols.append(None)
+                if csv is not None:
+                    _append(csv, row, extra + rows, meta)
+                continue
         if not est.success and label != "builder":
             log.info("%s=%r: continuation failed (%s); from the builder's guess", parameter,
                      value, est.solution.message)
@@ -586,7 +640,7 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
         rows.append(row)
         sols.append(est.solution if keep_solutions else None)
         if est.success:
-            prev = est.solution
+            prev, prev_value = est.solution, value
         if csv is not None:
             _append(csv, row, extra + rows, meta)
         log.info("%s=%r: %s in %.2f s (%s)", parameter, value, est.solution.message,

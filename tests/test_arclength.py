@@ -1,0 +1,57 @@
+"""The pendant drop builder against its shooting reference; pseudo-arclength continuation
+through the fold, and natural-parameter sweeps that stop at it."""
+
+import numpy as np
+import pytest
+
+import lisfem
+from lisfem import young_laplace as yl
+
+
+def test_pendant_drop_matches_the_shooting_reference():
+    s = lisfem.pendant_drop("axisymmetric", bond=1.0, volume=2.0, resolution=32)
+    est = lisfem.solve_with_error(s)
+    ref = yl.pendant_drop_exact("axisymmetric", bond=1.0, volume=2.0)
+    p = est.estimates["pressure_drop"]
+    assert est.success
+    assert abs(p.extrapolated - ref.pressure) <= 3 * p.error
+    assert abs(p.value - ref.pressure) <= 3 * p.error
+    assert est.solution.x[0, 1] == pytest.approx(-ref.height, abs=1e-3)
+
+
+def test_pendant_drop_rejects_bad_input():
+    with pytest.raises(ValueError, match="bond"):
+        lisfem.pendant_drop("axisymmetric", bond=-1.0)
+    with pytest.raises(ValueError, match="volume"):
+        lisfem.pendant_drop("axisymmetric", volume=0.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("bond", [2.0])
+def test_arclength_passes_the_fold_and_locates_it(bond):
+    exact = yl.pendant_drop_fold("axisymmetric", bond=bond).volume
+    res = lisfem.sweep(lisfem.pendant_drop, "volume", [0.8 * exact, 1.2 * exact],
+                       fixed=dict(model="axisymmetric", bond=bond, resolution=32),
+                       method="arclength")
+    assert len(res.folds) == 1
+    f = res.folds[0]
+    assert abs(f.value - exact) <= f.error
+    assert f.error < 1e-3 * exact
+    # the branch turns back: the volume rises to the fold, then falls, and the reduced
+    # Hessian's smallest eigenvalue is positive before the fold and negative after it
+    v = res.column("volume")
+    k = int(np.argmax(v))
+    assert 0 < k < len(v) - 1 and v[-1] < v[k]
+    eig = res.column("min_eigenvalue")
+    assert np.all(eig[: k] > 0) and np.all(eig[k + 1:] < 0)
+
+
+@pytest.mark.slow
+def test_natural_sweep_stops_at_the_fold_with_a_clear_message():
+    exact = yl.pendant_drop_fold("axisymmetric", bond=1.0).volume
+    res = lisfem.sweep(lisfem.pendant_drop, "volume", [0.9 * exact, 1.03 * exact, 1.1 * exact],
+                       fixed=dict(model="axisymmetric", bond=1.0, resolution=16))
+    assert list(res.success) == [True, False, False]
+    for r in res.rows[1:]:
+        assert r["message"].startswith("no equilibrium beyond volume = ")
+        assert "fold at volume" in r["message"]
