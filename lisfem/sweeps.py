@@ -66,6 +66,8 @@ class SweepResult:
     #: folds found by ``method="arclength"`` (:class:`lisfem.arclength.Fold`: ``value``,
     #: ``error``, the values per mesh level)
     folds: tuple = ()
+    #: a grid's swept parameters (the first is :attr:`parameter`, the line parameter)
+    parameters: tuple = ()
 
     def __len__(self):
         return len(self.rows)
@@ -84,6 +86,17 @@ class SweepResult:
 
     def to_csv(self, path) -> None:
         _write_all(path, list(self.rows), self.settings)
+
+    def to_dataframe(self):
+        """The rows as a ``pandas.DataFrame`` (:func:`lisfem.grid.to_dataframe`)."""
+        from lisfem.grid import to_dataframe
+        return to_dataframe(self)
+
+    def to_xarray(self):
+        """An ``xarray.Dataset``, one dimension per swept parameter
+        (:func:`lisfem.grid.to_xarray`)."""
+        from lisfem.grid import to_xarray
+        return to_xarray(self)
 
 
 # --- CSV ----------------------------------------------------------------------------------------
@@ -451,12 +464,13 @@ def _same(a, b) -> bool:
         return a == b
 
 
-def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable, *,
+def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | None = None, *,
           fixed: Mapping | None = None, csv=None, resume: bool = True, coarse: int = 8,
           continuation: bool | str = True, measure="auto", error_levels: int = 3,
           retry: bool = True, keep_solutions: bool = False, force: bool = False,
           settings: Mapping | None = None, accuracy=None, max_edges: int | None = None,
           max_seconds: float | None = None, options=None, method: str = "natural",
+          jobs: int = 1, client=None, progress: bool = False,
           **option_keywords) -> SweepResult:
     """Solve ``scene_builder(**fixed, parameter=value)`` for every value, by continuation.
 
@@ -492,6 +506,25 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
     """
     from lisfem import __version__
     fixed = dict(fixed or {})
+    if isinstance(parameter, Mapping):     # a grid: {name: values, ...} (lisfem.grid)
+        from lisfem.grid import sweep_grid
+        if values is not None:
+            raise ValueError("a grid sweep takes its values in the mapping, not in values")
+        kw = dict(coarse=coarse, continuation=continuation, measure=measure,
+                  error_levels=error_levels, retry=retry, accuracy=accuracy,
+                  max_edges=max_edges, max_seconds=max_seconds, options=options,
+                  **option_keywords)
+        if len(parameter) == 1 and method == "arclength":
+            (parameter, values), = parameter.items()
+        else:
+            if method != "natural":
+                raise ValueError("a grid of several parameters is swept by natural "
+                                 "continuation along its lines (method='natural')")
+            return sweep_grid(scene_builder, parameter, fixed=fixed, csv=csv, resume=resume,
+                              force=force, settings=settings, jobs=jobs, client=client,
+                              progress=progress, **kw)
+    if values is None:
+        raise ValueError("sweep needs the values of the parameter")
     if parameter in fixed:
         raise ValueError(f"parameter {parameter!r} is also in fixed")
     values = [_plain(v) for v in values]      # plain numbers: np.float64 -> float

@@ -1,5 +1,7 @@
-"""``lisfem sweep FILE --set NAME=START:STOP:COUNT``: a continuation sweep over one PARAMETER
-(:func:`lisfem.sweep`), a CSV row per value."""
+"""``lisfem sweep FILE --set NAME=START:STOP:COUNT [--set NAME2=...]``: a continuation sweep
+over one PARAMETER, or a grid of several (:func:`lisfem.sweep`, :mod:`lisfem.grid`), a CSV row
+per point; ``--jobs``/``--scheduler`` run a grid's lines in parallel, ``--arclength`` follows a
+branch through folds (:mod:`lisfem.arclength`), ``--plot`` draws the result."""
 
 from __future__ import annotations
 
@@ -29,8 +31,30 @@ def add_parser(sub):
     add_limits(s)
     s.add_argument("--force", action="store_true", help="start --csv anew when it was made "
                    "with other settings (instead of refusing to resume it)")
+    s.add_argument("--jobs", type=int, default=None, metavar="N", help="worker processes "
+                   "for a grid's lines (default: every core)")
+    s.add_argument("--scheduler", metavar="ADDRESS", help="run a grid's lines on this "
+                   "dask.distributed scheduler (pip install 'lisfem[distributed]')")
+    s.add_argument("--arclength", action="store_true", help="pseudo-arclength continuation "
+                   "from START towards STOP, through folds (one parameter)")
+    s.add_argument("--plot", metavar="OUT.png", help="line plot (one parameter) or labelled "
+                   "heat map with contours (two)")
     add_verbosity(s)
     return s
+
+
+class FileBuilder:
+    """A picklable builder for worker processes: the scene of ``path`` with ``sets`` and the
+    swept values (:func:`lisfem.fe.solve_file.prepare_scene`)."""
+
+    def __init__(self, path, sets, resolution):
+        self.path, self.sets, self.resolution = os.path.abspath(path), dict(sets), resolution
+
+    def __call__(self, **kw):
+        return prepare_scene(self.path, {**self.sets, **kw}, self.resolution)
+
+    def __repr__(self):
+        return f"FileBuilder({self.path!r})"
 
 
 def sweep_values(start, stop, count):
@@ -54,9 +78,15 @@ def command(args, out) -> int:
     finish, and a rerun skips the values already there."""
     from lisfem.sweeps import sweep
     values, ranges = parse_sets(args.set, allow_range=True)
-    if len(ranges) != 1:
-        print("lisfem: sweep needs exactly one --set NAME=START:STOP:COUNT", file=sys.stderr)
+    if not ranges:
+        print("lisfem: sweep needs at least one --set NAME=START:STOP:COUNT", file=sys.stderr)
         return 2
+    if args.arclength and len(ranges) != 1:
+        print("lisfem: --arclength follows one parameter: give one --set NAME=START:STOP:COUNT",
+              file=sys.stderr)
+        return 2
+    if len(ranges) > 1 or args.scheduler or args.jobs not in (None, 1):
+        return grid_command(args, out, values, ranges)
     (name, (start, stop, count)), = ranges.items()
     enable_compilation_cache()
     # report a bad file before any solve (every value of the range: a bad end is found now)
@@ -72,9 +102,19 @@ def command(args, out) -> int:
     settings = dict(input=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
                     parameters={k: v for k, v in params.items() if k != name},
                     resolution=args.resolution, model=load(args.file, values).scene.model)
-    res = sweep(build, name, sweep_values(start, stop, count), csv=args.csv, resume=True,
-                force=args.force, settings=settings, accuracy=args.accuracy,
-                max_edges=args.max_edges, max_seconds=args.max_seconds)
+    if args.arclength:
+        res = sweep(build, name, [start, stop], method="arclength")
+        for f in res.folds:
+            print(f"fold: {name} = {f.value:.10g} ± {f.error:.2g}", file=out)
+        if args.csv:
+            res.to_csv(args.csv)
+    else:
+        res = sweep(build, name, sweep_values(start, stop, count), csv=args.csv, resume=True,
+                    force=args.force, settings=settings, accuracy=args.accuracy,
+                    max_edges=args.max_edges, max_seconds=args.max_seconds)
+    if args.plot:
+        from lisfem.sweep_plot import plot_sweep
+        plot_sweep(res, args.plot)
     if not args.quiet:   # a summary in degrees; the CSV has every column (radians)
         deg = SWEEP_DEGREE_COLUMNS
         cols = [name, "success", *deg, "energy", "target_met", "edges", "nit", "seconds"]
@@ -87,4 +127,52 @@ def command(args, out) -> int:
                 cells.append(csv_cell(math.degrees(v) if c in deg and isinstance(v, float)
                                       else v))
             print(",".join(cells), file=out)
+    return 0 if all(res.success) else 3
+
+
+def grid_command(args, out, values, ranges) -> int:
+    """A grid (or a one-parameter sweep on workers): :func:`lisfem.grid.sweep_grid`."""
+    from lisfem.grid import sweep_grid
+    enable_compilation_cache()
+    for name, (start, stop, _) in ranges.items():      # a bad file or end fails now
+        for v in sorted({start, stop}):
+            prepare_scene(args.file, {**values, name: v}, args.resolution)
+    if args.csv:
+        check_output("--csv", args.csv)
+    params = load(args.file, values).parameters
+    settings = dict(input=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
+                    parameters={k: v for k, v in params.items() if k not in ranges},
+                    resolution=args.resolution)
+    grid = {n: sweep_values(*r) for n, r in ranges.items()}
+    client = None
+    if args.scheduler:
+        try:
+            from distributed import Client
+        except ImportError:
+            print("lisfem: --scheduler needs dask.distributed: pip install 'lisfem[distributed]'",
+                  file=sys.stderr)
+            return 2
+        client = Client(args.scheduler)
+    jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
+    try:
+        res = sweep_grid(FileBuilder(args.file, values, args.resolution), grid, csv=args.csv,
+                         force=args.force, settings=settings, jobs=jobs, client=client,
+                         progress=not args.quiet, accuracy=args.accuracy,
+                         max_edges=args.max_edges, max_seconds=args.max_seconds)
+    finally:
+        if client is not None:
+            client.close()
+    if args.plot:
+        from lisfem.sweep_plot import plot_sweep
+        plot_sweep(res, args.plot)
+    if not args.quiet:
+        deg = SWEEP_DEGREE_COLUMNS
+        names = list(grid)
+        cols = [*names, "success", *deg, "energy", "edges", "seconds"]
+        cols = [c for c in cols if any(deg.get(c, c) in r for r in res.rows)]
+        print(",".join(cols), file=out)
+        for r in res.rows:
+            print(",".join(csv_cell(math.degrees(r[deg[c]]) if c in deg and
+                                    isinstance(r.get(deg[c]), float) else r.get(c))
+                           for c in cols), file=out)
     return 0 if all(res.success) else 3
