@@ -503,6 +503,13 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
     file anew. A CSV not written by a lisfem sweep is never overwritten. A partial last row (an
     interrupted write) is dropped and recomputed. ``<csv>.lock`` keeps a second sweep from
     writing the same CSV at the same time.
+
+    ``parameter`` may be a mapping ``{name: values, ...}``: a grid (:mod:`lisfem.grid`), its
+    lines along the first name run on ``jobs`` worker processes or on the dask ``client``;
+    ``progress=True`` draws a progress line on stderr. ``method="arclength"``: pseudo-arclength
+    continuation from ``values[0]`` towards ``values[-1]`` through folds
+    (:mod:`lisfem.arclength`; the result's ``folds``). A natural sweep whose step fails past a
+    fold stops there with "no equilibrium beyond ...: fold at ...".
     """
     from lisfem import __version__
     fixed = dict(fixed or {})

@@ -138,3 +138,18 @@ def test_dask_grid_equals_serial(serial):
             distributed.Client(cluster) as client:
         res = lisfem.sweep(lisfem.sessile_drop, GRID, fixed=FIXED, client=client)
     _same_rows(serial.rows, res.rows)
+
+
+def test_cli_grid_writes_one_csv_and_a_heat_map(tmp_path):
+    pytest.importorskip("matplotlib", reason="matplotlib (the [plot] extra) is not installed")
+    from lisfem.cli import main
+    csv, png = tmp_path / "map.csv", tmp_path / "map.png"
+    rc = main(["sweep", os.path.join(ROOT, "datafiles", "lis_droplet_2d.fe"),
+               "--set", "oil_volume=0.002:0.004:2", "--set", "theta_ow_cb=15:20:2",
+               "--resolution", "16", "--jobs", "1", "--csv", str(csv), "--plot", str(png),
+               "-q"])
+    assert rc == 0
+    settings, rows, complete, ours = sweeps.read_csv_with_settings(csv)
+    assert ours and complete and len(rows) == 4
+    assert sorted(settings["grid"]) == ["oil_volume", "theta_ow_cb"]
+    assert png.stat().st_size > 1000
