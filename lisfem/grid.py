@@ -37,8 +37,6 @@ import sys
 import time
 from typing import Callable, Mapping
 
-import numpy as np
-
 log = logging.getLogger(__name__)
 
 PARTS = ".parts"
@@ -128,12 +126,9 @@ class GridProgress:
             self.stream.flush()
 
 
-def _key(row, names):
-    from lisfem.sweeps import _same  # noqa: F401  (matching below uses _same)
-    return tuple(row.get(n) for n in names)
-
-
 def _find(rows, names, point):
+    """The row of ``rows`` at ``point`` (values matched as :func:`lisfem.sweeps._same` does:
+    to a relative 1e-9, so values read back from a CSV match), or None."""
     from lisfem.sweeps import _same
     for r in rows:
         if all(_same(r.get(n), point[n]) for n in names):
@@ -149,8 +144,7 @@ def sweep_grid(builder: Callable, parameters: Mapping, *, fixed=None, csv=None,
     ``progress``: draw the progress line on ``progress_stream`` (stderr). Returns a
     :class:`lisfem.sweeps.SweepResult` with one row per grid point (``parameters``: the names)."""
     from lisfem import __version__
-    from lisfem.sweeps import (SweepResult, _Lock, _open_csv, _plain, _write_all, _append,
-                               read_csv_with_settings)
+    from lisfem.sweeps import SweepResult, _Lock, _open_csv, _plain, _write_all
     fixed = dict(fixed or {})
     names = list(parameters)
     for n in names:
