@@ -10,7 +10,8 @@ import sys
 import time
 
 from lisfem import export
-from lisfem.lis import lis_block, summary_lines as lis_summary_lines
+from lisfem.fe.quantities import quantity_lines, reported_quantities
+from lisfem.kinds import kind_of, registered
 
 log = logging.getLogger("lisfem.cli")
 
@@ -139,16 +140,27 @@ def cost_lines(est, lis_scene: bool) -> list[str]:
     return L
 
 
+def kind_report(scene, pressures, estimate=None):
+    """``(key, block)``: the JSON block of the scene's problem kind and its key
+    (:mod:`lisfem.kinds` ``report``, e.g. ``"lis"``), or ``(None, None)``."""
+    kind = kind_of(scene)
+    if kind is None or kind.report is None:
+        return None, None
+    return kind.report_key or kind.name, kind.report(scene, pressures, estimate=estimate)
+
+
 def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
-    """The printed summary of the engine's last solve (with the LIS block when ``lis``):
-    after the default solve, what accuracy cost (:func:`cost_lines`) and every value with
+    """The printed summary of the engine's last solve (with the problem kind's block when
+    ``lis``, e.g. the LIS measurements, printed by the kind's ``summary_lines`` hook): after
+    the default solve, what accuracy cost (:func:`cost_lines`) and every value with
     ``± error``."""
     sc = engine.scene
     sol = engine.solution
     rep = reported(engine)
     L = []
     head = f"{name}: " if name else ""
-    L.append(f"{head}{sc.model} model, {sc.n_vertices} vertices, {sc.n_edges} edges")
+    plane = f", plane {sc.metadata['plane']} of a 3D file" if sc.metadata.get("plane") else ""
+    L.append(f"{head}{sc.model} model{plane}, {sc.n_vertices} vertices, {sc.n_edges} edges")
     if sol is not None:
         L.append(f"  solver        {sol.message} ({engine.nit} Newton iterations, "
                  f"residual {sol.residual:.2e})")
@@ -164,8 +176,11 @@ def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
             L.append(f"  {b.name:<12}  {engine.volume(b.name):22.15g}  {target}  "
                      f"{rep['pressures'].get(b.name, 0.0):22.15g}"
                      + ("" if err is None else f" \N{PLUS-MINUS SIGN} {err:.2g}"))
-    if lis:
-        L.extend(lis_summary_lines(lis))
+    L.extend(quantity_lines(reported_quantities(engine, rep["pressures"],
+                                                rep["pressure_errors"])))
+    kind = kind_of(sc) if lis else None
+    if kind is not None and kind.summary_lines is not None:
+        L.extend(kind.summary_lines(lis))
     return L
 
 
@@ -192,7 +207,9 @@ def write_outputs(args, engine, model_info, out):
     still written. Returns ``(lis, failed)``."""
     rep = reported(engine)
     est = rep["estimate"]
-    lis = lis_block(engine.scene, engine.pressures, estimate=est)
+    key, lis = kind_report(engine.scene, engine.pressures, estimate=est)
+    # every kind's key is in the JSON (null when the scene is not of that kind): one schema
+    blocks = {k.report_key: None for k in registered() if k.report_key}
     failed = 0
 
     def attempt(option, path, write):
@@ -212,10 +229,14 @@ def write_outputs(args, engine, model_info, out):
     if args.json:
         def write_json():
             sol = engine.solution
+            q = reported_quantities(engine, rep["pressures"], rep["pressure_errors"])
+            quantities = {"quantities": q} if q else {}
             vols = {b.name: engine.volume(b.name) for b in engine.scene.bodies}
             data = export.result_dict(engine.scene, energy=rep["energy"],
                                       pressures=rep["pressures"], volumes=vols, solution=sol,
-                                      nit=engine.nit, measures={"lis": lis},
+                                      nit=engine.nit,
+                                      measures=dict(blocks, **({key: lis} if key else {}),
+                                                    **quantities),
                                       energy_error=rep["energy_error"],
                                       pressure_errors=rep["pressure_errors"],
                                       accuracy=accuracy_block(est), **model_info)
