@@ -115,10 +115,7 @@ def command(args, out) -> int:
         from lisfem.sweep_plot import plot_sweep
         plot_sweep(res, args.plot)
     if not args.quiet:   # a summary in degrees; the CSV has every column (radians)
-        from lisfem.kinds import registered
-        deg = {}                 # the problem kinds' columns shown in degrees
-        for kind in registered():
-            deg.update(kind.degree_columns)
+        deg = degree_columns()
         cols = [name, "success", *deg, "energy", "target_met", "edges", "nit", "seconds"]
         cols = [c for c in cols if any(deg.get(c, c) in r for r in res.rows)]
         print(",".join(cols), file=out)
@@ -130,6 +127,15 @@ def command(args, out) -> int:
                                       else v))
             print(",".join(cells), file=out)
     return 0 if all(res.success) else 3
+
+
+def degree_columns() -> dict:
+    """The problem kinds' columns shown in degrees (summary name -> row key)."""
+    from lisfem.kinds import registered
+    deg = {}
+    for kind in registered():
+        deg.update(kind.degree_columns)
+    return deg
 
 
 def grid_command(args, out, values, ranges) -> int:
@@ -168,7 +174,7 @@ def grid_command(args, out, values, ranges) -> int:
         from lisfem.sweep_plot import plot_sweep
         plot_sweep(res, args.plot)
     if not args.quiet:
-        deg = SWEEP_DEGREE_COLUMNS
+        deg = degree_columns()
         names = list(grid)
         cols = [*names, "success", *deg, "energy", "edges", "seconds"]
         cols = [c for c in cols if any(deg.get(c, c) in r for r in res.rows)]
