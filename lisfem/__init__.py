@@ -44,7 +44,7 @@ _LAZY = {
     "coarsen": ("lisfem.mesh", "coarsen"),
     "redistribute": ("lisfem.mesh", "redistribute"),
     "edges_cross": ("lisfem.mesh", "edges_cross"),
-    "sweep": ("lisfem.sweeps", "sweep"),
+    "sweep": ("lisfem.grid", "sweep"),
     "SweepResult": ("lisfem.sweeps", "SweepResult"),
     "read_sweep_csv": ("lisfem.sweeps", "read_csv"),
     "continue_from": ("lisfem.sweeps", "continue_from"),

@@ -304,11 +304,11 @@ def locate_fold(br, p, q, w, tol, max_iter=30):
     return best.lam, best
 
 
-def _level_runs(builder, parameter, start, stop, fixed, levels, max_steps, ds):
+def _level_runs(builder, parameter, start, stop, fixed, levels, max_steps, ds, continue_from,
+                _targets_only):
     """One :func:`follow` per mesh level (coarse to fine, halving the builder's resolution)."""
     from lisfem.mesh import chain_edge_counts, resample
     from lisfem.solver import minimize
-    from lisfem.sweeps import _targets_only, continue_from
     fresh0 = builder(**fixed, **{parameter: start})
     counts = chain_edge_counts(fresh0)
     other = builder(**fixed, **{parameter: stop})
@@ -348,21 +348,23 @@ def _point_row(parameter, br, pt, edges):
     return row
 
 
-def sweep_arclength(builder, parameter, values, *, fixed=None, levels=3, max_steps=200,
-                    ds=None):
+def sweep_arclength(builder, parameter, values, *, continue_from, targets_only, result,
+                    fixed=None, levels=3, max_steps=200, ds=None):
     """``lisfem.sweep(..., method="arclength")``: the branch from ``values[0]`` towards
     ``values[-1]`` by pseudo-arclength continuation (see the module docstring), one row per
     branch point on the builder's mesh, and the folds with their value and error (the fold
     located on ``levels`` meshes, ``N/2^(levels-1)`` to ``N``, then
     :func:`lisfem.extrapolate.best_estimate`). Returns a :class:`lisfem.sweeps.SweepResult`
-    with ``folds`` (a tuple of :class:`Fold`)."""
+    with ``folds`` (a tuple of :class:`Fold`). ``continue_from``, ``targets_only`` and
+    ``result`` (the SweepResult class) are :mod:`lisfem.sweeps`' (passed in: no import cycle)."""
     from lisfem.extrapolate import best_estimate
-    from lisfem.sweeps import SweepResult
+    SweepResult = result
     fixed = dict(fixed or {})
     values = [float(v) for v in values]
     if len(values) < 2:
         raise ValueError("arclength continuation needs a first and a last value")
-    runs = _level_runs(builder, parameter, values[0], values[-1], fixed, levels, max_steps, ds)
+    runs = _level_runs(builder, parameter, values[0], values[-1], fixed, levels, max_steps, ds,
+                       continue_from, targets_only)
     c, pts, folds, br = runs[-1]
     rows = tuple(_point_row(parameter, br, p, c) for p in pts)
     out = []

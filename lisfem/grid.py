@@ -298,23 +298,22 @@ def _remove(p):
                 pass
 
 
-# --- analysis forms ---------------------------------------------------------------------------
-
-def to_dataframe(result):
-    """The rows as a ``pandas.DataFrame`` (one row per point, the CSV's columns)."""
-    import pandas as pd
-    return pd.DataFrame(list(result.rows))
-
-
-def to_xarray(result):
-    """An ``xarray.Dataset`` with one dimension per swept parameter (the optional extra
-    ``[xarray]``): every numeric column a variable on the grid."""
-    try:
-        import xarray  # noqa: F401
-    except ImportError as exc:
-        raise ImportError("SweepResult.to_xarray needs xarray: pip install 'lisfem[xarray]'") \
-            from exc
-    names = list(result.parameters or (result.parameter,))
-    df = to_dataframe(result)
-    keep = [c for c in df.columns if c in names or df[c].dtype.kind in "fiub"]
-    return df[keep].set_index(names).to_xarray()
+def sweep(builder, parameter, values=None, *, jobs=1, client=None, progress=False, **kw):
+    """``lisfem.sweep``: a grid when ``parameter`` is a mapping ``{name: values}`` (one
+    parameter with ``method="arclength"`` goes to the one-parameter path), else
+    :func:`lisfem.sweeps.sweep`."""
+    from lisfem.sweeps import sweep as sweep_line
+    if isinstance(parameter, Mapping):
+        if values is not None:
+            raise ValueError("a grid sweep takes its values in the mapping, not in values")
+        if len(parameter) == 1 and kw.get("method") == "arclength":
+            (parameter, values), = parameter.items()
+        else:
+            if kw.pop("method", "natural") != "natural":
+                raise ValueError("a grid of several parameters is swept by natural "
+                                 "continuation along its lines (method='natural')")
+            fixed = kw.pop("fixed", None)
+            opts = {k: kw.pop(k) for k in ("csv", "resume", "force", "settings") if k in kw}
+            return sweep_grid(builder, parameter, fixed=fixed, jobs=jobs, client=client,
+                              progress=progress, **opts, **kw)
+    return sweep_line(builder, parameter, values, **kw)

@@ -88,15 +88,22 @@ class SweepResult:
         _write_all(path, list(self.rows), self.settings)
 
     def to_dataframe(self):
-        """The rows as a ``pandas.DataFrame`` (:func:`lisfem.grid.to_dataframe`)."""
-        from lisfem.grid import to_dataframe
-        return to_dataframe(self)
+        """The rows as a ``pandas.DataFrame`` (one row per point, the CSV's columns)."""
+        import pandas as pd
+        return pd.DataFrame(list(self.rows))
 
     def to_xarray(self):
-        """An ``xarray.Dataset``, one dimension per swept parameter
-        (:func:`lisfem.grid.to_xarray`)."""
-        from lisfem.grid import to_xarray
-        return to_xarray(self)
+        """An ``xarray.Dataset`` with one dimension per swept parameter (the optional extra
+        ``[xarray]``): every numeric column a variable on the grid."""
+        try:
+            import xarray  # noqa: F401
+        except ImportError as exc:
+            raise ImportError("SweepResult.to_xarray needs xarray: "
+                              "pip install 'lisfem[xarray]'") from exc
+        names = list(self.parameters or (self.parameter,))
+        df = self.to_dataframe()
+        keep = [c for c in df.columns if c in names or df[c].dtype.kind in "fiub"]
+        return df[keep].set_index(names).to_xarray()
 
 
 # --- CSV ----------------------------------------------------------------------------------------
@@ -470,7 +477,6 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
           retry: bool = True, keep_solutions: bool = False, force: bool = False,
           settings: Mapping | None = None, accuracy=None, max_edges: int | None = None,
           max_seconds: float | None = None, options=None, method: str = "natural",
-          jobs: int = 1, client=None, progress: bool = False,
           **option_keywords) -> SweepResult:
     """Solve ``scene_builder(**fixed, parameter=value)`` for every value, by continuation.
 
@@ -504,7 +510,8 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
     interrupted write) is dropped and recomputed. ``<csv>.lock`` keeps a second sweep from
     writing the same CSV at the same time.
 
-    ``parameter`` may be a mapping ``{name: values, ...}``: a grid (:mod:`lisfem.grid`), its
+    ``lisfem.sweep`` (:func:`lisfem.grid.sweep`) also takes a mapping ``{name: values, ...}``
+    for ``parameter``: a grid (:mod:`lisfem.grid`), its
     lines along the first name run on ``jobs`` worker processes or on the dask ``client``;
     ``progress=True`` draws a progress line on stderr. ``method="arclength"``: pseudo-arclength
     continuation from ``values[0]`` towards ``values[-1]`` through folds
@@ -513,23 +520,6 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
     """
     from lisfem import __version__
     fixed = dict(fixed or {})
-    if isinstance(parameter, Mapping):     # a grid: {name: values, ...} (lisfem.grid)
-        from lisfem.grid import sweep_grid
-        if values is not None:
-            raise ValueError("a grid sweep takes its values in the mapping, not in values")
-        kw = dict(coarse=coarse, continuation=continuation, measure=measure,
-                  error_levels=error_levels, retry=retry, accuracy=accuracy,
-                  max_edges=max_edges, max_seconds=max_seconds, options=options,
-                  **option_keywords)
-        if len(parameter) == 1 and method == "arclength":
-            (parameter, values), = parameter.items()
-        else:
-            if method != "natural":
-                raise ValueError("a grid of several parameters is swept by natural "
-                                 "continuation along its lines (method='natural')")
-            return sweep_grid(scene_builder, parameter, fixed=fixed, csv=csv, resume=resume,
-                              force=force, settings=settings, jobs=jobs, client=client,
-                              progress=progress, **kw)
     if values is None:
         raise ValueError("sweep needs the values of the parameter")
     if parameter in fixed:
@@ -537,7 +527,9 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
     values = [_plain(v) for v in values]      # plain numbers: np.float64 -> float
     if method == "arclength":     # pseudo-arclength continuation through folds
         from lisfem.arclength import sweep_arclength
-        return sweep_arclength(scene_builder, parameter, list(values), fixed=fixed)
+        return sweep_arclength(scene_builder, parameter, list(values), fixed=fixed,
+                               continue_from=continue_from, targets_only=_targets_only,
+                               result=SweepResult)
     if method != "natural":
         raise ValueError(f"method must be 'natural' or 'arclength', not {method!r}")
     from lisfem.solver import SolverOptions
