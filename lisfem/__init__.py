@@ -23,6 +23,8 @@ _PUBLIC = {
     "free_bubble": ("lisfem.catalogue", "free_bubble"),
     "sessile_drop": ("lisfem.catalogue", "sessile_drop"),
     "triple_junction": ("lisfem.catalogue", "triple_junction"),
+    "pendant_drop": ("lisfem.catalogue", "pendant_drop"),
+    "young_laplace": ("lisfem.young_laplace", None),   # exact drops with gravity (shooting)
     # a scene and its parts
     "Scene": ("lisfem.scene", "Scene"),
     "Body": ("lisfem.scene", "Body"),
@@ -32,7 +34,7 @@ _PUBLIC = {
     "minimize": ("lisfem.solver", "minimize"),
     "newton": ("lisfem.solver", "newton"),
     "solve_with_error": ("lisfem.extrapolate", "solve_with_error"),
-    "sweep": ("lisfem.sweeps", "sweep"),
+    "sweep": ("lisfem.grid", "sweep"),
     "Solution": ("lisfem.solver", "Solution"),
     "SolveError": ("lisfem.solver", "SolveError"),
     "SaddleWarning": ("lisfem.solver", "SaddleWarning"),

@@ -63,6 +63,11 @@ class SweepResult:
     rows: tuple
     solutions: tuple = ()
     settings: Mapping | None = None
+    #: folds found by ``method="arclength"`` (:class:`lisfem.arclength.Fold`: ``value``,
+    #: ``error``, the values per mesh level)
+    folds: tuple = ()
+    #: a grid's swept parameters (the first is :attr:`parameter`, the line parameter)
+    parameters: tuple = ()
 
     def __len__(self):
         return len(self.rows)
@@ -81,6 +86,24 @@ class SweepResult:
 
     def to_csv(self, path) -> None:
         _write_all(path, list(self.rows), self.settings)
+
+    def to_dataframe(self):
+        """The rows as a ``pandas.DataFrame`` (one row per point, the CSV's columns)."""
+        import pandas as pd
+        return pd.DataFrame(list(self.rows))
+
+    def to_xarray(self):
+        """An ``xarray.Dataset`` with one dimension per swept parameter (the optional extra
+        ``[xarray]``): every numeric column a variable on the grid."""
+        try:
+            import xarray  # noqa: F401
+        except ImportError as exc:
+            raise ImportError("SweepResult.to_xarray needs xarray: "
+                              "pip install 'lisfem[xarray]'") from exc
+        names = list(self.parameters or (self.parameter,))
+        df = self.to_dataframe()
+        keep = [c for c in df.columns if c in names or df[c].dtype.kind in "fiub"]
+        return df[keep].set_index(names).to_xarray()
 
 
 # --- CSV ----------------------------------------------------------------------------------------
@@ -448,18 +471,19 @@ def _same(a, b) -> bool:
         return a == b
 
 
-def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable, *,
+def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | None = None, *,
           fixed: Mapping | None = None, csv=None, resume: bool = True, coarse: int = 8,
           continuation: bool | str = True, measure="auto", error_levels: int = 3,
           retry: bool = True, keep_solutions: bool = False, force: bool = False,
           settings: Mapping | None = None, accuracy=None, max_edges: int | None = None,
           max_seconds: float | None = None, order: float = 2.0, options=None,
+          method: str = "natural",
           **option_keywords) -> SweepResult:
     """Solve ``scene_builder(**fixed, parameter=value)`` for every value, by continuation.
 
     ``order``: the convergence order the error estimates assume (2 for straight edges, 4 for
-    circular arcs: :attr:`lisfem.elements.Element.order`). ``coarse``: edges per interface of the first level of every point (the previous
-    equilibrium is coarsened to it). ``continuation=True`` starts a point from the previous
+    circular arcs: :attr:`lisfem.elements.Element.order`). ``coarse``: edges per interface of
+    the first level of every point (the previous equilibrium is coarsened to it). ``continuation=True`` starts a point from the previous
     equilibrium when only body targets change (a volume parameter); when another
     physical parameter changes (a tension or contact angle) it walks that parameter from
     the previous equilibrium on the coarse mesh (:mod:`lisfem.continuation`, through
@@ -487,12 +511,29 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
     file anew. A CSV not written by a lisfem sweep is never overwritten. A partial last row (an
     interrupted write) is dropped and recomputed. ``<csv>.lock`` keeps a second sweep from
     writing the same CSV at the same time.
+
+    ``lisfem.sweep`` (:func:`lisfem.grid.sweep`) also takes a mapping ``{name: values, ...}``
+    for ``parameter``: a grid (:mod:`lisfem.grid`), its
+    lines along the first name run on ``jobs`` worker processes or on the dask ``client``;
+    ``progress=True`` draws a progress line on stderr. ``method="arclength"``: pseudo-arclength
+    continuation from ``values[0]`` towards ``values[-1]`` through folds
+    (:mod:`lisfem.arclength`; the result's ``folds``). A natural sweep whose step fails past a
+    fold stops there with "no equilibrium beyond ...: fold at ...".
     """
     from lisfem import __version__
     fixed = dict(fixed or {})
+    if values is None:
+        raise ValueError("sweep needs the values of the parameter")
     if parameter in fixed:
         raise ValueError(f"parameter {parameter!r} is also in fixed")
     values = [_plain(v) for v in values]      # plain numbers: np.float64 -> float
+    if method == "arclength":     # pseudo-arclength continuation through folds
+        from lisfem.arclength import sweep_arclength
+        return sweep_arclength(scene_builder, parameter, list(values), fixed=fixed,
+                               continue_from=continue_from, targets_only=_targets_only,
+                               result=SweepResult)
+    if method != "natural":
+        raise ValueError(f"method must be 'natural' or 'arclength', not {method!r}")
     from lisfem.solver import SolverOptions
     opts = SolverOptions.resolve(options, **option_keywords)
     default = SolverOptions()
@@ -528,12 +569,34 @@ def sweep(scene_builder: Callable[..., Scene], parameter: str, values: Iterable,
                       continuation, measure, error_levels, retry, keep_solutions, solver_kw)
 
 
+def _fold_check(prev, scene_builder, fixed, parameter, prev_value, value):
+    """The parameter of a fold between ``prev_value`` (solved: ``prev``) and ``value`` (failed),
+    or None (:func:`lisfem.arclength.fold_between`)."""
+    from lisfem.arclength import fold_between
+    try:
+        other = scene_builder(**fixed, **{parameter: value})
+    except Exception:     # noqa: BLE001 - the failed point's builder already ran once
+        return None
+
+    def scene_at(lam):
+        out = continue_from(prev.scene, scene_builder(**fixed, **{parameter: lam}))
+        if out is None:
+            raise ValueError("not the same problem")
+        return out
+    found = fold_between(prev, scene_at, prev_value, value,
+                         targets_only=_targets_only(prev.scene, other))
+    if found is None or not min(prev_value, value) <= found <= max(prev_value, value):
+        return None
+    return found
+
+
 def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, continuation,
            measure, error_levels, retry, keep_solutions, solver_kw):
     extra = [r for r in done if not any(_same(r[parameter], v) for v in values)]
     rows: list = []
     sols: list = []
     prev = None       # last good Solution
+    prev_value, fold = None, None     # its parameter value; a fold found beyond it
     for value in values:
         old = next((r for r in done if _same(r[parameter], value)), None)
         if old is not None:
@@ -542,6 +605,14 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
             log.info("%s=%r: already in %s", parameter, value, csv)
             continue
         t0 = time.perf_counter()
+        if fold is not None and (value - fold[0]) * fold[1] > 0:    # beyond a fold found before
+            row = {parameter: value, "success": False, "message": fold[2], "start": "fold",
+                   "seconds": 0.0, "nit": 0}
+            rows.append(row)
+            sols.append(None)
+            if csv is not None:
+                _append(csv, row, extra + rows, meta)
+            continue
         try:
             fresh = scene_builder(**fixed, **{parameter: value})
         except Exception as exc:     # the builder's own message names the condition
@@ -578,6 +649,21 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
                     start = marched
         est = solve_with_error(start, coarse=c_use, levels=error_levels, measure=measure,
                                retry=retry, counts=counts, start=walk_from, **solver_kw)
+        if not est.success and label != "builder" and prev_value is not None:
+            found = _fold_check(prev, scene_builder, fixed, parameter, prev_value, value)
+            if found is not None:     # never a silent jump to another branch: stop here
+                msg = (f"no equilibrium beyond {parameter} = {found:.10g}: fold at "
+                       f"{parameter} = {found:.10g} (the branch turns back; "
+                       f"method='arclength' follows it)")
+                fold = (found, 1.0 if value > prev_value else -1.0, msg)
+                log.warning("%s", msg)
+                row = {parameter: value, "success": False, "message": msg, "start": "fold",
+                       "seconds": time.perf_counter() - t0, "nit": int(est.solution.nit)}
+                rows.append(row)
+                sols.append(None)
+                if csv is not None:
+                    _append(csv, row, extra + rows, meta)
+                continue
         if not est.success and label != "builder":
             log.info("%s=%r: continuation failed (%s); from the builder's guess", parameter,
                      value, est.solution.message)
@@ -591,7 +677,7 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
         rows.append(row)
         sols.append(est.solution if keep_solutions else None)
         if est.success:
-            prev = est.solution
+            prev, prev_value = est.solution, value
         if csv is not None:
             _append(csv, row, extra + rows, meta)
         log.info("%s=%r: %s in %.2f s (%s)", parameter, value, est.solution.message,
