@@ -351,14 +351,21 @@ def reported_quantities(engine, pressures=None, pressure_errors=None) -> dict:
 
 
 def quantity_lines(quantities: dict) -> list:
-    """The summary lines of :func:`reported_quantities` (empty without quantities)."""
+    """The summary lines of :func:`reported_quantities` (empty without quantities): values and
+    targets to :data:`lisfem.numfmt.DEFAULT_DIGITS`, a pressure with its estimated error to the
+    digits it has (:mod:`lisfem.numfmt`)."""
+    from lisfem import numfmt
     if not quantities:
         return []
-    L = [f"  {'quantity':<12}  {'kind':>9}  {'value':>22}  {'target':>22}  {'pressure':>22}"]
+    L = [f"  {'quantity':<12}  {'kind':>9}  {'value':>16}  {'target':>16}  pressure"]
     for name, q in quantities.items():
-        tgt = f"{q['target']:22.15g}" if q["target"] is not None else f"{'-':>22}"
-        prs = f"{q['pressure']:22.15g}" if q["pressure"] is not None else f"{'-':>22}"
+        tgt = numfmt.plain(q["target"]) if q["target"] is not None else "-"
         err = q.get("pressure_error")
-        L.append(f"  {name:<12}  {q['kind']:>9}  {q['value']:22.15g}  {tgt}  {prs}"
-                 + ("" if err is None else f" \N{PLUS-MINUS SIGN} {err:.2g}"))
+        if q["pressure"] is None:
+            prs = "-"
+        elif err is None:
+            prs = numfmt.plain(q["pressure"])
+        else:
+            prs = numfmt.with_error(q["pressure"], err)
+        L.append(f"  {name:<12}  {q['kind']:>9}  {numfmt.plain(q['value']):>16}  {tgt:>16}  {prs}")
     return L
