@@ -127,7 +127,8 @@ def apply_coefficients(scene, values: Mapping):
 def with_parameters(scene, **values):
     """The same mesh and state with the named parameters changed and every coefficient
     re-evaluated by its law. ``metadata`` entries named like a parameter (builders record
-    their arguments there) are updated too."""
+    their arguments there) are updated too, or by ``metadata["parameter_metadata"](p)`` where
+    the scene has that function (a datafile's PARAMETERs in degrees, its metadata in radians)."""
     unknown = set(values) - set(scene.parameters)
     if unknown:
         raise KeyError(f"unknown parameters {sorted(unknown)}; the scene declares "
@@ -136,7 +137,10 @@ def with_parameters(scene, **values):
     out = apply_coefficients(scene, {a: np.asarray(v, dtype=float)
                                      for a, v in coefficients(scene, p).items()})
     meta = dict(scene.metadata)
-    meta.update({k: v for k, v in p.items() if k in meta})
+    if callable(meta.get("parameter_metadata")):     # e.g. a datafile's degrees -> radians
+        meta.update(meta["parameter_metadata"](p))
+    else:
+        meta.update({k: v for k, v in p.items() if k in meta})
     return replace(out, parameters=p, metadata=meta)
 
 

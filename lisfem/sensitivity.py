@@ -370,6 +370,7 @@ class ParameterDerivatives:
     energy: np.ndarray
     scenes: Mapping | None
     method: str
+    methods: Mapping = None     # parameter -> "exact" or "interim: <why>"
 
 
 def residual_parameter_derivatives(scene_or_builder, solution, wrt, *, point=None,
@@ -388,17 +389,43 @@ def residual_parameter_derivatives(scene_or_builder, solution, wrt, *, point=Non
     if method not in ("auto", "exact", "interim"):
         raise ValueError(f"method must be 'auto', 'exact' or 'interim', got {method!r}")
     declared = getattr(solution.scene, "parameters", None) or {}
+    wrt = list(wrt)
     if method == "exact" or (method == "auto" and (
             scene_or_builder is None or getattr(scene_or_builder, "declared", False))
             and declared and all(p in declared for p in wrt)):
         missing = [p for p in wrt if p not in declared]
         if missing:
+            interim = solution.scene.metadata.get("interim_parameters") or {}
+            why = "; ".join(f"{p} is used in {interim[p]}" for p in missing if p in interim)
             raise SensitivityError(
-                f"the scene has no parameter {', '.join(map(repr, missing))}; its parameters "
-                f"are {', '.join(declared) or 'none'}")
+                f"no exact derivative in {', '.join(map(repr, missing))}: the scene's exact "
+                f"parameters are {', '.join(declared) or 'none'}" + (f" ({why})" if why else ""))
         pt = point if point is not None else KKTPoint(solution)
-        return _exact_derivatives(solution, list(wrt), pt)
+        out = _exact_derivatives(solution, wrt, pt)
+        return replace(out, methods={p: "exact" for p in wrt})
+    if (method == "auto" and getattr(scene_or_builder, "declared", False) and declared
+            and any(p in declared for p in wrt)):
+        # some exact (declared laws), the others by the interim difference: column by column
+        pt = point if point is not None else KKTPoint(solution)
+        ex = [p for p in wrt if p in declared]
+        rest = [p for p in wrt if p not in declared]
+        a = residual_parameter_derivatives(None, solution, ex, point=pt, method="exact")
+        b = residual_parameter_derivatives(scene_or_builder, solution, rest, point=pt,
+                                           step=step, method="interim")
+        cols = {p: ("a", j) for j, p in enumerate(ex)}
+        cols.update({p: ("b", j) for j, p in enumerate(rest)})
+        src = {"a": a, "b": b}
+
+        def pick(attr):
+            return [getattr(src[w], attr)[..., j] if attr == "residual"
+                    else getattr(src[w], attr)[j] for w, j in (cols[p] for p in wrt)]
+        return ParameterDerivatives(
+            residual=np.column_stack(pick("residual")), lagrangian=np.array(pick("lagrangian")),
+            energy=np.array(pick("energy")), scenes={**a.scenes, **b.scenes},
+            method=f"exact for {', '.join(ex)}; {b.method} for {', '.join(rest)}",
+            methods={**a.methods, **b.methods})
     from lisfem.assembly import Problem
+    why = solution.scene.metadata.get("interim_parameters") or {}
     model = (scene_or_builder if isinstance(scene_or_builder, ParameterModel)
              else parameter_model(solution.scene, scene_or_builder))
     wrt = list(wrt)
@@ -435,7 +462,8 @@ def residual_parameter_derivatives(scene_or_builder, solution, wrt, *, point=Non
         residual=np.column_stack(cols_F) if cols_F else np.zeros((0, 0)),
         lagrangian=np.array(cols_L), energy=np.array(cols_E), scenes=scenes,
         method=f"interim: central difference (h = {step:g} |p|) of the KKT residual at the "
-               f"fixed converged state, the scene rebuilt by its builder")
+               f"fixed converged state, the scene rebuilt by its builder",
+        methods={p: "interim" + (f" (used in {why[p]})" if p in why else "") for p in wrt})
 
 
 def _exact_derivatives(solution, wrt, pt) -> ParameterDerivatives:
@@ -492,10 +520,12 @@ class Sensitivities(Mapping):
     errors        quantity -> {parameter: estimated error} (from :func:`with_errors`; else
                   empty)
     method        how dF/dp was computed
+    methods       parameter -> ``"exact"`` (declared laws) or ``"interim (used in ...)"``
     """
 
     def __init__(self, values, parameters, state, envelope_gap, min_eigenvalue, method,
-                 errors=None):
+                 errors=None, methods=None):
+        self.methods = dict(methods or {})
         self._values = {q: dict(d) for q, d in values.items()}
         self.parameters = dict(parameters)
         self.state = state
@@ -603,7 +633,7 @@ def sensitivities(solution, wrt: Sequence[str], *, builder=None, params: Mapping
                 chain += sum(d_press[q][b] * d_nu_b[p].get(b, 0.0) for b in d_press[q])
                 values[q][p] = chain + (qp[q] - qm[q]) / dh
     return Sensitivities(values, {p: float(model.values[p]) for p in wrt}, states, gaps,
-                         pt.min_eigenvalue, dfdp.method)
+                         pt.min_eigenvalue, dfdp.method, methods=dfdp.methods)
 
 
 def _measure_at(solution, scene, kind) -> dict:

@@ -30,7 +30,9 @@ ANGLES = ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13")
 def datafile_model(path, sets=None, resolution=None):
     """The :class:`~lisfem.sensitivity.ParameterModel` of a datafile: its PARAMETERs (with
     ``sets`` applied) and a builder that loads it with new values, runs its READ section and
-    refines it as ``lisfem run`` would (:func:`lisfem.fe.solve_file.prepare_scene`)."""
+    refines it as ``lisfem run`` would (:func:`lisfem.fe.solve_file.prepare_scene`). The
+    PARAMETERs the scene declares (the coefficient laws of :mod:`lisfem.fe.laws`) are
+    differentiated exactly; the builder serves the others (interim) and the fits' rebuilds."""
     from lisfem.fe.solve_file import load, prepare_scene
     from lisfem.sensitivity import ParameterModel
 
@@ -41,7 +43,9 @@ def datafile_model(path, sets=None, resolution=None):
     def build(v):
         return prepare_scene(path, sets=dict(v), resolution=resolution)
 
-    return ParameterModel(build=build, values=values,
+    # declared: the loaded scene's exact PARAMETERs (lisfem.fe.laws) get the exact dF/dp,
+    # the others the interim central difference of the file rebuilt by ``build``
+    return ParameterModel(build=build, values=values, declared=True,
                           note=f" (the PARAMETERs of {os.path.basename(str(path))})")
 
 
@@ -103,6 +107,12 @@ def sensitivity_lines(sens) -> list:
             cells.append(f"{v:.10g}" + (f" ± {e:.2g}" if math.isfinite(e) else ""))
         unit = " [deg]" if q in ANGLES else ""
         lines.append(f"  {q + unit:<22}" + "".join(f"{c:>30}" for c in cells))
+    methods = getattr(sens, "methods", None) or {}
+    interim = [f"{p} {m[len('interim'):].strip()}".strip() for p, m in methods.items()
+               if m != "exact"]
+    if interim:
+        lines.append(f"  interim (central difference of the rebuilt file, not exact): "
+                     f"{'; '.join(interim)}")
     lines.append(f"  envelope check (dE*/dp = dL/dp): largest relative gap "
                  f"{max(sens.envelope_gap.values()):.1e}")
     return lines

@@ -112,7 +112,7 @@ def run_one(args, out) -> int:
                 parameters=model.parameters, commands=args.commands)
     sens = run_sensitivities(args, engine, args.sets)
     if sens is not None:
-        info["extra"] = {"sensitivities": sens.asdict()}
+        info["extra"] = {"sensitivities": sens.asdict(), "sensitivity_methods": dict(sens.methods)}
     lis, failed = write_outputs(args, engine, info, out)
     if not args.quiet:
         for line in summary_lines(engine, lis, args.file):

@@ -168,7 +168,18 @@ def build_scene(d, element: str) -> Scene:
             edge_boundary=eb)
     except ValueError as exc:
         raise FeError(f"inconsistent scene: {exc}", d.path, 1, 1) from None
-    return scene
+    return _with_parameter_laws(d, scene)
+
+
+def _with_parameter_laws(d, scene: Scene) -> Scene:
+    """The scene with the file's exact PARAMETERs and their laws (:mod:`lisfem.fe.laws`)."""
+    from dataclasses import replace
+    from .laws import kind_metadata, parameter_laws
+    params, laws, interim = parameter_laws(d, scene)
+    meta = dict(scene.metadata, interim_parameters=interim)
+    if params:
+        meta["parameter_metadata"] = kind_metadata
+    return replace(scene, parameters=params, laws=laws, metadata=meta)
 
 
 def _check_boundaries(d, curves, vb, eb):

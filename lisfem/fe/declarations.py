@@ -66,6 +66,7 @@ class EdgeDecl:
     attrs: dict = field(default_factory=dict)
     no_refine: bool = False
     tension_tok: object = None
+    tension_node: object = None   # the TENSION expression's AST (for its parameter law)
     quantities: list = field(default_factory=list)  # named quantities/instances (name, tok)
     boundary: int | None = None   # BOUNDARY b: index into Declarations.boundaries
     boundary_tok: object = None
@@ -90,6 +91,7 @@ class BodyDecl:
     name: str | None = None
     lagrange_multiplier: float | None = None
     pressure_tok: object = None
+    nodes: dict = field(default_factory=dict)   # "target"/"pressure"/"density" -> its AST
 
 
 @dataclass(eq=False)
@@ -108,6 +110,8 @@ class Declarations:
     space_dimension: int | None = None                # as declared (None: not declared)
     space_dimension_tok: object = None
     gravity: float = 1.0
+    gravity_node: object = None                       # GRAVITY_CONSTANT's AST
+    const_nodes: list = field(default_factory=list)   # every constant expression: (what, AST, tok)
     constraints: list = field(default_factory=list)   # ConstraintDecl
     constraint_ids: dict = field(default_factory=dict)
     boundaries: list = field(default_factory=list)    # BoundaryDecl

@@ -420,7 +420,7 @@ def _build(n, xp, funcs, coords, env):
         if k in coords:
             j = coords[k]
             return lambda *c: c[j]
-        v = float(env[k]) if k in env else CONSTANTS[k]
+        v = env[k] if k in env else CONSTANTS[k]     # a parameter may be a JAX tracer
         return lambda *c: v
     if isinstance(n, Unary):
         f = _build(n.operand, xp, funcs, coords, env)

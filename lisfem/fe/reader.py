@@ -88,6 +88,8 @@ class Reader:
         if t.kind in ("nl", "eof") or (t.kind == "op" and t.value not in ("-", "+", "(", "!")):
             raise self.expected(what)
         node = parse_expr(self.s)
+        self.d.const_nodes.append((what, node, t))    # for the parameter laws (fe.laws)
+        self.last_node = node
         return const_eval(node, self.d.env, self.path)
 
     def integer(self, what, signed=False):
@@ -242,6 +244,7 @@ class Reader:
             return
         if w == "gravity_constant":
             self.d.gravity = self.const("a value after GRAVITY_CONSTANT")
+            self.d.gravity_node = self.last_node
             return
         if w == "define":
             return self.define(t)
@@ -613,6 +616,7 @@ class Reader:
                 s.next()
                 if w in ("tension", "density"):
                     e.tension = self.const("a tension value")
+                    e.tension_node = self.last_node
                 elif w == "fixed":
                     e.fixed = True
                 elif w in ("constraint", "constraints"):
@@ -714,8 +718,10 @@ class Reader:
                 s.next()
                 if w == "volume":
                     b.volume = self.const("a volume value")
+                    b.nodes["target"] = self.last_node
                 elif w == "density":
                     b.density = self.const("a density value")
+                    b.nodes["density"] = self.last_node
                 elif w == "volconst":
                     b.volconst = self.const("a VOLCONST value")
                 elif w in ("lagrange_multiplier",):
@@ -725,6 +731,7 @@ class Reader:
                     self.d.notes.append(f"{k.line}: body {w.upper()} ignored")
                 elif w == "pressure":
                     b.pressure = self.const("a pressure value")
+                    b.nodes["pressure"] = self.last_node
                     b.pressure_tok = k
                 elif w == "name":
                     nt = s.peek()
