@@ -166,3 +166,20 @@ def test_run_sensitivity_agrees_with_the_builder(tmp_path, model, resolution):
             assert abs(cli[q][p] - b) <= err, (q, p, cli[q][p], b, err)
             compared += 1
     assert compared >= 12
+
+
+def test_run_sensitivity_says_which_parameters_are_interim(tmp_path):
+    fe = tmp_path / "raised.fe"
+    fe.write_text(CONSTRAINT_PARAMETER)
+    js = tmp_path / "out.json"
+    out = io.StringIO()
+    code = main(["run", str(fe), "--resolution", "16", "--sensitivity", "base,wet",
+                 "--json", str(js)], out=out)
+    assert code == 0, out.getvalue()
+    assert "interim (central difference of the rebuilt file, not exact): base" in out.getvalue()
+    rec = json.loads(js.read_text())
+    assert rec["sensitivity_methods"]["wet"] == "exact"
+    assert rec["sensitivity_methods"]["base"].startswith("interim")
+    # raising the substrate translates the drop: its energy does not change (the interim
+    # difference, to its own round-off)
+    assert abs(rec["sensitivities"]["energy"]["base"]) <= 1e-8
