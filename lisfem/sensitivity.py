@@ -26,8 +26,10 @@ angles and volumes) gets the exact ``dF/dp`` of
 the assembly linear in the coefficients). The energy's and the measured quantities' explicit
 dependence (a pressure radius through its tension) are differences along the exact
 coefficient derivative, exact where they are linear in the coefficients (the energy, every
-differentiated LIS quantity). FALLBACK for scenes without declared parameters (a datafile
-until its PARAMETERs are wired as laws; a user's builder): ``dF/dp`` is the central difference
+differentiated LIS quantity); a datafile declares the PARAMETERs that enter only coefficients
+(:mod:`lisfem.fe.laws`). FALLBACK for parameters a scene does not declare (a user's builder; a
+datafile PARAMETER in a constraint formula or another shape, listed with where it is used in
+``scene.metadata["interim_parameters"]``): ``dF/dp`` is the central difference
 in ``p`` of the KKT residual evaluated at the FIXED converged state and multipliers, on the
 solution's own mesh with the physical data of the scene the builder makes at ``p +/- h``
 (:func:`transplant`): no re-solve; the residual is linear in the data and the data are smooth
@@ -384,7 +386,9 @@ def residual_parameter_derivatives(scene_or_builder, solution, wrt, *, point=Non
     :func:`lisfem.parameter_derivatives.kkt_parameter_derivatives`), ``"interim"`` (central
     differences with the scene rebuilt at ``p +/- h`` by its builder, ``h = step * max(|p|,
     1e-12)``, its data put on the solution's mesh at the converged state; no re-solve), or
-    ``"auto"``: exact where the parameters are declared.
+    ``"auto"``: exact where the parameters are declared; with a model flagged ``declared``
+    (a datafile's, :func:`lisfem.cli.fit.datafile_model`) exact for the scene's declared
+    parameters and interim for the others, column by column (``methods`` says which).
     """
     if method not in ("auto", "exact", "interim"):
         raise ValueError(f"method must be 'auto', 'exact' or 'interim', got {method!r}")
