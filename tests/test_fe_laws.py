@@ -47,7 +47,7 @@ def test_bundled_files_declare_their_physical_parameters(solved):
 
 def test_exact_equals_interim(solved):
     # the laws differentiated by JAX against the central difference of the file re-read at
-    # p +/- 1e-5 |p| (measured: 1e-12 .. 1e-10 relative)
+    # p +/- 1e-5 |p| (measured at 32 edges: 1e-12 .. 9e-11 relative)
     _model, path, sol = solved
     exact = residual_parameter_derivatives(None, sol, FREE, method="exact")
     interim = residual_parameter_derivatives(datafile_model(path, resolution=32), sol, FREE,
@@ -164,6 +164,9 @@ def test_run_sensitivity_agrees_with_the_builder(tmp_path, model, resolution):
             err = (S.error(q, p) * per_degree.get(p, 1.0) + cli[q][f"{p}_error"]
                    + 1e-9 * abs(b))
             assert abs(cli[q][p] - b) <= err, (q, p, cli[q][p], b, err)
+            # the same discrete problem by two paths (the file's laws, the builder's): measured
+            # 5e-15 .. 1.1e-10 relative, the derivatives' noise floor is 1e-8
+            assert abs(cli[q][p] - b) <= 1e-8 * abs(b), (q, p, cli[q][p], b)
             compared += 1
     assert compared >= 12
 
