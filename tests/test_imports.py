@@ -12,7 +12,8 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parent.parent / "lisfem"
 
 #: the general core: it may offer hooks (lisfem.kinds) but names no layer
-CORE = ("scene", "elements", "integrals", "assembly", "kkt", "solver", "mesh", "continuation",
+CORE = ("scene", "elements", "integrals", "assembly", "kkt", "solver", "mesh", "chains",
+        "levels", "mesh_ops", "tangle", "continuation",
         "admissibility", "extrapolate", "sweeps", "analytic", "measure", "kinds",
         "diagnosis", "validation", "export", "catalogue", "_jax", "terms", "parameters",
         "parameter_derivatives")

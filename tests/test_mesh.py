@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lisfem import mesh, scenes
+from lisfem import mesh, scenes, tangle
 from lisfem.scene import Body, Scene
 
 d = np.radians
@@ -142,7 +142,8 @@ def brute_force_pairs(X, E):
 @pytest.mark.parametrize("limit", [0, 10 ** 9], ids=["grid-hash", "all-pairs"])
 @pytest.mark.parametrize("seed", range(6))
 def test_crossing_pairs_match_brute_force(seed, limit, monkeypatch):
-    monkeypatch.setattr(mesh, "_ALL_PAIRS_LIMIT", limit)    # both candidate searches
+    # patch the module that reads it (lisfem.mesh only re-exports): both candidate searches
+    monkeypatch.setattr(tangle, "_ALL_PAIRS_LIMIT", limit)
     rng = np.random.default_rng(seed)
     n = 50
     # mixed scales: segments of very different sizes, some sharing vertices
