@@ -13,8 +13,8 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent / "lisfem"
 
 #: the general core: it may offer hooks (lisfem.kinds) but names no layer
 CORE = ("scene", "elements", "integrals", "assembly", "kkt", "solver", "mesh", "chains",
-        "levels", "mesh_ops", "tangle", "continuation",
-        "admissibility", "extrapolate", "sweeps", "analytic", "measure", "kinds",
+        "levels", "mesh_ops", "tangle", "continuation", "admissibility", "extrapolate",
+        "richardson", "noise", "accuracy", "sweeps", "analytic", "measure", "kinds",
         "diagnosis", "validation", "export", "catalogue", "_jax", "terms", "parameters",
         "parameter_derivatives")
 #: the layers on top of the core and the test oracle
@@ -68,8 +68,8 @@ GRAPH = {m: _imports(m) for m in MODULES}
 
 
 def test_the_walk_sees_the_known_imports():
-    assert "lisfem.kinds" in GRAPH["lisfem.extrapolate"]
-    assert "lisfem.solver" in GRAPH["lisfem.extrapolate"]          # inside a function
+    assert "lisfem.kinds" in GRAPH["lisfem.accuracy"]
+    assert "lisfem.solver" in GRAPH["lisfem.accuracy"]             # inside a function
     assert "lisfem.kinds" in GRAPH["lisfem.fe.builder"]           # a relative import
     assert "lisfem.fe.commands" in GRAPH["lisfem.fe.builder"]     # ``from . import commands``
 
