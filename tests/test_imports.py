@@ -14,7 +14,7 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent / "lisfem"
 #: the general core: it may offer hooks (lisfem.kinds) but names no layer
 CORE = ("scene", "elements", "integrals", "assembly", "kkt", "solver", "mesh", "chains",
         "levels", "mesh_ops", "tangle", "continuation", "admissibility", "extrapolate",
-        "richardson", "noise", "accuracy", "sweeps", "analytic", "measure", "kinds",
+        "richardson", "noise", "accuracy", "sweeps", "sweep_csv", "analytic", "measure", "kinds",
         "diagnosis", "validation", "export", "catalogue", "_jax", "terms", "parameters",
         "parameter_derivatives")
 #: the layers on top of the core and the test oracle
