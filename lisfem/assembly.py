@@ -1,5 +1,8 @@
 """Energy, volumes and constraints of a scene, with exact derivatives, assembled sparsely.
 
+One concept, the assembly of a scene's terms into values and exact sparse derivatives (over
+600 lines: the index arrays, the compiled kernels and their scatter belong together).
+
 Layer: kernels + assembly. Each term is a per-element function (``lisfem.elements`` for edges,
 user formulas for point terms and level sets); its gradient and Hessian come from JAX autodiff
 (``jax.grad``/``jax.hessian``, no hand-written derivatives) evaluated over all elements with

@@ -1,5 +1,8 @@
 """Per-element integrands: the replaceable piece that turns a model into energies and volumes.
 
+One concept, the element: each element class holds its integrands and its own geometry
+(splitting, polylines, chain rebuilds), so the module is long (over 600 lines) but single.
+
 One source for every caller: the formulas take the array module ``xp`` as an argument (default:
 :func:`array_module` of the inputs), so the assembly's JAX kernels (``xp=jax.numpy``, traced and
 differentiated) and the NumPy evaluation of the reader and ``lisfem check`` (``xp=numpy``,

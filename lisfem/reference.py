@@ -1,5 +1,8 @@
 """Independent exact reference solutions for validating the finite-element solver.
 
+One concept, the exact reference solutions that tests compare the solver with (over 600
+lines: circles and caps, the 2D LIS arcs, the axisymmetric shooting and their self-checks).
+
 Everything here is plain NumPy/SciPy (no JAX) and deliberately does **not** use the paper's
 closed form (Eq. 13, ``eq:cosqappFS``): the LIS references are found by root finding on the
 geometry itself (circular arcs in 2D, Young-Laplace shooting in 3D), so tests can compare them

@@ -1,5 +1,8 @@
 """Exact sensitivities of an equilibrium: implicit differentiation of the KKT conditions.
 
+One concept, the derivatives of an equilibrium with respect to its parameters by implicit
+differentiation (over 600 lines: the solve, the derivative records and their error estimates).
+
 At a converged solution the KKT conditions ``F(z, p) = 0`` hold, with ``z = (x, nu)`` the
 unknowns and the multipliers (level sets, equal-edge rows, active walls, volumes) and ``p`` the
 scene's parameters. Differentiating,
