@@ -244,13 +244,21 @@ class _Lock:
 
 
 def _alive(pid) -> bool:
+    """Whether process ``pid`` still runs. A zombie (killed, not yet reaped by its parent: in a
+    container whose first process reaps nothing, a SIGKILLed sweep's workers stay so) holds no
+    lock, so on Linux it counts as gone (its state in ``/proc/<pid>/stat``)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
         return True
-    return True
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            state = fh.read().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True
+    return state not in ("Z", "X")
 
 
 def _open_csv(csv, settings, parameter, resume, force):

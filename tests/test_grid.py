@@ -116,6 +116,17 @@ def test_resume_after_sigkill_of_the_process_and_its_workers(tmp_path):
         assert proc.poll() is None, "the sweep ended before it could be killed"
     os.killpg(proc.pid, signal.SIGKILL)          # the process and its workers
     proc.wait()
+    # SIGKILL reaches the workers asynchronously: wait until every lock's holder is gone (a
+    # killed, unreaped worker is a zombie, which holds no lock)
+    from lisfem.sweep_csv import _alive
+    for lock in tmp_path.rglob("*.lock"):
+        try:
+            pid = int(lock.read_text().split()[1])
+        except (OSError, ValueError, IndexError):
+            continue
+        t0 = time.time()
+        while _alive(pid) and time.time() - t0 < 30:
+            time.sleep(0.1)
     before = _rows_on_disk(csv)
     assert 5 <= len(before) < 15
     res = lisfem.sweep(lisfem.sessile_drop, {"volume": [1.0, 1.1, 1.2, 1.3, 1.4],
