@@ -21,9 +21,13 @@ FAST = ["--resolution", "16"]
 #: a file the reader rejects (edge 1 names a vertex that does not exist)
 BAD_READ = "STRING\nSPACE_DIMENSION 2\nvertices\n1 0 0\n2 1 0\nedges\n1 1 3\n"
 #: a body that cannot hold its volume: the solve fails (exit code 3 on its own)
+# every edge fixed (so are the vertices refining creates) and vertex 3 held by two constraints:
+# nothing can move, so the area 1e9 is out of reach (with free edges the curve could balloon
+# towards it, and under a round-off perturbation it once did)
 NOT_CONVERGED = ("STRING\nconstraint 1\nformula: x = 0.5\nconstraint 2\nformula: y = 0.5\n"
                  "vertices\n1 0 0 fixed\n2 1 0 fixed\n3 0.5 0.5 constraints 1 2\n"
-                 "edges\n1 1 2 fixed\n2 2 3\n3 3 1\nfaces\n1 1 2 3\nbodies\n1 1 volume 1e9\n")
+                 "edges\n1 1 2 fixed\n2 2 3 fixed\n3 3 1 fixed\nfaces\n1 1 2 3\n"
+                 "bodies\n1 1 volume 1e9\n")
 
 
 def _main(argv, capsys):

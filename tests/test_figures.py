@@ -97,6 +97,7 @@ def test_cli_doc_needs_all_and_both_models(tmp_path):
                  str(tmp_path)]) == 2
 
 
+@pytest.mark.slow        # about 45 s on 2 cores: CI runs it with the slow cases
 def test_document_3d_small(tmp_path):
     """Both models on a tiny subset: the document is generated and lisfem's own 3D results
     decide the verdicts (pressure radius below the fitted r_ow, above the fitted r_og; Eq. 13
