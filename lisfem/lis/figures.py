@@ -290,9 +290,10 @@ def local_slopes(e) -> dict:
                 local_slope_h_over_r_wg_error=abs(s_h) * (eq / abs(dq) + er / abs(dr)))
 
 
-def fit_intercept(x, y, yerr, degree: int = 1):
-    """Weighted least squares ``y = a + b x (+ ...)``: returns ``(a, a_error)`` (errors as
-    :func:`fit_slope`'s)."""
+def _weighted_polyfit(x, y, yerr, degree: int):
+    """Weighted least squares ``y = a + b x + ...``: the coefficients (increasing powers) and
+    their covariance, with ``yerr`` as the data's standard errors, scaled by ``chi^2/dof`` when
+    the residual scatter exceeds the data errors."""
     x, y = np.asarray(x, float), np.asarray(y, float)
     sig = np.maximum(np.asarray(yerr, float), 1e-12 * max(1.0, float(np.max(np.abs(y)))))
     A = np.vander(x, degree + 1, increasing=True)
@@ -304,8 +305,14 @@ def fit_intercept(x, y, yerr, degree: int = 1):
     if dof > 0:
         chi2 = float(np.sum(W * (y - A @ coef) ** 2)) / dof
         cov = cov * max(1.0, chi2)
-    return float(coef[0]), float(math.sqrt(cov[0, 0]))
+    return coef, cov
 
+
+def fit_intercept(x, y, yerr, degree: int = 1):
+    """Weighted least squares ``y = a + b x (+ ...)``: returns ``(a, a_error)`` (errors as
+    :func:`fit_slope`'s)."""
+    coef, cov = _weighted_polyfit(x, y, yerr, degree)
+    return float(coef[0]), float(math.sqrt(cov[0, 0]))
 
 
 def fit_slope(x, y, yerr, degree: int = 2):
@@ -313,17 +320,7 @@ def fit_slope(x, y, yerr, degree: int = 2):
 
     The error is the fit's standard error of ``b`` with ``yerr`` as the data's standard errors,
     multiplied by ``sqrt(chi^2/dof)`` when the residual scatter exceeds the data errors."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    sig = np.maximum(np.asarray(yerr, float), 1e-12 * max(1.0, float(np.max(np.abs(y)))))
-    A = np.vander(x, degree + 1, increasing=True)
-    W = 1.0 / sig ** 2
-    AtA = A.T @ (A * W[:, None])
-    coef = np.linalg.solve(AtA, A.T @ (W * y))
-    cov = np.linalg.inv(AtA)
-    dof = len(x) - (degree + 1)
-    if dof > 0:
-        chi2 = float(np.sum(W * (y - A @ coef) ** 2)) / dof
-        cov = cov * max(1.0, chi2)
+    coef, cov = _weighted_polyfit(x, y, yerr, degree)
     return float(coef[1]), float(math.sqrt(cov[1, 1])), float(coef[0])
 
 
