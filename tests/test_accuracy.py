@@ -19,6 +19,8 @@ import pytest
 
 import lisfem
 from lisfem import reference, scenes
+
+from catalogue_cases import CASES as CATALOGUE_CASES
 from lisfem.cli import main
 from lisfem.extrapolate import (NOISE_PER_RESIDUAL, _measure_dict, best_estimate, roundoff_noise,
                                 solve_with_error)
@@ -156,18 +158,7 @@ def test_newton_probe_reports_states_and_keeps_the_converged_one():
         assert abs(p["pressures"]["drop"] - plain.pressures["drop"]) <= 1e-12
 
 
-@pytest.mark.parametrize("label,scene,name,exact", [
-    ("circle", lambda: scenes.free_bubble("string", volume=math.pi, resolution=16),
-     "pressure_bubble", reference.circle_exact(math.pi).pressure),
-    ("cap_2d", lambda: scenes.sessile_drop("string", volume=1.0, theta_young=1.0,
-                                           resolution=16),
-     "pressure_drop", reference.cap_2d_exact(1.0, 1.0).pressure),
-    ("sphere", lambda: scenes.free_bubble("axisymmetric", volume=1.0, resolution=16),
-     "pressure_bubble", reference.sphere_exact(1.0).pressure),
-    ("cap_3d", lambda: scenes.sessile_drop("axisymmetric", volume=1.0, theta_young=1.0,
-                                           resolution=16),
-     "pressure_drop", reference.cap_3d_exact(1.0, 1.0).pressure),
-])
+@pytest.mark.parametrize("label,scene,name,exact", CATALOGUE_CASES)
 def test_catalogue_meets_the_target_honestly(label, scene, name, exact):
     est = solve_with_error(scene(), accuracy=1e-8)
     assert est.target_met, est.summary()

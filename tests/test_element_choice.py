@@ -12,6 +12,8 @@ import pytest
 
 import lisfem
 from lisfem import reference, scenes
+
+from catalogue_cases import CASES as CATALOGUE_CASES
 from lisfem.cli import main
 from lisfem.element_choice import solve_with_element
 
@@ -50,18 +52,7 @@ def test_random_2d_sets_with_arcs_have_honest_estimates(k, element):
     assert est.error("theta_app") <= 1e-8 * abs(est.best("theta_app"))
 
 
-@pytest.mark.parametrize("label,scene,name,exact", [
-    ("circle", lambda: scenes.free_bubble("string", volume=math.pi, resolution=16),
-     "pressure_bubble", reference.circle_exact(math.pi).pressure),
-    ("cap_2d", lambda: scenes.sessile_drop("string", volume=1.0, theta_young=1.0,
-                                           resolution=16),
-     "pressure_drop", reference.cap_2d_exact(1.0, 1.0).pressure),
-    ("sphere", lambda: scenes.free_bubble("axisymmetric", volume=1.0, resolution=16),
-     "pressure_bubble", reference.sphere_exact(1.0).pressure),
-    ("cap_3d", lambda: scenes.sessile_drop("axisymmetric", volume=1.0, theta_young=1.0,
-                                           resolution=16),
-     "pressure_drop", reference.cap_3d_exact(1.0, 1.0).pressure),
-])
+@pytest.mark.parametrize("label,scene,name,exact", CATALOGUE_CASES)
 def test_catalogue_with_arcs_meets_the_target_honestly(label, scene, name, exact):
     est = _quiet(solve_with_element, scene(), accuracy=1e-8, element="arc")
     err = est.error(name)
