@@ -109,7 +109,9 @@ class ErrorEstimate:
     missed       name -> ``(error, tolerance)`` of the quantities that missed it
     history      one record per level, coarse to fine: ``edges`` (per chain), ``nit``,
                  ``seconds``, ``errors`` (name -> the estimated error of ``best(name)`` with the
-                 levels up to that one; empty for the first)
+                 levels up to that one; empty for the first), ``finest_errors`` (name -> the
+                 estimated error of that level's own value, :meth:`finest_error` as it was
+                 then: what a pinned mesh reports)
     accuracy     the target as asked (a number, a mapping, or None)
     element_choice  the element used, its measured order and why
                  (:class:`lisfem.element_choice.ElementChoice`; None when solved directly)
@@ -213,6 +215,13 @@ def _check_accuracy(accuracy):
                              f"positive absolute tolerance), got {accuracy!r}")
 
 
+def _finest_errors(lm, ed, levels: int, order, noise) -> dict:
+    """name -> the estimated error of the last level's own value (as
+    :meth:`ErrorEstimate.finest_error` computes it, over the last ``max(levels, 2)`` levels)."""
+    est = estimate_levels(lm, ed, levels=max(levels, 2), order=order, noise=noise)
+    return {n: float(r.error) for n, r in est.items()}
+
+
 def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEFAULT_MAX_EDGES,
                      max_seconds: float | None = None, coarse: int = _DEFAULT_COARSE,
                      levels: int = 3, order: float | None = 2.0,
@@ -303,6 +312,8 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         for k in range(1, len(lm)):
             history[off + k]["errors"] = best_levels(lm[:k + 1], ed[:k + 1], order=order,
                                                    noise=noise(k + 1))[1]
+            history[off + k]["finest_errors"] = _finest_errors(lm[:k + 1], ed[:k + 1],
+                                                               levels, order, noise(k + 1))
     targets: dict = {}
     met, reason, missed = True, None, {}
     quiet = opts.replace(check_stability=False)      # the further levels' Newton runs
@@ -333,6 +344,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
             # finest level instead (a few Newton steps), then look again
             probed[len(lm) - 1] = roundoff_noise(sol, measure, options=quiet)
             history[-1]["errors"] = best_levels(lm, ed, order=order, noise=noise())[1]
+            history[-1]["finest_errors"] = _finest_errors(lm, ed, levels, order, noise())
             continue
         if len(at_floor) == len(missed):
             if probed.get(len(lm) - 1):
@@ -374,7 +386,8 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         ed.append(max(nxt))
         resid.append(float(new.residual))
         history.append(dict(edges=list(nxt), nit=int(new.nit), seconds=secs,
-                            errors=best_levels(lm, ed, order=order, noise=noise())[1]))
+                            errors=best_levels(lm, ed, order=order, noise=noise())[1],
+                            finest_errors=_finest_errors(lm, ed, levels, order, noise())))
     if extra_levels:
         sol = _merged_solution(res.solution, extra_levels)
     if accuracy is not None and check and sol.success:

@@ -229,6 +229,26 @@ def test_user_datafile_with_the_defaults_is_within_1e5(tmp_path):
     assert "what accuracy cost" in text and "\N{PLUS-MINUS SIGN}" in text
 
 
+def test_pinned_cost_table_shows_the_errors_of_the_reported_values(tmp_path):
+    """On a pinned mesh the summary reports each level's own values, so the cost table (and
+    the JSON's level_finest_errors) must show their errors, not the extrapolants' (which are
+    far smaller): its last row is the printed ``±``, and it covers the exact 2D solution's
+    true error of that level's value without overstating it more than 5x (measured 1.22x)."""
+    path = tmp_path / "p.json"
+    rc, text = _run(["run", os.path.join(DATA, "lis_droplet_2d.fe"), "--json", str(path)])
+    assert rc == 0
+    d = json.loads(path.read_text())
+    assert d["accuracy"]["mode"] == "pinned"
+    assert "of that level's own values" in text
+    exact = reference.lis_2d_exact(**SYM, droplet_area=1.0, oil_area=0.002)
+    last = d["accuracy"]["level_finest_errors"][-1]
+    assert last["theta_app"] == pytest.approx(d["lis"]["theta_app_error"], rel=1e-9)
+    true = abs(d["lis"]["theta_app"] - exact.theta_app)
+    assert true <= last["theta_app"] <= 5 * true
+    # the extrapolants' errors are the other list: smaller, since they extrapolate
+    assert d["accuracy"]["level_errors"][-1]["theta_app"] < last["theta_app"]
+
+
 def test_user_datafile_with_accuracy_1e9_is_within_1e8(tmp_path):
     d, _ = _json_run(tmp_path, "--accuracy", "1e-9")
     _check_user_file(d, 1e-8)

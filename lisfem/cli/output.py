@@ -108,9 +108,12 @@ def reported(engine) -> dict:
 
 def cost_lines(est, lis_scene: bool) -> list[str]:
     """The table of what accuracy cost: per level edges, Newton steps, seconds and the
-    estimated errors of the main quantities (after that level), then the outcome."""
+    estimated errors of the main quantities after that level, then the outcome. The errors are
+    those of the values reported: with an accuracy target the best estimates' (extrapolated
+    over the levels so far), on a pinned mesh those of each level's own values."""
     if est is None or not est.history:
         return []
+    pinned = est.accuracy is None
     if lis_scene:
         main = [("theta_app", "theta_app [deg]", math.degrees), ("pressure_ratio", "ratio", None)]
     else:
@@ -121,11 +124,13 @@ def cost_lines(est, lis_scene: bool) -> list[str]:
     head = f"  {'level':>5} {'edges':>7} {'Newton':>6} {'seconds':>8}" + "".join(
         f" {'err ' + label:>18}" for _, label, _ in main)
     L = [f"  {line}" for line in (est.element_choice.lines() if est.element_choice else [])]
-    L += ["  what accuracy cost (estimated errors after each level):", head]
+    L += ["  what accuracy cost (estimated errors after each level" + (
+        ", of that level's own values):" if pinned else "):"), head]
     for k, h in enumerate(est.history):
         cells = []
+        errors = h.get("finest_errors", {}) if pinned else h["errors"]
         for key, _, conv in main:
-            e = h["errors"].get(key)
+            e = errors.get(key)
             cells.append(f" {error_only(None if e is None else conv(e) if conv else e):>18}")
         secs = h.get("seconds")
         secs = f"{secs:8.2f}" if isinstance(secs, float) and math.isfinite(secs) else f"{'':>8}"
@@ -200,6 +205,9 @@ def accuracy_block(est) -> dict | None:
                 seconds=est.seconds, edges=list(est.edges),
                 level_errors=[{k: h["errors"][k] for k in names if k in h["errors"]}
                               for h in est.history],
+                level_finest_errors=[{k: h["finest_errors"][k] for k in names
+                                      if k in h.get("finest_errors", {})}
+                                     for h in est.history],
                 element=est.element_choice.asdict() if est.element_choice else None)
 
 
