@@ -55,3 +55,33 @@ def test_natural_sweep_stops_at_the_fold_with_a_clear_message():
     for r in res.rows[1:]:
         assert r["message"].startswith("no equilibrium beyond volume = ")
         assert "fold at volume" in r["message"]
+
+
+def test_cli_arclength_sweep_of_a_datafile_follows_the_exact_branch(tmp_path):
+    """``lisfem sweep FILE --set V=..:..:2 --arclength --csv``, from the datafile's crude
+    polygon: every branch point against the exact 2D cap of its own area (the sessile drop
+    at 60 deg has no fold: the volume rises monotonically through the interval, every point
+    stable). Measured: pressure 3.05e-4 relative above the continuum at 16 edges (O(N^-2))."""
+    import io
+    import math
+    import os
+
+    from lisfem.cli import main
+    from lisfem.reference import cap_2d_exact
+    from lisfem.sweep_csv import read_csv
+    path = tmp_path / "branch.csv"
+    data = os.path.join(os.path.dirname(__file__), "..", "datafiles", "sessile_drop_2d.fe")
+    out = io.StringIO()
+    code = main(["sweep", data, "--set", "volume=0.5:0.55:2", "--arclength", "--resolution",
+                 "16", "--csv", str(path), "-q"], out=out)
+    assert code == 0
+    assert "fold" not in out.getvalue()
+    rows = read_csv(path)
+    v = np.array([r["volume"] for r in rows])
+    assert len(rows) >= 3 and v[0] == pytest.approx(0.5) and v[-1] >= 0.55
+    assert np.all(np.diff(v) > 0)
+    for r in rows:
+        exact = cap_2d_exact(r["volume"], math.radians(60))
+        assert r["success"]
+        assert abs(r["pressure_drop"] / exact.pressure - 1) < 1e-3
+        assert r["min_eigenvalue"] > 0
