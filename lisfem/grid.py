@@ -10,7 +10,9 @@ lines are independent, so they run in parallel:
   spawn start method, one BLAS/OpenMP thread each). Each worker turns on JAX's persistent
   compilation cache, so it loads the compiled kernels from disk instead of compiling them;
 * ``client=`` a ``dask.distributed.Client`` (the optional extra ``[distributed]``): the lines
-  go to its cluster, each retried (``retries=2``) when its worker is lost.
+  go to its cluster, one task per line: a line whose worker is lost is run again on another
+  (the scheduler's rescheduling, up to dask's ``allowed-failures``; tested by killing a worker
+  mid-line), and one that raises is retried twice (``retries=2``).
 
 Every line runs with one BLAS thread wherever it runs, and a line's result depends only on its
 own inputs, so the rows are identical, bit for bit, to ``jobs=1`` whatever the order in which

@@ -164,3 +164,31 @@ def test_cli_grid_writes_one_csv_and_a_heat_map(tmp_path):
     assert ours and complete and len(rows) == 4
     assert sorted(settings["grid"]) == ["oil_volume", "theta_ow_cb"]
     assert png.stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_dask_grid_survives_a_lost_worker(serial, tmp_path):
+    """A worker that dies in the middle of a line (its process exits, as on a node that
+    fails) loses nothing: the scheduler runs the line again on another worker and the rows
+    equal the serial run's bit for bit."""
+    distributed = pytest.importorskip(
+        "distributed", reason="dask.distributed (the [distributed] extra) is not installed")
+    marker = str(tmp_path / "killed-once")
+
+    def dies_once(**kw):       # a local function: dask ships it by value to the workers
+        try:
+            distributed.get_worker()
+        except ValueError:     # not on a worker (the client's own checks): build normally
+            return lisfem.sessile_drop(**kw)
+        if kw.get("theta_young") == 1.9 and kw.get("volume") == 1.3 \
+                and not os.path.exists(marker):
+            open(marker, "w").close()
+            os._exit(1)        # the worker process dies mid-line, without a word
+        return lisfem.sessile_drop(**kw)
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        res = lisfem.sweep(dies_once, GRID, fixed=FIXED, client=client)
+    assert os.path.exists(marker)          # the worker did die
+    _same_rows(serial.rows, res.rows)
