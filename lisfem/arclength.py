@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -229,7 +230,8 @@ def follow(first_solution, scene_at, start, stop, *, targets_only=False, ds=None
     ``lam``, ``t``, ``lin``, ``min_eig``), the located folds (``(lam, point)``, by
     :func:`locate_fold`), and the branch's system. The walk stops when the parameter leaves
     the interval between ``start`` and ``stop``, after ``max_steps`` steps, or when a step
-    cannot be made (``ds`` below ``ds_min``).
+    cannot be made (``ds`` below ``ds_min``). ``on_point(point, br)`` is called with every
+    branch point as soon as it is found.
     """
     scale = abs(stop - start) or 1.0
     br = _Branch(first_solution, scene_at, start, scale, targets_only)
@@ -242,7 +244,7 @@ def follow(first_solution, scene_at, start, stop, *, targets_only=False, ds=None
     pts, folds = [p], []
     lo, hi = min(start, stop), max(start, stop)
     if on_point:
-        on_point(p)
+        on_point(p, br)
     for _ in range(max_steps):
         got = _correct(br, p.y + ds * p.t[:-1], p.lam + ds * p.t[-1], p.t, w, tol)
         if got is None:
@@ -261,7 +263,7 @@ def follow(first_solution, scene_at, start, stop, *, targets_only=False, ds=None
                 folds.append(f)
         pts.append(q)
         if on_point:
-            on_point(q)
+            on_point(q, br)
         p = q
         if nit <= 2:
             ds = min(1.5 * ds, ds_max)
@@ -305,8 +307,10 @@ def locate_fold(br, p, q, w, tol, max_iter=30):
 
 
 def _level_runs(builder, parameter, start, stop, fixed, levels, max_steps, ds, continue_from,
-                _targets_only):
-    """One :func:`follow` per mesh level (coarse to fine, halving the builder's resolution)."""
+                _targets_only, on_finest=None):
+    """One :func:`follow` per mesh level (coarse to fine, halving the builder's resolution);
+    ``on_finest(br, point, edges)`` is called with each branch point of the finest level as
+    soon as it is found."""
     from lisfem.mesh import chain_edge_counts, resample
     from lisfem.solver import minimize
     fresh0 = builder(**fixed, **{parameter: start})
@@ -329,8 +333,10 @@ def _level_runs(builder, parameter, start, stop, fixed, levels, max_steps, ds, c
                                  f"problem as at {start!r}: it cannot be continued")
             return out
 
-        pts, folds, br = follow(sol, scene_at, start, stop, targets_only=targets_only,
-                                max_steps=max_steps, ds=ds)
+        finest = on_finest is not None and k == 0
+        pts, folds, br = follow(
+            sol, scene_at, start, stop, targets_only=targets_only, max_steps=max_steps, ds=ds,
+            on_point=(lambda pt, br, _c=c: on_finest(br, pt, _c)) if finest else None)
         runs.append((c, pts, folds, br))
     return runs
 
@@ -349,22 +355,47 @@ def _point_row(parameter, br, pt, edges):
 
 
 def sweep_arclength(builder, parameter, values, *, continue_from, targets_only, result,
-                    fixed=None, levels=3, max_steps=200, ds=None):
+                    fixed=None, levels=3, max_steps=200, ds=None, csv=None, settings=None):
     """``lisfem.sweep(..., method="arclength")``: the branch from ``values[0]`` towards
     ``values[-1]`` by pseudo-arclength continuation (see the module docstring), one row per
     branch point on the builder's mesh, and the folds with their value and error (the fold
     located on ``levels`` meshes, ``N/2^(levels-1)`` to ``N``, then
     :func:`lisfem.extrapolate.best_estimate`). Returns a :class:`lisfem.sweeps.SweepResult`
     with ``folds`` (a tuple of :class:`Fold`). ``continue_from``, ``targets_only`` and
-    ``result`` (the SweepResult class) are :mod:`lisfem.sweeps`' (passed in: no import cycle)."""
+    ``result`` (the SweepResult class) are :mod:`lisfem.sweeps`' (passed in: no import cycle).
+
+    ``csv=path``: the finest level's rows are written as they are found (each flushed and
+    synced, so an interrupted branch keeps its points), under the settings block of
+    :mod:`lisfem.sweep_csv` (``settings``: more entries for it). A branch is not resumed: a
+    rerun walks it again and writes the file anew (a CSV not written by a lisfem sweep is
+    never overwritten)."""
     from lisfem.extrapolate import best_estimate
     SweepResult = result
     fixed = dict(fixed or {})
     values = [float(v) for v in values]
     if len(values) < 2:
         raise ValueError("arclength continuation needs a first and a last value")
-    runs = _level_runs(builder, parameter, values[0], values[-1], fixed, levels, max_steps, ds,
-                       continue_from, targets_only)
+    meta = dict(method="arclength", parameter=parameter, fixed={k: v for k, v in fixed.items()})
+    if settings:
+        meta["settings"] = dict(settings)
+    if csv is None:
+        runs = _level_runs(builder, parameter, values[0], values[-1], fixed, levels, max_steps,
+                           ds, continue_from, targets_only)
+    else:
+        from lisfem.sweep_csv import _append, _Lock, _open_csv, _write_all
+        written = []
+
+        def write(br, pt, edges):
+            written.append(_point_row(parameter, br, pt, edges))
+            _append(csv, written[-1], written, meta)
+
+        with _Lock(csv):
+            _open_csv(csv, meta, parameter, resume=False, force=True)   # refuses a foreign CSV
+            if os.path.exists(os.fspath(csv)):
+                os.remove(os.fspath(csv))
+            runs = _level_runs(builder, parameter, values[0], values[-1], fixed, levels,
+                               max_steps, ds, continue_from, targets_only, on_finest=write)
+            _write_all(csv, written, meta)
     c, pts, folds, br = runs[-1]
     rows = tuple(_point_row(parameter, br, p, c) for p in pts)
     out = []
@@ -383,10 +414,7 @@ def sweep_arclength(builder, parameter, values, *, continue_from, targets_only, 
                         tuple(int(max(r[0])) for r in runs[:len(vals)]), row["energy"],
                         {k[len("pressure_"):]: v for k, v in row.items()
                          if k.startswith("pressure_")}))
-    return SweepResult(parameter=parameter, rows=rows,
-                       settings=dict(method="arclength", parameter=parameter,
-                                     fixed={k: v for k, v in fixed.items()}),
-                       folds=tuple(out))
+    return SweepResult(parameter=parameter, rows=rows, settings=meta, folds=tuple(out))
 
 
 def fold_between(solution, scene_at, start, stop, *, targets_only=False, max_steps=40):

@@ -264,10 +264,14 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
         raise ValueError(f"parameter {parameter!r} is also in fixed")
     values = [_plain(v) for v in values]      # plain numbers: np.float64 -> float
     if method == "arclength":     # pseudo-arclength continuation through folds
+        if accuracy is not None:
+            raise ValueError("method='arclength' follows the branch on the builder's mesh; it "
+                             "takes no accuracy target (the folds get their errors from "
+                             "three meshes): leave accuracy out, or use method='natural'")
         from lisfem.arclength import sweep_arclength
         return sweep_arclength(scene_builder, parameter, list(values), fixed=fixed,
                                continue_from=continue_from, targets_only=_targets_only,
-                               result=SweepResult)
+                               result=SweepResult, csv=csv, settings=settings)
     if method != "natural":
         raise ValueError(f"method must be 'natural' or 'arclength', not {method!r}")
     from lisfem.solver import SolverOptions

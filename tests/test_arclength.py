@@ -85,3 +85,40 @@ def test_cli_arclength_sweep_of_a_datafile_follows_the_exact_branch(tmp_path):
         assert r["success"]
         assert abs(r["pressure_drop"] / exact.pressure - 1) < 1e-3
         assert r["min_eigenvalue"] > 0
+
+
+def test_arclength_csv_keeps_the_points_found_before_an_interruption(tmp_path):
+    """A branch cut short (here the builder fails near the end of the finest walk) keeps
+    every point already found in its CSV: the same rows, bit for bit, as the uninterrupted
+    branch's first ones."""
+    from lisfem.sweep_csv import read_csv
+    fixed = dict(model="string", resolution=16, theta_young=1.2)
+    calls = []
+
+    def counted(**kw):
+        calls.append(kw)
+        return lisfem.sessile_drop(**kw)
+
+    full = lisfem.sweep(counted, "volume", [1.0, 1.08], fixed=fixed, method="arclength",
+                        csv=tmp_path / "full.csv")
+    total = len(calls)
+    assert read_csv(tmp_path / "full.csv") == [dict(r) for r in full.rows]
+
+    def fails_late(**kw):
+        calls.append(kw)
+        if len(calls) == total + total - 2:
+            raise RuntimeError("the node went down")
+        return lisfem.sessile_drop(**kw)
+
+    with pytest.raises(RuntimeError, match="node went down"):
+        lisfem.sweep(fails_late, "volume", [1.0, 1.08], fixed=fixed, method="arclength",
+                     csv=tmp_path / "cut.csv")
+    kept = read_csv(tmp_path / "cut.csv")
+    assert 1 <= len(kept) < len(full.rows)
+    assert kept == [dict(r) for r in full.rows[:len(kept)]]
+
+
+def test_arclength_refuses_an_accuracy_target():
+    with pytest.raises(ValueError, match="no accuracy target"):
+        lisfem.sweep(lisfem.sessile_drop, "volume", [1.0, 1.1], method="arclength",
+                     accuracy=1e-6, fixed=dict(model="string", resolution=8))

@@ -112,6 +112,10 @@ def command(args, out) -> int:
     if not ranges:
         print("lisfem: sweep needs at least one --set NAME=START:STOP:COUNT", file=sys.stderr)
         return 2
+    if args.arclength and args.accuracy is not None:
+        print("lisfem: --arclength follows the branch on the file's mesh (its folds get their "
+              "errors from three meshes); it takes no --accuracy", file=sys.stderr)
+        return 2
     if args.arclength and len(ranges) != 1:
         print("lisfem: --arclength follows one parameter: give one --set NAME=START:STOP:COUNT",
               file=sys.stderr)
@@ -146,11 +150,10 @@ def command(args, out) -> int:
                     resolution=args.resolution, model=load(args.file, values).scene.model,
                     **({"element": args.element} if args.element else {}))
     if args.arclength:
-        res = sweep(build, name, [start, stop], method="arclength", **element_kw)
+        res = sweep(build, name, [start, stop], method="arclength", csv=args.csv,
+                    settings=settings)
         for f in res.folds:
             print(f"fold: {name} = {f.value:.10g} ± {f.error:.2g}", file=out)
-        if args.csv:
-            res.to_csv(args.csv)
     else:
         res = sweep(build, name, sweep_values(start, stop, count), csv=args.csv, resume=True,
                     force=args.force, settings=settings, accuracy=args.accuracy,
