@@ -91,3 +91,58 @@ def vertex_fields(scene, parent) -> dict:
     vb = np.where(ok, scene.vertex_boundary[np.where(ok, parent, 0)], -1)
     vp = np.where(ok, scene.vertex_parameter[np.where(ok, parent, 0)], 0.0)
     return dict(vertex_boundary=vb, vertex_parameter=vp)
+
+
+def chain_parameters(curve: BoundaryCurve, old_points, old_params, new_points,
+                     keep=None) -> tuple:
+    """``(params, points)`` of new vertices of a chain of edges on ``curve``.
+
+    ``old_points`` (n, 2) and ``old_params`` (n,) are the chain's old vertices in order along
+    it, ``new_points`` (k, 2) the new ones (a resampling or a refinement of the chain, near the
+    old polyline). Each new point is projected onto the old polyline; its parameter is the old
+    parameters interpolated piecewise-linearly in the old polyline's arc length at that
+    position (so the new spacing follows the arc length of the old one, and a chord's midpoint
+    gets the mean parameter of its ends, as :func:`lisfem.mesh_ops.split_edges` gives it); the
+    returned points are ``curve(params)``. ``keep[j] >= 0``: new point ``j`` is old vertex
+    ``keep[j]`` (its parameter is kept exactly when it has not moved).
+
+    Raises ``ValueError`` when a curve point lands farther from its polyline position than the
+    old edge there is long: the parameters jump along the chain (a closed curve's parameter
+    wrapping around between two vertices), where interpolating them means nothing.
+    """
+    P = np.asarray(old_points, dtype=np.float64).reshape(-1, 2)
+    p_old = np.asarray(old_params, dtype=np.float64).reshape(-1)
+    Q = np.asarray(new_points, dtype=np.float64).reshape(-1, 2)
+    if not len(Q):
+        return np.zeros(0), np.zeros((0, 2))
+    A, D = P[:-1], np.diff(P, axis=0)
+    seg = np.linalg.norm(D, axis=1)
+    s_old = np.r_[0.0, np.cumsum(seg)]
+    dd = np.maximum(np.einsum("ij,ij->i", D, D), np.finfo(float).tiny)
+    s_new = np.empty(len(Q))
+    which = np.empty(len(Q), dtype=np.int64)
+    for lo in range(0, len(Q), 256):       # nearest segment, 256 points at a time
+        q = Q[lo:lo + 256, None, :]
+        t = np.clip(np.einsum("kij,ij->ki", q - A, D) / dd, 0.0, 1.0)
+        dist = np.linalg.norm(q - (A + t[..., None] * D), axis=2)
+        j = np.argmin(dist, axis=1)
+        r = np.arange(len(j))
+        which[lo:lo + 256] = j
+        s_new[lo:lo + 256] = s_old[j] + t[r, j] * seg[j]
+    params = np.interp(s_new, s_old, p_old)
+    if keep is not None:
+        keep = np.asarray(keep, dtype=np.int64).reshape(-1)
+        same = (keep >= 0) & np.all(Q == P[np.maximum(keep, 0)], axis=1)
+        params[same] = p_old[keep[same]]
+    X = curve.points(params)
+    polyline_at = np.array([np.interp(s_new, s_old, P[:, i]) for i in range(2)]).T
+    off = np.linalg.norm(X - polyline_at, axis=1)
+    bad = np.flatnonzero(off > seg[which])
+    if len(bad):
+        j = int(which[bad[0]])
+        raise ValueError(
+            f"boundary {curve.name}: the curve parameter jumps along a chain of edges on it "
+            f"(from {p_old[j]:.6g} to {p_old[j + 1]:.6g} over an edge of length {seg[j]:.3g}; "
+            f"interpolating it puts a new vertex {off[bad[0]]:.3g} away): give the vertices "
+            f"parameters that vary continuously along the curve")
+    return params, X

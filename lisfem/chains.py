@@ -3,7 +3,11 @@
 A *chain* is a maximal path of edges whose interior vertices are plain: degree 2, free, on no
 equality constraint, referenced by no point term or landmark, and with both edges alike (same
 tension, interface, signed body membership relative to the path, and the same carried edge
-attributes: ``edge_constraints``, ``edge_fixed``, ``edge_no_refine``, ``edge_attributes``).
+attributes: ``edge_constraints``, ``edge_fixed``, ``edge_no_refine``, ``edge_attributes``,
+``edge_boundary``). A vertex on a parametric BOUNDARY curve (:mod:`lisfem.boundary`) is plain
+only when both its edges lie on that curve: a run of edges on one curve is one chain (a
+*boundary chain*, its new vertices go on the curve, :func:`lisfem.levels.rebuild`), and a
+boundary vertex where the curve changes or an edge leaves it (a contact point) ends chains.
 Walls (one-sided constraints) do not make a vertex special: chains run through walled vertices.
 Chain end points (triple points, contact vertices, fixed or constrained vertices) are *special*
 and are never removed or moved by the mesh operations (:mod:`lisfem.levels`,
@@ -50,7 +54,9 @@ def _membership(scene: Scene) -> dict:
 def special_vertices(scene: Scene) -> np.ndarray:
     """Boolean mask of the vertices that chains may not remove."""
     deg = scene.vertex_degree()
-    spec = (deg != 2) | scene.fixed | (scene.vertex_boundary >= 0)   # boundary: its curve
+    # a vertex on a BOUNDARY curve is plain only between two edges on that curve (below:
+    # ``edge_boundary`` is compared like the carried attributes); else its curve ends a chain
+    spec = (deg != 2) | scene.fixed
     # equality constraints pin a vertex's role; walls (one-sided) do not: a chain runs through
     # the vertices that merely may not cross a wall, and its new vertices inherit the walls
     one_sided = [lv.one_sided for lv in scene.constraints]
@@ -82,6 +88,8 @@ def special_vertices(scene: Scene) -> np.ndarray:
     codes = _attribute_codes(scene)
     if codes is not None:
         differs |= codes[e1] != codes[e2]
+    eb = scene.edge_boundary
+    differs |= (eb[e1] != eb[e2]) | (eb[e1] < 0) & (scene.vertex_boundary[cand] >= 0)
     spec[cand[differs]] = True
     return spec
 

@@ -43,9 +43,11 @@ def rebuild(scene: Scene, chain_points: list[tuple], *, chain_dofs: list | None 
     """
     element = scene.element if element is None else element
     el = element_for(scene.model, element)
-    if np.any(scene.edge_boundary >= 0):
-        raise ValueError("rebuilding chains of edges on a BOUNDARY curve is not supported: "
-                         "refine them with split_edges (Surface Evolver's r)")
+    on_curve = np.any(scene.edge_boundary >= 0)
+    if on_curve and el.n_dofs:
+        raise ValueError(f"{el.name!r} edges on a parametric BOUNDARY curve are not supported "
+                         f"(a curved edge between two curve points does not follow the curve): "
+                         f"solve files with edges on a BOUNDARY with element='linear'")
     spec_mask = special_vertices(scene)
     for ch, *_ in chain_points:   # anchors of closed loops become kept vertices too
         spec_mask[ch.vertices[0]] = True
@@ -62,12 +64,25 @@ def rebuild(scene: Scene, chain_points: list[tuple], *, chain_dofs: list | None 
     chain_walls = []                        # the walls of each chain's new interior vertices
     sources = []
     turning = []
+    curve_vb, curve_vp = [], []             # boundary fields of each chain's new vertices
     for i, (ch, P, *src) in enumerate(chain_points):
-        turning.append(np.asarray(chain_dofs[i], float).reshape(len(P) - 1, el.n_dofs)
-                       if chain_dofs is not None
-                       else el.chain_from_points(np.asarray(P, float), ch.closed))
         sources.append(np.asarray(src[0])[1:-1] if src else np.full(len(P) - 2, -1))
         P = np.asarray(P, dtype=np.float64)
+        c = int(scene.edge_boundary[ch.edges[0]]) if on_curve else -1
+        if c >= 0:        # a boundary chain: its new vertices on the curve
+            P = P.copy()
+            vp, P[1:-1] = boundary.chain_parameters(
+                scene.boundaries[c], V0[list(ch.vertices)],
+                scene.vertex_parameter[list(ch.vertices)], P[1:-1],
+                keep=_positions(ch, sources[-1]))
+            curve_vb.append(np.full(len(P) - 2, c))
+            curve_vp.append(vp)
+        else:
+            curve_vb.append(np.full(len(P) - 2, -1))
+            curve_vp.append(np.zeros(len(P) - 2))
+        turning.append(np.asarray(chain_dofs[i], float).reshape(len(P) - 1, el.n_dofs)
+                       if chain_dofs is not None
+                       else el.chain_from_points(P, ch.closed))
         e0, o0 = ch.edges[0], ch.orient[0]
         k = len(P) - 1                      # edges of the new chain
         ids = np.r_[new_index[ch.vertices[0]], nv + np.arange(k - 1),
@@ -97,18 +112,30 @@ def rebuild(scene: Scene, chain_points: list[tuple], *, chain_dofs: list | None 
                    for pt in scene.point_terms)
     landmarks = {k: int(new_index[v]) for k, v in scene.landmarks.items()}
     parent_v = np.concatenate([spec] + sources).astype(np.int64)
+    bfields = boundary.vertex_fields(scene, parent_v)
+    if on_curve:
+        bfields = dict(
+            vertex_boundary=np.concatenate([scene.vertex_boundary[spec]] + curve_vb),
+            vertex_parameter=np.concatenate([scene.vertex_parameter[spec]] + curve_vp))
     out = replace(scene, vertices=verts,
                   edges=np.concatenate(edge_blocks) if edge_blocks else np.zeros((0, 2), int),
                   fixed=fixed, vertex_constraints=vcons, bodies=bodies, point_terms=points,
                   terms=tuple(t.carry(new_index) for t in scene.terms),
                   landmarks=landmarks, vertex_attributes=_vertex_attributes(scene, parent_v),
-                  **boundary.vertex_fields(scene, parent_v), element=element,
+                  **bfields, element=element,
                   edge_dofs=np.concatenate(turning) if turning else None,
                   **_edge_fields(scene, np.concatenate(parents) if parents
                                  else np.zeros(0, np.int64)))
     new_chains.sort(key=lambda ch: min(ch.edges))
     _remember(_topology_key(out), tuple(new_chains))
     return out
+
+
+def _positions(ch: Chain, source: np.ndarray) -> np.ndarray:
+    """Per new interior point: its old vertex's position along the chain (``source`` holds
+    old vertex indices, -1 for a new point), -1 for a new point."""
+    where = {v: k for k, v in enumerate(ch.vertices)}
+    return np.array([where.get(int(v), -1) if v >= 0 else -1 for v in source], dtype=np.int64)
 
 
 def _chain_walls(scene: Scene, ch: Chain) -> tuple:

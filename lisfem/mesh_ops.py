@@ -306,8 +306,8 @@ def average_vertices(scene: Scene) -> Scene:
     new = np.array(scene.vertices)
     dofs = np.array(scene.edge_dofs)
     for ch in chains(scene):
-        if len(ch.edges) < 2:
-            continue
+        if len(ch.edges) < 2 or scene.edge_boundary[ch.edges[0]] >= 0:
+            continue       # (a chain on a BOUNDARY curve: its vertices stay on the curve)
         P = _chain_points(scene, ch)
         Q, d = el.chain_average(P, chain_dofs(scene, ch), ch.closed)
         inner = list(ch.vertices[:-1] if ch.closed else ch.vertices[1:-1])

@@ -25,7 +25,6 @@ import logging
 import sys
 import time
 
-import numpy as np
 
 from lisfem.fe.datafile import load_fe
 from lisfem.fe.errors import FeError
@@ -100,17 +99,13 @@ def run_file(path, sets=None, commands=None, resolution=None, out=None, progress
     if quit_:
         return model, engine
     element = element or getattr(model, "element", None)
+    _check_element_on_boundaries(engine.scene, element, path)
     if commands:
         if element:
             engine.set_element(element)
         log.info("running the commands %r", commands)
         execute(model, commands, engine, out)
     else:
-        if np.any(engine.scene.edge_boundary >= 0):
-            raise FeError("the default solve refines chains by resampling them, which edges "
-                          "on a parametric BOUNDARY do not support yet: give the file's "
-                          "schedule with --commands (e.g. \"gogo\"; r splits boundary edges "
-                          "at the mean parameter)", str(path), 1, 1)
         res, acc = solve_mode(model, resolution, accuracy)
         log.info("default solve: %s", f"refine to {res} edges per curve ("
                  f"{'--resolution' if resolution else 'PARAMETER resolution'})" if res
@@ -119,6 +114,18 @@ def run_file(path, sets=None, commands=None, resolution=None, out=None, progress
         engine.solve_with_error(resolution=res, accuracy=acc, element=element,
                                 start=file_start(path, model, sets), **kw)
     return model, engine
+
+
+def _check_element_on_boundaries(scene, element, path):
+    """Curved elements follow no parametric BOUNDARY curve: refuse them, by name, for a file
+    with edges on one (the default solve's chains along a curve are straight edges)."""
+    from lisfem.elements import element_for
+    if element and (scene.edge_boundary >= 0).any() and element_for(scene.model,
+                                                                      element).n_dofs:
+        raise FeError(f"element {element!r} is not supported with edges ON a parametric "
+                      f"BOUNDARY curve (a curved edge between two curve points does not follow "
+                      f"the curve): use the default straight edges (element linear)",
+                      str(path), 1, 1)
 
 
 def file_start(path, model, sets):

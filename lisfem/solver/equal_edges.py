@@ -26,14 +26,16 @@ class EqualEdges:
     """
 
     def __init__(self, prob: Problem, enabled: bool = True):
-        # boundary-curve vertices (lisfem.boundary) are unknowns by their parameter; the
-        # edge-length rows here are in coordinates: none then (the string model's straight
-        # chains need them for conditioning only)
-        enabled = enabled and prob.n_coord == prob.n
+        # boundary-curve vertices (lisfem.boundary) are unknowns by their parameter: the
+        # rows are made in the coordinates, then taken to the unknowns by the chain rule
+        # (augment); a chain along a curve has rows too, its vertices moving on it
+        self.chain_rule = prob.n_coord != prob.n
+        moves = prob.free.copy()
+        moves[prob.curve_vertex] = True
         a, b = [], []
         for ch in (chains(prob.scene) if enabled else ()):
-            if len(ch.edges) > 1 and prob.free[list(ch.vertices[1:-1] if not ch.closed
-                                                   else ch.vertices[1:])].any():
+            if len(ch.edges) > 1 and moves[list(ch.vertices[1:-1] if not ch.closed
+                                                else ch.vertices[1:])].any():
                 a.extend(ch.edges[:-1])
                 b.extend(ch.edges[1:])
         self.a = np.array(a, dtype=np.int64)
@@ -62,21 +64,34 @@ class EqualEdges:
             return lin
         L, g, h, _ = self.prob.edge_lengths(coords)
         k, n = self.k, self.n
+        nc = self.prob.n_coord
         cat = np.concatenate
         vals = cat([g[self.a].ravel(), -g[self.b].ravel()])[self._j_ok]
-        cj = lin.cons_jac.tocoo()
-        m = cj.shape[0]
-        jac = sp.coo_matrix((cat([cj.data, vals]), (cat([cj.row, m + self._j_rows]),
-                                                    cat([cj.col, self._j_cols]))),
-                            shape=(m + k, n))
+        own = sp.coo_matrix((vals, (self._j_rows, self._j_cols)), shape=(k, nc))
         # Hessian of -sigma . (L_a - L_b): sum_e w_e H(L_e)
         w = (np.bincount(self.b, weights=sigma, minlength=len(L))
              - np.bincount(self.a, weights=sigma, minlength=len(L)))
         e = self._h_edges
         hb = (h[e] * w[e, None, None]).ravel()[self._h_sel]
+        own_h = sp.coo_matrix((hb, (self._h_rows, self._h_cols)), shape=(nc, nc))
+        if self.chain_rule:     # x = curve(p): J T and T^T H T + (dL/dx . x'') on the diagonal
+            T, D2 = self.prob._chain(coords)
+            n0 = self.prob.n_plain
+            dL = -(own.T @ np.asarray(sigma, dtype=float))[n0:].reshape(-1, 2)
+            i = n0 + np.arange(len(dL))
+            own_h = (T.T @ own_h.tocsr() @ T).tocoo()
+            own_h = sp.coo_matrix((cat([own_h.data, np.sum(dL * D2, axis=1)]),
+                                   (cat([own_h.row, i]), cat([own_h.col, i]))), shape=(n, n))
+            own = (own.tocsr() @ T).tocoo()
+        cj = lin.cons_jac.tocoo()
+        m = cj.shape[0]
+        jac = sp.coo_matrix((cat([cj.data, own.data]), (cat([cj.row, m + own.row]),
+                                                        cat([cj.col, own.col]))),
+                            shape=(m + k, n))
         Hc = lin.hess.tocoo()
-        H = sp.coo_matrix((cat([Hc.data, hb]), (cat([Hc.row, self._h_rows]),
-                                                cat([Hc.col, self._h_cols]))), shape=(n, n))
+        H = sp.coo_matrix((cat([Hc.data, own_h.data]), (cat([Hc.row, own_h.row]),
+                                                        cat([Hc.col, own_h.col]))),
+                          shape=(n, n))
         return Linearization(lin.energy, lin.grad, lin.volumes, lin.volume_jac,
                              cat([lin.cons, L[self.a] - L[self.b]]), jac, H,
                              all_volumes=lin.all_volumes)
