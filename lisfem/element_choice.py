@@ -30,7 +30,7 @@ from typing import Mapping
 
 import numpy as np
 
-from lisfem.elements import element_names, element_of
+from lisfem.elements import element_for, element_names, element_of
 from lisfem.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -212,6 +212,9 @@ def choose_element(scene: Scene, accuracy, *, elements=None, **kw) -> tuple:
     (relative, or a mapping name -> absolute tolerance): the pilot of every element of the
     scene's model (or of ``elements``), the cheapest predicted one chosen."""
     names = list(elements) if elements is not None else element_names(scene.model)
+    on_curve = elements is None and bool((scene.edge_boundary >= 0).any())
+    if on_curve:     # curved edges do not follow a BOUNDARY curve (lisfem.levels.rebuild)
+        names = [n for n in names if not element_for(scene.model, n).n_dofs]
     trials, scenes = [], {}
     for name in names:
         t, s = trial(scene, name, accuracy, **kw)
@@ -224,7 +227,10 @@ def choose_element(scene: Scene, accuracy, *, elements=None, **kw) -> tuple:
                            + "; ".join(t.line() for t in trials))
     best = min(ok, key=lambda t: t.predicted_seconds)
     others = [t for t in ok if t is not best]
-    if len(names) == 1:
+    if on_curve and len(names) == 1:
+        reason = ("edges on a BOUNDARY curve: straight edges only (curved ones would not "
+                  "follow the curve); order measured on its pilot")
+    elif len(names) == 1:
         reason = "asked for; order measured on its pilot"
     elif others:
         reason = (f"chosen by the accuracy target: predicted {best.predicted_seconds:.2g} s "
@@ -232,7 +238,8 @@ def choose_element(scene: Scene, accuracy, *, elements=None, **kw) -> tuple:
                                           for t in others))
     else:
         reason = "the only element whose pilot converged"
-    choice = ElementChoice(best.element, best.order, asked=len(names) == 1, trials=tuple(trials),
+    choice = ElementChoice(best.element, best.order, asked=len(names) == 1 and not on_curve,
+                           trials=tuple(trials),
                            reason=reason)
     return choice, scenes[best.element]
 

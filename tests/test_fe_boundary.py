@@ -1,7 +1,8 @@
 """Parametric BOUNDARY curves (lisfem/boundary.py, the fe reader): datafiles/cup_drop_boundary.fe
 (a 2D drop in a circular cup, its wetted wall a chain of edges on the boundary) agrees with
 Surface Evolver's energy on the same topology and converges to the exact circular-arc
-equilibrium; unsupported boundary features are refused by name and line."""
+equilibrium; unsupported boundary features are refused by name and line. The default
+solve of files with edges on a boundary: tests/test_boundary_default_solve.py."""
 
 import io
 import math
@@ -185,13 +186,6 @@ def test_default_solve_with_contact_points_on_a_boundary(tmp_path):
     np.testing.assert_allclose(sc.vertices[sc.boundary_vertices, 1], 0.0, atol=1e-15)
     x = np.sort(sc.vertices[sc.boundary_vertices, 0])    # the drop may translate along y = 0
     assert abs((x[1] - x[0]) / 2 - math.sqrt(2 / math.pi)) < 3e-4   # measured 7e-5 (96 edges)
-
-
-def test_default_solve_refuses_edges_on_a_boundary(tmp_path):
-    from lisfem.fe.solve_file import run_file
-    with pytest.raises(FeError) as exc:
-        run_file(str(CUP), out=io.StringIO())
-    assert "--commands" in exc.value.message and "BOUNDARY" in exc.value.message
 
 
 def _cup_after(commands):

@@ -106,6 +106,7 @@ def run_file(path, sets=None, commands=None, resolution=None, out=None, progress
         log.info("running the commands %r", commands)
         execute(model, commands, engine, out)
     else:
+        _check_boundary_chains(engine.scene, path)
         res, acc = solve_mode(model, resolution, accuracy)
         log.info("default solve: %s", f"refine to {res} edges per curve ("
                  f"{'--resolution' if resolution else 'PARAMETER resolution'})" if res
@@ -126,6 +127,20 @@ def _check_element_on_boundaries(scene, element, path):
                       f"BOUNDARY curve (a curved edge between two curve points does not follow "
                       f"the curve): use the default straight edges (element linear)",
                       str(path), 1, 1)
+
+
+def _check_boundary_chains(scene, path):
+    """The default solve rebuilds the chains along a BOUNDARY curve with new vertices at
+    interpolated parameters: refuse, by name, a file whose parameters cannot be interpolated
+    (they jump along the curve) before the solve meets it (a trial refinement raises)."""
+    if not (scene.edge_boundary >= 0).any():
+        return
+    from lisfem.levels import refine
+    try:
+        refine(scene)
+    except ValueError as exc:
+        raise FeError(f"the default solve cannot refine the edges on a BOUNDARY: {exc}",
+                      str(path), 1, 1) from None
 
 
 def file_start(path, model, sets):
