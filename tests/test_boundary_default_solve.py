@@ -276,3 +276,19 @@ def test_arcs_on_boundary_edges_are_refused_by_name():
     with pytest.raises(FeError) as exc:
         run_file(str(CUP), element="arc", out=io.StringIO())
     assert "BOUNDARY" in exc.value.message and "'arc'" in exc.value.message
+
+
+def test_vertex_averaging_and_short_edge_deletion_keep_the_wall_on_the_curve():
+    """SE's ``V`` (average_vertices) leaves a chain along a curve alone; ``t``
+    (delete_short) merges its plain vertices into their neighbours, which stay on it."""
+    from lisfem.mesh_ops import average_vertices, delete_short
+    sc = mesh.refine(mesh.refine(load_fe(CUP).scene))
+    on = sc.boundary_vertices
+    av = average_vertices(sc)
+    np.testing.assert_array_equal(av.vertices[on], sc.vertices[on])
+    np.testing.assert_array_equal(av.vertex_parameter, sc.vertex_parameter)
+    short = delete_short(sc, 0.25)
+    assert short.n_edges < sc.n_edges
+    _on_curve(short)
+    walls = [ch for ch in mesh.chains(short) if short.edge_boundary[ch.edges[0]] >= 0]
+    assert len(walls) == 1 and len(walls[0].edges) < 16
