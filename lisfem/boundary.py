@@ -8,6 +8,12 @@ two coordinates), so it slides along the curve exactly, with no constraint row. 
 boundary (``Scene.edge_boundary``) gives the vertex that splitting it creates the mean of its end
 points' parameters (Surface Evolver's default ``interp_bdry_param``).
 
+The default coarse-to-fine solve rebuilds chains (:mod:`lisfem.levels`): a run of edges on one
+curve is one chain (:mod:`lisfem.chains`), and the new vertices of a rebuilt chain go on the
+curve at parameters interpolated in the old polyline's arc length (:func:`chain_parameters`).
+Its edges stay straight (curved elements on them are refused: an arc between two curve points
+does not follow the curve).
+
 Conventions: ``p`` is dimensionless as the formulas define it; coordinates are those of the
 scene. The assembly (:mod:`lisfem.assembly`) evaluates every kernel in the coordinates and maps
 its derivatives to the parameters by the chain rule (gradient ``J^T g``; Hessian ``J^T H J``

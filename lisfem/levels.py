@@ -11,6 +11,13 @@ scene is chain ``i`` of the original.
 A new vertex of a plain edge goes on the edge's local circle (:mod:`lisfem.local_circles`), so
 refining a converged polygon that lies on a circular arc keeps every vertex on that arc. Every
 operation returns a new :class:`~lisfem.scene.Scene`; point terms and landmarks are remapped.
+
+A chain of edges on a parametric BOUNDARY curve (:mod:`lisfem.boundary`) is rebuilt on the
+curve: each new interior point (resampled, split, moved) is projected onto the old polyline and
+gets the old parameters interpolated piecewise-linearly in its arc length there
+(:func:`lisfem.boundary.chain_parameters`), the vertex goes to ``curve(p)``, its new edges lie
+on the curve; a kept, unmoved vertex keeps its parameter exactly. Such chains are straight:
+rebuilding a scene with edges on a curve to a curved element raises ``ValueError``.
 """
 
 from __future__ import annotations

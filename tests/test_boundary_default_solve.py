@@ -292,3 +292,37 @@ def test_vertex_averaging_and_short_edge_deletion_keep_the_wall_on_the_curve():
     _on_curve(short)
     walls = [ch for ch in mesh.chains(short) if short.edge_boundary[ch.edges[0]] >= 0]
     assert len(walls) == 1 and len(walls[0].edges) < 16
+
+
+def test_equal_edge_rows_through_the_curve_chain_rule():
+    """The equal-edge rows (lisfem.solver.equal_edges) of a scene with a chain along the curve
+    and a free chain ending on it: their Jacobian and the Hessian of ``-sigma . rows`` in the
+    unknowns (boundary vertices by their parameters) are the central differences of the rows
+    and of ``-J^T sigma``."""
+    from lisfem.assembly import Problem
+    from lisfem.solver.equal_edges import EqualEdges
+    sc = mesh.resample(load_fe(CUP).scene, [5, 4])
+    prob = Problem(sc)
+    eq = EqualEdges(prob)
+    assert eq.k == 4 + 3 and len(prob.curve_vertex) == 6
+    rng = np.random.default_rng(1)
+    X0 = prob.pack(sc.state) + 0.02 * rng.standard_normal(prob.n)
+    sigma = rng.standard_normal(eq.k)
+    nu = np.zeros(len(prob.body_names))
+
+    def parts(X):
+        C = prob.unpack(X)
+        lin = prob.linearize(C, nu, np.zeros(0))
+        aug = eq.augment(lin, C, sigma)
+        m = lin.cons_jac.shape[0]
+        J = aug.cons_jac.tocsr()[m:].toarray()
+        return eq.values(C), J, aug.hess.toarray() - lin.hess.toarray()
+
+    _, J, H = parts(X0)
+    h = 1e-6
+    eye = np.eye(prob.n)
+    J_fd = np.array([(parts(X0 + h * d)[0] - parts(X0 - h * d)[0]) / (2 * h) for d in eye]).T
+    assert np.max(np.abs(J - J_fd)) < 5e-10                 # measured 6.6e-11
+    H_fd = np.array([(-(parts(X0 + h * d)[1].T @ sigma) + parts(X0 - h * d)[1].T @ sigma)
+                     / (2 * h) for d in eye])
+    assert np.max(np.abs(H - H_fd)) < 5e-10                 # measured 1.3e-10 (|H| 1.7)
