@@ -18,6 +18,8 @@ from lisfem.fe import FeError, execute, load_fe
 from lisfem.fe.session import Engine
 from lisfem.integrals import energy
 
+from helpers import fe_error
+
 CUP = Path(__file__).resolve().parents[1] / "datafiles" / "cup_drop_boundary.fe"
 needs_evolver = pytest.mark.skipif(shutil.which("evolver") is None,
                                    reason="no Surface Evolver (evolver) on the PATH")
@@ -97,12 +99,6 @@ def test_cup_drop_energy_agrees_with_surface_evolver():
     assert abs(se[2] - es[1]) < 1e-10                  # measured 1.6e-12 (SE after g 26000)
 
 
-def _err(text):
-    with pytest.raises(FeError) as exc:
-        load_fe(text)
-    return exc.value
-
-
 HEAD = "STRING\nSPACE_DIMENSION 2\n"
 
 
@@ -114,22 +110,22 @@ HEAD = "STRING\nSPACE_DIMENSION 2\n"
     ("BOUNDARY 1 PARAMETERS 1\nX1: p1\nX2: 0\nCONTENT\nC1: 1\n", "CONTENT integrands", 6),
 ])
 def test_unsupported_boundary_features_are_refused_by_line(decl, words, line):
-    e = _err(HEAD + decl + "vertices\n1 0 boundary 1\n")
+    e = fe_error(HEAD + decl + "vertices\n1 0 boundary 1\n")
     assert words in e.message and e.line == line
 
 
 def test_boundary_in_a_3d_file_is_refused():
-    e = _err("STRING\nSPACE_DIMENSION 3\nBOUNDARY 1 PARAMETERS 1\nX1: p1\nX2: 0\n")
+    e = fe_error("STRING\nSPACE_DIMENSION 3\nBOUNDARY 1 PARAMETERS 1\nX1: p1\nX2: 0\n")
     assert "SPACE_DIMENSION 3" in e.message and e.line == 3
 
 
 def test_boundary_vertex_on_a_constraint_and_bad_edges_are_refused():
     base = HEAD + "CONSTRAINT 1 FORMULA y = 0\nBOUNDARY 1 PARAMETERS 1\nX1: p1\nX2: p1^2\n"
-    e = _err(base + "vertices\n1 0 boundary 1 constraint 1\n2 1 1\nedges\n1 1 2\n")
+    e = fe_error(base + "vertices\n1 0 boundary 1 constraint 1\n2 1 1\nedges\n1 1 2\n")
     assert "cannot also be on a constraint" in e.message and e.line == 8
-    e = _err(base + "vertices\n1 0 boundary 1\n2 1 1\nedges\n1 1 2 boundary 1\n")
+    e = fe_error(base + "vertices\n1 0 boundary 1\n2 1 1\nedges\n1 1 2 boundary 1\n")
     assert "both end points" in e.message and e.line == 11
-    e = _err(base + "vertices\n1 0 boundary 2\n")
+    e = fe_error(base + "vertices\n1 0 boundary 2\n")
     assert "boundary 2 is not defined" in e.message and e.line == 8
 
 
@@ -253,6 +249,6 @@ def test_parameter_derivatives_through_the_chain_rule():
 
 
 def test_boundary_in_an_axisymmetric_file_is_refused():
-    e = _err("STRING\nSPACE_DIMENSION 2\nAXISYMMETRIC\nBOUNDARY 1 PARAMETERS 1\nX1: p1\nX2: 0\n"
-             "vertices\n1 0.5 boundary 1\n2 0 1 fixed\nedges\n1 1 2\n")
+    e = fe_error("STRING\nSPACE_DIMENSION 2\nAXISYMMETRIC\nBOUNDARY 1 PARAMETERS 1\nX1: p1\n"
+                 "X2: 0\nvertices\n1 0.5 boundary 1\n2 0 1 fixed\nedges\n1 1 2\n")
     assert "string model only" in e.message and e.line == 4

@@ -10,6 +10,8 @@ import pytest
 from lisfem.fe import FeError, load_fe
 from lisfem.integrals import body_volumes, energy
 
+from helpers import fe_error, line_of
+
 HERE = os.path.dirname(__file__)
 FILES = os.path.join(HERE, "fe_files")
 RECORDED = json.load(open(os.path.join(FILES, "recorded_se.json")))
@@ -217,19 +219,6 @@ def test_axisymmetric_negative_radius():
 BUB = open(os.path.join(FILES, "bubble.fe")).read()
 
 
-def _err(text, path=None):
-    with pytest.raises(FeError) as exc:
-        load_fe(text)
-    return exc.value
-
-
-def _line_of(text, needle):
-    for k, ln in enumerate(text.splitlines(), 1):
-        if needle in ln:
-            return k, ln.index(needle) + 1
-    raise AssertionError(needle)
-
-
 @pytest.mark.parametrize("old, new, needle, words", [
     ("SPACE_DIMENSION 2", "SPACE_DIMENSION 2\nFROBNICATE 3", "FROBNICATE", "unknown keyword"),
     ("4  4 1", "4  4 9", "9", "vertex 9 is not defined"),
@@ -251,13 +240,13 @@ def _line_of(text, needle):
 def test_error_messages(old, new, needle, words):
     text = BUB.replace(old, new, 1)
     assert text != BUB
-    e = _err(text)
+    e = fe_error(text)
     assert words in e.message, e.message
     assert e.path == "<string>"
     assert str(e).startswith(f"<string>:{e.line}:{e.column}: ")
     if needle != "\n":
         new_line = text.splitlines()[e.line - 1]
-        line_no, _ = _line_of(text, new.splitlines()[-1] if "\n" not in needle else needle)
+        line_no, _ = line_of(text, new.splitlines()[-1] if "\n" not in needle else needle)
         assert needle in new_line
         assert e.line == line_no
 
@@ -274,21 +263,21 @@ def test_error_positions_exact(tmp_path):
 
 
 def test_formula_that_does_not_parse():
-    e = _err("STRING\nSPACE_DIMENSION 2\nconstraint 1\nformula: x^2 + * y\nvertices\n1 0 0\n")
+    e = fe_error("STRING\nSPACE_DIMENSION 2\nconstraint 1\nformula: x^2 + * y\nvertices\n1 0 0\n")
     assert (e.line, e.column) == (4, 16) and "expected an expression" in e.message
-    e = _err("STRING\nSPACE_DIMENSION 2\nconstraint 1\nformula: x + qq\nvertices\n1 0 0\n")
+    e = fe_error("STRING\nSPACE_DIMENSION 2\nconstraint 1\nformula: x + qq\nvertices\n1 0 0\n")
     assert (e.line, e.column) == (4, 14) and "undefined parameter 'qq'" in e.message
 
 
 def test_undefined_constraint_and_unsupported_features():
-    e = _err("STRING\nSPACE_DIMENSION 2\nvertices\n1 0 0 constraint 4\n")
+    e = fe_error("STRING\nSPACE_DIMENSION 2\nvertices\n1 0 0 constraint 4\n")
     assert (e.line, e.column) == (4, 18) and "constraint 4 is not defined" in e.message
     for text, words in [("SOAPFILM\n", "SOAPFILM"), ("STRING\nquantity q energy method x\n",
                                                        "METHOD x is not supported"),
                         ("STRING\nconstraint 1 nonnegative formula: y\nenergy:\ne1: x\n", "one-sided"),
                         ("STRING\nvertices\n1 0 0\n2 1 0\nedges\n1 1 2\nfaces\n1 1\nbodies\n1 1\n",
                          "neither VOLUME nor PRESSURE")]:
-        assert words in _err(text).message
+        assert words in fe_error(text).message
 
 
 def test_missing_file():
@@ -302,5 +291,5 @@ def test_three_coordinates_without_space_dimension_are_se_default():
     (tests/test_fe_plane.py); one vertex with a missing z is an error at that vertex."""
     m = load_fe("STRING\nvertices\n1 0 0 0 fixed\n2 1 0 0 fixed\nedges\n1 1 2\n")
     assert m.scene.metadata["plane"] == "xy (z = 0)"
-    e = _err("STRING\nvertices\n1 0 0 0 fixed\n2 1 0 fixed\nedges\n1 1 2\n")
+    e = fe_error("STRING\nvertices\n1 0 0 0 fixed\n2 1 0 fixed\nedges\n1 1 2\n")
     assert "vertex 2 has 2 coordinates" in e.message and (e.line, e.column) == (4, 7)

@@ -16,16 +16,12 @@ from lisfem.fe import FeError, execute, load_fe
 from lisfem.fe.session import Engine
 from lisfem.integrals import body_volumes, energy
 
+from helpers import fe_error
+
 POPSTR = Path("/usr/share/doc/evolver/examples/popstr.fe")
 needs_popstr = pytest.mark.skipif(not POPSTR.exists(), reason="no Surface Evolver examples")
 needs_evolver = pytest.mark.skipif(shutil.which("evolver") is None,
                                    reason="no Surface Evolver (evolver) on the PATH")
-
-
-def _err(text):
-    with pytest.raises(FeError) as exc:
-        load_fe(text)
-    return exc.value
 
 
 def _evolver(path, commands):
@@ -108,13 +104,13 @@ def test_constraints_use_the_planes_coordinates():
 
 
 def test_three_d_only_features_are_refused_by_name_and_line():
-    e = _err("STRING\nSPACE_DIMENSION 3\nvertices\n1 0 0 0\n2 1 0 0\n3 1 1 1\nedges\n1 1 2\n"
-             "2 2 3\n")
+    e = fe_error("STRING\nSPACE_DIMENSION 3\nvertices\n1 0 0 0\n2 1 0 0\n3 1 1 1\nedges\n1 1 2\n"
+                 "2 2 3\n")
     assert "a space curve" in e.message and "vertex 3" in e.message and e.line == 6
-    e = _err("STRING\nSPACE_DIMENSION 3\nvertices\n1 0 0\n")
+    e = fe_error("STRING\nSPACE_DIMENSION 3\nvertices\n1 0 0\n")
     assert "vertex 1 has 2 coordinates" in e.message and e.line == 4
-    e = _err("STRING\nSPACE_DIMENSION 2\nMETRIC\n1 0\n0 1\nvertices\n1 0 0\n")
+    e = fe_error("STRING\nSPACE_DIMENSION 2\nMETRIC\n1 0\n0 1\nvertices\n1 0 0\n")
     assert "METRIC" in e.message and e.line == 3
-    e = _err("STRING\nvertices\n1 0 0 0\n2 1 0 1\nedges\n1 1 2\nfaces\n1 1\nbodies\n"
-             "1 1 volume 1\n")
+    e = fe_error("STRING\nvertices\n1 0 0 0\n2 1 0 1\nedges\n1 1 2\nfaces\n1 1\nbodies\n"
+                 "1 1 volume 1\n")
     assert "xz plane" in e.message and e.line == 10

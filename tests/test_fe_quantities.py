@@ -14,6 +14,8 @@ from lisfem.fe import FeError, execute, load_fe
 from lisfem.fe.session import Engine
 from lisfem.fe.solve_file import prepare_scene, run_file
 
+from helpers import fe_error, line_of
+
 ROOT = Path(__file__).resolve().parents[1]
 DROP = ROOT / "datafiles" / "sessile_drop_2d.fe"
 DROP_Q = ROOT / "datafiles" / "sessile_drop_2d_quantities.fe"
@@ -33,16 +35,6 @@ edges
 4 4 1 {e}
 {tail}
 """
-
-
-def _err(text):
-    with pytest.raises(FeError) as exc:
-        load_fe(text)
-    return exc.value
-
-
-def _line(text, needle):
-    return next(k for k, ln in enumerate(text.splitlines(), 1) if needle in ln)
 
 
 def test_wetting_by_vertex_scalar_integral_is_the_level_set_energy():
@@ -165,17 +157,18 @@ def test_unbuildable_and_3d_only_methods_are_refused_at_their_line():
     ]
     for decl, words, needle in cases:
         text = SQUARE.format(decl=decl, e="", tail="")
-        e = _err(text)
+        e = fe_error(text)
         assert words in e.message, (decl, e.message)
-        assert e.line == _line(text, needle), (decl, str(e))
+        assert e.line == line_of(text, needle)[0], (decl, str(e))
 
 
 def test_element_attachment_errors():
     text = SQUARE.format(decl="method_instance w method vertex_scalar_integral\n"
                               "scalar_integrand: x", e="w", tail="")
-    e = _err(text)
-    assert "applies to vertices" in e.message and e.line == _line(text, "1 1 2 w")
-    assert "unknown edge attribute" in _err(SQUARE.format(decl="", e="nosuch", tail="")).message
+    e = fe_error(text)
+    assert "applies to vertices" in e.message and e.line == line_of(text, "1 1 2 w")[0]
+    e = fe_error(SQUARE.format(decl="", e="nosuch", tail=""))
+    assert "unknown edge attribute" in e.message
 
 
 def _se_axi_file(tmp_path):
