@@ -5,6 +5,9 @@ on ``sys.path`` (its default import mode), as for ``catalogue_cases``. Each help
 reads something; the checks stay in the tests.
 """
 
+import re
+import subprocess
+
 import pytest
 
 from lisfem.fe import FeError, load_fe
@@ -26,3 +29,14 @@ def line_of(text, needle):
         if needle in ln:
             return k, ln.index(needle) + 1
     raise AssertionError(needle)
+
+
+# --- Surface Evolver (tests marked @pytest.mark.evolver: skipped without it, tests/conftest.py) --
+
+def evolver_numbers(path, commands, timeout=300):
+    """The numbers Surface Evolver prints on lines ``E <number>``, in order, when it runs the
+    datafile ``path`` with ``commands`` (then ``q``); the tests print them with
+    ``printf "E %.17g\\n", total_energy``."""
+    out = subprocess.run(["evolver", str(path)], input=commands + "\nq\n", capture_output=True,
+                         text=True, timeout=timeout).stdout
+    return [float(x) for x in re.findall(r"(?m)^E (\S+)$", out)]

@@ -191,8 +191,7 @@ def test_refine_long_splits_only_long_edges():
     assert 4 <= eng.vertex_count < 16 and eng.scene.n_edges == eng.vertex_count
 
 
-@pytest.mark.skipif(__import__("shutil").which("evolver") is None,
-                    reason="needs the Surface Evolver binary (evolver)")
+@pytest.mark.evolver
 def test_recorded_surface_evolver_numbers_are_reproducible():
     """With an ``evolver`` on PATH, rerun record_se.py's runs and compare with the JSON."""
     import importlib.util

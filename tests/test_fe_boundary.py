@@ -5,9 +5,6 @@ equilibrium; unsupported boundary features are refused by name and line."""
 
 import io
 import math
-import re
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -18,11 +15,9 @@ from lisfem.fe import FeError, execute, load_fe
 from lisfem.fe.session import Engine
 from lisfem.integrals import energy
 
-from helpers import fe_error
+from helpers import evolver_numbers, fe_error
 
 CUP = Path(__file__).resolve().parents[1] / "datafiles" / "cup_drop_boundary.fe"
-needs_evolver = pytest.mark.skipif(shutil.which("evolver") is None,
-                                   reason="no Surface Evolver (evolver) on the PATH")
 
 
 def _exact_cup_energy(R=1.0, wet=-0.5, area=0.5):
@@ -79,20 +74,14 @@ def test_cup_drop_converges_to_the_exact_arc():
     np.testing.assert_allclose(r, 1.0, atol=1e-13)
 
 
-def _evolver(path, commands):
-    out = subprocess.run(["evolver", str(path)], input=commands + "\nq\n", capture_output=True,
-                         text=True, timeout=300).stdout
-    return [float(x) for x in re.findall(r"(?m)^E (\S+)$", out)]
-
-
-@needs_evolver
+@pytest.mark.evolver
 def test_cup_drop_energy_agrees_with_surface_evolver():
     """At load (the same mesh) and at the minimum of each refined topology (SE's g steps until
     converged; SE's r puts plain midpoints on the chord, lisfem's on the local circle: the
     minima of one topology are the same)."""
     m = load_fe(CUP)
     pr = 'printf "E %.17g\\n", total_energy'
-    se = _evolver(CUP, "\n".join([pr, "g 3000", pr, "r", "g 30000", pr]))
+    se = evolver_numbers(CUP, "\n".join([pr, "g 3000", pr, "r", "g 30000", pr]))
     assert abs(se[0] - energy(m.scene)) < 1e-13        # measured 0
     _, _, es = _solve(2)
     assert abs(se[1] - es[0]) < 1e-10                  # measured ~1e-14 (SE g converged)

@@ -4,9 +4,6 @@ and line."""
 
 import io
 import math
-import re
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -16,18 +13,10 @@ from lisfem.fe import FeError, execute, load_fe
 from lisfem.fe.session import Engine
 from lisfem.integrals import body_volumes, energy
 
-from helpers import fe_error
+from helpers import evolver_numbers, fe_error
 
 POPSTR = Path("/usr/share/doc/evolver/examples/popstr.fe")
 needs_popstr = pytest.mark.skipif(not POPSTR.exists(), reason="no Surface Evolver examples")
-needs_evolver = pytest.mark.skipif(shutil.which("evolver") is None,
-                                   reason="no Surface Evolver (evolver) on the PATH")
-
-
-def _evolver(path, commands):
-    out = subprocess.run(["evolver", str(path)], input=commands + "\nq\n", capture_output=True,
-                         text=True, timeout=120).stdout
-    return float(re.search(r"(?m)^E (\S+)$", out).group(1))
 
 
 def _popstr_moved(tmp_path):
@@ -66,14 +55,14 @@ def test_popstr_gogo_without_o_reaches_the_steiner_point(tmp_path):
 
 
 @needs_popstr
-@needs_evolver
+@pytest.mark.evolver
 def test_popstr_energy_agrees_with_surface_evolver(tmp_path):
     """The same mesh: Surface Evolver's total energy at load and after ``g 5`` is lisfem's."""
     path = _popstr_moved(tmp_path)
     m = load_fe(path)
-    se_start = _evolver(path, 'printf "E %.17g\\n", total_energy')
+    se_start = evolver_numbers(path, 'printf "E %.17g\\n", total_energy')[0]
     assert abs(se_start - energy(m.scene)) < 1e-14                # measured 0 (round-off)
-    se_g5 = _evolver(path, 'g 5\nprintf "E %.17g\\n", total_energy')
+    se_g5 = evolver_numbers(path, 'g 5\nprintf "E %.17g\\n", total_energy')[0]
     eng = Engine(m.scene)
     execute(m, "g 5", eng, io.StringIO())
     assert abs(se_g5 - eng.total_energy) < 1e-12                  # measured 4e-16

@@ -4,14 +4,12 @@
 import importlib.util
 import math
 import re
-import shutil
 import sys
 from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.skipif(shutil.which("evolver") is None,
-                                reason="no Surface Evolver (evolver) on the PATH")
+pytestmark = pytest.mark.evolver
 
 
 def _bench():
