@@ -5,12 +5,51 @@ on ``sys.path`` (its default import mode), as for ``catalogue_cases``. Each help
 reads something; the checks stay in the tests.
 """
 
+import contextlib
+import io
 import re
 import subprocess
+import warnings
+from typing import NamedTuple
 
 import pytest
 
+import lisfem
+from lisfem.cli import main
 from lisfem.fe import FeError, load_fe
+
+
+# --- warnings ----------------------------------------------------------------------------------
+
+@contextlib.contextmanager
+def no_saddle_warnings():
+    """A block in which :class:`lisfem.SaddleWarning` (an equilibrium that is not a minimum) is
+    ignored: for tests that check a result, not the stability verdict."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", lisfem.SaddleWarning)
+        yield
+
+
+# --- the command line, in this process ---------------------------------------------------------
+
+class CliRun(NamedTuple):
+    """What one ``lisfem`` command did: its exit code, its report (``out``) and its stderr."""
+    code: int
+    out: str
+    err: str
+
+
+def run_cli(argv, *, ignore_saddles=False):
+    """``lisfem ARGV`` through :func:`lisfem.cli.main` in this process, the report and stderr
+    caught as text: ``code, out, err = run_cli(["run", path, "-q"])``. With
+    ``ignore_saddles`` the solves' SaddleWarnings are dropped (:func:`no_saddle_warnings`)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(contextlib.redirect_stderr(err))
+        if ignore_saddles:
+            stack.enter_context(no_saddle_warnings())
+        code = main(argv, out=out)
+    return CliRun(code, out.getvalue(), err.getvalue())
 
 
 # --- the .fe reader's errors -------------------------------------------------------------------

@@ -8,11 +8,9 @@ tolerances below are the asked accuracies, which the estimates meet, and the tru
 within them by 5-10x.
 """
 
-import io
 import json
 import math
 import os
-import warnings
 
 import numpy as np
 import pytest
@@ -21,7 +19,7 @@ import lisfem
 from lisfem import reference, scenes
 
 from catalogue_cases import CASES as CATALOGUE_CASES
-from lisfem.cli import main
+from helpers import no_saddle_warnings, run_cli
 from lisfem.extrapolate import (NOISE_PER_RESIDUAL, _measure_dict, best_estimate, roundoff_noise,
                                 solve_with_error)
 
@@ -38,14 +36,6 @@ def _sets(count, seed):
     """Random 2D LIS sets (:func:`lisfem.reference.random_lis_sets`) with their exact answer."""
     return [({k: math.radians(v) for k, v in deg.items()}, oil, ref)
             for deg, oil, ref in reference.random_lis_sets("string", count, seed)]
-
-
-def _run(argv):
-    out = io.StringIO()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", lisfem.SaddleWarning)
-        rc = main(argv, out=out)
-    return rc, out.getvalue()
 
 
 # --- the estimator --------------------------------------------------------------------------
@@ -86,8 +76,7 @@ QUICK = (0, 1, 4, 6, 12)
 
 def _check_random_set_at_1e8(r, oil, ref):
     sc = scenes.lis_droplet(**r, droplet_volume=1.0, oil_volume=oil, resolution=16)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", lisfem.SaddleWarning)
+    with no_saddle_warnings():
         est = solve_with_error(sc, accuracy=1e-8)
     assert est.success, est.summary()
     true = {"theta_app": ref.theta_app, "pressure_droplet": ref.dP_wg, "pressure_oil": ref.dP_og,
@@ -200,7 +189,8 @@ def test_a_cap_is_reported_as_a_missed_target_with_the_reason():
 
 def _json_run(tmp_path, *extra):
     path = tmp_path / "out.json"
-    rc, text = _run(["run", USER_FILE, "--json", str(path), *extra])
+    rc, text, _ = run_cli(["run", USER_FILE, "--json", str(path), *extra],
+                          ignore_saddles=True)
     assert rc == 0, text
     return json.loads(path.read_text()), text
 
@@ -237,16 +227,18 @@ def test_user_datafile_with_accuracy_1e9_is_within_1e8(tmp_path):
 
 def test_bundled_datafile_stays_pinned_unless_accuracy_is_given(tmp_path):
     path = tmp_path / "p.json"
-    rc, text = _run(["run", os.path.join(DATA, "lis_droplet_2d.fe"), "--json", str(path)])
+    rc, text, _ = run_cli(["run", os.path.join(DATA, "lis_droplet_2d.fe"), "--json", str(path)],
+                          ignore_saddles=True)
     assert rc == 0
     d = json.loads(path.read_text())
     assert max(d["levels"][-1]["edges"]) == 128 and d["accuracy"]["mode"] == "pinned"
     assert "pressure_error" in d["bodies"]["droplet"] and "mesh pinned" in text
-    rc, _ = _run(["run", os.path.join(DATA, "lis_droplet_2d.fe"), "--accuracy", "1e-7",
-                  "--json", str(path)])
+    rc, _, _ = run_cli(["run", os.path.join(DATA, "lis_droplet_2d.fe"), "--accuracy", "1e-7",
+                        "--json", str(path)], ignore_saddles=True)
     d = json.loads(path.read_text())
     assert d["accuracy"]["mode"] == "target" and d["accuracy"]["met"]
-    rc, _ = _run(["run", USER_FILE, "--accuracy", "1e-7", "--resolution", "64"])
+    rc, _, _ = run_cli(["run", USER_FILE, "--accuracy", "1e-7", "--resolution", "64"],
+                       ignore_saddles=True)
     assert rc == 2
 
 

@@ -1,7 +1,6 @@
 """The lisfem command line, called through main(argv)."""
 
 import csv
-import io
 import json
 import os
 import subprocess
@@ -11,7 +10,8 @@ import numpy as np
 import pytest
 
 from lisfem import numfmt
-from lisfem.cli import main
+
+from helpers import run_cli
 
 HERE = os.path.dirname(__file__)
 ROOT = os.path.abspath(os.path.join(HERE, os.pardir))
@@ -19,21 +19,15 @@ DATA = os.path.join(ROOT, "datafiles")
 FE = os.path.join(HERE, "fe_files")
 
 
-def _main(argv):
-    out = io.StringIO()
-    code = main(argv, out=out)
-    return code, out.getvalue()
-
-
 def test_check_ok_and_errors(tmp_path):
-    code, text = _main(["check", os.path.join(FE, "slidestr.fe")])
+    code, text, _ = run_cli(["check", os.path.join(FE, "slidestr.fe")])
     assert code == 0 and "ok" in text
     # compared above round-off (its 15th digit is the machine's)
     vol = float(text.split("volume at load")[1].split()[0].rstrip(",;)"))
     assert vol == pytest.approx(0.626911249145721, rel=1e-12)
     bad = tmp_path / "bad.fe"
     bad.write_text("STRING\nSPACE_DIMENSION 2\nvertices\n1 0 0\n2 1 0\nedges\n1 1 3\n")
-    code, text = _main(["check", str(bad)])
+    code, text, _ = run_cli(["check", str(bad)])
     assert code == 1
     assert text.strip() == f"{bad}:7:5: vertex 3 is not defined: expected a vertex number " \
                            f"from the VERTICES section"
@@ -51,8 +45,8 @@ def test_check_does_not_import_jax():
 
 def test_run_summary_and_exports(tmp_path):
     js, vtu, png = tmp_path / "r.json", tmp_path / "r.vtu", tmp_path / "r.png"
-    code, text = _main(["run", os.path.join(DATA, "lis_droplet_axi.fe"), "--resolution", "16",
-                        "--json", str(js), "--vtk", str(vtu), "--plot", str(png)])
+    code, text, _ = run_cli(["run", os.path.join(DATA, "lis_droplet_axi.fe"), "--resolution", "16",
+                             "--json", str(js), "--vtk", str(vtu), "--plot", str(png)])
     assert code == 0
     for word in ("energy", "droplet", "oil", "theta_app", "Eq. 13", "pressure ratio"):
         assert word in text
@@ -86,8 +80,8 @@ def test_run_summary_and_exports(tmp_path):
 
 def test_run_string_vtk_and_se_commands(tmp_path):
     vtu = tmp_path / "b.vtu"
-    code, text = _main(["run", os.path.join(FE, "bubble.fe"), "--commands",
-                        "gogo; hessian; v", "--vtk", str(vtu)])
+    code, text, _ = run_cli(["run", os.path.join(FE, "bubble.fe"), "--commands",
+                             "gogo; hessian; v", "--vtk", str(vtu)])
     assert code == 0
     assert "pressure" in text.splitlines()[0]
     import meshio
@@ -102,44 +96,45 @@ def test_run_string_vtk_and_se_commands(tmp_path):
 
 def test_run_set_parameter_and_errors(tmp_path):
     js = tmp_path / "s.json"
-    code, _ = _main(["run", os.path.join(DATA, "sessile_drop_2d.fe"), "--set", "theta_young=90",
-                     "--resolution", "16", "-q", "--json", str(js)])
+    code, _, _ = run_cli(["run", os.path.join(DATA, "sessile_drop_2d.fe"), "--set",
+                          "theta_young=90", "--resolution", "16", "-q", "--json", str(js)])
     assert code == 0
     data = json.loads(js.read_text())
     R = np.sqrt(2 / np.pi)        # half disc of area 1 at 90 degrees
     assert data["bodies"]["drop"]["pressure"] == pytest.approx(1 / R, rel=3e-3)
     assert data["parameters"]["theta_young"] == 90
-    code, _ = _main(["run", os.path.join(DATA, "sessile_drop_2d.fe"), "--set", "nosuch=1"])
+    code, _, _ = run_cli(["run", os.path.join(DATA, "sessile_drop_2d.fe"), "--set", "nosuch=1"])
     assert code == 1
-    code, _ = _main(["run", os.path.join(FE, "bubble.fe"), "--commands", "gogo; zoom"])
+    code, _, _ = run_cli(["run", os.path.join(FE, "bubble.fe"), "--commands", "gogo; zoom"])
     assert code == 1
-    assert _main(["run"])[0] == 2
+    assert run_cli(["run"]).code == 2
 
 
 def test_sweep_writes_rows_and_resumes(tmp_path):
     out = tmp_path / "sw.csv"
     argv = ["sweep", os.path.join(DATA, "sessile_drop_2d.fe"), "--set",
             "theta_young=60:120:3", "--resolution", "16", "--csv", str(out), "-q"]
-    assert _main(argv)[0] == 0
+    assert run_cli(argv).code == 0
     rows = list(csv.DictReader(ln for ln in open(out) if not ln.startswith("#")))
     assert [float(r["theta_young"]) for r in rows] == [60.0, 90.0, 120.0]
     # each row equals a single run at that value
     js = tmp_path / "one.json"
-    _main(["run", os.path.join(DATA, "sessile_drop_2d.fe"), "--set", "theta_young=120",
-           "--resolution", "16", "-q", "--json", str(js)])
+    run_cli(["run", os.path.join(DATA, "sessile_drop_2d.fe"), "--set", "theta_young=120",
+             "--resolution", "16", "-q", "--json", str(js)])
     one = json.loads(js.read_text())
     assert float(rows[2]["pressure_drop"]) == pytest.approx(one["bodies"]["drop"]["pressure"],
                                                             rel=1e-13)
     # resume: extend the range; only the new value is solved and appended
     argv[3] = "theta_young=60:150:4"
-    assert _main(argv)[0] == 0
+    assert run_cli(argv).code == 0
     rows = list(csv.DictReader(ln for ln in open(out) if not ln.startswith("#")))
     assert [float(r["theta_young"]) for r in rows] == [60.0, 90.0, 120.0, 150.0]
 
 
 def test_lis_subcommand_matches_builder(tmp_path):
     js = tmp_path / "l.json"
-    code, text = _main(["lis", "--resolution", "16", "--oil-volume", "0.01", "--json", str(js)])
+    code, text, _ = run_cli(["lis", "--resolution", "16", "--oil-volume", "0.01", "--json",
+                             str(js)])
     assert code == 0 and "theta_app" in text
     data = json.loads(js.read_text())
     from lisfem import scenes
@@ -156,8 +151,8 @@ def test_lis_subcommand_matches_builder(tmp_path):
 
 def test_sweep_of_an_lis_datafile_continues_and_prints_the_extrapolated_angle(tmp_path):
     out = tmp_path / "lis.csv"
-    code, text = _main(["sweep", os.path.join(DATA, "lis_droplet_2d.fe"), "--set",
-                        "oil_volume=0.001:0.002:3", "--resolution", "32", "--csv", str(out)])
+    code, text, _ = run_cli(["sweep", os.path.join(DATA, "lis_droplet_2d.fe"), "--set",
+                             "oil_volume=0.001:0.002:3", "--resolution", "32", "--csv", str(out)])
     assert code == 0
     header = text.strip().splitlines()[0].split(",")
     assert "theta_app_extrapolated_deg" in header and "theta_app_extrapolated_error_deg" in header
@@ -177,8 +172,8 @@ def test_lis_axisymmetric_reports_theta_app_with_an_honest_error(tmp_path):
     covers the Young-Laplace shooting reference (3D: no exact solution)."""
     from lisfem import reference
     js = tmp_path / "a.json"
-    code, text = _main(["lis", "--model", "axisymmetric", "--accuracy", "1e-5", "--json",
-                        str(js)])
+    code, text, _ = run_cli(["lis", "--model", "axisymmetric", "--accuracy", "1e-5", "--json",
+                             str(js)])
     assert code == 0
     d = json.loads(js.read_text())
     lis = d["lis"]

@@ -1,7 +1,6 @@
 """``lisfem run A.fe B.fe ...`` and ``lisfem check A.fe B.fe ...``: several files in one process,
 each reported, the exit code the highest of the files' codes, outputs per file."""
 
-import io
 import json
 import os
 import subprocess
@@ -9,7 +8,7 @@ import sys
 
 import pytest
 
-from lisfem.cli import main
+from helpers import run_cli
 
 HERE = os.path.dirname(__file__)
 ROOT = os.path.abspath(os.path.join(HERE, os.pardir))
@@ -30,20 +29,14 @@ NOT_CONVERGED = ("STRING\nconstraint 1\nformula: x = 0.5\nconstraint 2\nformula:
                  "bodies\n1 1 volume 1e9\n")
 
 
-def _main(argv, capsys):
-    out = io.StringIO()
-    code = main(argv, out=out)
-    return code, out.getvalue(), capsys.readouterr().err
-
-
 def _numbers(path):
     data = json.loads(open(path).read())
     return data["energy"], {b: v["pressure"] for b, v in data["bodies"].items()}
 
 
-def test_each_file_is_solved_and_reported_with_its_own_json(tmp_path, capsys):
+def test_each_file_is_solved_and_reported_with_its_own_json(tmp_path):
     pattern = str(tmp_path / "{name}.json")
-    code, text, err = _main(["run", BUBBLE, SESSILE, *FAST, "--json", pattern], capsys)
+    code, text, err = run_cli(["run", BUBBLE, SESSILE, *FAST, "--json", pattern])
     assert code == 0, err
     for path in (BUBBLE, SESSILE):
         assert f"{path}: string model" in text          # each file's summary, in order
@@ -56,7 +49,7 @@ def test_each_file_is_solved_and_reported_with_its_own_json(tmp_path, capsys):
     # nothing carries over from one file to the next: the second file's numbers are those of
     # a process that ran it alone
     alone = tmp_path / "alone.json"
-    code, _, err = _main(["run", SESSILE, *FAST, "--json", str(alone), "-q"], capsys)
+    code, _, err = run_cli(["run", SESSILE, *FAST, "--json", str(alone), "-q"])
     assert code == 0, err
     energy, pressures = _numbers(tmp_path / "sessile2d.json")
     energy_alone, pressures_alone = _numbers(alone)
@@ -66,11 +59,11 @@ def test_each_file_is_solved_and_reported_with_its_own_json(tmp_path, capsys):
         assert pressures[body] == pytest.approx(pressures_alone[body], rel=1e-10)
 
 
-def test_a_file_that_does_not_read_is_reported_and_the_others_still_run(tmp_path, capsys):
+def test_a_file_that_does_not_read_is_reported_and_the_others_still_run(tmp_path):
     bad = tmp_path / "bad.fe"
     bad.write_text(BAD_READ)
     pattern = str(tmp_path / "out-{name}.json")
-    code, text, err = _main(["run", BUBBLE, str(bad), SESSILE, *FAST, "--json", pattern], capsys)
+    code, text, err = run_cli(["run", BUBBLE, str(bad), SESSILE, *FAST, "--json", pattern])
     assert code == 1
     assert f"{bad}:7:5: vertex 3 is not defined" in err          # the reader's error, by file
     assert f"{BUBBLE}: string model" in text and f"{SESSILE}: string model" in text
@@ -79,49 +72,49 @@ def test_a_file_that_does_not_read_is_reported_and_the_others_still_run(tmp_path
     assert "3 files: 2 ok, 1 input or output error" in text
 
 
-def test_the_exit_code_is_the_highest_of_the_files_codes(tmp_path, capsys):
+def test_the_exit_code_is_the_highest_of_the_files_codes(tmp_path):
     bad = tmp_path / "bad.fe"
     bad.write_text(BAD_READ)
     stuck = tmp_path / "stuck.fe"
     stuck.write_text(NOT_CONVERGED)
     missing = tmp_path / "missing.fe"
-    code, text, err = _main(["run", str(stuck), str(bad), BUBBLE, str(missing),
-                             "--resolution", "2", "-q"], capsys)
+    code, text, err = run_cli(["run", str(stuck), str(bad), BUBBLE, str(missing),
+                               "--resolution", "2", "-q"])
     assert code == 3                        # not converged (3) above input errors (1)
     assert "stuck.fe: the solve failed" in err and "bad.fe:7:5" in err
     assert str(missing) in err              # a file that is not there is named too
     assert text == ""                       # -q: no summaries, no closing line
-    code, _, err = _main(["run", BUBBLE, str(bad), "--resolution", "2", "-q"], capsys)
+    code, _, err = run_cli(["run", BUBBLE, str(bad), "--resolution", "2", "-q"])
     assert code == 1 and "bad.fe:7:5" in err
 
 
-def test_several_files_need_a_name_pattern_for_outputs(tmp_path, capsys):
+def test_several_files_need_a_name_pattern_for_outputs(tmp_path):
     out = str(tmp_path / "r.json")
-    code, text, err = _main(["run", BUBBLE, SESSILE, "--json", out], capsys)
+    code, text, err = run_cli(["run", BUBBLE, SESSILE, "--json", out])
     assert code == 2 and "{name}" in err and text == ""
     assert not os.path.exists(out)
     # two files of the same name would write the same output
     other = tmp_path / "sub"
     other.mkdir()
     (other / "bubble.fe").write_text(open(BUBBLE).read())
-    code, _, err = _main(["run", BUBBLE, str(other / "bubble.fe"), "--json",
-                          str(tmp_path / "{name}.json")], capsys)
+    code, _, err = run_cli(["run", BUBBLE, str(other / "bubble.fe"), "--json",
+                            str(tmp_path / "{name}.json")])
     assert code == 2 and "bubble" in err
     # without outputs the same name twice is fine
-    code, text, err = _main(["run", BUBBLE, BUBBLE, *FAST, "-q"], capsys)
+    code, text, err = run_cli(["run", BUBBLE, BUBBLE, *FAST, "-q"])
     assert code == 0, err
 
 
-def test_check_reports_every_file(tmp_path, capsys):
+def test_check_reports_every_file(tmp_path):
     bad = tmp_path / "bad.fe"
     bad.write_text(BAD_READ)
-    code, text, _ = _main(["check", BUBBLE, str(bad), SESSILE], capsys)
+    code, text, _ = run_cli(["check", BUBBLE, str(bad), SESSILE])
     assert code == 1
     lines = text.splitlines()
     assert lines[0].startswith(f"{BUBBLE}: ok: string model")
     assert any(ln.startswith(f"{bad}:7:5: vertex 3 is not defined") for ln in lines)
     assert any(ln.startswith(f"{SESSILE}: ok: string model") for ln in lines)
-    code, text, _ = _main(["check", BUBBLE, SESSILE], capsys)
+    code, text, _ = run_cli(["check", BUBBLE, SESSILE])
     assert code == 0 and text.count(": ok: ") == 2
 
 

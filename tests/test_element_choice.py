@@ -2,10 +2,8 @@
 for the arc element (the coverage checks of tests/test_accuracy.py run for arcs too), and the
 element on every interface (``--element``, the ELEMENT datafile line)."""
 
-import io
 import math
 import os
-import warnings
 
 import numpy as np
 import pytest
@@ -14,19 +12,13 @@ import lisfem
 from lisfem import reference, scenes
 
 from catalogue_cases import CASES as CATALOGUE_CASES
-from lisfem.cli import main
+from helpers import no_saddle_warnings, run_cli
 from lisfem.element_choice import solve_with_element
 
 HERE = os.path.dirname(__file__)
 DATA = os.path.join(HERE, "..", "datafiles")
 SETS = [({k: math.radians(v) for k, v in deg.items()}, oil, ref)
         for deg, oil, ref in reference.random_lis_sets("string", 8, 1)]
-
-
-def _quiet(f, *a, **kw):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", lisfem.SaddleWarning)
-        return f(*a, **kw)
 
 
 def _honest(est, true):
@@ -42,7 +34,8 @@ def test_random_2d_sets_with_arcs_have_honest_estimates(k, element):
     2D answer; without an element the target chooses arcs (exact for a 2D droplet)."""
     r, oil, ref = SETS[k]
     sc = scenes.lis_droplet(**r, droplet_volume=1.0, oil_volume=oil, resolution=16)
-    est = _quiet(solve_with_element, sc, accuracy=1e-8, element=element)
+    with no_saddle_warnings():
+        est = solve_with_element(sc, accuracy=1e-8, element=element)
     assert est.success, est.summary()
     assert est.solution.scene.element == "arc"
     assert est.element_choice.element == "arc" and est.element_choice.asked == bool(element)
@@ -54,7 +47,8 @@ def test_random_2d_sets_with_arcs_have_honest_estimates(k, element):
 
 @pytest.mark.parametrize("label,scene,name,exact", CATALOGUE_CASES)
 def test_catalogue_with_arcs_meets_the_target_honestly(label, scene, name, exact):
-    est = _quiet(solve_with_element, scene(), accuracy=1e-8, element="arc")
+    with no_saddle_warnings():
+        est = solve_with_element(scene(), accuracy=1e-8, element="arc")
     err = est.error(name)
     assert abs(est.best(name) - exact) <= err, est.summary()     # honest on any machine
     if est.target_met:
@@ -75,7 +69,8 @@ def test_axisymmetric_lis_chooses_arcs_measures_order_4_and_is_honest():
     sc = scenes.lis_droplet("axisymmetric", **ang, droplet_volume=1.0, oil_volume=0.1,
                             resolution=16)
     for acc in (1e-6, 1e-9):
-        est = _quiet(solve_with_element, sc, accuracy=acc)
+        with no_saddle_warnings():
+            est = solve_with_element(sc, accuracy=acc)
         ch = est.element_choice
         assert ch.element == "arc" and not ch.asked, ch.lines()
         assert 3.6 < ch.order < 4.4, ch.lines()             # measured 3.98-4.00
@@ -97,8 +92,9 @@ def test_sessile_drop_with_gravity_arc_estimates_cover_the_exact_drop(model):
     from lisfem import young_laplace
     g, th = 2.0, math.radians(120)
     ex = young_laplace.sessile_drop_gravity(model, volume=1.0, theta_young=th, bond=g)
-    est = _quiet(solve_with_element, scenes.sessile_drop(model, gravity=g, theta_young=th,
-                                                          resolution=16), accuracy=1e-9)
+    with no_saddle_warnings():
+        est = solve_with_element(scenes.sessile_drop(model, gravity=g, theta_young=th,
+                                                     resolution=16), accuracy=1e-9)
     assert est.element_choice.element == "arc" and 3.6 < est.element_choice.order < 4.4
     assert est.target_met, est.summary()
     half = 0.5 if model == "string" else 1.0
@@ -120,7 +116,8 @@ def test_sweep_with_arcs_continues_exactly():
 
     for name, values, fixed in (("oil_volume", [0.01, 0.02, 0.05], dict(theta_o=d(40))),
                                 ("theta_o", [d(40), d(42), d(44)], dict(oil_volume=0.02))):
-        res = _quiet(sweep, build, name, values, fixed=fixed, order=4.0, coarse=1)
+        with no_saddle_warnings():
+            res = sweep(build, name, values, fixed=fixed, order=4.0, coarse=1)
         assert all(res.success)
         assert res.rows[-1]["start"] != "builder"
         for r in res.rows:
@@ -131,24 +128,20 @@ def test_sweep_with_arcs_continues_exactly():
             assert abs(r["theta_app"] - ex.theta_app) < 1e-11
 
 
-def _run(argv):
-    out = io.StringIO()
-    rc = _quiet(main, argv, out=out)
-    return rc, out.getvalue()
-
-
 def test_cli_element_flag_and_the_report(tmp_path):
     f = os.path.join(DATA, "lis_droplet_axi.fe")
-    rc, text = _run(["run", f, "--accuracy", "1e-6", "--json", str(tmp_path / "a.json")])
+    rc, text, _ = run_cli(["run", f, "--accuracy", "1e-6", "--json", str(tmp_path / "a.json")],
+                          ignore_saddles=True)
     assert rc == 0, text
     assert "element: arc (chosen by the accuracy target" in text and "pilot linear" in text
     import json
     acc = json.load(open(tmp_path / "a.json"))["accuracy"]
     assert acc["element"]["element"] == "arc" and not acc["element"]["asked"]
-    rc, text = _run(["run", f, "--resolution", "16", "--element", "arc"])
+    rc, text, _ = run_cli(["run", f, "--resolution", "16", "--element", "arc"],
+                          ignore_saddles=True)
     assert rc == 0 and "element: arc (asked for)" in text, text
-    rc, text = _run(["lis", "--model", "axisymmetric", "--element", "arc", "--oil-volume", "0.1",
-                     "--resolution", "4"])
+    rc, text, _ = run_cli(["lis", "--model", "axisymmetric", "--element", "arc", "--oil-volume",
+                           "0.1", "--resolution", "4"], ignore_saddles=True)
     assert rc == 0 and "axisymmetric model, 13 vertices, 12 edges" in text, text
 
 
@@ -159,7 +152,7 @@ def test_datafile_element_line(tmp_path):
     good.write_text("ELEMENT linear\n" + src)
     bad.write_text("ELEMENT curvy\n" + src)
     assert lisfem.load_fe(str(good)).element == "linear"
-    rc, text = _run(["run", str(good), "--accuracy", "1e-5"])
+    rc, text, _ = run_cli(["run", str(good), "--accuracy", "1e-5"], ignore_saddles=True)
     assert rc == 0 and "element: linear (asked for" in text, text
     with pytest.raises(Exception, match=r"bad.fe:1:.*ELEMENT curvy: unknown element; expected "
                                         r"one of arc, linear"):

@@ -5,8 +5,6 @@ fail after it, the top-level handler, SIGTERM, -v, float64, and every out-of-ran
 the CLI (``run``/``check``/``lis``) and the API (the builders share :mod:`lisfem.validation`).
 """
 
-import contextlib
-import io
 import logging
 import os
 import subprocess
@@ -16,7 +14,8 @@ import numpy as np
 import pytest
 
 from lisfem import scenes
-from lisfem.cli import main
+
+from helpers import run_cli
 
 HERE = os.path.dirname(__file__)
 ROOT = os.path.abspath(os.path.join(HERE, os.pardir))
@@ -26,12 +25,10 @@ FE = os.path.join(HERE, "fe_files")
 
 
 def _cli(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stderr(err):
-        code = main(argv, out=out)
-    e = err.getvalue()
-    assert "Traceback" not in e
-    return code, out.getvalue(), e
+    """:func:`helpers.run_cli`, and no command here may end in a traceback."""
+    run = run_cli(argv)
+    assert "Traceback" not in run.err
+    return run
 
 
 # --- outputs -----------------------------------------------------------------------------------

@@ -15,7 +15,6 @@ the default accuracy is the business of the error estimates).
 
 import math
 import os
-import warnings
 
 import numpy as np
 import pytest
@@ -24,6 +23,8 @@ import lisfem
 from lisfem import reference
 from lisfem.admissibility import admissibility
 from lisfem.fe.solve_file import run_file
+
+from helpers import no_saddle_warnings
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "datafiles")
 
@@ -38,8 +39,7 @@ def _check(model, sets, exact):
     path = os.path.join(DATA, "lis_droplet_2d.fe" if model == "string" else "lis_droplet_axi.fe")
     if model == "axisymmetric":
         sets = dict(sets, resolution=256)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", lisfem.SaddleWarning)
+    with no_saddle_warnings():
         _, eng = run_file(path, sets, out=open(os.devnull, "w"))
     sol = eng.solution
     assert sol.success, (sets, sol.message)

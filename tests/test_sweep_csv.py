@@ -1,15 +1,15 @@
 """Sweep CSVs never give old answers for new settings and never lose or duplicate a row
 (issue 13): settings block, plain numbers, partial rows, the lock, foreign files."""
 
-import io
 import os
 
 import numpy as np
 import pytest
 
 from lisfem import scenes
-from lisfem.cli import main
 from lisfem.sweeps import SweepCSVError, read_csv, read_csv_with_settings, sweep
+
+from helpers import run_cli
 
 DATA = os.path.join(os.path.dirname(__file__), os.pardir, "datafiles")
 FIXED = dict(model="string", theta_young=np.radians(70.0), resolution=8)
@@ -96,27 +96,19 @@ def test_a_csv_lisfem_did_not_write_is_never_overwritten(tmp_path):
         assert path.read_text() == "a,b\n1,2\n"
 
 
-def _cli(argv):
-    out, err = io.StringIO(), io.StringIO()
-    import contextlib
-    with contextlib.redirect_stderr(err):
-        code = main(argv, out=out)
-    return code, out.getvalue(), err.getvalue()
-
-
 def test_cli_sweep_refuses_other_settings_and_foreign_csv(tmp_path):
     out = tmp_path / "sw.csv"
     fe = os.path.join(DATA, "sessile_drop_2d.fe")
     argv = ["sweep", fe, "--set", "volume=1:2:2", "--resolution", "8", "--csv", str(out), "-q"]
-    assert _cli(argv)[0] == 0
-    code, _, err = _cli(argv + ["--set", "theta_young=80"])     # the old answers are for 60
+    assert run_cli(argv)[0] == 0
+    code, _, err = run_cli(argv + ["--set", "theta_young=80"])     # the old answers are for 60
     assert code == 1 and "other settings" in err and "theta_young" in err
     assert "Traceback" not in err
-    assert _cli(argv + ["--set", "theta_young=80", "--force"])[0] == 0
+    assert run_cli(argv + ["--set", "theta_young=80", "--force"])[0] == 0
     assert read_csv_with_settings(out)[0]["settings"]["parameters"]["theta_young"] == 80
     foreign = tmp_path / "mine.csv"
     foreign.write_text("x\n1\n")
     argv[argv.index("--csv") + 1] = str(foreign)
-    code, _, err = _cli(argv)
+    code, _, err = run_cli(argv)
     assert code == 1 and "not written by a lisfem sweep" in err
     assert foreign.read_text() == "x\n1\n"
