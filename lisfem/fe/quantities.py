@@ -152,13 +152,20 @@ def _name(r, what):
     return t
 
 
+def _new_name(r, what):
+    """The name token of a new ``what`` ("quantity" or "method instance"): quantities and
+    method instances share one namespace, so a name either has used is refused."""
+    nt = _name(r, f"a {what} name")
+    if nt.lower in r.d.quantities or nt.lower in r.d.instances:
+        raise r.err(f"{what} {nt.value!r} is defined twice: expected a new name", nt)
+    return nt
+
+
 def parse_quantity(r, t):
     """``QUANTITY name kind ... methodlist`` (the reader ``r`` at the name)."""
     d, s = r.d, r.s
-    nt = _name(r, "a quantity name")
+    nt = _new_name(r, "quantity")
     name = nt.lower
-    if name in d.quantities or name in d.instances:
-        raise r.err(f"quantity {nt.value!r} is defined twice: expected a new name", nt)
     kt = s.peek()
     if kt.is_word("conserved"):
         raise r.err("CONSERVED quantities are not supported by lisfem (use FIXED)", kt)
@@ -179,10 +186,7 @@ def parse_quantity(r, t):
 def parse_method_instance(r, t):
     """``METHOD_INSTANCE name METHOD methodname [MODULUS c] [GLOBAL] [params]``."""
     d, s = r.d, r.s
-    nt = _name(r, "a method instance name")
-    name = nt.lower
-    if name in d.quantities or name in d.instances:
-        raise r.err(f"method instance {nt.value!r} is defined twice: expected a new name", nt)
+    name = _new_name(r, "method instance").lower
     r.skip_nl()
     if not s.peek().is_word("method"):
         raise r.expected("METHOD methodname after the instance name")
