@@ -7,9 +7,12 @@ reads something; the checks stay in the tests.
 
 import contextlib
 import io
+import os
 import re
 import subprocess
+import sys
 import warnings
+from pathlib import Path
 from typing import NamedTuple
 
 import pytest
@@ -17,6 +20,9 @@ import pytest
 import lisfem
 from lisfem.cli import main
 from lisfem.fe import FeError, load_fe
+
+#: the repository's root (the directory holding lisfem/, datafiles/, benchmarks/, tests/)
+ROOT = Path(__file__).resolve().parents[1]
 
 
 # --- warnings ----------------------------------------------------------------------------------
@@ -68,6 +74,19 @@ def line_of(text, needle):
         if needle in ln:
             return k, ln.index(needle) + 1
     raise AssertionError(needle)
+
+
+# --- a fresh Python process ----------------------------------------------------------------------
+
+def run_python(*args, timeout=300, check=False):
+    """``python ARGS`` in a fresh process that imports this tree's lisfem (``PYTHONPATH`` starts
+    with :data:`ROOT`, the working directory is ROOT; the rest of the environment, such as
+    ``LISFEM_PERTURB``, is inherited): ``run_python("-m", "lisfem.cli", "check", path)`` or
+    ``run_python("-c", code)``. The :class:`subprocess.CompletedProcess`, stdout and stderr as
+    text; ``check`` raises on a non-zero exit code."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.run([sys.executable, *args], capture_output=True, text=True, env=env,
+                          cwd=ROOT, timeout=timeout, check=check)
 
 
 # --- Surface Evolver (tests marked @pytest.mark.evolver: skipped without it, tests/conftest.py) --

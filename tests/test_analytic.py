@@ -18,6 +18,8 @@ from scipy.optimize import brentq
 
 import lisfem.analytic as an
 
+from helpers import run_python
+
 d = np.radians
 
 # (theta_o, theta_w, theta_g, theta_ow_cb, theta_og_cb) in radians
@@ -467,14 +469,11 @@ def test_scalar_calls_return_scalars():
 
 def test_module_does_not_import_jax():
     """The analytic module must import fast: loaded on its own, it pulls in no JAX."""
-    import subprocess
-    import sys
-
     code = (
         "import importlib.util, sys\n"
         f"spec = importlib.util.spec_from_file_location('_lisfem_analytic_alone', {an.__file__!r})\n"
         "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m)\n"
         "print('jax' in sys.modules)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    out = run_python("-c", code, check=True)
     assert out.stdout.strip() == "False"

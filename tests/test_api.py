@@ -1,19 +1,9 @@
 """The public API: the curated names of ``lisfem`` resolve, ``import lisfem`` is light, and what
 is not public stays importable from its module."""
 
-import os
-import subprocess
-import sys
-
 import lisfem
 
-ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), os.pardir))
-
-
-def _python(code):
-    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          env=env, check=True, timeout=300).stdout
+from helpers import run_python
 
 
 def test_every_public_name_resolves():
@@ -25,14 +15,15 @@ def test_every_public_name_resolves():
 def test_every_public_name_imports_in_a_fresh_process():
     """``from lisfem import NAME`` for every name of ``__all__``, nothing imported before."""
     names = [n for n in lisfem.__all__ if n != "__version__"]
-    out = _python(f"from lisfem import {', '.join(names)}\nprint('ok')")
+    code = f"from lisfem import {', '.join(names)}\nprint('ok')"
+    out = run_python("-c", code, check=True).stdout
     assert out.strip() == "ok"
 
 
 def test_import_lisfem_imports_neither_jax_nor_scipy():
     code = ("import sys, lisfem, lisfem.analytic; "
             "print(*(m in sys.modules for m in ('jax', 'jaxlib', 'scipy')))")
-    assert _python(code).split() == ["False", "False", "False"]
+    assert run_python("-c", code, check=True).stdout.split() == ["False", "False", "False"]
 
 
 def test_mesh_operations_and_helpers_live_in_their_modules():

@@ -3,15 +3,13 @@
 import csv
 import json
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 from lisfem import numfmt
 
-from helpers import run_cli
+from helpers import run_cli, run_python
 
 HERE = os.path.dirname(__file__)
 ROOT = os.path.abspath(os.path.join(HERE, os.pardir))
@@ -37,9 +35,7 @@ def test_check_does_not_import_jax():
     code = ("import sys; from lisfem.cli import main; "
             f"rc = main(['check', {os.path.join(FE, 'sessile2d.fe')!r}]); "
             "assert rc == 0; assert 'jax' not in sys.modules, 'jax imported'")
-    env = dict(os.environ, PYTHONPATH=ROOT)
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
-                       timeout=120)
+    r = run_python("-c", code, timeout=120)
     assert r.returncode == 0, r.stderr
 
 

@@ -3,15 +3,12 @@ each reported, the exit code the highest of the files' codes, outputs per file."
 
 import json
 import os
-import subprocess
-import sys
 
 import pytest
 
-from helpers import run_cli
+from helpers import run_cli, run_python
 
 HERE = os.path.dirname(__file__)
-ROOT = os.path.abspath(os.path.join(HERE, os.pardir))
 FE = os.path.join(HERE, "fe_files")
 BUBBLE = os.path.join(FE, "bubble.fe")
 SESSILE = os.path.join(FE, "sessile2d.fe")
@@ -123,11 +120,8 @@ def test_the_console_entry_exits_with_the_code_and_flushes_its_output(tmp_path):
     exit code and every line written, to a pipe too."""
     bad = tmp_path / "bad.fe"
     bad.write_text(BAD_READ)
-    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    r = subprocess.run([sys.executable, "-m", "lisfem.cli", "check", BUBBLE, str(bad), SESSILE],
-                       capture_output=True, text=True, env=env, timeout=120)
+    r = run_python("-m", "lisfem.cli", "check", BUBBLE, str(bad), SESSILE, timeout=120)
     assert r.returncode == 1, r.stderr
     assert r.stdout.count(": ok: ") == 2 and "bad.fe:7:5" in r.stdout
-    r = subprocess.run([sys.executable, "-m", "lisfem.cli", "check", BUBBLE],
-                       capture_output=True, text=True, env=env, timeout=120)
+    r = run_python("-m", "lisfem.cli", "check", BUBBLE, timeout=120)
     assert r.returncode == 0 and r.stdout.count("\n") >= 3, r.stderr

@@ -7,7 +7,6 @@ the CLI (``run``/``check``/``lis``) and the API (the builders share :mod:`lisfem
 
 import logging
 import os
-import subprocess
 import sys
 
 import numpy as np
@@ -15,7 +14,7 @@ import pytest
 
 from lisfem import scenes
 
-from helpers import run_cli
+from helpers import run_cli, run_python
 
 HERE = os.path.dirname(__file__)
 ROOT = os.path.abspath(os.path.join(HERE, os.pardir))
@@ -99,8 +98,7 @@ def test_sigterm_is_handled_like_ctrl_c():
             "c.command = slow\n"
             "from lisfem.cli import main\n"
             "sys.exit(main(['check', 'x.fe']))\n")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
-                       cwd=ROOT)
+    p = run_python("-c", code, timeout=60)
     assert p.returncode == 143
     assert p.stderr.strip() == "lisfem: terminated (SIGTERM)"
 
@@ -132,8 +130,7 @@ def test_float64_is_checked_at_every_solve():
             "        f(sc)\n"
             "    except lisfem._jax.Float64Error as e:\n"
             "        print(e)\n")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
-                       cwd=ROOT)
+    p = run_python("-c", code, timeout=120)
     lines = p.stdout.strip().splitlines()
     assert p.returncode == 0, p.stderr
     assert len(lines) == 2 and all("float64" in ln and "jax_enable_x64" in ln for ln in lines)

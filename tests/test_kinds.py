@@ -8,6 +8,8 @@ from lisfem import kinds
 from lisfem.catalogue import free_bubble
 from lisfem.diagnosis import diagnose
 
+from helpers import run_python
+
 D = math.radians
 
 
@@ -45,8 +47,6 @@ def test_lis_diagnosis_names_a_missing_vanishing_ridge_angle():
 def test_a_hand_built_lis_scene_gets_its_kind_in_a_fresh_process():
     """Registration is explicit (lisfem.PROBLEM_KINDS), not a side effect of importing
     lisfem.lis: a scene built by hand, with no import of the LIS layer, is measured."""
-    import subprocess
-    import sys
     code = """
 import sys
 import numpy as np
@@ -62,11 +62,6 @@ s = Scene(model="string", vertices=v, edges=[(0, 1), (1, 2), (1, 3)], tensions=1
 k = kinds.kind_of(s)
 print(k.name, k.measure.__module__, k.report_key)
 """
-    import os
-    import pathlib
-    root = str(pathlib.Path(__file__).resolve().parents[1])
-    env = dict(os.environ, PYTHONPATH=root)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
-                         cwd=root, timeout=300)
+    out = run_python("-c", code)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["lis_droplet", "lisfem.lis.measure", "lis"]
