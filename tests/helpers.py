@@ -6,6 +6,7 @@ reads something; the checks stay in the tests.
 """
 
 import contextlib
+import importlib.util
 import io
 import os
 import re
@@ -74,6 +75,20 @@ def line_of(text, needle):
         if needle in ln:
             return k, ln.index(needle) + 1
     raise AssertionError(needle)
+
+
+# --- the repository's scripts -------------------------------------------------------------------
+
+def load_script(relpath, name=None):
+    """The script ``ROOT / relpath`` (a benchmark, a tool, tests/fe_files/record_se.py) imported
+    as a module named ``name`` (default: the file's stem), registered in ``sys.modules`` first
+    as an import would (dataclasses look their module up there)."""
+    path = ROOT / relpath
+    spec = importlib.util.spec_from_file_location(name or path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
 
 
 # --- a fresh Python process ----------------------------------------------------------------------

@@ -1,17 +1,15 @@
 """The sweep benchmark stays runnable (a tiny configuration; no timings are checked)."""
 
-import importlib.util
 from pathlib import Path
 
 import pytest
 
+from helpers import load_script
+
 
 @pytest.mark.slow
 def test_bench_sweep_runs_and_its_estimates_cover_the_error(capsys):
-    path = Path(__file__).parents[1] / "benchmarks" / "bench_sweep.py"
-    spec = importlib.util.spec_from_file_location("bench_sweep", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("benchmarks/bench_sweep.py")
     mod.main(["--resolution", "32", "--points", "3", "--max-direct", "64"])
     out = capsys.readouterr().out
     rows = [(ln[:22].strip(), ln[22:].split()) for ln in out.splitlines()
@@ -25,24 +23,16 @@ def test_bench_sweep_runs_and_its_estimates_cover_the_error(capsys):
     assert "at equal accuracy" in out and "at equal resolution" in out
 
 
-def _load(name):
-    path = Path(__file__).parents[1] / "benchmarks" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_regression_check_passes_on_the_quick_cases(capsys, tmp_path):
     """The baseline is what this code reaches (CI runs the same check after pytest)."""
-    mod = _load("regression")
+    mod = load_script("benchmarks/regression.py")
     assert mod.main(["--quick", "--check"]) == 0
     assert "regression check passed" in capsys.readouterr().out
 
 
 def test_regression_check_fails_on_a_worse_case(tmp_path, capsys):
     import json
-    mod = _load("regression")
+    mod = load_script("benchmarks/regression.py")
     data = json.loads(Path(mod.BASELINE).read_text())
     data["cases"]["bubble2d_n64"]["errors"]["pressure_rel"] /= 10     # pretend it was better
     data["cases"]["bubble2d_n64"]["nit"] -= 3
@@ -55,7 +45,7 @@ def test_regression_check_fails_on_a_worse_case(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_bench_startup_runs(capsys):
-    mod = _load("bench_startup")
+    mod = load_script("benchmarks/bench_startup.py")
     med = mod.main(["--rounds", "1"])
     for row in ("python -c 'import jax'", "lisfem run, warm cache (after)",
                 "lisfem run, empty cache (after)", "lisfem run of 10 files, 1 process",

@@ -6,19 +6,16 @@ tools/gen_docs.py and compares at the printed precision (``gen_docs.mismatch``: 
 the last printed digit, which varies by machine, does not count). Timings are never generated.
 """
 
-import importlib.util
 import pathlib
 import re
 import subprocess
-import sys
 
 import pytest
 
+from helpers import load_script
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("gen_docs", ROOT / "tools" / "gen_docs.py")
-gen_docs = importlib.util.module_from_spec(_spec)
-sys.modules["gen_docs"] = gen_docs         # dataclasses look their module up
-_spec.loader.exec_module(gen_docs)
+gen_docs = load_script("tools/gen_docs.py")
 
 PAGES = sorted([ROOT / "README.md", *(ROOT / "docs").glob("*.md")])
 # pages other branches write (issue 11): linked from here before they are merged

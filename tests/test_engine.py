@@ -23,6 +23,8 @@ from lisfem.mesh import average_vertices, delete_short, split_edges
 from lisfem.fe import execute, load_fe
 from lisfem import integrals as femeasure
 
+from helpers import load_script
+
 HERE = os.path.dirname(__file__)
 FE = os.path.join(HERE, "fe_files")
 RECORDED = json.load(open(os.path.join(FE, "recorded_se.json")))["files"]
@@ -194,10 +196,7 @@ def test_refine_long_splits_only_long_edges():
 @pytest.mark.evolver
 def test_recorded_surface_evolver_numbers_are_reproducible():
     """With an ``evolver`` on PATH, rerun record_se.py's runs and compare with the JSON."""
-    import importlib.util
-    spec = importlib.util.spec_from_file_location("record_se", os.path.join(FE, "record_se.py"))
-    rec = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(rec)
+    rec = load_script("tests/fe_files/record_se.py")
     for fe in rec.FILES:
         for stage, cmds in rec.STAGES.items():
             got = rec.run(fe, cmds)

@@ -14,7 +14,7 @@ from lisfem.fe import FeError, execute, load_fe
 from lisfem.fe.session import Engine
 from lisfem.fe.solve_file import prepare_scene, run_file
 
-from helpers import fe_error, line_of
+from helpers import fe_error, line_of, load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 DROP = ROOT / "datafiles" / "sessile_drop_2d.fe"
@@ -174,13 +174,7 @@ def test_element_attachment_errors():
 def _se_axi_file(tmp_path):
     """The Surface Evolver file of the axisymmetric LIS droplet as named quantities (written by
     benchmarks/bench_se_axi.py from datafiles/lis_droplet_axi.fe), and that module."""
-    import importlib.util
-    import sys
-    path = ROOT / "benchmarks" / "bench_se_axi.py"
-    sys.path.insert(0, str(path.parent))
-    spec = importlib.util.spec_from_file_location("bench_se_axi_q", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("benchmarks/bench_se_axi.py", "bench_se_axi_q")
     out = tmp_path / "lis_droplet_axi_se.fe"
     out.write_text(mod.se_axi_datafile((ROOT / "datafiles" / "lis_droplet_axi.fe").read_text()))
     return out, mod

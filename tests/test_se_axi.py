@@ -1,7 +1,6 @@
 """Surface Evolver's named-quantity model of the axisymmetric LIS droplet
 (``benchmarks/bench_se_axi.py``) is the scene lisfem solves. Skipped without ``evolver``."""
 
-import importlib.util
 import math
 import re
 import sys
@@ -9,14 +8,13 @@ from pathlib import Path
 
 import pytest
 
+from helpers import load_script
+
 pytestmark = pytest.mark.evolver
 
 
 def _bench():
-    path = Path(__file__).parents[1] / "benchmarks" / "bench_se_axi.py"
-    spec = importlib.util.spec_from_file_location("bench_se_axi", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("benchmarks/bench_se_axi.py")
     return mod, sys.modules["bench_se"]
 
 
