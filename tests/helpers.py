@@ -8,6 +8,7 @@ reads something; the checks stay in the tests.
 import contextlib
 import importlib.util
 import io
+import math
 import os
 import re
 import subprocess
@@ -19,11 +20,22 @@ from typing import NamedTuple
 import pytest
 
 import lisfem
+from lisfem import reference
 from lisfem.cli import main
 from lisfem.fe import FeError, load_fe
 
 #: the repository's root (the directory holding lisfem/, datafiles/, benchmarks/, tests/)
 ROOT = Path(__file__).resolve().parents[1]
+
+
+# --- exact cases -------------------------------------------------------------------------------
+
+def random_lis_sets_radians(count, seed, model="string"):
+    """:func:`lisfem.reference.random_lis_sets` with the angles in radians: ``count`` triples
+    ``(angles, oil volume, exact reference)``, the angles a dict of ``theta_o``, ``theta_w``,
+    ``theta_g``, ``theta_ow_cb``, ``theta_og_cb`` as the builders take them."""
+    return [({k: math.radians(v) for k, v in deg.items()}, oil, ref)
+            for deg, oil, ref in reference.random_lis_sets(model, count, seed)]
 
 
 # --- warnings ----------------------------------------------------------------------------------

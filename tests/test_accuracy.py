@@ -19,7 +19,7 @@ import lisfem
 from lisfem import reference, scenes
 
 from catalogue_cases import CASES as CATALOGUE_CASES
-from helpers import no_saddle_warnings, run_cli
+from helpers import no_saddle_warnings, random_lis_sets_radians, run_cli
 from lisfem.extrapolate import (NOISE_PER_RESIDUAL, _measure_dict, best_estimate, roundoff_noise,
                                 solve_with_error)
 
@@ -30,12 +30,6 @@ DATA = os.path.join(HERE, "..", "datafiles")
 SYM = {k: math.radians(v) for k, v in dict(theta_o=40, theta_w=160, theta_g=160,
                                            theta_ow_cb=15, theta_og_cb=15).items()}
 USER_EXACT = reference.lis_2d_exact(**SYM, droplet_area=math.pi / 2, oil_area=0.005)
-
-
-def _sets(count, seed):
-    """Random 2D LIS sets (:func:`lisfem.reference.random_lis_sets`) with their exact answer."""
-    return [({k: math.radians(v) for k, v in deg.items()}, oil, ref)
-            for deg, oil, ref in reference.random_lis_sets("string", count, seed)]
 
 
 # --- the estimator --------------------------------------------------------------------------
@@ -70,7 +64,7 @@ def test_best_estimate_with_slowly_converging_extrapolants_is_still_honest():
 RIDGE_QUANTITIES = {"pressure_oil", "pressure_ratio", "h"}
 
 #: seed 1 of the shared sampler: #0, #4, #6, #12 and #18 are tiny ridges (oil areas 1e-9..5e-7)
-SEED1 = _sets(24, 1)
+SEED1 = random_lis_sets_radians(24, 1)
 QUICK = (0, 1, 4, 6, 12)
 
 

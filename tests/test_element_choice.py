@@ -12,13 +12,12 @@ import lisfem
 from lisfem import reference, scenes
 
 from catalogue_cases import CASES as CATALOGUE_CASES
-from helpers import no_saddle_warnings, run_cli
+from helpers import no_saddle_warnings, random_lis_sets_radians, run_cli
 from lisfem.element_choice import solve_with_element
 
 HERE = os.path.dirname(__file__)
 DATA = os.path.join(HERE, "..", "datafiles")
-SETS = [({k: math.radians(v) for k, v in deg.items()}, oil, ref)
-        for deg, oil, ref in reference.random_lis_sets("string", 8, 1)]
+SETS = random_lis_sets_radians(8, 1)
 
 
 def _honest(est, true):
