@@ -28,6 +28,19 @@ from lisfem.fe import FeError, load_fe
 ROOT = Path(__file__).resolve().parents[1]
 
 
+# --- datafiles ---------------------------------------------------------------------------------
+
+def square_fe(header="", edges="", tail=""):
+    """The Surface Evolver text of the unit square in the string model: vertices 1 (0, 0),
+    2 (1, 0), 3 (1, 1), 4 (0, 1) and edges 1-2, 2-3, 3-4, 4-1 (counter-clockwise). ``header``:
+    the lines after ``SPACE_DIMENSION 2`` (QUADRATIC, quantities, ...; line 3 of the file);
+    ``edges``: the attributes written on every edge; ``tail``: what follows the edges (faces,
+    bodies, ``read``)."""
+    e = f" {edges}" if edges else ""
+    return (f"STRING\nSPACE_DIMENSION 2\n{header}\nvertices\n1 0 0\n2 1 0\n3 1 1\n4 0 1\n"
+            f"edges\n1 1 2{e}\n2 2 3{e}\n3 3 4{e}\n4 4 1{e}\n{tail}\n")
+
+
 # --- exact cases -------------------------------------------------------------------------------
 
 def random_lis_sets_radians(count, seed, model="string"):

@@ -11,6 +11,8 @@ from lisfem.elements import StringArc, arc_points, arc_turning, element_for
 from lisfem.mesh import coarsen, refine, resample, to_arcs
 from lisfem.reference import cap_2d_exact, lis_2d_exact, lis_2d_from_ratio
 
+from helpers import square_fe
+
 d = np.radians
 PAPER = (d(40), d(160), d(160), d(15), d(15))
 ASYM = [(d(60), d(150), d(150), d(20), d(30)), (d(50), d(170), d(140), d(10), d(25)),
@@ -142,27 +144,9 @@ def test_linear_scenes_unchanged_by_the_element_field():
     assert sc.state is sc.vertices
 
 
-ARC_FE = """
-STRING
-SPACE_DIMENSION 2
-QUADRATIC
-LENGTH_METHOD_NAME "circular_arc_length"
-AREA_METHOD_NAME "circular_arc_area"
-vertices
-1  0 0
-2  1 0
-3  1 1
-4  0 1
-edges
-1  1 2
-2  2 3
-3  3 4
-4  4 1
-faces
-1  1 2 3 4
-bodies
-1  1  volume 1
-"""
+ARC_FE = square_fe(header='QUADRATIC\nLENGTH_METHOD_NAME "circular_arc_length"\n'
+                          'AREA_METHOD_NAME "circular_arc_area"',
+                   tail="faces\n1 1 2 3 4\nbodies\n1 1 volume 1")
 
 
 def test_fe_quadratic_circular_arc_selects_the_arc_element():

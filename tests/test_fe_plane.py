@@ -13,7 +13,7 @@ from lisfem.fe import FeError, execute, load_fe
 from lisfem.fe.session import Engine
 from lisfem.integrals import body_volumes, energy
 
-from helpers import evolver_numbers, fe_error
+from helpers import evolver_numbers, fe_error, square_fe
 
 POPSTR = Path("/usr/share/doc/evolver/examples/popstr.fe")
 needs_popstr = pytest.mark.skipif(not POPSTR.exists(), reason="no Surface Evolver examples")
@@ -71,8 +71,7 @@ def test_popstr_energy_agrees_with_surface_evolver(tmp_path):
 def test_xy_plane_file_with_a_body_is_the_plane_file():
     """A 3D file with z = 2 everywhere and the 2D file of its x y: the same scene, the same
     areas and (after solving) the same energy."""
-    two_d = ("STRING\nSPACE_DIMENSION 2\nvertices\n1 0 0\n2 1 0\n3 1 1\n4 0 1\nedges\n"
-             "1 1 2\n2 2 3\n3 3 4\n4 4 1\nfaces\n1 1 2 3 4\nbodies\n1 1 volume 1.5\n")
+    two_d = square_fe(tail="faces\n1 1 2 3 4\nbodies\n1 1 volume 1.5")
     three_d = two_d.replace("SPACE_DIMENSION 2", "SPACE_DIMENSION 3")
     for a, b in (("1 0 0\n", "1 0 0 2\n"), ("2 1 0\n", "2 1 0 2\n"), ("3 1 1\n", "3 1 1 2\n"),
                  ("4 0 1\n", "4 0 1 2\n")):

@@ -14,28 +14,11 @@ from lisfem.fe import FeError, execute, load_fe
 from lisfem.fe.session import Engine
 from lisfem.fe.solve_file import prepare_scene, run_file
 
-from helpers import fe_error, line_of, load_script
+from helpers import fe_error, line_of, load_script, square_fe
 
 ROOT = Path(__file__).resolve().parents[1]
 DROP = ROOT / "datafiles" / "sessile_drop_2d.fe"
 DROP_Q = ROOT / "datafiles" / "sessile_drop_2d_quantities.fe"
-
-SQUARE = """STRING
-SPACE_DIMENSION 2
-{decl}
-vertices
-1 0 0
-2 1 0
-3 1 1
-4 0 1
-edges
-1 1 2 {e}
-2 2 3 {e}
-3 3 4 {e}
-4 4 1 {e}
-{tail}
-"""
-
 
 def test_wetting_by_vertex_scalar_integral_is_the_level_set_energy():
     """sessile_drop_2d.fe (a body, a constraint ENERGY) and its named-quantity form (a FIXED
@@ -70,10 +53,10 @@ def test_quantity_drop_default_run_gives_the_exact_circle():
 def test_edge_length_energy_is_a_tension_and_area_a_body():
     """``edge_length`` with MODULUS 2 (GLOBAL) on tension-0 edges and a FIXED ``edge_area``
     without a BODIES section solve as tension-2 edges around a body of that area."""
-    q = SQUARE.format(decl="quantity area fixed = 1.5 method edge_area\n"
-                           "quantity len energy modulus 2 method edge_length global",
-                      e="tension 0 area", tail="")
-    body = SQUARE.format(decl="", e="tension 2", tail="faces\n1 1 2 3 4\nbodies\n1 1 volume 1.5")
+    q = square_fe(header="quantity area fixed = 1.5 method edge_area\n"
+                         "quantity len energy modulus 2 method edge_length global",
+                  edges="tension 0 area")
+    body = square_fe(edges="tension 2", tail="faces\n1 1 2 3 4\nbodies\n1 1 volume 1.5")
     out = []
     for text in (q, body):
         m = load_fe(text)
@@ -87,10 +70,10 @@ def test_edge_length_energy_is_a_tension_and_area_a_body():
 
 
 def test_commands_read_and_set_quantities():
-    text = SQUARE.format(decl="method_instance a1 method edge_area\n"
-                              "quantity area fixed = 1.5 method a1\n"
-                              "quantity len info_only method edge_length global",
-                         e="area", tail="read\n")
+    text = square_fe(header="method_instance a1 method edge_area\n"
+                            "quantity area fixed = 1.5 method a1\n"
+                            "quantity len info_only method edge_length global",
+                     edges="area", tail="read\n")
     m = load_fe(text)
     eng = Engine(m.scene)
     out = io.StringIO()
@@ -114,9 +97,8 @@ def test_commands_read_and_set_quantities():
 def test_modulus_of_a_fixed_area_quantity():
     """MODULUS m scales the value: ``value = m * area = target``, and the pressure is
     ``dE/d value`` (the body's pressure / m)."""
-    base = SQUARE.format(decl="quantity area fixed = 1.5 method edge_area", e="area", tail="")
-    scaled = SQUARE.format(decl="quantity area fixed = 3 modulus 2 method edge_area",
-                           e="area", tail="")
+    base = square_fe(header="quantity area fixed = 1.5 method edge_area", edges="area")
+    scaled = square_fe(header="quantity area fixed = 3 modulus 2 method edge_area", edges="area")
     vals = []
     for text in (base, scaled):
         m = load_fe(text)
@@ -156,18 +138,18 @@ def test_unbuildable_and_3d_only_methods_are_refused_at_their_line():
          "twice", "edge_length"),
     ]
     for decl, words, needle in cases:
-        text = SQUARE.format(decl=decl, e="", tail="")
+        text = square_fe(header=decl)
         e = fe_error(text)
         assert words in e.message, (decl, e.message)
         assert e.line == line_of(text, needle)[0], (decl, str(e))
 
 
 def test_element_attachment_errors():
-    text = SQUARE.format(decl="method_instance w method vertex_scalar_integral\n"
-                              "scalar_integrand: x", e="w", tail="")
+    text = square_fe(header="method_instance w method vertex_scalar_integral\n"
+                            "scalar_integrand: x", edges="w")
     e = fe_error(text)
     assert "applies to vertices" in e.message and e.line == line_of(text, "1 1 2 w")[0]
-    e = fe_error(SQUARE.format(decl="", e="nosuch", tail=""))
+    e = fe_error(square_fe(edges="nosuch"))
     assert "unknown edge attribute" in e.message
 
 
@@ -267,8 +249,8 @@ def test_integrand_methods_against_their_closed_forms():
             "vector_integrand:\nq1: -y\nq2: 0\n"
             "quantity per info_only method edge_scalar_integral global\nscalar_integrand: 1\n"
             "quantity ym info_only method edge_scalar_integral global\nscalar_integrand: y")
-    q = SQUARE.format(decl=decl, e="tension 0 area", tail="")
-    body = SQUARE.format(decl="", e="", tail="faces\n1 1 2 3 4\nbodies\n1 1 volume 1.5")
+    q = square_fe(header=decl, edges="tension 0 area")
+    body = square_fe(tail="faces\n1 1 2 3 4\nbodies\n1 1 volume 1.5")
     m = load_fe(q)
     vals = Engine(m.scene).quantities()
     assert vals["per"]["value"] == pytest.approx(4, abs=1e-14)
