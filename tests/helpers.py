@@ -1,4 +1,4 @@
-"""Helpers the test files share (plain functions; the fixtures are in tests/conftest.py).
+"""Helpers the test files share (pytest's hooks and the ``evolver`` marker: tests/conftest.py).
 
 Import them as a plain module, ``from helpers import fe_error``: pytest puts the tests directory
 on ``sys.path`` (its default import mode), as for ``catalogue_cases``. Each helper only runs or
@@ -28,7 +28,20 @@ from lisfem.fe import FeError, load_fe
 ROOT = Path(__file__).resolve().parents[1]
 
 
-# --- datafiles ---------------------------------------------------------------------------------
+# --- datafiles -----------------------------------------------------------------------------------
+
+#: a datafile the reader rejects: edge 1 names vertex 3, which does not exist (line 7, column 5)
+UNDEFINED_VERTEX_FE = "STRING\nSPACE_DIMENSION 2\nvertices\n1 0 0\n2 1 0\nedges\n1 1 3\n"
+
+#: a datafile whose body cannot hold its volume, so the solve fails on every machine: every
+#: edge is fixed (so are the vertices refining creates) and vertex 3 is held by two
+#: constraints; nothing can move, and the area 1e9 is out of reach (with free edges the refined
+#: curve could balloon towards it, and under a round-off perturbation it once did)
+UNREACHABLE_VOLUME_FE = (
+    "STRING\nconstraint 1\nformula: x = 0.5\nconstraint 2\nformula: y = 0.5\n"
+    "vertices\n1 0 0 fixed\n2 1 0 fixed\n3 0.5 0.5 constraints 1 2\n"
+    "edges\n1 1 2 fixed\n2 2 3 fixed\n3 3 1 fixed\nfaces\n1 1 2 3\nbodies\n1 1 volume 1e9\n")
+
 
 def square_fe(header="", edges="", tail=""):
     """The Surface Evolver text of the unit square in the string model: vertices 1 (0, 0),
@@ -41,7 +54,7 @@ def square_fe(header="", edges="", tail=""):
             f"edges\n1 1 2{e}\n2 2 3{e}\n3 3 4{e}\n4 4 1{e}\n{tail}\n")
 
 
-# --- exact cases -------------------------------------------------------------------------------
+# --- exact cases ---------------------------------------------------------------------------------
 
 def random_lis_sets_radians(count, seed, model="string"):
     """:func:`lisfem.reference.random_lis_sets` with the angles in radians: ``count`` triples
@@ -51,7 +64,7 @@ def random_lis_sets_radians(count, seed, model="string"):
             for deg, oil, ref in reference.random_lis_sets(model, count, seed)]
 
 
-# --- warnings ----------------------------------------------------------------------------------
+# --- warnings ------------------------------------------------------------------------------------
 
 @contextlib.contextmanager
 def no_saddle_warnings():
@@ -62,7 +75,7 @@ def no_saddle_warnings():
         yield
 
 
-# --- the command line, in this process ---------------------------------------------------------
+# --- the command line, in this process -----------------------------------------------------------
 
 class CliRun(NamedTuple):
     """What one ``lisfem`` command did: its exit code, its report (``out``) and its stderr."""
@@ -84,7 +97,7 @@ def run_cli(argv, *, ignore_saddles=False):
     return CliRun(code, out.getvalue(), err.getvalue())
 
 
-# --- the .fe reader's errors -------------------------------------------------------------------
+# --- the .fe reader's errors ---------------------------------------------------------------------
 
 def fe_error(text):
     """The :class:`lisfem.fe.FeError` that ``load_fe(text)`` raises (the test fails if it loads)."""
@@ -102,7 +115,7 @@ def line_of(text, needle):
     raise AssertionError(needle)
 
 
-# --- the repository's scripts -------------------------------------------------------------------
+# --- the repository's scripts --------------------------------------------------------------------
 
 def load_script(relpath, name=None):
     """The script ``ROOT / relpath`` (a benchmark, a tool, tests/fe_files/record_se.py) imported

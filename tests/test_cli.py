@@ -9,7 +9,7 @@ import pytest
 
 from lisfem import numfmt
 
-from helpers import run_cli, run_python
+from helpers import UNDEFINED_VERTEX_FE, run_cli, run_python
 
 HERE = os.path.dirname(__file__)
 ROOT = os.path.abspath(os.path.join(HERE, os.pardir))
@@ -24,7 +24,7 @@ def test_check_ok_and_errors(tmp_path):
     vol = float(text.split("volume at load")[1].split()[0].rstrip(",;)"))
     assert vol == pytest.approx(0.626911249145721, rel=1e-12)
     bad = tmp_path / "bad.fe"
-    bad.write_text("STRING\nSPACE_DIMENSION 2\nvertices\n1 0 0\n2 1 0\nedges\n1 1 3\n")
+    bad.write_text(UNDEFINED_VERTEX_FE)
     code, text, _ = run_cli(["check", str(bad)])
     assert code == 1
     assert text.strip() == f"{bad}:7:5: vertex 3 is not defined: expected a vertex number " \

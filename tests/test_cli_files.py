@@ -6,24 +6,13 @@ import os
 
 import pytest
 
-from helpers import run_cli, run_python
+from helpers import UNDEFINED_VERTEX_FE, UNREACHABLE_VOLUME_FE, run_cli, run_python
 
 HERE = os.path.dirname(__file__)
 FE = os.path.join(HERE, "fe_files")
 BUBBLE = os.path.join(FE, "bubble.fe")
 SESSILE = os.path.join(FE, "sessile2d.fe")
 FAST = ["--resolution", "16"]
-
-#: a file the reader rejects (edge 1 names a vertex that does not exist)
-BAD_READ = "STRING\nSPACE_DIMENSION 2\nvertices\n1 0 0\n2 1 0\nedges\n1 1 3\n"
-#: a body that cannot hold its volume: the solve fails (exit code 3 on its own)
-# every edge fixed (so are the vertices refining creates) and vertex 3 held by two constraints:
-# nothing can move, so the area 1e9 is out of reach (with free edges the curve could balloon
-# towards it, and under a round-off perturbation it once did)
-NOT_CONVERGED = ("STRING\nconstraint 1\nformula: x = 0.5\nconstraint 2\nformula: y = 0.5\n"
-                 "vertices\n1 0 0 fixed\n2 1 0 fixed\n3 0.5 0.5 constraints 1 2\n"
-                 "edges\n1 1 2 fixed\n2 2 3 fixed\n3 3 1 fixed\nfaces\n1 1 2 3\n"
-                 "bodies\n1 1 volume 1e9\n")
 
 
 def _numbers(path):
@@ -58,7 +47,7 @@ def test_each_file_is_solved_and_reported_with_its_own_json(tmp_path):
 
 def test_a_file_that_does_not_read_is_reported_and_the_others_still_run(tmp_path):
     bad = tmp_path / "bad.fe"
-    bad.write_text(BAD_READ)
+    bad.write_text(UNDEFINED_VERTEX_FE)
     pattern = str(tmp_path / "out-{name}.json")
     code, text, err = run_cli(["run", BUBBLE, str(bad), SESSILE, *FAST, "--json", pattern])
     assert code == 1
@@ -71,9 +60,9 @@ def test_a_file_that_does_not_read_is_reported_and_the_others_still_run(tmp_path
 
 def test_the_exit_code_is_the_highest_of_the_files_codes(tmp_path):
     bad = tmp_path / "bad.fe"
-    bad.write_text(BAD_READ)
+    bad.write_text(UNDEFINED_VERTEX_FE)
     stuck = tmp_path / "stuck.fe"
-    stuck.write_text(NOT_CONVERGED)
+    stuck.write_text(UNREACHABLE_VOLUME_FE)   # exit code 3 on its own
     missing = tmp_path / "missing.fe"
     code, text, err = run_cli(["run", str(stuck), str(bad), BUBBLE, str(missing),
                                "--resolution", "2", "-q"])
@@ -104,7 +93,7 @@ def test_several_files_need_a_name_pattern_for_outputs(tmp_path):
 
 def test_check_reports_every_file(tmp_path):
     bad = tmp_path / "bad.fe"
-    bad.write_text(BAD_READ)
+    bad.write_text(UNDEFINED_VERTEX_FE)
     code, text, _ = run_cli(["check", BUBBLE, str(bad), SESSILE])
     assert code == 1
     lines = text.splitlines()
@@ -119,7 +108,7 @@ def test_the_console_entry_exits_with_the_code_and_flushes_its_output(tmp_path):
     """``python -m lisfem.cli`` (the console script's path: exit without teardown) keeps the
     exit code and every line written, to a pipe too."""
     bad = tmp_path / "bad.fe"
-    bad.write_text(BAD_READ)
+    bad.write_text(UNDEFINED_VERTEX_FE)
     r = run_python("-m", "lisfem.cli", "check", BUBBLE, str(bad), SESSILE, timeout=120)
     assert r.returncode == 1, r.stderr
     assert r.stdout.count(": ok: ") == 2 and "bad.fe:7:5" in r.stdout

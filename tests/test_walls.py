@@ -16,6 +16,8 @@ from lisfem.fe.solve_file import run_file
 from lisfem.mesh import crossing_pairs, refine, resample
 from lisfem.scene import Body, LevelSet, Scene, axis_x0, substrate_y0
 
+from helpers import UNREACHABLE_VOLUME_FE
+
 HERE = os.path.dirname(__file__)
 DATA = os.path.join(HERE, "..", "datafiles")
 FE = os.path.join(HERE, "fe_files")
@@ -281,16 +283,12 @@ def chain_edges_fixed_untouched(scene):
 
 
 def test_quiet_failure_prints_its_reason(tmp_path, capsys):
-    # a datafile whose body cannot hold its volume: the solve fails, -q still says why. Every
-    # edge is fixed (so are the vertices refining creates) and vertex 3 sits on two
-    # constraints: nothing can move. (With free edges the refined curve can balloon to hold
-    # the volume; whether Newton gets there in 50 steps depends on round-off: it did under
+    # a datafile whose body cannot hold its volume (nothing can move; helpers): the solve
+    # fails, -q still says why. (With free edges the refined curve can balloon to hold the
+    # volume; whether Newton gets there in 50 steps depends on round-off: it did under
     # LISFEM_PERTURB seed 1, so such a test is not a failure on every machine.)
     f = tmp_path / "bad.fe"
-    f.write_text("STRING\nconstraint 1\nformula: x = 0.5\nconstraint 2\nformula: y = 0.5\n"
-                 "vertices\n1 0 0 fixed\n2 1 0 fixed\n3 0.5 0.5 constraints 1 2\n"
-                 "edges\n1 1 2 fixed\n2 2 3 fixed\n3 3 1 fixed\nfaces\n1 1 2 3\n"
-                 "bodies\n1 1 volume 1e9\n")
+    f.write_text(UNREACHABLE_VOLUME_FE)
     code = main(["run", str(f), "-q", "--resolution", "2"])
     err = capsys.readouterr().err
     assert code == 3
