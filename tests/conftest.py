@@ -1,4 +1,4 @@
-"""Test-suite options.
+"""Test-suite options and markers.
 
 ``--perturb=EPS[:SEED]`` runs the suite in lisfem's round-off perturbation mode
 (:mod:`lisfem.roundoff`; the same as setting ``LISFEM_PERTURB=EPS:SEED``): builders'
@@ -7,8 +7,8 @@ amount ``EPS``, as another CPU, BLAS or JAX version changes the last digits. Eve
 pass under any seed at ``EPS = 1e-13`` (docs/accuracy.md, "Round-off").
 
 ``@pytest.mark.evolver`` marks a test (or, as ``pytestmark``, a module) that runs Surface
-Evolver: it is skipped when no ``evolver`` is on the PATH. The fixtures and helpers the test
-files share are here and in ``tests/helpers.py`` (docs/testing.md).
+Evolver: it is skipped when no ``evolver`` is on the PATH. The helpers the test files share
+are plain functions in ``tests/helpers.py`` (docs/testing.md).
 """
 
 import os
