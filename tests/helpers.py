@@ -1,0 +1,153 @@
+"""Helpers the test files share (pytest's hooks and the ``evolver`` marker: tests/conftest.py).
+
+Import them as a plain module, ``from helpers import fe_error``: pytest puts the tests directory
+on ``sys.path`` (its default import mode), as for ``catalogue_cases``. Each helper only runs or
+reads something; the checks stay in the tests.
+"""
+
+import contextlib
+import importlib.util
+import io
+import math
+import os
+import re
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+from typing import NamedTuple
+
+import pytest
+
+import lisfem
+from lisfem import reference
+from lisfem.cli import main
+from lisfem.fe import FeError, load_fe
+
+#: the repository's root (the directory holding lisfem/, datafiles/, benchmarks/, tests/)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+# --- datafiles -----------------------------------------------------------------------------------
+
+#: a datafile the reader rejects: edge 1 names vertex 3, which does not exist (line 7, column 5)
+UNDEFINED_VERTEX_FE = "STRING\nSPACE_DIMENSION 2\nvertices\n1 0 0\n2 1 0\nedges\n1 1 3\n"
+
+#: a datafile whose body cannot hold its volume, so the solve fails on every machine: every
+#: edge is fixed (so are the vertices refining creates) and vertex 3 is held by two
+#: constraints; nothing can move, and the area 1e9 is out of reach (with free edges the refined
+#: curve could balloon towards it, and under a round-off perturbation it once did)
+UNREACHABLE_VOLUME_FE = (
+    "STRING\nconstraint 1\nformula: x = 0.5\nconstraint 2\nformula: y = 0.5\n"
+    "vertices\n1 0 0 fixed\n2 1 0 fixed\n3 0.5 0.5 constraints 1 2\n"
+    "edges\n1 1 2 fixed\n2 2 3 fixed\n3 3 1 fixed\nfaces\n1 1 2 3\nbodies\n1 1 volume 1e9\n")
+
+
+def square_fe(header="", edges="", tail=""):
+    """The Surface Evolver text of the unit square in the string model: vertices 1 (0, 0),
+    2 (1, 0), 3 (1, 1), 4 (0, 1) and edges 1-2, 2-3, 3-4, 4-1 (counter-clockwise). ``header``:
+    the lines after ``SPACE_DIMENSION 2`` (QUADRATIC, quantities, ...; line 3 of the file);
+    ``edges``: the attributes written on every edge; ``tail``: what follows the edges (faces,
+    bodies, ``read``)."""
+    e = f" {edges}" if edges else ""
+    return (f"STRING\nSPACE_DIMENSION 2\n{header}\nvertices\n1 0 0\n2 1 0\n3 1 1\n4 0 1\n"
+            f"edges\n1 1 2{e}\n2 2 3{e}\n3 3 4{e}\n4 4 1{e}\n{tail}\n")
+
+
+# --- exact cases ---------------------------------------------------------------------------------
+
+def random_lis_sets_radians(count, seed, model="string"):
+    """:func:`lisfem.reference.random_lis_sets` with the angles in radians: ``count`` triples
+    ``(angles, oil volume, exact reference)``, the angles a dict of ``theta_o``, ``theta_w``,
+    ``theta_g``, ``theta_ow_cb``, ``theta_og_cb`` as the builders take them."""
+    return [({k: math.radians(v) for k, v in deg.items()}, oil, ref)
+            for deg, oil, ref in reference.random_lis_sets(model, count, seed)]
+
+
+# --- warnings ------------------------------------------------------------------------------------
+
+@contextlib.contextmanager
+def no_saddle_warnings():
+    """A block in which :class:`lisfem.SaddleWarning` (an equilibrium that is not a minimum) is
+    ignored: for tests that check a result, not the stability verdict."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", lisfem.SaddleWarning)
+        yield
+
+
+# --- the command line, in this process -----------------------------------------------------------
+
+class CliRun(NamedTuple):
+    """What one ``lisfem`` command did: its exit code, its report (``out``) and its stderr."""
+    code: int
+    out: str
+    err: str
+
+
+def run_cli(argv, *, ignore_saddles=False):
+    """``lisfem ARGV`` through :func:`lisfem.cli.main` in this process, the report and stderr
+    caught as text: ``code, out, err = run_cli(["run", path, "-q"])``. With
+    ``ignore_saddles`` the solves' SaddleWarnings are dropped (:func:`no_saddle_warnings`)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(contextlib.redirect_stderr(err))
+        if ignore_saddles:
+            stack.enter_context(no_saddle_warnings())
+        code = main(argv, out=out)
+    return CliRun(code, out.getvalue(), err.getvalue())
+
+
+# --- the .fe reader's errors ---------------------------------------------------------------------
+
+def fe_error(text):
+    """The :class:`lisfem.fe.FeError` that ``load_fe(text)`` raises (the test fails if it loads)."""
+    with pytest.raises(FeError) as exc:
+        load_fe(text)
+    return exc.value
+
+
+def line_of(text, needle):
+    """``(line, column)``, both 1-based, of the first occurrence of ``needle`` in ``text``
+    (raises AssertionError when it is not there)."""
+    for k, ln in enumerate(text.splitlines(), 1):
+        if needle in ln:
+            return k, ln.index(needle) + 1
+    raise AssertionError(needle)
+
+
+# --- the repository's scripts --------------------------------------------------------------------
+
+def load_script(relpath, name=None):
+    """The script ``ROOT / relpath`` (a benchmark, a tool, tests/fe_files/record_se.py) imported
+    as a module named ``name`` (default: the file's stem), registered in ``sys.modules`` first
+    as an import would (dataclasses look their module up there)."""
+    path = ROOT / relpath
+    spec = importlib.util.spec_from_file_location(name or path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+# --- a fresh Python process ----------------------------------------------------------------------
+
+def run_python(*args, timeout=300, check=False):
+    """``python ARGS`` in a fresh process that imports this tree's lisfem (``PYTHONPATH`` starts
+    with :data:`ROOT`, the working directory is ROOT; the rest of the environment, such as
+    ``LISFEM_PERTURB``, is inherited): ``run_python("-m", "lisfem.cli", "check", path)`` or
+    ``run_python("-c", code)``. The :class:`subprocess.CompletedProcess`, stdout and stderr as
+    text; ``check`` raises on a non-zero exit code."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.run([sys.executable, *args], capture_output=True, text=True, env=env,
+                          cwd=ROOT, timeout=timeout, check=check)
+
+
+# --- Surface Evolver (tests marked @pytest.mark.evolver: skipped without it, tests/conftest.py) --
+
+def evolver_numbers(path, commands, timeout=300):
+    """The numbers Surface Evolver prints on lines ``E <number>``, in order, when it runs the
+    datafile ``path`` with ``commands`` (then ``q``); the tests print them with
+    ``printf "E %.17g\\n", total_energy``."""
+    out = subprocess.run(["evolver", str(path)], input=commands + "\nq\n", capture_output=True,
+                         text=True, timeout=timeout).stdout
+    return [float(x) for x in re.findall(r"(?m)^E (\S+)$", out)]
