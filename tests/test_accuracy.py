@@ -219,7 +219,8 @@ def test_pinned_cost_table_shows_the_errors_of_the_reported_values(tmp_path):
     far smaller): its last row is the printed ``±``, and it covers the exact 2D solution's
     true error of that level's value without overstating it more than 5x (measured 1.22x)."""
     path = tmp_path / "p.json"
-    rc, text = _run(["run", os.path.join(DATA, "lis_droplet_2d.fe"), "--json", str(path)])
+    rc, text, _ = run_cli(["run", os.path.join(DATA, "lis_droplet_2d.fe"), "--json", str(path)],
+                          ignore_saddles=True)
     assert rc == 0
     d = json.loads(path.read_text())
     assert d["accuracy"]["mode"] == "pinned"
