@@ -31,7 +31,7 @@ interpolation without new kernels): :func:`scene_path` raises ``ValueError`` oth
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -50,7 +50,7 @@ def _same_topology(a: Scene, b: Scene) -> str | None:
         return "the meshes differ"
     if not np.array_equal(a.fixed, b.fixed) or a.vertex_constraints != b.vertex_constraints:
         return "fixed vertices or vertex constraints differ"
-    pa, pb = a.physics(), b.physics()
+    pa, pb = _physics_pair(a, b)
     if not pa.same_constraints(pb):
         return "constraint formulas differ"
     if [(x.name, x.edges, x.signs) for x in a.bodies] != \
@@ -59,10 +59,17 @@ def _same_topology(a: Scene, b: Scene) -> str | None:
     if [(p.name, p.vertices, p.body) for p in a.point_terms] != \
             [(p.name, p.vertices, p.body) for p in b.point_terms]:
         return "point terms differ"
-    if isinstance(pa.tensions, dict) != isinstance(pb.tensions, dict):   # per edge, then
-        pa = replace(pa, tensions=np.array(a.tensions))
-        pb = replace(pb, tensions=np.array(b.tensions))
     return pa.mismatch(pb)
+
+
+def _physics_pair(a: Scene, b: Scene) -> tuple:
+    """The two scenes' physics, the line tension per edge in both when one of them has an
+    interface with several tensions (one mesh: the per-edge data of both applies)."""
+    pa, pb = a.physics(), b.physics()
+    if (pa.line_tension.per_interface is None) != (pb.line_tension.per_interface is None):
+        from lisfem.terms import Physics
+        pa, pb = Physics.of(a, per_edge=True), Physics.of(b, per_edge=True)
+    return pa, pb
 
 
 def scene_path(start: Scene, end: Scene) -> Callable[[float], Scene]:
@@ -73,10 +80,7 @@ def scene_path(start: Scene, end: Scene) -> Callable[[float], Scene]:
     why = _same_topology(start, end)
     if why:
         raise ValueError(f"no parameter path between the scenes: {why}")
-    p0, p1 = start.physics(), end.physics()
-    if isinstance(p0.tensions, dict) != isinstance(p1.tensions, dict):
-        p0 = replace(p0, tensions=np.array(start.tensions))
-        p1 = replace(p1, tensions=np.array(end.tensions))
+    p0, p1 = _physics_pair(start, end)
 
     def path(t: float) -> Scene:
         t = float(t)

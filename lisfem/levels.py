@@ -93,8 +93,7 @@ def rebuild(scene: Scene, chain_points: list[tuple], *, chain_dofs: list | None 
 
     bodies = tuple(replace(b, edges=cat(body_edges[j], np.int64), signs=cat(body_signs[j], int))
                    for j, b in enumerate(scene.bodies))
-    points = tuple(replace(pt, vertices=tuple(int(new_index[v]) for v in pt.vertices))
-                   for pt in scene.point_terms)
+    points = tuple(pt.carry(new_index) for pt in scene.point_terms)
     landmarks = {k: int(new_index[v]) for k, v in scene.landmarks.items()}
     parent_v = np.concatenate([spec] + sources).astype(np.int64)
     out = replace(scene, vertices=verts,

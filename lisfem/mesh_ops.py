@@ -214,13 +214,8 @@ def _compact(scene: Scene, keep_v: np.ndarray, keep_e: np.ndarray, edges, dofs=N
     vmap[keep_v] = np.arange(int(keep_v.sum()))
     emap = -np.ones(scene.n_edges, dtype=np.int64)
     emap[keep_e] = np.arange(int(keep_e.sum()))
-    bodies = []
-    for b in scene.bodies:
-        pairs = [(int(emap[k]), s) for k, s in zip(b.edges, b.signs) if emap[k] >= 0]
-        bodies.append(replace(b, edges=tuple(p[0] for p in pairs),
-                              signs=tuple(p[1] for p in pairs)))
-    pts = tuple(replace(pt, vertices=tuple(int(vmap[v]) for v in pt.vertices))
-                for pt in scene.point_terms)
+    bodies = [b.carry(vmap, emap) for b in scene.bodies]     # (lisfem.terms.Term.carry)
+    pts = tuple(pt.carry(vmap, emap) for pt in scene.point_terms)
     kv = np.flatnonzero(keep_v)
     return replace(scene, vertices=scene.vertices[kv],
                    edges=vmap[np.asarray(edges, dtype=np.int64)[keep_e]],

@@ -46,15 +46,10 @@ def split(address: str) -> tuple:
     return kind, name
 
 
-def _owners(scene) -> dict:
-    """kind -> the names a law of that kind may address in ``scene``."""
-    bodies = {b.name for b in scene.bodies}
-    constrained = {p.name for p in scene.point_terms if getattr(p, "target", None) is not None}
-    constrained |= {t.name for t in scene.terms if t.role == "constraint"}
-    return {"tension": set(scene.interface_names), "weights": {p.name for p in scene.point_terms},
-            "target": bodies | constrained,
-            "pressure": {b.name for b in scene.bodies if b.pressure is not None},
-            "density": bodies, "gravity": {""}, "modulus": {t.name for t in scene.terms}}
+def _owners(scene) -> set:
+    """The coefficient addresses a law may set in ``scene``: every term's
+    :attr:`~lisfem.terms.Term.coefficient_names` (:meth:`lisfem.scene.Scene.physics`)."""
+    return {a for t in scene.physics().terms for a in t.coefficient_names}
 
 
 def check_laws(scene) -> None:
@@ -71,7 +66,7 @@ def check_laws(scene) -> None:
         if kind not in KINDS:
             raise ValueError(f"law {address!r}: unknown coefficient kind {kind!r}; expected one "
                              f"of {KINDS}")
-        if name not in owners[kind]:
+        if address not in owners:
             raise ValueError(f"law {address!r}: the scene has no {kind} named {name!r}")
         if not callable(law):
             raise ValueError(f"law {address!r} is not a function of the parameters")
@@ -91,37 +86,9 @@ def coefficients(scene, parameters: Mapping | None = None, xp=np) -> dict:
 
 
 def apply_coefficients(scene, values: Mapping):
-    """The scene with the coefficients ``values`` (address -> value) set in its terms."""
-    tensions = None
-    bodies = {b.name: b for b in scene.bodies}
-    points = {p.name: p for p in scene.point_terms}
-    terms = {t.name: t for t in scene.terms}
-    gravity = scene.gravity
-    for address, value in values.items():
-        kind, name = split(address)
-        if kind == "tension":
-            if tensions is None:
-                tensions = np.array(scene.tensions)
-            tensions[scene.edge_interface == scene.interface_names.index(name)] = float(value)
-        elif kind == "weights":
-            p = points[name]
-            w = np.broadcast_to(np.asarray(value, dtype=float), (len(p.vertices),))
-            points[name] = replace(p, weights=tuple(map(float, w)))
-        elif kind == "gravity":
-            gravity = float(value)
-        elif kind == "modulus":
-            terms[name] = terms[name].with_coefficient("modulus", value)
-        elif kind in ("pressure", "density") or (kind == "target" and name in bodies):
-            bodies[name] = replace(bodies[name], **{kind: float(value)})
-        elif kind == "target" and name in points:
-            points[name] = replace(points[name], target=float(value))
-        elif kind == "target":
-            terms[name] = terms[name].with_coefficient("target", value)
-        else:
-            raise KeyError(f"no coefficient {address!r} in the scene")
-    return replace(scene, tensions=scene.tensions if tensions is None else tensions,
-                   bodies=tuple(bodies.values()), point_terms=tuple(points.values()),
-                   terms=tuple(terms.values()), gravity=gravity)
+    """The scene with the coefficients ``values`` (address -> value) set in the terms that own
+    them (:meth:`lisfem.terms.Physics.with_coefficients`)."""
+    return scene.with_physics(scene.physics().with_coefficients(values))
 
 
 def with_parameters(scene, **values):

@@ -3,7 +3,9 @@
 A :class:`Scene` is a mesh plus terms (:mod:`lisfem.terms`): vertices and edges, the line
 tension of each edge, bodies (volume constraints), level-set constraints, point terms, gravity
 and generic terms (edge integrals), with the named parameters their coefficients come from
-(:mod:`lisfem.parameters`). The solver assembles
+(:mod:`lisfem.parameters`). :class:`Body`, :class:`PointTerm` and :class:`LevelSet` are terms
+(:class:`lisfem.terms.Term`) stored in their own fields; the line tension and gravity are stored
+as ``Scene.tensions`` and ``Scene.gravity`` and seen as terms through :meth:`Scene.physics`. The solver assembles
 exactly the terms a scene declares and nothing else; there is no LIS-specific code here.
 
 Coordinates
@@ -31,6 +33,8 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from lisfem.terms import Term, blend_value, call_numpy, edge_arguments, same_function
+
 MODELS = ("string", "axisymmetric")
 
 
@@ -57,7 +61,7 @@ def disc_area(x, y):
 
 
 @dataclass(frozen=True, eq=False)
-class LevelSet:
+class LevelSet(Term):
     """A constraint on the vertices that declare it: ``formula(x, y) = 0``, or a wall.
 
     ``side = 0``: an equality, the vertex stays on the level set. ``side = +1`` (Surface
@@ -69,11 +73,19 @@ class LevelSet:
 
     ``formula`` must be JAX-traceable (it is differentiated twice). Module-level functions are
     compiled once and reused across scenes; closures compile once per scene.
+
+    As a term (:mod:`lisfem.terms`): one constraint row per declaring vertex, no coefficients;
+    which vertices declare it is mesh data (``Scene.vertex_constraints``). It is not blended:
+    a path needs the same level sets at both ends (:meth:`same_as`), and data put on another
+    mesh takes the new ones.
     """
 
     name: str
     formula: Callable
     side: int = 0
+    role = "constraint"
+    storage = "constraints"
+    label = "constraints"
 
     def __post_init__(self):
         if self.side not in (-1, 0, 1):
@@ -84,14 +96,34 @@ class LevelSet:
     def one_sided(self) -> bool:
         return self.side != 0
 
+    @property
+    def global_constraint(self) -> bool:
+        return False
+
+    def coefficients(self) -> dict:
+        return {}
+
+    def same_as(self, other: "LevelSet") -> bool:
+        """The same constraint (side and formula)."""
+        return self.side == other.side and same_function(self.formula, other.formula)
+
+    def blend(self, other, t: float) -> "LevelSet":
+        return other
+
+    def energy(self, scene) -> float:
+        return 0.0
+
 
 @dataclass(frozen=True, eq=False)
-class PointTerm:
+class PointTerm(Term):
     """A sum over vertices ``sum_i weights[i] * func(x_i, y_i)``.
 
     ``body is None``: an energy term (for example a wetting energy ``coefficient * x``).
     ``body = name``: a content term added to that body's volume (Surface Evolver's constraint
-    ``CONTENT`` integrands in the string model).
+    ``CONTENT`` integrands in the string model). ``target``: a constraint held at it.
+
+    As a term (:mod:`lisfem.terms`): coefficients ``"weights/<name>"`` (and ``"target/<name>"``
+    for a constraint); carried by the vertex map; its vertices are mesh data.
     """
 
     name: str
@@ -100,6 +132,8 @@ class PointTerm:
     func: Callable
     body: str | None = None
     target: float | None = None
+    storage = "point_terms"
+    label = "point terms"
 
     @property
     def role(self) -> str:
@@ -108,31 +142,131 @@ class PointTerm:
         return "content" if self.body is not None else (
             "energy" if self.target is None else "constraint")
 
-    def blend(self, other: "PointTerm", t: float) -> tuple:
-        """The terms between this one (t = 0) and ``other`` (t = 1): one term with blended
-        weights when the functions are the same, else both with scaled weights (so no new
-        kernel is compiled along the path)."""
+    def coefficients(self) -> dict:
+        out = {f"weights/{self.name}": tuple(self.weights)}
+        if self.target is not None:
+            out[f"target/{self.name}"] = self.target
+        return out
+
+    def with_coefficient(self, address: str, value) -> "PointTerm":
+        kind = self._own(address)
+        if kind == "weights":
+            w = np.broadcast_to(np.asarray(value, dtype=float), (len(self.vertices),))
+            return replace(self, weights=tuple(map(float, w)))
+        if kind == "target" and self.target is not None:
+            return replace(self, target=float(value))
+        raise KeyError(f"point term {self.name!r} has no coefficient {kind!r}")
+
+    def compatible(self, other) -> str | None:
+        if isinstance(other, PointTermPair):
+            other = other.second
+        if type(other) is not type(self) or (other.name, len(other.vertices), other.body,
+                                             other.target is None) != (
+                self.name, len(self.vertices), self.body, self.target is None):
+            return "point terms differ"
+        if self.target is not None and not same_function(self.func, other.func):
+            return "a constraint point term changes its function"
+        return None
+
+    def blend(self, other: "PointTerm", t: float) -> "Term":
+        """The term between this one (t = 0) and ``other`` (t = 1): one term with blended
+        weights when the functions are the same, else a :class:`PointTermPair` of both with
+        scaled weights (so no new kernel is compiled along the path)."""
         if t >= 1.0:
-            return (other,)
+            return other
         w0, w1 = np.asarray(self.weights, float), np.asarray(other.weights, float)
         tg = None if other.target is None else (1 - t) * self.target + t * other.target
-        if self.func is other.func or self.func == other.func:
-            return (replace(other, weights=tuple((1 - t) * w0 + t * w1), target=tg),)
-        return (replace(self, weights=tuple((1 - t) * w0)),   # (energy terms: compatible())
-                replace(other, weights=tuple(t * w1), target=tg))
+        if same_function(self.func, other.func):
+            return replace(other, weights=tuple((1 - t) * w0 + t * w1), target=tg)
+        return PointTermPair(replace(self, weights=tuple((1 - t) * w0)),  # (energy: compatible())
+                             replace(other, weights=tuple(t * w1), target=tg))
+
+    def only_targets_differ(self, other) -> bool:
+        return Term.only_targets_differ(self, other) and self.func == other.func
+
+    def carry(self, vertex_map, edge_map=None) -> "PointTerm":
+        return replace(self, vertices=tuple(int(vertex_map[v]) for v in self.vertices))
+
+    def stored(self, scene) -> tuple:
+        """This term with ``scene``'s vertices of the same name (its own where it has none)."""
+        mesh = {p.name: p.vertices for p in scene.point_terms}
+        return (replace(self, vertices=mesh.get(self.name, self.vertices)),)
+
+    def check(self, scene) -> None:
+        if len(self.vertices) != len(self.weights):
+            raise ValueError(f"point term {self.name!r}: vertices and weights differ in length")
+        pv = np.asarray(self.vertices)
+        if pv.size and (pv.min() < 0 or pv.max() >= scene.n_vertices):
+            raise ValueError(f"point term {self.name!r} refers to a vertex that does not exist")
+        if self.body is not None and self.body not in [b.name for b in scene.bodies]:
+            raise ValueError(f"point term {self.name!r} adds content to unknown body "
+                             f"{self.body!r}")
+        if self.target is not None and (self.body is not None or not np.isfinite(self.target)):
+            raise ValueError(f"point term {self.name!r}: a constraint needs a finite target "
+                             "and no body")
+
+    @staticmethod
+    def vertex_value(func, x, y, xp=None):
+        """Weight 1 at vertices ``(x, y)`` (NumPy or JAX arrays): ``func(x, y)``."""
+        return call_numpy(func, x, y) if xp is None or xp is np else func(x, y)
+
+    def value(self, scene) -> float:
+        idx = np.asarray(self.vertices, dtype=int)
+        if idx.size == 0:
+            return 0.0
+        V = scene.vertices
+        vals = np.broadcast_to(self.vertex_value(self.func, V[idx, 0], V[idx, 1]), idx.shape)
+        return float(np.dot(np.asarray(self.weights, dtype=float), vals))
 
 
 VertexTerm = PointTerm     # the generic vertex term (lisfem.terms)
 
 
 @dataclass(frozen=True, eq=False)
-class Body:
+class PointTermPair(Term):
+    """Two point terms of one name that stand for one along a continuation path (the blend of
+    two with different functions, :meth:`PointTerm.blend`); stored as both."""
+
+    first: PointTerm
+    second: PointTerm
+    storage = "point_terms"
+    label = "point terms"
+
+    @property
+    def name(self) -> str:
+        return self.second.name
+
+    @property
+    def role(self) -> str:
+        return self.second.role
+
+    @property
+    def target(self):
+        return self.second.target
+
+    def coefficients(self) -> dict:
+        return self.second.coefficients()
+
+    def compatible(self, other) -> str | None:
+        return self.second.compatible(other.second if isinstance(other, PointTermPair)
+                                      else other)
+
+    def stored(self, scene) -> tuple:
+        return self.first.stored(scene) + self.second.stored(scene)
+
+
+@dataclass(frozen=True, eq=False)
+class Body(Term):
     """A body bounded by oriented edges. ``edges`` are edge indices, ``signs`` +1 or -1.
 
     ``target``: the prescribed volume (area in 2D). ``density`` only matters with gravity.
     ``pressure``: if given, the body has a prescribed pressure instead of a prescribed volume
     (Surface Evolver's body ``PRESSURE``): the energy gets ``-pressure * volume`` and no volume
     constraint is imposed; ``target`` is then only informational.
+
+    As a term (:mod:`lisfem.terms`): a volume constraint (or the energy ``-P V``) with the
+    coefficients ``"target/<name>"``, ``"density/<name>"`` and, prescribed, ``"pressure/<name>"``;
+    its edges and signs are mesh data, carried by the edge map.
     """
 
     name: str
@@ -141,15 +275,91 @@ class Body:
     target: float
     density: float = 0.0
     pressure: float | None = None
+    storage = "bodies"
+    label = "bodies"
+
+    @property
+    def role(self) -> str:
+        """``"constraint"`` (a prescribed volume) or ``"energy"`` (a prescribed pressure)."""
+        return "constraint" if self.pressure is None else "energy"
+
+    @property
+    def global_constraint(self) -> bool:
+        return True
+
+    def coefficients(self) -> dict:
+        out = {f"target/{self.name}": self.target, f"density/{self.name}": self.density}
+        if self.pressure is not None:
+            out[f"pressure/{self.name}"] = self.pressure
+        return out
+
+    def with_coefficient(self, address: str, value) -> "Body":
+        kind = self._own(address)
+        if kind not in ("target", "density", "pressure") or (
+                kind == "pressure" and self.pressure is None):
+            raise KeyError(f"body {self.name!r} has no coefficient {kind!r}")
+        return replace(self, **{kind: float(value)})
+
+    def compatible(self, other) -> str | None:
+        if type(other) is not type(self) or other.name != self.name:
+            return "bodies differ"
+        if (self.pressure is None) != (other.pressure is None):
+            return "a body has a prescribed pressure at one end only"
+        return None
 
     def blend(self, other: "Body", t: float) -> "Body":
         """``other``'s body with the data blended from this one (t = 0): the target
         geometrically when both are of one sign, density and pressure linearly."""
-        from lisfem.terms import blend_value
         return replace(other, target=blend_value(self.target, other.target, t, True),
                        density=blend_value(self.density, other.density, t),
                        pressure=None if other.pressure is None
                        else blend_value(self.pressure, other.pressure, t))
+
+    def only_targets_differ(self, other) -> bool:
+        return self.pressure == other.pressure    # (densities: the gravity term's)
+
+    def carry(self, vertex_map, edge_map=None) -> "Body":
+        if edge_map is None:
+            return self
+        kept = [(int(edge_map[k]), s) for k, s in zip(self.edges, self.signs)
+                if edge_map[k] >= 0]
+        return replace(self, edges=tuple(p[0] for p in kept), signs=tuple(p[1] for p in kept))
+
+    def stored(self, scene) -> tuple:
+        """This body with ``scene``'s edges and signs of the body of its name."""
+        mesh = scene.body(self.name)
+        return (replace(self, edges=mesh.edges, signs=mesh.signs),)
+
+    def check(self, scene) -> None:
+        if len(self.edges) != len(self.signs):
+            raise ValueError(f"body {self.name!r}: edges and signs differ in length")
+        ed, sg = np.asarray(self.edges), np.asarray(self.signs)
+        if ed.size and (ed.min() < 0 or ed.max() >= scene.n_edges):
+            raise ValueError(f"body {self.name!r} refers to an edge that does not exist")
+        if sg.size and not np.all((sg == 1) | (sg == -1)):
+            raise ValueError(f"body {self.name!r}: edge signs must be +1 or -1")
+        if not np.isfinite(self.target):
+            raise ValueError(f"body {self.name!r} has a non-finite target volume")
+        if self.pressure is not None and not np.isfinite(self.pressure):
+            raise ValueError(f"body {self.name!r} has a non-finite prescribed pressure")
+
+    @staticmethod
+    def element_value(element, ends, xp=None):
+        """Sign +1 on one edge (or all: leading axes): the element's content."""
+        return element.content(*ends, xp)
+
+    def value(self, scene) -> float:
+        """The signed volume: its edges' content plus its content point terms."""
+        from lisfem.elements import element_for
+        s = np.asarray(self.signs, dtype=float)
+        el = element_for(scene.model, scene.element)
+        total = float(np.dot(s, self.element_value(el, edge_arguments(scene, self.edges)))) \
+            if len(s) else 0.0
+        return total + sum(pt.value(scene) for pt in scene.point_terms if pt.body == self.name)
+
+    def energy(self, scene) -> float:
+        """``-P V`` with a prescribed pressure, else 0."""
+        return -(self.pressure * self.value(scene)) if self.pressure is not None else 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -209,6 +419,13 @@ class Scene:
     vertex_boundary   (N,) int: index into ``boundaries`` of the curve a vertex sits on, -1 none
     vertex_parameter  (N,) float: its curve parameter (the vertex is at ``curve(p)``)
     edge_boundary     (E,) int: the curve an edge lies on (its split vertices go there), -1 none
+
+    The terms' storage: ``tensions``, ``gravity``, ``bodies``, ``point_terms`` and
+    ``constraints`` hold the built-in terms (:class:`~lisfem.terms.LineTension`,
+    :class:`~lisfem.terms.Gravity`, :class:`Body`, :class:`PointTerm`, :class:`LevelSet`) in the
+    form the fused edge kernel of :mod:`lisfem.assembly` reads (per-edge arrays, per-body
+    densities); ``terms`` holds the generic ones. :meth:`physics` is the term view of all of
+    them (one tuple, :data:`lisfem.terms.ORDER`) and :meth:`with_physics` writes a view back.
 
     :attr:`state` is what the solver iterates on: the vertex coordinates, then (curved elements)
     one row per edge holding its dofs (padded with zeros to two columns), then one row
@@ -311,38 +528,11 @@ class Scene:
             raise ValueError("an edge tension is not finite")
         if len(self.vertex_constraints) != n:
             raise ValueError("vertex_constraints must have one entry per vertex")
-        nc = len(self.constraints)
-        for i, cs in enumerate(self.vertex_constraints):
-            if cs and not all(0 <= c < nc for c in cs):
-                c = next(c for c in cs if not 0 <= c < nc)
-                raise ValueError(f"vertex {i} refers to constraint {c}, which does not exist")
+        self._check_constraint_refs("vertex", self.vertex_constraints)
         names = [b.name for b in self.bodies]
         if len(set(names)) != len(names):
             raise ValueError(f"duplicate body names in {names}")
-        for b in self.bodies:
-            if len(b.edges) != len(b.signs):
-                raise ValueError(f"body {b.name!r}: edges and signs differ in length")
-            ed, sg = np.asarray(b.edges), np.asarray(b.signs)
-            if ed.size and (ed.min() < 0 or ed.max() >= m):
-                raise ValueError(f"body {b.name!r} refers to an edge that does not exist")
-            if sg.size and not np.all((sg == 1) | (sg == -1)):
-                raise ValueError(f"body {b.name!r}: edge signs must be +1 or -1")
-            if not np.isfinite(b.target):
-                raise ValueError(f"body {b.name!r} has a non-finite target volume")
-            if b.pressure is not None and not np.isfinite(b.pressure):
-                raise ValueError(f"body {b.name!r} has a non-finite prescribed pressure")
-        for pt in self.point_terms:
-            if len(pt.vertices) != len(pt.weights):
-                raise ValueError(f"point term {pt.name!r}: vertices and weights differ in length")
-            pv = np.asarray(pt.vertices)
-            if pv.size and (pv.min() < 0 or pv.max() >= n):
-                raise ValueError(f"point term {pt.name!r} refers to a vertex that does not exist")
-            if pt.body is not None and pt.body not in names:
-                raise ValueError(f"point term {pt.name!r} adds content to unknown body {pt.body!r}")
-            if pt.target is not None and (pt.body is not None or not np.isfinite(pt.target)):
-                raise ValueError(f"point term {pt.name!r}: a constraint needs a finite target "
-                                 "and no body")
-        for term in self.terms:
+        for term in tuple(self.bodies) + tuple(self.point_terms) + tuple(self.terms):
             term.check(self)
         glob = names + [c.name for c in self.global_constraints()[len(self.bodies):]]
         if len(set(glob)) != len(glob):
@@ -355,10 +545,8 @@ class Scene:
         for name in ("edge_fixed", "edge_no_refine", "edge_constraints"):
             if len(getattr(self, name)) != m:
                 raise ValueError(f"{name} must have one entry per edge")
-        for i, cs in enumerate(self.edge_constraints if any(self.edge_constraints) else ()):
-            if cs and not all(0 <= c < nc for c in cs):
-                c = next(c for c in cs if not 0 <= c < nc)
-                raise ValueError(f"edge {i} refers to constraint {c}, which does not exist")
+        if any(self.edge_constraints):
+            self._check_constraint_refs("edge", self.edge_constraints)
         for kind, count in (("vertex", n), ("edge", m)):
             for k, vals in getattr(self, f"{kind}_attributes").items():
                 if len(vals) != count:
@@ -367,6 +555,14 @@ class Scene:
             if not 0 <= v < n:
                 raise ValueError(f"landmark {k!r} refers to vertex {v}, which does not exist")
         self._validate_boundaries()
+
+    def _check_constraint_refs(self, kind: str, rows) -> None:
+        """Every index in ``rows`` (one tuple per vertex or edge) names a level set."""
+        nc = len(self.constraints)
+        for i, cs in enumerate(rows):
+            if cs and not all(0 <= c < nc for c in cs):
+                c = next(c for c in cs if not 0 <= c < nc)
+                raise ValueError(f"{kind} {i} refers to constraint {c}, which does not exist")
 
     def _validate_boundaries(self):
         nb, vb, eb = len(self.boundaries), self.vertex_boundary, self.edge_boundary

@@ -125,7 +125,7 @@ def continue_from(previous: Scene, fresh: Scene) -> Scene | None:
     if previous.model != fresh.model:
         return None
     phys = fresh.physics()
-    if not isinstance(phys.tensions, dict) or previous.physics().mismatch(phys):
+    if phys.line_tension.per_interface is None or previous.physics().mismatch(phys):
         return None
     return previous.with_physics(phys)
 

@@ -48,7 +48,8 @@ import numpy as np
 
 ROLES = ("energy", "constraint")
 
-__all__ = ["Term", "EdgeIntegral", "Physics", "ROLES", "blend_value", "same_function"]
+__all__ = ["Term", "EdgeIntegral", "LineTension", "Gravity", "Physics", "ORDER", "ROLES",
+           "blend_value", "same_function"]
 
 
 def blend_value(x0: float, x1: float, t: float, geometric: bool = False) -> float:
@@ -64,30 +65,86 @@ def same_function(f, g) -> bool:
     return f is g or f == g
 
 
-class Term:
-    """The protocol of a generic term (see the module docstring). Subclasses are frozen
-    dataclasses with at least ``name``, ``role`` and ``target``.
+def same_coefficient(a, b) -> bool:
+    """Whether two coefficient values (numbers, tuples of weights, arrays) are equal."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.shape(a) == np.shape(b) and np.array_equal(a, b)
+    return a == b
 
-    ``coefficient_names``  the coefficient addresses a law may set (``"modulus/<name>"``,
-                           ``"target/<name>"``), see :mod:`lisfem.parameters`
-    ``with_coefficient(kind, value)``  the term with one coefficient replaced
-    ``compatible(other)``  why ``other`` cannot be blended with this term (None: it can)
+
+def edge_arguments(scene, edges=None) -> tuple:
+    """The element functions' edge arguments (NumPy): end points, and the edges' dofs if the
+    element is curved (``edges``: indices, default every edge)."""
+    e = np.arange(scene.n_edges) if edges is None else np.asarray(edges, dtype=int)
+    V = scene.vertices
+    out = (V[scene.edges[e, 0]], V[scene.edges[e, 1]])
+    return out + ((scene.edge_dofs[e],) if scene.n_edge_dofs else ())
+
+
+def call_numpy(func, x, y):
+    """``func(x, y)`` on NumPy arrays (a datafile formula's NumPy version where it has one)."""
+    f = getattr(func, "numpy", None)
+    with np.errstate(all="ignore"):
+        return np.asarray(f(x, y) if f is not None else func(x, y), dtype=float)
+
+
+class Term:
+    """The protocol every term follows, built-in or generic (see the module docstring).
+    Subclasses are frozen dataclasses with at least ``name``, ``role`` and ``target``.
+
+    ``storage``            the :class:`~lisfem.scene.Scene` field that holds terms of this
+                           kind (``"terms"`` for generic terms); ``label`` names the kind in
+                           messages (``"bodies differ"``)
+    ``coefficients()``     address -> value of every coefficient it owns (``"modulus/<name>"``,
+                           ``"target/<name>"``, ..., see :mod:`lisfem.parameters`);
+                           ``coefficient_names`` the addresses a law may set
+    ``with_coefficient(address, value)``  the term with one coefficient replaced (a bare kind,
+                           ``"modulus"``, means this term's own)
+    ``compatible(other)``  why ``other`` cannot be blended with this term or put on its mesh
+                           (None: it can)
     ``blend(other, t)``    the term between this one (t = 0) and ``other`` (t = 1)
-    ``carry(vertex_map)``  the term after a mesh operation that renumbered the vertices
-                           (``vertex_map[old] = new`` or -1 for a deleted vertex)
+    ``only_targets_differ(other)``  whether ``other`` differs from it at most in targets
+    ``carry(vertex_map, edge_map=None)``  the term after a mesh operation that renumbered the
+                           vertices (``vertex_map[old] = new`` or -1 for a deleted vertex) and,
+                           where given, the edges (``edge_map``, the same)
+    ``stored(scene)``      what goes into ``scene``'s storage field for this term, with
+                           ``scene``'s mesh data (a tuple of terms for the tuple fields)
     ``check(scene)``       raise ``ValueError`` naming what is wrong for this scene
+    ``energy(scene)``, ``value(scene)``   its energy and its value at the scene's coordinates
+                           (NumPy, :mod:`lisfem.integrals`)
     """
 
     name: str
     role: str = "energy"
     target: float | None = None
+    storage = "terms"
+    label = "terms"
+
+    @property
+    def global_constraint(self) -> bool:
+        """Whether its value is reported by name with the volumes (a body, or a constraint
+        with a target)."""
+        return self.role == "constraint"
+
+    def coefficients(self) -> dict:
+        out = {f"modulus/{self.name}": self.modulus}
+        if self.role == "constraint":
+            out[f"target/{self.name}"] = self.target
+        return out
 
     @property
     def coefficient_names(self) -> tuple:
-        names = (f"modulus/{self.name}",)
-        return names + ((f"target/{self.name}",) if self.role == "constraint" else ())
+        return tuple(self.coefficients())
 
-    def with_coefficient(self, kind: str, value) -> "Term":
+    def _own(self, address: str) -> str:
+        """The kind of an address this term owns (``KeyError`` if it owns none)."""
+        kind, _, name = address.partition("/")
+        if (name and name != self.name) or (name and address not in self.coefficient_names):
+            raise KeyError(f"term {self.name!r} has no coefficient {address!r}")
+        return kind
+
+    def with_coefficient(self, address: str, value) -> "Term":
+        kind = self._own(address)
         if kind == "modulus":
             return replace(self, modulus=float(value))
         if kind == "target" and self.role == "constraint":
@@ -104,11 +161,25 @@ class Term:
     def blend(self, other, t: float) -> "Term":
         return other if t >= 1.0 else self
 
-    def carry(self, vertex_map) -> "Term":
+    def only_targets_differ(self, other) -> bool:
+        a, b = self.coefficients(), other.coefficients()
+        return all(k in b and same_coefficient(v, b[k]) for k, v in a.items()
+                   if not k.startswith("target/"))
+
+    def carry(self, vertex_map, edge_map=None) -> "Term":
         return self
+
+    def stored(self, scene) -> tuple:
+        return (self,)
 
     def check(self, scene) -> None:
         pass
+
+    def energy(self, scene) -> float:
+        return self.value(scene) if self.role == "energy" else 0.0
+
+    def value(self, scene) -> float:
+        raise NotImplementedError(f"term {self.name!r} has no NumPy value")
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,6 +258,16 @@ class EdgeIntegral(Term):
             y = p0[..., 1][..., None] + t * d[..., 1][..., None]
         return xp.sum(f(x, y, dx, dy) * w, axis=-1)
 
+    def value(self, scene) -> float:
+        """The term's value (NumPy): the per-edge moduli times the element values."""
+        w = self.edge_weights(scene)
+        if not np.any(w):
+            return 0.0
+        args = edge_arguments(scene)
+        with np.errstate(all="ignore"):
+            vals = self.element_value(*(args if len(args) == 3 else args + (None,)), xp=np)
+        return float(np.dot(w, np.asarray(vals, dtype=float)))
+
     def compatible(self, other) -> str | None:
         why = Term.compatible(self, other)
         if why:
@@ -204,38 +285,35 @@ class EdgeIntegral(Term):
                        else blend_value(self.target, other.target, t, geometric=True))
 
 
-# --- a scene's physical data -----------------------------------------------------------------
+# --- the built-in terms the scene stores in its own fields -------------------------------------
 
 @dataclass(frozen=True, eq=False)
-class Physics:
-    """Everything of a scene that is not its mesh: the one list of a scene's physical data,
-    used by continuation (:func:`lisfem.continuation.scene_path`) and sweeps
-    (:func:`lisfem.sweeps.continue_from`).
+class LineTension(Term):
+    """``sum over edges of tension * measure`` (length in 2D, swept area axisymmetric): the
+    term view of ``Scene.tensions``, the per-edge storage the fused edge kernel reads.
 
-    tensions     interface name -> tension when every interface has one tension (then the
-                 data is mesh-independent), else the per-edge array
-    bodies, point_terms, constraints, terms   the scene's terms (their mesh data, the body
-                 edges and point-term vertices, is the scene's own in :meth:`apply_to`)
-    gravity, parameters, laws, metadata       as in :class:`~lisfem.scene.Scene`
-    interfaces, landmarks    the names the data refers to (for :meth:`mismatch`)
+    ``per_interface``: interface name -> tension when every interface with edges has one
+    tension (the data is then mesh-independent and carried by interface name); else None and
+    ``per_edge`` holds the ``(E,)`` tensions with ``edge_interface``, the data of one mesh
+    (mesh operations carry them in ``Scene.tensions``). ``interfaces``: the scene's interface
+    names (the coefficient addresses ``"tension/<interface>"``). Units: energy per unit length
+    (2D) or per unit area (axisymmetric).
     """
 
-    tensions: object
-    bodies: tuple
-    point_terms: tuple
-    constraints: tuple
-    terms: tuple
-    gravity: float
-    parameters: dict
-    laws: dict
-    metadata: dict
-    interfaces: tuple
-    landmarks: frozenset
+    per_interface: dict | None
+    interfaces: tuple = ()
+    per_edge: np.ndarray | None = None
+    edge_interface: np.ndarray | None = None
+    name = "tension"
+    storage = "tensions"
+    label = "line tensions"
 
     @classmethod
-    def of(cls, scene) -> "Physics":
-        by_iface = {}
-        for k, name in enumerate(scene.interface_names):
+    def of(cls, scene, per_edge: bool = False) -> "LineTension":
+        """The scene's line tension, per interface where possible (``per_edge``: always per
+        edge, for two scenes of one mesh)."""
+        by_iface = None if per_edge else {}
+        for k, name in enumerate(scene.interface_names if by_iface is not None else ()):
             t = np.unique(scene.tensions[scene.edge_interface == k])
             if len(t) > 1:
                 by_iface = None
@@ -245,125 +323,274 @@ class Physics:
         if by_iface is not None and scene.n_edges and (
                 scene.edge_interface.max() >= len(scene.interface_names)):
             by_iface = None
-        return cls(tensions=np.array(scene.tensions) if by_iface is None else by_iface,
-                   bodies=scene.bodies, point_terms=scene.point_terms,
-                   constraints=scene.constraints, terms=scene.terms, gravity=scene.gravity,
-                   parameters=dict(scene.parameters), laws=dict(scene.laws),
+        names = tuple(scene.interface_names)
+        if by_iface is not None:
+            return cls(by_iface, names)
+        return cls(None, names, np.array(scene.tensions), np.array(scene.edge_interface))
+
+    @staticmethod
+    def element_value(element, ends, xp=None):
+        """Tension 1 on one edge (or all: leading axes): the element's measure."""
+        return element.measure(*ends, xp)
+
+    def coefficients(self) -> dict:
+        if self.per_interface is not None:
+            return {f"tension/{k}": v for k, v in self.per_interface.items()}
+        return {f"tension/{n}": tuple(self.per_edge[self.edge_interface == k].tolist())
+                for k, n in enumerate(self.interfaces)}
+
+    @property
+    def coefficient_names(self) -> tuple:
+        return tuple(f"tension/{n}" for n in self.interfaces)
+
+    def with_coefficient(self, address: str, value) -> "LineTension":
+        kind, _, name = address.partition("/")
+        if kind != "tension" or name not in self.interfaces:
+            raise KeyError(f"the line tension has no coefficient {address!r}")
+        if self.per_interface is not None:
+            if name not in self.per_interface:       # an interface without edges
+                return self
+            return replace(self, per_interface=dict(self.per_interface, **{name: float(value)}))
+        t = np.array(self.per_edge)
+        t[self.edge_interface == self.interfaces.index(name)] = float(value)
+        return replace(self, per_edge=t)
+
+    def compatible(self, other) -> str | None:
+        if type(other) is not type(self):
+            return "the line tensions differ"
+        if (self.per_interface is None) != (other.per_interface is None):
+            return "an interface has several tensions at one end only"
+        if self.per_interface is not None and set(self.per_interface) != set(other.per_interface):
+            return "the interfaces with edges differ"
+        return None
+
+    def blend(self, other, t: float) -> "LineTension":
+        if t >= 1.0:
+            return other
+        if self.per_interface is not None:
+            return replace(other, per_interface={k: blend_value(v, other.per_interface[k], t)
+                                                 for k, v in self.per_interface.items()})
+        return replace(other, per_edge=(1 - t) * np.asarray(self.per_edge)
+                       + t * np.asarray(other.per_edge))
+
+    def only_targets_differ(self, other) -> bool:
+        if (self.per_interface is None) != (other.per_interface is None):
+            return False
+        if self.per_interface is not None:
+            return self.per_interface == other.per_interface
+        return np.array_equal(self.per_edge, other.per_edge)
+
+    def stored(self, scene) -> np.ndarray:
+        """``scene``'s per-edge tensions with this data (by interface name)."""
+        if self.per_interface is not None:
+            tensions = np.array(scene.tensions)
+            for k, name in enumerate(scene.interface_names):
+                if name in self.per_interface:
+                    tensions[scene.edge_interface == k] = self.per_interface[name]
+            return tensions
+        tensions = np.asarray(self.per_edge)
+        if tensions.shape != (scene.n_edges,):
+            raise ValueError("cannot put this physical data on the scene: per-edge "
+                             "tensions of another mesh")
+        return tensions
+
+    def check(self, scene) -> None:
+        if not np.all(np.isfinite(self.stored(scene))):
+            raise ValueError("an edge tension is not finite")
+
+    def value(self, scene) -> float:
+        from lisfem.elements import element_for
+        el = element_for(scene.model, scene.element)
+        return float(np.dot(self.stored(scene), self.element_value(el, edge_arguments(scene))))
+
+
+@dataclass(frozen=True, eq=False)
+class Gravity(Term):
+    """``g * sum over bodies of density * integral y dV`` (the elements' ``moment``), the
+    term view of ``Scene.gravity``; 0 is off.
+
+    The densities stay on the bodies (:class:`~lisfem.scene.Body`, coefficient
+    ``"density/<body>"``): a density is the body's material, it travels with the body's edges
+    and targets through every mesh operation and ``Scene(bodies=...)`` declares it there.
+    ``densities`` is a read-only copy (the bodies' order) for :meth:`only_targets_differ`:
+    without gravity a changed density changes nothing. Units: ``g`` is an acceleration (energy
+    per unit mass and height).
+    """
+
+    g: float = 0.0
+    densities: tuple = ()
+    name = "gravity"
+    storage = "gravity"
+    label = "gravity"
+
+    @classmethod
+    def of(cls, scene) -> "Gravity":
+        return cls(float(scene.gravity), tuple(b.density for b in scene.bodies))
+
+    @staticmethod
+    def element_value(element, ends, xp=None):
+        """``g * density = 1`` on one edge of a body (or all: leading axes): the moment."""
+        return element.moment(*ends, xp)
+
+    def coefficients(self) -> dict:
+        return {"gravity": self.g}
+
+    def with_coefficient(self, address: str, value) -> "Gravity":
+        if address != "gravity":
+            raise KeyError(f"gravity has no coefficient {address!r}")
+        return replace(self, g=float(value))
+
+    def compatible(self, other) -> str | None:
+        return None if type(other) is type(self) else "gravity differs"
+
+    def blend(self, other, t: float) -> "Gravity":
+        return other if t >= 1.0 else replace(other, g=blend_value(self.g, other.g, t))
+
+    def only_targets_differ(self, other) -> bool:
+        return self.g == other.g and (not self.g or self.densities == other.densities)
+
+    def stored(self, scene) -> float:
+        return self.g
+
+    def check(self, scene) -> None:
+        if not np.isfinite(self.g):
+            raise ValueError("gravity is not finite")
+
+    def value(self, scene) -> float:
+        if not self.g:
+            return 0.0
+        from lisfem.elements import element_for
+        el = element_for(scene.model, scene.element)
+        e = 0.0
+        for b in scene.bodies:
+            if b.density and len(b.edges):
+                m = self.element_value(el, edge_arguments(scene, b.edges))
+                e += self.g * b.density * float(np.dot(np.asarray(b.signs, dtype=float), m))
+        return e
+
+
+# --- a scene's physical data -----------------------------------------------------------------
+
+#: The fixed order of :attr:`Physics.terms`, by storage field: the line tension, gravity, the
+#: bodies, the point terms, the level sets, then the generic terms (each in the scene's order).
+ORDER = ("tensions", "gravity", "bodies", "point_terms", "constraints", "terms")
+_TUPLES = ("bodies", "point_terms", "constraints", "terms")
+
+
+@dataclass(frozen=True, eq=False)
+class Physics:
+    """Everything of a scene that is not its mesh: the one list of a scene's physical data,
+    used by continuation (:func:`lisfem.continuation.scene_path`), sweeps
+    (:func:`lisfem.sweeps.continue_from`) and the parameters' laws
+    (:func:`lisfem.parameters.apply_coefficients`).
+
+    terms        every term, built-in ones included, in the order :data:`ORDER`: the
+                 :class:`LineTension` and :class:`Gravity` views of ``Scene.tensions`` and
+                 ``Scene.gravity``, the bodies, point terms and level sets, the generic terms
+                 (their mesh data, the body edges and point-term vertices, is the scene's own
+                 in :meth:`apply_to`)
+    parameters, laws, metadata   as in :class:`~lisfem.scene.Scene`
+    interfaces, landmarks    the names the data refers to (for :meth:`mismatch`)
+
+    Every method is a loop over the term protocol (:class:`Term`); a new kind of term needs
+    no change here.
+    """
+
+    terms: tuple
+    parameters: dict
+    laws: dict
+    metadata: dict
+    interfaces: tuple
+    landmarks: frozenset
+
+    @classmethod
+    def of(cls, scene, per_edge: bool = False) -> "Physics":
+        """The scene's data (``per_edge``: the line tension per edge even where it could be
+        given per interface: two scenes of one mesh, see :func:`lisfem.continuation`)."""
+        terms = ((LineTension.of(scene, per_edge), Gravity.of(scene)) + tuple(scene.bodies)
+                 + tuple(scene.point_terms) + tuple(scene.constraints) + tuple(scene.terms))
+        return cls(terms=terms, parameters=dict(scene.parameters), laws=dict(scene.laws),
                    metadata=dict(scene.metadata), interfaces=tuple(scene.interface_names),
                    landmarks=frozenset(scene.landmarks))
 
+    def of_kind(self, storage: str) -> tuple:
+        """The terms stored in one scene field (``"bodies"``, ``"terms"``, ...)."""
+        return tuple(t for t in self.terms if t.storage == storage)
+
+    @property
+    def line_tension(self) -> LineTension:
+        return self.of_kind("tensions")[0]
+
+    @property
+    def gravity(self) -> Gravity:
+        return self.of_kind("gravity")[0]
+
     def mismatch(self, other: "Physics") -> str | None:
         """Why ``other``'s data cannot be put on this one's scene or blended with it (None:
-        it can): the names must agree (interfaces, bodies, point terms with their vertex
-        counts, constraints, terms, landmarks) and the tensions be given per interface."""
+        it can): the names must agree (interfaces, landmarks, the terms of each kind) and
+        each term be :meth:`Term.compatible` with its counterpart."""
         if self.interfaces != other.interfaces:
             return "the interfaces differ"
-        if [b.name for b in self.bodies] != [b.name for b in other.bodies]:
-            return "bodies differ"
-        if any((x.pressure is None) != (y.pressure is None)
-               for x, y in zip(self.bodies, other.bodies)):
-            return "a body has a prescribed pressure at one end only"
-        if [(p.name, len(p.vertices), p.body, p.target is None) for p in self.point_terms] != \
-                [(p.name, len(p.vertices), p.body, p.target is None) for p in other.point_terms]:
-            return "point terms differ"
-        if any(p.target is not None and not same_function(p.func, q.func)
-               for p, q in zip(self.point_terms, other.point_terms)):
-            return "a constraint point term changes its function"
-        if [c.name for c in self.constraints] != [c.name for c in other.constraints]:
-            return "constraints differ"
         if self.landmarks != other.landmarks:
             return "landmarks differ"
-        if [t.name for t in self.terms] != [t.name for t in other.terms]:
-            return "terms differ"
+        for storage in ORDER:
+            a, b = self.of_kind(storage), other.of_kind(storage)
+            if [t.name for t in a] != [t.name for t in b]:
+                return f"{(a or b)[0].label} differ"
         for a, b in zip(self.terms, other.terms):
             why = a.compatible(b)
             if why:
                 return why
-        if isinstance(self.tensions, dict) != isinstance(other.tensions, dict):
-            return "an interface has several tensions at one end only"
-        if isinstance(self.tensions, dict) and set(self.tensions) != set(other.tensions):
-            return "the interfaces with edges differ"
         return None
 
     def same_constraints(self, other: "Physics") -> bool:
         """Whether the level sets are the same (formulas and sides): they cannot be blended."""
-        return len(self.constraints) == len(other.constraints) and all(
-            p.side == q.side and same_function(p.formula, q.formula)
-            for p, q in zip(self.constraints, other.constraints))
+        a, b = self.of_kind("constraints"), other.of_kind("constraints")
+        return len(a) == len(b) and all(p.same_as(q) for p, q in zip(a, b))
 
     def blend(self, other: "Physics", t: float) -> "Physics":
         """The data between this (t = 0) and ``other`` (t = 1), see
-        :mod:`lisfem.continuation`: coefficients (tensions, densities, gravity, pressures,
-        weights, moduli) linearly, targets geometrically; parameters linearly (a record: the
-        coefficients are blended, not re-evaluated); laws, constraints and metadata
-        ``other``'s."""
+        :mod:`lisfem.continuation`: every term by its :meth:`Term.blend` (coefficients
+        linearly, targets geometrically); parameters linearly (a record: the coefficients are
+        blended, not re-evaluated); laws and metadata ``other``'s."""
         if t >= 1.0:
             return other
-        if isinstance(self.tensions, dict):
-            tens = {k: blend_value(v, other.tensions[k], t) for k, v in self.tensions.items()}
-        else:
-            tens = (1 - t) * np.asarray(self.tensions) + t * np.asarray(other.tensions)
-        points = []
-        for p0, p1 in zip(self.point_terms, other.point_terms):
-            points.extend(p0.blend(p1, t))
         params = {k: blend_value(self.parameters[k], v, t) if k in self.parameters else v
                   for k, v in other.parameters.items()}
-        return replace(other, tensions=tens,
-                       bodies=tuple(b0.blend(b1, t) for b0, b1 in zip(self.bodies, other.bodies)),
-                       point_terms=tuple(points),
-                       terms=tuple(a.blend(b, t) for a, b in zip(self.terms, other.terms)),
-                       gravity=blend_value(self.gravity, other.gravity, t), parameters=params)
+        return replace(other, terms=tuple(a.blend(b, t) for a, b in zip(self.terms, other.terms)),
+                       parameters=params)
 
     def only_targets_differ(self, other: "Physics") -> bool:
         """Whether ``other`` differs from this data at most in the targets (of bodies and
-        constraint terms): tensions, pressures, weights, functions, gravity, moduli equal."""
-        if isinstance(self.tensions, dict) != isinstance(other.tensions, dict):
-            return False
-        if isinstance(self.tensions, dict):
-            if self.tensions != other.tensions:
-                return False
-        elif not np.array_equal(self.tensions, other.tensions):
-            return False
-        if self.gravity != other.gravity:
-            return False
-        if any(p.pressure != f.pressure or (p.density != f.density and self.gravity)
-               for p, f in zip(self.bodies, other.bodies)):
-            return False
-        if any(getattr(a, "modulus", None) != getattr(b, "modulus", None)
-               for a, b in zip(self.terms, other.terms)):
-            return False
-        return all(p.weights == f.weights and p.func == f.func
-                   for p, f in zip(self.point_terms, other.point_terms))
+        constraint terms): every term's :meth:`Term.only_targets_differ`."""
+        return len(self.terms) == len(other.terms) and all(
+            a.only_targets_differ(b) for a, b in zip(self.terms, other.terms))
+
+    def with_coefficients(self, values) -> "Physics":
+        """This data with the coefficients ``values`` (address -> value) set in the terms
+        that own them (:meth:`Term.with_coefficient`)."""
+        terms = list(self.terms)
+        owner = {a: i for i, t in enumerate(terms) for a in t.coefficient_names}
+        for address, value in values.items():
+            if address not in owner:
+                raise KeyError(f"no coefficient {address!r} in the scene")
+            i = owner[address]
+            terms[i] = terms[i].with_coefficient(address, value)
+        return replace(self, terms=tuple(terms))
 
     def apply_to(self, scene):
         """``scene``'s mesh and state with this data (by name: the bodies keep ``scene``'s
         edges and signs, the point terms its vertices). Raises ``ValueError`` naming what does
         not match."""
-        why = Physics.of(scene).mismatch(self) if not self._blended_points(scene) else None
+        per_edge = self.line_tension.per_interface is None
+        why = Physics.of(scene, per_edge=per_edge).mismatch(self)
         if why:
             raise ValueError(f"cannot put this physical data on the scene: {why}")
-        if isinstance(self.tensions, dict):
-            tensions = np.array(scene.tensions)
-            for k, name in enumerate(scene.interface_names):
-                if name in self.tensions:
-                    tensions[scene.edge_interface == k] = self.tensions[name]
-        else:
-            tensions = np.asarray(self.tensions)
-            if tensions.shape != (scene.n_edges,):
-                raise ValueError("cannot put this physical data on the scene: per-edge "
-                                 "tensions of another mesh")
-        mesh_b = {b.name: b for b in scene.bodies}
-        bodies = tuple(replace(b, edges=mesh_b[b.name].edges, signs=mesh_b[b.name].signs)
-                       for b in self.bodies)
-        mesh_p = {p.name: p.vertices for p in scene.point_terms}
-        points = tuple(replace(p, vertices=mesh_p.get(p.name, p.vertices))
-                       for p in self.point_terms)
-        return replace(scene, tensions=tensions, bodies=bodies, point_terms=points,
-                       constraints=self.constraints, terms=self.terms, gravity=self.gravity,
-                       parameters=self.parameters, laws=self.laws, metadata=self.metadata)
-
-    def _blended_points(self, scene) -> bool:
-        """A blend with two point terms per name (functions that differ along a path): the
-        names then repeat, and only the mesh data is matched."""
-        names = [p.name for p in self.point_terms]
-        return len(set(names)) != len(names)
+        fields = {name: () for name in _TUPLES}
+        for term in self.terms:
+            if term.storage in _TUPLES:
+                fields[term.storage] += tuple(term.stored(scene))
+            else:
+                fields[term.storage] = term.stored(scene)
+        return replace(scene, **fields, parameters=self.parameters, laws=self.laws,
+                       metadata=self.metadata)
