@@ -37,7 +37,8 @@ from lisfem import roundoff
 from lisfem._jax import Kernel, jax, jnp
 from lisfem.elements import carries_dofs, element_for
 from lisfem.elements import length as segment_length
-from lisfem.scene import Scene
+from lisfem.scene import Body, Scene
+from lisfem.terms import Gravity, LineTension
 
 _MIN_BUCKET = 64
 _KERNEL_MIN = 1024
@@ -70,9 +71,11 @@ def _pad_rows(a: np.ndarray, size: int) -> np.ndarray:
 
 @lru_cache(maxsize=None)
 def _edge_kernels(model: str, with_gravity: bool, element: str = "linear"):
-    """The edge kernel: energy, content, their gradients and the Lagrangian's Hessian of one
-    edge, ``q = (x0, y0, x1, y1)`` for straight edges and ``(x0, y0, x1, y1, dofs...)`` for a
-    curved element (its own degrees of freedom after the end points)."""
+    """The fused edge kernel of the built-in edge terms (line tension, gravity, the bodies'
+    content: their ``element_value``, :mod:`lisfem.terms`): energy, content, their gradients
+    and the Lagrangian's Hessian of one edge, ``q = (x0, y0, x1, y1)`` for straight edges and
+    ``(x0, y0, x1, y1, dofs...)`` for a curved element (its own degrees of freedom after the
+    end points)."""
     el = element_for(model, element)
     curved = el.n_dofs > 0
 
@@ -80,13 +83,13 @@ def _edge_kernels(model: str, with_gravity: bool, element: str = "linear"):
         return (q[:2], q[2:4], q[4:]) if curved else (q[:2], q[2:])
 
     def energy(q, tension, w_grav):
-        e = tension * el.measure(*parts(q), jnp)
+        e = tension * LineTension.element_value(el, parts(q), jnp)
         if with_gravity:
-            e = e + w_grav * el.moment(*parts(q), jnp)
+            e = e + w_grav * Gravity.element_value(el, parts(q), jnp)
         return e
 
     def content(q):
-        return el.content(*parts(q), jnp)
+        return Body.element_value(el, parts(q), jnp)
 
     def lagrangian(q, tension, w_grav, w_content):
         return energy(q, tension, w_grav) - w_content * content(q)

@@ -20,14 +20,19 @@ Every term knows
   so by interface name (``Scene.edge_interface`` is carried by every split, merge and deletion,
   so nothing needs remapping); a term that names vertices gets the old -> new vertex map.
 
-The scene's built-in terms keep their own fields (they are the common case and share one fused
-edge kernel): the line tension (``Scene.tensions``, per edge), gravity (``Scene.gravity`` and the
-bodies' densities), the volumes (:class:`~lisfem.scene.Body`, a constraint with a target or a
-prescribed pressure), the vertex terms (:class:`~lisfem.scene.PointTerm`, energy, body content
-or a constraint of their own) and the level sets (:class:`~lisfem.scene.LevelSet`, one
-constraint row per vertex). The generic terms, ``Scene.terms``, are the extension point:
-:class:`EdgeIntegral` is any integral along the edges of a JAX-traceable integrand of position
-and tangent. :meth:`lisfem.scene.Scene.physics` lists all of them.
+The built-in terms are terms of this protocol too: the line tension (:class:`LineTension`),
+gravity (:class:`Gravity`), the volumes (:class:`~lisfem.scene.Body`, a constraint with a
+target or a prescribed pressure), the vertex terms (:class:`~lisfem.scene.PointTerm`, energy,
+body content or a constraint of their own) and the level sets
+(:class:`~lisfem.scene.LevelSet`, one constraint row per vertex). The scene *stores* them in
+their own fields, the form its builders write and the fused edge kernel of
+:mod:`lisfem.assembly` reads: ``Scene.tensions`` (per edge), ``Scene.gravity`` (with the
+bodies' densities), ``Scene.bodies``, ``Scene.point_terms``, ``Scene.constraints``;
+:class:`LineTension` and :class:`Gravity` are views of the first two. The generic terms,
+``Scene.terms``, are the extension point: :class:`EdgeIntegral` is any integral along the edges
+of a JAX-traceable integrand of position and tangent. :meth:`lisfem.scene.Scene.physics` lists
+all of them in one tuple (:class:`Physics`, in the order :data:`ORDER`), and every use of a
+scene's physical data (continuation, sweeps, the laws, the NumPy evaluation) loops over it.
 
 Surface Evolver's named quantities map onto these (the datafile reader's job):
 ``edge_scalar_integral f(x, y)`` is ``EdgeIntegral`` with the integrand ``f(x, y) sqrt(dx^2 +
