@@ -19,8 +19,6 @@ nothing here.
 
 from __future__ import annotations
 
-import numpy as np
-
 from lisfem.terms import ORDER, call_numpy
 
 
@@ -35,11 +33,7 @@ def _call(func, x, y):
 
 def point_term_value(pt, vertices) -> float:
     """``sum_i weights[i] * func(x_i, y_i)`` of a :class:`~lisfem.scene.PointTerm`."""
-    idx = np.asarray(pt.vertices, dtype=int)
-    if idx.size == 0:
-        return 0.0
-    vals = np.broadcast_to(_call(pt.func, vertices[idx, 0], vertices[idx, 1]), idx.shape)
-    return float(np.dot(np.asarray(pt.weights, dtype=float), vals))
+    return pt.value_at(vertices)
 
 
 def term_value(term, scene) -> float:

@@ -210,13 +210,17 @@ class PointTerm(Term):
         """Weight 1 at vertices ``(x, y)`` (NumPy or JAX arrays): ``func(x, y)``."""
         return call_numpy(func, x, y) if xp is None or xp is np else func(x, y)
 
-    def value(self, scene) -> float:
+    def value_at(self, vertices) -> float:
+        """``sum_i weights[i] * func(x_i, y_i)`` at the ``(N, 2)`` coordinates (NumPy)."""
         idx = np.asarray(self.vertices, dtype=int)
         if idx.size == 0:
             return 0.0
-        V = scene.vertices
-        vals = np.broadcast_to(self.vertex_value(self.func, V[idx, 0], V[idx, 1]), idx.shape)
+        vals = np.broadcast_to(self.vertex_value(self.func, vertices[idx, 0], vertices[idx, 1]),
+                               idx.shape)
         return float(np.dot(np.asarray(self.weights, dtype=float), vals))
+
+    def value(self, scene) -> float:
+        return self.value_at(scene.vertices)
 
 
 VertexTerm = PointTerm     # the generic vertex term (lisfem.terms)
@@ -232,17 +236,10 @@ class PointTermPair(Term):
     storage = "point_terms"
     label = "point terms"
 
-    @property
-    def name(self) -> str:
-        return self.second.name
-
-    @property
-    def role(self) -> str:
-        return self.second.role
-
-    @property
-    def target(self):
-        return self.second.target
+    # the pair stands for its second term (the end's): its name, role and target
+    name = property(lambda self: self.second.name)
+    role = property(lambda self: self.second.role)
+    target = property(lambda self: self.second.target)
 
     def coefficients(self) -> dict:
         return self.second.coefficients()
