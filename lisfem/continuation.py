@@ -53,12 +53,9 @@ def _same_topology(a: Scene, b: Scene) -> str | None:
     pa, pb = _physics_pair(a, b)
     if not pa.same_constraints(pb):
         return "constraint formulas differ"
-    if [(x.name, x.edges, x.signs) for x in a.bodies] != \
-            [(x.name, x.edges, x.signs) for x in b.bodies]:
-        return "bodies differ"
-    if [(p.name, p.vertices, p.body) for p in a.point_terms] != \
-            [(p.name, p.vertices, p.body) for p in b.point_terms]:
-        return "point terms differ"
+    for x, y in zip(pa.terms, pb.terms):          # one mesh: the terms' mesh indices agree
+        if (x.storage, x.name) == (y.storage, y.name) and x.mesh_data() != y.mesh_data():
+            return f"{x.label} differ"
     return pa.mismatch(pb)
 
 

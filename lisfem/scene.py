@@ -187,6 +187,9 @@ class PointTerm(Term):
     def carry(self, vertex_map, edge_map=None) -> "PointTerm":
         return replace(self, vertices=tuple(int(vertex_map[v]) for v in self.vertices))
 
+    def mesh_data(self) -> tuple:
+        return tuple(self.vertices)
+
     def stored(self, scene) -> tuple:
         """This term with ``scene``'s vertices of the same name (its own where it has none)."""
         mesh = {p.name: p.vertices for p in scene.point_terms}
@@ -321,6 +324,9 @@ class Body(Term):
         kept = [(int(edge_map[k]), s) for k, s in zip(self.edges, self.signs)
                 if edge_map[k] >= 0]
         return replace(self, edges=tuple(p[0] for p in kept), signs=tuple(p[1] for p in kept))
+
+    def mesh_data(self) -> tuple:
+        return tuple(self.edges), tuple(self.signs)
 
     def stored(self, scene) -> tuple:
         """This body with ``scene``'s edges and signs of the body of its name."""

@@ -113,7 +113,8 @@ class Term:
                            vertices (``vertex_map[old] = new`` or -1 for a deleted vertex) and,
                            where given, the edges (``edge_map``, the same)
     ``stored(scene)``      what goes into ``scene``'s storage field for this term, with
-                           ``scene``'s mesh data (a tuple of terms for the tuple fields)
+                           ``scene``'s mesh data (a tuple of terms for the tuple fields);
+                           ``mesh_data()`` the mesh indices it holds
     ``check(scene)``       raise ``ValueError`` naming what is wrong for this scene
     ``energy(scene)``, ``value(scene)``   its energy and its value at the scene's coordinates
                            (NumPy, :mod:`lisfem.integrals`)
@@ -176,6 +177,11 @@ class Term:
 
     def stored(self, scene) -> tuple:
         return (self,)
+
+    def mesh_data(self) -> tuple:
+        """The mesh indices it holds (a body's edges, a point term's vertices): two scenes
+        of one mesh hold the same (:func:`lisfem.continuation.scene_path`)."""
+        return ()
 
     def check(self, scene) -> None:
         pass

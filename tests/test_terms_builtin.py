@@ -215,3 +215,17 @@ def test_physics_is_the_one_list_continuation_uses():
     for field in ("bodies", "point_terms", "constraints", "terms"):
         assert len(getattr(again, field)) == len(getattr(s, field))
     assert isinstance(s.physics(), Physics)
+
+
+def test_a_path_needs_the_same_mesh_indices_in_every_term():
+    from lisfem.continuation import scene_path
+    s = _drop()
+    flipped = replace(s, bodies=(replace(s.bodies[0], signs=tuple(-x for x in s.bodies[0].signs)),))
+    with pytest.raises(ValueError, match="bodies differ"):
+        scene_path(s, flipped)
+    moved = replace(s, point_terms=(replace(s.point_terms[0], vertices=(7,)),))
+    with pytest.raises(ValueError, match="point terms differ"):
+        scene_path(s, moved)
+    half = scene_path(s, s.with_parameters(theta_young=1.4))(0.5)
+    assert half.point_terms[0].weights[0] == pytest.approx(
+        -0.5 * (np.cos(1.0) + np.cos(1.4)), rel=1e-14)
