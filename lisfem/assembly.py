@@ -38,7 +38,7 @@ from lisfem._jax import Kernel, jax, jnp
 from lisfem.elements import carries_dofs, element_for
 from lisfem.elements import length as segment_length
 from lisfem.scene import Body, Scene
-from lisfem.terms import Gravity, LineTension
+from lisfem.builtin_terms import Gravity, LineTension
 
 _MIN_BUCKET = 64
 _KERNEL_MIN = 1024

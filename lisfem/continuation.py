@@ -64,8 +64,7 @@ def _physics_pair(a: Scene, b: Scene) -> tuple:
     interface with several tensions (one mesh: the per-edge data of both applies)."""
     pa, pb = a.physics(), b.physics()
     if (pa.line_tension.per_interface is None) != (pb.line_tension.per_interface is None):
-        from lisfem.terms import Physics
-        pa, pb = Physics.of(a, per_edge=True), Physics.of(b, per_edge=True)
+        pa, pb = a.physics(per_edge=True), b.physics(per_edge=True)
     return pa, pb
 
 

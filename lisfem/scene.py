@@ -29,11 +29,12 @@ landmarks stay valid.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Callable, Mapping
+from typing import Mapping
 
 import numpy as np
 
-from lisfem.terms import Term, blend_value, call_numpy, edge_arguments, same_function
+from lisfem.builtin_terms import Body, LevelSet, PointTerm, PointTermPair, VertexTerm  # noqa: F401
+from lisfem.builtin_terms import Gravity, LineTension
 
 MODELS = ("string", "axisymmetric")
 
@@ -58,311 +59,6 @@ def coordinate_x(x, y):
 def disc_area(x, y):
     """``pi x^2``: area of the wetted disc of radius ``x`` (axisymmetric)."""
     return np.pi * x * x
-
-
-@dataclass(frozen=True, eq=False)
-class LevelSet(Term):
-    """A constraint on the vertices that declare it: ``formula(x, y) = 0``, or a wall.
-
-    ``side = 0``: an equality, the vertex stays on the level set. ``side = +1`` (Surface
-    Evolver's ``NONNEGATIVE``): a one-sided constraint (a *wall*), ``formula >= 0``; ``side = -1``
-    (``NONPOSITIVE``): ``formula <= 0``. A vertex on a wall moves freely on its allowed side;
-    the solver holds it on the level set while it presses against it (an active-set KKT row
-    whose multiplier is the contact force) and releases it when it pulls away. A state with a
-    vertex on the wrong side is never reported as converged.
-
-    ``formula`` must be JAX-traceable (it is differentiated twice). Module-level functions are
-    compiled once and reused across scenes; closures compile once per scene.
-
-    As a term (:mod:`lisfem.terms`): one constraint row per declaring vertex, no coefficients;
-    which vertices declare it is mesh data (``Scene.vertex_constraints``). It is not blended:
-    a path needs the same level sets at both ends (:meth:`same_as`), and data put on another
-    mesh takes the new ones.
-    """
-
-    name: str
-    formula: Callable
-    side: int = 0
-    role = "constraint"
-    storage = "constraints"
-    label = "constraints"
-
-    def __post_init__(self):
-        if self.side not in (-1, 0, 1):
-            raise ValueError(f"constraint {self.name!r}: side must be -1, 0 or +1, "
-                             f"got {self.side!r}")
-
-    @property
-    def one_sided(self) -> bool:
-        return self.side != 0
-
-    @property
-    def global_constraint(self) -> bool:
-        return False
-
-    def coefficients(self) -> dict:
-        return {}
-
-    def same_as(self, other: "LevelSet") -> bool:
-        """The same constraint (side and formula)."""
-        return self.side == other.side and same_function(self.formula, other.formula)
-
-    def blend(self, other, t: float) -> "LevelSet":
-        return other
-
-    def energy(self, scene) -> float:
-        return 0.0
-
-
-@dataclass(frozen=True, eq=False)
-class PointTerm(Term):
-    """A sum over vertices ``sum_i weights[i] * func(x_i, y_i)``.
-
-    ``body is None``: an energy term (for example a wetting energy ``coefficient * x``).
-    ``body = name``: a content term added to that body's volume (Surface Evolver's constraint
-    ``CONTENT`` integrands in the string model). ``target``: a constraint held at it.
-
-    As a term (:mod:`lisfem.terms`): coefficients ``"weights/<name>"`` (and ``"target/<name>"``
-    for a constraint); carried by the vertex map; its vertices are mesh data.
-    """
-
-    name: str
-    vertices: tuple
-    weights: tuple
-    func: Callable
-    body: str | None = None
-    target: float | None = None
-    storage = "point_terms"
-    label = "point terms"
-
-    @property
-    def role(self) -> str:
-        """``"content"`` (adds to ``body``), ``"constraint"`` (held at ``target``, its
-        multiplier reported under ``name`` with the pressures) or ``"energy"``."""
-        return "content" if self.body is not None else (
-            "energy" if self.target is None else "constraint")
-
-    def coefficients(self) -> dict:
-        out = {f"weights/{self.name}": tuple(self.weights)}
-        if self.target is not None:
-            out[f"target/{self.name}"] = self.target
-        return out
-
-    def with_coefficient(self, address: str, value) -> "PointTerm":
-        kind = self._own(address)
-        if kind == "weights":
-            w = np.broadcast_to(np.asarray(value, dtype=float), (len(self.vertices),))
-            return replace(self, weights=tuple(map(float, w)))
-        if kind == "target" and self.target is not None:
-            return replace(self, target=float(value))
-        raise KeyError(f"point term {self.name!r} has no coefficient {kind!r}")
-
-    def compatible(self, other) -> str | None:
-        if isinstance(other, PointTermPair):
-            other = other.second
-        if type(other) is not type(self) or (other.name, len(other.vertices), other.body,
-                                             other.target is None) != (
-                self.name, len(self.vertices), self.body, self.target is None):
-            return "point terms differ"
-        if self.target is not None and not same_function(self.func, other.func):
-            return "a constraint point term changes its function"
-        return None
-
-    def blend(self, other: "PointTerm", t: float) -> "Term":
-        """The term between this one (t = 0) and ``other`` (t = 1): one term with blended
-        weights when the functions are the same, else a :class:`PointTermPair` of both with
-        scaled weights (so no new kernel is compiled along the path)."""
-        if t >= 1.0:
-            return other
-        w0, w1 = np.asarray(self.weights, float), np.asarray(other.weights, float)
-        tg = None if other.target is None else (1 - t) * self.target + t * other.target
-        if same_function(self.func, other.func):
-            return replace(other, weights=tuple((1 - t) * w0 + t * w1), target=tg)
-        return PointTermPair(replace(self, weights=tuple((1 - t) * w0)),  # (energy: compatible())
-                             replace(other, weights=tuple(t * w1), target=tg))
-
-    def only_targets_differ(self, other) -> bool:
-        return Term.only_targets_differ(self, other) and self.func == other.func
-
-    def carry(self, vertex_map, edge_map=None) -> "PointTerm":
-        return replace(self, vertices=tuple(int(vertex_map[v]) for v in self.vertices))
-
-    def mesh_data(self) -> tuple:
-        return tuple(self.vertices)
-
-    def stored(self, scene) -> tuple:
-        """This term with ``scene``'s vertices of the same name (its own where it has none)."""
-        mesh = {p.name: p.vertices for p in scene.point_terms}
-        return (replace(self, vertices=mesh.get(self.name, self.vertices)),)
-
-    def check(self, scene) -> None:
-        if len(self.vertices) != len(self.weights):
-            raise ValueError(f"point term {self.name!r}: vertices and weights differ in length")
-        pv = np.asarray(self.vertices)
-        if pv.size and (pv.min() < 0 or pv.max() >= scene.n_vertices):
-            raise ValueError(f"point term {self.name!r} refers to a vertex that does not exist")
-        if self.body is not None and self.body not in [b.name for b in scene.bodies]:
-            raise ValueError(f"point term {self.name!r} adds content to unknown body "
-                             f"{self.body!r}")
-        if self.target is not None and (self.body is not None or not np.isfinite(self.target)):
-            raise ValueError(f"point term {self.name!r}: a constraint needs a finite target "
-                             "and no body")
-
-    @staticmethod
-    def vertex_value(func, x, y, xp=None):
-        """Weight 1 at vertices ``(x, y)`` (NumPy or JAX arrays): ``func(x, y)``."""
-        return call_numpy(func, x, y) if xp is None or xp is np else func(x, y)
-
-    def value_at(self, vertices) -> float:
-        """``sum_i weights[i] * func(x_i, y_i)`` at the ``(N, 2)`` coordinates (NumPy)."""
-        idx = np.asarray(self.vertices, dtype=int)
-        if idx.size == 0:
-            return 0.0
-        vals = np.broadcast_to(self.vertex_value(self.func, vertices[idx, 0], vertices[idx, 1]),
-                               idx.shape)
-        return float(np.dot(np.asarray(self.weights, dtype=float), vals))
-
-    def value(self, scene) -> float:
-        return self.value_at(scene.vertices)
-
-
-VertexTerm = PointTerm     # the generic vertex term (lisfem.terms)
-
-
-@dataclass(frozen=True, eq=False)
-class PointTermPair(Term):
-    """Two point terms of one name that stand for one along a continuation path (the blend of
-    two with different functions, :meth:`PointTerm.blend`); stored as both."""
-
-    first: PointTerm
-    second: PointTerm
-    storage = "point_terms"
-    label = "point terms"
-
-    # the pair stands for its second term (the end's): its name, role and target
-    name = property(lambda self: self.second.name)
-    role = property(lambda self: self.second.role)
-    target = property(lambda self: self.second.target)
-
-    def coefficients(self) -> dict:
-        return self.second.coefficients()
-
-    def compatible(self, other) -> str | None:
-        return self.second.compatible(other.second if isinstance(other, PointTermPair)
-                                      else other)
-
-    def stored(self, scene) -> tuple:
-        return self.first.stored(scene) + self.second.stored(scene)
-
-
-@dataclass(frozen=True, eq=False)
-class Body(Term):
-    """A body bounded by oriented edges. ``edges`` are edge indices, ``signs`` +1 or -1.
-
-    ``target``: the prescribed volume (area in 2D). ``density`` only matters with gravity.
-    ``pressure``: if given, the body has a prescribed pressure instead of a prescribed volume
-    (Surface Evolver's body ``PRESSURE``): the energy gets ``-pressure * volume`` and no volume
-    constraint is imposed; ``target`` is then only informational.
-
-    As a term (:mod:`lisfem.terms`): a volume constraint (or the energy ``-P V``) with the
-    coefficients ``"target/<name>"``, ``"density/<name>"`` and, prescribed, ``"pressure/<name>"``;
-    its edges and signs are mesh data, carried by the edge map.
-    """
-
-    name: str
-    edges: tuple
-    signs: tuple
-    target: float
-    density: float = 0.0
-    pressure: float | None = None
-    storage = "bodies"
-    label = "bodies"
-
-    @property
-    def role(self) -> str:
-        """``"constraint"`` (a prescribed volume) or ``"energy"`` (a prescribed pressure)."""
-        return "constraint" if self.pressure is None else "energy"
-
-    @property
-    def global_constraint(self) -> bool:
-        return True
-
-    def coefficients(self) -> dict:
-        out = {f"target/{self.name}": self.target, f"density/{self.name}": self.density}
-        if self.pressure is not None:
-            out[f"pressure/{self.name}"] = self.pressure
-        return out
-
-    def with_coefficient(self, address: str, value) -> "Body":
-        kind = self._own(address)
-        if kind not in ("target", "density", "pressure") or (
-                kind == "pressure" and self.pressure is None):
-            raise KeyError(f"body {self.name!r} has no coefficient {kind!r}")
-        return replace(self, **{kind: float(value)})
-
-    def compatible(self, other) -> str | None:
-        if type(other) is not type(self) or other.name != self.name:
-            return "bodies differ"
-        if (self.pressure is None) != (other.pressure is None):
-            return "a body has a prescribed pressure at one end only"
-        return None
-
-    def blend(self, other: "Body", t: float) -> "Body":
-        """``other``'s body with the data blended from this one (t = 0): the target
-        geometrically when both are of one sign, density and pressure linearly."""
-        return replace(other, target=blend_value(self.target, other.target, t, True),
-                       density=blend_value(self.density, other.density, t),
-                       pressure=None if other.pressure is None
-                       else blend_value(self.pressure, other.pressure, t))
-
-    def only_targets_differ(self, other) -> bool:
-        return self.pressure == other.pressure    # (densities: the gravity term's)
-
-    def carry(self, vertex_map, edge_map=None) -> "Body":
-        if edge_map is None:
-            return self
-        kept = [(int(edge_map[k]), s) for k, s in zip(self.edges, self.signs)
-                if edge_map[k] >= 0]
-        return replace(self, edges=tuple(p[0] for p in kept), signs=tuple(p[1] for p in kept))
-
-    def mesh_data(self) -> tuple:
-        return tuple(self.edges), tuple(self.signs)
-
-    def stored(self, scene) -> tuple:
-        """This body with ``scene``'s edges and signs of the body of its name."""
-        mesh = scene.body(self.name)
-        return (replace(self, edges=mesh.edges, signs=mesh.signs),)
-
-    def check(self, scene) -> None:
-        if len(self.edges) != len(self.signs):
-            raise ValueError(f"body {self.name!r}: edges and signs differ in length")
-        ed, sg = np.asarray(self.edges), np.asarray(self.signs)
-        if ed.size and (ed.min() < 0 or ed.max() >= scene.n_edges):
-            raise ValueError(f"body {self.name!r} refers to an edge that does not exist")
-        if sg.size and not np.all((sg == 1) | (sg == -1)):
-            raise ValueError(f"body {self.name!r}: edge signs must be +1 or -1")
-        if not np.isfinite(self.target):
-            raise ValueError(f"body {self.name!r} has a non-finite target volume")
-        if self.pressure is not None and not np.isfinite(self.pressure):
-            raise ValueError(f"body {self.name!r} has a non-finite prescribed pressure")
-
-    @staticmethod
-    def element_value(element, ends, xp=None):
-        """Sign +1 on one edge (or all: leading axes): the element's content."""
-        return element.content(*ends, xp)
-
-    def value(self, scene) -> float:
-        """The signed volume: its edges' content plus its content point terms."""
-        from lisfem.elements import element_for
-        s = np.asarray(self.signs, dtype=float)
-        el = element_for(scene.model, scene.element)
-        total = float(np.dot(s, self.element_value(el, edge_arguments(scene, self.edges)))) \
-            if len(s) else 0.0
-        return total + sum(pt.value(scene) for pt in scene.point_terms if pt.body == self.name)
-
-    def energy(self, scene) -> float:
-        """``-P V`` with a prescribed pressure, else 0."""
-        return -(self.pressure * self.value(scene)) if self.pressure is not None else 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -713,11 +409,20 @@ class Scene:
         return (self.bodies + tuple(p for p in self.point_terms if p.target is not None)
                 + tuple(t for t in self.terms if t.role == "constraint"))
 
-    def physics(self):
+    def physics(self, per_edge: bool = False):
         """Everything of the scene that is not the mesh (:class:`lisfem.terms.Physics`): the
-        terms with their coefficients, the parameters and their laws, the metadata."""
+        terms with their coefficients, the parameters and their laws, the metadata
+        (``per_edge``: the line tension per edge even where it could be given per interface)."""
         from lisfem.terms import Physics
-        return Physics.of(self)
+        return Physics.of(self, per_edge)
+
+    def stored_terms(self, per_edge: bool = False) -> tuple:
+        """Every term the scene holds, in the order :data:`lisfem.terms.ORDER`: the
+        :class:`~lisfem.builtin_terms.LineTension` and :class:`~lisfem.builtin_terms.Gravity`
+        views of ``tensions`` and ``gravity``, the bodies, point terms, level sets and the
+        generic terms."""
+        return ((LineTension.of(self, per_edge), Gravity.of(self)) + tuple(self.bodies)
+                + tuple(self.point_terms) + tuple(self.constraints) + tuple(self.terms))
 
     def with_physics(self, physics) -> "Scene":
         """This mesh and state with ``physics`` (from this scene or another with the same

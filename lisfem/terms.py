@@ -20,19 +20,19 @@ Every term knows
   so by interface name (``Scene.edge_interface`` is carried by every split, merge and deletion,
   so nothing needs remapping); a term that names vertices gets the old -> new vertex map.
 
-The built-in terms are terms of this protocol too: the line tension (:class:`LineTension`),
-gravity (:class:`Gravity`), the volumes (:class:`~lisfem.scene.Body`, a constraint with a
-target or a prescribed pressure), the vertex terms (:class:`~lisfem.scene.PointTerm`, energy,
-body content or a constraint of their own) and the level sets
-(:class:`~lisfem.scene.LevelSet`, one constraint row per vertex). The scene *stores* them in
-their own fields, the form its builders write and the fused edge kernel of
+The built-in terms are terms of this protocol too (:mod:`lisfem.builtin_terms`): the line
+tension (``LineTension``), gravity (``Gravity``), the volumes (:class:`~lisfem.scene.Body`, a
+constraint with a target or a prescribed pressure), the vertex terms
+(:class:`~lisfem.scene.PointTerm`, energy, body content or a constraint of their own) and the
+level sets (:class:`~lisfem.scene.LevelSet`, one constraint row per vertex). The scene *stores*
+them in their own fields, the form its builders write and the fused edge kernel of
 :mod:`lisfem.assembly` reads: ``Scene.tensions`` (per edge), ``Scene.gravity`` (with the
-bodies' densities), ``Scene.bodies``, ``Scene.point_terms``, ``Scene.constraints``;
-:class:`LineTension` and :class:`Gravity` are views of the first two. The generic terms,
-``Scene.terms``, are the extension point: :class:`EdgeIntegral` is any integral along the edges
-of a JAX-traceable integrand of position and tangent. :meth:`lisfem.scene.Scene.physics` lists
-all of them in one tuple (:class:`Physics`, in the order :data:`ORDER`), and every use of a
-scene's physical data (continuation, sweeps, the laws, the NumPy evaluation) loops over it.
+bodies' densities), ``Scene.bodies``, ``Scene.point_terms``, ``Scene.constraints``; the line
+tension and gravity terms are views of the first two. The generic terms, ``Scene.terms``, are
+the extension point: :class:`EdgeIntegral` is any integral along the edges of a JAX-traceable
+integrand of position and tangent. :meth:`lisfem.scene.Scene.physics` lists all of them in one
+tuple (:class:`Physics`, in the order :data:`ORDER`), and every use of a scene's physical data
+(continuation, sweeps, the laws, the NumPy evaluation) loops over it.
 
 Surface Evolver's named quantities map onto these (the datafile reader's job):
 ``edge_scalar_integral f(x, y)`` is ``EdgeIntegral`` with the integrand ``f(x, y) sqrt(dx^2 +
@@ -53,8 +53,7 @@ import numpy as np
 
 ROLES = ("energy", "constraint")
 
-__all__ = ["Term", "EdgeIntegral", "LineTension", "Gravity", "Physics", "ORDER", "ROLES",
-           "blend_value", "same_function"]
+__all__ = ["Term", "EdgeIntegral", "Physics", "ORDER", "ROLES", "blend_value", "same_function"]
 
 
 def blend_value(x0: float, x1: float, t: float, geometric: bool = False) -> float:
@@ -296,190 +295,6 @@ class EdgeIntegral(Term):
                        else blend_value(self.target, other.target, t, geometric=True))
 
 
-# --- the built-in terms the scene stores in its own fields -------------------------------------
-
-@dataclass(frozen=True, eq=False)
-class LineTension(Term):
-    """``sum over edges of tension * measure`` (length in 2D, swept area axisymmetric): the
-    term view of ``Scene.tensions``, the per-edge storage the fused edge kernel reads.
-
-    ``per_interface``: interface name -> tension when every interface with edges has one
-    tension (the data is then mesh-independent and carried by interface name); else None and
-    ``per_edge`` holds the ``(E,)`` tensions with ``edge_interface``, the data of one mesh
-    (mesh operations carry them in ``Scene.tensions``). ``interfaces``: the scene's interface
-    names (the coefficient addresses ``"tension/<interface>"``). Units: energy per unit length
-    (2D) or per unit area (axisymmetric).
-    """
-
-    per_interface: dict | None
-    interfaces: tuple = ()
-    per_edge: np.ndarray | None = None
-    edge_interface: np.ndarray | None = None
-    name = "tension"
-    storage = "tensions"
-    label = "line tensions"
-
-    @classmethod
-    def of(cls, scene, per_edge: bool = False) -> "LineTension":
-        """The scene's line tension, per interface where possible (``per_edge``: always per
-        edge, for two scenes of one mesh)."""
-        by_iface = None if per_edge else {}
-        for k, name in enumerate(scene.interface_names if by_iface is not None else ()):
-            t = np.unique(scene.tensions[scene.edge_interface == k])
-            if len(t) > 1:
-                by_iface = None
-                break
-            if len(t):
-                by_iface[name] = float(t[0])
-        if by_iface is not None and scene.n_edges and (
-                scene.edge_interface.max() >= len(scene.interface_names)):
-            by_iface = None
-        names = tuple(scene.interface_names)
-        if by_iface is not None:
-            return cls(by_iface, names)
-        return cls(None, names, np.array(scene.tensions), np.array(scene.edge_interface))
-
-    @staticmethod
-    def element_value(element, ends, xp=None):
-        """Tension 1 on one edge (or all: leading axes): the element's measure."""
-        return element.measure(*ends, xp)
-
-    def coefficients(self) -> dict:
-        if self.per_interface is not None:
-            return {f"tension/{k}": v for k, v in self.per_interface.items()}
-        return {f"tension/{n}": tuple(self.per_edge[self.edge_interface == k].tolist())
-                for k, n in enumerate(self.interfaces)}
-
-    @property
-    def coefficient_names(self) -> tuple:
-        return tuple(f"tension/{n}" for n in self.interfaces)
-
-    def with_coefficient(self, address: str, value) -> "LineTension":
-        kind, _, name = address.partition("/")
-        if kind != "tension" or name not in self.interfaces:
-            raise KeyError(f"the line tension has no coefficient {address!r}")
-        if self.per_interface is not None:
-            if name not in self.per_interface:       # an interface without edges
-                return self
-            return replace(self, per_interface=dict(self.per_interface, **{name: float(value)}))
-        t = np.array(self.per_edge)
-        t[self.edge_interface == self.interfaces.index(name)] = float(value)
-        return replace(self, per_edge=t)
-
-    def compatible(self, other) -> str | None:
-        if type(other) is not type(self):
-            return "the line tensions differ"
-        if (self.per_interface is None) != (other.per_interface is None):
-            return "an interface has several tensions at one end only"
-        if self.per_interface is not None and set(self.per_interface) != set(other.per_interface):
-            return "the interfaces with edges differ"
-        return None
-
-    def blend(self, other, t: float) -> "LineTension":
-        if t >= 1.0:
-            return other
-        if self.per_interface is not None:
-            return replace(other, per_interface={k: blend_value(v, other.per_interface[k], t)
-                                                 for k, v in self.per_interface.items()})
-        return replace(other, per_edge=(1 - t) * np.asarray(self.per_edge)
-                       + t * np.asarray(other.per_edge))
-
-    def only_targets_differ(self, other) -> bool:
-        if (self.per_interface is None) != (other.per_interface is None):
-            return False
-        if self.per_interface is not None:
-            return self.per_interface == other.per_interface
-        return np.array_equal(self.per_edge, other.per_edge)
-
-    def stored(self, scene) -> np.ndarray:
-        """``scene``'s per-edge tensions with this data (by interface name)."""
-        if self.per_interface is not None:
-            tensions = np.array(scene.tensions)
-            for k, name in enumerate(scene.interface_names):
-                if name in self.per_interface:
-                    tensions[scene.edge_interface == k] = self.per_interface[name]
-            return tensions
-        tensions = np.asarray(self.per_edge)
-        if tensions.shape != (scene.n_edges,):
-            raise ValueError("cannot put this physical data on the scene: per-edge "
-                             "tensions of another mesh")
-        return tensions
-
-    def check(self, scene) -> None:
-        if not np.all(np.isfinite(self.stored(scene))):
-            raise ValueError("an edge tension is not finite")
-
-    def value(self, scene) -> float:
-        from lisfem.elements import element_for
-        el = element_for(scene.model, scene.element)
-        return float(np.dot(self.stored(scene), self.element_value(el, edge_arguments(scene))))
-
-
-@dataclass(frozen=True, eq=False)
-class Gravity(Term):
-    """``g * sum over bodies of density * integral y dV`` (the elements' ``moment``), the
-    term view of ``Scene.gravity``; 0 is off.
-
-    The densities stay on the bodies (:class:`~lisfem.scene.Body`, coefficient
-    ``"density/<body>"``): a density is the body's material, it travels with the body's edges
-    and targets through every mesh operation and ``Scene(bodies=...)`` declares it there.
-    ``densities`` is a read-only copy (the bodies' order) for :meth:`only_targets_differ`:
-    without gravity a changed density changes nothing. Units: ``g`` is an acceleration (energy
-    per unit mass and height).
-    """
-
-    g: float = 0.0
-    densities: tuple = ()
-    name = "gravity"
-    storage = "gravity"
-    label = "gravity"
-
-    @classmethod
-    def of(cls, scene) -> "Gravity":
-        return cls(float(scene.gravity), tuple(b.density for b in scene.bodies))
-
-    @staticmethod
-    def element_value(element, ends, xp=None):
-        """``g * density = 1`` on one edge of a body (or all: leading axes): the moment."""
-        return element.moment(*ends, xp)
-
-    def coefficients(self) -> dict:
-        return {"gravity": self.g}
-
-    def with_coefficient(self, address: str, value) -> "Gravity":
-        if address != "gravity":
-            raise KeyError(f"gravity has no coefficient {address!r}")
-        return replace(self, g=float(value))
-
-    def compatible(self, other) -> str | None:
-        return None if type(other) is type(self) else "gravity differs"
-
-    def blend(self, other, t: float) -> "Gravity":
-        return other if t >= 1.0 else replace(other, g=blend_value(self.g, other.g, t))
-
-    def only_targets_differ(self, other) -> bool:
-        return self.g == other.g and (not self.g or self.densities == other.densities)
-
-    def stored(self, scene) -> float:
-        return self.g
-
-    def check(self, scene) -> None:
-        if not np.isfinite(self.g):
-            raise ValueError("gravity is not finite")
-
-    def value(self, scene) -> float:
-        if not self.g:
-            return 0.0
-        from lisfem.elements import element_for
-        el = element_for(scene.model, scene.element)
-        e = 0.0
-        for b in scene.bodies:
-            if b.density and len(b.edges):
-                m = self.element_value(el, edge_arguments(scene, b.edges))
-                e += self.g * b.density * float(np.dot(np.asarray(b.signs, dtype=float), m))
-        return e
-
-
 # --- a scene's physical data -----------------------------------------------------------------
 
 #: The fixed order of :attr:`Physics.terms`, by storage field: the line tension, gravity, the
@@ -496,7 +311,7 @@ class Physics:
     (:func:`lisfem.parameters.apply_coefficients`).
 
     terms        every term, built-in ones included, in the order :data:`ORDER`: the
-                 :class:`LineTension` and :class:`Gravity` views of ``Scene.tensions`` and
+                 ``LineTension`` and ``Gravity`` views of ``Scene.tensions`` and
                  ``Scene.gravity``, the bodies, point terms and level sets, the generic terms
                  (their mesh data, the body edges and point-term vertices, is the scene's own
                  in :meth:`apply_to`)
@@ -518,9 +333,7 @@ class Physics:
     def of(cls, scene, per_edge: bool = False) -> "Physics":
         """The scene's data (``per_edge``: the line tension per edge even where it could be
         given per interface: two scenes of one mesh, see :func:`lisfem.continuation`)."""
-        terms = ((LineTension.of(scene, per_edge), Gravity.of(scene)) + tuple(scene.bodies)
-                 + tuple(scene.point_terms) + tuple(scene.constraints) + tuple(scene.terms))
-        return cls(terms=terms, parameters=dict(scene.parameters), laws=dict(scene.laws),
+        return cls(terms=scene.stored_terms(per_edge), parameters=dict(scene.parameters), laws=dict(scene.laws),
                    metadata=dict(scene.metadata), interfaces=tuple(scene.interface_names),
                    landmarks=frozenset(scene.landmarks))
 
@@ -529,11 +342,13 @@ class Physics:
         return tuple(t for t in self.terms if t.storage == storage)
 
     @property
-    def line_tension(self) -> LineTension:
+    def line_tension(self):
+        """The :class:`~lisfem.builtin_terms.LineTension` view."""
         return self.of_kind("tensions")[0]
 
     @property
-    def gravity(self) -> Gravity:
+    def gravity(self):
+        """The :class:`~lisfem.builtin_terms.Gravity` view."""
         return self.of_kind("gravity")[0]
 
     def mismatch(self, other: "Physics") -> str | None:
@@ -594,7 +409,7 @@ class Physics:
         edges and signs, the point terms its vertices). Raises ``ValueError`` naming what does
         not match."""
         per_edge = self.line_tension.per_interface is None
-        why = Physics.of(scene, per_edge=per_edge).mismatch(self)
+        why = scene.physics(per_edge).mismatch(self)
         if why:
             raise ValueError(f"cannot put this physical data on the scene: {why}")
         fields = {name: () for name in _TUPLES}

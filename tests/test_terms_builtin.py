@@ -10,9 +10,10 @@ import pytest
 from lisfem import catalogue, integrals
 from lisfem.levels import refine, resample
 from lisfem.mesh_ops import delete_short
+from lisfem.builtin_terms import Gravity, LineTension
 from lisfem.scene import Body, LevelSet, PointTerm, PointTermPair, axis_x0, coordinate_x, \
     disc_area, substrate_y0
-from lisfem.terms import ORDER, Gravity, LineTension, Physics
+from lisfem.terms import ORDER, Physics
 
 
 def _drop(**kw):
