@@ -3,7 +3,9 @@
 A :class:`Scene` is a mesh plus terms (:mod:`lisfem.terms`): vertices and edges, the line
 tension of each edge, bodies (volume constraints), level-set constraints, point terms, gravity
 and generic terms (edge integrals), with the named parameters their coefficients come from
-(:mod:`lisfem.parameters`). The solver assembles
+(:mod:`lisfem.parameters`). :class:`Body`, :class:`PointTerm` and :class:`LevelSet` are terms
+(:class:`lisfem.terms.Term`) stored in their own fields; the line tension and gravity are stored
+as ``Scene.tensions`` and ``Scene.gravity`` and seen as terms through :meth:`Scene.physics`. The solver assembles
 exactly the terms a scene declares and nothing else; there is no LIS-specific code here.
 
 Coordinates
@@ -27,9 +29,12 @@ landmarks stay valid.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Callable, Mapping
+from typing import Mapping
 
 import numpy as np
+
+from lisfem.builtin_terms import Body, LevelSet, PointTerm, PointTermPair, VertexTerm  # noqa: F401
+from lisfem.builtin_terms import Gravity, LineTension
 
 MODELS = ("string", "axisymmetric")
 
@@ -54,102 +59,6 @@ def coordinate_x(x, y):
 def disc_area(x, y):
     """``pi x^2``: area of the wetted disc of radius ``x`` (axisymmetric)."""
     return np.pi * x * x
-
-
-@dataclass(frozen=True, eq=False)
-class LevelSet:
-    """A constraint on the vertices that declare it: ``formula(x, y) = 0``, or a wall.
-
-    ``side = 0``: an equality, the vertex stays on the level set. ``side = +1`` (Surface
-    Evolver's ``NONNEGATIVE``): a one-sided constraint (a *wall*), ``formula >= 0``; ``side = -1``
-    (``NONPOSITIVE``): ``formula <= 0``. A vertex on a wall moves freely on its allowed side;
-    the solver holds it on the level set while it presses against it (an active-set KKT row
-    whose multiplier is the contact force) and releases it when it pulls away. A state with a
-    vertex on the wrong side is never reported as converged.
-
-    ``formula`` must be JAX-traceable (it is differentiated twice). Module-level functions are
-    compiled once and reused across scenes; closures compile once per scene.
-    """
-
-    name: str
-    formula: Callable
-    side: int = 0
-
-    def __post_init__(self):
-        if self.side not in (-1, 0, 1):
-            raise ValueError(f"constraint {self.name!r}: side must be -1, 0 or +1, "
-                             f"got {self.side!r}")
-
-    @property
-    def one_sided(self) -> bool:
-        return self.side != 0
-
-
-@dataclass(frozen=True, eq=False)
-class PointTerm:
-    """A sum over vertices ``sum_i weights[i] * func(x_i, y_i)``.
-
-    ``body is None``: an energy term (for example a wetting energy ``coefficient * x``).
-    ``body = name``: a content term added to that body's volume (Surface Evolver's constraint
-    ``CONTENT`` integrands in the string model).
-    """
-
-    name: str
-    vertices: tuple
-    weights: tuple
-    func: Callable
-    body: str | None = None
-    target: float | None = None
-
-    @property
-    def role(self) -> str:
-        """``"content"`` (adds to ``body``), ``"constraint"`` (held at ``target``, its
-        multiplier reported under ``name`` with the pressures) or ``"energy"``."""
-        return "content" if self.body is not None else (
-            "energy" if self.target is None else "constraint")
-
-    def blend(self, other: "PointTerm", t: float) -> tuple:
-        """The terms between this one (t = 0) and ``other`` (t = 1): one term with blended
-        weights when the functions are the same, else both with scaled weights (so no new
-        kernel is compiled along the path)."""
-        if t >= 1.0:
-            return (other,)
-        w0, w1 = np.asarray(self.weights, float), np.asarray(other.weights, float)
-        tg = None if other.target is None else (1 - t) * self.target + t * other.target
-        if self.func is other.func or self.func == other.func:
-            return (replace(other, weights=tuple((1 - t) * w0 + t * w1), target=tg),)
-        return (replace(self, weights=tuple((1 - t) * w0)),   # (energy terms: compatible())
-                replace(other, weights=tuple(t * w1), target=tg))
-
-
-VertexTerm = PointTerm     # the generic vertex term (lisfem.terms)
-
-
-@dataclass(frozen=True, eq=False)
-class Body:
-    """A body bounded by oriented edges. ``edges`` are edge indices, ``signs`` +1 or -1.
-
-    ``target``: the prescribed volume (area in 2D). ``density`` only matters with gravity.
-    ``pressure``: if given, the body has a prescribed pressure instead of a prescribed volume
-    (Surface Evolver's body ``PRESSURE``): the energy gets ``-pressure * volume`` and no volume
-    constraint is imposed; ``target`` is then only informational.
-    """
-
-    name: str
-    edges: tuple
-    signs: tuple
-    target: float
-    density: float = 0.0
-    pressure: float | None = None
-
-    def blend(self, other: "Body", t: float) -> "Body":
-        """``other``'s body with the data blended from this one (t = 0): the target
-        geometrically when both are of one sign, density and pressure linearly."""
-        from lisfem.terms import blend_value
-        return replace(other, target=blend_value(self.target, other.target, t, True),
-                       density=blend_value(self.density, other.density, t),
-                       pressure=None if other.pressure is None
-                       else blend_value(self.pressure, other.pressure, t))
 
 
 @dataclass(frozen=True, eq=False)
@@ -209,6 +118,13 @@ class Scene:
     vertex_boundary   (N,) int: index into ``boundaries`` of the curve a vertex sits on, -1 none
     vertex_parameter  (N,) float: its curve parameter (the vertex is at ``curve(p)``)
     edge_boundary     (E,) int: the curve an edge lies on (its split vertices go there), -1 none
+
+    The terms' storage: ``tensions``, ``gravity``, ``bodies``, ``point_terms`` and
+    ``constraints`` hold the built-in terms (:class:`~lisfem.terms.LineTension`,
+    :class:`~lisfem.terms.Gravity`, :class:`Body`, :class:`PointTerm`, :class:`LevelSet`) in the
+    form the fused edge kernel of :mod:`lisfem.assembly` reads (per-edge arrays, per-body
+    densities); ``terms`` holds the generic ones. :meth:`physics` is the term view of all of
+    them (one tuple, :data:`lisfem.terms.ORDER`) and :meth:`with_physics` writes a view back.
 
     :attr:`state` is what the solver iterates on: the vertex coordinates, then (curved elements)
     one row per edge holding its dofs (padded with zeros to two columns), then one row
@@ -311,38 +227,11 @@ class Scene:
             raise ValueError("an edge tension is not finite")
         if len(self.vertex_constraints) != n:
             raise ValueError("vertex_constraints must have one entry per vertex")
-        nc = len(self.constraints)
-        for i, cs in enumerate(self.vertex_constraints):
-            if cs and not all(0 <= c < nc for c in cs):
-                c = next(c for c in cs if not 0 <= c < nc)
-                raise ValueError(f"vertex {i} refers to constraint {c}, which does not exist")
+        self._check_constraint_refs("vertex", self.vertex_constraints)
         names = [b.name for b in self.bodies]
         if len(set(names)) != len(names):
             raise ValueError(f"duplicate body names in {names}")
-        for b in self.bodies:
-            if len(b.edges) != len(b.signs):
-                raise ValueError(f"body {b.name!r}: edges and signs differ in length")
-            ed, sg = np.asarray(b.edges), np.asarray(b.signs)
-            if ed.size and (ed.min() < 0 or ed.max() >= m):
-                raise ValueError(f"body {b.name!r} refers to an edge that does not exist")
-            if sg.size and not np.all((sg == 1) | (sg == -1)):
-                raise ValueError(f"body {b.name!r}: edge signs must be +1 or -1")
-            if not np.isfinite(b.target):
-                raise ValueError(f"body {b.name!r} has a non-finite target volume")
-            if b.pressure is not None and not np.isfinite(b.pressure):
-                raise ValueError(f"body {b.name!r} has a non-finite prescribed pressure")
-        for pt in self.point_terms:
-            if len(pt.vertices) != len(pt.weights):
-                raise ValueError(f"point term {pt.name!r}: vertices and weights differ in length")
-            pv = np.asarray(pt.vertices)
-            if pv.size and (pv.min() < 0 or pv.max() >= n):
-                raise ValueError(f"point term {pt.name!r} refers to a vertex that does not exist")
-            if pt.body is not None and pt.body not in names:
-                raise ValueError(f"point term {pt.name!r} adds content to unknown body {pt.body!r}")
-            if pt.target is not None and (pt.body is not None or not np.isfinite(pt.target)):
-                raise ValueError(f"point term {pt.name!r}: a constraint needs a finite target "
-                                 "and no body")
-        for term in self.terms:
+        for term in tuple(self.bodies) + tuple(self.point_terms) + tuple(self.terms):
             term.check(self)
         glob = names + [c.name for c in self.global_constraints()[len(self.bodies):]]
         if len(set(glob)) != len(glob):
@@ -355,10 +244,8 @@ class Scene:
         for name in ("edge_fixed", "edge_no_refine", "edge_constraints"):
             if len(getattr(self, name)) != m:
                 raise ValueError(f"{name} must have one entry per edge")
-        for i, cs in enumerate(self.edge_constraints if any(self.edge_constraints) else ()):
-            if cs and not all(0 <= c < nc for c in cs):
-                c = next(c for c in cs if not 0 <= c < nc)
-                raise ValueError(f"edge {i} refers to constraint {c}, which does not exist")
+        if any(self.edge_constraints):
+            self._check_constraint_refs("edge", self.edge_constraints)
         for kind, count in (("vertex", n), ("edge", m)):
             for k, vals in getattr(self, f"{kind}_attributes").items():
                 if len(vals) != count:
@@ -367,6 +254,14 @@ class Scene:
             if not 0 <= v < n:
                 raise ValueError(f"landmark {k!r} refers to vertex {v}, which does not exist")
         self._validate_boundaries()
+
+    def _check_constraint_refs(self, kind: str, rows) -> None:
+        """Every index in ``rows`` (one tuple per vertex or edge) names a level set."""
+        nc = len(self.constraints)
+        for i, cs in enumerate(rows):
+            if cs and not all(0 <= c < nc for c in cs):
+                c = next(c for c in cs if not 0 <= c < nc)
+                raise ValueError(f"{kind} {i} refers to constraint {c}, which does not exist")
 
     def _validate_boundaries(self):
         nb, vb, eb = len(self.boundaries), self.vertex_boundary, self.edge_boundary
@@ -514,11 +409,20 @@ class Scene:
         return (self.bodies + tuple(p for p in self.point_terms if p.target is not None)
                 + tuple(t for t in self.terms if t.role == "constraint"))
 
-    def physics(self):
+    def physics(self, per_edge: bool = False):
         """Everything of the scene that is not the mesh (:class:`lisfem.terms.Physics`): the
-        terms with their coefficients, the parameters and their laws, the metadata."""
+        terms with their coefficients, the parameters and their laws, the metadata
+        (``per_edge``: the line tension per edge even where it could be given per interface)."""
         from lisfem.terms import Physics
-        return Physics.of(self)
+        return Physics.of(self, per_edge)
+
+    def stored_terms(self, per_edge: bool = False) -> tuple:
+        """Every term the scene holds, in the order :data:`lisfem.terms.ORDER`: the
+        :class:`~lisfem.builtin_terms.LineTension` and :class:`~lisfem.builtin_terms.Gravity`
+        views of ``tensions`` and ``gravity``, the bodies, point terms, level sets and the
+        generic terms."""
+        return ((LineTension.of(self, per_edge), Gravity.of(self)) + tuple(self.bodies)
+                + tuple(self.point_terms) + tuple(self.constraints) + tuple(self.terms))
 
     def with_physics(self, physics) -> "Scene":
         """This mesh and state with ``physics`` (from this scene or another with the same
