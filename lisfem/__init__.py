@@ -30,6 +30,11 @@ _PUBLIC = {
     "Body": ("lisfem.scene", "Body"),
     "LevelSet": ("lisfem.scene", "LevelSet"),
     "PointTerm": ("lisfem.scene", "PointTerm"),
+    # terms (extension point: lisfem.terms, docs/architecture.md)
+    "Term": ("lisfem.terms", "Term"),
+    "EdgeIntegral": ("lisfem.terms", "EdgeIntegral"),
+    "LineTension": ("lisfem.builtin_terms", "LineTension"),
+    "Gravity": ("lisfem.builtin_terms", "Gravity"),
     # solving
     "minimize": ("lisfem.solver", "minimize"),
     "newton": ("lisfem.solver", "newton"),
