@@ -4,9 +4,6 @@ and line."""
 
 import io
 import math
-import re
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -16,22 +13,10 @@ from lisfem.fe import FeError, execute, load_fe
 from lisfem.fe.session import Engine
 from lisfem.integrals import body_volumes, energy
 
+from helpers import evolver_numbers, fe_error, square_fe
+
 POPSTR = Path("/usr/share/doc/evolver/examples/popstr.fe")
 needs_popstr = pytest.mark.skipif(not POPSTR.exists(), reason="no Surface Evolver examples")
-needs_evolver = pytest.mark.skipif(shutil.which("evolver") is None,
-                                   reason="no Surface Evolver (evolver) on the PATH")
-
-
-def _err(text):
-    with pytest.raises(FeError) as exc:
-        load_fe(text)
-    return exc.value
-
-
-def _evolver(path, commands):
-    out = subprocess.run(["evolver", str(path)], input=commands + "\nq\n", capture_output=True,
-                         text=True, timeout=120).stdout
-    return float(re.search(r"(?m)^E (\S+)$", out).group(1))
 
 
 def _popstr_moved(tmp_path):
@@ -70,14 +55,14 @@ def test_popstr_gogo_without_o_reaches_the_steiner_point(tmp_path):
 
 
 @needs_popstr
-@needs_evolver
+@pytest.mark.evolver
 def test_popstr_energy_agrees_with_surface_evolver(tmp_path):
     """The same mesh: Surface Evolver's total energy at load and after ``g 5`` is lisfem's."""
     path = _popstr_moved(tmp_path)
     m = load_fe(path)
-    se_start = _evolver(path, 'printf "E %.17g\\n", total_energy')
+    se_start = evolver_numbers(path, 'printf "E %.17g\\n", total_energy')[0]
     assert abs(se_start - energy(m.scene)) < 1e-14                # measured 0 (round-off)
-    se_g5 = _evolver(path, 'g 5\nprintf "E %.17g\\n", total_energy')
+    se_g5 = evolver_numbers(path, 'g 5\nprintf "E %.17g\\n", total_energy')[0]
     eng = Engine(m.scene)
     execute(m, "g 5", eng, io.StringIO())
     assert abs(se_g5 - eng.total_energy) < 1e-12                  # measured 4e-16
@@ -86,8 +71,7 @@ def test_popstr_energy_agrees_with_surface_evolver(tmp_path):
 def test_xy_plane_file_with_a_body_is_the_plane_file():
     """A 3D file with z = 2 everywhere and the 2D file of its x y: the same scene, the same
     areas and (after solving) the same energy."""
-    two_d = ("STRING\nSPACE_DIMENSION 2\nvertices\n1 0 0\n2 1 0\n3 1 1\n4 0 1\nedges\n"
-             "1 1 2\n2 2 3\n3 3 4\n4 4 1\nfaces\n1 1 2 3 4\nbodies\n1 1 volume 1.5\n")
+    two_d = square_fe(tail="faces\n1 1 2 3 4\nbodies\n1 1 volume 1.5")
     three_d = two_d.replace("SPACE_DIMENSION 2", "SPACE_DIMENSION 3")
     for a, b in (("1 0 0\n", "1 0 0 2\n"), ("2 1 0\n", "2 1 0 2\n"), ("3 1 1\n", "3 1 1 2\n"),
                  ("4 0 1\n", "4 0 1 2\n")):
@@ -108,13 +92,13 @@ def test_constraints_use_the_planes_coordinates():
 
 
 def test_three_d_only_features_are_refused_by_name_and_line():
-    e = _err("STRING\nSPACE_DIMENSION 3\nvertices\n1 0 0 0\n2 1 0 0\n3 1 1 1\nedges\n1 1 2\n"
-             "2 2 3\n")
+    e = fe_error("STRING\nSPACE_DIMENSION 3\nvertices\n1 0 0 0\n2 1 0 0\n3 1 1 1\nedges\n1 1 2\n"
+                 "2 2 3\n")
     assert "a space curve" in e.message and "vertex 3" in e.message and e.line == 6
-    e = _err("STRING\nSPACE_DIMENSION 3\nvertices\n1 0 0\n")
+    e = fe_error("STRING\nSPACE_DIMENSION 3\nvertices\n1 0 0\n")
     assert "vertex 1 has 2 coordinates" in e.message and e.line == 4
-    e = _err("STRING\nSPACE_DIMENSION 2\nMETRIC\n1 0\n0 1\nvertices\n1 0 0\n")
+    e = fe_error("STRING\nSPACE_DIMENSION 2\nMETRIC\n1 0\n0 1\nvertices\n1 0 0\n")
     assert "METRIC" in e.message and e.line == 3
-    e = _err("STRING\nvertices\n1 0 0 0\n2 1 0 1\nedges\n1 1 2\nfaces\n1 1\nbodies\n"
-             "1 1 volume 1\n")
+    e = fe_error("STRING\nvertices\n1 0 0 0\n2 1 0 1\nedges\n1 1 2\nfaces\n1 1\nbodies\n"
+                 "1 1 volume 1\n")
     assert "xz plane" in e.message and e.line == 10
