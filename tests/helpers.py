@@ -142,6 +142,38 @@ def run_python(*args, timeout=300, check=False):
                           cwd=ROOT, timeout=timeout, check=check)
 
 
+# --- exact solutions -----------------------------------------------------------------------------
+
+def exact_cup_drop(R=1.0, wet=-0.5, area=0.5):
+    """``(energy, pressure)`` of the 2D drop in a circular cup (datafiles/cup_drop_boundary.fe:
+    the cup circle of radius R centred at (0, R), wetting tension ``wet`` on the wetted wall,
+    unit tension on the free surface, drop area ``area``): the contact points at angles +-phi on
+    the circle, the free surface a circular arc of half angle alpha over the half chord
+    a = R sin phi (radius a / sin alpha) closing the area; energy = arc length + wet * the
+    wetted arc 2 R phi, minimised over phi; pressure = sin(alpha) / a (the arc's curvature)."""
+    from scipy.optimize import brentq, minimize_scalar
+
+    def cap(alpha, a):                     # area between chord and arc, signed
+        if abs(alpha) < 1e-12:
+            return 0.0
+        r = a / math.sin(alpha)
+        return r * r * (alpha - math.sin(alpha) * math.cos(alpha))
+
+    def arc(phi):
+        a = R * math.sin(phi)
+        seg = R * R * (phi - math.sin(phi) * math.cos(phi))
+        return a, brentq(lambda al: cap(al, a) - (area - seg), -3.1, 3.1, xtol=1e-15)
+
+    def e(phi):
+        a, alpha = arc(phi)
+        length = 2 * a * alpha / math.sin(alpha) if abs(alpha) > 1e-12 else 2 * a
+        return length + wet * 2 * R * phi
+
+    res = minimize_scalar(e, bounds=(0.3, 2.5), method="bounded", options=dict(xatol=1e-12))
+    a, alpha = arc(res.x)
+    return float(res.fun), math.sin(alpha) / a
+
+
 # --- Surface Evolver (tests marked @pytest.mark.evolver: skipped without it, tests/conftest.py) --
 
 def evolver_numbers(path, commands, timeout=300):

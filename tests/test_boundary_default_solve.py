@@ -4,7 +4,7 @@
 A run of edges on one curve is one chain (lisfem.chains); resampling or refining it puts the
 new vertices on the curve (lisfem.levels.rebuild, lisfem.boundary.chain_parameters). Checked
 against the exact equilibria: the 2D drop in a circular cup (datafiles/cup_drop_boundary.fe;
-its exact energy is test_fe_boundary's) and a 2D cap on a line parametrised nonlinearly
+its exact energy and pressure: helpers.exact_cup_drop) and a 2D cap on a line parametrised nonlinearly
 (x = p^3 + p), whose base edges lie on the curve. The reported error bars must cover the exact
 values and be within 5x of the true errors.
 """
@@ -12,49 +12,18 @@ values and be within 5x of the true errors.
 import io
 import json
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq, minimize_scalar
 
 from lisfem import mesh
 from lisfem.fe import FeError, load_fe
 from lisfem.fe.solve_file import run_file
 from lisfem.mesh_ops import split_edges
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT, exact_cup_drop, run_python
+
 CUP = ROOT / "datafiles" / "cup_drop_boundary.fe"
-
-
-def exact_cup(R=1.0, wet=-0.5, area=0.5):
-    """``(energy, pressure)`` of the drop in the cup (circle of radius R centred at (0, R)):
-    contact at angles +-phi on the circle, the free surface a circular arc of half angle alpha
-    over the half chord a = R sin phi (radius r = a / sin alpha) closing the area; energy =
-    arc length + wet * wetted arc 2 R phi, minimised over phi; pressure = 1 / r (unit
-    tension)."""
-    def cap(alpha, a):                     # area between chord and arc, signed
-        if abs(alpha) < 1e-12:
-            return 0.0
-        r = a / math.sin(alpha)
-        return r * r * (alpha - math.sin(alpha) * math.cos(alpha))
-
-    def arc(phi):
-        a = R * math.sin(phi)
-        seg = R * R * (phi - math.sin(phi) * math.cos(phi))
-        return a, brentq(lambda al: cap(al, a) - (area - seg), -3.1, 3.1, xtol=1e-15)
-
-    def e(phi):
-        a, alpha = arc(phi)
-        length = 2 * a * alpha / math.sin(alpha) if abs(alpha) > 1e-12 else 2 * a
-        return length + wet * 2 * R * phi
-
-    res = minimize_scalar(e, bounds=(0.3, 2.5), method="bounded", options=dict(xatol=1e-12))
-    a, alpha = arc(res.x)
-    return res.fun, math.sin(alpha) / a
 
 
 def exact_cap(wet, area):
@@ -148,7 +117,7 @@ def test_parameters_that_jump_along_the_curve_are_refused(tmp_path):
 
 def test_cup_default_solve_from_the_crude_polygon():
     """``lisfem run`` (accuracy 1e-6): energy and pressure against the exact cup drop."""
-    E, P = exact_cup()
+    E, P = exact_cup_drop()
     _, eng = run_file(str(CUP), out=io.StringIO())
     est = eng.estimate
     assert est.success
@@ -167,7 +136,7 @@ def test_cup_default_solve_from_the_crude_polygon():
 
 def test_cup_pinned_resolution():
     """``--resolution 64``: the finest level's values with their Richardson estimates."""
-    E, P = exact_cup()
+    E, P = exact_cup_drop()
     _, eng = run_file(str(CUP), resolution=64, out=io.StringIO())
     est = eng.estimate
     assert est.success
@@ -180,7 +149,7 @@ def test_cup_pinned_resolution():
 
 def test_cup_tighter_accuracy():
     """``--accuracy 1e-7``: the errors fall with the target and stay covered."""
-    E, P = exact_cup()
+    E, P = exact_cup_drop()
     _, eng = run_file(str(CUP), accuracy=1e-7, out=io.StringIO())
     est = eng.estimate
     assert est.success
@@ -193,7 +162,7 @@ def test_cup_tighter_accuracy():
 def test_cup_with_a_changed_parameter(wet):
     """``--set wet=...`` (contact angles 72.5 and 107.5 degrees): solved from the file's
     polygon (made for wet = -0.5), against the exact drop at the new wetting."""
-    E, P = exact_cup(wet=wet)
+    E, P = exact_cup_drop(wet=wet)
     _, eng = run_file(str(CUP), sets={"wet": wet}, out=io.StringIO())
     est = eng.estimate
     assert est.success
@@ -257,14 +226,11 @@ def test_cap_on_a_nonlinearly_parametrised_line(tmp_path):
 def test_cli_run_of_the_cup_file(tmp_path):
     """``lisfem run FILE --json OUT`` from a fresh interpreter importing this tree: the
     reported energy and pressure with their errors against the exact cup drop."""
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
     js = tmp_path / "cup.json"
-    out = subprocess.run([sys.executable, "-m", "lisfem.cli", "run", str(CUP), "--json",
-                          str(js), "-q"], capture_output=True, text=True, env=env, cwd=ROOT,
-                         timeout=600)
+    out = run_python("-m", "lisfem.cli", "run", str(CUP), "--json", str(js), "-q", timeout=600)
     assert out.returncode == 0, out.stderr
     data = json.loads(js.read_text())
-    E, P = exact_cup()
+    E, P = exact_cup_drop()
     body = data["bodies"]["body1"]
     assert data["success"] and data["accuracy"]["met"]
     for value, bar, exact in ((data["energy"], data["energy_error"], E),

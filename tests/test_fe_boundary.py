@@ -10,37 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq, minimize_scalar
 
 from lisfem.fe import FeError, execute, load_fe
 from lisfem.fe.session import Engine
 from lisfem.integrals import energy
 
-from helpers import evolver_numbers, fe_error
+from helpers import evolver_numbers, exact_cup_drop, fe_error
 
 CUP = Path(__file__).resolve().parents[1] / "datafiles" / "cup_drop_boundary.fe"
-
-
-def _exact_cup_energy(R=1.0, wet=-0.5, area=0.5):
-    """The continuum minimum: wall contact at angle +-phi on the cup circle, the free surface
-    a circular arc (half angle alpha, radius r = a / sin alpha over the half chord a) closing
-    the area; energy = arc length + wet * wetted arc length 2 R phi (minimised over phi)."""
-    def cap(alpha, a):                     # area between chord and arc, signed
-        if abs(alpha) < 1e-12:
-            return 0.0
-        r = a / math.sin(alpha)
-        return r * r * (alpha - math.sin(alpha) * math.cos(alpha))
-
-    def e(phi):
-        a = R * math.sin(phi)
-        seg = R * R * (phi - math.sin(phi) * math.cos(phi))
-        alpha = brentq(lambda al: cap(al, a) - (area - seg), -3.1, 3.1, xtol=1e-15)
-        length = 2 * a * alpha / math.sin(alpha) if abs(alpha) > 1e-12 else 2 * a
-        return length + wet * 2 * R * phi
-
-    res = minimize_scalar(e, bounds=(0.3, 1.5), method="bounded",
-                          options=dict(xatol=1e-12))
-    return res.fun
 
 
 def _solve(levels):
@@ -58,7 +35,7 @@ def _solve(levels):
 
 def test_cup_drop_converges_to_the_exact_arc():
     """Energy error vs the exact continuum minimum falls ~4x per refinement (second order)."""
-    exact = _exact_cup_energy()
+    exact, _ = exact_cup_drop()
     _, eng, es = _solve(4)
     err = [e - exact for e in es]
     assert abs(eng.volume("body1") - 0.5) < 1e-10
