@@ -207,13 +207,58 @@ def _row(parameter, value, est, start, seconds) -> dict:
     return row
 
 
+class _ElementBuilder:
+    """``builder``'s scene converted to ``element`` (its own edges per curve): a module-level
+    class, so a grid's worker processes can take it (picklable when ``builder`` is)."""
+
+    def __init__(self, builder, element: str):
+        self.builder, self.element = builder, element
+
+    def __call__(self, **kw):
+        from lisfem.mesh import chain_edge_counts, with_element
+        scene = self.builder(**kw)
+        return with_element(scene, self.element, chain_edge_counts(scene))
+
+    def __repr__(self):
+        return f"{_plain(self.builder)} as {self.element}"
+
+
+def with_sweep_element(builder, element: str, first: Mapping | None, accuracy):
+    """``(builder, element used, order, coarse)`` for :func:`sweep`'s ``element``: a name
+    converts every scene to it (its formal order, :attr:`lisfem.elements.Element.order`);
+    ``"auto"`` chooses by the pilots of :func:`lisfem.element_choice.choose_element` on the
+    scene at ``first`` (the sweep's first point) for ``accuracy`` (its measured order).
+    ``coarse``: the element's first level (:data:`lisfem.element_choice.COARSE_EDGES`)."""
+    from lisfem.element_choice import COARSE_EDGES, choose_element
+    from lisfem.elements import element_for, element_names
+    if element == "auto":
+        if accuracy is None:
+            raise ValueError("element='auto' chooses the element by the accuracy target: give "
+                             "accuracy=, or name the element")
+        if first is None:
+            raise ValueError("element='auto' needs at least one value to choose on")
+        scene = builder(**first)
+        choice, _ = choose_element(scene, accuracy)
+        name, order = choice.element, float(choice.order)
+        log.info("sweep: element %s (%s)", name, choice.reason)
+    else:
+        scene = builder(**first) if first is not None else None
+        model = scene.model if scene is not None else "string"
+        if element not in element_names(model):
+            raise ValueError(f"element must be 'auto' or one of {list(element_names(model))}, "
+                             f"not {element!r}")
+        name, order = element, float(element_for(model, element).order)
+    formal = float(element_for(scene.model if scene is not None else "string", name).order)
+    return _ElementBuilder(builder, name), name, order, COARSE_EDGES.get(formal, 8)
+
+
 def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | None = None, *,
           fixed: Mapping | None = None, csv=None, resume: bool = True, coarse: int = 8,
           continuation: bool | str = True, measure="auto", error_levels: int = 3,
           retry: bool = True, keep_solutions: bool = False, force: bool = False,
           settings: Mapping | None = None, accuracy=None, max_edges: int | None = None,
           max_seconds: float | None = None, order: float = 2.0, options=None,
-          method: str = "natural",
+          method: str = "natural", element: str | None = None,
           **option_keywords) -> SweepResult:
     """Solve ``scene_builder(**fixed, parameter=value)`` for every value, by continuation.
 
@@ -251,6 +296,13 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
     ``lisfem.sweep`` (:func:`lisfem.grid.sweep`) also takes a mapping ``{name: values, ...}``
     for ``parameter``: a grid (:mod:`lisfem.grid`), its
     lines along the first name run on ``jobs`` worker processes or on the dask ``client``;
+    ``element``: None solves the builder's scenes as built; a name (``"linear"``, ``"arc"``)
+    converts every built scene to that element (the builder's edges per curve) with its formal
+    order for the estimates; ``"auto"`` (with ``accuracy``) runs the pilots of
+    :mod:`lisfem.element_choice` on the first value's scene and solves every point with the
+    cheapest element for the target, with its measured order. Either way the rows get an
+    ``element`` column and the settings record the option (:func:`with_sweep_element`).
+
     ``progress=True`` draws a progress line on stderr. ``method="arclength"``: pseudo-arclength
     continuation from ``values[0]`` towards ``values[-1]`` through folds
     (:mod:`lisfem.arclength`; the result's ``folds``). A natural sweep whose step fails past a
@@ -274,6 +326,13 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
                                result=SweepResult, csv=csv, settings=settings)
     if method != "natural":
         raise ValueError(f"method must be 'natural' or 'arclength', not {method!r}")
+    used = None
+    if element is not None:
+        scene_builder, used, el_order, el_coarse = with_sweep_element(
+            scene_builder, element, {**fixed, parameter: values[0]} if values else None,
+            accuracy)
+        order = el_order if order == 2.0 else order          # an explicit order wins
+        coarse = el_coarse if coarse == 8 else coarse        # so does an explicit coarse level
     from lisfem.solver import SolverOptions
     opts = SolverOptions.resolve(options, **option_keywords)
     default = SolverOptions()
@@ -288,6 +347,8 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
         meta["settings"] = _plain(dict(settings))
     if accuracy is not None:     # only then in the settings: older CSVs keep resuming
         meta.update(accuracy=_plain(accuracy), max_edges=max_edges, max_seconds=max_seconds)
+    if element is not None:      # likewise
+        meta.update(element=element, element_used=used)
     solver_kw = dict(options=opts)            # what every solve_with_error gets
     if order != 2.0:    # the element's order for the estimates (4 for arcs); only then recorded
         meta["order"] = float(order)
@@ -412,6 +473,8 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
             if est2.success:
                 est, label = est2, "builder (continuation failed)"
         row = _row(parameter, value, est, label, time.perf_counter() - t0)
+        if meta.get("element_used"):
+            row["element"] = meta["element_used"]
         row["nit_march"] = nit_march
         row["nit"] += nit_march
         rows.append(row)

@@ -156,3 +156,53 @@ def test_datafile_element_line(tmp_path):
     with pytest.raises(Exception, match=r"bad.fe:1:.*ELEMENT curvy: unknown element; expected "
                                         r"one of arc, linear"):
         lisfem.load_fe(str(bad))
+
+
+# --- sweeps choose their element too ---------------------------------------------------------
+
+def test_sweep_chooses_the_element_by_the_accuracy_target():
+    """``lisfem.sweep(..., accuracy=, element="auto")``: the pilots on the first point pick
+    arcs for a 2D cap (exact for them), every point then meets the target, and each error bar
+    covers the exact pressure (measured: 1.3e-12 relative against bars of ~1e-10)."""
+    volumes = [1.0, 1.2, 1.4]
+    res = lisfem.sweep(lisfem.sessile_drop, "volume", volumes,
+                       fixed=dict(model="string", resolution=16, theta_young=1.2),
+                       accuracy=1e-8, element="auto")
+    assert res.settings["element"] == "auto" and res.settings["element_used"] == "arc"
+    for r in res.rows:
+        exact = reference.cap_2d_exact(r["volume"], 1.2).pressure
+        assert r["element"] == "arc" and r["target_met"]
+        assert abs(r["pressure_drop_best"] - exact) <= r["pressure_drop_best_error"] \
+            <= 1e-8 * exact
+
+
+def test_sweep_with_a_named_element_and_its_refusals():
+    res = lisfem.sweep(lisfem.sessile_drop, "volume", [1.0],
+                       fixed=dict(model="string", resolution=8, theta_young=1.2), element="arc")
+    exact = reference.cap_2d_exact(1.0, 1.2).pressure
+    r = res.rows[0]
+    assert r["element"] == "arc" and abs(r["pressure_drop_extrapolated"] - exact) <= \
+        max(r["pressure_drop_error"], 1e-12)
+    with pytest.raises(ValueError, match="accuracy target"):
+        lisfem.sweep(lisfem.sessile_drop, "volume", [1.0], element="auto",
+                     fixed=dict(model="string", resolution=8))
+    with pytest.raises(ValueError, match="element must be"):
+        lisfem.sweep(lisfem.sessile_drop, "volume", [1.0], element="quadratic",
+                     fixed=dict(model="string", resolution=8))
+
+
+def test_cli_sweep_with_an_accuracy_target_chooses_the_element(tmp_path):
+    """``lisfem sweep FILE --set volume=..  --accuracy A`` from the datafile's crude polygon:
+    the element chosen as ``lisfem run --accuracy`` would (arcs on a 2D cap), recorded in the
+    CSV, every point within its bar of the exact cap."""
+    from lisfem.sweep_csv import read_csv_with_settings
+    csv = tmp_path / "s.csv"
+    code, out, err = run_cli(["sweep", os.path.join(DATA, "sessile_drop_2d.fe"), "--set",
+                              "volume=0.8:1.0:2", "--accuracy", "1e-8", "--csv", str(csv), "-q"])
+    assert code == 0, err
+    settings, rows, complete, ours = read_csv_with_settings(csv)
+    assert ours and complete and settings["element_used"] == "arc" and len(rows) == 2
+    for r in rows:
+        exact = reference.cap_2d_exact(r["volume"], math.radians(60)).pressure
+        assert r["element"] == "arc" and r["target_met"]
+        assert abs(r["pressure_drop_best"] - exact) <= r["pressure_drop_best_error"]

@@ -129,18 +129,7 @@ def command(args, out) -> int:
         prepare_scene(args.file, {**values, name: v}, args.resolution)
 
     def build(**kw):
-        scene = prepare_scene(args.file, {**values, **kw}, args.resolution)
-        if args.element:      # the same edges per curve, of the element asked for
-            from lisfem.mesh import chain_edge_counts, with_element
-            scene = with_element(scene, args.element, chain_edge_counts(scene))
-        return scene
-
-    element_kw = {}
-    if args.element:          # that element's formal order and coarse level for the estimates
-        from lisfem.element_choice import COARSE_EDGES
-        from lisfem.elements import element_for
-        el = element_for(load(args.file, values).scene.model, args.element)
-        element_kw = dict(order=el.order, coarse=COARSE_EDGES.get(el.order, 8))
+        return prepare_scene(args.file, {**values, **kw}, args.resolution)
 
     if args.csv:
         check_output("--csv", args.csv)
@@ -150,14 +139,16 @@ def command(args, out) -> int:
                     resolution=args.resolution, model=load(args.file, values).scene.model,
                     **({"element": args.element} if args.element else {}))
     if args.arclength:
-        res = sweep(build, name, [start, stop], method="arclength", csv=args.csv,
-                    settings=settings)
+        from lisfem.sweeps import _ElementBuilder
+        res = sweep(_ElementBuilder(build, args.element) if args.element else build, name,
+                    [start, stop], method="arclength", csv=args.csv, settings=settings)
         for f in res.folds:
             print(f"fold: {name} = {f.value:.10g} ± {f.error:.2g}", file=out)
     else:
         res = sweep(build, name, sweep_values(start, stop, count), csv=args.csv, resume=True,
                     force=args.force, settings=settings, accuracy=args.accuracy,
-                    max_edges=args.max_edges, max_seconds=args.max_seconds, **element_kw)
+                    max_edges=args.max_edges, max_seconds=args.max_seconds,
+                    element=sweep_element(args))
     if args.plot:
         from lisfem.sweep_plot import plot_sweep
         plot_sweep(res, args.plot)
@@ -169,6 +160,15 @@ def command(args, out) -> int:
         for r in res.rows:
             print(",".join(summary_cells(r, cols, deg)), file=out)
     return 0 if all(res.success) else 3
+
+
+def sweep_element(args):
+    """``--element`` for :func:`lisfem.sweep`'s ``element``; without it, with ``--accuracy``,
+    ``"auto"`` (the cheapest element for the target, as ``lisfem run --accuracy`` chooses);
+    else None (the file's own edges)."""
+    if args.element:
+        return args.element
+    return "auto" if args.accuracy is not None else None
 
 
 def degree_columns() -> dict:
@@ -208,7 +208,8 @@ def grid_command(args, out, values, ranges) -> int:
         res = sweep_grid(FileBuilder(args.file, values, args.resolution), grid, csv=args.csv,
                          force=args.force, settings=settings, jobs=jobs, client=client,
                          progress=not args.quiet, accuracy=args.accuracy,
-                         max_edges=args.max_edges, max_seconds=args.max_seconds)
+                         max_edges=args.max_edges, max_seconds=args.max_seconds,
+                         element=sweep_element(args))
     finally:
         if client is not None:
             client.close()
