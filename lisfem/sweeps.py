@@ -320,6 +320,12 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
             raise ValueError("method='arclength' follows the branch on the builder's mesh; it "
                              "takes no accuracy target (the folds get their errors from "
                              "three meshes): leave accuracy out, or use method='natural'")
+        if element == "auto":
+            raise ValueError("method='arclength' takes no accuracy target, so it cannot choose "
+                             "the element: name it (element='arc' or 'linear')")
+        if element is not None:
+            scene_builder = with_sweep_element(scene_builder, element,
+                                               {**fixed, parameter: values[0]}, None)[0]
         from lisfem.arclength import sweep_arclength
         return sweep_arclength(scene_builder, parameter, list(values), fixed=fixed,
                                continue_from=continue_from, targets_only=_targets_only,

@@ -122,3 +122,19 @@ def test_arclength_refuses_an_accuracy_target():
     with pytest.raises(ValueError, match="no accuracy target"):
         lisfem.sweep(lisfem.sessile_drop, "volume", [1.0, 1.1], method="arclength",
                      accuracy=1e-6, fixed=dict(model="string", resolution=8))
+
+
+def test_arclength_with_a_named_element():
+    """``element="arc"`` converts the branch's scenes: on a 2D cap arcs are exact, so every
+    branch point's pressure is the exact cap's to round-off (straight edges at 8: 1.3e-3);
+    ``element="auto"`` is refused (there is no accuracy target to choose by)."""
+    from lisfem.reference import cap_2d_exact
+    fixed = dict(model="string", resolution=8, theta_young=1.2)
+    res = lisfem.sweep(lisfem.sessile_drop, "volume", [1.0, 1.02], fixed=fixed,
+                       method="arclength", element="arc")
+    assert len(res.rows) >= 2
+    for r in res.rows:
+        assert abs(r["pressure_drop"] / cap_2d_exact(r["volume"], 1.2).pressure - 1) < 1e-10
+    with pytest.raises(ValueError, match="cannot choose"):
+        lisfem.sweep(lisfem.sessile_drop, "volume", [1.0, 1.02], fixed=fixed,
+                     method="arclength", element="auto")

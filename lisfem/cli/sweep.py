@@ -139,9 +139,8 @@ def command(args, out) -> int:
                     resolution=args.resolution, model=load(args.file, values).scene.model,
                     **({"element": args.element} if args.element else {}))
     if args.arclength:
-        from lisfem.sweeps import _ElementBuilder
-        res = sweep(_ElementBuilder(build, args.element) if args.element else build, name,
-                    [start, stop], method="arclength", csv=args.csv, settings=settings)
+        res = sweep(build, name, [start, stop], method="arclength", csv=args.csv,
+                    settings=settings, element=args.element)
         for f in res.folds:
             print(f"fold: {name} = {f.value:.10g} ± {f.error:.2g}", file=out)
     else:
