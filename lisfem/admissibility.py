@@ -106,7 +106,7 @@ def arc_wall_values(scene: Scene) -> dict:
     :meth:`~lisfem.elements.Element.interior_points`; exact for walls along the coordinate
     axes such as the substrate ``y = 0``). Empty for straight edges."""
     from lisfem.elements import element_of
-    from lisfem.integrals import _call
+    from lisfem.terms import call_numpy
 
     el = element_of(scene)
     out = {}
@@ -122,7 +122,7 @@ def arc_wall_values(scene: Scene) -> dict:
             continue
         for w in walls:
             lv = scene.constraints[w]
-            out[(e, w)] = float(np.min(lv.side * _call(lv.formula, P[:, 0], P[:, 1])))
+            out[(e, w)] = float(np.min(lv.side * call_numpy(lv.formula, P[:, 0], P[:, 1])))
     return out
 
 

@@ -19,26 +19,12 @@ nothing here.
 
 from __future__ import annotations
 
-from lisfem.terms import ORDER, call_numpy
+from lisfem.terms import ORDER
 
 
 #: The order of the energy's sum, by storage field (each kind's terms summed first): the sum of
 #: the loop below is the one this module always computed, to the last digit.
 ENERGY_ORDER = ("tensions", "point_terms", "terms", "gravity", "bodies")
-
-
-def _call(func, x, y):
-    return call_numpy(func, x, y)
-
-
-def point_term_value(pt, vertices) -> float:
-    """``sum_i weights[i] * func(x_i, y_i)`` of a :class:`~lisfem.scene.PointTerm`."""
-    return pt.value_at(vertices)
-
-
-def term_value(term, scene) -> float:
-    """A term's value (:meth:`lisfem.terms.Term.value`)."""
-    return term.value(scene)
 
 
 def body_volumes(scene) -> dict:

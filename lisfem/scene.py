@@ -5,8 +5,9 @@ tension of each edge, bodies (volume constraints), level-set constraints, point 
 and generic terms (edge integrals), with the named parameters their coefficients come from
 (:mod:`lisfem.parameters`). :class:`Body`, :class:`PointTerm` and :class:`LevelSet` are terms
 (:class:`lisfem.terms.Term`) stored in their own fields; the line tension and gravity are stored
-as ``Scene.tensions`` and ``Scene.gravity`` and seen as terms through :meth:`Scene.physics`. The solver assembles
-exactly the terms a scene declares and nothing else; there is no LIS-specific code here.
+as ``Scene.tensions`` and ``Scene.gravity`` and seen as terms through :meth:`Scene.physics`.
+The solver assembles exactly the terms a scene declares and nothing else; there is no
+LIS-specific code here.
 
 Coordinates
     ``model="string"``: points ``(x, y)`` in the plane; energies are per unit depth.
@@ -120,8 +121,8 @@ class Scene:
     edge_boundary     (E,) int: the curve an edge lies on (its split vertices go there), -1 none
 
     The terms' storage: ``tensions``, ``gravity``, ``bodies``, ``point_terms`` and
-    ``constraints`` hold the built-in terms (:class:`~lisfem.terms.LineTension`,
-    :class:`~lisfem.terms.Gravity`, :class:`Body`, :class:`PointTerm`, :class:`LevelSet`) in the
+    ``constraints`` hold the built-in terms (:class:`~lisfem.builtin_terms.LineTension`,
+    :class:`~lisfem.builtin_terms.Gravity`, :class:`Body`, :class:`PointTerm`, :class:`LevelSet`) in the
     form the fused edge kernel of :mod:`lisfem.assembly` reads (per-edge arrays, per-body
     densities); ``terms`` holds the generic ones. :meth:`physics` is the term view of all of
     them (one tuple, :data:`lisfem.terms.ORDER`) and :meth:`with_physics` writes a view back.

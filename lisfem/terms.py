@@ -333,9 +333,9 @@ class Physics:
     def of(cls, scene, per_edge: bool = False) -> "Physics":
         """The scene's data (``per_edge``: the line tension per edge even where it could be
         given per interface: two scenes of one mesh, see :func:`lisfem.continuation`)."""
-        return cls(terms=scene.stored_terms(per_edge), parameters=dict(scene.parameters), laws=dict(scene.laws),
-                   metadata=dict(scene.metadata), interfaces=tuple(scene.interface_names),
-                   landmarks=frozenset(scene.landmarks))
+        return cls(terms=scene.stored_terms(per_edge), parameters=dict(scene.parameters),
+                   laws=dict(scene.laws), metadata=dict(scene.metadata),
+                   interfaces=tuple(scene.interface_names), landmarks=frozenset(scene.landmarks))
 
     def of_kind(self, storage: str) -> tuple:
         """The terms stored in one scene field (``"bodies"``, ``"terms"``, ...)."""

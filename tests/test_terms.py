@@ -50,7 +50,7 @@ def test_edge_integral_closed_form_and_numpy_agree():
     L = np.linalg.norm(V[E[:, 1]] - V[E[:, 0]], axis=1)
     xm = 0.5 * (V[E[:, 0], 0] + V[E[:, 1], 0])
     exact = float(np.sum(L * (1.0 + 0.5 * xm)))        # linear integrand: the midpoint rule
-    assert integrals.term_value(s.terms[0], s) == pytest.approx(exact, rel=1e-14)
+    assert s.terms[0].value(s) == pytest.approx(exact, rel=1e-14)
     e_np = integrals.energy(s)
     e_jax, _ = evaluate(s)
     assert e_np == pytest.approx(float(np.dot(s.tensions, L)) + exact, rel=1e-13)

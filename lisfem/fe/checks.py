@@ -60,7 +60,8 @@ def check_overrides(d):
 def check_values(d, scene):
     """Every number the expressions produced at load is finite, and every body target is a
     volume the body can reach (same sign as at load, not zero, not vanishingly small)."""
-    from lisfem.integrals import _call, body_volumes, point_term_value
+    from lisfem.integrals import body_volumes
+    from lisfem.terms import call_numpy
     for e in d.edges:
         if not math.isfinite(e.tension):
             raise d.error(f"edge {e.id}: tension is {e.tension!r}, expected a "
@@ -74,12 +75,12 @@ def check_values(d, scene):
         key = pt.name if pt.body is None else pt.name.rsplit(".", 1)[0]
         if key not in by_name:
             continue
-        val = point_term_value(pt, scene.vertices)
+        val = pt.value_at(scene.vertices)
         if not math.isfinite(val):
             c, w = by_name[key]
             idx = np.asarray(pt.vertices, dtype=int)
-            vals = np.broadcast_to(_call(pt.func, scene.vertices[idx, 0],
-                                         scene.vertices[idx, 1]), idx.shape)
+            vals = np.broadcast_to(call_numpy(pt.func, scene.vertices[idx, 0],
+                                              scene.vertices[idx, 1]), idx.shape)
             bad = int(idx[np.flatnonzero(~np.isfinite(vals))[0]]) if \
                 not np.all(np.isfinite(vals)) else int(idx[0])
             tok = c.f_tok.get(w, c.tok)
@@ -158,13 +159,12 @@ def _check_quantities(d, scene):
     outside its domain is reported at its METHOD, not left to the solver as a NaN)."""
     if not d.quantities:
         return
-    from lisfem.integrals import point_term_value, term_value
-    values = [(t.name, term_value(t, scene)) for t in scene.terms]
-    values += [(p.name, point_term_value(p, scene.vertices)) for p in scene.point_terms]
+    values = [(t.name, t.value(scene)) for t in scene.terms]
+    values += [(p.name, p.value_at(scene.vertices)) for p in scene.point_terms]
     specs = scene.metadata.get("quantities", {})
     for sp in specs.values():
         for term in sp.info_terms:
-            values.append((term.name, term_value(term, scene)))
+            values.append((term.name, term.value(scene)))
         for vs, w, f in sp.vertex_terms:
             idx = np.asarray(vs, dtype=int)
             values.append((sp.name, float(np.sum(f.numpy(scene.vertices[idx, 0],

@@ -289,7 +289,7 @@ def quantity_values(specs, scene, pressures=None) -> dict:
     """``{name: {"kind", "value", "target", "pressure", "modulus"}}`` of the quantities on
     ``scene`` (NumPy): a body quantity's value is ``modulus`` times the body's area and its
     pressure ``P_body / modulus`` (``dE/d value``); ``pressures``: body name -> pressure."""
-    from ..integrals import body_volumes, point_term_value, term_value
+    from ..integrals import body_volumes
     out = {}
     vols = None
     V = np.asarray(scene.vertices)
@@ -312,12 +312,12 @@ def quantity_values(specs, scene, pressures=None) -> dict:
             value += sp.modulus * float(s @ a)
         for pt in scene.point_terms:
             if pt.name in sp.point_terms:
-                value += point_term_value(pt, V)
+                value += pt.value_at(V)
         by_name = {t.name: t for t in scene.terms}
         for tn in sp.terms:
-            value += term_value(by_name[tn], scene)
+            value += by_name[tn].value(scene)
         for term in sp.info_terms:
-            value += term_value(term, scene)
+            value += term.value(scene)
         if sp.kind == "fixed" and sp.terms:
             pressure = float((pressures or {}).get(sp.terms[0], 0.0))
         for vs, w, f in sp.vertex_terms:
