@@ -231,24 +231,23 @@ def with_sweep_element(builder, element: str, first: Mapping | None, accuracy):
     ``coarse``: the element's first level (:data:`lisfem.element_choice.COARSE_EDGES`)."""
     from lisfem.element_choice import COARSE_EDGES, choose_element
     from lisfem.elements import element_for, element_names
+    if element == "auto" and accuracy is None:
+        raise ValueError("element='auto' chooses the element by the accuracy target: give "
+                         "accuracy=, or name the element")
+    if element == "auto" and first is None:
+        raise ValueError("element='auto' needs at least one value to choose on")
+    scene = builder(**first) if first is not None else None
+    model = scene.model if scene is not None else "string"
     if element == "auto":
-        if accuracy is None:
-            raise ValueError("element='auto' chooses the element by the accuracy target: give "
-                             "accuracy=, or name the element")
-        if first is None:
-            raise ValueError("element='auto' needs at least one value to choose on")
-        scene = builder(**first)
         choice, _ = choose_element(scene, accuracy)
         name, order = choice.element, float(choice.order)
         log.info("sweep: element %s (%s)", name, choice.reason)
-    else:
-        scene = builder(**first) if first is not None else None
-        model = scene.model if scene is not None else "string"
-        if element not in element_names(model):
-            raise ValueError(f"element must be 'auto' or one of {list(element_names(model))}, "
-                             f"not {element!r}")
+    elif element in element_names(model):
         name, order = element, float(element_for(model, element).order)
-    formal = float(element_for(scene.model if scene is not None else "string", name).order)
+    else:
+        raise ValueError(f"element must be 'auto' or one of {list(element_names(model))}, "
+                         f"not {element!r}")
+    formal = float(element_for(model, name).order)
     return _ElementBuilder(builder, name), name, order, COARSE_EDGES.get(formal, 8)
 
 
@@ -479,8 +478,8 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
             if est2.success:
                 est, label = est2, "builder (continuation failed)"
         row = _row(parameter, value, est, label, time.perf_counter() - t0)
-        if meta.get("element_used"):
-            row["element"] = meta["element_used"]
+        if meta.get("element") is not None:      # the element option: which one solved it
+            row["element"] = est.solution.scene.element
         row["nit_march"] = nit_march
         row["nit"] += nit_march
         rows.append(row)
