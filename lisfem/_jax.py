@@ -12,7 +12,9 @@ import pickle
 import platform
 import threading
 
-import jax
+from lisfem._jax_import import import_jax
+
+jax = import_jax()
 
 jax.config.update("jax_enable_x64", True)
 
