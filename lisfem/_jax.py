@@ -12,7 +12,7 @@ import pickle
 import platform
 import threading
 
-from lisfem._jax_import import import_jax
+from lisfem._imports import import_jax
 
 jax = import_jax()
 

@@ -15,8 +15,8 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent / "lisfem"
 CORE = ("scene", "elements", "integrals", "assembly", "kkt", "solver", "mesh", "chains",
         "levels", "mesh_ops", "tangle", "continuation", "admissibility", "extrapolate",
         "richardson", "noise", "accuracy", "sweeps", "sweep_csv", "analytic", "measure", "kinds",
-        "diagnosis", "validation", "export", "catalogue", "_jax", "terms", "parameters",
-        "parameter_derivatives")
+        "diagnosis", "validation", "export", "catalogue", "_jax", "_imports", "terms",
+        "parameters", "parameter_derivatives")
 #: the layers on top of the core and the test oracle
 LAYERS = ("lisfem.lis", "lisfem.fe", "lisfem.cli", "lisfem.reference")
 

@@ -59,6 +59,7 @@ import atexit
 import os
 import sys
 
+from lisfem._imports import defer_unused_numpy_submodules
 from lisfem.cli import check, fit, lis, reproduce, run, sweep
 from lisfem.cli.common import configure_logging
 from lisfem.cli.errors import run_handled
@@ -120,7 +121,9 @@ def exit_now(code: int):
 
 def console_main():
     """The ``lisfem`` console script and ``python -m lisfem.cli``: :func:`main` with the
-    command line, then :func:`exit_now`."""
+    command line, then :func:`exit_now`. Before it, the NumPy submodules SciPy's import touches
+    but no solve uses become lazy (:func:`lisfem._imports.defer_unused_numpy_submodules`)."""
+    defer_unused_numpy_submodules()
     try:
         code = main()
     except SystemExit as exc:      # pragma: no cover - main returns its codes

@@ -14,7 +14,7 @@ log = logging.getLogger("lisfem.cli")
 
 def enable_compilation_cache():
     """Turn on JAX's persistent compilation cache (and float64)."""
-    from lisfem._jax_import import import_jax
+    from lisfem._imports import import_jax
     jax = import_jax()
     jax.config.update("jax_enable_x64", True)
     path = os.environ.get("LISFEM_CACHE_DIR") or os.path.join(

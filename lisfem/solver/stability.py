@@ -11,7 +11,6 @@ import warnings
 
 import numpy as np
 import scipy.sparse as sp
-from threadpoolctl import threadpool_limits
 
 from lisfem.kkt import BorderedKKT, SingularKKT
 from lisfem.solver.status import SaddleWarning
@@ -41,7 +40,9 @@ def reduced_min_eigenvalue(lin, dense_limit: int = DENSE_LIMIT):
     if n > dense_limit:
         return _reduced_min_eig_lanczos(lin)
     # small dense algebra: with other processes on the cores, multithreaded BLAS spins (measured
-    # 18 ms alone, 0.8-1.1 s beside a running benchmark); one thread is as fast here
+    # 18 ms alone, 0.8-1.1 s beside a running benchmark); one thread is as fast here.
+    # (threadpoolctl imported here: a default run's finest level takes the Lanczos branch)
+    from threadpoolctl import threadpool_limits
     with threadpool_limits(1):
         return _reduced_min_eig_dense(H, lin)
 

@@ -1,4 +1,4 @@
-"""lisfem._jax_import: JAX's ROCm-plugin scan is narrowed for its own call only, and still finds
+"""lisfem._imports: JAX's ROCm-plugin scan is narrowed for its own call only, and still finds
 a plugin that is installed."""
 
 import json
@@ -7,7 +7,7 @@ import subprocess
 import sys
 import textwrap
 
-from lisfem._jax_import import SCANNING_MODULE, narrowed_distributions
+from lisfem._imports import SCANNING_MODULE, narrowed_distributions
 
 
 class _Dist:
@@ -86,3 +86,64 @@ def test_an_installed_rocm_plugin_is_still_found(tmp_path):
 def test_without_a_plugin_nothing_is_found(tmp_path):
     seen = _probe(tmp_path)
     assert seen["restored"] and seen["extension"] is None and seen["plugins"] == []
+
+
+_LAZY_PROBE = textwrap.dedent("""
+    import json, sys
+    from lisfem._imports import defer_unused_numpy_submodules
+    deferred = defer_unused_numpy_submodules()
+    import numpy, scipy.sparse.linalg
+    def executed(name):   # a lazy module swaps its class back once it has run
+        return type(sys.modules[name]).__name__ != "_LazyModule"
+    before = {n: executed(n) for n in deferred}
+    from numpy.testing import assert_allclose
+    assert_allclose(1.0, 1.0)
+    same = numpy.testing is sys.modules["numpy.testing"]
+    f2py_main = callable(numpy.f2py.main)
+    print(json.dumps({"deferred": deferred, "executed_after_scipy": before,
+                      "testing_runs": executed("numpy.testing"), "same_object": same,
+                      "f2py_works": f2py_main}))
+""")
+
+
+def test_numpy_submodules_are_deferred_through_scipy_and_work_when_used():
+    out = subprocess.run([sys.executable, "-c", _LAZY_PROBE], capture_output=True, text=True,
+                         check=True, timeout=300)
+    seen = json.loads(out.stdout.strip().splitlines()[-1])
+    assert seen == {"deferred": ["numpy.f2py", "numpy.testing"],
+                    "executed_after_scipy": {"numpy.f2py": False, "numpy.testing": False},
+                    "testing_runs": True, "same_object": True, "f2py_works": True}
+
+
+def test_already_imported_submodules_are_left_alone():
+    import numpy.testing  # noqa: F401  (imported by this test process anyway)
+
+    from lisfem._imports import defer_unused_numpy_submodules
+    assert "numpy.testing" not in defer_unused_numpy_submodules(("numpy.testing",))
+    assert type(sys.modules["numpy.testing"]).__name__ == "module"
+
+
+def test_a_cli_run_is_the_same_with_and_without_the_deferred_imports(tmp_path):
+    """The console entry (``python -m lisfem.cli``) defers the submodules and narrows JAX's
+    scan; its JSON report is identical to one with both turned off (every number bit for bit;
+    only the timings differ)."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    datafile = os.path.join(root, "datafiles", "lis_droplet_2d.fe")
+    reports = []
+    for name, env_extra in (("fast", {}), ("plain", {"LISFEM_LAZY_NUMPY": "0",
+                                                      "LISFEM_JAX_PLUGIN_SCAN": "full"})):
+        out = tmp_path / f"{name}.json"
+        env = dict(os.environ, **env_extra)
+        subprocess.run([sys.executable, "-m", "lisfem.cli", "run", datafile, "-q", "--json",
+                        str(out), "--resolution", "16"], env=env, check=True, timeout=600,
+                       capture_output=True)
+        reports.append(_without_timings(json.loads(out.read_text())))
+    assert reports[0] == reports[1]
+
+
+def _without_timings(report):
+    if isinstance(report, dict):
+        return {k: _without_timings(v) for k, v in report.items() if "seconds" not in k}
+    if isinstance(report, list):
+        return [_without_timings(v) for v in report]
+    return report

@@ -1,0 +1,111 @@
+"""How lisfem imports its heavy dependencies: the same modules, minus two pieces of import-time
+work that no lisfem process uses (about 0.3 s of a 2 s ``lisfem run`` here; docs/benchmarks.md).
+
+**JAX's ROCm-plugin scan** (:func:`import_jax`, used wherever lisfem imports JAX). At import,
+JAX 0.10 (``jax._src.numpy.array_constructors``) looks for a ROCm GPU plugin by iterating
+``importlib.metadata.distributions()`` and parsing each one's METADATA file for its ``Name``
+(``name.startswith('jax-rocm') and name.endswith('-plugin')``): about 0.75 ms per installed
+distribution, 0.10 s on a Python with 136 of them, more in a large conda environment, and no
+option turns it off. :func:`import_jax` imports JAX with ``importlib.metadata.distributions``
+wrapped so that, *for calls made directly from that module only*, it yields just the
+distributions whose normalised name (``PathDistribution._normalized_name``, read from the
+``.dist-info``/``.egg-info`` folder name without opening a file) starts with ``jax_rocm``, plus
+every distribution whose name cannot be read that way. Every distribution JAX's own test would
+select is in that set (a name that starts with ``jax-rocm`` normalises to one that starts with
+``jax_rocm``), and JAX still applies its test, so a machine with a ROCm plugin finds it as
+before. Every other caller, in any thread (the PJRT plugin discovery through ``entry_points``
+included), sees every distribution. The wrapper is removed as soon as the import returns. It
+does nothing when JAX is already imported; ``LISFEM_JAX_PLUGIN_SCAN=full`` turns it off. If a
+JAX release moves or rewrites the scan, the wrapper no longer matches its caller and JAX
+behaves exactly as without it.
+
+**NumPy submodules SciPy touches but never uses** (:func:`defer_unused_numpy_submodules`,
+called by the command line before anything imports SciPy). ``import scipy.sparse`` goes through
+SciPy's array-API layer, which copies NumPy's namespace with ``hasattr(numpy, name)`` for every
+name in ``dir(numpy)``; that imports ``numpy.f2py`` (the Fortran wrapper generator) and
+``numpy.testing`` (with ``unittest``): 0.15-0.2 s of SciPy's 0.4 s here, for modules no solve
+calls. :func:`defer_unused_numpy_submodules` registers those two as lazy modules (the standard
+library's ``importlib.util.LazyLoader``): each is a real module object, executed in full on its
+first attribute access, so any code that uses them gets them unchanged. Only the command line
+calls it (it changes the module table of the process, which a library should not do behind
+its caller's back); Python 3.11's ``LazyLoader`` is not safe against two threads touching the
+same lazy module first at the same moment, and no lisfem code touches these two.
+
+Hand-written rather than a library: what they avoid is import-time work inside JAX and SciPy;
+the alternative for the first, a lean virtual environment (few distributions), is advice for
+users, not something the package can do.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import sys
+
+SCANNING_MODULE = "jax._src.numpy.array_constructors"
+"""The module whose direct calls to ``importlib.metadata.distributions`` are narrowed."""
+
+UNUSED_NUMPY_SUBMODULES = ("numpy.f2py", "numpy.testing")
+"""What :func:`defer_unused_numpy_submodules` makes lazy."""
+
+
+def _could_be_rocm_plugin(dist) -> bool:
+    """True unless ``dist``'s folder name shows it is not a ``jax-rocm*`` distribution."""
+    try:
+        name = dist._normalized_name
+    except Exception:               # not a PathDistribution, or an unreadable name: keep it
+        return True
+    return not isinstance(name, str) or name.startswith("jax_rocm")
+
+
+def narrowed_distributions(all_distributions, scanning_module: str = SCANNING_MODULE):
+    """``importlib.metadata.distributions`` narrowed to possible ROCm plugins for calls whose
+    caller's module is ``scanning_module``; unchanged for every other caller."""
+
+    def distributions(**kwargs):
+        caller = sys._getframe(1).f_globals.get("__name__")
+        found = all_distributions(**kwargs)
+        if caller != scanning_module:
+            return found
+        return (d for d in found if _could_be_rocm_plugin(d))
+
+    distributions.__wrapped__ = all_distributions
+    return distributions
+
+
+def import_jax():
+    """Import and return the ``jax`` module, without the metadata scan described above."""
+    if "jax" in sys.modules or os.environ.get("LISFEM_JAX_PLUGIN_SCAN") == "full":
+        import jax
+        return jax
+    import importlib.metadata as metadata
+    original = metadata.distributions
+    metadata.distributions = narrowed_distributions(original)
+    try:
+        import jax
+    finally:
+        metadata.distributions = original
+    return jax
+
+
+def defer_unused_numpy_submodules(names=UNUSED_NUMPY_SUBMODULES) -> list[str]:
+    """Register each of ``names`` not yet imported as a lazy module (executed on its first
+    attribute access), bound on its parent package as an import would bind it. Imports NumPy.
+    Returns the names it made lazy; does nothing with ``LISFEM_LAZY_NUMPY=0``."""
+    if os.environ.get("LISFEM_LAZY_NUMPY", "1") == "0":
+        return []
+    deferred = []
+    for name in names:
+        if name in sys.modules:
+            continue
+        spec = importlib.util.find_spec(name)          # imports the parent package
+        if spec is None or spec.loader is None or not hasattr(spec.loader, "exec_module"):
+            continue
+        spec.loader = importlib.util.LazyLoader(spec.loader)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        parent, _, child = name.rpartition(".")
+        setattr(sys.modules[parent], child, module)
+        deferred.append(name)
+    return deferred
