@@ -10,9 +10,12 @@ wall time and the CPU time (user + system of the child, all threads).
    (numpy, scipy.sparse.linalg, ml_dtypes, jaxlib, jax, meshio, ``lisfem``, ``lisfem.cli``);
    the cumulative in-process import time of M, which includes what M imports (jax includes
    numpy and ml_dtypes), with the installed version. A dependency release that makes an import
-   slower (as ml_dtypes 0.7.0 did: +0.8 s) shows here first.
+   slower (as ml_dtypes 0.7.0 did: +0.8 s) shows here first. Two more rows import them as
+   lisfem's console entry does (``lisfem._imports``): numpy + scipy.sparse.linalg with
+   ``numpy.f2py`` and ``numpy.testing`` deferred, and jax without its ROCm-plugin scan.
 2. **Processes**: ``python -c "import numpy, scipy.sparse.linalg"`` (the floor the target is
-   set against), ``python -c "import jax"``, ``lisfem run DATAFILE -q`` with a warm cache (a
+   set against; the next row is the same imports as lisfem's console entry makes them),
+   ``python -c "import jax"``, ``lisfem run DATAFILE -q`` with a warm cache (a
    temporary cache directory primed before the rounds) and with an empty one (a new directory
    each round), Surface Evolver's whole process for the same file in its circular-arc model
    (``bench_se``: 8 edges per interface, exact to round-off; skipped without ``evolver``), and
@@ -60,6 +63,15 @@ DEPENDENCIES = {
     "meshio": "meshio",
     "lisfem": None,
     "lisfem.cli": None,
+}
+#: the floor's imports as the console entry makes them (numpy.f2py and numpy.testing lazy)
+FLOOR_AS_LISFEM = ("from lisfem._imports import defer_unused_numpy_submodules as d; d(); "
+                   "import numpy, scipy.sparse.linalg")
+#: the same imports as lisfem's console entry makes them (lisfem._imports): label -> (code, the
+#: modules whose depth-0 cumulative times are added up)
+AS_LISFEM_IMPORTS = {
+    "numpy + scipy, as lisfem": (FLOOR_AS_LISFEM, ("numpy", "scipy.sparse.linalg")),
+    "jax, as lisfem": ("from lisfem._imports import import_jax; import_jax()", ("jax",)),
 }
 N_FILES = 10
 
@@ -124,15 +136,21 @@ def timed(cmd, env, cwd, stdin=None) -> tuple[float, float]:
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def import_time(module: str, env, cwd) -> float:
-    """Cumulative in-process import time of ``module`` (seconds, ``-X importtime``)."""
-    p = subprocess.run([sys.executable, "-X", "importtime", "-c", f"import {module}"], cwd=cwd,
+def import_time(module: str, env, cwd, code: str | None = None, modules=None) -> float:
+    """Cumulative in-process import time of ``module`` (seconds, ``-X importtime``); with
+    ``code``, the sum over ``modules`` of their depth-0 times in a process that runs ``code``."""
+    code = code or f"import {module}"
+    modules = modules or (module,)
+    p = subprocess.run([sys.executable, "-X", "importtime", "-c", code], cwd=cwd,
                        env=env, capture_output=True, text=True, check=True)
+    found = {}
     for line in p.stderr.splitlines():
         m = re.match(r"import time:\s+\d+ \|\s+(\d+) \| (\S.*)$", line)   # depth 0 only
-        if m and m.group(2).strip() == module:
-            return int(m.group(1)) * 1e-6
-    raise RuntimeError(f"no import time for {module}")
+        if m and m.group(2).strip() in modules:
+            found[m.group(2).strip()] = int(m.group(1)) * 1e-6
+    if set(found) != set(modules):
+        raise RuntimeError(f"no import time for {set(modules) - set(found)}")
+    return sum(found.values())
 
 
 def versions(env) -> dict:
@@ -172,7 +190,7 @@ def measure(datafile: str, rounds: int, after: Side, before: Side | None = None)
         plain = Side(after.name, copy_package(after.root, os.path.join(tmp, "plain")),
                      after.path)
         sides = [after] + ([before] if before else [])
-        imports = {s.name: {m: [] for m in DEPENDENCIES} for s in sides}
+        imports = {s.name: {m: [] for m in (*DEPENDENCIES, *AS_LISFEM_IMPORTS)} for s in sides}
         copies = []
         for i in range(N_FILES):
             copies.append(os.path.join(tmp, f"file{i:02d}.fe"))
@@ -186,6 +204,8 @@ def measure(datafile: str, rounds: int, after: Side, before: Side | None = None)
         # (row, side, command, environment or "empty", stdin)
         jobs = [("python -c 'import numpy, scipy.sparse.linalg'", after,
                  [py, "-c", "import numpy, scipy.sparse.linalg"], after.env(), None),
+                ("the same, as lisfem imports them", after, [py, "-c", FLOOR_AS_LISFEM],
+                 after.env(), None),
                 ("python -c 'import jax'", after, [py, "-c", "import jax"], after.env(), None)]
         for s in sides:
             timed(run(datafile), s.env(warm[s.name]), s.root)     # prime the warm cache
@@ -202,6 +222,11 @@ def measure(datafile: str, rounds: int, after: Side, before: Side | None = None)
             for s in sides:
                 for m in DEPENDENCIES:
                     imports[s.name][m].append(import_time(m, s.env(), s.root))
+                for label, (code, modules) in AS_LISFEM_IMPORTS.items():
+                    # this checkout's only: another one may have no lisfem._imports
+                    t = import_time(label, s.env(), s.root, code, modules) if s is after \
+                        else float("nan")
+                    imports[s.name][label].append(t)
             for name, side, cmd, env, stdin in jobs:
                 if env == "empty":
                     empty = os.path.join(tmp, f"empty-{side.name}-{r}")
@@ -227,7 +252,7 @@ def report(times, imports, rounds, datafile, sides) -> dict:
     vers = {s.name: versions(s.env()) for s in sides}
     head = "".join(f" {s.name + ' s':>10} {'version':>9}" for s in sides)
     print(f"{'import (in-process, cumulative)':<32}{head}")
-    for m, dist in DEPENDENCIES.items():
+    for m, dist in (*DEPENDENCIES.items(), *((k, None) for k in AS_LISFEM_IMPORTS)):
         cells = "".join(f" {statistics.median(imports[s.name][m]):>10.3f} "
                         f"{vers[s.name].get(dist, '') if dist else '':>9}" for s in sides)
         print(f"{m:<32}{cells}")
