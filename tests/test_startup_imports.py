@@ -1,11 +1,14 @@
-"""lisfem._imports: JAX's ROCm-plugin scan is narrowed for its own call only, and still finds
-a plugin that is installed."""
+"""lisfem._imports: JAX's ROCm-plugin scan is narrowed for its own call only and still finds a
+plugin that is installed; the NumPy submodules the console entry defers stay unexecuted through
+SciPy's import and work when used; a CLI run's numbers are the same with both off."""
 
 import json
 import os
 import subprocess
 import sys
 import textwrap
+
+import pytest
 
 from lisfem._imports import SCANNING_MODULE, narrowed_distributions
 
@@ -45,7 +48,10 @@ _PROBE = textwrap.dedent("""
     import importlib.metadata as metadata, json, sys
     original = metadata.distributions
     import lisfem._jax
-    constructors = sys.modules["jax._src.numpy.array_constructors"]
+    constructors = sys.modules.get("jax._src.numpy.array_constructors")
+    if not hasattr(constructors, "rocm_plugin_extension"):   # a JAX without this scan
+        print(json.dumps(None))
+        raise SystemExit
     def rocm(dists):   # JAX's own test, over every distribution
         return sorted(n for n in (d.metadata.get("Name", "") for d in dists)
                       if n.startswith("jax-rocm") and n.endswith("-plugin"))
@@ -58,13 +64,15 @@ _PROBE = textwrap.dedent("""
 """)
 
 
-def _probe(tmp_path, env_extra=None):
+def _probe(tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         [str(tmp_path)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
-    env.update(env_extra or {})
     out = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True,
                          text=True, check=True, timeout=300)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    seen = json.loads(out.stdout.strip().splitlines()[-1])
+    if seen is None:
+        pytest.skip("this JAX has no ROCm-plugin scan in jax._src.numpy.array_constructors")
+    return seen
 
 
 def test_an_installed_rocm_plugin_is_still_found(tmp_path):
