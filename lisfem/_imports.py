@@ -1,5 +1,6 @@
-"""How lisfem imports its heavy dependencies: the same modules, minus two pieces of import-time
-work that no lisfem process uses (about 0.3 s of a 2 s ``lisfem run`` here; docs/benchmarks.md).
+"""How lisfem imports its heavy dependencies: the same modules, without three costs of import
+time that no lisfem process needs (about 0.45 s of CPU of a 2 s ``lisfem run`` here;
+docs/benchmarks.md).
 
 **JAX's ROCm-plugin scan** (:func:`import_jax`, used wherever lisfem imports JAX). At import,
 JAX 0.10 (``jax._src.numpy.array_constructors``) looks for a ROCm GPU plugin by iterating
@@ -15,9 +16,8 @@ select is in that set (a name that starts with ``jax-rocm`` normalises to one th
 ``jax_rocm``), and JAX still applies its test, so a machine with a ROCm plugin finds it as
 before. Every other caller, in any thread (the PJRT plugin discovery through ``entry_points``
 included), sees every distribution. The wrapper is removed as soon as the import returns. It
-does nothing when JAX is already imported; ``LISFEM_JAX_PLUGIN_SCAN=full`` turns it off. If a
-JAX release moves or rewrites the scan, the wrapper no longer matches its caller and JAX
-behaves exactly as without it.
+does nothing when JAX is already imported. If a JAX release moves or rewrites the scan, the
+wrapper no longer matches its caller and JAX behaves exactly as without it.
 
 **NumPy submodules SciPy touches but never uses** (:func:`defer_unused_numpy_submodules`,
 called by the command line before anything imports SciPy). ``import scipy.sparse`` goes through
@@ -28,8 +28,20 @@ calls. :func:`defer_unused_numpy_submodules` registers those two as lazy modules
 library's ``importlib.util.LazyLoader``): each is a real module object, executed in full on its
 first attribute access, so any code that uses them gets them unchanged. Only the command line
 calls it (it changes the module table of the process, which a library should not do behind
-its caller's back); Python 3.11's ``LazyLoader`` is not safe against two threads touching the
+its caller's back, as freezing a user's objects would be); Python 3.11's ``LazyLoader`` is not safe against two threads touching the
 same lazy module first at the same moment, and no lisfem code touches these two.
+
+**The garbage collector during JAX's import** (command-line processes only). Importing JAX
+creates ~140,000 long-lived objects and almost no garbage, and Python's cyclic collector
+traverses them again and again while they are made (0.2 s of a 1.8 s ``lisfem run`` here, two
+full collections among them). In a process lisfem owns (:func:`start_command_line_process`),
+:func:`import_jax` pauses the collector for the import, then moves every object alive to the
+permanent generation (``gc.freeze``: later collections skip them; what they hold is never
+collected, which at start-up is modules, classes and functions that live as long as the
+process) and resumes it: 0.03 s instead of 0.2 s.
+
+:func:`start_command_line_process` (the console entry calls it first) turns on the last two;
+``LISFEM_FAST_STARTUP=0`` turns all three off (the numbers are the same either way, tested).
 
 Hand-written rather than a library: what they avoid is import-time work inside JAX and SciPy;
 the alternative for the first, a lean virtual environment (few distributions), is advice for
@@ -38,6 +50,8 @@ users, not something the package can do.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import importlib.util
 import os
 import sys
@@ -73,16 +87,50 @@ def narrowed_distributions(all_distributions, scanning_module: str = SCANNING_MO
     return distributions
 
 
+_command_line_process = False
+
+
+def enabled() -> bool:
+    """False with ``LISFEM_FAST_STARTUP=0``: every measure of this module off."""
+    return os.environ.get("LISFEM_FAST_STARTUP", "1") != "0"
+
+
+def start_command_line_process():
+    """The console entry's first step: this process is lisfem's own, so the NumPy submodules
+    are deferred now and JAX's import will run with the collector paused, then frozen."""
+    global _command_line_process
+    if enabled():
+        _command_line_process = True
+        defer_unused_numpy_submodules()
+
+
+@contextlib.contextmanager
+def collector_paused_then_frozen():
+    """Run the block with the cyclic garbage collector paused; then ``gc.freeze()`` every
+    object alive and resume the collector (if it was running)."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.freeze()
+        if was_enabled:
+            gc.enable()
+
+
 def import_jax():
-    """Import and return the ``jax`` module, without the metadata scan described above."""
-    if "jax" in sys.modules or os.environ.get("LISFEM_JAX_PLUGIN_SCAN") == "full":
+    """Import and return the ``jax`` module, without the metadata scan described above (and,
+    in a command-line process, with the collector paused and then frozen)."""
+    if "jax" in sys.modules or not enabled():
         import jax
         return jax
     import importlib.metadata as metadata
     original = metadata.distributions
     metadata.distributions = narrowed_distributions(original)
     try:
-        import jax
+        with (collector_paused_then_frozen() if _command_line_process
+              else contextlib.nullcontext()):
+            import jax
     finally:
         metadata.distributions = original
     return jax
@@ -91,8 +139,8 @@ def import_jax():
 def defer_unused_numpy_submodules(names=UNUSED_NUMPY_SUBMODULES) -> list[str]:
     """Register each of ``names`` not yet imported as a lazy module (executed on its first
     attribute access), bound on its parent package as an import would bind it. Imports NumPy.
-    Returns the names it made lazy; does nothing with ``LISFEM_LAZY_NUMPY=0``."""
-    if os.environ.get("LISFEM_LAZY_NUMPY", "1") == "0":
+    Returns the names it made lazy; does nothing with ``LISFEM_FAST_STARTUP=0``."""
+    if not enabled():
         return []
     deferred = []
     for name in names:

@@ -1,6 +1,7 @@
 """lisfem._imports: JAX's ROCm-plugin scan is narrowed for its own call only and still finds a
 plugin that is installed; the NumPy submodules the console entry defers stay unexecuted through
-SciPy's import and work when used; a CLI run's numbers are the same with both off."""
+SciPy's import and work when used; the collector is paused and frozen only in a command-line
+process; a CLI run's numbers are the same with all of it off."""
 
 import json
 import os
@@ -132,14 +133,13 @@ def test_already_imported_submodules_are_left_alone():
 
 
 def test_a_cli_run_is_the_same_with_and_without_the_deferred_imports(tmp_path):
-    """The console entry (``python -m lisfem.cli``) defers the submodules and narrows JAX's
-    scan; its JSON report is identical to one with both turned off (every number bit for bit;
-    only the timings differ)."""
+    """The console entry (``python -m lisfem.cli``) defers the submodules, narrows JAX's scan
+    and pauses the collector through JAX's import; its JSON report is identical to one with all
+    three turned off (every number bit for bit; only the timings differ)."""
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     datafile = os.path.join(root, "datafiles", "lis_droplet_2d.fe")
     reports = []
-    for name, env_extra in (("fast", {}), ("plain", {"LISFEM_LAZY_NUMPY": "0",
-                                                      "LISFEM_JAX_PLUGIN_SCAN": "full"})):
+    for name, env_extra in (("fast", {}), ("plain", {"LISFEM_FAST_STARTUP": "0"})):
         out = tmp_path / f"{name}.json"
         env = dict(os.environ, **env_extra)
         subprocess.run([sys.executable, "-m", "lisfem.cli", "run", datafile, "-q", "--json",
@@ -155,3 +155,45 @@ def _without_timings(report):
     if isinstance(report, list):
         return [_without_timings(v) for v in report]
     return report
+
+
+_GC_PROBE = textwrap.dedent("""
+    import gc, json, sys
+    from lisfem import _imports
+    if sys.argv[1] == "cli":
+        _imports.start_command_line_process()
+    _imports.import_jax()
+    print(json.dumps({"frozen": gc.get_freeze_count() > 0, "collecting": gc.isenabled()}))
+""")
+
+
+def _gc_probe(mode, **env_extra):
+    out = subprocess.run([sys.executable, "-c", _GC_PROBE, mode], capture_output=True,
+                         text=True, check=True, timeout=300, env=dict(os.environ, **env_extra))
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_the_collector_is_frozen_only_in_a_command_line_process():
+    """A command-line process freezes what JAX's import made and collects again afterwards; a
+    library caller's objects are never frozen; LISFEM_FAST_STARTUP=0 turns it off."""
+    assert _gc_probe("cli") == {"frozen": True, "collecting": True}
+    assert _gc_probe("library") == {"frozen": False, "collecting": True}
+    assert _gc_probe("cli", LISFEM_FAST_STARTUP="0") == {"frozen": False, "collecting": True}
+
+
+def test_a_paused_collector_stays_off_if_it_was_off():
+    import gc
+
+    from lisfem._imports import collector_paused_then_frozen
+    gc.disable()
+    try:
+        with collector_paused_then_frozen():
+            assert not gc.isenabled()
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+        gc.unfreeze()
+    with collector_paused_then_frozen():
+        assert not gc.isenabled()
+    assert gc.isenabled()
+    gc.unfreeze()

@@ -59,7 +59,7 @@ import atexit
 import os
 import sys
 
-from lisfem._imports import defer_unused_numpy_submodules
+from lisfem import _imports
 from lisfem.cli import check, fit, lis, reproduce, run, sweep
 from lisfem.cli.common import configure_logging
 from lisfem.cli.errors import run_handled
@@ -121,9 +121,10 @@ def exit_now(code: int):
 
 def console_main():
     """The ``lisfem`` console script and ``python -m lisfem.cli``: :func:`main` with the
-    command line, then :func:`exit_now`. Before it, the NumPy submodules SciPy's import touches
-    but no solve uses become lazy (:func:`lisfem._imports.defer_unused_numpy_submodules`)."""
-    defer_unused_numpy_submodules()
+    command line, then :func:`exit_now`. Before it, the process is marked as lisfem's own
+    (:func:`lisfem._imports.start_command_line_process`: the NumPy submodules SciPy's import
+    touches but no solve uses become lazy; JAX is imported with the collector paused)."""
+    _imports.start_command_line_process()
     try:
         code = main()
     except SystemExit as exc:      # pragma: no cover - main returns its codes
