@@ -12,7 +12,8 @@ wall time and the CPU time (user + system of the child, all threads).
    numpy and ml_dtypes), with the installed version. A dependency release that makes an import
    slower (as ml_dtypes 0.7.0 did: +0.8 s) shows here first. Two more rows import them as
    lisfem's console entry does (``lisfem._imports``): numpy + scipy.sparse.linalg with
-   ``numpy.f2py`` and ``numpy.testing`` deferred, and jax without its ROCm-plugin scan.
+   ``numpy.f2py`` and ``numpy.testing`` deferred, and jax (with the numpy it imports) without
+   its ROCm-plugin scan and with the garbage collector paused.
 2. **Processes**: ``python -c "import numpy, scipy.sparse.linalg"`` (the floor the target is
    set against; the next row is the same imports as lisfem's console entry makes them),
    ``python -c "import jax"``, ``lisfem run DATAFILE -q`` with a warm cache (a
@@ -71,7 +72,8 @@ FLOOR_AS_LISFEM = ("from lisfem._imports import defer_unused_numpy_submodules as
 #: modules whose depth-0 cumulative times are added up)
 AS_LISFEM_IMPORTS = {
     "numpy + scipy, as lisfem": (FLOOR_AS_LISFEM, ("numpy", "scipy.sparse.linalg")),
-    "jax, as lisfem": ("from lisfem._imports import import_jax; import_jax()", ("jax",)),
+    "jax, as lisfem": ("from lisfem import _imports; _imports.start_command_line_process(); "
+                       "_imports.import_jax()", ("numpy", "jax")),
 }
 N_FILES = 10
 
