@@ -27,9 +27,9 @@ name in ``dir(numpy)``; that imports ``numpy.f2py`` (the Fortran wrapper generat
 calls. :func:`defer_unused_numpy_submodules` registers those two as lazy modules (the standard
 library's ``importlib.util.LazyLoader``): each is a real module object, executed in full on its
 first attribute access, so any code that uses them gets them unchanged. Only the command line
-calls it (it changes the module table of the process, which a library should not do behind
-its caller's back, as freezing a user's objects would be); Python 3.11's ``LazyLoader`` is not safe against two threads touching the
-same lazy module first at the same moment, and no lisfem code touches these two.
+calls it (it changes the module table of the process, which a library should not do behind its
+caller's back); Python 3.11's ``LazyLoader`` is not safe against two threads touching the same
+lazy module first at the same moment, and no lisfem code touches these two.
 
 **The garbage collector during JAX's import** (command-line processes only). Importing JAX
 creates ~140,000 long-lived objects and almost no garbage, and Python's cyclic collector
