@@ -146,7 +146,10 @@ def defer_unused_numpy_submodules(names=UNUSED_NUMPY_SUBMODULES) -> list[str]:
     for name in names:
         if name in sys.modules:
             continue
-        spec = importlib.util.find_spec(name)          # imports the parent package
+        try:
+            spec = importlib.util.find_spec(name)      # imports the parent package
+        except (ImportError, ValueError):              # a speed-up never stops a run
+            continue
         if spec is None or spec.loader is None or not hasattr(spec.loader, "exec_module"):
             continue
         spec.loader = importlib.util.LazyLoader(spec.loader)
