@@ -138,8 +138,8 @@ class LineTension(Term):
             raise ValueError("an edge tension is not finite")
 
     def value(self, scene) -> float:
-        from lisfem.elements import element_for
-        el = element_for(scene.model, scene.element)
+        from lisfem.elements import element_of
+        el = element_of(scene)
         return float(np.dot(self.stored(scene), self.element_value(el, edge_arguments(scene))))
 
 
@@ -198,15 +198,14 @@ class Gravity(Term):
     def value(self, scene) -> float:
         if not self.g:
             return 0.0
-        from lisfem.elements import element_for
-        el = element_for(scene.model, scene.element)
+        from lisfem.elements import element_of
+        el = element_of(scene)
         e = 0.0
         for b in scene.bodies:
             if b.density and len(b.edges):
                 m = self.element_value(el, edge_arguments(scene, b.edges))
                 e += self.g * b.density * float(np.dot(np.asarray(b.signs, dtype=float), m))
         return e
-
 
 
 # --- the terms the scene stores as themselves -------------------------------------------------
@@ -504,9 +503,9 @@ class Body(Term):
 
     def value(self, scene) -> float:
         """The signed volume: its edges' content plus its content point terms."""
-        from lisfem.elements import element_for
+        from lisfem.elements import element_of
         s = np.asarray(self.signs, dtype=float)
-        el = element_for(scene.model, scene.element)
+        el = element_of(scene)
         total = float(np.dot(s, self.element_value(el, edge_arguments(scene, self.edges)))) \
             if len(s) else 0.0
         return total + sum(pt.value(scene) for pt in scene.point_terms if pt.body == self.name)
