@@ -131,13 +131,15 @@ def load_script(relpath, name=None):
 
 # --- a fresh Python process ----------------------------------------------------------------------
 
-def run_python(*args, timeout=300, check=False):
+def run_python(*args, timeout=300, check=False, env=None, path=()):
     """``python ARGS`` in a fresh process that imports this tree's lisfem (``PYTHONPATH`` starts
-    with :data:`ROOT`, the working directory is ROOT; the rest of the environment, such as
-    ``LISFEM_PERTURB``, is inherited): ``run_python("-m", "lisfem.cli", "check", path)`` or
-    ``run_python("-c", code)``. The :class:`subprocess.CompletedProcess`, stdout and stderr as
-    text; ``check`` raises on a non-zero exit code."""
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    with :data:`ROOT`, then the folders ``path``; the working directory is ROOT; the rest of the
+    environment, such as ``LISFEM_PERTURB``, is inherited, with the variables ``env`` set):
+    ``run_python("-m", "lisfem.cli", "check", path)`` or ``run_python("-c", code)``. The
+    :class:`subprocess.CompletedProcess`, stdout and stderr as text; ``check`` raises on a
+    non-zero exit code."""
+    paths = [str(ROOT), *map(str, path), os.environ.get("PYTHONPATH", "")]
+    env = dict(os.environ, **(env or {}), PYTHONPATH=os.pathsep.join(paths))
     return subprocess.run([sys.executable, *args], capture_output=True, text=True, env=env,
                           cwd=ROOT, timeout=timeout, check=check)
 

@@ -4,12 +4,11 @@ SciPy's import and work when used; the collector is paused and frozen only in a 
 process; a CLI run's numbers are the same with all of it off."""
 
 import json
-import os
-import subprocess
 import sys
 import textwrap
 
 import pytest
+from helpers import ROOT, run_python
 
 from lisfem._imports import SCANNING_MODULE, narrowed_distributions
 
@@ -65,12 +64,13 @@ _PROBE = textwrap.dedent("""
 """)
 
 
+def _json_of(*args, **kw):
+    """The JSON a fresh process (:func:`helpers.run_python`) printed last."""
+    return json.loads(run_python(*args, check=True, **kw).stdout.strip().splitlines()[-1])
+
+
 def _probe(tmp_path):
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [str(tmp_path)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
-    out = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True,
-                         text=True, check=True, timeout=300)
-    seen = json.loads(out.stdout.strip().splitlines()[-1])
+    seen = _json_of("-c", _PROBE, path=[tmp_path])
     if seen is None:
         pytest.skip("this JAX has no ROCm-plugin scan in jax._src.numpy.array_constructors")
     return seen
@@ -116,9 +116,7 @@ _LAZY_PROBE = textwrap.dedent("""
 
 
 def test_numpy_submodules_are_deferred_through_scipy_and_work_when_used():
-    out = subprocess.run([sys.executable, "-c", _LAZY_PROBE], capture_output=True, text=True,
-                         check=True, timeout=300)
-    seen = json.loads(out.stdout.strip().splitlines()[-1])
+    seen = _json_of("-c", _LAZY_PROBE)
     assert seen == {"deferred": ["numpy.f2py", "numpy.testing"],
                     "executed_after_scipy": {"numpy.f2py": False, "numpy.testing": False},
                     "testing_runs": True, "same_object": True, "f2py_works": True}
@@ -136,15 +134,12 @@ def test_a_cli_run_is_the_same_with_and_without_the_deferred_imports(tmp_path):
     """The console entry (``python -m lisfem.cli``) defers the submodules, narrows JAX's scan
     and pauses the collector through JAX's import; its JSON report is identical to one with all
     three turned off (every number bit for bit; only the timings differ)."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    datafile = os.path.join(root, "datafiles", "lis_droplet_2d.fe")
+    datafile = str(ROOT / "datafiles" / "lis_droplet_2d.fe")
     reports = []
-    for name, env_extra in (("fast", {}), ("plain", {"LISFEM_FAST_STARTUP": "0"})):
+    for name, env in (("fast", {}), ("plain", {"LISFEM_FAST_STARTUP": "0"})):
         out = tmp_path / f"{name}.json"
-        env = dict(os.environ, **env_extra)
-        subprocess.run([sys.executable, "-m", "lisfem.cli", "run", datafile, "-q", "--json",
-                        str(out), "--resolution", "16"], env=env, check=True, timeout=600,
-                       capture_output=True)
+        run_python("-m", "lisfem.cli", "run", datafile, "-q", "--json", str(out),
+                   "--resolution", "16", env=env, check=True, timeout=600)
         reports.append(_without_timings(json.loads(out.read_text())))
     assert reports[0] == reports[1]
 
@@ -167,10 +162,8 @@ _GC_PROBE = textwrap.dedent("""
 """)
 
 
-def _gc_probe(mode, **env_extra):
-    out = subprocess.run([sys.executable, "-c", _GC_PROBE, mode], capture_output=True,
-                         text=True, check=True, timeout=300, env=dict(os.environ, **env_extra))
-    return json.loads(out.stdout.strip().splitlines()[-1])
+def _gc_probe(mode, **env):
+    return _json_of("-c", _GC_PROBE, mode, env=env)
 
 
 def test_the_collector_is_frozen_only_in_a_command_line_process():
