@@ -4,7 +4,8 @@
                               solver status, the caller's measured blocks (``measures``, e.g. the
                               LIS block), the mesh itself, lisfem version and the sha256 of the
                               input
-``write_json(path, data)``    writes it (NaN/inf become null)
+``write_json(path, data)``    writes it (NaN/inf become null), with a ``units`` entry naming the
+                              unit of every angle-valued key (:mod:`lisfem.units`)
 ``write_vtk(path, scene)``    the curve as ``line`` cells (points ``(x, y, 0)``); for axisymmetric
                               scenes also the revolved surface as ``quad`` cells (the ``(r, z)``
                               curve swept about the z axis); cell data ``interface`` and
@@ -112,9 +113,22 @@ def result_dict(scene, *, energy, pressures, volumes=None, solution=None, nit=No
     return _clean(out)
 
 
-def write_json(path, data: dict):
+def write_json(path, data: dict, units: bool = True):
+    """Write ``data`` as JSON to ``path`` (a file name, or an open text stream: ``--json -``
+    writes to the standard output). With ``units`` the record gets a top-level ``units`` entry:
+    the unit (``"radian"``/``"degree"``) of every angle-valued key, by its dotted path
+    (:func:`lisfem.units.json_units`; angles in radians unless the key has ``_deg``)."""
+    from lisfem.units import json_units
+    data = _clean(data)
+    if units:
+        data["units"] = {**json_units(data), **(data.get("units") or {})}
+    if hasattr(path, "write"):
+        json.dump(data, path, indent=1, allow_nan=False)
+        path.write("\n")
+        path.flush()
+        return
     with open(path, "w", encoding="utf-8") as fh:
-        json.dump(_clean(data), fh, indent=1, allow_nan=False)
+        json.dump(data, fh, indent=1, allow_nan=False)
         fh.write("\n")
 
 

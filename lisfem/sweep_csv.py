@@ -19,6 +19,7 @@ from typing import Mapping
 
 import numpy as np
 
+from lisfem.units import angle_units, json_units
 from lisfem.validation import InputError
 
 log = logging.getLogger(__name__)
@@ -30,10 +31,15 @@ log = logging.getLogger(__name__)
 #
 #     # lisfem sweep CSV
 #     # settings: {"builder": ..., "fixed": {...}, "lisfem_version": ..., "parameter": ...}
+#     # units: {"columns": {"theta_app": "radian", ...}, "settings": {"fixed.theta_o": ...}}
 #
 # then the CSV header and one row per value. Resume reuses rows only when the settings match.
+# The units line names the unit of every angle-valued column (lisfem.units: radians unless the
+# name has ``_deg``; other columns are in the problem's own units); resume ignores it.
 
 MARKER = "# lisfem sweep CSV"
+#: the start of the header line naming the angle columns' units (JSON: column -> unit)
+UNITS = "# units: "
 
 
 class SweepCSVError(InputError):
@@ -70,18 +76,30 @@ def _columns(rows) -> list:
     return cols
 
 
-def _header_text(settings) -> str:
-    if settings is None:
-        return MARKER + "\n"
-    return MARKER + "\n# settings: " + json.dumps(_plain(settings), sort_keys=True) + "\n"
+def _header_text(settings, columns=()) -> str:
+    text = MARKER + "\n"
+    if settings is not None:
+        text += "# settings: " + json.dumps(_plain(settings), sort_keys=True) + "\n"
+    units = units_block(settings, columns)
+    if units["columns"] or units["settings"]:
+        text += UNITS + json.dumps(units) + "\n"
+    return text
+
+
+def units_block(settings, columns) -> dict:
+    """The ``# units:`` line's record: ``{"columns": {column: unit}, "settings": {key path:
+    unit}}`` for the angle-valued columns and settings entries (:mod:`lisfem.units`)."""
+    return dict(columns=angle_units(columns),
+                settings=json_units(_plain(settings)) if isinstance(settings, Mapping) else {})
 
 
 def _write_all(path, rows, settings=None) -> None:
     path = os.fspath(path)
     tmp = path + ".tmp"
     with open(tmp, "w", newline="") as fh:
-        fh.write(_header_text(settings))
-        w = _csv.DictWriter(fh, fieldnames=_columns(rows), restval="")
+        cols = _columns(rows)
+        fh.write(_header_text(settings, cols))
+        w = _csv.DictWriter(fh, fieldnames=cols, restval="")
         w.writeheader()
         for r in rows:
             w.writerow({k: _fmt(v) for k, v in r.items()})
@@ -149,6 +167,19 @@ def read_csv_with_settings(path):
             continue
         rows.append({k2: _parse(v) for k2, v in row.items()})
     return (settings if marker else None), rows, complete, marker
+
+
+def read_units(path) -> dict:
+    """The ``# units:`` block of a sweep CSV (:func:`units_block`: ``columns`` and
+    ``settings``, each name -> ``"radian"``/``"degree"`` for the angle-valued ones), ``{}``
+    when it has none (written before lisfem had it, or without angles)."""
+    with open(os.fspath(path), newline="") as fh:
+        for line in fh:
+            if not line.startswith("#"):
+                break
+            if line.startswith(UNITS):
+                return json.loads(line[len(UNITS):])
+    return {}
 
 
 def read_csv(path) -> list:

@@ -34,6 +34,7 @@ from lisfem import kinds
 from lisfem.accuracy import solve_with_error
 from lisfem.levels import chain_edge_counts
 from lisfem.scene import Scene
+from lisfem.units import UNITS_RULE, angle_units
 # the sweep CSV (settings header, rows, lock, resume) lives in lisfem.sweep_csv; its names are
 # re-exported here for the modules and scripts that import them from lisfem.sweeps
 from lisfem.sweep_csv import (  # noqa: F401
@@ -61,6 +62,8 @@ class SweepResult:
     in :data:`ESTIMATED`, the pressures and the kind's ``estimated`` names, and
     ``<q>_extrapolated_error`` (the estimated error of the extrapolated value); then the kind's
     ``sweep_columns`` (for LIS scenes ``theta_app_minus_eq13``, see :mod:`lisfem.lis`).
+    Angles in radians; a ``*_deg`` name in degrees, ``<name>_error`` in ``<name>``'s unit
+    (:mod:`lisfem.units`, :attr:`units`).
     """
 
     parameter: str
@@ -107,7 +110,17 @@ class SweepResult:
         names = list(self.parameters or (self.parameter,))
         df = self.to_dataframe()
         keep = [c for c in df.columns if c in names or df[c].dtype.kind in "fiub"]
-        return df[keep].set_index(names).to_xarray()
+        ds = df[keep].set_index(names).to_xarray()
+        for name, unit in angle_units(list(ds.variables)).items():
+            ds[name].attrs["units"] = unit          # CF: "radian" or "degree"
+        ds.attrs["units_rule"] = UNITS_RULE
+        return ds
+
+    @property
+    def units(self) -> dict:
+        """The unit of every angle-valued column (``"radian"`` or ``"degree"``,
+        :mod:`lisfem.units`), as the CSV's ``# units:`` line writes it."""
+        return angle_units(_columns(self.rows))
 
 
 # --- continuation -----------------------------------------------------------------------------

@@ -142,7 +142,7 @@ def test_lis_subcommand_matches_builder(tmp_path):
     sol = Engine(sc).solve()
     assert data["energy"] == pytest.approx(sol.energy, rel=1e-12)
     assert data["bodies"]["oil"]["pressure"] == pytest.approx(sol.pressures["oil"], rel=1e-9)
-    assert data["parameters"]["theta_o"] == 40
+    assert data["parameters"]["theta_o_deg"] == 40     # the PARAMETER in degrees: _deg
 
 
 def test_sweep_of_an_lis_datafile_continues_and_prints_the_extrapolated_angle(tmp_path):
@@ -151,7 +151,7 @@ def test_sweep_of_an_lis_datafile_continues_and_prints_the_extrapolated_angle(tm
                              "oil_volume=0.001:0.002:3", "--resolution", "32", "--csv", str(out)])
     assert code == 0
     header = text.strip().splitlines()[0].split(",")
-    assert "theta_app_extrapolated_deg" in header and "theta_app_extrapolated_error_deg" in header
+    assert "theta_app_extrapolated_deg" in header and "theta_app_extrapolated_deg_error" in header
     rows = list(csv.DictReader(ln for ln in open(out) if not ln.startswith("#")))
     assert [r["start"] for r in rows] == ["builder", "continuation", "continuation"]
     from lisfem import reference

@@ -36,8 +36,9 @@ def test_run_sensitivity_prints_and_writes_json(tmp_path):
         step = (0.002 if p == "oil_volume" else 15.0) * h
         for q, f in (("theta_app", "theta_app"), ("h", "h"), ("pressure_oil", "dP_og")):
             fd = (getattr(make(1), f) - getattr(make(-1), f)) / (2 * step)
-            assert sens[q][p] == pytest.approx(fd, rel=1e-5), (q, p)
-            assert sens[q][f"{p}_error"] >= 0
+            key = "theta_ow_cb_deg" if p == "theta_ow_cb" else p     # per degree: _deg
+            assert sens[q][key] == pytest.approx(fd, rel=1e-5), (q, p)
+            assert sens[q][f"{key}_error"] >= 0
 
 
 def test_fit_recovers_parameters_from_exact_data(tmp_path):
@@ -50,7 +51,7 @@ def test_fit_recovers_parameters_from_exact_data(tmp_path):
                  "--free", "theta_ow_cb=20", "--json", str(js)], out=out)
     assert code == 0, out.getvalue()
     rec = json.loads(js.read_text())
-    for p, truth in (("oil_volume", 0.002), ("theta_ow_cb", 15.0)):
+    for p, truth in (("oil_volume", 0.002), ("theta_ow_cb_deg", 15.0)):   # degrees: _deg
         assert abs(rec["params"][p] - truth) <= 3 * rec["errors"][p], (p, rec)
     assert "± " in out.getvalue() and "chi2" in out.getvalue()
 

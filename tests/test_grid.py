@@ -162,7 +162,7 @@ def test_cli_grid_writes_one_csv_and_a_heat_map(tmp_path):
     assert rc == 0
     settings, rows, complete, ours = sweeps.read_csv_with_settings(csv)
     assert ours and complete and len(rows) == 4
-    assert sorted(settings["grid"]) == ["oil_volume", "theta_ow_cb"]
+    assert sorted(settings["grid"]) == ["oil_volume", "theta_ow_cb_deg"]   # in degrees: _deg
     assert png.stat().st_size > 1000
 
 

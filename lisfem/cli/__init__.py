@@ -93,6 +93,8 @@ def main(argv=None, out=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:
         return int(exc.code or 0)
+    if getattr(args, "json", None) == "-":     # the JSON on stdout, the printed report on stderr
+        args.json_stream, out = out, sys.stderr
     verbose = getattr(args, "verbose", False)
     configure_logging(verbose, getattr(args, "quiet", False))
     module = SUBCOMMANDS[args.command]

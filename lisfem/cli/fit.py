@@ -10,7 +10,9 @@
 
 Units: the parameters in the file's own units (its LIS angle PARAMETERs in degrees); measured
 angles (``theta_app``, ``theta_app_edge``) in degrees on the command line and in the printed
-report, radians in the JSON (as every lisfem record). The derivatives in the JSON are per unit
+report, radians in the JSON (as every lisfem record). In the JSON a PARAMETER in degrees is
+keyed ``<name>_deg`` (``params.theta_ow_cb_deg``), and its ``units`` entry names the unit of
+every angle-valued key (:mod:`lisfem.units`). The derivatives in the JSON are per unit
 of the parameter, in radians for angle quantities.
 """
 
@@ -22,6 +24,7 @@ import sys
 
 from lisfem.cli.common import (add_verbosity, enable_compilation_cache, parse_sets,
                                resolution_arg)
+from lisfem.cli.output import column_names, json_target
 
 #: measured quantities that are angles (degrees on the command line)
 ANGLES = ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13")
@@ -195,8 +198,22 @@ def command(args, out) -> int:
         rec.update(input=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
                    data={k: dict(value=v, sigma=s) for k, (v, s) in data.items()},
                    parameters=dict(model.values))
-        export.write_json(args.json, rec)
+        export.write_json(json_target(args), degree_keys(rec, model.values))
     return 0 if res.success else 3
+
+
+def degree_keys(rec: dict, values) -> dict:
+    """``rec`` with the file's PARAMETERs in degrees (the LIS angles) keyed ``<name>_deg`` in
+    ``params``, ``errors``, ``fixed``, ``parameters`` and ``names``: a key without ``_deg`` is
+    in radians (:mod:`lisfem.units`), as the measured ``data`` and ``quantities`` are."""
+    names = column_names(values, values)
+    out = dict(rec)
+    for k in ("params", "errors", "fixed", "parameters"):
+        if isinstance(out.get(k), dict):
+            out[k] = {names.get(n, n): v for n, v in out[k].items()}
+    if isinstance(out.get("names"), list):
+        out["names"] = [names.get(n, n) for n in out["names"]]
+    return out
 
 
 def fit_lines(res, data, source) -> list:

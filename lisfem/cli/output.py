@@ -13,6 +13,7 @@ from lisfem import export
 from lisfem.fe.quantity_terms import quantity_lines, reported_quantities
 from lisfem.kinds import kind_of, registered
 from lisfem.numfmt import error_only, plain, with_error
+from lisfem.units import degree_name, derivative_units
 
 log = logging.getLogger("lisfem.cli")
 
@@ -71,8 +72,39 @@ def check_outputs(args) -> None:
     """Every output option of ``args`` checked before any solve (see :func:`check_output`)."""
     for opt in ("json", "vtk", "plot"):
         path = getattr(args, opt, None)
-        if path:
+        if path and not (opt == "json" and path == "-"):
             check_output("--" + opt, path)
+
+
+def json_target(args):
+    """Where ``--json`` writes: the file name, or for ``--json -`` the command's standard
+    output (``args.json_stream``, set by :func:`lisfem.cli.main`, which then sends the printed
+    report to stderr so that stdout holds only the JSON)."""
+    if args.json == "-":
+        return getattr(args, "json_stream", None) or sys.stdout
+    return args.json
+
+
+def degree_parameters(params) -> set:
+    """The datafile PARAMETERs that a problem kind reads in degrees (the LIS angles): those its
+    ``datafile_parameters`` hook turns into radians for ``scene.metadata``."""
+    from lisfem.kinds import registered
+    values = {k: float(v) for k, v in params.items()
+              if isinstance(v, (int, float)) and not isinstance(v, bool)}
+    out = set()
+    for kind in registered():
+        if kind.datafile_parameters is not None:
+            out |= set(kind.datafile_parameters(values)[0]) & set(values)
+    return out
+
+
+def column_names(names, params) -> dict:
+    """PARAMETER -> its name in the CSV and the settings: ``<name>_deg`` for a PARAMETER in
+    degrees (:func:`degree_parameters`; the values stay as given on the command line), the
+    name itself otherwise, so that a name without ``_deg`` is in radians (:mod:`lisfem.units`)
+    in the CLI's output as in ``lisfem.sweep``'s."""
+    deg = degree_parameters(params)
+    return {n: degree_name(n) if n in deg else n for n in names}
 
 
 def reported(engine) -> dict:
@@ -216,6 +248,23 @@ def write_outputs(args, engine, model_info, out):
     still written. Returns ``(lis, failed)``."""
     rep = reported(engine)
     est = rep["estimate"]
+    info = dict(model_info)
+    if isinstance(info.get("parameters"), dict):    # a PARAMETER in degrees as <name>_deg
+        names = column_names(info["parameters"], info["parameters"])
+        info["parameters"] = {names[k]: v for k, v in info["parameters"].items()}
+        extra = info.get("extra")
+        if isinstance(extra, dict) and isinstance(extra.get("sensitivities"), dict):
+            # derivatives per unit of the file's PARAMETER: per degree as <name>_deg
+            def renamed(p):
+                base = p[: -len("_error")] if p.endswith("_error") else p
+                return names.get(base, base) + p[len(base):]
+            sens = {q: {renamed(p): v for p, v in row.items()}
+                    for q, row in extra["sensitivities"].items()}
+            methods = extra.get("sensitivity_methods")
+            info["extra"] = dict(extra, sensitivities=sens, **(
+                {"sensitivity_methods": {names.get(p, p): m for p, m in methods.items()}}
+                if isinstance(methods, dict) else {}),
+                units=derivative_units(sens, "sensitivities."))
     key, lis = kind_report(engine.scene, engine.pressures, estimate=est)
     # every kind's key is in the JSON (null when the scene is not of that kind): one schema
     blocks = {k.report_key: None for k in registered() if k.report_key}
@@ -248,8 +297,8 @@ def write_outputs(args, engine, model_info, out):
                                                     **quantities),
                                       energy_error=rep["energy_error"],
                                       pressure_errors=rep["pressure_errors"],
-                                      accuracy=accuracy_block(est), **model_info)
-            export.write_json(args.json, data)
+                                      accuracy=accuracy_block(est), **info)
+            export.write_json(json_target(args), data)
         attempt("--json", args.json, write_json)
     if args.vtk:
         attempt("--vtk", args.vtk, lambda: export.write_vtk(args.vtk, engine.scene))

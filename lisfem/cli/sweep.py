@@ -12,7 +12,7 @@ import sys
 from lisfem.cli.common import (accuracy_arg, add_element, add_limits, add_verbosity, enable_compilation_cache,
                                parse_sets, resolution_arg)
 from lisfem import export
-from lisfem.cli.output import check_output
+from lisfem.cli.output import check_output, column_names
 from lisfem.fe.solve_file import load, prepare_scene
 from lisfem.numfmt import pair, plain
 
@@ -46,12 +46,15 @@ def add_parser(sub):
 
 class FileBuilder:
     """A picklable builder for worker processes: the scene of ``path`` with ``sets`` and the
-    swept values (:func:`lisfem.fe.solve_file.prepare_scene`)."""
+    swept values (:func:`lisfem.fe.solve_file.prepare_scene`), taken by their column names
+    (``theta_ow_cb_deg`` for the PARAMETER ``theta_ow_cb`` in degrees: :func:`column_names`)."""
 
-    def __init__(self, path, sets, resolution):
+    def __init__(self, path, sets, resolution, names=None):
         self.path, self.sets, self.resolution = os.path.abspath(path), dict(sets), resolution
+        self.names = dict(names or {})       # column name -> PARAMETER
 
     def __call__(self, **kw):
+        kw = {self.names.get(k, k): v for k, v in kw.items()}
         return prepare_scene(self.path, {**self.sets, **kw}, self.resolution)
 
     def __repr__(self):
@@ -77,9 +80,10 @@ def csv_cell(v):
 
 def error_column(col: str, cols) -> str | None:
     """The console column holding ``col``'s error (``theta_app_deg`` ->
-    ``theta_app_error_deg``, ``theta_app_best_deg`` -> ``theta_app_best_error_deg``), if shown."""
-    if col.endswith("_deg") and "error" not in col:
-        err = col[: -len("_deg")] + "_error_deg"
+    ``theta_app_deg_error``: ``<name>_error`` in the unit of ``<name>``, :mod:`lisfem.units`),
+    if shown."""
+    if not col.endswith("_error"):
+        err = col + "_error"
         return err if err in cols else None
     return None
 
@@ -127,24 +131,28 @@ def command(args, out) -> int:
     # report a bad file before any solve (every value of the range: a bad end is found now)
     for v in sorted({start, stop}):
         prepare_scene(args.file, {**values, name: v}, args.resolution)
-
-    def build(**kw):
-        return prepare_scene(args.file, {**values, **kw}, args.resolution)
-
     if args.csv:
         check_output("--csv", args.csv)
     params = load(args.file, values).parameters
+    columns = column_names(params, params)
+    to_param = {c: n for n, c in columns.items()}
+
+    def build(**kw):      # a closure (its name is in the CSV's settings, matched on resume)
+        kw = {to_param.get(k, k): v for k, v in kw.items()}
+        return prepare_scene(args.file, {**values, **kw}, args.resolution)
+
+    col = columns.get(name, name)
     settings = dict(input=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
-                    parameters={k: v for k, v in params.items() if k != name},
+                    parameters={columns[k]: v for k, v in params.items() if k != name},
                     resolution=args.resolution, model=load(args.file, values).scene.model,
                     **({"element": args.element} if args.element else {}))
     if args.arclength:
-        res = sweep(build, name, [start, stop], method="arclength", csv=args.csv,
+        res = sweep(build, col, [start, stop], method="arclength", csv=args.csv,
                     settings=settings, element=args.element)
         for f in res.folds:
-            print(f"fold: {name} = {f.value:.10g} ± {f.error:.2g}", file=out)
+            print(f"fold: {col} = {f.value:.10g} ± {f.error:.2g}", file=out)
     else:
-        res = sweep(build, name, sweep_values(start, stop, count), csv=args.csv, resume=True,
+        res = sweep(build, col, sweep_values(start, stop, count), csv=args.csv, resume=True,
                     force=args.force, settings=settings, accuracy=args.accuracy,
                     max_edges=args.max_edges, max_seconds=args.max_seconds,
                     element=sweep_element(args))
@@ -153,7 +161,7 @@ def command(args, out) -> int:
         plot_sweep(res, args.plot)
     if not args.quiet:   # a summary in degrees; the CSV has every column (radians)
         deg = degree_columns()
-        cols = [name, "success", *deg, "energy", "target_met", "edges", "nit", "seconds"]
+        cols = [col, "success", *deg, "energy", "target_met", "edges", "nit", "seconds"]
         cols = [c for c in cols if any(deg.get(c, c) in r for r in res.rows)]
         print(",".join(cols), file=out)
         for r in res.rows:
@@ -189,10 +197,11 @@ def grid_command(args, out, values, ranges) -> int:
     if args.csv:
         check_output("--csv", args.csv)
     params = load(args.file, values).parameters
+    columns = column_names(params, params)
     settings = dict(input=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
-                    parameters={k: v for k, v in params.items() if k not in ranges},
+                    parameters={columns[k]: v for k, v in params.items() if k not in ranges},
                     resolution=args.resolution)
-    grid = {n: sweep_values(*r) for n, r in ranges.items()}
+    grid = {columns.get(n, n): sweep_values(*r) for n, r in ranges.items()}
     client = None
     if args.scheduler:
         try:
@@ -204,7 +213,8 @@ def grid_command(args, out, values, ranges) -> int:
         client = Client(args.scheduler)
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
     try:
-        res = sweep_grid(FileBuilder(args.file, values, args.resolution), grid, csv=args.csv,
+        res = sweep_grid(FileBuilder(args.file, values, args.resolution,
+                                     {c: n for n, c in columns.items()}), grid, csv=args.csv,
                          force=args.force, settings=settings, jobs=jobs, client=client,
                          progress=not args.quiet, accuracy=args.accuracy,
                          max_edges=args.max_edges, max_seconds=args.max_seconds,

@@ -2,7 +2,7 @@
 LIS columns.
 
 Angles are in radians in every record; ``*_deg`` keys (JSON) and the summary lines are in
-degrees.
+degrees; ``<key>_error`` is in the unit of ``<key>`` (:mod:`lisfem.units`).
 """
 
 from __future__ import annotations
@@ -21,13 +21,14 @@ ANGLES = ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13", "theta
 #: measured quantities whose Richardson extrapolation gets sweep columns
 ESTIMATED = ("theta_app", "pressure_ratio", "h", "r")
 
-#: sweep summary column (degrees) -> sweep CSV column (radians)
-SWEEP_DEGREE_COLUMNS = {"theta_app_deg": "theta_app", "theta_app_error_deg": "theta_app_error",
+#: sweep summary column (degrees) -> sweep CSV column (radians); the errors follow the rule of
+#: :mod:`lisfem.units` (``<name>_error`` in the unit of ``<name>``: ``theta_app_deg_error``)
+SWEEP_DEGREE_COLUMNS = {"theta_app_deg": "theta_app", "theta_app_deg_error": "theta_app_error",
                         "theta_app_extrapolated_deg": "theta_app_extrapolated",
-                        "theta_app_extrapolated_error_deg": "theta_app_extrapolated_error",
+                        "theta_app_extrapolated_deg_error": "theta_app_extrapolated_error",
                         "theta_app_eq13_deg": "theta_app_eq13",
                         "theta_app_best_deg": "theta_app_best",
-                        "theta_app_best_error_deg": "theta_app_best_error"}
+                        "theta_app_best_deg_error": "theta_app_best_error"}
 
 
 def lis_block(scene, pressures, estimate=None) -> dict | None:
