@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 
-#: the quantity plotted, the first the rows have (radians are shown in degrees)
+from lisfem.units import RADIAN, angle_unit
+
+#: the quantity plotted, the first the rows have (an angle in radians is shown in degrees; the
+#: axes name their units, :mod:`lisfem.units`)
 PREFERRED = ("theta_app", "h", "pressure_ratio", "energy")
 
 
@@ -19,6 +22,12 @@ def _quantity(rows):
     raise ValueError("the sweep has no numeric quantity to plot")
 
 
+def _axis(name: str) -> str:
+    """A parameter's axis label with its unit when it is an angle (:mod:`lisfem.units`)."""
+    unit = angle_unit(name)
+    return name if unit is None else f"{name} [{'rad' if unit == RADIAN else 'deg'}]"
+
+
 def plot_sweep(result, path, quantity: str | None = None) -> None:
     """Write ``path`` (PNG by suffix): ``quantity`` (default: the first of :data:`PREFERRED`
     the rows have) against the parameter, or on the grid of the first two parameters (the
@@ -28,8 +37,8 @@ def plot_sweep(result, path, quantity: str | None = None) -> None:
     import matplotlib.pyplot as plt
     rows = [r for r in result.rows if r is not None]
     q = quantity or _quantity(rows)
-    deg = q.startswith("theta")
-    label = f"{q} [deg]" if deg else q
+    deg = angle_unit(q) == RADIAN           # shown in degrees
+    label = f"{q} [deg]" if angle_unit(q) is not None else q
 
     def val(r):
         v = r.get(q)
@@ -42,7 +51,7 @@ def plot_sweep(result, path, quantity: str | None = None) -> None:
     if len(names) == 1:
         x = [r[names[0]] for r in rows]
         ax.plot(x, [val(r) for r in rows], "o-")
-        ax.set_xlabel(names[0])
+        ax.set_xlabel(_axis(names[0]))
         ax.set_ylabel(label)
     else:
         a, b = names[0], names[1]
@@ -56,8 +65,8 @@ def plot_sweep(result, path, quantity: str | None = None) -> None:
         if len(xs) > 1 and len(ys) > 1 and np.isfinite(Z).sum() > 3:
             cs = ax.contour(xs, ys, Z, colors="k", linewidths=0.8)
             ax.clabel(cs, fontsize=8)
-        ax.set_xlabel(a)
-        ax.set_ylabel(b)
+        ax.set_xlabel(_axis(a))
+        ax.set_ylabel(_axis(b))
         if len(names) > 2:
             ax.set_title(f"first values of {', '.join(names[2:])} only", fontsize=9)
     fig.tight_layout()

@@ -16,7 +16,7 @@ CORE = ("scene", "elements", "integrals", "assembly", "kkt", "solver", "mesh", "
         "levels", "mesh_ops", "tangle", "continuation", "admissibility", "extrapolate",
         "richardson", "noise", "accuracy", "sweeps", "sweep_csv", "analytic", "measure", "kinds",
         "diagnosis", "validation", "export", "catalogue", "_jax", "_imports", "terms",
-        "parameters", "parameter_derivatives")
+        "parameters", "parameter_derivatives", "units")
 #: the layers on top of the core and the test oracle
 LAYERS = ("lisfem.lis", "lisfem.fe", "lisfem.cli", "lisfem.reference")
 

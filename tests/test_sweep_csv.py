@@ -69,7 +69,8 @@ def test_a_partial_last_row_is_dropped_and_recomputed(tmp_path):
     assert [r["volume"] for r in read_csv(path)] == [1.0, 2.0, 3.0]   # no duplicate, no stub
     # a row with missing fields (not at the end) is dropped too
     lines = path.read_text().splitlines()
-    lines[4] = ",".join(lines[4].split(",")[:3])       # the row of volume 2
+    k = [i for i, ln in enumerate(lines) if not ln.startswith("#")][2]   # header, 1, 2
+    lines[k] = ",".join(lines[k].split(",")[:3])       # the row of volume 2
     path.write_text("\n".join(lines) + "\n")
     assert [r["volume"] for r in read_csv(path)] == [1.0, 3.0]
 
