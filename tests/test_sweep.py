@@ -128,7 +128,8 @@ def test_sweep_continuation_csv_resume_and_failures(tmp_path):
     # resume: an interrupted sweep (first two rows kept) recomputes only the missing values
     lines = path.read_text().splitlines()
     assert lines[0] == "# lisfem sweep CSV" and lines[1].startswith("# settings: ")
-    path.write_text("\n".join(lines[:5]) + "\n")     # settings, CSV header, two rows
+    assert lines[2].startswith("# units: ")            # the angle columns' units
+    path.write_text("\n".join(lines[:6]) + "\n")     # settings, units, CSV header, two rows
     res2 = sweep(scenes.lis_droplet, "oil_volume", values, fixed=FIXED, csv=path)
     assert [r["start"] for r in res2.rows][:2] == ["builder", "continuation"]  # loaded as is
     assert res2.rows[0]["seconds"] == rows[0]["seconds"]       # not recomputed

@@ -65,7 +65,8 @@ def test_cli_and_python_sweeps_agree_wherever_the_names_agree(both_sweeps):
     _, cli_rows, complete, _ = read_csv_with_settings(cli_csv)
     assert complete and len(cli_rows) == len(res.rows) == 2
     # the two paths converge separately, each to the solver's criterion (scaled KKT residual
-    # tol = 1e-10): equal to that, relative to the size of the quantity (measured: 7e-14)
+    # tol = 1e-10): equal to that, relative to the size of the quantity (measured: at most
+    # 3.9e-13, 3.3e-13 under --perturb=1e-13:1 and :2)
     tol = SolverOptions().tol
     for c, p in zip(cli_rows, res.rows):
         # the swept PARAMETER: degrees in the CLI, as the datafile declares it, so _deg

@@ -28,6 +28,10 @@ also theta_app, h, r, the pressure ratio and the Eq. 13 prediction (degrees on t
 line). Several files run one after the other in one process, each reported
 (:mod:`lisfem.cli.run`).
 
+``--json -`` (``run``, ``lis``, ``fit``) writes the JSON to standard output and the printed
+report to stderr. Every output names its units (:mod:`lisfem.units`: an angle in radians unless
+its name has ``_deg``; a datafile's LIS angle PARAMETER, given in degrees, is ``<name>_deg``).
+
 ``run --sensitivity NAME[,NAME...]`` adds the derivatives of every reported number with respect
 to those PARAMETERs; ``fit`` fits PARAMETERs to measurements (:mod:`lisfem.cli.fit`).
 
