@@ -88,9 +88,18 @@ def _header_text(settings, columns=()) -> str:
 
 def units_block(settings, columns) -> dict:
     """The ``# units:`` line's record: ``{"columns": {column: unit}, "settings": {key path:
-    unit}}`` for the angle-valued columns and settings entries (:mod:`lisfem.units`)."""
-    return dict(columns=angle_units(columns),
-                settings=json_units(_plain(settings)) if isinstance(settings, Mapping) else {})
+    unit}}`` for the angle-valued columns and settings entries (:mod:`lisfem.units`). The
+    caller's ``settings={"units": {name: unit}}`` (a column, or a settings path such as
+    ``settings.parameters.theta_young``, where the rule found an angle) overrides the rule (``lisfem sweep`` names so a
+    datafile PARAMETER whose unit only the file knows)."""
+    own = settings.get("settings") if isinstance(settings, Mapping) else None
+    over = (own or {}).get("units") if isinstance(own, Mapping) else None
+    over = dict(over) if isinstance(over, Mapping) else {}
+    cols = angle_units(columns)
+    cols.update({k: v for k, v in over.items() if k in columns})
+    sets = json_units(_plain(settings)) if isinstance(settings, Mapping) else {}
+    sets.update({k: v for k, v in over.items() if k in sets})
+    return dict(columns=cols, settings=sets)
 
 
 def _write_all(path, rows, settings=None) -> None:

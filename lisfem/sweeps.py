@@ -34,7 +34,8 @@ from lisfem import kinds
 from lisfem.accuracy import solve_with_error
 from lisfem.levels import chain_edge_counts
 from lisfem.scene import Scene
-from lisfem.units import UNITS_RULE, angle_units
+from lisfem.sweep_csv import units_block
+from lisfem.units import UNITS_RULE
 # the sweep CSV (settings header, rows, lock, resume) lives in lisfem.sweep_csv; its names are
 # re-exported here for the modules and scripts that import them from lisfem.sweeps
 from lisfem.sweep_csv import (  # noqa: F401
@@ -111,7 +112,7 @@ class SweepResult:
         df = self.to_dataframe()
         keep = [c for c in df.columns if c in names or df[c].dtype.kind in "fiub"]
         ds = df[keep].set_index(names).to_xarray()
-        for name, unit in angle_units(list(ds.variables)).items():
+        for name, unit in units_block(self.settings, list(ds.variables))["columns"].items():
             ds[name].attrs["units"] = unit          # CF: "radian" or "degree"
         ds.attrs["units_rule"] = UNITS_RULE
         return ds
@@ -120,7 +121,7 @@ class SweepResult:
     def units(self) -> dict:
         """The unit of every angle-valued column (``"radian"`` or ``"degree"``,
         :mod:`lisfem.units`), as the CSV's ``# units:`` line writes it."""
-        return angle_units(_columns(self.rows))
+        return units_block(self.settings, _columns(self.rows))["columns"]
 
 
 # --- continuation -----------------------------------------------------------------------------

@@ -13,6 +13,9 @@
 The outputs also say it in a units block (:func:`angle_units`): the sweep CSV's ``# units:``
 line, the JSON's top-level ``units`` entry (dotted key paths), the xarray variables'
 ``attrs["units"]``. Unit names are those of UDUNITS/CF conventions (``radian``, ``degree``).
+One exception, named in the units block: an angle-named datafile PARAMETER that no problem kind
+declares keeps its name and the file's unit, :data:`FILE_UNIT` (the LIS angles are declared in
+degrees, so they are ``<name>_deg``).
 Hand-written (a few lines); a units library (pint) would carry units on values, not on names.
 """
 
@@ -22,6 +25,9 @@ from typing import Iterable, Mapping
 
 RADIAN = "radian"
 DEGREE = "degree"
+#: the unit of an angle-named datafile PARAMETER that no problem kind declares (``theta_young``
+#: of a sessile-drop file): as the file writes it, which lisfem cannot know
+FILE_UNIT = "as in the datafile"
 #: the suffix of a name in degrees
 DEG = "_deg"
 
@@ -81,11 +87,12 @@ def json_units(data: Mapping, prefix: str = "", skip=("mesh", "units"),
     return out
 
 
-def derivative_units(block: Mapping, prefix: str) -> dict:
+def derivative_units(block: Mapping, prefix: str, file_parameters=()) -> dict:
     """``{path: unit}`` for a derivatives block ``{quantity: {parameter: d quantity / d
     parameter, <parameter>_error: its error}}`` at ``prefix`` where an angle is involved:
     ``"radian/degree"``, ``"unit of h per degree"`` (a quantity in the problem's own units),
-    ``"radian per unit of oil_volume"`` (a parameter in the problem's own units)."""
+    ``"radian per unit of oil_volume"`` (a parameter in the problem's own units, or one of
+    ``file_parameters``: an angle-named datafile PARAMETER in the file's unit, :data:`FILE_UNIT`)."""
     out = {}
     for q, row in block.items():
         if not isinstance(row, Mapping):
@@ -93,14 +100,14 @@ def derivative_units(block: Mapping, prefix: str) -> dict:
         uq = angle_unit(q)
         for p in row:
             base = p[: -len("_error")] if p.endswith("_error") else p
-            up = angle_unit(base)
-            if uq is None and up is None:
+            up = None if base in file_parameters else angle_unit(base)
+            if uq is None and up is None and base not in file_parameters:
                 continue
             if uq is not None and up is not None:
                 unit = f"{uq}/{up}"
             elif up is not None:
                 unit = f"unit of {q} per {up}"
             else:
-                unit = f"{uq} per unit of {base}"
+                unit = f"{uq or 'unit of ' + q} per unit of {base}"
             out[f"{prefix}{q}.{p}"] = unit
     return out

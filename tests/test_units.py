@@ -160,3 +160,38 @@ def test_json_dash_writes_only_the_json_to_stdout(tmp_path, monkeypatch):
     assert "lis.theta_app" in paths and "parameters.theta_o_deg" in paths
     for p, v in paths.items():
         assert units.get(p) == ("degree" if in_degrees(p.rsplit(".", 1)[-1]) else "radian"), p
+
+
+def test_an_angle_parameter_no_kind_declares_keeps_the_files_unit(tmp_path):
+    """``theta_young`` of the sessile-drop file is in degrees by the file's comment only: lisfem
+    cannot know it, so the name stays and the units blocks say "as in the datafile"."""
+    from lisfem.units import FILE_UNIT
+    sessile = os.path.join(ROOT, "datafiles", "sessile_drop_2d.fe")
+    out = tmp_path / "s.csv"
+    code, _, err = run_cli(["sweep", sessile, "--set", "theta_young=60:70:2", "--resolution", "16",
+                            "--csv", str(out), "-q"])
+    assert code == 0, err
+    assert read_units(out)["columns"] == {"theta_young": FILE_UNIT}
+    assert [r["theta_young"] for r in read_csv_with_settings(out)[1]] == [60, 70]
+    code, text, err = run_cli(["run", sessile, "--resolution", "16", "--json", "-"])
+    assert code == 0, err
+    data = json.loads(text)
+    assert data["parameters"]["theta_young"] == 60
+    assert data["units"]["parameters.theta_young"] == FILE_UNIT
+
+
+def test_fit_records_name_degree_parameters():
+    from lisfem.cli.fit import degree_keys
+    from lisfem.units import FILE_UNIT
+    values = dict(theta_ow_cb=15.0, oil_volume=0.002, theta_young=60.0, theta_o=40.0,
+                  theta_w=160.0, theta_g=160.0)
+    rec = dict(params={"theta_ow_cb": 13.0, "oil_volume": 0.003, "theta_young": 61.0},
+               errors={"theta_ow_cb": 0.4, "oil_volume": 1e-4, "theta_young": 0.1},
+               names=["theta_ow_cb", "oil_volume", "theta_young"], fixed={},
+               parameters=dict(values), data={"theta_app": {"value": 1.5, "sigma": 1e-3}})
+    got = degree_keys(rec, values)
+    assert got["params"] == {"theta_ow_cb_deg": 13.0, "oil_volume": 0.003, "theta_young": 61.0}
+    assert got["names"] == ["theta_ow_cb_deg", "oil_volume", "theta_young"]
+    assert got["parameters"]["theta_o_deg"] == 40.0 and "theta_o" not in got["parameters"]
+    assert got["units"]["params.theta_young"] == FILE_UNIT
+    assert got["data"] == rec["data"]                 # measured angles: radians, named so

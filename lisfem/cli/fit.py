@@ -24,7 +24,8 @@ import sys
 
 from lisfem.cli.common import (add_verbosity, enable_compilation_cache, parse_sets,
                                resolution_arg)
-from lisfem.cli.output import column_names, json_target
+from lisfem.cli.output import column_names, file_unit_parameters, json_target
+from lisfem.units import FILE_UNIT
 
 #: measured quantities that are angles (degrees on the command line)
 ANGLES = ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13")
@@ -205,7 +206,9 @@ def command(args, out) -> int:
 def degree_keys(rec: dict, values) -> dict:
     """``rec`` with the file's PARAMETERs in degrees (the LIS angles) keyed ``<name>_deg`` in
     ``params``, ``errors``, ``fixed``, ``parameters`` and ``names``: a key without ``_deg`` is
-    in radians (:mod:`lisfem.units`), as the measured ``data`` and ``quantities`` are."""
+    in radians (:mod:`lisfem.units`), as the measured ``data`` and ``quantities`` are; an
+    angle-named PARAMETER no problem kind declares keeps its name and the ``units`` entry says
+    its unit is the file's (:data:`lisfem.units.FILE_UNIT`)."""
     names = column_names(values, values)
     out = dict(rec)
     for k in ("params", "errors", "fixed", "parameters"):
@@ -213,6 +216,9 @@ def degree_keys(rec: dict, values) -> dict:
             out[k] = {names.get(n, n): v for n, v in out[k].items()}
     if isinstance(out.get("names"), list):
         out["names"] = [names.get(n, n) for n in out["names"]]
+    own = file_unit_parameters(values)       # angle-named, in the file's unit (theta_young)
+    out["units"] = {f"{k}.{n}": FILE_UNIT for k in ("params", "errors", "fixed", "parameters")
+                    if isinstance(out.get(k), dict) for n in own if n in out[k]}
     return out
 
 

@@ -13,7 +13,7 @@ from lisfem import export
 from lisfem.fe.quantity_terms import quantity_lines, reported_quantities
 from lisfem.kinds import kind_of, registered
 from lisfem.numfmt import error_only, plain, with_error
-from lisfem.units import degree_name, derivative_units
+from lisfem.units import FILE_UNIT, angle_unit, degree_name, derivative_units
 
 log = logging.getLogger("lisfem.cli")
 
@@ -105,6 +105,14 @@ def column_names(names, params) -> dict:
     in the CLI's output as in ``lisfem.sweep``'s."""
     deg = degree_parameters(params)
     return {n: degree_name(n) if n in deg else n for n in names}
+
+
+def file_unit_parameters(params) -> list:
+    """The angle-named PARAMETERs (``theta_young``) that no problem kind declares: their unit
+    is the datafile's own, which lisfem cannot know (:data:`lisfem.units.FILE_UNIT`); they keep
+    their names, and the units blocks say so."""
+    deg = degree_parameters(params)
+    return [n for n in params if n not in deg and angle_unit(n) is not None]
 
 
 def reported(engine) -> dict:
@@ -251,8 +259,11 @@ def write_outputs(args, engine, model_info, out):
     info = dict(model_info)
     if isinstance(info.get("parameters"), dict):    # a PARAMETER in degrees as <name>_deg
         names = column_names(info["parameters"], info["parameters"])
+        own = file_unit_parameters(info["parameters"])
         info["parameters"] = {names[k]: v for k, v in info["parameters"].items()}
-        extra = info.get("extra")
+        extra = dict(info.get("extra") or {})
+        extra["units"] = {f"parameters.{k}": FILE_UNIT for k in own}
+        info["extra"] = extra
         if isinstance(extra, dict) and isinstance(extra.get("sensitivities"), dict):
             # derivatives per unit of the file's PARAMETER: per degree as <name>_deg
             def renamed(p):
@@ -264,7 +275,7 @@ def write_outputs(args, engine, model_info, out):
             info["extra"] = dict(extra, sensitivities=sens, **(
                 {"sensitivity_methods": {names.get(p, p): m for p, m in methods.items()}}
                 if isinstance(methods, dict) else {}),
-                units=derivative_units(sens, "sensitivities."))
+                units=dict(extra["units"], **derivative_units(sens, "sensitivities.", own)))
     key, lis = kind_report(engine.scene, engine.pressures, estimate=est)
     # every kind's key is in the JSON (null when the scene is not of that kind): one schema
     blocks = {k.report_key: None for k in registered() if k.report_key}

@@ -12,7 +12,8 @@ import sys
 from lisfem.cli.common import (accuracy_arg, add_element, add_limits, add_verbosity, enable_compilation_cache,
                                parse_sets, resolution_arg)
 from lisfem import export
-from lisfem.cli.output import check_output, column_names
+from lisfem.cli.output import check_output, column_names, file_unit_parameters
+from lisfem.units import FILE_UNIT
 from lisfem.fe.solve_file import load, prepare_scene
 from lisfem.numfmt import pair, plain
 
@@ -59,6 +60,17 @@ class FileBuilder:
 
     def __repr__(self):
         return f"FileBuilder({self.path!r})"
+
+
+def file_units(params) -> dict:
+    """The sweep settings' ``units`` entry (:func:`lisfem.sweep_csv.units_block`): the
+    angle-named PARAMETERs whose unit only the file knows (``theta_young``), as a column, a
+    fixed one, a grid's; ``{}`` for a file without (the settings then stay as before)."""
+    out = {}
+    for n in file_unit_parameters(params):
+        for path in (n, f"settings.parameters.{n}", f"grid.{n}", f"fixed.{n}"):
+            out[path] = FILE_UNIT
+    return out
 
 
 def sweep_values(start, stop, count):
@@ -146,6 +158,8 @@ def command(args, out) -> int:
                     parameters={columns[k]: v for k, v in params.items() if k != name},
                     resolution=args.resolution, model=load(args.file, values).scene.model,
                     **({"element": args.element} if args.element else {}))
+    if file_units(params):
+        settings["units"] = file_units(params)
     if args.arclength:
         res = sweep(build, col, [start, stop], method="arclength", csv=args.csv,
                     settings=settings, element=args.element)
@@ -201,6 +215,8 @@ def grid_command(args, out, values, ranges) -> int:
     settings = dict(input=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
                     parameters={columns[k]: v for k, v in params.items() if k not in ranges},
                     resolution=args.resolution)
+    if file_units(params):
+        settings["units"] = file_units(params)
     grid = {columns.get(n, n): sweep_values(*r) for n, r in ranges.items()}
     client = None
     if args.scheduler:
