@@ -145,28 +145,31 @@ def test_run_sensitivity_agrees_with_the_builder(tmp_path, model, resolution):
                  ",".join(FREE), "--json", str(js)], out=out)
     assert code == 0, out.getvalue()
     rec = json.loads(js.read_text())
-    assert rec["sensitivity_methods"] == {p: "exact" for p in FREE}
-    cli = rec["sensitivities"]
     r = math.radians
+    per_degree = {"theta_ow_cb": r(1), "theta_og_cb": r(1)}
+    # the file's angle PARAMETERs are in degrees, so the JSON keys them <name>_deg
+    name = {p: p + "_deg" if p in per_degree else p for p in FREE}
+    assert rec["sensitivity_methods"] == {name[p]: "exact" for p in FREE}
+    cli = rec["sensitivities"]
     est = lisfem.solve_with_error(
         lisfem.lis_droplet(model, theta_o=r(40), theta_w=r(160), theta_g=r(160),
                            theta_ow_cb=r(15), theta_og_cb=r(15), droplet_volume=1.0,
                            oil_volume=0.002, resolution=resolution),
         sensitivities=FREE)
     S = est.sensitivities
-    per_degree = {"theta_ow_cb": r(1), "theta_og_cb": r(1)}
     compared = 0
     for q in ("theta_app", "h", "r", "pressure_oil", "pressure_droplet"):
         if q not in cli or q not in S:
             continue
         for p in FREE:
             b = S[q][p] * per_degree.get(p, 1.0)
-            err = (S.error(q, p) * per_degree.get(p, 1.0) + cli[q][f"{p}_error"]
+            c = cli[q][name[p]]
+            err = (S.error(q, p) * per_degree.get(p, 1.0) + cli[q][f"{name[p]}_error"]
                    + 1e-9 * abs(b))
-            assert abs(cli[q][p] - b) <= err, (q, p, cli[q][p], b, err)
+            assert abs(c - b) <= err, (q, p, c, b, err)
             # the same discrete problem by two paths (the file's laws, the builder's): measured
             # 5e-15 .. 1.1e-10 relative, the derivatives' noise floor is 1e-8
-            assert abs(cli[q][p] - b) <= 1e-8 * abs(b), (q, p, cli[q][p], b)
+            assert abs(c - b) <= 1e-8 * abs(b), (q, p, c, b)
             compared += 1
     assert compared >= 12
 
