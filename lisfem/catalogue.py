@@ -250,7 +250,8 @@ def _cap_height(volume, radius, model):
 
 
 def pendant_drop(model: str = "axisymmetric", *, bond: float = 1.0, volume: float = 1.0,
-                 radius: float = 1.0, tension: float = 1.0, resolution: int = 64) -> Scene:
+                 radius: float = 1.0, tension: float = 1.0, resolution: int | None = None,
+                 element: str = "linear") -> Scene:
     """A drop hanging below a ring (2D: a slot) of ``radius`` in the plane ``y = 0``, half scene.
 
     The contact line is pinned on the ring (the vertex at ``(radius, 0)`` is fixed); the apex is
@@ -260,9 +261,16 @@ def pendant_drop(model: str = "axisymmetric", *, bond: float = 1.0, volume: floa
     holds half of it). The volume has a largest value along the branch (the fold: beyond it
     no pendant drop exists); the exact branch is :mod:`lisfem.young_laplace`'s
     :func:`~lisfem.young_laplace.pendant_drop_exact`. The initial guess is the circular cap
-    through the ring holding ``volume``.
+    through the ring holding ``volume``. ``element``: ``"linear"`` (``resolution`` default 64)
+    or ``"arc"`` (circular arcs, the element's default resolution; :func:`with_builder_element`).
     """
     check_model(model)
+    if element_for(model, element).n_dofs:
+        return with_builder_element(
+            lambda n: pendant_drop(model, bond=bond, volume=volume, radius=radius,
+                                   tension=tension, resolution=n), model, element, resolution)
+    if resolution is None:
+        resolution = 64
     n = check_resolution(resolution)
     volume = check_positive("volume", volume)
     radius = check_positive("radius", radius)
