@@ -33,15 +33,13 @@ from __future__ import annotations
 
 import itertools
 import logging
-import math
 import os
-import sys
-import time
 from typing import Callable, Mapping
 
 log = logging.getLogger(__name__)
 
 PARTS = ".parts"
+LOST = "lost"       # the ``start`` of the failed row of a point no line handed back
 
 
 def grid_lines(parameters: Mapping) -> tuple:
@@ -94,40 +92,6 @@ def run_line_on_worker(*args):
     return run_line(*args)
 
 
-class GridProgress:
-    """``points done/total, failures, ETA`` on a stream (stderr), one line redrawn."""
-
-    def __init__(self, total, stream=None, enabled=True):
-        self.total, self.stream, self.enabled = total, stream or sys.stderr, enabled
-        self.t0 = time.monotonic()
-        self.start_done = None
-        self.width = 0
-        self.last = None
-
-    def __call__(self, done, failed):
-        if not self.enabled or (done, failed) == self.last:
-            return
-        self.last = (done, failed)
-        if self.start_done is None:
-            self.start_done = done
-        el = time.monotonic() - self.t0
-        new = done - self.start_done
-        eta = (self.total - done) * el / new if new > 0 else math.nan
-        eta_s = "?" if not math.isfinite(eta) else (f"{eta:.0f} s" if eta < 120 else
-                                                     f"{eta / 60:.1f} min")
-        pct = 100.0 * done / self.total if self.total else 100.0
-        line = (f"grid: {done}/{self.total} points ({pct:.0f}%), {failed} failed, "
-                f"{el:.0f} s elapsed, ETA {eta_s}")
-        self.stream.write("\r" + line.ljust(self.width))
-        self.stream.flush()
-        self.width = len(line)
-
-    def done(self):
-        if self.enabled and self.width:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
 def _find(rows, names, point):
     """The row of ``rows`` at ``point`` (values matched as :func:`lisfem.sweeps._same` does:
     to a relative 1e-9, so values read back from a CSV match), or None."""
@@ -140,12 +104,18 @@ def _find(rows, names, point):
 
 def sweep_grid(builder: Callable, parameters: Mapping, *, fixed=None, csv=None,
                resume=True, force=False, settings=None, jobs=1, client=None, progress=False,
-               progress_stream=None, **sweep_kw):
+               progress_stream=None, progress_terminal=None, **sweep_kw):
     """Solve the grid (see the module docstring). ``sweep_kw``: the options of
     :func:`lisfem.sweeps.sweep` for every line (``coarse``, ``accuracy``, solver options...).
-    ``progress``: draw the progress line on ``progress_stream`` (stderr). Returns a
-    :class:`lisfem.sweeps.SweepResult` with one row per grid point (``parameters``: the names)."""
+    ``progress``: show the count of finished points on ``progress_stream`` (default stderr;
+    :class:`lisfem.progress.CountProgress`: a bar on a terminal, plain lines otherwise, or
+    ``progress_terminal`` to say which); off by default. Returns a
+    :class:`lisfem.sweeps.SweepResult` with one row per grid point (``parameters``: the names),
+    never a missing one: a point whose line handed back no row for it is run again (its line,
+    once), and if still missing it is a failed row (``start="lost"``, with a message), written
+    to the CSV and computed again on resume."""
     from lisfem import __version__
+    from lisfem.progress import CountProgress
     from lisfem.sweeps import SweepResult, _Lock, _open_csv, _plain, _write_all
     fixed = dict(fixed or {})
     names = list(parameters)
@@ -159,7 +129,8 @@ def sweep_grid(builder: Callable, parameters: Mapping, *, fixed=None, csv=None,
     if settings:
         meta["settings"] = _plain(dict(settings))
     total = len(line_values) * len(combos)
-    bar = GridProgress(total, progress_stream, progress)
+    bar = CountProgress(total, stream=progress_stream, enabled=progress,
+                        terminal=progress_terminal, label="grid")
     points = [dict(c, **{line_name: v}) for c in combos for v in line_values]
     if csv is None:
         results = _run(builder, line_name, line_values, fixed, combos, None, sweep_kw, jobs,
@@ -168,7 +139,8 @@ def sweep_grid(builder: Callable, parameters: Mapping, *, fixed=None, csv=None,
         path = os.fspath(csv)
         with _Lock(path):
             done = _open_csv(path, meta, line_name, resume, force)
-            done = [r for r in done if all(n in r for n in names)]
+            # a point lost by an earlier run is computed again
+            done = [r for r in done if all(n in r for n in names) and r.get("start") != LOST]
             if not done and os.path.exists(path):
                 os.remove(path)
             elif done:
@@ -179,13 +151,31 @@ def sweep_grid(builder: Callable, parameters: Mapping, *, fixed=None, csv=None,
             os.makedirs(parts, exist_ok=True)
             results = _run(builder, line_name, line_values, fixed, combos, path, sweep_kw,
                            jobs, client, bar, done, names, parts, meta, points)
-            ordered = [_find(results, names, p) for p in points]
+            ordered = _in_grid_order(results, names, points)
             _write_all(path, ordered, meta)
             _clear_parts(parts)
-    bar.done()
-    ordered = [_find(results, names, p) for p in points]
+    bar.close()
+    ordered = _in_grid_order(results, names, points)
     return SweepResult(parameter=line_name, rows=tuple(ordered), settings=meta,
                        parameters=tuple(names))
+
+
+def _in_grid_order(results, names, points):
+    """The rows at ``points``, in grid order; every point has one (:func:`_run` sees to it)."""
+    ordered = [_find(results, names, p) for p in points]
+    missing = [p for p, r in zip(points, ordered) if r is None]
+    if missing:           # a bug in this module, never a silent None in the result
+        raise RuntimeError(f"grid: {len(missing)} point(s) have no row, e.g. {missing[0]}")
+    return ordered
+
+
+def _lost_row(point, line_name, combo, n_rows, n_points):
+    """The failed row of a grid point its line did not hand back (twice)."""
+    at = ", ".join(f"{k}={v!r}" for k, v in combo.items()) or "the line"
+    return dict(point, success=False, start=LOST, seconds=0.0, nit=0,
+                message=f"lost: the line along {line_name} at {at} handed back {n_rows} "
+                        f"rows for its {n_points} points, and again when run a second time; "
+                        f"no row for this point (a resumed sweep computes it again)")
 
 
 def _clear_parts(parts):
@@ -201,39 +191,44 @@ def _clear_parts(parts):
             pass
 
 
-def _count_parts(parts):
-    """Rows written so far in the part files, and how many failed (for the progress line)."""
+def _count_part(part):
+    """``(rows, failed)`` in one line's part file so far (for the progress count): ``None`` when
+    it cannot be read (absent, or caught while its worker writes it)."""
     from lisfem.sweeps import read_csv
-    n = f = 0
-    if parts and os.path.isdir(parts):
-        for name in os.listdir(parts):
-            if name.endswith(".csv"):
-                try:
-                    rows = read_csv(os.path.join(parts, name))
-                except (OSError, ValueError):
-                    continue
-                n += len(rows)
-                f += sum(1 for r in rows if not r.get("success"))
-    return n, f
+    if not part:
+        return None
+    try:
+        rows = read_csv(part)
+    except (OSError, ValueError):
+        return None
+    return len(rows), sum(1 for r in rows if not r.get("success"))
 
 
 def _run(builder, line_name, line_values, fixed, combos, path, sweep_kw, jobs, client, bar,
          done, names, parts, meta, points):
-    """Run the lines not finished in ``done``; rows of every line (grid rows, unordered)."""
+    """Run the lines not finished in ``done``; rows of every line (grid rows, unordered), one
+    for every point: a line that hands back too few rows is run once more, and a point still
+    missing then gets a failed row (:func:`_lost_row`)."""
     from lisfem.sweeps import _append
     results = list(done)
-    todo = []
-    for k, combo in enumerate(combos):
-        have = [_find(done, names, dict(combo, **{line_name: v})) for v in line_values]
-        if all(h is not None for h in have):
-            continue
-        todo.append((k, combo))
+
+    def missing_of(combo):
+        return [v for v in line_values
+                if _find(results, names, dict(combo, **{line_name: v})) is None]
+
+    todo = [(k, combo) for k, combo in enumerate(combos) if missing_of(combo)]
     n_done = len(results)
     n_fail = sum(1 for r in results if not r.get("success"))
+    running = {}          # line -> (rows, failed) seen in its part file (the highest)
     bar(n_done, n_fail)
 
-    def finish(rows):
+    def show():
+        bar(n_done + sum(c[0] for c in running.values()),
+            n_fail + sum(c[1] for c in running.values()))
+
+    def finish(k, rows):
         nonlocal n_done, n_fail
+        running.pop(k, None)
         for r in rows:
             key = {n: r[n] for n in names}
             if _find(results, names, key) is not None:
@@ -243,24 +238,47 @@ def _run(builder, line_name, line_values, fixed, combos, path, sweep_kw, jobs, c
             n_fail += 0 if r.get("success") else 1
             if path is not None:
                 _append(path, r, results, meta)
-        bar(n_done, n_fail)
+        show()
 
     def part_of(k):
         return None if parts is None else os.path.join(parts, f"line-{k}.csv")
 
+    _run_lines(builder, line_name, line_values, fixed, combos, todo, sweep_kw, jobs, client,
+               part_of, finish, running, show if bar.enabled else None)
+    again = [(k, combo) for k, combo in todo if missing_of(combo)]
+    if again:
+        log.warning("grid: %d line(s) handed back fewer rows than points; running them again",
+                    len(again))
+        _run_lines(builder, line_name, line_values, fixed, combos, again, sweep_kw, 1, client,
+                   part_of, finish, running, None)
+    for k, combo in again:
+        lost = missing_of(combo)
+        for v in lost:
+            row = _lost_row(dict(combo, **{line_name: v}), line_name, combo,
+                            len(line_values) - len(lost), len(line_values))
+            log.error("grid: %s", row["message"])
+            finish(k, [row])
+    return results
+
+
+def _run_lines(builder, line_name, line_values, fixed, combos, todo, sweep_kw, jobs, client,
+               part_of, finish, running, show):
+    """Run the lines ``todo`` (``(k, combo)``), calling ``finish(k, rows)`` as each ends; while
+    local workers run, ``show()`` (if given) is called with ``running`` updated from the part
+    files (each line's count held at its highest, so the total never goes down)."""
     if client is not None:
-        futs = {client.submit(run_line_on_worker, builder, line_name, line_values, fixed, combo, None,
-                              sweep_kw, retries=2, pure=False): k for k, combo in todo}
+        futs = {client.submit(run_line_on_worker, builder, line_name, line_values, fixed, combo,
+                              None, sweep_kw, retries=2, pure=False): k for k, combo in todo}
         from distributed import as_completed
         for fut in as_completed(list(futs)):
-            finish(fut.result())
-        return results
+            finish(futs[fut], fut.result())
+        return
     if jobs <= 1 or len(todo) <= 1:
         for k, combo in todo:
-            finish(run_line(builder, line_name, line_values, fixed, combo, part_of(k),
-                            sweep_kw))
+            finish(k, run_line(builder, line_name, line_values, fixed, combo, part_of(k),
+                               sweep_kw))
             _remove(part_of(k))
-        return results
+        return
     import concurrent.futures as cf
     import multiprocessing as mp
     saved = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
@@ -277,18 +295,21 @@ def _run(builder, line_name, line_values, fixed, combos, path, sweep_kw, jobs, c
                 fin, pending = cf.wait(pending, timeout=1.0,
                                        return_when=cf.FIRST_COMPLETED)
                 for f in fin:
-                    finish(f.result())
+                    finish(futs[f], f.result())
                     _remove(part_of(futs[f]))
-                if pending and bar.enabled:
-                    extra, extra_f = _count_parts(parts)
-                    bar(n_done + extra, n_fail + extra_f)
+                if pending and show is not None:
+                    for f in pending:
+                        c = _count_part(part_of(futs[f]))
+                        if c is not None:
+                            old = running.get(futs[f], (0, 0))
+                            running[futs[f]] = (max(c[0], old[0]), max(c[1], old[1]))
+                    show()
     finally:
         for k, v in saved.items():
             if v is None:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
-    return results
 
 
 def _remove(p):

@@ -72,11 +72,75 @@ def test_dataframe_and_xarray(serial):
     assert float(ds["energy"].sel(volume=1.3, theta_young=1.9)) == serial.rows[3]["energy"]
 
 
+class FakeStream:
+    """A stream that records what is written, a terminal or not."""
+
+    def __init__(self, tty=False):
+        self.tty, self.text = tty, ""
+
+    def write(self, s):
+        self.text += s
+        return len(s)
+
+    def flush(self):
+        pass
+
+    def isatty(self):
+        return self.tty
+
+
+def _counts(text):
+    """The ``(done, total, failed)`` of each plain progress line."""
+    import re
+    return [tuple(map(int, m.groups())) for m in
+            re.finditer(r"grid: (\d+)/(\d+) points \(\d+%\), (\d+) failed", text)]
+
+
 def test_progress_line_on_stderr(capsys):
+    """On stderr when asked (pytest's stderr is no terminal: plain lines, no carriage return)."""
     lisfem.sweep(lisfem.sessile_drop, {"volume": [1.0], "theta_young": [1.4]}, fixed=FIXED,
                  progress=True)
     err = capsys.readouterr().err
     assert "grid: 1/1 points (100%), 0 failed" in err and "ETA" in err
+    assert "\r" not in err and err.endswith("\n")
+
+
+def test_progress_counts_finished_points_monotone_with_two_jobs():
+    """jobs=2: every line a plain line (the stream is no terminal), the count never goes down,
+    from 0 to every point."""
+    out = FakeStream(tty=False)
+    grid = {"volume": [1.0, 1.1, 1.2], "theta_young": [1.4, 1.9]}
+    lisfem.sweep(lisfem.sessile_drop, grid, fixed=FIXED, jobs=2, progress=True,
+                 progress_stream=out)
+    assert "\r" not in out.text
+    lines = out.text.splitlines()
+    counts = _counts(out.text)
+    assert len(counts) == len(lines) >= 2          # every line a progress line
+    done = [c[0] for c in counts]
+    assert done == sorted(done) and done[0] == 0 and done[-1] == 6
+    assert all(c[1] == 6 and c[2] == 0 for c in counts)
+
+
+def test_progress_display_rules():
+    """Held monotone; a bar redrawn with carriage returns only on a terminal; nothing when off
+    (and tqdm is not even needed then)."""
+    from lisfem.progress import CountProgress
+    out = FakeStream(tty=False)
+    bar = CountProgress(12, stream=out)
+    for d in (0, 5, 4, 5, 7):          # a count read from a part file mid-write can dip
+        bar.update(d)
+    bar.close()
+    assert [c[0] for c in _counts(out.text)] == [0, 5, 7]
+    tty = FakeStream(tty=True)
+    bar = CountProgress(12, stream=tty)
+    bar.update(3, 1)
+    bar.close()
+    assert "\r" in tty.text and "3/12" in tty.text and "1 failed" in tty.text
+    quiet = FakeStream(tty=True)
+    bar = CountProgress(12, stream=quiet, enabled=False)
+    bar.update(3)
+    bar.close()
+    assert quiet.text == ""
 
 
 KILLED = textwrap.dedent("""
@@ -151,7 +215,7 @@ def test_dask_grid_equals_serial(serial):
     _same_rows(serial.rows, res.rows)
 
 
-def test_cli_grid_writes_one_csv_and_a_heat_map(tmp_path):
+def test_cli_grid_writes_one_csv_and_a_heat_map(tmp_path, capsys):
     pytest.importorskip("matplotlib", reason="matplotlib (the [plot] extra) is not installed")
     from lisfem.cli import main
     csv, png = tmp_path / "map.csv", tmp_path / "map.png"
@@ -160,6 +224,7 @@ def test_cli_grid_writes_one_csv_and_a_heat_map(tmp_path):
                "--resolution", "16", "--jobs", "1", "--csv", str(csv), "--plot", str(png),
                "-q"])
     assert rc == 0
+    assert "grid:" not in capsys.readouterr().err          # -q: no progress
     settings, rows, complete, ours = sweeps.read_csv_with_settings(csv)
     assert ours and complete and len(rows) == 4
     assert sorted(settings["grid"]) == ["oil_volume", "theta_ow_cb"]

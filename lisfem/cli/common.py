@@ -7,7 +7,8 @@ import argparse
 import logging
 import os
 import sys
-import time
+
+from lisfem.progress import StatusLine
 
 log = logging.getLogger("lisfem.cli")
 
@@ -31,28 +32,9 @@ def enable_compilation_cache():
         log.info("JAX compilation cache disabled: %s", exc)
 
 
-class Progress:
-    """A one-line status display on a terminal; silent otherwise."""
-
-    def __init__(self, stream, enabled: bool):
-        self.stream = stream
-        self.enabled = enabled
-        self.t0 = time.monotonic()
-        self.width = 0
-
-    def __call__(self, text: str):
-        if not self.enabled:
-            return
-        line = f"[{time.monotonic() - self.t0:6.1f} s] {text}"[:100]
-        self.stream.write("\r" + line.ljust(self.width))
-        self.stream.flush()
-        self.width = len(line)
-
-    def done(self):
-        if self.enabled and self.width:
-            self.stream.write("\r" + " " * self.width + "\r")
-            self.stream.flush()
-            self.width = 0
+# the solver's status line (a terminal only; the caller passes ``enabled``: not ``-q``, and the
+# stream a terminal): the library's :class:`lisfem.progress.StatusLine`
+Progress = StatusLine
 
 
 class _SolverProgress(logging.Handler):
