@@ -143,6 +143,52 @@ def test_progress_display_rules():
     assert quiet.text == ""
 
 
+def _drop_last_row(monkeypatch, times):
+    """Plant a loss: the first ``times`` runs of each line hand back one row too few."""
+    from lisfem import grid
+    real, calls = grid.run_line, {}
+
+    def short(builder, line_name, line_values, fixed, combo, part_csv, sweep_kw):
+        rows = real(builder, line_name, line_values, fixed, combo, part_csv, sweep_kw)
+        key = tuple(sorted(combo.items()))
+        calls[key] = calls.get(key, 0) + 1
+        return rows[:-1] if calls[key] <= times else rows
+
+    monkeypatch.setattr(grid, "run_line", short)
+    return calls
+
+
+def test_a_point_a_line_does_not_hand_back_is_run_again(serial, monkeypatch):
+    calls = _drop_last_row(monkeypatch, times=1)
+    res = lisfem.sweep(lisfem.sessile_drop, GRID, fixed=FIXED, jobs=1)
+    assert sorted(calls.values()) == [2, 2]          # each line run a second time
+    _same_rows(serial.rows, res.rows)
+
+
+def test_a_point_lost_twice_is_a_failed_row_in_the_result_and_the_csv(serial, monkeypatch,
+                                                                       tmp_path):
+    csv = tmp_path / "lost.csv"
+    _drop_last_row(monkeypatch, times=2)
+    res = lisfem.sweep(lisfem.sessile_drop, GRID, fixed=FIXED, jobs=1, csv=csv)
+    assert len(res.rows) == 4 and all(r is not None for r in res.rows)
+    lost = [r for r in res.rows if not r["success"]]
+    assert [(r["theta_young"], r["volume"]) for r in lost] == [(1.4, 1.3), (1.9, 1.3)]
+    for r in lost:
+        assert r["start"] == "lost" and r["message"].startswith("lost: the line along volume")
+        assert "handed back 1 rows for its 2 points" in r["message"]
+    _same_rows([serial.rows[0], serial.rows[2]], [res.rows[0], res.rows[2]])
+    back = sweeps.read_csv(csv)
+    assert [(r["theta_young"], r["volume"], r["success"]) for r in back] == \
+        [(1.4, 1.0, True), (1.4, 1.3, False), (1.9, 1.0, True), (1.9, 1.3, False)]
+    assert back[1]["message"] == lost[0]["message"]
+    # resumed without the loss, the lost points are computed; the others are kept as they were
+    monkeypatch.undo()
+    again = lisfem.sweep(lisfem.sessile_drop, GRID, fixed=FIXED, jobs=1, csv=csv)
+    assert again.rows[0]["seconds"] == res.rows[0]["seconds"]     # kept, not redone
+    _same_rows(serial.rows, again.rows)
+    _same_rows(again.rows, sweeps.read_csv(csv))
+
+
 KILLED = textwrap.dedent("""
     import sys
     import lisfem
