@@ -12,6 +12,7 @@ import time
 import pytest
 
 import lisfem
+from helpers import run_python
 from lisfem import sweeps
 
 GRID = {"volume": [1.0, 1.3], "theta_young": [1.4, 1.9]}
@@ -190,12 +191,27 @@ def test_a_point_lost_twice_is_a_failed_row_in_the_result_and_the_csv(serial, mo
 
 
 KILLED = textwrap.dedent("""
-    import sys
+    import os, sys, time
     import lisfem
+
+    # each of the two workers holds its line at a known point (after writing the line's rows
+    # before it): it leaves a marker file and waits there until the test kills the process
+    # group. With GRID_GO set, nothing waits (the resumed run).
+    HOLD = {(1.4, 1.2), (1.6, 1.3)}          # (theta_young, volume)
+
+    def builder(**kw):
+        at = (kw["theta_young"], kw["volume"])
+        if at in HOLD and not os.environ.get("GRID_GO"):
+            open(os.path.join(os.environ["GRID_MARKS"], "held-%s-%s" % at), "w").close()
+            while True:
+                time.sleep(0.05)
+        return lisfem.sessile_drop(**kw)
+
     if __name__ == "__main__":
-        lisfem.sweep(lisfem.sessile_drop, {"volume": [1.0, 1.1, 1.2, 1.3, 1.4],
-                     "theta_young": [1.4, 1.6, 1.9]},
-                     fixed=dict(model="string", resolution=16), jobs=2, csv=sys.argv[1])
+        res = lisfem.sweep(builder, {"volume": [1.0, 1.1, 1.2, 1.3, 1.4],
+                           "theta_young": [1.4, 1.6, 1.9]},
+                           fixed=dict(model="string", resolution=16), jobs=2, csv=sys.argv[1])
+        sys.exit(0 if all(res.success) else 3)
 """)
 
 
@@ -213,19 +229,33 @@ def _rows_on_disk(csv):
 
 @pytest.mark.slow
 def test_resume_after_sigkill_of_the_process_and_its_workers(tmp_path):
+    """Killed at a known point, not at a moment: the two workers each hold their line at a
+    known point, so exactly 5 of the 15 rows are on disk when the process group is killed."""
     csv = tmp_path / "k.csv"
     script = tmp_path / "run.py"
     script.write_text(KILLED)
-    env = dict(os.environ, PYTHONPATH=ROOT)
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    env = dict(os.environ, PYTHONPATH=ROOT, GRID_MARKS=str(marks))
+    env.pop("GRID_GO", None)
+    log = open(tmp_path / "run.log", "w+")
     proc = subprocess.Popen([sys.executable, str(script), str(csv)], env=env, cwd=ROOT,
-                            start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    deadline = time.time() + 300
-    while time.time() < deadline and len(_rows_on_disk(csv)) < 5:
-        time.sleep(0.3)
-        assert proc.poll() is None, "the sweep ended before it could be killed"
-    os.killpg(proc.pid, signal.SIGKILL)          # the process and its workers
-    proc.wait()
+                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=log)
+    try:
+        # wait for both holds (a condition, not a moment; the bound only turns a hang into a
+        # failure)
+        t0 = time.monotonic()
+        while len(os.listdir(marks)) < 2:
+            if proc.poll() is not None:
+                pytest.fail("the grid ended before both workers reached their held point: "
+                            + (tmp_path / "run.log").read_text()[-2000:])
+            if time.monotonic() - t0 > 900:
+                pytest.fail("the workers did not reach their held points in 900 s")
+            time.sleep(0.2)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)          # the process and its workers
+        proc.wait()
+        log.close()
     # SIGKILL reaches the workers asynchronously: wait until every lock's holder is gone (a
     # killed, unreaped worker is a zombie, which holds no lock)
     from lisfem.sweep_csv import _alive
@@ -234,21 +264,29 @@ def test_resume_after_sigkill_of_the_process_and_its_workers(tmp_path):
             pid = int(lock.read_text().split()[1])
         except (OSError, ValueError, IndexError):
             continue
-        t0 = time.time()
-        while _alive(pid) and time.time() - t0 < 30:
+        t0 = time.monotonic()
+        while _alive(pid):
+            assert time.monotonic() - t0 < 60, f"process {pid} outlived SIGKILL by 60 s"
             time.sleep(0.1)
     before = _rows_on_disk(csv)
-    assert 5 <= len(before) < 15
-    res = lisfem.sweep(lisfem.sessile_drop, {"volume": [1.0, 1.1, 1.2, 1.3, 1.4],
-                                             "theta_young": [1.4, 1.6, 1.9]},
-                       fixed=FIXED, jobs=1, csv=csv)
+    assert sorted((r["theta_young"], r["volume"]) for r in before) == \
+        [(1.4, 1.0), (1.4, 1.1), (1.6, 1.0), (1.6, 1.1), (1.6, 1.2)]
+    # resumed (the same builder, nothing held): every point once, the finished ones kept
+    run = run_python(str(script), str(csv), env=dict(GRID_MARKS=str(marks), GRID_GO="1"),
+                     timeout=900)
+    assert run.returncode == 0, run.stderr[-2000:]
     rows = sweeps.read_csv(csv)
     keys = [(r["volume"], r["theta_young"]) for r in rows]
     assert len(keys) == 15 and len(set(keys)) == 15          # every point once
     by_key = {(r["volume"], r["theta_young"]): r for r in rows}
     for r in before:      # a finished row is kept as it was (its time shows it was not redone)
         assert by_key[(r["volume"], r["theta_young"])]["seconds"] == r["seconds"]
-    assert all(res.success)
+    assert all(r["success"] for r in rows)
+    # the answers are right: the 2D cap's pressure (a closed form)
+    from lisfem.reference import cap_2d_exact
+    for r in rows:
+        p = cap_2d_exact(r["volume"], r["theta_young"]).pressure
+        assert abs(r["pressure_drop_extrapolated"] - p) <= 3 * r["pressure_drop_error"] + 1e-9
 
 
 def test_dask_grid_equals_serial(serial):
