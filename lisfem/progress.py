@@ -15,6 +15,7 @@ of the points finished here, not of those resumed from a file) and redraws the b
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -29,6 +30,18 @@ def _is_terminal(stream) -> bool:
         return bool(stream.isatty())
     except (AttributeError, ValueError):      # no isatty, or a closed file
         return False
+
+
+def _width(stream):
+    """tqdm's options for the terminal's size: follow it, or 80 x 24 when the terminal reports
+    none (a pseudo-terminal of size 0, where tqdm would hide the bar)."""
+    try:
+        size = os.get_terminal_size(stream.fileno())
+        if size.columns > 0 and size.lines > 0:
+            return dict(dynamic_ncols=True)
+    except (AttributeError, ValueError, OSError):
+        pass
+    return dict(ncols=80, nrows=24)
 
 
 class CountProgress:
@@ -71,8 +84,7 @@ class CountProgress:
                 self.initial = done
                 self._bar = tqdm(total=self.total, initial=done, desc=self.label,
                                  file=self.stream, bar_format=BAR_FORMAT, leave=True,
-                                 dynamic_ncols=True, mininterval=0)
-                self._bar.set_postfix_str(postfix[2:], refresh=True)
+                                 postfix=postfix[2:], mininterval=0, **_width(self.stream))
                 return
             self._bar.set_postfix_str(postfix[2:], refresh=False)
             self._bar.update(done - self._bar.n)
@@ -114,7 +126,9 @@ class StatusLine:
         if self._bar is None:
             from tqdm import tqdm
             self._bar = tqdm(total=None, file=self.stream, bar_format="[{elapsed}] {desc}",
-                             leave=False, dynamic_ncols=True, mininterval=0)
+                             desc=text[:90], leave=False, mininterval=0,
+                             **_width(self.stream))
+            return
         self._bar.set_description_str(text[:90], refresh=True)
 
     def done(self):

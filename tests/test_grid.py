@@ -190,6 +190,23 @@ def test_a_point_lost_twice_is_a_failed_row_in_the_result_and_the_csv(serial, mo
     _same_rows(again.rows, sweeps.read_csv(csv))
 
 
+def test_status_line_only_on_a_terminal():
+    """The CLI's solver status (lisfem.cli.common.Progress is lisfem.progress.StatusLine):
+    redrawn in place on a terminal and cleared at the end; nothing in a file or when off."""
+    from lisfem.cli.common import Progress
+    tty = FakeStream(tty=True)
+    st = Progress(tty, True)
+    st("level 0 iteration 1  E = 2.5")
+    st("level 1 iteration 3  E = 2.25")
+    st.done()
+    assert "level 1 iteration 3  E = 2.25" in tty.text and tty.text.startswith("\r")
+    for out, on in ((FakeStream(tty=False), True), (FakeStream(tty=True), False)):
+        st = Progress(out, on)
+        st("level 0 iteration 1")
+        st.done()
+        assert out.text == "" and not st.enabled
+
+
 KILLED = textwrap.dedent("""
     import os, sys, time
     import lisfem
