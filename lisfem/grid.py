@@ -27,6 +27,10 @@ finished lines from the grid CSV, a line cut short from its part file, and no ro
 twice (rows are matched by their parameter values). Under dask, rows reach the CSV line by line
 as the lines complete (workers need no shared file system). At the end the CSV is rewritten in
 grid order.
+
+Every point gets a row: a line that hands back fewer rows than its points is run once more,
+and a point still missing is a failed row (``start="lost"``, with a message), which a resume
+computes again. Progress (``progress=True``): :class:`lisfem.progress.CountProgress`.
 """
 
 from __future__ import annotations
@@ -173,8 +177,8 @@ def _lost_row(point, line_name, combo, n_rows, n_points):
     """The failed row of a grid point its line did not hand back (twice)."""
     at = ", ".join(f"{k}={v!r}" for k, v in combo.items()) or "the line"
     return dict(point, success=False, start=LOST, seconds=0.0, nit=0,
-                message=f"lost: the line along {line_name} at {at} handed back {n_rows} "
-                        f"rows for its {n_points} points, and again when run a second time; "
+                message=f"lost: the line along {line_name} at {at} handed back rows "
+                        f"for {n_rows} of its {n_points} points, also when run a second time; "
                         f"no row for this point (a resumed sweep computes it again)")
 
 

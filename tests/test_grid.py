@@ -176,7 +176,7 @@ def test_a_point_lost_twice_is_a_failed_row_in_the_result_and_the_csv(serial, mo
     assert [(r["theta_young"], r["volume"]) for r in lost] == [(1.4, 1.3), (1.9, 1.3)]
     for r in lost:
         assert r["start"] == "lost" and r["message"].startswith("lost: the line along volume")
-        assert "handed back 1 rows for its 2 points" in r["message"]
+        assert "handed back rows for 1 of its 2 points" in r["message"]
     _same_rows([serial.rows[0], serial.rows[2]], [res.rows[0], res.rows[2]])
     back = sweeps.read_csv(csv)
     assert [(r["theta_young"], r["volume"], r["success"]) for r in back] == \
