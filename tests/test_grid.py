@@ -12,6 +12,7 @@ import time
 import pytest
 
 import lisfem
+from helpers import run_python
 from lisfem import sweeps
 
 GRID = {"volume": [1.0, 1.3], "theta_young": [1.4, 1.9]}
@@ -72,20 +73,162 @@ def test_dataframe_and_xarray(serial):
     assert float(ds["energy"].sel(volume=1.3, theta_young=1.9)) == serial.rows[3]["energy"]
 
 
+class FakeStream:
+    """A stream that records what is written, a terminal or not."""
+
+    def __init__(self, tty=False):
+        self.tty, self.text = tty, ""
+
+    def write(self, s):
+        self.text += s
+        return len(s)
+
+    def flush(self):
+        pass
+
+    def isatty(self):
+        return self.tty
+
+
+def _counts(text):
+    """The ``(done, total, failed)`` of each plain progress line."""
+    import re
+    return [tuple(map(int, m.groups())) for m in
+            re.finditer(r"grid: (\d+)/(\d+) points \(\d+%\), (\d+) failed", text)]
+
+
 def test_progress_line_on_stderr(capsys):
+    """On stderr when asked (pytest's stderr is no terminal: plain lines, no carriage return)."""
     lisfem.sweep(lisfem.sessile_drop, {"volume": [1.0], "theta_young": [1.4]}, fixed=FIXED,
                  progress=True)
     err = capsys.readouterr().err
     assert "grid: 1/1 points (100%), 0 failed" in err and "ETA" in err
+    assert "\r" not in err and err.endswith("\n")
+
+
+def test_progress_counts_finished_points_monotone_with_two_jobs():
+    """jobs=2: every line a plain line (the stream is no terminal), the count never goes down,
+    from 0 to every point."""
+    out = FakeStream(tty=False)
+    grid = {"volume": [1.0, 1.1, 1.2], "theta_young": [1.4, 1.9]}
+    lisfem.sweep(lisfem.sessile_drop, grid, fixed=FIXED, jobs=2, progress=True,
+                 progress_stream=out)
+    assert "\r" not in out.text
+    lines = out.text.splitlines()
+    counts = _counts(out.text)
+    assert len(counts) == len(lines) >= 2          # every line a progress line
+    done = [c[0] for c in counts]
+    assert done == sorted(done) and done[0] == 0 and done[-1] == 6
+    assert all(c[1] == 6 and c[2] == 0 for c in counts)
+
+
+def test_progress_display_rules():
+    """Held monotone; a bar redrawn with carriage returns only on a terminal; nothing when off
+    (and tqdm is not even needed then)."""
+    from lisfem.progress import CountProgress
+    out = FakeStream(tty=False)
+    bar = CountProgress(12, stream=out)
+    for d in (0, 5, 4, 5, 7):          # a count read from a part file mid-write can dip
+        bar.update(d)
+    bar.close()
+    assert [c[0] for c in _counts(out.text)] == [0, 5, 7]
+    tty = FakeStream(tty=True)
+    bar = CountProgress(12, stream=tty)
+    bar.update(3, 1)
+    bar.close()
+    assert "\r" in tty.text and "3/12" in tty.text and "1 failed" in tty.text
+    quiet = FakeStream(tty=True)
+    bar = CountProgress(12, stream=quiet, enabled=False)
+    bar.update(3)
+    bar.close()
+    assert quiet.text == ""
+
+
+def _drop_last_row(monkeypatch, times):
+    """Plant a loss: the first ``times`` runs of each line hand back one row too few."""
+    from lisfem import grid
+    real, calls = grid.run_line, {}
+
+    def short(builder, line_name, line_values, fixed, combo, part_csv, sweep_kw):
+        rows = real(builder, line_name, line_values, fixed, combo, part_csv, sweep_kw)
+        key = tuple(sorted(combo.items()))
+        calls[key] = calls.get(key, 0) + 1
+        return rows[:-1] if calls[key] <= times else rows
+
+    monkeypatch.setattr(grid, "run_line", short)
+    return calls
+
+
+def test_a_point_a_line_does_not_hand_back_is_run_again(serial, monkeypatch):
+    calls = _drop_last_row(monkeypatch, times=1)
+    res = lisfem.sweep(lisfem.sessile_drop, GRID, fixed=FIXED, jobs=1)
+    assert sorted(calls.values()) == [2, 2]          # each line run a second time
+    _same_rows(serial.rows, res.rows)
+
+
+def test_a_point_lost_twice_is_a_failed_row_in_the_result_and_the_csv(serial, monkeypatch,
+                                                                       tmp_path):
+    csv = tmp_path / "lost.csv"
+    _drop_last_row(monkeypatch, times=2)
+    res = lisfem.sweep(lisfem.sessile_drop, GRID, fixed=FIXED, jobs=1, csv=csv)
+    assert len(res.rows) == 4 and all(r is not None for r in res.rows)
+    lost = [r for r in res.rows if not r["success"]]
+    assert [(r["theta_young"], r["volume"]) for r in lost] == [(1.4, 1.3), (1.9, 1.3)]
+    for r in lost:
+        assert r["start"] == "lost" and r["message"].startswith("lost: the line along volume")
+        assert "handed back rows for 1 of its 2 points" in r["message"]
+    _same_rows([serial.rows[0], serial.rows[2]], [res.rows[0], res.rows[2]])
+    back = sweeps.read_csv(csv)
+    assert [(r["theta_young"], r["volume"], r["success"]) for r in back] == \
+        [(1.4, 1.0, True), (1.4, 1.3, False), (1.9, 1.0, True), (1.9, 1.3, False)]
+    assert back[1]["message"] == lost[0]["message"]
+    # resumed without the loss, the lost points are computed; the others are kept as they were
+    monkeypatch.undo()
+    again = lisfem.sweep(lisfem.sessile_drop, GRID, fixed=FIXED, jobs=1, csv=csv)
+    assert again.rows[0]["seconds"] == res.rows[0]["seconds"]     # kept, not redone
+    _same_rows(serial.rows, again.rows)
+    _same_rows(again.rows, sweeps.read_csv(csv))
+
+
+def test_status_line_only_on_a_terminal():
+    """The CLI's solver status (lisfem.cli.common.Progress is lisfem.progress.StatusLine):
+    redrawn in place on a terminal and cleared at the end; nothing in a file or when off."""
+    from lisfem.cli.common import Progress
+    tty = FakeStream(tty=True)
+    st = Progress(tty, True)
+    st("level 0 iteration 1  E = 2.5")
+    st("level 1 iteration 3  E = 2.25")
+    st.done()
+    assert "level 1 iteration 3  E = 2.25" in tty.text and tty.text.startswith("\r")
+    for out, on in ((FakeStream(tty=False), True), (FakeStream(tty=True), False)):
+        st = Progress(out, on)
+        st("level 0 iteration 1")
+        st.done()
+        assert out.text == "" and not st.enabled
 
 
 KILLED = textwrap.dedent("""
-    import sys
+    import os, sys, time
     import lisfem
+
+    # each of the two workers holds its line at a known point (after writing the line's rows
+    # before it): it leaves a marker file and waits there until the test kills the process
+    # group. With GRID_GO set, nothing waits (the resumed run).
+    HOLD = {(1.4, 1.2), (1.6, 1.3)}          # (theta_young, volume)
+
+    def builder(**kw):
+        at = (kw["theta_young"], kw["volume"])
+        if at in HOLD and not os.environ.get("GRID_GO"):
+            open(os.path.join(os.environ["GRID_MARKS"], "held-%s-%s" % at), "w").close()
+            while True:
+                time.sleep(0.05)
+        return lisfem.sessile_drop(**kw)
+
     if __name__ == "__main__":
-        lisfem.sweep(lisfem.sessile_drop, {"volume": [1.0, 1.1, 1.2, 1.3, 1.4],
-                     "theta_young": [1.4, 1.6, 1.9]},
-                     fixed=dict(model="string", resolution=16), jobs=2, csv=sys.argv[1])
+        res = lisfem.sweep(builder, {"volume": [1.0, 1.1, 1.2, 1.3, 1.4],
+                           "theta_young": [1.4, 1.6, 1.9]},
+                           fixed=dict(model="string", resolution=16), jobs=2, csv=sys.argv[1])
+        sys.exit(0 if all(res.success) else 3)
 """)
 
 
@@ -103,19 +246,33 @@ def _rows_on_disk(csv):
 
 @pytest.mark.slow
 def test_resume_after_sigkill_of_the_process_and_its_workers(tmp_path):
+    """Killed at a known point, not at a moment: the two workers each hold their line at a
+    known point, so exactly 5 of the 15 rows are on disk when the process group is killed."""
     csv = tmp_path / "k.csv"
     script = tmp_path / "run.py"
     script.write_text(KILLED)
-    env = dict(os.environ, PYTHONPATH=ROOT)
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    env = dict(os.environ, PYTHONPATH=ROOT, GRID_MARKS=str(marks))
+    env.pop("GRID_GO", None)
+    log = open(tmp_path / "run.log", "w+")
     proc = subprocess.Popen([sys.executable, str(script), str(csv)], env=env, cwd=ROOT,
-                            start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    deadline = time.time() + 300
-    while time.time() < deadline and len(_rows_on_disk(csv)) < 5:
-        time.sleep(0.3)
-        assert proc.poll() is None, "the sweep ended before it could be killed"
-    os.killpg(proc.pid, signal.SIGKILL)          # the process and its workers
-    proc.wait()
+                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=log)
+    try:
+        # wait for both holds (a condition, not a moment; the bound only turns a hang into a
+        # failure)
+        t0 = time.monotonic()
+        while len(os.listdir(marks)) < 2:
+            if proc.poll() is not None:
+                pytest.fail("the grid ended before both workers reached their held point: "
+                            + (tmp_path / "run.log").read_text()[-2000:])
+            if time.monotonic() - t0 > 900:
+                pytest.fail("the workers did not reach their held points in 900 s")
+            time.sleep(0.2)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)          # the process and its workers
+        proc.wait()
+        log.close()
     # SIGKILL reaches the workers asynchronously: wait until every lock's holder is gone (a
     # killed, unreaped worker is a zombie, which holds no lock)
     from lisfem.sweep_csv import _alive
@@ -124,21 +281,29 @@ def test_resume_after_sigkill_of_the_process_and_its_workers(tmp_path):
             pid = int(lock.read_text().split()[1])
         except (OSError, ValueError, IndexError):
             continue
-        t0 = time.time()
-        while _alive(pid) and time.time() - t0 < 30:
+        t0 = time.monotonic()
+        while _alive(pid):
+            assert time.monotonic() - t0 < 60, f"process {pid} outlived SIGKILL by 60 s"
             time.sleep(0.1)
     before = _rows_on_disk(csv)
-    assert 5 <= len(before) < 15
-    res = lisfem.sweep(lisfem.sessile_drop, {"volume": [1.0, 1.1, 1.2, 1.3, 1.4],
-                                             "theta_young": [1.4, 1.6, 1.9]},
-                       fixed=FIXED, jobs=1, csv=csv)
+    assert sorted((r["theta_young"], r["volume"]) for r in before) == \
+        [(1.4, 1.0), (1.4, 1.1), (1.6, 1.0), (1.6, 1.1), (1.6, 1.2)]
+    # resumed (the same builder, nothing held): every point once, the finished ones kept
+    run = run_python(str(script), str(csv), env=dict(GRID_MARKS=str(marks), GRID_GO="1"),
+                     timeout=900)
+    assert run.returncode == 0, run.stderr[-2000:]
     rows = sweeps.read_csv(csv)
     keys = [(r["volume"], r["theta_young"]) for r in rows]
     assert len(keys) == 15 and len(set(keys)) == 15          # every point once
     by_key = {(r["volume"], r["theta_young"]): r for r in rows}
     for r in before:      # a finished row is kept as it was (its time shows it was not redone)
         assert by_key[(r["volume"], r["theta_young"])]["seconds"] == r["seconds"]
-    assert all(res.success)
+    assert all(r["success"] for r in rows)
+    # the answers are right: the 2D cap's pressure (a closed form)
+    from lisfem.reference import cap_2d_exact
+    for r in rows:
+        p = cap_2d_exact(r["volume"], r["theta_young"]).pressure
+        assert abs(r["pressure_drop_extrapolated"] - p) <= 3 * r["pressure_drop_error"] + 1e-9
 
 
 def test_dask_grid_equals_serial(serial):
@@ -151,7 +316,7 @@ def test_dask_grid_equals_serial(serial):
     _same_rows(serial.rows, res.rows)
 
 
-def test_cli_grid_writes_one_csv_and_a_heat_map(tmp_path):
+def test_cli_grid_writes_one_csv_and_a_heat_map(tmp_path, capsys):
     pytest.importorskip("matplotlib", reason="matplotlib (the [plot] extra) is not installed")
     from lisfem.cli import main
     csv, png = tmp_path / "map.csv", tmp_path / "map.png"
@@ -160,6 +325,7 @@ def test_cli_grid_writes_one_csv_and_a_heat_map(tmp_path):
                "--resolution", "16", "--jobs", "1", "--csv", str(csv), "--plot", str(png),
                "-q"])
     assert rc == 0
+    assert "grid:" not in capsys.readouterr().err          # -q: no progress
     settings, rows, complete, ours = sweeps.read_csv_with_settings(csv)
     assert ours and complete and len(rows) == 4
     assert sorted(settings["grid"]) == ["oil_volume", "theta_ow_cb_deg"]   # in degrees: _deg
