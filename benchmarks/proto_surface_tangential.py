@@ -147,6 +147,51 @@ def crude_cube(level):
     return v, f
 
 
+def _angle(v, f, k):
+    p0, p1, p2 = v[f[:, k]], v[f[:, (k + 1) % 3]], v[f[:, (k + 2) % 3]]
+    u, w = p1 - p0, p2 - p0
+    c = np.einsum("ij,ij->i", u, w) / (np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1))
+    return np.arccos(np.clip(c, -1.0, 1.0))
+
+
+def min_angle_deg(v, f):
+    return float(np.degrees(np.min([_angle(v, f, k) for k in range(3)])))
+
+
+def equiangulate(v, f, max_rounds=50):
+    """Edge flips to Delaunay (Surface Evolver's ``u``): flip an edge whose two opposite angles
+    sum to more than pi. Closed surface, one interface. Returns (f, number of flips)."""
+    f = f.copy()
+    total = 0
+    for _ in range(max_rounds):
+        ang = np.stack([_angle(v, f, k) for k in range(3)], 1)   # angle at corner k
+        owner = {}
+        for i, tri in enumerate(f):
+            for k in range(3):
+                owner[(tri[k], tri[(k + 1) % 3])] = (i, (k + 2) % 3)   # opposite corner
+        existing = {tuple(sorted(e)) for e in owner}
+        busy = set()
+        flips = 0
+        for (a, b), (i, ki) in list(owner.items()):
+            if a > b or (b, a) not in owner:
+                continue
+            j, kj = owner[(b, a)]
+            if i in busy or j in busy or ang[i, ki] + ang[j, kj] <= math.pi + 1e-9:
+                continue
+            c, d = f[i, ki], f[j, kj]
+            if tuple(sorted((c, d))) in existing or c == d:
+                continue
+            f[i] = (a, d, c)
+            f[j] = (d, b, c)
+            existing.add(tuple(sorted((c, d))))
+            busy.update((i, j))
+            flips += 1
+        total += flips
+        if not flips:
+            break
+    return f, total
+
+
 # ---------------------------------------------------------------- per-facet kernels
 
 def _area(p):
@@ -431,6 +476,27 @@ def table_crude(levels, methods, direct_levels=(1, 2)):
             mesh = Mesh(v, f)
             v, info, nit = _run(mesh, v, meth)
             _crude_row(L, mesh, meth, info, nit, v)
+    print("\nTable 1c. As 1b, with equiangulation (edge flips to Delaunay) after each solve "
+          "(converged or not), solving again until no edge flips; nit sums the solves, 'flips' counts the flips")
+    _crude_header()
+    for meth in methods:
+        v, f = crude_cube(0)
+        for L in range(0, max(levels) + 1):
+            if L:
+                v, f = refine(v, f)
+            nits, t, nflips = [], 0.0, 0
+            for _ in range(10):
+                mesh = Mesh(v, f)
+                v, info, nit = _run(mesh, v, meth)
+                nits.append(str(nit))
+                t += info["time"]
+                f2, k = equiangulate(v, f)   # also after a failed solve: flips repair it
+                if not k:
+                    break
+                f, nflips = f2, nflips + k
+            info["time"] = t
+            _crude_row(L, mesh, meth, info, "+".join(nits), v,
+                       extra=f" flips {nflips} min angle {min_angle_deg(v, f):.1f}")
 
 
 def _crude_header():
@@ -438,10 +504,12 @@ def _crude_header():
           f"{'energy-E*':>11} {'res_all':>9} {'lam_min':>10}")
 
 
-def _crude_row(L, mesh, meth, info, nit, v):
+def _crude_row(L, mesh, meth, info, nit, v, extra=""):
     r, lmin, A, p = check_minimum(mesh, v)
+    if not extra:
+        extra = f" min angle {min_angle_deg(v, mesh.f):.1f}"
     print(f"{L:>2} {mesh.m:>7} {meth:>12} {info['status']:>20} {str(nit):>7} "
-          f"{info['time']:>7.2f} {A - E_EXACT:>11.3e} {r:>9.1e} {lmin:>10.2e}", flush=True)
+          f"{info['time']:>7.2f} {A - E_EXACT:>11.3e} {r:>9.1e} {lmin:>10.2e}{extra}", flush=True)
 
 
 def _run(mesh, v0, meth, max_iter=100):
