@@ -50,7 +50,12 @@ Tables printed:
 5. Energy error against ``(36 pi)^(1/3)`` versus facet count (true discrete minima), observed
    order, and Richardson extrapolation over the levels (h^2, then h^2 and h^4).
 
-Usage: ``python benchmarks/proto_surface_tangential.py [--max-level 5] [--tables 1,2,3,4,5]``.
+Also ``--dump FILE``: the energy of the vertices of a Surface Evolver dump of mound.fe (facet
+areas plus the contact edge integral of its constraint 1) against the dump's total energy: the
+arithmetic the SOAPFILM reader will use.
+
+Usage: ``python benchmarks/proto_surface_tangential.py [--max-level 5] [--tables 1,2,3,4,5]
+[--methods full,normal,tshift,normal+full] [--dump FILE]``.
 """
 
 from __future__ import annotations
@@ -619,12 +624,59 @@ def table_order(levels):
               flush=True)
 
 
+def dump_energy(path):
+    """Energy of the vertices of a Surface Evolver dump of mound.fe (any ``angle``).
+
+    Facet tension 1 on every face whose density is not 0, plus the contact energy of
+    constraint 1, ``integral -(WALLT * y) dx`` along each non-fixed edge on it in the edge's own
+    direction (exact for a straight edge: the mean of y times dx), ``WALLT = -cos(angle)``.
+    Returns (dump's total energy, area, contact energy)."""
+    import re
+    txt = open(path).read()
+    total = float(re.search(r"// Total energy: (\S+)", txt).group(1))
+    angle = float(re.search(r"PARAMETER angle = (\S+)", txt).group(1))
+    walt = -math.cos(angle * math.pi / 180.0)
+
+    def section(name, nxt):
+        a = txt.index("\n" + name + " ")
+        b = txt.index("\n" + nxt + " ", a)
+        return [ln for ln in txt[a:b].splitlines() if ln.strip()[:1].isdigit()]
+
+    verts = {int(t[0]): np.array([float(u) for u in t[1:4]])
+             for t in (ln.split() for ln in section("vertices", "edges"))}
+    edges = {}
+    for ln in section("edges", "faces"):
+        t = ln.split()
+        edges[int(t[0])] = (int(t[1]), int(t[2]), "constraints 1" in ln, "fixed" in ln)
+    area = 0.0
+    for ln in section("faces", "bodies"):
+        body = re.sub(r"/\*.*?\*/", "", ln)
+        if "density 0" in body:
+            continue
+        loop = [int(u) for u in body.split()[1:4]]
+        x0, x1, x2 = (verts[edges[abs(e)][0] if e > 0 else edges[abs(e)][1]] for e in loop)
+        area += 0.5 * np.linalg.norm(np.cross(x1 - x0, x2 - x0))
+    contact = 0.0
+    for a, b, on, fixed in edges.values():
+        if on and not fixed:
+            p, q = verts[a], verts[b]
+            contact += -walt * 0.5 * (p[1] + q[1]) * (q[0] - p[0])
+    return total, float(area), float(contact)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--max-level", type=int, default=4)
     ap.add_argument("--tables", default="1,2,3,4,5")
     ap.add_argument("--methods", default="full,normal,tshift,normal+full")
+    ap.add_argument("--dump", help="a Surface Evolver dump of mound.fe: print its energy check "
+                    "and exit")
     a = ap.parse_args()
+    if a.dump:
+        total, area, contact = dump_energy(a.dump)
+        print(f"dump total energy {total!r}; facets' area {area!r} + contact {contact!r} = "
+              f"{area + contact!r}; relative difference {(area + contact - total) / total:.1e}")
+        return
     methods = a.methods.split(",")
     tables = {int(t) for t in a.tables.split(",")}
     levels = list(range(1, a.max_level + 1))
