@@ -217,9 +217,14 @@ def _kernels(P):
 
 
 class Mesh:
-    """Topology, scatter plan and the pinned gauge coordinates of one closed mesh."""
+    """Topology, scatter plan and the pinned gauge coordinates of one mesh.
 
-    def __init__(self, v, f):
+    ``pinned``: the coordinates that are not unknowns (default: the six gauge coordinates of a
+    closed surface). ``extra``: an optional energy with ``value(v)``, ``grad(v)`` (3n,) and
+    ``hess(v)`` (sparse 3n x 3n), added to the area (the contact energy of a cap)."""
+
+    def __init__(self, v, f, pinned=None, extra=None):
+        self.extra = extra
         self.f = f
         self.n = len(v)
         self.m = len(f)
@@ -231,7 +236,8 @@ class Mesh:
         a = int(np.argmax(v[:, 2]))
         b = int(np.argmin(v[:, 2]))
         c = int(np.argmax(v[:, 0]))
-        pinned = [3 * a, 3 * a + 1, 3 * a + 2, 3 * b, 3 * b + 1, 3 * c + 1]
+        if pinned is None:
+            pinned = [3 * a, 3 * a + 1, 3 * a + 2, 3 * b, 3 * b + 1, 3 * c + 1]
         self.free = np.setdiff1d(np.arange(3 * self.n), pinned)
         e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
         self.edges = np.unique(e, axis=0)
@@ -248,7 +254,16 @@ class Mesh:
         gV = np.bincount(self.dofs.ravel(), gv.ravel(), N)
         HA = sp.csr_matrix((ha.ravel(), (self.rows, self.cols)), shape=(N, N))
         HV = sp.csr_matrix((hv.ravel(), (self.rows, self.cols)), shape=(N, N))
-        return a.sum(), vo.sum(), gA, gV, HA, HV, a
+        A = a.sum()
+        if self.extra is not None:
+            A += self.extra.value(v)
+            gA = gA + self.extra.grad(v)
+            HA = (HA + self.extra.hess(v)).tocsr()
+        return A, vo.sum(), gA, gV, HA, HV, a
+
+    def energy(self, v):
+        e = _area_only(self, v)
+        return e + (self.extra.value(v) if self.extra is not None else 0.0)
 
     def normals(self, v):
         """Area-weighted unit vertex normals (n, 3)."""
@@ -385,7 +400,7 @@ def newton(mesh, v, V0=1.0, method="full", tol=1e-10, max_iter=200, mu0=1.0):
                 slope = gA @ step
                 for _ in range(12):
                     vt = project_volume(mesh, v + alpha * step.reshape(-1, 3), V0)
-                    At = _area_only(mesh, vt)
+                    At = mesh.energy(vt)
                     if At <= A + 1e-4 * alpha * min(slope, 0.0) or (r < 1e-6 and alpha == 1.0):
                         accepted = True
                         break
@@ -624,6 +639,114 @@ def table_order(levels):
               flush=True)
 
 
+class ContactEnergy:
+    """Surface Evolver's contact energy on the plane z = 0 (mound.fe's constraint 1): the edge
+    integral of ``w = (-WALLT y, 0, 0)``, ``WALLT = -cos(theta)``, along the boundary edges in
+    the direction the outward facets give them: ``-cos(theta)`` times the wetted area."""
+
+    def __init__(self, bedges, n, theta_deg):
+        self.a, self.b = bedges[:, 0], bedges[:, 1]
+        self.w = -math.cos(math.radians(theta_deg))
+        self.n = n
+        k = self.w / 2.0
+        xa, ya, xb, yb = 3 * self.a, 3 * self.a + 1, 3 * self.b, 3 * self.b + 1
+        # E = -k sum (ya + yb)(xb - xa): bilinear, constant Hessian
+        r = np.concatenate([xa, ya, xa, yb, xb, ya, xb, yb])
+        c = np.concatenate([ya, xa, yb, xa, ya, xb, yb, xb])
+        d = np.concatenate([np.full(len(xa), k)] * 4 + [np.full(len(xa), -k)] * 4)
+        self.H = sp.csr_matrix((d, (r, c)), shape=(3 * n, 3 * n))
+
+    def value(self, v):
+        pa, pb = v[self.a], v[self.b]
+        return float(-self.w / 2.0 * np.sum((pa[:, 1] + pb[:, 1]) * (pb[:, 0] - pa[:, 0])))
+
+    def grad(self, v):
+        pa, pb = v[self.a], v[self.b]
+        k = self.w / 2.0
+        g = np.zeros((self.n, 3))
+        np.add.at(g[:, 0], self.a, k * (pa[:, 1] + pb[:, 1]))
+        np.add.at(g[:, 0], self.b, -k * (pa[:, 1] + pb[:, 1]))
+        np.add.at(g[:, 1], self.a, -k * (pb[:, 0] - pa[:, 0]))
+        np.add.at(g[:, 1], self.b, -k * (pb[:, 0] - pa[:, 0]))
+        return g.ravel()
+
+    def hess(self, v):
+        return self.H
+
+
+def open_cube():
+    """mound.fe's start: the unit cube on z = 0 without its bottom, squares split in four."""
+    v, f = cube()
+    v = v + np.array([0.0, 0.0, 0.5])
+    bottom = np.all(np.isclose(v[f][:, :, 2], 0.0), axis=1)
+    f = f[~bottom]
+    used = np.unique(f)
+    remap = -np.ones(len(v), np.int64)
+    remap[used] = np.arange(len(used))
+    return v[used], remap[f]
+
+
+def boundary_edges(f):
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    key = {tuple(x) for x in e}
+    return np.array([x for x in e if (x[1], x[0]) not in key], dtype=np.int64)
+
+
+def cap_exact(theta_deg, volume=1.0):
+    c = math.cos(math.radians(theta_deg))
+    R = (3.0 * volume / (math.pi * (1 - c) ** 2 * (2 + c))) ** (1.0 / 3.0)
+    h = R * (1 - c)
+    return 2 * math.pi * R * h - c * math.pi * (R * math.sin(math.radians(theta_deg))) ** 2, 2 / R
+
+
+def cap_mesh(v, f, theta):
+    """Mesh of the cap: z pinned on the contact line (the level set z = 0 eliminated), and the
+    gauge (x, y of the top vertex, y of the contact vertex of largest x) pinned."""
+    on = np.isclose(v[:, 2], 0.0)
+    top = int(np.argmax(v[:, 2] - 1e-9 * (v[:, 0] ** 2 + v[:, 1] ** 2)))
+    c = int(np.argmax(np.where(on, v[:, 0], -np.inf)))
+    pinned = sorted(set((3 * np.flatnonzero(on) + 2).tolist() + [3 * top, 3 * top + 1, 3 * c + 1]))
+    return Mesh(v, f, pinned=pinned, extra=ContactEnergy(boundary_edges(f), len(v), theta))
+
+
+def table_cap(max_level, methods=("tshift", "full")):
+    print("\nTable 6. Drop on the plane z = 0, volume 1, contact energy -cos(theta) per wetted "
+          "area (Surface Evolver's edge integral), coarse to fine from mound.fe's open cube, "
+          "equiangulated between solves")
+    print(f"{'theta':>5} {'method':>7} {'L':>2} {'facets':>7} {'status':>16} {'nit':>8} "
+          f"{'flips':>5} "
+          f"{'energy':>16} {'rel. error':>11} {'order':>6} {'Rich h2':>9} {'Rich h2,h4':>11} "
+          f"{'P rel.':>9} {'res_all':>8}")
+    for theta in (90.0, 45.0):
+        E_ex, P_ex = cap_exact(theta)
+        for meth in methods:
+            v, f = open_cube()
+            Es, R1 = [], []
+            for L in range(max_level + 1):
+                if L:
+                    v, f = refine(v, f)
+                nits, flips = [], 0
+                for _ in range(6):   # solve, equiangulate, solve again until no flip
+                    mesh = cap_mesh(v, f, theta)
+                    v, info = newton(mesh, v, method=meth, max_iter=100)
+                    nits.append(str(info["nit"]))
+                    f2, k = equiangulate(v, f)
+                    if not k:
+                        break
+                    f, flips = f2, flips + k
+                r, p, A, V = residuals(mesh, v, 1.0)
+                Es.append(A)
+                order = (math.log((Es[-2] - E_ex) / (A - E_ex)) / math.log(2.0)
+                         if len(Es) > 1 and (A - E_ex) * (Es[-2] - E_ex) > 0 else float("nan"))
+                r1 = (4 * Es[-1] - Es[-2]) / 3 if len(Es) > 1 else float("nan")
+                R1.append(r1)
+                r2 = (16 * R1[-1] - R1[-2]) / 15 if len(R1) > 2 else float("nan")
+                print(f"{theta:>5.0f} {meth:>7} {L:>2} {mesh.m:>7} {info['status']:>16} "
+                      f"{'+'.join(nits):>8} {flips:>5} {A:>16.12f} {(A - E_ex) / E_ex:>11.3e} {order:>6.2f} "
+                      f"{(r1 - E_ex) / E_ex:>9.1e} {(r2 - E_ex) / E_ex:>11.1e} "
+                      f"{(p - P_ex) / P_ex:>9.2e} {r:>8.1e}", flush=True)
+
+
 def dump_energy(path):
     """Energy of the vertices of a Surface Evolver dump of mound.fe (any ``angle``).
 
@@ -690,6 +813,8 @@ def main():
         table_crude(levels, methods)
     if 4 in tables:
         table_path(levels[:-1] or levels, methods)
+    if 6 in tables:
+        table_cap(a.max_level)
 
 
 
