@@ -49,6 +49,8 @@ Tables printed:
    per method.
 5. Energy error against ``(36 pi)^(1/3)`` versus facet count (true discrete minima), observed
    order, and Richardson extrapolation over the levels (h^2, then h^2 and h^4).
+6. (``--tables 6``) A drop of volume 1 on the plane z = 0 at 90 and 45 deg, Surface Evolver's
+   contact edge integral, coarse to fine from mound.fe's open cube, against the exact cap.
 
 Also ``--dump FILE``: the energy of the vertices of a Surface Evolver dump of mound.fe (facet
 areas plus the contact edge integral of its constraint 1) against the dump's total energy: the
@@ -64,12 +66,11 @@ import argparse
 import math
 import time
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-
-import jax
-import jax.numpy as jnp
 
 jax.config.update("jax_enable_x64", True)
 
@@ -321,7 +322,7 @@ def project_volume(mesh, v, V0, iters=3):
 
 def residuals(mesh, v, V0):
     """Relative KKT residual over all free coordinates, least-squares pressure, energy."""
-    A, V, gA, gV, HA, HV, _ = mesh.evaluate(v)
+    A, V, gA, gV, _HA, _HV, _ = mesh.evaluate(v)
     fr = mesh.free
     p = float(gA[fr] @ gV[fr] / (gV[fr] @ gV[fr]))
     r = gA[fr] - p * gV[fr]
@@ -417,7 +418,7 @@ def newton(mesh, v, V0=1.0, method="full", tol=1e-10, max_iter=200, mu0=1.0):
             break
         v = vt
         p = pn
-    info = dict(status=status, nit=it, hist=hist, time=time.perf_counter() - t0, p=p)
+    info = {"status": status, "nit": it, "hist": hist, "time": time.perf_counter() - t0, "p": p}
     return v, info
 
 
@@ -466,10 +467,10 @@ def tangential_fraction(mesh, v, vec_free):
 
 def check_minimum(mesh, v, V0=1.0):
     """Full KKT residual and smallest full reduced eigenvalue at a state."""
-    r, p, A, V = residuals(mesh, v, V0)
-    _, _, gA, gV, HA, HV, _ = mesh.evaluate(v)
+    r, p, A, _V = residuals(mesh, v, V0)
+    _, _, _gA, gV, HA, HV, _ = mesh.evaluate(v)
     fr = mesh.free
-    lam, lmax, vec = reduced_eigs((HA - p * HV)[fr][:, fr].tocsr(), gV[fr], k=2)
+    lam, _lmax, _vec = reduced_eigs((HA - p * HV)[fr][:, fr].tocsr(), gV[fr], k=2)
     return r, lam[0], A, p
 
 
@@ -490,7 +491,7 @@ def table_crude(levels, methods, direct_levels=(1, 2)):
     _crude_header()
     for meth in methods:
         v, f = crude_cube(0)
-        for L in range(0, max(levels) + 1):
+        for L in range(max(levels) + 1):
             if L:
                 v, f = refine(v, f)
             mesh = Mesh(v, f)
@@ -501,7 +502,7 @@ def table_crude(levels, methods, direct_levels=(1, 2)):
     _crude_header()
     for meth in methods:
         v, f = crude_cube(0)
-        for L in range(0, max(levels) + 1):
+        for L in range(max(levels) + 1):
             if L:
                 v, f = refine(v, f)
             nits, t, nflips = [], 0.0, 0
@@ -525,10 +526,10 @@ def _crude_header():
 
 
 def _crude_row(L, mesh, meth, info, nit, v, extra=""):
-    r, lmin, A, p = check_minimum(mesh, v)
+    r, lmin, A, _p = check_minimum(mesh, v)
     if not extra:
         extra = f" min angle {min_angle_deg(v, mesh.f):.1f}"
-    print(f"{L:>2} {mesh.m:>7} {meth:>12} {info['status']:>20} {str(nit):>7} "
+    print(f"{L:>2} {mesh.m:>7} {meth:>12} {info['status']:>20} {nit!s:>7} "
           f"{info['time']:>7.2f} {A - E_EXACT:>11.3e} {r:>9.1e} {lmin:>10.2e}{extra}", flush=True)
 
 
@@ -559,8 +560,8 @@ def table_perturbed(levels, methods, seed=1):
             vstar.reshape(-1)[np.setdiff1d(np.arange(3 * mesh.n), mesh.free)]
         for meth in methods:
             v, info, nit = _run(mesh, vp, meth)
-            r, p, A, V = residuals(mesh, v, 1.0)
-            print(f"{L:>2} {mesh.m:>7} {meth:>12} {info['status']:>16} {str(nit):>5} "
+            r, _p, A, _V = residuals(mesh, v, 1.0)
+            print(f"{L:>2} {mesh.m:>7} {meth:>12} {info['status']:>16} {nit!s:>5} "
                   f"{info['time']:>7.2f} {A - Emin:>10.2e} {r:>9.1e}", flush=True)
 
 
@@ -574,8 +575,8 @@ def table_conditioning(levels):
         v0, f = icosphere(L)
         mesh = Mesh(v0, f)
         v, _ = newton(mesh, v0 * R_EXACT, method="full")
-        _, p, A, V = residuals(mesh, v, 1.0)
-        _, _, gA, gV, HA, HV, _ = mesh.evaluate(v)
+        _, p, _A, _V = residuals(mesh, v, 1.0)
+        _, _, _gA, gV, HA, HV, _ = mesh.evaluate(v)
         fr = mesh.free
         H = (HA - p * HV)
         lam, lmax, vec = reduced_eigs(H[fr][:, fr].tocsr(), gV[fr], k=3)
@@ -625,7 +626,7 @@ def table_order(levels):
         v0, f = icosphere(L)
         mesh = Mesh(v0, f)
         v, info = newton(mesh, v0 * R_EXACT, method="full")
-        r, p, A, V = residuals(mesh, v, 1.0)
+        _r, p, A, _V = residuals(mesh, v, 1.0)
         Es.append(A)
         err = (A - E_EXACT) / E_EXACT
         order = (math.log((Es[-2] - E_EXACT) / (A - E_EXACT)) / math.log(2.0)
@@ -734,7 +735,7 @@ def table_cap(max_level, methods=("tshift", "full")):
                     if not k:
                         break
                     f, flips = f2, flips + k
-                r, p, A, V = residuals(mesh, v, 1.0)
+                r, p, A, _V = residuals(mesh, v, 1.0)
                 Es.append(A)
                 order = (math.log((Es[-2] - E_ex) / (A - E_ex)) / math.log(2.0)
                          if len(Es) > 1 and (A - E_ex) * (Es[-2] - E_ex) > 0 else float("nan"))
@@ -755,7 +756,8 @@ def dump_energy(path):
     direction (exact for a straight edge: the mean of y times dx), ``WALLT = -cos(angle)``.
     Returns (dump's total energy, area, contact energy)."""
     import re
-    txt = open(path).read()
+    with open(path) as fh:
+        txt = fh.read()
     total = float(re.search(r"// Total energy: (\S+)", txt).group(1))
     angle = float(re.search(r"PARAMETER angle = (\S+)", txt).group(1))
     walt = -math.cos(angle * math.pi / 180.0)
@@ -804,7 +806,7 @@ def main():
     tables = {int(t) for t in a.tables.split(",")}
     levels = list(range(1, a.max_level + 1))
     if 5 in tables:
-        table_order(list(range(0, a.max_level + 2)))
+        table_order(list(range(a.max_level + 2)))
     if 3 in tables:
         table_conditioning(levels)
     if 2 in tables:
