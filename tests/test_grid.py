@@ -1,4 +1,4 @@
-"""Grids of parameters (lisfem.grid): parallel lines equal serial ones bit for bit, a killed
+"""Grids of parameters (lisfem.studies.grid): parallel lines equal serial ones bit for bit, a killed
 grid resumes without losing or duplicating a row, the dask path equals the serial one."""
 
 import math
@@ -13,7 +13,7 @@ import pytest
 
 import lisfem
 from helpers import run_python
-from lisfem import sweeps
+from lisfem.studies import line_sweep as sweeps
 
 GRID = {"volume": [1.0, 1.3], "theta_young": [1.4, 1.9]}
 FIXED = dict(model="string", resolution=16)
@@ -50,7 +50,7 @@ def test_grid_rows_are_the_lines_sweeps(serial):
     _same_rows([{k: v for k, v in r.items() if k != "theta_young"} for r in serial.rows[2:]],
                list(line.rows))
     # the answers are right: the 2D cap's pressure (a closed form)
-    from lisfem.reference import cap_2d_exact
+    from lisfem.exact.reference import cap_2d_exact
     for r in serial.rows:
         p = cap_2d_exact(r["volume"], r["theta_young"]).pressure
         assert abs(r["pressure_drop_extrapolated"] - p) <= 3 * r["pressure_drop_error"] + 1e-9
@@ -125,7 +125,7 @@ def test_progress_counts_finished_points_monotone_with_two_jobs():
 def test_progress_display_rules():
     """Held monotone; a bar redrawn with carriage returns only on a terminal; nothing when off
     (and tqdm is not even needed then)."""
-    from lisfem.progress import CountProgress
+    from lisfem.runtime.progress import CountProgress
     out = FakeStream(tty=False)
     bar = CountProgress(12, stream=out)
     for d in (0, 5, 4, 5, 7):          # a count read from a part file mid-write can dip
@@ -146,7 +146,7 @@ def test_progress_display_rules():
 
 def _drop_last_row(monkeypatch, times):
     """Plant a loss: the first ``times`` runs of each line hand back one row too few."""
-    from lisfem import grid
+    from lisfem.studies import grid
     real, calls = grid.run_line, {}
 
     def short(builder, line_name, line_values, fixed, combo, part_csv, sweep_kw):
@@ -191,7 +191,7 @@ def test_a_point_lost_twice_is_a_failed_row_in_the_result_and_the_csv(serial, mo
 
 
 def test_status_line_only_on_a_terminal():
-    """The CLI's solver status (lisfem.cli.common.Progress is lisfem.progress.StatusLine):
+    """The CLI's solver status (lisfem.cli.common.Progress is lisfem.runtime.progress.StatusLine):
     redrawn in place on a terminal and cleared at the end; nothing in a file or when off."""
     from lisfem.cli.common import Progress
     tty = FakeStream(tty=True)
@@ -275,7 +275,7 @@ def test_resume_after_sigkill_of_the_process_and_its_workers(tmp_path):
         log.close()
     # SIGKILL reaches the workers asynchronously: wait until every lock's holder is gone (a
     # killed, unreaped worker is a zombie, which holds no lock)
-    from lisfem.sweep_csv import _alive
+    from lisfem.studies.sweep_csv import _alive
     for lock in tmp_path.rglob("*.lock"):
         try:
             pid = int(lock.read_text().split()[1])
@@ -300,7 +300,7 @@ def test_resume_after_sigkill_of_the_process_and_its_workers(tmp_path):
         assert by_key[(r["volume"], r["theta_young"])]["seconds"] == r["seconds"]
     assert all(r["success"] for r in rows)
     # the answers are right: the 2D cap's pressure (a closed form)
-    from lisfem.reference import cap_2d_exact
+    from lisfem.exact.reference import cap_2d_exact
     for r in rows:
         p = cap_2d_exact(r["volume"], r["theta_young"]).pressure
         assert abs(r["pressure_drop_extrapolated"] - p) <= 3 * r["pressure_drop_error"] + 1e-9

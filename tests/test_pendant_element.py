@@ -1,10 +1,10 @@
 """``lisfem.pendant_drop(element=...)``: the default straight edges and circular arcs, each
-against the exact pendant drop (lisfem.young_laplace.pendant_drop_exact, a shooting solution)."""
+against the exact pendant drop (lisfem.exact.young_laplace.pendant_drop_exact, a shooting solution)."""
 
 import pytest
 
 import lisfem
-from lisfem import young_laplace as yl
+from lisfem.exact import young_laplace as yl
 
 # (model, element, resolution, apex tolerance): about 3x the apex depth's error measured at
 # bond 1, volume 2 (axisymmetric linear 64: 3.8e-4, arc 32: 8.3e-8; 2D linear 64: 7.7e-5,

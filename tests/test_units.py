@@ -1,4 +1,4 @@
-"""Units carried by names (lisfem.units): the same name holds the same unit in the CLI's and the
+"""Units carried by names (lisfem.model.units): the same name holds the same unit in the CLI's and the
 Python API's outputs of one study, every angle-valued column and key says its unit, and
 ``--json -`` writes the JSON (only) to stdout."""
 
@@ -13,7 +13,7 @@ import pytest
 import lisfem
 from helpers import ROOT, run_cli
 from lisfem.solver import SolverOptions
-from lisfem.sweep_csv import MATCH_RTOL, read_csv_with_settings, read_units
+from lisfem.studies.sweep_csv import MATCH_RTOL, read_csv_with_settings, read_units
 
 FILE = os.path.join(ROOT, "datafiles", "lis_droplet_2d.fe")
 d = np.radians
@@ -165,7 +165,7 @@ def test_json_dash_writes_only_the_json_to_stdout(tmp_path, monkeypatch):
 def test_an_angle_parameter_no_kind_declares_keeps_the_files_unit(tmp_path):
     """``theta_young`` of the sessile-drop file is in degrees by the file's comment only: lisfem
     cannot know it, so the name stays and the units blocks say "as in the datafile"."""
-    from lisfem.units import FILE_UNIT
+    from lisfem.model.units import FILE_UNIT
     sessile = os.path.join(ROOT, "datafiles", "sessile_drop_2d.fe")
     out = tmp_path / "s.csv"
     code, _, err = run_cli(["sweep", sessile, "--set", "theta_young=60:70:2", "--resolution", "16",
@@ -182,7 +182,7 @@ def test_an_angle_parameter_no_kind_declares_keeps_the_files_unit(tmp_path):
 
 def test_fit_records_name_degree_parameters():
     from lisfem.cli.fit import degree_keys
-    from lisfem.units import FILE_UNIT
+    from lisfem.model.units import FILE_UNIT
     values = dict(theta_ow_cb=15.0, oil_volume=0.002, theta_young=60.0, theta_o=40.0,
                   theta_w=160.0, theta_g=160.0)
     rec = dict(params={"theta_ow_cb": 13.0, "oil_volume": 0.003, "theta_young": 61.0},

@@ -12,7 +12,7 @@ Units: the parameters in the file's own units (its LIS angle PARAMETERs in degre
 angles (``theta_app``, ``theta_app_edge``) in degrees on the command line and in the printed
 report, radians in the JSON (as every lisfem record). In the JSON a PARAMETER in degrees is
 keyed ``<name>_deg`` (``params.theta_ow_cb_deg``), and its ``units`` entry names the unit of
-every angle-valued key (:mod:`lisfem.units`). The derivatives in the JSON are per unit
+every angle-valued key (:mod:`lisfem.model.units`). The derivatives in the JSON are per unit
 of the parameter, in radians for angle quantities.
 """
 
@@ -22,23 +22,22 @@ import math
 import os
 import sys
 
-from lisfem.cli.common import (add_verbosity, enable_compilation_cache, parse_sets,
-                               resolution_arg)
+from lisfem.cli.common import add_verbosity, enable_compilation_cache, parse_sets, resolution_arg
 from lisfem.cli.output import column_names, file_unit_parameters, json_target
-from lisfem.units import FILE_UNIT
+from lisfem.model.units import FILE_UNIT
 
 #: measured quantities that are angles (degrees on the command line)
 ANGLES = ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13")
 
 
 def datafile_model(path, sets=None, resolution=None):
-    """The :class:`~lisfem.sensitivity.ParameterModel` of a datafile: its PARAMETERs (with
+    """The :class:`~lisfem.solver.sensitivity.ParameterModel` of a datafile: its PARAMETERs (with
     ``sets`` applied) and a builder that loads it with new values, runs its READ section and
-    refines it as ``lisfem run`` would (:func:`lisfem.fe.solve_file.prepare_scene`). The
-    PARAMETERs the scene declares (the coefficient laws of :mod:`lisfem.fe.laws`) are
+    refines it as ``lisfem run`` would (:func:`lisfem.evolver.solve_file.prepare_scene`). The
+    PARAMETERs the scene declares (the coefficient laws of :mod:`lisfem.evolver.laws`) are
     differentiated exactly; the builder serves the others (interim) and the fits' rebuilds."""
-    from lisfem.fe.solve_file import load, prepare_scene
-    from lisfem.sensitivity import ParameterModel
+    from lisfem.evolver.solve_file import load, prepare_scene
+    from lisfem.solver.sensitivity import ParameterModel
 
     own = load(path, sets)
     values = {k: float(v) for k, v in own.parameters.items()
@@ -47,7 +46,7 @@ def datafile_model(path, sets=None, resolution=None):
     def build(v):
         return prepare_scene(path, sets=dict(v), resolution=resolution)
 
-    # declared: the loaded scene's exact PARAMETERs (lisfem.fe.laws) get the exact dF/dp,
+    # declared: the loaded scene's exact PARAMETERs (lisfem.evolver.laws) get the exact dF/dp,
     # the others the interim central difference of the file rebuilt by ``build``
     return ParameterModel(build=build, values=values, declared=True,
                           note=f" (the PARAMETERs of {os.path.basename(str(path))})")
@@ -69,13 +68,13 @@ def sensitivity_names(items):
 
 
 def run_sensitivities(args, engine, sets):
-    """The :class:`~lisfem.sensitivity.Sensitivities` of a finished ``lisfem run`` (with level
+    """The :class:`~lisfem.solver.sensitivity.Sensitivities` of a finished ``lisfem run`` (with level
     errors after the default solve), or None without ``--sensitivity``."""
     names = sensitivity_names(getattr(args, "sensitivity", None))
     if not names:
         return None
-    from lisfem.extrapolate import best_levels
-    from lisfem.sensitivity import SensitivityError, sensitivities, with_errors
+    from lisfem.accuracy import best_levels
+    from lisfem.solver.sensitivity import SensitivityError, sensitivities, with_errors
     sol = engine.solution
     if sol is None or not sol.success:
         print(f"lisfem: {args.file}: --sensitivity: no derivatives of a solve that did not "
@@ -177,9 +176,9 @@ def _parse_free(items, values):
 
 
 def command(args, out) -> int:
-    from lisfem import export
-    from lisfem.fitting import FitError, fit
-    from lisfem.sensitivity import SensitivityError
+    from lisfem.io import export
+    from lisfem.studies.fitting import FitError, fit
+    from lisfem.solver.sensitivity import SensitivityError
 
     sets = parse_sets(args.set)
     data = _parse_data(args.data)
@@ -206,9 +205,9 @@ def command(args, out) -> int:
 def degree_keys(rec: dict, values) -> dict:
     """``rec`` with the file's PARAMETERs in degrees (the LIS angles) keyed ``<name>_deg`` in
     ``params``, ``errors``, ``fixed``, ``parameters`` and ``names``: a key without ``_deg`` is
-    in radians (:mod:`lisfem.units`), as the measured ``data`` and ``quantities`` are; an
+    in radians (:mod:`lisfem.model.units`), as the measured ``data`` and ``quantities`` are; an
     angle-named PARAMETER no problem kind declares keeps its name and the ``units`` entry says
-    its unit is the file's (:data:`lisfem.units.FILE_UNIT`)."""
+    its unit is the file's (:data:`lisfem.model.units.FILE_UNIT`)."""
     names = column_names(values, values)
     out = dict(rec)
     for k in ("params", "errors", "fixed", "parameters"):

@@ -9,11 +9,11 @@ import os
 import sys
 import time
 
-from lisfem import export
-from lisfem.fe.quantity_terms import quantity_lines, reported_quantities
-from lisfem.kinds import kind_of, registered
-from lisfem.numfmt import error_only, plain, with_error
-from lisfem.units import FILE_UNIT, angle_unit, degree_name, derivative_units
+from lisfem.io import export
+from lisfem.evolver.quantity_terms import quantity_lines, reported_quantities
+from lisfem.model.kinds import kind_of, registered
+from lisfem.io.numfmt import error_only, plain, with_error
+from lisfem.model.units import FILE_UNIT, angle_unit, degree_name, derivative_units
 
 log = logging.getLogger("lisfem.cli")
 
@@ -88,7 +88,7 @@ def json_target(args):
 def degree_parameters(params) -> set:
     """The datafile PARAMETERs that a problem kind reads in degrees (the LIS angles): those its
     ``datafile_parameters`` hook turns into radians for ``scene.metadata``."""
-    from lisfem.kinds import registered
+    from lisfem.model.kinds import registered
     values = {k: float(v) for k, v in params.items()
               if isinstance(v, (int, float)) and not isinstance(v, bool)}
     out = set()
@@ -101,7 +101,7 @@ def degree_parameters(params) -> set:
 def column_names(names, params) -> dict:
     """PARAMETER -> its name in the CSV and the settings: ``<name>_deg`` for a PARAMETER in
     degrees (:func:`degree_parameters`; the values stay as given on the command line), the
-    name itself otherwise, so that a name without ``_deg`` is in radians (:mod:`lisfem.units`)
+    name itself otherwise, so that a name without ``_deg`` is in radians (:mod:`lisfem.model.units`)
     in the CLI's output as in ``lisfem.sweep``'s."""
     deg = degree_parameters(params)
     return {n: degree_name(n) if n in deg else n for n in names}
@@ -109,7 +109,7 @@ def column_names(names, params) -> dict:
 
 def file_unit_parameters(params) -> list:
     """The angle-named PARAMETERs (``theta_young``) that no problem kind declares: their unit
-    is the datafile's own, which lisfem cannot know (:data:`lisfem.units.FILE_UNIT`); they keep
+    is the datafile's own, which lisfem cannot know (:data:`lisfem.model.units.FILE_UNIT`); they keep
     their names, and the units blocks say so."""
     deg = degree_parameters(params)
     return [n for n in params if n not in deg and angle_unit(n) is not None]
@@ -118,8 +118,8 @@ def file_unit_parameters(params) -> list:
 def reported(engine) -> dict:
     """The values ``lisfem run`` reports for the engine's last solve, with their errors:
     ``energy``, ``energy_error``, ``pressures`` and ``pressure_errors`` (body -> value), and
-    ``estimate`` (the :class:`~lisfem.extrapolate.ErrorEstimate` or None). With an accuracy
-    target the values are the best estimates (:meth:`~lisfem.extrapolate.ErrorEstimate.best`);
+    ``estimate`` (the :class:`~lisfem.accuracy.ErrorEstimate` or None). With an accuracy
+    target the values are the best estimates (:meth:`~lisfem.accuracy.ErrorEstimate.best`);
     on a pinned mesh the finest level's values with their estimated errors; after
     ``--commands`` the engine's values without errors."""
     est = engine.estimate if engine.estimate is not None and engine.estimate.success else None
@@ -187,7 +187,7 @@ def cost_lines(est, lis_scene: bool) -> list[str]:
 
 def kind_report(scene, pressures, estimate=None):
     """``(key, block)``: the JSON block of the scene's problem kind and its key
-    (:mod:`lisfem.kinds` ``report``, e.g. ``"lis"``), or ``(None, None)``."""
+    (:mod:`lisfem.model.kinds` ``report``, e.g. ``"lis"``), or ``(None, None)``."""
     kind = kind_of(scene)
     if kind is None or kind.report is None:
         return None, None
@@ -198,7 +198,7 @@ def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
     """The printed summary of the engine's last solve (with the problem kind's block when
     ``lis``, e.g. the LIS measurements, printed by the kind's ``summary_lines`` hook): after
     the default solve, what accuracy cost (:func:`cost_lines`) and every value with
-    ``± error`` (:mod:`lisfem.numfmt`: two digits of error, the value to the same place; a
+    ``± error`` (:mod:`lisfem.io.numfmt`: two digits of error, the value to the same place; a
     value without an estimate to ``numfmt.DEFAULT_DIGITS`` significant digits)."""
     sc = engine.scene
     sol = engine.solution
@@ -234,7 +234,7 @@ def accuracy_block(est) -> dict | None:
     and why, the tolerances, and the estimated errors after every level."""
     if est is None:
         return None
-    from lisfem.extrapolate import reported_names
+    from lisfem.accuracy import reported_names
     names = reported_names(est.solution.scene, est.measures)
     return dict(target=est.accuracy if not isinstance(est.accuracy, dict) else dict(est.accuracy),
                 mode="target" if est.accuracy is not None else "pinned",
