@@ -2,7 +2,11 @@
 time that no lisfem process needs (about 0.45 s of CPU of a 2 s ``lisfem run`` here;
 docs/benchmarks.md).
 
-**JAX's ROCm-plugin scan** (:func:`import_jax`, used wherever lisfem imports JAX). At import,
+Each measure applies only in a process lisfem owns (the console entry,
+:func:`start_command_line_process`): a library must not change its caller's module table, its
+``importlib.metadata`` or its garbage collector. A Python caller gets plain imports.
+
+**JAX's ROCm-plugin scan** (:func:`import_jax`, command-line processes). At import,
 JAX 0.10 (``jax._src.numpy.array_constructors``) looks for a ROCm GPU plugin by iterating
 ``importlib.metadata.distributions()`` and parsing each one's METADATA file for its ``Name``
 (``name.startswith('jax-rocm') and name.endswith('-plugin')``): about 0.75 ms per installed
@@ -40,8 +44,24 @@ permanent generation (``gc.freeze``: later collections skip them; what they hold
 collected, which at start-up is modules, classes and functions that live as long as the
 process) and resumes it: 0.03 s instead of 0.2 s.
 
-:func:`start_command_line_process` (the console entry calls it first) turns on the last two;
-``LISFEM_FAST_STARTUP=0`` turns all three off (the numbers are the same either way, tested).
+:func:`start_command_line_process` (the console entry calls it first) turns all three on;
+``LISFEM_FAST_STARTUP=0`` turns them off (the numbers are the same either way, tested).
+
+**Upstream, and when to remove each.**
+
+- The ROCm scan is JAX's open issue jax-ml/jax#37879 ("ROCm plugin discovery is slow in large
+  venvs", asking for the scan to move to entry points or to initialisation time). Remove the
+  narrowing when the JAX versions lisfem allows no longer iterate ``distributions()`` at import
+  (:data:`SCANNING_MODULE` then no longer calls it, and ``benchmarks/bench_startup.py``'s "jax,
+  as lisfem" row equals its plain ``import jax`` row).
+- The NumPy submodules: SciPy's array-API layer (``scipy._lib.array_api_compat``) copies NumPy's
+  namespace with ``hasattr``; no upstream issue tracks its cost (none found). Remove the deferral
+  when ``python -X importtime -c "import scipy.sparse.linalg"`` no longer lists ``numpy.f2py``
+  for the SciPy versions lisfem allows.
+- The collector: CPython's generational collector traverses young objects however long-lived
+  they will be; no upstream issue is specific to this. Remove the pause when the collector's
+  time during ``import jax`` (``gc.callbacks``, as docs/benchmarks.md measures it) is under
+  0.03 s on every Python lisfem supports.
 
 Hand-written rather than a library: what they avoid is import-time work inside JAX and SciPy;
 the alternative for the first, a lean virtual environment (few distributions), is advice for
@@ -119,9 +139,10 @@ def collector_paused_then_frozen():
 
 
 def import_jax():
-    """Import and return the ``jax`` module, without the metadata scan described above (and,
-    in a command-line process, with the collector paused and then frozen)."""
-    if "jax" in sys.modules or not enabled():
+    """Import and return the ``jax`` module; in a command-line process, without the metadata
+    scan described above and with the collector paused and then frozen. A library caller's
+    process gets a plain ``import jax``."""
+    if "jax" in sys.modules or not enabled() or not _command_line_process:
         import jax
         return jax
     import importlib.metadata as metadata
