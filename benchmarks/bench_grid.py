@@ -69,7 +69,7 @@ def main():
     ap.add_argument("--se-sample", type=int, default=8)
     args = ap.parse_args()
     import lisfem
-    from lisfem.cli.common import enable_compilation_cache
+    from lisfem.runtime.compilation_cache import enable_compilation_cache
     from lisfem.cli.sweep import FileBuilder
     enable_compilation_cache()
     grid = {"oil_volume": [float(v) for v in np.geomspace(1e-3, 1e-2, args.n)],

@@ -1,35 +1,14 @@
-"""What every ``lisfem`` subcommand shares: argument helpers, logging, the progress line, the
-JAX compilation cache."""
+"""What every ``lisfem`` subcommand shares: argument helpers, logging, the progress line."""
 
 from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
 
 from lisfem.runtime.progress import StatusLine
 
 log = logging.getLogger("lisfem.cli")
-
-
-def enable_compilation_cache():
-    """Turn on JAX's persistent compilation cache (and float64)."""
-    from lisfem.runtime.startup import import_jax
-    jax = import_jax()
-    jax.config.update("jax_enable_x64", True)
-    path = os.environ.get("LISFEM_CACHE_DIR") or os.path.join(
-        os.path.expanduser("~"), ".cache", "lisfem", "jax")
-    try:
-        os.makedirs(path, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
-        try:
-            jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-        except AttributeError:
-            pass
-    except OSError as exc:     # a read-only home: run without the cache
-        log.info("JAX compilation cache disabled: %s", exc)
 
 
 # the solver's status line (a terminal only; the caller passes ``enabled``: not ``-q``, and the

@@ -22,7 +22,8 @@ import math
 import os
 import sys
 
-from lisfem.cli.common import add_verbosity, enable_compilation_cache, parse_sets, resolution_arg
+from lisfem.runtime.compilation_cache import enable_compilation_cache
+from lisfem.cli.common import add_verbosity, parse_sets, resolution_arg
 from lisfem.cli.output import column_names, file_unit_parameters, json_target
 from lisfem.model.units import FILE_UNIT
 

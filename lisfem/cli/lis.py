@@ -12,9 +12,10 @@ import time
 
 from lisfem.io import export
 from lisfem.model import kinds, validation
+from lisfem.runtime.compilation_cache import enable_compilation_cache
 from lisfem.cli.common import (Progress, accuracy_arg, add_element, add_limits, add_outputs,
                                add_verbosity, attach_progress, detach_progress,
-                               enable_compilation_cache, isatty, log_solution, resolution_arg)
+                               isatty, log_solution, resolution_arg)
 from lisfem.cli.output import check_outputs, summary_lines, write_outputs
 from lisfem.evolver.engine import Engine
 from lisfem.evolver.solve_file import DEFAULT_ACCURACY

@@ -18,7 +18,8 @@ import logging
 import os
 import time
 
-from lisfem.cli.common import add_element, add_verbosity, enable_compilation_cache, resolution_arg
+from lisfem.runtime.compilation_cache import enable_compilation_cache
+from lisfem.cli.common import add_element, add_verbosity, resolution_arg
 from lisfem.cli.output import check_output
 
 log = logging.getLogger("lisfem.cli")

@@ -18,9 +18,10 @@ import os
 import sys
 import time
 
+from lisfem.runtime.compilation_cache import enable_compilation_cache
 from lisfem.cli.common import (Progress, accuracy_arg, add_element, add_limits, add_outputs,
                                add_verbosity, attach_progress, detach_progress,
-                               enable_compilation_cache, isatty, log_solution, parse_sets,
+                               isatty, log_solution, parse_sets,
                                resolution_arg)
 from lisfem.cli.errors import is_input_error, report_bug
 from lisfem.cli.fit import add_sensitivity_arg, run_sensitivities, sensitivity_lines

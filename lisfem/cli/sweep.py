@@ -9,8 +9,9 @@ import math
 import os
 import sys
 
+from lisfem.runtime.compilation_cache import enable_compilation_cache
 from lisfem.cli.common import (accuracy_arg, add_element, add_limits, add_verbosity,
-                               enable_compilation_cache, parse_sets, resolution_arg)
+                               parse_sets, resolution_arg)
 from lisfem.io import export
 from lisfem.cli.output import check_output, column_names, file_unit_parameters
 from lisfem.model.units import FILE_UNIT

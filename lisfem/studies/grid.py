@@ -70,7 +70,7 @@ def _limit_threads():
 def _init_worker():
     """Worker start: one BLAS thread, JAX's on-disk compilation cache."""
     _limit_threads()
-    from lisfem.cli.common import enable_compilation_cache
+    from lisfem.runtime.compilation_cache import enable_compilation_cache
     enable_compilation_cache()
 
 
