@@ -1,9 +1,9 @@
 """Problem kinds: the hooks a layer on top of the core fills for the scenes it knows.
 
 The core (scene, assembly, solver, mesh, extrapolation, sweeps) names no body, landmark or
-interface. A layer that does (``lisfem.lis`` for droplets on liquid-infused surfaces) registers a
-:class:`ProblemKind` when it is imported; the core asks :func:`kind_of` for a scene's kind and
-calls its hooks:
+interface. A layer that does (``lisfem.lis`` for droplets on liquid-infused surfaces) defines a
+:class:`ProblemKind` (importing the layer registers nothing; see "Registration is explicit"
+below); the core asks :func:`kind_of` for a scene's kind and calls its hooks:
 
 ``measure(solution)``      the measured quantities of a solution (a record with ``asdict()`` or
                            a mapping); used by ``solve_with_error(measure="auto")`` and sweeps
@@ -19,8 +19,9 @@ calls its hooks:
                            PARAMETERs (name -> value as written): entries for ``scene.metadata``
                            and ``(parameter, message)`` for each bad value
 ``builder``                the kind's scene builder (keyword arguments), for front ends
-``modules``                name -> module path of the kind's tools for front ends (the LIS
-                           figures and paper checks of ``lisfem reproduce``), see :meth:`module`
+``modules``                name -> module path of the kind's tools (the LIS figures and paper
+                           checks of ``lisfem reproduce``; ``"sensitivity"``: the hooks of
+                           :mod:`lisfem.solver.sensitivity`), see :meth:`module`
 
 Registration is explicit: :func:`register` adds a kind, and the package declares its own
 layers' kinds in ``lisfem.PROBLEM_KINDS`` (kind name -> ``"module:attribute"``), which
