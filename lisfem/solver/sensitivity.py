@@ -57,8 +57,8 @@ import numpy as np
 from lisfem.model import kinds
 from lisfem.model.scene import Scene
 
-# JAX and SciPy are imported on first use (lisfem.lis registers its hooks at import, which must
-# stay light): Problem and BorderedKKT come from lisfem.assembly.problem and lisfem.solver.bordered inside the functions
+# JAX and SciPy are imported on first use (importing this module must stay light): Problem and
+# BorderedKKT come from lisfem.assembly.problem and lisfem.solver.bordered inside the functions
 
 
 class SensitivityError(ValueError):
@@ -99,26 +99,15 @@ class ParameterModel:
                 f"{', '.join(self.names) or 'none'}{self.note}")
 
 
-#: problem kind name -> the module holding its hooks (imported on first use), for kinds that
-#: do not name one in their ``modules`` (:class:`lisfem.model.kinds.ProblemKind`, key
-#: ``"sensitivity"``; the LIS kind does): ``parameter_model(scene) -> ParameterModel``,
-#: ``measure_gradients(solution, quantities)`` (values, gradients in the state and in the
-#: pressures) and ``QUANTITIES``
-_HOOK_MODULES: dict = {}
-
-
-def register(kind_name: str, module: str):
-    """A layer's hooks for its problem kind, by module name (imported when first needed)."""
-    _HOOK_MODULES[kind_name] = module
-
-
 def _hooks(scene):
-    from importlib import import_module
+    """``(kind, module)``: the scene's problem kind and the module it names under
+    ``modules["sensitivity"]`` (:class:`lisfem.model.kinds.ProblemKind`; the LIS kind's):
+    ``parameter_model(scene) -> ParameterModel``, ``measure_gradients(solution, quantities)``
+    (values, gradients in the state and in the pressures) and ``QUANTITIES``; None for either
+    that is missing."""
     kind = kinds.kind_of(scene)
     if kind is None:
         return None, None
-    if kind.name in _HOOK_MODULES:
-        return kind, import_module(_HOOK_MODULES[kind.name])
     if "sensitivity" in getattr(kind, "modules", {}):
         return kind, kind.module("sensitivity")
     return kind, None
