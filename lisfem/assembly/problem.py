@@ -161,7 +161,7 @@ def _point_kernels(func):
     return Kernel(jax.vmap(full), key=None if key is None else ("point",) + key)
 
 
-def _hessian_plan(dofs: np.ndarray):
+def hessian_plan(dofs: np.ndarray):
     """For element Hessians ``(E, k, k)`` over the dofs ``(E, k)`` (-1: fixed): the flat
     positions of the free entries, and their rows and columns in the global matrix."""
     E, k = dofs.shape
@@ -297,7 +297,7 @@ class Problem:
         ok = edofs >= 0
         self._g_sel = np.flatnonzero(ok)
         self._g_idx = edofs.ravel()[self._g_sel]
-        self._h_sel, self._h_rows, self._h_cols = _hessian_plan(edofs)
+        self._h_sel, self._h_rows, self._h_cols = hessian_plan(edofs)
         self._g_sel, self._g_idx = roundoff.sum_order(self._g_sel, self._g_idx)   # LISFEM_PERTURB
         self._h_sel, self._h_rows, self._h_cols = roundoff.sum_order(self._h_sel, self._h_rows,
                                                                      self._h_cols)
@@ -319,7 +319,7 @@ class Problem:
                     else self.all_body_names.index(pt.name if pt.body is None else pt.body))
             d = dof[vid]                                   # (k, 2)
             g_sel = np.flatnonzero(d >= 0)
-            plan = (g_sel, d.ravel()[g_sel], *_hessian_plan(d))
+            plan = (g_sel, d.ravel()[g_sel], *hessian_plan(d))
             self._points.append((_point_kernels(pt.func), kvid, w, bidx, plan))
         self._point_names = tuple(pt.name for pt in scene.point_terms)
 
@@ -556,6 +556,74 @@ class Problem:
         unknowns at ``coords`` (the identity without boundary-curve vertices); a derivative
         ``g`` in coordinates is ``T^T g`` in the unknowns."""
         return self._chain(coords)[0]
+
+    def curve_chain_rule(self, coords):
+        """``(T, x'')``: :meth:`coordinate_jacobian` ``T`` ``(n_coord, n)`` at ``coords`` and
+        the second derivatives ``d2x/dp2`` ``(k, 2)`` of the ``k`` free boundary-curve vertices
+        (:attr:`curve_vertex` order): what a constraint added in the coordinates needs to be
+        taken to the unknowns (its Hessian gains ``dL/dx . x''`` on their diagonal)."""
+        return self._chain(coords)
+
+    @property
+    def end_point_dofs(self) -> np.ndarray:
+        """``(E, 4)``: the dofs of each edge's end points ``(x0, y0, x1, y1)`` (-1: fixed),
+        scene edge order."""
+        return self._edge_dofs[: self.scene.n_edges]
+
+    def all_multipliers(self, nu_b) -> np.ndarray:
+        """``(all global constraints,)`` (:attr:`all_body_names` order): the multipliers
+        ``nu_b`` of the constrained ones (:attr:`body_names` order) and the prescribed
+        pressures of the others."""
+        return self._nu_full(nu_b)
+
+    # -- the terms with other coefficients (linear in them: the derivative in a coefficient) --
+    def edge_energy_gradient(self, coords, tension, w_grav) -> np.ndarray:
+        """``(n_coord,)``: the gradient in the coordinate dofs of the built-in edge energy with
+        per-edge tensions ``tension`` and gravity weights ``w_grav`` (``(ne_pad,)`` each,
+        energy per length and per (weight x content)) in place of the scene's, at ``coords``
+        (the gravity kernel is used when ``w_grav`` is nonzero even if the scene has none)."""
+        P = self._padded_coords(coords)
+        q = self._edge_q(P)
+        kern = self._edge_full if (self.with_gravity or not np.any(w_grav)) else \
+            _edge_kernels(self.scene.model, True, self.scene.element if self.nd else "linear")
+        zero = np.zeros(self.nk)
+        _, ge, _, _, _ = _call(kern, self.ne_pad, q, _pad_rows(tension, self.nk),
+                               _pad_rows(w_grav, self.nk), zero)
+        return np.bincount(self._g_idx, weights=ge.ravel()[self._g_sel], minlength=self.n_coord)
+
+    def point_terms_with_weights(self, coords, weights) -> list:
+        """For each point term named in ``weights`` (name -> weights, one per vertex of the
+        term) with those in place of its own, scene order: ``(index, value, gradient)``, its
+        global constraint's index in :attr:`all_body_names` (-1: an energy term), its value
+        ``sum_v w_v f(x_v)`` and its gradient ``(n_coord,)`` at ``coords``."""
+        P = self._padded_coords(coords)
+        out = []
+        for (full, vid, w, bidx, (g_sel, g_idx, _, _, _)), name in zip(self._points,
+                                                                      self._point_names):
+            if name not in weights:
+                continue
+            dw = np.zeros(len(w))
+            dw[: len(self.scene.point_terms[self._point_names.index(name)].vertices)] = \
+                weights[name]
+            f, g, _ = _call(full, len(w), P[vid])
+            gw = np.bincount(g_idx, weights=(g * dw[:, None]).ravel()[g_sel],
+                             minlength=self.n_coord)
+            out.append((bidx, f @ dw, gw))
+        return out
+
+    def edge_integrals_with_moduli(self, coords, moduli) -> list:
+        """For each edge-integral term named in ``moduli`` (name -> modulus, on the edges the
+        term covers) with it in place of its own, scene order: ``(index, value, gradient)`` as
+        in :meth:`point_terms_with_weights`."""
+        q = self._edge_q(self._padded_coords(coords))
+        out = []
+        for kern, coef, gidx, name in self._integrals:
+            if name not in moduli:
+                continue
+            f, g, _ = _call(kern, self.ne_pad, q, (coef != 0) * moduli[name])
+            gi = np.bincount(self._g_idx, weights=g.ravel()[self._g_sel], minlength=self.n_coord)
+            out.append((gidx, float(f.sum()), gi))
+        return out
 
     def _chain(self, coords):
         """``(T, d2x/dp2 (k, 2))`` at ``coords`` (:meth:`coordinate_jacobian`)."""

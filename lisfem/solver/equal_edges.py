@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from lisfem.assembly.problem import Linearization, Problem, _hessian_plan
+from lisfem.assembly.problem import Linearization, Problem, hessian_plan
 from lisfem.mesh import chains
 
 
@@ -44,14 +44,14 @@ class EqualEdges:
         self.n = prob.n
         self.prob = prob
         if self.k:   # scatter plans (topology only): Jacobian rows, then the edges' Hessians
-            dofs = prob._edge_dofs[: prob.scene.n_edges]
+            dofs = prob.end_point_dofs
             k = self.k
             rows = np.concatenate([np.repeat(np.arange(k), 4), np.repeat(np.arange(k), 4)])
             cols = np.concatenate([dofs[self.a].ravel(), dofs[self.b].ravel()])
             self._j_ok = cols >= 0
             self._j_rows, self._j_cols = rows[self._j_ok], cols[self._j_ok]
             self._h_edges = np.unique(np.concatenate([self.a, self.b]))
-            self._h_sel, self._h_rows, self._h_cols = _hessian_plan(dofs[self._h_edges])
+            self._h_sel, self._h_rows, self._h_cols = hessian_plan(dofs[self._h_edges])
 
     def values(self, coords):
         e = self.prob.scene.edges
@@ -75,7 +75,7 @@ class EqualEdges:
         hb = (h[e] * w[e, None, None]).ravel()[self._h_sel]
         own_h = sp.coo_matrix((hb, (self._h_rows, self._h_cols)), shape=(nc, nc))
         if self.chain_rule:     # x = curve(p): J T and T^T H T + (dL/dx . x'') on the diagonal
-            T, D2 = self.prob._chain(coords)
+            T, D2 = self.prob.curve_chain_rule(coords)
             n0 = self.prob.n_plain
             dL = -(own.T @ np.asarray(sigma, dtype=float))[n0:].reshape(-1, 2)
             i = n0 + np.arange(len(dL))

@@ -12,7 +12,6 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from lisfem.assembly import problem as assembly
 from lisfem.assembly.problem import Problem
 from lisfem.model.parameters import coefficient_jacobian, split
 
@@ -79,9 +78,7 @@ def coefficient_derivative(prob, coords, nu_b, dcoef):
     this is the kernels evaluated with the derivatives in place of the coefficients (a
     prescribed pressure times a content weight, the one product, by the product rule)."""
     scene, n = prob.scene, prob.n_coord     # coordinate dofs: T^T maps them to the unknowns
-    P = prob._padded_coords(coords)
-    q = prob._edge_q(P)
-    nu_all = prob._nu_full(np.asarray(nu_b, dtype=float))
+    nu_all = prob.all_multipliers(np.asarray(nu_b, dtype=float))
     nbodies = prob.incidence.shape[1]
     d_tension = np.zeros(prob.ne_pad)
     d_grav = 0.0
@@ -112,38 +109,20 @@ def coefficient_derivative(prob, coords, nu_b, dcoef):
     grad = np.zeros(n)
     dvol = np.zeros(len(prob.all_body_names))
     if np.any(d_tension) or np.any(d_wg):
-        kern = prob._edge_full if (prob.with_gravity or not np.any(d_wg)) else \
-            assembly._edge_kernels(scene.model, True, scene.element if prob.nd else "linear")
-        zero = np.zeros(prob.nk)
-        _, ge, _, _, _ = assembly._call(kern, prob.ne_pad, q,
-                                        assembly._pad_rows(d_tension, prob.nk),
-                                        assembly._pad_rows(d_wg, prob.nk), zero)
-        grad += np.bincount(prob._g_idx, weights=ge.ravel()[prob._g_sel], minlength=n)
+        grad += prob.edge_energy_gradient(coords, d_tension, d_wg)
     if np.any(d_press):     # -P V of prescribed-pressure bodies: -dP grad V
-        grad -= d_press @ _volume_jacobians(prob, P[:-2])
-    for (full, vid, w, bidx, (g_sel, g_idx, _, _, _)), name in zip(prob._points,
-                                                                  prob._point_names):
-        if name not in d_weights:
-            continue
-        dw = np.zeros(len(w))
-        dw[: len(prob.scene.point_terms[prob._point_names.index(name)].vertices)] = \
-            d_weights[name]
-        f, g, _ = assembly._call(full, len(w), P[vid])
-        gw = np.bincount(g_idx, weights=(g * dw[:, None]).ravel()[g_sel], minlength=n)
+        grad -= d_press @ _volume_jacobians(prob, prob.state(coords))
+    for bidx, f, gw in prob.point_terms_with_weights(coords, d_weights):
         if bidx < 0:
             grad += gw
         else:
-            dvol[bidx] += f @ dw
+            dvol[bidx] += f
             grad -= nu_all[bidx] * gw
-    for kern, coef, gidx, name in prob._integrals:
-        if name not in d_modulus:
-            continue
-        f, g, _ = assembly._call(kern, prob.ne_pad, q, (coef != 0) * d_modulus[name])
-        gi = np.bincount(prob._g_idx, weights=g.ravel()[prob._g_sel], minlength=n)
+    for gidx, f, gi in prob.edge_integrals_with_moduli(coords, d_modulus):
         if gidx < 0:
             grad += gi
         else:
-            dvol[gidx] += float(f.sum())
+            dvol[gidx] += f
             grad -= nu_all[gidx] * gi
     cb = prob.constrained
     if prob.n_coord != prob.n:            # boundary-curve vertices (lisfem.model.boundary)
