@@ -9,8 +9,8 @@ scene's parameters. Differentiating,
 
     K dz/dp = -dF/dp,       K = [[H, A^T], [A, 0]]     (the KKT matrix at the solution)
 
-so one factorisation of ``K`` (:class:`lisfem.solver.bordered.BorderedKKT`, the solver's own bordered
-solve) and one back-substitution per parameter give ``dx/dp`` and ``d nu/dp``: the pressures'
+so one factorisation of ``K`` (the solution's :class:`lisfem.solver.kkt_point.KKTPoint`, with the
+solver's own bordered solve :class:`lisfem.solver.bordered.BorderedKKT`) and one back-substitution per parameter give ``dx/dp`` and ``d nu/dp``: the pressures'
 derivatives directly, and every measured quantity's through its exact gradient in the state
 (:mod:`lisfem.lis.differentiable` for LIS droplets). The energy's derivative is the envelope
 theorem's ``dE*/dp = dL/dp`` at fixed ``(x, nu)``; the direct chain rule ``grad E . dx/dp +
@@ -56,6 +56,7 @@ import numpy as np
 
 from lisfem.model import kinds
 from lisfem.model.scene import Scene
+from lisfem.solver import kkt_point
 
 # JAX and SciPy are imported on first use (importing this module must stay light): Problem and
 # BorderedKKT come from lisfem.assembly.problem and lisfem.solver.bordered inside the functions
@@ -235,81 +236,35 @@ def _data_gap(a: Scene, b: Scene) -> float:
 
 # --- the KKT system at a converged solution -----------------------------------------------------
 
-class KKTPoint:
-    """The KKT conditions of a converged solution: the problem, the state, the multipliers
-    (least squares, exact at a KKT point), the active walls, and the factorised KKT matrix."""
+class KKTPoint(kkt_point.KKTPoint):
+    """The KKT point of a converged solution (:class:`lisfem.solver.kkt_point.KKTPoint`: its
+    problem, state, least-squares multipliers, the walls holding its contacts, the factorised
+    KKT matrix), refused with :class:`SensitivityError` where implicit differentiation does
+    not apply (module docstring)."""
 
     def __init__(self, solution, *, spacing: bool | None = None):
-        from lisfem.assembly.problem import Problem
-        from lisfem.solver.bordered import BorderedKKT, SingularKKT
-        from lisfem.solver.equal_edges import EqualEdges
-        from lisfem.solver.kkt_step import initial_multipliers, projector, scales
-        from lisfem.solver.walls import WallActiveSet
+        from lisfem.solver.bordered import SingularKKT
 
         if not solution.success:
             raise SensitivityError(f"the solution did not converge ({solution.message}): no "
                                    f"derivative of an equilibrium that was not found")
-        if spacing is None:
-            tries = getattr(solution, "attempts", ()) or ()
-            spacing = bool(tries[-1].get("spacing", True)) if tries else True
-        self.spacing = spacing
+        prob, eq, walls, (self.L, self.F) = kkt_point.solution_constraints(solution, spacing)
+        super().__init__(prob, solution.scene.state, equal_edges=eq, walls=walls)
         self.solution = solution
-        scene = solution.scene
-        self.prob = prob = Problem(scene)
-        self.C = C = np.asarray(scene.state, dtype=float)
-        self.L, self.F, _ = scales(scene)
-        held = {c["vertex"] for c in solution.contacts}
-        walls = WallActiveSet(prob, self.L, C)
-        walls.active[:] = np.isin(prob.wall_vertex, list(held)) & walls.movable
-        self.active = walls.active.copy()
-        self.movable = walls.movable.copy()
-        self.eq = EqualEdges(prob, enabled=spacing)
-        lin0 = walls.augment(self.eq.augment(prob.linearize(C, np.zeros(len(prob.targets)),
-                                                            np.zeros(prob.m)), C,
-                                             np.zeros(self.eq.k)), C)
-        nu_b, nu_c = initial_multipliers(lin0, projector(lin0))
-        self.m_fix = prob.m + self.eq.k
-        walls.mu[walls.active] = nu_c[self.m_fix:]
-        self.nu_b, self.nu_c = nu_b, nu_c          # nu_c: level sets, equal edges, walls
-        self.mu = nu_c[self.m_fix:]
-        self.lin = self.linearize(prob, walls)
-        self._check_walls(walls)
+        self._check_walls()
         self._check_minimum()
-        lin = self.lin
         try:
-            self.kkt = BorderedKKT(lin.hess, lin.cons_jac, lin.volume_jac)
+            self.kkt
         except SingularKKT as exc:
             raise SensitivityError(f"the KKT matrix at the solution is singular ({exc}): the "
                                    f"equilibrium is not isolated (a fold, or a free motion)")
-        self.n = lin.grad.shape[0]
 
-    def linearize(self, prob, walls=None):
-        from lisfem.solver.walls import WallActiveSet
-        C, m = self.C, self.prob.m
-        if walls is None:
-            walls = WallActiveSet(prob, self.L, C)
-            walls.active[:] = self.active
-            walls.mu[walls.active] = self.mu
-        base = self.eq.augment(prob.linearize(C, self.nu_b, self.nu_c[:m]), C,
-                               self.nu_c[m:self.m_fix])
-        return walls.augment(base, C)
-
-    def residual(self, prob):
-        """``(F, lagrangian, energy)``: the KKT residual ``[grad L; constraints; volumes -
-        targets]`` of ``prob`` (same mesh) at this state and these multipliers."""
-        lin = self.linearize(prob)
-        grad_l = (lin.grad - lin.cons_jac.T @ self.nu_c - lin.volume_jac.T @ self.nu_b)
-        cvol = lin.volumes - prob.targets
-        F = np.r_[grad_l, lin.cons, cvol]
-        lag = lin.energy - self.nu_b @ cvol - self.nu_c @ lin.cons
-        return F, float(lag), float(lin.energy)
-
-    def _check_walls(self, walls):
-        prob = self.prob
+    def _check_walls(self):
+        prob, walls = self.prob, self.walls
         if not prob.n_walls:
             return
-        vals = prob.wall_values(self.C, derivatives=False)[0]
-        loose = self.movable & ~self.active & (vals <= 1e-9 * self.L)
+        vals = prob.wall_values(self.state, derivatives=False)[0]
+        loose = walls.movable & ~walls.active & (vals <= 1e-9 * self.L)
         if loose.any():
             v = int(prob.wall_vertex[np.flatnonzero(loose)[0]])
             raise SensitivityError(
@@ -318,17 +273,15 @@ class KKTPoint:
                 f"is one-sided")
         weak = np.abs(self.mu) <= 1e-8 * self.F
         if weak.any():
-            v = int(prob.wall_vertex[np.flatnonzero(self.active)[np.flatnonzero(weak)[0]]])
+            v = int(prob.wall_vertex[np.flatnonzero(walls.active)[np.flatnonzero(weak)[0]]])
             raise SensitivityError(
                 f"vertex {v} is held on a wall by a force of {self.mu[weak][0]:.2e} (about "
                 f"zero): the contact is about to release and the derivative is one-sided")
 
     def _check_minimum(self):
-        from lisfem.solver.stability import reduced_min_eigenvalue
         lin = self.lin
-        eig = reduced_min_eigenvalue(lin)
+        eig = self.min_eigenvalue
         hscale = float(abs(lin.hess.tocsr()).max()) if lin.hess.nnz else 1.0
-        self.min_eigenvalue = eig
         if eig is None:
             raise SensitivityError("the reduced Hessian at the solution could not be computed "
                                    "(dependent constraints): no derivative")
@@ -337,12 +290,6 @@ class KKTPoint:
             raise SensitivityError(
                 f"the equilibrium is {what}: the smallest reduced-Hessian eigenvalue is "
                 f"{eig:.3e}; implicit differentiation needs a strict minimum")
-
-    def solve(self, dF):
-        """``(dX, d nu_c, d nu_b)`` of ``K dz = -dF`` (one back-substitution)."""
-        z = self.kkt.solve(-np.asarray(dF, dtype=float))
-        n, mc = self.n, len(self.nu_c)
-        return z[:n], -z[n:n + mc], -z[n + mc:]
 
 
 # --- dF/dp --------------------------------------------------------------------------------------
@@ -494,7 +441,7 @@ def _exact_derivatives(solution, wrt, pt) -> ParameterDerivatives:
             t = 1e-3 * size / dsize
             sm, sp_ = (apply_coefficients(scene, {a: c0[a] + s * t * dc[a] for a in c0})
                        for s in (-1, 1))
-            Em, Ep = (Problem(x).values(pt.C)[0] for x in (sm, sp_))
+            Em, Ep = (Problem(x).values(pt.state)[0] for x in (sm, sp_))
             dE.append((Ep - Em) / (2 * t))
             scenes[p] = (sm, sp_, 2 * t)
         dL.append(dE[-1] - float(pt.nu_b @ pd.d_constraints[:, j]))
@@ -590,7 +537,7 @@ def sensitivities(solution, wrt: Sequence[str], *, builder=None, params: Mapping
     if unknown:
         raise SensitivityError(f"no derivative of {', '.join(unknown)}; the quantities here are "
                                f"{', '.join(names)}")
-    zero_state = np.zeros_like(pt.C)
+    zero_state = np.zeros_like(pt.state)
     values = {q: {} for q in want}
     states, gaps = {}, {}
     d_nu_b = {}

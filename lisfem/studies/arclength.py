@@ -26,8 +26,11 @@ N``) and reports the fold's value with its Richardson error estimate
 (:func:`lisfem.accuracy.best_estimate`). Scenes with walls (one-sided constraints) are
 followed with the walls' active set frozen at the start (none for a pendant drop).
 
-The linear algebra is scipy's sparse LU (``splu``) on the bordered KKT matrix: small meshes, a
-few dozen unknowns per interface; no hand-written solver.
+The KKT conditions at each branch point are a :class:`lisfem.solver.kkt_point.KKTPoint` (its
+linearisation, Lagrangian gradient, least-squares multipliers at the start, reduced-Hessian
+eigenvalue); the continuation's own matrix (the KKT Jacobian bordered by ``G_lam`` and the
+arclength row) is factored by scipy's sparse LU (``splu``): small meshes, a few dozen unknowns
+per interface; no hand-written solver.
 """
 
 from __future__ import annotations
@@ -40,6 +43,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+
+from lisfem.solver.kkt_point import KKTPoint
 
 log = logging.getLogger(__name__)
 
@@ -97,20 +102,21 @@ class _Branch:
     def targets(self, lam):
         return np.array([b.target for b in self.scene_at(lam).bodies if b.pressure is None])
 
-    def lin(self, y, lam, prob=None):
-        prob = prob or self.problem(lam)
-        n, nb, m0 = self.n, self.nb, self.prob.m
-        X, nu_b, nu_c = y[:n], y[n:n + nb], y[n + nb:]
-        C = prob.unpack(X, base=self.scene0.state)
-        return self.eq.augment(prob.linearize(C, nu_b, nu_c[:m0]), C, nu_c[m0:])
-
-    def residual(self, y, lam, lin=None):
-        lin = lin if lin is not None else self.lin(y, lam)
+    def point(self, y, lam):
+        """The :class:`lisfem.solver.kkt_point.KKTPoint` of the branch unknowns ``y = (X, nu_b,
+        nu_c)`` at ``lam``."""
         n, nb = self.n, self.nb
-        nu_b, nu_c = y[n:n + nb], y[n + nb:]
-        r1 = lin.grad - lin.volume_jac.T @ nu_b - lin.cons_jac.T @ nu_c
+        prob = self.problem(lam)
+        C = prob.unpack(y[:n], base=self.scene0.state)
+        return KKTPoint(prob, C, equal_edges=self.eq, nu_b=y[n:n + nb], nu_c=y[n + nb:])
+
+    def residual(self, y, lam):
+        """``(G, point)``: the KKT residual ``[grad L; V - V_target(lam); c]`` at ``(y, lam)``
+        and its :class:`~lisfem.solver.kkt_point.KKTPoint`."""
+        pt = self.point(y, lam)
+        lin = pt.lin
         r2 = lin.volumes - self.targets(lam)
-        return np.concatenate([r1, r2, lin.cons]), lin
+        return np.concatenate([pt.lagrangian_gradient(), r2, lin.cons]), pt
 
     def jac_y(self, lin):
         A = sp.vstack([sp.csr_matrix(lin.volume_jac), lin.cons_jac.tocsr()])
@@ -134,10 +140,6 @@ class _Branch:
         w[:self.n] = 1.0 / max(self.n, 1)
         w[-1] = 1.0 / self.lam_scale ** 2
         return w
-
-    def min_eig(self, lin):
-        from lisfem.solver.stability import reduced_min_eigenvalue
-        return reduced_min_eigenvalue(lin)
 
     def scale(self, lin):
         g = np.abs(lin.grad).max() if lin.grad.size else 1.0
@@ -175,11 +177,12 @@ def _tangent(br, lin, y, lam, t_prev, w):
 
 def _correct(br, y, lam, t, w, tol, max_iter=8):
     """Newton on ``G = 0`` with ``(y, lam)`` kept on the hyperplane through the given
-    predictor normal to ``t``. Returns ``(y, lam, lin, nit)`` or None."""
+    predictor normal to ``t``. Returns ``(y, lam, point, nit)`` (``point``: the
+    :class:`~lisfem.solver.kkt_point.KKTPoint` there) or None."""
     y0, lam0 = y.copy(), lam
     for it in range(1, max_iter + 1):
-        r, lin = br.residual(y, lam)
-        K = _bordered(br, lin, y, lam, t, w)
+        r, pt = br.residual(y, lam)
+        K = _bordered(br, pt.lin, y, lam, t, w)
         z = np.concatenate([y - y0, [lam - lam0]])
         rhs = -np.concatenate([r, [np.sum(w * t * z)]])
         try:
@@ -191,11 +194,12 @@ def _correct(br, y, lam, t, w, tol, max_iter=8):
         y, lam = y + d[:-1], lam + d[-1]
         step = math.sqrt(float(np.sum(w * d * d)))
         if step < tol:
-            r, lin = br.residual(y, lam)
+            r, pt = br.residual(y, lam)
+            lin = pt.lin
             if np.abs(r[:br.n]).max() <= 1e-8 * br.scale(lin) and (
                     not br.nb or np.abs(r[br.n:br.n + br.nb]).max()
                     <= 1e-10 * max(1.0, np.abs(lin.volumes).max())):
-                return y, lam, lin, it
+                return y, lam, pt, it
         if step > 1e3:
             return None
     return None
@@ -204,21 +208,19 @@ def _correct(br, y, lam, t, w, tol, max_iter=8):
 def _start_point(br, sol, lam, direction):
     """The branch point of a converged Solution, with multipliers by least squares and the
     tangent pointing towards increasing ``lam`` times ``direction``."""
-    from lisfem.solver.kkt_step import initial_multipliers, projector
     prob = br.prob
     X = prob.pack(sol.scene.state)
-    lin0 = br.eq.augment(prob.linearize(sol.scene.state, np.zeros(br.nb), np.zeros(prob.m)),
-                         sol.scene.state, np.zeros(br.eq.k))
-    nu_b, nu_c = initial_multipliers(lin0, projector(lin0))
-    y = np.concatenate([X, nu_b, nu_c])
-    _, lin = br.residual(y, lam)
+    ls = KKTPoint(prob, sol.scene.state, equal_edges=br.eq)     # least-squares multipliers
+    y = np.concatenate([X, ls.nu_b, ls.nu_c])
+    _, pt = br.residual(y, lam)
+    lin = pt.lin
     w = br.weights()
     # the initial tangent: G_y dy = -G_lam with dlam = 1
     J = br.jac_y(lin)
     dy = spla.splu(J).solve(-br.g_lam(y, lam))
     t = np.concatenate([dy, [1.0]]) * direction
     t /= math.sqrt(float(np.sum(w * t * t)))
-    return _Point(y, lam, t, lin, br.min_eig(lin))
+    return _Point(y, lam, t, lin, pt.min_eigenvalue)
 
 
 def follow(first_solution, scene_at, start, stop, *, targets_only=False, ds=None,
@@ -253,9 +255,9 @@ def follow(first_solution, scene_at, start, stop, *, targets_only=False, ds=None
                 log.warning("arclength: step below %g at %g; stopping", ds_min, p.lam)
                 break
             continue
-        y, lam, lin, nit = got
-        t = _tangent(br, lin, y, lam, p.t, w)
-        q = _Point(y, lam, t, lin, br.min_eig(lin), nit)
+        y, lam, pt, nit = got
+        t = _tangent(br, pt.lin, y, lam, p.t, w)
+        q = _Point(y, lam, t, pt.lin, pt.min_eigenvalue, nit)
         if p.t[-1] * t[-1] < 0 or (p.min_eig is not None and q.min_eig is not None
                                    and p.min_eig * q.min_eig < 0):
             f = locate_fold(br, p, q, w, tol)
@@ -291,11 +293,11 @@ def locate_fold(br, p, q, w, tol, max_iter=30):
         got = _correct(br, p.y + s * p.t[:-1], p.lam + s * p.t[-1], p.t, w, tol)
         if got is None:
             return None
-        y, lam, lin, _ = got
-        e = br.min_eig(lin)
+        y, lam, pt, _ = got
+        e = pt.min_eigenvalue
         if e is None:
             return None
-        best = _Point(y, lam, p.t, lin, e)
+        best = _Point(y, lam, p.t, pt.lin, e)
         if e * fb < 0:
             a, fa = b, fb
         else:
