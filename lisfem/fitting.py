@@ -21,15 +21,39 @@ the full coarse-to-fine solve only when that fails); the Jacobian is exact
 (:func:`lisfem.sensitivity.sensitivities`: one back-substitution per free parameter at each
 accepted point), not finite differences.
 
-Uncertainties: ``covariance = (J^T J)^-1`` with ``J`` the Jacobian of the weighted residuals
-at the optimum (the linearised propagation of the stated ``sigma``; not rescaled by the
-reduced chi-squared: the sigmas are taken as given), ``errors`` its diagonal's square roots.
-A chi2 far above the degrees of freedom says the model cannot explain the data or the sigmas
-are too small; :attr:`FitResult.message` says so.
+The forward model's own error: the fit first runs on one mesh (the builder's, ``resolution``
+of the scene), then checks the model at the optimum with :func:`lisfem.solve_with_error`,
+asking every scalar datum ``i`` for an absolute accuracy ``model_accuracy * sigma_i``
+(default ``model_accuracy = 0.1``: the model then adds at most 1% to each datum's variance;
+the resolution keeps doubling up to ``max_edges``). Its best value ``B_i`` (Richardson-
+extrapolated over the levels where they are in the asymptotic range, else the finest level:
+``FitResult.model["extrapolated"]`` and ``["finest"]`` list which; the extrapolated value is
+used because it is the one whose error estimate is the smaller and was measured against exact
+solutions, docs/accuracy.md) and its estimated error ``m_i`` replace the mesh's value: the
+residual becomes ``(Q_i(p) + c_i - value_i) / s_i`` with the correction
+``c_i = B_i - Q_i(p_fit)`` (held fixed while the fit re-runs on the same mesh; its change with
+``p`` is of the order of ``m_i`` times the relative parameter change and is neglected in the
+Jacobian) and ``s_i^2 = sigma_i^2 + m_i^2``. This repeats, the correction re-estimated at each
+new optimum, until it changes by less than the target (at most ``max_corrections`` times).
+Profiles: each point's model error is the change of its distance between the two finest
+levels over 3 (second order: the finest level's Richardson error), and its correction the
+finest level's distance minus the fit mesh's; they do not drive the refinement.
 
-The equilibrium is solved on one mesh throughout (the first solve's, ``resolution`` of the
-builder): the fitted values carry that mesh's discretisation error (exact in 2D with arc
-elements).
+Uncertainties: ``covariance = (J^T C^-1 J)^-1`` with ``J`` the Jacobian of the residuals
+``Q_i(p)`` at the optimum (exact, on the fit's mesh) and ``C = diag(sigma_i^2 + m_i^2)`` the
+data covariance plus the model-error covariance (both taken as diagonal: the data as
+independent, the model errors of different quantities bounded one by one, not correlated),
+i.e. the linearised propagation of both, not rescaled by the reduced chi-squared (the sigmas
+are taken as given); ``errors`` its diagonal's square roots. ``chi2`` uses the same ``s_i``.
+``FitResult.model_errors`` gives each ``m_i`` (in the datum's units) and
+``model_error_share`` its share of the total variance, ``m_i^2 / (sigma_i^2 + m_i^2)``. A
+model error above its datum's sigma gives ``status`` 3 (the reported errors would then mostly
+be the model's own, not the data's; ``message`` names the datum and why the refinement
+stopped); one between the target and sigma is reported in ``message`` with status 0 (it is in
+the covariance). A chi2 far above the degrees of freedom says the model cannot explain the
+data or the sigmas are too small; :attr:`FitResult.message` says so. ``model_accuracy=None``
+skips the model check (the fit then carries the mesh's discretisation error unestimated and
+``message`` says so).
 """
 
 from __future__ import annotations
@@ -75,8 +99,18 @@ class FitResult:
     quantities  name -> the computed value at the optimum (scalar data)
     chi2, dof   chi-squared and its degrees of freedom (data points - free parameters)
     solution    the equilibrium at the optimum (a Solution)
-    status      0 converged, 1 not converged, 2 out of reach (``message`` says why)
+    status      0 converged, 1 not converged, 2 out of reach, 3 the forward model's error
+                exceeds a datum's sigma (``message`` says why)
     nfev, njev  equilibria solved and Jacobians computed
+    model_errors       datum -> the forward model's estimated absolute error at the optimum,
+                       in the datum's units (a list per point for a profile)
+    model_error_share  datum -> its share of the total variance, m^2 / (sigma^2 + m^2)
+    model_corrections  datum -> the correction added to the fit mesh's value (best - mesh)
+    model       how the model was checked: ``targets`` (datum -> absolute accuracy asked),
+                ``target_met``, ``reason`` (why the refinement stopped short), ``edges``
+                (edges per interface of the finest level), ``extrapolated`` / ``finest`` (the
+                data whose value is Richardson-extrapolated / the finest level's),
+                ``corrections`` (model checks made), ``seconds`` (their wall time)
     """
 
     params: Mapping
@@ -93,6 +127,10 @@ class FitResult:
     nfev: int
     njev: int
     fixed: Mapping = field(default_factory=dict)
+    model_errors: Mapping = field(default_factory=dict)
+    model_error_share: Mapping = field(default_factory=dict)
+    model_corrections: Mapping = field(default_factory=dict)
+    model: Mapping = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
@@ -105,7 +143,21 @@ class FitResult:
                     residuals=np.asarray(self.residuals).tolist(),
                     quantities=dict(self.quantities), chi2=self.chi2, dof=self.dof,
                     status=self.status, message=self.message, nfev=self.nfev,
-                    njev=self.njev, fixed=dict(self.fixed))
+                    njev=self.njev, fixed=dict(self.fixed),
+                    model_errors=_jsonable(self.model_errors),
+                    model_error_share=_jsonable(self.model_error_share),
+                    model_corrections=_jsonable(self.model_corrections),
+                    model=_jsonable(self.model))
+
+
+def _jsonable(x):
+    if isinstance(x, Mapping):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple, np.ndarray)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, np.integer, np.bool_)):
+        return x.item()
+    return x
 
 
 class _Equilibria:
@@ -214,6 +266,8 @@ def _reach_check(model: ParameterModel, data, free, scene):
 
 def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         max_nfev: int = 100, xtol: float = 1e-12, ftol: float = 1e-12,
+        model_accuracy: float | None = 0.1, max_edges: int | None = None,
+        max_seconds: float | None = None, max_corrections: int = 4,
         **solve_kw) -> FitResult:
     """Fit the parameters ``free`` (name -> starting value) to ``data`` (module docstring).
 
@@ -221,6 +275,10 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
     :func:`lisfem.lis_droplet`; its positional arguments, such as the model, go in ``fixed``
     by name), or a :class:`~lisfem.sensitivity.ParameterModel` (``fixed`` then overrides its
     values). ``fixed``: the other parameters. ``solve_kw`` go to the solver (``tol``...).
+    ``model_accuracy``: the forward model's accuracy target, a fraction of each datum's sigma
+    (default 0.1; None skips the model check); ``max_edges`` (default
+    :data:`lisfem.accuracy.DEFAULT_MAX_EDGES`) and ``max_seconds`` cap its refinement;
+    ``max_corrections`` the model checks made (module docstring).
     Raises :class:`FitError` for a target out of reach or a fit the data cannot determine.
     """
     from scipy.optimize import least_squares
@@ -229,6 +287,13 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         raise FitError("nothing to fit: free is empty")
     if not data:
         raise FitError("no data to fit to")
+    if model_accuracy is not None and not (isinstance(model_accuracy, (int, float))
+                                           and math.isfinite(model_accuracy)
+                                           and model_accuracy > 0):
+        raise FitError(f"model_accuracy must be a positive fraction of the sigmas or None, "
+                       f"got {model_accuracy!r}")
+    if max_corrections < 1:
+        raise FitError(f"max_corrections must be at least 1, got {max_corrections!r}")
     fixed = dict(fixed or {})
     if isinstance(builder, ParameterModel):
         base = dict(builder.values)
@@ -284,8 +349,14 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
     cache: dict = {}
     njev = [0]
     bad = dict(count=0, last=None)
+    # the model's correction and error (module docstring): zero until the first model check
+    corr = dict(s=np.zeros(len(quantities_needed)), m=np.zeros(len(quantities_needed)),
+                p={k: np.zeros(len(p.points)) for k, p in profiles.items()},
+                pm={k: np.zeros(len(p.points)) for k, p in profiles.items()})
 
     def evaluate(u):
+        """The mesh model at ``u``: (q, dq/du, solution, profile distances and derivatives),
+        or None outside the domain."""
         key = tuple(np.asarray(u, float))
         if key in cache:
             return cache[key]
@@ -309,7 +380,6 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
             raise FitError(f"data name {', '.join(missing)}, which the solution does not "
                            f"measure; it measures {', '.join(sorted(meas))}")
         q = np.array([meas[k] for k in quantities_needed])
-        res = [(q - val_s) / sig_s]
         try:
             sens = sensitivities(sol, list(names),
                                  builder=None if eq.declared else replace(model, values=vals),
@@ -317,39 +387,74 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         except SensitivityError as exc:
             raise FitError(f"no Jacobian at {vals}: {exc}") from None
         njev[0] += 1
-        J = [np.array([[sens[k][n] * scale[j] for j, n in enumerate(names)]
+        dq = np.array([[sens[k][n] * scale[j] for j, n in enumerate(names)]
                        for k in quantities_needed]).reshape(len(quantities_needed), len(names))
-             / sig_s[:, None]]
-        for prof in profiles.values():
-            r, dr = _profile_residuals(sol, prof, sens.state)
-            s = prof.sigmas()
-            res.append(r / s)
-            J.append(np.column_stack([dr[n] * scale[j] for j, n in enumerate(names)])
-                     / s[:, None])
-        out = (np.concatenate(res), np.vstack(J), sol, dict(zip(quantities_needed, q)))
+        prof = {}
+        for k, pr in profiles.items():
+            r, dr = _profile_residuals(sol, pr, sens.state)
+            prof[k] = (r, np.column_stack([dr[n] * scale[j] for j, n in enumerate(names)]))
+        out = (q, dq, sol, prof)
         cache[key] = out
         return out
+
+    def weighted(raw):
+        """Residuals and Jacobian of ``raw`` with the current correction and total sigmas."""
+        q, dq, _, prof = raw
+        tot = np.sqrt(sig_s ** 2 + corr["m"] ** 2)
+        res, J = [(q + corr["s"] - val_s) / tot], [dq / tot[:, None]]
+        for k, pr in profiles.items():
+            r, dr = prof[k]
+            s = np.sqrt(pr.sigmas() ** 2 + corr["pm"][k] ** 2)
+            res.append((r + corr["p"][k]) / s)
+            J.append(dr / s[:, None])
+        return np.concatenate(res), np.vstack(J)
 
     good = [evaluate(p0 / scale)]
 
     def fun(u):
         r = evaluate(u)
         if r is None:          # outside the domain: a large residual makes LM step back
-            base = good[-1][0]
+            base = weighted(good[-1])[0]
             return 1e3 * (np.abs(base) + 1.0)
         good.append(r)
-        return r[0]
+        return weighted(r)[0]
 
     def jac(u):
         r = evaluate(u)
-        return (r if r is not None else good[-1])[1]
+        return weighted(r if r is not None else good[-1])[1]
 
-    opt = least_squares(fun, p0 / scale, jac=jac, method="lm", xtol=xtol, ftol=ftol,
-                        gtol=1e-15, max_nfev=max_nfev, x_scale=1.0)
-    final = evaluate(opt.x)
-    if final is None:
-        raise FitError(f"the fit ended where no equilibrium was found ({bad['last']})")
-    r, J, sol, q = final
+    def run_lm(x0):
+        opt = least_squares(fun, x0, jac=jac, method="lm", xtol=xtol, ftol=ftol,
+                            gtol=1e-15, max_nfev=max_nfev, x_scale=1.0)
+        final = evaluate(opt.x)
+        if final is None:
+            raise FitError(f"the fit ended where no equilibrium was found ({bad['last']})")
+        return opt, final
+
+    opt, final = run_lm(p0 / scale)
+    info: dict = {}
+    settled = True
+    check_seconds = 0.0
+    if model_accuracy is not None:
+        settled = False
+        targets = {k: float(model_accuracy) * s for k, s in zip(quantities_needed, sig_s)}
+        for n_check in range(1, max_corrections + 1):
+            est = _model_check(model, values_of(opt.x), final, quantities_needed, targets,
+                               profiles, max_edges, max_seconds, solve_kw)
+            change = np.abs(est["s"] - corr["s"])
+            small = all(change[i] <= targets[k] for i, k in enumerate(quantities_needed)) and \
+                all(np.all(np.abs(est["p"][k] - corr["p"][k]) <=
+                           model_accuracy * pr.sigmas()) for k, pr in profiles.items())
+            corr.update(s=est["s"], m=est["m"], p=est["p"], pm=est["pm"])
+            check_seconds += est["info"]["seconds"]
+            info = dict(est["info"], corrections=n_check, seconds=check_seconds)
+            if small:     # the fit already used (about) this correction: settled
+                settled = True
+                break
+            opt, final = run_lm(opt.x)
+    r, J = weighted(final)
+    q_mesh, _, sol, _ = final
+    q = q_mesh + corr["s"]
     JtJ = J.T @ J
     try:
         cond = np.linalg.cond(JtJ)
@@ -384,6 +489,96 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
             message += (f"; theta_app^S (vanishing ridge, Eq. 2) at the fit is "
                         f"{math.degrees(ts):.6g} deg, the measured theta_app "
                         f"{math.degrees(scalars['theta_app'][0]):.6g} deg")
+    model_errors, share, corrections = {}, {}, {}
+    if model_accuracy is None:
+        message += ("; the forward model's error was not estimated (model_accuracy=None): the "
+                    "errors are the data's alone")
+    else:
+        for i, k in enumerate(quantities_needed):
+            m, sg = float(corr["m"][i]), float(sig_s[i])
+            model_errors[k] = m
+            share[k] = m * m / (sg * sg + m * m)
+            corrections[k] = float(corr["s"][i])
+        for k, pr in profiles.items():
+            m, sg = corr["pm"][k], pr.sigmas()
+            model_errors[k] = [float(x) for x in m]
+            share[k] = [float(x) for x in m * m / (sg * sg + m * m)]
+            corrections[k] = [float(x) for x in corr["p"][k]]
+        over = [k for k in quantities_needed if model_errors[k] > scalars[k][1]] + \
+            [k for k, pr in profiles.items() if np.any(corr["pm"][k] > pr.sigmas())]
+        above = [k for i, k in enumerate(quantities_needed)
+                 if model_errors[k] > model_accuracy * sig_s[i]]
+        why = info.get("reason") or "the estimate did not meet it"
+        if over:
+            status = 3
+            message = (f"the forward model's error exceeds the data's sigma for "
+                       + ", ".join(f"{k} ({_fmt(model_errors[k])} > sigma "
+                                   f"{_fmt(_sig(data[k]))})" for k in over)
+                       + f": the errors would be the model's, not the data's ({why}; raise "
+                       f"max_edges or use element='arc' in 2D); the fit itself: {message}")
+        elif above:
+            message += ("; the model-error target (" + ", ".join(
+                f"{k} {_fmt(model_errors[k])} > {model_accuracy:g} sigma" for k in above)
+                + f") was missed ({why}); it is in the covariance (share "
+                + ", ".join(f"{k} {share[k]:.2g}" for k in above) + ")")
+        if not settled:
+            status = max(status, 1)
+            message += (f"; the model correction did not settle in {max_corrections} checks "
+                        f"(it still moved by more than the target)")
     return FitResult(params=params, errors=errors, covariance=cov, names=names, residuals=r,
-                     quantities=q, chi2=chi2, dof=dof, solution=sol, status=status,
-                     message=message, nfev=eq.nfev, njev=njev[0], fixed=fixed)
+                     quantities=dict(zip(quantities_needed, (float(x) for x in q))),
+                     chi2=chi2, dof=dof, solution=sol, status=status,
+                     message=message, nfev=eq.nfev, njev=njev[0], fixed=fixed,
+                     model_errors=model_errors, model_error_share=share,
+                     model_corrections=corrections, model=info)
+
+
+def _sig(d):
+    return d.sigmas().max() if isinstance(d, Profile) else d[1]
+
+
+def _fmt(x):
+    return f"{max(x):.3g}" if isinstance(x, list) else f"{x:.3g}"
+
+
+def _model_check(model, vals, final, names, targets, profiles, max_edges, max_seconds,
+                 solve_kw) -> dict:
+    """The forward model at ``vals`` checked by :func:`lisfem.solve_with_error` with the
+    absolute ``targets``: the corrections (best - the fit mesh's value ``final``) and the
+    estimated errors of the scalar data and the profiles' distances (module docstring)."""
+    import time
+    from lisfem.accuracy import DEFAULT_MAX_EDGES, solve_with_error
+    t0 = time.perf_counter()
+    q_mesh, _, sol_mesh, prof_mesh = final
+    try:
+        est = solve_with_error(model.build(dict(vals)), accuracy=dict(targets) or None,
+                               max_edges=DEFAULT_MAX_EDGES if max_edges is None else max_edges,
+                               max_seconds=max_seconds, **solve_kw)
+    except ValueError as exc:
+        raise FitError(f"the forward model's error cannot be estimated at the fit: {exc}") \
+            from None
+    if not est.success:
+        raise FitError(f"the forward model's error cannot be estimated at the fit: its "
+                       f"coarse-to-fine solve failed ({est.solution.message})")
+    s = np.array([est.best(k) - q for k, q in zip(names, q_mesh)])
+    m = np.array([est.error(k) for k in names])
+    bad = [k for k, e in zip(names, m) if not math.isfinite(e)]
+    if bad:
+        raise FitError(f"the forward model's error of {', '.join(bad)} cannot be estimated "
+                       f"(fewer than two converged levels)")
+    p, pm = {}, {}
+    lvls = [x for x in est.solution.level_solutions if x.success]
+    for k, pr in profiles.items():
+        fine = _profile_residuals(lvls[-1], pr)
+        prev = _profile_residuals(lvls[-2], pr) if len(lvls) >= 2 else None
+        if prev is None:
+            raise FitError(f"profile {k!r}: the model error needs two converged levels")
+        p[k] = fine - prof_mesh[k][0]
+        pm[k] = np.abs(fine - prev) / 3.0
+    from lisfem.levels import chain_edge_counts
+    info = dict(targets=dict(targets), target_met=bool(est.target_met), reason=est.reason,
+                edges=int(max(chain_edge_counts(est.solution.scene))),
+                extrapolated=[k for k in names if est.asymptotic.get(k)],
+                finest=[k for k in names if not est.asymptotic.get(k)],
+                seconds=time.perf_counter() - t0)
+    return dict(s=s, m=m, p=p, pm=pm, info=info)
