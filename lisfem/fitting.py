@@ -448,10 +448,10 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
             corr.update(s=est["s"], m=est["m"], p=est["p"], pm=est["pm"])
             check_seconds += est["info"]["seconds"]
             info = dict(est["info"], corrections=n_check, seconds=check_seconds)
+            opt, final = run_lm(opt.x)      # (a few Newton steps once it has settled)
             if small:     # the fit already used (about) this correction: settled
                 settled = True
                 break
-            opt, final = run_lm(opt.x)
     r, J = weighted(final)
     q_mesh, _, sol, _ = final
     q = q_mesh + corr["s"]

@@ -5,13 +5,17 @@
 
     lisfem fit FILE --data theta_app=VALUE:SIGMA [--data h=VALUE:SIGMA ...]
                     --free NAME[=START] [--free ...] [--set NAME=VALUE ...]
-                    [--resolution N] [--json OUT] [-q | -v]
+                    [--resolution N] [--max-edges N] [--json OUT] [-q | -v]
     lisfem run FILE --sensitivity NAME[,NAME...] ...
 
 Units: the parameters in the file's own units (its LIS angle PARAMETERs in degrees); measured
 angles (``theta_app``, ``theta_app_edge``) in degrees on the command line and in the printed
 report, radians in the JSON (as every lisfem record). The derivatives in the JSON are per unit
 of the parameter, in radians for angle quantities.
+
+``fit`` prints and writes (``model_errors``, ``model_error_share``, ``model``) the forward
+model's own error per datum (:mod:`lisfem.fitting`); a fit whose status is not 0 (not
+converged, out of reach, or a model error above a datum's sigma) exits 3.
 """
 
 from __future__ import annotations
@@ -132,9 +136,25 @@ def add_parser(sub):
                    help="override a fixed PARAMETER (repeatable)")
     r.add_argument("--resolution", type=resolution_arg, metavar="N",
                    help="edges per curve (default: PARAMETER resolution, else the file's mesh)")
+    r.add_argument("--max-edges", type=_max_edges_arg, metavar="N",
+                   help="cap of the forward model's refinement when its error is checked "
+                   "(edges per curve; default 8192)")
     r.add_argument("--json", metavar="OUT", help="write the fit as JSON")
     add_verbosity(r)
     return r
+
+
+def _max_edges_arg(text):
+    """``--max-edges``: a whole number >= 2 (usage error otherwise)."""
+    import argparse
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of edges, got {text!r}") \
+            from None
+    if value < 2:
+        raise argparse.ArgumentTypeError(f"--max-edges must be at least 2, got {value}")
+    return value
 
 
 def _parse_data(items):
@@ -183,7 +203,7 @@ def command(args, out) -> int:
     model = datafile_model(args.file, sets, args.resolution)
     free = _parse_free(args.free, model.values)
     try:
-        res = fit(model, data, free)
+        res = fit(model, data, free, max_edges=args.max_edges)
     except (FitError, SensitivityError) as exc:
         print(f"lisfem: {args.file}: {exc}", file=sys.stderr)
         return 1
@@ -215,4 +235,13 @@ def fit_lines(res, data, source) -> list:
         unit = " deg" if k in ANGLES else ""
         lines.append(f"  {k:<13} fitted {q * f:.10g}{unit}, measured {v * f:.10g} ± "
                      f"{s * f:.3g}{unit}")
+        if k in res.model_errors:     # the forward model's own error (lisfem.fitting)
+            lines.append(f"  {'':<13} model error {res.model_errors[k] * f:.3g}{unit} "
+                         f"({100 * res.model_error_share[k]:.2g}% of the variance)")
+    if res.model:
+        how = ", ".join(f"{k} {w}" for w, ks in (("extrapolated", res.model["extrapolated"]),
+                                                 ("finest level", res.model["finest"]))
+                        for k in ks)
+        lines.append(f"  model check   {res.model['edges']} edges per curve ({how}), "
+                     f"{res.model['corrections']} checks, {res.model['seconds']:.2g} s")
     return lines
