@@ -34,7 +34,9 @@ residual becomes ``(Q_i(p) + c_i - value_i) / s_i`` with the correction
 ``c_i = B_i - Q_i(p_fit)`` (held fixed while the fit re-runs on the same mesh; its change with
 ``p`` is of the order of ``m_i`` times the relative parameter change and is neglected in the
 Jacobian) and ``s_i^2 = sigma_i^2 + m_i^2``. This repeats, the correction re-estimated at each
-new optimum, until it changes by less than the target (at most ``max_corrections`` times).
+new optimum, until it changes by less than the target or its own estimated error (at most
+``max_corrections`` times; then ``status`` is at least 1), and the fit runs once more with the
+last correction.
 Profiles: each point's model error is the change of its distance between the two finest
 levels over 3 (second order: the finest level's Richardson error), and its correction the
 finest level's distance minus the fit mesh's; they do not drive the refinement.
@@ -441,10 +443,13 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         for n_check in range(1, max_corrections + 1):
             est = _model_check(model, values_of(opt.x), final, quantities_needed, targets,
                                profiles, max_edges, max_seconds, solve_kw)
+            # settled: the correction moved by no more than the target or its own error
             change = np.abs(est["s"] - corr["s"])
-            small = all(change[i] <= targets[k] for i, k in enumerate(quantities_needed)) and \
+            small = all(change[i] <= max(targets[k], est["m"][i])
+                        for i, k in enumerate(quantities_needed)) and \
                 all(np.all(np.abs(est["p"][k] - corr["p"][k]) <=
-                           model_accuracy * pr.sigmas()) for k, pr in profiles.items())
+                           np.maximum(model_accuracy * pr.sigmas(), est["pm"][k]))
+                    for k, pr in profiles.items())
             corr.update(s=est["s"], m=est["m"], p=est["p"], pm=est["pm"])
             check_seconds += est["info"]["seconds"]
             info = dict(est["info"], corrections=n_check, seconds=check_seconds)

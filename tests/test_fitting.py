@@ -106,3 +106,124 @@ def test_noisy_trials_cover_the_truth():
         assert hits[k] >= 0.9 * n, (k, hits[k])
         # the spread of the pulls is ~1 if the errors are right (not only >= 90% covered)
         assert 0.7 < np.std(pulls[k]) < 1.3, (k, np.std(pulls[k]))
+
+
+# --- the forward model's own error (straight edges: not exact) ------------------------------
+
+STRAIGHT = {k: v for k, v in FIXED.items() if k != "element"}    # 128 straight edges
+S_TH, S_H = 1e-6, 1e-8       # the issue's sigmas: far below the 128-edge model error
+
+
+def exact_data(s_th=S_TH, s_h=S_H):
+    ref = exact()
+    return {"theta_app": (ref.theta_app, s_th), "h": (ref.h, s_h)}
+
+
+def exact_jacobian():
+    """d(theta_app, h)/d(oil_volume, theta_ow_cb) by central differences of the exact
+    construction (unweighted)."""
+    J = np.zeros((2, 2))
+    for j, k in enumerate(("oil_volume", "theta_ow_cb")):
+        h = 1e-5 * TRUE[k]
+        a, b = exact(**{k: TRUE[k] + h}), exact(**{k: TRUE[k] - h})
+        J[:, j] = [(a.theta_app - b.theta_app) / (2 * h), (a.h - b.h) / (2 * h)]
+    return J
+
+
+def test_straight_edges_without_model_check_are_biased():
+    # what the model check repairs (the issue's report): on 128 straight edges the fitted oil
+    # volume lies 16.6 sigma from the truth (measured), chi2 ~ 1e-13, and nothing says so
+    # but the message that the model error was not estimated
+    res = fit(lisfem.lis_droplet, exact_data(), free=START, fixed=STRAIGHT, model_accuracy=None)
+    assert res.success
+    assert abs(res.params["oil_volume"] - TRUE["oil_volume"]) > 10 * res.errors["oil_volume"]
+    assert "not estimated" in res.message
+    assert res.model_errors == {}
+
+
+def test_straight_edges_with_model_error_cover_the_truth():
+    # default model check (target 0.1 sigma): the truth within 3 reported sigma (measured
+    # pulls 5.6e-4 and 7e-6), the errors the linear propagation of data + model covariance
+    # through the exact Jacobian (measured agreement 2e-5), and not inflated: the model adds
+    # 0.015% to h's variance (measured 1.5e-4), the errors 1.8e-4 above the data's alone
+    res = fit(lisfem.lis_droplet, exact_data(), free=START, fixed=STRAIGHT)
+    assert res.success, res.message
+    for k, v in TRUE.items():
+        assert abs(res.params[k] - v) <= 3 * res.errors[k], (k, res.params[k], res.errors[k])
+    assert set(res.model_errors) == {"theta_app", "h"}
+    assert res.model["target_met"]
+    for k, s in (("theta_app", S_TH), ("h", S_H)):
+        m = res.model_errors[k]
+        assert 0 < m <= 0.1 * s
+        assert res.model_error_share[k] == pytest.approx(m * m / (s * s + m * m), rel=1e-12)
+    J = exact_jacobian()
+    var = np.array([S_TH ** 2 + res.model_errors["theta_app"] ** 2,
+                    S_H ** 2 + res.model_errors["h"] ** 2])
+    cov_total = np.linalg.inv(J.T @ (J / var[:, None]))
+    cov_data = np.linalg.inv(J.T @ (J / np.array([S_TH ** 2, S_H ** 2])[:, None]))
+    for i, k in enumerate(TRUE):
+        assert res.errors[k] == pytest.approx(math.sqrt(cov_total[i, i]), rel=1e-4)
+        assert 1 <= res.errors[k] / math.sqrt(cov_data[i, i]) < 1 + 1e-3
+    # the reported correction is the model's: extrapolated value - the 128-edge value
+    assert res.model["extrapolated"] == ["theta_app", "h"]
+    assert res.model["edges"] >= 256
+    rec = res.asdict()
+    assert rec["model_errors"]["h"] == res.model_errors["h"]
+
+
+def test_arc_elements_model_error_is_tiny():
+    # arcs are exact in 2D: the truth comes back to ~1e-14 and the model's estimated error (its
+    # round-off floor) is far under the target
+    res = fit(lisfem.lis_droplet, exact_data(), free=START, fixed=FIXED)
+    assert res.success, res.message
+    for k, v in TRUE.items():
+        assert res.params[k] == pytest.approx(v, rel=1e-9)
+        assert abs(res.params[k] - v) <= 0.01 * res.errors[k]
+    assert all(res.model_error_share[k] < 1e-5 for k in ("theta_app", "h"))
+
+
+def test_model_error_above_sigma_is_a_failed_status():
+    # sigmas far below what 64 straight edges can give (max_edges caps the refinement): the
+    # fit says so in status 3 and its message names the data and the cap
+    res = fit(lisfem.lis_droplet, exact_data(1e-10, 1e-12), free=START,
+              fixed=dict(STRAIGHT, resolution=32), max_edges=64)
+    assert res.status == 3 and not res.success
+    assert "exceeds the data's sigma" in res.message and "max_edges=64" in res.message
+    assert "theta_app" in res.message and "h (" in res.message
+    assert not res.model["target_met"]
+    assert res.model_errors["h"] > 1e-12 and res.model_error_share["h"] > 0.5
+    # the errors are honest all the same: the truth within 3 of them (measured pulls < 0.2)
+    for k, v in TRUE.items():
+        assert abs(res.params[k] - v) <= 3 * res.errors[k]
+
+
+def test_model_accuracy_is_checked():
+    with pytest.raises(FitError, match="model_accuracy"):
+        fit(lisfem.lis_droplet, exact_data(), free=START, fixed=FIXED, model_accuracy=0)
+
+
+def test_axisymmetric_cap_fit_covers_the_truth():
+    # 3D: a sessile drop without gravity is a spherical cap (reference.cap_3d_exact); its
+    # pressure and energy (sigma 1e-6 each) on 32 straight generating edges, volume and Young
+    # angle fitted from a start 30% / 15 deg away. The mesh alone puts theta_young 176 sigma
+    # off (measured); with the model check the truth lies within 3 sigma (measured 0.002)
+    from lisfem.reference import cap_3d_exact
+    ref = cap_3d_exact(1.0, d(60))
+    data = {"pressure_drop": (ref.pressure, 1e-6), "energy": (ref.energy, 1e-6)}
+    truth = dict(volume=1.0, theta_young=d(60))
+    res = fit(lisfem.sessile_drop, data, free=dict(volume=1.3, theta_young=d(75)),
+              fixed=dict(model="axisymmetric", resolution=32))
+    assert res.success, res.message
+    for k, v in truth.items():
+        assert abs(res.params[k] - v) <= 3 * res.errors[k], (k, res.params[k], res.errors[k])
+    assert res.model["target_met"] and res.model["edges"] >= 64
+    assert all(0 < res.model_errors[k] <= 1e-7 for k in data)
+    # the correction is the 32-edge mesh's own error (truth - its value at the truth: -1.9e-4
+    # energy, -1.2e-4 pressure, ~150 sigma), within the estimated model error (measured gap
+    # 2.3e-9 and 1.6e-9 against estimates 1.2e-8 and 8.1e-9)
+    sol = lisfem.minimize(lisfem.sessile_drop("axisymmetric", volume=1.0, theta_young=d(60),
+                                              resolution=32))
+    for k, mesh, exact_value in (("energy", float(sol.energy), ref.energy),
+                                 ("pressure_drop", float(sol.pressures["drop"]), ref.pressure)):
+        assert abs(res.model_corrections[k] - (exact_value - mesh)) <= res.model_errors[k], k
+        assert abs(exact_value - mesh) > 100 * data[k][1]
