@@ -53,6 +53,30 @@ def test_fit_recovers_parameters_from_exact_data(tmp_path):
     for p, truth in (("oil_volume", 0.002), ("theta_ow_cb", 15.0)):
         assert abs(rec["params"][p] - truth) <= 3 * rec["errors"][p], (p, rec)
     assert "± " in out.getvalue() and "chi2" in out.getvalue()
+    # the forward model's error per datum (in the data's units: radians in the JSON), printed
+    # with its share of the variance, far under the sigmas here
+    assert set(rec["model_errors"]) == {"theta_app", "h"}
+    assert rec["model_errors"]["h"] <= 0.1 * 1e-5
+    assert rec["model_errors"]["theta_app"] <= 0.1 * d(0.001)
+    assert rec["model"]["target_met"] and rec["status"] == 0
+    assert "model error" in out.getvalue() and "model check" in out.getvalue()
+
+
+def test_fit_model_error_above_sigma_exits_3(tmp_path):
+    # sigmas no 32-edge model can meet (the refinement capped by --max-edges): status 3, exit 3
+    ref = exact()
+    out = io.StringIO()
+    js = tmp_path / "fit.json"
+    code = main(["fit", FILE, "--resolution", "16", "--max-edges", "32",
+                 "--data", f"theta_app={math.degrees(ref.theta_app)}:1e-9",
+                 "--data", f"h={ref.h}:1e-12", "--free", "oil_volume=0.003",
+                 "--json", str(js)], out=out)
+    assert code == 3, out.getvalue()
+    rec = json.loads(js.read_text())
+    assert rec["status"] == 3 and "exceeds the data's sigma" in rec["message"]
+    assert "max_edges=32" in rec["message"]
+    assert rec["model_errors"]["h"] > 1e-12
+    assert "exceeds the data's sigma" in out.getvalue()
 
 
 def test_fit_refuses_unknown_parameter(capsys):
