@@ -4,7 +4,11 @@
 for which the equilibrium's quantities best match ``data``, in the least-squares sense
 weighted by the measurements' uncertainties:
 
-    chi2(p) = sum_i ((Q_i(p) - value_i) / sigma_i)^2
+    chi2(p) = sum_i ((Q_i(p) + c_i - value_i) / s_i)^2
+
+(``Q_i`` the quantity on the fit's mesh, ``c_i`` the forward model's correction and
+``s_i^2 = sigma_i^2 + m_i^2`` the datum's variance plus the model's, below; without the model
+check ``c_i = m_i = 0``).
 
 ``data`` maps a quantity name (those of :func:`lisfem.solve_with_error` and
 :func:`lisfem.sensitivity.sensitivities`: ``theta_app`` in radians, ``h``, ``r``,
@@ -96,9 +100,9 @@ class FitResult:
     errors      name -> 1-sigma uncertainty (square roots of the covariance's diagonal)
     covariance  (P, P) array, in the order of ``names``
     names       the free parameters' names
-    residuals   the weighted residuals ``(Q - value)/sigma`` at the optimum (scalars in the
-                order of ``data``, then each profile's points)
-    quantities  name -> the computed value at the optimum (scalar data)
+    residuals   the weighted residuals ``(Q + c - value)/s`` at the optimum (scalars in the
+                order of ``data``, then each profile's points; module docstring)
+    quantities  name -> the computed value at the optimum, model-corrected (``Q + c``)
     chi2, dof   chi-squared and its degrees of freedom (data points - free parameters)
     solution    the equilibrium at the optimum (a Solution)
     status      0 converged, 1 not converged, 2 out of reach, 3 the forward model's error
