@@ -227,3 +227,24 @@ def test_axisymmetric_cap_fit_covers_the_truth():
                                  ("pressure_drop", float(sol.pressures["drop"]), ref.pressure)):
         assert abs(res.model_corrections[k] - (exact_value - mesh)) <= res.model_errors[k], k
         assert abs(exact_value - mesh) > 100 * data[k][1]
+
+
+@pytest.mark.slow
+def test_axisymmetric_lis_fit_covers_the_truth():
+    # a 3D LIS droplet (32 straight edges per interface) fitted to exact data from the
+    # Young-Laplace shooting reference (theta_app sigma 1e-5 rad, h sigma 1e-6): the mesh alone
+    # puts the parameters 10.6 and 37 sigma off (measured); with the model check (to 256 edges,
+    # extrapolated) the truth lies within 3 sigma (measured pulls 0.004 and 0.024), and the
+    # errors are not inflated: theta_app's model share was 0.0037
+    from lisfem.reference import lis_axisymmetric_reference
+    ref = lis_axisymmetric_reference(d(40), d(160), d(160), d(15), d(15), 1.0, 0.02, rtol=1e-12)
+    truth = dict(oil_volume=0.02, theta_ow_cb=d(15))
+    fixed = dict(FIXED, model="axisymmetric", element="linear", resolution=32)
+    data = {"theta_app": (ref.theta_app, 1e-5), "h": (ref.h, 1e-6)}
+    res = fit(lisfem.lis_droplet, data, free=dict(oil_volume=0.025, theta_ow_cb=d(20)),
+              fixed=fixed)
+    assert res.success, res.message
+    for k, v in truth.items():
+        assert abs(res.params[k] - v) <= 3 * res.errors[k], (k, res.params[k], res.errors[k])
+    assert res.model["target_met"] and res.model["extrapolated"] == ["theta_app", "h"]
+    assert all(res.model_error_share[k] < 0.01 for k in data)
