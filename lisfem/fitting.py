@@ -45,8 +45,11 @@ Profiles: each point's model error is the change of its distance between the two
 levels over 3 (second order: the finest level's Richardson error), and its correction the
 finest level's distance minus the fit mesh's; they do not drive the refinement.
 
-Uncertainties: ``covariance = (J^T C^-1 J)^-1`` with ``J`` the Jacobian of the residuals
-``Q_i(p)`` at the optimum (exact, on the fit's mesh) and ``C = diag(sigma_i^2 + m_i^2)`` the
+Uncertainties: ``covariance = (J^T C^-1 J)^-1`` with ``J`` the Jacobian of the ``Q_i`` at
+the optimum (exact derivatives, Richardson-extrapolated over the model check's levels like the
+quantities, :func:`lisfem.sensitivity.with_errors`; the fit mesh's when those cannot be had or
+without the check, ``FitResult.model["jacobian"]`` says which; profiles always the fit
+mesh's) and ``C = diag(sigma_i^2 + m_i^2)`` the
 data covariance plus the model-error covariance (both taken as diagonal: the data as
 independent, the model errors of different quantities bounded one by one, not correlated),
 i.e. the linearised propagation of both, not rescaled by the reduced chi-squared (the sigmas
@@ -114,7 +117,8 @@ class FitResult:
     model_corrections  datum -> the correction added to the fit mesh's value (best - mesh)
     model       how the model was checked: ``targets`` (datum -> absolute accuracy asked),
                 ``target_met``, ``reason`` (why the refinement stopped short), ``edges``
-                (edges per interface of the finest level), ``extrapolated`` / ``finest`` (the
+                (edges per interface of the finest level), ``jacobian`` (where the covariance's
+                Jacobian comes from), ``extrapolated`` / ``finest`` (the
                 data whose value is Richardson-extrapolated / the finest level's),
                 ``corrections`` (model checks made), ``seconds`` (their wall time)
     """
@@ -446,7 +450,8 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         targets = {k: float(model_accuracy) * s for k, s in zip(quantities_needed, sig_s)}
         for n_check in range(1, max_corrections + 1):
             est = _model_check(model, values_of(opt.x), final, quantities_needed, targets,
-                               profiles, max_edges, max_seconds, solve_kw)
+                               profiles, max_edges, max_seconds, solve_kw,
+                               params=(names, scale, eq.declared))
             # settled: the correction moved by no more than the target or its own error
             change = np.abs(est["s"] - corr["s"])
             small = all(change[i] <= max(targets[k], est["m"][i])
@@ -454,15 +459,20 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
                 all(np.all(np.abs(est["p"][k] - corr["p"][k]) <=
                            np.maximum(model_accuracy * pr.sigmas(), est["pm"][k]))
                     for k, pr in profiles.items())
-            corr.update(s=est["s"], m=est["m"], p=est["p"], pm=est["pm"])
+            corr.update(s=est["s"], m=est["m"], p=est["p"], pm=est["pm"], dq=est["dq"])
             check_seconds += est["info"]["seconds"]
             info = dict(est["info"], corrections=n_check, seconds=check_seconds)
             opt, final = run_lm(opt.x)      # (a few Newton steps once it has settled)
             if small:     # the fit already used (about) this correction: settled
                 settled = True
                 break
-    r, J = weighted(final)
-    q_mesh, _, sol, _ = final
+    q_mesh, dq_mesh, sol, prof_final = final
+    if corr.get("dq") is not None:
+        # the covariance from the model check's Jacobian (extrapolated over its levels, like the
+        # quantities), not the fit mesh's
+        r, J = weighted((q_mesh, corr["dq"], sol, prof_final))
+    else:
+        r, J = weighted(final)
     q = q_mesh + corr["s"]
     JtJ = J.T @ J
     try:
@@ -551,7 +561,7 @@ def _fmt(x):
 
 
 def _model_check(model, vals, final, names, targets, profiles, max_edges, max_seconds,
-                 solve_kw) -> dict:
+                 solve_kw, params) -> dict:
     """The forward model at ``vals`` checked by :func:`lisfem.solve_with_error` with the
     absolute ``targets``: the corrections (best - the fit mesh's value ``final``) and the
     estimated errors of the scalar data and the profiles' distances (module docstring)."""
@@ -584,10 +594,26 @@ def _model_check(model, vals, final, names, targets, profiles, max_edges, max_se
             raise FitError(f"profile {k!r}: the model error needs two converged levels")
         p[k] = fine - prof_mesh[k][0]
         pm[k] = np.abs(fine - prev) / 3.0
+    # the Jacobian of the scalar data on the check's levels, extrapolated like the quantities
+    # (lisfem.sensitivity.with_errors); the fit mesh's when the levels cannot give it
+    pnames, scale, declared = params
+    dq, jac_from = None, "fit mesh"
+    if names:
+        from lisfem.richardson import best_levels
+        from lisfem.sensitivity import with_errors
+        try:
+            sens = with_errors(est, list(pnames), estimator=best_levels, quantities=list(names),
+                               builder=None if declared else replace(model, values=dict(vals)))
+            dq = np.array([[sens[k][n] * scale[j] for j, n in enumerate(pnames)]
+                           for k in names]).reshape(len(names), len(pnames))
+            jac_from = "model check (extrapolated where asymptotic)"
+        except SensitivityError:
+            dq = None
     from lisfem.levels import chain_edge_counts
     info = dict(targets=dict(targets), target_met=bool(est.target_met), reason=est.reason,
+                jacobian=jac_from,
                 edges=int(max(chain_edge_counts(est.solution.scene))),
                 extrapolated=[k for k in names if est.asymptotic.get(k)],
                 finest=[k for k in names if not est.asymptotic.get(k)],
                 seconds=time.perf_counter() - t0)
-    return dict(s=s, m=m, p=p, pm=pm, info=info)
+    return dict(s=s, m=m, p=p, pm=pm, dq=dq, info=info)

@@ -144,8 +144,9 @@ def test_straight_edges_without_model_check_are_biased():
 def test_straight_edges_with_model_error_cover_the_truth():
     # default model check (target 0.1 sigma): the truth within 3 reported sigma (measured
     # pulls 5.6e-4 and 7e-6), the errors the linear propagation of data + model covariance
-    # through the exact Jacobian (measured agreement 2e-5), and not inflated: the model adds
-    # 0.015% to h's variance (measured 1.5e-4), the errors 1.8e-4 above the data's alone
+    # through the exact construction's Jacobian (measured agreement 1.2e-8: the covariance's
+    # Jacobian is extrapolated over the check's levels), and not inflated: the model adds
+    # 0.015% to h's variance (measured share 1.5e-4), the errors 6.7e-6 above the data's alone
     res = fit(lisfem.lis_droplet, exact_data(), free=START, fixed=STRAIGHT)
     assert res.success, res.message
     for k, v in TRUE.items():
@@ -162,8 +163,9 @@ def test_straight_edges_with_model_error_cover_the_truth():
     cov_total = np.linalg.inv(J.T @ (J / var[:, None]))
     cov_data = np.linalg.inv(J.T @ (J / np.array([S_TH ** 2, S_H ** 2])[:, None]))
     for i, k in enumerate(TRUE):
-        assert res.errors[k] == pytest.approx(math.sqrt(cov_total[i, i]), rel=1e-4)
-        assert 1 <= res.errors[k] / math.sqrt(cov_data[i, i]) < 1 + 1e-3
+        assert res.errors[k] == pytest.approx(math.sqrt(cov_total[i, i]), rel=5e-8)
+        assert 1 <= res.errors[k] / math.sqrt(cov_data[i, i]) < 1 + 3e-5
+    assert res.model["jacobian"].startswith("model check")
     # the reported correction is the model's: extrapolated value - the 128-edge value
     assert res.model["extrapolated"] == ["theta_app", "h"]
     assert res.model["edges"] >= 256
@@ -172,13 +174,13 @@ def test_straight_edges_with_model_error_cover_the_truth():
 
 
 def test_arc_elements_model_error_is_tiny():
-    # arcs are exact in 2D: the truth comes back to ~1e-14 and the model's estimated error (its
-    # round-off floor) is far under the target
+    # arcs are exact in 2D: the truth comes back (measured 3e-15 relative, a round-off bound
+    # here) and the model's estimated error (the estimator's round-off floor) has a share of
+    # the variance of 2.1e-7 (theta_app) and 2.6e-6 (h), measured
     res = fit(lisfem.lis_droplet, exact_data(), free=START, fixed=FIXED)
     assert res.success, res.message
     for k, v in TRUE.items():
         assert res.params[k] == pytest.approx(v, rel=1e-9)
-        assert abs(res.params[k] - v) <= 0.01 * res.errors[k]
     assert all(res.model_error_share[k] < 1e-5 for k in ("theta_app", "h"))
 
 
