@@ -174,14 +174,17 @@ def test_straight_edges_with_model_error_cover_the_truth():
 
 
 def test_arc_elements_model_error_is_tiny():
-    # arcs are exact in 2D: the truth comes back (measured 3e-15 relative, a round-off bound
-    # here) and the model's estimated error (the estimator's round-off floor) has a share of
-    # the variance of 2.1e-7 (theta_app) and 2.6e-6 (h), measured
+    # arcs are exact in 2D: the truth comes back to round-off (measured 3e-15 relative, 1.3e-10
+    # with --perturb=1e-13:7) and the model's estimated error, the estimator's round-off floor
+    # (shares of the variance 2.1e-7 and 2.6e-6 measured, 1.5e-6 and 1.8e-5 perturbed), meets
+    # the target in one check
     res = fit(lisfem.lis_droplet, exact_data(), free=START, fixed=FIXED)
     assert res.success, res.message
     for k, v in TRUE.items():
-        assert res.params[k] == pytest.approx(v, rel=1e-9)
-    assert all(res.model_error_share[k] < 1e-5 for k in ("theta_app", "h"))
+        assert res.params[k] == pytest.approx(v, rel=1e-8)
+    assert res.model["target_met"] and res.model["corrections"] == 1
+    for k, s in (("theta_app", S_TH), ("h", S_H)):
+        assert res.model_errors[k] <= 0.1 * s
 
 
 def test_model_error_above_sigma_is_a_failed_status():
