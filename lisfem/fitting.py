@@ -69,7 +69,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Callable, Mapping
+from typing import Mapping
 
 import numpy as np
 
@@ -220,7 +220,6 @@ def _scalar_values(sol, names):
 def _profile_residuals(sol, prof: Profile, d_states=None):
     """Signed distances of the profile's points to the interface (and their derivatives along
     each ``d_states[p]``, the state's derivative in parameter ``p``)."""
-    from lisfem.measure import interface_path
     scene = sol.scene
     if scene.n_edge_dofs:
         raise FitError("profile data need straight edges (element='linear')")
@@ -530,7 +529,7 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         why = info.get("reason") or "the estimate did not meet it"
         if over:
             status = 3
-            message = (f"the forward model's error exceeds the data's sigma for "
+            message = ("the forward model's error exceeds the data's sigma for "
                        + ", ".join(f"{k} ({_fmt(model_errors[k])} > sigma "
                                    f"{_fmt(_sig(data[k]))})" for k in over)
                        + f": the errors would be the model's, not the data's ({why}; raise "
