@@ -43,7 +43,9 @@ new optimum, until it changes by less than the target or its own estimated error
 last correction.
 Profiles: each point's model error is the change of its distance between the two finest
 levels over 3 (second order: the finest level's Richardson error), and its correction the
-finest level's distance minus the fit mesh's; they do not drive the refinement.
+finest level's distance minus the fit mesh's; they do not drive the refinement (with profiles
+alone the levels end at the fit's mesh: no correction, the model error in the covariance and,
+above the target, in ``message``).
 
 Uncertainties: ``covariance = (J^T C^-1 J)^-1`` with ``J`` the Jacobian of the ``Q_i`` at
 the optimum (exact derivatives, Richardson-extrapolated over the model check's levels like the
@@ -525,7 +527,9 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         over = [k for k in quantities_needed if model_errors[k] > scalars[k][1]] + \
             [k for k, pr in profiles.items() if np.any(corr["pm"][k] > pr.sigmas())]
         above = [k for i, k in enumerate(quantities_needed)
-                 if model_errors[k] > model_accuracy * sig_s[i]]
+                 if model_errors[k] > model_accuracy * sig_s[i]] + \
+            [k for k, pr in profiles.items()
+             if np.any(corr["pm"][k] > model_accuracy * pr.sigmas())]
         why = info.get("reason") or "the estimate did not meet it"
         if over:
             status = 3
@@ -538,7 +542,7 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
             message += ("; the model-error target (" + ", ".join(
                 f"{k} {_fmt(model_errors[k])} > {model_accuracy:g} sigma" for k in above)
                 + f") was missed ({why}); it is in the covariance (share "
-                + ", ".join(f"{k} {share[k]:.2g}" for k in above) + ")")
+                + ", ".join(f"{k} {_fmt(share[k])}" for k in above) + ")")
         if not settled:
             status = max(status, 1)
             message += (f"; the model correction did not settle in {max_corrections} checks "
@@ -556,6 +560,7 @@ def _sig(d):
 
 
 def _fmt(x):
+    """A number, or a profile's largest value, to 3 digits."""
     return f"{max(x):.3g}" if isinstance(x, list) else f"{x:.3g}"
 
 

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import lisfem
+from lisfem import fitting
 from lisfem.fitting import FitError, Profile, fit
 from lisfem.reference import lis_2d_exact
 
@@ -71,7 +72,9 @@ def test_underdetermined_and_bad_data_are_refused():
 
 def test_profile_fit():
     # measured points on the oil-gas interface (exact arc), straight edges: the oil volume
-    # comes back within its uncertainty (discretisation ~1e-6 of the distance, sigma 1e-4)
+    # comes back within its uncertainty (measured pull -0.69), which includes the model's
+    # error: the 64 edges' own distance to the exact points is up to 3.27e-5 (sigma 1e-4), and
+    # the estimate from the levels is 3.21e-5; above the 0.1 sigma target, so said in message
     ref = exact()
     pts = ref.arc_points("og", 12)[1:-1]
     fixed = dict(FIXED, theta_ow_cb=TRUE["theta_ow_cb"], element="linear", resolution=64)
@@ -81,6 +84,10 @@ def test_profile_fit():
     err = res.errors["oil_volume"]
     assert abs(res.params["oil_volume"] - TRUE["oil_volume"]) <= 3 * err
     assert err < 1e-5
+    sol = lisfem.minimize(lisfem.lis_droplet(**dict(fixed, oil_volume=TRUE["oil_volume"])))
+    true_model_error = np.abs(fitting._profile_residuals(sol, Profile("og", pts, 1e-4))).max()
+    assert 0.9 < max(res.model_errors["og"]) / true_model_error < 1.1
+    assert "model-error target" in res.message and "og" in res.message
 
 
 @pytest.mark.slow
