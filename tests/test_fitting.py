@@ -1,4 +1,4 @@
-"""Fits to measurements (lisfem.fitting): synthetic data from the exact 2D construction are
+"""Fits to measurements (lisfem.studies.fitting): synthetic data from the exact 2D construction are
 recovered, the stated uncertainties are right (coverage over seeded noisy trials), a target out
 of reach is named, profiles fit."""
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem import fitting
-from lisfem.fitting import FitError, Profile, fit
-from lisfem.reference import lis_2d_exact
+from lisfem.studies import fitting
+from lisfem.studies.fitting import FitError, Profile, fit
+from lisfem.exact.reference import lis_2d_exact
 
 d = np.radians
 TRUE = dict(oil_volume=2e-3, theta_ow_cb=d(15))
@@ -219,7 +219,7 @@ def test_axisymmetric_cap_fit_covers_the_truth():
     # pressure and energy (sigma 1e-6 each) on 32 straight generating edges, volume and Young
     # angle fitted from a start 30% / 15 deg away. The mesh alone puts theta_young 176 sigma
     # off (measured); with the model check the truth lies within 3 sigma (measured 0.002)
-    from lisfem.reference import cap_3d_exact
+    from lisfem.exact.reference import cap_3d_exact
     ref = cap_3d_exact(1.0, d(60))
     data = {"pressure_drop": (ref.pressure, 1e-6), "energy": (ref.energy, 1e-6)}
     truth = dict(volume=1.0, theta_young=d(60))
@@ -248,7 +248,7 @@ def test_axisymmetric_lis_fit_covers_the_truth():
     # puts the parameters 10.6 and 37 sigma off (measured); with the model check (to 256 edges,
     # extrapolated) the truth lies within 3 sigma (measured pulls 0.004 and 0.024), and the
     # errors are not inflated: theta_app's model share was 0.0037
-    from lisfem.reference import lis_axisymmetric_reference
+    from lisfem.exact.reference import lis_axisymmetric_reference
     ref = lis_axisymmetric_reference(d(40), d(160), d(160), d(15), d(15), 1.0, 0.02, rtol=1e-12)
     truth = dict(oil_volume=0.02, theta_ow_cb=d(15))
     fixed = dict(FIXED, model="axisymmetric", element="linear", resolution=32)

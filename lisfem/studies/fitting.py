@@ -1,0 +1,623 @@
+"""Fits of a scene's parameters to measurements: Levenberg-Marquardt on exact Jacobians.
+
+``fit(builder, data, free, fixed=...)`` finds the parameters ``free`` (name -> starting value)
+for which the equilibrium's quantities best match ``data``, in the least-squares sense
+weighted by the measurements' uncertainties:
+
+    chi2(p) = sum_i ((Q_i(p) + c_i - value_i) / s_i)^2
+
+(``Q_i`` the quantity on the fit's mesh, ``c_i`` the forward model's correction and
+``s_i^2 = sigma_i^2 + m_i^2`` the datum's variance plus the model's, below; without the model
+check ``c_i = m_i = 0``).
+
+``data`` maps a quantity name (those of :func:`lisfem.solve_with_error` and
+:func:`lisfem.solver.sensitivity.sensitivities`: ``theta_app`` in radians, ``h``, ``r``,
+``pressure_<body>``, ``energy``, ...) to ``(value, sigma)``, or a name of your choice to a
+:class:`Profile`: measured points on one interface with their uncertainty (each point's
+residual is its distance to the computed interface, signed along the interface's normal,
+divided by ``sigma``).
+
+The minimiser is ``scipy.optimize.least_squares(method="lm")`` (MINPACK's
+Levenberg-Marquardt: a well-kept library rather than our own) on scaled parameters (each
+divided by its starting value's size). Every residual evaluation is an equilibrium,
+continued from the previous one (Newton on the same mesh from the last state and pressures;
+the full coarse-to-fine solve only when that fails); the Jacobian is exact
+(:func:`lisfem.solver.sensitivity.sensitivities`: one back-substitution per free parameter at each
+accepted point), not finite differences.
+
+The forward model's own error: the fit first runs on one mesh (the builder's, ``resolution``
+of the scene), then checks the model at the optimum with :func:`lisfem.solve_with_error`,
+asking every scalar datum ``i`` for an absolute accuracy ``model_accuracy * sigma_i``
+(default ``model_accuracy = 0.1``: the model then adds at most 1% to each datum's variance;
+the resolution keeps doubling up to ``max_edges``). Its best value ``B_i`` (Richardson-
+extrapolated over the levels where they are in the asymptotic range, else the finest level:
+``FitResult.model["extrapolated"]`` and ``["finest"]`` list which; the extrapolated value is
+used because it is the one whose error estimate is the smaller and was measured against exact
+solutions, docs/accuracy.md) and its estimated error ``m_i`` replace the mesh's value: the
+residual becomes ``(Q_i(p) + c_i - value_i) / s_i`` with the correction
+``c_i = B_i - Q_i(p_fit)`` (held fixed while the fit re-runs on the same mesh; its change with
+``p`` is of the order of ``m_i`` times the relative parameter change and is neglected in the
+Jacobian) and ``s_i^2 = sigma_i^2 + m_i^2``. This repeats, the correction re-estimated at each
+new optimum, until it changes by less than the target or its own estimated error (at most
+``max_corrections`` times; then ``status`` is at least 1), and the fit runs once more with the
+last correction.
+Profiles: each point's model error is the change of its distance between the two finest
+levels over 3 (second order: the finest level's Richardson error), and its correction the
+finest level's distance minus the fit mesh's; they do not drive the refinement (with profiles
+alone the levels end at the fit's mesh: no correction, the model error in the covariance and,
+above the target, in ``message``).
+
+Uncertainties: ``covariance = (J^T C^-1 J)^-1`` with ``J`` the Jacobian of the ``Q_i`` at
+the optimum (exact derivatives, Richardson-extrapolated over the model check's levels like the
+quantities, :func:`lisfem.solver.sensitivity.with_errors`; the fit mesh's when those cannot be had or
+without the check, ``FitResult.model["jacobian"]`` says which; profiles always the fit
+mesh's) and ``C = diag(sigma_i^2 + m_i^2)`` the
+data covariance plus the model-error covariance (both taken as diagonal: the data as
+independent, the model errors of different quantities bounded one by one, not correlated),
+i.e. the linearised propagation of both, not rescaled by the reduced chi-squared (the sigmas
+are taken as given); ``errors`` its diagonal's square roots. ``chi2`` uses the same ``s_i``.
+``FitResult.model_errors`` gives each ``m_i`` (in the datum's units) and
+``model_error_share`` its share of the total variance, ``m_i^2 / (sigma_i^2 + m_i^2)``. A
+model error above its datum's sigma gives ``status`` 3 (the reported errors would then mostly
+be the model's own, not the data's; ``message`` names the datum and why the refinement
+stopped); one between the target and sigma is reported in ``message`` with status 0 (it is in
+the covariance). A chi2 far above the degrees of freedom says the model cannot explain the
+data or the sigmas are too small; :attr:`FitResult.message` says so. ``model_accuracy=None``
+skips the model check (the fit then carries the mesh's discretisation error unestimated and
+``message`` says so).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Mapping
+
+import numpy as np
+
+from lisfem.solver.sensitivity import (ParameterModel, SensitivityError, builder_model,
+                                       sensitivities, transplant)
+
+
+class FitError(ValueError):
+    """The fit cannot be made (a target out of reach, parameters the data do not determine,
+    a failed solve at the start)."""
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Measured points ``(k, 2)`` on interface ``interface`` (scene coordinates), each with the
+    uncertainty ``sigma`` (a number or one per point) of its distance to the interface."""
+
+    interface: str
+    points: np.ndarray
+    sigma: object = 1.0
+
+    def sigmas(self) -> np.ndarray:
+        return np.broadcast_to(np.asarray(self.sigma, dtype=float), (len(self.points),))
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """The outcome of :func:`fit`.
+
+    params      name -> fitted value (free parameters)
+    errors      name -> 1-sigma uncertainty (square roots of the covariance's diagonal)
+    covariance  (P, P) array, in the order of ``names``
+    names       the free parameters' names
+    residuals   the weighted residuals ``(Q + c - value)/s`` at the optimum (scalars in the
+                order of ``data``, then each profile's points; module docstring)
+    quantities  name -> the computed value at the optimum, model-corrected (``Q + c``)
+    chi2, dof   chi-squared and its degrees of freedom (data points - free parameters)
+    solution    the equilibrium at the optimum (a Solution)
+    status      0 converged, 1 not converged, 2 out of reach, 3 the forward model's error
+                exceeds a datum's sigma (``message`` says why)
+    nfev, njev  equilibria solved and Jacobians computed
+    model_errors       datum -> the forward model's estimated absolute error at the optimum,
+                       in the datum's units (a list per point for a profile)
+    model_error_share  datum -> its share of the total variance, m^2 / (sigma^2 + m^2)
+    model_corrections  datum -> the correction added to the fit mesh's value (best - mesh)
+    model       how the model was checked: ``targets`` (datum -> absolute accuracy asked),
+                ``target_met``, ``reason`` (why the refinement stopped short), ``edges``
+                (edges per interface of the finest level), ``jacobian`` (where the covariance's
+                Jacobian comes from), ``extrapolated`` / ``finest`` (the
+                data whose value is Richardson-extrapolated / the finest level's),
+                ``corrections`` (model checks made), ``seconds`` (their wall time)
+    """
+
+    params: Mapping
+    errors: Mapping
+    covariance: np.ndarray
+    names: tuple
+    residuals: np.ndarray
+    quantities: Mapping
+    chi2: float
+    dof: int
+    solution: object
+    status: int
+    message: str
+    nfev: int
+    njev: int
+    fixed: Mapping = field(default_factory=dict)
+    model_errors: Mapping = field(default_factory=dict)
+    model_error_share: Mapping = field(default_factory=dict)
+    model_corrections: Mapping = field(default_factory=dict)
+    model: Mapping = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        return self.status == 0
+
+    def asdict(self) -> dict:
+        """A JSON-ready record."""
+        return dict(params=dict(self.params), errors=dict(self.errors),
+                    covariance=np.asarray(self.covariance).tolist(), names=list(self.names),
+                    residuals=np.asarray(self.residuals).tolist(),
+                    quantities=dict(self.quantities), chi2=self.chi2, dof=self.dof,
+                    status=self.status, message=self.message, nfev=self.nfev,
+                    njev=self.njev, fixed=dict(self.fixed),
+                    model_errors=_jsonable(self.model_errors),
+                    model_error_share=_jsonable(self.model_error_share),
+                    model_corrections=_jsonable(self.model_corrections),
+                    model=_jsonable(self.model))
+
+
+def _jsonable(x):
+    if isinstance(x, Mapping):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple, np.ndarray)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, np.integer, np.bool_)):
+        return x.item()
+    return x
+
+
+class _Equilibria:
+    """Solves the builder's scene at parameter values, each continued from the last one: Newton
+    on the same mesh from the last equilibrium (the scene's declared parameters changed by
+    :func:`lisfem.model.parameters.with_parameters`, or the builder's data put on the mesh), the full
+    coarse-to-fine solve only when that fails."""
+
+    def __init__(self, model: ParameterModel, names, solve_kw):
+        self.model = model
+        self.names = tuple(names)
+        self.solve_kw = dict(solve_kw)
+        self.last = None
+        self.declared = False
+        self.nfev = 0
+
+    def scene(self, values):
+        if self.declared:
+            from lisfem.model.parameters import with_parameters
+            return with_parameters(self.last.scene, **{n: values[n] for n in self.names})
+        return self.model.build(dict(values))
+
+    def solve(self, values):
+        from lisfem.solver import minimize, newton
+        self.nfev += 1
+        if self.last is None:
+            sol = minimize(self.model.build(dict(values)), **self.solve_kw)
+            if sol.success:
+                self.last = sol
+                declared = getattr(sol.scene, "parameters", None) or {}
+                self.declared = all(n in declared for n in self.names)
+            return sol
+        fresh = self.scene(values)
+        sc = fresh if self.declared else transplant(self.last.scene, fresh)
+        sol = newton(sc, pressures=dict(self.last.pressures), **self.solve_kw)
+        if not sol.success:      # walk there from the last equilibrium's data
+            sol = minimize(sc, start=self.last.scene, refine_levels=False, **self.solve_kw)
+        if sol.success:
+            self.last = sol
+        return sol
+
+
+def _scalar_values(sol, names):
+    from lisfem.model import kinds
+    from lisfem.accuracy import _measure_dict
+    kind = kinds.kind_of(sol.scene)
+    return _measure_dict(sol, kind.measure if kind is not None else None)
+
+
+def _profile_residuals(sol, prof: Profile, d_states=None):
+    """Signed distances of the profile's points to the interface (and their derivatives along
+    each ``d_states[p]``, the state's derivative in parameter ``p``)."""
+    scene = sol.scene
+    if scene.n_edge_dofs:
+        raise FitError("profile data need straight edges (element='linear')")
+    if prof.interface not in scene.interface_names:
+        raise FitError(f"profile on interface {prof.interface!r}, which the scene does not have "
+                       f"(it has {', '.join(scene.interface_names)})")
+    E = scene.edges[scene.interface_edges(prof.interface)]
+    V = np.asarray(scene.vertices)
+    A, B = V[E[:, 0]], V[E[:, 1]]
+    Q = np.asarray(prof.points, dtype=float).reshape(-1, 2)
+    AB = B - A
+    L2 = np.sum(AB * AB, axis=1)
+    t = np.clip(((Q[:, None, :] - A[None]) * AB[None]).sum(-1) / L2[None], 0.0, 1.0)
+    foot = A[None] + t[..., None] * AB[None]
+    dist = np.linalg.norm(Q[:, None, :] - foot, axis=-1)
+    k = np.argmin(dist, axis=1)
+    i = np.arange(len(Q))
+    tk, ab = t[i, k], AB[k]
+    nrm = np.column_stack([-ab[:, 1], ab[:, 0]]) / np.sqrt(L2[k])[:, None]  # left normal
+    off = Q - foot[i, k]
+    signed = np.sum(off * nrm, axis=1)
+    if d_states is None:
+        return signed
+    out = {}
+    for p, dS in d_states.items():
+        dfoot = (1 - tk)[:, None] * dS[E[k, 0]] + tk[:, None] * dS[E[k, 1]]
+        out[p] = -np.sum(dfoot * nrm, axis=1)
+    return signed, out
+
+
+def _reach_check(model: ParameterModel, data, free, scene):
+    """A measured theta_app above the vanishing-ridge angle theta_app^S (by more than 5 sigma)
+    when the angles that fix it are not free: no ridge can give it (LIS droplets)."""
+    if "theta_app" not in data or not isinstance(data["theta_app"], tuple):
+        return
+    from lisfem.model import kinds
+    md = scene.metadata
+    kind = kinds.kind_of(scene)
+    needed = ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")
+    if kind is None or kind.name != "lis_droplet" or not all(k in md for k in needed) or \
+            any(k in free for k in needed):
+        return
+    from lisfem.lis import analytic
+    ts = float(np.arccos(analytic.cos_theta_app_vanishing(*(md[k] for k in needed))))
+    value, sigma = data["theta_app"]
+    if value - 5 * sigma > ts:
+        raise FitError(
+            f"the measured theta_app = {math.degrees(value):.6g} deg lies above theta_app^S = "
+            f"{math.degrees(ts):.6g} deg, the vanishing-ridge angle (Eq. 2) of these angles: "
+            f"every ridge lowers the apparent angle below it, so no oil volume can give the "
+            f"measurement (free a Cassie-Baxter angle, or check the data)")
+
+
+def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
+        max_nfev: int = 100, xtol: float = 1e-12, ftol: float = 1e-12,
+        model_accuracy: float | None = 0.1, max_edges: int | None = None,
+        max_seconds: float | None = None, max_corrections: int = 4,
+        **solve_kw) -> FitResult:
+    """Fit the parameters ``free`` (name -> starting value) to ``data`` (module docstring).
+
+    ``builder``: a function taking every parameter as a keyword and returning a scene (e.g.
+    :func:`lisfem.lis_droplet`; its positional arguments, such as the model, go in ``fixed``
+    by name), or a :class:`~lisfem.solver.sensitivity.ParameterModel` (``fixed`` then overrides its
+    values). ``fixed``: the other parameters. ``solve_kw`` go to the solver (``tol``...).
+    ``model_accuracy``: the forward model's accuracy target, a fraction of each datum's sigma
+    (default 0.1; None skips the model check); ``max_edges`` (default
+    :data:`lisfem.accuracy.loop.DEFAULT_MAX_EDGES`) and ``max_seconds`` cap its refinement;
+    ``max_corrections`` the model checks made (module docstring).
+    Raises :class:`FitError` for a target out of reach or a fit the data cannot determine.
+    """
+    from scipy.optimize import least_squares
+
+    if not free:
+        raise FitError("nothing to fit: free is empty")
+    if not data:
+        raise FitError("no data to fit to")
+    if model_accuracy is not None and not (isinstance(model_accuracy, (int, float))
+                                           and math.isfinite(model_accuracy)
+                                           and model_accuracy > 0):
+        raise FitError(f"model_accuracy must be a positive fraction of the sigmas or None, "
+                       f"got {model_accuracy!r}")
+    if max_corrections < 1:
+        raise FitError(f"max_corrections must be at least 1, got {max_corrections!r}")
+    fixed = dict(fixed or {})
+    if isinstance(builder, ParameterModel):
+        base = dict(builder.values)
+        base.update(fixed)
+        base.update({k: float(v) for k, v in free.items()})
+        model = replace(builder, values=base)
+    else:
+        model = builder_model(builder, {**fixed, **{k: float(v) for k, v in free.items()}})
+    names = tuple(free)
+    overlap = [n for n in names if n in fixed]
+    if overlap:
+        raise FitError(f"{', '.join(overlap)} cannot be both free and fixed")
+    scalars = {k: v for k, v in data.items() if not isinstance(v, Profile)}
+    profiles = {k: v for k, v in data.items() if isinstance(v, Profile)}
+    for k, v in scalars.items():
+        try:
+            value, sigma = (float(x) for x in v)
+        except (TypeError, ValueError):
+            raise FitError(f"data {k!r}: expected (value, sigma), got {v!r}") from None
+        if not (math.isfinite(value) and sigma > 0 and math.isfinite(sigma)):
+            raise FitError(f"data {k!r}: the value must be finite and sigma positive "
+                           f"(got {value!r}, {sigma!r})")
+        scalars[k] = (value, sigma)
+    for k, prof in profiles.items():
+        if not np.all(prof.sigmas() > 0):
+            raise FitError(f"profile {k!r}: every sigma must be positive")
+    n_data = len(scalars) + sum(len(p.points) for p in profiles.values())
+    if n_data < len(names):
+        raise FitError(f"{len(names)} free parameters but only {n_data} data: the fit is "
+                       f"underdetermined")
+    p0 = np.array([float(free[n]) for n in names])
+    scale = np.where(p0 != 0, np.abs(p0), 1.0)
+    eq = _Equilibria(model, names, solve_kw)
+
+    def values_of(u):
+        v = dict(model.values)
+        v.update({n: float(x) for n, x in zip(names, u * scale)})
+        return v
+
+    neumann = [n for n in names if n in ("theta_o", "theta_w", "theta_g")]
+    if neumann and not isinstance(builder, ParameterModel) and \
+            getattr(builder, "__name__", "") == "lis_droplet":
+        raise FitError(f"{', '.join(neumann)} cannot be fitted alone: the Neumann angles sum to "
+                       f"2 pi; pass a builder that changes two of them together")
+    first = eq.solve(values_of(p0 / scale))
+    if not first.success:
+        raise FitError(f"the equilibrium at the starting values does not converge "
+                       f"({first.message})")
+    _reach_check(model, scalars, names, first.scene)
+    quantities_needed = [k for k in scalars]
+    sig_s = np.array([scalars[k][1] for k in quantities_needed])
+    val_s = np.array([scalars[k][0] for k in quantities_needed])
+    cache: dict = {}
+    njev = [0]
+    bad = dict(count=0, last=None)
+    # the model's correction and error (module docstring): zero until the first model check
+    corr = dict(s=np.zeros(len(quantities_needed)), m=np.zeros(len(quantities_needed)),
+                p={k: np.zeros(len(p.points)) for k, p in profiles.items()},
+                pm={k: np.zeros(len(p.points)) for k, p in profiles.items()})
+
+    def evaluate(u):
+        """The mesh model at ``u``: (q, dq/du, solution, profile distances and derivatives),
+        or None outside the domain."""
+        key = tuple(np.asarray(u, float))
+        if key in cache:
+            return cache[key]
+        vals = values_of(np.asarray(u))
+        try:
+            sol = eq.solve(vals)
+        except FitError:
+            raise
+        except Exception as exc:   # outside the builder's domain (e.g. a negative volume);
+            sol, why = None, str(exc)   # reported if the fit ends there
+        else:
+            why = sol.message
+        if sol is None or not sol.success:
+            bad["count"] += 1
+            bad["last"] = f"at {vals}: {why}"
+            cache[key] = None
+            return None
+        meas = _scalar_values(sol, quantities_needed)
+        missing = [k for k in quantities_needed if k not in meas]
+        if missing:
+            raise FitError(f"data name {', '.join(missing)}, which the solution does not "
+                           f"measure; it measures {', '.join(sorted(meas))}")
+        q = np.array([meas[k] for k in quantities_needed])
+        try:
+            sens = sensitivities(sol, list(names),
+                                 builder=None if eq.declared else replace(model, values=vals),
+                                 quantities=quantities_needed or ["energy"])
+        except SensitivityError as exc:
+            raise FitError(f"no Jacobian at {vals}: {exc}") from None
+        njev[0] += 1
+        dq = np.array([[sens[k][n] * scale[j] for j, n in enumerate(names)]
+                       for k in quantities_needed]).reshape(len(quantities_needed), len(names))
+        prof = {}
+        for k, pr in profiles.items():
+            r, dr = _profile_residuals(sol, pr, sens.state)
+            prof[k] = (r, np.column_stack([dr[n] * scale[j] for j, n in enumerate(names)]))
+        out = (q, dq, sol, prof)
+        cache[key] = out
+        return out
+
+    def weighted(raw):
+        """Residuals and Jacobian of ``raw`` with the current correction and total sigmas."""
+        q, dq, _, prof = raw
+        tot = np.sqrt(sig_s ** 2 + corr["m"] ** 2)
+        res, J = [(q + corr["s"] - val_s) / tot], [dq / tot[:, None]]
+        for k, pr in profiles.items():
+            r, dr = prof[k]
+            s = np.sqrt(pr.sigmas() ** 2 + corr["pm"][k] ** 2)
+            res.append((r + corr["p"][k]) / s)
+            J.append(dr / s[:, None])
+        return np.concatenate(res), np.vstack(J)
+
+    good = [evaluate(p0 / scale)]
+
+    def fun(u):
+        r = evaluate(u)
+        if r is None:          # outside the domain: a large residual makes LM step back
+            base = weighted(good[-1])[0]
+            return 1e3 * (np.abs(base) + 1.0)
+        good.append(r)
+        return weighted(r)[0]
+
+    def jac(u):
+        r = evaluate(u)
+        return weighted(r if r is not None else good[-1])[1]
+
+    def run_lm(x0):
+        opt = least_squares(fun, x0, jac=jac, method="lm", xtol=xtol, ftol=ftol,
+                            gtol=1e-15, max_nfev=max_nfev, x_scale=1.0)
+        final = evaluate(opt.x)
+        if final is None:
+            raise FitError(f"the fit ended where no equilibrium was found ({bad['last']})")
+        return opt, final
+
+    opt, final = run_lm(p0 / scale)
+    info: dict = {}
+    settled = True
+    check_seconds = 0.0
+    if model_accuracy is not None:
+        settled = False
+        targets = {k: float(model_accuracy) * s for k, s in zip(quantities_needed, sig_s)}
+        for n_check in range(1, max_corrections + 1):
+            est = _model_check(model, values_of(opt.x), final, quantities_needed, targets,
+                               profiles, max_edges, max_seconds, solve_kw,
+                               params=(names, scale, eq.declared))
+            # settled: the correction moved by no more than the target or its own error
+            change = np.abs(est["s"] - corr["s"])
+            small = all(change[i] <= max(targets[k], est["m"][i])
+                        for i, k in enumerate(quantities_needed)) and \
+                all(np.all(np.abs(est["p"][k] - corr["p"][k]) <=
+                           np.maximum(model_accuracy * pr.sigmas(), est["pm"][k]))
+                    for k, pr in profiles.items())
+            corr.update(s=est["s"], m=est["m"], p=est["p"], pm=est["pm"], dq=est["dq"])
+            check_seconds += est["info"]["seconds"]
+            info = dict(est["info"], corrections=n_check, seconds=check_seconds)
+            opt, final = run_lm(opt.x)      # (a few Newton steps once it has settled)
+            if small:     # the fit already used (about) this correction: settled
+                settled = True
+                break
+    q_mesh, dq_mesh, sol, prof_final = final
+    if corr.get("dq") is not None:
+        # the covariance from the model check's Jacobian (extrapolated over its levels, like the
+        # quantities), not the fit mesh's
+        r, J = weighted((q_mesh, corr["dq"], sol, prof_final))
+    else:
+        r, J = weighted(final)
+    q = q_mesh + corr["s"]
+    JtJ = J.T @ J
+    try:
+        cond = np.linalg.cond(JtJ)
+    except np.linalg.LinAlgError:
+        cond = math.inf
+    if not math.isfinite(cond) or cond > 1e14:
+        raise FitError(f"the data do not determine {', '.join(names)} (the Jacobian's normal "
+                       f"matrix has condition {cond:.2e}): fix some of them or add data")
+    cov_u = np.linalg.inv(JtJ)
+    cov = cov_u * np.outer(scale, scale)
+    params = {n: float(x) for n, x in zip(names, opt.x * scale)}
+    errors = {n: float(math.sqrt(max(cov[i, i], 0.0))) for i, n in enumerate(names)}
+    chi2 = float(r @ r)
+    dof = n_data - len(names)
+    status, message = (0, "converged") if opt.status > 0 else (1, opt.message)
+    if status == 0:
+        message = f"converged ({opt.message})"
+    if dof > 0 and chi2 > max(10.0 * dof, dof + 10 * math.sqrt(2 * dof)):
+        message += (f"; chi2 = {chi2:.4g} for {dof} degrees of freedom: the model does not "
+                    f"explain the data within their sigmas")
+    elif dof == 0 and chi2 > 1e-6 * n_data:
+        status = 2
+        message = (f"the data cannot be matched exactly (chi2 = {chi2:.4g} with as many data "
+                   f"as free parameters): a target is out of reach")
+        md = sol.scene.metadata
+        if "theta_app" in scalars and all(k in md for k in (
+                "theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")):
+            from lisfem.lis import analytic
+            ts = float(np.arccos(analytic.cos_theta_app_vanishing(
+                md["theta_o"], md["theta_w"], md["theta_g"], md["theta_ow_cb"],
+                md["theta_og_cb"])))
+            message += (f"; theta_app^S (vanishing ridge, Eq. 2) at the fit is "
+                        f"{math.degrees(ts):.6g} deg, the measured theta_app "
+                        f"{math.degrees(scalars['theta_app'][0]):.6g} deg")
+    model_errors, share, corrections = {}, {}, {}
+    if model_accuracy is None:
+        message += ("; the forward model's error was not estimated (model_accuracy=None): the "
+                    "errors are the data's alone")
+    else:
+        for i, k in enumerate(quantities_needed):
+            m, sg = float(corr["m"][i]), float(sig_s[i])
+            model_errors[k] = m
+            share[k] = m * m / (sg * sg + m * m)
+            corrections[k] = float(corr["s"][i])
+        for k, pr in profiles.items():
+            m, sg = corr["pm"][k], pr.sigmas()
+            model_errors[k] = [float(x) for x in m]
+            share[k] = [float(x) for x in m * m / (sg * sg + m * m)]
+            corrections[k] = [float(x) for x in corr["p"][k]]
+        over = [k for k in quantities_needed if model_errors[k] > scalars[k][1]] + \
+            [k for k, pr in profiles.items() if np.any(corr["pm"][k] > pr.sigmas())]
+        above = [k for i, k in enumerate(quantities_needed)
+                 if model_errors[k] > model_accuracy * sig_s[i]] + \
+            [k for k, pr in profiles.items()
+             if np.any(corr["pm"][k] > model_accuracy * pr.sigmas())]
+        why = info.get("reason") or "the estimate did not meet it"
+        if over:
+            status = 3
+            message = ("the forward model's error exceeds the data's sigma for "
+                       + ", ".join(f"{k} ({_fmt(model_errors[k])} > sigma "
+                                   f"{_fmt(_sig(data[k]))})" for k in over)
+                       + f": the errors would be the model's, not the data's ({why}; raise "
+                       f"max_edges or use element='arc' in 2D); the fit itself: {message}")
+        elif above:
+            message += ("; the model-error target (" + ", ".join(
+                f"{k} {_fmt(model_errors[k])} > {model_accuracy:g} sigma" for k in above)
+                + f") was missed ({why}); it is in the covariance (share "
+                + ", ".join(f"{k} {_fmt(share[k])}" for k in above) + ")")
+        if not settled:
+            status = max(status, 1)
+            message += (f"; the model correction did not settle in {max_corrections} checks "
+                        f"(it still moved by more than the target)")
+    return FitResult(params=params, errors=errors, covariance=cov, names=names, residuals=r,
+                     quantities=dict(zip(quantities_needed, (float(x) for x in q))),
+                     chi2=chi2, dof=dof, solution=sol, status=status,
+                     message=message, nfev=eq.nfev, njev=njev[0], fixed=fixed,
+                     model_errors=model_errors, model_error_share=share,
+                     model_corrections=corrections, model=info)
+
+
+def _sig(d):
+    return d.sigmas().max() if isinstance(d, Profile) else d[1]
+
+
+def _fmt(x):
+    """A number, or a profile's largest value, to 3 digits."""
+    return f"{max(x):.3g}" if isinstance(x, list) else f"{x:.3g}"
+
+
+def _model_check(model, vals, final, names, targets, profiles, max_edges, max_seconds,
+                 solve_kw, params) -> dict:
+    """The forward model at ``vals`` checked by :func:`lisfem.solve_with_error` with the
+    absolute ``targets``: the corrections (best - the fit mesh's value ``final``) and the
+    estimated errors of the scalar data and the profiles' distances (module docstring)."""
+    import time
+    from lisfem.accuracy.loop import DEFAULT_MAX_EDGES, solve_with_error
+    t0 = time.perf_counter()
+    q_mesh, _, sol_mesh, prof_mesh = final
+    try:
+        est = solve_with_error(model.build(dict(vals)), accuracy=dict(targets) or None,
+                               max_edges=DEFAULT_MAX_EDGES if max_edges is None else max_edges,
+                               max_seconds=max_seconds, **solve_kw)
+    except ValueError as exc:
+        raise FitError(f"the forward model's error cannot be estimated at the fit: {exc}") \
+            from None
+    if not est.success:
+        raise FitError(f"the forward model's error cannot be estimated at the fit: its "
+                       f"coarse-to-fine solve failed ({est.solution.message})")
+    s = np.array([est.best(k) - q for k, q in zip(names, q_mesh)])
+    m = np.array([est.error(k) for k in names])
+    bad = [k for k, e in zip(names, m) if not math.isfinite(e)]
+    if bad:
+        raise FitError(f"the forward model's error of {', '.join(bad)} cannot be estimated "
+                       f"(fewer than two converged levels)")
+    p, pm = {}, {}
+    lvls = [x for x in est.solution.level_solutions if x.success]
+    for k, pr in profiles.items():
+        fine = _profile_residuals(lvls[-1], pr)
+        prev = _profile_residuals(lvls[-2], pr) if len(lvls) >= 2 else None
+        if prev is None:
+            raise FitError(f"profile {k!r}: the model error needs two converged levels")
+        p[k] = fine - prof_mesh[k][0]
+        pm[k] = np.abs(fine - prev) / 3.0
+    # the Jacobian of the scalar data on the check's levels, extrapolated like the quantities
+    # (lisfem.solver.sensitivity.with_errors); the fit mesh's when the levels cannot give it
+    pnames, scale, declared = params
+    dq, jac_from = None, "fit mesh"
+    if names:
+        from lisfem.accuracy.extrapolation import best_levels
+        from lisfem.solver.sensitivity import with_errors
+        try:
+            sens = with_errors(est, list(pnames), estimator=best_levels, quantities=list(names),
+                               builder=None if declared else replace(model, values=dict(vals)))
+            dq = np.array([[sens[k][n] * scale[j] for j, n in enumerate(pnames)]
+                           for k in names]).reshape(len(names), len(pnames))
+            jac_from = "model check (extrapolated where asymptotic)"
+        except SensitivityError:
+            dq = None
+    from lisfem.mesh.resampling import chain_edge_counts
+    info = dict(targets=dict(targets), target_met=bool(est.target_met), reason=est.reason,
+                jacobian=jac_from,
+                edges=int(max(chain_edge_counts(est.solution.scene))),
+                extrapolated=[k for k in names if est.asymptotic.get(k)],
+                finest=[k for k in names if not est.asymptotic.get(k)],
+                seconds=time.perf_counter() - t0)
+    return dict(s=s, m=m, p=p, pm=pm, dq=dq, info=info)
