@@ -52,12 +52,13 @@ def require_float64():
 # the same executable a ``jit`` call would run, so the numbers are identical) and, when a
 # persistent cache directory is configured (``jax_compilation_cache_dir``, which the CLI sets),
 # stores the compiled executable beside it (``<dir>/lisfem-kernels``) under a key of the kernel's
-# identity, the shapes, the JAX/jaxlib versions, the backend and the host CPU, and the source of
-# the modules that define the kernels. A later process loads it (a few ms) instead of tracing.
+# identity, the shapes, lisfem's version, the JAX/jaxlib versions, the backend and the host CPU,
+# and the content of every source file of the package (:func:`_package_sources`: all of
+# ``lisfem/**/*.py``, so an edit to any code a trace can reach compiles the kernels again).
+# A later process loads it (a few ms) instead of tracing.
 # Anything that fails on the way (an unreadable or stale file, a JAX without executable
 # serialisation) falls back to compiling; ``LISFEM_KERNEL_CACHE=0`` turns the disk part off.
 
-_SOURCES = ("_jax.py", "assembly.py", "elements.py", "integrals.py", os.path.join("fe", "expr.py"))
 _fingerprint = None
 _lock = threading.Lock()
 
@@ -75,17 +76,49 @@ class _Stats:
 stats = _Stats()
 
 
+def _package_sources(root: str) -> list[str]:
+    """Every ``*.py`` file under the package folder ``root`` (sub-folders included, ``__pycache__``
+    and hidden folders left out), as paths relative to ``root`` with ``/`` separators, sorted.
+    Found by walking the folder, not listed by hand: anything a kernel's trace can reach (the
+    element formulas, the terms, the expression compiler, whatever module moves where) is in."""
+    found = []
+    for folder, dirs, files in os.walk(root):
+        dirs[:] = [d for d in dirs if d != "__pycache__" and not d.startswith(".")]
+        rel = os.path.relpath(folder, root)
+        for name in files:
+            if name.endswith(".py"):
+                found.append(name if rel == "." else f"{rel}/{name}".replace(os.sep, "/"))
+    return sorted(found)
+
+
+def _sources_digest(root: str) -> bytes:
+    """SHA-256 over the relative path, size and content of every package source file
+    (:func:`_package_sources`): an edit anywhere in the package, even one restored later to the
+    same size, gives another digest. Content, not ``stat`` (size and mtime miss an edit of equal
+    size within the file system's time resolution, and a checkout that restores mtimes); ~100
+    files, ~1 MB: about 1.6 ms (docs/benchmarks.md)."""
+    h = hashlib.sha256()
+    for rel in _package_sources(root):
+        try:
+            with open(os.path.join(root, rel), "rb") as f:
+                data = f.read()
+        except OSError:
+            data = b"<unreadable>"
+        h.update(f"{rel}\0{len(data)}\0".encode())
+        h.update(data)
+    return h.digest()
+
+
 def _host_fingerprint() -> str:
+    """The part of every kernel-cache key that is not the kernel's own: the package's sources
+    (all of them, :func:`_sources_digest`), lisfem's version, JAX/jaxlib, the device and the
+    host CPU. Computed once per process."""
     global _fingerprint
     if _fingerprint is None:
         h = hashlib.sha256()
         here = os.path.dirname(os.path.abspath(__file__))
-        for rel in _SOURCES:
-            try:
-                with open(os.path.join(here, rel), "rb") as f:
-                    h.update(f.read())
-            except OSError:
-                h.update(rel.encode())
+        h.update(_sources_digest(here))
+        h.update(repr(_lisfem_version()).encode())
         import jaxlib
         dev = jax.devices()[0]
         h.update(repr((jax.__version__, jaxlib.__version__, platform.machine(), dev.platform,
@@ -99,6 +132,13 @@ def _host_fingerprint() -> str:
             h.update(platform.processor().encode())
         _fingerprint = h.hexdigest()
     return _fingerprint
+
+
+def _lisfem_version() -> str:
+    """``lisfem.__version__`` (a module attribute, not importlib.metadata: that costs an import
+    on every start-up, and ``lisfem/__init__.py``, which holds it, is hashed anyway)."""
+    import lisfem
+    return getattr(lisfem, "__version__", "")
 
 
 def kernel_cache_dir() -> str | None:
