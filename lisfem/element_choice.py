@@ -32,6 +32,7 @@ import numpy as np
 
 from lisfem.elements import element_for, element_names, element_of
 from lisfem.scene import Scene
+from lisfem.solver.status import SolveError
 
 log = logging.getLogger(__name__)
 
@@ -210,7 +211,8 @@ def trial(scene: Scene, element: str, accuracy, *, measure="auto", pressures=Non
 def choose_element(scene: Scene, accuracy, *, elements=None, **kw) -> tuple:
     """``(ElementChoice, scene with that element)`` for the accuracy target ``accuracy``
     (relative, or a mapping name -> absolute tolerance): the pilot of every element of the
-    scene's model (or of ``elements``), the cheapest predicted one chosen."""
+    scene's model (or of ``elements``), the cheapest predicted one chosen. Raises
+    :class:`lisfem.SolveError` (naming every pilot's failure) when no pilot converged."""
     names = list(elements) if elements is not None else element_names(scene.model)
     on_curve = elements is None and bool((scene.edge_boundary >= 0).any())
     if on_curve:     # curved edges do not follow a BOUNDARY curve (lisfem.levels.rebuild)
@@ -223,8 +225,9 @@ def choose_element(scene: Scene, accuracy, *, elements=None, **kw) -> tuple:
         log.info("element pilot %s", t.line())
     ok = [t for t in trials if not t.failed]
     if not ok:
-        raise RuntimeError("no element's pilot converged: "
-                           + "; ".join(t.line() for t in trials))
+        # a solve that did not converge (exit 3 on the command line), not an internal error
+        raise SolveError("no element's pilot converged: "
+                         + "; ".join(t.line() for t in trials))
     best = min(ok, key=lambda t: t.predicted_seconds)
     others = [t for t in ok if t is not best]
     if on_curve and len(names) == 1:

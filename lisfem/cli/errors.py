@@ -69,7 +69,23 @@ def is_input_error(exc) -> bool:
     return isinstance(exc, tuple(kinds))
 
 
+def is_solve_error(exc) -> bool:
+    """A solve that did not converge, raised rather than returned (:class:`lisfem.SolveError`,
+    e.g. no element's pilot converged): exit code 3, like a returned failure."""
+    st = sys.modules.get("lisfem.solver.status")
+    return st is not None and isinstance(exc, st.SolveError)
+
+
+def solve_error_message(exc) -> str:
+    return f"the solve did not converge: {exc}"
+
+
 def report_error(exc, verbose) -> int:
+    """Print the message of ``exc`` on standard error; returns the exit code: 1 input error
+    (or out of memory), 3 a solve that did not converge, 4 internal error."""
+    if is_solve_error(exc):
+        print(f"lisfem: {solve_error_message(exc)}", file=sys.stderr)
+        return 3
     if is_input_error(exc):
         print(f"lisfem: {exc}", file=sys.stderr)
         return 1

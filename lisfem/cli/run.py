@@ -22,7 +22,7 @@ from lisfem.cli.common import (Progress, accuracy_arg, add_element, add_limits, 
                                add_verbosity,
                                attach_progress, detach_progress, enable_compilation_cache,
                                isatty, log_solution, parse_sets, resolution_arg)
-from lisfem.cli.errors import is_input_error, report_bug
+from lisfem.cli.errors import is_input_error, is_solve_error, report_bug, solve_error_message
 from lisfem.cli.fit import add_sensitivity_arg, run_sensitivities, sensitivity_lines
 from lisfem.cli.output import OutputError, check_outputs
 
@@ -129,7 +129,10 @@ def run_one(args, out) -> int:
 
 def file_failed(path: str, exc: Exception, verbose: bool) -> int:
     """Report the error of one of several files on standard error (naming the file); returns
-    its exit code (1 input error, 4 internal error)."""
+    its exit code (1 input error, 3 a solve that did not converge, 4 internal error)."""
+    if is_solve_error(exc):
+        print(f"lisfem: {path}: {solve_error_message(exc)}", file=sys.stderr)
+        return 3
     if is_input_error(exc) or isinstance(exc, MemoryError):
         text = str(exc) if not isinstance(exc, MemoryError) else "out of memory"
         print(f"lisfem: {text if path in text else f'{path}: {text}'}", file=sys.stderr)
