@@ -15,6 +15,9 @@
                      [--quick] [--resolution N] [--no-png] [--doc PATH] [-q | -v]
     lisfem fit FILE --data NAME=VALUE:SIGMA ... --free NAME[=START] ... [--set NAME=VALUE ...]
                [--resolution N] [--json OUT] [-q | -v]
+    lisfem --version
+
+``python -m lisfem`` is the same command (:mod:`lisfem.__main__`).
 
 ``run`` loads a Surface Evolver STRING-model datafile (:mod:`lisfem.fe`), runs the top-level
 commands of its READ section (as Surface Evolver does on load), then either the ``--commands``
@@ -72,11 +75,36 @@ SUBCOMMANDS = {"run": run, "check": check, "sweep": sweep, "lis": lis, "reproduc
                "fit": fit}
 
 
+def lisfem_version() -> str:
+    """The installed distribution's version (:mod:`importlib.metadata`), or ``lisfem.__version__``
+    when lisfem runs from a source tree that is not installed."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("lisfem")
+    except PackageNotFoundError:
+        import lisfem
+        return getattr(lisfem, "__version__", "unknown")
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: prints ``lisfem VERSION`` and exits 0; the version is looked up only then
+    (importlib.metadata is not on every command's start-up path)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="print lisfem's version and exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"lisfem {lisfem_version()}")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``lisfem`` argument parser with every subcommand."""
     p = argparse.ArgumentParser(
         prog="lisfem", description="Surface Evolver's core for curves and axisymmetric "
         "surfaces: run .fe datafiles, sweep parameters, solve LIS droplets.")
+    p.add_argument("--version", action=_VersionAction)
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for module in SUBCOMMANDS.values():
@@ -120,7 +148,8 @@ def exit_now(code: int):
 
 
 def console_main():
-    """The ``lisfem`` console script and ``python -m lisfem.cli``: :func:`main` with the
+    """The ``lisfem`` console script, ``python -m lisfem`` and ``python -m lisfem.cli``:
+    :func:`main` with the
     command line, then :func:`exit_now`. Before it, the process is marked as lisfem's own
     (:func:`lisfem._imports.start_command_line_process`: the NumPy submodules SciPy's import
     touches but no solve uses become lazy; JAX is imported with the collector paused)."""
