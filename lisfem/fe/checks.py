@@ -5,8 +5,8 @@ grammar alone cannot say.
 * :func:`check_parameters`: the parameters whose meaning lisfem knows (``resolution``, the LIS
   angles) hold valid values (:mod:`lisfem.validation`, shared with the Python builders);
 * :func:`element_type`: the element the file's model keywords choose;
-* :func:`check_values`: every number the expressions produce at load is finite, and every body
-  target is reachable (run on the built scene).
+* :func:`check_values`: the file has edges, every number the expressions produce at load is
+  finite, and every body target is reachable (run on the built scene).
 
 Each raises :class:`~lisfem.fe.errors.FeError` at the declaration that is wrong.
 """
@@ -62,6 +62,12 @@ def check_values(d, scene):
     volume the body can reach (same sign as at load, not zero, not vanishingly small)."""
     from lisfem.integrals import body_volumes
     from lisfem.terms import call_numpy
+    if not d.edges:      # nothing to evolve: every solve (g, the default one) would fail on it
+        tok = d.vertices[-1].tok if d.vertices else None
+        where = "after the last vertex" if d.vertices else "and no vertices"
+        msg = (f"the datafile defines no edges ({where}): lisfem evolves curves, so it needs "
+               f"an EDGES section with at least one edge")
+        raise d.error(msg, tok) if tok is not None else FeError(msg, d.path, 1, 1)
     for e in d.edges:
         if not math.isfinite(e.tension):
             raise d.error(f"edge {e.id}: tension is {e.tension!r}, expected a "
