@@ -78,6 +78,41 @@ def test_a_datafile_without_edges_is_bad_input(tmp_path, extra, text, where, wha
                      f"evolves curves, so it needs an EDGES section with at least one edge\n")
 
 
+def _edited(tmp_path, name, *edits) -> Path:
+    """``datafiles/NAME`` with each ``(old, new)`` of ``edits`` replaced (each ``old`` once)."""
+    text = (ROOT / "datafiles" / name).read_text()
+    for old, new in edits:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_a_failed_axisymmetric_solve_that_ends_through_the_axis_is_exit_3(tmp_path):
+    """Found by the fuzzing: the substrate moved to y = 7 (the contact vertex is projected up
+    there) and the first edge's tension doubled; Newton's last iterate has a vertex at a
+    negative radius, which no scene can hold (exit 4 before: ValueError in the Solution)."""
+    path = _edited(tmp_path, "sessile_drop_axi.fe",
+                   ("substrate y = 0; wetting energy -cos(theta_young) * wetted area\n"
+                    "formula: y = 0", "substrate\nformula: y = 7"),
+                   ("  1    1   2  tension 1", "  1    1   2  tension 2"))
+    r = run_cli(["run", str(path), "-q", "--resolution", "8"], ignore_saddles=True)
+    assert r.code == 3, r.err
+    assert r.err.startswith("lisfem: the solve did not converge: "), r.err
+    assert "internal error" not in r.err
+
+
+def test_lis_landmarks_without_the_oil_body_are_a_generic_scene(tmp_path):
+    """Found by the fuzzing: lis_droplet_2d.fe without its oil body still declares the LIS
+    interfaces and landmarks; the LIS measurements need two bodies, so the scene is solved and
+    reported as a generic one (exit 4 before: ValueError in measure_lis)."""
+    path = _edited(tmp_path, "lis_droplet_2d.fe", ("2  2  volume oil_volume  name oil\n", ""))
+    r = run_cli(["run", str(path), "--resolution", "8"], ignore_saddles=True)
+    assert r.code == 0, r.err
+    assert "droplet" in r.out and "theta_app" not in r.out
+
+
 # --- mutated bundled datafiles through the reader and `lisfem run` --------------------------
 
 import os            # noqa: E402
@@ -191,7 +226,7 @@ _SETTINGS = dict(derandomize=True, deadline=None, database=None,
                                         HealthCheck.too_slow])
 
 
-@settings(max_examples=60, **_SETTINGS)
+@settings(max_examples=100, **_SETTINGS)
 @given(rng=st.randoms(use_true_random=False), name=st.sampled_from(sorted(SOURCES)),
        extra=st.sampled_from(RUN_ARGS))
 def test_mutated_datafiles_exit_0_1_or_3(mutant_folder, rng, name, extra):

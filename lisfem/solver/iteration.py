@@ -129,7 +129,10 @@ def run(prob: Problem, coords, nu_b, nu_c, *, level, history, options=None, prob
                 st.rho = None       # a vertex pulls away from its wall: not yet a minimum
                 proj0 = None
                 continue
-            problems = tuple(admissibility(scene.with_state(C)))
+            try:
+                problems = tuple(admissibility(scene.with_state(C)))
+            except ValueError as exc:      # not a shape at all (a negative radius)
+                problems = (str(exc),)
             status = CONVERGED if not problems else INADMISSIBLE
             if probe and status == CONVERGED:
                 probes = roundoff_probe(prob, st, spacing, lin, lin_base, C, cvol, probe,

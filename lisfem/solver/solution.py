@@ -10,7 +10,7 @@ from typing import Mapping
 import numpy as np
 
 from lisfem.scene import Scene
-from lisfem.solver.status import CONVERGED, status_message
+from lisfem.solver.status import CONVERGED, SolveError, status_message
 
 
 @dataclass(frozen=True)
@@ -120,8 +120,16 @@ def volumes_of(prob, lin) -> Mapping:
 def make_solution(prob, result: NewtonResult, history, levels, *, nit=None, message=None,
                   min_reduced_eigenvalue=None, warnings=(), level_solutions=(), attempts=(),
                   keep_kkt=True) -> Solution:
-    """The one constructor of :class:`Solution`: from the Problem and the last Newton run."""
-    scene = prob.scene.with_state(result.coords)
+    """The one constructor of :class:`Solution`: from the Problem and the last Newton run.
+    Raises :class:`SolveError` when a failed run ended outside the domain (an axisymmetric
+    vertex at a negative radius): there is no scene to report."""
+    try:
+        scene = prob.scene.with_state(result.coords)
+    except ValueError as exc:
+        if result.converged:
+            raise
+        raise SolveError(f"{result.message}, and its last iterate is not a valid shape: "
+                         f"{exc}") from None
     lin = result.lin
     return Solution(
         x=scene.vertices, scene=scene,
