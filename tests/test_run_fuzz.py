@@ -103,6 +103,19 @@ def test_a_failed_axisymmetric_solve_that_ends_through_the_axis_is_exit_3(tmp_pa
     assert "internal error" not in r.err
 
 
+def test_an_initial_curve_that_cannot_be_refined_is_bad_input(tmp_path):
+    """Found by the fuzzing: the apex moved to the substrate's height, (0, 0); the refined
+    curve through the vertices passes through the axis (exit 4 before: ValueError of the
+    refined Scene)."""
+    path = _edited(tmp_path, "sessile_drop_axi.fe",
+                   ("  1  0.000000000000  0.679211031344  constraint 1  landmark apex",
+                    "  1  0.000000000000  0  constraint 1  landmark apex"))
+    r = run_cli(["run", str(path), "-q", "--resolution", "8"])
+    assert r.code == 1, r.err
+    assert r.err.startswith("lisfem: the curves cannot be refined to 8 edges: axisymmetric "
+                            "vertex 2 has a negative radius"), r.err
+
+
 def test_lis_landmarks_without_the_oil_body_are_a_generic_scene(tmp_path):
     """Found by the fuzzing: lis_droplet_2d.fe without its oil body still declares the LIS
     interfaces and landmarks; the LIS measurements need two bodies, so the scene is solved and
@@ -204,8 +217,9 @@ def check_outcome(text, reader, code, err, folder):
     assert "internal error" not in err and "Traceback" not in err, where
     if reader == "FeError":
         assert code == 1, where
-    if code == 1:
-        assert os.path.join(folder, "mutant.fe") in err, where
+    if code == 1:      # the reader's errors name the file; a refinement's error says what
+        assert err.startswith("lisfem: ") and (os.path.join(folder, "mutant.fe") in err
+                                               or "cannot be refined" in err), where
     if code == 3:
         assert err.strip(), where
 

@@ -231,7 +231,14 @@ class Engine:
                 counts.append(target)
             if not grow:
                 break
-            sc = mesh.refine(sc, counts)
+            try:
+                sc = mesh.refine(sc, counts)
+            except ValueError as exc:     # e.g. a curved edge's new vertex at a negative radius
+                from lisfem.validation import InputError
+                raise InputError(
+                    f"the curves cannot be refined to {int(resolution)} edges: {exc} (the new "
+                    f"vertices follow the curve through the datafile's vertices, which leaves "
+                    f"the allowed region there; give a closer initial shape)") from None
         self._set_scene(sc)
 
     def solve(self, *, resolution: int | None = None, **kw):
