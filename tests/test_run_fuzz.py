@@ -116,14 +116,15 @@ def test_an_initial_curve_that_cannot_be_refined_is_bad_input(tmp_path):
                             "vertex 2 has a negative radius"), r.err
 
 
-def test_lis_landmarks_without_the_oil_body_are_a_generic_scene(tmp_path):
+def test_lis_landmarks_without_the_oil_body_are_bad_input(tmp_path):
     """Found by the fuzzing: lis_droplet_2d.fe without its oil body still declares the LIS
-    interfaces and landmarks; the LIS measurements need two bodies, so the scene is solved and
-    reported as a generic one (exit 4 before: ValueError in measure_lis)."""
+    interfaces and landmarks, but the LIS measurements need two bodies (exit 4 before:
+    ValueError in measure_lis)."""
     path = _edited(tmp_path, "lis_droplet_2d.fe", ("2  2  volume oil_volume  name oil\n", ""))
-    r = run_cli(["run", str(path), "--resolution", "8"], ignore_saddles=True)
-    assert r.code == 0, r.err
-    assert "droplet" in r.out and "theta_app" not in r.out
+    r = run_cli(["run", str(path), "-q", "--resolution", "8"], ignore_saddles=True)
+    assert r.code == 1, r.err
+    assert r.err == ("lisfem: an LIS droplet scene (interfaces wg, ow, og; landmarks triple, "
+                     "contact_ow, contact_og) has two bodies, droplet and oil; this one has 1\n")
 
 
 # --- mutated bundled datafiles through the reader and `lisfem run` --------------------------
@@ -210,16 +211,15 @@ def run_outcome(text: str, folder: str, extra) -> tuple:
 
 
 def check_outcome(text, reader, code, err, folder):
-    """The contract: 0 solved, 1 bad input (said on stderr, naming the file), 3 not converged
-    (said); never 4 or another code; the reader's rejection is the run's exit 1."""
+    """The contract: 0 solved, 1 bad input (said on stderr), 3 not converged (said); never 4
+    or another code; the reader's rejection (``file:line:`` checked) is the run's exit 1."""
     where = f"exit {code}; stderr:\n{err}\n--- the mutant:\n{text}"
     assert code in (0, 1, 3), where
     assert "internal error" not in err and "Traceback" not in err, where
     if reader == "FeError":
         assert code == 1, where
-    if code == 1:      # the reader's errors name the file; a refinement's error says what
-        assert err.startswith("lisfem: ") and (os.path.join(folder, "mutant.fe") in err
-                                               or "cannot be refined" in err), where
+    if code == 1:      # said (the reader's errors name the file: run_outcome checks them)
+        assert err.startswith("lisfem: ") and len(err.strip()) > len("lisfem: "), where
     if code == 3:
         assert err.strip(), where
 

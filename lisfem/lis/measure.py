@@ -85,8 +85,11 @@ def body_names(scene) -> tuple:
     """``(droplet, oil)``: the bodies named ``droplet`` and ``oil``, else the first and second
     body (a datafile may name them otherwise)."""
     names = [b.name for b in scene.bodies]
-    if len(names) < 2:
-        raise ValueError(f"an LIS droplet scene has two bodies, this one has {len(names)}")
+    if len(names) < 2:       # bad input (a datafile with the LIS landmarks but one body): exit 1
+        from lisfem.validation import InputError
+        raise InputError(f"an LIS droplet scene (interfaces wg, ow, og; landmarks triple, "
+                         f"contact_ow, contact_og) has two bodies, droplet and oil; this one "
+                         f"has {len(names)}")
     drop, oil = BODIES
     return (drop if drop in names else names[0]), (oil if oil in names else names[1])
 

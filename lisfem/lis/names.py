@@ -19,11 +19,9 @@ ANGLE_NAMES = NEUMANN_ANGLES + ("theta_ow_cb", "theta_og_cb")
 
 def is_lis_scene(scene) -> bool:
     """Does ``scene`` declare the LIS interfaces and landmarks (built here or read from a
-    datafile), with the two bodies (droplet, oil) the LIS measurements need? A scene without
-    them is solved and reported as a generic one (as :func:`lisfem.lis.report.lis_block`
-    already did), not measured as a droplet it cannot be."""
+    datafile)?"""
     return (set(INTERFACES) <= set(scene.interface_names)
-            and set(LANDMARKS) <= set(scene.landmarks) and len(scene.bodies) >= 2)
+            and set(LANDMARKS) <= set(scene.landmarks))
 
 
 def angles_of(metadata) -> tuple | None:
