@@ -1,4 +1,4 @@
-"""The on-disk kernel cache (lisfem._jax.Kernel): a loaded executable gives the numbers a fresh
+"""The on-disk kernel cache (lisfem.runtime.kernels.Kernel): a loaded executable gives the numbers a fresh
 compilation gives, a damaged entry is compiled again, and no cache directory means no files."""
 
 import os
@@ -6,10 +6,9 @@ import os
 import numpy as np
 import pytest
 
-from lisfem import _jax
-from lisfem._jax import Kernel, jax, jnp
-from lisfem.assembly import Problem
-from lisfem import scenes
+from lisfem.runtime import kernels as _jax
+from lisfem.runtime.kernels import Kernel, jax, jnp
+from lisfem.assembly.problem import Problem
 
 
 def _f(q):
@@ -73,7 +72,7 @@ def test_other_dtype_still_evaluates():
 def test_problem_values_do_not_depend_on_the_kernel_batch():
     """Kernels run on at least 1024 rows; the NumPy side keeps its own padding."""
     d = np.radians
-    s = scenes.lis_droplet(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
+    s = lisfem.lis_droplet(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
                            theta_og_cb=d(15), droplet_volume=1.0, oil_volume=2e-3,
                            resolution=8)
     prob = Problem(s)
@@ -89,7 +88,7 @@ def test_problem_values_do_not_depend_on_the_kernel_batch():
 _RUNNER = """\
 import json, sys
 import lisfem
-from lisfem import _jax
+from lisfem.runtime import kernels as _jax
 from lisfem.cli import main
 code = main(sys.argv[1:])
 print(json.dumps(dict(code=code, compiled=_jax.stats.compiled, loaded=_jax.stats.loaded,
@@ -107,7 +106,7 @@ def _sessile_exact(tension):
 
 
 def test_edit_anywhere_in_the_package_recompiles_the_kernels(tmp_path):
-    """The 1.001 edit of ``LineTension.element_value`` (lisfem/builtin_terms.py, a module the
+    """The 1.001 edit of ``LineTension.element_value`` (lisfem/model/builtin_terms.py, a module the
     kernel's trace reaches) in a copy of the package: with the disk cache on, the next process
     compiles again and reports the new energy, not the one of the cached kernel."""
     import json

@@ -135,7 +135,7 @@ import tempfile      # noqa: E402
 
 from hypothesis import HealthCheck, given, settings, strategies as st   # noqa: E402
 
-from lisfem.fe import FeError, load_fe                                  # noqa: E402
+from lisfem.evolver import FeError, load_fe                                  # noqa: E402
 
 #: every bundled datafile (the examples and the test files), by name
 SOURCES = {p.name: p.read_text() for p in sorted([*(ROOT / "datafiles").glob("*.fe"),
@@ -195,7 +195,7 @@ RUN_ARGS = (["--resolution", "8"], ["--commands", "g 4"])
 
 def run_outcome(text: str, folder: str, extra) -> tuple:
     """``(reader, code, err)`` of one mutant: ``reader`` "ok" or "FeError" from
-    :func:`lisfem.fe.load_fe` on the text; ``code``, ``err``: ``lisfem run`` of it written to
+    :func:`lisfem.evolver.load_fe` on the text; ``code``, ``err``: ``lisfem run`` of it written to
     ``folder/mutant.fe`` (the exit code and standard error)."""
     try:
         load_fe(text)

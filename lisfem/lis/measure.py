@@ -18,10 +18,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from lisfem import analytic
+from lisfem.lis import analytic
 from lisfem.lis.names import BODIES, LANDMARKS, angles_of
-from lisfem.measure import (fit_circle, interface_path, path_points, signed_fit3, signed_lsq,
-                            start_tangent, turn_sign)
+from lisfem.mesh.curve_geometry import (fit_circle, interface_path, path_points, signed_fit3,
+                                        signed_lsq, start_tangent, turn_sign)
 
 
 @dataclass(frozen=True)
@@ -86,7 +86,7 @@ def body_names(scene) -> tuple:
     body (a datafile may name them otherwise)."""
     names = [b.name for b in scene.bodies]
     if len(names) < 2:       # bad input (a datafile with the LIS landmarks but one body): exit 1
-        from lisfem.validation import InputError
+        from lisfem.model.validation import InputError
         raise InputError(f"an LIS droplet scene (interfaces wg, ow, og; landmarks triple, "
                          f"contact_ow, contact_og) has two bodies, droplet and oil; this one "
                          f"has {len(names)}")
