@@ -4,9 +4,13 @@ With an accuracy target and no element asked for, :func:`solve_with_element` tri
 element of the scene's model on a short pilot (three coarse-to-fine levels, a few edges per
 curve: :data:`PILOT_EDGES`), measures on it each reported quantity's convergence order and error
 constant, predicts the edges per curve each element needs for the target (``N (e / tol)^(1/p)``
-from the pilot's finest error estimate ``e`` at ``N`` edges, order ``p``) and the time that
-costs (the pilot's finest-level time per edge times those edges, twice for the levels on the
-way), and solves with the cheapest. A quantity whose pilot differences are already at the
+from the pilot's finest error estimate ``e`` at ``N`` edges, order ``p``) and what that costs
+(:func:`predicted_cost`: a fixed model of one Newton iteration's cost per level, an overhead
+plus a cost per edge for each element, summed over the final solve's levels), and solves with
+the cheapest. The cost is predicted from counts and the model's constants, never from timings,
+so the choice (and every number after it) is the same on a fast or a slow, an idle or a loaded
+machine, and with or without compiled kernels in the cache (a choice by measured seconds once
+flipped the bundled triple junction between elements from one run to the next). A quantity whose pilot differences are already at the
 solver's noise is resolved (the element is exact for it: circular-arc edges on a 2D droplet
 without gravity). The final solve
 (:func:`lisfem.accuracy.solve_with_error`) is given the *measured* order (the median over the
@@ -45,9 +49,27 @@ COARSE_EDGES = {2.0: 8, 4.0: 2}
 #: the largest relative probe scatter taken as round-off (:func:`_cover_round_off`); the
 #: largest measured is 1e-7 (a ridge 1e-4 of the droplet's height)
 ROUND_OFF_CAP = 1e-6
-#: the predicted time of the final solve: this many times the finest level's time (the levels
-#: on the way cost about as much as the finest)
-LEVELS_FACTOR = 2.0
+
+
+#: the cost model of one Newton iteration, (model, element) -> (overhead, per edge), in ms of
+#: this project's reference machine (warm, one process; benchmarks/bench_curved.py's kind of
+#: scene, a sessile drop at 64-1024 edges; docs/curved-elements.md). Only the ratios matter: the
+#: element with the lowest predicted cost is chosen. A model or element not listed costs as
+#: straight edges.
+ITERATION_COST = {("string", "linear"): (10.0, 0.017), ("string", "arc"): (16.0, 0.13),
+                  ("axisymmetric", "linear"): (13.0, 0.015),
+                  ("axisymmetric", "arc"): (18.0, 0.29)}
+#: Newton iterations per level assumed by the cost model (the same for every element)
+ITERATIONS_PER_LEVEL = 3
+
+
+def predicted_cost(model: str, element: str, edges_finest: float, levels: int) -> float:
+    """The cost model's prediction (ms of the reference machine) of a coarse-to-fine solve with
+    ``levels`` levels ending at ``edges_finest`` edges in all (each level half the next)."""
+    overhead, per_edge = ITERATION_COST.get((model, element),
+                                            ITERATION_COST.get((model, "linear"), (10.0, 0.017)))
+    edges = sum(edges_finest / 2 ** k for k in range(max(1, levels)))
+    return ITERATIONS_PER_LEVEL * (max(1, levels) * overhead + per_edge * edges)
 
 
 @dataclass(frozen=True)
@@ -63,7 +85,8 @@ class ElementTrial:
                      orders, or the element's formal one when none is finite
     resolved         the quantities already at the solver's noise on the pilot
     predicted_edges  edges per curve predicted to meet the target
-    predicted_seconds  predicted time of the final solve
+    predicted_cost   the cost model's prediction for the final solve (:func:`predicted_cost`):
+                     what the elements are compared by
     failed           why the pilot failed (None: it converged)
     """
 
@@ -74,7 +97,7 @@ class ElementTrial:
     order: float = math.nan
     resolved: tuple = ()
     predicted_edges: int = 0
-    predicted_seconds: float = math.inf
+    predicted_cost: float = math.inf
     failed: str | None = None
 
     def line(self) -> str:
@@ -83,7 +106,7 @@ class ElementTrial:
         exact = f", exact for {len(self.resolved)} of the quantities" if self.resolved else ""
         return (f"{self.element}: measured order {self.order:.2f} on {self.edges[0]}-"
                 f"{self.edges[-1]} edges per curve{exact}; needs about "
-                f"{self.predicted_edges} edges per curve, about {self.predicted_seconds:.2g} s")
+                f"{self.predicted_edges} edges per curve, predicted cost {self.predicted_cost:.3g}")
 
 
 @dataclass(frozen=True)
@@ -113,7 +136,7 @@ class ElementChoice:
                     trials=[dict(element=t.element, edges=list(t.edges), seconds=t.seconds,
                                  order=t.order, orders=dict(t.orders or {}),
                                  resolved=list(t.resolved), predicted_edges=t.predicted_edges,
-                                 predicted_seconds=t.predicted_seconds, failed=t.failed)
+                                 predicted_cost=t.predicted_cost, failed=t.failed)
                             for t in self.trials])
 
 
@@ -196,15 +219,17 @@ def trial(scene: Scene, element: str, accuracy, *, measure="auto", pressures=Non
     finite = [p for p in orders.values() if math.isfinite(p) and p > 0.5]
     order = float(np.median(finite)) if finite else p_formal
     n_need = max(need) if need else ed[-1]
-    t_finest = float(est.history[-1].get("seconds", secs / 3)) if est.history else secs / 3
-    if not math.isfinite(t_finest) or t_finest <= 0:
-        t_finest = secs / 3
-    pred_s = LEVELS_FACTOR * t_finest * max(1.0, n_need / ed[-1])
+    scale = max(1.0, n_need / ed[-1]) if math.isfinite(n_need) else math.inf
+    coarse = COARSE_EDGES.get(p_formal, 8)
+    levels = 1 + max(0, math.ceil(math.log2(max(1.0, ed[-1] * scale / coarse)))) \
+        if math.isfinite(scale) else 1
+    pred_cost = predicted_cost(scene.model, element,
+                               len(est.solution.scene.edges) * scale, levels)
     n_pred = int(2 ** math.ceil(math.log2(max(n_need, 1)))) if math.isfinite(n_need) else 0
     return ElementTrial(element, edges=tuple(int(e) for e in ed), seconds=secs,
                         orders=dict(orders), order=order, resolved=tuple(resolved),
                         predicted_edges=n_pred,
-                        predicted_seconds=pred_s if math.isfinite(n_need) else math.inf), start
+                        predicted_cost=pred_cost), start
 
 
 def choose_element(scene: Scene, accuracy, *, elements=None, **kw) -> tuple:
@@ -227,7 +252,7 @@ def choose_element(scene: Scene, accuracy, *, elements=None, **kw) -> tuple:
         # a solve that did not converge (exit 3 on the command line), not an internal error
         raise SolveError("no element's pilot converged: "
                          + "; ".join(t.line() for t in trials))
-    best = min(ok, key=lambda t: t.predicted_seconds)
+    best = min(ok, key=lambda t: t.predicted_cost)      # ties: the first of the model's
     others = [t for t in ok if t is not best]
     if on_curve and len(names) == 1:
         reason = ("edges on a BOUNDARY curve: straight edges only (curved ones would not "
@@ -235,8 +260,8 @@ def choose_element(scene: Scene, accuracy, *, elements=None, **kw) -> tuple:
     elif len(names) == 1:
         reason = "asked for; order measured on its pilot"
     elif others:
-        reason = (f"chosen by the accuracy target: predicted {best.predicted_seconds:.2g} s "
-                  f"against " + ", ".join(f"{t.element} {t.predicted_seconds:.2g} s"
+        reason = (f"chosen by the accuracy target: predicted cost {best.predicted_cost:.3g} "
+                  f"against " + ", ".join(f"{t.element} {t.predicted_cost:.3g}"
                                           for t in others))
     else:
         reason = "the only element whose pilot converged"
