@@ -147,6 +147,38 @@ def revolved_surface(scene, n_theta: int = 64):
     return pts, quads, edge_of
 
 
+#: meshio formats whose writer needs a package meshio does not require: format -> (module,
+#: lisfem's extra that installs it)
+WRITER_NEEDS = {"xdmf": ("h5py", "xdmf"), "h5m": ("h5py", "xdmf"), "med": ("h5py", "xdmf"),
+                "cgns": ("h5py", "xdmf"), "hmf": ("h5py", "xdmf"),
+                "exodus": ("netCDF4", "exodus")}
+
+
+def check_writer(path) -> None:
+    """Can :func:`write_vtk` write ``path``? Checked before a solve, so a missing writer does
+    not cost the run. Raises ``ValueError`` for a suffix meshio does not know and
+    ``ImportError`` naming the missing package and the extra that installs it (meshio imports
+    h5py, netCDF4 only when it writes such a file)."""
+    import importlib.util
+    import os
+    try:
+        import meshio
+    except ImportError:
+        raise ImportError("needs meshio, which is not installed (pip install meshio)") from None
+    name = os.path.basename(str(path)).lower()
+    known = dict(getattr(meshio, "extension_to_filetypes", {}) or {})
+    suffix = max((k for k in known if name.endswith(k)), key=len, default=None)
+    if suffix is None:
+        raise ValueError(f"unknown mesh format {os.path.splitext(name)[1] or '(no suffix)'!r}; "
+                         "use .vtu (or another meshio suffix: .vtk, .xdmf, .msh, ...)")
+    for fmt in known[suffix]:
+        module, extra = WRITER_NEEDS.get(fmt, (None, None))
+        if module and importlib.util.find_spec(module) is None:
+            raise ImportError(f"the {suffix} writer ({fmt}) needs {module}, which is not "
+                              f"installed: pip install 'lisfem[{extra}]' (or pip install "
+                              f"{module}), or write .vtu")
+
+
 def write_vtk(path, scene, n_theta: int = 64):
     """Write the curve (and, axisymmetric, the revolved surface) with meshio (format by suffix,
     e.g. ``.vtu``, ``.xdmf``)."""

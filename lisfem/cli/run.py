@@ -86,12 +86,28 @@ def check_file_outputs(args) -> None:
                 raise OutputError(f"several files are named {', '.join(twice)}: their outputs "
                                   "would overwrite each other")
     for path in args.files:
-        check_outputs(file_args(args, path))
+        one = file_args(args, path)
+        check_outputs(one)
+        if getattr(one, "vtk", None):
+            check_vtk_writer(one.vtk)
+
+
+def check_vtk_writer(path: str) -> None:
+    """The ``--vtk`` writer's suffix and optional package, before any solve
+    (:func:`lisfem.export.check_writer`): an :class:`OutputError` (exit 2, like every other
+    output-option error) naming the missing package and the extra that installs it."""
+    from lisfem.export import check_writer
+    try:
+        check_writer(path)
+    except (ImportError, ValueError) as exc:
+        raise OutputError(f"--vtk {path}: {exc}") from None
 
 
 def run_one(args, out) -> int:
     """Run one file (``args.file``, outputs already resolved by :func:`file_args`); print its
-    summary; returns its exit code (0 ok, 1 an output could not be written, 3 not converged).
+    summary; returns its exit code (0 ok, 1 an output could not be written, 3 not converged:
+    the default solve failed, or a command script's final state is not an equilibrium,
+    :meth:`lisfem.fe.session.Engine.not_equilibrium`).
     Input errors are raised (the caller reports them)."""
     from lisfem import export
     from lisfem.cli.output import summary_lines, write_outputs
@@ -120,7 +136,14 @@ def run_one(args, out) -> int:
         for line in sensitivity_lines(sens) if sens is not None else ():
             print(line, file=out)
     sol = engine.solution
-    if sol is not None and not args.commands and not sol.success:
+    if getattr(engine, "by_commands", False):
+        # a command script: its final state is reported, so it must be an equilibrium
+        why = engine.not_equilibrium()
+        if why:
+            print(f"lisfem: {args.file}: not converged: the commands ended on a state that is "
+                  f"not an equilibrium: {why}", file=sys.stderr)
+            return 3
+    elif sol is not None and not sol.success:
         if args.quiet:       # the warning was silenced with the summary: say why in one line
             print(f"lisfem: {args.file}: the solve failed: {sol.message}", file=sys.stderr)
         return 3

@@ -6,14 +6,21 @@ operation replaces it) and the last pressures, and maps the commands onto lisfem
 
 ``g n``
     **lisfem uses Newton's method for** ``g``: up to ``n`` Newton/KKT iterations on the current
-    mesh (:func:`lisfem.solver.newton`, with its line search and Levenberg shift), stopping early
-    at convergence. Surface Evolver's ``g`` is a gradient-descent step, so ``g 10`` in lisfem
-    usually reaches the discrete equilibrium that takes Surface Evolver hundreds of steps; the
-    equilibrium itself is the same discrete problem.
+    mesh, stopping early at convergence, with the default solve's safeguards
+    (:func:`lisfem.solver.newton`: the line search on the l1 merit, the walls' active set, the
+    equal-edge rows, the Levenberg shift). Once that converges, a free-coordinate polish
+    (Surface Evolver's discrete problem, every coordinate free as with ``hessian_normal off``;
+    at most ``n`` more iterations, usually 0-2, from the equal-edge equilibrium) and the
+    stability check. If the equal-edge iterations fail (the rows can make the constraints
+    dependent on a few edges far from equilibrium), the free-coordinate Newton runs from the
+    same start instead, as :func:`lisfem.solver.minimize`'s last resort does. Surface Evolver's
+    ``g`` is a gradient-descent step, so ``g 10`` in lisfem usually reaches the discrete
+    equilibrium that takes Surface Evolver hundreds of steps; the equilibrium itself is the same
+    discrete problem.
 ``hessian``
-    One Newton step (lisfem's globalised step; near the solution a full Newton step).
+    One such Newton step (``g 1``); near the solution a full Newton step.
 ``hessian_seek [s]``
-    One Newton step with a line search (lisfem's Newton step always has one; ``s`` is ignored).
+    The same (lisfem's Newton step always has a line search; ``s`` is ignored).
 ``r``, ``l len``, ``t len``, ``V``
     :func:`lisfem.mesh.split_edges` (every edge but ``NO_REFINE`` ones, index-stable, the new
     vertex inheriting its edge's ``FIXED`` flag and constraints, on the local circle for a plain
@@ -27,6 +34,10 @@ operation replaces it) and the last pressures, and maps the commands onto lisfem
 ``v``, ``print``, ``printf``, ``list quantities``
     Volumes, targets and pressures, and the named quantities' values, targets and pressures
     (:meth:`Engine.quantities`; the executor prints them).
+
+Whether the final state is an equilibrium: :meth:`Engine.not_equilibrium` (None, or why not:
+the last solve did not converge, the mesh or a target changed after it, or no solve ran); the
+CLI exits 3 on it (docs/datafiles.md, "What a command script's exit code means").
 
 Pressures are the Lagrange multipliers of the last Newton solve (``P = dE*/dV``, Surface
 Evolver's convention); 0 before the first one, as Surface Evolver reports.
@@ -79,12 +90,16 @@ class Engine:
         self.toggles: dict = {}
         self.parameters: dict = {}
         self._values = None
+        self.last_solve = None       # the command of the last solve ("g 20", "hessian", ...)
+        self.changed_by = None       # the operation that changed the state after it (or None)
 
     # -- state ------------------------------------------------------------------------------
-    def _set_scene(self, scene: Scene):
+    def _set_scene(self, scene: Scene, by: str | None = "a mesh operation"):
         self.scene = scene
         self.estimate = None
         self._values = None
+        if by is not None:
+            self.changed_by = by
 
     def _tell(self, text: str):
         log.debug(text)
@@ -102,21 +117,55 @@ class Engine:
         self.estimate = None
         self.nit += sol.nit
         self.pressures.update({k: float(v) for k, v in sol.pressures.items()})
-        self._set_scene(sol.scene)
+        self._set_scene(sol.scene, by=None)
+        self.changed_by = None
         self._values = (float(sol.energy), dict(sol.volumes))
         if not sol.success and sol.status != 1:   # 1 = iteration limit: normal for "g n"
             log.warning("Newton iterations stopped: %s", sol.message)
 
+    def not_equilibrium(self) -> str | None:
+        """Why the current state is not a converged equilibrium (None if it is): no solve ran,
+        the last solve did not converge (its message and residual), or the mesh or a target
+        changed after it (naming the operation). A command script's final state is judged by
+        this, whatever its ``g n`` steps did on the way."""
+        sol = self.solution
+        if sol is None:
+            return ("no solve ran (g, hessian or hessian_seek): the state is the file's start"
+                    if self.changed_by is None else
+                    f"no solve ran (g, hessian or hessian_seek) after {self.changed_by}")
+        if self.changed_by is not None:
+            return (f"the state changed ({self.changed_by}) after the last solve"
+                    f"{f' ({self.last_solve})' if self.last_solve else ''}")
+        if not sol.success:
+            what = f"the last solve ({self.last_solve})" if self.last_solve else "the solve"
+            return f"{what} did not converge: {sol.message} (residual {sol.residual:.2e})"
+        return None
+
     # -- protocol -------------------------------------------------------------------------
-    def iterate(self, n: int = 1):
-        """``g n``: up to ``n`` Newton iterations (stops early at convergence)."""
+    def iterate(self, n: int = 1, what: str | None = None):
+        """``g n``: up to ``n`` safeguarded Newton iterations (see the module docstring)."""
         if n <= 0 or not self.scene.n_vertices:
             return
         from lisfem.solver import newton
-        self._tell(f"g {n}: Newton on {self.scene.n_vertices} vertices")
-        sol = newton(self.scene, pressures=self._seed(),      # every coordinate free, as SE
-                     options=self.options.replace(max_iter=int(n), check_stability=False,
-                                                  spacing=False))   # with hessian_normal off
+        self.last_solve = what or f"g {n}"
+        self._tell(f"{self.last_solve}: Newton on {self.scene.n_vertices} vertices")
+        opts = self.options.replace(max_iter=int(n))
+        start, seed = self.scene, self._seed()
+        sol = newton(start, pressures=seed, options=opts.replace(
+            check_stability=opts.check_stability and not opts.spacing))
+        if sol.success and opts.spacing:
+            # the default solve's equilibrium (equal-edge rows); then SE's discrete problem,
+            # every coordinate free, from there (hessian_normal off), with the stability check
+            self.nit += sol.nit
+            sol = newton(sol.scene, pressures=dict(sol.pressures),
+                         options=opts.replace(spacing=False))
+        elif not sol.success and opts.spacing:
+            free = newton(start, pressures=seed, options=opts.replace(spacing=False))
+            self.nit += sol.nit if free.success else free.nit
+            if free.success:
+                log.info("%s: the equal-edge iterations failed (%s); the free-coordinate "
+                         "ones converged", self.last_solve, sol.message)
+                sol = free
         self._adopt(sol)
 
     def _seed(self):
@@ -124,24 +173,24 @@ class Engine:
 
     def hessian(self):
         """``hessian``: one Newton step."""
-        self.iterate(1)
+        self.iterate(1, "hessian")
 
     def hessian_seek(self, scale=None):
         """``hessian_seek``: one Newton step with a line search (lisfem's step always has one)."""
-        self.iterate(1)
+        self.iterate(1, "hessian_seek")
 
     def refine(self):
         self._tell("r")
-        self._set_scene(mesh.split_edges(self.scene))
+        self._set_scene(mesh.split_edges(self.scene), "r")
 
     def refine_long(self, length: float):
-        self._set_scene(mesh.refine_long(self.scene, length))
+        self._set_scene(mesh.refine_long(self.scene, length), f"l {length:g}")
 
     def delete_short(self, length: float):
-        self._set_scene(mesh.delete_short(self.scene, length))
+        self._set_scene(mesh.delete_short(self.scene, length), f"t {length:g}")
 
     def average(self):
-        self._set_scene(mesh.average_vertices(self.scene))
+        self._set_scene(mesh.average_vertices(self.scene), "V")
 
     def equiangulate(self):
         """``u``: inoperative in the string model."""
@@ -190,8 +239,9 @@ class Engine:
         b = self.scene.body(body)
         if b.pressure is not None:
             self._set_scene(replace(self.scene, bodies=tuple(
-                replace(x, pressure=None) if x.name == body else x for x in self.scene.bodies)))
-        self._set_scene(self.scene.with_targets({body: float(value)}))
+                replace(x, pressure=None) if x.name == body else x for x in self.scene.bodies)),
+                f"a new target of {body}")
+        self._set_scene(self.scene.with_targets({body: float(value)}), f"a new target of {body}")
 
     def quantities(self) -> dict:
         """The named quantities of the datafile (:func:`lisfem.fe.quantity_terms.quantity_values`):
@@ -211,7 +261,8 @@ class Engine:
         specs = dict(self.scene.metadata["quantities"])
         specs[name] = replace(sp, target=float(value))
         self._set_scene(replace(self.scene, metadata=dict(self.scene.metadata,
-                                                           quantities=specs)))
+                                                           quantities=specs)),
+                        f"a new target of quantity {name}")
 
     # -- lisfem's default ---------------------------------------------------------------------
     def refine_to(self, resolution: int):
@@ -232,7 +283,7 @@ class Engine:
             if not grow:
                 break
             sc = mesh.refine(sc, counts)
-        self._set_scene(sc)
+        self._set_scene(sc, f"a refinement to {resolution} edges per curve")
 
     def solve(self, *, resolution: int | None = None, **kw):
         """lisfem's default: refine to ``resolution`` edges per chain (if given), then minimise
@@ -245,6 +296,7 @@ class Engine:
         self._tell(f"solving coarse to fine, {before.n_vertices} vertices")
         sol = minimize(before, **dict(dict(options=self.options), **kw))
         self.solution = None
+        self.last_solve = "the default solve"
         self._adopt(sol)
         return sol
 
@@ -252,7 +304,8 @@ class Engine:
         """Convert the curves to the element ``element`` (``"linear"``, ``"arc"``), same
         edges per curve (:func:`lisfem.mesh.with_element`)."""
         from lisfem.mesh import chain_edge_counts, with_element
-        self._set_scene(with_element(self.scene, element, chain_edge_counts(self.scene)))
+        self._set_scene(with_element(self.scene, element, chain_edge_counts(self.scene)),
+                        f"the conversion to element {element}")
 
     def solve_with_error(self, *, resolution: int | None = None, accuracy=None,
                          element: str | None = None, **kw):
@@ -271,6 +324,7 @@ class Engine:
         est = solve_with_error(self.scene, accuracy=accuracy, element=element,
                                **dict(dict(options=self.options), **kw))
         self.solution = None
+        self.last_solve = "the default solve"
         self._adopt(est.solution)
         self.estimate = est
         return est

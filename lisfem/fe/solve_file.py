@@ -93,9 +93,13 @@ def run_file(path, sets=None, commands=None, resolution=None, out=None, progress
 
     Returns ``(model, engine)``; ``engine.solution`` is the last solve and, after the default
     solve, ``engine.estimate`` its :class:`~lisfem.extrapolate.ErrorEstimate`.
+    ``engine.by_commands`` is true when the final state is a command script's (``commands``,
+    or a READ section that ran ``quit``): judge it with ``engine.not_equilibrium()``
+    (docs/datafiles.md, "What a command script's exit code means").
     """
     out = out if out is not None else sys.stdout
     model, engine, quit_ = load_and_read(path, sets, out, progress)
+    engine.by_commands = bool(quit_ or commands)
     if quit_:
         return model, engine
     element = element or getattr(model, "element", None)
