@@ -8,15 +8,16 @@ operation replaces it) and the last pressures, and maps the commands onto lisfem
     **lisfem uses Newton's method for** ``g``: up to ``n`` Newton/KKT iterations on the current
     mesh, stopping early at convergence, with the default solve's safeguards
     (:func:`lisfem.solver.newton`: the line search on the l1 merit, the walls' active set, the
-    equal-edge rows, the Levenberg shift). Once that converges, a free-coordinate polish
-    (Surface Evolver's discrete problem, every coordinate free as with ``hessian_normal off``;
-    at most ``n`` more iterations, usually 0-2, from the equal-edge equilibrium) and the
-    stability check. If the equal-edge iterations fail (the rows can make the constraints
-    dependent on a few edges far from equilibrium), the free-coordinate Newton runs from the
-    same start instead, as :func:`lisfem.solver.minimize`'s last resort does. Surface Evolver's
-    ``g`` is a gradient-descent step, so ``g 10`` in lisfem usually reaches the discrete
-    equilibrium that takes Surface Evolver hundreds of steps; the equilibrium itself is the same
-    discrete problem.
+    Levenberg shift, the stability check), on Surface Evolver's discrete problem: every
+    coordinate free (SE's ``hessian_normal off``). If that does not converge, the equal-edge
+    rows of the default solve (:class:`~lisfem.solver.equal_edges.EqualEdges`) take over from the
+    same start (far from equilibrium free coordinates can stall, vertices sliding along the
+    curve); once those converge, the free-coordinate Newton polishes from there (up to the
+    solver's own iteration limit), and if that polish fails the equal-edge equilibrium stands
+    (the default solve's discretisation). If neither converges, the run that got further (lower
+    scaled residual) is kept. Surface Evolver's ``g`` is a gradient-descent step, so ``g 10``
+    in lisfem usually reaches the discrete equilibrium that takes Surface Evolver hundreds of
+    steps.
 ``hessian``
     One such Newton step (``g 1``); near the solution a full Newton step.
 ``hessian_seek [s]``
@@ -149,24 +150,40 @@ class Engine:
         from lisfem.solver import newton
         self.last_solve = what or f"g {n}"
         self._tell(f"{self.last_solve}: Newton on {self.scene.n_vertices} vertices")
-        opts = self.options.replace(max_iter=int(n))
+        opts = self.options.replace(max_iter=int(n), spacing=False)
         start, seed = self.scene, self._seed()
-        sol = newton(start, pressures=seed, options=opts.replace(
-            check_stability=opts.check_stability and not opts.spacing))
-        if sol.success and opts.spacing:
-            # the default solve's equilibrium (equal-edge rows); then SE's discrete problem,
-            # every coordinate free, from there (hessian_normal off), with the stability check
-            self.nit += sol.nit
-            sol = newton(sol.scene, pressures=dict(sol.pressures),
-                         options=opts.replace(spacing=False))
-        elif not sol.success and opts.spacing:
-            free = newton(start, pressures=seed, options=opts.replace(spacing=False))
-            self.nit += sol.nit if free.success else free.nit
-            if free.success:
-                log.info("%s: the equal-edge iterations failed (%s); the free-coordinate "
-                         "ones converged", self.last_solve, sol.message)
-                sol = free
+        sol = newton(start, pressures=seed, options=opts)     # SE's discrete problem
+        done = 0
+        if not sol.success and self.options.spacing:
+            # the safeguard: the default solve's equal-edge rows from the same start
+            done += sol.nit
+            free, sol = sol, newton(start, pressures=seed, options=opts.replace(
+                spacing=True, check_stability=False))
+            if sol.success:
+                # then every coordinate free from that equilibrium, with the solver's own
+                # iteration limit (it completes a converged solve; with n it could stop
+                # short, and the next "hessian" would step back and stop short again); if
+                # that polish fails, the equal-edge equilibrium stands (the default solve's)
+                eq = sol
+                done += eq.nit
+                sol = newton(eq.scene, pressures=dict(eq.pressures),
+                             options=self.options.replace(spacing=False))
+                if not sol.success:
+                    log.info("%s: the free-coordinate polish of the equal-edge equilibrium "
+                             "failed (%s); the equal-edge equilibrium stands", self.last_solve,
+                             sol.message)
+                    done += sol.nit
+                    sol = newton(eq.scene, pressures=dict(eq.pressures),
+                                 options=self.options.replace(spacing=True))
+            elif free.residual <= sol.residual:
+                done += sol.nit
+                sol = free          # neither converged: the run that got further
+                done -= sol.nit
+            log.info("%s: free-coordinate Newton stopped (%s, residual %.2e); with the "
+                     "equal-edge rows: %s", self.last_solve, free.message, free.residual,
+                     sol.message)
         self._adopt(sol)
+        self.nit += done                        # the iterations of the runs not adopted
 
     def _seed(self):
         return None if self.solution is None else dict(self.pressures)
