@@ -73,7 +73,14 @@ def test_stability_check_on_by_default(entry):
 def test_engine_iterate_keeps_its_own_semantics(runs):
     eng = Engine(_bubble(), options=CUSTOM.replace(spacing=True))
     eng.iterate(3)
-    _all_custom(runs, max_iter=3, spacing=False)         # g n: n steps, every coordinate free
+    # g n: n steps, every coordinate free first; if those do not converge, the equal-edge rows
+    # (n steps) and a free polish of their equilibrium (the options' own max_iter); the
+    # tolerances are the options' in every run
+    _all_custom(runs[:1], max_iter=3, spacing=False)
+    for o in runs[1:]:
+        assert (o.tol, o.vol_rtol) == (CUSTOM.tol, CUSTOM.vol_rtol), o
+        assert (o.max_iter, o.spacing) in ((3, True), (CUSTOM.max_iter, False),
+                                           (CUSTOM.max_iter, True)), o
 
 
 def test_old_keywords_override_the_options(runs):
