@@ -237,12 +237,19 @@ def test_commands_from_the_start_reach_the_discrete_minimum(tmp_path):
     ("gogo; V", "the state changed (V) after the last solve (hessian)"),
     ("v", "no solve ran"),
 ])
-def test_a_script_that_ends_off_equilibrium_exits_3_even_quiet(commands, why):
+def test_a_script_that_ends_off_equilibrium_exits_3_even_quiet(commands, why, tmp_path):
+    import json
     from helpers import run_cli
-    code, text, err = run_cli(["run", SESSILE, "--commands", commands, "-q"])
+    out = tmp_path / "r.json"
+    code, text, err = run_cli(["run", SESSILE, "--commands", commands, "-q", "--json",
+                               str(out)])
     assert code == 3
     assert f"lisfem: {SESSILE}: not converged: " in err and why in err
     assert "energy" not in text                    # -q: no summary, only what the script prints
+    data = json.loads(out.read_text())             # written, and not claiming convergence
+    assert data.get("success", False) is False
+    if "changed" in why:
+        assert data["status"] == 6 and why in data["message"]
 
 
 def test_a_read_section_that_quits_off_equilibrium_exits_3(tmp_path):

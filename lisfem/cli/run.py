@@ -107,7 +107,7 @@ def run_one(args, out) -> int:
     """Run one file (``args.file``, outputs already resolved by :func:`file_args`); print its
     summary; returns its exit code (0 ok, 1 an output could not be written, 3 not converged:
     the default solve failed, or a command script's final state is not an equilibrium,
-    :meth:`lisfem.fe.session.Engine.not_equilibrium`).
+    :meth:`lisfem.fe.session.Engine.judge_final_state`).
     Input errors are raised (the caller reports them)."""
     from lisfem import export
     from lisfem.cli.output import summary_lines, write_outputs
@@ -138,7 +138,7 @@ def run_one(args, out) -> int:
     sol = engine.solution
     if getattr(engine, "by_commands", False):
         # a command script: its final state is reported, so it must be an equilibrium
-        why = engine.not_equilibrium()
+        why = engine.verdict
         if why:
             print(f"lisfem: {args.file}: not converged: the commands ended on a state that is "
                   f"not an equilibrium: {why}", file=sys.stderr)

@@ -92,6 +92,7 @@ class Engine:
         self.parameters: dict = {}
         self._values = None
         self.last_solve = None       # the command of the last solve ("g 20", "hessian", ...)
+        self.verdict = None          # judge_final_state(): why the final state is off equilibrium
         self.changed_by = None       # the operation that changed the state after it (or None)
 
     # -- state ------------------------------------------------------------------------------
@@ -123,6 +124,22 @@ class Engine:
         self._values = (float(sol.energy), dict(sol.volumes))
         if not sol.success and sol.status != 1:   # 1 = iteration limit: normal for "g n"
             log.warning("Newton iterations stopped: %s", sol.message)
+
+    def judge_final_state(self) -> str | None:
+        """The end of a command script: :meth:`not_equilibrium`, kept in ``self.verdict``; if
+        the state changed after a converged solve, ``self.solution`` is marked as no longer
+        describing it (``success`` False, status ``STATE_CHANGED``, the reason in its message;
+        its residual and levels stay those of the last solve), so the summary and the JSON do
+        not report a converged state. Returns the verdict."""
+        from dataclasses import replace as _replace
+        from lisfem.solver.status import STATE_CHANGED
+        self.verdict = why = self.not_equilibrium()
+        sol = self.solution
+        if why and sol is not None and sol.success:
+            self.solution = _replace(sol, success=False, status=STATE_CHANGED,
+                                     message=f"not an equilibrium: {why} (the residual is the "
+                                             f"last solve's)")
+        return why
 
     def not_equilibrium(self) -> str | None:
         """Why the current state is not a converged equilibrium (None if it is): no solve ran,

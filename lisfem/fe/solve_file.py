@@ -94,13 +94,15 @@ def run_file(path, sets=None, commands=None, resolution=None, out=None, progress
     Returns ``(model, engine)``; ``engine.solution`` is the last solve and, after the default
     solve, ``engine.estimate`` its :class:`~lisfem.extrapolate.ErrorEstimate`.
     ``engine.by_commands`` is true when the final state is a command script's (``commands``,
-    or a READ section that ran ``quit``): judge it with ``engine.not_equilibrium()``
+    or a READ section that ran ``quit``); then ``engine.verdict`` says why its final state is
+    not an equilibrium (None if it is; :meth:`~lisfem.fe.session.Engine.judge_final_state`)
     (docs/datafiles.md, "What a command script's exit code means").
     """
     out = out if out is not None else sys.stdout
     model, engine, quit_ = load_and_read(path, sets, out, progress)
     engine.by_commands = bool(quit_ or commands)
     if quit_:
+        engine.judge_final_state()
         return model, engine
     element = element or getattr(model, "element", None)
     _check_element_on_boundaries(engine.scene, element, path)
@@ -109,6 +111,7 @@ def run_file(path, sets=None, commands=None, resolution=None, out=None, progress
             engine.set_element(element)
         log.info("running the commands %r", commands)
         execute(model, commands, engine, out)
+        engine.judge_final_state()
     else:
         _check_boundary_chains(engine.scene, path)
         res, acc = solve_mode(model, resolution, accuracy)

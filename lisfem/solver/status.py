@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 CONVERGED, MAX_ITER, LINE_SEARCH, SINGULAR, NON_FINITE, INADMISSIBLE = 0, 1, 2, 3, 4, 5
+#: not a solver outcome: a command script changed the mesh or a target after its last
+#: converged solve, so that solve no longer describes the state (lisfem.fe.session)
+STATE_CHANGED = 6
 
 MESSAGES = {
     CONVERGED: "converged",
@@ -11,6 +14,7 @@ MESSAGES = {
     SINGULAR: "KKT system singular even with a large Levenberg shift",
     NON_FINITE: "non-finite energy, volume or derivative",
     INADMISSIBLE: "stationary but not admissible",
+    STATE_CHANGED: "the state changed after the last solve",
 }
 
 
