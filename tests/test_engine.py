@@ -204,3 +204,23 @@ def test_recorded_surface_evolver_numbers_are_reproducible():
             for k in ("total_energy", "volume", "pressure"):
                 assert got[k] == pytest.approx(want[k], rel=1e-12, abs=1e-14), (fe, stage, k)
             assert got["vertex_count"] == want["vertex_count"]
+
+
+def test_g_falls_back_to_the_equal_edge_equilibrium_of_the_default_solve():
+    # axisymmetric, refined twice from the file's crude 4-edge start: the free-coordinate Newton
+    # stalls (residual 0.41 after 30 steps), the equal-edge rows converge, the free polish of
+    # their equilibrium fails, so the equal-edge equilibrium stands, flagged by a warning; it is
+    # the default solver's (minimize) on the same mesh (measured: 1e-16 relative energy, 2e-15
+    # pressure)
+    from lisfem.solver import minimize
+    path = os.path.join(HERE, "..", "datafiles", "sessile_drop_axi.fe")
+    model = load_fe(path)
+    eng = Engine(model.scene)
+    execute(model, list(model.read_commands), eng, io.StringIO())
+    execute(model, "r; r", eng, io.StringIO())
+    ref = minimize(eng.scene)
+    execute(model, "g 30", eng, io.StringIO())
+    assert eng.not_equilibrium() is None and ref.success
+    assert any("equal edges on each chain" in w for w in eng.solution.warnings)
+    assert eng.total_energy == pytest.approx(ref.energy, rel=1e-13)
+    assert eng.pressure("drop") == pytest.approx(ref.pressures["drop"], rel=1e-13)

@@ -14,8 +14,10 @@ operation replaces it) and the last pressures, and maps the commands onto lisfem
     same start (far from equilibrium free coordinates can stall, vertices sliding along the
     curve); once those converge, the free-coordinate Newton polishes from there (up to the
     solver's own iteration limit), and if that polish fails the equal-edge equilibrium stands
-    (the default solve's discretisation). If neither converges, the run that got further (lower
-    scaled residual) is kept. Surface Evolver's ``g`` is a gradient-descent step, so ``g 10``
+    (the default solve's discretisation; a warning in the solution says so). If neither
+    converges, the run that got further (lower scaled residual) is kept. A free run that hits
+    ``n`` while taking full Newton steps (its last two) is finished instead, up to the solver's
+    own iteration limit. Surface Evolver's ``g`` is a gradient-descent step, so ``g 10``
     in lisfem usually reaches the discrete equilibrium that takes Surface Evolver hundreds of
     steps.
 ``hessian``
@@ -59,6 +61,13 @@ from lisfem import mesh
 from lisfem.scene import Scene
 
 log = logging.getLogger(__name__)
+
+
+def _full_steps(sol, last: int = 2) -> bool:
+    """Were the last ``last`` steps of the Newton run full ones (alpha 1, no restoration),
+    i.e. was it converging quadratically when it hit its iteration limit?"""
+    steps = [h.get("step") for h in sol.history if "step" in h][-last:]
+    return sol.status == 1 and len(steps) == last and all(a == 1.0 for a in steps)
 
 
 # --- the engine -----------------------------------------------------------------------------
@@ -171,6 +180,15 @@ class Engine:
         start, seed = self.scene, self._seed()
         sol = newton(start, pressures=seed, options=opts)     # SE's discrete problem
         done = 0
+        if not sol.success and _full_steps(sol):
+            # it stopped at n while taking full Newton steps (quadratic convergence): finish
+            # it with the solver's own iteration limit rather than switch problems
+            done += sol.nit
+            more = newton(sol.scene, pressures=dict(sol.pressures),
+                          options=self.options.replace(spacing=False))
+            done += more.nit
+            if more.success:
+                sol, done = more, done - more.nit
         if not sol.success and self.options.spacing:
             # the safeguard: the default solve's equal-edge rows from the same start
             done += sol.nit
@@ -192,6 +210,10 @@ class Engine:
                     done += sol.nit
                     sol = newton(eq.scene, pressures=dict(eq.pressures),
                                  options=self.options.replace(spacing=True))
+                    sol = replace(sol, warnings=sol.warnings + (
+                        "the free-coordinate Newton (Surface Evolver's discrete problem) did "
+                        "not converge: this is the equilibrium with equal edges on each chain "
+                        "(the default solve's discretisation)",))
             elif free.residual <= sol.residual:
                 done += sol.nit
                 sol = free          # neither converged: the run that got further
