@@ -186,9 +186,10 @@ class Engine:
             done += sol.nit
             more = newton(sol.scene, pressures=dict(sol.pressures),
                           options=self.options.replace(spacing=False))
-            done += more.nit
             if more.success:
-                sol, done = more, done - more.nit
+                sol = more
+            else:
+                done += more.nit - sol.nit      # sol.nit is counted below
         if not sol.success and self.options.spacing:
             # the safeguard: the default solve's equal-edge rows from the same start
             done += sol.nit
