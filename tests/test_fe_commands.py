@@ -6,8 +6,8 @@ import os
 import numpy as np
 import pytest
 
-from lisfem.fe import FeError, execute, load_fe, parse_commands
-from lisfem.fe import commands as C
+from lisfem.evolver import FeError, execute, load_fe, parse_commands
+from lisfem.evolver import commands as C
 
 FILES = os.path.join(os.path.dirname(__file__), "fe_files")
 
@@ -264,7 +264,7 @@ def test_a_read_section_that_quits_off_equilibrium_exits_3(tmp_path):
 
 
 def test_engine_names_why_a_state_is_not_an_equilibrium():
-    from lisfem.fe.session import Engine
+    from lisfem.evolver.engine import Engine
     model = load_fe(SESSILE)
     eng = Engine(model.scene)
     assert "no solve ran" in eng.not_equilibrium()

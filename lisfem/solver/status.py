@@ -4,7 +4,7 @@ from __future__ import annotations
 
 CONVERGED, MAX_ITER, LINE_SEARCH, SINGULAR, NON_FINITE, INADMISSIBLE = 0, 1, 2, 3, 4, 5
 #: not a solver outcome: a command script changed the mesh or a target after its last
-#: converged solve, so that solve no longer describes the state (lisfem.fe.session)
+#: converged solve, so that solve no longer describes the state (lisfem.evolver.engine)
 STATE_CHANGED = 6
 
 MESSAGES = {
