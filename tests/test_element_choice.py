@@ -74,7 +74,11 @@ def test_axisymmetric_lis_chooses_arcs_measures_order_4_and_is_honest():
         assert ch.element == "arc" and not ch.asked, ch.lines()
         assert 3.6 < ch.order < 4.4, ch.lines()             # measured 3.98-4.00
         lin = [t for t in ch.trials if t.element == "linear"][0]
-        assert 1.8 < lin.order < 2.2 and lin.predicted_seconds > 5 * ch.trials[0].predicted_seconds
+        arc = [t for t in ch.trials if t.element == "arc"][0]
+        # straight edges need far more edges for the target (measured: 1024 against 8 per
+        # curve at 1e-6), so the cost model predicts them dearer
+        assert 1.8 < lin.order < 2.2 and lin.predicted_edges >= 32 * arc.predicted_edges
+        assert lin.predicted_cost > arc.predicted_cost, ch.lines()
         assert est.target_met, est.summary()
         _honest(est, {"theta_app": ref.theta_app, "pressure_ratio": ref.pressure_ratio,
                       "h": ref.h, "pressure_oil": ref.dP_og, "pressure_droplet": ref.dP_wg,
@@ -206,3 +210,19 @@ def test_cli_sweep_with_an_accuracy_target_chooses_the_element(tmp_path):
         exact = reference.cap_2d_exact(r["volume"], math.radians(60)).pressure
         assert r["element"] == "arc" and r["target_met"]
         assert abs(r["pressure_drop_best"] - exact) <= r["pressure_drop_best_error"]
+
+
+def test_the_choice_does_not_depend_on_the_clock(monkeypatch):
+    """The element is chosen by the cost model, not by measured seconds: a clock that makes
+    every pilot look a thousand times slower, each by another factor, changes nothing (the
+    bundled triple junction once flipped between elements from run to run)."""
+    from lisfem.accuracy import element_choice
+
+    scene = lisfem.triple_junction((1.0, 1.2, 0.9))
+    first, _ = element_choice.choose_element(scene, 1e-6)
+    ticks = iter(range(1, 10 ** 6))
+    monkeypatch.setattr(element_choice.time, "perf_counter",
+                        lambda: 1000.0 * next(ticks) ** 2)
+    second, _ = element_choice.choose_element(scene, 1e-6)
+    assert second.element == first.element
+    assert [t.predicted_cost for t in second.trials] == [t.predicted_cost for t in first.trials]
