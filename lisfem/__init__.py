@@ -63,6 +63,8 @@ _PUBLIC = {
     # problem kinds (extension point)
     "ProblemKind": ("lisfem.model.kinds", "ProblemKind"),
     "register_kind": ("lisfem.model.kinds", "register"),
+    # the on-disk cache of compiled kernels (docs/solver.md, "Cost")
+    "clear_kernel_cache": ("lisfem.runtime.compilation_cache", "clear_kernel_cache"),
     # Surface Evolver datafiles
     "load_fe": ("lisfem.evolver", "load_fe"),
     "FeError": ("lisfem.evolver", "FeError"),

@@ -1,5 +1,6 @@
 """The on-disk kernel cache (lisfem.runtime.kernels.Kernel): a loaded executable gives the numbers a fresh
-compilation gives, a damaged entry is compiled again, and no cache directory means no files."""
+compilation gives, a damaged entry is compiled again, and no cache directory means no files; the folder
+is lisfem's own (library callers get it too, JAX's configuration untouched) and can be cleared."""
 
 import os
 
@@ -17,11 +18,10 @@ def _f(q):
 
 
 @pytest.fixture
-def cache_dir(tmp_path):
-    old = jax.config.jax_compilation_cache_dir
-    jax.config.update("jax_compilation_cache_dir", str(tmp_path))
-    yield tmp_path / "lisfem-kernels"
-    jax.config.update("jax_compilation_cache_dir", old)
+def cache_dir(tmp_path, monkeypatch):
+    monkeypatch.delenv("LISFEM_KERNEL_CACHE", raising=False)
+    monkeypatch.setenv("LISFEM_KERNEL_CACHE_DIR", str(tmp_path / "lisfem-kernels"))
+    return tmp_path / "lisfem-kernels"
 
 
 def test_loaded_kernel_matches_compiled_one_bitwise(cache_dir):
@@ -51,16 +51,16 @@ def test_damaged_entry_is_compiled_again(cache_dir):
     assert path.read_bytes() != b"not an executable"     # rewritten
 
 
-def test_no_cache_directory_writes_nothing(tmp_path):
-    old = jax.config.jax_compilation_cache_dir
-    jax.config.update("jax_compilation_cache_dir", None)
-    try:
-        assert _jax.kernel_cache_dir() is None
-        compiled = _jax.stats.compiled
-        Kernel(_f, key=("test", "nodir"))(np.ones((64, 2)))
-        assert _jax.stats.compiled == compiled + 1
-    finally:
-        jax.config.update("jax_compilation_cache_dir", old)
+def test_no_cache_directory_writes_nothing(tmp_path, monkeypatch):
+    """``LISFEM_KERNEL_CACHE=0`` wins over every folder variable: nothing is written anywhere."""
+    monkeypatch.setenv("LISFEM_KERNEL_CACHE", "0")
+    monkeypatch.setenv("LISFEM_KERNEL_CACHE_DIR", str(tmp_path / "k"))
+    monkeypatch.setenv("LISFEM_CACHE_DIR", str(tmp_path / "c"))
+    assert _jax.kernel_cache_dir() is None
+    compiled = _jax.stats.compiled
+    Kernel(_f, key=("test", "nodir"))(np.ones((64, 2)))
+    assert _jax.stats.compiled == compiled + 1
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_other_dtype_still_evaluates():
@@ -88,6 +88,7 @@ def test_problem_values_do_not_depend_on_the_kernel_batch():
 
 _RUNNER = """\
 import json, sys
+import numpy as np
 import lisfem
 from lisfem.runtime import kernels as _jax
 from lisfem.cli import main
@@ -135,7 +136,7 @@ def test_edit_anywhere_in_the_package_recompiles_the_kernels(tmp_path):
     assert first["compiled"] > 0 and abs(e0 - _sessile_exact(1.0)) < tol
     warm, e = run()
     assert warm["loaded"] > 0 and warm["compiled"] == 0 and e == e0
-    src = tmp_path / "lisfem" / "builtin_terms.py"
+    src = tmp_path / "lisfem" / "model" / "builtin_terms.py"
     text = src.read_text()
     old = "return element.measure(*ends, xp)"
     assert text.count(old) == 1
@@ -165,6 +166,122 @@ def test_the_source_list_is_found_by_walking_the_package(tmp_path):
     (pkg / "a.py").write_text("x = 1\n")
     (pkg / "sub" / "deeper" / "c.py").unlink()
     assert _jax._sources_digest(str(pkg)) == d0
-    here = os.path.dirname(_jax.__file__)
-    found = _jax._package_sources(here)
-    assert {"_jax.py", "terms.py", "builtin_terms.py", "fe/expr.py", "cli/errors.py"} <= set(found)
+    root = _jax._package_root()     # what the key hashes: the whole package, not runtime/
+    assert root == os.path.dirname(os.path.abspath(lisfem.__file__))
+    found = _jax._package_sources(root)
+    assert {"runtime/kernels.py", "model/terms.py", "model/builtin_terms.py", "evolver/expr.py",
+            "cli/errors.py"} <= set(found)
+
+
+# --- lisfem's own folder, for library callers too ------------------------------------------
+
+def test_the_folder_comes_from_the_environment_not_from_jax(tmp_path, monkeypatch):
+    """``LISFEM_KERNEL_CACHE_DIR``, else ``$LISFEM_CACHE_DIR/lisfem-kernels``, else the user's
+    cache folder (``XDG_CACHE_HOME``, else ``~/.cache``) + ``lisfem/kernels``; JAX's
+    ``jax_compilation_cache_dir`` plays no part."""
+    for name in ("LISFEM_KERNEL_CACHE", "LISFEM_KERNEL_CACHE_DIR", "LISFEM_CACHE_DIR",
+                 "XDG_CACHE_HOME"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert _jax.kernel_cache_dir() == str(tmp_path / "home" / ".cache" / "lisfem" / "kernels")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert _jax.kernel_cache_dir() == str(tmp_path / "xdg" / "lisfem" / "kernels")
+    monkeypatch.setenv("LISFEM_CACHE_DIR", str(tmp_path / "c"))
+    assert _jax.kernel_cache_dir() == str(tmp_path / "c" / "lisfem-kernels")
+    monkeypatch.setenv("LISFEM_KERNEL_CACHE_DIR", str(tmp_path / "k"))
+    assert _jax.kernel_cache_dir() == str(tmp_path / "k")
+    old = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", str(tmp_path / "jax"))
+    try:
+        assert _jax.kernel_cache_dir() == str(tmp_path / "k")
+    finally:
+        jax.config.update("jax_compilation_cache_dir", old)
+
+
+def test_clear_removes_only_lisfem_entries(cache_dir):
+    """``lisfem.clear_kernel_cache()`` removes the ``*.xla`` entries and ``*.tmp`` left-overs,
+    nothing else; ``stale_only`` keeps the entries this installation can load."""
+    q = np.random.default_rng(3).random((64, 2))
+    Kernel(_f, key=("test", "clear"))(q)
+    (current,) = [p.name for p in cache_dir.iterdir()]
+    stale = cache_dir / ("0" * 16 + "-" + "1" * 40 + ".xla")
+    stale.write_bytes(b"x" * 10)
+    (cache_dir / (current + ".123.tmp")).write_bytes(b"y" * 3)
+    (cache_dir / "0000000000000000-z.xla.9.tmp").write_bytes(b"y" * 5)
+    (cache_dir / "notes.txt").write_text("kept")
+    info = lisfem.runtime.compilation_cache.kernel_cache_info(current=True)
+    assert info["entries"] == 2 and info["current"] == 1
+    assert info["bytes"] == info["current_bytes"] + 10
+    out = lisfem.clear_kernel_cache(stale_only=True)
+    assert out["removed"] == 2 and out["bytes"] == 15
+    assert sorted(p.name for p in cache_dir.iterdir()) == sorted(
+        [current, current + ".123.tmp", "notes.txt"])
+    out = lisfem.clear_kernel_cache()
+    assert out["removed"] == 2 and out["path"] == str(cache_dir)
+    assert [p.name for p in cache_dir.iterdir()] == ["notes.txt"]
+    assert lisfem.clear_kernel_cache()["removed"] == 0
+    compiled = _jax.stats.compiled
+    Kernel(_f, key=("test", "clear"))(q)         # a new process after clearing compiles again
+    assert _jax.stats.compiled == compiled + 1
+
+
+_SOLVER = """\
+import json, sys
+import numpy as np
+import jax
+before = {k: getattr(jax.config, k) for k in ("jax_compilation_cache_dir", "jax_enable_x64")}
+import lisfem
+from lisfem.runtime import kernels as _jax
+bits = lambda a: [float(v).hex() for v in np.asarray(list(a), dtype=float).ravel()]
+model = lisfem.load_fe("datafiles/sessile_drop_2d.fe")
+drop = lisfem.minimize(model.scene, counts=[64])   # the datafile's resolution
+bubble = lisfem.minimize(lisfem.free_bubble(resolution=32))
+print(json.dumps(dict(
+    result=[[s.energy.hex(), bits(s.x), bits(s.pressures.values()), bits(s.volumes.values())]
+            for s in (drop, bubble)],
+    success=[drop.success, bubble.success], energy=[drop.energy, bubble.energy],
+    compiled=_jax.stats.compiled, loaded=_jax.stats.loaded,
+    jax_cache_dir=jax.config.jax_compilation_cache_dir, before=before)))
+"""
+
+
+def test_cached_kernels_give_the_freshly_compiled_numbers_bit_for_bit(tmp_path):
+    """A library caller in fresh processes (no CLI, no JAX persistent cache): the first process
+    compiles and fills lisfem's kernel folder, the second loads every kernel from it (none
+    compiled), a third compiles with the disk cache off; energy, x, pressures and volumes of a
+    datafile scene (formula kernels) and a builder scene are identical bit for bit, the
+    answers are the exact ones, and JAX's cache setting is left as the caller had it."""
+    import json
+    import math
+    from helpers import run_python
+
+    script = tmp_path / "solve.py"
+    script.write_text(_SOLVER)
+    folder = tmp_path / "kernels"
+
+    def run(**env):
+        base = dict(LISFEM_KERNEL_CACHE_DIR=str(folder), LISFEM_KERNEL_CACHE="1")
+        p = run_python(str(script), env={**base, **env})
+        assert p.returncode == 0, p.stderr
+        return json.loads(p.stdout.strip().splitlines()[-1])
+
+    first = run()
+    assert first["compiled"] > 0 and first["loaded"] == 0
+    entries = sorted(p.name for p in folder.iterdir())
+    assert len(entries) == first["compiled"] and all(n.endswith(".xla") for n in entries)
+    second = run()
+    assert second["loaded"] == first["compiled"] and second["compiled"] == 0
+    fresh = run(LISFEM_KERNEL_CACHE="0")
+    assert fresh["compiled"] == first["compiled"] and fresh["loaded"] == 0
+    assert sorted(p.name for p in folder.iterdir()) == entries
+    assert first["result"] == second["result"] == fresh["result"]
+    for info in (first, second, fresh):
+        assert info["success"] == [True, True]
+        assert info["jax_cache_dir"] is None and info["before"]["jax_compilation_cache_dir"] is None
+    # not only equal but right: the 64-edge half drop 1.5e-5 above the continuum (O(N^-2));
+    # the 32-edge bubble is the regular 32-gon of area pi (perimeter 64 r sin(pi/32), area
+    # 32 r^2 sin(pi/32) cos(pi/32)): measured 5e-15 off; 1e-12 leaves room for the suite's
+    # round-off perturbation mode (1e-13 relative on the inputs)
+    assert abs(first["energy"][0] - _sessile_exact(1.0)) < 4e-5
+    sin, cos = math.sin(math.pi / 32), math.cos(math.pi / 32)
+    assert abs(first["energy"][1] - 64 * sin * math.sqrt(math.pi / (32 * sin * cos))) < 1e-12

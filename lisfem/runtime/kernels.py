@@ -12,6 +12,8 @@ import pickle
 import platform
 import threading
 
+from lisfem.runtime.compilation_cache import (  # noqa: F401 (re-exported)
+    clear_kernel_cache, entry_prefix_of, kernel_cache_dir, kernel_cache_info)
 from lisfem.runtime.startup import import_jax
 
 jax = import_jax()
@@ -49,15 +51,25 @@ def require_float64():
 # element formulas), lowers it to StableHLO and hashes the module before JAX's persistent
 # compilation cache can answer: about 0.1 s per kernel and shape, ~1.5 s for a default
 # ``lisfem run``. A :class:`Kernel` compiles each shape once (``jit(f).lower(...).compile()``,
-# the same executable a ``jit`` call would run, so the numbers are identical) and, when a
-# persistent cache directory is configured (``jax_compilation_cache_dir``, which the CLI sets),
-# stores the compiled executable beside it (``<dir>/lisfem-kernels``) under a key of the kernel's
-# identity, the shapes, lisfem's version, the JAX/jaxlib versions, the backend and the host CPU,
-# and the content of every source file of the package (:func:`_package_sources`: all of
-# ``lisfem/**/*.py``, so an edit to any code a trace can reach compiles the kernels again).
+# the same executable a ``jit`` call would run, so the numbers are identical) and stores the
+# compiled executable in lisfem's own cache folder (:func:`kernel_cache_dir`) under a key of the
+# kernel's identity, the shapes, lisfem's version, the JAX/jaxlib versions, the backend and the
+# host CPU, and the content of every source file of the package (:func:`_package_sources`: all
+# of ``lisfem/**/*.py``, so an edit to any code a trace can reach compiles the kernels again).
 # A later process loads it (a few ms) instead of tracing.
 # Anything that fails on the way (an unreadable or stale file, a JAX without executable
-# serialisation) falls back to compiling; ``LISFEM_KERNEL_CACHE=0`` turns the disk part off.
+# serialisation, a read-only folder) falls back to compiling; ``LISFEM_KERNEL_CACHE=0`` turns
+# the disk part off.
+#
+# On by default, for the command line and for library callers alike, and independent of JAX's
+# own configuration: the folder is lisfem's (``~/.cache/lisfem/kernels``), nothing in
+# ``jax.config`` is read or changed, and a cached kernel gives the numbers a fresh compilation
+# gives, bit for bit (tests/test_kernel_cache.py). A library that caches its own compiled code in
+# the user's cache folder by default is common practice (numba's ``cache=True`` functions,
+# matplotlib's font list); JAX does not cache by default because its cache would hold any
+# caller's programs, whereas this one holds only lisfem's few kernels (a few MB, docs/solver.md).
+# Measured (docs/benchmarks.md): README's Python examples in a second process take about half
+# the time of the first; opting in by a call would have left every script without it.
 
 _fingerprint = None
 _lock = threading.Lock()
@@ -116,8 +128,7 @@ def _host_fingerprint() -> str:
     global _fingerprint
     if _fingerprint is None:
         h = hashlib.sha256()
-        here = os.path.dirname(os.path.abspath(__file__))
-        h.update(_sources_digest(here))
+        h.update(_sources_digest(_package_root()))
         h.update(repr(_lisfem_version()).encode())
         import jaxlib
         dev = jax.devices()[0]
@@ -134,20 +145,22 @@ def _host_fingerprint() -> str:
     return _fingerprint
 
 
+def _package_root() -> str:
+    """The folder of the ``lisfem`` package (the one holding ``__init__.py``), whose sources the
+    key covers; two levels above this file (``lisfem/runtime/kernels.py``), and checked: a key
+    over ``lisfem/runtime/`` alone would miss every edit of the element formulas and terms."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    init = os.path.join(root, "__init__.py")
+    if not os.path.isfile(init) or not os.path.isdir(os.path.join(root, "model")):
+        raise RuntimeError(f"lisfem's kernel cache: {root} is not the lisfem package folder")
+    return root
+
+
 def _lisfem_version() -> str:
     """``lisfem.__version__`` (a module attribute, not importlib.metadata: that costs an import
     on every start-up, and ``lisfem/__init__.py``, which holds it, is hashed anyway)."""
     import lisfem
     return getattr(lisfem, "__version__", "")
-
-
-def kernel_cache_dir() -> str | None:
-    """Where compiled kernels are kept: ``<jax_compilation_cache_dir>/lisfem-kernels``, or
-    ``None`` when no persistent cache is configured or ``LISFEM_KERNEL_CACHE=0``."""
-    if os.environ.get("LISFEM_KERNEL_CACHE", "1") == "0":
-        return None
-    base = getattr(jax.config, "jax_compilation_cache_dir", None)
-    return os.path.join(base, "lisfem-kernels") if base else None
 
 
 class _Loaded:
@@ -206,7 +219,7 @@ class Kernel:
         if d is None or self.key is None:
             return None
         h = hashlib.sha256(repr((_host_fingerprint(), self.key, sig)).encode()).hexdigest()
-        return os.path.join(d, h[:40] + ".xla")
+        return os.path.join(d, f"{entry_prefix_of(_host_fingerprint())}-{h[:40]}.xla")
 
     def _get(self, args, sig):
         path = self._path(sig)
@@ -248,4 +261,4 @@ class Kernel:
 
 
 __all__ = ["jax", "jnp", "require_float64", "Float64Error", "Kernel", "kernel_cache_dir",
-           "stats"]
+           "kernel_cache_info", "clear_kernel_cache", "stats"]
