@@ -21,7 +21,7 @@ import numpy as np
 from lisfem import kinds
 from lisfem.levels import chain_edge_counts
 from lisfem.noise import (NOISE_PER_RESIDUAL, PROBE_SAFETY, PROBE_STEPS, _measure_dict, _noise,
-                          roundoff_noise)
+                          newton_correction, roundoff_noise)
 from lisfem.richardson import _relative_noise, best_levels, estimate_levels
 from lisfem.scene import Scene
 
@@ -87,6 +87,12 @@ DEFAULT_MAX_EDGES = 8192
 #: ``coarse * 2**START_DOUBLINGS`` edges on the largest chain (8, 16, 32, 64 by default), so the
 #: first estimate already has four levels
 START_DOUBLINGS = 3
+
+#: with an accuracy target every error is raised by this many times the largest convergence
+#: error of the last four levels (:func:`lisfem.noise.newton_correction`: the change one more
+#: Newton step makes). The extrapolant ``v_N + (v_N - v_{N/2}) / 3`` carries ``4/3`` of the
+#: finest level's and ``1/3`` of the one before; 2 bounds their sum.
+CORRECTION_FACTOR = 2.0
 
 
 @dataclass(frozen=True)
@@ -287,6 +293,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     good = [s for s in res.level_solutions if s.success] if res.success else []
     sol = res.solution
     lm = [_measure_dict(s, measure) for s in good]
+    sols = list(good)            # the level solutions behind lm (the accuracy loop appends)
     resid = [float(s.residual) for s in good]
 
     # level index -> roundoff_noise there (measured only where the residual floor binds); the
@@ -317,10 +324,23 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     targets: dict = {}
     met, reason, missed = True, None, {}
     quiet = opts.replace(check_stability=False)      # the further levels' Newton runs
+    corrections: dict = {}   # level index -> newton_correction there (absolute)
+
+    def corrected(err):
+        # each error plus CORRECTION_FACTOR times the convergence error the last four levels
+        # still have (a residual just below tol; docs/accuracy.md, "Round-off")
+        ks = range(max(0, len(lm) - 4), len(lm))
+        for k in ks:
+            if k not in corrections:
+                corrections[k] = newton_correction(sols[k], measure, options=quiet)
+        return {n: e + CORRECTION_FACTOR * max(corrections[k].get(n, 0.0) for k in ks)
+                for n, e in err.items()}
+
     extra_levels = []
     while res.success and accuracy is not None:
         nz = noise()
         best, err, _ = best_levels(lm, ed, order=order, noise=nz)
+        err = corrected(err)
         targets = _tolerances(accuracy, reported_names(sol.scene, lm[-1]), best)
         missed = {n: (err.get(n, math.inf), t) for n, t in targets.items()
                   if not err.get(n, math.inf) <= t}
@@ -382,6 +402,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         lv = dict(new.levels[0], seconds=secs)
         extra_levels.append((new, lv))
         sol = new
+        sols.append(new)
         lm.append(_measure_dict(new, measure))
         ed.append(max(nxt))
         resid.append(float(new.residual))
@@ -394,6 +415,9 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         sol = _with_stability(sol, opts.spacing)
     if res.success and lm:
         best, err, asym = best_levels(lm, ed, order=order, noise=noise())
+        if accuracy is not None:
+            err = corrected(err)
+            history[-1]["errors"] = dict(err)
     else:
         best, err, asym = {}, {}, {}
     if accuracy is not None and not res.success:
