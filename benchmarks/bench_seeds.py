@@ -4,7 +4,8 @@ CI (``.ci/run``) runs one seed of 1-1000 a day; this runs the same files (tests/
 test_lis2d.py, test_docs.py, test_numfmt.py, test_solver.py; not slow) once per seed under
 ``pytest --perturb=EPS:SEED`` (:mod:`lisfem.roundoff`), one pytest process after another, and
 prints a table: seed, passed, failed (failed + errors), seconds (wall time of the process, which
-depends on how busy the machine is; nothing is judged by it). The failing tests' IDs are listed
+depends on how busy the machine is; nothing is judged by it). ``--jobs N`` runs N seeds at a
+time (each process is independent; the table stays in seed order). The failing tests' IDs are listed
 under the table. Exits 1 if any seed failed or no test ran, so it can gate a change.
 
     python benchmarks/bench_seeds.py --seeds 4-23          # 20 seeds
@@ -17,6 +18,7 @@ Each seed takes about a minute on two quiet cores. Run from the repository root;
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import os
 import re
 import subprocess
@@ -82,17 +84,22 @@ def main(argv=None) -> int:
     ap.add_argument("--eps", default="1e-13", help="relative size of the perturbation")
     ap.add_argument("--files", nargs="+", default=list(FILES), help="test files")
     ap.add_argument("-m", dest="marker", default="not slow", help="pytest marker expression")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="seeds run at the same time (each is one pytest process)")
     args = ap.parse_args(argv)
     seeds = parse_seeds(args.seeds)
     rows = []
     print(f"perturbation eps={args.eps}; files: {' '.join(args.files)}; -m {args.marker!r}",
           flush=True)
     print(f"{'seed':>6} {'passed':>7} {'failed':>7} {'seconds':>8}", flush=True)
-    for seed in seeds:
-        r = run_seed(seed, args.eps, args.files, args.marker)
-        rows.append(r)
-        print(f"{r['seed']:>6} {r['passed']:>7} {r['failed']:>7} {r['seconds']:>8.0f}",
-              flush=True)
+    with concurrent.futures.ThreadPoolExecutor(max(1, args.jobs)) as pool:
+        futures = [pool.submit(run_seed, seed, args.eps, args.files, args.marker)
+                   for seed in seeds]
+        for fut in futures:          # in the order of the seeds
+            r = fut.result()
+            rows.append(r)
+            print(f"{r['seed']:>6} {r['passed']:>7} {r['failed']:>7} {r['seconds']:>8.0f}",
+                  flush=True)
     bad = [r for r in rows if r["failed"] or r["passed"] == 0]
     print(f"{len(rows) - len(bad)} of {len(rows)} seeds passed")
     for r in bad:
