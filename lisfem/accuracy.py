@@ -3,8 +3,8 @@
 :func:`solve_levels` is :func:`lisfem.minimize` with every level kept (the minimiser keeps them,
 and retries from a finer coarse level if a level fails); :func:`solve_with_error` measures every
 level and estimates each measured quantity, the energy and the pressures
-(:mod:`lisfem.richardson`, above the noise floor of :mod:`lisfem.noise`), doubling the
-resolution for an accuracy target; :class:`ErrorEstimate` is its result.
+(:mod:`lisfem.richardson`, above the noise floor of :mod:`lisfem.noise`, plus the levels'
+convergence error with a target), doubling the resolution for an accuracy target; :class:`ErrorEstimate` is its result.
 """
 
 from __future__ import annotations
@@ -254,7 +254,9 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     ``best(name)``: the Richardson-extrapolated value where the levels are in the asymptotic
     range (observed order within 25% of the formal ``order``), else the finest value;
     ``error(name)``: its estimated absolute error (:func:`best_estimate`, measured against
-    exact solutions in ``docs/accuracy.md``). ``estimates[name]`` keeps the plain Richardson
+    exact solutions in ``docs/accuracy.md``); with ``accuracy`` it also includes
+    :data:`CORRECTION_FACTOR` times the largest convergence error of the last four levels
+    (:func:`lisfem.noise.newton_correction`: what the residual left below ``tol``). ``estimates[name]`` keeps the plain Richardson
     record of the last ``levels`` levels (``.error`` bounds the finest value).
 
     ``measure``: a function of a Solution returning a record with ``asdict()`` or a mapping;

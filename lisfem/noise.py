@@ -3,7 +3,9 @@
 No error estimate goes below the solver's noise: :func:`_noise` (``NOISE_PER_RESIDUAL`` times
 the largest scaled KKT residual, at least the tolerance) for every quantity, or, where that
 floor keeps a quantity from its accuracy target, the noise :func:`roundoff_noise` measures for
-that quantity from a few more Newton steps at the finest equilibrium. Also here:
+that quantity from a few more Newton steps at the finest equilibrium; and
+:func:`newton_correction`, the convergence error a level still has (its change when re-solved
+to a thousandth of the tolerance), which the accuracy loop adds to its estimates. Also here:
 :func:`_measure_dict`, a solution's measured quantities as ``name -> float`` (the probe and the
 accuracy loop, :mod:`lisfem.accuracy`, measure alike).
 """

@@ -22,6 +22,7 @@ from catalogue_cases import CASES as CATALOGUE_CASES
 from helpers import no_saddle_warnings, random_lis_sets_radians, run_cli
 from lisfem.extrapolate import (NOISE_PER_RESIDUAL, _measure_dict, best_estimate, roundoff_noise,
                                 solve_with_error)
+from lisfem.noise import newton_correction
 
 HERE = os.path.dirname(__file__)
 USER_FILE = os.path.join(HERE, "fe_files", "lis_ridge_user.fe")
@@ -139,6 +140,21 @@ def test_newton_probe_reports_states_and_keeps_the_converged_one():
     for p in probed.probes:
         assert np.max(np.abs(p["x"] - plain.x)) <= 1e-11
         assert abs(p["pressures"]["drop"] - plain.pressures["drop"]) <= 1e-12
+
+
+def test_newton_correction_measures_the_distance_to_the_equilibrium():
+    """A converged drop given a pressure 1e-6 off (relative): the correction the re-solve makes
+    is that offset (measured within 2.3e-14 of it, absolute, plain and under seeds 2 and 3); at
+    the converged state itself it is round-off (measured <= 3.3e-14). The bounds are ~30x those
+    (round-off; 1e-3 of the solver's tol=1e-10), so a correction that missed the offset by more
+    than round-off would show."""
+    from dataclasses import replace
+    sol = lisfem.minimize(scenes.sessile_drop("string", volume=1.0, theta_young=1.0,
+                                              resolution=64))
+    p = sol.pressures["drop"]
+    off = replace(sol, pressures={"drop": p * (1 + 1e-6)})
+    assert abs(newton_correction(off)["pressure_drop"] - 1e-6 * abs(p)) <= 1e-12
+    assert newton_correction(sol)["pressure_drop"] <= 1e-12
 
 
 @pytest.mark.parametrize("label,scene,name,exact", CATALOGUE_CASES)
