@@ -21,7 +21,7 @@ import numpy as np
 from lisfem import kinds
 from lisfem.levels import chain_edge_counts
 from lisfem.noise import (NOISE_PER_RESIDUAL, PROBE_SAFETY, PROBE_STEPS, _measure_dict, _noise,
-                          newton_correction, roundoff_noise)
+                          newton_correction, roundoff_noise, CORRECTION_TOL)
 from lisfem.richardson import _relative_noise, best_levels, estimate_levels
 from lisfem.scene import Scene
 
@@ -335,6 +335,10 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         for k in ks:
             if k not in corrections:
                 corrections[k] = newton_correction(sols[k], measure, options=quiet)
+                if not corrections[k]:
+                    log.warning("solve_with_error: the level with %d edges could not be "
+                                "re-solved to %g tol; its convergence error is not in the "
+                                "estimates", ed[k], CORRECTION_TOL)
         return {n: e + CORRECTION_FACTOR * max(corrections[k].get(n, 0.0) for k in ks)
                 for n, e in err.items()}
 
