@@ -3,7 +3,7 @@
 Prints two tables:
 1. resolution (edges per interface), vertices, theta_app error (deg) vs Eq. 13 at the measured
    pressure ratio (exact in 2D), pressure errors vs the exact arc construction
-   (lisfem.reference.lis_2d_exact), Newton iterations (all levels), and the solve time cold (first
+   (lisfem.exact.reference.lis_2d_exact), Newton iterations (all levels), and the solve time cold (first
    solve at these shapes, including JAX compilation) and warm (the same solve again);
 2. seconds per Newton step (linearise + factor + solve) from about 400 to 100 000 vertices.
 
@@ -16,9 +16,10 @@ import time
 import numpy as np
 
 import lisfem
-from lisfem import analytic, reference, scenes
-from lisfem.assembly import Problem
-from lisfem.kkt import BorderedKKT
+from lisfem.lis import analytic
+from lisfem.exact import reference
+from lisfem.assembly.problem import Problem
+from lisfem.solver.bordered import BorderedKKT
 from lisfem.mesh import refine
 
 D = np.radians
@@ -32,7 +33,7 @@ def accuracy_table(resolutions, oil):
     print(f"{'edges/iface':>11} {'vertices':>8} {'theta err deg':>13} {'dP_wg rel':>10} "
           f"{'dP_og rel':>10} {'Newton':>6} {'cold s':>7} {'warm s':>7}")
     for n in resolutions:
-        s = scenes.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=oil, resolution=n)
+        s = lisfem.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=oil, resolution=n)
         t0 = time.perf_counter()
         lisfem.minimize(s)
         cold = time.perf_counter() - t0
@@ -50,7 +51,7 @@ def step_scaling(max_vertices):
     print("whole lisfem.newton iteration (set-up of the topology, spacing rows, least-norm")
     print("projector, line search) on a refined equilibrium")
     print(f"{'vertices':>8} {'linearise s':>11} {'KKT s':>8} {'newton(1) s':>11} {'per vertex us':>13}")
-    s = scenes.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=2e-3, resolution=64)
+    s = lisfem.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=2e-3, resolution=64)
     sol = lisfem.minimize(s)
     scene = sol.scene
     nu_b = np.array([sol.pressures["droplet"], sol.pressures["oil"]])

@@ -5,7 +5,7 @@ Neumann angles 8-172 deg summing to 360, Cassie-Baxter angles 2-85 deg, 2D press
 2e-3..5, 3D oil/droplet volume ratios 1e-4..0.05) and the exact catalogue (circle, 2D cap,
 sphere, 3D cap), ``lisfem.solve_with_error(scene, accuracy=A)`` is run for several ``A``; each
 row reports, for the quantity named, the accuracy asked, the accuracy reached (true relative
-error of ``best()`` against the exact solution: ``lisfem.reference``), the estimate
+error of ``best()`` against the exact solution: ``lisfem.exact.reference``), the estimate
 (``error()`` relative), their ratio estimate/true (must be >= 1: an honest estimate), the finest
 edges per interface and the seconds of the call (compilation included for the first of a mesh
 size). Times are printed, never asserted.
@@ -28,8 +28,8 @@ import warnings
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 import lisfem  # noqa: E402
-from lisfem import reference, scenes  # noqa: E402
-from lisfem.extrapolate import solve_with_error  # noqa: E402
+from lisfem.exact import reference  # noqa: E402
+from lisfem.accuracy import solve_with_error  # noqa: E402
 
 LIS_QUANTITIES = (("theta_app", "theta_app"), ("pressure_droplet", "dP_wg"),
                   ("pressure_oil", "dP_og"), ("h", "h"), ("r", "r"),
@@ -37,7 +37,7 @@ LIS_QUANTITIES = (("theta_app", "theta_app"), ("pressure_droplet", "dP_wg"),
 
 
 def random_sets(model, count, seed):
-    """``(angles in radians, oil volume, reference)`` sets (:func:`lisfem.reference.random_lis_sets`)."""
+    """``(angles in radians, oil volume, reference)`` sets (:func:`lisfem.exact.reference.random_lis_sets`)."""
     return [({k: math.radians(v) for k, v in deg.items()}, oil, ref)
             for deg, oil, ref in reference.random_lis_sets(model, count, seed, rtol=1e-13)]
 
@@ -62,13 +62,13 @@ def catalogue_cases():
     sp = reference.sphere_exact(1.0)
     # the half scenes hold half the area (2D sessile drop; the energy is of the half too)
     return [
-        ("circle", scenes.free_bubble("string", volume=math.pi, resolution=16),
+        ("circle", lisfem.free_bubble("string", volume=math.pi, resolution=16),
          dict(pressure_bubble=ci.pressure, energy=ci.energy)),
-        ("cap_2d 60deg", scenes.sessile_drop("string", volume=1.0, theta_young=t, resolution=16),
+        ("cap_2d 60deg", lisfem.sessile_drop("string", volume=1.0, theta_young=t, resolution=16),
          dict(pressure_drop=c2.pressure, energy=c2.energy / 2)),
-        ("sphere", scenes.free_bubble("axisymmetric", volume=1.0, resolution=16),
+        ("sphere", lisfem.free_bubble("axisymmetric", volume=1.0, resolution=16),
          dict(pressure_bubble=sp.pressure)),
-        ("cap_3d 60deg", scenes.sessile_drop("axisymmetric", volume=1.0, theta_young=t,
+        ("cap_3d 60deg", lisfem.sessile_drop("axisymmetric", volume=1.0, theta_young=t,
                                              resolution=16),
          dict(pressure_drop=c3.pressure, energy=c3.energy)),
     ]
@@ -114,7 +114,7 @@ def main(argv=None):
         cases.append((label, sc, truth))
     for model, count, seed in (("string", n2, 1), ("axisymmetric", n3, 3)):
         for k, (r, oil, ref) in enumerate(random_sets(model, count, seed)):
-            sc = scenes.lis_droplet(model, **r, droplet_volume=1.0, oil_volume=oil,
+            sc = lisfem.lis_droplet(model, **r, droplet_volume=1.0, oil_volume=oil,
                                     resolution=16)
             cases.append((f"lis {'2d' if model == 'string' else '3d'} #{k}", sc,
                           lis_truth(ref, model)))

@@ -1,5 +1,5 @@
 """Accuracy versus time for the axisymmetric (3D) LIS droplet against the exact Young-Laplace
-reference (``lisfem.reference.lis_axisymmetric_reference``).
+reference (``lisfem.exact.reference.lis_axisymmetric_reference``).
 
 For the paper's symmetric case and an asymmetric one (theta_w = 150, theta_g = 170 deg), at a few
 oil volumes, prints per resolution (edges per interface): vertices, theta_app error (deg) vs the
@@ -7,7 +7,7 @@ reference, pressure errors (relative), the measured pressure ratio, Newton itera
 levels), the cold solve time (the first solve at this resolution in the process: includes JAX
 compilation of any new shape bucket) and the warm time (the same solve again), then the
 Richardson-extrapolated theta_app error from the finest solve's last three levels
-(``lisfem.extrapolate.solve_with_error``) with its own error estimate. Times are printed, never
+(``lisfem.accuracy.solve_with_error``) with its own error estimate. Times are printed, never
 asserted.
 
 Run: python benchmarks/bench_axisymmetric.py [--quick]
@@ -21,8 +21,8 @@ import numpy as np
 
 t_import = time.perf_counter()
 import lisfem  # noqa: E402
-from lisfem import reference, scenes  # noqa: E402
-from lisfem.extrapolate import solve_with_error  # noqa: E402
+from lisfem.exact import reference  # noqa: E402
+from lisfem.accuracy import solve_with_error  # noqa: E402
 
 D = np.radians
 CASES = {"sym": (D(40), D(160), D(160), D(15), D(15)),
@@ -31,7 +31,7 @@ CASES = {"sym": (D(40), D(160), D(160), D(15), D(15)),
 
 def scene(ang, oil, n):
     to, tw, tg, cow, cog = ang
-    return scenes.lis_droplet("axisymmetric", theta_o=to, theta_w=tw, theta_g=tg,
+    return lisfem.lis_droplet("axisymmetric", theta_o=to, theta_w=tw, theta_g=tg,
                               theta_ow_cb=cow, theta_og_cb=cog, droplet_volume=1.0,
                               oil_volume=oil, resolution=n)
 

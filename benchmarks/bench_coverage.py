@@ -1,8 +1,8 @@
 """Do the error bars cover the truth on any machine? Coverage of ``solve_with_error``'s estimates
-under the round-off perturbation mode (:mod:`lisfem.roundoff`).
+under the round-off perturbation mode (:mod:`lisfem.runtime.roundoff`).
 
 For the random LIS sets of ``tests/test_accuracy.py`` (2D: the first ``--sets2d`` (12) of
-:func:`lisfem.reference.random_lis_sets` seed 1, exact answers) and ``bench_accuracy.py`` (3D:
+:func:`lisfem.exact.reference.random_lis_sets` seed 1, exact answers) and ``bench_accuracy.py`` (3D:
 seed 3, ``--sets3d`` (6), the Young-Laplace shooting reference at ``rtol=1e-13``), every
 accuracy ``A`` of ``--accuracy`` and every perturbation seed of ``--seeds``
 (``LISFEM_PERTURB=EPS:SEED``; seed
@@ -39,8 +39,9 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 import numpy as np  # noqa: E402
 
 import lisfem  # noqa: E402
-from lisfem import reference, roundoff, scenes  # noqa: E402
-from lisfem.extrapolate import solve_with_error  # noqa: E402
+from lisfem.exact import reference  # noqa: E402
+from lisfem.runtime import roundoff
+from lisfem.accuracy import solve_with_error  # noqa: E402
 
 QUANTITIES = (("theta_app", "theta_app"), ("pressure_droplet", "dP_wg"),
               ("pressure_oil", "dP_og"), ("h", "h"), ("r", "r"),
@@ -63,7 +64,7 @@ def cases(n2, n3):
 
 def run_one(model, angles, oil, truth, accuracy):
     t0 = time.perf_counter()
-    sc = scenes.lis_droplet(model, **angles, droplet_volume=1.0, oil_volume=oil, resolution=16)
+    sc = lisfem.lis_droplet(model, **angles, droplet_volume=1.0, oil_volume=oil, resolution=16)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", lisfem.SaddleWarning)
         est = solve_with_error(sc, accuracy=accuracy, levels=4)

@@ -1,9 +1,9 @@
 """Accuracy versus time with gravity: straight edges against circular arcs (issue 25).
 
 A sessile drop at Bond number ``density g / tension = 2`` (volume 1, Young angle 120 deg) in the
-2D string model and the axisymmetric model (``lisfem.catalogue.sessile_drop(gravity=2,
+2D string model and the axisymmetric model (``lisfem.exact.catalogue.sessile_drop(gravity=2,
 element=...)``), and a pendant drop below a ring of radius 1 at Bond number 1 (volume 1;
-``lisfem.catalogue.pendant_drop`` where it exists, its arcs resampled from twice as many straight
+``lisfem.exact.catalogue.pendant_drop`` where it exists, its arcs resampled from twice as many straight
 edges). One row per element and resolution (edges or arcs on the curve): unknowns,
 the errors of the energy and the pressure against the exact drop, each with its observed order
 (log2 of the ratio to the previous row's error: each row doubles the resolution; expect 2 for
@@ -11,7 +11,7 @@ straight edges, 4 for arcs), Newton iterations, seconds cold (first solve of the
 compilation included) and warm.
 
 The exact drop: the Young-Laplace equation with gravity shot from the apex
-(``lisfem.young_laplace.sessile_drop_gravity``) where that module exists; otherwise the
+(``lisfem.exact.young_laplace.sessile_drop_gravity``) where that module exists; otherwise the
 Richardson limit of the arcs' three finest rows (order 4), which the table then checks against
 the straight edges' limit (order 2): two independent discretisations. Times are printed, never
 asserted. bench_curved.py and bench_curved_axi.py print this table for their model.
@@ -26,8 +26,8 @@ import time
 import numpy as np
 
 import lisfem
-from lisfem.assembly import Problem
-from lisfem.catalogue import sessile_drop
+from lisfem.assembly.problem import Problem
+from lisfem.exact.catalogue import sessile_drop
 
 BOND, THETA, VOLUME = 2.0, math.radians(120.0), 1.0
 PENDANT_BOND = 1.0      # rho g R^2 / gamma, ring radius 1
@@ -37,7 +37,7 @@ def _build(model, element, n, drop="sessile"):
     if drop == "sessile":
         return sessile_drop(model, volume=VOLUME, theta_young=THETA, gravity=BOND,
                             element=element, resolution=n)
-    from lisfem.catalogue import pendant_drop
+    from lisfem.exact.catalogue import pendant_drop
     from lisfem.mesh import chain_edge_counts, with_element
     lin = pendant_drop(model, bond=PENDANT_BOND, volume=VOLUME,
                        resolution=2 * n if element == "arc" else n)
@@ -58,7 +58,7 @@ def _solve(model, element, n, drop="sessile"):
 def exact(model, drop="sessile"):
     """``(energy, pressure, source)`` of the exact drop (half scene's energy in 2D), or None."""
     try:
-        from lisfem import young_laplace
+        from lisfem.exact import young_laplace
     except ImportError:
         return None
     if drop == "sessile":
@@ -67,7 +67,7 @@ def exact(model, drop="sessile"):
     else:
         ref = young_laplace.pendant_drop_exact(model, bond=PENDANT_BOND, volume=VOLUME)
     half = 0.5 if model == "string" else 1.0
-    return half * ref.energy, ref.pressure, f"lisfem.young_laplace ({drop})"
+    return half * ref.energy, ref.pressure, f"lisfem.exact.young_laplace ({drop})"
 
 
 def _limit(vals):
@@ -83,9 +83,9 @@ def gravity_table(model, quick=False, drop="sessile"):
         ((2, 4, 8, 16, 32) if model == "axisymmetric" else (1, 2, 4, 8, 16))
     if drop == "pendant":
         try:
-            from lisfem.catalogue import pendant_drop  # noqa: F401  (another engineer's builder)
+            from lisfem.exact.catalogue import (pendant_drop)  # noqa: F401  (another engineer's builder)
         except ImportError:
-            print(f"\n{model} pendant drop: no lisfem.catalogue.pendant_drop here; skipped")
+            print(f"\n{model} pendant drop: no lisfem.exact.catalogue.pendant_drop here; skipped")
             return
     runs = {el: [(n, *_solve(model, el, n, drop)) for n in ns]
             for el, ns in (("linear", linear), ("arc", arcs))}

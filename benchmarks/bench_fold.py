@@ -5,7 +5,7 @@ For Bond numbers 1, 2 and 4 (ring radius 1, axisymmetric model), ``lisfem.sweep(
 "volume", [0.8 V*, 1.2 V*], method="arclength")`` follows the branch through its fold on
 ``--resolution`` edges (and on 1/2 and 1/4 of it for the error estimate). The table shows the
 fold's value with its estimated error, the exact largest volume from
-:func:`lisfem.young_laplace.pendant_drop_fold` (Young-Laplace shooting, independent of the
+:func:`lisfem.exact.young_laplace.pendant_drop_fold` (Young-Laplace shooting, independent of the
 solver), whether the estimate covers the difference, and the smallest eigenvalue of the reduced
 Hessian at the branch points just before and just after the fold (its sign change).
 
@@ -31,7 +31,7 @@ def main():
     ap.add_argument("--bonds", default="1,2,4")
     args = ap.parse_args()
     import lisfem
-    from lisfem import young_laplace as yl
+    from lisfem.exact import young_laplace as yl
     print(f"pendant drop, axisymmetric, ring radius 1, {args.resolution} edges (levels "
           f"{args.resolution // 4}, {args.resolution // 2}, {args.resolution})")
     print(f"{'Bond':>5} {'V_fold lisfem':>15} {'est. error':>10} {'V_max shooting':>15} "

@@ -1,6 +1,6 @@
 """Could a warm ``lisfem run`` skip ``import jax``? A compiled kernel run through jaxlib alone.
 
-lisfem keeps its compiled kernels on disk (``lisfem._jax.Kernel``); a warm process only loads
+lisfem keeps its compiled kernels on disk (``lisfem.runtime.kernels.Kernel``); a warm process only loads
 and runs them, so in principle it needs jaxlib (the XLA runtime) but not jax (tracing,
 autodiff, lowering). This measures what that would save and what it takes, on the installed
 jax/jaxlib (``--path DIR`` puts another ``pip install --target`` first on ``PYTHONPATH``):

@@ -13,6 +13,7 @@ Usage: ``python benchmarks/bench_scaling.py [--max-power 17] [--plot out.png]``.
 """
 
 from __future__ import annotations
+import lisfem
 
 import argparse
 import json
@@ -31,12 +32,11 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 def _one_size(power: int) -> dict:
     """Measure one size (run inside a subprocess)."""
     import lisfem
-    from lisfem import scenes
     from lisfem.mesh import refine
 
     d = np.radians
     sym = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15), theta_og_cb=d(15))
-    s = scenes.lis_droplet(**sym, droplet_volume=1.0, oil_volume=2e-3, resolution=64)
+    s = lisfem.lis_droplet(**sym, droplet_volume=1.0, oil_volume=2e-3, resolution=64)
     sol = lisfem.minimize(s)
     scene = sol.scene
     target = 2 ** power

@@ -2,7 +2,7 @@
 
 The same scene for both (the bundled ``datafiles/lis_droplet_2d.fe``: the paper's symmetric case,
 oil area 0.002), measured with the same code (:func:`lisfem.measure_lis`: circle fit of the
-droplet-gas interface), errors against the exact 2D solution (:mod:`lisfem.reference`, circular
+droplet-gas interface), errors against the exact 2D solution (:mod:`lisfem.exact.reference`, circular
 arcs, independent of both solvers). Surface Evolver gets the datafile with lisfem's extensions
 (INTERFACE, LANDMARK, NAME, the READ section) removed and a refine-then-Newton schedule of its
 linear string model (and, in a second column, its circular-arc model: ``quadratic`` with
@@ -120,7 +120,7 @@ def se_scene(template, verts, edges):
     apex and the contacts; the model, tensions and bodies (targets, and each interface's sign
     in a body) are the template's. Surface Evolver keeps an edge's orientation when it splits
     it, so its edges run as the template's do."""
-    from lisfem.scene import Body, Scene
+    from lisfem.model.scene import Body, Scene
     ids = sorted(verts)
     index = {v: i for i, v in enumerate(ids)}
     V = np.array([verts[v] for v in ids])
@@ -294,7 +294,7 @@ def have_evolver() -> bool:
 
 
 def load_template():
-    from lisfem.fe import load_fe
+    from lisfem.evolver import load_fe
     return load_fe(DATAFILE).scene
 
 
@@ -333,8 +333,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     sys.path.insert(0, ROOT)
     import lisfem
-    from lisfem import reference
-    from lisfem.fe import load_fe
+    from lisfem.exact import reference
+    from lisfem.evolver import load_fe
 
     model = load_fe(DATAFILE)
     a = {k: math.radians(model.parameters[k]) for k in
@@ -369,7 +369,7 @@ def main(argv=None):
             se_rows.append(se)
             se_arc = se_error(se_arc_path, k, True)
             se_arc_rows.append(se_arc)
-        from lisfem.fe.solve_file import prepare_scene
+        from lisfem.evolver.solve_file import prepare_scene
         sol, t_warm = warm_solve(prepare_scene(DATAFILE, resolution=n))
         err = abs(math.degrees(lisfem.measure_lis(sol).theta_app - exact.theta_app))
         t_proc, th_proc = lisfem_process(n, cache)
@@ -381,7 +381,7 @@ def main(argv=None):
         print(f"{n:>11} {se_txt} {se_arc_txt} {err:>11.3e} {t_warm:>13.3f} {t_proc:>13.3f}",
               flush=True)
     # lisfem's circular-arc element (the same file's scene as arcs, m per interface)
-    from lisfem.fe.solve_file import prepare_scene
+    from lisfem.evolver.solve_file import prepare_scene
     from lisfem.mesh import to_arcs
     arc_rows = []
     print(f"\n{'arcs/iface':>10} {'lisfem arc err':>14} {'warm s':>7}")

@@ -4,7 +4,7 @@ The axisymmetric counterpart of :mod:`bench_se` (its helpers do the runs, the re
 measurement): the bundled ``datafiles/lis_droplet_axi.fe`` (droplet volume 1, ridge ring 0.002)
 for both programs, measured with the same code (:func:`lisfem.measure_lis` on Surface
 Evolver's mesh), errors against the independent Young-Laplace shooting reference
-:func:`lisfem.reference.lis_axisymmetric_reference` at ``rtol = 1e-12``.
+:func:`lisfem.exact.reference.lis_axisymmetric_reference` at ``rtol = 1e-12``.
 
 Surface Evolver has no axisymmetric string model, so :func:`se_axi_datafile` writes the scene
 as named quantities of its linear string model (x = r, y = z):
@@ -173,7 +173,7 @@ def run_se_axi(path: str, k: int, schedule=se_schedule) -> dict:
 
 def reference_answer(parameters: dict):
     """The shooting reference at the datafile's parameters (degrees there)."""
-    from lisfem import reference
+    from lisfem.exact import reference
     a = {k: math.radians(parameters[k]) for k in
          ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")}
     return reference.lis_axisymmetric_reference(
@@ -192,10 +192,10 @@ def errors(m, energy, ref) -> dict:
 
 
 def same_mesh_energy(template, run) -> float:
-    """lisfem's energy (:func:`lisfem.integrals.energy`) of Surface Evolver's mesh, with the
+    """lisfem's energy (:func:`lisfem.model.integrals.energy`) of Surface Evolver's mesh, with the
     template's wetting terms (the contact vertices keep their ids under refinement)."""
     from dataclasses import replace
-    from lisfem.integrals import energy
+    from lisfem.model.integrals import energy
     sc = bench_se.se_scene(template, run["verts"], run["edges"])
     return energy(replace(sc, point_terms=template.point_terms))
 
@@ -212,8 +212,8 @@ def main(argv=None):
     se_max = min(args.max_level, args.se_max_level)
     sys.path.insert(0, ROOT)
     import lisfem
-    from lisfem.fe import load_fe
-    from lisfem.fe.solve_file import prepare_scene
+    from lisfem.evolver import load_fe
+    from lisfem.evolver.solve_file import prepare_scene
     from lisfem.mesh import to_arcs
 
     model = load_fe(DATAFILE)

@@ -2,7 +2,7 @@
 
 CI (``.ci/run``) runs one seed of 1-1000 a day; this runs the same files (tests/test_accuracy.py,
 test_lis2d.py, test_docs.py, test_numfmt.py, test_solver.py; not slow) once per seed under
-``pytest --perturb=EPS:SEED`` (:mod:`lisfem.roundoff`), one pytest process after another, and
+``pytest --perturb=EPS:SEED`` (:mod:`lisfem.runtime.roundoff`), one pytest process after another, and
 prints a table: seed, passed, failed (failed + errors), seconds (wall time of the process, which
 depends on how busy the machine is; nothing is judged by it). ``--jobs N`` runs N seeds at a
 time (each process is independent; the table stays in seed order). The failing tests' IDs are listed

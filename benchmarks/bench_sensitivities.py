@@ -13,7 +13,7 @@ both CB angles, both volumes):
   the equilibrium, the cheapest re-solve there is), h = 1e-4 |p|.
 
 The accuracy column is the largest relative difference from the exact 2D construction's
-derivatives (a five-point difference of :func:`lisfem.reference.lis_2d_exact`), at the
+derivatives (a five-point difference of :func:`lisfem.exact.reference.lis_2d_exact`), at the
 resolution of the mesh (so it includes the discretisation error, the same for both) and for
 arcs (exact in 2D). Then the seconds per fit (theta_app and h measured, oil volume and one CB
 angle free, from 50% / 5 deg off). Run: ``python benchmarks/bench_sensitivities.py [--quick]``.
@@ -28,8 +28,8 @@ import time
 import numpy as np
 
 import lisfem
-from lisfem.reference import lis_2d_exact
-from lisfem.sensitivity import parameter_model, sensitivities, transplant
+from lisfem.exact.reference import lis_2d_exact
+from lisfem.solver.sensitivity import parameter_model, sensitivities, transplant
 
 d = np.radians
 BASE = dict(theta_w=d(160), theta_ow_cb=d(15), theta_og_cb=d(15), droplet_volume=1.0,
@@ -114,7 +114,7 @@ def bench(resolution, element, exact, rows):
     t0 = time.perf_counter()
     ex = sensitivities(sol, declared, quantities=names)
     t_ex = time.perf_counter() - t0
-    from lisfem.parameters import with_parameters
+    from lisfem.model.parameters import with_parameters
     gap = 0.0
     for p in declared[1:]:   # theta_o alone: its re-solves have no consistent Neumann angles
         # for measure_lis's predictions, so it is timed, not compared

@@ -11,7 +11,7 @@ wall time and the CPU time (user + system of the child, all threads).
    the cumulative in-process import time of M, which includes what M imports (jax includes
    numpy and ml_dtypes), with the installed version. A dependency release that makes an import
    slower (as ml_dtypes 0.7.0 did: +0.8 s) shows here first. Two more rows import them as
-   lisfem's console entry does (``lisfem._imports``): numpy + scipy.sparse.linalg with
+   lisfem's console entry does (``lisfem.runtime.startup``): numpy + scipy.sparse.linalg with
    ``numpy.f2py`` and ``numpy.testing`` deferred, and jax (with the numpy it imports) without
    its ROCm-plugin scan and with the garbage collector paused.
 2. **Processes**: ``python -c "import numpy, scipy.sparse.linalg"`` (the floor the target is
@@ -66,13 +66,13 @@ DEPENDENCIES = {
     "lisfem.cli": None,
 }
 #: the floor's imports as the console entry makes them (numpy.f2py and numpy.testing lazy)
-FLOOR_AS_LISFEM = ("from lisfem._imports import defer_unused_numpy_submodules as d; d(); "
+FLOOR_AS_LISFEM = ("from lisfem.runtime.startup import defer_unused_numpy_submodules as d; d(); "
                    "import numpy, scipy.sparse.linalg")
-#: the same imports as lisfem's console entry makes them (lisfem._imports): label -> (code, the
+#: the same imports as lisfem's console entry makes them (lisfem.runtime.startup): label -> (code, the
 #: modules whose depth-0 cumulative times are added up)
 AS_LISFEM_IMPORTS = {
     "numpy + scipy, as lisfem": (FLOOR_AS_LISFEM, ("numpy", "scipy.sparse.linalg")),
-    "jax, as lisfem": ("from lisfem import _imports; _imports.start_command_line_process(); "
+    "jax, as lisfem": ("from lisfem.runtime import startup as _imports; _imports.start_command_line_process(); "
                        "_imports.import_jax()", ("numpy", "jax")),
 }
 N_FILES = 10
@@ -225,7 +225,7 @@ def measure(datafile: str, rounds: int, after: Side, before: Side | None = None)
                 for m in DEPENDENCIES:
                     imports[s.name][m].append(import_time(m, s.env(), s.root))
                 for label, (code, modules) in AS_LISFEM_IMPORTS.items():
-                    # this checkout's only: another one may have no lisfem._imports
+                    # this checkout's only: another one may have no lisfem.runtime.startup
                     t = import_time(label, s.env(), s.root, code, modules) if s is after \
                         else float("nan")
                     imports[s.name][label].append(t)

@@ -10,7 +10,7 @@
 3. for reference, every point solved independently with the default coarse-to-fine schedule.
 
 Each method runs at several resolutions N. Errors are against the exact 2D solution at the given
-volumes (``lisfem.reference.lis_2d_exact``: circular arcs, Eq. 13 with alpha = 1), worst over
+volumes (``lisfem.exact.reference.lis_2d_exact``: circular arcs, Eq. 13 with alpha = 1), worst over
 the sweep. The summary pairs each continuation resolution with the cheapest direct resolution
 that is at least as accurate (equal accuracy), and also compares the two at equal resolution.
 Seconds exclude compilation: a warm-up solve of each mesh shape runs first. The saddle check
@@ -34,9 +34,9 @@ import warnings
 import numpy as np
 
 import lisfem
-from lisfem import reference, scenes
+from lisfem.exact import reference
 from lisfem.mesh import chain_edge_counts, level_counts
-from lisfem.sweeps import sweep
+from lisfem.studies.line_sweep import sweep
 
 d = np.radians
 deg = np.degrees
@@ -83,7 +83,7 @@ def solve_each(build, oils, exact, method, edges, **minimize_kw):
 
 def builder(res):
     fixed = dict(ANGLES, droplet_volume=1.0, resolution=res)
-    return lambda oil_volume: scenes.lis_droplet(**fixed, oil_volume=oil_volume)
+    return lambda oil_volume: lisfem.lis_droplet(**fixed, oil_volume=oil_volume)
 
 
 def continuation(oils, exact, res):
@@ -104,7 +104,7 @@ def datafile_rows(path, oils, exact, res):
     """The same sweep driven from a datafile (``lisfem sweep``'s builder: the file re-read and
     refined to ``res`` per value). Its start is a crude polygon refined on circles, not the
     exact arcs: the case where a direct solve must find the shape from a poor guess."""
-    from lisfem.fe.solve_file import prepare_scene
+    from lisfem.evolver.solve_file import prepare_scene
 
     def build(oil_volume):
         return prepare_scene(path, {"oil_volume": oil_volume}, res)

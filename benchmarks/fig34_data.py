@@ -19,8 +19,7 @@ import math
 import numpy as np
 
 import lisfem
-from lisfem import scenes
-from lisfem.extrapolate import solve_levels
+from lisfem.accuracy import solve_levels
 
 D = np.radians
 SYM = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15))
@@ -31,7 +30,7 @@ FIELDS = ("model", "oil_volume", "edges", "pressure_ratio", "theta_app_deg", "r_
 
 def rows(model, oils, n):
     for oil in oils:
-        s = scenes.lis_droplet(model, **SYM, droplet_volume=1.0, oil_volume=oil, resolution=n)
+        s = lisfem.lis_droplet(model, **SYM, droplet_volume=1.0, oil_volume=oil, resolution=n)
         sol = solve_levels(s).solution
         if not sol.success:
             print(f"  {model} oil {oil:g}: solve failed ({sol.message})")

@@ -1,7 +1,7 @@
 """Accuracy and cost regression suite: what each case reaches at a fixed resolution.
 
 Each case solves one scene with ``lisfem.minimize`` and records its errors against the exact
-references of :mod:`lisfem.reference` (relative pressure errors, relative energy error, apparent
+references of :mod:`lisfem.exact.reference` (relative pressure errors, relative energy error, apparent
 angle error in degrees), the Newton iterations over all levels, and the number of compiled kernels
 it uses (distinct kernel/shape pairs: what a new process compiles or loads for it). Timings are
 printed, never checked.
@@ -31,7 +31,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))   # time and check this checkout's lisfem
 
 import lisfem  # noqa: E402
-from lisfem import _jax, reference, scenes  # noqa: E402
+from lisfem.runtime import kernels as _jax  # noqa: E402
+from lisfem.exact import reference
 
 BASELINE = os.path.join(HERE, "baseline.json")
 MARGINS = {"error_rel": 0.10, "error_abs": 1e-13, "nit": 1, "kernels": 0}
@@ -44,7 +45,7 @@ def _rel(a, b):
 
 
 def lis_2d(resolution, oil=2e-3):
-    s = scenes.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=oil, resolution=resolution)
+    s = lisfem.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=oil, resolution=resolution)
     sol = lisfem.minimize(s)
     m = lisfem.measure_lis(sol)
     ex = reference.lis_2d_exact(*SYM.values(), droplet_area=1.0, oil_area=oil)
@@ -53,7 +54,7 @@ def lis_2d(resolution, oil=2e-3):
 
 
 def lis_axi(resolution, oil=2e-3):
-    s = scenes.lis_droplet("axisymmetric", **SYM, droplet_volume=1.0, oil_volume=oil,
+    s = lisfem.lis_droplet("axisymmetric", **SYM, droplet_volume=1.0, oil_volume=oil,
                            resolution=resolution)
     sol = lisfem.minimize(s)
     m = lisfem.measure_lis(sol)
@@ -63,7 +64,7 @@ def lis_axi(resolution, oil=2e-3):
 
 
 def bubble(model, resolution):
-    s = scenes.free_bubble(model, resolution=resolution)
+    s = lisfem.free_bubble(model, resolution=resolution)
     sol = lisfem.minimize(s)
     ex = (reference.circle_exact(np.pi) if model == "string" else reference.sphere_exact(np.pi))
     return sol, {"pressure_rel": _rel(sol.pressures["bubble"], ex.pressure),
@@ -71,7 +72,7 @@ def bubble(model, resolution):
 
 
 def sessile(model, resolution, theta=60.0):
-    s = scenes.sessile_drop(model, resolution=resolution, theta_young=D(theta))
+    s = lisfem.sessile_drop(model, resolution=resolution, theta_young=D(theta))
     sol = lisfem.minimize(s)
     if model == "string":   # the half scene of the whole 2D drop
         ex, energy = reference.cap_2d_exact(1.0, D(theta)), 2 * sol.energy

@@ -2,7 +2,7 @@
 
 The public API: the verbs and types a user needs, listed in :data:`_PUBLIC` (one line each,
 name -> where it lives). Everything else (mesh operations such as ``lisfem.mesh.refine``, the
-kernels, the Richardson helpers in :mod:`lisfem.extrapolate`) stays importable from its module.
+kernels, the Richardson helpers in :mod:`lisfem.accuracy`) stays importable from its module.
 Every name is loaded on first use, so ``import lisfem`` imports neither JAX nor SciPy (nor, until
 a name is used, NumPy).
 """
@@ -14,61 +14,61 @@ __version__ = "0.1.0"
 #: public name -> (module, attribute; None for the module itself). Add new verbs here, one line.
 _PUBLIC = {
     # modules
-    "analytic": ("lisfem.analytic", None),          # the paper's closed forms (NumPy)
-    "reference": ("lisfem.reference", None),        # exact solutions the tests compare with
+    "analytic": ("lisfem.lis.analytic", None),          # the paper's closed forms (NumPy)
+    "reference": ("lisfem.exact.reference", None),        # exact solutions the tests compare with
     "scenes": ("lisfem.scenes", None),              # every builder, one import away
     "lis": ("lisfem.lis", None),                    # the LIS problem kind
     # builders
     "lis_droplet": ("lisfem.lis", "lis_droplet"),
-    "free_bubble": ("lisfem.catalogue", "free_bubble"),
-    "sessile_drop": ("lisfem.catalogue", "sessile_drop"),
-    "triple_junction": ("lisfem.catalogue", "triple_junction"),
-    "pendant_drop": ("lisfem.catalogue", "pendant_drop"),
-    "young_laplace": ("lisfem.young_laplace", None),   # exact drops with gravity (shooting)
+    "free_bubble": ("lisfem.exact.catalogue", "free_bubble"),
+    "sessile_drop": ("lisfem.exact.catalogue", "sessile_drop"),
+    "triple_junction": ("lisfem.exact.catalogue", "triple_junction"),
+    "pendant_drop": ("lisfem.exact.catalogue", "pendant_drop"),
+    "young_laplace": ("lisfem.exact.young_laplace", None),   # exact drops with gravity (shooting)
     # a scene and its parts
-    "Scene": ("lisfem.scene", "Scene"),
-    "Body": ("lisfem.scene", "Body"),
-    "LevelSet": ("lisfem.scene", "LevelSet"),
-    "PointTerm": ("lisfem.scene", "PointTerm"),
-    # terms (extension point: lisfem.terms, docs/architecture.md)
-    "Term": ("lisfem.terms", "Term"),
-    "EdgeIntegral": ("lisfem.terms", "EdgeIntegral"),
-    "LineTension": ("lisfem.builtin_terms", "LineTension"),
-    "Gravity": ("lisfem.builtin_terms", "Gravity"),
+    "Scene": ("lisfem.model.scene", "Scene"),
+    "Body": ("lisfem.model.scene", "Body"),
+    "LevelSet": ("lisfem.model.scene", "LevelSet"),
+    "PointTerm": ("lisfem.model.scene", "PointTerm"),
+    # terms (extension point: lisfem.model.terms, docs/architecture.md)
+    "Term": ("lisfem.model.terms", "Term"),
+    "EdgeIntegral": ("lisfem.model.terms", "EdgeIntegral"),
+    "LineTension": ("lisfem.model.builtin_terms", "LineTension"),
+    "Gravity": ("lisfem.model.builtin_terms", "Gravity"),
     # solving
     "minimize": ("lisfem.solver", "minimize"),
     "newton": ("lisfem.solver", "newton"),
-    "solve_with_error": ("lisfem.extrapolate", "solve_with_error"),
-    "sweep": ("lisfem.grid", "sweep"),
+    "solve_with_error": ("lisfem.accuracy", "solve_with_error"),
+    "sweep": ("lisfem.studies.grid", "sweep"),
     "Solution": ("lisfem.solver", "Solution"),
     "SolveError": ("lisfem.solver", "SolveError"),
     "SaddleWarning": ("lisfem.solver", "SaddleWarning"),
     "SolverOptions": ("lisfem.solver", "SolverOptions"),
-    "ErrorEstimate": ("lisfem.extrapolate", "ErrorEstimate"),
-    "SweepResult": ("lisfem.sweeps", "SweepResult"),
-    "read_sweep_csv": ("lisfem.sweeps", "read_csv"),
+    "ErrorEstimate": ("lisfem.accuracy", "ErrorEstimate"),
+    "SweepResult": ("lisfem.studies.line_sweep", "SweepResult"),
+    "read_sweep_csv": ("lisfem.studies.line_sweep", "read_csv"),
     # checking and measuring a solution
     "check_stability": ("lisfem.solver", "check_stability"),
-    "check_admissibility": ("lisfem.admissibility", "admissibility"),
-    "diagnose": ("lisfem.diagnosis", "diagnose"),
+    "check_admissibility": ("lisfem.solver.admissibility", "admissibility"),
+    "diagnose": ("lisfem.model.diagnosis", "diagnose"),
     "measure_lis": ("lisfem.lis", "measure_lis"),
     "LISMeasures": ("lisfem.lis", "LISMeasures"),
     # sensitivities and fits
-    "sensitivities": ("lisfem.sensitivity", "sensitivities"),
-    "Sensitivities": ("lisfem.sensitivity", "Sensitivities"),
-    "SensitivityError": ("lisfem.sensitivity", "SensitivityError"),
-    "fit": ("lisfem.fitting", "fit"),
-    "FitResult": ("lisfem.fitting", "FitResult"),
-    "Profile": ("lisfem.fitting", "Profile"),
+    "sensitivities": ("lisfem.solver.sensitivity", "sensitivities"),
+    "Sensitivities": ("lisfem.solver.sensitivity", "Sensitivities"),
+    "SensitivityError": ("lisfem.solver.sensitivity", "SensitivityError"),
+    "fit": ("lisfem.studies.fitting", "fit"),
+    "FitResult": ("lisfem.studies.fitting", "FitResult"),
+    "Profile": ("lisfem.studies.fitting", "Profile"),
     # problem kinds (extension point)
-    "ProblemKind": ("lisfem.kinds", "ProblemKind"),
-    "register_kind": ("lisfem.kinds", "register"),
+    "ProblemKind": ("lisfem.model.kinds", "ProblemKind"),
+    "register_kind": ("lisfem.model.kinds", "register"),
     # Surface Evolver datafiles
-    "load_fe": ("lisfem.fe", "load_fe"),
-    "FeError": ("lisfem.fe", "FeError"),
+    "load_fe": ("lisfem.evolver", "load_fe"),
+    "FeError": ("lisfem.evolver", "FeError"),
 }
 
-#: the problem kinds of the package's layers (lisfem.kinds): name -> "module:attribute",
+#: the problem kinds of the package's layers (lisfem.model.kinds): name -> "module:attribute",
 #: registered when a kind is first asked for (explicit, and no import at start-up)
 PROBLEM_KINDS = {"lis_droplet": "lisfem.lis.kind:PROBLEM_KIND"}
 

@@ -1,7 +1,7 @@
 """Test-suite options and markers.
 
 ``--perturb=EPS[:SEED]`` runs the suite in lisfem's round-off perturbation mode
-(:mod:`lisfem.roundoff`; the same as setting ``LISFEM_PERTURB=EPS:SEED``): builders'
+(:mod:`lisfem.runtime.roundoff`; the same as setting ``LISFEM_PERTURB=EPS:SEED``): builders'
 coordinates, initial guesses and the order of the assembly's sums change by a seeded relative
 amount ``EPS``, as another CPU, BLAS or JAX version changes the last digits. Every test must
 pass under any seed at ``EPS = 1e-13`` (docs/accuracy.md, "Round-off").
@@ -16,7 +16,7 @@ import shutil
 
 import pytest
 
-from lisfem import roundoff
+from lisfem.runtime import roundoff
 
 #: the skip reason of an ``evolver``-marked test on a machine without Surface Evolver
 NO_EVOLVER = "no Surface Evolver (evolver) on the PATH"

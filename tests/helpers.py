@@ -20,9 +20,9 @@ from typing import NamedTuple
 import pytest
 
 import lisfem
-from lisfem import reference
+from lisfem.exact import reference
 from lisfem.cli import main
-from lisfem.fe import FeError, load_fe
+from lisfem.evolver import FeError, load_fe
 
 #: the repository's root (the directory holding lisfem/, datafiles/, benchmarks/, tests/)
 ROOT = Path(__file__).resolve().parents[1]
@@ -57,7 +57,7 @@ def square_fe(header="", edges="", tail=""):
 # --- exact cases ---------------------------------------------------------------------------------
 
 def random_lis_sets_radians(count, seed, model="string"):
-    """:func:`lisfem.reference.random_lis_sets` with the angles in radians: ``count`` triples
+    """:func:`lisfem.exact.reference.random_lis_sets` with the angles in radians: ``count`` triples
     ``(angles, oil volume, exact reference)``, the angles a dict of ``theta_o``, ``theta_w``,
     ``theta_g``, ``theta_ow_cb``, ``theta_og_cb`` as the builders take them."""
     return [({k: math.radians(v) for k, v in deg.items()}, oil, ref)
@@ -100,7 +100,7 @@ def run_cli(argv, *, ignore_saddles=False):
 # --- the .fe reader's errors ---------------------------------------------------------------------
 
 def fe_error(text):
-    """The :class:`lisfem.fe.FeError` that ``load_fe(text)`` raises (the test fails if it loads)."""
+    """The :class:`lisfem.evolver.FeError` that ``load_fe(text)`` raises (the test fails if it loads)."""
     with pytest.raises(FeError) as exc:
         load_fe(text)
     return exc.value

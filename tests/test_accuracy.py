@@ -1,6 +1,6 @@
 """Accuracy on request (issue 12): ``solve_with_error(accuracy=)``, ``lisfem run --accuracy``,
 the default accuracy target of a datafile without a resolution, the ``_error`` JSON keys and
-sweeps with a target. Every estimate is checked against an exact solution (``lisfem.reference``):
+sweeps with a target. Every estimate is checked against an exact solution (``lisfem.exact.reference``):
 an estimate may never be smaller than the true error. Measured tightness (docs/accuracy.md,
 benchmarks/bench_coverage.py, also under the round-off perturbation mode): estimate/true error
 1.1-10 (median 6) over the random 2D sets where the estimate is above the noise floor; the
@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem import reference, scenes
+from lisfem.exact import reference
 
 from catalogue_cases import CASES as CATALOGUE_CASES
 from helpers import no_saddle_warnings, random_lis_sets_radians, run_cli
-from lisfem.extrapolate import (NOISE_PER_RESIDUAL, _measure_dict, best_estimate, roundoff_noise,
-                                solve_with_error)
-from lisfem.noise import newton_correction
+from lisfem.accuracy import (NOISE_PER_RESIDUAL, _measure_dict, best_estimate, roundoff_noise,
+                             solve_with_error)
+from lisfem.accuracy.noise import newton_correction
 
 HERE = os.path.dirname(__file__)
 USER_FILE = os.path.join(HERE, "fe_files", "lis_ridge_user.fe")
@@ -70,7 +70,7 @@ QUICK = (0, 1, 4, 6, 12)
 
 
 def _check_random_set_at_1e8(r, oil, ref):
-    sc = scenes.lis_droplet(**r, droplet_volume=1.0, oil_volume=oil, resolution=16)
+    sc = lisfem.lis_droplet(**r, droplet_volume=1.0, oil_volume=oil, resolution=16)
     with no_saddle_warnings():
         est = solve_with_error(sc, accuracy=1e-8)
     assert est.success, est.summary()
@@ -113,7 +113,7 @@ def test_roundoff_noise_covers_the_round_off_of_an_exact_discretisation(k):
     measured per-quantity noise must cover it (measured: the error is at most 0.03 of it, with
     PROBE_SAFETY 30), and for theta_app it is far below the residual-based floor."""
     r, oil, ref = SEED1[k]
-    sc = scenes.lis_droplet(**r, droplet_volume=1.0, oil_volume=oil, resolution=256,
+    sc = lisfem.lis_droplet(**r, droplet_volume=1.0, oil_volume=oil, resolution=256,
                             element="arc")
     sol = lisfem.minimize(sc)
     m = _measure_dict(sol, lisfem.measure_lis)
@@ -127,7 +127,7 @@ def test_roundoff_noise_covers_the_round_off_of_an_exact_discretisation(k):
 
 
 def test_newton_probe_reports_states_and_keeps_the_converged_one():
-    sc = scenes.sessile_drop("string", volume=1.0, theta_young=1.0, resolution=32)
+    sc = lisfem.sessile_drop("string", volume=1.0, theta_young=1.0, resolution=32)
     sol = lisfem.minimize(sc)
     plain = lisfem.newton(sol.scene, pressures=dict(sol.pressures))
     probed = lisfem.newton(sol.scene, pressures=dict(sol.pressures), probe=3)
@@ -149,7 +149,7 @@ def test_newton_correction_measures_the_distance_to_the_equilibrium():
     (round-off; 1e-3 of the solver's tol=1e-10), so a correction that missed the offset by more
     than round-off would show."""
     from dataclasses import replace
-    sol = lisfem.minimize(scenes.sessile_drop("string", volume=1.0, theta_young=1.0,
+    sol = lisfem.minimize(lisfem.sessile_drop("string", volume=1.0, theta_young=1.0,
                                               resolution=64))
     p = sol.pressures["drop"]
     off = replace(sol, pressures={"drop": p * (1 + 1e-6)})
@@ -170,7 +170,7 @@ def test_axisymmetric_lis_estimate_is_honest():
     oil = 0.0019631
     ref = reference.lis_axisymmetric_reference(**ang, droplet_volume=1.0, oil_volume=oil,
                                                rtol=1e-13)
-    sc = scenes.lis_droplet("axisymmetric", **ang, droplet_volume=1.0, oil_volume=oil,
+    sc = lisfem.lis_droplet("axisymmetric", **ang, droplet_volume=1.0, oil_volume=oil,
                             resolution=16)
     est = solve_with_error(sc, accuracy=1e-6)
     assert est.target_met
@@ -180,7 +180,7 @@ def test_axisymmetric_lis_estimate_is_honest():
 
 
 def test_a_cap_is_reported_as_a_missed_target_with_the_reason():
-    sc = scenes.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=0.002, resolution=16)
+    sc = lisfem.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=0.002, resolution=16)
     est = solve_with_error(sc, accuracy=1e-12, max_edges=128)
     assert est.success and not est.target_met
     assert est.missed_by > 1 and "max_edges=128" in est.reason
@@ -282,7 +282,7 @@ def test_accuracy_target_keeps_the_parameter_continuation(tmp_path):
 
 def test_sweep_with_an_accuracy_target():
     def build(oil_volume):
-        return scenes.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=oil_volume,
+        return lisfem.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=oil_volume,
                                   resolution=32)
     res = lisfem.sweep(build, "oil_volume", [0.002, 0.004], accuracy=1e-8,
                        check_stability=False)

@@ -1,4 +1,4 @@
-"""Tests of lisfem.analytic: the paper's closed forms against independent checks.
+"""Tests of lisfem.lis.analytic: the paper's closed forms against independent checks.
 
 The oracles here are not the formulas themselves: a sine-law round trip, the Young/Cassie-Baxter
 derivation of Eq. 2, a numerical Taylor fit of the full solution, and an exact 2D ridge built from
@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from numpy.polynomial import Polynomial
 from scipy.optimize import brentq
 
-import lisfem.analytic as an
+import lisfem.lis.analytic as an
 
 from helpers import run_python
 

@@ -21,13 +21,13 @@ def test_every_public_name_imports_in_a_fresh_process():
 
 
 def test_import_lisfem_imports_neither_jax_nor_scipy():
-    code = ("import sys, lisfem, lisfem.analytic; "
+    code = ("import sys, lisfem, lisfem.lis.analytic; "
             "print(*(m in sys.modules for m in ('jax', 'jaxlib', 'scipy')))")
     assert run_python("-c", code, check=True).stdout.split() == ["False", "False", "False"]
 
 
 def test_mesh_operations_and_helpers_live_in_their_modules():
-    from lisfem import extrapolate, mesh
+    from lisfem import accuracy as extrapolate, mesh
     for name in ("refine", "resample", "refine_long", "delete_short", "split_edges",
                  "average_vertices", "coarsen", "redistribute", "edges_cross"):
         assert callable(getattr(mesh, name)), name
@@ -41,8 +41,8 @@ def test_public_functions_are_not_shadowed_by_submodules():
     """``lisfem.sweep`` is the function even after its module has been imported."""
     import importlib
 
-    importlib.import_module("lisfem.sweeps")
-    importlib.import_module("lisfem.extrapolate")
+    importlib.import_module("lisfem.studies.line_sweep")
+    importlib.import_module("lisfem.accuracy")
     for name, (_, attr) in lisfem._PUBLIC.items():
         if attr is not None:      # declared as a function or class, not a module
             assert not isinstance(getattr(lisfem, name), type(lisfem)), f"lisfem.{name}"

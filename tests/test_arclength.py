@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem import young_laplace as yl
+from lisfem.exact import young_laplace as yl
 
 
 def test_pendant_drop_matches_the_shooting_reference():
@@ -67,8 +67,8 @@ def test_cli_arclength_sweep_of_a_datafile_follows_the_exact_branch(tmp_path):
     import os
 
     from lisfem.cli import main
-    from lisfem.reference import cap_2d_exact
-    from lisfem.sweep_csv import read_csv
+    from lisfem.exact.reference import cap_2d_exact
+    from lisfem.studies.sweep_csv import read_csv
     path = tmp_path / "branch.csv"
     data = os.path.join(os.path.dirname(__file__), "..", "datafiles", "sessile_drop_2d.fe")
     out = io.StringIO()
@@ -91,7 +91,7 @@ def test_arclength_csv_keeps_the_points_found_before_an_interruption(tmp_path):
     """A branch cut short (here the builder fails near the end of the finest walk) keeps
     every point already found in its CSV: the same rows, bit for bit, as the uninterrupted
     branch's first ones."""
-    from lisfem.sweep_csv import read_csv
+    from lisfem.studies.sweep_csv import read_csv
     fixed = dict(model="string", resolution=16, theta_young=1.2)
     calls = []
 
@@ -128,7 +128,7 @@ def test_arclength_with_a_named_element():
     """``element="arc"`` converts the branch's scenes: on a 2D cap arcs are exact, so every
     branch point's pressure is the exact cap's to round-off (straight edges at 8: 1.3e-3);
     ``element="auto"`` is refused (there is no accuracy target to choose by)."""
-    from lisfem.reference import cap_2d_exact
+    from lisfem.exact.reference import cap_2d_exact
     fixed = dict(model="string", resolution=8, theta_young=1.2)
     res = lisfem.sweep(lisfem.sessile_drop, "volume", [1.0, 1.02], fixed=fixed,
                        method="arclength", element="arc")

@@ -1,5 +1,5 @@
 """The axisymmetric (3D) model: exact checks, convergence orders, and the LIS droplet against an
-independent Young-Laplace shooting solution (``lisfem.reference.lis_axisymmetric_reference``).
+independent Young-Laplace shooting solution (``lisfem.exact.reference.lis_axisymmetric_reference``).
 
 Eq. 13 with alpha = 2 is only an approximation in 3D (docs/paper-corrections.md, "3D is not Eq. 13"): it is never
 an oracle here. The 3D solver is validated by convergence under refinement and against the exact
@@ -20,9 +20,10 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem import analytic, reference, scenes
-from lisfem.extrapolate import solve_levels, solve_with_error
-from lisfem.measure import fit_circle
+from lisfem.lis import analytic
+from lisfem.exact import reference
+from lisfem.accuracy import solve_levels, solve_with_error
+from lisfem.mesh.curve_geometry import fit_circle
 
 D = np.radians
 SYM = (D(40), D(160), D(160), D(15), D(15))
@@ -40,7 +41,7 @@ def order_fit(ns, errs):
 
 def lis_scene(ang, oil, n):
     to, tw, tg, cow, cog = ang
-    return scenes.lis_droplet("axisymmetric", theta_o=to, theta_w=tw, theta_g=tg,
+    return lisfem.lis_droplet("axisymmetric", theta_o=to, theta_w=tw, theta_g=tg,
                               theta_ow_cb=cow, theta_og_cb=cog, droplet_volume=1.0,
                               oil_volume=oil, resolution=n)
 
@@ -62,7 +63,7 @@ def lis_ref(case, oil):
 @functools.lru_cache(maxsize=None)
 def sphere(n=None):
     kw = {} if n is None else dict(resolution=n)
-    sol = lisfem.minimize(scenes.free_bubble("axisymmetric", volume=1.0, **kw))
+    sol = lisfem.minimize(lisfem.free_bubble("axisymmetric", volume=1.0, **kw))
     assert sol.success, sol.message
     return sol
 
@@ -107,7 +108,7 @@ def cap_angle(sol):
 @functools.lru_cache(maxsize=None)
 def cap(theta_deg, n=None):
     kw = {} if n is None else dict(resolution=n)
-    s = scenes.sessile_drop("axisymmetric", volume=1.0, theta_young=D(theta_deg), **kw)
+    s = lisfem.sessile_drop("axisymmetric", volume=1.0, theta_young=D(theta_deg), **kw)
     sol = lisfem.minimize(s)
     assert sol.success, sol.message
     return sol

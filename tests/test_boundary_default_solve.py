@@ -1,8 +1,8 @@
 """The default coarse-to-fine solve (``lisfem run FILE``, ``--resolution``, ``--accuracy``,
 ``--set``) of files with edges ON a parametric BOUNDARY curve, from the files' crude polygons.
 
-A run of edges on one curve is one chain (lisfem.chains); resampling or refining it puts the
-new vertices on the curve (lisfem.levels.rebuild, lisfem.boundary.chain_parameters). Checked
+A run of edges on one curve is one chain (lisfem.mesh.topology); resampling or refining it puts the
+new vertices on the curve (lisfem.mesh.resampling.rebuild, lisfem.model.boundary.chain_parameters). Checked
 against the exact equilibria: the 2D drop in a circular cup (datafiles/cup_drop_boundary.fe;
 its exact energy and pressure: helpers.exact_cup_drop) and a 2D cap on a line parametrised nonlinearly
 (x = p^3 + p), whose base edges lie on the curve. The reported error bars must cover the exact
@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from lisfem import mesh
-from lisfem.fe import FeError, load_fe
-from lisfem.fe.solve_file import run_file
-from lisfem.mesh_ops import split_edges
+from lisfem.evolver import FeError, load_fe
+from lisfem.evolver.solve_file import run_file
+from lisfem.mesh.operations import split_edges
 
 from helpers import ROOT, exact_cup_drop, run_python
 
@@ -247,7 +247,7 @@ def test_arcs_on_boundary_edges_are_refused_by_name():
 def test_vertex_averaging_and_short_edge_deletion_keep_the_wall_on_the_curve():
     """SE's ``V`` (average_vertices) leaves a chain along a curve alone; ``t``
     (delete_short) merges its plain vertices into their neighbours, which stay on it."""
-    from lisfem.mesh_ops import average_vertices, delete_short
+    from lisfem.mesh.operations import average_vertices, delete_short
     sc = mesh.refine(mesh.refine(load_fe(CUP).scene))
     on = sc.boundary_vertices
     av = average_vertices(sc)
@@ -265,7 +265,7 @@ def test_equal_edge_rows_through_the_curve_chain_rule():
     and a free chain ending on it: their Jacobian and the Hessian of ``-sigma . rows`` in the
     unknowns (boundary vertices by their parameters) are the central differences of the rows
     and of ``-J^T sigma``."""
-    from lisfem.assembly import Problem
+    from lisfem.assembly.problem import Problem
     from lisfem.solver.equal_edges import EqualEdges
     sc = mesh.resample(load_fe(CUP).scene, [5, 4])
     prob = Problem(sc)

@@ -7,7 +7,8 @@ import os
 import numpy as np
 import pytest
 
-from lisfem import numfmt
+import lisfem
+from lisfem.io import numfmt
 
 from helpers import UNDEFINED_VERTEX_FE, run_cli, run_python
 
@@ -133,10 +134,9 @@ def test_lis_subcommand_matches_builder(tmp_path):
                              str(js)])
     assert code == 0 and "theta_app" in text
     data = json.loads(js.read_text())
-    from lisfem import scenes
-    from lisfem.fe.session import Engine
+    from lisfem.evolver.engine import Engine
     d = np.radians
-    sc = scenes.lis_droplet("string", theta_o=d(40), theta_w=d(160), theta_g=d(160),
+    sc = lisfem.lis_droplet("string", theta_o=d(40), theta_w=d(160), theta_g=d(160),
                             theta_ow_cb=d(15), theta_og_cb=d(15), droplet_volume=1,
                             oil_volume=0.01, resolution=16)
     sol = Engine(sc).solve()
@@ -154,7 +154,7 @@ def test_sweep_of_an_lis_datafile_continues_and_prints_the_extrapolated_angle(tm
     assert "theta_app_extrapolated_deg" in header and "theta_app_extrapolated_error_deg" in header
     rows = list(csv.DictReader(ln for ln in open(out) if not ln.startswith("#")))
     assert [r["start"] for r in rows] == ["builder", "continuation", "continuation"]
-    from lisfem import reference
+    from lisfem.exact import reference
     d = np.radians
     for r in rows:     # both estimates cover the true errors (the exact 2D solution)
         ex = reference.lis_2d_exact(d(40), d(160), d(160), d(15), d(15), droplet_area=1.0,
@@ -166,7 +166,7 @@ def test_sweep_of_an_lis_datafile_continues_and_prints_the_extrapolated_angle(tm
 def test_lis_axisymmetric_reports_theta_app_with_an_honest_error(tmp_path):
     """``lisfem lis`` has ``run``'s accuracy semantics: the angle comes with its error, which
     covers the Young-Laplace shooting reference (3D: no exact solution)."""
-    from lisfem import reference
+    from lisfem.exact import reference
     js = tmp_path / "a.json"
     code, text, _ = run_cli(["lis", "--model", "axisymmetric", "--accuracy", "1e-5", "--json",
                              str(js)])

@@ -4,12 +4,13 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem import analytic, integrals
-from lisfem._jax import jax, jnp
-from lisfem.admissibility import admissibility
-from lisfem.elements import StringArc, arc_points, arc_turning, element_for
+from lisfem.lis import analytic
+from lisfem.model import integrals
+from lisfem.runtime.kernels import jax, jnp
+from lisfem.solver.admissibility import admissibility
+from lisfem.model.elements import StringArc, arc_points, arc_turning, element_for
 from lisfem.mesh import coarsen, refine, resample, to_arcs
-from lisfem.reference import cap_2d_exact, lis_2d_exact, lis_2d_from_ratio
+from lisfem.exact.reference import cap_2d_exact, lis_2d_exact, lis_2d_from_ratio
 
 from helpers import square_fe
 

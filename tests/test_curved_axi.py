@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem import integrals
-from lisfem._jax import jax, jnp
-from lisfem.admissibility import admissibility
-from lisfem.elements import AxisymmetricArc, AxisymmetricSegment, arc_points, element_for
+from lisfem.model import integrals
+from lisfem.runtime.kernels import jax, jnp
+from lisfem.solver.admissibility import admissibility
+from lisfem.model.elements import AxisymmetricArc, AxisymmetricSegment, arc_points, element_for
 from lisfem.mesh import coarsen, refine, to_arcs
-from lisfem.reference import cap_3d_exact, lis_axisymmetric_reference, sphere_exact
+from lisfem.exact.reference import cap_3d_exact, lis_axisymmetric_reference, sphere_exact
 
 d = np.radians
 PAPER = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
@@ -146,7 +146,7 @@ def test_refine_coarsen_preserve_the_curve():
 
 
 def test_arc_through_the_axis_is_inadmissible_and_rejected():
-    from lisfem.assembly import Problem
+    from lisfem.assembly.problem import Problem
     from lisfem.solver.line_search import valid_step
 
     sc = to_arcs(lisfem.sessile_drop("axisymmetric", volume=1.0, theta_young=1.2,

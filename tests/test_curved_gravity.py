@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from lisfem import mesh
-from lisfem.catalogue import sessile_drop
-from lisfem.elements import StringArc, StringSegment, arc_points, arc_segment_moment_factor
+from lisfem.exact.catalogue import sessile_drop
+from lisfem.model.elements import StringArc, StringSegment, arc_points, arc_segment_moment_factor
 from lisfem.solver import minimize
 
 G, THETA = 2.0, math.radians(120.0)
@@ -38,7 +38,7 @@ def test_string_arc_moment_is_the_integral_along_the_arc(phi):
 def test_arc_moment_factor_series_meets_the_closed_form_and_straight_limit():
     """The series (|phi| < 1) and the closed form agree at the switch; at phi = 0 the arc's
     moment is the straight segment's, and its JAX derivatives are finite there."""
-    from lisfem._jax import jax, jnp
+    from lisfem.runtime.kernels import jax, jnp
     below = float(arc_segment_moment_factor(np.array(1.0 - 1e-12)))
     above = float(arc_segment_moment_factor(np.array(1.0 + 1e-12)))
     assert below == pytest.approx(above, rel=1e-12)
@@ -93,8 +93,8 @@ def test_sessile_drop_with_gravity_arcs_order_4_lines_order_2_same_limit(model):
 def _on_circle(scene, sol_scene):
     """Largest distance of the scene's arcs (sampled) from the circle of the solved one-arc
     sessile drop (its curve is exactly one circle)."""
-    from lisfem.admissibility import arc_segments
-    from lisfem.measure import fit_circle
+    from lisfem.solver.admissibility import arc_segments
+    from lisfem.mesh.curve_geometry import fit_circle
     P0, _, _ = arc_segments(sol_scene)
     c, R = fit_circle(P0)
     P, _, _ = arc_segments(scene)
@@ -104,7 +104,7 @@ def _on_circle(scene, sol_scene):
 def test_index_stable_operations_keep_a_chain_of_arcs_on_its_circle():
     """delete_short, average_vertices, redistribute, refine_long, split_edges on arcs: the
     shape of a circular arc is unchanged (up to round-off) and the area is kept."""
-    from lisfem.integrals import body_volumes
+    from lisfem.model.integrals import body_volumes
     sol = minimize(sessile_drop(element="arc", resolution=1), tol=1e-13)
     base = mesh.split_edges(mesh.split_edges(sol.scene))          # 4 equal arcs
     graded = mesh.split_edges(base, [True, False, False, False])   # 5 arcs, one short pair
@@ -141,14 +141,14 @@ def test_average_vertices_on_arcs_moves_along_the_curve_and_solves_back():
             assert again.energy == pytest.approx(sol.energy, rel=1e-9)
 
 
-# --- against the exact drops (lisfem.young_laplace: the Young-Laplace equation with gravity) --
+# --- against the exact drops (lisfem.exact.young_laplace: the Young-Laplace equation with gravity) --
 
 def _pendant(model, bond, volume, n, element="linear", R=1.0):
     """A drop hanging below a ring of radius R at y = 0 (pinned there), half scene, density 1,
     ``gravity = bond / R^2``; the guess a half ellipse of the volume; arcs resampled from twice
     as many straight edges."""
-    from lisfem.catalogue import AXIS
-    from lisfem.scene import Body, Scene
+    from lisfem.exact.catalogue import AXIS
+    from lisfem.model.scene import Body, Scene
     half = volume / 2 if model == "string" else volume
     h = 4 * half / (math.pi * R) if model == "string" else 3 * half / (2 * math.pi * R * R)
     m = 2 * n if element == "arc" else n
@@ -183,7 +183,7 @@ def test_drops_with_gravity_against_the_exact_young_laplace_drop(model, drop):
     """Arcs against straight edges against the exact drop: the errors fall at order 4 with
     arcs and 2 with straight edges (measured: 3.9-4.2 and 2.00), and arcs at 16 per curve are
     below 1e-7 (measured 1.4e-8 to 8e-8)."""
-    from lisfem import young_laplace
+    from lisfem.exact import young_laplace
     if drop == "sessile":
         ex = young_laplace.sessile_drop_gravity(model, volume=1.0, theta_young=THETA, bond=G)
 

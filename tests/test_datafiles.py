@@ -8,25 +8,26 @@ import os
 import numpy as np
 import pytest
 
-from lisfem import analytic, scenes
+import lisfem
+from lisfem.lis import analytic
 from lisfem.cli import main
-from lisfem.fe.session import Engine
+from lisfem.evolver.engine import Engine
 
 DATA = os.path.join(os.path.dirname(__file__), os.pardir, "datafiles")
 d = np.radians
 LIS = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15), theta_og_cb=d(15))
 
 BUILDERS = {
-    "lis_droplet_2d": lambda: scenes.lis_droplet("string", **LIS, droplet_volume=1,
+    "lis_droplet_2d": lambda: lisfem.lis_droplet("string", **LIS, droplet_volume=1,
                                                  oil_volume=0.002, resolution=128),
-    "lis_droplet_axi": lambda: scenes.lis_droplet("axisymmetric", **LIS, droplet_volume=1,
+    "lis_droplet_axi": lambda: lisfem.lis_droplet("axisymmetric", **LIS, droplet_volume=1,
                                                   oil_volume=0.002, resolution=128),
-    "sessile_drop_2d": lambda: scenes.sessile_drop("string", volume=1, theta_young=d(60),
+    "sessile_drop_2d": lambda: lisfem.sessile_drop("string", volume=1, theta_young=d(60),
                                                    resolution=64),
-    "sessile_drop_axi": lambda: scenes.sessile_drop("axisymmetric", volume=1,
+    "sessile_drop_axi": lambda: lisfem.sessile_drop("axisymmetric", volume=1,
                                                     theta_young=d(60), resolution=64),
-    "free_bubble": lambda: scenes.free_bubble("string", volume=np.pi, resolution=64),
-    "triple_junction": lambda: scenes.triple_junction((1.0, 1.2, 1.5), resolution=4),
+    "free_bubble": lambda: lisfem.free_bubble("string", volume=np.pi, resolution=64),
+    "triple_junction": lambda: lisfem.triple_junction((1.0, 1.2, 1.5), resolution=4),
 }
 
 
@@ -73,9 +74,9 @@ def test_lis_2d_matches_eq13(results):
     assert lis["theta_app_s_deg"] == pytest.approx(90.0, abs=1e-9)
     # measured at N = 128: theta_app - Eq. 13 at the measured ratio -8.0e-5 deg
     assert abs(lis["theta_app_deg"] - lis["theta_app_eq13_deg"]) < 4e-4
-    # against the exact equilibrium (lisfem.reference: 86.247764 deg), not lisfem's own output;
+    # against the exact equilibrium (lisfem.exact.reference: 86.247764 deg), not lisfem's own output;
     # measured error at N = 128: 8.5e-7 deg
-    from lisfem import reference
+    from lisfem.exact import reference
     exact = reference.lis_2d_exact(*LIS.values(), droplet_area=1.0, oil_area=0.002)
     assert np.degrees(exact.theta_app) == pytest.approx(86.247764, abs=5e-7)
     assert lis["theta_app_deg"] == pytest.approx(np.degrees(exact.theta_app), abs=4e-6)
@@ -120,7 +121,7 @@ def test_exact_answers_in_headers(results):
 
 
 def test_lis_angles_reach_metadata():
-    from lisfem.fe import load_fe
+    from lisfem.evolver import load_fe
     sc = load_fe(os.path.join(DATA, "lis_droplet_axi.fe")).scene
     for k, v in LIS.items():
         assert sc.metadata[k] == pytest.approx(v, rel=1e-15)

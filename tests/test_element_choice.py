@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem import reference, scenes
+from lisfem.exact import reference
 
 from catalogue_cases import CASES as CATALOGUE_CASES
 from helpers import no_saddle_warnings, random_lis_sets_radians, run_cli
-from lisfem.element_choice import solve_with_element
+from lisfem.accuracy.element_choice import solve_with_element
 
 HERE = os.path.dirname(__file__)
 DATA = os.path.join(HERE, "..", "datafiles")
@@ -32,7 +32,7 @@ def test_random_2d_sets_with_arcs_have_honest_estimates(k, element):
     """The coverage check of test_accuracy for the arc element: every estimate covers the exact
     2D answer; without an element the target chooses arcs (exact for a 2D droplet)."""
     r, oil, ref = SETS[k]
-    sc = scenes.lis_droplet(**r, droplet_volume=1.0, oil_volume=oil, resolution=16)
+    sc = lisfem.lis_droplet(**r, droplet_volume=1.0, oil_volume=oil, resolution=16)
     with no_saddle_warnings():
         est = solve_with_element(sc, accuracy=1e-8, element=element)
     assert est.success, est.summary()
@@ -65,7 +65,7 @@ def test_axisymmetric_lis_chooses_arcs_measures_order_4_and_is_honest():
                                                theta_ow_cb=15, theta_og_cb=15).items()}
     ref = reference.lis_axisymmetric_reference(**ang, droplet_volume=1.0, oil_volume=0.1,
                                                rtol=1e-13)
-    sc = scenes.lis_droplet("axisymmetric", **ang, droplet_volume=1.0, oil_volume=0.1,
+    sc = lisfem.lis_droplet("axisymmetric", **ang, droplet_volume=1.0, oil_volume=0.1,
                             resolution=16)
     for acc in (1e-6, 1e-9):
         with no_saddle_warnings():
@@ -87,12 +87,12 @@ def test_axisymmetric_lis_chooses_arcs_measures_order_4_and_is_honest():
 @pytest.mark.parametrize("model", ["string", "axisymmetric"])
 def test_sessile_drop_with_gravity_arc_estimates_cover_the_exact_drop(model):
     """Gravity: the accuracy target picks arcs (order 4); their error bars cover the exact drop
-    (lisfem.young_laplace, the Young-Laplace equation with gravity shot from the apex)."""
-    from lisfem import young_laplace
+    (lisfem.exact.young_laplace, the Young-Laplace equation with gravity shot from the apex)."""
+    from lisfem.exact import young_laplace
     g, th = 2.0, math.radians(120)
     ex = young_laplace.sessile_drop_gravity(model, volume=1.0, theta_young=th, bond=g)
     with no_saddle_warnings():
-        est = solve_with_element(scenes.sessile_drop(model, gravity=g, theta_young=th,
+        est = solve_with_element(lisfem.sessile_drop(model, gravity=g, theta_young=th,
                                                      resolution=16), accuracy=1e-9)
     assert est.element_choice.element == "arc" and 3.6 < est.element_choice.order < 4.4
     assert est.target_met, est.summary()
@@ -103,12 +103,12 @@ def test_sessile_drop_with_gravity_arc_estimates_cover_the_exact_drop(model):
 def test_sweep_with_arcs_continues_exactly():
     """Sweeps and continuation with arcs: a volume sweep (continuation) and an angle sweep
     (parameter continuation) stay exact (2D arcs) against lis_2d_exact."""
-    from lisfem.sweeps import sweep
+    from lisfem.studies.line_sweep import sweep
     d = math.radians
     cb = d(15)
 
     def build(theta_o, oil_volume):
-        return scenes.lis_droplet("string", theta_o=theta_o, theta_w=d(180) - theta_o / 2,
+        return lisfem.lis_droplet("string", theta_o=theta_o, theta_w=d(180) - theta_o / 2,
                                   theta_g=d(180) - theta_o / 2, theta_ow_cb=cb, theta_og_cb=cb,
                                   droplet_volume=1.0, oil_volume=oil_volume, element="arc",
                                   resolution=4)
@@ -195,7 +195,7 @@ def test_cli_sweep_with_an_accuracy_target_chooses_the_element(tmp_path):
     """``lisfem sweep FILE --set volume=..  --accuracy A`` from the datafile's crude polygon:
     the element chosen as ``lisfem run --accuracy`` would (arcs on a 2D cap), recorded in the
     CSV, every point within its bar of the exact cap."""
-    from lisfem.sweep_csv import read_csv_with_settings
+    from lisfem.studies.sweep_csv import read_csv_with_settings
     csv = tmp_path / "s.csv"
     code, out, err = run_cli(["sweep", os.path.join(DATA, "sessile_drop_2d.fe"), "--set",
                               "volume=0.8:1.0:2", "--accuracy", "1e-8", "--csv", str(csv), "-q"])

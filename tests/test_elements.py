@@ -5,10 +5,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from lisfem import integrals, scenes
-from lisfem._jax import jnp
-from lisfem.assembly import evaluate
-from lisfem.elements import ELEMENTS, Element, array_module
+import lisfem
+from lisfem.model import integrals
+from lisfem.runtime.kernels import jnp
+from lisfem.assembly.problem import evaluate
+from lisfem.model.elements import ELEMENTS, Element, array_module
 
 RNG = np.random.default_rng(3)
 d = np.radians
@@ -32,10 +33,10 @@ def test_array_module_and_element_room_for_own_dofs():
 
 
 @pytest.mark.parametrize("scene", [
-    scenes.lis_droplet(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
+    lisfem.lis_droplet(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
                        theta_og_cb=d(15), droplet_volume=1.0, oil_volume=0.002, resolution=8),
-    scenes.sessile_drop("axisymmetric", volume=1.0, theta_young=1.2, resolution=8),
-    scenes.free_bubble("axisymmetric", resolution=8),
+    lisfem.sessile_drop("axisymmetric", volume=1.0, theta_young=1.2, resolution=8),
+    lisfem.free_bubble("axisymmetric", resolution=8),
 ], ids=["lis", "sessile-axi", "bubble-axi"])
 @pytest.mark.parametrize("gravity", [0.0, 2.5])
 def test_numpy_totals_equal_the_assembly(scene, gravity):
@@ -52,7 +53,7 @@ def test_numpy_totals_equal_the_assembly(scene, gravity):
 
 def test_fe_measure_is_retired():
     import importlib.util
-    assert importlib.util.find_spec("lisfem.fe.measure") is None
+    assert importlib.util.find_spec("lisfem.evolver.measure") is None
 
 
 def _element_name_comparisons(path):
@@ -60,7 +61,7 @@ def _element_name_comparisons(path):
     constant that names an element, alone or in a tuple/list/set literal)."""
     import ast
 
-    from lisfem.elements import element_names
+    from lisfem.model.elements import element_names
     names = set(element_names())
 
     def names_in(node):
@@ -82,15 +83,15 @@ def _element_name_comparisons(path):
 
 
 def test_no_module_outside_the_elements_compares_an_element_name():
-    """Elements own their geometry (issue 20): no module but lisfem/elements.py branches on an
-    element's name; the rest asks the element class (:func:`lisfem.elements.element_of`)."""
+    """Elements own their geometry (issue 20): no module but lisfem/model/elements.py branches on an
+    element's name; the rest asks the element class (:func:`lisfem.model.elements.element_of`)."""
     import pathlib
 
     import lisfem
     root = pathlib.Path(lisfem.__file__).parent
     found = {str(p.relative_to(root)): hits for p in sorted(root.rglob("*.py"))
              if p.name != "elements.py" and (hits := _element_name_comparisons(p))}
-    assert not found, f"element-name branches outside lisfem/elements.py: {found}"
+    assert not found, f"element-name branches outside lisfem/model/elements.py: {found}"
 
 
 def test_the_source_walk_finds_element_name_comparisons(tmp_path):

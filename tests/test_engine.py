@@ -18,10 +18,11 @@ import os
 import numpy as np
 import pytest
 
-from lisfem.fe.session import Engine
+import lisfem
+from lisfem.evolver.engine import Engine
 from lisfem.mesh import average_vertices, delete_short, split_edges
-from lisfem.fe import execute, load_fe
-from lisfem import integrals as femeasure
+from lisfem.evolver import execute, load_fe
+from lisfem.model import integrals as femeasure
 
 from helpers import load_script
 
@@ -148,9 +149,8 @@ edges
 
 
 def test_refine_keeps_converged_arc():
-    from lisfem import scenes
     from lisfem.solver import newton
-    sol = newton(scenes.free_bubble("string", volume=np.pi, resolution=16))
+    sol = newton(lisfem.free_bubble("string", volume=np.pi, resolution=16))
     sc = split_edges(sol.scene)
     c = sc.vertices.mean(axis=0)
     r = np.linalg.norm(sc.vertices - c, axis=1)
@@ -159,8 +159,7 @@ def test_refine_keeps_converged_arc():
 
 
 def test_delete_short_and_average():
-    from lisfem import scenes
-    sc = scenes.sessile_drop("string", volume=1.0, theta_young=1.0, resolution=16)
+    sc = lisfem.sessile_drop("string", volume=1.0, theta_young=1.0, resolution=16)
     sc = split_edges(sc, np.arange(sc.n_edges) < 4)      # 4 short edges near the apex
     L = np.linalg.norm(np.diff(sc.vertices[sc.edges], axis=1)[:, 0], axis=1)
     short = np.median(L) * 0.75

@@ -1,4 +1,4 @@
-"""Parametric BOUNDARY curves (lisfem/boundary.py, the fe reader): datafiles/cup_drop_boundary.fe
+"""Parametric BOUNDARY curves (lisfem/model/boundary.py, the fe reader): datafiles/cup_drop_boundary.fe
 (a 2D drop in a circular cup, its wetted wall a chain of edges on the boundary) agrees with
 Surface Evolver's energy on the same topology and converges to the exact circular-arc
 equilibrium; unsupported boundary features are refused by name and line. The default
@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lisfem.fe import FeError, execute, load_fe
-from lisfem.fe.session import Engine
-from lisfem.integrals import energy
+from lisfem.evolver import FeError, execute, load_fe
+from lisfem.evolver.engine import Engine
+from lisfem.model.integrals import energy
 
 from helpers import evolver_numbers, exact_cup_drop, fe_error
 
@@ -136,7 +136,7 @@ def test_default_solve_with_contact_points_on_a_boundary(tmp_path):
     """Contact points on a nonlinearly parametrised line y = 0 (no wetting energy): the
     default accuracy-driven solve gives the exact semicircle, E = pi r with pi r^2 / 2 = 1,
     within its error bar; both contact points stay on the curve, a diameter apart."""
-    from lisfem.fe.solve_file import run_file
+    from lisfem.evolver.solve_file import run_file
     path = tmp_path / "semi.fe"
     path.write_text(SEMI)
     _, eng = run_file(str(path), out=io.StringIO())
@@ -161,7 +161,7 @@ def test_chain_rule_gradient_and_hessian_match_finite_differences():
     """In the unknowns (the boundary vertices' parameters among them): the Lagrangian's
     gradient and Hessian of :meth:`Problem.linearize` are the central differences of the
     energy and of the gradient (away from equilibrium: the load mesh, nu = 0.3)."""
-    from lisfem.assembly import Problem
+    from lisfem.assembly.problem import Problem
     sc = load_fe(CUP).scene
     prob = Problem(sc)
     assert prob.n == prob.n_coord - len(prob.curve_vertex) and len(prob.curve_vertex) == 5
@@ -193,8 +193,8 @@ def test_parameter_derivatives_through_the_chain_rule():
     of the gradient in the unknowns."""
     from dataclasses import replace
 
-    from lisfem.assembly import Problem
-    from lisfem.parameter_derivatives import kkt_parameter_derivatives
+    from lisfem.assembly.problem import Problem
+    from lisfem.solver.parameter_derivatives import kkt_parameter_derivatives
     eng = _cup_after("g 5")
     sc = replace(eng.scene, parameters={"t": 1.3},
                  laws={"tension/default": lambda p, xp: p["t"]}).with_parameters(t=1.3)

@@ -5,8 +5,8 @@ import os
 
 import pytest
 
-from lisfem.fe import FeError, execute, load_fe, parse_commands
-from lisfem.fe import commands as C
+from lisfem.evolver import FeError, execute, load_fe, parse_commands
+from lisfem.evolver import commands as C
 
 FILES = os.path.join(os.path.dirname(__file__), "fe_files")
 

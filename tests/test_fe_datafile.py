@@ -7,8 +7,8 @@ import os
 import numpy as np
 import pytest
 
-from lisfem.fe import FeError, load_fe
-from lisfem.integrals import body_volumes, energy
+from lisfem.evolver import FeError, load_fe
+from lisfem.model.integrals import body_volumes, energy
 
 from helpers import fe_error, line_of
 
@@ -77,7 +77,7 @@ def test_sessile_drop_constraint_energy_convention():
     assert [type(c).__name__ for c in m.read_commands] == ["Toggle"]
 
 
-# --- conventions measured with `evolver` (see lisfem/fe/datafile.py docstring) -----------
+# --- conventions measured with `evolver` (see lisfem/evolver/datafile.py docstring) -----------
 
 HEAD = """STRING
 SPACE_DIMENSION 2

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from lisfem.fe import FeError, load_fe
-from lisfem.fe.expr import compile_formula, const_eval, parse_text
+from lisfem.evolver import FeError, load_fe
+from lisfem.evolver.expr import compile_formula, const_eval, parse_text
 
 
 def ev(text, **env):

@@ -6,7 +6,7 @@ import signal
 
 import pytest
 
-from lisfem.fe import FeError, load_fe, parse_commands
+from lisfem.evolver import FeError, load_fe, parse_commands
 
 FILES = os.path.join(os.path.dirname(__file__), "fe_files")
 SOURCES = [open(os.path.join(FILES, f)).read()

@@ -1,4 +1,4 @@
-"""A datafile's PARAMETERs as scene parameters with coefficient laws (lisfem.fe.laws).
+"""A datafile's PARAMETERs as scene parameters with coefficient laws (lisfem.evolver.laws).
 
 Checked against independent numbers: the interim central difference of the KKT residual with
 the file re-read at p +/- h (another code path: the reader's constant evaluation, not the laws),
@@ -13,13 +13,14 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem import _jax
+from lisfem.runtime import kernels as _jax
 from lisfem.cli import main
 from lisfem.cli.fit import datafile_model
-from lisfem.fe.datafile import load_fe
-from lisfem.fe.solve_file import prepare_scene
-from lisfem.parameters import with_parameters
-from lisfem.sensitivity import SensitivityError, residual_parameter_derivatives, sensitivities
+from lisfem.evolver.datafile import load_fe
+from lisfem.evolver.solve_file import prepare_scene
+from lisfem.model.parameters import with_parameters
+from lisfem.solver.sensitivity import (SensitivityError, residual_parameter_derivatives,
+                                       sensitivities)
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 FILES = {"string": str(ROOT / "datafiles" / "lis_droplet_2d.fe"),
@@ -125,7 +126,7 @@ def test_a_parameter_in_a_constraint_formula_is_not_exact():
     with pytest.raises(SensitivityError, match="base is used in the formula"):
         residual_parameter_derivatives(None, sol, ["base", "wet"], method="exact")
     # by a builder of the file: exact for wet, interim (and said so) for base
-    from lisfem.sensitivity import ParameterModel
+    from lisfem.solver.sensitivity import ParameterModel
     model = ParameterModel(build=lambda v: load_fe(CONSTRAINT_PARAMETER, v).scene,
                            values={"base": 0.0, "wet": 0.5, "volume": 1.0}, declared=True)
     S = sensitivities(sol, ["wet", "base"], builder=model)

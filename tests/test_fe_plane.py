@@ -1,4 +1,4 @@
-"""Planar files in 3D coordinates (lisfem/fe/plane.py): Surface Evolver's popstr.fe runs as a
+"""Planar files in 3D coordinates (lisfem/evolver/plane.py): Surface Evolver's popstr.fe runs as a
 plane problem, its energy agreeing with Surface Evolver's; 3D-only features are refused by name
 and line."""
 
@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lisfem.fe import FeError, execute, load_fe
-from lisfem.fe.session import Engine
-from lisfem.integrals import body_volumes, energy
+from lisfem.evolver import FeError, execute, load_fe
+from lisfem.evolver.engine import Engine
+from lisfem.model.integrals import body_volumes, energy
 
 from helpers import evolver_numbers, fe_error, square_fe
 

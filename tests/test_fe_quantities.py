@@ -1,4 +1,4 @@
-"""Surface Evolver's named quantities and method instances (lisfem/fe/quantities.py): the same
+"""Surface Evolver's named quantities and method instances (lisfem/evolver/quantities.py): the same
 problems written with quantities and with bodies / constraint energies give the same
 equilibrium; the commands read them; what cannot be built is refused at its line."""
 
@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem.fe import FeError, execute, load_fe
-from lisfem.fe.session import Engine
-from lisfem.fe.solve_file import prepare_scene, run_file
+from lisfem.evolver import FeError, execute, load_fe
+from lisfem.evolver.engine import Engine
+from lisfem.evolver.solve_file import prepare_scene, run_file
 
 from helpers import fe_error, line_of, load_script, square_fe
 
@@ -163,7 +163,7 @@ def _se_axi_file(tmp_path):
 
 
 def test_se_axi_quantities_are_typed_declarations(tmp_path):
-    from lisfem.fe.reader import Reader
+    from lisfem.evolver.reader import Reader
     path, _ = _se_axi_file(tmp_path)
     d = Reader(path.read_text(), str(path), None).read()
     assert {q.kind for q in d.quantities.values()} == {"energy", "fixed"}
@@ -182,7 +182,7 @@ def test_se_axi_quantities_are_the_native_axisymmetric_model(tmp_path):
     twice ``r; g 2000; hessian; hessian``)."""
     path, mod = _se_axi_file(tmp_path)
     se, native = load_fe(path), load_fe(mod.DATAFILE)
-    from lisfem.integrals import energy
+    from lisfem.model.integrals import energy
     np.testing.assert_array_equal(se.scene.vertices, native.scene.vertices)
     assert abs(energy(se.scene) - energy(native.scene)) < 1e-12        # measured 0
     engines = []

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from lisfem import analytic
+from lisfem.lis import analytic
 from lisfem.cli import main
 from lisfem.lis import figures as F
 from lisfem.lis import paper

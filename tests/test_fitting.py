@@ -1,4 +1,4 @@
-"""Fits to measurements (lisfem.fitting): synthetic data from the exact 2D construction are
+"""Fits to measurements (lisfem.studies.fitting): synthetic data from the exact 2D construction are
 recovered, the stated uncertainties are right (coverage over seeded noisy trials), a target out
 of reach is named, profiles fit."""
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem.fitting import FitError, Profile, fit
-from lisfem.reference import lis_2d_exact
+from lisfem.studies.fitting import FitError, Profile, fit
+from lisfem.exact.reference import lis_2d_exact
 
 d = np.radians
 TRUE = dict(oil_volume=2e-3, theta_ow_cb=d(15))

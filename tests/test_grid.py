@@ -1,4 +1,4 @@
-"""Grids of parameters (lisfem.grid): parallel lines equal serial ones bit for bit, a killed
+"""Grids of parameters (lisfem.studies.grid): parallel lines equal serial ones bit for bit, a killed
 grid resumes without losing or duplicating a row, the dask path equals the serial one."""
 
 import math
@@ -12,7 +12,7 @@ import time
 import pytest
 
 import lisfem
-from lisfem import sweeps
+from lisfem.studies import line_sweep as sweeps
 
 GRID = {"volume": [1.0, 1.3], "theta_young": [1.4, 1.9]}
 FIXED = dict(model="string", resolution=16)
@@ -49,7 +49,7 @@ def test_grid_rows_are_the_lines_sweeps(serial):
     _same_rows([{k: v for k, v in r.items() if k != "theta_young"} for r in serial.rows[2:]],
                list(line.rows))
     # the answers are right: the 2D cap's pressure (a closed form)
-    from lisfem.reference import cap_2d_exact
+    from lisfem.exact.reference import cap_2d_exact
     for r in serial.rows:
         p = cap_2d_exact(r["volume"], r["theta_young"]).pressure
         assert abs(r["pressure_drop_extrapolated"] - p) <= 3 * r["pressure_drop_error"] + 1e-9
@@ -118,7 +118,7 @@ def test_resume_after_sigkill_of_the_process_and_its_workers(tmp_path):
     proc.wait()
     # SIGKILL reaches the workers asynchronously: wait until every lock's holder is gone (a
     # killed, unreaped worker is a zombie, which holds no lock)
-    from lisfem.sweep_csv import _alive
+    from lisfem.studies.sweep_csv import _alive
     for lock in tmp_path.rglob("*.lock"):
         try:
             pid = int(lock.read_text().split()[1])

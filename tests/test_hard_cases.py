@@ -1,6 +1,6 @@
 """Hard cases that must stay numerically stable, each checked against the exact 2D solution.
 
-The oracle is the exact 2D arc construction (``lisfem.reference.lis_2d_exact``, no Eq. 13) and
+The oracle is the exact 2D arc construction (``lisfem.exact.reference.lis_2d_exact``, no Eq. 13) and
 Eq. 13 with alpha = 1, which is exact in 2D.
 """
 
@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem import analytic, reference, scenes
-from lisfem.extrapolate import solve_levels, solve_with_error
+from lisfem.lis import analytic
+from lisfem.exact import reference
+from lisfem.accuracy import solve_levels, solve_with_error
 from lisfem.mesh import edges_cross
 
 d = np.radians
@@ -53,7 +54,7 @@ def check_mesh(sol, tol=1e-10):
 
 def solve(res=64, oil=0.002, **a):
     a = angles(**a)
-    s = scenes.lis_droplet(**a, droplet_volume=1.0, oil_volume=oil, resolution=res)
+    s = lisfem.lis_droplet(**a, droplet_volume=1.0, oil_volume=oil, resolution=res)
     sol = lisfem.minimize(s)
     assert sol.success, sol.message
     check_mesh(sol)
@@ -105,7 +106,7 @@ def test_large_ridge(ratio, tol_ratio, tol_exact, tol_eq13):
 @pytest.mark.parametrize("tw,tol", [(142.0, 3e-7), (178.0, 4e-4)])   # measured 5.6e-8, 1.1e-4 deg
 def test_neumann_angles_near_their_limits(tw, tol):
     a = angles(theta_w=d(tw), theta_g=d(320 - tw))
-    s = scenes.lis_droplet(**a, droplet_volume=1.0, oil_volume=0.002, resolution=64)
+    s = lisfem.lis_droplet(**a, droplet_volume=1.0, oil_volume=0.002, resolution=64)
     est = solve_with_error(s)
     assert est.success, est.solution.message
     check_mesh(est.solution)
@@ -119,7 +120,7 @@ def test_neumann_angles_near_their_limits(tw, tol):
 @pytest.mark.parametrize("cb", [(1.0, 1.0), (1.0, 89.0), (89.0, 1.0)])
 def test_cb_angles_near_zero_and_ninety(cb):
     a = angles(theta_ow_cb=d(cb[0]), theta_og_cb=d(cb[1]))
-    s = scenes.lis_droplet(**a, droplet_volume=1.0, oil_volume=0.002, resolution=64)
+    s = lisfem.lis_droplet(**a, droplet_volume=1.0, oil_volume=0.002, resolution=64)
     est = solve_with_error(s)
     assert est.success, est.solution.message
     check_mesh(est.solution)
@@ -165,7 +166,7 @@ def test_se_small_ridge_after_two_refinements():
 
 def test_ridge_ten_times_the_half_droplet():
     with pytest.raises(ValueError, match="engulf"):
-        scenes.lis_droplet(**PAPER, droplet_volume=1.0, oil_volume=5.0, resolution=16)
+        lisfem.lis_droplet(**PAPER, droplet_volume=1.0, oil_volume=5.0, resolution=16)
     # bypassing the builder: the arc reference finds no equilibrium for this ridge, but only
     # because its arcs may not turn past vertical ("no 2D equilibrium with arcs of the assumed
     # topology"). One exists, found once the solver starts from the guess's own volumes: the
@@ -174,13 +175,13 @@ def test_ridge_ten_times_the_half_droplet():
     # pressure gamma_wg / R_wg, nothing through the axis or the substrate, a minimum.
     with pytest.raises(ValueError, match="assumed"):
         reference.lis_2d_exact(**PAPER, droplet_area=1.0, oil_area=5.0)
-    s = scenes.lis_droplet(**PAPER, droplet_volume=1.0, oil_volume=0.5, resolution=16)
+    s = lisfem.lis_droplet(**PAPER, droplet_volume=1.0, oil_volume=0.5, resolution=16)
     good = lisfem.minimize(s)
     res = solve_levels(good.scene.with_targets({"oil": 5.0}))
     sol = res.solution
     assert sol.success, sol.message
     check_mesh(sol)
-    from lisfem.measure import fit_circle
+    from lisfem.mesh.curve_geometry import fit_circle
     sc = sol.scene
     radii = {}
     for name in ("wg", "ow", "og"):
@@ -196,13 +197,13 @@ def test_ridge_ten_times_the_half_droplet():
 
 def test_no_equilibrium_neumann_triangle_cannot_close():
     with pytest.raises(ValueError, match="theta_w"):
-        scenes.lis_droplet(**angles(theta_w=d(200), theta_g=d(120)), droplet_volume=1.0,
+        lisfem.lis_droplet(**angles(theta_w=d(200), theta_g=d(120)), droplet_volume=1.0,
                            oil_volume=0.002, resolution=16)
     with pytest.raises(ValueError, match="sum to 2 pi"):
-        scenes.lis_droplet(**angles(theta_w=d(150)), droplet_volume=1.0, oil_volume=0.002,
+        lisfem.lis_droplet(**angles(theta_w=d(150)), droplet_volume=1.0, oil_volume=0.002,
                            resolution=16)
     # tensions that violate the triangle inequality (the oil spreads over the droplet)
-    s = scenes.lis_droplet(**PAPER, droplet_volume=1.0, oil_volume=0.002, resolution=16)
+    s = lisfem.lis_droplet(**PAPER, droplet_volume=1.0, oil_volume=0.002, resolution=16)
     t = s.tensions.copy()
     t[s.interface_edges("ow")] = 0.3
     t[s.interface_edges("og")] = 0.3

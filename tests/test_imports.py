@@ -11,14 +11,14 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent / "lisfem"
 
-#: the general core: it may offer hooks (lisfem.kinds) but names no layer
+#: the general core: it may offer hooks (lisfem.model.kinds) but names no layer
 CORE = ("scene", "elements", "integrals", "assembly", "kkt", "solver", "mesh", "chains",
         "levels", "mesh_ops", "tangle", "continuation", "admissibility", "extrapolate",
         "richardson", "noise", "accuracy", "sweeps", "sweep_csv", "analytic", "measure", "kinds",
         "diagnosis", "validation", "export", "catalogue", "_jax", "_imports", "terms",
         "parameters", "parameter_derivatives")
 #: the layers on top of the core and the test oracle
-LAYERS = ("lisfem.lis", "lisfem.fe", "lisfem.cli", "lisfem.reference")
+LAYERS = ("lisfem.lis", "lisfem.evolver", "lisfem.cli", "lisfem.exact.reference")
 
 
 def _module_name(path: pathlib.Path) -> str:
@@ -68,10 +68,10 @@ GRAPH = {m: _imports(m) for m in MODULES}
 
 
 def test_the_walk_sees_the_known_imports():
-    assert "lisfem.kinds" in GRAPH["lisfem.accuracy"]
-    assert "lisfem.solver" in GRAPH["lisfem.accuracy"]             # inside a function
-    assert "lisfem.kinds" in GRAPH["lisfem.fe.builder"]           # a relative import
-    assert "lisfem.fe.commands" in GRAPH["lisfem.fe.builder"]     # ``from . import commands``
+    assert "lisfem.model.kinds" in GRAPH["lisfem.accuracy.loop"]
+    assert "lisfem.solver" in GRAPH["lisfem.accuracy.loop"]             # inside a function
+    assert "lisfem.model.kinds" in GRAPH["lisfem.evolver.builder"]           # a relative import
+    assert "lisfem.evolver.commands" in GRAPH["lisfem.evolver.builder"]     # ``from . import commands``
 
 
 def test_no_import_cycle():
@@ -104,7 +104,7 @@ def test_core_imports_no_layer(name):
     assert not bad, f"{module} imports {bad}"
 
 
-FRONT_ENDS = sorted(m for m in MODULES if m.startswith(("lisfem.cli", "lisfem.fe")))
+FRONT_ENDS = sorted(m for m in MODULES if m.startswith(("lisfem.cli", "lisfem.evolver")))
 
 
 @pytest.mark.parametrize("module", FRONT_ENDS)
@@ -115,4 +115,4 @@ def test_front_ends_import_no_lis_layer(module):
 
 
 def test_the_front_end_walk_covers_both_packages():
-    assert "lisfem.cli.output" in FRONT_ENDS and "lisfem.fe.datafile" in FRONT_ENDS
+    assert "lisfem.cli.output" in FRONT_ENDS and "lisfem.evolver.datafile" in FRONT_ENDS

@@ -1,8 +1,9 @@
+import lisfem
 """Bad input always gets a clear error, and a result is never lost to an output error (issue 13).
 
 One test (at least) per defect of the issue: output paths checked before the solve, writes that
 fail after it, the top-level handler, SIGTERM, -v, float64, and every out-of-range value through
-the CLI (``run``/``check``/``lis``) and the API (the builders share :mod:`lisfem.validation`).
+the CLI (``run``/``check``/``lis``) and the API (the builders share :mod:`lisfem.model.validation`).
 """
 
 import logging
@@ -12,7 +13,6 @@ import sys
 import numpy as np
 import pytest
 
-from lisfem import scenes
 
 from helpers import run_cli, run_python
 
@@ -40,8 +40,8 @@ def _cli(argv):
     ("--json", ".", "is a folder"),
 ])
 def test_output_paths_are_checked_before_the_solve(option, path, words, monkeypatch):
-    import lisfem.fe.session
-    monkeypatch.setattr(lisfem.fe.session.Engine, "solve", lambda *a, **k: pytest.fail("solved"))
+    import lisfem.evolver.engine
+    monkeypatch.setattr(lisfem.evolver.engine.Engine, "solve", lambda *a, **k: pytest.fail("solved"))
     code, out, err = _cli(["run", SESSILE, option, path])
     assert code == 2 and words in err and option in err and out == ""
     code, out, err = _cli(["lis", option, path])
@@ -56,7 +56,7 @@ def test_plot_without_matplotlib_is_reported_before_the_solve(monkeypatch):
 
 def test_a_write_that_fails_after_the_solve_keeps_the_summary_and_other_outputs(tmp_path,
                                                                                monkeypatch):
-    from lisfem import export
+    from lisfem.io import export
 
     def full_disk(path, data):
         raise OSError(28, "No space left on device")
@@ -121,14 +121,14 @@ def test_verbose_logs_choices_levels_newton_steps_and_timings(caplog):
 
 def test_float64_is_checked_at_every_solve():
     code = ("import jax, lisfem\n"
-            "from lisfem import scenes, minimize, newton\n"
-            "sc = scenes.free_bubble(resolution=8)\n"
+            "from lisfem import minimize, newton\n"
+            "sc = lisfem.free_bubble(resolution=8)\n"
             "assert minimize(sc).success\n"
             "jax.config.update('jax_enable_x64', False)\n"
             "for f in (minimize, newton):\n"
             "    try:\n"
             "        f(sc)\n"
-            "    except lisfem._jax.Float64Error as e:\n"
+            "    except lisfem.runtime.kernels.Float64Error as e:\n"
             "        print(e)\n")
     p = run_python("-c", code, timeout=120)
     lines = p.stdout.strip().splitlines()
@@ -204,7 +204,7 @@ def test_lis_subcommand_validates_before_building(tmp_path):
 
 
 def test_the_memory_bound_can_be_raised(monkeypatch):
-    from lisfem import validation
+    from lisfem.model import validation
     with pytest.raises(ValueError, match="GB of memory"):
         validation.resolution(10_000_000)
     monkeypatch.setenv("LISFEM_MAX_MEMORY_GB", "1e6")
@@ -233,11 +233,11 @@ KW = dict(theta_o=np.radians(40), theta_w=np.radians(160), theta_g=np.radians(16
 ])
 def test_api_builder_errors_name_the_argument(change, error, words):
     with pytest.raises(error, match=words.replace("(", r"\(").replace("+", r"\+")):
-        scenes.lis_droplet("string", **{**KW, **change})
+        lisfem.lis_droplet("string", **{**KW, **change})
 
 
 def test_api_datafile_errors_are_the_same_checks():
-    from lisfem.fe import FeError, load_fe
+    from lisfem.evolver import FeError, load_fe
     with pytest.raises(FeError, match="parameter oil_volume must be a number"):
         load_fe(LIS, parameters=dict(oil_volume="abc"))
     with pytest.raises(FeError, match="sum to 360"):

@@ -1,4 +1,4 @@
-"""The on-disk kernel cache (lisfem._jax.Kernel): a loaded executable gives the numbers a fresh
+"""The on-disk kernel cache (lisfem.runtime.kernels.Kernel): a loaded executable gives the numbers a fresh
 compilation gives, a damaged entry is compiled again, and no cache directory means no files."""
 
 import os
@@ -6,10 +6,10 @@ import os
 import numpy as np
 import pytest
 
-from lisfem import _jax
-from lisfem._jax import Kernel, jax, jnp
-from lisfem.assembly import Problem
-from lisfem import scenes
+import lisfem
+from lisfem.runtime import kernels as _jax
+from lisfem.runtime.kernels import Kernel, jax, jnp
+from lisfem.assembly.problem import Problem
 
 
 def _f(q):
@@ -73,7 +73,7 @@ def test_other_dtype_still_evaluates():
 def test_problem_values_do_not_depend_on_the_kernel_batch():
     """Kernels run on at least 1024 rows; the NumPy side keeps its own padding."""
     d = np.radians
-    s = scenes.lis_droplet(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
+    s = lisfem.lis_droplet(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
                            theta_og_cb=d(15), droplet_volume=1.0, oil_volume=2e-3,
                            resolution=8)
     prob = Problem(s)

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from lisfem._jax import jax, jnp
-from lisfem.assembly import Problem
-from lisfem.elements import AxisymmetricSegment, StringSegment
-from lisfem.scene import Body, LevelSet, PointTerm, Scene, coordinate_x, disc_area
+from lisfem.runtime.kernels import jax, jnp
+from lisfem.assembly.problem import Problem
+from lisfem.model.elements import AxisymmetricSegment, StringSegment
+from lisfem.model.scene import Body, LevelSet, PointTerm, Scene, coordinate_x, disc_area
 
 RNG = np.random.default_rng(7)
 
@@ -64,7 +64,7 @@ def test_element_integrands_exact_values():
 
 
 # the integrals along the segment p(t) = p0 + t (p1 - p0), by 6-point Gauss-Legendre (exact for
-# the polynomials of degree <= 11 these are): an evaluation independent of lisfem.elements
+# the polynomials of degree <= 11 these are): an evaluation independent of lisfem.model.elements
 _T, _W = np.polynomial.legendre.leggauss(6)
 _T, _W = (_T + 1) / 2, _W / 2
 
@@ -168,7 +168,7 @@ def test_gravity_is_compiled_only_when_declared():
 
 def test_padding_contributes_nothing():
     """Padded (masked) edges and points add exactly zero: same energy at two bucket sizes."""
-    from lisfem import assembly
+    from lisfem.assembly import problem as assembly
     s = _busy_scene("string")
     e1, v1, c1 = Problem(s).values(np.asarray(s.vertices))
     old = assembly._MIN_BUCKET
@@ -183,8 +183,8 @@ def test_padding_contributes_nothing():
 
 def _reference_lagrangian(scene, nu_b, nu_c):
     """Energy, volumes, constraints and the Lagrangian of a scene, written directly from the
-    element integrands and the scene's data (not through lisfem.assembly)."""
-    from lisfem.elements import element_for
+    element integrands and the scene's data (not through lisfem.assembly.problem)."""
+    from lisfem.model.elements import element_for
     el = element_for(scene.model)
     E = np.asarray(scene.edges)
     t = jnp.asarray(scene.tensions)

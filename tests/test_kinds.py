@@ -1,12 +1,12 @@
-"""The core's hooks (lisfem.kinds) and the LIS layer that fills them."""
+"""The core's hooks (lisfem.model.kinds) and the LIS layer that fills them."""
 
 import math
 from dataclasses import replace
 
 import lisfem
-from lisfem import kinds
-from lisfem.catalogue import free_bubble
-from lisfem.diagnosis import diagnose
+from lisfem.model import kinds
+from lisfem.exact.catalogue import free_bubble
+from lisfem.model.diagnosis import diagnose
 
 from helpers import run_python
 
@@ -50,8 +50,8 @@ def test_a_hand_built_lis_scene_gets_its_kind_in_a_fresh_process():
     code = """
 import sys
 import numpy as np
-from lisfem.scene import Body, Scene
-from lisfem import kinds
+from lisfem.model.scene import Body, Scene
+from lisfem.model import kinds
 assert not any(m.startswith("lisfem.lis") for m in sys.modules), sorted(sys.modules)
 # a scene with the LIS interfaces and landmarks (the kind's matches), built by hand
 v = np.array([[0, 1], [1, 0], [1.5, 0], [2, 0]], float)

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem import analytic, reference, scenes
-from lisfem.extrapolate import roundoff_noise
+from lisfem.lis import analytic
+from lisfem.exact import reference
+from lisfem.accuracy import roundoff_noise
 
 D = np.radians
 SYM = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15))
@@ -32,7 +33,7 @@ CASES = ([("sym", SYM, v) for v in (1.2e-5, 1e-4, 2e-3, 3e-2)]
 
 def solve(params, oil, resolution=None, **kw):
     extra = {} if resolution is None else dict(resolution=resolution)
-    s = scenes.lis_droplet(**params, droplet_volume=1.0, oil_volume=oil, **extra)
+    s = lisfem.lis_droplet(**params, droplet_volume=1.0, oil_volume=oil, **extra)
     sol = lisfem.minimize(s, **kw)
     assert sol.success, sol.message
     return sol, lisfem.measure_lis(sol)
@@ -40,7 +41,7 @@ def solve(params, oil, resolution=None, **kw):
 
 def _eq11_noise(sol, m):
     """The round-off noise of Eq. 11's two sides, from each quantity's measured noise
-    (:func:`lisfem.extrapolate.roundoff_noise`, relative). In the symmetric cases Eq. 11 holds
+    (:func:`lisfem.accuracy.roundoff_noise`, relative). In the symmetric cases Eq. 11 holds
     to round-off (measured 3e-14..5e-12 over LISFEM_PERTURB seeds, 3.4e-12 for oil 1.2e-5 on
     one CPU against 3e-12 allowed from another's run), so the bound there is this noise:
     2e-12..8e-11, 13-100x the measured differences."""
@@ -122,7 +123,7 @@ def test_first_law():
     oil, dv = 2e-3, 2e-6
     e = {}
     for k in (-1, 1):
-        s = scenes.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=oil + k * dv, resolution=64)
+        s = lisfem.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=oil + k * dv, resolution=64)
         e[k] = lisfem.minimize(s).energy
     _, m = solve(SYM, oil, resolution=64)
     assert (e[1] - e[-1]) / (2 * dv) == pytest.approx(m.dP_og, rel=1e-6)

@@ -3,8 +3,10 @@
 import numpy as np
 import pytest
 
-from lisfem import mesh, scenes, tangle
-from lisfem.scene import Body, Scene
+import lisfem
+from lisfem import mesh
+from lisfem.mesh import tangle
+from lisfem.model.scene import Body, Scene
 
 d = np.radians
 
@@ -29,7 +31,7 @@ def edge_lengths(scene):
 
 
 def lis(res=16):
-    return scenes.lis_droplet(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
+    return lisfem.lis_droplet(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
                               theta_og_cb=d(15), droplet_volume=1.0, oil_volume=0.002,
                               resolution=res)
 
@@ -182,7 +184,7 @@ def test_converged_lis_has_no_crossings_and_a_fold_is_found():
 
 
 def test_valid_step_rejects_a_step_that_tangles():
-    from lisfem.assembly import Problem
+    from lisfem.assembly.problem import Problem
     from lisfem.solver.line_search import valid_step as _valid_step
 
     s = lis(8)
@@ -203,11 +205,11 @@ def test_valid_step_rejects_a_step_that_tangles():
 
 def _scenes_for_chains():
     yield lis(8)
-    yield scenes.lis_droplet("axisymmetric", theta_o=d(40), theta_w=d(160), theta_g=d(160),
+    yield lisfem.lis_droplet("axisymmetric", theta_o=d(40), theta_w=d(160), theta_g=d(160),
                              theta_ow_cb=d(15), theta_og_cb=d(15), droplet_volume=1.0,
                              oil_volume=0.002, resolution=8)
-    yield scenes.free_bubble(resolution=12)
-    yield scenes.triple_junction()
+    yield lisfem.free_bubble(resolution=12)
+    yield lisfem.triple_junction()
     yield loop_scene(uneven_circle(9))
 
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import lisfem
-import lisfem.fe
+import lisfem.evolver
 from lisfem import mesh
-from lisfem.fe import session as engine
-from lisfem.scene import Body, LevelSet, Scene
+from lisfem.evolver import engine
+from lisfem.model.scene import Body, LevelSet, Scene
 
 
 def above(x, y):
@@ -115,7 +115,7 @@ def test_se_commands_run_on_the_mesh_stack():
                     ("t 0.12", lambda x: mesh.delete_short(x, 0.12)),
                     ("V", mesh.average_vertices)):
         before = eng.scene
-        lisfem.fe.execute(lisfem.fe.load_fe(_FE), cmd, eng, io.StringIO())
+        lisfem.evolver.execute(lisfem.evolver.load_fe(_FE), cmd, eng, io.StringIO())
         want = op(before)
         np.testing.assert_array_equal(eng.scene.vertices, want.vertices)
         np.testing.assert_array_equal(eng.scene.edges, want.edges)

@@ -4,11 +4,10 @@ solve_levels, solve_with_error, sweep, the datafile Engine), and the old keyword
 import pytest
 
 import lisfem
-from lisfem import scenes
-from lisfem.fe.session import Engine
-from lisfem.extrapolate import solve_levels, solve_with_error
+from lisfem.evolver.engine import Engine
+from lisfem.accuracy import solve_levels, solve_with_error
 from lisfem.solver import SolverOptions, iteration
-from lisfem.sweeps import sweep
+from lisfem.studies.line_sweep import sweep
 
 CUSTOM = SolverOptions(tol=3e-10, vol_rtol=5e-12, max_iter=40, spacing=False,
                        check_stability=False)
@@ -31,7 +30,7 @@ def runs(monkeypatch):
 
 
 def _bubble(n=16):
-    return scenes.free_bubble(resolution=n)
+    return lisfem.free_bubble(resolution=n)
 
 
 def _all_custom(seen, **except_):
@@ -48,7 +47,7 @@ ENTRY_POINTS = {
     "solve_with_error": lambda **kw: solve_with_error(_bubble(), **kw).solution,
     "solve_with_error(accuracy)": lambda **kw: solve_with_error(
         _bubble(), accuracy=1e-3, max_edges=64, **kw).solution,
-    "sweep": lambda **kw: sweep(scenes.free_bubble, "volume", [3.0, 3.3],
+    "sweep": lambda **kw: sweep(lisfem.free_bubble, "volume", [3.0, 3.3],
                                 fixed=dict(resolution=16), keep_solutions=True,
                                 **kw).solutions[-1],
     "Engine.solve": lambda **kw: Engine(_bubble(), **kw).solve(),

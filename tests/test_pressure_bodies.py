@@ -18,8 +18,8 @@ def test_meniscus_matches_surface_evolver(capsys):
     """Recorded with Surface Evolver 2.70: `gogo; hessian_normal off; hessian x3` gives energy
     1.91359660604132 and volume 0.36062044615927 at 16 edges (its default normal-only hessian
     stops at 1.91359666881809, 6e-8 above); lisfem's commands move every coordinate."""
-    from lisfem.fe.solve_file import run_file
-    from lisfem.fe import parse_commands
+    from lisfem.evolver.solve_file import run_file
+    from lisfem.evolver import parse_commands
     model, engine = run_file(FILE, commands=parse_commands("gogo; hessian; hessian"))
     assert engine.scene.n_edges == 16
     assert engine.total_energy == pytest.approx(1.91359660604132, abs=1e-12)

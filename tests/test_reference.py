@@ -1,4 +1,4 @@
-"""Tests of the independent exact references in :mod:`lisfem.reference`.
+"""Tests of the independent exact references in :mod:`lisfem.exact.reference`.
 
 The references never use the paper's Eq. 13; here Eq. 13 is computed from the paper's A, B, C and
 used as an oracle in 2D (alpha = 1, exact), and only *reported* against the 3D reference
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from lisfem import reference as ref
+from lisfem.exact import reference as ref
 
 D = math.radians
 SYM = (D(40), D(160), D(160), D(15), D(15))

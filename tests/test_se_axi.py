@@ -21,7 +21,7 @@ def _bench():
 @pytest.fixture(scope="module")
 def se(tmp_path_factory):
     mod, bench_se = _bench()
-    from lisfem.fe import load_fe
+    from lisfem.evolver import load_fe
     path = tmp_path_factory.mktemp("se") / "lis_droplet_axi_se.fe"
     path.write_text(mod.se_axi_datafile(Path(mod.DATAFILE).read_text()))
     return mod, bench_se, str(path), load_fe(mod.DATAFILE).scene
@@ -29,7 +29,7 @@ def se(tmp_path_factory):
 
 def test_se_energy_and_volumes_of_the_start_are_lisfems(se):
     _, bench_se, path, template = se
-    from lisfem.integrals import body_volumes, energy
+    from lisfem.model.integrals import body_volumes, energy
     _, out = bench_se.run_evolver(path, 'printf "V %.17g %.17g %.17g\\n", vol_droplet.value, '
                                         'vol_oil.value, total_energy')
     v_drop, v_oil, e = map(float, re.search(r"(?m)^V (.*)$", out).group(1).split())
@@ -43,7 +43,7 @@ def test_se_energy_and_volumes_of_the_start_are_lisfems(se):
 def test_se_at_32_edges_agrees_with_lisfem(se):
     mod, bench_se, path, template = se
     import lisfem
-    from lisfem.fe.solve_file import prepare_scene
+    from lisfem.evolver.solve_file import prepare_scene
     run = mod.run_se_axi(path, 3)                       # 32 edges per interface
     # the same mesh: lisfem's energy of it is Surface Evolver's (measured 1.3e-15)
     assert abs(run["energy"] - mod.same_mesh_energy(template, run)) < 5e-15

@@ -1,4 +1,4 @@
-"""Exact sensitivities (lisfem.sensitivity): against the exact 2D construction, the 3D
+"""Exact sensitivities (lisfem.solver.sensitivity): against the exact 2D construction, the 3D
 Young-Laplace reference and central differences of re-solved equilibria; the envelope
 theorem; the interim dF/dp; the degenerate cases."""
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem.reference import lis_2d_exact, lis_axisymmetric_reference
-from lisfem.sensitivity import (SensitivityError, KKTPoint, parameter_model,
-                                residual_parameter_derivatives, sensitivities, transplant)
+from lisfem.exact.reference import lis_2d_exact, lis_axisymmetric_reference
+from lisfem.solver.sensitivity import (SensitivityError, KKTPoint, parameter_model,
+                                       residual_parameter_derivatives, sensitivities, transplant)
 
 d = np.radians
 KW = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15), theta_og_cb=d(15),
@@ -167,7 +167,7 @@ def test_unconverged_solution_is_refused():
 
 def test_sessile_drop_declared_and_builder_parameters():
     import dataclasses
-    from lisfem.reference import cap_2d_exact
+    from lisfem.exact.reference import cap_2d_exact
     make = lambda volume, theta_young: lisfem.sessile_drop(   # noqa: E731
         "string", volume=volume, theta_young=theta_young, resolution=64)
     sol = lisfem.minimize(make(1.0, 1.2))
@@ -226,7 +226,7 @@ def test_fig6_local_slope_matches_exact():
     # volume, extrapolated over the levels) against the exact construction at the solved ratio
     # (measured 1e-7 relative at 64 edges; the estimate ~6e-7)
     from lisfem.lis.figures import local_slopes
-    from lisfem.reference import lis_2d_from_ratio
+    from lisfem.exact.reference import lis_2d_from_ratio
     kw = dict(KW, oil_volume=lis_2d_from_ratio(0.004, *(KW[k] for k in ORDER[:5])).oil_area)
     est = lisfem.solve_with_error(lisfem.lis_droplet("string", resolution=64, **kw))
     x = est.best("pressure_ratio")

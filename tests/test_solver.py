@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem import reference, scenes
-from lisfem.measure import fit_circle
+from lisfem.exact import reference
+from lisfem.mesh.curve_geometry import fit_circle
 from lisfem.solver import SaddleWarning, SolveError
 
 
@@ -20,7 +20,7 @@ def test_free_circle_pressure_energy_and_order():
     exact = reference.circle_exact(area, 1.5)
     errs = []
     for n in (64, 128, 256):
-        sol = lisfem.minimize(scenes.free_bubble(volume=area, tension=1.5, resolution=n))
+        sol = lisfem.minimize(lisfem.free_bubble(volume=area, tension=1.5, resolution=n))
         assert sol.success, sol.message
         assert sol.volumes["bubble"] == pytest.approx(area, rel=1e-12)
         c, R = fit_circle(sol.x)
@@ -37,7 +37,7 @@ def test_sessile_drop_2d_young_angle_and_pressure(theta_deg):
     exact = reference.cap_2d_exact(1.0, theta, 1.0)
     errs, angle_errs = [], []
     for n in (32, 64, 128):
-        sol = lisfem.minimize(scenes.sessile_drop(volume=1.0, theta_young=theta, resolution=n))
+        sol = lisfem.minimize(lisfem.sessile_drop(volume=1.0, theta_young=theta, resolution=n))
         assert sol.success, sol.message
         assert sol.volumes["drop"] == pytest.approx(0.5, rel=1e-12)
         c, R = fit_circle(sol.x)
@@ -56,7 +56,7 @@ def test_triple_junction_meets_at_neumann_angles():
     tensions = (1.0, 1.3, 0.8)
     # one edge per film: straight films with interior vertices have an exactly null tangential
     # mode (README, "Known limitations")
-    sol = lisfem.minimize(scenes.triple_junction(tensions, resolution=1))
+    sol = lisfem.minimize(lisfem.triple_junction(tensions, resolution=1))
     assert sol.success, sol.message
     J = sol.scene.landmarks["junction"]
     X = sol.x
@@ -77,7 +77,7 @@ def test_triple_junction_meets_at_neumann_angles():
 
 def test_free_bubble_axisymmetric_is_a_sphere():
     V = 4 * np.pi / 3
-    sol = lisfem.minimize(scenes.free_bubble("axisymmetric", volume=V, resolution=128))
+    sol = lisfem.minimize(lisfem.free_bubble("axisymmetric", volume=V, resolution=128))
     assert sol.success
     exact = reference.sphere_exact(V, 1.0)
     assert sol.volumes["bubble"] == pytest.approx(V, rel=1e-12)
@@ -85,7 +85,7 @@ def test_free_bubble_axisymmetric_is_a_sphere():
 
 
 def test_failure_is_a_status_not_an_exception_unless_asked():
-    s = scenes.free_bubble(volume=1.0, resolution=16)
+    s = lisfem.free_bubble(volume=1.0, resolution=16)
     sol = lisfem.minimize(s, max_iter=1)
     assert not sol.success
     assert sol.status == 1 and "maximum" in sol.message
@@ -97,7 +97,7 @@ def test_failure_is_a_status_not_an_exception_unless_asked():
 def test_saddle_is_reported():
     """With a negative tension the circle of fixed area is a maximum of the energy: Newton
     still finds it (it is stationary) but the result must say it is not a minimum."""
-    base = lisfem.minimize(scenes.free_bubble(volume=1.0, resolution=32))
+    base = lisfem.minimize(lisfem.free_bubble(volume=1.0, resolution=32))
     from dataclasses import replace
     flipped = replace(base.scene, tensions=-np.asarray(base.scene.tensions))
     with pytest.warns(SaddleWarning):
@@ -114,7 +114,7 @@ def test_saddle_is_reported():
 
 
 def test_solution_is_frozen_and_reusable_factorisation():
-    sol = lisfem.minimize(scenes.free_bubble(volume=1.0, resolution=16))
+    sol = lisfem.minimize(lisfem.free_bubble(volume=1.0, resolution=16))
     with pytest.raises(Exception):
         sol.energy = 0.0
     n = sol.kkt.n + sol.kkt.m + sol.kkt.nb
@@ -128,7 +128,7 @@ def test_solution_is_frozen_and_reusable_factorisation():
 ])
 def test_builder_rejects_impossible_neumann_angles(bad, match):
     with pytest.raises(ValueError, match=match):
-        scenes.lis_droplet(**bad, theta_ow_cb=0.3, theta_og_cb=0.3, droplet_volume=1.0,
+        lisfem.lis_droplet(**bad, theta_ow_cb=0.3, theta_og_cb=0.3, droplet_volume=1.0,
                            oil_volume=1e-3)
 
 
@@ -150,7 +150,7 @@ def test_gravity_sessile_drop_first_law_and_flattening():
     from dataclasses import replace
 
     def drop(volume, g):
-        s = scenes.sessile_drop(volume=volume, theta_young=np.radians(100), resolution=32)
+        s = lisfem.sessile_drop(volume=volume, theta_young=np.radians(100), resolution=32)
         body = replace(s.bodies[0], density=1.0)
         return lisfem.minimize(replace(s, bodies=(body,), gravity=g))
 

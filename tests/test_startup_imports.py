@@ -1,4 +1,4 @@
-"""lisfem._imports: JAX's ROCm-plugin scan is narrowed for its own call only and still finds a
+"""lisfem.runtime.startup: JAX's ROCm-plugin scan is narrowed for its own call only and still finds a
 plugin that is installed; the NumPy submodules the console entry defers stay unexecuted through
 SciPy's import and work when used; the collector is paused and frozen only in a command-line
 process; a CLI run's numbers are the same with all of it off."""
@@ -10,7 +10,7 @@ import textwrap
 import pytest
 from helpers import ROOT, run_python
 
-from lisfem._imports import SCANNING_MODULE, narrowed_distributions
+from lisfem.runtime.startup import SCANNING_MODULE, narrowed_distributions
 
 
 class _Dist:
@@ -47,7 +47,7 @@ def test_only_the_scanning_module_sees_the_narrowed_list():
 _PROBE = textwrap.dedent("""
     import importlib.metadata as metadata, json, sys
     original = metadata.distributions
-    import lisfem._jax
+    import lisfem.runtime.kernels
     constructors = sys.modules.get("jax._src.numpy.array_constructors")
     if not hasattr(constructors, "rocm_plugin_extension"):   # a JAX without this scan
         print(json.dumps(None))
@@ -99,7 +99,7 @@ def test_without_a_plugin_nothing_is_found(tmp_path):
 
 _LAZY_PROBE = textwrap.dedent("""
     import json, sys
-    from lisfem._imports import defer_unused_numpy_submodules
+    from lisfem.runtime.startup import defer_unused_numpy_submodules
     deferred = defer_unused_numpy_submodules()
     import numpy, scipy.sparse.linalg
     def executed(name):   # a lazy module swaps its class back once it has run
@@ -125,7 +125,7 @@ def test_numpy_submodules_are_deferred_through_scipy_and_work_when_used():
 def test_already_imported_submodules_are_left_alone():
     import numpy.testing  # noqa: F401  (imported by this test process anyway)
 
-    from lisfem._imports import defer_unused_numpy_submodules
+    from lisfem.runtime.startup import defer_unused_numpy_submodules
     assert "numpy.testing" not in defer_unused_numpy_submodules(("numpy.testing",))
     assert type(sys.modules["numpy.testing"]).__name__ == "module"
 
@@ -154,7 +154,7 @@ def _without_timings(report):
 
 _GC_PROBE = textwrap.dedent("""
     import gc, json, sys
-    from lisfem import _imports
+    from lisfem.runtime import startup as _imports
     if sys.argv[1] == "cli":
         _imports.start_command_line_process()
     _imports.import_jax()
@@ -177,7 +177,7 @@ def test_the_collector_is_frozen_only_in_a_command_line_process():
 def test_a_paused_collector_stays_off_if_it_was_off():
     import gc
 
-    from lisfem._imports import collector_paused_then_frozen
+    from lisfem.runtime.startup import collector_paused_then_frozen
     gc.disable()
     try:
         with collector_paused_then_frozen():

@@ -6,11 +6,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from lisfem import reference, scenes
-from lisfem.extrapolate import richardson, solve_levels, solve_with_error
+import lisfem
+from lisfem.exact import reference
+from lisfem.accuracy import richardson, solve_levels, solve_with_error
 from lisfem.mesh import chain_edge_counts
 from lisfem.solver.status import MAX_ITER
-from lisfem.sweeps import continue_from, read_csv, sweep
+from lisfem.studies.line_sweep import continue_from, read_csv, sweep
 
 d = np.radians
 ANGLES = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
@@ -55,7 +56,7 @@ def test_richardson_is_conservative_outside_the_asymptotic_range():
 @pytest.mark.parametrize("oil", [1e-4, 0.01])
 def test_error_estimates_bound_the_true_error(oil):
     ref = exact(oil)
-    s = scenes.lis_droplet(**ANGLES, droplet_volume=1.0, oil_volume=oil, resolution=64)
+    s = lisfem.lis_droplet(**ANGLES, droplet_volume=1.0, oil_volume=oil, resolution=64)
     est = solve_with_error(s)
     assert est.success and est.edges == (16, 32, 64)
     m = est.measures
@@ -84,9 +85,9 @@ def test_error_estimates_bound_the_true_error(oil):
 # --- sweeps ------------------------------------------------------------------------------------
 
 def test_continue_from_takes_targets_and_tensions_by_name():
-    s1 = scenes.lis_droplet(**ANGLES, droplet_volume=1.0, oil_volume=0.001, resolution=8)
+    s1 = lisfem.lis_droplet(**ANGLES, droplet_volume=1.0, oil_volume=0.001, resolution=8)
     a2 = dict(ANGLES, theta_w=d(150), theta_g=d(170))
-    s2 = scenes.lis_droplet(**a2, droplet_volume=1.0, oil_volume=0.01, resolution=8)
+    s2 = lisfem.lis_droplet(**a2, droplet_volume=1.0, oil_volume=0.01, resolution=8)
     w = continue_from(s1, s2)
     assert np.array_equal(w.vertices, s1.vertices)
     assert w.body("oil").target == 0.01 and w.body("droplet").target == 0.5
@@ -94,14 +95,14 @@ def test_continue_from_takes_targets_and_tensions_by_name():
         assert np.all(w.tensions[w.interface_edges(name)] == s2.tensions[s2.interface_edges(name)][0])
     assert w.metadata["theta_w"] == d(150)
     assert w.point_terms[1].weights == s2.point_terms[1].weights
-    free = scenes.free_bubble(resolution=8)
+    free = lisfem.free_bubble(resolution=8)
     assert continue_from(s1, free) is None
 
 
 def test_sweep_continuation_csv_resume_and_failures(tmp_path):
     path = tmp_path / "sweep.csv"
     values = [1e-4, 1e-3, 1e-2, 5.0, 0.1]       # 10x jumps, and one impossible ridge
-    res = sweep(scenes.lis_droplet, "oil_volume", values, fixed=FIXED, csv=path)
+    res = sweep(lisfem.lis_droplet, "oil_volume", values, fixed=FIXED, csv=path)
     rows = res.rows
     assert [r["oil_volume"] for r in rows] == values
     assert [r["success"] for r in rows] == [True, True, True, False, True]
@@ -129,7 +130,7 @@ def test_sweep_continuation_csv_resume_and_failures(tmp_path):
     lines = path.read_text().splitlines()
     assert lines[0] == "# lisfem sweep CSV" and lines[1].startswith("# settings: ")
     path.write_text("\n".join(lines[:5]) + "\n")     # settings, CSV header, two rows
-    res2 = sweep(scenes.lis_droplet, "oil_volume", values, fixed=FIXED, csv=path)
+    res2 = sweep(lisfem.lis_droplet, "oil_volume", values, fixed=FIXED, csv=path)
     assert [r["start"] for r in res2.rows][:2] == ["builder", "continuation"]  # loaded as is
     assert res2.rows[0]["seconds"] == rows[0]["seconds"]       # not recomputed
     assert res2.rows[2]["seconds"] != rows[2]["seconds"]       # recomputed
@@ -139,7 +140,7 @@ def test_sweep_continuation_csv_resume_and_failures(tmp_path):
 
 def test_sweep_over_a_non_volume_parameter():
     def builder(theta_w, **kw):
-        return scenes.lis_droplet(theta_w=theta_w, theta_g=2 * np.pi - d(40) - theta_w, **kw)
+        return lisfem.lis_droplet(theta_w=theta_w, theta_g=2 * np.pi - d(40) - theta_w, **kw)
 
     fixed = dict(theta_o=d(40), theta_ow_cb=d(15), theta_og_cb=d(15), droplet_volume=1.0,
                  oil_volume=0.002, resolution=32)
@@ -164,7 +165,7 @@ def test_solve_levels_retries_a_failing_coarse_level(monkeypatch):
         return out
 
     monkeypatch.setattr(iteration, "run", flaky)
-    s = scenes.lis_droplet(**ANGLES, droplet_volume=1.0, oil_volume=0.002, resolution=32)
+    s = lisfem.lis_droplet(**ANGLES, droplet_volume=1.0, oil_volume=0.002, resolution=32)
     res = solve_levels(s, coarse=8)
     assert res.success and res.coarse == 16
     # 8, then 8 again from the guess's own volumes, then 16
@@ -179,7 +180,7 @@ def test_solve_levels_retries_a_failing_coarse_level(monkeypatch):
 def test_near_spreading_oil_converges_with_honest_error():
     # theta_w = 178 deg: the oil-gas tension is 0.054 and the oil nearly spreads
     a = dict(ANGLES, theta_w=d(178), theta_g=d(142))
-    s = scenes.lis_droplet(**a, droplet_volume=1.0, oil_volume=0.002, resolution=64)
+    s = lisfem.lis_droplet(**a, droplet_volume=1.0, oil_volume=0.002, resolution=64)
     est = solve_with_error(s)
     assert est.success
     ref = reference.lis_2d_exact(**a, droplet_area=1.0, oil_area=0.002)
@@ -196,8 +197,8 @@ def test_a_datafile_sweep_continues_and_reuses_compiled_formulas():
     the file's crude guess, and they share compiled kernels."""
     from pathlib import Path
 
-    from lisfem.assembly import _point_kernels
-    from lisfem.fe.solve_file import prepare_scene
+    from lisfem.assembly.problem import _point_kernels
+    from lisfem.evolver.solve_file import prepare_scene
 
     path = Path(__file__).parents[1] / "datafiles" / "lis_droplet_2d.fe"
 

@@ -6,8 +6,8 @@ import os
 import numpy as np
 import pytest
 
-from lisfem import scenes
-from lisfem.sweeps import SweepCSVError, read_csv, read_csv_with_settings, sweep
+import lisfem
+from lisfem.studies.line_sweep import SweepCSVError, read_csv, read_csv_with_settings, sweep
 
 from helpers import run_cli
 
@@ -17,7 +17,7 @@ FIXED = dict(model="string", theta_young=np.radians(70.0), resolution=8)
 
 def _sweep(path, values, **kw):
     fixed = {**FIXED, **kw.pop("fixed", {})}
-    return sweep(scenes.sessile_drop, "volume", values, fixed=fixed, csv=path, error_levels=2,
+    return sweep(lisfem.sessile_drop, "volume", values, fixed=fixed, csv=path, error_levels=2,
                  **kw)
 
 

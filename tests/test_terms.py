@@ -1,4 +1,4 @@
-"""Terms (lisfem.terms) and parameters as kernel inputs (lisfem.parameters).
+"""Terms (lisfem.model.terms) and parameters as kernel inputs (lisfem.model.parameters).
 
 Checked against independent numbers: closed forms of edge integrals on straight edges, the
 exact pressure of a circle, the built-in tension and body on the same discrete problem (another
@@ -11,13 +11,14 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem import _jax, integrals, scenes
-from lisfem.assembly import Problem, evaluate
-from lisfem.continuation import scene_path
-from lisfem.parameter_derivatives import kkt_parameter_derivatives
-from lisfem.parameters import coefficient_jacobian
-from lisfem.sweeps import continue_from
-from lisfem.terms import EdgeIntegral
+from lisfem.runtime import kernels as _jax
+from lisfem.model import integrals
+from lisfem.assembly.problem import Problem, evaluate
+from lisfem.solver.continuation import scene_path
+from lisfem.solver.parameter_derivatives import kkt_parameter_derivatives
+from lisfem.model.parameters import coefficient_jacobian
+from lisfem.studies.line_sweep import continue_from
+from lisfem.model.terms import EdgeIntegral
 
 D = np.radians
 LIS = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15),
@@ -40,7 +41,7 @@ def graded_integrand(x, y, dx, dy):
 
 
 def _bubble(n=32, **kw):
-    return scenes.free_bubble(resolution=n, **kw)
+    return lisfem.free_bubble(resolution=n, **kw)
 
 
 def test_edge_integral_closed_form_and_numpy_agree():
@@ -120,10 +121,10 @@ def test_terms_are_carried_through_refinement_and_continuation():
 
 @pytest.mark.parametrize("model", ["string", "axisymmetric"])
 def test_with_parameters_gives_the_builders_coefficients(model):
-    s = scenes.lis_droplet(model, **LIS, resolution=8)
+    s = lisfem.lis_droplet(model, **LIS, resolution=8)
     new = dict(LIS, theta_o=D(50), theta_w=D(150), theta_g=D(160), theta_ow_cb=D(25),
                droplet_volume=1.3, oil_volume=5e-3)
-    want = scenes.lis_droplet(model, **new, resolution=8)
+    want = lisfem.lis_droplet(model, **new, resolution=8)
     got = s.with_parameters(**{k: new[k] for k in new})
     assert np.allclose(got.tensions, want.tensions, rtol=1e-14, atol=0)
     for p, q in zip(got.point_terms, want.point_terms):
@@ -137,7 +138,7 @@ def test_with_parameters_gives_the_builders_coefficients(model):
 
 
 def test_a_parameter_change_compiles_nothing():
-    s = scenes.lis_droplet(**LIS, resolution=8)
+    s = lisfem.lis_droplet(**LIS, resolution=8)
     first = lisfem.newton(s)
     assert first.success
     compiled, keys = _jax.stats.compiled, set(_jax.stats.keys)
@@ -149,7 +150,7 @@ def test_a_parameter_change_compiles_nothing():
 
 
 def test_coefficient_jacobian_is_the_sine_law_derivative():
-    s = scenes.lis_droplet(**LIS, resolution=4)
+    s = lisfem.lis_droplet(**LIS, resolution=4)
     jac = coefficient_jacobian(s, ["theta_o", "theta_g"])
     o, g = LIS["theta_o"], LIS["theta_g"]
     # gamma_ow = sin(g)/sin(o): d/do = -sin(g) cos(o)/sin(o)^2, d/dg = cos(g)/sin(o)
@@ -179,13 +180,13 @@ def _check_fd(scene, pressures, names, h=1e-6):
 
 
 def test_kkt_parameter_derivatives_match_finite_differences_lis():
-    sol = lisfem.minimize(scenes.lis_droplet(**LIS, resolution=8))
+    sol = lisfem.minimize(lisfem.lis_droplet(**LIS, resolution=8))
     assert sol.success
     _check_fd(sol.scene, dict(sol.pressures), list(LIS))
 
 
 def test_kkt_parameter_derivatives_with_gravity_and_terms():
-    s = scenes.sessile_drop(volume=1.0, theta_young=1.2, resolution=8)
+    s = lisfem.sessile_drop(volume=1.0, theta_young=1.2, resolution=8)
     s = replace(s, gravity=0.7, bodies=(replace(s.bodies[0], density=1.3),),
                 terms=(EdgeIntegral("graded", graded_integrand, modulus=0.2, order=2),),
                 parameters=dict(s.parameters, g=0.7, rho=1.3, k=0.2),
@@ -198,7 +199,7 @@ def test_kkt_parameter_derivatives_with_gravity_and_terms():
 
 
 def test_physics_round_trip_and_mismatch():
-    s = scenes.lis_droplet(**LIS, resolution=8)
+    s = lisfem.lis_droplet(**LIS, resolution=8)
     same = s.with_physics(s.physics())
     assert np.array_equal(same.tensions, s.tensions) and same.parameters == s.parameters
     with pytest.raises(ValueError, match="interfaces differ"):
@@ -214,7 +215,7 @@ def test_docs_worked_example():
     ns: dict = {}
     exec(compile(block, "architecture.md", "exec"), ns)
     flat = ns["graded_drop"](slope=0.0)
-    ref = lisfem.minimize(scenes.sessile_drop(theta_young=1.0, resolution=32))
+    ref = lisfem.minimize(lisfem.sessile_drop(theta_young=1.0, resolution=32))
     got = lisfem.minimize(flat)
     assert got.success and got.energy == pytest.approx(ref.energy, rel=1e-11)
     assert got.pressures["drop"] == pytest.approx(ref.pressures["drop"], rel=1e-9)

@@ -1,5 +1,5 @@
 """The built-in terms (line tension, gravity, bodies, point terms, level sets) as terms of the
-protocol of lisfem.terms: coefficients, compatibility, blending, carrying, and the one Physics
+protocol of lisfem.model.terms: coefficients, compatibility, blending, carrying, and the one Physics
 list that holds them."""
 
 from dataclasses import replace
@@ -7,13 +7,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from lisfem import catalogue, integrals
-from lisfem.levels import refine, resample
-from lisfem.mesh_ops import delete_short
-from lisfem.builtin_terms import Gravity, LineTension
-from lisfem.scene import Body, LevelSet, PointTerm, PointTermPair, axis_x0, coordinate_x, \
-    disc_area, substrate_y0
-from lisfem.terms import ORDER, Physics
+from lisfem.exact import catalogue
+from lisfem.model import integrals
+from lisfem.mesh.resampling import refine, resample
+from lisfem.mesh.operations import delete_short
+from lisfem.model.builtin_terms import Gravity, LineTension
+from lisfem.model.scene import (Body, LevelSet, PointTerm, PointTermPair, axis_x0, coordinate_x,
+                                disc_area, substrate_y0)
+from lisfem.model.terms import ORDER, Physics
 
 
 def _drop(**kw):
@@ -219,7 +220,7 @@ def test_physics_is_the_one_list_continuation_uses():
 
 
 def test_a_path_needs_the_same_mesh_indices_in_every_term():
-    from lisfem.continuation import scene_path
+    from lisfem.solver.continuation import scene_path
     s = _drop()
     flipped = replace(s, bodies=(replace(s.bodies[0], signs=tuple(-x for x in s.bodies[0].signs)),))
     with pytest.raises(ValueError, match="bodies differ"):

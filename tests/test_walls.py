@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem import reference, scenes
-from lisfem.admissibility import admissibility
+from lisfem.exact import reference
+from lisfem.solver.admissibility import admissibility
 from lisfem.cli import main
-from lisfem.continuation import scene_path
-from lisfem.fe import load_fe
-from lisfem.fe.solve_file import run_file
+from lisfem.solver.continuation import scene_path
+from lisfem.evolver import load_fe
+from lisfem.evolver.solve_file import run_file
 from lisfem.mesh import crossing_pairs, refine, resample
-from lisfem.scene import Body, LevelSet, Scene, axis_x0, substrate_y0
+from lisfem.model.scene import Body, LevelSet, Scene, axis_x0, substrate_y0
 
 from helpers import UNREACHABLE_VOLUME_FE
 
@@ -107,7 +107,7 @@ def test_admissibility_names_crossings_and_walls():
 def test_a_stationary_state_through_a_wall_is_a_failure_not_converged():
     # the contact point is held on y = -0.05 by its own constraint while it also declares the
     # wall y >= 0: the solver cannot move it, the stationary state is inadmissible
-    s = scenes.sessile_drop(theta_young=math.radians(90), resolution=8)
+    s = lisfem.sessile_drop(theta_young=math.radians(90), resolution=8)
     low = LevelSet("low substrate", lambda x, y: y + 0.05)
     vc = list(s.vertex_constraints)
     vc[-1] = (3, 2)
@@ -141,7 +141,7 @@ def test_reader_one_sided_constraints(tmp_path):
 
 
 def test_new_vertices_inherit_the_chain_walls():
-    s = scenes.lis_droplet(theta_o=math.radians(40), theta_w=math.radians(160),
+    s = lisfem.lis_droplet(theta_o=math.radians(40), theta_w=math.radians(160),
                            theta_g=math.radians(160), theta_ow_cb=math.radians(15),
                            theta_og_cb=math.radians(15), droplet_volume=1.0, oil_volume=0.002,
                            resolution=8)
@@ -156,8 +156,8 @@ def test_new_vertices_inherit_the_chain_walls():
 # --- parameter continuation ------------------------------------------------------------------
 
 def test_scene_path_blends_data_and_keeps_the_ends():
-    a = scenes.sessile_drop(theta_young=math.radians(60), volume=1.0, resolution=8)
-    b = scenes.sessile_drop(theta_young=math.radians(120), volume=0.01, resolution=8)
+    a = lisfem.sessile_drop(theta_young=math.radians(60), volume=1.0, resolution=8)
+    b = lisfem.sessile_drop(theta_young=math.radians(120), volume=0.01, resolution=8)
     path = scene_path(a, b)
     assert path(1.0) is b
     mid = path(0.5)
@@ -165,13 +165,13 @@ def test_scene_path_blends_data_and_keeps_the_ends():
     w = sum(p.weights[0] for p in mid.point_terms)
     assert w == pytest.approx(0.5 * (a.point_terms[0].weights[0] + b.point_terms[0].weights[0]))
     with pytest.raises(ValueError, match="meshes differ"):
-        scene_path(a, scenes.sessile_drop(resolution=16))
+        scene_path(a, lisfem.sessile_drop(resolution=16))
 
 
 def test_minimize_from_a_start_walks_to_the_requested_data():
     # the guess fits 60 deg and area 1; asked: 150 deg and area 0.05
-    a = scenes.sessile_drop(theta_young=math.radians(60), volume=1.0, resolution=64)
-    b = scenes.sessile_drop(theta_young=math.radians(150), volume=0.05, resolution=64)
+    a = lisfem.sessile_drop(theta_young=math.radians(60), volume=1.0, resolution=64)
+    b = lisfem.sessile_drop(theta_young=math.radians(150), volume=0.05, resolution=64)
     sol = lisfem.minimize(b.with_vertices(a.vertices), start=a)
     assert sol.success, sol.message
     assert sol.attempts[0]["continuation"]["t"] == 1.0
@@ -267,7 +267,7 @@ def test_slidestr_converges_with_the_defaults():
     assert sol.success, sol.message
     assert est.target_met
     assert chain_edges_fixed_untouched(sol.scene)
-    from lisfem.fe.solve_file import prepare_scene
+    from lisfem.evolver.solve_file import prepare_scene
     a, b = (lisfem.minimize(prepare_scene(path, resolution=n)) for n in (256, 512))
     assert a.success and b.success
     for name, va, vb in (("energy", a.energy, b.energy),
@@ -313,7 +313,7 @@ def test_datafile_sweep_of_an_angle_walks_it_from_the_previous_equilibrium():
 # --- the saddle check describes the reported level --------------------------------------------
 
 def test_stability_is_checked_on_the_reported_level():
-    s = scenes.lis_droplet(theta_o=math.radians(40), theta_w=math.radians(160),
+    s = lisfem.lis_droplet(theta_o=math.radians(40), theta_w=math.radians(160),
                            theta_g=math.radians(160), theta_ow_cb=math.radians(15),
                            theta_og_cb=math.radians(15), droplet_volume=1.0, oil_volume=0.002,
                            resolution=128)
@@ -325,12 +325,12 @@ def test_stability_is_checked_on_the_reported_level():
 
 def test_lanczos_check_agrees_with_the_dense_one():
     from lisfem.solver import iteration, stability
-    s = scenes.lis_droplet(theta_o=math.radians(40), theta_w=math.radians(160),
+    s = lisfem.lis_droplet(theta_o=math.radians(40), theta_w=math.radians(160),
                            theta_g=math.radians(160), theta_ow_cb=math.radians(15),
                            theta_og_cb=math.radians(15), droplet_volume=1.0, oil_volume=0.002,
                            resolution=64)
     sol = lisfem.minimize(s, check_stability=False)
-    prob = lisfem.assembly.Problem(sol.scene)
+    prob = lisfem.assembly.problem.Problem(sol.scene)
     out = iteration.run(prob, sol.x, np.array([sol.pressures[b] for b in prob.body_names]), None,
                         tol=1e-10, vol_rtol=1e-12, max_iter=5, level=0, history=[])
     lin = out.lin
@@ -345,7 +345,7 @@ def test_lanczos_check_reports_a_saddle():
     # maximum) at the opposite pressure; 514 unknowns, so the Lanczos path checks it
     from dataclasses import replace
     from lisfem.solver import SaddleWarning
-    base = lisfem.minimize(scenes.sessile_drop(theta_young=math.radians(70), resolution=256))
+    base = lisfem.minimize(lisfem.sessile_drop(theta_young=math.radians(70), resolution=256))
     sc = base.scene
     flipped = replace(sc, tensions=-np.asarray(sc.tensions),
                       point_terms=tuple(replace(p, weights=tuple(-w for w in p.weights))
@@ -358,7 +358,7 @@ def test_lanczos_check_reports_a_saddle():
 
 
 def test_check_stability_post_processes_a_solution():
-    s = scenes.sessile_drop(theta_young=math.radians(70), resolution=64)
+    s = lisfem.sessile_drop(theta_young=math.radians(70), resolution=64)
     sol = lisfem.minimize(s)
     min_eig, saddle = lisfem.check_stability(sol)
     assert saddle is None
@@ -369,7 +369,7 @@ def test_a_wall_never_holds_a_vertex_that_pulls_away_at_convergence():
     # the cap on releases (against cycling) applies during the iterations only
     from lisfem.solver.walls import WallActiveSet
     s = heavy_half_drop()
-    prob = lisfem.assembly.Problem(s)
+    prob = lisfem.assembly.problem.Problem(s)
     w = WallActiveSet(prob, 1.0, np.asarray(s.vertices))
     i = int(np.flatnonzero(w.movable)[0])
     for _ in range(3):

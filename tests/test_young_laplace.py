@@ -1,4 +1,4 @@
-"""The gravity references (lisfem.young_laplace) against closed forms, the first law, and the
+"""The gravity references (lisfem.exact.young_laplace) against closed forms, the first law, and the
 solver."""
 
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem import reference, young_laplace as yl
+from lisfem.exact import reference, young_laplace as yl
 
 D100 = math.radians(100)
 

@@ -19,6 +19,7 @@ printed as ``< floor`` (:func:`_small`) with the floor above their noise.
 """
 
 from __future__ import annotations
+import lisfem
 
 import argparse
 import difflib
@@ -76,10 +77,10 @@ def _table(header, rows):
 
 
 def block_analytic() -> str:
-    """The closed forms of lisfem.analytic against a numerical Taylor fit and the printed root."""
+    """The closed forms of lisfem.lis.analytic against a numerical Taylor fit and the printed root."""
     from numpy.polynomial import Polynomial
 
-    from lisfem import analytic as an
+    from lisfem.lis import analytic as an
     rows = []
     for name, case in (("symmetric 40/160/160", SYM), ("asymmetric 40/150/170", ASYM)):
         n, xmax = 60, 0.05
@@ -100,9 +101,8 @@ def block_analytic() -> str:
 
 def _lis2d(case, oil, n):
     import lisfem
-    from lisfem import scenes
     to, tw, tg, cow, cog = case
-    s = scenes.lis_droplet("string", theta_o=to, theta_w=tw, theta_g=tg, theta_ow_cb=cow,
+    s = lisfem.lis_droplet("string", theta_o=to, theta_w=tw, theta_g=tg, theta_ow_cb=cow,
                            theta_og_cb=cog, droplet_volume=1.0, oil_volume=oil, resolution=n)
     sol = lisfem.minimize(s)
     assert sol.success, sol.message
@@ -111,7 +111,7 @@ def _lis2d(case, oil, n):
 
 def block_lis_2d() -> str:
     """The paper's symmetric 2D case against the exact arc construction, 16 to 256 edges."""
-    from lisfem import reference
+    from lisfem.exact import reference
     ref = reference.lis_2d_exact(*SYM, 1.0, 2e-3)
     ns = (16, 32, 64, 128, 256)
     rows, errs = [], []
@@ -147,12 +147,12 @@ def block_lis_2d() -> str:
 def block_catalogue() -> str:
     """Free circle, 2D sessile drops, triple junction, free sphere and spherical caps."""
     import lisfem
-    from lisfem import reference, scenes
+    from lisfem.exact import reference
     rows = []
     for model, label in (("string", "circle"), ("axisymmetric", "sphere")):
         ns, errs = (32, 64, 128, 256), []
         for n in ns:
-            sol = lisfem.minimize(scenes.free_bubble(model, volume=1.0, resolution=n))
+            sol = lisfem.minimize(lisfem.free_bubble(model, volume=1.0, resolution=n))
             exact = (reference.circle_exact(1.0) if model == "string"
                      else reference.sphere_exact(1.0)).pressure
             errs.append(next(iter(sol.pressures.values())) / exact - 1)
@@ -163,7 +163,7 @@ def block_catalogue() -> str:
         for th in (60, 90, 120):
             ns, errs = (32, 64, 128, 256), []
             for n in ns:
-                sol = lisfem.minimize(scenes.sessile_drop(model, volume=1.0, theta_young=D(th),
+                sol = lisfem.minimize(lisfem.sessile_drop(model, volume=1.0, theta_young=D(th),
                                                           resolution=n))
                 p = next(iter(sol.pressures.values()))
                 errs.append(p / exact_of(1.0, D(th)).pressure - 1)
@@ -171,9 +171,9 @@ def block_catalogue() -> str:
                          f"{abs(errs[3]):.1e}", f"{_order(ns, errs):.2f}"])
     out = _table(["problem", "pressure rel err, 128 edges", "256 edges", "observed order"], rows)
     g = (1.0, 1.2, 1.5)
-    sol = lisfem.minimize(scenes.triple_junction(g, resolution=1))
+    sol = lisfem.minimize(lisfem.triple_junction(g, resolution=1))
     # Neumann: the angle opposite each film satisfies the sine law
-    from lisfem.analytic import neumann_from_tensions
+    from lisfem.lis.analytic import neumann_from_tensions
     exact = np.sort(np.degrees(neumann_from_tensions(*g)))
     x = np.asarray(sol.x)
     sc = sol.scene
@@ -192,14 +192,15 @@ def block_catalogue() -> str:
 
 def block_lis_3d() -> str:
     """The axisymmetric LIS droplet against the Young-Laplace shooting reference."""
-    from lisfem import analytic, reference, scenes
-    from lisfem.extrapolate import solve_with_error
+    from lisfem.lis import analytic
+    from lisfem.exact import reference
+    from lisfem.accuracy import solve_with_error
     rows, eq13, factor = [], [], []
     for name, case in (("symmetric", SYM), ("asymmetric", ASYM)):
         to, tw, tg, cow, cog = case
         for oil in (5e-4, 1e-2, 5e-2):
             ref = reference.lis_axisymmetric_reference(*case, 1.0, oil)
-            est = solve_with_error(scenes.lis_droplet(
+            est = solve_with_error(lisfem.lis_droplet(
                 "axisymmetric", theta_o=to, theta_w=tw, theta_g=tg, theta_ow_cb=cow,
                 theta_og_cb=cog, droplet_volume=1.0, oil_volume=oil, resolution=128), levels=3)
             assert est.success, est.solution.message
@@ -231,8 +232,8 @@ def _test_engine_numbers():
 
 def block_surface_evolver() -> str:
     """lisfem's engine on the files recorded with Surface Evolver 2.70 (tests/fe_files)."""
-    from lisfem.fe.session import Engine
-    from lisfem.fe import execute, load_fe
+    from lisfem.evolver.engine import Engine
+    from lisfem.evolver import execute, load_fe
     fe = ROOT / "tests" / "fe_files"
     rec = json.loads((fe / "recorded_se.json").read_text())
     full = _test_engine_numbers()
@@ -291,8 +292,8 @@ def block_curved_axi() -> str:
     """Axisymmetric LIS droplet with arc generating curves against the Young-Laplace shooting
     reference: errors and observed orders at 4, 8, 16, 32 arcs per interface."""
     import lisfem
-    from lisfem import reference
-    from lisfem.assembly import Problem
+    from lisfem.exact import reference
+    from lisfem.assembly.problem import Problem
     to, tw, tg, cow, cog = SYM
     ref = reference.lis_axisymmetric_reference(*SYM, 1.0, 0.1, rtol=1e-12)
     rows, prev = [], None

@@ -9,9 +9,9 @@ list the mutants that survive (developer tooling; not part of the default ``pyte
 
 Each mutant multiplies one expression by ``(1 + 1e-7)`` (``--bias``):
 
-* element formulas (``lisfem/elements.py``): every ``measure``/``content``/``moment`` return
+* element formulas (``lisfem/model/elements.py``): every ``measure``/``content``/``moment`` return
   value as a whole, and every numeric coefficient and ``pi`` inside them;
-* assembly terms (``lisfem/assembly.py``): the tension, gravity and content kernels, the
+* assembly terms (``lisfem/assembly/problem.py``): the tension, gravity and content kernels, the
   Lagrangian's content term (the Hessian only), point terms, the assembled energy, volumes,
   gradient, volume Jacobian, and the prescribed-pressure term.
 
@@ -47,7 +47,7 @@ EQUIVALENT = {
 
 def element_mutants(bias):
     """``(name, path, start, end, replacement)`` for every element formula and coefficient."""
-    path = "lisfem/elements.py"
+    path = "lisfem/model/elements.py"
     src = open(os.path.join(ROOT, path)).read()
     tree = ast.parse(src)
     lines = src.splitlines(keepends=True)
@@ -88,7 +88,7 @@ def element_mutants(bias):
     return out
 
 
-ASSEMBLY = [   # (name, exact text in lisfem/assembly.py, its biased replacement)
+ASSEMBLY = [   # (name, exact text in lisfem/assembly/problem.py, its biased replacement)
     ("assembly: tension * measure", "e = tension * el.measure(*parts(q), jnp)",
      "e = tension * el.measure(*parts(q), jnp) * (1 + {b})"),
     ("assembly: gravity moment", "e = e + w_grav * el.moment(*parts(q), jnp)",
@@ -125,7 +125,7 @@ ASSEMBLY = [   # (name, exact text in lisfem/assembly.py, its biased replacement
 
 
 def assembly_mutants(bias):
-    path = "lisfem/assembly.py"
+    path = "lisfem/assembly/problem.py"
     src = open(os.path.join(ROOT, path)).read()
     out = []
     for name, old, new in ASSEMBLY:

@@ -16,13 +16,13 @@
     lisfem fit FILE --data NAME=VALUE:SIGMA ... --free NAME[=START] ... [--set NAME=VALUE ...]
                [--resolution N] [--json OUT] [-q | -v]
 
-``run`` loads a Surface Evolver STRING-model datafile (:mod:`lisfem.fe`), runs the top-level
+``run`` loads a Surface Evolver STRING-model datafile (:mod:`lisfem.evolver`), runs the top-level
 commands of its READ section (as Surface Evolver does on load), then either the ``--commands``
-(Surface Evolver's command language; ``g`` is Newton in lisfem, see :mod:`lisfem.fe.session`) or, by
+(Surface Evolver's command language; ``g`` is Newton in lisfem, see :mod:`lisfem.evolver.engine`) or, by
 default, lisfem's own solve coarse to fine: to ``--resolution`` edges per curve, or the file's
 ``PARAMETER resolution`` if it has one; otherwise (or with ``--accuracy A``) the resolution keeps
 doubling until every reported number's estimated error is at most ``A`` relative (default
-:data:`lisfem.fe.solve_file.DEFAULT_ACCURACY`, 1e-6). It prints a summary with an error estimate
+:data:`lisfem.evolver.solve_file.DEFAULT_ACCURACY`, 1e-6). It prints a summary with an error estimate
 for every number; for LIS scenes (interfaces wg/ow/og, landmarks triple/contact_ow/contact_og)
 also theta_app, h, r, the pressure ratio and the Eq. 13 prediction (degrees on the command
 line). Several files run one after the other in one process, each reported
@@ -35,7 +35,7 @@ One module per subcommand (:mod:`lisfem.cli.run`, ``check``, ``sweep``, ``lis``,
 ``fit``: each with ``add_parser(sub)`` and ``command(args, out)``), argument helpers and the
 progress line in :mod:`lisfem.cli.common`, outputs in :mod:`lisfem.cli.output`, the top-level
 error handler in
-:mod:`lisfem.cli.errors`. Solving a datafile is the library :mod:`lisfem.fe.solve_file`
+:mod:`lisfem.cli.errors`. Solving a datafile is the library :mod:`lisfem.evolver.solve_file`
 (``run_file``, ``prepare_scene`` are re-exported here).
 
 ``check`` reports reader errors as ``file:line:col: message`` without solving and without
@@ -59,11 +59,11 @@ import atexit
 import os
 import sys
 
-from lisfem import _imports
+from lisfem.runtime import startup as _imports
 from lisfem.cli import check, fit, lis, reproduce, run, sweep
 from lisfem.cli.common import configure_logging
 from lisfem.cli.errors import run_handled
-from lisfem.fe.solve_file import file_start, prepare_scene, run_file
+from lisfem.evolver.solve_file import file_start, prepare_scene, run_file
 
 __all__ = ["main", "console_main", "build_parser", "run_file", "prepare_scene", "file_start"]
 
@@ -122,7 +122,7 @@ def exit_now(code: int):
 def console_main():
     """The ``lisfem`` console script and ``python -m lisfem.cli``: :func:`main` with the
     command line, then :func:`exit_now`. Before it, the process is marked as lisfem's own
-    (:func:`lisfem._imports.start_command_line_process`: the NumPy submodules SciPy's import
+    (:func:`lisfem.runtime.startup.start_command_line_process`: the NumPy submodules SciPy's import
     touches but no solve uses become lazy; JAX is imported with the collector paused)."""
     _imports.start_command_line_process()
     try:

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import logging
 
-from lisfem import integrals
+from lisfem.model import integrals
 from lisfem.cli.common import add_verbosity, parse_sets
-from lisfem.fe import FeError
-from lisfem.fe.solve_file import load
+from lisfem.evolver import FeError
+from lisfem.evolver.solve_file import load
 
 log = logging.getLogger("lisfem.cli")
 

@@ -14,7 +14,7 @@ log = logging.getLogger("lisfem.cli")
 
 def enable_compilation_cache():
     """Turn on JAX's persistent compilation cache (and float64)."""
-    from lisfem._imports import import_jax
+    from lisfem.runtime.startup import import_jax
     jax = import_jax()
     jax.config.update("jax_enable_x64", True)
     path = os.environ.get("LISFEM_CACHE_DIR") or os.path.join(
@@ -153,7 +153,7 @@ def log_solution(engine, seconds):
 
 def resolution_arg(text):
     """``--resolution``: a whole number >= 2 within the memory bound (usage error otherwise)."""
-    from lisfem import validation
+    from lisfem.model import validation
     try:
         value = float(text)
     except ValueError:
@@ -179,7 +179,7 @@ def accuracy_arg(text):
 
 def add_limits(sp):
     """``--max-edges``, ``--max-seconds``: the caps of an accuracy target."""
-    from lisfem.extrapolate import DEFAULT_MAX_EDGES
+    from lisfem.accuracy import DEFAULT_MAX_EDGES
     sp.add_argument("--max-edges", type=resolution_arg, metavar="N", default=None,
                     help="with an accuracy target: never refine beyond N edges per curve "
                     f"(default {DEFAULT_MAX_EDGES})")
@@ -204,8 +204,8 @@ def add_outputs(sp):
 
 def add_element(sp, default_text="with --accuracy: the cheapest element for the target "
                 "(measured on short pilots); otherwise straight edges"):
-    """``--element linear|arc``: the curves' element (:mod:`lisfem.elements`)."""
-    from lisfem.elements import element_names
+    """``--element linear|arc``: the curves' element (:mod:`lisfem.model.elements`)."""
+    from lisfem.model.elements import element_names
     sp.add_argument("--element", choices=element_names(), default=None,
                     help="the element of every curve: linear (straight edges) or arc "
                     f"(circular arcs; in 3D arc generating curves). Default: {default_text}")

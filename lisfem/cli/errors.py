@@ -60,10 +60,10 @@ def report_bug(exc, verbose) -> str:
 
 def is_input_error(exc) -> bool:
     """lisfem's own errors about the input (reported as ``lisfem: file:line: message``)."""
-    from lisfem.fe.errors import FeError
-    from lisfem.validation import InputError, InputTypeError
+    from lisfem.evolver.errors import FeError
+    from lisfem.model.validation import InputError, InputTypeError
     kinds = [FeError, InputError, InputTypeError, OSError]
-    jx = sys.modules.get("lisfem._jax")
+    jx = sys.modules.get("lisfem.runtime.kernels")
     if jx is not None:
         kinds.append(jx.Float64Error)
     return isinstance(exc, tuple(kinds))

@@ -20,21 +20,20 @@ import math
 import os
 import sys
 
-from lisfem.cli.common import (add_verbosity, enable_compilation_cache, parse_sets,
-                               resolution_arg)
+from lisfem.cli.common import add_verbosity, enable_compilation_cache, parse_sets, resolution_arg
 
 #: measured quantities that are angles (degrees on the command line)
 ANGLES = ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13")
 
 
 def datafile_model(path, sets=None, resolution=None):
-    """The :class:`~lisfem.sensitivity.ParameterModel` of a datafile: its PARAMETERs (with
+    """The :class:`~lisfem.solver.sensitivity.ParameterModel` of a datafile: its PARAMETERs (with
     ``sets`` applied) and a builder that loads it with new values, runs its READ section and
-    refines it as ``lisfem run`` would (:func:`lisfem.fe.solve_file.prepare_scene`). The
-    PARAMETERs the scene declares (the coefficient laws of :mod:`lisfem.fe.laws`) are
+    refines it as ``lisfem run`` would (:func:`lisfem.evolver.solve_file.prepare_scene`). The
+    PARAMETERs the scene declares (the coefficient laws of :mod:`lisfem.evolver.laws`) are
     differentiated exactly; the builder serves the others (interim) and the fits' rebuilds."""
-    from lisfem.fe.solve_file import load, prepare_scene
-    from lisfem.sensitivity import ParameterModel
+    from lisfem.evolver.solve_file import load, prepare_scene
+    from lisfem.solver.sensitivity import ParameterModel
 
     own = load(path, sets)
     values = {k: float(v) for k, v in own.parameters.items()
@@ -43,7 +42,7 @@ def datafile_model(path, sets=None, resolution=None):
     def build(v):
         return prepare_scene(path, sets=dict(v), resolution=resolution)
 
-    # declared: the loaded scene's exact PARAMETERs (lisfem.fe.laws) get the exact dF/dp,
+    # declared: the loaded scene's exact PARAMETERs (lisfem.evolver.laws) get the exact dF/dp,
     # the others the interim central difference of the file rebuilt by ``build``
     return ParameterModel(build=build, values=values, declared=True,
                           note=f" (the PARAMETERs of {os.path.basename(str(path))})")
@@ -65,13 +64,13 @@ def sensitivity_names(items):
 
 
 def run_sensitivities(args, engine, sets):
-    """The :class:`~lisfem.sensitivity.Sensitivities` of a finished ``lisfem run`` (with level
+    """The :class:`~lisfem.solver.sensitivity.Sensitivities` of a finished ``lisfem run`` (with level
     errors after the default solve), or None without ``--sensitivity``."""
     names = sensitivity_names(getattr(args, "sensitivity", None))
     if not names:
         return None
-    from lisfem.extrapolate import best_levels
-    from lisfem.sensitivity import SensitivityError, sensitivities, with_errors
+    from lisfem.accuracy import best_levels
+    from lisfem.solver.sensitivity import SensitivityError, sensitivities, with_errors
     sol = engine.solution
     if sol is None or not sol.success:
         print(f"lisfem: {args.file}: --sensitivity: no derivatives of a solve that did not "
@@ -173,9 +172,9 @@ def _parse_free(items, values):
 
 
 def command(args, out) -> int:
-    from lisfem import export
-    from lisfem.fitting import FitError, fit
-    from lisfem.sensitivity import SensitivityError
+    from lisfem.io import export
+    from lisfem.studies.fitting import FitError, fit
+    from lisfem.solver.sensitivity import SensitivityError
 
     sets = parse_sets(args.set)
     data = _parse_data(args.data)

@@ -10,14 +10,14 @@ import logging
 import math
 import time
 
-from lisfem import export, kinds, validation
+from lisfem.io import export
+from lisfem.model import kinds, validation
 from lisfem.cli.common import (Progress, accuracy_arg, add_element, add_limits, add_outputs,
-                               add_verbosity,
-                               attach_progress, detach_progress, enable_compilation_cache,
-                               isatty, log_solution, resolution_arg)
+                               add_verbosity, attach_progress, detach_progress,
+                               enable_compilation_cache, isatty, log_solution, resolution_arg)
 from lisfem.cli.output import check_outputs, summary_lines, write_outputs
-from lisfem.fe.session import Engine
-from lisfem.fe.solve_file import DEFAULT_ACCURACY
+from lisfem.evolver.engine import Engine
+from lisfem.evolver.solve_file import DEFAULT_ACCURACY
 
 log = logging.getLogger("lisfem.cli")
 

@@ -9,10 +9,10 @@ import os
 import sys
 import time
 
-from lisfem import export
-from lisfem.fe.quantity_terms import quantity_lines, reported_quantities
-from lisfem.kinds import kind_of, registered
-from lisfem.numfmt import error_only, plain, with_error
+from lisfem.io import export
+from lisfem.evolver.quantity_terms import quantity_lines, reported_quantities
+from lisfem.model.kinds import kind_of, registered
+from lisfem.io.numfmt import error_only, plain, with_error
 
 log = logging.getLogger("lisfem.cli")
 
@@ -78,8 +78,8 @@ def check_outputs(args) -> None:
 def reported(engine) -> dict:
     """The values ``lisfem run`` reports for the engine's last solve, with their errors:
     ``energy``, ``energy_error``, ``pressures`` and ``pressure_errors`` (body -> value), and
-    ``estimate`` (the :class:`~lisfem.extrapolate.ErrorEstimate` or None). With an accuracy
-    target the values are the best estimates (:meth:`~lisfem.extrapolate.ErrorEstimate.best`);
+    ``estimate`` (the :class:`~lisfem.accuracy.ErrorEstimate` or None). With an accuracy
+    target the values are the best estimates (:meth:`~lisfem.accuracy.ErrorEstimate.best`);
     on a pinned mesh the finest level's values with their estimated errors; after
     ``--commands`` the engine's values without errors."""
     est = engine.estimate if engine.estimate is not None and engine.estimate.success else None
@@ -147,7 +147,7 @@ def cost_lines(est, lis_scene: bool) -> list[str]:
 
 def kind_report(scene, pressures, estimate=None):
     """``(key, block)``: the JSON block of the scene's problem kind and its key
-    (:mod:`lisfem.kinds` ``report``, e.g. ``"lis"``), or ``(None, None)``."""
+    (:mod:`lisfem.model.kinds` ``report``, e.g. ``"lis"``), or ``(None, None)``."""
     kind = kind_of(scene)
     if kind is None or kind.report is None:
         return None, None
@@ -158,7 +158,7 @@ def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
     """The printed summary of the engine's last solve (with the problem kind's block when
     ``lis``, e.g. the LIS measurements, printed by the kind's ``summary_lines`` hook): after
     the default solve, what accuracy cost (:func:`cost_lines`) and every value with
-    ``± error`` (:mod:`lisfem.numfmt`: two digits of error, the value to the same place; a
+    ``± error`` (:mod:`lisfem.io.numfmt`: two digits of error, the value to the same place; a
     value without an estimate to ``numfmt.DEFAULT_DIGITS`` significant digits)."""
     sc = engine.scene
     sol = engine.solution
@@ -194,7 +194,7 @@ def accuracy_block(est) -> dict | None:
     and why, the tolerances, and the estimated errors after every level."""
     if est is None:
         return None
-    from lisfem.extrapolate import reported_names
+    from lisfem.accuracy import reported_names
     names = reported_names(est.solution.scene, est.measures)
     return dict(target=est.accuracy if not isinstance(est.accuracy, dict) else dict(est.accuracy),
                 mode="target" if est.accuracy is not None else "pinned",

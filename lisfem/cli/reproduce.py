@@ -18,8 +18,7 @@ import logging
 import os
 import time
 
-from lisfem.cli.common import (add_element, add_verbosity, enable_compilation_cache,
-                               resolution_arg)
+from lisfem.cli.common import add_element, add_verbosity, enable_compilation_cache, resolution_arg
 from lisfem.cli.output import check_output
 
 log = logging.getLogger("lisfem.cli")
@@ -50,7 +49,7 @@ def add_parser(sub):
 
 
 def command(args, out) -> int:
-    from lisfem import kinds
+    from lisfem.model import kinds
     lis = kinds.get("lis_droplet")            # the LIS layer, through the kind registry
     figures, paper = lis.module("figures"), lis.module("paper")
 

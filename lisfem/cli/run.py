@@ -1,5 +1,5 @@
 """``lisfem run FILE...``: for each file, load it, run its READ section, then ``--commands`` or the
-default solve (:func:`lisfem.fe.solve_file.run_file`: ``--resolution N`` or the file's
+default solve (:func:`lisfem.evolver.solve_file.run_file`: ``--resolution N`` or the file's
 ``PARAMETER resolution`` pins the mesh; otherwise, or with ``--accuracy A``, the resolution
 keeps doubling until the estimated errors meet the target); write the outputs and print the
 summary (what accuracy cost, then every value with its error estimate).
@@ -19,9 +19,9 @@ import sys
 import time
 
 from lisfem.cli.common import (Progress, accuracy_arg, add_element, add_limits, add_outputs,
-                               add_verbosity,
-                               attach_progress, detach_progress, enable_compilation_cache,
-                               isatty, log_solution, parse_sets, resolution_arg)
+                               add_verbosity, attach_progress, detach_progress,
+                               enable_compilation_cache, isatty, log_solution, parse_sets,
+                               resolution_arg)
 from lisfem.cli.errors import is_input_error, report_bug
 from lisfem.cli.fit import add_sensitivity_arg, run_sensitivities, sensitivity_lines
 from lisfem.cli.output import OutputError, check_outputs
@@ -31,7 +31,7 @@ PER_FILE_OUTPUTS = ("json", "vtk", "plot")
 
 
 def add_parser(sub):
-    from lisfem.fe.solve_file import DEFAULT_ACCURACY
+    from lisfem.evolver.solve_file import DEFAULT_ACCURACY
     r = sub.add_parser("run", help="load .fe datafiles and solve each (or run --commands)")
     r.add_argument("files", nargs="+", metavar="FILE",
                    help="datafiles, run one after the other in this process")
@@ -93,9 +93,9 @@ def run_one(args, out) -> int:
     """Run one file (``args.file``, outputs already resolved by :func:`file_args`); print its
     summary; returns its exit code (0 ok, 1 an output could not be written, 3 not converged).
     Input errors are raised (the caller reports them)."""
-    from lisfem import export
+    from lisfem.io import export
     from lisfem.cli.output import summary_lines, write_outputs
-    from lisfem.fe.solve_file import run_file
+    from lisfem.evolver.solve_file import run_file
     progress = Progress(out, isatty(out) and not args.quiet)
     handler = attach_progress(progress)
     t0 = time.perf_counter()

@@ -1,7 +1,7 @@
 """``lisfem sweep FILE --set NAME=START:STOP:COUNT [--set NAME2=...]``: a continuation sweep
-over one PARAMETER, or a grid of several (:func:`lisfem.sweep`, :mod:`lisfem.grid`), a CSV row
+over one PARAMETER, or a grid of several (:func:`lisfem.sweep`, :mod:`lisfem.studies.grid`), a CSV row
 per point; ``--jobs``/``--scheduler`` run a grid's lines in parallel, ``--arclength`` follows a
-branch through folds (:mod:`lisfem.arclength`), ``--plot`` draws the result."""
+branch through folds (:mod:`lisfem.studies.arclength`), ``--plot`` draws the result."""
 
 from __future__ import annotations
 
@@ -9,12 +9,12 @@ import math
 import os
 import sys
 
-from lisfem.cli.common import (accuracy_arg, add_element, add_limits, add_verbosity, enable_compilation_cache,
-                               parse_sets, resolution_arg)
-from lisfem import export
+from lisfem.cli.common import (accuracy_arg, add_element, add_limits, add_verbosity,
+                               enable_compilation_cache, parse_sets, resolution_arg)
+from lisfem.io import export
 from lisfem.cli.output import check_output
-from lisfem.fe.solve_file import load, prepare_scene
-from lisfem.numfmt import pair, plain
+from lisfem.evolver.solve_file import load, prepare_scene
+from lisfem.io.numfmt import pair, plain
 
 
 def add_parser(sub):
@@ -46,7 +46,7 @@ def add_parser(sub):
 
 class FileBuilder:
     """A picklable builder for worker processes: the scene of ``path`` with ``sets`` and the
-    swept values (:func:`lisfem.fe.solve_file.prepare_scene`)."""
+    swept values (:func:`lisfem.evolver.solve_file.prepare_scene`)."""
 
     def __init__(self, path, sets, resolution):
         self.path, self.sets, self.resolution = os.path.abspath(path), dict(sets), resolution
@@ -67,7 +67,7 @@ def sweep_values(start, stop, count):
 
 def csv_cell(v):
     """A summary cell without an error estimate: empty for None, a float to
-    :data:`lisfem.numfmt.DEFAULT_DIGITS` significant digits."""
+    :data:`lisfem.io.numfmt.DEFAULT_DIGITS` significant digits."""
     if v is None:
         return ""
     if isinstance(v, float):
@@ -86,7 +86,7 @@ def error_column(col: str, cols) -> str | None:
 
 def summary_cells(row: dict, cols, deg: dict) -> list:
     """One console line's cells (degrees): a value with its error column rounded to the
-    error's second significant digit (:func:`lisfem.numfmt.pair`), the error to two digits
+    error's second significant digit (:func:`lisfem.io.numfmt.pair`), the error to two digits
     (rounded up), other numbers to the default digits, seconds to 0.01 s. The CSV file keeps
     every digit (radians). ``deg``: console column (degrees) -> CSV column (radians)."""
 
@@ -107,7 +107,7 @@ def summary_cells(row: dict, cols, deg: dict) -> list:
 def command(args, out) -> int:
     """Continuation sweep (:func:`lisfem.sweep`): rows are appended to ``--csv`` as they
     finish, and a rerun skips the values already there."""
-    from lisfem.sweeps import sweep
+    from lisfem.studies.line_sweep import sweep
     values, ranges = parse_sets(args.set, allow_range=True)
     if not ranges:
         print("lisfem: sweep needs at least one --set NAME=START:STOP:COUNT", file=sys.stderr)
@@ -149,7 +149,7 @@ def command(args, out) -> int:
                     max_edges=args.max_edges, max_seconds=args.max_seconds,
                     element=sweep_element(args))
     if args.plot:
-        from lisfem.sweep_plot import plot_sweep
+        from lisfem.studies.sweep_plot import plot_sweep
         plot_sweep(res, args.plot)
     if not args.quiet:   # a summary in degrees; the CSV has every column (radians)
         deg = degree_columns()
@@ -172,7 +172,7 @@ def sweep_element(args):
 
 def degree_columns() -> dict:
     """The problem kinds' columns shown in degrees (summary name -> row key)."""
-    from lisfem.kinds import registered
+    from lisfem.model.kinds import registered
     deg = {}
     for kind in registered():
         deg.update(kind.degree_columns)
@@ -180,8 +180,8 @@ def degree_columns() -> dict:
 
 
 def grid_command(args, out, values, ranges) -> int:
-    """A grid (or a one-parameter sweep on workers): :func:`lisfem.grid.sweep_grid`."""
-    from lisfem.grid import sweep_grid
+    """A grid (or a one-parameter sweep on workers): :func:`lisfem.studies.grid.sweep_grid`."""
+    from lisfem.studies.grid import sweep_grid
     enable_compilation_cache()
     for name, (start, stop, _) in ranges.items():      # a bad file or end fails now
         for v in sorted({start, stop}):
@@ -213,7 +213,7 @@ def grid_command(args, out, values, ranges) -> int:
         if client is not None:
             client.close()
     if args.plot:
-        from lisfem.sweep_plot import plot_sweep
+        from lisfem.studies.sweep_plot import plot_sweep
         plot_sweep(res, args.plot)
     if not args.quiet:
         deg = degree_columns()

@@ -5,7 +5,7 @@ On top of the general core it holds the builder :func:`lis_droplet`, the measure
 and the sweep columns (:mod:`lisfem.lis.report`), and the names of interfaces, landmarks, bodies
 and angles (:mod:`lisfem.lis.names`). The ``lis_droplet`` problem kind (:mod:`lisfem.lis.kind`)
 is declared in ``lisfem.PROBLEM_KINDS`` and registered by the core's registry on first use
-(:mod:`lisfem.kinds`), not by importing this package: any scene with the LIS interfaces and
+(:mod:`lisfem.model.kinds`), not by importing this package: any scene with the LIS interfaces and
 landmarks is measured, diagnosed and swept as an LIS droplet.
 """
 

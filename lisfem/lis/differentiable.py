@@ -4,11 +4,11 @@
 that are functions of the equilibrium (the apparent angle, the triple point, the contacts, the
 fitted and the pressure radii, the pressures and their ratio), their exact gradients with
 respect to the solution's state (:attr:`Scene.state`: vertex coordinates, and for arc edges
-their turning angles) and to the two pressures. :func:`lisfem.sensitivity.sensitivities` chains
+their turning angles) and to the two pressures. :func:`lisfem.solver.sensitivity.sensitivities` chains
 them with the derivatives of the equilibrium.
 
 The circle fits are least-squares problems solved iteratively in NumPy
-(:func:`lisfem.measure.fit_circle`); their derivatives come from the implicit function theorem
+(:func:`lisfem.mesh.curve_geometry.fit_circle`); their derivatives come from the implicit function theorem
 without hand-written formulas: at the converged fit ``t*`` (held constant) the fit is written
 as one Newton step ``t(P) = t* - H(t*, P)^-1 g(t*, P)`` on the fit's own objective. Its value is
 ``t*`` (``g = 0`` there, to round-off) and its first derivative is exactly
@@ -26,20 +26,21 @@ from functools import lru_cache
 
 import numpy as np
 
-from lisfem._jax import jax, jnp
+from lisfem.runtime.kernels import jax, jnp
 from lisfem.lis.measure import body_names, measure_lis
-from lisfem.measure import circle_through, fit_circle, interface_path, path_turning, turn_sign
+from lisfem.mesh.curve_geometry import (circle_through, fit_circle, interface_path, path_turning,
+                                        turn_sign)
 
 #: the quantities :func:`measure_gradients` differentiates (names of :class:`LISMeasures`)
 QUANTITIES = ("theta_app", "theta_app_edge", "h", "r", "a", "b", "r_wg", "r_ow_fit3",
               "r_og_fit3", "r_ow_lsq", "r_og_lsq", "r_wg_pressure", "r_ow_pressure",
               "r_og_pressure", "dP_wg", "dP_og", "pressure_ratio", "h_over_r_wg")
 
-PER_EDGE = 16     # points per arc edge in the fits (as lisfem.measure.path_points)
+PER_EDGE = 16     # points per arc edge in the fits (as lisfem.mesh.curve_geometry.path_points)
 
 
 def _arc_points(p0, p1, phi, t):
-    """JAX form of :func:`lisfem.elements.arc_points` (same formulas)."""
+    """JAX form of :func:`lisfem.model.elements.arc_points` (same formulas)."""
     d = p1 - p0
     c = jnp.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
     u = d / c[:, None]
@@ -177,7 +178,7 @@ def _jacobian(spec: _Spec):
         ow = paths["ow"].points(S)
         og = paths["og"].points(S)
         c_wg, R_wg = _fit_circle_diff(wg, k[0:3], k[18:27].reshape(3, 3))
-        if arc:    # the tangent of the arc element at T (lisfem.measure.start_tangent)
+        if arc:    # the tangent of the arc element at T (lisfem.mesh.curve_geometry.start_tangent)
             pw = paths["wg"]
             d = S[pw.path[1]] - S[pw.path[0]]
             a = -0.5 * pw.turning(S)[0]
@@ -268,17 +269,17 @@ BUILDER_PARAMETERS = ("theta_ow_cb", "theta_og_cb", "droplet_volume", "oil_volum
 
 
 def parameter_model(scene):
-    """The :class:`~lisfem.sensitivity.ParameterModel` of a scene made by
+    """The :class:`~lisfem.solver.sensitivity.ParameterModel` of a scene made by
     :func:`lisfem.lis.lis_droplet`: its builder at the scene's model, element and resolution,
     with the Neumann angles fixed and :data:`BUILDER_PARAMETERS` free."""
     from lisfem.lis.droplet import lis_droplet
-    from lisfem.sensitivity import ParameterModel, SensitivityError
+    from lisfem.solver.sensitivity import ParameterModel, SensitivityError
 
     md = scene.metadata
     if md.get("source") is not None or not all(k in md for k in BUILDER_PARAMETERS):
         raise SensitivityError(
             "this LIS scene was not made by lisfem.lis_droplet (a datafile's?): its parameters "
-            "are not known; pass builder= (for a datafile lisfem.sensitivity.datafile_model)")
+            "are not known; pass builder= (for a datafile lisfem.solver.sensitivity.datafile_model)")
     fixed = dict(theta_o=md["theta_o"], theta_w=md["theta_w"], theta_g=md["theta_g"],
                  resolution=md.get("resolution"), element=md.get("element", "linear"))
     model = md["model"]

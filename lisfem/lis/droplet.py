@@ -14,11 +14,13 @@ from dataclasses import replace
 
 import numpy as np
 
-from lisfem import analytic, roundoff, validation
-from lisfem.catalogue import (AXIS, SUBSTRATE, WALL, cap_radius, check_model, check_positive,
-                              check_resolution, polygon_content)
+from lisfem.lis import analytic
+from lisfem.runtime import roundoff
+from lisfem.model import validation
+from lisfem.exact.catalogue import (AXIS, SUBSTRATE, WALL, cap_radius, check_model, check_positive,
+                                    check_resolution, polygon_content)
 from lisfem.lis.names import INTERFACES, KIND
-from lisfem.scene import Body, PointTerm, Scene, coordinate_x, disc_area
+from lisfem.model.scene import Body, PointTerm, Scene, coordinate_x, disc_area
 
 
 #: the builder's named parameters (radians, and volumes as in :func:`lis_droplet`)
@@ -27,7 +29,7 @@ PARAMETERS = ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb", "dr
 
 
 def laws(model: str) -> dict:
-    """The coefficient laws of an LIS droplet scene (:mod:`lisfem.parameters`): the tensions
+    """The coefficient laws of an LIS droplet scene (:mod:`lisfem.model.parameters`): the tensions
     by the sine law with ``gamma_wg = 1`` (Eq. 5), the wetting weights, the targets (the half
     scene's droplet holds half the area in 2D). JAX-traceable; the builder's numbers are
     these laws at its arguments."""
@@ -124,10 +126,10 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
     ``"arc"`` (circular-arc edges; ``resolution`` arcs per interface, default 1 in the string
     model, where at equilibrium every interface is one exact arc, and 8 in the axisymmetric
     model, whose ow and og meridians are not circles: arc generating curves,
-    :class:`lisfem.elements.AxisymmetricArc`). The arcs of the initial guess are the guess's
+    :class:`lisfem.model.elements.AxisymmetricArc`). The arcs of the initial guess are the guess's
     circles.
     """
-    from lisfem.elements import element_for
+    from lisfem.model.elements import element_for
     check_model(model)
     el = element_for(model, element)     # raises on an unknown element
     if el.n_dofs:      # a curved element: through the straight guess at twice its resolution

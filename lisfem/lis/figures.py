@@ -19,7 +19,7 @@ solver's own (Richardson-extrapolated) ``pressure_ratio``: a secant step on ``lo
 against ``log(oil volume)`` corrects the oil volume until the solved ratio hits the target to
 ``RATIO_RTOL``. It starts from ``ratio ~ sqrt(oil)`` scaled from the nearest point already solved
 for the same angles (or ``oil = 0.05 ratio^2``), in both models; no exact solution of
-:mod:`lisfem.reference` (the tests' oracle) is used on the solve path.
+:mod:`lisfem.exact.reference` (the tests' oracle) is used on the solve path.
 
 Every reported value is the Richardson extrapolation of the solver's levels
 (:func:`lisfem.solve_with_error`: N/4, N/2, N edges per interface) with its error estimate in the
@@ -33,7 +33,7 @@ is also given (``*_line``).
 
 The slopes exactly (``*_exact`` columns, fig6 and fig7): at every small-ratio point the local
 slopes ``d cos(theta_app)/d ratio`` and ``d(h/r_wg)/d ratio`` are the quotients of exact
-sensitivities to the oil volume (:func:`lisfem.sensitivity.with_errors`: implicit
+sensitivities to the oil volume (:func:`lisfem.solver.sensitivity.with_errors`: implicit
 differentiation at each level, extrapolated over the levels, with error estimates), and the
 slope at ratio -> 0 is the intercept of a weighted parabola through those local slopes (a
 straight line would miss their curvature); its error combines the intercept's standard error
@@ -52,7 +52,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lisfem import analytic
+from lisfem.lis import analytic
 
 FIGURES = ("fig3", "fig4", "fig5", "fig6", "fig7")
 MODELS = ("string", "axisymmetric")
@@ -84,7 +84,7 @@ class Settings:
     theta_o_fig6: tuple
     theta_w_fig7: tuple
     quick: bool = False
-    element: str = "linear"        # the curves' element (lisfem.elements)
+    element: str = "linear"        # the curves' element (lisfem.model.elements)
 
 
 def settings(quick: bool = False, resolution: int | None = None,
@@ -104,7 +104,7 @@ def settings(quick: bool = False, resolution: int | None = None,
                      theta_o_fig6=(10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0),
                      theta_w_fig7=(142.5, 145.0, 150.0, 155.0, 160.0, 165.0, 170.0, 175.0,
                                    177.5))
-    from lisfem.elements import element_for
+    from lisfem.model.elements import element_for
     el = element_for("string", element)      # raises on an unknown element
     if el.n_dofs:      # curved edges: 16 (quick: 8) per interface reach 1e-7 deg in 3D
         s = Settings(**{**s.__dict__, "resolution": 8 if quick else 16, "element": el.name})
@@ -149,7 +149,7 @@ class Study:
 
     # -- solving --------------------------------------------------------------------------
     def _solve(self, model, angles, oil):
-        from lisfem.extrapolate import solve_with_error
+        from lisfem.accuracy import solve_with_error
         from lisfem.lis.droplet import lis_droplet
 
         rad = [math.radians(a) for a in angles]
@@ -157,8 +157,8 @@ class Study:
                             theta_ow_cb=math.radians(CB_DEG), theta_og_cb=math.radians(CB_DEG),
                             droplet_volume=DROPLET_VOLUME, oil_volume=float(oil),
                             resolution=self.cfg.resolution, element=self.cfg.element)
-        from lisfem.element_choice import COARSE_EDGES
-        from lisfem.elements import element_of
+        from lisfem.accuracy.element_choice import COARSE_EDGES
+        from lisfem.model.elements import element_of
         el = element_of(scene)
         e = solve_with_error(scene, order=el.order, coarse=COARSE_EDGES.get(el.order, 8))
         self.solves += 1
@@ -170,7 +170,7 @@ class Study:
         return e, ratio
 
     def _first_guess(self, model, angles, target):
-        # no test oracle (lisfem.reference) on the solve path: in both models the ridge's
+        # no test oracle (lisfem.exact.reference) on the solve path: in both models the ridge's
         # pressure falls as 1/sqrt(oil), so ratio ~ sqrt(oil); oil ~ 0.05 ratio^2 holds within
         # ~20% for the paper's angles in 2D and 3D, and the secant does the rest
         hist = self.history.get((model, angles))
@@ -274,8 +274,8 @@ def point_row(model, angles, target, e, oil) -> dict:
 def local_slopes(e) -> dict:
     """``d cos(theta_app)/d ratio`` and ``d(h/r_wg)/d ratio`` at one solved point, from the exact
     sensitivities to the oil volume (quotients of derivatives, errors propagated from theirs)."""
-    from lisfem.extrapolate import best_levels
-    from lisfem.sensitivity import with_errors
+    from lisfem.accuracy import best_levels
+    from lisfem.solver.sensitivity import with_errors
     sens = with_errors(e, ["oil_volume"], estimator=best_levels,
                        quantities=["theta_app", "h_over_r_wg", "pressure_ratio"])
     th = _est(e, "theta_app")[0]

@@ -1,12 +1,12 @@
 """The ``lis_droplet`` problem kind: the hooks the core and the front ends call for LIS scenes
-(:mod:`lisfem.kinds`). Declared in ``lisfem.PROBLEM_KINDS`` and loaded by the registry on
+(:mod:`lisfem.model.kinds`). Declared in ``lisfem.PROBLEM_KINDS`` and loaded by the registry on
 first use; importing this module registers nothing by itself."""
 
 from __future__ import annotations
 
 import math
 
-from lisfem import kinds, validation
+from lisfem.model import kinds, validation
 from lisfem.lis.diagnosis import diagnose_lis
 from lisfem.lis.droplet import lis_droplet
 from lisfem.lis.measure import measure_lis

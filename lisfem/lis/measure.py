@@ -18,10 +18,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from lisfem import analytic
+from lisfem.lis import analytic
 from lisfem.lis.names import BODIES, LANDMARKS, angles_of
-from lisfem.measure import (fit_circle, interface_path, path_points, signed_fit3, signed_lsq,
-                            start_tangent, turn_sign)
+from lisfem.mesh.curve_geometry import (fit_circle, interface_path, path_points, signed_fit3,
+                                        signed_lsq, start_tangent, turn_sign)
 
 
 @dataclass(frozen=True)

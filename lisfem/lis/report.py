@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 from lisfem.lis.measure import measure_lis
 from lisfem.lis.names import is_lis_scene
-from lisfem.numfmt import with_error
+from lisfem.io.numfmt import with_error
 
 #: angles of :class:`~lisfem.lis.measure.LISMeasures` that also get a ``*_deg`` entry
 ANGLES = ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13", "theta_app_linear",
@@ -35,7 +35,7 @@ def lis_block(scene, pressures, estimate=None) -> dict | None:
     when the scene is not an LIS droplet (no wg/ow/og interfaces and landmarks, or fewer than
     two bodies), or whose pressures are not finite (a failed solve: nothing to measure).
 
-    ``estimate`` (an :class:`~lisfem.extrapolate.ErrorEstimate` of the solve): every quantity
+    ``estimate`` (an :class:`~lisfem.accuracy.ErrorEstimate` of the solve): every quantity
     it estimates gets a sibling ``<key>_error`` (same units; ``theta_app_deg_error`` in degrees);
     with an accuracy target the values are its best estimates (``estimate.best``), on a pinned
     mesh the finest level's with their errors (``estimate.finest_error``)."""
@@ -68,7 +68,7 @@ def _fmt(v, unit="", err=None):
 
 def summary_lines(lis: dict) -> list:
     """The summary lines of an LIS block (:func:`lis_block`), angles in degrees, each value
-    with ``± error`` when the block has its ``<key>_error`` (:mod:`lisfem.numfmt`), else to
+    with ``± error`` when the block has its ``<key>_error`` (:mod:`lisfem.io.numfmt`), else to
     ``numfmt.DEFAULT_DIGITS`` significant digits."""
     deg = "\N{DEGREE SIGN}"
 

@@ -17,10 +17,10 @@ from typing import Mapping
 
 import numpy as np
 
-from lisfem._jax import require_float64
-from lisfem.assembly import Problem
+from lisfem.runtime.kernels import require_float64
+from lisfem.assembly.problem import Problem
 from lisfem.mesh import chain_edge_counts, level_counts, refine, resample
-from lisfem.scene import Scene
+from lisfem.model.scene import Scene
 from lisfem.solver import iteration
 from lisfem.solver.options import SolverOptions
 from lisfem.solver.solution import NewtonResult, Solution, make_solution
@@ -81,9 +81,9 @@ def newton(scene: Scene, *, options: SolverOptions | None = None,
 
 def _continue_parameters(start: Scene, scene: Scene, pressures, opts):
     """Solve ``start`` (same topology as ``scene``, the data its coordinates were made for),
-    then walk its parameters to ``scene``'s (:mod:`lisfem.continuation`). Returns
+    then walk its parameters to ``scene``'s (:mod:`lisfem.solver.continuation`). Returns
     ``(scene with the walked coordinates or None, pressures, record)``."""
-    from lisfem.continuation import scene_path, walk
+    from lisfem.solver.continuation import scene_path, walk
     try:
         path = scene_path(start, scene)
     except ValueError as exc:
@@ -170,7 +170,7 @@ def minimize(scene: Scene, *, options: SolverOptions | None = None, coarse: int 
     If a level fails and ``retry`` is set, the whole schedule restarts with the coarse level
     doubled (up to a direct solve): a too-coarse first level can misrepresent a near-spreading
     oil. If the first try fails, the second starts from the volumes the guess holds (the shape
-    relaxed at those, then the volumes walked to the targets, :mod:`lisfem.continuation`), the
+    relaxed at those, then the volumes walked to the targets, :mod:`lisfem.solver.continuation`), the
     usual remedy for a guess made for other parameters; if every try fails, a last one solves
     without the equal-edge rows (``spacing``).
     ``refine_levels=False`` solves on the given mesh only. The result keeps every level
@@ -182,7 +182,7 @@ def minimize(scene: Scene, *, options: SolverOptions | None = None, coarse: int 
 
     ``start``: a scene with the same chains whose physical data the initial coordinates were
     made for (a datafile at its own PARAMETER values, when the caller changed some). The first
-    level then solves ``start``, walks its data to this scene's (:mod:`lisfem.continuation`)
+    level then solves ``start``, walks its data to this scene's (:mod:`lisfem.solver.continuation`)
     on the coarse mesh, and only then refines; if that walk fails, the first level starts from
     the coordinates as given. Each try's record in ``attempts`` says how far it got.
 
@@ -239,7 +239,7 @@ def minimize(scene: Scene, *, options: SolverOptions | None = None, coarse: int 
         c *= 2
     message = None
     if not ok:
-        from lisfem.diagnosis import diagnose
+        from lisfem.model.diagnosis import diagnose
 
         message = out.message
         if len(attempts) > 1:

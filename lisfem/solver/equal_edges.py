@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from lisfem.assembly import Linearization, Problem, _hessian_plan
+from lisfem.assembly.problem import Linearization, Problem, _hessian_plan
 from lisfem.mesh import chains
 
 
@@ -26,7 +26,7 @@ class EqualEdges:
     """
 
     def __init__(self, prob: Problem, enabled: bool = True):
-        # boundary-curve vertices (lisfem.boundary) are unknowns by their parameter: the
+        # boundary-curve vertices (lisfem.model.boundary) are unknowns by their parameter: the
         # rows are made in the coordinates, then taken to the unknowns by the chain rule
         # (augment); a chain along a curve has rows too, its vertices moving on it
         self.chain_rule = prob.n_coord != prob.n

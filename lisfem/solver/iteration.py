@@ -7,7 +7,7 @@ the multipliers. After each good step the Levenberg shift is lowered again and i
 convergence, so the final iterations are exact Newton steps (quadratic convergence). Once the
 residual is below ``tol`` only the constraints are restored (least-norm correction). A
 stationary state is reported as converged only if it is admissible
-(:func:`lisfem.admissibility.admissibility`).
+(:func:`lisfem.solver.admissibility.admissibility`).
 """
 
 from __future__ import annotations
@@ -18,17 +18,17 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from lisfem import roundoff
-from lisfem.admissibility import admissibility
-from lisfem.assembly import Problem
+from lisfem.runtime import roundoff
+from lisfem.solver.admissibility import admissibility
+from lisfem.assembly.problem import Problem
 from lisfem.solver.equal_edges import EqualEdges
-from lisfem.solver.kkt_step import (initial_multipliers, kkt_step, lazy, min_norm_step,
-                                    projector, scales)
+from lisfem.solver.kkt_step import (initial_multipliers, kkt_step, lazy, min_norm_step, projector,
+                                    scales)
 from lisfem.solver.line_search import Merit, line_search
 from lisfem.solver.options import SolverOptions
 from lisfem.solver.solution import NewtonResult
-from lisfem.solver.status import CONVERGED, INADMISSIBLE, LINE_SEARCH, MAX_ITER, NON_FINITE, \
-    SINGULAR
+from lisfem.solver.status import (CONVERGED, INADMISSIBLE, LINE_SEARCH, MAX_ITER, NON_FINITE,
+                                  SINGULAR)
 from lisfem.solver.termination import FloorStall, residuals
 from lisfem.solver.walls import WallActiveSet
 
@@ -195,7 +195,7 @@ def roundoff_probe(prob, st: IterState, spacing, lin, lin_base, C, cvol, steps, 
     state ``st`` at ``C``; returns one record per state reached: ``coords``, ``nu_b``,
     ``energy``. At convergence each step moves the state by what remains of the Newton
     correction plus the float64 round-off of the residual it solves; the scatter of a measured
-    quantity over these states samples its round-off noise (:func:`lisfem.extrapolate.
+    quantity over these states samples its round-off noise (:func:`lisfem.accuracy.
     roundoff_noise` takes PROBE_SAFETY = 30 times it as the quantity's error floor: on a tiny
     ridge the level-to-level error of its pressure reached several times the scatter). ``st`` is left as it was; a singular step ends the probe."""
     walls = copy.copy(st.walls)

@@ -2,7 +2,7 @@
 Newton step with its Levenberg shift and curvature test.
 
 The step solves the KKT system of the Lagrangian ``L = E - sum nu_b (V_b - V_b^0) - sum mu_k
-g_k`` (:class:`lisfem.kkt.BorderedKKT`) and returns new multipliers; ``nu_b`` is the pressure
+g_k`` (:class:`lisfem.solver.bordered.BorderedKKT`) and returns new multipliers; ``nu_b`` is the pressure
 ``P_b = dE*/dV_b`` of body ``b``. If the step is not a descent direction of the l1 merit, has
 negative curvature on the constraints' tangent space, or the matrix is singular (a free bubble
 can translate), a Levenberg shift is added to the diagonal of the equilibrated Hessian block and
@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from lisfem.kkt import BorderedKKT, SingularKKT
-from lisfem.scene import Scene
+from lisfem.solver.bordered import BorderedKKT, SingularKKT
+from lisfem.model.scene import Scene
 
 EPS = float(np.finfo(float).eps)
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lisfem.assembly import Problem
+from lisfem.assembly.problem import Problem
 from lisfem.mesh import edges_cross
 from lisfem.solver.kkt_step import min_norm_step
 
@@ -93,7 +93,7 @@ def tangled(prob: Problem, C: np.ndarray) -> bool:
     """Do two edges of the state ``C`` cross (arc edges: their sampled polylines)?"""
     if not prob.nd:
         return edges_cross(C, prob.scene.edges)
-    from lisfem.admissibility import arc_segments
+    from lisfem.solver.admissibility import arc_segments
     P, E, _ = arc_segments(prob.scene.with_state(C))
     return edges_cross(P, E)
 
@@ -101,7 +101,8 @@ def tangled(prob: Problem, C: np.ndarray) -> bool:
 def _valid_arcs(prob: Problem, new: np.ndarray, start_tangled: bool) -> bool:
     """Arc edges: each turns by less than 1.9 pi, no arc bulges through a wall (or, axisymmetric,
     the axis) between its end points, and (unless the start was tangled) no two arcs cross (their sampled polylines)."""
-    from lisfem.admissibility import _WALL_TOL, arc_axis_values, arc_segments, arc_wall_values
+    from lisfem.solver.admissibility import (_WALL_TOL, arc_axis_values, arc_segments,
+                                             arc_wall_values)
 
     sc = prob.scene
     if np.any(np.abs(new[prob.nv:, 0]) >= 1.9 * np.pi):

@@ -9,7 +9,7 @@ from typing import Mapping
 
 import numpy as np
 
-from lisfem.scene import Scene
+from lisfem.model.scene import Scene
 from lisfem.solver.status import CONVERGED, status_message
 
 
@@ -18,7 +18,7 @@ class Solution:
     """Result of :func:`minimize` / :func:`newton` (SciPy-like names).
 
     x            (N, 2) final vertex coordinates (``scene.vertices``)
-    scene        the final mesh (a :class:`~lisfem.scene.Scene`)
+    scene        the final mesh (a :class:`~lisfem.model.scene.Scene`)
     energy       total energy E of the declared terms
     success, status, message   convergence flag, code (0 converged) and text
     nit          Newton iterations, all levels

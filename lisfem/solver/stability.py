@@ -12,7 +12,7 @@ import warnings
 import numpy as np
 import scipy.sparse as sp
 
-from lisfem.kkt import BorderedKKT, SingularKKT
+from lisfem.solver.bordered import BorderedKKT, SingularKKT
 from lisfem.solver.status import SaddleWarning
 
 DENSE_LIMIT = 400    # unknowns: exact dense check up to this size, Lanczos above
@@ -104,7 +104,7 @@ def check_stability(sol, *, spacing: bool = True):
     Solution, computed afresh at its final state (multipliers by least squares, which are exact
     at a KKT point; the walls that hold a vertex at the end stay active). ``spacing`` as in
     :func:`lisfem.newton` (the equal-edge rows remove the near-null sliding modes)."""
-    from lisfem.assembly import Problem
+    from lisfem.assembly.problem import Problem
     from lisfem.solver.equal_edges import EqualEdges
     from lisfem.solver.kkt_step import initial_multipliers, projector
     from lisfem.solver.walls import WallActiveSet

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from lisfem.assembly import Linearization, Problem
+from lisfem.assembly.problem import Linearization, Problem
 
 
 class WallActiveSet:

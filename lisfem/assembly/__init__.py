@@ -1,0 +1,1 @@
+"""Energy, constraints and their exact derivatives, assembled sparsely from JAX kernels."""

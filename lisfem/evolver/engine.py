@@ -1,0 +1,276 @@
+"""Surface Evolver's session: the state the command language acts on, as lisfem operations.
+
+:func:`lisfem.evolver.execute` runs parsed ``.fe`` commands against an engine; :class:`Engine` is
+lisfem's real one. It holds the current :class:`~lisfem.model.scene.Scene` (scenes are immutable; every
+operation replaces it) and the last pressures, and maps the commands onto lisfem:
+
+``g n``
+    **lisfem uses Newton's method for** ``g``: up to ``n`` Newton/KKT iterations on the current
+    mesh (:func:`lisfem.solver.newton`, with its line search and Levenberg shift), stopping early
+    at convergence. Surface Evolver's ``g`` is a gradient-descent step, so ``g 10`` in lisfem
+    usually reaches the discrete equilibrium that takes Surface Evolver hundreds of steps; the
+    equilibrium itself is the same discrete problem.
+``hessian``
+    One Newton step (lisfem's globalised step; near the solution a full Newton step).
+``hessian_seek [s]``
+    One Newton step with a line search (lisfem's Newton step always has one; ``s`` is ignored).
+``r``, ``l len``, ``t len``, ``V``
+    :func:`lisfem.mesh.split_edges` (every edge but ``NO_REFINE`` ones, index-stable, the new
+    vertex inheriting its edge's ``FIXED`` flag and constraints, on the local circle for a plain
+    edge, on the constraint for a constrained one), :func:`lisfem.mesh.refine_long` (split every
+    edge longer than ``len`` once), :func:`lisfem.mesh.delete_short` (delete edges shorter than
+    ``len`` by merging a plain end vertex into the other end) and
+    :func:`lisfem.mesh.average_vertices` (tangential vertex averaging; Surface Evolver's ``V``
+    also smooths normally).
+``u``
+    A no-op (equiangulation is inoperative in the string model, as in Surface Evolver).
+``v``, ``print``, ``printf``, ``list quantities``
+    Volumes, targets and pressures, and the named quantities' values, targets and pressures
+    (:meth:`Engine.quantities`; the executor prints them).
+
+Pressures are the Lagrange multipliers of the last Newton solve (``P = dE*/dV``, Surface
+Evolver's convention); 0 before the first one, as Surface Evolver reports.
+
+The per-edge attributes the reader records (``Scene.edge_constraints``, ``edge_fixed``,
+``edge_no_refine``) are carried by every mesh operation, these and the solver's coarse-to-fine
+levels alike (:mod:`lisfem.mesh`).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import replace
+
+import numpy as np
+
+from lisfem import mesh
+from lisfem.model.scene import Scene
+
+log = logging.getLogger(__name__)
+
+
+# --- the engine -----------------------------------------------------------------------------
+
+class Engine:
+    """Surface Evolver's commands on a lisfem scene (see the module docstring).
+
+    ``scene``      the current mesh (replaced by every operation)
+    ``pressures``  body name -> pressure of the last solve (0 before any)
+    ``solution``   the last :class:`~lisfem.solver.Solution` (None before any solve)
+    ``nit``        Newton iterations done so far
+    ``estimate``   the :class:`~lisfem.accuracy.ErrorEstimate` of the last
+                   :meth:`solve_with_error` (None after any other operation)
+    ``progress``   optional callable ``progress(text)`` told about each operation (the CLI's
+                   terminal display)
+    ``options``    the :class:`lisfem.solver.SolverOptions` of every solve (``g`` and
+                   ``hessian`` take its tolerances, with SE's free coordinates)
+    """
+
+    def __init__(self, scene: Scene, *, progress=None, options=None):
+        from lisfem.solver.options import SolverOptions
+        self.options = SolverOptions.resolve(options)
+        self.scene = scene
+        self.pressures = {b.name: (0.0 if b.pressure is None else float(b.pressure))
+                          for b in scene.bodies}
+        self.solution = None
+        self.estimate = None
+        self.nit = 0
+        self.progress = progress
+        self.toggles: dict = {}
+        self.parameters: dict = {}
+        self._values = None
+
+    # -- state ------------------------------------------------------------------------------
+    def _set_scene(self, scene: Scene):
+        self.scene = scene
+        self.estimate = None
+        self._values = None
+
+    def _tell(self, text: str):
+        log.debug(text)
+        if self.progress is not None:
+            self.progress(text)
+
+    def _evaluate(self):
+        if self._values is None:
+            from lisfem.assembly.problem import evaluate
+            self._values = evaluate(self.scene)
+        return self._values
+
+    def _adopt(self, sol):
+        self.solution = sol
+        self.estimate = None
+        self.nit += sol.nit
+        self.pressures.update({k: float(v) for k, v in sol.pressures.items()})
+        self._set_scene(sol.scene)
+        self._values = (float(sol.energy), dict(sol.volumes))
+        if not sol.success and sol.status != 1:   # 1 = iteration limit: normal for "g n"
+            log.warning("Newton iterations stopped: %s", sol.message)
+
+    # -- protocol -------------------------------------------------------------------------
+    def iterate(self, n: int = 1):
+        """``g n``: up to ``n`` Newton iterations (stops early at convergence)."""
+        if n <= 0 or not self.scene.n_vertices:
+            return
+        from lisfem.solver import newton
+        self._tell(f"g {n}: Newton on {self.scene.n_vertices} vertices")
+        sol = newton(self.scene, pressures=self._seed(),      # every coordinate free, as SE
+                     options=self.options.replace(max_iter=int(n), check_stability=False,
+                                                  spacing=False))   # with hessian_normal off
+        self._adopt(sol)
+
+    def _seed(self):
+        return None if self.solution is None else dict(self.pressures)
+
+    def hessian(self):
+        """``hessian``: one Newton step."""
+        self.iterate(1)
+
+    def hessian_seek(self, scale=None):
+        """``hessian_seek``: one Newton step with a line search (lisfem's step always has one)."""
+        self.iterate(1)
+
+    def refine(self):
+        self._tell("r")
+        self._set_scene(mesh.split_edges(self.scene))
+
+    def refine_long(self, length: float):
+        self._set_scene(mesh.refine_long(self.scene, length))
+
+    def delete_short(self, length: float):
+        self._set_scene(mesh.delete_short(self.scene, length))
+
+    def average(self):
+        self._set_scene(mesh.average_vertices(self.scene))
+
+    def equiangulate(self):
+        """``u``: inoperative in the string model."""
+
+    def recalc(self):
+        self._values = None
+
+    def toggle(self, name, state):
+        self.toggles[name] = state
+        log.info("toggle %s %s has no effect in lisfem", name, "on" if state else "off")
+
+    def set_parameter(self, name, value):
+        self.parameters[name] = value
+
+    @property
+    def total_energy(self) -> float:
+        return float(self._evaluate()[0])
+
+    @property
+    def vertex_count(self) -> int:
+        return self.scene.n_vertices
+
+    @property
+    def edge_count(self) -> int:
+        return self.scene.n_edges
+
+    @property
+    def total_length(self) -> float:
+        V = np.asarray(self.scene.vertices)
+        E = self.scene.edges
+        return float(np.linalg.norm(V[E[:, 1]] - V[E[:, 0]], axis=1).sum())
+
+    def volume(self, body: str) -> float:
+        return float(self._evaluate()[1][body])
+
+    def pressure(self, body: str) -> float:
+        return float(self.pressures.get(body, 0.0))
+
+    def target(self, body: str) -> float | None:
+        """The body's target volume (None for a body with a prescribed pressure)."""
+        b = self.scene.body(body)
+        return None if b.pressure is not None else float(b.target)
+
+    def set_target(self, body: str, value: float):
+        """``set body[n] target v``: a prescribed-pressure body becomes a fixed-volume one."""
+        b = self.scene.body(body)
+        if b.pressure is not None:
+            self._set_scene(replace(self.scene, bodies=tuple(
+                replace(x, pressure=None) if x.name == body else x for x in self.scene.bodies)))
+        self._set_scene(self.scene.with_targets({body: float(value)}))
+
+    def quantities(self) -> dict:
+        """The named quantities of the datafile (:func:`lisfem.evolver.quantity_terms.quantity_values`):
+        name -> ``{"kind", "value", "target", "pressure", "modulus"}``; {} without any."""
+        specs = self.scene.metadata.get("quantities")
+        if not specs:
+            return {}
+        from lisfem.evolver.quantity_terms import quantity_values
+        return quantity_values(specs, self.scene, self.pressures)
+
+    def set_quantity_target(self, name: str, value: float):
+        """``set quantity name target v``: a FIXED area quantity's body gets ``v / modulus``."""
+        sp = self.scene.metadata["quantities"][name]
+        if sp.kind != "fixed" or sp.body is None:
+            raise ValueError(f"quantity {name!r} is not a FIXED quantity")
+        self.set_target(sp.body, float(value) / sp.modulus)
+        specs = dict(self.scene.metadata["quantities"])
+        specs[name] = replace(sp, target=float(value))
+        self._set_scene(replace(self.scene, metadata=dict(self.scene.metadata,
+                                                           quantities=specs)))
+
+    # -- lisfem's default ---------------------------------------------------------------------
+    def refine_to(self, resolution: int):
+        """Refine (on circles) every refinable chain to at least ``resolution`` edges.
+
+        Chains whose edges carry (two-sided) constraints, ``FIXED`` or ``NO_REFINE`` are left
+        alone, so their attributes never need inheriting (walls are inherited); each step at
+        most doubles a chain (longest edges first).
+        """
+        sc = self.scene
+        while True:
+            counts, grow = [], False
+            for ch, ok in zip(mesh.chains(sc), mesh.refinable_chains(sc)):
+                ne = len(ch.edges)
+                target = min(2 * ne, max(ne, int(resolution))) if ok else ne
+                grow |= target > ne
+                counts.append(target)
+            if not grow:
+                break
+            sc = mesh.refine(sc, counts)
+        self._set_scene(sc)
+
+    def solve(self, *, resolution: int | None = None, **kw):
+        """lisfem's default: refine to ``resolution`` edges per chain (if given), then minimise
+        coarse to fine (:func:`lisfem.solver.minimize`, which retries from a finer coarse level
+        by itself if a level fails) on that mesh."""
+        from lisfem.solver import minimize
+        if resolution:
+            self.refine_to(resolution)
+        before = self.scene
+        self._tell(f"solving coarse to fine, {before.n_vertices} vertices")
+        sol = minimize(before, **dict(dict(options=self.options), **kw))
+        self.solution = None
+        self._adopt(sol)
+        return sol
+
+    def set_element(self, element: str):
+        """Convert the curves to the element ``element`` (``"linear"``, ``"arc"``), same
+        edges per curve (:func:`lisfem.mesh.with_element`)."""
+        from lisfem.mesh import chain_edge_counts, with_element
+        self._set_scene(with_element(self.scene, element, chain_edge_counts(self.scene)))
+
+    def solve_with_error(self, *, resolution: int | None = None, accuracy=None,
+                         element: str | None = None, **kw):
+        """:meth:`solve` with error estimates (:func:`lisfem.accuracy.solve_with_error`):
+        refine to ``resolution`` (if given), then solve coarse to fine and, with ``accuracy``,
+        keep doubling until the estimated errors meet it; with ``accuracy`` and no
+        ``element`` the cheapest element for it (:mod:`lisfem.accuracy.element_choice`). The estimate
+        is kept in ``self.estimate``; returns it."""
+        from lisfem.accuracy.element_choice import solve_with_element as solve_with_error
+        if element is not None:
+            self.set_element(element)
+        if resolution:
+            self.refine_to(resolution)
+        self._tell(f"solving coarse to fine, {self.scene.n_vertices} vertices"
+                   + (f", accuracy {accuracy:g}" if isinstance(accuracy, float) else ""))
+        est = solve_with_error(self.scene, accuracy=accuracy, element=element,
+                               **dict(dict(options=self.options), **kw))
+        self.solution = None
+        self._adopt(est.solution)
+        self.estimate = est
+        return est

@@ -1,0 +1,1 @@
+"""Problems with known answers: the classic builders and independent exact solutions."""

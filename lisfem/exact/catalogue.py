@@ -1,0 +1,295 @@
+"""Scene builders for the classic exact problems, and the pieces builders share.
+
+:func:`free_bubble`, :func:`sessile_drop`, :func:`triple_junction`: each returns a
+:class:`~lisfem.model.scene.Scene` at the requested resolution (edges per interface) with a crude
+initial guess; :func:`lisfem.minimize` does the rest. Builders take ``model="string"`` (plane
+curves) or ``model="axisymmetric"`` (generating curves ``(r, z)`` revolved about ``r = 0``) where
+both make sense. Half scenes have the mirror line (2D) or axis (3D) at ``x = 0`` and the
+substrate at ``y = 0``, a wall (one-sided constraint ``y >= 0``) for every vertex that is not a
+contact point. The LIS droplet is built by :func:`lisfem.lis.lis_droplet`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from lisfem.runtime import roundoff
+from lisfem.model import validation
+from lisfem.model.elements import element_for
+from lisfem.model.scene import (Body, LevelSet, PointTerm, Scene, axis_x0, coordinate_x, disc_area,
+                                substrate_y0)
+
+AXIS = LevelSet("axis x=0", axis_x0)
+SUBSTRATE = LevelSet("substrate y=0", substrate_y0)
+WALL = LevelSet("substrate wall y>=0", substrate_y0, side=1)   # no interface below y = 0
+
+
+def check_model(model):
+    """Raise ValueError unless ``model`` is ``"string"`` or ``"axisymmetric"``."""
+    if model not in ("string", "axisymmetric"):
+        raise ValueError(f"model must be 'string' or 'axisymmetric', not {model!r}")
+
+
+def check_resolution(resolution, minimum=2, interfaces=1):
+    """``resolution`` (edges per interface) as a checked int (see lisfem.model.validation)."""
+    return validation.resolution(resolution, minimum=minimum, interfaces=interfaces)
+
+
+def check_positive(name, value):
+    """``value`` as a positive finite float (a volume or area), or a ValueError naming ``name``."""
+    return validation.volume(name, value)
+
+
+def polygon_content(points: np.ndarray, model: str) -> float:
+    """Content of a closed polygon (area in 2D, volume of revolution about x = 0 in 3D).
+
+    Positive for a counter-clockwise polygon; the same integrals as :mod:`lisfem.model.elements`,
+    in numpy, for building initial guesses.
+    """
+    P = np.asarray(points, dtype=float)
+    x0, y0 = P[:, 0], P[:, 1]
+    x1, y1 = np.concatenate([x0[1:], x0[:1]]), np.concatenate([y0[1:], y0[:1]])
+    dx, dy = x1 - x0, y1 - y0
+    if model == "string":
+        return float(np.sum(-0.5 * (y0 + y1) * dx))
+    return float(np.sum(-2 * np.pi * dx * (x0 * y0 + 0.5 * (x0 * dy + y0 * dx) + dx * dy / 3)))
+
+
+def cap_radius(volume, theta, model):
+    """Radius of a cap of contact angle theta holding ``volume`` (half-area in 2D)."""
+    if model == "string":
+        return np.sqrt(2 * volume / (theta - np.sin(theta) * np.cos(theta)))
+    c = np.cos(theta)
+    return (3 * volume / (np.pi * (2 - 3 * c + c ** 3))) ** (1 / 3)
+
+
+def with_builder_element(build, model: str, element: str, resolution, minimum: int = 1):
+    """``build(resolution)`` with the edges of ``element`` (``"linear"`` or ``"arc"``, see
+    :func:`lisfem.model.elements.element_for`): straight edges are built directly (default
+    resolution 128); a curved element's scene is the straight guess at twice its resolution
+    (default: the element's ``default_resolution``, at least ``minimum``) resampled to that many
+    curved edges per interface (:func:`lisfem.mesh.resample`)."""
+    el = element_for(model, element)         # raises on an unknown element
+    if not el.n_dofs:
+        return build(el.default_resolution if resolution is None else resolution)
+    m = max(minimum, el.default_resolution) if resolution is None else int(resolution)
+    if m < minimum:
+        raise ValueError(f"resolution must be at least {minimum} {el.name} edges per "
+                         f"interface, got {m!r}")
+    from lisfem.mesh import chains, resample
+    linear = build(2 * m)
+    out = resample(linear, [m] * len(chains(linear)), element=el.name)
+    return replace(out, metadata=dict(out.metadata, element=el.name, resolution=m))
+
+
+def free_bubble(model: str = "string", *, volume: float = np.pi, tension: float = 1.0,
+                resolution: int | None = None, aspect: float = 1.3,
+                element: str = "linear") -> Scene:
+    """A free closed curve (2D) or a free bubble (3D) of given area/volume.
+
+    Exact answer: a circle of radius R with pressure ``tension/R`` (2D) or a sphere with pressure
+    ``2 tension/R`` (3D). The initial guess is an ellipse of the given aspect ratio. In 3D the
+    generating curve runs from the bottom to the top of the axis (both ends on ``x = 0``).
+    ``element``: ``"linear"`` (``resolution`` default 128) or ``"arc"`` (circular arcs,
+    default 2; :func:`with_builder_element`).
+    """
+    check_model(model)
+    if resolution is None or element_for(model, element).n_dofs:
+        return with_builder_element(
+            lambda n: free_bubble(model, volume=volume, tension=tension, resolution=n,
+                                  aspect=aspect), model, element, resolution, minimum=2)
+    n = check_resolution(resolution, 3)
+    volume = check_positive("volume", volume)
+    if model == "string":
+        t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+        a = np.sqrt(volume / np.pi * aspect)
+        verts = np.column_stack([a * np.cos(t), a / aspect * np.sin(t)])
+        edges = np.column_stack([np.arange(n), (np.arange(n) + 1) % n])
+        vcons = [()] * n
+        constraints = ()
+    else:
+        t = np.linspace(-np.pi / 2, np.pi / 2, n + 1)
+        a = (3 * volume / (4 * np.pi) * aspect) ** (1 / 3)
+        verts = np.column_stack([a / aspect * np.cos(t), a * np.sin(t)])
+        verts[0, 0] = verts[-1, 0] = 0.0
+        edges = np.column_stack([np.arange(n), np.arange(1, n + 1)])
+        vcons = [()] * (n + 1)
+        vcons[0] = vcons[-1] = (0,)
+        constraints = (AXIS,)
+    m = len(edges)
+    verts = roundoff.coordinates(verts)     # LISFEM_PERTURB (off by default)
+    return Scene(model=model, vertices=verts, edges=edges, tensions=np.full(m, float(tension)),
+                 fixed=np.zeros(len(verts), bool), vertex_constraints=tuple(vcons),
+                 constraints=constraints,
+                 bodies=(Body("bubble", tuple(range(m)), (1,) * m, volume),),
+                 interface_names=("surface",),
+                 metadata=dict(kind="free_bubble", model=model, volume=volume, tension=tension),
+                 parameters=dict(volume=volume, tension=tension),
+                 laws={"tension/surface": lambda p, xp: 1.0 * p["tension"],
+                       "target/bubble": lambda p, xp: 1.0 * p["volume"]})
+
+
+def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: float = np.pi / 2,
+                 tension: float = 1.0, resolution: int | None = None, gravity: float = 0.0,
+                 density: float = 1.0, element: str = "linear") -> Scene:
+    """A drop on the substrate with Young angle ``theta_young`` (radians), half scene.
+
+    The wetting energy is ``-tension cos(theta_young)`` times the wetted measure (a point term on
+    the contact vertex). In 2D ``volume`` is the whole drop's area. Exact answer: a circular arc
+    (2D) or spherical cap (3D) meeting the substrate at ``theta_young`` with pressure
+    ``tension/R`` (2D) or ``2 tension/R`` (3D). The guess is a cap at a different angle.
+
+    ``gravity`` (``g``, default 0) with the drop's ``density``: the energy gains ``g density
+    integral y dV`` (gravity pulls towards ``-y``, onto the substrate; the Bond number is
+    ``density g R^2 / tension``). The drop is then no longer a circular cap: its exact shape
+    solves the Young-Laplace equation with gravity (a shooting reference). ``element``:
+    ``"linear"`` (``resolution`` default 128) or ``"arc"`` (circular arcs, default 1 in 2D,
+    8 in 3D; :func:`with_builder_element`).
+    """
+    check_model(model)
+    if resolution is None or element_for(model, element).n_dofs:
+        return with_builder_element(
+            lambda n: sessile_drop(model, volume=volume, theta_young=theta_young,
+                                   tension=tension, resolution=n, gravity=gravity,
+                                   density=density), model, element, resolution)
+    n = check_resolution(resolution)
+    volume = check_positive("volume", volume)
+    theta_young = validation.open_angle("theta_young", theta_young)
+    v = volume / 2 if model == "string" else volume
+    guess = 0.5 * theta_young + 0.5 * np.pi / 2
+    R = cap_radius(v, guess, model)
+    yc = -R * np.cos(guess)
+    ang = np.linspace(np.pi / 2, np.pi / 2 - guess, n + 1)
+    verts = np.column_stack([R * np.cos(ang), yc + R * np.sin(ang)])
+    verts[0, 0], verts[-1, 1] = 0.0, 0.0
+    edges = np.column_stack([np.arange(n), np.arange(1, n + 1)])
+    vcons = [(2,)] * (n + 1)        # the substrate is a wall for the free vertices
+    vcons[0], vcons[n] = (0, 2), (1,)
+    wet = coordinate_x if model == "string" else disc_area
+    verts = roundoff.coordinates(verts)     # LISFEM_PERTURB (off by default)
+    return Scene(model=model, vertices=verts, edges=edges, tensions=np.full(n, float(tension)),
+                 fixed=np.zeros(n + 1, bool), vertex_constraints=tuple(vcons),
+                 constraints=(AXIS, SUBSTRATE, WALL),
+                 bodies=(Body("drop", tuple(range(n)), (-1,) * n, v,
+                              density=float(density) if gravity else 0.0),),
+                 point_terms=(PointTerm("wetting", (n,), (-tension * np.cos(theta_young),), wet),),
+                 interface_names=("surface",), landmarks=dict(apex=0, contact=n),
+                 gravity=float(gravity),
+                 metadata=dict(kind="sessile_drop", model=model, volume=volume,
+                               theta_young=theta_young, tension=tension,
+                               **(dict(gravity=float(gravity), density=float(density))
+                                  if gravity else {})),
+                 parameters=dict(volume=volume, theta_young=theta_young, tension=tension),
+                 laws={"tension/surface": lambda p, xp: 1.0 * p["tension"],
+                       "weights/wetting": lambda p, xp: -p["tension"] * xp.cos(p["theta_young"]),
+                       "target/drop": lambda p, xp: (0.5 if model == "string" else 1.0)
+                       * p["volume"]})
+
+
+def triple_junction(tensions=(1.0, 1.0, 1.0), *, resolution: int = 4,
+                    start=(0.15, -0.1), element: str = "linear") -> Scene:
+    """Three straight films from fixed ends at unit distance (directions 90, 210, 330 deg) to one
+    free junction (2D). Exact answer: the junction where the tension vectors balance, so the
+    angle between films i and j satisfies the sine law (Neumann's triangle). ``element``:
+    ``"linear"`` or ``"arc"`` (``resolution`` arcs per film)."""
+    if element_for("string", element).n_dofs:
+        return with_builder_element(
+            lambda n: triple_junction(tensions, resolution=n, start=start), "string", element,
+            resolution)
+    n = check_resolution(resolution, 1)
+    t = np.asarray(tensions, dtype=float)
+    if t.shape != (3,) or np.any(t <= 0):
+        raise ValueError("tensions must be three positive numbers")
+    if np.any(2 * t >= t.sum()):
+        raise ValueError(f"tensions {tuple(t)} violate the triangle inequality: no junction")
+    ends = np.array([[np.cos(a), np.sin(a)] for a in np.radians([90.0, 210.0, 330.0])])
+    J = np.asarray(start, dtype=float)
+    verts = [J]
+    edges, tens, iface = [], [], []
+    fixed = [False]
+    for k in range(3):
+        prev = 0
+        for i in range(1, n + 1):
+            verts.append(J + (ends[k] - J) * i / n)
+            fixed.append(i == n)
+            edges.append((prev, len(verts) - 1))
+            prev = len(verts) - 1
+            tens.append(t[k])
+            iface.append(k)
+    verts = roundoff.coordinates(np.array(verts))     # LISFEM_PERTURB
+    return Scene(model="string", vertices=np.array(verts), edges=np.array(edges),
+                 tensions=np.array(tens), fixed=np.array(fixed),
+                 vertex_constraints=tuple(() for _ in verts), edge_interface=np.array(iface),
+                 interface_names=("film0", "film1", "film2"), landmarks=dict(junction=0),
+                 metadata=dict(kind="triple_junction", tensions=tuple(t)),
+                 parameters={f"tension{k}": float(t[k]) for k in range(3)},
+                 laws={f"tension/film{k}": (lambda k: lambda p, xp: 1.0 * p[f"tension{k}"])(k)
+                       for k in range(3)})
+
+
+def _cap_height(volume, radius, model):
+    """Height of the circular cap (2D arc) over a chord of half-width ``radius`` holding
+    ``volume`` (2D: the whole area), by bisection (the content grows monotonically)."""
+    R = radius
+
+    def content(h):
+        rho = (R * R + h * h) / (2 * h)
+        if model == "axisymmetric":
+            return np.pi * h * (3 * R * R + h * h) / 6
+        a = 2 * np.arctan2(h, R) * 2        # the arc's turning angle (twice the half angle)
+        return 0.5 * rho * rho * (a - np.sin(a))
+
+    lo, hi = 1e-9 * R, R
+    while content(hi) < volume:
+        hi *= 2
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if content(mid) < volume else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def pendant_drop(model: str = "axisymmetric", *, bond: float = 1.0, volume: float = 1.0,
+                 radius: float = 1.0, tension: float = 1.0, resolution: int = 64) -> Scene:
+    """A drop hanging below a ring (2D: a slot) of ``radius`` in the plane ``y = 0``, half scene.
+
+    The contact line is pinned on the ring (the vertex at ``(radius, 0)`` is fixed); the apex is
+    on the axis below it. Gravity pulls towards ``-y`` with Bond number ``bond = density g
+    radius^2 / tension`` (the scene has density 1 and ``gravity = bond tension / radius^2``).
+    ``volume``: the liquid below the ring's plane (2D: the whole drop's area; the half scene
+    holds half of it). The volume has a largest value along the branch (the fold: beyond it
+    no pendant drop exists); the exact branch is :mod:`lisfem.exact.young_laplace`'s
+    :func:`~lisfem.exact.young_laplace.pendant_drop_exact`. The initial guess is the circular cap
+    through the ring holding ``volume``.
+    """
+    check_model(model)
+    n = check_resolution(resolution)
+    volume = check_positive("volume", volume)
+    radius = check_positive("radius", radius)
+    tension = check_positive("tension", tension)
+    bond = validation.number("bond", bond)
+    if bond < 0:
+        raise validation.InputError(f"bond = {bond!r}: the Bond number must be >= 0")
+    v = volume / 2 if model == "string" else volume
+    h = _cap_height(volume, radius, model)
+    rho = (radius * radius + h * h) / (2 * h)
+    centre = -h + rho
+    # angles from the centre: the apex straight below, the ring at atan2(-centre, radius)
+    a0, a1 = -np.pi / 2, np.arctan2(-centre, radius)
+    ang = np.linspace(a0, a1, n + 1)
+    verts = np.column_stack([rho * np.cos(ang), centre + rho * np.sin(ang)])
+    verts[0, 0] = 0.0
+    verts[-1] = (radius, 0.0)
+    edges = np.column_stack([np.arange(n), np.arange(1, n + 1)])
+    vcons = [()] * (n + 1)
+    vcons[0] = (0,)
+    fixed = np.zeros(n + 1, bool)
+    fixed[n] = True
+    return Scene(model=model, vertices=verts, edges=edges, tensions=np.full(n, float(tension)),
+                 fixed=fixed, vertex_constraints=tuple(vcons), constraints=(AXIS,),
+                 bodies=(Body("drop", tuple(range(n)), (1,) * n, v, density=1.0),),
+                 gravity=bond * tension / radius ** 2,
+                 interface_names=("surface",), landmarks=dict(apex=0, contact=n),
+                 metadata=dict(kind="pendant_drop", model=model, volume=volume, bond=bond,
+                               radius=radius, tension=tension))

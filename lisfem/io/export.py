@@ -1,0 +1,227 @@
+"""Results out of lisfem: JSON of every number, VTK (VTU) through meshio, matplotlib plots.
+
+``result_dict(scene, ...)``   a plain, JSON-ready dict: energy, bodies (volume, target, pressure),
+                              solver status, the caller's measured blocks (``measures``, e.g. the
+                              LIS block), the mesh itself, lisfem version and the sha256 of the
+                              input
+``write_json(path, data)``    writes it (NaN/inf become null)
+``write_vtk(path, scene)``    the curve as ``line`` cells (points ``(x, y, 0)``); for axisymmetric
+                              scenes also the revolved surface as ``quad`` cells (the ``(r, z)``
+                              curve swept about the z axis); cell data ``interface`` and
+                              ``tension`` on both blocks
+``plot_interfaces(scene, ax=None, mirror=False)``   draws each interface in its own colour and
+                              the landmarks; returns the axes. matplotlib is imported lazily.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+
+import numpy as np
+
+
+def sha256_of(data) -> str:
+    """sha256 hex digest of bytes, text, or a JSON-serialisable object (canonical form)."""
+    if isinstance(data, str):
+        data = data.encode("utf-8")
+    elif not isinstance(data, (bytes, bytearray)):
+        data = json.dumps(data, sort_keys=True, default=str).encode("utf-8")
+    return hashlib.sha256(data).hexdigest()
+
+
+def file_sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 16), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _clean(x):
+    """Numbers and containers as plain JSON values (non-finite floats -> None)."""
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _clean(x.tolist())
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        x = float(x)
+        return x if math.isfinite(x) else None
+    if x is None or isinstance(x, str):
+        return x
+    return str(x)
+
+
+def result_dict(scene, *, energy, pressures, volumes=None, solution=None, nit=None,
+                source=None, input_sha256=None, parameters=None, commands=None,
+                measures=None, extra=None, energy_error=None, pressure_errors=None,
+                accuracy=None) -> dict:
+    """Every number of a result, JSON-ready (see the module docstring). ``measures``: name ->
+    a dict (or None) of measured quantities, written before the mesh (``lisfem run`` passes
+    ``{"lis": ...}``, :func:`lisfem.lis.lis_block`, whose estimated quantities carry their
+    ``<key>_error`` siblings). ``energy_error`` and ``pressure_errors`` (body -> error) are
+    written as ``energy_error`` and ``bodies.<name>.pressure_error`` (same units as the value);
+    ``accuracy`` (a dict) as the ``accuracy`` entry. ``levels[i]`` has ``edges``, ``vertices``,
+    ``nit``, ``residual`` and ``seconds``."""
+    from lisfem import __version__
+    if volumes is None:
+        from lisfem.assembly.problem import evaluate
+        volumes = evaluate(scene)[1]
+    bodies = {b.name: dict(volume=float(volumes[b.name]),
+                           target=None if b.pressure is not None else float(b.target),
+                           pressure=float(pressures.get(b.name, 0.0)), density=float(b.density),
+                           prescribed_pressure=b.pressure is not None)
+              for b in scene.bodies}
+    for name, err in (pressure_errors or {}).items():
+        if name in bodies:
+            bodies[name]["pressure_error"] = float(err)
+    out = dict(
+        lisfem_version=__version__, input=source, input_sha256=input_sha256,
+        parameters=dict(parameters or {}), commands=commands, model=scene.model,
+        energy=float(energy), **({} if energy_error is None else
+                                 dict(energy_error=float(energy_error))), bodies=bodies,
+        n_vertices=scene.n_vertices, n_edges=scene.n_edges,
+    )
+    if solution is not None:
+        out.update(success=bool(solution.success), status=int(solution.status),
+                   message=solution.message, residual=float(solution.residual),
+                   volume_error=float(solution.volume_error),
+                   min_reduced_eigenvalue=solution.min_reduced_eigenvalue,
+                   warnings=list(solution.warnings), levels=[dict(lv) for lv in solution.levels])
+    if nit is not None:
+        out["nit"] = int(nit)
+    if accuracy is not None:
+        out["accuracy"] = accuracy
+    out.update(measures or {})
+    out["mesh"] = dict(
+        vertices=np.asarray(scene.vertices).tolist(), edges=np.asarray(scene.edges).tolist(),
+        tensions=np.asarray(scene.tensions).tolist(), fixed=np.asarray(scene.fixed).tolist(),
+        interfaces=list(scene.interface_names),
+        edge_interface=np.asarray(scene.edge_interface).tolist(),
+        landmarks=dict(scene.landmarks), element=scene.element,
+        **({"edge_dofs": np.asarray(scene.edge_dofs).tolist()} if scene.n_edge_dofs else {}))
+    if extra:
+        out.update(extra)
+    return _clean(out)
+
+
+def write_json(path, data: dict):
+    with open(path, "w", encoding="utf-8") as fh:
+        json.dump(_clean(data), fh, indent=1, allow_nan=False)
+        fh.write("\n")
+
+
+def sampled_curves(scene):
+    """The scene's curves as straight segments: ``(points, segments, owner)``, ``owner[k]`` the
+    edge of segment ``k``. Straight edges are themselves (the points are the vertices); curved
+    edges (arcs) are sampled along their curves, the vertices first
+    (:meth:`lisfem.model.elements.Element.segments`), so plots and exports show the element's shape."""
+    from lisfem.model.elements import element_of
+    return element_of(scene).segments(scene.vertices, scene.edges, scene.edge_dofs)
+
+
+def revolved_surface(scene, n_theta: int = 64):
+    """Points (M, 3) and quads (K, 4) of the axisymmetric scene's curve swept about the z axis
+    (curved edges sampled along their curves, :func:`sampled_curves`), with the index of the
+    edge each quad comes from."""
+    V, E_s, owner = sampled_curves(scene)
+    phi = np.linspace(0.0, 2 * np.pi, n_theta, endpoint=False)
+    r, z = V[:, 0], V[:, 1]
+    pts = np.stack([r[None, :] * np.cos(phi)[:, None], r[None, :] * np.sin(phi)[:, None],
+                    np.broadcast_to(z, (n_theta, len(z)))], axis=-1).reshape(-1, 3)
+    n = len(V)
+    E = np.asarray(E_s)
+    j = np.arange(n_theta)
+    jn = (j + 1) % n_theta
+    a, b = E[:, 0], E[:, 1]
+    quads = np.stack([j[:, None] * n + a, j[:, None] * n + b, jn[:, None] * n + b,
+                      jn[:, None] * n + a], axis=-1).reshape(-1, 4)
+    edge_of = np.broadcast_to(np.asarray(owner), (n_theta, len(E))).reshape(-1)
+    return pts, quads, edge_of
+
+
+def write_vtk(path, scene, n_theta: int = 64):
+    """Write the curve (and, axisymmetric, the revolved surface) with meshio (format by suffix,
+    e.g. ``.vtu``, ``.xdmf``)."""
+    import meshio
+    V, E, owner = sampled_curves(scene)          # curved edges sampled along their curves
+    E = np.asarray(E, dtype=np.int64)
+    iface = np.asarray(scene.edge_interface, dtype=np.int64)[owner]
+    tens = np.asarray(scene.tensions, dtype=float)[owner]
+    vfixed = np.r_[np.asarray(scene.fixed, bool), np.zeros(len(V) - scene.n_vertices, bool)]
+    if scene.model == "axisymmetric":
+        # the generating curve in the x-z plane, followed by the revolved surface
+        curve = np.column_stack([V[:, 0], np.zeros(len(V)), V[:, 1]])
+        spts, quads, edge_of = revolved_surface(scene, n_theta)
+        points = np.vstack([curve, spts])
+        cells = [("line", E), ("quad", quads + len(V))]
+        iface_all = np.asarray(scene.edge_interface, dtype=np.int64)
+        tens_all = np.asarray(scene.tensions, dtype=float)
+        cell_data = {"interface": [iface, iface_all[edge_of]],
+                     "tension": [tens, tens_all[edge_of]]}
+        fixed = np.r_[vfixed, np.repeat(vfixed[None, :], n_theta, 0).reshape(-1)]
+    else:
+        points = np.column_stack([V, np.zeros(len(V))])
+        cells = [("line", E)]
+        cell_data = {"interface": [iface], "tension": [tens]}
+        fixed = vfixed
+    mesh = meshio.Mesh(points, cells, point_data={"fixed": fixed.astype(np.int64)},
+                       cell_data=cell_data)
+    mesh.write(path)
+    return mesh
+
+
+def plot_interfaces(scene, ax=None, *, mirror: bool = False, landmarks: bool = True,
+                    **line_kw):
+    """Draw the scene's interfaces (one colour each) and its landmarks; returns ``ax``.
+
+    ``mirror=True`` also draws the mirror image in ``x = 0`` (whole droplet from a half scene).
+    """
+    if ax is None:
+        import matplotlib.pyplot as plt
+        ax = plt.gca()
+    V = np.asarray(scene.vertices)
+    P, E, owner = sampled_curves(scene)          # curved edges drawn along their curves
+    names = list(scene.interface_names) or ["curve"]
+    for k, name in enumerate(names):
+        idx = np.flatnonzero(np.asarray(scene.edge_interface)[owner] == k)
+        if not len(idx):
+            continue
+        color = f"C{k % 10}"
+        for sgn in ((1, -1) if mirror else (1,)):
+            segs = P[E[idx]] * np.array([sgn, 1.0])
+            xs = np.column_stack([segs[:, 0, 0], segs[:, 1, 0], np.full(len(idx), np.nan)])
+            ys = np.column_stack([segs[:, 0, 1], segs[:, 1, 1], np.full(len(idx), np.nan)])
+            ax.plot(xs.ravel(), ys.ravel(), color=color, label=name if sgn == 1 else None,
+                    **line_kw)
+    if landmarks and scene.landmarks:
+        P = V[list(scene.landmarks.values())]
+        ax.plot(P[:, 0], P[:, 1], "k.", ms=4)
+    if scene.constraints:
+        ax.axhline(0.0, color="0.6", lw=0.8, zorder=0)
+    ax.set_aspect("equal")
+    ax.set_xlabel("r" if scene.model == "axisymmetric" else "x")
+    ax.set_ylabel("z" if scene.model == "axisymmetric" else "y")
+    if len(names) > 1:
+        ax.legend(loc="best", fontsize="small")
+    return ax
+
+
+def save_plot(path, scene, *, mirror: bool = False, title: str | None = None):
+    """Plot to a file without pyplot (no GUI backend needed)."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(6, 4), dpi=120)
+    ax = fig.subplots()
+    plot_interfaces(scene, ax=ax, mirror=mirror)
+    if title:
+        ax.set_title(title, fontsize="small")
+    fig.tight_layout()
+    fig.savefig(path)
+    return ax

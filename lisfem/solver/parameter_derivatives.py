@@ -1,0 +1,167 @@
+"""The partial derivatives of the solver's KKT residual with respect to a scene's named
+parameters, at a fixed state and fixed multipliers: the input of implicit differentiation
+(sensitivities, fits). The laws (:mod:`lisfem.model.parameters`) are differentiated by
+``jax.jacfwd``; the assembly (:func:`coefficient_derivative`) turns the
+coefficients' derivatives into the residual's, with the same compiled kernels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from lisfem.assembly import problem as assembly
+from lisfem.assembly.problem import Problem
+from lisfem.model.parameters import coefficient_jacobian, split
+
+__all__ = ["ParameterDerivatives", "kkt_parameter_derivatives", "coefficient_derivative"]
+
+
+@dataclass(frozen=True)
+class ParameterDerivatives:
+    """Partial derivatives of the KKT residual with respect to named parameters, at a fixed
+    state and fixed multipliers, in the solver's packed variables (:class:`lisfem.assembly.problem.
+    Problem`: ``X = pack(state)``).
+
+    The residual is ``r = (grad_X L, V - V0, g)`` with the Lagrangian
+    ``L = E - sum_b nu_b (V_b - V0_b) - sum_k mu_k g_k`` (:mod:`lisfem.assembly.problem`).
+
+    names         the parameters, in column order
+    d_gradient    ``(n, k)``: d(grad_X L)/dp (energy gradient and multiplier terms)
+    d_constraints ``(B, k)``: d(V_b - V0_b)/dp for the global constraints, in the order of
+                  ``constraint_names`` (the Problem's ``body_names``)
+    d_levelsets   ``(m, k)``: d g/dp of the level-set rows (zero: level sets take no
+                  coefficients)
+    """
+
+    names: tuple
+    d_gradient: np.ndarray
+    d_constraints: np.ndarray
+    d_levelsets: np.ndarray
+    constraint_names: tuple
+
+
+def kkt_parameter_derivatives(scene, names: Sequence[str], *, pressures: Mapping | None = None,
+                              problem=None) -> ParameterDerivatives:
+    """``d r / d p`` of the KKT residual at ``scene``'s state and the multipliers
+    ``pressures`` (name -> value, as in ``Solution.pressures``; missing ones are 0) for the
+    parameters ``names`` (see :class:`ParameterDerivatives`). Exact: the laws are
+    differentiated by ``jax.jacfwd`` and every term is linear in its coefficients, so the
+    assembly evaluated with the coefficients' derivatives in place of their values is the
+    derivative (the same compiled kernels). ``problem``: a :class:`lisfem.assembly.problem.Problem` of
+    this scene's topology to reuse."""
+    prob = problem if problem is not None else Problem(scene)
+    names = tuple(names)
+    jac = coefficient_jacobian(scene, names)
+    press = dict(pressures or {})
+    nu = np.array([float(press.get(b, 0.0)) for b in prob.body_names])
+    cols_g, cols_c = [], []
+    for j in range(len(names)):
+        dc = {a: v[..., j] for a, v in jac.items()}
+        g, c = coefficient_derivative(prob, scene.state, nu, dc)
+        cols_g.append(g)
+        cols_c.append(c)
+    k = len(names)
+    return ParameterDerivatives(
+        names=names, d_gradient=np.column_stack(cols_g) if k else np.zeros((prob.n, 0)),
+        d_constraints=np.column_stack(cols_c) if k else np.zeros((len(prob.body_names), 0)),
+        d_levelsets=np.zeros((prob.m, k)), constraint_names=prob.body_names)
+
+
+def coefficient_derivative(prob, coords, nu_b, dcoef):
+    """For a :class:`lisfem.assembly.problem.Problem` ``prob`` (its index maps and compiled kernels):
+    ``(d grad_X L, d(V - V0))`` at ``coords`` and fixed multipliers ``nu_b`` (of the
+    global constraints, ``body_names`` order) when the coefficients move by ``dcoef``
+    (address -> derivative, :mod:`lisfem.model.parameters`; level-set multipliers do not
+    enter: level sets take no coefficients). Every term is linear in its coefficients, so
+    this is the kernels evaluated with the derivatives in place of the coefficients (a
+    prescribed pressure times a content weight, the one product, by the product rule)."""
+    scene, n = prob.scene, prob.n_coord     # coordinate dofs: T^T maps them to the unknowns
+    P = prob._padded_coords(coords)
+    q = prob._edge_q(P)
+    nu_all = prob._nu_full(np.asarray(nu_b, dtype=float))
+    nbodies = prob.incidence.shape[1]
+    d_tension = np.zeros(prob.ne_pad)
+    d_grav = 0.0
+    d_dens = np.zeros(nbodies)
+    d_press = np.zeros(len(prob.all_body_names))
+    d_target = np.zeros(len(prob.all_body_names))
+    d_weights, d_modulus = {}, {}
+    for address, value in dcoef.items():
+        kind, name = split(address)
+        if kind == "tension":
+            k = scene.interface_names.index(name)
+            d_tension[: scene.n_edges][scene.edge_interface == k] = float(value)
+        elif kind == "gravity":
+            d_grav = float(value)
+        elif kind == "density":
+            d_dens[prob.all_body_names.index(name)] = float(value)
+        elif kind == "pressure":
+            d_press[prob.all_body_names.index(name)] = float(value)
+        elif kind == "target":
+            d_target[prob.all_body_names.index(name)] = float(value)
+        elif kind == "weights":
+            d_weights[name] = np.asarray(value, dtype=float)
+        elif kind == "modulus":
+            d_modulus[name] = float(value)
+    dens = np.array([b.density for b in scene.bodies]) if nbodies else np.zeros(0)
+    d_wg = (prob.incidence @ (d_grav * dens + scene.gravity * d_dens) if nbodies
+            else np.zeros(prob.ne_pad))
+    grad = np.zeros(n)
+    dvol = np.zeros(len(prob.all_body_names))
+    if np.any(d_tension) or np.any(d_wg):
+        kern = prob._edge_full if (prob.with_gravity or not np.any(d_wg)) else \
+            assembly._edge_kernels(scene.model, True, scene.element if prob.nd else "linear")
+        zero = np.zeros(prob.nk)
+        _, ge, _, _, _ = assembly._call(kern, prob.ne_pad, q,
+                                        assembly._pad_rows(d_tension, prob.nk),
+                                        assembly._pad_rows(d_wg, prob.nk), zero)
+        grad += np.bincount(prob._g_idx, weights=ge.ravel()[prob._g_sel], minlength=n)
+    if np.any(d_press):     # -P V of prescribed-pressure bodies: -dP grad V
+        grad -= d_press @ _volume_jacobians(prob, P[:-2])
+    for (full, vid, w, bidx, (g_sel, g_idx, _, _, _)), name in zip(prob._points,
+                                                                  prob._point_names):
+        if name not in d_weights:
+            continue
+        dw = np.zeros(len(w))
+        dw[: len(prob.scene.point_terms[prob._point_names.index(name)].vertices)] = \
+            d_weights[name]
+        f, g, _ = assembly._call(full, len(w), P[vid])
+        gw = np.bincount(g_idx, weights=(g * dw[:, None]).ravel()[g_sel], minlength=n)
+        if bidx < 0:
+            grad += gw
+        else:
+            dvol[bidx] += f @ dw
+            grad -= nu_all[bidx] * gw
+    for kern, coef, gidx, name in prob._integrals:
+        if name not in d_modulus:
+            continue
+        f, g, _ = assembly._call(kern, prob.ne_pad, q, (coef != 0) * d_modulus[name])
+        gi = np.bincount(prob._g_idx, weights=g.ravel()[prob._g_sel], minlength=n)
+        if gidx < 0:
+            grad += gi
+        else:
+            dvol[gidx] += float(f.sum())
+            grad -= nu_all[gidx] * gi
+    cb = prob.constrained
+    if prob.n_coord != prob.n:            # boundary-curve vertices (lisfem.model.boundary)
+        grad = prob.coordinate_jacobian(coords).T @ grad
+    return grad, dvol[cb] - d_target[cb]
+
+def _volume_jacobians(prob, coords):
+    """``(all global constraints, n)``: every global constraint's gradient at ``coords``
+    (prescribed-pressure bodies too: from the same scene with their pressures dropped)."""
+    lin = prob.linearize(coords, np.zeros(len(prob.body_names)), np.zeros(prob.m))
+    vjac_all = np.zeros((len(prob.all_body_names), prob.n))
+    vjac_all[prob.constrained] = lin.volume_jac
+    # prescribed-pressure bodies: their volume gradients, from a Problem without pressures
+    free = [j for j in range(len(prob.all_body_names)) if j not in set(prob.constrained)]
+    if free:
+        sc = prob.scene
+        alt = Problem(replace(sc, bodies=tuple(replace(b, pressure=None) for b in sc.bodies)))
+        lin2 = alt.linearize(coords, np.zeros(len(alt.body_names)), np.zeros(alt.m))
+        for j in free:
+            vjac_all[j] = lin2.volume_jac[alt.body_names.index(prob.all_body_names[j])]
+    return vjac_all

@@ -1,0 +1,495 @@
+"""Continuation sweeps over one control parameter (the paper's coarsen-then-refine schedule).
+
+``sweep(builder, "volume", values, fixed=dict(...))`` solves one equilibrium per value. The
+first value starts from the builder's guess; every next value starts from the previous
+equilibrium: its mesh is carried over with the new value's physical data (body targets,
+tensions per interface, point-term weights, taken by name from a freshly built scene, so the
+builder's own conventions, such as a half scene holding half the area, are respected),
+coarsened to a few edges per interface, re-solved, then refined progressively back to the resolution, solving at
+every level (:func:`lisfem.accuracy.solve_levels`). The levels give Richardson error
+estimates for free (:mod:`lisfem.accuracy`).
+
+Failures are values: a point whose builder raises (no initial guess, invalid angles) or whose
+solve does not converge is recorded with ``success=False`` and the message, and the sweep goes
+on from the last good equilibrium. A continuation start that fails is retried once from the
+builder's guess. With ``csv=path`` each row is written as soon as it is finished (flushed and
+synced), and ``resume=True`` skips the values already in the file, so an interrupted sweep
+loses nothing. The CSV itself (header, rows, lock, resume) is :mod:`lisfem.studies.sweep_csv`; this
+module is the sweep loop.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import time
+from dataclasses import dataclass
+from typing import Callable, Iterable, Mapping
+
+import numpy as np
+
+from lisfem.model import kinds
+from lisfem.accuracy.loop import solve_with_error
+from lisfem.mesh.resampling import chain_edge_counts
+from lisfem.model.scene import Scene
+# the sweep CSV (settings header, rows, lock, resume) lives in lisfem.studies.sweep_csv; its names are
+# re-exported here for the modules and scripts that import them from lisfem.studies.line_sweep
+from lisfem.studies.sweep_csv import (MARKER, MATCH_RTOL, SweepCSVError, _Lock, _alive, _append,
+                                      _columns, _differences, _fmt, _header_text, _open_csv,
+                                      _parse, _plain, _same, _write_all, read_csv,
+                                      read_csv_with_settings)  # noqa: F401
+
+log = logging.getLogger(__name__)
+
+#: quantities whose Richardson extrapolation and error estimate get their own columns (with the
+#: pressures ``pressure_<body>`` and the problem kind's ``estimated`` names)
+ESTIMATED = ("energy",)
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """One row (a dict) per value, in the order of the values.
+
+    Columns: the parameter; ``success``, ``message``, ``start`` (``builder`` or
+    ``continuation``), ``coarse`` (the first level's edge count used), ``seconds``, ``nit``
+    (all levels and marching steps), ``nit_levels`` (per level, ``;``-separated) and
+    ``nit_march`` (coarse steps of a large target jump, see :func:`march_targets`), ``edges``
+    (finest edges per interface); ``energy``, ``pressure_<body>``; every float field of the
+    measure (the problem kind's for ``measure="auto"``, :mod:`lisfem.model.kinds`);
+    ``<q>_extrapolated`` and ``<q>_error`` (Richardson, see :mod:`lisfem.accuracy`) for ``q``
+    in :data:`ESTIMATED`, the pressures and the kind's ``estimated`` names, and
+    ``<q>_extrapolated_error`` (the estimated error of the extrapolated value); then the kind's
+    ``sweep_columns`` (for LIS scenes ``theta_app_minus_eq13``, see :mod:`lisfem.lis`).
+    """
+
+    parameter: str
+    rows: tuple
+    solutions: tuple = ()
+    settings: Mapping | None = None
+    #: folds found by ``method="arclength"`` (:class:`lisfem.studies.arclength.Fold`: ``value``,
+    #: ``error``, the values per mesh level)
+    folds: tuple = ()
+    #: a grid's swept parameters (the first is :attr:`parameter`, the line parameter)
+    parameters: tuple = ()
+
+    def __len__(self):
+        return len(self.rows)
+
+    def column(self, name: str) -> np.ndarray:
+        """The column as a float array (``nan`` where a row has no value)."""
+        out = []
+        for r in self.rows:
+            v = r.get(name)
+            out.append(np.nan if v is None or isinstance(v, str) else float(v))
+        return np.array(out)
+
+    @property
+    def success(self) -> np.ndarray:
+        return np.array([bool(r.get("success")) for r in self.rows])
+
+    def to_csv(self, path) -> None:
+        _write_all(path, list(self.rows), self.settings)
+
+    def to_dataframe(self):
+        """The rows as a ``pandas.DataFrame`` (one row per point, the CSV's columns)."""
+        import pandas as pd
+        return pd.DataFrame(list(self.rows))
+
+    def to_xarray(self):
+        """An ``xarray.Dataset`` with one dimension per swept parameter (the optional extra
+        ``[xarray]``): every numeric column a variable on the grid."""
+        try:
+            import xarray  # noqa: F401
+        except ImportError as exc:
+            raise ImportError("SweepResult.to_xarray needs xarray: "
+                              "pip install 'lisfem[xarray]'") from exc
+        names = list(self.parameters or (self.parameter,))
+        df = self.to_dataframe()
+        keep = [c for c in df.columns if c in names or df[c].dtype.kind in "fiub"]
+        return df[keep].set_index(names).to_xarray()
+
+
+# --- continuation -----------------------------------------------------------------------------
+
+def continue_from(previous: Scene, fresh: Scene) -> Scene | None:
+    """``previous``'s mesh and shape with ``fresh``'s physical data, or ``None`` when the two
+    scenes are not the same kind of problem.
+
+    Taken from ``fresh`` by name (:meth:`lisfem.model.scene.Scene.with_physics`): body targets,
+    densities and prescribed pressures, the tension of every interface, point-term weights and
+    functions, constraints, generic terms, gravity, parameters and metadata. Needed for a match
+    (:meth:`lisfem.model.terms.Physics.mismatch`): the same model, interface, body, point-term,
+    constraint, term and landmark names, and one tension per interface.
+    """
+    if previous.model != fresh.model:
+        return None
+    phys = fresh.physics()
+    if phys.line_tension.per_interface is None or previous.physics().mismatch(phys):
+        return None
+    return previous.with_physics(phys)
+
+
+def march_targets(scene: Scene, previous_targets: Mapping, *, coarse: int = 8,
+                  max_factor: float = 2.0, options=None, **option_keywords):
+    """Coarse equilibrium of ``scene`` reached from ``previous_targets`` in small steps.
+
+    ``scene`` carries an equilibrium for ``previous_targets`` (body name -> volume) and the new
+    targets. When a target changes by more than ``max_factor`` (a 10x jump of the lubricant
+    volume), the coarsened mesh is walked to the new targets in geometric steps of at most that
+    factor, one cheap Newton solve at the coarse level each. Returns ``(scene, nit)``: the
+    coarse Scene at the new targets (its equilibrium) and the Newton iterations spent, or
+    ``(None, nit)`` if no marching is needed or a step fails.
+    """
+    from lisfem.mesh import chain_edge_counts, level_counts, resample
+    from lisfem.solver import SolverOptions, newton
+
+    opts = SolverOptions.resolve(options, **option_keywords).replace(check_stability=False)
+    new = {b.name: b.target for b in scene.bodies}
+    steps = 1
+    for name, t in new.items():
+        t0 = previous_targets.get(name)
+        if t0 and t and t0 * t > 0:
+            steps = max(steps, math.ceil(abs(math.log(t / t0)) / math.log(max_factor) - 1e-9))
+    nit = 0
+    if steps <= 1:
+        return None, nit
+    current = resample(scene, level_counts(chain_edge_counts(scene), coarse)[0])
+    press = None
+    for k in range(1, steps + 1):
+        f = k / steps
+        tg = {n: (previous_targets[n] ** (1 - f) * t ** f
+                  if previous_targets.get(n) and previous_targets[n] * t > 0 else t)
+              for n, t in new.items()}
+        sol = newton(current.with_targets(tg), pressures=press, options=opts)
+        nit += sol.nit
+        if not sol.success:
+            return None, nit
+        current, press = sol.scene, dict(sol.pressures)
+    return current, nit
+
+
+def _targets_only(previous: Scene, fresh: Scene) -> bool:
+    """Do the two scenes differ only in targets (same tensions, weights, gravity)?"""
+    return previous.physics().only_targets_differ(fresh.physics())
+
+
+def _row(parameter, value, est, start, seconds) -> dict:
+    sol = est.solution
+    row = {parameter: value, "success": bool(sol.success), "message": sol.message,
+           "start": start, "coarse": est.attempts[-1]["coarse"] if est.attempts else None,
+           "seconds": seconds, "nit": int(sol.nit),
+           "nit_levels": ";".join(str(lv["nit"]) for lv in sol.levels),
+           "edges": max(sol.levels[-1]["edges"]) if sol.levels else None}
+    if not sol.success:
+        return row
+    row.update(est.measures)
+    kind = kinds.kind_of(sol.scene)
+    estimated = ESTIMATED + (kind.estimated if kind is not None else ())
+    for name, r in est.estimates.items():
+        if name in estimated or name.startswith("pressure_"):
+            row[f"{name}_extrapolated"] = r.extrapolated
+            row[f"{name}_error"] = r.error
+            row[f"{name}_extrapolated_error"] = r.extrapolated_error
+    if est.accuracy is not None:
+        for name in est.best_values:
+            if name in estimated or name.startswith("pressure_"):
+                row[f"{name}_best"] = est.best(name)
+                row[f"{name}_best_error"] = est.error(name)
+        row.update(accuracy=est.accuracy if not isinstance(est.accuracy, Mapping) else
+                   json.dumps(_plain(dict(est.accuracy)), sort_keys=True),
+                   target_met=bool(est.target_met), accuracy_reason=est.reason or "",
+                   missed_by=est.missed_by)
+    if kind is not None and kind.sweep_columns is not None:
+        row.update(kind.sweep_columns(row, sol.scene))
+    if sol.warnings:
+        row["warnings"] = " | ".join(sol.warnings)
+    return row
+
+
+class _ElementBuilder:
+    """``builder``'s scene converted to ``element`` (its own edges per curve): a module-level
+    class, so a grid's worker processes can take it (picklable when ``builder`` is)."""
+
+    def __init__(self, builder, element: str):
+        self.builder, self.element = builder, element
+
+    def __call__(self, **kw):
+        from lisfem.mesh import chain_edge_counts, with_element
+        scene = self.builder(**kw)
+        return with_element(scene, self.element, chain_edge_counts(scene))
+
+    def __repr__(self):
+        return f"{_plain(self.builder)} as {self.element}"
+
+
+def with_sweep_element(builder, element: str, first: Mapping | None, accuracy):
+    """``(builder, element used, order, coarse)`` for :func:`sweep`'s ``element``: a name
+    converts every scene to it (its formal order, :attr:`lisfem.model.elements.Element.order`);
+    ``"auto"`` chooses by the pilots of :func:`lisfem.accuracy.element_choice.choose_element` on the
+    scene at ``first`` (the sweep's first point) for ``accuracy`` (its measured order).
+    ``coarse``: the element's first level (:data:`lisfem.accuracy.element_choice.COARSE_EDGES`)."""
+    from lisfem.accuracy.element_choice import COARSE_EDGES, choose_element
+    from lisfem.model.elements import element_for, element_names
+    if element == "auto" and accuracy is None:
+        raise ValueError("element='auto' chooses the element by the accuracy target: give "
+                         "accuracy=, or name the element")
+    if element == "auto" and first is None:
+        raise ValueError("element='auto' needs at least one value to choose on")
+    scene = builder(**first) if first is not None else None
+    model = scene.model if scene is not None else "string"
+    if element == "auto":
+        choice, _ = choose_element(scene, accuracy)
+        name, order = choice.element, float(choice.order)
+        log.info("sweep: element %s (%s)", name, choice.reason)
+    elif element in element_names(model):
+        name, order = element, float(element_for(model, element).order)
+    else:
+        raise ValueError(f"element must be 'auto' or one of {list(element_names(model))}, "
+                         f"not {element!r}")
+    formal = float(element_for(model, name).order)
+    return _ElementBuilder(builder, name), name, order, COARSE_EDGES.get(formal, 8)
+
+
+def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | None = None, *,
+          fixed: Mapping | None = None, csv=None, resume: bool = True, coarse: int = 8,
+          continuation: bool | str = True, measure="auto", error_levels: int = 3,
+          retry: bool = True, keep_solutions: bool = False, force: bool = False,
+          settings: Mapping | None = None, accuracy=None, max_edges: int | None = None,
+          max_seconds: float | None = None, order: float = 2.0, options=None,
+          method: str = "natural", element: str | None = None,
+          **option_keywords) -> SweepResult:
+    """Solve ``scene_builder(**fixed, parameter=value)`` for every value, by continuation.
+
+    ``order``: the convergence order the error estimates assume (2 for straight edges, 4 for
+    circular arcs: :attr:`lisfem.model.elements.Element.order`). ``coarse``: edges per interface of
+    the first level of every point (the previous equilibrium is coarsened to it). ``continuation=True`` starts a point from the previous
+    equilibrium when only body targets change (a volume parameter); when another
+    physical parameter changes (a tension or contact angle) it walks that parameter from
+    the previous equilibrium on the coarse mesh (:mod:`lisfem.solver.continuation`, through
+    ``minimize(start=)``), and falls back to the builder's guess if the walk fails;
+    ``continuation="all"`` continues from the previous shape with the new data in every case and
+    ``False`` never continues. ``measure``: see :func:`lisfem.accuracy.solve_with_error`.
+    ``error_levels``: the
+    number of finest levels used for the Richardson estimates. ``retry``: restart a failing
+    point with a finer coarse level. ``keep_solutions`` keeps every Solution in the result.
+    ``options``: the :class:`lisfem.solver.SolverOptions` of every solve (keywords of its
+    field names, ``tol``, ``vol_rtol``, ``max_iter``, ``spacing``, ``check_stability``,
+    override it). Returns a :class:`SweepResult`.
+
+    ``accuracy`` (with ``max_edges``, ``max_seconds``): every point is refined until it meets
+    the target, as :func:`lisfem.accuracy.solve_with_error` does (its first pass starts from
+    the continuation as usual); each row then also has ``<q>_best`` and ``<q>_best_error`` (the
+    reported value and its estimated error) for the estimated quantities, ``accuracy``,
+    ``target_met``, ``accuracy_reason`` (why it was missed) and ``missed_by``.
+
+    The CSV opens with a settings block (the builder, ``parameter``, every ``fixed`` value, the
+    sweep and solver options, the lisfem version, and ``settings``: anything else the caller
+    wants matched, e.g. the input file's hash). ``resume=True`` reuses the rows of an existing
+    CSV only if its settings match (swept values matched to a relative ``MATCH_RTOL``), and
+    otherwise raises :class:`SweepCSVError`; ``force=True`` (or ``resume=False``) starts the
+    file anew. A CSV not written by a lisfem sweep is never overwritten. A partial last row (an
+    interrupted write) is dropped and recomputed. ``<csv>.lock`` keeps a second sweep from
+    writing the same CSV at the same time.
+
+    ``lisfem.sweep`` (:func:`lisfem.studies.grid.sweep`) also takes a mapping ``{name: values, ...}``
+    for ``parameter``: a grid (:mod:`lisfem.studies.grid`), its
+    lines along the first name run on ``jobs`` worker processes or on the dask ``client``;
+    ``element``: None solves the builder's scenes as built; a name (``"linear"``, ``"arc"``)
+    converts every built scene to that element (the builder's edges per curve) with its formal
+    order for the estimates; ``"auto"`` (with ``accuracy``) runs the pilots of
+    :mod:`lisfem.accuracy.element_choice` on the first value's scene and solves every point with the
+    cheapest element for the target, with its measured order. Either way the rows get an
+    ``element`` column and the settings record the option (:func:`with_sweep_element`).
+
+    ``progress=True`` draws a progress line on stderr. ``method="arclength"``: pseudo-arclength
+    continuation from ``values[0]`` towards ``values[-1]`` through folds
+    (:mod:`lisfem.studies.arclength`; the result's ``folds``). A natural sweep whose step fails past a
+    fold stops there with "no equilibrium beyond ...: fold at ...".
+    """
+    from lisfem import __version__
+    fixed = dict(fixed or {})
+    if values is None:
+        raise ValueError("sweep needs the values of the parameter")
+    if parameter in fixed:
+        raise ValueError(f"parameter {parameter!r} is also in fixed")
+    values = [_plain(v) for v in values]      # plain numbers: np.float64 -> float
+    if method == "arclength":     # pseudo-arclength continuation through folds
+        if accuracy is not None:
+            raise ValueError("method='arclength' follows the branch on the builder's mesh; it "
+                             "takes no accuracy target (the folds get their errors from "
+                             "three meshes): leave accuracy out, or use method='natural'")
+        if element == "auto":
+            raise ValueError("method='arclength' takes no accuracy target, so it cannot choose "
+                             "the element: name it (element='arc' or 'linear')")
+        if element is not None:
+            scene_builder = with_sweep_element(scene_builder, element,
+                                               {**fixed, parameter: values[0]}, None)[0]
+        from lisfem.studies.arclength import sweep_arclength
+        return sweep_arclength(scene_builder, parameter, list(values), fixed=fixed,
+                               continue_from=continue_from, targets_only=_targets_only,
+                               result=SweepResult, csv=csv, settings=settings)
+    if method != "natural":
+        raise ValueError(f"method must be 'natural' or 'arclength', not {method!r}")
+    used = None
+    if element is not None:
+        scene_builder, used, el_order, el_coarse = with_sweep_element(
+            scene_builder, element, {**fixed, parameter: values[0]} if values else None,
+            accuracy)
+        order = el_order if order == 2.0 else order          # an explicit order wins
+        coarse = el_coarse if coarse == 8 else coarse        # so does an explicit coarse level
+    from lisfem.solver import SolverOptions
+    opts = SolverOptions.resolve(options, **option_keywords)
+    default = SolverOptions()
+    # the settings record the options that differ from the defaults (what the keywords did)
+    solver_kw = {k: getattr(opts, k) for k in SolverOptions.names()
+                 if getattr(opts, k) != getattr(default, k)}
+    meta = dict(builder=_plain(scene_builder), parameter=parameter, fixed=_plain(fixed),
+                coarse=coarse, continuation=continuation, error_levels=error_levels,
+                retry=retry, measure=measure if isinstance(measure, str) else _plain(measure),
+                solver=_plain(solver_kw), lisfem_version=__version__)
+    if settings:
+        meta["settings"] = _plain(dict(settings))
+    if accuracy is not None:     # only then in the settings: older CSVs keep resuming
+        meta.update(accuracy=_plain(accuracy), max_edges=max_edges, max_seconds=max_seconds)
+    if element is not None:      # likewise
+        meta.update(element=element, element_used=used)
+    solver_kw = dict(options=opts)            # what every solve_with_error gets
+    if order != 2.0:    # the element's order for the estimates (4 for arcs); only then recorded
+        meta["order"] = float(order)
+        solver_kw["order"] = float(order)
+    if accuracy is not None:
+        solver_kw = dict(solver_kw, accuracy=accuracy,
+                         **{k: v for k, v in (("max_edges", max_edges),
+                                              ("max_seconds", max_seconds)) if v is not None})
+    if csv is None:
+        return _sweep(scene_builder, parameter, values, fixed, None, [], meta, coarse,
+                      continuation, measure, error_levels, retry, keep_solutions, solver_kw)
+    with _Lock(csv):
+        done = _open_csv(csv, meta, parameter, resume, force)
+        if not done and os.path.exists(os.fspath(csv)):
+            os.remove(os.fspath(csv))
+        elif done:     # rewrite without a partial row, so appends start on a whole line
+            _write_all(csv, done, meta)
+        return _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse,
+                      continuation, measure, error_levels, retry, keep_solutions, solver_kw)
+
+
+def _fold_check(prev, scene_builder, fixed, parameter, prev_value, value):
+    """The parameter of a fold between ``prev_value`` (solved: ``prev``) and ``value`` (failed),
+    or None (:func:`lisfem.studies.arclength.fold_between`)."""
+    from lisfem.studies.arclength import fold_between
+    try:
+        other = scene_builder(**fixed, **{parameter: value})
+    except Exception:     # noqa: BLE001 - the failed point's builder already ran once
+        return None
+
+    def scene_at(lam):
+        out = continue_from(prev.scene, scene_builder(**fixed, **{parameter: lam}))
+        if out is None:
+            raise ValueError("not the same problem")
+        return out
+    found = fold_between(prev, scene_at, prev_value, value,
+                         targets_only=_targets_only(prev.scene, other))
+    if found is None or not min(prev_value, value) <= found <= max(prev_value, value):
+        return None
+    return found
+
+
+def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, continuation,
+           measure, error_levels, retry, keep_solutions, solver_kw):
+    extra = [r for r in done if not any(_same(r[parameter], v) for v in values)]
+    rows: list = []
+    sols: list = []
+    prev = None       # last good Solution
+    prev_value, fold = None, None     # its parameter value; a fold found beyond it
+    for value in values:
+        old = next((r for r in done if _same(r[parameter], value)), None)
+        if old is not None:
+            rows.append(old)
+            sols.append(None)
+            log.info("%s=%r: already in %s", parameter, value, csv)
+            continue
+        t0 = time.perf_counter()
+        if fold is not None and (value - fold[0]) * fold[1] > 0:    # beyond a fold found before
+            row = {parameter: value, "success": False, "message": fold[2], "start": "fold",
+                   "seconds": 0.0, "nit": 0}
+            rows.append(row)
+            sols.append(None)
+            if csv is not None:
+                _append(csv, row, extra + rows, meta)
+            continue
+        try:
+            fresh = scene_builder(**fixed, **{parameter: value})
+        except Exception as exc:     # the builder's own message names the condition
+            row = {parameter: value, "success": False,
+                   "message": f"{type(exc).__name__}: {exc}", "start": "builder",
+                   "seconds": time.perf_counter() - t0, "nit": 0}
+            rows.append(row)
+            sols.append(None)
+            if csv is not None:
+                _append(csv, row, extra + rows, meta)
+            log.warning("%s=%r: %s", parameter, value, row["message"])
+            continue
+        start, label, nit_march = fresh, "builder", 0
+        counts = chain_edge_counts(fresh)
+        c_use = coarse
+        walk_from = None
+        if continuation and prev is not None:
+            warm = continue_from(prev.scene, fresh)
+            if warm is not None and continuation != "all" and not _targets_only(prev.scene, fresh):
+                # another physical parameter changed (an angle, a tension): walk it from the
+                # previous equilibrium on the coarse mesh (minimize's start=); a datafile's
+                # own guess would be fitted to its file's values, not to the new ones
+                walk_from, warm = prev.scene, None
+                start, label = continue_from(prev.scene, fresh), "parameter continuation"
+            if warm is not None:
+                start, label = warm, "continuation"
+                # near the previous equilibrium the levels below those of the error estimate
+                # are not needed: coarsen to N / 2^(error_levels - 1) (at least ``coarse``)
+                c_use = max(coarse, max(counts) // 2 ** (error_levels - 1))
+                marched, nit_march = march_targets(
+                    warm, {b.name: b.target for b in prev.scene.bodies}, coarse=c_use,
+                    options=solver_kw["options"])
+                if marched is not None:
+                    start = marched
+        est = solve_with_error(start, coarse=c_use, levels=error_levels, measure=measure,
+                               retry=retry, counts=counts, start=walk_from, **solver_kw)
+        if not est.success and label != "builder" and prev_value is not None:
+            found = _fold_check(prev, scene_builder, fixed, parameter, prev_value, value)
+            if found is not None:     # never a silent jump to another branch: stop here
+                msg = (f"no equilibrium beyond {parameter} = {found:.10g}: fold at "
+                       f"{parameter} = {found:.10g} (the branch turns back; "
+                       f"method='arclength' follows it)")
+                fold = (found, 1.0 if value > prev_value else -1.0, msg)
+                log.warning("%s", msg)
+                row = {parameter: value, "success": False, "message": msg, "start": "fold",
+                       "seconds": time.perf_counter() - t0, "nit": int(est.solution.nit)}
+                rows.append(row)
+                sols.append(None)
+                if csv is not None:
+                    _append(csv, row, extra + rows, meta)
+                continue
+        if not est.success and label != "builder":
+            log.info("%s=%r: continuation failed (%s); from the builder's guess", parameter,
+                     value, est.solution.message)
+            est2 = solve_with_error(fresh, coarse=coarse, levels=error_levels, measure=measure,
+                                    retry=retry, **solver_kw)
+            if est2.success:
+                est, label = est2, "builder (continuation failed)"
+        row = _row(parameter, value, est, label, time.perf_counter() - t0)
+        if meta.get("element") is not None:      # the element option: which one solved it
+            row["element"] = est.solution.scene.element
+        row["nit_march"] = nit_march
+        row["nit"] += nit_march
+        rows.append(row)
+        sols.append(est.solution if keep_solutions else None)
+        if est.success:
+            prev, prev_value = est.solution, value
+        if csv is not None:
+            _append(csv, row, extra + rows, meta)
+        log.info("%s=%r: %s in %.2f s (%s)", parameter, value, est.solution.message,
+                 row["seconds"], row["nit_levels"])
+    return SweepResult(parameter=parameter, rows=tuple(rows),
+                       solutions=tuple(sols) if keep_solutions else (), settings=meta)
