@@ -135,7 +135,7 @@ def test_edit_anywhere_in_the_package_recompiles_the_kernels(tmp_path):
     assert first["compiled"] > 0 and abs(e0 - _sessile_exact(1.0)) < tol
     warm, e = run()
     assert warm["loaded"] > 0 and warm["compiled"] == 0 and e == e0
-    src = tmp_path / "lisfem" / "builtin_terms.py"
+    src = tmp_path / "lisfem" / "model" / "builtin_terms.py"
     text = src.read_text()
     old = "return element.measure(*ends, xp)"
     assert text.count(old) == 1
@@ -165,6 +165,8 @@ def test_the_source_list_is_found_by_walking_the_package(tmp_path):
     (pkg / "a.py").write_text("x = 1\n")
     (pkg / "sub" / "deeper" / "c.py").unlink()
     assert _jax._sources_digest(str(pkg)) == d0
-    here = os.path.dirname(_jax.__file__)
+    here = _jax.package_root()
+    assert os.path.isfile(os.path.join(here, "__init__.py")) and os.path.basename(here) == "lisfem"
     found = _jax._package_sources(here)
-    assert {"_jax.py", "terms.py", "builtin_terms.py", "fe/expr.py", "cli/errors.py"} <= set(found)
+    assert {"runtime/kernels.py", "model/terms.py", "model/builtin_terms.py", "evolver/expr.py",
+            "cli/errors.py"} <= set(found)

@@ -109,6 +109,13 @@ def _sources_digest(root: str) -> bytes:
     return h.digest()
 
 
+def package_root() -> str:
+    """The folder of the ``lisfem`` package (the one holding its ``__init__.py``), wherever this
+    module sits below it: the key must cover the whole package, not this module's folder."""
+    import lisfem
+    return os.path.dirname(os.path.abspath(lisfem.__file__))
+
+
 def _host_fingerprint() -> str:
     """The part of every kernel-cache key that is not the kernel's own: the package's sources
     (all of them, :func:`_sources_digest`), lisfem's version, JAX/jaxlib, the device and the
@@ -116,8 +123,7 @@ def _host_fingerprint() -> str:
     global _fingerprint
     if _fingerprint is None:
         h = hashlib.sha256()
-        here = os.path.dirname(os.path.abspath(__file__))
-        h.update(_sources_digest(here))
+        h.update(_sources_digest(package_root()))
         h.update(repr(_lisfem_version()).encode())
         import jaxlib
         dev = jax.devices()[0]
