@@ -244,10 +244,12 @@ def measure_gradients(solution, quantities=QUANTITIES):
     s_ogl = 1.0 if turn_sign(P0["og"], fits["og"][:2]) == 1 else -1.0
     g_wg, g_ow, g_og = (float(scene.tensions[scene.interface_edges(k)[0]])
                         for k in ("wg", "ow", "og"))
-    consts = np.r_[fits["wg"], fits["ow"], fits["og"],
-                   sign_wg, tan_sign, s_ow3, s_og3, s_owl, s_ogl, g_wg, g_ow, g_og,
-                   *(np.linalg.inv(_fit_hessian(P0[k], fits[k])).ravel()
-                     for k in ("wg", "ow", "og"))]
+    # np.concatenate, not np.r_[..., *(...)]: a starred expression in a subscript is Python 3.11
+    # syntax, and lisfem supports 3.10 (ruff's target-version caught it)
+    consts = np.concatenate([
+        np.r_[fits["wg"], fits["ow"], fits["og"],
+              sign_wg, tan_sign, s_ow3, s_og3, s_owl, s_ogl, g_wg, g_ow, g_og],
+        *(np.linalg.inv(_fit_hessian(P0[k], fits[k])).ravel() for k in ("wg", "ow", "og"))])
     pr0 = np.array([solution.pressures[drop], solution.pressures[oil]], dtype=float)
     vals, jS, jP = (np.asarray(a) for a in _jacobian(spec)(S0, pr0, consts))
     values, d_state, d_press = {}, {}, {}
