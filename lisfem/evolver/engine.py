@@ -6,14 +6,24 @@ operation replaces it) and the last pressures, and maps the commands onto lisfem
 
 ``g n``
     **lisfem uses Newton's method for** ``g``: up to ``n`` Newton/KKT iterations on the current
-    mesh (:func:`lisfem.solver.newton`, with its line search and Levenberg shift), stopping early
-    at convergence. Surface Evolver's ``g`` is a gradient-descent step, so ``g 10`` in lisfem
-    usually reaches the discrete equilibrium that takes Surface Evolver hundreds of steps; the
-    equilibrium itself is the same discrete problem.
+    mesh, stopping early at convergence, with the default solve's safeguards
+    (:func:`lisfem.solver.newton`: the line search on the l1 merit, the walls' active set, the
+    Levenberg shift, the stability check), on Surface Evolver's discrete problem: every
+    coordinate free (SE's ``hessian_normal off``). If that does not converge, the equal-edge
+    rows of the default solve (:class:`~lisfem.solver.equal_edges.EqualEdges`) take over from the
+    same start (far from equilibrium free coordinates can stall, vertices sliding along the
+    curve); once those converge, the free-coordinate Newton polishes from there (up to the
+    solver's own iteration limit), and if that polish fails the equal-edge equilibrium stands
+    (the default solve's discretisation; a warning in the solution says so). If neither
+    converges, the run that got further (lower scaled residual) is kept. A free run that hits
+    ``n`` while taking full Newton steps (its last two) is finished instead, up to the solver's
+    own iteration limit. Surface Evolver's ``g`` is a gradient-descent step, so ``g 10``
+    in lisfem usually reaches the discrete equilibrium that takes Surface Evolver hundreds of
+    steps.
 ``hessian``
-    One Newton step (lisfem's globalised step; near the solution a full Newton step).
+    One such Newton step (``g 1``); near the solution a full Newton step.
 ``hessian_seek [s]``
-    One Newton step with a line search (lisfem's Newton step always has one; ``s`` is ignored).
+    The same (lisfem's Newton step always has a line search; ``s`` is ignored).
 ``r``, ``l len``, ``t len``, ``V``
     :func:`lisfem.mesh.split_edges` (every edge but ``NO_REFINE`` ones, index-stable, the new
     vertex inheriting its edge's ``FIXED`` flag and constraints, on the local circle for a plain
@@ -27,6 +37,10 @@ operation replaces it) and the last pressures, and maps the commands onto lisfem
 ``v``, ``print``, ``printf``, ``list quantities``
     Volumes, targets and pressures, and the named quantities' values, targets and pressures
     (:meth:`Engine.quantities`; the executor prints them).
+
+Whether the final state is an equilibrium: :meth:`Engine.not_equilibrium` (None, or why not:
+the last solve did not converge, the mesh or a target changed after it, or no solve ran); the
+CLI exits 3 on it (docs/datafiles.md, "What a command script's exit code means").
 
 Pressures are the Lagrange multipliers of the last Newton solve (``P = dE*/dV``, Surface
 Evolver's convention); 0 before the first one, as Surface Evolver reports.
@@ -47,6 +61,13 @@ from lisfem import mesh
 from lisfem.model.scene import Scene
 
 log = logging.getLogger(__name__)
+
+
+def _full_steps(sol, last: int = 2) -> bool:
+    """Were the last ``last`` steps of the Newton run full ones (alpha 1, no restoration),
+    i.e. was it converging quadratically when it hit its iteration limit?"""
+    steps = [h.get("step") for h in sol.history if "step" in h][-last:]
+    return sol.status == 1 and len(steps) == last and all(a == 1.0 for a in steps)
 
 
 # --- the engine -----------------------------------------------------------------------------
@@ -79,12 +100,17 @@ class Engine:
         self.toggles: dict = {}
         self.parameters: dict = {}
         self._values = None
+        self.last_solve = None       # the command of the last solve ("g 20", "hessian", ...)
+        self.verdict = None          # judge_final_state(): why the final state is off equilibrium
+        self.changed_by = None       # the operation that changed the state after it (or None)
 
     # -- state ------------------------------------------------------------------------------
-    def _set_scene(self, scene: Scene):
+    def _set_scene(self, scene: Scene, by: str | None = "a mesh operation"):
         self.scene = scene
         self.estimate = None
         self._values = None
+        if by is not None:
+            self.changed_by = by
 
     def _tell(self, text: str):
         log.debug(text)
@@ -102,46 +128,126 @@ class Engine:
         self.estimate = None
         self.nit += sol.nit
         self.pressures.update({k: float(v) for k, v in sol.pressures.items()})
-        self._set_scene(sol.scene)
+        self._set_scene(sol.scene, by=None)
+        self.changed_by = None
         self._values = (float(sol.energy), dict(sol.volumes))
         if not sol.success and sol.status != 1:   # 1 = iteration limit: normal for "g n"
             log.warning("Newton iterations stopped: %s", sol.message)
 
+    def judge_final_state(self) -> str | None:
+        """The end of a command script: :meth:`not_equilibrium`, kept in ``self.verdict``; if
+        the state changed after a converged solve, ``self.solution`` is marked as no longer
+        describing it (``success`` False, status ``STATE_CHANGED``, the reason in its message;
+        its residual and levels stay those of the last solve), so the summary and the JSON do
+        not report a converged state. Returns the verdict."""
+        from dataclasses import replace as _replace
+        from lisfem.solver.status import STATE_CHANGED
+        self.verdict = why = self.not_equilibrium()
+        sol = self.solution
+        if why and sol is not None and sol.success:
+            self.solution = _replace(sol, success=False, status=STATE_CHANGED,
+                                     message=f"not an equilibrium: {why} (the residual is the "
+                                             f"last solve's)")
+        return why
+
+    def not_equilibrium(self) -> str | None:
+        """Why the current state is not a converged equilibrium (None if it is): no solve ran,
+        the last solve did not converge (its message and residual), or the mesh or a target
+        changed after it (naming the operation). A command script's final state is judged by
+        this, whatever its ``g n`` steps did on the way."""
+        sol = self.solution
+        if sol is None:
+            return ("no solve ran (g, hessian or hessian_seek): the state is the file's start"
+                    if self.changed_by is None else
+                    f"no solve ran (g, hessian or hessian_seek) after {self.changed_by}")
+        if self.changed_by is not None:
+            return (f"the state changed ({self.changed_by}) after the last solve"
+                    f"{f' ({self.last_solve})' if self.last_solve else ''}")
+        if not sol.success:
+            what = f"the last solve ({self.last_solve})" if self.last_solve else "the solve"
+            return f"{what} did not converge: {sol.message} (residual {sol.residual:.2e})"
+        return None
+
     # -- protocol -------------------------------------------------------------------------
-    def iterate(self, n: int = 1):
-        """``g n``: up to ``n`` Newton iterations (stops early at convergence)."""
+    def iterate(self, n: int = 1, what: str | None = None):
+        """``g n``: up to ``n`` safeguarded Newton iterations (see the module docstring)."""
         if n <= 0 or not self.scene.n_vertices:
             return
         from lisfem.solver import newton
-        self._tell(f"g {n}: Newton on {self.scene.n_vertices} vertices")
-        sol = newton(self.scene, pressures=self._seed(),      # every coordinate free, as SE
-                     options=self.options.replace(max_iter=int(n), check_stability=False,
-                                                  spacing=False))   # with hessian_normal off
+        self.last_solve = what or f"g {n}"
+        self._tell(f"{self.last_solve}: Newton on {self.scene.n_vertices} vertices")
+        opts = self.options.replace(max_iter=int(n), spacing=False)
+        start, seed = self.scene, self._seed()
+        sol = newton(start, pressures=seed, options=opts)     # SE's discrete problem
+        done = 0
+        if not sol.success and _full_steps(sol):
+            # it stopped at n while taking full Newton steps (quadratic convergence): finish
+            # it with the solver's own iteration limit rather than switch problems
+            done += sol.nit
+            more = newton(sol.scene, pressures=dict(sol.pressures),
+                          options=self.options.replace(spacing=False))
+            if more.success:
+                sol = more
+            else:
+                done += more.nit - sol.nit      # sol.nit is counted below
+        if not sol.success and self.options.spacing:
+            # the safeguard: the default solve's equal-edge rows from the same start
+            done += sol.nit
+            free, sol = sol, newton(start, pressures=seed, options=opts.replace(
+                spacing=True, check_stability=False))
+            if sol.success:
+                # then every coordinate free from that equilibrium, with the solver's own
+                # iteration limit (it completes a converged solve; with n it could stop
+                # short, and the next "hessian" would step back and stop short again); if
+                # that polish fails, the equal-edge equilibrium stands (the default solve's)
+                eq = sol
+                done += eq.nit
+                sol = newton(eq.scene, pressures=dict(eq.pressures),
+                             options=self.options.replace(spacing=False))
+                if not sol.success:
+                    log.info("%s: the free-coordinate polish of the equal-edge equilibrium "
+                             "failed (%s); the equal-edge equilibrium stands", self.last_solve,
+                             sol.message)
+                    done += sol.nit
+                    sol = newton(eq.scene, pressures=dict(eq.pressures),
+                                 options=self.options.replace(spacing=True))
+                    sol = replace(sol, warnings=sol.warnings + (
+                        "the free-coordinate Newton (Surface Evolver's discrete problem) did "
+                        "not converge: this is the equilibrium with equal edges on each chain "
+                        "(the default solve's discretisation)",))
+            elif free.residual <= sol.residual:
+                done += sol.nit
+                sol = free          # neither converged: the run that got further
+                done -= sol.nit
+            log.info("%s: free-coordinate Newton stopped (%s, residual %.2e); with the "
+                     "equal-edge rows: %s", self.last_solve, free.message, free.residual,
+                     sol.message)
         self._adopt(sol)
+        self.nit += done                        # the iterations of the runs not adopted
 
     def _seed(self):
         return None if self.solution is None else dict(self.pressures)
 
     def hessian(self):
         """``hessian``: one Newton step."""
-        self.iterate(1)
+        self.iterate(1, "hessian")
 
     def hessian_seek(self, scale=None):
         """``hessian_seek``: one Newton step with a line search (lisfem's step always has one)."""
-        self.iterate(1)
+        self.iterate(1, "hessian_seek")
 
     def refine(self):
         self._tell("r")
-        self._set_scene(mesh.split_edges(self.scene))
+        self._set_scene(mesh.split_edges(self.scene), "r")
 
     def refine_long(self, length: float):
-        self._set_scene(mesh.refine_long(self.scene, length))
+        self._set_scene(mesh.refine_long(self.scene, length), f"l {length:g}")
 
     def delete_short(self, length: float):
-        self._set_scene(mesh.delete_short(self.scene, length))
+        self._set_scene(mesh.delete_short(self.scene, length), f"t {length:g}")
 
     def average(self):
-        self._set_scene(mesh.average_vertices(self.scene))
+        self._set_scene(mesh.average_vertices(self.scene), "V")
 
     def equiangulate(self):
         """``u``: inoperative in the string model."""
@@ -190,8 +296,9 @@ class Engine:
         b = self.scene.body(body)
         if b.pressure is not None:
             self._set_scene(replace(self.scene, bodies=tuple(
-                replace(x, pressure=None) if x.name == body else x for x in self.scene.bodies)))
-        self._set_scene(self.scene.with_targets({body: float(value)}))
+                replace(x, pressure=None) if x.name == body else x for x in self.scene.bodies)),
+                f"a new target of {body}")
+        self._set_scene(self.scene.with_targets({body: float(value)}), f"a new target of {body}")
 
     def quantities(self) -> dict:
         """The named quantities of the datafile (:func:`lisfem.evolver.quantity_terms.quantity_values`):
@@ -211,7 +318,8 @@ class Engine:
         specs = dict(self.scene.metadata["quantities"])
         specs[name] = replace(sp, target=float(value))
         self._set_scene(replace(self.scene, metadata=dict(self.scene.metadata,
-                                                           quantities=specs)))
+                                                           quantities=specs)),
+                        f"a new target of quantity {name}")
 
     # -- lisfem's default ---------------------------------------------------------------------
     def refine_to(self, resolution: int):
@@ -231,8 +339,15 @@ class Engine:
                 counts.append(target)
             if not grow:
                 break
-            sc = mesh.refine(sc, counts)
-        self._set_scene(sc)
+            try:
+                sc = mesh.refine(sc, counts)
+            except ValueError as exc:     # e.g. a curved edge's new vertex at a negative radius
+                from lisfem.model.validation import InputError
+                raise InputError(
+                    f"the curves cannot be refined to {int(resolution)} edges: {exc} (the new "
+                    f"vertices follow the curve through the datafile's vertices, which leaves "
+                    f"the allowed region there; give a closer initial shape)") from None
+        self._set_scene(sc, f"a refinement to {resolution} edges per curve")
 
     def solve(self, *, resolution: int | None = None, **kw):
         """lisfem's default: refine to ``resolution`` edges per chain (if given), then minimise
@@ -245,6 +360,7 @@ class Engine:
         self._tell(f"solving coarse to fine, {before.n_vertices} vertices")
         sol = minimize(before, **dict(dict(options=self.options), **kw))
         self.solution = None
+        self.last_solve = "the default solve"
         self._adopt(sol)
         return sol
 
@@ -252,7 +368,8 @@ class Engine:
         """Convert the curves to the element ``element`` (``"linear"``, ``"arc"``), same
         edges per curve (:func:`lisfem.mesh.with_element`)."""
         from lisfem.mesh import chain_edge_counts, with_element
-        self._set_scene(with_element(self.scene, element, chain_edge_counts(self.scene)))
+        self._set_scene(with_element(self.scene, element, chain_edge_counts(self.scene)),
+                        f"the conversion to element {element}")
 
     def solve_with_error(self, *, resolution: int | None = None, accuracy=None,
                          element: str | None = None, **kw):
@@ -271,6 +388,7 @@ class Engine:
         est = solve_with_error(self.scene, accuracy=accuracy, element=element,
                                **dict(dict(options=self.options), **kw))
         self.solution = None
+        self.last_solve = "the default solve"
         self._adopt(est.solution)
         self.estimate = est
         return est
