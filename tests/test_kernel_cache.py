@@ -166,11 +166,12 @@ def test_the_source_list_is_found_by_walking_the_package(tmp_path):
     (pkg / "a.py").write_text("x = 1\n")
     (pkg / "sub" / "deeper" / "c.py").unlink()
     assert _jax._sources_digest(str(pkg)) == d0
-    root = _jax._package_root()     # what the key hashes: the whole package, not runtime/
-    assert root == os.path.dirname(os.path.abspath(lisfem.__file__))
-    found = _jax._package_sources(root)
+    here = _jax.package_root()
+    assert os.path.isfile(os.path.join(here, "__init__.py")) and os.path.basename(here) == "lisfem"
+    found = _jax._package_sources(here)
     assert {"runtime/kernels.py", "model/terms.py", "model/builtin_terms.py", "evolver/expr.py",
             "cli/errors.py"} <= set(found)
+
 
 
 # --- lisfem's own folder, for library callers too ------------------------------------------

@@ -121,6 +121,13 @@ def _sources_digest(root: str) -> bytes:
     return h.digest()
 
 
+def package_root() -> str:
+    """The folder of the ``lisfem`` package (the one holding its ``__init__.py``), wherever this
+    module sits below it: the key must cover the whole package, not this module's folder."""
+    import lisfem
+    return os.path.dirname(os.path.abspath(lisfem.__file__))
+
+
 def _host_fingerprint() -> str:
     """The part of every kernel-cache key that is not the kernel's own: the package's sources
     (all of them, :func:`_sources_digest`), lisfem's version, JAX/jaxlib, the device and the
@@ -128,7 +135,7 @@ def _host_fingerprint() -> str:
     global _fingerprint
     if _fingerprint is None:
         h = hashlib.sha256()
-        h.update(_sources_digest(_package_root()))
+        h.update(_sources_digest(package_root()))
         h.update(repr(_lisfem_version()).encode())
         import jaxlib
         dev = jax.devices()[0]
@@ -143,17 +150,6 @@ def _host_fingerprint() -> str:
             h.update(platform.processor().encode())
         _fingerprint = h.hexdigest()
     return _fingerprint
-
-
-def _package_root() -> str:
-    """The folder of the ``lisfem`` package (the one holding ``__init__.py``), whose sources the
-    key covers; two levels above this file (``lisfem/runtime/kernels.py``), and checked: a key
-    over ``lisfem/runtime/`` alone would miss every edit of the element formulas and terms."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    init = os.path.join(root, "__init__.py")
-    if not os.path.isfile(init) or not os.path.isdir(os.path.join(root, "model")):
-        raise RuntimeError(f"lisfem's kernel cache: {root} is not the lisfem package folder")
-    return root
 
 
 def _lisfem_version() -> str:
