@@ -64,7 +64,7 @@ _PUBLIC = {
     "ProblemKind": ("lisfem.model.kinds", "ProblemKind"),
     "register_kind": ("lisfem.model.kinds", "register"),
     # the on-disk cache of compiled kernels (docs/solver.md, "Cost")
-    "clear_kernel_cache": ("lisfem.runtime.compilation_cache", "clear_kernel_cache"),
+    "clear_kernel_cache": ("lisfem.runtime.kernels", "clear_kernel_cache"),
     # Surface Evolver datafiles
     "load_fe": ("lisfem.evolver", "load_fe"),
     "FeError": ("lisfem.evolver", "FeError"),

@@ -210,7 +210,7 @@ def test_clear_removes_only_lisfem_entries(cache_dir):
     (cache_dir / (current + ".123.tmp")).write_bytes(b"y" * 3)
     (cache_dir / "0000000000000000-z.xla.9.tmp").write_bytes(b"y" * 5)
     (cache_dir / "notes.txt").write_text("kept")
-    info = lisfem.runtime.compilation_cache.kernel_cache_info(current=True)
+    info = _jax.kernel_cache_info(current=True)
     assert info["entries"] == 2 and info["current"] == 1
     assert info["bytes"] == info["current_bytes"] + 10
     out = lisfem.clear_kernel_cache(stale_only=True)

@@ -12,8 +12,7 @@ import pickle
 import platform
 import threading
 
-from lisfem.runtime.compilation_cache import (  # noqa: F401 (re-exported)
-    clear_kernel_cache, entry_prefix_of, kernel_cache_dir, kernel_cache_info)
+from lisfem.runtime.compilation_cache import kernel_cache_dir
 from lisfem.runtime.startup import import_jax
 
 jax = import_jax()
@@ -157,6 +156,77 @@ def _lisfem_version() -> str:
     on every start-up, and ``lisfem/__init__.py``, which holds it, is hashed anyway)."""
     import lisfem
     return getattr(lisfem, "__version__", "")
+
+
+# --- the folder's entries: what it holds, and clearing it --------------------------------
+
+def entry_prefix_of(fingerprint: str) -> str:
+    """The start of an entry's file name: the first 16 hex digits of the installation's
+    fingerprint (package sources, versions, CPU: :func:`_host_fingerprint`), so entries this
+    installation can load are told from stale ones by their name. An entry's name is
+    ``<prefix>-<40 hex digits of its key>.xla``."""
+    return fingerprint[:16]
+
+
+def _current_prefix() -> str:
+    return entry_prefix_of(_host_fingerprint()) + "-"
+
+
+def _entries(d: str | None):
+    """``(name, size in bytes)`` of the files lisfem wrote in folder ``d`` (``*.xla`` entries and
+    ``*.tmp`` left-overs of an interrupted write); nothing when ``d`` does not exist."""
+    if d is None or not os.path.isdir(d):
+        return []
+    out = []
+    for name in sorted(os.listdir(d)):
+        if name.endswith((".xla", ".tmp")):
+            try:
+                out.append((name, os.path.getsize(os.path.join(d, name))))
+            except OSError:     # removed meanwhile by another process
+                pass
+    return out
+
+
+def kernel_cache_info(path: str | None = None, current: bool = False) -> dict:
+    """What the kernel folder holds: ``dict(path, entries, bytes)`` (``*.xla`` files only);
+    with ``current=True`` also ``current`` and ``current_bytes``, the entries this installation
+    (its sources, versions, CPU) can load; the rest are stale and never read again.
+    ``path``: the folder (default :func:`kernel_cache_dir`)."""
+    d = kernel_cache_dir() if path is None else path
+    found = [(n, s) for n, s in _entries(d) if n.endswith(".xla")]
+    info = dict(path=d, entries=len(found), bytes=sum(s for _, s in found))
+    if current:
+        prefix = _current_prefix()
+        mine = [s for n, s in found if n.startswith(prefix)]
+        info.update(current=len(mine), current_bytes=sum(mine))
+    return info
+
+
+def clear_kernel_cache(stale_only: bool = False, path: str | None = None) -> dict:
+    """Delete lisfem's compiled kernels from disk; returns ``dict(path, removed, bytes)``.
+
+    Only lisfem's own files are removed (``*.xla`` entries and ``*.tmp`` left-overs in
+    :func:`kernel_cache_dir`, or in ``path``); the folder itself and anything else in it stay.
+    JAX's persistent cache of the command line (``~/.cache/lisfem/jax``, or
+    ``$LISFEM_CACHE_DIR``) is JAX's format: delete that folder by hand. ``stale_only``: keep the
+    entries this installation can still load and remove those of other versions or edits of
+    lisfem, other JAX versions or CPUs. Kernels already loaded in a running
+    process keep working; the next process compiles again what was removed, so clearing is
+    safe while other processes run (a writer whose file was removed keeps its kernel in
+    memory)."""
+    d = kernel_cache_dir() if path is None else path
+    keep = _current_prefix() if stale_only else None
+    out = dict(path=d, removed=0, bytes=0)
+    for name, size in _entries(d):
+        if keep is not None and name.startswith(keep):    # current entries and their writes
+            continue
+        try:
+            os.remove(os.path.join(d, name))
+        except OSError:
+            continue
+        out["removed"] += 1
+        out["bytes"] += size
+    return out
 
 
 class _Loaded:
