@@ -3,7 +3,7 @@
 Prints two tables:
 1. resolution (edges per interface), vertices, theta_app error (deg) vs Eq. 13 at the measured
    pressure ratio (exact in 2D), pressure errors vs the exact arc construction
-   (lisfem.exact.reference.lis_2d_exact), Newton iterations (all levels), and the solve time cold (first
+   (lisfem.lis.reference.lis_2d_exact), Newton iterations (all levels), and the solve time cold (first
    solve at these shapes, including JAX compilation) and warm (the same solve again);
 2. seconds per Newton step (linearise + factor + solve) from about 400 to 100 000 vertices.
 
@@ -17,7 +17,7 @@ import numpy as np
 
 import lisfem
 from lisfem.lis import analytic
-from lisfem.exact import reference
+from lisfem.lis import reference
 from lisfem.assembly.problem import Problem
 from lisfem.solver.bordered import BorderedKKT
 from lisfem.mesh import refine

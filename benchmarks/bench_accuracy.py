@@ -5,7 +5,7 @@ Neumann angles 8-172 deg summing to 360, Cassie-Baxter angles 2-85 deg, 2D press
 2e-3..5, 3D oil/droplet volume ratios 1e-4..0.05) and the exact catalogue (circle, 2D cap,
 sphere, 3D cap), ``lisfem.solve_with_error(scene, accuracy=A)`` is run for several ``A``; each
 row reports, for the quantity named, the accuracy asked, the accuracy reached (true relative
-error of ``best()`` against the exact solution: ``lisfem.exact.reference``), the estimate
+error of ``best()`` against the exact solution: ``lisfem.lis.reference``), the estimate
 (``error()`` relative), their ratio estimate/true (must be >= 1: an honest estimate), the finest
 edges per interface and the seconds of the call (compilation included for the first of a mesh
 size). Times are printed, never asserted.
@@ -29,6 +29,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 
 import lisfem  # noqa: E402
 from lisfem.exact import reference  # noqa: E402
+from lisfem.lis import reference as lis_reference  # noqa: E402
 from lisfem.accuracy import solve_with_error  # noqa: E402
 
 LIS_QUANTITIES = (("theta_app", "theta_app"), ("pressure_droplet", "dP_wg"),
@@ -37,9 +38,9 @@ LIS_QUANTITIES = (("theta_app", "theta_app"), ("pressure_droplet", "dP_wg"),
 
 
 def random_sets(model, count, seed):
-    """``(angles in radians, oil volume, reference)`` sets (:func:`lisfem.exact.reference.random_lis_sets`)."""
+    """``(angles in radians, oil volume, reference)`` sets (:func:`lisfem.lis.reference.random_lis_sets`)."""
     return [({k: math.radians(v) for k, v in deg.items()}, oil, ref)
-            for deg, oil, ref in reference.random_lis_sets(model, count, seed, rtol=1e-13)]
+            for deg, oil, ref in lis_reference.random_lis_sets(model, count, seed, rtol=1e-13)]
 
 
 def lis_truth(ref, model):

@@ -1,5 +1,5 @@
 """Accuracy versus time for the axisymmetric (3D) LIS droplet against the exact Young-Laplace
-reference (``lisfem.exact.reference.lis_axisymmetric_reference``).
+reference (``lisfem.lis.reference.lis_axisymmetric_reference``).
 
 For the paper's symmetric case and an asymmetric one (theta_w = 150, theta_g = 170 deg), at a few
 oil volumes, prints per resolution (edges per interface): vertices, theta_app error (deg) vs the
@@ -21,7 +21,7 @@ import numpy as np
 
 t_import = time.perf_counter()
 import lisfem  # noqa: E402
-from lisfem.exact import reference  # noqa: E402
+from lisfem.lis import reference  # noqa: E402
 from lisfem.accuracy import solve_with_error  # noqa: E402
 
 D = np.radians

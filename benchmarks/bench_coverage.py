@@ -2,7 +2,7 @@
 under the round-off perturbation mode (:mod:`lisfem.runtime.roundoff`).
 
 For the random LIS sets of ``tests/test_accuracy.py`` (2D: the first ``--sets2d`` (12) of
-:func:`lisfem.exact.reference.random_lis_sets` seed 1, exact answers) and ``bench_accuracy.py`` (3D:
+:func:`lisfem.lis.reference.random_lis_sets` seed 1, exact answers) and ``bench_accuracy.py`` (3D:
 seed 3, ``--sets3d`` (6), the Young-Laplace shooting reference at ``rtol=1e-13``), every
 accuracy ``A`` of ``--accuracy`` and every perturbation seed of ``--seeds``
 (``LISFEM_PERTURB=EPS:SEED``; seed
@@ -39,7 +39,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 import numpy as np  # noqa: E402
 
 import lisfem  # noqa: E402
-from lisfem.exact import reference  # noqa: E402
+from lisfem.lis import reference  # noqa: E402
 from lisfem.runtime import roundoff
 from lisfem.accuracy import solve_with_error  # noqa: E402
 

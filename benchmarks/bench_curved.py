@@ -1,9 +1,9 @@
 """Accuracy versus time: straight edges against circular-arc edges, 2D LIS droplet (issue 15).
 
 For the paper's symmetric case (theta_o 40, theta_w = theta_g 160, CB 15/15 degrees) at several
-pressure ratios (the oil area from the exact construction, lisfem.exact.reference.lis_2d_from_ratio),
+pressure ratios (the oil area from the exact construction, lisfem.lis.reference.lis_2d_from_ratio),
 one row per element and resolution: unknowns, theta_app error (deg) against the exact arc
-construction (lisfem.exact.reference.lis_2d_exact) and against Eq. 13 at the measured pressure ratio,
+construction (lisfem.lis.reference.lis_2d_exact) and against Eq. 13 at the measured pressure ratio,
 pressure errors (relative), Newton iterations (all levels), the smallest reduced-Hessian
 eigenvalue, and the solve time cold (first solve of these shapes, JAX compilation included) and
 warm (the same solve again). Straight edges converge at second order in the edge length; arcs are
@@ -19,7 +19,7 @@ import numpy as np
 
 import lisfem
 from lisfem.lis import analytic
-from lisfem.exact import reference
+from lisfem.lis import reference
 from lisfem.assembly.problem import Problem
 
 D = np.radians

@@ -5,7 +5,7 @@ For the paper's symmetric case (theta_o 40, theta_w = theta_g 160, CB 15/15 degr
 asymmetric one (theta_w 150, theta_g 170), at a few oil volumes (droplet volume 1), one row per
 element and resolution (edges or arcs per interface): unknowns, the theta_app error (deg) and
 both pressure errors (relative) against the exact Young-Laplace reference
-(lisfem.exact.reference.lis_axisymmetric_reference, rtol 1e-12), the observed order of each error
+(lisfem.lis.reference.lis_axisymmetric_reference, rtol 1e-12), the observed order of each error
 (log2 of its ratio to the previous row's: each row doubles the resolution; expect 2 for straight
 edges, 4 for arcs), Newton iterations (all levels), the smallest reduced-Hessian eigenvalue, and
 the solve time cold (first solve of these shapes, JAX compilation included) and warm (the same
@@ -19,7 +19,7 @@ import argparse
 import numpy as np
 
 import lisfem
-from lisfem.exact import reference
+from lisfem.lis import reference
 from lisfem.assembly.problem import Problem
 
 from bench_curved import solve as solve_lis  # noqa: E402  (benchmarks/, beside this file)

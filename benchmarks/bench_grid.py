@@ -8,7 +8,7 @@ worker processes; the speed-up is measured against the first row, in the same ru
 ``dask.distributed.LocalCluster`` of 2 worker processes. Each row reports points per second
 (whole grid, worker start-up included) and the accuracy: the worst error of the reported
 theta_app (the Richardson-extrapolated column) against the exact 2D solution
-(:func:`lisfem.exact.reference.lis_2d_exact`, circular arcs), and whether the three runs' rows are
+(:func:`lisfem.lis.reference.lis_2d_exact`, circular arcs), and whether the three runs' rows are
 identical. Surface Evolver: one ``evolver`` process per point from the file's crude start
 (:mod:`bench_se`'s schedule at 16 edges per interface), timed on a sample of ``--se-sample``
 points and extrapolated to the grid.
@@ -38,7 +38,7 @@ ANGLES = dict(theta_o=40.0, theta_w=160.0, theta_g=160.0, theta_og_cb=15.0)  # t
 
 
 def exact_theta(oil, cb_ow):
-    from lisfem.exact.reference import lis_2d_exact
+    from lisfem.lis.reference import lis_2d_exact
     d = math.radians
     return lis_2d_exact(d(ANGLES["theta_o"]), d(ANGLES["theta_w"]), d(ANGLES["theta_g"]),
                         d(cb_ow), d(ANGLES["theta_og_cb"]), 1.0, oil).theta_app

@@ -2,7 +2,7 @@
 
 The same scene for both (the bundled ``datafiles/lis_droplet_2d.fe``: the paper's symmetric case,
 oil area 0.002), measured with the same code (:func:`lisfem.measure_lis`: circle fit of the
-droplet-gas interface), errors against the exact 2D solution (:mod:`lisfem.exact.reference`, circular
+droplet-gas interface), errors against the exact 2D solution (:mod:`lisfem.lis.reference`, circular
 arcs, independent of both solvers). Surface Evolver gets the datafile with lisfem's extensions
 (INTERFACE, LANDMARK, NAME, the READ section) removed and a refine-then-Newton schedule of its
 linear string model (and, in a second column, its circular-arc model: ``quadratic`` with
@@ -333,7 +333,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     sys.path.insert(0, ROOT)
     import lisfem
-    from lisfem.exact import reference
+    from lisfem.lis import reference
     from lisfem.evolver import load_fe
 
     model = load_fe(DATAFILE)

@@ -4,7 +4,7 @@ The axisymmetric counterpart of :mod:`bench_se` (its helpers do the runs, the re
 measurement): the bundled ``datafiles/lis_droplet_axi.fe`` (droplet volume 1, ridge ring 0.002)
 for both programs, measured with the same code (:func:`lisfem.measure_lis` on Surface
 Evolver's mesh), errors against the independent Young-Laplace shooting reference
-:func:`lisfem.exact.reference.lis_axisymmetric_reference` at ``rtol = 1e-12``.
+:func:`lisfem.lis.reference.lis_axisymmetric_reference` at ``rtol = 1e-12``.
 
 Surface Evolver has no axisymmetric string model, so :func:`se_axi_datafile` writes the scene
 as named quantities of its linear string model (x = r, y = z):
@@ -173,7 +173,7 @@ def run_se_axi(path: str, k: int, schedule=se_schedule) -> dict:
 
 def reference_answer(parameters: dict):
     """The shooting reference at the datafile's parameters (degrees there)."""
-    from lisfem.exact import reference
+    from lisfem.lis import reference
     a = {k: math.radians(parameters[k]) for k in
          ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")}
     return reference.lis_axisymmetric_reference(

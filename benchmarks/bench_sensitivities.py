@@ -13,7 +13,7 @@ both CB angles, both volumes):
   the equilibrium, the cheapest re-solve there is), h = 1e-4 |p|.
 
 The accuracy column is the largest relative difference from the exact 2D construction's
-derivatives (a five-point difference of :func:`lisfem.exact.reference.lis_2d_exact`), at the
+derivatives (a five-point difference of :func:`lisfem.lis.reference.lis_2d_exact`), at the
 resolution of the mesh (so it includes the discretisation error, the same for both) and for
 arcs (exact in 2D). Then the seconds per fit (theta_app and h measured, oil volume and one CB
 angle free, from 50% / 5 deg off). Run: ``python benchmarks/bench_sensitivities.py [--quick]``.
@@ -28,7 +28,7 @@ import time
 import numpy as np
 
 import lisfem
-from lisfem.exact.reference import lis_2d_exact
+from lisfem.lis.reference import lis_2d_exact
 from lisfem.solver.sensitivity import parameter_model, sensitivities, transplant
 
 d = np.radians

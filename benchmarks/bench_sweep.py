@@ -10,7 +10,7 @@
 3. for reference, every point solved independently with the default coarse-to-fine schedule.
 
 Each method runs at several resolutions N. Errors are against the exact 2D solution at the given
-volumes (``lisfem.exact.reference.lis_2d_exact``: circular arcs, Eq. 13 with alpha = 1), worst over
+volumes (``lisfem.lis.reference.lis_2d_exact``: circular arcs, Eq. 13 with alpha = 1), worst over
 the sweep. The summary pairs each continuation resolution with the cheapest direct resolution
 that is at least as accurate (equal accuracy), and also compares the two at equal resolution.
 Seconds exclude compilation: a warm-up solve of each mesh shape runs first. The saddle check
@@ -34,7 +34,7 @@ import warnings
 import numpy as np
 
 import lisfem
-from lisfem.exact import reference
+from lisfem.lis import reference
 from lisfem.mesh import chain_edge_counts, level_counts
 from lisfem.studies.line_sweep import sweep
 

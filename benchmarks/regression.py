@@ -1,7 +1,7 @@
 """Accuracy and cost regression suite: what each case reaches at a fixed resolution.
 
 Each case solves one scene with ``lisfem.minimize`` and records its errors against the exact
-references of :mod:`lisfem.exact.reference` (relative pressure errors, relative energy error, apparent
+references of :mod:`lisfem.exact.reference` and :mod:`lisfem.lis.reference` (relative pressure errors, relative energy error, apparent
 angle error in degrees), the Newton iterations over all levels, and the number of compiled kernels
 it uses (distinct kernel/shape pairs: what a new process compiles or loads for it). Timings are
 printed, never checked.
@@ -33,6 +33,7 @@ sys.path.insert(0, os.path.dirname(HERE))   # time and check this checkout's lis
 import lisfem  # noqa: E402
 from lisfem.runtime import kernels as _jax  # noqa: E402
 from lisfem.exact import reference
+from lisfem.lis import reference as lis_reference
 
 BASELINE = os.path.join(HERE, "baseline.json")
 MARGINS = {"error_rel": 0.10, "error_abs": 1e-13, "nit": 1, "kernels": 0}
@@ -48,7 +49,7 @@ def lis_2d(resolution, oil=2e-3):
     s = lisfem.lis_droplet(**SYM, droplet_volume=1.0, oil_volume=oil, resolution=resolution)
     sol = lisfem.minimize(s)
     m = lisfem.measure_lis(sol)
-    ex = reference.lis_2d_exact(*SYM.values(), droplet_area=1.0, oil_area=oil)
+    ex = lis_reference.lis_2d_exact(*SYM.values(), droplet_area=1.0, oil_area=oil)
     return sol, {"theta_app_deg": abs(np.degrees(m.theta_app - ex.theta_app)),
                  "dP_wg_rel": _rel(m.dP_wg, ex.dP_wg), "dP_og_rel": _rel(m.dP_og, ex.dP_og)}
 
@@ -58,7 +59,7 @@ def lis_axi(resolution, oil=2e-3):
                            resolution=resolution)
     sol = lisfem.minimize(s)
     m = lisfem.measure_lis(sol)
-    ex = reference.lis_axisymmetric_reference(*SYM.values(), droplet_volume=1.0, oil_volume=oil)
+    ex = lis_reference.lis_axisymmetric_reference(*SYM.values(), droplet_volume=1.0, oil_volume=oil)
     return sol, {"theta_app_deg": abs(np.degrees(m.theta_app - ex.theta_app)),
                  "dP_wg_rel": _rel(m.dP_wg, ex.dP_wg), "dP_og_rel": _rel(m.dP_og, ex.dP_og)}
 

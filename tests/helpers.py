@@ -20,7 +20,7 @@ from typing import NamedTuple
 import pytest
 
 import lisfem
-from lisfem.exact import reference
+from lisfem.lis import reference
 from lisfem.cli import main
 from lisfem.evolver import FeError, load_fe
 
@@ -57,7 +57,7 @@ def square_fe(header="", edges="", tail=""):
 # --- exact cases ---------------------------------------------------------------------------------
 
 def random_lis_sets_radians(count, seed, model="string"):
-    """:func:`lisfem.exact.reference.random_lis_sets` with the angles in radians: ``count`` triples
+    """:func:`lisfem.lis.reference.random_lis_sets` with the angles in radians: ``count`` triples
     ``(angles, oil volume, exact reference)``, the angles a dict of ``theta_o``, ``theta_w``,
     ``theta_g``, ``theta_ow_cb``, ``theta_og_cb`` as the builders take them."""
     return [({k: math.radians(v) for k, v in deg.items()}, oil, ref)

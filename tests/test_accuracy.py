@@ -1,6 +1,7 @@
 """Accuracy on request (issue 12): ``solve_with_error(accuracy=)``, ``lisfem run --accuracy``,
 the default accuracy target of a datafile without a resolution, the ``_error`` JSON keys and
-sweeps with a target. Every estimate is checked against an exact solution (``lisfem.exact.reference``):
+sweeps with a target. Every estimate is checked against an exact solution (``lisfem.exact.reference``,
+``lisfem.lis.reference``):
 an estimate may never be smaller than the true error. Measured tightness (docs/accuracy.md,
 benchmarks/bench_coverage.py, also under the round-off perturbation mode): estimate/true error
 1.1-10 (median 6) over the random 2D sets where the estimate is above the noise floor; the
@@ -16,7 +17,7 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem.exact import reference
+from lisfem.lis import reference
 
 from catalogue_cases import CASES as CATALOGUE_CASES
 from helpers import no_saddle_warnings, random_lis_sets_radians, run_cli

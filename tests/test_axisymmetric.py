@@ -1,5 +1,5 @@
 """The axisymmetric (3D) model: exact checks, convergence orders, and the LIS droplet against an
-independent Young-Laplace shooting solution (``lisfem.exact.reference.lis_axisymmetric_reference``).
+independent Young-Laplace shooting solution (``lisfem.lis.reference.lis_axisymmetric_reference``).
 
 Eq. 13 with alpha = 2 is only an approximation in 3D (docs/paper-corrections.md, "3D is not Eq. 13"): it is never
 an oracle here. The 3D solver is validated by convergence under refinement and against the exact
@@ -22,6 +22,7 @@ import pytest
 import lisfem
 from lisfem.lis import analytic
 from lisfem.exact import reference
+from lisfem.lis import reference as lis_reference
 from lisfem.accuracy import solve_levels, solve_with_error
 from lisfem.mesh.curve_geometry import fit_circle
 
@@ -55,7 +56,7 @@ def lis_estimate(case, oil, n):
 
 @functools.lru_cache(maxsize=None)
 def lis_ref(case, oil):
-    return reference.lis_axisymmetric_reference(*CASES[case], 1.0, oil)
+    return lis_reference.lis_axisymmetric_reference(*CASES[case], 1.0, oil)
 
 
 # --- exact checks ----------------------------------------------------------------------------

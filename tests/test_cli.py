@@ -154,7 +154,7 @@ def test_sweep_of_an_lis_datafile_continues_and_prints_the_extrapolated_angle(tm
     assert "theta_app_extrapolated_deg" in header and "theta_app_extrapolated_deg_error" in header
     rows = list(csv.DictReader(ln for ln in open(out) if not ln.startswith("#")))
     assert [r["start"] for r in rows] == ["builder", "continuation", "continuation"]
-    from lisfem.exact import reference
+    from lisfem.lis import reference
     d = np.radians
     for r in rows:     # both estimates cover the true errors (the exact 2D solution)
         ex = reference.lis_2d_exact(d(40), d(160), d(160), d(15), d(15), droplet_area=1.0,
@@ -166,7 +166,7 @@ def test_sweep_of_an_lis_datafile_continues_and_prints_the_extrapolated_angle(tm
 def test_lis_axisymmetric_reports_theta_app_with_an_honest_error(tmp_path):
     """``lisfem lis`` has ``run``'s accuracy semantics: the angle comes with its error, which
     covers the Young-Laplace shooting reference (3D: no exact solution)."""
-    from lisfem.exact import reference
+    from lisfem.lis import reference
     js = tmp_path / "a.json"
     code, text, _ = run_cli(["lis", "--model", "axisymmetric", "--accuracy", "1e-5", "--json",
                              str(js)])

@@ -8,7 +8,7 @@ import pathlib
 import pytest
 
 from lisfem.cli import main
-from lisfem.exact.reference import lis_2d_exact
+from lisfem.lis.reference import lis_2d_exact
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 FILE = str(ROOT / "datafiles" / "lis_droplet_2d.fe")

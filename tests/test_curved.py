@@ -10,7 +10,8 @@ from lisfem.runtime.kernels import jax, jnp
 from lisfem.solver.admissibility import admissibility
 from lisfem.model.elements import StringArc, arc_points, arc_turning, element_for
 from lisfem.mesh import coarsen, refine, resample, to_arcs
-from lisfem.exact.reference import cap_2d_exact, lis_2d_exact, lis_2d_from_ratio
+from lisfem.exact.reference import cap_2d_exact
+from lisfem.lis.reference import lis_2d_exact, lis_2d_from_ratio
 
 from helpers import square_fe
 

@@ -10,7 +10,8 @@ from lisfem.runtime.kernels import jax, jnp
 from lisfem.solver.admissibility import admissibility
 from lisfem.model.elements import AxisymmetricArc, AxisymmetricSegment, arc_points, element_for
 from lisfem.mesh import coarsen, refine, to_arcs
-from lisfem.exact.reference import cap_3d_exact, lis_axisymmetric_reference, sphere_exact
+from lisfem.exact.reference import cap_3d_exact, sphere_exact
+from lisfem.lis.reference import lis_axisymmetric_reference
 
 d = np.radians
 PAPER = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),

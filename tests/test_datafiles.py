@@ -74,9 +74,9 @@ def test_lis_2d_matches_eq13(results):
     assert lis["theta_app_s_deg"] == pytest.approx(90.0, abs=1e-9)
     # measured at N = 128: theta_app - Eq. 13 at the measured ratio -8.0e-5 deg
     assert abs(lis["theta_app_deg"] - lis["theta_app_eq13_deg"]) < 4e-4
-    # against the exact equilibrium (lisfem.exact.reference: 86.247764 deg), not lisfem's own output;
+    # against the exact equilibrium (lisfem.lis.reference: 86.247764 deg), not lisfem's own output;
     # measured error at N = 128: 8.5e-7 deg
-    from lisfem.exact import reference
+    from lisfem.lis import reference
     exact = reference.lis_2d_exact(*LIS.values(), droplet_area=1.0, oil_area=0.002)
     assert np.degrees(exact.theta_app) == pytest.approx(86.247764, abs=5e-7)
     assert lis["theta_app_deg"] == pytest.approx(np.degrees(exact.theta_app), abs=4e-6)

@@ -10,6 +10,7 @@ import pytest
 
 import lisfem
 from lisfem.exact import reference
+from lisfem.lis import reference as lis_reference
 
 from catalogue_cases import CASES as CATALOGUE_CASES
 from helpers import no_saddle_warnings, random_lis_sets_radians, run_cli
@@ -63,8 +64,8 @@ def test_catalogue_with_arcs_meets_the_target_honestly(label, scene, name, exact
 def test_axisymmetric_lis_chooses_arcs_measures_order_4_and_is_honest():
     ang = {k: math.radians(v) for k, v in dict(theta_o=40, theta_w=160, theta_g=160,
                                                theta_ow_cb=15, theta_og_cb=15).items()}
-    ref = reference.lis_axisymmetric_reference(**ang, droplet_volume=1.0, oil_volume=0.1,
-                                               rtol=1e-13)
+    ref = lis_reference.lis_axisymmetric_reference(**ang, droplet_volume=1.0, oil_volume=0.1,
+                                                   rtol=1e-13)
     sc = lisfem.lis_droplet("axisymmetric", **ang, droplet_volume=1.0, oil_volume=0.1,
                             resolution=16)
     for acc in (1e-6, 1e-9):
@@ -122,8 +123,8 @@ def test_sweep_with_arcs_continues_exactly():
         for r in res.rows:
             p = {**fixed, name: r[name]}
             t = p["theta_o"]
-            ex = reference.lis_2d_exact(t, d(180) - t / 2, d(180) - t / 2, cb, cb,
-                                        droplet_area=1.0, oil_area=p["oil_volume"])
+            ex = lis_reference.lis_2d_exact(t, d(180) - t / 2, d(180) - t / 2, cb, cb,
+                                            droplet_area=1.0, oil_area=p["oil_volume"])
             assert abs(r["theta_app"] - ex.theta_app) < 1e-11
 
 

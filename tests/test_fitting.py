@@ -9,7 +9,7 @@ import pytest
 
 import lisfem
 from lisfem.studies.fitting import FitError, Profile, fit
-from lisfem.exact.reference import lis_2d_exact
+from lisfem.lis.reference import lis_2d_exact
 
 d = np.radians
 TRUE = dict(oil_volume=2e-3, theta_ow_cb=d(15))

@@ -1,6 +1,6 @@
 """Hard cases that must stay numerically stable, each checked against the exact 2D solution.
 
-The oracle is the exact 2D arc construction (``lisfem.exact.reference.lis_2d_exact``, no Eq. 13) and
+The oracle is the exact 2D arc construction (``lisfem.lis.reference.lis_2d_exact``, no Eq. 13) and
 Eq. 13 with alpha = 1, which is exact in 2D.
 """
 
@@ -11,7 +11,7 @@ import pytest
 
 import lisfem
 from lisfem.lis import analytic
-from lisfem.exact import reference
+from lisfem.lis import reference
 from lisfem.accuracy import solve_levels, solve_with_error
 from lisfem.mesh import edges_cross
 

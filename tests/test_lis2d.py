@@ -5,7 +5,7 @@ import pytest
 
 import lisfem
 from lisfem.lis import analytic
-from lisfem.exact import reference
+from lisfem.lis import reference
 from lisfem.accuracy import roundoff_noise
 
 D = np.radians

@@ -1,4 +1,5 @@
-"""Tests of the independent exact references in :mod:`lisfem.exact.reference`.
+"""Tests of the independent exact references in :mod:`lisfem.exact.reference` and
+:mod:`lisfem.lis.reference`.
 
 The references never use the paper's Eq. 13; here Eq. 13 is computed from the paper's A, B, C and
 used as an oracle in 2D (alpha = 1, exact), and only *reported* against the 3D reference
@@ -16,6 +17,7 @@ import pytest
 from scipy import integrate
 
 from lisfem.exact import reference as ref
+from lisfem.lis import reference as lis_ref
 
 D = math.radians
 SYM = (D(40), D(160), D(160), D(15), D(15))
@@ -71,7 +73,7 @@ def wrap(a):
 @pytest.mark.parametrize("tw", [145.0, 160.0, 175.0])
 def test_tensions_balance_neumann_triangle(tw):
     to, tw_, tg, _, _ = angles(tw)
-    g_ow, g_wg, g_og = ref.neumann_tensions(to, tw_, tg)
+    g_ow, g_wg, g_og = lis_ref.neumann_tensions(to, tw_, tg)
     assert g_wg == 1.0
     theta = 1.1  # any rotation of the triangle
     t = lambda a: np.array([math.cos(a), math.sin(a)])  # noqa: E731
@@ -82,15 +84,15 @@ def test_tensions_balance_neumann_triangle(tw):
 
 def test_bad_parameters_raise():
     with pytest.raises(ValueError):
-        ref.neumann_tensions(D(40), D(160), D(150))  # does not sum to 2 pi
+        lis_ref.neumann_tensions(D(40), D(160), D(150))  # does not sum to 2 pi
     with pytest.raises(ValueError):
-        ref.lis_2d_exact(*SYM, droplet_area=1.0, oil_area=-1.0)
+        lis_ref.lis_2d_exact(*SYM, droplet_area=1.0, oil_area=-1.0)
     with pytest.raises(ValueError):
-        ref.lis_2d_exact(*SYM, droplet_area=1.0, oil_area=1e3)  # ridge would swallow the drop
+        lis_ref.lis_2d_exact(*SYM, droplet_area=1.0, oil_area=1e3)  # ridge would swallow the drop
     with pytest.raises(ValueError):
-        ref.lis_axisymmetric_reference(*SYM, droplet_volume=0.0, oil_volume=1e-3)
+        lis_ref.lis_axisymmetric_reference(*SYM, droplet_volume=0.0, oil_volume=1e-3)
     with pytest.raises(ValueError):
-        ref.lis_2d_from_ratio(-0.5, *SYM)
+        lis_ref.lis_2d_from_ratio(-0.5, *SYM)
 
 
 def test_circle_exact():
@@ -171,12 +173,12 @@ def test_2d_reproduces_eq13_alpha1(tw):
     ang = angles(tw)
     worst = 0.0
     for ratio in RATIOS:
-        s = ref.lis_2d_from_ratio(ratio, *ang, droplet_area=1.0)
+        s = lis_ref.lis_2d_from_ratio(ratio, *ang, droplet_area=1.0)
         assert s.pressure_ratio == pytest.approx(ratio, rel=1e-12)
         c13 = eq13_cos(ratio, *ang, alpha=1.0)
         worst = max(worst, abs(s.theta_app - math.acos(c13)))
         # and from areas: re-solve by areas, compare at the resulting ratio
-        s2 = ref.lis_2d_exact(*ang, droplet_area=2.0, oil_area=2.0 * s.oil_area)
+        s2 = lis_ref.lis_2d_exact(*ang, droplet_area=2.0, oil_area=2.0 * s.oil_area)
         assert s2.theta_app == pytest.approx(s.theta_app, abs=1e-11)
         worst = max(worst, abs(s2.theta_app - math.acos(eq13_cos(s2.pressure_ratio, *ang))))
     assert worst < 1e-10
@@ -186,7 +188,7 @@ def test_2d_reproduces_eq13_alpha1(tw):
                                      (150.0, 0.02, 15.0), (175.0, 0.2, 15.0), (160.0, 0.01, 5.0)])
 def test_2d_geometry_from_points(tw, q, cb):
     ang = angles(tw, cb_deg=cb)
-    s = ref.lis_2d_exact(*ang, droplet_area=1.3, oil_area=1.3 * q)
+    s = lis_ref.lis_2d_exact(*ang, droplet_area=1.3, oil_area=1.3 * q)
     assert s.droplet_area == pytest.approx(1.3, rel=1e-12)
     assert s.oil_area == pytest.approx(1.3 * q, rel=1e-12)
     n = 4001
@@ -239,9 +241,9 @@ def test_2d_first_law_and_scaling(tw, q):
     """Half scene: dE = dP_wg d(A_w/2) + dP_og dA_o, and E = 2 (dP_wg A_w/2 + dP_og A_o)."""
     ang = angles(tw)
     Aw, Ao = 1.0, q
-    s = ref.lis_2d_exact(*ang, Aw, Ao)
+    s = lis_ref.lis_2d_exact(*ang, Aw, Ao)
     eps = 1e-5
-    E = lambda aw, ao: ref.lis_2d_exact(*ang, aw, ao).energy  # noqa: E731
+    E = lambda aw, ao: lis_ref.lis_2d_exact(*ang, aw, ao).energy  # noqa: E731
     dE_dVw_half = (E(Aw * (1 + eps), Ao) - E(Aw * (1 - eps), Ao)) / (2 * eps * Aw / 2)
     dE_dVo = (E(Aw, Ao * (1 + eps)) - E(Aw, Ao * (1 - eps))) / (2 * eps * Ao)
     scale = max(abs(s.dP_wg), abs(s.dP_og))
@@ -249,15 +251,15 @@ def test_2d_first_law_and_scaling(tw, q):
     assert abs(dE_dVo - s.dP_og) < 1e-7 * scale
     # E is homogeneous of degree 1 in length, areas of degree 2: E = 2 sum(dP V) (Euler)
     assert s.energy == pytest.approx(2 * (s.dP_wg * Aw / 2 + s.dP_og * Ao), rel=1e-12)
-    assert ref.scaling_check(s) < 1e-12
-    fl = ref.first_law_check(s)
+    assert lis_ref.scaling_check(s) < 1e-12
+    fl = lis_ref.first_law_check(s)
     assert fl["err_wg"] < 1e-7 and fl["err_og"] < 1e-7
 
 
 def test_2d_vanishing_ridge_limit():
     prev = None
     for q in (1e-4, 1e-6, 1e-8, 1e-10):
-        s = ref.lis_2d_exact(*SYM, 1.0, q)
+        s = lis_ref.lis_2d_exact(*SYM, 1.0, q)
         d = s.theta_app_s - s.theta_app
         assert d > 0
         if prev is not None:
@@ -272,19 +274,19 @@ def test_2d_vanishing_ridge_limit():
 
 @pytest.fixture(scope="module")
 def axi():
-    return ref.lis_axisymmetric_reference(*SYM, droplet_volume=1.0, oil_volume=0.01)
+    return lis_ref.lis_axisymmetric_reference(*SYM, droplet_volume=1.0, oil_volume=0.01)
 
 
 @pytest.fixture(scope="module")
 def axi_asym():
-    return ref.lis_axisymmetric_reference(*angles(150.0), droplet_volume=2.0, oil_volume=0.1)
+    return lis_ref.lis_axisymmetric_reference(*angles(150.0), droplet_volume=2.0, oil_volume=0.1)
 
 
 @pytest.fixture(scope="module")
 def axi_small_cb():
     """Near-horizontal arrivals (CB 5 deg), the hardest case for the shooting."""
-    return ref.lis_axisymmetric_reference(*angles(160.0, cb_deg=5.0), droplet_volume=1.0,
-                                          oil_volume=0.01)
+    return lis_ref.lis_axisymmetric_reference(*angles(160.0, cb_deg=5.0), droplet_volume=1.0,
+                                              oil_volume=0.01)
 
 
 def _revolved_volume(pts):
@@ -364,7 +366,7 @@ def test_axisymmetric_independent_reintegration(which, request):
 def test_axisymmetric_first_law_and_scaling(axi):
     s = axi
     eps = 1e-4
-    solve = lambda vw, vo: ref.lis_axisymmetric_reference(  # noqa: E731
+    solve = lambda vw, vo: lis_ref.lis_axisymmetric_reference(  # noqa: E731
         *SYM, droplet_volume=vw, oil_volume=vo, initial_guess=s)
     Vw, Vo = s.droplet_volume, s.oil_volume
     dE_dVw = (solve(Vw * (1 + eps), Vo).energy - solve(Vw * (1 - eps), Vo).energy) / (2 * eps * Vw)
@@ -374,21 +376,21 @@ def test_axisymmetric_first_law_and_scaling(axi):
     assert abs(dE_dVo - s.dP_og) < 1e-6 * scale
     # E of degree 2, volumes of degree 3: 2 E = 3 sum(dP V)
     assert 2 * s.energy == pytest.approx(3 * (s.dP_wg * Vw + s.dP_og * Vo), rel=1e-10)
-    assert ref.scaling_check(s) < 1e-10
+    assert lis_ref.scaling_check(s) < 1e-10
 
 
 def test_axisymmetric_scaling_asym(axi_asym, axi_small_cb):
-    assert ref.scaling_check(axi_asym) < 1e-10
-    assert ref.scaling_check(axi_small_cb) < 1e-10
-    fl = ref.first_law_check(axi_asym)
+    assert lis_ref.scaling_check(axi_asym) < 1e-10
+    assert lis_ref.scaling_check(axi_small_cb) < 1e-10
+    fl = lis_ref.first_law_check(axi_asym)
     assert fl["err_wg"] < 1e-6 and fl["err_og"] < 1e-6
 
 
 def test_axisymmetric_vanishing_ridge_limit():
     prev = None
-    ts = ref.theta_app_vanishing_ridge(*SYM)
+    ts = lis_ref.theta_app_vanishing_ridge(*SYM)
     for q in (1e-4, 1e-6, 1e-8):
-        s = ref.lis_axisymmetric_reference(*SYM, 1.0, q)
+        s = lis_ref.lis_axisymmetric_reference(*SYM, 1.0, q)
         assert s.theta_app_s == pytest.approx(ts, abs=1e-15)
         d = ts - s.theta_app
         assert d > 0

@@ -2,7 +2,7 @@
 datafile's crude start with the parameters changed by ``--set``.
 
 Independent references: the exact 2D arc solution and the axisymmetric Young-Laplace shooting
-solution (``lisfem.exact.reference``; neither uses the solver or Eq. 13). Each set: Neumann angles in
+solution (``lisfem.lis.reference``; neither uses the solver or Eq. 13). Each set: Neumann angles in
 8-172 deg summing to 360, Cassie-Baxter angles in 2-85 deg; 2D pressure ratios 2e-3-5 (the oil
 area that gives it, from the reference); 3D oil/droplet volume ratios 1e-4-0.05. A quick subset
 runs by default; the issue's 40 + 20 sets are marked slow.
@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem.exact import reference
+from lisfem.lis import reference
 from lisfem.solver.admissibility import admissibility
 from lisfem.evolver.solve_file import run_file
 
@@ -30,7 +30,7 @@ DATA = os.path.join(os.path.dirname(__file__), "..", "datafiles")
 
 
 def _sets(model, count, seed):
-    """``(--set values, exact theta_app)`` from :func:`lisfem.exact.reference.random_lis_sets`."""
+    """``(--set values, exact theta_app)`` from :func:`lisfem.lis.reference.random_lis_sets`."""
     return [(dict(deg, oil_volume=oil), ref.theta_app)
             for deg, oil, ref in reference.random_lis_sets(model, count, seed)]
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem.exact.reference import lis_2d_exact, lis_axisymmetric_reference
+from lisfem.lis.reference import lis_2d_exact, lis_axisymmetric_reference
 from lisfem.solver.sensitivity import (SensitivityError, KKTPoint, parameter_model,
                                        residual_parameter_derivatives, sensitivities, transplant)
 
@@ -226,7 +226,7 @@ def test_fig6_local_slope_matches_exact():
     # volume, extrapolated over the levels) against the exact construction at the solved ratio
     # (measured 1e-7 relative at 64 edges; the estimate ~6e-7)
     from lisfem.lis.figures import local_slopes
-    from lisfem.exact.reference import lis_2d_from_ratio
+    from lisfem.lis.reference import lis_2d_from_ratio
     kw = dict(KW, oil_volume=lis_2d_from_ratio(0.004, *(KW[k] for k in ORDER[:5])).oil_area)
     est = lisfem.solve_with_error(lisfem.lis_droplet("string", resolution=64, **kw))
     x = est.best("pressure_ratio")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem.exact import reference
+from lisfem.lis import reference
 from lisfem.accuracy import richardson, solve_levels, solve_with_error
 from lisfem.mesh import chain_edge_counts
 from lisfem.solver.status import MAX_ITER

@@ -8,6 +8,7 @@ import pytest
 
 import lisfem
 from lisfem.exact import reference
+from lisfem.lis import reference as lis_reference
 from lisfem.solver.admissibility import admissibility
 from lisfem.cli import main
 from lisfem.solver.continuation import scene_path
@@ -185,7 +186,7 @@ def _lis_2d_set(theta_w, theta_g, ratio, theta_o=40.0, cb=(15.0, 15.0)):
     a = dict(theta_o=theta_o, theta_w=theta_w, theta_g=theta_g, theta_ow_cb=cb[0],
              theta_og_cb=cb[1])
     r = {k: math.radians(v) for k, v in a.items()}
-    return a, r, reference.lis_2d_from_ratio(ratio, **r).oil_area
+    return a, r, lis_reference.lis_2d_from_ratio(ratio, **r).oil_area
 
 
 def test_issue_case_that_went_through_the_substrate():
@@ -195,8 +196,8 @@ def test_issue_case_that_went_through_the_substrate():
     sol = eng.solution
     assert sol.success
     assert sol.x[:, 1].min() >= -1e-12 and len(crossing_pairs(sol.x, sol.scene.edges)) == 0
-    exact = reference.lis_2d_exact(math.radians(40), math.radians(170), math.radians(150),
-                                   math.radians(15), math.radians(15), 1.0, 1e-5)
+    exact = lis_reference.lis_2d_exact(math.radians(40), math.radians(170), math.radians(150),
+                                       math.radians(15), math.radians(15), 1.0, 1e-5)
     got = lisfem.measure_lis(sol).theta_app
     assert math.degrees(abs(got - exact.theta_app)) < 3e-3     # 1.4e-3 deg at 128 edges
 
@@ -236,7 +237,7 @@ def test_pocket_start_converges_to_the_physical_state(tmp_path, route):
     assert sol.x[:, 1].min() >= -1e-12
     ratio = -sol.pressures["droplet"] / sol.pressures["oil"]
     assert ratio == pytest.approx(1.0, abs=2e-4)           # 7.1e-5 off at 128 edges
-    exact = reference.lis_2d_exact(**r, droplet_area=1.0, oil_area=oil)
+    exact = lis_reference.lis_2d_exact(**r, droplet_area=1.0, oil_area=oil)
     assert math.degrees(abs(lisfem.measure_lis(sol).theta_app - exact.theta_app)) < 4e-3
 
 
@@ -305,7 +306,7 @@ def test_datafile_sweep_of_an_angle_walks_it_from_the_previous_equilibrium():
         assert row["success"]
         r = {k: math.radians(x) for k, x in dict(theta_o=40, theta_w=160, theta_g=160,
                                                   theta_ow_cb=15, theta_og_cb=v).items()}
-        exact = reference.lis_2d_exact(**r, droplet_area=1.0, oil_area=0.002).theta_app
+        exact = lis_reference.lis_2d_exact(**r, droplet_area=1.0, oil_area=0.002).theta_app
         # 128 edges per interface: 8.5e-7, 2.9e-4 and 1.2e-3 deg (the discretisation error)
         assert math.degrees(abs(row["theta_app"] - exact)) < 4e-3
 

@@ -111,8 +111,8 @@ def _lis2d(case, oil, n):
 
 def block_lis_2d() -> str:
     """The paper's symmetric 2D case against the exact arc construction, 16 to 256 edges."""
-    from lisfem.exact import reference
-    ref = reference.lis_2d_exact(*SYM, 1.0, 2e-3)
+    from lisfem.lis import reference as lis_reference
+    ref = lis_reference.lis_2d_exact(*SYM, 1.0, 2e-3)
     ns = (16, 32, 64, 128, 256)
     rows, errs = [], []
     for n in ns:
@@ -134,7 +134,7 @@ def block_lis_2d() -> str:
         case = (D(40), D(tw), D(320 - tw), D(15), D(15))
         for oil in (1e-4, 1e-2):
             sol, m = _lis2d(case, oil, 128)
-            r = reference.lis_2d_exact(*case, 1.0, oil)
+            r = lis_reference.lis_2d_exact(*case, 1.0, oil)
             fam.append([f"40/{tw}/{320 - tw}", f"{oil:g}", f"{r.pressure_ratio:.3f}",
                         f"{_deg(m.theta_app - r.theta_app):.2e}",
                         f"{abs(m.dP_og / r.dP_og - 1):.1e}", str(sol.nit)])
@@ -193,13 +193,13 @@ def block_catalogue() -> str:
 def block_lis_3d() -> str:
     """The axisymmetric LIS droplet against the Young-Laplace shooting reference."""
     from lisfem.lis import analytic
-    from lisfem.exact import reference
+    from lisfem.lis import reference as lis_reference
     from lisfem.accuracy import solve_with_error
     rows, eq13, factor = [], [], []
     for name, case in (("symmetric", SYM), ("asymmetric", ASYM)):
         to, tw, tg, cow, cog = case
         for oil in (5e-4, 1e-2, 5e-2):
-            ref = reference.lis_axisymmetric_reference(*case, 1.0, oil)
+            ref = lis_reference.lis_axisymmetric_reference(*case, 1.0, oil)
             est = solve_with_error(lisfem.lis_droplet(
                 "axisymmetric", theta_o=to, theta_w=tw, theta_g=tg, theta_ow_cb=cow,
                 theta_og_cb=cog, droplet_volume=1.0, oil_volume=oil, resolution=128), levels=3)
@@ -292,10 +292,10 @@ def block_curved_axi() -> str:
     """Axisymmetric LIS droplet with arc generating curves against the Young-Laplace shooting
     reference: errors and observed orders at 4, 8, 16, 32 arcs per interface."""
     import lisfem
-    from lisfem.exact import reference
+    from lisfem.lis import reference as lis_reference
     from lisfem.assembly.problem import Problem
     to, tw, tg, cow, cog = SYM
-    ref = reference.lis_axisymmetric_reference(*SYM, 1.0, 0.1, rtol=1e-12)
+    ref = lis_reference.lis_axisymmetric_reference(*SYM, 1.0, 0.1, rtol=1e-12)
     rows, prev = [], None
     for m in (4, 8, 16, 32):
         sol = lisfem.minimize(lisfem.lis_droplet(

@@ -159,7 +159,7 @@ def tensions_from_neumann(theta_o, theta_w, theta_g, gamma_wg=1.0):
 
     ``sin(theta_g)/gamma_ow = sin(theta_o)/gamma_wg = sin(theta_w)/gamma_og``; the scale is set by
     ``gamma_wg`` (1 unless given). Returns ``(gamma_ow, gamma_wg, gamma_og)``, broadcast together
-    (the order of every tension triple in lisfem, also :func:`lisfem.exact.reference.neumann_tensions`).
+    (the order of every tension triple in lisfem, also :func:`lisfem.lis.reference.neumann_tensions`).
     """
     o, w, g = validate_neumann(theta_o, theta_w, theta_g)
     gwg = _arr(gamma_wg, "gamma_wg")

@@ -3,7 +3,7 @@
 Checked: the vanishing-ridge apparent angle (Eq. 2) exists, ``-1 < cos(theta_app^S) < 1``
 (otherwise the droplet spreads completely or detaches). Not checked: whether the exact 2D arc
 equilibrium exists for the volumes (a ridge reaching the axis); deciding that needs the arc
-family of :func:`lisfem.exact.reference.lis_2d_exact`, the test oracle, which the solve path does not
+family of :func:`lisfem.lis.reference.lis_2d_exact`, the test oracle, which the solve path does not
 import.
 """
 

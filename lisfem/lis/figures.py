@@ -19,7 +19,7 @@ solver's own (Richardson-extrapolated) ``pressure_ratio``: a secant step on ``lo
 against ``log(oil volume)`` corrects the oil volume until the solved ratio hits the target to
 ``RATIO_RTOL``. It starts from ``ratio ~ sqrt(oil)`` scaled from the nearest point already solved
 for the same angles (or ``oil = 0.05 ratio^2``), in both models; no exact solution of
-:mod:`lisfem.exact.reference` (the tests' oracle) is used on the solve path.
+:mod:`lisfem.lis.reference` (the tests' oracle) is used on the solve path.
 
 Every reported value is the Richardson extrapolation of the solver's levels
 (:func:`lisfem.solve_with_error`: N/4, N/2, N edges per interface) with its error estimate in the
@@ -170,7 +170,7 @@ class Study:
         return e, ratio
 
     def _first_guess(self, model, angles, target):
-        # no test oracle (lisfem.exact.reference) on the solve path: in both models the ridge's
+        # no test oracle (lisfem.lis.reference) on the solve path: in both models the ridge's
         # pressure falls as 1/sqrt(oil), so ratio ~ sqrt(oil); oil ~ 0.05 ratio^2 holds within
         # ~20% for the paper's angles in 2D and 3D, and the secant does the rest
         hist = self.history.get((model, angles))

@@ -166,7 +166,7 @@ def document(res, cfg, *, seconds=None, command="lisfem reproduce all --doc docs
       "the string model (alpha = 1), where Eq. 13 is exact; 3D is the axisymmetric model "
       "(alpha = 2), where the paper's closed forms are approximations and lisfem's converged "
       "result is what is reported (it agrees with an independent Young-Laplace shooting "
-      "solution, `lisfem.exact.reference.lis_axisymmetric_reference`, see the README). Verdicts are on "
+      "solution, `lisfem.lis.reference.lis_axisymmetric_reference`, see the README). Verdicts are on "
       "the statement as printed.")
     w("")
 
