@@ -248,7 +248,7 @@ def test_axisymmetric_lis_fit_covers_the_truth():
     # puts the parameters 10.6 and 37 sigma off (measured); with the model check (to 256 edges,
     # extrapolated) the truth lies within 3 sigma (measured pulls 0.004 and 0.024), and the
     # errors are not inflated: theta_app's model share was 0.0037
-    from lisfem.exact.reference import lis_axisymmetric_reference
+    from lisfem.lis.reference import lis_axisymmetric_reference
     ref = lis_axisymmetric_reference(d(40), d(160), d(160), d(15), d(15), 1.0, 0.02, rtol=1e-12)
     truth = dict(oil_volume=0.02, theta_ow_cb=d(15))
     fixed = dict(FIXED, model="axisymmetric", element="linear", resolution=32)

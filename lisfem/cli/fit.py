@@ -9,8 +9,9 @@
     lisfem run FILE --sensitivity NAME[,NAME...] ...
 
 Units: the parameters in the file's own units (its LIS angle PARAMETERs in degrees); measured
-angles (``theta_app``, ``theta_app_edge``) in degrees on the command line and in the printed
-report, radians in the JSON (as every lisfem record). In the JSON a PARAMETER in degrees is
+angles (every angle-named quantity, :mod:`lisfem.model.units`: ``theta_app``, ``theta_app_edge``)
+in degrees on the command line and in the printed report, radians in the JSON (as every lisfem
+record). In the JSON a PARAMETER in degrees is
 keyed ``<name>_deg`` (``params.theta_ow_cb_deg``), and its ``units`` entry names the unit of
 every angle-valued key (:mod:`lisfem.model.units`). The derivatives in the JSON are per unit
 of the parameter, in radians for angle quantities.
@@ -29,10 +30,14 @@ import sys
 from lisfem.runtime.compilation_cache import enable_compilation_cache
 from lisfem.cli.common import add_verbosity, parse_sets, resolution_arg
 from lisfem.cli.output import column_names, file_unit_parameters, json_target
-from lisfem.model.units import FILE_UNIT
+from lisfem.model.units import FILE_UNIT, RADIAN, angle_unit
 
-#: measured quantities that are angles (degrees on the command line)
-ANGLES = ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13")
+
+def is_angle(name: str) -> bool:
+    """A measured quantity that is an angle: radians in every record, degrees on the command line
+    and in the printed tables (the rule of :mod:`lisfem.model.units`: an angle-named quantity
+    without ``deg``)."""
+    return angle_unit(name) == RADIAN
 
 
 def datafile_model(path, sets=None, resolution=None):
@@ -108,12 +113,12 @@ def sensitivity_lines(sens) -> list:
     head = f"  {'quantity':<22}" + "".join(f"{p:>30}" for p in params)
     lines.append(head)
     for q in sens:
-        f = math.degrees(1.0) if q in ANGLES else 1.0
+        f = math.degrees(1.0) if is_angle(q) else 1.0
         cells = []
         for p in params:
             v, e = sens[q][p] * f, sens.error(q, p) * f
             cells.append(f"{v:.10g}" + (f" ± {e:.2g}" if math.isfinite(e) else ""))
-        unit = " [deg]" if q in ANGLES else ""
+        unit = " [deg]" if is_angle(q) else ""
         lines.append(f"  {q + unit:<22}" + "".join(f"{c:>30}" for c in cells))
     methods = getattr(sens, "methods", None) or {}
     interim = [f"{p} {m[len('interim'):].strip()}".strip() for p, m in methods.items()
@@ -175,7 +180,7 @@ def _parse_data(items):
                 from None
         if not sigma > 0:
             raise SystemExit(f"lisfem: --data {item!r}: SIGMA must be positive")
-        if name in ANGLES:
+        if is_angle(name):
             value, sigma = math.radians(value), math.radians(sigma)
         out[name] = (value, sigma)
     return out
@@ -253,9 +258,9 @@ def fit_lines(res, data, source) -> list:
             lines.append(f"  correlation   {a} / {b}: {c:+.4f}")
     lines.append(f"  chi2          {res.chi2:.4g} for {res.dof} degrees of freedom")
     for k, (v, s) in data.items():
-        f = math.degrees(1.0) if k in ANGLES else 1.0
+        f = math.degrees(1.0) if is_angle(k) else 1.0
         q = res.quantities.get(k)
-        unit = " deg" if k in ANGLES else ""
+        unit = " deg" if is_angle(k) else ""
         lines.append(f"  {k:<13} fitted {q * f:.10g}{unit}, measured {v * f:.10g} ± "
                      f"{s * f:.3g}{unit}")
         if k in res.model_errors:     # the forward model's own error (lisfem.studies.fitting)

@@ -1,5 +1,7 @@
 """``lisfem lis``: solve the LIS droplet built in Python (:func:`lisfem.lis.lis_droplet`), angles
-in degrees on the command line. ``--resolution``/``--accuracy`` as ``lisfem run``: a pinned mesh
+in degrees on the command line. The options, their defaults, their checks and the builder are
+the problem kind's that serves ``lis`` (:func:`lisfem.model.kinds.for_command`: its
+``command_defaults``, ``check_arguments`` and ``builder``), so this module names none of them. ``--resolution``/``--accuracy`` as ``lisfem run``: a pinned mesh
 reports its finest level with the errors estimated from its coarse-to-fine levels; otherwise
 (``--accuracy A``, default ``1e-6``) the resolution keeps doubling until every reported
 quantity's estimated error is at most ``A`` relative. Every value is printed with its error."""
@@ -11,7 +13,8 @@ import math
 import time
 
 from lisfem.io import export
-from lisfem.model import kinds, validation
+from lisfem.model import kinds
+from lisfem.model.units import RADIAN, angle_unit
 from lisfem.runtime.compilation_cache import enable_compilation_cache
 from lisfem.cli.common import (Progress, accuracy_arg, add_element, add_limits, add_outputs,
                                add_verbosity, attach_progress, detach_progress,
@@ -26,17 +29,23 @@ log = logging.getLogger("lisfem.cli")
 #: target's first pass refines it to at least 64, as ``lisfem run`` does a datafile's polygon)
 START_RESOLUTION = 16
 
-#: the paper's symmetric case (degrees; volumes as :func:`lisfem.lis.lis_droplet` takes them)
-LIS_DEFAULTS = dict(theta_o=40.0, theta_w=160.0, theta_g=160.0, theta_ow_cb=15.0,
-                    theta_og_cb=15.0, droplet_volume=1.0, oil_volume=0.002)
+#: the subcommand (the problem kind that lists it in ``commands`` serves it)
+COMMAND = "lis"
+
+
+def _is_angle(name: str) -> bool:
+    """An angle-named builder keyword (:mod:`lisfem.model.units`): degrees on the command line,
+    radians for the builder."""
+    return angle_unit(name) == RADIAN
 
 
 def add_parser(sub):
-    lp = sub.add_parser("lis", help="solve the LIS droplet built in Python (angles in degrees)")
+    lp = sub.add_parser(COMMAND, help="solve the LIS droplet built in Python (angles in degrees)")
     lp.add_argument("--model", choices=("string", "axisymmetric"), default="string")
-    for k, v in LIS_DEFAULTS.items():
+    # the kind's builder options (the registry loads the kind: a few tens of ms, no JAX)
+    for k, v in kinds.for_command(COMMAND).command_defaults.items():
         lp.add_argument("--" + k.replace("_", "-"), type=float, default=v, dest=k,
-                        metavar="DEG" if k.startswith("theta") else "V",
+                        metavar="DEG" if _is_angle(k) else "V",
                         help=f"default {v:g}")
     g = lp.add_mutually_exclusive_group()
     g.add_argument("--resolution", type=resolution_arg, metavar="N", help="pin the mesh: "
@@ -53,21 +62,18 @@ def add_parser(sub):
 
 def command(args, out) -> int:
     """Exit code 0 converged, 1 an output failed, 3 not converged."""
-    params = dict(theta_o=args.theta_o, theta_w=args.theta_w, theta_g=args.theta_g,
-                  theta_ow_cb=args.theta_ow_cb, theta_og_cb=args.theta_og_cb)
-    # the angles in the user's unit (degrees) before the builder checks them in radians
-    validation.neumann(args.theta_o, args.theta_w, args.theta_g, degrees=True)
-    for k in ("theta_ow_cb", "theta_og_cb"):
-        validation.open_angle(k, params[k], degrees=True)
+    kind = kinds.for_command(COMMAND)          # the LIS layer, through the registry
+    values = {k: getattr(args, k) for k in kind.command_defaults}
+    # the values in the user's units (angles in degrees) before the builder checks them
+    if kind.check_arguments is not None:
+        kind.check_arguments(values)
     check_outputs(args)
     enable_compilation_cache()
     t0 = time.perf_counter()
-    lis_droplet = kinds.get("lis_droplet").builder     # the LIS layer, through the registry
     accuracy = None if args.resolution else (args.accuracy or DEFAULT_ACCURACY)
     built = args.resolution or START_RESOLUTION
-    scene = lis_droplet(args.model, **{k: math.radians(v) for k, v in params.items()},
-                        droplet_volume=args.droplet_volume, oil_volume=args.oil_volume,
-                        resolution=built)
+    scene = kind.builder(args.model, **{k: math.radians(v) if _is_angle(k) else v
+                                        for k, v in values.items()}, resolution=built)
     log.info("built the %s LIS droplet in %.2f s: %d edges per interface, %d vertices",
              args.model, time.perf_counter() - t0, built, scene.n_vertices)
     progress = Progress(out, isatty(out) and not args.quiet)
@@ -83,8 +89,7 @@ def command(args, out) -> int:
         detach_progress(handler)
         progress.done()
     log_solution(engine, time.perf_counter() - t0)
-    inputs = dict(model=args.model, **params, droplet_volume=args.droplet_volume,
-                  oil_volume=args.oil_volume, resolution=args.resolution, accuracy=accuracy,
+    inputs = dict(model=args.model, **values, resolution=args.resolution, accuracy=accuracy,
                   **({"element": args.element} if args.element else {}))
     info = dict(source="lisfem lis", input_sha256=export.sha256_of(inputs), parameters=inputs,
                 commands=None)

@@ -13,7 +13,7 @@ from lisfem.io import export
 from lisfem.evolver.quantity_terms import quantity_lines, reported_quantities
 from lisfem.model.kinds import kind_of, registered
 from lisfem.io.numfmt import error_only, plain, with_error
-from lisfem.model.units import FILE_UNIT, angle_unit, degree_name, derivative_units
+from lisfem.model.units import FILE_UNIT, RADIAN, angle_unit, degree_name, derivative_units
 
 log = logging.getLogger("lisfem.cli")
 
@@ -146,16 +146,20 @@ def reported(engine) -> dict:
 
 
 
-def cost_lines(est, lis_scene: bool) -> list[str]:
+def cost_lines(est, columns=None) -> list[str]:
     """The table of what accuracy cost: per level edges, Newton steps, seconds and the
     estimated errors of the main quantities after that level, then the outcome. The errors are
     those of the values reported: with an accuracy target the best estimates' (extrapolated
-    over the levels so far), on a pinned mesh those of each level's own values."""
+    over the levels so far), on a pinned mesh those of each level's own values. ``columns``
+    (measured name -> label: the problem kind's ``cost_columns``, :mod:`lisfem.model.kinds`)
+    names the quantities, an angle shown in degrees (:mod:`lisfem.model.units`); without it the
+    energy and the first two pressures."""
     if est is None or not est.history:
         return []
     pinned = est.accuracy is None
-    if lis_scene:
-        main = [("theta_app", "theta_app [deg]", math.degrees), ("pressure_ratio", "ratio", None)]
+    if columns:
+        main = [(k, label, math.degrees if angle_unit(k) == RADIAN else None)
+                for k, label in columns.items()]
     else:
         main = [("energy", "energy", None)] + [
             (k, k[len("pressure_"):] + " pressure", None)
@@ -212,7 +216,8 @@ def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
                  f"residual {sol.residual:.2e})")
         for w in sol.warnings:
             L.append(f"  warning       {w}")
-    L.extend(cost_lines(rep["estimate"], bool(lis)))
+    kind = kind_of(sc) if lis else None
+    L.extend(cost_lines(rep["estimate"], kind.cost_columns if kind is not None else None))
     L.append(f"  energy        {with_error(rep['energy'], rep['energy_error'])}")
     if sc.bodies:
         L.append(f"  {'body':<12}  {'volume':>14}  {'target':>14}  pressure")
@@ -223,7 +228,6 @@ def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
                      f"{with_error(rep['pressures'].get(b.name, 0.0), err)}")
     L.extend(quantity_lines(reported_quantities(engine, rep["pressures"],
                                                 rep["pressure_errors"])))
-    kind = kind_of(sc) if lis else None
     if kind is not None and kind.summary_lines is not None:
         L.extend(kind.summary_lines(lis))
     return L

@@ -51,7 +51,7 @@ def add_parser(sub):
 
 def command(args, out) -> int:
     from lisfem.model import kinds
-    lis = kinds.get("lis_droplet")            # the LIS layer, through the kind registry
+    lis = kinds.for_command("reproduce")      # the LIS layer, through the kind registry
     figures, paper = lis.module("figures"), lis.module("paper")
 
     model = args.model or ("string" if args.quick else "both")

@@ -17,6 +17,7 @@ import numpy as np
 from lisfem.lis import analytic
 from lisfem.runtime import roundoff
 from lisfem.model import validation
+from lisfem.lis.validation import neumann
 from lisfem.exact.catalogue import (AXIS, SUBSTRATE, WALL, cap_radius, check_model, check_positive,
                                     check_resolution, polygon_content)
 from lisfem.lis.names import INTERFACES, KIND
@@ -146,7 +147,7 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
         return replace(out, metadata=dict(out.metadata, resolution=m, element=el.name))
     check_model(model)
     n = check_resolution(128 if resolution is None else resolution, interfaces=3)
-    theta_o, theta_w, theta_g = validation.neumann(theta_o, theta_w, theta_g)
+    theta_o, theta_w, theta_g = neumann(theta_o, theta_w, theta_g)
     theta_ow_cb = validation.open_angle("theta_ow_cb", theta_ow_cb)
     theta_og_cb = validation.open_angle("theta_og_cb", theta_og_cb)
     droplet_volume = check_positive("droplet_volume", droplet_volume)

@@ -4,34 +4,20 @@ first use; importing this module registers nothing by itself."""
 
 from __future__ import annotations
 
-import math
-
-from lisfem.model import kinds, validation
+from lisfem.model import kinds
 from lisfem.lis.diagnosis import diagnose_lis
 from lisfem.lis.droplet import lis_droplet
+from lisfem.lis.fitting import check_fit, fit_note
 from lisfem.lis.measure import measure_lis
-from lisfem.lis.names import ANGLE_NAMES, KIND, NEUMANN_ANGLES, is_lis_scene
-from lisfem.lis.report import (ESTIMATED, SWEEP_DEGREE_COLUMNS, lis_block, summary_lines,
-                               sweep_columns)
+from lisfem.lis.names import KIND, is_lis_scene
+from lisfem.lis.report import (COST_COLUMNS, ESTIMATED, PLOT_QUANTITIES, SWEEP_DEGREE_COLUMNS,
+                               lis_block, summary_lines, sweep_columns)
+from lisfem.lis.validation import check_arguments, datafile_parameters
 
-
-def datafile_parameters(values, overrides=()):
-    """A datafile's LIS angles (degrees, as PARAMETERs): ``(metadata, problems)``, the angles in
-    radians for ``scene.metadata`` and ``(parameter name, message)`` for each bad value."""
-    meta, problems = {}, []
-    for k in ANGLE_NAMES:
-        if k in values:
-            try:
-                validation.open_angle(k, values[k], degrees=True)
-                meta[k] = math.radians(values[k])
-            except ValueError as exc:
-                problems.append((k, exc))
-    if all(k in values for k in NEUMANN_ANGLES):
-        try:
-            validation.neumann(*(values[k] for k in NEUMANN_ANGLES), degrees=True)
-        except ValueError as exc:
-            problems.append((next((k for k in NEUMANN_ANGLES if k in overrides), "theta_o"), exc))
-    return meta, problems
+#: the ``lisfem lis`` options: the paper's symmetric case (angles in degrees; volumes as
+#: :func:`lisfem.lis.lis_droplet` takes them)
+COMMAND_DEFAULTS = dict(theta_o=40.0, theta_w=160.0, theta_g=160.0, theta_ow_cb=15.0,
+                        theta_og_cb=15.0, droplet_volume=1.0, oil_volume=0.002)
 
 
 PROBLEM_KIND = kinds.ProblemKind(
@@ -40,4 +26,7 @@ PROBLEM_KIND = kinds.ProblemKind(
     summary_lines=summary_lines, degree_columns=SWEEP_DEGREE_COLUMNS,
     datafile_parameters=datafile_parameters, builder=lis_droplet,
     modules={"figures": "lisfem.lis.figures", "paper": "lisfem.lis.paper",
-             "sensitivity": "lisfem.lis.differentiable"})
+             "sensitivity": "lisfem.lis.differentiable"},
+    check_fit=check_fit, fit_note=fit_note, cost_columns=COST_COLUMNS,
+    plot_quantities=PLOT_QUANTITIES, commands=("lis", "reproduce"),
+    command_defaults=COMMAND_DEFAULTS, check_arguments=check_arguments)

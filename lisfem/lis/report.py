@@ -21,6 +21,13 @@ ANGLES = ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13", "theta
 #: measured quantities whose Richardson extrapolation gets sweep columns
 ESTIMATED = ("theta_app", "pressure_ratio", "h", "r")
 
+#: the estimated errors of the printed "what accuracy cost" table: measured name -> label
+#: (theta_app shown in degrees)
+COST_COLUMNS = {"theta_app": "theta_app [deg]", "pressure_ratio": "ratio"}
+
+#: the quantities a sweep plot shows by default, the first the rows have
+PLOT_QUANTITIES = ("theta_app", "h", "pressure_ratio")
+
 #: sweep summary column (degrees) -> sweep CSV column (radians); the errors follow the rule of
 #: :mod:`lisfem.model.units` (``<name>_error`` in the unit of ``<name>``: ``theta_app_deg_error``)
 SWEEP_DEGREE_COLUMNS = {"theta_app_deg": "theta_app", "theta_app_deg_error": "theta_app_error",

@@ -22,6 +22,27 @@ below); the core asks :func:`kind_of` for a scene's kind and calls its hooks:
 ``modules``                name -> module path of the kind's tools (the LIS figures and paper
                            checks of ``lisfem reproduce``; ``"sensitivity"``: the hooks of
                            :mod:`lisfem.solver.sensitivity`), see :meth:`module`
+``check_fit(scene, data, free, builder)``  why a fit of ``free`` to ``data`` (name ->
+                           ``(value, sigma)``, angles in radians) cannot succeed, or None;
+                           asked by :func:`lisfem.studies.fitting.fit` after the first
+                           equilibrium (``scene``), and the fit stops with the text as its error
+``fit_note(scene, data)``  a text appended to the message of a fit whose data are out of reach
+                           (as many data as free parameters, not matched), or None
+``cost_columns``           measured name -> label: the estimated errors the printed "what
+                           accuracy cost" table shows per level (an angle in degrees, by
+                           :mod:`lisfem.model.units`); empty: the energy and two pressures
+``plot_quantities``        measured names a sweep plot shows by default, the first the rows
+                           have (:func:`lisfem.studies.sweep_plot.plot_sweep`; then the energy)
+``commands``               the ``lisfem`` subcommands that serve this kind (found with
+                           :func:`for_command`): ``lisfem lis`` solves the ``builder``'s scene,
+                           ``lisfem reproduce`` runs the kind's ``figures`` and ``paper`` modules
+``command_defaults``       builder keyword -> default of the builder subcommand's option
+                           (``--theta-o``), in command-line units: an angle-named keyword
+                           (:mod:`lisfem.model.units`) in degrees, converted to radians for
+                           the builder
+``check_arguments(values)``  the builder subcommand's values (keyword -> number, command-line
+                           units) checked before the build; raises ValueError naming the
+                           argument (the Neumann sum in degrees, say)
 
 Registration is explicit: :func:`register` adds a kind, and the package declares its own
 layers' kinds in ``lisfem.PROBLEM_KINDS`` (kind name -> ``"module:attribute"``), which
@@ -36,7 +57,7 @@ from dataclasses import dataclass, field
 from importlib import import_module
 from typing import Callable, Mapping
 
-__all__ = ["ProblemKind", "register", "kind_of", "registered", "get"]
+__all__ = ["ProblemKind", "register", "kind_of", "registered", "get", "for_command"]
 
 
 @dataclass(frozen=True)
@@ -56,6 +77,13 @@ class ProblemKind:
     datafile_parameters: Callable | None = None
     builder: Callable | None = None
     modules: Mapping = field(default_factory=dict)
+    check_fit: Callable | None = None
+    fit_note: Callable | None = None
+    cost_columns: Mapping = field(default_factory=dict)
+    plot_quantities: tuple = ()
+    commands: tuple = ()
+    command_defaults: Mapping = field(default_factory=dict)
+    check_arguments: Callable | None = None
 
     def module(self, name: str):
         """The kind's module ``name`` (``modules``: name -> module path, imported on first use;
@@ -107,3 +135,14 @@ def kind_of(scene) -> ProblemKind | None:
         if kind.matches(scene):
             return kind
     return None
+
+
+def for_command(command: str) -> ProblemKind:
+    """The registered kind that lists ``command`` (a ``lisfem`` subcommand) in its ``commands``
+    (``KeyError`` naming the subcommands the kinds serve otherwise)."""
+    for kind in registered():
+        if command in kind.commands:
+            return kind
+    served = sorted(c for k in _KINDS.values() for c in k.commands)
+    raise KeyError(f"no problem kind serves the subcommand {command!r}; the kinds serve "
+                   f"{served}")

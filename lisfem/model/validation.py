@@ -1,5 +1,6 @@
-"""Input validation shared by the Python builders (:mod:`lisfem.scenes`), the ``.fe`` reader's
-parameter binding (:mod:`lisfem.evolver.datafile`) and the command line.
+"""Input validation shared by the Python builders (:mod:`lisfem.exact.catalogue`), the ``.fe``
+reader's parameter binding (:mod:`lisfem.evolver.datafile`) and the command line. A layer's own
+checks build on these (the LIS Neumann angles: :mod:`lisfem.lis.validation`).
 
 Pure Python and NumPy (no JAX), so ``lisfem check`` stays fast. Every function raises
 :class:`TypeError` (not a number) or :class:`ValueError` (a number out of range) with a message
@@ -27,7 +28,7 @@ BYTES_PER_EDGE = 15_000
 DEFAULT_MAX_MEMORY = 4e9
 
 #: a target volume smaller than this fraction of the droplet (or of the body's volume at load)
-#: cannot be resolved in double precision: every edge of the ridge would be below round-off
+#: cannot be resolved in double precision: every edge of that body would be below round-off
 MIN_RELATIVE_VOLUME = 1e-12
 
 
@@ -73,23 +74,6 @@ def open_angle(name: str, value, *, degrees: bool = False) -> float:
         raise InputError(f"{name} must lie strictly between 0 and {'180' if degrees else 'pi'} "
                          f"{'degrees' if degrees else 'radians'}, got {v!r} {unit}")
     return v
-
-
-def neumann(theta_o, theta_w, theta_g, *, degrees: bool = False, tol: float = 1e-9):
-    """Neumann angles: each in (0, 180) deg and ``theta_o + theta_w + theta_g = 360`` deg (within
-    ``tol`` radians). Returns the three as floats."""
-    o = open_angle("theta_o", theta_o, degrees=degrees)
-    w = open_angle("theta_w", theta_w, degrees=degrees)
-    g = open_angle("theta_g", theta_g, degrees=degrees)
-    s = o + w + g
-    full = 360.0 if degrees else 2 * math.pi
-    if abs(math.radians(s - full) if degrees else s - full) > tol:
-        unit = "deg" if degrees else "rad"
-        raise InputError(
-            f"the Neumann angles must sum to {'360 degrees' if degrees else '2 pi'}: "
-            f"theta_o + theta_w + theta_g = {o:.10g} + {w:.10g} + {g:.10g} = {s:.10g} {unit} "
-            f"(off by {s - full:.3g}); changing one angle needs a matching change of another")
-    return o, w, g
 
 
 def max_resolution(interfaces: int = 3) -> int:

@@ -252,27 +252,24 @@ def _profile_residuals(sol, prof: Profile, d_states=None):
     return signed, out
 
 
-def _reach_check(model: ParameterModel, data, free, scene):
-    """A measured theta_app above the vanishing-ridge angle theta_app^S (by more than 5 sigma)
-    when the angles that fix it are not free: no ridge can give it (LIS droplets)."""
-    if "theta_app" not in data or not isinstance(data["theta_app"], tuple):
-        return
+def _kind_check(builder, data, free, scene):
+    """The scene's problem kind's reason the fit cannot succeed (its ``check_fit`` hook,
+    :mod:`lisfem.model.kinds`: for an LIS droplet a Neumann angle free alone, or a measured
+    apparent angle beyond the vanishing-ridge bound), raised as a :class:`FitError`."""
     from lisfem.model import kinds
-    md = scene.metadata
     kind = kinds.kind_of(scene)
-    needed = ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")
-    if kind is None or kind.name != "lis_droplet" or not all(k in md for k in needed) or \
-            any(k in free for k in needed):
-        return
-    from lisfem.lis import analytic
-    ts = float(np.arccos(analytic.cos_theta_app_vanishing(*(md[k] for k in needed))))
-    value, sigma = data["theta_app"]
-    if value - 5 * sigma > ts:
-        raise FitError(
-            f"the measured theta_app = {math.degrees(value):.6g} deg lies above theta_app^S = "
-            f"{math.degrees(ts):.6g} deg, the vanishing-ridge angle (Eq. 2) of these angles: "
-            f"every ridge lowers the apparent angle below it, so no oil volume can give the "
-            f"measurement (free a Cassie-Baxter angle, or check the data)")
+    why = kind.check_fit(scene, data, free, builder) if kind and kind.check_fit else None
+    if why:
+        raise FitError(why)
+
+
+def _kind_note(scene, data) -> str:
+    """``"; "`` and the scene's problem kind's note on data out of reach (its ``fit_note``
+    hook), or ``""``."""
+    from lisfem.model import kinds
+    kind = kinds.kind_of(scene)
+    note = kind.fit_note(scene, data) if kind and kind.fit_note else None
+    return f"; {note}" if note else ""
 
 
 def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
@@ -344,16 +341,11 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         v.update({n: float(x) for n, x in zip(names, u * scale)})
         return v
 
-    neumann = [n for n in names if n in ("theta_o", "theta_w", "theta_g")]
-    if neumann and not isinstance(builder, ParameterModel) and \
-            getattr(builder, "__name__", "") == "lis_droplet":
-        raise FitError(f"{', '.join(neumann)} cannot be fitted alone: the Neumann angles sum to "
-                       f"2 pi; pass a builder that changes two of them together")
     first = eq.solve(values_of(p0 / scale))
     if not first.success:
         raise FitError(f"the equilibrium at the starting values does not converge "
                        f"({first.message})")
-    _reach_check(model, scalars, names, first.scene)
+    _kind_check(builder, scalars, names, first.scene)
     quantities_needed = [k for k in scalars]
     sig_s = np.array([scalars[k][1] for k in quantities_needed])
     val_s = np.array([scalars[k][0] for k in quantities_needed])
@@ -499,16 +491,7 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         status = 2
         message = (f"the data cannot be matched exactly (chi2 = {chi2:.4g} with as many data "
                    f"as free parameters): a target is out of reach")
-        md = sol.scene.metadata
-        if "theta_app" in scalars and all(k in md for k in (
-                "theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")):
-            from lisfem.lis import analytic
-            ts = float(np.arccos(analytic.cos_theta_app_vanishing(
-                md["theta_o"], md["theta_w"], md["theta_g"], md["theta_ow_cb"],
-                md["theta_og_cb"])))
-            message += (f"; theta_app^S (vanishing ridge, Eq. 2) at the fit is "
-                        f"{math.degrees(ts):.6g} deg, the measured theta_app "
-                        f"{math.degrees(scalars['theta_app'][0]):.6g} deg")
+        message += _kind_note(sol.scene, scalars)
     model_errors, share, corrections = {}, {}, {}
     if model_accuracy is None:
         message += ("; the forward model's error was not estimated (model_accuracy=None): the "

@@ -7,13 +7,22 @@ import numpy as np
 
 from lisfem.model.units import RADIAN, angle_unit
 
-#: the quantity plotted, the first the rows have (an angle in radians is shown in degrees; the
-#: axes name their units, :mod:`lisfem.model.units`)
-PREFERRED = ("theta_app", "h", "pressure_ratio", "energy")
+#: the quantity plotted after the problem kinds' own (their ``plot_quantities``,
+#: :mod:`lisfem.model.kinds`), the first the rows have (an angle in radians is shown in
+#: degrees; the axes name their units, :mod:`lisfem.model.units`)
+PREFERRED = ("energy",)
+
+
+def preferred() -> tuple:
+    """The quantities a plot shows by default, in order: every registered kind's
+    ``plot_quantities``, then :data:`PREFERRED`."""
+    from lisfem.model.kinds import registered
+    kinds = tuple(q for kind in registered() for q in kind.plot_quantities)
+    return tuple(dict.fromkeys(kinds + PREFERRED))
 
 
 def _quantity(rows):
-    for q in PREFERRED:
+    for q in preferred():
         if any(isinstance(r.get(q), float) for r in rows):
             return q
     for k in rows[0] if rows else ():
@@ -29,7 +38,7 @@ def _axis(name: str) -> str:
 
 
 def plot_sweep(result, path, quantity: str | None = None) -> None:
-    """Write ``path`` (PNG by suffix): ``quantity`` (default: the first of :data:`PREFERRED`
+    """Write ``path`` (PNG by suffix): ``quantity`` (default: the first of :func:`preferred`
     the rows have) against the parameter, or on the grid of the first two parameters (the
     line parameter on x) as a heat map with labelled contours. Failed points are blank."""
     import matplotlib
