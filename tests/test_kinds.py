@@ -65,3 +65,41 @@ print(k.name, k.measure.__module__, k.report_key)
     out = run_python("-c", code)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["lis_droplet", "lisfem.lis.measure", "lis"]
+
+
+def test_a_subcommand_finds_the_kind_that_serves_it():
+    assert kinds.for_command("lis") is lisfem.lis.PROBLEM_KIND
+    assert kinds.for_command("reproduce") is lisfem.lis.PROBLEM_KIND
+    try:
+        kinds.for_command("no_such_command")
+    except KeyError as exc:
+        assert "no_such_command" in str(exc) and "'lis'" in str(exc)
+    else:
+        raise AssertionError("for_command found a kind for an unknown subcommand")
+
+
+def test_a_kinds_plot_quantities_and_fit_check_reach_the_core():
+    """The hooks of a kind registered by hand: its plot quantities are preferred by the sweep
+    plot, and its ``check_fit`` stops a fit with its text (the core names no quantity)."""
+    import pytest
+    from lisfem.studies.fitting import FitError, fit
+    from lisfem.studies.sweep_plot import preferred
+    seen = []
+
+    def check(scene, data, free, builder):
+        seen.append((sorted(data), tuple(free), builder))
+        return "planted reason"
+
+    kind = kinds.register(kinds.ProblemKind(
+        name="test_bubble", matches=lambda s: s.metadata.get("kind") == "free_bubble",
+        check_fit=check, plot_quantities=("test_quantity",)))
+    try:
+        order = preferred()
+        assert "test_quantity" in order and order.index("test_quantity") < order.index("energy")
+        with pytest.raises(FitError, match="planted reason"):
+            fit(free_bubble, {"energy": (6.0, 0.1)}, free={"volume": 3.0},
+                fixed=dict(resolution=8))
+        assert seen == [(["energy"], ("volume",), free_bubble)]
+    finally:
+        kinds._KINDS.pop(kind.name)
+    assert "test_quantity" not in preferred()
