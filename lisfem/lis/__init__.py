@@ -2,8 +2,10 @@
 
 On top of the general core it holds the builder :func:`lis_droplet`, the measurements
 :func:`measure_lis` / :class:`LISMeasures`, the no-equilibrium diagnosis, the JSON/summary block
-and the sweep columns (:mod:`lisfem.lis.report`), and the names of interfaces, landmarks, bodies
-and angles (:mod:`lisfem.lis.names`). The ``lis_droplet`` problem kind (:mod:`lisfem.lis.kind`)
+and the sweep columns (:mod:`lisfem.lis.report`), the input checks (:mod:`lisfem.lis.validation`)
+and a fit's checks (:mod:`lisfem.lis.fitting`), the names of interfaces, landmarks, bodies and
+angles (:mod:`lisfem.lis.names`), and the exact references the tests compare with
+(:mod:`lisfem.lis.reference`, never on a solve path). The ``lis_droplet`` problem kind (:mod:`lisfem.lis.kind`)
 is declared in ``lisfem.PROBLEM_KINDS`` and registered by the core's registry on first use
 (:mod:`lisfem.model.kinds`), not by importing this package: any scene with the LIS interfaces and
 landmarks is measured, diagnosed and swept as an LIS droplet.
