@@ -375,7 +375,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         if len(at_floor) == len(missed):
             if probed.get(len(lm) - 1):
                 why = (f"each one's scatter over {PROBE_STEPS} more Newton steps from the "
-                       f"finest equilibrium, times {PROBE_SAFETY:g}; the edges of a tiny ridge "
+                       f"finest equilibrium, times {PROBE_SAFETY:g}; the edges of a small body "
                        f"lose digits to the size of its coordinates")
             else:
                 why = (f"{_noise(tol, resid[-4:]):.1e} relative: tol={tol:g}, or "
