@@ -55,7 +55,7 @@ def main():
         print(f"{bond:>5g} {f.value:>15.10f} {f.error:>10.2e} {exact:>15.10f} {diff:>9.2e} "
               f"{str(diff <= f.error):>7} {eig[k - 1]:>14.4e} {eig[k + 1]:>14.4e} "
               f"{len(res.rows):>6} {secs:>7.1f}")
-        print(f"      fold by level: " + ", ".join(f"{n} edges {x:.8f}" for n, x in
+        print("      fold by level: " + ", ".join(f"{n} edges {x:.8f}" for n, x in
                                                   zip(f.edges, f.levels)))
 
 

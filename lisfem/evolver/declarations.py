@@ -11,6 +11,10 @@ the builder (:mod:`lisfem.evolver.builder`) turns them into a :class:`~lisfem.mo
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:                # the annotation only; imported where it is raised
+    from lisfem.evolver.errors import FeError
 
 
 @dataclass(eq=False)
@@ -135,7 +139,7 @@ class Declarations:
     plane: tuple | None = None                        # 3D file: the two kept axes, e.g. (0, 2)
     xyz: list = field(default_factory=list)           # 3D file: each vertex's (x, y, z)
 
-    def error(self, message: str, tok) -> "FeError":
+    def error(self, message: str, tok) -> FeError:
         """An :class:`~lisfem.evolver.errors.FeError` at ``tok`` (its file, else this file's)."""
         from lisfem.evolver.errors import FeError
         return FeError(message, tok.path or self.path, tok.line, tok.col)
