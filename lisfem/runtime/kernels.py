@@ -67,8 +67,8 @@ def require_float64():
 # the user's cache folder by default is common practice (numba's ``cache=True`` functions,
 # matplotlib's font list); JAX does not cache by default because its cache would hold any
 # caller's programs, whereas this one holds only lisfem's few kernels (a few MB, docs/solver.md).
-# Measured (docs/benchmarks.md): README's Python examples in a second process take about half
-# the time of the first; opting in by a call would have left every script without it.
+# Measured (docs/benchmarks.md): README's first Python example takes a third less CPU time in a
+# second process (3.2 s -> 2.2 s); opting in by a call would have left every script without it.
 
 _fingerprint = None
 _lock = threading.Lock()
