@@ -44,6 +44,7 @@ _PUBLIC = {
     "SolveError": ("lisfem.solver", "SolveError"),
     "SaddleWarning": ("lisfem.solver", "SaddleWarning"),
     "SolverOptions": ("lisfem.solver", "SolverOptions"),
+    "AccuracyOptions": ("lisfem.accuracy.options", "AccuracyOptions"),
     "ErrorEstimate": ("lisfem.accuracy", "ErrorEstimate"),
     "SweepResult": ("lisfem.studies.line_sweep", "SweepResult"),
     "read_sweep_csv": ("lisfem.studies.line_sweep", "read_csv"),

@@ -16,18 +16,18 @@ from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Callable, Mapping
 
-import numpy as np
-
 from lisfem.model import kinds
 from lisfem.mesh.resampling import chain_edge_counts
 from lisfem.accuracy.noise import (NOISE_PER_RESIDUAL, PROBE_SAFETY, PROBE_STEPS, _measure_dict,
                                    _noise, roundoff_noise)
 from lisfem.accuracy.extrapolation import _relative_noise, best_levels, estimate_levels
+from lisfem.accuracy.options import DEFAULT_COARSE as _DEFAULT_COARSE
+from lisfem.accuracy.options import DEFAULT_MAX_EDGES  # noqa: F401 (re-exported)
+from lisfem.accuracy.options import split_options
+from lisfem.accuracy.options import check_accuracy as _check_accuracy  # noqa: F401 (re-exported)
 from lisfem.model.scene import Scene
 
 log = logging.getLogger(__name__)
-
-_DEFAULT_COARSE = 8
 
 
 # --- the coarse-to-fine schedule, keeping every level ----------------------------------------
@@ -78,10 +78,6 @@ def _default_measure(scene):
     kind = kinds.kind_of(scene)
     return None if kind is None else kind.measure
 
-
-#: the largest number of edges per interface :func:`solve_with_error` refines to for an
-#: accuracy target (a cap; the result says when it stopped there)
-DEFAULT_MAX_EDGES = 8192
 
 #: with an accuracy target, the first coarse-to-fine pass ends at no fewer than
 #: ``coarse * 2**START_DOUBLINGS`` edges on the largest chain (8, 16, 32, 64 by default), so the
@@ -204,17 +200,6 @@ def _tolerances(accuracy, names, best) -> dict:
     return {n: float(accuracy) * abs(best[n]) for n in names if n in best}
 
 
-def _check_accuracy(accuracy):
-    if accuracy is None:
-        return
-    vals = accuracy.values() if isinstance(accuracy, Mapping) else [accuracy]
-    for v in vals:
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) \
-                or not math.isfinite(v) or not v > 0:
-            raise ValueError(f"accuracy must be a positive number (or a mapping name -> "
-                             f"positive absolute tolerance), got {accuracy!r}")
-
-
 def _finest_errors(lm, ed, levels: int, order, noise) -> dict:
     """name -> the estimated error of the last level's own value (as
     :meth:`ErrorEstimate.finest_error` computes it, over the last ``max(levels, 2)`` levels)."""
@@ -222,52 +207,84 @@ def _finest_errors(lm, ed, levels: int, order, noise) -> dict:
     return {n: float(r.error) for n, r in est.items()}
 
 
-def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEFAULT_MAX_EDGES,
-                     max_seconds: float | None = None, coarse: int = _DEFAULT_COARSE,
-                     levels: int = 3, order: float | None = 2.0,
+def solve_with_error(scene: Scene, *, options=None, solver=None,
                      measure: Callable | None | str = "auto", pressures: Mapping | None = None,
-                     retry: bool = True, counts=None, start: Scene | None = None, options=None,
-                     sensitivities=None, **option_keywords) -> ErrorEstimate:
+                     retry: bool = True, counts=None, start: Scene | None = None,
+                     sensitivities=None, **keywords) -> ErrorEstimate:
     """Solve coarse to fine and return the measured quantities with error estimates.
 
-    Without ``accuracy`` the scene is solved coarse to fine up to its own mesh (or ``counts``)
-    exactly as :func:`lisfem.minimize` does, and every quantity gets its estimates from the
-    levels. With ``accuracy=A`` the resolution keeps doubling until the estimated error of
-    every reported quantity (:func:`reported_names`: the energy, each body's pressure and the
-    problem kind's names, for LIS scenes theta_app, h, r and the pressure ratio) is at most
-    ``A |best|``; ``accuracy={name: tol}`` asks absolute tolerances of the named quantities
-    only. The first pass ends at no fewer than ``coarse * 2**3`` edges on the largest chain
-    (the scene's counts doubled as needed); each further level refines the previous finest
-    equilibrium (:func:`lisfem.mesh.refine`, every chain doubled) and re-solves it with
-    :func:`lisfem.newton` from the previous pressures; no restart from coarse. It stops when the
-    target is met, when the next level would exceed ``max_edges`` edges on a chain, when
-    ``max_seconds`` have passed, or when a finer level fails to converge (the finest good
-    level is kept). A missed target leaves ``success`` true (the solve itself converged);
-    ``target_met``, ``missed``, ``missed_by`` and ``reason`` say by how much and why.
+    Without an accuracy target the scene is solved coarse to fine up to its own mesh (or
+    ``counts``) exactly as :func:`lisfem.minimize` does, and every quantity gets its estimates
+    from the levels. With ``accuracy=A`` the resolution keeps doubling until the estimated
+    error of every reported quantity (:func:`reported_names`: the energy, each body's pressure
+    and the problem kind's names, for LIS scenes theta_app, h, r and the pressure ratio) is at
+    most ``A |best|``; ``accuracy={name: tol}`` asks absolute tolerances of the named
+    quantities only. The first pass ends at no fewer than ``coarse * 2**3`` edges on the
+    largest chain (the scene's counts doubled as needed); each further level refines the
+    previous finest equilibrium (:func:`lisfem.mesh.refine`, every chain doubled) and re-solves
+    it with :func:`lisfem.newton` from the previous pressures; no restart from coarse. It stops
+    when the target is met, when the next level would exceed ``max_edges`` edges on a chain,
+    when ``max_seconds`` have passed, or when a finer level fails to converge (the finest good
+    level is kept).
 
-    ``best(name)``: the Richardson-extrapolated value where the levels are in the asymptotic
+    ``best(name)`` is the Richardson-extrapolated value where the levels are in the asymptotic
     range (observed order within 25% of the formal ``order``), else the finest value;
-    ``error(name)``: its estimated absolute error (:func:`best_estimate`, measured against
-    exact solutions in ``docs/accuracy.md``). ``estimates[name]`` keeps the plain Richardson
-    record of the last ``levels`` levels (``.error`` bounds the finest value).
+    ``error(name)`` its estimated absolute error (:func:`best_estimate`, measured against exact
+    solutions in ``docs/accuracy.md``). ``estimates[name]`` keeps the plain Richardson record
+    of the last ``levels`` levels (``.error`` bounds the finest value).
 
-    ``measure``: a function of a Solution returning a record with ``asdict()`` or a mapping;
-    ``"auto"`` uses the measure hook of the scene's problem kind (:mod:`lisfem.model.kinds`; e.g.
-    :func:`lisfem.measure_lis` for LIS scenes) and nothing otherwise (the energy and pressures
-    are always estimated). ``start``: the parameter continuation's start scene
-    (:func:`lisfem.minimize`). ``options``: the :class:`lisfem.solver.SolverOptions` of every
-    solve (keywords of its field names, ``tol``, ``vol_rtol``, ``max_iter``, ``spacing``,
-    ``check_stability``, override it).
+    Parameters
+    ----------
+    scene : Scene
+        The problem, with its initial mesh.
+    options : AccuracyOptions, optional
+        The accuracy knobs: ``accuracy``, ``max_edges``, ``max_seconds``, ``coarse``,
+        ``levels``, ``order`` (:class:`lisfem.AccuracyOptions`, defaults: no target). A
+        :class:`lisfem.SolverOptions` here (the form before the record) is taken as ``solver``.
+    solver : SolverOptions, optional
+        The options of every Newton solve (:class:`lisfem.SolverOptions`).
+    measure : callable or None or "auto", default "auto"
+        A function of a Solution returning a record with ``asdict()`` or a mapping of floats;
+        ``"auto"`` uses the measure hook of the scene's problem kind (:mod:`lisfem.model.kinds`,
+        e.g. :func:`lisfem.measure_lis`) and nothing otherwise. The energy and the pressures
+        are always estimated.
+    pressures : mapping, optional
+        Body name -> starting pressure of the first solve.
+    retry : bool, default True
+        Restart from a finer coarse level when a level fails.
+    counts : sequence of int, optional
+        Edges per chain of the finest first-pass level (default: the scene's own).
+    start : Scene, optional
+        The parameter continuation's start scene (:func:`lisfem.minimize`).
+    sensitivities : sequence of str, optional
+        Parameters to differentiate every quantity by, each derivative with an error estimate
+        from the levels (:func:`lisfem.solver.sensitivity.with_errors`).
+    **keywords
+        For compatibility, the old keywords: the fields of :class:`lisfem.AccuracyOptions`
+        (``accuracy=``, ``max_edges=``, ...; ``None`` included, so ``max_edges=None`` means no
+        cap) and of :class:`lisfem.SolverOptions` (``tol=``, ``spacing=``, ...; ``None``
+        ignored) override the records. They are mapped onto the records in one place,
+        :func:`lisfem.accuracy.options.split_options`.
 
-    ``sensitivities=[parameter, ...]``: also the derivatives of every quantity with respect to
-    those parameters, each with an error estimate from the levels
-    (:func:`lisfem.solver.sensitivity.with_errors`), in ``result.sensitivities``.
+    Returns
+    -------
+    ErrorEstimate
+        The finest solution, the measured quantities, their best values and estimated errors,
+        the levels' history and, with a target, whether it was met. A missed target leaves
+        ``success`` true (the solve itself converged); ``target_met``, ``missed``,
+        ``missed_by`` and ``reason`` say by how much and why.
+
+    Raises
+    ------
+    TypeError
+        An unknown keyword, or an options record of the wrong type.
+    ValueError
+        An option out of range (``levels`` below 2, a non-positive ``accuracy``, ...), or an
+        ``accuracy`` mapping naming a quantity that is not measured.
     """
-    from lisfem.solver import SolverOptions
-    opts = SolverOptions.resolve(options, **option_keywords)
-    if levels < 2:
-        raise ValueError("levels must be at least 2")
-    _check_accuracy(accuracy)
+    acc, opts = split_options(options, solver, keywords)
+    accuracy, max_edges, max_seconds = acc.accuracy, acc.max_edges, acc.max_seconds
+    coarse, levels, order = acc.coarse, acc.levels, acc.order
     if measure == "auto":
         measure = _default_measure(scene)
     t0 = time.perf_counter()
