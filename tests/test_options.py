@@ -1,11 +1,14 @@
 """SolverOptions reaches every Newton run from every entry point (newton, minimize,
-solve_levels, solve_with_error, sweep, the datafile Engine), and the old keywords still work."""
+solve_levels, solve_with_error, sweep, the datafile Engine), and the old keywords still work;
+AccuracyOptions (the accuracy loop's record) is validated once and reaches the loop and the
+sweeps, with the old keywords mapped onto it."""
 
 import pytest
 
 import lisfem
 from lisfem.evolver.engine import Engine
 from lisfem.accuracy import solve_levels, solve_with_error
+from lisfem.accuracy.options import AccuracyOptions, split_options
 from lisfem.solver import SolverOptions, iteration
 from lisfem.studies.line_sweep import sweep
 
@@ -90,9 +93,102 @@ def test_solve_with_error_accepts_spacing(runs):
 def test_bad_options_are_refused_by_name():
     with pytest.raises(TypeError, match="unknown solver option.*tolerance"):
         lisfem.solver.SolverOptions.resolve(None, tolerance=1e-9)
-    with pytest.raises(TypeError, match="unknown solver option"):
+    with pytest.raises(TypeError, match="unknown solver or accuracy option.*tolerance"):
         solve_with_error(_bubble(), tolerance=1e-9)
     with pytest.raises(ValueError, match="max_iter"):
         SolverOptions(max_iter=0)
     with pytest.raises(ValueError, match="tol"):
         SolverOptions(tol=-1.0)
+
+
+# --- AccuracyOptions ----------------------------------------------------------------------
+
+@pytest.mark.parametrize("bad, field", [
+    (dict(accuracy=-1e-3), "accuracy"), (dict(accuracy=0.0), "accuracy"),
+    (dict(accuracy=float("nan")), "accuracy"), (dict(accuracy={"energy": -1.0}), "accuracy"),
+    (dict(accuracy=True), "accuracy"), (dict(max_edges=0), "max_edges"),
+    (dict(max_edges=16.5), "max_edges"), (dict(max_seconds=0.0), "max_seconds"),
+    (dict(max_seconds=float("inf")), "max_seconds"), (dict(coarse=0), "coarse"),
+    (dict(coarse=4.0), "coarse"), (dict(levels=1), "levels"), (dict(order=-2.0), "order"),
+])
+def test_accuracy_options_refuse_bad_values_by_name(bad, field):
+    with pytest.raises(ValueError, match=field):
+        AccuracyOptions(**bad)
+    with pytest.raises(ValueError, match=field):        # replace() validates again
+        AccuracyOptions().replace(**bad)
+
+
+def test_accuracy_options_keep_a_copy_of_a_mapping_target():
+    target = {"energy": 1e-6}
+    opts = AccuracyOptions(accuracy=target)
+    target["energy"] = 1.0
+    assert opts.accuracy == {"energy": 1e-6}
+
+
+def test_split_options_maps_the_old_keywords_in_one_place():
+    acc, solver = split_options(None, None, dict(accuracy=1e-4, max_edges=None, tol=2e-10))
+    assert acc == AccuracyOptions(accuracy=1e-4, max_edges=None)    # None: no cap
+    assert solver == SolverOptions(tol=2e-10)
+    acc, solver = split_options(CUSTOM, None, {})        # a SolverOptions as options: the old form
+    assert acc == AccuracyOptions() and solver is CUSTOM
+    with pytest.raises(TypeError, match="solver is given too"):
+        split_options(CUSTOM, CUSTOM, {})
+    with pytest.raises(TypeError, match="AccuracyOptions"):
+        AccuracyOptions.resolve(CUSTOM)
+    with pytest.raises(TypeError, match="unknown solver or accuracy option.*max_edge"):
+        split_options(None, None, dict(max_edge=64))
+
+
+def test_accuracy_options_reach_the_loop():
+    """The record's cap stops the refinement (the reason names it), as the old keyword did,
+    and both give the same levels and estimates."""
+    new = solve_with_error(_bubble(), options=AccuracyOptions(accuracy=1e-12, max_edges=64))
+    old = solve_with_error(_bubble(), accuracy=1e-12, max_edges=64)
+    assert not new.target_met and "max_edges=64" in new.reason
+    assert new.edges == old.edges and max(new.edges) == 64
+    assert dict(new.best_values) == dict(old.best_values)
+    assert dict(new.best_errors) == dict(old.best_errors)
+
+
+def test_solver_record_as_solver_keyword(runs):
+    est = solve_with_error(_bubble(), options=AccuracyOptions(levels=2), solver=CUSTOM)
+    assert est.success and len(est.level_measures) == 2
+    _all_custom(runs)
+    assert est.solution.min_reduced_eigenvalue is None
+
+
+def test_sweep_takes_the_records_and_the_old_keywords_alike(tmp_path):
+    kw = dict(fixed=dict(resolution=16))
+    new = sweep(lisfem.free_bubble, "volume", [3.0, 3.3], options=AccuracyOptions(levels=2,
+                                                                                  coarse=4),
+                solver=SolverOptions(tol=3e-10), **kw)
+    old = sweep(lisfem.free_bubble, "volume", [3.0, 3.3], error_levels=2, coarse=4, tol=3e-10,
+                **kw)
+    assert new.settings == old.settings
+    assert new.settings["error_levels"] == 2 and new.settings["coarse"] == 4
+    assert new.settings["solver"] == {"tol": 3e-10}
+    assert [r["energy"] for r in new.rows] == [r["energy"] for r in old.rows]
+    assert all(r["success"] for r in new.rows)
+
+
+def test_grid_takes_the_records():
+    from lisfem.studies.grid import sweep_grid
+    res = sweep_grid(lisfem.free_bubble, {"volume": [3.0], "resolution": [16]},
+                     options=AccuracyOptions(levels=2), solver=SolverOptions(tol=3e-10))
+    assert res.settings["sweep"] == {"accuracy": None, "max_edges": None,
+                                     "max_seconds": None, "error_levels": 2, "tol": 3e-10}
+    assert all(res.success)
+
+
+def test_cli_builds_the_accuracy_record_from_its_flags():
+    from argparse import Namespace
+
+    from lisfem.cli.common import accuracy_options
+    assert accuracy_options(Namespace(accuracy=None, max_edges=None, max_seconds=None)) \
+        == AccuracyOptions()
+    assert accuracy_options(Namespace(accuracy=1e-6, max_edges=128, max_seconds=5.0)) \
+        == AccuracyOptions(accuracy=1e-6, max_edges=128, max_seconds=5.0)
+
+
+def test_accuracy_options_are_public():
+    assert lisfem.AccuracyOptions is AccuracyOptions and "AccuracyOptions" in lisfem.__all__

@@ -148,6 +148,15 @@ def add_limits(sp):
                     help="with an accuracy target: start no finer level after S seconds")
 
 
+def accuracy_options(args):
+    """The :class:`lisfem.AccuracyOptions` of ``--accuracy``, ``--max-edges`` and
+    ``--max-seconds`` (a flag not given keeps the record's default: no target, the default
+    cap, no time limit): the one place the command line builds the record."""
+    from lisfem.accuracy.options import AccuracyOptions
+    given = {k: getattr(args, k, None) for k in ("accuracy", "max_edges", "max_seconds")}
+    return AccuracyOptions(**{k: v for k, v in given.items() if v is not None})
+
+
 def add_verbosity(sp):
     """``-q`` / ``-v`` on the subcommand parser ``sp``."""
     g = sp.add_mutually_exclusive_group()

@@ -10,8 +10,8 @@ import os
 import sys
 
 from lisfem.runtime.compilation_cache import enable_compilation_cache
-from lisfem.cli.common import (accuracy_arg, add_element, add_limits, add_verbosity,
-                               parse_sets, resolution_arg)
+from lisfem.cli.common import (accuracy_arg, accuracy_options, add_element, add_limits,
+                               add_verbosity, parse_sets, resolution_arg)
 from lisfem.io import export
 from lisfem.cli.output import check_output, column_names, file_unit_parameters
 from lisfem.model.units import FILE_UNIT
@@ -168,8 +168,7 @@ def command(args, out) -> int:
             print(f"fold: {col} = {f.value:.10g} ± {f.error:.2g}", file=out)
     else:
         res = sweep(build, col, sweep_values(start, stop, count), csv=args.csv, resume=True,
-                    force=args.force, settings=settings, accuracy=args.accuracy,
-                    max_edges=args.max_edges, max_seconds=args.max_seconds,
+                    force=args.force, settings=settings, options=accuracy_options(args),
                     element=sweep_element(args))
     if args.plot:
         from lisfem.studies.sweep_plot import plot_sweep
@@ -233,8 +232,7 @@ def grid_command(args, out, values, ranges) -> int:
         res = sweep_grid(FileBuilder(args.file, values, args.resolution,
                                      {c: n for n, c in columns.items()}), grid, csv=args.csv,
                          force=args.force, settings=settings, jobs=jobs, client=client,
-                         progress=not args.quiet, accuracy=args.accuracy,
-                         max_edges=args.max_edges, max_seconds=args.max_seconds,
+                         progress=not args.quiet, options=accuracy_options(args),
                          element=sweep_element(args))
     finally:
         if client is not None:

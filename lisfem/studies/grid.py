@@ -106,18 +106,96 @@ def _find(rows, names, point):
     return None
 
 
-def sweep_grid(builder: Callable, parameters: Mapping, *, fixed=None, csv=None,
-               resume=True, force=False, settings=None, jobs=1, client=None, progress=False,
-               progress_stream=None, progress_terminal=None, **sweep_kw):
-    """Solve the grid (see the module docstring). ``sweep_kw``: the options of
-    :func:`lisfem.studies.line_sweep.sweep` for every line (``coarse``, ``accuracy``, solver options...).
-    ``progress``: show the count of finished points on ``progress_stream`` (default stderr;
-    :class:`lisfem.runtime.progress.CountProgress`: a bar on a terminal, plain lines otherwise, or
-    ``progress_terminal`` to say which); off by default. Returns a
-    :class:`lisfem.studies.line_sweep.SweepResult` with one row per grid point (``parameters``: the names),
-    never a missing one: a point whose line handed back no row for it is run again (its line,
-    once), and if still missing it is a failed row (``start="lost"``, with a message), written
-    to the CSV and computed again on resume."""
+def line_options(options=None, solver=None, keywords: Mapping | None = None):
+    """``(AccuracyOptions, SolverOptions, rest)`` of a sweep's options and keywords: the old
+    accuracy and solver keywords (``None`` ignored, ``error_levels`` is ``levels``) mapped onto
+    the records (:func:`lisfem.accuracy.options.split_options`), ``rest`` the other keywords
+    of :func:`lisfem.studies.line_sweep.sweep`."""
+    from lisfem.accuracy.options import AccuracyOptions, split_options
+    from lisfem.solver.options import SolverOptions
+    kw = dict(keywords or {})
+    if "error_levels" in kw:
+        kw["levels"] = kw.pop("error_levels")
+    names = set(AccuracyOptions.names()) | set(SolverOptions.names())
+    old = {k: kw.pop(k) for k in list(kw) if k in names}
+    acc, opts = split_options(options, solver, {k: v for k, v in old.items() if v is not None})
+    return acc, opts, kw
+
+
+def _sweep_settings(acc, opts, rest) -> dict:
+    """The grid settings' ``sweep`` entry: the target and its caps always (``max_edges`` None
+    for the default cap, as the keywords recorded them), the other accuracy fields and the
+    solver's where they differ from the defaults, then the other sweep keywords."""
+    from lisfem.accuracy.options import DEFAULT_MAX_EDGES, AccuracyOptions
+    from lisfem.solver.options import SolverOptions
+    out = dict(accuracy=acc.accuracy,
+               max_edges=(None if acc.max_edges == DEFAULT_MAX_EDGES else
+                          "none" if acc.max_edges is None else acc.max_edges),
+               max_seconds=acc.max_seconds)
+    for record, default in ((acc, AccuracyOptions()), (opts, SolverOptions())):
+        for k in type(record).names():
+            if k not in out and getattr(record, k) != getattr(default, k):
+                out["error_levels" if k == "levels" else k] = getattr(record, k)
+    out.update(rest)
+    return out
+
+
+def sweep_grid(builder: Callable, parameters: Mapping, *, fixed=None, options=None,
+               solver=None, csv=None, resume=True, force=False, settings=None, jobs=1,
+               client=None, progress=False, progress_stream=None, progress_terminal=None,
+               **sweep_kw):
+    """Solve a grid of parameters (see the module docstring), line by line.
+
+    Parameters
+    ----------
+    builder : callable
+        ``builder(**fixed, **point)`` returns the Scene of one grid point; picklable for
+        ``jobs > 1`` or ``client``.
+    parameters : mapping
+        ``{name: values}``; the first name is the line parameter, the others are combined
+        (their product, the last fastest).
+    fixed : mapping, optional
+        Further keywords of ``builder``, the same at every point.
+    options : AccuracyOptions, optional
+        The accuracy knobs of every point (:class:`lisfem.AccuracyOptions`).
+    solver : SolverOptions, optional
+        The options of every Newton solve (:class:`lisfem.SolverOptions`).
+    csv : path, optional
+        The grid's CSV (settings header, lock, resume; the module docstring).
+    resume : bool, default True
+        Keep the rows already in ``csv`` (if its settings match).
+    force : bool, default False
+        Start ``csv`` anew when its settings differ.
+    settings : mapping, optional
+        Anything else the CSV's settings should hold and a resume should match.
+    jobs : int, default 1
+        Worker processes for the lines (1: in this process).
+    client : dask.distributed.Client, optional
+        Run the lines on its cluster instead.
+    progress : bool, default False
+        Show the count of finished points on ``progress_stream`` (default stderr;
+        :class:`lisfem.runtime.progress.CountProgress`: a bar on a terminal, plain lines
+        otherwise, or ``progress_terminal`` to say which).
+    **sweep_kw
+        The other keywords of :func:`lisfem.studies.line_sweep.sweep` for every line
+        (``continuation``, ``measure``, ``element``, ...), and for compatibility its old
+        accuracy and solver keywords (:func:`line_options`).
+
+    Returns
+    -------
+    SweepResult
+        One row per grid point, in grid order (``parameters``: the names), never a missing
+        one: a point whose line handed back no row for it is run again (its line, once), and
+        if still missing it is a failed row (``start="lost"``, with a message), written to the
+        CSV and computed again on resume.
+
+    Raises
+    ------
+    ValueError
+        A parameter also in ``fixed``, a parameter without values, or an option out of range.
+    SweepCSVError
+        ``csv`` exists with other settings (and neither ``force`` nor ``resume=False``).
+    """
     from lisfem import __version__
     from lisfem.runtime.progress import CountProgress
     from lisfem.studies.line_sweep import SweepResult, _Lock, _open_csv, _plain, _write_all
@@ -127,9 +205,12 @@ def sweep_grid(builder: Callable, parameters: Mapping, *, fixed=None, csv=None,
         if n in fixed:
             raise ValueError(f"parameter {n!r} is also in fixed")
     line_name, line_values, combos = grid_lines(parameters)
+    acc, opts, rest = line_options(options, solver, sweep_kw)
     meta = dict(builder=_plain(builder), grid={n: [_plain(v) for v in parameters[n]]
                                                for n in names},
-                fixed=_plain(fixed), sweep=_plain(sweep_kw), lisfem_version=__version__)
+                fixed=_plain(fixed), sweep=_plain(_sweep_settings(acc, opts, rest)),
+                lisfem_version=__version__)
+    sweep_kw = dict(rest, options=acc, solver=opts)      # what every line gets
     if settings:
         meta["settings"] = _plain(dict(settings))
     total = len(line_values) * len(combos)
@@ -326,9 +407,40 @@ def _remove(p):
 
 
 def sweep(builder, parameter, values=None, *, jobs=1, client=None, progress=False, **kw):
-    """``lisfem.sweep``: a grid when ``parameter`` is a mapping ``{name: values}`` (one
-    parameter with ``method="arclength"`` goes to the one-parameter path), else
-    :func:`lisfem.studies.line_sweep.sweep`."""
+    """Sweep one parameter by continuation, or a grid of several (``lisfem.sweep``).
+
+    Parameters
+    ----------
+    builder : callable
+        ``builder(**fixed, **point)`` returns the Scene of one point.
+    parameter : str or mapping
+        The swept keyword of ``builder``, or a grid ``{name: values}`` (its lines along the
+        first name; one name with ``method="arclength"`` is a one-parameter sweep).
+    values : iterable of float, optional
+        The values of a single ``parameter`` (a grid takes them in the mapping).
+    jobs : int, default 1
+        A grid's worker processes (:func:`sweep_grid`).
+    client : dask.distributed.Client, optional
+        Run a grid's lines on its cluster.
+    progress : bool, default False
+        A grid's progress count on stderr.
+    **kw
+        The keywords of :func:`lisfem.studies.line_sweep.sweep`: ``fixed``,
+        ``options=AccuracyOptions(...)``, ``solver=SolverOptions(...)``, ``csv``,
+        ``resume``, ``force``, ``settings``, ``continuation``, ``measure``, ``retry``,
+        ``keep_solutions``, ``method``, ``element``, and the old keywords.
+
+    Returns
+    -------
+    SweepResult
+        One row per point (a grid: in grid order, ``parameters`` its names).
+
+    Raises
+    ------
+    ValueError
+        A grid given ``values`` too, a grid of several parameters with
+        ``method="arclength"``, or the errors of the sweep itself.
+    """
     from lisfem.studies.line_sweep import sweep as sweep_line
     if isinstance(parameter, Mapping):
         if values is not None:
@@ -339,8 +451,6 @@ def sweep(builder, parameter, values=None, *, jobs=1, client=None, progress=Fals
             if kw.pop("method", "natural") != "natural":
                 raise ValueError("a grid of several parameters is swept by natural "
                                  "continuation along its lines (method='natural')")
-            fixed = kw.pop("fixed", None)
-            opts = {k: kw.pop(k) for k in ("csv", "resume", "force", "settings") if k in kw}
-            return sweep_grid(builder, parameter, fixed=fixed, jobs=jobs, client=client,
-                              progress=progress, **opts, **kw)
+            return sweep_grid(builder, parameter, jobs=jobs, client=client,
+                              progress=progress, **kw)
     return sweep_line(builder, parameter, values, **kw)

@@ -267,68 +267,119 @@ def with_sweep_element(builder, element: str, first: Mapping | None, accuracy):
 
 
 def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | None = None, *,
-          fixed: Mapping | None = None, csv=None, resume: bool = True, coarse: int = 8,
-          continuation: bool | str = True, measure="auto", error_levels: int = 3,
-          retry: bool = True, keep_solutions: bool = False, force: bool = False,
-          settings: Mapping | None = None, accuracy=None, max_edges: int | None = None,
-          max_seconds: float | None = None, order: float = 2.0, options=None,
-          method: str = "natural", element: str | None = None,
-          **option_keywords) -> SweepResult:
+          fixed: Mapping | None = None, options=None, solver=None, csv=None,
+          resume: bool = True, force: bool = False, settings: Mapping | None = None,
+          continuation: bool | str = True, measure="auto", retry: bool = True,
+          keep_solutions: bool = False, method: str = "natural", element: str | None = None,
+          **keywords) -> SweepResult:
     """Solve ``scene_builder(**fixed, parameter=value)`` for every value, by continuation.
 
-    ``order``: the convergence order the error estimates assume (2 for straight edges, 4 for
-    circular arcs: :attr:`lisfem.model.elements.Element.order`). ``coarse``: edges per interface of
-    the first level of every point (the previous equilibrium is coarsened to it). ``continuation=True`` starts a point from the previous
-    equilibrium when only body targets change (a volume parameter); when another
-    physical parameter changes (a tension or contact angle) it walks that parameter from
-    the previous equilibrium on the coarse mesh (:mod:`lisfem.solver.continuation`, through
-    ``minimize(start=)``), and falls back to the builder's guess if the walk fails;
-    ``continuation="all"`` continues from the previous shape with the new data in every case and
-    ``False`` never continues. ``measure``: see :func:`lisfem.accuracy.solve_with_error`.
-    ``error_levels``: the
-    number of finest levels used for the Richardson estimates. ``retry``: restart a failing
-    point with a finer coarse level. ``keep_solutions`` keeps every Solution in the result.
-    ``options``: the :class:`lisfem.solver.SolverOptions` of every solve (keywords of its
-    field names, ``tol``, ``vol_rtol``, ``max_iter``, ``spacing``, ``check_stability``,
-    override it). Returns a :class:`SweepResult`.
-
-    ``accuracy`` (with ``max_edges``, ``max_seconds``): every point is refined until it meets
-    the target, as :func:`lisfem.accuracy.solve_with_error` does (its first pass starts from
-    the continuation as usual); each row then also has ``<q>_best`` and ``<q>_best_error`` (the
-    reported value and its estimated error) for the estimated quantities, ``accuracy``,
-    ``target_met``, ``accuracy_reason`` (why it was missed) and ``missed_by``.
+    A point starts from the previous equilibrium when only body targets change (a volume
+    parameter); when another physical parameter changes (a tension or contact angle) it walks
+    that parameter from the previous equilibrium on the coarse mesh
+    (:mod:`lisfem.solver.continuation`, through ``minimize(start=)``), and falls back to the
+    builder's guess if the walk fails. Every point is then solved coarse to fine with error
+    estimates (:func:`lisfem.solve_with_error`, its first level ``options.coarse`` edges per
+    interface: the previous equilibrium is coarsened to it), and with an accuracy target
+    refined until it meets it. A natural sweep whose step fails past a fold stops there with
+    "no equilibrium beyond ...: fold at ...".
 
     The CSV opens with a settings block (the builder, ``parameter``, every ``fixed`` value, the
-    sweep and solver options, the lisfem version, and ``settings``: anything else the caller
-    wants matched, e.g. the input file's hash). ``resume=True`` reuses the rows of an existing
-    CSV only if its settings match (swept values matched to a relative ``MATCH_RTOL``), and
-    otherwise raises :class:`SweepCSVError`; ``force=True`` (or ``resume=False``) starts the
-    file anew. A CSV not written by a lisfem sweep is never overwritten. A partial last row (an
-    interrupted write) is dropped and recomputed. ``<csv>.lock`` keeps a second sweep from
-    writing the same CSV at the same time.
+    sweep and solver options, the lisfem version, and ``settings``). ``resume=True`` reuses the
+    rows of an existing CSV only if its settings match (swept values matched to a relative
+    ``MATCH_RTOL``), and otherwise raises :class:`SweepCSVError`. A CSV not written by a lisfem
+    sweep is never overwritten. A partial last row (an interrupted write) is dropped and
+    recomputed. ``<csv>.lock`` keeps a second sweep from writing the same CSV at the same time.
 
-    ``lisfem.sweep`` (:func:`lisfem.studies.grid.sweep`) also takes a mapping ``{name: values, ...}``
-    for ``parameter``: a grid (:mod:`lisfem.studies.grid`), its
-    lines along the first name run on ``jobs`` worker processes or on the dask ``client``;
-    ``element``: None solves the builder's scenes as built; a name (``"linear"``, ``"arc"``)
-    converts every built scene to that element (the builder's edges per curve) with its formal
-    order for the estimates; ``"auto"`` (with ``accuracy``) runs the pilots of
-    :mod:`lisfem.accuracy.element_choice` on the first value's scene and solves every point with the
-    cheapest element for the target, with its measured order. Either way the rows get an
-    ``element`` column and the settings record the option (:func:`with_sweep_element`).
+    ``lisfem.sweep`` (:func:`lisfem.studies.grid.sweep`) also takes a mapping
+    ``{name: values, ...}`` for ``parameter`` (a grid) and its ``jobs``, ``client`` and
+    ``progress``; this function sweeps one parameter.
 
-    ``progress=True`` draws a progress line on stderr. ``method="arclength"``: pseudo-arclength
-    continuation from ``values[0]`` towards ``values[-1]`` through folds
-    (:mod:`lisfem.studies.arclength`; the result's ``folds``). A natural sweep whose step fails past a
-    fold stops there with "no equilibrium beyond ...: fold at ...".
+    Parameters
+    ----------
+    scene_builder : callable
+        ``scene_builder(**fixed, **{parameter: value})`` returns the Scene of one point.
+    parameter : str
+        The swept keyword of ``scene_builder`` (its column in the result).
+    values : iterable of float
+        The parameter's values, in sweep order.
+    fixed : mapping, optional
+        Further keywords of ``scene_builder``, the same at every point.
+    options : AccuracyOptions, optional
+        The accuracy knobs of every point (:class:`lisfem.AccuracyOptions`): ``accuracy``
+        (with ``max_edges``, ``max_seconds``: every point refined until it meets the target),
+        ``coarse`` (edges per interface of each point's first level), ``levels`` (the finest
+        levels the Richardson estimates use), ``order`` (the order they assume). With
+        ``element``, a default ``coarse`` and ``order`` become the element's. A
+        :class:`lisfem.SolverOptions` here (the older form) is taken as ``solver``.
+    solver : SolverOptions, optional
+        The options of every Newton solve (:class:`lisfem.SolverOptions`).
+    csv : path, optional
+        Write each row here as soon as it is finished (flushed and synced).
+    resume : bool, default True
+        Skip the values already in ``csv`` (if its settings match).
+    force : bool, default False
+        Start ``csv`` anew when its settings differ.
+    settings : mapping, optional
+        Anything else the CSV's settings should hold and a resume should match (e.g. the
+        input file's hash).
+    continuation : bool or "all", default True
+        ``"all"``: continue from the previous shape with the new data in every case;
+        False: every point from the builder's guess.
+    measure : callable or None or "auto", default "auto"
+        As in :func:`lisfem.solve_with_error`.
+    retry : bool, default True
+        Restart a failing point with a finer coarse level.
+    keep_solutions : bool, default False
+        Keep every point's Solution in the result.
+    method : {"natural", "arclength"}, default "natural"
+        ``"arclength"``: pseudo-arclength continuation from ``values[0]`` towards
+        ``values[-1]`` through folds (:mod:`lisfem.studies.arclength`; the result's ``folds``;
+        no accuracy target).
+    element : str, optional
+        None solves the builder's scenes as built; a name (``"linear"``, ``"arc"``) converts
+        every scene to that element with its formal order; ``"auto"`` (with an accuracy
+        target) chooses the cheapest element for it on the first value's scene
+        (:mod:`lisfem.accuracy.element_choice`). The rows then get an ``element`` column.
+    **keywords
+        For compatibility, the old keywords, mapped onto the records by
+        :func:`lisfem.accuracy.options.split_options`: ``accuracy``, ``max_edges``,
+        ``max_seconds``, ``coarse``, ``order``, ``error_levels`` (the record's ``levels``),
+        and the SolverOptions fields (``tol``, ``spacing``, ...). ``None`` leaves a field at
+        the record's value.
+
+    Returns
+    -------
+    SweepResult
+        One row per value, in the order of the values; a point whose builder raises or whose
+        solve fails is a row with ``success=False`` and the message (the sweep goes on from
+        the last good equilibrium).
+
+    Raises
+    ------
+    ValueError
+        No values, ``parameter`` also in ``fixed``, an unknown ``method`` or ``element``, an
+        option out of range, or an accuracy target with ``method="arclength"``.
+    TypeError
+        An unknown keyword.
+    SweepCSVError
+        ``csv`` exists with other settings (and neither ``force`` nor ``resume=False``), or
+        was not written by a lisfem sweep.
     """
     from lisfem import __version__
+    from lisfem.accuracy.options import DEFAULT_COARSE, DEFAULT_MAX_EDGES, split_options
+    if "error_levels" in keywords:          # the sweep's old name of the record's levels
+        keywords["levels"] = keywords.pop("error_levels")
+    # a sweep's old keywords: None meant "the default" (max_edges=None: the default cap)
+    acc, opts = split_options(options, solver,
+                              {k: v for k, v in keywords.items() if v is not None})
     fixed = dict(fixed or {})
     if values is None:
         raise ValueError("sweep needs the values of the parameter")
     if parameter in fixed:
         raise ValueError(f"parameter {parameter!r} is also in fixed")
     values = [_plain(v) for v in values]      # plain numbers: np.float64 -> float
+    accuracy = acc.accuracy
     if method == "arclength":     # pseudo-arclength continuation through folds
         if accuracy is not None:
             raise ValueError("method='arclength' follows the branch on the builder's mesh; it "
@@ -351,43 +402,40 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
         scene_builder, used, el_order, el_coarse = with_sweep_element(
             scene_builder, element, {**fixed, parameter: values[0]} if values else None,
             accuracy)
-        order = el_order if order == 2.0 else order          # an explicit order wins
-        coarse = el_coarse if coarse == 8 else coarse        # so does an explicit coarse level
+        # the element's order and first level, unless asked for explicitly (not the defaults)
+        acc = acc.replace(order=el_order if acc.order == 2.0 else acc.order,
+                          coarse=el_coarse if acc.coarse == DEFAULT_COARSE else acc.coarse)
     from lisfem.solver import SolverOptions
-    opts = SolverOptions.resolve(options, **option_keywords)
     default = SolverOptions()
     # the settings record the options that differ from the defaults (what the keywords did)
     solver_kw = {k: getattr(opts, k) for k in SolverOptions.names()
                  if getattr(opts, k) != getattr(default, k)}
     meta = dict(builder=_plain(scene_builder), parameter=parameter, fixed=_plain(fixed),
-                coarse=coarse, continuation=continuation, error_levels=error_levels,
+                coarse=acc.coarse, continuation=continuation, error_levels=acc.levels,
                 retry=retry, measure=measure if isinstance(measure, str) else _plain(measure),
                 solver=_plain(solver_kw), lisfem_version=__version__)
     if settings:
         meta["settings"] = _plain(dict(settings))
     if accuracy is not None:     # only then in the settings: older CSVs keep resuming
-        meta.update(accuracy=_plain(accuracy), max_edges=max_edges, max_seconds=max_seconds)
+        # max_edges as the old keyword recorded it: None for the default cap
+        cap = (None if acc.max_edges == DEFAULT_MAX_EDGES else
+               "none" if acc.max_edges is None else acc.max_edges)
+        meta.update(accuracy=_plain(accuracy), max_edges=cap, max_seconds=acc.max_seconds)
     if element is not None:      # likewise
         meta.update(element=element, element_used=used)
-    solver_kw = dict(options=opts)            # what every solve_with_error gets
-    if order != 2.0:    # the element's order for the estimates (4 for arcs); only then recorded
-        meta["order"] = float(order)
-        solver_kw["order"] = float(order)
-    if accuracy is not None:
-        solver_kw = dict(solver_kw, accuracy=accuracy,
-                         **{k: v for k, v in (("max_edges", max_edges),
-                                              ("max_seconds", max_seconds)) if v is not None})
+    if acc.order != 2.0:    # the element's order for the estimates (4 for arcs); only then recorded
+        meta["order"] = None if acc.order is None else float(acc.order)
     if csv is None:
-        return _sweep(scene_builder, parameter, values, fixed, None, [], meta, coarse,
-                      continuation, measure, error_levels, retry, keep_solutions, solver_kw)
+        return _sweep(scene_builder, parameter, values, fixed, None, [], meta, continuation,
+                      measure, retry, keep_solutions, acc, opts)
     with _Lock(csv):
         done = _open_csv(csv, meta, parameter, resume, force)
         if not done and os.path.exists(os.fspath(csv)):
             os.remove(os.fspath(csv))
         elif done:     # rewrite without a partial row, so appends start on a whole line
             _write_all(csv, done, meta)
-        return _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse,
-                      continuation, measure, error_levels, retry, keep_solutions, solver_kw)
+        return _sweep(scene_builder, parameter, values, fixed, csv, done, meta, continuation,
+                      measure, retry, keep_solutions, acc, opts)
 
 
 def _fold_check(prev, scene_builder, fixed, parameter, prev_value, value):
@@ -411,8 +459,11 @@ def _fold_check(prev, scene_builder, fixed, parameter, prev_value, value):
     return found
 
 
-def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, continuation,
-           measure, error_levels, retry, keep_solutions, solver_kw):
+def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, continuation, measure,
+           retry, keep_solutions, acc, opts):
+    """The sweep loop (:func:`sweep`): ``acc``, ``opts`` the AccuracyOptions and SolverOptions
+    of every point."""
+    coarse, error_levels = acc.coarse, acc.levels
     extra = [r for r in done if not any(_same(r[parameter], v) for v in values)]
     rows: list = []
     sols: list = []
@@ -465,11 +516,11 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
                 c_use = max(coarse, max(counts) // 2 ** (error_levels - 1))
                 marched, nit_march = march_targets(
                     warm, {b.name: b.target for b in prev.scene.bodies}, coarse=c_use,
-                    options=solver_kw["options"])
+                    options=opts)
                 if marched is not None:
                     start = marched
-        est = solve_with_error(start, coarse=c_use, levels=error_levels, measure=measure,
-                               retry=retry, counts=counts, start=walk_from, **solver_kw)
+        est = solve_with_error(start, options=acc.replace(coarse=c_use), solver=opts,
+                               measure=measure, retry=retry, counts=counts, start=walk_from)
         if not est.success and label != "builder" and prev_value is not None:
             found = _fold_check(prev, scene_builder, fixed, parameter, prev_value, value)
             if found is not None:     # never a silent jump to another branch: stop here
@@ -488,8 +539,8 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
         if not est.success and label != "builder":
             log.info("%s=%r: continuation failed (%s); from the builder's guess", parameter,
                      value, est.solution.message)
-            est2 = solve_with_error(fresh, coarse=coarse, levels=error_levels, measure=measure,
-                                    retry=retry, **solver_kw)
+            est2 = solve_with_error(fresh, options=acc, solver=opts, measure=measure,
+                                    retry=retry)
             if est2.success:
                 est, label = est2, "builder (continuation failed)"
         row = _row(parameter, value, est, label, time.perf_counter() - t0)
