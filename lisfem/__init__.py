@@ -16,7 +16,6 @@ _PUBLIC = {
     # modules
     "analytic": ("lisfem.lis.analytic", None),          # the paper's closed forms (NumPy)
     "reference": ("lisfem.exact.reference", None),        # exact solutions the tests compare with
-    "scenes": ("lisfem.scenes", None),              # every builder, one import away
     "lis": ("lisfem.lis", None),                    # the LIS problem kind
     # builders
     "lis_droplet": ("lisfem.lis", "lis_droplet"),

@@ -1,4 +1,4 @@
-"""Input validation shared by the Python builders (:mod:`lisfem.scenes`), the ``.fe`` reader's
+"""Input validation shared by the Python builders (:mod:`lisfem.exact.catalogue`, :func:`lisfem.lis_droplet`), the ``.fe`` reader's
 parameter binding (:mod:`lisfem.evolver.datafile`) and the command line.
 
 Pure Python and NumPy (no JAX), so ``lisfem check`` stays fast. Every function raises
