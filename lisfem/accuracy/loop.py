@@ -89,32 +89,56 @@ START_DOUBLINGS = 3
 class ErrorEstimate:
     """Result of :func:`solve_with_error`.
 
-    solution     the finest Solution (as :func:`lisfem.minimize` returns; its ``levels`` cover
-                 every level, each with ``edges``, ``nit``, ``residual`` and ``seconds``)
-    measures     the measured quantities at the finest level (name -> value): every float field of
-                 the measure (the problem kind's, see :mod:`lisfem.model.kinds`), ``energy``,
-                 ``pressure_<body>``
-    estimates    name -> :class:`Richardson` over the last three levels (empty when fewer than
-                 two levels converged); ``estimates[name].error`` is the error of the *finest*
-                 value
-    level_measures   the same quantities at every level used, coarse to fine
-    edges        edges per interface (largest chain) at those levels
-    targets      name -> absolute tolerance asked (empty without an accuracy target)
-    target_met   whether every targeted quantity met its tolerance (True without a target)
-    reason       why the refinement stopped short of the target (None when it was met)
-    missed       name -> ``(error, tolerance)`` of the quantities that missed it
-    history      one record per level, coarse to fine: ``edges`` (per chain), ``nit``,
-                 ``seconds``, ``errors`` (name -> the estimated error of ``best(name)`` with the
-                 levels up to that one; empty for the first), ``finest_errors`` (name -> the
-                 estimated error of that level's own value, :meth:`finest_error` as it was
-                 then: what a pinned mesh reports)
-    accuracy     the target as asked (a number, a mapping, or None)
-    element_choice  the element used, its measured order and why
-                 (:class:`lisfem.accuracy.element_choice.ElementChoice`; None when solved directly)
-
     :meth:`best` is the value to report: Richardson-extrapolated where the levels are in the
     asymptotic range, else the finest (:func:`best_estimate`); :meth:`error` its estimated
     absolute error.
+
+    Parameters
+    ----------
+    solution : Solution
+        The finest Solution (as :func:`lisfem.minimize` returns; its ``levels`` cover every level,
+        each with ``edges``, ``nit``, ``residual`` and ``seconds``).
+    measures : mapping
+        The measured quantities at the finest level (name -> value): every float field of the
+        measure (the problem kind's, see :mod:`lisfem.model.kinds`), ``energy``,
+        ``pressure_<body>``.
+    estimates : mapping
+        Name -> :class:`Richardson` over the last ``levels`` levels (empty when fewer than two
+        levels converged); ``estimates[name].error`` is the error of the *finest* value.
+    level_measures : tuple
+        The same quantities at every level used, coarse to fine.
+    edges : tuple of int
+        Edges per interface (largest chain) at those levels.
+    attempts : tuple, default ()
+        The schedule's tries (:attr:`Solution.attempts`).
+    seconds : float, default 0.0
+        Wall time of the call.
+    levels_result : LevelsResult, optional
+        The first coarse-to-fine pass (:func:`solve_levels`).
+    best_values, best_errors : mapping
+        Name -> :meth:`best` and :meth:`error`.
+    asymptotic : mapping
+        Name -> whether the levels are in the asymptotic range for it.
+    targets : mapping
+        Name -> absolute tolerance asked (empty without an accuracy target).
+    target_met : bool, default True
+        Whether every targeted quantity met its tolerance (True without a target).
+    reason : str, optional
+        Why the refinement stopped short of the target (None when it was met).
+    missed : mapping
+        Name -> ``(error, tolerance)`` of the quantities that missed it.
+    history : tuple
+        One record per level, coarse to fine: ``edges`` (per chain), ``nit``, ``seconds``,
+        ``errors`` (name -> the estimated error of ``best(name)`` with the levels up to that one;
+        empty for the first), ``finest_errors`` (name -> the estimated error of that level's own
+        value, :meth:`finest_error` as it was then: what a pinned mesh reports).
+    accuracy : float or mapping, optional
+        The target as asked.
+    sensitivities : Sensitivities, optional
+        The derivatives asked for, with their error estimates.
+    element_choice : ElementChoice, optional
+        The element used, its measured order and why
+        (:class:`lisfem.accuracy.element_choice.ElementChoice`; None when solved directly).
     """
 
     solution: object

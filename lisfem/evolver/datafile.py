@@ -96,11 +96,25 @@ __all__ = ["FeModel", "load_fe"]
 
 
 def load_fe(path_or_text, parameters: Mapping | None = None) -> FeModel:
-    """Read a STRING-model ``.fe`` file (a path, or the datafile text itself).
+    """Read a STRING-model ``.fe`` file.
 
-    ``parameters`` overrides PARAMETER values by (case-insensitive) name. Raises
-    :class:`FeError` (``file:line:col: what was expected``) for any malformed or unsupported
-    input.
+    Parameters
+    ----------
+    path_or_text : str or path
+        A path, or the datafile text itself.
+    parameters : mapping, optional
+        Overrides of PARAMETER values by (case-insensitive) name.
+
+    Returns
+    -------
+    FeModel
+        The scene and everything Surface Evolver's command language refers to
+        (:class:`lisfem.evolver.builder.FeModel`).
+
+    Raises
+    ------
+    FeError
+        ``file:line:col: what was expected``, for any malformed or unsupported input.
     """
     if isinstance(path_or_text, os.PathLike) or (
             isinstance(path_or_text, str) and "\n" not in path_or_text

@@ -6,8 +6,16 @@ from __future__ import annotations
 class FeError(Exception):
     """A malformed or unsupported ``.fe`` input.
 
-    ``str(err)`` is ``"path:line:col: message"``; the parts are also available as attributes
-    ``path``, ``line`` (1-based), ``column`` (1-based) and ``message``.
+    ``str(err)`` is ``"path:line:col: message"``; the parts are also attributes.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong.
+    path : str, default "<string>"
+        The file.
+    line, column : int, default 0
+        The position, 1-based (0: unknown).
     """
 
     def __init__(self, message: str, path: str = "<string>", line: int = 0, column: int = 0):

@@ -92,8 +92,30 @@ def free_bubble(model: str = "string", *, volume: float = np.pi, tension: float 
     Exact answer: a circle of radius R with pressure ``tension/R`` (2D) or a sphere with pressure
     ``2 tension/R`` (3D). The initial guess is an ellipse of the given aspect ratio. In 3D the
     generating curve runs from the bottom to the top of the axis (both ends on ``x = 0``).
-    ``element``: ``"linear"`` (``resolution`` default 128) or ``"arc"`` (circular arcs,
-    default 2; :func:`with_builder_element`).
+
+    Parameters
+    ----------
+    model : {"string", "axisymmetric"}, default "string"
+        2D or 3D axisymmetric.
+    volume : float, default pi
+        The enclosed area (2D) or volume (3D).
+    tension : float, default 1.0
+        Surface tension (energy per unit length in 2D, per unit area in 3D).
+    resolution : int, optional
+        Edges of the curve: default 128 for ``"linear"``, 2 for ``"arc"``.
+    aspect : float, default 1.3
+        Aspect ratio of the initial ellipse.
+    element : {"linear", "arc"}, default "linear"
+        Straight or circular-arc edges (:func:`with_builder_element`).
+
+    Returns
+    -------
+    Scene
+
+    Raises
+    ------
+    ValueError
+        An unknown model or element, or a resolution below the element's minimum.
     """
     check_model(model)
     if resolution is None or element_for(model, element).n_dofs:
@@ -134,19 +156,43 @@ def free_bubble(model: str = "string", *, volume: float = np.pi, tension: float 
 def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: float = np.pi / 2,
                  tension: float = 1.0, resolution: int | None = None, gravity: float = 0.0,
                  density: float = 1.0, element: str = "linear") -> Scene:
-    """A drop on the substrate with Young angle ``theta_young`` (radians), half scene.
+    """A drop on the substrate with Young angle ``theta_young``, half scene.
 
     The wetting energy is ``-tension cos(theta_young)`` times the wetted measure (a point term on
-    the contact vertex). In 2D ``volume`` is the whole drop's area. Exact answer: a circular arc
-    (2D) or spherical cap (3D) meeting the substrate at ``theta_young`` with pressure
-    ``tension/R`` (2D) or ``2 tension/R`` (3D). The guess is a cap at a different angle.
+    the contact vertex). Exact answer without gravity: a circular arc (2D) or spherical cap (3D)
+    meeting the substrate at ``theta_young`` with pressure ``tension/R`` (2D) or ``2 tension/R``
+    (3D). With gravity the drop is no longer a circular cap: its exact shape solves the
+    Young-Laplace equation with gravity (a shooting reference, :mod:`lisfem.exact.young_laplace`).
+    The guess is a cap at a different angle.
 
-    ``gravity`` (``g``, default 0) with the drop's ``density``: the energy gains ``g density
-    integral y dV`` (gravity pulls towards ``-y``, onto the substrate; the Bond number is
-    ``density g R^2 / tension``). The drop is then no longer a circular cap: its exact shape
-    solves the Young-Laplace equation with gravity (a shooting reference). ``element``:
-    ``"linear"`` (``resolution`` default 128) or ``"arc"`` (circular arcs, default 1 in 2D,
-    8 in 3D; :func:`with_builder_element`).
+    Parameters
+    ----------
+    model : {"string", "axisymmetric"}, default "string"
+        2D or 3D axisymmetric.
+    volume : float, default 1.0
+        The drop's volume (2D: the whole drop's area).
+    theta_young : float, default pi/2
+        Young's contact angle in radians, through the drop.
+    tension : float, default 1.0
+        Surface tension of the drop-gas interface.
+    resolution : int, optional
+        Edges of the interface: default 128 for ``"linear"``; for ``"arc"`` 1 in 2D, 8 in 3D.
+    gravity : float, default 0.0
+        ``g``: the energy gains ``g density integral y dV`` (gravity pulls towards ``-y``, onto the
+        substrate; the Bond number is ``density g R^2 / tension``).
+    density : float, default 1.0
+        The drop's density (only with gravity).
+    element : {"linear", "arc"}, default "linear"
+        Straight or circular-arc edges (:func:`with_builder_element`).
+
+    Returns
+    -------
+    Scene
+
+    Raises
+    ------
+    ValueError
+        An unknown model or element, or a value out of range.
     """
     check_model(model)
     if resolution is None or element_for(model, element).n_dofs:
@@ -190,10 +236,34 @@ def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: flo
 
 def triple_junction(tensions=(1.0, 1.0, 1.0), *, resolution: int = 4,
                     start=(0.15, -0.1), element: str = "linear") -> Scene:
-    """Three straight films from fixed ends at unit distance (directions 90, 210, 330 deg) to one
-    free junction (2D). Exact answer: the junction where the tension vectors balance, so the
-    angle between films i and j satisfies the sine law (Neumann's triangle). ``element``:
-    ``"linear"`` or ``"arc"`` (``resolution`` arcs per film)."""
+    """Three straight films from fixed ends to one free junction (2D).
+
+    The fixed ends lie at unit distance in the directions 90, 210 and 330 degrees. Exact answer:
+    the junction where the tension vectors balance, so the angle between films i and j satisfies
+    the sine law (Neumann's triangle).
+
+    Parameters
+    ----------
+    tensions : sequence of three floats, default (1, 1, 1)
+        The films' tensions (energy per unit length); they must satisfy the strict triangle
+        inequality.
+    resolution : int, default 4
+        Edges (or arcs) per film.
+    start : (float, float), default (0.15, -0.1)
+        The junction's initial position.
+    element : {"linear", "arc"}, default "linear"
+        Straight or circular-arc edges.
+
+    Returns
+    -------
+    Scene
+
+    Raises
+    ------
+    ValueError
+        Tensions that are not three positive numbers or violate the triangle inequality (no
+        junction exists).
+    """
     if element_for("string", element).n_dofs:
         return with_builder_element(
             lambda n: triple_junction(tensions, resolution=n, start=start), "string", element,
@@ -253,17 +323,41 @@ def _cap_height(volume, radius, model):
 def pendant_drop(model: str = "axisymmetric", *, bond: float = 1.0, volume: float = 1.0,
                  radius: float = 1.0, tension: float = 1.0, resolution: int | None = None,
                  element: str = "linear") -> Scene:
-    """A drop hanging below a ring (2D: a slot) of ``radius`` in the plane ``y = 0``, half scene.
+    """A drop hanging below a ring (2D: a slot) in the plane ``y = 0``, half scene.
 
     The contact line is pinned on the ring (the vertex at ``(radius, 0)`` is fixed); the apex is
-    on the axis below it. Gravity pulls towards ``-y`` with Bond number ``bond = density g
-    radius^2 / tension`` (the scene has density 1 and ``gravity = bond tension / radius^2``).
-    ``volume``: the liquid below the ring's plane (2D: the whole drop's area; the half scene
-    holds half of it). The volume has a largest value along the branch (the fold: beyond it
-    no pendant drop exists); the exact branch is :mod:`lisfem.exact.young_laplace`'s
-    :func:`~lisfem.exact.young_laplace.pendant_drop_exact`. The initial guess is the circular cap
-    through the ring holding ``volume``. ``element``: ``"linear"`` (``resolution`` default 64)
-    or ``"arc"`` (circular arcs, the element's default resolution; :func:`with_builder_element`).
+    on the axis below it. The scene has density 1 and ``gravity = bond tension / radius^2``
+    (towards ``-y``). The volume has a largest value along the branch (the fold: beyond it no
+    pendant drop exists); the exact branch is
+    :func:`lisfem.exact.young_laplace.pendant_drop_exact`. The initial guess is the circular cap
+    through the ring holding ``volume``.
+
+    Parameters
+    ----------
+    model : {"string", "axisymmetric"}, default "axisymmetric"
+        2D or 3D axisymmetric.
+    bond : float, default 1.0
+        Bond number ``density g radius^2 / tension`` (>= 0).
+    volume : float, default 1.0
+        The liquid below the ring's plane (2D: the whole drop's area; the half scene holds half).
+    radius : float, default 1.0
+        The ring's radius (2D: the slot's half width).
+    tension : float, default 1.0
+        Surface tension.
+    resolution : int, optional
+        Edges of the interface: default 64 for ``"linear"``, the element's default for ``"arc"``.
+    element : {"linear", "arc"}, default "linear"
+        Straight or circular-arc edges (:func:`with_builder_element`).
+
+    Returns
+    -------
+    Scene
+
+    Raises
+    ------
+    ValueError
+        A negative Bond number (:class:`lisfem.model.validation.InputError`), an unknown model
+        or element, or a value out of range.
     """
     check_model(model)
     if element_for(model, element).n_dofs:

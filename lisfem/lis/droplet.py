@@ -109,12 +109,9 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
                 element: str = "linear") -> Scene:
     """A droplet on a liquid-infused substrate with its lubricant ridge (half scene).
 
-    Angles in radians: the Neumann angles ``theta_o + theta_w + theta_g = 2 pi`` (each in
-    ``(0, pi)``) and the Cassie-Baxter angles of the oil on the substrate under the droplet
-    (``theta_ow_cb``) and under the gas (``theta_og_cb``), both measured through the oil. Tensions
-    by the sine law with ``gamma_wg = 1``. Bodies ``droplet`` and ``oil``; interfaces ``wg``
-    (apex -> triple point), ``ow`` (triple point -> inner contact) and ``og`` (triple point ->
-    outer contact), each with ``resolution`` edges. The wetting energy relative to a gas-exposed
+    Tensions by the sine law with ``gamma_wg = 1``. Bodies ``droplet`` and ``oil``; interfaces
+    ``wg`` (apex -> triple point), ``ow`` (triple point -> inner contact) and ``og`` (triple point
+    -> outer contact), each with ``resolution`` edges. The wetting energy relative to a gas-exposed
     substrate, ``gamma_ow cos(theta_ow_cb) * (wetted measure to a) - gamma_og cos(theta_og_cb) *
     (wetted measure to b)``, is two point terms on the contact vertices.
 
@@ -122,12 +119,38 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
     the cap at the Neumann angles and reaching the substrate at the CB angles, sized to the oil
     volume.
 
-    ``element``: ``"linear"`` (straight edges, ``resolution`` default 128 per interface) or
-    ``"arc"`` (circular-arc edges; ``resolution`` arcs per interface, default 1 in the string
-    model, where at equilibrium every interface is one exact arc, and 8 in the axisymmetric
-    model, whose ow and og meridians are not circles: arc generating curves,
-    :class:`lisfem.model.elements.AxisymmetricArc`). The arcs of the initial guess are the guess's
-    circles.
+    Parameters
+    ----------
+    model : {"string", "axisymmetric"}, default "string"
+        2D (a curve in the plane) or 3D axisymmetric (a generating curve).
+    theta_o, theta_w, theta_g : float
+        The Neumann angles in radians, each in ``(0, pi)``, with
+        ``theta_o + theta_w + theta_g = 2 pi``.
+    theta_ow_cb, theta_og_cb : float
+        The Cassie-Baxter angles (radians) of the oil on the substrate under the droplet and under
+        the gas, both measured through the oil.
+    droplet_volume : float
+        The droplet's volume (2D: its whole area; the half scene holds half of it).
+    oil_volume : float
+        The volume of the oil ridge the half scene holds (area in 2D).
+    resolution : int, optional
+        Edges per interface. Default: 128 for ``"linear"``; for ``"arc"`` 1 in the string model
+        (at equilibrium every interface is one exact arc) and 8 in the axisymmetric model (whose
+        ow and og meridians are not circles).
+    element : {"linear", "arc"}, default "linear"
+        Straight edges or circular-arc edges (:class:`lisfem.model.elements.AxisymmetricArc` in
+        the axisymmetric model); the arcs of the initial guess are the guess's circles.
+
+    Returns
+    -------
+    Scene
+        The half scene, with the angles and volumes in its ``parameters`` and ``metadata``.
+
+    Raises
+    ------
+    ValueError
+        An angle out of range, Neumann angles that do not sum to ``2 pi``, a non-positive volume,
+        an unknown model or element, or no vanishing-ridge angle for these angles.
     """
     from lisfem.model.elements import element_for
     check_model(model)

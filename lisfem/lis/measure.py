@@ -28,24 +28,43 @@ from lisfem.mesh.curve_geometry import (fit_circle, interface_path, path_points,
 class LISMeasures:
     """Measured quantities of an LIS droplet (angles in radians, lengths in scene units).
 
-    theta_app        apparent angle from the circle fitted to the droplet-gas interface,
-                     evaluated at the triple point, through the droplet (arc edges: from the
-                     tangent of the arc at the triple point; the fits use points on the arcs)
-    theta_app_edge   the same from the slope of the last wg edge (first order only)
-    h, r             triple-point height and radius (x)
-    a, b             inner and outer contact radii of the ridge on the substrate
-    r_wg             radius of the fitted droplet-gas circle
-    r_ow_fit3, r_og_fit3   three-point arc radii (end points and middle point, as the paper)
-    r_ow_lsq, r_og_lsq     least-squares circle radii
-    r_wg_pressure, r_ow_pressure, r_og_pressure   radii from the Laplace pressures
-    dP_wg, dP_og     droplet and oil pressures (Lagrange multipliers, P = dE*/dV)
-    pressure_ratio   -dP_wg/dP_og
-    alpha            1 (2D) or 2 (axisymmetric)
-    theta_app_s      vanishing-ridge angle (Eq. 2)
-    theta_app_eq13, theta_app_linear, theta_app_quadratic   predictions at the measured ratio
-    h_over_r_wg      measured h / r_wg; ``cos_theta_app_eq11`` = cos(theta_app^S) + h/r_wg
-    h_eq4_fit_ow, h_eq4_fit_og, h_eq4_pressure_ow, h_eq4_pressure_og   Eq. 4 from either pair
-                     of radii (fitted three-point, or pressure) and the measured theta_app
+    Parameters
+    ----------
+    theta_app : float
+        Apparent angle from the circle fitted to the droplet-gas interface, evaluated at the
+        triple point, through the droplet (arc edges: from the tangent of the arc at the triple
+        point; the fits use points on the arcs).
+    theta_app_edge : float
+        The same from the slope of the last wg edge (first order only).
+    h, r : float
+        Triple-point height and radius (x).
+    a, b : float
+        Inner and outer contact radii of the ridge on the substrate.
+    r_wg : float
+        Radius of the fitted droplet-gas circle.
+    r_ow_fit3, r_og_fit3 : float
+        Three-point arc radii (end points and middle point, as the paper).
+    r_ow_lsq, r_og_lsq : float
+        Least-squares circle radii.
+    r_wg_pressure, r_ow_pressure, r_og_pressure : float
+        Radii from the Laplace pressures.
+    dP_wg, dP_og : float
+        Droplet and oil pressures (Lagrange multipliers, P = dE*/dV).
+    pressure_ratio : float
+        ``-dP_wg/dP_og``.
+    alpha : float
+        1 (2D) or 2 (axisymmetric).
+    theta_app_s : float or None
+        Vanishing-ridge angle (Eq. 2).
+    theta_app_eq13, theta_app_linear, theta_app_quadratic : float or None
+        Predictions at the measured pressure ratio.
+    h_over_r_wg : float
+        Measured ``h / r_wg``.
+    cos_theta_app_eq11 : float or None
+        ``cos(theta_app^S) + h/r_wg``.
+    h_eq4_fit_ow, h_eq4_fit_og, h_eq4_pressure_ow, h_eq4_pressure_og : float or None
+        Eq. 4 from either pair of radii (fitted three-point, or pressure) and the measured
+        theta_app.
     """
 
     theta_app: float
@@ -92,13 +111,29 @@ def body_names(scene) -> tuple:
 
 
 def measure_lis(solution, *, droplet: str | None = None, oil: str | None = None) -> LISMeasures:
-    """Measure an LIS droplet solution (a :class:`~lisfem.solver.Solution`, or anything with
-    ``scene`` and ``pressures``).
+    """Measure an LIS droplet solution.
 
     Needs a scene with interfaces ``wg``, ``ow``, ``og`` and landmarks ``triple``,
-    ``contact_ow``, ``contact_og`` (as built by :func:`lisfem.lis.lis_droplet` or declared in
-    a datafile). ``droplet``, ``oil``: the body names (default :func:`body_names`). Analytic
-    predictions need the angles in ``scene.metadata``; they are ``None`` otherwise.
+    ``contact_ow``, ``contact_og`` (as built by :func:`lisfem.lis.lis_droplet` or declared in a
+    datafile).
+
+    Parameters
+    ----------
+    solution : Solution
+        A :class:`~lisfem.solver.Solution`, or anything with ``scene`` and ``pressures``.
+    droplet, oil : str, optional
+        The body names (default :func:`body_names`).
+
+    Returns
+    -------
+    LISMeasures
+        Angles in radians, lengths in scene units. The analytic predictions need the angles in
+        ``scene.metadata``; they are None otherwise.
+
+    Raises
+    ------
+    ValueError
+        The scene lacks the interfaces, landmarks or bodies above.
     """
     scene = solution.scene
     if droplet is None or oil is None:

@@ -28,15 +28,23 @@ __all__ = ["LineTension", "Gravity", "Body", "PointTerm", "VertexTerm", "PointTe
 
 @dataclass(frozen=True, eq=False)
 class LineTension(Term):
-    """``sum over edges of tension * measure`` (length in 2D, swept area axisymmetric): the
-    term view of ``Scene.tensions``, the per-edge storage the fused edge kernel reads.
+    """``sum over edges of tension * measure`` (length in 2D, swept area axisymmetric).
 
-    ``per_interface``: interface name -> tension when every interface with edges has one
-    tension (the data is then mesh-independent and carried by interface name); else None and
-    ``per_edge`` holds the ``(E,)`` tensions with ``edge_interface``, the data of one mesh
-    (mesh operations carry them in ``Scene.tensions``). ``interfaces``: the scene's interface
-    names (the coefficient addresses ``"tension/<interface>"``). Units: energy per unit length
-    (2D) or per unit area (axisymmetric).
+    The term view of ``Scene.tensions``, the per-edge storage the fused edge kernel reads. Units:
+    energy per unit length (2D) or per unit area (axisymmetric).
+
+    Parameters
+    ----------
+    per_interface : dict or None
+        Interface name -> tension when every interface with edges has one tension (the data is
+        then mesh-independent and carried by interface name); else None.
+    interfaces : tuple of str, default ()
+        The scene's interface names (the coefficient addresses ``"tension/<interface>"``).
+    per_edge : (E,) array of float, optional
+        With ``per_interface`` None: the tensions of one mesh (mesh operations carry them in
+        ``Scene.tensions``).
+    edge_interface : (E,) array of int, optional
+        Each edge's interface index, with ``per_edge``.
     """
 
     per_interface: dict | None
@@ -145,15 +153,20 @@ class LineTension(Term):
 
 @dataclass(frozen=True, eq=False)
 class Gravity(Term):
-    """``g * sum over bodies of density * integral y dV`` (the elements' ``moment``), the
-    term view of ``Scene.gravity``; 0 is off.
+    """``g * sum over bodies of density * integral y dV`` (the elements' ``moment``).
 
-    The densities stay on the bodies (:class:`~lisfem.model.scene.Body`, coefficient
-    ``"density/<body>"``): a density is the body's material, it travels with the body's edges
-    and targets through every mesh operation and ``Scene(bodies=...)`` declares it there.
-    ``densities`` is a read-only copy (the bodies' order) for :meth:`only_targets_differ`:
-    without gravity a changed density changes nothing. Units: ``g`` is an acceleration (energy
-    per unit mass and height).
+    The term view of ``Scene.gravity``; 0 is off. The densities stay on the bodies
+    (:class:`~lisfem.model.scene.Body`, coefficient ``"density/<body>"``): a density is the
+    body's material, it travels with the body's edges and targets through every mesh operation
+    and ``Scene(bodies=...)`` declares it there.
+
+    Parameters
+    ----------
+    g : float, default 0.0
+        The acceleration (energy per unit mass and height).
+    densities : tuple of float, default ()
+        A read-only copy of the bodies' densities (in their order) for
+        :meth:`only_targets_differ`: without gravity a changed density changes nothing.
     """
 
     g: float = 0.0
@@ -214,20 +227,27 @@ class Gravity(Term):
 class LevelSet(Term):
     """A constraint on the vertices that declare it: ``formula(x, y) = 0``, or a wall.
 
-    ``side = 0``: an equality, the vertex stays on the level set. ``side = +1`` (Surface
-    Evolver's ``NONNEGATIVE``): a one-sided constraint (a *wall*), ``formula >= 0``; ``side = -1``
-    (``NONPOSITIVE``): ``formula <= 0``. A vertex on a wall moves freely on its allowed side;
-    the solver holds it on the level set while it presses against it (an active-set KKT row
-    whose multiplier is the contact force) and releases it when it pulls away. A state with a
-    vertex on the wrong side is never reported as converged.
+    A vertex on a wall moves freely on its allowed side; the solver holds it on the level set
+    while it presses against it (an active-set KKT row whose multiplier is the contact force) and
+    releases it when it pulls away. A state with a vertex on the wrong side is never reported as
+    converged.
 
-    ``formula`` must be JAX-traceable (it is differentiated twice). Module-level functions are
-    compiled once and reused across scenes; closures compile once per scene.
+    As a term (:mod:`lisfem.model.terms`): one constraint row per declaring vertex, no
+    coefficients; which vertices declare it is mesh data (``Scene.vertex_constraints``). It is not
+    blended: a path needs the same level sets at both ends (:meth:`same_as`), and data put on
+    another mesh takes the new ones.
 
-    As a term (:mod:`lisfem.model.terms`): one constraint row per declaring vertex, no coefficients;
-    which vertices declare it is mesh data (``Scene.vertex_constraints``). It is not blended:
-    a path needs the same level sets at both ends (:meth:`same_as`), and data put on another
-    mesh takes the new ones.
+    Parameters
+    ----------
+    name : str
+        The constraint's name.
+    formula : callable
+        ``formula(x, y)``, JAX-traceable (it is differentiated twice). Module-level functions are
+        compiled once and reused across scenes; closures compile once per scene.
+    side : {0, 1, -1}, default 0
+        0: an equality, the vertex stays on the level set. +1 (Surface Evolver's
+        ``NONNEGATIVE``): a one-sided constraint (a *wall*), ``formula >= 0``; -1
+        (``NONPOSITIVE``): ``formula <= 0``.
     """
 
     name: str
@@ -268,12 +288,25 @@ class LevelSet(Term):
 class PointTerm(Term):
     """A sum over vertices ``sum_i weights[i] * func(x_i, y_i)``.
 
-    ``body is None``: an energy term (for example a wetting energy ``coefficient * x``).
-    ``body = name``: a content term added to that body's volume (Surface Evolver's constraint
-    ``CONTENT`` integrands in the string model). ``target``: a constraint held at it.
+    As a term (:mod:`lisfem.model.terms`): coefficients ``"weights/<name>"`` (and
+    ``"target/<name>"`` for a constraint); carried by the vertex map; its vertices are mesh data.
 
-    As a term (:mod:`lisfem.model.terms`): coefficients ``"weights/<name>"`` (and ``"target/<name>"``
-    for a constraint); carried by the vertex map; its vertices are mesh data.
+    Parameters
+    ----------
+    name : str
+        The term's name.
+    vertices : tuple of int
+        The vertex indices it sums over.
+    weights : tuple of float
+        One weight per vertex.
+    func : callable
+        ``func(x, y)``, JAX-traceable.
+    body : str, optional
+        None: an energy term (for example a wetting energy ``coefficient * x``). A body's name: a
+        content term added to that body's volume (Surface Evolver's constraint ``CONTENT``
+        integrands in the string model).
+    target : float, optional
+        A constraint held at this value.
     """
 
     name: str
@@ -407,16 +440,28 @@ class PointTermPair(Term):
 
 @dataclass(frozen=True, eq=False)
 class Body(Term):
-    """A body bounded by oriented edges. ``edges`` are edge indices, ``signs`` +1 or -1.
-
-    ``target``: the prescribed volume (area in 2D). ``density`` only matters with gravity.
-    ``pressure``: if given, the body has a prescribed pressure instead of a prescribed volume
-    (Surface Evolver's body ``PRESSURE``): the energy gets ``-pressure * volume`` and no volume
-    constraint is imposed; ``target`` is then only informational.
+    """A body bounded by oriented edges.
 
     As a term (:mod:`lisfem.model.terms`): a volume constraint (or the energy ``-P V``) with the
     coefficients ``"target/<name>"``, ``"density/<name>"`` and, prescribed, ``"pressure/<name>"``;
     its edges and signs are mesh data, carried by the edge map.
+
+    Parameters
+    ----------
+    name : str
+        The body's name (its pressure is reported under it).
+    edges : tuple of int
+        Edge indices of its boundary.
+    signs : tuple of int
+        +1 or -1 per edge: its orientation on the boundary.
+    target : float, optional
+        The prescribed volume (area in 2D).
+    density : float, default 0.0
+        Mass per unit volume; only matters with gravity.
+    pressure : float, optional
+        A prescribed pressure instead of a prescribed volume (Surface Evolver's body
+        ``PRESSURE``): the energy gets ``-pressure * volume`` and no volume constraint is imposed;
+        ``target`` is then only informational.
     """
 
     name: str

@@ -11,13 +11,21 @@ from lisfem.model import kinds
 
 
 def diagnose(scene) -> list:
-    """Conditions under which the scene can have no equilibrium, as readable texts (empty when
-    none is found).
+    """Conditions under which the scene can have no equilibrium, as readable texts.
 
     Checked here: the Neumann triangle at every vertex where three edges meet (the strict
     triangle inequality of their tensions). Then the scene's problem kind adds its own
     (:func:`lisfem.model.kinds.kind_of`, e.g. ``lisfem.lis`` for LIS droplets), only when the
     junctions pass.
+
+    Parameters
+    ----------
+    scene : Scene
+
+    Returns
+    -------
+    list of str
+        The conditions found (empty when none is).
     """
     out = []
     deg = scene.vertex_degree()

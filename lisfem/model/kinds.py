@@ -41,7 +41,38 @@ __all__ = ["ProblemKind", "register", "kind_of", "registered", "get"]
 
 @dataclass(frozen=True)
 class ProblemKind:
-    """A kind of problem and its hooks (see the module docstring); every hook may be None."""
+    """A kind of problem and its hooks (see the module docstring); every hook may be None.
+
+    Parameters
+    ----------
+    name : str
+        The kind's name (``"lis_droplet"``).
+    matches : callable
+        ``matches(scene) -> bool``: is the scene of this kind.
+    measure : callable, optional
+        ``measure(solution)``: the measured quantities.
+    diagnose : callable, optional
+        ``diagnose(scene)``: texts naming conditions under which there is no equilibrium.
+    estimated : tuple of str, default ()
+        Measured names whose Richardson extrapolation gets sweep columns.
+    sweep_columns : callable, optional
+        ``sweep_columns(row, scene)``: extra sweep columns.
+    report_key : str, optional
+        The JSON key of ``report``'s block.
+    report : callable, optional
+        ``report(scene, pressures, estimate)``: the kind's JSON block.
+    summary_lines : callable, optional
+        ``summary_lines(block)``: the printed summary lines of that block.
+    degree_columns : mapping, optional
+        Sweep columns shown in degrees: printed name -> column (radians).
+    datafile_parameters : callable, optional
+        ``datafile_parameters(values, overrides)``: ``(metadata, problems)`` from a datafile's
+        PARAMETERs.
+    builder : callable, optional
+        The kind's scene builder (keyword arguments), for front ends.
+    modules : mapping, optional
+        Name -> module path of the kind's tools (:meth:`module`).
+    """
 
     name: str
     matches: Callable            # scene -> bool
@@ -71,7 +102,17 @@ _KINDS: dict = {}
 
 
 def register(kind: ProblemKind) -> ProblemKind:
-    """Add ``kind`` (replacing one of the same name); returns it."""
+    """Add ``kind`` to the registry, replacing one of the same name.
+
+    Parameters
+    ----------
+    kind : ProblemKind
+
+    Returns
+    -------
+    ProblemKind
+        ``kind`` itself.
+    """
     _KINDS[kind.name] = kind
     return kind
 

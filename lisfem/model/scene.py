@@ -66,70 +66,91 @@ def disc_area(x, y):
 class Scene:
     """A declarative problem. Arrays are read-only numpy arrays.
 
-    vertices        (N, 2) float coordinates (see module docstring for the model's meaning)
-    edges           (E, 2) int vertex indices (tail, head)
-    tensions        (E,) line tension of each edge (energy per unit length, or per unit area)
-    fixed           (N,) bool: fixed vertices are not unknowns
-    vertex_constraints  tuple of N tuples of indices into ``constraints``
-    constraints     tuple of :class:`LevelSet`
-    bodies          tuple of :class:`Body`
-    point_terms     tuple of :class:`PointTerm`
-    gravity         gravitational acceleration g (energy ``g * density * integral y dV``); 0 = off
-    edge_interface  (E,) int index into ``interface_names`` (which interface an edge belongs to)
-    interface_names names of interfaces, e.g. ``("wg", "ow", "og")``
-    landmarks       named vertices, e.g. ``{"triple": 7}``
-    metadata        free-form information (builder parameters); the core never reads it, a
-                    problem kind's hooks may (:mod:`lisfem.model.kinds`)
-
-    Per-edge and per-vertex attributes that the mesh operations (:mod:`lisfem.mesh`) carry to
-    the edges and vertices they create (the solver does not read them; defaults are empty):
-
-    edge_constraints  tuple of E tuples of indices into ``constraints``: the constraints an edge
-                      carries (Surface Evolver's edge ``CONSTRAINT``), inherited by the vertices
-                      that splitting the edge creates
-    edge_fixed        (E,) bool: an edge ``FIXED`` in Surface Evolver's sense (the vertices that
-                      splitting it creates are fixed; edge deletion leaves it alone)
-    edge_no_refine    (E,) bool: Surface Evolver's ``NO_REFINE`` (never split)
-    vertex_attributes name -> tuple of N values (a datafile's extra vertex attributes); new
-                      vertices get ``()``
-    edge_attributes   name -> tuple of E values (extra edge attributes); new edges take their
-                      parent edge's value
-
-    The edge element (:mod:`lisfem.model.elements`):
-
-    element         ``"linear"`` (straight edges, the default) or ``"arc"`` (circular-arc edges;
-                    in the axisymmetric model circular-arc generating curves)
-    edge_dofs       (E, k) float: the degrees of freedom each edge carries besides its end points
-                    (k = the element's ``n_dofs``: 0 for straight edges; for arcs the turning
-                    angle ``phi`` in radians, positive for a left turn from tail to head)
-
-    The generic terms and the parameters (:mod:`lisfem.model.terms`, :mod:`lisfem.model.parameters`):
-
-    terms           tuple of generic terms (:class:`lisfem.model.terms.EdgeIntegral`, ...): more
-                    energy, or constraints with a target (multiplier reported by name)
-    parameters      name -> float: the named parameters the scene was made for (a builder's
-                    angles and volumes, a datafile's PARAMETERs)
-    laws            coefficient address (``"tension/wg"``, ``"target/droplet"``, ...) ->
-                    JAX-traceable ``law(p, xp)`` giving that coefficient from the parameters;
-                    :meth:`with_parameters` re-evaluates them
-
-    Parametric boundary curves (:mod:`lisfem.model.boundary`):
-
-    boundaries        tuple of :class:`lisfem.model.boundary.BoundaryCurve`
-    vertex_boundary   (N,) int: index into ``boundaries`` of the curve a vertex sits on, -1 none
-    vertex_parameter  (N,) float: its curve parameter (the vertex is at ``curve(p)``)
-    edge_boundary     (E,) int: the curve an edge lies on (its split vertices go there), -1 none
-
     The terms' storage: ``tensions``, ``gravity``, ``bodies``, ``point_terms`` and
     ``constraints`` hold the built-in terms (:class:`~lisfem.model.builtin_terms.LineTension`,
-    :class:`~lisfem.model.builtin_terms.Gravity`, :class:`Body`, :class:`PointTerm`, :class:`LevelSet`) in the
-    form the fused edge kernel of :mod:`lisfem.assembly.problem` reads (per-edge arrays, per-body
-    densities); ``terms`` holds the generic ones. :meth:`physics` is the term view of all of
-    them (one tuple, :data:`lisfem.model.terms.ORDER`) and :meth:`with_physics` writes a view back.
+    :class:`~lisfem.model.builtin_terms.Gravity`, :class:`Body`, :class:`PointTerm`,
+    :class:`LevelSet`) in the form the fused edge kernel of :mod:`lisfem.assembly.problem` reads
+    (per-edge arrays, per-body densities); ``terms`` holds the generic ones. :meth:`physics` is
+    the term view of all of them (one tuple, :data:`lisfem.model.terms.ORDER`) and
+    :meth:`with_physics` writes a view back.
 
     :attr:`state` is what the solver iterates on: the vertex coordinates, then (curved elements)
-    one row per edge holding its dofs (padded with zeros to two columns), then one row
-    ``(p, 0)`` per boundary vertex (in vertex order).
+    one row per edge holding its dofs (padded with zeros to two columns), then one row ``(p, 0)``
+    per boundary vertex (in vertex order).
+
+    Parameters
+    ----------
+    model : {"string", "axisymmetric"}
+        The model (see the module docstring for the meaning of the coordinates).
+    vertices : (N, 2) array of float
+        Vertex coordinates.
+    edges : (E, 2) array of int
+        Vertex indices (tail, head).
+    tensions : (E,) array of float
+        Line tension of each edge (energy per unit length, or per unit area).
+    fixed : (N,) array of bool
+        Fixed vertices are not unknowns.
+    vertex_constraints : tuple
+        N tuples of indices into ``constraints``.
+    constraints : tuple of LevelSet, default ()
+    bodies : tuple of Body, default ()
+    point_terms : tuple of PointTerm, default ()
+    gravity : float, default 0.0
+        Gravitational acceleration g (energy ``g * density * integral y dV``); 0 is off.
+    edge_interface : (E,) array of int, optional
+        Index into ``interface_names`` of each edge's interface.
+    interface_names : tuple of str, default ()
+        Names of the interfaces, e.g. ``("wg", "ow", "og")``.
+    landmarks : mapping, optional
+        Named vertices, e.g. ``{"triple": 7}``.
+    metadata : mapping, optional
+        Free-form information (builder parameters); the core never reads it, a problem kind's
+        hooks may (:mod:`lisfem.model.kinds`).
+    edge_constraints : tuple, default ()
+        E tuples of indices into ``constraints``: the constraints an edge carries (Surface
+        Evolver's edge ``CONSTRAINT``), inherited by the vertices that splitting the edge creates.
+        This and the next four are attributes the mesh operations (:mod:`lisfem.mesh`) carry; the
+        solver does not read them.
+    edge_fixed : (E,) array of bool, optional
+        An edge ``FIXED`` in Surface Evolver's sense (the vertices that splitting it creates are
+        fixed; edge deletion leaves it alone).
+    edge_no_refine : (E,) array of bool, optional
+        Surface Evolver's ``NO_REFINE`` (never split).
+    vertex_attributes : mapping, optional
+        Name -> tuple of N values (a datafile's extra vertex attributes); new vertices get ``()``.
+    edge_attributes : mapping, optional
+        Name -> tuple of E values (extra edge attributes); new edges take their parent's value.
+    element : {"linear", "arc"}, default "linear"
+        The edge element (:mod:`lisfem.model.elements`): straight edges, or circular-arc edges
+        (in the axisymmetric model circular-arc generating curves).
+    edge_dofs : (E, k) array of float, optional
+        The degrees of freedom each edge carries besides its end points (k = the element's
+        ``n_dofs``: 0 for straight edges; for arcs the turning angle ``phi`` in radians, positive
+        for a left turn from tail to head).
+    terms : tuple, default ()
+        Generic terms (:class:`lisfem.model.terms.EdgeIntegral`, ...): more energy, or
+        constraints with a target (multiplier reported by name).
+    parameters : mapping, optional
+        Name -> float: the named parameters the scene was made for (a builder's angles and
+        volumes, a datafile's PARAMETERs).
+    laws : mapping, optional
+        Coefficient address (``"tension/wg"``, ``"target/droplet"``, ...) -> JAX-traceable
+        ``law(p, xp)`` giving that coefficient from the parameters; :meth:`with_parameters`
+        re-evaluates them.
+    boundaries : tuple, default ()
+        :class:`lisfem.model.boundary.BoundaryCurve` parametric curves.
+    vertex_boundary : (N,) array of int, optional
+        Index into ``boundaries`` of the curve a vertex sits on, -1 for none.
+    vertex_parameter : (N,) array of float, optional
+        The vertex's curve parameter (the vertex is at ``curve(p)``).
+    edge_boundary : (E,) array of int, optional
+        The curve an edge lies on (its split vertices go there), -1 for none.
+
+    Raises
+    ------
+    ValueError
+        An unknown model or element, an edge naming a missing vertex or joining a vertex to
+        itself, or arrays of inconsistent shapes.
     """
 
     model: str

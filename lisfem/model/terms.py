@@ -94,7 +94,9 @@ def call_numpy(func, x, y):
 
 class Term:
     """The protocol every term follows, built-in or generic (see the module docstring).
-    Subclasses are frozen dataclasses with at least ``name``, ``role`` and ``target``.
+
+    Subclasses are frozen dataclasses with at least ``name``, ``role`` and ``target``; the
+    protocol itself takes no constructor arguments.
 
     ``storage``            the :class:`~lisfem.model.scene.Scene` field that holds terms of this
                            kind (``"terms"`` for generic terms); ``label`` names the kind in
@@ -117,6 +119,11 @@ class Term:
     ``check(scene)``       raise ``ValueError`` naming what is wrong for this scene
     ``energy(scene)``, ``value(scene)``   its energy and its value at the scene's coordinates
                            (NumPy, :mod:`lisfem.model.integrals`)
+
+    Parameters
+    ----------
+    None
+        The protocol has no fields; a subclass documents its own.
     """
 
     name: str
@@ -196,20 +203,33 @@ class Term:
 class EdgeIntegral(Term):
     """``modulus * sum over the selected edges of integral_0^1 f(x(t), y(t), x'(t), y'(t)) dt``.
 
-    ``integrand(x, y, dx, dy)``: a JAX-traceable function of the position on the edge and its
-    tangent per unit parameter (for a straight edge ``(dx, dy) = p1 - p0``; for a circular arc
-    the arc's own tangent). It must also run on NumPy arrays (arithmetic, or the functions of
-    ``lisfem.model.elements.array_module(x)``); a datafile formula's NumPy version (its ``numpy``
-    attribute) is used when it has one. Written homogeneous of degree 1 in ``(dx, dy)`` the
-    integral does not depend on the parameterisation (Surface Evolver's edge integrals).
-    Units: the integrand's (an energy per unit length times a length).
+    Written homogeneous of degree 1 in ``(dx, dy)`` the integral does not depend on the
+    parameterisation (Surface Evolver's edge integrals). Units: the integrand's (an energy per
+    unit length times a length).
 
-    ``order``: Gauss-Legendre nodes per straight edge (exact for an integrand polynomial of
-    degree ``2 order - 1`` in ``t``); circular arcs use the element's own nodes.
-    ``interfaces``: the names of the interfaces whose edges it runs over (None: every edge);
-    selecting by interface is what lets mesh operations carry it unchanged.
-    ``role="constraint"``: the integral is held at ``target``; its multiplier is reported under
-    ``name`` in ``Solution.pressures`` (``dE*/d target``).
+    Parameters
+    ----------
+    name : str
+        The term's name (a constraint's multiplier is reported under it in
+        ``Solution.pressures``: ``dE*/d target``).
+    integrand : callable
+        ``integrand(x, y, dx, dy)``: a JAX-traceable function of the position on the edge and its
+        tangent per unit parameter (for a straight edge ``(dx, dy) = p1 - p0``; for a circular arc
+        the arc's own tangent). It must also run on NumPy arrays (arithmetic, or the functions of
+        ``lisfem.model.elements.array_module(x)``); a datafile formula's NumPy version (its
+        ``numpy`` attribute) is used when it has one.
+    modulus : float, default 1.0
+        The factor in front of the sum (coefficient ``"modulus/<name>"``).
+    role : {"energy", "constraint"}, default "energy"
+        An energy term, or a constraint holding the integral at ``target``.
+    target : float, optional
+        The constraint's value (``role="constraint"``).
+    order : int, default 4
+        Gauss-Legendre nodes per straight edge (exact for an integrand polynomial of degree
+        ``2 order - 1`` in ``t``); circular arcs use the element's own nodes.
+    interfaces : tuple of str, optional
+        The names of the interfaces whose edges it runs over (None: every edge); selecting by
+        interface is what lets mesh operations carry it unchanged.
     """
 
     name: str

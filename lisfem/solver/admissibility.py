@@ -23,13 +23,27 @@ def admissibility(scene: Scene, wall_values: np.ndarray | None = None, *,
     """Messages naming each inadmissible feature of ``scene`` (empty: admissible).
 
     Checked: every vertex on the allowed side of each wall it declares (signed value ``>= -1e-9``
-    times the scene size; a straight edge between two allowed vertices cannot cross a flat
-    wall such as a substrate), no two non-adjacent edges crossing or touching
-    (:func:`lisfem.mesh.crossing_pairs`; an edge whose two vertices are fixed is a fixed
-    boundary or a display edge, as in Surface Evolver's examples, and is left out), and, in the axisymmetric model, no vertex at a
-    negative radius (an edge between non-negative radii cannot cross the axis).
-    ``wall_values``: the signed wall values of the scene's (vertex, wall) pairs in the order of
-    :class:`lisfem.assembly.problem.Problem`, if already computed.
+    times the scene size; a straight edge between two allowed vertices cannot cross a flat wall
+    such as a substrate), no two non-adjacent edges crossing or touching
+    (:func:`lisfem.mesh.crossing_pairs`; an edge whose two vertices are fixed is a fixed boundary
+    or a display edge, as in Surface Evolver's examples, and is left out), and, in the
+    axisymmetric model, no vertex at a negative radius (an edge between non-negative radii cannot
+    cross the axis).
+
+    Parameters
+    ----------
+    scene : Scene
+        The state to check.
+    wall_values : array of float, optional
+        The signed wall values of the scene's (vertex, wall) pairs in the order of
+        :class:`lisfem.assembly.problem.Problem`, if already computed.
+    max_messages : int, default 3
+        At most this many messages per kind of feature.
+
+    Returns
+    -------
+    list of str
+        One message per inadmissible feature found.
     """
     V = np.asarray(scene.vertices)
     out: list[str] = []

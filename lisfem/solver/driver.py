@@ -54,16 +54,37 @@ def newton(scene: Scene, *, options: SolverOptions | None = None,
            check_stability: bool | None = None, spacing: bool | None = None) -> Solution:
     """Newton/KKT iterations on the scene's mesh as given (no refinement).
 
-    ``options``: the :class:`~lisfem.solver.options.SolverOptions` (tolerances, iteration
-    limit, spacing, stability check); the keywords ``tol``, ``vol_rtol``, ``max_iter``,
-    ``check_stability``, ``spacing`` override its fields.
-    ``pressures`` seeds the volume multipliers (body name -> value); otherwise they start from a
-    least-squares fit. ``max_iter=1`` is one Newton step (Surface Evolver's ``hessian``).
-    ``spacing=False`` drops the equal-edge constraints (see :class:`~lisfem.solver.equal_edges.EqualEdges`): every coordinate is
-    then free, which is the discrete problem Surface Evolver solves with ``hessian_normal off``.
-    ``probe=k``: after convergence, k more full Newton steps; the states they reach are in
-    ``Solution.probes`` (the result is the converged state; see
-    :func:`lisfem.solver.iteration.roundoff_probe`).
+    ``max_iter=1`` is one Newton step (Surface Evolver's ``hessian``). ``spacing=False`` drops the
+    equal-edge constraints (see :class:`~lisfem.solver.equal_edges.EqualEdges`): every coordinate
+    is then free, which is the discrete problem Surface Evolver solves with ``hessian_normal off``.
+
+    Parameters
+    ----------
+    scene : Scene
+        The problem and its mesh.
+    options : SolverOptions, optional
+        Tolerances, iteration limit, spacing, stability check
+        (:class:`~lisfem.solver.options.SolverOptions`).
+    pressures : mapping, optional
+        Body name -> starting volume multiplier; otherwise they start from a least-squares fit.
+    throw : bool, default False
+        Raise :class:`SolveError` instead of returning a failed Solution.
+    probe : int, default 0
+        After convergence, this many more full Newton steps; the states they reach are in
+        ``Solution.probes`` (the result is the converged state; see
+        :func:`lisfem.solver.iteration.roundoff_probe`).
+    tol, vol_rtol, max_iter, check_stability, spacing : optional
+        For compatibility, the fields of :class:`~lisfem.solver.options.SolverOptions` as
+        keywords: each one given (not None) overrides ``options``.
+
+    Returns
+    -------
+    Solution
+
+    Raises
+    ------
+    SolveError
+        With ``throw=True``, when the iterations do not converge.
     """
     require_float64()
     opts = SolverOptions.resolve(options, tol=tol, vol_rtol=vol_rtol, max_iter=max_iter,
@@ -170,33 +191,59 @@ def minimize(scene: Scene, *, options: SolverOptions | None = None, coarse: int 
     If a level fails and ``retry`` is set, the whole schedule restarts with the coarse level
     doubled (up to a direct solve): a too-coarse first level can misrepresent a near-spreading
     oil. If the first try fails, the second starts from the volumes the guess holds (the shape
-    relaxed at those, then the volumes walked to the targets, :mod:`lisfem.solver.continuation`), the
-    usual remedy for a guess made for other parameters; if every try fails, a last one solves
-    without the equal-edge rows (``spacing``).
-    ``refine_levels=False`` solves on the given mesh only. The result keeps every level
-    (``level_solutions``, for error estimates) and every try (``attempts``). Failures are
-    reported in the result (``success``, ``status``, ``message``, which then also names any
-    condition that rules out an equilibrium, see :func:`lisfem.diagnose`) or raised as
-    :class:`SolveError` with ``throw=True``. ``spacing`` keeps the edges of each chain equal in
-    length; see :class:`~lisfem.solver.equal_edges.EqualEdges` and :func:`newton`.
-
-    ``start``: a scene with the same chains whose physical data the initial coordinates were
-    made for (a datafile at its own PARAMETER values, when the caller changed some). The first
-    level then solves ``start``, walks its data to this scene's (:mod:`lisfem.solver.continuation`)
-    on the coarse mesh, and only then refines; if that walk fails, the first level starts from
-    the coordinates as given. Each try's record in ``attempts`` says how far it got.
+    relaxed at those, then the volumes walked to the targets, :mod:`lisfem.solver.continuation`),
+    the usual remedy for a guess made for other parameters; if every try fails, a last one solves
+    without the equal-edge rows (``spacing``; see
+    :class:`~lisfem.solver.equal_edges.EqualEdges` and :func:`newton`).
 
     Accuracy on request: ``minimize`` stops at the given resolution and reports no error.
     ``lisfem.solve_with_error(scene, accuracy=1e-8)`` runs this same schedule, then keeps
-    doubling the resolution from the finest equilibrium until the estimated error of the
-    energy, every pressure and the problem kind's quantities is at most 1e-8 relative (or a
-    cap ``max_edges``/``max_seconds`` is hit); ``result.best(name)`` and ``result.error(name)``
-    are the values and their error estimates, ``result.solution`` the finest Solution. Keywords
-    of this function (``options``, ``start``, ``pressures``, ...) pass through.
+    doubling the resolution from the finest equilibrium until the estimated error of the energy,
+    every pressure and the problem kind's quantities is at most 1e-8 relative (or a cap
+    ``max_edges``/``max_seconds`` is hit).
 
-    ``options``: the :class:`~lisfem.solver.options.SolverOptions` of every Newton run (the
-    keywords ``tol``, ``vol_rtol``, ``max_iter``, ``check_stability``, ``spacing`` override
-    its fields).
+    Parameters
+    ----------
+    scene : Scene
+        The problem, with its initial mesh.
+    options : SolverOptions, optional
+        The options of every Newton run (:class:`~lisfem.solver.options.SolverOptions`).
+    coarse : int, default 8
+        Edges per chain of the first level.
+    refine_levels : bool, default True
+        False solves on the given mesh only.
+    retry : bool, default True
+        Restart the schedule with a finer coarse level when a level fails.
+    counts : sequence of int, optional
+        Edges per chain of the finest level (default: the scene's own).
+    pressures : mapping, optional
+        Body name -> starting pressure of the first level.
+    throw : bool, default False
+        Raise :class:`SolveError` instead of returning a failed Solution.
+    start : Scene, optional
+        A scene with the same chains whose physical data the initial coordinates were made for
+        (a datafile at its own PARAMETER values, when the caller changed some). The first level
+        then solves ``start``, walks its data to this scene's (:mod:`lisfem.solver.continuation`)
+        on the coarse mesh, and only then refines; if that walk fails, the first level starts
+        from the coordinates as given.
+    tol, vol_rtol, max_iter, check_stability, spacing : optional
+        For compatibility, the fields of :class:`~lisfem.solver.options.SolverOptions` as
+        keywords: each one given (not None) overrides ``options``.
+
+    Returns
+    -------
+    Solution
+        The finest level's solution; it keeps every level (``level_solutions``, for error
+        estimates) and every try (``attempts``, each saying how far it got). A failure is
+        reported in it (``success``, ``status``, ``message``, which then also names any
+        condition that rules out an equilibrium, see :func:`lisfem.diagnose`).
+
+    Raises
+    ------
+    SolveError
+        With ``throw=True``, when the solve does not converge.
+    TypeError, ValueError
+        An unknown or out-of-range option.
     """
     require_float64()
     opts = SolverOptions.resolve(options, tol=tol, vol_rtol=vol_rtol, max_iter=max_iter,

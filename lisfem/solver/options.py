@@ -18,12 +18,24 @@ __all__ = ["SolverOptions"]
 class SolverOptions:
     """Options of the Newton/KKT solver.
 
-    tol              convergence: scaled KKT residual (dimensionless)
-    vol_rtol         convergence: volume (and constraint-term) error relative to the target
-    max_iter         Newton iterations per mesh level
-    spacing          equal-edge rows on each chain (False: every coordinate free, Surface
-                     Evolver's ``hessian_normal off``)
-    check_stability  the saddle check on the reported solution (reduced Hessian eigenvalue)
+    Parameters
+    ----------
+    tol : float, default 1e-10
+        Convergence: the scaled KKT residual (dimensionless).
+    vol_rtol : float, default 1e-12
+        Convergence: volume (and constraint-term) error relative to the target.
+    max_iter : int, default 50
+        Newton iterations per mesh level.
+    spacing : bool, default True
+        Equal-edge rows on each chain (False: every coordinate free, Surface Evolver's
+        ``hessian_normal off``).
+    check_stability : bool, default True
+        The saddle check on the reported solution (reduced Hessian eigenvalue).
+
+    Raises
+    ------
+    ValueError
+        A non-positive tolerance or a ``max_iter`` below 1.
     """
 
     tol: float = 1e-10

@@ -63,7 +63,13 @@ from lisfem.solver import kkt_point
 
 
 class SensitivityError(ValueError):
-    """The derivative does not exist or cannot be trusted here (the message says why)."""
+    """The derivative does not exist or cannot be trusted here.
+
+    Parameters
+    ----------
+    message : str
+        Says why (a :class:`ValueError`).
+    """
 
 
 #: the relative noise floor of a derivative's error estimate: a back-substitution carries the
@@ -453,17 +459,29 @@ def _exact_derivatives(solution, wrt, pt) -> ParameterDerivatives:
 # --- the result ---------------------------------------------------------------------------------
 
 class Sensitivities(Mapping):
-    """``{quantity: {parameter: derivative}}`` with the names :func:`solve_with_error` uses
-    (``energy``, ``pressure_<body>``, the problem kind's quantities such as ``theta_app``).
+    """``{quantity: {parameter: derivative}}`` with the names :func:`solve_with_error` uses.
 
-    parameters    parameter -> its value at the solution
-    state         parameter -> d(state)/dp, the shape of ``solution.scene.state``
-    envelope_gap  parameter -> |dE*/dp (envelope) - dE*/dp (chain rule)|, relative
-    min_eigenvalue  the reduced Hessian's smallest eigenvalue at the solution
-    errors        quantity -> {parameter: estimated error} (from :func:`with_errors`; else
-                  empty)
-    method        how dF/dp was computed
-    methods       parameter -> ``"exact"`` (declared laws) or ``"interim (used in ...)"``
+    The quantities: ``energy``, ``pressure_<body>``, the problem kind's quantities such as
+    ``theta_app``.
+
+    Parameters
+    ----------
+    values : mapping
+        Quantity -> {parameter: derivative}.
+    parameters : mapping
+        Parameter -> its value at the solution.
+    state : mapping
+        Parameter -> d(state)/dp, the shape of ``solution.scene.state``.
+    envelope_gap : mapping
+        Parameter -> ``|dE*/dp (envelope) - dE*/dp (chain rule)|``, relative.
+    min_eigenvalue : float
+        The reduced Hessian's smallest eigenvalue at the solution.
+    method : str
+        How dF/dp was computed.
+    errors : mapping, optional
+        Quantity -> {parameter: estimated error} (from :func:`with_errors`; else empty).
+    methods : mapping, optional
+        Parameter -> ``"exact"`` (declared laws) or ``"interim (used in ...)"``.
     """
 
     def __init__(self, values, parameters, state, envelope_gap, min_eigenvalue, method,
@@ -514,11 +532,31 @@ def sensitivities(solution, wrt: Sequence[str], *, builder=None, params: Mapping
                   quantities: Sequence[str] | None = None) -> Sensitivities:
     """The derivatives of the solution's quantities with respect to the parameters ``wrt``.
 
-    ``quantities``: default every one :func:`quantity_names` lists (the energy, each body's
-    pressure, and the problem kind's measured quantities, for LIS droplets theta_app, h, r,
-    a, b, the radii, the pressure ratio). ``builder``/``params``: how the scene depends on its
-    parameters (:func:`parameter_model`; LIS droplets from :func:`lisfem.lis_droplet` know it).
-    Raises :class:`SensitivityError` at a degenerate equilibrium (module docstring).
+    Parameters
+    ----------
+    solution : Solution
+        A converged equilibrium.
+    wrt : sequence of str, or str
+        The parameters (a string: comma-separated names).
+    builder : callable, optional
+        How the scene depends on its parameters, with ``params`` (:func:`parameter_model`; LIS
+        droplets from :func:`lisfem.lis_droplet` know it).
+    params : mapping, optional
+        The parameters' values for ``builder``.
+    quantities : sequence of str, optional
+        Default every one :func:`quantity_names` lists (the energy, each body's pressure, and the
+        problem kind's measured quantities, for LIS droplets theta_app, h, r, a, b, the radii, the
+        pressure ratio).
+
+    Returns
+    -------
+    Sensitivities
+        ``{quantity: {parameter: derivative}}``.
+
+    Raises
+    ------
+    SensitivityError
+        No parameter given, an unknown parameter, or a degenerate equilibrium (module docstring).
     """
     if isinstance(wrt, str):
         wrt = [w.strip() for w in wrt.split(",") if w.strip()]

@@ -17,27 +17,50 @@ from lisfem.solver.status import CONVERGED, status_message
 class Solution:
     """Result of :func:`minimize` / :func:`newton` (SciPy-like names).
 
-    x            (N, 2) final vertex coordinates (``scene.vertices``)
-    scene        the final mesh (a :class:`~lisfem.model.scene.Scene`)
-    energy       total energy E of the declared terms
-    success, status, message   convergence flag, code (0 converged) and text
-    nit          Newton iterations, all levels
-    history      one record per iteration: level, iteration, energy, residual, volume_error,
-                 step, shift
-    pressures    body name -> Lagrange multiplier ``P = dE*/dV``
-    volumes      body name -> volume at the end
-    residual     final scaled KKT residual; ``volume_error`` final max relative volume error
-    levels       per coarse-to-fine level: edges per chain, vertices, iterations, residual
-    min_reduced_eigenvalue  smallest eigenvalue of the reduced Hessian (None if not computed)
-    warnings     texts of warnings raised (for example a saddle)
-    kkt          factorisation of the last KKT matrix (reusable for new right-hand sides)
-    level_solutions  one Solution per coarse-to-fine level, coarse to fine (minimize only)
-    attempts     one record per try of the schedule: coarse, success, message, levels
-    contacts     the active set of the walls at the end: one record per vertex held on a wall
-                 (vertex, constraint name, force = its multiplier, >= 0)
-    probes       states after extra full Newton steps from the converged one (``newton(probe=)``,
-                 for the round-off noise of measured quantities): ``x``, ``energy``,
-                 ``pressures`` each; empty unless asked
+    Parameters
+    ----------
+    x : (N, 2) array of float
+        Final vertex coordinates (``scene.vertices``).
+    scene : Scene
+        The final mesh.
+    energy : float
+        Total energy E of the declared terms.
+    success : bool
+        Whether the solve converged.
+    status : int
+        0 converged; the other codes are in :mod:`lisfem.solver.status`.
+    message : str
+        What happened, in words.
+    nit : int
+        Newton iterations, all levels.
+    history : tuple
+        One record per iteration: level, iteration, energy, residual, volume_error, step, shift.
+    pressures : mapping
+        Body name -> Lagrange multiplier ``P = dE*/dV``.
+    volumes : mapping
+        Body name -> volume at the end.
+    residual : float
+        Final scaled KKT residual (dimensionless).
+    volume_error : float
+        Final largest relative volume error.
+    levels : tuple, default ()
+        Per coarse-to-fine level: edges per chain, vertices, iterations, residual.
+    min_reduced_eigenvalue : float, optional
+        Smallest eigenvalue of the reduced Hessian (None if not computed).
+    warnings : tuple of str, default ()
+        Texts of warnings raised (for example a saddle).
+    kkt : object, optional
+        Factorisation of the last KKT matrix (reusable for new right-hand sides).
+    level_solutions : tuple, default ()
+        One Solution per coarse-to-fine level, coarse to fine (minimize only).
+    attempts : tuple, default ()
+        One record per try of the schedule: coarse, success, message, levels.
+    contacts : tuple, default ()
+        The active set of the walls at the end: one record per vertex held on a wall (vertex,
+        constraint name, force = its multiplier, >= 0).
+    probes : tuple, default ()
+        States after extra full Newton steps from the converged one (``newton(probe=)``, for the
+        round-off noise of measured quantities): ``x``, ``energy``, ``pressures`` each.
     """
 
     x: np.ndarray

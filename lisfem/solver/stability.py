@@ -100,10 +100,25 @@ def saddle_message(min_eig, lin, stacklevel: int = 3):
 
 
 def check_stability(sol, *, spacing: bool = True):
-    """``(smallest reduced-Hessian eigenvalue or None, saddle message or None)`` of a converged
-    Solution, computed afresh at its final state (multipliers by least squares, which are exact
-    at a KKT point; the walls that hold a vertex at the end stay active). ``spacing`` as in
-    :func:`lisfem.newton` (the equal-edge rows remove the near-null sliding modes)."""
+    """The saddle check of a converged Solution, computed afresh at its final state.
+
+    Multipliers by least squares (exact at a KKT point); the walls that hold a vertex at the end
+    stay active. A saddle also warns (:class:`SaddleWarning`).
+
+    Parameters
+    ----------
+    sol : Solution
+        A converged solution.
+    spacing : bool, default True
+        As in :func:`lisfem.newton` (the equal-edge rows remove the near-null sliding modes).
+
+    Returns
+    -------
+    min_eig : float or None
+        The smallest reduced-Hessian eigenvalue (None when it cannot be computed).
+    message : str or None
+        The saddle message, or None at a minimum.
+    """
     from lisfem.assembly.problem import Problem
     from lisfem.solver.equal_edges import EqualEdges
     from lisfem.solver.kkt_step import initial_multipliers, projector

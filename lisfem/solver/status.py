@@ -23,8 +23,20 @@ def status_message(status: int, problems=()) -> str:
 
 
 class SaddleWarning(UserWarning):
-    """The reduced Hessian at the end of a solve is not positive definite."""
+    """The reduced Hessian at the end of a solve is not positive definite.
+
+    Parameters
+    ----------
+    message : str
+        Names the smallest eigenvalue (a :class:`UserWarning`).
+    """
 
 
 class SolveError(RuntimeError):
-    """Raised by ``minimize(..., throw=True)`` when the solve does not converge."""
+    """Raised by ``minimize(..., throw=True)`` when the solve does not converge.
+
+    Parameters
+    ----------
+    message : str
+        The solver's message, the level, the residual and the volume error.
+    """

@@ -52,20 +52,35 @@ ESTIMATED = ("energy",)
 
 @dataclass(frozen=True)
 class SweepResult:
-    """One row (a dict) per value, in the order of the values.
+    """The result of a sweep: one row (a dict) per value, in the order of the values.
 
     Columns: the parameter; ``success``, ``message``, ``start`` (``builder`` or
-    ``continuation``), ``coarse`` (the first level's edge count used), ``seconds``, ``nit``
-    (all levels and marching steps), ``nit_levels`` (per level, ``;``-separated) and
-    ``nit_march`` (coarse steps of a large target jump, see :func:`march_targets`), ``edges``
-    (finest edges per interface); ``energy``, ``pressure_<body>``; every float field of the
-    measure (the problem kind's for ``measure="auto"``, :mod:`lisfem.model.kinds`);
-    ``<q>_extrapolated`` and ``<q>_error`` (Richardson, see :mod:`lisfem.accuracy`) for ``q``
-    in :data:`ESTIMATED`, the pressures and the kind's ``estimated`` names, and
-    ``<q>_extrapolated_error`` (the estimated error of the extrapolated value); then the kind's
-    ``sweep_columns`` (for LIS scenes ``theta_app_minus_eq13``, see :mod:`lisfem.lis`).
-    Angles in radians; a ``*_deg`` name in degrees, ``<name>_error`` in ``<name>``'s unit
-    (:mod:`lisfem.model.units`, :attr:`units`).
+    ``continuation``), ``coarse`` (the first level's edge count used), ``seconds``, ``nit`` (all
+    levels and marching steps), ``nit_levels`` (per level, ``;``-separated) and ``nit_march``
+    (coarse steps of a large target jump, see :func:`march_targets`), ``edges`` (finest edges per
+    interface); ``energy``, ``pressure_<body>``; every float field of the measure (the problem
+    kind's for ``measure="auto"``, :mod:`lisfem.model.kinds`); ``<q>_extrapolated`` and
+    ``<q>_error`` (Richardson, see :mod:`lisfem.accuracy`) for ``q`` in :data:`ESTIMATED`, the
+    pressures and the kind's ``estimated`` names, and ``<q>_extrapolated_error`` (the estimated
+    error of the extrapolated value); then the kind's ``sweep_columns`` (for LIS scenes
+    ``theta_app_minus_eq13``, see :mod:`lisfem.lis`). Angles in radians; a ``*_deg`` name in
+    degrees, ``<name>_error`` in ``<name>``'s unit (:mod:`lisfem.model.units`, :attr:`units`).
+
+    Parameters
+    ----------
+    parameter : str
+        The swept parameter (a grid's line parameter).
+    rows : tuple of dict
+        The rows.
+    solutions : tuple, default ()
+        Every point's Solution, with ``keep_solutions=True``.
+    settings : mapping, optional
+        The settings block of the CSV.
+    folds : tuple, default ()
+        Folds found by ``method="arclength"`` (:class:`lisfem.studies.arclength.Fold`:
+        ``value``, ``error``, the values per mesh level).
+    parameters : tuple of str, default ()
+        A grid's swept parameters (the first is :attr:`parameter`).
     """
 
     parameter: str

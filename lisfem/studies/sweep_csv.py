@@ -192,7 +192,23 @@ def read_units(path) -> dict:
 
 
 def read_csv(path) -> list:
-    """Rows of a sweep CSV (numbers as floats/ints, ``True``/``False`` as bools)."""
+    """Rows of a sweep CSV.
+
+    Parameters
+    ----------
+    path : path
+        A CSV written by a lisfem sweep.
+
+    Returns
+    -------
+    list of dict
+        One dict per row: numbers as floats or ints, ``True``/``False`` as bools.
+
+    Raises
+    ------
+    OSError
+        The file cannot be read.
+    """
     return read_csv_with_settings(path)[1]
 
 
