@@ -86,8 +86,17 @@ class FitError(ValueError):
 
 @dataclass(frozen=True)
 class Profile:
-    """Measured points ``(k, 2)`` on interface ``interface`` (scene coordinates), each with the
-    uncertainty ``sigma`` (a number or one per point) of its distance to the interface."""
+    """Measured points on one interface, each with the uncertainty of its distance to it.
+
+    Parameters
+    ----------
+    interface : str
+        The interface's name.
+    points : (k, 2) array of float
+        The points, in scene coordinates.
+    sigma : float or (k,) array of float, default 1.0
+        The uncertainty of each point's distance to the interface (one for all, or one per point).
+    """
 
     interface: str
     points: np.ndarray
@@ -101,28 +110,49 @@ class Profile:
 class FitResult:
     """The outcome of :func:`fit`.
 
-    params      name -> fitted value (free parameters)
-    errors      name -> 1-sigma uncertainty (square roots of the covariance's diagonal)
-    covariance  (P, P) array, in the order of ``names``
-    names       the free parameters' names
-    residuals   the weighted residuals ``(Q + c - value)/s`` at the optimum (scalars in the
-                order of ``data``, then each profile's points; module docstring)
-    quantities  name -> the computed value at the optimum, model-corrected (``Q + c``)
-    chi2, dof   chi-squared and its degrees of freedom (data points - free parameters)
-    solution    the equilibrium at the optimum (a Solution)
-    status      0 converged, 1 not converged, 2 out of reach, 3 the forward model's error
-                exceeds a datum's sigma (``message`` says why)
-    nfev, njev  equilibria solved and Jacobians computed
-    model_errors       datum -> the forward model's estimated absolute error at the optimum,
-                       in the datum's units (a list per point for a profile)
-    model_error_share  datum -> its share of the total variance, m^2 / (sigma^2 + m^2)
-    model_corrections  datum -> the correction added to the fit mesh's value (best - mesh)
-    model       how the model was checked: ``targets`` (datum -> absolute accuracy asked),
-                ``target_met``, ``reason`` (why the refinement stopped short), ``edges``
-                (edges per interface of the finest level), ``jacobian`` (where the covariance's
-                Jacobian comes from), ``extrapolated`` / ``finest`` (the
-                data whose value is Richardson-extrapolated / the finest level's),
-                ``corrections`` (model checks made), ``seconds`` (their wall time)
+    Parameters
+    ----------
+    params : mapping
+        Name -> fitted value (free parameters).
+    errors : mapping
+        Name -> 1-sigma uncertainty (square roots of the covariance's diagonal).
+    covariance : (P, P) array of float
+        In the order of ``names``.
+    names : tuple of str
+        The free parameters' names.
+    residuals : array of float
+        The weighted residuals ``(Q + c - value)/s`` at the optimum (scalars in the order of
+        ``data``, then each profile's points; module docstring).
+    quantities : mapping
+        Name -> the computed value at the optimum, model-corrected (``Q + c``).
+    chi2 : float
+        Chi-squared at the optimum.
+    dof : int
+        Its degrees of freedom (data points - free parameters).
+    solution : Solution
+        The equilibrium at the optimum.
+    status : int
+        0 converged, 1 not converged, 2 out of reach, 3 the forward model's error exceeds a
+        datum's sigma.
+    message : str
+        Says why.
+    nfev, njev : int
+        Equilibria solved and Jacobians computed.
+    fixed : mapping, optional
+        The parameters held fixed.
+    model_errors : mapping, optional
+        Datum -> the forward model's estimated absolute error at the optimum, in the datum's units
+        (a list per point for a profile).
+    model_error_share : mapping, optional
+        Datum -> its share of the total variance, ``m^2 / (sigma^2 + m^2)``.
+    model_corrections : mapping, optional
+        Datum -> the correction added to the fit mesh's value (best - mesh).
+    model : mapping, optional
+        How the model was checked: ``targets`` (datum -> absolute accuracy asked),
+        ``target_met``, ``reason`` (why the refinement stopped short), ``edges`` (edges per
+        interface of the finest level), ``jacobian`` (where the covariance's Jacobian comes
+        from), ``extrapolated`` / ``finest`` (the data whose value is Richardson-extrapolated /
+        the finest level's), ``corrections`` (model checks made), ``seconds`` (their wall time).
     """
 
     params: Mapping
@@ -280,17 +310,48 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         model_accuracy: float | None = 0.1, max_edges: int | None = None,
         max_seconds: float | None = None, max_corrections: int = 4,
         **solve_kw) -> FitResult:
-    """Fit the parameters ``free`` (name -> starting value) to ``data`` (module docstring).
+    """Fit the parameters ``free`` to ``data`` (module docstring).
 
-    ``builder``: a function taking every parameter as a keyword and returning a scene (e.g.
-    :func:`lisfem.lis_droplet`; its positional arguments, such as the model, go in ``fixed``
-    by name), or a :class:`~lisfem.solver.sensitivity.ParameterModel` (``fixed`` then overrides its
-    values). ``fixed``: the other parameters. ``solve_kw`` go to the solver (``tol``...).
-    ``model_accuracy``: the forward model's accuracy target, a fraction of each datum's sigma
-    (default 0.1; None skips the model check); ``max_edges`` (default
-    :data:`lisfem.accuracy.loop.DEFAULT_MAX_EDGES`) and ``max_seconds`` cap its refinement;
-    ``max_corrections`` the model checks made (module docstring).
-    Raises :class:`FitError` for a target out of reach or a fit the data cannot determine.
+    Parameters
+    ----------
+    builder : callable or ParameterModel
+        A function taking every parameter as a keyword and returning a scene (e.g.
+        :func:`lisfem.lis_droplet`; its positional arguments, such as the model, go in ``fixed``
+        by name), or a :class:`~lisfem.solver.sensitivity.ParameterModel` (``fixed`` then
+        overrides its values).
+    data : mapping
+        Datum name -> ``(value, sigma)`` of a measured quantity, or a :class:`Profile`.
+    free : mapping
+        Name -> starting value of each parameter fitted.
+    fixed : mapping, optional
+        The other parameters.
+    max_nfev : int, default 100
+        The largest number of equilibria solved.
+    xtol, ftol : float, default 1e-12
+        The least-squares solver's tolerances on the parameters and on chi-squared.
+    model_accuracy : float or None, default 0.1
+        The forward model's accuracy target, a fraction of each datum's sigma (None skips the
+        model check).
+    max_edges : int, optional
+        Caps the model check's refinement (default
+        :data:`lisfem.accuracy.options.DEFAULT_MAX_EDGES`).
+    max_seconds : float, optional
+        Caps the model check's wall time.
+    max_corrections : int, default 4
+        The model checks made.
+    **solve_kw
+        Go to the solver (``tol``, ...).
+
+    Returns
+    -------
+    FitResult
+        ``status`` 0 converged, 1 not converged, 2 out of reach, 3 the forward model's error
+        exceeds a datum's sigma.
+
+    Raises
+    ------
+    FitError
+        A target out of reach or a fit the data cannot determine.
     """
     from scipy.optimize import least_squares
 
