@@ -53,8 +53,8 @@ def kernel_size(n: int) -> int:
     """The batch a kernel is evaluated on for ``n`` elements: :func:`bucket`, at least 1024.
 
     One shape serves every coarse-to-fine level up to 1024 elements, so a default solve traces
-    and compiles each kernel once (a compilation costs ~0.15 s, evaluating 1024 elements a few
-    microseconds). The NumPy side works on the first ``bucket(n)`` rows as before."""
+    and compiles each kernel once (a compilation costs many thousand times more than evaluating
+    a padded batch of 1024 elements). The NumPy side works on the first ``bucket(n)`` rows as before."""
     return max(_KERNEL_MIN, bucket(n))
 
 

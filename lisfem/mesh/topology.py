@@ -135,8 +135,8 @@ _CHAIN_CACHE_SIZE = 64
 
 def _topology_key(scene: Scene) -> tuple:
     """Everything :func:`chains` depends on (the topology and the per-edge and per-vertex
-    attributes, not the coordinates); hashing it costs ~50 us at 800 vertices, walking the
-    chains ~3 ms."""
+    attributes, not the coordinates); hashing it is a pass over the arrays, far cheaper than
+    walking the chains."""
     return (scene.model, scene.n_vertices, scene.edges.tobytes(), scene.fixed.tobytes(),
             scene.tensions.tobytes(), scene.edge_interface.tobytes(), scene.vertex_constraints,
             scene.edge_constraints if any(scene.edge_constraints) else None,

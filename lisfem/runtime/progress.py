@@ -6,10 +6,9 @@ The caller decides what is shown (this module never reads a command line): ``ena
 (default: the stream's ``isatty()``) picks a bar redrawn in place with ``\\r`` on a terminal,
 or plain lines, one per change, with no ``\\r``, when the stream is a file or a pipe.
 
-tqdm, not rich (both well kept): ``python -X importtime`` after ``import numpy`` measured
-``import tqdm`` at 20-27 ms and ``import rich.progress`` at 26-32 ms (median of 7 fresh
-processes each: 27 vs 32 ms), and tqdm is one small package; it is imported only when progress
-is shown. tqdm formats the line (``tqdm.format_meter``: counts, elapsed time, ETA from the rate
+tqdm, not rich (both well kept): tqdm imports faster than ``rich.progress``
+(``python -X importtime``, docs/benchmarks.md) and is one small package; it is imported only
+when progress is shown. tqdm formats the line (``tqdm.format_meter``: counts, elapsed time, ETA from the rate
 of the points finished here, not of those resumed from a file) and redraws the bar.
 """
 

@@ -1,6 +1,6 @@
 """How lisfem imports its heavy dependencies: the same modules, without three costs of import
-time that no lisfem process needs (about 0.45 s of CPU of a 2 s ``lisfem run`` here;
-docs/benchmarks.md).
+time that no lisfem process needs (measured in docs/benchmarks.md, "Three start-up costs
+lisfem's processes no longer pay").
 
 Each measure applies only in a process lisfem owns (the console entry,
 :func:`start_command_line_process`): a library must not change its caller's module table, its
@@ -9,9 +9,9 @@ Each measure applies only in a process lisfem owns (the console entry,
 **JAX's ROCm-plugin scan** (:func:`import_jax`, command-line processes). At import,
 JAX 0.10 (``jax._src.numpy.array_constructors``) looks for a ROCm GPU plugin by iterating
 ``importlib.metadata.distributions()`` and parsing each one's METADATA file for its ``Name``
-(``name.startswith('jax-rocm') and name.endswith('-plugin')``): about 0.75 ms per installed
-distribution, 0.10 s on a Python with 136 of them, more in a large conda environment, and no
-option turns it off. :func:`import_jax` imports JAX with ``importlib.metadata.distributions``
+(``name.startswith('jax-rocm') and name.endswith('-plugin')``): a cost linear in the number
+of installed distributions (large in a large conda environment), and no option turns it
+off. :func:`import_jax` imports JAX with ``importlib.metadata.distributions``
 wrapped so that, *for calls made directly from that module only*, it yields just the
 distributions whose normalised name (``PathDistribution._normalized_name``, read from the
 ``.dist-info``/``.egg-info`` folder name without opening a file) starts with ``jax_rocm``, plus
@@ -27,8 +27,8 @@ wrapper no longer matches its caller and JAX behaves exactly as without it.
 called by the command line before anything imports SciPy). ``import scipy.sparse`` goes through
 SciPy's array-API layer, which copies NumPy's namespace with ``hasattr(numpy, name)`` for every
 name in ``dir(numpy)``; that imports ``numpy.f2py`` (the Fortran wrapper generator) and
-``numpy.testing`` (with ``unittest``): 0.15-0.2 s of SciPy's 0.4 s here, for modules no solve
-calls. :func:`defer_unused_numpy_submodules` registers those two as lazy modules (the standard
+``numpy.testing`` (with ``unittest``): a large share of SciPy's import time, for modules no
+solve calls. :func:`defer_unused_numpy_submodules` registers those two as lazy modules (the standard
 library's ``importlib.util.LazyLoader``): each is a real module object, executed in full on its
 first attribute access, so any code that uses them gets them unchanged. Only the command line
 calls it (it changes the module table of the process, which a library should not do behind its
@@ -37,12 +37,12 @@ lazy module first at the same moment, and no lisfem code touches these two.
 
 **The garbage collector during JAX's import** (command-line processes only). Importing JAX
 creates ~140,000 long-lived objects and almost no garbage, and Python's cyclic collector
-traverses them again and again while they are made (0.2 s of a 1.8 s ``lisfem run`` here, two
-full collections among them). In a process lisfem owns (:func:`start_command_line_process`),
+traverses them again and again while they are made (each collection walks the young objects
+made so far, two full collections among them). In a process lisfem owns (:func:`start_command_line_process`),
 :func:`import_jax` pauses the collector for the import, then moves every object alive to the
 permanent generation (``gc.freeze``: later collections skip them; what they hold is never
 collected, which at start-up is modules, classes and functions that live as long as the
-process) and resumes it: 0.03 s instead of 0.2 s.
+process) and resumes it.
 
 :func:`start_command_line_process` (the console entry calls it first) turns all three on;
 ``LISFEM_FAST_STARTUP=0`` turns them off (the numbers are the same either way, tested).
@@ -60,8 +60,8 @@ process) and resumes it: 0.03 s instead of 0.2 s.
   for the SciPy versions lisfem allows.
 - The collector: CPython's generational collector traverses young objects however long-lived
   they will be; no upstream issue is specific to this. Remove the pause when the collector's
-  time during ``import jax`` (``gc.callbacks``, as docs/benchmarks.md measures it) is under
-  0.03 s on every Python lisfem supports.
+  time during ``import jax`` (``gc.callbacks``, as docs/benchmarks.md measures it) is no
+  larger without the pause than with it on every Python lisfem supports.
 
 Hand-written rather than a library: what they avoid is import-time work inside JAX and SciPy;
 the alternative for the first, a lean virtual environment (few distributions), is advice for

@@ -12,8 +12,7 @@ small). The new multipliers are ``-w``. The sparse block ``M = [[H, C^T], [C, 0]
 once by SuperLU (``scipy.sparse.linalg.splu``, with partial pivoting: ``M`` is indefinite), and
 the volume rows are eliminated through the ``B x B`` Schur complement ``S = J_ M^-1 J_^T``.
 This keeps the cost linear in the number of vertices, where one sparse LU of the whole matrix
-with its dense rows fills in (measured: 33 s at 65k vertices; docs/solver.md, "The KKT
-system").
+with its dense rows fills in (measured in docs/solver.md, "Newton on the KKT system").
 
 Before factoring, the whole matrix is equilibrated symmetrically (Ruiz scaling of rows and
 columns by their infinity norms), which removes the conditioning caused by edges of very

@@ -25,8 +25,8 @@ def reduced_min_eigenvalue(lin, dense_limit: int = DENSE_LIMIT):
     Up to ``dense_limit`` unknowns: exact (null-space basis by QR, then ``eigvalsh``). Above:
     the three eigenvalues nearest zero by shift-invert Lanczos (``scipy.sparse.linalg.eigsh``)
     on the reduced inverse, each application one solve with the bordered KKT factorisation
-    (``x`` of ``K [x; y] = [v; 0]`` is ``Z (Z^T H Z)^-1 Z^T v``): about 7 ms at 770 unknowns
-    where the dense check takes 55 ms, and linear in the mesh. It finds the soft modes a
+    (``x`` of ``K [x; y] = [v; 0]`` is ``Z (Z^T H Z)^-1 Z^T v``): linear in the mesh, where the
+    dense check is cubic. It finds the soft modes a
     physical instability has; an unstable eigenvalue larger in magnitude than three stable ones
     would be missed. ``None`` if the check cannot be made (dependent constraints, no
     convergence). The coarse-to-fine minimiser checks the level it reports (its finest), never
