@@ -41,7 +41,7 @@ from lisfem.solver.status import SolveError
 log = logging.getLogger(__name__)
 
 #: the pilot's finest level, in edges on the largest refinable curve, per element order
-#: (straight edges: 8, 16, 32; arcs: 2, 4, 8): about the same cost, a tenth of a second warm
+#: (straight edges: 8, 16, 32; arcs: 2, 4, 8): about the same cost for either element
 PILOT_EDGES = {2.0: 32, 4.0: 8}
 #: first-pass coarse level of the final solve, per element order (its first estimate then has
 #: levels coarse, 2 coarse, 4 coarse, 8 coarse)

@@ -137,8 +137,8 @@ def exit_now(code: int):
     """End the process with ``code`` as the interpreter would (non-daemon threads joined, the
     atexit handlers run: logging's flush, JAX's, dask's and multiprocessing's clean-ups,
     temporary files; the standard streams flushed) but without its teardown: freeing every
-    module and object of JAX, SciPy and NumPy one by one costs a lisfem process 0.3 s or more
-    and changes nothing outside it (the OS reclaims the memory; every output file is closed by
+    module and object of JAX, SciPy and NumPy one by one grows with everything imported
+    (docs/benchmarks.md, the teardown row) and changes nothing outside it (the OS reclaims the memory; every output file is closed by
     then)."""
     import threading
     for thread in threading.enumerate():

@@ -47,8 +47,8 @@ def require_float64():
 #
 # A warm ``jax.jit`` call in a new process still traces the Python function (autodiff of the
 # element formulas), lowers it to StableHLO and hashes the module before JAX's persistent
-# compilation cache can answer: about 0.1 s per kernel and shape, ~1.5 s for a default
-# ``lisfem run``. A :class:`Kernel` compiles each shape once (``jit(f).lower(...).compile()``,
+# compilation cache can answer, for every kernel and shape of every process (measured in
+# docs/benchmarks.md, "Earlier step (issue 14)"). A :class:`Kernel` compiles each shape once (``jit(f).lower(...).compile()``,
 # the same executable a ``jit`` call would run, so the numbers are identical) and, when a
 # persistent cache directory is configured (``jax_compilation_cache_dir``, which the CLI sets),
 # stores the compiled executable beside it (``<dir>/lisfem-kernels``) under a key of the kernel's
@@ -95,8 +95,8 @@ def _sources_digest(root: str) -> bytes:
     """SHA-256 over the relative path, size and content of every package source file
     (:func:`_package_sources`): an edit anywhere in the package, even one restored later to the
     same size, gives another digest. Content, not ``stat`` (size and mtime miss an edit of equal
-    size within the file system's time resolution, and a checkout that restores mtimes); ~100
-    files, ~1 MB: about 1.6 ms (docs/benchmarks.md)."""
+    size within the file system's time resolution, and a checkout that restores mtimes); linear
+    in the package's size, a small part of a process's start-up (docs/benchmarks.md)."""
     h = hashlib.sha256()
     for rel in _package_sources(root):
         try:

@@ -39,8 +39,8 @@ def reduced_min_eigenvalue(lin, dense_limit: int = DENSE_LIMIT):
         return None
     if n > dense_limit:
         return _reduced_min_eig_lanczos(lin)
-    # small dense algebra: with other processes on the cores, multithreaded BLAS spins (measured
-    # 18 ms alone, 0.8-1.1 s beside a running benchmark); one thread is as fast here.
+    # small dense algebra: with other processes on the cores, multithreaded BLAS spins (many
+    # times slower beside a running benchmark, docs/benchmarks.md); one thread is as fast here.
     # (threadpoolctl imported here: a default run's finest level takes the Lanczos branch)
     from threadpoolctl import threadpool_limits
     with threadpool_limits(1):
