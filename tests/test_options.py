@@ -199,3 +199,16 @@ def test_cli_builds_the_accuracy_record_from_its_flags():
 
 def test_accuracy_options_are_public():
     assert lisfem.AccuracyOptions is AccuracyOptions and "AccuracyOptions" in lisfem.__all__
+
+
+def test_element_choice_takes_the_accuracy_record(runs):
+    """solve_with_element (lisfem run's path): the record's target and cap, as the keywords;
+    the pilots and the final solve get solver= (every Newton run custom)."""
+    from lisfem.accuracy.element_choice import solve_with_element
+    new = solve_with_element(_bubble(), options=AccuracyOptions(accuracy=1e-4, max_edges=64),
+                             solver=CUSTOM)
+    _all_custom(runs)
+    old = solve_with_element(_bubble(), accuracy=1e-4, max_edges=64, options=CUSTOM)
+    assert new.element_choice.element == old.element_choice.element
+    assert new.targets and dict(new.targets) == dict(old.targets)
+    assert new.edges == old.edges and dict(new.best_values) == dict(old.best_values)

@@ -146,10 +146,35 @@ def _option_names():
 
 
 def _options(kw):
-    """The solver options of the keywords ``kw`` (``options=`` and any option keywords)."""
+    """The solver options of the keywords ``kw``: ``solver=`` (or a SolverOptions as
+    ``options=``, the older form) and any solver option keywords."""
+    from lisfem.accuracy.options import split_options
     from lisfem.solver.options import SolverOptions
-    return SolverOptions.resolve(kw.get("options"),
-                                 **{k: kw[k] for k in _option_names() if k in kw})
+    opts = kw.get("options")
+    return split_options(opts if isinstance(opts, SolverOptions) else None, kw.get("solver"),
+                         {k: kw[k] for k in _option_names() if k in kw})[1]
+
+
+def _record(kw):
+    """The :class:`lisfem.accuracy.options.AccuracyOptions` given as ``options=``, or None."""
+    from lisfem.accuracy.options import AccuracyOptions
+    opts = kw.get("options")
+    return opts if isinstance(opts, AccuracyOptions) else None
+
+
+def _asked(kw, name) -> bool:
+    """Did the caller ask for the accuracy option ``name``: a keyword, or a field of the
+    ``options=`` record that differs from the default?"""
+    from lisfem.accuracy.options import AccuracyOptions
+    rec = _record(kw)
+    return name in kw or (rec is not None and getattr(rec, name) != getattr(AccuracyOptions(),
+                                                                            name))
+
+
+def _value(kw, name):
+    """The accuracy option ``name`` the final solve uses (keyword, else record, else default)."""
+    from lisfem.accuracy.options import AccuracyOptions
+    return kw[name] if name in kw else getattr(_record(kw) or AccuracyOptions(), name)
 
 
 def _pilot_counts(scene: Scene, top: int) -> list[int]:
@@ -279,23 +304,33 @@ def solve_with_element(scene: Scene, *, accuracy=None, element: str | None = Non
     order for the estimates); ``element=None`` without ``accuracy``: the scene's own element
     and the formal order, as before. ``element`` given: the scene converted to it (same edges
     per curve), and with ``accuracy`` its measured order. The estimate's ``element_choice``
-    says which and why. Other keywords go to ``solve_with_error``."""
+    says which and why. Other keywords go to ``solve_with_error``: an
+    :class:`~lisfem.accuracy.options.AccuracyOptions` as ``options=`` gives the target when
+    ``accuracy`` is not given, and its ``coarse`` and ``order``, where they differ from the
+    defaults, win over the element's (as those keywords do); ``solver=`` reaches the pilots
+    too."""
     from lisfem.accuracy import solve_with_error
     from lisfem.mesh import chain_edge_counts, with_element
 
+    if accuracy is None and _record(kw) is not None:     # the target given in the record
+        accuracy = _record(kw).accuracy
     if accuracy is None:
         if element is None:           # the scene's own element, as before: nothing to report
             return solve_with_error(scene, **kw)
         scene = with_element(scene, element, chain_edge_counts(scene))
         el = element_of(scene)
-        kw.setdefault("order", _order_of(el))
+        if not _asked(kw, "order"):
+            kw["order"] = _order_of(el)
         if kw.get("start") is not None:
             kw["start"] = with_element(kw["start"], el.name, chain_edge_counts(scene))
         est = solve_with_error(scene, **kw)
-        choice = ElementChoice(el.name, float(kw["order"]), asked=True, reason="asked for")
+        choice = ElementChoice(el.name, float(_value(kw, "order")), asked=True,
+                               reason="asked for")
         return replace(est, element_choice=choice)
-    pilot_kw = {k: kw[k] for k in ("measure", "pressures", "options", *_option_names())
-                if k in kw and k != "check_stability"}
+    # the pilots take the solver's options, never the final solve's accuracy record
+    pilot_kw = {k: kw[k] for k in ("measure", "pressures", "options", "solver",
+                                   *_option_names())
+                if k in kw and k != "check_stability" and not (k == "options" and _record(kw))}
     choice, start = choose_element(scene, accuracy,
                                    elements=None if element is None else [element], **pilot_kw)
     el = element_of(start)
@@ -303,7 +338,8 @@ def solve_with_element(scene: Scene, *, accuracy=None, element: str | None = Non
     kw.pop("counts", None)
     if kw.get("start") is not None:   # the parameter continuation's start, of the same element
         kw["start"] = with_element(kw["start"], el.name, chain_edge_counts(start))
-    kw.setdefault("coarse", COARSE_EDGES.get(_order_of(el), 8))
+    if not _asked(kw, "coarse"):
+        kw["coarse"] = COARSE_EDGES.get(_order_of(el), 8)
     est = solve_with_error(start, accuracy=accuracy, order=choice.order, **kw)
     if element is None:
         log.info("element %s: %s", choice.element, choice.reason)
