@@ -19,7 +19,8 @@ import sys
 import time
 
 from lisfem.runtime.compilation_cache import enable_compilation_cache
-from lisfem.cli.common import (Progress, accuracy_arg, add_element, add_limits, add_outputs,
+from lisfem.cli.common import (Progress, accuracy_arg, accuracy_options, add_element,
+                               add_limits, add_outputs,
                                add_verbosity, attach_progress, detach_progress,
                                isatty, log_solution, parse_sets,
                                resolution_arg)
@@ -116,11 +117,14 @@ def run_one(args, out) -> int:
     progress = Progress(out, isatty(out) and not args.quiet)
     handler = attach_progress(progress)
     t0 = time.perf_counter()
+    # the accuracy record of the flags; its target None leaves the file's default solve to
+    # choose (PARAMETER resolution, else the default accuracy: solve_file.solve_mode)
+    acc = accuracy_options(args)
     try:
         model, engine = run_file(args.file, args.sets, args.commands, args.resolution, out=out,
-                                 progress=progress, accuracy=args.accuracy,
+                                 progress=progress, accuracy=acc.accuracy,
                                  element=args.element,
-                                 max_edges=args.max_edges, max_seconds=args.max_seconds)
+                                 max_edges=acc.max_edges, max_seconds=acc.max_seconds)
     finally:
         detach_progress(handler)
         progress.done()
