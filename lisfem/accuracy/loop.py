@@ -390,8 +390,8 @@ def solve_with_error(scene: Scene, *, options=None, solver=None,
         if len(at_floor) == len(missed):
             if probed.get(len(lm) - 1):
                 why = (f"each one's scatter over {PROBE_STEPS} more Newton steps from the "
-                       f"finest equilibrium, times {PROBE_SAFETY:g}; the edges of a tiny ridge "
-                       f"lose digits to the size of its coordinates")
+                       f"finest equilibrium, times {PROBE_SAFETY:g}; short edges lose digits "
+                       f"to the size of their coordinates")
             else:
                 why = (f"{_noise(tol, resid[-4:]):.1e} relative: tol={tol:g}, or "
                        f"{NOISE_PER_RESIDUAL:g} times the final KKT residuals, whose round-off "
