@@ -8,6 +8,7 @@ import pytest
 import lisfem
 from lisfem.evolver.engine import Engine
 from lisfem.accuracy import solve_levels, solve_with_error
+from lisfem.accuracy.noise import CORRECTION_TOL
 from lisfem.accuracy.options import AccuracyOptions, split_options
 from lisfem.solver import SolverOptions, iteration
 from lisfem.studies.line_sweep import sweep
@@ -37,10 +38,15 @@ def _bubble(n=16):
 
 
 def _all_custom(seen, **except_):
+    """Every Newton run had the custom options; the accuracy loop's convergence-error re-solves
+    (:func:`lisfem.accuracy.noise.newton_correction`) run at ``CORRECTION_TOL`` times the custom
+    ``tol``, derived from it, and at least one run had the custom ``tol`` itself."""
     assert seen, "no Newton run was seen"
     want = CUSTOM.replace(**except_)
     for o in seen:
-        assert all(getattr(o, f) == getattr(want, f) for f in NEWTON_FIELDS), o
+        assert all(getattr(o, f) == getattr(want, f) for f in NEWTON_FIELDS if f != "tol"), o
+        assert o.tol in (want.tol, want.tol * CORRECTION_TOL), o
+    assert any(o.tol == want.tol for o in seen)
 
 
 ENTRY_POINTS = {
