@@ -104,29 +104,29 @@ class AccuracyOptions:
             raise ValueError(f"AccuracyOptions.order must be a positive number or None, got "
                              f"{self.order!r}")
 
-    def replace(self, **changes) -> "AccuracyOptions":
-        """A copy with ``changes`` (field name -> value), validated again."""
-        return replace(self, **changes)
-
-    @classmethod
-    def names(cls) -> tuple:
-        """The field names, in order."""
-        return tuple(f.name for f in fields(cls))
-
     @classmethod
     def resolve(cls, options: "AccuracyOptions | None" = None,
                 **keywords) -> "AccuracyOptions":
         """``options`` (default: the defaults) with ``keywords`` put in, ``None`` included
         (``max_edges=None`` means no cap). Raises ``TypeError`` naming an unknown keyword or
         an ``options`` that is not an AccuracyOptions."""
-        unknown = set(keywords) - set(cls.names())
+        if options is not None and not isinstance(options, cls):
+            raise TypeError(f"options must be an AccuracyOptions, got "
+                            f"{type(options).__name__}")
+        unknown = sorted(set(keywords) - set(cls.names()))
         if unknown:
-            raise TypeError(f"unknown accuracy option(s) {sorted(unknown)}; AccuracyOptions "
-                            f"has {list(cls.names())}")
-        base = cls() if options is None else options
-        if not isinstance(base, cls):
-            raise TypeError(f"options must be an AccuracyOptions, got {type(base).__name__}")
-        return base.replace(**keywords) if keywords else base
+            raise TypeError(f"unknown accuracy option(s) {unknown}; AccuracyOptions has "
+                            f"{list(cls.names())}")
+        return (options or cls()).replace(**keywords)
+
+    @classmethod
+    def names(cls) -> tuple:
+        """The field names, in order."""
+        return tuple(f.name for f in fields(cls))
+
+    def replace(self, **changes) -> "AccuracyOptions":
+        """A copy with ``changes`` (field name -> value), validated again."""
+        return replace(self, **changes)
 
 
 def split_options(options=None, solver=None, keywords: Mapping | None = None):

@@ -106,11 +106,12 @@ def free_bubble(model: str = "string", *, volume: float = np.pi, tension: float 
     aspect : float, default 1.3
         Aspect ratio of the initial ellipse.
     element : {"linear", "arc"}, default "linear"
-        Straight or circular-arc edges (:func:`with_builder_element`).
+        Straight edges or circular arcs (:func:`with_builder_element`).
 
     Returns
     -------
     Scene
+        One closed curve (2D) or generating curve (3D) holding ``volume``.
 
     Raises
     ------
@@ -188,6 +189,7 @@ def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: flo
     Returns
     -------
     Scene
+        The half drop, its contact vertex on the substrate ``y = 0``.
 
     Raises
     ------
@@ -257,6 +259,7 @@ def triple_junction(tensions=(1.0, 1.0, 1.0), *, resolution: int = 4,
     Returns
     -------
     Scene
+        The three films, their outer ends fixed.
 
     Raises
     ------
@@ -352,6 +355,7 @@ def pendant_drop(model: str = "axisymmetric", *, bond: float = 1.0, volume: floa
     Returns
     -------
     Scene
+        The half drop, its contact vertex fixed on the ring.
 
     Raises
     ------

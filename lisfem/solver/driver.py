@@ -227,8 +227,7 @@ def minimize(scene: Scene, *, options: SolverOptions | None = None, coarse: int 
         on the coarse mesh, and only then refines; if that walk fails, the first level starts
         from the coordinates as given.
     tol, vol_rtol, max_iter, check_stability, spacing : optional
-        For compatibility, the fields of :class:`~lisfem.solver.options.SolverOptions` as
-        keywords: each one given (not None) overrides ``options``.
+        The old keywords, as in :func:`minimize`.
 
     Returns
     -------
