@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem.io import numfmt
+from lisfem.model import numfmt
 
 from helpers import UNDEFINED_VERTEX_FE, run_cli, run_python
 

@@ -1,12 +1,12 @@
-"""Numbers printed to the digits they have (lisfem.io.numfmt): two digits of error rounded up, the
+"""Numbers printed to the digits they have (lisfem.model.numfmt): two digits of error rounded up, the
 value to the same decimal place, a stated default for values without an estimate."""
 
 import math
 
 import pytest
 
-from lisfem.io import numfmt
-from lisfem.io.numfmt import PM, error_only, pair, plain, with_error
+from lisfem.model import numfmt
+from lisfem.model.numfmt import PM, error_only, pair, plain, with_error
 
 
 @pytest.mark.parametrize("value,error,text", [

@@ -12,7 +12,7 @@ import time
 from lisfem.io import export
 from lisfem.evolver.quantity_terms import quantity_lines, reported_quantities
 from lisfem.model.kinds import kind_of, registered
-from lisfem.io.numfmt import error_only, plain, with_error
+from lisfem.model.numfmt import error_only, plain, with_error
 from lisfem.model.units import FILE_UNIT, angle_unit, degree_name, derivative_units
 
 log = logging.getLogger("lisfem.cli")
@@ -198,7 +198,7 @@ def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
     """The printed summary of the engine's last solve (with the problem kind's block when
     ``lis``, e.g. the LIS measurements, printed by the kind's ``summary_lines`` hook): after
     the default solve, what accuracy cost (:func:`cost_lines`) and every value with
-    ``± error`` (:mod:`lisfem.io.numfmt`: two digits of error, the value to the same place; a
+    ``± error`` (:mod:`lisfem.model.numfmt`: two digits of error, the value to the same place; a
     value without an estimate to ``numfmt.DEFAULT_DIGITS`` significant digits)."""
     sc = engine.scene
     sol = engine.solution

@@ -16,7 +16,7 @@ from lisfem.io import export
 from lisfem.cli.output import check_output, column_names, file_unit_parameters
 from lisfem.model.units import FILE_UNIT
 from lisfem.evolver.solve_file import load, prepare_scene
-from lisfem.io.numfmt import pair, plain
+from lisfem.model.numfmt import pair, plain
 
 
 def add_parser(sub):
@@ -83,7 +83,7 @@ def sweep_values(start, stop, count):
 
 def csv_cell(v):
     """A summary cell without an error estimate: empty for None, a float to
-    :data:`lisfem.io.numfmt.DEFAULT_DIGITS` significant digits."""
+    :data:`lisfem.model.numfmt.DEFAULT_DIGITS` significant digits."""
     if v is None:
         return ""
     if isinstance(v, float):
@@ -103,7 +103,7 @@ def error_column(col: str, cols) -> str | None:
 
 def summary_cells(row: dict, cols, deg: dict) -> list:
     """One console line's cells (degrees): a value with its error column rounded to the
-    error's second significant digit (:func:`lisfem.io.numfmt.pair`), the error to two digits
+    error's second significant digit (:func:`lisfem.model.numfmt.pair`), the error to two digits
     (rounded up), other numbers to the default digits, seconds to 0.01 s. The CSV file keeps
     every digit (radians). ``deg``: console column (degrees) -> CSV column (radians)."""
 

@@ -352,9 +352,9 @@ def reported_quantities(engine, pressures=None, pressure_errors=None) -> dict:
 
 def quantity_lines(quantities: dict) -> list:
     """The summary lines of :func:`reported_quantities` (empty without quantities): values and
-    targets to :data:`lisfem.io.numfmt.DEFAULT_DIGITS`, a pressure with its estimated error to the
-    digits it has (:mod:`lisfem.io.numfmt`)."""
-    from lisfem.io import numfmt
+    targets to :data:`lisfem.model.numfmt.DEFAULT_DIGITS`, a pressure with its estimated error to the
+    digits it has (:mod:`lisfem.model.numfmt`)."""
+    from lisfem.model import numfmt
     if not quantities:
         return []
     L = [f"  {'quantity':<12}  {'kind':>9}  {'value':>16}  {'target':>16}  pressure"]

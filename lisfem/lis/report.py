@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 from lisfem.lis.measure import measure_lis
 from lisfem.lis.names import is_lis_scene
-from lisfem.io.numfmt import with_error
+from lisfem.model.numfmt import with_error
 
 #: angles of :class:`~lisfem.lis.measure.LISMeasures` that also get a ``*_deg`` entry
 ANGLES = ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13", "theta_app_linear",
@@ -69,7 +69,7 @@ def _fmt(v, unit="", err=None):
 
 def summary_lines(lis: dict) -> list:
     """The summary lines of an LIS block (:func:`lis_block`), angles in degrees, each value
-    with ``± error`` when the block has its ``<key>_error`` (:mod:`lisfem.io.numfmt`), else to
+    with ``± error`` when the block has its ``<key>_error`` (:mod:`lisfem.model.numfmt`), else to
     ``numfmt.DEFAULT_DIGITS`` significant digits."""
     deg = "\N{DEGREE SIGN}"
 

@@ -16,7 +16,10 @@ digits: ``plain(0.500000000000001) -> '0.5'``. This is a convention, not a claim
 discretisation is that accurate; only a value with ``± error`` says how many digits are known.
 
 The text reports (``lisfem run``, ``lisfem lis``, ``lisfem sweep``'s console lines, the docs'
-generated blocks) use this module; JSON and CSV files keep full precision (``repr``).
+generated blocks) use this module, and so do the short reprs of the results (``Solution``,
+``ErrorEstimate``, ``Sensitivities``, ``FitResult``, ``SweepResult``): it sits in ``model/``, beside
+:mod:`lisfem.model.units`, so that every stage can print through it. JSON and CSV files keep
+full precision (``repr``).
 Pure string formatting; exact decimal rounding with the standard library's :mod:`decimal`.
 """
 
