@@ -115,3 +115,50 @@ def error_only(error, digits: int = ERROR_DIGITS) -> str:
         return plain(e)
     r, _ = error_place(e, digits)
     return f"{float(r):.{digits - 1}e}"
+
+
+# --- short reprs of results ----------------------------------------------------------------------
+
+def quantity(name: str, value, error=None) -> str:
+    """A named quantity as a result's repr prints it: :func:`with_error` (``plain`` without an
+    error), and an angle in radians (by its name, :func:`lisfem.model.units.angle_unit`) also
+    in degrees: ``'1.5053077 ± 0.0000011 (86.248020° ± 0.000063°)'``; a ``*_deg`` name gets
+    the degree sign."""
+    from lisfem.model.units import DEGREE, RADIAN, angle_unit
+    unit = angle_unit(name)
+    if unit == DEGREE:
+        return with_error(value, error, "\N{DEGREE SIGN}")
+    text = with_error(value, error)
+    if unit == RADIAN and value is not None and math.isfinite(float(value)):
+        deg = with_error(math.degrees(float(value)),
+                         None if error is None else math.degrees(float(error)), "\N{DEGREE SIGN}")
+        text += f" ({deg})"
+    return text
+
+
+def record(title: str, items) -> str:
+    """A result's repr as SciPy prints ``OptimizeResult``: the title line, then one
+    ``key: text`` line per ``(key, text)`` item, the keys right-aligned (items whose text is
+    None are left out; a text of several lines is indented under its first)."""
+    items = [(str(k), str(v)) for k, v in items if v is not None]
+    width = max((len(k) for k, _ in items), default=0) + 2
+    lines = [title]
+    for k, v in items:
+        first, *rest = v.split("\n")
+        lines.append(f"{k:>{width}}: {first}")
+        lines.extend(" " * (width + 2) + r for r in rest)
+    return "\n".join(lines)
+
+
+def table(rows) -> str:
+    """Rows of texts (the first the header) as left-aligned columns two spaces apart."""
+    rows = [[str(c) for c in r] for r in rows]
+    widths = [max(len(r[i]) for r in rows if i < len(r)) for i in range(max(map(len, rows)))]
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows)
+
+
+def names_list(names, limit: int = 6) -> str:
+    """``'a, b, c and 4 more'``: at most ``limit`` names, then how many are left out."""
+    names = list(names)
+    head = ", ".join(names[:limit])
+    return head + (f" and {len(names) - limit} more" if len(names) > limit else "")

@@ -502,6 +502,32 @@ class Sensitivities(Mapping):
             out[q] = row
         return out
 
+    #: quantities (rows) a repr shows; ``asdict()`` has them all
+    REPR_ROWS = 8
+
+    def __repr__(self) -> str:
+        """A few lines (docs/outputs.md): the parameters' values, a table of derivatives with
+        their estimated errors (the first :attr:`REPR_ROWS` quantities), how they were computed."""
+        from lisfem.model import numfmt
+        params = list(self.parameters)
+        quantities = list(self._values)
+        rows = [["quantity", *(f"d/d {p}" for p in params)]]
+        for q in quantities[:self.REPR_ROWS]:
+            err = self.errors.get(q, {})
+            rows.append([q, *(numfmt.with_error(self._values[q].get(p), err.get(p))
+                              for p in params)])
+        more = quantities[self.REPR_ROWS:]
+        return numfmt.record(f"Sensitivities: {len(quantities)} quantities, d(quantity)/d(parameter)", [
+            ("at", ", ".join(f"{p} {numfmt.plain(v)}" for p, v in self.parameters.items())),
+            ("derivatives", numfmt.table(rows)),
+            ("more", f"{numfmt.names_list(more, 4)}: s[quantity][parameter], "
+             "s.error(quantity, parameter)" if more else None),
+            ("errors", None if self.errors else "none (solve_with_error(..., sensitivities=) "
+             "estimates them from the levels)"),
+            ("method", self.method),
+            ("min_eigenvalue", None if self.min_eigenvalue is None
+             else numfmt.plain(self.min_eigenvalue))])
+
 
 def quantity_names(solution) -> tuple:
     """The quantities :func:`sensitivities` can differentiate for this solution."""

@@ -65,6 +65,37 @@ class Solution:
     def mesh(self) -> Scene:
         return self.scene
 
+    def __repr__(self) -> str:
+        """A few lines, as SciPy prints ``OptimizeResult`` (docs/outputs.md): status, energy,
+        pressures, volumes, iterations, residual, stability; never the whole Scene."""
+        from lisfem.model import numfmt
+        sc = self.scene
+        names = tuple(sc.interface_names)
+        title = (f"Solution: {sc.model} model, {len(names) or 1} interface"
+                 f"{'s' if len(names) > 1 else ''}{' (' + ', '.join(names) + ')' if names else ''}"
+                 f", {sc.n_edges} edges, {sc.element} elements")
+
+        def per_body(values):
+            return ", ".join(f"{k} {numfmt.plain(v)}" for k, v in values.items()) or None
+
+        nit = str(self.nit)
+        if self.levels:
+            edges = ", ".join(str(max(lv["edges"])) for lv in self.levels if lv.get("edges"))
+            nit += f" over {len(self.levels)} levels ({edges} edges on the largest interface)"
+        stab = None if self.min_reduced_eigenvalue is None else \
+            f"smallest reduced-Hessian eigenvalue {numfmt.plain(self.min_reduced_eigenvalue)}"
+        return numfmt.record(title, [
+            ("success", self.success), ("message", self.message),
+            ("energy", numfmt.plain(self.energy)),
+            ("pressures", per_body(self.pressures)), ("volumes", per_body(self.volumes)),
+            ("nit", nit),
+            ("residual", f"{numfmt.plain(self.residual, digits=2)} (volume error "
+                         f"{numfmt.plain(self.volume_error, digits=2)})"),
+            ("stability", stab),
+            ("contacts", f"{len(self.contacts)} vertices on walls" if self.contacts else None),
+            ("warnings", "\n".join(self.warnings) or None),
+            ("x", f"{np.shape(self.x)} vertex coordinates; the mesh is .scene")])
+
 
 @dataclass(frozen=True)
 class NewtonResult:

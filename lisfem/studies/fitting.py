@@ -161,6 +161,28 @@ class FitResult:
                     model_corrections=_jsonable(self.model_corrections),
                     model=_jsonable(self.model))
 
+    def __repr__(self) -> str:
+        """A few lines, as SciPy prints ``OptimizeResult`` (docs/outputs.md): status, each free
+        parameter with its 1-sigma error, chi-squared, the forward model's check."""
+        from lisfem.model import numfmt
+        items = [("success", self.success), ("message", f"{self.message} (status {self.status})")]
+        items += [(n, numfmt.quantity(n, self.params[n], self.errors.get(n))) for n in self.names]
+        items.append(("chi2", f"{numfmt.plain(self.chi2, digits=3)} with {self.dof} degrees of "
+                              "freedom"))
+        items.append(("nfev", f"{self.nfev} equilibria, {self.njev} Jacobians"))
+        m = self.model or {}
+        if m:
+            text = ("accuracy target met" if m.get("target_met", True)
+                    else f"accuracy target missed: {m.get('reason')}")
+            if m.get("edges"):
+                text += f", finest {int(np.max(m['edges']))} edges per interface"
+            share = [float(x) for v in self.model_error_share.values() for x in np.ravel(v)]
+            if share:
+                text += f", largest model-error share {numfmt.plain(max(share), digits=2)}"
+            items.append(("model", text))
+        return numfmt.record(f"FitResult: {len(self.names)} free parameters, "
+                             f"{len(self.quantities)} data", items)
+
 
 def _jsonable(x):
     if isinstance(x, Mapping):

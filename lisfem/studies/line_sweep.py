@@ -124,6 +124,54 @@ class SweepResult:
         :mod:`lisfem.model.units`), as the CSV's ``# units:`` line writes it."""
         return units_block(self.settings, _columns(self.rows))["columns"]
 
+    #: estimated quantities (columns) and rows a repr shows; the CSV and ``column()`` have all
+    REPR_COLUMNS = 3
+    REPR_ROWS = 6
+
+    def __repr__(self) -> str:
+        """A few lines (docs/outputs.md): the swept values, how many converged, a short table of
+        the first estimated quantities with their errors (the best estimate and its error with
+        an accuracy target, else the finest value and its error), the folds."""
+        from lisfem.model import numfmt
+        from lisfem.model.units import DEGREE, RADIAN, angle_unit
+        names = list(self.parameters or (self.parameter,))
+        cols = _columns(self.rows)
+        done = ("_extrapolated_error", "_best_error")
+        est = [c[:-len("_error")] for c in cols
+               if c.endswith("_error") and not c.endswith(done) and c[:-len("_error")] in cols]
+        shown, more = est[:self.REPR_COLUMNS], est[self.REPR_COLUMNS:]
+        unit = {RADIAN: " [rad]", DEGREE: " [deg]"}
+
+        def cell(row, q):
+            best = f"{q}_best" if f"{q}_best" in row else q
+            return numfmt.with_error(row.get(best), row.get(f"{best}_error"))
+
+        def line(row):
+            head = [numfmt.plain(row.get(n)) for n in names]
+            if not row.get("success"):
+                return [*head, f"failed: {row.get('message')}"]
+            return [*head, *(cell(row, q) for q in shown)]
+
+        rows = list(self.rows)
+        if len(rows) > self.REPR_ROWS:
+            k = self.REPR_ROWS // 2
+            body = [*map(line, rows[:k]), ["..."], *map(line, rows[-(self.REPR_ROWS - k - 1):])]
+        else:
+            body = list(map(line, rows))
+        header = [*names, *(q + unit.get(angle_unit(q), "") for q in shown)]
+        ok = int(np.sum(self.success)) if rows else 0
+        vals = self.column(self.parameter)
+        span = (f"{self.parameter} from {numfmt.plain(np.nanmin(vals))} to "
+                f"{numfmt.plain(np.nanmax(vals))}" if np.isfinite(vals).any() else self.parameter)
+        title = (f"SweepResult: {'grid of ' + ' x '.join(names) if len(names) > 1 else span}, "
+                 f"{len(rows)} points, {ok} converged")
+        return numfmt.record(title, [
+            ("rows", numfmt.table([header, *body]) if rows else None),
+            ("more", None if not more else f"{numfmt.names_list(more, 4)}, with errors"),
+            ("columns", f"{len(cols)}: column(name), to_csv(), to_dataframe()" if rows else None),
+            ("folds", "; ".join(numfmt.with_error(f.value, f.error) for f in self.folds)
+             if self.folds else None)])
+
 
 # --- continuation -----------------------------------------------------------------------------
 
