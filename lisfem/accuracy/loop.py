@@ -188,6 +188,29 @@ class ErrorEstimate:
         worst = ", ".join(f"{n} error {e:.3g} > {t:.3g}" for n, (e, t) in self.missed.items())
         return f"accuracy target missed by {self.missed_by:.3g}x ({worst}): {self.reason}"
 
+    def __repr__(self) -> str:
+        """A few lines, as SciPy prints ``OptimizeResult`` (docs/outputs.md): status and accuracy
+        target, then ``best ± error`` of the reported quantities (energy, pressures, the problem
+        kind's estimated names), the levels and the element; never the whole Scene."""
+        from lisfem.model import numfmt
+        sol = self.solution
+        scene = getattr(sol, "scene", None)
+        shown = [n for n in (reported_names(scene, self.best_values) if scene is not None
+                             else ()) if n in self.best_values]
+        more = [n for n in self.best_values if n not in shown]
+        items = [("success", self.success), ("message", getattr(sol, "message", None)),
+                 ("accuracy", self.summary())]
+        items += [(n, numfmt.quantity(n, self.best(n), self.error(n))) for n in shown]
+        if more:
+            items.append(("more", f"{numfmt.names_list(more, 4)}: best(name), error(name)"))
+        if self.edges:
+            items.append(("levels", f"{len(self.edges)} ({', '.join(map(str, self.edges))} "
+                                    "edges on the largest interface)"))
+        if self.element_choice is not None:
+            items.append(("element", f"{self.element_choice.element} "
+                                     f"({self.element_choice.reason})"))
+        return numfmt.record("ErrorEstimate: best estimates with their estimated errors", items)
+
 
 def reported_names(scene, measures: Mapping) -> tuple:
     """The quantities an accuracy target applies to: ``energy``, every ``pressure_<body>`` and
