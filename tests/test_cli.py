@@ -64,14 +64,16 @@ def test_run_summary_and_exports(tmp_path):
     import meshio
     m = meshio.read(vtu)
     lines = m.cells_dict["line"]
-    quads = m.cells_dict["quad"]
-    assert len(lines) == 48 and len(quads) == 48 * 64
+    quads, tris = m.cells_dict["quad"], m.cells_dict["triangle"]
     V = np.array(data["mesh"]["vertices"])
+    on = V[:, 0] == 0.0               # the apex: its edge sweeps triangles, not degenerate quads
+    assert on.sum() == 1 and len(lines) == 48 and len(tris) == 64 and len(quads) == 47 * 64
     np.testing.assert_allclose(m.points[: len(V)][:, [0, 2]], V, atol=1e-14)
-    # every revolved point lies at its vertex's radius and height
-    P = m.points[len(V):].reshape(64, len(V), 3)
-    np.testing.assert_allclose(np.hypot(P[..., 0], P[..., 1]), np.broadcast_to(V[:, 0], (64, len(V))),
-                               atol=1e-14)
+    # every revolved point lies at its vertex's radius and height (the axis point once, last)
+    P = m.points[len(V):len(V) + 64 * (~on).sum()].reshape(64, (~on).sum(), 3)
+    np.testing.assert_allclose(np.hypot(P[..., 0], P[..., 1]),
+                               np.broadcast_to(V[~on, 0], P.shape[:2]), atol=1e-14)
+    np.testing.assert_array_equal(m.points[-1], [0.0, 0.0, V[on, 1][0]])
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

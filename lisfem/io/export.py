@@ -7,9 +7,10 @@
 ``write_json(path, data)``    writes it (NaN/inf become null), with a ``units`` entry naming the
                               unit of every angle-valued key (:mod:`lisfem.model.units`)
 ``write_vtk(path, scene)``    the curve as ``line`` cells (points ``(x, y, 0)``); for axisymmetric
-                              scenes also the revolved surface as ``quad`` cells (the ``(r, z)``
-                              curve swept about the z axis); cell data ``interface`` and
-                              ``tension`` on both blocks
+                              scenes also the revolved surface (the ``(r, z)`` curve swept about
+                              the z axis) as ``quad`` cells, ``triangle`` cells at the axis; cell
+                              data ``interface`` and ``tension`` on every block, the interface
+                              names as field data
 ``plot_interfaces(scene, ax=None, mirror=False)``   draws each interface in its own colour and
                               the landmarks; returns the axes. matplotlib is imported lazily.
 """
@@ -142,23 +143,53 @@ def sampled_curves(scene):
 
 
 def revolved_surface(scene, n_theta: int = 64):
-    """Points (M, 3) and quads (K, 4) of the axisymmetric scene's curve swept about the z axis
-    (curved edges sampled along their curves, :func:`sampled_curves`), with the index of the
-    edge each quad comes from."""
+    """The axisymmetric scene's curve swept about the z axis (curved edges sampled along their
+    curves, :func:`sampled_curves`): ``(points, blocks)``.
+
+    ``points`` (M, 3): ``n_theta`` copies of every sampled point off the axis (copy ``j`` at
+    the angle ``2 pi j / n_theta``, copy-major), then each point on the axis (``r == 0``) once.
+    ``blocks``: ``(cell type, connectivity, edge of each cell)`` for ``"quad"`` (edges off the
+    axis) and ``"triangle"`` (edges with one end on the axis: the quad's two corners there are
+    one point), each left out when empty. An edge lying along the axis sweeps no area and gives
+    no cell; so no cell is degenerate. Each cell's corners follow its edge's direction, then
+    the angle."""
     V, E_s, owner = sampled_curves(scene)
-    phi = np.linspace(0.0, 2 * np.pi, n_theta, endpoint=False)
+    E = np.asarray(E_s, dtype=np.int64).reshape(-1, 2)
+    owner = np.asarray(owner, dtype=np.int64)
     r, z = V[:, 0], V[:, 1]
-    pts = np.stack([r[None, :] * np.cos(phi)[:, None], r[None, :] * np.sin(phi)[:, None],
-                    np.broadcast_to(z, (n_theta, len(z)))], axis=-1).reshape(-1, 3)
-    n = len(V)
-    E = np.asarray(E_s)
-    j = np.arange(n_theta)
+    axis = r == 0.0                           # the axis constraint holds these at r = 0 exactly
+    off, on = np.flatnonzero(~axis), np.flatnonzero(axis)
+    phi = np.linspace(0.0, 2 * np.pi, n_theta, endpoint=False)
+    ring = np.stack([r[off][None, :] * np.cos(phi)[:, None],
+                     r[off][None, :] * np.sin(phi)[:, None],
+                     np.broadcast_to(z[off], (n_theta, len(off)))], axis=-1).reshape(-1, 3)
+    pts = np.vstack([ring, np.column_stack([np.zeros(len(on)), np.zeros(len(on)), z[on]])])
+    slot = np.empty(len(V), dtype=np.int64)
+    slot[off] = np.arange(len(off))
+    slot[on] = n_theta * len(off) + np.arange(len(on))
+
+    def at(k, j):                             # the index of sampled point(s) k at angle(s) j
+        return np.where(axis[k], slot[k], j * len(off) + slot[k])
+
+    j = np.arange(n_theta)[:, None]
     jn = (j + 1) % n_theta
     a, b = E[:, 0], E[:, 1]
-    quads = np.stack([j[:, None] * n + a, j[:, None] * n + b, jn[:, None] * n + b,
-                      jn[:, None] * n + a], axis=-1).reshape(-1, 4)
-    edge_of = np.broadcast_to(np.asarray(owner), (n_theta, len(E))).reshape(-1)
-    return pts, quads, edge_of
+    blocks = []
+    sel = np.flatnonzero(~axis[a] & ~axis[b])
+    if len(sel):
+        A, B = a[sel], b[sel]
+        quads = np.stack([at(A, j), at(B, j), at(B, jn), at(A, jn)], axis=-1).reshape(-1, 4)
+        blocks.append(("quad", quads, np.broadcast_to(owner[sel], (n_theta, len(sel))).ravel()))
+    sel = np.flatnonzero(axis[a] ^ axis[b])
+    if len(sel):
+        A, B = a[sel], b[sel]
+        first = axis[A][None, :]             # the edge starts on the axis
+        tris = np.where(first[..., None],
+                        np.stack([at(A, j), at(B, j), at(B, jn)], axis=-1),
+                        np.stack([at(A, j), at(B, j), at(A, jn)], axis=-1)).reshape(-1, 3)
+        blocks.append(("triangle", tris,
+                       np.broadcast_to(owner[sel], (n_theta, len(sel))).ravel()))
+    return pts, blocks
 
 
 #: meshio formats whose writer needs a package meshio does not require: format -> (module,
@@ -195,33 +226,64 @@ def check_writer(path) -> None:
 
 def write_vtk(path, scene, n_theta: int = 64):
     """Write the curve (and, axisymmetric, the revolved surface) with meshio (format by suffix,
-    e.g. ``.vtu``, ``.xdmf``)."""
+    e.g. ``.vtu``, ``.xdmf``); returns the ``meshio.Mesh``.
+
+    Cells: the curve's ``line`` cells (points ``(x, y, 0)``; axisymmetric ``(r, 0, z)``), then the
+    revolved surface's ``quad`` and ``triangle`` cells (:func:`revolved_surface`: triangles at
+    the axis, no degenerate cell). Cell data ``interface`` (the index of the cell's interface)
+    and ``tension`` on every block; point data ``fixed`` (1 for a fixed vertex); field data
+    ``<interface name> -> [index]``, the names of the ``interface`` indices."""
     import meshio
     V, E, owner = sampled_curves(scene)          # curved edges sampled along their curves
     E = np.asarray(E, dtype=np.int64)
-    iface = np.asarray(scene.edge_interface, dtype=np.int64)[owner]
-    tens = np.asarray(scene.tensions, dtype=float)[owner]
+    owner = np.asarray(owner, dtype=np.int64)
+    iface_all = np.asarray(scene.edge_interface, dtype=np.int64)
+    tens_all = np.asarray(scene.tensions, dtype=float)
     vfixed = np.r_[np.asarray(scene.fixed, bool), np.zeros(len(V) - scene.n_vertices, bool)]
     if scene.model == "axisymmetric":
         # the generating curve in the x-z plane, followed by the revolved surface
         curve = np.column_stack([V[:, 0], np.zeros(len(V)), V[:, 1]])
-        spts, quads, edge_of = revolved_surface(scene, n_theta)
+        spts, blocks = revolved_surface(scene, n_theta)
         points = np.vstack([curve, spts])
-        cells = [("line", E), ("quad", quads + len(V))]
-        iface_all = np.asarray(scene.edge_interface, dtype=np.int64)
-        tens_all = np.asarray(scene.tensions, dtype=float)
-        cell_data = {"interface": [iface, iface_all[edge_of]],
-                     "tension": [tens, tens_all[edge_of]]}
-        fixed = np.r_[vfixed, np.repeat(vfixed[None, :], n_theta, 0).reshape(-1)]
+        cells = [("line", E), *((kind, conn + len(V)) for kind, conn, _ in blocks)]
+        edge_of = [owner, *(of for _, _, of in blocks)]
+        on = V[:, 0] == 0.0
+        fixed = np.r_[vfixed, np.tile(vfixed[~on], n_theta), vfixed[on]]
     else:
         points = np.column_stack([V, np.zeros(len(V))])
         cells = [("line", E)]
-        cell_data = {"interface": [iface], "tension": [tens]}
+        edge_of = [owner]
         fixed = vfixed
+    cell_data = {"interface": [iface_all[of] for of in edge_of],
+                 "tension": [tens_all[of] for of in edge_of]}
+    field_data = {name: np.array([k], dtype=np.int64)
+                  for k, name in enumerate(scene.interface_names)}
     mesh = meshio.Mesh(points, cells, point_data={"fixed": fixed.astype(np.int64)},
-                       cell_data=cell_data)
+                       cell_data=cell_data, field_data=field_data)
     mesh.write(path)
+    if field_data and str(path).lower().endswith(".vtu"):
+        _vtu_field_data(path, field_data)
     return mesh
+
+
+def _vtu_field_data(path, field_data) -> None:
+    """Add ``field_data`` to a VTU file meshio wrote: meshio 5.3's VTU writer drops it (its
+    reader reads it; nschloe/meshio#1546, PR #1408). A ``<FieldData>`` element of ASCII integer
+    arrays goes first in ``<UnstructuredGrid>``, as VTK's XML format places it. Remove when
+    meshio's VTU writer writes ``field_data``."""
+    from xml.sax.saxutils import quoteattr
+    with open(path, encoding="utf-8") as fh:
+        text = fh.read()
+    start = text.find("<UnstructuredGrid")
+    end = text.find(">", start)
+    if start < 0 or end < 0:
+        raise ValueError(f"{path}: no <UnstructuredGrid> element to add the field data to")
+    arrays = "".join(
+        f'<DataArray type="Int64" Name={quoteattr(name)} NumberOfTuples="{len(v)}" '
+        f'format="ascii">{" ".join(str(int(x)) for x in np.ravel(v))}</DataArray>'
+        for name, v in field_data.items())
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(text[:end + 1] + f"<FieldData>{arrays}</FieldData>" + text[end + 1:])
 
 
 def plot_interfaces(scene, ax=None, *, mirror: bool = False, landmarks: bool = True,

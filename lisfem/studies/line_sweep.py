@@ -128,6 +128,14 @@ class SweepResult:
     REPR_COLUMNS = 3
     REPR_ROWS = 6
 
+    def estimated_columns(self) -> list:
+        """The estimated quantities: each column ``<q>`` that has a ``<q>_error`` (not the
+        ``_extrapolated`` and ``_best`` copies), in column order."""
+        cols = _columns(self.rows)
+        done = ("_extrapolated_error", "_best_error")
+        return [c[:-len("_error")] for c in cols
+                if c.endswith("_error") and not c.endswith(done) and c[:-len("_error")] in cols]
+
     def __repr__(self) -> str:
         """A few lines (docs/outputs.md): the swept values, how many converged, a short table of
         the first estimated quantities with their errors (the best estimate and its error with
@@ -136,9 +144,7 @@ class SweepResult:
         from lisfem.model.units import DEGREE, RADIAN, angle_unit
         names = list(self.parameters or (self.parameter,))
         cols = _columns(self.rows)
-        done = ("_extrapolated_error", "_best_error")
-        est = [c[:-len("_error")] for c in cols
-               if c.endswith("_error") and not c.endswith(done) and c[:-len("_error")] in cols]
+        est = self.estimated_columns()
         shown, more = est[:self.REPR_COLUMNS], est[self.REPR_COLUMNS:]
         unit = {RADIAN: " [rad]", DEGREE: " [deg]"}
 
