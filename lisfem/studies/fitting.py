@@ -180,7 +180,8 @@ class FitResult:
             if share:
                 text += f", largest model-error share {numfmt.plain(max(share), digits=2)}"
             items.append(("model", text))
-        return numfmt.record(f"FitResult: {len(self.names)} free parameters, "
+        n = len(self.names)
+        return numfmt.record(f"FitResult: {n} free parameter{'s' if n != 1 else ''}, "
                              f"{len(self.quantities)} data", items)
 
 
