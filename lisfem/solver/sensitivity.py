@@ -520,8 +520,8 @@ class Sensitivities(Mapping):
         return numfmt.record(f"Sensitivities: {len(quantities)} quantities, d(quantity)/d(parameter)", [
             ("at", ", ".join(f"{p} {numfmt.plain(v)}" for p, v in self.parameters.items())),
             ("derivatives", numfmt.table(rows)),
-            ("more", f"{numfmt.names_list(more, 4)}: s[quantity][parameter], "
-             "s.error(quantity, parameter)" if more else None),
+            ("more", f"{numfmt.names_list(more, 4)}: s[q][p], "
+             "s.error(q, p)" if more else None),
             ("errors", None if self.errors else "none (solve_with_error(..., sensitivities=) "
              "estimates them from the levels)"),
             ("method", self.method),
