@@ -89,7 +89,9 @@ def test_fit_result_repr_shows_parameters_with_errors():
     text = repr(res)
     assert len(text.splitlines()) <= 8
     assert f"volume: {numfmt.with_error(res.params['volume'], res.errors['volume'])}" in text
-    assert res.params["volume"] == pytest.approx(math.pi / 2 / 1.3 ** 2, abs=2 * res.errors["volume"])
+    # against the exact inversion: measured 2.9e-7 off (the model's and the fit's convergence
+    # error; the 1-sigma error from the datum is 0.014)
+    assert res.params["volume"] == pytest.approx(math.pi / 2 / 1.3 ** 2, abs=1e-6)
     assert f"chi2: {numfmt.plain(res.chi2, digits=3)} with 0 degrees of freedom" in text
     assert "model: accuracy target met, finest 64 edges per interface" in text
     # a constructed result: an angle parameter also in degrees, a missed model target
@@ -171,6 +173,7 @@ def test_vtu_axisymmetric_has_names_and_no_degenerate_cell(tmp_path, n_theta):
     for k in range(len(names)):
         (ra, za), (rb, zb) = V[E[iface == k, 0]].T, V[E[iface == k, 1]].T
         exact = np.sum(n_theta * (ra + rb) * s * np.hypot(zb - za, (rb - ra) * c))
+        # an identity: measured within 4.6e-15 (round-off of the sums; kept above round-off)
         assert area[k] == pytest.approx(exact, rel=1e-12)
     assert m.cell_data_dict["interface"]["line"].tolist() == iface.tolist()
 
