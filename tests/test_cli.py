@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem.io import numfmt
+from lisfem.model import numfmt
 
 from helpers import UNDEFINED_VERTEX_FE, run_cli, run_python
 
@@ -64,14 +64,16 @@ def test_run_summary_and_exports(tmp_path):
     import meshio
     m = meshio.read(vtu)
     lines = m.cells_dict["line"]
-    quads = m.cells_dict["quad"]
-    assert len(lines) == 48 and len(quads) == 48 * 64
+    quads, tris = m.cells_dict["quad"], m.cells_dict["triangle"]
     V = np.array(data["mesh"]["vertices"])
+    on = V[:, 0] == 0.0               # the apex: its edge sweeps triangles, not degenerate quads
+    assert on.sum() == 1 and len(lines) == 48 and len(tris) == 64 and len(quads) == 47 * 64
     np.testing.assert_allclose(m.points[: len(V)][:, [0, 2]], V, atol=1e-14)
-    # every revolved point lies at its vertex's radius and height
-    P = m.points[len(V):].reshape(64, len(V), 3)
-    np.testing.assert_allclose(np.hypot(P[..., 0], P[..., 1]), np.broadcast_to(V[:, 0], (64, len(V))),
-                               atol=1e-14)
+    # every revolved point lies at its vertex's radius and height (the axis point once, last)
+    P = m.points[len(V):len(V) + 64 * (~on).sum()].reshape(64, (~on).sum(), 3)
+    np.testing.assert_allclose(np.hypot(P[..., 0], P[..., 1]),
+                               np.broadcast_to(V[~on, 0], P.shape[:2]), atol=1e-14)
+    np.testing.assert_array_equal(m.points[-1], [0.0, 0.0, V[on, 1][0]])
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -154,7 +156,7 @@ def test_sweep_of_an_lis_datafile_continues_and_prints_the_extrapolated_angle(tm
     assert "theta_app_extrapolated_deg" in header and "theta_app_extrapolated_deg_error" in header
     rows = list(csv.DictReader(ln for ln in open(out) if not ln.startswith("#")))
     assert [r["start"] for r in rows] == ["builder", "continuation", "continuation"]
-    from lisfem.exact import reference
+    from lisfem.lis import reference
     d = np.radians
     for r in rows:     # both estimates cover the true errors (the exact 2D solution)
         ex = reference.lis_2d_exact(d(40), d(160), d(160), d(15), d(15), droplet_area=1.0,
@@ -166,7 +168,7 @@ def test_sweep_of_an_lis_datafile_continues_and_prints_the_extrapolated_angle(tm
 def test_lis_axisymmetric_reports_theta_app_with_an_honest_error(tmp_path):
     """``lisfem lis`` has ``run``'s accuracy semantics: the angle comes with its error, which
     covers the Young-Laplace shooting reference (3D: no exact solution)."""
-    from lisfem.exact import reference
+    from lisfem.lis import reference
     js = tmp_path / "a.json"
     code, text, _ = run_cli(["lis", "--model", "axisymmetric", "--accuracy", "1e-5", "--json",
                              str(js)])
