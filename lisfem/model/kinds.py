@@ -93,6 +93,21 @@ class ProblemKind:
         The kind's scene builder (keyword arguments), for front ends.
     modules : mapping, optional
         Name -> module path of the kind's tools (:meth:`module`).
+    check_fit : callable, optional
+        ``check_fit(scene, data, free, builder)``: why a fit cannot succeed, or None.
+    fit_note : callable, optional
+        ``fit_note(scene, data)``: a text for the message of a fit out of reach, or None.
+    cost_columns : mapping, optional
+        Measured name -> label of the "what accuracy cost" table's error columns.
+    plot_quantities : tuple of str, default ()
+        Measured names a sweep plot shows by default.
+    commands : tuple of str, default ()
+        The ``lisfem`` subcommands that serve this kind (:func:`for_command`).
+    command_defaults : mapping, optional
+        Builder keyword -> default of the builder subcommand's option, in command-line units.
+    check_arguments : callable, optional
+        ``check_arguments(values)``: checks the builder subcommand's values before the build,
+        raising ValueError naming the argument.
     """
 
     name: str
