@@ -25,8 +25,8 @@ def reduced_min_eigenvalue(lin, dense_limit: int = DENSE_LIMIT):
     Up to ``dense_limit`` unknowns: exact (null-space basis by QR, then ``eigvalsh``). Above:
     the three eigenvalues nearest zero by shift-invert Lanczos (``scipy.sparse.linalg.eigsh``)
     on the reduced inverse, each application one solve with the bordered KKT factorisation
-    (``x`` of ``K [x; y] = [v; 0]`` is ``Z (Z^T H Z)^-1 Z^T v``): about 7 ms at 770 unknowns
-    where the dense check takes 55 ms, and linear in the mesh. It finds the soft modes a
+    (``x`` of ``K [x; y] = [v; 0]`` is ``Z (Z^T H Z)^-1 Z^T v``): linear in the mesh, where the
+    dense check is cubic. It finds the soft modes a
     physical instability has; an unstable eigenvalue larger in magnitude than three stable ones
     would be missed. ``None`` if the check cannot be made (dependent constraints, no
     convergence). The coarse-to-fine minimiser checks the level it reports (its finest), never
@@ -39,8 +39,8 @@ def reduced_min_eigenvalue(lin, dense_limit: int = DENSE_LIMIT):
         return None
     if n > dense_limit:
         return _reduced_min_eig_lanczos(lin)
-    # small dense algebra: with other processes on the cores, multithreaded BLAS spins (measured
-    # 18 ms alone, 0.8-1.1 s beside a running benchmark); one thread is as fast here.
+    # small dense algebra: with other processes on the cores, multithreaded BLAS spins (many
+    # times slower beside a running benchmark, docs/benchmarks.md); one thread is as fast here.
     # (threadpoolctl imported here: a default run's finest level takes the Lanczos branch)
     from threadpoolctl import threadpool_limits
     with threadpool_limits(1):
@@ -100,10 +100,25 @@ def saddle_message(min_eig, lin, stacklevel: int = 3):
 
 
 def check_stability(sol, *, spacing: bool = True):
-    """``(smallest reduced-Hessian eigenvalue or None, saddle message or None)`` of a converged
-    Solution, computed afresh at its final state (multipliers by least squares, which are exact
-    at a KKT point; the walls that hold a vertex at the end stay active). ``spacing`` as in
-    :func:`lisfem.newton` (the equal-edge rows remove the near-null sliding modes)."""
+    """The saddle check of a converged Solution, computed afresh at its final state.
+
+    Multipliers by least squares (exact at a KKT point); the walls that hold a vertex at the end
+    stay active. A saddle also warns (:class:`SaddleWarning`).
+
+    Parameters
+    ----------
+    sol : Solution
+        A converged solution.
+    spacing : bool, default True
+        As in :func:`lisfem.newton` (the equal-edge rows remove the near-null sliding modes).
+
+    Returns
+    -------
+    min_eig : float or None
+        The smallest reduced-Hessian eigenvalue (None when it cannot be computed).
+    message : str or None
+        The saddle message, or None at a minimum.
+    """
     from lisfem.assembly.problem import Problem
     from lisfem.solver.equal_edges import EqualEdges
     from lisfem.solver.kkt_step import initial_multipliers, projector
