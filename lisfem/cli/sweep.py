@@ -141,13 +141,7 @@ def command(args, out) -> int:
         return grid_command(args, out, values, ranges)
     (name, (start, stop, count)), = ranges.items()
     enable_compilation_cache()
-    # report a bad file before any solve (every value of the range: a bad end is found now)
-    for v in sorted({start, stop}):
-        prepare_scene(args.file, {**values, name: v}, args.resolution)
-    if args.csv:
-        check_output("--csv", args.csv)
-    params = load(args.file, values).parameters
-    columns = column_names(params, params)
+    params, columns = _checked_inputs(args, values, ranges)
     to_param = {c: n for n, c in columns.items()}
 
     def build(**kw):      # a closure (its name is in the CSV's settings, matched on resume)
@@ -201,17 +195,23 @@ def degree_columns() -> dict:
     return deg
 
 
-def grid_command(args, out, values, ranges) -> int:
-    """A grid (or a one-parameter sweep on workers): :func:`lisfem.studies.grid.sweep_grid`."""
-    from lisfem.studies.grid import sweep_grid
-    enable_compilation_cache()
-    for name, (start, stop, _) in ranges.items():      # a bad file or end fails now
+def _checked_inputs(args, values, ranges):
+    """Report a bad file, a bad end of a range or an unwritable ``--csv`` before any solve; the
+    file's parameters and their column names (``<name>_deg`` for degrees)."""
+    for name, (start, stop, _) in ranges.items():
         for v in sorted({start, stop}):
             prepare_scene(args.file, {**values, name: v}, args.resolution)
     if args.csv:
         check_output("--csv", args.csv)
     params = load(args.file, values).parameters
-    columns = column_names(params, params)
+    return params, column_names(params, params)
+
+
+def grid_command(args, out, values, ranges) -> int:
+    """A grid (or a one-parameter sweep on workers): :func:`lisfem.studies.grid.sweep_grid`."""
+    from lisfem.studies.grid import sweep_grid
+    enable_compilation_cache()
+    params, columns = _checked_inputs(args, values, ranges)
     settings = dict(input=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
                     parameters={columns[k]: v for k, v in params.items() if k not in ranges},
                     resolution=args.resolution)

@@ -184,7 +184,40 @@ class _Arc:
 
 
 @dataclass(frozen=True)
-class LIS2DReference:
+class LISInputs:
+    """The input angles (radians) and the tensions they imply (gamma_wg = 1), the first fields of
+    both exact references (2D and axisymmetric)."""
+
+    theta_o: float
+    theta_w: float
+    theta_g: float
+    theta_ow_cb: float
+    theta_og_cb: float
+    gamma_wg: float
+    gamma_ow: float
+    gamma_og: float
+
+
+@dataclass(frozen=True)
+class LISShape(LISInputs):
+    """The geometry both exact references report (lengths in the scene's units, angles in
+    radians): the apparent angle and its vanishing-ridge value, the ridge height ``h``, the
+    triple-line radius ``r``, the wetted radius ``a``, the ridge's outer foot ``b``, the apex
+    height and the droplet-gas radius ``r_wg``. (Before a reference's own fields: its volumes
+    and the rest.)"""
+
+    theta_app: float
+    theta_app_s: float
+    h: float
+    r: float
+    a: float
+    b: float
+    apex_height: float
+    r_wg: float
+
+
+@dataclass(frozen=True)
+class LIS2DReference(LISShape):
     """Exact 2D equilibrium of a droplet on a liquid-infused surface (all interfaces are arcs).
 
     Lengths are in the units of the requested areas; ``gamma_wg = 1``. Areas: ``droplet_area`` is
@@ -200,24 +233,8 @@ class LIS2DReference:
     -dP_wg/dP_og``, ``energy``, arc lengths ``length_wg/ow/og``, the tensions and the input angles.
     """
 
-    theta_o: float
-    theta_w: float
-    theta_g: float
-    theta_ow_cb: float
-    theta_og_cb: float
-    gamma_wg: float
-    gamma_ow: float
-    gamma_og: float
     droplet_area: float
     oil_area: float
-    theta_app: float
-    theta_app_s: float
-    h: float
-    r: float
-    a: float
-    b: float
-    apex_height: float
-    r_wg: float
     r_ow: float
     r_og: float
     dP_wg: float
@@ -476,7 +493,7 @@ def _shoot(r: float, h: float, phi0: float, c: float, rtol: float, scale: float,
 
 
 @dataclass(frozen=True)
-class LISAxisymmetricReference:
+class LISAxisymmetricReference(LISShape):
     """Exact axisymmetric (3D) LIS equilibrium by Young-Laplace shooting.
 
     The droplet-gas interface is a spherical cap of radius ``r_wg = r/sin(theta_app)`` with
@@ -498,24 +515,8 @@ class LISAxisymmetricReference:
     start a nearby solve.
     """
 
-    theta_o: float
-    theta_w: float
-    theta_g: float
-    theta_ow_cb: float
-    theta_og_cb: float
-    gamma_wg: float
-    gamma_ow: float
-    gamma_og: float
     droplet_volume: float
     oil_volume: float
-    theta_app: float
-    theta_app_s: float
-    h: float
-    r: float
-    a: float
-    b: float
-    apex_height: float
-    r_wg: float
     dP_wg: float
     dP_og: float
     pressure_ratio: float

@@ -7,6 +7,8 @@ coefficients' derivatives into the residual's, with the same compiled kernels.
 
 from __future__ import annotations
 
+import itertools
+
 from dataclasses import dataclass, replace
 from typing import Mapping, Sequence
 
@@ -112,18 +114,15 @@ def coefficient_derivative(prob, coords, nu_b, dcoef):
         grad += prob.edge_energy_gradient(coords, d_tension, d_wg)
     if np.any(d_press):     # -P V of prescribed-pressure bodies: -dP grad V
         grad -= d_press @ _volume_jacobians(prob, prob.state(coords))
-    for bidx, f, gw in prob.point_terms_with_weights(coords, d_weights):
-        if bidx < 0:
-            grad += gw
+    # point terms, then edge integrals (the order of the sums as before): an energy term
+    # (index < 0) adds its gradient; a constraint's adds its value and its multiplier's term
+    for idx, f, g in itertools.chain(prob.point_terms_with_weights(coords, d_weights),
+                                     prob.edge_integrals_with_moduli(coords, d_modulus)):
+        if idx < 0:
+            grad += g
         else:
-            dvol[bidx] += f
-            grad -= nu_all[bidx] * gw
-    for gidx, f, gi in prob.edge_integrals_with_moduli(coords, d_modulus):
-        if gidx < 0:
-            grad += gi
-        else:
-            dvol[gidx] += f
-            grad -= nu_all[gidx] * gi
+            dvol[idx] += f
+            grad -= nu_all[idx] * g
     cb = prob.constrained
     if prob.n_coord != prob.n:            # boundary-curve vertices (lisfem.model.boundary)
         grad = prob.coordinate_jacobian(coords).T @ grad
