@@ -120,7 +120,8 @@ def test_edit_anywhere_in_the_package_recompiles_the_kernels(tmp_path):
     runner = tmp_path / "runner.py"    # its folder comes first on sys.path: the copy is imported
     runner.write_text(_RUNNER)
     out = tmp_path / "out.json"
-    env = dict(LISFEM_CACHE_DIR=str(tmp_path / "cache"), LISFEM_KERNEL_CACHE="1")
+    env = dict(LISFEM_CACHE_DIR=str(tmp_path / "cache"), LISFEM_KERNEL_CACHE="1",
+               LISFEM_KERNEL_CACHE_DIR=str(tmp_path / "kernels"))   # not the caller's folder
 
     def run():
         p = run_python(str(runner), "run", "datafiles/sessile_drop_2d.fe", "-q",

@@ -10,13 +10,13 @@ import os
 import sys
 
 from lisfem.runtime.compilation_cache import enable_compilation_cache
-from lisfem.cli.common import (accuracy_arg, add_element, add_limits, add_verbosity,
-                               parse_sets, resolution_arg)
+from lisfem.cli.common import (accuracy_arg, accuracy_options, add_element, add_limits,
+                               add_verbosity, parse_sets, resolution_arg)
 from lisfem.io import export
 from lisfem.cli.output import check_output, column_names, file_unit_parameters
 from lisfem.model.units import FILE_UNIT
 from lisfem.evolver.solve_file import load, prepare_scene
-from lisfem.io.numfmt import pair, plain
+from lisfem.model.numfmt import pair, plain
 
 
 def add_parser(sub):
@@ -83,7 +83,7 @@ def sweep_values(start, stop, count):
 
 def csv_cell(v):
     """A summary cell without an error estimate: empty for None, a float to
-    :data:`lisfem.io.numfmt.DEFAULT_DIGITS` significant digits."""
+    :data:`lisfem.model.numfmt.DEFAULT_DIGITS` significant digits."""
     if v is None:
         return ""
     if isinstance(v, float):
@@ -103,7 +103,7 @@ def error_column(col: str, cols) -> str | None:
 
 def summary_cells(row: dict, cols, deg: dict) -> list:
     """One console line's cells (degrees): a value with its error column rounded to the
-    error's second significant digit (:func:`lisfem.io.numfmt.pair`), the error to two digits
+    error's second significant digit (:func:`lisfem.model.numfmt.pair`), the error to two digits
     (rounded up), other numbers to the default digits, seconds to 0.01 s. The CSV file keeps
     every digit (radians). ``deg``: console column (degrees) -> CSV column (radians)."""
 
@@ -141,13 +141,7 @@ def command(args, out) -> int:
         return grid_command(args, out, values, ranges)
     (name, (start, stop, count)), = ranges.items()
     enable_compilation_cache()
-    # report a bad file before any solve (every value of the range: a bad end is found now)
-    for v in sorted({start, stop}):
-        prepare_scene(args.file, {**values, name: v}, args.resolution)
-    if args.csv:
-        check_output("--csv", args.csv)
-    params = load(args.file, values).parameters
-    columns = column_names(params, params)
+    params, columns = _checked_inputs(args, values, ranges)
     to_param = {c: n for n, c in columns.items()}
 
     def build(**kw):      # a closure (its name is in the CSV's settings, matched on resume)
@@ -168,8 +162,7 @@ def command(args, out) -> int:
             print(f"fold: {col} = {f.value:.10g} ± {f.error:.2g}", file=out)
     else:
         res = sweep(build, col, sweep_values(start, stop, count), csv=args.csv, resume=True,
-                    force=args.force, settings=settings, accuracy=args.accuracy,
-                    max_edges=args.max_edges, max_seconds=args.max_seconds,
+                    force=args.force, settings=settings, options=accuracy_options(args),
                     element=sweep_element(args))
     if args.plot:
         from lisfem.studies.sweep_plot import plot_sweep
@@ -202,17 +195,23 @@ def degree_columns() -> dict:
     return deg
 
 
-def grid_command(args, out, values, ranges) -> int:
-    """A grid (or a one-parameter sweep on workers): :func:`lisfem.studies.grid.sweep_grid`."""
-    from lisfem.studies.grid import sweep_grid
-    enable_compilation_cache()
-    for name, (start, stop, _) in ranges.items():      # a bad file or end fails now
+def _checked_inputs(args, values, ranges):
+    """Report a bad file, a bad end of a range or an unwritable ``--csv`` before any solve; the
+    file's parameters and their column names (``<name>_deg`` for degrees)."""
+    for name, (start, stop, _) in ranges.items():
         for v in sorted({start, stop}):
             prepare_scene(args.file, {**values, name: v}, args.resolution)
     if args.csv:
         check_output("--csv", args.csv)
     params = load(args.file, values).parameters
-    columns = column_names(params, params)
+    return params, column_names(params, params)
+
+
+def grid_command(args, out, values, ranges) -> int:
+    """A grid (or a one-parameter sweep on workers): :func:`lisfem.studies.grid.sweep_grid`."""
+    from lisfem.studies.grid import sweep_grid
+    enable_compilation_cache()
+    params, columns = _checked_inputs(args, values, ranges)
     settings = dict(input=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
                     parameters={columns[k]: v for k, v in params.items() if k not in ranges},
                     resolution=args.resolution)
@@ -233,8 +232,7 @@ def grid_command(args, out, values, ranges) -> int:
         res = sweep_grid(FileBuilder(args.file, values, args.resolution,
                                      {c: n for n, c in columns.items()}), grid, csv=args.csv,
                          force=args.force, settings=settings, jobs=jobs, client=client,
-                         progress=not args.quiet, accuracy=args.accuracy,
-                         max_edges=args.max_edges, max_seconds=args.max_seconds,
+                         progress=not args.quiet, options=accuracy_options(args),
                          element=sweep_element(args))
     finally:
         if client is not None:

@@ -62,7 +62,53 @@ __all__ = ["ProblemKind", "register", "kind_of", "registered", "get", "for_comma
 
 @dataclass(frozen=True)
 class ProblemKind:
-    """A kind of problem and its hooks (see the module docstring); every hook may be None."""
+    """A kind of problem and its hooks (see the module docstring); every hook may be None.
+
+    Parameters
+    ----------
+    name : str
+        The kind's name (``"lis_droplet"``).
+    matches : callable
+        ``matches(scene) -> bool``: is the scene of this kind.
+    measure : callable, optional
+        ``measure(solution)``: the measured quantities.
+    diagnose : callable, optional
+        ``diagnose(scene)``: texts naming conditions under which there is no equilibrium.
+    estimated : tuple of str, default ()
+        Measured names whose Richardson extrapolation gets sweep columns.
+    sweep_columns : callable, optional
+        ``sweep_columns(row, scene)``: extra sweep columns.
+    report_key : str, optional
+        The JSON key of ``report``'s block.
+    report : callable, optional
+        ``report(scene, pressures, estimate)``: the kind's JSON block.
+    summary_lines : callable, optional
+        ``summary_lines(block)``: the printed summary lines of that block.
+    degree_columns : mapping, optional
+        Sweep columns shown in degrees: printed name -> column (radians).
+    datafile_parameters : callable, optional
+        ``datafile_parameters(values, overrides)``: ``(metadata, problems)`` from a datafile's
+        PARAMETERs.
+    builder : callable, optional
+        The kind's scene builder (keyword arguments), for front ends.
+    modules : mapping, optional
+        Name -> module path of the kind's tools (:meth:`module`).
+    check_fit : callable, optional
+        ``check_fit(scene, data, free, builder)``: why a fit cannot succeed, or None.
+    fit_note : callable, optional
+        ``fit_note(scene, data)``: a text for the message of a fit out of reach, or None.
+    cost_columns : mapping, optional
+        Measured name -> label of the "what accuracy cost" table's error columns.
+    plot_quantities : tuple of str, default ()
+        Measured names a sweep plot shows by default.
+    commands : tuple of str, default ()
+        The ``lisfem`` subcommands that serve this kind (:func:`for_command`).
+    command_defaults : mapping, optional
+        Builder keyword -> default of the builder subcommand's option, in command-line units.
+    check_arguments : callable, optional
+        ``check_arguments(values)``: checks the builder subcommand's values before the build,
+        raising ValueError naming the argument.
+    """
 
     name: str
     matches: Callable            # scene -> bool
@@ -99,7 +145,17 @@ _KINDS: dict = {}
 
 
 def register(kind: ProblemKind) -> ProblemKind:
-    """Add ``kind`` (replacing one of the same name); returns it."""
+    """Add ``kind`` to the registry, replacing one of the same name.
+
+    Parameters
+    ----------
+    kind : ProblemKind
+
+    Returns
+    -------
+    ProblemKind
+        ``kind`` itself.
+    """
     _KINDS[kind.name] = kind
     return kind
 

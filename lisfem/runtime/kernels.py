@@ -48,13 +48,14 @@ def require_float64():
 #
 # A warm ``jax.jit`` call in a new process still traces the Python function (autodiff of the
 # element formulas), lowers it to StableHLO and hashes the module before JAX's persistent
-# compilation cache can answer: about 0.1 s per kernel and shape, ~1.5 s for a default
-# ``lisfem run``. A :class:`Kernel` compiles each shape once (``jit(f).lower(...).compile()``,
-# the same executable a ``jit`` call would run, so the numbers are identical) and stores the
-# compiled executable in lisfem's own cache folder (:func:`kernel_cache_dir`) under a key of the
-# kernel's identity, the shapes, lisfem's version, the JAX/jaxlib versions, the backend and the
-# host CPU, and the content of every source file of the package (:func:`_package_sources`: all
-# of ``lisfem/**/*.py``, so an edit to any code a trace can reach compiles the kernels again).
+# compilation cache can answer, for every kernel and shape of every process (measured in
+# docs/benchmarks.md, "Earlier step (issue 14)"). A :class:`Kernel` compiles each shape once
+# (``jit(f).lower(...).compile()``, the same executable a ``jit`` call would run, so the numbers
+# are identical) and stores the compiled executable in lisfem's own cache folder
+# (:func:`kernel_cache_dir`) under a key of the kernel's identity, the shapes, lisfem's version,
+# the JAX/jaxlib versions, the backend and the host CPU, and the content of every source file of
+# the package (:func:`_package_sources`: all of ``lisfem/**/*.py``, so an edit to any code a
+# trace can reach compiles the kernels again).
 # A later process loads it (a few ms) instead of tracing.
 # Anything that fails on the way (an unreadable or stale file, a JAX without executable
 # serialisation, a read-only folder) falls back to compiling; ``LISFEM_KERNEL_CACHE=0`` turns
@@ -66,9 +67,9 @@ def require_float64():
 # gives, bit for bit (tests/test_kernel_cache.py). A library that caches its own compiled code in
 # the user's cache folder by default is common practice (numba's ``cache=True`` functions,
 # matplotlib's font list); JAX does not cache by default because its cache would hold any
-# caller's programs, whereas this one holds only lisfem's few kernels (a few MB, docs/solver.md).
-# Measured (docs/benchmarks.md): README's first Python example takes a third less CPU time in a
-# second process (3.2 s -> 2.2 s); opting in by a call would have left every script without it.
+# caller's programs, whereas this one holds only lisfem's own kernels (sizes: docs/solver.md).
+# Opting in by a call would have left every script without it; the gain in a second process is
+# measured in docs/benchmarks.md ("Kernels cached for library callers too").
 
 _fingerprint = None
 _lock = threading.Lock()
@@ -106,8 +107,8 @@ def _sources_digest(root: str) -> bytes:
     """SHA-256 over the relative path, size and content of every package source file
     (:func:`_package_sources`): an edit anywhere in the package, even one restored later to the
     same size, gives another digest. Content, not ``stat`` (size and mtime miss an edit of equal
-    size within the file system's time resolution, and a checkout that restores mtimes); ~100
-    files, ~1 MB: about 1.6 ms (docs/benchmarks.md)."""
+    size within the file system's time resolution, and a checkout that restores mtimes); linear
+    in the package's size, a small part of a process's start-up (docs/benchmarks.md)."""
     h = hashlib.sha256()
     for rel in _package_sources(root):
         try:
