@@ -204,17 +204,29 @@ def kernel_cache_info(path: str | None = None, current: bool = False) -> dict:
 
 
 def clear_kernel_cache(stale_only: bool = False, path: str | None = None) -> dict:
-    """Delete lisfem's compiled kernels from disk; returns ``dict(path, removed, bytes)``.
+    """Delete lisfem's compiled kernels from disk (docs/solver.md, "The kernel cache on disk").
 
-    Only lisfem's own files are removed (``*.xla`` entries and ``*.tmp`` left-overs in
-    :func:`kernel_cache_dir`, or in ``path``); the folder itself and anything else in it stay.
-    JAX's persistent cache of the command line (``~/.cache/lisfem/jax``, or
-    ``$LISFEM_CACHE_DIR``) is JAX's format: delete that folder by hand. ``stale_only``: keep the
-    entries this installation can still load and remove those of other versions or edits of
-    lisfem, other JAX versions or CPUs. Kernels already loaded in a running
-    process keep working; the next process compiles again what was removed, so clearing is
-    safe while other processes run (a writer whose file was removed keeps its kernel in
-    memory)."""
+    Only lisfem's own files are removed (``*.xla`` entries and ``*.tmp`` left-overs of an
+    interrupted write); the folder itself and anything else in it stay. JAX's persistent cache
+    of the command line (``~/.cache/lisfem/jax``, or ``$LISFEM_CACHE_DIR``) is JAX's format:
+    delete that folder by hand. Kernels already loaded in a running process keep working; the
+    next process compiles again what was removed, so clearing is safe while other processes run
+    (a writer whose file was removed keeps its kernel in memory).
+
+    Parameters
+    ----------
+    stale_only : bool
+        Keep the entries this installation can still load and remove only those of other
+        versions or edits of lisfem, other JAX versions or CPUs.
+    path : str or None
+        The folder to clear; default :func:`kernel_cache_dir` (``None`` there, with
+        ``LISFEM_KERNEL_CACHE=0``, clears nothing).
+
+    Returns
+    -------
+    dict
+        ``path`` (the folder), ``removed`` (files removed), ``bytes`` (their total size).
+    """
     d = kernel_cache_dir() if path is None else path
     keep = _current_prefix() if stale_only else None
     out = dict(path=d, removed=0, bytes=0)
