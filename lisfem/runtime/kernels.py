@@ -12,6 +12,7 @@ import pickle
 import platform
 import threading
 
+from lisfem.runtime.compilation_cache import kernel_cache_dir
 from lisfem.runtime.startup import import_jax
 
 jax = import_jax()
@@ -48,16 +49,27 @@ def require_float64():
 # A warm ``jax.jit`` call in a new process still traces the Python function (autodiff of the
 # element formulas), lowers it to StableHLO and hashes the module before JAX's persistent
 # compilation cache can answer, for every kernel and shape of every process (measured in
-# docs/benchmarks.md, "Earlier step (issue 14)"). A :class:`Kernel` compiles each shape once (``jit(f).lower(...).compile()``,
-# the same executable a ``jit`` call would run, so the numbers are identical) and, when a
-# persistent cache directory is configured (``jax_compilation_cache_dir``, which the CLI sets),
-# stores the compiled executable beside it (``<dir>/lisfem-kernels``) under a key of the kernel's
-# identity, the shapes, lisfem's version, the JAX/jaxlib versions, the backend and the host CPU,
-# and the content of every source file of the package (:func:`_package_sources`: all of
-# ``lisfem/**/*.py``, so an edit to any code a trace can reach compiles the kernels again).
+# docs/benchmarks.md, "Earlier step (issue 14)"). A :class:`Kernel` compiles each shape once
+# (``jit(f).lower(...).compile()``, the same executable a ``jit`` call would run, so the numbers
+# are identical) and stores the compiled executable in lisfem's own cache folder
+# (:func:`kernel_cache_dir`) under a key of the kernel's identity, the shapes, lisfem's version,
+# the JAX/jaxlib versions, the backend and the host CPU, and the content of every source file of
+# the package (:func:`_package_sources`: all of ``lisfem/**/*.py``, so an edit to any code a
+# trace can reach compiles the kernels again).
 # A later process loads it (a few ms) instead of tracing.
 # Anything that fails on the way (an unreadable or stale file, a JAX without executable
-# serialisation) falls back to compiling; ``LISFEM_KERNEL_CACHE=0`` turns the disk part off.
+# serialisation, a read-only folder) falls back to compiling; ``LISFEM_KERNEL_CACHE=0`` turns
+# the disk part off.
+#
+# On by default, for the command line and for library callers alike, and independent of JAX's
+# own configuration: the folder is lisfem's (``~/.cache/lisfem/kernels``), nothing in
+# ``jax.config`` is read or changed, and a cached kernel gives the numbers a fresh compilation
+# gives, bit for bit (tests/test_kernel_cache.py). A library that caches its own compiled code in
+# the user's cache folder by default is common practice (numba's ``cache=True`` functions,
+# matplotlib's font list); JAX does not cache by default because its cache would hold any
+# caller's programs, whereas this one holds only lisfem's own kernels (sizes: docs/solver.md).
+# Opting in by a call would have left every script without it; the gain in a second process is
+# measured in docs/benchmarks.md ("Kernels cached for library callers too").
 
 _fingerprint = None
 _lock = threading.Lock()
@@ -147,13 +159,87 @@ def _lisfem_version() -> str:
     return getattr(lisfem, "__version__", "")
 
 
-def kernel_cache_dir() -> str | None:
-    """Where compiled kernels are kept: ``<jax_compilation_cache_dir>/lisfem-kernels``, or
-    ``None`` when no persistent cache is configured or ``LISFEM_KERNEL_CACHE=0``."""
-    if os.environ.get("LISFEM_KERNEL_CACHE", "1") == "0":
-        return None
-    base = getattr(jax.config, "jax_compilation_cache_dir", None)
-    return os.path.join(base, "lisfem-kernels") if base else None
+# --- the folder's entries: what it holds, and clearing it --------------------------------
+
+def entry_prefix_of(fingerprint: str) -> str:
+    """The start of an entry's file name: the first 16 hex digits of the installation's
+    fingerprint (package sources, versions, CPU: :func:`_host_fingerprint`), so entries this
+    installation can load are told from stale ones by their name. An entry's name is
+    ``<prefix>-<40 hex digits of its key>.xla``."""
+    return fingerprint[:16]
+
+
+def _current_prefix() -> str:
+    return entry_prefix_of(_host_fingerprint()) + "-"
+
+
+def _entries(d: str | None):
+    """``(name, size in bytes)`` of the files lisfem wrote in folder ``d`` (``*.xla`` entries and
+    ``*.tmp`` left-overs of an interrupted write); nothing when ``d`` does not exist."""
+    if d is None or not os.path.isdir(d):
+        return []
+    out = []
+    for name in sorted(os.listdir(d)):
+        if name.endswith((".xla", ".tmp")):
+            try:
+                out.append((name, os.path.getsize(os.path.join(d, name))))
+            except OSError:     # removed meanwhile by another process
+                pass
+    return out
+
+
+def kernel_cache_info(path: str | None = None, current: bool = False) -> dict:
+    """What the kernel folder holds: ``dict(path, entries, bytes)`` (``*.xla`` files only);
+    with ``current=True`` also ``current`` and ``current_bytes``, the entries this installation
+    (its sources, versions, CPU) can load; the rest are stale and never read again.
+    ``path``: the folder (default :func:`kernel_cache_dir`)."""
+    d = kernel_cache_dir() if path is None else path
+    found = [(n, s) for n, s in _entries(d) if n.endswith(".xla")]
+    info = dict(path=d, entries=len(found), bytes=sum(s for _, s in found))
+    if current:
+        prefix = _current_prefix()
+        mine = [s for n, s in found if n.startswith(prefix)]
+        info.update(current=len(mine), current_bytes=sum(mine))
+    return info
+
+
+def clear_kernel_cache(stale_only: bool = False, path: str | None = None) -> dict:
+    """Delete lisfem's compiled kernels from disk (docs/solver.md, "The kernel cache on disk").
+
+    Only lisfem's own files are removed (``*.xla`` entries and ``*.tmp`` left-overs of an
+    interrupted write); the folder itself and anything else in it stay. JAX's persistent cache
+    of the command line (``~/.cache/lisfem/jax``, or ``$LISFEM_CACHE_DIR``) is JAX's format:
+    delete that folder by hand. Kernels already loaded in a running process keep working; the
+    next process compiles again what was removed, so clearing is safe while other processes run
+    (a writer whose file was removed keeps its kernel in memory).
+
+    Parameters
+    ----------
+    stale_only : bool
+        Keep the entries this installation can still load and remove only those of other
+        versions or edits of lisfem, other JAX versions or CPUs.
+    path : str or None
+        The folder to clear; default :func:`kernel_cache_dir` (``None`` there, with
+        ``LISFEM_KERNEL_CACHE=0``, clears nothing).
+
+    Returns
+    -------
+    dict
+        ``path`` (the folder), ``removed`` (files removed), ``bytes`` (their total size).
+    """
+    d = kernel_cache_dir() if path is None else path
+    keep = _current_prefix() if stale_only else None
+    out = dict(path=d, removed=0, bytes=0)
+    for name, size in _entries(d):
+        if keep is not None and name.startswith(keep):    # current entries and their writes
+            continue
+        try:
+            os.remove(os.path.join(d, name))
+        except OSError:
+            continue
+        out["removed"] += 1
+        out["bytes"] += size
+    return out
 
 
 class _Loaded:
@@ -212,7 +298,7 @@ class Kernel:
         if d is None or self.key is None:
             return None
         h = hashlib.sha256(repr((_host_fingerprint(), self.key, sig)).encode()).hexdigest()
-        return os.path.join(d, h[:40] + ".xla")
+        return os.path.join(d, f"{entry_prefix_of(_host_fingerprint())}-{h[:40]}.xla")
 
     def _get(self, args, sig):
         path = self._path(sig)
@@ -254,4 +340,4 @@ class Kernel:
 
 
 __all__ = ["jax", "jnp", "require_float64", "Float64Error", "Kernel", "kernel_cache_dir",
-           "stats"]
+           "kernel_cache_info", "clear_kernel_cache", "stats"]
