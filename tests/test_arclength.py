@@ -138,3 +138,21 @@ def test_arclength_with_a_named_element():
     with pytest.raises(ValueError, match="cannot choose"):
         lisfem.sweep(lisfem.sessile_drop, "volume", [1.0, 1.02], fixed=fixed,
                      method="arclength", element="auto")
+
+
+def test_a_branch_point_through_a_wall_is_a_failed_row(monkeypatch):
+    """Arclength follows the walls inactive, so each point's row is checked for admissibility:
+    with the check made to find a vertex through a wall, every row is a failure naming it,
+    not a success (the admissible branch above: every row a success)."""
+
+    def sweep():
+        return lisfem.sweep(lisfem.pendant_drop, "volume", [0.5, 0.6],
+                            fixed=dict(model="axisymmetric", bond=0.3, resolution=16),
+                            method="arclength")
+
+    assert all(r["success"] for r in sweep().rows)
+    monkeypatch.setattr("lisfem.solver.admissibility.admissibility",
+                        lambda scene, *a, **k: ["vertex 3 through wall 1"])
+    rows = sweep().rows
+    assert rows and not any(r["success"] for r in rows)
+    assert all("inadmissible: vertex 3 through wall 1" in r["message"] for r in rows)

@@ -24,7 +24,9 @@ the eigenvalue as a function of arclength (each iterate a corrected branch point
 the zero eigenvalue". :func:`fold_levels` repeats the location on coarser meshes (``N/4, N/2,
 N``) and reports the fold's value with its Richardson error estimate
 (:func:`lisfem.accuracy.best_estimate`). Scenes with walls (one-sided constraints) are
-followed with the walls' active set frozen at the start (none for a pendant drop).
+followed with the walls inactive (a vertex a wall held at the start is not held along the
+branch; none is for a pendant drop), and every branch point is checked for admissibility: one
+through a wall is a failed row with the reason, never a success.
 
 The KKT conditions at each branch point are a :class:`lisfem.solver.kkt_point.KKTPoint` (its
 linearisation, Lagrangian gradient, least-squares multipliers at the start, reduced-Hessian
@@ -344,9 +346,18 @@ def _level_runs(builder, parameter, start, stop, fixed, levels, max_steps, ds, c
 
 
 def _point_row(parameter, br, pt, edges):
+    """One branch point's row. The branch is followed with the walls inactive (a vertex a wall
+    held at the start is not held along the branch), so every point is checked for
+    admissibility: a point with a vertex through a wall, crossing edges or a negative radius is
+    a failed row with the reason, never a success."""
+    from lisfem.solver.admissibility import admissibility
     from lisfem.solver.solution import pressures_of
     n, nb = br.n, br.nb
-    row = {parameter: float(pt.lam), "success": True, "message": "arclength point",
+    state = br.prob.unpack(pt.y[:n], base=br.scene0.state)
+    problems = admissibility(br.scene0.with_state(state))
+    row = {parameter: float(pt.lam), "success": not problems,
+           "message": "arclength point" if not problems else
+           "arclength point, inadmissible: " + "; ".join(problems),
            "start": "arclength", "edges": int(max(edges)), "nit": int(pt.nit),
            "energy": float(pt.lin.energy)}
     for name, p in dict(pressures_of(br.prob, pt.y[n:n + nb])).items():
