@@ -22,6 +22,7 @@ from lisfem.runtime import roundoff
 from lisfem.solver.admissibility import admissibility
 from lisfem.assembly.problem import Problem
 from lisfem.solver.equal_edges import EqualEdges
+from lisfem.solver.kkt_point import KKTPoint
 from lisfem.solver.kkt_step import (initial_multipliers, kkt_step, lazy, min_norm_step, projector,
                                     scales)
 from lisfem.solver.line_search import Merit, line_search
@@ -105,7 +106,7 @@ def run(prob: Problem, coords, nu_b, nu_c, *, level, history, options=None, prob
             st.nu_c = nc0[:m_fix]
             walls.mu[walls.active] = np.maximum(nc0[m_fix:], 0.0)
             need_multipliers = False
-        lin_base = spacing.augment(prob.linearize(C, st.nu_b, st.nu_c[:m]), C, st.nu_c[m:])
+        lin_base = KKTPoint(prob, C, equal_edges=spacing, nu_b=st.nu_b, nu_c=st.nu_c).lin
         lin = walls.augment(lin_base, C)
         vals = [lin.energy, lin.grad, lin.volumes, lin.cons, lin.hess.data]
         if not all(np.all(np.isfinite(v)) for v in vals):
@@ -205,7 +206,7 @@ def roundoff_probe(prob, st: IterState, spacing, lin, lin_base, C, cvol, steps, 
     walls.active, walls.mu, walls.released = (st.walls.active.copy(), st.walls.mu.copy(),
                                               st.walls.released.copy())
     ps = replace(st, walls=walls, shift=0.0, rho=None, kkt=None)
-    m, m_fix = prob.m, len(st.nu_c)
+    m_fix = len(st.nu_c)
     out = []
     for _ in range(steps):
         step = kkt_step(ps, lin, lin_base, C, cvol, L=L, F=F, vscale=vscale, local=True,
@@ -218,7 +219,7 @@ def roundoff_probe(prob, st: IterState, spacing, lin, lin_base, C, cvol, steps, 
         walls.mu[walls.active] = nu[m_fix:m_fix + walls.k]
         ps.nu_b = nu[m_fix + walls.k:]
         C = prob.unpack(ps.X, ps.base)
-        lin_base = spacing.augment(prob.linearize(C, ps.nu_b, ps.nu_c[:m]), C, ps.nu_c[m:])
+        lin_base = KKTPoint(prob, C, equal_edges=spacing, nu_b=ps.nu_b, nu_c=ps.nu_c).lin
         lin = walls.augment(lin_base, C)
         cvol = lin.volumes - prob.targets
         out.append(dict(coords=C, nu_b=np.array(ps.nu_b), energy=float(lin.energy)))
