@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from lisfem import mesh
+from lisfem.mesh import operations
 from lisfem.exact.catalogue import sessile_drop
 from lisfem.model.elements import StringArc, StringSegment, arc_points, arc_segment_moment_factor
 from lisfem.solver import minimize
@@ -123,7 +124,7 @@ def test_index_stable_operations_keep_a_chain_of_arcs_on_its_circle():
         assert sc.element == "arc", name
         assert _on_circle(sc, sol.scene) < 1e-12, name
         assert body_volumes(sc)["drop"] == pytest.approx(area, rel=1e-12), name
-    L = mesh._lengths(ops["redistribute"])
+    L = operations._lengths(ops["redistribute"])
     assert np.ptp(L) < 1e-12 * L.max()                               # equal arc lengths
 
 

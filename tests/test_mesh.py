@@ -5,7 +5,8 @@ import pytest
 
 import lisfem
 from lisfem import mesh
-from lisfem.mesh import tangle
+from lisfem.mesh import tangle, topology
+from lisfem.model.local_circles import redistribute_points
 from lisfem.model.scene import Body, Scene
 
 d = np.radians
@@ -108,7 +109,7 @@ def test_redistribute_changes_a_smooth_curve_at_third_order():
         u = np.linspace(0, 1, n + 1)
         t = 0.2 + 2.5 * (u + 0.15 * np.sin(2 * np.pi * u))     # uneven spacing
         P = np.c_[2 * np.cos(t), np.sin(t)]
-        Q = mesh.redistribute_points(P)
+        Q = redistribute_points(P)
         assert np.array_equal(Q[[0, -1]], P[[0, -1]])
         L = np.linalg.norm(np.diff(Q, axis=0), axis=1)
         L0 = np.linalg.norm(np.diff(P, axis=0), axis=1)
@@ -134,7 +135,7 @@ def brute_force_pairs(X, E):
         for j in range(i + 1, len(E)):
             if set(E[i]) & set(E[j]):
                 continue
-            hit = mesh._segments_intersect(X[E[i, 0]][None], X[E[i, 1]][None],
+            hit = tangle._segments_intersect(X[E[i, 0]][None], X[E[i, 1]][None],
                                            X[E[j, 0]][None], X[E[j, 1]][None])[0]
             if hit:
                 pairs.add((i, j))
@@ -228,7 +229,7 @@ def test_chains_recorded_by_rebuild_match_a_fresh_walk(op):
                "redistribute": lambda: mesh.redistribute(s),
                "refine_long": lambda: mesh.refine_long(s, edge_lengths(s).mean())}[op]()
         recorded = mesh.chains(new)
-        assert recorded == mesh._walk_chains(new)
+        assert recorded == topology._walk_chains(new)
         # and the cache keys on topology only: moved coordinates find the same chains
         moved = new.with_vertices(new.vertices * 1.01)
         assert mesh.chains(moved) == recorded

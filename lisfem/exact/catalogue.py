@@ -78,7 +78,8 @@ def with_builder_element(build, model: str, element: str, resolution, minimum: i
     if m < minimum:
         raise ValueError(f"resolution must be at least {minimum} {el.name} edges per "
                          f"interface, got {m!r}")
-    from lisfem.mesh import chains, resample
+    from lisfem.mesh.resampling import resample
+    from lisfem.mesh.topology import chains
     linear = build(2 * m)
     out = resample(linear, [m] * len(chains(linear)), element=el.name)
     return replace(out, metadata=dict(out.metadata, element=el.name, resolution=m))

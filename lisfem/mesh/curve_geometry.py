@@ -64,7 +64,7 @@ def interface_path(scene, name: str, start: int) -> np.ndarray:
 
     When the interface is one chain of :func:`lisfem.mesh.chains` (cached per topology) that
     ends at ``start``, that chain is the path; otherwise the edges are walked."""
-    from lisfem.mesh import chains
+    from lisfem.mesh.topology import chains
 
     k = scene.interface_names.index(name) if name in scene.interface_names else None
     if k is not None:

@@ -21,8 +21,8 @@ import numpy as np
 from lisfem.model.elements import element_of
 from lisfem.model.local_circles import menger as _menger
 from lisfem.model import boundary
-from lisfem.mesh.topology import (_chain_points, _edge_fields, _incident_pairs, _vertex_attributes,
-                                  chain_dofs, chains, special_vertices)
+from lisfem.mesh.topology import (carried_edge_fields, carried_vertex_attributes, chain_dofs,
+                                  chain_coordinates, chains, incident_edges, special_vertices)
 from lisfem.model.scene import Scene
 
 
@@ -95,7 +95,7 @@ def _local_curvatures(scene: Scene, sel: np.ndarray, plain: np.ndarray) -> np.nd
     of the vertex triples along the chain the edge belongs to (as :func:`_edge_curvatures`)."""
     V = scene.vertices
     a, b = scene.edges[sel, 0], scene.edges[sel, 1]
-    pairs = _incident_pairs(scene)
+    pairs = incident_edges(scene)
     prev, nxt = _across(scene, plain, a, sel, pairs), _across(scene, plain, b, sel, pairs)
     k_a = np.where(prev >= 0, _menger(V[prev], V[a], V[b]), np.nan)
     k_b = np.where(nxt >= 0, _menger(V[a], V[b], V[nxt]), np.nan)
@@ -187,9 +187,9 @@ def split_edges(scene: Scene, which=None) -> Scene:
                    **bfields,
                    fixed=np.r_[scene.fixed, scene.edge_fixed[sel]], vertex_constraints=vcons,
                    bodies=tuple(bodies), point_terms=tuple(points),
-                   vertex_attributes=_vertex_attributes(scene, np.r_[np.arange(nv),
+                   vertex_attributes=carried_vertex_attributes(scene, np.r_[np.arange(nv),
                                                                      np.full(k, -1)]),
-                   **_edge_fields(scene, np.r_[np.arange(ne), sel]))
+                   **carried_edge_fields(scene, np.r_[np.arange(ne), sel]))
 
 
 def refine_long(scene: Scene, max_length: float) -> Scene:
@@ -225,9 +225,9 @@ def _compact(scene: Scene, keep_v: np.ndarray, keep_e: np.ndarray, edges, dofs=N
                    bodies=tuple(bodies), point_terms=pts,
                    terms=tuple(t.carry(vmap) for t in scene.terms),
                    landmarks={k: int(vmap[v]) for k, v in scene.landmarks.items()},
-                   vertex_attributes=_vertex_attributes(scene, kv),
+                   vertex_attributes=carried_vertex_attributes(scene, kv),
                    **boundary.vertex_fields(scene, kv),
-                   **_edge_fields(scene, np.flatnonzero(keep_e)))
+                   **carried_edge_fields(scene, np.flatnonzero(keep_e)))
 
 
 def delete_short(scene: Scene, min_length: float) -> Scene:
@@ -244,7 +244,7 @@ def delete_short(scene: Scene, min_length: float) -> Scene:
         L = _lengths(scene)
         E = scene.edges
         plain = ~special_vertices(scene)
-        order, first, eid = _incident_pairs(scene)
+        order, first, eid = incident_edges(scene)
         used = np.zeros(scene.n_vertices, bool)
         keep_v = np.ones(scene.n_vertices, bool)
         keep_e = np.ones(scene.n_edges, bool)
@@ -303,7 +303,7 @@ def average_vertices(scene: Scene) -> Scene:
     for ch in chains(scene):
         if len(ch.edges) < 2 or scene.edge_boundary[ch.edges[0]] >= 0:
             continue       # (a chain on a BOUNDARY curve: its vertices stay on the curve)
-        P = _chain_points(scene, ch)
+        P = chain_coordinates(scene, ch)
         Q, d = el.chain_average(P, chain_dofs(scene, ch), ch.closed)
         inner = list(ch.vertices[:-1] if ch.closed else ch.vertices[1:-1])
         new[inner] = Q[:-1][:len(inner)] if ch.closed else Q[1:-1]

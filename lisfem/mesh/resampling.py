@@ -28,9 +28,9 @@ import numpy as np
 
 from lisfem.model.elements import element_for, element_of
 from lisfem.model import boundary
-from lisfem.mesh.topology import (Chain, _chain_points, _edge_fields, _membership, _remember,
-                                  _topology_key, _vertex_attributes, chain_dofs, chains,
-                                  special_vertices)
+from lisfem.mesh.topology import (Chain, body_membership, carried_edge_fields,
+                                  carried_vertex_attributes, chain_coordinates, chain_dofs, chains,
+                                  remember_chains, special_vertices, topology_key)
 from lisfem.model.scene import Scene
 
 
@@ -62,7 +62,7 @@ def rebuild(scene: Scene, chain_points: list[tuple], *, chain_dofs: list | None 
     new_index = np.full(scene.n_vertices, -1, dtype=np.int64)
     new_index[spec] = np.arange(len(spec))
     V0 = np.asarray(scene.vertices)
-    memb = _membership(scene)
+    memb = body_membership(scene)
     nv, ne = len(spec), 0
     vert_blocks, edge_blocks, parents = [V0[spec]], [], []
     body_edges = [[] for _ in scene.bodies]
@@ -127,13 +127,13 @@ def rebuild(scene: Scene, chain_points: list[tuple], *, chain_dofs: list | None 
                   edges=np.concatenate(edge_blocks) if edge_blocks else np.zeros((0, 2), int),
                   fixed=fixed, vertex_constraints=vcons, bodies=bodies, point_terms=points,
                   terms=tuple(t.carry(new_index) for t in scene.terms),
-                  landmarks=landmarks, vertex_attributes=_vertex_attributes(scene, parent_v),
+                  landmarks=landmarks, vertex_attributes=carried_vertex_attributes(scene, parent_v),
                   **bfields, element=element,
                   edge_dofs=np.concatenate(turning) if turning else None,
-                  **_edge_fields(scene, np.concatenate(parents) if parents
+                  **carried_edge_fields(scene, np.concatenate(parents) if parents
                                  else np.zeros(0, np.int64)))
     new_chains.sort(key=lambda ch: min(ch.edges))
-    _remember(_topology_key(out), tuple(new_chains))
+    remember_chains(topology_key(out), tuple(new_chains))
     return out
 
 
@@ -190,7 +190,7 @@ def refine(scene: Scene, counts: list[int] | None = None) -> Scene:
     el = element_of(scene)
     out, dofs = [], []
     for i, ch in enumerate(chains(scene)):
-        P = _chain_points(scene, ch)
+        P = chain_coordinates(scene, ch)
         ne = len(ch.edges)
         target = 2 * ne if counts is None else int(counts[i])
         if not ne <= target <= 2 * ne:
@@ -216,7 +216,7 @@ def resample(scene: Scene, counts: list[int], element: str | None = None) -> Sce
     new = old if element is None else element_for(scene.model, element)
     out, dofs = [], []
     for i, ch in enumerate(chains(scene)):
-        P = _chain_points(scene, ch)
+        P = chain_coordinates(scene, ch)
         D = old.chain_polyline(P, chain_dofs(scene, ch))
         Q, d = new.chain_resample(D, max(1, int(counts[i])), at_vertices=not old.n_dofs)
         out.append((ch, Q))
@@ -278,7 +278,7 @@ def coarsen(scene: Scene, factor: int = 2, *, min_edges: int = 1) -> Scene:
     el = element_of(scene)
     out, dofs = [], []
     for ch in chains(scene):
-        P = _chain_points(scene, ch)
+        P = chain_coordinates(scene, ch)
         ne = len(P) - 1
         m = min(ne, max(int(min_edges), -(-ne // factor)))
         idx = np.unique(np.round(np.linspace(0, ne, m + 1)).astype(int))
@@ -301,7 +301,7 @@ def redistribute(scene: Scene, counts: list[int] | None = None) -> Scene:
     el = element_of(scene)
     out, dofs = [], []
     for i, ch in enumerate(chains(scene)):
-        P = _chain_points(scene, ch)
+        P = chain_coordinates(scene, ch)
         m = None if counts is None else max(1, int(counts[i]))
         Q, d = el.chain_redistribute(P, chain_dofs(scene, ch), m, ch.closed)
         moved = (ch, Q)   # the same vertices, moved

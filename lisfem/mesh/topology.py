@@ -42,7 +42,8 @@ class Chain:
         return self.vertices[0] == self.vertices[-1]
 
 
-def _membership(scene: Scene) -> dict:
+def body_membership(scene: Scene) -> dict:
+    """Edge -> {body index: summed orientation sign} for every edge on a body's boundary."""
     memb: dict = {}
     for j, b in enumerate(scene.bodies):
         for k, s in zip(b.edges, b.signs):
@@ -73,7 +74,7 @@ def special_vertices(scene: Scene) -> np.ndarray:
     m = len(E)
     if m == 0:
         return spec
-    order, first, eid = _incident_pairs(scene)
+    order, first, eid = incident_edges(scene)
     leaves = np.concatenate([np.ones(m), -np.ones(m)])      # +1: the edge leaves the vertex
     cand = np.flatnonzero(~spec)
     k1, k2 = order[first[cand]], order[first[cand] + 1]
@@ -107,7 +108,7 @@ def _attribute_codes(scene: Scene) -> np.ndarray | None:
     return np.array([index.setdefault(k, len(index)) for k in keys], dtype=np.int64)
 
 
-def _edge_fields(scene: Scene, parent: np.ndarray) -> dict:
+def carried_edge_fields(scene: Scene, parent: np.ndarray) -> dict:
     """The per-edge fields of new edges, edge ``i`` taking those of old edge ``parent[i]``
     (keyword arguments for :func:`dataclasses.replace`)."""
     parent = np.asarray(parent, dtype=np.int64)
@@ -122,7 +123,7 @@ def _edge_fields(scene: Scene, parent: np.ndarray) -> dict:
     return out
 
 
-def _vertex_attributes(scene: Scene, parent: np.ndarray) -> dict:
+def carried_vertex_attributes(scene: Scene, parent: np.ndarray) -> dict:
     """``vertex_attributes`` of new vertices: vertex ``i`` takes those of old vertex
     ``parent[i]``, or ``()`` where ``parent[i] < 0`` (a created vertex)."""
     return {k: tuple(v[p] if p >= 0 else () for p in np.asarray(parent).tolist())
@@ -133,7 +134,7 @@ _CHAIN_CACHE: "OrderedDict[tuple, tuple]" = OrderedDict()
 _CHAIN_CACHE_SIZE = 64
 
 
-def _topology_key(scene: Scene) -> tuple:
+def topology_key(scene: Scene) -> tuple:
     """Everything :func:`chains` depends on (the topology and the per-edge and per-vertex
     attributes, not the coordinates); hashing it costs ~50 us at 800 vertices, walking the
     chains ~3 ms."""
@@ -148,7 +149,9 @@ def _topology_key(scene: Scene) -> tuple:
             scene.edge_boundary.tobytes())
 
 
-def _remember(key: tuple, found: tuple) -> None:
+def remember_chains(key: tuple, found: tuple) -> None:
+    """Cache the chains ``found`` of the scene whose :func:`topology_key` is ``key`` (for a
+    rebuild that knows its new chains, so :func:`chains` need not walk them)."""
     _CHAIN_CACHE[key] = found
     _CHAIN_CACHE.move_to_end(key)
     while len(_CHAIN_CACHE) > _CHAIN_CACHE_SIZE:
@@ -163,11 +166,11 @@ def chains(scene: Scene) -> list[Chain]:
     only on the topology, so it is cached by it (a Newton solve asks for the chains of the same
     mesh at every new position; :func:`rebuild` records the chains it creates).
     """
-    key = _topology_key(scene)
+    key = topology_key(scene)
     found = _CHAIN_CACHE.get(key)
     if found is None:
         found = tuple(_walk_chains(scene))
-        _remember(key, found)
+        remember_chains(key, found)
     else:
         _CHAIN_CACHE.move_to_end(key)
     return list(found)
@@ -239,11 +242,12 @@ def arc_polyline(P: np.ndarray, phi: np.ndarray, per_edge: int = 16) -> np.ndarr
 
 
 
-def _chain_points(scene: Scene, ch: Chain) -> np.ndarray:
+def chain_coordinates(scene: Scene, ch: Chain) -> np.ndarray:
+    """The coordinates of the chain's vertices, in walking order, shape ``(len, 2)``."""
     return np.asarray(scene.vertices)[list(ch.vertices)]
 
 
-def _incident_pairs(scene: Scene):
+def incident_edges(scene: Scene):
     """``(order, first, eid)``: the edges at vertex ``v`` are ``eid[order[first[v] + i]]``,
     ``i < degree(v)``, in edge order."""
     E = scene.edges

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lisfem.mesh import crossing_pairs
+from lisfem.mesh.tangle import crossing_pairs
 from lisfem.model.scene import Scene
 
 _WALL_TOL = 1e-9    # relative to the scene's size: a vertex this far through a wall is "through"

@@ -19,7 +19,7 @@ import numpy as np
 
 from lisfem.runtime.kernels import require_float64
 from lisfem.assembly.problem import Problem
-from lisfem.mesh import chain_edge_counts, level_counts, refine, resample
+from lisfem.mesh.resampling import chain_edge_counts, level_counts, refine, resample
 from lisfem.model.scene import Scene
 from lisfem.solver import iteration
 from lisfem.solver.options import SolverOptions

@@ -6,7 +6,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from lisfem.assembly.problem import Linearization, Problem, hessian_plan
-from lisfem.mesh import chains
+from lisfem.mesh.topology import chains
 
 
 class EqualEdges:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lisfem.assembly.problem import Problem
-from lisfem.mesh import edges_cross
+from lisfem.mesh.tangle import edges_cross
 from lisfem.solver.kkt_step import min_norm_step
 
 

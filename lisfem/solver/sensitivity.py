@@ -612,7 +612,7 @@ def with_errors(estimate, wrt, *, estimator, builder=None, params=None, quantiti
     (its errors raise); a coarser level that cannot is left out. ``estimator`` is
     :func:`lisfem.accuracy.best_levels` (passed in: lisfem.accuracy calls this function,
     so this module does not import it)."""
-    from lisfem.mesh import chain_edge_counts
+    from lisfem.mesh.resampling import chain_edge_counts
 
     sol = estimate.solution
     finest = sensitivities(sol, wrt, builder=builder, params=params, quantities=quantities)

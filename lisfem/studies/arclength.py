@@ -313,7 +313,7 @@ def _level_runs(builder, parameter, start, stop, fixed, levels, max_steps, ds, c
     """One :func:`follow` per mesh level (coarse to fine, halving the builder's resolution);
     ``on_finest(br, point, edges)`` is called with each branch point of the finest level as
     soon as it is found."""
-    from lisfem.mesh import chain_edge_counts, resample
+    from lisfem.mesh.resampling import chain_edge_counts, resample
     from lisfem.solver import minimize
     fresh0 = builder(**fixed, **{parameter: start})
     counts = chain_edge_counts(fresh0)

@@ -156,7 +156,7 @@ def march_targets(scene: Scene, previous_targets: Mapping, *, coarse: int = 8,
     coarse Scene at the new targets (its equilibrium) and the Newton iterations spent, or
     ``(None, nit)`` if no marching is needed or a step fails.
     """
-    from lisfem.mesh import chain_edge_counts, level_counts, resample
+    from lisfem.mesh.resampling import chain_edge_counts, level_counts, resample
     from lisfem.solver import SolverOptions, newton
 
     opts = SolverOptions.resolve(options, **option_keywords).replace(check_stability=False)
@@ -230,7 +230,7 @@ class _ElementBuilder:
         self.builder, self.element = builder, element
 
     def __call__(self, **kw):
-        from lisfem.mesh import chain_edge_counts, with_element
+        from lisfem.mesh.resampling import chain_edge_counts, with_element
         scene = self.builder(**kw)
         return with_element(scene, self.element, chain_edge_counts(scene))
 
