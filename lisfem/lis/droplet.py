@@ -137,7 +137,7 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
         if m < 1:
             raise ValueError(f"resolution must be at least 1 {el.name} edge per interface, "
                              f"got {m!r}")
-        from lisfem.mesh import resample
+        from lisfem.mesh.resampling import resample
         linear = lis_droplet(model, theta_o=theta_o, theta_w=theta_w, theta_g=theta_g,
                              theta_ow_cb=theta_ow_cb, theta_og_cb=theta_og_cb,
                              droplet_volume=droplet_volume, oil_volume=oil_volume,
