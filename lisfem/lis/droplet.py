@@ -20,7 +20,8 @@ from lisfem.model import validation
 from lisfem.exact.catalogue import (AXIS, SUBSTRATE, WALL, cap_radius, check_model, check_positive,
                                     check_resolution, polygon_content)
 from lisfem.lis.names import INTERFACES, KIND
-from lisfem.model.scene import Body, PointTerm, Scene, coordinate_x, disc_area
+from lisfem.model.scene import Scene, coordinate_x, disc_area
+from lisfem.model.builtin_terms import Body, PointTerm
 
 
 #: the builder's named parameters (radians, and volumes as in :func:`lis_droplet`)
