@@ -120,7 +120,8 @@ def se_scene(template, verts, edges):
     apex and the contacts; the model, tensions and bodies (targets, and each interface's sign
     in a body) are the template's. Surface Evolver keeps an edge's orientation when it splits
     it, so its edges run as the template's do."""
-    from lisfem.model.scene import Body, Scene
+    from lisfem.model.scene import Scene
+    from lisfem.model.builtin_terms import Body
     ids = sorted(verts)
     index = {v: i for i, v in enumerate(ids)}
     V = np.array([verts[v] for v in ids])

@@ -16,7 +16,6 @@ _PUBLIC = {
     # modules
     "analytic": ("lisfem.lis.analytic", None),          # the paper's closed forms (NumPy)
     "reference": ("lisfem.exact.reference", None),        # exact solutions the tests compare with
-    "scenes": ("lisfem.scenes", None),              # every builder, one import away
     "lis": ("lisfem.lis", None),                    # the LIS problem kind
     # builders
     "lis_droplet": ("lisfem.lis", "lis_droplet"),
@@ -27,9 +26,9 @@ _PUBLIC = {
     "young_laplace": ("lisfem.exact.young_laplace", None),   # exact drops with gravity (shooting)
     # a scene and its parts
     "Scene": ("lisfem.model.scene", "Scene"),
-    "Body": ("lisfem.model.scene", "Body"),
-    "LevelSet": ("lisfem.model.scene", "LevelSet"),
-    "PointTerm": ("lisfem.model.scene", "PointTerm"),
+    "Body": ("lisfem.model.builtin_terms", "Body"),
+    "LevelSet": ("lisfem.model.builtin_terms", "LevelSet"),
+    "PointTerm": ("lisfem.model.builtin_terms", "PointTerm"),
     # terms (extension point: lisfem.model.terms, docs/architecture.md)
     "Term": ("lisfem.model.terms", "Term"),
     "EdgeIntegral": ("lisfem.model.terms", "EdgeIntegral"),

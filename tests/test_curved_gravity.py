@@ -149,7 +149,8 @@ def _pendant(model, bond, volume, n, element="linear", R=1.0):
     ``gravity = bond / R^2``; the guess a half ellipse of the volume; arcs resampled from twice
     as many straight edges."""
     from lisfem.exact.catalogue import AXIS
-    from lisfem.model.scene import Body, Scene
+    from lisfem.model.scene import Scene
+    from lisfem.model.builtin_terms import Body
     half = volume / 2 if model == "string" else volume
     h = 4 * half / (math.pi * R) if model == "string" else 3 * half / (2 * math.pi * R * R)
     m = 2 * n if element == "arc" else n

@@ -6,7 +6,8 @@ import pytest
 from lisfem.runtime.kernels import jax, jnp
 from lisfem.assembly.problem import Problem
 from lisfem.model.elements import AxisymmetricSegment, StringSegment
-from lisfem.model.scene import Body, LevelSet, PointTerm, Scene, coordinate_x, disc_area
+from lisfem.model.scene import Scene, coordinate_x, disc_area
+from lisfem.model.builtin_terms import Body, LevelSet, PointTerm
 
 RNG = np.random.default_rng(7)
 

@@ -50,7 +50,8 @@ def test_a_hand_built_lis_scene_gets_its_kind_in_a_fresh_process():
     code = """
 import sys
 import numpy as np
-from lisfem.model.scene import Body, Scene
+from lisfem.model.scene import Scene
+from lisfem.model.builtin_terms import Body
 from lisfem.model import kinds
 assert not any(m.startswith("lisfem.lis") for m in sys.modules), sorted(sys.modules)
 # a scene with the LIS interfaces and landmarks (the kind's matches), built by hand

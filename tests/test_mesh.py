@@ -7,7 +7,8 @@ import lisfem
 from lisfem import mesh
 from lisfem.mesh import tangle, topology
 from lisfem.model.local_circles import redistribute_points
-from lisfem.model.scene import Body, Scene
+from lisfem.model.scene import Scene
+from lisfem.model.builtin_terms import Body
 
 d = np.radians
 

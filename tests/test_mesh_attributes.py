@@ -9,7 +9,8 @@ import lisfem
 import lisfem.evolver
 from lisfem import mesh
 from lisfem.evolver import engine
-from lisfem.model.scene import Body, LevelSet, Scene
+from lisfem.model.scene import Scene
+from lisfem.model.builtin_terms import Body, LevelSet
 
 
 def above(x, y):

@@ -12,8 +12,8 @@ from lisfem.model import integrals
 from lisfem.mesh.resampling import refine, resample
 from lisfem.mesh.operations import delete_short
 from lisfem.model.builtin_terms import Gravity, LineTension
-from lisfem.model.scene import (Body, LevelSet, PointTerm, PointTermPair, axis_x0, coordinate_x,
-                                disc_area, substrate_y0)
+from lisfem.model.scene import axis_x0, coordinate_x, disc_area, substrate_y0
+from lisfem.model.builtin_terms import Body, LevelSet, PointTerm, PointTermPair
 from lisfem.model.terms import ORDER, Physics
 
 

@@ -14,7 +14,8 @@ from lisfem.solver.continuation import scene_path
 from lisfem.evolver import load_fe
 from lisfem.evolver.solve_file import run_file
 from lisfem.mesh import crossing_pairs, refine, resample
-from lisfem.model.scene import Body, LevelSet, Scene, axis_x0, substrate_y0
+from lisfem.model.scene import Scene, axis_x0, substrate_y0
+from lisfem.model.builtin_terms import Body, LevelSet
 
 from helpers import UNREACHABLE_VOLUME_FE
 

@@ -37,7 +37,8 @@ from lisfem.runtime import roundoff
 from lisfem.runtime.kernels import Kernel, jax, jnp
 from lisfem.model.elements import carries_dofs, element_for
 from lisfem.model.elements import length as segment_length
-from lisfem.model.scene import Body, Scene
+from lisfem.model.scene import Scene
+from lisfem.model.builtin_terms import Body
 from lisfem.model.builtin_terms import Gravity, LineTension
 
 _MIN_BUCKET = 64

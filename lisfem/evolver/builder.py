@@ -17,7 +17,8 @@ import numpy as np
 from lisfem.model.boundary import BoundaryCurve
 from lisfem.model.boundary import place as boundary_place
 from lisfem.model.kinds import registered as registered_kinds
-from lisfem.model.scene import Body, LevelSet, PointTerm, Scene
+from lisfem.model.scene import Scene
+from lisfem.model.builtin_terms import Body, LevelSet, PointTerm
 from lisfem.evolver import commands as C
 from lisfem.evolver import quantity_terms
 from lisfem.evolver.errors import FeError

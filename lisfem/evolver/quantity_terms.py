@@ -149,7 +149,7 @@ def build(d, tensions, edge_attributes, bodies, point_terms, terms):
     """Add the quantities of ``d`` to the scene's pieces (in place: ``tensions`` array,
     ``edge_attributes``/``bodies``/``point_terms``/``terms`` lists); returns
     ``{name: QuantitySpec}``."""
-    from lisfem.model.scene import Body, PointTerm
+    from lisfem.model.builtin_terms import Body, PointTerm
     if not d.quantities and not d.instances:
         return {}
     if d.model != "string" or d.quadratic_tok is not None:

@@ -18,8 +18,8 @@ import numpy as np
 from lisfem.runtime import roundoff
 from lisfem.model import validation
 from lisfem.model.elements import element_for
-from lisfem.model.scene import (Body, LevelSet, PointTerm, Scene, axis_x0, coordinate_x, disc_area,
-                                substrate_y0)
+from lisfem.model.scene import Scene, axis_x0, coordinate_x, disc_area, substrate_y0
+from lisfem.model.builtin_terms import Body, LevelSet, PointTerm
 
 AXIS = LevelSet("axis x=0", axis_x0)
 SUBSTRATE = LevelSet("substrate y=0", substrate_y0)

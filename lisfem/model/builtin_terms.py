@@ -148,7 +148,7 @@ class Gravity(Term):
     """``g * sum over bodies of density * integral y dV`` (the elements' ``moment``), the
     term view of ``Scene.gravity``; 0 is off.
 
-    The densities stay on the bodies (:class:`~lisfem.model.scene.Body`, coefficient
+    The densities stay on the bodies (:class:`~lisfem.model.builtin_terms.Body`, coefficient
     ``"density/<body>"``): a density is the body's material, it travels with the body's edges
     and targets through every mesh operation and ``Scene(bodies=...)`` declares it there.
     ``densities`` is a read-only copy (the bodies' order) for :meth:`only_targets_differ`:

@@ -8,7 +8,7 @@ A scene carries ``parameters`` (name -> float, e.g. ``theta_o`` in radians or
 
 ==========================  ================================================================
 ``tension/<interface>``     the line tension of every edge of that interface
-``weights/<point term>``    the weights of a :class:`~lisfem.model.scene.PointTerm` (a scalar is
+``weights/<point term>``    the weights of a :class:`~lisfem.model.builtin_terms.PointTerm` (a scalar is
                             broadcast to its vertices)
 ``target/<name>``           a body's target volume, or a constraint term's target
 ``pressure/<body>``         a body's prescribed pressure

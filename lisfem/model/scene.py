@@ -4,8 +4,9 @@ A :class:`Scene` is a mesh plus terms (:mod:`lisfem.model.terms`): vertices and 
 tension of each edge, bodies (volume constraints), level-set constraints, point terms, gravity
 and generic terms (edge integrals), with the named parameters their coefficients come from
 (:mod:`lisfem.model.parameters`). :class:`Body`, :class:`PointTerm` and :class:`LevelSet` are terms
-(:class:`lisfem.model.terms.Term`) stored in their own fields; the line tension and gravity are stored
-as ``Scene.tensions`` and ``Scene.gravity`` and seen as terms through :meth:`Scene.physics`.
+(:class:`lisfem.model.terms.Term`, defined in :mod:`lisfem.model.builtin_terms`) stored in their
+own fields; the line tension and gravity are stored as ``Scene.tensions`` and ``Scene.gravity``
+and seen as terms through :meth:`Scene.physics`.
 The solver assembles exactly the terms a scene declares and nothing else; there is no
 LIS-specific code here.
 
@@ -34,8 +35,7 @@ from typing import Mapping
 
 import numpy as np
 
-from lisfem.model.builtin_terms import (Body, LevelSet, PointTerm, PointTermPair, VertexTerm)  # noqa: F401
-from lisfem.model.builtin_terms import Gravity, LineTension
+from lisfem.model.builtin_terms import Body, Gravity, LineTension
 
 MODELS = ("string", "axisymmetric")
 

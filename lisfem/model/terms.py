@@ -21,10 +21,10 @@ Every term knows
   so nothing needs remapping); a term that names vertices gets the old -> new vertex map.
 
 The built-in terms are terms of this protocol too (:mod:`lisfem.model.builtin_terms`): the line
-tension (``LineTension``), gravity (``Gravity``), the volumes (:class:`~lisfem.model.scene.Body`, a
+tension (``LineTension``), gravity (``Gravity``), the volumes (:class:`~lisfem.model.builtin_terms.Body`, a
 constraint with a target or a prescribed pressure), the vertex terms
-(:class:`~lisfem.model.scene.PointTerm`, energy, body content or a constraint of their own) and the
-level sets (:class:`~lisfem.model.scene.LevelSet`, one constraint row per vertex). The scene *stores*
+(:class:`~lisfem.model.builtin_terms.PointTerm`, energy, body content or a constraint of their own) and the
+level sets (:class:`~lisfem.model.builtin_terms.LevelSet`, one constraint row per vertex). The scene *stores*
 them in their own fields, the form its builders write and the fused edge kernel of
 :mod:`lisfem.assembly.problem` reads: ``Scene.tensions`` (per edge), ``Scene.gravity`` (with the
 bodies' densities), ``Scene.bodies``, ``Scene.point_terms``, ``Scene.constraints``; the line
@@ -38,8 +38,8 @@ Surface Evolver's named quantities map onto these (the datafile reader's job):
 ``edge_scalar_integral f(x, y)`` is ``EdgeIntegral`` with the integrand ``f(x, y) sqrt(dx^2 +
 dy^2)``; ``edge_vector_integral (Fx, Fy)`` is ``Fx dx + Fy dy``; ``edge_general_integral``
 is the integrand itself (homogeneous of degree 1 in the tangent); ``vertex_scalar_integral`` is
-a :class:`~lisfem.model.scene.PointTerm` (the generic vertex term, also named
-``lisfem.model.scene.VertexTerm``). ``energy`` quantities have role ``"energy"``, ``fixed``
+a :class:`~lisfem.model.builtin_terms.PointTerm` (the generic vertex term, also named
+``lisfem.model.builtin_terms.VertexTerm``). ``energy`` quantities have role ``"energy"``, ``fixed``
 ones role ``"constraint"`` with their target; ``modulus`` is the coefficient.
 """
 
