@@ -397,7 +397,9 @@ def _ceval(n, env, path, lookup):
 
 # --- compilation to closures ------------------------------------------------------------------
 
-def _xp_funcs(xp):
+def array_functions(xp):
+    """The datafile functions (``sqrt``, ``atan2``, ...) on array module ``xp`` (NumPy or
+    jax.numpy); ``asin``/``acos`` clip their argument to [-1, 1]."""
     def clip1(a):
         return xp.clip(a, -1.0, 1.0)
     return {
@@ -410,7 +412,7 @@ def _xp_funcs(xp):
     }
 
 
-def _build(n, xp, funcs, coords, env):
+def compile_node(n, xp, funcs, coords, env):
     """A closure ``f(*coords) -> value`` for node ``n`` built on array module ``xp``."""
     if isinstance(n, Num):
         v = n.value
@@ -423,15 +425,15 @@ def _build(n, xp, funcs, coords, env):
         v = env[k] if k in env else CONSTANTS[k]     # a parameter may be a JAX tracer
         return lambda *c: v
     if isinstance(n, Unary):
-        f = _build(n.operand, xp, funcs, coords, env)
+        f = compile_node(n.operand, xp, funcs, coords, env)
         if n.op == "-":
             return lambda *c: -f(*c)
         if n.op == "+":
             return f
         return lambda *c: xp.where(f(*c) != 0, 0.0, 1.0)
     if isinstance(n, Binary):
-        a = _build(n.left, xp, funcs, coords, env)
-        b = _build(n.right, xp, funcs, coords, env)
+        a = compile_node(n.left, xp, funcs, coords, env)
+        b = compile_node(n.right, xp, funcs, coords, env)
         op = n.op
         table = {
             "+": lambda *c: a(*c) + b(*c),
@@ -454,13 +456,13 @@ def _build(n, xp, funcs, coords, env):
         }
         return table[op]
     if isinstance(n, Cond):
-        t = _build(n.test, xp, funcs, coords, env)
-        a = _build(n.then, xp, funcs, coords, env)
-        b = _build(n.other, xp, funcs, coords, env)
+        t = compile_node(n.test, xp, funcs, coords, env)
+        a = compile_node(n.then, xp, funcs, coords, env)
+        b = compile_node(n.other, xp, funcs, coords, env)
         return lambda *c: xp.where(t(*c) != 0, a(*c), b(*c))
     if isinstance(n, Call):
         fn = funcs[n.func]
-        args = [_build(a, xp, funcs, coords, env) for a in n.args]
+        args = [compile_node(a, xp, funcs, coords, env) for a in n.args]
         if len(args) == 1:
             g = args[0]
             return lambda *c: fn(g(*c))
@@ -529,7 +531,8 @@ class Formula:
     def __hash__(self):
         return hash(self._identity())
 
-    def _coordmap(self):
+    def coordinate_map(self):
+        """Coordinate name (each alias of ``coords``) -> argument index."""
         m = {}
         for j, c in enumerate(self.coords):
             for alias in c.split("|"):
@@ -539,7 +542,8 @@ class Formula:
     def __call__(self, *args):
         if self._jax is None:
             jnp = _jnp()
-            self._jax = _build(self.node, jnp, _xp_funcs(jnp), self._coordmap(), self.env)
+            self._jax = compile_node(self.node, jnp, array_functions(jnp), self.coordinate_map(),
+                                     self.env)
             self._jnp = jnp
         r = self._jax(*args)
         if isinstance(r, float):          # a constant formula: keep the argument's shape/type
@@ -549,7 +553,8 @@ class Formula:
     def numpy(self, *args):
         if self._np is None:
             import numpy as np
-            self._np = _build(self.node, np, _xp_funcs(np), self._coordmap(), self.env)
+            self._np = compile_node(self.node, np, array_functions(np), self.coordinate_map(),
+                                    self.env)
         import numpy as np
         args = [np.asarray(a, dtype=float) for a in args]
         with np.errstate(all="ignore"):
@@ -743,7 +748,7 @@ def _dual_pow(a, ga, b, gb):
 
 def _formula_value_and_grad(self, *point):
     """Value and gradient of the formula at a point (plain floats, no JAX)."""
-    return dual_eval(self.node, self.env, self._coordmap(), [float(p) for p in point])
+    return dual_eval(self.node, self.env, self.coordinate_map(), [float(p) for p in point])
 
 
 Formula.value_and_grad = _formula_value_and_grad

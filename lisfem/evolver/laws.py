@@ -2,7 +2,7 @@
 file's own expressions (:mod:`lisfem.model.parameters`).
 
 Every coefficient whose expression uses PARAMETERs gets a law ``law(p, xp)`` that evaluates
-that expression (:func:`lisfem.evolver.expr._build`, JAX-traceable in the parameters):
+that expression (:func:`lisfem.evolver.expr.compile_node`, JAX-traceable in the parameters):
 
 * ``tension/<interface>``: the edges' TENSION expression (one per interface; an interface
   whose edges have different expressions gets none);
@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from lisfem.evolver.expr import Formula, Node, _build, _xp_funcs, names_in, to_text
+from lisfem.evolver.expr import (Formula, Node, array_functions, compile_node, names_in,
+                                 to_text)
 
 #: PARAMETERs that are lisfem's controls, not physics
 NOT_PHYSICS = ("resolution",)
@@ -41,18 +42,18 @@ def _law(node: Node, base: dict):
     def law(p, xp):
         env = dict(base)
         env.update(p)
-        return _build(node, xp, _xp_funcs(xp), {}, env)()
+        return compile_node(node, xp, array_functions(xp), {}, env)()
     return law
 
 
 def _ratio_law(node: Node, coordmap: dict, point, base: dict):
     """``law(p, xp) = e(point; p) / e(point; p0)`` for an integrand ``e`` that is c(p) g(x)."""
-    denom = float(_build(node, np, _xp_funcs(np), coordmap, base)(*point))
+    denom = float(compile_node(node, np, array_functions(np), coordmap, base)(*point))
 
     def law(p, xp):
         env = dict(base)
         env.update(p)
-        return _build(node, xp, _xp_funcs(xp), coordmap, env)(*point) / denom
+        return compile_node(node, xp, array_functions(xp), coordmap, env)(*point) / denom
     return law
 
 
@@ -60,10 +61,10 @@ def _separable(node: Node, coordmap: dict, base: dict, names) -> tuple | None:
     """A point where ``e(x; p0) != 0`` if ``e(x; p) = c(p) g(x)`` (numerically), else None."""
     rng = np.random.default_rng(12345)
     pts = rng.uniform(0.2, 1.3, size=(7, 2))
-    funcs = _xp_funcs(np)
+    funcs = array_functions(np)
 
     def ev(env):
-        f = _build(node, np, funcs, coordmap, env)
+        f = compile_node(node, np, funcs, coordmap, env)
         with np.errstate(all="ignore"):
             return np.array([float(f(*pt)) for pt in pts])
 
@@ -161,7 +162,7 @@ def parameter_laws(d, scene) -> tuple:
         name = f"{c.name}.energy"
         if name not in points:
             continue        # no vertex on it: no term
-        cmap = e._coordmap()
+        cmap = e.coordinate_map()
         pt = _separable(e.node, cmap, base, sorted(deps))
         if pt is None:
             refuse(deps, f"the ENERGY integrand of {c.name} (not a coefficient times a shape)")
