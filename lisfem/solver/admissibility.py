@@ -15,7 +15,8 @@ import numpy as np
 from lisfem.mesh.tangle import crossing_pairs
 from lisfem.model.scene import Scene
 
-_WALL_TOL = 1e-9    # relative to the scene's size: a vertex this far through a wall is "through"
+#: relative to the scene's size: a vertex this far through a wall (or the axis) is "through"
+WALL_TOL = 1e-9
 
 
 def admissibility(scene: Scene, wall_values: np.ndarray | None = None, *,
@@ -40,20 +41,20 @@ def admissibility(scene: Scene, wall_values: np.ndarray | None = None, *,
         from lisfem.assembly.problem import Problem
         prob = Problem(scene)
         c = prob.wall_values(V, derivatives=False)[0] if wall_values is None else wall_values
-        for i in np.flatnonzero(c < -_WALL_TOL * size)[:max_messages]:
+        for i in np.flatnonzero(c < -WALL_TOL * size)[:max_messages]:
             v = int(prob.wall_vertex[i])
             name = scene.constraints[prob.wall_constraint[i]].name
             out.append(f"vertex {v} at ({V[v, 0]:.6g}, {V[v, 1]:.6g}) is through wall "
                        f"{name!r} (signed value {c[i]:.3g})")
     for (e, w), val in list(arc_wall_values(scene).items()):
-        if val < -_WALL_TOL * size and len(out) < max_messages:
+        if val < -WALL_TOL * size and len(out) < max_messages:
             out.append(f"arc edge {e} bulges through wall {scene.constraints[w].name!r} "
                        f"between its end points (signed value {val:.3g})")
     if scene.model == "axisymmetric":
-        for v in np.flatnonzero(V[:, 0] < -_WALL_TOL * size)[:max_messages]:
+        for v in np.flatnonzero(V[:, 0] < -WALL_TOL * size)[:max_messages]:
             out.append(f"vertex {int(v)} at ({V[v, 0]:.6g}, {V[v, 1]:.6g}) is through the axis")
         for e, val in arc_axis_values(scene).items():
-            if val < -_WALL_TOL * size and len(out) < max_messages:
+            if val < -WALL_TOL * size and len(out) < max_messages:
                 out.append(f"arc edge {e} bulges through the axis between its end points "
                            f"(smallest radius {val:.3g})")
     moving = np.flatnonzero(~np.all(scene.fixed[scene.edges], axis=1))

@@ -101,7 +101,7 @@ def tangled(prob: Problem, C: np.ndarray) -> bool:
 def _valid_arcs(prob: Problem, new: np.ndarray, start_tangled: bool) -> bool:
     """Arc edges: each turns by less than 1.9 pi, no arc bulges through a wall (or, axisymmetric,
     the axis) between its end points, and (unless the start was tangled) no two arcs cross (their sampled polylines)."""
-    from lisfem.solver.admissibility import (_WALL_TOL, arc_axis_values, arc_segments,
+    from lisfem.solver.admissibility import (WALL_TOL, arc_axis_values, arc_segments,
                                              arc_wall_values)
 
     sc = prob.scene
@@ -110,9 +110,9 @@ def _valid_arcs(prob: Problem, new: np.ndarray, start_tangled: bool) -> bool:
     trial = sc.with_state(new)
     V = trial.vertices
     size = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0))) or 1.0
-    if any(v < -_WALL_TOL * size for v in arc_wall_values(trial).values()):
+    if any(v < -WALL_TOL * size for v in arc_wall_values(trial).values()):
         return False
-    if sc.model == "axisymmetric" and any(v < -_WALL_TOL * size
+    if sc.model == "axisymmetric" and any(v < -WALL_TOL * size
                                           for v in arc_axis_values(trial).values()):
         return False
     if not start_tangled:
