@@ -5,7 +5,6 @@ element on every interface (``--element``, the ELEMENT datafile line)."""
 import math
 import os
 
-import numpy as np
 import pytest
 
 import lisfem
@@ -103,7 +102,7 @@ def test_sessile_drop_with_gravity_arc_estimates_cover_the_exact_drop(model):
 def test_sweep_with_arcs_continues_exactly():
     """Sweeps and continuation with arcs: a volume sweep (continuation) and an angle sweep
     (parameter continuation) stay exact (2D arcs) against lis_2d_exact."""
-    from lisfem.studies.line_sweep import sweep
+    from lisfem.studies.line_sweep import sweep_line
     d = math.radians
     cb = d(15)
 
@@ -116,7 +115,7 @@ def test_sweep_with_arcs_continues_exactly():
     for name, values, fixed in (("oil_volume", [0.01, 0.02, 0.05], dict(theta_o=d(40))),
                                 ("theta_o", [d(40), d(42), d(44)], dict(oil_volume=0.02))):
         with no_saddle_warnings():
-            res = sweep(build, name, values, fixed=fixed, order=4.0, coarse=1)
+            res = sweep_line(build, name, values, fixed=fixed, order=4.0, coarse=1)
         assert all(res.success)
         assert res.rows[-1]["start"] != "builder"
         for r in res.rows:
