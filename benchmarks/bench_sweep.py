@@ -36,7 +36,7 @@ import numpy as np
 import lisfem
 from lisfem.exact import reference
 from lisfem.mesh import chain_edge_counts, level_counts
-from lisfem.studies.line_sweep import sweep
+from lisfem.studies.line_sweep import sweep_line
 
 d = np.radians
 deg = np.degrees
@@ -45,10 +45,11 @@ ANGLES = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
 
 
 def continue_sweep(build, oils, exact, method, edges):
-    """``lisfem.sweep`` over the oil volumes (after a warm-up), as a table row."""
-    sweep(build, "oil_volume", oils[:2], check_stability=False)            # warm-up
+    """The line sweep (``lisfem.sweep``'s one-parameter path) over the oil volumes (after a
+    warm-up), as a table row."""
+    sweep_line(build, "oil_volume", oils[:2], check_stability=False)       # warm-up
     t0 = time.perf_counter()
-    out = sweep(build, "oil_volume", oils, check_stability=False)
+    out = sweep_line(build, "oil_volume", oils, check_stability=False)
     seconds = time.perf_counter() - t0
     rows = out.rows
     raw = np.array([r["theta_app"] - e.theta_app for r, e in zip(rows, exact)])

@@ -45,7 +45,7 @@ _PUBLIC = {
     "SolverOptions": ("lisfem.solver", "SolverOptions"),
     "ErrorEstimate": ("lisfem.accuracy", "ErrorEstimate"),
     "SweepResult": ("lisfem.studies.line_sweep", "SweepResult"),
-    "read_sweep_csv": ("lisfem.studies.line_sweep", "read_csv"),
+    "read_sweep_csv": ("lisfem.studies.sweep_csv", "read_csv"),
     # checking and measuring a solution
     "check_stability": ("lisfem.solver", "check_stability"),
     "check_admissibility": ("lisfem.solver.admissibility", "admissibility"),

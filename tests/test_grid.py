@@ -13,7 +13,7 @@ import pytest
 
 import lisfem
 from helpers import run_python
-from lisfem.studies import line_sweep as sweeps
+from lisfem.studies import sweep_csv
 
 GRID = {"volume": [1.0, 1.3], "theta_young": [1.4, 1.9]}
 FIXED = dict(model="string", resolution=16)
@@ -59,7 +59,7 @@ def test_grid_rows_are_the_lines_sweeps(serial):
 def test_parallel_grid_equals_serial_bit_for_bit(serial, tmp_path):
     par = lisfem.sweep(lisfem.sessile_drop, GRID, fixed=FIXED, jobs=2, csv=tmp_path / "g.csv")
     _same_rows(serial.rows, par.rows)
-    _same_rows(par.rows, sweeps.read_csv(tmp_path / "g.csv"))
+    _same_rows(par.rows, sweep_csv.read_csv(tmp_path / "g.csv"))
     assert not os.path.exists(tmp_path / "g.csv.parts")
 
 
@@ -178,7 +178,7 @@ def test_a_point_lost_twice_is_a_failed_row_in_the_result_and_the_csv(serial, mo
         assert r["start"] == "lost" and r["message"].startswith("lost: the line along volume")
         assert "handed back rows for 1 of its 2 points" in r["message"]
     _same_rows([serial.rows[0], serial.rows[2]], [res.rows[0], res.rows[2]])
-    back = sweeps.read_csv(csv)
+    back = sweep_csv.read_csv(csv)
     assert [(r["theta_young"], r["volume"], r["success"]) for r in back] == \
         [(1.4, 1.0, True), (1.4, 1.3, False), (1.9, 1.0, True), (1.9, 1.3, False)]
     assert back[1]["message"] == lost[0]["message"]
@@ -187,7 +187,7 @@ def test_a_point_lost_twice_is_a_failed_row_in_the_result_and_the_csv(serial, mo
     again = lisfem.sweep(lisfem.sessile_drop, GRID, fixed=FIXED, jobs=1, csv=csv)
     assert again.rows[0]["seconds"] == res.rows[0]["seconds"]     # kept, not redone
     _same_rows(serial.rows, again.rows)
-    _same_rows(again.rows, sweeps.read_csv(csv))
+    _same_rows(again.rows, sweep_csv.read_csv(csv))
 
 
 def test_status_line_only_on_a_terminal():
@@ -233,12 +233,12 @@ KILLED = textwrap.dedent("""
 
 
 def _rows_on_disk(csv):
-    rows = sweeps.read_csv(csv) if os.path.exists(csv) else []
+    rows = sweep_csv.read_csv(csv) if os.path.exists(csv) else []
     parts = str(csv) + ".parts"
     if os.path.isdir(parts):
         for f in sorted(os.listdir(parts)):
             if f.endswith(".csv"):
-                settings, part, _, _ = sweeps.read_csv_with_settings(os.path.join(parts, f))
+                settings, part, _, _ = sweep_csv.read_csv_with_settings(os.path.join(parts, f))
                 th = settings["fixed"]["theta_young"]      # the line's own value
                 rows.extend(dict(r, theta_young=th) for r in part)
     return rows
@@ -292,7 +292,7 @@ def test_resume_after_sigkill_of_the_process_and_its_workers(tmp_path):
     run = run_python(str(script), str(csv), env=dict(GRID_MARKS=str(marks), GRID_GO="1"),
                      timeout=900)
     assert run.returncode == 0, run.stderr[-2000:]
-    rows = sweeps.read_csv(csv)
+    rows = sweep_csv.read_csv(csv)
     keys = [(r["volume"], r["theta_young"]) for r in rows]
     assert len(keys) == 15 and len(set(keys)) == 15          # every point once
     by_key = {(r["volume"], r["theta_young"]): r for r in rows}
@@ -326,7 +326,7 @@ def test_cli_grid_writes_one_csv_and_a_heat_map(tmp_path, capsys):
                "-q"])
     assert rc == 0
     assert "grid:" not in capsys.readouterr().err          # -q: no progress
-    settings, rows, complete, ours = sweeps.read_csv_with_settings(csv)
+    settings, rows, complete, ours = sweep_csv.read_csv_with_settings(csv)
     assert ours and complete and len(rows) == 4
     assert sorted(settings["grid"]) == ["oil_volume", "theta_ow_cb_deg"]   # in degrees: _deg
     assert png.stat().st_size > 1000

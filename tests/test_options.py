@@ -7,7 +7,7 @@ import lisfem
 from lisfem.evolver.engine import Engine
 from lisfem.accuracy import solve_levels, solve_with_error
 from lisfem.solver import SolverOptions, iteration
-from lisfem.studies.line_sweep import sweep
+from lisfem.studies.line_sweep import sweep_line
 
 CUSTOM = SolverOptions(tol=3e-10, vol_rtol=5e-12, max_iter=40, spacing=False,
                        check_stability=False)
@@ -47,9 +47,9 @@ ENTRY_POINTS = {
     "solve_with_error": lambda **kw: solve_with_error(_bubble(), **kw).solution,
     "solve_with_error(accuracy)": lambda **kw: solve_with_error(
         _bubble(), accuracy=1e-3, max_edges=64, **kw).solution,
-    "sweep": lambda **kw: sweep(lisfem.free_bubble, "volume", [3.0, 3.3],
-                                fixed=dict(resolution=16), keep_solutions=True,
-                                **kw).solutions[-1],
+    "sweep": lambda **kw: sweep_line(lisfem.free_bubble, "volume", [3.0, 3.3],
+                                     fixed=dict(resolution=16), keep_solutions=True,
+                                     **kw).solutions[-1],
     "Engine.solve": lambda **kw: Engine(_bubble(), **kw).solve(),
     "Engine.solve_with_error": lambda **kw: Engine(_bubble(), **kw).solve_with_error().solution,
 }

@@ -11,7 +11,8 @@ from lisfem.exact import reference
 from lisfem.accuracy import richardson, solve_levels, solve_with_error
 from lisfem.mesh import chain_edge_counts
 from lisfem.solver.status import MAX_ITER
-from lisfem.studies.line_sweep import continue_from, read_csv, sweep
+from lisfem.studies.line_sweep import continue_from, sweep_line
+from lisfem.studies.sweep_csv import read_csv
 
 d = np.radians
 ANGLES = dict(theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_ow_cb=d(15),
@@ -102,7 +103,7 @@ def test_continue_from_takes_targets_and_tensions_by_name():
 def test_sweep_continuation_csv_resume_and_failures(tmp_path):
     path = tmp_path / "sweep.csv"
     values = [1e-4, 1e-3, 1e-2, 5.0, 0.1]       # 10x jumps, and one impossible ridge
-    res = sweep(lisfem.lis_droplet, "oil_volume", values, fixed=FIXED, csv=path)
+    res = sweep_line(lisfem.lis_droplet, "oil_volume", values, fixed=FIXED, csv=path)
     rows = res.rows
     assert [r["oil_volume"] for r in rows] == values
     assert [r["success"] for r in rows] == [True, True, True, False, True]
@@ -131,7 +132,7 @@ def test_sweep_continuation_csv_resume_and_failures(tmp_path):
     assert lines[0] == "# lisfem sweep CSV" and lines[1].startswith("# settings: ")
     assert lines[2].startswith("# units: ")            # the angle columns' units
     path.write_text("\n".join(lines[:6]) + "\n")     # settings, units, CSV header, two rows
-    res2 = sweep(lisfem.lis_droplet, "oil_volume", values, fixed=FIXED, csv=path)
+    res2 = sweep_line(lisfem.lis_droplet, "oil_volume", values, fixed=FIXED, csv=path)
     assert [r["start"] for r in res2.rows][:2] == ["builder", "continuation"]  # loaded as is
     assert res2.rows[0]["seconds"] == rows[0]["seconds"]       # not recomputed
     assert res2.rows[2]["seconds"] != rows[2]["seconds"]       # recomputed
@@ -145,7 +146,7 @@ def test_sweep_over_a_non_volume_parameter():
 
     fixed = dict(theta_o=d(40), theta_ow_cb=d(15), theta_og_cb=d(15), droplet_volume=1.0,
                  oil_volume=0.002, resolution=32)
-    res = sweep(builder, "theta_w", [d(150), d(160), d(170)], fixed=fixed)
+    res = sweep_line(builder, "theta_w", [d(150), d(160), d(170)], fixed=fixed)
     assert all(res.success)
     # angles changed: walked from the previous equilibrium (not a targets-only continuation)
     assert [r["start"] for r in res.rows] == ["builder"] + ["parameter continuation"] * 2
@@ -212,6 +213,6 @@ def test_a_datafile_sweep_continues_and_reuses_compiled_formulas():
     assert _point_kernels(a.point_terms[0].func) is _point_kernels(b.point_terms[0].func)
     other = prepare_scene(path, {"theta_ow_cb": 20}, 16)     # a parameter the formula uses
     assert other.point_terms[0].func != a.point_terms[0].func
-    res = sweep(build, "oil_volume", [1e-3, 1.5e-3, 2e-3])
+    res = sweep_line(build, "oil_volume", [1e-3, 1.5e-3, 2e-3])
     assert all(res.success)
     assert [r["start"] for r in res.rows] == ["builder", "continuation", "continuation"]

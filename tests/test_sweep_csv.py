@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem.studies.line_sweep import SweepCSVError, read_csv, read_csv_with_settings, sweep
+from lisfem.studies.line_sweep import sweep_line
+from lisfem.studies.sweep_csv import SweepCSVError, read_csv, read_csv_with_settings
 
 from helpers import run_cli
 
@@ -17,8 +18,8 @@ FIXED = dict(model="string", theta_young=np.radians(70.0), resolution=8)
 
 def _sweep(path, values, **kw):
     fixed = {**FIXED, **kw.pop("fixed", {})}
-    return sweep(lisfem.sessile_drop, "volume", values, fixed=fixed, csv=path, error_levels=2,
-                 **kw)
+    return sweep_line(lisfem.sessile_drop, "volume", values, fixed=fixed, csv=path,
+                      error_levels=2, **kw)
 
 
 def test_numpy_values_are_stored_as_plain_numbers_and_resume_reuses_them(tmp_path):

@@ -124,7 +124,7 @@ def summary_cells(row: dict, cols, deg: dict) -> list:
 def command(args, out) -> int:
     """Continuation sweep (:func:`lisfem.sweep`): rows are appended to ``--csv`` as they
     finish, and a rerun skips the values already there."""
-    from lisfem.studies.line_sweep import sweep
+    from lisfem.studies.line_sweep import sweep_line
     values, ranges = parse_sets(args.set, allow_range=True)
     if not ranges:
         print("lisfem: sweep needs at least one --set NAME=START:STOP:COUNT", file=sys.stderr)
@@ -162,15 +162,15 @@ def command(args, out) -> int:
     if file_units(params):
         settings["units"] = file_units(params)
     if args.arclength:
-        res = sweep(build, col, [start, stop], method="arclength", csv=args.csv,
-                    settings=settings, element=args.element)
+        res = sweep_line(build, col, [start, stop], method="arclength", csv=args.csv,
+                         settings=settings, element=args.element)
         for f in res.folds:
             print(f"fold: {col} = {f.value:.10g} ± {f.error:.2g}", file=out)
     else:
-        res = sweep(build, col, sweep_values(start, stop, count), csv=args.csv, resume=True,
-                    force=args.force, settings=settings, accuracy=args.accuracy,
-                    max_edges=args.max_edges, max_seconds=args.max_seconds,
-                    element=sweep_element(args))
+        res = sweep_line(build, col, sweep_values(start, stop, count), csv=args.csv,
+                         resume=True, force=args.force, settings=settings,
+                         accuracy=args.accuracy, max_edges=args.max_edges,
+                         max_seconds=args.max_seconds, element=sweep_element(args))
     if args.plot:
         from lisfem.studies.sweep_plot import plot_sweep
         plot_sweep(res, args.plot)

@@ -384,20 +384,20 @@ def sweep_arclength(builder, parameter, values, *, continue_from, targets_only, 
         runs = _level_runs(builder, parameter, values[0], values[-1], fixed, levels, max_steps,
                            ds, continue_from, targets_only)
     else:
-        from lisfem.studies.sweep_csv import _append, _Lock, _open_csv, _write_all
+        from lisfem.studies.sweep_csv import CSVLock, append_row, rows_to_resume, write_rows
         written = []
 
         def write(br, pt, edges):
             written.append(_point_row(parameter, br, pt, edges))
-            _append(csv, written[-1], written, meta)
+            append_row(csv, written[-1], written, meta)
 
-        with _Lock(csv):
-            _open_csv(csv, meta, parameter, resume=False, force=True)   # refuses a foreign CSV
+        with CSVLock(csv):
+            rows_to_resume(csv, meta, parameter, resume=False, force=True)   # refuses a foreign CSV
             if os.path.exists(os.fspath(csv)):
                 os.remove(os.fspath(csv))
             runs = _level_runs(builder, parameter, values[0], values[-1], fixed, levels,
                                max_steps, ds, continue_from, targets_only, on_finest=write)
-            _write_all(csv, written, meta)
+            write_rows(csv, written, meta)
     c, pts, folds, br = runs[-1]
     rows = tuple(_point_row(parameter, br, p, c) for p in pts)
     out = []

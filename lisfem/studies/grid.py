@@ -2,7 +2,7 @@
 
 ``sweep(builder, {"a": values_a, "b": values_b, ...})`` solves every combination. The first
 parameter is the *line* parameter: for each combination of the others, one line along it is a
-continuation sweep (:func:`lisfem.studies.line_sweep.sweep`, each point from the previous equilibrium). The
+continuation sweep (:func:`lisfem.studies.line_sweep.sweep_line`, each point from the previous equilibrium). The
 lines are independent, so they run in parallel:
 
 * ``jobs=1``: in this process, one line after another;
@@ -50,11 +50,11 @@ def grid_lines(parameters: Mapping) -> tuple:
     """``(line_name, line_values, combos)``: the first parameter and its values, and the list
     of ``{name: value}`` of the other parameters, one per line (their product, the last
     parameter fastest)."""
-    from lisfem.studies.line_sweep import _plain
+    from lisfem.studies.sweep_csv import plain_value
     if not parameters:
         raise ValueError("a grid needs at least one parameter")
     names = list(parameters)
-    vals = [[_plain(v) for v in parameters[n]] for n in names]
+    vals = [[plain_value(v) for v in parameters[n]] for n in names]
     for n, v in zip(names, vals):
         if not v:
             raise ValueError(f"parameter {n!r} has no values")
@@ -78,9 +78,9 @@ def run_line(builder, line_name, line_values, fixed, combo, part_csv, sweep_kw):
     """One line of the grid (a picklable task): the continuation sweep along ``line_name`` at
     ``combo``; its rows, each with the ``combo`` values, in the line's order."""
     from threadpoolctl import threadpool_limits
-    from lisfem.studies.line_sweep import sweep
+    from lisfem.studies.line_sweep import sweep_line
     with threadpool_limits(1):
-        res = sweep(builder, line_name, line_values, fixed={**fixed, **combo}, csv=part_csv,
+        res = sweep_line(builder, line_name, line_values, fixed={**fixed, **combo}, csv=part_csv,
                     resume=True, **sweep_kw)
     rows = []
     for r in res.rows:
@@ -97,11 +97,11 @@ def run_line_on_worker(*args):
 
 
 def _find(rows, names, point):
-    """The row of ``rows`` at ``point`` (values matched as :func:`lisfem.studies.line_sweep._same` does:
+    """The row of ``rows`` at ``point`` (values matched as :func:`lisfem.studies.sweep_csv.same_value` does:
     to a relative 1e-9, so values read back from a CSV match), or None."""
-    from lisfem.studies.line_sweep import _same
+    from lisfem.studies.sweep_csv import same_value
     for r in rows:
-        if all(_same(r.get(n), point[n]) for n in names):
+        if all(same_value(r.get(n), point[n]) for n in names):
             return r
     return None
 
@@ -110,7 +110,7 @@ def sweep_grid(builder: Callable, parameters: Mapping, *, fixed=None, csv=None,
                resume=True, force=False, settings=None, jobs=1, client=None, progress=False,
                progress_stream=None, progress_terminal=None, **sweep_kw):
     """Solve the grid (see the module docstring). ``sweep_kw``: the options of
-    :func:`lisfem.studies.line_sweep.sweep` for every line (``coarse``, ``accuracy``, solver options...).
+    :func:`lisfem.studies.line_sweep.sweep_line` for every line (``coarse``, ``accuracy``, solver options...).
     ``progress``: show the count of finished points on ``progress_stream`` (default stderr;
     :class:`lisfem.runtime.progress.CountProgress`: a bar on a terminal, plain lines otherwise, or
     ``progress_terminal`` to say which); off by default. Returns a
@@ -120,18 +120,19 @@ def sweep_grid(builder: Callable, parameters: Mapping, *, fixed=None, csv=None,
     to the CSV and computed again on resume."""
     from lisfem import __version__
     from lisfem.runtime.progress import CountProgress
-    from lisfem.studies.line_sweep import SweepResult, _Lock, _open_csv, _plain, _write_all
+    from lisfem.studies.line_sweep import SweepResult
+    from lisfem.studies.sweep_csv import CSVLock, plain_value, rows_to_resume, write_rows
     fixed = dict(fixed or {})
     names = list(parameters)
     for n in names:
         if n in fixed:
             raise ValueError(f"parameter {n!r} is also in fixed")
     line_name, line_values, combos = grid_lines(parameters)
-    meta = dict(builder=_plain(builder), grid={n: [_plain(v) for v in parameters[n]]
+    meta = dict(builder=plain_value(builder), grid={n: [plain_value(v) for v in parameters[n]]
                                                for n in names},
-                fixed=_plain(fixed), sweep=_plain(sweep_kw), lisfem_version=__version__)
+                fixed=plain_value(fixed), sweep=plain_value(sweep_kw), lisfem_version=__version__)
     if settings:
-        meta["settings"] = _plain(dict(settings))
+        meta["settings"] = plain_value(dict(settings))
     total = len(line_values) * len(combos)
     bar = CountProgress(total, stream=progress_stream, enabled=progress,
                         terminal=progress_terminal, label="grid")
@@ -141,14 +142,14 @@ def sweep_grid(builder: Callable, parameters: Mapping, *, fixed=None, csv=None,
                        client, bar, [], names, None, meta, [])
     else:
         path = os.fspath(csv)
-        with _Lock(path):
-            done = _open_csv(path, meta, line_name, resume, force)
+        with CSVLock(path):
+            done = rows_to_resume(path, meta, line_name, resume, force)
             # a point lost by an earlier run is computed again
             done = [r for r in done if all(n in r for n in names) and r.get("start") != LOST]
             if not done and os.path.exists(path):
                 os.remove(path)
             elif done:
-                _write_all(path, done, meta)
+                write_rows(path, done, meta)
             parts = path + PARTS
             if force or not resume:
                 _clear_parts(parts)
@@ -156,7 +157,7 @@ def sweep_grid(builder: Callable, parameters: Mapping, *, fixed=None, csv=None,
             results = _run(builder, line_name, line_values, fixed, combos, path, sweep_kw,
                            jobs, client, bar, done, names, parts, meta, points)
             ordered = _in_grid_order(results, names, points)
-            _write_all(path, ordered, meta)
+            write_rows(path, ordered, meta)
             _clear_parts(parts)
     bar.close()
     ordered = _in_grid_order(results, names, points)
@@ -198,7 +199,7 @@ def _clear_parts(parts):
 def _count_part(part):
     """``(rows, failed)`` in one line's part file so far (for the progress count): ``None`` when
     it cannot be read (absent, or caught while its worker writes it)."""
-    from lisfem.studies.line_sweep import read_csv
+    from lisfem.studies.sweep_csv import read_csv
     if not part:
         return None
     try:
@@ -213,7 +214,7 @@ def _run(builder, line_name, line_values, fixed, combos, path, sweep_kw, jobs, c
     """Run the lines not finished in ``done``; rows of every line (grid rows, unordered), one
     for every point: a line that hands back too few rows is run once more, and a point still
     missing then gets a failed row (:func:`_lost_row`)."""
-    from lisfem.studies.line_sweep import _append
+    from lisfem.studies.sweep_csv import append_row
     results = list(done)
 
     def missing_of(combo):
@@ -241,7 +242,7 @@ def _run(builder, line_name, line_values, fixed, combos, path, sweep_kw, jobs, c
             n_done += 1
             n_fail += 0 if r.get("success") else 1
             if path is not None:
-                _append(path, r, results, meta)
+                append_row(path, r, results, meta)
         show()
 
     def part_of(k):
@@ -328,8 +329,8 @@ def _remove(p):
 def sweep(builder, parameter, values=None, *, jobs=1, client=None, progress=False, **kw):
     """``lisfem.sweep``: a grid when ``parameter`` is a mapping ``{name: values}`` (one
     parameter with ``method="arclength"`` goes to the one-parameter path), else
-    :func:`lisfem.studies.line_sweep.sweep`."""
-    from lisfem.studies.line_sweep import sweep as sweep_line
+    :func:`lisfem.studies.line_sweep.sweep_line` (one parameter, by continuation)."""
+    from lisfem.studies.line_sweep import sweep_line
     if isinstance(parameter, Mapping):
         if values is not None:
             raise ValueError("a grid sweep takes its values in the mapping, not in values")

@@ -1,6 +1,6 @@
 """Continuation sweeps over one control parameter (the paper's coarsen-then-refine schedule).
 
-``sweep(builder, "volume", values, fixed=dict(...))`` solves one equilibrium per value. The
+``sweep_line(builder, "volume", values, fixed=dict(...))`` solves one equilibrium per value. The
 first value starts from the builder's guess; every next value starts from the previous
 equilibrium: its mesh is carried over with the new value's physical data (body targets,
 tensions per interface, point-term weights, taken by name from a freshly built scene, so the
@@ -34,14 +34,10 @@ from lisfem.model import kinds
 from lisfem.accuracy.loop import solve_with_error
 from lisfem.mesh.resampling import chain_edge_counts
 from lisfem.model.scene import Scene
-from lisfem.studies.sweep_csv import units_block
 from lisfem.model.units import UNITS_RULE
-# the sweep CSV (settings header, rows, lock, resume) lives in lisfem.studies.sweep_csv; its names are
-# re-exported here for the modules and scripts that import them from lisfem.studies.line_sweep
-from lisfem.studies.sweep_csv import (MARKER, MATCH_RTOL, SweepCSVError, _Lock, _alive, _append,
-                                      _columns, _differences, _fmt, _header_text, _open_csv,
-                                      _parse, _plain, _same, _write_all, read_csv,
-                                      read_csv_with_settings)  # noqa: F401
+# the sweep CSV (settings header, rows, lock, resume) is lisfem.studies.sweep_csv
+from lisfem.studies.sweep_csv import (CSVLock, append_row, column_names, plain_value,
+                                      rows_to_resume, same_value, units_block, write_rows)
 
 log = logging.getLogger(__name__)
 
@@ -94,7 +90,7 @@ class SweepResult:
         return np.array([bool(r.get("success")) for r in self.rows])
 
     def to_csv(self, path) -> None:
-        _write_all(path, list(self.rows), self.settings)
+        write_rows(path, list(self.rows), self.settings)
 
     def to_dataframe(self):
         """The rows as a ``pandas.DataFrame`` (one row per point, the CSV's columns)."""
@@ -122,7 +118,7 @@ class SweepResult:
     def units(self) -> dict:
         """The unit of every angle-valued column (``"radian"`` or ``"degree"``,
         :mod:`lisfem.model.units`), as the CSV's ``# units:`` line writes it."""
-        return units_block(self.settings, _columns(self.rows))["columns"]
+        return units_block(self.settings, column_names(self.rows))["columns"]
 
 
 # --- continuation -----------------------------------------------------------------------------
@@ -212,7 +208,7 @@ def _row(parameter, value, est, start, seconds) -> dict:
                 row[f"{name}_best"] = est.best(name)
                 row[f"{name}_best_error"] = est.error(name)
         row.update(accuracy=est.accuracy if not isinstance(est.accuracy, Mapping) else
-                   json.dumps(_plain(dict(est.accuracy)), sort_keys=True),
+                   json.dumps(plain_value(dict(est.accuracy)), sort_keys=True),
                    target_met=bool(est.target_met), accuracy_reason=est.reason or "",
                    missed_by=est.missed_by)
     if kind is not None and kind.sweep_columns is not None:
@@ -235,7 +231,7 @@ class _ElementBuilder:
         return with_element(scene, self.element, chain_edge_counts(scene))
 
     def __repr__(self):
-        return f"{_plain(self.builder)} as {self.element}"
+        return f"{plain_value(self.builder)} as {self.element}"
 
 
 def with_sweep_element(builder, element: str, first: Mapping | None, accuracy):
@@ -266,15 +262,15 @@ def with_sweep_element(builder, element: str, first: Mapping | None, accuracy):
     return _ElementBuilder(builder, name), name, order, COARSE_EDGES.get(formal, 8)
 
 
-def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | None = None, *,
-          fixed: Mapping | None = None, csv=None, resume: bool = True, coarse: int = 8,
-          continuation: bool | str = True, measure="auto", error_levels: int = 3,
-          retry: bool = True, keep_solutions: bool = False, force: bool = False,
-          settings: Mapping | None = None, accuracy=None, max_edges: int | None = None,
-          max_seconds: float | None = None, order: float = 2.0, options=None,
-          method: str = "natural", element: str | None = None,
-          **option_keywords) -> SweepResult:
-    """Solve ``scene_builder(**fixed, parameter=value)`` for every value, by continuation.
+def sweep_line(builder: Callable[..., Scene], parameter, values: Iterable | None = None, *,
+               fixed: Mapping | None = None, csv=None, resume: bool = True, coarse: int = 8,
+               continuation: bool | str = True, measure="auto", error_levels: int = 3,
+               retry: bool = True, keep_solutions: bool = False, force: bool = False,
+               settings: Mapping | None = None, accuracy=None, max_edges: int | None = None,
+               max_seconds: float | None = None, order: float = 2.0, options=None,
+               method: str = "natural", element: str | None = None,
+               **option_keywords) -> SweepResult:
+    """Solve ``builder(**fixed, parameter=value)`` for every value, by continuation.
 
     ``order``: the convergence order the error estimates assume (2 for straight edges, 4 for
     circular arcs: :attr:`lisfem.model.elements.Element.order`). ``coarse``: edges per interface of
@@ -328,7 +324,7 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
         raise ValueError("sweep needs the values of the parameter")
     if parameter in fixed:
         raise ValueError(f"parameter {parameter!r} is also in fixed")
-    values = [_plain(v) for v in values]      # plain numbers: np.float64 -> float
+    values = [plain_value(v) for v in values]      # plain numbers: np.float64 -> float
     if method == "arclength":     # pseudo-arclength continuation through folds
         if accuracy is not None:
             raise ValueError("method='arclength' follows the branch on the builder's mesh; it "
@@ -338,18 +334,18 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
             raise ValueError("method='arclength' takes no accuracy target, so it cannot choose "
                              "the element: name it (element='arc' or 'linear')")
         if element is not None:
-            scene_builder = with_sweep_element(scene_builder, element,
+            builder = with_sweep_element(builder, element,
                                                {**fixed, parameter: values[0]}, None)[0]
         from lisfem.studies.arclength import sweep_arclength
-        return sweep_arclength(scene_builder, parameter, list(values), fixed=fixed,
+        return sweep_arclength(builder, parameter, list(values), fixed=fixed,
                                continue_from=continue_from, targets_only=_targets_only,
                                result=SweepResult, csv=csv, settings=settings)
     if method != "natural":
         raise ValueError(f"method must be 'natural' or 'arclength', not {method!r}")
     used = None
     if element is not None:
-        scene_builder, used, el_order, el_coarse = with_sweep_element(
-            scene_builder, element, {**fixed, parameter: values[0]} if values else None,
+        builder, used, el_order, el_coarse = with_sweep_element(
+            builder, element, {**fixed, parameter: values[0]} if values else None,
             accuracy)
         order = el_order if order == 2.0 else order          # an explicit order wins
         coarse = el_coarse if coarse == 8 else coarse        # so does an explicit coarse level
@@ -359,14 +355,14 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
     # the settings record the options that differ from the defaults (what the keywords did)
     solver_kw = {k: getattr(opts, k) for k in SolverOptions.names()
                  if getattr(opts, k) != getattr(default, k)}
-    meta = dict(builder=_plain(scene_builder), parameter=parameter, fixed=_plain(fixed),
+    meta = dict(builder=plain_value(builder), parameter=parameter, fixed=plain_value(fixed),
                 coarse=coarse, continuation=continuation, error_levels=error_levels,
-                retry=retry, measure=measure if isinstance(measure, str) else _plain(measure),
-                solver=_plain(solver_kw), lisfem_version=__version__)
+                retry=retry, measure=measure if isinstance(measure, str) else plain_value(measure),
+                solver=plain_value(solver_kw), lisfem_version=__version__)
     if settings:
-        meta["settings"] = _plain(dict(settings))
+        meta["settings"] = plain_value(dict(settings))
     if accuracy is not None:     # only then in the settings: older CSVs keep resuming
-        meta.update(accuracy=_plain(accuracy), max_edges=max_edges, max_seconds=max_seconds)
+        meta.update(accuracy=plain_value(accuracy), max_edges=max_edges, max_seconds=max_seconds)
     if element is not None:      # likewise
         meta.update(element=element, element_used=used)
     solver_kw = dict(options=opts)            # what every solve_with_error gets
@@ -378,29 +374,29 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
                          **{k: v for k, v in (("max_edges", max_edges),
                                               ("max_seconds", max_seconds)) if v is not None})
     if csv is None:
-        return _sweep(scene_builder, parameter, values, fixed, None, [], meta, coarse,
+        return _sweep(builder, parameter, values, fixed, None, [], meta, coarse,
                       continuation, measure, error_levels, retry, keep_solutions, solver_kw)
-    with _Lock(csv):
-        done = _open_csv(csv, meta, parameter, resume, force)
+    with CSVLock(csv):
+        done = rows_to_resume(csv, meta, parameter, resume, force)
         if not done and os.path.exists(os.fspath(csv)):
             os.remove(os.fspath(csv))
         elif done:     # rewrite without a partial row, so appends start on a whole line
-            _write_all(csv, done, meta)
-        return _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse,
+            write_rows(csv, done, meta)
+        return _sweep(builder, parameter, values, fixed, csv, done, meta, coarse,
                       continuation, measure, error_levels, retry, keep_solutions, solver_kw)
 
 
-def _fold_check(prev, scene_builder, fixed, parameter, prev_value, value):
+def _fold_check(prev, builder, fixed, parameter, prev_value, value):
     """The parameter of a fold between ``prev_value`` (solved: ``prev``) and ``value`` (failed),
     or None (:func:`lisfem.studies.arclength.fold_between`)."""
     from lisfem.studies.arclength import fold_between
     try:
-        other = scene_builder(**fixed, **{parameter: value})
+        other = builder(**fixed, **{parameter: value})
     except Exception:     # noqa: BLE001 - the failed point's builder already ran once
         return None
 
     def scene_at(lam):
-        out = continue_from(prev.scene, scene_builder(**fixed, **{parameter: lam}))
+        out = continue_from(prev.scene, builder(**fixed, **{parameter: lam}))
         if out is None:
             raise ValueError("not the same problem")
         return out
@@ -411,15 +407,15 @@ def _fold_check(prev, scene_builder, fixed, parameter, prev_value, value):
     return found
 
 
-def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, continuation,
+def _sweep(builder, parameter, values, fixed, csv, done, meta, coarse, continuation,
            measure, error_levels, retry, keep_solutions, solver_kw):
-    extra = [r for r in done if not any(_same(r[parameter], v) for v in values)]
+    extra = [r for r in done if not any(same_value(r[parameter], v) for v in values)]
     rows: list = []
     sols: list = []
     prev = None       # last good Solution
     prev_value, fold = None, None     # its parameter value; a fold found beyond it
     for value in values:
-        old = next((r for r in done if _same(r[parameter], value)), None)
+        old = next((r for r in done if same_value(r[parameter], value)), None)
         if old is not None:
             rows.append(old)
             sols.append(None)
@@ -432,10 +428,10 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
             rows.append(row)
             sols.append(None)
             if csv is not None:
-                _append(csv, row, extra + rows, meta)
+                append_row(csv, row, extra + rows, meta)
             continue
         try:
-            fresh = scene_builder(**fixed, **{parameter: value})
+            fresh = builder(**fixed, **{parameter: value})
         except Exception as exc:     # the builder's own message names the condition
             row = {parameter: value, "success": False,
                    "message": f"{type(exc).__name__}: {exc}", "start": "builder",
@@ -443,7 +439,7 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
             rows.append(row)
             sols.append(None)
             if csv is not None:
-                _append(csv, row, extra + rows, meta)
+                append_row(csv, row, extra + rows, meta)
             log.warning("%s=%r: %s", parameter, value, row["message"])
             continue
         start, label, nit_march = fresh, "builder", 0
@@ -471,7 +467,7 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
         est = solve_with_error(start, coarse=c_use, levels=error_levels, measure=measure,
                                retry=retry, counts=counts, start=walk_from, **solver_kw)
         if not est.success and label != "builder" and prev_value is not None:
-            found = _fold_check(prev, scene_builder, fixed, parameter, prev_value, value)
+            found = _fold_check(prev, builder, fixed, parameter, prev_value, value)
             if found is not None:     # never a silent jump to another branch: stop here
                 msg = (f"no equilibrium beyond {parameter} = {found:.10g}: fold at "
                        f"{parameter} = {found:.10g} (the branch turns back; "
@@ -483,7 +479,7 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
                 rows.append(row)
                 sols.append(None)
                 if csv is not None:
-                    _append(csv, row, extra + rows, meta)
+                    append_row(csv, row, extra + rows, meta)
                 continue
         if not est.success and label != "builder":
             log.info("%s=%r: continuation failed (%s); from the builder's guess", parameter,
@@ -502,7 +498,7 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, coarse, con
         if est.success:
             prev, prev_value = est.solution, value
         if csv is not None:
-            _append(csv, row, extra + rows, meta)
+            append_row(csv, row, extra + rows, meta)
         log.info("%s=%r: %s in %.2f s (%s)", parameter, value, est.solution.message,
                  row["seconds"], row["nit_levels"])
     return SweepResult(parameter=parameter, rows=tuple(rows),

@@ -2,9 +2,9 @@
 
 A sweep CSV opens with a comment block that only lisfem writes (:data:`MARKER`, then the
 settings as JSON), then the CSV header and one row per value, each appended, flushed and synced
-as soon as it is finished (:func:`_append`). Resume (:func:`_open_csv`) reuses rows only when
-the settings match (values matched to a relative :data:`MATCH_RTOL`, :func:`_same`); a partial
-last row is dropped. :class:`_Lock` keeps two processes from writing one file. Used by the sweep
+as soon as it is finished (:func:`append_row`). Resume (:func:`rows_to_resume`) reuses rows only when
+the settings match (values matched to a relative :data:`MATCH_RTOL`, :func:`same_value`); a partial
+last row is dropped. :class:`CSVLock` keeps two processes from writing one file. Used by the sweep
 loop (:mod:`lisfem.studies.line_sweep`) and the grids (:mod:`lisfem.studies.grid`).
 """
 
@@ -46,7 +46,7 @@ class SweepCSVError(InputError):
     """A sweep CSV that cannot be resumed or overwritten (a ValueError)."""
 
 
-def _plain(v):
+def plain_value(v):
     """A JSON/CSV-ready plain value: numpy scalars and arrays as Python numbers and lists."""
     if isinstance(v, (bool, np.bool_)):
         return bool(v)
@@ -55,11 +55,11 @@ def _plain(v):
     if isinstance(v, (float, np.floating)):
         return float(v)
     if isinstance(v, np.ndarray):
-        return [_plain(x) for x in v.tolist()]
+        return [plain_value(x) for x in v.tolist()]
     if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
+        return [plain_value(x) for x in v]
     if isinstance(v, Mapping):
-        return {str(k): _plain(x) for k, x in v.items()}
+        return {str(k): plain_value(x) for k, x in v.items()}
     if v is None or isinstance(v, str):
         return v
     if callable(v):
@@ -67,7 +67,7 @@ def _plain(v):
     return repr(v)
 
 
-def _columns(rows) -> list:
+def column_names(rows) -> list:
     cols: list = []
     for r in rows:
         for k in r:
@@ -79,7 +79,7 @@ def _columns(rows) -> list:
 def _header_text(settings, columns=()) -> str:
     text = MARKER + "\n"
     if settings is not None:
-        text += "# settings: " + json.dumps(_plain(settings), sort_keys=True) + "\n"
+        text += "# settings: " + json.dumps(plain_value(settings), sort_keys=True) + "\n"
     units = units_block(settings, columns)
     if units["columns"] or units["settings"]:
         text += UNITS + json.dumps(units) + "\n"
@@ -97,16 +97,16 @@ def units_block(settings, columns) -> dict:
     over = dict(over) if isinstance(over, Mapping) else {}
     cols = angle_units(columns)
     cols.update({k: v for k, v in over.items() if k in columns})
-    sets = json_units(_plain(settings)) if isinstance(settings, Mapping) else {}
+    sets = json_units(plain_value(settings)) if isinstance(settings, Mapping) else {}
     sets.update({k: v for k, v in over.items() if k in sets})
     return dict(columns=cols, settings=sets)
 
 
-def _write_all(path, rows, settings=None) -> None:
+def write_rows(path, rows, settings=None) -> None:
     path = os.fspath(path)
     tmp = path + ".tmp"
     with open(tmp, "w", newline="") as fh:
-        cols = _columns(rows)
+        cols = column_names(rows)
         fh.write(_header_text(settings, cols))
         w = _csv.DictWriter(fh, fieldnames=cols, restval="")
         w.writeheader()
@@ -196,7 +196,7 @@ def read_csv(path) -> list:
     return read_csv_with_settings(path)[1]
 
 
-def _append(path, row, rows_so_far, settings=None) -> None:
+def append_row(path, row, rows_so_far, settings=None) -> None:
     """Append ``row``; rewrite the file (atomically) if it brings new columns."""
     path = os.fspath(path)
     header = None
@@ -207,7 +207,7 @@ def _append(path, row, rows_so_far, settings=None) -> None:
                     header = next(_csv.reader([line]), None)
                     break
     if header is None or not set(row) <= set(header):
-        _write_all(path, rows_so_far, settings)
+        write_rows(path, rows_so_far, settings)
         return
     with open(path, "a", newline="") as fh:
         w = _csv.DictWriter(fh, fieldnames=header, restval="")
@@ -232,12 +232,12 @@ def _differences(old, new, prefix="") -> list:
         for i, (a, b) in enumerate(zip(old, new)):
             out += _differences(a, b, f"{prefix}{i}.")
         return out
-    if not _same(old, new):
+    if not same_value(old, new):
         out.append(f"{prefix.rstrip('.')}: {old!r} vs {new!r}")
     return out
 
 
-class _Lock:
+class CSVLock:
     """``<csv>.lock`` (O_EXCL): one writer per sweep CSV; a lock left by a dead process on this
     host is taken over."""
 
@@ -301,7 +301,7 @@ def _alive(pid) -> bool:
     return state not in ("Z", "X")
 
 
-def _open_csv(csv, settings, parameter, resume, force):
+def rows_to_resume(csv, settings, parameter, resume, force):
     """Rows to reuse from ``csv`` (see :func:`sweep`), after the checks."""
     path = os.fspath(csv)
     if not os.path.exists(path) or os.path.getsize(path) == 0:
@@ -316,7 +316,7 @@ def _open_csv(csv, settings, parameter, resume, force):
     if old is None:
         raise SweepCSVError(f"{path}: the CSV has no settings block, so its rows cannot be "
                             f"matched to this sweep; use --force (force=True) to start anew")
-    diff = _differences(old, _plain(settings))
+    diff = _differences(old, plain_value(settings))
     if diff:
         raise SweepCSVError(
             f"{path} was made with other settings ({'; '.join(diff[:6])}"
@@ -331,7 +331,7 @@ def _open_csv(csv, settings, parameter, resume, force):
 MATCH_RTOL = 1e-9
 
 
-def _same(a, b) -> bool:
+def same_value(a, b) -> bool:
     if isinstance(a, bool) or isinstance(b, bool) or a is None or b is None:
         return a == b
     try:
