@@ -131,7 +131,7 @@ def _options(kw):
 
 def _pilot_counts(scene: Scene, top: int) -> list[int]:
     """Edges per chain for a pilot whose largest refinable chain has ``top`` edges."""
-    from lisfem.mesh import chain_edge_counts, refinable_chains
+    from lisfem.mesh.resampling import chain_edge_counts, refinable_chains
     return [top if g else c for c, g in zip(chain_edge_counts(scene), refinable_chains(scene))]
 
 
@@ -143,8 +143,9 @@ def trial(scene: Scene, element: str, accuracy, *, measure="auto", pressures=Non
           **solver_kw) -> tuple:
     """The pilot of one element: ``(ElementTrial, scene with that element)``; three levels
     ending at :data:`PILOT_EDGES` edges on the largest curve."""
-    from lisfem.accuracy import NOISE_PER_RESIDUAL, _tolerances, reported_names, solve_with_error
-    from lisfem.mesh import with_element
+    from lisfem.accuracy.loop import _tolerances, reported_names, solve_with_error
+    from lisfem.accuracy.noise import NOISE_PER_RESIDUAL
+    from lisfem.mesh.resampling import with_element
 
     t0 = time.perf_counter()
     try:
@@ -255,8 +256,8 @@ def solve_with_element(scene: Scene, *, accuracy=None, element: str | None = Non
     and the formal order, as before. ``element`` given: the scene converted to it (same edges
     per curve), and with ``accuracy`` its measured order. The estimate's ``element_choice``
     says which and why. Other keywords go to ``solve_with_error``."""
-    from lisfem.accuracy import solve_with_error
-    from lisfem.mesh import chain_edge_counts, with_element
+    from lisfem.accuracy.loop import solve_with_error
+    from lisfem.mesh.resampling import chain_edge_counts, with_element
 
     if accuracy is None:
         if element is None:           # the scene's own element, as before: nothing to report
@@ -299,7 +300,8 @@ def _cover_round_off(est, resolved, kw):
     4e-9); the probe steps past that tolerance and sees it. The target is then re-checked.
     A probe scatter above :data:`ROUND_OFF_CAP` is not round-off (full Newton steps wander
     along a true zero mode, e.g. a free closed curve's translation) and is ignored."""
-    from lisfem.accuracy import _default_measure, roundoff_noise
+    from lisfem.accuracy.loop import _default_measure
+    from lisfem.accuracy.noise import roundoff_noise
     measure = kw.get("measure", "auto")
     if measure == "auto":
         measure = _default_measure(est.solution.scene)

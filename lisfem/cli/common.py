@@ -140,7 +140,7 @@ def accuracy_arg(text):
 
 def add_limits(sp):
     """``--max-edges``, ``--max-seconds``: the caps of an accuracy target."""
-    from lisfem.accuracy import DEFAULT_MAX_EDGES
+    from lisfem.accuracy.loop import DEFAULT_MAX_EDGES
     sp.add_argument("--max-edges", type=resolution_arg, metavar="N", default=None,
                     help="with an accuracy target: never refine beyond N edges per curve "
                     f"(default {DEFAULT_MAX_EDGES})")

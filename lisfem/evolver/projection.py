@@ -40,7 +40,7 @@ def _constraint_value(d, k, v):
 def _project_vertex(d, v, cons):
     """Newton steps along the constraint gradients onto the level sets ``cons``
     (:func:`lisfem.mesh.newton_onto`, to 1e-14)."""
-    from lisfem.mesh import newton_onto
+    from lisfem.mesh.operations import newton_onto
 
     def evaluate(p):
         vals, jac = [], []

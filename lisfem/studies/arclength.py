@@ -371,7 +371,7 @@ def sweep_arclength(builder, parameter, values, *, continue_from, targets_only, 
     :mod:`lisfem.studies.sweep_csv` (``settings``: more entries for it). A branch is not resumed: a
     rerun walks it again and writes the file anew (a CSV not written by a lisfem sweep is
     never overwritten)."""
-    from lisfem.accuracy import best_estimate
+    from lisfem.accuracy.extrapolation import best_estimate
     SweepResult = result
     fixed = dict(fixed or {})
     values = [float(v) for v in values]
