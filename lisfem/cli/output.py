@@ -234,7 +234,7 @@ def accuracy_block(est) -> dict | None:
     and why, the tolerances, and the estimated errors after every level."""
     if est is None:
         return None
-    from lisfem.accuracy import reported_names
+    from lisfem.accuracy.loop import reported_names
     names = reported_names(est.solution.scene, est.measures)
     return dict(target=est.accuracy if not isinstance(est.accuracy, dict) else dict(est.accuracy),
                 mode="target" if est.accuracy is not None else "pinned",

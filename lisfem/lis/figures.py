@@ -149,7 +149,7 @@ class Study:
 
     # -- solving --------------------------------------------------------------------------
     def _solve(self, model, angles, oil):
-        from lisfem.accuracy import solve_with_error
+        from lisfem.accuracy.loop import solve_with_error
         from lisfem.lis.droplet import lis_droplet
 
         rad = [math.radians(a) for a in angles]
@@ -274,7 +274,7 @@ def point_row(model, angles, target, e, oil) -> dict:
 def local_slopes(e) -> dict:
     """``d cos(theta_app)/d ratio`` and ``d(h/r_wg)/d ratio`` at one solved point, from the exact
     sensitivities to the oil volume (quotients of derivatives, errors propagated from theirs)."""
-    from lisfem.accuracy import best_levels
+    from lisfem.accuracy.extrapolation import best_levels
     from lisfem.solver.sensitivity import with_errors
     sens = with_errors(e, ["oil_volume"], estimator=best_levels,
                        quantities=["theta_app", "h_over_r_wg", "pressure_ratio"])
