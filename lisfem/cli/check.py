@@ -7,7 +7,7 @@ import logging
 
 from lisfem.model import integrals
 from lisfem.cli.common import add_verbosity, parse_sets
-from lisfem.evolver import FeError
+from lisfem.evolver.errors import FeError
 from lisfem.evolver.solve_file import load
 
 log = logging.getLogger("lisfem.cli")

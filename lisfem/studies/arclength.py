@@ -314,7 +314,7 @@ def _level_runs(builder, parameter, start, stop, fixed, levels, max_steps, ds, c
     ``on_finest(br, point, edges)`` is called with each branch point of the finest level as
     soon as it is found."""
     from lisfem.mesh.resampling import chain_edge_counts, resample
-    from lisfem.solver import minimize
+    from lisfem.solver.driver import minimize
     fresh0 = builder(**fixed, **{parameter: start})
     counts = chain_edge_counts(fresh0)
     other = builder(**fixed, **{parameter: stop})

@@ -153,7 +153,8 @@ def march_targets(scene: Scene, previous_targets: Mapping, *, coarse: int = 8,
     ``(None, nit)`` if no marching is needed or a step fails.
     """
     from lisfem.mesh.resampling import chain_edge_counts, level_counts, resample
-    from lisfem.solver import SolverOptions, newton
+    from lisfem.solver.driver import newton
+    from lisfem.solver.options import SolverOptions
 
     opts = SolverOptions.resolve(options, **option_keywords).replace(check_stability=False)
     new = {b.name: b.target for b in scene.bodies}
@@ -349,7 +350,7 @@ def sweep_line(builder: Callable[..., Scene], parameter, values: Iterable | None
             accuracy)
         order = el_order if order == 2.0 else order          # an explicit order wins
         coarse = el_coarse if coarse == 8 else coarse        # so does an explicit coarse level
-    from lisfem.solver import SolverOptions
+    from lisfem.solver.options import SolverOptions
     opts = SolverOptions.resolve(options, **option_keywords)
     default = SolverOptions()
     # the settings record the options that differ from the defaults (what the keywords did)
