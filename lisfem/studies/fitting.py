@@ -193,7 +193,7 @@ class _Equilibria:
         return self.model.build(dict(values))
 
     def solve(self, values):
-        from lisfem.solver import minimize, newton
+        from lisfem.solver.driver import minimize, newton
         self.nfev += 1
         if self.last is None:
             sol = minimize(self.model.build(dict(values)), **self.solve_kw)
