@@ -36,11 +36,13 @@ report to stderr. Every output names its units (:mod:`lisfem.model.units`: an an
 its name has ``_deg``; a datafile's LIS angle PARAMETER, given in degrees, is ``<name>_deg``).
 
 ``run --sensitivity NAME[,NAME...]`` adds the derivatives of every reported number with respect
-to those PARAMETERs; ``fit`` fits PARAMETERs to measurements (:mod:`lisfem.cli.fit`).
+to those PARAMETERs (:mod:`lisfem.cli.sensitivity`); ``fit`` fits PARAMETERs to measurements
+(:mod:`lisfem.cli.fit`).
 
 One module per subcommand (:mod:`lisfem.cli.run`, ``check``, ``sweep``, ``lis``, ``reproduce``,
-``fit``: each with ``add_parser(sub)`` and ``command(args, out)``), argument helpers and the
-progress line in :mod:`lisfem.cli.common`, outputs in :mod:`lisfem.cli.output`, the top-level
+``fit``: each with ``add_parser(sub)`` and ``command(args, out)``; ``run``'s ``--sensitivity``
+in :mod:`lisfem.cli.sensitivity`), argument helpers and the progress line in
+:mod:`lisfem.cli.common`, outputs in :mod:`lisfem.cli.output`, the top-level
 error handler in
 :mod:`lisfem.cli.errors`. Solving a datafile is the library :mod:`lisfem.evolver.solve_file`
 (``run_file``, ``prepare_scene`` are re-exported here).

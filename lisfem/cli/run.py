@@ -24,7 +24,7 @@ from lisfem.cli.common import (Progress, accuracy_arg, add_element, add_limits, 
                                isatty, log_solution, parse_sets,
                                resolution_arg)
 from lisfem.cli.errors import is_input_error, is_solve_error, report_bug, solve_error_message
-from lisfem.cli.fit import add_sensitivity_arg, run_sensitivities, sensitivity_lines
+from lisfem.cli.sensitivity import add_sensitivity_arg, run_sensitivities, sensitivity_lines
 from lisfem.cli.output import OutputError, check_outputs
 
 #: the output options that take one path per file (``{name}`` with several files)
