@@ -57,7 +57,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from lisfem import mesh
+from lisfem.mesh.operations import average_vertices, delete_short, refine_long, split_edges
+from lisfem.mesh.resampling import refinable_chains, refine
+from lisfem.mesh.topology import chains
 from lisfem.model.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -173,7 +175,7 @@ class Engine:
         """``g n``: up to ``n`` safeguarded Newton iterations (see the module docstring)."""
         if n <= 0 or not self.scene.n_vertices:
             return
-        from lisfem.solver import newton
+        from lisfem.solver.driver import newton
         self.last_solve = what or f"g {n}"
         self._tell(f"{self.last_solve}: Newton on {self.scene.n_vertices} vertices")
         opts = self.options.replace(max_iter=int(n), spacing=False)
@@ -238,16 +240,16 @@ class Engine:
 
     def refine(self):
         self._tell("r")
-        self._set_scene(mesh.split_edges(self.scene), "r")
+        self._set_scene(split_edges(self.scene), "r")
 
     def refine_long(self, length: float):
-        self._set_scene(mesh.refine_long(self.scene, length), f"l {length:g}")
+        self._set_scene(refine_long(self.scene, length), f"l {length:g}")
 
     def delete_short(self, length: float):
-        self._set_scene(mesh.delete_short(self.scene, length), f"t {length:g}")
+        self._set_scene(delete_short(self.scene, length), f"t {length:g}")
 
     def average(self):
-        self._set_scene(mesh.average_vertices(self.scene), "V")
+        self._set_scene(average_vertices(self.scene), "V")
 
     def equiangulate(self):
         """``u``: inoperative in the string model."""
@@ -332,7 +334,7 @@ class Engine:
         sc = self.scene
         while True:
             counts, grow = [], False
-            for ch, ok in zip(mesh.chains(sc), mesh.refinable_chains(sc)):
+            for ch, ok in zip(chains(sc), refinable_chains(sc)):
                 ne = len(ch.edges)
                 target = min(2 * ne, max(ne, int(resolution))) if ok else ne
                 grow |= target > ne
@@ -340,7 +342,7 @@ class Engine:
             if not grow:
                 break
             try:
-                sc = mesh.refine(sc, counts)
+                sc = refine(sc, counts)
             except ValueError as exc:     # e.g. a curved edge's new vertex at a negative radius
                 from lisfem.model.validation import InputError
                 raise InputError(
@@ -353,7 +355,7 @@ class Engine:
         """lisfem's default: refine to ``resolution`` edges per chain (if given), then minimise
         coarse to fine (:func:`lisfem.solver.minimize`, which retries from a finer coarse level
         by itself if a level fails) on that mesh."""
-        from lisfem.solver import minimize
+        from lisfem.solver.driver import minimize
         if resolution:
             self.refine_to(resolution)
         before = self.scene
@@ -367,7 +369,7 @@ class Engine:
     def set_element(self, element: str):
         """Convert the curves to the element ``element`` (``"linear"``, ``"arc"``), same
         edges per curve (:func:`lisfem.mesh.with_element`)."""
-        from lisfem.mesh import chain_edge_counts, with_element
+        from lisfem.mesh.resampling import chain_edge_counts, with_element
         self._set_scene(with_element(self.scene, element, chain_edge_counts(self.scene)),
                         f"the conversion to element {element}")
 
