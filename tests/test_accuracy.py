@@ -20,9 +20,8 @@ from lisfem.exact import reference
 
 from catalogue_cases import CASES as CATALOGUE_CASES
 from helpers import no_saddle_warnings, random_lis_sets_radians, run_cli
-from lisfem.accuracy import (NOISE_PER_RESIDUAL, _measure_dict, best_estimate, roundoff_noise,
-                             solve_with_error)
-from lisfem.accuracy.noise import newton_correction
+from lisfem.accuracy import NOISE_PER_RESIDUAL, best_estimate, roundoff_noise, solve_with_error
+from lisfem.accuracy.noise import measured_values, newton_correction
 
 HERE = os.path.dirname(__file__)
 USER_FILE = os.path.join(HERE, "fe_files", "lis_ridge_user.fe")
@@ -116,7 +115,7 @@ def test_roundoff_noise_covers_the_round_off_of_an_exact_discretisation(k):
     sc = lisfem.lis_droplet(**r, droplet_volume=1.0, oil_volume=oil, resolution=256,
                             element="arc")
     sol = lisfem.minimize(sc)
-    m = _measure_dict(sol, lisfem.measure_lis)
+    m = measured_values(sol, lisfem.measure_lis)
     noise = roundoff_noise(sol, lisfem.measure_lis)
     true = {"theta_app": ref.theta_app, "pressure_droplet": ref.dP_wg, "pressure_oil": ref.dP_og,
             "h": ref.h, "r": ref.r, "pressure_ratio": ref.pressure_ratio, "energy": ref.energy}

@@ -166,7 +166,7 @@ def trial(scene: Scene, element: str, accuracy, *, measure="auto", pressures=Non
           **solver_kw) -> tuple:
     """The pilot of one element: ``(ElementTrial, scene with that element)``; three levels
     ending at :data:`PILOT_EDGES` edges on the largest curve."""
-    from lisfem.accuracy.loop import _tolerances, reported_names, solve_with_error
+    from lisfem.accuracy.loop import absolute_tolerances, reported_names, solve_with_error
     from lisfem.accuracy.noise import NOISE_PER_RESIDUAL
     from lisfem.mesh.resampling import with_element
 
@@ -195,7 +195,7 @@ def trial(scene: Scene, element: str, accuracy, *, measure="auto", pressures=Non
     resid = [float(s.residual) for s in est.levels_result.level_solutions[-3:]]
     noise = max(tol, NOISE_PER_RESIDUAL * max(resid, default=0.0))
     names = reported_names(est.solution.scene, lm[-1])
-    targets = _tolerances(accuracy, names, lm[-1])
+    targets = absolute_tolerances(accuracy, names, lm[-1])
     orders, resolved, need = {}, [], []
     for n, t in targets.items():
         v = [float(m[n]) for m in lm]
@@ -325,11 +325,11 @@ def _cover_round_off(est, resolved, kw):
     4e-9); the probe steps past that tolerance and sees it. The target is then re-checked.
     A probe scatter above :data:`ROUND_OFF_CAP` is not round-off (full Newton steps wander
     along a true zero mode, e.g. a free closed curve's translation) and is ignored."""
-    from lisfem.accuracy.loop import _default_measure
+    from lisfem.accuracy.loop import default_measure
     from lisfem.accuracy.noise import roundoff_noise
     measure = kw.get("measure", "auto")
     if measure == "auto":
-        measure = _default_measure(est.solution.scene)
+        measure = default_measure(est.solution.scene)
     noise = roundoff_noise(est.solution, measure, options=_options(kw))
     err = dict(est.best_errors)
     for n in resolved:

@@ -129,7 +129,7 @@ def richardson(values: Sequence[float], ratios: float | Sequence[float] = 2,
                       order_used=float(p_used), asymptotic=bool(asymptotic))
 
 
-def _relative_noise(noise, name):
+def relative_noise(noise, name):
     """The relative noise of ``name``: ``noise`` itself, or its entry where it is a mapping."""
     if isinstance(noise, Mapping):
         return noise[name]
@@ -221,7 +221,7 @@ def estimate_levels(level_measures: Sequence[Mapping], edges: Sequence[int], *, 
         vals = [m.get(name) for m in lm]
         if any(x is None or not np.isfinite(x) for x in vals):
             continue
-        floor = None if noise is None else max(_relative_noise(noise, name)
+        floor = None if noise is None else max(relative_noise(noise, name)
                                                * max(abs(x) for x in vals), 1e-300)
         out[name] = richardson(vals, ratios, order, floor=floor)
     return out
@@ -246,5 +246,5 @@ def best_levels(level_measures: Sequence[Mapping], edges: Sequence[int], *,
         if len(vals) < 2:
             continue
         best[name], err[name], asym[name] = best_estimate(vals, rr, order,
-                                                          noise=_relative_noise(noise, name))
+                                                          noise=relative_noise(noise, name))
     return best, err, asym

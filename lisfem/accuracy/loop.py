@@ -20,9 +20,9 @@ import numpy as np
 
 from lisfem.model import kinds
 from lisfem.mesh.resampling import chain_edge_counts
-from lisfem.accuracy.noise import (NOISE_PER_RESIDUAL, PROBE_SAFETY, PROBE_STEPS, _measure_dict,
-                                   _noise, newton_correction, roundoff_noise, CORRECTION_TOL)
-from lisfem.accuracy.extrapolation import _relative_noise, best_levels, estimate_levels
+from lisfem.accuracy.noise import (CORRECTION_TOL, NOISE_PER_RESIDUAL, PROBE_SAFETY, PROBE_STEPS,
+                                   measured_values, newton_correction, noise_floor, roundoff_noise)
+from lisfem.accuracy.extrapolation import best_levels, estimate_levels, relative_noise
 from lisfem.model.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -73,7 +73,7 @@ def solve_levels(scene: Scene, *, options=None, coarse: int = _DEFAULT_COARSE,
                         seconds=time.perf_counter() - t0)
 
 
-def _default_measure(scene):
+def default_measure(scene):
     """The measure hook of the scene's problem kind (:mod:`lisfem.model.kinds`), or None."""
     kind = kinds.kind_of(scene)
     return None if kind is None else kind.measure
@@ -198,7 +198,9 @@ def reported_names(scene, measures: Mapping) -> tuple:
     return tuple(n for n in dict.fromkeys(names) if n in measures)
 
 
-def _tolerances(accuracy, names, best) -> dict:
+def absolute_tolerances(accuracy, names, best) -> dict:
+    """name -> absolute tolerance: ``accuracy`` relative to ``|best[name]|`` for each of
+    ``names``, or a mapping of absolute tolerances (checked against ``best``'s names)."""
     if isinstance(accuracy, Mapping):
         out = {}
         for n, t in accuracy.items():
@@ -277,7 +279,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         raise ValueError("levels must be at least 2")
     _check_accuracy(accuracy)
     if measure == "auto":
-        measure = _default_measure(scene)
+        measure = default_measure(scene)
     t0 = time.perf_counter()
     tol = float(opts.tol)
     if accuracy is not None:
@@ -294,7 +296,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
                        start=start)
     good = [s for s in res.level_solutions if s.success] if res.success else []
     sol = res.solution
-    lm = [_measure_dict(s, measure) for s in good]
+    lm = [measured_values(s, measure) for s in good]
     sols = list(good)            # the level solutions behind lm (the accuracy loop appends)
     resid = [float(s.residual) for s in good]
 
@@ -305,7 +307,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
 
     def noise(k=None):     # the noise of the (last four) levels up to k
         k = len(resid) if k is None else k
-        base = _noise(tol, resid[max(0, k - 4):k])
+        base = noise_floor(tol, resid[max(0, k - 4):k])
         if k - 1 not in probed:
             return base
         return {n: min(base, probed[k - 1].get(n, base)) for n in lm[k - 1]}
@@ -347,7 +349,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         nz = noise()
         best, err, _ = best_levels(lm, ed, order=order, noise=nz)
         err = corrected(err)
-        targets = _tolerances(accuracy, reported_names(sol.scene, lm[-1]), best)
+        targets = absolute_tolerances(accuracy, reported_names(sol.scene, lm[-1]), best)
         missed = {n: (err.get(n, math.inf), t) for n, t in targets.items()
                   if not err.get(n, math.inf) <= t}
         if not missed:
@@ -356,7 +358,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         met = False
 
         def floor_of(n):   # the absolute error floor of n on the current levels
-            return _relative_noise(nz, n) * max(abs(m[n]) for m in lm[-4:])
+            return relative_noise(nz, n) * max(abs(m[n]) for m in lm[-4:])
 
         # a missed quantity whose floor is already at its tolerance cannot meet it by
         # refining (the round-off grows with the mesh); it stops asking for finer levels once
@@ -378,7 +380,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
                        f"finest equilibrium, times {PROBE_SAFETY:g}; the edges of a tiny ridge "
                        f"lose digits to the size of its coordinates")
             else:
-                why = (f"{_noise(tol, resid[-4:]):.1e} relative: tol={tol:g}, or "
+                why = (f"{noise_floor(tol, resid[-4:]):.1e} relative: tol={tol:g}, or "
                        f"{NOISE_PER_RESIDUAL:g} times the final KKT residuals, whose round-off "
                        f"grows with the mesh")
             reason = (f"the round-off noise of {', '.join(at_floor)} is already at their "
@@ -409,7 +411,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
         extra_levels.append((new, lv))
         sol = new
         sols.append(new)
-        lm.append(_measure_dict(new, measure))
+        lm.append(measured_values(new, measure))
         ed.append(max(nxt))
         resid.append(float(new.residual))
         history.append(dict(edges=list(nxt), nit=int(new.nit), seconds=secs,

@@ -1,12 +1,12 @@
 """The round-off noise floor of measured quantities: the residual floor and the Newton probe.
 
-No error estimate goes below the solver's noise: :func:`_noise` (``NOISE_PER_RESIDUAL`` times
+No error estimate goes below the solver's noise: :func:`noise_floor` (``NOISE_PER_RESIDUAL`` times
 the largest scaled KKT residual, at least the tolerance) for every quantity, or, where that
 floor keeps a quantity from its accuracy target, the noise :func:`roundoff_noise` measures for
 that quantity from a few more Newton steps at the finest equilibrium; and
 :func:`newton_correction`, the convergence error a level still has (its change when re-solved
 to a thousandth of the tolerance), which the accuracy loop adds to its estimates. Also here:
-:func:`_measure_dict`, a solution's measured quantities as ``name -> float`` (the probe and the
+:func:`measured_values`, a solution's measured quantities as ``name -> float`` (the probe and the
 accuracy loop, :mod:`lisfem.accuracy.loop`, measure alike).
 """
 
@@ -18,7 +18,9 @@ from dataclasses import replace
 import numpy as np
 
 
-def _measure_dict(sol, measure) -> dict:
+def measured_values(sol, measure) -> dict:
+    """name -> float: the float fields of ``measure(sol)`` (None: none), ``energy`` and
+    ``pressure_<body>`` (the quantities the accuracy loop estimates)."""
     out = {}
     if measure is not None:
         m = measure(sol)
@@ -41,7 +43,8 @@ def _measure_dict(sol, measure) -> dict:
 NOISE_PER_RESIDUAL = 10.0
 
 
-def _noise(tol, residuals) -> float:
+def noise_floor(tol, residuals) -> float:
+    """The solver's relative noise: ``max(tol, NOISE_PER_RESIDUAL * max(residuals))``."""
     return max(float(tol), NOISE_PER_RESIDUAL * max(residuals, default=0.0))
 
 
@@ -63,10 +66,10 @@ def _probe(sol, measure, options, steps: int):
     from lisfem.solver import SolverOptions, newton
     opts = SolverOptions.resolve(options).replace(check_stability=False)
     probe = newton(sol.scene, pressures=dict(sol.pressures), options=opts, probe=steps)
-    q0 = _measure_dict(sol, measure)
+    q0 = measured_values(sol, measure)
     if not probe.success or not probe.probes:
         return q0, []
-    qs = [_measure_dict(replace(sol, x=p["x"], scene=sol.scene.with_state(p["x"]),
+    qs = [measured_values(replace(sol, x=p["x"], scene=sol.scene.with_state(p["x"]),
                                 energy=p["energy"], pressures=p["pressures"]), measure)
           for p in probe.probes]
     return q0, qs
@@ -104,7 +107,7 @@ def newton_correction(sol, measure=None, options=None, **option_keywords) -> dic
     new = newton(sol.scene, pressures=dict(sol.pressures), options=opts)
     if not new.success:
         return {}
-    q0, q1 = _measure_dict(sol, measure), _measure_dict(new, measure)
+    q0, q1 = measured_values(sol, measure), measured_values(new, measure)
     return {n: abs(q1[n] - v) for n, v in q0.items()
             if n in q1 and math.isfinite(v) and math.isfinite(q1[n])}
 
