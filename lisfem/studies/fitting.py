@@ -214,9 +214,9 @@ class _Equilibria:
 
 def _scalar_values(sol, names):
     from lisfem.model import kinds
-    from lisfem.accuracy import _measure_dict
+    from lisfem.accuracy.noise import measured_values
     kind = kinds.kind_of(sol.scene)
-    return _measure_dict(sol, kind.measure if kind is not None else None)
+    return measured_values(sol, kind.measure if kind is not None else None)
 
 
 def _profile_residuals(sol, prof: Profile, d_states=None):
