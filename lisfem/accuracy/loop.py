@@ -62,7 +62,8 @@ def solve_levels(scene: Scene, *, options=None, coarse: int = _DEFAULT_COARSE,
     parameter continuation from ``start``), returned with every level's solution, the tries and
     the wall time. ``options``: :class:`lisfem.solver.SolverOptions` (keywords of its field
     names override it)."""
-    from lisfem.solver import SolverOptions, minimize
+    from lisfem.solver.driver import minimize
+    from lisfem.solver.options import SolverOptions
 
     opts = SolverOptions.resolve(options, **option_keywords)
     t0 = time.perf_counter()
@@ -273,7 +274,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     those parameters, each with an error estimate from the levels
     (:func:`lisfem.solver.sensitivity.with_errors`), in ``result.sensitivities``.
     """
-    from lisfem.solver import SolverOptions
+    from lisfem.solver.options import SolverOptions
     opts = SolverOptions.resolve(options, **option_keywords)
     if levels < 2:
         raise ValueError("levels must be at least 2")
@@ -283,7 +284,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
     t0 = time.perf_counter()
     tol = float(opts.tol)
     if accuracy is not None:
-        from lisfem.mesh import refinable_chains
+        from lisfem.mesh.resampling import refinable_chains
         top = list(chain_edge_counts(scene) if counts is None else counts)
         grow = refinable_chains(scene)
         while top and any(grow) and max(c for c, g in zip(top, grow) if g) < \
@@ -386,7 +387,7 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
             reason = (f"the round-off noise of {', '.join(at_floor)} is already at their "
                       f"tolerance ({why}), and it grows with the mesh")
             break
-        from lisfem.mesh import refinable_chains
+        from lisfem.mesh.resampling import refinable_chains
         nxt = [2 * c if g else c for c, g in zip(chain_edge_counts(sol.scene),
                                                  refinable_chains(sol.scene))]
         if max_edges is not None and max(nxt) > max_edges:
@@ -397,8 +398,8 @@ def solve_with_error(scene: Scene, *, accuracy=None, max_edges: int | None = DEF
             reason = (f"max_seconds={max_seconds:g} reached ({time.perf_counter() - t0:.1f} s "
                       f"spent)")
             break
-        from lisfem.mesh import refine
-        from lisfem.solver import newton
+        from lisfem.mesh.resampling import refine
+        from lisfem.solver.driver import newton
         t1 = time.perf_counter()
         new = newton(refine(sol.scene, nxt), pressures=dict(sol.pressures), options=quiet)
         secs = time.perf_counter() - t1
@@ -463,7 +464,7 @@ def _merged_solution(first, extra):
 
 def _with_stability(sol, spacing=True):
     """``sol`` with the saddle check made on its own (finest) level, as minimize does."""
-    from lisfem.solver import check_stability
+    from lisfem.solver.stability import check_stability
     min_eig, text = check_stability(sol, spacing=spacing)   # warns (SaddleWarning) on a saddle
     return replace(sol, min_reduced_eigenvalue=min_eig,
                    warnings=tuple(sol.warnings) + ((text,) if text else ()))

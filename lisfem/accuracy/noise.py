@@ -63,7 +63,8 @@ _EPS = float(np.finfo(float).eps)
 def _probe(sol, measure, options, steps: int):
     """``(Q, [Q_1, ..., Q_k])``: the measured quantities at ``sol`` and at the states that
     ``steps`` more full Newton steps reach from it (empty list if the probe could not step)."""
-    from lisfem.solver import SolverOptions, newton
+    from lisfem.solver.driver import newton
+    from lisfem.solver.options import SolverOptions
     opts = SolverOptions.resolve(options).replace(check_stability=False)
     probe = newton(sol.scene, pressures=dict(sol.pressures), options=opts, probe=steps)
     q0 = measured_values(sol, measure)
@@ -101,7 +102,7 @@ def newton_correction(sol, measure=None, options=None, **option_keywords) -> dic
     it. (The solver's own iterations, not bare full steps: those wander along exact null
     modes such as a free bubble's rotation and change its energy by 1e-7.)
     """
-    from lisfem.solver import newton
+    from lisfem.solver.driver import newton
     opts = _resolve(options, option_keywords).replace(check_stability=False)
     opts = opts.replace(tol=float(opts.tol) * CORRECTION_TOL)
     new = newton(sol.scene, pressures=dict(sol.pressures), options=opts)
@@ -113,7 +114,7 @@ def newton_correction(sol, measure=None, options=None, **option_keywords) -> dic
 
 
 def _resolve(options, option_keywords):
-    from lisfem.solver import SolverOptions
+    from lisfem.solver.options import SolverOptions
     return SolverOptions.resolve(options, **option_keywords)
 
 
