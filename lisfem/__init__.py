@@ -1,8 +1,9 @@
 """lisfem: Surface Evolver's core for curves and axisymmetric surfaces, in Python and JAX.
 
 The public API: the verbs and types a user needs, listed in :data:`_PUBLIC` (one line each,
-name -> where it lives). Everything else (mesh operations such as ``lisfem.mesh.refine``, the
-kernels, the Richardson helpers in :mod:`lisfem.accuracy`) stays importable from its module.
+name -> the module that defines it). Everything else (mesh operations such as
+``lisfem.mesh.refine``, the kernels, the Richardson helpers in :mod:`lisfem.accuracy`) stays
+importable from its module.
 Every name is loaded on first use, so ``import lisfem`` imports neither JAX nor SciPy (nor, until
 a name is used, NumPy).
 """
@@ -18,7 +19,7 @@ _PUBLIC = {
     "reference": ("lisfem.exact.reference", None),        # exact solutions the tests compare with
     "lis": ("lisfem.lis", None),                    # the LIS problem kind
     # builders
-    "lis_droplet": ("lisfem.lis", "lis_droplet"),
+    "lis_droplet": ("lisfem.lis.droplet", "lis_droplet"),
     "free_bubble": ("lisfem.exact.catalogue", "free_bubble"),
     "sessile_drop": ("lisfem.exact.catalogue", "sessile_drop"),
     "triple_junction": ("lisfem.exact.catalogue", "triple_junction"),
@@ -35,23 +36,23 @@ _PUBLIC = {
     "LineTension": ("lisfem.model.builtin_terms", "LineTension"),
     "Gravity": ("lisfem.model.builtin_terms", "Gravity"),
     # solving
-    "minimize": ("lisfem.solver", "minimize"),
-    "newton": ("lisfem.solver", "newton"),
-    "solve_with_error": ("lisfem.accuracy", "solve_with_error"),
+    "minimize": ("lisfem.solver.driver", "minimize"),
+    "newton": ("lisfem.solver.driver", "newton"),
+    "solve_with_error": ("lisfem.accuracy.loop", "solve_with_error"),
     "sweep": ("lisfem.studies.grid", "sweep"),
-    "Solution": ("lisfem.solver", "Solution"),
-    "SolveError": ("lisfem.solver", "SolveError"),
-    "SaddleWarning": ("lisfem.solver", "SaddleWarning"),
-    "SolverOptions": ("lisfem.solver", "SolverOptions"),
-    "ErrorEstimate": ("lisfem.accuracy", "ErrorEstimate"),
+    "Solution": ("lisfem.solver.solution", "Solution"),
+    "SolveError": ("lisfem.solver.status", "SolveError"),
+    "SaddleWarning": ("lisfem.solver.status", "SaddleWarning"),
+    "SolverOptions": ("lisfem.solver.options", "SolverOptions"),
+    "ErrorEstimate": ("lisfem.accuracy.loop", "ErrorEstimate"),
     "SweepResult": ("lisfem.studies.line_sweep", "SweepResult"),
     "read_sweep_csv": ("lisfem.studies.sweep_csv", "read_csv"),
     # checking and measuring a solution
-    "check_stability": ("lisfem.solver", "check_stability"),
+    "check_stability": ("lisfem.solver.stability", "check_stability"),
     "check_admissibility": ("lisfem.solver.admissibility", "admissibility"),
     "diagnose": ("lisfem.model.diagnosis", "diagnose"),
-    "measure_lis": ("lisfem.lis", "measure_lis"),
-    "LISMeasures": ("lisfem.lis", "LISMeasures"),
+    "measure_lis": ("lisfem.lis.measure", "measure_lis"),
+    "LISMeasures": ("lisfem.lis.measure", "LISMeasures"),
     # sensitivities and fits
     "sensitivities": ("lisfem.solver.sensitivity", "sensitivities"),
     "Sensitivities": ("lisfem.solver.sensitivity", "Sensitivities"),
@@ -63,8 +64,8 @@ _PUBLIC = {
     "ProblemKind": ("lisfem.model.kinds", "ProblemKind"),
     "register_kind": ("lisfem.model.kinds", "register"),
     # Surface Evolver datafiles
-    "load_fe": ("lisfem.evolver", "load_fe"),
-    "FeError": ("lisfem.evolver", "FeError"),
+    "load_fe": ("lisfem.evolver.datafile", "load_fe"),
+    "FeError": ("lisfem.evolver.errors", "FeError"),
 }
 
 #: the problem kinds of the package's layers (lisfem.model.kinds): name -> "module:attribute",

@@ -128,3 +128,20 @@ def test_no_private_name_crosses_a_module_boundary():
         "or move it to the module that uses it):\n"
         + "\n".join(f"  {f}:{line}: {text}" for f, hits in sorted(found.items())
                      for line, text in hits))
+
+
+def test_public_names_point_at_their_defining_modules():
+    """``lisfem._PUBLIC`` maps each function and class to the module that defines it, not to a
+    package face that re-exports it."""
+    import importlib
+
+    import lisfem
+
+    wrong = {}
+    for name, (module, attr) in lisfem._PUBLIC.items():
+        if attr is None:
+            continue
+        home = getattr(getattr(importlib.import_module(module), attr), "__module__", module)
+        if home != module:
+            wrong[name] = f"{module} (defined in {home})"
+    assert not wrong, wrong
