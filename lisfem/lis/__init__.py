@@ -13,7 +13,7 @@ from lisfem.lis.diagnosis import diagnose_lis
 from lisfem.lis.droplet import lis_droplet
 from lisfem.lis.measure import LISMeasures, body_names, measure_lis
 from lisfem.lis.names import ANGLE_NAMES, KIND, is_lis_scene
-from lisfem.lis.report import ESTIMATED, lis_block, summary_lines, sweep_columns
+from lisfem.lis.report import lis_block, summary_lines, sweep_columns
 
 from lisfem.lis.kind import PROBLEM_KIND
 

@@ -28,7 +28,7 @@ import numpy as np
 
 from lisfem.runtime.kernels import jax, jnp
 from lisfem.lis.measure import body_names, measure_lis
-from lisfem.mesh.curve_geometry import (circle_through, fit_circle, interface_path, path_turning,
+from lisfem.mesh.curve_geometry import (circle_through, fit_circle, interface_path,
                                         turn_sign)
 
 #: the quantities :func:`measure_gradients` differentiates (names of :class:`LISMeasures`)
