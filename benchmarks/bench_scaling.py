@@ -13,7 +13,6 @@ Usage: ``python benchmarks/bench_scaling.py [--max-power 17] [--plot out.png]``.
 """
 
 from __future__ import annotations
-import lisfem
 
 import argparse
 import json

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lisfem.evolver import FeError, execute, load_fe
+from lisfem.evolver import execute, load_fe
 from lisfem.evolver.engine import Engine
 from lisfem.model.integrals import energy
 

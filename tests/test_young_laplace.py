@@ -3,7 +3,6 @@ solver."""
 
 import math
 
-import numpy as np
 import pytest
 
 import lisfem
