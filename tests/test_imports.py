@@ -84,7 +84,7 @@ GRAPH = {m: _imports(m) for m in MODULES}
 
 def test_the_walk_sees_the_known_imports():
     assert "lisfem.model.kinds" in GRAPH["lisfem.accuracy.loop"]
-    assert "lisfem.solver" in GRAPH["lisfem.accuracy.loop"]              # inside a function
+    assert "lisfem.solver.driver" in GRAPH["lisfem.accuracy.loop"]       # inside a function
     assert "lisfem.model.kinds" in GRAPH["lisfem.evolver.builder"]       # a relative import
     assert "lisfem.evolver.commands" in GRAPH["lisfem.evolver.builder"]  # ``from . import commands``
 

@@ -14,18 +14,9 @@ from __future__ import annotations
 import ast
 import pathlib
 
+from test_imports import MODULES        # lisfem module name -> path (one walk of lisfem/)
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-PACKAGE = ROOT / "lisfem"
-
-
-def _module_name(path: pathlib.Path) -> str:
-    parts = ["lisfem", *path.relative_to(PACKAGE).with_suffix("").parts]
-    if parts[-1] == "__init__":
-        parts.pop()
-    return ".".join(parts)
-
-
-MODULES = {_module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
 
 
 def _private(name: str) -> bool:
