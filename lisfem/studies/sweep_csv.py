@@ -2,10 +2,12 @@
 
 A sweep CSV opens with a comment block that only lisfem writes (:data:`MARKER`, then the
 settings as JSON), then the CSV header and one row per value, each appended, flushed and synced
-as soon as it is finished (:func:`append_row`). Resume (:func:`rows_to_resume`) reuses rows only when
-the settings match (values matched to a relative :data:`MATCH_RTOL`, :func:`same_value`); a partial
-last row is dropped. :class:`CSVLock` keeps two processes from writing one file. Used by the sweep
-loop (:mod:`lisfem.studies.line_sweep`) and the grids (:mod:`lisfem.studies.grid`).
+as soon as it is finished (:func:`append_row`; :func:`write_rows` rewrites the file). Resume
+(:func:`rows_to_resume`) reuses rows only when the settings match (values matched to a relative
+:data:`MATCH_RTOL`, :func:`same_value`); a partial last row is dropped. :class:`CSVLock` keeps
+two processes from writing one file. Used by the sweep loop (:mod:`lisfem.studies.line_sweep`),
+the grids (:mod:`lisfem.studies.grid`) and the arclength branches
+(:mod:`lisfem.studies.arclength`).
 """
 
 from __future__ import annotations
@@ -68,6 +70,7 @@ def plain_value(v):
 
 
 def column_names(rows) -> list:
+    """Every key of ``rows``, in order of first appearance (the CSV's header)."""
     cols: list = []
     for r in rows:
         for k in r:
@@ -103,6 +106,8 @@ def units_block(settings, columns) -> dict:
 
 
 def write_rows(path, rows, settings=None) -> None:
+    """Write the whole CSV (header block with ``settings``, then ``rows``) atomically: to
+    ``<path>.tmp``, synced, then renamed over ``path``."""
     path = os.fspath(path)
     tmp = path + ".tmp"
     with open(tmp, "w", newline="") as fh:
@@ -302,7 +307,10 @@ def _alive(pid) -> bool:
 
 
 def rows_to_resume(csv, settings, parameter, resume, force):
-    """Rows to reuse from ``csv`` (see :func:`sweep`), after the checks."""
+    """Rows to reuse from ``csv`` (``resume``/``force`` as in
+    :func:`lisfem.studies.line_sweep.sweep_line`), after the checks: a CSV lisfem did not write
+    raises :class:`SweepCSVError`, and so, when resuming, does one without a settings block or
+    made with other settings."""
     path = os.fspath(csv)
     if not os.path.exists(path) or os.path.getsize(path) == 0:
         return []
@@ -332,6 +340,8 @@ MATCH_RTOL = 1e-9
 
 
 def same_value(a, b) -> bool:
+    """Whether two swept values (or settings) match: numbers to a relative :data:`MATCH_RTOL`,
+    anything else (and booleans, None) exactly."""
     if isinstance(a, bool) or isinstance(b, bool) or a is None or b is None:
         return a == b
     try:
