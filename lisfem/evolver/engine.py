@@ -57,9 +57,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from lisfem.mesh.operations import average_vertices, delete_short, refine_long, split_edges
-from lisfem.mesh.resampling import refinable_chains, refine
-from lisfem.mesh.topology import chains
+# the mesh operations by their modules (the engine holds no second stack of them)
+from lisfem.mesh import operations, resampling, topology
 from lisfem.model.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -240,16 +239,16 @@ class Engine:
 
     def refine(self):
         self._tell("r")
-        self._set_scene(split_edges(self.scene), "r")
+        self._set_scene(operations.split_edges(self.scene), "r")
 
     def refine_long(self, length: float):
-        self._set_scene(refine_long(self.scene, length), f"l {length:g}")
+        self._set_scene(operations.refine_long(self.scene, length), f"l {length:g}")
 
     def delete_short(self, length: float):
-        self._set_scene(delete_short(self.scene, length), f"t {length:g}")
+        self._set_scene(operations.delete_short(self.scene, length), f"t {length:g}")
 
     def average(self):
-        self._set_scene(average_vertices(self.scene), "V")
+        self._set_scene(operations.average_vertices(self.scene), "V")
 
     def equiangulate(self):
         """``u``: inoperative in the string model."""
@@ -334,7 +333,7 @@ class Engine:
         sc = self.scene
         while True:
             counts, grow = [], False
-            for ch, ok in zip(chains(sc), refinable_chains(sc)):
+            for ch, ok in zip(topology.chains(sc), resampling.refinable_chains(sc)):
                 ne = len(ch.edges)
                 target = min(2 * ne, max(ne, int(resolution))) if ok else ne
                 grow |= target > ne
@@ -342,7 +341,7 @@ class Engine:
             if not grow:
                 break
             try:
-                sc = refine(sc, counts)
+                sc = resampling.refine(sc, counts)
             except ValueError as exc:     # e.g. a curved edge's new vertex at a negative radius
                 from lisfem.model.validation import InputError
                 raise InputError(
