@@ -44,6 +44,7 @@ _PUBLIC = {
     "SolveError": ("lisfem.solver.status", "SolveError"),
     "SaddleWarning": ("lisfem.solver.status", "SaddleWarning"),
     "SolverOptions": ("lisfem.solver.options", "SolverOptions"),
+    "AccuracyOptions": ("lisfem.accuracy.options", "AccuracyOptions"),
     "ErrorEstimate": ("lisfem.accuracy.loop", "ErrorEstimate"),
     "SweepResult": ("lisfem.studies.line_sweep", "SweepResult"),
     "read_sweep_csv": ("lisfem.studies.sweep_csv", "read_csv"),

@@ -5,6 +5,8 @@
   :func:`best_levels`);
 - :mod:`lisfem.accuracy.noise`: the round-off noise floor (``NOISE_PER_RESIDUAL``, the Newton probe
   :func:`roundoff_noise`);
+- :mod:`lisfem.accuracy.options`: the accuracy knobs as one record (:class:`AccuracyOptions`,
+  ``DEFAULT_MAX_EDGES``);
 - :mod:`lisfem.accuracy.loop`: the accuracy loop (:func:`solve_levels`, :func:`solve_with_error`,
   :class:`ErrorEstimate`).
 
@@ -17,15 +19,18 @@ it: patch that module instead.
 from lisfem.accuracy.extrapolation import (Richardson, best_estimate, best_levels, estimate_levels,
                                            richardson)
 from lisfem.accuracy.noise import NOISE_PER_RESIDUAL, PROBE_SAFETY, PROBE_STEPS, roundoff_noise
-from lisfem.accuracy.loop import (DEFAULT_MAX_EDGES, START_DOUBLINGS, ErrorEstimate, LevelsResult,
-                                  reported_names, solve_levels, solve_with_error)
+from lisfem.accuracy.options import DEFAULT_MAX_EDGES, AccuracyOptions
+from lisfem.accuracy.loop import (START_DOUBLINGS, ErrorEstimate, LevelsResult, reported_names,
+                                  solve_levels, solve_with_error)
 
 __all__ = [
     # extrapolation
     "Richardson", "best_estimate", "best_levels", "estimate_levels", "richardson",
     # noise
     "NOISE_PER_RESIDUAL", "PROBE_SAFETY", "PROBE_STEPS", "roundoff_noise",
+    # the accuracy options
+    "AccuracyOptions", "DEFAULT_MAX_EDGES",
     # the accuracy loop
-    "DEFAULT_MAX_EDGES", "START_DOUBLINGS", "ErrorEstimate", "LevelsResult", "reported_names",
+    "START_DOUBLINGS", "ErrorEstimate", "LevelsResult", "reported_names",
     "solve_levels", "solve_with_error",
 ]

@@ -140,12 +140,21 @@ def accuracy_arg(text):
 
 def add_limits(sp):
     """``--max-edges``, ``--max-seconds``: the caps of an accuracy target."""
-    from lisfem.accuracy.loop import DEFAULT_MAX_EDGES
+    from lisfem.accuracy.options import DEFAULT_MAX_EDGES
     sp.add_argument("--max-edges", type=resolution_arg, metavar="N", default=None,
                     help="with an accuracy target: never refine beyond N edges per curve "
                     f"(default {DEFAULT_MAX_EDGES})")
     sp.add_argument("--max-seconds", type=float, metavar="S", default=None,
                     help="with an accuracy target: start no finer level after S seconds")
+
+
+def accuracy_options(args):
+    """The :class:`lisfem.AccuracyOptions` of ``--accuracy``, ``--max-edges`` and
+    ``--max-seconds`` (a flag not given keeps the record's default: no target, the default
+    cap, no time limit): the one place the command line builds the record."""
+    from lisfem.accuracy.options import AccuracyOptions
+    given = {k: getattr(args, k, None) for k in ("accuracy", "max_edges", "max_seconds")}
+    return AccuracyOptions(**{k: v for k, v in given.items() if v is not None})
 
 
 def add_verbosity(sp):

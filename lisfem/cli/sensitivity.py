@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import sys
 
-from lisfem.cli.fit import ANGLES, datafile_model
+from lisfem.cli.fit import datafile_model, is_angle
 
 
 def add_sensitivity_arg(parser):
@@ -63,12 +63,12 @@ def sensitivity_lines(sens) -> list:
     head = f"  {'quantity':<22}" + "".join(f"{p:>30}" for p in params)
     lines.append(head)
     for q in sens:
-        f = math.degrees(1.0) if q in ANGLES else 1.0
+        f = math.degrees(1.0) if is_angle(q) else 1.0
         cells = []
         for p in params:
             v, e = sens[q][p] * f, sens.error(q, p) * f
             cells.append(f"{v:.10g}" + (f" ± {e:.2g}" if math.isfinite(e) else ""))
-        unit = " [deg]" if q in ANGLES else ""
+        unit = " [deg]" if is_angle(q) else ""
         lines.append(f"  {q + unit:<22}" + "".join(f"{c:>30}" for c in cells))
     methods = getattr(sens, "methods", None) or {}
     interim = [f"{p} {m[len('interim'):].strip()}".strip() for p, m in methods.items()

@@ -10,13 +10,13 @@ import os
 import sys
 
 from lisfem.runtime.compilation_cache import enable_compilation_cache
-from lisfem.cli.common import (accuracy_arg, add_element, add_limits, add_verbosity,
-                               parse_sets, resolution_arg)
+from lisfem.cli.common import (accuracy_arg, accuracy_options, add_element, add_limits,
+                               add_verbosity, parse_sets, resolution_arg)
 from lisfem.io import export
 from lisfem.cli.output import check_output, column_names, file_unit_parameters
 from lisfem.model.units import FILE_UNIT
 from lisfem.evolver.solve_file import load, prepare_scene
-from lisfem.io.numfmt import pair, plain
+from lisfem.model.numfmt import pair, plain
 
 
 def add_parser(sub):
@@ -83,7 +83,7 @@ def sweep_values(start, stop, count):
 
 def csv_cell(v):
     """A summary cell without an error estimate: empty for None, a float to
-    :data:`lisfem.io.numfmt.DEFAULT_DIGITS` significant digits."""
+    :data:`lisfem.model.numfmt.DEFAULT_DIGITS` significant digits."""
     if v is None:
         return ""
     if isinstance(v, float):
@@ -103,7 +103,7 @@ def error_column(col: str, cols) -> str | None:
 
 def summary_cells(row: dict, cols, deg: dict) -> list:
     """One console line's cells (degrees): a value with its error column rounded to the
-    error's second significant digit (:func:`lisfem.io.numfmt.pair`), the error to two digits
+    error's second significant digit (:func:`lisfem.model.numfmt.pair`), the error to two digits
     (rounded up), other numbers to the default digits, seconds to 0.01 s. The CSV file keeps
     every digit (radians). ``deg``: console column (degrees) -> CSV column (radians)."""
 
@@ -169,8 +169,7 @@ def command(args, out) -> int:
     else:
         res = sweep_line(build, col, sweep_values(start, stop, count), csv=args.csv,
                          resume=True, force=args.force, settings=settings,
-                         accuracy=args.accuracy, max_edges=args.max_edges,
-                         max_seconds=args.max_seconds, element=sweep_element(args))
+                         options=accuracy_options(args), element=sweep_element(args))
     if args.plot:
         from lisfem.studies.sweep_plot import plot_sweep
         plot_sweep(res, args.plot)
@@ -233,8 +232,7 @@ def grid_command(args, out, values, ranges) -> int:
         res = sweep_grid(FileBuilder(args.file, values, args.resolution,
                                      {c: n for n, c in columns.items()}), grid, csv=args.csv,
                          force=args.force, settings=settings, jobs=jobs, client=client,
-                         progress=not args.quiet, accuracy=args.accuracy,
-                         max_edges=args.max_edges, max_seconds=args.max_seconds,
+                         progress=not args.quiet, options=accuracy_options(args),
                          element=sweep_element(args))
     finally:
         if client is not None:

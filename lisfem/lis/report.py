@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 from lisfem.lis.measure import measure_lis
 from lisfem.lis.names import is_lis_scene
-from lisfem.io.numfmt import with_error
+from lisfem.model.numfmt import with_error
 
 #: angles of :class:`~lisfem.lis.measure.LISMeasures` that also get a ``*_deg`` entry
 ANGLES = ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13", "theta_app_linear",
@@ -20,6 +20,13 @@ ANGLES = ("theta_app", "theta_app_edge", "theta_app_s", "theta_app_eq13", "theta
 
 #: measured quantities whose Richardson extrapolation gets sweep columns
 ESTIMATED = ("theta_app", "pressure_ratio", "h", "r")
+
+#: the estimated errors of the printed "what accuracy cost" table: measured name -> label
+#: (theta_app shown in degrees)
+COST_COLUMNS = {"theta_app": "theta_app [deg]", "pressure_ratio": "ratio"}
+
+#: the quantities a sweep plot shows by default, the first the rows have
+PLOT_QUANTITIES = ("theta_app", "h", "pressure_ratio")
 
 #: sweep summary column (degrees) -> sweep CSV column (radians); the errors follow the rule of
 #: :mod:`lisfem.model.units` (``<name>_error`` in the unit of ``<name>``: ``theta_app_deg_error``)
@@ -69,7 +76,7 @@ def _fmt(v, unit="", err=None):
 
 def summary_lines(lis: dict) -> list:
     """The summary lines of an LIS block (:func:`lis_block`), angles in degrees, each value
-    with ``± error`` when the block has its ``<key>_error`` (:mod:`lisfem.io.numfmt`), else to
+    with ``± error`` when the block has its ``<key>_error`` (:mod:`lisfem.model.numfmt`), else to
     ``numfmt.DEFAULT_DIGITS`` significant digits."""
     deg = "\N{DEGREE SIGN}"
 

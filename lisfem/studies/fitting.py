@@ -86,8 +86,17 @@ class FitError(ValueError):
 
 @dataclass(frozen=True)
 class Profile:
-    """Measured points ``(k, 2)`` on interface ``interface`` (scene coordinates), each with the
-    uncertainty ``sigma`` (a number or one per point) of its distance to the interface."""
+    """Measured points on one interface, each with the uncertainty of its distance to it.
+
+    Parameters
+    ----------
+    interface : str
+        The interface's name.
+    points : (k, 2) array of float
+        The points, in scene coordinates.
+    sigma : float or (k,) array of float, default 1.0
+        The uncertainty of each point's distance to the interface (one for all, or one per point).
+    """
 
     interface: str
     points: np.ndarray
@@ -101,28 +110,49 @@ class Profile:
 class FitResult:
     """The outcome of :func:`fit`.
 
-    params      name -> fitted value (free parameters)
-    errors      name -> 1-sigma uncertainty (square roots of the covariance's diagonal)
-    covariance  (P, P) array, in the order of ``names``
-    names       the free parameters' names
-    residuals   the weighted residuals ``(Q + c - value)/s`` at the optimum (scalars in the
-                order of ``data``, then each profile's points; module docstring)
-    quantities  name -> the computed value at the optimum, model-corrected (``Q + c``)
-    chi2, dof   chi-squared and its degrees of freedom (data points - free parameters)
-    solution    the equilibrium at the optimum (a Solution)
-    status      0 converged, 1 not converged, 2 out of reach, 3 the forward model's error
-                exceeds a datum's sigma (``message`` says why)
-    nfev, njev  equilibria solved and Jacobians computed
-    model_errors       datum -> the forward model's estimated absolute error at the optimum,
-                       in the datum's units (a list per point for a profile)
-    model_error_share  datum -> its share of the total variance, m^2 / (sigma^2 + m^2)
-    model_corrections  datum -> the correction added to the fit mesh's value (best - mesh)
-    model       how the model was checked: ``targets`` (datum -> absolute accuracy asked),
-                ``target_met``, ``reason`` (why the refinement stopped short), ``edges``
-                (edges per interface of the finest level), ``jacobian`` (where the covariance's
-                Jacobian comes from), ``extrapolated`` / ``finest`` (the
-                data whose value is Richardson-extrapolated / the finest level's),
-                ``corrections`` (model checks made), ``seconds`` (their wall time)
+    Parameters
+    ----------
+    params : mapping
+        Name -> fitted value (free parameters).
+    errors : mapping
+        Name -> 1-sigma uncertainty (square roots of the covariance's diagonal).
+    covariance : (P, P) array of float
+        In the order of ``names``.
+    names : tuple of str
+        The free parameters' names.
+    residuals : array of float
+        The weighted residuals ``(Q + c - value)/s`` at the optimum (scalars in the order of
+        ``data``, then each profile's points; module docstring).
+    quantities : mapping
+        Name -> the computed value at the optimum, model-corrected (``Q + c``).
+    chi2 : float
+        Chi-squared at the optimum.
+    dof : int
+        Its degrees of freedom (data points - free parameters).
+    solution : Solution
+        The equilibrium at the optimum.
+    status : int
+        0 converged, 1 not converged, 2 out of reach, 3 the forward model's error exceeds a
+        datum's sigma.
+    message : str
+        Says why.
+    nfev, njev : int
+        Equilibria solved and Jacobians computed.
+    fixed : mapping, optional
+        The parameters held fixed.
+    model_errors : mapping, optional
+        Datum -> the forward model's estimated absolute error at the optimum, in the datum's units
+        (a list per point for a profile).
+    model_error_share : mapping, optional
+        Datum -> its share of the total variance, ``m^2 / (sigma^2 + m^2)``.
+    model_corrections : mapping, optional
+        Datum -> the correction added to the fit mesh's value (best - mesh).
+    model : mapping, optional
+        How the model was checked: ``targets`` (datum -> absolute accuracy asked),
+        ``target_met``, ``reason`` (why the refinement stopped short), ``edges`` (edges per
+        interface of the finest level), ``jacobian`` (where the covariance's Jacobian comes
+        from), ``extrapolated`` / ``finest`` (the data whose value is Richardson-extrapolated /
+        the finest level's), ``corrections`` (model checks made), ``seconds`` (their wall time).
     """
 
     params: Mapping
@@ -160,6 +190,29 @@ class FitResult:
                     model_error_share=_jsonable(self.model_error_share),
                     model_corrections=_jsonable(self.model_corrections),
                     model=_jsonable(self.model))
+
+    def __repr__(self) -> str:
+        """A few lines, as SciPy prints ``OptimizeResult`` (docs/outputs.md): status, each free
+        parameter with its 1-sigma error, chi-squared, the forward model's check."""
+        from lisfem.model import numfmt
+        items = [("success", self.success), ("message", f"{self.message} (status {self.status})")]
+        items += [(n, numfmt.quantity(n, self.params[n], self.errors.get(n))) for n in self.names]
+        items.append(("chi2", f"{numfmt.plain(self.chi2, digits=3)} with {self.dof} degrees of "
+                              "freedom"))
+        items.append(("nfev", f"{self.nfev} equilibria, {self.njev} Jacobians"))
+        m = self.model or {}
+        if m:
+            text = ("accuracy target met" if m.get("target_met", True)
+                    else f"accuracy target missed: {m.get('reason')}")
+            if m.get("edges"):
+                text += f", finest {int(np.max(m['edges']))} edges per interface"
+            share = [float(x) for v in self.model_error_share.values() for x in np.ravel(v)]
+            if share:
+                text += f", largest model-error share {numfmt.plain(max(share), digits=2)}"
+            items.append(("model", text))
+        n = len(self.names)
+        return numfmt.record(f"FitResult: {n} free parameter{'s' if n != 1 else ''}, "
+                             f"{len(self.quantities)} data", items)
 
 
 def _jsonable(x):
@@ -252,27 +305,24 @@ def _profile_residuals(sol, prof: Profile, d_states=None):
     return signed, out
 
 
-def _reach_check(model: ParameterModel, data, free, scene):
-    """A measured theta_app above the vanishing-ridge angle theta_app^S (by more than 5 sigma)
-    when the angles that fix it are not free: no ridge can give it (LIS droplets)."""
-    if "theta_app" not in data or not isinstance(data["theta_app"], tuple):
-        return
+def _kind_check(builder, data, free, scene):
+    """The scene's problem kind's reason the fit cannot succeed (its ``check_fit`` hook,
+    :mod:`lisfem.model.kinds`: for an LIS droplet a Neumann angle free alone, or a measured
+    apparent angle beyond the vanishing-ridge bound), raised as a :class:`FitError`."""
     from lisfem.model import kinds
-    md = scene.metadata
     kind = kinds.kind_of(scene)
-    needed = ("theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")
-    if kind is None or kind.name != "lis_droplet" or not all(k in md for k in needed) or \
-            any(k in free for k in needed):
-        return
-    from lisfem.lis import analytic
-    ts = float(np.arccos(analytic.cos_theta_app_vanishing(*(md[k] for k in needed))))
-    value, sigma = data["theta_app"]
-    if value - 5 * sigma > ts:
-        raise FitError(
-            f"the measured theta_app = {math.degrees(value):.6g} deg lies above theta_app^S = "
-            f"{math.degrees(ts):.6g} deg, the vanishing-ridge angle (Eq. 2) of these angles: "
-            f"every ridge lowers the apparent angle below it, so no oil volume can give the "
-            f"measurement (free a Cassie-Baxter angle, or check the data)")
+    why = kind.check_fit(scene, data, free, builder) if kind and kind.check_fit else None
+    if why:
+        raise FitError(why)
+
+
+def _kind_note(scene, data) -> str:
+    """``"; "`` and the scene's problem kind's note on data out of reach (its ``fit_note``
+    hook), or ``""``."""
+    from lisfem.model import kinds
+    kind = kinds.kind_of(scene)
+    note = kind.fit_note(scene, data) if kind and kind.fit_note else None
+    return f"; {note}" if note else ""
 
 
 def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
@@ -280,17 +330,48 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         model_accuracy: float | None = 0.1, max_edges: int | None = None,
         max_seconds: float | None = None, max_corrections: int = 4,
         **solve_kw) -> FitResult:
-    """Fit the parameters ``free`` (name -> starting value) to ``data`` (module docstring).
+    """Fit the parameters ``free`` to ``data`` (module docstring).
 
-    ``builder``: a function taking every parameter as a keyword and returning a scene (e.g.
-    :func:`lisfem.lis_droplet`; its positional arguments, such as the model, go in ``fixed``
-    by name), or a :class:`~lisfem.solver.sensitivity.ParameterModel` (``fixed`` then overrides its
-    values). ``fixed``: the other parameters. ``solve_kw`` go to the solver (``tol``...).
-    ``model_accuracy``: the forward model's accuracy target, a fraction of each datum's sigma
-    (default 0.1; None skips the model check); ``max_edges`` (default
-    :data:`lisfem.accuracy.loop.DEFAULT_MAX_EDGES`) and ``max_seconds`` cap its refinement;
-    ``max_corrections`` the model checks made (module docstring).
-    Raises :class:`FitError` for a target out of reach or a fit the data cannot determine.
+    Parameters
+    ----------
+    builder : callable or ParameterModel
+        A function taking every parameter as a keyword and returning a scene (e.g.
+        :func:`lisfem.lis_droplet`; its positional arguments, such as the model, go in ``fixed``
+        by name), or a :class:`~lisfem.solver.sensitivity.ParameterModel` (``fixed`` then
+        overrides its values).
+    data : mapping
+        Datum name -> ``(value, sigma)`` of a measured quantity, or a :class:`Profile`.
+    free : mapping
+        Name -> starting value of each parameter fitted.
+    fixed : mapping, optional
+        The other parameters.
+    max_nfev : int, default 100
+        The largest number of equilibria solved.
+    xtol, ftol : float, default 1e-12
+        The least-squares solver's tolerances on the parameters and on chi-squared.
+    model_accuracy : float or None, default 0.1
+        The forward model's accuracy target, a fraction of each datum's sigma (None skips the
+        model check).
+    max_edges : int, optional
+        Caps the model check's refinement (default
+        :data:`lisfem.accuracy.options.DEFAULT_MAX_EDGES`).
+    max_seconds : float, optional
+        Caps the model check's wall time.
+    max_corrections : int, default 4
+        The model checks made.
+    **solve_kw
+        Go to the solver (``tol``, ...).
+
+    Returns
+    -------
+    FitResult
+        ``status`` 0 converged, 1 not converged, 2 out of reach, 3 the forward model's error
+        exceeds a datum's sigma.
+
+    Raises
+    ------
+    FitError
+        A target out of reach or a fit the data cannot determine.
     """
     from scipy.optimize import least_squares
 
@@ -344,16 +425,11 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         v.update({n: float(x) for n, x in zip(names, u * scale)})
         return v
 
-    neumann = [n for n in names if n in ("theta_o", "theta_w", "theta_g")]
-    if neumann and not isinstance(builder, ParameterModel) and \
-            getattr(builder, "__name__", "") == "lis_droplet":
-        raise FitError(f"{', '.join(neumann)} cannot be fitted alone: the Neumann angles sum to "
-                       f"2 pi; pass a builder that changes two of them together")
     first = eq.solve(values_of(p0 / scale))
     if not first.success:
         raise FitError(f"the equilibrium at the starting values does not converge "
                        f"({first.message})")
-    _reach_check(model, scalars, names, first.scene)
+    _kind_check(builder, scalars, names, first.scene)
     quantities_needed = [k for k in scalars]
     sig_s = np.array([scalars[k][1] for k in quantities_needed])
     val_s = np.array([scalars[k][0] for k in quantities_needed])
@@ -499,16 +575,7 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         status = 2
         message = (f"the data cannot be matched exactly (chi2 = {chi2:.4g} with as many data "
                    f"as free parameters): a target is out of reach")
-        md = sol.scene.metadata
-        if "theta_app" in scalars and all(k in md for k in (
-                "theta_o", "theta_w", "theta_g", "theta_ow_cb", "theta_og_cb")):
-            from lisfem.lis import analytic
-            ts = float(np.arccos(analytic.cos_theta_app_vanishing(
-                md["theta_o"], md["theta_w"], md["theta_g"], md["theta_ow_cb"],
-                md["theta_og_cb"])))
-            message += (f"; theta_app^S (vanishing ridge, Eq. 2) at the fit is "
-                        f"{math.degrees(ts):.6g} deg, the measured theta_app "
-                        f"{math.degrees(scalars['theta_app'][0]):.6g} deg")
+        message += _kind_note(sol.scene, scalars)
     model_errors, share, corrections = {}, {}, {}
     if model_accuracy is None:
         message += ("; the forward model's error was not estimated (model_accuracy=None): the "
@@ -570,7 +637,8 @@ def _model_check(model, vals, final, names, targets, profiles, max_edges, max_se
     absolute ``targets``: the corrections (best - the fit mesh's value ``final``) and the
     estimated errors of the scalar data and the profiles' distances (module docstring)."""
     import time
-    from lisfem.accuracy.loop import DEFAULT_MAX_EDGES, solve_with_error
+    from lisfem.accuracy.loop import solve_with_error
+    from lisfem.accuracy.options import DEFAULT_MAX_EDGES
     t0 = time.perf_counter()
     q_mesh, _, sol_mesh, prof_mesh = final
     try:
