@@ -11,7 +11,7 @@ from lisfem.accuracy import solve_levels, solve_with_error
 from lisfem.accuracy.noise import CORRECTION_TOL
 from lisfem.accuracy.options import AccuracyOptions, split_options
 from lisfem.solver import SolverOptions, iteration
-from lisfem.studies.line_sweep import sweep
+from lisfem.studies.line_sweep import sweep_line
 
 CUSTOM = SolverOptions(tol=3e-10, vol_rtol=5e-12, max_iter=40, spacing=False,
                        check_stability=False)
@@ -56,9 +56,9 @@ ENTRY_POINTS = {
     "solve_with_error": lambda **kw: solve_with_error(_bubble(), **kw).solution,
     "solve_with_error(accuracy)": lambda **kw: solve_with_error(
         _bubble(), accuracy=1e-3, max_edges=64, **kw).solution,
-    "sweep": lambda **kw: sweep(lisfem.free_bubble, "volume", [3.0, 3.3],
-                                fixed=dict(resolution=16), keep_solutions=True,
-                                **kw).solutions[-1],
+    "sweep": lambda **kw: sweep_line(lisfem.free_bubble, "volume", [3.0, 3.3],
+                                     fixed=dict(resolution=16), keep_solutions=True,
+                                     **kw).solutions[-1],
     "Engine.solve": lambda **kw: Engine(_bubble(), **kw).solve(),
     "Engine.solve_with_error": lambda **kw: Engine(_bubble(), **kw).solve_with_error().solution,
 }
@@ -172,11 +172,11 @@ def test_solver_record_as_solver_keyword(runs):
 
 def test_sweep_takes_the_records_and_the_old_keywords_alike(tmp_path):
     kw = dict(fixed=dict(resolution=16))
-    new = sweep(lisfem.free_bubble, "volume", [3.0, 3.3], options=AccuracyOptions(levels=2,
-                                                                                  coarse=4),
-                solver=SolverOptions(tol=3e-10), **kw)
-    old = sweep(lisfem.free_bubble, "volume", [3.0, 3.3], error_levels=2, coarse=4, tol=3e-10,
-                **kw)
+    new = sweep_line(lisfem.free_bubble, "volume", [3.0, 3.3],
+                     options=AccuracyOptions(levels=2, coarse=4), solver=SolverOptions(tol=3e-10),
+                     **kw)
+    old = sweep_line(lisfem.free_bubble, "volume", [3.0, 3.3], error_levels=2, coarse=4,
+                     tol=3e-10, **kw)
     assert new.settings == old.settings
     assert new.settings["error_levels"] == 2 and new.settings["coarse"] == 4
     assert new.settings["solver"] == {"tol": 3e-10}

@@ -18,13 +18,11 @@ from typing import Callable, Mapping
 
 from lisfem.model import kinds
 from lisfem.mesh.resampling import chain_edge_counts
-from lisfem.accuracy.noise import (NOISE_PER_RESIDUAL, PROBE_SAFETY, PROBE_STEPS, _measure_dict,
-                                   _noise, newton_correction, roundoff_noise, CORRECTION_TOL)
-from lisfem.accuracy.extrapolation import _relative_noise, best_levels, estimate_levels
+from lisfem.accuracy.noise import (CORRECTION_TOL, NOISE_PER_RESIDUAL, PROBE_SAFETY, PROBE_STEPS,
+                                   measured_values, newton_correction, noise_floor, roundoff_noise)
+from lisfem.accuracy.extrapolation import best_levels, estimate_levels, relative_noise
 from lisfem.accuracy.options import DEFAULT_COARSE as _DEFAULT_COARSE
-from lisfem.accuracy.options import DEFAULT_MAX_EDGES  # noqa: F401 (re-exported)
 from lisfem.accuracy.options import split_options
-from lisfem.accuracy.options import check_accuracy as _check_accuracy  # noqa: F401 (re-exported)
 from lisfem.model.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -62,7 +60,8 @@ def solve_levels(scene: Scene, *, options=None, coarse: int = _DEFAULT_COARSE,
     parameter continuation from ``start``), returned with every level's solution, the tries and
     the wall time. ``options``: :class:`lisfem.solver.SolverOptions` (keywords of its field
     names override it)."""
-    from lisfem.solver import SolverOptions, minimize
+    from lisfem.solver.driver import minimize
+    from lisfem.solver.options import SolverOptions
 
     opts = SolverOptions.resolve(options, **option_keywords)
     t0 = time.perf_counter()
@@ -73,7 +72,7 @@ def solve_levels(scene: Scene, *, options=None, coarse: int = _DEFAULT_COARSE,
                         seconds=time.perf_counter() - t0)
 
 
-def _default_measure(scene):
+def default_measure(scene):
     """The measure hook of the scene's problem kind (:mod:`lisfem.model.kinds`), or None."""
     kind = kinds.kind_of(scene)
     return None if kind is None else kind.measure
@@ -241,7 +240,9 @@ def reported_names(scene, measures: Mapping) -> tuple:
     return tuple(n for n in dict.fromkeys(names) if n in measures)
 
 
-def _tolerances(accuracy, names, best) -> dict:
+def absolute_tolerances(accuracy, names, best) -> dict:
+    """name -> absolute tolerance: ``accuracy`` relative to ``|best[name]|`` for each of
+    ``names``, or a mapping of absolute tolerances (checked against ``best``'s names)."""
     if isinstance(accuracy, Mapping):
         out = {}
         for n, t in accuracy.items():
@@ -342,11 +343,11 @@ def solve_with_error(scene: Scene, *, options=None, solver=None,
     accuracy, max_edges, max_seconds = acc.accuracy, acc.max_edges, acc.max_seconds
     coarse, levels, order = acc.coarse, acc.levels, acc.order
     if measure == "auto":
-        measure = _default_measure(scene)
+        measure = default_measure(scene)
     t0 = time.perf_counter()
     tol = float(opts.tol)
     if accuracy is not None:
-        from lisfem.mesh import refinable_chains
+        from lisfem.mesh.resampling import refinable_chains
         top = list(chain_edge_counts(scene) if counts is None else counts)
         grow = refinable_chains(scene)
         while top and any(grow) and max(c for c, g in zip(top, grow) if g) < \
@@ -359,7 +360,7 @@ def solve_with_error(scene: Scene, *, options=None, solver=None,
                        start=start)
     good = [s for s in res.level_solutions if s.success] if res.success else []
     sol = res.solution
-    lm = [_measure_dict(s, measure) for s in good]
+    lm = [measured_values(s, measure) for s in good]
     sols = list(good)            # the level solutions behind lm (the accuracy loop appends)
     resid = [float(s.residual) for s in good]
 
@@ -370,7 +371,7 @@ def solve_with_error(scene: Scene, *, options=None, solver=None,
 
     def noise(k=None):     # the noise of the (last four) levels up to k
         k = len(resid) if k is None else k
-        base = _noise(tol, resid[max(0, k - 4):k])
+        base = noise_floor(tol, resid[max(0, k - 4):k])
         if k - 1 not in probed:
             return base
         return {n: min(base, probed[k - 1].get(n, base)) for n in lm[k - 1]}
@@ -412,7 +413,7 @@ def solve_with_error(scene: Scene, *, options=None, solver=None,
         nz = noise()
         best, err, _ = best_levels(lm, ed, order=order, noise=nz)
         err = corrected(err)
-        targets = _tolerances(accuracy, reported_names(sol.scene, lm[-1]), best)
+        targets = absolute_tolerances(accuracy, reported_names(sol.scene, lm[-1]), best)
         missed = {n: (err.get(n, math.inf), t) for n, t in targets.items()
                   if not err.get(n, math.inf) <= t}
         if not missed:
@@ -421,7 +422,7 @@ def solve_with_error(scene: Scene, *, options=None, solver=None,
         met = False
 
         def floor_of(n):   # the absolute error floor of n on the current levels
-            return _relative_noise(nz, n) * max(abs(m[n]) for m in lm[-4:])
+            return relative_noise(nz, n) * max(abs(m[n]) for m in lm[-4:])
 
         # a missed quantity whose floor is already at its tolerance cannot meet it by
         # refining (the round-off grows with the mesh); it stops asking for finer levels once
@@ -443,13 +444,13 @@ def solve_with_error(scene: Scene, *, options=None, solver=None,
                        f"finest equilibrium, times {PROBE_SAFETY:g}; the edges of a small body "
                        f"lose digits to the size of its coordinates")
             else:
-                why = (f"{_noise(tol, resid[-4:]):.1e} relative: tol={tol:g}, or "
+                why = (f"{noise_floor(tol, resid[-4:]):.1e} relative: tol={tol:g}, or "
                        f"{NOISE_PER_RESIDUAL:g} times the final KKT residuals, whose round-off "
                        f"grows with the mesh")
             reason = (f"the round-off noise of {', '.join(at_floor)} is already at their "
                       f"tolerance ({why}), and it grows with the mesh")
             break
-        from lisfem.mesh import refinable_chains
+        from lisfem.mesh.resampling import refinable_chains
         nxt = [2 * c if g else c for c, g in zip(chain_edge_counts(sol.scene),
                                                  refinable_chains(sol.scene))]
         if max_edges is not None and max(nxt) > max_edges:
@@ -460,8 +461,8 @@ def solve_with_error(scene: Scene, *, options=None, solver=None,
             reason = (f"max_seconds={max_seconds:g} reached ({time.perf_counter() - t0:.1f} s "
                       f"spent)")
             break
-        from lisfem.mesh import refine
-        from lisfem.solver import newton
+        from lisfem.mesh.resampling import refine
+        from lisfem.solver.driver import newton
         t1 = time.perf_counter()
         new = newton(refine(sol.scene, nxt), pressures=dict(sol.pressures), options=quiet)
         secs = time.perf_counter() - t1
@@ -474,7 +475,7 @@ def solve_with_error(scene: Scene, *, options=None, solver=None,
         extra_levels.append((new, lv))
         sol = new
         sols.append(new)
-        lm.append(_measure_dict(new, measure))
+        lm.append(measured_values(new, measure))
         ed.append(max(nxt))
         resid.append(float(new.residual))
         history.append(dict(edges=list(nxt), nit=int(new.nit), seconds=secs,
@@ -526,7 +527,7 @@ def _merged_solution(first, extra):
 
 def _with_stability(sol, spacing=True):
     """``sol`` with the saddle check made on its own (finest) level, as minimize does."""
-    from lisfem.solver import check_stability
+    from lisfem.solver.stability import check_stability
     min_eig, text = check_stability(sol, spacing=spacing)   # warns (SaddleWarning) on a saddle
     return replace(sol, min_reduced_eigenvalue=min_eig,
                    warnings=tuple(sol.warnings) + ((text,) if text else ()))

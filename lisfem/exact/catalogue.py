@@ -18,8 +18,8 @@ import numpy as np
 from lisfem.runtime import roundoff
 from lisfem.model import validation
 from lisfem.model.elements import element_for
-from lisfem.model.scene import (Body, LevelSet, PointTerm, Scene, axis_x0, coordinate_x, disc_area,
-                                substrate_y0)
+from lisfem.model.scene import Scene, axis_x0, coordinate_x, disc_area, substrate_y0
+from lisfem.model.builtin_terms import Body, LevelSet, PointTerm
 
 AXIS = LevelSet("axis x=0", axis_x0)
 SUBSTRATE = LevelSet("substrate y=0", substrate_y0)
@@ -78,7 +78,8 @@ def with_builder_element(build, model: str, element: str, resolution, minimum: i
     if m < minimum:
         raise ValueError(f"resolution must be at least {minimum} {el.name} edges per "
                          f"interface, got {m!r}")
-    from lisfem.mesh import chains, resample
+    from lisfem.mesh.resampling import resample
+    from lisfem.mesh.topology import chains
     linear = build(2 * m)
     out = resample(linear, [m] * len(chains(linear)), element=el.name)
     return replace(out, metadata=dict(out.metadata, element=el.name, resolution=m))

@@ -21,7 +21,8 @@ from lisfem.lis.validation import neumann
 from lisfem.exact.catalogue import (AXIS, SUBSTRATE, WALL, cap_radius, check_model, check_positive,
                                     check_resolution, polygon_content)
 from lisfem.lis.names import INTERFACES, KIND
-from lisfem.model.scene import Body, PointTerm, Scene, coordinate_x, disc_area
+from lisfem.model.scene import Scene, coordinate_x, disc_area
+from lisfem.model.builtin_terms import Body, PointTerm
 
 
 #: the builder's named parameters (radians, and volumes as in :func:`lis_droplet`)
@@ -161,7 +162,7 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
         if m < 1:
             raise ValueError(f"resolution must be at least 1 {el.name} edge per interface, "
                              f"got {m!r}")
-        from lisfem.mesh import resample
+        from lisfem.mesh.resampling import resample
         linear = lis_droplet(model, theta_o=theta_o, theta_w=theta_w, theta_g=theta_g,
                              theta_ow_cb=theta_ow_cb, theta_og_cb=theta_og_cb,
                              droplet_volume=droplet_volume, oil_volume=oil_volume,

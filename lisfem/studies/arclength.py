@@ -315,8 +315,8 @@ def _level_runs(builder, parameter, start, stop, fixed, levels, max_steps, ds, c
     """One :func:`follow` per mesh level (coarse to fine, halving the builder's resolution);
     ``on_finest(br, point, edges)`` is called with each branch point of the finest level as
     soon as it is found."""
-    from lisfem.mesh import chain_edge_counts, resample
-    from lisfem.solver import minimize
+    from lisfem.mesh.resampling import chain_edge_counts, resample
+    from lisfem.solver.driver import minimize
     fresh0 = builder(**fixed, **{parameter: start})
     counts = chain_edge_counts(fresh0)
     other = builder(**fixed, **{parameter: stop})
@@ -382,7 +382,7 @@ def sweep_arclength(builder, parameter, values, *, continue_from, targets_only, 
     :mod:`lisfem.studies.sweep_csv` (``settings``: more entries for it). A branch is not resumed: a
     rerun walks it again and writes the file anew (a CSV not written by a lisfem sweep is
     never overwritten)."""
-    from lisfem.accuracy import best_estimate
+    from lisfem.accuracy.extrapolation import best_estimate
     SweepResult = result
     fixed = dict(fixed or {})
     values = [float(v) for v in values]
@@ -395,20 +395,20 @@ def sweep_arclength(builder, parameter, values, *, continue_from, targets_only, 
         runs = _level_runs(builder, parameter, values[0], values[-1], fixed, levels, max_steps,
                            ds, continue_from, targets_only)
     else:
-        from lisfem.studies.sweep_csv import _append, _Lock, _open_csv, _write_all
+        from lisfem.studies.sweep_csv import CSVLock, append_row, rows_to_resume, write_rows
         written = []
 
         def write(br, pt, edges):
             written.append(_point_row(parameter, br, pt, edges))
-            _append(csv, written[-1], written, meta)
+            append_row(csv, written[-1], written, meta)
 
-        with _Lock(csv):
-            _open_csv(csv, meta, parameter, resume=False, force=True)   # refuses a foreign CSV
+        with CSVLock(csv):
+            rows_to_resume(csv, meta, parameter, resume=False, force=True)   # refuses a foreign CSV
             if os.path.exists(os.fspath(csv)):
                 os.remove(os.fspath(csv))
             runs = _level_runs(builder, parameter, values[0], values[-1], fixed, levels,
                                max_steps, ds, continue_from, targets_only, on_finest=write)
-            _write_all(csv, written, meta)
+            write_rows(csv, written, meta)
     c, pts, folds, br = runs[-1]
     rows = tuple(_point_row(parameter, br, p, c) for p in pts)
     out = []

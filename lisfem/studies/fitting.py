@@ -246,7 +246,7 @@ class _Equilibria:
         return self.model.build(dict(values))
 
     def solve(self, values):
-        from lisfem.solver import minimize, newton
+        from lisfem.solver.driver import minimize, newton
         self.nfev += 1
         if self.last is None:
             sol = minimize(self.model.build(dict(values)), **self.solve_kw)
@@ -267,9 +267,9 @@ class _Equilibria:
 
 def _scalar_values(sol, names):
     from lisfem.model import kinds
-    from lisfem.accuracy import _measure_dict
+    from lisfem.accuracy.noise import measured_values
     kind = kinds.kind_of(sol.scene)
-    return _measure_dict(sol, kind.measure if kind is not None else None)
+    return measured_values(sol, kind.measure if kind is not None else None)
 
 
 def _profile_residuals(sol, prof: Profile, d_states=None):
@@ -637,7 +637,8 @@ def _model_check(model, vals, final, names, targets, profiles, max_edges, max_se
     absolute ``targets``: the corrections (best - the fit mesh's value ``final``) and the
     estimated errors of the scalar data and the profiles' distances (module docstring)."""
     import time
-    from lisfem.accuracy.loop import DEFAULT_MAX_EDGES, solve_with_error
+    from lisfem.accuracy.loop import solve_with_error
+    from lisfem.accuracy.options import DEFAULT_MAX_EDGES
     t0 = time.perf_counter()
     q_mesh, _, sol_mesh, prof_mesh = final
     try:

@@ -1,6 +1,6 @@
 """Continuation sweeps over one control parameter (the paper's coarsen-then-refine schedule).
 
-``sweep(builder, "volume", values, fixed=dict(...))`` solves one equilibrium per value. The
+``sweep_line(builder, "volume", values, fixed=dict(...))`` solves one equilibrium per value. The
 first value starts from the builder's guess; every next value starts from the previous
 equilibrium: its mesh is carried over with the new value's physical data (body targets,
 tensions per interface, point-term weights, taken by name from a freshly built scene, so the
@@ -34,14 +34,10 @@ from lisfem.model import kinds
 from lisfem.accuracy.loop import solve_with_error
 from lisfem.mesh.resampling import chain_edge_counts
 from lisfem.model.scene import Scene
-from lisfem.studies.sweep_csv import units_block
 from lisfem.model.units import UNITS_RULE
-# the sweep CSV (settings header, rows, lock, resume) lives in lisfem.studies.sweep_csv; its names are
-# re-exported here for the modules and scripts that import them from lisfem.studies.line_sweep
-from lisfem.studies.sweep_csv import (MARKER, MATCH_RTOL, SweepCSVError, _Lock, _alive, _append,
-                                      _columns, _differences, _fmt, _header_text, _open_csv,
-                                      _parse, _plain, _same, _write_all, read_csv,
-                                      read_csv_with_settings)  # noqa: F401
+# the sweep CSV (settings header, rows, lock, resume) is lisfem.studies.sweep_csv
+from lisfem.studies.sweep_csv import (CSVLock, append_row, column_names, plain_value,
+                                      rows_to_resume, same_value, units_block, write_rows)
 
 log = logging.getLogger(__name__)
 
@@ -109,7 +105,7 @@ class SweepResult:
         return np.array([bool(r.get("success")) for r in self.rows])
 
     def to_csv(self, path) -> None:
-        _write_all(path, list(self.rows), self.settings)
+        write_rows(path, list(self.rows), self.settings)
 
     def to_dataframe(self):
         """The rows as a ``pandas.DataFrame`` (one row per point, the CSV's columns)."""
@@ -137,7 +133,7 @@ class SweepResult:
     def units(self) -> dict:
         """The unit of every angle-valued column (``"radian"`` or ``"degree"``,
         :mod:`lisfem.model.units`), as the CSV's ``# units:`` line writes it."""
-        return units_block(self.settings, _columns(self.rows))["columns"]
+        return units_block(self.settings, column_names(self.rows))["columns"]
 
     #: estimated quantities (columns) and rows a repr shows; the CSV and ``column()`` have all
     REPR_COLUMNS = 3
@@ -146,7 +142,7 @@ class SweepResult:
     def estimated_columns(self) -> list:
         """The estimated quantities: each column ``<q>`` that has a ``<q>_error`` (not the
         ``_extrapolated`` and ``_best`` copies), in column order."""
-        cols = _columns(self.rows)
+        cols = column_names(self.rows)
         done = ("_extrapolated_error", "_best_error")
         return [c[:-len("_error")] for c in cols
                 if c.endswith("_error") and not c.endswith(done) and c[:-len("_error")] in cols]
@@ -158,7 +154,7 @@ class SweepResult:
         from lisfem.model import numfmt
         from lisfem.model.units import DEGREE, RADIAN, angle_unit
         names = list(self.parameters or (self.parameter,))
-        cols = _columns(self.rows)
+        cols = column_names(self.rows)
         est = self.estimated_columns()
         shown, more = est[:self.REPR_COLUMNS], est[self.REPR_COLUMNS:]
         unit = {RADIAN: " [rad]", DEGREE: " [deg]"}
@@ -225,8 +221,9 @@ def march_targets(scene: Scene, previous_targets: Mapping, *, coarse: int = 8,
     coarse Scene at the new targets (its equilibrium) and the Newton iterations spent, or
     ``(None, nit)`` if no marching is needed or a step fails.
     """
-    from lisfem.mesh import chain_edge_counts, level_counts, resample
-    from lisfem.solver import SolverOptions, newton
+    from lisfem.mesh.resampling import chain_edge_counts, level_counts, resample
+    from lisfem.solver.driver import newton
+    from lisfem.solver.options import SolverOptions
 
     opts = SolverOptions.resolve(options, **option_keywords).replace(check_stability=False)
     new = {b.name: b.target for b in scene.bodies}
@@ -281,7 +278,7 @@ def _row(parameter, value, est, start, seconds) -> dict:
                 row[f"{name}_best"] = est.best(name)
                 row[f"{name}_best_error"] = est.error(name)
         row.update(accuracy=est.accuracy if not isinstance(est.accuracy, Mapping) else
-                   json.dumps(_plain(dict(est.accuracy)), sort_keys=True),
+                   json.dumps(plain_value(dict(est.accuracy)), sort_keys=True),
                    target_met=bool(est.target_met), accuracy_reason=est.reason or "",
                    missed_by=est.missed_by)
     if kind is not None and kind.sweep_columns is not None:
@@ -299,12 +296,12 @@ class _ElementBuilder:
         self.builder, self.element = builder, element
 
     def __call__(self, **kw):
-        from lisfem.mesh import chain_edge_counts, with_element
+        from lisfem.mesh.resampling import chain_edge_counts, with_element
         scene = self.builder(**kw)
         return with_element(scene, self.element, chain_edge_counts(scene))
 
     def __repr__(self):
-        return f"{_plain(self.builder)} as {self.element}"
+        return f"{plain_value(self.builder)} as {self.element}"
 
 
 def with_sweep_element(builder, element: str, first: Mapping | None, accuracy):
@@ -335,13 +332,13 @@ def with_sweep_element(builder, element: str, first: Mapping | None, accuracy):
     return _ElementBuilder(builder, name), name, order, COARSE_EDGES.get(formal, 8)
 
 
-def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | None = None, *,
-          fixed: Mapping | None = None, options=None, solver=None, csv=None,
-          resume: bool = True, force: bool = False, settings: Mapping | None = None,
-          continuation: bool | str = True, measure="auto", retry: bool = True,
-          keep_solutions: bool = False, method: str = "natural", element: str | None = None,
-          **keywords) -> SweepResult:
-    """Solve ``scene_builder(**fixed, parameter=value)`` for every value, by continuation.
+def sweep_line(builder: Callable[..., Scene], parameter, values: Iterable | None = None, *,
+               fixed: Mapping | None = None, options=None, solver=None, csv=None,
+               resume: bool = True, force: bool = False, settings: Mapping | None = None,
+               continuation: bool | str = True, measure="auto", retry: bool = True,
+               keep_solutions: bool = False, method: str = "natural", element: str | None = None,
+               **keywords) -> SweepResult:
+    """Solve ``builder(**fixed, parameter=value)`` for every value, by continuation.
 
     A point starts from the previous equilibrium when only body targets change (a volume
     parameter); when another physical parameter changes (a tension or contact angle) it walks
@@ -366,14 +363,14 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
 
     Parameters
     ----------
-    scene_builder : callable
-        ``scene_builder(**fixed, **{parameter: value})`` returns the Scene of one point.
+    builder : callable
+        ``builder(**fixed, **{parameter: value})`` returns the Scene of one point.
     parameter : str
-        The swept keyword of ``scene_builder`` (its column in the result).
+        The swept keyword of ``builder`` (its column in the result).
     values : iterable of float
         The parameter's values, in sweep order.
     fixed : mapping, optional
-        Further keywords of ``scene_builder``, the same at every point.
+        Further keywords of ``builder``, the same at every point.
     options : AccuracyOptions, optional
         The accuracy knobs of every point (:class:`lisfem.AccuracyOptions`): ``accuracy``
         (with ``max_edges``, ``max_seconds``: every point refined until it meets the target),
@@ -447,7 +444,7 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
         raise ValueError("sweep needs the values of the parameter")
     if parameter in fixed:
         raise ValueError(f"parameter {parameter!r} is also in fixed")
-    values = [_plain(v) for v in values]      # plain numbers: np.float64 -> float
+    values = [plain_value(v) for v in values]      # plain numbers: np.float64 -> float
     accuracy = acc.accuracy
     if method == "arclength":     # pseudo-arclength continuation through folds
         if accuracy is not None:
@@ -458,66 +455,66 @@ def sweep(scene_builder: Callable[..., Scene], parameter, values: Iterable | Non
             raise ValueError("method='arclength' takes no accuracy target, so it cannot choose "
                              "the element: name it (element='arc' or 'linear')")
         if element is not None:
-            scene_builder = with_sweep_element(scene_builder, element,
+            builder = with_sweep_element(builder, element,
                                                {**fixed, parameter: values[0]}, None)[0]
         from lisfem.studies.arclength import sweep_arclength
-        return sweep_arclength(scene_builder, parameter, list(values), fixed=fixed,
+        return sweep_arclength(builder, parameter, list(values), fixed=fixed,
                                continue_from=continue_from, targets_only=_targets_only,
                                result=SweepResult, csv=csv, settings=settings)
     if method != "natural":
         raise ValueError(f"method must be 'natural' or 'arclength', not {method!r}")
     used = None
     if element is not None:
-        scene_builder, used, el_order, el_coarse = with_sweep_element(
-            scene_builder, element, {**fixed, parameter: values[0]} if values else None,
+        builder, used, el_order, el_coarse = with_sweep_element(
+            builder, element, {**fixed, parameter: values[0]} if values else None,
             accuracy)
         # the element's order and first level, unless asked for explicitly (not the defaults)
         acc = acc.replace(order=el_order if acc.order == 2.0 else acc.order,
                           coarse=el_coarse if acc.coarse == DEFAULT_COARSE else acc.coarse)
-    from lisfem.solver import SolverOptions
+    from lisfem.solver.options import SolverOptions
     default = SolverOptions()
     # the settings record the options that differ from the defaults (what the keywords did)
     solver_kw = {k: getattr(opts, k) for k in SolverOptions.names()
                  if getattr(opts, k) != getattr(default, k)}
-    meta = dict(builder=_plain(scene_builder), parameter=parameter, fixed=_plain(fixed),
+    meta = dict(builder=plain_value(builder), parameter=parameter, fixed=plain_value(fixed),
                 coarse=acc.coarse, continuation=continuation, error_levels=acc.levels,
-                retry=retry, measure=measure if isinstance(measure, str) else _plain(measure),
-                solver=_plain(solver_kw), lisfem_version=__version__)
+                retry=retry, measure=measure if isinstance(measure, str) else plain_value(measure),
+                solver=plain_value(solver_kw), lisfem_version=__version__)
     if settings:
-        meta["settings"] = _plain(dict(settings))
+        meta["settings"] = plain_value(dict(settings))
     if accuracy is not None:     # only then in the settings: older CSVs keep resuming
         # max_edges as the old keyword recorded it: None for the default cap
         cap = (None if acc.max_edges == DEFAULT_MAX_EDGES else
                "none" if acc.max_edges is None else acc.max_edges)
-        meta.update(accuracy=_plain(accuracy), max_edges=cap, max_seconds=acc.max_seconds)
+        meta.update(accuracy=plain_value(accuracy), max_edges=cap, max_seconds=acc.max_seconds)
     if element is not None:      # likewise
         meta.update(element=element, element_used=used)
     if acc.order != 2.0:    # the element's order for the estimates (4 for arcs); only then recorded
         meta["order"] = None if acc.order is None else float(acc.order)
     if csv is None:
-        return _sweep(scene_builder, parameter, values, fixed, None, [], meta, continuation,
+        return _sweep(builder, parameter, values, fixed, None, [], meta, continuation,
                       measure, retry, keep_solutions, acc, opts)
-    with _Lock(csv):
-        done = _open_csv(csv, meta, parameter, resume, force)
+    with CSVLock(csv):
+        done = rows_to_resume(csv, meta, parameter, resume, force)
         if not done and os.path.exists(os.fspath(csv)):
             os.remove(os.fspath(csv))
         elif done:     # rewrite without a partial row, so appends start on a whole line
-            _write_all(csv, done, meta)
-        return _sweep(scene_builder, parameter, values, fixed, csv, done, meta, continuation,
+            write_rows(csv, done, meta)
+        return _sweep(builder, parameter, values, fixed, csv, done, meta, continuation,
                       measure, retry, keep_solutions, acc, opts)
 
 
-def _fold_check(prev, scene_builder, fixed, parameter, prev_value, value):
+def _fold_check(prev, builder, fixed, parameter, prev_value, value):
     """The parameter of a fold between ``prev_value`` (solved: ``prev``) and ``value`` (failed),
     or None (:func:`lisfem.studies.arclength.fold_between`)."""
     from lisfem.studies.arclength import fold_between
     try:
-        other = scene_builder(**fixed, **{parameter: value})
+        other = builder(**fixed, **{parameter: value})
     except Exception:     # noqa: BLE001 - the failed point's builder already ran once
         return None
 
     def scene_at(lam):
-        out = continue_from(prev.scene, scene_builder(**fixed, **{parameter: lam}))
+        out = continue_from(prev.scene, builder(**fixed, **{parameter: lam}))
         if out is None:
             raise ValueError("not the same problem")
         return out
@@ -528,18 +525,18 @@ def _fold_check(prev, scene_builder, fixed, parameter, prev_value, value):
     return found
 
 
-def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, continuation, measure,
+def _sweep(builder, parameter, values, fixed, csv, done, meta, continuation, measure,
            retry, keep_solutions, acc, opts):
     """The sweep loop (:func:`sweep`): ``acc``, ``opts`` the AccuracyOptions and SolverOptions
     of every point."""
     coarse, error_levels = acc.coarse, acc.levels
-    extra = [r for r in done if not any(_same(r[parameter], v) for v in values)]
+    extra = [r for r in done if not any(same_value(r[parameter], v) for v in values)]
     rows: list = []
     sols: list = []
     prev = None       # last good Solution
     prev_value, fold = None, None     # its parameter value; a fold found beyond it
     for value in values:
-        old = next((r for r in done if _same(r[parameter], value)), None)
+        old = next((r for r in done if same_value(r[parameter], value)), None)
         if old is not None:
             rows.append(old)
             sols.append(None)
@@ -552,10 +549,10 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, continuatio
             rows.append(row)
             sols.append(None)
             if csv is not None:
-                _append(csv, row, extra + rows, meta)
+                append_row(csv, row, extra + rows, meta)
             continue
         try:
-            fresh = scene_builder(**fixed, **{parameter: value})
+            fresh = builder(**fixed, **{parameter: value})
         except Exception as exc:     # the builder's own message names the condition
             row = {parameter: value, "success": False,
                    "message": f"{type(exc).__name__}: {exc}", "start": "builder",
@@ -563,7 +560,7 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, continuatio
             rows.append(row)
             sols.append(None)
             if csv is not None:
-                _append(csv, row, extra + rows, meta)
+                append_row(csv, row, extra + rows, meta)
             log.warning("%s=%r: %s", parameter, value, row["message"])
             continue
         start, label, nit_march = fresh, "builder", 0
@@ -591,7 +588,7 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, continuatio
         est = solve_with_error(start, options=acc.replace(coarse=c_use), solver=opts,
                                measure=measure, retry=retry, counts=counts, start=walk_from)
         if not est.success and label != "builder" and prev_value is not None:
-            found = _fold_check(prev, scene_builder, fixed, parameter, prev_value, value)
+            found = _fold_check(prev, builder, fixed, parameter, prev_value, value)
             if found is not None:     # never a silent jump to another branch: stop here
                 msg = (f"no equilibrium beyond {parameter} = {found:.10g}: fold at "
                        f"{parameter} = {found:.10g} (the branch turns back; "
@@ -603,7 +600,7 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, continuatio
                 rows.append(row)
                 sols.append(None)
                 if csv is not None:
-                    _append(csv, row, extra + rows, meta)
+                    append_row(csv, row, extra + rows, meta)
                 continue
         if not est.success and label != "builder":
             log.info("%s=%r: continuation failed (%s); from the builder's guess", parameter,
@@ -622,7 +619,7 @@ def _sweep(scene_builder, parameter, values, fixed, csv, done, meta, continuatio
         if est.success:
             prev, prev_value = est.solution, value
         if csv is not None:
-            _append(csv, row, extra + rows, meta)
+            append_row(csv, row, extra + rows, meta)
         log.info("%s=%r: %s in %.2f s (%s)", parameter, value, est.solution.message,
                  row["seconds"], row["nit_levels"])
     return SweepResult(parameter=parameter, rows=tuple(rows),
