@@ -29,6 +29,7 @@ import sys
 from lisfem.runtime.compilation_cache import enable_compilation_cache
 from lisfem.cli.common import add_verbosity, parse_sets, resolution_arg
 from lisfem.cli.output import column_names, file_unit_parameters, json_target
+from lisfem.model.numfmt import plain, with_error
 from lisfem.model.units import FILE_UNIT, RADIAN, angle_unit
 
 
@@ -177,11 +178,17 @@ def degree_keys(rec: dict, values) -> dict:
     return out
 
 
+def value_with_error(value, error) -> str:
+    """``value ± error`` to the digits the error gives (:mod:`lisfem.model.numfmt`); the value
+    alone when the error is not finite."""
+    return with_error(value, error) if math.isfinite(error) else plain(value)
+
+
 def fit_lines(res, data, source) -> list:
     lines = [f"{source}: fit of {', '.join(res.names)} to {', '.join(data)}",
              f"  status        {res.message} ({res.nfev} equilibria, {res.njev} Jacobians)"]
     for n in res.names:
-        lines.append(f"  {n:<13} {res.params[n]:.10g} ± {res.errors[n]:.3g}   (1 sigma)")
+        lines.append(f"  {n:<13} {value_with_error(res.params[n], res.errors[n])}   (1 sigma)")
     for i, a in enumerate(res.names):
         for j, b in enumerate(res.names[:i]):
             c = res.covariance[i, j] / math.sqrt(res.covariance[i, i] * res.covariance[j, j])
@@ -190,11 +197,11 @@ def fit_lines(res, data, source) -> list:
     for k, (v, s) in data.items():
         f = math.degrees(1.0) if is_angle(k) else 1.0
         q = res.quantities.get(k)
-        unit = " deg" if is_angle(k) else ""
-        lines.append(f"  {k:<13} fitted {q * f:.10g}{unit}, measured {v * f:.10g} ± "
-                     f"{s * f:.3g}{unit}")
+        unit = "°" if is_angle(k) else ""
+        lines.append(f"  {k:<13} fitted {plain(q * f, unit)}, measured "
+                     f"{with_error(v * f, s * f, unit)}")
         if k in res.model_errors:     # the forward model's own error (lisfem.studies.fitting)
-            lines.append(f"  {'':<13} model error {res.model_errors[k] * f:.3g}{unit} "
+            lines.append(f"  {'':<13} model error {plain(res.model_errors[k] * f, unit)} "
                          f"({100 * res.model_error_share[k]:.2g}% of the variance)")
     if res.model:
         how = ", ".join(f"{k} {w}" for w, ks in (("extrapolated", res.model["extrapolated"]),

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import sys
 
-from lisfem.cli.fit import datafile_model, is_angle
+from lisfem.cli.fit import datafile_model, is_angle, value_with_error
 
 
 def add_sensitivity_arg(parser):
@@ -67,7 +67,7 @@ def sensitivity_lines(sens) -> list:
         cells = []
         for p in params:
             v, e = sens[q][p] * f, sens.error(q, p) * f
-            cells.append(f"{v:.10g}" + (f" ± {e:.2g}" if math.isfinite(e) else ""))
+            cells.append(value_with_error(v, e))
         unit = " [deg]" if is_angle(q) else ""
         lines.append(f"  {q + unit:<22}" + "".join(f"{c:>30}" for c in cells))
     methods = getattr(sens, "methods", None) or {}
