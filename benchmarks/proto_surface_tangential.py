@@ -489,35 +489,36 @@ def table_crude(levels, methods, direct_levels=(1, 2)):
     print("\nTable 1b. Coarse to fine from the crude cube: solve at L = 0, refine 1->4 (new "
           "vertices at edge midpoints), solve again, ...")
     _crude_header()
-    for meth in methods:
-        v, f = crude_cube(0)
-        for L in range(max(levels) + 1):
-            if L:
-                v, f = refine(v, f)
-            mesh = Mesh(v, f)
-            v, info, nit = _run(mesh, v, meth)
-            _crude_row(L, mesh, meth, info, nit, v)
+    _coarse_to_fine_rows(levels, methods, flips=False)
     print("\nTable 1c. As 1b, with equiangulation (edge flips to Delaunay) after each solve "
           "(converged or not), solving again until no edge flips; nit sums the solves, 'flips' counts the flips")
     _crude_header()
+    _coarse_to_fine_rows(levels, methods, flips=True)
+
+
+def _coarse_to_fine_rows(levels, methods, flips):
+    """Tables 1b and 1c: from the crude cube, solve, refine 1->4, solve again, ...; with
+    ``flips``, equiangulate after each solve and solve again until no edge flips."""
     for meth in methods:
         v, f = crude_cube(0)
         for L in range(max(levels) + 1):
             if L:
                 v, f = refine(v, f)
             nits, t, nflips = [], 0.0, 0
-            for _ in range(10):
+            for _ in range(10 if flips else 1):
                 mesh = Mesh(v, f)
                 v, info, nit = _run(mesh, v, meth)
                 nits.append(str(nit))
                 t += info["time"]
+                if not flips:
+                    break
                 f2, k = equiangulate(v, f)   # also after a failed solve: flips repair it
                 if not k:
                     break
                 f, nflips = f2, nflips + k
             info["time"] = t
-            _crude_row(L, mesh, meth, info, "+".join(nits), v,
-                       extra=f" flips {nflips} min angle {min_angle_deg(v, f):.1f}")
+            extra = f" flips {nflips} min angle {min_angle_deg(v, f):.1f}" if flips else ""
+            _crude_row(L, mesh, meth, info, "+".join(nits), v, extra=extra)
 
 
 def _crude_header():
