@@ -49,3 +49,23 @@ def test_validation_names_the_fault():
         Surface(s.vertices * np.nan, s.edges, s.facet_edges, s.facet_signs)
     with pytest.raises(ValueError, match="signs"):
         SurfaceBody("b", (0, 1), (1,))
+
+
+def test_facet_formulas_numpy_and_jax_agree_with_closed_forms():
+    from lisfem.model import facets
+    from lisfem.runtime.kernels import jnp
+    rng = np.random.default_rng(0)
+    p = rng.normal(size=(3, 3))
+    # area: half the cross product's norm; moment: integral z^2/2 n_z dA by the edge-midpoint
+    # rule (exact for quadratics, an independent formula)
+    n = 0.5 * np.cross(p[1] - p[0], p[2] - p[0])
+    assert facets.area(*p) == pytest.approx(np.linalg.norm(n), rel=1e-15)
+    mids = np.array([(p[0] + p[1]) / 2, (p[1] + p[2]) / 2, (p[2] + p[0]) / 2])
+    assert facets.moment(*p) == pytest.approx(np.mean(mids[:, 2] ** 2 / 2) * n[2], rel=1e-13)
+    for f in (facets.area, facets.content, facets.symmetric_content, facets.moment):
+        assert float(f(*(jnp.asarray(q) for q in p))) == pytest.approx(float(f(*p)), rel=1e-14)
+    # the edge integral of w = (-y, 0, 0) around the unit square's boundary is its area
+    sq = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    w = lambda x, y, zz, xp: (-y, 0.0 * x, 0.0 * x)  # noqa: E731
+    loop = sum(facets.edge_vector_integral(w, sq[i], sq[(i + 1) % 4]) for i in range(4))
+    assert loop == pytest.approx(1.0, rel=1e-15)
