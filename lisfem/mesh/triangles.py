@@ -239,10 +239,6 @@ def refine(surface: Surface, project=None, edges=None) -> Surface:
         e, sg = int(fe[f, k]), int(fsg[f, k])
         return (int(half_of[e]) if sg > 0 else e), sg
 
-    def inner(a, b, f):
-        inner_edges.append((a, b, f))
-        return E + ns + len(inner_edges) - 1
-
     def put(f, children):
         rows = [[c[0] for c in ch] for ch in children]
         sgs = [[c[1] for c in ch] for ch in children]
@@ -253,19 +249,32 @@ def refine(surface: Surface, project=None, edges=None) -> Surface:
             extra_parent.append(f)
 
     nsplit = split[fe]
-    for f in range(F):
+    # facets with all three edges split, at once: corners k = 0, 1, 2 and the centre
+    full = np.flatnonzero(nsplit.all(axis=1))
+    e3, s3 = fe[full], fsg[full]
+    m3, h3 = mid_of[e3], half_of[e3]
+    first3 = np.where(s3 > 0, e3, h3)
+    second3 = np.where(s3 > 0, h3, e3)
+    ii = E + ns + 3 * np.arange(len(full))[:, None] + np.arange(3)     # (m_k, m_k+1)
+    block_edges = np.stack([m3, np.roll(m3, -1, axis=1)], axis=2).reshape(-1, 2)
+    block_parent = np.repeat(full, 3)
+    corner_e = np.stack([first3, np.roll(ii, 1, axis=1), np.roll(second3, 1, axis=1)], axis=2)
+    corner_s = np.stack([s3, -np.ones_like(s3), np.roll(s3, 1, axis=1)], axis=2)  # (n, k, 3)
+    child_edges[full], child_signs[full] = corner_e[:, 0], corner_s[:, 0]
+    block_fe = np.concatenate([corner_e[:, 1:], ii[:, None, :]], axis=1).reshape(-1, 3)
+    block_fs = np.concatenate([corner_s[:, 1:], np.ones_like(s3)[:, None, :]],
+                              axis=1).reshape(-1, 3)
+    n_block = len(block_edges)
+
+    def inner(a, b, f):
+        inner_edges.append((a, b, f))
+        return E + ns + n_block + len(inner_edges) - 1
+
+    partial = np.flatnonzero(nsplit.any(axis=1) & ~nsplit.all(axis=1))
+    for f in partial.tolist():
         ks = np.flatnonzero(nsplit[f]).tolist()
-        if not ks:
-            continue
         m = [int(mid_of[fe[f, k]]) for k in range(3)]
-        if len(ks) == 3:
-            i0 = inner(m[0], m[1], f)
-            i1 = inner(m[1], m[2], f)
-            i2 = inner(m[2], m[0], f)
-            ii = (i0, i1, i2)
-            children = [[first(f, k), (ii[k - 1], -1), second(f, k - 1)] for k in range(3)]
-            children.append([(i0, 1), (i1, 1), (i2, 1)])
-        elif len(ks) == 1:
+        if len(ks) == 1:
             k = ks[0]
             d = inner(m[k], int(fv[f, (k + 2) % 3]), f)
             children = [[first(f, k), (d, 1), whole(f, (k + 2) % 3)],
@@ -280,17 +289,25 @@ def refine(surface: Surface, project=None, edges=None) -> Surface:
                         [(d, 1), second(f, k1), whole(f, j)]]
         put(f, children)
 
-    in_arr = np.array([(a, b) for a, b, _ in inner_edges], np.int64).reshape(-1, 2)
-    in_parent = np.array([p for _, _, p in inner_edges], np.int64)
+    in_arr = np.concatenate([block_edges, np.array([(a, b) for a, b, _ in inner_edges],
+                                                   np.int64).reshape(-1, 2)])
+    in_parent = np.concatenate([block_parent, np.array([p for _, _, p in inner_edges],
+                                                       np.int64)])
     all_edges = np.concatenate([new_edges, half_edges, in_arr])
-    common = {}
-    for f in set(in_parent.tolist()):
-        sets = [set(s.edge_constraints[e]) for e in fe[f].tolist()]
-        common[f] = tuple(sorted(sets[0] & sets[1] & sets[2]))
-    e_cons = e_cons + [common[f] for f in in_parent.tolist()]
+    if any(s.edge_constraints):
+        common = {}
+        for f in set(in_parent.tolist()):
+            sets = [set(s.edge_constraints[e]) for e in fe[f].tolist()]
+            common[f] = tuple(sorted(sets[0] & sets[1] & sets[2]))
+        e_cons = e_cons + [common[f] for f in in_parent.tolist()]
+    else:
+        e_cons = e_cons + [()] * len(in_parent)
     e_fixed = np.concatenate([e_fixed, s.facet_fixed[in_parent]])
     e_norefine = np.concatenate([e_norefine, s.facet_no_refine[in_parent]])
 
+    extra_edges = block_fe.tolist() + extra_edges
+    extra_signs = block_fs.tolist() + extra_signs
+    extra_parent = np.repeat(full, 3).tolist() + extra_parent
     parent = np.concatenate([np.arange(F), np.array(extra_parent, np.int64)])
     facet_edges = np.concatenate([child_edges, np.array(extra_edges, np.int64).reshape(-1, 3)])
     facet_signs = np.concatenate([child_signs, np.array(extra_signs, np.int64).reshape(-1, 3)])
