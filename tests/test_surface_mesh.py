@@ -340,3 +340,151 @@ def test_surface_of_revolution_volume_converges():
         errs.append(4 / 3 * np.pi - shapes.surface_of_revolution(r, z, 2 * m).body_volumes()[0])
     ratios = np.array(errs[:-1]) / np.array(errs[1:])
     np.testing.assert_allclose(ratios, 4.0, atol=0.1)
+
+
+# --- equiangulation ---------------------------------------------------------------------------
+
+
+def _perturbed_square(n=8, seed=0, amount=0.4):
+    """The unit square as an n x n grid cut by one diagonal each, interior vertices moved in the
+    plane by up to ``amount`` spacings, side vertices along their side."""
+    h = 1.0 / n
+    ij = [(i, j) for j in range(n + 1) for i in range(n + 1)]
+    v = np.array([(i * h, j * h, 0.0) for i, j in ij])
+    rng = np.random.default_rng(seed)
+    d = amount * h * rng.uniform(-1, 1, (len(v), 2))
+    for k, (i, j) in enumerate(ij):
+        v[k, 0] += d[k, 0] if 0 < i < n else 0.0
+        v[k, 1] += d[k, 1] if 0 < j < n else 0.0
+    idx = np.arange(len(v)).reshape(n + 1, n + 1)
+    tri = []
+    for j in range(n):
+        for i in range(n):
+            a, b, c, e = idx[j, i], idx[j, i + 1], idx[j + 1, i + 1], idx[j + 1, i]
+            tri += [(a, b, c), (a, c, e)]
+    return Surface.from_triangles(v, tri)
+
+
+def _empty_circumcircles(s: Surface):
+    """Every vertex is outside (or on, to 1e-9) every facet's circumcircle (planar, z = 0): the
+    Delaunay property itself, checked apart from the angle criterion equiangulate uses."""
+    p = s.vertices[:, :2]
+    for a, b, c in s.facet_vertices:
+        A, B, C = p[a], p[b], p[c]
+        d = 2 * (A[0] * (B[1] - C[1]) + B[0] * (C[1] - A[1]) + C[0] * (A[1] - B[1]))
+        ux = ((A @ A) * (B[1] - C[1]) + (B @ B) * (C[1] - A[1]) + (C @ C) * (A[1] - B[1])) / d
+        uy = ((A @ A) * (C[0] - B[0]) + (B @ B) * (A[0] - C[0]) + (C @ C) * (B[0] - A[0])) / d
+        r = np.hypot(*(A - (ux, uy)))
+        dist = np.hypot(p[:, 0] - ux, p[:, 1] - uy)
+        assert np.all(dist >= r * (1 - 1e-9)), f"facet {(a, b, c)}: a vertex in its circumcircle"
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_equiangulate_reaches_delaunay_on_a_plane(seed):
+    s = _perturbed_square(seed=seed)
+    assert tm.delaunay_defects(s)          # the perturbed grid is not Delaunay
+    r, flips = tm.equiangulate(s)
+    assert flips > 0 and tm.delaunay_defects(r) == []
+    _empty_circumcircles(r)
+    assert (r.n_vertices, r.n_edges, r.n_facets) == (s.n_vertices, s.n_edges, s.n_facets)
+    _check_oriented_manifold(r, closed=False)
+    assert np.all(r.facet_normals()[:, 2] > 0)             # no facet folded over
+    np.testing.assert_allclose(r.total_area(), 1.0, rtol=8 * EPS)
+    assert tm.equiangulate(r)[1] == 0                       # idempotent
+    assert min(tm.facet_angles(r).min(axis=1)) >= min(tm.facet_angles(s).min(axis=1))
+
+
+def _locked_cube(seed=4):
+    """The crude cube refined twice, its vertices inside each face moved within the face, the
+    edges along the cube's 12 edges fixed (so every allowed flip is coplanar)."""
+    s = tm.refine(tm.refine(shapes.crude_cube(1.0)))
+    v = s.vertices.copy()
+    rng = np.random.default_rng(seed)
+    on_side = np.isclose(v, 0.0) | np.isclose(v, 1.0)
+    inside = on_side.sum(axis=1) == 1
+    move = 0.04 * rng.uniform(-1, 1, v.shape)
+    v[inside] += np.where(on_side[inside], 0.0, move[inside])
+    rim = (on_side.sum(axis=1) >= 2)[s.edges].all(axis=1)
+    return replace(s.with_vertices(v), edge_fixed=rim), rim
+
+
+def test_equiangulate_cube_keeps_volume_and_locked_edges():
+    s, rim = _locked_cube()
+    r, flips = tm.equiangulate(s)
+    assert flips > 0
+    np.testing.assert_array_equal(r.edges[rim], s.edges[rim])
+    np.testing.assert_allclose(r.body_volumes(), [1.0], rtol=8 * EPS)
+    np.testing.assert_allclose(r.total_area(), 6.0, rtol=8 * EPS)
+    _check_oriented_manifold(r, closed=True)
+    free = [e for e in tm.delaunay_defects(r) if not r.edge_fixed[e]]
+    assert free == []
+    # constrained and no_refine edges are not flipped either
+    c = SurfaceConstraint("any", lambda x, y, z, xp: z)
+    for kw in ({"edge_no_refine": np.ones(s.n_edges, bool)},
+               {"constraints": (c,), "edge_constraints": ((0,),) * s.n_edges}):
+        assert tm.equiangulate(replace(s, **kw))[1] == 0
+
+
+def test_equiangulate_between_bodies():
+    """Two unit cubes sharing the face x = 1 (a wall in both bodies, opposite signs): edges on
+    the wall's rim are on three facets and facets on the wall are in other bodies than their
+    neighbours, so no flip crosses them; with the boxes' edges fixed every flip is coplanar and
+    the volumes stay 1 and 1."""
+    a, ta = shapes._quads_to_triangles(1.0, shapes._FACES.values())
+    b = a + [1.0, 0.0, 0.0]
+    v = np.concatenate([a, b])
+    tb = ta + len(a)
+    # merge b's vertices that coincide with a's
+    key = {tuple(x): i for i, x in enumerate(a.tolist())}
+    remap = np.array([key.get(tuple(x), len(a) + i) for i, x in enumerate(b.tolist())])
+    tb = remap[tb - len(a)]
+    # drop b's copy of the shared face (its "left" face, x = 1), oriented into body b
+    left = list(shapes._FACES).index("left")
+    keep_b = [k for k in range(len(tb)) if k // 4 != left]
+    tri = np.concatenate([ta, tb[keep_b]])
+    used = np.unique(tri)
+    new = -np.ones(len(v), np.int64)
+    new[used] = np.arange(len(used))
+    right = list(shapes._FACES).index("right")
+    wall = list(range(4 * right, 4 * right + 4))
+    body_a = SurfaceBody("a", range(len(ta)), (1,) * len(ta))
+    rest = list(range(len(ta), len(tri)))
+    body_b = SurfaceBody("b", wall + rest, [-1] * 4 + [1] * len(rest))
+    s = Surface.from_triangles(v[used], new[tri], bodies=(body_a, body_b))
+    np.testing.assert_allclose(s.body_volumes(), [1.0, 1.0], rtol=8 * EPS)
+    s = tm.refine(tm.refine(s))
+    rng = np.random.default_rng(7)
+    x = s.vertices.copy()
+    face = (np.isclose(x, 0) | np.isclose(x, 1) | np.isclose(x, 2))
+    inside = face.sum(axis=1) == 1
+    x[inside] += np.where(face[inside], 0.0, 0.04 * rng.uniform(-1, 1, (inside.sum(), 3)))
+    rim = (face.sum(axis=1) >= 2)[s.edges].all(axis=1)      # the boxes' edges: fixed
+    s = replace(s.with_vertices(x), edge_fixed=rim)
+    r, flips = tm.equiangulate(s)
+    assert flips > 0
+    np.testing.assert_allclose(r.body_volumes(), [1.0, 1.0], rtol=8 * EPS)
+    triple = np.array([len(u) == 3 for u in tm.edge_facets(s)])
+    assert triple.sum() == 4 * 4
+    np.testing.assert_array_equal(r.edges[triple], s.edges[triple])
+    for b0, b1 in zip(s.bodies, r.bodies):
+        assert b0.facets == b1.facets and b0.signs == b1.signs
+
+
+def test_equiangulate_keeps_edges_between_body_sets():
+    """A second body holding the facets with centroid x < 0.5: the edges between its facets and
+    the others are not flipped (some of them fail the Delaunay test, so the rule is what keeps
+    them), and both bodies' lists stay valid."""
+    s, _ = _locked_cube()
+    c = s.vertices[s.facet_vertices].mean(axis=1)
+    half = tuple(np.flatnonzero(c[:, 0] < 0.5).tolist())
+    s = replace(s, bodies=s.bodies + (SurfaceBody("half", half, (1,) * len(half)),))
+    member = np.zeros(s.n_facets, bool)
+    member[list(half)] = True
+    border = [e for e, u in enumerate(tm.edge_facets(s))
+              if len(u) == 2 and member[u[0][0]] != member[u[1][0]] and not s.edge_fixed[e]]
+    r, flips = tm.equiangulate(s)
+    assert flips > 0
+    np.testing.assert_array_equal(r.edges[border], s.edges[border])
+    assert set(border) & set(tm.delaunay_defects(r))
+    np.testing.assert_allclose(r.body_volumes()[0], 1.0, rtol=8 * EPS)
+    assert r.bodies[1].facets == half

@@ -345,6 +345,144 @@ def _carry_bodies(bodies, parent, n_old):
     return tuple(out)
 
 
+# --- equiangulation (Surface Evolver's u) -------------------------------------------------------
+
+#: an edge is flipped when its two opposite angles sum to more than pi + FLIP_TOL (radians): a
+#: margin far above round-off, so that cocircular quadrilaterals (a regular grid's squares) are
+#: left as they are whatever the last digits say.
+FLIP_TOL = 1e-9
+
+
+def _angle(p, a, b):
+    """The angle at ``p`` between ``a - p`` and ``b - p`` (radians; robust near 0 and pi)."""
+    u, w = a - p, b - p
+    return float(np.arctan2(np.linalg.norm(np.cross(u, w)), np.dot(u, w)))
+
+
+def equiangulate(surface: Surface, max_sweeps: int = 100):
+    """Surface Evolver's ``u``: flip edges towards the Delaunay criterion until none flips.
+
+    An edge is flipped (replaced by the other diagonal of its two facets' quadrilateral) when
+    its two opposite angles sum to more than ``pi + FLIP_TOL`` and it is eligible: exactly two
+    facets use it, in opposite directions; they have the same interface, tension, ``fixed`` and
+    ``no_refine`` flags and belong to the same bodies with the same signs (so an edge on a
+    boundary between bodies or on a triple line never flips); the edge is not fixed, not
+    ``no_refine`` and on no constraint; the new edge would not duplicate an existing one; both
+    new facets have positive area and keep the side of the old pair's normal (no fold). The
+    edge keeps its index (stored from the first new facet's opposite vertex to the second's),
+    the two facets keep theirs and their place in every body, so body lists stay valid and a
+    volume changes only by the flip's own tetrahedron (zero for a coplanar pair).
+
+    Returns ``(surface, n_flips)``. Raises ``RuntimeError`` if flips go on for more than
+    ``max_sweeps`` times the number of edges (a cycle, possible on strongly curved meshes)."""
+    s = surface
+    v = s.vertices
+    edges = s.edges.copy()
+    fe = s.facet_edges.copy()
+    fsg = s.facet_signs.copy()
+    body_key = [[] for _ in range(s.n_facets)]
+    for bi, b in enumerate(s.bodies):
+        for f, g in zip(b.facets, b.signs):
+            body_key[f].append((bi, g))
+    body_key = [tuple(sorted(k)) for k in body_key]
+    uses = [[] for _ in range(s.n_edges)]
+    for f in range(s.n_facets):
+        for k in range(3):
+            uses[fe[f, k]].append(f)
+    pair = {(min(a, b), max(a, b)): e for e, (a, b) in enumerate(edges.tolist())}
+    locked = s.edge_fixed | s.edge_no_refine | np.array([bool(c) for c in s.edge_constraints],
+                                                        bool).reshape(-1)
+
+    def same_kind(f, g):
+        return (s.facet_interface[f] == s.facet_interface[g]
+                and s.facet_tension[f] == s.facet_tension[g]
+                and s.facet_fixed[f] == s.facet_fixed[g]
+                and s.facet_no_refine[f] == s.facet_no_refine[g]
+                and body_key[f] == body_key[g])
+
+    def loop(f):
+        """(slot of each edge, tails) of facet f's loop."""
+        e = edges[fe[f]]
+        return np.where(fsg[f] > 0, e[:, 0], e[:, 1])
+
+    def oriented(f, e):
+        """(p, q, c, k): facet f runs e from p to q, c is its opposite vertex, k e's slot."""
+        k = int(np.flatnonzero(fe[f] == e)[0])
+        t = loop(f)
+        return int(t[k]), int(t[(k + 1) % 3]), int(t[(k + 2) % 3]), k
+
+    def edge_to(f, a, b):
+        """The slot in facet f of the edge between a and b."""
+        e = pair[(min(a, b), max(a, b))]
+        return int(np.flatnonzero(fe[f] == e)[0])
+
+    def try_flip(e):
+        if locked[e] or len(uses[e]) != 2:
+            return False
+        f, g = uses[e]
+        if not same_kind(f, g):
+            return False
+        p, q, c, kf = oriented(f, e)
+        q2, p2, d, kg = oriented(g, e)
+        if (p2, q2) != (p, q) or c == d:
+            return False                      # not run in opposite directions, or a pinch
+        if _angle(v[c], v[p], v[q]) + _angle(v[d], v[p], v[q]) <= np.pi + FLIP_TOL:
+            return False
+        if (min(c, d), max(c, d)) in pair:
+            return False                      # the flip would duplicate an edge
+        n_old = np.cross(v[q] - v[p], v[c] - v[p]) + np.cross(v[p] - v[q], v[d] - v[q])
+        n1 = np.cross(v[d] - v[p], v[c] - v[p])          # facet (p, d, c)
+        n2 = np.cross(v[q] - v[d], v[c] - v[d])          # facet (d, q, c)
+        scale = np.dot(n_old, n_old)
+        if not (np.dot(n1, n_old) > 1e-12 * scale and np.dot(n2, n_old) > 1e-12 * scale):
+            return False                      # degenerate or folded new facets
+        e_pd, e_dq = fe[g, edge_to(g, p, d)], fe[g, edge_to(g, d, q)]
+        e_qc, e_cp = fe[f, edge_to(f, q, c)], fe[f, edge_to(f, c, p)]
+        s_pd, s_dq = fsg[g, edge_to(g, p, d)], fsg[g, edge_to(g, d, q)]
+        s_qc, s_cp = fsg[f, edge_to(f, q, c)], fsg[f, edge_to(f, c, p)]
+        del pair[(min(p, q), max(p, q))]
+        edges[e] = (c, d)
+        pair[(min(c, d), max(c, d))] = e
+        fe[f], fsg[f] = (e_pd, e, e_cp), (s_pd, -1, s_cp)       # p -> d -> c -> p
+        fe[g], fsg[g] = (e_dq, e_qc, e), (s_dq, s_qc, 1)        # d -> q -> c -> d
+        uses[e_pd] = [f if x == g else x for x in uses[e_pd]]
+        uses[e_qc] = [g if x == f else x for x in uses[e_qc]]
+        queue.extend((e_pd, e_dq, e_qc, e_cp))
+        return True
+
+    queue = list(range(s.n_edges))
+    flips, limit = 0, max_sweeps * max(s.n_edges, 1)
+    while queue:
+        e = queue.pop()
+        if try_flip(int(e)):
+            flips += 1
+            if flips > limit:
+                raise RuntimeError(f"equiangulate: more than {limit} flips; the flips cycle "
+                                   "(a strongly curved or folded mesh?)")
+    if not flips:
+        return s, 0
+    return replace(s, edges=edges, facet_edges=fe, facet_signs=fsg), flips
+
+
+def delaunay_defects(surface: Surface, tol: float = FLIP_TOL):
+    """The edges used by exactly two facets whose opposite angles sum to more than
+    ``pi + tol`` (whether or not they may be flipped), as a list of edge indices."""
+    out = []
+    fv = surface.facet_vertices
+    v = surface.vertices
+    for e, u in enumerate(edge_facets(surface)):
+        if len(u) != 2:
+            continue
+        a, b = surface.edges[e]
+        total = 0.0
+        for f, _ in u:
+            c = int(next(x for x in fv[f] if x != a and x != b))
+            total += _angle(v[c], v[a], v[b])
+        if total > np.pi + tol:
+            out.append(e)
+    return out
+
+
 # --- topology helpers and quality -------------------------------------------------------------
 
 
@@ -399,6 +537,6 @@ def edge_length_stats(surface: Surface) -> dict:
             "ratio": float(ln.max() / ln.min())}
 
 
-__all__ = ["refine", "project_points", "constraint_values", "euler_characteristic",
+__all__ = ["refine", "equiangulate", "delaunay_defects", "project_points", "constraint_values", "euler_characteristic",
            "edge_facets", "facet_angles", "min_angle_deg", "facet_quality", "edge_lengths",
            "edge_length_stats"]
