@@ -488,3 +488,140 @@ def test_equiangulate_keeps_edges_between_body_sets():
     assert set(border) & set(tm.delaunay_defects(r))
     np.testing.assert_allclose(r.body_volumes()[0], 1.0, rtol=8 * EPS)
     assert r.bodies[1].facets == half
+
+
+# --- vertex averaging and short edges ---------------------------------------------------------
+
+
+def _rough_sphere(level=2, seed=5, amount=0.3):
+    """An icosphere with every vertex moved along the sphere by up to ``amount`` spacings."""
+    s = shapes.icosphere(level)
+    rng = np.random.default_rng(seed)
+    h = tm.edge_lengths(s).mean()
+    x = s.vertices + amount * h * rng.uniform(-1, 1, s.vertices.shape)
+    return s.with_vertices(x / np.linalg.norm(x, axis=1, keepdims=True))
+
+
+def test_average_vertices_keeps_volumes_and_improves_quality():
+    """Volumes exactly (round-off: measured 0 to 1 eps relative, bound 8 eps over 5 passes);
+    mean facet quality 0.882 -> 0.994 and the smallest angle 17.9 -> 52.7 degrees (measured;
+    bounds 0.98 and 45)."""
+    s = _rough_sphere()
+    r = s
+    for _ in range(5):
+        r = tm.average_vertices(r)
+    np.testing.assert_allclose(r.body_volumes(), s.body_volumes(), rtol=8 * EPS)
+    assert tm.facet_quality(s).mean() < 0.9 and tm.min_angle_deg(s) < 20.0
+    assert tm.facet_quality(r).mean() > 0.98 and tm.min_angle_deg(r) > 45.0
+    np.testing.assert_array_equal(r.facet_edges, s.facet_edges)
+
+
+def test_average_vertices_keeps_constrained_fixed_and_border_vertices():
+    o = tm.refine(tm.refine(shapes.open_cube()))
+    rng = np.random.default_rng(2)
+    x = o.vertices + 0.03 * rng.uniform(-1, 1, o.vertices.shape)
+    on = np.array([bool(c) for c in o.vertex_constraints])
+    x[on, 2] = 0.0
+    top = np.flatnonzero(np.isclose(o.vertices[:, 2], 1.0))[:3]
+    fixed = np.zeros(o.n_vertices, bool)
+    fixed[top] = True
+    o = replace(o.with_vertices(x), fixed=fixed)
+    r = tm.average_vertices(o)
+    np.testing.assert_array_equal(r.vertices[on], o.vertices[on])
+    np.testing.assert_array_equal(r.vertices[fixed], o.vertices[fixed])
+    moved = np.any(r.vertices != o.vertices, axis=1)
+    assert moved.sum() > 0.5 * (~on & ~fixed).sum()
+    np.testing.assert_allclose(r.body_volumes(), o.body_volumes(), rtol=8 * EPS)
+    # a vertex on the border between two interfaces does not move either
+    iface = (o.vertices[o.facet_vertices].mean(axis=1)[:, 0] < 0.5).astype(int)
+    two = replace(o, facet_interface=iface, interface_names=("a", "b"))
+    border = np.zeros(o.n_vertices, bool)
+    for e, u in enumerate(tm.edge_facets(two)):
+        if len(u) == 2 and iface[u[0][0]] != iface[u[1][0]]:
+            border[two.edges[e]] = True
+    r2 = tm.average_vertices(two)
+    assert border.sum() > 0
+    np.testing.assert_array_equal(r2.vertices[border], o.vertices[border])
+
+
+def _short_edged_sphere():
+    """An icosphere (level 2) with 6 vertices pulled to 10 % of the way to a neighbour, the
+    edges chosen far apart (no two share a facet's vertex)."""
+    s = shapes.icosphere(2)
+    x = s.vertices.copy()
+    taken: set = set()
+    chosen = 0
+    for a, b in s.edges.tolist():
+        near = {w for f in s.facet_vertices if a in f or b in f for w in f}
+        if chosen < 6 and not near & taken:
+            taken |= near
+            x[a] = x[b] + 0.1 * (x[a] - x[b])
+            chosen += 1
+    return s.with_vertices(x)
+
+
+def test_delete_short_edges_keeps_a_valid_closed_surface():
+    s = _short_edged_sphere()
+    h = tm.edge_lengths(s)
+    assert np.count_nonzero(h < 0.05) == 6
+    r, n = tm.delete_short_edges(s, 0.05)
+    assert n == 6
+    assert (r.n_vertices, r.n_edges, r.n_facets) == (s.n_vertices - n, s.n_edges - 3 * n,
+                                                     s.n_facets - 2 * n)
+    assert tm.euler_characteristic(r) == 2
+    _check_oriented_manifold(r, closed=True)
+    assert tm.edge_lengths(r).min() >= 0.05
+    assert sorted(r.bodies[0].facets) == list(range(r.n_facets))
+    assert r.body_volumes()[0] > 0.9 * s.body_volumes()[0]
+    # a fixed end stays where it is; both ends fixed: not collapsed
+    a, b = s.edges[0]
+    fx = np.zeros(s.n_vertices, bool)
+    fx[a] = True
+    r1, _ = tm.delete_short_edges(replace(s, fixed=fx, landmarks={"pin": int(a), "gone": int(b)}),
+                                  0.05)
+    pin = r1.landmarks["pin"]
+    np.testing.assert_array_equal(r1.vertices[pin], s.vertices[a])
+    assert r1.fixed[pin] and r1.fixed.sum() == 1 and r1.landmarks["gone"] == pin
+    fx[b] = True
+    r2, _ = tm.delete_short_edges(replace(s, fixed=fx), 0.05)
+    assert np.all(np.any(np.all(np.isclose(r2.vertices[:, None], s.vertices[[a, b]]), axis=2),
+                         axis=0))
+    with pytest.raises(ValueError, match="length must be positive"):
+        tm.delete_short_edges(s, 0.0)
+
+
+def test_delete_short_edges_refuses_non_manifold_collapses():
+    """Collapsing everything on an icosahedron stops at a valid closed surface (a tetrahedron
+    cannot lose an edge): never a non-manifold edge, a duplicate or a folded facet."""
+    s = shapes.icosahedron(1.0)
+    r, n = tm.delete_short_edges(s, 10.0)
+    assert n == 8 and r.n_vertices == 4
+    assert tm.euler_characteristic(r) == 2
+    _check_oriented_manifold(r, closed=True)
+    assert len({frozenset(t) for t in r.facet_vertices.tolist()}) == r.n_facets
+    t = Surface.from_triangles(TETRA, TETRA_TRI)
+    assert tm.delete_short_edges(t, 10.0)[1] == 0
+
+
+TETRA = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+TETRA_TRI = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]
+
+
+def test_delete_short_edges_on_a_contact_line():
+    """Short edges of the open cube's contact line (z = 0): the merged vertex stays on the
+    constraint, the contact line stays a closed loop of constrained edges."""
+    o = tm.refine(shapes.open_cube())
+    x = o.vertices.copy()
+    line = [e for e, c in enumerate(o.edge_constraints) if c]
+    a, b = o.edges[line[0]]
+    x[a] = x[b] + 0.05 * (x[a] - x[b])
+    o = o.with_vertices(x)
+    r, n = tm.delete_short_edges(o, 0.1)
+    assert n >= 1
+    _check_oriented_manifold(r, closed=False)
+    on = [v for v, c in enumerate(r.vertex_constraints) if c]
+    np.testing.assert_array_equal(r.vertices[on, 2], 0.0)
+    line_r = [e for e, c in enumerate(r.edge_constraints) if c]
+    assert len(line_r) == len(line) - 1
+    ends = np.bincount(r.edges[line_r].ravel(), minlength=r.n_vertices)
+    assert set(ends[on]) == {2}

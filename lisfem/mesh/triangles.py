@@ -464,6 +464,307 @@ def equiangulate(surface: Surface, max_sweeps: int = 100):
     return replace(s, edges=edges, facet_edges=fe, facet_signs=fsg), flips
 
 
+def _facet_kinds(s: Surface):
+    """A hashable 'kind' per facet: interface, tension, flags and the bodies (with signs) it is
+    in. Two facets of one kind may be merged, flipped or smoothed across."""
+    body_key = [[] for _ in range(s.n_facets)]
+    for bi, b in enumerate(s.bodies):
+        for f, g in zip(b.facets, b.signs):
+            body_key[f].append((bi, g))
+    return [(int(s.facet_interface[f]), float(s.facet_tension[f]), bool(s.facet_fixed[f]),
+             bool(s.facet_no_refine[f]), tuple(sorted(body_key[f]))) for f in range(s.n_facets)]
+
+
+def _vertex_stars(s: Surface):
+    """For each vertex the list of facets around it."""
+    star = [[] for _ in range(s.n_vertices)]
+    for f, row in enumerate(s.facet_vertices.tolist()):
+        for a in row:
+            star[a].append(f)
+    return star
+
+
+def _plain_interior_vertices(s: Surface) -> np.ndarray:
+    """(N,) bool: free (not fixed), unconstrained vertices whose every edge is on exactly two
+    facets of one kind (:func:`_facet_kinds`) and on no constraint, not fixed, not no_refine:
+    no boundary, triple line, interface or body border passes through them."""
+    kinds = _facet_kinds(s)
+    ok = ~s.fixed.copy()
+    ok &= np.array([not c for c in s.vertex_constraints], bool).reshape(-1)
+    for e, u in enumerate(edge_facets(s)):
+        bad = (len(u) != 2 or kinds[u[0][0]] != kinds[u[1][0]] or bool(s.edge_constraints[e])
+               or s.edge_fixed[e] or s.edge_no_refine[e])
+        if bad:
+            ok[s.edges[e]] = False
+    return ok
+
+
+def average_vertices(surface: Surface) -> Surface:
+    """Surface Evolver's ``V``: volume-keeping vertex averaging of the plain interior vertices.
+
+    Only vertices that are free (not fixed), on no constraint and interior to one kind of
+    surface (every edge at them on exactly two facets of the same interface, tension, flags and
+    bodies, on no constraint, not fixed or ``no_refine``) move; boundary, triple-line,
+    interface-border and constrained vertices stay where they are (Surface Evolver also averages
+    vertices on constraints and triple lines; this does not). Each such vertex ``v``, in index
+    order with its neighbours' current positions (Gauss-Seidel, so each move sees the last):
+
+    1. ``c = sum_f A_f c_f / sum_f A_f`` over the facets ``f`` around ``v`` (areas ``A_f``,
+       centroids ``c_f``);
+    2. the move ``d = c - x_v`` loses its component along ``N = sum_f A_f n_f`` (the facets'
+       area vectors; ``N / 3`` is the gradient of every body's volume with respect to ``x_v``,
+       in either content field): ``x_v += d - (d . N) N / |N|^2``. Each body's volume is affine
+       in one vertex's position, so this keeps every volume exactly (up to round-off), not only
+       to first order;
+    3. a move that would turn a facet around ``v`` over (its normal against the old one) is not
+       made.
+
+    Returns the new Surface (topology and every other field unchanged)."""
+    s = surface
+    x = s.vertices.copy()
+    fv = s.facet_vertices
+    star = _vertex_stars(s)
+    movable = _plain_interior_vertices(s)
+    for v in np.flatnonzero(movable).tolist():
+        fs = star[v]
+        if not fs:
+            continue
+        p = x[fv[fs]]                                        # (k, 3, 3)
+        area_vec = 0.5 * np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+        A = np.linalg.norm(area_vec, axis=1)
+        if not A.sum() > 0:
+            continue
+        c = (A[:, None] * p.mean(axis=1)).sum(axis=0) / A.sum()
+        N = area_vec.sum(axis=0)
+        d = c - x[v]
+        nn = N @ N
+        if nn > 0:
+            d = d - (d @ N) / nn * N
+        old = x[v].copy()
+        x[v] = old + d
+        q = x[fv[fs]]
+        new_vec = 0.5 * np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0])
+        if np.any(np.einsum("fi,fi->f", new_vec, area_vec) <= 0):
+            x[v] = old
+    return s.with_vertices(x)
+
+
+# --- short edges (Surface Evolver's t) ---------------------------------------------------------
+
+
+def delete_short_edges(surface: Surface, length: float, project=None):
+    """Surface Evolver's ``t``: collapse every edge shorter than ``length`` where that keeps a
+    valid, manifold surface.
+
+    Edges are taken shortest first (ties by index); each is re-measured when its turn comes.
+    An edge ``(a, b)`` is collapsed into one vertex only if:
+
+    - it is on one facet (a boundary) or two facets (an interior edge), not fixed, not
+      ``no_refine``, and the two ends are not both fixed;
+    - the link condition holds (the vertices adjacent to both ends are exactly the opposite
+      vertices of the edge's facets), so no non-manifold edge or vertex appears, and no
+      duplicate or degenerate facet results;
+    - an end that is fixed, on more constraints, or on a boundary/triple line/interface or body
+      border (when the edge is not) is kept where it is and the other end is merged into it;
+      ends on different constraints (neither set holding the other) or both on such a line
+      across an interior edge are refused; otherwise the merged vertex goes to the midpoint,
+      projected onto the ends' constraints (``project`` as in :func:`refine`);
+    - no facet around the merged vertex turns over.
+
+    The edge's facets disappear (from the bodies too); of the two edges that become one at each
+    removed facet the one at the kept vertex stays, ``fixed``/``no_refine`` OR-ed and with the
+    constraints both had (the intersection). Vertices, edges and facets are renumbered compactly in their old
+    order; a landmark on a removed vertex moves to the vertex it was merged into.
+
+    Returns ``(surface, n_collapsed)``. Volumes change by the geometry of each collapse (as in
+    Surface Evolver)."""
+    s = surface
+    if not length > 0:
+        raise ValueError(f"delete_short_edges: length must be positive, not {length!r}")
+    x = s.vertices.copy()
+    tri = [list(t) for t in s.facet_vertices.tolist()]
+    alive_f = [True] * s.n_facets
+    alive_v = [True] * s.n_vertices
+    vstar = [set(fs) for fs in _vertex_stars(s)]
+    kinds = _facet_kinds(s)
+    vcons = [set(c) for c in s.vertex_constraints]
+    fixed = s.fixed.copy()
+    merged_into = list(range(s.n_vertices))
+    # edge records by vertex pair: original index, stored (tail, head), attributes
+    rec = {}
+    for e, (a, b) in enumerate(s.edges.tolist()):
+        rec[frozenset((a, b))] = {"index": e, "tail": a, "cons": set(s.edge_constraints[e]),
+                                  "fixed": bool(s.edge_fixed[e]),
+                                  "no_refine": bool(s.edge_no_refine[e])}
+
+    def common_facets(a, b):
+        return [f for f in vstar[a] & vstar[b]]
+
+    def nbrs(v):
+        return {w for f in vstar[v] for w in tri[f] if w != v}
+
+    def edge_special(a, b):
+        fs = common_facets(a, b)
+        r = rec[frozenset((a, b))]
+        return (len(fs) != 2 or kinds[fs[0]] != kinds[fs[1]] or bool(r["cons"]))
+
+    def vertex_special(v):
+        return any(edge_special(v, w) for w in nbrs(v))
+
+    def normals(fs, pos):
+        p = pos[np.array([tri[f] for f in fs])]
+        return np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+
+    def plan(a, b):
+        """(keep, drop, position) for collapsing (a, b), or None where it is refused."""
+        r = rec[frozenset((a, b))]
+        fs = common_facets(a, b)
+        if len(fs) not in (1, 2) or r["fixed"] or r["no_refine"]:
+            return None
+        if fixed[a] and fixed[b]:
+            return None
+        opp = {w for f in fs for w in tri[f] if w != a and w != b}
+        if len(opp) != len(fs) or nbrs(a) & nbrs(b) != opp:
+            return None
+        boundary = edge_special(a, b)
+        sa, sb = (not boundary) and vertex_special(a), (not boundary) and vertex_special(b)
+        if sa and sb:
+            return None
+        ca, cb = vcons[a], vcons[b]
+        if not (ca <= cb or cb <= ca):
+            return None
+        # who stays: fixed, then more constraints, then on a special line
+        score_a = (bool(fixed[a]), len(ca), sa)
+        score_b = (bool(fixed[b]), len(cb), sb)
+        if score_a == score_b:
+            pos = 0.5 * (x[a] + x[b])
+            cons = tuple(sorted(ca))
+            if cons:
+                what = [f"vertex merged from edge ({a}, {b})"]
+                pos = (project_points(s, pos[None], [cons], what)[0] if project is None
+                       else _user_projection(s, pos[None], [cons], what, project)[0])
+            return a, b, pos
+        keep, drop = (a, b) if score_a > score_b else (b, a)
+        return keep, drop, x[keep].copy()
+
+    def collapse(keep, drop, pos, fs):
+        drop_pairs = [frozenset((drop, w)) for w in nbrs(drop)]
+        around = sorted((vstar[keep] | vstar[drop]) - set(fs))
+        before = normals(around, x)
+        trial = x.copy()
+        trial[keep] = pos
+        new_tri = {f: [keep if w == drop else w for w in tri[f]] for f in around}
+        keys = [frozenset(t) for t in new_tri.values()]
+        if len(set(keys)) != len(keys) or any(len(k) < 3 for k in keys):
+            return False
+        saved = {f: tri[f] for f in around}
+        for f in around:
+            tri[f] = new_tri[f]
+        after = normals(around, trial)
+        if np.any(np.einsum("fi,fi->f", after, before) <= 0):
+            for f, t in saved.items():
+                tri[f] = t
+            return False
+        x[keep] = pos
+        for f in fs:
+            alive_f[f] = False
+            for w in tri[f]:
+                vstar[w].discard(f)
+        for f in vstar[drop]:
+            vstar[keep].add(f)
+        vstar[drop] = set()
+        alive_v[drop] = False
+        merged_into[drop] = keep
+        fixed[keep] |= fixed[drop]
+        del rec[frozenset((keep, drop))]
+        for w in [w for w in drop_pairs if w in rec]:
+            other = next(iter(w - {drop}))
+            r = rec.pop(w)
+            if r["tail"] == drop:
+                r["tail"] = keep
+            key = frozenset((keep, other))
+            if key in rec:                            # two edges become one
+                k = rec[key]
+                k["fixed"] |= r["fixed"]
+                k["no_refine"] |= r["no_refine"]
+                k["cons"] &= r["cons"]
+            else:
+                rec[key] = r
+        return True
+
+    lengths = edge_lengths(s)
+    count = 0
+    for e in np.lexsort((np.arange(s.n_edges), lengths)).tolist():
+        if lengths[e] >= length:
+            break
+        a, b = (merged_into[int(w)] for w in s.edges[e])
+        while merged_into[a] != a:
+            a = merged_into[a]
+        while merged_into[b] != b:
+            b = merged_into[b]
+        if a == b or frozenset((a, b)) not in rec:
+            continue
+        if np.linalg.norm(x[a] - x[b]) >= length:
+            continue
+        p = plan(a, b)
+        if p is None:
+            continue
+        keep, drop, pos = p
+        if collapse(keep, drop, pos, common_facets(a, b)):
+            count += 1
+    if not count:
+        return s, 0
+    return _rebuild(s, x, tri, alive_f, alive_v, rec, fixed, merged_into), count
+
+
+def _rebuild(s, x, tri, alive_f, alive_v, rec, fixed, merged_into) -> Surface:
+    """A Surface from the surviving vertices, facets (vertex loops) and edge records."""
+    vkeep = np.flatnonzero(alive_v)
+    vnew = -np.ones(len(alive_v), np.int64)
+    vnew[vkeep] = np.arange(len(vkeep))
+    fkeep = np.flatnonzero(alive_f)
+    fnew = -np.ones(len(alive_f), np.int64)
+    fnew[fkeep] = np.arange(len(fkeep))
+    recs = [(k, r) for k, r in sorted(rec.items(), key=lambda kv: kv[1]["index"])
+            if all(alive_v[w] for w in k)]
+    eidx = {k: i for i, (k, _) in enumerate(recs)}
+    edges = np.array([(vnew[r["tail"]], vnew[next(iter(k - {r["tail"]}))]) for k, r in recs],
+                     np.int64).reshape(-1, 2)
+    fe = np.zeros((len(fkeep), 3), np.int64)
+    fs = np.zeros((len(fkeep), 3), np.int64)
+    for i, f in enumerate(fkeep.tolist()):
+        t = tri[f]
+        for k in range(3):
+            a, b = t[k], t[(k + 1) % 3]
+            key = frozenset((a, b))
+            fe[i, k] = eidx[key]
+            fs[i, k] = 1 if rec[key]["tail"] == a else -1
+    bodies = []
+    for b in s.bodies:
+        pairs = [(int(fnew[f]), g) for f, g in zip(b.facets, b.signs) if fnew[f] >= 0]
+        bodies.append(replace(b, facets=tuple(p for p, _ in pairs),
+                              signs=tuple(g for _, g in pairs)))
+
+    def root(v):
+        while merged_into[v] != v:
+            v = merged_into[v]
+        return v
+
+    landmarks = {}
+    for name, v in s.landmarks.items():
+        try:
+            landmarks[name] = int(vnew[root(int(v))])
+        except (TypeError, ValueError):
+            landmarks[name] = v
+    return replace(
+        s, vertices=x[vkeep], edges=edges, facet_edges=fe, facet_signs=fs,
+        fixed=fixed[vkeep], vertex_constraints=tuple(s.vertex_constraints[v] for v in vkeep),
+        edge_constraints=tuple(tuple(sorted(r["cons"])) for _, r in recs),
+        edge_fixed=np.array([r["fixed"] for _, r in recs], bool),
+        edge_no_refine=np.array([r["no_refine"] for _, r in recs], bool),
+        **_facet_fields(s, fkeep), bodies=tuple(bodies), landmarks=landmarks)
+
+
 def delaunay_defects(surface: Surface, tol: float = FLIP_TOL):
     """The edges used by exactly two facets whose opposite angles sum to more than
     ``pi + tol`` (whether or not they may be flipped), as a list of edge indices."""
@@ -537,6 +838,7 @@ def edge_length_stats(surface: Surface) -> dict:
             "ratio": float(ln.max() / ln.min())}
 
 
-__all__ = ["refine", "equiangulate", "delaunay_defects", "project_points", "constraint_values", "euler_characteristic",
+__all__ = ["refine", "equiangulate", "delaunay_defects", "average_vertices",
+           "delete_short_edges", "project_points", "constraint_values", "euler_characteristic",
            "edge_facets", "facet_angles", "min_angle_deg", "facet_quality", "edge_lengths",
            "edge_length_stats"]
