@@ -5,6 +5,8 @@ closed-form sizes, areas and volumes."""
 
 from dataclasses import replace
 
+import subprocess
+
 import numpy as np
 import pytest
 
@@ -625,3 +627,108 @@ def test_delete_short_edges_on_a_contact_line():
     assert len(line_r) == len(line) - 1
     ends = np.bincount(r.edges[line_r].ravel(), minlength=r.n_vertices)
     assert set(ends[on]) == {2}
+
+
+# --- against Surface Evolver ------------------------------------------------------------------
+
+_FACETS_CMD = ('foreach facet ff do printf "F %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g '
+               '%.17g\\n", ff.vertex[1].x, ff.vertex[1].y, ff.vertex[1].z, ff.vertex[2].x, '
+               'ff.vertex[2].y, ff.vertex[2].z, ff.vertex[3].x, ff.vertex[3].y, ff.vertex[3].z;')
+
+_DROP_FE = """constraint 1
+formula: z = 0
+
+vertices
+1 0 0 0 constraint 1
+2 1 0 0 constraint 1
+3 1 1 0 constraint 1
+4 0 1 0 constraint 1
+5 0 0 1
+6 1 0 1
+7 1 1 1
+8 0 1 1
+
+edges
+1 1 2 constraint 1
+2 2 3 constraint 1
+3 3 4 constraint 1
+4 4 1 constraint 1
+5 5 6
+6 6 7
+7 7 8
+8 8 5
+9 1 5
+10 2 6
+11 3 7
+12 4 8
+
+faces
+1 1 10 -5 -9
+2 2 11 -6 -10
+3 3 12 -7 -11
+4 4 9 -8 -12
+5 5 6 7 8
+
+bodies
+1 1 2 3 4 5 volume 1
+"""
+
+_TET_V = [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [-1.0, 1.0, 0.0], [0.2, 0.4, 1.5]]
+_TET_E = [[0, 1], [1, 2], [2, 0], [0, 3], [1, 3], [2, 3]]
+_TET_F = [[-3, -2, -1], [1, 5, -4], [2, 6, -5], [3, 4, -6]]      # Surface Evolver's numbering
+
+
+def _tet_fe():
+    v = "\n".join(f"{i + 1} {x} {y} {z}" for i, (x, y, z) in enumerate(_TET_V))
+    e = "\n".join(f"{i + 1} {a + 1} {b + 1}" for i, (a, b) in enumerate(_TET_E))
+    f = "\n".join(f"{i + 1} " + " ".join(map(str, r)) for i, r in enumerate(_TET_F))
+    return f"vertices\n{v}\n\nedges\n{e}\n\nfaces\n{f}\n\nbodies\n1 1 2 3 4\n"
+
+
+def _tet_surface():
+    fe = [[abs(k) - 1 for k in r] for r in _TET_F]
+    fs = [[1 if k > 0 else -1 for k in r] for r in _TET_F]
+    return Surface(vertices=_TET_V, edges=_TET_E, facet_edges=fe, facet_signs=fs,
+                   bodies=(SurfaceBody("1", range(4), (1,) * 4),))
+
+
+def _oriented_set(triples):
+    """Facets as point triples, each rotated to start at its smallest point (orientation kept),
+    coordinates rounded to 1e-12 (they are exact dyadic rationals or sums of the inputs)."""
+    out = set()
+    for t in triples:
+        t = [tuple(np.round(np.asarray(p, float), 12) + 0.0) for p in t]
+        k = min(range(3), key=lambda i: t[i])
+        out.add(tuple(t[k:] + t[:k]))
+    return out
+
+
+def _evolver_facets(tmp_path, name, text, commands):
+    path = tmp_path / name
+    path.write_text(text)
+    out = subprocess.run(["evolver", "-p1", str(path)], input=commands + "\n" + _FACETS_CMD
+                         + "\nq\n", capture_output=True, text=True, timeout=120).stdout
+    rows = [np.array(line.split()[1:], float).reshape(3, 3) for line in out.splitlines()
+            if line.startswith("F ")]
+    assert rows, f"Surface Evolver printed no facets:\n{out[-2000:]}"
+    return _oriented_set(rows)
+
+
+@pytest.mark.evolver
+def test_refine_matches_surface_evolver(tmp_path):
+    """The same facets, with the same orientation, as Surface Evolver's `r` and `refine edges
+    where ...`: mound's drop (contact line first, then everything: splits 1 -> 2 and 1 -> 4) and
+    a tetrahedron with each pair of one facet's edges refined (1 -> 3 and twice 1 -> 2)."""
+    o = shapes.open_cube()
+    on = np.flatnonzero([bool(c) for c in o.edge_constraints])
+    ours = tm.refine(tm.refine(o, edges=on))
+    se = _evolver_facets(tmp_path, "drop.fe", _DROP_FE,
+                         "refine edges where on_constraint 1;\nr;")
+    assert _oriented_set(ours.vertices[ours.facet_vertices]) == se
+    t = _tet_surface()
+    for pair in ((0, 1), (1, 2), (0, 2)):
+        ours = tm.refine(t, edges=list(pair))
+        se = _evolver_facets(tmp_path, "tet.fe", _tet_fe(),
+                             f"refine edges where id == {pair[0] + 1} or id == {pair[1] + 1};")
+        assert ours.n_facets == 8
+        assert _oriented_set(ours.vertices[ours.facet_vertices]) == se, pair

@@ -169,14 +169,15 @@ def refine(surface: Surface, project=None, edges=None) -> Surface:
     split (``no_refine`` edges, a selection) it is split as far as it can be, as Surface Evolver
     does: one split edge gives two facets (the new edge from the midpoint to the opposite
     vertex), two split edges give three (the corner between them, then the remaining
-    quadrilateral cut by the diagonal from the first split edge's tail to the second one's
-    midpoint, in loop order: a fixed rule, so that the mesh does not depend on round-off). The
-    edges made inside a facet get the constraints shared by all three of the facet's edges (a
-    facet whose whole boundary is on a constraint lies on it, and Surface Evolver gives a
-    facet's constraints to the edges made inside it), so none for a facet with a free edge
-    (Surface Evolver's rule for a facet on no constraint); they are fixed when the facet is and
-    ``no_refine`` when it is. Children inherit the facet's tension, interface, fixed and
-    ``no_refine`` flags and its place in every body with the same sign. Orientation is kept.
+    quadrilateral cut by the diagonal from the midpoint of the split edge with the lower index
+    to the vertex opposite that edge: Surface Evolver's choice, checked against it; a fixed
+    rule, so the mesh does not depend on round-off). The edges made inside a facet get the
+    constraints shared by all three of the facet's edges (a facet whose whole boundary is on a
+    constraint lies on it, and Surface Evolver gives a facet's constraints to the edges made
+    inside it), so none for a facet with a free edge (Surface Evolver's rule for a facet on no
+    constraint); they are fixed when the facet is and ``no_refine`` when it is. Children inherit
+    the facet's tension, interface, fixed and ``no_refine`` flags and its place in every body
+    with the same sign. Orientation is kept.
     """
     s = surface
     N, E, F = s.n_vertices, s.n_edges, s.n_facets
@@ -283,10 +284,18 @@ def refine(surface: Surface, project=None, edges=None) -> Surface:
             j = ({0, 1, 2} - set(ks)).pop()           # the unsplit edge
             k, k1 = (j + 1) % 3, (j + 2) % 3
             c = inner(m[k], m[k1], f)
-            d = inner(int(fv[f, k]), m[k1], f)
-            children = [[first(f, k), (c, 1), (d, -1)],
-                        [second(f, k), first(f, k1), (c, -1)],
-                        [(d, 1), second(f, k1), whole(f, j)]]
+            if fe[f, k1] < fe[f, k]:
+                # the diagonal from m_k1 (the lower edge's midpoint) to its opposite vertex v_k
+                d = inner(int(fv[f, k]), m[k1], f)
+                children = [[first(f, k), (c, 1), (d, -1)],
+                            [second(f, k), first(f, k1), (c, -1)],
+                            [(d, 1), second(f, k1), whole(f, j)]]
+            else:
+                # the diagonal from m_k to its opposite vertex v_j
+                d = inner(m[k], int(fv[f, j]), f)
+                children = [[first(f, k), (d, 1), whole(f, j)],
+                            [second(f, k), first(f, k1), (c, -1)],
+                            [(c, 1), second(f, k1), (d, -1)]]
         put(f, children)
 
     in_arr = np.concatenate([block_edges, np.array([(a, b) for a, b, _ in inner_edges],
