@@ -605,6 +605,24 @@ def test_delete_short_edges_refuses_non_manifold_collapses():
     assert tm.delete_short_edges(t, 10.0)[1] == 0
 
 
+
+def test_remove_thin_facets():
+    """The six short edges of the sphere above make twelve thin facets (area 0.0036 against a
+    mean of 0.038): six collapses remove them all, each the thin facet's shortest edge, so the
+    result is the one delete_short_edges gives."""
+    s = _short_edged_sphere()
+    bound = 0.2 * s.facet_areas().mean()
+    assert np.count_nonzero(s.facet_areas() < bound) == 12
+    r, n = tm.remove_thin_facets(s, bound)
+    assert n == 6 and r.facet_areas().min() >= bound
+    assert tm.euler_characteristic(r) == 2
+    _check_oriented_manifold(r, closed=True)
+    t, _ = tm.delete_short_edges(s, 0.05)
+    assert _oriented_set(r.vertices[r.facet_vertices]) == _oriented_set(t.vertices[t.facet_vertices])
+    assert tm.remove_thin_facets(r, bound)[1] == 0
+    with pytest.raises(ValueError, match="area must be positive"):
+        tm.remove_thin_facets(s, -1.0)
+
 TETRA = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
 TETRA_TRI = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -561,35 +562,10 @@ def average_vertices(surface: Surface) -> Surface:
 # --- short edges (Surface Evolver's t) ---------------------------------------------------------
 
 
-def delete_short_edges(surface: Surface, length: float, project=None):
-    """Surface Evolver's ``t``: collapse every edge shorter than ``length`` where that keeps a
-    valid, manifold surface.
-
-    Edges are taken shortest first (ties by index); each is re-measured when its turn comes.
-    An edge ``(a, b)`` is collapsed into one vertex only if:
-
-    - it is on one facet (a boundary) or two facets (an interior edge), not fixed, not
-      ``no_refine``, and the two ends are not both fixed;
-    - the link condition holds (the vertices adjacent to both ends are exactly the opposite
-      vertices of the edge's facets), so no non-manifold edge or vertex appears, and no
-      duplicate or degenerate facet results;
-    - an end that is fixed, on more constraints, or on a boundary/triple line/interface or body
-      border (when the edge is not) is kept where it is and the other end is merged into it;
-      ends on different constraints (neither set holding the other) or both on such a line
-      across an interior edge are refused; otherwise the merged vertex goes to the midpoint,
-      projected onto the ends' constraints (``project`` as in :func:`refine`);
-    - no facet around the merged vertex turns over.
-
-    The edge's facets disappear (from the bodies too); of the two edges that become one at each
-    removed facet the one at the kept vertex stays, ``fixed``/``no_refine`` OR-ed and with the
-    constraints both had (the intersection). Vertices, edges and facets are renumbered compactly in their old
-    order; a landmark on a removed vertex moves to the vertex it was merged into.
-
-    Returns ``(surface, n_collapsed)``. Volumes change by the geometry of each collapse (as in
-    Surface Evolver)."""
-    s = surface
-    if not length > 0:
-        raise ValueError(f"delete_short_edges: length must be positive, not {length!r}")
+def _collapser(s: Surface, project):
+    """The state of a run of edge collapses on ``s`` and its operations (a namespace:
+    ``try_pair(a, b) -> bool``, ``root(v)``, ``x``, ``tri``, ``alive_f``, ``finish()``); the
+    rules are :func:`delete_short_edges`'s."""
     x = s.vertices.copy()
     tri = [list(t) for t in s.facet_vertices.tolist()]
     alive_f = [True] * s.n_facets
@@ -701,29 +677,93 @@ def delete_short_edges(surface: Surface, length: float, project=None):
                 rec[key] = r
         return True
 
+    def root(v):
+        while merged_into[v] != v:
+            v = merged_into[v]
+        return v
+
+    def try_pair(a, b):
+        if a == b or frozenset((a, b)) not in rec:
+            return False
+        p = plan(a, b)
+        return p is not None and collapse(*p, common_facets(a, b))
+
+    def finish():
+        return _rebuild(s, x, tri, alive_f, alive_v, rec, fixed, merged_into)
+
+    return SimpleNamespace(try_pair=try_pair, root=root, x=x, tri=tri, alive_f=alive_f,
+                           finish=finish)
+
+
+def delete_short_edges(surface: Surface, length: float, project=None):
+    """Surface Evolver's ``t``: collapse every edge shorter than ``length`` where that keeps a
+    valid, manifold surface.
+
+    Edges are taken shortest first (ties by index); each is re-measured when its turn comes.
+    An edge ``(a, b)`` is collapsed into one vertex only if:
+
+    - it is on one facet (a boundary) or two facets (an interior edge), not fixed, not
+      ``no_refine``, and the two ends are not both fixed;
+    - the link condition holds (the vertices adjacent to both ends are exactly the opposite
+      vertices of the edge's facets), so no non-manifold edge or vertex appears, and no
+      duplicate or degenerate facet results;
+    - an end that is fixed, on more constraints, or on a boundary/triple line/interface or body
+      border (when the edge is not) is kept where it is and the other end is merged into it;
+      ends on different constraints (neither set holding the other) or both on such a line
+      across an interior edge are refused; otherwise the merged vertex goes to the midpoint,
+      projected onto the ends' constraints (``project`` as in :func:`refine`);
+    - no facet around the merged vertex turns over.
+
+    The edge's facets disappear (from the bodies too); of the two edges that become one at each
+    removed facet the one at the kept vertex stays, ``fixed``/``no_refine`` OR-ed and with the
+    constraints both had (the intersection). Vertices, edges and facets are renumbered compactly in their old
+    order; a landmark on a removed vertex moves to the vertex it was merged into.
+
+    Returns ``(surface, n_collapsed)``. Volumes change by the geometry of each collapse (as in
+    Surface Evolver)."""
+    s = surface
+    if not length > 0:
+        raise ValueError(f"delete_short_edges: length must be positive, not {length!r}")
+    c = _collapser(s, project)
     lengths = edge_lengths(s)
     count = 0
     for e in np.lexsort((np.arange(s.n_edges), lengths)).tolist():
         if lengths[e] >= length:
             break
-        a, b = (merged_into[int(w)] for w in s.edges[e])
-        while merged_into[a] != a:
-            a = merged_into[a]
-        while merged_into[b] != b:
-            b = merged_into[b]
-        if a == b or frozenset((a, b)) not in rec:
-            continue
-        if np.linalg.norm(x[a] - x[b]) >= length:
-            continue
-        p = plan(a, b)
-        if p is None:
-            continue
-        keep, drop, pos = p
-        if collapse(keep, drop, pos, common_facets(a, b)):
+        a, b = (c.root(int(w)) for w in s.edges[e])
+        if a != b and np.linalg.norm(c.x[a] - c.x[b]) < length and c.try_pair(a, b):
             count += 1
-    if not count:
-        return s, 0
-    return _rebuild(s, x, tri, alive_f, alive_v, rec, fixed, merged_into), count
+    return (c.finish(), count) if count else (s, 0)
+
+
+def remove_thin_facets(surface: Surface, area: float, project=None):
+    """Surface Evolver's ``w``: eliminate facets of area below ``area`` by collapsing one of
+    their edges, tried shortest first, by :func:`delete_short_edges`' rules (an edge that
+    cannot be collapsed is skipped; a facet none of whose edges can be is left). Facets are
+    taken smallest first, each re-measured when its turn comes. Returns ``(surface,
+    n_collapsed)``; with a bound much above the facets' typical area it will eliminate most
+    of the surface, as Surface Evolver warns."""
+    s = surface
+    if not area > 0:
+        raise ValueError(f"remove_thin_facets: area must be positive, not {area!r}")
+    c = _collapser(s, project)
+    areas = s.facet_areas()
+    count = 0
+    for f in np.lexsort((np.arange(s.n_facets), areas)).tolist():
+        if areas[f] >= area:
+            break
+        if not c.alive_f[f]:
+            continue
+        t = c.tri[f]
+        p = c.x[t]
+        if 0.5 * np.linalg.norm(np.cross(p[1] - p[0], p[2] - p[0])) >= area:
+            continue
+        sides = sorted(((float(np.linalg.norm(p[(k + 1) % 3] - p[k])), k) for k in range(3)))
+        for _, k in sides:
+            if c.try_pair(t[k], t[(k + 1) % 3]):
+                count += 1
+                break
+    return (c.finish(), count) if count else (s, 0)
 
 
 def _rebuild(s, x, tri, alive_f, alive_v, rec, fixed, merged_into) -> Surface:
@@ -848,6 +888,6 @@ def edge_length_stats(surface: Surface) -> dict:
 
 
 __all__ = ["refine", "equiangulate", "delaunay_defects", "average_vertices",
-           "delete_short_edges", "project_points", "constraint_values", "euler_characteristic",
+           "delete_short_edges", "remove_thin_facets", "project_points", "constraint_values", "euler_characteristic",
            "edge_facets", "facet_angles", "min_angle_deg", "facet_quality", "edge_lengths",
            "edge_length_stats"]
