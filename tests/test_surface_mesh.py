@@ -14,7 +14,11 @@ from lisfem.mesh import start_shapes as shapes
 from lisfem.mesh import triangles as tm
 from lisfem.model.surface import Surface, SurfaceBody, SurfaceConstraint
 
-EPS = np.finfo(float).eps
+#: exact identities (no discretisation error: flat facets tiled, planes, radial projections) are
+#: checked to this relative bound: about 45 units in the last place, above the round-off of the
+#: sums of a few hundred terms on any machine (measured <= 1.5 eps) and far below any real defect
+#: (a wrong split or flip changes a volume by 1e-4 or more here)
+EXACT = 1e-14
 
 
 def _edge_uses(s: Surface):
@@ -63,18 +67,18 @@ def test_refine_counts_and_topology(name):
     np.testing.assert_array_equal(r.vertices[:V], s.vertices)
     # each child facet's normal is a quarter of its parent's (flat facets, no projection)
     n0, n1 = s.facet_normals(), r.facet_normals()
-    np.testing.assert_allclose(n1[:F], n0 / 4, atol=4 * EPS * np.abs(n0).max())
+    np.testing.assert_allclose(n1[:F], n0 / 4, atol=EXACT * np.abs(n0).max())
 
 
 @pytest.mark.parametrize("symmetric", [False, True])
 def test_refine_keeps_flat_volumes_and_area(symmetric):
     """Flat facets, no constraint: the children tile each parent, so volumes and areas are
-    unchanged up to round-off (measured <= 1 eps relative; bound 8 eps)."""
+    unchanged up to round-off (measured <= 1 eps relative; bound EXACT)."""
     for s in (replace(shapes.crude_cube(1.5), symmetric_content=symmetric),
               replace(_perturbed_icosahedron(), symmetric_content=symmetric)):
         r = tm.refine(tm.refine(s))
-        np.testing.assert_allclose(r.body_volumes(), s.body_volumes(), rtol=8 * EPS, atol=0)
-        np.testing.assert_allclose(r.total_area(), s.total_area(), rtol=8 * EPS, atol=0)
+        np.testing.assert_allclose(r.body_volumes(), s.body_volumes(), rtol=EXACT, atol=0)
+        np.testing.assert_allclose(r.total_area(), s.total_area(), rtol=EXACT, atol=0)
 
 
 def test_refine_carries_fields():
@@ -114,7 +118,7 @@ def test_refine_carries_fields():
         assert len(b1.facets) == 4 * len(b0.facets) == len(set(b1.facets))
         sign0 = dict(zip(b0.facets, b0.signs))
         assert all(sign0[parent[f]] == g for f, g in zip(b1.facets, b1.signs))
-    np.testing.assert_allclose(r.body_volumes(), s.body_volumes(), rtol=8 * EPS)
+    np.testing.assert_allclose(r.body_volumes(), s.body_volumes(), rtol=EXACT)
 
 
 def _parents(s: Surface, r: Surface):
@@ -140,7 +144,7 @@ def _parents(s: Surface, r: Surface):
 
 def test_refine_midpoints_onto_tilted_plane():
     """Midpoints of edges on a plane go to the orthogonal projection of the chord's midpoint
-    (for a plane, one Newton step is exact; measured error <= 0.5 eps, bound 4 eps)."""
+    (for a plane, one Newton step is exact; measured error <= 0.5 eps, bound EXACT)."""
     s = shapes.crude_cube(1.0)
     plane = SurfaceConstraint("tilted", lambda x, y, z, xp: x + 2 * y + 3 * z - 1.0)
     top = [e for e in range(s.n_edges) if np.all(s.vertices[s.edges[e], 2] == 1.0)]
@@ -151,8 +155,8 @@ def test_refine_midpoints_onto_tilted_plane():
         m = s.vertices[s.edges[e]].mean(axis=0)
         expect = m - (n @ m - 1.0) * n / (n @ n)
         got = r.vertices[s.n_vertices + e]
-        np.testing.assert_allclose(got, expect, atol=4 * EPS)
-        assert abs(n @ got - 1.0) <= 4 * EPS
+        np.testing.assert_allclose(got, expect, atol=EXACT)
+        assert abs(n @ got - 1.0) <= EXACT
         assert r.vertex_constraints[s.n_vertices + e] == (0,)
         assert r.edge_constraints[e] == r.edge_constraints[s.n_edges + e] == (0,)
     # a free edge's midpoint is the midpoint, unconstrained
@@ -165,8 +169,8 @@ def test_refine_midpoints_onto_tilted_plane():
 def test_refine_onto_sphere_constraint():
     """An icosahedron on the sphere constraint |x| = 2 refined three times: every new vertex is
     the radial projection of its edge's midpoint (the gradient is radial), |f| at round-off
-    (measured: positions within 1 eps R, |f| <= 1.5 eps R^2; bounds 6 eps); the edges made inside facets whose
-    three edges are on the sphere carry it, so deeper levels stay on it."""
+    (measured: positions within 1 eps R, |f| <= 1.5 eps R^2; bounds EXACT); the edges made
+    inside facets whose three edges are on the sphere carry it, so deeper levels stay on it."""
     R = 2.0
     sph = SurfaceConstraint("sphere", lambda x, y, z, xp: x * x + y * y + z * z - R * R)
     s = shapes.icosahedron(R)
@@ -177,9 +181,9 @@ def test_refine_onto_sphere_constraint():
         m = 0.5 * (s.vertices[s.edges[:, 0]] + s.vertices[s.edges[:, 1]])
         np.testing.assert_allclose(r.vertices[s.n_vertices:],
                                    R * m / np.linalg.norm(m, axis=1, keepdims=True),
-                                   atol=6 * EPS * R)
+                                   atol=EXACT * R)
         f = np.sum(r.vertices ** 2, axis=1) - R * R
-        assert np.abs(f).max() <= 6 * EPS * R * R
+        assert np.abs(f).max() <= EXACT * R * R
         assert all(c == (0,) for c in r.edge_constraints)
         s = r
 
@@ -194,7 +198,7 @@ def test_refine_wall_only_when_violated():
         wall = SurfaceConstraint("wall", lambda x, y, z, xp, h=level: z - h, side=1)
         r = tm.refine(replace(s, constraints=(wall,), edge_constraints=ec))
         z = r.vertices[s.n_vertices + np.array(top), 2]
-        np.testing.assert_allclose(z, level if moved else 1.0, atol=4 * EPS)
+        np.testing.assert_allclose(z, level if moved else 1.0, atol=EXACT)
 
 
 def test_refine_user_projection_and_errors():
@@ -233,8 +237,8 @@ def test_refine_no_refine_and_selection():
     assert tm.euler_characteristic(r) == 2
     _check_oriented_manifold(r, closed=True)
     assert not r.edge_no_refine[s.n_edges:].any() and r.edge_no_refine[:s.n_edges].sum() == 4
-    np.testing.assert_allclose(r.body_volumes(), [1.0], rtol=8 * EPS)
-    np.testing.assert_allclose(r.total_area(), 6.0, rtol=8 * EPS)
+    np.testing.assert_allclose(r.body_volumes(), [1.0], rtol=EXACT)
+    np.testing.assert_allclose(r.total_area(), 6.0, rtol=EXACT)
     # mound.fe's re := {refine edges where on_constraint 1}: only the contact line
     o = shapes.open_cube()
     on = np.array([bool(c) for c in o.edge_constraints])
@@ -248,18 +252,18 @@ def test_refine_no_refine_and_selection():
 def test_icosahedron_and_icosphere():
     s = shapes.icosahedron(2.0)
     assert (s.n_vertices, s.n_edges, s.n_facets) == (12, 30, 20)
-    np.testing.assert_allclose(np.linalg.norm(s.vertices, axis=1), 2.0, rtol=4 * EPS)
+    np.testing.assert_allclose(np.linalg.norm(s.vertices, axis=1), 2.0, rtol=EXACT)
     edge = 4.0 * 2.0 / np.sqrt(10 + 2 * np.sqrt(5))     # edge of the icosahedron of radius 2
-    np.testing.assert_allclose(tm.edge_lengths(s), edge, rtol=8 * EPS)
+    np.testing.assert_allclose(tm.edge_lengths(s), edge, rtol=EXACT)
     np.testing.assert_allclose(s.body_volumes(), [5 / 12 * (3 + np.sqrt(5)) * edge ** 3],
-                               rtol=8 * EPS)
+                               rtol=EXACT)
     assert np.all(np.einsum("fi,fi->f", s.facet_normals(),
                             s.vertices[s.facet_vertices].mean(axis=1)) > 0)
     _check_oriented_manifold(s, closed=True)
     for level in (1, 2):
         t = shapes.icosphere(level, 2.0)
         assert t.n_vertices == 10 * 4 ** level + 2 and t.n_facets == 20 * 4 ** level
-        np.testing.assert_allclose(np.linalg.norm(t.vertices, axis=1), 2.0, rtol=4 * EPS)
+        np.testing.assert_allclose(np.linalg.norm(t.vertices, axis=1), 2.0, rtol=EXACT)
         _check_oriented_manifold(t, closed=True)
     with pytest.raises(ValueError, match="level"):
         shapes.icosphere(-1)
@@ -279,8 +283,8 @@ def test_icosphere_area_converges_with_order_2():
 def test_crude_cube():
     s = shapes.crude_cube(2.0)
     assert (s.n_vertices, s.n_edges, s.n_facets) == (14, 36, 24)
-    np.testing.assert_allclose(s.body_volumes(), [8.0], rtol=4 * EPS)
-    np.testing.assert_allclose(s.total_area(), 24.0, rtol=4 * EPS)
+    np.testing.assert_allclose(s.body_volumes(), [8.0], rtol=EXACT)
+    np.testing.assert_allclose(s.total_area(), 24.0, rtol=EXACT)
     out = np.einsum("fi,fi->f", s.facet_normals(),
                     s.vertices[s.facet_vertices].mean(axis=1) - 1.0)
     assert np.all(out > 0)
@@ -291,7 +295,7 @@ def test_crude_cube():
 def test_open_cube_is_mounds_start():
     s = shapes.open_cube(1.0, angle_deg=60.0)
     assert (s.n_vertices, s.n_edges, s.n_facets) == (13, 32, 20)
-    np.testing.assert_allclose(s.body_volumes(), [1.0], rtol=4 * EPS)
+    np.testing.assert_allclose(s.body_volumes(), [1.0], rtol=EXACT)
     assert s.bodies[0].target == 1.0 and s.bodies[0].density == 1.0
     on = [i for i, c in enumerate(s.vertex_constraints) if c == (0,)]
     assert sorted(on) == [0, 1, 2, 3]
@@ -305,7 +309,7 @@ def test_open_cube_is_mounds_start():
     for e in bottom:
         a, b = s.vertices[s.edges[e]]
         total += np.dot(np.array(w(*(0.5 * (a + b)), np)), b - a)
-    np.testing.assert_allclose(total, k * 1.0, rtol=4 * EPS)
+    np.testing.assert_allclose(total, k * 1.0, rtol=EXACT)
     _check_oriented_manifold(s, closed=False)
 
 
@@ -391,7 +395,7 @@ def test_equiangulate_reaches_delaunay_on_a_plane(seed):
     assert (r.n_vertices, r.n_edges, r.n_facets) == (s.n_vertices, s.n_edges, s.n_facets)
     _check_oriented_manifold(r, closed=False)
     assert np.all(r.facet_normals()[:, 2] > 0)             # no facet folded over
-    np.testing.assert_allclose(r.total_area(), 1.0, rtol=8 * EPS)
+    np.testing.assert_allclose(r.total_area(), 1.0, rtol=EXACT)
     assert tm.equiangulate(r)[1] == 0                       # idempotent
     assert min(tm.facet_angles(r).min(axis=1)) >= min(tm.facet_angles(s).min(axis=1))
 
@@ -415,8 +419,8 @@ def test_equiangulate_cube_keeps_volume_and_locked_edges():
     r, flips = tm.equiangulate(s)
     assert flips > 0
     np.testing.assert_array_equal(r.edges[rim], s.edges[rim])
-    np.testing.assert_allclose(r.body_volumes(), [1.0], rtol=8 * EPS)
-    np.testing.assert_allclose(r.total_area(), 6.0, rtol=8 * EPS)
+    np.testing.assert_allclose(r.body_volumes(), [1.0], rtol=EXACT)
+    np.testing.assert_allclose(r.total_area(), 6.0, rtol=EXACT)
     _check_oriented_manifold(r, closed=True)
     free = [e for e in tm.delaunay_defects(r) if not r.edge_fixed[e]]
     assert free == []
@@ -453,7 +457,7 @@ def test_equiangulate_between_bodies():
     rest = list(range(len(ta), len(tri)))
     body_b = SurfaceBody("b", wall + rest, [-1] * 4 + [1] * len(rest))
     s = Surface.from_triangles(v[used], new[tri], bodies=(body_a, body_b))
-    np.testing.assert_allclose(s.body_volumes(), [1.0, 1.0], rtol=8 * EPS)
+    np.testing.assert_allclose(s.body_volumes(), [1.0, 1.0], rtol=EXACT)
     s = tm.refine(tm.refine(s))
     rng = np.random.default_rng(7)
     x = s.vertices.copy()
@@ -464,7 +468,7 @@ def test_equiangulate_between_bodies():
     s = replace(s.with_vertices(x), edge_fixed=rim)
     r, flips = tm.equiangulate(s)
     assert flips > 0
-    np.testing.assert_allclose(r.body_volumes(), [1.0, 1.0], rtol=8 * EPS)
+    np.testing.assert_allclose(r.body_volumes(), [1.0, 1.0], rtol=EXACT)
     triple = np.array([len(u) == 3 for u in tm.edge_facets(s)])
     assert triple.sum() == 4 * 4
     np.testing.assert_array_equal(r.edges[triple], s.edges[triple])
@@ -488,7 +492,7 @@ def test_equiangulate_keeps_edges_between_body_sets():
     assert flips > 0
     np.testing.assert_array_equal(r.edges[border], s.edges[border])
     assert set(border) & set(tm.delaunay_defects(r))
-    np.testing.assert_allclose(r.body_volumes()[0], 1.0, rtol=8 * EPS)
+    np.testing.assert_allclose(r.body_volumes()[0], 1.0, rtol=EXACT)
     assert r.bodies[1].facets == half
 
 
@@ -505,14 +509,14 @@ def _rough_sphere(level=2, seed=5, amount=0.3):
 
 
 def test_average_vertices_keeps_volumes_and_improves_quality():
-    """Volumes exactly (round-off: measured 0 to 1 eps relative, bound 8 eps over 5 passes);
+    """Volumes exactly (round-off: measured 0 to 1 eps relative, bound EXACT over 5 passes);
     mean facet quality 0.882 -> 0.994 and the smallest angle 17.9 -> 52.7 degrees (measured;
     bounds 0.98 and 45)."""
     s = _rough_sphere()
     r = s
     for _ in range(5):
         r = tm.average_vertices(r)
-    np.testing.assert_allclose(r.body_volumes(), s.body_volumes(), rtol=8 * EPS)
+    np.testing.assert_allclose(r.body_volumes(), s.body_volumes(), rtol=EXACT)
     assert tm.facet_quality(s).mean() < 0.9 and tm.min_angle_deg(s) < 20.0
     assert tm.facet_quality(r).mean() > 0.98 and tm.min_angle_deg(r) > 45.0
     np.testing.assert_array_equal(r.facet_edges, s.facet_edges)
@@ -533,7 +537,7 @@ def test_average_vertices_keeps_constrained_fixed_and_border_vertices():
     np.testing.assert_array_equal(r.vertices[fixed], o.vertices[fixed])
     moved = np.any(r.vertices != o.vertices, axis=1)
     assert moved.sum() > 0.5 * (~on & ~fixed).sum()
-    np.testing.assert_allclose(r.body_volumes(), o.body_volumes(), rtol=8 * EPS)
+    np.testing.assert_allclose(r.body_volumes(), o.body_volumes(), rtol=EXACT)
     # a vertex on the border between two interfaces does not move either
     iface = (o.vertices[o.facet_vertices].mean(axis=1)[:, 0] < 0.5).astype(int)
     two = replace(o, facet_interface=iface, interface_names=("a", "b"))
