@@ -406,7 +406,7 @@ def equiangulate(surface: Surface, max_sweeps: int = 100):
     def same_kind(f, g):
         return (s.facet_interface[f] == s.facet_interface[g]
                 and s.facet_tension[f] == s.facet_tension[g]
-                and s.facet_fixed[f] == s.facet_fixed[g]
+                and not s.facet_fixed[f] and not s.facet_fixed[g]
                 and s.facet_no_refine[f] == s.facet_no_refine[g]
                 and body_key[f] == body_key[g])
 
@@ -460,7 +460,8 @@ def equiangulate(surface: Surface, max_sweeps: int = 100):
         queue.extend((e_pd, e_dq, e_qc, e_cp))
         return True
 
-    queue = list(range(s.n_edges))
+    sums = opposite_angle_sums(s)
+    queue = np.flatnonzero(sums > np.pi + FLIP_TOL).tolist()   # the others wait for a neighbour
     flips, limit = 0, max_sweeps * max(s.n_edges, 1)
     while queue:
         e = queue.pop()
@@ -814,23 +815,23 @@ def _rebuild(s, x, tri, alive_f, alive_v, rec, fixed, merged_into) -> Surface:
         **_facet_fields(s, fkeep), bodies=tuple(bodies), landmarks=landmarks)
 
 
+def opposite_angle_sums(surface: Surface) -> np.ndarray:
+    """(E,) for each edge on exactly two facets the sum of the two angles opposite it
+    (radians); NaN for the other edges."""
+    s = surface
+    ang = facet_angles(s)
+    opp = ang[:, [2, 0, 1]]             # edge slot k runs v_k -> v_k+1; v_k+2 is opposite
+    total = np.zeros(s.n_edges)
+    np.add.at(total, s.facet_edges.ravel(), opp.ravel())
+    count = np.bincount(s.facet_edges.ravel(), minlength=s.n_edges)
+    return np.where(count == 2, total, np.nan)
+
+
 def delaunay_defects(surface: Surface, tol: float = FLIP_TOL):
-    """The edges used by exactly two facets whose opposite angles sum to more than
-    ``pi + tol`` (whether or not they may be flipped), as a list of edge indices."""
-    out = []
-    fv = surface.facet_vertices
-    v = surface.vertices
-    for e, u in enumerate(edge_facets(surface)):
-        if len(u) != 2:
-            continue
-        a, b = surface.edges[e]
-        total = 0.0
-        for f, _ in u:
-            c = int(next(x for x in fv[f] if x != a and x != b))
-            total += _angle(v[c], v[a], v[b])
-        if total > np.pi + tol:
-            out.append(e)
-    return out
+    """The edges on exactly two facets whose opposite angles sum to more than ``pi + tol``
+    (whether or not they may be flipped), as a list of edge indices."""
+    with np.errstate(invalid="ignore"):
+        return np.flatnonzero(opposite_angle_sums(surface) > np.pi + tol).tolist()
 
 
 # --- topology helpers and quality -------------------------------------------------------------
@@ -887,7 +888,7 @@ def edge_length_stats(surface: Surface) -> dict:
             "ratio": float(ln.max() / ln.min())}
 
 
-__all__ = ["refine", "equiangulate", "delaunay_defects", "average_vertices",
+__all__ = ["refine", "equiangulate", "delaunay_defects", "opposite_angle_sums", "average_vertices",
            "delete_short_edges", "remove_thin_facets", "project_points", "constraint_values", "euler_characteristic",
            "edge_facets", "facet_angles", "min_angle_deg", "facet_quality", "edge_lengths",
            "edge_length_stats"]
