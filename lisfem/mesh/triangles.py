@@ -510,6 +510,12 @@ def _plain_interior_vertices(s: Surface) -> np.ndarray:
     return ok
 
 
+def _cross(a, b):
+    """Row-wise cross products of (k, 3) arrays (``np.cross`` costs more for small k)."""
+    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
+
+
 def average_vertices(surface: Surface) -> Surface:
     """Surface Evolver's ``V``: volume-keeping vertex averaging of the plain interior vertices.
 
@@ -541,7 +547,7 @@ def average_vertices(surface: Surface) -> Surface:
         if not fs:
             continue
         p = x[fv[fs]]                                        # (k, 3, 3)
-        area_vec = 0.5 * np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+        area_vec = 0.5 * _cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
         A = np.linalg.norm(area_vec, axis=1)
         if not A.sum() > 0:
             continue
@@ -554,7 +560,7 @@ def average_vertices(surface: Surface) -> Surface:
         old = x[v].copy()
         x[v] = old + d
         q = x[fv[fs]]
-        new_vec = 0.5 * np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0])
+        new_vec = 0.5 * _cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0])
         if np.any(np.einsum("fi,fi->f", new_vec, area_vec) <= 0):
             x[v] = old
     return s.with_vertices(x)
