@@ -221,6 +221,21 @@ def test_refine_user_projection_and_errors():
         tm.refine(replace(s, constraints=(bad,), edge_constraints=ec))
     with pytest.raises(ValueError, match="edge mask"):
         tm.refine(s, edges=np.ones(3, bool))
+    with pytest.raises(ValueError, match="edge indices outside"):
+        tm.refine(s, edges=[s.n_edges])
+    # two copies of one plane: dependent gradients (fine where the midpoints are on it already,
+    # an error where they must move); a formula that is NaN there: not finite
+    twice = (plane, SurfaceConstraint("p again", lambda x, y, z, xp: 2.0 * z - 2.0))
+    ec2 = tuple((0, 1) if c else () for c in ec)
+    r2 = tm.refine(replace(s, constraints=twice, edge_constraints=ec2))
+    np.testing.assert_array_equal(r2.vertices[s.n_vertices + np.array(top), 2], 1.0)
+    twice = (SurfaceConstraint("q", lambda x, y, z, xp: z - 1.5),
+             SurfaceConstraint("q again", lambda x, y, z, xp: 2.0 * z - 3.0))
+    with pytest.raises(ValueError, match=r"midpoint of edge \d+: the gradients .* dependent"):
+        tm.refine(replace(s, constraints=twice, edge_constraints=ec2))
+    nan = SurfaceConstraint("root", lambda x, y, z, xp: xp.sqrt(z - 5.0))
+    with pytest.raises(ValueError, match=r"midpoint of edge \d+: .*'root'.* not finite"):
+        tm.refine(replace(s, constraints=(nan,), edge_constraints=ec))
 
 
 def test_refine_no_refine_and_selection():

@@ -126,6 +126,8 @@ def project_points(surface: Surface, points, constraint_sets, what=None, max_ite
             with np.errstate(all="ignore"):
                 det_ok = np.linalg.cond(JJ) < 1e14
             if not det_ok.all():
+                if polished:
+                    break             # on the level sets already; no step can improve it
                 i = int(idx[np.flatnonzero(~det_ok)[0]])
                 raise ValueError(f"{what[i]}: the gradients of constraint(s) {names} vanish or "
                                  "are dependent; cannot project onto them")
