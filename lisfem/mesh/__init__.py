@@ -12,6 +12,11 @@ lisfem's solver and Surface Evolver's commands share one stack, split by concept
   projection of new vertices onto constraints (:func:`newton_onto`, :func:`project`);
 - :mod:`lisfem.mesh.tangle`: the tangle check (:func:`crossing_pairs`, :func:`edges_cross`).
 
+The surface model's triangles have their own modules, not re-exported here (their ``refine``
+is not the curves'): :mod:`lisfem.mesh.triangles` (``refine``, ``equiangulate``,
+``average_vertices``, ``delete_short_edges``, ``remove_thin_facets``, quality measures) and
+:mod:`lisfem.mesh.start_shapes`.
+
 This module re-exports their public names only (:data:`__all__`), so ``lisfem.mesh.refine``
 works; inside lisfem, and for anything not listed here, import from the module that defines the
 name. Setting an attribute here (a monkeypatch) does not reach the module that holds it: patch
