@@ -769,3 +769,33 @@ def test_refine_matches_surface_evolver(tmp_path):
                              f"refine edges where id == {pair[0] + 1} or id == {pair[1] + 1};")
         assert ours.n_facets == 8
         assert _oriented_set(ours.vertices[ours.facet_vertices]) == se, pair
+
+
+def _revolved_polygon(r, z, n):
+    """Area and volume of the curve revolved into n-gon frustums: each band between rings of
+    radii r1, r2 a distance dz apart is n isosceles trapezoids (parallel sides 2 r sin(pi/n),
+    height sqrt(dz^2 + (r2 - r1)^2 cos^2(pi/n))) bounding a frustum of n-gon sections
+    (areas (n/2) r^2 sin(2 pi/n))."""
+    r, z = np.asarray(r, float), np.asarray(z, float)
+    r1, r2, dz = r[:-1], r[1:], np.diff(z)
+    c, sn = np.cos(np.pi / n), np.sin(np.pi / n)
+    area = np.sum(n * (r1 + r2) * sn * np.sqrt(dz ** 2 + (r2 - r1) ** 2 * c ** 2))
+    volume = np.sum(dz / 3 * 0.5 * n * np.sin(2 * np.pi / n) * (r1 ** 2 + r1 * r2 + r2 ** 2))
+    return area, volume
+
+
+@pytest.mark.parametrize("n", [5, 12, 33])
+def test_surface_of_revolution_is_the_revolved_polygon(n):
+    """The triangles between two rings are planar trapezoids cut in two, so the revolved mesh's
+    area and volume are those of the n-gon frustums exactly (closed form above)."""
+    t = np.linspace(-np.pi / 2, np.pi / 2, 11)
+    r, z = 1.3 * np.cos(t) * (1 + 0.2 * np.sin(3 * t)), 1.3 * np.sin(t)
+    r[[0, -1]] = 0.0
+    s = shapes.surface_of_revolution(r, z, n)
+    area, volume = _revolved_polygon(r, z, n)
+    np.testing.assert_allclose(s.total_area(), area, rtol=EXACT)
+    np.testing.assert_allclose(s.body_volumes(), [volume], rtol=EXACT)
+    zc = np.linspace(-0.5, 0.5, 7)
+    c = shapes.surface_of_revolution(np.cosh(zc), zc, n)
+    np.testing.assert_allclose(c.total_area(), _revolved_polygon(np.cosh(zc), zc, n)[0],
+                               rtol=EXACT)
