@@ -799,3 +799,24 @@ def test_surface_of_revolution_is_the_revolved_polygon(n):
     c = shapes.surface_of_revolution(np.cosh(zc), zc, n)
     np.testing.assert_allclose(c.total_area(), _revolved_polygon(np.cosh(zc), zc, n)[0],
                                rtol=EXACT)
+
+
+def test_refine_skinny():
+    """The perturbed square's facets below 25 degrees have their longest edge split: the only
+    new vertices are those edges' midpoints, the area is kept exactly."""
+    s = _perturbed_square(seed=1)
+    ang = np.degrees(tm.facet_angles(s))
+    skinny = ang.min(axis=1) < 25.0
+    assert skinny.sum() > 3
+    p = s.vertices[s.facet_vertices]
+    sides = np.stack([np.linalg.norm(p[:, (k + 1) % 3] - p[:, k], axis=1) for k in range(3)], 1)
+    longest = {int(s.facet_edges[f, np.argmax(sides[f])]) for f in np.flatnonzero(skinny)}
+    r = tm.refine_skinny(s, 25.0)
+    assert r.n_vertices == s.n_vertices + len(longest)
+    mids = 0.5 * (s.vertices[s.edges[sorted(longest), 0]] + s.vertices[s.edges[sorted(longest), 1]])
+    np.testing.assert_array_equal(r.vertices[s.n_vertices:], mids)
+    np.testing.assert_allclose(r.total_area(), 1.0, rtol=EXACT)
+    _check_oriented_manifold(r, closed=False)
+    assert tm.refine_skinny(s, 1.0).n_vertices == s.n_vertices      # nothing below 1 degree
+    with pytest.raises(ValueError, match="min_angle_deg"):
+        tm.refine_skinny(s, 75.0)

@@ -13,10 +13,12 @@ renumbers and remaps landmarks).
   edges are ``no_refine`` or not selected), midpoints projected onto their edge's constraints;
 - :func:`equiangulate` (``u``): edge flips towards the Delaunay criterion;
 - :func:`average_vertices` (``V``): volume-keeping tangential smoothing of free vertices;
-- :func:`delete_short_edges` (``t``): edge collapses that keep a valid manifold surface;
+- :func:`delete_short_edges` (``t``), :func:`remove_thin_facets` (``w``): edge collapses that
+  keep a valid manifold surface; :func:`refine_skinny` (``K``): long edges of skinny facets split;
 - :func:`project_points`: Newton projection onto the constraints' level sets (JAX gradients);
 - quality: :func:`facet_angles`, :func:`min_angle_deg`, :func:`facet_quality`,
-  :func:`edge_length_stats`, :func:`euler_characteristic`.
+  :func:`edge_length_stats`, :func:`euler_characteristic`, :func:`opposite_angle_sums`,
+  :func:`delaunay_defects`.
 
 Lengths are in the surface's units, angles in radians unless the name says ``deg``.
 """
@@ -332,6 +334,25 @@ def refine(surface: Surface, project=None, edges=None) -> Surface:
         edge_constraints=tuple(e_cons), edge_fixed=e_fixed, edge_no_refine=e_norefine,
         **_facet_fields(s, parent),
         bodies=_carry_bodies(s.bodies, parent, F))
+
+
+def refine_skinny(surface: Surface, min_angle_deg: float, project=None) -> Surface:
+    """Surface Evolver's ``K``: split the longest edge of every facet whose smallest angle is
+    below ``min_angle_deg`` (degrees) at its midpoint, by :func:`refine` with that selection
+    (the facets on it are split 1 -> 2 or 1 -> 3; ``no_refine`` edges stay whole). Surface
+    Evolver advises following it with :func:`delete_short_edges` and :func:`equiangulate`."""
+    if not 0 < min_angle_deg < 60:
+        raise ValueError(f"refine_skinny: min_angle_deg must be in (0, 60), not "
+                         f"{min_angle_deg!r}")
+    s = surface
+    skinny = np.degrees(facet_angles(s).min(axis=1)) < min_angle_deg
+    if not skinny.any():
+        return s
+    p = s.vertices[s.facet_vertices]
+    sides = np.stack([np.linalg.norm(p[:, (k + 1) % 3] - p[:, k], axis=1) for k in range(3)],
+                     axis=1)
+    longest = s.facet_edges[np.arange(s.n_facets), np.argmax(sides, axis=1)]
+    return refine(s, project=project, edges=np.unique(longest[skinny]))
 
 
 def _facet_fields(s: Surface, parent) -> dict:
@@ -896,7 +917,7 @@ def edge_length_stats(surface: Surface) -> dict:
             "ratio": float(ln.max() / ln.min())}
 
 
-__all__ = ["refine", "equiangulate", "delaunay_defects", "opposite_angle_sums", "average_vertices",
+__all__ = ["refine", "refine_skinny", "equiangulate", "delaunay_defects", "opposite_angle_sums", "average_vertices",
            "delete_short_edges", "remove_thin_facets", "project_points", "constraint_values", "euler_characteristic",
            "edge_facets", "facet_angles", "min_angle_deg", "facet_quality", "edge_lengths",
            "edge_length_stats"]
