@@ -1,5 +1,5 @@
-"""Mesh control for the surface model: Surface Evolver's ``r``, ``u``, ``V``, ``t`` on a
-:class:`~lisfem.model.surface.Surface`, and quality measures.
+"""Mesh control for the surface model: Surface Evolver's ``r``, ``u``, ``V``, ``t``, ``w``, ``K``
+on a :class:`~lisfem.model.surface.Surface`, and quality measures.
 
 Pure NumPy operations on the topology arrays (no library: trimesh and the like do not carry
 constraints, fixed flags, interfaces or bodies, which is the hard part; the rest is short).
@@ -7,7 +7,7 @@ Every operation returns a new :class:`Surface` carrying every field: facet tensi
 fixed and ``no_refine`` flags, bodies' facet lists and signs, vertex and edge constraints,
 landmarks. New vertices, edges and facets are appended, so the indices of the old ones (and
 landmarks) stay valid, except where an operation removes elements (:func:`delete_short_edges`
-renumbers and remaps landmarks).
+and :func:`remove_thin_facets` renumber compactly and remap landmarks).
 
 - :func:`refine` (``r``): every edge split at its midpoint, facets 1 -> 4 (or 2 or 3 where
   edges are ``no_refine`` or not selected), midpoints projected onto their edge's constraints;
