@@ -1,11 +1,12 @@
 """Mesh control of the surface model (lisfem.mesh.triangles, lisfem.mesh.start_shapes): refine's
 counts, topology and carried fields, projection of midpoints onto constraints against closed
-forms (a plane's orthogonal projection, a sphere's radial one), start shapes against their
-closed-form sizes, areas and volumes."""
-
-from dataclasses import replace
+forms (a plane's orthogonal projection, a sphere's radial one) and its facets against Surface
+Evolver's; start shapes against their closed-form sizes, areas and volumes; equiangulation
+against the empty-circumcircle property; averaging, collapses and thin-facet removal against
+the volumes they keep and the validity of the surface they leave."""
 
 import subprocess
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -19,6 +20,9 @@ from lisfem.model.surface import Surface, SurfaceBody, SurfaceConstraint
 #: sums of a few hundred terms on any machine (measured <= 1.5 eps) and far below any real defect
 #: (a wrong split or flip changes a volume by 1e-4 or more here)
 EXACT = 1e-14
+
+TETRA = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+TETRA_TRI = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]        # outward normals
 
 
 def _edge_uses(s: Surface):
@@ -641,9 +645,6 @@ def test_remove_thin_facets():
     assert tm.remove_thin_facets(r, bound)[1] == 0
     with pytest.raises(ValueError, match="area must be positive"):
         tm.remove_thin_facets(s, -1.0)
-
-TETRA = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-TETRA_TRI = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]
 
 
 def test_delete_short_edges_on_a_contact_line():
