@@ -91,12 +91,14 @@ from lisfem.evolver.builder import FeModel, build_model, build_scene, with_press
 from lisfem.evolver.errors import FeError
 from lisfem.evolver.projection import project
 from lisfem.evolver.reader import Reader
+from lisfem.evolver.soapfilm import UNSUPPORTED_MESSAGE, SurfaceFile, build_surface
 
-__all__ = ["FeModel", "load_fe"]
+__all__ = ["FeModel", "SurfaceFile", "load_fe", "load_datafile"]
 
 
 def load_fe(path_or_text, parameters: Mapping | None = None) -> FeModel:
-    """Read a STRING-model ``.fe`` file.
+    """Read a STRING-model ``.fe`` file (a SOAPFILM file is refused: :func:`load_datafile`
+    reads both).
 
     Parameters
     ----------
@@ -116,9 +118,21 @@ def load_fe(path_or_text, parameters: Mapping | None = None) -> FeModel:
     FeError
         ``file:line:col: what was expected``, for any malformed or unsupported input.
     """
+    model = load_datafile(path_or_text, parameters)
+    if isinstance(model, SurfaceFile):
+        raise FeError(f"a SOAPFILM (surface model) datafile: {UNSUPPORTED_MESSAGE}",
+                      model.source, *model.model_at)
+    return model
+
+
+def load_datafile(path_or_text, parameters: Mapping | None = None):
+    """Read a ``.fe`` file of either model: a :class:`FeModel` (STRING, and lisfem's
+    AXISYMMETRIC) or a :class:`~lisfem.evolver.soapfilm.SurfaceFile` (SOAPFILM, Surface
+    Evolver's default model when a file declares none; its dumps too). Arguments and errors as
+    :func:`load_fe`."""
     if isinstance(path_or_text, os.PathLike) or (
             isinstance(path_or_text, str) and "\n" not in path_or_text
-            and (os.path.exists(path_or_text) or path_or_text.lower().endswith(".fe"))):
+            and (os.path.exists(path_or_text) or path_or_text.lower().endswith((".fe", ".dmp")))):
         path = os.fspath(path_or_text)
         try:
             with open(path, encoding="utf-8", errors="replace") as fh:
@@ -129,6 +143,8 @@ def load_fe(path_or_text, parameters: Mapping | None = None) -> FeModel:
         path, text = "<string>", str(path_or_text)
     try:
         d = Reader(text, path, parameters).read()
+        if d.model == "soapfilm":
+            return build_surface(d, text)
         checks.check_overrides(d)
         checks.check_parameters(d)
         project(d)

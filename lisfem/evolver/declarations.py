@@ -31,6 +31,7 @@ class ConstraintDecl:
     tok: object = None
     f_tok: dict = field(default_factory=dict)   # "energy"/"content" -> the e1/c1 token
     nodes: dict = field(default_factory=dict)   # "formula"/"energy"/"content" -> (AST, what)
+    components: dict = field(default_factory=dict)  # "energy"/"content" -> {k: (AST, token)}
 
 
 @dataclass(eq=False)
@@ -40,6 +41,7 @@ class BoundaryDecl:
     x: object                   # compiled Formula x(p1)
     y: object                   # compiled Formula y(p1)
     tok: object = None
+    z: object = None            # compiled Formula z(p1) (SOAPFILM: a space curve), or None
 
 
 @dataclass(eq=False)
@@ -81,6 +83,13 @@ class FaceDecl:
     id: int
     edges: list                 # [(edge index, sign)]
     tok: object
+    # SOAPFILM facet attributes (the string model reads and ignores them)
+    tension: float = 1.0
+    fixed: bool = False
+    no_refine: bool = False
+    cons: list = field(default_factory=list)
+    color: object = None
+    original: int | None = None   # the face of the file it was split from (its id)
 
 
 @dataclass(eq=False)
@@ -105,7 +114,7 @@ class Declarations:
     overrides: dict                                   # parameter values given by the caller
     env: dict = field(default_factory=dict)           # PARAMETER name -> value
     param_toks: dict = field(default_factory=dict)    # PARAMETER name -> its token
-    model: str = "string"                             # or "axisymmetric"
+    model: str = "string"                             # or "axisymmetric", "soapfilm"
     axisym_tok: object = None
     quadratic_tok: object = None                      # QUADRATIC
     element_tok: object = None                        # ELEMENT name (lisfem extension)
@@ -138,6 +147,9 @@ class Declarations:
     integral_order_1d: int | None = None
     plane: tuple | None = None                        # 3D file: the two kept axes, e.g. (0, 2)
     xyz: list = field(default_factory=list)           # 3D file: each vertex's (x, y, z)
+    soapfilm_tok: object = None                       # SOAPFILM / SURFACE_DIMENSION 2
+    symmetric_content_tok: object = None              # SYMMETRIC_CONTENT
+    dump: dict = field(default_factory=dict)          # a dump's header values (SOAPFILM)
 
     def error(self, message: str, tok) -> FeError:
         """An :class:`~lisfem.evolver.errors.FeError` at ``tok`` (its file, else this file's)."""

@@ -62,7 +62,7 @@ def _project_vertex(d, v, cons):
                       f"dependent; cannot project onto the constraints", v.tok)
     if problem == "diverged":
         raise d.error(f"vertex {v.id}: projection onto constraints failed", v.tok)
-    v.xy = [float(p[0]), float(p[1])]
+    v.xy = [float(c) for c in p]          # (x, y), or (x, y, z) in the SOAPFILM model
     if d.model == "axisymmetric" and v.xy[0] < -1e-12:
         raise d.error(f"axisymmetric vertex {v.id} has a negative radius "
                       f"{v.xy[0]:g} after projection onto its constraints: "

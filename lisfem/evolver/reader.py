@@ -18,6 +18,7 @@ from typing import Mapping
 from lisfem.model import validation
 from lisfem.evolver import commands as C
 from lisfem.evolver import quantities
+from lisfem.evolver import soapfilm_sections
 from lisfem.evolver.declarations import (BodyDecl, BoundaryDecl, ConstraintDecl, Declarations,
                                          EdgeDecl, FaceDecl, VertexDecl)
 from lisfem.evolver.errors import FeError
@@ -28,7 +29,6 @@ from lisfem.evolver.plane import settle
 
 
 UNSUPPORTED_TOP = {
-    "soapfilm": "the SOAPFILM model (lisfem reads STRING-model files)",
     "quadratic": "QUADRATIC (curved) edges without length_method_name "
                  "\"circular_arc_length\" (lisfem's arc element is SE's circular-arc model)",
     "lagrange": "the Lagrange model", "lagrange_order": "the Lagrange model",
@@ -121,9 +121,20 @@ class Reader:
         """The coordinate names a formula may use so far: ``x y`` in a plane file, ``x y z`` in
         a (maybe planar) 3D one; :func:`lisfem.evolver.plane.settle` recompiles the formulas once
         the vertices say which (:data:`COORDS_3D`)."""
-        if self.d.space_dimension == 2 or self.d.model != "string":
+        if self.d.space_dimension == 2 or self.d.model not in ("string", "soapfilm"):
             return COORDS_2D
         return COORDS_3D
+
+    def declared_string(self):
+        """True once the file has said it is a curve problem (``STRING``, ``SURFACE_DIMENSION
+        1``, ``SPACE_DIMENSION 2`` or lisfem's ``AXISYMMETRIC``)."""
+        d = self.d
+        return d.string_seen or d.model == "axisymmetric" or d.space_dimension == 2
+
+    def soapfilm(self):
+        """Surface Evolver's rule: a file is in the SOAPFILM model unless it declares a
+        curve problem (:meth:`declared_string`)."""
+        return self.d.model == "soapfilm" or not self.declared_string()
 
     # -- top level ------------------------------------------------------------------------
     def read(self):
@@ -141,6 +152,9 @@ class Reader:
             s.next()
             self.top(w, t)
         quantities.check_integrands(self)
+        if self.soapfilm():
+            self.d.model = "soapfilm"
+            return soapfilm_sections.read_sections(self)
         while True:
             self.skip_nl()
             t = s.peek()
@@ -163,8 +177,23 @@ class Reader:
     def top(self, w, t):
         s = self.s
         if w in ("string",):
+            if self.d.model == "soapfilm":
+                raise self.err("STRING in a file that declared SOAPFILM: expected one model", t)
             self.d.string_seen = True
             return
+        if w == "soapfilm" or (w == "surface_dimension" and s.peek().kind == "num"
+                               and s.peek().value == 2 and not self.declared_string()):
+            if w == "surface_dimension":
+                s.next()
+            if self.declared_string():
+                raise self.err(f"{t.value.upper()} in a file that declared a curve problem "
+                               f"(STRING, SURFACE_DIMENSION 1, SPACE_DIMENSION 2 or "
+                               f"AXISYMMETRIC): expected one model", t)
+            self.d.model = "soapfilm"
+            self.d.soapfilm_tok = t
+            return
+        if w in soapfilm_sections.DUMP_HEADER_WORDS and not self.declared_string():
+            return soapfilm_sections.dump_header_word(self, w, t)
         if w == "axisymmetric":
             self.d.model = "axisymmetric"
             self.d.axisym_tok = t
@@ -191,8 +220,13 @@ class Reader:
         if w in ("surface_dimension", "space_dimension"):
             n, nt = self.integer(f"an integer after {w.upper()}")
             want = 1 if w == "surface_dimension" else 2
-            if w == "space_dimension" and n == 3 and self.d.model == "string":
+            if w == "space_dimension" and n == 3 and self.d.model in ("string", "soapfilm"):
                 want = 3           # a planar 3D file runs in its plane (lisfem.evolver.plane)
+            if w == "space_dimension" and n == 2 and self.d.model == "soapfilm":
+                raise self.err("SPACE_DIMENSION 2 in the SOAPFILM model is not supported by "
+                               "lisfem: expected SPACE_DIMENSION 3 (surfaces in space)", nt)
+            if w == "surface_dimension" and n == 1:
+                self.d.string_seen = True
             if n != want:
                 raise self.err(f"{w.upper()} {n} is not supported: lisfem reads the 2D string "
                                f"model ({w.upper()} {want})", nt)
@@ -265,6 +299,8 @@ class Reader:
         if w in UNSUPPORTED_TOP and UNSUPPORTED_TOP[w]:
             raise self.err(f"{UNSUPPORTED_TOP[w]} is not supported by lisfem", t)
         if w in _IGNORED_FLAGS:
+            if w == "symmetric_content":      # the string model ignores it; SOAPFILM uses it
+                self.d.symmetric_content_tok = t
             self.d.notes.append(f"{t.line}: {w} ignored")
             return
         raise self.err(f"unknown keyword {t.value!r}: expected {_expected_top()[2:]}", t)
@@ -278,7 +314,7 @@ class Reader:
         if num in self.d.boundary_ids:
             raise self.err(f"boundary {num} is defined twice: expected a new boundary number",
                            nt)
-        if self.d.space_dimension == 3:
+        if self.d.space_dimension == 3 and self.declared_string():
             raise self.err("BOUNDARY curves in a SPACE_DIMENSION 3 file are not supported by "
                            "lisfem: write the plane problem in 2D (x1, x2)", t)
         kt = s.peek()
@@ -298,7 +334,7 @@ class Reader:
             self.skip_nl()
             ft = s.peek()
             if ft.kind == "ident" and ft.lower in ("x1", "x2", "x3"):     # (the lexer drops ':')
-                if ft.lower == "x3":
+                if ft.lower == "x3" and self.declared_string():
                     raise self.err("a BOUNDARY with an x3 formula (a space curve) is not "
                                    "supported by lisfem: boundaries are plane curves (x1, x2)",
                                    ft)
@@ -318,7 +354,8 @@ class Reader:
             if c not in forms:
                 raise self.expected(f"the {c.upper()}: formula of boundary {num}", s.peek())
         self.d.boundary_ids[num] = len(self.d.boundaries)
-        self.d.boundaries.append(BoundaryDecl(num, forms["x1"], forms["x2"], t))
+        self.d.boundaries.append(BoundaryDecl(num, forms["x1"], forms["x2"], t,
+                                              z=forms.get("x3")))
 
     def define(self, t):
         s = self.s
@@ -386,6 +423,7 @@ class Reader:
         nodes = {"formula": (node, "constraint formula")}
         energy = content = None
         f_tok: dict = {}
+        components: dict = {}     # "energy"/"content" -> {1|2|3: (AST, token)} (SOAPFILM)
         while True:
             self.skip_nl()
             kt = s.peek()
@@ -402,6 +440,7 @@ class Reader:
                                                                prefix + "3"):
                     s.next()
                     f, node = self.formula(f"constraint {which} integrand")
+                    components.setdefault(which, {})[int(comp.lower[1])] = (node, comp)
                     if comp.lower == prefix + "1":
                         f_tok[which] = comp
                         nodes[which] = (node, f"constraint {which} integrand")
@@ -423,7 +462,8 @@ class Reader:
                            f"the integrands on a separate two-sided constraint", side_tok)
         self.d.constraint_ids[key] = len(self.d.constraints)
         self.d.constraints.append(ConstraintDecl(key, f"constraint{key}", formula, energy,
-                                                 content, glob, side, nt, f_tok, nodes))
+                                                 content, glob, side, nt, f_tok, nodes,
+                                                 components))
 
     # -- element sections -----------------------------------------------------------------
     def element_lines(self):

@@ -26,7 +26,8 @@ import sys
 import time
 
 
-from lisfem.evolver.datafile import load_fe
+from lisfem.evolver.datafile import load_datafile, load_fe
+from lisfem.evolver.soapfilm import SurfaceFile
 from lisfem.evolver.errors import FeError
 from lisfem.evolver.interpreter import execute
 
@@ -43,10 +44,22 @@ __all__ = ["load", "load_and_read", "solve_resolution", "solve_mode", "run_file"
 DEFAULT_ACCURACY = 1e-6
 
 
-def load(path, sets=None):
-    """The datafile at ``path`` with the PARAMETER values ``sets`` (name -> value) changed."""
+def load(path, sets=None, surface=False):
+    """The datafile at ``path`` with the PARAMETER values ``sets`` (name -> value) changed.
+    A SOAPFILM file is read only with ``surface`` (a
+    :class:`~lisfem.evolver.soapfilm.SurfaceFile`, for ``lisfem check``); otherwise it is
+    refused (:func:`lisfem.evolver.datafile.load_fe`: solving it is not yet supported)."""
     t0 = time.perf_counter()
-    model = load_fe(path, parameters=sets or None)
+    if surface:
+        model = load_datafile(path, parameters=sets or None)
+        if isinstance(model, SurfaceFile):
+            s = model.surface
+            log.info("loaded %s in %.2f s: surface model, %d vertices, %d edges, %d facets, "
+                     "%d bodies", path, time.perf_counter() - t0, s.n_vertices, s.n_edges,
+                     s.n_facets, len(s.bodies))
+            return model
+    else:
+        model = load_fe(path, parameters=sets or None)
     log.info("loaded %s in %.2f s: %s model, %d vertices, %d edges, %d bodies", path,
              time.perf_counter() - t0, model.scene.model, model.scene.n_vertices,
              model.scene.n_edges, len(model.scene.bodies))

@@ -25,8 +25,9 @@ Conventions
     Pressures are multipliers ``P = dE*/dV`` (Surface Evolver's convention), as in the other
     models.
 
-    A constraint's ``energy`` integrand ``w`` adds ``integral w . dl`` along each non-fixed edge
-    on the constraint, in the edge's own direction. For the plane ``z = 0`` and
+    A constraint's ``energy`` integrand ``w`` adds ``integral w . dl`` along each edge on the
+    constraint, in the edge's own direction (FIXED edges too: Surface Evolver 2.70 counts them,
+    whatever its manual says; :mod:`lisfem.model.surface_integrals`). For the plane ``z = 0`` and
     ``w = (-k y, 0, 0)`` that is ``k`` times the wetted area enclosed by a contact line running
     counter-clockwise seen from above (Green's theorem), so ``k = -cos(theta_young)`` is Young's
     wetting energy per unit area.
@@ -62,7 +63,7 @@ class SurfaceConstraint:
         ``formula <= 0``.
     energy : callable, optional
         ``energy(x, y, z, xp) -> (w1, w2, w3)``: the vector integrand of ``integral w . dl``
-        along the non-fixed edges on this constraint (energy units).
+        along the edges on this constraint (energy units).
     content : callable, optional
         ``content(x, y, z, xp) -> (c1, c2, c3)``: the vector integrand of ``integral c . dl``
         added to the volume of each body whose facets' edges lie on this constraint (Surface
@@ -156,8 +157,8 @@ class Surface:
     edge_constraints : tuple, default ()
         E tuples of indices into ``constraints``: where a refined edge's midpoint goes.
     edge_fixed, edge_no_refine : (E,) array of bool, optional
-        Surface Evolver's edge ``FIXED`` (its midpoint is fixed, it carries no constraint
-        energy) and ``NO_REFINE``.
+        Surface Evolver's edge ``FIXED`` (its midpoint is fixed; its constraint integrals
+        still count, as in Surface Evolver 2.70) and ``NO_REFINE``.
     facet_fixed, facet_no_refine : (F,) array of bool, optional
         Surface Evolver's facet ``FIXED`` and ``NO_REFINE``.
     symmetric_content : bool, default False

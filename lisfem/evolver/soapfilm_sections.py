@@ -1,0 +1,359 @@
+"""The grammar of a SOAPFILM datafile's element sections (Surface Evolver's surface model):
+tokens -> the typed declarations of :mod:`lisfem.evolver.declarations`, as
+:mod:`lisfem.evolver.reader` does for the string model.
+
+The top section is the shared one (:class:`lisfem.evolver.reader.Reader`: parameters,
+constraints with their three ENERGY/CONTENT components, boundaries, macros); once it ends in a
+file that is not declared a curve problem, the reader hands over to :func:`read_sections`, which
+reads ``VERTICES`` (``x y z``, or ``p1 BOUNDARY b``), ``EDGES``, ``FACES`` (closed oriented edge
+loops of any length; their attributes), ``BODIES`` and ``READ``. A dump's header words
+(``vertices_predicted``, ``slice_coeff``, ...) are read and ignored here
+(:func:`dump_header_word`). Anything else is refused by name, file and line. Building the
+:class:`~lisfem.model.surface.Surface` (triangulating faces, projecting, the constraint
+fields) is :mod:`lisfem.evolver.soapfilm`.
+"""
+
+from __future__ import annotations
+
+from lisfem.evolver import commands as C
+from lisfem.evolver.declarations import BodyDecl, EdgeDecl, FaceDecl, VertexDecl
+from lisfem.evolver.errors import FeError
+from lisfem.evolver.lexer import Token
+
+#: the words of a dump's header that carry nothing for lisfem (each takes what follows it on
+#: its line): element counts Surface Evolver preallocates, the display's slicing plane
+DUMP_HEADER_WORDS = frozenset({
+    "vertices_predicted", "edges_predicted", "facets_predicted", "facetedges_predicted",
+    "bodies_predicted", "quantities_predicted", "method_instances_predicted", "slice_coeff",
+    "total_time",
+})
+
+#: Surface Evolver's colour names (graphics.htm), as the numbers it stores
+COLORS = {"clear": -1, "black": 0, "blue": 1, "green": 2, "cyan": 3, "red": 4, "magenta": 5,
+          "brown": 6, "lightgray": 7, "darkgray": 8, "lightblue": 9, "lightgreen": 10,
+          "lightcyan": 11, "lightred": 12, "lightmagenta": 13, "yellow": 14, "white": 15}
+
+_SECTIONS = ("vertices", "edges", "faces", "bodies", "read")
+
+
+def dump_header_word(r, w, t):
+    """Skip a dump header word and the rest of its line (recorded in ``d.dump``)."""
+    s = r.s
+    parts = []
+    while s.peek().kind not in ("nl", "eof"):
+        parts.append(s.next().value)
+    r.d.dump[w] = parts
+
+
+def read_sections(r):
+    """The element sections of a SOAPFILM file, then its READ section; returns ``r.d``."""
+    s = r.s
+    seen = -1
+    while True:
+        r.skip_nl()
+        t = s.peek()
+        if t.kind == "eof":
+            break
+        w = t.lower if t.kind == "ident" else ""
+        if w == "facets":
+            w = "faces"
+        if w not in _SECTIONS:
+            raise r.expected("a section keyword (VERTICES, EDGES, FACES, BODIES, READ)", t)
+        k = _SECTIONS.index(w)
+        if k <= seen:
+            raise r.err(f"{t.value.upper()} section after a later section (or twice): expected "
+                        f"the sections in the order VERTICES, EDGES, FACES, BODIES, READ", t)
+        seen = k
+        s.next()
+        if w == "read":
+            read_section(r)
+            break
+        {"vertices": vertices, "edges": edges, "faces": faces, "bodies": bodies}[w](r)
+    return r.d
+
+
+def _color(r):
+    t = r.s.peek()
+    if t.kind == "ident" and t.lower in COLORS:
+        r.s.next()
+        return COLORS[t.lower]
+    return r.const("a colour (a number or a colour name)")
+
+
+def _refuse(r, tok, what):
+    raise r.err(f"{what} is not supported by lisfem's SOAPFILM reader", tok)
+
+
+def vertices(r):
+    s, d = r.s, r.d
+    for _ in r.element_lines():
+        vid, vt = r.element_id(d.vertex_ids, "vertex")
+        x = r.coordinate("x")
+        if s.peek().is_word("boundary"):          # k p1 BOUNDARY b: a point of a curve
+            v = VertexDecl(vid, [0.0, 0.0, 0.0], vt)
+            bt = s.next()
+            v.boundary, v.boundary_tok = r.boundary_ref(), bt
+            v.parameter = x
+            if d.boundaries[v.boundary].z is None:
+                raise r.err(f"vertex {vid}: boundary {d.boundaries[v.boundary].key} has no X3 "
+                            f"formula: expected X1, X2 and X3 in the SOAPFILM model", bt)
+        else:
+            y = r.coordinate("y")
+            z = r.coordinate("z (SOAPFILM vertices have x y z)")
+            v = VertexDecl(vid, [x, y, z], vt)
+        while True:
+            a = s.peek()
+            if a.kind in ("nl", "eof"):
+                break
+            if a.kind != "ident":
+                raise r.expected("a vertex attribute (FIXED, CONSTRAINT n, ...) — SOAPFILM "
+                                 "vertices have 3 coordinates", a)
+            w = a.lower
+            s.next()
+            if w == "fixed":
+                v.fixed = True
+            elif w in ("constraint", "constraints"):
+                v.cons += r.constraint_list()
+            elif w == "bare":
+                pass
+            elif w in ("original", "color"):
+                _color(r) if w == "color" else r.const()
+            elif w in d.attributes["vertex"]:
+                v.attrs[w] = r.attr_values("vertex", w)
+            elif w == "boundary":
+                raise r.err("BOUNDARY must follow the vertex's parameter value "
+                            "(k p1 BOUNDARY b)", a)
+            elif w in d.quantities or w in d.instances:
+                _refuse(r, a, f"a named quantity on a vertex ({a.value})")
+            else:
+                raise r.err(f"unknown vertex attribute {a.value!r}: expected FIXED, "
+                            f"CONSTRAINT n, BARE, ORIGINAL n or an attribute declared with "
+                            f"DEFINE", a)
+        d.vertex_ids[vid] = len(d.vertices)
+        d.vertices.append(v)
+
+
+def edges(r):
+    s, d = r.s, r.d
+    for _ in r.element_lines():
+        eid, et = r.element_id(d.edge_ids, "edge")
+        a, _ = r.vertex_ref()
+        b, bt = r.vertex_ref()
+        if a == b:
+            raise r.err(f"edge {eid} joins vertex to itself: expected two different vertices",
+                        bt)
+        e = EdgeDecl(eid, a, b, et, tension=0.0)
+        while True:
+            k = s.peek()
+            if k.kind in ("nl", "eof"):
+                break
+            if k.kind != "ident":
+                raise r.expected("an edge attribute (FIXED, CONSTRAINT n, NO_REFINE, ...)", k)
+            w = k.lower
+            s.next()
+            if w in ("tension", "density"):
+                e.tension = r.const("a tension value")
+                e.tension_tok = k
+                if e.tension != 0:
+                    _refuse(r, k, f"an edge {w.upper()} (a line tension on the edges of a "
+                                  f"surface)")
+            elif w == "fixed":
+                e.fixed = True
+            elif w in ("constraint", "constraints"):
+                i0 = s.i
+                e.cons += r.constraint_list(signed=True)
+                neg = next((t for t in r.toks[i0:s.i] if t.is_op("-")), None)
+                if neg is not None:
+                    _refuse(r, neg, "a negative constraint number on an edge (its ENERGY and "
+                                    "CONTENT integrals in the opposite orientation)")
+            elif w == "color":
+                _color(r)
+            elif w == "original":
+                r.const()
+            elif w == "no_refine":
+                e.no_refine = True
+            elif w == "boundary":
+                e.boundary, e.boundary_tok = r.boundary_ref(), k
+            elif w in ("bare", "nodisplay", "noncontent"):
+                if w == "noncontent":
+                    _refuse(r, k, "NONCONTENT on an edge")
+            elif w in d.attributes["edge"]:
+                e.attrs[w] = r.attr_values("edge", w)
+            elif w in d.quantities or w in d.instances:
+                _refuse(r, k, f"a named quantity on an edge ({k.value})")
+            else:
+                raise r.err(f"unknown edge attribute {k.value!r}: expected FIXED, "
+                            f"CONSTRAINT n, BOUNDARY n, NO_REFINE, COLOR n or BARE", k)
+        d.edge_ids[eid] = len(d.edges)
+        d.edges.append(e)
+
+
+def faces(r):
+    """Faces: closed loops of oriented edges (any number, at least three), with attributes."""
+    s, d = r.s, r.d
+    for _ in r.element_lines():
+        fid, ft = r.element_id(d.face_ids, "face")
+        lst = []
+        while s.peek().kind == "num" or (s.peek().is_op("-", "+") and s.peek(1).kind == "num"):
+            n, nt = r.integer("an edge number", signed=True)
+            if abs(n) not in d.edge_ids:
+                raise r.err(f"face {fid}: edge {abs(n)} is not defined: expected an edge "
+                            f"number from the EDGES section", nt)
+            lst.append((d.edge_ids[abs(n)], 1 if n > 0 else -1, nt))
+        if not lst:
+            raise r.expected("the face's oriented edge numbers", s.peek())
+        if len(lst) < 3:
+            raise r.err(f"face {fid} has {len(lst)} edge{'s' if len(lst) > 1 else ''}: "
+                        f"expected a closed loop of at least 3 edges", ft)
+        ring = lst + lst[:1]
+        for (i, si, ti), (j, sj, tj) in zip(ring, ring[1:]):
+            head = d.edges[i].head if si > 0 else d.edges[i].tail
+            tail = d.edges[j].tail if sj > 0 else d.edges[j].head
+            if head != tail:
+                ei, ej = d.edges[i].id, d.edges[j].id
+                last = j == lst[0][0] and tj is lst[0][2]
+                where = ("the loop does not close: its last edge" if last else "edges do not "
+                         "chain: edge")
+                raise r.err(f"face {fid}: {where} {si * ei} ends at vertex "
+                            f"{d.vertices[head].id} but edge {sj * ej} starts at vertex "
+                            f"{d.vertices[tail].id}; expected a closed loop, each edge "
+                            f"starting where the previous one ends", ti if last else tj)
+        f = FaceDecl(fid, [(i, sg) for i, sg, _ in lst], ft)
+        while True:
+            k = s.peek()
+            if k.kind in ("nl", "eof"):
+                break
+            if k.kind != "ident":
+                raise r.expected("a face attribute (TENSION, FIXED, CONSTRAINT n, ...)", k)
+            w = k.lower
+            s.next()
+            if w in ("tension", "density"):
+                f.tension = r.const("a tension value")
+            elif w in ("color", "frontcolor", "backcolor"):
+                c = _color(r)
+                if w != "backcolor":
+                    f.color = c
+            elif w == "original":
+                f.original = int(r.const("a face number"))
+            elif w in ("opacity",):
+                r.const()
+            elif w == "fixed":
+                f.fixed = True
+            elif w == "no_refine":
+                f.no_refine = True
+            elif w == "nodisplay":
+                pass
+            elif w in ("constraint", "constraints"):
+                f.cons += r.constraint_list()
+            elif w == "phase":
+                _refuse(r, k, "a face PHASE (phase-dependent tensions)")
+            elif w in d.attributes["facet"]:
+                r.attr_values("facet", w)
+            elif w in d.quantities or w in d.instances:
+                _refuse(r, k, f"a named quantity on a face ({k.value})")
+            else:
+                raise r.err(f"unknown face attribute {k.value!r}: expected TENSION, DENSITY, "
+                            f"FIXED, NO_REFINE, CONSTRAINT n, COLOR c or ORIGINAL n", k)
+        d.face_ids[fid] = len(d.faces)
+        d.faces.append(f)
+
+
+def bodies(r):
+    s, d = r.s, r.d
+    for _ in r.element_lines():
+        bid, bt = r.element_id(d.body_ids, "body")
+        fl = []
+        while s.peek().kind == "num" or (s.peek().is_op("-", "+") and s.peek(1).kind == "num"):
+            n, nt = r.integer("a face number", signed=True)
+            if abs(n) not in d.face_ids:
+                raise r.err(f"body {bid}: face {abs(n)} is not defined: expected a face number "
+                            f"from the FACES section", nt)
+            fl.append((d.face_ids[abs(n)], 1 if n > 0 else -1))
+        if not fl:
+            raise r.expected(f"the face numbers of body {bid} (a body needs a face)", s.peek())
+        b = BodyDecl(bid, fl, bt)
+        while True:
+            k = s.peek()
+            if k.kind in ("nl", "eof"):
+                break
+            if k.kind != "ident":
+                raise r.expected("a body attribute (VOLUME, DENSITY, PRESSURE, ...)", k)
+            w = k.lower
+            s.next()
+            if w == "volume":
+                b.volume = r.const("a volume value")
+            elif w == "density":
+                b.density = r.const("a density value")
+            elif w == "volconst":
+                b.volconst = r.const("a VOLCONST value")
+            elif w == "lagrange_multiplier":
+                b.lagrange_multiplier = r.const("a LAGRANGE_MULTIPLIER value")
+            elif w == "pressure":
+                b.pressure = r.const("a pressure value")
+                b.pressure_tok = k
+            elif w == "actual_volume":
+                r.const("an ACTUAL_VOLUME value")
+            elif w == "centerofmass":
+                pass
+            elif w == "name":
+                nt = s.peek()
+                if nt.kind != "ident":
+                    raise r.expected("a body name", nt)
+                s.next()
+                if any(o.name == nt.value for o in d.bodies):
+                    raise r.err(f"duplicate body name {nt.value!r}: expected a new name", nt)
+                b.name = nt.value
+            elif w == "phase":
+                _refuse(r, k, "a body PHASE")
+            elif w in d.attributes["body"]:
+                r.attr_values("body", w)
+            else:
+                raise r.err(f"unknown body attribute {k.value!r}: expected VOLUME, DENSITY, "
+                            f"PRESSURE, VOLCONST or LAGRANGE_MULTIPLIER", k)
+        if b.volume is not None and b.pressure is not None:
+            raise r.err(f"body {bid} has both VOLUME and PRESSURE: expected one of them (a "
+                        f"prescribed pressure replaces the volume constraint)", b.pressure_tok)
+        d.body_ids[bid] = len(d.bodies)
+        d.bodies.append(b)
+
+
+def read_section(r):
+    """The READ section, one top-level command at a time: what the command parser reads is
+    kept (``d.read_cmds``); a command it cannot parse (cube.fe's ``max(vertex, ...)``) is
+    left out with a note naming its line and why, since the SOAPFILM commands are not run
+    yet (:mod:`lisfem.evolver.soapfilm`)."""
+    d = r.d
+    rest = r.toks[r.s.i:]
+    for chunk in _statements(rest):
+        first = chunk[0]
+        eof = Token("eof", None, chunk[-1].line, chunk[-1].col + 1, first.path, mode=first.mode)
+        try:
+            d.read_cmds += C.parse_commands(chunk + [eof], r.path)
+        except FeError as exc:
+            d.notes.append(f"{first.line}: READ command not parsed (not run): {exc.message} "
+                           f"(line {exc.line})")
+            if first.kind == "ident" and len(chunk) > 1 and chunk[1].is_op(":="):
+                # a dump declares every procedure empty first: drop that, not a stand-in
+                d.read_cmds = [c for c in d.read_cmds if not (isinstance(c, C.Define)
+                                                              and c.name == first.lower)]
+
+
+def _statements(toks):
+    """Top-level commands of a token list: cut at ``;`` and line ends outside brackets."""
+    out, cur, depth = [], [], 0
+    for t in toks:
+        if t.kind == "eof":
+            break
+        if depth == 0 and (t.kind == "nl" or t.is_op(";")):
+            if cur:
+                out.append(cur)
+            cur = []
+            continue
+        if t.is_op("{", "(", "["):
+            depth += 1
+        elif t.is_op("}", ")", "]"):
+            depth = max(depth - 1, 0)
+        cur.append(t)
+    if cur:
+        out.append(cur)
+    return out

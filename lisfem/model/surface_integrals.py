@@ -1,0 +1,132 @@
+"""The energy and body volumes of a :class:`~lisfem.model.surface.Surface`, in NumPy: the
+independent evaluation the surface model's JAX kernels are tested against (as
+:mod:`lisfem.model.integrals` is for the 2D scene). Formulas: :mod:`lisfem.model.facets`
+(``xp=numpy``); conventions: :mod:`lisfem.model.surface`.
+
+Energy (Surface Evolver's, term by term, :func:`energy_terms`):
+
+* ``tension``: ``sum_f tension_f * area_f`` (density-0 facets carry none; FIXED facets count);
+* ``gravity``: ``G * sum_b density_b * sum_(f in b) sign * integral z^2/2 n_z dA`` (``G`` the
+  surface's ``gravity``; ``integral z dV`` of each body);
+* ``pressure``: ``-sum_b P_b V_b`` over the bodies with a prescribed pressure;
+* ``constraint energy``: for every edge that lists a constraint with an ENERGY integrand
+  ``w``, ``integral w . dl`` along the edge in its own direction (tail to head), once per
+  edge, whatever the facets around it ("integrated over edges lying in the constraint",
+  constrnt.htm).
+
+Body volume (:func:`body_volumes`): the facets' content (``(0, 0, z)`` field, or ``(x, y,
+z)/3`` with ``symmetric_content``), plus each constraint's CONTENT integrand ``c``: for every
+facet ``f`` of the body (sign ``s_b``), every loop edge of it (sign ``s_e`` in the loop) that
+lists the constraint adds ``s_b * s_e * integral c . dl`` (integral in the edge's own
+direction; "if the edge is positively oriented on a facet, and the facet is positively
+oriented on a body, then the integral is added to the body", constrnt.htm), plus the body's
+VOLCONST.
+
+FIXED edges count, in both integrals: the manual says "integrals are not evaluated over edges
+that are FIXED", but Surface Evolver 2.70 evaluates them (measured: a box on a plane with an
+ENERGY and a CONTENT integrand, tests/fe_files/soap_box_fixed_edge.fe, has the same
+``total_energy`` and ``body[1].volume`` with one contact edge FIXED or not, after ``recalc``
+too); lisfem follows the program. Edge integrals use Gauss-Legendre with the points that make
+Surface Evolver's INTEGRAL_ORDER_1D exact (``metadata["integral_order_1d"]``, default 3: 2
+points), so a non-polynomial integrand is integrated as Surface Evolver integrates it
+(measured on the same box: an ``x y^4`` component gives Surface Evolver's energy to the last
+digit with 2 points, not the exact integral).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lisfem.model import facets as F
+
+#: Surface Evolver's default INTEGRAL_ORDER_1D (polynomial degree integrated exactly)
+DEFAULT_ORDER_1D = 3
+
+
+def edge_points(surface) -> int:
+    """Gauss-Legendre points of the edge integrals: exact to the surface's INTEGRAL_ORDER_1D
+    (``metadata["integral_order_1d"]``, default 3), ``ceil((order + 1) / 2)``."""
+    order = int(surface.metadata.get("integral_order_1d", DEFAULT_ORDER_1D))
+    return max(1, math.ceil((order + 1) / 2))
+
+
+def _corners(surface):
+    p = surface.vertices[surface.facet_vertices]            # (F, 3, 3)
+    return p[:, 0], p[:, 1], p[:, 2]
+
+
+def facet_contents(surface) -> np.ndarray:
+    """(F,) each facet's volume contribution with sign +1 (the surface's content field)."""
+    p0, p1, p2 = _corners(surface)
+    if surface.symmetric_content:
+        return F.symmetric_content(p0, p1, p2, xp=np)
+    return F.content(p0, p1, p2, xp=np)
+
+
+def edge_integrals(surface, which: str) -> dict:
+    """``{constraint index: (E,) array}``: ``integral w . dl`` along every edge, tail to head,
+    of the constraint's ``which`` integrand (``"energy"`` or ``"content"``), 0 on the edges
+    that do not list it; only the constraints that have such an integrand."""
+    out = {}
+    e = surface.edges
+    q0, q1 = surface.vertices[e[:, 0]], surface.vertices[e[:, 1]]
+    pts = edge_points(surface)
+    for k, c in enumerate(surface.constraints):
+        fld = getattr(c, which)
+        if fld is None:
+            continue
+        on = np.array([k in cs for cs in surface.edge_constraints], bool)
+        vals = np.zeros(surface.n_edges)
+        if on.any():
+            with np.errstate(all="ignore"):
+                vals[on] = F.edge_vector_integral(fld, q0[on], q1[on], points=pts, xp=np)
+        out[k] = vals
+    return out
+
+
+def body_volumes(surface) -> np.ndarray:
+    """Volume of each body: facets, constraint CONTENT edge integrals (Surface Evolver's sign
+    rule) and VOLCONST (``metadata["body_volconst"]`` by body name), in the order of
+    ``surface.bodies``."""
+    c = facet_contents(surface)
+    content = edge_integrals(surface, "content")
+    volconst = surface.metadata.get("body_volconst", {})
+    out = []
+    for b in surface.bodies:
+        idx = np.asarray(b.facets, np.int64)
+        sgn = np.asarray(b.signs, float)
+        v = float(np.dot(sgn, c[idx]))
+        for vals in content.values():
+            per_facet = np.sum(surface.facet_signs[idx] * vals[surface.facet_edges[idx]], axis=1)
+            v += float(np.dot(sgn, per_facet))
+        out.append(v + float(volconst.get(b.name, 0.0)))
+    return np.array(out)
+
+
+def energy_terms(surface) -> dict:
+    """The energy by term: ``tension``, ``gravity``, ``pressure`` (``-P V`` of the bodies with a
+    prescribed pressure) and ``constraint energy`` (module docstring)."""
+    p0, p1, p2 = _corners(surface)
+    areas = F.area(p0, p1, p2, xp=np)
+    terms = {"tension": float(np.dot(surface.facet_tension, areas))}
+    g = 0.0
+    if surface.gravity != 0 and any(b.density != 0 for b in surface.bodies):
+        m = F.moment(p0, p1, p2, xp=np)
+        for b in surface.bodies:
+            if b.density != 0:
+                g += surface.gravity * b.density * float(
+                    np.dot(np.asarray(b.signs, float), m[list(b.facets)]))
+    terms["gravity"] = g
+    vols = body_volumes(surface) if any(b.pressure is not None for b in surface.bodies) else ()
+    terms["pressure"] = float(-sum(b.pressure * v for b, v in zip(surface.bodies, vols)
+                                   if b.pressure is not None))
+    terms["constraint energy"] = float(sum(v.sum() for v in
+                                           edge_integrals(surface, "energy").values()))
+    return terms
+
+
+def energy(surface) -> float:
+    """The total energy (the sum of :func:`energy_terms`)."""
+    return float(sum(energy_terms(surface).values()))
