@@ -33,6 +33,7 @@ READ = {
     "soap_box.fe": (13, 32, 20, 1, 8.3694444444444436, 1.0),
     "soap_box_fixed_edge.fe": (13, 32, 20, 1, 8.3694444444444436, 1.0),
     "soap_box_pressure.fe": (13, 32, 20, 1, 6.3694444444444436, 1.0),
+    "soap_box_reversed_edges.fe": (13, 32, 20, 1, 5.3805555555555564, 1.0),
 }
 
 #: dump -> (vertices, edges, facets, total_energy, body[1].volume, body[1].pressure): Surface

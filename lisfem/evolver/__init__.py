@@ -9,6 +9,9 @@ file's plane) -> ``checks`` (semantic checks) -> ``projection`` (vertices onto t
 ``session`` (:class:`Engine`, Surface Evolver's session as lisfem operations); ``solve_file``
 is what ``lisfem run``/``sweep`` do with a file (``run_file``, ``prepare_scene``).
 
+``load_datafile(path_or_text, parameters=None)`` reads either model: an ``FeModel``, or for a
+SOAPFILM file or dump (``soapfilm_sections``, ``soapfilm``) a ``SurfaceFile`` holding a
+:class:`~lisfem.model.surface.Surface` (not solved yet).
 ``load_fe(path_or_text, parameters=None) -> FeModel`` reads a STRING-model datafile (see
 :mod:`lisfem.evolver.datafile` for the supported subset, the lisfem ``AXISYMMETRIC`` extension and
 the sign conventions checked against Surface Evolver 2.70); ``parse_commands(text)`` parses
@@ -18,8 +21,10 @@ JAX is imported only when a compiled formula is first called.
 """
 
 from lisfem.evolver.errors import FeError
-from lisfem.evolver.datafile import FeModel, load_fe
+from lisfem.evolver.datafile import FeModel, load_datafile, load_fe
+from lisfem.evolver.soapfilm import SurfaceFile
 from lisfem.evolver.commands import parse_commands
 from lisfem.evolver.interpreter import execute
 
-__all__ = ["FeError", "FeModel", "load_fe", "parse_commands", "execute"]
+__all__ = ["FeError", "FeModel", "SurfaceFile", "load_fe", "load_datafile", "parse_commands",
+           "execute"]

@@ -1,4 +1,7 @@
-"""Read Surface Evolver STRING-model datafiles (``.fe``) into a :class:`lisfem.model.scene.Scene`.
+"""Read Surface Evolver STRING-model datafiles (``.fe``) into a :class:`lisfem.model.scene.Scene`;
+:func:`load_datafile` also reads SOAPFILM files and dumps (Surface Evolver's default model) into a
+:class:`~lisfem.evolver.soapfilm.SurfaceFile` (:mod:`lisfem.evolver.soapfilm_sections`, the
+subset; :mod:`lisfem.evolver.soapfilm`, the building; docs/datafiles.md).
 
 :func:`load_fe` runs the steps in order: the grammar (:mod:`lisfem.evolver.reader`, tokens -> typed
 declarations, :mod:`lisfem.evolver.declarations`), the semantic checks (:mod:`lisfem.evolver.checks`),
@@ -71,7 +74,7 @@ Named quantities (``QUANTITY``, ``METHOD_INSTANCE``, ``INTEGRAL_ORDER_1D``, elem
 a file in one coordinate plane is a plane problem (:mod:`lisfem.evolver.plane`).
 
 Not supported (an FeError naming the keyword and its line; the table in docs/datafiles.md):
-SOAPFILM / surface dimension 2, space curves (a 3D file in no coordinate plane), knot
+solving SOAPFILM files (``load_fe`` refuses them; :func:`load_datafile` reads them), space curves (a 3D file in no coordinate plane), knot
 energies, QUADRATIC without the circular-arc methods, TORUS/PERIODIC, SYMMETRY_GROUP, METRIC,
 BOUNDARY surfaces, space curves and integrands (plane curves ``BOUNDARY n PARAMETERS 1`` are
 read: :mod:`lisfem.model.boundary`), CONVEX constraints, ENERGY/CONTENT on a one-sided constraint, bodies
