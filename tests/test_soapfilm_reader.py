@@ -191,6 +191,18 @@ def _tetra_body(attrs):
             f"bodies\n1 1 2 3 4 {attrs}\n")
 
 
+def test_a_global_constraint_holds_every_vertex_but_its_energy_no_edge():
+    """GLOBAL puts every vertex (the split's centre too) on the constraint; its ENERGY counts on
+    no edge that does not list it: Surface Evolver 2.70 gives this square film on ``z = 0``
+    with ``e2: x`` the energy 1 (its area; ``integral x dy`` around it would add 1)."""
+    text = ("constraint 1 global\nformula: z = 0\nenergy:\ne1: 0\ne2: x\ne3: 0\n"
+            "vertices\n1 0 0 0\n2 1 0 0\n3 1 1 0\n4 0 1 0\n"
+            "edges\n1 1 2\n2 2 3\n3 3 4\n4 4 1\nfaces\n1 1 2 3 4\n")
+    s = load_datafile(text).surface
+    assert s.vertex_constraints == ((0,),) * 5 and s.edge_constraints == ((),) * 8
+    assert SI.energy(s) == pytest.approx(1.0, rel=REL)
+
+
 def test_cat_boundary_rings_are_placed_on_their_curves():
     """cat.fe's vertices are given by their parameter on two rings (x3 = +-ZMAX)."""
     m = read("cat.fe")
@@ -299,6 +311,22 @@ def test_lisfem_check_prints_what_was_read_and_the_energy():
     assert "constraint 1: level set, energy integrand, on 32 vertices and 32 edges" in out
     code, out, _ = run_cli(["check", str(SOAP / "sphere.fe")])
     assert code == 1 and ":21:14: CONVEX" in out
+    code, out, _ = run_cli(["check", str(SOAP / "cube.fe")])
+    assert code == 0 and "46: READ command not parsed (not run): expected an expression" in out
+
+
+def test_an_integrand_not_finite_at_load_is_an_error_naming_it(tmp_path):
+    text = ("constraint 1\nformula: z = 0\nenergy:\ne1: log(y)\ne2: 0\ne3: 0\n"
+            "vertices\n1 0 0 0 constraint 1\n2 1 0 0 constraint 1\n3 0 1 0\n"
+            "edges\n1 1 2 constraint 1\n2 2 3\n3 3 1\nfaces\n1 1 2 3\n")
+    s = load_datafile(text).surface
+    with pytest.raises(ValueError, match="constraint 1: its energy integrand is not finite "
+                                         "on edge 0"):
+        SI.energy(s)
+    path = tmp_path / "log.fe"
+    path.write_text(text)
+    code, out, _ = run_cli(["check", str(path)])
+    assert code == 1 and "cannot be evaluated: constraint 1" in out
 
 
 def test_string_files_are_still_read_by_the_string_reader():
@@ -343,13 +371,18 @@ def test_mutated_soapfilm_files_raise_only_feerror():
                         text[m.end():]
         try:
             m = load_datafile(text)
-            if isinstance(m, SurfaceFile):
-                SI.energy(m.surface)
-                SI.body_volumes(m.surface)
-            outcomes["ok"] += 1
         except FeError as exc:
             assert str(exc).startswith("<string>:"), str(exc)
             outcomes["FeError"] += 1
+            continue
+        outcomes["ok"] += 1
+        if isinstance(m, SurfaceFile):
+            try:
+                values = [SI.energy(m.surface), *SI.body_volumes(m.surface)]
+            except ValueError as exc:        # an integrand not finite there: said, by name
+                assert "integrand is not finite on edge" in str(exc), str(exc)
+                continue
+            assert np.all(np.isfinite(values)), text
     assert outcomes["ok"] > 0 and outcomes["FeError"] > 0
 
 

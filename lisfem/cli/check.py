@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import logging
 
+import numpy as np
+
 from lisfem.model import integrals, surface_integrals
 from lisfem.cli.common import add_verbosity, parse_sets
 from lisfem.evolver.errors import FeError
@@ -50,21 +52,28 @@ def check_one(path: str, sets: dict, out) -> int:
 def check_surface(path: str, model, out) -> int:
     """What a SOAPFILM file (or dump) holds, and its energy by term and its body volumes at
     load (:mod:`lisfem.model.surface_integrals`); a dump's own total energy and volumes beside
-    them. Returns 0."""
+    them. Returns 0, or 1 when the energy or a volume cannot be evaluated (said on ``out``)."""
     s = model.surface
     print(f"{path}: ok: surface model (SOAPFILM{', a dump' if model.dump else ''}), "
           f"{s.n_vertices} vertices, {s.n_edges} edges, {s.n_facets} facets, "
           f"{len(s.bodies)} bodies, {len(s.constraints)} constraints, "
           f"{len(model.commands)} user commands", file=out)
-    terms = surface_integrals.energy_terms(s)
+    try:
+        terms = surface_integrals.energy_terms(s)
+        vols = surface_integrals.body_volumes(s)
+    except ValueError as exc:            # an integrand not finite at the vertices read
+        print(f"{path}: the energy at load cannot be evaluated: {exc}", file=out)
+        return 1
     total = sum(terms.values())
+    if not np.isfinite(total) or not np.all(np.isfinite(vols)):
+        print(f"{path}: the energy or a volume at load is not finite", file=out)
+        return 1
     parts = ", ".join(f"{k} {v:.15g}" for k, v in terms.items())
     print(f"  energy at load {total:.15g} ({parts})", file=out)
     if "total_energy" in model.dump:
         ref = model.dump["total_energy"]
         rel = abs(total - ref) / abs(ref) if ref else abs(total)
         print(f"  the dump's total energy {ref:.15g} (relative difference {rel:.1e})", file=out)
-    vols = surface_integrals.body_volumes(s)
     actual = model.dump.get("actual_volumes", [])
     start = s.metadata.get("body_start_pressure", {})
     for i, (b, v) in enumerate(zip(s.bodies, vols)):
@@ -83,6 +92,8 @@ def check_surface(path: str, model, out) -> int:
         print(f"  constraint {c.name}: {kind}{fields}, on {nv} vertices and {ne} edges",
               file=out)
     for note in model.notes:
+        if "READ command not parsed" in note:    # a command the user may mean to run
+            print(f"  {note}", file=out)
         log.info("%s:%s", path, note)
     return 0
 

@@ -15,6 +15,8 @@ fields) is :mod:`lisfem.evolver.soapfilm`.
 
 from __future__ import annotations
 
+import math
+
 from lisfem.evolver import commands as C
 from lisfem.evolver.declarations import BodyDecl, EdgeDecl, FaceDecl, VertexDecl
 from lisfem.evolver.errors import FeError
@@ -77,7 +79,16 @@ def _color(r):
     if t.kind == "ident" and t.lower in COLORS:
         r.s.next()
         return COLORS[t.lower]
-    return r.const("a colour (a number or a colour name)")
+    c = r.const("a colour (a number or a colour name)")
+    if not (math.isfinite(c) and float(c).is_integer()):
+        raise r.err(f"colour {c!r}: expected a whole number or a colour name", t)
+    return int(c)
+
+
+def _finite(r, tok, value):
+    if not math.isfinite(value):
+        raise r.err(f"{tok.value.upper()} {value!r}: expected a finite number", tok)
+    return value
 
 
 def _refuse(r, tok, what):
@@ -234,7 +245,7 @@ def faces(r):
                 if w != "backcolor":
                     f.color = c
             elif w == "original":
-                f.original = int(r.const("a face number"))
+                f.original, _ = r.integer("a face number after ORIGINAL", signed=True)
             elif w in ("opacity",):
                 r.const()
             elif w == "fixed":
@@ -285,9 +296,9 @@ def bodies(r):
             elif w == "density":
                 b.density = r.const("a density value")
             elif w == "volconst":
-                b.volconst = r.const("a VOLCONST value")
+                b.volconst = _finite(r, k, r.const("a VOLCONST value"))
             elif w == "lagrange_multiplier":
-                b.lagrange_multiplier = r.const("a LAGRANGE_MULTIPLIER value")
+                b.lagrange_multiplier = _finite(r, k, r.const("a LAGRANGE_MULTIPLIER value"))
             elif w == "pressure":
                 b.pressure = r.const("a pressure value")
                 b.pressure_tok = k

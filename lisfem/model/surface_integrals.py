@@ -68,7 +68,8 @@ def facet_contents(surface) -> np.ndarray:
 def edge_integrals(surface, which: str) -> dict:
     """``{constraint index: (E,) array}``: ``integral w . dl`` along every edge, tail to head,
     of the constraint's ``which`` integrand (``"energy"`` or ``"content"``), 0 on the edges
-    that do not list it; only the constraints that have such an integrand."""
+    that do not list it; only the constraints that have such an integrand. Raises
+    ValueError naming the constraint and the edge (0-based) where an integral is not finite."""
     out = {}
     e = surface.edges
     q0, q1 = surface.vertices[e[:, 0]], surface.vertices[e[:, 1]]
@@ -82,6 +83,10 @@ def edge_integrals(surface, which: str) -> dict:
         if on.any():
             with np.errstate(all="ignore"):
                 vals[on] = F.edge_vector_integral(fld, q0[on], q1[on], points=pts, xp=np)
+        bad = np.flatnonzero(~np.isfinite(vals))
+        if len(bad):
+            raise ValueError(f"constraint {c.name}: its {which} integrand is not finite on "
+                             f"edge {int(bad[0])} (vertices {e[bad[0]].tolist()})")
         out[k] = vals
     return out
 
