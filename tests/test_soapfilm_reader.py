@@ -203,6 +203,18 @@ def test_a_global_constraint_holds_every_vertex_but_its_energy_no_edge():
     assert SI.energy(s) == pytest.approx(1.0, rel=REL)
 
 
+def test_one_sided_constraints_are_walls():
+    text = ("constraint 1 nonnegative\nformula: z\nconstraint floor nonpositive\nformula: x - 2\n"
+            "vertices\n1 0 0 0 constraint 1 floor\n2 1 0 0\n3 0 1 0\n"
+            "edges\n1 1 2 constraint 1\n2 2 3\n3 3 1\nfaces\n1 1 2 3\n")
+    m = load_datafile(text)
+    s = m.surface
+    assert [c.side for c in s.constraints] == [1, -1]
+    assert [c.name for c in s.constraints] == ["1", "floor"]
+    assert s.vertex_constraints[0] == (0, 1) and s.edge_constraints[0] == (0,)
+    assert m.constraint_ids == {1: 0, "floor": 1}
+
+
 def test_cat_boundary_rings_are_placed_on_their_curves():
     """cat.fe's vertices are given by their parameter on two rings (x3 = +-ZMAX)."""
     m = read("cat.fe")
@@ -242,6 +254,9 @@ def test_read_section_commands_are_parsed_where_the_parser_can():
     (_tetra_body("volume 1 pressure 2"), "both VOLUME and PRESSURE", "pressure"),
     ("SPACE_DIMENSION 2\nSOAPFILM\n", "SOAPFILM in a file that declared a curve problem", 2),
     ("SOAPFILM\nSPACE_DIMENSION 2\n", "SPACE_DIMENSION 2 in the SOAPFILM model", 2),
+    ("SOAPFILM\nSURFACE_DIMENSION 1\n", "SURFACE_DIMENSION 1 in a file that declared SOAPFILM",
+     2),
+    ("SOAPFILM\nSTRING\n", "STRING in a file that declared SOAPFILM", 2),
 ])
 def test_unsupported_input_is_refused_by_name_and_line(text, words, line):
     if isinstance(line, str):          # the line of that word
@@ -276,7 +291,8 @@ def test_sphere_fe_is_refused_by_name_at_its_convex_constraint():
     with pytest.raises(FeError) as info:
         load_datafile(SOAP / "sphere.fe")
     e = info.value
-    assert "CONVEX" in e.message and (e.line, e.column) == (21, 14)
+    assert "CONVEX" in e.message and (e.path, e.line, e.column) == (str(SOAP / "sphere.fe"), 21,
+                                                                     14)
 
 
 def test_a_free_vertex_on_a_boundary_is_refused():

@@ -226,6 +226,9 @@ class Reader:
                 raise self.err("SPACE_DIMENSION 2 in the SOAPFILM model is not supported by "
                                "lisfem: expected SPACE_DIMENSION 3 (surfaces in space)", nt)
             if w == "surface_dimension" and n == 1:
+                if self.d.model == "soapfilm":
+                    raise self.err("SURFACE_DIMENSION 1 in a file that declared SOAPFILM: "
+                                   "expected one model", nt)
                 self.d.string_seen = True
             if n != want:
                 raise self.err(f"{w.upper()} {n} is not supported: lisfem reads the 2D string "
