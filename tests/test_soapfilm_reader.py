@@ -27,6 +27,11 @@ SOAP = ROOT / "tests" / "fe_files" / "soapfilm"
 #: after reading (``C``, ``E``, ``V`` lines above; None: no body)
 READ = {
     "cube.fe": (14, 36, 24, 1, 6.0, 1.0),
+    "sphere.fe": (10, 16, 8, 1, 2.9428090415820636, 2.0943951023931953),
+    "gap_sphere.fe": (3, 3, 1, 0, 0.23570226039551578, None),
+    "gap_parabola_fwd.fe": (3, 3, 1, 0, 0.17055575786723093, None),
+    "gap_parabola_rev.fe": (3, 3, 1, 0, 0.17055575786723093, None),
+    "gap_parabola_fixed.fe": (3, 3, 1, 0, 0.0, None),
     "mound.fe": (18, 40, 24, 1, 5.0, 1.0),
     "cat.fe": (18, 42, 24, 0, 18.106553999999999, None),
     "split_faces.fe": (9, 19, 12, 0, 4.0, None),
@@ -44,6 +49,8 @@ DUMPS = {
     "mound_gogo2.dmp": (214, 600, 388, 1.8758930817297723, 1.0000000001479878,
                         1.2525278732318119),
     "cube_gogo.dmp": (194, 576, 384, 4.8544598148767486, 1.0000000000036628, None),
+    "sphere_gogo.dmp": (290, 800, 512, 2.6017394220762391, 2.0943951032670496,
+                        -1.8370721497632299),
 }
 
 #: the relative tolerance against Surface Evolver's 17-digit numbers and the dumps' 15-digit
@@ -63,9 +70,39 @@ def test_files_read_with_surface_evolvers_counts_energy_and_volume(name):
     nv, ne, nf, nb, energy, volume = READ[name]
     s = read(name).surface
     assert (s.n_vertices, s.n_edges, s.n_facets, len(s.bodies)) == (nv, ne, nf, nb)
-    assert SI.energy(s) == pytest.approx(energy, rel=REL)
+    assert SI.energy(s) == pytest.approx(energy, rel=REL, abs=0 if energy else 1e-300)
     if volume is not None:
         assert SI.body_volumes(s)[0] == pytest.approx(volume, rel=REL)
+
+
+@pytest.mark.parametrize("angle, energy", [(60, 0.083333333333333301),
+                                           (90, 0.23570226039551578),
+                                           (120, 0.43301270189221919)])
+def test_gap_energy_of_a_convex_constraint_is_surface_evolvers(angle, energy):
+    """One edge on the CONVEX unit sphere (gap_sphere.fe, Surface Evolver's total_energy at
+    each angle): ``|S| (|S . n_tail| + |S . n_head|) / 12``, here ``|S| |S . n| / 6``; the
+    manual's ``|S x Q| / 6`` would give 0.0722, 0.1667, 0.2165."""
+    s = read("gap_sphere.fe", parameters={"ang": angle}).surface
+    assert s.constraints[0].convex and s.metadata["gap_constant"] == 1.0
+    assert SI.energy_terms(s)["gap"] == pytest.approx(energy, rel=REL)
+
+
+def test_sphere_fe_reads_its_tank_wall_and_g_in_its_integrands():
+    """sphere.fe: CONVEX, SYMMETRIC_CONTENT, VOLCONST and ``G`` (the gravity constant) in its
+    ENERGY integrands; the volume is its half sphere's 2 pi / 3 (with the VOLCONST)."""
+    m = read("sphere.fe")
+    s = m.surface
+    assert s.symmetric_content and [c.convex for c in s.constraints] == [True, False]
+    assert s.metadata["body_volconst"] == {"body1": pytest.approx(2 * np.pi / 3, rel=1e-15)}
+    assert SI.body_volumes(s)[0] == pytest.approx(2 * np.pi / 3, rel=1e-14)
+    g1 = s.constraints[0].energy                                  # G = 1, the default
+    g2 = load_datafile((SOAP / "sphere.fe").read_text().replace(
+        "SYMMETRIC_CONTENT", "SYMMETRIC_CONTENT\ngravity_constant 2")).surface.constraints[0].energy
+    p = (np.array([0.6]), np.array([0.0]), np.array([-0.8]))
+    # e2's terms with G at (0.6, 0, -0.8) (x^2 + y^2 = 0.36, r = 1, RHO = 1):
+    # x (gstuff - G/8 z^2 + gapstuff) = G 0.6/8 (0.8^4/0.36 - 0.64 + 0.64)
+    d = g2(*p, np)[1] - g1(*p, np)[1]
+    np.testing.assert_allclose(d, 0.6 / 8 * 0.8 ** 4 / 0.36, rtol=1e-14)
 
 
 @pytest.mark.parametrize("name", sorted(DUMPS))
@@ -240,7 +277,6 @@ def test_read_section_commands_are_parsed_where_the_parser_can():
 
 
 @pytest.mark.parametrize("text, words, line", [
-    ("constraint 1 convex\nformula: z\nvertices\n1 0 0 0\n", "CONVEX", 1),
     ("QUADRATIC\n" + _tetra_body("volume 1"), "QUADRATIC", 1),
     ("vertices\n1 0 0 0\n2 1 0 0\n3 0 1 0\nedges\n1 1 2 tension 2\n", "edge TENSION", 6),
     ("vertices\n1 0 0\n", "z", 2),
@@ -287,12 +323,11 @@ def test_an_unknown_edge_and_an_open_loop_are_refused_at_their_line():
            "starts at vertex 1" in e.message and (e.line, e.column) == (13, 7)
 
 
-def test_sphere_fe_is_refused_by_name_at_its_convex_constraint():
+def test_convex_stays_refused_in_the_string_model():
     with pytest.raises(FeError) as info:
-        load_datafile(SOAP / "sphere.fe")
-    e = info.value
-    assert "CONVEX" in e.message and (e.path, e.line, e.column) == (str(SOAP / "sphere.fe"), 21,
-                                                                     14)
+        load_fe("STRING\nconstraint 1 convex\nformula: y\n")
+    assert "CONVEX constraints (gap energy) are not supported" in info.value.message
+    assert (info.value.line, info.value.column) == (2, 14)
 
 
 def test_a_free_vertex_on_a_boundary_is_refused():
@@ -319,14 +354,15 @@ def test_lisfem_check_prints_what_was_read_and_the_energy():
     assert "surface model (SOAPFILM, a dump), 214 vertices, 600 edges, 388 facets, 1 bodies, " \
            "1 constraints" in out
     m = re.search(r"energy at load (\S+) \(tension (\S+), gravity (\S+), pressure (\S+), "
-                  r"constraint energy (\S+)\)", out)
+                  r"constraint energy (\S+), gap (\S+)\)", out)
     assert m and float(m.group(1)) == pytest.approx(1.8758930817297723, rel=REL)
     assert float(m.group(5)) == pytest.approx(-2.85287714538, rel=1e-11)
     assert re.search(r"relative difference \S+e-1[5-9]", out)
     assert "body body1: 384 facets, volume at load 1.00000000014799" in out
     assert "constraint 1: level set, energy integrand, on 32 vertices and 32 edges" in out
     code, out, _ = run_cli(["check", str(SOAP / "sphere.fe")])
-    assert code == 1 and ":21:14: CONVEX" in out
+    assert code == 0 and "constraint 1: level set, CONVEX (gap energy), energy integrand, " \
+                         "content integrand, on 4 vertices and 4 edges" in out
     code, out, _ = run_cli(["check", str(SOAP / "cube.fe")])
     assert code == 0 and "46: READ command not parsed (not run): expected an expression" in out
 

@@ -88,6 +88,7 @@ def check_surface(path: str, model, out) -> int:
         nv = sum(k in cs for cs in s.vertex_constraints)
         ne = sum(k in cs for cs in s.edge_constraints)
         kind = {0: "level set", 1: "NONNEGATIVE wall", -1: "NONPOSITIVE wall"}[c.side]
+        kind += ", CONVEX (gap energy)" if c.convex else ""
         fields = "".join(f", {w} integrand" for w in ("energy", "content") if getattr(c, w))
         print(f"  constraint {c.name}: {kind}{fields}, on {nv} vertices and {ne} edges",
               file=out)

@@ -32,6 +32,7 @@ class ConstraintDecl:
     f_tok: dict = field(default_factory=dict)   # "energy"/"content" -> the e1/c1 token
     nodes: dict = field(default_factory=dict)   # "formula"/"energy"/"content" -> (AST, what)
     components: dict = field(default_factory=dict)  # "energy"/"content" -> {k: (AST, token)}
+    convex_tok: object = None   # CONVEX (SOAPFILM: gap energy on its edges)
 
 
 @dataclass(eq=False)

@@ -115,7 +115,10 @@ class Reader:
                 or (t.kind == "ident" and t.lower in _SECTION_WORDS):
             raise self.expected(f"a {what}")
         node = parse_expr(self.s)
-        return compile_formula(node, self.d.env, self.path, self.coords(), what=what), node
+        env = self.d.env
+        if not self.declared_string():     # SOAPFILM: G is the gravity constant (sphere.fe)
+            env = {**env, "g": self.d.gravity}
+        return compile_formula(node, env, self.path, self.coords(), what=what), node
 
     def coords(self):
         """The coordinate names a formula may use so far: ``x y`` in a plane file, ``x y z`` in
@@ -405,6 +408,7 @@ class Reader:
                            f"number", nt)
         glob = False
         side, side_tok = 0, None
+        convex_tok = None
         self.skip_nl()
         while s.peek().kind == "ident" and s.peek().lower in (
                 "global", "nonwall", "convex", "nonnegative", "nonpositive", "content_rank"):
@@ -412,7 +416,10 @@ class Reader:
             if f.lower == "global":
                 glob = True
             elif f.lower in ("convex",):
-                raise self.err("CONVEX constraints (gap energy) are not supported by lisfem", f)
+                if self.declared_string():
+                    raise self.err("CONVEX constraints (gap energy) are not supported by "
+                                   "lisfem", f)
+                convex_tok = f             # SOAPFILM: the gap energy (lisfem.evolver.soapfilm)
             elif f.lower in ("nonnegative", "nonpositive"):
                 side, side_tok = (1 if f.lower == "nonnegative" else -1), f
             elif f.lower == "content_rank":
@@ -466,7 +473,7 @@ class Reader:
         self.d.constraint_ids[key] = len(self.d.constraints)
         self.d.constraints.append(ConstraintDecl(key, f"constraint{key}", formula, energy,
                                                  content, glob, side, nt, f_tok, nodes,
-                                                 components))
+                                                 components, convex_tok))
 
     # -- element sections -----------------------------------------------------------------
     def element_lines(self):

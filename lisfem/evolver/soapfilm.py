@@ -21,7 +21,9 @@
 * makes each constraint's formula and its ENERGY ``(e1, e2, e3)`` and CONTENT ``(c1, c2, c3)``
   integrands callables ``f(x, y, z, xp)`` (:class:`XpFunction`: the expression compiled once
   per array module, NumPy or jax.numpy, so the same source serves the NumPy checks and the JAX
-  kernels).
+  kernels; ``G`` in an expression is the gravity constant, as in Surface Evolver); a
+  ``CONVEX`` constraint is ``SurfaceConstraint.convex`` (its gap energy, with the file's
+  ``GAP_CONSTANT``, default 1, in ``metadata["gap_constant"]``).
 
 :func:`dump_header` reads what a dump's comments say (``// Total energy: ...``, each body's
 ``/*actual: ...*/`` volume). What the file holds beyond the Surface's fields is in
@@ -40,7 +42,7 @@ from lisfem.evolver import checks
 from lisfem.evolver import commands as C
 from lisfem.evolver.declarations import EdgeDecl, FaceDecl, VertexDecl
 from lisfem.evolver.errors import FeError
-from lisfem.evolver.expr import array_functions, compile_node, to_text
+from lisfem.evolver.expr import array_functions, compile_node, dual_eval, to_text
 from lisfem.evolver.projection import project
 from lisfem.model.surface import Surface, SurfaceBody, SurfaceConstraint
 
@@ -123,6 +125,19 @@ class XpFunction:
         if isinstance(r, float):           # a constant: the shape of the coordinates
             r = r + 0.0 * x
         return r
+
+    def gradient(self, x, y, z):
+        """``(gx, gy, gz)`` arrays of the gradient at the points, in NumPy, by the expression's
+        forward-mode evaluation (:func:`lisfem.evolver.expr.dual_eval`; exact, no JAX)."""
+        pts = np.broadcast_arrays(*(np.asarray(c, float) for c in (x, y, z)))
+        flat = np.stack([c.ravel() for c in pts], axis=1)
+        g = np.empty_like(flat)
+        for i, p in enumerate(flat.tolist()):
+            try:
+                g[i] = dual_eval(self.node, self.env, _COORDS, p)[1]
+            except (ArithmeticError, ValueError, OverflowError):
+                g[i] = np.nan
+        return tuple(g[:, j].reshape(pts[0].shape) for j in range(3))
 
     def __repr__(self):
         return f"XpFunction({self.source!r})"
@@ -276,9 +291,11 @@ def _field(c, which, env):
 
 def _assemble(d, owner, dump) -> SurfaceFile:
     env = dict(d.env)
+    fenv = {**env, "g": float(d.gravity)}     # G in an expression: the gravity constant
     constraints = tuple(
-        SurfaceConstraint(str(c.key), XpFunction(c.nodes["formula"][0], env), c.side,
-                          energy=_field(c, "energy", env), content=_field(c, "content", env))
+        SurfaceConstraint(str(c.key), XpFunction(c.nodes["formula"][0], fenv), c.side,
+                          energy=_field(c, "energy", fenv), content=_field(c, "content", fenv),
+                          convex=c.convex_tok is not None)
         for c in d.constraints)
     _check_content_edges(d)
     bodies, names, volconst, start = [], {}, {}, {}
@@ -306,6 +323,7 @@ def _assemble(d, owner, dump) -> SurfaceFile:
         "edge_boundary": tuple(0 if e.boundary is None else d.boundaries[e.boundary].key
                                for e in d.edges),
         "integral_order_1d": int(order),
+        "gap_constant": float(d.metadata.get("gap_constant", 1.0)),
     }
     if dump:
         metadata["dump"] = dump

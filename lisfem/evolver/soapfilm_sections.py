@@ -3,7 +3,8 @@ tokens -> the typed declarations of :mod:`lisfem.evolver.declarations`, as
 :mod:`lisfem.evolver.reader` does for the string model.
 
 The top section is the shared one (:class:`lisfem.evolver.reader.Reader`: parameters,
-constraints with their three ENERGY/CONTENT components, boundaries, macros); once it ends in a
+constraints with their three ENERGY/CONTENT components and CONVEX, boundaries with X3, macros,
+``G`` in expressions); once it ends in a
 file that is not declared a curve problem, the reader hands over to :func:`read_sections`, which
 reads ``VERTICES`` (``x y z``, or ``p1 BOUNDARY b``), ``EDGES``, ``FACES`` (closed oriented edge
 loops of any length; their attributes), ``BODIES`` and ``READ``. A dump's header words

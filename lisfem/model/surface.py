@@ -69,6 +69,12 @@ class SurfaceConstraint:
         added to the volume of each body whose facets' edges lie on this constraint (Surface
         Evolver's sign rule: the edge lies positively on a facet that lies positively on the
         body).
+    convex : bool, default False
+        Surface Evolver's ``CONVEX``: each edge on the constraint carries a gap energy,
+        ``gap_constant * |S| (|S . n_tail| + |S . n_head|) / 12`` as Surface Evolver 2.70
+        computes it (``S`` the edge vector, ``n`` the constraint's unit normal at each end;
+        FIXED edges carry none; the constant is the surface's ``metadata["gap_constant"]``,
+        default 1; :mod:`lisfem.model.surface_integrals`).
     """
 
     name: str
@@ -76,6 +82,7 @@ class SurfaceConstraint:
     side: int = 0
     energy: Callable | None = None
     content: Callable | None = None
+    convex: bool = False
 
     def __post_init__(self):
         if self.side not in (0, 1, -1):

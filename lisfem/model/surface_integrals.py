@@ -12,7 +12,9 @@ Energy (Surface Evolver's, term by term, :func:`energy_terms`):
 * ``constraint energy``: for every edge that lists a constraint with an ENERGY integrand
   ``w``, ``integral w . dl`` along the edge in its own direction (tail to head), once per
   edge, whatever the facets around it ("integrated over edges lying in the constraint",
-  constrnt.htm).
+  constrnt.htm);
+* ``gap``: the gap energy of the edges on a ``CONVEX`` constraint, FIXED edges left out
+  (:func:`gap_energies`).
 
 Body volume (:func:`body_volumes`): the facets' content (``(0, 0, z)`` field, or ``(x, y,
 z)/3`` with ``symmetric_content``), plus each constraint's CONTENT integrand ``c``: for every
@@ -129,7 +131,60 @@ def energy_terms(surface) -> dict:
                                    if b.pressure is not None))
     terms["constraint energy"] = float(sum(v.sum() for v in
                                            edge_integrals(surface, "energy").values()))
+    terms["gap"] = float(sum(v.sum() for v in gap_energies(surface).values()))
     return terms
+
+
+def _gradient(formula, x, y, z):
+    """The gradient of a constraint formula at points: its own ``gradient(x, y, z)`` in NumPy
+    when it has one (the datafile reader's), else ``jax.grad`` (JAX imported only then)."""
+    own = getattr(formula, "gradient", None)
+    if own is not None:
+        return tuple(np.asarray(g, float) for g in own(x, y, z))
+    import jax
+    import jax.numpy as jnp
+    jax.config.update("jax_enable_x64", True)
+    f = jax.vmap(jax.grad(lambda p: formula(p[0], p[1], p[2], jnp)))
+    g = np.asarray(f(jnp.stack([jnp.asarray(x), jnp.asarray(y), jnp.asarray(z)], axis=1)))
+    return g[:, 0], g[:, 1], g[:, 2]
+
+
+def gap_energies(surface) -> dict:
+    """``{constraint index: (E,) array}`` of Surface Evolver's gap energy on the edges that list
+    a ``CONVEX`` constraint: ``k |S| (|S . n_tail| + |S . n_head|) / 12``, ``S`` the edge
+    vector, ``n`` the constraint's unit normal ``grad f / |grad f|`` at each end, ``k =
+    metadata["gap_constant"]`` (default 1). Measured on Surface Evolver 2.70
+    (tests/test_soapfilm_reader.py: edges on a sphere at 60, 90 and 120 degrees, and on the
+    parabolic cylinder ``z = x^2``, whose two ends differ), not the manual's ``k |S x Q| / 6``
+    (energies.htm, ``Q`` the projection on the tail's tangent plane), which it does not
+    compute. FIXED edges carry none (measured: the same edge FIXED gives 0), unlike the
+    constraint integrals. Raises ValueError where a normal is not defined."""
+    k = float(surface.metadata.get("gap_constant", 1.0))
+    out = {}
+    e = surface.edges
+    for ci, c in enumerate(surface.constraints):
+        if not getattr(c, "convex", False):
+            continue
+        on = np.flatnonzero(np.array([ci in cs for cs in surface.edge_constraints], bool)
+                            & ~surface.edge_fixed)
+        vals = np.zeros(surface.n_edges)
+        if len(on):
+            t, h = surface.vertices[e[on, 0]], surface.vertices[e[on, 1]]
+            S = h - t
+            with np.errstate(all="ignore"):
+                ends = 0.0
+                for p in (t, h):
+                    g = np.stack(_gradient(c.formula, p[:, 0], p[:, 1], p[:, 2]), axis=1)
+                    n = g / np.linalg.norm(g, axis=1, keepdims=True)
+                    ends = ends + np.abs(np.einsum("ij,ij->i", S, n))
+                vals[on] = k * np.linalg.norm(S, axis=1) * ends / 12.0
+            bad = np.flatnonzero(~np.isfinite(vals))
+            if len(bad):
+                raise ValueError(f"constraint {c.name}: its gap energy is not finite on edge "
+                                 f"{int(bad[0])} (the constraint's gradient vanishes or is not "
+                                 f"finite at vertex {int(e[bad[0], 0])} or {int(e[bad[0], 1])})")
+        out[ci] = vals
+    return out
 
 
 def energy(surface) -> float:
