@@ -87,6 +87,18 @@ def test_gap_energy_of_a_convex_constraint_is_surface_evolvers(angle, energy):
     assert SI.energy_terms(s)["gap"] == pytest.approx(energy, rel=REL)
 
 
+def test_gap_energy_of_a_plain_formula_uses_jax_for_its_normal():
+    """A constraint made in Python (no ``gradient`` of its own): the normal comes from
+    ``jax.grad``; the edge of gap_sphere.fe at 90 degrees, Surface Evolver's 0.2357..."""
+    from lisfem.model.surface import Surface, SurfaceConstraint
+    sphere = SurfaceConstraint("sphere", lambda x, y, z, xp: xp.sqrt(x * x + y * y + z * z) - 1,
+                               convex=True)
+    s = Surface.from_triangles([[1, 0, 0], [0, 1, 0], [0, 0, 0.3]], [[0, 1, 2]],
+                               facet_tension=0.0, constraints=(sphere,),
+                               edge_constraints=((0,), (), ()))
+    assert SI.energy(s) == pytest.approx(0.23570226039551578, rel=REL)
+
+
 def test_sphere_fe_reads_its_tank_wall_and_g_in_its_integrands():
     """sphere.fe: CONVEX, SYMMETRIC_CONTENT, VOLCONST and ``G`` (the gravity constant) in its
     ENERGY integrands; the volume is its half sphere's 2 pi / 3 (with the VOLCONST)."""
