@@ -15,7 +15,7 @@ import re
 import numpy as np
 import pytest
 
-from helpers import ROOT, evolver_numbers, line_of, run_cli
+from helpers import ROOT, evolver_numbers, line_of, run_cli, run_python
 from lisfem.evolver import FeError, load_fe
 from lisfem.evolver.datafile import load_datafile
 from lisfem.evolver.soapfilm import SurfaceFile, XpFunction
@@ -377,6 +377,16 @@ def test_lisfem_check_prints_what_was_read_and_the_energy():
                          "content integrand, on 4 vertices and 4 edges" in out
     code, out, _ = run_cli(["check", str(SOAP / "cube.fe")])
     assert code == 0 and "46: READ command not parsed (not run): expected an expression" in out
+
+
+def test_check_of_a_soapfilm_file_does_not_import_jax():
+    """sphere.fe (gap energy: its normals by the expression's own derivative) and a dump."""
+    files = [str(SOAP / "sphere.fe"), str(SOAP / "mound_gogo2.dmp")]
+    code = ("import sys; from lisfem.cli import main; "
+            f"rc = main(['check', *{files!r}]); "
+            "assert rc == 0; assert 'jax' not in sys.modules, 'jax imported'")
+    r = run_python("-c", code, timeout=120)
+    assert r.returncode == 0, r.stderr
 
 
 def test_an_integrand_not_finite_at_load_is_an_error_naming_it(tmp_path):
