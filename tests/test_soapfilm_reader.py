@@ -342,6 +342,19 @@ def test_convex_stays_refused_in_the_string_model():
     assert (info.value.line, info.value.column) == (2, 14)
 
 
+@pytest.mark.parametrize("top, words, where", [
+    ("constraint 1 convex\nformula: y\n", "CONVEX constraints", (1, 14)),
+    ("constraint 1\nformula: y - G\n", "undefined parameter 'G'", (2, 14)),
+    ("boundary 1 parameters 1\nx1: p1\nx2: 0\nx3: 1\n", "x3 formula", (1, 1)),
+])
+def test_soapfilm_features_read_before_a_late_string_keyword_are_refused(top, words, where):
+    """Before STRING the model is open (SOAPFILM reads CONVEX, X3 and G); a STRING below
+    them makes it a curve file, which refuses them as before."""
+    with pytest.raises(FeError) as info:
+        load_fe(top + "STRING\nSPACE_DIMENSION 2\nvertices\n1 0 0\n")
+    assert words in info.value.message and (info.value.line, info.value.column) == where
+
+
 def test_a_free_vertex_on_a_boundary_is_refused():
     text = (SOAP / "cat.fe").read_text().replace("2    pi/3  boundary 1   fixed",
                                                  "2    pi/3  boundary 1")

@@ -139,6 +139,27 @@ class Reader:
         curve problem (:meth:`declared_string`)."""
         return self.d.model == "soapfilm" or not self.declared_string()
 
+    def refuse_soapfilm_features(self):
+        """A curve file declared after its first declarations (``STRING`` below a constraint):
+        what was read as SOAPFILM while the model was open is refused as the string model
+        refuses it (CONVEX, a boundary's X3, ``G`` in a formula)."""
+        d = self.d
+        for c in d.constraints:
+            if c.convex_tok is not None:
+                raise self.err("CONVEX constraints (gap energy) are not supported by lisfem",
+                               c.convex_tok)
+            nodes = list(c.nodes.values()) + [(n, "constraint integrand") for comps in
+                                              c.components.values() for n, _ in comps.values()]
+            for node, what in nodes:
+                compile_formula(node, d.env, self.path, COORDS_3D, what=what)
+        for b in d.boundaries:
+            if b.z is not None:
+                raise self.err("a BOUNDARY with an x3 formula (a space curve) is not supported "
+                               "by lisfem: boundaries are plane curves (x1, x2)", b.tok)
+            if d.space_dimension == 3:
+                raise self.err("BOUNDARY curves in a SPACE_DIMENSION 3 file are not supported "
+                               "by lisfem: write the plane problem in 2D (x1, x2)", b.tok)
+
     # -- top level ------------------------------------------------------------------------
     def read(self):
         s = self.s
@@ -158,6 +179,7 @@ class Reader:
         if self.soapfilm():
             self.d.model = "soapfilm"
             return soapfilm_sections.read_sections(self)
+        self.refuse_soapfilm_features()
         while True:
             self.skip_nl()
             t = s.peek()
