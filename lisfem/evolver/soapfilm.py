@@ -348,11 +348,11 @@ def _assemble(d, owner, dump) -> SurfaceFile:
             metadata=metadata, parameters=dict(env))
     except ValueError as exc:          # the grammar's checks should make this unreachable
         raise FeError(f"the surface read is not valid: {exc}", d.path, 0, 0) from None
-    for tv in ("facet_tension",):
-        bad = np.flatnonzero(~np.isfinite(getattr(surface, tv)))
-        if len(bad):
-            raise d.error(f"face {d.faces[bad[0]].id or d.faces[bad[0]].original}: the tension "
-                          f"is not finite", d.faces[bad[0]].tok)
+    bad = np.flatnonzero(~np.isfinite(surface.facet_tension))
+    if len(bad):
+        f = d.faces[bad[0]]
+        raise d.error(f"face {f.original if f.original is not None else f.id}: the tension is "
+                      f"not finite", f.tok)
     for b, bd in zip(bodies, d.bodies):
         for what in ("target", "density", "pressure"):
             val = getattr(b, what)
