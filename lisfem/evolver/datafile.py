@@ -1,4 +1,7 @@
-"""Read Surface Evolver STRING-model datafiles (``.fe``) into a :class:`lisfem.model.scene.Scene`.
+"""Read Surface Evolver STRING-model datafiles (``.fe``) into a :class:`lisfem.model.scene.Scene`;
+:func:`load_datafile` also reads SOAPFILM files and dumps (Surface Evolver's default model) into a
+:class:`~lisfem.evolver.soapfilm.SurfaceFile` (:mod:`lisfem.evolver.soapfilm_sections`, the
+subset; :mod:`lisfem.evolver.soapfilm`, the building; docs/datafiles.md).
 
 :func:`load_fe` runs the steps in order: the grammar (:mod:`lisfem.evolver.reader`, tokens -> typed
 declarations, :mod:`lisfem.evolver.declarations`), the semantic checks (:mod:`lisfem.evolver.checks`),
@@ -71,7 +74,7 @@ Named quantities (``QUANTITY``, ``METHOD_INSTANCE``, ``INTEGRAL_ORDER_1D``, elem
 a file in one coordinate plane is a plane problem (:mod:`lisfem.evolver.plane`).
 
 Not supported (an FeError naming the keyword and its line; the table in docs/datafiles.md):
-SOAPFILM / surface dimension 2, space curves (a 3D file in no coordinate plane), knot
+solving SOAPFILM files (``load_fe`` refuses them; :func:`load_datafile` reads them), space curves (a 3D file in no coordinate plane), knot
 energies, QUADRATIC without the circular-arc methods, TORUS/PERIODIC, SYMMETRY_GROUP, METRIC,
 BOUNDARY surfaces, space curves and integrands (plane curves ``BOUNDARY n PARAMETERS 1`` are
 read: :mod:`lisfem.model.boundary`), CONVEX constraints, ENERGY/CONTENT on a one-sided constraint, bodies
@@ -91,12 +94,14 @@ from lisfem.evolver.builder import FeModel, build_model, build_scene, with_press
 from lisfem.evolver.errors import FeError
 from lisfem.evolver.projection import project
 from lisfem.evolver.reader import Reader
+from lisfem.evolver.soapfilm import UNSUPPORTED_MESSAGE, SurfaceFile, build_surface
 
-__all__ = ["FeModel", "load_fe"]
+__all__ = ["FeModel", "SurfaceFile", "load_fe", "load_datafile"]
 
 
 def load_fe(path_or_text, parameters: Mapping | None = None) -> FeModel:
-    """Read a STRING-model ``.fe`` file.
+    """Read a STRING-model ``.fe`` file (a SOAPFILM file is refused: :func:`load_datafile`
+    reads both).
 
     Parameters
     ----------
@@ -116,9 +121,21 @@ def load_fe(path_or_text, parameters: Mapping | None = None) -> FeModel:
     FeError
         ``file:line:col: what was expected``, for any malformed or unsupported input.
     """
+    model = load_datafile(path_or_text, parameters)
+    if isinstance(model, SurfaceFile):
+        raise FeError(f"a SOAPFILM (surface model) datafile: {UNSUPPORTED_MESSAGE}",
+                      model.source, *model.model_at)
+    return model
+
+
+def load_datafile(path_or_text, parameters: Mapping | None = None):
+    """Read a ``.fe`` file of either model: a :class:`FeModel` (STRING, and lisfem's
+    AXISYMMETRIC) or a :class:`~lisfem.evolver.soapfilm.SurfaceFile` (SOAPFILM, Surface
+    Evolver's default model when a file declares none; its dumps too). Arguments and errors as
+    :func:`load_fe`."""
     if isinstance(path_or_text, os.PathLike) or (
             isinstance(path_or_text, str) and "\n" not in path_or_text
-            and (os.path.exists(path_or_text) or path_or_text.lower().endswith(".fe"))):
+            and (os.path.exists(path_or_text) or path_or_text.lower().endswith((".fe", ".dmp")))):
         path = os.fspath(path_or_text)
         try:
             with open(path, encoding="utf-8", errors="replace") as fh:
@@ -129,6 +146,8 @@ def load_fe(path_or_text, parameters: Mapping | None = None) -> FeModel:
         path, text = "<string>", str(path_or_text)
     try:
         d = Reader(text, path, parameters).read()
+        if d.model == "soapfilm":
+            return build_surface(d, text)
         checks.check_overrides(d)
         checks.check_parameters(d)
         project(d)
