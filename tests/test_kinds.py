@@ -84,7 +84,7 @@ def test_a_kinds_plot_quantities_and_fit_check_reach_the_core():
     plot, and its ``check_fit`` stops a fit with its text (the core names no quantity)."""
     import pytest
     from lisfem.studies.fitting import FitError, fit
-    from lisfem.studies.sweep_plot import preferred
+    from lisfem.io.sweep_plot import preferred
     seen = []
 
     def check(scene, data, free, builder):

@@ -318,8 +318,6 @@ def write_outputs(args, engine, model_info, out):
     if args.vtk:
         attempt("--vtk", args.vtk, lambda: export.write_vtk(args.vtk, engine.scene))
     if args.plot:
-        mirror = bool(lis) and engine.scene.model == "string"
-        attempt("--plot", args.plot, lambda: export.save_plot(
-            args.plot, engine.scene, mirror=mirror,
-            title=os.path.basename(str(model_info.get("source") or ""))))
+        from lisfem.io.scene_plot import save_scene
+        attempt("--plot", args.plot, lambda: save_scene(args.plot, engine.scene))
     return lis, failed

@@ -165,7 +165,7 @@ def command(args, out) -> int:
                          resume=True, force=args.force, settings=settings,
                          options=accuracy_options(args), element=sweep_element(args))
     if args.plot:
-        from lisfem.studies.sweep_plot import plot_sweep
+        from lisfem.io.sweep_plot import plot_sweep
         plot_sweep(res, args.plot)
     if not args.quiet:   # a summary in degrees; the CSV has every column (radians)
         deg = degree_columns()
@@ -238,7 +238,7 @@ def grid_command(args, out, values, ranges) -> int:
         if client is not None:
             client.close()
     if args.plot:
-        from lisfem.studies.sweep_plot import plot_sweep
+        from lisfem.io.sweep_plot import plot_sweep
         plot_sweep(res, args.plot)
     if not args.quiet:
         deg = degree_columns()

@@ -1,4 +1,5 @@
-"""Results out of lisfem: JSON of every number, VTK (VTU) through meshio, matplotlib plots.
+"""Results out of lisfem: JSON of every number, VTK (VTU) through meshio (the plots:
+:mod:`lisfem.io.scene_plot`).
 
 ``result_dict(scene, ...)``   a plain, JSON-ready dict: energy, bodies (volume, target, pressure),
                               solver status, the caller's measured blocks (``measures``, e.g. the
@@ -11,8 +12,7 @@
                               the z axis) as ``quad`` cells, ``triangle`` cells at the axis; cell
                               data ``interface`` and ``tension`` on every block, the interface
                               names as field data
-``plot_interfaces(scene, ax=None, mirror=False)``   draws each interface in its own colour and
-                              the landmarks; returns the axes. matplotlib is imported lazily.
+``sampled_curves(scene)``     the curves as straight segments (arcs sampled), for plots too
 """
 
 from __future__ import annotations
@@ -285,51 +285,3 @@ def _vtu_field_data(path, field_data) -> None:
     with open(path, "w", encoding="utf-8") as fh:
         fh.write(text[:end + 1] + f"<FieldData>{arrays}</FieldData>" + text[end + 1:])
 
-
-def plot_interfaces(scene, ax=None, *, mirror: bool = False, landmarks: bool = True,
-                    **line_kw):
-    """Draw the scene's interfaces (one colour each) and its landmarks; returns ``ax``.
-
-    ``mirror=True`` also draws the mirror image in ``x = 0`` (whole droplet from a half scene).
-    """
-    if ax is None:
-        import matplotlib.pyplot as plt
-        ax = plt.gca()
-    V = np.asarray(scene.vertices)
-    P, E, owner = sampled_curves(scene)          # curved edges drawn along their curves
-    names = list(scene.interface_names) or ["curve"]
-    for k, name in enumerate(names):
-        idx = np.flatnonzero(np.asarray(scene.edge_interface)[owner] == k)
-        if not len(idx):
-            continue
-        color = f"C{k % 10}"
-        for sgn in ((1, -1) if mirror else (1,)):
-            segs = P[E[idx]] * np.array([sgn, 1.0])
-            xs = np.column_stack([segs[:, 0, 0], segs[:, 1, 0], np.full(len(idx), np.nan)])
-            ys = np.column_stack([segs[:, 0, 1], segs[:, 1, 1], np.full(len(idx), np.nan)])
-            ax.plot(xs.ravel(), ys.ravel(), color=color, label=name if sgn == 1 else None,
-                    **line_kw)
-    if landmarks and scene.landmarks:
-        P = V[list(scene.landmarks.values())]
-        ax.plot(P[:, 0], P[:, 1], "k.", ms=4)
-    if scene.constraints:
-        ax.axhline(0.0, color="0.6", lw=0.8, zorder=0)
-    ax.set_aspect("equal")
-    ax.set_xlabel("r" if scene.model == "axisymmetric" else "x")
-    ax.set_ylabel("z" if scene.model == "axisymmetric" else "y")
-    if len(names) > 1:
-        ax.legend(loc="best", fontsize="small")
-    return ax
-
-
-def save_plot(path, scene, *, mirror: bool = False, title: str | None = None):
-    """Plot to a file without pyplot (no GUI backend needed)."""
-    from matplotlib.figure import Figure
-    fig = Figure(figsize=(6, 4), dpi=120)
-    ax = fig.subplots()
-    plot_interfaces(scene, ax=ax, mirror=mirror)
-    if title:
-        ax.set_title(title, fontsize="small")
-    fig.tight_layout()
-    fig.savefig(path)
-    return ax

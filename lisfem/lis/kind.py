@@ -9,6 +9,7 @@ from lisfem.lis.diagnosis import diagnose_lis
 from lisfem.lis.droplet import lis_droplet
 from lisfem.lis.fitting import check_fit, fit_note
 from lisfem.lis.measure import measure_lis
+from lisfem.lis.scene_figure import LABELS, scene_figure
 from lisfem.lis.names import KIND, is_lis_scene
 from lisfem.lis.report import (COST_COLUMNS, ESTIMATED, PLOT_QUANTITIES, SWEEP_DEGREE_COLUMNS,
                                lis_block, summary_lines, sweep_columns)
@@ -28,5 +29,5 @@ PROBLEM_KIND = kinds.ProblemKind(
     modules={"figures": "lisfem.lis.figures", "paper": "lisfem.lis.paper",
              "sensitivity": "lisfem.lis.differentiable"},
     check_fit=check_fit, fit_note=fit_note, cost_columns=COST_COLUMNS,
-    plot_quantities=PLOT_QUANTITIES, commands=("lis", "reproduce"),
+    plot_quantities=PLOT_QUANTITIES, labels=LABELS, scene_figure=scene_figure, commands=("lis", "reproduce"),
     command_defaults=COMMAND_DEFAULTS, check_arguments=check_arguments)

@@ -32,7 +32,14 @@ below); the core asks :func:`kind_of` for a scene's kind and calls its hooks:
                            accuracy cost" table shows per level (an angle in degrees, by
                            :mod:`lisfem.model.units`); empty: the energy and two pressures
 ``plot_quantities``        measured names a sweep plot shows by default, the first the rows
-                           have (:func:`lisfem.studies.sweep_plot.plot_sweep`; then the energy)
+                           have (:func:`lisfem.io.sweep_plot.plot_sweep`; then the energy)
+``labels``                 quantity name -> its mathtext symbol (no ``$``) in figures, where
+                           the name alone does not give it (:mod:`lisfem.io.labels`)
+``scene_figure(scene)``    what a scene plot shows of this kind (:mod:`lisfem.io.scene_plot`):
+                           a dict with any of ``title`` (what the scene is, mathtext allowed),
+                           ``names`` (interface name -> the legend's display name) and ``zoom``
+                           (boxes ``(x0, x1, y0, y1)`` in scene coordinates, each drawn as an
+                           inset: where the physics of interest is too small to see)
 ``commands``               the ``lisfem`` subcommands that serve this kind (found with
                            :func:`for_command`): ``lisfem lis`` solves the ``builder``'s scene,
                            ``lisfem reproduce`` runs the kind's ``figures`` and ``paper`` modules
@@ -101,6 +108,10 @@ class ProblemKind:
         Measured name -> label of the "what accuracy cost" table's error columns.
     plot_quantities : tuple of str, default ()
         Measured names a sweep plot shows by default.
+    labels : mapping, optional
+        Quantity name -> mathtext symbol in figures.
+    scene_figure : callable, optional
+        ``scene_figure(scene) -> dict``: a scene plot's ``title``, ``names``, ``zoom``.
     commands : tuple of str, default ()
         The ``lisfem`` subcommands that serve this kind (:func:`for_command`).
     command_defaults : mapping, optional
@@ -127,6 +138,8 @@ class ProblemKind:
     fit_note: Callable | None = None
     cost_columns: Mapping = field(default_factory=dict)
     plot_quantities: tuple = ()
+    labels: Mapping = field(default_factory=dict)
+    scene_figure: Callable | None = None
     commands: tuple = ()
     command_defaults: Mapping = field(default_factory=dict)
     check_arguments: Callable | None = None
