@@ -451,27 +451,35 @@ def write_points_csv(path, figures) -> None:
 
 # ----------------------------------------------------------------------------- plots
 
-_MODEL_TITLE = {"string": "2D (string model, alpha = 1)", "axisymmetric": "3D (axisymmetric, alpha = 2)"}
+_MODEL_TITLE = {"string": r"2D (string model, $\alpha = 1$)",
+                "axisymmetric": r"3D (axisymmetric, $\alpha = 2$)"}
+#: the paper's symbols (mathtext)
+RATIO = r"$-\Delta P_{\rm wg}/\Delta P_{\rm og}$"
+DCOS = r"$\Delta\cos\theta_{\rm app}$"
+H_R = r"$h/r_{\rm wg}$"
 
 
-def plot(path, figures, dpi: int = 110) -> None:
-    """One PNG for figure ``figures[0].name`` with a panel per model (matplotlib, Agg)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot(path, figures, dpi: int = 150):
+    """One image (format by suffix: ``.png``, ``.pdf``, ``.svg``) for figure
+    ``figures[0].name`` with a panel per model, in lisfem's style
+    (:mod:`lisfem.io.figure_style`; no pyplot, the user's rcParams untouched); returns the
+    matplotlib figure."""
+    from lisfem.io.figure_style import figure_style, new_figure, save_figure
 
     figures = list(figures)
     name = figures[0].name
     n = len(figures)
-    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 4.2), squeeze=False)
-    for ax, f in zip(axes[0], figures):
-        _PLOTTERS[name](ax, f)
-        ax.set_title(f"{name}: {_MODEL_TITLE[f.model]}", fontsize=10)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
+    with figure_style():
+        fig = new_figure(4.0 * n, 3.3, dpi)
+        axes = fig.subplots(1, n, squeeze=False)[0]
+        for k, (ax, f) in enumerate(zip(axes, figures)):
+            _PLOTTERS[name](ax, f)
+            panel = f"({'ab'[k]}) " if n > 1 else ""
+            ax.set_title(panel + _MODEL_TITLE[f.model])
+            ax.legend(fontsize=6.5, loc="best")
+        fig.tight_layout()
+    save_figure(fig, path, dpi=dpi)
+    return fig
 
 
 def _col(rows, k):
@@ -480,59 +488,62 @@ def _col(rows, k):
 
 def _plot_fig3(ax, f):
     x = _col(f.rows, "pressure_ratio")
-    for k, mk, lab in (("r_ow_fit3", "o", "r_ow three-point fit"), ("r_ow_pressure", "o", "r_ow from pressures"),
-                       ("r_og_fit3", "s", "r_og three-point fit"), ("r_og_pressure", "s", "r_og from pressures")):
+    for k, mk, lab in (("r_ow_fit3", "o", r"$r_{\rm ow}$, three-point fit"),
+                       ("r_ow_pressure", "o", r"$r_{\rm ow}$ from the pressures"),
+                       ("r_og_fit3", "s", r"$r_{\rm og}$, three-point fit"),
+                       ("r_og_pressure", "s", r"$r_{\rm og}$ from the pressures")):
         filled = "fit" in k
-        ax.errorbar(x, _col(f.rows, k), _col(f.rows, k + "_error"), fmt=mk, ms=5,
-                    mfc=None if filled else "none", label=lab, capsize=2)
-    ax.set_xlabel("pressure ratio -dP_wg/dP_og")
-    ax.set_ylabel("radius (droplet volume 1)")
+        ax.errorbar(x, _col(f.rows, k), _col(f.rows, k + "_error"), fmt=mk, ms=4.5,
+                    mfc=None if filled else "none", label=lab)
+    ax.set_xlabel(RATIO)
+    ax.set_ylabel(r"radius ($V_{\rm w} = 1$)")
 
 
 def _plot_fig4(ax, f):
     h = _col(f.rows, "h")
-    for k, mk, lab in (("h_eq4_fit_ow", "o", "Eq. 4, fitted radii (ow form)"),
-                       ("h_eq4_fit_og", "s", "Eq. 4, fitted radii (og form)"),
-                       ("h_eq4_pressure_ow", "^", "Eq. 4, pressure radii (ow form)"),
-                       ("h_eq4_pressure_og", "v", "Eq. 4, pressure radii (og form)")):
-        ax.errorbar(h, _col(f.rows, k), _col(f.rows, k + "_error"), fmt=mk, ms=5,
-                    mfc=None if "fit" in k else "none", label=lab, capsize=2)
+    for k, mk, lab in (("h_eq4_fit_ow", "o", r"Eq. 4, fitted radii ($r_{\rm ow}$ form)"),
+                       ("h_eq4_fit_og", "s", r"Eq. 4, fitted radii ($r_{\rm og}$ form)"),
+                       ("h_eq4_pressure_ow", "^", r"Eq. 4, pressure radii ($r_{\rm ow}$ form)"),
+                       ("h_eq4_pressure_og", "v", r"Eq. 4, pressure radii ($r_{\rm og}$ form)")):
+        ax.errorbar(h, _col(f.rows, k), _col(f.rows, k + "_error"), fmt=mk, ms=4.5,
+                    mfc=None if "fit" in k else "none", label=lab)
     lim = [0.9 * h.min(), 1.1 * h.max()]
-    ax.plot(lim, lim, "k-", lw=0.8, label="h (measured)")
+    ax.plot(lim, lim, "k-", lw=0.8, label=r"$h$ (measured)")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("measured ridge height h")
-    ax.set_ylabel("h from Eq. 4")
+    ax.set_xlabel(r"measured ridge height $h$")
+    ax.set_ylabel(r"$h$ from Eq. 4")
 
 
 def _plot_fig5(ax, f):
+    from lisfem.io.figure_style import colors
     alpha = alpha_of(f.model)
-    for i, to in enumerate(sorted({r["theta_o_deg"] for r in f.rows})):
+    values = sorted({r["theta_o_deg"] for r in f.rows})
+    for i, (to, c) in enumerate(zip(values, colors(len(values)))):
         rows = [r for r in f.rows if r["theta_o_deg"] == to]
-        c = f"C{i}"
         x = _col(rows, "pressure_ratio")
         ax.errorbar(x, _col(rows, "delta_cos_theta_app"), _col(rows, "delta_cos_theta_app_error"),
-                    fmt="o", color=c, ms=5,
-                    label=f"theta_o = {to:g}: Delta cos(theta_app)" if i == 0 else f"theta_o = {to:g}")
+                    fmt="o", color=c, ms=4.5,
+                    label=(DCOS + ", " if i == 0 else "") + rf"$\theta_{{\rm o}} = {to:g}^\circ$")
         ax.errorbar(x, _col(rows, "h_over_r_wg"), _col(rows, "h_over_r_wg_error"), fmt="s",
-                    color=c, mfc="none", ms=8, label="h/r_wg" if i == 0 else None)
+                    color=c, mfc="none", ms=7, label=H_R if i == 0 else None)
         rad = [math.radians(a) for a in symmetric(to)] + [math.radians(CB_DEG)] * 2
         xs = np.linspace(0, 1.05 * x.max(), 200)
         cs = float(analytic.cos_theta_app_vanishing(*rad))
         ax.plot(xs, analytic.cos_theta_app(xs, *rad, alpha) - cs, "-", color=c, lw=1,
-                label=f"Eq. 13 (alpha = {alpha:g})" if i == 0 else None)
+                label=rf"Eq. 13 ($\alpha = {alpha:g}$)" if i == 0 else None)
         ax.plot(xs, analytic.cos_theta_app_linear(xs, *rad, alpha) - cs, "--", color=c, lw=1,
                 label="linear expansion" if i == 0 else None)
-    ax.set_xlabel("pressure ratio -dP_wg/dP_og")
-    ax.set_ylabel("Delta cos(theta_app), h/r_wg")
+    ax.set_xlabel(RATIO)
+    ax.set_ylabel(DCOS + ", " + H_R)
 
 
 def _plot_slopes(ax, f, key):
     x = _col(f.rows, key)
     ax.errorbar(x, _col(f.rows, "slope_cos_theta_app"), _col(f.rows, "slope_cos_theta_app_error"),
-                fmt="o", ms=6, label="slope of cos(theta_app)", capsize=2)
+                fmt="o", ms=5, label=r"slope of $\cos\theta_{\rm app}$")
     ax.errorbar(x, _col(f.rows, "slope_h_over_r_wg"), _col(f.rows, "slope_h_over_r_wg_error"),
-                fmt="s", ms=9, mfc="none", label="slope of h/r_wg", capsize=2)
+                fmt="s", ms=8, mfc="none", label="slope of " + H_R)
     alpha = alpha_of(f.model)
     if key == "theta_o_deg":
         xs = np.linspace(2.0, 88.0, 200)
@@ -542,9 +553,11 @@ def _plot_slopes(ax, f, key):
         ang = [(40.0, t, 320.0 - t) for t in xs]
     pred = [float(analytic.lambda_1(*np.radians(a), math.radians(CB_DEG), math.radians(CB_DEG)))
             * math.sin(math.radians(a[1])) / (alpha * math.sin(math.radians(a[0]))) for a in ang]
-    ax.plot(xs, pred, "k--", lw=1, label="linear expansion (Eq. linear)")
-    ax.set_xlabel(key.replace("_deg", "").replace("theta", "theta") + " (deg)")
-    ax.set_ylabel("slope vs -dP_wg/dP_og")
+    ax.plot(xs, pred, "k--", lw=1,
+            label=r"linear expansion, $\Lambda_1 \sin\theta_{\rm w}/(\alpha\sin\theta_{\rm o})$")
+    ax.set_xlabel((r"$\theta_{\rm o}$" if key == "theta_o_deg" else r"$\theta_{\rm w}$")
+                  + r" ($^\circ$)")
+    ax.set_ylabel("slope against " + RATIO)
 
 
 _PLOTTERS = {"fig3": _plot_fig3, "fig4": _plot_fig4, "fig5": _plot_fig5,
