@@ -221,7 +221,9 @@ def _rows(errors=True, best=False):
 
 def test_line_plot_has_error_bars_from_the_error_columns(tmp_path):
     res = SimpleNamespace(rows=_rows(), parameter="oil_volume", parameters=())
-    fig = sweep_plot.plot_sweep(res, tmp_path / "line.svg", quantity="theta_app")
+    fig = sweep_plot.plot_sweep(res, tmp_path / "line.svg", quantity="theta_app",
+                                title=r"$\theta_{\rm o} = 40^\circ$")
+    assert fig.get_suptitle() == r"$\theta_{\rm o} = 40^\circ$"
     ax = fig.axes[0]
     assert ax.get_ylabel() == r"$\theta_{\rm app}$ ($^\circ$)"
     assert ax.get_xlabel() == r"$V_{\rm o}$"          # the LIS kind's symbol

@@ -79,22 +79,27 @@ def _log_spaced(x) -> bool:
     return np.ptp(np.diff(np.log(np.sort(x)))) < 0.1 * np.ptp(np.log(x))
 
 
-def _log_axis(axis, set_scale) -> None:
-    """A log scale labelled at 1, 2 and 5 times the powers of ten; the minor ticks carry no
-    labels (they would overlap)."""
+def _log_axis(axis, set_scale, values) -> None:
+    """A log scale; spanning at most two decades, labelled at 1, 2 and 5 times the powers of
+    ten (matplotlib would label only some of them); the minor ticks carry no labels."""
     from matplotlib.ticker import LogFormatterSciNotation, LogLocator, NullFormatter
     set_scale("log")
-    axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
-    axis.set_major_formatter(LogFormatterSciNotation(labelOnlyBase=False))
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v) & (v > 0)]
+    if len(v) and np.log10(v.max() / v.min()) <= 2.0:
+        axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0), numticks=30))
+        axis.set_major_formatter(LogFormatterSciNotation(labelOnlyBase=False,
+                                                         minor_thresholds=(np.inf, np.inf)))
     axis.set_minor_formatter(NullFormatter())
 
 
-def plot_sweep(result, path, quantity: str | None = None, dpi: float = 200):
+def plot_sweep(result, path, quantity: str | None = None, dpi: float = 200,
+               title: str | None = None):
     """Write ``path`` (format by suffix; ``.pdf``/``.svg`` vector): ``quantity`` (default: the
     first of :func:`preferred` the rows have) against the parameter with its error bars, or, on
     the grid of the first two parameters (the line parameter on x), its heat map with labelled
-    contours and, when the rows have errors, the map of the error beside it. Returns the
-    figure."""
+    contours and, when the rows have errors, the map of the error beside it. ``title``
+    (mathtext allowed) above it. Returns the figure."""
     rows = [r for r in result.rows if r is not None]
     q = quantity or _quantity(rows)
     names = list(result.parameters or (result.parameter,))
@@ -104,6 +109,9 @@ def plot_sweep(result, path, quantity: str | None = None, dpi: float = 200):
             fig = _line(rows, q, names[0], syms, dpi)
         else:
             fig = _grid(rows, q, names, syms, dpi)
+        if title:
+            fig.suptitle(title)
+            fig.tight_layout()
     save_figure(fig, path, dpi=dpi)
     return fig
 
@@ -127,7 +135,7 @@ def _line(rows, q, name, syms, dpi):
     else:
         ax.plot(x, v, "o", color=PALETTE[0], ms=4)
     if _log_spaced(x):
-        _log_axis(ax.xaxis, ax.set_xscale)
+        _log_axis(ax.xaxis, ax.set_xscale, x)
     ax.set_xlabel(axis_label(name, syms))
     ax.set_ylabel(axis_label(q, syms))
     fig.tight_layout()
@@ -168,9 +176,9 @@ def _grid(rows, q, names, syms, dpi):
         axis.set_xlabel(axis_label(a, syms))
         axis.set_ylabel(axis_label(b, syms))
         if _log_spaced(xs):
-            _log_axis(axis.xaxis, axis.set_xscale)
+            _log_axis(axis.xaxis, axis.set_xscale, xs)
         if _log_spaced(ys):
-            _log_axis(axis.yaxis, axis.set_yscale)
+            _log_axis(axis.yaxis, axis.set_yscale, ys)
     if len(names) > 2:
         fig.suptitle(f"first values of {', '.join(names[2:])} only")
     fig.tight_layout()
