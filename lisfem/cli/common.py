@@ -169,7 +169,8 @@ def add_outputs(sp):
     sp.add_argument("--json", metavar="OUT", help="write every number as JSON")
     sp.add_argument("--vtk", metavar="OUT.vtu", help="write the mesh (meshio format by "
                     "suffix; axisymmetric: also the revolved surface)")
-    sp.add_argument("--plot", metavar="OUT.png", help="plot the interfaces (matplotlib)")
+    sp.add_argument("--plot", metavar="OUT.png", help="plot the scene: the whole drop, its "
+                    "interfaces named (matplotlib; .pdf/.svg: vector)")
 
 
 def add_element(sp, default_text="with --accuracy: the cheapest element for the target "

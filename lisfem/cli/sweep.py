@@ -40,8 +40,8 @@ def add_parser(sub):
                    "dask.distributed scheduler (pip install 'lisfem[distributed]')")
     s.add_argument("--arclength", action="store_true", help="pseudo-arclength continuation "
                    "from START towards STOP, through folds (one parameter)")
-    s.add_argument("--plot", metavar="OUT.png", help="line plot (one parameter) or labelled "
-                   "heat map with contours (two)")
+    s.add_argument("--plot", metavar="OUT.png", help="line plot with error bars (one "
+                   "parameter) or labelled heat map with its error map (two); .pdf/.svg: vector")
     add_verbosity(s)
     return s
 

@@ -1,1 +1,2 @@
-"""Results out of lisfem: JSON, VTK (meshio) and plots; numbers printed to their digits."""
+"""Results out of lisfem: JSON, VTK (meshio), values with errors, and figures in one style
+(scene and sweep plots)."""
