@@ -224,10 +224,13 @@ def test_line_plot_has_error_bars_from_the_error_columns(tmp_path):
     fig = sweep_plot.plot_sweep(res, tmp_path / "line.svg", quantity="theta_app",
                                 title=r"$\theta_{\rm o} = 40^\circ$")
     assert fig.get_suptitle() == r"$\theta_{\rm o} = 40^\circ$"
-    ax = fig.axes[0]
+    ax, eax = fig.axes          # the bars are too small to see: the error's panel below
     assert ax.get_ylabel() == r"$\theta_{\rm app}$ ($^\circ$)"
-    assert ax.get_xlabel() == r"$V_{\rm o}$"          # the LIS kind's symbol
-    assert ax.get_xscale() == "log"                   # geometric values
+    assert eax.get_xlabel() == r"$V_{\rm o}$"         # the LIS kind's symbol
+    assert eax.get_xscale() == "log" and eax.get_yscale() == "log"   # geometric values
+    assert eax.get_ylabel() == r"error ($^\circ$)"
+    shown = eax.get_lines()[0].get_ydata()
+    assert np.allclose(shown, [1e-3 * (k + 1) for k in range(5) if k != 2], rtol=1e-9)
     bars = [c for c in ax.containers if c.__class__.__name__ == "ErrorbarContainer"]
     assert len(bars) == 1
     half = sorted(_half_bars(bars[0]))
@@ -237,6 +240,13 @@ def test_line_plot_has_error_bars_from_the_error_columns(tmp_path):
     y = bars[0].lines[0].get_ydata()
     assert np.isnan(y[2]) and np.isfinite(np.delete(y, 2)).all()
     assert (tmp_path / "line.svg").read_bytes().startswith(b"<?xml")
+
+
+def test_visible_error_bars_need_no_error_panel(tmp_path):
+    rows = [dict(r, theta_app_error=DEG(0.2)) for r in _rows()]
+    res = SimpleNamespace(rows=rows, parameter="oil_volume", parameters=())
+    fig = sweep_plot.plot_sweep(res, tmp_path / "line.png", quantity="theta_app", dpi=50)
+    assert len(fig.axes) == 1 and fig.axes[0].get_xlabel() == r"$V_{\rm o}$"
 
 
 def test_best_estimates_are_plotted_when_present(tmp_path):
@@ -283,7 +293,7 @@ def test_real_sweep_plot_end_to_end(tmp_path):
     assert all(r["success"] for r in res.rows)
     fig = sweep_plot.plot_sweep(res, tmp_path / "b.png", dpi=50)
     ax = fig.axes[0]
-    assert ax.get_ylabel() == "energy" and ax.get_xlabel() == "volume"
+    assert ax.get_ylabel() == "energy" and fig.axes[-1].get_xlabel() == "volume"
     bars = [c for c in ax.containers if c.__class__.__name__ == "ErrorbarContainer"]
     half = _half_bars(bars[0])
     assert np.allclose(half, [r["energy_best_error"] for r in res.rows], rtol=1e-9)

@@ -1,5 +1,6 @@
 """Plots of a sweep's result (matplotlib, the optional extra ``[plot]``), in lisfem's style
-(:mod:`lisfem.io.figure_style`): a line plot with error bars for one parameter, a heat map with
+(:mod:`lisfem.io.figure_style`): a line plot with error bars for one parameter (and a panel of
+the error on a log scale below it when the bars are too small to see), a heat map with
 labelled contours beside the map of its estimated error for two.
 
 The value plotted is the one a sweep's repr prints: with an accuracy target the best estimate
@@ -117,27 +118,43 @@ def plot_sweep(result, path, quantity: str | None = None, dpi: float = 200,
 
 
 def _line(rows, q, name, syms, dpi):
-    fig = new_figure(4.6, 3.3, dpi)
-    ax = fig.subplots()
+    """The line plot; when the error bars are too small to see (the largest under 2% of the
+    values' range), a panel below shows the estimated error on a log scale."""
     x = _parameter(rows, name)
     v, e = values(rows, q)
     order = np.argsort(x)
     x, v, e = x[order], v[order], e[order]
-    has_err = np.isfinite(e).any()
+    has_err = bool(np.isfinite(e).any())
+    big = float(np.nanmax(e)) if has_err else np.nan
+    span = float(np.nanmax(v) - np.nanmin(v)) if np.isfinite(v).any() else 0.0
+    panel = has_err and big > 0 and big < 0.02 * span
+    fig = new_figure(4.6, 4.2 if panel else 3.3, dpi)
+    if panel:
+        ax, eax = fig.subplots(2, 1, sharex=True, gridspec_kw=dict(height_ratios=(3, 1)))
+    else:
+        ax, eax = fig.subplots(), None
     ax.plot(x, v, "-", color=PALETTE[0], lw=0.8, alpha=0.6)
+    unit = "{}^\\circ" if unit_text(q) else ""
     if has_err:
-        big = np.nanmax(e)
-        unit = "{}^\\circ" if unit_text(q) else ""
         ax.errorbar(x, v, yerr=np.where(np.isfinite(e), e, 0.0), fmt="o", color=PALETTE[0],
                     ms=4, elinewidth=0.9,
                     label=f"error bars: estimated error, at most ${number(big)}{unit}$")
         ax.legend(loc="best")
     else:
         ax.plot(x, v, "o", color=PALETTE[0], ms=4)
-    if _log_spaced(x):
-        _log_axis(ax.xaxis, ax.set_xscale, x)
-    ax.set_xlabel(axis_label(name, syms))
     ax.set_ylabel(axis_label(q, syms))
+    bottom = ax
+    if panel:
+        ok = np.isfinite(e) & (e > 0)
+        eax.semilogy(x[ok], e[ok], "o-", color=PALETTE[1], ms=3.5, lw=0.8)
+        unit_label = unit_text(q)
+        eax.set_ylabel("error" + (f" {unit_label}" if unit_label else ""))
+        from matplotlib.ticker import NullFormatter
+        eax.yaxis.set_minor_formatter(NullFormatter())
+        bottom = eax
+    if _log_spaced(x):
+        _log_axis(bottom.xaxis, bottom.set_xscale, x)
+    bottom.set_xlabel(axis_label(name, syms))
     fig.tight_layout()
     return fig
 
