@@ -343,3 +343,20 @@ def test_cli_run_plot_writes_the_named_scene(tmp_path):
     assert svg.startswith(b"<?xml") and b"lubricant-gas (og)" in svg
     assert b"lis_droplet_2d" not in svg                 # the title is not the file name
     assert json.loads(js.read_text())["success"]
+
+
+def test_cli_reproduce_format_reaches_the_writer(tmp_path, monkeypatch):
+    """``--format svg`` names the images' suffix (checked before the computation, which is
+    stubbed here: the figures' numbers are tests/test_figures.py's)."""
+    from lisfem.cli import main
+    from lisfem.lis import figures as F
+    seen = {}
+
+    def fake(names, models, out_dir, cfg, **kw):
+        seen.update(kw, names=tuple(names))
+        return {"_study": SimpleNamespace(solves=0, cache={})}
+
+    monkeypatch.setattr(F, "reproduce", fake)
+    assert main(["reproduce", "fig5", "--quick", "--format", "svg", "--out", str(tmp_path),
+                 "-q"]) == 0
+    assert seen["image_format"] == "svg" and seen["png"] and seen["names"] == ("fig5",)

@@ -4,12 +4,14 @@ PNG, converged, with Richardson error estimates (:mod:`lisfem.lis.figures`).
 ::
 
     lisfem reproduce {fig3,fig4,fig5,fig6,fig7,all} [--model string|axisymmetric|both]
-                     [--out DIR] [--quick] [--resolution N] [--no-png] [--doc PATH] [-q | -v]
+                     [--out DIR] [--quick] [--resolution N] [--no-png] [--format F]
+                     [--doc PATH] [-q | -v]
 
 ``--model``: default ``both`` (2D and 3D), or ``string`` with ``--quick``. ``--quick``: fewer
 points, 64 edges per interface, still theta_o = 40 deg in fig6 (under a minute warm in 2D).
-``--doc PATH`` (with ``all`` and both models) writes the paper's claims with lisfem's verdicts
-and numbers (:mod:`lisfem.lis.paper`) to PATH, e.g. ``docs/paper.md``.
+``--format``: the images' format, ``png`` (default) or vector ``pdf``/``svg``. ``--doc PATH``
+(with ``all`` and both models) writes the paper's claims with lisfem's verdicts and numbers
+(:mod:`lisfem.lis.paper`) to PATH, e.g. ``docs/paper.md``.
 """
 
 from __future__ import annotations
@@ -41,6 +43,8 @@ def add_parser(sub):
     p.add_argument("--resolution", type=resolution_arg, default=None, metavar="N",
                    help="edges per interface at the finest level (default 128, 64 with --quick)")
     p.add_argument("--no-png", action="store_true", help="write the CSVs only")
+    p.add_argument("--format", choices=("png", "pdf", "svg"), default="png",
+                   help="the figures' format: png (default), or vector pdf or svg")
     add_element(p, "linear (straight edges); arc: 16 arcs per interface (8 with --quick)")
     p.add_argument("--doc", default=None, metavar="PATH",
                    help="with 'all' and both models: write the paper's claims with lisfem's "
@@ -65,13 +69,14 @@ def command(args, out) -> int:
     os.makedirs(args.out, exist_ok=True)
     check_output("--out", os.path.join(args.out, names[0] + ".csv"))
     if not args.no_png or args.doc:
-        check_output("--out", os.path.join(args.out, names[0] + ".png"), kind="--plot")
+        check_output("--out", os.path.join(args.out, f"{names[0]}.{args.format}"), kind="--plot")
     if args.doc:
         check_output("--doc", args.doc)
     cfg = figures.settings(args.quick, args.resolution, args.element or "linear")
     enable_compilation_cache()
     t0 = time.perf_counter()
-    res = figures.reproduce(names, models, args.out, cfg, log=log.info, png=not args.no_png)
+    res = figures.reproduce(names, models, args.out, cfg, log=log.info, png=not args.no_png,
+                            image_format=args.format)
     seconds = time.perf_counter() - t0
     study = res.pop("_study")
     if not args.quiet:
@@ -79,7 +84,8 @@ def command(args, out) -> int:
             for line in paper.summary(name, res[name]):
                 print(line, file=out)
             print(f"  -> {os.path.join(args.out, name + '.csv')}"
-                  + ("" if args.no_png else f", {os.path.join(args.out, name + '.png')}"), file=out)
+                  + ("" if args.no_png else
+                     f", {os.path.join(args.out, name + '.' + args.format)}"), file=out)
         print(f"{study.solves} solves ({len(study.cache)} points, {cfg.resolution} edges per "
               f"interface) in {seconds:.1f} s", file=out)
     if args.doc:

@@ -568,9 +568,11 @@ _PLOTTERS = {"fig3": _plot_fig3, "fig4": _plot_fig4, "fig5": _plot_fig5,
 # ----------------------------------------------------------------------------- a whole run
 
 
-def reproduce(names, models, out_dir, cfg: Settings, *, log=None, png: bool = True) -> dict:
+def reproduce(names, models, out_dir, cfg: Settings, *, log=None, png: bool = True,
+              image_format: str = "png") -> dict:
     """Compute ``names`` for ``models``, write ``out_dir/<fig>.csv`` (+ ``<fig>_points.csv`` for
-    slope figures) and ``<fig>.png``; returns ``{name: [Figure per model]}``."""
+    slope figures) and, with ``png``, the image ``<fig>.<image_format>`` (``png``, or vector
+    ``pdf``/``svg``); returns ``{name: [Figure per model]}``."""
     os.makedirs(out_dir, exist_ok=True)
     study = Study(cfg, log)
     results = {}
@@ -581,6 +583,6 @@ def reproduce(names, models, out_dir, cfg: Settings, *, log=None, png: bool = Tr
         if name in ("fig6", "fig7"):
             write_points_csv(os.path.join(out_dir, f"{name}_points.csv"), figs)
         if png:
-            plot(os.path.join(out_dir, f"{name}.png"), figs)
+            plot(os.path.join(out_dir, f"{name}.{image_format}"), figs)
     results["_study"] = study
     return results
