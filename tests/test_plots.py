@@ -312,7 +312,8 @@ def _fig5_rows(model):
         cs = float(analytic.cos_theta_app_vanishing(*rad))
         for q in (0.02, 0.1, 0.5):
             d = float(analytic.cos_theta_app(q, *rad, F.alpha_of(model))) - cs
-            rows.append(dict(theta_o_deg=to, pressure_ratio=q, delta_cos_theta_app=d,
+            rows.append(dict(model=model, theta_o_deg=to, pressure_ratio=q,
+                             delta_cos_theta_app=d,
                              delta_cos_theta_app_error=1e-6, h_over_r_wg=d,
                              h_over_r_wg_error=1e-6))
     return F.Figure("fig5", model, rows, F.POINT_COLUMNS, rows)
@@ -360,3 +361,19 @@ def test_cli_reproduce_format_reaches_the_writer(tmp_path, monkeypatch):
     assert main(["reproduce", "fig5", "--quick", "--format", "svg", "--out", str(tmp_path),
                  "-q"]) == 0
     assert seen["image_format"] == "svg" and seen["png"] and seen["names"] == ("fig5",)
+
+
+def test_reproduce_csv_reads_back_and_redraws(tmp_path):
+    from lisfem.lis import figures as F
+    figs = [_fig5_rows("string"), _fig5_rows("axisymmetric")]
+    F.write_csv(tmp_path / "fig5.csv", figs)
+    back = F.read_csv(tmp_path / "fig5.csv")
+    assert [f.model for f in back] == ["string", "axisymmetric"]
+    for a, b in zip(figs, back):
+        for ra, rb in zip(a.rows, b.rows):
+            for k, v in ra.items():      # written to 12 significant digits
+                assert rb[k] == pytest.approx(v, rel=1e-11, abs=1e-300)
+    fig = F.plot(tmp_path / "again.pdf", back)
+    assert len(fig.axes) == 2 and (tmp_path / "again.pdf").read_bytes().startswith(b"%PDF")
+    with pytest.raises(ValueError, match="unknown figure 'figx'"):
+        F.read_csv(tmp_path / "fig5.csv", name="figx")

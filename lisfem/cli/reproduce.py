@@ -95,7 +95,7 @@ def command(args, out) -> int:
         # the fig5 plot the docs show, small
         img = os.path.join(os.path.dirname(os.path.abspath(args.doc)), "img")
         os.makedirs(img, exist_ok=True)
-        figures.plot(os.path.join(img, "fig5.png"), res["fig5"], dpi=72)
+        figures.plot(os.path.join(img, "fig5.png"), res["fig5"], dpi=100)
         if not args.quiet:
             print(f"wrote {args.doc}", file=out)
     return 0

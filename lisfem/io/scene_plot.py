@@ -96,7 +96,8 @@ def has_substrate(scene) -> bool:
 
 
 def _datafile_sentence(path) -> str | None:
-    """The first sentence of a datafile's opening comment, without its ``name.fe --`` prefix."""
+    """The first sentence of a datafile's opening comment, without its ``name.fe --`` prefix,
+    on at most two lines of 72 characters."""
     try:
         with open(path, encoding="utf-8", errors="replace") as fh:
             lines = []
@@ -113,7 +114,14 @@ def _datafile_sentence(path) -> str | None:
     text = (m.group(1) if m else text).rstrip(".:;").strip()
     if not text:
         return None
-    return text[0].upper() + text[1:] if len(text) < 90 else text[:87].rstrip() + "..."
+    if text.count("(") > text.count(")"):         # the sentence ended inside a parenthesis
+        text = text[:text.rfind("(")].rstrip(" ,")
+    first = text.split(" ", 1)[0]
+    if not any(c in first for c in "._"):          # not a file or variable name
+        text = text[0].upper() + text[1:]
+    import textwrap
+    lines = textwrap.wrap(text, 72, max_lines=2, placeholder=" ...")
+    return "\n".join(lines)
 
 
 def model_text(scene) -> str:

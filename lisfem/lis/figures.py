@@ -444,6 +444,33 @@ def write_csv(path, figures) -> None:
     _write_rows(path, figures[0].columns, (row for fig in figures for row in fig.rows))
 
 
+def read_csv(path, name: str | None = None) -> list:
+    """The :class:`Figure` per model of a CSV :func:`write_csv` wrote (``name``: the figure,
+    default the file's stem, ``fig5.csv`` -> ``fig5``), to plot again without solving
+    (:func:`plot`); numbers read back as floats."""
+    name = name or os.path.splitext(os.path.basename(str(path)))[0]
+    if name not in FIGURES:
+        raise ValueError(f"{path}: unknown figure {name!r}; expected one of {', '.join(FIGURES)}")
+
+    def number(v):
+        try:
+            return float(v)
+        except ValueError:
+            return v
+
+    with open(path, newline="") as f:
+        rows = [{k: number(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    columns = SLOPE_COLUMNS if name in ("fig6", "fig7") else POINT_COLUMNS
+    out = []
+    for model in MODELS:
+        mine = [r for r in rows if r.get("model") == model]
+        if mine:
+            out.append(Figure(name, model, mine, columns, mine))
+    if not out:
+        raise ValueError(f"{path}: no rows of the models {', '.join(MODELS)}")
+    return out
+
+
 def write_points_csv(path, figures) -> None:
     """The solved points behind slope figures (fig6, fig7)."""
     _write_rows(path, POINT_COLUMNS, (row for fig in figures for row in fig.points))
