@@ -100,19 +100,20 @@ def main(argv=None):
           f"{_fit([r['vertices'] for r in big], [r['step_s'] for r in big]):.2f}, solve "
           f"{_fit([r['vertices'] for r in big], [r['solve_s'] for r in big]):.2f}")
     if args.plot:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(5, 3.6))
-        n = [r["vertices"] for r in rows]
-        ax.loglog(n, [r["step_s"] for r in rows], "o-", label="one Newton step")
-        ax.loglog(n, [r["solve_s"] for r in rows], "s-", label="solve from the refined level")
-        ax.set_xlabel("vertices")
-        ax.set_ylabel("seconds (warm)")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend()
-        fig.tight_layout()
-        fig.savefig(args.plot, dpi=120)
+        from lisfem.io.figure_style import figure_style, new_figure, save_figure
+        with figure_style():          # lisfem's style; no pyplot, the rcParams untouched
+            fig = new_figure(5, 3.6)
+            ax = fig.subplots()
+            n = [r["vertices"] for r in rows]
+            ax.loglog(n, [r["step_s"] for r in rows], "o-", label="one Newton step")
+            ax.loglog(n, [r["solve_s"] for r in rows], "s-",
+                      label="solve from the refined level")
+            ax.set_xlabel("vertices")
+            ax.set_ylabel("seconds (warm)")
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend()
+            fig.tight_layout()
+        save_figure(fig, args.plot, dpi=120)
         print(f"wrote {args.plot}")
 
 

@@ -308,19 +308,19 @@ def plot_pareto(path, series):
     """theta_app error against seconds (log-log) to the PNG ``path``; ``series``: (rows, key of
     the seconds, matplotlib format, label), the rows' ``err`` their errors (rows that diverged,
     an infinite error, are left out)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(5.2, 3.8))
-    for rows, key, fmt, label in series:
-        ok = [r for r in rows if math.isfinite(r["err"])]
-        ax.loglog([r[key] for r in ok], [r["err"] for r in ok], fmt, label=label)
-    ax.set_xlabel("seconds")
-    ax.set_ylabel("theta_app error (deg)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    from lisfem.io.figure_style import figure_style, new_figure, save_figure
+    with figure_style():              # lisfem's style; no pyplot, the rcParams untouched
+        fig = new_figure(5.2, 3.8)
+        ax = fig.subplots()
+        for rows, key, fmt, label in series:
+            ok = [r for r in rows if math.isfinite(r["err"])]
+            ax.loglog([r[key] for r in ok], [r["err"] for r in ok], fmt, label=label)
+        ax.set_xlabel("seconds")
+        ax.set_ylabel(r"error of $\theta_{\rm app}$ ($^\circ$)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+    save_figure(fig, path, dpi=120)
     print(f"wrote {path}")
 
 
