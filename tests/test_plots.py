@@ -169,6 +169,17 @@ def test_suffix_chooses_the_format(tmp_path, suffix, magic):
         assert b"<path" in data and b"droplet-gas (wg)" in data
 
 
+def test_pdf_embeds_truetype_quietly(tmp_path, caplog):
+    """Journals refuse Type 3 fonts: the PDF embeds TrueType (``pdf.fonttype = 42``), and
+    fontTools' warnings about the fonts' old timestamps are kept off the user's screen."""
+    import logging
+    with caplog.at_level(logging.WARNING):
+        scene_plot.save_scene(tmp_path / "s.pdf", _lis("string"))
+    data = (tmp_path / "s.pdf").read_bytes()
+    assert b"/FontFile2" in data and b"/Type3" not in data
+    assert not [r for r in caplog.records if r.name.startswith("fontTools")]
+
+
 def test_unknown_suffix_is_refused(tmp_path):
     with pytest.raises(ValueError, match="unknown image format '.xyz'"):
         scene_plot.save_scene(tmp_path / "s.xyz", _lis("string"))

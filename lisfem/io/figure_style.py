@@ -12,8 +12,8 @@ optional extra ``[plot]``).
 
 The style: serif text with mathtext in Computer Modern (``mathtext.fontset = "cm"``, no LaTeX
 installation needed), 9 pt labels, inward ticks on all four sides, thin lines, no grid,
-vector text kept as text (``svg.fonttype = "none"``, ``pdf.fonttype = 42``: TrueType, so
-editors can change it). matplotlib's own style sheets would need a file on disk; a dict is
+vector text kept as text (``svg.fonttype = "none"``; ``pdf.fonttype = 42``: TrueType, so
+editors can change it and journals that refuse Type 3 fonts take it). matplotlib's own style sheets would need a file on disk; a dict is
 the smallest.
 """
 
@@ -100,7 +100,16 @@ def save_figure(fig, path, dpi: float | None = None) -> str:
     """Write ``fig`` to ``path``, the format by its suffix (``.pdf``/``.svg`` vector, ``.png``
     raster at ``dpi``, default the figure's); returns the suffix. Saved inside
     :func:`figure_style`, so the style's save settings apply."""
+    import logging
     suffix = check_suffix(path)
-    with figure_style():
-        fig.savefig(path, **({} if dpi is None else {"dpi": dpi}))
+    # fontTools, embedding the TrueType fonts in a PDF, logs a warning per font that its
+    # timestamps predate 1970 (DejaVu's do); harmless, so quiet for the save
+    quiet = logging.getLogger("fontTools.ttLib.tables._h_e_a_d")
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)
+    try:
+        with figure_style():
+            fig.savefig(path, **({} if dpi is None else {"dpi": dpi}))
+    finally:
+        quiet.setLevel(level)
     return suffix
