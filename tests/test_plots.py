@@ -115,6 +115,31 @@ def test_lis_scene_whole_named_titled_with_ridge_inset():
         fig.canvas.draw()         # renders (the mathtext parses)
 
 
+def test_any_kind_names_titles_and_zooms_through_its_hooks():
+    """The core knows no LIS word: a kind registered by hand gives a scene its legend names,
+    title, inset and symbols."""
+    from lisfem.model import kinds
+    kind = kinds.register(kinds.ProblemKind(
+        name="test_drop", matches=lambda s: s.metadata.get("kind") == "sessile_drop",
+        labels={"volume": r"\mathcal{V}"},
+        scene_figure=lambda s: dict(title="My drop", names={"surface": "liquid-air"},
+                                    zoom=[(0.5, 0.9, -0.05, 0.2)])))
+    try:
+        scene = catalogue.sessile_drop("string", resolution=8)
+        scene = scene.__class__(**{**scene.__dict__, "interface_names": ("surface", "other"),
+                                   "edge_interface": np.r_[np.zeros(4, int), np.ones(4, int)]})
+        fig, ax = _plot(scene)
+        assert ax.get_title() == "My drop" and len(ax.child_axes) == 1
+        assert [t.get_text() for t in ax.get_legend().get_texts()] == ["liquid-air", "other"]
+        (x0, x1), (y0, y1) = ax.child_axes[0].get_xlim(), ax.child_axes[0].get_ylim()
+        slack = 0.01 * (0.9 - 0.5)     # the box, widened to the inset's shape, holds the zoom
+        assert x0 < 0.5 + slack and x1 > 0.9 - slack and y0 < -0.05 + slack and y1 > 0.2 - slack
+        assert labels.axis_label("volume", sweep_plot.symbols()) == r"$\mathcal{V}$"
+    finally:
+        kinds._KINDS.pop(kind.name)
+    assert sweep_plot.symbols().get("volume") is None
+
+
 def test_axisymmetric_ticks_read_the_radius_on_both_sides():
     fig, ax = _plot(catalogue.sessile_drop("axisymmetric", resolution=8))
     fig.canvas.draw()
