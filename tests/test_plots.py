@@ -259,7 +259,7 @@ def test_line_plot_has_error_bars_from_the_error_columns(tmp_path):
     res = SimpleNamespace(rows=_rows(), parameter="oil_volume", parameters=())
     fig = sweep_plot.plot_sweep(res, tmp_path / "line.svg", quantity="theta_app",
                                 title=r"$\theta_{\rm o} = 40^\circ$")
-    assert fig.get_suptitle() == r"$\theta_{\rm o} = 40^\circ$"
+    assert fig._suptitle.get_text() == r"$\theta_{\rm o} = 40^\circ$"   # 3.6: no get_suptitle
     ax, eax = fig.axes          # the bars are too small to see: the error's panel below
     assert ax.get_ylabel() == r"$\theta_{\rm app}$ ($^\circ$)"
     assert eax.get_xlabel() == r"$V_{\rm o}$"         # the LIS kind's symbol
