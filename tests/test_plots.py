@@ -5,6 +5,7 @@ scene; no solve is needed to check what is drawn)."""
 
 import json
 import math
+from dataclasses import replace
 import os
 import subprocess
 import sys
@@ -120,14 +121,15 @@ def test_any_kind_names_titles_and_zooms_through_its_hooks():
     title, inset and symbols."""
     from lisfem.model import kinds
     kind = kinds.register(kinds.ProblemKind(
-        name="test_drop", matches=lambda s: s.metadata.get("kind") == "sessile_drop",
+        name="test_drop", matches=lambda s: s.metadata.get("kind") == "test_plot_drop",
         labels={"volume": r"\mathcal{V}"},
         scene_figure=lambda s: dict(title="My drop", names={"surface": "liquid-air"},
                                     zoom=[(0.5, 0.9, -0.05, 0.2)])))
     try:
         scene = catalogue.sessile_drop("string", resolution=8)
-        scene = scene.__class__(**{**scene.__dict__, "interface_names": ("surface", "other"),
-                                   "edge_interface": np.r_[np.zeros(4, int), np.ones(4, int)]})
+        scene = replace(scene, interface_names=("surface", "other"),
+                        edge_interface=np.r_[np.zeros(4, int), np.ones(4, int)],
+                        metadata={**scene.metadata, "kind": "test_plot_drop"})
         fig, ax = _plot(scene)
         assert ax.get_title() == "My drop" and len(ax.child_axes) == 1
         assert [t.get_text() for t in ax.get_legend().get_texts()] == ["liquid-air", "other"]
@@ -327,7 +329,7 @@ def test_real_sweep_plot_end_to_end(tmp_path):
     res = lisfem.sweep(lisfem.free_bubble, "volume", [2.0, 3.0, 4.0],
                        fixed=dict(model="string"), accuracy=1e-4)
     assert all(r["success"] for r in res.rows)
-    fig = sweep_plot.plot_sweep(res, tmp_path / "b.png", dpi=50)
+    fig = sweep_plot.plot_sweep(res, tmp_path / "b.png", quantity="energy", dpi=50)
     ax = fig.axes[0]
     assert ax.get_ylabel() == "energy" and fig.axes[-1].get_xlabel() == "volume"
     bars = [c for c in ax.containers if c.__class__.__name__ == "ErrorbarContainer"]
