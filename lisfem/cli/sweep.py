@@ -40,8 +40,8 @@ def add_parser(sub):
                    "dask.distributed scheduler (pip install 'lisfem[distributed]')")
     s.add_argument("--arclength", action="store_true", help="pseudo-arclength continuation "
                    "from START towards STOP, through folds (one parameter)")
-    s.add_argument("--plot", metavar="OUT.png", help="line plot (one parameter) or labelled "
-                   "heat map with contours (two)")
+    s.add_argument("--plot", metavar="OUT.png", help="line plot with error bars (one "
+                   "parameter) or labelled heat map with its error map (two); .pdf/.svg: vector")
     add_verbosity(s)
     return s
 
@@ -165,7 +165,7 @@ def command(args, out) -> int:
                          resume=True, force=args.force, settings=settings,
                          options=accuracy_options(args), element=sweep_element(args))
     if args.plot:
-        from lisfem.studies.sweep_plot import plot_sweep
+        from lisfem.io.sweep_plot import plot_sweep
         plot_sweep(res, args.plot)
     if not args.quiet:   # a summary in degrees; the CSV has every column (radians)
         deg = degree_columns()
@@ -238,7 +238,7 @@ def grid_command(args, out, values, ranges) -> int:
         if client is not None:
             client.close()
     if args.plot:
-        from lisfem.studies.sweep_plot import plot_sweep
+        from lisfem.io.sweep_plot import plot_sweep
         plot_sweep(res, args.plot)
     if not args.quiet:
         deg = degree_columns()
