@@ -13,9 +13,9 @@ and bilinear in (x, y), is added exactly). Exact minimiser: the spherical cap of
 
 The contact line: the contact vertices' ``z`` is eliminated (``z = 0`` is linear, so eliminating
 it is the level-set row solved exactly; the row's multiplier, the wall's normal force on a vertex,
-is the z-component of the KKT residual there and is reported), their (x, y) are free. The other
-vertices must stay in ``z >= 0`` (a one-sided wall: a trial point below it is rejected by the line
-search, and a result with a vertex on the wall is not reported as converged).
+is the z-component of the KKT residual there, ``check_state``), their (x, y) are free. The other
+vertices must stay in ``z >= 0`` (a one-sided wall: the ``fixed`` solver's line search rejects a
+trial point below it, and a level with a free vertex on the plane is not counted as converged).
 
 Two solvers (``--solver``):
 
@@ -48,10 +48,16 @@ creating an edge between two contact vertices) with a new solve until no edge fl
 Every end state is checked on the full discrete energy: ``res_all`` (relative KKT residual over
 every free coordinate), ``neg`` (the number of negative eigenvalues of the reduced Hessian on the
 tangent space of the volume row, by the inertia of the bordered matrix; ``0`` is the true-minimum
-test) and ``lam_min`` (the smallest eigenvalue there, by shift-invert Lanczos about 0, which finds
-the eigenvalues nearest 0 of either sign). Note: ``proto_surface_tangential.reduced_eigs`` asks
+test) and ``lam_min`` (the eigenvalue nearest 0 there, of either sign, by shift-invert Lanczos
+about 0: the smallest one when ``neg`` is 0). Note: ``proto_surface_tangential.reduced_eigs`` asks
 for the *largest* eigenvalues of the shifted inverse, so it cannot see a negative eigenvalue below
 its shift (measured: it reported +4.0e-6 at a saddle with five negative eigenvalues).
+
+``--diagnose`` follows the stalled levels of the ``cube`` start (45 deg at 320 facets, 90 deg at
+1,280) iterate by iterate: residual, negative eigenvalues and where their modes live (first row
+of vertices above the line, tangential part), the thinnest facet; then the ``fixed`` solver from
+the same state, the same level after ``re``, the contact energy's derivatives against central
+differences, and the sphere's minima of tables 3 and 5 under the inertia test.
 
 Usage: ``python benchmarks/proto_surface_contact.py [--max-level 3] [--angles 90,45]
 [--solver fixed|legacy] [--start re|cube] [--diagnose]``.
@@ -388,15 +394,18 @@ def table(max_level, angles, solver, start):
                 v, f = pt.refine(v, f)
             v, f, mesh, info, nit, flips = solve_level(v, f, theta, solver)
             r, p, E, _V, neg, lam, _fz = check_state(mesh, v)
-            ok = info["status"] == "converged" and neg == 0
+            minz = float(v[~mesh.on, 2].min())
+            ok = info["status"] == "converged" and neg == 0 and minz > 0.0
+            if info["status"] == "converged" and not ok:
+                info["status"] = "saddle" if neg else "on the wall" if minz <= 0 else "neg unknown"
             Es.append(E if ok else float("nan"))
             d1 = Es[-2] - E_ex if len(Es) > 1 else float("nan")
-            order = math.log(d1 / (E - E_ex)) / math.log(2.0) if d1 * (E - E_ex) > 0 else math.nan
+            order = (math.log(d1 / (E - E_ex)) / math.log(2.0)
+                     if ok and d1 * (E - E_ex) > 0 else math.nan)   # h halves per level
             r1 = (4 * Es[-1] - Es[-2]) / 3 if len(Es) > 1 else float("nan")
             R1.append(r1)
             r2 = (16 * R1[-1] - R1[-2]) / 15 if len(R1) > 2 else float("nan")
             a_mean, a_area = contact_radius(v, mesh.on)
-            minz = float(v[~mesh.on, 2].min())
             print(f"{theta:>3.0f} {L:>2} {mesh.m:>6} {info['status']:>18} {nit:>6} {flips:>3} "
                   f"{E:>15.12f} {(E - E_ex) / E_ex:>9.2e} {order:>5.2f} "
                   f"{(r1 - E_ex) / E_ex:>8.1e} {(r2 - E_ex) / E_ex:>8.1e} "
@@ -416,17 +425,27 @@ def dense_reduced_eigs(H, c):
     return lam, Z @ vec
 
 
-def corner_share(mesh, v, vec_free):
-    """Fraction of a mode's squared norm on vertices within 2 h of the contact vertices of
-    valence 4 (the cube's bottom corners; every other contact vertex has 3 facets)."""
-    on = mesh.on
-    val = np.bincount(mesh.f.ravel(), minlength=mesh.n)
-    corners = np.flatnonzero(on & (val == 4))
+def first_row(mesh):
+    """The vertices off the plane that share a facet with a contact vertex (the first row)."""
+    row = np.zeros(mesh.n, bool)
+    row[mesh.f[mesh.on[mesh.f].any(axis=1)].ravel()] = True
+    return row & ~mesh.on
+
+
+def mode_where(mesh, v, vec_free):
+    """Where a mode of the reduced Hessian lives: its squared-norm share on the contact
+    vertices and on the first row, its tangential fraction (the part within the surface, by the
+    vertex normals) and the azimuth (deg) of its largest vertex (the cube's corners are at
+    +-45 and +-135)."""
     full = np.zeros(3 * mesh.n)
     full[mesh.free] = vec_free
-    u2 = (full.reshape(-1, 3) ** 2).sum(axis=1)
-    d = np.linalg.norm(v[:, None, :] - v[None, corners, :], axis=2).min(axis=1)
-    return float(u2[d < 2.0 * mesh.h(v)].sum() / u2.sum()), len(corners)
+    u = full.reshape(-1, 3)
+    u2 = (u ** 2).sum(axis=1)
+    nrm = mesh.normals(v)
+    tang = 1.0 - float((np.einsum("ij,ij->i", u, nrm) ** 2).sum() / u2.sum())
+    k = int(np.argmax(u2))
+    return (float(u2[mesh.on].sum() / u2.sum()), float(u2[first_row(mesh)].sum() / u2.sum()),
+            tang, math.degrees(math.atan2(v[k, 1], v[k, 0])))
 
 
 def check_contact_hessian(theta=45.0, seed=3):
@@ -463,10 +482,13 @@ def _state_line(mesh, f, vn, label):
     extra = ""
     if neg:
         lamd, vecd = dense_reduced_eigs(H, gV[fr])
-        share, nc = corner_share(mesh, vn, vecd[:, 0])
-        extra = (f" lowest {lamd[0]:.1e}, {100 * share:.0f}% of its norm within 2h of the "
-                 f"{nc} corners")
-    print(f"  {label:>24} res_all {r:.1e} E {E:.12f} neg {neg} lam_min {lam:.2e} "
+        parts = []
+        for j in range(min(neg, 4)):
+            on_share, row_share, tang, az = mode_where(mesh, vn, vecd[:, j])
+            parts.append(f"{lamd[j]:.1e} ({100 * row_share:.0f}% first row, "
+                         f"{100 * on_share:.0f}% line, {100 * tang:.0f}% tangential, at {az:.0f})")
+        extra = "; lowest: " + ", ".join(parts)
+    print(f"  {label:>28} res_all {r:.1e} E {E:.12f} neg {neg} lam_min {lam:.2e} "
           f"(reduced_eigs: {old:.2e}); thinnest facet {ang[i]:.1f} deg, contact vertices in it "
           f"{int(mesh.on[f[i]].sum())}{extra}", flush=True)
 
@@ -486,6 +508,9 @@ def diagnose():
             if L < level:
                 v, _ = pt.newton(mesh, v, method="tshift", max_iter=100)
         v0 = v
+        print(f"  {mesh.n} vertices: {int(mesh.on.sum())} on the contact line, "
+              f"{int(first_row(mesh).sum())} in the first row; "
+              f"{int(mesh.on[f].any(axis=1).sum())} facets touch the line")
         for n in probes:
             vn, info = pt.newton(mesh, v0, method="tshift", max_iter=n) if n else (v0, None)
             _state_line(mesh, f, vn, f"legacy, {n} its" + (f" ({info['status']})" if n else ""))
@@ -493,6 +518,30 @@ def diagnose():
             for n in (8, 12, 100):
                 vn, info = newton_fixed(mesh, v0, max_iter=n)
                 _state_line(mesh, f, vn, f"fixed, {n} its ({info['status']})")
+        # the repair: mound.fe's re on this level (contact edges halved), then the same solve
+        vr, fr_ = refine_contact_edges(v0, f)
+        vr, fr_, mr, info, nit, flips = solve_level(vr, fr_, theta, "legacy")
+        _state_line(mr, fr_, vr, f"re, legacy {nit} its, {flips} flips ({info['status']})")
+    sphere_inertia()
+
+
+def sphere_inertia(levels=(1, 2, 3)):
+    """The sphere's minima of tables 3 and 5 under the inertia test (and both eigenvalue
+    estimates)."""
+    print("\nThe icosphere's discrete minima (full Newton), inertia of the reduced Hessian:")
+    for L in levels:
+        v0, f = pt.icosphere(L)
+        mesh = pt.Mesh(v0, f)
+        v, info = pt.newton(mesh, v0 * pt.R_EXACT, method="full")
+        r, p, _A, _V = pt.residuals(mesh, v, 1.0)
+        _, _, _gA, gV, HA, HV, _ = mesh.evaluate(v)
+        fr = mesh.free
+        H = (HA - p * HV)[fr][:, fr].tocsc()
+        _lu, neg = bordered_ldl(H, gV[fr])
+        lam = min_reduced_eig(H, gV[fr])[0]
+        old = pt.reduced_eigs(H.tocsr(), gV[fr], k=2)[0][0]
+        print(f"  L {L} facets {mesh.m} {info['status']} res_all {r:.1e} neg {neg} lam_min "
+              f"{lam:.3e} (reduced_eigs: {old:.3e})", flush=True)
 
 
 def main():

@@ -51,6 +51,8 @@ Tables printed:
    order, and Richardson extrapolation over the levels (h^2, then h^2 and h^4).
 6. (``--tables 6``) A drop of volume 1 on the plane z = 0 at 90 and 45 deg, Surface Evolver's
    contact edge integral, coarse to fine from mound.fe's open cube, against the exact cap.
+   Kept as first measured (it stalls on the finer levels); ``proto_surface_contact.py`` measures
+   why (saddles of the start mesh's first row) and the fix.
 
 Also ``--dump FILE``: the energy of the vertices of a Surface Evolver dump of mound.fe (facet
 areas plus the contact edge integral of its constraint 1) against the dump's total energy: the
@@ -432,7 +434,9 @@ def _area_only(mesh, v):
 def reduced_eigs(H, c, k=4, sigma=None):
     """Smallest (shift-invert through the bordered solve) and largest eigenvalues of H on c^perp.
 
-    Returns (smallest k ascending, largest, eigenvectors of the smallest)."""
+    Returns (smallest k ascending, largest, eigenvectors of the smallest). Asking for the largest
+    eigenvalues of the shifted inverse, it sees only eigenvalues above the shift: a negative one
+    is missed (``proto_surface_contact.bordered_ldl`` counts them by inertia)."""
     nd = H.shape[0]
     cn = c / np.linalg.norm(c)
 
