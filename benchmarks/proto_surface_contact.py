@@ -33,7 +33,7 @@ Two solvers (``--solver``):
   followed. The step itself comes from the pivoted solve (the unpivoted LDL^T is for the count
   only: its solves were measured to stop the residual at 1e-9). No vertex moves more than h/2
   per step (h the mean edge length); Armijo backtracking on the energy after projection back
-  onto the volume (below a residual of 1e-6, a step that halves the residual is taken: the
+  onto the volume (below a residual of 1e-6, a step that lowers the residual by 10% is taken: the
   energy's change is then at round-off); both shifts are divided by 4 after each step and
   ``lev`` is raised by 4 only when backtracking shortened the step (the h/2 bound alone leaves
   it).
@@ -59,8 +59,13 @@ of vertices above the line, tangential part), the thinnest facet; then the ``fix
 the same state, the same level after ``re``, the contact energy's derivatives against central
 differences, and the sphere's minima of tables 3 and 5 under the inertia test.
 
+Level 0 at an angle other than 90 deg is reached by continuation in the angle from 90 deg (steps
+of at most 15 deg; ``--no-continuation`` solves it directly). ``--perturb EPS:SEED`` perturbs the
+start vertices by a relative ``EPS`` (the plane's ``z = 0`` is kept exactly).
+
 Usage: ``python benchmarks/proto_surface_contact.py [--max-level 3] [--angles 90,45]
-[--solver fixed|legacy] [--start re|cube] [--diagnose]``.
+[--solver fixed|legacy] [--start re|cube] [--no-continuation] [--perturb EPS:SEED]
+[--diagnose]``.
 """
 
 from __future__ import annotations
@@ -179,10 +184,13 @@ def equiangulate_contact(v, f, on, max_rounds=50):
 
 def cap_mesh(v, f, theta):
     """The cap's unknowns: contact vertices' z eliminated; gauge: x, y of the top vertex and y
-    of the contact vertex of largest x pinned (translations in the plane, rotation about z)."""
+    of the first contact vertex (lowest index: refinement keeps indices) pinned (translations in
+    the plane, rotation about z). The choice must not hang on ties broken by round-off: the
+    energy's minimum does not depend on it, but ``lam_min`` of the pinned Hessian does (by 2% at
+    24 facets: another rotation gauge), while the inertia does not."""
     on = contact_vertices(v)
-    top = int(np.argmax(v[:, 2] - 1e-9 * (v[:, 0] ** 2 + v[:, 1] ** 2)))
-    c = int(np.argmax(np.where(on, v[:, 0], -np.inf)))
+    top = int(np.argmax(np.round(v[:, 2] - 1e-9 * (v[:, 0] ** 2 + v[:, 1] ** 2), 9)))
+    c = int(np.flatnonzero(on)[0])
     pinned = sorted(set((3 * np.flatnonzero(on) + 2).tolist() + [3 * top, 3 * top + 1, 3 * c + 1]))
     be = pt.boundary_edges(f)
     mesh = pt.Mesh(v, f, pinned=pinned, extra=pt.ContactEnergy(be, len(v), theta))
@@ -230,17 +238,55 @@ def min_reduced_eig(H, c, k=3):
     return np.sort(1.0 / nu)
 
 
+def gauge_rows(v, idx):
+    """The rigid motions of a cap on the plane (translations in x and y, rotation about z) as
+    columns (len(idx), 3) over the coordinates ``idx`` of ``v.ravel()``."""
+    n = len(v)
+    cols = np.zeros((3 * n, 3))
+    cols[0::3, 0] = 1.0
+    cols[1::3, 1] = 1.0
+    cols[0::3, 2], cols[1::3, 2] = -v[:, 1], v[:, 0]
+    return cols[idx]
+
+
+def projected_eigs(H, C, k=3):
+    """The k eigenvalues of H nearest 0 on the complement of the columns of C (shift-invert
+    about 0 through pivoted solves of the bordered matrix [[H, C], [C^T, 0]])."""
+    n, m = C.shape
+    B = sp.bmat([[H, sp.csc_matrix(C)], [sp.csc_matrix(C.T), None]]).tocsc()
+    Q, _ = np.linalg.qr(C)
+    piv = spla.splu(B, permc_spec="COLAMD")
+
+    def proj(x):
+        return x - Q @ (Q.T @ x)
+
+    def inv(x):
+        return proj(piv.solve(np.concatenate([proj(x), np.zeros(m)]))[:n])
+
+    op = spla.LinearOperator((n, n), matvec=inv, dtype=float)
+    nu = spla.eigsh(op, k=k, which="LM", tol=1e-10, return_eigenvectors=False)
+    return np.sort(1.0 / nu)
+
+
 def check_state(mesh, v):
-    """(res_all, pressure, energy, volume, negative eigenvalues, lam_min, wall force max)."""
+    """(res_all, pressure, energy, volume, negative eigenvalues, lam_min, wall force max).
+
+    ``neg`` counts on the solver's unknowns (pinned gauge, the volume row bordering): at a
+    stationary point the rigid motions are null directions, so the count does not depend on
+    the gauge. ``lam_min`` does, on pinned coordinates (pinning leaves soft near-rigid modes),
+    so it is taken on every coordinate but the contact vertices' z with the volume row and the
+    three rigid motions as bordering rows: a minimum and its images under the mesh's symmetries
+    (equal energies, reached by different paths) then give the same number."""
     r, p, E, V = pt.residuals(mesh, v, 1.0)
     _, _, gA, gV, HA, HV, _ = mesh.evaluate(v)
     fr = mesh.free
-    H = (HA - p * HV)[fr][:, fr].tocsc()
-    _lu, neg = bordered_ldl(H, gV[fr])
-    lam = min_reduced_eig(H, gV[fr])
+    HL = HA - p * HV
+    _lu, neg = bordered_ldl(HL[fr][:, fr].tocsc(), gV[fr])
+    idx = np.setdiff1d(np.arange(3 * mesh.n), 3 * np.flatnonzero(mesh.on) + 2)
+    lam = projected_eigs(HL[idx][:, idx].tocsc(), np.column_stack([gV[idx], gauge_rows(v, idx)]))
     # the plane's multiplier per contact vertex (force the wall exerts, along +z)
     fz = (gA - p * gV).reshape(-1, 3)[mesh.on, 2]
-    return r, p, E, V, neg, float(lam.min()), float(np.abs(fz).max())
+    return r, p, E, V, neg, float(lam[np.argmin(np.abs(lam))]), float(np.abs(fz).max())
 
 
 def contact_radius(v, on):
@@ -323,7 +369,7 @@ def newton_fixed(mesh, v, V0=1.0, tol=1e-10, max_iter=200, mu0=1.0, inertia_by="
                 if Et <= E + 1e-4 * alpha * desc:
                     accepted = True
                     break
-                if r < 1e-6 and pt.residuals(mesh, vt, V0)[0] < 0.5 * r:
+                if r < 1e-6 and pt.residuals(mesh, vt, V0)[0] < 0.9 * r:
                     # the energy's change is near round-off here: the residual decides
                     accepted = True
                     break
@@ -376,11 +422,21 @@ def start_mesh(start):
     return refine_contact_edges(v, f) if start == "re" else (v, f)
 
 
-def table(max_level, angles, solver, start):
-    print(f"\nTable 6 ({solver} solver, start {start}). Drop on z = 0, volume 1, coarse to fine "
-          "(1->4 refinement, equiangulation after each solve); 'neg' = negative eigenvalues of "
-          "the reduced Hessian (0: a true minimum)")
-    print(f"{'th':>3} {'L':>2} {'facets':>6} {'status':>18} {'nit':>6} {'fl':>3} {'energy':>15} "
+def coarse_path(theta, step=15.0):
+    """Contact angles of the coarse level's continuation: from 90 deg to ``theta`` in steps of
+    at most ``step`` (the 24-facet start is far from a 45 deg cap: solved there directly, the
+    outcome was measured to hang on round-off, see ``--perturb``)."""
+    n = max(1, math.ceil(abs(90.0 - theta) / step))
+    return [90.0 + (theta - 90.0) * i / n for i in range(n + 1)] if theta != 90.0 else [90.0]
+
+
+def table(max_level, angles, solver, start, continuation=True, perturb=None):
+    print(f"\nTable 6 ({solver} solver, start {start}, level 0 "
+          f"{'by continuation from 90 deg' if continuation else 'solved directly'}"
+          f"{f', perturbed {perturb[0]:g}:{perturb[1]}' if perturb else ''}). Drop on z = 0, "
+          "volume 1, coarse to fine (1->4 refinement, equiangulation after each solve); 'neg' = "
+          "negative eigenvalues of the reduced Hessian (0: a true minimum)")
+    print(f"{'th':>3} {'L':>2} {'facets':>6} {'status':>18} {'nit':>10} {'fl':>3} {'energy':>15} "
           f"{'rel.err':>9} {'ord':>5} {'Rich2':>8} {'Rich24':>8} {'P rel':>9} {'a rel':>9} "
           f"{'aA rel':>9} {'res_all':>8} {'neg':>3} {'lam_min':>9} {'minang':>6} {'minz':>6} "
           f"{'lev':>7} {'cap':>3} {'time':>6}")
@@ -388,11 +444,19 @@ def table(max_level, angles, solver, start):
         E_ex, P_ex = pt.cap_exact(theta)
         a_ex = 2.0 / P_ex * math.sin(math.radians(theta))
         v, f = start_mesh(start)
+        if perturb is not None:      # relative round-off perturbation, the plane's z kept at 0
+            eps, seed = perturb
+            v = v * (1.0 + eps * np.random.default_rng(seed).standard_normal(v.shape))
         Es, R1 = [], []
         for L in range(max_level + 1):
             if L:
                 v, f = pt.refine(v, f)
-            v, f, mesh, info, nit, flips = solve_level(v, f, theta, solver)
+            path = coarse_path(theta) if (L == 0 and continuation) else [theta]
+            nits = []
+            for th in path:
+                v, f, mesh, info, nit, flips = solve_level(v, f, th, solver)
+                nits.append(nit)
+            nit = ",".join(nits)
             r, p, E, _V, neg, lam, _fz = check_state(mesh, v)
             minz = float(v[~mesh.on, 2].min())
             ok = info["status"] == "converged" and neg == 0 and minz > 0.0
@@ -406,7 +470,7 @@ def table(max_level, angles, solver, start):
             R1.append(r1)
             r2 = (16 * R1[-1] - R1[-2]) / 15 if len(R1) > 2 else float("nan")
             a_mean, a_area = contact_radius(v, mesh.on)
-            print(f"{theta:>3.0f} {L:>2} {mesh.m:>6} {info['status']:>18} {nit:>6} {flips:>3} "
+            print(f"{theta:>3.0f} {L:>2} {mesh.m:>6} {info['status']:>18} {nit:>10} {flips:>3} "
                   f"{E:>15.12f} {(E - E_ex) / E_ex:>9.2e} {order:>5.2f} "
                   f"{(r1 - E_ex) / E_ex:>8.1e} {(r2 - E_ex) / E_ex:>8.1e} "
                   f"{(p - P_ex) / P_ex:>9.2e} {(a_mean - a_ex) / a_ex:>9.2e} "
@@ -550,13 +614,21 @@ def main():
     ap.add_argument("--angles", default="90,45")
     ap.add_argument("--solver", default="fixed", choices=("fixed", "legacy"))
     ap.add_argument("--start", default="re", choices=("re", "cube"))
+    ap.add_argument("--no-continuation", action="store_true",
+                    help="solve level 0 at the final angle directly")
+    ap.add_argument("--perturb", help="EPS:SEED, a relative perturbation of the start vertices")
     ap.add_argument("--diagnose", action="store_true",
                     help="follow the stalled solves of table 6 (start cube) and exit")
     a = ap.parse_args()
     if a.diagnose:
         diagnose()
         return
-    table(a.max_level, [float(t) for t in a.angles.split(",")], a.solver, a.start)
+    pert = None
+    if a.perturb:
+        eps, seed = a.perturb.split(":")
+        pert = (float(eps), int(seed))
+    table(a.max_level, [float(t) for t in a.angles.split(",")], a.solver, a.start,
+          continuation=not a.no_continuation, perturb=pert)
 
 
 if __name__ == "__main__":
