@@ -36,7 +36,7 @@ Two solvers (``--solver``):
   onto the volume (below a residual of 1e-6, a step that lowers the residual by 10% is taken: the
   energy's change is then at round-off); both shifts are divided by 4 after each step and
   ``lev`` is raised by 4 only when backtracking shortened the step (the h/2 bound alone leaves
-  it).
+  it); past 1e10 times the mean Hessian diagonal the solve stops ("line search failed").
 
 Start (``--start``): ``cube``, mound.fe's open cube as table 6 was first measured (its squares
 split in four about their centres: 4 vertices on the contact line, the cube's bottom corners,
@@ -336,6 +336,8 @@ def newton_fixed(mesh, v, V0=1.0, tol=1e-10, max_iter=200, mu0=1.0, inertia_by="
         h = mesh.h(v)
         accepted = backtracked = False
         for _ in range(60):
+            if lev > 1e10 * scale:      # a step of size |g| / lev is no step: give up
+                break
             K = (H + (mu + tx) * T + lev * I).tocsc()
             _lu, neg = bordered_ldl(K, c)
             if neg != 0:        # not the inertia of a minimum (or unknown): shift more
