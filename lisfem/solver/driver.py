@@ -60,8 +60,9 @@ def newton(scene: Scene, *, options: SolverOptions | None = None,
 
     Parameters
     ----------
-    scene : Scene
-        The problem and its mesh.
+    scene : Scene or Surface
+        The problem and its mesh (a :class:`~lisfem.model.surface.Surface` goes to
+        :func:`lisfem.solver.surface_driver.newton`).
     options : SolverOptions, optional
         Tolerances, iteration limit, spacing, stability check
         (:class:`~lisfem.solver.options.SolverOptions`).
@@ -86,6 +87,13 @@ def newton(scene: Scene, *, options: SolverOptions | None = None,
     SolveError
         With ``throw=True``, when the iterations do not converge.
     """
+    if getattr(scene, "model", None) == "surface":     # a Surface: the surface model's driver
+        from lisfem.solver import surface_driver
+        if probe:
+            raise NotImplementedError("newton(probe=) is not implemented for surfaces")
+        return surface_driver.newton(scene, options=options, pressures=pressures, throw=throw,
+                                     tol=tol, vol_rtol=vol_rtol, max_iter=max_iter,
+                                     check_stability=check_stability)
     require_float64()
     opts = SolverOptions.resolve(options, tol=tol, vol_rtol=vol_rtol, max_iter=max_iter,
                                  check_stability=check_stability, spacing=spacing)
@@ -204,8 +212,10 @@ def minimize(scene: Scene, *, options: SolverOptions | None = None, coarse: int 
 
     Parameters
     ----------
-    scene : Scene
-        The problem, with its initial mesh.
+    scene : Scene or Surface
+        The problem, with its initial mesh. A :class:`~lisfem.model.surface.Surface` goes to
+        :func:`lisfem.solver.surface_driver.minimize` (its coarsest mesh refined 1->4
+        ``metadata["refinements"]`` times; ``refine_levels=False``: the given mesh only).
     options : SolverOptions, optional
         The options of every Newton run (:class:`~lisfem.solver.options.SolverOptions`).
     coarse : int, default 8
@@ -244,6 +254,14 @@ def minimize(scene: Scene, *, options: SolverOptions | None = None, coarse: int 
     TypeError, ValueError
         An unknown or out-of-range option.
     """
+    if getattr(scene, "model", None) == "surface":     # a Surface: the surface model's driver
+        from lisfem.solver import surface_driver
+        if start is not None or counts is not None:
+            raise NotImplementedError("minimize(start=, counts=) is not implemented for surfaces")
+        return surface_driver.minimize(scene, options=options, pressures=pressures, throw=throw,
+                                       refinements=None if refine_levels else 0, tol=tol,
+                                       vol_rtol=vol_rtol, max_iter=max_iter,
+                                       check_stability=check_stability)
     require_float64()
     opts = SolverOptions.resolve(options, tol=tol, vol_rtol=vol_rtol, max_iter=max_iter,
                                  check_stability=check_stability, spacing=spacing)

@@ -199,3 +199,98 @@ def make_solution(prob, result: NewtonResult, history, levels, *, nit=None, mess
         contacts=result.contacts,
         probes=tuple(dict(x=p["coords"], energy=p["energy"], pressures=pressures_of(prob, p["nu_b"]))
                      for p in result.probes))
+
+
+@dataclass(frozen=True)
+class SurfaceSolution:
+    """Result of :func:`minimize` / :func:`newton` on a :class:`~lisfem.model.surface.Surface`
+    (the surface model): the field names of :class:`Solution`, for a mesh of triangles.
+
+    Parameters
+    ----------
+    x : (N, 3) array of float
+        Final vertex coordinates (``scene.vertices``).
+    scene : Surface
+        The final mesh.
+    energy : float
+        Total energy E (facet tensions x areas, gravity, ``-P V`` of prescribed pressures).
+    success : bool
+        Converged: the full KKT residual over every free coordinate below ``tol``, every
+        volume at its target, no folded facets.
+    status : int
+        0 converged; the other codes are in :mod:`lisfem.solver.status`.
+    message : str
+        What happened, in words.
+    nit : int
+        Newton iterations, all levels.
+    history : tuple
+        One record per iteration: level, iteration, energy, residual, volume_error, step, shift.
+    pressures : mapping
+        Body name -> pressure ``P = dE*/dV`` (least-squares multiplier at the end state).
+    volumes : mapping
+        Body name -> volume at the end.
+    residual : float
+        Final relative full KKT residual ``|g - J^T P| / |g|``.
+    volume_error : float
+        Final largest relative volume error.
+    levels : tuple, default ()
+        Per level (1->4 refinements): facets, vertices, nit, residual, seconds, min_angle
+        (degrees), min_reduced_eigenvalue, energy.
+    min_reduced_eigenvalue : float, optional
+        Smallest eigenvalue of the reduced Hessian (volume rows' tangent space, rigid motions
+        removed) of the finest level: positive at a strict minimum.
+    warnings : tuple of str, default ()
+        Texts of warnings raised (a saddle, a check that could not be made).
+    kkt : object, optional
+        Factorisation of the last KKT matrix.
+    level_solutions : tuple, default ()
+        One SurfaceSolution per level, coarse to fine (minimize only).
+    """
+
+    x: np.ndarray
+    scene: object
+    energy: float
+    success: bool
+    status: int
+    message: str
+    nit: int
+    history: tuple
+    pressures: Mapping
+    volumes: Mapping
+    residual: float
+    volume_error: float
+    levels: tuple = ()
+    min_reduced_eigenvalue: float | None = None
+    warnings: tuple = ()
+    kkt: object = field(default=None, repr=False, compare=False)
+    level_solutions: tuple = field(default=(), repr=False, compare=False)
+
+    @property
+    def mesh(self):
+        return self.scene
+
+    def __repr__(self) -> str:
+        """A few lines (as :class:`Solution`): status, energy, pressures, volumes, iterations,
+        residual, stability."""
+        from lisfem.model import numfmt
+        sc = self.scene
+
+        def per_body(values):
+            return ", ".join(f"{k} {numfmt.plain(v)}" for k, v in values.items()) or None
+
+        nit = str(self.nit)
+        if self.levels:
+            nit += f" over {len(self.levels)} levels (" + ", ".join(
+                str(lv["facets"]) for lv in self.levels) + " facets)"
+        stab = None if self.min_reduced_eigenvalue is None else \
+            f"smallest reduced-Hessian eigenvalue {numfmt.plain(self.min_reduced_eigenvalue)}"
+        return numfmt.record(
+            f"SurfaceSolution: surface model, {sc.n_facets} facets, {sc.n_vertices} vertices", [
+                ("success", self.success), ("message", self.message),
+                ("energy", numfmt.plain(self.energy)),
+                ("pressures", per_body(self.pressures)), ("volumes", per_body(self.volumes)),
+                ("nit", nit),
+                ("residual", f"{numfmt.plain(self.residual, digits=2)} (volume error "
+                             f"{numfmt.plain(self.volume_error, digits=2)})"),
+                ("stability", stab), ("warnings", "\n".join(self.warnings) or None),
+                ("x", f"{np.shape(self.x)} vertex coordinates; the mesh is .scene")])

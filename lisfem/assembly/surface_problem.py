@@ -1,0 +1,357 @@
+"""Energy, body volumes and gauge rows of a triangulated surface, with exact sparse derivatives.
+
+The surface model's counterpart of :mod:`lisfem.assembly.problem` (one module per model: the
+unknowns, kernels and scatter plans of a :class:`~lisfem.model.surface.Surface` differ from a
+chain's in every array). Per facet, ``q = (x0, y0, z0, x1, y1, z1, x2, y2, z2)`` in loop order;
+the integrands are :mod:`lisfem.model.facets` with ``xp = jax.numpy`` (one source for NumPy and
+JAX); their gradients ``(9,)`` and Hessians ``(9, 9)`` come from JAX autodiff under
+``jax.jit(jax.vmap(...))`` through :class:`lisfem.runtime.kernels.Kernel` (compiled once per
+shape, kept in the on-disk kernel cache), and are scattered into ``scipy.sparse`` with plans
+built once per topology. Facet counts are padded to :func:`~lisfem.assembly.problem.kernel_size`
+batches, so refinement levels share compiled kernels; padded facets sit on three dummy vertices
+forming a unit right triangle and have zero weights, so their values and derivatives are exactly
+zero and finite.
+
+Energy (energy units; lengths in the surface's units)::
+
+    E = sum_f tension_f A_f  +  G sum_b density_b sum_{f in b} s_bf M_f  -  sum_b P_b V_b
+
+``A_f`` the facet area, ``M_f`` its contribution to ``integral z dV`` (gravity, ``z`` up),
+``V_b = sum_{f in b} s_bf C_f`` the body volume (``C_f`` by Surface Evolver's default field
+``(0, 0, z)`` or, with ``symmetric_content``, ``(x, y, z)/3``), ``P_b`` a prescribed pressure.
+Bodies with a target volume are constraint rows; their multipliers are the pressures
+``P_b = dE*/dV_b`` (Lagrangian ``L = E - sum_b nu_b (V_b - V_b^0)``, Surface Evolver's sign).
+
+Unknowns: the coordinates of the free (not ``fixed``) vertices, ``[x0, y0, z0, x1, ...]`` in
+vertex order. A surface without fixed vertices and without constraints has six exact null
+directions (rigid motions); :meth:`SurfaceProblem.gauge_rows` gives the six linear rows that
+remove them (translations, and rotations about the centroid).
+
+Not yet here (issue 33, step 5): level-set constraints on vertices, one-sided walls and the
+constraints' ENERGY / CONTENT edge integrals. A surface that uses any of them is refused with
+a message naming it, never solved without it.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import scipy.sparse as sp
+
+from lisfem.assembly.problem import Linearization, hessian_plan, kernel_size
+from lisfem.model import facets
+from lisfem.model.surface import Surface
+from lisfem.runtime import roundoff
+from lisfem.runtime.kernels import Kernel, jax, jnp
+
+#: the dummy vertices of padded facets: a unit right triangle (area 1/2, finite derivatives)
+_DUMMY = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+def _parts(q):
+    return q[0:3], q[3:6], q[6:9]
+
+
+def _content_function(symmetric: bool):
+    return facets.symmetric_content if symmetric else facets.content
+
+
+@lru_cache(maxsize=None)
+def facet_kernel(symmetric: bool, with_gravity: bool) -> Kernel:
+    """The fused per-facet kernel: ``(energy, dE/dq, content, dC/dq, d2L/dq2)`` of one facet at
+    ``(q, tension, w_grav, w_content)``, with ``energy = tension A + w_grav M`` and the
+    Lagrangian ``L = energy - w_content C`` (``w_content = sum_b s_bf nu_b``, prescribed
+    pressures included)."""
+    content = _content_function(symmetric)
+
+    def energy(q, tension, w_grav):
+        e = tension * facets.area(*_parts(q), xp=jnp)
+        if with_gravity:
+            e = e + w_grav * facets.moment(*_parts(q), xp=jnp)
+        return e
+
+    def cont(q):
+        return content(*_parts(q), xp=jnp)
+
+    def lagrangian(q, tension, w_grav, w_content):
+        return energy(q, tension, w_grav) - w_content * cont(q)
+
+    def full(q, tension, w_grav, w_content):
+        return (energy(q, tension, w_grav), jax.grad(energy)(q, tension, w_grav),
+                cont(q), jax.grad(cont)(q),
+                jax.hessian(lagrangian)(q, tension, w_grav, w_content))
+
+    return Kernel(jax.vmap(full), key=("surface facet", bool(symmetric), bool(with_gravity)))
+
+
+@lru_cache(maxsize=None)
+def facet_first_kernel(symmetric: bool, with_gravity: bool) -> Kernel:
+    """Values and the content gradient only, ``(energy, content, dC/dq)`` per facet: what a
+    line search and the volume projection need, without the ``(9, 9)`` Hessians."""
+    content = _content_function(symmetric)
+
+    def energy(q, tension, w_grav):
+        e = tension * facets.area(*_parts(q), xp=jnp)
+        if with_gravity:
+            e = e + w_grav * facets.moment(*_parts(q), xp=jnp)
+        return e
+
+    def cont(q):
+        return content(*_parts(q), xp=jnp)
+
+    def first(q, tension, w_grav):
+        return energy(q, tension, w_grav), cont(q), jax.grad(cont)(q)
+
+    return Kernel(jax.vmap(first), key=("surface facet first", bool(symmetric),
+                                        bool(with_gravity)))
+
+
+def _unsupported(surface: Surface) -> list:
+    """What the surface uses that this assembly does not implement yet (step 5)."""
+    out = []
+    used = sorted({c for cs in surface.vertex_constraints for c in cs}
+                  | {c for cs in surface.edge_constraints for c in cs})
+    if used:
+        names = ", ".join(repr(surface.constraints[c].name) for c in used)
+        out.append(f"constraints on vertices or edges ({names}): level-set rows, walls and "
+                   "their ENERGY/CONTENT edge integrals are not implemented for surfaces yet")
+    return out
+
+
+class SurfaceProblem:
+    """A surface's topology compiled once: unknowns, padded facet arrays, kernels, scatter plans.
+
+    Create one per topology (mesh); evaluate it at any coordinates ``(N, 3)`` of that topology.
+
+    Parameters
+    ----------
+    surface : Surface
+        The problem and its mesh.
+
+    Raises
+    ------
+    NotImplementedError
+        The surface uses level-set constraints, walls or constraint edge integrals (not yet
+        implemented for surfaces), named in the message.
+    ValueError
+        A body with neither a target volume nor a prescribed pressure and a density (nothing
+        would hold its volume), or no facet at all.
+    """
+
+    def __init__(self, surface: Surface):
+        if getattr(surface, "model", None) != "surface":
+            raise TypeError(f"SurfaceProblem needs a Surface, got {type(surface).__name__}")
+        missing = _unsupported(surface)
+        if missing:
+            raise NotImplementedError("; ".join(missing))
+        if surface.n_facets == 0:
+            raise ValueError("the surface has no facets")
+        self.surface = surface
+        nv, nf = surface.n_vertices, surface.n_facets
+        self.nv, self.nf = nv, nf
+        self.free = ~np.asarray(surface.fixed, dtype=bool)
+        free_idx = np.flatnonzero(self.free)
+        dof = -np.ones((nv + 3, 3), dtype=np.int64)          # three dummy vertices at the end
+        dof[free_idx] = 3 * np.arange(len(free_idx))[:, None] + np.arange(3)[None, :]
+        self.dof = dof
+        self.n = 3 * len(free_idx)
+        self.nk = kernel_size(nf)
+        fv = np.empty((self.nk, 3), dtype=np.int64)
+        fv[:nf] = surface.facet_vertices
+        fv[nf:] = nv + np.arange(3)[None, :]
+        self._fv = fv
+        self.tension = np.zeros(self.nk)
+        self.tension[:nf] = surface.facet_tension
+
+        # bodies: a target volume is a constraint row, a prescribed pressure the energy -P V
+        bodies = surface.bodies
+        self.all_body_names = tuple(b.name for b in bodies)
+        self.constrained = np.array([j for j, b in enumerate(bodies) if b.pressure is None
+                                     and b.target is not None], dtype=np.int64)
+        self.body_names = tuple(self.all_body_names[j] for j in self.constrained)
+        self.targets = np.array([bodies[j].target for j in self.constrained], dtype=float)
+        self.fixed_pressure = np.array([0.0 if b.pressure is None else float(b.pressure)
+                                        for b in bodies])
+        inc = np.zeros((self.nk, len(bodies)))
+        for j, b in enumerate(bodies):
+            np.add.at(inc[:, j], np.asarray(b.facets, dtype=np.int64),
+                      np.asarray(b.signs, dtype=float))
+        self.incidence = inc
+        dens = np.array([float(b.density) for b in bodies])
+        self.with_gravity = bool(surface.gravity) and bool(np.any(dens))
+        self.w_grav = inc @ (surface.gravity * dens) if self.with_gravity else np.zeros(self.nk)
+        sym = bool(surface.symmetric_content)
+        self._full = facet_kernel(sym, self.with_gravity)
+        self._first = facet_first_kernel(sym, self.with_gravity)
+
+        # scatter plans (topology only): flat positions of the free entries of the per-facet
+        # gradients (F, 9) and Hessians (F, 9, 9), and their global rows and columns
+        fdofs = dof[fv[:nf]].reshape(nf, 9)
+        self.facet_dofs = fdofs
+        ok = fdofs >= 0
+        g_sel = np.flatnonzero(ok)
+        g_idx = fdofs.ravel()[g_sel]
+        self._g_sel, self._g_idx = roundoff.sum_order(g_sel, g_idx)      # LISFEM_PERTURB
+        self._h_sel, self._h_rows, self._h_cols = roundoff.sum_order(*hessian_plan(fdofs))
+        self._vjac_plan = []
+        for j in range(len(bodies)):
+            w9 = np.repeat(inc[:nf, j], 9).reshape(nf, 9)
+            sel = np.flatnonzero(ok & (w9 != 0))
+            self._vjac_plan.append((sel, fdofs.ravel()[sel], w9.ravel()[sel]))
+
+        # edges (mean length h for the step bound) and the gauge
+        self.edges = np.asarray(surface.edges)
+        self.needs_gauge = bool(np.all(self.free)) and not surface.constraints
+
+    # -- coordinates -------------------------------------------------------------------------
+    def pack(self, coords) -> np.ndarray:
+        """The unknowns of vertex coordinates ``coords`` (N, 3): the free rows, flattened."""
+        return np.asarray(coords, dtype=np.float64)[self.free].ravel()
+
+    def unpack(self, X, base=None) -> np.ndarray:
+        """Vertex coordinates ``(N, 3)`` with unknowns ``X`` (fixed rows from ``base``, default
+        the surface's)."""
+        out = np.array(self.surface.vertices if base is None else base, dtype=np.float64)
+        out[self.free] = np.asarray(X, dtype=np.float64).reshape(-1, 3)
+        return out
+
+    def _q(self, coords):
+        P = np.concatenate([np.asarray(coords, dtype=np.float64), _DUMMY])
+        return P[self._fv].reshape(self.nk, 9)
+
+    def mean_edge_length(self, coords) -> float:
+        """``h``: the mean edge length (length units)."""
+        c = np.asarray(coords)
+        return float(np.linalg.norm(c[self.edges[:, 1]] - c[self.edges[:, 0]], axis=1).mean())
+
+    def tension_scale(self) -> float:
+        """The mean ``|tension|`` of the facets that carry one (energy per area): the unit of
+        the Hessian's entries."""
+        t = np.abs(self.tension[: self.nf])
+        t = t[t > 0]
+        return float(t.mean()) if len(t) else 1.0
+
+    # -- evaluation ---------------------------------------------------------------------------
+    def values(self, coords, all_bodies: bool = False, derivatives: bool = False):
+        """``(energy, volumes)`` at ``coords`` (the prescribed pressures' ``-P V`` included in the
+        energy); ``volumes`` of the volume-constrained bodies (``all_bodies``: of every body).
+        With ``derivatives``: also the Jacobian ``(B, n)`` of the constrained volumes."""
+        e, c, gc = (np.asarray(a)[: self.nf] for a in
+                    self._first(self._q(coords), self.tension, self.w_grav))
+        vols = self.incidence[: self.nf].T @ c
+        energy = float(e.sum())
+        if len(vols) and np.any(self.fixed_pressure):
+            energy -= float(self.fixed_pressure @ vols)
+        out = vols if all_bodies else vols[self.constrained]
+        if not derivatives:
+            return energy, out
+        return energy, out, self._volume_jacobian(gc)[self.constrained]
+
+    def _volume_jacobian(self, gc):
+        jac = np.zeros((len(self.all_body_names), self.n))
+        flat = gc.ravel()
+        for j, (sel, idx, sgn) in enumerate(self._vjac_plan):
+            if len(sel):
+                jac[j] = np.bincount(idx, weights=flat[sel] * sgn, minlength=self.n)
+        return jac
+
+    def linearize(self, coords, nu_b) -> Linearization:
+        """Energy, volumes, their gradients and the Hessian of the Lagrangian at multipliers
+        ``nu_b`` (one per volume-constrained body, :attr:`body_names` order) in the unknowns.
+        ``cons`` and ``cons_jac`` are empty (no level sets yet; the gauge rows are apart)."""
+        n = self.n
+        nu_all = self.fixed_pressure.copy()
+        nu_all[self.constrained] = np.asarray(nu_b, dtype=float)
+        w_content = self.incidence @ nu_all if len(nu_all) else np.zeros(self.nk)
+        e, ge, c, gc, he = (np.asarray(a)[: self.nf] for a in self._full(
+            self._q(coords), self.tension, self.w_grav, w_content))
+        grad = np.bincount(self._g_idx, weights=ge.ravel()[self._g_sel], minlength=n)
+        vols = self.incidence[: self.nf].T @ c
+        vjac = self._volume_jacobian(gc)
+        energy = float(e.sum())
+        if len(vols) and np.any(self.fixed_pressure):   # the -P V of prescribed pressures
+            energy -= float(self.fixed_pressure @ vols)
+            grad = grad - self.fixed_pressure @ vjac
+        hess = sp.coo_matrix((he.ravel()[self._h_sel], (self._h_rows, self._h_cols)),
+                             shape=(n, n))
+        cb = self.constrained
+        return Linearization(energy, grad, vols[cb], vjac[cb], np.zeros(0),
+                             sp.coo_matrix((0, n)), hess, all_volumes=vols)
+
+    def vertex_normals(self, coords) -> np.ndarray:
+        """Unit area-weighted vertex normals ``(N, 3)`` (zero at a vertex of no facet)."""
+        c = np.asarray(coords, dtype=np.float64)
+        fv = self._fv[: self.nf]
+        fn = facets.normal(c[fv[:, 0]], c[fv[:, 1]], c[fv[:, 2]], xp=np)
+        vn = np.zeros_like(c)
+        for k in range(3):
+            np.add.at(vn, fv[:, k], fn)
+        length = np.linalg.norm(vn, axis=1, keepdims=True)
+        return np.divide(vn, length, out=np.zeros_like(vn), where=length > 0)
+
+    def tangential_projector(self, coords) -> sp.csr_matrix:
+        """``T`` ``(n, n)``: block diagonal, ``I - n_i n_i^T`` on each free vertex's three
+        unknowns (``n_i`` its unit vertex normal): the tangential directions of the surface."""
+        nrm = self.vertex_normals(coords)[self.free]
+        k = len(nrm)
+        blocks = np.eye(3)[None] - nrm[:, :, None] * nrm[:, None, :]
+        base = 3 * np.arange(k)
+        rows = np.broadcast_to(base[:, None, None] + np.arange(3)[None, :, None], (k, 3, 3))
+        cols = np.broadcast_to(base[:, None, None] + np.arange(3)[None, None, :], (k, 3, 3))
+        return sp.csr_matrix((blocks.ravel(), (rows.ravel(), cols.ravel())),
+                             shape=(self.n, self.n))
+
+    def gauge_rows(self, coords) -> sp.csr_matrix:
+        """The six rigid motions at ``coords`` as rows ``(6, n)`` (``(0, n)`` when a fixed vertex
+        or a constraint already pins the surface): translations ``e_k`` at every vertex, and
+        rotations ``e_k x (x_i - c)`` about the centroid ``c``. A step ``d`` with ``rows @ d = 0``
+        moves no rigid motion; the energy and volumes are invariant under them, so these rows
+        do not change the minimum, and their multipliers vanish at a stationary point."""
+        if not self.needs_gauge:
+            return sp.csr_matrix((0, self.n))
+        c = np.asarray(coords, dtype=np.float64)
+        r = c - c.mean(axis=0)
+        rows = np.zeros((6, self.nv, 3))
+        for k in range(3):
+            e = np.zeros(3)
+            e[k] = 1.0
+            rows[k, :, k] = 1.0
+            rows[3 + k] = np.cross(e[None, :], r)
+        rows = rows.reshape(6, -1)
+        rows /= np.linalg.norm(rows, axis=1, keepdims=True)
+        return sp.csr_matrix(rows)
+
+    def folded_edges(self, coords) -> np.ndarray:
+        """Indices of the edges whose two facets have opposite normals (``n_a . n_b < 0``, a
+        fold of more than 90 degrees between neighbours): the mark of a folded mesh."""
+        c = np.asarray(coords, dtype=np.float64)
+        fv = self._fv[: self.nf]
+        fn = facets.normal(c[fv[:, 0]], c[fv[:, 1]], c[fv[:, 2]], xp=np)
+        fe = np.asarray(self.surface.facet_edges)
+        owner = -np.ones((self.surface.n_edges, 2), dtype=np.int64)
+        count = np.zeros(self.surface.n_edges, dtype=np.int64)
+        for f in range(self.nf):
+            for e in fe[f]:
+                if count[e] < 2:
+                    owner[e, count[e]] = f
+                count[e] += 1
+        two = np.flatnonzero(count == 2)
+        dots = np.einsum("ij,ij->i", fn[owner[two, 0]], fn[owner[two, 1]])
+        return two[dots < 0]
+
+    def min_angle_deg(self, coords) -> float:
+        """The smallest facet angle (degrees)."""
+        c = np.asarray(coords, dtype=np.float64)
+        p = c[self._fv[: self.nf]]
+        out = np.inf
+        for k in range(3):
+            u = p[:, (k + 1) % 3] - p[:, k]
+            w = p[:, (k + 2) % 3] - p[:, k]
+            cs = np.einsum("ij,ij->i", u, w) / (np.linalg.norm(u, axis=1)
+                                                * np.linalg.norm(w, axis=1))
+            out = min(out, float(np.degrees(np.arccos(np.clip(cs, -1.0, 1.0))).min()))
+        return out
+
+
+__all__ = ["SurfaceProblem", "facet_kernel", "facet_first_kernel"]

@@ -1,0 +1,200 @@
+"""The drivers of the surface model: :func:`newton` on the mesh as given and the coarse-to-fine
+:func:`minimize` (1->4 refinements, each level started from the refined converged level below).
+
+``lisfem.newton`` and ``lisfem.minimize`` dispatch here when ``scene.model == "surface"``
+(:mod:`lisfem.solver.driver`). Every converged result carries the true-minimum check
+(:func:`lisfem.solver.tangential.true_minimum_check`); a saddle warns
+(:class:`~lisfem.solver.status.SaddleWarning`) as in the other models.
+"""
+
+from __future__ import annotations
+
+import time
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+
+from lisfem.assembly.surface_problem import SurfaceProblem
+from lisfem.runtime.kernels import require_float64
+from lisfem.solver import tangential
+from lisfem.solver.options import SolverOptions
+from lisfem.solver.solution import SurfaceSolution
+from lisfem.solver.stability import saddle_message
+from lisfem.solver.status import SolveError, status_message
+
+
+def _solution(prob, out, history, levels, *, min_eig=None, warnings=(), level_solutions=(),
+              message=None) -> SurfaceSolution:
+    surface = prob.surface.with_vertices(out.coords)
+    lin = out.lin
+    pressures = {b.name: float(b.pressure) for b in surface.bodies if b.pressure is not None}
+    if out.nu_b is not None:
+        pressures.update(zip(prob.body_names, map(float, out.nu_b)))
+    vols = {} if lin is None else dict(zip(prob.all_body_names, map(float, lin.all_volumes)))
+    return SurfaceSolution(
+        x=surface.vertices, scene=surface,
+        energy=float(lin.energy) if lin is not None else float("nan"),
+        success=out.converged, status=out.status,
+        message=message or status_message(out.status, out.problems),
+        nit=sum(lv["nit"] for lv in levels), history=tuple(history),
+        pressures=MappingProxyType(pressures), volumes=MappingProxyType(vols),
+        residual=float(out.residual), volume_error=float(out.volume_error),
+        levels=tuple(levels), min_reduced_eigenvalue=min_eig, warnings=tuple(warnings),
+        kkt=out.kkt, level_solutions=tuple(level_solutions))
+
+
+def _level(prob, out, seconds, check_stability):
+    """The level's record and its true-minimum check (converged levels only)."""
+    min_eig, msgs = None, []
+    if check_stability and out.converged and out.lin is not None:
+        min_eig = tangential.true_minimum_check(prob, out)
+        if min_eig is None:
+            msgs.append("the true-minimum check could not be made (reduced Hessian eigenvalue "
+                        "not computed)")
+        else:
+            text = saddle_message(min_eig, tangential.gauged(prob, out.coords, out.lin),
+                                  stacklevel=4)
+            if text:
+                msgs.append(text)
+    record = dict(facets=prob.nf, vertices=prob.nv, nit=out.nit, residual=float(out.residual),
+                  seconds=seconds, min_angle=prob.min_angle_deg(out.coords),
+                  min_reduced_eigenvalue=min_eig,
+                  energy=float(out.lin.energy) if out.lin is not None else float("nan"))
+    return record, min_eig, msgs
+
+
+def _raise_if(throw, sol):
+    if throw and not sol.success:
+        raise SolveError(f"{sol.message} (level {len(sol.levels)}, {sol.scene.n_facets} facets, "
+                         f"residual {sol.residual:.3e}, volume error {sol.volume_error:.3e})")
+    return sol
+
+
+def newton(surface, *, options: SolverOptions | None = None, pressures: Mapping | None = None,
+           throw: bool = False, tangential_shift: bool = True, mu0: float = 1.0,
+           tol: float | None = None, vol_rtol: float | None = None, max_iter: int | None = None,
+           check_stability: bool | None = None) -> SurfaceSolution:
+    """Newton/KKT on the surface's mesh as given (no refinement).
+
+    Parameters
+    ----------
+    surface : Surface
+        The problem and its mesh.
+    options : SolverOptions, optional
+        ``tol``, ``vol_rtol``, ``max_iter``, ``check_stability`` (``spacing`` has no meaning for
+        surfaces and is ignored).
+    pressures : mapping, optional
+        Body name -> starting pressure; otherwise least squares.
+    throw : bool, default False
+        Raise :class:`SolveError` instead of returning a failed result.
+    tangential_shift : bool, default True
+        The vanishing tangential shift ``mu_k T`` (:mod:`lisfem.solver.tangential`).
+    mu0 : float, default 1.0
+        Its size at a residual of 1, in units of the facet tension.
+    tol, vol_rtol, max_iter, check_stability : optional
+        Override the fields of ``options``.
+
+    Returns
+    -------
+    SurfaceSolution
+
+    Raises
+    ------
+    SolveError
+        With ``throw=True``, when the iterations do not converge.
+    NotImplementedError
+        The surface uses constraints (not yet implemented for surfaces).
+    """
+    require_float64()
+    opts = SolverOptions.resolve(options, tol=tol, vol_rtol=vol_rtol, max_iter=max_iter,
+                                 check_stability=check_stability)
+    prob = SurfaceProblem(surface)
+    nu = None if pressures is None else np.array([pressures[b] for b in prob.body_names])
+    history: list = []
+    t0 = time.perf_counter()
+    out = tangential.run(prob, surface.vertices, nu, options=opts, history=history,
+                         tangential_shift=tangential_shift, mu0=mu0)
+    record, min_eig, msgs = _level(prob, out, time.perf_counter() - t0, opts.check_stability)
+    return _raise_if(throw, _solution(prob, out, history, [record], min_eig=min_eig,
+                                      warnings=msgs))
+
+
+def minimize(surface, *, options: SolverOptions | None = None, refinements: int | None = None,
+             pressures: Mapping | None = None, throw: bool = False,
+             tangential_shift: bool = True, mu0: float = 1.0, tol: float | None = None,
+             vol_rtol: float | None = None, max_iter: int | None = None,
+             check_stability: bool | None = None) -> SurfaceSolution:
+    """Coarse to fine on a surface: solve the given mesh, refine it 1->4
+    (:func:`lisfem.mesh.triangles.refine`), solve again from the refined equilibrium (and its
+    pressures), ``refinements`` times. A level that fails ends the schedule (reported, with the
+    levels that converged in ``level_solutions``).
+
+    Parameters
+    ----------
+    surface : Surface
+        The problem and its coarsest mesh (a crude start shape: coarse to fine is what makes it
+        converge, docs/surface-model.md table 1).
+    options : SolverOptions, optional
+        As in :func:`newton`.
+    refinements : int, optional
+        1->4 refinements after the first solve; default ``surface.metadata["refinements"]``
+        (set by the builders, e.g. ``free_bubble("surface")``), else 0.
+    pressures, throw, tangential_shift, mu0, tol, vol_rtol, max_iter, check_stability
+        As in :func:`newton`.
+
+    Returns
+    -------
+    SurfaceSolution
+        The finest level reached; ``levels`` and ``level_solutions`` hold every level. The
+        true-minimum check is made on each converged level.
+
+    Raises
+    ------
+    SolveError
+        With ``throw=True``, when a level does not converge.
+    ValueError
+        A negative ``refinements``.
+    """
+    require_float64()
+    opts = SolverOptions.resolve(options, tol=tol, vol_rtol=vol_rtol, max_iter=max_iter,
+                                 check_stability=check_stability)
+    k = int(surface.metadata.get("refinements", 0) if refinements is None else refinements)
+    if k < 0:
+        raise ValueError(f"refinements must be >= 0, not {k}")
+    history: list = []
+    levels: list = []
+    sols: list = []
+    current = surface
+    nu = None
+    out = None
+    prob = SurfaceProblem(current)
+    if pressures is not None:
+        nu = np.array([pressures[b] for b in prob.body_names], dtype=float)
+    for lv in range(k + 1):
+        if lv:
+            from lisfem.mesh.triangles import refine
+            current = refine(prob.surface.with_vertices(out.coords))
+            prob = SurfaceProblem(current)
+        start, t0 = len(history), time.perf_counter()
+        out = tangential.run(prob, current.vertices, nu, options=opts, history=history,
+                             level=lv, tangential_shift=tangential_shift, mu0=mu0)
+        record, min_eig, msgs = _level(prob, out, time.perf_counter() - t0,
+                                       opts.check_stability)
+        levels.append(record)
+        sols.append(_solution(prob, out, history[start:], [record], min_eig=min_eig,
+                              warnings=msgs))
+        if not out.converged:
+            break
+        nu = out.nu_b
+    last = sols[-1]
+    message = last.message
+    if not last.success and len(levels) > 1:
+        message += f" (level {len(levels) - 1} of {k}, {prob.nf} facets)"
+    return _raise_if(throw, _solution(prob, out, history, levels,
+                                      min_eig=last.min_reduced_eigenvalue,
+                                      warnings=last.warnings, level_solutions=sols,
+                                      message=message))
+
+
+__all__ = ["newton", "minimize"]

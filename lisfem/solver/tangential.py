@@ -1,0 +1,243 @@
+"""Newton/KKT for triangulated surfaces: the exact Hessian with a vanishing tangential shift.
+
+One mesh, every coordinate of every free vertex an unknown. A vertex that slides within the
+surface changes the area only at second order in the mesh distortion, so the Hessian is nearly
+singular in the tangential directions (the softest reduced eigenvalue falls as h^4); far from
+equilibrium plain Newton lets vertices slide into folded facets (docs/surface-model.md, "The
+tangential modes (measured)"). Each step here solves the bordered KKT system
+
+    [ H + mu_k T + lev I   G^T   J^T ] [ d   ]   [ -g       ]
+    [ G                    0     0   ] [ w_g ] = [  0       ]
+    [ J                    0     0   ] [ w_b ]   [ -(V - V0) ]
+
+``H`` the exact Hessian of the Lagrangian ``L = E - nu (V - V0)`` (:mod:`lisfem.assembly.
+surface_problem`), ``T`` the per-vertex tangential projector ``I - n n^T`` (unit area-weighted
+vertex normals), ``mu_k = mu0 * tension * min(1, r_k)`` with ``r_k`` the relative KKT residual
+(``mu0 = 1`` in units of the facet tension, as measured), ``G`` the six gauge rows of a free body
+(rigid motions), ``J`` the body volumes' Jacobian; the new pressures are ``nu = -w_b``. Only the
+matrix is shifted, never the gradient, so the fixed points are exactly the stationary points of
+the full discrete energy, and the shift vanishes with the residual (the last steps are Newton's).
+
+Globalisation (as the prototype measured it, benchmarks/proto_surface_tangential.py): a
+Levenberg shift ``lev I`` (from ``1e-3`` of the mean Hessian diagonal, times 4 per retry) when
+the step has non-positive curvature ``d.H d`` or is not a descent direction of the Lagrangian;
+no vertex moves more than ``h/2`` per step (``h`` the mean edge length); backtracking on the
+energy at the target volumes (each trial point projected back onto the volumes by least-norm
+corrections); a step that had to be shortened keeps a shift for the next iteration.
+
+Termination on the FULL KKT residual over all free coordinates,
+``r = |g - J^T nu_ls| / |g|`` with least-squares pressures ``nu_ls``, below ``tol``, and every
+volume within ``vol_rtol`` of its target. The gauge rows' multipliers vanish at any stationary
+point (the energy and volumes are invariant under rigid motions), so they are not part of ``r``.
+A stationary state with folded facets (neighbours with opposite normals) is reported as
+inadmissible, never as converged. Whether it is a minimum is checked by the driver
+(:func:`true_minimum_check`).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import scipy.sparse as sp
+
+from lisfem.assembly.problem import Linearization
+from lisfem.assembly.surface_problem import SurfaceProblem
+from lisfem.runtime import roundoff
+from lisfem.solver.bordered import BorderedKKT, SingularKKT
+from lisfem.solver.options import SolverOptions
+from lisfem.solver.solution import NewtonResult
+from lisfem.solver.stability import reduced_min_eigenvalue
+from lisfem.solver.status import CONVERGED, INADMISSIBLE, LINE_SEARCH, MAX_ITER, NON_FINITE
+
+log = logging.getLogger("lisfem.solver")
+
+#: Levenberg retries per iteration and halvings per line search (the prototype's)
+LEVENBERG_TRIES = 30
+HALVINGS = 12
+
+
+def project_volumes(prob: SurfaceProblem, coords, iters: int = 3) -> np.ndarray:
+    """``coords`` moved onto the target volumes by ``iters`` least-norm corrections
+    ``dX = J^T (J J^T)^-1 (V0 - V)`` (fixed vertices do not move)."""
+    if not len(prob.targets):
+        return np.asarray(coords, dtype=np.float64)
+    X = prob.pack(coords)
+    for _ in range(iters):
+        _, vols, J = prob.values(prob.unpack(X, coords), derivatives=True)
+        dv = prob.targets - vols
+        X = X + J.T @ np.linalg.lstsq(J @ J.T, dv, rcond=None)[0]
+    return prob.unpack(X, coords)
+
+
+def volume_error(prob: SurfaceProblem, vols) -> float:
+    """The largest volume error relative to its target (absolute for a target of 0)."""
+    if not len(prob.targets):
+        return 0.0
+    scale = np.where(prob.targets != 0, np.abs(prob.targets), 1.0)
+    return float(np.max(np.abs(np.asarray(vols) - prob.targets) / scale))
+
+
+def kkt_residual(lin: Linearization):
+    """``(r, nu_ls)``: the relative KKT residual ``|g - J^T nu| / |g|`` over every free
+    coordinate, at the least-squares pressures ``nu_ls`` (their best fit at this state)."""
+    g, J = lin.grad, lin.volume_jac
+    nu = np.linalg.lstsq(J.T, g, rcond=None)[0] if J.shape[0] else np.zeros(0)
+    gn = float(np.linalg.norm(g))
+    res = g - J.T @ nu if J.shape[0] else g
+    return (float(np.linalg.norm(res)) / gn if gn > 0 else 0.0), nu
+
+
+def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | None = None,
+        tangential_shift: bool = True, mu0: float = 1.0, history: list | None = None,
+        level: int = 0) -> NewtonResult:
+    """Newton/KKT iterations on one surface mesh (module docstring).
+
+    Parameters
+    ----------
+    prob : SurfaceProblem
+        The mesh's compiled problem.
+    coords : (N, 3) array of float
+        The start (moved onto the target volumes first).
+    nu_b : array, optional
+        Starting pressures (:attr:`SurfaceProblem.body_names` order); default least squares.
+    options : SolverOptions, optional
+        ``tol`` (relative full KKT residual), ``vol_rtol``, ``max_iter``; ``spacing`` is not used
+        (surfaces have no equal-edge rows).
+    tangential_shift : bool, default True
+        Add ``mu_k T`` to the matrix (False: the plain exact-Hessian step, ``full``).
+    mu0 : float, default 1.0
+        The tangential shift's size at a residual of 1 or more, in units of the facet tension.
+    history : list, optional
+        Receives one record per iteration (level, iteration, energy, residual, volume_error,
+        step, shift).
+    level : int, default 0
+        The level number written into ``history``.
+
+    Returns
+    -------
+    NewtonResult
+        ``coords`` (N, 3), ``nu_b`` the least-squares pressures at the end, ``lin`` the
+        linearisation there (at those pressures), ``kkt`` the last factorisation.
+    """
+    opts = options or SolverOptions()
+    history = [] if history is None else history
+    coords = project_volumes(prob, roundoff.initial_guess(np.array(coords, dtype=np.float64)))
+    nu = None if nu_b is None else np.asarray(nu_b, dtype=float)
+    n = prob.n
+    identity = sp.identity(n, format="csr")
+    lev_prev = 0.0
+    status = MAX_ITER
+    kkt = None
+    r, nu_ls, verr = np.inf, None, np.inf
+    it = 0
+    for it in range(opts.max_iter + 1):
+        if nu is None:
+            nu = kkt_residual(prob.linearize(coords, np.zeros(len(prob.targets))))[1]
+        lin = prob.linearize(coords, nu)
+        if not (np.isfinite(lin.energy) and np.all(np.isfinite(lin.grad))
+                and np.all(np.isfinite(lin.volume_jac))):
+            status = NON_FINITE
+            break
+        r, nu_ls = kkt_residual(lin)
+        verr = volume_error(prob, lin.volumes)
+        record = dict(level=level, iteration=it, energy=lin.energy, residual=r,
+                      volume_error=verr, step=0.0, shift=0.0)
+        history.append(record)
+        if r < opts.tol and verr < opts.vol_rtol:
+            status = CONVERGED
+            break
+        if it == opts.max_iter:
+            break
+        g, J = lin.grad, lin.volume_jac
+        H = lin.hess.tocsr()
+        G = prob.gauge_rows(coords)
+        scale = float(np.abs(H.diagonal()).mean()) or 1.0
+        if tangential_shift:
+            M, mu = prob.tangential_projector(coords), mu0 * prob.tension_scale() * min(1.0, r)
+        else:
+            M, mu = None, 0.0
+        lev = lev_prev / 4.0 if lev_prev > 1e-6 * scale else 0.0
+        h = prob.mean_edge_length(coords)
+        rhs = np.r_[-g, np.zeros(G.shape[0]), prob.targets - lin.volumes]
+        E0 = prob.values(coords)[0]
+        X0 = prob.pack(coords)
+        accepted = capped = False
+        for _ in range(LEVENBERG_TRIES):
+            K = H if M is None or mu == 0 else H + mu * M
+            if lev:
+                K = K + lev * identity
+            try:
+                kkt = BorderedKKT(K, G, J)
+                z = kkt.solve(rhs)
+                ok = bool(np.all(np.isfinite(z)))
+            except SingularKKT:
+                ok = False
+            if ok:
+                d = z[:n]
+                nu_new = -z[n + G.shape[0]:]
+                curv = float(d @ (H @ d))
+                desc = float(g @ d - nu_new @ (J @ d)) if J.shape[0] else float(g @ d)
+                ok = curv > 0 and desc < 0
+            if ok:
+                big = float(np.linalg.norm(d.reshape(-1, 3), axis=1).max())
+                alpha = min(1.0, 0.5 * h / big) if big > 0 else 1.0
+                capped = alpha < 1.0
+                slope = float(g @ d)
+                for _ in range(HALVINGS):
+                    trial = project_volumes(prob, prob.unpack(X0 + alpha * d, coords))
+                    Et = prob.values(trial)[0]
+                    if np.isfinite(Et) and (Et <= E0 + 1e-4 * alpha * min(slope, 0.0)
+                                            or (r < 1e-6 and alpha == 1.0)):
+                        accepted = True
+                        break
+                    alpha *= 0.5
+                    capped = True
+            if accepted:
+                break
+            lev = max(4.0 * lev, 1e-3 * scale)
+        # a step that had to be shortened raises the shift for the next iteration
+        lev_prev = max(4.0 * lev, 1e-3 * scale) if (accepted and capped) else lev
+        record.update(step=alpha if accepted else 0.0, shift=lev)
+        if not accepted:
+            status = LINE_SEARCH
+            break
+        coords = trial
+        nu = nu_new
+    problems = ()
+    lin_end = None
+    if status != NON_FINITE:
+        lin_end = prob.linearize(coords, nu_ls if nu_ls is not None else nu)
+    if status == CONVERGED:
+        folded = prob.folded_edges(coords)
+        if len(folded):
+            status = INADMISSIBLE
+            problems = (f"{len(folded)} edges fold the mesh (their two facets have opposite "
+                        f"normals, e.g. edge {int(folded[0])})",)
+    return NewtonResult(coords=coords, nu_b=nu_ls, nu_c=None, status=status, nit=it,
+                        lin=lin_end, kkt=kkt, residual=r, volume_error=verr, problems=problems)
+
+
+def gauged(prob: SurfaceProblem, coords, lin: Linearization) -> Linearization:
+    """``lin`` with the gauge rows as its constraint rows (their values 0): the tangent space
+    of :func:`~lisfem.solver.stability.reduced_min_eigenvalue` is then the volumes' tangent
+    space with the rigid motions removed."""
+    G = prob.gauge_rows(coords)
+    return Linearization(lin.energy, lin.grad, lin.volumes, lin.volume_jac,
+                         np.zeros(G.shape[0]), G.tocoo(), lin.hess,
+                         all_volumes=lin.all_volumes)
+
+
+def true_minimum_check(prob: SurfaceProblem, result: NewtonResult):
+    """The smallest eigenvalue of the Hessian of the Lagrangian on the tangent space of the
+    volume rows, gauge removed (:func:`~lisfem.solver.stability.reduced_min_eigenvalue`:
+    exact up to 400 unknowns, shift-invert Lanczos through the bordered factorisation above),
+    at the result's end state and pressures; None if it cannot be computed. Positive at a
+    strict minimum of the discrete energy."""
+    if result.lin is None:
+        return None
+    return reduced_min_eigenvalue(gauged(prob, result.coords, result.lin))
+
+
+__all__ = ["run", "project_volumes", "kkt_residual", "volume_error", "true_minimum_check",
+           "gauged"]
