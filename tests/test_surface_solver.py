@@ -213,3 +213,53 @@ def test_without_tangential_shift_same_minimum(spheres):
     plain = surface_driver.newton(bubble(*icosphere(1)), tangential_shift=False)
     _check_true_minimum(plain, 80)
     assert abs(plain.energy - spheres[1].energy) < 1e-12 * E_EXACT
+
+
+@pytest.fixture(scope="module")
+def unit_cube_bubble():
+    """``lisfem.minimize`` on ``free_bubble("surface")`` at volume 1, tension 1, 2 refinements
+    (24, 96, 384 facets)."""
+    return lisfem.minimize(lisfem.free_bubble("surface", volume=1.0, resolution=2))
+
+
+def test_free_bubble_surface_coarse_to_fine(unit_cube_bubble):
+    sol = unit_cube_bubble
+    assert [lv["facets"] for lv in sol.levels] == [24, 96, 384]
+    assert len(sol.level_solutions) == 3
+    for lv, level_sol in zip(sol.levels, sol.level_solutions):
+        _check_true_minimum(level_sol, lv["facets"])
+        assert lv["min_angle"] > 40.0                   # measured 48.9, 45.6, 45.1
+    _check_true_minimum(sol, 384)
+    err = [(lv["energy"] - E_EXACT) / E_EXACT for lv in sol.levels]
+    # measured 5.72e-2, 1.364e-2, 3.345e-3: order 2.07, 2.03
+    assert err[0] > err[1] > err[2] > 0
+    assert abs(math.log2(err[1] / err[2]) - 2.0) < 0.1
+    assert sol.nit == sum(lv["nit"] for lv in sol.levels)
+
+
+def test_free_bubble_surface_scales_exactly(unit_cube_bubble):
+    """The scaled problem (volume 2, tension 0.7) starts from the scaled cube, so its discrete
+    minima are the unit ones scaled: E = t V^(2/3) E_1 and P = t V^(-1/3) P_1 on every level.
+    Measured 1.6e-16 and 1.4e-16 relative (round-off); the bounds are those the solver's
+    tolerance allows (a residual below 1e-10 moves the pressure by up to ~1e-10, the energy by
+    its square)."""
+    V, t = 2.0, 0.7
+    sol = lisfem.minimize(lisfem.free_bubble("surface", volume=V, tension=t, resolution=2))
+    one = unit_cube_bubble
+    assert sol.success
+    assert abs(sol.energy - t * V ** (2 / 3) * one.energy) < 1e-11 * sol.energy
+    P1 = one.pressures["bubble"]
+    assert abs(sol.pressures["bubble"] - t * V ** (-1 / 3) * P1) < 1e-10 * P1
+    assert abs(sol.volumes["bubble"] - V) < 1e-12 * V
+
+
+def test_minimize_reports_the_failing_level():
+    s = lisfem.free_bubble("surface", resolution=2)
+    sol = lisfem.minimize(s, max_iter=2)
+    assert not sol.success and len(sol.levels) == 1 and sol.scene.n_facets == 24
+    with pytest.raises(SolveError, match="level 1, 24 facets"):
+        lisfem.minimize(s, max_iter=2, throw=True)
+    with pytest.raises(ValueError, match="resolution"):
+        lisfem.free_bubble("surface", resolution=-1)
+    with pytest.raises(ValueError, match="element"):
+        lisfem.free_bubble("surface", element="arc")

@@ -94,31 +94,43 @@ def free_bubble(model: str = "string", *, volume: float = np.pi, tension: float 
     ``2 tension/R`` (3D). The initial guess is an ellipse of the given aspect ratio. In 3D the
     generating curve runs from the bottom to the top of the axis (both ends on ``x = 0``).
 
+    ``model="surface"`` (triangulated surfaces, :class:`~lisfem.model.surface.Surface`): the
+    start is Surface Evolver's crude cube of volume ``volume`` about the origin, each square cut
+    into 4 triangles around its centre (24 facets); ``resolution`` is then the number of 1->4
+    refinements :func:`lisfem.minimize` makes after solving the cube (default 3: levels of 24,
+    96, 384 and 1,536 facets), kept in ``metadata["refinements"]``.
+
     Parameters
     ----------
-    model : {"string", "axisymmetric"}, default "string"
-        2D or 3D axisymmetric.
+    model : {"string", "axisymmetric", "surface"}, default "string"
+        2D, 3D axisymmetric, or 3D triangulated.
     volume : float, default pi
         The enclosed area (2D) or volume (3D).
     tension : float, default 1.0
         Surface tension (energy per unit length in 2D, per unit area in 3D).
     resolution : int, optional
-        Edges of the curve: default 128 for ``"linear"``, 2 for ``"arc"``.
+        Edges of the curve: default 128 for ``"linear"``, 2 for ``"arc"``; for ``"surface"``
+        the 1->4 refinements of the coarse-to-fine solve (default 3).
     aspect : float, default 1.3
-        Aspect ratio of the initial ellipse.
+        Aspect ratio of the initial ellipse (not used by ``"surface"``).
     element : {"linear", "arc"}, default "linear"
-        Straight edges or circular arcs (:func:`with_builder_element`).
+        Straight edges or circular arcs (:func:`with_builder_element`); flat facets
+        (``"linear"``) only for ``"surface"``.
 
     Returns
     -------
-    Scene
-        One closed curve (2D) or generating curve (3D) holding ``volume``.
+    Scene or Surface
+        One closed curve (2D) or generating curve (3D) holding ``volume``; for ``"surface"`` a
+        closed Surface with one body ``"bubble"``.
 
     Raises
     ------
     ValueError
         An unknown model or element, or a resolution below the element's minimum.
     """
+    if model == "surface":
+        return _surface_bubble(volume, tension, 3 if resolution is None else resolution,
+                               element)
     check_model(model)
     if resolution is None or element_for(model, element).n_dofs:
         return with_builder_element(
@@ -153,6 +165,31 @@ def free_bubble(model: str = "string", *, volume: float = np.pi, tension: float 
                  parameters=dict(volume=volume, tension=tension),
                  laws={"tension/surface": lambda p, xp: 1.0 * p["tension"],
                        "target/bubble": lambda p, xp: 1.0 * p["volume"]})
+
+
+def _surface_bubble(volume, tension, refinements, element):
+    """:func:`free_bubble` for ``model="surface"``: the crude cube of volume ``volume`` centred
+    at the origin, facet tension ``tension``, body ``"bubble"`` at target ``volume``."""
+    from lisfem.mesh.start_shapes import crude_cube
+    from lisfem.model.surface import SurfaceBody
+
+    if element != "linear":
+        raise ValueError(f"free_bubble('surface'): element must be 'linear' (flat facets), "
+                         f"not {element!r}")
+    volume = check_positive("volume", volume)
+    tension = check_positive("tension", tension)
+    if isinstance(refinements, bool) or int(refinements) != refinements or refinements < 0:
+        raise ValueError(f"free_bubble('surface'): resolution (1->4 refinements) must be an "
+                         f"integer >= 0, not {refinements!r}")
+    side = volume ** (1.0 / 3.0)
+    cube = crude_cube(side)
+    verts = roundoff.coordinates(cube.vertices - 0.5 * side)   # LISFEM_PERTURB (off by default)
+    body = cube.bodies[0]
+    return replace(cube, vertices=verts, facet_tension=float(tension),
+                   bodies=(SurfaceBody("bubble", body.facets, body.signs, target=volume),),
+                   metadata=dict(kind="free_bubble", model="surface", volume=volume,
+                                 tension=tension, refinements=int(refinements)),
+                   parameters=dict(volume=volume, tension=tension))
 
 
 def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: float = np.pi / 2,
