@@ -152,13 +152,20 @@ def test_fixed_vertices_are_not_unknowns_and_no_gauge():
     s = _bubble(fixed=np.arange(12) < 2)
     prob = SurfaceProblem(s)
     assert prob.n == 3 * 10
-    assert prob.gauge_rows(s.vertices).shape == (0, 30)
+    assert len(prob.gauge_pins(s.vertices)) == 0
     free = SurfaceProblem(_bubble())
-    G = free.gauge_rows(free.surface.vertices).toarray()
-    assert G.shape == (6, 36)
-    # translations and rotations about the centroid: independent, unit rows
-    assert np.linalg.matrix_rank(G) == 6
-    np.testing.assert_allclose(np.linalg.norm(G, axis=1), 1.0)
+    x = free.surface.vertices
+    modes = free.rigid_modes(x)
+    assert modes.shape == (6, 36) and np.linalg.matrix_rank(modes) == 6
+    pins = free.gauge_pins(x)
+    # six unknowns on which the rigid motions are independent: pinning them removes all six
+    assert len(set(pins.tolist())) == 6
+    assert np.linalg.matrix_rank(modes[:, pins]) == 6
+    # the energy and volume gradients are orthogonal to the rigid motions (invariance): the
+    # translations exactly up to round-off, the rotations too (measured 1e-16 of |g|)
+    lin = free.linearize(x, [0.0])
+    for row in (lin.grad, lin.volume_jac[0]):
+        assert np.abs(modes @ row).max() < 1e-12 * np.linalg.norm(row)
 
 
 def test_kernels_have_disk_cache_keys():

@@ -263,3 +263,38 @@ def test_minimize_reports_the_failing_level():
         lisfem.free_bubble("surface", resolution=-1)
     with pytest.raises(ValueError, match="element"):
         lisfem.free_bubble("surface", element="arc")
+
+
+def test_solve_with_error_on_a_surface_brackets_the_sphere():
+    """Richardson in h^2 over the levels 24, 96, 384 facets: the error bars hold the exact
+    sphere's energy and pressure and are not loose (measured: true errors 4.2e-4 and 2.8e-4,
+    error bars 3.7 times those)."""
+    est = lisfem.solve_with_error(lisfem.free_bubble("surface", volume=1.0, resolution=2))
+    assert est.success and len(est.history) == 3
+    assert [h["facets"] for h in est.history] == [24, 96, 384]
+    for name, exact in (("energy", E_EXACT), ("pressure_bubble", P_EXACT)):
+        assert est.asymptotic[name]
+        true = abs(est.best(name) - exact)
+        assert true <= est.error(name) <= 10 * true
+        assert abs(est.estimates[name].order - 2.0) < 0.15          # measured 2.08
+        assert abs(est.value(name) - exact) <= est.finest_error(name)
+
+
+@pytest.mark.slow
+def test_solve_with_error_on_a_surface_meets_a_target():
+    """``accuracy=1e-5`` from the crude cube: the loop refines to 6,144 facets (9,216 edges)
+    and stops with the target met; the error bars hold the exact answers (measured true errors
+    3.6e-7 relative, bars 6.2 times those) and the finest level is a true minimum."""
+    est = lisfem.solve_with_error(lisfem.free_bubble("surface", volume=1.0), accuracy=1e-5,
+                                  max_edges=10000)
+    assert est.success and est.target_met and est.reason is None
+    assert [h["facets"] for h in est.history] == [24, 96, 384, 1536, 6144]
+    for name, exact in (("energy", E_EXACT), ("pressure_bubble", P_EXACT)):
+        true = abs(est.best(name) - exact)
+        assert true <= est.error(name) <= 1e-5 * abs(exact)
+        assert est.error(name) <= 10 * true
+    assert est.solution.scene.n_facets == 6144
+    assert est.solution.min_reduced_eigenvalue > 0
+    # the cap is honoured: with max_edges below 9,216 it stops at 1,536 facets and says why
+    capped = lisfem.solve_with_error(lisfem.free_bubble("surface", volume=1.0), accuracy=1e-5)
+    assert not capped.target_met and "max_edges=8192" in capped.reason

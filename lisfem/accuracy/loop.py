@@ -292,8 +292,10 @@ def solve_with_error(scene: Scene, *, options=None, solver=None,
 
     Parameters
     ----------
-    scene : Scene
-        The problem, with its initial mesh.
+    scene : Scene or Surface
+        The problem, with its initial mesh. A :class:`~lisfem.model.surface.Surface` goes to
+        :func:`lisfem.accuracy.surface_levels.solve_surface_with_error` (levels by 1->4
+        refinement; ``max_edges`` caps the mesh's edges; ``coarse`` is not used).
     options : AccuracyOptions, optional
         The accuracy knobs: ``accuracy``, ``max_edges``, ``max_seconds``, ``coarse``,
         ``levels``, ``order`` (:class:`lisfem.AccuracyOptions`, defaults: no target). A
@@ -340,6 +342,15 @@ def solve_with_error(scene: Scene, *, options=None, solver=None,
         ``accuracy`` mapping naming a quantity that is not measured.
     """
     acc, opts = split_options(options, solver, keywords)
+    if getattr(scene, "model", None) == "surface":   # a Surface: levels by 1->4 refinement
+        from lisfem.accuracy.surface_levels import solve_surface_with_error
+        if measure not in ("auto", None) or counts is not None or start is not None \
+                or sensitivities:
+            raise NotImplementedError("solve_with_error on a Surface takes no measure, counts, "
+                                      "start or sensitivities yet")
+        return solve_surface_with_error(scene, accuracy=acc.accuracy, max_edges=acc.max_edges,
+                                        max_seconds=acc.max_seconds, levels=acc.levels,
+                                        order=acc.order, solver=opts, pressures=pressures)
     accuracy, max_edges, max_seconds = acc.accuracy, acc.max_edges, acc.max_seconds
     coarse, levels, order = acc.coarse, acc.levels, acc.order
     if measure == "auto":

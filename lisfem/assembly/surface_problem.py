@@ -24,8 +24,9 @@ Bodies with a target volume are constraint rows; their multipliers are the press
 
 Unknowns: the coordinates of the free (not ``fixed``) vertices, ``[x0, y0, z0, x1, ...]`` in
 vertex order. A surface without fixed vertices and without constraints has six exact null
-directions (rigid motions); :meth:`SurfaceProblem.gauge_rows` gives the six linear rows that
-remove them (translations, and rotations about the centroid).
+directions (rigid motions); :meth:`SurfaceProblem.gauge_pins` names six unknowns whose pinning
+removes them (rows of rigid motions in the sparse block would be dense and fill its LU: measured
+14 s per factorisation at 6,144 facets against under 1 s pinned).
 
 Not yet here (issue 33, step 5): level-set constraints on vertices, one-sided walls and the
 constraints' ENERGY / CONTENT edge integrals. A surface that uses any of them is refused with
@@ -302,25 +303,59 @@ class SurfaceProblem:
         return sp.csr_matrix((blocks.ravel(), (rows.ravel(), cols.ravel())),
                              shape=(self.n, self.n))
 
-    def gauge_rows(self, coords) -> sp.csr_matrix:
-        """The six rigid motions at ``coords`` as rows ``(6, n)`` (``(0, n)`` when a fixed vertex
-        or a constraint already pins the surface): translations ``e_k`` at every vertex, and
-        rotations ``e_k x (x_i - c)`` about the centroid ``c``. A step ``d`` with ``rows @ d = 0``
-        moves no rigid motion; the energy and volumes are invariant under them, so these rows
-        do not change the minimum, and their multipliers vanish at a stationary point."""
-        if not self.needs_gauge:
-            return sp.csr_matrix((0, self.n))
-        c = np.asarray(coords, dtype=np.float64)
+    def rigid_modes(self, coords) -> np.ndarray:
+        """The six rigid motions at ``coords`` as unit rows ``(6, n)`` over the unknowns:
+        translations ``e_k`` at every vertex, and rotations ``e_k x (x_i - c)`` about the
+        centroid ``c``. The energy and volumes are invariant under them."""
+        c = np.asarray(coords, dtype=np.float64)[self.free]
         r = c - c.mean(axis=0)
-        rows = np.zeros((6, self.nv, 3))
+        rows = np.zeros((6, len(c), 3))
         for k in range(3):
             e = np.zeros(3)
             e[k] = 1.0
             rows[k, :, k] = 1.0
             rows[3 + k] = np.cross(e[None, :], r)
         rows = rows.reshape(6, -1)
-        rows /= np.linalg.norm(rows, axis=1, keepdims=True)
-        return sp.csr_matrix(rows)
+        return rows / np.linalg.norm(rows, axis=1, keepdims=True)
+
+    def gauge_pins(self, coords) -> np.ndarray:
+        """The six unknowns a step leaves unchanged to remove the rigid motions of a free
+        surface (empty when a fixed vertex or a constraint already pins it): three coordinates
+        of one vertex, two of a second, one of a third (the prototype's gauge). Chosen among
+        extreme vertices along the axes as the set on which the rigid motions are best
+        conditioned (``cond`` of the modes restricted to the six, at most 1e8). Pinning changes
+        no stationary point: the energy and volumes are invariant under rigid motions, so the
+        pinned coordinates' KKT residual vanishes wherever the others' does.
+
+        Raises
+        ------
+        ValueError
+            No well-conditioned choice (a degenerate, e.g. collinear, surface).
+        """
+        if not self.needs_gauge:
+            return np.zeros(0, dtype=np.int64)
+        modes = self.rigid_modes(coords)
+        c = np.asarray(coords, dtype=np.float64)[self.free]
+        free_idx = np.arange(len(c))
+        best, best_cond = None, np.inf
+        for k in range(3):
+            a, b = int(np.argmax(c[:, k])), int(np.argmin(c[:, k]))
+            for j in range(3):
+                if j == k:
+                    continue
+                d = int(np.argmax(c[:, j]))
+                others = [m for m in range(3) if m != k]
+                pins = np.array([3 * a, 3 * a + 1, 3 * a + 2, 3 * b + others[0],
+                                 3 * b + others[1], 3 * d + (3 - k - j)])
+                if len({a, b, d}) < 3:
+                    continue
+                cond = np.linalg.cond(modes[:, pins])
+                if cond < best_cond:
+                    best, best_cond = pins, cond
+        if best is None or not best_cond <= 1e8:
+            raise ValueError(f"no well-conditioned gauge for this surface ({len(free_idx)} "
+                             "free vertices): is it degenerate?")
+        return np.sort(best)
 
     def folded_edges(self, coords) -> np.ndarray:
         """Indices of the edges whose two facets have opposite normals (``n_a . n_b < 0``, a

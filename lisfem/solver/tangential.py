@@ -6,15 +6,16 @@ singular in the tangential directions (the softest reduced eigenvalue falls as h
 equilibrium plain Newton lets vertices slide into folded facets (docs/surface-model.md, "The
 tangential modes (measured)"). Each step here solves the bordered KKT system
 
-    [ H + mu_k T + lev I   G^T   J^T ] [ d   ]   [ -g       ]
-    [ G                    0     0   ] [ w_g ] = [  0       ]
-    [ J                    0     0   ] [ w_b ]   [ -(V - V0) ]
+    [ H + mu_k T + lev I   J^T ] [ d   ]   [ -g        ]
+    [ J                    0   ] [ w_b ] = [ -(V - V0) ]
 
 ``H`` the exact Hessian of the Lagrangian ``L = E - nu (V - V0)`` (:mod:`lisfem.assembly.
 surface_problem`), ``T`` the per-vertex tangential projector ``I - n n^T`` (unit area-weighted
 vertex normals), ``mu_k = mu0 * tension * min(1, r_k)`` with ``r_k`` the relative KKT residual
-(``mu0 = 1`` in units of the facet tension, as measured), ``G`` the six gauge rows of a free body
-(rigid motions), ``J`` the body volumes' Jacobian; the new pressures are ``nu = -w_b``. Only the
+(``mu0 = 1`` in units of the facet tension, as measured), ``J`` the body volumes' Jacobian;
+the new pressures are ``nu = -w_b``. A free body's six rigid motions are removed by leaving six
+unknowns out of the step (:meth:`~lisfem.assembly.surface_problem.SurfaceProblem.gauge_pins`),
+which changes the step by a rigid motion at most and no stationary point. Only the
 matrix is shifted, never the gradient, so the fixed points are exactly the stationary points of
 the full discrete energy, and the shift vanishes with the residual (the last steps are Newton's).
 
@@ -27,8 +28,8 @@ corrections); a step that had to be shortened keeps a shift for the next iterati
 
 Termination on the FULL KKT residual over all free coordinates,
 ``r = |g - J^T nu_ls| / |g|`` with least-squares pressures ``nu_ls``, below ``tol``, and every
-volume within ``vol_rtol`` of its target. The gauge rows' multipliers vanish at any stationary
-point (the energy and volumes are invariant under rigid motions), so they are not part of ``r``.
+volume within ``vol_rtol`` of its target; the pinned unknowns are part of ``r`` (their residual
+vanishes with the others' by the invariance, and ``r`` checks that it does).
 A stationary state with folded facets (neighbours with opposite normals) is reported as
 inadmissible, never as converged. Whether it is a minimum is checked by the driver
 (:func:`true_minimum_check`).
@@ -125,7 +126,8 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
     coords = project_volumes(prob, roundoff.initial_guess(np.array(coords, dtype=np.float64)))
     nu = None if nu_b is None else np.asarray(nu_b, dtype=float)
     n = prob.n
-    identity = sp.identity(n, format="csr")
+    keep = np.setdiff1d(np.arange(n), prob.gauge_pins(coords))   # the step's unknowns
+    identity = sp.identity(len(keep), format="csr")
     lev_prev = 0.0
     status = MAX_ITER
     kkt = None
@@ -151,31 +153,33 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
             break
         g, J = lin.grad, lin.volume_jac
         H = lin.hess.tocsr()
-        G = prob.gauge_rows(coords)
-        scale = float(np.abs(H.diagonal()).mean()) or 1.0
+        Hk, gk, Jk = H[keep][:, keep], g[keep], J[:, keep]
+        scale = float(np.abs(Hk.diagonal()).mean()) or 1.0
         if tangential_shift:
-            M, mu = prob.tangential_projector(coords), mu0 * prob.tension_scale() * min(1.0, r)
+            M = prob.tangential_projector(coords)[keep][:, keep]
+            mu = mu0 * prob.tension_scale() * min(1.0, r)
         else:
             M, mu = None, 0.0
         lev = lev_prev / 4.0 if lev_prev > 1e-6 * scale else 0.0
         h = prob.mean_edge_length(coords)
-        rhs = np.r_[-g, np.zeros(G.shape[0]), prob.targets - lin.volumes]
+        rhs = np.r_[-gk, prob.targets - lin.volumes]
         E0 = prob.values(coords)[0]
         X0 = prob.pack(coords)
         accepted = capped = False
         for _ in range(LEVENBERG_TRIES):
-            K = H if M is None or mu == 0 else H + mu * M
+            K = Hk if M is None or mu == 0 else Hk + mu * M
             if lev:
                 K = K + lev * identity
             try:
-                kkt = BorderedKKT(K, G, J)
+                kkt = BorderedKKT(K, sp.csr_matrix((0, len(keep))), Jk)
                 z = kkt.solve(rhs)
                 ok = bool(np.all(np.isfinite(z)))
             except SingularKKT:
                 ok = False
             if ok:
-                d = z[:n]
-                nu_new = -z[n + G.shape[0]:]
+                d = np.zeros(n)
+                d[keep] = z[: len(keep)]
+                nu_new = -z[len(keep):]
                 curv = float(d @ (H @ d))
                 desc = float(g @ d - nu_new @ (J @ d)) if J.shape[0] else float(g @ d)
                 ok = curv > 0 and desc < 0
@@ -219,21 +223,26 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
 
 
 def gauged(prob: SurfaceProblem, coords, lin: Linearization) -> Linearization:
-    """``lin`` with the gauge rows as its constraint rows (their values 0): the tangent space
-    of :func:`~lisfem.solver.stability.reduced_min_eigenvalue` is then the volumes' tangent
-    space with the rigid motions removed."""
-    G = prob.gauge_rows(coords)
-    return Linearization(lin.energy, lin.grad, lin.volumes, lin.volume_jac,
-                         np.zeros(G.shape[0]), G.tocoo(), lin.hess,
+    """``lin`` without the gauge's pinned unknowns (:meth:`SurfaceProblem.gauge_pins`): the
+    tangent space of :func:`~lisfem.solver.stability.reduced_min_eigenvalue` is then the
+    volumes' tangent space with the rigid motions removed. (Rigid motions are null directions
+    of the Hessian of the Lagrangian at a stationary point, so the reduced Hessian is positive
+    definite on this space exactly when it is on the complement of the rigid motions; its
+    eigenvalues are those of the pinned metric, as in the prototype's table 3.)"""
+    keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(coords))
+    H = lin.hess.tocsr()[keep][:, keep].tocoo()
+    return Linearization(lin.energy, lin.grad[keep], lin.volumes, lin.volume_jac[:, keep],
+                         np.zeros(0), sp.coo_matrix((0, len(keep))), H,
                          all_volumes=lin.all_volumes)
 
 
 def true_minimum_check(prob: SurfaceProblem, result: NewtonResult):
     """The smallest eigenvalue of the Hessian of the Lagrangian on the tangent space of the
-    volume rows, gauge removed (:func:`~lisfem.solver.stability.reduced_min_eigenvalue`:
-    exact up to 400 unknowns, shift-invert Lanczos through the bordered factorisation above),
-    at the result's end state and pressures; None if it cannot be computed. Positive at a
-    strict minimum of the discrete energy."""
+    volume rows, gauge removed (:func:`gauged`;
+    :func:`~lisfem.solver.stability.reduced_min_eigenvalue`: exact up to 400 unknowns,
+    shift-invert Lanczos through the bordered factorisation above), at the result's end state
+    and pressures; None if it cannot be computed. Positive at a strict minimum of the discrete
+    energy."""
     if result.lin is None:
         return None
     return reduced_min_eigenvalue(gauged(prob, result.coords, result.lin))

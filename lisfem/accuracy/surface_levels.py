@@ -1,0 +1,182 @@
+"""The accuracy loop for triangulated surfaces: levels by 1->4 refinement, Richardson in h^2.
+
+:func:`lisfem.solve_with_error` dispatches here for a :class:`~lisfem.model.surface.Surface`.
+Each level is a converged Newton solve to the true discrete minimum of its mesh
+(:func:`lisfem.solver.surface_driver.minimize`), started from the previous level's equilibrium
+refined 1->4, which halves the mesh size ``h``; flat facets give ``E(h) = E* + a h^2 + b h^4 +
+...`` (docs/surface-model.md, table 5), so the estimates are those of the 2D loop
+(:func:`lisfem.accuracy.extrapolation.best_levels`, refinement ratio 2 in ``h``, ``order`` 2),
+above the solver's noise floor (:func:`lisfem.accuracy.noise.noise_floor`: the relative ``tol``
+or ten times the levels' final residuals, which also bounds what convergence leaves in each
+level's values). Estimated: the energy and each body's pressure (``pressure_<body>``).
+
+On a free closed mesh a stationary state satisfies ``2A = 3PV`` exactly, so a bubble's
+pressure error equals its energy error: the pressure is not a second, independent accuracy check
+there (the identity checks the multiplier).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+from types import MappingProxyType
+from typing import Mapping
+
+from lisfem.accuracy.extrapolation import best_levels, estimate_levels
+from lisfem.accuracy.noise import measured_values, noise_floor
+
+#: levels of the first pass when the surface does not say (``metadata["refinements"]``): three
+#: levels are the fewest a Richardson estimate with an observed order needs
+MIN_REFINEMENTS = 2
+
+
+def surface_reported_names(measures: Mapping) -> tuple:
+    """The quantities an accuracy target applies to: ``energy`` and every ``pressure_<body>``."""
+    return tuple(n for n in measures if n == "energy" or n.startswith("pressure_"))
+
+
+def _tolerances(accuracy, best) -> dict:
+    if isinstance(accuracy, Mapping):
+        out = {}
+        for n, t in accuracy.items():
+            if n not in best:
+                raise ValueError(f"accuracy names {n!r}, which is not measured here; known: "
+                                 f"{', '.join(sorted(best))}")
+            out[n] = float(t)
+        return out
+    return {n: float(accuracy) * abs(best[n]) for n in surface_reported_names(best)}
+
+
+def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = None,
+                             max_seconds: float | None = None, levels: int = 3,
+                             order: float | None = 2.0, solver=None,
+                             pressures: Mapping | None = None):
+    """Solve a surface coarse to fine and estimate the energy and pressures with error bars.
+
+    The first pass is :func:`lisfem.solver.surface_driver.minimize` with
+    ``max(surface.metadata["refinements"], 2)`` refinements (at least three levels). With
+    ``accuracy`` (relative, or a mapping name -> absolute tolerance), the finest equilibrium is
+    refined 1->4 and solved again (Newton from the previous pressures) until every reported
+    quantity's estimated error meets it, the next level would have more than ``max_edges``
+    mesh edges, ``max_seconds`` have passed, or a level fails (the finest good one is kept).
+
+    Parameters
+    ----------
+    surface : Surface
+        The problem and its coarsest mesh.
+    accuracy : float or mapping, optional
+        The target (None: the first pass only).
+    max_edges : int, optional
+        Cap on the mesh's edges (a closed surface has ``3 F / 2``).
+    max_seconds : float, optional
+        Cap on the wall time.
+    levels : int, default 3
+        Levels of the plain Richardson records in ``estimates``.
+    order : float or None, default 2.0
+        The formal order in ``h`` (2 for flat facets).
+    solver : SolverOptions, optional
+        The options of every Newton solve.
+    pressures : mapping, optional
+        Starting pressures of the first level.
+
+    Returns
+    -------
+    ErrorEstimate
+        As for the other models, but ``edges`` is empty (there are no chains: the levels'
+        ``h`` halves from one to the next) and ``history`` has one record per level with
+        ``facets``, ``edges`` (mesh edges), ``nit``, ``seconds`` and ``errors``.
+    """
+    from lisfem.accuracy.loop import ErrorEstimate
+    from lisfem.mesh.triangles import refine
+    from lisfem.solver import surface_driver
+    from lisfem.solver.options import SolverOptions
+
+    opts = solver if solver is not None else SolverOptions()
+    t0 = time.perf_counter()
+    k0 = max(int(surface.metadata.get("refinements", 0)), MIN_REFINEMENTS)
+    first = surface_driver.minimize(surface, options=opts, refinements=k0, pressures=pressures)
+    good = [s for s in first.level_solutions if s.success] if first.success else []
+    sols = list(good)
+    lm = [measured_values(s, None) for s in good]
+    ed = [2 ** k for k in range(len(good))]
+    resid = [float(s.residual) for s in good]
+    tol = float(opts.tol)
+
+    def noise():
+        return noise_floor(tol, resid[-4:])
+
+    history = [dict(facets=s.scene.n_facets, edges=s.scene.n_edges, nit=int(s.nit),
+                    seconds=float(s.levels[0]["seconds"]), errors={}) for s in good]
+    for k in range(1, len(lm)):
+        history[k]["errors"] = best_levels(lm[:k + 1], ed[:k + 1], order=order,
+                                           noise=noise_floor(tol, resid[max(0, k - 3):k + 1]))[1]
+    targets, missed, met, reason = {}, {}, True, None
+    quiet = opts.replace(check_stability=False)
+    while first.success and accuracy is not None:
+        best, err, _ = best_levels(lm, ed, order=order, noise=noise())
+        targets = _tolerances(accuracy, best)
+        missed = {n: (err.get(n, math.inf), t) for n, t in targets.items()
+                  if not err.get(n, math.inf) <= t}
+        if not missed:
+            met, reason = True, None
+            break
+        met = False
+        last = sols[-1].scene
+        nxt = 2 * last.n_edges + 3 * last.n_facets         # edges after a 1->4 refinement
+        if max_edges is not None and nxt > max_edges:
+            reason = (f"the next level would have {nxt} edges, more than "
+                      f"max_edges={max_edges}")
+            break
+        if max_seconds is not None and time.perf_counter() - t0 >= max_seconds:
+            reason = f"max_seconds={max_seconds:g} reached ({time.perf_counter() - t0:.1f} s spent)"
+            break
+        if noise() >= min(t / abs(best[n]) if best[n] else math.inf
+                          for n, (_, t) in missed.items()):
+            reason = (f"the solver's noise floor ({noise():.1e} relative) is at the tolerance "
+                      f"of {', '.join(missed)}")
+            break
+        t1 = time.perf_counter()
+        new = surface_driver.newton(refine(last), pressures=dict(sols[-1].pressures),
+                                    options=quiet)
+        if not new.success:
+            reason = (f"the level with {nxt} edges did not converge ({new.message}); the "
+                      "previous level is reported")
+            break
+        sols.append(new)
+        lm.append(measured_values(new, None))
+        ed.append(2 * ed[-1])
+        resid.append(float(new.residual))
+        history.append(dict(facets=new.scene.n_facets, edges=new.scene.n_edges,
+                            nit=int(new.nit), seconds=time.perf_counter() - t1,
+                            errors=best_levels(lm, ed, order=order, noise=noise())[1]))
+    sol = first
+    if len(sols) > len(good):
+        extra = sols[len(good):]
+        sol = replace(extra[-1], levels=tuple(first.levels) + tuple(s.levels[0] for s in extra),
+                      history=tuple(first.history) + tuple(h for s in extra for h in s.history),
+                      level_solutions=tuple(first.level_solutions) + tuple(extra),
+                      nit=int(first.nit) + sum(int(s.nit) for s in extra))
+        if opts.check_stability:      # the true-minimum check on the finest level
+            again = surface_driver.newton(sol.scene, pressures=dict(sol.pressures),
+                                          options=opts)
+            sol = replace(sol, min_reduced_eigenvalue=again.min_reduced_eigenvalue,
+                          warnings=again.warnings)
+    if first.success and len(lm) >= 2:
+        best, err, asym = best_levels(lm, ed, order=order, noise=noise())
+        est = estimate_levels(lm, ed, levels=max(levels, 2), order=order, noise=noise())
+    else:
+        best, err, asym, est = {}, {}, {}, {}
+    if accuracy is not None and not first.success:
+        met, reason = False, "the solve failed"
+    k = max(levels, 2)
+    return ErrorEstimate(
+        solution=sol, measures=MappingProxyType(dict(lm[-1]) if lm else {}),
+        estimates=MappingProxyType(est), level_measures=tuple(lm[-k:]), edges=(),
+        seconds=time.perf_counter() - t0, best_values=MappingProxyType(best),
+        best_errors=MappingProxyType(err), asymptotic=MappingProxyType(asym),
+        targets=MappingProxyType(targets), target_met=bool(met), reason=reason,
+        missed=MappingProxyType(missed), history=tuple(history), accuracy=accuracy)
+
+
+__all__ = ["solve_surface_with_error", "surface_reported_names"]
