@@ -298,3 +298,19 @@ def test_solve_with_error_on_a_surface_meets_a_target():
     # the cap is honoured: with max_edges below 9,216 it stops at 1,536 facets and says why
     capped = lisfem.solve_with_error(lisfem.free_bubble("surface", volume=1.0), accuracy=1e-5)
     assert not capped.target_met and "max_edges=8192" in capped.reason
+
+
+def test_regular_icosahedron_from_a_volume_far_off():
+    """The icosahedron inscribed in the sphere of volume 1 holds 0.61 of it: the start is
+    projected onto the volume (scaling, where A - P V has negative curvature: the step's
+    curvature test looks at its tangential part only) and then stationary by symmetry. Exact:
+    the regular icosahedron of volume 1, edge ``a = (12 / (5 (3 + sqrt 5)))^(1/3)``, area
+    ``5 sqrt(3) a^2``, pressure ``2A / 3``."""
+    v, f = icosphere(0)
+    sol = lisfem.newton(bubble(v, f))
+    a = (12.0 / (5.0 * (3.0 + math.sqrt(5.0)))) ** (1.0 / 3.0)
+    area = 5.0 * math.sqrt(3.0) * a * a
+    _check_true_minimum(sol, 20)
+    # the solver's tolerances bound the difference (residual 1e-10, volume 1e-12 relative)
+    assert abs(sol.energy - area) < 1e-11 * area
+    assert abs(sol.pressures["bubble"] - 2.0 * area / 3.0) < 1e-10 * area

@@ -21,7 +21,8 @@ the full discrete energy, and the shift vanishes with the residual (the last ste
 
 Globalisation (as the prototype measured it, benchmarks/proto_surface_tangential.py): a
 Levenberg shift ``lev I`` (from ``1e-3`` of the mean Hessian diagonal, times 4 per retry) when
-the step has non-positive curvature ``d.H d`` or is not a descent direction of the Lagrangian;
+the step's part ``d_t`` in the volumes' tangent space has non-positive curvature ``d_t.H d_t``
+or the step is not a descent direction of the Lagrangian;
 no vertex moves more than ``h/2`` per step (``h`` the mean edge length); backtracking on the
 energy at the target volumes (each trial point projected back onto the volumes by least-norm
 corrections); a step that had to be shortened keeps a shift for the next iteration.
@@ -58,15 +59,22 @@ LEVENBERG_TRIES = 30
 HALVINGS = 12
 
 
-def project_volumes(prob: SurfaceProblem, coords, iters: int = 3) -> np.ndarray:
-    """``coords`` moved onto the target volumes by ``iters`` least-norm corrections
-    ``dX = J^T (J J^T)^-1 (V0 - V)`` (fixed vertices do not move)."""
+def project_volumes(prob: SurfaceProblem, coords, max_iter: int = 30) -> np.ndarray:
+    """``coords`` moved onto the target volumes by least-norm corrections
+    ``dX = J^T (J J^T)^-1 (V0 - V)`` (Newton on the volumes; fixed vertices do not move), until
+    the volume error is below 1e-15 relative or stops falling (at most ``max_iter``)."""
     if not len(prob.targets):
         return np.asarray(coords, dtype=np.float64)
     X = prob.pack(coords)
-    for _ in range(iters):
+    scale = np.where(prob.targets != 0, np.abs(prob.targets), 1.0)
+    last = np.inf
+    for _ in range(max_iter):
         _, vols, J = prob.values(prob.unpack(X, coords), derivatives=True)
         dv = prob.targets - vols
+        err = float(np.max(np.abs(dv) / scale))
+        if err < 1e-15 or err >= last:
+            break
+        last = err
         X = X + J.T @ np.linalg.lstsq(J @ J.T, dv, rcond=None)[0]
     return prob.unpack(X, coords)
 
@@ -180,7 +188,12 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                 d = np.zeros(n)
                 d[keep] = z[: len(keep)]
                 nu_new = -z[len(keep):]
-                curv = float(d @ (H @ d))
+                # curvature along the step's part in the volumes' tangent space (the part
+                # that restores a volume can have any curvature: scaling a sphere up at its
+                # pressure lowers A - P V)
+                dt = d - J.T @ np.linalg.lstsq(J @ J.T, J @ d, rcond=None)[0] \
+                    if J.shape[0] else d
+                curv = float(dt @ (H @ dt)) if np.any(dt) else 1.0
                 desc = float(g @ d - nu_new @ (J @ d)) if J.shape[0] else float(g @ d)
                 ok = curv > 0 and desc < 0
             if ok:
