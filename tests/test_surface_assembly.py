@@ -148,11 +148,23 @@ def test_assembled_derivatives_against_central_differences(gravity):
     assert np.abs(fd_h - H).max() < 2.5e-8 * np.abs(H).max()
 
 
-def test_fixed_vertices_are_not_unknowns_and_no_gauge():
-    s = _bubble(fixed=np.arange(12) < 2)
+def test_fixed_vertices_are_not_unknowns_and_the_gauge_pins_what_remains():
+    s = _bubble(fixed=np.arange(12) < 3)            # three vertices not on one line
     prob = SurfaceProblem(s)
-    assert prob.n == 3 * 10
+    assert prob.n == 3 * 9
     assert len(prob.gauge_pins(s.vertices)) == 0
+    # two fixed vertices leave the rotation about the line through them: one pin
+    two = SurfaceProblem(_bubble(fixed=np.arange(12) < 2))
+    assert len(two.null_rigid_modes(two.surface.vertices)) == 1
+    assert len(two.gauge_pins(two.surface.vertices)) == 1
+    # one vertex on a plane: its row stops one rigid motion, five remain
+    v, f = icosahedron(0.8)
+    plane = SurfaceConstraint("low", lambda x, y, z, xp: z - v[:, 2].min())
+    low = int(np.argmin(v[:, 2]))
+    s3 = Surface.from_triangles(v, f, constraints=(plane,),
+                                vertex_constraints=[(0,) if i == low else () for i in range(12)])
+    p3 = SurfaceProblem(s3)
+    assert p3.m == 1 and len(p3.null_rigid_modes(v)) == 5
     free = SurfaceProblem(_bubble())
     x = free.surface.vertices
     modes = free.rigid_modes(x)
@@ -176,12 +188,18 @@ def test_kernels_have_disk_cache_keys():
             assert facet_first_kernel(sym, grav).key == ("surface facet first", sym, grav)
 
 
-def test_constraints_are_refused_by_name():
+def test_walls_and_content_integrals_are_refused_by_name():
     v, f = icosahedron()
-    plane = SurfaceConstraint("floor", lambda x, y, z, xp: z + 2.0)
-    s = Surface.from_triangles(v, f, constraints=(plane,),
+    wall = SurfaceConstraint("floor", lambda x, y, z, xp: z + 2.0, side=1)
+    s = Surface.from_triangles(v, f, constraints=(wall,),
                                vertex_constraints=[(0,)] + [()] * 11)
-    with pytest.raises(NotImplementedError, match="'floor'"):
+    with pytest.raises(NotImplementedError, match="walls.*'floor'"):
+        SurfaceProblem(s)
+    tank = SurfaceConstraint("tank", lambda x, y, z, xp: z + 2.0,
+                             content=lambda x, y, z, xp: (0.0 * x, 0.0 * x, x))
+    s = Surface.from_triangles(v, f, constraints=(tank,),
+                               vertex_constraints=[(0,)] + [()] * 11)
+    with pytest.raises(NotImplementedError, match="CONTENT.*'tank'"):
         SurfaceProblem(s)
 
 
@@ -194,3 +212,65 @@ def test_folded_edges_and_angles():
     w = v.copy()
     w[0] = -2.0 * w[0]                                     # a vertex pushed through the centre
     assert len(prob.folded_edges(w)) > 0
+
+
+def _constrained_bubble():
+    """The perturbed bubble with a curved level set (a sphere, nonzero Hessian) on four
+    vertices and its ENERGY field on six edges (values off the level set: only derivatives are
+    checked)."""
+    def ball(x, y, z, xp):
+        return x * x + 2.0 * y * y + z * z - 1.0
+
+    def field(x, y, z, xp):
+        return (-0.7 * y, x * z, y * y)
+
+    s = _bubble()
+    con = SurfaceConstraint("ball", ball, energy=field)
+    return Surface.from_triangles(
+        s.vertices, s.facet_vertices, bodies=s.bodies, constraints=(con,),
+        vertex_constraints=[(0,) if i < 4 else () for i in range(s.n_vertices)],
+        edge_constraints=[(0,) if e < 6 else () for e in range(s.n_edges)])
+
+
+def test_constraint_rows_and_edge_energy_against_central_differences():
+    s = _constrained_bubble()
+    prob = SurfaceProblem(s)
+    assert prob.m == 4
+    X = prob.pack(s.vertices)
+    nu, mu = np.array([0.9]), np.array([0.3, -0.5, 0.8, 0.2])
+    lin = prob.linearize(s.vertices, nu, mu)
+    C = lin.cons_jac.toarray()
+    H = lin.hess.toarray()
+
+    def lagrangian_grad(l):
+        return l.grad - nu[0] * l.volume_jac[0] - l.cons_jac.toarray().T @ mu
+
+    fd_g, fd_c, fd_h = np.zeros(prob.n), np.zeros((4, prob.n)), np.zeros((prob.n, prob.n))
+    for k in range(prob.n):
+        dX = np.zeros(prob.n)
+        dX[k] = EPS
+        xp_, xm_ = prob.unpack(X + dX), prob.unpack(X - dX)
+        fd_g[k] = (prob.values(xp_)[0] - prob.values(xm_)[0]) / (2 * EPS)
+        fd_c[:, k] = (prob.constraint_values(xp_) - prob.constraint_values(xm_)) / (2 * EPS)
+        fd_h[:, k] = (lagrangian_grad(prob.linearize(xp_, nu, mu))
+                      - lagrangian_grad(prob.linearize(xm_, nu, mu))) / (2 * EPS)
+    # measured, relative to the largest entry: gradient 2.6e-9, Hessian 2.8e-9; the level set
+    # is quadratic (its central differences exact but for round-off, measured 2.7e-13: 1e-10
+    # bounds the round-off)
+    assert np.abs(fd_g - lin.grad).max() < 1e-8 * np.abs(lin.grad).max()
+    assert np.abs(fd_c - C).max() < 1e-10 * np.abs(C).max()
+    assert np.abs(fd_h - H).max() < 1e-8 * np.abs(H).max()
+    # the edge energy is in the energy: the sum over the six edges of integral w . dl, by
+    # Simpson's rule (exact here: w . dl is a quadratic in the edge parameter), independent of
+    # the kernel's Gauss-Legendre rule; equal but for round-off (1e-12 bounds it)
+    x = s.vertices
+    edge_sum = 0.0
+    for a, b in s.edges[:6]:
+        vals = []
+        for t in (0.0, 0.5, 1.0):
+            p = x[a] + t * (x[b] - x[a])
+            vals.append(np.dot([-0.7 * p[1], p[0] * p[2], p[1] ** 2], x[b] - x[a]))
+        edge_sum += (vals[0] + 4 * vals[1] + vals[2]) / 6.0
+    plain = SurfaceProblem(_bubble()).values(x)[0]
+    assert abs(edge_sum) > 0.01
+    assert abs(prob.values(x)[0] - plain - edge_sum) < 1e-12 * plain

@@ -314,3 +314,77 @@ def test_regular_icosahedron_from_a_volume_far_off():
     # the solver's tolerances bound the difference (residual 1e-10, volume 1e-12 relative)
     assert abs(sol.energy - area) < 1e-11 * area
     assert abs(sol.pressures["bubble"] - 2.0 * area / 3.0) < 1e-10 * area
+
+
+# --- a drop on the plane z = 0 (level-set rows and the constraint's contact energy) --------
+
+def cap_exact(theta_deg, volume=1.0):
+    """The spherical cap of ``volume`` at Young angle ``theta``: ``(E, P)``, ``E`` the cap's
+    area minus ``cos(theta)`` times the wetted area (the contact energy of mound.fe)."""
+    c = math.cos(math.radians(theta_deg))
+    R = (3.0 * volume / (math.pi * (1 - c) ** 2 * (2 + c))) ** (1.0 / 3.0)
+    h = R * (1 - c)
+    wetted = math.pi * (R * math.sin(math.radians(theta_deg))) ** 2
+    return 2 * math.pi * R * h - c * wetted, 2 / R
+
+
+def _check_drop(sol, facets):
+    assert sol.success, sol.message
+    assert sol.scene.n_facets == facets
+    assert sol.residual < 1e-10 and sol.volume_error < 1e-12
+    assert sol.min_reduced_eigenvalue is not None and sol.min_reduced_eigenvalue > 0
+    on = np.array([bool(cs) for cs in sol.scene.vertex_constraints])
+    assert np.abs(sol.x[on, 2]).max() < 1e-12               # the contact line on z = 0
+    from lisfem.assembly.surface_problem import SurfaceProblem
+    prob = SurfaceProblem(sol.scene)
+    assert len(prob.folded_edges(sol.x)) == 0
+    # scaling about a point of the plane keeps the plane: 2E = 3PV at a stationary state, to
+    # within |X| |g - P J - C^T mu| plus the rows' own part sum mu_k z_k (zero on the plane)
+    from lisfem.solver.tangential import kkt_residual
+    P = sol.pressures["1"]
+    lin = prob.linearize(sol.x, [P])
+    _, nu, mu = kkt_residual(lin)
+    res = lin.grad - nu[0] * lin.volume_jac[0] - lin.cons_jac.toarray().T @ mu
+    bound = np.linalg.norm(prob.pack(sol.x)) * np.linalg.norm(res) \
+        + abs(mu @ sol.x[[v for v, _ in prob.cons_vertices], 2])
+    assert abs(2 * sol.energy - 3 * P * sol.volumes["1"]) <= bound + 1e-13 * sol.energy
+
+
+def _mound(angle, refinements):
+    from lisfem.mesh.start_shapes import open_cube
+    from lisfem.solver import surface_driver
+    return surface_driver.minimize(open_cube(angle_deg=angle), refinements=refinements)
+
+
+def test_drop_on_a_plane_90_degrees():
+    """mound.fe's open cube at 90 degrees, coarse to fine to 80 facets: true minima on the
+    plane, above the exact cap (an inscribed polyhedron is an admissible shape), the
+    prototype's table 6 energies (4.035662024673, 3.880081703749)."""
+    sol = _mound(90.0, 1)
+    E, _ = cap_exact(90.0)
+    for lv, level_sol in zip(sol.levels, sol.level_solutions):
+        _check_drop(level_sol, lv["facets"])
+    err = [(lv["energy"] - E) / E for lv in sol.levels]
+    # measured 5.141e-2, 1.088e-2
+    assert err[0] > err[1] > 0
+    assert 0.04 < err[0] < 0.06 and 0.009 < err[1] < 0.013
+
+
+def test_drop_on_a_plane_90_degrees_order_2():
+    sol = _mound(90.0, 2)
+    E, P = cap_exact(90.0)
+    _check_drop(sol, 320)
+    err = [(lv["energy"] - E) / E for lv in sol.levels]
+    # measured 1.088e-2, 2.601e-3: order 2.06; the pressure's error equals the energy's
+    assert abs(math.log2(err[1] / err[2]) - 2.0) < 0.15
+    assert abs((sol.pressures["1"] - P) / P - err[2]) < 1e-3 * err[2]
+
+
+def test_drop_on_a_plane_45_degrees_coarse():
+    """45 degrees on the 20-facet open cube: a true minimum above the exact cap (measured
+    energy 1.985579118327, the prototype's, 6.0e-2 above the cap). The next level, refined
+    without equiangulation, is where the prototype needed edge flips (its table 6)."""
+    sol = _mound(45.0, 0)
+    E, _ = cap_exact(45.0)
+    _check_drop(sol, 20)
+    assert 0.05 < (sol.energy - E) / E < 0.07

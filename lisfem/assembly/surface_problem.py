@@ -108,15 +108,52 @@ def facet_first_kernel(symmetric: bool, with_gravity: bool) -> Kernel:
                                         bool(with_gravity)))
 
 
+@lru_cache(maxsize=None)
+def level_set_kernel(formula) -> Kernel:
+    """A level-set formula's value, gradient (3,) and Hessian (3, 3) at one vertex
+    ``p = (x, y, z)``; compiled per process (Python formulas have no stable key)."""
+    def f(p):
+        return formula(p[0], p[1], p[2], jnp)
+
+    def full(p):
+        return f(p), jax.grad(f)(p), jax.hessian(f)(p)
+
+    return Kernel(jax.vmap(full), key=None)
+
+
+#: Gauss-Legendre points of the constraint edge integrals (exact for polynomial integrands of
+#: degree up to 7, e.g. mound.fe's ``-k y``)
+EDGE_POINTS = 4
+
+
+@lru_cache(maxsize=None)
+def edge_energy_kernel(field, points: int = EDGE_POINTS) -> Kernel:
+    """``integral w . dl`` along one straight edge ``q = (tail, head)`` (6,) of a constraint's
+    ENERGY field ``w``, with its gradient (6,) and Hessian (6, 6)."""
+    def f(q):
+        return facets.edge_vector_integral(field, q[0:3], q[3:6], points=points, xp=jnp)
+
+    def full(q):
+        return f(q), jax.grad(f)(q), jax.hessian(f)(q)
+
+    return Kernel(jax.vmap(full), key=None)
+
+
 def _unsupported(surface: Surface) -> list:
-    """What the surface uses that this assembly does not implement yet (step 5)."""
+    """What the surface uses that this assembly does not implement yet: walls (one-sided
+    constraints) and constraint CONTENT integrals."""
     out = []
     used = sorted({c for cs in surface.vertex_constraints for c in cs}
                   | {c for cs in surface.edge_constraints for c in cs})
-    if used:
-        names = ", ".join(repr(surface.constraints[c].name) for c in used)
-        out.append(f"constraints on vertices or edges ({names}): level-set rows, walls and "
-                   "their ENERGY/CONTENT edge integrals are not implemented for surfaces yet")
+    walls = [surface.constraints[c].name for c in used if surface.constraints[c].side]
+    if walls:
+        out.append(f"one-sided constraints (walls) {walls!r} are not implemented for surfaces "
+                   "yet")
+    contents = [surface.constraints[c].name for c in used
+                if surface.constraints[c].content is not None]
+    if contents:
+        out.append(f"constraint CONTENT integrals ({contents!r}) are not implemented for "
+                   "surfaces yet")
     return out
 
 
@@ -201,9 +238,52 @@ class SurfaceProblem:
             sel = np.flatnonzero(ok & (w9 != 0))
             self._vjac_plan.append((sel, fdofs.ravel()[sel], w9.ravel()[sel]))
 
-        # edges (mean length h for the step bound) and the gauge
+        # edges (mean length h for the step bound)
         self.edges = np.asarray(surface.edges)
-        self.needs_gauge = bool(np.all(self.free)) and not surface.constraints
+
+        # level-set rows: one per (free vertex, equality constraint), grouped by constraint
+        self._cons = []
+        self.cons_vertices = []                 # (vertex, constraint) per row, in row order
+        by_constraint: dict = {}
+        for v, cs in enumerate(surface.vertex_constraints):
+            if self.free[v]:
+                for c in cs:
+                    by_constraint.setdefault(c, []).append(v)
+        for c, verts in sorted(by_constraint.items()):
+            k = len(verts)
+            vid = np.full(kernel_size(k), verts[0], dtype=np.int64)
+            vid[:k] = verts
+            d = dof[np.asarray(verts)]                                   # (k, 3)
+            r0 = len(self.cons_vertices)
+            plan = (np.repeat(np.arange(r0, r0 + k), 3), d.ravel(),
+                    np.broadcast_to(d[:, :, None], (k, 3, 3)).ravel(),
+                    np.broadcast_to(d[:, None, :], (k, 3, 3)).ravel())
+            self._cons.append((level_set_kernel(surface.constraints[c].formula), vid, k, plan))
+            self.cons_vertices.extend((v, c) for v in verts)
+        self.m = len(self.cons_vertices)
+
+        # constraint ENERGY edge integrals: the non-fixed edges carrying the constraint, each
+        # in its own direction (tail -> head)
+        self._edge_terms = []
+        efixed = np.asarray(surface.edge_fixed, dtype=bool)
+        for c, con in enumerate(surface.constraints):
+            if con.energy is None:
+                continue
+            edges = [e for e, cs in enumerate(surface.edge_constraints)
+                     if c in cs and not efixed[e]]
+            if not edges:
+                continue
+            k = len(edges)
+            ends = np.empty((kernel_size(k), 2), dtype=np.int64)
+            ends[:] = (nv, nv + 1)                      # padded: a dummy edge, weight 0
+            ends[:k] = self.edges[edges]
+            w = np.zeros(len(ends))
+            w[:k] = 1.0
+            edofs = dof[ends[:k]].reshape(k, 6)
+            ok = edofs >= 0
+            g_sel = np.flatnonzero(ok)
+            plan = (g_sel, edofs.ravel()[g_sel], *hessian_plan(edofs))
+            self._edge_terms.append((edge_energy_kernel(con.energy), ends, w, k, plan))
 
     # -- coordinates -------------------------------------------------------------------------
     def pack(self, coords) -> np.ndarray:
@@ -241,7 +321,7 @@ class SurfaceProblem:
         e, c, gc = (np.asarray(a)[: self.nf] for a in
                     self._first(self._q(coords), self.tension, self.w_grav))
         vols = self.incidence[: self.nf].T @ c
-        energy = float(e.sum())
+        energy = float(e.sum()) + self._edge_energy(coords, derivatives=False)[0]
         if len(vols) and np.any(self.fixed_pressure):
             energy -= float(self.fixed_pressure @ vols)
         out = vols if all_bodies else vols[self.constrained]
@@ -257,10 +337,51 @@ class SurfaceProblem:
                 jac[j] = np.bincount(idx, weights=flat[sel] * sgn, minlength=self.n)
         return jac
 
-    def linearize(self, coords, nu_b) -> Linearization:
-        """Energy, volumes, their gradients and the Hessian of the Lagrangian at multipliers
-        ``nu_b`` (one per volume-constrained body, :attr:`body_names` order) in the unknowns.
-        ``cons`` and ``cons_jac`` are empty (no level sets yet; the gauge rows are apart)."""
+    def _edge_energy(self, coords, derivatives: bool):
+        """The constraint ENERGY edge integrals: ``(value, gradient (n,), Hessian triplets)``
+        (gradient and triplets None without ``derivatives``)."""
+        if not self._edge_terms:
+            return 0.0, None, None
+        P = np.concatenate([np.asarray(coords, dtype=np.float64), _DUMMY])
+        total = 0.0
+        grad = np.zeros(self.n) if derivatives else None
+        trip = ([], [], [])
+        for kern, ends, _w, k, (g_sel, g_idx, h_sel, h_rows, h_cols) in self._edge_terms:
+            q = np.concatenate([P[ends[:, 0]], P[ends[:, 1]]], axis=1)
+            f, g, h = (np.asarray(a)[:k] for a in kern(q))
+            total += float(f.sum())
+            if derivatives:
+                grad += np.bincount(g_idx, weights=g.ravel()[g_sel], minlength=self.n)
+                trip[0].append(h_rows)
+                trip[1].append(h_cols)
+                trip[2].append(h.ravel()[h_sel])
+        return total, grad, trip
+
+    def constraint_values(self, coords, derivatives: bool = False):
+        """The level-set rows' values ``(m,)`` (:attr:`cons_vertices` order), with their
+        Jacobian ``(m, n)`` (CSR) and the per-row Hessians ``(m, 3, 3)`` when
+        ``derivatives``."""
+        P = np.concatenate([np.asarray(coords, dtype=np.float64), _DUMMY])
+        vals, rows, cols, data, hs = [], [], [], [], []
+        for kern, vid, k, (c_rows, c_cols, _, _) in self._cons:
+            f, g, h = (np.asarray(a)[:k] for a in kern(P[vid]))
+            vals.append(f)
+            rows.append(c_rows)
+            cols.append(c_cols)
+            data.append(g.ravel())
+            hs.append(h)
+        val = np.concatenate(vals) if vals else np.zeros(0)
+        if not derivatives:
+            return val
+        cat = (lambda a, dt=float: np.concatenate(a) if a else np.zeros(0, dt))
+        jac = sp.csr_matrix((cat(data), (cat(rows, int), cat(cols, int))), shape=(self.m, self.n))
+        return val, jac, (np.concatenate(hs) if hs else np.zeros((0, 3, 3)))
+
+    def linearize(self, coords, nu_b, nu_c=None) -> Linearization:
+        """Energy, volumes, level-set rows, their gradients and the Hessian of the Lagrangian
+        ``L = E - nu_b (V - V0) - nu_c g`` at multipliers ``nu_b`` (one per volume-constrained
+        body, :attr:`body_names` order) and ``nu_c`` (one per level-set row, default 0), in
+        the unknowns."""
         n = self.n
         nu_all = self.fixed_pressure.copy()
         nu_all[self.constrained] = np.asarray(nu_b, dtype=float)
@@ -274,11 +395,30 @@ class SurfaceProblem:
         if len(vols) and np.any(self.fixed_pressure):   # the -P V of prescribed pressures
             energy -= float(self.fixed_pressure @ vols)
             grad = grad - self.fixed_pressure @ vjac
-        hess = sp.coo_matrix((he.ravel()[self._h_sel], (self._h_rows, self._h_cols)),
-                             shape=(n, n))
+        rows, cols, data = [self._h_rows], [self._h_cols], [he.ravel()[self._h_sel]]
+        e_edges, g_edges, trip = self._edge_energy(coords, derivatives=True)
+        if g_edges is not None:
+            energy += e_edges
+            grad = grad + g_edges
+            rows += trip[0]
+            cols += trip[1]
+            data += trip[2]
+        cons, cjac = np.zeros(0), sp.coo_matrix((0, n))
+        if self.m:
+            cons, cjac, ch = self.constraint_values(coords, derivatives=True)
+            mu = np.zeros(self.m) if nu_c is None else np.asarray(nu_c, dtype=float)
+            r0 = 0
+            for _, _, k, (_, _, h_rows, h_cols) in self._cons:
+                rows.append(h_rows)
+                cols.append(h_cols)
+                data.append((-mu[r0:r0 + k, None, None] * ch[r0:r0 + k]).ravel())
+                r0 += k
+            cjac = cjac.tocoo()
+        hess = sp.coo_matrix((np.concatenate(data), (np.concatenate(rows),
+                                                     np.concatenate(cols))), shape=(n, n))
         cb = self.constrained
-        return Linearization(energy, grad, vols[cb], vjac[cb], np.zeros(0),
-                             sp.coo_matrix((0, n)), hess, all_volumes=vols)
+        return Linearization(energy, grad, vols[cb], vjac[cb], cons, cjac, hess,
+                             all_volumes=vols)
 
     def vertex_normals(self, coords) -> np.ndarray:
         """Unit area-weighted vertex normals ``(N, 3)`` (zero at a vertex of no facet)."""
@@ -303,58 +443,102 @@ class SurfaceProblem:
         return sp.csr_matrix((blocks.ravel(), (rows.ravel(), cols.ravel())),
                              shape=(self.n, self.n))
 
-    def rigid_modes(self, coords) -> np.ndarray:
-        """The six rigid motions at ``coords`` as unit rows ``(6, n)`` over the unknowns:
-        translations ``e_k`` at every vertex, and rotations ``e_k x (x_i - c)`` about the
-        centroid ``c``. The energy and volumes are invariant under them."""
-        c = np.asarray(coords, dtype=np.float64)[self.free]
-        r = c - c.mean(axis=0)
+    def rigid_modes(self, coords, all_vertices: bool = False) -> np.ndarray:
+        """The six rigid motions at ``coords`` as unit rows ``(6, n)`` over the unknowns
+        (``all_vertices``: ``(6, 3N)`` over every vertex's coordinates): translations ``e_k``,
+        and rotations ``e_k x (x_i - c)`` about the centroid ``c`` of the free vertices."""
+        c = np.asarray(coords, dtype=np.float64)
+        r = c - c[self.free].mean(axis=0)
         rows = np.zeros((6, len(c), 3))
         for k in range(3):
             e = np.zeros(3)
             e[k] = 1.0
             rows[k, :, k] = 1.0
             rows[3 + k] = np.cross(e[None, :], r)
+        if not all_vertices:
+            rows = rows[:, self.free]
         rows = rows.reshape(6, -1)
         return rows / np.linalg.norm(rows, axis=1, keepdims=True)
 
+    def null_rigid_modes(self, coords) -> np.ndarray:
+        """The rigid motions that no fixed vertex and no level-set row stops, as orthonormal
+        combinations ``(k, 6)`` of :meth:`rigid_modes` (``k = 6`` for a free surface, 3 for a
+        drop on a plane: the translations in it and the rotation about its normal). A motion
+        is stopped when it moves a fixed vertex or moves a constrained vertex off its level
+        set (to first order)."""
+        R = self.rigid_modes(coords, all_vertices=True)            # (6, 3N)
+        parts = []
+        fixed = np.flatnonzero(~self.free)
+        if len(fixed):
+            parts.append(R[:, (3 * fixed[:, None] + np.arange(3)).ravel()].T)
+        if self.m:
+            _, C, _ = self.constraint_values(coords, derivatives=True)
+            parts.append(C @ R[:, (3 * np.flatnonzero(self.free)[:, None]
+                                   + np.arange(3)).ravel()].T)
+        if not parts:
+            return np.eye(6)
+        A = np.vstack(parts)
+        scale = np.linalg.norm(A, axis=1, keepdims=True)
+        A = A / np.where(scale > 0, scale, 1.0)
+        _, sv, vt = np.linalg.svd(A)
+        rank = int(np.sum(sv > 1e-9 * max(sv.max(initial=0.0), 1.0)))
+        return vt[rank:]
+
     def gauge_pins(self, coords) -> np.ndarray:
-        """The six unknowns a step leaves unchanged to remove the rigid motions of a free
-        surface (empty when a fixed vertex or a constraint already pins it): three coordinates
-        of one vertex, two of a second, one of a third (the prototype's gauge). Chosen among
-        extreme vertices along the axes as the set on which the rigid motions are best
-        conditioned (``cond`` of the modes restricted to the six, at most 1e8). Pinning changes
-        no stationary point: the energy and volumes are invariant under rigid motions, so the
-        pinned coordinates' KKT residual vanishes wherever the others' does.
+        """The unknowns a step leaves unchanged to remove the rigid motions nothing else stops
+        (:meth:`null_rigid_modes`; empty when there are none): for a free surface three
+        coordinates of one vertex, two of a second, one of a third (the prototype's gauge),
+        chosen among extreme vertices along the axes; otherwise chosen by QR with column
+        pivoting on the null motions, coordinates of unconstrained vertices first. Either way
+        the set on which the motions are well conditioned (``cond`` at most 1e8). Pinning
+        changes no stationary point: the energy and volumes are invariant under these motions,
+        so the pinned coordinates' KKT residual vanishes wherever the others' does.
 
         Raises
         ------
         ValueError
             No well-conditioned choice (a degenerate, e.g. collinear, surface).
         """
-        if not self.needs_gauge:
+        null = self.null_rigid_modes(coords)
+        if not len(null):
             return np.zeros(0, dtype=np.int64)
-        modes = self.rigid_modes(coords)
-        c = np.asarray(coords, dtype=np.float64)[self.free]
-        free_idx = np.arange(len(c))
-        best, best_cond = None, np.inf
-        for k in range(3):
-            a, b = int(np.argmax(c[:, k])), int(np.argmin(c[:, k]))
-            for j in range(3):
-                if j == k:
+        modes = null @ self.rigid_modes(coords)                      # (k, n)
+        if len(null) < 6:
+            from scipy.linalg import qr
+            constrained = np.zeros(self.nv, dtype=bool)
+            constrained[[v for v, _ in self.cons_vertices]] = True
+            plain = np.repeat(~constrained[self.free], 3)
+            best, best_cond = None, np.inf
+            for cand in (np.flatnonzero(plain), np.arange(self.n)):
+                if len(cand) < len(null):
                     continue
-                d = int(np.argmax(c[:, j]))
-                others = [m for m in range(3) if m != k]
-                pins = np.array([3 * a, 3 * a + 1, 3 * a + 2, 3 * b + others[0],
-                                 3 * b + others[1], 3 * d + (3 - k - j)])
-                if len({a, b, d}) < 3:
-                    continue
+                piv = qr(modes[:, cand], pivoting=True, mode="r")[1]
+                pins = cand[piv[: len(null)]]
                 cond = np.linalg.cond(modes[:, pins])
                 if cond < best_cond:
                     best, best_cond = pins, cond
+                if cond <= 1e8:
+                    break
+        else:
+            c = np.asarray(coords, dtype=np.float64)[self.free]
+            best, best_cond = None, np.inf
+            for k in range(3):
+                a, b = int(np.argmax(c[:, k])), int(np.argmin(c[:, k]))
+                for j in range(3):
+                    if j == k:
+                        continue
+                    d = int(np.argmax(c[:, j]))
+                    if len({a, b, d}) < 3:
+                        continue
+                    others = [m for m in range(3) if m != k]
+                    pins = np.array([3 * a, 3 * a + 1, 3 * a + 2, 3 * b + others[0],
+                                     3 * b + others[1], 3 * d + (3 - k - j)])
+                    cond = np.linalg.cond(modes[:, pins])
+                    if cond < best_cond:
+                        best, best_cond = pins, cond
         if best is None or not best_cond <= 1e8:
-            raise ValueError(f"no well-conditioned gauge for this surface ({len(free_idx)} "
-                             "free vertices): is it degenerate?")
+            raise ValueError(f"no well-conditioned gauge for this surface ({len(null)} free "
+                             "rigid motions): is it degenerate?")
         return np.sort(best)
 
     def folded_edges(self, coords) -> np.ndarray:

@@ -59,42 +59,71 @@ LEVENBERG_TRIES = 30
 HALVINGS = 12
 
 
+def _length_scale(coords) -> float:
+    """The diagonal of the bounding box (length units): the scale of level-set errors."""
+    c = np.asarray(coords)
+    return float(np.linalg.norm(c.max(axis=0) - c.min(axis=0))) or 1.0
+
+
+def constraint_errors(prob: SurfaceProblem, coords, vols, cons) -> float:
+    """The largest error of the rows: each volume relative to its target (absolute for a
+    target of 0), each level-set value relative to the surface's size."""
+    err = 0.0
+    if len(prob.targets):
+        scale = np.where(prob.targets != 0, np.abs(prob.targets), 1.0)
+        err = float(np.max(np.abs(np.asarray(vols) - prob.targets) / scale))
+    if len(cons):
+        err = max(err, float(np.max(np.abs(cons))) / _length_scale(coords))
+    return err
+
+
+def _rows(prob: SurfaceProblem, coords):
+    """``(F, A)``: the rows' residuals ``[V - V0; g]`` and their Jacobian ``[J; C]`` (dense)."""
+    _, vols, J = prob.values(coords, derivatives=True)
+    F, A = [vols - prob.targets], [J]
+    if prob.m:
+        cons, C, _ = prob.constraint_values(coords, derivatives=True)
+        F.append(cons)
+        A.append(C.toarray())
+    return np.concatenate(F), np.vstack(A) if A else np.zeros((0, prob.n)), vols
+
+
 def project_volumes(prob: SurfaceProblem, coords, max_iter: int = 30) -> np.ndarray:
-    """``coords`` moved onto the target volumes by least-norm corrections
-    ``dX = J^T (J J^T)^-1 (V0 - V)`` (Newton on the volumes; fixed vertices do not move), until
-    the volume error is below 1e-15 relative or stops falling (at most ``max_iter``)."""
-    if not len(prob.targets):
+    """``coords`` moved onto the target volumes and the level sets by least-norm corrections
+    ``dX = -A^T (A A^T)^-1 F`` (Newton on the rows ``F = [V - V0; g]``, ``A`` their Jacobian;
+    fixed vertices do not move), until every row's error (:func:`constraint_errors`) is below
+    1e-15 or stops falling (at most ``max_iter``)."""
+    if not len(prob.targets) and not prob.m:
         return np.asarray(coords, dtype=np.float64)
     X = prob.pack(coords)
-    scale = np.where(prob.targets != 0, np.abs(prob.targets), 1.0)
     last = np.inf
     for _ in range(max_iter):
-        _, vols, J = prob.values(prob.unpack(X, coords), derivatives=True)
-        dv = prob.targets - vols
-        err = float(np.max(np.abs(dv) / scale))
+        c = prob.unpack(X, coords)
+        F, A, vols = _rows(prob, c)
+        err = constraint_errors(prob, c, vols, F[len(prob.targets):])
         if err < 1e-15 or err >= last:
             break
         last = err
-        X = X + J.T @ np.linalg.lstsq(J @ J.T, dv, rcond=None)[0]
+        X = X - A.T @ np.linalg.lstsq(A @ A.T, F, rcond=None)[0]
     return prob.unpack(X, coords)
 
 
 def volume_error(prob: SurfaceProblem, vols) -> float:
     """The largest volume error relative to its target (absolute for a target of 0)."""
-    if not len(prob.targets):
-        return 0.0
-    scale = np.where(prob.targets != 0, np.abs(prob.targets), 1.0)
-    return float(np.max(np.abs(np.asarray(vols) - prob.targets) / scale))
+    return constraint_errors(prob, None, vols, ())
 
 
 def kkt_residual(lin: Linearization):
-    """``(r, nu_ls)``: the relative KKT residual ``|g - J^T nu| / |g|`` over every free
-    coordinate, at the least-squares pressures ``nu_ls`` (their best fit at this state)."""
+    """``(r, nu_b, nu_c)``: the relative KKT residual ``|g - J^T nu_b - C^T nu_c| / |g|`` over
+    every free coordinate, at the least-squares multipliers (pressures ``nu_b``, level-set
+    multipliers ``nu_c``: their best fit at this state)."""
     g, J = lin.grad, lin.volume_jac
-    nu = np.linalg.lstsq(J.T, g, rcond=None)[0] if J.shape[0] else np.zeros(0)
+    nb, m = J.shape[0], lin.cons_jac.shape[0]
+    A = np.vstack([J, lin.cons_jac.toarray()]) if m else J
+    nu = np.linalg.lstsq(A @ A.T, A @ g, rcond=None)[0] if A.shape[0] else np.zeros(0)
     gn = float(np.linalg.norm(g))
-    res = g - J.T @ nu if J.shape[0] else g
-    return (float(np.linalg.norm(res)) / gn if gn > 0 else 0.0), nu
+    res = g - A.T @ nu if A.shape[0] else g
+    return (float(np.linalg.norm(res)) / gn if gn > 0 else 0.0), nu[:nb], nu[nb:]
 
 
 def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | None = None,
@@ -107,12 +136,13 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
     prob : SurfaceProblem
         The mesh's compiled problem.
     coords : (N, 3) array of float
-        The start (moved onto the target volumes first).
+        The start (moved onto the target volumes and level sets first).
     nu_b : array, optional
         Starting pressures (:attr:`SurfaceProblem.body_names` order); default least squares.
     options : SolverOptions, optional
-        ``tol`` (relative full KKT residual), ``vol_rtol``, ``max_iter``; ``spacing`` is not used
-        (surfaces have no equal-edge rows).
+        ``tol`` (relative full KKT residual), ``vol_rtol`` (volumes, and level-set values
+        relative to the surface's size), ``max_iter``; ``spacing`` is not used (surfaces have
+        no equal-edge rows).
     tangential_shift : bool, default True
         Add ``mu_k T`` to the matrix (False: the plain exact-Hessian step, ``full``).
     mu0 : float, default 1.0
@@ -126,31 +156,35 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
     Returns
     -------
     NewtonResult
-        ``coords`` (N, 3), ``nu_b`` the least-squares pressures at the end, ``lin`` the
-        linearisation there (at those pressures), ``kkt`` the last factorisation.
+        ``coords`` (N, 3), ``nu_b`` the least-squares pressures at the end, ``nu_c`` the
+        level-set multipliers, ``lin`` the linearisation there (at those multipliers), ``kkt``
+        the last factorisation.
     """
     opts = options or SolverOptions()
     history = [] if history is None else history
     coords = project_volumes(prob, roundoff.initial_guess(np.array(coords, dtype=np.float64)))
     nu = None if nu_b is None else np.asarray(nu_b, dtype=float)
-    n = prob.n
+    mu_c = None
+    n, nb = prob.n, len(prob.targets)
     keep = np.setdiff1d(np.arange(n), prob.gauge_pins(coords))   # the step's unknowns
     identity = sp.identity(len(keep), format="csr")
     lev_prev = 0.0
     status = MAX_ITER
     kkt = None
-    r, nu_ls, verr = np.inf, None, np.inf
+    r, nu_ls, mu_ls, verr = np.inf, None, None, np.inf
     it = 0
     for it in range(opts.max_iter + 1):
-        if nu is None:
-            nu = kkt_residual(prob.linearize(coords, np.zeros(len(prob.targets))))[1]
-        lin = prob.linearize(coords, nu)
+        if nu is None or mu_c is None:
+            _, nu0, mu0_c = kkt_residual(prob.linearize(coords, np.zeros(nb)))
+            nu = nu0 if nu is None else nu
+            mu_c = mu0_c
+        lin = prob.linearize(coords, nu, mu_c)
         if not (np.isfinite(lin.energy) and np.all(np.isfinite(lin.grad))
                 and np.all(np.isfinite(lin.volume_jac))):
             status = NON_FINITE
             break
-        r, nu_ls = kkt_residual(lin)
-        verr = volume_error(prob, lin.volumes)
+        r, nu_ls, mu_ls = kkt_residual(lin)
+        verr = constraint_errors(prob, coords, lin.volumes, lin.cons)
         record = dict(level=level, iteration=it, energy=lin.energy, residual=r,
                       volume_error=verr, step=0.0, shift=0.0)
         history.append(record)
@@ -160,8 +194,10 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         if it == opts.max_iter:
             break
         g, J = lin.grad, lin.volume_jac
+        C = lin.cons_jac.tocsr()
+        A = np.vstack([J, C.toarray()]) if prob.m else J
         H = lin.hess.tocsr()
-        Hk, gk, Jk = H[keep][:, keep], g[keep], J[:, keep]
+        Hk, gk, Jk, Ck = H[keep][:, keep], g[keep], J[:, keep], C[:, keep]
         scale = float(np.abs(Hk.diagonal()).mean()) or 1.0
         if tangential_shift:
             M = prob.tangential_projector(coords)[keep][:, keep]
@@ -170,7 +206,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
             M, mu = None, 0.0
         lev = lev_prev / 4.0 if lev_prev > 1e-6 * scale else 0.0
         h = prob.mean_edge_length(coords)
-        rhs = np.r_[-gk, prob.targets - lin.volumes]
+        rhs = np.r_[-gk, -lin.cons, prob.targets - lin.volumes]
         E0 = prob.values(coords)[0]
         X0 = prob.pack(coords)
         accepted = capped = False
@@ -179,7 +215,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
             if lev:
                 K = K + lev * identity
             try:
-                kkt = BorderedKKT(K, sp.csr_matrix((0, len(keep))), Jk)
+                kkt = BorderedKKT(K, Ck, Jk)
                 z = kkt.solve(rhs)
                 ok = bool(np.all(np.isfinite(z)))
             except SingularKKT:
@@ -187,14 +223,16 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
             if ok:
                 d = np.zeros(n)
                 d[keep] = z[: len(keep)]
-                nu_new = -z[len(keep):]
-                # curvature along the step's part in the volumes' tangent space (the part
-                # that restores a volume can have any curvature: scaling a sphere up at its
+                mu_new = -z[len(keep): len(keep) + prob.m]
+                nu_new = -z[len(keep) + prob.m:]
+                # curvature along the step's part in the rows' tangent space (the part that
+                # restores a volume can have any curvature: scaling a sphere up at its
                 # pressure lowers A - P V)
-                dt = d - J.T @ np.linalg.lstsq(J @ J.T, J @ d, rcond=None)[0] \
-                    if J.shape[0] else d
+                dt = d - A.T @ np.linalg.lstsq(A @ A.T, A @ d, rcond=None)[0] \
+                    if A.shape[0] else d
                 curv = float(dt @ (H @ dt)) if np.any(dt) else 1.0
-                desc = float(g @ d - nu_new @ (J @ d)) if J.shape[0] else float(g @ d)
+                desc = float(g @ d - (nu_new @ (J @ d) if nb else 0.0)
+                             - (mu_new @ (C @ d) if prob.m else 0.0))
                 ok = curv > 0 and desc < 0
             if ok:
                 big = float(np.linalg.norm(d.reshape(-1, 3), axis=1).max())
@@ -220,18 +258,19 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
             status = LINE_SEARCH
             break
         coords = trial
-        nu = nu_new
+        nu, mu_c = nu_new, mu_new
     problems = ()
     lin_end = None
     if status != NON_FINITE:
-        lin_end = prob.linearize(coords, nu_ls if nu_ls is not None else nu)
+        lin_end = prob.linearize(coords, nu_ls if nu_ls is not None else nu,
+                                 mu_ls if mu_ls is not None else mu_c)
     if status == CONVERGED:
         folded = prob.folded_edges(coords)
         if len(folded):
             status = INADMISSIBLE
             problems = (f"{len(folded)} edges fold the mesh (their two facets have opposite "
                         f"normals, e.g. edge {int(folded[0])})",)
-    return NewtonResult(coords=coords, nu_b=nu_ls, nu_c=None, status=status, nit=it,
+    return NewtonResult(coords=coords, nu_b=nu_ls, nu_c=mu_ls, status=status, nit=it,
                         lin=lin_end, kkt=kkt, residual=r, volume_error=verr, problems=problems)
 
 
@@ -244,9 +283,9 @@ def gauged(prob: SurfaceProblem, coords, lin: Linearization) -> Linearization:
     eigenvalues are those of the pinned metric, as in the prototype's table 3.)"""
     keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(coords))
     H = lin.hess.tocsr()[keep][:, keep].tocoo()
+    C = lin.cons_jac.tocsr()[:, keep].tocoo()
     return Linearization(lin.energy, lin.grad[keep], lin.volumes, lin.volume_jac[:, keep],
-                         np.zeros(0), sp.coo_matrix((0, len(keep))), H,
-                         all_volumes=lin.all_volumes)
+                         lin.cons, C, H, all_volumes=lin.all_volumes)
 
 
 def true_minimum_check(prob: SurfaceProblem, result: NewtonResult):
@@ -261,5 +300,5 @@ def true_minimum_check(prob: SurfaceProblem, result: NewtonResult):
     return reduced_min_eigenvalue(gauged(prob, result.coords, result.lin))
 
 
-__all__ = ["run", "project_volumes", "kkt_residual", "volume_error", "true_minimum_check",
+__all__ = ["run", "project_volumes", "kkt_residual", "volume_error", "constraint_errors", "true_minimum_check",
            "gauged"]
