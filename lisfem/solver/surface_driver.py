@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from types import MappingProxyType
 from typing import Mapping
 
@@ -22,6 +23,9 @@ from lisfem.solver.options import SolverOptions
 from lisfem.solver.solution import SurfaceSolution
 from lisfem.solver.stability import saddle_message
 from lisfem.solver.status import SolveError, status_message
+
+#: solve-and-flip rounds per level at most (:func:`minimize` with ``equiangulate``)
+EQUIANGULATION_ROUNDS = 6
 
 
 def _solution(prob, out, history, levels, *, min_eig=None, warnings=(), level_solutions=(),
@@ -122,12 +126,14 @@ def newton(surface, *, options: SolverOptions | None = None, pressures: Mapping 
 
 def minimize(surface, *, options: SolverOptions | None = None, refinements: int | None = None,
              pressures: Mapping | None = None, throw: bool = False,
+             equiangulate: bool = True,
              tangential_shift: bool = True, mu0: float = 1.0, tol: float | None = None,
              vol_rtol: float | None = None, max_iter: int | None = None,
              check_stability: bool | None = None) -> SurfaceSolution:
     """Coarse to fine on a surface: solve the given mesh, refine it 1->4
     (:func:`lisfem.mesh.triangles.refine`), solve again from the refined equilibrium (and its
-    pressures), ``refinements`` times. A level that fails ends the schedule (reported, with the
+    pressures), ``refinements`` times; after each solve, equiangulation and a new solve until
+    no edge flips. A level that fails ends the schedule (reported, with the
     levels that converged in ``level_solutions``).
 
     Parameters
@@ -140,6 +146,12 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
     refinements : int, optional
         1->4 refinements after the first solve; default ``surface.metadata["refinements"]``
         (set by the builders, e.g. ``free_bubble("surface")``), else 0.
+    equiangulate : bool, default True
+        After each level's solve (converged or not), flip edges towards Delaunay
+        (:func:`lisfem.mesh.triangles.equiangulate`, Surface Evolver's ``u``) and solve again,
+        until no edge flips (at most :data:`EQUIANGULATION_ROUNDS` rounds); the flips are
+        recorded per level (``levels[k]["flips"]``: a level that flipped is no longer the
+        refined mesh of the one before).
     pressures, throw, tangential_shift, mu0, tol, vol_rtol, max_iter, check_stability
         As in :func:`newton`.
 
@@ -171,16 +183,31 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
     prob = SurfaceProblem(current)
     if pressures is not None:
         nu = np.array([pressures[b] for b in prob.body_names], dtype=float)
+    from lisfem.mesh.triangles import equiangulate as flip, refine
     for lv in range(k + 1):
         if lv:
-            from lisfem.mesh.triangles import refine
             current = refine(prob.surface.with_vertices(out.coords))
             prob = SurfaceProblem(current)
         start, t0 = len(history), time.perf_counter()
         out = tangential.run(prob, current.vertices, nu, options=opts, history=history,
                              level=lv, tangential_shift=tangential_shift, mu0=mu0)
+        nit, flips = out.nit, 0
+        for _ in range(EQUIANGULATION_ROUNDS if equiangulate else 0):
+            # edge flips towards Delaunay, then a new solve, until none flips (also after a
+            # failed solve: the flips repair thin facets, docs/surface-model.md table 1c)
+            flipped, count = flip(prob.surface.with_vertices(out.coords))
+            if not count:
+                break
+            flips += count
+            prob = SurfaceProblem(flipped)
+            out = tangential.run(prob, flipped.vertices, out.nu_b if out.converged else nu,
+                                 options=opts, history=history, level=lv,
+                                 tangential_shift=tangential_shift, mu0=mu0)
+            nit += out.nit
+        out = replace(out, nit=nit)
         record, min_eig, msgs = _level(prob, out, time.perf_counter() - t0,
                                        opts.check_stability)
+        record["flips"] = flips
         levels.append(record)
         sols.append(_solution(prob, out, history[start:], [record], min_eig=min_eig,
                               warnings=msgs))
