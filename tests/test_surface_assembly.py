@@ -274,3 +274,37 @@ def test_constraint_rows_and_edge_energy_against_central_differences():
     plain = SurfaceProblem(_bubble()).values(x)[0]
     assert abs(edge_sum) > 0.01
     assert abs(prob.values(x)[0] - plain - edge_sum) < 1e-12 * plain
+
+
+_SURFACE_SOLVER = """
+import json
+import lisfem
+from lisfem.runtime import kernels as _jax
+sol = lisfem.minimize(lisfem.free_bubble("surface", resolution=1))
+print(json.dumps(dict(energy=sol.energy.hex(), x=[float(a).hex() for a in sol.x.ravel()],
+                      pressure=sol.pressures["bubble"].hex(), success=sol.success,
+                      compiled=_jax.stats.compiled, loaded=_jax.stats.loaded)))
+"""
+
+
+@pytest.mark.slow
+def test_surface_kernels_come_from_the_disk_cache_bit_for_bit(tmp_path):
+    """Two fresh processes solve the bubble: the first compiles the facet kernels and stores
+    them, the second loads every one (none compiled) and gets the same numbers bit for bit."""
+    import json
+    from helpers import run_python
+
+    script = tmp_path / "solve.py"
+    script.write_text(_SURFACE_SOLVER)
+    env = dict(LISFEM_KERNEL_CACHE_DIR=str(tmp_path / "kernels"), LISFEM_KERNEL_CACHE="1")
+
+    def run():
+        p = run_python(str(script), env=env)
+        assert p.returncode == 0, p.stderr
+        return json.loads(p.stdout.strip().splitlines()[-1])
+
+    first, second = run(), run()
+    assert first["success"] and first["compiled"] > 0 and first["loaded"] == 0
+    assert second["compiled"] == 0 and second["loaded"] == first["compiled"]
+    assert {k: first[k] for k in ("energy", "x", "pressure")} == \
+        {k: second[k] for k in ("energy", "x", "pressure")}
