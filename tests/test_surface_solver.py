@@ -381,10 +381,13 @@ def test_drop_on_a_plane_90_degrees_order_2():
 
 
 def test_drop_on_a_plane_45_degrees_coarse():
-    """45 degrees on the 20-facet open cube: a true minimum above the exact cap (measured
-    energy 1.985579118327, the prototype's, 6.0e-2 above the cap). The next level, refined
-    without equiangulation, is where the prototype needed edge flips (its table 6)."""
-    sol = _mound(45.0, 0)
+    """45 degrees, coarse to fine to 80 facets: true minima above the exact cap (measured
+    energies 1.985579118327 and 1.894698354676, the prototype's table 6, 6.0e-2 and 1.18e-2
+    above the cap). The gauge's pins are on the top vertex (pinned vertices near the contact
+    line made the 80-facet level fail). The 320-facet level stalls as the prototype's does."""
+    sol = _mound(45.0, 1)
     E, _ = cap_exact(45.0)
-    _check_drop(sol, 20)
-    assert 0.05 < (sol.energy - E) / E < 0.07
+    for lv, level_sol in zip(sol.levels, sol.level_solutions):
+        _check_drop(level_sol, lv["facets"])
+    err = [(lv["energy"] - E) / E for lv in sol.levels]
+    assert 0.05 < err[0] < 0.07 and 0.010 < err[1] < 0.014

@@ -504,21 +504,9 @@ class SurfaceProblem:
             return np.zeros(0, dtype=np.int64)
         modes = null @ self.rigid_modes(coords)                      # (k, n)
         if len(null) < 6:
-            from scipy.linalg import qr
-            constrained = np.zeros(self.nv, dtype=bool)
-            constrained[[v for v, _ in self.cons_vertices]] = True
-            plain = np.repeat(~constrained[self.free], 3)
-            best, best_cond = None, np.inf
-            for cand in (np.flatnonzero(plain), np.arange(self.n)):
-                if len(cand) < len(null):
-                    continue
-                piv = qr(modes[:, cand], pivoting=True, mode="r")[1]
-                pins = cand[piv[: len(null)]]
-                cond = np.linalg.cond(modes[:, pins])
-                if cond < best_cond:
-                    best, best_cond = pins, cond
-                if cond <= 1e8:
-                    break
+            best, best_cond = self._partial_pins(coords, modes), np.inf
+            if best is not None:
+                best_cond = np.linalg.cond(modes[:, best])
         else:
             c = np.asarray(coords, dtype=np.float64)[self.free]
             best, best_cond = None, np.inf
@@ -540,6 +528,46 @@ class SurfaceProblem:
             raise ValueError(f"no well-conditioned gauge for this surface ({len(null)} free "
                              "rigid motions): is it degenerate?")
         return np.sort(best)
+
+    def _partial_pins(self, coords, modes):
+        """Pins for ``k < 6`` free rigid motions: first what the vertex farthest from every
+        constrained or fixed vertex can take (for a drop on a plane its top: the two
+        translations in the plane), then, by QR with column pivoting on what remains, the
+        coordinates of any vertex (the largest lever arm for a rotation). The prototype's choice
+        for the drop; the solve's path depends on it (a pinned vertex near the contact line
+        made the 45 degree drop fail where the top converges)."""
+        from scipy.linalg import qr
+        k = len(modes)
+        Q = np.linalg.qr(modes.T)[0].T                       # orthonormal rows, same span
+        x = np.asarray(coords, dtype=np.float64)
+        held = np.zeros(self.nv, dtype=bool)
+        held[[v for v, _ in self.cons_vertices]] = True
+        held |= ~self.free
+        free_idx = np.flatnonzero(self.free)
+        plain = [i for i, v in enumerate(free_idx) if not held[v]]
+        groups = []
+        if plain and held.any():
+            d = np.min(np.linalg.norm(x[free_idx[plain]][:, None, :] - x[held][None, :, :],
+                                      axis=2), axis=1)
+            top = plain[int(np.argmax(d))]
+            groups.append(3 * top + np.arange(3))
+        groups.append(np.arange(self.n))
+        colmax = float(np.linalg.norm(Q, axis=0).max())
+        chosen: list = []
+        for group in groups:
+            need = k - len(chosen)
+            if need <= 0:
+                break
+            M = Q[:, group]
+            if chosen:
+                B = np.linalg.qr(Q[:, chosen])[0]
+                M = M - B @ (B.T @ M)
+            _, r, piv = qr(M, pivoting=True, mode="economic")
+            diag = np.abs(np.diag(r))
+            take = [int(group[piv[i]]) for i in range(min(need, len(diag)))
+                    if diag[i] > 0.2 * colmax and int(group[piv[i]]) not in chosen]
+            chosen += take
+        return np.array(chosen, dtype=np.int64) if len(chosen) == k else None
 
     def folded_edges(self, coords) -> np.ndarray:
         """Indices of the edges whose two facets have opposite normals (``n_a . n_b < 0``, a
