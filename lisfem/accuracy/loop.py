@@ -348,9 +348,9 @@ def solve_with_error(scene: Scene, *, options=None, solver=None,
                 or sensitivities:
             raise NotImplementedError("solve_with_error on a Surface takes no measure, counts, "
                                       "start or sensitivities yet")
-        return solve_surface_with_error(scene, accuracy=acc.accuracy, max_edges=acc.max_edges,
-                                        max_seconds=acc.max_seconds, levels=acc.levels,
-                                        order=acc.order, solver=opts, pressures=pressures)
+        return ErrorEstimate(**solve_surface_with_error(
+            scene, accuracy=acc.accuracy, max_edges=acc.max_edges, max_seconds=acc.max_seconds,
+            levels=acc.levels, order=acc.order, solver=opts, pressures=pressures))
     accuracy, max_edges, max_seconds = acc.accuracy, acc.max_edges, acc.max_seconds
     coarse, levels, order = acc.coarse, acc.levels, acc.order
     if measure == "auto":

@@ -1,6 +1,7 @@
 """The accuracy loop for triangulated surfaces: levels by 1->4 refinement, Richardson in h^2.
 
-:func:`lisfem.solve_with_error` dispatches here for a :class:`~lisfem.model.surface.Surface`.
+:func:`lisfem.solve_with_error` dispatches here (and wraps the result in an
+:class:`~lisfem.accuracy.loop.ErrorEstimate`) for a :class:`~lisfem.model.surface.Surface`.
 Each level is a converged Newton solve to the true discrete minimum of its mesh
 (:func:`lisfem.solver.surface_driver.minimize`), started from the previous level's equilibrium
 refined 1->4, which halves the mesh size ``h``; flat facets give ``E(h) = E* + a h^2 + b h^4 +
@@ -82,12 +83,13 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
 
     Returns
     -------
-    ErrorEstimate
-        As for the other models, but ``edges`` is empty (there are no chains: the levels'
+    dict
+        The fields of :class:`lisfem.accuracy.loop.ErrorEstimate` (which
+        :func:`lisfem.solve_with_error` builds from them: this module stays below the loop
+        that dispatches to it), as for the other models, but ``edges`` is empty (there are no chains: the levels'
         ``h`` halves from one to the next) and ``history`` has one record per level with
         ``facets``, ``edges`` (mesh edges), ``nit``, ``seconds`` and ``errors``.
     """
-    from lisfem.accuracy.loop import ErrorEstimate
     from lisfem.mesh.triangles import refine
     from lisfem.solver import surface_driver
     from lisfem.solver.options import SolverOptions
@@ -170,7 +172,7 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
     if accuracy is not None and not first.success:
         met, reason = False, "the solve failed"
     k = max(levels, 2)
-    return ErrorEstimate(
+    return dict(
         solution=sol, measures=MappingProxyType(dict(lm[-1]) if lm else {}),
         estimates=MappingProxyType(est), level_measures=tuple(lm[-k:]), edges=(),
         seconds=time.perf_counter() - t0, best_values=MappingProxyType(best),

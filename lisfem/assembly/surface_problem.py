@@ -532,10 +532,14 @@ class SurfaceProblem:
     def _partial_pins(self, coords, modes):
         """Pins for ``k < 6`` free rigid motions: first what the vertex farthest from every
         constrained or fixed vertex can take (for a drop on a plane its top: the two
-        translations in the plane), then, by QR with column pivoting on what remains, the
-        coordinates of any vertex (the largest lever arm for a rotation). The prototype's choice
-        for the drop; the solve's path depends on it (a pinned vertex near the contact line
-        made the 45 degree drop fail where the top converges)."""
+        translations in the plane), then, by QR with column pivoting on what remains, a
+        coordinate of a constrained vertex (for the drop the rotation about the normal: a
+        contact vertex's azimuthal coordinate), then of any vertex. The prototype's choice for
+        the drop. The solve's path depends on it, measured on mound.fe's open cube: pins on
+        side vertices near the contact line made the 45 degree drop's 80-facet level fold and
+        fail, and pinning a top corner's coordinate for the rotation made the 90 degree drop
+        stall at a residual of 4e-4 (a twist of the contact line against the top that the
+        steps did not remove; not diagnosed), where the top and a contact vertex converge."""
         from scipy.linalg import qr
         k = len(modes)
         Q = np.linalg.qr(modes.T)[0].T                       # orthonormal rows, same span
@@ -551,6 +555,9 @@ class SurfaceProblem:
                                       axis=2), axis=1)
             top = plain[int(np.argmax(d))]
             groups.append(3 * top + np.arange(3))
+        on = [i for i, v in enumerate(free_idx) if held[v]]
+        if on:     # then the constrained vertices (the prototype's contact vertex)
+            groups.append((3 * np.asarray(on)[:, None] + np.arange(3)).ravel())
         groups.append(np.arange(self.n))
         colmax = float(np.linalg.norm(Q, axis=0).max())
         chosen: list = []
