@@ -1,4 +1,4 @@
-"""Energy, body volumes and gauge rows of a triangulated surface, with exact sparse derivatives.
+"""Energy, body volumes and level-set rows of a triangulated surface, with exact sparse derivatives.
 
 The surface model's counterpart of :mod:`lisfem.assembly.problem` (one module per model: the
 unknowns, kernels and scatter plans of a :class:`~lisfem.model.surface.Surface` differ from a
@@ -15,22 +15,27 @@ zero and finite.
 Energy (energy units; lengths in the surface's units)::
 
     E = sum_f tension_f A_f  +  G sum_b density_b sum_{f in b} s_bf M_f  -  sum_b P_b V_b
+        + sum_c sum_{e on c, not fixed} integral_e w_c . dl
 
 ``A_f`` the facet area, ``M_f`` its contribution to ``integral z dV`` (gravity, ``z`` up),
 ``V_b = sum_{f in b} s_bf C_f`` the body volume (``C_f`` by Surface Evolver's default field
-``(0, 0, z)`` or, with ``symmetric_content``, ``(x, y, z)/3``), ``P_b`` a prescribed pressure.
-Bodies with a target volume are constraint rows; their multipliers are the pressures
-``P_b = dE*/dV_b`` (Lagrangian ``L = E - sum_b nu_b (V_b - V_b^0)``, Surface Evolver's sign).
+``(0, 0, z)`` or, with ``symmetric_content``, ``(x, y, z)/3``), ``P_b`` a prescribed pressure,
+``w_c`` a constraint's ENERGY field along the edges carrying it, each in its own direction
+(Gauss-Legendre, :data:`EDGE_POINTS` points). Bodies with a target volume are constraint rows;
+their multipliers are the pressures ``P_b = dE*/dV_b``. Each (free vertex, equality
+constraint) is a row ``g_c(x_v) = 0`` with multiplier ``mu``; the Lagrangian is
+``L = E - sum_b nu_b (V_b - V_b^0) - sum_k mu_k g_k`` (Surface Evolver's sign).
 
 Unknowns: the coordinates of the free (not ``fixed``) vertices, ``[x0, y0, z0, x1, ...]`` in
-vertex order. A surface without fixed vertices and without constraints has six exact null
-directions (rigid motions); :meth:`SurfaceProblem.gauge_pins` names six unknowns whose pinning
-removes them (rows of rigid motions in the sparse block would be dense and fill its LU: measured
-14 s per factorisation at 6,144 facets against under 1 s pinned).
+vertex order. The rigid motions that no fixed vertex and no level set stops are exact null
+directions (six for a bubble); :meth:`SurfaceProblem.gauge_pins` names as many unknowns whose
+pinning removes them (rows of rigid motions in the sparse block would be dense and fill its LU:
+measured 14 s per factorisation at 6,144 facets against under 1 s pinned).
 
-Not yet here (issue 33, step 5): level-set constraints on vertices, one-sided walls and the
-constraints' ENERGY / CONTENT edge integrals. A surface that uses any of them is refused with
-a message naming it, never solved without it.
+Not yet here (issue 33, step 5): one-sided walls and the constraints' CONTENT edge integrals. A
+surface that uses either is refused with a message naming the constraint, never solved without
+it. The level-set and edge-energy kernels are compiled per process (a Python formula has no
+stable key for the disk cache); the facet kernels are cached on disk.
 """
 
 from __future__ import annotations
@@ -170,8 +175,8 @@ class SurfaceProblem:
     Raises
     ------
     NotImplementedError
-        The surface uses level-set constraints, walls or constraint edge integrals (not yet
-        implemented for surfaces), named in the message.
+        The surface uses walls (one-sided constraints) or constraint CONTENT integrals (not
+        yet implemented for surfaces), named in the message.
     ValueError
         A body with neither a target volume nor a prescribed pressure and a density (nothing
         would hold its volume), or no facet at all.

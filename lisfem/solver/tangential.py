@@ -6,16 +6,20 @@ singular in the tangential directions (the softest reduced eigenvalue falls as h
 equilibrium plain Newton lets vertices slide into folded facets (docs/surface-model.md, "The
 tangential modes (measured)"). Each step here solves the bordered KKT system
 
-    [ H + mu_k T + lev I   J^T ] [ d   ]   [ -g        ]
-    [ J                    0   ] [ w_b ] = [ -(V - V0) ]
+    [ H + mu_k T + lev I   C^T   J^T ] [ d   ]   [ -g        ]
+    [ C                    0     0   ] [ w_c ] = [ -c        ]
+    [ J                    0     0   ] [ w_b ]   [ -(V - V0) ]
 
-``H`` the exact Hessian of the Lagrangian ``L = E - nu (V - V0)`` (:mod:`lisfem.assembly.
-surface_problem`), ``T`` the per-vertex tangential projector ``I - n n^T`` (unit area-weighted
-vertex normals), ``mu_k = mu0 * tension * min(1, r_k)`` with ``r_k`` the relative KKT residual
-(``mu0 = 1`` in units of the facet tension, as measured), ``J`` the body volumes' Jacobian;
-the new pressures are ``nu = -w_b``. A free body's six rigid motions are removed by leaving six
-unknowns out of the step (:meth:`~lisfem.assembly.surface_problem.SurfaceProblem.gauge_pins`),
-which changes the step by a rigid motion at most and no stationary point. Only the
+``H`` the exact Hessian of the Lagrangian ``L = E - nu (V - V0) - mu c`` (:mod:`lisfem.assembly.
+surface_problem`), ``C`` the level-set rows' Jacobian (values ``c``), ``T`` the per-vertex
+tangential projector ``I - n n^T`` (unit area-weighted vertex normals),
+``mu_k = mu0 * tension * min(1, r_k)`` with ``r_k`` the relative KKT residual (``mu0 = 1`` in
+units of the facet tension, as measured), ``J`` the body volumes' Jacobian; the new multipliers
+are ``nu = -w_b``, ``mu = -w_c``. The rigid motions nothing else stops (six for a bubble) are
+removed by leaving as many unknowns out of the step
+(:meth:`~lisfem.assembly.surface_problem.SurfaceProblem.gauge_pins`),
+which changes no stationary point (but the path can depend on the choice: docs/surface-model.md,
+"What is implemented"). Only the
 matrix is shifted, never the gradient, so the fixed points are exactly the stationary points of
 the full discrete energy, and the shift vanishes with the residual (the last steps are Newton's).
 
