@@ -1,0 +1,616 @@
+"""Energy, body volumes and level-set rows of a triangulated surface, with exact sparse derivatives.
+
+The surface model's counterpart of :mod:`lisfem.assembly.problem` (one module per model: the
+unknowns, kernels and scatter plans of a :class:`~lisfem.model.surface.Surface` differ from a
+chain's in every array). Per facet, ``q = (x0, y0, z0, x1, y1, z1, x2, y2, z2)`` in loop order;
+the integrands are :mod:`lisfem.model.facets` with ``xp = jax.numpy`` (one source for NumPy and
+JAX); their gradients ``(9,)`` and Hessians ``(9, 9)`` come from JAX autodiff under
+``jax.jit(jax.vmap(...))`` through :class:`lisfem.runtime.kernels.Kernel` (compiled once per
+shape, kept in the on-disk kernel cache), and are scattered into ``scipy.sparse`` with plans
+built once per topology. Facet counts are padded to :func:`~lisfem.assembly.problem.kernel_size`
+batches, so refinement levels share compiled kernels; padded facets sit on three dummy vertices
+forming a unit right triangle and have zero weights, so their values and derivatives are exactly
+zero and finite.
+
+Energy (energy units; lengths in the surface's units)::
+
+    E = sum_f tension_f A_f  +  G sum_b density_b sum_{f in b} s_bf M_f  -  sum_b P_b V_b
+        + sum_c sum_{e on c, not fixed} integral_e w_c . dl
+
+``A_f`` the facet area, ``M_f`` its contribution to ``integral z dV`` (gravity, ``z`` up),
+``V_b = sum_{f in b} s_bf C_f`` the body volume (``C_f`` by Surface Evolver's default field
+``(0, 0, z)`` or, with ``symmetric_content``, ``(x, y, z)/3``), ``P_b`` a prescribed pressure,
+``w_c`` a constraint's ENERGY field along the edges carrying it, each in its own direction
+(Gauss-Legendre, :data:`EDGE_POINTS` points). Bodies with a target volume are constraint rows;
+their multipliers are the pressures ``P_b = dE*/dV_b``. Each (free vertex, equality
+constraint) is a row ``g_c(x_v) = 0`` with multiplier ``mu``; the Lagrangian is
+``L = E - sum_b nu_b (V_b - V_b^0) - sum_k mu_k g_k`` (Surface Evolver's sign).
+
+Unknowns: the coordinates of the free (not ``fixed``) vertices, ``[x0, y0, z0, x1, ...]`` in
+vertex order. The rigid motions that no fixed vertex and no level set stops are exact null
+directions (six for a bubble); :meth:`SurfaceProblem.gauge_pins` names as many unknowns whose
+pinning removes them (rows of rigid motions in the sparse block would be dense and fill its LU:
+measured 14 s per factorisation at 6,144 facets against under 1 s pinned).
+
+Not yet here (issue 33, step 5): one-sided walls and the constraints' CONTENT edge integrals. A
+surface that uses either is refused with a message naming the constraint, never solved without
+it. The level-set and edge-energy kernels are compiled per process (a Python formula has no
+stable key for the disk cache); the facet kernels are cached on disk.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import scipy.sparse as sp
+
+from lisfem.assembly.problem import Linearization, hessian_plan, kernel_size
+from lisfem.model import facets
+from lisfem.model.surface import Surface
+from lisfem.runtime import roundoff
+from lisfem.runtime.kernels import Kernel, jax, jnp
+
+#: the dummy vertices of padded facets: a unit right triangle (area 1/2, finite derivatives)
+_DUMMY = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+def _parts(q):
+    return q[0:3], q[3:6], q[6:9]
+
+
+def _content_function(symmetric: bool):
+    return facets.symmetric_content if symmetric else facets.content
+
+
+@lru_cache(maxsize=None)
+def facet_kernel(symmetric: bool, with_gravity: bool) -> Kernel:
+    """The fused per-facet kernel: ``(energy, dE/dq, content, dC/dq, d2L/dq2)`` of one facet at
+    ``(q, tension, w_grav, w_content)``, with ``energy = tension A + w_grav M`` and the
+    Lagrangian ``L = energy - w_content C`` (``w_content = sum_b s_bf nu_b``, prescribed
+    pressures included)."""
+    content = _content_function(symmetric)
+
+    def energy(q, tension, w_grav):
+        e = tension * facets.area(*_parts(q), xp=jnp)
+        if with_gravity:
+            e = e + w_grav * facets.moment(*_parts(q), xp=jnp)
+        return e
+
+    def cont(q):
+        return content(*_parts(q), xp=jnp)
+
+    def lagrangian(q, tension, w_grav, w_content):
+        return energy(q, tension, w_grav) - w_content * cont(q)
+
+    def full(q, tension, w_grav, w_content):
+        return (energy(q, tension, w_grav), jax.grad(energy)(q, tension, w_grav),
+                cont(q), jax.grad(cont)(q),
+                jax.hessian(lagrangian)(q, tension, w_grav, w_content))
+
+    return Kernel(jax.vmap(full), key=("surface facet", bool(symmetric), bool(with_gravity)))
+
+
+@lru_cache(maxsize=None)
+def facet_first_kernel(symmetric: bool, with_gravity: bool) -> Kernel:
+    """Values and the content gradient only, ``(energy, content, dC/dq)`` per facet: what a
+    line search and the volume projection need, without the ``(9, 9)`` Hessians."""
+    content = _content_function(symmetric)
+
+    def energy(q, tension, w_grav):
+        e = tension * facets.area(*_parts(q), xp=jnp)
+        if with_gravity:
+            e = e + w_grav * facets.moment(*_parts(q), xp=jnp)
+        return e
+
+    def cont(q):
+        return content(*_parts(q), xp=jnp)
+
+    def first(q, tension, w_grav):
+        return energy(q, tension, w_grav), cont(q), jax.grad(cont)(q)
+
+    return Kernel(jax.vmap(first), key=("surface facet first", bool(symmetric),
+                                        bool(with_gravity)))
+
+
+@lru_cache(maxsize=None)
+def level_set_kernel(formula) -> Kernel:
+    """A level-set formula's value, gradient (3,) and Hessian (3, 3) at one vertex
+    ``p = (x, y, z)``; compiled per process (Python formulas have no stable key)."""
+    def f(p):
+        return formula(p[0], p[1], p[2], jnp)
+
+    def full(p):
+        return f(p), jax.grad(f)(p), jax.hessian(f)(p)
+
+    return Kernel(jax.vmap(full), key=None)
+
+
+#: Gauss-Legendre points of the constraint edge integrals (exact for polynomial integrands of
+#: degree up to 7, e.g. mound.fe's ``-k y``)
+EDGE_POINTS = 4
+
+
+@lru_cache(maxsize=None)
+def edge_energy_kernel(field, points: int = EDGE_POINTS) -> Kernel:
+    """``integral w . dl`` along one straight edge ``q = (tail, head)`` (6,) of a constraint's
+    ENERGY field ``w``, with its gradient (6,) and Hessian (6, 6)."""
+    def f(q):
+        return facets.edge_vector_integral(field, q[0:3], q[3:6], points=points, xp=jnp)
+
+    def full(q):
+        return f(q), jax.grad(f)(q), jax.hessian(f)(q)
+
+    return Kernel(jax.vmap(full), key=None)
+
+
+def _unsupported(surface: Surface) -> list:
+    """What the surface uses that this assembly does not implement yet: walls (one-sided
+    constraints) and constraint CONTENT integrals."""
+    out = []
+    used = sorted({c for cs in surface.vertex_constraints for c in cs}
+                  | {c for cs in surface.edge_constraints for c in cs})
+    walls = [surface.constraints[c].name for c in used if surface.constraints[c].side]
+    if walls:
+        out.append(f"one-sided constraints (walls) {walls!r} are not implemented for surfaces "
+                   "yet")
+    contents = [surface.constraints[c].name for c in used
+                if surface.constraints[c].content is not None]
+    if contents:
+        out.append(f"constraint CONTENT integrals ({contents!r}) are not implemented for "
+                   "surfaces yet")
+    return out
+
+
+class SurfaceProblem:
+    """A surface's topology compiled once: unknowns, padded facet arrays, kernels, scatter plans.
+
+    Create one per topology (mesh); evaluate it at any coordinates ``(N, 3)`` of that topology.
+
+    Parameters
+    ----------
+    surface : Surface
+        The problem and its mesh.
+
+    Raises
+    ------
+    NotImplementedError
+        The surface uses walls (one-sided constraints) or constraint CONTENT integrals (not
+        yet implemented for surfaces), named in the message.
+    ValueError
+        A body with neither a target volume nor a prescribed pressure and a density (nothing
+        would hold its volume), or no facet at all.
+    """
+
+    def __init__(self, surface: Surface):
+        if getattr(surface, "model", None) != "surface":
+            raise TypeError(f"SurfaceProblem needs a Surface, got {type(surface).__name__}")
+        missing = _unsupported(surface)
+        if missing:
+            raise NotImplementedError("; ".join(missing))
+        if surface.n_facets == 0:
+            raise ValueError("the surface has no facets")
+        self.surface = surface
+        nv, nf = surface.n_vertices, surface.n_facets
+        self.nv, self.nf = nv, nf
+        self.free = ~np.asarray(surface.fixed, dtype=bool)
+        free_idx = np.flatnonzero(self.free)
+        dof = -np.ones((nv + 3, 3), dtype=np.int64)          # three dummy vertices at the end
+        dof[free_idx] = 3 * np.arange(len(free_idx))[:, None] + np.arange(3)[None, :]
+        self.dof = dof
+        self.n = 3 * len(free_idx)
+        self.nk = kernel_size(nf)
+        fv = np.empty((self.nk, 3), dtype=np.int64)
+        fv[:nf] = surface.facet_vertices
+        fv[nf:] = nv + np.arange(3)[None, :]
+        self._fv = fv
+        self.tension = np.zeros(self.nk)
+        self.tension[:nf] = surface.facet_tension
+
+        # bodies: a target volume is a constraint row, a prescribed pressure the energy -P V
+        bodies = surface.bodies
+        self.all_body_names = tuple(b.name for b in bodies)
+        self.constrained = np.array([j for j, b in enumerate(bodies) if b.pressure is None
+                                     and b.target is not None], dtype=np.int64)
+        self.body_names = tuple(self.all_body_names[j] for j in self.constrained)
+        self.targets = np.array([bodies[j].target for j in self.constrained], dtype=float)
+        self.fixed_pressure = np.array([0.0 if b.pressure is None else float(b.pressure)
+                                        for b in bodies])
+        inc = np.zeros((self.nk, len(bodies)))
+        for j, b in enumerate(bodies):
+            np.add.at(inc[:, j], np.asarray(b.facets, dtype=np.int64),
+                      np.asarray(b.signs, dtype=float))
+        self.incidence = inc
+        dens = np.array([float(b.density) for b in bodies])
+        self.with_gravity = bool(surface.gravity) and bool(np.any(dens))
+        self.w_grav = inc @ (surface.gravity * dens) if self.with_gravity else np.zeros(self.nk)
+        sym = bool(surface.symmetric_content)
+        self._full = facet_kernel(sym, self.with_gravity)
+        self._first = facet_first_kernel(sym, self.with_gravity)
+
+        # scatter plans (topology only): flat positions of the free entries of the per-facet
+        # gradients (F, 9) and Hessians (F, 9, 9), and their global rows and columns
+        fdofs = dof[fv[:nf]].reshape(nf, 9)
+        self.facet_dofs = fdofs
+        ok = fdofs >= 0
+        g_sel = np.flatnonzero(ok)
+        g_idx = fdofs.ravel()[g_sel]
+        self._g_sel, self._g_idx = roundoff.sum_order(g_sel, g_idx)      # LISFEM_PERTURB
+        self._h_sel, self._h_rows, self._h_cols = roundoff.sum_order(*hessian_plan(fdofs))
+        self._vjac_plan = []
+        for j in range(len(bodies)):
+            w9 = np.repeat(inc[:nf, j], 9).reshape(nf, 9)
+            sel = np.flatnonzero(ok & (w9 != 0))
+            self._vjac_plan.append((sel, fdofs.ravel()[sel], w9.ravel()[sel]))
+
+        # edges (mean length h for the step bound)
+        self.edges = np.asarray(surface.edges)
+
+        # level-set rows: one per (free vertex, equality constraint), grouped by constraint
+        self._cons = []
+        self.cons_vertices = []                 # (vertex, constraint) per row, in row order
+        by_constraint: dict = {}
+        for v, cs in enumerate(surface.vertex_constraints):
+            if self.free[v]:
+                for c in cs:
+                    by_constraint.setdefault(c, []).append(v)
+        for c, verts in sorted(by_constraint.items()):
+            k = len(verts)
+            vid = np.full(kernel_size(k), verts[0], dtype=np.int64)
+            vid[:k] = verts
+            d = dof[np.asarray(verts)]                                   # (k, 3)
+            r0 = len(self.cons_vertices)
+            plan = (np.repeat(np.arange(r0, r0 + k), 3), d.ravel(),
+                    np.broadcast_to(d[:, :, None], (k, 3, 3)).ravel(),
+                    np.broadcast_to(d[:, None, :], (k, 3, 3)).ravel())
+            self._cons.append((level_set_kernel(surface.constraints[c].formula), vid, k, plan))
+            self.cons_vertices.extend((v, c) for v in verts)
+        self.m = len(self.cons_vertices)
+
+        # constraint ENERGY edge integrals: the non-fixed edges carrying the constraint, each
+        # in its own direction (tail -> head)
+        self._edge_terms = []
+        efixed = np.asarray(surface.edge_fixed, dtype=bool)
+        for c, con in enumerate(surface.constraints):
+            if con.energy is None:
+                continue
+            edges = [e for e, cs in enumerate(surface.edge_constraints)
+                     if c in cs and not efixed[e]]
+            if not edges:
+                continue
+            k = len(edges)
+            ends = np.empty((kernel_size(k), 2), dtype=np.int64)
+            ends[:] = (nv, nv + 1)                      # padded: a dummy edge, weight 0
+            ends[:k] = self.edges[edges]
+            w = np.zeros(len(ends))
+            w[:k] = 1.0
+            edofs = dof[ends[:k]].reshape(k, 6)
+            ok = edofs >= 0
+            g_sel = np.flatnonzero(ok)
+            plan = (g_sel, edofs.ravel()[g_sel], *hessian_plan(edofs))
+            self._edge_terms.append((edge_energy_kernel(con.energy), ends, w, k, plan))
+
+    # -- coordinates -------------------------------------------------------------------------
+    def pack(self, coords) -> np.ndarray:
+        """The unknowns of vertex coordinates ``coords`` (N, 3): the free rows, flattened."""
+        return np.asarray(coords, dtype=np.float64)[self.free].ravel()
+
+    def unpack(self, X, base=None) -> np.ndarray:
+        """Vertex coordinates ``(N, 3)`` with unknowns ``X`` (fixed rows from ``base``, default
+        the surface's)."""
+        out = np.array(self.surface.vertices if base is None else base, dtype=np.float64)
+        out[self.free] = np.asarray(X, dtype=np.float64).reshape(-1, 3)
+        return out
+
+    def _q(self, coords):
+        P = np.concatenate([np.asarray(coords, dtype=np.float64), _DUMMY])
+        return P[self._fv].reshape(self.nk, 9)
+
+    def mean_edge_length(self, coords) -> float:
+        """``h``: the mean edge length (length units)."""
+        c = np.asarray(coords)
+        return float(np.linalg.norm(c[self.edges[:, 1]] - c[self.edges[:, 0]], axis=1).mean())
+
+    def tension_scale(self) -> float:
+        """The mean ``|tension|`` of the facets that carry one (energy per area): the unit of
+        the Hessian's entries."""
+        t = np.abs(self.tension[: self.nf])
+        t = t[t > 0]
+        return float(t.mean()) if len(t) else 1.0
+
+    # -- evaluation ---------------------------------------------------------------------------
+    def values(self, coords, all_bodies: bool = False, derivatives: bool = False):
+        """``(energy, volumes)`` at ``coords`` (the prescribed pressures' ``-P V`` included in the
+        energy); ``volumes`` of the volume-constrained bodies (``all_bodies``: of every body).
+        With ``derivatives``: also the Jacobian ``(B, n)`` of the constrained volumes."""
+        e, c, gc = (np.asarray(a)[: self.nf] for a in
+                    self._first(self._q(coords), self.tension, self.w_grav))
+        vols = self.incidence[: self.nf].T @ c
+        energy = float(e.sum()) + self._edge_energy(coords, derivatives=False)[0]
+        if len(vols) and np.any(self.fixed_pressure):
+            energy -= float(self.fixed_pressure @ vols)
+        out = vols if all_bodies else vols[self.constrained]
+        if not derivatives:
+            return energy, out
+        return energy, out, self._volume_jacobian(gc)[self.constrained]
+
+    def _volume_jacobian(self, gc):
+        jac = np.zeros((len(self.all_body_names), self.n))
+        flat = gc.ravel()
+        for j, (sel, idx, sgn) in enumerate(self._vjac_plan):
+            if len(sel):
+                jac[j] = np.bincount(idx, weights=flat[sel] * sgn, minlength=self.n)
+        return jac
+
+    def _edge_energy(self, coords, derivatives: bool):
+        """The constraint ENERGY edge integrals: ``(value, gradient (n,), Hessian triplets)``
+        (gradient and triplets None without ``derivatives``)."""
+        if not self._edge_terms:
+            return 0.0, None, None
+        P = np.concatenate([np.asarray(coords, dtype=np.float64), _DUMMY])
+        total = 0.0
+        grad = np.zeros(self.n) if derivatives else None
+        trip = ([], [], [])
+        for kern, ends, _w, k, (g_sel, g_idx, h_sel, h_rows, h_cols) in self._edge_terms:
+            q = np.concatenate([P[ends[:, 0]], P[ends[:, 1]]], axis=1)
+            f, g, h = (np.asarray(a)[:k] for a in kern(q))
+            total += float(f.sum())
+            if derivatives:
+                grad += np.bincount(g_idx, weights=g.ravel()[g_sel], minlength=self.n)
+                trip[0].append(h_rows)
+                trip[1].append(h_cols)
+                trip[2].append(h.ravel()[h_sel])
+        return total, grad, trip
+
+    def constraint_values(self, coords, derivatives: bool = False):
+        """The level-set rows' values ``(m,)`` (:attr:`cons_vertices` order), with their
+        Jacobian ``(m, n)`` (CSR) and the per-row Hessians ``(m, 3, 3)`` when
+        ``derivatives``."""
+        P = np.concatenate([np.asarray(coords, dtype=np.float64), _DUMMY])
+        vals, rows, cols, data, hs = [], [], [], [], []
+        for kern, vid, k, (c_rows, c_cols, _, _) in self._cons:
+            f, g, h = (np.asarray(a)[:k] for a in kern(P[vid]))
+            vals.append(f)
+            rows.append(c_rows)
+            cols.append(c_cols)
+            data.append(g.ravel())
+            hs.append(h)
+        val = np.concatenate(vals) if vals else np.zeros(0)
+        if not derivatives:
+            return val
+        cat = (lambda a, dt=float: np.concatenate(a) if a else np.zeros(0, dt))
+        jac = sp.csr_matrix((cat(data), (cat(rows, int), cat(cols, int))), shape=(self.m, self.n))
+        return val, jac, (np.concatenate(hs) if hs else np.zeros((0, 3, 3)))
+
+    def linearize(self, coords, nu_b, nu_c=None) -> Linearization:
+        """Energy, volumes, level-set rows, their gradients and the Hessian of the Lagrangian
+        ``L = E - nu_b (V - V0) - nu_c g`` at multipliers ``nu_b`` (one per volume-constrained
+        body, :attr:`body_names` order) and ``nu_c`` (one per level-set row, default 0), in
+        the unknowns."""
+        n = self.n
+        nu_all = self.fixed_pressure.copy()
+        nu_all[self.constrained] = np.asarray(nu_b, dtype=float)
+        w_content = self.incidence @ nu_all if len(nu_all) else np.zeros(self.nk)
+        e, ge, c, gc, he = (np.asarray(a)[: self.nf] for a in self._full(
+            self._q(coords), self.tension, self.w_grav, w_content))
+        grad = np.bincount(self._g_idx, weights=ge.ravel()[self._g_sel], minlength=n)
+        vols = self.incidence[: self.nf].T @ c
+        vjac = self._volume_jacobian(gc)
+        energy = float(e.sum())
+        if len(vols) and np.any(self.fixed_pressure):   # the -P V of prescribed pressures
+            energy -= float(self.fixed_pressure @ vols)
+            grad = grad - self.fixed_pressure @ vjac
+        rows, cols, data = [self._h_rows], [self._h_cols], [he.ravel()[self._h_sel]]
+        e_edges, g_edges, trip = self._edge_energy(coords, derivatives=True)
+        if g_edges is not None:
+            energy += e_edges
+            grad = grad + g_edges
+            rows += trip[0]
+            cols += trip[1]
+            data += trip[2]
+        cons, cjac = np.zeros(0), sp.coo_matrix((0, n))
+        if self.m:
+            cons, cjac, ch = self.constraint_values(coords, derivatives=True)
+            mu = np.zeros(self.m) if nu_c is None else np.asarray(nu_c, dtype=float)
+            r0 = 0
+            for _, _, k, (_, _, h_rows, h_cols) in self._cons:
+                rows.append(h_rows)
+                cols.append(h_cols)
+                data.append((-mu[r0:r0 + k, None, None] * ch[r0:r0 + k]).ravel())
+                r0 += k
+            cjac = cjac.tocoo()
+        hess = sp.coo_matrix((np.concatenate(data), (np.concatenate(rows),
+                                                     np.concatenate(cols))), shape=(n, n))
+        cb = self.constrained
+        return Linearization(energy, grad, vols[cb], vjac[cb], cons, cjac, hess,
+                             all_volumes=vols)
+
+    def vertex_normals(self, coords) -> np.ndarray:
+        """Unit area-weighted vertex normals ``(N, 3)`` (zero at a vertex of no facet)."""
+        c = np.asarray(coords, dtype=np.float64)
+        fv = self._fv[: self.nf]
+        fn = facets.normal(c[fv[:, 0]], c[fv[:, 1]], c[fv[:, 2]], xp=np)
+        vn = np.zeros_like(c)
+        for k in range(3):
+            np.add.at(vn, fv[:, k], fn)
+        length = np.linalg.norm(vn, axis=1, keepdims=True)
+        return np.divide(vn, length, out=np.zeros_like(vn), where=length > 0)
+
+    def tangential_projector(self, coords) -> sp.csr_matrix:
+        """``T`` ``(n, n)``: block diagonal, ``I - n_i n_i^T`` on each free vertex's three
+        unknowns (``n_i`` its unit vertex normal): the tangential directions of the surface."""
+        nrm = self.vertex_normals(coords)[self.free]
+        k = len(nrm)
+        blocks = np.eye(3)[None] - nrm[:, :, None] * nrm[:, None, :]
+        base = 3 * np.arange(k)
+        rows = np.broadcast_to(base[:, None, None] + np.arange(3)[None, :, None], (k, 3, 3))
+        cols = np.broadcast_to(base[:, None, None] + np.arange(3)[None, None, :], (k, 3, 3))
+        return sp.csr_matrix((blocks.ravel(), (rows.ravel(), cols.ravel())),
+                             shape=(self.n, self.n))
+
+    def rigid_modes(self, coords, all_vertices: bool = False) -> np.ndarray:
+        """The six rigid motions at ``coords`` as unit rows ``(6, n)`` over the unknowns
+        (``all_vertices``: ``(6, 3N)`` over every vertex's coordinates): translations ``e_k``,
+        and rotations ``e_k x (x_i - c)`` about the centroid ``c`` of the free vertices."""
+        c = np.asarray(coords, dtype=np.float64)
+        r = c - c[self.free].mean(axis=0)
+        rows = np.zeros((6, len(c), 3))
+        for k in range(3):
+            e = np.zeros(3)
+            e[k] = 1.0
+            rows[k, :, k] = 1.0
+            rows[3 + k] = np.cross(e[None, :], r)
+        if not all_vertices:
+            rows = rows[:, self.free]
+        rows = rows.reshape(6, -1)
+        return rows / np.linalg.norm(rows, axis=1, keepdims=True)
+
+    def null_rigid_modes(self, coords) -> np.ndarray:
+        """The rigid motions that no fixed vertex and no level-set row stops, as orthonormal
+        combinations ``(k, 6)`` of :meth:`rigid_modes` (``k = 6`` for a free surface, 3 for a
+        drop on a plane: the translations in it and the rotation about its normal). A motion
+        is stopped when it moves a fixed vertex or moves a constrained vertex off its level
+        set (to first order)."""
+        R = self.rigid_modes(coords, all_vertices=True)            # (6, 3N)
+        parts = []
+        fixed = np.flatnonzero(~self.free)
+        if len(fixed):
+            parts.append(R[:, (3 * fixed[:, None] + np.arange(3)).ravel()].T)
+        if self.m:
+            _, C, _ = self.constraint_values(coords, derivatives=True)
+            parts.append(C @ R[:, (3 * np.flatnonzero(self.free)[:, None]
+                                   + np.arange(3)).ravel()].T)
+        if not parts:
+            return np.eye(6)
+        A = np.vstack(parts)
+        scale = np.linalg.norm(A, axis=1, keepdims=True)
+        A = A / np.where(scale > 0, scale, 1.0)
+        _, sv, vt = np.linalg.svd(A)
+        rank = int(np.sum(sv > 1e-9 * max(sv.max(initial=0.0), 1.0)))
+        return vt[rank:]
+
+    def gauge_pins(self, coords) -> np.ndarray:
+        """The unknowns a step leaves unchanged to remove the rigid motions nothing else stops
+        (:meth:`null_rigid_modes`; empty when there are none): for a free surface three
+        coordinates of one vertex, two of a second, one of a third (the prototype's gauge),
+        chosen among extreme vertices along the axes; otherwise chosen by QR with column
+        pivoting on the null motions, coordinates of unconstrained vertices first. Either way
+        the set on which the motions are well conditioned (``cond`` at most 1e8). Pinning
+        changes no stationary point: the energy and volumes are invariant under these motions,
+        so the pinned coordinates' KKT residual vanishes wherever the others' does.
+
+        Raises
+        ------
+        ValueError
+            No well-conditioned choice (a degenerate, e.g. collinear, surface).
+        """
+        null = self.null_rigid_modes(coords)
+        if not len(null):
+            return np.zeros(0, dtype=np.int64)
+        modes = null @ self.rigid_modes(coords)                      # (k, n)
+        if len(null) < 6:
+            best, best_cond = self._partial_pins(coords, modes), np.inf
+            if best is not None:
+                best_cond = np.linalg.cond(modes[:, best])
+        else:
+            c = np.asarray(coords, dtype=np.float64)[self.free]
+            best, best_cond = None, np.inf
+            for k in range(3):
+                a, b = int(np.argmax(c[:, k])), int(np.argmin(c[:, k]))
+                for j in range(3):
+                    if j == k:
+                        continue
+                    d = int(np.argmax(c[:, j]))
+                    if len({a, b, d}) < 3:
+                        continue
+                    others = [m for m in range(3) if m != k]
+                    pins = np.array([3 * a, 3 * a + 1, 3 * a + 2, 3 * b + others[0],
+                                     3 * b + others[1], 3 * d + (3 - k - j)])
+                    cond = np.linalg.cond(modes[:, pins])
+                    if cond < best_cond:
+                        best, best_cond = pins, cond
+        if best is None or not best_cond <= 1e8:
+            raise ValueError(f"no well-conditioned gauge for this surface ({len(null)} free "
+                             "rigid motions): is it degenerate?")
+        return np.sort(best)
+
+    def _partial_pins(self, coords, modes):
+        """Pins for ``k < 6`` free rigid motions: first what the vertex farthest from every
+        constrained or fixed vertex can take (for a drop on a plane its top: the two
+        translations in the plane), then, by QR with column pivoting on what remains, a
+        coordinate of a constrained vertex (for the drop the rotation about the normal: a
+        contact vertex's azimuthal coordinate), then of any vertex. The prototype's choice for
+        the drop. The solve's path depends on it, measured on mound.fe's open cube: pins on
+        side vertices near the contact line made the 45 degree drop's 80-facet level fold and
+        fail, and pinning a top corner's coordinate for the rotation made the 90 degree drop
+        stall at a residual of 4e-4 (a twist of the contact line against the top that the
+        steps did not remove; not diagnosed), where the top and a contact vertex converge."""
+        from scipy.linalg import qr
+        k = len(modes)
+        Q = np.linalg.qr(modes.T)[0].T                       # orthonormal rows, same span
+        x = np.asarray(coords, dtype=np.float64)
+        held = np.zeros(self.nv, dtype=bool)
+        held[[v for v, _ in self.cons_vertices]] = True
+        held |= ~self.free
+        free_idx = np.flatnonzero(self.free)
+        plain = [i for i, v in enumerate(free_idx) if not held[v]]
+        groups = []
+        if plain and held.any():
+            d = np.min(np.linalg.norm(x[free_idx[plain]][:, None, :] - x[held][None, :, :],
+                                      axis=2), axis=1)
+            top = plain[int(np.argmax(d))]
+            groups.append(3 * top + np.arange(3))
+        on = [i for i, v in enumerate(free_idx) if held[v]]
+        if on:     # then the constrained vertices (the prototype's contact vertex)
+            groups.append((3 * np.asarray(on)[:, None] + np.arange(3)).ravel())
+        groups.append(np.arange(self.n))
+        colmax = float(np.linalg.norm(Q, axis=0).max())
+        chosen: list = []
+        for group in groups:
+            need = k - len(chosen)
+            if need <= 0:
+                break
+            M = Q[:, group]
+            if chosen:
+                B = np.linalg.qr(Q[:, chosen])[0]
+                M = M - B @ (B.T @ M)
+            _, r, piv = qr(M, pivoting=True, mode="economic")
+            diag = np.abs(np.diag(r))
+            take = [int(group[piv[i]]) for i in range(min(need, len(diag)))
+                    if diag[i] > 0.2 * colmax and int(group[piv[i]]) not in chosen]
+            chosen += take
+        return np.array(chosen, dtype=np.int64) if len(chosen) == k else None
+
+    def folded_edges(self, coords) -> np.ndarray:
+        """Indices of the edges whose two facets have opposite normals (``n_a . n_b < 0``, a
+        fold of more than 90 degrees between neighbours): the mark of a folded mesh."""
+        c = np.asarray(coords, dtype=np.float64)
+        fv = self._fv[: self.nf]
+        fn = facets.normal(c[fv[:, 0]], c[fv[:, 1]], c[fv[:, 2]], xp=np)
+        fe = np.asarray(self.surface.facet_edges)
+        owner = -np.ones((self.surface.n_edges, 2), dtype=np.int64)
+        count = np.zeros(self.surface.n_edges, dtype=np.int64)
+        for f in range(self.nf):
+            for e in fe[f]:
+                if count[e] < 2:
+                    owner[e, count[e]] = f
+                count[e] += 1
+        two = np.flatnonzero(count == 2)
+        dots = np.einsum("ij,ij->i", fn[owner[two, 0]], fn[owner[two, 1]])
+        return two[dots < 0]
+
+    def min_angle_deg(self, coords) -> float:
+        """The smallest facet angle (degrees)."""
+        c = np.asarray(coords, dtype=np.float64)
+        p = c[self._fv[: self.nf]]
+        out = np.inf
+        for k in range(3):
+            u = p[:, (k + 1) % 3] - p[:, k]
+            w = p[:, (k + 2) % 3] - p[:, k]
+            cs = np.einsum("ij,ij->i", u, w) / (np.linalg.norm(u, axis=1)
+                                                * np.linalg.norm(w, axis=1))
+            out = min(out, float(np.degrees(np.arccos(np.clip(cs, -1.0, 1.0))).min()))
+        return out
+
+
+__all__ = ["SurfaceProblem", "facet_kernel", "facet_first_kernel"]

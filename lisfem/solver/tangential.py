@@ -1,0 +1,308 @@
+"""Newton/KKT for triangulated surfaces: the exact Hessian with a vanishing tangential shift.
+
+One mesh, every coordinate of every free vertex an unknown. A vertex that slides within the
+surface changes the area only at second order in the mesh distortion, so the Hessian is nearly
+singular in the tangential directions (the softest reduced eigenvalue falls as h^4); far from
+equilibrium plain Newton lets vertices slide into folded facets (docs/surface-model.md, "The
+tangential modes (measured)"). Each step here solves the bordered KKT system
+
+    [ H + mu_k T + lev I   C^T   J^T ] [ d   ]   [ -g        ]
+    [ C                    0     0   ] [ w_c ] = [ -c        ]
+    [ J                    0     0   ] [ w_b ]   [ -(V - V0) ]
+
+``H`` the exact Hessian of the Lagrangian ``L = E - nu (V - V0) - mu c`` (:mod:`lisfem.assembly.
+surface_problem`), ``C`` the level-set rows' Jacobian (values ``c``), ``T`` the per-vertex
+tangential projector ``I - n n^T`` (unit area-weighted vertex normals),
+``mu_k = mu0 * tension * min(1, r_k)`` with ``r_k`` the relative KKT residual (``mu0 = 1`` in
+units of the facet tension, as measured), ``J`` the body volumes' Jacobian; the new multipliers
+are ``nu = -w_b``, ``mu = -w_c``. The rigid motions nothing else stops (six for a bubble) are
+removed by leaving as many unknowns out of the step
+(:meth:`~lisfem.assembly.surface_problem.SurfaceProblem.gauge_pins`),
+which changes no stationary point (but the path can depend on the choice: docs/surface-model.md,
+"What is implemented"). Only the
+matrix is shifted, never the gradient, so the fixed points are exactly the stationary points of
+the full discrete energy, and the shift vanishes with the residual (the last steps are Newton's).
+
+Globalisation (as the prototype measured it, benchmarks/proto_surface_tangential.py): a
+Levenberg shift ``lev I`` (from ``1e-3`` of the mean Hessian diagonal, times 4 per retry) when
+the step's part ``d_t`` in the volumes' tangent space has non-positive curvature ``d_t.H d_t``
+or the step is not a descent direction of the Lagrangian;
+no vertex moves more than ``h/2`` per step (``h`` the mean edge length); backtracking on the
+energy at the target volumes (each trial point projected back onto the volumes by least-norm
+corrections); a step that had to be shortened keeps a shift for the next iteration.
+
+Termination on the FULL KKT residual over all free coordinates,
+``r = |g - J^T nu_ls| / |g|`` with least-squares pressures ``nu_ls``, below ``tol``, and every
+volume within ``vol_rtol`` of its target; the pinned unknowns are part of ``r`` (their residual
+vanishes with the others' by the invariance, and ``r`` checks that it does).
+A stationary state with folded facets (neighbours with opposite normals) is reported as
+inadmissible, never as converged. Whether it is a minimum is checked by the driver
+(:func:`true_minimum_check`).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import scipy.sparse as sp
+
+from lisfem.assembly.problem import Linearization
+from lisfem.assembly.surface_problem import SurfaceProblem
+from lisfem.runtime import roundoff
+from lisfem.solver.bordered import BorderedKKT, SingularKKT
+from lisfem.solver.options import SolverOptions
+from lisfem.solver.solution import NewtonResult
+from lisfem.solver.stability import reduced_min_eigenvalue
+from lisfem.solver.status import CONVERGED, INADMISSIBLE, LINE_SEARCH, MAX_ITER, NON_FINITE
+
+log = logging.getLogger("lisfem.solver")
+
+#: Levenberg retries per iteration and halvings per line search (the prototype's)
+LEVENBERG_TRIES = 30
+HALVINGS = 12
+
+
+def _length_scale(coords) -> float:
+    """The diagonal of the bounding box (length units): the scale of level-set errors."""
+    c = np.asarray(coords)
+    return float(np.linalg.norm(c.max(axis=0) - c.min(axis=0))) or 1.0
+
+
+def constraint_errors(prob: SurfaceProblem, coords, vols, cons) -> float:
+    """The largest error of the rows: each volume relative to its target (absolute for a
+    target of 0), each level-set value relative to the surface's size."""
+    err = 0.0
+    if len(prob.targets):
+        scale = np.where(prob.targets != 0, np.abs(prob.targets), 1.0)
+        err = float(np.max(np.abs(np.asarray(vols) - prob.targets) / scale))
+    if len(cons):
+        err = max(err, float(np.max(np.abs(cons))) / _length_scale(coords))
+    return err
+
+
+def _rows(prob: SurfaceProblem, coords):
+    """``(F, A)``: the rows' residuals ``[V - V0; g]`` and their Jacobian ``[J; C]`` (dense)."""
+    _, vols, J = prob.values(coords, derivatives=True)
+    F, A = [vols - prob.targets], [J]
+    if prob.m:
+        cons, C, _ = prob.constraint_values(coords, derivatives=True)
+        F.append(cons)
+        A.append(C.toarray())
+    return np.concatenate(F), np.vstack(A) if A else np.zeros((0, prob.n)), vols
+
+
+def project_volumes(prob: SurfaceProblem, coords, max_iter: int = 30) -> np.ndarray:
+    """``coords`` moved onto the target volumes and the level sets by least-norm corrections
+    ``dX = -A^T (A A^T)^-1 F`` (Newton on the rows ``F = [V - V0; g]``, ``A`` their Jacobian;
+    fixed vertices do not move), until every row's error (:func:`constraint_errors`) is below
+    1e-15 or stops falling (at most ``max_iter``)."""
+    if not len(prob.targets) and not prob.m:
+        return np.asarray(coords, dtype=np.float64)
+    X = prob.pack(coords)
+    last = np.inf
+    for _ in range(max_iter):
+        c = prob.unpack(X, coords)
+        F, A, vols = _rows(prob, c)
+        err = constraint_errors(prob, c, vols, F[len(prob.targets):])
+        if err < 1e-15 or err >= last:
+            break
+        last = err
+        X = X - A.T @ np.linalg.lstsq(A @ A.T, F, rcond=None)[0]
+    return prob.unpack(X, coords)
+
+
+def volume_error(prob: SurfaceProblem, vols) -> float:
+    """The largest volume error relative to its target (absolute for a target of 0)."""
+    return constraint_errors(prob, None, vols, ())
+
+
+def kkt_residual(lin: Linearization):
+    """``(r, nu_b, nu_c)``: the relative KKT residual ``|g - J^T nu_b - C^T nu_c| / |g|`` over
+    every free coordinate, at the least-squares multipliers (pressures ``nu_b``, level-set
+    multipliers ``nu_c``: their best fit at this state)."""
+    g, J = lin.grad, lin.volume_jac
+    nb, m = J.shape[0], lin.cons_jac.shape[0]
+    A = np.vstack([J, lin.cons_jac.toarray()]) if m else J
+    nu = np.linalg.lstsq(A @ A.T, A @ g, rcond=None)[0] if A.shape[0] else np.zeros(0)
+    gn = float(np.linalg.norm(g))
+    res = g - A.T @ nu if A.shape[0] else g
+    return (float(np.linalg.norm(res)) / gn if gn > 0 else 0.0), nu[:nb], nu[nb:]
+
+
+def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | None = None,
+        tangential_shift: bool = True, mu0: float = 1.0, history: list | None = None,
+        level: int = 0) -> NewtonResult:
+    """Newton/KKT iterations on one surface mesh (module docstring).
+
+    Parameters
+    ----------
+    prob : SurfaceProblem
+        The mesh's compiled problem.
+    coords : (N, 3) array of float
+        The start (moved onto the target volumes and level sets first).
+    nu_b : array, optional
+        Starting pressures (:attr:`SurfaceProblem.body_names` order); default least squares.
+    options : SolverOptions, optional
+        ``tol`` (relative full KKT residual), ``vol_rtol`` (volumes, and level-set values
+        relative to the surface's size), ``max_iter``; ``spacing`` is not used (surfaces have
+        no equal-edge rows).
+    tangential_shift : bool, default True
+        Add ``mu_k T`` to the matrix (False: the plain exact-Hessian step, ``full``).
+    mu0 : float, default 1.0
+        The tangential shift's size at a residual of 1 or more, in units of the facet tension.
+    history : list, optional
+        Receives one record per iteration (level, iteration, energy, residual, volume_error,
+        step, shift).
+    level : int, default 0
+        The level number written into ``history``.
+
+    Returns
+    -------
+    NewtonResult
+        ``coords`` (N, 3), ``nu_b`` the least-squares pressures at the end, ``nu_c`` the
+        level-set multipliers, ``lin`` the linearisation there (at those multipliers), ``kkt``
+        the last factorisation.
+    """
+    opts = options or SolverOptions()
+    history = [] if history is None else history
+    coords = project_volumes(prob, roundoff.initial_guess(np.array(coords, dtype=np.float64)))
+    nu = None if nu_b is None else np.asarray(nu_b, dtype=float)
+    mu_c = None
+    n, nb = prob.n, len(prob.targets)
+    keep = np.setdiff1d(np.arange(n), prob.gauge_pins(coords))   # the step's unknowns
+    identity = sp.identity(len(keep), format="csr")
+    lev_prev = 0.0
+    status = MAX_ITER
+    kkt = None
+    r, nu_ls, mu_ls, verr = np.inf, None, None, np.inf
+    it = 0
+    for it in range(opts.max_iter + 1):
+        if nu is None or mu_c is None:
+            _, nu0, mu0_c = kkt_residual(prob.linearize(coords, np.zeros(nb)))
+            nu = nu0 if nu is None else nu
+            mu_c = mu0_c
+        lin = prob.linearize(coords, nu, mu_c)
+        if not (np.isfinite(lin.energy) and np.all(np.isfinite(lin.grad))
+                and np.all(np.isfinite(lin.volume_jac))):
+            status = NON_FINITE
+            break
+        r, nu_ls, mu_ls = kkt_residual(lin)
+        verr = constraint_errors(prob, coords, lin.volumes, lin.cons)
+        record = dict(level=level, iteration=it, energy=lin.energy, residual=r,
+                      volume_error=verr, step=0.0, shift=0.0)
+        history.append(record)
+        if r < opts.tol and verr < opts.vol_rtol:
+            status = CONVERGED
+            break
+        if it == opts.max_iter:
+            break
+        g, J = lin.grad, lin.volume_jac
+        C = lin.cons_jac.tocsr()
+        A = np.vstack([J, C.toarray()]) if prob.m else J
+        H = lin.hess.tocsr()
+        Hk, gk, Jk, Ck = H[keep][:, keep], g[keep], J[:, keep], C[:, keep]
+        scale = float(np.abs(Hk.diagonal()).mean()) or 1.0
+        if tangential_shift:
+            M = prob.tangential_projector(coords)[keep][:, keep]
+            mu = mu0 * prob.tension_scale() * min(1.0, r)
+        else:
+            M, mu = None, 0.0
+        lev = lev_prev / 4.0 if lev_prev > 1e-6 * scale else 0.0
+        h = prob.mean_edge_length(coords)
+        rhs = np.r_[-gk, -lin.cons, prob.targets - lin.volumes]
+        E0 = prob.values(coords)[0]
+        X0 = prob.pack(coords)
+        accepted = capped = False
+        for _ in range(LEVENBERG_TRIES):
+            K = Hk if M is None or mu == 0 else Hk + mu * M
+            if lev:
+                K = K + lev * identity
+            try:
+                kkt = BorderedKKT(K, Ck, Jk)
+                z = kkt.solve(rhs)
+                ok = bool(np.all(np.isfinite(z)))
+            except SingularKKT:
+                ok = False
+            if ok:
+                d = np.zeros(n)
+                d[keep] = z[: len(keep)]
+                mu_new = -z[len(keep): len(keep) + prob.m]
+                nu_new = -z[len(keep) + prob.m:]
+                # curvature along the step's part in the rows' tangent space (the part that
+                # restores a volume can have any curvature: scaling a sphere up at its
+                # pressure lowers A - P V)
+                dt = d - A.T @ np.linalg.lstsq(A @ A.T, A @ d, rcond=None)[0] \
+                    if A.shape[0] else d
+                curv = float(dt @ (H @ dt)) if np.any(dt) else 1.0
+                desc = float(g @ d - (nu_new @ (J @ d) if nb else 0.0)
+                             - (mu_new @ (C @ d) if prob.m else 0.0))
+                ok = curv > 0 and desc < 0
+            if ok:
+                big = float(np.linalg.norm(d.reshape(-1, 3), axis=1).max())
+                alpha = min(1.0, 0.5 * h / big) if big > 0 else 1.0
+                capped = alpha < 1.0
+                slope = float(g @ d)
+                for _ in range(HALVINGS):
+                    trial = project_volumes(prob, prob.unpack(X0 + alpha * d, coords))
+                    Et = prob.values(trial)[0]
+                    if np.isfinite(Et) and (Et <= E0 + 1e-4 * alpha * min(slope, 0.0)
+                                            or (r < 1e-6 and alpha == 1.0)):
+                        accepted = True
+                        break
+                    alpha *= 0.5
+                    capped = True
+            if accepted:
+                break
+            lev = max(4.0 * lev, 1e-3 * scale)
+        # a step that had to be shortened raises the shift for the next iteration
+        lev_prev = max(4.0 * lev, 1e-3 * scale) if (accepted and capped) else lev
+        record.update(step=alpha if accepted else 0.0, shift=lev)
+        if not accepted:
+            status = LINE_SEARCH
+            break
+        coords = trial
+        nu, mu_c = nu_new, mu_new
+    problems = ()
+    lin_end = None
+    if status != NON_FINITE:
+        lin_end = prob.linearize(coords, nu_ls if nu_ls is not None else nu,
+                                 mu_ls if mu_ls is not None else mu_c)
+    if status == CONVERGED:
+        folded = prob.folded_edges(coords)
+        if len(folded):
+            status = INADMISSIBLE
+            problems = (f"{len(folded)} edges fold the mesh (their two facets have opposite "
+                        f"normals, e.g. edge {int(folded[0])})",)
+    return NewtonResult(coords=coords, nu_b=nu_ls, nu_c=mu_ls, status=status, nit=it,
+                        lin=lin_end, kkt=kkt, residual=r, volume_error=verr, problems=problems)
+
+
+def gauged(prob: SurfaceProblem, coords, lin: Linearization) -> Linearization:
+    """``lin`` without the gauge's pinned unknowns (:meth:`SurfaceProblem.gauge_pins`): the
+    tangent space of :func:`~lisfem.solver.stability.reduced_min_eigenvalue` is then the
+    volumes' tangent space with the rigid motions removed. (Rigid motions are null directions
+    of the Hessian of the Lagrangian at a stationary point, so the reduced Hessian is positive
+    definite on this space exactly when it is on the complement of the rigid motions; its
+    eigenvalues are those of the pinned metric, as in the prototype's table 3.)"""
+    keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(coords))
+    H = lin.hess.tocsr()[keep][:, keep].tocoo()
+    C = lin.cons_jac.tocsr()[:, keep].tocoo()
+    return Linearization(lin.energy, lin.grad[keep], lin.volumes, lin.volume_jac[:, keep],
+                         lin.cons, C, H, all_volumes=lin.all_volumes)
+
+
+def true_minimum_check(prob: SurfaceProblem, result: NewtonResult):
+    """The smallest eigenvalue of the Hessian of the Lagrangian on the tangent space of the
+    volume rows, gauge removed (:func:`gauged`;
+    :func:`~lisfem.solver.stability.reduced_min_eigenvalue`: exact up to 400 unknowns,
+    shift-invert Lanczos through the bordered factorisation above), at the result's end state
+    and pressures; None if it cannot be computed. Positive at a strict minimum of the discrete
+    energy."""
+    if result.lin is None:
+        return None
+    return reduced_min_eigenvalue(gauged(prob, result.coords, result.lin))
+
+
+__all__ = ["run", "project_volumes", "kkt_residual", "volume_error", "constraint_errors", "true_minimum_check",
+           "gauged"]

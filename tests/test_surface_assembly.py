@@ -1,0 +1,310 @@
+"""The surface model's assembly (lisfem.assembly.surface_problem): the per-facet kernels against
+lisfem.model.facets' NumPy values and against central finite differences, the assembled
+gradients, volume Jacobians and Hessians against finite differences of the assembled values, and
+the refusals.
+
+Finite differences use the step ``EPS = 1e-4`` so that their truncation error (~EPS^2 times the
+third derivatives, measured 1e-10 .. 1e-8 here) dominates their round-off (~1e-16 / EPS = 1e-12)
+by far; each tolerance sits 3-5x above the error measured with it (quoted beside it).
+"""
+
+import numpy as np
+import pytest
+
+from lisfem.assembly.problem import kernel_size
+from lisfem.assembly.surface_problem import SurfaceProblem, facet_first_kernel, facet_kernel
+from lisfem.model import facets
+from lisfem.model.surface import Surface, SurfaceBody, SurfaceConstraint
+
+EPS = 1e-4
+
+
+def icosahedron(radius=1.0):
+    t = (1.0 + 5 ** 0.5) / 2.0
+    v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t],
+                  [0, -1, -t], [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]])
+    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9],
+                  [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2],
+                  [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10],
+                  [8, 6, 7], [9, 8, 1]])
+    return radius * v / np.linalg.norm(v, axis=1, keepdims=True), f
+
+
+def _random_facets(n=40, seed=3):
+    rng = np.random.default_rng(seed)
+    return rng.normal(size=(n, 9)) + np.array([0, 0, 1.0] * 3)
+
+
+def _args(q, tension=1.3, w_grav=0.7, w_content=0.4):
+    nk = kernel_size(len(q))
+    pad = np.zeros((nk, 9))
+    pad[: len(q)] = q
+    pad[len(q):] = [0, 0, 0, 1, 0, 0, 0, 1, 0]
+    return pad, np.full(nk, tension), np.full(nk, w_grav), np.full(nk, w_content)
+
+
+@pytest.mark.parametrize("symmetric", [False, True])
+def test_facet_kernel_values_are_the_numpy_formulas(symmetric):
+    q = _random_facets()
+    pad, t, wg, wc = _args(q)
+    e, _, c, _, _ = (np.asarray(a)[: len(q)] for a in facet_kernel(symmetric, True)(pad, t, wg, wc))
+    p0, p1, p2 = q[:, 0:3], q[:, 3:6], q[:, 6:9]
+    content = facets.symmetric_content if symmetric else facets.content
+    # the same expressions in NumPy and JAX: equal up to round-off (measured <= 4e-16 relative);
+    # 1e-12 is far above that and far below any wrong formula (an O(1) difference)
+    np.testing.assert_allclose(e, 1.3 * facets.area(p0, p1, p2) + 0.7 * facets.moment(p0, p1, p2),
+                               rtol=1e-12)
+    np.testing.assert_allclose(c, content(p0, p1, p2), rtol=1e-12, atol=1e-14)
+    e1, c1, _ = (np.asarray(a)[: len(q)] for a in facet_first_kernel(symmetric, True)(pad, t, wg))
+    np.testing.assert_allclose(e1, e, rtol=1e-12)
+    np.testing.assert_allclose(c1, c, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("symmetric", [False, True])
+def test_facet_kernel_derivatives_against_central_differences(symmetric):
+    q = _random_facets(12)
+    kern = facet_kernel(symmetric, True)
+    pad, t, wg, wc = _args(q)
+    _, ge, _, gc, hl = (np.asarray(a)[: len(q)] for a in kern(pad, t, wg, wc))
+    fd_ge, fd_gc, fd_h = np.zeros_like(ge), np.zeros_like(gc), np.zeros_like(hl)
+    for k in range(9):
+        dq = np.zeros(9)
+        dq[k] = EPS
+        plus = [np.asarray(a)[: len(q)] for a in kern(*_args(q + dq))]
+        minus = [np.asarray(a)[: len(q)] for a in kern(*_args(q - dq))]
+        fd_ge[:, k] = (plus[0] - minus[0]) / (2 * EPS)
+        fd_gc[:, k] = (plus[2] - minus[2]) / (2 * EPS)
+        # the Lagrangian's gradient is ge - w_content gc
+        fd_h[:, :, k] = ((plus[1] - 0.4 * plus[3]) - (minus[1] - 0.4 * minus[3])) / (2 * EPS)
+    # measured, relative to the largest entry: energy gradient 8.1e-9, Hessian 7.1e-8; the
+    # content is linear in each single coordinate, so its central difference is exact but for
+    # round-off (measured 2.3e-12 ~ 1e-16 / EPS): 1e-10 bounds that round-off, any formula
+    # error would be O(1)
+    assert np.abs(fd_ge - ge).max() < 3e-8 * np.abs(ge).max()
+    assert np.abs(fd_gc - gc).max() < 1e-10 * np.abs(gc).max()
+    assert np.abs(fd_h - hl).max() < 2.5e-7 * np.abs(hl).max()
+
+
+def _bubble(radius=0.8, **kw):
+    v, f = icosahedron(radius)
+    v = v + np.array([0.1, -0.2, 0.3])
+    v = v + 0.03 * np.random.default_rng(5).normal(size=v.shape)
+    bodies = kw.pop("bodies", (SurfaceBody("b", range(len(f)), (1,) * len(f), target=1.0,
+                                           density=2.0),))
+    return Surface.from_triangles(v, f, bodies=bodies, **kw)
+
+
+@pytest.mark.parametrize("symmetric", [False, True])
+def test_assembled_values_match_the_surface_geometry(symmetric):
+    s = _bubble(symmetric_content=symmetric, facet_tension=np.linspace(0.5, 1.5, 20))
+    prob = SurfaceProblem(s)
+    e, vols = prob.values(s.vertices, all_bodies=True)
+    np.testing.assert_allclose(e, s.total_area(), rtol=1e-12)     # no gravity: G = 0
+    np.testing.assert_allclose(vols, s.body_volumes(), rtol=1e-12)
+    lin = prob.linearize(s.vertices, [0.0])
+    np.testing.assert_allclose(lin.energy, e, rtol=1e-12)
+    np.testing.assert_allclose(lin.volumes, vols, rtol=1e-12)
+
+
+def test_gravity_and_prescribed_pressure_in_the_energy():
+    v, f = icosahedron(0.8)
+    body = SurfaceBody("b", range(20), (1,) * 20, density=2.0, pressure=1.5)
+    s = Surface.from_triangles(v + [0, 0, 1.0], f, bodies=(body,), gravity=0.5)
+    prob = SurfaceProblem(s)
+    p = s.vertices[s.facet_vertices]
+    moment = facets.moment(p[:, 0], p[:, 1], p[:, 2]).sum()
+    expected = s.total_area() + 0.5 * 2.0 * moment - 1.5 * s.body_volumes()[0]
+    np.testing.assert_allclose(prob.values(s.vertices)[0], expected, rtol=1e-12)
+    assert len(prob.targets) == 0                # a prescribed pressure is no constraint row
+    # integral z dV of the body = V z_centroid for this convex body: positive, above z = 0
+    assert moment > 0
+
+
+@pytest.mark.parametrize("gravity", [0.0, 0.8])
+def test_assembled_derivatives_against_central_differences(gravity):
+    s = _bubble(gravity=gravity)
+    prob = SurfaceProblem(s)
+    X = prob.pack(s.vertices)
+    nu = np.array([0.9])
+    lin = prob.linearize(s.vertices, nu)
+    H = lin.hess.toarray()
+    fd_g, fd_j, fd_h = np.zeros(prob.n), np.zeros(prob.n), np.zeros((prob.n, prob.n))
+    for k in range(prob.n):
+        dX = np.zeros(prob.n)
+        dX[k] = EPS
+        ep, vp, _ = prob.values(prob.unpack(X + dX), derivatives=True)
+        em, vm, _ = prob.values(prob.unpack(X - dX), derivatives=True)
+        fd_g[k] = (ep - em) / (2 * EPS)
+        fd_j[k] = (vp[0] - vm[0]) / (2 * EPS)
+        lp = prob.linearize(prob.unpack(X + dX), nu)
+        lm = prob.linearize(prob.unpack(X - dX), nu)
+        fd_h[:, k] = ((lp.grad - nu[0] * lp.volume_jac[0])
+                      - (lm.grad - nu[0] * lm.volume_jac[0])) / (2 * EPS)
+    # measured, relative to the largest entry: gradient 3.5e-9 (G = 0) and 2.7e-9, Hessian
+    # 5.8e-9 and 4.9e-9; the volume Jacobian 3.5e-12 (exact central difference but for
+    # round-off, as in the kernel test: 1e-10 bounds the round-off)
+    assert np.abs(fd_g - lin.grad).max() < 1.5e-8 * np.abs(lin.grad).max()
+    assert np.abs(fd_j - lin.volume_jac[0]).max() < 1e-10 * np.abs(lin.volume_jac).max()
+    assert np.abs(fd_h - H).max() < 2.5e-8 * np.abs(H).max()
+
+
+def test_fixed_vertices_are_not_unknowns_and_the_gauge_pins_what_remains():
+    s = _bubble(fixed=np.arange(12) < 3)            # three vertices not on one line
+    prob = SurfaceProblem(s)
+    assert prob.n == 3 * 9
+    assert len(prob.gauge_pins(s.vertices)) == 0
+    # two fixed vertices leave the rotation about the line through them: one pin
+    two = SurfaceProblem(_bubble(fixed=np.arange(12) < 2))
+    assert len(two.null_rigid_modes(two.surface.vertices)) == 1
+    assert len(two.gauge_pins(two.surface.vertices)) == 1
+    # one vertex on a plane: its row stops one rigid motion, five remain
+    v, f = icosahedron(0.8)
+    plane = SurfaceConstraint("low", lambda x, y, z, xp: z - v[:, 2].min())
+    low = int(np.argmin(v[:, 2]))
+    s3 = Surface.from_triangles(v, f, constraints=(plane,),
+                                vertex_constraints=[(0,) if i == low else () for i in range(12)])
+    p3 = SurfaceProblem(s3)
+    assert p3.m == 1 and len(p3.null_rigid_modes(v)) == 5
+    free = SurfaceProblem(_bubble())
+    x = free.surface.vertices
+    modes = free.rigid_modes(x)
+    assert modes.shape == (6, 36) and np.linalg.matrix_rank(modes) == 6
+    pins = free.gauge_pins(x)
+    # six unknowns on which the rigid motions are independent: pinning them removes all six
+    assert len(set(pins.tolist())) == 6
+    assert np.linalg.matrix_rank(modes[:, pins]) == 6
+    # the energy and volume gradients are orthogonal to the rigid motions (invariance): the
+    # translations exactly up to round-off, the rotations too (measured 1e-16 of |g|)
+    lin = free.linearize(x, [0.0])
+    for row in (lin.grad, lin.volume_jac[0]):
+        assert np.abs(modes @ row).max() < 1e-12 * np.linalg.norm(row)
+
+
+def test_kernels_have_disk_cache_keys():
+    # a key makes the kernel cache store the compiled executable (lisfem.runtime.kernels)
+    for sym in (False, True):
+        for grav in (False, True):
+            assert facet_kernel(sym, grav).key == ("surface facet", sym, grav)
+            assert facet_first_kernel(sym, grav).key == ("surface facet first", sym, grav)
+
+
+def test_walls_and_content_integrals_are_refused_by_name():
+    v, f = icosahedron()
+    wall = SurfaceConstraint("floor", lambda x, y, z, xp: z + 2.0, side=1)
+    s = Surface.from_triangles(v, f, constraints=(wall,),
+                               vertex_constraints=[(0,)] + [()] * 11)
+    with pytest.raises(NotImplementedError, match="walls.*'floor'"):
+        SurfaceProblem(s)
+    tank = SurfaceConstraint("tank", lambda x, y, z, xp: z + 2.0,
+                             content=lambda x, y, z, xp: (0.0 * x, 0.0 * x, x))
+    s = Surface.from_triangles(v, f, constraints=(tank,),
+                               vertex_constraints=[(0,)] + [()] * 11)
+    with pytest.raises(NotImplementedError, match="CONTENT.*'tank'"):
+        SurfaceProblem(s)
+
+
+def test_folded_edges_and_angles():
+    v, f = icosahedron()
+    s = Surface.from_triangles(v, f)
+    prob = SurfaceProblem(s)
+    assert len(prob.folded_edges(v)) == 0
+    assert abs(prob.min_angle_deg(v) - 60.0) < 1e-9       # equilateral facets
+    w = v.copy()
+    w[0] = -2.0 * w[0]                                     # a vertex pushed through the centre
+    assert len(prob.folded_edges(w)) > 0
+
+
+def _constrained_bubble():
+    """The perturbed bubble with a curved level set (a sphere, nonzero Hessian) on four
+    vertices and its ENERGY field on six edges (values off the level set: only derivatives are
+    checked)."""
+    def ball(x, y, z, xp):
+        return x * x + 2.0 * y * y + z * z - 1.0
+
+    def field(x, y, z, xp):
+        return (-0.7 * y, x * z, y * y)
+
+    s = _bubble()
+    con = SurfaceConstraint("ball", ball, energy=field)
+    return Surface.from_triangles(
+        s.vertices, s.facet_vertices, bodies=s.bodies, constraints=(con,),
+        vertex_constraints=[(0,) if i < 4 else () for i in range(s.n_vertices)],
+        edge_constraints=[(0,) if e < 6 else () for e in range(s.n_edges)])
+
+
+def test_constraint_rows_and_edge_energy_against_central_differences():
+    s = _constrained_bubble()
+    prob = SurfaceProblem(s)
+    assert prob.m == 4
+    X = prob.pack(s.vertices)
+    nu, mu = np.array([0.9]), np.array([0.3, -0.5, 0.8, 0.2])
+    lin = prob.linearize(s.vertices, nu, mu)
+    C = lin.cons_jac.toarray()
+    H = lin.hess.toarray()
+
+    def lagrangian_grad(l):
+        return l.grad - nu[0] * l.volume_jac[0] - l.cons_jac.toarray().T @ mu
+
+    fd_g, fd_c, fd_h = np.zeros(prob.n), np.zeros((4, prob.n)), np.zeros((prob.n, prob.n))
+    for k in range(prob.n):
+        dX = np.zeros(prob.n)
+        dX[k] = EPS
+        xp_, xm_ = prob.unpack(X + dX), prob.unpack(X - dX)
+        fd_g[k] = (prob.values(xp_)[0] - prob.values(xm_)[0]) / (2 * EPS)
+        fd_c[:, k] = (prob.constraint_values(xp_) - prob.constraint_values(xm_)) / (2 * EPS)
+        fd_h[:, k] = (lagrangian_grad(prob.linearize(xp_, nu, mu))
+                      - lagrangian_grad(prob.linearize(xm_, nu, mu))) / (2 * EPS)
+    # measured, relative to the largest entry: gradient 2.6e-9, Hessian 2.8e-9; the level set
+    # is quadratic (its central differences exact but for round-off, measured 2.7e-13: 1e-10
+    # bounds the round-off)
+    assert np.abs(fd_g - lin.grad).max() < 1e-8 * np.abs(lin.grad).max()
+    assert np.abs(fd_c - C).max() < 1e-10 * np.abs(C).max()
+    assert np.abs(fd_h - H).max() < 1e-8 * np.abs(H).max()
+    # the edge energy is in the energy: the sum over the six edges of integral w . dl, by
+    # Simpson's rule (exact here: w . dl is a quadratic in the edge parameter), independent of
+    # the kernel's Gauss-Legendre rule; equal but for round-off (1e-12 bounds it)
+    x = s.vertices
+    edge_sum = 0.0
+    for a, b in s.edges[:6]:
+        vals = []
+        for t in (0.0, 0.5, 1.0):
+            p = x[a] + t * (x[b] - x[a])
+            vals.append(np.dot([-0.7 * p[1], p[0] * p[2], p[1] ** 2], x[b] - x[a]))
+        edge_sum += (vals[0] + 4 * vals[1] + vals[2]) / 6.0
+    plain = SurfaceProblem(_bubble()).values(x)[0]
+    assert abs(edge_sum) > 0.01
+    assert abs(prob.values(x)[0] - plain - edge_sum) < 1e-12 * plain
+
+
+_SURFACE_SOLVER = """
+import json
+import lisfem
+from lisfem.runtime import kernels as _jax
+sol = lisfem.minimize(lisfem.free_bubble("surface", resolution=1))
+print(json.dumps(dict(energy=sol.energy.hex(), x=[float(a).hex() for a in sol.x.ravel()],
+                      pressure=sol.pressures["bubble"].hex(), success=sol.success,
+                      compiled=_jax.stats.compiled, loaded=_jax.stats.loaded)))
+"""
+
+
+@pytest.mark.slow
+def test_surface_kernels_come_from_the_disk_cache_bit_for_bit(tmp_path):
+    """Two fresh processes solve the bubble: the first compiles the facet kernels and stores
+    them, the second loads every one (none compiled) and gets the same numbers bit for bit."""
+    import json
+    from helpers import run_python
+
+    script = tmp_path / "solve.py"
+    script.write_text(_SURFACE_SOLVER)
+    env = dict(LISFEM_KERNEL_CACHE_DIR=str(tmp_path / "kernels"), LISFEM_KERNEL_CACHE="1")
+
+    def run():
+        p = run_python(str(script), env=env)
+        assert p.returncode == 0, p.stderr
+        return json.loads(p.stdout.strip().splitlines()[-1])
+
+    first, second = run(), run()
+    assert first["success"] and first["compiled"] > 0 and first["loaded"] == 0
+    assert second["compiled"] == 0 and second["loaded"] == first["compiled"]
+    assert {k: first[k] for k in ("energy", "x", "pressure")} == \
+        {k: second[k] for k in ("energy", "x", "pressure")}
