@@ -54,6 +54,7 @@ _PUBLIC = {
     "diagnose": ("lisfem.model.diagnosis", "diagnose"),
     "measure_lis": ("lisfem.lis.measure", "measure_lis"),
     "LISMeasures": ("lisfem.lis.measure", "LISMeasures"),
+    "measure_drop": ("lisfem.exact.kind", "measure_drop"),     # the catalogue drops' measures
     # sensitivities and fits
     "sensitivities": ("lisfem.solver.sensitivity", "sensitivities"),
     "Sensitivities": ("lisfem.solver.sensitivity", "Sensitivities"),
@@ -73,7 +74,10 @@ _PUBLIC = {
 
 #: the problem kinds of the package's layers (lisfem.model.kinds): name -> "module:attribute",
 #: registered when a kind is first asked for (explicit, and no import at start-up)
-PROBLEM_KINDS = {"lis_droplet": "lisfem.lis.kind:PROBLEM_KIND"}
+PROBLEM_KINDS = {"lis_droplet": "lisfem.lis.kind:PROBLEM_KIND",
+                 "sessile_drop": "lisfem.exact.kind:SESSILE_KIND",
+                 "pendant_drop": "lisfem.exact.kind:PENDANT_KIND",
+                 "free_bubble": "lisfem.exact.kind:BUBBLE_KIND"}
 
 __all__ = ["__version__", *_PUBLIC]
 

@@ -5,12 +5,19 @@ from dataclasses import replace
 
 import lisfem
 from lisfem.model import kinds
-from lisfem.exact.catalogue import free_bubble
+from lisfem.exact.catalogue import free_bubble, triple_junction
 from lisfem.model.diagnosis import diagnose
 
 from helpers import run_python
 
 D = math.radians
+
+
+def plain_bubble(**kw):
+    """A free bubble of no registered kind (the catalogue's bubble has its own, ``free_bubble``):
+    for the kinds these tests register by hand."""
+    s = free_bubble(**kw)
+    return replace(s, metadata={**s.metadata, "kind": "test_plain"})
 
 
 def _lis(**kw):
@@ -22,18 +29,19 @@ def _lis(**kw):
 def test_the_lis_layer_registers_its_kind():
     kind = kinds.kind_of(_lis())
     assert kind is lisfem.lis.PROBLEM_KIND and kind.measure is lisfem.measure_lis
-    assert kinds.kind_of(free_bubble(resolution=8)) is None
+    assert kinds.kind_of(triple_junction()) is None
+    assert kinds.kind_of(free_bubble(resolution=8)).name == "free_bubble"     # lisfem.exact
 
 
 def test_a_registered_kind_fills_the_diagnosis():
     kind = kinds.register(kinds.ProblemKind(
-        name="test_bubble", matches=lambda s: s.metadata.get("kind") == "free_bubble",
+        name="test_bubble", matches=lambda s: s.metadata.get("kind") == "test_plain",
         diagnose=lambda s: ["planted"]))
     try:
-        assert diagnose(free_bubble(resolution=8)) == ["planted"]
+        assert diagnose(plain_bubble(resolution=8)) == ["planted"]
     finally:
         kinds._KINDS.pop(kind.name)
-    assert diagnose(free_bubble(resolution=8)) == []
+    assert diagnose(plain_bubble(resolution=8)) == []
 
 
 def test_lis_diagnosis_names_a_missing_vanishing_ridge_angle():
@@ -92,15 +100,15 @@ def test_a_kinds_plot_quantities_and_fit_check_reach_the_core():
         return "planted reason"
 
     kind = kinds.register(kinds.ProblemKind(
-        name="test_bubble", matches=lambda s: s.metadata.get("kind") == "free_bubble",
+        name="test_bubble", matches=lambda s: s.metadata.get("kind") == "test_plain",
         check_fit=check, plot_quantities=("test_quantity",)))
     try:
         order = preferred()
         assert "test_quantity" in order and order.index("test_quantity") < order.index("energy")
         with pytest.raises(FitError, match="planted reason"):
-            fit(free_bubble, {"energy": (6.0, 0.1)}, free={"volume": 3.0},
+            fit(plain_bubble, {"energy": (6.0, 0.1)}, free={"volume": 3.0},
                 fixed=dict(resolution=8))
-        assert seen == [(["energy"], ("volume",), free_bubble)]
+        assert seen == [(["energy"], ("volume",), plain_bubble)]
     finally:
         kinds._KINDS.pop(kind.name)
     assert "test_quantity" not in preferred()

@@ -171,7 +171,11 @@ def test_an_angle_parameter_no_kind_declares_keeps_the_files_unit(tmp_path):
     code, _, err = run_cli(["sweep", sessile, "--set", "theta_young=60:70:2", "--resolution", "16",
                             "--csv", str(out), "-q"])
     assert code == 0, err
-    assert read_units(out)["columns"] == {"theta_young": FILE_UNIT}
+    # theta_young as in the file; the sessile drop's measured contact angle in radians
+    # (lisfem.exact.kind), with its errors and extrapolations
+    assert read_units(out)["columns"] == {"theta_young": FILE_UNIT, **{
+        f"theta_contact{s}": "radian" for s in ("", "_error", "_extrapolated",
+                                                "_extrapolated_error")}}
     assert [r["theta_young"] for r in read_csv_with_settings(out)[1]] == [60, 70]
     code, text, err = run_cli(["run", sessile, "--resolution", "16", "--json", "-"])
     assert code == 0, err

@@ -214,8 +214,10 @@ class ErrorEstimate:
         from lisfem.model import numfmt
         sol = self.solution
         scene = getattr(sol, "scene", None)
-        shown = [n for n in (reported_names(scene, self.best_values) if scene is not None
-                             else ()) if n in self.best_values]
+        kind = kinds.kind_of(scene) if scene is not None else None
+        named = (*reported_names(scene, self.best_values),
+                 *(kind.estimated if kind is not None else ())) if scene is not None else ()
+        shown = [n for n in dict.fromkeys(named) if n in self.best_values]
         more = [n for n in self.best_values if n not in shown]
         items = [("success", self.success), ("message", getattr(sol, "message", None)),
                  ("accuracy", self.summary())]
@@ -233,9 +235,10 @@ class ErrorEstimate:
 
 def reported_names(scene, measures: Mapping) -> tuple:
     """The quantities an accuracy target applies to: ``energy``, every ``pressure_<body>`` and
-    the problem kind's ``estimated`` names (for LIS scenes theta_app, pressure_ratio, h, r)."""
+    the problem kind's ``targeted`` names (default its ``estimated`` ones: for LIS scenes
+    theta_app, pressure_ratio, h, r; none for the catalogue's drops)."""
     kind = kinds.kind_of(scene)
-    extra = kind.estimated if kind is not None else ()
+    extra = () if kind is None else kind.estimated if kind.targeted is None else kind.targeted
     names = ["energy", *(n for n in measures if n.startswith("pressure_")), *extra]
     return tuple(n for n in dict.fromkeys(names) if n in measures)
 

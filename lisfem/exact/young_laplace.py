@@ -47,7 +47,7 @@ from scipy import integrate, optimize
 
 __all__ = ["Profile", "shoot", "SessileGravitySolution", "sessile_drop_gravity",
            "PendantSolution", "PendantFold", "pendant_drop_exact", "pendant_drop_branch",
-           "pendant_drop_fold"]
+           "pendant_drop_fold", "PendantShape", "pendant_shape"]
 
 RTOL = 1e-11
 
@@ -361,3 +361,50 @@ def pendant_drop_exact(model: str = "axisymmetric", *, bond: float, volume: floa
         raise ValueError(f"branch must be 'stable' or 'unstable', not {branch!r}")
     h = optimize.brentq(lambda h: vol(h)[0] - volume, lo, hi, xtol=1e-13, rtol=1e-13)
     return _pendant_solution(model, bond, R, h, vol(h)[1])
+
+
+@dataclass(frozen=True)
+class PendantShape:
+    """The pendant-drop method's diameters of an exact pendant drop (lengths as the drop's;
+    2D: widths).
+
+    equatorial_diameter  ``d_e``: the diameter where the tangent first turns vertical (the
+                         equator), or the ring's when the profile widens all the way up to it
+    equator_height       height of the equator above the apex
+    selected_diameter    ``d_s``: the diameter at height ``d_e`` above the apex (None when the
+                         drop is shorter than ``d_e``)
+    shape_factor         ``S = d_s / d_e`` (Andreas, Hauser and Tucker), or None
+    neck_diameter        the diameter at the ring (``2 radius``)
+    """
+
+    equatorial_diameter: float
+    equator_height: float
+    selected_diameter: float | None
+    shape_factor: float | None
+    neck_diameter: float
+
+
+def pendant_shape(solution: PendantSolution) -> PendantShape:
+    """The diameters of the pendant-drop method for an exact :class:`PendantSolution`: its
+    profile shot again from the apex (the same ``solve_ivp`` settings), the equator where the
+    tangent turns vertical (``psi = pi/2``, a terminal event before the ring), the selected
+    plane where the height above the apex reaches ``d_e``."""
+    model, R, h = solution.model, solution.radius, solution.height
+    q = -solution.bond / R ** 2
+    b = solution.apex_curvature
+    s_max = 20.0 * (h + 1.0) + 20.0 / b
+    ring = _terminal(lambda s, u: u[1] - h, 1)
+    vertical = _terminal(lambda s, u: math.cos(u[2]), -1)
+    sol = shoot(model, b, q, s_max=s_max, events=[vertical, ring])
+    if len(sol.t_events[0]):
+        u = sol.y_events[0][0]
+        r_e, d_e_height = float(u[0]), float(u[1])
+    else:                                       # the profile widens up to the ring
+        r_e, d_e_height = float(R), float(h)
+    d_e = 2.0 * r_e
+    r_s = None
+    if d_e <= h:
+        at = _terminal(lambda s, u: u[1] - d_e, 1)
+        r_s = float(_profile_at_event(shoot(model, b, q, s_max=s_max, events=[at])).r)
+    return PendantShape(d_e, d_e_height, None if r_s is None else 2.0 * r_s,
+                        None if r_s is None else 2.0 * r_s / d_e, 2.0 * float(R))

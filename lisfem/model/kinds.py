@@ -10,6 +10,8 @@ below); the core asks :func:`kind_of` for a scene's kind and calls its hooks:
 ``diagnose(scene)``        texts naming conditions under which the scene has no equilibrium;
                            appended to a failed solve's message (:func:`lisfem.diagnose`)
 ``estimated``              measured names whose Richardson extrapolation gets sweep columns
+``targeted``               measured names a relative accuracy target applies to (with the energy
+                           and the pressures); None: the ``estimated`` names
 ``sweep_columns(row, scene)``  extra sweep columns computed from a finished row (a dict)
 ``report(scene, pressures, estimate)``  the kind's JSON block (a dict, or None), written under
                            ``report_key`` by ``lisfem run``
@@ -76,6 +78,9 @@ class ProblemKind:
         ``diagnose(scene)``: texts naming conditions under which there is no equilibrium.
     estimated : tuple of str, default ()
         Measured names whose Richardson extrapolation gets sweep columns.
+    targeted : tuple of str, optional
+        Measured names a relative accuracy target applies to, besides the energy and the
+        pressures (:func:`lisfem.accuracy.loop.reported_names`); None: ``estimated``.
     sweep_columns : callable, optional
         ``sweep_columns(row, scene)``: extra sweep columns.
     report_key : str, optional
@@ -115,6 +120,7 @@ class ProblemKind:
     measure: Callable | None = None
     diagnose: Callable | None = None
     estimated: tuple = ()
+    targeted: tuple | None = None
     sweep_columns: Callable | None = None
     report_key: str | None = None
     report: Callable | None = None

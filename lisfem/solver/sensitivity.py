@@ -548,9 +548,11 @@ class Sensitivities(Mapping):
 
 
 def quantity_names(solution) -> tuple:
-    """The quantities :func:`sensitivities` can differentiate for this solution."""
+    """The quantities :func:`sensitivities` can differentiate for this solution (the kind's
+    hook module's ``quantities(solution)`` where it has one, else its ``QUANTITIES``)."""
     _kind, hooks = _hooks(solution.scene)
-    extra = tuple(hooks.QUANTITIES) if hooks is not None else ()
+    extra = () if hooks is None else tuple(hooks.quantities(solution)) \
+        if hasattr(hooks, "quantities") else tuple(hooks.QUANTITIES)
     return ("energy", *(f"pressure_{b}" for b in solution.pressures), *extra)
 
 
