@@ -65,9 +65,9 @@ def test_sessile_drop_without_gravity_matches_the_cap(model):
         ex = reference.cap_3d_exact(1.0, theta)
         apex, radius, area = ex.height, ex.contact_radius, ex.surface_area
     for name, exact in (("apex_height", apex), ("contact_radius", radius),
-                        ("theta_contact", theta), ("area", area)):
+                        ("theta_contact", theta), ("surface_area", area)):
         covers(est, name, exact, pinned=True)
-    covers(est, "volume", 1.0, pinned=False)
+    covers(est, "enclosed_volume", 1.0, pinned=False)
 
 
 def _sessile_gravity(model, accuracy):
@@ -87,10 +87,10 @@ def test_sessile_drop_with_gravity_matches_young_laplace(model, accuracy):
     est, ex = _sessile_gravity(model, accuracy)
     assert est.target_met
     for name, exact in (("apex_height", ex.height), ("contact_radius", ex.contact_radius),
-                        ("theta_contact", 1.0), ("area", ex.surface)):
+                        ("theta_contact", 1.0), ("surface_area", ex.surface)):
         covers(est, name, exact)
         covers(est, name, exact, pinned=True)
-    covers(est, "volume", 1.0)
+    covers(est, "enclosed_volume", 1.0)
 
 
 def test_the_apex_can_be_targeted_by_name():
@@ -115,7 +115,7 @@ def _pendant(model, bond, fraction):
     shape = young_laplace.pendant_shape(ex)
     assert shape.shape_factor is not None and shape.equator_height < ex.height
     exact = dict(height=ex.height, equatorial_diameter=shape.equatorial_diameter,
-                 shape_factor=shape.shape_factor, area=ex.surface, volume=volume)
+                 shape_factor=shape.shape_factor, surface_area=ex.surface, enclosed_volume=volume)
     return volume, exact
 
 
@@ -140,7 +140,7 @@ def test_pendant_drop_finest_level_error_bars_in_2d():
     volume, exact = _pendant("string", 1.0, 0.96)
     est = lisfem.solve_with_error(lisfem.pendant_drop("string", bond=1.0, volume=volume,
                                                       resolution=128))
-    for name in ("height", "equatorial_diameter", "shape_factor", "area"):
+    for name in ("height", "equatorial_diameter", "shape_factor", "surface_area"):
         covers(est, name, exact[name], pinned=True)
 
 
@@ -160,7 +160,7 @@ def test_bubble_radius(model):
     exact = (reference.circle_exact(volume).radius if model == "string"
              else reference.sphere_exact(volume).radius)
     covers(est, "radius", exact, pinned=True)
-    covers(est, "volume", volume)
+    covers(est, "enclosed_volume", volume)
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -263,7 +263,7 @@ def test_pendant_sensitivities_and_what_has_none():
     arc = SimpleNamespace(scene=lisfem.pendant_drop("string", bond=1.0, volume=V,
                                                     element="arc"))
     assert quantities(arc) == ("height", "neck_diameter")
-    assert "volume" not in quantities(sol) and "area" not in quantities(sol)
+    assert "enclosed_volume" not in quantities(sol) and "surface_area" not in quantities(sol)
 
 
 def test_measures_refuse_a_scene_without_the_landmarks():

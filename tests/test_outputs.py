@@ -113,9 +113,12 @@ def test_sweep_result_repr_shows_a_short_table(sweep):
     lines = text.splitlines()
     assert lines[0] == "SweepResult: volume from 0.5 to 1.5, 3 points, 3 converged"
     assert len(lines) <= 8
+    # the first estimated columns: a sessile drop's measures (lisfem.exact.kind), then the
+    # energy and the pressure named on the "more" line
     for r in sweep.rows:
-        assert numfmt.with_error(r["energy"], r["energy_error"]) in text
-        assert numfmt.with_error(r["pressure_drop"], r["pressure_drop_error"]) in text
+        assert numfmt.with_error(r["apex_height"], r["apex_height_error"]) in text
+        assert numfmt.with_error(r["contact_radius"], r["contact_radius_error"]) in text
+    assert "energy" in lines[-2] and "pressure_drop" in lines[-2]      # the "more" line
     # many rows: the first and last ones, a failed row says so
     rows = [dict(r, volume=r["volume"] + k) for k in range(4) for r in sweep.rows]
     rows[-1] = dict(volume=9.0, success=False, message="did not converge")
@@ -123,7 +126,7 @@ def test_sweep_result_repr_shows_a_short_table(sweep):
     lines = text.splitlines()
     assert lines[0] == "SweepResult: volume from 0.5 to 9, 12 points, 11 converged"
     assert len(lines) <= 4 + SweepResult.REPR_ROWS and "..." in text
-    assert "failed: did not converge" in lines[-2]
+    assert "failed: did not converge" in lines[-3]      # the last row, before more, columns
     assert repr(SweepResult("volume", ())) == "SweepResult: volume, 0 points, 0 converged"
 
 
@@ -230,7 +233,8 @@ def test_sweep_and_records_to_uncertainties(sweep):
 
     from lisfem.io.uncertain import to_uncertainties
     u = to_uncertainties(sweep)
-    assert set(u) == {"energy", "pressure_drop"}
+    assert set(u) == {"energy", "pressure_drop", "apex_height", "contact_radius",
+                      "theta_contact", "enclosed_volume", "surface_area"}     # lisfem.exact.kind
     np.testing.assert_array_equal(unumpy.nominal_values(u["energy"]), sweep.column("energy"))
     np.testing.assert_array_equal(unumpy.std_devs(u["energy"]), sweep.column("energy_error"))
     record = {"energy": 1.5, "energy_error": 0.25, "model": "string", "n_edges": 8,

@@ -16,7 +16,7 @@ Which quantities have derivatives (:func:`quantities`):
   which are not written in JAX here);
 - free bubble: ``radius`` on straight edges only (the same reason).
 
-``volume`` and ``area`` have none: the volume is the body's constraint (its derivative is the
+``enclosed_volume`` and ``surface_area`` have none: the volume is the body's constraint (its derivative is the
 target's own), and the area is not written as a JAX function of the state here.
 """
 

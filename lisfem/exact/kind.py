@@ -26,16 +26,18 @@ from lisfem.exact.measure import (BUBBLE, PENDANT, SESSILE, kind_name, measure_b
 
 #: kind -> its measured names, in the order of the summary; each gets sweep columns
 #: ``<name>_extrapolated``, ``<name>_error``, ``<name>_extrapolated_error``
-ESTIMATED = {SESSILE: ("apex_height", "contact_radius", "theta_contact", "volume", "area"),
+ESTIMATED = {SESSILE: ("apex_height", "contact_radius", "theta_contact", "enclosed_volume",
+                       "surface_area"),
              PENDANT: ("height", "equatorial_diameter", "neck_diameter", "shape_factor",
-                       "volume", "area"),
-             BUBBLE: ("radius", "volume", "area")}
+                       "enclosed_volume", "surface_area"),
+             BUBBLE: ("radius", "enclosed_volume", "surface_area")}
 
 #: what each measured name means, for the summary lines
 LABELS = {"apex_height": "apex height above the substrate",
           "contact_radius": "contact-line radius (2D: half-width)",
           "theta_contact": "at the contact line, through the drop",
-          "volume": "the drop's (2D: whole area)", "area": "the interface's (2D: whole length)",
+          "enclosed_volume": "the body's (2D: whole area)",
+          "surface_area": "the interface's (2D: whole length)",
           "height": "ring plane to apex",
           "equatorial_diameter": "d_e, at the equator (2D: width)",
           "neck_diameter": "at the ring", "shape_factor": "S = d_s/d_e, d_s at height d_e",

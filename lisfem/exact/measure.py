@@ -6,17 +6,20 @@ drop (lisfem's 2D builders are half scenes: diameters are twice the half scene's
 
 :func:`measure_sessile` (``sessile_drop``, with or without gravity): ``apex_height`` (the apex
 landmark's ``y``), ``contact_radius`` (the contact landmark's ``x``; 2D the half-width),
-``theta_contact`` (through the drop, at the contact line), ``volume``, ``area`` (the
-drop-gas interface: axisymmetric its area, 2D its whole length).
+``theta_contact`` (through the drop, at the contact line), ``enclosed_volume``,
+``surface_area`` (the drop-gas interface: axisymmetric its area, 2D its whole length). The
+names are apart from the builders' ``volume`` argument, which a sweep's parameter column holds.
 
 :func:`measure_pendant` (``pendant_drop``): ``height`` (ring plane minus apex), ``equatorial_
 diameter`` ``d_e`` (at the equator: the first vertical tangent), ``neck_diameter`` (the diameter at the ring, the
 attachment: the ring's own for a pinned drop), ``shape_factor`` ``S = d_s / d_e`` with ``d_s``
 the diameter at height ``d_e`` above the apex (Andreas, Hauser and Tucker's pendant-drop
-method; None when the drop is shorter than ``d_e``), ``volume``, ``area``.
+method; None when the drop is shorter than ``d_e``), ``enclosed_volume``,
+``surface_area``.
 
 :func:`measure_bubble` (``free_bubble``): ``radius`` (a least-squares circle fit of the curve's
-points: the bubble's circle in 2D, the sphere's meridian axisymmetric), ``volume``, ``area``.
+points: the bubble's circle in 2D, the sphere's meridian axisymmetric), ``enclosed_volume``,
+``surface_area``.
 
 How the local quantities are read off the discrete curve (second order on straight edges,
 like the energy, so Richardson extrapolation applies to them):
@@ -187,14 +190,15 @@ class SessileMeasures:
     apex_height      the apex's height above the substrate ``y = 0``
     contact_radius   the contact line's radius (2D: half-width)
     theta_contact    through the drop, at the contact line (module docstring)
-    volume, area     the drop's volume and its drop-gas area (2D: area and length)
+    enclosed_volume  the drop's volume (2D: its area)
+    surface_area     the drop-gas interface's area (2D: its length)
     """
 
     apex_height: float
     contact_radius: float
     theta_contact: float
-    volume: float
-    area: float
+    enclosed_volume: float
+    surface_area: float
 
     def asdict(self) -> dict:
         return asdict(self)
@@ -225,7 +229,8 @@ def measure_sessile(solution) -> SessileMeasures:
     t = contact_tangent(scene, path)
     return SessileMeasures(apex_height=float(V[apex, 1]), contact_radius=float(V[contact, 0]),
                            theta_contact=float(angle_through_drop(t)),
-                           volume=body_volume(scene), area=interface_area(scene))
+                           enclosed_volume=body_volume(scene),
+                           surface_area=interface_area(scene))
 
 
 # --- pendant drop --------------------------------------------------------------------------
@@ -240,15 +245,16 @@ class PendantMeasures:
     neck_diameter        the diameter at the ring (the attachment)
     shape_factor         ``S = d_s / d_e``, ``d_s`` the diameter at height ``d_e`` above the
                          apex; None when the drop is shorter than ``d_e``
-    volume, area         the drop's volume and its surface (2D: area and length)
+    enclosed_volume      the drop's volume (2D: its area)
+    surface_area         its surface's area (2D: its length)
     """
 
     height: float
     equatorial_diameter: float
     neck_diameter: float
     shape_factor: float | None
-    volume: float
-    area: float
+    enclosed_volume: float
+    surface_area: float
 
     def asdict(self) -> dict:
         return asdict(self)
@@ -292,7 +298,8 @@ def measure_pendant(solution) -> PendantMeasures:
     return PendantMeasures(height=float(V[contact, 1]) - y_apex, equatorial_diameter=w * r_e,
                            neck_diameter=w * float(V[contact, 0]),
                            shape_factor=None if r_s is None else r_s / r_e,
-                           volume=body_volume(scene), area=interface_area(scene))
+                           enclosed_volume=body_volume(scene),
+                           surface_area=interface_area(scene))
 
 
 # --- free bubble ---------------------------------------------------------------------------
@@ -303,12 +310,13 @@ class BubbleMeasures:
 
     radius        the least-squares circle of the curve's points (2D: the bubble; axisymmetric:
                   the meridian of the sphere)
-    volume, area  the enclosed area and the length (2D), the volume and area (axisymmetric)
+    enclosed_volume  the enclosed area (2D), the volume (axisymmetric)
+    surface_area     the length (2D), the area (axisymmetric)
     """
 
     radius: float
-    volume: float
-    area: float
+    enclosed_volume: float
+    surface_area: float
 
     def asdict(self) -> dict:
         return asdict(self)
@@ -336,5 +344,5 @@ def measure_bubble(solution) -> BubbleMeasures:
         P = np.concatenate([P, P[1:-1] * np.array([-1.0, 1.0])])
     _c, R = fit_circle(P)
     scale = 1.0 if scene.model == "axisymmetric" else 0.5    # a closed 2D curve is whole
-    return BubbleMeasures(radius=float(R), volume=scale * body_volume(scene),
-                          area=scale * interface_area(scene))
+    return BubbleMeasures(radius=float(R), enclosed_volume=scale * body_volume(scene),
+                          surface_area=scale * interface_area(scene))
