@@ -24,6 +24,7 @@ _PUBLIC = {
     "sessile_drop": ("lisfem.exact.catalogue", "sessile_drop"),
     "triple_junction": ("lisfem.exact.catalogue", "triple_junction"),
     "pendant_drop": ("lisfem.exact.catalogue", "pendant_drop"),
+    "liquid_bridge": ("lisfem.exact.catalogue", "liquid_bridge"),
     "young_laplace": ("lisfem.exact.young_laplace", None),   # exact drops with gravity (shooting)
     # a scene and its parts
     "Scene": ("lisfem.model.scene", "Scene"),
@@ -77,7 +78,8 @@ _PUBLIC = {
 PROBLEM_KINDS = {"lis_droplet": "lisfem.lis.kind:PROBLEM_KIND",
                  "sessile_drop": "lisfem.exact.kind:SESSILE_KIND",
                  "pendant_drop": "lisfem.exact.kind:PENDANT_KIND",
-                 "free_bubble": "lisfem.exact.kind:BUBBLE_KIND"}
+                 "free_bubble": "lisfem.exact.kind:BUBBLE_KIND",
+                 "liquid_bridge": "lisfem.exact.kind:BRIDGE_KIND"}
 
 __all__ = ["__version__", *_PUBLIC]
 

@@ -272,3 +272,54 @@ def test_measures_refuse_a_scene_without_the_landmarks():
         measure_sessile(sol)
     with pytest.raises(ValueError, match="not a sessile drop"):
         lisfem.measure_drop(sol)
+
+
+# --- the liquid bridge ---------------------------------------------------------------------
+
+def _bridge_exact(model):
+    return (reference.catenoid_bridge(0.8) if model == "axisymmetric"
+            else reference.arc_bridge_2d(1.5, 1.0))
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_liquid_bridge_neck_against_the_catenoid_and_the_arc(model):
+    """Axisymmetric: the catenoid of neck 0.8 through unit rings (zero pressure); 2D: the
+    circular arcs of area 1.5 between points 1 apart."""
+    ex = _bridge_exact(model)
+    est = lisfem.solve_with_error(lisfem.liquid_bridge(model, volume=ex.volume,
+                                                       separation=ex.separation,
+                                                       resolution=64))
+    for name, exact in (("neck_radius", ex.neck), ("surface_area", ex.area),
+                        ("pressure_bridge", ex.pressure)):
+        covers(est, name, exact, pinned=True)
+        covers(est, name, exact)
+    covers(est, "enclosed_volume", ex.volume)
+
+
+def test_liquid_bridge_neck_with_an_accuracy_target():
+    ex = _bridge_exact("string")
+    est = lisfem.solve_with_error(lisfem.liquid_bridge("string", volume=ex.volume,
+                                                       separation=ex.separation),
+                                  accuracy=1e-6)
+    assert est.target_met
+    covers(est, "neck_radius", ex.neck)
+
+
+def test_liquid_bridge_neck_sensitivity():
+    """d neck / d volume against a central difference of re-solved bridges (measured
+    agreement 1.4e-10)."""
+    from lisfem.exact.measure import measure_bridge
+    ex = _bridge_exact("string")
+
+    def build(volume):
+        return lisfem.liquid_bridge("string", volume=volume, separation=ex.separation)
+    sens = lisfem.sensitivities(lisfem.minimize(build(ex.volume)), ["volume"])
+    h = 1e-5
+    fd = (measure_bridge(lisfem.minimize(build(ex.volume + h))).neck_radius
+          - measure_bridge(lisfem.minimize(build(ex.volume - h))).neck_radius) / (2 * h)
+    assert abs(sens["neck_radius"]["volume"] - fd) <= 1e-9
+
+
+def test_liquid_bridge_refuses_a_volume_its_guess_cannot_hold():
+    with pytest.raises(ValueError, match="too small"):
+        lisfem.liquid_bridge("axisymmetric", volume=0.01, separation=1.0)

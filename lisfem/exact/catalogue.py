@@ -1,6 +1,7 @@
 """Scene builders for the classic exact problems, and the pieces builders share.
 
-:func:`free_bubble`, :func:`sessile_drop`, :func:`triple_junction`: each returns a
+:func:`free_bubble`, :func:`sessile_drop`, :func:`triple_junction`, :func:`pendant_drop`,
+:func:`liquid_bridge`: each returns a
 :class:`~lisfem.model.scene.Scene` at the requested resolution (edges per interface) with a crude
 initial guess; :func:`lisfem.minimize` does the rest. Builders take ``model="string"`` (plane
 curves) or ``model="axisymmetric"`` (generating curves ``(r, z)`` revolved about ``r = 0``) where
@@ -400,3 +401,96 @@ def pendant_drop(model: str = "axisymmetric", *, bond: float = 1.0, volume: floa
                  interface_names=("surface",), landmarks=dict(apex=0, contact=n),
                  metadata=dict(kind="pendant_drop", model=model, volume=volume, bond=bond,
                                radius=radius, tension=tension))
+
+
+def liquid_bridge(model: str = "axisymmetric", *, volume: float, separation: float,
+                  radius: float = 1.0, tension: float = 1.0, resolution: int | None = None,
+                  element: str = "linear") -> Scene:
+    """A liquid bridge between two rings (2D: two pairs of points) of ``radius`` in the planes
+    ``y = 0`` and ``y = separation``, half scene, its contact lines pinned on the rings.
+
+    The interface runs from the bottom ring ``(radius, 0)`` to the top one ``(radius,
+    separation)``, both vertices fixed; the liquid lies between it and the axis (2D: the mirror
+    line ``x = 0``). The top plate's share of the content is a point term on the top vertex
+    (``pi x^2 y`` axisymmetric, ``x y`` in 2D: the plate's part of the closed boundary), so
+    the body holds exactly the liquid between the planes. No gravity. Exact answers: at zero
+    pressure the catenoid ``r = c cosh((y - separation/2) / c)`` through the rings
+    (axisymmetric), a circular arc through the two points (2D; a straight line at zero
+    pressure); the neck is the narrowest radius. The initial guess is the parabola through the
+    rings holding ``volume``.
+
+    Parameters
+    ----------
+    model : {"string", "axisymmetric"}, default "axisymmetric"
+        2D or 3D axisymmetric.
+    volume : float
+        The liquid between the planes (2D: the whole bridge's area; the half scene holds half).
+    separation : float
+        The distance between the planes.
+    radius : float, default 1.0
+        The rings' radius (2D: the half-width between the contact points).
+    tension : float, default 1.0
+        Surface tension.
+    resolution : int, optional
+        Edges of the interface: default 64 for ``"linear"``, the element's default for ``"arc"``.
+    element : {"linear", "arc"}, default "linear"
+        Straight or circular-arc edges (:func:`with_builder_element`).
+
+    Returns
+    -------
+    Scene
+        The half bridge (landmarks ``bottom`` and ``top``, one body ``bridge``).
+
+    Raises
+    ------
+    ValueError
+        An unknown model or element, a value out of range, or a volume the parabolic guess
+        cannot hold without crossing the axis.
+    """
+    check_model(model)
+    if element_for(model, element).n_dofs:
+        return with_builder_element(
+            lambda n: liquid_bridge(model, volume=volume, separation=separation, radius=radius,
+                                    tension=tension, resolution=n), model, element, resolution)
+    n = check_resolution(64 if resolution is None else resolution)
+    volume = check_positive("volume", volume)
+    H = check_positive("separation", separation)
+    R = check_positive("radius", radius)
+    tension = check_positive("tension", tension)
+    v = volume / 2 if model == "string" else volume
+    # x(y) = R + b * 4 t (1 - t), t = y / H: the content between it and the axis is
+    # 2D  H (R + 2 b / 3);  axisymmetric  pi H (R^2 + 4 R b / 3 + 8 b^2 / 15)
+    if model == "string":
+        b = 1.5 * (v / H - R)
+    else:
+        qa, qb, qc = 8.0 / 15.0, 4.0 * R / 3.0, R * R - v / (np.pi * H)
+        b = (-qb + np.sqrt(qb * qb - 4 * qa * qc)) / (2 * qa) if qb * qb >= 4 * qa * qc \
+            else None
+    if b is None or R + b <= 0.05 * R:
+        raise validation.InputError(
+            f"liquid_bridge: volume = {volume!r} is too small for rings of radius {R!r} "
+            f"{H!r} apart: the bridge's guess would cross the axis")
+    t = np.linspace(0.0, 1.0, n + 1)
+    verts = np.column_stack([R + b * 4 * t * (1 - t), H * t])
+    verts[0], verts[-1] = (R, 0.0), (R, H)
+    edges = np.column_stack([np.arange(n), np.arange(1, n + 1)])
+    fixed = np.zeros(n + 1, bool)
+    fixed[[0, n]] = True
+    if model == "string":
+        def plate(x, y):
+            return x * y
+    else:
+        def plate(x, y):
+            return np.pi * x * x * y
+    verts = roundoff.coordinates(verts)     # LISFEM_PERTURB (off by default)
+    return Scene(model=model, vertices=verts, edges=edges, tensions=np.full(n, float(tension)),
+                 fixed=fixed, vertex_constraints=tuple(() for _ in range(n + 1)),
+                 bodies=(Body("bridge", tuple(range(n)), (1,) * n, v),),
+                 point_terms=(PointTerm("top plate", (n,), (1.0,), plate, body="bridge"),),
+                 interface_names=("surface",), landmarks=dict(bottom=0, top=n),
+                 metadata=dict(kind="liquid_bridge", model=model, volume=volume, separation=H,
+                               radius=R, tension=tension),
+                 parameters=dict(volume=volume, tension=tension),
+                 laws={"tension/surface": lambda p, xp: 1.0 * p["tension"],
+                       "target/bridge": lambda p, xp: (0.5 if model == "string" else 1.0)
+                       * p["volume"]})

@@ -14,7 +14,8 @@ Which quantities have derivatives (:func:`quantities`):
 - pendant drop: ``height`` and ``neck_diameter`` (both elements), ``equatorial_diameter`` and
   ``shape_factor`` on straight edges only (on arcs they are read from points along the arcs,
   which are not written in JAX here);
-- free bubble: ``radius`` on straight edges only (the same reason).
+- free bubble: ``radius`` on straight edges only (the same reason);
+- liquid bridge: ``neck_radius`` on straight edges only (the same reason).
 
 ``enclosed_volume`` and ``surface_area`` have none: the volume is the body's constraint (its derivative is the
 target's own), and the area is not written as a JAX function of the state here.
@@ -42,12 +43,14 @@ def quantities(solution) -> tuple:
                                                                 "shape_factor"))
     if kind == M.BUBBLE:
         return () if arc else ("radius",)
+    if kind == M.BRIDGE:
+        return () if arc else ("neck_radius",)
     return ()
 
 
 #: every name :func:`quantities` can list (the hook's static list, for documentation)
 QUANTITIES = ("apex_height", "contact_radius", "theta_contact", "height", "neck_diameter",
-              "equatorial_diameter", "shape_factor", "radius")
+              "equatorial_diameter", "shape_factor", "radius", "neck_radius")
 
 
 def _circle_objective(theta, P, jnp):
@@ -91,6 +94,11 @@ def _compiled(key):
                     y = P[0, 1] + 2.0 * r_e
                     out["shape_factor"] = M.cubic_at(P[k_s:k_s + 4, 1], P[k_s:k_s + 4, 0], y,
                                                      jnp) / r_e
+        elif kind == M.BRIDGE:
+            path, j = idx
+            P = S[np.asarray(path)]
+            out["neck_radius"] = (jnp.minimum(P[0, 0], P[-1, 0]) if j is None
+                                  else -M.cubic_peak(P[j:j + 4, 1], -P[j:j + 4, 0], jnp))
         else:
             (path,) = idx
             P = S[np.asarray(path)]
@@ -126,7 +134,7 @@ def measure_gradients(solution, names=None):
                                f"{', '.join(have) or 'none'} (lisfem.exact.differentiable)")
     kind = M.kind_name(scene)
     ref = {M.SESSILE: M.measure_sessile, M.PENDANT: M.measure_pendant,
-           M.BUBBLE: M.measure_bubble}[kind](solution).asdict()
+           M.BUBBLE: M.measure_bubble, M.BRIDGE: M.measure_bridge}[kind](solution).asdict()
     arc = bool(scene.n_edge_dofs)
     S0 = np.asarray(scene.state, dtype=float)
     nv = scene.n_vertices
@@ -154,6 +162,9 @@ def measure_gradients(solution, names=None):
             k_s = M.height_window(P, P[0, 1] + 2.0 * r_e)
         idx = (int(scene.landmarks["apex"]), int(scene.landmarks["contact"]),
                tuple(int(v) for v in path), k_e, k_s)
+    elif kind == M.BRIDGE:
+        path = M.profile_path(scene, int(scene.landmarks["bottom"]))
+        idx = (tuple(int(v) for v in path), M.neck_window(S0[path]))
     else:
         from lisfem.mesh.curve_geometry import fit_circle
         from lisfem.mesh.topology import chains

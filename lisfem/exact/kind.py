@@ -1,5 +1,5 @@
 """The problem kinds of the catalogue's drops: ``sessile_drop``, ``pendant_drop`` and
-``free_bubble`` (:mod:`lisfem.model.kinds`), their measures (:mod:`lisfem.exact.measure`)
+``free_bubble``, ``liquid_bridge`` (:mod:`lisfem.model.kinds`), their measures (:mod:`lisfem.exact.measure`)
 with error bars in ``solve_with_error``, the JSON block and summary lines of ``lisfem run``, the
 sweeps' columns and the sensitivities (:mod:`lisfem.exact.differentiable`).
 
@@ -21,8 +21,9 @@ from types import SimpleNamespace
 
 from lisfem.model import kinds
 from lisfem.model.numfmt import with_error
-from lisfem.exact.measure import (BUBBLE, PENDANT, SESSILE, kind_name, measure_bubble,
-                                  measure_pendant, measure_sessile)
+from lisfem.exact.measure import (BRIDGE, BUBBLE, PENDANT, SESSILE, kind_name,
+                                  measure_bridge, measure_bubble, measure_pendant,
+                                  measure_sessile)
 
 #: kind -> its measured names, in the order of the summary; each gets sweep columns
 #: ``<name>_extrapolated``, ``<name>_error``, ``<name>_extrapolated_error``
@@ -30,7 +31,8 @@ ESTIMATED = {SESSILE: ("apex_height", "contact_radius", "theta_contact", "enclos
                        "surface_area"),
              PENDANT: ("height", "equatorial_diameter", "neck_diameter", "shape_factor",
                        "enclosed_volume", "surface_area"),
-             BUBBLE: ("radius", "enclosed_volume", "surface_area")}
+             BUBBLE: ("radius", "enclosed_volume", "surface_area"),
+             BRIDGE: ("neck_radius", "enclosed_volume", "surface_area")}
 
 #: what each measured name means, for the summary lines
 LABELS = {"apex_height": "apex height above the substrate",
@@ -41,7 +43,8 @@ LABELS = {"apex_height": "apex height above the substrate",
           "height": "ring plane to apex",
           "equatorial_diameter": "d_e, at the equator (2D: width)",
           "neck_diameter": "at the ring", "shape_factor": "S = d_s/d_e, d_s at height d_e",
-          "radius": "least-squares circle of the curve"}
+          "radius": "least-squares circle of the curve",
+          "neck_radius": "narrowest between the rings (2D: half-width)"}
 
 #: angles of the measures that also get a ``*_deg`` entry (JSON, summary, sweep summary)
 ANGLES = ("theta_contact",)
@@ -108,9 +111,11 @@ def _kind(name, measure, plot):
 SESSILE_KIND = _kind(SESSILE, measure_sessile, ("apex_height",))
 PENDANT_KIND = _kind(PENDANT, measure_pendant, ("shape_factor", "height"))
 BUBBLE_KIND = _kind(BUBBLE, measure_bubble, ("radius",))
+BRIDGE_KIND = _kind(BRIDGE, measure_bridge, ("neck_radius",))
 
 
-_MEASURES = {SESSILE: measure_sessile, PENDANT: measure_pendant, BUBBLE: measure_bubble}
+_MEASURES = {SESSILE: measure_sessile, PENDANT: measure_pendant, BUBBLE: measure_bubble,
+             BRIDGE: measure_bridge}
 
 
 def measure_drop(solution):
@@ -120,13 +125,13 @@ def measure_drop(solution):
     Parameters
     ----------
     solution : Solution
-        A solution of :func:`lisfem.sessile_drop`, :func:`lisfem.pendant_drop` or
-        :func:`lisfem.free_bubble` (or a datafile's sessile or pendant drop: the landmarks
+        A solution of :func:`lisfem.sessile_drop`, :func:`lisfem.pendant_drop`,
+        :func:`lisfem.free_bubble` or :func:`lisfem.liquid_bridge` (or a datafile's sessile or pendant drop: the landmarks
         ``apex`` and ``contact``), or anything with ``scene`` and ``pressures``.
 
     Returns
     -------
-    SessileMeasures, PendantMeasures or BubbleMeasures
+    SessileMeasures, PendantMeasures, BubbleMeasures or BridgeMeasures
         Lengths in scene units, angles in radians, 2D quantities those of the whole drop;
         ``asdict()`` gives them as a dict. Error bars come from :func:`lisfem.solve_with_error`,
         which calls this for every level.
@@ -138,7 +143,8 @@ def measure_drop(solution):
     """
     name = kind_name(solution.scene)
     if name is None:
-        raise ValueError("not a sessile drop, pendant drop or free bubble scene (no "
+        raise ValueError("not a sessile drop, pendant drop, free bubble or liquid bridge "
+                         "scene (no "
                          "metadata kind from a catalogue builder, nor the landmarks apex and "
                          "contact on one body)")
     return _MEASURES[name](solution)

@@ -17,6 +17,11 @@ the diameter at height ``d_e`` above the apex (Andreas, Hauser and Tucker's pend
 method; None when the drop is shorter than ``d_e``), ``enclosed_volume``,
 ``surface_area``.
 
+:func:`measure_bridge` (``liquid_bridge``): ``neck_radius`` (the narrowest radius between
+the rings, 2D the half-width: the minimum of the cubic through the four points around the
+narrowest one; an end when the bridge widens from the rings), ``enclosed_volume``,
+``surface_area``.
+
 :func:`measure_bubble` (``free_bubble``): ``radius`` (a least-squares circle fit of the curve's
 points: the bubble's circle in 2D, the sphere's meridian axisymmetric), ``enclosed_volume``,
 ``surface_area``.
@@ -51,7 +56,7 @@ import numpy as np
 from lisfem.mesh.curve_geometry import fit_circle, interface_path, path_points, start_tangent
 
 #: the ``kind`` a catalogue builder writes into ``scene.metadata``
-SESSILE, PENDANT, BUBBLE = "sessile_drop", "pendant_drop", "free_bubble"
+SESSILE, PENDANT, BUBBLE, BRIDGE = "sessile_drop", "pendant_drop", "free_bubble", "liquid_bridge"
 
 
 # --- the formulas (NumPy or JAX) ------------------------------------------------------------
@@ -134,7 +139,7 @@ def kind_name(scene) -> str | None:
     ``sessile_drop`` otherwise; None for any other scene."""
     md = scene.metadata
     if md.get("kind") is not None:
-        return md["kind"] if md["kind"] in (SESSILE, PENDANT, BUBBLE) else None
+        return md["kind"] if md["kind"] in (SESSILE, PENDANT, BUBBLE, BRIDGE) else None
     if set(scene.landmarks) != {"apex", "contact"} or len(scene.bodies) != 1 \
             or len(scene.interface_names) != 1:
         return None
@@ -346,3 +351,45 @@ def measure_bubble(solution) -> BubbleMeasures:
     scale = 1.0 if scene.model == "axisymmetric" else 0.5    # a closed 2D curve is whole
     return BubbleMeasures(radius=float(R), enclosed_volume=scale * body_volume(scene),
                           surface_area=scale * interface_area(scene))
+
+
+# --- liquid bridge -------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class BridgeMeasures:
+    """Measured quantities of a liquid bridge (lengths in scene units).
+
+    neck_radius      the narrowest radius between the rings (2D: half-width)
+    enclosed_volume  the liquid between the planes (2D: the whole bridge's area)
+    surface_area     the interface's area (2D: the whole length, both sides)
+    """
+
+    neck_radius: float
+    enclosed_volume: float
+    surface_area: float
+
+    def asdict(self) -> dict:
+        return asdict(self)
+
+
+def bridge_points(scene) -> np.ndarray:
+    """The profile's points from the bottom ring to the top one (vertices, or along arcs)."""
+    return path_points(scene, profile_path(scene, _landmark(scene, "bottom", BRIDGE)))
+
+
+def neck_window(P) -> int | None:
+    """:func:`peak_window` of the mirrored profile: the four points around the first local
+    minimum of ``x`` from the bottom, or None (the narrowest point is an end)."""
+    return peak_window(P * np.array([-1.0, 1.0]))
+
+
+def measure_bridge(solution) -> BridgeMeasures:
+    """Measure a liquid bridge (:func:`lisfem.exact.catalogue.liquid_bridge`)."""
+    scene = solution.scene
+    _finite_pressures(solution)
+    P = bridge_points(scene)
+    j = neck_window(P)
+    neck = (float(min(P[0, 0], P[-1, 0])) if j is None
+            else -float(cubic_peak(P[j:j + 4, 1], -P[j:j + 4, 0])))
+    return BridgeMeasures(neck_radius=neck, enclosed_volume=body_volume(scene),
+                          surface_area=interface_area(scene))

@@ -1,6 +1,7 @@
 """Independent exact solutions of the general scenes, for validating the finite-element solver.
 
-Closed forms of the free circle and sphere, the 2D and 3D sessile caps, and the
+Closed forms of the free circle and sphere, the 2D and 3D sessile caps, the liquid bridges
+between two rings (the catenoid at zero pressure, the 2D circular arc), and the
 constant-mean-curvature meridian (:func:`meridian_profile`), which the tests compare the solver
 with. Plain NumPy/SciPy (no JAX), independent of the solver. The LIS droplet's exact references
 (the 2D arcs, the axisymmetric shooting) are in :mod:`lisfem.lis.reference`; drops with gravity
@@ -35,6 +36,9 @@ __all__ = [
     "sphere_exact",
     "cap_3d_exact",
     "meridian_profile",
+    "BridgeSolution",
+    "catenoid_bridge",
+    "arc_bridge_2d",
 ]
 
 _PI = math.pi
@@ -181,3 +185,56 @@ def meridian_profile(x0: float, y0: float, phi0: float, curvature_sum: float, le
     if not sol.success:
         raise ValueError(f"meridian integration failed: {sol.message}")
     return sol.y.T.copy()
+
+
+# liquid bridges between two rings (lisfem.exact.catalogue.liquid_bridge)
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class BridgeSolution:
+    """A liquid bridge between rings of ``radius`` ``separation`` apart: ``neck`` its
+    narrowest radius (2D: half-width), ``volume`` (2D: the whole area), ``area`` (2D: the
+    whole length), ``pressure`` (the multiplier ``dE/dV``, ``gamma = 1``)."""
+    radius: float
+    separation: float
+    neck: float
+    volume: float
+    area: float
+    pressure: float
+
+
+def catenoid_bridge(neck: float, radius: float = 1.0) -> BridgeSolution:
+    """The catenoid ``r = c cosh(z / c)`` of neck ``c`` through rings of ``radius`` at ``z =
+    +-H/2``, ``H = 2 c acosh(radius / c)``: volume ``pi c^2 (H/2 + c sinh(H/c) / 2)``, area
+    ``2 V / c``, pressure 0 (zero mean curvature)."""
+    if not 0 < neck < radius:
+        raise ValueError("the neck must lie in (0, radius)")
+    c = float(neck)
+    H = 2 * c * math.acosh(radius / c)
+    V = _PI * c * c * (H / 2 + c * math.sinh(H / c) / 2)
+    return BridgeSolution(float(radius), H, c, V, 2 * V / c, 0.0)
+
+
+def arc_bridge_2d(area: float, separation: float, radius: float = 1.0) -> BridgeSolution:
+    """The 2D bridge of (whole) ``area`` between the points ``(+-radius, 0)`` and ``(+-radius,
+    separation)``: each side a circular arc through its two points bulging towards the mirror
+    line (``area < 2 radius separation``, central angle ``phi`` in ``(0, pi]`` so that the
+    neck is at mid-height), ``R_arc^2 (phi - sin phi) / 2`` the segment cut off each side,
+    ``separation = 2 R_arc sin(phi / 2)``, pressure ``-1 / R_arc``."""
+    from scipy import optimize
+    H, R = float(separation), float(radius)
+    seg = R * H - area / 2
+    if not seg > 0:
+        raise ValueError("arc_bridge_2d covers bridges narrower than the rectangle "
+                         "(area < 2 radius separation)")
+
+    def excess(phi):
+        rho = H / (2 * math.sin(phi / 2))
+        return rho * rho * (phi - math.sin(phi)) / 2 - seg
+
+    if excess(_PI) < 0:
+        raise ValueError("the arcs would turn past a half circle: the neck is not at mid-height")
+    phi = optimize.brentq(excess, 1e-9, _PI, xtol=1e-15, rtol=1e-15)
+    rho = H / (2 * math.sin(phi / 2))
+    neck = R - rho * (1 - math.cos(phi / 2))
+    return BridgeSolution(R, H, neck, float(area), 2 * rho * phi, -1.0 / rho)
