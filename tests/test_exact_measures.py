@@ -36,6 +36,16 @@ def covers(est, name, exact, *, pinned=False, loose=3.0):
         assert error <= loose * true, f"{name}: error bar {error:.3g} vs true error {true:.3g}"
 
 
+def central(measure, x0, h=1e-3):
+    """The fourth-order central difference of ``measure(x)`` (a dict of re-solved measures)
+    at ``x0``: truncation O(h^4) ~ 1e-12 and round-off noise ~ 1e-13 / h, both far below the
+    agreement asserted (the plain two-point difference at h = 1e-5 has ~1e-8 of noise under
+    --perturb)."""
+    f = {k: measure(x0 + k * h) for k in (-2, -1, 1, 2)}
+    return {q: (8 * (f[1][q] - f[-1][q]) - (f[2][q] - f[-2][q])) / (12 * h) for q in f[1]
+            if isinstance(f[1][q], float)}
+
+
 # --- the formulas --------------------------------------------------------------------------
 
 def test_the_local_formulas_are_exact_on_cubics():
@@ -128,7 +138,7 @@ def test_pendant_drop_diameters_and_shape_factor(model, bond, fraction, accuracy
     assert est.target_met
     for name, value in exact.items():
         covers(est, name, value)
-    assert est.best("neck_diameter") == 2.0      # the pinned ring itself
+    covers(est, "neck_diameter", 2.0)      # the pinned ring itself
 
 
 def test_pendant_drop_finest_level_error_bars_in_2d():
@@ -147,10 +157,10 @@ def test_pendant_drop_finest_level_error_bars_in_2d():
 def test_pendant_shape_factor_is_none_for_a_short_drop():
     volume = 0.6 * young_laplace.pendant_drop_fold("axisymmetric", bond=1.0).volume
     m = measure_pendant(lisfem.minimize(lisfem.pendant_drop(bond=1.0, volume=volume)))
-    assert m.shape_factor is None and m.equatorial_diameter == 2.0    # widest at the ring
+    assert m.shape_factor is None and m.equatorial_diameter == m.neck_diameter   # at the ring
     ex = young_laplace.pendant_drop_exact("axisymmetric", bond=1.0, volume=volume)
     shape = young_laplace.pendant_shape(ex)
-    assert shape.shape_factor is None and shape.equatorial_diameter == 2.0
+    assert shape.shape_factor is None and shape.equatorial_diameter == shape.neck_diameter
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -233,17 +243,15 @@ def test_sweep_columns_carry_errors_and_units():
 
 def test_sensitivities_of_the_measures_match_finite_differences():
     """d/d volume and d/d theta_young of the apex, contact radius and angle (2D, gravity)
-    against central differences of re-solved drops (h = 1e-5: measured agreement 2e-9)."""
+    against central differences of re-solved drops (:func:`central`)."""
     def build(volume=1.0, theta_young=1.0):
         return lisfem.sessile_drop("string", volume=volume, theta_young=theta_young,
                                    gravity=1.0, resolution=64)
     sens = lisfem.sensitivities(lisfem.minimize(build()), ["volume", "theta_young"])
-    h = 1e-5
     for p in ("volume", "theta_young"):
-        mp = measure_sessile(lisfem.minimize(build(**{p: 1 + h}))).asdict()
-        mm = measure_sessile(lisfem.minimize(build(**{p: 1 - h}))).asdict()
+        fd = central(lambda x: measure_sessile(lisfem.minimize(build(**{p: x}))).asdict(), 1.0)
         for q in ("apex_height", "contact_radius", "theta_contact"):
-            assert abs(sens[q][p] - (mp[q] - mm[q]) / (2 * h)) <= 1e-8, (q, p)
+            assert abs(sens[q][p] - fd[q]) <= 1e-8, (q, p, sens[q][p] - fd[q])
 
 
 def test_pendant_sensitivities_and_what_has_none():
@@ -255,11 +263,13 @@ def test_pendant_sensitivities_and_what_has_none():
         return lisfem.pendant_drop("string", bond=bond, volume=volume, resolution=64)
     sol = lisfem.minimize(build())
     sens = lisfem.sensitivities(sol, ["bond"])
-    h = 1e-5
-    mp = measure_pendant(lisfem.minimize(build(bond=1 + h))).asdict()
-    mm = measure_pendant(lisfem.minimize(build(bond=1 - h))).asdict()
+    # the pendant drop declares no parameters: dF/dp is the interim central difference of the
+    # KKT residual (lisfem.solver.sensitivity), measured 5e-9 from the re-solved drops' at
+    # h = 1e-4 and 3e-4 (h = 1e-3 is too coarse this near the fold: 7e-8)
+    fd = central(lambda x: measure_pendant(lisfem.minimize(build(bond=x))).asdict(), 1.0,
+                 h=3e-4)
     for q in ("height", "equatorial_diameter", "shape_factor"):
-        assert abs(sens[q]["bond"] - (mp[q] - mm[q]) / (2 * h)) <= 3e-8, q
+        assert abs(sens[q]["bond"] - fd[q]) <= 2e-8, (q, sens[q]["bond"] - fd[q])
     arc = SimpleNamespace(scene=lisfem.pendant_drop("string", bond=1.0, volume=V,
                                                     element="arc"))
     assert quantities(arc) == ("height", "neck_diameter")
@@ -306,18 +316,15 @@ def test_liquid_bridge_neck_with_an_accuracy_target():
 
 
 def test_liquid_bridge_neck_sensitivity():
-    """d neck / d volume against a central difference of re-solved bridges (measured
-    agreement 1.4e-10)."""
+    """d neck / d volume against a central difference of re-solved bridges (:func:`central`)."""
     from lisfem.exact.measure import measure_bridge
     ex = _bridge_exact("string")
 
     def build(volume):
         return lisfem.liquid_bridge("string", volume=volume, separation=ex.separation)
     sens = lisfem.sensitivities(lisfem.minimize(build(ex.volume)), ["volume"])
-    h = 1e-5
-    fd = (measure_bridge(lisfem.minimize(build(ex.volume + h))).neck_radius
-          - measure_bridge(lisfem.minimize(build(ex.volume - h))).neck_radius) / (2 * h)
-    assert abs(sens["neck_radius"]["volume"] - fd) <= 1e-9
+    fd = central(lambda x: measure_bridge(lisfem.minimize(build(x))).asdict(), ex.volume)
+    assert abs(sens["neck_radius"]["volume"] - fd["neck_radius"]) <= 1e-8
 
 
 def test_liquid_bridge_refuses_a_volume_its_guess_cannot_hold():

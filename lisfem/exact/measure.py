@@ -135,15 +135,22 @@ def height_window(P, y) -> int | None:
 def kind_name(scene) -> str | None:
     """The catalogue kind of a scene: ``scene.metadata["kind"]`` from a builder, or for a
     datafile (no ``kind``) with exactly the landmarks ``apex`` and ``contact`` on one body and one
-    interface, ``pendant_drop`` when the contact vertex is fixed (pinned on a ring) and
-    ``sessile_drop`` otherwise; None for any other scene."""
+    interface, joined by one curve, ``pendant_drop`` when the contact vertex is fixed (pinned on
+    a ring) and ``sessile_drop`` otherwise; None for any other scene."""
     md = scene.metadata
     if md.get("kind") is not None:
         return md["kind"] if md["kind"] in (SESSILE, PENDANT, BUBBLE, BRIDGE) else None
     if set(scene.landmarks) != {"apex", "contact"} or len(scene.bodies) != 1 \
             or len(scene.interface_names) != 1:
         return None
-    return PENDANT if bool(np.asarray(scene.fixed)[scene.landmarks["contact"]]) else SESSILE
+    apex, contact = int(scene.landmarks["apex"]), int(scene.landmarks["contact"])
+    try:      # one curve from the contact to the apex, or no drop to measure
+        path = profile_path(scene, contact)
+    except (ValueError, IndexError):
+        return None
+    if len(path) < 2 or int(path[-1]) != apex:
+        return None
+    return PENDANT if bool(np.asarray(scene.fixed)[contact]) else SESSILE
 
 
 def profile_path(scene, start: int) -> np.ndarray:
