@@ -1,6 +1,6 @@
-"""The problem kinds of the catalogue's drops: ``sessile_drop``, ``pendant_drop`` and
-``free_bubble``, ``liquid_bridge`` (:mod:`lisfem.model.kinds`), their measures (:mod:`lisfem.exact.measure`)
-with error bars in ``solve_with_error``, the JSON block and summary lines of ``lisfem run``, the
+"""The problem kinds of the catalogue's drops: ``sessile_drop``, ``pendant_drop``,
+``free_bubble`` and ``liquid_bridge`` (:mod:`lisfem.model.kinds`), their measures
+(:mod:`lisfem.exact.measure`) with error bars in ``solve_with_error``, the JSON block and summary lines of ``lisfem run``, the
 sweeps' columns and the sensitivities (:mod:`lisfem.exact.differentiable`).
 
 Declared in ``lisfem.PROBLEM_KINDS`` and loaded by the registry on first use; importing this
