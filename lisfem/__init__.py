@@ -61,6 +61,8 @@ _PUBLIC = {
     "fit": ("lisfem.studies.fitting", "fit"),
     "FitResult": ("lisfem.studies.fitting", "FitResult"),
     "Profile": ("lisfem.studies.fitting", "Profile"),
+    # values with errors onward (the optional "uncertainties" extra, imported when called)
+    "to_uncertainties": ("lisfem.io.uncertain", "to_uncertainties"),
     # problem kinds (extension point)
     "ProblemKind": ("lisfem.model.kinds", "ProblemKind"),
     "register_kind": ("lisfem.model.kinds", "register"),

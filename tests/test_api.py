@@ -108,3 +108,15 @@ def test_public_entry_point_docstring_has_numpydoc_sections(name):
     wanted = {p.name for p in sig.parameters.values() if p.name != "self"}
     missing = wanted - _documented(params)
     assert not missing, f"lisfem.{name}: Parameters does not describe {sorted(missing)}"
+
+
+def test_to_uncertainties_is_public_and_loads_its_package_only_when_called():
+    """``lisfem.to_uncertainties`` is :func:`lisfem.io.uncertain.to_uncertainties`; resolving
+    the name imports neither ``uncertainties`` (the optional extra) nor JAX."""
+    from lisfem.io.uncertain import to_uncertainties
+
+    assert "to_uncertainties" in lisfem.__all__
+    assert lisfem.to_uncertainties is to_uncertainties
+    code = ("import sys, lisfem; f = lisfem.to_uncertainties; "
+            "print(*(m in sys.modules for m in ('uncertainties', 'jax')))")
+    assert run_python("-c", code, check=True).stdout.split() == ["False", "False"]

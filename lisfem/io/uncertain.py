@@ -78,9 +78,33 @@ def _from_mapping(u, data: Mapping) -> dict:
 
 
 def to_uncertainties(result, names=None) -> dict:
-    """``{name: uncertainties number}`` of ``result`` (see the module docstring). Raises
-    ``ImportError`` naming the extra when ``uncertainties`` is not installed, ``TypeError`` for
-    a result it does not know, ``ValueError`` for a fit whose covariance is not finite."""
+    """Values of ``result`` with their errors as ``uncertainties`` numbers (module docstring).
+
+    Parameters
+    ----------
+    result : ErrorEstimate, FitResult, Sensitivities, SweepResult or mapping
+        What to export: the estimated quantities, the fitted parameters (correlated by the fit's
+        covariance), the derivatives, a sweep's estimated columns, or a record whose numeric
+        ``<key>`` has a ``<key>_error`` sibling.
+    names : iterable of str, optional
+        Keep only these names (an unknown one is a ``KeyError`` listing the known ones).
+
+    Returns
+    -------
+    dict
+        Name -> ``uncertainties`` number (``ufloat``; a ``uarray`` per sweep column; a dict per
+        quantity for sensitivities and for nested mappings), each tagged with its name, in the
+        unit of the value it comes from.
+
+    Raises
+    ------
+    ImportError
+        ``uncertainties`` is not installed (the message names the extra).
+    TypeError
+        A result it does not know.
+    ValueError
+        A negative error, or a fit whose covariance is not finite.
+    """
     from lisfem.accuracy.loop import ErrorEstimate
     from lisfem.solver.sensitivity import Sensitivities
     from lisfem.studies.fitting import FitResult
