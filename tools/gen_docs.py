@@ -288,6 +288,33 @@ def block_readme_cli() -> str:
     return "```\n" + "".join(parts) + "```\n"
 
 
+#: the worked example of docs/studies.md ("Fitting a profile"), run in the repository root
+PROFILE_FIT = ["fit", "datafiles/pendant_drop.fe",
+               "--profile", "surface=datafiles/pendant_drop_profile.csv",
+               "--free", "bond=0.8", "--free", "volume=1.1"]
+
+
+def block_profile_fit() -> str:
+    """What ``lisfem fit`` prints for the pendant drop's synthetic noisy profile (bond 1,
+    volume 1, sigma 0.001): the command and its report."""
+    import contextlib
+    import os
+
+    from lisfem.cli import main
+    cwd = os.getcwd()
+    try:
+        os.chdir(ROOT)
+        out = io.StringIO()
+        with contextlib.redirect_stderr(io.StringIO()):
+            code = main(PROFILE_FIT, out=out)
+    finally:
+        os.chdir(cwd)
+    if code != 0:
+        raise RuntimeError(f"lisfem {' '.join(PROFILE_FIT)} exited with {code}")
+    cmd = "$ lisfem " + " ".join(PROFILE_FIT[:2]) + " \\\n      " + " ".join(PROFILE_FIT[2:])
+    return "```console\n" + cmd + "\n" + out.getvalue() + "```\n"
+
+
 def block_curved_axi() -> str:
     """Axisymmetric LIS droplet with arc generating curves against the Young-Laplace shooting
     reference: errors and observed orders at 4, 8, 16, 32 arcs per interface."""
@@ -321,6 +348,7 @@ def normalise(text: str) -> str:
     level (its digits vary by platform), and the seconds of the CLI's cost table are timings, so
     both are masked."""
     text = re.sub(r"residual \S+\)", "residual *)", text)
+    text = re.sub(r"checks, \S+ s$", "checks, * s", text, flags=re.M)   # lisfem fit's timing
     # the cost table's rows: level, edges, Newton, seconds, errors...
     return re.sub(r"(?m)^(\s+\d+\s+\d+\s+\d+\s+)\d+\.\d+", r"\1*", text)
 
@@ -372,6 +400,7 @@ BLOCKS = (
     Block("lis_3d", "docs/validation.md", block_lis_3d),
     Block("curved_axi", "docs/curved-elements.md", block_curved_axi),
     Block("readme_cli", "README.md", block_readme_cli),
+    Block("profile_fit", "docs/studies.md", block_profile_fit),
 )
 
 

@@ -13,8 +13,9 @@
                [--resolution N] [--json OUT] [--vtk OUT] [--plot OUT] [-q | -v]
     lisfem reproduce {fig3..fig7,all} [--model string|axisymmetric|both] [--out DIR]
                      [--quick] [--resolution N] [--no-png] [--doc PATH] [-q | -v]
-    lisfem fit FILE --data NAME=VALUE:SIGMA ... --free NAME[=START] ... [--set NAME=VALUE ...]
-               [--resolution N] [--json OUT] [-q | -v]
+    lisfem fit FILE [--data NAME=VALUE:SIGMA ...] [--profile INTERFACE=POINTS.csv[:SIGMA] ...]
+               --free NAME[=START] ... [--set NAME=VALUE ...] [--resolution N] [--json OUT]
+               [-q | -v]
     lisfem --version
 
 ``python -m lisfem`` is the same command (:mod:`lisfem.__main__`).

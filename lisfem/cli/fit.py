@@ -3,9 +3,16 @@
 
 ::
 
-    lisfem fit FILE --data theta_app=VALUE:SIGMA [--data h=VALUE:SIGMA ...]
+    lisfem fit FILE [--data theta_app=VALUE:SIGMA ...] [--profile INTERFACE=POINTS.csv[:SIGMA] ...]
                     --free NAME[=START] [--free ...] [--set NAME=VALUE ...]
                     [--resolution N] [--max-edges N] [--json OUT] [-q | -v]
+
+``--profile`` fits measured points of one interface (:mod:`lisfem.io.profile_csv`: columns x,
+y and optionally sigma): each point's residual is its distance to the solved interface over
+its sigma (:class:`lisfem.studies.fitting.Profile`), in the file's length unit. The sigma is
+the file's ``sigma`` column or the ``:SIGMA`` after the file name (one of the two). In the
+axisymmetric model a point's x is its radius: points at x < 0 (the meridian's other side, as
+an image shows it) are mirrored to |x|. At least one ``--data`` or ``--profile``.
 
 Units: the parameters in the file's own units (its LIS angle PARAMETERs in degrees); measured
 angles (every angle-named quantity, :mod:`lisfem.model.units`: ``theta_app``, ``theta_app_edge``)
@@ -67,9 +74,13 @@ def datafile_model(path, sets=None, resolution=None):
 def add_parser(sub):
     r = sub.add_parser("fit", help="fit a datafile's PARAMETERs to measured quantities")
     r.add_argument("file", metavar="FILE")
-    r.add_argument("--data", action="append", required=True, metavar="NAME=VALUE:SIGMA",
+    r.add_argument("--data", action="append", metavar="NAME=VALUE:SIGMA",
                    help="a measured quantity with its 1-sigma uncertainty (repeatable; angles "
                    "in degrees)")
+    r.add_argument("--profile", action="append", metavar="INTERFACE=POINTS.csv[:SIGMA]",
+                   help="measured points of an interface: a CSV file with a header naming x, "
+                   "y and optionally sigma (else give :SIGMA); each point's distance to the "
+                   "interface is fitted (repeatable)")
     r.add_argument("--free", action="append", required=True, metavar="NAME[=START]",
                    help="a PARAMETER to fit, starting from START (default: the file's value)")
     r.add_argument("--set", action="append", metavar="NAME=VALUE",
@@ -132,31 +143,141 @@ def _parse_free(items, values):
     return out
 
 
+def _split_profile(item):
+    """``INTERFACE=PATH[:SIGMA]`` -> ``(interface, path, sigma or None)`` (usage error
+    otherwise). A ``:SIGMA`` suffix is taken only when it is a number, so a path with a colon
+    still reads."""
+    name, eq, rest = item.partition("=")
+    name = name.strip()
+    if not eq or not name or not rest.strip():
+        raise SystemExit(f"lisfem: --profile expects INTERFACE=POINTS.csv[:SIGMA], got {item!r}")
+    path, colon, tail = rest.rpartition(":")
+    if colon:
+        try:
+            sigma = float(tail)
+        except ValueError:
+            return name, rest, None
+        if not (math.isfinite(sigma) and sigma > 0):
+            raise SystemExit(f"lisfem: --profile {item!r}: SIGMA must be a positive number")
+        return name, path, sigma
+    return name, rest, None
+
+
+def parse_profiles(items, model_name, interfaces):
+    """The ``--profile`` items as ``{interface: (Profile, source)}``: each file read
+    (:func:`lisfem.io.profile_csv.read_profile_csv`, errors naming file and line), its sigma
+    from the file or the command line, the axisymmetric model's points at x < 0 mirrored.
+    ``source`` records the file for the JSON."""
+    from lisfem.io import export
+    from lisfem.io.profile_csv import read_profile_csv
+    from lisfem.studies.fitting import Profile
+    import numpy as np
+
+    out = {}
+    for item in items or ():
+        name, path, sigma = _split_profile(item)
+        if name not in interfaces:
+            raise SystemExit(f"lisfem: --profile {item!r}: the file has no interface {name!r} "
+                             f"(it has {', '.join(interfaces) or 'none named'})")
+        if name in out:
+            raise SystemExit(f"lisfem: --profile {name}: given twice (put the points in one "
+                             f"file)")
+        pts = read_profile_csv(path)
+        if pts.sigma is not None and sigma is not None:
+            raise SystemExit(f"lisfem: --profile {item!r}: {path} has a sigma column and the "
+                             f"command line gives :{sigma:g}; give one of the two")
+        if pts.sigma is None and sigma is None:
+            raise SystemExit(f"lisfem: --profile {item!r}: {path} has no sigma column: add one, "
+                             f"or give the points' 1-sigma uncertainty as {name}={path}:SIGMA")
+        points = pts.points.copy()
+        mirrored = 0
+        if model_name == "axisymmetric":
+            mirrored = int(np.count_nonzero(points[:, 0] < 0))
+            points[:, 0] = np.abs(points[:, 0])
+        sg = pts.sigma if pts.sigma is not None else sigma
+        source = dict(file=os.path.abspath(path), sha256=export.file_sha256(path),
+                      points=len(points), mirrored=mirrored,
+                      sigma=sg.tolist() if isinstance(sg, np.ndarray) else sg)
+        out[name] = (Profile(name, points, sg), source)
+    return out
+
+
+def _check_counts(data, profiles, free, path):
+    """Usage error when the data are fewer than the free parameters, naming each source."""
+    n = len(data) + sum(len(p.points) for p, _ in profiles.values())
+    if n >= len(free):
+        return
+    parts = [f"{len(data)} --data"] if data else []
+    parts += [f"{len(p.points)} point{'s' if len(p.points) != 1 else ''} in {src['file']}"
+              for p, src in profiles.values()]
+    raise SystemExit(f"lisfem: {path}: {len(free)} free parameters ({', '.join(free)}) but only "
+                     f"{n} data ({', '.join(parts)}): the fit is underdetermined")
+
+
 def command(args, out) -> int:
+    from lisfem.evolver.solve_file import load
     from lisfem.io import export
     from lisfem.studies.fitting import FitError, fit
     from lisfem.solver.sensitivity import SensitivityError
 
+    if not args.data and not args.profile:
+        raise SystemExit("lisfem fit: nothing to fit to: give --data NAME=VALUE:SIGMA or "
+                         "--profile INTERFACE=POINTS.csv (or both)")
     sets = parse_sets(args.set)
     data = _parse_data(args.data)
+    own = load(args.file, sets).scene
+    profiles = parse_profiles(args.profile, own.model, tuple(own.interface_names))
+    clash = sorted(set(data) & set(profiles))
+    if clash:
+        raise SystemExit(f"lisfem: {', '.join(clash)}: both a --data name and a --profile "
+                         f"interface")
     enable_compilation_cache()
     model = datafile_model(args.file, sets, args.resolution)
     free = _parse_free(args.free, model.values)
+    _check_counts(data, profiles, free, args.file)
+    measured = dict(data, **{k: p for k, (p, _) in profiles.items()})
     try:
-        res = fit(model, data, free, max_edges=args.max_edges)
+        res = fit(model, measured, free, max_edges=args.max_edges)
     except (FitError, SensitivityError) as exc:
         print(f"lisfem: {args.file}: {exc}", file=sys.stderr)
         return 1
     if not args.quiet:
-        for line in fit_lines(res, data, args.file):
+        for line in fit_lines(res, data, args.file, profiles):
             print(line, file=out)
     if args.json:
         rec = res.asdict()
         rec.update(input=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
                    data={k: dict(value=v, sigma=s) for k, (v, s) in data.items()},
                    parameters=dict(model.values))
+        if profiles:
+            summary = profile_summaries(res, profiles)
+            rec["profiles"] = {k: dict(src, **summary[k]) for k, (_, src) in profiles.items()}
         export.write_json(json_target(args), degree_keys(rec, model.values))
     return 0 if res.success else 3
+
+
+def profile_summaries(res, profiles) -> dict:
+    """What the fit did with each profile: its points' signed distances to the interface at
+    the optimum (the model's correction included, in the file's length unit), their rms, the
+    weighted rms (rms of distance over total sigma: about 1 when the sigmas are right), and the
+    largest model error and its share of the variance. The fit's residuals hold the scalar data
+    first, then each profile's points in the order given (:mod:`lisfem.studies.fitting`)."""
+    import numpy as np
+    out, start = {}, len(res.quantities)
+    for name, (prof, _) in profiles.items():
+        sig = prof.sigmas()
+        n = len(sig)
+        w = np.asarray(res.residuals[start:start + n], dtype=float)
+        start += n
+        m = np.asarray(res.model_errors.get(name, np.zeros(n)), dtype=float)
+        dist = w * np.sqrt(sig ** 2 + m ** 2)
+        rec = dict(distances=dist.tolist(), rms_distance=float(np.sqrt(np.mean(dist ** 2))),
+                   weighted_rms=float(np.sqrt(np.mean(w ** 2))))
+        if name in res.model_error_share:
+            share = np.asarray(res.model_error_share[name], dtype=float)
+            rec.update(max_model_error=float(m.max()), max_model_error_share=float(share.max()))
+        out[name] = rec
+    return out
 
 
 def degree_keys(rec: dict, values) -> dict:
@@ -184,8 +305,12 @@ def value_with_error(value, error) -> str:
     return with_error(value, error) if math.isfinite(error) else plain(value)
 
 
-def fit_lines(res, data, source) -> list:
-    lines = [f"{source}: fit of {', '.join(res.names)} to {', '.join(data)}",
+def fit_lines(res, data, source, profiles=None) -> list:
+    """The printed report of a fit: status, each parameter with its 1-sigma error, the
+    correlations, chi2, each datum fitted against measured, each profile's residuals, the
+    model check."""
+    profiles = profiles or {}
+    lines = [f"{source}: fit of {', '.join(res.names)} to {', '.join([*data, *profiles])}",
              f"  status        {res.message} ({res.nfev} equilibria, {res.njev} Jacobians)"]
     for n in res.names:
         lines.append(f"  {n:<13} {value_with_error(res.params[n], res.errors[n])}   (1 sigma)")
@@ -203,10 +328,24 @@ def fit_lines(res, data, source) -> list:
         if k in res.model_errors:     # the forward model's own error (lisfem.studies.fitting)
             lines.append(f"  {'':<13} model error {plain(res.model_errors[k] * f, unit)} "
                          f"({100 * res.model_error_share[k]:.2g}% of the variance)")
+    summary = profile_summaries(res, profiles) if profiles else {}
+    for k, (prof, src) in profiles.items():
+        rec = summary[k]
+        n = src["points"]
+        lines.append(f"  {k:<13} profile of {n} point{'s' if n != 1 else ''} "
+                     f"({os.path.basename(src['file'])}"
+                     + (f", {src['mirrored']} mirrored from x < 0" if src["mirrored"] else "")
+                     + f"): rms distance {plain(rec['rms_distance'], digits=3)}, "
+                     f"rms distance/sigma {plain(rec['weighted_rms'], digits=3)}")
+        if "max_model_error" in rec:
+            lines.append(f"  {'':<13} model error up to {plain(rec['max_model_error'], digits=2)}"
+                         f" ({100 * rec['max_model_error_share']:.2g}% of a point's variance "
+                         f"at most)")
     if res.model:
         how = ", ".join(f"{k} {w}" for w, ks in (("extrapolated", res.model["extrapolated"]),
                                                  ("finest level", res.model["finest"]))
                         for k in ks)
-        lines.append(f"  model check   {res.model['edges']} edges per curve ({how}), "
-                     f"{res.model['corrections']} checks, {res.model['seconds']:.2g} s")
+        lines.append(f"  model check   {res.model['edges']} edges per curve"
+                     + (f" ({how})" if how else "")
+                     + f", {res.model['corrections']} checks, {res.model['seconds']:.2g} s")
     return lines

@@ -11,6 +11,7 @@ ODE serves both problems and both models:
   hanging below a ring (2D: a slot) of radius ``R`` in the plane ``y = 0``, its contact line
   pinned on the ring, with Bond number ``bond = rho g R^2 / gamma``. Its volume has a largest
   value along the branch (the fold, where stability at fixed volume is lost).
+  :func:`pendant_profile_points` samples its exact profile (synthetic measurements for fits).
 
 The shooting frame (both problems): the apex at the origin, the profile descending from it, arc
 length ``s``, ``psi`` the tangent's angle below the horizontal (0 at the apex), ``d`` the depth
@@ -47,7 +48,7 @@ from scipy import integrate, optimize
 
 __all__ = ["Profile", "shoot", "SessileGravitySolution", "sessile_drop_gravity",
            "PendantSolution", "PendantFold", "pendant_drop_exact", "pendant_drop_branch",
-           "pendant_drop_fold"]
+           "pendant_drop_fold", "pendant_profile_points"]
 
 RTOL = 1e-11
 
@@ -361,3 +362,28 @@ def pendant_drop_exact(model: str = "axisymmetric", *, bond: float, volume: floa
         raise ValueError(f"branch must be 'stable' or 'unstable', not {branch!r}")
     h = optimize.brentq(lambda h: vol(h)[0] - volume, lo, hi, xtol=1e-13, rtol=1e-13)
     return _pendant_solution(model, bond, R, h, vol(h)[1])
+
+
+def pendant_profile_points(model: str = "axisymmetric", *, bond: float, volume: float,
+                           n: int, radius: float = 1.0, branch: str = "stable") -> np.ndarray:
+    """``n`` points of the exact pendant profile of :func:`pendant_drop_exact`, in the scene's
+    frame (``(r, y)``: the ring at ``(radius, 0)``, the apex at ``(0, -height)``), equally
+    spaced in arc length from the apex (the first point) to the ring (the last).
+
+    Integrated by the same ODE (DOP853, relative tolerance 1e-11), evaluated at the points;
+    ``(n, 2)`` array of float."""
+    n = int(n)
+    if n < 2:
+        raise ValueError(f"n must be at least 2, got {n!r}")
+    sol = pendant_drop_exact(model, bond=bond, volume=volume, radius=radius, branch=branch)
+    R = float(radius)
+    q = -float(bond) / R ** 2
+    end = _pendant_at(model, sol.apex_curvature, q, sol.height)
+    axi = model == "axisymmetric"
+    c0 = (2.0 if axi else 1.0) * sol.apex_curvature
+    s = np.linspace(0.0, end.s, n)
+    out = integrate.solve_ivp(_rhs(axi, c0, q), (0.0, end.s), [0.0] * 6, method="DOP853",
+                              rtol=RTOL, atol=1e-14, t_eval=s)
+    if not out.success:        # pragma: no cover - the same integration succeeded above
+        raise RuntimeError(f"the pendant profile's integration failed: {out.message}")
+    return np.column_stack([out.y[0], out.y[1] - sol.height])

@@ -598,13 +598,21 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
             [k for k, pr in profiles.items()
              if np.any(corr["pm"][k] > model_accuracy * pr.sigmas())]
         why = info.get("reason") or "the estimate did not meet it"
+        if not info.get("reason") and all(k in profiles for k in over + above):
+            why = ("profiles do not drive the refinement: the levels end at the fit's mesh, "
+                   "whose resolution sets it")
         if over:
             status = 3
             message = ("the forward model's error exceeds the data's sigma for "
                        + ", ".join(f"{k} ({_fmt(model_errors[k])} > sigma "
                                    f"{_fmt(_sig(data[k]))})" for k in over)
-                       + f": the errors would be the model's, not the data's ({why}; raise "
-                       f"max_edges or use element='arc' in 2D); the fit itself: {message}")
+                       + f": the errors would be the model's, not the data's ({why}; "
+                       + "; ".join(([] if not any(k in scalars for k in over) else
+                                    ["raise max_edges or use element='arc' in 2D"])
+                                   + ([] if not any(k in profiles for k in over) else
+                                      ["raise the resolution of the fit's mesh for the "
+                                       "profiles"]))
+                       + f"); the fit itself: {message}")
         elif above:
             message += ("; the model-error target (" + ", ".join(
                 f"{k} {_fmt(model_errors[k])} > {model_accuracy:g} sigma" for k in above)
