@@ -243,3 +243,41 @@ def test_the_shipped_profile_is_the_documented_draw():
     got = read_profile_csv(ROOT / "datafiles" / "pendant_drop_profile.csv")
     assert np.allclose(got.points, noisy_points(0), rtol=1e-8, atol=1e-9)
     assert np.all(got.sigma == SIGMA)
+
+
+def test_profile_distance_is_continuous_beyond_a_corner():
+    # a point outside a convex corner of the polygon, moved along the tangent across the
+    # corner's wedge: its residual is continuous (steps of 1e-5 change it by at most 6.5e-7;
+    # the normal component of the nearest edge alone jumps by 2.5e-5 at the bisector), the
+    # distance to the vertex inside the wedge, and its derivative in each vertex coordinate is
+    # the central finite difference (step 1e-6; agreement measured 1e-10)
+    from types import SimpleNamespace
+
+    import lisfem
+    from lisfem.studies.fitting import Profile, _profile_residuals
+    scene = lisfem.pendant_drop("axisymmetric", resolution=8, **TRUTH)
+    V = np.asarray(scene.vertices, dtype=float)
+    k = 4                                          # an interior vertex of the convex drop
+    out = V[k] - 0.3 * (0.5 * (V[k - 1] + V[k + 1]) - V[k])   # just outside the corner
+    tangent = (V[k + 1] - V[k - 1]) / np.linalg.norm(V[k + 1] - V[k - 1])
+    pts = out + np.outer(np.linspace(-1e-3, 1e-3, 201), tangent)
+    sol = SimpleNamespace(scene=scene)
+    r = _profile_residuals(sol, Profile("surface", pts))
+    assert np.max(np.abs(np.diff(r))) < 2e-6
+    assert abs(r[100]) == pytest.approx(np.linalg.norm(pts[100] - V[k]), rel=1e-12)
+    assert np.all(r > 0) or np.all(r < 0)
+    for j in range(2):
+        dS = np.zeros_like(V)
+        dS[k, j] = 1.0
+        _, d = _profile_residuals(sol, Profile("surface", pts), {"v": dS})
+        h = 1e-6
+        moved = [_profile_residuals(SimpleNamespace(scene=_moved(scene, k, j, s * h)),
+                                    Profile("surface", pts)) for s in (1, -1)]
+        assert np.allclose(d["v"], (moved[0] - moved[1]) / (2 * h), atol=1e-8)
+
+
+def _moved(scene, k, j, step):
+    from dataclasses import replace
+    V = np.array(scene.vertices, dtype=float)
+    V[k, j] += step
+    return replace(scene, vertices=V)

@@ -23,7 +23,9 @@ divided by its starting value's size). Every residual evaluation is an equilibri
 continued from the previous one (Newton on the same mesh from the last state and pressures;
 the full coarse-to-fine solve only when that fails); the Jacobian is exact
 (:func:`lisfem.solver.sensitivity.sensitivities`: one back-substitution per free parameter at each
-accepted point), not finite differences.
+accepted point), not finite differences. Where LM stops, Gauss-Newton steps (with backtracking)
+go on until the linearised model predicts a chi2 decrease of at most :data:`STATIONARY_CHI2`;
+an optimum that stays above it (a long, ill-conditioned valley) is ``status`` 1, not converged.
 
 The forward model's own error: the fit first runs on one mesh (the builder's, ``resolution``
 of the scene), then checks the model at the optimum with :func:`lisfem.solve_with_error`,
@@ -77,6 +79,12 @@ import numpy as np
 
 from lisfem.solver.sensitivity import (ParameterModel, SensitivityError, builder_model,
                                        sensitivities, transplant)
+
+
+#: the fit's optimum is stationary when a Gauss-Newton step from it would lower chi2 by at most
+#: this (chi2 units: 1 is one sigma; 1e-3 puts the parameters within ~0.03 sigma of the
+#: linearised minimum)
+STATIONARY_CHI2 = 1e-3
 
 
 class FitError(ValueError):
@@ -152,7 +160,9 @@ class FitResult:
         ``target_met``, ``reason`` (why the refinement stopped short), ``edges`` (edges per
         interface of the finest level), ``jacobian`` (where the covariance's Jacobian comes
         from), ``extrapolated`` / ``finest`` (the data whose value is Richardson-extrapolated /
-        the finest level's), ``corrections`` (model checks made), ``seconds`` (their wall time).
+        the finest level's), ``corrections`` (model checks made), ``seconds`` (their wall time),
+        ``predicted_decrease`` (the chi2 decrease a Gauss-Newton step from the optimum predicts:
+        at most :data:`STATIONARY_CHI2` when it is stationary).
     """
 
     params: Mapping
@@ -212,7 +222,7 @@ class FitResult:
             items.append(("model", text))
         n = len(self.names)
         return numfmt.record(f"FitResult: {n} free parameter{'s' if n != 1 else ''}, "
-                             f"{len(self.quantities)} data", items)
+                             f"{len(self.residuals)} data", items)
 
 
 def _jsonable(x):
@@ -295,7 +305,17 @@ def _profile_residuals(sol, prof: Profile, d_states=None):
     tk, ab = t[i, k], AB[k]
     nrm = np.column_stack([-ab[:, 1], ab[:, 0]]) / np.sqrt(L2[k])[:, None]  # left normal
     off = Q - foot[i, k]
-    signed = np.sum(off * nrm, axis=1)
+    # the distance signed by the side of the nearest edge's left normal; its gradient in the
+    # point is the unit vector from the foot (the normal itself where the foot is inside the
+    # edge; towards the point where the foot is a vertex: a point beyond a corner or an end,
+    # where the normal component alone would jump between the two edges of the corner)
+    side = np.where(np.sum(off * nrm, axis=1) < 0, -1.0, 1.0)
+    length = np.linalg.norm(off, axis=1)
+    inside = (tk > 0) & (tk < 1)
+    unit = np.where((inside | (length == 0))[:, None], nrm,
+                    side[:, None] * off / np.where(length > 0, length, 1.0)[:, None])
+    signed = np.sum(off * unit, axis=1)
+    nrm = unit
     if d_states is None:
         return signed
     out = {}
@@ -516,6 +536,32 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         final = evaluate(opt.x)
         if final is None:
             raise FitError(f"the fit ended where no equilibrium was found ({bad['last']})")
+        return polish(opt, final)
+
+    def polish(opt, final):
+        """Gauss-Newton steps from where LM stopped, until the chi2 decrease the linearised
+        model predicts is at most :data:`STATIONARY_CHI2` (LM's relative tolerances can stop
+        it early in a long, ill-conditioned valley). Its last prediction is ``opt.predicted``."""
+        x = np.asarray(opt.x, dtype=float)
+        for _ in range(20):
+            r, J = weighted(final)
+            step = np.linalg.lstsq(J, -r, rcond=None)[0]
+            predicted = float(r @ r - np.sum((r + J @ step) ** 2))
+            opt.predicted = predicted
+            if not predicted > STATIONARY_CHI2:
+                break
+            t, moved = 1.0, False
+            for _ in range(8):            # backtracking on chi2
+                trial = evaluate(x + t * step)
+                if trial is not None:
+                    rt = weighted(trial)[0]
+                    if rt @ rt < r @ r:
+                        x, final, moved = x + t * step, trial, True
+                        break
+                t *= 0.5
+            if not moved:
+                break
+        opt.x = x
         return opt, final
 
     opt, final = run_lm(p0 / scale)
@@ -540,6 +586,7 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
             check_seconds += est["info"]["seconds"]
             info = dict(est["info"], corrections=n_check, seconds=check_seconds)
             opt, final = run_lm(opt.x)      # (a few Newton steps once it has settled)
+            info["predicted_decrease"] = float(getattr(opt, "predicted", 0.0))
             if small:     # the fit already used (about) this correction: settled
                 settled = True
                 break
@@ -568,6 +615,12 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
     status, message = (0, "converged") if opt.status > 0 else (1, opt.message)
     if status == 0:
         message = f"converged ({opt.message})"
+    if getattr(opt, "predicted", 0.0) > STATIONARY_CHI2:
+        status = max(status, 1)
+        message = (f"not converged: the linearised model still predicts a chi2 decrease of "
+                   f"{opt.predicted:.3g} (> {STATIONARY_CHI2:g}) where the minimiser stopped "
+                   f"({opt.message}); the parameters are ill-determined along some direction "
+                   f"(see the correlations): fix one or add data")
     if dof > 0 and chi2 > max(10.0 * dof, dof + 10 * math.sqrt(2 * dof)):
         message += (f"; chi2 = {chi2:.4g} for {dof} degrees of freedom: the model does not "
                     f"explain the data within their sigmas")
