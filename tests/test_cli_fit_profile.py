@@ -85,7 +85,7 @@ def test_both_sides_of_the_meridian_are_mirrored(tmp_path):
     assert rec["profiles"]["surface"]["mirrored"] == (len(pts) + 1) // 2
     for p, truth in TRUTH.items():
         assert abs(rec["params"][p] - truth) <= 3 * rec["errors"][p], (p, rec["params"])
-    assert "mirrored to the other side of the axis" in text
+    assert "mirrored from x < 0" in text
 
 
 def test_sigma_on_the_command_line(tmp_path):

@@ -81,10 +81,6 @@ def add_parser(sub):
                    help="measured points of an interface: a CSV file with a header naming x, "
                    "y and optionally sigma (else give :SIGMA); each point's distance to the "
                    "interface is fitted (repeatable)")
-    r.add_argument("--frame", metavar="SCALE,X0,Y0",
-                   help="the profiles' points are in an image's units: fit also the frame "
-                   "(x, y) = (x0, y0) + scale (X, Y) of the scene's (X, Y), from these starting "
-                   "values (parameters scale, x0, y0)")
     r.add_argument("--free", action="append", required=True, metavar="NAME[=START]",
                    help="a PARAMETER to fit, starting from START (default: the file's value)")
     r.add_argument("--set", action="append", metavar="NAME=VALUE",
@@ -167,35 +163,11 @@ def _split_profile(item):
     return name, rest, None
 
 
-#: the names of the image frame's parameters (``--frame``): scale, then the origin's position
-FRAME = ("scale", "x0", "y0")
-
-
-def parse_frame(text, values):
-    """``--frame SCALE,X0,Y0`` -> ``{name: start}`` of :data:`FRAME` (usage error otherwise, or
-    when the file has a PARAMETER of the same name)."""
-    if text is None:
-        return {}
-    try:
-        start = [float(x) for x in text.split(",")]
-    except ValueError:
-        start = []
-    if len(start) != 3 or not all(math.isfinite(x) for x in start) or start[0] == 0:
-        raise SystemExit(f"lisfem: --frame expects SCALE,X0,Y0 (three numbers, SCALE not 0), "
-                         f"got {text!r}")
-    clash = [n for n in FRAME if n in values]
-    if clash:
-        raise SystemExit(f"lisfem: --frame: the file has a PARAMETER {', '.join(clash)}, the "
-                         f"name of a frame parameter")
-    return dict(zip(FRAME, start))
-
-
-def parse_profiles(items, model_name, interfaces, framed=False):
+def parse_profiles(items, model_name, interfaces):
     """The ``--profile`` items as ``{interface: (Profile, source)}``: each file read
     (:func:`lisfem.io.profile_csv.read_profile_csv`, errors naming file and line), its sigma
-    from the file or the command line, in the axisymmetric model mirrored to x >= 0 (after the
-    frame, ``framed``: the points in the frame's units, :data:`FRAME`). ``source`` records the
-    file for the JSON."""
+    from the file or the command line, the axisymmetric model's points at x < 0 mirrored.
+    ``source`` records the file for the JSON."""
     from lisfem.io import export
     from lisfem.io.profile_csv import read_profile_csv
     from lisfem.studies.fitting import Profile
@@ -217,12 +189,16 @@ def parse_profiles(items, model_name, interfaces, framed=False):
         if pts.sigma is None and sigma is None:
             raise SystemExit(f"lisfem: --profile {item!r}: {path} has no sigma column: add one, "
                              f"or give the points' 1-sigma uncertainty as {name}={path}:SIGMA")
+        points = pts.points.copy()
+        mirrored = 0
+        if model_name == "axisymmetric":
+            mirrored = int(np.count_nonzero(points[:, 0] < 0))
+            points[:, 0] = np.abs(points[:, 0])
         sg = pts.sigma if pts.sigma is not None else sigma
         source = dict(file=os.path.abspath(path), sha256=export.file_sha256(path),
-                      points=len(pts.points),
+                      points=len(points), mirrored=mirrored,
                       sigma=sg.tolist() if isinstance(sg, np.ndarray) else sg)
-        out[name] = (Profile(name, pts.points, sg, frame=FRAME if framed else None,
-                             mirror=model_name == "axisymmetric"), source)
+        out[name] = (Profile(name, points, sg), source)
     return out
 
 
@@ -250,10 +226,7 @@ def command(args, out) -> int:
     sets = parse_sets(args.set)
     data = _parse_data(args.data)
     own = load(args.file, sets).scene
-    if args.frame is not None and not args.profile:
-        raise SystemExit("lisfem: --frame places the --profile points: give a --profile")
-    profiles = parse_profiles(args.profile, own.model, tuple(own.interface_names),
-                              framed=args.frame is not None)
+    profiles = parse_profiles(args.profile, own.model, tuple(own.interface_names))
     clash = sorted(set(data) & set(profiles))
     if clash:
         raise SystemExit(f"lisfem: {', '.join(clash)}: both a --data name and a --profile "
@@ -261,7 +234,6 @@ def command(args, out) -> int:
     enable_compilation_cache()
     model = datafile_model(args.file, sets, args.resolution)
     free = _parse_free(args.free, model.values)
-    free.update(parse_frame(args.frame, model.values))
     _check_counts(data, profiles, free, args.file)
     measured = dict(data, **{k: p for k, (p, _) in profiles.items()})
     try:
@@ -280,12 +252,7 @@ def command(args, out) -> int:
         if profiles:
             summary = profile_summaries(res, profiles)
             rec["profiles"] = {k: dict(src, **summary[k]) for k, (_, src) in profiles.items()}
-        rec = degree_keys(rec, model.values)
-        if args.frame is not None:      # the frame's units: those of the profiles' points
-            rec["units"].update({f"{k}.{n}": ("the profile's unit per the datafile's length "
-                                              "unit" if n == "scale" else "the profile's unit")
-                                 for k in ("params", "errors") for n in FRAME})
-        export.write_json(json_target(args), rec)
+        export.write_json(json_target(args), degree_keys(rec, model.values))
     return 0 if res.success else 3
 
 
@@ -304,12 +271,8 @@ def profile_summaries(res, profiles) -> dict:
         start += n
         m = np.asarray(res.model_errors.get(name, np.zeros(n)), dtype=float)
         dist = w * np.sqrt(sig ** 2 + m ** 2)
-        x0 = res.params.get(prof.frame[1], 0.0) if prof.frame else 0.0
-        flip = prof.frame is not None and res.params.get(prof.frame[0], 1.0) < 0
-        mirrored = int(np.count_nonzero((prof.points[:, 0] > x0) if flip
-                                        else (prof.points[:, 0] < x0))) if prof.mirror else 0
         rec = dict(distances=dist.tolist(), rms_distance=float(np.sqrt(np.mean(dist ** 2))),
-                   weighted_rms=float(np.sqrt(np.mean(w ** 2))), mirrored=mirrored)
+                   weighted_rms=float(np.sqrt(np.mean(w ** 2))))
         if name in res.model_error_share:
             share = np.asarray(res.model_error_share[name], dtype=float)
             rec.update(max_model_error=float(m.max()), max_model_error_share=float(share.max()))
@@ -371,8 +334,7 @@ def fit_lines(res, data, source, profiles=None) -> list:
         n = src["points"]
         lines.append(f"  {k:<13} profile of {n} point{'s' if n != 1 else ''} "
                      f"({os.path.basename(src['file'])}"
-                     + (f", {rec['mirrored']} mirrored to the other side of the axis"
-                        if rec["mirrored"] else "")
+                     + (f", {src['mirrored']} mirrored from x < 0" if src["mirrored"] else "")
                      + f"): rms distance {plain(rec['rms_distance'], digits=3)}, "
                      f"rms distance/sigma {plain(rec['weighted_rms'], digits=3)}")
         if "max_model_error" in rec:

@@ -101,53 +101,17 @@ class Profile:
     interface : str
         The interface's name.
     points : (k, 2) array of float
-        The points, in scene coordinates (with ``frame``: in the frame's units, e.g. an
-        image's pixels).
+        The points, in scene coordinates.
     sigma : float or (k,) array of float, default 1.0
-        The uncertainty of each point's distance to the interface (one for all, or one per
-        point), in the points' units.
-    frame : (str, str, str), optional
-        The names of three parameters of the fit, ``(scale, x0, y0)``, free or fixed: the
-        points are ``(x, y) = (x0, y0) + scale * (X, Y)`` of the scene's ``(X, Y)`` (``scale``
-        the points' units per scene length unit, ``(x0, y0)`` where the scene's origin is).
-        Each point's residual is then its distance in the points' units; without a frame the
-        points are in the scene's coordinates.
-    mirror : bool, default False
-        Mirror each point to ``X >= 0`` (``X -> |X|``, after the frame): the axisymmetric
-        model's meridian measured on both sides of the axis.
+        The uncertainty of each point's distance to the interface (one for all, or one per point).
     """
 
     interface: str
     points: np.ndarray
     sigma: object = 1.0
-    frame: tuple | None = None
-    mirror: bool = False
 
     def sigmas(self) -> np.ndarray:
         return np.broadcast_to(np.asarray(self.sigma, dtype=float), (len(self.points),))
-
-    def placed(self, values: Mapping):
-        """``(points, scale, d_points)``: the points in scene coordinates at the parameter
-        ``values`` (the frame's and the mirror applied), the frame's scale (1 without one:
-        distances in scene units times it are in the points' units), and ``{name: d
-        points/d name}`` for the frame's parameters."""
-        Q = np.asarray(self.points, dtype=float).reshape(-1, 2)
-        if self.frame is None:
-            P, s, d = Q.copy(), 1.0, {}
-        else:
-            ns, nx, ny = self.frame
-            s, x0, y0 = float(values[ns]), float(values[nx]), float(values[ny])
-            P = (Q - np.array([x0, y0])) / s
-            one = np.ones(len(Q))
-            d = {nx: np.column_stack([-one / s, 0 * one]),
-                 ny: np.column_stack([0 * one, -one / s])}
-        sign = np.where(P[:, 0] < 0, -1.0, 1.0) if self.mirror else np.ones(len(P))
-        P[:, 0] *= sign
-        for n in d:
-            d[n][:, 0] *= sign
-        if self.frame is not None:
-            d[self.frame[0]] = -P / s
-        return P, s, d
 
 
 @dataclass(frozen=True)
@@ -318,11 +282,9 @@ def _scalar_values(sol, names):
     return measured_values(sol, kind.measure if kind is not None else None)
 
 
-def _profile_residuals(sol, prof: Profile, d_states=None, normals=False):
+def _profile_residuals(sol, prof: Profile, d_states=None):
     """Signed distances of the profile's points to the interface (and their derivatives along
-    each ``d_states[p]``, the state's derivative in parameter ``p``; with ``normals`` also the
-    unit normals at the feet, the distance's gradient in the point). ``prof.points`` are taken
-    in scene coordinates (its frame and mirror are applied by :meth:`Profile.placed`)."""
+    each ``d_states[p]``, the state's derivative in parameter ``p``)."""
     scene = sol.scene
     if scene.n_edge_dofs:
         raise FitError("profile data need straight edges (element='linear')")
@@ -355,31 +317,12 @@ def _profile_residuals(sol, prof: Profile, d_states=None, normals=False):
     signed = np.sum(off * unit, axis=1)
     nrm = unit
     if d_states is None:
-        return (signed, nrm) if normals else signed
+        return signed
     out = {}
     for p, dS in d_states.items():
         dfoot = (1 - tk)[:, None] * dS[E[k, 0]] + tk[:, None] * dS[E[k, 1]]
         out[p] = -np.sum(dfoot * nrm, axis=1)
-    return (signed, out, nrm) if normals else (signed, out)
-
-
-def _frame_names(profiles) -> tuple:
-    """The names of the profiles' frame parameters, in order of first use."""
-    out = []
-    for pr in profiles.values():
-        for n in pr.frame or ():
-            if n not in out:
-                out.append(n)
-    return tuple(out)
-
-
-def _placed_profiles(profiles, values) -> dict:
-    """``{name: (Profile in scene coordinates, scale, d points)}`` at ``values``."""
-    out = {}
-    for k, pr in profiles.items():
-        P, s, d = pr.placed(values)
-        out[k] = (Profile(pr.interface, P, pr.sigma), s, d)
-    return out
+    return signed, out
 
 
 def _kind_check(builder, data, free, scene):
@@ -464,29 +407,19 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
     if max_corrections < 1:
         raise FitError(f"max_corrections must be at least 1, got {max_corrections!r}")
     fixed = dict(fixed or {})
-    scalars = {k: v for k, v in data.items() if not isinstance(v, Profile)}
-    profiles = {k: v for k, v in data.items() if isinstance(v, Profile)}
-    # the profiles' frame parameters (Profile.frame): the fit's, not the scene's
-    frame = _frame_names(profiles)
-    unset = [n for n in frame if n not in free and n not in fixed]
-    if unset:
-        raise FitError(f"the profiles' frame parameter {', '.join(unset)} is neither free nor "
-                       f"fixed: give its starting or fixed value")
-    frame_fixed = {n: float(fixed[n]) for n in frame if n in fixed}
-    scene_fixed = {k: v for k, v in fixed.items() if k not in frame}
-    scene_free = {k: float(v) for k, v in free.items() if k not in frame}
     if isinstance(builder, ParameterModel):
         base = dict(builder.values)
-        base.update(scene_fixed)
-        base.update(scene_free)
+        base.update(fixed)
+        base.update({k: float(v) for k, v in free.items()})
         model = replace(builder, values=base)
     else:
-        model = builder_model(builder, {**scene_fixed, **scene_free})
+        model = builder_model(builder, {**fixed, **{k: float(v) for k, v in free.items()}})
     names = tuple(free)
-    model_names = tuple(n for n in names if n not in frame)
     overlap = [n for n in names if n in fixed]
     if overlap:
         raise FitError(f"{', '.join(overlap)} cannot be both free and fixed")
+    scalars = {k: v for k, v in data.items() if not isinstance(v, Profile)}
+    profiles = {k: v for k, v in data.items() if isinstance(v, Profile)}
     for k, v in scalars.items():
         try:
             value, sigma = (float(x) for x in v)
@@ -505,22 +438,18 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
                        f"underdetermined")
     p0 = np.array([float(free[n]) for n in names])
     scale = np.where(p0 != 0, np.abs(p0), 1.0)
-    eq = _Equilibria(model, model_names, solve_kw)
+    eq = _Equilibria(model, names, solve_kw)
 
     def values_of(u):
         v = dict(model.values)
-        v.update(frame_fixed)
         v.update({n: float(x) for n, x in zip(names, u * scale)})
         return v
 
-    def scene_values(v):
-        return {k: x for k, x in v.items() if k not in frame}
-
-    first = eq.solve(scene_values(values_of(p0 / scale)))
+    first = eq.solve(values_of(p0 / scale))
     if not first.success:
         raise FitError(f"the equilibrium at the starting values does not converge "
                        f"({first.message})")
-    _kind_check(builder, scalars, model_names, first.scene)
+    _kind_check(builder, scalars, names, first.scene)
     quantities_needed = [k for k in scalars]
     sig_s = np.array([scalars[k][1] for k in quantities_needed])
     val_s = np.array([scalars[k][0] for k in quantities_needed])
@@ -538,8 +467,7 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         key = tuple(np.asarray(u, float))
         if key in cache:
             return cache[key]
-        every = values_of(np.asarray(u))
-        vals = scene_values(every)
+        vals = values_of(np.asarray(u))
         try:
             sol = eq.solve(vals)
         except FitError:
@@ -559,35 +487,19 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
             raise FitError(f"data name {', '.join(missing)}, which the solution does not "
                            f"measure; it measures {', '.join(sorted(meas))}")
         q = np.array([meas[k] for k in quantities_needed])
-        sens, state = None, {}
-        if model_names:
-            try:
-                sens = sensitivities(sol, list(model_names),
-                                     builder=None if eq.declared else replace(model, values=vals),
-                                     quantities=quantities_needed or ["energy"])
-            except SensitivityError as exc:
-                raise FitError(f"no Jacobian at {vals}: {exc}") from None
-            state = sens.state
+        try:
+            sens = sensitivities(sol, list(names),
+                                 builder=None if eq.declared else replace(model, values=vals),
+                                 quantities=quantities_needed or ["energy"])
+        except SensitivityError as exc:
+            raise FitError(f"no Jacobian at {vals}: {exc}") from None
         njev[0] += 1
-        dq = np.array([[sens[k][n] * scale[j] if n in model_names else 0.0
-                        for j, n in enumerate(names)]
+        dq = np.array([[sens[k][n] * scale[j] for j, n in enumerate(names)]
                        for k in quantities_needed]).reshape(len(quantities_needed), len(names))
         prof = {}
-        for k, (placed, fs, dP) in _placed_profiles(profiles, every).items():
-            # distances in the points' units (fs: the frame's scale, 1 without a frame)
-            r, dr, nrm = _profile_residuals(sol, placed, state, normals=True)
-            cols = []
-            for j, n in enumerate(names):
-                if n in dr:
-                    c = fs * dr[n]
-                elif n in dP:
-                    c = fs * np.sum(nrm * dP[n], axis=1)
-                    if n == profiles[k].frame[0]:
-                        c = c + r            # d(fs r)/d fs
-                else:
-                    c = np.zeros(len(r))
-                cols.append(c * scale[j])
-            prof[k] = (fs * r, np.column_stack(cols))
+        for k, pr in profiles.items():
+            r, dr = _profile_residuals(sol, pr, sens.state)
+            prof[k] = (r, np.column_stack([dr[n] * scale[j] for j, n in enumerate(names)]))
         out = (q, dq, sol, prof)
         cache[key] = out
         return out
@@ -660,10 +572,9 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         settled = False
         targets = {k: float(model_accuracy) * s for k, s in zip(quantities_needed, sig_s)}
         for n_check in range(1, max_corrections + 1):
-            every = values_of(opt.x)
-            est = _model_check(model, scene_values(every), final, quantities_needed, targets,
-                               _placed_profiles(profiles, every), max_edges, max_seconds,
-                               solve_kw, params=(names, scale, eq.declared, model_names))
+            est = _model_check(model, values_of(opt.x), final, quantities_needed, targets,
+                               profiles, max_edges, max_seconds, solve_kw,
+                               params=(names, scale, eq.declared))
             # settled: the correction moved by no more than the target or its own error
             change = np.abs(est["s"] - corr["s"])
             small = all(change[i] <= max(targets[k], est["m"][i])
@@ -809,28 +720,24 @@ def _model_check(model, vals, final, names, targets, profiles, max_edges, max_se
                        f"(fewer than two converged levels)")
     p, pm = {}, {}
     lvls = [x for x in est.solution.level_solutions if x.success]
-    for k, (pr, fs, _) in profiles.items():     # placed; distances in the points' units
-        fine = fs * _profile_residuals(lvls[-1], pr)
-        prev = fs * _profile_residuals(lvls[-2], pr) if len(lvls) >= 2 else None
+    for k, pr in profiles.items():
+        fine = _profile_residuals(lvls[-1], pr)
+        prev = _profile_residuals(lvls[-2], pr) if len(lvls) >= 2 else None
         if prev is None:
             raise FitError(f"profile {k!r}: the model error needs two converged levels")
         p[k] = fine - prof_mesh[k][0]
         pm[k] = np.abs(fine - prev) / 3.0
     # the Jacobian of the scalar data on the check's levels, extrapolated like the quantities
     # (lisfem.solver.sensitivity.with_errors); the fit mesh's when the levels cannot give it
-    pnames, scale, declared, scene_names = params
+    pnames, scale, declared = params
     dq, jac_from = None, "fit mesh"
     if names:
         from lisfem.accuracy.extrapolation import best_levels
         from lisfem.solver.sensitivity import with_errors
         try:
-            if not scene_names:
-                raise SensitivityError("only frame parameters are free")
-            sens = with_errors(est, list(scene_names), estimator=best_levels,
-                               quantities=list(names),
+            sens = with_errors(est, list(pnames), estimator=best_levels, quantities=list(names),
                                builder=None if declared else replace(model, values=dict(vals)))
-            dq = np.array([[sens[k][n] * scale[j] if n in scene_names else 0.0
-                            for j, n in enumerate(pnames)]
+            dq = np.array([[sens[k][n] * scale[j] for j, n in enumerate(pnames)]
                            for k in names]).reshape(len(names), len(pnames))
             jac_from = "model check (extrapolated where asymptotic)"
         except SensitivityError:
