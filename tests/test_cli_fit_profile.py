@@ -76,6 +76,24 @@ def test_profile_fit_recovers_bond_and_volume(tmp_path):
     assert "bond" in text and "± " in text and "profile of 38 points" in text
 
 
+def test_profile_fit_does_not_depend_on_the_start(tmp_path):
+    # from both sides of the optimum (the shipped profile, docs/studies.md): the same minimum,
+    # stationary (a Gauss-Newton step would lower chi2 by at most 1e-3; measured 0); the two
+    # agree to 1e-10 sigma (measured), here to 1e-6 sigma, above the solver's tolerance floor
+    recs = []
+    for start in (("bond=1.3", "volume=0.8"), ("bond=0.6", "volume=1.3")):
+        js = tmp_path / "fit.json"
+        code = main(["fit", FILE, "--profile",
+                     f"surface={ROOT / 'datafiles' / 'pendant_drop_profile.csv'}",
+                     "--free", start[0], "--free", start[1], "--json", str(js), "-q"],
+                    out=io.StringIO())
+        rec = json.loads(js.read_text())
+        assert code == 0 and rec["model"]["predicted_decrease"] <= 1e-3
+        recs.append(rec)
+    for p in TRUTH:
+        assert abs(recs[0]["params"][p] - recs[1]["params"][p]) < 1e-6 * recs[0]["errors"][p]
+
+
 def test_both_sides_of_the_meridian_are_mirrored(tmp_path):
     # the points of an image: the left half at x < 0; the axisymmetric model mirrors them
     pts = noisy_points(1)
