@@ -299,3 +299,18 @@ def _moved(scene, k, j, step):
     V = np.array(scene.vertices, dtype=float)
     V[k, j] += step
     return replace(scene, vertices=V)
+
+
+def test_pendant_datafile_against_the_young_laplace_shooting(tmp_path):
+    # lisfem run of the bundled file (64 edges, the values of the finest level with their
+    # estimated errors) against the exact drop: energy off by 3.5e-5 (error 4.3e-5), pressure
+    # by 5.9e-5 (error 7.3e-5), each within its error bar
+    from lisfem.exact.young_laplace import pendant_drop_exact
+    ref = pendant_drop_exact("axisymmetric", **TRUTH)
+    js = tmp_path / "run.json"
+    assert main(["run", FILE, "-q", "--json", str(js)], out=io.StringIO()) == 0
+    rec = json.loads(js.read_text())
+    drop = rec["bodies"]["drop"]
+    assert abs(rec["energy"] - ref.energy) <= rec["energy_error"]
+    assert abs(drop["pressure"] - ref.pressure) <= drop["pressure_error"]
+    assert rec["energy_error"] < 1e-4 and drop["pressure_error"] < 2e-4
