@@ -346,9 +346,14 @@ def block_curved_axi() -> str:
 def normalise(text: str) -> str:
     """Text as compared by ``--check`` and the tests: the solver's final residual is at round-off
     level (its digits vary by platform), and the seconds of the CLI's cost table are timings, so
-    both are masked."""
+    both are masked; so are ``lisfem fit``'s seconds, its minimiser's stopping test and its
+    count of equilibria (round-off decisions at the optimum)."""
     text = re.sub(r"residual \S+\)", "residual *)", text)
-    text = re.sub(r"checks, \S+ s$", "checks, * s", text, flags=re.M)   # lisfem fit's timing
+    # lisfem fit: its timing, and where and after how many steps the minimiser stopped (at the
+    # optimum both are round-off decisions: 12 or 13 equilibria, `ftol` or `xtol`)
+    text = re.sub(r"checks, \S+ s$", "checks, * s", text, flags=re.M)
+    text = re.sub(r"converged \([^;()]*satisfied\.\)", "converged (*)", text)
+    text = re.sub(r"\(\d+ equilibria, \d+ Jacobians\)", "(* equilibria, * Jacobians)", text)
     # the cost table's rows: level, edges, Newton, seconds, errors...
     return re.sub(r"(?m)^(\s+\d+\s+\d+\s+\d+\s+)\d+\.\d+", r"\1*", text)
 
