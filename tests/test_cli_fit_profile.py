@@ -45,14 +45,18 @@ def run_fit(tmp_path, points, sigma=SIGMA, extra=(), name="points.csv"):
     return code, out.getvalue(), rec
 
 
-def test_exact_points_lie_on_the_solved_interface():
-    # the reference points against the solver at the truth, independently of the fit: the
-    # 64-edge polygon's distance to them (measured 8.3e-5) is far under SIGMA
+def true_model_error():
+    """The 64-edge polygon's largest distance to the exact points, at the truth."""
     import lisfem
     from lisfem.studies.fitting import Profile, _profile_residuals
     sol = lisfem.minimize(lisfem.pendant_drop("axisymmetric", resolution=64, **TRUTH))
-    dist = np.abs(_profile_residuals(sol, Profile("surface", EXACT, SIGMA)))
-    assert dist.max() < 0.2 * SIGMA
+    return float(np.abs(_profile_residuals(sol, Profile("surface", EXACT, SIGMA))).max())
+
+
+def test_exact_points_lie_on_the_solved_interface():
+    # the reference points against the solver at the truth, independently of the fit: the
+    # 64-edge polygon's distance to them (measured 8.3e-5) is far under SIGMA
+    assert true_model_error() < 0.2 * SIGMA
 
 
 def test_profile_fit_recovers_bond_and_volume(tmp_path):
@@ -71,8 +75,9 @@ def test_profile_fit_recovers_bond_and_volume(tmp_path):
     assert 0.6 * SIGMA < prof["rms_distance"] < 1.4 * SIGMA
     assert rec["dof"] == len(EXACT) - 2
     # the forward model's own error per point, estimated from the levels (module fitting):
-    # measured 1.06e-4 at 64 edges, about 1% of a point's variance
-    assert 0.02 * SIGMA < prof["max_model_error"] < 0.3 * SIGMA
+    # measured 1.06e-4 at 64 edges, about 1% of a point's variance, 1.3x the 64-edge polygon's
+    # largest true distance to the exact points (8.3e-5, test_exact_points_lie_on_...)
+    assert 1.0 < prof["max_model_error"] / true_model_error() < 2.0
     assert "bond" in text and "± " in text and "profile of 38 points" in text
 
 
