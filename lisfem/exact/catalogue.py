@@ -174,9 +174,10 @@ def _surface_bubble(volume, tension, refinements, element):
     from lisfem.mesh.start_shapes import crude_cube
     from lisfem.model.surface import SurfaceBody
 
-    if element != "linear":
-        raise ValueError(f"free_bubble('surface'): element must be 'linear' (flat facets), "
-                         f"not {element!r}")
+    from lisfem.model.facets import ELEMENT_NAMES
+    if element not in ELEMENT_NAMES:
+        raise ValueError(f"free_bubble('surface'): element must be one of {ELEMENT_NAMES} "
+                         f"(flat facets), not {element!r}")
     volume = check_positive("volume", volume)
     tension = check_positive("tension", tension)
     if isinstance(refinements, bool) or int(refinements) != refinements or refinements < 0:

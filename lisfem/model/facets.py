@@ -20,6 +20,9 @@ import numpy as np
 
 from lisfem.model.elements import array_module
 
+#: the surface model's element names (``element=`` of its builders): flat facets only so far
+ELEMENT_NAMES = ("linear",)
+
 
 def _cross(a, b, xp):
     return xp.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
