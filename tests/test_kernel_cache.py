@@ -287,3 +287,108 @@ def test_cached_kernels_give_the_freshly_compiled_numbers_bit_for_bit(tmp_path):
     assert abs(first["energy"][0] - _sessile_exact(1.0)) < 4e-5
     sin, cos = math.sin(math.pi / 32), math.cos(math.pi / 32)
     assert abs(first["energy"][1] - 64 * sin * math.sqrt(math.pi / (32 * sin * cos))) < 1e-12
+
+
+# --- builder point terms: module-level functions of the package are keyed -------------------
+
+def test_point_term_key_names_module_level_package_functions_only(monkeypatch):
+    """The builders' substrate and wetting functions get a key (module, qualified name: the
+    package's source digest is in every key); closures, lambdas, functions with defaults, a
+    function its module no longer holds and functions outside the package get none."""
+    import types
+    from lisfem.assembly.problem import _formula_key
+    from lisfem.model import scene as scene_module
+    from lisfem.model.scene import coordinate_x, disc_area
+
+    assert _formula_key(coordinate_x) == ("function", "lisfem.model.scene", "coordinate_x")
+    assert _formula_key(disc_area) == ("function", "lisfem.model.scene", "disc_area")
+    scale = 2.0
+
+    def closure(x, y):
+        return scale * x
+
+    def nested(x, y):
+        return x
+
+    def with_default(x, y, c=2.0):
+        return c * x
+
+    assert _formula_key(closure) is None and _formula_key(nested) is None
+    assert _formula_key(lambda x, y: x) is None
+    assert _formula_key(_f) is None                   # this test module: not the package's
+    with_default.__module__, with_default.__qualname__ = "lisfem.model.scene", "coordinate_x"
+    assert _formula_key(with_default) is None         # defaults are values outside the source
+    # the same code under the same name, but not what the module holds: no key
+    twin = types.FunctionType(coordinate_x.__code__, coordinate_x.__globals__, "coordinate_x")
+    twin.__qualname__ = "coordinate_x"
+    assert twin.__module__ == "lisfem.model.scene" and _formula_key(twin) is None
+    monkeypatch.setattr(scene_module, "coordinate_x", twin)    # rebound: the old one is not it
+    assert _formula_key(coordinate_x) is None
+    assert _formula_key(twin) == ("function", "lisfem.model.scene", "coordinate_x")
+
+
+_BUILDER = """\
+import json
+import lisfem
+from lisfem.runtime import kernels as _jax
+s = lisfem.sessile_drop("string", theta_young=1.0, resolution=64)
+sol = lisfem.minimize(s, counts=[64])
+print(json.dumps(dict(energy=sol.energy, success=sol.success, volume=s.bodies[0].target,
+                      compiled=_jax.stats.compiled, loaded=_jax.stats.loaded,
+                      package=lisfem.__file__)))
+"""
+
+
+def _sessile_builder_exact(cos_theta, half_area):
+    """The 2D half drop of area ``half_area`` with unit tension and wetting ``-cos_theta x``:
+    Young's angle t = acos(cos_theta), the arc R^2 (t - sin t cos t) = 2 half_area, energy
+    R t - cos_theta R sin t = sqrt(2 half_area (t - sin t cos t))."""
+    import math
+    t = math.acos(cos_theta)
+    return math.sqrt(2 * half_area * (t - math.sin(t) * math.cos(t)))
+
+
+def test_edited_builder_function_never_runs_a_stale_kernel(tmp_path):
+    """A builder scene (the sessile drop: its wetting term is ``lisfem.model.scene.coordinate_x``)
+    in fresh processes with a copy of the package: the second process loads every kernel, the
+    point term's too (none compiled); after ``coordinate_x`` is edited to ``1.001 * x`` the next
+    process compiles again and gets the edited physics (the exact energy at Young's angle
+    acos(1.001 cos 1)), the same bits as a process with the disk cache off."""
+    import json
+    import math
+    import shutil
+    from helpers import ROOT, run_python
+
+    shutil.copytree(ROOT / "lisfem", tmp_path / "lisfem",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    runner = tmp_path / "runner.py"    # its folder comes first on sys.path: the copy is imported
+    runner.write_text(_BUILDER)
+    env = dict(LISFEM_KERNEL_CACHE="1", LISFEM_KERNEL_CACHE_DIR=str(tmp_path / "kernels"))
+
+    def run(**extra):
+        p = run_python(str(runner), env={**env, **extra}, path=(tmp_path,))
+        assert p.returncode == 0, p.stderr
+        info = json.loads(p.stdout.strip().splitlines()[-1])
+        assert info["success"] and info["package"].startswith(str(tmp_path)), info
+        return info
+
+    first = run()
+    assert first["compiled"] > 0
+    # the 64-edge half drop lies 1.5e-5 above the continuum (O(N^-2)), the edit moves it 6e-4
+    tol = 4e-5
+    assert abs(first["energy"] - _sessile_builder_exact(math.cos(1.0), first["volume"])) < tol
+    second = run()
+    assert second["compiled"] == 0 and second["loaded"] == first["compiled"]
+    assert second["energy"] == first["energy"]
+    src = tmp_path / "lisfem" / "model" / "scene.py"
+    text = src.read_text()
+    old = '    """``x``: wetted length to a contact point at ``x`` (2D, from the mirror line)."""\n    return x\n'
+    assert text.count(old) == 1
+    src.write_text(text.replace(old, old.replace("return x", "return 1.001 * x")))
+    edited = run()
+    assert edited["compiled"] > 0 and edited["loaded"] == 0
+    fresh = run(LISFEM_KERNEL_CACHE="0")
+    assert edited["energy"] == fresh["energy"]
+    assert abs(edited["energy"]
+               - _sessile_builder_exact(1.001 * math.cos(1.0), first["volume"])) < tol
+    assert abs(edited["energy"] - first["energy"]) > 10 * tol

@@ -133,21 +133,53 @@ def _integral_kernels(term_kind, integrand, order: int, element: str):
         return value(q, coef), jax.grad(value)(q, coef), jax.hessian(value)(q, coef)
 
     key = _formula_key(integrand)
+    kind = (term_kind.__module__, term_kind.__qualname__)    # what element_value does with it
     return Kernel(jax.vmap(full),
-                  key=None if key is None else ("integral", element, order) + key)
+                  key=None if key is None else ("integral", element, order) + kind + key)
 
 
 def _formula_key(func):
-    """A key naming what ``func`` computes across processes, or ``None``: datafile formulas
-    (:class:`lisfem.evolver.expr.Formula`) have one (their text, coordinates and parameter values);
-    Python functions do not, so their kernels are compiled in each process."""
+    """A key naming what ``func`` computes across processes, or ``None`` (compiled in each
+    process, never stored): datafile formulas (:class:`lisfem.evolver.expr.Formula`) have one
+    (their text, coordinates and parameter values); so do module-level functions of lisfem's
+    own package (:func:`_module_function_key`: the builders' substrate and wetting functions);
+    other Python functions do not."""
     ident = getattr(func, "_identity", None)
     if ident is None or type(func).__name__ != "Formula":
-        return None
+        return _module_function_key(func)
     try:
         return ("formula", repr(ident()))
     except Exception:
         return None
+
+
+def _module_function_key(func):
+    """``("function", module, qualified name)`` for a plain function defined at the top level
+    of a module of lisfem's package, else ``None``.
+
+    Safe because every kernel-cache key also holds the digest of every source file of the
+    package (:func:`lisfem.runtime.kernels._host_fingerprint`): an edit of the function, or of
+    anything it calls in the package, changes the key. Refused (``None``): closures, lambdas and
+    nested functions (``<`` in the qualified name), functions with default arguments, a
+    function that is no longer what its module holds under that name (rebound or patched), and
+    every function outside the package: a user's module, or what it reads (globals, other
+    modules), is not under the key, so its kernels are compiled in each process."""
+    import sys
+    import types
+
+    if not isinstance(func, types.FunctionType):
+        return None
+    mod, qual = getattr(func, "__module__", None), getattr(func, "__qualname__", "")
+    if not mod or not (mod == "lisfem" or mod.startswith("lisfem.")) or "<" in qual:
+        return None
+    if func.__closure__ or func.__defaults__ or func.__kwdefaults__:
+        return None
+    obj = sys.modules.get(mod)
+    for part in qual.split("."):
+        obj = getattr(obj, part, None)
+    if obj is not func:
+        return None
+    return ("function", mod, qual)
 
 
 @lru_cache(maxsize=None)
