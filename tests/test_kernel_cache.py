@@ -392,3 +392,60 @@ def test_edited_builder_function_never_runs_a_stale_kernel(tmp_path):
     assert abs(edited["energy"]
                - _sessile_builder_exact(1.001 * math.cos(1.0), first["volume"])) < tol
     assert abs(edited["energy"] - first["energy"]) > 10 * tol
+
+
+# --- the sensitivity path: every compiled piece comes from the disk in a second process -------
+
+_SENSITIVITIES = """\
+import json
+import numpy as np
+import jax
+compiles = []
+jax.monitoring.register_event_duration_secs_listener(
+    lambda event, secs, **kw: compiles.append(event)
+    if event == "/jax/core/compile/backend_compile_duration" else None)
+import lisfem
+from lisfem.runtime import kernels as _jax
+d = np.radians
+arcs = lisfem.lis_droplet("string", theta_o=d(40), theta_w=d(160), theta_g=d(160),
+                          theta_ow_cb=d(15), theta_og_cb=d(15), droplet_volume=1.0,
+                          oil_volume=2e-3, element="arc")
+sol = lisfem.minimize(arcs)
+before, k0, l0 = len(compiles), _jax.stats.compiled, _jax.stats.loaded
+sens = lisfem.sensitivities(sol, wrt=["oil_volume", "theta_ow_cb", "theta_o"])
+print(json.dumps(dict(
+    bits={q: {p: float(v).hex() for p, v in row.items()} for q, row in sens.asdict().items()},
+    backend_compiles=len(compiles) - before, compiled=_jax.stats.compiled - k0,
+    loaded=_jax.stats.loaded - l0, all_backend_compiles=len(compiles))))
+"""
+
+
+def test_sensitivities_in_a_second_process_compile_nothing_and_match_fresh_bits(tmp_path):
+    """README's sensitivity example (arcs; oil volume, a CB angle and theta_o, whose tensions
+    give the pressure radii an explicit term) in fresh library processes: the first compiles
+    the sensitivity path's kernels (the measure's Jacobian, the coefficient laws' Jacobian) and
+    stores them; the second loads them and XLA compiles nothing at all in the call (JAX's own
+    compile events, counted); a third with the disk cache off compiles them again; all three
+    give the same derivatives bit for bit."""
+    import json
+    from helpers import run_python
+
+    script = tmp_path / "sens.py"
+    script.write_text(_SENSITIVITIES)
+    folder = tmp_path / "kernels"
+
+    def run(**env):
+        base = dict(LISFEM_KERNEL_CACHE_DIR=str(folder), LISFEM_KERNEL_CACHE="1")
+        p = run_python(str(script), env={**base, **env})
+        assert p.returncode == 0, p.stderr
+        return json.loads(p.stdout.strip().splitlines()[-1])
+
+    first = run()
+    assert first["compiled"] >= 2 and first["backend_compiles"] >= first["compiled"]
+    second = run()
+    assert second["compiled"] == 0 and second["loaded"] == first["compiled"]
+    assert second["backend_compiles"] == 0, second
+    fresh = run(LISFEM_KERNEL_CACHE="0")
+    assert fresh["compiled"] == first["compiled"] and fresh["loaded"] == 0
+    assert first["bits"] == second["bits"] == fresh["bits"]
+    assert len(first["bits"]) > 10 and all(len(row) == 3 for row in first["bits"].values())

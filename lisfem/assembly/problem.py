@@ -610,19 +610,21 @@ class Problem:
         return self._nu_full(nu_b)
 
     # -- the terms with other coefficients (linear in them: the derivative in a coefficient) --
-    def edge_energy_gradient(self, coords, tension, w_grav) -> np.ndarray:
+    def edge_energy_gradient(self, coords, tension, w_grav, with_value: bool = False):
         """``(n_coord,)``: the gradient in the coordinate dofs of the built-in edge energy with
         per-edge tensions ``tension`` and gravity weights ``w_grav`` (``(ne_pad,)`` each,
         energy per length and per (weight x content)) in place of the scene's, at ``coords``
-        (the gravity kernel is used when ``w_grav`` is nonzero even if the scene has none)."""
+        (the gravity kernel is used when ``w_grav`` is nonzero even if the scene has none);
+        with ``with_value``, ``(energy, gradient)``."""
         P = self._padded_coords(coords)
         q = self._edge_q(P)
         kern = self._edge_full if (self.with_gravity or not np.any(w_grav)) else \
             _edge_kernels(self.scene.model, True, self.scene.element if self.nd else "linear")
         zero = np.zeros(self.nk)
-        _, ge, _, _, _ = _call(kern, self.ne_pad, q, _pad_rows(tension, self.nk),
+        e, ge, _, _, _ = _call(kern, self.ne_pad, q, _pad_rows(tension, self.nk),
                                _pad_rows(w_grav, self.nk), zero)
-        return np.bincount(self._g_idx, weights=ge.ravel()[self._g_sel], minlength=self.n_coord)
+        g = np.bincount(self._g_idx, weights=ge.ravel()[self._g_sel], minlength=self.n_coord)
+        return (float(e.sum()), g) if with_value else g
 
     def point_terms_with_weights(self, coords, weights) -> list:
         """For each point term named in ``weights`` (name -> weights, one per vertex of the

@@ -26,8 +26,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from lisfem.runtime.kernels import jax, jnp
+from lisfem.runtime.kernels import Kernel, jax, jnp
 from lisfem.lis.measure import body_names, measure_lis
+from lisfem.model.elements import arc_points
 from lisfem.mesh.curve_geometry import (circle_through, fit_circle, interface_path,
                                         turn_sign)
 
@@ -85,6 +86,17 @@ class _Path:
         t = jnp.linspace(0.0, 1.0, PER_EDGE + 1)[:-1]
         pts = _arc_points(V[:-1], V[1:], self.turning(S), t).reshape(-1, 2)
         return jnp.concatenate([pts, V[-1:]])
+
+    def points_numpy(self, S):
+        """:meth:`points` at a NumPy state, in NumPy (:func:`lisfem.model.elements.arc_points`,
+        the same formulas; the points :func:`lisfem.mesh.curve_geometry.path_points` gives)."""
+        S = np.asarray(S, dtype=float)
+        V = S[self.path]
+        if not self.arc:
+            return V
+        t = np.linspace(0.0, 1.0, PER_EDGE + 1)[:-1]
+        pts = arc_points(V[:-1], V[1:], S[self.edge_rows, 0] * self.edge_sign, t)
+        return np.concatenate([pts.reshape(-1, 2), V[-1:]])
 
 
 def _fit_objective(theta, P):
@@ -205,19 +217,24 @@ def _jacobian(spec: _Spec):
         return jnp.stack([out[n] for n in quantities])
 
     def full(S, pr, k):
-        jS, jP = jax.jacrev(q, argnums=(0, 1))(S, pr, k)
-        return q(S, pr, k), jS, jP
+        jS, jP, jK = jax.jacrev(q, argnums=(0, 1, 2))(S, pr, k)
+        return q(S, pr, k), jS, jP, jK[:, 15:18]     # jK: in the three tensions
 
-    return jax.jit(full)
+    # a Kernel: compiled once per mesh structure and kept on disk (the key is the structure,
+    # spec.key: paths, element, model, quantities; the package's sources are in every key)
+    return Kernel(full, key=("lis.measure_gradients",) + spec.key)
 
 
-def measure_gradients(solution, quantities=QUANTITIES):
+def measure_gradients(solution, quantities=QUANTITIES, *, with_tensions: bool = False):
     """``(values, d_state, d_pressures)`` of an LIS solution's quantities.
 
     ``values``: name -> value (as :func:`measure_lis`); ``d_state``: name -> array of the state's
     shape, the gradient with respect to every state entry; ``d_pressures``: name -> {body name:
-    derivative}. Raises ``ValueError`` for a name not in :data:`QUANTITIES`. One compilation
-    per mesh (cached: the levels of a fit or a sweep reuse it).
+    derivative}; with ``with_tensions`` a fourth, ``d_tensions``: name -> the gradient ``(3,)``
+    in ``(gamma_wg, gamma_ow, gamma_og)``. Raises ``ValueError`` for a name not in
+    :data:`QUANTITIES`. One compiled kernel per mesh structure (a :class:`~lisfem.runtime.
+    kernels.Kernel`: in memory for the levels of a fit or a sweep, on disk for the next
+    process); the paths' points for the fits are computed in NumPy.
     """
     unknown = [q for q in quantities if q not in QUANTITIES]
     if unknown:
@@ -228,7 +245,7 @@ def measure_gradients(solution, quantities=QUANTITIES):
     drop, oil = body_names(scene)
     spec = _Spec(scene, tuple(quantities))
     S0 = np.asarray(scene.state, dtype=float)
-    P0 = {k: np.asarray(p.points(jnp.asarray(S0))) for k, p in spec.paths.items()}
+    P0 = {k: p.points_numpy(S0) for k, p in spec.paths.items()}
     fits = {}
     for k in ("wg", "ow", "og"):
         c, R = fit_circle(P0[k])
@@ -242,8 +259,7 @@ def measure_gradients(solution, quantities=QUANTITIES):
     s_ow3, s_og3 = _signed_fit3_sign(P0["ow"], -1), _signed_fit3_sign(P0["og"], +1)
     s_owl = 1.0 if turn_sign(P0["ow"], fits["ow"][:2]) == -1 else -1.0
     s_ogl = 1.0 if turn_sign(P0["og"], fits["og"][:2]) == 1 else -1.0
-    g_wg, g_ow, g_og = (float(scene.tensions[scene.interface_edges(k)[0]])
-                        for k in ("wg", "ow", "og"))
+    g_wg, g_ow, g_og = _tensions(scene)
     # np.concatenate, not np.r_[..., *(...)]: a starred expression in a subscript is Python 3.11
     # syntax, and lisfem supports 3.10 (ruff's target-version caught it)
     consts = np.concatenate([
@@ -251,8 +267,8 @@ def measure_gradients(solution, quantities=QUANTITIES):
               sign_wg, tan_sign, s_ow3, s_og3, s_owl, s_ogl, g_wg, g_ow, g_og],
         *(np.linalg.inv(_fit_hessian(P0[k], fits[k])).ravel() for k in ("wg", "ow", "og"))])
     pr0 = np.array([solution.pressures[drop], solution.pressures[oil]], dtype=float)
-    vals, jS, jP = (np.asarray(a) for a in _jacobian(spec)(S0, pr0, consts))
-    values, d_state, d_press = {}, {}, {}
+    vals, jS, jP, jT = (np.asarray(a) for a in _jacobian(spec)(S0, pr0, consts))
+    values, d_state, d_press, d_tension = {}, {}, {}, {}
     ref_d = ref.asdict()
     for i, name in enumerate(quantities):
         v = float(vals[i])
@@ -262,7 +278,43 @@ def measure_gradients(solution, quantities=QUANTITIES):
         values[name] = float(ref_d[name])
         d_state[name] = jS[i]
         d_press[name] = {drop: float(jP[i, 0]), oil: float(jP[i, 1])}
+        d_tension[name] = jT[i]
+    if with_tensions:
+        return values, d_state, d_press, d_tension
     return values, d_state, d_press
+
+
+def _tensions(scene) -> np.ndarray:
+    """``(gamma_wg, gamma_ow, gamma_og)`` as :func:`measure_lis` reads them (each interface's
+    first edge)."""
+    return np.array([float(scene.tensions[scene.interface_edges(k)[0]])
+                     for k in ("wg", "ow", "og")])
+
+
+def measure_derivatives(solution, quantities, scenes, rates=None):
+    """:func:`measure_gradients` and the quantities' explicit derivatives in parameters, at the
+    fixed state and pressures. The quantities depend on a scene's data only through the three
+    tensions (the pressure radii, ``gamma / dP``), so the explicit derivative is their exact
+    gradient in the tensions (from the same kernel) times the tensions' rates: from ``rates``
+    (parameter -> {coefficient address: d coefficient / dp}, the declared parameters' exact
+    ones; ``tension/<interface>``, none: 0) where given, else the difference quotient of
+    ``scenes`` (parameter -> ``(scene at p - h, scene at p + h, 2 h)`` on the solution's mesh,
+    :class:`lisfem.solver.sensitivity.ParameterDerivatives`). No scene is measured again.
+    Returns ``(values, d_state, d_pressures, explicit)``, ``explicit``: name -> {parameter:
+    derivative}, for every parameter of ``scenes``."""
+    values, d_state, d_press, d_tension = measure_gradients(solution, quantities,
+                                                            with_tensions=True)
+    dg = {}
+    for p in scenes:
+        if rates is not None and p in rates:
+            r = rates[p]
+            dg[p] = np.array([float(np.ravel(r[f"tension/{k}"])[0]) if f"tension/{k}" in r
+                              else 0.0 for k in ("wg", "ow", "og")])
+        else:
+            sm, sp_, dh = scenes[p]
+            dg[p] = (_tensions(sp_) - _tensions(sm)) / dh
+    explicit = {q: {p: float(d_tension[q] @ g) for p, g in dg.items()} for q in quantities}
+    return values, d_state, d_press, explicit
 
 
 #: the LIS builder's parameters that can be varied one at a time (radians, areas/volumes);

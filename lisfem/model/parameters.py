@@ -113,20 +113,39 @@ def with_parameters(scene, **values):
 
 def coefficient_jacobian(scene, names: Sequence[str]) -> dict:
     """address -> ``d coefficient / d parameters``, shape ``coefficient.shape + (len(names),)``,
-    exact (``jax.jacfwd`` of the laws at the scene's parameters)."""
-    from lisfem.runtime.kernels import jax, jnp
+    exact (``jax.jacfwd`` of the laws at the scene's parameters).
+
+    One compiled program (:func:`lisfem.runtime.kernels.run_program`), shared by the scenes of
+    one builder and loaded from disk by a later process: keyed by the laws' code and closure
+    values (:func:`~lisfem.runtime.kernels.function_identity`) when they are lisfem's own (the
+    builders', no tracing at all once compiled), else by the program they lower to,
+    not the laws run eagerly operation by operation (one small compilation per operation in
+    every process, and JAX's dispatch per operation in every call)."""
+    from lisfem.runtime.kernels import function_identity, jax, jnp, run_program
     names = list(names)
     unknown = set(names) - set(scene.parameters)
     if unknown:
         raise KeyError(f"unknown parameters {sorted(unknown)}; the scene declares "
                        f"{sorted(scene.parameters)}")
-    base = {k: jnp.asarray(float(v)) for k, v in scene.parameters.items()}
+    keys = list(scene.parameters)
+    laws_ = dict(scene.laws)
+    at = [keys.index(n) for n in names]
 
-    def laws(vec):
-        p = dict(base)
-        p.update({n: vec[i] for i, n in enumerate(names)})
-        return {a: jnp.asarray(law(p, jnp), dtype=jnp.float64) for a, law in scene.laws.items()}
+    def jacobian(values):
+        base = {k: values[i] for i, k in enumerate(keys)}
 
-    x0 = jnp.asarray([float(scene.parameters[n]) for n in names], dtype=jnp.float64)
-    jac = jax.jacfwd(laws)(x0)
+        def laws(vec):
+            p = dict(base)
+            p.update({n: vec[i] for i, n in enumerate(names)})
+            return {a: jnp.asarray(law(p, jnp), dtype=jnp.float64) for a, law in laws_.items()}
+
+        return jax.jacfwd(laws)(values[jnp.asarray(at, dtype=int)])
+
+    values = np.array([float(scene.parameters[k]) for k in keys], dtype=float)
+    idents = [(a, *function_identity(law)) for a, law in laws_.items()]
+    ident = (None if any(i is None for _, i, _ in idents)
+             else (tuple((a, i) for a, i, _ in idents), tuple(keys), tuple(names)))
+    stable = ident is not None and all(inside for _, _, inside in idents)
+    jac = run_program(jacobian, values, label="coefficient_jacobian", identity=ident,
+                      stable=stable)
     return {a: np.asarray(v) for a, v in jac.items()}

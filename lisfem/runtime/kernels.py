@@ -339,5 +339,95 @@ class Kernel:
         return exe
 
 
+_programs: dict = {}
+_by_identity: dict = {}
+_PLAIN = (bool, int, float, complex, str, bytes, type(None))
+
+
+def _code_identity(code) -> tuple:
+    """A code object as plain values, the same in every process of this Python: bytecode,
+    names, argument counts, flags and constants (nested code objects the same way).
+    (Not ``marshal``: its output depends on reference counts.)"""
+    consts = tuple(_code_identity(c) if hasattr(c, "co_code") else (type(c).__name__, repr(c))
+                   for c in code.co_consts)
+    return (code.co_code, code.co_names, code.co_varnames, code.co_freevars, code.co_cellvars,
+            code.co_argcount, code.co_posonlyargcount, code.co_kwonlyargcount, code.co_flags,
+            consts)
+
+
+def _in_package(module) -> bool:
+    return bool(module) and (module == "lisfem" or module.startswith("lisfem."))
+
+
+def function_identity(fn, _depth: int = 0):
+    """``(identity, in_package)``: a hashable value naming what a plain Python function
+    computes, or ``(None, False)``; ``in_package`` when it and every function it closes over
+    are defined in lisfem's own package.
+
+    The identity is the function's module, its code (:func:`_code_identity`) and the values of
+    its closure cells and defaults, each a plain value (a number, a string, ...) or a function
+    with an identity itself; anything else (an array, an object in a cell) gives none. Two
+    builder calls that make the same lambdas over the same numbers get equal identities. A
+    function of the package reads only the package's module constants, which the source digest
+    of every kernel-cache key covers, so its identity is stable across processes
+    (``in_package``: usable as a disk key); for other functions it holds in this process only,
+    and, as with ``jax.jit``, a module global reassigned later is not noticed."""
+    import types
+
+    if _depth > 8 or not isinstance(fn, types.FunctionType):
+        return None, False
+    inside = _in_package(getattr(fn, "__module__", None))
+    kwdefaults = sorted((fn.__kwdefaults__ or {}).items())
+    parts = [fn.__module__, _code_identity(fn.__code__), tuple(n for n, _ in kwdefaults)]
+    values = list(fn.__defaults__ or ()) + [v for _, v in kwdefaults]
+    for cell in fn.__closure__ or ():
+        try:
+            values.append(cell.cell_contents)
+        except ValueError:          # an empty cell
+            return None, False
+    for v in values:
+        if isinstance(v, _PLAIN):
+            parts.append((type(v).__name__, repr(v)))
+        else:
+            sub, sub_inside = function_identity(v, _depth + 1)
+            if sub is None:
+                return None, False
+            parts.append(sub)
+            inside = inside and sub_inside
+    return tuple(parts), inside
+
+
+def run_program(fn, *args, label: str, identity=None, stable: bool = False):
+    """``jax.jit(fn)(*args)`` for a function with no name of its own (a closure, a scene's
+    laws), compiled once and kept on disk like a :class:`Kernel`.
+
+    ``identity`` (hashable; ``None``: none) names what ``fn`` computes: with ``stable`` (the
+    same in every process, e.g. :func:`function_identity` of lisfem's own functions) it is the
+    disk key itself, and nothing is traced unless the executable must be compiled. Otherwise
+    the disk key is the SHA-256 of ``fn``'s lowered StableHLO text (every operation and
+    constant of the program, no debug information): two functions that lower to the same
+    program share one executable, one that computes anything else, even by one constant, gets
+    another; tracing and lowering then cost milliseconds per call (a tenth of a second for the
+    first in a process), and an ``identity`` lets later calls in this process skip them.
+    ``args``: float64 arrays."""
+    if identity is not None:
+        kern = _by_identity.get((label, identity, stable))
+        if kern is None and stable:
+            kern = _by_identity.setdefault((label, identity, stable),
+                                           Kernel(fn, key=("program", label, identity)))
+        if kern is not None:
+            return kern(*args)
+    specs = [jax.ShapeDtypeStruct(np.shape(a), np.float64) for a in args]
+    text = jax.jit(fn).lower(*specs).as_text()
+    digest = hashlib.sha256(text.encode()).hexdigest()
+    kern = _programs.get((label, digest))
+    if kern is None:
+        kern = _programs.setdefault((label, digest), Kernel(fn, key=("program", label, digest)))
+    if identity is not None:
+        _by_identity[(label, identity, stable)] = kern
+    return kern(*args)
+
+
 __all__ = ["jax", "jnp", "require_float64", "Float64Error", "Kernel", "kernel_cache_dir",
-           "kernel_cache_info", "clear_kernel_cache", "stats"]
+           "kernel_cache_info", "clear_kernel_cache", "stats", "run_program",
+           "function_identity"]

@@ -35,6 +35,7 @@ class ParameterDerivatives:
                   ``constraint_names`` (the Problem's ``body_names``)
     d_levelsets   ``(m, k)``: d g/dp of the level-set rows (zero: level sets take no
                   coefficients)
+    d_energy      ``(k,)``: dE/dp at the fixed state (the energy alone, no multiplier terms)
     """
 
     names: tuple
@@ -42,43 +43,51 @@ class ParameterDerivatives:
     d_constraints: np.ndarray
     d_levelsets: np.ndarray
     constraint_names: tuple
+    d_energy: np.ndarray = None
 
 
 def kkt_parameter_derivatives(scene, names: Sequence[str], *, pressures: Mapping | None = None,
-                              problem=None) -> ParameterDerivatives:
+                              problem=None, jacobian: Mapping | None = None
+                              ) -> ParameterDerivatives:
     """``d r / d p`` of the KKT residual at ``scene``'s state and the multipliers
     ``pressures`` (name -> value, as in ``Solution.pressures``; missing ones are 0) for the
     parameters ``names`` (see :class:`ParameterDerivatives`). Exact: the laws are
     differentiated by ``jax.jacfwd`` and every term is linear in its coefficients, so the
     assembly evaluated with the coefficients' derivatives in place of their values is the
     derivative (the same compiled kernels). ``problem``: a :class:`lisfem.assembly.problem.Problem` of
-    this scene's topology to reuse."""
+    this scene's topology to reuse; ``jacobian``: :func:`lisfem.model.parameters.
+    coefficient_jacobian` of this scene in ``names``, if the caller has it."""
     prob = problem if problem is not None else Problem(scene)
     names = tuple(names)
-    jac = coefficient_jacobian(scene, names)
+    jac = jacobian if jacobian is not None else coefficient_jacobian(scene, names)
     press = dict(pressures or {})
     nu = np.array([float(press.get(b, 0.0)) for b in prob.body_names])
-    cols_g, cols_c = [], []
+    cols_g, cols_c, d_e = [], [], []
     for j in range(len(names)):
         dc = {a: v[..., j] for a, v in jac.items()}
-        g, c = coefficient_derivative(prob, scene.state, nu, dc)
+        g, c, e = coefficient_derivative(prob, scene.state, nu, dc, with_energy=True)
         cols_g.append(g)
         cols_c.append(c)
+        d_e.append(e)
     k = len(names)
     return ParameterDerivatives(
         names=names, d_gradient=np.column_stack(cols_g) if k else np.zeros((prob.n, 0)),
         d_constraints=np.column_stack(cols_c) if k else np.zeros((len(prob.body_names), 0)),
-        d_levelsets=np.zeros((prob.m, k)), constraint_names=prob.body_names)
+        d_levelsets=np.zeros((prob.m, k)), constraint_names=prob.body_names,
+        d_energy=np.array(d_e, dtype=float))
 
 
-def coefficient_derivative(prob, coords, nu_b, dcoef):
+def coefficient_derivative(prob, coords, nu_b, dcoef, with_energy: bool = False):
     """For a :class:`lisfem.assembly.problem.Problem` ``prob`` (its index maps and compiled kernels):
     ``(d grad_X L, d(V - V0))`` at ``coords`` and fixed multipliers ``nu_b`` (of the
     global constraints, ``body_names`` order) when the coefficients move by ``dcoef``
     (address -> derivative, :mod:`lisfem.model.parameters`; level-set multipliers do not
     enter: level sets take no coefficients). Every term is linear in its coefficients, so
-    this is the kernels evaluated with the derivatives in place of the coefficients (a
-    prescribed pressure times a content weight, the one product, by the product rule)."""
+    this is the kernels evaluated with the derivatives in place of the coefficients (the
+    products, gravity times a density and a prescribed pressure times a content, by the
+    product rule). ``with_energy``: a third item, ``dE/dp`` of the energy at ``coords`` (as
+    :meth:`~lisfem.assembly.problem.Problem.values` counts it: edge terms, energy point terms
+    and integrals, minus each prescribed pressure times its body's content)."""
     scene, n = prob.scene, prob.n_coord     # coordinate dofs: T^T maps them to the unknowns
     nu_all = prob.all_multipliers(np.asarray(nu_b, dtype=float))
     nbodies = prob.incidence.shape[1]
@@ -110,22 +119,30 @@ def coefficient_derivative(prob, coords, nu_b, dcoef):
             else np.zeros(prob.ne_pad))
     grad = np.zeros(n)
     dvol = np.zeros(len(prob.all_body_names))
+    d_energy = 0.0
     if np.any(d_tension) or np.any(d_wg):
-        grad += prob.edge_energy_gradient(coords, d_tension, d_wg)
+        d_energy, g = prob.edge_energy_gradient(coords, d_tension, d_wg, with_value=True)
+        grad += g
     if np.any(d_press):     # -P V of prescribed-pressure bodies: -dP grad V
         grad -= d_press @ _volume_jacobians(prob, prob.state(coords))
+        if with_energy:
+            d_energy -= float(d_press @ prob.values(coords, all_bodies=True)[1])
     # point terms, then edge integrals (the order of the sums as before): an energy term
     # (index < 0) adds its gradient; a constraint's adds its value and its multiplier's term
     for idx, f, g in itertools.chain(prob.point_terms_with_weights(coords, d_weights),
                                      prob.edge_integrals_with_moduli(coords, d_modulus)):
         if idx < 0:
             grad += g
+            d_energy += float(f)
         else:
             dvol[idx] += f
             grad -= nu_all[idx] * g
     cb = prob.constrained
     if prob.n_coord != prob.n:            # boundary-curve vertices (lisfem.model.boundary)
         grad = prob.coordinate_jacobian(coords).T @ grad
+    if with_energy:
+        d_energy -= float(prob.fixed_pressure @ dvol)     # -P dV of prescribed-pressure bodies
+        return grad, dvol[cb] - d_target[cb], d_energy
     return grad, dvol[cb] - d_target[cb]
 
 def _volume_jacobians(prob, coords):

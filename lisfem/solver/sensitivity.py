@@ -308,8 +308,11 @@ class ParameterDerivatives:
     lagrangian  (P,) dL/dp (the energy's total derivative, by the envelope theorem)
     energy      (P,) dE/dp at fixed coordinates
     scenes      parameter -> (scene at p - h, scene at p + h, 2 h) on the solution's mesh (for
-                the explicit parameter dependence of measured quantities), or None
+                the explicit parameter dependence of measured quantities), or None; each pair
+                is built when first asked for (:class:`_LazyScenes`)
     method      how they were computed
+    rates       parameter -> {coefficient address: exact d coefficient / dp} (declared
+                parameters), or None
     """
 
     residual: np.ndarray
@@ -318,6 +321,29 @@ class ParameterDerivatives:
     scenes: Mapping | None
     method: str
     methods: Mapping = None     # parameter -> "exact" or "interim: <why>"
+    rates: Mapping = None
+
+
+class _LazyScenes(Mapping):
+    """parameter -> ``(scene at p - h, scene at p + h, 2 h)``, each built by its function on
+    first access and kept: building a scene (validation, terms) costs about a millisecond, and
+    most callers need none of them (only prescribed pressures and kinds without their own
+    explicit derivatives read them)."""
+
+    def __init__(self, makers: Mapping):
+        self._makers = dict(makers)
+        self._made = {}
+
+    def __getitem__(self, p):
+        if p not in self._made:
+            self._made[p] = self._makers[p]()
+        return self._made[p]
+
+    def __iter__(self):
+        return iter(self._makers)
+
+    def __len__(self):
+        return len(self._makers)
 
 
 def residual_parameter_derivatives(scene_or_builder, solution, wrt, *, point=None,
@@ -370,9 +396,11 @@ def residual_parameter_derivatives(scene_or_builder, solution, wrt, *, point=Non
                     else getattr(src[w], attr)[j] for w, j in (cols[p] for p in wrt)]
         return ParameterDerivatives(
             residual=np.column_stack(pick("residual")), lagrangian=np.array(pick("lagrangian")),
-            energy=np.array(pick("energy")), scenes={**a.scenes, **b.scenes},
+            energy=np.array(pick("energy")),
+            scenes=_LazyScenes({p: (lambda m=m, p=p: m[p]) for m in (a.scenes, b.scenes)
+                                for p in m}),
             method=f"exact for {', '.join(ex)}; {b.method} for {', '.join(rest)}",
-            methods={**a.methods, **b.methods})
+            methods={**a.methods, **b.methods}, rates=a.rates)
     from lisfem.assembly.problem import Problem
     why = solution.scene.metadata.get("interim_parameters") or {}
     model = (scene_or_builder if isinstance(scene_or_builder, ParameterModel)
@@ -417,15 +445,16 @@ def residual_parameter_derivatives(scene_or_builder, solution, wrt, *, point=Non
 
 def _exact_derivatives(solution, wrt, pt) -> ParameterDerivatives:
     """The exact ``dF/dp`` of a scene with declared parameters, in :class:`KKTPoint`'s order;
-    the energy's explicit derivative by a central difference along the exact coefficient
-    derivative (the energy is linear in the coefficients: exact for any step)."""
-    from lisfem.assembly.problem import Problem
+    the energy's explicit derivative from the same assembly with the coefficients' derivatives
+    in place of the coefficients (the energy is linear in them;
+    :func:`lisfem.solver.parameter_derivatives.coefficient_derivative`)."""
     from lisfem.solver.parameter_derivatives import kkt_parameter_derivatives
     from lisfem.model.parameters import apply_coefficients, coefficient_jacobian, coefficients
 
     scene, prob = solution.scene, pt.prob
+    jac = coefficient_jacobian(scene, wrt)
     pd = kkt_parameter_derivatives(scene, wrt, pressures=dict(zip(prob.body_names, pt.nu_b)),
-                                   problem=prob)
+                                   problem=prob, jacobian=jac)
     if tuple(pd.constraint_names) != tuple(prob.body_names):
         raise RuntimeError("kkt_parameter_derivatives orders the constraints differently")
     n, mc, k = pt.n, len(pt.nu_c), len(wrt)
@@ -433,27 +462,28 @@ def _exact_derivatives(solution, wrt, pt) -> ParameterDerivatives:
     F[:n] = pd.d_gradient
     F[n:n + prob.m] = pd.d_levelsets
     F[n + mc:] = pd.d_constraints
-    jac = coefficient_jacobian(scene, wrt)
     c0 = {a: np.asarray(v, dtype=float) for a, v in coefficients(scene).items()}
     size = max((float(np.max(np.abs(v))) for v in c0.values() if v.size), default=1.0) or 1.0
-    dE, dL, scenes = [], [], {}
+    dE, dL, scenes, rates = [], [], {}, {}
+
+    def step(dc, t):     # the data a step along the exact coefficient derivative away
+        sm, sp_ = (apply_coefficients(scene, {a: c0[a] + s * t * dc[a] for a in c0})
+                   for s in (-1, 1))
+        return sm, sp_, 2 * t
+
     for j, p in enumerate(wrt):
         dc = {a: np.asarray(v[..., j], dtype=float) for a, v in jac.items()}
+        rates[p] = dc
         dsize = max((float(np.max(np.abs(v))) for v in dc.values() if v.size), default=0.0)
         if dsize == 0:
-            dE.append(0.0)
-            scenes[p] = (scene, scene, 1.0)
+            scenes[p] = lambda: (scene, scene, 1.0)
         else:
-            t = 1e-3 * size / dsize
-            sm, sp_ = (apply_coefficients(scene, {a: c0[a] + s * t * dc[a] for a in c0})
-                       for s in (-1, 1))
-            Em, Ep = (Problem(x).values(pt.state)[0] for x in (sm, sp_))
-            dE.append((Ep - Em) / (2 * t))
-            scenes[p] = (sm, sp_, 2 * t)
+            scenes[p] = (lambda dc=dc, t=1e-3 * size / dsize: step(dc, t))
+        dE.append(0.0 if dsize == 0 else float(pd.d_energy[j]))
         dL.append(dE[-1] - float(pt.nu_b @ pd.d_constraints[:, j]))
     return ParameterDerivatives(
-        residual=F, lagrangian=np.array(dL), energy=np.array(dE), scenes=scenes,
-        method="exact: kkt_parameter_derivatives (laws differentiated by JAX)")
+        residual=F, lagrangian=np.array(dL), energy=np.array(dE), scenes=_LazyScenes(scenes),
+        method="exact: kkt_parameter_derivatives (laws differentiated by JAX)", rates=rates)
 
 
 # --- the result ---------------------------------------------------------------------------------
@@ -629,16 +659,24 @@ def sensitivities(solution, wrt: Sequence[str], *, builder=None, params: Mapping
     body_q = {f"pressure_{b}" for b in solution.pressures}
     measured = [q for q in want if q != "energy" and q not in body_q]
     if measured:
-        vals, d_state, d_press = hooks.measure_gradients(solution, tuple(measured))
+        # the explicit dependence (e.g. a pressure radius through its tension), at fixed state
+        # and pressures: from the kind's own derivatives where it gives them, else the kind's
+        # measure of the two scenes of each parameter's step
+        explicit = None
+        if hasattr(hooks, "measure_derivatives"):
+            vals, d_state, d_press, explicit = hooks.measure_derivatives(
+                solution, tuple(measured), dfdp.scenes, rates=dfdp.rates)
+        else:
+            vals, d_state, d_press = hooks.measure_gradients(solution, tuple(measured))
         for p in wrt:
-            sm, sp_, dh = dfdp.scenes[p]
-            # the explicit dependence (e.g. a pressure radius through its tension), at fixed
-            # state and pressures
-            qm, qp = (_measure_at(solution, sc, kind) for sc in (sm, sp_))
+            if explicit is None:
+                sm, sp_, dh = dfdp.scenes[p]
+                qm, qp = (_measure_at(solution, sc, kind) for sc in (sm, sp_))
             for q in measured:
                 chain = float(np.sum(d_state[q] * states[p]))
                 chain += sum(d_press[q][b] * d_nu_b[p].get(b, 0.0) for b in d_press[q])
-                values[q][p] = chain + (qp[q] - qm[q]) / dh
+                values[q][p] = chain + (explicit[q][p] if explicit is not None
+                                        else (qp[q] - qm[q]) / dh)
     return Sensitivities(values, {p: float(model.values[p]) for p in wrt}, states, gaps,
                          pt.min_eigenvalue, dfdp.method, methods=dfdp.methods)
 

@@ -42,9 +42,20 @@ def reduced_min_eigenvalue(lin, dense_limit: int = DENSE_LIMIT):
     # small dense algebra: with other processes on the cores, multithreaded BLAS spins (many
     # times slower beside a running benchmark, docs/benchmarks.md); one thread is as fast here.
     # (threadpoolctl imported here: a default run's finest level takes the Lanczos branch)
-    from threadpoolctl import threadpool_limits
-    with threadpool_limits(1):
+    with _controller().limit(limits=1):
         return _reduced_min_eig_dense(H, lin)
+
+
+_CONTROLLER = []
+
+
+def _controller():
+    """One ``threadpoolctl.ThreadpoolController`` per process: it finds the loaded BLAS/OpenMP
+    libraries once (``threadpool_limits(1)`` scans them again at every call, ~1-4 ms)."""
+    if not _CONTROLLER:
+        from threadpoolctl import ThreadpoolController
+        _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0]
 
 
 def _reduced_min_eig_lanczos(lin, k: int = 3):
