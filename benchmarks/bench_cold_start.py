@@ -49,8 +49,13 @@ model = "{model}"
 """
 
 _TAIL = """
-t0 = time.perf_counter(); call(); t1 = time.perf_counter(); call(); t2 = time.perf_counter()
-print("BENCH " + json.dumps(dict(call=t1 - t0, warm=t2 - t1, before=t0 - t_start)))
+c0, t0 = time.process_time(), time.perf_counter()
+call()
+c1, t1 = time.process_time(), time.perf_counter()
+call()
+c2, t2 = time.process_time(), time.perf_counter()
+print("BENCH " + json.dumps(dict(call=t1 - t0, warm=t2 - t1, call_cpu=c1 - c0, warm_cpu=c2 - c1,
+                                 before=t0 - t_start)))
 sys.stdout.flush()
 os._exit(0)   # the same exit as the command line's (no interpreter teardown in the timing)
 """
@@ -227,12 +232,12 @@ def main(argv=None):
           f"{os.cpu_count()} CPUs, load average {load0[0]:.1f} before, {load1[0]:.1f} after")
     print("wall s (CPU s): process = the whole process; call = the capability inside it; "
           "warm = the call again")
-    head = (f"{'capability':<18} {'model':<13} {'1st process':>14} {'1st call':>9} "
-            f"{'2nd process':>14} {'2nd call':>9} {'warm':>8} {'2nd/warm':>9}")
+    head = (f"{'capability':<18} {'model':<13} {'1st process':>14} {'1st call':>14} "
+            f"{'2nd process':>14} {'2nd call':>14} {'warm':>14} {'2nd/warm CPU':>12}")
     print(head)
 
     def cell(w, c):
-        return f"{w:6.2f} ({c:5.2f})"
+        return f"{w:6.2f} ({c:5.2f})" if w < 100 else f"{w:6.1f} ({c:5.1f})"
 
     for label, model, _, kind in todo:
         if kind != "call":
@@ -240,11 +245,12 @@ def main(argv=None):
         rows = res[(label, model)]
         fw, fc = med([a[0] for a, _ in rows]), med([a[1] for a, _ in rows])
         sw, sc = med([b[0] for _, b in rows]), med([b[1] for _, b in rows])
-        f_call = med([a[2]["call"] for a, _ in rows])
-        s_call = med([b[2]["call"] for _, b in rows])
-        warm = med([b[2]["warm"] for _, b in rows])
-        print(f"{label:<18} {model:<13} {cell(fw, fc):>14} {f_call:9.3f} {cell(sw, sc):>14} "
-              f"{s_call:9.3f} {warm:8.3f} {s_call / warm:9.1f}")
+        f_call, f_cpu = (med([a[2][k] for a, _ in rows]) for k in ("call", "call_cpu"))
+        s_call, s_cpu = (med([b[2][k] for _, b in rows]) for k in ("call", "call_cpu"))
+        warm, warm_cpu = (med([b[2][k] for _, b in rows]) for k in ("warm", "warm_cpu"))
+        print(f"{label:<18} {model:<13} {cell(fw, fc):>14} {cell(f_call, f_cpu):>14} "
+              f"{cell(sw, sc):>14} {cell(s_call, s_cpu):>14} {cell(warm, warm_cpu):>14} "
+              f"{s_cpu / warm_cpu:12.1f}")
     print()
     print(f"{'whole process':<82} {'1st':>14} {'2nd':>14}")
     for label, model, _, kind in todo:

@@ -238,3 +238,47 @@ def test_fig6_local_slope_matches_exact():
     gap = abs(ls["local_slope_cos_theta_app"] - exact)
     assert gap <= 1e-5 * abs(exact)
     assert gap <= ls["local_slope_cos_theta_app_error"]
+
+
+def _energy_difference(scene, names):
+    """dE/dp at the scene's state by a central difference of ``Problem.values`` along the exact
+    coefficient derivative (the energy is at most quadratic along it: exact up to round-off)."""
+    from lisfem.assembly.problem import Problem
+    from lisfem.model.parameters import apply_coefficients, coefficient_jacobian, coefficients
+
+    jac = coefficient_jacobian(scene, names)
+    c0 = {a: np.asarray(v, dtype=float) for a, v in coefficients(scene).items()}
+    out = []
+    for j in range(len(names)):
+        t = 1e-3
+        sm, sp_ = (apply_coefficients(scene, {a: c0[a] + s * t * jac[a][..., j] for a in c0})
+                   for s in (-1, 1))
+        out.append((Problem(sp_).values(scene.state)[0] - Problem(sm).values(scene.state)[0])
+                   / (2 * t))
+    return np.array(out)
+
+
+def test_energy_parameter_derivative_from_the_assembly():
+    """dE/dp at a fixed state from the assembly with the coefficients' derivatives
+    (kkt_parameter_derivatives' d_energy, what sensitivities' energy row uses) against a central
+    difference of the energy itself, for the products: gravity times a density (a sessile drop
+    with gravity) and a prescribed pressure times the content (a bubble held at a pressure,
+    whose pressure law the volume gradients' helper scene used to reject); measured to agree to
+    6e-13 relative (the difference's round-off, ~1e-16 / step)."""
+    from dataclasses import replace
+    from lisfem.solver.parameter_derivatives import kkt_parameter_derivatives
+
+    drop = lisfem.sessile_drop("string", theta_young=1.0, gravity=1.0, density=2.0)
+    drop = replace(drop, parameters={**drop.parameters, "g": 1.0, "rho": 2.0},
+                   laws={**drop.laws, "gravity": lambda p, xp: 1.0 * p["g"],
+                         "density/drop": lambda p, xp: 1.0 * p["rho"]})
+    bubble = lisfem.free_bubble("string")
+    (body,) = bubble.bodies
+    bubble = replace(bubble, bodies=(replace(body, pressure=0.7),),
+                     parameters={**bubble.parameters, "P": 0.7},
+                     laws={**bubble.laws, f"pressure/{body.name}": lambda p, xp: 1.0 * p["P"]})
+    for scene, names in ((drop, ["g", "rho", "tension", "theta_young"]), (bubble, ["P", "tension"])):
+        got = kkt_parameter_derivatives(scene, names).d_energy
+        ref = _energy_difference(scene, names)
+        assert np.all(np.abs(ref) > 1e-3), ref
+        assert np.allclose(got, ref, rtol=2e-12, atol=0), (got, ref)

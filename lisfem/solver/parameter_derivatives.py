@@ -155,7 +155,10 @@ def _volume_jacobians(prob, coords):
     free = [j for j in range(len(prob.all_body_names)) if j not in set(prob.constrained)]
     if free:
         sc = prob.scene
-        alt = Problem(replace(sc, bodies=tuple(replace(b, pressure=None) for b in sc.bodies)))
+        # (their pressure laws go too: a law must name a coefficient the scene has)
+        alt = Problem(replace(sc, bodies=tuple(replace(b, pressure=None) for b in sc.bodies),
+                              laws={a: law for a, law in (sc.laws or {}).items()
+                                    if not a.startswith("pressure/")}))
         lin2 = alt.linearize(coords, np.zeros(len(alt.body_names)), np.zeros(alt.m))
         for j in free:
             vjac_all[j] = lin2.volume_jac[alt.body_names.index(prob.all_body_names[j])]
