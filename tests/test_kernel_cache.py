@@ -449,3 +449,33 @@ def test_sensitivities_in_a_second_process_compile_nothing_and_match_fresh_bits(
     assert fresh["compiled"] == first["compiled"] and fresh["loaded"] == 0
     assert first["bits"] == second["bits"] == fresh["bits"]
     assert len(first["bits"]) > 10 and all(len(row) == 3 for row in first["bits"].values())
+
+
+def test_program_identity_tells_laws_apart(cache_dir):
+    """The coefficient laws' program key (runtime.kernels.function_identity / run_program): two
+    builder calls make equal identities, another closure value another one, an array in a cell
+    none; a stable (package) identity is a disk key, and a program keyed by its lowered text
+    never serves a function that differs by one constant."""
+    from lisfem.lis.droplet import laws
+    from lisfem.runtime.kernels import function_identity, run_program
+
+    a, b, axi = laws("string"), laws("string"), laws("axisymmetric")
+    for k in a:
+        ident, inside = function_identity(a[k])
+        assert ident is not None and inside and ident == function_identity(b[k])[0]
+    assert function_identity(a["target/droplet"])[0] != function_identity(axi["target/droplet"])[0]
+    arr = np.ones(2)
+    assert function_identity(lambda p, xp: arr[0] * p) == (None, False)
+    assert function_identity(lambda p, xp: 2.0 * p)[1] is False      # not the package's
+
+    def scaled(c):
+        return lambda x: c * jnp.sin(x)
+
+    x = np.array([0.3, 0.7])
+    for c in (2.0, 3.0):          # no identity: keyed by the lowered program, constant included
+        out = run_program(scaled(c), x, label="test")
+        assert np.array_equal(np.asarray(out), np.asarray(jax.jit(scaled(c))(x)))
+    for c in (2.0, 3.0):          # an in-process identity: each its own program
+        f = scaled(c)
+        out = run_program(f, x, label="test-id", identity=function_identity(f)[0])
+        assert np.array_equal(np.asarray(out), np.asarray(jax.jit(scaled(c))(x)))
