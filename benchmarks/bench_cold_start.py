@@ -12,8 +12,9 @@ line (``LISFEM_CACHE_DIR``), in a temporary directory: the caller's folders are 
 Rounds are interleaved (each round runs every process once); the table shows medians over the
 rounds of the wall time of the whole process (``process``), of the timed call inside it
 (``call``: the capability itself, after imports and building its scene) and of the call again
-(``warm``); CPU seconds (user + system of the process, all threads) beside the wall times, and
-the load average before and after. Timings are reported, never checked. Run:
+(``warm``); CPU seconds beside the wall times (a process: user + system of it and its
+children, all threads; a call: the calling process only, so a sweep's worker processes count in
+the process column alone), and the load average before and after. Timings are reported, never checked. Run:
 ``python benchmarks/bench_cold_start.py [--rounds 3] [--only NAME,...] [--list]``.
 """
 
@@ -84,17 +85,19 @@ def call():
     lisfem.fit(lisfem.lis_droplet, {k: tuple(v) for k, v in data.items()},
                dict(oil_volume=3e-3, theta_ow_cb=d(20)), fixed)
 """,
-    "sweep, jobs 1": f"""
-def build(**kw):
-    return lisfem.lis_droplet(model, **{{**dict({LIS}), **kw}})
-def call():
-    lisfem.sweep(build, "oil_volume", [2e-3, 3e-3, 4e-3], jobs=1)
+    "sweep, jobs 1": """
+fixed = dict(model=model, theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_og_cb=d(15),
+             droplet_volume=1.0)
+def call():   # a grid (2 x 2 points: jobs > 1 runs its lines in worker processes)
+    lisfem.sweep(lisfem.lis_droplet, {"oil_volume": [2e-3, 3e-3],
+                                      "theta_ow_cb": [d(15), d(20)]}, fixed=fixed, jobs=1)
 """,
-    "sweep, jobs 2": f"""
-def build(**kw):
-    return lisfem.lis_droplet(model, **{{**dict({LIS}), **kw}})
-def call():
-    lisfem.sweep(build, "oil_volume", [2e-3, 3e-3, 4e-3], jobs=2)
+    "sweep, jobs 2": """
+fixed = dict(model=model, theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_og_cb=d(15),
+             droplet_volume=1.0)
+def call():   # a grid (2 x 2 points: jobs > 1 runs its lines in worker processes)
+    lisfem.sweep(lisfem.lis_droplet, {"oil_volume": [2e-3, 3e-3],
+                                      "theta_ow_cb": [d(15), d(20)]}, fixed=fixed, jobs=2)
 """,
     "lisfem run": """
 from lisfem.cli import main
@@ -250,7 +253,7 @@ def main(argv=None):
         warm, warm_cpu = (med([b[2][k] for _, b in rows]) for k in ("warm", "warm_cpu"))
         print(f"{label:<18} {model:<13} {cell(fw, fc):>14} {cell(f_call, f_cpu):>14} "
               f"{cell(sw, sc):>14} {cell(s_call, s_cpu):>14} {cell(warm, warm_cpu):>14} "
-              f"{s_cpu / warm_cpu:12.1f}")
+              f"{s_cpu / warm_cpu if warm_cpu > 0.005 else math.nan:12.1f}")
     print()
     print(f"{'whole process':<82} {'1st':>14} {'2nd':>14}")
     for label, model, _, kind in todo:
