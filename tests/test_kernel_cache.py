@@ -453,8 +453,8 @@ def test_sensitivities_in_a_second_process_compile_nothing_and_match_fresh_bits(
 
 def test_program_identity_tells_laws_apart(cache_dir):
     """The coefficient laws' program key (runtime.kernels.function_identity / run_program): two
-    builder calls make equal identities, another closure value another one, an array in a cell
-    none; a stable (package) identity is a disk key, and a program keyed by its lowered text
+    builder calls (or datafile loads) make equal identities, another closure value another one,
+    an array in a cell none; a stable (package) identity is a disk key, and a program keyed by its lowered text
     never serves a function that differs by one constant."""
     from lisfem.lis.droplet import laws
     from lisfem.runtime.kernels import function_identity, run_program
@@ -464,6 +464,12 @@ def test_program_identity_tells_laws_apart(cache_dir):
         ident, inside = function_identity(a[k])
         assert ident is not None and inside and ident == function_identity(b[k])[0]
     assert function_identity(a["target/droplet"])[0] != function_identity(axi["target/droplet"])[0]
+    # a datafile's laws close over its expression nodes (frozen dataclasses) and values
+    f1, f2 = (lisfem.load_fe("datafiles/lis_droplet_2d.fe").scene.laws for _ in range(2))
+    for k in f1:
+        ident, inside = function_identity(f1[k])
+        assert ident is not None and inside and ident == function_identity(f2[k])[0]
+    assert function_identity(f1["tension/ow"])[0] != function_identity(f1["tension/og"])[0]
     arr = np.ones(2)
     assert function_identity(lambda p, xp: arr[0] * p) == (None, False)
     assert function_identity(lambda p, xp: 2.0 * p)[1] is False      # not the package's

@@ -118,7 +118,8 @@ def coefficient_jacobian(scene, names: Sequence[str]) -> dict:
     One compiled program (:func:`lisfem.runtime.kernels.run_program`), shared by the scenes of
     one builder and loaded from disk by a later process: keyed by the laws' code and closure
     values (:func:`~lisfem.runtime.kernels.function_identity`) when they are lisfem's own (the
-    builders', no tracing at all once compiled), else by the program they lower to,
+    builders' and the datafile reader's: no tracing at all once compiled), else by the program
+    they lower to,
     not the laws run eagerly operation by operation (one small compilation per operation in
     every process, and JAX's dispatch per operation in every call)."""
     from lisfem.runtime.kernels import function_identity, jax, jnp, run_program

@@ -365,8 +365,9 @@ def function_identity(fn, _depth: int = 0):
     are defined in lisfem's own package.
 
     The identity is the function's module, its code (:func:`_code_identity`) and the values of
-    its closure cells and defaults, each a plain value (a number, a string, ...) or a function
-    with an identity itself; anything else (an array, an object in a cell) gives none. Two
+    its closure cells and defaults (:func:`_value_identity`: plain values, their tuples, lists
+    and dicts, frozen dataclasses, functions with an identity); anything else (an array, another
+    object in a cell) gives none. Two
     builder calls that make the same lambdas over the same numbers get equal identities. A
     function of the package reads only the package's module constants, which the source digest
     of every kernel-cache key covers, so its identity is stable across processes
@@ -386,15 +387,48 @@ def function_identity(fn, _depth: int = 0):
         except ValueError:          # an empty cell
             return None, False
     for v in values:
-        if isinstance(v, _PLAIN):
-            parts.append((type(v).__name__, repr(v)))
-        else:
-            sub, sub_inside = function_identity(v, _depth + 1)
+        sub, sub_inside = _value_identity(v, _depth + 1)
+        if sub is None:
+            return None, False
+        parts.append(sub)
+        inside = inside and sub_inside
+    return tuple(parts), inside
+
+
+def _value_identity(v, depth: int):
+    """``(identity, in_package)`` of a value a function closes over: plain values (NumPy
+    scalars too), tuples, lists and dicts of such values (their contents now: the identity is
+    taken at every call), frozen dataclass instances (a datafile's expression nodes; the
+    class's methods are its module's code, in the package or not) and functions
+    (:func:`function_identity`); ``(None, False)`` for anything else."""
+    import dataclasses
+
+    if depth > 12:
+        return None, False
+    if isinstance(v, _PLAIN) or isinstance(v, np.generic):
+        return (type(v).__name__, repr(v)), True
+    if isinstance(v, (tuple, list)) or isinstance(v, dict):
+        items = sorted(v.items(), key=lambda kv: repr(kv[0])) if isinstance(v, dict) else v
+        out, inside = [type(v).__name__], True
+        for item in items:
+            sub, sub_inside = _value_identity(item, depth + 1)
             if sub is None:
                 return None, False
-            parts.append(sub)
+            out.append(sub)
             inside = inside and sub_inside
-    return tuple(parts), inside
+        return tuple(out), inside
+    cls = type(v)
+    if dataclasses.is_dataclass(v) and cls.__dataclass_params__.frozen:
+        out = [cls.__module__, cls.__qualname__]
+        inside = _in_package(cls.__module__)
+        for f in dataclasses.fields(v):
+            sub, sub_inside = _value_identity(getattr(v, f.name), depth + 1)
+            if sub is None:
+                return None, False
+            out.append((f.name, sub))
+            inside = inside and sub_inside
+        return tuple(out), inside
+    return function_identity(v, depth)
 
 
 def run_program(fn, *args, label: str, identity=None, stable: bool = False):
