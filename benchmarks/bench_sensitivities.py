@@ -15,7 +15,8 @@ both CB angles, both volumes):
 The accuracy column is the largest relative difference from the exact 2D construction's
 derivatives (a five-point difference of :func:`lisfem.lis.reference.lis_2d_exact`), at the
 resolution of the mesh (so it includes the discretisation error, the same for both) and for
-arcs (exact in 2D). Then the seconds per fit (theta_app and h measured, oil volume and one CB
+arcs (exact in 2D). Seconds: medians of 7 warm calls and of 3 runs of the 10 re-solves (the
+machine is shared). Then the seconds per fit (theta_app and h measured, oil volume and one CB
 angle free, from 50% / 5 deg off). Run: ``python benchmarks/bench_sensitivities.py [--quick]``.
 """
 
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import statistics
 import time
 
 import numpy as np
@@ -74,6 +76,20 @@ def measured(sol):
     return m
 
 
+#: timing repeats (medians: the machine is shared): warm sensitivities, the 10 re-solves
+REPEATS, FD_REPEATS = 7, 3
+
+
+def _median_seconds(fn, repeats):
+    """The median wall time of ``repeats`` calls of ``fn``."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
 def bench(resolution, element, exact, rows):
     build = builder(resolution, element)
     sol = lisfem.minimize(build(**BASE))
@@ -81,24 +97,28 @@ def bench(resolution, element, exact, rows):
     t0 = time.perf_counter()
     sens = sensitivities(sol, list(BASE), builder=build, params=BASE, quantities=names)
     cold = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    warm = _median_seconds(lambda: sensitivities(sol, list(BASE), builder=build, params=BASE,
+                                                 quantities=names), REPEATS)
     sens = sensitivities(sol, list(BASE), builder=build, params=BASE, quantities=names)
-    warm = time.perf_counter() - t0
     model = parameter_model(sol.scene, build, BASE)
-    t0 = time.perf_counter()
-    fd = {}
-    for p in BASE:
-        h = 1e-4 * BASE[p]
-        ms = []
-        for s in (-1, 1):
-            v = dict(BASE)
-            v[p] += s * h
-            re = lisfem.newton(transplant(sol.scene, model.build(v)),
-                               pressures=dict(sol.pressures), tol=1e-13)
-            ms.append(measured(re))
-        for q in names:
-            fd[(q, p)] = (ms[1][q] - ms[0][q]) / (2 * h)
-    t_fd = time.perf_counter() - t0
+
+    def differences():
+        fd = {}
+        for p in BASE:
+            h = 1e-4 * BASE[p]
+            ms = []
+            for s in (-1, 1):
+                v = dict(BASE)
+                v[p] += s * h
+                re = lisfem.newton(transplant(sol.scene, model.build(v)),
+                                   pressures=dict(sol.pressures), tol=1e-13)
+                ms.append(measured(re))
+            for q in names:
+                fd[(q, p)] = (ms[1][q] - ms[0][q]) / (2 * h)
+        return fd
+
+    fd = differences()
+    t_fd = _median_seconds(differences, FD_REPEATS)
 
     def worst(get):
         return max(abs(get(k) - exact[k]) / abs(exact[k]) for k in exact)
@@ -110,10 +130,8 @@ def bench(resolution, element, exact, rows):
     # the scene's declared parameters (exact dF/dp): theta_o alone in place of the Neumann pair
     # (no exact reference for that: the other four are compared with the re-solves' differences)
     declared = ["theta_o", "theta_ow_cb", "theta_og_cb", "droplet_volume", "oil_volume"]
-    sensitivities(sol, declared, quantities=names)
-    t0 = time.perf_counter()
     ex = sensitivities(sol, declared, quantities=names)
-    t_ex = time.perf_counter() - t0
+    t_ex = _median_seconds(lambda: sensitivities(sol, declared, quantities=names), REPEATS)
     from lisfem.model.parameters import with_parameters
     gap = 0.0
     for p in declared[1:]:   # theta_o alone: its re-solves have no consistent Neumann angles
