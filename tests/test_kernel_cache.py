@@ -287,3 +287,201 @@ def test_cached_kernels_give_the_freshly_compiled_numbers_bit_for_bit(tmp_path):
     assert abs(first["energy"][0] - _sessile_exact(1.0)) < 4e-5
     sin, cos = math.sin(math.pi / 32), math.cos(math.pi / 32)
     assert abs(first["energy"][1] - 64 * sin * math.sqrt(math.pi / (32 * sin * cos))) < 1e-12
+
+
+# --- builder point terms: module-level functions of the package are keyed -------------------
+
+def test_point_term_key_names_module_level_package_functions_only(monkeypatch):
+    """The builders' substrate and wetting functions get a key (module, qualified name: the
+    package's source digest is in every key); closures, lambdas, functions with defaults, a
+    function its module no longer holds and functions outside the package get none."""
+    import types
+    from lisfem.assembly.problem import _formula_key
+    from lisfem.model import scene as scene_module
+    from lisfem.model.scene import coordinate_x, disc_area
+
+    assert _formula_key(coordinate_x) == ("function", "lisfem.model.scene", "coordinate_x")
+    assert _formula_key(disc_area) == ("function", "lisfem.model.scene", "disc_area")
+    scale = 2.0
+
+    def closure(x, y):
+        return scale * x
+
+    def nested(x, y):
+        return x
+
+    def with_default(x, y, c=2.0):
+        return c * x
+
+    assert _formula_key(closure) is None and _formula_key(nested) is None
+    assert _formula_key(lambda x, y: x) is None
+    assert _formula_key(_f) is None                   # this test module: not the package's
+    with_default.__module__, with_default.__qualname__ = "lisfem.model.scene", "coordinate_x"
+    assert _formula_key(with_default) is None         # defaults are values outside the source
+    # the same code under the same name, but not what the module holds: no key
+    twin = types.FunctionType(coordinate_x.__code__, coordinate_x.__globals__, "coordinate_x")
+    twin.__qualname__ = "coordinate_x"
+    assert twin.__module__ == "lisfem.model.scene" and _formula_key(twin) is None
+    monkeypatch.setattr(scene_module, "coordinate_x", twin)    # rebound: the old one is not it
+    assert _formula_key(coordinate_x) is None
+    assert _formula_key(twin) == ("function", "lisfem.model.scene", "coordinate_x")
+
+
+_BUILDER = """\
+import json
+import lisfem
+from lisfem.runtime import kernels as _jax
+s = lisfem.sessile_drop("string", theta_young=1.0, resolution=64)
+sol = lisfem.minimize(s, counts=[64])
+print(json.dumps(dict(energy=sol.energy, success=sol.success, volume=s.bodies[0].target,
+                      compiled=_jax.stats.compiled, loaded=_jax.stats.loaded,
+                      package=lisfem.__file__)))
+"""
+
+
+def _sessile_builder_exact(cos_theta, half_area):
+    """The 2D half drop of area ``half_area`` with unit tension and wetting ``-cos_theta x``:
+    Young's angle t = acos(cos_theta), the arc R^2 (t - sin t cos t) = 2 half_area, energy
+    R t - cos_theta R sin t = sqrt(2 half_area (t - sin t cos t))."""
+    import math
+    t = math.acos(cos_theta)
+    return math.sqrt(2 * half_area * (t - math.sin(t) * math.cos(t)))
+
+
+def test_edited_builder_function_never_runs_a_stale_kernel(tmp_path):
+    """A builder scene (the sessile drop: its wetting term is ``lisfem.model.scene.coordinate_x``)
+    in fresh processes with a copy of the package: the second process loads every kernel, the
+    point term's too (none compiled); after ``coordinate_x`` is edited to ``1.001 * x`` the next
+    process compiles again and gets the edited physics (the exact energy at Young's angle
+    acos(1.001 cos 1)), the same bits as a process with the disk cache off."""
+    import json
+    import math
+    import shutil
+    from helpers import ROOT, run_python
+
+    shutil.copytree(ROOT / "lisfem", tmp_path / "lisfem",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    runner = tmp_path / "runner.py"    # its folder comes first on sys.path: the copy is imported
+    runner.write_text(_BUILDER)
+    env = dict(LISFEM_KERNEL_CACHE="1", LISFEM_KERNEL_CACHE_DIR=str(tmp_path / "kernels"))
+
+    def run(**extra):
+        p = run_python(str(runner), env={**env, **extra}, path=(tmp_path,))
+        assert p.returncode == 0, p.stderr
+        info = json.loads(p.stdout.strip().splitlines()[-1])
+        assert info["success"] and info["package"].startswith(str(tmp_path)), info
+        return info
+
+    first = run()
+    assert first["compiled"] > 0
+    # the 64-edge half drop lies 1.5e-5 above the continuum (O(N^-2)), the edit moves it 6e-4
+    tol = 4e-5
+    assert abs(first["energy"] - _sessile_builder_exact(math.cos(1.0), first["volume"])) < tol
+    second = run()
+    assert second["compiled"] == 0 and second["loaded"] == first["compiled"]
+    assert second["energy"] == first["energy"]
+    src = tmp_path / "lisfem" / "model" / "scene.py"
+    text = src.read_text()
+    old = '    """``x``: wetted length to a contact point at ``x`` (2D, from the mirror line)."""\n    return x\n'
+    assert text.count(old) == 1
+    src.write_text(text.replace(old, old.replace("return x", "return 1.001 * x")))
+    edited = run()
+    assert edited["compiled"] > 0 and edited["loaded"] == 0
+    fresh = run(LISFEM_KERNEL_CACHE="0")
+    assert edited["energy"] == fresh["energy"]
+    assert abs(edited["energy"]
+               - _sessile_builder_exact(1.001 * math.cos(1.0), first["volume"])) < tol
+    assert abs(edited["energy"] - first["energy"]) > 10 * tol
+
+
+# --- the sensitivity path: every compiled piece comes from the disk in a second process -------
+
+_SENSITIVITIES = """\
+import json
+import numpy as np
+import jax
+compiles = []
+jax.monitoring.register_event_duration_secs_listener(
+    lambda event, secs, **kw: compiles.append(event)
+    if event == "/jax/core/compile/backend_compile_duration" else None)
+import lisfem
+from lisfem.runtime import kernels as _jax
+d = np.radians
+arcs = lisfem.lis_droplet("string", theta_o=d(40), theta_w=d(160), theta_g=d(160),
+                          theta_ow_cb=d(15), theta_og_cb=d(15), droplet_volume=1.0,
+                          oil_volume=2e-3, element="arc")
+sol = lisfem.minimize(arcs)
+before, k0, l0 = len(compiles), _jax.stats.compiled, _jax.stats.loaded
+sens = lisfem.sensitivities(sol, wrt=["oil_volume", "theta_ow_cb", "theta_o"])
+print(json.dumps(dict(
+    bits={q: {p: float(v).hex() for p, v in row.items()} for q, row in sens.asdict().items()},
+    backend_compiles=len(compiles) - before, compiled=_jax.stats.compiled - k0,
+    loaded=_jax.stats.loaded - l0, all_backend_compiles=len(compiles))))
+"""
+
+
+def test_sensitivities_in_a_second_process_compile_nothing_and_match_fresh_bits(tmp_path):
+    """README's sensitivity example (arcs; oil volume, a CB angle and theta_o, whose tensions
+    give the pressure radii an explicit term) in fresh library processes: the first compiles
+    the sensitivity path's kernels (the measure's Jacobian, the coefficient laws' Jacobian) and
+    stores them; the second loads them and XLA compiles nothing at all in the call (JAX's own
+    compile events, counted); a third with the disk cache off compiles them again; all three
+    give the same derivatives bit for bit."""
+    import json
+    from helpers import run_python
+
+    script = tmp_path / "sens.py"
+    script.write_text(_SENSITIVITIES)
+    folder = tmp_path / "kernels"
+
+    def run(**env):
+        base = dict(LISFEM_KERNEL_CACHE_DIR=str(folder), LISFEM_KERNEL_CACHE="1")
+        p = run_python(str(script), env={**base, **env})
+        assert p.returncode == 0, p.stderr
+        return json.loads(p.stdout.strip().splitlines()[-1])
+
+    first = run()
+    assert first["compiled"] >= 2 and first["backend_compiles"] >= first["compiled"]
+    second = run()
+    assert second["compiled"] == 0 and second["loaded"] == first["compiled"]
+    assert second["backend_compiles"] == 0, second
+    fresh = run(LISFEM_KERNEL_CACHE="0")
+    assert fresh["compiled"] == first["compiled"] and fresh["loaded"] == 0
+    assert first["bits"] == second["bits"] == fresh["bits"]
+    assert len(first["bits"]) > 10 and all(len(row) == 3 for row in first["bits"].values())
+
+
+def test_program_identity_tells_laws_apart(cache_dir):
+    """The coefficient laws' program key (runtime.kernels.function_identity / run_program): two
+    builder calls (or datafile loads) make equal identities, another closure value another one,
+    an array in a cell none; a stable (package) identity is a disk key, and a program keyed by its lowered text
+    never serves a function that differs by one constant."""
+    from lisfem.lis.droplet import laws
+    from lisfem.runtime.kernels import function_identity, run_program
+
+    a, b, axi = laws("string"), laws("string"), laws("axisymmetric")
+    for k in a:
+        ident, inside = function_identity(a[k])
+        assert ident is not None and inside and ident == function_identity(b[k])[0]
+    assert function_identity(a["target/droplet"])[0] != function_identity(axi["target/droplet"])[0]
+    # a datafile's laws close over its expression nodes (frozen dataclasses) and values
+    f1, f2 = (lisfem.load_fe("datafiles/lis_droplet_2d.fe").scene.laws for _ in range(2))
+    for k in f1:
+        ident, inside = function_identity(f1[k])
+        assert ident is not None and inside and ident == function_identity(f2[k])[0]
+    assert function_identity(f1["tension/ow"])[0] != function_identity(f1["tension/og"])[0]
+    arr = np.ones(2)
+    assert function_identity(lambda p, xp: arr[0] * p) == (None, False)
+    assert function_identity(lambda p, xp: 2.0 * p)[1] is False      # not the package's
+
+    def scaled(c):
+        return lambda x: c * jnp.sin(x)
+
+    x = np.array([0.3, 0.7])
+    for c in (2.0, 3.0):          # no identity: keyed by the lowered program, constant included
+        out = run_program(scaled(c), x, label="test")
+        assert np.array_equal(np.asarray(out), np.asarray(jax.jit(scaled(c))(x)))
+    for c in (2.0, 3.0):          # an in-process identity: each its own program
+        f = scaled(c)
+        out = run_program(f, x, label="test-id", identity=function_identity(f)[0])
+        assert np.array_equal(np.asarray(out), np.asarray(jax.jit(scaled(c))(x)))
