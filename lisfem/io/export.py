@@ -13,6 +13,10 @@
                               data ``interface`` and ``tension`` on every block, the interface
                               names as field data
 ``sampled_curves(scene)``     the curves as straight segments (arcs sampled), for plots too
+
+A surface (:class:`~lisfem.model.surface.Surface`, or a ``SurfaceSolution``) given to
+``write_vtk`` or ``result_dict`` goes to :mod:`lisfem.io.surface_export` (triangle cells; the
+surface model's record).
 """
 
 from __future__ import annotations
@@ -41,14 +45,14 @@ def file_sha256(path) -> str:
     return h.hexdigest()
 
 
-def _clean(x):
+def json_ready(x):
     """Numbers and containers as plain JSON values (non-finite floats -> None)."""
     if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
+        return {str(k): json_ready(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
+        return [json_ready(v) for v in x]
     if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
+        return json_ready(x.tolist())
     if isinstance(x, (bool, np.bool_)):
         return bool(x)
     if isinstance(x, (int, np.integer)):
@@ -71,8 +75,22 @@ def result_dict(scene, *, energy, pressures, volumes=None, solution=None, nit=No
     ``<key>_error`` siblings). ``energy_error`` and ``pressure_errors`` (body -> error) are
     written as ``energy_error`` and ``bodies.<name>.pressure_error`` (same units as the value);
     ``accuracy`` (a dict) as the ``accuracy`` entry. ``levels[i]`` has ``edges``, ``vertices``,
-    ``nit``, ``residual`` and ``seconds``."""
+    ``nit``, ``residual`` and ``seconds``.
+
+    A surface goes to :func:`lisfem.io.surface_export.surface_result_dict`: ``solution`` (a
+    ``SurfaceSolution``) or ``scene`` itself when it is one, ``accuracy`` may be the
+    ``ErrorEstimate``; ``source``, ``input_sha256``, ``parameters`` and ``extra`` are passed on,
+    the other numbers are the solution's own."""
     from lisfem import __version__
+    if getattr(scene, "model", None) == "surface":
+        from lisfem.io.surface_export import surface_result_dict
+        result = accuracy if hasattr(accuracy, "best_values") else \
+            solution if solution is not None else scene
+        if not hasattr(result, "energy") and not hasattr(result, "best_values"):
+            raise TypeError("result_dict of a Surface needs its SurfaceSolution (solution=) "
+                            "or estimate (accuracy=): a mesh alone has no solved numbers")
+        return surface_result_dict(result, source=source, input_sha256=input_sha256,
+                                   parameters=parameters, extra=extra)
     if volumes is None:
         from lisfem.assembly.problem import evaluate
         volumes = evaluate(scene)[1]
@@ -111,7 +129,7 @@ def result_dict(scene, *, energy, pressures, volumes=None, solution=None, nit=No
         **({"edge_dofs": np.asarray(scene.edge_dofs).tolist()} if scene.n_edge_dofs else {}))
     if extra:
         out.update(extra)
-    return _clean(out)
+    return json_ready(out)
 
 
 def write_json(path, data: dict, units: bool = True):
@@ -120,7 +138,7 @@ def write_json(path, data: dict, units: bool = True):
     the unit (``"radian"``/``"degree"``) of every angle-valued key, by its dotted path
     (:func:`lisfem.model.units.json_units`; angles in radians unless the key has ``_deg``)."""
     from lisfem.model.units import json_units
-    data = _clean(data)
+    data = json_ready(data)
     if units:
         data["units"] = {**json_units(data), **(data.get("units") or {})}
     if hasattr(path, "write"):
@@ -232,7 +250,14 @@ def write_vtk(path, scene, n_theta: int = 64):
     revolved surface's ``quad`` and ``triangle`` cells (:func:`revolved_surface`: triangles at
     the axis, no degenerate cell). Cell data ``interface`` (the index of the cell's interface)
     and ``tension`` on every block; point data ``fixed`` (1 for a fixed vertex); field data
-    ``<interface name> -> [index]``, the names of the ``interface`` indices."""
+    ``<interface name> -> [index]``, the names of the ``interface`` indices.
+
+    A surface (a ``Surface``, ``SurfaceSolution`` or estimate) is written by
+    :func:`lisfem.io.surface_export.write_surface_vtk` (triangle cells)."""
+    if getattr(getattr(getattr(scene, "solution", scene), "scene", scene), "model", None) \
+            == "surface":
+        from lisfem.io.surface_export import write_surface_vtk
+        return write_surface_vtk(path, scene)
     import meshio
     V, E, owner = sampled_curves(scene)          # curved edges sampled along their curves
     E = np.asarray(E, dtype=np.int64)
@@ -262,11 +287,11 @@ def write_vtk(path, scene, n_theta: int = 64):
                        cell_data=cell_data, field_data=field_data)
     mesh.write(path)
     if field_data and str(path).lower().endswith(".vtu"):
-        _vtu_field_data(path, field_data)
+        vtu_field_data(path, field_data)
     return mesh
 
 
-def _vtu_field_data(path, field_data) -> None:
+def vtu_field_data(path, field_data) -> None:
     """Add ``field_data`` to a VTU file meshio wrote: meshio 5.3's VTU writer drops it (its
     reader reads it; nschloe/meshio#1546, PR #1408). A ``<FieldData>`` element of ASCII integer
     arrays goes first in ``<UnstructuredGrid>``, as VTK's XML format places it. Remove when

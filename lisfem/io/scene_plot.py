@@ -243,6 +243,11 @@ def _place_inset(curves, lim, size):
     return best[1], best[2]
 
 
+def _is_surface(obj) -> bool:
+    """A Surface, or a SurfaceSolution (its ``scene`` a Surface)."""
+    return getattr(getattr(obj, "scene", obj), "model", None) == "surface"
+
+
 def plot_scene(scene, ax=None, *, mirror="auto", title="auto", names=None, zoom="auto",
                length_unit: str | None = None, landmarks: bool = True, legend: bool = True):
     """Draw ``scene`` (see the module docstring) into ``ax``; returns ``ax``.
@@ -252,7 +257,11 @@ def plot_scene(scene, ax=None, *, mirror="auto", title="auto", names=None, zoom=
     legend text (default: the kind's display names). ``zoom``: ``"auto"`` (the kind's boxes),
     a list of ``(x0, x1, y0, y1)`` boxes, or None. ``length_unit``: the coordinates' unit in
     the axis labels (mathtext allowed), when known. The insets are ``ax.child_axes``.
+    A surface goes to :func:`lisfem.io.surface_export.plot_surface` (``ax`` then 3D axes).
     """
+    if _is_surface(scene):
+        from lisfem.io.surface_export import plot_surface
+        return plot_surface(scene, ax, title=title, names=names, legend=legend)
     own = ax is None
     with figure_style():
         if own:
@@ -327,7 +336,11 @@ def _inset(ax, scene, curves, labels, box, corner, size, landmarks):
 def save_scene(path, scene, *, dpi: float = 200, width: float = 5.6, height: float = 3.4,
                **kwargs):
     """:func:`plot_scene` to ``path`` (format by suffix; ``.pdf``/``.svg`` vector); returns the
-    figure. ``kwargs`` go to :func:`plot_scene`."""
+    figure. ``kwargs`` go to :func:`plot_scene` (a surface: to
+    :func:`lisfem.io.surface_export.save_surface`, 3D)."""
+    if _is_surface(scene):
+        from lisfem.io.surface_export import save_surface
+        return save_surface(path, scene, dpi=dpi, **kwargs)
     with figure_style():
         fig = new_figure(width, height, dpi)
         ax = fig.subplots()
