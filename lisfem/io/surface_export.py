@@ -8,7 +8,7 @@
 ``save_surface(path, s)``           the view to ``.png``/``.pdf``/``.svg``
 ``surface_result_dict(result)``     every number of a :class:`~lisfem.solver.solution.SurfaceSolution`
                                     or of :func:`lisfem.solve_with_error`'s estimate on a surface,
-                                    JSON-ready (:func:`lisfem.io.export.write_json` writes it)
+                                    JSON-ready (:func:`lisfem.io.files.write_json` writes it)
 ``save(path, result)``              one of the three by the suffix (``.json``; ``.png``, ``.pdf``,
                                     ``.svg``; any meshio suffix)
 
@@ -94,7 +94,7 @@ def write_surface_vtk(path, result):
     """Write :func:`surface_mesh` to ``path`` (meshio, format by suffix: ``.vtu`` needs
     nothing more); returns the mesh. The field data are added to a ``.vtu`` as in
     :func:`lisfem.io.export.write_vtk` (meshio 5.3's VTU writer drops them)."""
-    from lisfem.io.export import vtu_field_data, check_writer
+    from lisfem.io.files import check_writer, vtu_field_data
     check_writer(path)
     mesh = surface_mesh(result)
     mesh.write(path)
@@ -267,7 +267,7 @@ def surface_result_dict(result, *, source=None, input_sha256=None, parameters=No
     ``min_reduced_eigenvalue``, ``warnings``), the surface's area, and, with ``mesh``, the
     mesh (vertices, facets as vertex triples, interfaces, tensions, fixed vertices)."""
     from lisfem import __version__
-    from lisfem.io.export import json_ready
+    from lisfem.io.files import json_ready
     est = result if hasattr(result, "best_values") else None
     sol = est.solution if est is not None else result
     s = surface_of(sol)
@@ -339,7 +339,7 @@ def save(path, result, **kwargs):
     else meshio's format (:func:`write_surface_vtk`). ``kwargs`` go to the writer."""
     suffix = os.path.splitext(str(path))[1].lower()
     if suffix == ".json":
-        from lisfem.io.export import write_json
+        from lisfem.io.files import write_json
         write_json(path, surface_result_dict(result, **kwargs))
         return path
     if suffix in FIGURE_SUFFIXES:
