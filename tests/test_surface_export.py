@@ -188,7 +188,10 @@ def test_figure_has_title_legend_and_equal_axes(bubble_estimate):
     top = int(np.sum(s.facet_interface == 1))
     assert faces == {"bottom": 384 - top, "upper half": top} and 0 < top < 384
     spans = [np.ptp(lim) for lim in (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())]
-    assert spans[0] == spans[1] == spans[2]
+    # equal axes: the three spans are 2 * half of one number (mid +- half: equal up to the
+    # subtractions' round-off, 1e-16 relative)
+    assert spans[1] == pytest.approx(spans[0], rel=1e-12)
+    assert spans[2] == pytest.approx(spans[0], rel=1e-12)
     aspect = np.asarray(ax.get_box_aspect())
     assert aspect[0] == aspect[1] == aspect[2]
     one = se.plot_surface(bubble_estimate.solution)
@@ -226,3 +229,16 @@ def test_clean_process_agg_no_pyplot(tmp_path):
     res = run_python("-c", code, str(out), check=True)
     assert res.stdout.split() == ["no-pyplot"]
     assert out.read_bytes().startswith(b"\x89PNG")
+
+
+def test_json_accuracy_block_with_a_target():
+    """With ``accuracy=1e-3`` the three levels already meet it (energy error 3.4e-3 against a
+    tolerance of 1.04e-2): the record says so, with the tolerances used."""
+    est = lisfem.solve_with_error(lisfem.free_bubble("surface", resolution=1), accuracy=1e-3)
+    d = se.surface_result_dict(est, mesh=False)
+    acc = d["accuracy"]
+    assert acc["mode"] == "target" and acc["target"] == 1e-3 and acc["met"] is True
+    assert acc["reason"] is None and acc["missed"] == {}
+    assert acc["tolerances"]["energy"] == pytest.approx(1e-3 * abs(d["energy"]), rel=1e-12)
+    assert d["energy_error"] <= acc["tolerances"]["energy"]
+    assert "mesh" not in d
