@@ -1,0 +1,125 @@
+"""The true-minimum test by inertia: how many negative eigenvalues a Hessian has on the tangent
+space of its constraint rows, counted from a symmetric factorisation of the bordered matrix.
+
+For ``K`` (n x n, symmetric) and ``m`` rows ``A`` (m x n, full row rank) the bordered matrix
+``B = [[K, A^T], [A, 0]]`` has, by Sylvester's law of inertia, ``n_- + m`` negative eigenvalues,
+where ``n_-`` is the number of negative eigenvalues of the reduced matrix ``Z^T K Z`` (``Z`` a
+basis of the null space of ``A``). The negative eigenvalues of ``B`` are counted as the negative
+pivots of ``P B P^T = L D U`` computed by SuperLU (scipy) in symmetric mode without row pivoting
+(``diag_pivot_thresh=0``) and with the same permutation on rows and columns: then ``U = D L^T``
+and ``D`` has the inertia of ``B``. If SuperLU did not keep a symmetric permutation, or a pivot
+is zero or not finite, the count is not an inertia and :func:`reduced_negative_count` returns
+None (the caller falls back to an eigenvalue estimate).
+
+Level-set rows (each touches the few coordinates of one vertex) make SuperLU leave the
+symmetric permutation (measured on a drop's contact line), so :func:`reduced_negative_count`
+removes them first, exactly: the unknowns split into the groups that rows connect (a
+constrained vertex's coordinates), each group's null-space basis of its rows comes from a small
+SVD, ``Z_c`` is block diagonal, and ``Z_c^T K Z_c`` is bordered by the remaining (global) rows
+``J Z_c`` only. Sylvester's law then applies to that smaller matrix.
+
+Why this and not an eigenvalue estimate: shift-invert Lanczos nearest zero
+(:func:`lisfem.solver.stability.reduced_min_eigenvalue` above its dense limit) misses a negative
+eigenvalue larger in magnitude than three positive ones, which is how saddles of a drop's
+contact line were once reported as minima (docs/surface-model.md, Table 6, diagnosis items 1
+and 3). The count uses SuperLU (a well-kept library) rather than a hand-written LDL^T: its
+symmetric mode is exactly an unpivoted LDL^T with a fill-reducing symmetric ordering.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+
+def bordered_matrix(K, A) -> sp.csc_matrix:
+    """``[[K, A^T], [A, 0]]`` (CSC) for ``K`` (n, n) and rows ``A`` (m, n) (dense or sparse)."""
+    K = sp.csc_matrix(K)
+    A = sp.csr_matrix(A) if sp.issparse(A) else sp.csr_matrix(np.atleast_2d(np.asarray(A)))
+    if A.shape[0] == 0:
+        return K
+    return sp.bmat([[K, A.T], [A, None]], format="csc")
+
+
+def local_null_basis(C, n: int, max_group: int = 30):
+    """``Z`` (n, n - rank) sparse, block diagonal: an orthonormal basis of the null space of the
+    rows ``C`` (sparse, m x n) when the rows only couple small groups of unknowns (at most
+    ``max_group``; level-set rows of single vertices); None otherwise or when a group's rows are
+    not of full rank."""
+    from scipy.sparse.csgraph import connected_components
+
+    C = sp.csr_matrix(C)
+    if C.shape[0] == 0:
+        return sp.identity(n, format="csc")
+    Cc = C.tocoo()
+    # unknowns joined through a common row (each row's first unknown to the others)
+    first = np.full(C.shape[0], -1, dtype=np.int64)
+    order = np.lexsort((Cc.col, Cc.row))
+    rows, cols = Cc.row[order], Cc.col[order]
+    start = np.r_[True, rows[1:] != rows[:-1]]
+    first[rows[start]] = cols[start]
+    link = sp.coo_matrix((np.ones(len(rows)), (first[rows], cols)), shape=(n, n))
+    ncomp, label = connected_components(link, directed=False)
+    row_group = label[first]
+    blocks_r, blocks_c, blocks_v = [], [], []
+    col = 0
+    members = np.argsort(label, kind="stable")
+    bounds = np.r_[0, np.cumsum(np.bincount(label, minlength=ncomp))]
+    rows_of = {}
+    for r, gp in enumerate(row_group):
+        rows_of.setdefault(int(gp), []).append(r)
+    for gp in range(ncomp):
+        idx = members[bounds[gp]:bounds[gp + 1]]
+        rs = rows_of.get(gp)
+        if not rs:
+            blocks_r.append(idx)
+            blocks_c.append(col + np.arange(len(idx)))
+            blocks_v.append(np.ones(len(idx)))
+            col += len(idx)
+            continue
+        if len(idx) > max_group:
+            return None
+        local = C[rs][:, idx].toarray()
+        _, sv, vt = np.linalg.svd(local)
+        if len(sv) < len(rs) or sv.min() <= 1e-12 * sv.max():
+            return None
+        Zg = vt[len(rs):].T                                   # (len(idx), k)
+        k = Zg.shape[1]
+        blocks_r.append(np.repeat(idx, k))
+        blocks_c.append(np.tile(col + np.arange(k), len(idx)))
+        blocks_v.append(Zg.ravel())
+        col += k
+    return sp.csc_matrix((np.concatenate(blocks_v),
+                          (np.concatenate(blocks_r), np.concatenate(blocks_c))), shape=(n, col))
+
+
+def reduced_negative_count(K, A, C=None):
+    """The number of negative eigenvalues of ``K`` on the null space of the rows ``A`` and
+    ``C`` (module docstring; ``C`` optional sparse local rows, removed by
+    :func:`local_null_basis`), or None when the factorisation cannot give an inertia (no
+    symmetric permutation kept, a zero or non-finite pivot, a singular matrix, rows not of full
+    rank)."""
+    if C is not None and C.shape[0]:
+        Z = local_null_basis(C, K.shape[0])
+        if Z is None:
+            return None
+        K = (Z.T @ sp.csc_matrix(K) @ Z).tocsc()
+        A = np.asarray(A) @ Z if not sp.issparse(A) else (A @ Z)
+    B = bordered_matrix(K, A)
+    m = B.shape[0] - K.shape[0]
+    try:
+        lu = spla.splu(B, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options=dict(SymmetricMode=True))
+    except RuntimeError:            # exactly singular in this ordering
+        return None
+    if not np.array_equal(lu.perm_r, lu.perm_c):
+        return None
+    d = lu.U.diagonal()
+    if len(d) != B.shape[0] or not np.all(np.isfinite(d)) or np.any(d == 0.0):
+        return None
+    neg = int(np.count_nonzero(d < 0)) - m
+    return neg if neg >= 0 else None
+
+
+__all__ = ["bordered_matrix", "local_null_basis", "reduced_negative_count"]
