@@ -193,6 +193,59 @@ def _surface_bubble(volume, tension, refinements, element):
                    parameters=dict(volume=volume, tension=tension))
 
 
+#: the largest step (degrees) of the coarse level's continuation in the contact angle
+DROP_ANGLE_STEP_DEG = 15.0
+
+
+def _contact_plane(theta_deg: float, tension: float):
+    """The plane ``z = 0`` with the contact energy ``w = (-tension k y, 0, 0)``,
+    ``k = -cos(theta)`` (``-tension cos(theta)`` times the wetted area on counter-clockwise
+    contact edges)."""
+    from lisfem.model.surface import SurfaceConstraint
+
+    wk = float(tension) * -np.cos(np.radians(float(theta_deg)))      # tension k
+
+    def energy(x, y, z, xp):
+        return (-wk * y, 0.0 * y, 0.0 * y)
+
+    return SurfaceConstraint("z = 0", lambda x, y, z, xp: z, energy=energy)
+
+
+def _surface_drop(volume, theta_young, tension, refinements, gravity, element):
+    """:func:`sessile_drop` for ``model="surface"`` (its docstring)."""
+    from lisfem.mesh.start_shapes import open_cube
+    from lisfem.mesh.triangles import refine
+
+    if element != "linear":
+        raise ValueError(f"sessile_drop('surface'): element must be 'linear' (flat facets), "
+                         f"not {element!r}")
+    if gravity:
+        raise ValueError("sessile_drop('surface'): gravity is not implemented for the surface "
+                         f"drop yet (got gravity={gravity!r})")
+    volume = check_positive("volume", volume)
+    tension = check_positive("tension", tension)
+    theta_young = validation.open_angle("theta_young", theta_young)
+    if isinstance(refinements, bool) or int(refinements) != refinements or refinements < 0:
+        raise ValueError(f"sessile_drop('surface'): resolution (1->4 refinements) must be an "
+                         f"integer >= 0, not {refinements!r}")
+    theta_deg = float(np.degrees(theta_young))
+    cube = open_cube(volume ** (1.0 / 3.0), angle_deg=None, target=volume)
+    cube = replace(cube, constraints=(_contact_plane(theta_deg, tension),),
+                   facet_tension=float(tension))
+    bottom = np.array([0 in cs for cs in cube.edge_constraints])
+    s = refine(cube, edges=bottom)                  # mound.fe's re
+    # LISFEM_PERTURB (off by default): relative, so the plane's z = 0 stays exact
+    verts = roundoff.coordinates(s.vertices)
+    n = int(np.ceil(abs(90.0 - theta_deg) / DROP_ANGLE_STEP_DEG - 1e-12))
+    path = [90.0 + (theta_deg - 90.0) * i / n for i in range(n)] if n else []
+    stages = tuple((f"{a:g} deg", (_contact_plane(a, tension),)) for a in path)
+    return replace(s, vertices=verts,
+                   metadata=dict(kind="sessile_drop", model="surface", volume=volume,
+                                 theta_young=theta_young, tension=tension,
+                                 refinements=int(refinements), continuation=stages),
+                   parameters=dict(volume=volume, theta_young=theta_young, tension=tension))
+
+
 def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: float = np.pi / 2,
                  tension: float = 1.0, resolution: int | None = None, gravity: float = 0.0,
                  density: float = 1.0, element: str = "linear") -> Scene:
@@ -205,10 +258,21 @@ def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: flo
     Young-Laplace equation with gravity (a shooting reference, :mod:`lisfem.exact.young_laplace`).
     The guess is a cap at a different angle.
 
+    ``model="surface"`` (triangulated surfaces, :class:`~lisfem.model.surface.Surface`):
+    Surface Evolver's ``mound.fe`` start, the open cube of volume ``volume`` on the plane
+    ``z = 0`` (:func:`lisfem.mesh.start_shapes.open_cube`) after its ``re`` (the contact edges
+    halved first: 8 contact vertices, 24 facets; the start without it ends at saddles,
+    docs/surface-model.md Table 6). The contact vertices are on the level set ``z = 0`` whose
+    constraint energy ``w = (-tension k y, 0, 0)``, ``k = -cos(theta_young)``, integrated along
+    the counter-clockwise contact edges is ``-tension cos(theta_young)`` times the wetted area.
+    The coarsest level is reached by continuation in the angle from 90 degrees in steps of at
+    most 15 degrees (``metadata["continuation"]``, used by :func:`lisfem.minimize`), then
+    ``resolution`` 1->4 refinements (default 3; ``metadata["refinements"]``). No gravity yet.
+
     Parameters
     ----------
-    model : {"string", "axisymmetric"}, default "string"
-        2D or 3D axisymmetric.
+    model : {"string", "axisymmetric", "surface"}, default "string"
+        2D, 3D axisymmetric or 3D triangulated.
     volume : float, default 1.0
         The drop's volume (2D: the whole drop's area).
     theta_young : float, default pi/2
@@ -216,7 +280,8 @@ def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: flo
     tension : float, default 1.0
         Surface tension of the drop-gas interface.
     resolution : int, optional
-        Edges of the interface: default 128 for ``"linear"``; for ``"arc"`` 1 in 2D, 8 in 3D.
+        Edges of the interface: default 128 for ``"linear"``; for ``"arc"`` 1 in 2D, 8 in 3D;
+        for ``"surface"`` the 1->4 refinements of the coarse-to-fine solve (default 3).
     gravity : float, default 0.0
         ``g``: the energy gains ``g density integral y dV`` (gravity pulls towards ``-y``, onto the
         substrate; the Bond number is ``density g R^2 / tension``).
@@ -227,14 +292,18 @@ def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: flo
 
     Returns
     -------
-    Scene
-        The half drop, its contact vertex on the substrate ``y = 0``.
+    Scene or Surface
+        The half drop, its contact vertex on the substrate ``y = 0``; for ``"surface"`` the
+        whole drop, body ``"1"``.
 
     Raises
     ------
     ValueError
-        An unknown model or element, or a value out of range.
+        An unknown model or element, or a value out of range (``"surface"``: also gravity).
     """
+    if model == "surface":
+        return _surface_drop(volume, theta_young, tension,
+                             3 if resolution is None else resolution, gravity, element)
     check_model(model)
     if resolution is None or element_for(model, element).n_dofs:
         return with_builder_element(

@@ -3,8 +3,11 @@
 
 ``lisfem.newton`` and ``lisfem.minimize`` dispatch here when ``scene.model == "surface"``
 (:mod:`lisfem.solver.driver`). Every converged result carries the true-minimum check
-(:func:`lisfem.solver.tangential.true_minimum_check`); a saddle warns
-(:class:`~lisfem.solver.status.SaddleWarning`) as in the other models.
+by the inertia of the bordered KKT matrix (:func:`lisfem.solver.tangential.
+negative_eigenvalue_count`): a converged state with negative reduced eigenvalues is a saddle
+and is reported as not converged, naming their number. Where the inertia cannot be counted the
+eigenvalue nearest 0 (:func:`lisfem.solver.tangential.true_minimum_check`) decides, and a saddle
+warns (:class:`~lisfem.solver.status.SaddleWarning`) as in the other models.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from lisfem.solver import tangential
 from lisfem.solver.options import SolverOptions
 from lisfem.solver.solution import SurfaceSolution
 from lisfem.solver.stability import saddle_message
-from lisfem.solver.status import SolveError, status_message
+from lisfem.solver.status import INADMISSIBLE, SolveError, status_message
 
 #: solve-and-flip rounds per level at most (:func:`minimize` with ``equiangulate``)
 EQUIANGULATION_ROUNDS = 6
@@ -49,23 +52,36 @@ def _solution(prob, out, history, levels, *, min_eig=None, warnings=(), level_so
 
 
 def _level(prob, out, seconds, check_stability):
-    """The level's record and its true-minimum check (converged levels only)."""
-    min_eig, msgs = None, []
+    """The level's record and its true-minimum check (converged levels only): the number of
+    negative reduced eigenvalues by inertia (:func:`tangential.negative_eigenvalue_count`); a
+    converged state with ``n > 0`` is a saddle and is returned as not converged (status
+    INADMISSIBLE, the count in the message). Where the inertia cannot be counted, the
+    eigenvalue nearest 0 decides (a saddle warning, as in the other models). Returns
+    ``(out, record, min_eig, messages)``."""
+    min_eig, neg, msgs = None, None, []
     if check_stability and out.converged and out.lin is not None:
+        neg = tangential.negative_eigenvalue_count(prob, out)
         min_eig = tangential.true_minimum_check(prob, out)
-        if min_eig is None:
-            msgs.append("the true-minimum check could not be made (reduced Hessian eigenvalue "
-                        "not computed)")
-        else:
-            text = saddle_message(min_eig, tangential.gauged(prob, out.coords, out.lin),
-                                  stacklevel=4)
-            if text:
-                msgs.append(text)
+        if neg:
+            out = replace(out, status=INADMISSIBLE, problems=out.problems + (
+                f"a saddle, not a minimum: the reduced Hessian has {neg} negative "
+                f"eigenvalue{'s' if neg > 1 else ''} (inertia of the bordered KKT matrix)",))
+        elif neg is None:
+            msgs.append("the inertia of the reduced Hessian could not be counted; the "
+                        "eigenvalue nearest 0 decides")
+            if min_eig is None:
+                msgs.append("the true-minimum check could not be made (reduced Hessian "
+                            "eigenvalue not computed)")
+            else:
+                text = saddle_message(min_eig, tangential.gauged(prob, out.coords, out.lin),
+                                      stacklevel=4)
+                if text:
+                    msgs.append(text)
     record = dict(facets=prob.nf, vertices=prob.nv, nit=out.nit, residual=float(out.residual),
                   seconds=seconds, min_angle=prob.min_angle_deg(out.coords),
-                  min_reduced_eigenvalue=min_eig,
+                  min_reduced_eigenvalue=min_eig, negative_eigenvalues=neg,
                   energy=float(out.lin.energy) if out.lin is not None else float("nan"))
-    return record, min_eig, msgs
+    return out, record, min_eig, msgs
 
 
 def _raise_if(throw, sol):
@@ -119,7 +135,7 @@ def newton(surface, *, options: SolverOptions | None = None, pressures: Mapping 
     t0 = time.perf_counter()
     out = tangential.run(prob, surface.vertices, nu, options=opts, history=history,
                          tangential_shift=tangential_shift, mu0=mu0)
-    record, min_eig, msgs = _level(prob, out, time.perf_counter() - t0, opts.check_stability)
+    out, record, min_eig, msgs = _level(prob, out, time.perf_counter() - t0, opts.check_stability)
     return _raise_if(throw, _solution(prob, out, history, [record], min_eig=min_eig,
                                       warnings=msgs))
 
@@ -129,7 +145,7 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
              equiangulate: bool = True,
              tangential_shift: bool = True, mu0: float = 1.0, tol: float | None = None,
              vol_rtol: float | None = None, max_iter: int | None = None,
-             check_stability: bool | None = None) -> SurfaceSolution:
+             check_stability: bool | None = None, continuation=None) -> SurfaceSolution:
     """Coarse to fine on a surface: solve the given mesh, refine it 1->4
     (:func:`lisfem.mesh.triangles.refine`), solve again from the refined equilibrium (and its
     pressures), ``refinements`` times; after each solve, equiangulation and a new solve until
@@ -154,6 +170,15 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
         refined mesh of the one before).
     pressures, throw, tangential_shift, mu0, tol, vol_rtol, max_iter, check_stability
         As in :func:`newton`.
+    continuation : sequence of (label, constraints), optional
+        Stages solved on the coarsest mesh before the surface's own problem, each from the
+        previous stage's equilibrium, with ``surface.constraints`` replaced by ``constraints``
+        (e.g. a drop's contact angle from 90 degrees towards its own, in steps: a coarse start
+        far from the answer can end at another stationary point, docs/surface-model.md
+        Table 6 item 7); default ``surface.metadata["continuation"]`` (set by
+        ``sessile_drop("surface")``), else none. A stage that does not converge ends the
+        solve (reported, naming the stage). ``levels[0]["continuation"]`` lists the stages'
+        labels and iterations.
 
     Returns
     -------
@@ -184,15 +209,31 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
     if pressures is not None:
         nu = np.array([pressures[b] for b in prob.body_names], dtype=float)
     from lisfem.mesh.triangles import equiangulate as flip, refine
+    stages = tuple(surface.metadata.get("continuation", ()) if continuation is None
+                   else continuation)
     for lv in range(k + 1):
         if lv:
             current = refine(prob.surface.with_vertices(out.coords))
             prob = SurfaceProblem(current)
         start, t0 = len(history), time.perf_counter()
-        out = tangential.run(prob, current.vertices, nu, options=opts, history=history,
-                             level=lv, tangential_shift=tangential_shift, mu0=mu0)
-        nit, flips = out.nit, 0
-        for _ in range(EQUIANGULATION_ROUNDS if equiangulate else 0):
+        x0, done, pre, stage_failed = current.vertices, [], 0, False
+        for label, cons in (stages if lv == 0 else ()):
+            sprob = SurfaceProblem(replace(current, constraints=tuple(cons)))
+            sout = tangential.run(sprob, x0, nu, options=opts, history=history, level=lv,
+                                  tangential_shift=tangential_shift, mu0=mu0)
+            done.append((str(label), sout.nit))
+            pre += sout.nit
+            if not sout.converged:
+                out = replace(sout, problems=sout.problems + (
+                    f"at the continuation stage {label!s} on the coarsest mesh",))
+                stage_failed = True
+                break
+            x0, nu = sout.coords, sout.nu_b
+        else:
+            out = tangential.run(prob, x0, nu, options=opts, history=history,
+                                 level=lv, tangential_shift=tangential_shift, mu0=mu0)
+        nit, flips = out.nit + pre, 0
+        for _ in range(EQUIANGULATION_ROUNDS if equiangulate and not stage_failed else 0):
             # edge flips towards Delaunay, then a new solve, until none flips (also after a
             # failed solve: the flips repair thin facets, docs/surface-model.md table 1c)
             flipped, count = flip(prob.surface.with_vertices(out.coords))
@@ -205,9 +246,11 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
                                  tangential_shift=tangential_shift, mu0=mu0)
             nit += out.nit
         out = replace(out, nit=nit)
-        record, min_eig, msgs = _level(prob, out, time.perf_counter() - t0,
-                                       opts.check_stability)
+        out, record, min_eig, msgs = _level(prob, out, time.perf_counter() - t0,
+                                            opts.check_stability)
         record["flips"] = flips
+        if done:
+            record["continuation"] = tuple(done)
         levels.append(record)
         sols.append(_solution(prob, out, history[start:], [record], min_eig=min_eig,
                               warnings=msgs))

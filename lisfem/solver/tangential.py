@@ -23,13 +23,22 @@ which changes no stationary point (but the path can depend on the choice: docs/s
 matrix is shifted, never the gradient, so the fixed points are exactly the stationary points of
 the full discrete energy, and the shift vanishes with the residual (the last steps are Newton's).
 
-Globalisation (as the prototype measured it, benchmarks/proto_surface_tangential.py): a
-Levenberg shift ``lev I`` (from ``1e-3`` of the mean Hessian diagonal, times 4 per retry) when
-the step's part ``d_t`` in the volumes' tangent space has non-positive curvature ``d_t.H d_t``
-or the step is not a descent direction of the Lagrangian;
-no vertex moves more than ``h/2`` per step (``h`` the mean edge length); backtracking on the
+Globalisation (the contact-line recipe, docs/surface-model.md "Table 6"): the shift is chosen
+by the INERTIA of the shifted bordered matrix (:mod:`lisfem.solver.inertia`): while the shifted
+Hessian has a negative eigenvalue on the rows' tangent space, an extra tangential shift
+``tau T`` is raised (from ``1e-4`` of the mean Hessian diagonal, times 4, up to
+:data:`TANGENTIAL_MAX` times it), then a Levenberg shift ``lev I`` (from ``1e-3`` of it, times
+4), so each step minimises a convex model also at a saddle, and the soft tangential modes are
+damped first. (Choosing the shift by the curvature of the unshifted Hessian along the step,
+as the first prototype did, cannot leave a saddle: as ``lev`` grows the step tends to
+``-g/lev``, whose curvature is negative there; measured, the shift ratcheted to 1e9 and the
+solve stalled.) Where the inertia cannot be counted (:func:`~lisfem.solver.inertia.
+reduced_negative_count` returns None) the step's part ``d_t`` in the rows' tangent space must
+have positive curvature ``d_t.H d_t``. Always the step must descend on the Lagrangian; no
+vertex moves more than ``h/2`` per step (``h`` the mean edge length); backtracking on the
 energy at the target volumes (each trial point projected back onto the volumes by least-norm
-corrections); a step that had to be shortened keeps a shift for the next iteration.
+corrections); a step that had to be shortened keeps a shift for the next iteration; both shifts
+are divided by 4 at the next iteration.
 
 Termination on the FULL KKT residual over all free coordinates,
 ``r = |g - J^T nu_ls| / |g|`` with least-squares pressures ``nu_ls``, below ``tol``, and every
@@ -37,7 +46,7 @@ volume within ``vol_rtol`` of its target; the pinned unknowns are part of ``r`` 
 vanishes with the others' by the invariance, and ``r`` checks that it does).
 A stationary state with folded facets (neighbours with opposite normals) is reported as
 inadmissible, never as converged. Whether it is a minimum is checked by the driver
-(:func:`true_minimum_check`).
+(:func:`negative_eigenvalue_count`, then :func:`true_minimum_check`).
 """
 
 from __future__ import annotations
@@ -51,6 +60,7 @@ from lisfem.assembly.problem import Linearization
 from lisfem.assembly.surface_problem import SurfaceProblem
 from lisfem.runtime import roundoff
 from lisfem.solver.bordered import BorderedKKT, SingularKKT
+from lisfem.solver.inertia import reduced_negative_count
 from lisfem.solver.options import SolverOptions
 from lisfem.solver.solution import NewtonResult
 from lisfem.solver.stability import reduced_min_eigenvalue
@@ -58,9 +68,11 @@ from lisfem.solver.status import CONVERGED, INADMISSIBLE, LINE_SEARCH, MAX_ITER,
 
 log = logging.getLogger("lisfem.solver")
 
-#: Levenberg retries per iteration and halvings per line search (the prototype's)
-LEVENBERG_TRIES = 30
+#: shift retries per iteration (tangential, then Levenberg) and halvings per line search
+LEVENBERG_TRIES = 60
 HALVINGS = 12
+#: the extra tangential shift's ceiling, in units of the mean Hessian diagonal
+TANGENTIAL_MAX = 1e2
 
 
 def _length_scale(coords) -> float:
@@ -172,7 +184,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
     n, nb = prob.n, len(prob.targets)
     keep = np.setdiff1d(np.arange(n), prob.gauge_pins(coords))   # the step's unknowns
     identity = sp.identity(len(keep), format="csr")
-    lev_prev = 0.0
+    lev_prev = tan_prev = 0.0
     status = MAX_ITER
     kkt = None
     r, nu_ls, mu_ls, verr = np.inf, None, None, np.inf
@@ -209,15 +221,26 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         else:
             M, mu = None, 0.0
         lev = lev_prev / 4.0 if lev_prev > 1e-6 * scale else 0.0
+        tx = tan_prev / 4.0 if (M is not None and tan_prev > 1e-6 * scale) else 0.0
         h = prob.mean_edge_length(coords)
         rhs = np.r_[-gk, -lin.cons, prob.targets - lin.volumes]
         E0 = prob.values(coords)[0]
         X0 = prob.pack(coords)
         accepted = capped = False
         for _ in range(LEVENBERG_TRIES):
-            K = Hk if M is None or mu == 0 else Hk + mu * M
+            K = Hk if M is None or mu + tx == 0 else Hk + (mu + tx) * M
             if lev:
                 K = K + lev * identity
+            # the shift is chosen by the inertia: the shifted matrix must be positive definite
+            # on the rows' tangent space (a convex model, also at a saddle); unknown inertia
+            # falls back to the curvature along the step below
+            neg = reduced_negative_count(K, Jk, Ck)
+            if neg:
+                if M is not None and tx < TANGENTIAL_MAX * scale:
+                    tx = max(4.0 * tx, 1e-4 * scale)     # damp the tangential modes first
+                else:
+                    lev = max(4.0 * lev, 1e-3 * scale)
+                continue
             try:
                 kkt = BorderedKKT(K, Ck, Jk)
                 z = kkt.solve(rhs)
@@ -229,12 +252,14 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                 d[keep] = z[: len(keep)]
                 mu_new = -z[len(keep): len(keep) + prob.m]
                 nu_new = -z[len(keep) + prob.m:]
-                # curvature along the step's part in the rows' tangent space (the part that
-                # restores a volume can have any curvature: scaling a sphere up at its
-                # pressure lowers A - P V)
-                dt = d - A.T @ np.linalg.lstsq(A @ A.T, A @ d, rcond=None)[0] \
-                    if A.shape[0] else d
-                curv = float(dt @ (H @ dt)) if np.any(dt) else 1.0
+                curv = 1.0
+                if neg is None:
+                    # curvature along the step's part in the rows' tangent space (the part
+                    # that restores a volume can have any curvature: scaling a sphere up at
+                    # its pressure lowers A - P V)
+                    dt = d - A.T @ np.linalg.lstsq(A @ A.T, A @ d, rcond=None)[0] \
+                        if A.shape[0] else d
+                    curv = float(dt @ (H @ dt)) if np.any(dt) else 1.0
                 desc = float(g @ d - (nu_new @ (J @ d) if nb else 0.0)
                              - (mu_new @ (C @ d) if prob.m else 0.0))
                 ok = curv > 0 and desc < 0
@@ -257,6 +282,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
             lev = max(4.0 * lev, 1e-3 * scale)
         # a step that had to be shortened raises the shift for the next iteration
         lev_prev = max(4.0 * lev, 1e-3 * scale) if (accepted and capped) else lev
+        tan_prev = tx
         record.update(step=alpha if accepted else 0.0, shift=lev)
         if not accepted:
             status = LINE_SEARCH
@@ -304,5 +330,18 @@ def true_minimum_check(prob: SurfaceProblem, result: NewtonResult):
     return reduced_min_eigenvalue(gauged(prob, result.coords, result.lin))
 
 
-__all__ = ["run", "project_volumes", "kkt_residual", "volume_error", "constraint_errors", "true_minimum_check",
+def negative_eigenvalue_count(prob: SurfaceProblem, result: NewtonResult):
+    """The number of negative eigenvalues of the Hessian of the Lagrangian on the tangent space
+    of the volume and level-set rows, gauge removed (:func:`gauged`), at the result's end state
+    and multipliers, by the inertia of the bordered matrix
+    (:func:`lisfem.solver.inertia.reduced_negative_count`); None when it cannot be counted.
+    0 at a true minimum; ``n > 0``: a saddle with ``n`` descent directions. Unlike the
+    eigenvalue nearest 0 (:func:`true_minimum_check`) it cannot miss a negative eigenvalue."""
+    if result.lin is None:
+        return None
+    lin = gauged(prob, result.coords, result.lin)
+    return reduced_negative_count(lin.hess, lin.volume_jac, lin.cons_jac)
+
+
+__all__ = ["run", "negative_eigenvalue_count", "project_volumes", "kkt_residual", "volume_error", "constraint_errors", "true_minimum_check",
            "gauged"]
