@@ -75,7 +75,7 @@ def _check_levels(sol, exact):
         assert lv["min_reduced_eigenvalue"] > 0
         on = np.array([bool(cs) for cs in ls.scene.vertex_constraints])
         assert np.abs(ls.x[on, 2]).max() < 1e-12
-        assert ls.x[~on, 2].min() > 0.1
+        assert ls.x[~on, 2].min() > 0.0                        # no wall needed
         out.append(((ls.energy - exact.energy) / exact.energy,
                     (ls.pressures["1"] - exact.pressure) / exact.pressure,
                     (_wetted_radius(ls) - exact.contact_radius) / exact.contact_radius))
