@@ -197,7 +197,8 @@ def test_sessile_drop_surface_input_errors():
     with pytest.raises(ValueError, match="theta_young"):
         sessile_drop("surface", theta_young=0.0)
     s = sessile_drop("surface", volume=2.0, theta_young=math.radians(60.0), tension=1.5)
-    assert s.n_facets == 24 and abs(float(s.body_volumes()[0]) - 2.0) < 1e-14
+    # the open cube of volume 2 (the perturbation mode moves vertices by up to 1e-13 relative)
+    assert s.n_facets == 24 and abs(float(s.body_volumes()[0]) - 2.0) < 2e-12
     on = np.array([bool(cs) for cs in s.vertex_constraints])
-    assert on.sum() == 8 and np.all(s.vertices[on, 2] == 0.0)
+    assert on.sum() == 8 and np.all(s.vertices[on, 2] == 0.0)    # relative: 0 stays 0
     assert [lab for lab, _ in s.metadata["continuation"]] == ["90 deg", "75 deg"]
