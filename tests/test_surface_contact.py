@@ -202,3 +202,24 @@ def test_sessile_drop_surface_input_errors():
     on = np.array([bool(cs) for cs in s.vertex_constraints])
     assert on.sum() == 8 and np.all(s.vertices[on, 2] == 0.0)    # relative: 0 stays 0
     assert [lab for lab, _ in s.metadata["continuation"]] == ["90 deg", "75 deg"]
+
+
+@pytest.mark.slow
+def test_cube_start_is_never_a_false_minimum():
+    """mound.fe's cube without its ``re`` at 45 degrees (docs/surface-model.md Table 6: the
+    320-facet level once stalled at a saddle that the eigenvalue nearest 0 called a minimum).
+    Measured now: 20 and 80 facets true minima, the 320-facet level descends from the saddle
+    into a fold and ends not converged. Whatever the path, a level reported converged must be a
+    true minimum by inertia, unfolded, above the cap."""
+    from lisfem.mesh.start_shapes import open_cube
+
+    exact = cap_3d_exact(1.0, math.radians(45.0))
+    sol = surface_driver.minimize(open_cube(angle_deg=45.0), refinements=2)
+    assert sol.levels[0]["facets"] == 20
+    for lv, ls in zip(sol.levels, sol.level_solutions):
+        if ls.success:
+            assert lv["negative_eigenvalues"] == 0 and lv["min_angle"] > 1.0
+            assert ls.energy > exact.energy
+        else:
+            assert ls.status != 0 and ls.message
+    assert sol.success == all(ls.success for ls in sol.level_solutions)
