@@ -367,10 +367,12 @@ def test_a_free_vertex_on_a_boundary_is_refused():
 def test_load_fe_and_lisfem_run_refuse_a_soapfilm_file_clearly():
     with pytest.raises(FeError) as info:
         load_fe(SOAP / "mound.fe")
-    assert "solving the surface model from a datafile is not yet supported" in \
-        info.value.message
-    code, out, err = run_cli(["run", str(SOAP / "mound.fe"), "-q"])
-    assert code == 1 and "not yet supported" in err and "Traceback" not in err
+    assert "load_fe reads string-model files only" in info.value.message
+    # lisfem run solves SOAPFILM files (tests/test_soapfilm_run.py); what the surface assembly
+    # cannot do yet (sphere.fe: a constraint CONTENT integral) is refused, naming the file
+    code, out, err = run_cli(["run", str(SOAP / "sphere.fe"), "-q"])
+    assert code == 1 and "cannot be solved by lisfem yet" in err and "CONTENT" in err
+    assert "sphere.fe:" in err and "Traceback" not in err
 
 
 def test_lisfem_check_prints_what_was_read_and_the_energy():

@@ -9,7 +9,11 @@ are paid once), each with its own summary and outputs: with more than one file, 
 ``--vtk`` and ``--plot`` take a pattern holding ``{name}``, the file's name without its suffix
 (``--json out/{name}.json``). A file that fails (input error, not converged, internal error) is
 reported on standard error and the next one runs; the exit code is the highest of the files'
-codes (0 ok, 1 input or output error, 3 not converged, 4 internal error)."""
+codes (0 ok, 1 input or output error, 3 not converged, 4 internal error).
+
+A SOAPFILM file or a Surface Evolver dump is solved by the surface solver
+(:mod:`lisfem.cli.surface_run`): its mesh is the coarsest level, ``--refine K`` the number of
+1->4 refinements."""
 
 from __future__ import annotations
 
@@ -49,6 +53,10 @@ def add_parser(sub):
                    "reported quantity's estimated error is at most A relative (overrides "
                    "PARAMETER resolution; the default without one is "
                    f"{DEFAULT_ACCURACY:g})")
+    r.add_argument("--refine", type=refine_arg, metavar="K", help="SOAPFILM files only: solve "
+                   "the file's mesh, then K times refined 1->4 (each level from the one below; "
+                   "0: Newton on the file's mesh alone). Default 2 for a datafile (three "
+                   "levels, with error estimates), 0 for a Surface Evolver dump")
     add_element(r, "the file's ELEMENT line; with an accuracy target the cheapest element for "
                 "it (measured on short pilots); otherwise straight edges")
     add_limits(r)
@@ -56,6 +64,19 @@ def add_parser(sub):
     add_outputs(r)
     add_verbosity(r)
     return r
+
+
+def refine_arg(text):
+    """``--refine``: a whole number 0..6 (a usage error otherwise; 6 refinements of a 24-facet
+    cube are 98,304 facets)."""
+    try:
+        k = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of refinements, got "
+                                         f"{text!r}") from None
+    if not 0 <= k <= 6:
+        raise argparse.ArgumentTypeError(f"expected 0 to 6 refinements, got {k}")
+    return k
 
 
 def file_args(args, path: str) -> argparse.Namespace:
@@ -113,7 +134,12 @@ def run_one(args, out) -> int:
     Input errors are raised (the caller reports them)."""
     from lisfem.io import export
     from lisfem.cli.output import summary_lines, write_outputs
-    from lisfem.evolver.solve_file import run_file
+    from lisfem.evolver.soapfilm import SurfaceFile
+    from lisfem.evolver.solve_file import load, run_file
+    model = load(args.file, args.sets, surface=True)
+    if isinstance(model, SurfaceFile):          # a SOAPFILM file or a dump: the surface solver
+        from lisfem.cli.surface_run import run_surface
+        return run_surface(args, model, out)
     progress = Progress(out, isatty(out) and not args.quiet)
     handler = attach_progress(progress)
     t0 = time.perf_counter()
@@ -123,7 +149,7 @@ def run_one(args, out) -> int:
     try:
         model, engine = run_file(args.file, args.sets, args.commands, args.resolution, out=out,
                                  progress=progress, accuracy=acc.accuracy,
-                                 element=args.element,
+                                 element=args.element, refine=args.refine, model=model,
                                  max_edges=acc.max_edges, max_seconds=acc.max_seconds)
     finally:
         detach_progress(handler)

@@ -49,9 +49,10 @@ from lisfem.model.surface import Surface, SurfaceBody, SurfaceConstraint
 __all__ = ["SurfaceFile", "XpFunction", "XpVectorField", "build_surface", "dump_header",
            "UNSUPPORTED_MESSAGE"]
 
-#: what ``lisfem run`` (and :func:`lisfem.evolver.datafile.load_fe`) say of a SOAPFILM file
-UNSUPPORTED_MESSAGE = ("solving the surface model from a datafile is not yet supported "
-                       "(lisfem check reads it)")
+#: what :func:`lisfem.evolver.datafile.load_fe` (the string model's loader) says of a SOAPFILM
+#: file
+UNSUPPORTED_MESSAGE = ("load_fe reads string-model files only; load_datafile reads this one "
+                       "(lisfem run solves it with the surface solver, lisfem check reads it)")
 
 _COORDS = {"x": 0, "x1": 0, "y": 1, "x2": 1, "z": 2, "x3": 2}
 
@@ -74,7 +75,8 @@ class SurfaceFile:
                    ``integral_order_1d`` and, for a dump, ``dump`` (:func:`dump_header`)
     parameters     PARAMETER values (lower-case names)
     commands       the READ section's definitions: name -> :class:`~lisfem.evolver.commands.Block`
-    read_commands  its other top-level commands, in order (not run: :data:`UNSUPPORTED_MESSAGE`)
+    read_commands  its other top-level commands, in order (not run; ``lisfem run`` accepts only
+                   those without effect: :func:`lisfem.evolver.solve_surface.prepare_surface`)
     vertex_ids     the file's vertex number -> index (the vertices a split added included, with
                    the numbers Surface Evolver gives them); ``edge_ids`` likewise
     face_ids       the file's face number -> its facet indices (one, or those of its split)

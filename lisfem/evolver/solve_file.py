@@ -66,12 +66,13 @@ def load(path, sets=None, surface=False):
     return model
 
 
-def load_and_read(path, sets, out, progress=None):
-    """Load the file and run its READ section, as Surface Evolver does on load.
+def load_and_read(path, sets, out, progress=None, model=None):
+    """Load the file (unless ``model``, the string-model file already loaded) and run its READ
+    section, as Surface Evolver does on load.
 
     Returns ``(model, engine, quit)``, ``quit`` true if the READ section ran ``quit``."""
     from lisfem.evolver.engine import Engine
-    model = load(path, sets)
+    model = load(path, sets) if model is None else model
     engine = Engine(model.scene, progress=progress)
     quit_ = execute(model, list(model.read_commands), engine, out)
     return model, engine, quit_
@@ -97,7 +98,7 @@ def solve_mode(model, resolution=None, accuracy=None):
 
 
 def run_file(path, sets=None, commands=None, resolution=None, out=None, progress=None,
-             accuracy=None, element=None, **limits):
+             accuracy=None, element=None, refine=None, model=None, **limits):
     """Load, run the READ section, then ``commands`` or the default solve (:func:`solve_mode`;
     ``limits``: ``max_edges``, ``max_seconds`` of an accuracy target). ``element``
     (``--element``, else the file's ``ELEMENT`` line): the curves' element (converted after the
@@ -110,9 +111,29 @@ def run_file(path, sets=None, commands=None, resolution=None, out=None, progress
     or a READ section that ran ``quit``); then ``engine.verdict`` says why its final state is
     not an equilibrium (None if it is; :meth:`~lisfem.evolver.engine.Engine.judge_final_state`)
     (docs/datafiles.md, "What a command script's exit code means").
+
+    A SOAPFILM file (or a Surface Evolver dump) returns ``(model, run)`` instead: its
+    :class:`~lisfem.evolver.soapfilm.SurfaceFile` and the
+    :class:`~lisfem.evolver.solve_surface.SurfaceRun` of
+    :func:`~lisfem.evolver.solve_surface.run_surface_file` (``refine``: its 1->4
+    refinements; ``element`` is refused there: flat facets only). ``model``: the file already
+    loaded by :func:`load` (``surface=True``) with ``sets``.
     """
     out = out if out is not None else sys.stdout
-    model, engine, quit_ = load_and_read(path, sets, out, progress)
+    if model is None:          # else the file loaded already (with ``sets``)
+        model = load(path, sets, surface=True)
+    if isinstance(model, SurfaceFile):
+        from lisfem.evolver.solve_surface import run_surface_file
+        if element:
+            raise FeError(f"--element {element} applies to string-model curves; a SOAPFILM "
+                          "file has flat triangular facets", path, *model.model_at)
+        return model, run_surface_file(model, commands=commands, refine=refine,
+                                       accuracy=accuracy, resolution=resolution,
+                                       **{k: v for k, v in limits.items() if v is not None})
+    if refine is not None:
+        raise FeError("--refine applies to SOAPFILM (surface model) files; a string-model "
+                      "file's mesh is set by --resolution or --accuracy", path, 0, 0)
+    model, engine, quit_ = load_and_read(path, sets, out, progress, model=model)
     engine.by_commands = bool(quit_ or commands)
     if quit_:
         engine.judge_final_state()

@@ -1,0 +1,154 @@
+"""``lisfem run`` on a SOAPFILM file or a Surface Evolver dump: the solve
+(:func:`lisfem.evolver.solve_surface.run_surface_file`), its printed summary and its ``--json``.
+
+Reported values follow the string model's rule (:func:`lisfem.cli.output.reported`): with an
+accuracy target the best estimates (Richardson-extrapolated where the levels are asymptotic)
+with their errors; with levels but no target the finest mesh's values with their estimated
+errors; on the file's mesh alone (``--refine 0``) the mesh's values without an error (the
+discrete minimum of that mesh, not an estimate of the continuum one). Exit codes: 0 converged,
+3 not converged (the summary says which level failed and why).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from lisfem.model.numfmt import plain, with_error
+
+__all__ = ["reported", "summary_lines", "json_record", "run_surface"]
+
+
+def reported(run) -> dict:
+    """``energy``, ``energy_error``, ``pressures``, ``pressure_errors`` (body -> value) of a
+    :class:`~lisfem.evolver.solve_surface.SurfaceRun` (module docstring)."""
+    sol, est = run.solution, run.estimate
+    out = dict(energy=float(sol.energy), energy_error=None, pressures=dict(sol.pressures),
+               pressure_errors={})
+    if est is None or not sol.success:
+        return out
+    if est.accuracy is not None:
+        val, err, have = est.best, est.error, est.best_values
+    else:
+        val, err, have = est.value, est.finest_error, est.estimates
+    if "energy" in have:
+        out.update(energy=val("energy"), energy_error=err("energy"))
+    for b in list(out["pressures"]):
+        key = f"pressure_{b}"
+        if key in have:
+            out["pressures"][b] = val(key)
+            out["pressure_errors"][b] = err(key)
+    return out
+
+
+def _mode_text(run) -> str:
+    n = len(run.solution.levels)
+    if run.mode == "newton":
+        return "Newton on the file's mesh (no refinement)"
+    text = (f"{run.refinements} refinement(s) 1->4, {n} level(s) "
+            f"({' -> '.join(str(lv['facets']) for lv in run.solution.levels)} facets)")
+    if run.estimate is not None and run.estimate.accuracy is not None:
+        est = run.estimate
+        text += (f"; accuracy target {est.accuracy:g} " +
+                 ("met" if est.target_met else f"missed: {est.reason}"))
+    return text
+
+
+def summary_lines(run, name: str = "") -> list[str]:
+    """The printed summary: the mesh, the solve, the energy, each body's volume, target and
+    pressure, the true-minimum check and, for a dump, Surface Evolver's energy beside."""
+    sol, s, f = run.solution, run.solution.scene, run.file
+    rep = reported(run)
+    head = f"{name}: " if name else ""
+    L = [f"{head}surface model (SOAPFILM{', a dump' if f.dump else ''}), {s.n_facets} facets, "
+         f"{s.n_vertices} vertices, {s.n_edges} edges (the file: {run.start.n_facets} facets)"]
+    L.append(f"  solve         {_mode_text(run)}")
+    L.append(f"  solver        {sol.message} ({sol.nit} Newton iterations, residual "
+             f"{sol.residual:.2e}, volume error {sol.volume_error:.1e})")
+    for w in sol.warnings:
+        L.append(f"  warning       {w}")
+    L.append(f"  energy        {with_error(rep['energy'], rep['energy_error'])}"
+             + ("" if rep["energy"] == sol.energy else f"   (finest mesh {plain(sol.energy)})"))
+    if s.bodies:
+        L.append(f"  {'body':<12}  {'volume':>14}  {'target':>14}  pressure")
+        for b in s.bodies:
+            target = plain(b.target) if b.pressure is None else "(pressure)"
+            L.append(f"  {b.name:<12}  {plain(sol.volumes.get(b.name, float('nan'))):>14}  "
+                     f"{target:>14}  {with_error(rep['pressures'].get(b.name, 0.0), rep['pressure_errors'].get(b.name))}")
+    eig = sol.min_reduced_eigenvalue
+    if sol.success:
+        L.append("  minimum       " + ("not checked" if eig is None else
+                                       f"smallest reduced-Hessian eigenvalue {eig:.3e}"))
+    se = f.dump.get("total_energy") if f.dump else None
+    if se is not None:
+        L.append(f"  dump          Surface Evolver's energy of the file's mesh {plain(se)}; "
+                 f"lisfem's finest mesh minus it {sol.energy - se:.3e}")
+    return L
+
+
+def json_record(run, info: dict) -> dict:
+    """Every number of the run as a JSON-ready dict (``info``: source, input_sha256, ...)."""
+    sol, s, f = run.solution, run.solution.scene, run.file
+    rep = reported(run)
+    est = run.estimate
+    bodies = [dict(name=b.name, volume=sol.volumes.get(b.name), target=b.target,
+                   prescribed_pressure=b.pressure, pressure=rep["pressures"].get(b.name),
+                   pressure_error=rep["pressure_errors"].get(b.name),
+                   mesh_pressure=sol.pressures.get(b.name)) for b in s.bodies]
+    acc = None
+    if est is not None:
+        acc = dict(target=est.accuracy, met=bool(est.target_met) if est.accuracy is not None
+                   else None, reason=est.reason, tolerances=dict(est.targets),
+                   missed={k: dict(error=e, tolerance=t) for k, (e, t) in est.missed.items()},
+                   seconds=est.seconds, best_values=dict(est.best_values),
+                   best_errors=dict(est.best_errors),
+                   level_measures=[dict(m) for m in est.level_measures],
+                   level_errors=[dict(h["errors"]) for h in est.history])
+    return dict(
+        info, model="surface", dump=bool(f.dump),
+        dump_total_energy=f.dump.get("total_energy") if f.dump else None,
+        mode=run.mode, refinements=run.refinements, success=bool(sol.success),
+        status=int(sol.status), message=sol.message, nit=int(sol.nit),
+        residual=sol.residual, volume_error=sol.volume_error,
+        min_reduced_eigenvalue=sol.min_reduced_eigenvalue, warnings=list(sol.warnings),
+        facets=s.n_facets, vertices=s.n_vertices, edges=s.n_edges,
+        file_facets=run.start.n_facets,
+        energy=rep["energy"], energy_error=rep["energy_error"], mesh_energy=sol.energy,
+        bodies=bodies, levels=[dict(lv) for lv in sol.levels], accuracy=acc,
+        notes=list(run.notes))
+
+
+def run_surface(args, model, out) -> int:
+    """Solve one SOAPFILM file (``args`` of ``lisfem run``, ``model`` its SurfaceFile), print
+    the summary, write ``--json``; returns the exit code (0, 1 an output failed, 3 not
+    converged). ``--vtk``/``--plot``/``--sensitivity`` are refused before the solve."""
+    from lisfem.cli.output import json_target
+    from lisfem.evolver.errors import FeError
+    from lisfem.evolver.solve_file import run_file
+    from lisfem.io import export
+    for opt in ("vtk", "plot", "sensitivity"):
+        if getattr(args, opt, None):
+            raise FeError(f"--{opt} is not available for SOAPFILM (surface model) files yet",
+                          args.file, *model.model_at)
+    _, run = run_file(args.file, args.sets, args.commands, args.resolution, out=out,
+                      accuracy=args.accuracy, element=args.element,
+                      refine=getattr(args, "refine", None), model=model,
+                      max_edges=getattr(args, "max_edges", None),
+                      max_seconds=getattr(args, "max_seconds", None))
+    failed = False
+    if args.json:
+        info = dict(source=os.path.abspath(args.file),
+                    input_sha256=export.file_sha256(args.file), parameters=model.parameters,
+                    commands=args.commands)
+        try:
+            export.write_json(json_target(args), json_record(run, info))
+        except OSError as exc:
+            print(f"lisfem: --json {args.json}: cannot write ({exc.strerror})", file=sys.stderr)
+            failed = True
+    if not args.quiet:
+        for line in summary_lines(run, args.file):
+            print(line, file=out)
+    if not run.success:
+        print(f"lisfem: {args.file}: not converged: {run.solution.message}", file=sys.stderr)
+        return 3
+    return 1 if failed else 0

@@ -1,0 +1,176 @@
+"""Solving a SOAPFILM file (or a Surface Evolver dump): what ``lisfem run`` does with a surface.
+
+:func:`run_surface_file` takes the :class:`~lisfem.evolver.soapfilm.SurfaceFile` the reader
+built and solves its :class:`~lisfem.model.surface.Surface` with the surface drivers
+(:mod:`lisfem.solver.surface_driver`), the file's mesh being the coarsest level:
+
+* ``refine`` 0 (the default for a dump, whose mesh Surface Evolver already refined): Newton on
+  the file's mesh exactly (:func:`~lisfem.solver.surface_driver.newton`: no refinement, no
+  edge flip), so the energy is that mesh's true discrete minimum;
+* ``refine`` 1 (no estimate: one refinement gives two levels, fewer than Richardson with an
+  observed order needs): :func:`~lisfem.solver.surface_driver.minimize`, coarse to fine with
+  equiangulation;
+* ``refine`` K >= 2 (the default for a datafile: :data:`DEFAULT_REFINEMENTS`), or an
+  ``accuracy`` target: :func:`lisfem.accuracy.loop.solve_with_error` (levels by 1->4
+  refinement, Richardson in ``h^2``; with a target, refined on until it is met or a limit
+  stops it), so the energy and every pressure carry an estimated error.
+
+The READ section of a SOAPFILM file may hold only what does not change the problem: the
+display toggles a dump writes (:data:`NO_EFFECT_TOGGLES`) and ``gravity on|off`` (``off`` sets
+the gravity constant to 0, as Surface Evolver's toggle does). Any other top-level command, and
+a command script (``--commands``), is refused with its line (the command engine runs 2D scenes
+only); the file's procedure definitions are not run.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, replace
+
+from lisfem.evolver import commands as C
+from lisfem.evolver.errors import FeError
+
+log = logging.getLogger("lisfem.cli")
+
+__all__ = ["SurfaceRun", "run_surface_file", "prepare_surface", "default_refinements",
+           "DEFAULT_REFINEMENTS", "NO_EFFECT_TOGGLES"]
+
+#: 1->4 refinements of a datafile's mesh by default: three levels, the fewest that give a
+#: Richardson estimate with an observed order (a 24-facet cube ends at 384 facets)
+DEFAULT_REFINEMENTS = 2
+
+#: READ-section toggles of a dump that change nothing lisfem computes (display, recalculation)
+NO_EFFECT_TOGGLES = frozenset({"autorecalc", "gv_binary", "metric_conversion", "autodisplay",
+                               "autopop", "autochop", "quiet", "brightness"})
+
+
+@dataclass(frozen=True)
+class SurfaceRun:
+    """Result of :func:`run_surface_file`.
+
+    file         the :class:`~lisfem.evolver.soapfilm.SurfaceFile` read
+    start        the Surface solved from (after the READ section's toggles)
+    solution     the finest :class:`~lisfem.solver.solution.SurfaceSolution`
+    estimate     the :class:`~lisfem.accuracy.loop.ErrorEstimate` (None without: ``refine`` 0
+                 or 1 and no accuracy target)
+    mode         ``"newton"`` (the file's mesh only), ``"levels"`` (coarse to fine, no
+                 estimate) or ``"estimate"`` (:func:`lisfem.accuracy.loop.solve_with_error`)
+    refinements  the 1->4 refinements asked for
+    notes        what the READ section held without effect
+    """
+
+    file: object
+    start: object
+    solution: object
+    estimate: object
+    mode: str
+    refinements: int
+    notes: tuple = ()
+
+    @property
+    def success(self) -> bool:
+        return bool(self.solution.success)
+
+
+def default_refinements(model) -> int:
+    """0 for a dump (its mesh is already refined: solved as it is), else
+    :data:`DEFAULT_REFINEMENTS`."""
+    return 0 if model.dump else DEFAULT_REFINEMENTS
+
+
+def prepare_surface(model, commands=None):
+    """The Surface to solve, and the notes: the READ section applied (module docstring).
+
+    Raises FeError (with the command's line) for a command script or a READ-section command
+    that would change the problem."""
+    path = model.source
+    if commands:
+        raise FeError("--commands on a SOAPFILM (surface model) file are not supported yet: "
+                      "lisfem's command engine runs string-model scenes; run the file without "
+                      "--commands for the default surface solve", path, *model.model_at)
+    surface, notes = model.surface, []
+    for cmd in model.read_commands:
+        name = getattr(cmd, "name", "")
+        if isinstance(cmd, C.Toggle) and name == "gravity":
+            if not cmd.state and surface.gravity:
+                surface = replace(surface, gravity=0.0)
+            notes.append(f"line {cmd.line}: gravity {'on' if cmd.state else 'off'}")
+            continue
+        if name in NO_EFFECT_TOGGLES and isinstance(cmd, (C.Toggle, C.Unsupported)):
+            notes.append(f"line {cmd.line}: {name} (no effect on the solve)")
+            continue
+        raise FeError(f"the READ section's command {name or type(cmd).__name__!r} is not run "
+                      "by lisfem on a SOAPFILM file (only display toggles and gravity on|off "
+                      "are accepted there): the problem it would set up cannot be solved as "
+                      "written", path, getattr(cmd, "line", 0), getattr(cmd, "col", 0))
+    return surface, tuple(notes)
+
+
+def run_surface_file(model, *, commands=None, refine: int | None = None, accuracy=None,
+                     resolution=None, max_edges: int | None = None,
+                     max_seconds: float | None = None, options=None) -> SurfaceRun:
+    """Solve a SOAPFILM file's surface coarse to fine (module docstring).
+
+    Parameters
+    ----------
+    model : SurfaceFile
+        The file read (:func:`lisfem.evolver.datafile.load_datafile`).
+    commands : str, optional
+        Refused (FeError): the command engine does not run surfaces yet.
+    refine : int, optional
+        1->4 refinements after the file's mesh (default :func:`default_refinements`).
+    accuracy : float, optional
+        A relative target for the energy and every pressure (refines on beyond ``refine``).
+    resolution : int, optional
+        Refused (FeError): edges per curve mean nothing for a triangulated surface.
+    max_edges, max_seconds : optional
+        Limits of an accuracy target.
+    options : SolverOptions, optional
+        The Newton options.
+
+    Returns
+    -------
+    SurfaceRun
+
+    Raises
+    ------
+    FeError
+        ``--commands``, ``--resolution``, a negative ``refine``, a READ-section command that
+        changes the problem, or what the surface assembly does not implement yet (walls,
+        constraint CONTENT integrals: :class:`~lisfem.assembly.surface_problem.SurfaceProblem`),
+        each naming the file.
+    """
+    from lisfem.solver import surface_driver
+
+    if resolution is not None:
+        raise FeError("--resolution (edges per curve) applies to string-model files; refine a "
+                      "SOAPFILM file's mesh with --refine K (K 1->4 refinements)",
+                      model.source, *model.model_at)
+    k = default_refinements(model) if refine is None else int(refine)
+    if k < 0:
+        raise FeError(f"--refine must be >= 0, not {k}", model.source, *model.model_at)
+    surface, notes = prepare_surface(model, commands)
+    from lisfem.assembly.surface_problem import SurfaceProblem
+    try:                       # what the assembly cannot do yet: refused before any solve
+        SurfaceProblem(surface)
+    except (NotImplementedError, ValueError) as exc:
+        raise FeError(f"the surface cannot be solved by lisfem yet: {exc}", model.source,
+                      *model.model_at) from None
+    if accuracy is not None or k >= 2:
+        from lisfem.accuracy.loop import solve_with_error
+        start = replace(surface, metadata={**surface.metadata, "refinements": k})
+        log.info("surface solve: %d refinements%s", k,
+                 f", then on until the estimated errors are below {accuracy:g} relative"
+                 if accuracy is not None else "")
+        kw = {} if accuracy is None else {k_: v for k_, v in
+                                           (("max_edges", max_edges),
+                                            ("max_seconds", max_seconds)) if v is not None}
+        est = solve_with_error(start, accuracy=accuracy, solver=options, **kw)
+        return SurfaceRun(model, surface, est.solution, est, "estimate", k, notes)
+    if k == 0:
+        log.info("surface solve: Newton on the file's mesh (%d facets)", surface.n_facets)
+        sol = surface_driver.newton(surface, options=options)
+        return SurfaceRun(model, surface, sol, None, "newton", 0, notes)
+    log.info("surface solve: %d refinement(s), no error estimate", k)
+    sol = surface_driver.minimize(surface, options=options, refinements=k)
+    return SurfaceRun(model, surface, sol, None, "levels", k, notes)
