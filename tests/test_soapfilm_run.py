@@ -1,0 +1,157 @@
+"""``lisfem run`` on SOAPFILM files and Surface Evolver dumps (lisfem/evolver/solve_surface.py,
+lisfem/cli/surface_run.py): the dumps' energies through the solver's assembly, Newton on a dump's
+mesh against Surface Evolver's energy, coarse to fine on cube.fe and mound.fe against the exact
+sphere and hemisphere, the exit rule and the refusals.
+
+Independent references: the dumps' ``Total energy`` (Surface Evolver 2.70,
+tests/fe_files/soapfilm/README.md); the NumPy integrals of lisfem/model/surface_integrals.py;
+the exact sphere of volume 1 (cube.fe) and the 90-degree hemisphere of volume 1 (mound.fe, no
+gravity).
+"""
+
+import functools
+import json
+import math
+
+import pytest
+
+from helpers import ROOT, run_cli
+from lisfem.assembly.surface_problem import SurfaceProblem
+from lisfem.evolver.datafile import load_datafile
+from lisfem.evolver.errors import FeError
+from lisfem.evolver.solve_surface import run_surface_file
+from lisfem.model import surface_integrals as SI
+
+SOAP = ROOT / "tests" / "fe_files" / "soapfilm"
+
+#: the sphere of volume 1: area and pressure (tension 1)
+R_SPHERE = (3 / (4 * math.pi)) ** (1 / 3)
+SPHERE_AREA, SPHERE_PRESSURE = 4 * math.pi * R_SPHERE ** 2, 2 / R_SPHERE
+#: the hemisphere of volume 1 on the plane at 90 degrees (mound.fe, WALLT = 0)
+R_HEMI = (3 / (2 * math.pi)) ** (1 / 3)
+HEMI_ENERGY, HEMI_PRESSURE = 2 * math.pi * R_HEMI ** 2, 2 / R_HEMI
+
+
+@pytest.mark.parametrize("dump", ["mound_gogo.dmp", "mound_gogo2.dmp", "cube_gogo.dmp"])
+def test_the_assembly_gives_the_dumps_total_energy_and_volume(dump):
+    # the solver's JAX assembly at the dump's very vertices: Surface Evolver's Total energy
+    # (14 digits printed) and /*actual*/ volume; measured 2e-15 relative. 1e-10 leaves room for
+    # the round-off perturbation mode and is still far below any term's size (the contact
+    # energy of mound_gogo2 is -2.85)
+    m = load_datafile(SOAP / dump)
+    s = m.surface
+    energy, vols = SurfaceProblem(s).values(s.vertices, all_bodies=True)
+    assert energy == pytest.approx(m.dump["total_energy"], rel=1e-10, abs=0)
+    assert vols[0] == pytest.approx(m.dump["actual_volumes"][0], rel=1e-10, abs=0)
+    assert energy == pytest.approx(SI.energy(s), rel=1e-10, abs=0)
+
+
+@pytest.mark.parametrize("dump, margin", [("mound_gogo.dmp", 1.6e-3),
+                                          ("mound_gogo2.dmp", 6.0e-4)])
+def test_newton_on_a_dumps_mesh_ends_below_surface_evolvers_energy(dump, margin):
+    # lisfem run of the dump: Newton on that mesh only (388 facets, no refinement, no flip)
+    # ends at the mesh's minimum, below Surface Evolver's gogo/gogo2 state (measured 1.67e-3
+    # and 6.35e-4 below: Surface Evolver's script stops after its last g 5 and hessian steps)
+    m = load_datafile(SOAP / dump)
+    run = run_surface_file(m)
+    sol = run.solution
+    assert run.mode == "newton" and sol.success and not sol.warnings
+    assert sol.scene.n_facets == m.surface.n_facets == 388
+    assert (sol.scene.facet_edges == m.surface.facet_edges).all()
+    se = m.dump["total_energy"]
+    assert sol.energy < se - margin
+    # the energy reported is the NumPy energy of the final vertices, at the target volume
+    assert sol.energy == pytest.approx(SI.energy(sol.scene), rel=1e-12, abs=0)
+    assert SI.body_volumes(sol.scene)[0] == pytest.approx(1.0, rel=1e-10, abs=0)
+
+
+def test_lisfem_run_of_a_dump_prints_and_writes_every_number(tmp_path):
+    out = tmp_path / "m.json"
+    code, text, err = run_cli(["run", str(SOAP / "mound_gogo2.dmp"), "--json", str(out)])
+    assert code == 0, err
+    assert "surface model (SOAPFILM, a dump), 388 facets" in text
+    assert "Newton on the file's mesh (no refinement)" in text
+    assert "Surface Evolver's energy of the file's mesh" in text
+    rec = json.loads(out.read_text())
+    assert rec["model"] == "surface" and rec["mode"] == "newton" and rec["success"]
+    assert rec["facets"] == 388 and rec["refinements"] == 0 and rec["energy_error"] is None
+    assert rec["energy"] < rec["dump_total_energy"] - 6.0e-4
+    assert rec["bodies"][0]["volume"] == pytest.approx(1.0, rel=1e-10, abs=0)
+    assert rec["parameters"]["angle"] == 45
+
+
+def test_cube_coarse_to_fine_brackets_the_sphere_with_its_error_bars(tmp_path):
+    # the default for a datafile: 2 refinements, 24 -> 96 -> 384 facets, with Richardson
+    # estimates of the finest mesh's error; measured: energy error 1.62e-2 estimated 2.08e-2,
+    # pressure error 1.08e-2 estimated 1.38e-2: each estimate bounds the error by at most 2x
+    out = tmp_path / "c.json"
+    code, text, err = run_cli(["run", str(SOAP / "cube.fe"), "--json", str(out)])
+    assert code == 0, err
+    rec = json.loads(out.read_text())
+    assert rec["mode"] == "estimate" and [lv["facets"] for lv in rec["levels"]] == [24, 96, 384]
+    e_err = abs(rec["energy"] - SPHERE_AREA)
+    assert e_err <= rec["energy_error"] <= 2 * e_err
+    b = rec["bodies"][0]
+    p_err = abs(b["pressure"] - SPHERE_PRESSURE)
+    assert p_err <= b["pressure_error"] <= 2 * p_err
+    assert rec["min_reduced_eigenvalue"] > 0 and not rec["warnings"]
+    assert "energy" in text and "±" in text and "body1" in text
+
+
+def test_mound_coarse_to_fine_brackets_the_hemisphere():
+    # 90 degrees, no gravity: a hemisphere of volume 1; measured: energy error 1.00e-2
+    # estimated 1.4e-2, pressure error 6.7e-3 estimated 8.9e-3
+    m = load_datafile(SOAP / "mound.fe")
+    run = run_surface_file(m)
+    assert run.mode == "estimate" and run.success and len(run.solution.levels) == 3
+    est = run.estimate
+    e_err = abs(est.value("energy") - HEMI_ENERGY)
+    assert e_err <= est.finest_error("energy") <= 2 * e_err
+    p_err = abs(est.value("pressure_body1") - HEMI_PRESSURE)
+    assert p_err <= est.finest_error("pressure_body1") <= 2 * p_err
+
+
+def test_a_solve_that_does_not_converge_exits_3(monkeypatch):
+    from lisfem.solver import surface_driver
+    monkeypatch.setattr(surface_driver, "newton",
+                        functools.partial(surface_driver.newton, max_iter=1))
+    code, text, err = run_cli(["run", str(SOAP / "mound_gogo.dmp")])
+    assert code == 3 and "not converged" in err
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--commands", "gogo"], "--commands on a SOAPFILM"),
+    (["--resolution", "8"], "--resolution (edges per curve) applies to string-model files"),
+    (["--element", "arc"], "a SOAPFILM file has flat triangular facets"),
+    (["--vtk", "x.vtu"], "--vtk is not available for SOAPFILM"),
+])
+def test_what_a_surface_run_does_not_take_is_refused_with_the_file(argv, words, tmp_path,
+                                                                    monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run_cli(["run", str(SOAP / "cube.fe"), *argv])
+    assert code in (1, 2) and words in err and "cube.fe" in err and "Traceback" not in err
+
+
+def test_refine_is_refused_on_a_string_model_file():
+    code, _, err = run_cli(["run", str(ROOT / "tests" / "fe_files" / "bubble.fe"),
+                            "--refine", "1"])
+    assert code == 1 and "--refine applies to SOAPFILM" in err
+
+
+def test_a_read_section_command_that_changes_the_problem_is_refused(tmp_path):
+    text = (SOAP / "mound.fe").read_text().replace("read\n", "read\nangle := 45\n", 1)
+    path = tmp_path / "mound45.fe"
+    path.write_text(text)
+    with pytest.raises(FeError) as info:
+        run_surface_file(load_datafile(path))
+    assert "the READ section's command" in info.value.message
+    assert info.value.line == text.splitlines().index("angle := 45") + 1
+
+
+def test_a_dumps_display_toggles_are_accepted_and_noted():
+    m = load_datafile(SOAP / "cube_gogo.dmp")
+    from lisfem.evolver.solve_surface import prepare_surface
+    surface, notes = prepare_surface(m)
+    assert surface.gravity == 0 and surface.n_facets == m.surface.n_facets
+    assert any("gravity off" in n for n in notes) and any("autorecalc" in n for n in notes)
