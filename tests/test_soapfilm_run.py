@@ -121,7 +121,7 @@ def test_a_solve_that_does_not_converge_exits_3(monkeypatch):
 
 
 @pytest.mark.parametrize("argv, words", [
-    (["--commands", "gogo"], "--commands on a SOAPFILM"),
+    (["--commands", "g 2; l 0.1"], "'l' (refine long edges) is not supported on a surface"),
     (["--resolution", "8"], "--resolution (edges per curve) applies to string-model files"),
     (["--element", "arc"], "a SOAPFILM file has flat triangular facets"),
     (["--vtk", "x.vtu"], "--vtk is not available for SOAPFILM"),
@@ -155,3 +155,59 @@ def test_a_dumps_display_toggles_are_accepted_and_noted():
     surface, notes = prepare_surface(m)
     assert surface.gravity == 0 and surface.n_facets == m.surface.n_facets
     assert any("gravity off" in n for n in notes) and any("autorecalc" in n for n in notes)
+
+
+# --- command scripts on a surface (lisfem/evolver/surface_engine.py) ----------------------------
+
+@pytest.mark.slow
+@pytest.mark.parametrize("script, dump", [("gogo", "mound_gogo.dmp"),
+                                          ("gogo2", "mound_gogo2.dmp")])
+def test_mounds_scripts_end_at_the_minimum_of_surface_evolvers_own_mesh(script, dump, tmp_path):
+    # mound.fe's gogo (re; g 5; r; g 5; r; g 5; hessian; hessian) and gogo2 (angle := 45, V
+    # between the steps) make Surface Evolver's mesh (388 facets, 214 vertices, 600 edges);
+    # lisfem's final state is the discrete minimum of that mesh: Newton on Surface Evolver's
+    # dump of the same script gives the same energy (measured to 1e-13 relative; both solves
+    # converge to the solver's tolerance, noise floor 1e-10), below Surface Evolver's own
+    out = tmp_path / "s.json"
+    code, text, err = run_cli(["run", str(SOAP / "mound.fe"), "--commands", script,
+                               "--json", str(out)])
+    assert code == 0, err
+    rec = json.loads(out.read_text())
+    assert rec["mode"] == "commands" and rec["success"] and rec["verdict"] is None
+    assert (rec["facets"], rec["vertices"], rec["edges"]) == (388, 214, 600)
+    m = load_datafile(SOAP / dump)
+    on_dump = run_surface_file(m).solution.energy
+    assert rec["energy"] == pytest.approx(on_dump, rel=1e-9, abs=0)
+    assert rec["energy"] < m.dump["total_energy"]
+    assert rec["bodies"][0]["volume"] == pytest.approx(1.0, rel=1e-10, abs=0)
+    assert rec["parameters"]["angle"] == 90          # the file's value; the script set 45
+
+
+def test_cubes_gogo_ends_below_surface_evolvers_energy():
+    # cube.fe's gogo (g 5; r; g 5; hessian; r; g 5; hessian): 384 facets; Surface Evolver's
+    # state after it (cube_gogo.dmp) has 4.85445981; lisfem's is the discrete minimum of its
+    # mesh (measured 4.8521523, 2.3e-3 below), a true minimum (reduced Hessian positive)
+    m = load_datafile(SOAP / "cube.fe")
+    run = run_surface_file(m, commands="gogo")
+    assert run.success and run.final.n_facets == 384
+    se = load_datafile(SOAP / "cube_gogo.dmp").dump["total_energy"]
+    assert SI.energy(run.final) < se - 2.0e-3
+    assert run.solution.min_reduced_eigenvalue > 0
+    assert SI.energy(run.final) == pytest.approx(run.solution.energy, rel=1e-12, abs=0)
+
+
+def test_a_script_that_changes_the_mesh_after_its_last_solve_exits_3():
+    code, text, err = run_cli(["run", str(SOAP / "cube.fe"), "--commands", "g 20; r"])
+    assert code == 3
+    assert "the state changed (r) after the last solve (g 20)" in err
+    assert "not an equilibrium" in text
+
+
+def test_the_mesh_commands_run_on_a_surface_and_a_final_solve_converges():
+    # u, t, w, V, refine edges where on_constraint: each changes the mesh (t and w with bounds
+    # that collapse some edges of the refined mound), the final g converges on the new mesh
+    m = load_datafile(SOAP / "mound.fe")
+    run = run_surface_file(m, commands="re; g 10; r; g 10; u; t 0.05; w 0.002; V; g 20")
+    assert run.success, run.verdict
+    assert run.final.n_facets < 4 * 84
+    assert SI.energy(run.final) == pytest.approx(run.solution.energy, rel=1e-12, abs=0)

@@ -23,8 +23,15 @@ def reported(run) -> dict:
     """``energy``, ``energy_error``, ``pressures``, ``pressure_errors`` (body -> value) of a
     :class:`~lisfem.evolver.solve_surface.SurfaceRun` (module docstring)."""
     sol, est = run.solution, run.estimate
+    if run.final is not None:        # after --commands: the final state's own values (NumPy)
+        from lisfem.model import surface_integrals
+        pressures = dict(sol.pressures) if sol is not None else {}
+        return dict(energy=surface_integrals.energy(run.final), energy_error=None,
+                    pressures=pressures, pressure_errors={},
+                    volumes=dict(zip((b.name for b in run.final.bodies),
+                                     surface_integrals.body_volumes(run.final).tolist())))
     out = dict(energy=float(sol.energy), energy_error=None, pressures=dict(sol.pressures),
-               pressure_errors={})
+               pressure_errors={}, volumes=dict(sol.volumes))
     if est is None or not sol.success:
         return out
     if est.accuracy is not None:
@@ -42,6 +49,8 @@ def reported(run) -> dict:
 
 
 def _mode_text(run) -> str:
+    if run.mode == "commands":
+        return "the commands (--commands)"
     n = len(run.solution.levels)
     if run.mode == "newton":
         return "Newton on the file's mesh (no refinement)"
@@ -57,44 +66,52 @@ def _mode_text(run) -> str:
 def summary_lines(run, name: str = "") -> list[str]:
     """The printed summary: the mesh, the solve, the energy, each body's volume, target and
     pressure, the true-minimum check and, for a dump, Surface Evolver's energy beside."""
-    sol, s, f = run.solution, run.solution.scene, run.file
+    sol, f = run.solution, run.file
+    s = run.final if run.final is not None else sol.scene
     rep = reported(run)
     head = f"{name}: " if name else ""
     L = [f"{head}surface model (SOAPFILM{', a dump' if f.dump else ''}), {s.n_facets} facets, "
          f"{s.n_vertices} vertices, {s.n_edges} edges (the file: {run.start.n_facets} facets)"]
     L.append(f"  solve         {_mode_text(run)}")
-    L.append(f"  solver        {sol.message} ({sol.nit} Newton iterations, residual "
-             f"{sol.residual:.2e}, volume error {sol.volume_error:.1e})")
-    for w in sol.warnings:
-        L.append(f"  warning       {w}")
+    if sol is not None:
+        nit = run.nit if run.nit is not None else sol.nit
+        L.append(f"  solver        {sol.message} ({nit} Newton iterations, residual "
+                 f"{sol.residual:.2e}, volume error {sol.volume_error:.1e})")
+        for w in sol.warnings:
+            L.append(f"  warning       {w}")
+    if run.verdict:
+        L.append(f"  final state   not an equilibrium: {run.verdict}")
     L.append(f"  energy        {with_error(rep['energy'], rep['energy_error'])}"
-             + ("" if rep["energy"] == sol.energy else f"   (finest mesh {plain(sol.energy)})"))
+             + ("" if sol is None or rep["energy"] == sol.energy or run.final is not None
+       else f"   (finest mesh {plain(sol.energy)})"))
     if s.bodies:
         L.append(f"  {'body':<12}  {'volume':>14}  {'target':>14}  pressure")
         for b in s.bodies:
             target = plain(b.target) if b.pressure is None else "(pressure)"
-            L.append(f"  {b.name:<12}  {plain(sol.volumes.get(b.name, float('nan'))):>14}  "
+            L.append(f"  {b.name:<12}  {plain(rep['volumes'].get(b.name, float('nan'))):>14}  "
                      f"{target:>14}  {with_error(rep['pressures'].get(b.name, 0.0), rep['pressure_errors'].get(b.name))}")
-    eig = sol.min_reduced_eigenvalue
-    if sol.success:
+    eig = sol.min_reduced_eigenvalue if sol is not None else None
+    if run.success:
         L.append("  minimum       " + ("not checked" if eig is None else
                                        f"smallest reduced-Hessian eigenvalue {eig:.3e}"))
     se = f.dump.get("total_energy") if f.dump else None
     if se is not None:
         L.append(f"  dump          Surface Evolver's energy of the file's mesh {plain(se)}; "
-                 f"lisfem's finest mesh minus it {sol.energy - se:.3e}")
+                 f"lisfem's minus it {rep['energy'] - se:.3e}")
     return L
 
 
 def json_record(run, info: dict) -> dict:
     """Every number of the run as a JSON-ready dict (``info``: source, input_sha256, ...)."""
-    sol, s, f = run.solution, run.solution.scene, run.file
+    sol, f = run.solution, run.file
+    s = run.final if run.final is not None else sol.scene
     rep = reported(run)
     est = run.estimate
-    bodies = [dict(name=b.name, volume=sol.volumes.get(b.name), target=b.target,
+    bodies = [dict(name=b.name, volume=rep["volumes"].get(b.name), target=b.target,
                    prescribed_pressure=b.pressure, pressure=rep["pressures"].get(b.name),
                    pressure_error=rep["pressure_errors"].get(b.name),
-                   mesh_pressure=sol.pressures.get(b.name)) for b in s.bodies]
+                   mesh_pressure=sol.pressures.get(b.name) if sol is not None else None)
+              for b in s.bodies]
     acc = None
     if est is not None:
         acc = dict(target=est.accuracy, met=bool(est.target_met) if est.accuracy is not None
@@ -107,14 +124,17 @@ def json_record(run, info: dict) -> dict:
     return dict(
         info, model="surface", dump=bool(f.dump),
         dump_total_energy=f.dump.get("total_energy") if f.dump else None,
-        mode=run.mode, refinements=run.refinements, success=bool(sol.success),
-        status=int(sol.status), message=sol.message, nit=int(sol.nit),
-        residual=sol.residual, volume_error=sol.volume_error,
-        min_reduced_eigenvalue=sol.min_reduced_eigenvalue, warnings=list(sol.warnings),
+        mode=run.mode, refinements=run.refinements, success=run.success,
+        verdict=run.verdict, **({} if sol is None else dict(
+            status=int(sol.status), message=sol.message,
+            nit=int(run.nit if run.nit is not None else sol.nit),
+            residual=sol.residual, volume_error=sol.volume_error,
+            min_reduced_eigenvalue=sol.min_reduced_eigenvalue, warnings=list(sol.warnings))),
         facets=s.n_facets, vertices=s.n_vertices, edges=s.n_edges,
         file_facets=run.start.n_facets,
-        energy=rep["energy"], energy_error=rep["energy_error"], mesh_energy=sol.energy,
-        bodies=bodies, levels=[dict(lv) for lv in sol.levels], accuracy=acc,
+        energy=rep["energy"], energy_error=rep["energy_error"],
+        mesh_energy=sol.energy if sol is not None else None, bodies=bodies,
+        levels=[dict(lv) for lv in sol.levels] if sol is not None else [], accuracy=acc,
         notes=list(run.notes))
 
 
@@ -126,7 +146,7 @@ def run_surface(args, model, out) -> int:
     from lisfem.evolver.errors import FeError
     from lisfem.evolver.solve_file import run_file
     from lisfem.io import export
-    for opt in ("vtk", "plot", "sensitivity"):
+    for opt in ("vtk", "plot", "sensitivity"):   # refused before any solve
         if getattr(args, opt, None):
             raise FeError(f"--{opt} is not available for SOAPFILM (surface model) files yet",
                           args.file, *model.model_at)
@@ -149,6 +169,7 @@ def run_surface(args, model, out) -> int:
         for line in summary_lines(run, args.file):
             print(line, file=out)
     if not run.success:
-        print(f"lisfem: {args.file}: not converged: {run.solution.message}", file=sys.stderr)
+        why = run.verdict or run.solution.message
+        print(f"lisfem: {args.file}: not converged: {why}", file=sys.stderr)
         return 3
     return 1 if failed else 0

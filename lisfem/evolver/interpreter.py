@@ -16,7 +16,10 @@ text, or a list of AST nodes from :func:`~lisfem.evolver.commands.parse_commands
     total_energy          attribute, property or method
     volume(body), pressure(body), target(body), set_target(body, value)
     optional: toggle(name, state), set_parameter(name, value), equiangulate() (``u``),
-              recalc(), and any attribute named in an expression (``total_length`` ...)
+              recalc(), and any attribute named in an expression (``total_length`` ...);
+              a surface engine (:mod:`lisfem.evolver.surface_engine`) also
+              refine_edges_on_constraint(key) (``refine edges where on_constraint N``) and
+              remove_thin(area) (``w area``), refused on the string model's engine
 
 Body arguments are lisfem body names ("body1"), mapped from SE numbers through ``body_ids``.
 Output (``print``, ``printf``, ``v``) goes to ``out``; toggles without meaning in lisfem are noted
@@ -186,12 +189,39 @@ class _Context:
                 self.run(c.then)
             elif c.other is not None:
                 self.run(c.other)
+        elif isinstance(c, C.Unsupported) and self.surface_command(c):
+            pass
         elif isinstance(c, C.Unsupported):
             what = UNSUPPORTED_WHAT.get(c.name)
             raise FeError(f"command {c.name!r}{f' ({what})' if what else ''} is not "
                           f"supported by lisfem", c.path or self.path, c.line, c.col)
         else:
             raise FeError(f"cannot run {type(c).__name__}", self.path, c.line, c.col)
+
+    def surface_command(self, c: C.Unsupported) -> bool:
+        """The commands only a surface engine runs (:mod:`lisfem.evolver.surface_engine`):
+        ``refine edges where on_constraint N`` and ``w AREA``; True if run."""
+        e = self.engine
+        if c.name == "refine" and hasattr(e, "refine_edges_on_constraint"):
+            from lisfem.evolver.surface_engine import REFINE_ON_CONSTRAINT
+            m = REFINE_ON_CONSTRAINT.match(c.text or "")
+            if m:
+                key = m.group(1)
+                try:
+                    key = int(float(key))
+                except ValueError:
+                    pass
+                e.refine_edges_on_constraint(key, c.line, c.col)
+                return True
+        if c.name == "w" and hasattr(e, "remove_thin"):
+            try:
+                area = float(c.text)
+            except (TypeError, ValueError):
+                raise FeError(f"'w' needs a facet area, e.g. 'w 0.001', not {c.text!r}",
+                              c.path or self.path, c.line, c.col) from None
+            e.remove_thin(area)
+            return True
+        return False
 
     def builtin(self, c: C.Builtin):
         e = self.engine

@@ -127,7 +127,7 @@ def run_file(path, sets=None, commands=None, resolution=None, out=None, progress
         if element:
             raise FeError(f"--element {element} applies to string-model curves; a SOAPFILM "
                           "file has flat triangular facets", path, *model.model_at)
-        return model, run_surface_file(model, commands=commands, refine=refine,
+        return model, run_surface_file(model, commands=commands, refine=refine, out=out,
                                        accuracy=accuracy, resolution=resolution,
                                        **{k: v for k, v in limits.items() if v is not None})
     if refine is not None:

@@ -17,9 +17,10 @@ built and solves its :class:`~lisfem.model.surface.Surface` with the surface dri
 
 The READ section of a SOAPFILM file may hold only what does not change the problem: the
 display toggles a dump writes (:data:`NO_EFFECT_TOGGLES`) and ``gravity on|off`` (``off`` sets
-the gravity constant to 0, as Surface Evolver's toggle does). Any other top-level command, and
-a command script (``--commands``), is refused with its line (the command engine runs 2D scenes
-only); the file's procedure definitions are not run.
+the gravity constant to 0, as Surface Evolver's toggle does). Any other top-level command is
+refused with its line. ``--commands`` runs a script on a
+:class:`~lisfem.evolver.surface_engine.SurfaceEngine` instead of the default solve (the exit
+rule: its final state must be a converged solve, nothing changed after it).
 """
 
 from __future__ import annotations
@@ -56,7 +57,12 @@ class SurfaceRun:
     mode         ``"newton"`` (the file's mesh only), ``"levels"`` (coarse to fine, no
                  estimate) or ``"estimate"`` (:func:`lisfem.accuracy.loop.solve_with_error`)
     refinements  the 1->4 refinements asked for
-    notes        what the READ section held without effect
+    notes        what the READ section held without effect (and a script's toggles)
+    verdict      after ``--commands``: why the final state is not a converged equilibrium
+                 (None if it is: :meth:`~lisfem.evolver.surface_engine.SurfaceEngine.judge_final_state`)
+    final        after ``--commands``: the engine's final Surface (else None)
+    nit          after ``--commands``: the script's Newton iterations, all solves (else None:
+                 ``solution.nit``)
     """
 
     file: object
@@ -66,10 +72,13 @@ class SurfaceRun:
     mode: str
     refinements: int
     notes: tuple = ()
+    verdict: str | None = None
+    final: object = None
+    nit: int | None = None
 
     @property
     def success(self) -> bool:
-        return bool(self.solution.success)
+        return self.solution is not None and bool(self.solution.success) and not self.verdict
 
 
 def default_refinements(model) -> int:
@@ -81,13 +90,9 @@ def default_refinements(model) -> int:
 def prepare_surface(model, commands=None):
     """The Surface to solve, and the notes: the READ section applied (module docstring).
 
-    Raises FeError (with the command's line) for a command script or a READ-section command
-    that would change the problem."""
+    Raises FeError (with the command's line) for a READ-section command that would change the
+    problem (``commands`` is not looked at: kept for the callers' signature)."""
     path = model.source
-    if commands:
-        raise FeError("--commands on a SOAPFILM (surface model) file are not supported yet: "
-                      "lisfem's command engine runs string-model scenes; run the file without "
-                      "--commands for the default surface solve", path, *model.model_at)
     surface, notes = model.surface, []
     for cmd in model.read_commands:
         name = getattr(cmd, "name", "")
@@ -108,7 +113,7 @@ def prepare_surface(model, commands=None):
 
 def run_surface_file(model, *, commands=None, refine: int | None = None, accuracy=None,
                      resolution=None, max_edges: int | None = None,
-                     max_seconds: float | None = None, options=None) -> SurfaceRun:
+                     max_seconds: float | None = None, options=None, out=None) -> SurfaceRun:
     """Solve a SOAPFILM file's surface coarse to fine (module docstring).
 
     Parameters
@@ -116,7 +121,9 @@ def run_surface_file(model, *, commands=None, refine: int | None = None, accurac
     model : SurfaceFile
         The file read (:func:`lisfem.evolver.datafile.load_datafile`).
     commands : str, optional
-        Refused (FeError): the command engine does not run surfaces yet.
+        Surface Evolver commands run instead of the default solve, on a
+        :class:`~lisfem.evolver.surface_engine.SurfaceEngine` (output of ``print`` and the like
+        to ``out``); ``refine`` and ``accuracy`` do not apply then.
     refine : int, optional
         1->4 refinements after the file's mesh (default :func:`default_refinements`).
     accuracy : float, optional
@@ -156,6 +163,17 @@ def run_surface_file(model, *, commands=None, refine: int | None = None, accurac
     except (NotImplementedError, ValueError) as exc:
         raise FeError(f"the surface cannot be solved by lisfem yet: {exc}", model.source,
                       *model.model_at) from None
+    if commands:
+        import sys
+        from lisfem.evolver.interpreter import execute
+        from lisfem.evolver.surface_engine import SurfaceEngine
+        engine = SurfaceEngine(model, surface, options=options)
+        log.info("running the commands %r on the surface", commands)
+        execute(model, commands, engine, out if out is not None else sys.stdout)
+        why = engine.judge_final_state()
+        return SurfaceRun(model, surface, engine.solution, None, "commands", 0,
+                          notes + tuple(engine.notes), verdict=why, final=engine.surface,
+                          nit=engine.nit)
     if accuracy is not None or k >= 2:
         from lisfem.accuracy.loop import solve_with_error
         start = replace(surface, metadata={**surface.metadata, "refinements": k})
