@@ -166,8 +166,9 @@ def test_mounds_scripts_end_at_the_minimum_of_surface_evolvers_own_mesh(script, 
     # mound.fe's gogo (re; g 5; r; g 5; r; g 5; hessian; hessian) and gogo2 (angle := 45, V
     # between the steps) make Surface Evolver's mesh (388 facets, 214 vertices, 600 edges);
     # lisfem's final state is the discrete minimum of that mesh: Newton on Surface Evolver's
-    # dump of the same script gives the same energy (measured to 1e-13 relative; both solves
-    # converge to the solver's tolerance, noise floor 1e-10), below Surface Evolver's own
+    # dump of the same script gives the same energy (measured: 1e-16 relative; the tolerance
+    # is the solver's noise floor, 1e-10 relative: each solve stops at its own residual),
+    # below Surface Evolver's own
     out = tmp_path / "s.json"
     code, text, err = run_cli(["run", str(SOAP / "mound.fe"), "--commands", script,
                                "--json", str(out)])
@@ -177,7 +178,7 @@ def test_mounds_scripts_end_at_the_minimum_of_surface_evolvers_own_mesh(script, 
     assert (rec["facets"], rec["vertices"], rec["edges"]) == (388, 214, 600)
     m = load_datafile(SOAP / dump)
     on_dump = run_surface_file(m).solution.energy
-    assert rec["energy"] == pytest.approx(on_dump, rel=1e-9, abs=0)
+    assert rec["energy"] == pytest.approx(on_dump, rel=1e-10, abs=0)
     assert rec["energy"] < m.dump["total_energy"]
     assert rec["bodies"][0]["volume"] == pytest.approx(1.0, rel=1e-10, abs=0)
     assert rec["parameters"]["angle"] == 90          # the file's value; the script set 45
