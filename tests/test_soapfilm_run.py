@@ -212,3 +212,22 @@ def test_the_mesh_commands_run_on_a_surface_and_a_final_solve_converges():
     assert run.success, run.verdict
     assert run.final.n_facets < 4 * 84
     assert SI.energy(run.final) == pytest.approx(run.solution.energy, rel=1e-12, abs=0)
+
+
+def test_an_accuracy_target_reports_the_extrapolated_sphere_with_its_error(tmp_path):
+    # --accuracy 3e-3 on cube.fe: met by the three levels' Richardson extrapolation; measured:
+    # energy 4.83555 (error 4.2e-4, estimated 1.6e-3), pressure 3.22370 (error 2.8e-4,
+    # estimated 1.05e-3): each estimate bounds its error within 5x
+    out = tmp_path / "a.json"
+    code, text, err = run_cli(["run", str(SOAP / "cube.fe"), "--accuracy", "3e-3",
+                               "--json", str(out)])
+    assert code == 0, err
+    rec = json.loads(out.read_text())
+    assert rec["accuracy"]["met"] and rec["accuracy"]["target"] == 3e-3
+    e_err = abs(rec["energy"] - SPHERE_AREA)
+    assert e_err <= rec["energy_error"] <= 5 * e_err
+    assert rec["energy_error"] <= 3e-3 * rec["energy"]
+    b = rec["bodies"][0]
+    p_err = abs(b["pressure"] - SPHERE_PRESSURE)
+    assert p_err <= b["pressure_error"] <= 5 * p_err
+    assert rec["mesh_energy"] > rec["energy"]          # the finest mesh lies above
