@@ -86,6 +86,15 @@ def with_builder_element(build, model: str, element: str, resolution, minimum: i
     return replace(out, metadata=dict(out.metadata, element=el.name, resolution=m))
 
 
+def _surface_builder(name, element, **kw):
+    """``model="surface"`` of a catalogue builder: :mod:`lisfem.exact.surface_builders`."""
+    from lisfem.exact import surface_builders
+    if element != "linear":
+        raise ValueError(f"{name}('surface'): element must be 'linear' (flat facets), not "
+                         f"{element!r}")
+    return getattr(surface_builders, name)(**kw)
+
+
 def free_bubble(model: str = "string", *, volume: float = np.pi, tension: float = 1.0,
                 resolution: int | None = None, aspect: float = 1.3,
                 element: str = "linear") -> Scene:
@@ -376,8 +385,9 @@ def pendant_drop(model: str = "axisymmetric", *, bond: float = 1.0, volume: floa
 
     Parameters
     ----------
-    model : {"string", "axisymmetric"}, default "axisymmetric"
-        2D or 3D axisymmetric.
+    model : {"string", "axisymmetric", "surface"}, default "axisymmetric"
+        2D, 3D axisymmetric, or 3D triangulated (:func:`lisfem.exact.surface_builders.
+        pendant_drop`: the ring in ``z = 0``, ``resolution`` the 1->4 refinements).
     bond : float, default 1.0
         Bond number ``density g radius^2 / tension`` (>= 0).
     volume : float, default 1.0
@@ -402,6 +412,9 @@ def pendant_drop(model: str = "axisymmetric", *, bond: float = 1.0, volume: floa
         A negative Bond number (:class:`lisfem.model.validation.InputError`), an unknown model
         or element, or a value out of range.
     """
+    if model == "surface":
+        return _surface_builder("pendant_drop", element, bond=bond, volume=volume,
+                                radius=radius, tension=tension, resolution=resolution)
     check_model(model)
     if element_for(model, element).n_dofs:
         return with_builder_element(
@@ -458,8 +471,10 @@ def liquid_bridge(model: str = "axisymmetric", *, volume: float, separation: flo
 
     Parameters
     ----------
-    model : {"string", "axisymmetric"}, default "axisymmetric"
-        2D or 3D axisymmetric.
+    model : {"string", "axisymmetric", "surface"}, default "axisymmetric"
+        2D, 3D axisymmetric, or 3D triangulated (:func:`lisfem.exact.surface_builders.
+        liquid_bridge`: rings in ``z = 0`` and ``z = separation``, ``resolution`` the 1->4
+        refinements).
     volume : float
         The liquid between the planes (2D: the whole bridge's area; the half scene holds half).
     separation : float
@@ -484,6 +499,9 @@ def liquid_bridge(model: str = "axisymmetric", *, volume: float, separation: flo
         An unknown model or element, a value out of range, or a volume the parabolic guess
         cannot hold without crossing the axis.
     """
+    if model == "surface":
+        return _surface_builder("liquid_bridge", element, volume=volume, separation=separation,
+                                radius=radius, tension=tension, resolution=resolution)
     check_model(model)
     if element_for(model, element).n_dofs:
         return with_builder_element(
