@@ -132,3 +132,26 @@ def test_bridge_cross_model_against_axisymmetric():
         bars = su.error(name) + ax.error(name)
         assert diff <= bars, (name, diff, bars)
         assert bars < 20 * diff                              # measured: 7 and 6.5 x
+
+
+@pytest.mark.slow
+def test_pendant_drop_cross_model_against_axisymmetric():
+    """The pendant drop at bond 0.5, volume 1 (gravity, the ring pinned): levels of 40 ..
+    2,560 facets, 8-9 Newton iterations each, no flips, E/E_axi - 1 = -2.59e-2 .. -5.08e-4
+    (order 1.99 on the last pair); the surface model's 4.0746574 +- 1.7e-4 and pressure
+    1.5338395 +- 5.2e-5 against the axisymmetric 4.074684079 +- 9.2e-10 and 1.533848240 +-
+    1.6e-9 (differences 2.7e-5 and 8.7e-6: within both bars)."""
+    B, V = 0.5, 1.0
+    ax = lisfem.solve_with_error(catalogue.pendant_drop("axisymmetric", bond=B, volume=V),
+                                 accuracy=1e-8)
+    su = lisfem.solve_with_error(catalogue.pendant_drop("surface", bond=B, volume=V))
+    assert ax.solution.success and su.solution.success, su.solution.message
+    levels = su.solution.levels
+    assert all(lv["min_reduced_eigenvalue"] > 0 for lv in levels)
+    err = [lv["energy"] / ax.best("energy") - 1 for lv in levels]
+    assert abs(math.log2(err[-2] / err[-1]) - 2.0) < 0.05     # measured 1.986
+    for name in ("energy", "pressure_drop"):
+        diff = abs(su.best(name) - ax.best(name))
+        bars = su.error(name) + ax.error(name)
+        assert diff <= bars, (name, diff, bars)
+        assert bars < 20 * diff                              # measured: 6.3 and 5.9 x

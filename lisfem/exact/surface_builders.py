@@ -148,7 +148,6 @@ def pendant_drop(*, bond: float = 1.0, volume: float = 1.0, radius: float = 1.0,
     body is the drop's facets alone. Returns a Surface with one body ``"drop"``, landmarks
     ``apex`` and ``contact``.
     """
-    from lisfem.exact.catalogue import _cap_height
     from lisfem.mesh.start_shapes import surface_of_revolution
     from lisfem.model.surface import SurfaceBody
 
@@ -161,7 +160,9 @@ def pendant_drop(*, bond: float = 1.0, volume: float = 1.0, radius: float = 1.0,
         raise validation.InputError(f"{where}: bond = {bond!r}: the Bond number must be >= 0")
     k = _check_count("resolution", 3 if resolution is None else resolution, 0, where)
     n = _check_count("n_azimuth", n_azimuth, 3, where)
-    h = _cap_height(volume, R, "axisymmetric")
+    # the cap through the ring holding volume: pi h (3 R^2 + h^2) / 6 = volume (Cardano)
+    q, w = 3.0 * volume / np.pi, math.hypot(3.0 * volume / np.pi, R ** 3)
+    h = float(np.cbrt(q + w) + np.cbrt(q - w))
     rho = (R * R + h * h) / (2 * h)
     centre = -h + rho
     ang = np.linspace(-np.pi / 2, np.arctan2(-centre, R), 4)
