@@ -1,0 +1,204 @@
+"""The centroid constraint: a body's centroid coordinate held at a target, its multiplier a force.
+
+One concept, the centroid of a body as a constraint term (:mod:`lisfem.model.terms`), for the
+string model (coordinate ``x`` or ``y``) and the axisymmetric model (the axial coordinate ``z``,
+the scene's second coordinate ``y``; the radial centroid is 0 by symmetry).
+
+The centroid is ``C = M / V``: the body's first moment over its volume, both exact edge integrals
+of the element, written with the sign conventions of :mod:`lisfem.model.elements` (Green's
+theorem on the body's signed edges; every integrand vanishes on ``y = 0`` and on vertical lines,
+so a boundary closed by the substrate or the axis need not list those pieces, as for the
+volume):
+
+===============  ===========================  ================================
+model            ``V`` (content)              ``M``
+===============  ===========================  ================================
+string, ``x``    ``-y dx``                    ``-x y dx``
+string, ``y``    ``-y dx``                    ``-y^2/2 dx``
+axisymmetric     ``-2 pi x y dx``             ``-pi x y^2 dx``
+===============  ===========================  ================================
+
+**The row.** The constraint row is ``g = (M - c V) / V0 + c = c``, with ``c`` the target and
+``V0`` the body's target volume (the body must have a prescribed volume): a sum of edge integrals
+plus a constant, so its gradient and Hessian are the exact JAX derivatives of the edge kernels
+(:mod:`lisfem.assembly.problem`), sparse, like every other term. On the body's volume constraint
+``V = V0`` it is exactly the centroid ``M / V``, and there its gradient equals the centroid's
+(``(dM - C dV)/V`` with ``C = c``): the KKT point, the bodies' pressures (``dE*/dV`` holding the
+centroid) and the multiplier are those of the ratio ``M / V = c``. Its derivatives in ``c`` and
+in ``V0`` vanish on the constraint set, so the parameter derivatives through the target (and
+the body's target) are exact too.
+
+**The force.** The multiplier is reported under the term's name with the pressures
+(``Solution.pressures``), in their convention ``P = dE*/dV``: ``f = dE*/dc``, the derivative of
+the converged energy in the target. ``f > 0`` means raising the target raises the energy: the
+force the constraint exerts on the body is ``-f`` along the axis (a drop held up against gravity
+``g`` has ``f = g * density * V``, its weight). Derivation: the Lagrangian is
+``E - f (g - c)``; moving the target by ``dc`` is, on the constraint set, moving the row's value
+by ``dc``, so ``dE* = f dc``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from lisfem.model.terms import EdgeIntegral, Term, blend_value, edge_arguments
+
+__all__ = ["Centroid", "AXES"]
+
+#: The axes a centroid may be taken along, by model (``"z"`` is the axisymmetric model's axis,
+#: the scene's ``y`` coordinate).
+AXES = {"string": ("x", "y"), "axisymmetric": ("z",)}
+
+
+# module-level integrands (one compiled kernel per integrand, shared by every scene)
+def content_string(x, y, dx, dy):
+    """``-y dx``: the 2D area (the string element's content)."""
+    return -y * dx
+
+
+def moment_x_string(x, y, dx, dy):
+    """``-x y dx``: ``integral of x dA`` in 2D."""
+    return -x * y * dx
+
+
+def moment_y_string(x, y, dx, dy):
+    """``-y^2/2 dx``: ``integral of y dA`` in 2D."""
+    return -0.5 * y * y * dx
+
+
+def content_axisymmetric(x, y, dx, dy):
+    """``-2 pi x y dx``: the volume of revolution about ``x = 0``."""
+    return -2.0 * math.pi * x * y * dx
+
+
+def moment_z_axisymmetric(x, y, dx, dy):
+    """``-pi x y^2 dx``: ``integral of z dV`` of the volume of revolution."""
+    return -math.pi * x * y * y * dx
+
+
+_INTEGRANDS = {("string", "x"): (moment_x_string, content_string),
+               ("string", "y"): (moment_y_string, content_string),
+               ("axisymmetric", "z"): (moment_z_axisymmetric, content_axisymmetric)}
+_ORDER = 4        # Gauss-Legendre nodes per straight edge: exact for the cubics above
+
+
+@dataclass(frozen=True, eq=False)
+class Centroid(Term):
+    """Hold body ``body``'s centroid coordinate along ``axis`` at ``target`` (a length).
+
+    Parameters
+    ----------
+    name : str
+        The term's name: its multiplier, the force ``f = dE*/d target`` (energy per length:
+        per unit depth in 2D), is reported under it in ``Solution.pressures`` and its value
+        (the centroid, on the volume constraint) in ``Solution.volumes``.
+    body : str
+        The body's name; it must have a prescribed volume (not a prescribed pressure) and no
+        content point terms (its volume is then its edges' content).
+    axis : {"x", "y"} in the string model, {"z"} in the axisymmetric model
+        The coordinate.
+    target : float
+        The centroid coordinate (coefficient ``"target/<name>"``).
+    """
+
+    name: str
+    body: str
+    axis: str
+    target: float
+    role = "constraint"
+
+    def __post_init__(self):
+        if self.axis not in ("x", "y", "z"):
+            raise ValueError(f"centroid {self.name!r}: axis must be 'x', 'y' (string model) or "
+                             f"'z' (axisymmetric model), got {self.axis!r}")
+        if not np.isfinite(self.target):
+            raise ValueError(f"centroid {self.name!r}: the target is not finite")
+
+    # -- the term protocol ---------------------------------------------------------------------
+    def coefficients(self) -> dict:
+        return {f"target/{self.name}": self.target}
+
+    def with_coefficient(self, address: str, value) -> "Centroid":
+        if self._own(address) != "target":
+            raise KeyError(f"centroid {self.name!r} has no coefficient {address!r}")
+        return replace(self, target=float(value))
+
+    def compatible(self, other) -> str | None:
+        why = Term.compatible(self, other)
+        if why is None and (other.body, other.axis) != (self.body, self.axis):
+            return f"centroid {self.name!r}: its body or axis differs"
+        return why
+
+    def blend(self, other, t: float) -> "Centroid":
+        """The target linearly (a coordinate may change sign)."""
+        return other if t >= 1.0 else replace(other, target=blend_value(self.target,
+                                                                        other.target, t))
+
+    def check(self, scene) -> None:
+        axes = AXES.get(scene.model, ())
+        if self.axis not in axes:
+            raise ValueError(f"centroid {self.name!r}: axis {self.axis!r} is not one of the "
+                             f"{scene.model} model's {list(axes)}")
+        names = [b.name for b in scene.bodies]
+        if self.body not in names:
+            raise ValueError(f"centroid {self.name!r} refers to unknown body {self.body!r}; "
+                             f"the scene's are {names}")
+        b = scene.body(self.body)
+        if b.pressure is not None:
+            raise ValueError(f"centroid {self.name!r}: body {self.body!r} has a prescribed "
+                             "pressure; a centroid needs a prescribed volume")
+        if not b.target or not np.isfinite(b.target):
+            raise ValueError(f"centroid {self.name!r}: body {self.body!r} needs a nonzero "
+                             "finite target volume")
+        if any(p.body == self.body for p in scene.point_terms):
+            raise ValueError(f"centroid {self.name!r}: body {self.body!r} has content point "
+                             "terms, whose first moment is not implemented")
+
+    # -- the row -------------------------------------------------------------------------------
+    def integrands(self, scene) -> tuple:
+        """``(moment, content)``: the edge integrands of ``M`` and ``V`` for this scene."""
+        return _INTEGRANDS[(scene.model, self.axis)]
+
+    def _incidence(self, scene) -> np.ndarray:
+        b = scene.body(self.body)
+        inc = np.zeros(scene.n_edges)
+        np.add.at(inc, np.asarray(b.edges, dtype=int), np.asarray(b.signs, dtype=float))
+        return inc
+
+    def edge_pieces(self, scene) -> list:
+        """The row's edge integrals for :class:`lisfem.assembly.problem.Problem`:
+        ``[(EdgeIntegral, per-edge weights (E,)), ...]``, ``M / V0`` and ``-c V / V0`` on the
+        body's signed edges; the row adds :meth:`row_offset`."""
+        self.check(scene)
+        inc = self._incidence(scene)
+        v0 = float(scene.body(self.body).target)
+        m, v = self.integrands(scene)
+        return [(EdgeIntegral(f"{self.name}:moment", m, order=_ORDER), inc / v0),
+                (EdgeIntegral(f"{self.name}:content", v, order=_ORDER),
+                 -self.target * inc / v0)]
+
+    def row_offset(self, scene) -> float:
+        """The row's constant: the target ``c``."""
+        return float(self.target)
+
+    def moment_and_volume(self, scene) -> tuple:
+        """``(M, V)`` at the scene's coordinates (NumPy)."""
+        inc = self._incidence(scene)
+        args = edge_arguments(scene)
+        args = args if len(args) == 3 else args + (None,)
+        out = []
+        for f in self.integrands(scene):
+            vals = EdgeIntegral("", f, order=_ORDER).element_value(*args, xp=np)
+            out.append(float(np.dot(inc, np.asarray(vals, dtype=float))))
+        return tuple(out)
+
+    def value(self, scene) -> float:
+        """The centroid ``M / V`` at the scene's coordinates (NumPy)."""
+        m, v = self.moment_and_volume(scene)
+        return m / v
+
+    def energy(self, scene) -> float:
+        return 0.0
