@@ -71,6 +71,23 @@ class BorderedKKT:
         if shift:
             r, c, v = np.r_[r, np.arange(n)], np.r_[c, np.arange(n)], np.r_[v, np.full(n, shift)]
         Ms = sp.csc_matrix((v, (r, c)), shape=(n + m, n + m))
+        # the whole scaled matrix, for the residual check of solve() and its fallback
+        fv = vals * d[rows] * d[cols]
+        if shift:
+            rows, cols, fv = (np.r_[rows, np.arange(n)], np.r_[cols, np.arange(n)],
+                              np.r_[fv, np.full(n, shift)])
+        self._K = sp.csc_matrix((fv, (rows, cols)), shape=(n + m + nb, n + m + nb))
+        self._full_lu = None
+        self.Js = None
+        try:
+            self._bordered(Ms, J, d, dm)
+        except SingularKKT:
+            if not nb or not self._full_factor():
+                raise
+
+    def _bordered(self, Ms, J, d, dm):
+        """Factor the sparse block and the Schur complement of the border."""
+        n, m, nb = self.n, self.m, self.nb
         try:
             self.lu = spla.splu(Ms, permc_spec="COLAMD",
                                 options=dict(SymmetricMode=False))
@@ -79,7 +96,6 @@ class BorderedKKT:
         diagU = self.lu.U.diagonal()
         if not np.all(np.isfinite(diagU)) or np.min(np.abs(diagU)) == 0:
             raise SingularKKT("zero pivot in the KKT factorisation")
-        self.Js = None
         if nb:
             db = d[n + m:]
             Jb = np.zeros((nb, n + m))
@@ -93,16 +109,66 @@ class BorderedKKT:
             if not np.isfinite(cond) or cond > 1e14:
                 raise SingularKKT(f"volume rows are dependent (Schur condition {cond:.2e})")
 
+    def _full_factor(self) -> bool:
+        """Factor the whole scaled matrix (the fallback when the sparse block alone is
+        singular but the border holds its null motion); False if it is singular too (its
+        1-norm condition estimate, Higham's ``onenormest`` of the inverse, above 1e14)."""
+        try:
+            lu = spla.splu(self._K, permc_spec="COLAMD", options=dict(SymmetricMode=False))
+        except RuntimeError:
+            return False
+        diagU = lu.U.diagonal()
+        if not np.all(np.isfinite(diagU)) or np.min(np.abs(diagU)) == 0:
+            return False
+        N = self._K.shape[0]
+        inv = spla.LinearOperator((N, N), matvec=lu.solve, rmatvec=lambda x: lu.solve(x, "T"),
+                                  dtype=float)
+        cond = spla.onenormest(inv) * spla.norm(self._K, 1)
+        if not np.isfinite(cond) or cond > 1e14:
+            return False
+        self._full_lu = lu
+        self.lu = None
+        return True
+
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """Solve the unscaled system ``K z = rhs`` (``rhs`` of length n + m + nb)."""
         n, m, nb = self.n, self.m, self.nb
         d = self.d
         r = rhs * d
+        if self.lu is None:                  # the whole matrix is factored (_full_factor)
+            return self._full_lu.solve(r) * d
         y0 = self.lu.solve(r[: n + m])
         if nb:
             wb = np.linalg.solve(self.S, self.Js @ y0 - r[n + m:])
             y = y0 - self.Y @ wb
             z = np.r_[y, wb]
+            z = self._checked(z, r)
         else:
             z = y0
         return z * d
+
+    def _checked(self, z, r):
+        """``z``, or the whole matrix's LU solution where that has a smaller residual.
+
+        The bordered elimination needs the sparse block ``M`` well conditioned; a motion that
+        only a dense row holds (a free body's translation held by a centroid row,
+        :mod:`lisfem.model.centroid`) leaves ``M`` nearly singular and the elimination loses
+        the digits ``cond(M)`` costs. Then the whole (scaled) matrix is factored by SuperLU once
+        (the dense rows fill in, so it is the fallback, not the rule)."""
+        scale = max(float(np.max(np.abs(r))), 1e-300)
+        res = float(np.max(np.abs(self._K @ z - r))) / scale
+        if res <= 1e-12:
+            return z
+        if self._full_lu is None:
+            try:
+                self._full_lu = spla.splu(self._K, permc_spec="COLAMD",
+                                          options=dict(SymmetricMode=False))
+            except RuntimeError:
+                self._full_lu = False
+        if self._full_lu is False:
+            return z
+        z2 = self._full_lu.solve(r)
+        if not np.all(np.isfinite(z2)):
+            return z
+        res2 = float(np.max(np.abs(self._K @ z2 - r))) / scale
+        return z2 if res2 < res else z

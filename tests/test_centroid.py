@@ -1,0 +1,155 @@
+"""Centroid constraints (lisfem.model.centroid): the multiplier is a force, f = dE*/d target.
+
+Checked against independent numbers: exact answers of free bubbles (translation invariance:
+force 0; gravity on a body whose centroid is held: force = weight g rho V exactly, and the
+pressure moves by exactly g rho c), central differences of the converged energy in the target
+(error bars from two steps in the h^2 regime of a convergence study), the unconstrained drop
+(force 0 at its own centroid), and the parameter derivative of the force (d weight / d g = rho V).
+"""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import lisfem
+from lisfem.model.builtin_terms import LevelSet
+from lisfem.model.centroid import Centroid
+
+G, RHO = 0.7, 1.3
+# The solver's KKT tolerance is 1e-10 (SolverOptions.tol); a multiplier is determined to about
+# that, and the measured errors of the exact cases below are 1e-15 .. 1e-13 (relative).
+EXACT = 1e-10
+
+
+def _pinned_bubble(cx, cy, g=0.0, n=48):
+    """A free 2D bubble with both centroid coordinates held and vertex 0 on the line y = cy
+    (the circle's rotation, the one motion the centroids leave free; the line goes through the
+    exact circle's rightmost point, so its force is zero)."""
+    b = lisfem.free_bubble(resolution=n)
+    line = LevelSet("pin", lambda x, y: y - cy)
+    verts = np.array(b.vertices)
+    verts[:, 0] += cx
+    verts[:, 1] += cy
+    vc = ((0,),) + tuple(b.vertex_constraints[1:])
+    return replace(b, vertices=verts, constraints=(line,), vertex_constraints=vc,
+                   gravity=g, bodies=(replace(b.bodies[0], density=RHO),),
+                   terms=(Centroid("cx", "bubble", "x", cx), Centroid("cy", "bubble", "y", cy)))
+
+
+@pytest.mark.parametrize("cx, cy", [(0.3, -0.2), (-0.4, 0.5)])
+def test_free_bubble_forces_are_zero_and_the_weight(cx, cy):
+    free = lisfem.newton(_pinned_bubble(cx, cy))
+    heavy = lisfem.newton(_pinned_bubble(cx, cy, g=G))
+    assert free.success and heavy.success, (free.message, heavy.message)
+    A = np.pi
+    weight = G * RHO * A
+    # translation invariance: no force along x, nor along y without gravity
+    assert abs(free.pressures["cx"]) <= EXACT and abs(free.pressures["cy"]) <= EXACT
+    assert abs(heavy.pressures["cx"]) <= EXACT
+    # with gravity the energy is E0 + g rho A cy on the constraint set: f = weight, and the
+    # pressure dE*/dV (centroid held) moves by g rho cy
+    assert heavy.pressures["cy"] == pytest.approx(weight, rel=EXACT)
+    assert heavy.pressures["bubble"] - free.pressures["bubble"] == pytest.approx(
+        G * RHO * cy, abs=EXACT)
+    assert heavy.energy - free.energy == pytest.approx(weight * cy, abs=EXACT)
+    # the reported values are the centroids (on the volume constraint)
+    assert heavy.volumes["cx"] == pytest.approx(cx, abs=EXACT)
+    assert heavy.volumes["cy"] == pytest.approx(cy, abs=EXACT)
+    assert abs(heavy.pressures["pin"] if "pin" in heavy.pressures else 0.0) <= EXACT
+
+
+def _axi_bubble(cz, g):
+    b = lisfem.free_bubble("axisymmetric", volume=1.0, resolution=32)
+    verts = np.array(b.vertices)
+    verts[:, 1] += cz
+    return replace(b, vertices=verts, gravity=g, bodies=(replace(b.bodies[0], density=RHO),),
+                   terms=(Centroid("cz", "bubble", "z", cz),))
+
+
+@pytest.mark.parametrize("cz", [0.0, 0.7])
+def test_axisymmetric_bubble_force_is_the_weight(cz):
+    free = lisfem.newton(_axi_bubble(cz, 0.0))
+    heavy = lisfem.newton(_axi_bubble(cz, G))
+    assert free.success and heavy.success, (free.message, heavy.message)
+    assert abs(free.pressures["cz"]) <= EXACT
+    assert heavy.pressures["cz"] == pytest.approx(G * RHO * 1.0, rel=EXACT)
+    assert heavy.pressures["bubble"] - free.pressures["bubble"] == pytest.approx(
+        G * RHO * cz, abs=EXACT)
+    assert heavy.volumes["cz"] == pytest.approx(cz, abs=EXACT)
+
+
+def _drop(model):
+    s = lisfem.sessile_drop(model, volume=1.0, theta_young=1.2, resolution=32, gravity=1.0,
+                            density=1.0)
+    base = lisfem.minimize(s)
+    assert base.success, base.message
+    return base
+
+
+def _solve(scene, axis, c):
+    sol = lisfem.newton(replace(scene, terms=(Centroid("c", scene.bodies[0].name, axis, c),)))
+    assert sol.success, sol.message
+    return sol
+
+
+def _central(scene, axis, c, h):
+    return (_solve(scene, axis, c + h).energy - _solve(scene, axis, c - h).energy) / (2 * h)
+
+
+@pytest.mark.parametrize("model, axis, factors", [
+    ("string", "y", (0.9, 1.15)),
+    pytest.param("axisymmetric", "z", (0.9, 1.15), marks=pytest.mark.slow)])
+def test_force_is_the_derivative_of_the_energy(model, axis, factors):
+    """A sessile drop under gravity with its centroid height held: the multiplier equals the
+    central difference of the converged energy (same mesh) in the target.
+
+    Convergence study (resolution 32, steps 0.04, 0.02, 0.01, 0.005 x h0): D(h) - f falls by 4.0
+    per halving (the h^2 regime) from 5e-3 to 8e-5 (string) and 2e-2 to 3e-4 (axisymmetric).
+    The test uses h = 0.01 h0 with the error bar |D(h) - D(2h)| / 3 (measured ratio of the
+    error to this bar: 1.00)."""
+    base = _drop(model)
+    scene = base.scene
+    h0 = Centroid("c", scene.bodies[0].name, axis, 0.0).value(scene)
+    # at the unconstrained drop's own centroid the constraint does no work
+    at_h0 = _solve(scene, axis, h0)
+    assert abs(at_h0.pressures["c"]) <= EXACT
+    assert at_h0.energy == pytest.approx(base.energy, abs=EXACT)
+    for k in factors:
+        c = k * h0
+        f = _solve(scene, axis, c).pressures["c"]
+        h = 0.01 * h0
+        d1, d2 = _central(scene, axis, c, h), _central(scene, axis, c, 2 * h)
+        bar = abs(d1 - d2) / 3
+        assert bar <= 1e-3 * abs(f)          # the step is in the h^2 regime, the bar is small
+        assert abs(d1 - f) <= 1.5 * bar
+        # Richardson's extrapolation removes the h^2 term: far closer still
+        assert abs((4 * d1 - d2) / 3 - f) <= 0.05 * bar
+
+
+def test_force_sensitivity_is_the_weights_derivative():
+    """d f / d g = rho V for the axisymmetric bubble (f = g rho V exactly), by
+    lisfem.sensitivities through the law gravity = g."""
+    s = _axi_bubble(0.4, G)
+    s = replace(s, parameters=dict(s.parameters, g=G),
+                laws=dict(s.laws, gravity=lambda p, xp: 1.0 * p["g"]))
+    sol = lisfem.newton(s)
+    assert sol.success, sol.message
+    sens = lisfem.sensitivities(sol, ["g"])
+    key = next(k for k in sens if k.endswith("cz"))
+    assert sens[key]["g"] == pytest.approx(RHO * 1.0, rel=EXACT)
+
+
+def test_bad_centroid_terms_are_named():
+    b = lisfem.free_bubble(resolution=16)
+    with pytest.raises(ValueError, match="axis"):
+        Centroid("c", "bubble", "w", 0.0)
+    with pytest.raises(ValueError, match="not finite"):
+        Centroid("c", "bubble", "x", float("nan"))
+    with pytest.raises(ValueError, match="unknown body 'nope'"):
+        replace(b, terms=(Centroid("c", "nope", "x", 0.0),))
+    with pytest.raises(ValueError, match="axis 'z'"):
+        replace(b, terms=(Centroid("c", "bubble", "z", 0.0),))
+    pb = replace(b, bodies=(replace(b.bodies[0], pressure=1.0),))
+    with pytest.raises(ValueError, match="prescribed pressure"):
+        replace(pb, terms=(Centroid("c", "bubble", "x", 0.0),))
