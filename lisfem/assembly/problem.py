@@ -151,6 +151,16 @@ def _formula_key(func):
 
 
 @lru_cache(maxsize=None)
+def _ratio_kernel(phi):
+    """``phi(I)``, its gradient and Hessian in the ``K`` integrals ``I`` (a row that is a
+    function of a few edge integrals, :meth:`Problem._ratio_rows`)."""
+    def full(i):
+        return phi(i), jax.grad(phi)(i), jax.hessian(phi)(i)
+
+    return jax.jit(full)
+
+
+@lru_cache(maxsize=None)
 def _point_kernels(func):
     def f(p):
         return func(p[0], p[1])
@@ -328,10 +338,21 @@ class Problem:
         # global-constraint index or -1 (energy)
         # (a term with ``edge_pieces``, lisfem.model.centroid.Centroid, is several edge integrals
         # in one row, plus its constant ``row_offset``)
+        # (a term with ``ratio_pieces``, lisfem.model.centroid.CentroidDistance, is a row
+        # phi(I_1, ..., I_K) of edge integrals: self._ratios, its Hessian with phi's dense part)
         self._integrals = []
+        self._ratios = []
         self._row_offset = np.zeros(len(self.all_body_names))
+        element = scene.element if self.nd else "linear"
         for term in scene.terms:
             gidx = -1 if term.role == "energy" else self.all_body_names.index(term.name)
+            if hasattr(term, "ratio_pieces"):
+                pieces, phi = term.ratio_pieces(scene)
+                self._ratios.append((gidx, [
+                    (_integral_kernels(type(p), p.integrand, int(p.order), element),
+                     _pad_rows(np.r_[w, np.zeros(self.ne_pad - ne)], self.nk))
+                    for p, w in pieces], _ratio_kernel(phi)))
+                continue
             pieces = (term.edge_pieces(scene) if hasattr(term, "edge_pieces")
                       else [(term, term.edge_weights(scene))])
             for piece, weights in pieces:
@@ -478,6 +499,10 @@ class Problem:
                 energy += f
             else:
                 vols[gidx] += f
+        for gidx, integ, phi in self._ratios:
+            vals = np.array([float(np.asarray(kern(q, coef)[0])[: self.ne_pad].sum())
+                             for kern, coef in integ])
+            vols[gidx] += float(phi(vals)[0])
         for full, vid, w, bidx, _ in self._points:
             f = np.asarray(full(P[vid])[0])[: len(w)] @ w
             if bidx < 0:
@@ -678,6 +703,29 @@ class Problem:
             rows.append(self._h_rows)
             cols.append(self._h_cols)
             data.append(scale * h.ravel()[self._h_sel])
+
+        for gidx, integ, phi in self._ratios:
+            vals, grads = [], []
+            for kern, coef in integ:
+                f, g, h = _call(kern, self.ne_pad, q, coef)
+                vals.append(float(f.sum()))
+                grads.append(np.bincount(self._g_idx, weights=g.ravel()[self._g_sel],
+                                         minlength=n))
+                rows.append(self._h_rows)
+                cols.append(self._h_cols)
+                data.append(h.ravel()[self._h_sel])     # scaled below by -nu dphi_k
+            p, dp, d2p = (np.asarray(a, dtype=float) for a in phi(np.array(vals)))
+            for k in range(len(integ)):
+                data[len(data) - len(integ) + k] = -nu_all[gidx] * dp[k] * \
+                    data[len(data) - len(integ) + k]
+            G = np.array(grads)                         # (K, n)
+            vols[gidx] += float(p)
+            vjac[gidx] += dp @ G
+            u = np.flatnonzero(np.any(G != 0, axis=0))  # phi's dense part on these dofs
+            B = G[:, u]
+            rows.append(np.repeat(u, len(u)))
+            cols.append(np.tile(u, len(u)))
+            data.append((-nu_all[gidx] * (B.T @ d2p @ B)).ravel())
 
         for full, vid, w, bidx, (g_sel, g_idx, h_sel, h_rows, h_cols) in self._points:
             f, g, h = _call(full, len(w), P[vid])

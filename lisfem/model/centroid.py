@@ -46,7 +46,7 @@ import numpy as np
 
 from lisfem.model.terms import EdgeIntegral, Term, blend_value, edge_arguments
 
-__all__ = ["Centroid", "AXES"]
+__all__ = ["Centroid", "CentroidDistance", "AXES"]
 
 #: The axes a centroid may be taken along, by model (``"z"`` is the axisymmetric model's axis,
 #: the scene's ``y`` coordinate).
@@ -202,3 +202,93 @@ class Centroid(Term):
 
     def energy(self, scene) -> float:
         return 0.0
+
+
+def distance_row(i):
+    """``M_a / V_a - M_b / V_b`` of ``i = (M_a, V_a, M_b, V_b)`` (NumPy or JAX)."""
+    return i[0] / i[1] - i[2] / i[3]
+
+
+@dataclass(frozen=True, eq=False)
+class CentroidDistance(Term):
+    """Hold ``C_a - C_b``, the distance along ``axis`` from body ``bodies[1]``'s centroid to
+    body ``bodies[0]``'s, at ``target`` (a length).
+
+    The row is the ratio itself, ``M_a / V_a - M_b / V_b``: a function of four edge integrals,
+    whose gradient and Hessian :class:`lisfem.assembly.problem.Problem` takes by the chain rule
+    with JAX's derivatives of the ratio (the Hessian gains a dense block on the two bodies'
+    dofs: ``phi``'s second derivatives times the integrals' gradients). Exact with or without
+    volume constraints. The multiplier, reported under ``name`` with the pressures, is the force
+    ``f = dE*/d target`` (the pressures' convention; ``f > 0``: pulling the bodies further
+    apart along ``axis`` raises the energy, so they attract with force ``f``).
+
+    Parameters
+    ----------
+    name : str
+        The term's name.
+    bodies : (str, str)
+        The two bodies ``(a, b)``, distinct, without content point terms.
+    axis : {"x", "y"} in the string model, {"z"} in the axisymmetric model
+        The coordinate.
+    target : float
+        ``C_a - C_b`` (coefficient ``"target/<name>"``).
+    """
+
+    name: str
+    bodies: tuple
+    axis: str
+    target: float
+    role = "constraint"
+
+    def __post_init__(self):
+        object.__setattr__(self, "bodies", tuple(self.bodies))
+        if len(self.bodies) != 2 or self.bodies[0] == self.bodies[1]:
+            raise ValueError(f"centroid distance {self.name!r}: needs two distinct bodies, "
+                             f"got {self.bodies!r}")
+        Centroid.__post_init__(self)
+
+    coefficients = Centroid.coefficients
+    with_coefficient = Centroid.with_coefficient
+    blend = Centroid.blend
+    integrands = Centroid.integrands
+    energy = Centroid.energy
+
+    def compatible(self, other) -> str | None:
+        why = Term.compatible(self, other)
+        if why is None and (other.bodies, other.axis) != (self.bodies, self.axis):
+            return f"centroid distance {self.name!r}: its bodies or axis differ"
+        return why
+
+    def _one(self, k: int) -> Centroid:
+        return Centroid(self.name, self.bodies[k], self.axis, 0.0)
+
+    def check(self, scene) -> None:
+        for k in range(2):
+            one = self._one(k)
+            axes = AXES.get(scene.model, ())
+            if self.axis not in axes:
+                raise ValueError(f"centroid distance {self.name!r}: axis {self.axis!r} is not "
+                                 f"one of the {scene.model} model's {list(axes)}")
+            names = [b.name for b in scene.bodies]
+            if one.body not in names:
+                raise ValueError(f"centroid distance {self.name!r} refers to unknown body "
+                                 f"{one.body!r}; the scene's are {names}")
+            if any(p.body == one.body for p in scene.point_terms):
+                raise ValueError(f"centroid distance {self.name!r}: body {one.body!r} has "
+                                 "content point terms, whose first moment is not implemented")
+
+    def ratio_pieces(self, scene) -> tuple:
+        """``([(EdgeIntegral, weights (E,)) for M_a, V_a, M_b, V_b], distance_row)`` for
+        :class:`lisfem.assembly.problem.Problem`."""
+        self.check(scene)
+        m, v = self.integrands(scene)
+        pieces = []
+        for k in range(2):
+            inc = self._one(k)._incidence(scene)
+            pieces += [(EdgeIntegral(f"{self.name}:moment{k}", m, order=_ORDER), inc),
+                       (EdgeIntegral(f"{self.name}:content{k}", v, order=_ORDER), inc)]
+        return pieces, distance_row
+
+    def value(self, scene) -> float:
+        """``C_a - C_b`` at the scene's coordinates (NumPy)."""
+        return self._one(0).value(scene) - self._one(1).value(scene)
