@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import lisfem
-from lisfem.model.builtin_terms import LevelSet
-from lisfem.model.centroid import Centroid
+from lisfem.model.builtin_terms import Body, LevelSet
+from lisfem.model.centroid import Centroid, CentroidDistance
 
 G, RHO = 0.7, 1.3
 # The solver's KKT tolerance is 1e-10 (SolverOptions.tol); a multiplier is determined to about
@@ -136,8 +136,7 @@ def test_force_sensitivity_is_the_weights_derivative():
     sol = lisfem.newton(s)
     assert sol.success, sol.message
     sens = lisfem.sensitivities(sol, ["g"])
-    key = next(k for k in sens if k.endswith("cz"))
-    assert sens[key]["g"] == pytest.approx(RHO * 1.0, rel=EXACT)
+    assert sens["pressure_cz"]["g"] == pytest.approx(RHO * 1.0, rel=EXACT)
 
 
 def test_bad_centroid_terms_are_named():
@@ -153,3 +152,74 @@ def test_bad_centroid_terms_are_named():
     pb = replace(b, bodies=(replace(b.bodies[0], pressure=1.0),))
     with pytest.raises(ValueError, match="prescribed pressure"):
         replace(pb, terms=(Centroid("c", "bubble", "x", 0.0),))
+
+
+def _two_bubbles(d, g=G, n=24):
+    """Bubble b (area 2, density 0.5) at distance d above bubble a (area pi, density RHO):
+    both x centroids, a's height and the distance b - a held; one vertex of each on a
+    horizontal line through its centroid (their rotations)."""
+    one = lisfem.free_bubble(resolution=n)
+    V = np.array(one.vertices)
+    m = len(V)
+    verts = np.r_[V, np.sqrt(2 / np.pi) * V + [0.2, d]]
+    return lisfem.Scene(
+        model="string", interface_names=("surface",), vertices=verts,
+        edges=np.r_[one.edges, one.edges + m], tensions=np.ones(2 * m),
+        fixed=np.zeros(2 * m, bool),
+        constraints=(LevelSet("pa", lambda x, y: y), LevelSet("pb", lambda x, y: y - d)),
+        vertex_constraints=((0,),) + ((),) * (m - 1) + ((1,),) + ((),) * (m - 1),
+        bodies=(Body("a", tuple(range(m)), (1,) * m, np.pi, density=RHO),
+                Body("b", tuple(range(m, 2 * m)), (1,) * m, 2.0, density=0.5)),
+        gravity=g, parameters=dict(g=g), laws=dict(gravity=lambda p, xp: 1.0 * p["g"]),
+        terms=(CentroidDistance("d", ("b", "a"), "y", d), Centroid("ca", "a", "y", 0.0),
+               Centroid("cax", "a", "x", 0.0), Centroid("cbx", "b", "x", 0.2)))
+
+
+@pytest.mark.parametrize("d", [3.0, 4.5])
+def test_distance_force_is_the_upper_bodys_weight(d):
+    """Held at distance d above a, b's weight is the distance force; a's height holds both
+    weights; d f / d g = density_b V_b (sensitivities through the law gravity = g)."""
+    sol = lisfem.newton(_two_bubbles(d))
+    assert sol.success, sol.message
+    w_a, w_b = G * RHO * np.pi, G * 0.5 * 2.0
+    assert sol.pressures["d"] == pytest.approx(w_b, rel=EXACT)
+    assert sol.pressures["ca"] == pytest.approx(w_a + w_b, rel=EXACT)
+    assert abs(sol.pressures["cax"]) <= EXACT and abs(sol.pressures["cbx"]) <= EXACT
+    assert sol.volumes["d"] == pytest.approx(d, abs=EXACT)
+    sens = lisfem.sensitivities(sol, ["g"])
+    assert sens["pressure_d"]["g"] == pytest.approx(0.5 * 2.0, rel=EXACT)
+
+
+@pytest.mark.slow
+def test_distance_force_is_the_derivative_of_the_energy_lis():
+    """The LIS droplet (2D): the vertical distance from the oil ridge's centroid to the drop's,
+    held. At its own value the force is 0; at 0.97 and 1.03 of it the multiplier equals the
+    central difference of the converged energy (same mesh). Convergence study (steps 0.02 ..
+    0.0025 d0): D(h) - f falls by 4.0 per halving, from 5e-4 to 7e-6 (0.97) and 7e-4 to 1.2e-5
+    (1.03); the test takes h = 0.005 d0 with the bar |D(h) - D(2h)| / 3."""
+    from lisfem.lis import body_names
+    D = np.radians
+    base = lisfem.minimize(lisfem.lis_droplet(
+        theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15),
+        droplet_volume=1.0, oil_volume=2e-3, resolution=8))
+    assert base.success, base.message
+    scene = base.scene
+    pair = body_names(scene)
+
+    def solve(c):
+        sol = lisfem.newton(replace(scene, terms=(CentroidDistance("d", pair, "y", c),)))
+        assert sol.success, sol.message
+        return sol
+
+    d0 = CentroidDistance("d", pair, "y", 0.0).value(scene)
+    at = solve(d0)
+    assert abs(at.pressures["d"]) <= EXACT
+    assert at.energy == pytest.approx(base.energy, abs=EXACT)
+    for k in (0.97, 1.03):
+        c, h = k * d0, 0.005 * d0
+        f = solve(c).pressures["d"]
+        d1 = (solve(c + h).energy - solve(c - h).energy) / (2 * h)
+        d2 = (solve(c + 2 * h).energy - solve(c - 2 * h).energy) / (4 * h)
+        bar = abs(d1 - d2) / 3
+        assert bar <= 1e-3 * abs(f)
+        assert abs(d1 - f) <= 1.5 * bar
