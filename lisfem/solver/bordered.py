@@ -12,7 +12,12 @@ small). The new multipliers are ``-w``. The sparse block ``M = [[H, C^T], [C, 0]
 once by SuperLU (``scipy.sparse.linalg.splu``, with partial pivoting: ``M`` is indefinite), and
 the volume rows are eliminated through the ``B x B`` Schur complement ``S = J_ M^-1 J_^T``.
 This keeps the cost linear in the number of vertices, where one sparse LU of the whole matrix
-with its dense rows fills in (measured in docs/solver.md, "Newton on the KKT system").
+with its dense rows fills in (measured in docs/solver.md, "Newton on the KKT system"). That LU
+is the fallback where the elimination cannot work: a motion held only by a dense row (a free
+body's translation held by a centroid row, :mod:`lisfem.model.centroid`) leaves ``M`` singular
+or nearly so; then the whole matrix is factored (when ``M`` or ``S`` is singular and the whole
+matrix's condition estimate is below 1e14), or used for a solve whose bordered residual is
+above 1e-12 relative (where its own residual is smaller).
 
 Before factoring, the whole matrix is equilibrated symmetrically (Ruiz scaling of rows and
 columns by their infinity norms), which removes the conditioning caused by edges of very
