@@ -1,8 +1,11 @@
-"""The centroid constraint: a body's centroid coordinate held at a target, its multiplier a force.
+"""The centroid constraints: a body's centroid coordinate (:class:`Centroid`), or the distance
+between two bodies' centroids (:class:`CentroidDistance`), held at a target; the multiplier is a
+force.
 
 One concept, the centroid of a body as a constraint term (:mod:`lisfem.model.terms`), for the
 string model (coordinate ``x`` or ``y``) and the axisymmetric model (the axial coordinate ``z``,
-the scene's second coordinate ``y``; the radial centroid is 0 by symmetry).
+the scene's second coordinate ``y``; the radial centroid is 0 by symmetry). Not the 3D surface
+model (:mod:`lisfem.model.surface`).
 
 The centroid is ``C = M / V``: the body's first moment over its volume, both exact edge integrals
 of the element, written with the sign conventions of :mod:`lisfem.model.elements` (Green's
