@@ -128,15 +128,21 @@ def test_force_is_the_derivative_of_the_energy(model, axis, factors):
 
 
 def test_force_sensitivity_is_the_weights_derivative():
-    """d f / d g = rho V for the axisymmetric bubble (f = g rho V exactly), by
-    lisfem.sensitivities through the law gravity = g."""
-    s = _axi_bubble(0.4, G)
-    s = replace(s, parameters=dict(s.parameters, g=G),
-                laws=dict(s.laws, gravity=lambda p, xp: 1.0 * p["g"]))
+    """For the axisymmetric bubble f = g rho V and P = P0 + g rho c exactly, so by
+    lisfem.sensitivities through the laws gravity = g and target/cz = h: d f / d g = rho V,
+    d f / d h = 0, d P / d h = g rho, d P / d g = rho c."""
+    cz = 0.4
+    s = _axi_bubble(cz, G)
+    s = replace(s, parameters=dict(s.parameters, g=G, h=cz),
+                laws=dict(s.laws, gravity=lambda p, xp: 1.0 * p["g"],
+                          **{"target/cz": lambda p, xp: 1.0 * p["h"]}))
     sol = lisfem.newton(s)
     assert sol.success, sol.message
-    sens = lisfem.sensitivities(sol, ["g"])
+    sens = lisfem.sensitivities(sol, ["g", "h"])
     assert sens["pressure_cz"]["g"] == pytest.approx(RHO * 1.0, rel=EXACT)
+    assert abs(sens["pressure_cz"]["h"]) <= EXACT
+    assert sens["pressure_bubble"]["h"] == pytest.approx(G * RHO, rel=EXACT)
+    assert sens["pressure_bubble"]["g"] == pytest.approx(RHO * cz, rel=EXACT)
 
 
 def test_bad_centroid_terms_are_named():
@@ -149,9 +155,8 @@ def test_bad_centroid_terms_are_named():
         replace(b, terms=(Centroid("c", "nope", "x", 0.0),))
     with pytest.raises(ValueError, match="axis 'z'"):
         replace(b, terms=(Centroid("c", "bubble", "z", 0.0),))
-    pb = replace(b, bodies=(replace(b.bodies[0], pressure=1.0),))
-    with pytest.raises(ValueError, match="prescribed pressure"):
-        replace(pb, terms=(Centroid("c", "bubble", "x", 0.0),))
+    with pytest.raises(ValueError, match="two distinct bodies"):
+        CentroidDistance("d", ("bubble", "bubble"), "x", 1.0)
 
 
 def _two_bubbles(d, g=G, n=24):

@@ -336,13 +336,10 @@ class Problem:
 
         # --- generic edge terms (lisfem.model.terms.EdgeIntegral): kernel, padded modulus per edge,
         # global-constraint index or -1 (energy)
-        # (a term with ``edge_pieces``, lisfem.model.centroid.Centroid, is several edge integrals
-        # in one row, plus its constant ``row_offset``)
-        # (a term with ``ratio_pieces``, lisfem.model.centroid.CentroidDistance, is a row
-        # phi(I_1, ..., I_K) of edge integrals: self._ratios, its Hessian with phi's dense part)
+        # (a term with ``ratio_pieces``, lisfem.model.centroid, is a row phi(I_1, ..., I_K) of
+        # edge integrals: self._ratios, its Hessian with phi's dense part)
         self._integrals = []
         self._ratios = []
-        self._row_offset = np.zeros(len(self.all_body_names))
         element = scene.element if self.nd else "linear"
         for term in scene.terms:
             gidx = -1 if term.role == "energy" else self.all_body_names.index(term.name)
@@ -353,15 +350,10 @@ class Problem:
                      _pad_rows(np.r_[w, np.zeros(self.ne_pad - ne)], self.nk))
                     for p, w in pieces], _ratio_kernel(phi)))
                 continue
-            pieces = (term.edge_pieces(scene) if hasattr(term, "edge_pieces")
-                      else [(term, term.edge_weights(scene))])
-            for piece, weights in pieces:
-                coef = _pad_rows(np.r_[weights, np.zeros(self.ne_pad - ne)], self.nk)
-                kern = _integral_kernels(type(piece), piece.integrand, int(piece.order),
-                                         scene.element if self.nd else "linear")
-                self._integrals.append((kern, coef, gidx, term.name))
-            if hasattr(term, "row_offset"):
-                self._row_offset[gidx] += term.row_offset(scene)
+            coef = _pad_rows(np.r_[term.edge_weights(scene), np.zeros(self.ne_pad - ne)],
+                             self.nk)
+            kern = _integral_kernels(type(term), term.integrand, int(term.order), element)
+            self._integrals.append((kern, coef, gidx, term.name))
 
         # --- level-set constraints on free vertices: one row per (vertex, constraint)
         rows, walls = {}, {}
@@ -492,7 +484,7 @@ class Problem:
         e, _, c, _, _ = _call(self._edge_full, self.ne_pad, q, self._k_tension, self._k_w_grav,
                               zero)
         energy = float(e.sum())
-        vols = self._all_rows(self.incidence.T @ c) + self._row_offset
+        vols = self._all_rows(self.incidence.T @ c)
         for kern, coef, gidx, _ in self._integrals:
             f = float(np.asarray(kern(q, coef)[0])[: self.ne_pad].sum())
             if gidx < 0:
@@ -681,7 +673,7 @@ class Problem:
                                  self._k_w_grav, _pad_rows(w_content, self.nk))
         grad = np.bincount(self._g_idx, weights=ge.ravel()[self._g_sel], minlength=n)
         nb = len(self.all_body_names)
-        vols = self._all_rows(self.incidence.T @ c) + self._row_offset
+        vols = self._all_rows(self.incidence.T @ c)
         vjac = np.zeros((nb, n))
         gcf = gc.ravel()
         for j, (sel, idx, sgn) in enumerate(self._vjac_plan):

@@ -21,23 +21,19 @@ string, ``y``    ``-y dx``                    ``-y^2/2 dx``
 axisymmetric     ``-2 pi x y dx``             ``-pi x y^2 dx``
 ===============  ===========================  ================================
 
-**The row.** The constraint row is ``g = (M - c V) / V0 + c = c``, with ``c`` the target and
-``V0`` the body's target volume (the body must have a prescribed volume): a sum of edge integrals
-plus a constant, so its gradient and Hessian are the exact JAX derivatives of the edge kernels
-(:mod:`lisfem.assembly.problem`), sparse, like every other term. On the body's volume constraint
-``V = V0`` it is exactly the centroid ``M / V``, and there its gradient equals the centroid's
-(``(dM - C dV)/V`` with ``C = c``): the KKT point, the bodies' pressures (``dE*/dV`` holding the
-centroid) and the multiplier are those of the ratio ``M / V = c``. Its derivatives in ``c`` and
-in ``V0`` vanish on the constraint set, so the parameter derivatives through the target (and
-the body's target) are exact too.
+**The row.** The constraint row is the ratio itself, ``g = M / V = c``: a function of two edge
+integrals, whose gradient and Hessian :class:`lisfem.assembly.problem.Problem` takes by the chain
+rule with JAX's derivatives of the ratio (the edge kernels' exact derivatives, plus a dense block
+on the body's dofs: the ratio's second derivatives times the integrals' gradients). Exact with a
+prescribed volume or a prescribed pressure; the row does not depend on the target, so the
+parameter derivatives through it (and through the body's target) are exact.
 
 **The force.** The multiplier is reported under the term's name with the pressures
 (``Solution.pressures``), in their convention ``P = dE*/dV``: ``f = dE*/dc``, the derivative of
 the converged energy in the target. ``f > 0`` means raising the target raises the energy: the
-force the constraint exerts on the body is ``-f`` along the axis (a drop held up against gravity
-``g`` has ``f = g * density * V``, its weight). Derivation: the Lagrangian is
-``E - f (g - c)``; moving the target by ``dc`` is, on the constraint set, moving the row's value
-by ``dc``, so ``dE* = f dc``.
+rest of the system pulls the body towards ``-axis`` with ``f`` and the constraint holds it with
+``f`` towards ``+axis`` (a drop held up against gravity ``g`` has ``f = g * density * V``, its
+weight). Derivation: the Lagrangian is ``E - f (g - c)``; at the minimum ``dE*/dc = dL/dc = f``.
 """
 
 from __future__ import annotations
@@ -85,6 +81,11 @@ def moment_z_axisymmetric(x, y, dx, dy):
 _INTEGRANDS = {("string", "x"): (moment_x_string, content_string),
                ("string", "y"): (moment_y_string, content_string),
                ("axisymmetric", "z"): (moment_z_axisymmetric, content_axisymmetric)}
+def centroid_row(i):
+    """``M / V`` of ``i = (M, V)`` (NumPy or JAX)."""
+    return i[0] / i[1]
+
+
 _ORDER = 4        # Gauss-Legendre nodes per straight edge: exact for the cubics above
 
 
@@ -97,10 +98,10 @@ class Centroid(Term):
     name : str
         The term's name: its multiplier, the force ``f = dE*/d target`` (energy per length:
         per unit depth in 2D), is reported under it in ``Solution.pressures`` and its value
-        (the centroid, on the volume constraint) in ``Solution.volumes``.
+        (the centroid) in ``Solution.volumes``.
     body : str
-        The body's name; it must have a prescribed volume (not a prescribed pressure) and no
-        content point terms (its volume is then its edges' content).
+        The body's name; it must have no content point terms (its volume is then its edges'
+        content).
     axis : {"x", "y"} in the string model, {"z"} in the axisymmetric model
         The coordinate.
     target : float
@@ -149,13 +150,6 @@ class Centroid(Term):
         if self.body not in names:
             raise ValueError(f"centroid {self.name!r} refers to unknown body {self.body!r}; "
                              f"the scene's are {names}")
-        b = scene.body(self.body)
-        if b.pressure is not None:
-            raise ValueError(f"centroid {self.name!r}: body {self.body!r} has a prescribed "
-                             "pressure; a centroid needs a prescribed volume")
-        if not b.target or not np.isfinite(b.target):
-            raise ValueError(f"centroid {self.name!r}: body {self.body!r} needs a nonzero "
-                             "finite target volume")
         if any(p.body == self.body for p in scene.point_terms):
             raise ValueError(f"centroid {self.name!r}: body {self.body!r} has content point "
                              "terms, whose first moment is not implemented")
@@ -171,21 +165,14 @@ class Centroid(Term):
         np.add.at(inc, np.asarray(b.edges, dtype=int), np.asarray(b.signs, dtype=float))
         return inc
 
-    def edge_pieces(self, scene) -> list:
-        """The row's edge integrals for :class:`lisfem.assembly.problem.Problem`:
-        ``[(EdgeIntegral, per-edge weights (E,)), ...]``, ``M / V0`` and ``-c V / V0`` on the
-        body's signed edges; the row adds :meth:`row_offset`."""
+    def ratio_pieces(self, scene) -> tuple:
+        """``([(EdgeIntegral, weights (E,)) for M, V], centroid_row)`` for
+        :class:`lisfem.assembly.problem.Problem`: the body's signed edges."""
         self.check(scene)
         inc = self._incidence(scene)
-        v0 = float(scene.body(self.body).target)
         m, v = self.integrands(scene)
-        return [(EdgeIntegral(f"{self.name}:moment", m, order=_ORDER), inc / v0),
-                (EdgeIntegral(f"{self.name}:content", v, order=_ORDER),
-                 -self.target * inc / v0)]
-
-    def row_offset(self, scene) -> float:
-        """The row's constant: the target ``c``."""
-        return float(self.target)
+        return ([(EdgeIntegral(f"{self.name}:moment", m, order=_ORDER), inc),
+                 (EdgeIntegral(f"{self.name}:content", v, order=_ORDER), inc)], centroid_row)
 
     def moment_and_volume(self, scene) -> tuple:
         """``(M, V)`` at the scene's coordinates (NumPy)."""
