@@ -106,8 +106,8 @@ def test_force_is_the_derivative_of_the_energy(model, axis, factors):
 
     Convergence study (resolution 32, steps 0.04, 0.02, 0.01, 0.005 x h0): D(h) - f falls by 4.0
     per halving (the h^2 regime) from 5e-3 to 8e-5 (string) and 2e-2 to 3e-4 (axisymmetric).
-    The test uses h = 0.01 h0 with the error bar |D(h) - D(2h)| / 3 (measured ratio of the
-    error to this bar: 1.00)."""
+    The test uses h = 0.01 h0 with the error bar |D(h) - D(2h)| / 3 (measured: the bar is
+    2e-4 .. 6.3e-4 of |f|, the error 1.00 bar, Richardson's error 8e-5 .. 5.3e-4 bar)."""
     base = _drop(model)
     scene = base.scene
     h0 = Centroid("c", scene.bodies[0].name, axis, 0.0).value(scene)
@@ -124,7 +124,7 @@ def test_force_is_the_derivative_of_the_energy(model, axis, factors):
         assert bar <= 1e-3 * abs(f)          # the step is in the h^2 regime, the bar is small
         assert abs(d1 - f) <= 1.5 * bar
         # Richardson's extrapolation removes the h^2 term: far closer still
-        assert abs((4 * d1 - d2) / 3 - f) <= 0.05 * bar
+        assert abs((4 * d1 - d2) / 3 - f) <= 2e-3 * bar      # measured: <= 5.3e-4 bar
 
 
 def test_force_sensitivity_is_the_weights_derivative():
