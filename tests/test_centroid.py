@@ -59,24 +59,28 @@ def test_free_bubble_forces_are_zero_and_the_weight(cx, cy):
     assert abs(heavy.pressures["pin"] if "pin" in heavy.pressures else 0.0) <= EXACT
 
 
-def _axi_bubble(cz, g):
-    b = lisfem.free_bubble("axisymmetric", volume=1.0, resolution=32)
+def _axi_bubble(cz, g, element="linear"):
+    b = lisfem.free_bubble("axisymmetric", volume=1.0, resolution=32 if element == "linear"
+                           else 4, element=element)
     verts = np.array(b.vertices)
     verts[:, 1] += cz
     return replace(b, vertices=verts, gravity=g, bodies=(replace(b.bodies[0], density=RHO),),
                    terms=(Centroid("cz", "bubble", "z", cz),))
 
 
-@pytest.mark.parametrize("cz", [0.0, 0.7])
-def test_axisymmetric_bubble_force_is_the_weight(cz):
-    free = lisfem.newton(_axi_bubble(cz, 0.0))
-    heavy = lisfem.newton(_axi_bubble(cz, G))
+@pytest.mark.parametrize("cz, element", [(0.0, "linear"), (0.7, "linear"), (0.7, "arc")])
+def test_axisymmetric_bubble_force_is_the_weight(cz, element):
+    free = lisfem.newton(_axi_bubble(cz, 0.0, element))
+    heavy = lisfem.newton(_axi_bubble(cz, G, element))
     assert free.success and heavy.success, (free.message, heavy.message)
     assert abs(free.pressures["cz"]) <= EXACT
     assert heavy.pressures["cz"] == pytest.approx(G * RHO * 1.0, rel=EXACT)
     assert heavy.pressures["bubble"] - free.pressures["bubble"] == pytest.approx(
         G * RHO * cz, abs=EXACT)
     assert heavy.volumes["cz"] == pytest.approx(cz, abs=EXACT)
+    if element == "arc":      # circular arcs hold the sphere exactly: P = 2 / R + g rho c
+        R = (3 / (4 * np.pi)) ** (1 / 3)
+        assert heavy.pressures["bubble"] == pytest.approx(2 / R + G * RHO * cz, rel=EXACT)
 
 
 def _drop(model):
