@@ -76,12 +76,8 @@ class BorderedKKT:
         if shift:
             r, c, v = np.r_[r, np.arange(n)], np.r_[c, np.arange(n)], np.r_[v, np.full(n, shift)]
         Ms = sp.csc_matrix((v, (r, c)), shape=(n + m, n + m))
-        # the whole scaled matrix, for the residual check of solve() and its fallback
-        fv = vals * d[rows] * d[cols]
-        if shift:
-            rows, cols, fv = (np.r_[rows, np.arange(n)], np.r_[cols, np.arange(n)],
-                              np.r_[fv, np.full(n, shift)])
-        self._K = sp.csc_matrix((fv, (rows, cols)), shape=(n + m + nb, n + m + nb))
+        self._Ms = Ms
+        self._whole = (rows, cols, vals, shift)     # the whole matrix, built on demand (_K)
         self._full_lu = None
         self.Js = None
         try:
@@ -114,21 +110,32 @@ class BorderedKKT:
             if not np.isfinite(cond) or cond > 1e14:
                 raise SingularKKT(f"volume rows are dependent (Schur condition {cond:.2e})")
 
+    def _K(self):
+        """The whole scaled matrix (CSC), for the fallback."""
+        rows, cols, vals, shift = self._whole
+        n, N = self.n, self.n + self.m + self.nb
+        fv = vals * self.d[rows] * self.d[cols]
+        if shift:
+            rows, cols, fv = (np.r_[rows, np.arange(n)], np.r_[cols, np.arange(n)],
+                              np.r_[fv, np.full(n, shift)])
+        return sp.csc_matrix((fv, (rows, cols)), shape=(N, N))
+
     def _full_factor(self) -> bool:
         """Factor the whole scaled matrix (the fallback when the sparse block alone is
         singular but the border holds its null motion); False if it is singular too (its
         1-norm condition estimate, Higham's ``onenormest`` of the inverse, above 1e14)."""
+        K = self._K()
         try:
-            lu = spla.splu(self._K, permc_spec="COLAMD", options=dict(SymmetricMode=False))
+            lu = spla.splu(K, permc_spec="COLAMD", options=dict(SymmetricMode=False))
         except RuntimeError:
             return False
         diagU = lu.U.diagonal()
         if not np.all(np.isfinite(diagU)) or np.min(np.abs(diagU)) == 0:
             return False
-        N = self._K.shape[0]
+        N = K.shape[0]
         inv = spla.LinearOperator((N, N), matvec=lu.solve, rmatvec=lambda x: lu.solve(x, "T"),
                                   dtype=float)
-        cond = spla.onenormest(inv) * spla.norm(self._K, 1)
+        cond = spla.onenormest(inv) * spla.norm(K, 1)
         if not np.isfinite(cond) or cond > 1e14:
             return False
         self._full_lu = lu
@@ -160,13 +167,20 @@ class BorderedKKT:
         :mod:`lisfem.model.centroid`) leaves ``M`` nearly singular and the elimination loses
         the digits ``cond(M)`` costs. Then the whole (scaled) matrix is factored by SuperLU once
         (the dense rows fill in, so it is the fallback, not the rule)."""
+        nm = self.n + self.m
         scale = max(float(np.max(np.abs(r))), 1e-300)
-        res = float(np.max(np.abs(self._K @ z - r))) / scale
+
+        def residual(x):                     # K x - r from the blocks (M, the border)
+            y, w = x[:nm], x[nm:]
+            return float(np.max(np.abs(np.r_[self._Ms @ y + self.Js.T @ w, self.Js @ y]
+                                       - r))) / scale
+
+        res = residual(z)
         if res <= 1e-12:
             return z
         if self._full_lu is None:
             try:
-                self._full_lu = spla.splu(self._K, permc_spec="COLAMD",
+                self._full_lu = spla.splu(self._K(), permc_spec="COLAMD",
                                           options=dict(SymmetricMode=False))
             except RuntimeError:
                 self._full_lu = False
@@ -175,5 +189,4 @@ class BorderedKKT:
         z2 = self._full_lu.solve(r)
         if not np.all(np.isfinite(z2)):
             return z
-        res2 = float(np.max(np.abs(self._K @ z2 - r))) / scale
-        return z2 if res2 < res else z
+        return z2 if residual(z2) < res else z
