@@ -460,10 +460,24 @@ class SurfaceProblem:
             e[k] = 1.0
             rows[k, :, k] = 1.0
             rows[3 + k] = np.cross(e[None, :], r)
+        rows[:, ~self._moving_part()] = 0.0
         if not all_vertices:
             rows = rows[:, self.free]
         rows = rows.reshape(6, -1)
         return rows / np.linalg.norm(rows, axis=1, keepdims=True)
+
+    def _moving_part(self) -> np.ndarray:
+        """Mask of the vertices in the connected components (by edges) that hold a free
+        vertex: the rigid motions move these only. A component of fixed vertices alone (a
+        datafile's fixed display facet beside the drop, mound.fe) does not stop the drop's
+        motions. (Several free components move together here: their relative motions are
+        not found.)"""
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+        e = self.surface.edges
+        g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(self.nv, self.nv))
+        _, label = connected_components(g, directed=False)
+        return np.isin(label, np.unique(label[self.free]))
 
     def null_rigid_modes(self, coords) -> np.ndarray:
         """The rigid motions that no fixed vertex and no level-set row stops, as orthonormal

@@ -89,9 +89,10 @@ def with_builder_element(build, model: str, element: str, resolution, minimum: i
 def _surface_builder(name, element, **kw):
     """``model="surface"`` of a catalogue builder: :mod:`lisfem.exact.surface_builders`."""
     from lisfem.exact import surface_builders
-    if element != "linear":
-        raise ValueError(f"{name}('surface'): element must be 'linear' (flat facets), not "
-                         f"{element!r}")
+    from lisfem.model.facets import ELEMENT_NAMES
+    if element not in ELEMENT_NAMES:
+        raise ValueError(f"{name}('surface'): element must be one of {ELEMENT_NAMES} (flat "
+                         f"facets), not {element!r}")
     return getattr(surface_builders, name)(**kw)
 
 
@@ -226,9 +227,10 @@ def _surface_drop(volume, theta_young, tension, refinements, gravity, element):
     from lisfem.mesh.start_shapes import open_cube
     from lisfem.mesh.triangles import refine
 
-    if element != "linear":
-        raise ValueError(f"sessile_drop('surface'): element must be 'linear' (flat facets), "
-                         f"not {element!r}")
+    from lisfem.model.facets import ELEMENT_NAMES
+    if element not in ELEMENT_NAMES:
+        raise ValueError(f"sessile_drop('surface'): element must be one of {ELEMENT_NAMES} "
+                         f"(flat facets), not {element!r}")
     if gravity:
         raise ValueError("sessile_drop('surface'): gravity is not implemented for the surface "
                          f"drop yet (got gravity={gravity!r})")
