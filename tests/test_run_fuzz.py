@@ -25,13 +25,18 @@ def _no_equilibrium_fe(tmp_path) -> Path:
 
 def test_no_pilot_converging_is_exit_3(tmp_path):
     """UNREACHABLE_VOLUME_FE without a resolution: every element's pilot (accuracy target)
-    fails, the KKT system singular; one file, then the same among several files (named)."""
+    fails, each with its reason (the linear pilot's KKT system singular; the arc pilot's either
+    singular or, since the bordered solver falls back to one LU of the whole matrix, its Newton
+    iterations at their limit: both are failed solves); one file, then the same among several
+    files (named)."""
     path = tmp_path / "unreachable.fe"
     path.write_text(UNREACHABLE_VOLUME_FE)
     r = run_cli(["run", str(path), "-q"])
     assert r.code == 3, r.err
     assert r.err.startswith("lisfem: the solve did not converge: no element's pilot converged: "
-                            "arc: pilot failed (KKT system singular"), r.err
+                            "arc: pilot failed ("), r.err
+    arc = r.err.split("arc: pilot failed (", 1)[1]
+    assert arc.startswith(("KKT system singular", "maximum number of Newton iterations")), r.err
     assert "; linear: pilot failed (KKT system singular" in r.err
     assert "internal error" not in r.err and "Traceback" not in r.err
     r = run_cli(["run", str(path), str(path), "-q"])
