@@ -22,7 +22,7 @@ from lisfem.accuracy.noise import (CORRECTION_TOL, NOISE_PER_RESIDUAL, PROBE_SAF
                                    measured_values, newton_correction, noise_floor, roundoff_noise)
 from lisfem.accuracy.extrapolation import best_levels, estimate_levels, relative_noise
 from lisfem.accuracy.options import DEFAULT_COARSE as _DEFAULT_COARSE
-from lisfem.accuracy.options import split_options
+from lisfem.accuracy.options import absolute_tolerances, split_options
 from lisfem.model.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -241,20 +241,6 @@ def reported_names(scene, measures: Mapping) -> tuple:
     extra = () if kind is None else kind.estimated if kind.targeted is None else kind.targeted
     names = ["energy", *(n for n in measures if n.startswith("pressure_")), *extra]
     return tuple(n for n in dict.fromkeys(names) if n in measures)
-
-
-def absolute_tolerances(accuracy, names, best) -> dict:
-    """name -> absolute tolerance: ``accuracy`` relative to ``|best[name]|`` for each of
-    ``names``, or a mapping of absolute tolerances (checked against ``best``'s names)."""
-    if isinstance(accuracy, Mapping):
-        out = {}
-        for n, t in accuracy.items():
-            if n not in best:
-                raise ValueError(f"accuracy names {n!r}, which is not measured here; known: "
-                                 f"{', '.join(sorted(best))}")
-            out[n] = float(t)
-        return out
-    return {n: float(accuracy) * abs(best[n]) for n in names if n in best}
 
 
 def _finest_errors(lm, ed, levels: int, order, noise) -> dict:

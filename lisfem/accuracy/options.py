@@ -38,6 +38,20 @@ def check_accuracy(accuracy) -> None:
                              f"positive absolute tolerance), got {accuracy!r}")
 
 
+def absolute_tolerances(accuracy, names, best) -> dict:
+    """name -> absolute tolerance: ``accuracy`` relative to ``|best[name]|`` for each of
+    ``names``, or a mapping of absolute tolerances (checked against ``best``'s names)."""
+    if isinstance(accuracy, Mapping):
+        out = {}
+        for n, t in accuracy.items():
+            if n not in best:
+                raise ValueError(f"accuracy names {n!r}, which is not measured here; known: "
+                                 f"{', '.join(sorted(best))}")
+            out[n] = float(t)
+        return out
+    return {n: float(accuracy) * abs(best[n]) for n in names if n in best}
+
+
 def _whole(value) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 

@@ -26,6 +26,7 @@ from typing import Mapping
 
 from lisfem.accuracy.extrapolation import best_levels, estimate_levels
 from lisfem.accuracy.noise import measured_values, noise_floor
+from lisfem.accuracy.options import absolute_tolerances
 
 #: levels of the first pass when the surface does not say (``metadata["refinements"]``): three
 #: levels are the fewest a Richardson estimate with an observed order needs
@@ -35,18 +36,6 @@ MIN_REFINEMENTS = 2
 def surface_reported_names(measures: Mapping) -> tuple:
     """The quantities an accuracy target applies to: ``energy`` and every ``pressure_<body>``."""
     return tuple(n for n in measures if n == "energy" or n.startswith("pressure_"))
-
-
-def _tolerances(accuracy, best) -> dict:
-    if isinstance(accuracy, Mapping):
-        out = {}
-        for n, t in accuracy.items():
-            if n not in best:
-                raise ValueError(f"accuracy names {n!r}, which is not measured here; known: "
-                                 f"{', '.join(sorted(best))}")
-            out[n] = float(t)
-        return out
-    return {n: float(accuracy) * abs(best[n]) for n in surface_reported_names(best)}
 
 
 def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = None,
@@ -117,7 +106,7 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
     quiet = opts.replace(check_stability=False)
     while first.success and accuracy is not None:
         best, err, _ = best_levels(lm, ed, order=order, noise=noise())
-        targets = _tolerances(accuracy, best)
+        targets = absolute_tolerances(accuracy, surface_reported_names(best), best)
         missed = {n: (err.get(n, math.inf), t) for n, t in targets.items()
                   if not err.get(n, math.inf) <= t}
         if not missed:
