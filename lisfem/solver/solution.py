@@ -91,33 +91,18 @@ class Solution:
     def __repr__(self) -> str:
         """A few lines, as SciPy prints ``OptimizeResult`` (docs/outputs.md): status, energy,
         pressures, volumes, iterations, residual, stability; never the whole Scene."""
-        from lisfem.model import numfmt
         sc = self.scene
         names = tuple(sc.interface_names)
         title = (f"Solution: {sc.model} model, {len(names) or 1} interface"
                  f"{'s' if len(names) > 1 else ''}{' (' + ', '.join(names) + ')' if names else ''}"
                  f", {sc.n_edges} edges, {sc.element} elements")
 
-        def per_body(values):
-            return ", ".join(f"{k} {numfmt.plain(v)}" for k, v in values.items()) or None
-
         nit = str(self.nit)
         if self.levels:
             edges = ", ".join(str(max(lv["edges"])) for lv in self.levels if lv.get("edges"))
             nit += f" over {len(self.levels)} levels ({edges} edges on the largest interface)"
-        stab = None if self.min_reduced_eigenvalue is None else \
-            f"smallest reduced-Hessian eigenvalue {numfmt.plain(self.min_reduced_eigenvalue)}"
-        return numfmt.record(title, [
-            ("success", self.success), ("message", self.message),
-            ("energy", numfmt.plain(self.energy)),
-            ("pressures", per_body(self.pressures)), ("volumes", per_body(self.volumes)),
-            ("nit", nit),
-            ("residual", f"{numfmt.plain(self.residual, digits=2)} (volume error "
-                         f"{numfmt.plain(self.volume_error, digits=2)})"),
-            ("stability", stab),
-            ("contacts", f"{len(self.contacts)} vertices on walls" if self.contacts else None),
-            ("warnings", "\n".join(self.warnings) or None),
-            ("x", f"{np.shape(self.x)} vertex coordinates; the mesh is .scene")])
+        contacts = f"{len(self.contacts)} vertices on walls" if self.contacts else None
+        return _result_record(title, self, nit, contacts)
 
 
 @dataclass(frozen=True)
@@ -272,25 +257,34 @@ class SurfaceSolution:
     def __repr__(self) -> str:
         """A few lines (as :class:`Solution`): status, energy, pressures, volumes, iterations,
         residual, stability."""
-        from lisfem.model import numfmt
         sc = self.scene
-
-        def per_body(values):
-            return ", ".join(f"{k} {numfmt.plain(v)}" for k, v in values.items()) or None
-
         nit = str(self.nit)
         if self.levels:
             nit += f" over {len(self.levels)} levels (" + ", ".join(
                 str(lv["facets"]) for lv in self.levels) + " facets)"
-        stab = None if self.min_reduced_eigenvalue is None else \
-            f"smallest reduced-Hessian eigenvalue {numfmt.plain(self.min_reduced_eigenvalue)}"
-        return numfmt.record(
-            f"SurfaceSolution: surface model, {sc.n_facets} facets, {sc.n_vertices} vertices", [
-                ("success", self.success), ("message", self.message),
-                ("energy", numfmt.plain(self.energy)),
-                ("pressures", per_body(self.pressures)), ("volumes", per_body(self.volumes)),
-                ("nit", nit),
-                ("residual", f"{numfmt.plain(self.residual, digits=2)} (volume error "
-                             f"{numfmt.plain(self.volume_error, digits=2)})"),
-                ("stability", stab), ("warnings", "\n".join(self.warnings) or None),
-                ("x", f"{np.shape(self.x)} vertex coordinates; the mesh is .scene")])
+        return _result_record(
+            f"SurfaceSolution: surface model, {sc.n_facets} facets, {sc.n_vertices} vertices",
+            self, nit, None)
+
+
+def _result_record(title: str, sol, nit: str, contacts) -> str:
+    """The few lines both solutions print (:meth:`Solution.__repr__`,
+    :meth:`SurfaceSolution.__repr__`): status, energy, pressures and volumes by body,
+    iterations, residual, stability, wall contacts, warnings."""
+    from lisfem.model import numfmt
+
+    def per_body(values):
+        return ", ".join(f"{k} {numfmt.plain(v)}" for k, v in values.items()) or None
+
+    stab = None if sol.min_reduced_eigenvalue is None else \
+        f"smallest reduced-Hessian eigenvalue {numfmt.plain(sol.min_reduced_eigenvalue)}"
+    return numfmt.record(title, [
+        ("success", sol.success), ("message", sol.message),
+        ("energy", numfmt.plain(sol.energy)),
+        ("pressures", per_body(sol.pressures)), ("volumes", per_body(sol.volumes)),
+        ("nit", nit),
+        ("residual", f"{numfmt.plain(sol.residual, digits=2)} (volume error "
+                     f"{numfmt.plain(sol.volume_error, digits=2)})"),
+        ("stability", stab), ("contacts", contacts),
+        ("warnings", "\n".join(sol.warnings) or None),
+        ("x", f"{np.shape(sol.x)} vertex coordinates; the mesh is .scene")])
