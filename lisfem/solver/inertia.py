@@ -46,7 +46,9 @@ def local_null_basis(C, n: int, max_group: int = 30):
     """``Z`` (n, n - rank) sparse, block diagonal: an orthonormal basis of the null space of the
     rows ``C`` (sparse, m x n) when the rows only couple small groups of unknowns (at most
     ``max_group``; level-set rows of single vertices); None otherwise or when a group's rows are
-    not of full rank."""
+    not of full rank. Unknowns that no row touches keep a unit column each; the groups' SVDs
+    are batched by their shape (NumPy's stacked ``svd``), so the cost does not grow with a
+    Python loop over the groups."""
     from scipy.sparse.csgraph import connected_components
 
     C = sp.csr_matrix(C)
@@ -62,36 +64,50 @@ def local_null_basis(C, n: int, max_group: int = 30):
     link = sp.coo_matrix((np.ones(len(rows)), (first[rows], cols)), shape=(n, n))
     ncomp, label = connected_components(link, directed=False)
     row_group = label[first]
+    members = np.argsort(label, kind="stable")                # unknowns, group by group
+    size = np.bincount(label, minlength=ncomp)                # unknowns per group
+    bounds = np.r_[0, np.cumsum(size)]
+    pos = np.empty(n, dtype=np.int64)                         # an unknown's place in its group
+    pos[members] = np.arange(n) - bounds[label[members]]
+    row_order = np.argsort(row_group, kind="stable")          # rows, group by group
+    nrows = np.bincount(row_group, minlength=ncomp)           # rows per group
+    rbounds = np.r_[0, np.cumsum(nrows)]
+    rpos = np.empty(len(row_group), dtype=np.int64)
+    rpos[row_order] = np.arange(len(row_group)) - rbounds[row_group[row_order]]
+    if np.any(size[nrows > 0] > max_group):
+        return None
+    k_of = size - nrows                                       # null-space columns per group
+    if np.any(k_of < 0):
+        return None
+    col0 = np.r_[0, np.cumsum(k_of)]                          # each group's first column
     blocks_r, blocks_c, blocks_v = [], [], []
-    col = 0
-    members = np.argsort(label, kind="stable")
-    bounds = np.r_[0, np.cumsum(np.bincount(label, minlength=ncomp))]
-    rows_of = {}
-    for r, gp in enumerate(row_group):
-        rows_of.setdefault(int(gp), []).append(r)
-    for gp in range(ncomp):
-        idx = members[bounds[gp]:bounds[gp + 1]]
-        rs = rows_of.get(gp)
-        if not rs:
-            blocks_r.append(idx)
-            blocks_c.append(col + np.arange(len(idx)))
-            blocks_v.append(np.ones(len(idx)))
-            col += len(idx)
-            continue
-        if len(idx) > max_group:
+    idx = np.flatnonzero(nrows[label] == 0)                   # unknowns no row touches: identity
+    if len(idx):
+        blocks_r.append(idx)
+        blocks_c.append(col0[label[idx]] + pos[idx])
+        blocks_v.append(np.ones(len(idx)))
+    shapes = {(int(size[g]), int(nrows[g])) for g in np.flatnonzero(nrows > 0)}
+    for ng, nr in sorted(shapes):
+        groups = np.flatnonzero((size == ng) & (nrows == nr))
+        slot = np.full(ncomp, -1, dtype=np.int64)
+        slot[groups] = np.arange(len(groups))
+        local = np.zeros((len(groups), nr, ng))
+        sel = slot[row_group[Cc.row]] >= 0
+        np.add.at(local, (slot[row_group[Cc.row[sel]]], rpos[Cc.row[sel]], pos[Cc.col[sel]]),
+                  Cc.data[sel])
+        _, sv, vt = np.linalg.svd(local)                      # sv (G, nr), vt (G, ng, ng)
+        if np.any(sv.min(axis=1) <= 1e-12 * sv.max(axis=1)):
             return None
-        local = C[rs][:, idx].toarray()
-        _, sv, vt = np.linalg.svd(local)
-        if len(sv) < len(rs) or sv.min() <= 1e-12 * sv.max():
-            return None
-        Zg = vt[len(rs):].T                                   # (len(idx), k)
-        k = Zg.shape[1]
-        blocks_r.append(np.repeat(idx, k))
-        blocks_c.append(np.tile(col + np.arange(k), len(idx)))
-        blocks_v.append(Zg.ravel())
-        col += k
+        Zg = vt[:, nr:, :].transpose(0, 2, 1)                 # (G, ng, k): null-space columns
+        k = ng - nr
+        idx = members[bounds[groups][:, None] + np.arange(ng)]          # (G, ng)
+        blocks_r.append(np.repeat(idx, k, axis=1).ravel())
+        blocks_c.append(np.tile(col0[groups][:, None] + np.arange(k), (1, ng)).ravel())
+        blocks_v.append(Zg.reshape(len(groups), -1))
+    blocks_v = [np.ravel(v) for v in blocks_v]
     return sp.csc_matrix((np.concatenate(blocks_v),
-                          (np.concatenate(blocks_r), np.concatenate(blocks_c))), shape=(n, col))
+                          (np.concatenate(blocks_r), np.concatenate(blocks_c))),
+                         shape=(n, int(col0[-1])))
 
 
 def reduced_negative_count(K, A, C=None):

@@ -94,14 +94,22 @@ def constraint_errors(prob: SurfaceProblem, coords, vols, cons) -> float:
 
 
 def _rows(prob: SurfaceProblem, coords):
-    """``(F, A)``: the rows' residuals ``[V - V0; g]`` and their Jacobian ``[J; C]`` (dense)."""
+    """``(F, A)``: the rows' residuals ``[V - V0; g]`` and their Jacobian ``[J; C]`` (sparse
+    CSR: the volume rows are dense, a level-set row touches one vertex)."""
     _, vols, J = prob.values(coords, derivatives=True)
-    F, A = [vols - prob.targets], [J]
+    F, A = [vols - prob.targets], [sp.csr_matrix(np.atleast_2d(J).reshape(-1, prob.n))]
     if prob.m:
         cons, C, _ = prob.constraint_values(coords, derivatives=True)
         F.append(cons)
-        A.append(C.toarray())
-    return np.concatenate(F), np.vstack(A) if A else np.zeros((0, prob.n)), vols
+        A.append(sp.csr_matrix(C))
+    return np.concatenate(F), sp.vstack(A, format="csr"), vols
+
+
+def _gram(A) -> np.ndarray:
+    """``A A^T`` (dense, rows x rows) of the sparse rows ``A``: a sparse product, so that its
+    cost follows the rows' non-zeros (a dense product of the level-set rows costs rows^2 n and
+    depends on the BLAS threads' contention)."""
+    return np.asarray((A @ A.T).todense())
 
 
 def project_volumes(prob: SurfaceProblem, coords, max_iter: int = 30) -> np.ndarray:
@@ -120,7 +128,7 @@ def project_volumes(prob: SurfaceProblem, coords, max_iter: int = 30) -> np.ndar
         if err < 1e-15 or err >= last:
             break
         last = err
-        X = X - A.T @ np.linalg.lstsq(A @ A.T, F, rcond=None)[0]
+        X = X - A.T @ np.linalg.lstsq(_gram(A), F, rcond=None)[0]
     return prob.unpack(X, coords)
 
 
@@ -135,8 +143,9 @@ def kkt_residual(lin: Linearization):
     multipliers ``nu_c``: their best fit at this state)."""
     g, J = lin.grad, lin.volume_jac
     nb, m = J.shape[0], lin.cons_jac.shape[0]
-    A = np.vstack([J, lin.cons_jac.toarray()]) if m else J
-    nu = np.linalg.lstsq(A @ A.T, A @ g, rcond=None)[0] if A.shape[0] else np.zeros(0)
+    A = sp.vstack([sp.csr_matrix(J), sp.csr_matrix(lin.cons_jac)], format="csr") if m \
+        else sp.csr_matrix(J)
+    nu = np.linalg.lstsq(_gram(A), A @ g, rcond=None)[0] if A.shape[0] else np.zeros(0)
     gn = float(np.linalg.norm(g))
     res = g - A.T @ nu if A.shape[0] else g
     return (float(np.linalg.norm(res)) / gn if gn > 0 else 0.0), nu[:nb], nu[nb:]

@@ -1,0 +1,47 @@
+"""The block null-space basis of level-set rows (lisfem/solver/inertia.local_null_basis),
+checked against its definition: C Z = 0, orthonormal columns, the right dimension."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from lisfem.solver.inertia import local_null_basis
+
+
+def _rows(rng, nv, couple: bool):
+    """Level-set rows on random vertices (one or two per vertex), and with ``couple`` one row
+    that joins two vertices' coordinates (a group of six unknowns with its own rows)."""
+    rows, cols, vals, r = [], [], [], 0
+    for v in rng.choice(nv, size=nv // 2, replace=False):
+        for _ in range(int(rng.integers(1, 3))):
+            rows += [r] * 3
+            cols += [3 * v, 3 * v + 1, 3 * v + 2]
+            vals += list(rng.standard_normal(3))
+            r += 1
+    if couple:
+        rows += [r] * 6
+        cols += list(range(6, 12))
+        vals += list(rng.standard_normal(6))
+        r += 1
+    return sp.csr_matrix((vals, (rows, cols)), shape=(r, 3 * nv))
+
+
+@pytest.mark.parametrize("seed,couple", [(1, False), (2, True), (3, True)])
+def test_local_null_basis_is_an_orthonormal_null_space(seed, couple):
+    rng = np.random.default_rng(seed)
+    nv = 30
+    C = _rows(rng, nv, couple)
+    Z = local_null_basis(C, 3 * nv)
+    dense = C.toarray()
+    rank = np.linalg.matrix_rank(dense)
+    assert Z.shape == (3 * nv, 3 * nv - rank)
+    assert np.abs(dense @ Z.toarray()).max() < 1e-13
+    assert np.abs((Z.T @ Z).toarray() - np.eye(Z.shape[1])).max() < 1e-13
+
+
+def test_local_null_basis_refuses_dependent_rows_and_large_groups():
+    """A vertex with two equal rows (rank deficient) and rows joining more than max_group
+    unknowns both give None (the caller then falls back to an eigenvalue estimate)."""
+    C = sp.csr_matrix(np.array([[1.0, 2.0, 3.0, 0, 0, 0], [1.0, 2.0, 3.0, 0, 0, 0]]))
+    assert local_null_basis(C, 6) is None
+    assert local_null_basis(sp.csr_matrix(np.ones((1, 6))), 6, max_group=3) is None
