@@ -4,6 +4,7 @@
 ::
 
     lisfem fit FILE [--data theta_app=VALUE:SIGMA ...] [--profile INTERFACE=POINTS.csv[:SIGMA] ...]
+                    [--frame scale=S,x0=X,y0=Y[,y_down][,pixel_size=P[,unit=U]]]
                     --free NAME[=START] [--free ...] [--set NAME=VALUE ...]
                     [--resolution N] [--max-edges N] [--json OUT] [-q | -v]
 
@@ -13,6 +14,14 @@ its sigma (:class:`lisfem.studies.fitting.Profile`), in the file's length unit. 
 the file's ``sigma`` column or the ``:SIGMA`` after the file name (one of the two). In the
 axisymmetric model a point's x is its radius: points at x < 0 (the meridian's other side, as
 an image shows it) are mirrored to |x|. At least one ``--data`` or ``--profile``.
+
+``--frame`` says the profiles' points (and sigmas) are an image's pixels
+(:mod:`lisfem.studies.image_frame`): ``scale`` pixels per length unit of the file, ``(x0, y0)``
+the pixel position of the file's origin, ``y_down`` for rows counted downwards, ``pixel_size``
+(and its ``unit``, default m) for physical lengths. ``--free scale``, ``--free x0``, ``--free
+y0`` fit them (START defaults to the frame's value); the others are held. The fit then reports
+the apex quantities (Bond number at the apex, apex radius, capillary length in the file's unit,
+in pixels and in ``unit``) with errors; mirroring is then by the fitted axis ``x0``.
 
 Units: the parameters in the file's own units (its LIS angle PARAMETERs in degrees); measured
 angles (every angle-named quantity, :mod:`lisfem.model.units`: ``theta_app``, ``theta_app_edge``)
@@ -81,6 +90,9 @@ def add_parser(sub):
                    help="measured points of an interface: a CSV file with a header naming x, "
                    "y and optionally sigma (else give :SIGMA); each point's distance to the "
                    "interface is fitted (repeatable)")
+    r.add_argument("--frame", metavar="scale=S,x0=X,y0=Y[,y_down][,pixel_size=P[,unit=U]]",
+                   help="the profiles are in an image's pixels: S pixels per length unit, the "
+                   "file's origin at pixel (X, Y); --free scale/x0/y0 fits them")
     r.add_argument("--free", action="append", required=True, metavar="NAME[=START]",
                    help="a PARAMETER to fit, starting from START (default: the file's value)")
     r.add_argument("--set", action="append", metavar="NAME=VALUE",
@@ -128,14 +140,58 @@ def _parse_data(items):
     return out
 
 
-def _parse_free(items, values):
+def parse_frame(text):
+    """``--frame scale=S,x0=X,y0=Y[,y_down][,pixel_size=P[,unit=U]]`` -> an
+    :class:`~lisfem.studies.image_frame.ImageFrame` (None without the option). A malformed
+    item is a usage error; a value the frame refuses (a zero scale, a NaN) its
+    :class:`~lisfem.studies.image_frame.FrameError` (exit 1), naming the value."""
+    from lisfem.studies.image_frame import ImageFrame
+    if text is None:
+        return None
+    keys = dict(scale=float, x0=float, y0=float, pixel_size=float, unit=str)
+    got: dict = {}
+    for item in (t.strip() for t in text.split(",")):
+        if item in ("y_down", "y-down"):
+            got["y_down"] = True
+            continue
+        name, eq, value = item.partition("=")
+        name = name.strip().lower().replace("-", "_")
+        if not eq or name not in keys:
+            raise SystemExit(f"lisfem: --frame {text!r}: {item!r} is not one of scale=S, x0=X, "
+                             f"y0=Y, y_down, pixel_size=P, unit=U")
+        if name in got:
+            raise SystemExit(f"lisfem: --frame {text!r}: {name} given twice")
+        try:
+            got[name] = keys[name](value.strip())
+        except ValueError:
+            raise SystemExit(f"lisfem: --frame {text!r}: {name} = {value.strip()!r} is not a "
+                             f"number") from None
+    if "scale" not in got:
+        raise SystemExit(f"lisfem: --frame {text!r}: give the scale (pixels per length unit; "
+                         f"its start value when --free scale)")
+    return ImageFrame(**got)
+
+
+def _parse_free(items, values, frame=None):
+    from lisfem.studies.image_frame import FRAME_PARAMETERS
     out = {}
     for item in items or ():
         name, _, start = item.partition("=")
         name = name.strip().lower()
+        if frame is not None and name in FRAME_PARAMETERS:
+            if name in values:
+                raise SystemExit(f"lisfem: --free {name}: both a PARAMETER of the file and a "
+                                 f"--frame parameter")
+            try:
+                out[name] = float(start) if start else getattr(frame, name)
+            except ValueError:
+                raise SystemExit(f"lisfem: --free {item!r}: START is not a number") from None
+            continue
         if name not in values:
+            extra = (", or a --frame parameter scale, x0, y0" if frame is not None else
+                     "; scale, x0, y0 need --frame")
             raise SystemExit(f"lisfem: --free {name!r}: the file has no such PARAMETER (it has "
-                             f"{', '.join(sorted(values))})")
+                             f"{', '.join(sorted(values))}{extra})")
         try:
             out[name] = float(start) if start else float(values[name])
         except ValueError:
@@ -163,7 +219,7 @@ def _split_profile(item):
     return name, rest, None
 
 
-def parse_profiles(items, model_name, interfaces):
+def parse_profiles(items, model_name, interfaces, frame=None):
     """The ``--profile`` items as ``{interface: (Profile, source)}``: each file read
     (:func:`lisfem.io.profile_csv.read_profile_csv`, errors naming file and line), its sigma
     from the file or the command line, the axisymmetric model's points at x < 0 mirrored.
@@ -191,14 +247,14 @@ def parse_profiles(items, model_name, interfaces):
                              f"or give the points' 1-sigma uncertainty as {name}={path}:SIGMA")
         points = pts.points.copy()
         mirrored = 0
-        if model_name == "axisymmetric":
+        if model_name == "axisymmetric" and frame is None:   # a frame mirrors by its axis
             mirrored = int(np.count_nonzero(points[:, 0] < 0))
             points[:, 0] = np.abs(points[:, 0])
         sg = pts.sigma if pts.sigma is not None else sigma
         source = dict(file=os.path.abspath(path), sha256=export.file_sha256(path),
                       points=len(points), mirrored=mirrored,
                       sigma=sg.tolist() if isinstance(sg, np.ndarray) else sg)
-        out[name] = (Profile(name, points, sg), source)
+        out[name] = (Profile(name, points, sg, frame=frame), source)
     return out
 
 
@@ -219,6 +275,8 @@ def command(args, out) -> int:
     from lisfem.io import export
     from lisfem.studies.fitting import FitError, fit
     from lisfem.solver.sensitivity import SensitivityError
+    from lisfem.studies.image_frame import FRAME_PARAMETERS
+    import numpy as np
 
     if not args.data and not args.profile:
         raise SystemExit("lisfem fit: nothing to fit to: give --data NAME=VALUE:SIGMA or "
@@ -226,14 +284,17 @@ def command(args, out) -> int:
     sets = parse_sets(args.set)
     data = _parse_data(args.data)
     own = load(args.file, sets).scene
-    profiles = parse_profiles(args.profile, own.model, tuple(own.interface_names))
+    frame = parse_frame(args.frame)
+    if frame is not None and not args.profile:
+        raise SystemExit("lisfem fit: --frame maps --profile points; give a --profile")
+    profiles = parse_profiles(args.profile, own.model, tuple(own.interface_names), frame)
     clash = sorted(set(data) & set(profiles))
     if clash:
         raise SystemExit(f"lisfem: {', '.join(clash)}: both a --data name and a --profile "
                          f"interface")
     enable_compilation_cache()
     model = datafile_model(args.file, sets, args.resolution)
-    free = _parse_free(args.free, model.values)
+    free = _parse_free(args.free, model.values, frame)
     _check_counts(data, profiles, free, args.file)
     measured = dict(data, **{k: p for k, (p, _) in profiles.items()})
     try:
@@ -241,6 +302,10 @@ def command(args, out) -> int:
     except (FitError, SensitivityError) as exc:
         print(f"lisfem: {args.file}: {exc}", file=sys.stderr)
         return 1
+    if frame is not None and own.model == "axisymmetric":    # mirrored by the fitted axis
+        fitted = frame.with_values(res.params)
+        for prof, src in profiles.values():
+            src["mirrored"] = int(np.count_nonzero(fitted.to_scene(prof.points)[0][:, 0] < 0))
     if not args.quiet:
         for line in fit_lines(res, data, args.file, profiles):
             print(line, file=out)
@@ -252,8 +317,30 @@ def command(args, out) -> int:
         if profiles:
             summary = profile_summaries(res, profiles)
             rec["profiles"] = {k: dict(src, **summary[k]) for k, (_, src) in profiles.items()}
-        export.write_json(json_target(args), degree_keys(rec, model.values))
+        if frame is not None:
+            rec["frame"] = dict(frame.with_values(res.params).values(), y_down=frame.y_down,
+                                pixel_size=frame.pixel_size, unit=frame.unit,
+                                free=[n for n in res.names if n in FRAME_PARAMETERS])
+        rec = degree_keys(rec, model.values)
+        if frame is not None:
+            rec["units"].update(frame_units(res, frame))
+        export.write_json(json_target(args), rec)
     return 0 if res.success else 3
+
+
+def frame_units(res, frame) -> dict:
+    """The ``units`` entries of a framed fit's JSON: the frame's parameters, the profiles'
+    distances (pixels) and each apex quantity (``"1"`` a pure number, ``"length"`` the file's
+    length unit)."""
+    out = {"frame.scale": "px per length unit", "frame.x0": "px", "frame.y0": "px",
+           "frame.pixel_size": f"{frame.unit} per px"}
+    for k in ("params", "errors"):
+        out.update({f"{k}.scale": "px per length unit", f"{k}.x0": "px", f"{k}.y0": "px"})
+    for k, u in res.derived_units.items():
+        out[f"derived.{k}"] = out[f"derived_errors.{k}"] = u
+    out["profiles.*.distances"] = out["profiles.*.rms_distance"] = "px"
+    return {k: v for k, v in out.items()
+            if not k.startswith(("params.", "errors.")) or k.split(".")[1] in res.names}
 
 
 def profile_summaries(res, profiles) -> dict:
@@ -318,6 +405,10 @@ def fit_lines(res, data, source, profiles=None) -> list:
         for j, b in enumerate(res.names[:i]):
             c = res.covariance[i, j] / math.sqrt(res.covariance[i, i] * res.covariance[j, j])
             lines.append(f"  correlation   {a} / {b}: {c:+.4f}")
+    for k, v in res.derived.items():      # the apex quantities of an image frame's fit
+        u = res.derived_units.get(k, "")
+        lines.append(f"  {k:<13} {value_with_error(v, res.derived_errors.get(k, math.nan))}"
+                     + ("" if u in ("", "1") else f" {u}"))
     lines.append(f"  chi2          {res.chi2:.4g} for {res.dof} degrees of freedom")
     for k, (v, s) in data.items():
         f = math.degrees(1.0) if is_angle(k) else 1.0
@@ -332,13 +423,15 @@ def fit_lines(res, data, source, profiles=None) -> list:
     for k, (prof, src) in profiles.items():
         rec = summary[k]
         n = src["points"]
+        px = " px" if prof.frame is not None else ""
         lines.append(f"  {k:<13} profile of {n} point{'s' if n != 1 else ''} "
                      f"({os.path.basename(src['file'])}"
                      + (f", {src['mirrored']} mirrored from x < 0" if src["mirrored"] else "")
-                     + f"): rms distance {plain(rec['rms_distance'], digits=3)}, "
+                     + f"): rms distance {plain(rec['rms_distance'], digits=3)}{px}, "
                      f"rms distance/sigma {plain(rec['weighted_rms'], digits=3)}")
         if "max_model_error" in rec:
-            lines.append(f"  {'':<13} model error up to {plain(rec['max_model_error'], digits=2)}"
+            lines.append(f"  {'':<13} model error up to "
+                         f"{plain(rec['max_model_error'], digits=2)}{px}"
                          f" ({100 * rec['max_model_error_share']:.2g}% of a point's variance "
                          f"at most)")
     if res.model:

@@ -104,11 +104,16 @@ class Profile:
         The points, in scene coordinates.
     sigma : float or (k,) array of float, default 1.0
         The uncertainty of each point's distance to the interface (one for all, or one per point).
+    frame : ImageFrame, optional
+        The points and sigmas are in an image's pixels: the frame maps the scene to them
+        (:mod:`lisfem.studies.image_frame`; its ``scale``, ``x0``, ``y0`` are fitted when free);
+        each residual is then a distance in pixels. None: the points are in scene coordinates.
     """
 
     interface: str
     points: np.ndarray
     sigma: object = 1.0
+    frame: object = None
 
     def sigmas(self) -> np.ndarray:
         return np.broadcast_to(np.asarray(self.sigma, dtype=float), (len(self.points),))
@@ -155,6 +160,11 @@ class FitResult:
         Datum -> its share of the total variance, ``m^2 / (sigma^2 + m^2)``.
     model_corrections : mapping, optional
         Datum -> the correction added to the fit mesh's value (best - mesh).
+    derived, derived_errors, derived_units : mapping, optional
+        With an image frame: the apex quantities (:func:`lisfem.studies.image_frame.
+        apex_quantities`: ``bond_apex``, ``apex_radius``, ``capillary_length`` in the scene's
+        unit, ``*_px`` in pixels, ``*_<unit>`` with the frame's pixel size, the apex's pixel
+        position), their 1-sigma errors propagated from ``covariance``, and their units.
     model : mapping, optional
         How the model was checked: ``targets`` (datum -> absolute accuracy asked),
         ``target_met``, ``reason`` (why the refinement stopped short), ``edges`` (edges per
@@ -183,6 +193,9 @@ class FitResult:
     model_error_share: Mapping = field(default_factory=dict)
     model_corrections: Mapping = field(default_factory=dict)
     model: Mapping = field(default_factory=dict)
+    derived: Mapping = field(default_factory=dict)
+    derived_errors: Mapping = field(default_factory=dict)
+    derived_units: Mapping = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
@@ -199,7 +212,9 @@ class FitResult:
                     model_errors=_jsonable(self.model_errors),
                     model_error_share=_jsonable(self.model_error_share),
                     model_corrections=_jsonable(self.model_corrections),
-                    model=_jsonable(self.model))
+                    model=_jsonable(self.model), derived=dict(self.derived),
+                    derived_errors=dict(self.derived_errors),
+                    derived_units=dict(self.derived_units))
 
     def __repr__(self) -> str:
         """A few lines, as SciPy prints ``OptimizeResult`` (docs/outputs.md): status, each free
@@ -207,6 +222,10 @@ class FitResult:
         from lisfem.model import numfmt
         items = [("success", self.success), ("message", f"{self.message} (status {self.status})")]
         items += [(n, numfmt.quantity(n, self.params[n], self.errors.get(n))) for n in self.names]
+        for k, v in self.derived.items():
+            u = self.derived_units.get(k, "")
+            items.append((k, numfmt.with_error(v, self.derived_errors.get(k))
+                          + ("" if u in ("", "1") else f" {u}")))
         items.append(("chi2", f"{numfmt.plain(self.chi2, digits=3)} with {self.dof} degrees of "
                               "freedom"))
         items.append(("nfev", f"{self.nfev} equilibria, {self.njev} Jacobians"))
@@ -282,9 +301,30 @@ def _scalar_values(sol, names):
     return measured_values(sol, kind.measure if kind is not None else None)
 
 
-def _profile_residuals(sol, prof: Profile, d_states=None):
+def _profile_residuals(sol, prof: Profile, d_states=None, frame_values=None):
     """Signed distances of the profile's points to the interface (and their derivatives along
-    each ``d_states[p]``, the state's derivative in parameter ``p``)."""
+    each ``d_states[p]``, the state's derivative in parameter ``p``). With the profile's image
+    frame (its values replaced by ``frame_values``' ``scale``/``x0``/``y0``): distances in
+    pixels, and the derivatives include the frame's parameters
+    (:mod:`lisfem.studies.image_frame`)."""
+    scene = sol.scene
+    frame = None
+    if prof.frame is not None:
+        frame = prof.frame.with_values(frame_values or {})
+        q, mirror = frame.to_scene(prof.points, mirror=scene.model == "axisymmetric")
+        signed, unit, dist = _scene_distances(sol, replace(prof, points=q, frame=None),
+                                              d_states or {}, _unit=True)
+        out = None if d_states is None else {p: frame.scale * v for p, v in dist.items()}
+        if out is None:
+            return frame.scale * signed
+        out.update(frame.distance_derivatives(q, mirror, signed, unit))
+        return frame.scale * signed, out
+    return _scene_distances(sol, prof, d_states)
+
+
+def _scene_distances(sol, prof, d_states=None, _unit=False):
+    """:func:`_profile_residuals` for points in scene coordinates (``_unit``: also the unit
+    vector of each distance's gradient in the point, and the derivatives as a dict)."""
     scene = sol.scene
     if scene.n_edge_dofs:
         raise FitError("profile data need straight edges (element='linear')")
@@ -320,8 +360,11 @@ def _profile_residuals(sol, prof: Profile, d_states=None):
         return signed
     out = {}
     for p, dS in d_states.items():
+        dS = np.asarray(dS)
         dfoot = (1 - tk)[:, None] * dS[E[k, 0]] + tk[:, None] * dS[E[k, 1]]
         out[p] = -np.sum(dfoot * nrm, axis=1)
+    if _unit:
+        return signed, unit, out
     return signed, out
 
 
@@ -407,14 +450,20 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
     if max_corrections < 1:
         raise FitError(f"max_corrections must be at least 1, got {max_corrections!r}")
     fixed = dict(fixed or {})
+    # the image frame's parameters (lisfem.studies.image_frame): free ones join the fit, the
+    # builder never sees them
+    frames = [v.frame for v in data.values() if isinstance(v, Profile) and v.frame is not None]
+    frame_free = _frame_names(builder, free, fixed, frames)
+    bfree = {k: float(v) for k, v in free.items() if k not in frame_free}
     if isinstance(builder, ParameterModel):
         base = dict(builder.values)
         base.update(fixed)
-        base.update({k: float(v) for k, v in free.items()})
+        base.update(bfree)
         model = replace(builder, values=base)
     else:
-        model = builder_model(builder, {**fixed, **{k: float(v) for k, v in free.items()}})
+        model = builder_model(builder, {**fixed, **bfree})
     names = tuple(free)
+    bnames = tuple(n for n in names if n not in frame_free)
     overlap = [n for n in names if n in fixed]
     if overlap:
         raise FitError(f"{', '.join(overlap)} cannot be both free and fixed")
@@ -438,18 +487,24 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
                        f"underdetermined")
     p0 = np.array([float(free[n]) for n in names])
     scale = np.where(p0 != 0, np.abs(p0), 1.0)
-    eq = _Equilibria(model, names, solve_kw)
+    eq = _Equilibria(model, bnames, solve_kw)
 
     def values_of(u):
         v = dict(model.values)
         v.update({n: float(x) for n, x in zip(names, u * scale)})
         return v
 
-    first = eq.solve(values_of(p0 / scale))
+    def builder_values(v):
+        return {k: x for k, x in v.items() if k not in frame_free}
+
+    def frame_values(v):
+        return {k: v[k] for k in frame_free}
+
+    first = eq.solve(builder_values(values_of(p0 / scale)))
     if not first.success:
         raise FitError(f"the equilibrium at the starting values does not converge "
                        f"({first.message})")
-    _kind_check(builder, scalars, names, first.scene)
+    _kind_check(builder, scalars, bnames, first.scene)
     quantities_needed = [k for k in scalars]
     sig_s = np.array([scalars[k][1] for k in quantities_needed])
     val_s = np.array([scalars[k][0] for k in quantities_needed])
@@ -469,7 +524,7 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
             return cache[key]
         vals = values_of(np.asarray(u))
         try:
-            sol = eq.solve(vals)
+            sol = eq.solve(builder_values(vals))
         except FitError:
             raise
         except Exception as exc:   # outside the builder's domain (e.g. a negative volume);
@@ -487,19 +542,26 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
             raise FitError(f"data name {', '.join(missing)}, which the solution does not "
                            f"measure; it measures {', '.join(sorted(meas))}")
         q = np.array([meas[k] for k in quantities_needed])
-        try:
-            sens = sensitivities(sol, list(names),
-                                 builder=None if eq.declared else replace(model, values=vals),
-                                 quantities=quantities_needed or ["energy"])
-        except SensitivityError as exc:
-            raise FitError(f"no Jacobian at {vals}: {exc}") from None
+        sens = None
+        if bnames:
+            try:
+                sens = sensitivities(sol, list(bnames),
+                                     builder=None if eq.declared else
+                                     replace(model, values=builder_values(vals)),
+                                     quantities=quantities_needed or ["energy"])
+            except SensitivityError as exc:
+                raise FitError(f"no Jacobian at {vals}: {exc}") from None
         njev[0] += 1
-        dq = np.array([[sens[k][n] * scale[j] for j, n in enumerate(names)]
+        dq = np.array([[sens[k][n] * scale[j] if n in bnames else 0.0
+                        for j, n in enumerate(names)]
                        for k in quantities_needed]).reshape(len(quantities_needed), len(names))
         prof = {}
         for k, pr in profiles.items():
-            r, dr = _profile_residuals(sol, pr, sens.state)
-            prof[k] = (r, np.column_stack([dr[n] * scale[j] for j, n in enumerate(names)]))
+            r, dr = _profile_residuals(sol, pr, sens.state if sens is not None else {},
+                                       frame_values=frame_values(vals))
+            zero = np.zeros(len(r))
+            prof[k] = (r, np.column_stack([dr.get(n, zero) * scale[j]
+                                           for j, n in enumerate(names)]))
         out = (q, dq, sol, prof)
         cache[key] = out
         return out
@@ -574,7 +636,8 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
         for n_check in range(1, max_corrections + 1):
             est = _model_check(model, values_of(opt.x), final, quantities_needed, targets,
                                profiles, max_edges, max_seconds, solve_kw,
-                               params=(names, scale, eq.declared))
+                               params=(names, scale, eq.declared, bnames, builder_values,
+                                       frame_values))
             # settled: the correction moved by no more than the target or its own error
             change = np.abs(est["s"] - corr["s"])
             small = all(change[i] <= max(targets[k], est["m"][i])
@@ -675,12 +738,71 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
             status = max(status, 1)
             message += (f"; the model correction did not settle in {max_corrections} checks "
                         f"(it still moved by more than the target)")
+    derived, derived_errors, derived_units = {}, {}, {}
+    if frames:
+        fvals = values_of(opt.x)
+        try:
+            derived, derived_errors, derived_units = _apex(
+                sol, model, bnames, builder_values(fvals), frames[0].with_values(frame_values(fvals)), cov,
+                names, eq.declared)
+        except (ValueError, SensitivityError) as exc:
+            message += f"; the apex quantities were not computed: {exc}"
     return FitResult(params=params, errors=errors, covariance=cov, names=names, residuals=r,
                      quantities=dict(zip(quantities_needed, (float(x) for x in q))),
                      chi2=chi2, dof=dof, solution=sol, status=status,
                      message=message, nfev=eq.nfev, njev=njev[0], fixed=fixed,
                      model_errors=model_errors, model_error_share=share,
-                     model_corrections=corrections, model=info)
+                     model_corrections=corrections, model=info, derived=derived,
+                     derived_errors=derived_errors, derived_units=derived_units)
+
+
+def _apex(sol, model, bnames, bvals, frame, cov, names, declared):
+    """The apex quantities at the optimum (:func:`lisfem.studies.image_frame.apex_quantities`),
+    the pressure's and the state's derivatives by :func:`sensitivities` (exact)."""
+    from lisfem.studies.image_frame import apex_quantities
+    sens = None
+    if bnames:
+        body = sol.scene.bodies[0].name if sol.scene.bodies else ""
+        sens = sensitivities(sol, list(bnames),
+                             builder=None if declared else replace(model, values=dict(bvals)),
+                             quantities=[f"pressure_{body}"])
+    return apex_quantities(sol, builder_names=bnames, sensitivities=sens,
+                           rebuild=lambda v: model.build(dict(v)), values=bvals, frame=frame,
+                           covariance=cov, names=list(names))
+
+
+def _frame_names(builder, free, fixed, frames) -> tuple:
+    """The free parameters that are the image frame's (:data:`~lisfem.studies.image_frame.
+    FRAME_PARAMETERS`, with a framed profile); FitError when one is also the builder's, or
+    when the profiles' frames differ in what is not fitted."""
+    from lisfem.studies.image_frame import FRAME_PARAMETERS, ImageFrame
+    if not frames:
+        return ()
+    for f in frames:
+        if not isinstance(f, ImageFrame):
+            raise FitError(f"a profile's frame must be an ImageFrame, got {type(f).__name__}")
+    if len({(f.y_down, f.pixel_size, f.unit) + tuple(f.values().values()) for f in frames}) > 1:
+        raise FitError("the profiles' image frames differ: give every profile of one image "
+                       "the same ImageFrame")
+    own = set(builder.values) if isinstance(builder, ParameterModel) else _keywords(builder)
+    clash = sorted(n for n in FRAME_PARAMETERS if n in own and (n in free or n in fixed))
+    if clash:
+        raise FitError(f"{', '.join(clash)} is both the builder's parameter and the image "
+                       f"frame's: rename the builder's")
+    held = [n for n in FRAME_PARAMETERS if n in fixed]
+    if held:
+        raise FitError(f"{', '.join(held)}: a frame parameter held fixed is set in the "
+                       f"ImageFrame, not in fixed")
+    return tuple(n for n in free if n in FRAME_PARAMETERS)
+
+
+def _keywords(builder) -> set:
+    """The keyword parameters of a builder function (empty when it has no signature)."""
+    import inspect
+    try:
+        return set(inspect.signature(builder).parameters)
+    except (TypeError, ValueError):
+        return set()
 
 
 def _sig(d):
@@ -702,8 +824,10 @@ def _model_check(model, vals, final, names, targets, profiles, max_edges, max_se
     from lisfem.accuracy.options import DEFAULT_MAX_EDGES
     t0 = time.perf_counter()
     q_mesh, _, sol_mesh, prof_mesh = final
+    pnames, scale, declared, bnames, builder_values, frame_values = params
     try:
-        est = solve_with_error(model.build(dict(vals)), accuracy=dict(targets) or None,
+        est = solve_with_error(model.build(builder_values(vals)),
+                               accuracy=dict(targets) or None,
                                max_edges=DEFAULT_MAX_EDGES if max_edges is None else max_edges,
                                max_seconds=max_seconds, **solve_kw)
     except ValueError as exc:
@@ -721,23 +845,25 @@ def _model_check(model, vals, final, names, targets, profiles, max_edges, max_se
     p, pm = {}, {}
     lvls = [x for x in est.solution.level_solutions if x.success]
     for k, pr in profiles.items():
-        fine = _profile_residuals(lvls[-1], pr)
-        prev = _profile_residuals(lvls[-2], pr) if len(lvls) >= 2 else None
+        fine = _profile_residuals(lvls[-1], pr, frame_values=frame_values(vals))
+        prev = (_profile_residuals(lvls[-2], pr, frame_values=frame_values(vals))
+                if len(lvls) >= 2 else None)
         if prev is None:
             raise FitError(f"profile {k!r}: the model error needs two converged levels")
         p[k] = fine - prof_mesh[k][0]
         pm[k] = np.abs(fine - prev) / 3.0
     # the Jacobian of the scalar data on the check's levels, extrapolated like the quantities
     # (lisfem.solver.sensitivity.with_errors); the fit mesh's when the levels cannot give it
-    pnames, scale, declared = params
     dq, jac_from = None, "fit mesh"
-    if names:
+    if names and bnames:
         from lisfem.accuracy.extrapolation import best_levels
         from lisfem.solver.sensitivity import with_errors
         try:
-            sens = with_errors(est, list(pnames), estimator=best_levels, quantities=list(names),
-                               builder=None if declared else replace(model, values=dict(vals)))
-            dq = np.array([[sens[k][n] * scale[j] for j, n in enumerate(pnames)]
+            sens = with_errors(est, list(bnames), estimator=best_levels, quantities=list(names),
+                               builder=None if declared else
+                               replace(model, values=builder_values(vals)))
+            dq = np.array([[sens[k][n] * scale[j] if n in bnames else 0.0
+                            for j, n in enumerate(pnames)]
                            for k in names]).reshape(len(names), len(pnames))
             jac_from = "model check (extrapolated where asymptotic)"
         except SensitivityError:
