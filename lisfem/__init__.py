@@ -63,6 +63,7 @@ _PUBLIC = {
     "fit": ("lisfem.studies.fitting", "fit"),
     "FitResult": ("lisfem.studies.fitting", "FitResult"),
     "Profile": ("lisfem.studies.fitting", "Profile"),
+    "ImageFrame": ("lisfem.studies.image_frame", "ImageFrame"),   # profiles in pixels
     # values with errors onward (the optional "uncertainties" extra, imported when called)
     "to_uncertainties": ("lisfem.io.uncertain", "to_uncertainties"),
     # problem kinds (extension point)

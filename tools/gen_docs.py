@@ -315,6 +315,36 @@ def block_profile_fit() -> str:
     return "```console\n" + cmd + "\n" + out.getvalue() + "```\n"
 
 
+PROFILE_FIT_PIXELS = ["fit", "datafiles/pendant_drop.fe",
+                      "--profile", "surface=datafiles/pendant_drop_pixels.csv",
+                      "--frame", "scale=140,x0=315,y0=60,y_down,pixel_size=2e-5,unit=m",
+                      "--free", "bond=0.8", "--free", "volume=1.1", "--free", "scale",
+                      "--free", "x0"]
+
+
+def block_profile_fit_pixels() -> str:
+    """What ``lisfem fit --frame`` prints for the pendant drop's synthetic profile in an
+    image's pixels (150 px per ring radius, sigma 0.15 px): the command and its report."""
+    import contextlib
+    import os
+
+    from lisfem.cli import main
+    cwd = os.getcwd()
+    try:
+        os.chdir(ROOT)
+        out = io.StringIO()
+        with contextlib.redirect_stderr(io.StringIO()):
+            code = main(PROFILE_FIT_PIXELS, out=out)
+    finally:
+        os.chdir(cwd)
+    if code != 0:
+        raise RuntimeError(f"lisfem {' '.join(PROFILE_FIT_PIXELS)} exited with {code}")
+    a = PROFILE_FIT_PIXELS
+    cmd = ("$ lisfem " + " ".join(a[:2]) + " \\\n      " + " ".join(a[2:6]) + " \\\n      "
+           + " ".join(a[6:]))
+    return "```console\n" + cmd + "\n" + out.getvalue() + "```\n"
+
+
 def block_curved_axi() -> str:
     """Axisymmetric LIS droplet with arc generating curves against the Young-Laplace shooting
     reference: errors and observed orders at 4, 8, 16, 32 arcs per interface."""
@@ -406,6 +436,7 @@ BLOCKS = (
     Block("curved_axi", "docs/curved-elements.md", block_curved_axi),
     Block("readme_cli", "README.md", block_readme_cli),
     Block("profile_fit", "docs/studies.md", block_profile_fit),
+    Block("profile_fit_pixels", "docs/studies.md", block_profile_fit_pixels),
 )
 
 

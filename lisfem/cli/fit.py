@@ -407,7 +407,7 @@ def fit_lines(res, data, source, profiles=None) -> list:
             lines.append(f"  correlation   {a} / {b}: {c:+.4f}")
     for k, v in res.derived.items():      # the apex quantities of an image frame's fit
         u = res.derived_units.get(k, "")
-        lines.append(f"  {k:<13} {value_with_error(v, res.derived_errors.get(k, math.nan))}"
+        lines.append(f"  {k:<19} {value_with_error(v, res.derived_errors.get(k, math.nan))}"
                      + ("" if u in ("", "1") else f" {u}"))
     lines.append(f"  chi2          {res.chi2:.4g} for {res.dof} degrees of freedom")
     for k, (v, s) in data.items():

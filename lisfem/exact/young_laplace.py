@@ -11,7 +11,8 @@ ODE serves both problems and both models:
   hanging below a ring (2D: a slot) of radius ``R`` in the plane ``y = 0``, its contact line
   pinned on the ring, with Bond number ``bond = rho g R^2 / gamma``. Its volume has a largest
   value along the branch (the fold, where stability at fixed volume is lost).
-  :func:`pendant_profile_points` samples its exact profile (synthetic measurements for fits).
+  :func:`pendant_profile_points` and :func:`sessile_profile_points` sample the exact profiles
+  (synthetic measurements for fits).
 
 The shooting frame (both problems): the apex at the origin, the profile descending from it, arc
 length ``s``, ``psi`` the tangent's angle below the horizontal (0 at the apex), ``d`` the depth
@@ -48,7 +49,8 @@ from scipy import integrate, optimize
 
 __all__ = ["Profile", "shoot", "SessileGravitySolution", "sessile_drop_gravity",
            "PendantSolution", "PendantFold", "pendant_drop_exact", "pendant_drop_branch",
-           "pendant_drop_fold", "PendantShape", "pendant_shape", "pendant_profile_points"]
+           "pendant_drop_fold", "PendantShape", "pendant_shape", "pendant_profile_points",
+           "sessile_profile_points"]
 
 RTOL = 1e-11
 
@@ -434,3 +436,25 @@ def pendant_profile_points(model: str = "axisymmetric", *, bond: float, volume: 
     if not out.success:        # pragma: no cover - the same integration succeeded above
         raise RuntimeError(f"the pendant profile's integration failed: {out.message}")
     return np.column_stack([out.y[0], out.y[1] - sol.height])
+
+
+def sessile_profile_points(model: str = "axisymmetric", *, volume: float, theta_young: float,
+                           bond: float, n: int) -> np.ndarray:
+    """``n`` points of the exact sessile profile of :func:`sessile_drop_gravity`, in the scene's
+    frame (``(r, y)``: the apex at ``(0, height)``, the contact line at ``(contact_radius,
+    0)``), equally spaced in arc length from the apex (the first point) to the contact line (the
+    last). The same ODE and settings; ``(n, 2)`` array of float."""
+    n = int(n)
+    if n < 2:
+        raise ValueError(f"n must be at least 2, got {n!r}")
+    sol = sessile_drop_gravity(model, volume=volume, theta_young=theta_young, bond=bond)
+    q = float(bond)
+    end = _sessile_profile(model, sol.apex_curvature, q, float(theta_young))
+    axi = model == "axisymmetric"
+    c0 = (2.0 if axi else 1.0) * sol.apex_curvature
+    s = np.linspace(0.0, end.s, n)
+    out = integrate.solve_ivp(_rhs(axi, c0, q), (0.0, end.s), [0.0] * 6, method="DOP853",
+                              rtol=RTOL, atol=1e-14, t_eval=s)
+    if not out.success:        # pragma: no cover - the same integration succeeded above
+        raise RuntimeError(f"the sessile profile's integration failed: {out.message}")
+    return np.column_stack([out.y[0], sol.height - out.y[1]])
