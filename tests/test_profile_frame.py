@@ -24,7 +24,7 @@ from lisfem.cli import main
 from lisfem.exact.young_laplace import (pendant_drop_exact, pendant_profile_points,
                                         sessile_drop_gravity, sessile_profile_points)
 from lisfem.io.profile_csv import write_profile_csv
-from lisfem.studies.fitting import Profile, _profile_residuals, fit
+from lisfem.studies.fitting import FitError, Profile, _profile_residuals, fit
 from lisfem.studies.image_frame import FrameError, ImageFrame
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -256,3 +256,12 @@ def test_pixel_fit_one_sigma_coverage():
         rms = float(np.sqrt(np.mean(np.square(pulls[k]))))
         assert COVER_LO <= covered[k] <= COVER_HI, (k, covered[k], rms)
         assert 0.7 < rms < 1.3, (k, covered[k], rms)
+
+
+def test_nan_pixel_points_are_named():
+    pts = FRAME.to_pixels(EXACT)
+    pts[5, 1] = np.nan
+    with pytest.raises(FitError, match=r"profile 'surface': the points must be a \(k, 2\) "
+                                        r"array of finite numbers \(point 5 is"):
+        fit(lisfem.pendant_drop, {"surface": Profile("surface", pts, SIGMA, frame=FRAME)},
+            dict(bond=1.0, scale=150.0), fixed=dict(model="axisymmetric"))

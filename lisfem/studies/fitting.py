@@ -481,6 +481,12 @@ def fit(builder, data: Mapping, free: Mapping, fixed: Mapping | None = None, *,
     for k, prof in profiles.items():
         if not np.all(prof.sigmas() > 0):
             raise FitError(f"profile {k!r}: every sigma must be positive")
+        pts = np.asarray(prof.points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 2 or not np.all(np.isfinite(pts)):
+            bad = np.argwhere(~np.isfinite(pts)) if pts.ndim == 2 else None
+            raise FitError(f"profile {k!r}: the points must be a (k, 2) array of finite "
+                           f"numbers" + (f" (point {int(bad[0][0])} is {pts[bad[0][0]].tolist()})"
+                                         if bad is not None and len(bad) else ""))
     n_data = len(scalars) + sum(len(p.points) for p in profiles.values())
     if n_data < len(names):
         raise FitError(f"{len(names)} free parameters but only {n_data} data: the fit is "
