@@ -199,6 +199,27 @@ def test_frame_parameter_without_a_frame_is_refused(tmp_path, capsys):
     assert "scale, x0, y0 need --frame" in capsys.readouterr().err
 
 
+def test_string_pendant_pixel_fit():
+    # the 2D model (a slot of half-width 1; the apex's curvature 1/R0, not 2/R0): the half
+    # scene's points, all right of the mirror line; measured pulls -0.2 (bond), 0.0 (scale),
+    # 0.1 (x0), -0.2 (bond_apex), 0.2 (apex radius), 0.2 (capillary length)
+    exact = pendant_profile_points("string", n=40, **TRUTH)[1:-1]
+    rng = np.random.default_rng(0)
+    pts = FRAME.to_pixels(exact) + SIGMA * rng.standard_normal(exact.shape)
+    start = ImageFrame(START["scale"], START["x0"], FRAME.y0, y_down=True)
+    res = fit(lisfem.pendant_drop, {"surface": Profile("surface", pts, SIGMA, frame=start)},
+              dict(START), fixed=dict(model="string"))
+    assert res.success, res.message
+    for p, t in dict(TRUTH, scale=FRAME.scale, x0=FRAME.x0).items():
+        assert abs(res.params[p] - t) <= 3 * res.errors[p], (p, res.params[p], res.errors[p])
+    ex = pendant_drop_exact("string", **TRUTH)
+    r0 = 1.0 / ex.apex_curvature
+    truth = dict(bond_apex=TRUTH["bond"] * r0 ** 2, apex_radius_px=FRAME.scale * r0,
+                 capillary_length_px=FRAME.scale, apex_y_px=FRAME.y0 + FRAME.scale * ex.height)
+    for k, t in truth.items():
+        assert abs(res.derived[k] - t) <= 3 * res.derived_errors[k], (k, res.derived[k], t)
+
+
 # --- the sessile drop --------------------------------------------------------------------------
 
 def test_sessile_pixel_fit_recovers_angle_gravity_scale():
