@@ -110,6 +110,25 @@ def test_frame_derivatives_are_those_of_the_pixel_distances():
 
 # --- the pendant drop: bond, scale, axis and the apex quantities ------------------------------
 
+def test_apex_quantities_against_the_shooting():
+    # the apex radius from the Laplace law at the apex, (P - rho g y_apex)/gamma = 2/R0, on the
+    # solved mesh against the shooting's: second order in the edges (relative errors measured
+    # -4.78e-4 at 32 edges, -1.30e-4 at 64: ratio 3.7), and at 64 a twentieth of the fit's
+    # relative error bar (0.0035 / 1.038 = 3.4e-3); the Bond number at the apex has twice it
+    from lisfem.studies.image_frame import apex_quantities
+    err = []
+    for n in (32, 64):
+        sol = lisfem.minimize(lisfem.pendant_drop("axisymmetric", resolution=n, **TRUTH))
+        v, _, units = apex_quantities(sol)
+        err.append(v["apex_radius"] / R0 - 1)
+        # rho g / gamma = bond / R^2 with R = 1: the Bond number at the apex is bond R0^2
+        assert v["bond_apex"] == pytest.approx(TRUTH["bond"] * v["apex_radius"] ** 2, rel=1e-9)
+        assert v["capillary_length"] == pytest.approx(1.0, rel=1e-9)   # R / sqrt(bond)
+    assert 3.0 < err[0] / err[1] < 4.5
+    assert abs(err[1]) < 0.05 * 3.4e-3
+    assert units == dict(bond_apex="1", apex_radius="length", capillary_length="length")
+
+
 def test_pixel_fit_recovers_bond_scale_and_the_apex_quantities():
     res = pendant_fit(0)
     assert res.success, res.message
