@@ -46,6 +46,8 @@ UNSUPPORTED_WHAT = {
     "K": "skinny-triangle refinement", "e": "extrapolation", "pop": "vertex popping",
     "pop_edge": "edge popping", "pop_vertex": "vertex popping",
 }
+#: Surface Evolver commands with an argument that the parser reads as a call ``name N``
+UNSUPPORTED_RUN = {"lagrange": "Lagrange elements of higher order"}
 MAX_REPEAT = 10_000_000
 MAX_CALL_DEPTH = 100
 
@@ -139,6 +141,9 @@ class _Context:
             self.user[c.name] = c.body
         elif isinstance(c, C.Run):
             body = self.user.get(c.name)
+            if body is None and c.name in UNSUPPORTED_RUN:
+                raise FeError(f"command {c.name!r} ({UNSUPPORTED_RUN[c.name]}) is not supported "
+                              f"by lisfem", self.path, c.line, c.col)
             if body is None:
                 raise FeError(f"unknown command {c.name!r}: expected a built-in command or a "
                               f"user command defined with {c.name} := {{ ... }}", self.path,
@@ -147,11 +152,16 @@ class _Context:
                 raise FeError(f"user command {c.name!r} calls itself too deeply", self.path,
                               c.line, c.col)
             self.depth += 1
+            path = self.path
+            if body is (getattr(self.model, "commands", None) or {}).get(c.name):
+                # a procedure of the file: its lines are the file's
+                self.path = getattr(self.model, "source", path)
             try:
                 for _ in range(self.count(c.count)):
                     self.run(body)
             finally:
                 self.depth -= 1
+                self.path = path
         elif isinstance(c, C.Builtin):
             self.builtin(c)
         elif isinstance(c, C.Assign):
@@ -200,7 +210,9 @@ class _Context:
 
     def surface_command(self, c: C.Unsupported) -> bool:
         """The commands only a surface engine runs (:mod:`lisfem.evolver.surface_engine`):
-        ``refine edges where on_constraint N`` and ``w AREA``; True if run."""
+        ``refine edges where on_constraint N``, ``w AREA`` and ``U`` (the conjugate-gradient
+        toggle of Surface Evolver's gradient method: no effect on lisfem's Newton, noted);
+        True if run."""
         e = self.engine
         if c.name == "refine" and hasattr(e, "refine_edges_on_constraint"):
             from lisfem.evolver.surface_engine import REFINE_ON_CONSTRAINT
@@ -213,6 +225,9 @@ class _Context:
                     pass
                 e.refine_edges_on_constraint(key, c.line, c.col)
                 return True
+        if c.name == "U" and hasattr(e, "conjugate_gradient_toggle"):
+            e.conjugate_gradient_toggle(c.line)
+            return True
         if c.name == "w" and hasattr(e, "remove_thin"):
             try:
                 area = float(c.text)

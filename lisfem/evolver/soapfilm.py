@@ -5,7 +5,10 @@
 (:mod:`lisfem.evolver.reader`, :mod:`lisfem.evolver.soapfilm_sections`) and
 
 * puts the vertices on a parametric ``BOUNDARY`` at their curve's point ``(X1, X2, X3)(p1)``
-  (every such vertex and edge must be FIXED: the surface model has no boundary unknowns yet);
+  (every such vertex and edge must be FIXED: the surface model has no boundary unknowns yet)
+  and gives the Surface the curves (:class:`~lisfem.model.surface.SurfaceBoundary`), each
+  vertex's curve and parameter and each edge's curve, so that refinement puts the midpoints of
+  boundary edges on their curve;
 * splits every face of more than three edges as Surface Evolver 2.70 does (measured on cube.fe,
   mound.fe and a file with constrained faces: ``evolver`` then ``dump``): a new vertex at the
   mean of the face's vertices, carrying the face's CONSTRAINTs and FIXED (not the constraints
@@ -44,7 +47,7 @@ from lisfem.evolver.declarations import EdgeDecl, FaceDecl, VertexDecl
 from lisfem.evolver.errors import FeError
 from lisfem.evolver.expr import array_functions, compile_node, dual_eval, to_text
 from lisfem.evolver.projection import project
-from lisfem.model.surface import Surface, SurfaceBody, SurfaceConstraint
+from lisfem.model.surface import Surface, SurfaceBody, SurfaceBoundary, SurfaceConstraint
 
 __all__ = ["SurfaceFile", "XpFunction", "XpVectorField", "build_surface", "dump_header",
            "UNSUPPORTED_MESSAGE"]
@@ -331,6 +334,7 @@ def _assemble(d, owner, dump) -> SurfaceFile:
         metadata["dump"] = dump
     if d.metadata:
         metadata["declared"] = dict(d.metadata)
+    bnd, bindex = _boundaries(d)
     try:
         surface = Surface(
             vertices=np.array([v.xy for v in d.vertices], float),
@@ -347,6 +351,13 @@ def _assemble(d, owner, dump) -> SurfaceFile:
             facet_fixed=np.array([f.fixed for f in d.faces], bool),
             facet_no_refine=np.array([f.no_refine for f in d.faces], bool),
             symmetric_content=d.symmetric_content_tok is not None,
+            boundaries=bnd,
+            vertex_boundary=np.array([-1 if v.boundary is None else bindex[v.boundary]
+                                      for v in d.vertices], np.int64),
+            vertex_parameter=np.array([np.nan if v.boundary is None else float(v.parameter)
+                                       for v in d.vertices], float),
+            edge_boundary=np.array([-1 if e.boundary is None else bindex[e.boundary]
+                                    for e in d.edges], np.int64),
             metadata=metadata, parameters=dict(env))
     except ValueError as exc:          # the grammar's checks should make this unreachable
         raise FeError(f"the surface read is not valid: {exc}", d.path, 0, 0) from None
@@ -380,6 +391,39 @@ def _assemble(d, owner, dump) -> SurfaceFile:
                        notes=tuple(n for n in d.notes if "the string model uses only" not in n
                                    and not n.endswith("symmetric_content ignored")),
                        dump=dump, model_at=(at.line, at.col))
+
+
+class _Curve:
+    """``p -> ((x, y, z), (x', y', z'))`` of a BOUNDARY's X1..X3 formulas (their exact
+    forward-mode derivatives, :func:`lisfem.evolver.expr.dual_eval`)."""
+
+    def __init__(self, b):
+        self.formulas = (b.x, b.y, b.z)
+
+    def __call__(self, p):
+        vg = [f.value_and_grad(float(p)) for f in self.formulas]
+        return tuple(float(v) for v, _ in vg), tuple(float(g[0]) for _, g in vg)
+
+
+def _boundaries(d):
+    """The SurfaceBoundary of each BOUNDARY with an X3 formula, and the map from the
+    declarations' boundary index to it (an edge's ends on another curve are refused)."""
+    out, index = [], {}
+    for k, b in enumerate(d.boundaries):
+        if b.z is None:
+            continue
+        index[k] = len(out)
+        out.append(SurfaceBoundary(str(b.key), _Curve(b)))
+    for e in d.edges:
+        if e.boundary is None:
+            continue
+        for w in (e.tail, e.head):
+            if d.vertices[w].boundary != e.boundary:
+                raise d.error(f"edge {e.id} is on BOUNDARY {d.boundaries[e.boundary].key} but "
+                              f"its vertex {d.vertices[w].id} is not (a boundary edge's ends "
+                              f"must be on its curve, given by their parameters)",
+                              e.boundary_tok or e.tok)
+    return tuple(out), index
 
 
 def _check_content_edges(d):

@@ -18,7 +18,9 @@ same protocol and the same exit rule:
   ``t L`` (``delete_short_edges``), ``w A`` (``remove_thin_facets``): mesh operations; each
   marks the state as changed since the last solve;
 * ``name := value`` on a file PARAMETER rebuilds the constraints' formulas and integrands with
-  the new value (the file read again with it; the mesh kept), as Surface Evolver recomputes them.
+  the new value (the file read again with it; the mesh kept), as Surface Evolver recomputes them,
+  and the parametric boundaries: each boundary vertex moves to its curve's new point at its
+  parameter (:func:`place_on_boundaries`; cat.fe's ``rmax := 1; zmax := 0.55; recalc``).
 
 :meth:`SurfaceEngine.judge_final_state` is the string model's rule: a script's final state is
 reported as converged only if its last solve converged and nothing changed after it.
@@ -36,7 +38,7 @@ from lisfem.evolver.errors import FeError
 
 log = logging.getLogger("lisfem.cli")
 
-__all__ = ["SurfaceEngine"]
+__all__ = ["SurfaceEngine", "place_on_boundaries"]
 
 #: toggles accepted on a surface without effect in lisfem (noted)
 NO_EFFECT = frozenset({"hessian_normal", "autorecalc", "gv_binary", "metric_conversion",
@@ -49,6 +51,20 @@ def _full_steps(sol, last: int = 2) -> bool:
     from lisfem.solver.status import MAX_ITER
     steps = [h.get("step") for h in sol.history[:-1]][-last:]
     return sol.status == MAX_ITER and len(steps) == last and all(a == 1.0 for a in steps)
+
+
+def place_on_boundaries(surface) -> np.ndarray:
+    """The vertices with each boundary vertex moved to its curve's point at its parameter (the
+    curves after a PARAMETER changed: Surface Evolver's ``recalc``)."""
+    x = np.array(surface.vertices, dtype=np.float64)
+    for v in np.flatnonzero(surface.vertex_boundary >= 0).tolist():
+        x[v] = surface.boundaries[int(surface.vertex_boundary[v])].point(
+            surface.vertex_parameter[v])
+    if not np.all(np.isfinite(x)):
+        v = int(np.flatnonzero(~np.all(np.isfinite(x), axis=1))[0])
+        raise FeError(f"vertex {v}: its boundary is not finite at its parameter "
+                      f"{surface.vertex_parameter[v]:g}", surface.metadata.get("source", ""), 0, 0)
+    return x
 
 
 class SurfaceEngine:
@@ -171,8 +187,16 @@ class SurfaceEngine:
         from lisfem.evolver.datafile import load_datafile
         self.parameters[name] = float(value)
         again = load_datafile(self.model.source, parameters=self.parameters)
-        self._changed(replace(self.surface, constraints=again.surface.constraints),
-                      f"{name} := {float(value):g}")
+        s = replace(self.surface, constraints=again.surface.constraints,
+                    boundaries=again.surface.boundaries)
+        if s.boundaries:
+            s = s.with_vertices(place_on_boundaries(s))
+        self._changed(s, f"{name} := {float(value):g}")
+
+    def conjugate_gradient_toggle(self, line=0):
+        """``U``: Surface Evolver's conjugate-gradient toggle (its gradient method; lisfem's
+        ``g`` is Newton): accepted without effect, noted."""
+        self.notes.append(f"line {line}: U (conjugate gradient toggle, no effect in lisfem)")
 
     def toggle(self, name, state):
         if name in NO_EFFECT:

@@ -10,7 +10,8 @@ landmarks) stay valid, except where an operation removes elements (:func:`delete
 and :func:`remove_thin_facets` renumber compactly and remap landmarks).
 
 - :func:`refine` (``r``): every edge split at its midpoint, facets 1 -> 4 (or 2 or 3 where
-  edges are ``no_refine`` or not selected), midpoints projected onto their edge's constraints;
+  edges are ``no_refine`` or not selected), midpoints projected onto their edge's constraints,
+  or put on their edge's parametric boundary (:func:`boundary_midpoints`);
 - :func:`equiangulate` (``u``): edge flips towards the Delaunay criterion;
 - :func:`average_vertices` (``V``): volume-keeping tangential smoothing of free vertices;
 - :func:`delete_short_edges` (``t``), :func:`remove_thin_facets` (``w``): edge collapses that
@@ -218,6 +219,12 @@ def refine(surface: Surface, project=None, edges=None) -> Surface:
         else:
             mids = _user_projection(s, mids, mid_cons, what, project)
 
+    mid_b = s.edge_boundary[sid]
+    mid_p = np.full(ns, np.nan)
+    if np.any(mid_b >= 0):
+        on = np.flatnonzero(mid_b >= 0)
+        mids[on], mid_p[on] = boundary_midpoints(s, sid[on])
+
     new_edges = ev.copy()
     new_edges[sid, 1] = mid_of[sid]
     half_edges = np.stack([mid_of[sid], ev[sid, 1]], axis=1)
@@ -332,8 +339,61 @@ def refine(surface: Surface, project=None, edges=None) -> Surface:
         fixed=np.concatenate([s.fixed, s.edge_fixed[sid]]),
         vertex_constraints=tuple(s.vertex_constraints) + tuple(mid_cons),
         edge_constraints=tuple(e_cons), edge_fixed=e_fixed, edge_no_refine=e_norefine,
+        vertex_boundary=np.concatenate([s.vertex_boundary, mid_b]),
+        vertex_parameter=np.concatenate([s.vertex_parameter, mid_p]),
+        edge_boundary=np.concatenate([s.edge_boundary, mid_b,
+                                      np.full(len(in_arr), -1, np.int64)]),
         **_facet_fields(s, parent),
         bodies=_carry_bodies(s.bodies, parent, F))
+
+
+#: Gauss-Newton steps at most for a boundary midpoint's parameter where the mean parameter fails
+BOUNDARY_NEWTON_STEPS = 60
+
+
+def boundary_midpoints(surface: Surface, edges):
+    """``(points (k, 3), parameters (k,))`` of the new vertices of the boundary edges ``edges``
+    (each fixed, on ``surface.edge_boundary[e]``, both ends on that curve).
+
+    The new vertex is the curve's point at the **mean of the ends' parameters** (Surface
+    Evolver's ``interp_bdry_param`` rule), checked: that point must lie within half the edge's
+    length of the chord's midpoint. Where it does not, the parameters jump along the edge (a
+    closed curve's parameter wrapping around, cat.fe's edge from ``5 pi/3`` to ``0``, whose mean
+    ``5 pi/6`` is across the ring), and the parameter is instead the one of the curve's point
+    nearest the chord's midpoint, by Gauss-Newton from the head's parameter (what Surface
+    Evolver's default, extrapolation, does: it stops after a few steps, lisfem iterates to
+    round-off; on cat.fe's rings, circles, both give the arc's midpoint, ``-pi/6``). A point
+    that neither rule puts within half the edge's length raises ``ValueError`` naming the
+    edge and the boundary."""
+    s = surface
+    edges = np.asarray(edges, dtype=np.int64).ravel()
+    pts = np.zeros((len(edges), 3))
+    params = np.zeros(len(edges))
+    for i, e in enumerate(edges.tolist()):
+        b = s.boundaries[int(s.edge_boundary[e])]
+        a, h = (int(w) for w in s.edges[e])
+        pa, ph = float(s.vertex_parameter[a]), float(s.vertex_parameter[h])
+        chord = 0.5 * (s.vertices[a] + s.vertices[h])
+        half = 0.5 * float(np.linalg.norm(s.vertices[h] - s.vertices[a]))
+        p = 0.5 * (pa + ph)
+        x = b.point(p)
+        if not (np.all(np.isfinite(x)) and np.linalg.norm(x - chord) <= half):
+            p = ph
+            for _ in range(BOUNDARY_NEWTON_STEPS):
+                xv, dx = (np.asarray(u, dtype=np.float64) for u in b.curve(p))
+                dd = float(dx @ dx)
+                if not (dd > 0 and np.all(np.isfinite(xv))):
+                    break
+                step = float(dx @ (chord - xv)) / dd
+                p += step
+                if abs(step) <= 4 * np.finfo(float).eps * max(1.0, abs(p)):
+                    break
+            x = b.point(p)
+            if not (np.all(np.isfinite(x)) and np.linalg.norm(x - chord) <= half):
+                raise ValueError(f"edge {e} on boundary {b.name!r}: no point of the curve near "
+                                 f"the edge's midpoint (its ends' parameters {pa:g} and {ph:g})")
+        pts[i], params[i] = x, p
+    return pts, params
 
 
 def refine_skinny(surface: Surface, min_angle_deg: float, project=None) -> Surface:
@@ -610,7 +670,8 @@ def _collapser(s: Surface, project):
     for e, (a, b) in enumerate(s.edges.tolist()):
         rec[frozenset((a, b))] = {"index": e, "tail": a, "cons": set(s.edge_constraints[e]),
                                   "fixed": bool(s.edge_fixed[e]),
-                                  "no_refine": bool(s.edge_no_refine[e])}
+                                  "no_refine": bool(s.edge_no_refine[e]),
+                                  "boundary": int(s.edge_boundary[e])}
 
     def common_facets(a, b):
         return [f for f in vstar[a] & vstar[b]]
@@ -841,6 +902,8 @@ def _rebuild(s, x, tri, alive_f, alive_v, rec, fixed, merged_into) -> Surface:
         edge_constraints=tuple(tuple(sorted(r["cons"])) for _, r in recs),
         edge_fixed=np.array([r["fixed"] for _, r in recs], bool),
         edge_no_refine=np.array([r["no_refine"] for _, r in recs], bool),
+        vertex_boundary=s.vertex_boundary[vkeep], vertex_parameter=s.vertex_parameter[vkeep],
+        edge_boundary=np.array([r.get("boundary", -1) for _, r in recs], np.int64),
         **_facet_fields(s, fkeep), bodies=tuple(bodies), landmarks=landmarks)
 
 
@@ -917,7 +980,7 @@ def edge_length_stats(surface: Surface) -> dict:
             "ratio": float(ln.max() / ln.min())}
 
 
-__all__ = ["refine", "refine_skinny", "equiangulate", "delaunay_defects", "opposite_angle_sums", "average_vertices",
+__all__ = ["refine", "boundary_midpoints", "refine_skinny", "equiangulate", "delaunay_defects", "opposite_angle_sums", "average_vertices",
            "delete_short_edges", "remove_thin_facets", "project_points", "constraint_values", "euler_characteristic",
            "edge_facets", "facet_angles", "min_angle_deg", "facet_quality", "edge_lengths",
            "edge_length_stats"]

@@ -126,6 +126,32 @@ class SurfaceBody:
             raise ValueError(f"body {self.name!r}: facet signs must be +1 or -1")
 
 
+@dataclass(frozen=True, eq=False)
+class SurfaceBoundary:
+    """A parametric curve in space (Surface Evolver's ``BOUNDARY n PARAMETERS 1``).
+
+    Parameters
+    ----------
+    name : str
+        The boundary's name (a datafile's boundary number as a string).
+    curve : callable
+        ``curve(p) -> ((x, y, z), (dx/dp, dy/dp, dz/dp))`` at one parameter value ``p``
+        (plain floats; length units, and length per unit of ``p``).
+
+    A vertex on it sits at ``curve(p)`` for its parameter (``Surface.vertex_parameter``); an
+    edge on it (``Surface.edge_boundary``) is refined at the curve's point of the mean of its
+    ends' parameters (:func:`lisfem.mesh.triangles.refine`). Vertices and edges on a boundary
+    are fixed: the solver has no parameter unknowns in 3D.
+    """
+
+    name: str
+    curve: Callable
+
+    def point(self, p) -> np.ndarray:
+        """``curve(p)`` as a (3,) array."""
+        return np.asarray(self.curve(float(p))[0], dtype=np.float64).reshape(3)
+
+
 def _frozen(a, dtype, shape=None):
     arr = np.array(a, dtype=dtype)
     if shape is not None:
@@ -170,6 +196,15 @@ class Surface:
         Surface Evolver's facet ``FIXED`` and ``NO_REFINE``.
     symmetric_content : bool, default False
         Volumes with the field ``(x, y, z)/3`` instead of ``(0, 0, z)``.
+    boundaries : tuple of SurfaceBoundary, default ()
+    vertex_boundary : (N,) array of int, optional
+        Index into ``boundaries`` of each vertex's curve (-1: none, the default); such a
+        vertex must be fixed.
+    vertex_parameter : (N,) array of float, optional
+        Each boundary vertex's curve parameter (NaN for the others).
+    edge_boundary : (E,) array of int, optional
+        Index into ``boundaries`` of each edge's curve (-1: none); such an edge must be fixed
+        and both its ends on that curve.
     landmarks, metadata, parameters : mapping, optional
         Named vertices; free-form information; the named parameters the scene was made for.
     """
@@ -192,6 +227,10 @@ class Surface:
     facet_fixed: np.ndarray | None = None
     facet_no_refine: np.ndarray | None = None
     symmetric_content: bool = False
+    boundaries: tuple = ()
+    vertex_boundary: np.ndarray | None = None
+    vertex_parameter: np.ndarray | None = None
+    edge_boundary: np.ndarray | None = None
     landmarks: Mapping = field(default_factory=dict)
     metadata: Mapping = field(default_factory=dict)
     parameters: Mapping = field(default_factory=dict)
@@ -228,8 +267,18 @@ class Surface:
                            ("facet_no_refine", nf)):
             a = getattr(self, name)
             vals[name] = _frozen(np.zeros(size, bool) if a is None else a, bool, (size,))
+        for name, size, dtype, empty in (("vertex_boundary", n, np.int64, -1),
+                                          ("vertex_parameter", n, np.float64, np.nan),
+                                          ("edge_boundary", ne, np.int64, -1)):
+            a = getattr(self, name)
+            vals[name] = _frozen(np.full(size, empty, dtype) if a is None else a, dtype, (-1,))
+            if len(vals[name]) != size:
+                raise ValueError(f"{name} has {len(vals[name])} entries for {size} "
+                                 f"{'vertices' if size == n else 'edges'}")
         for name, a in vals.items():
             object.__setattr__(self, name, a)
+        object.__setattr__(self, "boundaries", tuple(self.boundaries))
+        self._check_boundaries(vals)
         vc = tuple(tuple(int(c) for c in cs) for cs in self.vertex_constraints) or ((),) * n
         ec = tuple(tuple(int(c) for c in cs) for cs in self.edge_constraints) or ((),) * ne
         if len(vc) != n:
@@ -260,6 +309,30 @@ class Surface:
                                  "do not form a closed loop")
         fv = tails if nf else np.zeros((0, 3), np.int64)
         object.__setattr__(self, "_facet_vertices", _frozen(fv, np.int64, (-1, 3)))
+
+    def _check_boundaries(self, vals):
+        vb, vp, eb = vals["vertex_boundary"], vals["vertex_parameter"], vals["edge_boundary"]
+        nb = len(self.boundaries)
+        for what, a in (("vertex_boundary", vb), ("edge_boundary", eb)):
+            if len(a) and (a.min() < -1 or a.max() >= nb):
+                raise ValueError(f"{what} names a boundary outside 0..{nb - 1}")
+        on = vb >= 0
+        if np.any(on & ~np.isfinite(vp)):
+            raise ValueError(f"vertex {int(np.flatnonzero(on & ~np.isfinite(vp))[0])} is on a "
+                             "boundary but its parameter is not finite")
+        if np.any(on & ~vals["fixed"]):
+            v = int(np.flatnonzero(on & ~vals["fixed"])[0])
+            raise ValueError(f"vertex {v} is on boundary {self.boundaries[vb[v]].name!r} but "
+                             "not fixed: free vertices on a parametric boundary (the parameter "
+                             "as an unknown) are not supported by the surface model")
+        for e in np.flatnonzero(eb >= 0).tolist():
+            b = eb[e]
+            if not vals["edge_fixed"][e]:
+                raise ValueError(f"edge {e} is on boundary {self.boundaries[b].name!r} but not "
+                                 "fixed (free boundary edges are not supported)")
+            if not all(vb[w] == b for w in vals["edges"][e]):
+                raise ValueError(f"edge {e} is on boundary {self.boundaries[b].name!r} but its "
+                                 "ends are not both on it")
 
     def _oriented_ends(self):
         e = self.edges[self.facet_edges]                       # (F, 3, 2)

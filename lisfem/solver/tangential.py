@@ -42,7 +42,9 @@ are divided by 4 at the next iteration.
 
 Termination on the FULL KKT residual over all free coordinates,
 ``r = |g - J^T nu_ls| / |g|`` with least-squares pressures ``nu_ls``, below ``tol``, and every
-volume within ``vol_rtol`` of its target; the pinned unknowns are part of ``r`` (their residual
+volume within ``vol_rtol`` of its target (a surface with no rows at all, no volume and no
+level set, has ``r = |g| / F`` with ``F`` the tension forces facet by facet,
+:func:`tension_force_norm`: ``|g|`` vanishes at its minimum); the pinned unknowns are part of ``r`` (their residual
 vanishes with the others' by the invariance, and ``r`` checks that it does).
 A stationary state with folded facets (neighbours with opposite normals) is reported as
 inadmissible, never as converged. Whether it is a minimum is checked by the driver
@@ -129,16 +131,43 @@ def volume_error(prob: SurfaceProblem, vols) -> float:
     return constraint_errors(prob, None, vols, ())
 
 
-def kkt_residual(lin: Linearization):
+def tension_force_norm(prob: SurfaceProblem, coords) -> float:
+    """The root-sum-square of the tension forces facet by facet on the free coordinates (force
+    units, energy/length): each facet ``f`` pulls its corner ``k`` with
+    ``tension_f * dA_f/dx_k``, of length ``|tension_f| * |e_k| / 2`` (``e_k`` the side
+    opposite the corner), and this is ``sqrt(sum_f sum_(k free) (tension_f |e_k| / 2)^2)``.
+
+    It is the scale of the residual of a surface with no rows (no volume, no level set:
+    cat.fe's zero-pressure catenoid), where ``|g|`` itself vanishes at the minimum, so
+    ``|g| / |g|`` is 1 there. The facets' forces on a vertex cancel only in their sum, never
+    one by one, so this scale does not vanish at a minimum; it is of the size of ``|g|`` far
+    from equilibrium (and of the pressure forces ``|J^T nu|`` of a scene with a body), so the
+    test ``|g| / tension_force_norm < tol`` asks the same relative balance of forces."""
+    s = prob.surface
+    c = np.asarray(coords, dtype=np.float64)
+    fv = s.facet_vertices
+    p = c[fv]                                            # (F, 3, 3)
+    opp = np.stack([p[:, (k + 2) % 3] - p[:, (k + 1) % 3] for k in range(3)], axis=1)
+    force2 = (0.5 * np.asarray(s.facet_tension)[:, None]) ** 2 * np.sum(opp ** 2, axis=2)
+    free = np.asarray(prob.free, dtype=bool)[fv]
+    return float(np.sqrt(np.sum(force2[free])))
+
+
+def kkt_residual(lin: Linearization, scale: float | None = None):
     """``(r, nu_b, nu_c)``: the relative KKT residual ``|g - J^T nu_b - C^T nu_c| / |g|`` over
     every free coordinate, at the least-squares multipliers (pressures ``nu_b``, level-set
-    multipliers ``nu_c``: their best fit at this state)."""
+    multipliers ``nu_c``: their best fit at this state). With no rows at all (no multipliers)
+    the residual is ``g`` itself and ``|g| / |g|`` is 1; the denominator is then ``scale``
+    (:func:`tension_force_norm`, which does not vanish at the minimum) when it is given. Scenes
+    with rows keep ``|g|``: their test is unchanged."""
     g, J = lin.grad, lin.volume_jac
     nb, m = J.shape[0], lin.cons_jac.shape[0]
     A = np.vstack([J, lin.cons_jac.toarray()]) if m else J
     nu = np.linalg.lstsq(A @ A.T, A @ g, rcond=None)[0] if A.shape[0] else np.zeros(0)
     gn = float(np.linalg.norm(g))
     res = g - A.T @ nu if A.shape[0] else g
+    if not A.shape[0] and scale is not None:
+        gn = float(scale)
     return (float(np.linalg.norm(res)) / gn if gn > 0 else 0.0), nu[:nb], nu[nb:]
 
 
@@ -199,7 +228,8 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                 and np.all(np.isfinite(lin.volume_jac))):
             status = NON_FINITE
             break
-        r, nu_ls, mu_ls = kkt_residual(lin)
+        r, nu_ls, mu_ls = kkt_residual(lin, tension_force_norm(prob, coords)
+                                       if not (nb or prob.m) else None)
         verr = constraint_errors(prob, coords, lin.volumes, lin.cons)
         record = dict(level=level, iteration=it, energy=lin.energy, residual=r,
                       volume_error=verr, step=0.0, shift=0.0)
@@ -343,5 +373,5 @@ def negative_eigenvalue_count(prob: SurfaceProblem, result: NewtonResult):
     return reduced_negative_count(lin.hess, lin.volume_jac, lin.cons_jac)
 
 
-__all__ = ["run", "negative_eigenvalue_count", "project_volumes", "kkt_residual", "volume_error", "constraint_errors", "true_minimum_check",
+__all__ = ["run", "tension_force_norm", "negative_eigenvalue_count", "project_volumes", "kkt_residual", "volume_error", "constraint_errors", "true_minimum_check",
            "gauged"]
