@@ -60,7 +60,9 @@ def _level(prob, out, seconds, check_stability):
     ``(out, record, min_eig, messages)``."""
     min_eig, neg, msgs = None, None, []
     if check_stability and out.converged and out.lin is not None:
-        neg = tangential.negative_eigenvalue_count(prob, out)
+        neg = _rowless_negative_count(prob, out)
+        if neg is None:
+            neg = tangential.negative_eigenvalue_count(prob, out)
         min_eig = tangential.true_minimum_check(prob, out)
         if neg:
             out = replace(out, status=INADMISSIBLE, problems=out.problems + (
@@ -82,6 +84,92 @@ def _level(prob, out, seconds, check_stability):
                   min_reduced_eigenvalue=min_eig, negative_eigenvalues=neg,
                   energy=float(out.lin.energy) if out.lin is not None else float("nan"))
     return out, record, min_eig, msgs
+
+
+#: descents from a saddle per solve at most (:func:`escape_saddles`)
+SADDLE_ESCAPES = 8
+#: the displacement along the negative eigenvector, in units of the mean edge length
+SADDLE_STEP = 0.1
+#: the dense eigensolver is used up to this many unknowns (sparse Lanczos above)
+SADDLE_DENSE_LIMIT = 3000
+
+
+def _zero_bound(H) -> float:
+    """The eigensolver's backward error ``n eps |H|_1`` (Weyl's bound): an eigenvalue of
+    ``H`` whose magnitude is below it cannot be told from 0."""
+    return H.shape[0] * np.finfo(float).eps * float(abs(H).sum(axis=0).max())
+
+
+def _rowless_negative_count(prob, out):
+    """For a surface without rows or gauge pins and at most :data:`SADDLE_DENSE_LIMIT`
+    unknowns: the number of the Hessian's eigenvalues below ``-n eps |H|_1`` (LAPACK), else
+    None. The inertia of SuperLU's pivots counts an exactly zero eigenvalue (a vertex inside a
+    planar patch moving in its plane, cat.fe's quads) by the sign of its round-off, so it
+    would call such a degenerate minimum a saddle; the eigenvalues tell them apart."""
+    if len(prob.targets) or prob.m or out.lin is None:
+        return None
+    H = out.lin.hess
+    if H.shape[0] > SADDLE_DENSE_LIMIT or len(prob.gauge_pins(out.coords)):
+        return None
+    w = np.linalg.eigvalsh(H.toarray())
+    return int(np.count_nonzero(w < -_zero_bound(H)))
+
+
+def _most_negative_mode(H):
+    """``(lam, v)``: the smallest eigenvalue of the symmetric matrix ``H`` and its unit
+    eigenvector (LAPACK up to :data:`SADDLE_DENSE_LIMIT` unknowns, ARPACK's Lanczos above)."""
+    n = H.shape[0]
+    if n <= SADDLE_DENSE_LIMIT:
+        w, V = np.linalg.eigh(H.toarray())
+        return float(w[0]), V[:, 0]
+    from scipy.sparse.linalg import eigsh
+    w, V = eigsh(H.tocsc(), k=1, which="SA")
+    return float(w[0]), V[:, 0]
+
+
+def escape_saddles(prob, out, opts, history, level=0, **run_kw):
+    """Descend from a saddle: a converged state of a surface **without rows** (no volume, no
+    level set, no gauge pin: cat.fe's zero-pressure catenoid) whose Hessian has a negative
+    eigenvalue (its smallest, computed by :func:`_most_negative_mode`, not only counted) is
+    displaced along that eigenvalue's eigenvector (an eigenvalue within the eigensolver's
+    backward error ``n eps |H|_1`` of 0 is a zero, not a descent), by :data:`SADDLE_STEP` times the mean edge
+    length at the vertex that moves most (the sign that lowers the energy), and solved again;
+    at most :data:`SADDLE_ESCAPES` times. A symmetric start (the file's rings and quads)
+    converges to a symmetric stationary state, which on these meshes can be a saddle (the
+    triangulation twists to lower energy, as Surface Evolver's cat.fe says of its ``gogo2``).
+    A saddle that remains (the descents used up, or a descent that ends no lower) is returned
+    as not converged (status INADMISSIBLE, the eigenvalue named); a descent whose solve fails is
+    returned as that failure. Surfaces with rows are returned unchanged (their saddles are
+    reported by the inertia test as before)."""
+    if len(prob.targets) or prob.m or not out.converged or out.lin is None:
+        return out
+    if len(prob.gauge_pins(out.coords)):
+        return out
+    for k in range(SADDLE_ESCAPES + 1):
+        H = out.lin.hess
+        lam, v = _most_negative_mode(H)
+        # the eigensolver's backward error: |lam| below n eps |H|_1 is a zero eigenvalue (a
+        # vertex inside a planar patch moves in its plane at no cost), not a descent
+        if not lam < -_zero_bound(H):
+            return out
+        if k == SADDLE_ESCAPES:
+            break
+        h = prob.mean_edge_length(out.coords)
+        big = float(np.linalg.norm(v.reshape(-1, 3), axis=1).max())
+        X0 = prob.pack(out.coords)
+        trials = [prob.unpack(X0 + sg * SADDLE_STEP * h / big * v, out.coords) for sg in (1, -1)]
+        start = min(trials, key=lambda c: prob.values(c)[0])
+        nxt = tangential.run(prob, start, None, options=opts, history=history, level=level,
+                             **run_kw)
+        nxt = replace(nxt, nit=out.nit + nxt.nit)
+        if not nxt.converged:
+            return nxt
+        if not nxt.lin.energy < out.lin.energy:
+            break
+        out = nxt
+    return replace(out, status=INADMISSIBLE, problems=out.problems + (
+        f"a saddle, not a minimum: the Hessian's smallest eigenvalue is {lam:.3e} (after "
+        f"{k} descent{'s' if k != 1 else ''} from saddles)",))
 
 
 def _raise_if(throw, sol):
@@ -135,6 +223,9 @@ def newton(surface, *, options: SolverOptions | None = None, pressures: Mapping 
     t0 = time.perf_counter()
     out = tangential.run(prob, surface.vertices, nu, options=opts, history=history,
                          tangential_shift=tangential_shift, mu0=mu0)
+    if opts.check_stability:
+        out = escape_saddles(prob, out, opts, history, tangential_shift=tangential_shift,
+                             mu0=mu0)
     out, record, min_eig, msgs = _level(prob, out, time.perf_counter() - t0, opts.check_stability)
     return _raise_if(throw, _solution(prob, out, history, [record], min_eig=min_eig,
                                       warnings=msgs))
@@ -245,6 +336,11 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
                                  options=opts, history=history, level=lv,
                                  tangential_shift=tangential_shift, mu0=mu0)
             nit += out.nit
+        if opts.check_stability and not stage_failed:
+            before = out.nit
+            out = escape_saddles(prob, out, opts, history, level=lv,
+                                 tangential_shift=tangential_shift, mu0=mu0)
+            nit += out.nit - before
         out = replace(out, nit=nit)
         out, record, min_eig, msgs = _level(prob, out, time.perf_counter() - t0,
                                             opts.check_stability)
@@ -267,4 +363,4 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
                                       message=message))
 
 
-__all__ = ["newton", "minimize"]
+__all__ = ["newton", "minimize", "escape_saddles"]
