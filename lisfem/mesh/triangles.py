@@ -169,7 +169,9 @@ def refine(surface: Surface, project=None, edges=None) -> Surface:
     Returns the refined Surface. An edge is split unless it is ``no_refine``; old edge ``e``
     becomes its tail half and its head half is appended, with the edge's constraints, ``fixed``
     and ``no_refine``. The midpoint vertex (appended, in the order of the split edges) gets the
-    edge's constraints (and is projected onto them) and is fixed when the edge is. A facet whose
+    edge's constraints (and is projected onto them) and is fixed when the edge is; on an edge
+    on a parametric boundary it is the curve's point at the mean parameter
+    (:func:`boundary_midpoints`), on that boundary, and both halves are on it. A facet whose
     three edges are split becomes four: its corner at vertex 0 keeps the facet's index, the
     other two corners and the centre facet are appended. Where only some of a facet's edges are
     split (``no_refine`` edges, a selection) it is split as far as it can be, as Surface Evolver
