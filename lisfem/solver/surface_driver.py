@@ -117,13 +117,17 @@ def _rowless_negative_count(prob, out):
 
 def _most_negative_mode(H):
     """``(lam, v)``: the smallest eigenvalue of the symmetric matrix ``H`` and its unit
-    eigenvector (LAPACK up to :data:`SADDLE_DENSE_LIMIT` unknowns, ARPACK's Lanczos above)."""
+    eigenvector (LAPACK up to :data:`SADDLE_DENSE_LIMIT` unknowns, ARPACK's Lanczos above;
+    ``(nan, None)`` where Lanczos does not converge)."""
     n = H.shape[0]
     if n <= SADDLE_DENSE_LIMIT:
         w, V = np.linalg.eigh(H.toarray())
         return float(w[0]), V[:, 0]
-    from scipy.sparse.linalg import eigsh
-    w, V = eigsh(H.tocsc(), k=1, which="SA")
+    from scipy.sparse.linalg import ArpackError, eigsh
+    try:
+        w, V = eigsh(H.tocsc(), k=1, which="SA")
+    except ArpackError:              # no eigenvalue: no descent (the inertia test decides)
+        return float("nan"), None
     return float(w[0]), V[:, 0]
 
 
