@@ -115,14 +115,32 @@ def _rowless_negative_count(prob, out):
     return int(np.count_nonzero(w < -_zero_bound(H)))
 
 
+#: eigenvalues within this fraction of the smallest one's magnitude count as one eigenspace (far
+#: above the round-off splitting of a symmetric mesh's degenerate pairs, far below real gaps)
+SADDLE_CLUSTER = 1e-6
+
+
 def _most_negative_mode(H):
-    """``(lam, v)``: the smallest eigenvalue of the symmetric matrix ``H`` and its unit
-    eigenvector (LAPACK up to :data:`SADDLE_DENSE_LIMIT` unknowns, ARPACK's Lanczos above;
-    ``(nan, None)`` where Lanczos does not converge)."""
+    """``(lam, v)``: the smallest eigenvalue of the symmetric matrix ``H`` and a unit vector
+    of its eigenspace (LAPACK up to :data:`SADDLE_DENSE_LIMIT` unknowns, ARPACK's Lanczos
+    above; ``(nan, None)`` where Lanczos does not converge).
+
+    A symmetric mesh (cat.fe's six-fold rings) has degenerate eigenvalues, whose eigenvectors
+    LAPACK returns in a basis that round-off chooses; so the vector is a fixed one (seeded
+    pseudo-random numbers) projected onto the eigenvalues within :data:`SADDLE_CLUSTER` of the
+    smallest, and its sign makes its largest entry positive: the same direction whatever the
+    last digits (for the dense solver)."""
     n = H.shape[0]
     if n <= SADDLE_DENSE_LIMIT:
         w, V = np.linalg.eigh(H.toarray())
-        return float(w[0]), V[:, 0]
+        near = w <= w[0] + SADDLE_CLUSTER * abs(w[0])
+        B = V[:, near]
+        u = np.random.default_rng(20261224).standard_normal(n)
+        v = B @ (B.T @ u)
+        v /= np.linalg.norm(v)
+        if v[np.argmax(np.abs(v))] < 0:
+            v = -v
+        return float(w[0]), v
     from scipy.sparse.linalg import ArpackError, eigsh
     try:
         w, V = eigsh(H.tocsc(), k=1, which="SA")
@@ -137,7 +155,8 @@ def escape_saddles(prob, out, opts, history, level=0, **run_kw):
     eigenvalue (its smallest, computed by :func:`_most_negative_mode`, not only counted) is
     displaced along that eigenvalue's eigenvector (an eigenvalue within the eigensolver's
     backward error ``n eps |H|_1`` of 0 is a zero, not a descent), by :data:`SADDLE_STEP` times the mean edge
-    length at the vertex that moves most (the sign that lowers the energy), and solved again;
+    length at the vertex that moves most (the sign that lowers the energy by more than 1e-10
+    relative, else the vector's own: a mirror-symmetric saddle), and solved again;
     at most :data:`SADDLE_ESCAPES` times. A symmetric start (the file's rings and quads)
     converges to a symmetric stationary state, which on these meshes can be a saddle (the
     triangulation twists to lower energy, as Surface Evolver's cat.fe says of its ``gogo2``).
@@ -162,7 +181,10 @@ def escape_saddles(prob, out, opts, history, level=0, **run_kw):
         big = float(np.linalg.norm(v.reshape(-1, 3), axis=1).max())
         X0 = prob.pack(out.coords)
         trials = [prob.unpack(X0 + sg * SADDLE_STEP * h / big * v, out.coords) for sg in (1, -1)]
-        start = min(trials, key=lambda c: prob.values(c)[0])
+        e_plus, e_minus = (prob.values(c)[0] for c in trials)
+        # the lower side; a difference within round-off of the energy (a mirror-symmetric
+        # saddle) keeps the vector's own sign, so the last digits do not choose
+        start = trials[1] if e_minus < e_plus - 1e-10 * abs(e_plus) else trials[0]
         nxt = tangential.run(prob, start, None, options=opts, history=history, level=level,
                              **run_kw)
         nxt = replace(nxt, nit=out.nit + nxt.nit)
