@@ -154,10 +154,10 @@ def escape_saddles(prob, out, opts, history, level=0, **run_kw):
     level set, no gauge pin: cat.fe's zero-pressure catenoid) whose Hessian has a negative
     eigenvalue (its smallest, computed by :func:`_most_negative_mode`, not only counted) is
     displaced along that eigenvalue's eigenvector (an eigenvalue within the eigensolver's
-    backward error ``n eps |H|_1`` of 0 is a zero, not a descent), by :data:`SADDLE_STEP` times the mean edge
-    length at the vertex that moves most (the sign that lowers the energy by more than 1e-10
-    relative, else the vector's own: a mirror-symmetric saddle), and solved again;
-    at most :data:`SADDLE_ESCAPES` times. A symmetric start (the file's rings and quads)
+    backward error ``n eps |H|_1`` of 0 is a zero, not a descent), by :data:`SADDLE_STEP`
+    times the mean edge length at the vertex that moves most (the sign that lowers the energy
+    by more than 1e-10 relative, else the vector's own: a mirror-symmetric saddle), and solved
+    again; at most :data:`SADDLE_ESCAPES` times. A symmetric start (the file's rings and quads)
     converges to a symmetric stationary state, which on these meshes can be a saddle (the
     triangulation twists to lower energy, as Surface Evolver's cat.fe says of its ``gogo2``).
     A saddle that remains (the descents used up, or a descent that ends no lower) is returned
