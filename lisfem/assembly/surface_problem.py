@@ -32,9 +32,15 @@ directions (six for a bubble); :meth:`SurfaceProblem.gauge_pins` names as many u
 pinning removes them (rows of rigid motions in the sparse block would be dense and fill its LU:
 measured 14 s per factorisation at 6,144 facets against under 1 s pinned).
 
-Not yet here (issue 33, step 5): one-sided walls and the constraints' CONTENT edge integrals. A
-surface that uses either is refused with a message naming the constraint, never solved without
-it. The level-set and edge-energy kernels are compiled per process (a Python formula has no
+Walls (one-sided constraints, ``side = +-1``, Surface Evolver's NONNEGATIVE/NONPOSITIVE): each
+(free vertex, wall) pair has the signed value ``c = side f(x_v)``, allowed where ``c >= 0``
+(:meth:`SurfaceProblem.wall_values`); the pairs in ``active_walls`` are equality rows like any
+level set (their multiplier times ``side`` is the contact force, ``>= 0`` where the wall
+pushes), the others are no rows. The active set is chosen by :mod:`lisfem.solver.surface_walls`.
+A wall's ENERGY edge integral counts on its edges as an equality constraint's does.
+
+Not yet here (issue 33, step 5): the constraints' CONTENT edge integrals. A surface that uses
+them is refused with a message naming the constraint, never solved without them. The level-set and edge-energy kernels are compiled per process (a Python formula has no
 stable key for the disk cache); the facet kernels are cached on disk.
 """
 
@@ -145,15 +151,11 @@ def edge_energy_kernel(field, points: int = EDGE_POINTS) -> Kernel:
 
 
 def _unsupported(surface: Surface) -> list:
-    """What the surface uses that this assembly does not implement yet: walls (one-sided
-    constraints) and constraint CONTENT integrals."""
+    """What the surface uses that this assembly does not implement yet: constraint CONTENT
+    integrals."""
     out = []
     used = sorted({c for cs in surface.vertex_constraints for c in cs}
                   | {c for cs in surface.edge_constraints for c in cs})
-    walls = [surface.constraints[c].name for c in used if surface.constraints[c].side]
-    if walls:
-        out.append(f"one-sided constraints (walls) {walls!r} are not implemented for surfaces "
-                   "yet")
     contents = [surface.constraints[c].name for c in used
                 if surface.constraints[c].content is not None]
     if contents:
@@ -171,18 +173,21 @@ class SurfaceProblem:
     ----------
     surface : Surface
         The problem and its mesh.
+    active_walls : iterable of (vertex, constraint), optional
+        The wall pairs held on their wall as equality rows (default none: every wall inactive).
 
     Raises
     ------
     NotImplementedError
-        The surface uses walls (one-sided constraints) or constraint CONTENT integrals (not
-        yet implemented for surfaces), named in the message.
+        The surface uses constraint CONTENT integrals (not yet implemented for surfaces),
+        named in the message.
     ValueError
+        An ``active_walls`` pair that is not a free vertex on a one-sided constraint.
         A body with neither a target volume nor a prescribed pressure and a density (nothing
         would hold its volume), or no facet at all.
     """
 
-    def __init__(self, surface: Surface):
+    def __init__(self, surface: Surface, active_walls=()):
         if getattr(surface, "model", None) != "surface":
             raise TypeError(f"SurfaceProblem needs a Surface, got {type(surface).__name__}")
         missing = _unsupported(surface)
@@ -246,14 +251,31 @@ class SurfaceProblem:
         # edges (mean length h for the step bound)
         self.edges = np.asarray(surface.edges)
 
-        # level-set rows: one per (free vertex, equality constraint), grouped by constraint
+        # level-set rows: one per (free vertex, equality constraint), grouped by constraint;
+        # a wall (one-sided constraint) gives a row only for the pairs in ``active_walls``
         self._cons = []
         self.cons_vertices = []                 # (vertex, constraint) per row, in row order
+        self.active_walls = frozenset((int(v), int(c)) for v, c in active_walls)
         by_constraint: dict = {}
+        wall_pairs = []
         for v, cs in enumerate(surface.vertex_constraints):
             if self.free[v]:
                 for c in cs:
+                    if surface.constraints[c].side:
+                        wall_pairs.append((v, c))
+                        if (v, c) not in self.active_walls:
+                            continue
                     by_constraint.setdefault(c, []).append(v)
+        unknown = self.active_walls - set(wall_pairs)
+        if unknown:
+            v, c = min(unknown)
+            raise ValueError(f"active wall (vertex {v}, constraint {c}) is not a free vertex on "
+                             "a one-sided constraint")
+        #: every (free vertex, wall) pair, active or not: vertex, constraint and side arrays
+        self.wall_vertex = np.array([v for v, _ in wall_pairs], dtype=np.int64)
+        self.wall_constraint = np.array([c for _, c in wall_pairs], dtype=np.int64)
+        self.wall_side = np.array([surface.constraints[c].side for _, c in wall_pairs],
+                                  dtype=float)
         for c, verts in sorted(by_constraint.items()):
             k = len(verts)
             vid = np.full(kernel_size(k), verts[0], dtype=np.int64)
@@ -381,6 +403,36 @@ class SurfaceProblem:
         cat = (lambda a, dt=float: np.concatenate(a) if a else np.zeros(0, dt))
         jac = sp.csr_matrix((cat(data), (cat(rows, int), cat(cols, int))), shape=(self.m, self.n))
         return val, jac, (np.concatenate(hs) if hs else np.zeros((0, 3, 3)))
+
+    @property
+    def n_walls(self) -> int:
+        """The number of (free vertex, wall) pairs, active or not."""
+        return len(self.wall_vertex)
+
+    def wall_values(self, coords) -> tuple:
+        """``(c, grad)``: the signed values ``c = side f(x_v)`` ``(W,)`` of every (free vertex,
+        wall) pair (:attr:`wall_vertex` order; allowed where ``c >= 0``, length units for a
+        distance-like ``f``) and their gradients ``(W, 3)`` in the vertex's coordinates."""
+        W = self.n_walls
+        c, g = np.zeros(W), np.zeros((W, 3))
+        P = np.asarray(coords, dtype=np.float64)
+        for con in np.unique(self.wall_constraint):
+            sel = np.flatnonzero(self.wall_constraint == con)
+            k = len(sel)
+            pts = np.empty((kernel_size(k), 3))
+            pts[:] = P[self.wall_vertex[sel[0]]]
+            pts[:k] = P[self.wall_vertex[sel]]
+            f, gr, _ = (np.asarray(a)[:k] for a in
+                        level_set_kernel(self.surface.constraints[con].formula)(pts))
+            c[sel] = self.wall_side[sel] * f
+            g[sel] = self.wall_side[sel, None] * gr
+        return c, g
+
+    def wall_rows(self) -> dict:
+        """``{(vertex, constraint): row}``: the level-set row of each active wall pair (its
+        multiplier ``nu_c[row]`` times the wall's side is the contact force, ``>= 0`` where the
+        wall pushes)."""
+        return {vc: r for r, vc in enumerate(self.cons_vertices) if vc in self.active_walls}
 
     def linearize(self, coords, nu_b, nu_c=None) -> Linearization:
         """Energy, volumes, level-set rows, their gradients and the Hessian of the Lagrangian

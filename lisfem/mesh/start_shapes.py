@@ -6,6 +6,8 @@
   cut into 4 triangles around its centre (Surface Evolver's split of a 4-edge face);
 - :func:`open_cube`: Surface Evolver's ``mound.fe`` start: the cube without its bottom face, the
   bottom vertices and edges on the constraint ``z = 0`` (with the contact-angle edge energy);
+- :func:`open_box`: the cube without its bottom face and without side faces that lean on
+  walls (a drop in a corner: the bottom on ``z = 0``, the open sides on one-sided walls);
 - :func:`surface_of_revolution`: a generating curve ``(r_i, z_i)`` revolved about the z axis.
 
 Every shape is returned with outward normals (facet sign +1 in its body) and, when closed, one
@@ -150,6 +152,58 @@ def open_cube(side: float = 1.0, angle_deg: float | None = 90.0, target: float |
     return _reverse_edges(s, rev)
 
 
+#: the walls of :func:`open_box`: an open side face's plane as a one-sided level set
+_WALL_PLANES = {"left": ("x >= 0", 0), "front": ("y >= 0", 1)}
+
+
+def open_box(side: float = 1.0, walls=("left",), target: float | None = None,
+             global_walls: bool = True) -> Surface:
+    """A drop in a corner: the cube ``[0, side]^3`` without its bottom face and without the side
+    faces named in ``walls`` (``"left"``: the plane ``x = 0``, ``"front"``: ``y = 0``).
+
+    The remaining faces are cut into 4 triangles each around their centres (outward normals).
+    Constraint 0 is the plane ``"z = 0"`` (an equality level set, no energy: 90 degrees), on the
+    bottom vertices and edges; each open side face's plane is a wall, constraint ``1, 2, ...``
+    in the order of ``walls``: ``"x >= 0"`` (formula ``x``, ``side=+1``), ``"y >= 0"`` (no
+    energy: the drop wets the wall at 90 degrees), on every vertex and edge (``global_walls``,
+    Surface Evolver's GLOBAL: refinement hands them on to every new vertex) or only on those of
+    its plane. One
+    body ``"1"`` of volume ``side**3`` (default ``target``) from its facets alone: the plane
+    and the vertical walls add nothing to ``integral z n_z dA``. Unused corners are dropped.
+    """
+    if not side > 0:
+        raise ValueError(f"open_box: side must be positive, not {side!r}")
+    walls = tuple(walls)
+    bad = [w for w in walls if w not in _WALL_PLANES]
+    if bad or len(set(walls)) != len(walls):
+        raise ValueError(f"open_box: walls must be distinct names among "
+                         f"{sorted(_WALL_PLANES)}, not {walls!r}")
+    faces = [f for name, f in _FACES.items() if name != "bottom" and name not in walls]
+    v, tri = _quads_to_triangles(side, faces)
+    used = np.unique(tri)
+    renum = -np.ones(len(v), dtype=np.int64)
+    renum[used] = np.arange(len(used))
+    v, tri = v[used], renum[tri]
+    cons = [SurfaceConstraint("z = 0", lambda x, y, z, xp: z)]
+    on = [v[:, 2] == 0.0]
+    for w in walls:
+        name, axis = _WALL_PLANES[w]
+        cons.append(SurfaceConstraint(name, (lambda a: lambda x, y, z, xp: (x, y, z)[a])(axis),
+                                      side=1))
+        on.append(v[:, axis] == 0.0)
+    on = np.array(on)                                     # (constraints, vertices)
+    if global_walls:
+        on[1:] = True
+    vc = tuple(tuple(int(c) for c in np.flatnonzero(on[:, i])) for i in range(len(v)))
+    body = SurfaceBody("1", tuple(range(len(tri))), (1,) * len(tri),
+                       target=side ** 3 if target is None else target)
+    s = Surface.from_triangles(v, tri, constraints=tuple(cons), bodies=(body,),
+                               vertex_constraints=vc)
+    ec = tuple(tuple(int(c) for c in np.flatnonzero(on[:, a] & on[:, b]))
+               for a, b in s.edges.tolist())
+    return replace(s, edge_constraints=ec)
+
+
 def surface_of_revolution(r, z, n_azimuth: int, fixed_ends: bool = False,
                           target: float | None = None) -> Surface:
     """The generating curve ``(r_i, z_i)`` revolved about the z axis into triangles.
@@ -223,4 +277,4 @@ def surface_of_revolution(r, z, n_azimuth: int, fixed_ends: bool = False,
     return s
 
 
-__all__ = ["icosahedron", "icosphere", "crude_cube", "open_cube", "surface_of_revolution"]
+__all__ = ["icosahedron", "icosphere", "crude_cube", "open_cube", "open_box", "surface_of_revolution"]

@@ -21,7 +21,7 @@ import numpy as np
 
 from lisfem.assembly.surface_problem import SurfaceProblem
 from lisfem.runtime.kernels import require_float64
-from lisfem.solver import tangential
+from lisfem.solver import surface_walls, tangential
 from lisfem.solver.options import SolverOptions
 from lisfem.solver.solution import SurfaceSolution
 from lisfem.solver.stability import saddle_message
@@ -133,8 +133,8 @@ def newton(surface, *, options: SolverOptions | None = None, pressures: Mapping 
     nu = None if pressures is None else np.array([pressures[b] for b in prob.body_names])
     history: list = []
     t0 = time.perf_counter()
-    out = tangential.run(prob, surface.vertices, nu, options=opts, history=history,
-                         tangential_shift=tangential_shift, mu0=mu0)
+    prob, out = surface_walls.run(surface, surface.vertices, nu, options=opts, history=history,
+                                  tangential_shift=tangential_shift, mu0=mu0)
     out, record, min_eig, msgs = _level(prob, out, time.perf_counter() - t0, opts.check_stability)
     return _raise_if(throw, _solution(prob, out, history, [record], min_eig=min_eig,
                                       warnings=msgs))
@@ -218,9 +218,9 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
         start, t0 = len(history), time.perf_counter()
         x0, done, pre, stage_failed = current.vertices, [], 0, False
         for label, cons in (stages if lv == 0 else ()):
-            sprob = SurfaceProblem(replace(current, constraints=tuple(cons)))
-            sout = tangential.run(sprob, x0, nu, options=opts, history=history, level=lv,
-                                  tangential_shift=tangential_shift, mu0=mu0)
+            _, sout = surface_walls.run(replace(current, constraints=tuple(cons)), x0, nu,
+                                        options=opts, history=history, level=lv,
+                                        tangential_shift=tangential_shift, mu0=mu0)
             done.append((str(label), sout.nit))
             pre += sout.nit
             if not sout.converged:
@@ -230,8 +230,8 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
                 break
             x0, nu = sout.coords, sout.nu_b
         else:
-            out = tangential.run(prob, x0, nu, options=opts, history=history,
-                                 level=lv, tangential_shift=tangential_shift, mu0=mu0)
+            prob, out = surface_walls.run(current, x0, nu, options=opts, history=history,
+                                          level=lv, tangential_shift=tangential_shift, mu0=mu0)
         nit, flips = out.nit + pre, 0
         for _ in range(EQUIANGULATION_ROUNDS if equiangulate and not stage_failed else 0):
             # edge flips towards Delaunay, then a new solve, until none flips (also after a
@@ -240,10 +240,10 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
             if not count:
                 break
             flips += count
-            prob = SurfaceProblem(flipped)
-            out = tangential.run(prob, flipped.vertices, out.nu_b if out.converged else nu,
-                                 options=opts, history=history, level=lv,
-                                 tangential_shift=tangential_shift, mu0=mu0)
+            prob, out = surface_walls.run(flipped, flipped.vertices,
+                                          out.nu_b if out.converged else nu, options=opts,
+                                          history=history, level=lv,
+                                          tangential_shift=tangential_shift, mu0=mu0)
             nit += out.nit
         out = replace(out, nit=nit)
         out, record, min_eig, msgs = _level(prob, out, time.perf_counter() - t0,
