@@ -35,6 +35,8 @@ __all__ = [
     "cap_2d_exact",
     "sphere_exact",
     "cap_3d_exact",
+    "CornerDropSolution",
+    "corner_drop_exact",
     "meridian_profile",
     "BridgeSolution",
     "catenoid_bridge",
@@ -156,6 +158,46 @@ def cap_3d_exact(volume: float, theta_young: float, gamma: float = 1.0) -> Cap3D
     A = 2.0 * _PI * R * R * (1.0 - c)
     return Cap3DSolution(volume, theta_young, gamma, R, 2.0 * gamma / R, rc, R * (1.0 - c), A,
                          gamma * A - _PI * rc * rc * gamma * c)
+
+
+@dataclass(frozen=True)
+class CornerDropSolution:
+    """A drop on the floor ``z = 0`` against ``walls`` vertical walls at right angles to each
+    other, wetting the floor and every wall at 90 degrees: the sphere's part ``fraction =
+    2^-(walls + 1)`` (a hemisphere, a quarter sphere, an eighth sphere) about the point where the
+    planes meet. ``energy = fraction 4 pi R^2 gamma`` (the wetted areas cost nothing at 90
+    degrees), pressure ``2 gamma/R``."""
+
+    volume: float
+    walls: int
+    gamma: float
+    fraction: float
+    radius: float
+    pressure: float
+    energy: float
+
+
+def corner_drop_exact(volume: float, walls: int, gamma: float = 1.0) -> CornerDropSolution:
+    """The drop of ``volume`` on the floor against ``walls`` (0, 1 or 2) perpendicular vertical
+    walls, contact angle 90 degrees on each plane.
+
+    Derivation: at 90 degrees the wetted areas cost nothing (``-gamma cos(theta) = 0``), so the
+    energy is ``gamma`` times the free area alone; reflecting the drop in the floor and in each
+    wall gives a closed surface of volume ``V / fraction`` and area ``A / fraction``, with
+    ``fraction = 2^-(walls + 1)``, and every closed surface of that volume has at least the
+    sphere's area (the isoperimetric inequality), with equality only for the sphere, which the
+    reflections map to itself when it is centred on the planes' common point. So the drop is
+    the sphere's part in the corner: ``V = fraction (4/3) pi R^3``, ``E = fraction 4 pi R^2
+    gamma``, and by Laplace ``P = 2 gamma / R`` (also ``dE/dV``).
+    """
+    if not volume > 0:
+        raise ValueError("volume must be positive")
+    if walls not in (0, 1, 2):
+        raise ValueError(f"walls must be 0, 1 or 2, not {walls!r}")
+    f = 0.5 ** (walls + 1)
+    R = (3.0 * volume / (4.0 * _PI * f)) ** (1.0 / 3.0)
+    return CornerDropSolution(volume, walls, gamma, f, R, 2.0 * gamma / R,
+                              f * 4.0 * _PI * R * R * gamma)
 
 
 def meridian_profile(x0: float, y0: float, phi0: float, curvature_sum: float, length: float,

@@ -4,6 +4,9 @@
   ``z = 0`` and ``z = separation``; at zero pressure (``volume=None``, no body) the catenoid
   (:func:`lisfem.exact.reference.catenoid_bridge`), at a prescribed ``volume`` the bridge of
   the axisymmetric :func:`lisfem.exact.catalogue.liquid_bridge`.
+- :func:`corner_drop`: a drop on the floor ``z = 0`` against one or two one-sided walls
+  (``x >= 0``, ``y >= 0``), 90 degrees on each plane: the quarter and eighth sphere of
+  :func:`lisfem.exact.reference.corner_drop_exact`.
 - :func:`pendant_drop`: a drop hanging below a ring of ``radius`` in the plane ``z = 0``, with
   gravity (``G = bond tension / radius^2``, density 1, Surface Evolver's ``z`` up).
 
@@ -180,3 +183,31 @@ def pendant_drop(*, bond: float = 1.0, volume: float = 1.0, radius: float = 1.0,
         metadata=dict(kind="pendant_drop", model="surface", volume=volume, bond=bond,
                       radius=R, tension=tension, refinements=k),
         parameters=dict(volume=volume, tension=tension))
+
+
+def corner_drop(volume: float = 1.0, walls: int = 1, tension: float = 1.0,
+                resolution: int = 3):
+    """A drop of ``volume`` on the floor ``z = 0`` (an equality level set, 90 degrees, no
+    energy) against ``walls`` one-sided walls, ``x >= 0`` (1) and also ``y >= 0`` (2), that it
+    wets at 90 degrees; exact: :func:`lisfem.exact.reference.corner_drop_exact` (the quarter
+    and the eighth sphere).
+
+    The start is :func:`lisfem.mesh.start_shapes.open_box` of volume ``volume``: the cube
+    without its bottom face and without its faces on the walls (16 facets for one wall, 12 for
+    two), the walls on every vertex and edge (Surface Evolver's GLOBAL). Its contact lines on
+    the walls start on them and are held there; every other vertex is free to leave the walls
+    and held only if a step would carry it through. ``resolution``: the 1->4 refinements of
+    :func:`lisfem.minimize` (``metadata["refinements"]``, default 3).
+    """
+    from lisfem.mesh.start_shapes import open_box
+    where = "corner_drop('surface')"
+    volume = _check_positive("volume", volume, where)
+    tension = _check_positive("tension", tension, where)
+    resolution = _check_count("resolution", resolution, 0, where)
+    if walls not in (1, 2):
+        raise validation.InputError(f"{where}: walls must be 1 or 2, not {walls!r}")
+    side = volume ** (1.0 / 3.0)
+    s = open_box(side, walls=("left", "front")[:walls], target=volume)
+    s = replace(s, facet_tension=np.full(s.n_facets, tension))
+    return replace(s, metadata=dict(kind="corner_drop", model="surface", volume=volume,
+                                    walls=walls, tension=tension, refinements=resolution))

@@ -81,6 +81,14 @@ def _level(prob, out, seconds, check_stability):
                   seconds=seconds, min_angle=prob.min_angle_deg(out.coords),
                   min_reduced_eigenvalue=min_eig, negative_eigenvalues=neg,
                   energy=float(out.lin.energy) if out.lin is not None else float("nan"))
+    if prob.n_walls:        # the walls' active set and contact forces (surface_walls)
+        mu = surface_walls.contact_forces(prob, out.nu_c)
+        names = [c.name for c in prob.surface.constraints]
+        record["wall_pairs"] = prob.n_walls
+        record["wall_forces"] = MappingProxyType({
+            (int(v), names[c]): float(mu[i]) for i, (v, c) in
+            enumerate(zip(prob.wall_vertex, prob.wall_constraint))
+            if (int(v), int(c)) in prob.active_walls})
     return out, record, min_eig, msgs
 
 

@@ -10,10 +10,16 @@ than inside one (the surface iteration's rows are compiled per problem,
 :class:`~lisfem.assembly.surface_problem.SurfaceProblem`):
 
 1. the start: every vertex through a wall (``c < 0``) is projected onto it (Newton along the
-   wall's gradient) and its pair activated; so is every pair on its wall (``|c|`` within
-   :data:`ON_WALL` of the surface's size, e.g. the midpoints refinement puts on a wall);
+   wall's gradient) and its pair activated; so is every pair on its wall (``c`` within
+   :data:`ON_WALL` of the surface's size: the midpoints refinement puts on a wall, so a
+   pressed base stays pressed; starting them free let a drop's base balloon through its floor
+   in the first solve and fail, measured);
 2. the Newton solve with the active pairs as rows, to convergence;
-3. at its end, every inactive pair through its wall by more than :data:`WALL_TOL` (relative to
+3. a solve that does not converge in :data:`ROUND_ITERATIONS` iterations while walls pull (their least-squares contact forces at its
+   last iterate below ``-MU_FLOOR`` times the largest gradient entry) releases them and goes
+   on from that iterate (with none pulling it goes on to the full ``max_iter``, and fails
+   with its status if it does not converge then);
+4. at a converged end, every inactive pair through its wall by more than :data:`WALL_TOL` (relative to
    the surface's size) is projected and activated; if none, every active pair whose contact
    force is below ``-MU_FLOOR`` times the largest vertex force (the wall pulls) is released;
    then back to 2. A state with neither is the answer: it satisfies the KKT conditions on the
@@ -21,7 +27,7 @@ than inside one (the surface iteration's rows are compiled per problem,
    driver's inertia test on the active set's rows decides whether it is a true minimum.
 
 A contact line is held, not released: a vertex that ends a boundary edge of an open surface on
-a wall (the drop's edge on the wall it wets) stays on the wall once it is on it, whatever the
+a wall (the drop's edge on the wall it wets; an edge on no equality constraint) stays on the wall once it is on it, whatever the
 sign of its multiplier. Its multiplier is not a contact force: it holds the line against the
 surface tension's pull off the wall (``tension sin(theta)`` per length, which a real solid
 supplies by adhesion) and, for an open surface, its split between the vertices depends on the
@@ -46,6 +52,7 @@ import numpy as np
 from lisfem.assembly.problem import kernel_size
 from lisfem.assembly.surface_problem import SurfaceProblem, level_set_kernel
 from lisfem.solver import tangential
+from lisfem.solver.options import SolverOptions
 from lisfem.solver.status import INADMISSIBLE, MAX_ITER
 
 #: a vertex this far through a wall (relative to the surface's bounding-box diagonal) is through
@@ -56,6 +63,9 @@ ON_WALL = 1e-10
 MU_FLOOR = 1e-8
 #: active-set rounds (Newton solves) at most
 MAX_ROUNDS = 30
+#: Newton iterations of a round before its walls' forces are looked at (a solve that does not
+#: converge in them with no wall pulling gets the full ``max_iter``)
+ROUND_ITERATIONS = 15
 
 
 def _size(coords) -> float:
@@ -95,12 +105,14 @@ def _movable(prob: SurfaceProblem, coords) -> np.ndarray:
 
 def contact_line_pairs(prob: SurfaceProblem) -> np.ndarray:
     """Mask of the wall pairs whose vertex ends a boundary edge (an edge of one facet) that
-    carries the wall: a contact line of an open surface on its wall (module docstring)."""
+    carries the wall and no equality constraint: a contact line of an open surface on its wall
+    (module docstring). (A boundary edge on an equality constraint, the contact line on the
+    floor, is held by that constraint; a wall it also touches is then an ordinary wall.)"""
     s = prob.surface
     count = np.bincount(np.asarray(s.facet_edges).ravel(), minlength=s.n_edges)
     on: set = set()
     for e, cs in enumerate(s.edge_constraints):
-        if count[e] == 1:
+        if count[e] == 1 and all(s.constraints[c].side for c in cs):
             for c in cs:
                 if s.constraints[c].side:
                     on.update((int(v), int(c)) for v in s.edges[e])
@@ -137,6 +149,15 @@ def contact_forces(prob: SurfaceProblem, nu_c) -> np.ndarray:
         if r is not None:
             mu[i] = prob.wall_side[i] * float(nu_c[r])
     return mu
+
+
+def _pulling(prob: SurfaceProblem, out, releasable) -> np.ndarray:
+    """Mask of the ``releasable`` pairs whose contact force at ``out``'s end (least-squares
+    multipliers) is below ``-MU_FLOOR`` times the largest entry of the energy gradient."""
+    mu = contact_forces(prob, out.nu_c)
+    g = out.lin.grad if out.lin is not None else np.zeros(1)
+    scale = float(np.abs(g).max()) or 1.0
+    return releasable & (mu < -MU_FLOOR * scale)
 
 
 def run(surface, coords, nu_b=None, *, history=None, level: int = 0, **kw):
@@ -176,17 +197,38 @@ def run(surface, coords, nu_b=None, *, history=None, level: int = 0, **kw):
     active = {pairs[i] for i in np.flatnonzero(start)}
     seen = {frozenset(active)}
     nit, out, nu = 0, None, nu_b
+    opts = kw.pop("options", None) or SolverOptions()
+    budget = min(ROUND_ITERATIONS, opts.max_iter)
     for _ in range(MAX_ROUNDS):
         prob = SurfaceProblem(surface, active_walls=active)
-        out = tangential.run(prob, coords, nu, history=history, level=level, **kw)
+        out = tangential.run(prob, coords, nu, history=history, level=level,
+                             options=replace(opts, max_iter=budget), **kw)
         nit += out.nit
+        is_active = np.array([p in active for p in pairs], bool)
         if not out.converged:
-            return prob, replace(out, nit=nit, problems=out.problems + (
-                f"with {len(active)} of {prob.n_walls} wall pairs active",))
+            pull = (_pulling(prob, out, is_active & ~line) if out.lin is not None
+                    else np.zeros(len(pairs), bool))
+            if not pull.any() and out.status == MAX_ITER and budget < opts.max_iter:
+                budget = opts.max_iter        # the active set holds: the full budget
+                coords = out.coords
+                continue
+            if not pull.any():
+                return prob, replace(out, nit=nit, problems=out.problems + (
+                    f"with {len(active)} of {prob.n_walls} wall pairs active",))
+            # a solve that did not converge with walls that pull: release them, go on from
+            # its last iterate
+            active -= {pairs[i] for i in np.flatnonzero(pull)}
+            coords = out.coords
+            key = frozenset(active)
+            if key in seen:
+                return prob, replace(out, nit=nit, problems=out.problems + (
+                    f"the walls' active set cycles ({len(active)} of {prob.n_walls} pairs "
+                    "active)",))
+            seen.add(key)
+            continue
         coords, nu = out.coords, out.nu_b
         size = _size(coords)
         c, _ = prob.wall_values(coords)
-        is_active = np.array([p in active for p in pairs], bool)
         through = ~is_active & (c < -WALL_TOL * size)
         stuck = through & ~movable
         if stuck.any():
@@ -201,10 +243,7 @@ def run(surface, coords, nu_b=None, *, history=None, level: int = 0, **kw):
             coords = project_onto_walls(prob, coords, through)
             active |= {pairs[i] for i in np.flatnonzero(through)}
         else:
-            mu = contact_forces(prob, out.nu_c)
-            g = out.lin.grad if out.lin is not None else np.zeros(3)
-            scale = float(np.abs(g).max()) or 1.0
-            pull = is_active & ~line & (mu < -MU_FLOOR * scale)
+            pull = _pulling(prob, out, is_active & ~line)
             if not pull.any():
                 return prob, replace(out, nit=nit)
             active -= {pairs[i] for i in np.flatnonzero(pull)}
