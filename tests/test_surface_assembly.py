@@ -189,12 +189,19 @@ def test_kernels_have_disk_cache_keys():
 
 
 def test_walls_and_content_integrals_are_refused_by_name():
+    # walls are implemented now (tests/test_surface_walls.py): a wall pair is no row until
+    # it is active; CONTENT integrals are still refused by name
     v, f = icosahedron()
     wall = SurfaceConstraint("floor", lambda x, y, z, xp: z + 2.0, side=1)
     s = Surface.from_triangles(v, f, constraints=(wall,),
                                vertex_constraints=[(0,)] + [()] * 11)
-    with pytest.raises(NotImplementedError, match="walls.*'floor'"):
-        SurfaceProblem(s)
+    prob = SurfaceProblem(s)
+    assert prob.m == 0 and prob.n_walls == 1
+    c, g = prob.wall_values(v)
+    assert c[0] == pytest.approx(v[0, 2] + 2.0, rel=1e-15) and tuple(g[0]) == (0.0, 0.0, 1.0)
+    assert SurfaceProblem(s, active_walls=[(0, 0)]).m == 1
+    with pytest.raises(ValueError, match="active wall"):
+        SurfaceProblem(s, active_walls=[(1, 0)])
     tank = SurfaceConstraint("tank", lambda x, y, z, xp: z + 2.0,
                              content=lambda x, y, z, xp: (0.0 * x, 0.0 * x, x))
     s = Surface.from_triangles(v, f, constraints=(tank,),

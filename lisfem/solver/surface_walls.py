@@ -103,19 +103,24 @@ def _movable(prob: SurfaceProblem, coords) -> np.ndarray:
     return ok
 
 
-def contact_line_pairs(prob: SurfaceProblem) -> np.ndarray:
+def contact_line_pairs(prob: SurfaceProblem, coords) -> np.ndarray:
     """Mask of the wall pairs whose vertex ends a boundary edge (an edge of one facet) that
-    carries the wall and no equality constraint: a contact line of an open surface on its wall
+    carries the wall and no equality constraint and lies on it (both ends within
+    :data:`ON_WALL` of the size) at ``coords``: a contact line of an open surface on its wall
     (module docstring). (A boundary edge on an equality constraint, the contact line on the
     floor, is held by that constraint; a wall it also touches is then an ordinary wall.)"""
     s = prob.surface
     count = np.bincount(np.asarray(s.facet_edges).ravel(), minlength=s.n_edges)
+    c_all, _ = prob.wall_values(coords)
+    near = {(int(v), int(c)) for v, c, val in zip(prob.wall_vertex, prob.wall_constraint, c_all)
+            if abs(val) <= ON_WALL * _size(coords)}
     on: set = set()
     for e, cs in enumerate(s.edge_constraints):
         if count[e] == 1 and all(s.constraints[c].side for c in cs):
             for c in cs:
-                if s.constraints[c].side:
-                    on.update((int(v), int(c)) for v in s.edges[e])
+                ends = [(int(v), int(c)) for v in s.edges[e]]
+                if all(p in near for p in ends):
+                    on.update(ends)
     return np.array([(int(v), int(c)) in on for v, c in zip(prob.wall_vertex,
                                                              prob.wall_constraint)], bool)
 
@@ -181,7 +186,6 @@ def run(surface, coords, nu_b=None, *, history=None, level: int = 0, **kw):
         return prob, tangential.run(prob, coords, nu_b, history=history, level=level, **kw)
     coords = np.array(coords, dtype=np.float64)
     movable = _movable(prob, coords)
-    line = contact_line_pairs(prob)
     size = _size(coords)
     c, _ = prob.wall_values(coords)
     stuck = ~movable & (c < -WALL_TOL * size)
@@ -193,6 +197,7 @@ def run(surface, coords, nu_b=None, *, history=None, level: int = 0, **kw):
                          "onto it")
     start = movable & (c <= ON_WALL * size)
     coords = project_onto_walls(prob, coords, start & (c < 0))
+    line = contact_line_pairs(prob, coords)
     pairs = list(zip(prob.wall_vertex.tolist(), prob.wall_constraint.tolist()))
     active = {pairs[i] for i in np.flatnonzero(start)}
     seen = {frozenset(active)}
