@@ -143,7 +143,7 @@ def test_a_start_through_the_wall_is_projected():
     shifted = s.with_vertices(s.vertices - np.array([0.3, 0.0, 0.0]))
     sol = surface_driver.newton(shifted)
     assert sol.success, sol.message
-    assert sol.scene.vertices[:, 0].min() >= 0.0
+    assert sol.scene.vertices[:, 0].min() >= -1e-12              # on the wall to vol_rtol
     assert abs(sol.energy - ref.energy) <= 1e-9 * ref.energy
     assert sorted(v for v, _ in sol.levels[0]["wall_forces"]) == [0, 2, 4, 6]
 

@@ -14,7 +14,11 @@ than inside one (the surface iteration's rows are compiled per problem,
    :data:`ON_WALL` of the surface's size: the midpoints refinement puts on a wall, so a
    pressed base stays pressed; starting them free let a drop's base balloon through its floor
    in the first solve and fail, measured);
-2. the Newton solve with the active pairs as rows, to convergence;
+2. the Newton solve with the active pairs as rows, to convergence; a step that carries a
+   vertex through a wall of an inactive pair (more than :data:`WALL_TOL`) ends the solve
+   there (``stop_if`` of :func:`lisfem.solver.tangential.run`), the vertex is projected onto
+   the wall, its pair activated, and the solve goes on (the energy without the wall can be
+   unbounded beyond it);
 3. a solve that does not converge in :data:`ROUND_ITERATIONS` iterations while walls pull (their least-squares contact forces at its
    last iterate below ``-MU_FLOOR`` times the largest gradient entry) releases them and goes
    on from that iterate (with none pulling it goes on to the full ``max_iter``, and fails
@@ -206,10 +210,23 @@ def run(surface, coords, nu_b=None, *, history=None, level: int = 0, **kw):
     budget = min(ROUND_ITERATIONS, opts.max_iter)
     for _ in range(MAX_ROUNDS):
         prob = SurfaceProblem(surface, active_walls=active)
-        out = tangential.run(prob, coords, nu, history=history, level=level,
-                             options=replace(opts, max_iter=budget), **kw)
-        nit += out.nit
         is_active = np.array([p in active for p in pairs], bool)
+        free_pairs = movable & ~is_active
+
+        def through_walls(x, prob=prob, free_pairs=free_pairs):
+            return free_pairs & (prob.wall_values(x)[0] < -WALL_TOL * _size(x))
+
+        out = tangential.run(prob, coords, nu, history=history, level=level,
+                             options=replace(opts, max_iter=budget),
+                             stop_if=lambda x: bool(through_walls(x).any()), **kw)
+        nit += out.nit
+        hit = through_walls(out.coords)
+        if not out.converged and hit.any():
+            # a step carried vertices through their walls: onto them, held, and on
+            coords = project_onto_walls(prob, out.coords, hit)
+            active |= {pairs[i] for i in np.flatnonzero(hit)}
+            seen.add(frozenset(active))
+            continue
         if not out.converged:
             pull = (_pulling(prob, out, is_active & ~line) if out.lin is not None
                     else np.zeros(len(pairs), bool))

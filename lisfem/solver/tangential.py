@@ -144,7 +144,7 @@ def kkt_residual(lin: Linearization):
 
 def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | None = None,
         tangential_shift: bool = True, mu0: float = 1.0, history: list | None = None,
-        level: int = 0) -> NewtonResult:
+        level: int = 0, stop_if=None) -> NewtonResult:
     """Newton/KKT iterations on one surface mesh (module docstring).
 
     Parameters
@@ -168,6 +168,10 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         step, shift).
     level : int, default 0
         The level number written into ``history``.
+    stop_if : callable, optional
+        ``stop_if(coords) -> bool`` after each accepted step: True ends the iterations there
+        (status MAX_ITER; the walls' active set, :mod:`lisfem.solver.surface_walls`, stops a
+        step that carried a vertex through a wall).
 
     Returns
     -------
@@ -289,6 +293,9 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
             break
         coords = trial
         nu, mu_c = nu_new, mu_new
+        if stop_if is not None and stop_if(coords):
+            r, nu_ls, mu_ls = kkt_residual(prob.linearize(coords, nu, mu_c))
+            break
     problems = ()
     lin_end = None
     if status != NON_FINITE:
