@@ -186,3 +186,22 @@ def test_the_corner_drop_datafile_runs(tmp_path):
     assert abs(rec["energy"] - ref.energy) <= 1e-10 * ref.energy
     ex = reference.corner_drop_exact(1.0, 1).energy
     assert 0.0055 < rec["energy"] / ex - 1 < 0.0065                 # measured 6.00e-3
+
+
+def test_the_release_decision_spares_the_contact_line():
+    """On the 16-facet quarter sphere with its 4 contact-line pairs held, the floor corners
+    pull (multipliers -0.344, tests above): the release test flags exactly them, and the
+    contact-line mask keeps them held."""
+    s = sb.corner_drop(1.0, walls=1, resolution=0)
+    ref = surface_driver.newton(s)
+    pairs = [(v, 1) for v in (0, 2, 4, 6)]
+    prob = SurfaceProblem(s, active_walls=pairs)
+    from lisfem.solver import tangential
+    out = tangential.run(prob, ref.scene.vertices, [ref.pressures["1"]])
+    assert out.converged
+    is_active = np.array([(int(v), int(c)) in prob.active_walls
+                          for v, c in zip(prob.wall_vertex, prob.wall_constraint)])
+    pull = surface_walls._pulling(prob, out, is_active)
+    assert sorted(prob.wall_vertex[pull].tolist()) == [0, 2]
+    line = surface_walls.contact_line_pairs(prob, out.coords)
+    assert not (pull & ~line).any()
