@@ -21,7 +21,7 @@ import numpy as np
 
 from lisfem.assembly.surface_problem import SurfaceProblem
 from lisfem.runtime.kernels import require_float64
-from lisfem.solver import tangential
+from lisfem.solver import surface_walls, tangential
 from lisfem.solver.options import SolverOptions
 from lisfem.solver.solution import SurfaceSolution
 from lisfem.solver.stability import saddle_message
@@ -83,6 +83,14 @@ def _level(prob, out, seconds, check_stability):
                   seconds=seconds, min_angle=prob.min_angle_deg(out.coords),
                   min_reduced_eigenvalue=min_eig, negative_eigenvalues=neg,
                   energy=float(out.lin.energy) if out.lin is not None else float("nan"))
+    if prob.n_walls:        # the walls' active set and contact forces (surface_walls)
+        mu = surface_walls.contact_forces(prob, out.nu_c)
+        names = [c.name for c in prob.surface.constraints]
+        record["wall_pairs"] = prob.n_walls
+        record["wall_forces"] = MappingProxyType({
+            (int(v), names[c]): float(mu[i]) for i, (v, c) in
+            enumerate(zip(prob.wall_vertex, prob.wall_constraint))
+            if (int(v), int(c)) in prob.active_walls})
     return out, record, min_eig, msgs
 
 
@@ -247,8 +255,8 @@ def newton(surface, *, options: SolverOptions | None = None, pressures: Mapping 
     nu = None if pressures is None else np.array([pressures[b] for b in prob.body_names])
     history: list = []
     t0 = time.perf_counter()
-    out = tangential.run(prob, surface.vertices, nu, options=opts, history=history,
-                         tangential_shift=tangential_shift, mu0=mu0)
+    prob, out = surface_walls.run(surface, surface.vertices, nu, options=opts, history=history,
+                                  tangential_shift=tangential_shift, mu0=mu0)
     if opts.check_stability:
         out = escape_saddles(prob, out, opts, history, tangential_shift=tangential_shift,
                              mu0=mu0)
@@ -335,9 +343,9 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
         start, t0 = len(history), time.perf_counter()
         x0, done, pre, stage_failed = current.vertices, [], 0, False
         for label, cons in (stages if lv == 0 else ()):
-            sprob = SurfaceProblem(replace(current, constraints=tuple(cons)))
-            sout = tangential.run(sprob, x0, nu, options=opts, history=history, level=lv,
-                                  tangential_shift=tangential_shift, mu0=mu0)
+            _, sout = surface_walls.run(replace(current, constraints=tuple(cons)), x0, nu,
+                                        options=opts, history=history, level=lv,
+                                        tangential_shift=tangential_shift, mu0=mu0)
             done.append((str(label), sout.nit))
             pre += sout.nit
             if not sout.converged:
@@ -347,8 +355,8 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
                 break
             x0, nu = sout.coords, sout.nu_b
         else:
-            out = tangential.run(prob, x0, nu, options=opts, history=history,
-                                 level=lv, tangential_shift=tangential_shift, mu0=mu0)
+            prob, out = surface_walls.run(current, x0, nu, options=opts, history=history,
+                                          level=lv, tangential_shift=tangential_shift, mu0=mu0)
         nit, flips = out.nit + pre, 0
         for _ in range(EQUIANGULATION_ROUNDS if equiangulate and not stage_failed else 0):
             # edge flips towards Delaunay, then a new solve, until none flips (also after a
@@ -357,10 +365,10 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
             if not count:
                 break
             flips += count
-            prob = SurfaceProblem(flipped)
-            out = tangential.run(prob, flipped.vertices, out.nu_b if out.converged else nu,
-                                 options=opts, history=history, level=lv,
-                                 tangential_shift=tangential_shift, mu0=mu0)
+            prob, out = surface_walls.run(flipped, flipped.vertices,
+                                          out.nu_b if out.converged else nu, options=opts,
+                                          history=history, level=lv,
+                                          tangential_shift=tangential_shift, mu0=mu0)
             nit += out.nit
         if opts.check_stability and not stage_failed:
             before = out.nit
