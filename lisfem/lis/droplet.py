@@ -108,7 +108,7 @@ def _ridge_height(oil_of, target, cap_height, R, near=None):
 def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_g: float,
                 theta_ow_cb: float, theta_og_cb: float, droplet_volume: float,
                 oil_volume: float, resolution: int | None = None,
-                element: str = "linear") -> Scene:
+                element: str = "linear", **surface_options) -> Scene:
     """A droplet on a liquid-infused substrate with its lubricant ridge (half scene).
 
     Tensions by the sine law with ``gamma_wg = 1``. Bodies ``droplet`` and ``oil``; interfaces
@@ -154,6 +154,19 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
         An angle out of range, Neumann angles that do not sum to ``2 pi``, a non-positive volume,
         an unknown model or element, or no vanishing-ridge angle for these angles.
     """
+    if model == "surface":
+        from lisfem.lis.droplet_surface import lis_droplet_surface
+        from lisfem.model.facets import ELEMENT_NAMES
+        if element not in ELEMENT_NAMES:
+            raise ValueError(f"lis_droplet('surface'): element must be one of {ELEMENT_NAMES} "
+                             f"(flat triangles), not {element!r}")
+        return lis_droplet_surface(theta_o=theta_o, theta_w=theta_w, theta_g=theta_g,
+                                   theta_ow_cb=theta_ow_cb, theta_og_cb=theta_og_cb,
+                                   droplet_volume=droplet_volume, oil_volume=oil_volume,
+                                   resolution=resolution, **surface_options)
+    if surface_options:
+        raise TypeError(f"lis_droplet({model!r}): {', '.join(sorted(surface_options))} only "
+                        "apply to model='surface'")
     from lisfem.model.elements import element_for
     check_model(model)
     el = element_for(model, element)     # raises on an unknown element
