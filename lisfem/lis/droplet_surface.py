@@ -36,7 +36,6 @@ from dataclasses import replace
 
 import numpy as np
 
-from lisfem.lis import analytic
 from lisfem.lis.names import INTERFACES, KIND
 from lisfem.runtime import roundoff
 

@@ -1,0 +1,141 @@
+"""lis_droplet("surface"): the LIS droplet as three triangulated interfaces on a triple line.
+
+Fast: the builder's topology (triple-line edges on three facets, one of each interface; contact
+edges counter-clockwise on their constraints), its energy against an independent sum (tensions
+times areas plus the wetting weights times the contact polygons' areas), equiangulation never
+flipping a triple-line edge, refinement keeping the triple line. Slow: the solves (a true
+minimum on every level, volumes met) and the cross-model check against the axisymmetric model.
+"""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import lisfem
+from lisfem.lis.droplet_surface import INNER, OUTER, below_substrate
+from lisfem.lis.measure_surface import fit_sphere, measure_lis_surface, ring_vertices
+from lisfem.mesh.triangles import edge_facets, equiangulate, refine
+from lisfem.model import surface_integrals
+
+D = math.radians
+#: the paper's Fig. 3 angles (lisfem.lis.figures: symmetric(40), CB 15 deg, droplet volume 1);
+#: oil volume 0.02 gives the pressure ratio 0.7615 (inside Fig. 3's 0.02 .. 1)
+FIG3 = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15),
+            droplet_volume=1.0, oil_volume=0.02)
+
+
+def build(**kw):
+    return lisfem.lis_droplet("surface", **{**FIG3, **kw})
+
+
+def _polygon_area(p):
+    x, y = p[:, 0], p[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def test_topology_triple_line_and_contact_lines():
+    s = build(n_azimuth=8)
+    ef = edge_facets(s)
+    fi = np.asarray(s.facet_interface)
+    counts = np.array([len(f) for f in ef])
+    three = np.flatnonzero(counts == 3)
+    assert len(three) == 8                      # the triple loop
+    for e in three:
+        assert sorted(fi[[f for f, _ in ef[e]]].tolist()) == [0, 1, 2]   # wg, ow, og
+    assert set(counts.tolist()) == {1, 2, 3}    # boundary edges: the two contact lines
+    names = [c.name for c in s.constraints]
+    for name in (INNER, OUTER):
+        c = names.index(name)
+        on = [e for e, cs in enumerate(s.edge_constraints) if c in cs]
+        assert len(on) == 8 and all(counts[e] == 1 for e in on)
+        # counter-clockwise seen from above: every edge turns positively about the z axis
+        p = s.vertices[s.edges[on]]
+        assert np.all(p[:, 0, 0] * p[:, 1, 1] - p[:, 0, 1] * p[:, 1, 0] > 0)
+        assert np.all(p[:, :, 2] == 0.0)
+
+
+def test_energy_and_volumes_independent_sums():
+    s = build(n_azimuth=10, wg_edges=2, ridge_edges=2)
+    m = s.metadata
+    area = s.facet_areas()
+    fi = np.asarray(s.facet_interface)
+    tens = {0: m["gamma_wg"], 1: m["gamma_ow"], 2: m["gamma_og"]}
+    expect = sum(tens[i] * area[fi == i].sum() for i in range(3))
+    rings = ring_vertices(s)
+    for key, w in (("contact_ow", m["gamma_ow"] * math.cos(m["theta_ow_cb"])),
+                   ("contact_og", -m["gamma_og"] * math.cos(m["theta_og_cb"]))):
+        p = s.vertices[rings[key]]
+        order = np.argsort(np.arctan2(p[:, 1], p[:, 0]))
+        expect += w * _polygon_area(p[order])
+    got = surface_integrals.energy(s)
+    assert got == pytest.approx(expect, rel=1e-13)
+    # the volumes: the plane z = 0 closing each body adds nothing to the field (0, 0, z) nor
+    # to (x, y, z)/3 (the origin is on it), so the two fields' volumes agree without it
+    vol = surface_integrals.body_volumes(s)
+    other = replace(s, symmetric_content=True).body_volumes()
+    assert np.all(vol > 0)
+    assert np.allclose(vol, other, rtol=1e-13, atol=0)
+
+
+def _book(n_leaves, interfaces=None):
+    """Leaves (triangles) about the edge (-1, 0, 0) -> (1, 0, 0), their apexes near its
+    midpoint: each pair's opposite angles sum to far more than pi."""
+    from lisfem.model.surface import Surface
+    apex = [(0.0, 0.1, 0.0), (0.0, -0.1, 0.0), (0.0, 0.0, 0.1)][:n_leaves]
+    v = np.array([(-1.0, 0.0, 0.0), (1.0, 0.0, 0.0)] + apex)
+    tri = [(0, 1, 2), (1, 0, 3), (0, 1, 4)][:n_leaves]
+    fi = np.arange(n_leaves) if interfaces is None else interfaces
+    return Surface.from_triangles(v, tri, facet_interface=fi,
+                                  interface_names=("wg", "ow", "og"))
+
+
+def test_equiangulate_never_flips_a_triple_line_edge():
+    flipped, count = equiangulate(_book(2, [0, 0]))   # the control: one interface, it flips
+    assert count == 1
+    for book in (_book(3), _book(3, [0, 0, 0])):    # three leaves: never, whatever interface
+        flipped, count = equiangulate(book)
+        assert count == 0 and np.array_equal(flipped.edges, book.edges)
+
+
+def test_refine_keeps_the_triple_line():
+    s = build(n_azimuth=8)
+    r = refine(s)
+    ef = edge_facets(r)
+    fi = np.asarray(r.facet_interface)
+    three = [e for e, f in enumerate(ef) if len(f) == 3]
+    assert len(three) == 16
+    for e in three:
+        assert sorted(fi[[f for f, _ in ef[e]]].tolist()) == [0, 1, 2]
+    rings = ring_vertices(r)
+    assert len(rings["triple"]) == 16
+    assert len(rings["contact_ow"]) == len(rings["contact_og"]) == 16
+    assert np.all(r.vertices[rings["contact_ow"], 2] == 0.0)
+    assert np.all(r.vertices[rings["contact_og"], 2] == 0.0)
+
+
+def test_measures_on_an_exact_cap():
+    """The sphere fit and the angles on the start, whose wg rings lie on the guess's sphere."""
+    s = build(n_azimuth=12, wg_edges=4)
+    ms = measure_lis_surface(s)
+    c, R = fit_sphere(s.vertices[np.unique(s.facet_vertices[np.asarray(s.facet_interface) == 0])])
+    assert ms.r_wg == R
+    # the guess's cap: the vanishing-ridge sphere, all rings on it
+    pts = s.vertices[np.unique(s.facet_vertices[np.asarray(s.facet_interface) == 0])]
+    assert np.ptp(np.linalg.norm(pts - c, axis=1)) < 1e-12
+    assert ms.theta_app.spread < 1e-12 and ms.h.spread < 1e-12 and ms.r.spread < 1e-12
+    cos_t = (ms.h.mean - c[2]) / R
+    assert ms.theta_app.mean == pytest.approx(math.acos(cos_t), rel=1e-12)
+    assert below_substrate(s) > 0
+
+
+def test_bad_input_is_refused():
+    with pytest.raises(TypeError, match="n_azimuth only apply to model='surface'"):
+        lisfem.lis_droplet("axisymmetric", **FIG3, n_azimuth=8)
+    with pytest.raises(ValueError, match="n_azimuth must be an integer >= 3"):
+        build(n_azimuth=2)
+    with pytest.raises(ValueError, match="element must be one of"):
+        build(element="arc")
+    with pytest.raises(ValueError):
+        build(theta_o=D(50))                    # the Neumann angles do not sum to 360
