@@ -123,8 +123,11 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
 
     Parameters
     ----------
-    model : {"string", "axisymmetric"}, default "string"
-        2D (a curve in the plane) or 3D axisymmetric (a generating curve).
+    model : {"string", "axisymmetric", "surface"}, default "string"
+        2D (a curve in the plane), 3D axisymmetric (a generating curve) or triangulated
+        surfaces in 3D (:mod:`lisfem.lis.droplet_surface`: the whole droplet, no half scene;
+        ``resolution`` is then the number of 1->4 refinements, default 2, and
+        ``surface_options`` are its ``n_azimuth``, ``wg_edges``, ``ridge_edges``).
     theta_o, theta_w, theta_g : float
         The Neumann angles in radians, each in ``(0, pi)``, with
         ``theta_o + theta_w + theta_g = 2 pi``.
@@ -142,11 +145,15 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
     element : {"linear", "arc"}, default "linear"
         Straight edges or circular-arc edges (:class:`lisfem.model.elements.AxisymmetricArc` in
         the axisymmetric model); the arcs of the initial guess are the guess's circles.
+    **surface_options
+        ``model="surface"`` only: ``n_azimuth`` (default 12), ``wg_edges`` (3), ``ridge_edges``
+        (1) of :func:`lisfem.lis.droplet_surface.lis_droplet_surface`.
 
     Returns
     -------
     Scene
-        The half scene, with the angles and volumes in its ``parameters`` and ``metadata``.
+        The half scene, with the angles and volumes in its ``parameters`` and ``metadata``
+        (``model="surface"``: a :class:`~lisfem.model.surface.Surface`, the whole droplet).
 
     Raises
     ------
@@ -160,10 +167,14 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
         if element not in ELEMENT_NAMES:
             raise ValueError(f"lis_droplet('surface'): element must be one of {ELEMENT_NAMES} "
                              f"(flat triangles), not {element!r}")
-        return lis_droplet_surface(theta_o=theta_o, theta_w=theta_w, theta_g=theta_g,
-                                   theta_ow_cb=theta_ow_cb, theta_og_cb=theta_og_cb,
-                                   droplet_volume=droplet_volume, oil_volume=oil_volume,
-                                   resolution=resolution, **surface_options)
+        from lisfem.lis.droplet_surface import GUESS_RESOLUTION
+        # the axisymmetric guess validates every angle and volume (and raises with its words)
+        guess = lis_droplet("axisymmetric", theta_o=theta_o, theta_w=theta_w, theta_g=theta_g,
+                            theta_ow_cb=theta_ow_cb, theta_og_cb=theta_og_cb,
+                            droplet_volume=droplet_volume, oil_volume=oil_volume,
+                            resolution=GUESS_RESOLUTION)
+        return lis_droplet_surface(guess, resolution=resolution, parameters=PARAMETERS,
+                                   **surface_options)
     if surface_options:
         raise TypeError(f"lis_droplet({model!r}): {', '.join(sorted(surface_options))} only "
                         "apply to model='surface'")

@@ -42,7 +42,7 @@ from lisfem.runtime import roundoff
 #: constraint names (both the plane ``z = 0``, with different wetting energies)
 INNER, OUTER = "substrate under droplet", "substrate under gas"
 #: the guess's polyline resolution (edges per interface) sampled for the rings
-_GUESS = 64
+GUESS_RESOLUTION = 64
 
 
 def _resample(points, m):
@@ -75,44 +75,44 @@ def _check_count(name, value, minimum):
     return int(value)
 
 
-def lis_droplet_surface(*, theta_o, theta_w, theta_g, theta_ow_cb, theta_og_cb, droplet_volume,
-                        oil_volume, resolution=None, n_azimuth=12, wg_edges=3, ridge_edges=1):
-    """The LIS droplet as a :class:`~lisfem.model.surface.Surface` (module docstring).
-
-    Angles in radians and volumes (both full volumes) as in :func:`lisfem.lis.lis_droplet`.
+def lis_droplet_surface(axi, *, resolution=None, n_azimuth=12, wg_edges=3, ridge_edges=1,
+                        parameters=()):
+    """The LIS droplet as a :class:`~lisfem.model.surface.Surface` (module docstring), made by
+    :func:`lisfem.lis.lis_droplet` ``("surface", ...)`` from the axisymmetric builder's
+    initial guess ``axi`` (at :data:`GUESS_RESOLUTION` edges per interface), which carries the
+    checked angles and volumes (both full volumes).
 
     Parameters
     ----------
+    axi : Scene
+        ``lis_droplet("axisymmetric", ..., resolution=GUESS_RESOLUTION)``, unsolved.
     resolution : int, optional
         1->4 refinements :func:`lisfem.minimize` makes (``metadata["refinements"]``, default 2).
     n_azimuth : int, default 12
         Vertices per ring of the start.
     wg_edges, ridge_edges : int, default 3 and 1
         Rings (edges of the generating curve) of the cap and of each ridge interface.
+    parameters : tuple of str
+        The named parameters copied from the metadata into ``parameters``.
 
     Returns
     -------
     Surface
         Interfaces ``wg``, ``ow``, ``og``; bodies ``droplet`` and ``oil`` at their volumes;
         landmarks ``apex``, ``triple``, ``contact_ow``, ``contact_og`` (one vertex of each ring)
-        and ``metadata["rings"]`` (the vertex indices of the triple line and both contact
-        lines, kept by refinement, which appends); the angles, volumes and tensions in
-        ``metadata`` as the other models'.
+        and ``metadata["rings"]`` (the vertex indices of the start's triple line and contact
+        lines; refinement appends vertices, :func:`lisfem.lis.measure_surface.ring_vertices`
+        finds them all); the angles, volumes and tensions in ``metadata`` as the other models'.
     """
-    from lisfem.lis.droplet import PARAMETERS, lis_droplet
     from lisfem.model.surface import Surface, SurfaceBody, SurfaceConstraint
 
     k = _check_count("resolution", 2 if resolution is None else resolution, 0)
     n = _check_count("n_azimuth", n_azimuth, 3)
     mw = _check_count("wg_edges", wg_edges, 1)
     mr = _check_count("ridge_edges", ridge_edges, 1)
-    # the axisymmetric guess validates every angle and volume and raises with its messages
-    axi = lis_droplet("axisymmetric", theta_o=theta_o, theta_w=theta_w, theta_g=theta_g,
-                      theta_ow_cb=theta_ow_cb, theta_og_cb=theta_og_cb,
-                      droplet_volume=droplet_volume, oil_volume=oil_volume, resolution=_GUESS)
     meta0 = axi.metadata
     x = np.asarray(axi.vertices, float)
-    N = _GUESS
+    N = GUESS_RESOLUTION
     wg = _resample(x[N::-1], mw)                              # triple -> apex
     ow = _resample(np.r_[x[2 * N:N:-1], x[N:N + 1]], mr)      # inner contact -> triple
     og = _resample(np.r_[x[3 * N:2 * N:-1], x[N:N + 1]], mr)  # outer contact -> triple
@@ -195,7 +195,7 @@ def lis_droplet_surface(*, theta_o, theta_w, theta_g, theta_ow_cb, theta_og_cb, 
     return replace(s, edges=e, facet_signs=sg, edge_constraints=tuple(econs),
                    landmarks=dict(apex=apex, triple=triple[0], contact_ow=inner[0],
                                   contact_og=outer[0]),
-                   metadata=meta, parameters={kk: meta[kk] for kk in PARAMETERS})
+                   metadata=meta, parameters={kk: meta[kk] for kk in parameters})
 
 
 def below_substrate(surface, coords=None) -> float:
@@ -206,4 +206,4 @@ def below_substrate(surface, coords=None) -> float:
     return float(x[free, 2].min()) if free.any() else float("inf")
 
 
-__all__ = ["lis_droplet_surface", "below_substrate", "INNER", "OUTER"]
+__all__ = ["lis_droplet_surface", "below_substrate", "INNER", "OUTER", "GUESS_RESOLUTION"]
