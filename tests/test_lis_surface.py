@@ -139,3 +139,18 @@ def test_bad_input_is_refused():
         build(element="arc")
     with pytest.raises(ValueError):
         build(theta_o=D(50))                    # the Neumann angles do not sum to 360
+
+
+@pytest.mark.slow
+def test_coarsest_level_is_a_true_minimum_with_both_volumes():
+    """The 108-facet start solved: converged, no negative eigenvalue (inertia), both volumes
+    met, every free vertex above the substrate, pressures of the axisymmetric signs."""
+    s = build()
+    sol = lisfem.minimize(s, refinements=0)
+    assert sol.success, sol.message
+    lv = sol.levels[0]
+    assert lv["negative_eigenvalues"] == 0
+    vol = surface_integrals.body_volumes(sol.scene)
+    assert vol == pytest.approx([FIG3["droplet_volume"], FIG3["oil_volume"]], rel=1e-11)
+    assert below_substrate(sol.scene) > 0
+    assert sol.pressures["droplet"] > 0 > sol.pressures["oil"]
