@@ -154,3 +154,33 @@ def test_coarsest_level_is_a_true_minimum_with_both_volumes():
     assert vol == pytest.approx([FIG3["droplet_volume"], FIG3["oil_volume"]], rel=1e-11)
     assert below_substrate(sol.scene) > 0
     assert sol.pressures["droplet"] > 0 > sol.pressures["oil"]
+
+
+@pytest.mark.slow
+def test_two_levels_true_minima_energy_towards_the_axisymmetric_droplet():
+    """Levels of 108 and 432 facets (flips by equiangulation between solves): true minima,
+    volumes met, every free vertex above the plane; the energy above the axisymmetric droplet's
+    3.6840135295 by 4.95e-2 and 1.71e-2 (ratio 0.346: the one-ring ridge is not yet in the
+    asymptotic range, docs/surface-model.md "The LIS droplet in 3D"); the theta_app spread
+    around the triple line is 1.2e-12 rad on the 12-fold symmetric start's level, 6.0e-7 on
+    the next."""
+    ax = lisfem.solve_with_error(lisfem.lis_droplet("axisymmetric", **FIG3, resolution=16),
+                                 accuracy=1e-7)
+    assert ax.solution.success
+    e_axi = ax.best("energy")
+    sol = lisfem.minimize(build(), refinements=1)
+    assert sol.success, sol.message
+    diffs = []
+    for lv, ls in zip(sol.levels, sol.level_solutions):
+        assert lv["negative_eigenvalues"] == 0
+        vol = surface_integrals.body_volumes(ls.scene)
+        assert vol == pytest.approx([FIG3["droplet_volume"], FIG3["oil_volume"]], rel=1e-11)
+        assert below_substrate(ls.scene) > 0
+        diffs.append(ls.energy - e_axi)
+    assert [ls.scene.n_facets for ls in sol.level_solutions] == [108, 432]
+    assert 0 < diffs[1] < diffs[0] < 0.06                    # measured 4.95e-2, 1.71e-2
+    assert 0.25 < diffs[1] / diffs[0] < 0.40                 # measured 0.346
+    m0, m1 = (measure_lis_surface(ls.scene) for ls in sol.level_solutions)
+    assert m0.theta_app.spread < 1e-9                        # measured 1.2e-12
+    assert m1.theta_app.spread < 3e-6                        # measured 6.0e-7
+    assert abs(m1.theta_app.mean - ax.best("theta_app")) < 0.03     # measured 8.8e-3 rad
