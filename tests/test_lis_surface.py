@@ -18,6 +18,7 @@ from lisfem.lis.droplet_surface import INNER, OUTER, below_substrate
 from lisfem.lis.measure_surface import fit_sphere, measure_lis_surface, ring_vertices
 from lisfem.mesh.triangles import edge_facets, equiangulate, refine
 from lisfem.model import surface_integrals
+from lisfem.solver import surface_driver
 
 D = math.radians
 #: the paper's Fig. 3 angles (lisfem.lis.figures: symmetric(40), CB 15 deg, droplet volume 1);
@@ -146,7 +147,7 @@ def test_coarsest_level_is_a_true_minimum_with_both_volumes():
     """The 108-facet start solved: converged, no negative eigenvalue (inertia), both volumes
     met, every free vertex above the substrate, pressures of the axisymmetric signs."""
     s = build()
-    sol = lisfem.minimize(s, refinements=0)
+    sol = surface_driver.minimize(s, refinements=0)
     assert sol.success, sol.message
     lv = sol.levels[0]
     assert lv["negative_eigenvalues"] == 0
@@ -168,7 +169,7 @@ def test_two_levels_true_minima_energy_towards_the_axisymmetric_droplet():
                                  accuracy=1e-7)
     assert ax.solution.success
     e_axi = ax.best("energy")
-    sol = lisfem.minimize(build(), refinements=1)
+    sol = surface_driver.minimize(build(), refinements=1)
     assert sol.success, sol.message
     diffs = []
     for lv, ls in zip(sol.levels, sol.level_solutions):
