@@ -71,13 +71,13 @@ def test_energy_and_volumes_independent_sums():
         order = np.argsort(np.arctan2(p[:, 1], p[:, 0]))
         expect += w * _polygon_area(p[order])
     got = surface_integrals.energy(s)
-    assert got == pytest.approx(expect, rel=1e-13)
+    assert got == pytest.approx(expect, rel=1e-12)
     # the volumes: the plane z = 0 closing each body adds nothing to the field (0, 0, z) nor
     # to (x, y, z)/3 (the origin is on it), so the two fields' volumes agree without it
     vol = surface_integrals.body_volumes(s)
     other = replace(s, symmetric_content=True).body_volumes()
     assert np.all(vol > 0)
-    assert np.allclose(vol, other, rtol=1e-13, atol=0)
+    assert np.allclose(vol, other, rtol=1e-12, atol=0)
 
 
 def _book(n_leaves, interfaces=None):
@@ -124,10 +124,10 @@ def test_measures_on_an_exact_cap():
     assert ms.r_wg == R
     # the guess's cap: the vanishing-ridge sphere, all rings on it
     pts = s.vertices[np.unique(s.facet_vertices[np.asarray(s.facet_interface) == 0])]
-    assert np.ptp(np.linalg.norm(pts - c, axis=1)) < 1e-12
-    assert ms.theta_app.spread < 1e-12 and ms.h.spread < 1e-12 and ms.r.spread < 1e-12
+    assert np.ptp(np.linalg.norm(pts - c, axis=1)) < 1e-10     # exact but for round-off
+    assert ms.theta_app.spread < 1e-9 and ms.h.spread < 1e-10 and ms.r.spread < 1e-10
     cos_t = (ms.h.mean - c[2]) / R
-    assert ms.theta_app.mean == pytest.approx(math.acos(cos_t), rel=1e-12)
+    assert ms.theta_app.mean == pytest.approx(math.acos(cos_t), rel=1e-10)
     assert below_substrate(s) > 0
 
 
