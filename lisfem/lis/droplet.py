@@ -108,7 +108,7 @@ def _ridge_height(oil_of, target, cap_height, R, near=None):
 def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_g: float,
                 theta_ow_cb: float, theta_og_cb: float, droplet_volume: float,
                 oil_volume: float, resolution: int | None = None,
-                element: str = "linear") -> Scene:
+                element: str = "linear", **surface_options) -> Scene:
     """A droplet on a liquid-infused substrate with its lubricant ridge (half scene).
 
     Tensions by the sine law with ``gamma_wg = 1``. Bodies ``droplet`` and ``oil``; interfaces
@@ -123,8 +123,11 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
 
     Parameters
     ----------
-    model : {"string", "axisymmetric"}, default "string"
-        2D (a curve in the plane) or 3D axisymmetric (a generating curve).
+    model : {"string", "axisymmetric", "surface"}, default "string"
+        2D (a curve in the plane), 3D axisymmetric (a generating curve) or triangulated
+        surfaces in 3D (:mod:`lisfem.lis.droplet_surface`: the whole droplet, no half scene;
+        ``resolution`` is then the number of 1->4 refinements, default 2, and
+        ``surface_options`` are its ``n_azimuth``, ``wg_edges``, ``ridge_edges``).
     theta_o, theta_w, theta_g : float
         The Neumann angles in radians, each in ``(0, pi)``, with
         ``theta_o + theta_w + theta_g = 2 pi``.
@@ -142,11 +145,15 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
     element : {"linear", "arc"}, default "linear"
         Straight edges or circular-arc edges (:class:`lisfem.model.elements.AxisymmetricArc` in
         the axisymmetric model); the arcs of the initial guess are the guess's circles.
+    **surface_options
+        ``model="surface"`` only: ``n_azimuth`` (default 12), ``wg_edges`` (3), ``ridge_edges``
+        (1) of :func:`lisfem.lis.droplet_surface.lis_droplet_surface`.
 
     Returns
     -------
     Scene
-        The half scene, with the angles and volumes in its ``parameters`` and ``metadata``.
+        The half scene, with the angles and volumes in its ``parameters`` and ``metadata``
+        (``model="surface"``: a :class:`~lisfem.model.surface.Surface`, the whole droplet).
 
     Raises
     ------
@@ -154,6 +161,23 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
         An angle out of range, Neumann angles that do not sum to ``2 pi``, a non-positive volume,
         an unknown model or element, or no vanishing-ridge angle for these angles.
     """
+    if model == "surface":
+        from lisfem.lis.droplet_surface import lis_droplet_surface
+        from lisfem.model.facets import ELEMENT_NAMES
+        if element not in ELEMENT_NAMES:
+            raise ValueError(f"lis_droplet('surface'): element must be one of {ELEMENT_NAMES} "
+                             f"(flat triangles), not {element!r}")
+        from lisfem.lis.droplet_surface import GUESS_RESOLUTION
+        # the axisymmetric guess validates every angle and volume (and raises with its words)
+        guess = lis_droplet("axisymmetric", theta_o=theta_o, theta_w=theta_w, theta_g=theta_g,
+                            theta_ow_cb=theta_ow_cb, theta_og_cb=theta_og_cb,
+                            droplet_volume=droplet_volume, oil_volume=oil_volume,
+                            resolution=GUESS_RESOLUTION)
+        return lis_droplet_surface(guess, resolution=resolution, parameters=PARAMETERS,
+                                   **surface_options)
+    if surface_options:
+        raise TypeError(f"lis_droplet({model!r}): {', '.join(sorted(surface_options))} only "
+                        "apply to model='surface'")
     from lisfem.model.elements import element_for
     check_model(model)
     el = element_for(model, element)     # raises on an unknown element
