@@ -28,6 +28,7 @@ import numpy as np
 
 from lisfem.runtime.kernels import Kernel, jax, jnp
 from lisfem.lis.measure import body_names, measure_lis
+from lisfem.lis.measure_jacobian import gradients as closed_form_gradients
 from lisfem.model.elements import arc_points
 from lisfem.mesh.curve_geometry import (circle_through, fit_circle, interface_path,
                                         turn_sign)
@@ -225,21 +226,29 @@ def _jacobian(spec: _Spec):
     return Kernel(full, key=("lis.measure_gradients",) + spec.key)
 
 
-def measure_gradients(solution, quantities=QUANTITIES, *, with_tensions: bool = False):
+def measure_gradients(solution, quantities=QUANTITIES, *, with_tensions: bool = False,
+                      method: str = "closed"):
     """``(values, d_state, d_pressures)`` of an LIS solution's quantities.
 
     ``values``: name -> value (as :func:`measure_lis`); ``d_state``: name -> array of the state's
     shape, the gradient with respect to every state entry; ``d_pressures``: name -> {body name:
     derivative}; with ``with_tensions`` a fourth, ``d_tensions``: name -> the gradient ``(3,)``
     in ``(gamma_wg, gamma_ow, gamma_og)``. Raises ``ValueError`` for a name not in
-    :data:`QUANTITIES`. One compiled kernel per mesh structure (a :class:`~lisfem.runtime.
-    kernels.Kernel`: in memory for the levels of a fit or a sweep, on disk for the next
-    process); the paths' points for the fits are computed in NumPy.
+    :data:`QUANTITIES` or an unknown ``method``.
+
+    ``method``: ``"closed"`` (the default), the chain rules written out in NumPy
+    (:mod:`lisfem.lis.measure_jacobian`: nothing to compile or load); ``"autodiff"``, the same
+    function differentiated by JAX, one compiled kernel per mesh structure (a
+    :class:`~lisfem.runtime.kernels.Kernel`, kept on disk), the check of the closed forms
+    (they agree to round-off, tests/test_measure_jacobian.py).
     """
     unknown = [q for q in quantities if q not in QUANTITIES]
     if unknown:
         raise ValueError(f"no derivative of {', '.join(unknown)}: the differentiable LIS "
                          f"quantities are {', '.join(QUANTITIES)}")
+    if method not in ("closed", "autodiff"):
+        raise ValueError(f"measure_gradients: method must be 'closed' or 'autodiff', not "
+                         f"{method!r}")
     scene = solution.scene
     ref = measure_lis(solution)       # the NumPy measure: values, signs, orientations
     drop, oil = body_names(scene)
@@ -267,7 +276,13 @@ def measure_gradients(solution, quantities=QUANTITIES, *, with_tensions: bool = 
               sign_wg, tan_sign, s_ow3, s_og3, s_owl, s_ogl, g_wg, g_ow, g_og],
         *(np.linalg.inv(_fit_hessian(P0[k], fits[k])).ravel() for k in ("wg", "ow", "og"))])
     pr0 = np.array([solution.pressures[drop], solution.pressures[oil]], dtype=float)
-    vals, jS, jP, jT = (np.asarray(a) for a in _jacobian(spec)(S0, pr0, consts))
+    if method == "autodiff":
+        vals, jS, jP, jT = (np.asarray(a) for a in _jacobian(spec)(S0, pr0, consts))
+    else:
+        quantities_, model, arc, T, C1, C2 = spec.key[:6]
+        vals, jS, jP, jT = closed_form_gradients(
+            spec.paths, S0, pr0, consts, quantities_, model=model, arc=arc, T=T, C1=C1,
+            C2=C2, per_edge=PER_EDGE)
     values, d_state, d_press, d_tension = {}, {}, {}, {}
     ref_d = ref.asdict()
     for i, name in enumerate(quantities):
