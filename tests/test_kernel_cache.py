@@ -423,8 +423,8 @@ print(json.dumps(dict(
 def test_sensitivities_in_a_second_process_compile_nothing_and_match_fresh_bits(tmp_path):
     """README's sensitivity example (arcs; oil volume, a CB angle and theta_o, whose tensions
     give the pressure radii an explicit term) in fresh library processes: the first compiles
-    the sensitivity path's kernels (the measure's Jacobian, the coefficient laws' Jacobian) and
-    stores them; the second loads them and XLA compiles nothing at all in the call (JAX's own
+    the sensitivity path's kernel (the coefficient laws' Jacobian; the measure's Jacobian is
+    NumPy, lisfem.lis.measure_jacobian) and stores it; the second loads it and XLA compiles nothing at all in the call (JAX's own
     compile events, counted); a third with the disk cache off compiles them again; all three
     give the same derivatives bit for bit."""
     import json
@@ -441,7 +441,7 @@ def test_sensitivities_in_a_second_process_compile_nothing_and_match_fresh_bits(
         return json.loads(p.stdout.strip().splitlines()[-1])
 
     first = run()
-    assert first["compiled"] >= 2 and first["backend_compiles"] >= first["compiled"]
+    assert first["compiled"] >= 1 and first["backend_compiles"] >= first["compiled"]
     second = run()
     assert second["compiled"] == 0 and second["loaded"] == first["compiled"]
     assert second["backend_compiles"] == 0, second
