@@ -204,9 +204,23 @@ def get(name: str) -> ProblemKind:
 
 
 def kind_of(scene) -> ProblemKind | None:
-    """The first registered kind whose ``matches(scene)`` is true (None if none is)."""
-    _load_declared()
-    for kind in _KINDS.values():
+    """The first registered kind whose ``matches(scene)`` is true (None if none is).
+
+    The kinds already registered are asked first, then the declared ones not yet loaded, one
+    at a time in their declared order, and the search stops at the first match: the same kind
+    as loading them all first (those would be registered after the present ones, in that
+    order), without importing the modules of kinds the scene is not (the first sensitivity
+    call on an LIS scene imported the exact scenes' measures, ~20% of its time in a second
+    process, docs/benchmarks.md)."""
+    for kind in list(_KINDS.values()):
+        if kind.matches(scene):
+            return kind
+    import lisfem
+    for name, where in getattr(lisfem, "PROBLEM_KINDS", {}).items():
+        if name in _KINDS:
+            continue
+        module, _, attr = where.partition(":")
+        kind = register(getattr(import_module(module), attr))
         if kind.matches(scene):
             return kind
     return None
