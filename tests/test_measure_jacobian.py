@@ -79,3 +79,29 @@ def test_sensitivities_equal_the_autodiff_path(monkeypatch, model, element):
 def test_unknown_method_is_refused():
     with pytest.raises(ValueError, match="method must be"):
         measure_gradients(solution("string", "linear"), method="finite")
+
+
+def test_arc_points_pullback_equals_jax_vjp_on_flat_and_bent_arcs():
+    """The arc points' transposed Jacobian (PathJacobian.pullback) against JAX's vjp of the
+    same points (differentiable._Path.points), with some arcs flat (turning 0 and 1e-9: the
+    flat-arc branch) and the rest bent. The same formulas on the same inputs: measured 4.5e-16
+    of the largest entry; the bound, 1e-14, leaves room for another CPU's or XLA's fused
+    multiply-adds and is far below any error of a derivative."""
+    import jax
+
+    from lisfem.lis.measure_jacobian import PathJacobian
+    from lisfem.mesh.curve_geometry import interface_path
+
+    scene = lisfem.lis_droplet("string", element="arc", resolution=16, **KW)
+    path = differentiable._Path(scene, interface_path(scene, "wg", scene.landmarks["triple"]))
+    S = np.array(scene.state, dtype=float)
+    rows = path.edge_rows
+    assert len(rows) >= 4 and np.abs(S[rows, 0]).min() > 1e-3      # bent arcs
+    S[rows[0], 0], S[rows[2], 0] = 0.0, -1e-9
+    jac = PathJacobian(path, S, differentiable.PER_EDGE)
+    G = np.random.default_rng(0).normal(size=(2,) + jac.points.shape)
+    got = jac.pullback(G)
+    _, vjp = jax.vjp(path.points, S)
+    for i in range(2):
+        want = np.asarray(vjp(G[i])[0])
+        assert _rel(want, got[i]) < 1e-14
