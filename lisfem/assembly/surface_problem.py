@@ -144,6 +144,25 @@ def edge_energy_kernel(field, points: int = EDGE_POINTS) -> Kernel:
     return Kernel(jax.vmap(full), key=None)
 
 
+@lru_cache(maxsize=None)
+def moment_kernel(axis: int) -> Kernel:
+    """Per facet ``(M, dM/dq, d2M/dq2, V, dV/dq, d2V/dq2)``: the first moment along ``axis``
+    (:func:`lisfem.model.surface_centroid.moment`) and the default-field content, with sign +1
+    (the centroid rows and the linear potentials of ``Surface.terms``)."""
+    from lisfem.model.surface_centroid import moment
+
+    def m(q):
+        return moment(*_parts(q), axis, xp=jnp)
+
+    def v(q):
+        return facets.content(*_parts(q), xp=jnp)
+
+    def full(q):
+        return m(q), jax.grad(m)(q), jax.hessian(m)(q), v(q), jax.grad(v)(q), jax.hessian(v)(q)
+
+    return Kernel(jax.vmap(full), key=("surface moment", int(axis)))
+
+
 def _unsupported(surface: Surface) -> list:
     """What the surface uses that this assembly does not implement yet: walls (one-sided
     constraints) and constraint CONTENT integrals."""
@@ -290,6 +309,97 @@ class SurfaceProblem:
             plan = (g_sel, edofs.ravel()[g_sel], *hessian_plan(edofs))
             self._edge_terms.append((edge_energy_kernel(con.energy), ends, w, k, plan))
 
+        self._setup_terms(surface)
+
+    # -- Surface.terms: centroid rows and linear potentials (issue 34) ------------------------
+    def _setup_terms(self, surface):
+        """Centroid rows after the volume rows: their names join :attr:`body_names` (their
+        multipliers are reported with the pressures) and their targets :attr:`targets`."""
+        from lisfem.model.surface_centroid import SurfaceCentroid
+        self._centroids, self._potentials = [], []
+        self.n_body_rows = len(self.constrained)
+        names = list(self.all_body_names)
+        for t in getattr(surface, "terms", ()):
+            j = names.index(t.body)
+            w = self.incidence[: self.nf, j]
+            fs = np.flatnonzero(w != 0)
+            rec = (t, fs, w[fs], self.facet_dofs[fs])
+            (self._centroids if isinstance(t, SurfaceCentroid) else self._potentials).append(rec)
+        if self._centroids:
+            self.body_names = self.body_names + tuple(t.name for t, *_ in self._centroids)
+            self.targets = np.r_[self.targets, [t.target for t, *_ in self._centroids]]
+
+    def _moments(self, coords, rec, derivatives):
+        """``(M, V)`` of a term's body, with their gradients ``(n,)`` and Hessian triplets."""
+        t, fs, w, fd = rec
+        q = self._q(coords)[fs]
+        k = len(fs)
+        pad = kernel_size(k)
+        qq = np.concatenate([q, np.broadcast_to(_DUMMY.ravel(), (pad - k, 9))])
+        m, gm, hm, v, gv, hv = (np.asarray(a)[:k] for a in moment_kernel(t.index)(qq))
+        M, V = float(w @ m), float(w @ v)
+        if not derivatives:
+            return M, V
+        ok = fd >= 0
+        gM = np.bincount(fd[ok], weights=(w[:, None] * gm)[ok], minlength=self.n)
+        gV = np.bincount(fd[ok], weights=(w[:, None] * gv)[ok], minlength=self.n)
+        hsel, hr, hc = hessian_plan(fd)
+        return M, V, gM, gV, (hr, hc, (w[:, None, None] * hm).ravel()[hsel]), \
+            (hr, hc, (w[:, None, None] * hv).ravel()[hsel])
+
+    def _terms_values(self, coords, derivatives=False):
+        """The potentials' energy, the centroid rows' values ``M / V`` and, with
+        ``derivatives``, the potentials' gradient, the rows' Jacobian ``(r, n)`` and, for
+        :meth:`linearize`, a function of the rows' multipliers giving the Hessian triplets of
+        ``sum_k w_k M_k - sum_k nu_k C_k``."""
+        energy, vals = 0.0, []
+        grad = np.zeros(self.n) if derivatives else None
+        jac, pieces = [], []
+        for rec in self._potentials:
+            out = self._moments(coords, rec, derivatives)
+            energy += rec[0].weight * out[0]
+            if derivatives:
+                grad += rec[0].weight * out[2]
+                pieces.append(("potential", rec[0].weight, out))
+        for rec in self._centroids:
+            out = self._moments(coords, rec, derivatives)
+            M, V = out[0], out[1]
+            vals.append(M / V)
+            if derivatives:
+                jac.append(out[2] / V - M / V ** 2 * out[3])
+                pieces.append(("centroid", None, out))
+        vals = np.array(vals, dtype=float)
+        if not derivatives:
+            return energy, vals
+        jac = np.array(jac).reshape(len(vals), self.n)
+
+        def hessian(nu):
+            """Triplets of the terms' Hessian in the Lagrangian, rows' multipliers ``nu``."""
+            rows, cols, data = [], [], []
+            k = 0
+            for kind, weight, (M, V, gM, gV, hM, hV) in pieces:
+                if kind == "potential":
+                    rows.append(hM[0])
+                    cols.append(hM[1])
+                    data.append(weight * hM[2])
+                    continue
+                c = -float(nu[k])
+                k += 1
+                # d2(M/V) = hM/V - M hV/V^2 - (gM gV' + gV gM')/V^2 + 2 M gV gV'/V^3
+                rows += [hM[0], hV[0]]
+                cols += [hM[1], hV[1]]
+                data += [c / V * hM[2], -c * M / V ** 2 * hV[2]]
+                idx = np.flatnonzero((gM != 0) | (gV != 0))
+                a, b = gM[idx], gV[idx]
+                dense = (-(np.outer(a, b) + np.outer(b, a)) / V ** 2
+                         + 2 * M / V ** 3 * np.outer(b, b))
+                rows.append(np.repeat(idx, len(idx)))
+                cols.append(np.tile(idx, len(idx)))
+                data.append(c * dense.ravel())
+            return rows, cols, data
+
+        return energy, vals, grad, jac, hessian
+
     # -- coordinates -------------------------------------------------------------------------
     def pack(self, coords) -> np.ndarray:
         """The unknowns of vertex coordinates ``coords`` (N, 3): the free rows, flattened."""
@@ -330,6 +440,14 @@ class SurfaceProblem:
         if len(vols) and np.any(self.fixed_pressure):
             energy -= float(self.fixed_pressure @ vols)
         out = vols if all_bodies else vols[self.constrained]
+        if self._centroids or self._potentials:          # Surface.terms
+            t = self._terms_values(coords, derivatives)
+            energy += t[0]
+            if not all_bodies:
+                out = np.r_[out, t[1]]
+            if derivatives:
+                jac = self._volume_jacobian(gc)[self.constrained]
+                return energy, out, (jac if all_bodies else np.vstack([jac, t[3]]))
         if not derivatives:
             return energy, out
         return energy, out, self._volume_jacobian(gc)[self.constrained]
@@ -389,7 +507,9 @@ class SurfaceProblem:
         the unknowns."""
         n = self.n
         nu_all = self.fixed_pressure.copy()
-        nu_all[self.constrained] = np.asarray(nu_b, dtype=float)
+        nu_b = np.asarray(nu_b, dtype=float)
+        nu_t = nu_b[self.n_body_rows:]                   # the centroid rows' multipliers
+        nu_all[self.constrained] = nu_b[: self.n_body_rows]
         w_content = self.incidence @ nu_all if len(nu_all) else np.zeros(self.nk)
         e, ge, c, gc, he = (np.asarray(a)[: self.nf] for a in self._full(
             self._q(coords), self.tension, self.w_grav, w_content))
@@ -419,10 +539,20 @@ class SurfaceProblem:
                 data.append((-mu[r0:r0 + k, None, None] * ch[r0:r0 + k]).ravel())
                 r0 += k
             cjac = cjac.tocoo()
+        cb = self.constrained
+        rvals, rjac = vols[cb], vjac[cb]
+        if self._centroids or self._potentials:          # Surface.terms
+            te, tv, tg, tj, th = self._terms_values(coords, derivatives=True)
+            energy += te
+            grad = grad + tg
+            r, c_, d = th(nu_t)
+            rows += r
+            cols += c_
+            data += d
+            rvals, rjac = np.r_[rvals, tv], np.vstack([rjac, tj])
         hess = sp.coo_matrix((np.concatenate(data), (np.concatenate(rows),
                                                      np.concatenate(cols))), shape=(n, n))
-        cb = self.constrained
-        return Linearization(energy, grad, vols[cb], vjac[cb], cons, cjac, hess,
+        return Linearization(energy, grad, rvals, rjac, cons, cjac, hess,
                              all_volumes=vols)
 
     def vertex_normals(self, coords) -> np.ndarray:
@@ -494,6 +624,10 @@ class SurfaceProblem:
             _, C, _ = self.constraint_values(coords, derivatives=True)
             parts.append(C @ R[:, (3 * np.flatnonzero(self.free)[:, None]
                                    + np.arange(3)).ravel()].T)
+        if self._centroids:        # a held centroid stops the motions that move it
+            jac = self._terms_values(coords, derivatives=True)[3]
+            parts.append(jac @ R[:, (3 * np.flatnonzero(self.free)[:, None]
+                                     + np.arange(3)).ravel()].T)
         if not parts:
             return np.eye(6)
         A = np.vstack(parts)

@@ -172,6 +172,9 @@ class Surface:
         Volumes with the field ``(x, y, z)/3`` instead of ``(0, 0, z)``.
     landmarks, metadata, parameters : mapping, optional
         Named vertices; free-form information; the named parameters the scene was made for.
+    terms : tuple, default ()
+        Centroid constraints and linear potentials on bodies
+        (:mod:`lisfem.model.surface_centroid`).
     """
 
     vertices: np.ndarray
@@ -195,6 +198,7 @@ class Surface:
     landmarks: Mapping = field(default_factory=dict)
     metadata: Mapping = field(default_factory=dict)
     parameters: Mapping = field(default_factory=dict)
+    terms: tuple = ()
 
     model = MODEL
 
@@ -260,6 +264,10 @@ class Surface:
                                  "do not form a closed loop")
         fv = tails if nf else np.zeros((0, 3), np.int64)
         object.__setattr__(self, "_facet_vertices", _frozen(fv, np.int64, (-1, 3)))
+        if self.terms:
+            from lisfem.model.surface_centroid import check_terms
+            object.__setattr__(self, "terms", tuple(self.terms))
+            check_terms(self)
 
     def _oriented_ends(self):
         e = self.edges[self.facet_edges]                       # (F, 3, 2)

@@ -1,0 +1,96 @@
+"""A surface sessile drop on a tilted plate with its centroid along the slope held
+(lisfem.exact.tilted_drop; the surface model's centroid rows, lisfem.model.surface_centroid).
+
+Checked against exact identities of the KKT system, on a converged coarse level (96 facets,
+Young's angle 90 deg, G = 1, density 1, volume 1): the multiplier is the weight along the
+slope, G V sin(alpha); the held drop is the level-plate drop under G cos(alpha) (same energy
+and pressure up to the slope's exact shifts, same contact angles); the central difference of
+the converged energy in the held centroid is the multiplier (E* is linear in it).
+"""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import lisfem
+from lisfem.exact.tilted_drop import contact_angles, tilted_drop
+from lisfem.model.surface_centroid import SurfaceCentroid, SurfacePotential, moment
+
+EPS = np.finfo(float).eps
+# Newton to a KKT residual of 1e-12 (measured 1.9e-14 .. 2.3e-14 at the end): the identities
+# then hold to 1.1e-14 .. 1.9e-14 relative; the tests allow 300 eps = 6.7e-14.
+ROUNDOFF = 300 * EPS
+TOL = 1e-12
+G = 1.0
+
+
+@pytest.fixture(scope="module")
+def level_drop():
+    base = lisfem.minimize(lisfem.sessile_drop("surface", volume=1.0,
+                                               theta_young=np.radians(90.0), resolution=1))
+    assert base.success, base.message
+    return base.scene
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("alpha_deg", [20.0, 40.0])
+def test_held_centroid_force_is_the_weight_along_the_slope(level_drop, alpha_deg):
+    alpha = np.radians(alpha_deg)
+    scene = tilted_drop(level_drop, alpha=alpha, gravity=G)
+    name = scene.bodies[0].name
+    c = scene.terms[0].target
+    sol = lisfem.newton(scene, tol=TOL)
+    level = lisfem.newton(replace(scene, terms=()), tol=TOL)     # gravity G cos(alpha), level
+    assert sol.success and level.success, (sol.message, level.message)
+    V = sol.volumes[name]
+    weight = G * V * np.sin(alpha)
+    assert sol.pressures["centroid_x"] == pytest.approx(weight, rel=ROUNDOFF)
+    # the reaction cancels the slope: the level drop's energy and pressure, shifted exactly
+    assert sol.energy - level.energy == pytest.approx(weight * c, rel=ROUNDOFF)
+    assert sol.pressures[name] - level.pressures[name] == pytest.approx(
+        G * np.sin(alpha) * c, rel=ROUNDOFF)
+    # uphill and downhill contact angles equal each other and the level drop's (radians;
+    # measured differences 1.6e-15 .. 6.2e-14; the angles themselves are 86.07 and 86.14 deg
+    # for Young's 90 deg: a flat facet's angle is first order in the mesh size)
+    up, lv = contact_angles(sol.scene), contact_angles(level.scene)
+    assert abs(up["uphill"] - up["downhill"]) <= 3e-13
+    assert abs(up["mean"] - lv["mean"]) <= 3e-13 and abs(up["uphill"] - lv["uphill"]) <= 3e-13
+    # the force is the derivative of the converged energy in the held centroid (E* is linear
+    # in it: the difference is exact up to the energies' round-off, |E| eps / h)
+    h = 0.01
+    e = [lisfem.newton(replace(scene, terms=(replace(scene.terms[0], target=c + k * h),
+                                             scene.terms[1])), tol=TOL).energy for k in (-1, 1)]
+    assert abs((e[1] - e[0]) / (2 * h) - sol.pressures["centroid_x"]) <= 1.5 * abs(e[0]) * EPS / h
+
+
+def test_moment_integrands_are_exact():
+    """The facet moments of the unit cube [0,1]^3 with its bottom face open (the plane z = 0
+    adds nothing): V = 1, integral x dV = integral y dV = integral z dV = 1/2."""
+    from lisfem.mesh.start_shapes import open_cube
+    cube = open_cube(1.0, angle_deg=None, target=1.0)
+    b = cube.bodies[0].name
+    V = np.asarray(cube.vertices)
+    for axis, want in (("x", 0.5), ("y", 0.5), ("z", 0.5)):
+        c = SurfaceCentroid("c", b, axis, 0.0)
+        # the cube's own corner may sit elsewhere: compare with its vertices' box
+        lo, hi = V[:, "xyz".index(axis)].min(), V[:, "xyz".index(axis)].max()
+        assert c.value(cube) == pytest.approx(lo + want * (hi - lo), rel=ROUNDOFF)
+    p = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 2.0], [0.0, 1.0, 3.0]])
+    # one facet: integral x z n_z dA with n_z dA = 1/2, x z linear-times-linear
+    assert moment(p[0], p[1], p[2], 0) == pytest.approx(0.5 * (1 / 12) * (2 + 1 * 6), rel=ROUNDOFF)
+
+
+def test_bad_surface_terms_are_named():
+    level_drop = lisfem.sessile_drop("surface", volume=1.0, resolution=0)
+    with pytest.raises(ValueError, match="axis must be one of"):
+        SurfaceCentroid("c", "1", "w", 0.0)
+    with pytest.raises(ValueError, match="not finite"):
+        SurfacePotential("p", "1", "x", float("nan"))
+    with pytest.raises(ValueError, match="unknown body 'nope'"):
+        replace(level_drop, terms=(SurfaceCentroid("c", "nope", "x", 0.0),))
+    with pytest.raises(ValueError, match="used twice"):
+        replace(level_drop, terms=(SurfaceCentroid("c", level_drop.bodies[0].name, "x", 0.0),
+                                   SurfacePotential("c", level_drop.bodies[0].name, "x", 1.0)))
+    with pytest.raises(ValueError, match="alpha"):
+        tilted_drop(level_drop, alpha=2.0, gravity=1.0)
