@@ -207,6 +207,9 @@ class Surface:
         and both its ends on that curve.
     landmarks, metadata, parameters : mapping, optional
         Named vertices; free-form information; the named parameters the scene was made for.
+    terms : tuple, default ()
+        Centroid constraints and linear potentials on bodies
+        (:mod:`lisfem.model.surface_centroid`).
     """
 
     vertices: np.ndarray
@@ -234,6 +237,7 @@ class Surface:
     landmarks: Mapping = field(default_factory=dict)
     metadata: Mapping = field(default_factory=dict)
     parameters: Mapping = field(default_factory=dict)
+    terms: tuple = ()
 
     model = MODEL
 
@@ -309,6 +313,10 @@ class Surface:
                                  "do not form a closed loop")
         fv = tails if nf else np.zeros((0, 3), np.int64)
         object.__setattr__(self, "_facet_vertices", _frozen(fv, np.int64, (-1, 3)))
+        if self.terms:
+            from lisfem.model.surface_centroid import check_terms
+            object.__setattr__(self, "terms", tuple(self.terms))
+            check_terms(self)
 
     def _check_boundaries(self, vals):
         vb, vp, eb = vals["vertex_boundary"], vals["vertex_parameter"], vals["edge_boundary"]
