@@ -15,13 +15,20 @@ zero and finite.
 Energy (energy units; lengths in the surface's units)::
 
     E = sum_f tension_f A_f  +  G sum_b density_b sum_{f in b} s_bf M_f  -  sum_b P_b V_b
-        + sum_c sum_{e on c, not fixed} integral_e w_c . dl
+        + sum_c sum_{e on c} integral_e w_c . dl  +  sum_{c convex} sum_{e on c, not fixed} gap_e
 
 ``A_f`` the facet area, ``M_f`` its contribution to ``integral z dV`` (gravity, ``z`` up),
 ``V_b = sum_{f in b} s_bf C_f`` the body volume (``C_f`` by Surface Evolver's default field
 ``(0, 0, z)`` or, with ``symmetric_content``, ``(x, y, z)/3``), ``P_b`` a prescribed pressure,
-``w_c`` a constraint's ENERGY field along the edges carrying it, each in its own direction
-(Gauss-Legendre, :data:`EDGE_POINTS` points). Bodies with a target volume are constraint rows;
+``w_c`` a constraint's ENERGY field along the edges carrying it (FIXED edges too, as Surface
+Evolver 2.70 and :mod:`lisfem.model.surface_integrals` count them), each in its own direction,
+``gap_e`` the gap energy of an edge on a ``CONVEX`` constraint (:func:`gap_kernel`). The
+volume ``V_b = sum_{f in b} s_bf C_f + sum_c sum_e W_eb integral_e c_c . dl + VOLCONST_b`` adds
+a constraint's CONTENT field ``c_c`` along its edges with Surface Evolver's sign rule, ``W_eb =
+sum over the body's facets f holding e of s_bf times e's sign in f's loop``. Edge integrals
+use Gauss-Legendre with the points of the surface's INTEGRAL_ORDER_1D
+(:func:`lisfem.model.surface_integrals.edge_points`: 2 by default, Surface Evolver's rule, so a
+non-polynomial integrand gives Surface Evolver's number). Bodies with a target volume are constraint rows;
 their multipliers are the pressures ``P_b = dE*/dV_b``. Each (free vertex, equality
 constraint) is a row ``g_c(x_v) = 0`` with multiplier ``mu``; the Lagrangian is
 ``L = E - sum_b nu_b (V_b - V_b^0) - sum_k mu_k g_k`` (Surface Evolver's sign).
@@ -32,9 +39,8 @@ directions (six for a bubble); :meth:`SurfaceProblem.gauge_pins` names as many u
 pinning removes them (rows of rigid motions in the sparse block would be dense and fill its LU:
 measured 14 s per factorisation at 6,144 facets against under 1 s pinned).
 
-Not yet here (issue 33, step 5): one-sided walls and the constraints' CONTENT edge integrals. A
-surface that uses either is refused with a message naming the constraint, never solved without
-it. The level-set and edge-energy kernels are compiled per process (a Python formula has no
+Not yet here: one-sided walls, refused with a message naming the constraint, never solved
+without them. The level-set and edge kernels are compiled per process (a Python formula has no
 stable key for the disk cache); the facet kernels are cached on disk.
 """
 
@@ -48,6 +54,7 @@ import scipy.sparse as sp
 from lisfem.assembly.problem import Linearization, hessian_plan, kernel_size
 from lisfem.model import facets
 from lisfem.model.surface import Surface
+from lisfem.model.surface_integrals import edge_points
 from lisfem.runtime import roundoff
 from lisfem.runtime.kernels import Kernel, jax, jnp
 
@@ -126,15 +133,15 @@ def level_set_kernel(formula) -> Kernel:
     return Kernel(jax.vmap(full), key=None)
 
 
-#: Gauss-Legendre points of the constraint edge integrals (exact for polynomial integrands of
-#: degree up to 7, e.g. mound.fe's ``-k y``)
+#: Gauss-Legendre points of the constraint edge integrals when a caller gives none (the
+#: assembly uses the surface's :func:`~lisfem.model.surface_integrals.edge_points`)
 EDGE_POINTS = 4
 
 
 @lru_cache(maxsize=None)
 def edge_energy_kernel(field, points: int = EDGE_POINTS) -> Kernel:
     """``integral w . dl`` along one straight edge ``q = (tail, head)`` (6,) of a constraint's
-    ENERGY field ``w``, with its gradient (6,) and Hessian (6, 6)."""
+    ENERGY (or CONTENT) field ``w``, with its gradient (6,) and Hessian (6, 6)."""
     def f(q):
         return facets.edge_vector_integral(field, q[0:3], q[3:6], points=points, xp=jnp)
 
@@ -144,9 +151,36 @@ def edge_energy_kernel(field, points: int = EDGE_POINTS) -> Kernel:
     return Kernel(jax.vmap(full), key=None)
 
 
+@lru_cache(maxsize=None)
+def gap_kernel(formula, constant: float) -> Kernel:
+    """Surface Evolver's gap energy of one edge ``q = (tail, head)`` (6,) on a ``CONVEX``
+    constraint ``formula = 0``, with its gradient (6,) and Hessian (6, 6): ``k |S| (|S . n_t| +
+    |S . n_h|) / 12``, ``S`` the edge vector, ``n = grad f / |grad f|`` the constraint's unit
+    normal at each end, ``k`` the gap constant (energy per area) (the formula
+    :func:`lisfem.model.surface_integrals.gap_energies` evaluates in NumPy, measured on Surface
+    Evolver 2.70). Smooth wherever no end's ``S . n`` vanishes (an edge tangent to the
+    constraint at an end), which a chord of a strictly convex surface never is."""
+    k = float(constant)
+
+    def unit_normal(p):
+        g = jax.grad(lambda u: formula(u[0], u[1], u[2], jnp))(p)
+        return g / jnp.sqrt(jnp.sum(g * g))
+
+    def f(q):
+        t, h = q[0:3], q[3:6]
+        S = h - t
+        ends = jnp.abs(jnp.dot(S, unit_normal(t))) + jnp.abs(jnp.dot(S, unit_normal(h)))
+        return k * jnp.sqrt(jnp.sum(S * S)) * ends / 12.0
+
+    def full(q):
+        return f(q), jax.grad(f)(q), jax.hessian(f)(q)
+
+    return Kernel(jax.vmap(full), key=None)
+
+
 def _unsupported(surface: Surface) -> list:
     """What the surface uses that this assembly does not implement yet: walls (one-sided
-    constraints) and constraint CONTENT integrals."""
+    constraints)."""
     out = []
     used = sorted({c for cs in surface.vertex_constraints for c in cs}
                   | {c for cs in surface.edge_constraints for c in cs})
@@ -154,11 +188,6 @@ def _unsupported(surface: Surface) -> list:
     if walls:
         out.append(f"one-sided constraints (walls) {walls!r} are not implemented for surfaces "
                    "yet")
-    contents = [surface.constraints[c].name for c in used
-                if surface.constraints[c].content is not None]
-    if contents:
-        out.append(f"constraint CONTENT integrals ({contents!r}) are not implemented for "
-                   "surfaces yet")
     return out
 
 
@@ -175,8 +204,8 @@ class SurfaceProblem:
     Raises
     ------
     NotImplementedError
-        The surface uses walls (one-sided constraints) or constraint CONTENT integrals (not
-        yet implemented for surfaces), named in the message.
+        The surface uses walls (one-sided constraints: not yet implemented for surfaces),
+        named in the message.
     ValueError
         A body with neither a target volume nor a prescribed pressure and a density (nothing
         would hold its volume), or no facet at all.
@@ -267,28 +296,61 @@ class SurfaceProblem:
             self.cons_vertices.extend((v, c) for v in verts)
         self.m = len(self.cons_vertices)
 
-        # constraint ENERGY edge integrals: the non-fixed edges carrying the constraint, each
-        # in its own direction (tail -> head)
-        self._edge_terms = []
+        # constraint edge terms: ENERGY integrals and CONVEX gap energies (energy), CONTENT
+        # integrals (the bodies' volumes, weights W (k, B) by Surface Evolver's sign rule)
+        self._edge_terms, self._content_terms = [], []
         efixed = np.asarray(surface.edge_fixed, dtype=bool)
+        pts = edge_points(surface)
+        gap_k = float(surface.metadata.get("gap_constant", 1.0))
+        on = [np.array([c in cs for cs in surface.edge_constraints], dtype=bool)
+              for c in range(len(surface.constraints))]
         for c, con in enumerate(surface.constraints):
-            if con.energy is None:
-                continue
-            edges = [e for e, cs in enumerate(surface.edge_constraints)
-                     if c in cs and not efixed[e]]
-            if not edges:
-                continue
-            k = len(edges)
-            ends = np.empty((kernel_size(k), 2), dtype=np.int64)
-            ends[:] = (nv, nv + 1)                      # padded: a dummy edge, weight 0
-            ends[:k] = self.edges[edges]
-            w = np.zeros(len(ends))
-            w[:k] = 1.0
-            edofs = dof[ends[:k]].reshape(k, 6)
-            ok = edofs >= 0
-            g_sel = np.flatnonzero(ok)
-            plan = (g_sel, edofs.ravel()[g_sel], *hessian_plan(edofs))
-            self._edge_terms.append((edge_energy_kernel(con.energy), ends, w, k, plan))
+            if con.energy is not None:
+                group = self._edge_group(np.flatnonzero(on[c]))
+                if group is not None:
+                    self._edge_terms.append((edge_energy_kernel(con.energy, pts), *group))
+            if con.convex:
+                group = self._edge_group(np.flatnonzero(on[c] & ~efixed))
+                if group is not None:
+                    self._edge_terms.append((gap_kernel(con.formula, gap_k), *group))
+            if con.content is not None:
+                edges = np.flatnonzero(on[c])
+                group = self._edge_group(edges)
+                if group is not None:
+                    W = self._content_weights(edges)
+                    self._content_terms.append((edge_energy_kernel(con.content, pts), *group, W))
+        self.volconst = np.array([float(surface.metadata.get("body_volconst", {}).get(b.name, 0.0))
+                                  for b in bodies])
+
+    def _edge_group(self, edges):
+        """``(ends, k, plan)`` of a set of edges (None if empty): their (tail, head) vertices
+        padded to a kernel size with a dummy edge, and the scatter plan of their (6,)
+        gradients and (6, 6) Hessians over the unknowns."""
+        k = len(edges)
+        if not k:
+            return None
+        ends = np.empty((kernel_size(k), 2), dtype=np.int64)
+        ends[:] = (self.nv, self.nv + 1)                # padded: a dummy edge, weight 0
+        ends[:k] = self.edges[edges]
+        edofs = self.dof[ends[:k]].reshape(k, 6)
+        g_sel = np.flatnonzero(edofs >= 0)
+        return ends, k, (g_sel, edofs.ravel()[g_sel], *hessian_plan(edofs))
+
+    def _content_weights(self, edges) -> np.ndarray:
+        """``W (k, B)``: each edge's weight in each body's volume, the sum over the body's
+        facets holding the edge of the facet's sign in the body times the edge's sign in the
+        facet's loop (Surface Evolver's rule, as :func:`lisfem.model.surface_integrals.
+        body_volumes`)."""
+        pos = {int(e): i for i, e in enumerate(edges)}
+        W = np.zeros((len(edges), len(self.surface.bodies)))
+        fe, fs = self.surface.facet_edges, self.surface.facet_signs
+        for j, b in enumerate(self.surface.bodies):
+            for f, sb in zip(b.facets, b.signs):
+                for e, se in zip(fe[f], fs[f]):
+                    i = pos.get(int(e))
+                    if i is not None:
+                        W[i, j] += sb * se
+        return W
 
     # -- coordinates -------------------------------------------------------------------------
     def pack(self, coords) -> np.ndarray:
@@ -325,14 +387,16 @@ class SurfaceProblem:
         With ``derivatives``: also the Jacobian ``(B, n)`` of the constrained volumes."""
         e, c, gc = (np.asarray(a)[: self.nf] for a in
                     self._first(self._q(coords), self.tension, self.w_grav))
-        vols = self.incidence[: self.nf].T @ c
+        vols = self.incidence[: self.nf].T @ c + self.volconst
         energy = float(e.sum()) + self._edge_energy(coords, derivatives=False)[0]
+        cv, cjac, _ = self._edge_content(coords, derivatives=derivatives)
+        vols = vols + cv
         if len(vols) and np.any(self.fixed_pressure):
             energy -= float(self.fixed_pressure @ vols)
         out = vols if all_bodies else vols[self.constrained]
         if not derivatives:
             return energy, out
-        return energy, out, self._volume_jacobian(gc)[self.constrained]
+        return energy, out, (self._volume_jacobian(gc) + cjac)[self.constrained]
 
     def _volume_jacobian(self, gc):
         jac = np.zeros((len(self.all_body_names), self.n))
@@ -343,15 +407,15 @@ class SurfaceProblem:
         return jac
 
     def _edge_energy(self, coords, derivatives: bool):
-        """The constraint ENERGY edge integrals: ``(value, gradient (n,), Hessian triplets)``
-        (gradient and triplets None without ``derivatives``)."""
+        """The constraint edge energies (ENERGY integrals, gap energies): ``(value, gradient
+        (n,), Hessian triplets)`` (gradient and triplets None without ``derivatives``)."""
         if not self._edge_terms:
             return 0.0, None, None
         P = np.concatenate([np.asarray(coords, dtype=np.float64), _DUMMY])
         total = 0.0
         grad = np.zeros(self.n) if derivatives else None
         trip = ([], [], [])
-        for kern, ends, _w, k, (g_sel, g_idx, h_sel, h_rows, h_cols) in self._edge_terms:
+        for kern, ends, k, (g_sel, g_idx, h_sel, h_rows, h_cols) in self._edge_terms:
             q = np.concatenate([P[ends[:, 0]], P[ends[:, 1]]], axis=1)
             f, g, h = (np.asarray(a)[:k] for a in kern(q))
             total += float(f.sum())
@@ -361,6 +425,37 @@ class SurfaceProblem:
                 trip[1].append(h_cols)
                 trip[2].append(h.ravel()[h_sel])
         return total, grad, trip
+
+    def _edge_content(self, coords, derivatives: bool, nu_all=None):
+        """The constraint CONTENT edge integrals' part of every body's volume: ``(volumes
+        (B,), Jacobian (B, n), Hessian triplets of -sum_b nu_b V_b)`` (Jacobian zeros and no
+        triplets without ``derivatives``; triplets only with multipliers ``nu_all``, one per
+        body, prescribed pressures included)."""
+        nb = len(self.all_body_names)
+        vols, jac, trip = np.zeros(nb), np.zeros((nb, self.n)), ([], [], [])
+        if not self._content_terms:
+            return vols, jac, trip
+        P = np.concatenate([np.asarray(coords, dtype=np.float64), _DUMMY])
+        for kern, ends, k, (g_sel, g_idx, h_sel, h_rows, h_cols), W in self._content_terms:
+            q = np.concatenate([P[ends[:, 0]], P[ends[:, 1]]], axis=1)
+            f, g, h = (np.asarray(a)[:k] for a in kern(q))
+            bad = np.flatnonzero(~np.isfinite(f))
+            if len(bad):
+                raise FloatingPointError(
+                    f"a constraint's CONTENT integrand is not finite on edge "
+                    f"{self.edges[ends[bad[0]]].tolist()} (vertices)")
+            vols += W.T @ f
+            if derivatives:
+                for j in range(nb):
+                    if np.any(W[:, j]):
+                        wg = (W[:, j, None] * g).ravel()[g_sel]
+                        jac[j] += np.bincount(g_idx, weights=wg, minlength=self.n)
+                if nu_all is not None:
+                    omega = W @ np.asarray(nu_all, dtype=float)          # (k,)
+                    trip[0].append(h_rows)
+                    trip[1].append(h_cols)
+                    trip[2].append((-omega[:, None, None] * h).ravel()[h_sel])
+        return vols, jac, trip
 
     def constraint_values(self, coords, derivatives: bool = False):
         """The level-set rows' values ``(m,)`` (:attr:`cons_vertices` order), with their
@@ -394,13 +489,17 @@ class SurfaceProblem:
         e, ge, c, gc, he = (np.asarray(a)[: self.nf] for a in self._full(
             self._q(coords), self.tension, self.w_grav, w_content))
         grad = np.bincount(self._g_idx, weights=ge.ravel()[self._g_sel], minlength=n)
-        vols = self.incidence[: self.nf].T @ c
-        vjac = self._volume_jacobian(gc)
+        cv, cjac_b, ctrip = self._edge_content(coords, derivatives=True, nu_all=nu_all)
+        vols = self.incidence[: self.nf].T @ c + self.volconst + cv
+        vjac = self._volume_jacobian(gc) + cjac_b
         energy = float(e.sum())
         if len(vols) and np.any(self.fixed_pressure):   # the -P V of prescribed pressures
             energy -= float(self.fixed_pressure @ vols)
             grad = grad - self.fixed_pressure @ vjac
         rows, cols, data = [self._h_rows], [self._h_cols], [he.ravel()[self._h_sel]]
+        rows += ctrip[0]
+        cols += ctrip[1]
+        data += ctrip[2]
         e_edges, g_edges, trip = self._edge_energy(coords, derivatives=True)
         if g_edges is not None:
             energy += e_edges
@@ -484,7 +583,13 @@ class SurfaceProblem:
         combinations ``(k, 6)`` of :meth:`rigid_modes` (``k = 6`` for a free surface, 3 for a
         drop on a plane: the translations in it and the rotation about its normal). A motion
         is stopped when it moves a fixed vertex or moves a constrained vertex off its level
-        set (to first order)."""
+        set (to first order), or when it is no symmetry of the problem: each first-order
+        candidate is applied as a finite motion (:meth:`_is_symmetry`); if one fails (a drop
+        in a spherical tank: the first-order test lets every rotation about the centre and, at
+        the equator, the vertical translation pass, but gravity and the integrands keep only
+        the rotation about the vertical axis), the motions kept are those spanned by the
+        elementary ones that pass (translations along the axes, rotations about the axes
+        through the free vertices' centroid and through the origin)."""
         R = self.rigid_modes(coords, all_vertices=True)            # (6, 3N)
         parts = []
         fixed = np.flatnonzero(~self.free)
@@ -501,7 +606,84 @@ class SurfaceProblem:
         A = A / np.where(scale > 0, scale, 1.0)
         _, sv, vt = np.linalg.svd(A)
         rank = int(np.sum(sv > 1e-9 * max(sv.max(initial=0.0), 1.0)))
-        return vt[rank:]
+        null = vt[rank:]
+        if not len(null) or all(self._is_symmetry(coords, a @ R) for a in null):
+            return null
+        c = np.asarray(coords, dtype=np.float64)
+        moving = self._moving_part()
+        centre = c[self.free].mean(axis=0)
+        fields = []
+        for k in range(3):
+            e = np.zeros(3)
+            e[k] = 1.0
+            fields.append(np.where(moving[:, None], e[None, :], 0.0).ravel())
+            for o in (centre, np.zeros(3)):
+                fields.append(np.where(moving[:, None], np.cross(e[None, :], c - o), 0.0).ravel())
+        passing = [v for v in fields if self._is_symmetry(coords, v)]
+        if not passing:
+            return np.zeros((0, 6))
+        coef = np.linalg.lstsq(R.T, np.array(passing).T, rcond=None)[0]     # (6, p)
+        # only what the first-order test lets through, orthonormal
+        coef = null.T @ (null @ coef)
+        u, sv, _ = np.linalg.svd(coef, full_matrices=False)
+        keep = int(np.sum(sv > 1e-9 * max(sv.max(initial=0.0), 1.0)))
+        return u[:, :keep].T
+
+    def _is_symmetry(self, coords, velocity) -> bool:
+        """Does the rigid motion of velocity field ``velocity`` (3N,) leave the problem
+        unchanged? Applied as a finite motion (the rotation and translation it is the velocity
+        of, scaled to move a vertex by at most 1/100 of the surface's size): every constrained
+        vertex stays on its level sets, the energy and every volume unchanged, each within 1e-9
+        of its scale (a non-symmetry changes them at second order, 1e-4 of their scale, and
+        round-off is 1e-16)."""
+        c = np.asarray(coords, dtype=np.float64)
+        v = np.asarray(velocity, dtype=np.float64).reshape(-1, 3)
+        if np.any(v[~self.free] != 0):
+            return False
+        size = float(np.linalg.norm(c.max(axis=0) - c.min(axis=0))) or 1.0
+        moving = np.flatnonzero(np.any(v != 0, axis=1))
+        if not len(moving):
+            return True
+        # the rigid motion of this velocity field: v = t + w x x (least squares on 3 points+)
+        x = c[moving]
+        A = np.zeros((3 * len(moving), 6))
+        for i in range(3):
+            e = np.zeros(3)
+            e[i] = 1.0
+            A[i::3, i] = 1.0
+            A[:, 3 + i] = np.cross(e[None, :], x).ravel()
+        tw = np.linalg.lstsq(A, v[moving].ravel(), rcond=None)[0]
+        t, w = tw[:3], tw[3:]
+        vmax = float(np.max(np.linalg.norm(v[moving], axis=1)))
+        eps = 1e-2 * size / vmax
+        theta = eps * float(np.linalg.norm(w))
+        if theta > 0:
+            axis = w / np.linalg.norm(w)
+            K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]],
+                          [-axis[1], axis[0], 0]])
+            Rot = np.eye(3) + np.sin(theta) * K + (1 - np.cos(theta)) * (K @ K)
+        else:
+            Rot = np.eye(3)
+        # the flow of v for time eps: a screw about the axis through o (t_perp = -w x o)
+        # with the translation t_par along it
+        ww = float(w @ w)
+        o = np.cross(w, t) / ww if ww > 0 else np.zeros(3)
+        t_par = (w @ t) / ww * w if ww > 0 else t
+        moved = c.copy()
+        moved[moving] = o + (x - o) @ Rot.T + eps * t_par
+        if self.m:
+            g0 = self.constraint_values(c)
+            g1 = self.constraint_values(moved)
+            _, C, _ = self.constraint_values(c, derivatives=True)
+            gscale = float(np.max(np.abs(C.data), initial=1.0)) * size
+            if np.any(np.abs(g1 - g0) > 1e-9 * gscale):
+                return False
+        e0, v0 = self.values(c, all_bodies=True)
+        e1, v1 = self.values(moved, all_bodies=True)
+        escale = max(abs(e0), self.tension_scale() * float(self.surface.total_area(False)))
+        if abs(e1 - e0) > 1e-9 * escale:
+            return False
+        return bool(np.all(np.abs(v1 - v0) <= 1e-9 * np.maximum(np.abs(v0), size ** 3)))
 
     def gauge_pins(self, coords) -> np.ndarray:
         """The unknowns a step leaves unchanged to remove the rigid motions nothing else stops
@@ -627,4 +809,4 @@ class SurfaceProblem:
         return out
 
 
-__all__ = ["SurfaceProblem", "facet_kernel", "facet_first_kernel"]
+__all__ = ["SurfaceProblem", "facet_kernel", "facet_first_kernel", "gap_kernel"]
