@@ -364,15 +364,19 @@ def test_a_free_vertex_on_a_boundary_is_refused():
     assert info.value.line == line_of(text, "2    pi/3  boundary 1")[0]
 
 
-def test_load_fe_and_lisfem_run_refuse_a_soapfilm_file_clearly():
+def test_load_fe_and_lisfem_run_refuse_a_soapfilm_file_clearly(tmp_path):
     with pytest.raises(FeError) as info:
         load_fe(SOAP / "mound.fe")
     assert "load_fe reads string-model files only" in info.value.message
     # lisfem run solves SOAPFILM files (tests/test_soapfilm_run.py); what the surface assembly
-    # cannot do yet (sphere.fe: a constraint CONTENT integral) is refused, naming the file
-    code, out, err = run_cli(["run", str(SOAP / "sphere.fe"), "-q"])
-    assert code == 1 and "cannot be solved by lisfem yet" in err and "CONTENT" in err
-    assert "sphere.fe:" in err and "Traceback" not in err
+    # cannot do yet (a one-sided constraint: mound.fe's table top as a wall) is refused, naming
+    # the file and the constraint
+    wall = tmp_path / "mound_wall.fe"
+    wall.write_text((SOAP / "mound.fe").read_text().replace(
+        "constraint 1   /* the table top */", "constraint 1 nonnegative  /* the table top */"))
+    code, out, err = run_cli(["run", str(wall), "-q"])
+    assert code == 1 and "cannot be solved by lisfem yet" in err and "walls" in err
+    assert "'1'" in err and "mound_wall.fe:" in err and "Traceback" not in err
 
 
 def test_lisfem_check_prints_what_was_read_and_the_energy():

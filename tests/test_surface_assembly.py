@@ -188,18 +188,13 @@ def test_kernels_have_disk_cache_keys():
             assert facet_first_kernel(sym, grav).key == ("surface facet first", sym, grav)
 
 
-def test_walls_and_content_integrals_are_refused_by_name():
+def test_walls_are_refused_by_name():
+    # (CONTENT integrals are assembled now: tests/test_surface_content.py)
     v, f = icosahedron()
     wall = SurfaceConstraint("floor", lambda x, y, z, xp: z + 2.0, side=1)
     s = Surface.from_triangles(v, f, constraints=(wall,),
                                vertex_constraints=[(0,)] + [()] * 11)
     with pytest.raises(NotImplementedError, match="walls.*'floor'"):
-        SurfaceProblem(s)
-    tank = SurfaceConstraint("tank", lambda x, y, z, xp: z + 2.0,
-                             content=lambda x, y, z, xp: (0.0 * x, 0.0 * x, x))
-    s = Surface.from_triangles(v, f, constraints=(tank,),
-                               vertex_constraints=[(0,)] + [()] * 11)
-    with pytest.raises(NotImplementedError, match="CONTENT.*'tank'"):
         SurfaceProblem(s)
 
 

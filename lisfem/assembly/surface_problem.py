@@ -191,6 +191,26 @@ def _unsupported(surface: Surface) -> list:
     return out
 
 
+def _screw(x, t, w) -> np.ndarray:
+    """Points ``x (k, 3)`` moved by the flow for unit time of the velocity field ``t + w x x``:
+    the rotation by ``theta = |w|`` about the axis along ``k = w / theta`` through ``o = w x t /
+    theta^2`` and the translation ``t_par = (k . t) k`` along it, written without ``o``
+    (stable as ``theta -> 0``): ``x + (R - I) x + sin(theta)/theta t_perp + (1 - cos(theta))/
+    theta k x t + t_par``."""
+    x = np.asarray(x, dtype=np.float64)
+    t, w = np.asarray(t, dtype=np.float64), np.asarray(w, dtype=np.float64)
+    theta = float(np.sqrt(w @ w))
+    if theta == 0.0:
+        return x + t
+    k = w / theta
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    rot_minus_i = np.sin(theta) * K + (1.0 - np.cos(theta)) * (K @ K)
+    t_par = (k @ t) * k
+    shift = (np.sinc(theta / np.pi) * (t - t_par)
+             + (2.0 * np.sin(0.5 * theta) ** 2 / theta) * np.cross(k, t) + t_par)
+    return x + x @ rot_minus_i.T + shift
+
+
 class SurfaceProblem:
     """A surface's topology compiled once: unknowns, padded facet arrays, kernels, scatter plans.
 
@@ -607,9 +627,17 @@ class SurfaceProblem:
         _, sv, vt = np.linalg.svd(A)
         rank = int(np.sum(sv > 1e-9 * max(sv.max(initial=0.0), 1.0)))
         null = vt[rank:]
-        if not len(null) or all(self._is_symmetry(coords, a @ R) for a in null):
+        # the finite test at a perturbed state (a fixed pseudo-random 1/20 of the mean edge
+        # length on every free vertex): a symmetry of the problem holds everywhere, while a
+        # symmetric state can hide a near-symmetry's defect to high order (sphere.fe's flat
+        # start without gravity: the tilts' defect there is below 1e-9)
+        c = np.asarray(coords, dtype=np.float64).copy()
+        rng = np.random.default_rng(20261224)
+        c[self.free] += 0.05 * self.mean_edge_length(c) * rng.uniform(-1.0, 1.0,
+                                                                       (int(self.free.sum()), 3))
+        R = self.rigid_modes(c, all_vertices=True)
+        if not len(null) or all(self._is_symmetry(c, a @ R) for a in null):
             return null
-        c = np.asarray(coords, dtype=np.float64)
         moving = self._moving_part()
         centre = c[self.free].mean(axis=0)
         fields = []
@@ -619,7 +647,7 @@ class SurfaceProblem:
             fields.append(np.where(moving[:, None], e[None, :], 0.0).ravel())
             for o in (centre, np.zeros(3)):
                 fields.append(np.where(moving[:, None], np.cross(e[None, :], c - o), 0.0).ravel())
-        passing = [v for v in fields if self._is_symmetry(coords, v)]
+        passing = [v for v in fields if self._is_symmetry(c, v)]
         if not passing:
             return np.zeros((0, 6))
         coef = np.linalg.lstsq(R.T, np.array(passing).T, rcond=None)[0]     # (6, p)
@@ -631,11 +659,15 @@ class SurfaceProblem:
 
     def _is_symmetry(self, coords, velocity) -> bool:
         """Does the rigid motion of velocity field ``velocity`` (3N,) leave the problem
-        unchanged? Applied as a finite motion (the rotation and translation it is the velocity
-        of, scaled to move a vertex by at most 1/100 of the surface's size): every constrained
-        vertex stays on its level sets, the energy and every volume unchanged, each within 1e-9
-        of its scale (a non-symmetry changes them at second order, 1e-4 of their scale, and
-        round-off is 1e-16)."""
+        unchanged? Applied as a finite motion (the screw it is the velocity of, scaled to move a
+        vertex by 1/100 of the surface's size), then brought back onto the level sets by
+        rigid motions alone (Gauss-Newton on the constrained vertices' values over the six
+        motions: a motion tangent to the constraints to first order only, e.g. a tilt about a
+        horizontal axis through the one vertex on a plane, is corrected so; the vertical
+        translation of a ring on a sphere's equator is not): every constrained vertex is on
+        its level sets and the energy and every volume are unchanged, each within 1e-9 of its
+        scale (a non-symmetry changes them at first or second order in the motion, 1e-4 of
+        their scale or more, and round-off is 1e-16)."""
         c = np.asarray(coords, dtype=np.float64)
         v = np.asarray(velocity, dtype=np.float64).reshape(-1, 3)
         if np.any(v[~self.free] != 0):
@@ -644,39 +676,26 @@ class SurfaceProblem:
         moving = np.flatnonzero(np.any(v != 0, axis=1))
         if not len(moving):
             return True
-        # the rigid motion of this velocity field: v = t + w x x (least squares on 3 points+)
-        x = c[moving]
-        A = np.zeros((3 * len(moving), 6))
-        for i in range(3):
-            e = np.zeros(3)
-            e[i] = 1.0
-            A[i::3, i] = 1.0
-            A[:, 3 + i] = np.cross(e[None, :], x).ravel()
-        tw = np.linalg.lstsq(A, v[moving].ravel(), rcond=None)[0]
-        t, w = tw[:3], tw[3:]
-        vmax = float(np.max(np.linalg.norm(v[moving], axis=1)))
-        eps = 1e-2 * size / vmax
-        theta = eps * float(np.linalg.norm(w))
-        if theta > 0:
-            axis = w / np.linalg.norm(w)
-            K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]],
-                          [-axis[1], axis[0], 0]])
-            Rot = np.eye(3) + np.sin(theta) * K + (1 - np.cos(theta)) * (K @ K)
-        else:
-            Rot = np.eye(3)
-        # the flow of v for time eps: a screw about the axis through o (t_perp = -w x o)
-        # with the translation t_par along it
-        ww = float(w @ w)
-        o = np.cross(w, t) / ww if ww > 0 else np.zeros(3)
-        t_par = (w @ t) / ww * w if ww > 0 else t
+        tw = np.linalg.lstsq(self._rigid_matrix(c[moving]), v[moving].ravel(), rcond=None)[0]
+        eps = 1e-2 * size / float(np.max(np.linalg.norm(v[moving], axis=1)))
         moved = c.copy()
-        moved[moving] = o + (x - o) @ Rot.T + eps * t_par
+        moved[moving] = _screw(c[moving], eps * tw[:3], eps * tw[3:])
         if self.m:
-            g0 = self.constraint_values(c)
-            g1 = self.constraint_values(moved)
             _, C, _ = self.constraint_values(c, derivatives=True)
             gscale = float(np.max(np.abs(C.data), initial=1.0)) * size
-            if np.any(np.abs(g1 - g0) > 1e-9 * gscale):
+            g0 = self.constraint_values(c)
+            free_idx = np.flatnonzero(self.free)
+            for _ in range(8):
+                g1 = self.constraint_values(moved)
+                if np.all(np.abs(g1 - g0) <= 1e-9 * gscale):
+                    break
+                _, C1, _ = self.constraint_values(moved, derivatives=True)
+                M = self._rigid_matrix(moved[free_idx]).reshape(-1, 3, 6)
+                M[~np.isin(free_idx, moving)] = 0.0            # only the moving part moves
+                M = M.reshape(-1, 6)
+                d = np.linalg.lstsq(C1 @ M, -(g1 - g0), rcond=None)[0]
+                moved[moving] = _screw(moved[moving], d[:3], d[3:])
+            else:
                 return False
         e0, v0 = self.values(c, all_bodies=True)
         e1, v1 = self.values(moved, all_bodies=True)
@@ -684,6 +703,17 @@ class SurfaceProblem:
         if abs(e1 - e0) > 1e-9 * escale:
             return False
         return bool(np.all(np.abs(v1 - v0) <= 1e-9 * np.maximum(np.abs(v0), size ** 3)))
+
+    @staticmethod
+    def _rigid_matrix(x) -> np.ndarray:
+        """``(3k, 6)``: the velocities ``t + w x x`` of points ``x (k, 3)`` per ``(t, w)``."""
+        A = np.zeros((3 * len(x), 6))
+        for i in range(3):
+            e = np.zeros(3)
+            e[i] = 1.0
+            A[i::3, i] = 1.0
+            A[:, 3 + i] = np.cross(e[None, :], x).ravel()
+        return A
 
     def gauge_pins(self, coords) -> np.ndarray:
         """The unknowns a step leaves unchanged to remove the rigid motions nothing else stops

@@ -47,7 +47,7 @@ from lisfem.evolver.projection import project
 from lisfem.model.surface import Surface, SurfaceBody, SurfaceConstraint
 
 __all__ = ["SurfaceFile", "XpFunction", "XpVectorField", "build_surface", "dump_header",
-           "UNSUPPORTED_MESSAGE"]
+           "constraints_with", "UNSUPPORTED_MESSAGE"]
 
 #: what :func:`lisfem.evolver.datafile.load_fe` (the string model's loader) says of a SOAPFILM
 #: file
@@ -190,6 +190,24 @@ def build_surface(d, text: str | None = None) -> SurfaceFile:
     split = _split_faces(d)
     project(d)
     return _assemble(d, split, dump_header(text or ""))
+
+
+def constraints_with(source: str, parameters, gravity: float) -> tuple:
+    """The constraints of the SOAPFILM file ``source`` (formulas, ENERGY and CONTENT
+    integrands) built again with the PARAMETER values ``parameters`` and the gravity constant
+    ``gravity`` as ``G`` (Surface Evolver's ``gravity off`` sets ``G`` to 0 in every
+    expression too: measured on sphere.fe, whose tank wall's integrands hold the wall's part
+    of the gravity energy, ``total_energy`` 2.72005758563914 -> 2.69241296781493 after ``g 5;
+    r; g 5``). Raises FeError as the reader does."""
+    from lisfem.evolver.reader import Reader
+    try:
+        with open(source, encoding="utf-8", errors="replace") as fh:
+            text = fh.read()
+    except OSError as exc:
+        raise FeError(f"cannot read file ({exc.strerror})", source, 0, 0) from None
+    d = Reader(text, source, parameters).read()
+    d.gravity = float(gravity)
+    return build_surface(d, text).surface.constraints
 
 
 def _refuse_unsupported(d):

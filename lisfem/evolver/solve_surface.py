@@ -15,9 +15,14 @@ built and solves its :class:`~lisfem.model.surface.Surface` with the surface dri
   refinement, Richardson in ``h^2``; with a target, refined on until it is met or a limit
   stops it), so the energy and every pressure carry an estimated error.
 
+With levels (``refine`` >= 1), a datafile whose own mesh does not give a minimum (its first
+level fails: a saddle, or no convergence) is solved again from its mesh refined once, and the
+run's notes say so (sphere.fe: the 8-facet start's only equilibrium is a saddle).
+
 The READ section of a SOAPFILM file may hold only what does not change the problem: the
 display toggles a dump writes (:data:`NO_EFFECT_TOGGLES`) and ``gravity on|off`` (``off`` sets
-the gravity constant to 0, as Surface Evolver's toggle does). Any other top-level command is
+the gravity constant to 0, in the constraints' integrands' ``G`` too, as Surface Evolver's
+toggle does). Any other top-level command is
 refused with its line. ``--commands`` runs a script on a
 :class:`~lisfem.evolver.surface_engine.SurfaceEngine` instead of the default solve (the exit
 rule: its final state must be a converged solve, nothing changed after it).
@@ -97,8 +102,10 @@ def prepare_surface(model, commands=None):
     for cmd in model.read_commands:
         name = getattr(cmd, "name", "")
         if isinstance(cmd, C.Toggle) and name == "gravity":
-            if not cmd.state and surface.gravity:
-                surface = replace(surface, gravity=0.0)
+            if not cmd.state and surface.gravity:       # G in the integrands too
+                from lisfem.evolver.soapfilm import constraints_with
+                surface = replace(surface, gravity=0.0, constraints=constraints_with(
+                    model.source, model.parameters, 0.0))
             notes.append(f"line {cmd.line}: gravity {'on' if cmd.state else 'off'}")
             continue
         if name in NO_EFFECT_TOGGLES and isinstance(cmd, (C.Toggle, C.Unsupported)):
@@ -184,6 +191,12 @@ def run_surface_file(model, *, commands=None, refine: int | None = None, accurac
                                            (("max_edges", max_edges),
                                             ("max_seconds", max_seconds)) if v is not None}
         est = solve_with_error(start, accuracy=accuracy, solver=options, **kw)
+        if _first_level_failed(model, est.solution):
+            notes += (_refined_start_note(surface, est.solution),)
+            log.info("%s", notes[-1])
+            from lisfem.mesh.triangles import refine
+            again = refine(start)
+            est = solve_with_error(again, accuracy=accuracy, solver=options, **kw)
         return SurfaceRun(model, surface, est.solution, est, "estimate", k, notes)
     if k == 0:
         log.info("surface solve: Newton on the file's mesh (%d facets)", surface.n_facets)
@@ -191,4 +204,25 @@ def run_surface_file(model, *, commands=None, refine: int | None = None, accurac
         return SurfaceRun(model, surface, sol, None, "newton", 0, notes)
     log.info("surface solve: %d refinement(s), no error estimate", k)
     sol = surface_driver.minimize(surface, options=options, refinements=k)
+    if _first_level_failed(model, sol):
+        from lisfem.mesh.triangles import refine
+        notes += (_refined_start_note(surface, sol),)
+        sol = surface_driver.minimize(refine(surface), options=options, refinements=k)
     return SurfaceRun(model, surface, sol, None, "levels", k, notes)
+
+
+def _first_level_failed(model, sol) -> bool:
+    """Did a datafile's coarse-to-fine solve fail on the file's own mesh (its first level)?
+    Then the levels start again from that mesh refined once (:func:`run_surface_file`): a
+    datafile's crude start can hold no minimum (sphere.fe's 8 facets: the only equilibrium
+    found is a saddle with 3 negative reduced eigenvalues, confirmed by dense eigenvalues),
+    which Surface Evolver's own scripts pass by refining (``g 5; r; ...``). A dump is solved
+    on its own mesh, never refined first."""
+    return (not model.dump and sol is not None and not sol.success
+            and len(sol.levels) == 1)
+
+
+def _refined_start_note(surface, sol) -> str:
+    return (f"the file's mesh ({surface.n_facets} facets) did not give a minimum "
+            f"({sol.message}); the levels start from it refined once "
+            f"({4 * surface.n_facets} facets)")

@@ -18,7 +18,11 @@ same protocol and the same exit rule:
   ``t L`` (``delete_short_edges``), ``w A`` (``remove_thin_facets``): mesh operations; each
   marks the state as changed since the last solve;
 * ``name := value`` on a file PARAMETER rebuilds the constraints' formulas and integrands with
-  the new value (the file read again with it; the mesh kept), as Surface Evolver recomputes them.
+  the new value (the file read again with it; the mesh kept), as Surface Evolver recomputes them;
+  ``gravity off`` (``on``) sets the gravity constant to 0 (the file's) and rebuilds them with
+  ``G`` at that value, as Surface Evolver does (:func:`~lisfem.evolver.soapfilm.constraints_with`);
+* ``conj_grad`` (a toggle of Surface Evolver's gradient method) has no effect: lisfem's ``g``
+  is already Newton's method, as with ``hessian_normal``.
 
 :meth:`SurfaceEngine.judge_final_state` is the string model's rule: a script's final state is
 reported as converged only if its last solve converged and nothing changed after it.
@@ -168,19 +172,23 @@ class SurfaceEngine:
     def set_parameter(self, name, value):
         if name not in self.parameters or self.parameters[name] == float(value):
             return
-        from lisfem.evolver.datafile import load_datafile
+        from lisfem.evolver.soapfilm import constraints_with
         self.parameters[name] = float(value)
-        again = load_datafile(self.model.source, parameters=self.parameters)
-        self._changed(replace(self.surface, constraints=again.surface.constraints),
-                      f"{name} := {float(value):g}")
+        again = constraints_with(self.model.source, self.parameters, self.surface.gravity)
+        self._changed(replace(self.surface, constraints=again), f"{name} := {float(value):g}")
 
     def toggle(self, name, state):
         if name in NO_EFFECT:
             self.notes.append(f"{name} {'on' if state else 'off'} (no effect in lisfem)")
             return
         if name == "gravity":
-            if not state and self.surface.gravity:
-                self._changed(replace(self.surface, gravity=0.0), "gravity off")
+            # G in the constraints' integrands follows the toggle, as in Surface Evolver
+            g = float(self.model.surface.gravity) if state else 0.0
+            if g != self.surface.gravity:
+                from lisfem.evolver.soapfilm import constraints_with
+                cons = constraints_with(self.model.source, self.parameters, g)
+                self._changed(replace(self.surface, gravity=g, constraints=cons),
+                              f"gravity {'on' if state else 'off'}")
             return
         raise FeError(f"toggle {name!r} is not supported on a surface", self.model.source, 0, 0)
 

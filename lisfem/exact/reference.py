@@ -1,6 +1,7 @@
 """Independent exact solutions of the general scenes, for validating the finite-element solver.
 
-Closed forms of the free circle and sphere, the 2D and 3D sessile caps, the liquid bridges
+Closed forms of the free circle and sphere, the 2D and 3D sessile caps, a liquid in a spherical
+tank without gravity (:func:`tank_lens_exact`), the liquid bridges
 between two rings (the catenoid at zero pressure, the 2D circular arc), and the
 constant-mean-curvature meridian (:func:`meridian_profile`), which the tests compare the solver
 with. Plain NumPy/SciPy (no JAX), independent of the solver. The LIS droplet's exact references
@@ -35,6 +36,8 @@ __all__ = [
     "cap_2d_exact",
     "sphere_exact",
     "cap_3d_exact",
+    "TankLensSolution",
+    "tank_lens_exact",
     "meridian_profile",
     "BridgeSolution",
     "catenoid_bridge",
@@ -156,6 +159,92 @@ def cap_3d_exact(volume: float, theta_young: float, gamma: float = 1.0) -> Cap3D
     A = 2.0 * _PI * R * R * (1.0 - c)
     return Cap3DSolution(volume, theta_young, gamma, R, 2.0 * gamma / R, rc, R * (1.0 - c), A,
                          gamma * A - _PI * rc * rc * gamma * c)
+
+
+@dataclass(frozen=True)
+class TankLensSolution:
+    """A liquid of ``volume`` in a spherical tank of radius ``tank_radius`` (centre at the
+    origin, ``z`` up), wetting its wall at the contact angle ``theta`` (through the liquid),
+    without gravity: its free surface is a spherical cap (a plane at 90 degrees and half full)
+    spanning the contact circle at height ``z_contact`` (radius ``contact_radius``).
+
+    ``sagitta``: the free surface's height at the axis above the contact plane (negative: it
+    dips, a meniscus wetting the wall); ``curvature_radius``: the cap's radius ``a`` (signed,
+    ``inf`` for a plane; > 0 when the surface bulges out of the liquid); ``pressure = 2
+    gamma / a`` (the multiplier ``dE/dV``, liquid minus gas); ``energy = gamma (A_free - cos
+    theta A_wet)`` (relative to the dry tank); ``energy_from_equator = energy + 2 pi R^2 gamma
+    cos theta`` (relative to the tank wetted up to its equator: Surface Evolver's sphere.fe
+    writes the wall energy ``-cos theta (A_wet - 2 pi R^2)``).
+    """
+
+    volume: float
+    theta: float
+    gamma: float
+    tank_radius: float
+    z_contact: float
+    contact_radius: float
+    sagitta: float
+    curvature_radius: float
+    pressure: float
+    free_area: float
+    wetted_area: float
+    energy: float
+    energy_from_equator: float
+
+
+def tank_lens_exact(volume: float, theta: float, tank_radius: float = 1.0,
+                    gamma: float = 1.0) -> TankLensSolution:
+    """A liquid in a spherical tank at contact angle ``theta`` (radians, through the liquid),
+    no gravity (:class:`TankLensSolution`; Surface Evolver's sphere.fe with ``G = 0``).
+
+    Derivation. Without gravity the free surface has constant mean curvature and, by the
+    symmetry of the tank, is a spherical cap (or a disc) on the axis, spanning the contact
+    circle at height ``z0`` of radius ``rho = sqrt(R^2 - z0^2)``. In the meridian plane the
+    wall's outward normal at the contact point is at the elevation ``psi = asin(z0 / R)``;
+    the free surface's normal out of the liquid makes the angle ``theta`` with the wall's
+    inward normal (``cos theta = -n_wall . n_free``), turned towards ``+z``: its direction
+    angle is ``pi + psi - theta``. A sphere through the contact point with that normal and its
+    centre on the axis has the signed radius ``a = -rho / cos(psi - theta)`` and the sagitta
+    ``s = a (1 + sin(psi - theta)) = -rho tan(pi/4 + (psi - theta)/2)`` (finite for every
+    ``psi`` in ``[-pi/2, pi/2]``, ``theta`` in ``(0, pi)``). The liquid is the tank's
+    segment below ``z0``, ``pi (R + z0)^2 (2R - z0) / 3``, plus the cap over the contact
+    plane, ``pi s (3 rho^2 + s^2) / 6`` (signed with ``s``); the volume grows from 0 to the
+    tank's as ``z0`` runs from ``-R`` to ``R``, so ``z0`` is the root of ``V(z0) = volume``
+    (``brentq``). Then ``A_free = pi (rho^2 + s^2)``, ``A_wet = 2 pi R (R + z0)``, and the
+    pressure is the Laplace jump ``2 gamma / a`` (``dE/dV`` along the equilibria; the tests
+    check both against a constrained minimisation over all caps and a finite difference).
+    Half full at 90 degrees: ``z0 = 0``, the flat disc, ``E = pi R^2 gamma``, ``P = 0``.
+    """
+    from scipy.optimize import brentq
+
+    R = float(tank_radius)
+    if not R > 0:
+        raise ValueError("tank_radius must be positive")
+    if not (0.0 < volume < 4.0 / 3.0 * _PI * R ** 3):
+        raise ValueError("volume must lie strictly between 0 and the tank's 4 pi R^3 / 3")
+    if not (0.0 < theta < _PI):
+        raise ValueError("theta must lie in (0, pi)")
+
+    def shape(z0):
+        rho = math.sqrt(max(R * R - z0 * z0, 0.0))
+        g = math.asin(max(-1.0, min(1.0, z0 / R))) - theta
+        s = -rho * math.tan(0.25 * _PI + 0.5 * g)
+        return rho, g, s
+
+    def vol(z0):
+        rho, _, s = shape(z0)
+        return _PI * (R + z0) ** 2 * (2.0 * R - z0) / 3.0 + _PI * s * (3.0 * rho * rho + s * s) / 6.0
+
+    z0 = brentq(lambda z: vol(z) - volume, -R, R, xtol=1e-15 * R, rtol=1e-15, maxiter=500)
+    rho, g, s = shape(z0)
+    cg = math.cos(g)
+    a = -rho / cg if cg != 0.0 else math.inf
+    P = -2.0 * gamma * cg / rho
+    A = _PI * (rho * rho + s * s)
+    Aw = 2.0 * _PI * R * (R + z0)
+    E = gamma * (A - math.cos(theta) * Aw)
+    return TankLensSolution(volume, theta, gamma, R, z0, rho, s, a, P, A, Aw, E,
+                            E + 2.0 * _PI * R * R * gamma * math.cos(theta))
 
 
 def meridian_profile(x0: float, y0: float, phi0: float, curvature_sum: float, length: float,

@@ -1,0 +1,139 @@
+"""Constraint CONTENT integrals, the CONVEX gap energy and sphere.fe (a liquid in a spherical tank):
+lisfem/assembly/surface_problem.py, lisfem/exact/reference.py (``tank_lens_exact``),
+lisfem/evolver/solve_surface.py.
+
+Independent references: Surface Evolver 2.70's dump of sphere.fe after its ``gogo``
+(tests/fe_files/soapfilm/sphere_gogo.dmp, ``echo 'gogo; dump "sphere_gogo.dmp"; q' | evolver
+sphere.fe``) and its ``total_energy`` after ``gravity off`` (printed by ``evolver -p1
+sphere_gogo.dmp`` with ``gravity off; recalc; printf "%.17g", total_energy``); central
+differences of the assembly's own values; for the exact lens a constrained minimisation of the
+energy over every spherical cap in the tank (SciPy), and a central difference in the volume.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize as sp_minimize
+
+from helpers import ROOT
+from lisfem.assembly.surface_problem import SurfaceProblem, gap_kernel
+from lisfem.evolver.datafile import load_datafile
+from lisfem.exact.reference import tank_lens_exact
+from lisfem.model import surface_integrals as SI
+
+SOAP = ROOT / "tests" / "fe_files" / "soapfilm"
+HALF = 2.0 * math.pi / 3.0            # sphere.fe's volume: half the unit tank
+
+
+def _caps(z0, s, R, theta):
+    """Energy (dry-tank reference) and volume of the liquid under any cap of sagitta ``s``
+    on the contact circle at height ``z0`` (no contact-angle condition)."""
+    rho2 = R * R - z0 * z0
+    E = math.pi * (rho2 + s * s) - math.cos(theta) * 2 * math.pi * R * (R + z0)
+    V = math.pi * (R + z0) ** 2 * (2 * R - z0) / 3 + math.pi * s * (3 * rho2 + s * s) / 6
+    return E, V
+
+
+@pytest.mark.parametrize("deg, volume, R", [(45, HALF, 1.0), (90, HALF, 1.0), (120, 1.3, 1.0),
+                                            (30, 5.0, 1.4), (150, 0.7, 1.0)])
+def test_tank_lens_is_the_least_energy_cap_and_its_pressure_is_dE_dV(deg, volume, R):
+    theta = math.radians(deg)
+    ex = tank_lens_exact(volume, theta, tank_radius=R)
+    assert ex.free_area > 0 and -R < ex.z_contact < R
+    # among all caps of that volume (z0 and the sagitta free), the least energy is the lens
+    res = sp_minimize(lambda p: _caps(p[0], p[1], R, theta)[0], x0=[0.0, 0.0], method="SLSQP",
+                      constraints=[{"type": "eq",
+                                    "fun": lambda p: _caps(p[0], p[1], R, theta)[1] - volume}],
+                      options=dict(ftol=1e-15, maxiter=500))
+    assert res.success
+    # measured: 1e-12 .. 4e-11 in the energy (SLSQP's stopping), 1e-7 .. 1e-6 in z0 and the
+    # sagitta (a minimum: the position converges as the square root of the energy)
+    assert res.fun == pytest.approx(ex.energy, rel=2e-10, abs=2e-10)
+    assert res.x[0] == pytest.approx(ex.z_contact, abs=5e-6)
+    assert res.x[1] == pytest.approx(ex.sagitta, abs=5e-6)
+    # the pressure is the multiplier dE*/dV (central difference of the closed form, h = 1e-5:
+    # measured error below 1e-9 relative)
+    h = 1e-5
+    dE = (tank_lens_exact(volume + h, theta, R).energy
+          - tank_lens_exact(volume - h, theta, R).energy) / (2 * h)
+    assert dE == pytest.approx(ex.pressure, rel=1e-8, abs=1e-8)
+    assert ex.energy_from_equator == pytest.approx(ex.energy + 2 * math.pi * R * R
+                                                   * math.cos(theta), rel=1e-15)
+
+
+def test_tank_lens_half_full_at_90_degrees_is_the_flat_disc():
+    ex = tank_lens_exact(HALF, math.pi / 2)
+    assert abs(ex.z_contact) < 1e-14 and abs(ex.sagitta) < 1e-14 and abs(ex.pressure) < 1e-14
+    assert ex.energy == pytest.approx(math.pi, rel=1e-14)
+
+
+@pytest.mark.parametrize("bad", [dict(volume=0.0, theta=1.0), dict(volume=5.0, theta=1.0),
+                                 dict(volume=1.0, theta=0.0), dict(volume=1.0, theta=math.pi),
+                                 dict(volume=1.0, theta=1.0, tank_radius=-1.0)])
+def test_tank_lens_refuses_what_has_no_lens(bad):
+    with pytest.raises(ValueError):
+        tank_lens_exact(**bad)
+
+
+def test_the_assembly_gives_sphere_fes_dump_total_energy_and_volume():
+    # CONTENT with SYMMETRIC_CONTENT and VOLCONST, the non-polynomial ENERGY with G, the gap
+    # energy: Surface Evolver's Total energy and /*actual*/ volume (measured 7e-16 and 2e-15)
+    m = load_datafile(SOAP / "sphere_gogo.dmp")
+    s = m.surface
+    energy, vols = SurfaceProblem(s).values(s.vertices, all_bodies=True)
+    assert energy == pytest.approx(m.dump["total_energy"], rel=1e-10, abs=0)
+    assert vols[0] == pytest.approx(m.dump["actual_volumes"][0], rel=1e-10, abs=0)
+    lin = SurfaceProblem(s).linearize(s.vertices, [0.3])
+    assert lin.energy == pytest.approx(energy, rel=1e-13) and lin.volumes[0] == vols[0]
+    terms = SI.energy_terms(s)
+    assert terms["gap"] > 0 and terms["gravity"] > 0     # every part is present
+
+
+def test_gravity_off_sets_g_in_the_integrands_as_surface_evolver_does():
+    from dataclasses import replace
+
+    from lisfem.evolver.soapfilm import constraints_with
+    m = load_datafile(SOAP / "sphere_gogo.dmp")
+    s = m.surface
+    off = replace(s, gravity=0.0, constraints=constraints_with(m.source, m.parameters, 0.0))
+    e, v = SurfaceProblem(off).values(off.vertices, all_bodies=True)
+    # Surface Evolver: gravity off; recalc -> 2.5662223381228113, volume 2.0943951032670549
+    # (measured 9e-16 relative here)
+    assert e == pytest.approx(2.5662223381228113, rel=1e-10, abs=0)
+    assert v[0] == pytest.approx(2.0943951032670549, rel=1e-10, abs=0)
+
+
+def test_content_and_gap_derivatives_against_central_differences():
+    m = load_datafile(SOAP / "sphere_gogo.dmp")
+    s = m.surface
+    prob = SurfaceProblem(s)
+    rng = np.random.default_rng(3)
+    X0 = prob.pack(s.vertices) + 1e-3 * rng.standard_normal(prob.n)
+    nu = np.array([0.7])
+    lin = prob.linearize(prob.unpack(X0), nu)
+    H = lin.hess.tocsr()
+    d = rng.standard_normal(prob.n)
+    eps = 1e-5
+    lp = prob.linearize(prob.unpack(X0 + eps * d), nu)
+    lm = prob.linearize(prob.unpack(X0 - eps * d), nu)
+    # measured, relative to |g| |d| (and |J| |d|): energy 5.5e-10, volume 3.0e-12; the
+    # Hessian of the Lagrangian 1.9e-8 of |H d|; each falling 100-fold from eps = 1e-4 (the
+    # central differences' own error)
+    scale = np.linalg.norm(d)
+    assert abs((lp.energy - lm.energy) / (2 * eps) - lin.grad @ d) < (
+        2e-9 * np.linalg.norm(lin.grad) * scale)
+    assert abs((lp.volumes[0] - lm.volumes[0]) / (2 * eps) - lin.volume_jac[0] @ d) < (
+        1e-11 * np.linalg.norm(lin.volume_jac[0]) * scale)
+    fd = ((lp.grad - lp.volume_jac.T @ nu) - (lm.grad - lm.volume_jac.T @ nu)) / (2 * eps)
+    assert np.linalg.norm(fd - H @ d) < 6e-8 * np.linalg.norm(H @ d)
+
+
+def test_the_gap_kernel_equals_the_numpy_gap_energy():
+    m = load_datafile(SOAP / "gap_parabola_fwd.fe")
+    s = m.surface
+    k = [i for i, c in enumerate(s.constraints) if c.convex][0]
+    on = [e for e, cs in enumerate(s.edge_constraints) if k in cs]
+    q = np.concatenate([s.vertices[s.edges[on, 0]], s.vertices[s.edges[on, 1]]], axis=1)
+    f, _, _ = gap_kernel(s.constraints[k].formula, s.metadata.get("gap_constant", 1.0))(q)
+    assert np.asarray(f).sum() == pytest.approx(SI.gap_energies(s)[k].sum(), rel=1e-13)
