@@ -635,66 +635,81 @@ class SurfaceProblem:
         rng = np.random.default_rng(20261224)
         c[self.free] += 0.05 * self.mean_edge_length(c) * rng.uniform(-1.0, 1.0,
                                                                        (int(self.free.sum()), 3))
-        R = self.rigid_modes(c, all_vertices=True)
-        if not len(null) or all(self._is_symmetry(c, a @ R) for a in null):
-            return null
         moving = self._moving_part()
-        centre = c[self.free].mean(axis=0)
-        fields = []
+        x0 = np.asarray(coords, dtype=np.float64)
+        fit = self._rigid_matrix(x0[moving])
+
+        def screw_of(velocity):                     # (t, w) of a rigid velocity field
+            v = np.asarray(velocity, dtype=np.float64).reshape(-1, 3)[moving].ravel()
+            return np.linalg.lstsq(fit, v, rcond=None)[0]
+
+        if not len(null) or all(self._is_symmetry(c, screw_of(a @ R), moving) for a in null):
+            return null
+        centre = x0[self.free].mean(axis=0)
+        screws = []
         for k in range(3):
             e = np.zeros(3)
             e[k] = 1.0
-            fields.append(np.where(moving[:, None], e[None, :], 0.0).ravel())
-            for o in (centre, np.zeros(3)):
-                fields.append(np.where(moving[:, None], np.cross(e[None, :], c - o), 0.0).ravel())
-        passing = [v for v in fields if self._is_symmetry(c, v)]
+            screws += [np.r_[e, 0, 0, 0], np.r_[-np.cross(e, centre), e], np.r_[0, 0, 0, e]]
+        passing = [tw for tw in screws if self._is_symmetry(c, tw, moving)]
         if not passing:
             return np.zeros((0, 6))
-        coef = np.linalg.lstsq(R.T, np.array(passing).T, rcond=None)[0]     # (6, p)
+        fields = [np.where(moving[:, None], tw[:3] + np.cross(tw[3:], x0), 0.0).ravel()
+                  for tw in passing]
+        coef = np.linalg.lstsq(R.T, np.array(fields).T, rcond=None)[0]     # (6, p)
         # only what the first-order test lets through, orthonormal
         coef = null.T @ (null @ coef)
         u, sv, _ = np.linalg.svd(coef, full_matrices=False)
         keep = int(np.sum(sv > 1e-9 * max(sv.max(initial=0.0), 1.0)))
         return u[:, :keep].T
 
-    def _is_symmetry(self, coords, velocity) -> bool:
-        """Does the rigid motion of velocity field ``velocity`` (3N,) leave the problem
-        unchanged? Applied as a finite motion (the screw it is the velocity of, scaled to move a
-        vertex by 1/100 of the surface's size), then brought back onto the level sets by
-        rigid motions alone (Gauss-Newton on the constrained vertices' values over the six
-        motions: a motion tangent to the constraints to first order only, e.g. a tilt about a
-        horizontal axis through the one vertex on a plane, is corrected so; the vertical
-        translation of a ring on a sphere's equator is not): every constrained vertex is on
-        its level sets and the energy and every volume are unchanged, each within 1e-9 of its
-        scale (a non-symmetry changes them at first or second order in the motion, 1e-4 of
-        their scale or more, and round-off is 1e-16)."""
+    def _is_symmetry(self, coords, tw, moving) -> bool:
+        """Does the rigid motion of velocity ``t + w x x`` (``tw = (t, w)``) of the vertices
+        ``moving`` (mask) leave the problem at ``coords`` unchanged? Applied as a finite motion
+        (the screw it is the velocity of, scaled to move a vertex by 1/100 of the surface's
+        size; a fixed vertex must not move), then brought back onto the level sets by
+        rigid motions alone (Gauss-Newton on the constrained vertices' values over the rigid
+        motions other than the one tested, which would undo it: a motion tangent to the
+        constraints to first order only, e.g. a tilt about a horizontal axis through the one
+        vertex on a plane, is corrected so; the vertical translation of a ring on a sphere's
+        equator is not): every constrained vertex is on its level sets and the energy and
+        every volume are unchanged, each within 1e-9 of its scale (a non-symmetry changes them
+        at first or second order in the motion, 1e-4 of their scale or more, and round-off is
+        1e-16)."""
         c = np.asarray(coords, dtype=np.float64)
-        v = np.asarray(velocity, dtype=np.float64).reshape(-1, 3)
-        if np.any(v[~self.free] != 0):
-            return False
+        tw = np.asarray(tw, dtype=np.float64)
         size = float(np.linalg.norm(c.max(axis=0) - c.min(axis=0))) or 1.0
-        moving = np.flatnonzero(np.any(v != 0, axis=1))
-        if not len(moving):
+        idx = np.flatnonzero(moving)
+        v = tw[:3] + np.cross(tw[3:], c[idx])
+        vmax = float(np.max(np.linalg.norm(v, axis=1), initial=0.0))
+        if vmax == 0.0:
             return True
-        tw = np.linalg.lstsq(self._rigid_matrix(c[moving]), v[moving].ravel(), rcond=None)[0]
-        eps = 1e-2 * size / float(np.max(np.linalg.norm(v[moving], axis=1)))
+        eps = 1e-2 * size / vmax
         moved = c.copy()
-        moved[moving] = _screw(c[moving], eps * tw[:3], eps * tw[3:])
+        moved[idx] = _screw(c[idx], eps * tw[:3], eps * tw[3:])
+        fixed = ~self.free
+        if np.any(np.linalg.norm(moved[fixed] - c[fixed], axis=1) > 1e-9 * size):
+            return False
+        moved[fixed] = c[fixed]
+        mov_free = moving & self.free
         if self.m:
             _, C, _ = self.constraint_values(c, derivatives=True)
             gscale = float(np.max(np.abs(C.data), initial=1.0)) * size
             g0 = self.constraint_values(c)
             free_idx = np.flatnonzero(self.free)
+            u = tw / np.linalg.norm(tw)
+            proj = np.eye(6) - np.outer(u, u)       # corrections other than the motion itself
             for _ in range(8):
                 g1 = self.constraint_values(moved)
                 if np.all(np.abs(g1 - g0) <= 1e-9 * gscale):
                     break
                 _, C1, _ = self.constraint_values(moved, derivatives=True)
                 M = self._rigid_matrix(moved[free_idx]).reshape(-1, 3, 6)
-                M[~np.isin(free_idx, moving)] = 0.0            # only the moving part moves
+                M[~mov_free[free_idx]] = 0.0            # only the moving part moves
                 M = M.reshape(-1, 6)
-                d = np.linalg.lstsq(C1 @ M, -(g1 - g0), rcond=None)[0]
-                moved[moving] = _screw(moved[moving], d[:3], d[3:])
+                d = proj @ np.linalg.lstsq(C1 @ M @ proj, -(g1 - g0), rcond=None)[0]
+                sel = np.flatnonzero(mov_free)
+                moved[sel] = _screw(moved[sel], d[:3], d[3:])
             else:
                 return False
         e0, v0 = self.values(c, all_bodies=True)
