@@ -137,3 +137,68 @@ def test_the_gap_kernel_equals_the_numpy_gap_energy():
     q = np.concatenate([s.vertices[s.edges[on, 0]], s.vertices[s.edges[on, 1]]], axis=1)
     f, _, _ = gap_kernel(s.constraints[k].formula, s.metadata.get("gap_constant", 1.0))(q)
     assert np.asarray(f).sum() == pytest.approx(SI.gap_energies(s)[k].sum(), rel=1e-13)
+
+
+@pytest.mark.slow
+def test_newton_on_sphere_fes_dump_ends_below_surface_evolvers_energy():
+    # lisfem run of the dump: Newton on Surface Evolver's own 512-facet mesh after gogo (no
+    # refinement, no flip) ends at that mesh's true minimum, below Surface Evolver's state
+    from lisfem.evolver.solve_surface import run_surface_file
+    m = load_datafile(SOAP / "sphere_gogo.dmp")
+    run = run_surface_file(m)
+    sol = run.solution
+    assert run.mode == "newton" and sol.success, sol.message
+    assert sol.levels[0]["negative_eigenvalues"] == 0
+    assert sol.scene.n_facets == m.surface.n_facets == 512
+    se = m.dump["total_energy"]
+    assert sol.energy < se
+    assert sol.energy == pytest.approx(SI.energy(sol.scene), rel=1e-12, abs=0)
+    assert SI.body_volumes(sol.scene)[0] == pytest.approx(HALF, rel=1e-10, abs=0)
+
+
+@pytest.fixture(scope="module")
+def sphere_default_run():
+    from lisfem.evolver.solve_surface import run_surface_file
+    return run_surface_file(load_datafile(SOAP / "sphere.fe"))
+
+
+@pytest.mark.slow
+def test_lisfem_run_sphere_fe_converges_coarse_to_fine_from_the_refined_start(
+        sphere_default_run):
+    # the file's 8 facets hold only a saddle (3 negative eigenvalues, dense eigenvalues agree):
+    # the levels start from them refined once, 32 -> 128 -> 512 facets, each a true minimum
+    run = sphere_default_run
+    sol = run.solution
+    assert run.success and run.mode == "estimate", sol.message
+    assert any("did not give a minimum" in n and "3 negative" in n for n in run.notes)
+    assert [lv["facets"] for lv in sol.levels] == [32, 128, 512]
+    assert all(lv["negative_eigenvalues"] == 0 for lv in sol.levels)
+    E = [lv["energy"] for lv in sol.levels]
+    # measured: 2.719480788509, 2.629585110460, 2.601334098926; successive differences fall
+    # 3.18-fold (order 1.67: the coarsest level is not yet asymptotic)
+    assert E[0] > E[1] > E[2]
+    assert 2.5 < (E[0] - E[1]) / (E[1] - E[2]) < 4.5
+    # the 512-facet minimum is below Surface Evolver's gogo state on its own 512 facets
+    se = load_datafile(SOAP / "sphere_gogo.dmp").dump["total_energy"]
+    assert E[2] < se
+    # the finest level's error bar (measured 0.0118, 0.42 of the last step 0.0283: Richardson
+    # at the observed order gives 0.0283 / (2^1.67 - 1) = 0.0131)
+    assert 0.5 * (E[1] - E[2]) > run.estimate.finest_error("energy") > 0.3 * (E[1] - E[2])
+
+
+@pytest.mark.slow
+def test_sphere_fes_gogo_runs_to_the_end_below_surface_evolver(sphere_default_run):
+    # gogo := { g 5; r; g 5; r; g 5; r; g 10; conj_grad; g 20; }: Newton for g (conj_grad a
+    # toggle without effect, noted); ends converged on 512 facets, at the minimum of the mesh
+    # the default run's finest level has (the same 1->4 refinements, no flip): measured equal
+    # to 1e-15, and below Surface Evolver's gogo (2.6017394 against 2.6013341)
+    from lisfem.evolver.solve_surface import run_surface_file
+    m = load_datafile(SOAP / "sphere.fe")
+    run = run_surface_file(m, commands="gogo")
+    assert run.success and run.verdict is None, run.verdict
+    assert any("conj_grad" in n for n in run.notes)
+    final = run.final
+    assert final.n_facets == 512
+    e = SI.energy(final)
+    assert e < load_datafile(SOAP / "sphere_gogo.dmp").dump["total_energy"]
+    assert e == pytest.approx(sphere_default_run.solution.energy, rel=1e-10)

@@ -635,6 +635,7 @@ class SurfaceProblem:
         rng = np.random.default_rng(20261224)
         c[self.free] += 0.05 * self.mean_edge_length(c) * rng.uniform(-1.0, 1.0,
                                                                        (int(self.free.sum()), 3))
+        c = self._onto_level_sets(c)       # a symmetry maps the level sets onto themselves
         moving = self._moving_part()
         x0 = np.asarray(coords, dtype=np.float64)
         fit = self._rigid_matrix(x0[moving])
@@ -718,6 +719,21 @@ class SurfaceProblem:
         if abs(e1 - e0) > 1e-9 * escale:
             return False
         return bool(np.all(np.abs(v1 - v0) <= 1e-9 * np.maximum(np.abs(v0), size ** 3)))
+
+    def _onto_level_sets(self, coords, iterations: int = 20) -> np.ndarray:
+        """``coords`` with the constrained vertices moved onto their level sets (least-norm
+        Gauss-Newton steps ``-C^T (C C^T)^-1 g`` on the rows; fixed vertices stay)."""
+        c = np.asarray(coords, dtype=np.float64).copy()
+        if not self.m:
+            return c
+        X = self.pack(c)
+        for _ in range(iterations):
+            g, C, _ = self.constraint_values(self.unpack(X, c), derivatives=True)
+            if not np.any(g):
+                break
+            Cd = C.toarray()
+            X = X - Cd.T @ np.linalg.lstsq(Cd @ Cd.T, g, rcond=None)[0]
+        return self.unpack(X, c)
 
     @staticmethod
     def _rigid_matrix(x) -> np.ndarray:
