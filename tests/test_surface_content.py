@@ -202,3 +202,61 @@ def test_sphere_fes_gogo_runs_to_the_end_below_surface_evolver(sphere_default_ru
     e = SI.energy(final)
     assert e < load_datafile(SOAP / "sphere_gogo.dmp").dump["total_energy"]
     assert e == pytest.approx(sphere_default_run.solution.energy, rel=1e-10)
+
+
+def _held_lens(deg):
+    """sphere.fe without gravity (tests/fe_files/soapfilm/sphere_g0.fe) at ``angle = deg``,
+    refined once, with the free surface's centre vertex held on the axis (level sets ``x = 0``,
+    ``y = 0``): without gravity the lens's tilts are symmetries of the continuum but not of the
+    chord-evaluated integrands, and the lens wanders (measured: 150 iterations, residual 0.7,
+    reported as not converged). By the mesh's symmetry the two rows' multipliers vanish at the
+    symmetric state, so they change no stationary point there."""
+    from dataclasses import replace
+
+    from lisfem.mesh.triangles import refine
+    from lisfem.model.surface import SurfaceConstraint
+    s = load_datafile(SOAP / "sphere_g0.fe", parameters={"angle": deg}).surface
+    assert s.gravity == 0.0
+    centre = int(np.flatnonzero((np.abs(s.vertices[:, :2]).sum(axis=1) < 1e-12) & ~s.fixed)[0])
+    nc = len(s.constraints)
+    axis = (SurfaceConstraint("axis x", lambda x, y, z, xp: x),
+            SurfaceConstraint("axis y", lambda x, y, z, xp: y))
+    vc = list(s.vertex_constraints)
+    vc[centre] = vc[centre] + (nc, nc + 1)
+    return refine(replace(s, constraints=s.constraints + axis, vertex_constraints=tuple(vc)))
+
+
+@pytest.mark.slow
+def test_the_lens_at_45_degrees_is_covered_by_its_error_bars():
+    import lisfem
+    ex = tank_lens_exact(HALF, math.radians(45))
+    est = lisfem.solve_with_error(_held_lens(45))
+    sol = est.solution
+    assert sol.success, sol.message
+    assert [lv["facets"] for lv in sol.levels] == [32, 128, 512]
+    assert all(lv["negative_eigenvalues"] == 0 for lv in sol.levels)
+    # measured energy errors per level 0.1364, 0.0400, 0.0104 (order 1.77, 1.95); pressure
+    # 0.0289, 0.0065, 0.0015
+    errs = [s.energy - ex.energy_from_equator for s in sol.level_solutions]
+    assert errs[0] > errs[1] > errs[2] > 0
+    assert 1.7 < math.log2(errs[1] / errs[2]) < 2.2
+    # Richardson: 2.5516 +- 0.0031 (true error 5.2e-4, the bar 5.9 times it); pressure
+    # -1.86835 +- 0.00038 (true error 1.2e-4, 3.1 times)
+    for name, exact in (("energy", ex.energy_from_equator), ("pressure_body1", ex.pressure)):
+        true = abs(est.best(name) - exact)
+        assert true <= est.error(name) <= 8.0 * true
+        # the finest level's own value and bar (1.19 and 1.35 times its true error)
+        true_f = abs(est.value(name) - exact)
+        assert true_f <= est.finest_error(name) <= 2.0 * true_f
+
+
+@pytest.mark.slow
+def test_the_flat_disc_at_90_degrees_is_reported_as_a_saddle():
+    # the discrete problem of sphere.fe's integrands has no minimum at 90 degrees half full:
+    # the refined flat disc is stationary (no step) but contact vertices sliding along the
+    # equator lower the inscribed polygon's area at fixed volume (dense reduced eigenvalues
+    # -0.22 .. -0.032, seven of them): reported as not converged, never as the exact disc
+    from lisfem.solver import surface_driver
+    sol = surface_driver.newton(_held_lens(90))
+    assert not sol.success and "saddle" in sol.message
+    assert sol.energy == pytest.approx(math.pi, rel=2e-2)     # measured 3.1273, 4.5e-3 below

@@ -150,8 +150,8 @@ def run_surface_file(model, *, commands=None, refine: int | None = None, accurac
     ------
     FeError
         ``--commands``, ``--resolution``, a negative ``refine``, a READ-section command that
-        changes the problem, or what the surface assembly does not implement yet (walls,
-        constraint CONTENT integrals: :class:`~lisfem.assembly.surface_problem.SurfaceProblem`),
+        changes the problem, or what the surface assembly does not implement yet (walls:
+        :class:`~lisfem.assembly.surface_problem.SurfaceProblem`),
         each naming the file.
     """
     from lisfem.solver import surface_driver
