@@ -47,7 +47,8 @@ DEFAULT_REFINEMENTS = 2
 
 #: READ-section toggles of a dump that change nothing lisfem computes (display, recalculation)
 NO_EFFECT_TOGGLES = frozenset({"autorecalc", "gv_binary", "metric_conversion", "autodisplay",
-                               "autopop", "autochop", "quiet", "brightness"})
+                               "autopop", "autochop", "quiet", "brightness",
+                               "conj_grad"})     # Surface Evolver's gradient method (sphere.fe's dump)
 
 
 @dataclass(frozen=True)
