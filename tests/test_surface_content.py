@@ -141,8 +141,10 @@ def test_the_gap_kernel_equals_the_numpy_gap_energy():
 
 @pytest.mark.slow
 def test_newton_on_sphere_fes_dump_ends_below_surface_evolvers_energy():
-    # lisfem run of the dump: Newton on Surface Evolver's own 512-facet mesh after gogo (no
-    # refinement, no flip) ends at that mesh's true minimum, below Surface Evolver's state
+    # lisfem run of the dump (its READ section's conj_grad toggle noted without effect):
+    # Newton on Surface Evolver's own 512-facet mesh after gogo (no refinement, no flip) ends
+    # at that mesh's true minimum below Surface Evolver's state: measured 2.6013340989258 (8
+    # Newton iterations) against 2.6017394220762
     from lisfem.evolver.solve_surface import run_surface_file
     m = load_datafile(SOAP / "sphere_gogo.dmp")
     run = run_surface_file(m)
