@@ -373,10 +373,12 @@ def test_load_fe_and_lisfem_run_refuse_a_soapfilm_file_clearly(tmp_path):
     # the file and the constraint
     wall = tmp_path / "mound_wall.fe"
     wall.write_text((SOAP / "mound.fe").read_text().replace(
-        "constraint 1   /* the table top */", "constraint 1 nonnegative  /* the table top */"))
+        "constraint 1   /* the table top */",
+        "constraint 2 nonnegative\nformula: x3 + 10\n\nconstraint 1   /* the table top */")
+        .replace("5   0.0  0.0 1.0\n", "5   0.0  0.0 1.0  constraint 2\n"))
     code, out, err = run_cli(["run", str(wall), "-q"])
     assert code == 1 and "cannot be solved by lisfem yet" in err and "walls" in err
-    assert "'1'" in err and "mound_wall.fe:" in err and "Traceback" not in err
+    assert "'2'" in err and "mound_wall.fe:" in err and "Traceback" not in err
 
 
 def test_lisfem_check_prints_what_was_read_and_the_energy():
