@@ -190,7 +190,8 @@ def test_kernels_have_disk_cache_keys():
 
 def test_walls_and_content_integrals_are_refused_by_name():
     # walls are implemented now (tests/test_surface_walls.py): a wall pair is no row until
-    # it is active; CONTENT integrals are still refused by name
+    # it is active; CONTENT integrals are assembled (tests/test_surface_content.py) except on
+    # a wall, where they are still refused by name
     v, f = icosahedron()
     wall = SurfaceConstraint("floor", lambda x, y, z, xp: z + 2.0, side=1)
     s = Surface.from_triangles(v, f, constraints=(wall,),
@@ -202,7 +203,7 @@ def test_walls_and_content_integrals_are_refused_by_name():
     assert SurfaceProblem(s, active_walls=[(0, 0)]).m == 1
     with pytest.raises(ValueError, match="active wall"):
         SurfaceProblem(s, active_walls=[(1, 0)])
-    tank = SurfaceConstraint("tank", lambda x, y, z, xp: z + 2.0,
+    tank = SurfaceConstraint("tank", lambda x, y, z, xp: z + 2.0, side=1,
                              content=lambda x, y, z, xp: (0.0 * x, 0.0 * x, x))
     s = Surface.from_triangles(v, f, constraints=(tank,),
                                vertex_constraints=[(0,)] + [()] * 11)

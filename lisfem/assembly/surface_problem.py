@@ -15,13 +15,20 @@ zero and finite.
 Energy (energy units; lengths in the surface's units)::
 
     E = sum_f tension_f A_f  +  G sum_b density_b sum_{f in b} s_bf M_f  -  sum_b P_b V_b
-        + sum_c sum_{e on c, not fixed} integral_e w_c . dl
+        + sum_c sum_{e on c} integral_e w_c . dl  +  sum_{c convex} sum_{e on c, not fixed} gap_e
 
 ``A_f`` the facet area, ``M_f`` its contribution to ``integral z dV`` (gravity, ``z`` up),
 ``V_b = sum_{f in b} s_bf C_f`` the body volume (``C_f`` by Surface Evolver's default field
 ``(0, 0, z)`` or, with ``symmetric_content``, ``(x, y, z)/3``), ``P_b`` a prescribed pressure,
-``w_c`` a constraint's ENERGY field along the edges carrying it, each in its own direction
-(Gauss-Legendre, :data:`EDGE_POINTS` points). Bodies with a target volume are constraint rows;
+``w_c`` a constraint's ENERGY field along the edges carrying it (FIXED edges too, as Surface
+Evolver 2.70 and :mod:`lisfem.model.surface_integrals` count them), each in its own direction,
+``gap_e`` the gap energy of an edge on a ``CONVEX`` constraint (:func:`gap_kernel`). The
+volume ``V_b = sum_{f in b} s_bf C_f + sum_c sum_e W_eb integral_e c_c . dl + VOLCONST_b`` adds
+a constraint's CONTENT field ``c_c`` along its edges with Surface Evolver's sign rule, ``W_eb =
+sum over the body's facets f holding e of s_bf times e's sign in f's loop``. Edge integrals
+use Gauss-Legendre with the points of the surface's INTEGRAL_ORDER_1D
+(:func:`lisfem.model.surface_integrals.edge_points`: 2 by default, Surface Evolver's rule, so a
+non-polynomial integrand gives Surface Evolver's number). Bodies with a target volume are constraint rows;
 their multipliers are the pressures ``P_b = dE*/dV_b``. Each (free vertex, equality
 constraint) is a row ``g_c(x_v) = 0`` with multiplier ``mu``; the Lagrangian is
 ``L = E - sum_b nu_b (V_b - V_b^0) - sum_k mu_k g_k`` (Surface Evolver's sign).
@@ -39,8 +46,8 @@ level set (their multiplier times ``side`` is the contact force, ``>= 0`` where 
 pushes), the others are no rows. The active set is chosen by :mod:`lisfem.solver.surface_walls`.
 A wall's ENERGY edge integral counts on its edges as an equality constraint's does.
 
-Not yet here (issue 33, step 5): the constraints' CONTENT edge integrals. A surface that uses
-them is refused with a message naming the constraint, never solved without them. The level-set and edge-energy kernels are compiled per process (a Python formula has no
+Not yet here: CONTENT integrals on a wall's edges (whose active set changes), refused with a
+message naming the constraint, never solved without them. The level-set and edge kernels are compiled per process (a Python formula has no
 stable key for the disk cache); the facet kernels are cached on disk.
 """
 
@@ -54,6 +61,7 @@ import scipy.sparse as sp
 from lisfem.assembly.problem import Linearization, hessian_plan, kernel_size
 from lisfem.model import facets
 from lisfem.model.surface import Surface
+from lisfem.model.surface_integrals import edge_points
 from lisfem.runtime import roundoff
 from lisfem.runtime.kernels import Kernel, jax, jnp
 
@@ -132,15 +140,15 @@ def level_set_kernel(formula) -> Kernel:
     return Kernel(jax.vmap(full), key=None)
 
 
-#: Gauss-Legendre points of the constraint edge integrals (exact for polynomial integrands of
-#: degree up to 7, e.g. mound.fe's ``-k y``)
+#: Gauss-Legendre points of the constraint edge integrals when a caller gives none (the
+#: assembly uses the surface's :func:`~lisfem.model.surface_integrals.edge_points`)
 EDGE_POINTS = 4
 
 
 @lru_cache(maxsize=None)
 def edge_energy_kernel(field, points: int = EDGE_POINTS) -> Kernel:
     """``integral w . dl`` along one straight edge ``q = (tail, head)`` (6,) of a constraint's
-    ENERGY field ``w``, with its gradient (6,) and Hessian (6, 6)."""
+    ENERGY (or CONTENT) field ``w``, with its gradient (6,) and Hessian (6, 6)."""
     def f(q):
         return facets.edge_vector_integral(field, q[0:3], q[3:6], points=points, xp=jnp)
 
@@ -169,18 +177,64 @@ def moment_kernel(axis: int) -> Kernel:
     return Kernel(jax.vmap(full), key=("surface moment", int(axis)))
 
 
+def gap_kernel(formula, constant: float) -> Kernel:
+    """Surface Evolver's gap energy of one edge ``q = (tail, head)`` (6,) on a ``CONVEX``
+    constraint ``formula = 0``, with its gradient (6,) and Hessian (6, 6): ``k |S| (|S . n_t| +
+    |S . n_h|) / 12``, ``S`` the edge vector, ``n = grad f / |grad f|`` the constraint's unit
+    normal at each end, ``k`` the gap constant (energy per area) (the formula
+    :func:`lisfem.model.surface_integrals.gap_energies` evaluates in NumPy, measured on Surface
+    Evolver 2.70). Smooth wherever no end's ``S . n`` vanishes (an edge tangent to the
+    constraint at an end), which a chord of a strictly convex surface never is."""
+    k = float(constant)
+
+    def unit_normal(p):
+        g = jax.grad(lambda u: formula(u[0], u[1], u[2], jnp))(p)
+        return g / jnp.sqrt(jnp.sum(g * g))
+
+    def f(q):
+        t, h = q[0:3], q[3:6]
+        S = h - t
+        ends = jnp.abs(jnp.dot(S, unit_normal(t))) + jnp.abs(jnp.dot(S, unit_normal(h)))
+        return k * jnp.sqrt(jnp.sum(S * S)) * ends / 12.0
+
+    def full(q):
+        return f(q), jax.grad(f)(q), jax.hessian(f)(q)
+
+    return Kernel(jax.vmap(full), key=None)
+
+
 def _unsupported(surface: Surface) -> list:
-    """What the surface uses that this assembly does not implement yet: constraint CONTENT
-    integrals."""
+    """What the surface uses that this assembly does not implement yet: CONTENT integrals on a
+    one-sided constraint (a wall)."""
     out = []
     used = sorted({c for cs in surface.vertex_constraints for c in cs}
                   | {c for cs in surface.edge_constraints for c in cs})
-    contents = [surface.constraints[c].name for c in used
-                if surface.constraints[c].content is not None]
-    if contents:
-        out.append(f"constraint CONTENT integrals ({contents!r}) are not implemented for "
-                   "surfaces yet")
+    walls = [surface.constraints[c].name for c in used
+             if surface.constraints[c].side and surface.constraints[c].content is not None]
+    if walls:
+        out.append(f"CONTENT integrals on one-sided constraints (walls) {walls!r} are not "
+                   "implemented for surfaces yet")
     return out
+
+
+def _screw(x, t, w) -> np.ndarray:
+    """Points ``x (k, 3)`` moved by the flow for unit time of the velocity field ``t + w x x``:
+    the rotation by ``theta = |w|`` about the axis along ``k = w / theta`` through ``o = w x t /
+    theta^2`` and the translation ``t_par = (k . t) k`` along it, written without ``o``
+    (stable as ``theta -> 0``): ``x + (R - I) x + sin(theta)/theta t_perp + (1 - cos(theta))/
+    theta k x t + t_par``."""
+    x = np.asarray(x, dtype=np.float64)
+    t, w = np.asarray(t, dtype=np.float64), np.asarray(w, dtype=np.float64)
+    theta = float(np.sqrt(w @ w))
+    if theta == 0.0:
+        return x + t
+    k = w / theta
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    rot_minus_i = np.sin(theta) * K + (1.0 - np.cos(theta)) * (K @ K)
+    t_par = (k @ t) * k
+    shift = (np.sinc(theta / np.pi) * (t - t_par)
+             + (2.0 * np.sin(0.5 * theta) ** 2 / theta) * np.cross(k, t) + t_par)
+    return x + x @ rot_minus_i.T + shift
 
 
 class SurfaceProblem:
@@ -198,7 +252,7 @@ class SurfaceProblem:
     Raises
     ------
     NotImplementedError
-        The surface uses constraint CONTENT integrals (not yet implemented for surfaces),
+        The surface uses CONTENT integrals on a wall (not yet implemented for surfaces),
         named in the message.
     ValueError
         An ``active_walls`` pair that is not a free vertex on a one-sided constraint.
@@ -308,30 +362,63 @@ class SurfaceProblem:
             self.cons_vertices.extend((v, c) for v in verts)
         self.m = len(self.cons_vertices)
 
-        # constraint ENERGY edge integrals: the non-fixed edges carrying the constraint, each
-        # in its own direction (tail -> head)
-        self._edge_terms = []
+        # constraint edge terms: ENERGY integrals and CONVEX gap energies (energy), CONTENT
+        # integrals (the bodies' volumes, weights W (k, B) by Surface Evolver's sign rule)
+        self._edge_terms, self._content_terms = [], []
         efixed = np.asarray(surface.edge_fixed, dtype=bool)
+        pts = edge_points(surface)
+        gap_k = float(surface.metadata.get("gap_constant", 1.0))
+        on = [np.array([c in cs for cs in surface.edge_constraints], dtype=bool)
+              for c in range(len(surface.constraints))]
         for c, con in enumerate(surface.constraints):
-            if con.energy is None:
-                continue
-            edges = [e for e, cs in enumerate(surface.edge_constraints)
-                     if c in cs and not efixed[e]]
-            if not edges:
-                continue
-            k = len(edges)
-            ends = np.empty((kernel_size(k), 2), dtype=np.int64)
-            ends[:] = (nv, nv + 1)                      # padded: a dummy edge, weight 0
-            ends[:k] = self.edges[edges]
-            w = np.zeros(len(ends))
-            w[:k] = 1.0
-            edofs = dof[ends[:k]].reshape(k, 6)
-            ok = edofs >= 0
-            g_sel = np.flatnonzero(ok)
-            plan = (g_sel, edofs.ravel()[g_sel], *hessian_plan(edofs))
-            self._edge_terms.append((edge_energy_kernel(con.energy), ends, w, k, plan))
+            if con.energy is not None:
+                group = self._edge_group(np.flatnonzero(on[c]))
+                if group is not None:
+                    self._edge_terms.append((edge_energy_kernel(con.energy, pts), *group))
+            if con.convex:
+                group = self._edge_group(np.flatnonzero(on[c] & ~efixed))
+                if group is not None:
+                    self._edge_terms.append((gap_kernel(con.formula, gap_k), *group))
+            if con.content is not None:
+                edges = np.flatnonzero(on[c])
+                group = self._edge_group(edges)
+                if group is not None:
+                    W = self._content_weights(edges)
+                    self._content_terms.append((edge_energy_kernel(con.content, pts), *group, W))
+        self.volconst = np.array([float(surface.metadata.get("body_volconst", {}).get(b.name, 0.0))
+                                  for b in bodies])
 
         self._setup_terms(surface)
+
+    def _edge_group(self, edges):
+        """``(ends, k, plan)`` of a set of edges (None if empty): their (tail, head) vertices
+        padded to a kernel size with a dummy edge, and the scatter plan of their (6,)
+        gradients and (6, 6) Hessians over the unknowns."""
+        k = len(edges)
+        if not k:
+            return None
+        ends = np.empty((kernel_size(k), 2), dtype=np.int64)
+        ends[:] = (self.nv, self.nv + 1)                # padded: a dummy edge, weight 0
+        ends[:k] = self.edges[edges]
+        edofs = self.dof[ends[:k]].reshape(k, 6)
+        g_sel = np.flatnonzero(edofs >= 0)
+        return ends, k, (g_sel, edofs.ravel()[g_sel], *hessian_plan(edofs))
+
+    def _content_weights(self, edges) -> np.ndarray:
+        """``W (k, B)``: each edge's weight in each body's volume, the sum over the body's
+        facets holding the edge of the facet's sign in the body times the edge's sign in the
+        facet's loop (Surface Evolver's rule, as :func:`lisfem.model.surface_integrals.
+        body_volumes`)."""
+        pos = {int(e): i for i, e in enumerate(edges)}
+        W = np.zeros((len(edges), len(self.surface.bodies)))
+        fe, fs = self.surface.facet_edges, self.surface.facet_signs
+        for j, b in enumerate(self.surface.bodies):
+            for f, sb in zip(b.facets, b.signs):
+                for e, se in zip(fe[f], fs[f]):
+                    i = pos.get(int(e))
+                    if i is not None:
+                        W[i, j] += sb * se
+        return W
 
     # -- Surface.terms: centroid rows and linear potentials (issue 34) ------------------------
     def _setup_terms(self, surface):
@@ -457,8 +544,10 @@ class SurfaceProblem:
         With ``derivatives``: also the Jacobian ``(B, n)`` of the constrained volumes."""
         e, c, gc = (np.asarray(a)[: self.nf] for a in
                     self._first(self._q(coords), self.tension, self.w_grav))
-        vols = self.incidence[: self.nf].T @ c
+        vols = self.incidence[: self.nf].T @ c + self.volconst
         energy = float(e.sum()) + self._edge_energy(coords, derivatives=False)[0]
+        cv, cjac, _ = self._edge_content(coords, derivatives=derivatives)
+        vols = vols + cv
         if len(vols) and np.any(self.fixed_pressure):
             energy -= float(self.fixed_pressure @ vols)
         out = vols if all_bodies else vols[self.constrained]
@@ -472,7 +561,7 @@ class SurfaceProblem:
                 return energy, out, (jac if all_bodies else np.vstack([jac, t[3]]))
         if not derivatives:
             return energy, out
-        return energy, out, self._volume_jacobian(gc)[self.constrained]
+        return energy, out, (self._volume_jacobian(gc) + cjac)[self.constrained]
 
     def _volume_jacobian(self, gc):
         jac = np.zeros((len(self.all_body_names), self.n))
@@ -483,15 +572,15 @@ class SurfaceProblem:
         return jac
 
     def _edge_energy(self, coords, derivatives: bool):
-        """The constraint ENERGY edge integrals: ``(value, gradient (n,), Hessian triplets)``
-        (gradient and triplets None without ``derivatives``)."""
+        """The constraint edge energies (ENERGY integrals, gap energies): ``(value, gradient
+        (n,), Hessian triplets)`` (gradient and triplets None without ``derivatives``)."""
         if not self._edge_terms:
             return 0.0, None, None
         P = np.concatenate([np.asarray(coords, dtype=np.float64), _DUMMY])
         total = 0.0
         grad = np.zeros(self.n) if derivatives else None
         trip = ([], [], [])
-        for kern, ends, _w, k, (g_sel, g_idx, h_sel, h_rows, h_cols) in self._edge_terms:
+        for kern, ends, k, (g_sel, g_idx, h_sel, h_rows, h_cols) in self._edge_terms:
             q = np.concatenate([P[ends[:, 0]], P[ends[:, 1]]], axis=1)
             f, g, h = (np.asarray(a)[:k] for a in kern(q))
             total += float(f.sum())
@@ -501,6 +590,37 @@ class SurfaceProblem:
                 trip[1].append(h_cols)
                 trip[2].append(h.ravel()[h_sel])
         return total, grad, trip
+
+    def _edge_content(self, coords, derivatives: bool, nu_all=None):
+        """The constraint CONTENT edge integrals' part of every body's volume: ``(volumes
+        (B,), Jacobian (B, n), Hessian triplets of -sum_b nu_b V_b)`` (Jacobian zeros and no
+        triplets without ``derivatives``; triplets only with multipliers ``nu_all``, one per
+        body, prescribed pressures included)."""
+        nb = len(self.all_body_names)
+        vols, jac, trip = np.zeros(nb), np.zeros((nb, self.n)), ([], [], [])
+        if not self._content_terms:
+            return vols, jac, trip
+        P = np.concatenate([np.asarray(coords, dtype=np.float64), _DUMMY])
+        for kern, ends, k, (g_sel, g_idx, h_sel, h_rows, h_cols), W in self._content_terms:
+            q = np.concatenate([P[ends[:, 0]], P[ends[:, 1]]], axis=1)
+            f, g, h = (np.asarray(a)[:k] for a in kern(q))
+            bad = np.flatnonzero(~np.isfinite(f))
+            if len(bad):
+                raise FloatingPointError(
+                    f"a constraint's CONTENT integrand is not finite on edge "
+                    f"{self.edges[ends[bad[0]]].tolist()} (vertices)")
+            vols += W.T @ f
+            if derivatives:
+                for j in range(nb):
+                    if np.any(W[:, j]):
+                        wg = (W[:, j, None] * g).ravel()[g_sel]
+                        jac[j] += np.bincount(g_idx, weights=wg, minlength=self.n)
+                if nu_all is not None:
+                    omega = W @ np.asarray(nu_all, dtype=float)          # (k,)
+                    trip[0].append(h_rows)
+                    trip[1].append(h_cols)
+                    trip[2].append((-omega[:, None, None] * h).ravel()[h_sel])
+        return vols, jac, trip
 
     def constraint_values(self, coords, derivatives: bool = False):
         """The level-set rows' values ``(m,)`` (:attr:`cons_vertices` order), with their
@@ -566,13 +686,17 @@ class SurfaceProblem:
         e, ge, c, gc, he = (np.asarray(a)[: self.nf] for a in self._full(
             self._q(coords), self.tension, self.w_grav, w_content))
         grad = np.bincount(self._g_idx, weights=ge.ravel()[self._g_sel], minlength=n)
-        vols = self.incidence[: self.nf].T @ c
-        vjac = self._volume_jacobian(gc)
+        cv, cjac_b, ctrip = self._edge_content(coords, derivatives=True, nu_all=nu_all)
+        vols = self.incidence[: self.nf].T @ c + self.volconst + cv
+        vjac = self._volume_jacobian(gc) + cjac_b
         energy = float(e.sum())
         if len(vols) and np.any(self.fixed_pressure):   # the -P V of prescribed pressures
             energy -= float(self.fixed_pressure @ vols)
             grad = grad - self.fixed_pressure @ vjac
         rows, cols, data = [self._h_rows], [self._h_cols], [he.ravel()[self._h_sel]]
+        rows += ctrip[0]
+        cols += ctrip[1]
+        data += ctrip[2]
         e_edges, g_edges, trip = self._edge_energy(coords, derivatives=True)
         if g_edges is not None:
             energy += e_edges
@@ -666,7 +790,13 @@ class SurfaceProblem:
         combinations ``(k, 6)`` of :meth:`rigid_modes` (``k = 6`` for a free surface, 3 for a
         drop on a plane: the translations in it and the rotation about its normal). A motion
         is stopped when it moves a fixed vertex or moves a constrained vertex off its level
-        set (to first order)."""
+        set (to first order), or when it is no symmetry of the problem: each first-order
+        candidate is applied as a finite motion (:meth:`_is_symmetry`); if one fails (a drop
+        in a spherical tank: the first-order test lets every rotation about the centre and, at
+        the equator, the vertical translation pass, but gravity and the integrands keep only
+        the rotation about the vertical axis), the motions kept are those spanned by the
+        elementary ones that pass (translations along the axes, rotations about the axes
+        through the free vertices' centroid and through the origin)."""
         R = self.rigid_modes(coords, all_vertices=True)            # (6, 3N)
         parts = []
         fixed = np.flatnonzero(~self.free)
@@ -687,7 +817,125 @@ class SurfaceProblem:
         A = A / np.where(scale > 0, scale, 1.0)
         _, sv, vt = np.linalg.svd(A)
         rank = int(np.sum(sv > 1e-9 * max(sv.max(initial=0.0), 1.0)))
-        return vt[rank:]
+        null = vt[rank:]
+        # the finite test at a perturbed state (a fixed pseudo-random 1/20 of the mean edge
+        # length on every free vertex): a symmetry of the problem holds everywhere, while a
+        # symmetric state can hide a near-symmetry's defect to high order (sphere.fe's flat
+        # start without gravity: the tilts' defect there is below 1e-9)
+        c = np.asarray(coords, dtype=np.float64).copy()
+        rng = np.random.default_rng(20261224)
+        c[self.free] += 0.05 * self.mean_edge_length(c) * rng.uniform(-1.0, 1.0,
+                                                                       (int(self.free.sum()), 3))
+        c = self._onto_level_sets(c)       # a symmetry maps the level sets onto themselves
+        moving = self._moving_part()
+        x0 = np.asarray(coords, dtype=np.float64)
+        fit = self._rigid_matrix(x0[moving])
+
+        def screw_of(velocity):                     # (t, w) of a rigid velocity field
+            v = np.asarray(velocity, dtype=np.float64).reshape(-1, 3)[moving].ravel()
+            return np.linalg.lstsq(fit, v, rcond=None)[0]
+
+        if not len(null) or all(self._is_symmetry(c, screw_of(a @ R), moving) for a in null):
+            return null
+        centre = x0[self.free].mean(axis=0)
+        screws = []
+        for k in range(3):
+            e = np.zeros(3)
+            e[k] = 1.0
+            screws += [np.r_[e, 0, 0, 0], np.r_[-np.cross(e, centre), e], np.r_[0, 0, 0, e]]
+        passing = [tw for tw in screws if self._is_symmetry(c, tw, moving)]
+        if not passing:
+            return np.zeros((0, 6))
+        fields = [np.where(moving[:, None], tw[:3] + np.cross(tw[3:], x0), 0.0).ravel()
+                  for tw in passing]
+        coef = np.linalg.lstsq(R.T, np.array(fields).T, rcond=None)[0]     # (6, p)
+        # only what the first-order test lets through, orthonormal
+        coef = null.T @ (null @ coef)
+        u, sv, _ = np.linalg.svd(coef, full_matrices=False)
+        keep = int(np.sum(sv > 1e-9 * max(sv.max(initial=0.0), 1.0)))
+        return u[:, :keep].T
+
+    def _is_symmetry(self, coords, tw, moving) -> bool:
+        """Does the rigid motion of velocity ``t + w x x`` (``tw = (t, w)``) of the vertices
+        ``moving`` (mask) leave the problem at ``coords`` unchanged? Applied as a finite motion
+        (the screw it is the velocity of, scaled to move a vertex by 1/100 of the surface's
+        size; a fixed vertex must not move), then brought back onto the level sets by
+        rigid motions alone (Gauss-Newton on the constrained vertices' values over the rigid
+        motions other than the one tested, which would undo it: a motion tangent to the
+        constraints to first order only, e.g. a tilt about a horizontal axis through the one
+        vertex on a plane, is corrected so; the vertical translation of a ring on a sphere's
+        equator is not): every constrained vertex is on its level sets and the energy and
+        every volume are unchanged, each within 1e-9 of its scale (a non-symmetry changes them
+        at first or second order in the motion, 1e-4 of their scale or more, and round-off is
+        1e-16)."""
+        c = np.asarray(coords, dtype=np.float64)
+        tw = np.asarray(tw, dtype=np.float64)
+        size = float(np.linalg.norm(c.max(axis=0) - c.min(axis=0))) or 1.0
+        idx = np.flatnonzero(moving)
+        v = tw[:3] + np.cross(tw[3:], c[idx])
+        vmax = float(np.max(np.linalg.norm(v, axis=1), initial=0.0))
+        if vmax == 0.0:
+            return True
+        eps = 1e-2 * size / vmax
+        moved = c.copy()
+        moved[idx] = _screw(c[idx], eps * tw[:3], eps * tw[3:])
+        fixed = ~self.free
+        if np.any(np.linalg.norm(moved[fixed] - c[fixed], axis=1) > 1e-9 * size):
+            return False
+        moved[fixed] = c[fixed]
+        mov_free = moving & self.free
+        if self.m:
+            _, C, _ = self.constraint_values(c, derivatives=True)
+            gscale = float(np.max(np.abs(C.data), initial=1.0)) * size
+            g0 = self.constraint_values(c)
+            free_idx = np.flatnonzero(self.free)
+            u = tw / np.linalg.norm(tw)
+            proj = np.eye(6) - np.outer(u, u)       # corrections other than the motion itself
+            for _ in range(8):
+                g1 = self.constraint_values(moved)
+                if np.all(np.abs(g1 - g0) <= 1e-9 * gscale):
+                    break
+                _, C1, _ = self.constraint_values(moved, derivatives=True)
+                M = self._rigid_matrix(moved[free_idx]).reshape(-1, 3, 6)
+                M[~mov_free[free_idx]] = 0.0            # only the moving part moves
+                M = M.reshape(-1, 6)
+                d = proj @ np.linalg.lstsq(C1 @ M @ proj, -(g1 - g0), rcond=None)[0]
+                sel = np.flatnonzero(mov_free)
+                moved[sel] = _screw(moved[sel], d[:3], d[3:])
+            else:
+                return False
+        e0, v0 = self.values(c, all_bodies=True)
+        e1, v1 = self.values(moved, all_bodies=True)
+        escale = max(abs(e0), self.tension_scale() * float(self.surface.total_area(False)))
+        if abs(e1 - e0) > 1e-9 * escale:
+            return False
+        return bool(np.all(np.abs(v1 - v0) <= 1e-9 * np.maximum(np.abs(v0), size ** 3)))
+
+    def _onto_level_sets(self, coords, iterations: int = 20) -> np.ndarray:
+        """``coords`` with the constrained vertices moved onto their level sets (least-norm
+        Gauss-Newton steps ``-C^T (C C^T)^-1 g`` on the rows; fixed vertices stay)."""
+        c = np.asarray(coords, dtype=np.float64).copy()
+        if not self.m:
+            return c
+        X = self.pack(c)
+        for _ in range(iterations):
+            g, C, _ = self.constraint_values(self.unpack(X, c), derivatives=True)
+            if not np.any(g):
+                break
+            Cd = C.toarray()
+            X = X - Cd.T @ np.linalg.lstsq(Cd @ Cd.T, g, rcond=None)[0]
+        return self.unpack(X, c)
+
+    @staticmethod
+    def _rigid_matrix(x) -> np.ndarray:
+        """``(3k, 6)``: the velocities ``t + w x x`` of points ``x (k, 3)`` per ``(t, w)``."""
+        A = np.zeros((3 * len(x), 6))
+        for i in range(3):
+            e = np.zeros(3)
+            e[i] = 1.0
+            A[i::3, i] = 1.0
+            A[:, 3 + i] = np.cross(e[None, :], x).ravel()
+        return A
 
     def gauge_pins(self, coords) -> np.ndarray:
         """The unknowns a step leaves unchanged to remove the rigid motions nothing else stops
@@ -813,4 +1061,4 @@ class SurfaceProblem:
         return out
 
 
-__all__ = ["SurfaceProblem", "facet_kernel", "facet_first_kernel"]
+__all__ = ["SurfaceProblem", "facet_kernel", "facet_first_kernel", "gap_kernel"]

@@ -20,7 +20,11 @@ same protocol and the same exit rule:
 * ``name := value`` on a file PARAMETER rebuilds the constraints' formulas and integrands with
   the new value (the file read again with it; the mesh kept), as Surface Evolver recomputes them,
   and the parametric boundaries: each boundary vertex moves to its curve's new point at its
-  parameter (:func:`place_on_boundaries`; cat.fe's ``rmax := 1; zmax := 0.55; recalc``).
+  parameter (:func:`place_on_boundaries`; cat.fe's ``rmax := 1; zmax := 0.55; recalc``);
+  ``gravity off`` (``on``) sets the gravity constant to 0 (the file's) and rebuilds them with
+  ``G`` at that value, as Surface Evolver does (:func:`~lisfem.evolver.soapfilm.constraints_with`);
+* ``conj_grad`` (a toggle of Surface Evolver's gradient method) has no effect: lisfem's ``g``
+  is already Newton's method, as with ``hessian_normal``.
 
 :meth:`SurfaceEngine.judge_final_state` is the string model's rule: a script's final state is
 reported as converged only if its last solve converged and nothing changed after it.
@@ -185,10 +189,11 @@ class SurfaceEngine:
         if name not in self.parameters or self.parameters[name] == float(value):
             return
         from lisfem.evolver.datafile import load_datafile
+        from lisfem.evolver.soapfilm import constraints_with
         self.parameters[name] = float(value)
         again = load_datafile(self.model.source, parameters=self.parameters)
-        s = replace(self.surface, constraints=again.surface.constraints,
-                    boundaries=again.surface.boundaries)
+        constraints = constraints_with(self.model.source, self.parameters, self.surface.gravity)
+        s = replace(self.surface, constraints=constraints, boundaries=again.surface.boundaries)
         if s.boundaries:
             s = s.with_vertices(place_on_boundaries(s))
         self._changed(s, f"{name} := {float(value):g}")
@@ -203,8 +208,13 @@ class SurfaceEngine:
             self.notes.append(f"{name} {'on' if state else 'off'} (no effect in lisfem)")
             return
         if name == "gravity":
-            if not state and self.surface.gravity:
-                self._changed(replace(self.surface, gravity=0.0), "gravity off")
+            # G in the constraints' integrands follows the toggle, as in Surface Evolver
+            g = float(self.model.surface.gravity) if state else 0.0
+            if g != self.surface.gravity:
+                from lisfem.evolver.soapfilm import constraints_with
+                cons = constraints_with(self.model.source, self.parameters, g)
+                self._changed(replace(self.surface, gravity=g, constraints=cons),
+                              f"gravity {'on' if state else 'off'}")
             return
         raise FeError(f"toggle {name!r} is not supported on a surface", self.model.source, 0, 0)
 
