@@ -17,7 +17,11 @@ is the fallback where the elimination cannot work: a motion held only by a dense
 body's translation held by a centroid row, :mod:`lisfem.model.centroid`) leaves ``M`` singular
 or nearly so; then the whole matrix is factored (when ``M`` or ``S`` is singular and the whole
 matrix's condition estimate is below 1e14), or used for a solve whose bordered residual is
-above 1e-12 relative (where its own residual is smaller).
+still above 1e-12 of ``|K| |z| + |r|`` (the size of a backward-stable solve's residual) after two
+steps of iterative refinement with the same factors (where its own residual is smaller). The
+refinement matters on fine meshes: their small eigenvalues made the elimination's residual
+exceed a plain ``1e-12 |r|`` and the whole matrix (its dense rows fill in) was factored in
+22 of 89 Newton solves of a 6,144-facet drop, 30 s each here.
 
 Before factoring, the whole matrix is equilibrated symmetrically (Ruiz scaling of rows and
 columns by their infinity norms), which removes the conditioning caused by edges of very
@@ -79,6 +83,7 @@ class BorderedKKT:
         self._Ms = Ms
         self._whole = (rows, cols, vals, shift)     # the whole matrix, built on demand (_K)
         self._full_lu = None
+        self._norm = None
         self.Js = None
         try:
             self._bordered(Ms, J, d, dm)
@@ -149,15 +154,19 @@ class BorderedKKT:
         r = rhs * d
         if self.lu is None:                  # the whole matrix is factored (_full_factor)
             return self._full_lu.solve(r) * d
-        y0 = self.lu.solve(r[: n + m])
         if nb:
-            wb = np.linalg.solve(self.S, self.Js @ y0 - r[n + m:])
-            y = y0 - self.Y @ wb
-            z = np.r_[y, wb]
-            z = self._checked(z, r)
+            z = self._checked(self._eliminate(r), r)
         else:
-            z = y0
+            z = self.lu.solve(r[: n + m])
         return z * d
+
+    def _eliminate(self, r):
+        """The scaled system's solution by the block elimination (sparse LU of ``M``, then the
+        ``nb x nb`` Schur complement of the border)."""
+        nm = self.n + self.m
+        y0 = self.lu.solve(r[:nm])
+        wb = np.linalg.solve(self.S, self.Js @ y0 - r[nm:])
+        return np.r_[y0 - self.Y @ wb, wb]
 
     def _checked(self, z, r):
         """``z``, or the whole matrix's LU solution where that has a smaller residual.
@@ -168,14 +177,33 @@ class BorderedKKT:
         the digits ``cond(M)`` costs. Then the whole (scaled) matrix is factored by SuperLU once
         (the dense rows fill in, so it is the fallback, not the rule)."""
         nm = self.n + self.m
-        scale = max(float(np.max(np.abs(r))), 1e-300)
+        if self._norm is None:               # the scaled matrix's infinity norm (once)
+            self._norm = max(float(abs(self._Ms).sum(axis=1).max()),
+                             float(np.abs(self.Js).sum(axis=1).max(initial=0.0)),
+                             float(np.abs(self.Js).sum(axis=0).max(initial=0.0)))
 
-        def residual(x):                     # K x - r from the blocks (M, the border)
+        def misfit(x):                       # K x - r from the blocks (M, the border)
             y, w = x[:nm], x[nm:]
-            return float(np.max(np.abs(np.r_[self._Ms @ y + self.Js.T @ w, self.Js @ y]
-                                       - r))) / scale
+            return np.r_[self._Ms @ y + self.Js.T @ w, self.Js @ y] - r
+
+        def residual(x):
+            # relative to |K| |x| + |r|, the size a backward-stable solve's residual has:
+            # an ill-conditioned but well-posed system (a fine mesh's small eigenvalues) is
+            # solved to that, while an elimination through a nearly singular M misses it by
+            # the digits cond(M) costs
+            scale = max(self._norm * float(np.max(np.abs(x))) + float(np.max(np.abs(r))),
+                        1e-300)
+            return float(np.max(np.abs(misfit(x)))) / scale
 
         res = residual(z)
+        for _ in range(2):                   # iterative refinement with the same factors
+            if res <= 1e-12:
+                return z
+            z_new = z - self._eliminate(misfit(z))
+            res_new = residual(z_new) if np.all(np.isfinite(z_new)) else np.inf
+            if not res_new < res:
+                break
+            z, res = z_new, res_new
         if res <= 1e-12:
             return z
         if self._full_lu is None:
