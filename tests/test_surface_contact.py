@@ -191,7 +191,9 @@ def test_saddle_is_reported_not_converged():
 
 def test_sessile_drop_surface_input_errors():
     with pytest.raises(ValueError, match="gravity"):
-        sessile_drop("surface", gravity=1.0)
+        sessile_drop("surface", gravity=float("nan"))
+    with pytest.raises(ValueError, match="density"):
+        sessile_drop("surface", gravity=1.0, density=0.0)
     with pytest.raises(ValueError, match="resolution"):
         sessile_drop("surface", resolution=-1)
     with pytest.raises(ValueError, match="theta_young"):

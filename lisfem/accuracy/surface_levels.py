@@ -9,7 +9,8 @@ refined 1->4, which halves the mesh size ``h``; flat facets give ``E(h) = E* + a
 (:func:`lisfem.accuracy.extrapolation.best_levels`, refinement ratio 2 in ``h``, ``order`` 2),
 above the solver's noise floor (:func:`lisfem.accuracy.noise.noise_floor`: the relative ``tol``
 or ten times the levels' final residuals, which also bounds what convergence leaves in each
-level's values). Estimated: the energy and each body's pressure (``pressure_<body>``).
+level's values). Estimated: the energy, each body's pressure (``pressure_<body>``) and the
+float fields of the problem kind's measure (:mod:`lisfem.exact.surface_measure`).
 
 On a free closed mesh a stationary state satisfies ``2A = 3PV`` exactly, so a bubble's
 pressure error equals its energy error: the pressure is not a second, independent accuracy check
@@ -52,7 +53,7 @@ def _tolerances(accuracy, best) -> dict:
 def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = None,
                              max_seconds: float | None = None, levels: int = 3,
                              order: float | None = 2.0, solver=None,
-                             pressures: Mapping | None = None):
+                             pressures: Mapping | None = None, measure=None):
     """Solve a surface coarse to fine and estimate the energy and pressures with error bars.
 
     The first pass is :func:`lisfem.solver.surface_driver.minimize` with
@@ -80,6 +81,11 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
         The options of every Newton solve.
     pressures : mapping, optional
         Starting pressures of the first level.
+    measure : callable, optional
+        ``solution -> measures`` (the problem kind's, e.g. a sessile drop's apex height and
+        wetted radius, :mod:`lisfem.exact.surface_measure`); every float field it returns is
+        estimated beside the energy and pressures (the accuracy target applies to the energy
+        and pressures only, unless a mapping names a measure).
 
     Returns
     -------
@@ -100,7 +106,7 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
     first = surface_driver.minimize(surface, options=opts, refinements=k0, pressures=pressures)
     good = [s for s in first.level_solutions if s.success] if first.success else []
     sols = list(good)
-    lm = [measured_values(s, None) for s in good]
+    lm = [measured_values(s, measure) for s in good]
     ed = [2 ** k for k in range(len(good))]
     resid = [float(s.residual) for s in good]
     tol = float(opts.tol)
@@ -146,7 +152,7 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
                       "previous level is reported")
             break
         sols.append(new)
-        lm.append(measured_values(new, None))
+        lm.append(measured_values(new, measure))
         ed.append(2 * ed[-1])
         resid.append(float(new.residual))
         history.append(dict(facets=new.scene.n_facets, edges=new.scene.n_edges,

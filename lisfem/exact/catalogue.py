@@ -206,6 +206,9 @@ def _surface_bubble(volume, tension, refinements, element):
 
 #: the largest step (degrees) of the coarse level's continuation in the contact angle
 DROP_ANGLE_STEP_DEG = 15.0
+#: the largest step of the coarse level's continuation in gravity, in Bond number
+#: ``density G volume^(2/3) / tension``
+DROP_BOND_STEP = 0.5
 
 
 def _contact_plane(theta_deg: float, tension: float):
@@ -222,7 +225,7 @@ def _contact_plane(theta_deg: float, tension: float):
     return SurfaceConstraint("z = 0", lambda x, y, z, xp: z, energy=energy)
 
 
-def _surface_drop(volume, theta_young, tension, refinements, gravity, element):
+def _surface_drop(volume, theta_young, tension, refinements, gravity, density, element):
     """:func:`sessile_drop` for ``model="surface"`` (its docstring)."""
     from lisfem.mesh.start_shapes import open_cube
     from lisfem.mesh.triangles import refine
@@ -231,9 +234,8 @@ def _surface_drop(volume, theta_young, tension, refinements, gravity, element):
     if element not in ELEMENT_NAMES:
         raise ValueError(f"sessile_drop('surface'): element must be one of {ELEMENT_NAMES} "
                          f"(flat facets), not {element!r}")
-    if gravity:
-        raise ValueError("sessile_drop('surface'): gravity is not implemented for the surface "
-                         f"drop yet (got gravity={gravity!r})")
+    gravity = validation.number("gravity", gravity)
+    density = check_positive("density", density) if gravity else 0.0
     volume = check_positive("volume", volume)
     tension = check_positive("tension", tension)
     theta_young = validation.open_angle("theta_young", theta_young)
@@ -251,11 +253,26 @@ def _surface_drop(volume, theta_young, tension, refinements, gravity, element):
     n = int(np.ceil(abs(90.0 - theta_deg) / DROP_ANGLE_STEP_DEG - 1e-12))
     path = [90.0 + (theta_deg - 90.0) * i / n for i in range(n)] if n else []
     stages = tuple((f"{a:g} deg", (_contact_plane(a, tension),)) for a in path)
-    return replace(s, vertices=verts,
+    body = replace(s.bodies[0], density=density)
+    if gravity:       # the angle at G = 0, then G in steps of at most DROP_BOND_STEP
+        bond = abs(density * gravity) * volume ** (2.0 / 3.0) / tension
+        m = max(1, int(np.ceil(bond / DROP_BOND_STEP - 1e-12)))
+        here = (_contact_plane(theta_deg, tension),)
+        stages = tuple((f"{lab}, G = 0", dict(constraints=tuple(c), gravity=0.0))
+                       for lab, c in stages) + tuple(
+            (f"{theta_deg:g} deg, G = {gravity * j / m:.6g}",
+             dict(constraints=here, gravity=gravity * j / m)) for j in range(m))
+    extra = dict(gravity=gravity, density=density) if gravity else {}
+    top = np.flatnonzero(s.vertices[:, 2] == s.vertices[:, 2].max())
+    centre = s.vertices[top, :2].mean(axis=0)           # the top face's centre: the apex
+    apex = int(top[np.argmin(np.linalg.norm(s.vertices[top, :2] - centre, axis=1))])
+    return replace(s, vertices=verts, gravity=gravity, bodies=(body,),
+                   landmarks=dict(apex=apex),
                    metadata=dict(kind="sessile_drop", model="surface", volume=volume,
                                  theta_young=theta_young, tension=tension,
-                                 refinements=int(refinements), continuation=stages),
-                   parameters=dict(volume=volume, theta_young=theta_young, tension=tension))
+                                 refinements=int(refinements), continuation=stages, **extra),
+                   parameters=dict(volume=volume, theta_young=theta_young, tension=tension,
+                                   **extra))
 
 
 def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: float = np.pi / 2,
@@ -315,7 +332,8 @@ def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: flo
     """
     if model == "surface":
         return _surface_drop(volume, theta_young, tension,
-                             3 if resolution is None else resolution, gravity, element)
+                             3 if resolution is None else resolution, gravity, density,
+                             element)
     check_model(model)
     if resolution is None or element_for(model, element).n_dofs:
         return with_builder_element(

@@ -184,6 +184,11 @@ def _finite_pressures(solution):
                              f"(a solve that diverged?)")
 
 
+def _on_surface(cls, values: dict):
+    """``cls`` with ``values`` and None for every other field (a surface's unmeasured ones)."""
+    return cls(**{f: values.get(f) for f in cls.__dataclass_fields__})
+
+
 def _landmark(scene, name, kind):
     try:
         return int(scene.landmarks[name])
@@ -232,6 +237,9 @@ def measure_sessile(solution) -> SessileMeasures:
     pressures."""
     scene = solution.scene
     _finite_pressures(solution)
+    if getattr(scene, "model", None) == "surface":     # lisfem.exact.surface_measure
+        from lisfem.exact import surface_measure
+        return SessileMeasures(**surface_measure.surface_sessile(solution))
     apex, contact = _landmark(scene, "apex", SESSILE), _landmark(scene, "contact", SESSILE)
     V = np.asarray(scene.vertices)
     path = profile_path(scene, contact)
@@ -300,6 +308,9 @@ def measure_pendant(solution) -> PendantMeasures:
     ``scene``. Raises ValueError without the landmarks ``apex`` and ``contact``."""
     scene = solution.scene
     _finite_pressures(solution)
+    if getattr(scene, "model", None) == "surface":     # lisfem.exact.surface_measure
+        from lisfem.exact import surface_measure
+        return _on_surface(PendantMeasures, surface_measure.surface_common(solution))
     contact = _landmark(scene, "contact", PENDANT)
     P, _path = pendant_points(scene)
     V = np.asarray(scene.vertices)
@@ -351,6 +362,9 @@ def measure_bubble(solution) -> BubbleMeasures:
     ``scene``."""
     scene = solution.scene
     _finite_pressures(solution)
+    if getattr(scene, "model", None) == "surface":     # lisfem.exact.surface_measure
+        from lisfem.exact import surface_measure
+        return _on_surface(BubbleMeasures, surface_measure.surface_common(solution))
     P = bubble_points(scene)
     if scene.model == "axisymmetric":       # the meridian and its mirror image: a whole circle
         P = np.concatenate([P, P[1:-1] * np.array([-1.0, 1.0])])
@@ -394,6 +408,9 @@ def measure_bridge(solution) -> BridgeMeasures:
     """Measure a liquid bridge (:func:`lisfem.exact.catalogue.liquid_bridge`)."""
     scene = solution.scene
     _finite_pressures(solution)
+    if getattr(scene, "model", None) == "surface":     # lisfem.exact.surface_measure
+        from lisfem.exact import surface_measure
+        return _on_surface(BridgeMeasures, surface_measure.surface_common(solution))
     P = bridge_points(scene)
     j = neck_window(P)
     neck = (float(min(P[0, 0], P[-1, 0])) if j is None

@@ -84,6 +84,21 @@ def _level(prob, out, seconds, check_stability):
     return out, record, min_eig, msgs
 
 
+def stage_surface(surface, spec):
+    """The surface of one continuation stage: ``spec`` is a sequence of constraints (they
+    replace ``surface.constraints``) or a mapping of :class:`~lisfem.model.surface.Surface`
+    fields to replace (e.g. ``{"constraints": (...), "gravity": 0.25}``: a drop's angle and
+    gravity). Raises ValueError naming a field the surface does not have."""
+    if isinstance(spec, Mapping):
+        unknown = sorted(set(spec) - set(surface.__dataclass_fields__))
+        if unknown:
+            raise ValueError(f"a continuation stage names {', '.join(map(repr, unknown))}, "
+                             f"which {'is' if len(unknown) == 1 else 'are'} not a field of "
+                             "Surface")
+        return replace(surface, **dict(spec))
+    return replace(surface, constraints=tuple(spec))
+
+
 def _raise_if(throw, sol):
     if throw and not sol.success:
         raise SolveError(f"{sol.message} (level {len(sol.levels)}, {sol.scene.n_facets} facets, "
@@ -170,9 +185,10 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
         refined mesh of the one before).
     pressures, throw, tangential_shift, mu0, tol, vol_rtol, max_iter, check_stability
         As in :func:`newton`.
-    continuation : sequence of (label, constraints), optional
+    continuation : sequence of (label, constraints or mapping), optional
         Stages solved on the coarsest mesh before the surface's own problem, each from the
-        previous stage's equilibrium, with ``surface.constraints`` replaced by ``constraints``
+        previous stage's equilibrium, with ``surface.constraints`` replaced by ``constraints``,
+        or the fields a mapping names replaced (:func:`stage_surface`; e.g. ``gravity``)
         (e.g. a drop's contact angle from 90 degrees towards its own, in steps: a coarse start
         far from the answer can end at another stationary point, docs/surface-model.md
         Table 6 item 7); default ``surface.metadata["continuation"]`` (set by
@@ -218,7 +234,7 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
         start, t0 = len(history), time.perf_counter()
         x0, done, pre, stage_failed = current.vertices, [], 0, False
         for label, cons in (stages if lv == 0 else ()):
-            sprob = SurfaceProblem(replace(current, constraints=tuple(cons)))
+            sprob = SurfaceProblem(stage_surface(current, cons))
             sout = tangential.run(sprob, x0, nu, options=opts, history=history, level=lv,
                                   tangential_shift=tangential_shift, mu0=mu0)
             done.append((str(label), sout.nit))
@@ -267,4 +283,4 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
                                       message=message))
 
 
-__all__ = ["newton", "minimize"]
+__all__ = ["newton", "minimize", "stage_surface"]

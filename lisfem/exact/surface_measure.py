@@ -1,0 +1,87 @@
+"""Measures of the catalogue's drops on triangulated surfaces (``model="surface"``), the
+surface counterpart of :mod:`lisfem.exact.measure` (which dispatches here for a
+:class:`~lisfem.model.surface.Surface`).
+
+A sessile drop (``sessile_drop("surface")``, on the plane ``z = 0``, ``z`` up):
+
+- ``apex_height``: the height of the vertex at the landmark ``apex`` (the top face's centre of
+  mound.fe's cube, on the mesh's four-fold symmetry axis, so it stays the top of the drop);
+- ``contact_radius``: the wetted radius ``sqrt(A_wet / pi)``, ``A_wet`` the area of the
+  polygon of the contact edges (the edges on the constraint ``"z = 0"``), by the shoelace
+  formula;
+- ``enclosed_volume`` and ``surface_area``: the body's volume and the facets' total area;
+- ``theta_contact``: None (not measured on a surface: the angle of a facet against the plane
+  converges at first order in ``h`` only, so it would not extrapolate as the others do).
+
+The other kinds on a surface (``free_bubble``, ``pendant_drop``, ``liquid_bridge``) have
+``enclosed_volume`` and ``surface_area`` here; their shape measures are None (not yet).
+
+Every one is a vertex position or a sum over facets/edges of the discrete minimum, so its error
+is O(h^2) like the energy's and the accuracy loop extrapolates it the same way.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def contact_edges(surface, name: str = "z = 0") -> np.ndarray:
+    """Indices of the edges that carry the constraint ``name`` (the contact line)."""
+    names = [c.name for c in surface.constraints]
+    if name not in names:
+        raise ValueError(f"the surface has no constraint {name!r} (constraints: "
+                         f"{', '.join(map(repr, names)) or 'none'}): no contact line to measure")
+    k = names.index(name)
+    return np.array([i for i, cs in enumerate(surface.edge_constraints) if k in cs], dtype=int)
+
+
+def wetted_area(surface, name: str = "z = 0") -> float:
+    """The area enclosed by the contact edges in the plane ``x, y`` (shoelace over the edges,
+    each in its own direction; the absolute value, so either orientation of the loop)."""
+    e = contact_edges(surface, name)
+    if not len(e):
+        raise ValueError(f"no edge carries the constraint {name!r}: no contact line to measure")
+    V = np.asarray(surface.vertices)
+    t, h = V[surface.edges[e, 0]], V[surface.edges[e, 1]]
+    return abs(0.5 * float(np.sum(t[:, 0] * h[:, 1] - h[:, 0] * t[:, 1])))
+
+
+def interface_area(surface) -> float:
+    """The total area of the facets that carry a tension (a lid of tension 0, the bridge's, is
+    not interface)."""
+    t = np.broadcast_to(np.asarray(surface.facet_tension, dtype=float), (surface.n_facets,))
+    return float(np.sum(surface.facet_areas()[t != 0.0]))
+
+
+def enclosed_volume(surface) -> float:
+    """The first body's volume (absolute value)."""
+    from lisfem.model.surface_integrals import body_volumes
+    return abs(float(body_volumes(surface)[0]))
+
+
+def surface_common(solution) -> dict:
+    """``enclosed_volume`` and ``surface_area`` of any catalogue surface (the measures the
+    other kinds have on a surface; their shape measures are not measured there yet)."""
+    return dict(enclosed_volume=enclosed_volume(solution.scene),
+                surface_area=interface_area(solution.scene))
+
+
+def surface_sessile(solution) -> dict:
+    """The sessile drop's measures on a surface (module docstring): ``apex_height``,
+    ``contact_radius``, ``theta_contact`` (None), ``enclosed_volume``, ``surface_area``.
+    ``solution``: anything with ``scene`` (a Surface with the landmark ``apex``). Raises
+    ValueError without the landmark or the contact constraint."""
+    s = solution.scene
+    if "apex" not in s.landmarks:
+        raise ValueError("the surface has no landmark 'apex': not a sessile_drop('surface') "
+                         "scene")
+    V = np.asarray(s.vertices)
+    return dict(apex_height=float(V[int(s.landmarks["apex"]), 2]),
+                contact_radius=math.sqrt(wetted_area(s) / math.pi), theta_contact=None,
+                **surface_common(solution))
+
+
+__all__ = ["contact_edges", "wetted_area", "interface_area", "enclosed_volume",
+           "surface_common", "surface_sessile"]
