@@ -208,7 +208,7 @@ def _surface_bubble(volume, tension, refinements, element):
 DROP_ANGLE_STEP_DEG = 15.0
 #: the largest step of the coarse level's continuation in gravity, in Bond number
 #: ``density G volume^(2/3) / tension``
-DROP_BOND_STEP = 0.5
+DROP_BOND_STEP = 1.0
 
 
 def _contact_plane(theta_deg: float, tension: float):
