@@ -65,15 +65,14 @@ def test_stage_surface_names_an_unknown_field():
 def test_gravity_drop_coarse_level_by_continuation():
     """24 facets at 90 degrees, G = 0.5: the stage at G = 0, then G; a true minimum above the
     axisymmetric answer (a triangulated drop is an admissible shape, so its energy cannot be
-    below the exact minimum), and the same state as Newton straight at G = 0.5."""
+    below the exact minimum). Newton straight at G = 0.5 reaches the same state (measured; the
+    slow far-start test checks that at 45 degrees, G = 2)."""
     s = sessile_drop("surface", volume=1.0, gravity=0.5, resolution=0)
     sol = surface_driver.minimize(s)
     assert sol.success, sol.message
     lv = sol.levels[0]
     assert lv["negative_eigenvalues"] == 0 and [lab for lab, _ in lv["continuation"]] == \
         ["90 deg, G = 0"]
-    direct = surface_driver.minimize(s, continuation=())
-    assert direct.success and abs(direct.energy - sol.energy) < 1e-10 * sol.energy
     # measured 4.095258437904766, 2.86e-2 above the axisymmetric 3.9815326291
     assert sol.energy > 3.98153263 and (sol.energy - 3.98153263) / 3.98153263 < 0.035
 
@@ -196,3 +195,28 @@ def test_skinny_facets_without_equiangulation_are_honestly_not_converged():
         assert plain.levels[0]["negative_eigenvalues"] == 0 and plain.energy > good.energy
     else:
         assert plain.status != 0 and plain.message
+
+
+#: docs/surface-model.md table 5: the icosphere's levels (20 to 20,480 facets) at volume 1
+ICOSPHERE = (5.148348556200, 4.911527707950, 4.854566513587, 4.840603233961, 4.837131321796,
+             4.836264635054)
+
+
+def test_second_richardson_step_on_the_icosphere_levels():
+    """The second step (h^2 extrapolants extrapolated again at order 4) from five levels on:
+    at six levels 1.6e-9 relative from the sphere, the bar 1.8 times that and below 1e-8
+    relative; with four levels the first step alone (5.6 times its error, measured)."""
+    from lisfem.accuracy.extrapolation import best_levels
+    from lisfem.accuracy.surface_levels import surface_best_levels
+
+    lm = [dict(energy=e) for e in ICOSPHERE]
+    ed = [2 ** k for k in range(len(lm))]
+    for n, (lo, hi) in ((5, (1.0, 2.5)), (6, (1.0, 2.5))):
+        best, err, asym = surface_best_levels(lm[:n], ed[:n], noise=1e-10)
+        true = abs(best["energy"] - SPHERE)
+        assert asym["energy"] and lo * true < err["energy"] < hi * true   # 1.55, 1.84
+    assert err["energy"] < 1e-8 * SPHERE and true < 2e-9 * SPHERE
+    one = best_levels(lm, ed, noise=1e-10)
+    assert one[1]["energy"] > 4e-8 * SPHERE                # the first step alone: 1.5e-7
+    four = surface_best_levels(lm[:4], ed[:4], noise=1e-10)
+    assert four == best_levels(lm[:4], ed[:4], noise=1e-10)

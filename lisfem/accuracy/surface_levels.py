@@ -33,6 +33,43 @@ from lisfem.accuracy.noise import measured_values, noise_floor
 MIN_REFINEMENTS = 2
 
 
+#: levels from which the second Richardson step (:func:`surface_best_levels`) is tried: the
+#: ``h^2`` extrapolants of the last four levels, so that their own order of convergence is
+#: observed (not assumed) before they are extrapolated again
+SECOND_STEP_LEVELS = 5
+
+
+def surface_best_levels(level_measures, edges, *, order=2.0, noise=1e-10) -> tuple:
+    """``(best, error, asymptotic)`` as :func:`lisfem.accuracy.extrapolation.best_levels`, with
+    a second Richardson step where it is proven: from :data:`SECOND_STEP_LEVELS` levels on,
+    the ``h^p`` extrapolants ``R_k = v_k + (v_k - v_{k-1}) / (2^p - 1)`` of each quantity are
+    themselves estimated at order ``p + 2`` (:func:`~lisfem.accuracy.extrapolation.
+    best_estimate` on the last four of them: their observed order must agree with ``p + 2``
+    within 25% and their own extrapolants must converge), and that estimate replaces the
+    first one when its error is smaller. Flat facets have ``E(h) = E* + a h^2 + b h^4 + ...``
+    (docs/surface-model.md table 5: the two steps gain four to five digits over one)."""
+    from lisfem.accuracy.extrapolation import best_estimate, relative_noise
+
+    best, err, asym = best_levels(level_measures, edges, order=order, noise=noise)
+    lm = list(level_measures)
+    if order is None or len(lm) < SECOND_STEP_LEVELS:
+        return best, err, asym
+    ed = [float(e) for e in edges]
+    for name in list(best):
+        if not asym.get(name):
+            continue
+        vals = [m.get(name) for m in lm]
+        if any(v is None or not math.isfinite(v) for v in vals):
+            continue
+        R = [vals[k] + (vals[k] - vals[k - 1]) / ((ed[k] / ed[k - 1]) ** order - 1)
+             for k in range(1, len(vals))][-4:]
+        rr = [ed[k] / ed[k - 1] for k in range(2, len(vals))][-3:]
+        b2, e2, a2 = best_estimate(R, rr, order + 2.0, noise=relative_noise(noise, name))
+        if a2 and e2 < err[name]:
+            best[name], err[name] = b2, e2
+    return best, err, asym
+
+
 def surface_reported_names(measures: Mapping) -> tuple:
     """The quantities an accuracy target applies to: ``energy`` and every ``pressure_<body>``."""
     return tuple(n for n in measures if n == "energy" or n.startswith("pressure_"))
@@ -117,12 +154,12 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
     history = [dict(facets=s.scene.n_facets, edges=s.scene.n_edges, nit=int(s.nit),
                     seconds=float(s.levels[0]["seconds"]), errors={}) for s in good]
     for k in range(1, len(lm)):
-        history[k]["errors"] = best_levels(lm[:k + 1], ed[:k + 1], order=order,
+        history[k]["errors"] = surface_best_levels(lm[:k + 1], ed[:k + 1], order=order,
                                            noise=noise_floor(tol, resid[max(0, k - 3):k + 1]))[1]
     targets, missed, met, reason = {}, {}, True, None
     quiet = opts.replace(check_stability=False)
     while first.success and accuracy is not None:
-        best, err, _ = best_levels(lm, ed, order=order, noise=noise())
+        best, err, _ = surface_best_levels(lm, ed, order=order, noise=noise())
         targets = _tolerances(accuracy, best)
         missed = {n: (err.get(n, math.inf), t) for n, t in targets.items()
                   if not err.get(n, math.inf) <= t}
@@ -157,7 +194,7 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
         resid.append(float(new.residual))
         history.append(dict(facets=new.scene.n_facets, edges=new.scene.n_edges,
                             nit=int(new.nit), seconds=time.perf_counter() - t1,
-                            errors=best_levels(lm, ed, order=order, noise=noise())[1]))
+                            errors=surface_best_levels(lm, ed, order=order, noise=noise())[1]))
     sol = first
     if len(sols) > len(good):
         extra = sols[len(good):]
@@ -171,7 +208,7 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
             sol = replace(sol, min_reduced_eigenvalue=again.min_reduced_eigenvalue,
                           warnings=again.warnings)
     if first.success and len(lm) >= 2:
-        best, err, asym = best_levels(lm, ed, order=order, noise=noise())
+        best, err, asym = surface_best_levels(lm, ed, order=order, noise=noise())
         est = estimate_levels(lm, ed, levels=max(levels, 2), order=order, noise=noise())
     else:
         best, err, asym, est = {}, {}, {}, {}
