@@ -296,7 +296,11 @@ def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: flo
     the counter-clockwise contact edges is ``-tension cos(theta_young)`` times the wetted area.
     The coarsest level is reached by continuation in the angle from 90 degrees in steps of at
     most 15 degrees (``metadata["continuation"]``, used by :func:`lisfem.minimize`), then
-    ``resolution`` 1->4 refinements (default 3; ``metadata["refinements"]``). No gravity yet.
+    ``resolution`` 1->4 refinements (default 3; ``metadata["refinements"]``). With gravity
+    (``z`` up, energy ``gravity density integral z dV``) the angle's stages run at ``G = 0``,
+    then stages in ``G`` at the drop's angle in Bond steps of at most :data:`DROP_BOND_STEP`;
+    the landmark ``apex`` is the top face's centre (docs/surface-model.md, "A drop on a plane
+    with gravity").
 
     Parameters
     ----------
@@ -328,7 +332,8 @@ def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: flo
     Raises
     ------
     ValueError
-        An unknown model or element, or a value out of range (``"surface"``: also gravity).
+        An unknown model or element, or a value out of range (a non-finite gravity, a
+        non-positive density with gravity).
     """
     if model == "surface":
         return _surface_drop(volume, theta_young, tension,
