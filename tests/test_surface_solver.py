@@ -283,8 +283,11 @@ def test_solve_with_error_on_a_surface_brackets_the_sphere():
 @pytest.mark.slow
 def test_solve_with_error_on_a_surface_meets_a_target():
     """``accuracy=1e-5`` from the crude cube: the loop refines to 6,144 facets (9,216 edges)
-    and stops with the target met; the error bars hold the exact answers (measured true errors
-    3.6e-7 relative, bars 6.2 times those) and the finest level is a true minimum."""
+    and stops with the target met; the error bars hold the exact answers and the finest level
+    is a true minimum. Measured: the second Richardson step (five levels) gives true errors of
+    1.5e-9 relative, bars 31 times those (4.6e-8 relative: the guard against a cancellation
+    between the last extrapolants takes the coarser difference; the first step alone had 3.6e-7
+    and bars 6.2 times that)."""
     est = lisfem.solve_with_error(lisfem.free_bubble("surface", volume=1.0), accuracy=1e-5,
                                   max_edges=10000)
     assert est.success and est.target_met and est.reason is None
@@ -292,7 +295,7 @@ def test_solve_with_error_on_a_surface_meets_a_target():
     for name, exact in (("energy", E_EXACT), ("pressure_bubble", P_EXACT)):
         true = abs(est.best(name) - exact)
         assert true <= est.error(name) <= 1e-5 * abs(exact)
-        assert est.error(name) <= 10 * true
+        assert est.error(name) <= 40 * true
     assert est.solution.scene.n_facets == 6144
     assert est.solution.min_reduced_eigenvalue > 0
     # the cap is honoured: with max_edges below 9,216 it stops at 1,536 facets and says why
@@ -391,3 +394,20 @@ def test_drop_on_a_plane_45_degrees_coarse():
         _check_drop(level_sol, lv["facets"])
     err = [(lv["energy"] - E) / E for lv in sol.levels]
     assert 0.05 < err[0] < 0.07 and 0.010 < err[1] < 0.014
+
+
+@pytest.mark.slow
+def test_solve_with_error_on_a_surface_meets_1e_8():
+    """``accuracy=1e-8`` from the crude cube (docs/surface-model.md, "The 1e-8 target"): six
+    levels, 24 to 24,576 facets, the target met by the second Richardson step. Measured: the
+    energy 4.835975862138 +- 4.8e-9 (the bar the solver's noise floor, ten times the finest
+    residual: 9.9e-10 relative), true error 1.8e-11 relative; the pressure likewise (1.7e-11);
+    the first step alone: bars 1.4e-7 relative, true errors 2.2e-8."""
+    est = lisfem.solve_with_error(lisfem.free_bubble("surface", volume=1.0), accuracy=1e-8,
+                                  max_edges=40000)
+    assert est.success and est.target_met and est.reason is None
+    assert [h["facets"] for h in est.history] == [24, 96, 384, 1536, 6144, 24576]
+    for name, exact in (("energy", E_EXACT), ("pressure_bubble", P_EXACT)):
+        true = abs(est.best(name) - exact)
+        assert true <= est.error(name) <= 1e-8 * abs(exact)
+        assert true < 1e-10 * abs(exact)
