@@ -122,7 +122,9 @@ def test_json_of_the_estimate_has_errors_that_cover_the_sphere(tmp_path, bubble_
     assert d["accuracy"]["level_facets"] == [24, 96, 384]
     assert d["accuracy"]["level_errors"][-1]["energy"] == d["energy_error"]
     assert d["estimates"]["energy"]["finest"] == d["levels"][-1]["energy"]
-    assert set(d["estimates"]) == {"energy", "pressure_bubble"}
+    # the bubble kind's measures on a surface (lisfem.exact.surface_measure): volume and area
+    assert set(d["estimates"]) == {"energy", "pressure_bubble", "enclosed_volume",
+                                   "surface_area"}
     # the finest level's own error bar covers the truth too
     fin = d["estimates"]["energy"]
     assert abs(fin["finest"] - E) <= fin["finest_error"]
