@@ -9,7 +9,8 @@ refined 1->4, which halves the mesh size ``h``; flat facets give ``E(h) = E* + a
 (:func:`lisfem.accuracy.extrapolation.best_levels`, refinement ratio 2 in ``h``, ``order`` 2),
 above the solver's noise floor (:func:`lisfem.accuracy.noise.noise_floor`: the relative ``tol``
 or ten times the levels' final residuals, which also bounds what convergence leaves in each
-level's values). Estimated: the energy and each body's pressure (``pressure_<body>``).
+level's values). Estimated: the energy, each body's pressure (``pressure_<body>``) and the
+float fields of the problem kind's measure (:mod:`lisfem.exact.surface_measure`).
 
 On a free closed mesh a stationary state satisfies ``2A = 3PV`` exactly, so a bubble's
 pressure error equals its energy error: the pressure is not a second, independent accuracy check
@@ -33,6 +34,43 @@ from lisfem.accuracy.options import absolute_tolerances
 MIN_REFINEMENTS = 2
 
 
+#: levels from which the second Richardson step (:func:`surface_best_levels`) is tried: the
+#: ``h^2`` extrapolants of the last four levels, so that their own order of convergence is
+#: observed (not assumed) before they are extrapolated again
+SECOND_STEP_LEVELS = 5
+
+
+def surface_best_levels(level_measures, edges, *, order=2.0, noise=1e-10) -> tuple:
+    """``(best, error, asymptotic)`` as :func:`lisfem.accuracy.extrapolation.best_levels`, with
+    a second Richardson step where it is proven: from :data:`SECOND_STEP_LEVELS` levels on,
+    the ``h^p`` extrapolants ``R_k = v_k + (v_k - v_{k-1}) / (2^p - 1)`` of each quantity are
+    themselves estimated at order ``p + 2`` (:func:`~lisfem.accuracy.extrapolation.
+    best_estimate` on the last four of them: their observed order must agree with ``p + 2``
+    within 25% and their own extrapolants must converge), and that estimate replaces the
+    first one when its error is smaller. Flat facets have ``E(h) = E* + a h^2 + b h^4 + ...``
+    (docs/surface-model.md table 5: the two steps gain four to five digits over one)."""
+    from lisfem.accuracy.extrapolation import best_estimate, relative_noise
+
+    best, err, asym = best_levels(level_measures, edges, order=order, noise=noise)
+    lm = list(level_measures)
+    if order is None or len(lm) < SECOND_STEP_LEVELS:
+        return best, err, asym
+    ed = [float(e) for e in edges]
+    for name in list(best):
+        if not asym.get(name):
+            continue
+        vals = [m.get(name) for m in lm]
+        if any(v is None or not math.isfinite(v) for v in vals):
+            continue
+        R = [vals[k] + (vals[k] - vals[k - 1]) / ((ed[k] / ed[k - 1]) ** order - 1)
+             for k in range(1, len(vals))][-4:]
+        rr = [ed[k] / ed[k - 1] for k in range(2, len(vals))][-3:]
+        b2, e2, a2 = best_estimate(R, rr, order + 2.0, noise=relative_noise(noise, name))
+        if a2 and e2 < err[name]:
+            best[name], err[name] = b2, e2
+    return best, err, asym
+
+
 def surface_reported_names(measures: Mapping) -> tuple:
     """The quantities an accuracy target applies to: ``energy`` and every ``pressure_<body>``."""
     return tuple(n for n in measures if n == "energy" or n.startswith("pressure_"))
@@ -41,7 +79,7 @@ def surface_reported_names(measures: Mapping) -> tuple:
 def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = None,
                              max_seconds: float | None = None, levels: int = 3,
                              order: float | None = 2.0, solver=None,
-                             pressures: Mapping | None = None):
+                             pressures: Mapping | None = None, measure=None):
     """Solve a surface coarse to fine and estimate the energy and pressures with error bars.
 
     The first pass is :func:`lisfem.solver.surface_driver.minimize` with
@@ -69,6 +107,11 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
         The options of every Newton solve.
     pressures : mapping, optional
         Starting pressures of the first level.
+    measure : callable, optional
+        ``solution -> measures`` (the problem kind's, e.g. a sessile drop's apex height and
+        wetted radius, :mod:`lisfem.exact.surface_measure`); every float field it returns is
+        estimated beside the energy and pressures (the accuracy target applies to the energy
+        and pressures only, unless a mapping names a measure).
 
     Returns
     -------
@@ -89,7 +132,7 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
     first = surface_driver.minimize(surface, options=opts, refinements=k0, pressures=pressures)
     good = [s for s in first.level_solutions if s.success] if first.success else []
     sols = list(good)
-    lm = [measured_values(s, None) for s in good]
+    lm = [measured_values(s, measure) for s in good]
     ed = [2 ** k for k in range(len(good))]
     resid = [float(s.residual) for s in good]
     tol = float(opts.tol)
@@ -100,12 +143,12 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
     history = [dict(facets=s.scene.n_facets, edges=s.scene.n_edges, nit=int(s.nit),
                     seconds=float(s.levels[0]["seconds"]), errors={}) for s in good]
     for k in range(1, len(lm)):
-        history[k]["errors"] = best_levels(lm[:k + 1], ed[:k + 1], order=order,
+        history[k]["errors"] = surface_best_levels(lm[:k + 1], ed[:k + 1], order=order,
                                            noise=noise_floor(tol, resid[max(0, k - 3):k + 1]))[1]
     targets, missed, met, reason = {}, {}, True, None
     quiet = opts.replace(check_stability=False)
     while first.success and accuracy is not None:
-        best, err, _ = best_levels(lm, ed, order=order, noise=noise())
+        best, err, _ = surface_best_levels(lm, ed, order=order, noise=noise())
         targets = absolute_tolerances(accuracy, surface_reported_names(best), best)
         missed = {n: (err.get(n, math.inf), t) for n, t in targets.items()
                   if not err.get(n, math.inf) <= t}
@@ -135,12 +178,12 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
                       "previous level is reported")
             break
         sols.append(new)
-        lm.append(measured_values(new, None))
+        lm.append(measured_values(new, measure))
         ed.append(2 * ed[-1])
         resid.append(float(new.residual))
         history.append(dict(facets=new.scene.n_facets, edges=new.scene.n_edges,
                             nit=int(new.nit), seconds=time.perf_counter() - t1,
-                            errors=best_levels(lm, ed, order=order, noise=noise())[1]))
+                            errors=surface_best_levels(lm, ed, order=order, noise=noise())[1]))
     sol = first
     if len(sols) > len(good):
         extra = sols[len(good):]
@@ -154,7 +197,7 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
             sol = replace(sol, min_reduced_eigenvalue=again.min_reduced_eigenvalue,
                           warnings=again.warnings)
     if first.success and len(lm) >= 2:
-        best, err, asym = best_levels(lm, ed, order=order, noise=noise())
+        best, err, asym = surface_best_levels(lm, ed, order=order, noise=noise())
         est = estimate_levels(lm, ed, levels=max(levels, 2), order=order, noise=noise())
     else:
         best, err, asym, est = {}, {}, {}, {}

@@ -206,6 +206,21 @@ def escape_saddles(prob, out, opts, history, level=0, **run_kw):
         f"{k} descent{'s' if k != 1 else ''} from saddles)",))
 
 
+def stage_surface(surface, spec):
+    """The surface of one continuation stage: ``spec`` is a sequence of constraints (they
+    replace ``surface.constraints``) or a mapping of :class:`~lisfem.model.surface.Surface`
+    fields to replace (e.g. ``{"constraints": (...), "gravity": 0.25}``: a drop's angle and
+    gravity). Raises ValueError naming a field the surface does not have."""
+    if isinstance(spec, Mapping):
+        unknown = sorted(set(spec) - set(surface.__dataclass_fields__))
+        if unknown:
+            raise ValueError(f"a continuation stage names {', '.join(map(repr, unknown))}, "
+                             f"which {'is' if len(unknown) == 1 else 'are'} not a field of "
+                             "Surface")
+        return replace(surface, **dict(spec))
+    return replace(surface, constraints=tuple(spec))
+
+
 def _raise_if(throw, sol):
     if throw and not sol.success:
         raise SolveError(f"{sol.message} (level {len(sol.levels)}, {sol.scene.n_facets} facets, "
@@ -295,9 +310,10 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
         refined mesh of the one before).
     pressures, throw, tangential_shift, mu0, tol, vol_rtol, max_iter, check_stability
         As in :func:`newton`.
-    continuation : sequence of (label, constraints), optional
+    continuation : sequence of (label, constraints or mapping), optional
         Stages solved on the coarsest mesh before the surface's own problem, each from the
-        previous stage's equilibrium, with ``surface.constraints`` replaced by ``constraints``
+        previous stage's equilibrium, with ``surface.constraints`` replaced by ``constraints``,
+        or the fields a mapping names replaced (:func:`stage_surface`; e.g. ``gravity``)
         (e.g. a drop's contact angle from 90 degrees towards its own, in steps: a coarse start
         far from the answer can end at another stationary point, docs/surface-model.md
         Table 6 item 7); default ``surface.metadata["continuation"]`` (set by
@@ -343,7 +359,7 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
         start, t0 = len(history), time.perf_counter()
         x0, done, pre, stage_failed = current.vertices, [], 0, False
         for label, cons in (stages if lv == 0 else ()):
-            _, sout = surface_walls.run(replace(current, constraints=tuple(cons)), x0, nu,
+            _, sout = surface_walls.run(stage_surface(current, cons), x0, nu,
                                         options=opts, history=history, level=lv,
                                         tangential_shift=tangential_shift, mu0=mu0)
             done.append((str(label), sout.nit))
@@ -397,4 +413,4 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
                                       message=message))
 
 
-__all__ = ["newton", "minimize", "escape_saddles"]
+__all__ = ["newton", "minimize", "escape_saddles", "stage_surface"]
