@@ -369,16 +369,17 @@ def test_load_fe_and_lisfem_run_refuse_a_soapfilm_file_clearly(tmp_path):
         load_fe(SOAP / "mound.fe")
     assert "load_fe reads string-model files only" in info.value.message
     # lisfem run solves SOAPFILM files (tests/test_soapfilm_run.py); what the surface assembly
-    # cannot do yet (a one-sided constraint: mound.fe's table top as a wall) is refused, naming
-    # the file and the constraint
+    # cannot do yet (a CONTENT integrand on a one-sided constraint, a wall) is refused by the
+    # reader, naming the file, the line and the constraint
     wall = tmp_path / "mound_wall.fe"
     wall.write_text((SOAP / "mound.fe").read_text().replace(
         "constraint 1   /* the table top */",
-        "constraint 2 nonnegative\nformula: x3 + 10\n\nconstraint 1   /* the table top */")
+        "constraint 2 nonnegative\nformula: x3 + 10\ncontent:\nc1: 0\nc2: 0\nc3: x\n\n"
+        "constraint 1   /* the table top */")
         .replace("5   0.0  0.0 1.0\n", "5   0.0  0.0 1.0  constraint 2\n"))
     code, out, err = run_cli(["run", str(wall), "-q"])
-    assert code == 1 and "cannot be solved by lisfem yet" in err and "walls" in err
-    assert "'2'" in err and "mound_wall.fe:" in err and "Traceback" not in err
+    assert code == 1 and "constraint 2: ENERGY or CONTENT integrands on a one-sided" in err
+    assert "mound_wall.fe:11:" in err and "Traceback" not in err
 
 
 def test_lisfem_check_prints_what_was_read_and_the_energy():
