@@ -428,14 +428,23 @@ def pendant_profile_points(model: str = "axisymmetric", *, bond: float, volume: 
     R = float(radius)
     q = -float(bond) / R ** 2
     end = _pendant_at(model, sol.apex_curvature, q, sol.height)
+    x, y = _profile_arc(model, sol.apex_curvature, q, end.s, n, "pendant")
+    return np.column_stack([x, y - sol.height])
+
+
+def _profile_arc(model: str, apex_curvature: float, q: float, length: float, n: int,
+                 what: str):
+    """``(x, y)``: ``n`` points of the profile shot from the apex, equally spaced in arc length
+    over ``[0, length]`` (the ODE and settings of the exact solutions; ``what`` names the
+    profile in the error)."""
     axi = model == "axisymmetric"
-    c0 = (2.0 if axi else 1.0) * sol.apex_curvature
-    s = np.linspace(0.0, end.s, n)
-    out = integrate.solve_ivp(_rhs(axi, c0, q), (0.0, end.s), [0.0] * 6, method="DOP853",
+    c0 = (2.0 if axi else 1.0) * apex_curvature
+    s = np.linspace(0.0, length, n)
+    out = integrate.solve_ivp(_rhs(axi, c0, q), (0.0, length), [0.0] * 6, method="DOP853",
                               rtol=RTOL, atol=1e-14, t_eval=s)
-    if not out.success:        # pragma: no cover - the same integration succeeded above
-        raise RuntimeError(f"the pendant profile's integration failed: {out.message}")
-    return np.column_stack([out.y[0], out.y[1] - sol.height])
+    if not out.success:        # pragma: no cover - the same integration succeeded before
+        raise RuntimeError(f"the {what} profile's integration failed: {out.message}")
+    return out.y[0], out.y[1]
 
 
 def sessile_profile_points(model: str = "axisymmetric", *, volume: float, theta_young: float,
@@ -450,11 +459,5 @@ def sessile_profile_points(model: str = "axisymmetric", *, volume: float, theta_
     sol = sessile_drop_gravity(model, volume=volume, theta_young=theta_young, bond=bond)
     q = float(bond)
     end = _sessile_profile(model, sol.apex_curvature, q, float(theta_young))
-    axi = model == "axisymmetric"
-    c0 = (2.0 if axi else 1.0) * sol.apex_curvature
-    s = np.linspace(0.0, end.s, n)
-    out = integrate.solve_ivp(_rhs(axi, c0, q), (0.0, end.s), [0.0] * 6, method="DOP853",
-                              rtol=RTOL, atol=1e-14, t_eval=s)
-    if not out.success:        # pragma: no cover - the same integration succeeded above
-        raise RuntimeError(f"the sessile profile's integration failed: {out.message}")
-    return np.column_stack([out.y[0], sol.height - out.y[1]])
+    x, y = _profile_arc(model, sol.apex_curvature, q, end.s, n, "sessile")
+    return np.column_stack([x, sol.height - y])
