@@ -140,7 +140,8 @@ import tempfile      # noqa: E402
 
 from hypothesis import HealthCheck, given, settings, strategies as st   # noqa: E402
 
-from lisfem.evolver import FeError, load_fe                                  # noqa: E402
+from lisfem.evolver import FeError                                            # noqa: E402
+from lisfem.evolver.datafile import load_datafile                           # noqa: E402
 
 #: every bundled datafile (the examples and the test files), by name
 SOURCES = {p.name: p.read_text() for p in sorted([*(ROOT / "datafiles").glob("*.fe"),
@@ -200,10 +201,11 @@ RUN_ARGS = (["--resolution", "8"], ["--commands", "g 4"])
 
 def run_outcome(text: str, folder: str, extra) -> tuple:
     """``(reader, code, err)`` of one mutant: ``reader`` "ok" or "FeError" from
-    :func:`lisfem.evolver.load_fe` on the text; ``code``, ``err``: ``lisfem run`` of it written to
+    :func:`lisfem.evolver.datafile.load_datafile` on the text (the reader of either model: a
+    SOAPFILM file such as datafiles/corner_drop.fe is not a string file); ``code``, ``err``: ``lisfem run`` of it written to
     ``folder/mutant.fe`` (the exit code and standard error)."""
     try:
-        load_fe(text)
+        load_datafile(text)
         reader = "ok"
     except FeError as exc:
         assert str(exc).startswith(f"{exc.path}:{exc.line}:"), str(exc)

@@ -18,8 +18,9 @@ from lisfem.exact.tilted_drop import contact_angles, tilted_drop
 from lisfem.model.surface_centroid import SurfaceCentroid, SurfacePotential, moment
 
 EPS = np.finfo(float).eps
-# Newton to a KKT residual of 1e-12 (measured 1.9e-14 .. 2.3e-14 at the end): the identities
-# then hold to 1.1e-14 .. 1.9e-14 relative; the tests allow 300 eps = 6.7e-14.
+# Newton to a KKT residual of 1e-12 (measured 1.9e-14 .. 2.3e-14 at the end in one run,
+# up to 3.5e-12 relative in the pressure shift in one CI run here): the identities hold to the
+# residual reached; the tests allow 5 times that in the forces, 300 eps = 6.7e-14 at least.
 ROUNDOFF = 300 * EPS
 TOL = 1e-12
 G = 1.0
@@ -45,23 +46,37 @@ def test_held_centroid_force_is_the_weight_along_the_slope(level_drop, alpha_deg
     assert sol.success and level.success, (sol.message, level.message)
     V = sol.volumes[name]
     weight = G * V * np.sin(alpha)
-    assert sol.pressures["centroid_x"] == pytest.approx(weight, rel=ROUNDOFF)
+    # the multipliers are least-squares fits to the gradient at the state where Newton stopped
+    # (relative KKT residual below TOL, anywhere below it): each is exact up to that residual
+    # times the size of the forces (the pressures), not up to round-off; the identities are
+    # checked to 5 times that bound (or 300 eps, whichever is larger)
+    res = max(sol.residual, level.residual)
+    force = 5.0 * res * max(abs(sol.pressures[name]), abs(level.pressures[name]), 1.0)
+
+    def close(got, want):
+        return abs(got - want) <= max(ROUNDOFF * abs(want), force)
+
+    assert close(sol.pressures["centroid_x"], weight)
     # the reaction cancels the slope: the level drop's energy and pressure, shifted exactly
+    # (the energies are stationary values: their error is second order in the residual)
     assert sol.energy - level.energy == pytest.approx(weight * c, rel=ROUNDOFF)
-    assert sol.pressures[name] - level.pressures[name] == pytest.approx(
-        G * np.sin(alpha) * c, rel=ROUNDOFF)
+    assert close(sol.pressures[name] - level.pressures[name], G * np.sin(alpha) * c)
     # uphill and downhill contact angles equal each other and the level drop's (radians;
     # measured differences 1.6e-15 .. 6.2e-14; the angles themselves are 86.07 and 86.14 deg
     # for Young's 90 deg: a flat facet's angle is first order in the mesh size)
+    # (measured up to 1.05e-12 between the tilted and the level drop in one CI run here: two
+    # Newton runs stop at different residuals below TOL, and the vertices carry that error
+    # divided by the small reduced eigenvalues; 5e-12 allows about 5 times the worst seen)
     up, lv = contact_angles(sol.scene), contact_angles(level.scene)
-    assert abs(up["uphill"] - up["downhill"]) <= 3e-13
-    assert abs(up["mean"] - lv["mean"]) <= 3e-13 and abs(up["uphill"] - lv["uphill"]) <= 3e-13
+    assert abs(up["uphill"] - up["downhill"]) <= 5e-12
+    assert abs(up["mean"] - lv["mean"]) <= 5e-12 and abs(up["uphill"] - lv["uphill"]) <= 5e-12
     # the force is the derivative of the converged energy in the held centroid (E* is linear
     # in it: the difference is exact up to the energies' round-off, |E| eps / h)
     h = 0.01
     e = [lisfem.newton(replace(scene, terms=(replace(scene.terms[0], target=c + k * h),
                                              scene.terms[1])), tol=TOL).energy for k in (-1, 1)]
-    assert abs((e[1] - e[0]) / (2 * h) - sol.pressures["centroid_x"]) <= 1.5 * abs(e[0]) * EPS / h
+    assert abs((e[1] - e[0]) / (2 * h) - sol.pressures["centroid_x"]) <= \
+        1.5 * abs(e[0]) * EPS / h + force
 
 
 def test_moment_integrands_are_exact():
