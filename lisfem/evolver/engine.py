@@ -73,6 +73,24 @@ def _full_steps(sol, last: int = 2) -> bool:
 
 # --- the engine -----------------------------------------------------------------------------
 
+def state_verdict(sol, changed_by, last_solve) -> str | None:
+    """Why a command script's state is not a converged equilibrium (None if it is), for either
+    model's engine: no solve ran (``sol`` None), the mesh or a target changed after the last
+    solve (``changed_by`` names the operation), or the last solve (``last_solve``, its command)
+    did not converge (its message and residual)."""
+    if sol is None:
+        return ("no solve ran (g, hessian or hessian_seek): the state is the file's start"
+                if changed_by is None else
+                f"no solve ran (g, hessian or hessian_seek) after {changed_by}")
+    if changed_by is not None:
+        return (f"the state changed ({changed_by}) after the last solve"
+                f"{f' ({last_solve})' if last_solve else ''}")
+    if not sol.success:
+        what = f"the last solve ({last_solve})" if last_solve else "the solve"
+        return f"{what} did not converge: {sol.message} (residual {sol.residual:.2e})"
+    return None
+
+
 class Engine:
     """Surface Evolver's commands on a lisfem scene (see the module docstring).
 
@@ -156,18 +174,7 @@ class Engine:
         the last solve did not converge (its message and residual), or the mesh or a target
         changed after it (naming the operation). A command script's final state is judged by
         this, whatever its ``g n`` steps did on the way."""
-        sol = self.solution
-        if sol is None:
-            return ("no solve ran (g, hessian or hessian_seek): the state is the file's start"
-                    if self.changed_by is None else
-                    f"no solve ran (g, hessian or hessian_seek) after {self.changed_by}")
-        if self.changed_by is not None:
-            return (f"the state changed ({self.changed_by}) after the last solve"
-                    f"{f' ({self.last_solve})' if self.last_solve else ''}")
-        if not sol.success:
-            what = f"the last solve ({self.last_solve})" if self.last_solve else "the solve"
-            return f"{what} did not converge: {sol.message} (residual {sol.residual:.2e})"
-        return None
+        return state_verdict(self.solution, self.changed_by, self.last_solve)
 
     # -- protocol -------------------------------------------------------------------------
     def iterate(self, n: int = 1, what: str | None = None):

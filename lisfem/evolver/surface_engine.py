@@ -254,18 +254,10 @@ class SurfaceEngine:
 
     # -- the exit rule ------------------------------------------------------------------------
     def not_equilibrium(self):
-        """Why the current state is not a converged equilibrium (None if it is)."""
-        sol = self.solution
-        if sol is None:
-            return ("no solve ran (g, hessian or hessian_seek): the state is the file's start"
-                    if self.changed_by is None else
-                    f"no solve ran (g, hessian or hessian_seek) after {self.changed_by}")
-        if self.changed_by is not None:
-            return f"the state changed ({self.changed_by}) after the last solve ({self.last_solve})"
-        if not sol.success:
-            return (f"the last solve ({self.last_solve}) did not converge: {sol.message} "
-                    f"(residual {sol.residual:.2e})")
-        return None
+        """Why the current state is not a converged equilibrium (None if it is): the string
+        model's rule and words (:func:`lisfem.evolver.engine.state_verdict`)."""
+        from lisfem.evolver.engine import state_verdict
+        return state_verdict(self.solution, self.changed_by, self.last_solve)
 
     def judge_final_state(self):
         """:meth:`not_equilibrium`, kept in ``verdict``; the solution is marked not converged
