@@ -89,6 +89,22 @@ def centroid_row(i):
 _ORDER = 4        # Gauss-Legendre nodes per straight edge: exact for the cubics above
 
 
+def _check_centroid_body(scene, what: str, axis: str, body: str) -> None:
+    """Raise ValueError (``what`` names the term) unless ``axis`` is one of the scene model's
+    and ``body`` one of its bodies with no content point terms (their first moment is not
+    implemented)."""
+    axes = AXES.get(scene.model, ())
+    if axis not in axes:
+        raise ValueError(f"{what}: axis {axis!r} is not one of the {scene.model} model's "
+                         f"{list(axes)}")
+    names = [b.name for b in scene.bodies]
+    if body not in names:
+        raise ValueError(f"{what} refers to unknown body {body!r}; the scene's are {names}")
+    if any(p.body == body for p in scene.point_terms):
+        raise ValueError(f"{what}: body {body!r} has content point terms, whose first moment "
+                         "is not implemented")
+
+
 @dataclass(frozen=True, eq=False)
 class Centroid(Term):
     """Hold body ``body``'s centroid coordinate along ``axis`` at ``target`` (a length).
@@ -142,17 +158,7 @@ class Centroid(Term):
                                                                         other.target, t))
 
     def check(self, scene) -> None:
-        axes = AXES.get(scene.model, ())
-        if self.axis not in axes:
-            raise ValueError(f"centroid {self.name!r}: axis {self.axis!r} is not one of the "
-                             f"{scene.model} model's {list(axes)}")
-        names = [b.name for b in scene.bodies]
-        if self.body not in names:
-            raise ValueError(f"centroid {self.name!r} refers to unknown body {self.body!r}; "
-                             f"the scene's are {names}")
-        if any(p.body == self.body for p in scene.point_terms):
-            raise ValueError(f"centroid {self.name!r}: body {self.body!r} has content point "
-                             "terms, whose first moment is not implemented")
+        _check_centroid_body(scene, f"centroid {self.name!r}", self.axis, self.body)
 
     # -- the row -------------------------------------------------------------------------------
     def integrands(self, scene) -> tuple:
@@ -253,19 +259,8 @@ class CentroidDistance(Term):
         return Centroid(self.name, self.bodies[k], self.axis, 0.0)
 
     def check(self, scene) -> None:
-        for k in range(2):
-            one = self._one(k)
-            axes = AXES.get(scene.model, ())
-            if self.axis not in axes:
-                raise ValueError(f"centroid distance {self.name!r}: axis {self.axis!r} is not "
-                                 f"one of the {scene.model} model's {list(axes)}")
-            names = [b.name for b in scene.bodies]
-            if one.body not in names:
-                raise ValueError(f"centroid distance {self.name!r} refers to unknown body "
-                                 f"{one.body!r}; the scene's are {names}")
-            if any(p.body == one.body for p in scene.point_terms):
-                raise ValueError(f"centroid distance {self.name!r}: body {one.body!r} has "
-                                 "content point terms, whose first moment is not implemented")
+        for body in self.bodies:
+            _check_centroid_body(scene, f"centroid distance {self.name!r}", self.axis, body)
 
     def ratio_pieces(self, scene) -> tuple:
         """``([(EdgeIntegral, weights (E,)) for M_a, V_a, M_b, V_b], distance_row)`` for
