@@ -386,13 +386,23 @@ def function_identity(fn, _depth: int = 0):
             values.append(cell.cell_contents)
         except ValueError:          # an empty cell
             return None, False
+    subs, subs_inside = _identities(values, _depth + 1)
+    if subs is None:
+        return None, False
+    return tuple(parts + subs), inside and subs_inside
+
+
+def _identities(values, depth: int):
+    """``(identities, all in package)`` of each of ``values`` (:func:`_value_identity`), or
+    ``(None, False)`` as soon as one has none."""
+    out, inside = [], True
     for v in values:
-        sub, sub_inside = _value_identity(v, _depth + 1)
+        sub, sub_inside = _value_identity(v, depth)
         if sub is None:
             return None, False
-        parts.append(sub)
+        out.append(sub)
         inside = inside and sub_inside
-    return tuple(parts), inside
+    return out, inside
 
 
 def _value_identity(v, depth: int):
@@ -409,25 +419,18 @@ def _value_identity(v, depth: int):
         return (type(v).__name__, repr(v)), True
     if isinstance(v, (tuple, list)) or isinstance(v, dict):
         items = sorted(v.items(), key=lambda kv: repr(kv[0])) if isinstance(v, dict) else v
-        out, inside = [type(v).__name__], True
-        for item in items:
-            sub, sub_inside = _value_identity(item, depth + 1)
-            if sub is None:
-                return None, False
-            out.append(sub)
-            inside = inside and sub_inside
-        return tuple(out), inside
+        subs, inside = _identities(items, depth + 1)
+        if subs is None:
+            return None, False
+        return tuple([type(v).__name__, *subs]), inside
     cls = type(v)
     if dataclasses.is_dataclass(v) and cls.__dataclass_params__.frozen:
-        out = [cls.__module__, cls.__qualname__]
-        inside = _in_package(cls.__module__)
-        for f in dataclasses.fields(v):
-            sub, sub_inside = _value_identity(getattr(v, f.name), depth + 1)
-            if sub is None:
-                return None, False
-            out.append((f.name, sub))
-            inside = inside and sub_inside
-        return tuple(out), inside
+        names = [f.name for f in dataclasses.fields(v)]
+        subs, inside = _identities([getattr(v, n) for n in names], depth + 1)
+        if subs is None:
+            return None, False
+        return (cls.__module__, cls.__qualname__, *zip(names, subs)), \
+            _in_package(cls.__module__) and inside
     return function_identity(v, depth)
 
 
