@@ -186,24 +186,28 @@ class BorderedKKT:
             y, w = x[:nm], x[nm:]
             return np.r_[self._Ms @ y + self.Js.T @ w, self.Js @ y] - r
 
-        def residual(x):
-            # relative to |K| |x| + |r|, the size a backward-stable solve's residual has:
-            # an ill-conditioned but well-posed system (a fine mesh's small eigenvalues) is
-            # solved to that, while an elimination through a nearly singular M misses it by
-            # the digits cond(M) costs
+        def residual(x, mis):
+            # |mis| = |K x - r| relative to |K| |x| + |r|, the size a backward-stable solve's
+            # residual has: an ill-conditioned but well-posed system (a fine mesh's small
+            # eigenvalues) is solved to that, while an elimination through a nearly singular M
+            # misses it by the digits cond(M) costs
             scale = max(self._norm * float(np.max(np.abs(x))) + float(np.max(np.abs(r))),
                         1e-300)
-            return float(np.max(np.abs(misfit(x)))) / scale
+            return float(np.max(np.abs(mis))) / scale
 
-        res = residual(z)
+        mis = misfit(z)
+        res = residual(z, mis)
         for _ in range(2):                   # iterative refinement with the same factors
             if res <= 1e-12:
                 return z
-            z_new = z - self._eliminate(misfit(z))
-            res_new = residual(z_new) if np.all(np.isfinite(z_new)) else np.inf
+            z_new = z - self._eliminate(mis)
+            if not np.all(np.isfinite(z_new)):
+                break
+            mis_new = misfit(z_new)
+            res_new = residual(z_new, mis_new)
             if not res_new < res:
                 break
-            z, res = z_new, res_new
+            z, mis, res = z_new, mis_new, res_new
         if res <= 1e-12:
             return z
         if self._full_lu is None:
@@ -217,4 +221,4 @@ class BorderedKKT:
         z2 = self._full_lu.solve(r)
         if not np.all(np.isfinite(z2)):
             return z
-        return z2 if residual(z2) < res else z
+        return z2 if residual(z2, misfit(z2)) < res else z
