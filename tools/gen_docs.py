@@ -297,6 +297,13 @@ PROFILE_FIT = ["fit", "datafiles/pendant_drop.fe",
 def block_profile_fit() -> str:
     """What ``lisfem fit`` prints for the pendant drop's synthetic noisy profile (bond 1,
     volume 1, sigma 0.001): the command and its report."""
+    return _cli_block(PROFILE_FIT, (2,))
+
+
+def _cli_block(args, breaks) -> str:
+    """A console block of ``lisfem ARGS`` run in the repository's root (standard error
+    dropped; a non-zero exit raises): the command, broken into continued lines before the
+    argument indices ``breaks``, and what it printed."""
     import contextlib
     import os
 
@@ -306,12 +313,13 @@ def block_profile_fit() -> str:
         os.chdir(ROOT)
         out = io.StringIO()
         with contextlib.redirect_stderr(io.StringIO()):
-            code = main(PROFILE_FIT, out=out)
+            code = main(args, out=out)
     finally:
         os.chdir(cwd)
     if code != 0:
-        raise RuntimeError(f"lisfem {' '.join(PROFILE_FIT)} exited with {code}")
-    cmd = "$ lisfem " + " ".join(PROFILE_FIT[:2]) + " \\\n      " + " ".join(PROFILE_FIT[2:])
+        raise RuntimeError(f"lisfem {' '.join(args)} exited with {code}")
+    cuts = (0, *breaks, len(args))
+    cmd = "$ lisfem " + " \\\n      ".join(" ".join(args[a:b]) for a, b in zip(cuts, cuts[1:]))
     return "```console\n" + cmd + "\n" + out.getvalue() + "```\n"
 
 
@@ -325,24 +333,7 @@ PROFILE_FIT_PIXELS = ["fit", "datafiles/pendant_drop.fe",
 def block_profile_fit_pixels() -> str:
     """What ``lisfem fit --frame`` prints for the pendant drop's synthetic profile in an
     image's pixels (150 px per ring radius, sigma 0.15 px): the command and its report."""
-    import contextlib
-    import os
-
-    from lisfem.cli import main
-    cwd = os.getcwd()
-    try:
-        os.chdir(ROOT)
-        out = io.StringIO()
-        with contextlib.redirect_stderr(io.StringIO()):
-            code = main(PROFILE_FIT_PIXELS, out=out)
-    finally:
-        os.chdir(cwd)
-    if code != 0:
-        raise RuntimeError(f"lisfem {' '.join(PROFILE_FIT_PIXELS)} exited with {code}")
-    a = PROFILE_FIT_PIXELS
-    cmd = ("$ lisfem " + " ".join(a[:2]) + " \\\n      " + " ".join(a[2:6]) + " \\\n      "
-           + " ".join(a[6:]))
-    return "```console\n" + cmd + "\n" + out.getvalue() + "```\n"
+    return _cli_block(PROFILE_FIT_PIXELS, (2, 6))
 
 
 def block_curved_axi() -> str:
