@@ -13,6 +13,17 @@ from lisfem.runtime.kernels import Kernel, jax, jnp
 from lisfem.assembly.problem import Problem
 
 
+
+def _last_json(script, *args, env, path=()):
+    """Run ``script`` in a fresh Python with ``env``, assert it exits 0, and return the JSON
+    object its last stdout line holds (the runners below print one)."""
+    import json
+    from helpers import run_python
+
+    p = run_python(str(script), *args, env=env, path=path)
+    assert p.returncode == 0, p.stderr
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
 def _f(q):
     return jnp.sin(q[:, 0]) * q[:, 1], jnp.sqrt(q[:, 0] ** 2 + q[:, 1] ** 2)
 
@@ -113,7 +124,7 @@ def test_edit_anywhere_in_the_package_recompiles_the_kernels(tmp_path):
     compiles again and reports the new energy, not the one of the cached kernel."""
     import json
     import shutil
-    from helpers import ROOT, run_python
+    from helpers import ROOT
 
     shutil.copytree(ROOT / "lisfem", tmp_path / "lisfem",
                     ignore=shutil.ignore_patterns("__pycache__"))
@@ -124,10 +135,8 @@ def test_edit_anywhere_in_the_package_recompiles_the_kernels(tmp_path):
                LISFEM_KERNEL_CACHE_DIR=str(tmp_path / "kernels"))   # not the caller's folder
 
     def run():
-        p = run_python(str(runner), "run", "datafiles/sessile_drop_2d.fe", "-q",
-                       "--json", str(out), env=env, path=(tmp_path,))
-        assert p.returncode == 0, p.stderr
-        info = json.loads(p.stdout.strip().splitlines()[-1])
+        info = _last_json(runner, "run", "datafiles/sessile_drop_2d.fe", "-q", "--json",
+                          str(out), env=env, path=(tmp_path,))
         assert info["code"] == 0 and info["package"].startswith(str(tmp_path)), info
         return info, json.loads(out.read_text())["energy"]
 
@@ -253,9 +262,7 @@ def test_cached_kernels_give_the_freshly_compiled_numbers_bit_for_bit(tmp_path):
     compiled), a third compiles with the disk cache off; energy, x, pressures and volumes of a
     datafile scene (formula kernels) and a builder scene are identical bit for bit, the
     answers are the exact ones, and JAX's cache setting is left as the caller had it."""
-    import json
     import math
-    from helpers import run_python
 
     script = tmp_path / "solve.py"
     script.write_text(_SOLVER)
@@ -263,9 +270,7 @@ def test_cached_kernels_give_the_freshly_compiled_numbers_bit_for_bit(tmp_path):
 
     def run(**env):
         base = dict(LISFEM_KERNEL_CACHE_DIR=str(folder), LISFEM_KERNEL_CACHE="1")
-        p = run_python(str(script), env={**base, **env})
-        assert p.returncode == 0, p.stderr
-        return json.loads(p.stdout.strip().splitlines()[-1])
+        return _last_json(script, env={**base, **env})
 
     first = run()
     assert first["compiled"] > 0 and first["loaded"] == 0
@@ -354,10 +359,9 @@ def test_edited_builder_function_never_runs_a_stale_kernel(tmp_path):
     point term's too (none compiled); after ``coordinate_x`` is edited to ``1.001 * x`` the next
     process compiles again and gets the edited physics (the exact energy at Young's angle
     acos(1.001 cos 1)), the same bits as a process with the disk cache off."""
-    import json
     import math
     import shutil
-    from helpers import ROOT, run_python
+    from helpers import ROOT
 
     shutil.copytree(ROOT / "lisfem", tmp_path / "lisfem",
                     ignore=shutil.ignore_patterns("__pycache__"))
@@ -366,9 +370,7 @@ def test_edited_builder_function_never_runs_a_stale_kernel(tmp_path):
     env = dict(LISFEM_KERNEL_CACHE="1", LISFEM_KERNEL_CACHE_DIR=str(tmp_path / "kernels"))
 
     def run(**extra):
-        p = run_python(str(runner), env={**env, **extra}, path=(tmp_path,))
-        assert p.returncode == 0, p.stderr
-        info = json.loads(p.stdout.strip().splitlines()[-1])
+        info = _last_json(runner, env={**env, **extra}, path=(tmp_path,))
         assert info["success"] and info["package"].startswith(str(tmp_path)), info
         return info
 
@@ -427,8 +429,6 @@ def test_sensitivities_in_a_second_process_compile_nothing_and_match_fresh_bits(
     NumPy, lisfem.lis.measure_jacobian) and stores it; the second loads it and XLA compiles nothing at all in the call (JAX's own
     compile events, counted); a third with the disk cache off compiles them again; all three
     give the same derivatives bit for bit."""
-    import json
-    from helpers import run_python
 
     script = tmp_path / "sens.py"
     script.write_text(_SENSITIVITIES)
@@ -436,9 +436,7 @@ def test_sensitivities_in_a_second_process_compile_nothing_and_match_fresh_bits(
 
     def run(**env):
         base = dict(LISFEM_KERNEL_CACHE_DIR=str(folder), LISFEM_KERNEL_CACHE="1")
-        p = run_python(str(script), env={**base, **env})
-        assert p.returncode == 0, p.stderr
-        return json.loads(p.stdout.strip().splitlines()[-1])
+        return _last_json(script, env={**base, **env})
 
     first = run()
     assert first["compiled"] >= 1 and first["backend_compiles"] >= first["compiled"]
