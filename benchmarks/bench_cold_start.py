@@ -61,6 +61,21 @@ sys.stdout.flush()
 os._exit(0)   # the same exit as the command line's (no interpreter teardown in the timing)
 """
 
+# the fit's and the sweeps' fixed parameters (all but the two they vary)
+_FIXED = """
+fixed = dict(model=model, theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_og_cb=d(15),
+             droplet_volume=1.0)"""
+
+
+def _sweep_call(jobs: int) -> str:
+    """The sweep snippet's call(): a 2 x 2 grid (jobs > 1 runs its lines in worker processes)."""
+    return f"""
+def call():
+    lisfem.sweep(lisfem.lis_droplet, {{"oil_volume": [2e-3, 3e-3],
+                                      "theta_ow_cb": [d(15), d(20)]}}, fixed=fixed, jobs={jobs})
+"""
+
+
 SNIPPETS = {
     "minimize": f"""
 scene = lisfem.lis_droplet(model, {LIS})
@@ -77,28 +92,14 @@ sol = lisfem.minimize(lisfem.lis_droplet(model, {LIS}))
 def call():
     lisfem.sensitivities(sol, wrt=["oil_volume", "theta_ow_cb"])
 """,
-    "fit": """
+    "fit": _FIXED + """
 data = json.loads(os.environ["BENCH_FIT_DATA"])
-fixed = dict(model=model, theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_og_cb=d(15),
-             droplet_volume=1.0)
 def call():
     lisfem.fit(lisfem.lis_droplet, {k: tuple(v) for k, v in data.items()},
                dict(oil_volume=3e-3, theta_ow_cb=d(20)), fixed)
 """,
-    "sweep, jobs 1": """
-fixed = dict(model=model, theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_og_cb=d(15),
-             droplet_volume=1.0)
-def call():   # a grid (2 x 2 points: jobs > 1 runs its lines in worker processes)
-    lisfem.sweep(lisfem.lis_droplet, {"oil_volume": [2e-3, 3e-3],
-                                      "theta_ow_cb": [d(15), d(20)]}, fixed=fixed, jobs=1)
-""",
-    "sweep, jobs 2": """
-fixed = dict(model=model, theta_o=d(40), theta_w=d(160), theta_g=d(160), theta_og_cb=d(15),
-             droplet_volume=1.0)
-def call():   # a grid (2 x 2 points: jobs > 1 runs its lines in worker processes)
-    lisfem.sweep(lisfem.lis_droplet, {"oil_volume": [2e-3, 3e-3],
-                                      "theta_ow_cb": [d(15), d(20)]}, fixed=fixed, jobs=2)
-""",
+    "sweep, jobs 1": _FIXED + _sweep_call(1),
+    "sweep, jobs 2": _FIXED + _sweep_call(2),
     "lisfem run": """
 from lisfem.cli import main
 def call():
