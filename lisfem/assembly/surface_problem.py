@@ -159,6 +159,29 @@ def edge_energy_kernel(field, points: int = EDGE_POINTS) -> Kernel:
 
 
 @lru_cache(maxsize=None)
+def _distance_functions():
+    """``phi``, its gradient and Hessian (compiled) for
+    :func:`lisfem.model.surface_centroid.distance_row`."""
+    from lisfem.model.surface_centroid import distance_row
+
+    def phi(i):
+        return distance_row(i, xp=jnp)
+
+    return jax.jit(lambda i: (phi(i), jax.grad(phi)(i), jax.hessian(phi)(i)))
+
+
+def _distance_derivatives(integrals):
+    """``(phi, dphi (8,), d2phi (8, 8))`` of a centroid distance at its eight integrals; a
+    distance 0 (where ``phi`` is not differentiable) is refused."""
+    d, g, h = (np.asarray(a, dtype=float) for a in _distance_functions()(
+        jnp.asarray(integrals, dtype=jnp.float64)))
+    if not float(d) > 0:
+        raise ValueError("surface centroid distance: the two centroids coincide (distance "
+                         f"{float(d)!r}); the row is not differentiable there")
+    return float(d), g, h
+
+
+@lru_cache(maxsize=None)
 def moment_kernel(axis: int) -> Kernel:
     """Per facet ``(M, dM/dq, d2M/dq2, V, dV/dq, d2V/dq2)``: the first moment along ``axis``
     (:func:`lisfem.model.surface_centroid.moment`) and the default-field content, with sign +1
@@ -429,6 +452,9 @@ class SurfaceProblem:
         self.n_body_rows = len(self.constrained)
         names = list(self.all_body_names)
         for t in getattr(surface, "terms", ()):
+            if hasattr(t, "bodies"):              # SurfaceCentroidDistance: one row, two bodies
+                self._centroids.append(self._distance_record(t, names))
+                continue
             j = names.index(t.body)
             w = self.incidence[: self.nf, j]
             fs = np.flatnonzero(w != 0)
@@ -438,14 +464,16 @@ class SurfaceProblem:
             self.body_names = self.body_names + tuple(t.name for t, *_ in self._centroids)
             self.targets = np.r_[self.targets, [t.target for t, *_ in self._centroids]]
 
-    def _moments(self, coords, rec, derivatives):
-        """``(M, V)`` of a term's body, with their gradients ``(n,)`` and Hessian triplets."""
+    def _moments(self, coords, rec, derivatives, axis=None):
+        """``(M, V)`` of a term's body (``M`` along ``axis``, default the term's), with their
+        gradients ``(n,)`` and Hessian triplets."""
         t, fs, w, fd = rec
         q = self._q(coords)[fs]
         k = len(fs)
         pad = kernel_size(k)
         qq = np.concatenate([q, np.broadcast_to(_DUMMY.ravel(), (pad - k, 9))])
-        m, gm, hm, v, gv, hv = (np.asarray(a)[:k] for a in moment_kernel(t.index)(qq))
+        axis = t.index if axis is None else axis
+        m, gm, hm, v, gv, hv = (np.asarray(a)[:k] for a in moment_kernel(axis)(qq))
         M, V = float(w @ m), float(w @ v)
         if not derivatives:
             return M, V
@@ -471,6 +499,13 @@ class SurfaceProblem:
                 grad += rec[0].weight * out[2]
                 pieces.append(("potential", rec[0].weight, out))
         for rec in self._centroids:
+            if hasattr(rec[0], "bodies"):         # SurfaceCentroidDistance
+                out = self._distance_row(coords, rec, derivatives)
+                vals.append(out[0])
+                if derivatives:
+                    jac.append(out[1])
+                    pieces.append(("distance", None, out))
+                continue
             out = self._moments(coords, rec, derivatives)
             M, V = out[0], out[1]
             vals.append(M / V)
@@ -486,7 +521,15 @@ class SurfaceProblem:
             """Triplets of the terms' Hessian in the Lagrangian, rows' multipliers ``nu``."""
             rows, cols, data = [], [], []
             k = 0
-            for kind, weight, (M, V, gM, gV, hM, hV) in pieces:
+            for kind, weight, out in pieces:
+                if kind == "distance":            # (value, jac, Hessian triplets of the row)
+                    r, c_, d = out[2](-float(nu[k]))
+                    k += 1
+                    rows += r
+                    cols += c_
+                    data += d
+                    continue
+                M, V, gM, gV, hM, hV = out
                 if kind == "potential":
                     rows.append(hM[0])
                     cols.append(hM[1])
@@ -508,6 +551,46 @@ class SurfaceProblem:
             return rows, cols, data
 
         return energy, vals, grad, jac, hessian
+
+    def _distance_record(self, t, names):
+        """``(term, (term, facets, signs, facet dofs) of each body)``: a centroid distance."""
+        recs = []
+        for body in t.bodies:
+            w = self.incidence[: self.nf, names.index(body)]
+            fs = np.flatnonzero(w != 0)
+            recs.append((t, fs, w[fs], self.facet_dofs[fs]))
+        return (t, *recs)
+
+    def _distance_row(self, coords, rec, derivatives):
+        """A centroid distance row ``d = phi(I)``
+        (:func:`lisfem.model.surface_centroid.distance_row` of the bodies' eight integrals
+        ``I``): ``d`` and, with ``derivatives``, its gradient ``(n,)`` ``sum_k phi_k grad I_k``
+        and a function of the Hessian's factor ``c`` (``-nu``) giving the triplets of ``c
+        d2 d = c (sum_k phi_k d2 I_k + sum_kl phi_kl grad I_k grad I_l^T)`` (the second sum a
+        dense block on the two bodies' unknowns); ``phi``'s derivatives by JAX."""
+        outs = [self._moments(coords, r, derivatives, axis=a) for r in rec[1:] for a in range(3)]
+        # I = (Mx_a, My_a, Mz_a, V_a, Mx_b, My_b, Mz_b, V_b): V from the x-moment's kernel
+        order = [(0, 0), (1, 0), (2, 0), (0, 1), (3, 0), (4, 0), (5, 0), (3, 1)]
+        integ = np.array([outs[j][k] for j, k in order])
+        d, dphi, d2phi = _distance_derivatives(integ)
+        if not derivatives:
+            return d, None, None
+        grads = np.array([outs[j][2 + k] for j, k in order])          # (8, n)
+        hess = [outs[j][4 + k] for j, k in order]                     # 8 triplets
+        jac = dphi @ grads
+
+        def hessian(c):
+            rows = [h[0] for h in hess]
+            cols = [h[1] for h in hess]
+            data = [c * dphi[k] * h[2] for k, h in enumerate(hess)]
+            idx = np.flatnonzero(np.any(grads != 0, axis=0))
+            g = grads[:, idx]
+            rows.append(np.repeat(idx, len(idx)))
+            cols.append(np.tile(idx, len(idx)))
+            data.append(c * (g.T @ d2phi @ g).ravel())
+            return rows, cols, data
+
+        return d, jac, hessian
 
     # -- coordinates -------------------------------------------------------------------------
     def pack(self, coords) -> np.ndarray:

@@ -1,6 +1,7 @@
-"""A surface body's centroid as a constraint, and a linear potential on a body: the surface
-model's terms of issue 34 (:class:`SurfaceCentroid`, :class:`SurfacePotential`), stored in
-``Surface.terms``.
+"""A surface body's centroid as a constraint, the distance between two bodies' centroids as a
+constraint, and a linear potential on a body: the surface model's terms of issue 34
+(:class:`SurfaceCentroid`, :class:`SurfaceCentroidDistance`, :class:`SurfacePotential`),
+stored in ``Surface.terms``.
 
 The first moment ``M_k = integral x_k dV`` of a body bounded by oriented facets is, by the
 divergence theorem with the field ``(0, 0, x_k z)`` (``k = x, y``) or ``(0, 0, z^2/2)``
@@ -15,6 +16,16 @@ Multipliers are in the pressures' convention (``Solution.pressures`` under the t
 ``f = dE*/d target``, the force holding the centroid (``f > 0``: raising the target raises the
 energy). A drop held on a plane tilted by ``alpha`` (equivalently: gravity tilted, plane
 ``z = 0``) has ``f = density G V sin(alpha)``: its weight along the slope.
+
+**The distance** (:class:`SurfaceCentroidDistance`) is the Euclidean one, ``d = |C_a - C_b|``,
+not a component along an axis: it is invariant under every rigid motion, so it is a function
+of the scene's shape alone (a free double bubble keeps all six rigid motions, which the gauge
+pins), and its multiplier ``f = dE*/dd`` is the central force along the line of centres
+(``f > 0``: pulling the bodies apart raises the energy, they attract). A component would also
+hold the rotations that tilt the line of centres, with a curvature ``-f d`` that makes the held
+state a saddle wherever ``f < 0``. The row is ``phi(I) = |M_a/V_a - M_b/V_b|`` of the eight
+integrals ``I = (M_a, V_a, M_b, V_b)`` (three moments and a volume per body), its first and
+second derivatives in ``I`` by JAX (:func:`distance_row`); it is smooth wherever ``d > 0``.
 """
 
 from __future__ import annotations
@@ -26,7 +37,8 @@ import numpy as np
 from lisfem.model.elements import array_module
 from lisfem.model.facets import content, normal
 
-__all__ = ["SurfaceCentroid", "SurfacePotential", "moment", "AXES", "check_terms"]
+__all__ = ["SurfaceCentroid", "SurfaceCentroidDistance", "SurfacePotential", "moment", "AXES",
+           "check_terms", "distance_row"]
 
 AXES = ("x", "y", "z")
 
@@ -74,6 +86,52 @@ class SurfaceCentroid:
         return m / v
 
 
+def distance_row(i, xp=np):
+    """``|M_a / V_a - M_b / V_b|`` of ``i = (Mx_a, My_a, Mz_a, V_a, Mx_b, My_b, Mz_b, V_b)``
+    (NumPy or JAX): the distance between two bodies' centroids (a length)."""
+    d = i[0:3] / i[3] - i[4:7] / i[7]
+    return xp.sqrt(xp.sum(d * d))
+
+
+@dataclass(frozen=True)
+class SurfaceCentroidDistance:
+    """Hold the distance ``|C_a - C_b|`` between bodies ``body_a``'s and ``body_b``'s
+    centroids at ``target`` (a length, > 0); its multiplier ``f = dE*/d target`` (a force,
+    energy per length; ``f > 0``: the bodies attract) is reported under ``name`` with the
+    pressures."""
+
+    name: str
+    body_a: str
+    body_b: str
+    target: float
+
+    def __post_init__(self):
+        if self.body_a == self.body_b:
+            raise ValueError(f"surface centroid distance {self.name!r}: needs two distinct "
+                             f"bodies, got {self.body_a!r} twice")
+        if not np.isfinite(self.target) or not self.target > 0:
+            raise ValueError(f"surface centroid distance {self.name!r}: the target must be a "
+                             f"finite positive length, got {self.target!r}")
+
+    @property
+    def bodies(self) -> tuple:
+        return (self.body_a, self.body_b)
+
+    def centroids(self, surface) -> np.ndarray:
+        """``(2, 3)``: the two bodies' centroids ``M / V`` at the surface's coordinates."""
+        out = np.zeros((2, 3))
+        for k, body in enumerate(self.bodies):
+            for axis in range(3):
+                m, v = _moment_and_volume(surface, body, axis)
+                out[k, axis] = m / v
+        return out
+
+    def value(self, surface) -> float:
+        """``|C_a - C_b|`` at the surface's coordinates (NumPy)."""
+        c = self.centroids(surface)
+        return float(np.linalg.norm(c[0] - c[1]))
+
+
 @dataclass(frozen=True)
 class SurfacePotential:
     """The energy ``weight * integral x_axis dV`` of body ``body`` (energy per length^4 times
@@ -113,12 +171,13 @@ def check_terms(surface) -> None:
     names = [b.name for b in surface.bodies]
     seen = set()
     for t in surface.terms:
-        if not isinstance(t, (SurfaceCentroid, SurfacePotential)):
-            raise TypeError(f"surface terms must be SurfaceCentroid or SurfacePotential, got "
-                            f"{type(t).__name__}")
-        if t.body not in names:
-            raise ValueError(f"surface term {t.name!r} refers to unknown body {t.body!r}; the "
-                             f"surface's are {names}")
+        if not isinstance(t, (SurfaceCentroid, SurfaceCentroidDistance, SurfacePotential)):
+            raise TypeError(f"surface terms must be SurfaceCentroid, SurfaceCentroidDistance or "
+                            f"SurfacePotential, got {type(t).__name__}")
+        for body in getattr(t, "bodies", (getattr(t, "body", None),)):
+            if body not in names:
+                raise ValueError(f"surface term {t.name!r} refers to unknown body {body!r}; "
+                                 f"the surface's are {names}")
         if t.name in seen or t.name in names:
             raise ValueError(f"surface term name {t.name!r} is used twice (or is a body's)")
         seen.add(t.name)
