@@ -64,7 +64,7 @@ def test_distance_row_derivatives_match_differences():
     derivatives of the row in its eight integrals, the facet kernels' of the integrals) against
     central differences of the assembled values on the 44-facet start (no solve): the
     differences' h^2 error falls by 4 per halving of the step and the derivatives sit inside
-    it (measured: error/bar 1.00 for both; bar / |derivative| 1.5e-6 and 1.1e-5)."""
+    it (measured: error/bar 1.00005 and 1.00004; bar / |derivative| 6.1e-6 and 1.0e-5)."""
     from lisfem.assembly.surface_problem import SurfaceProblem
     s = double_bubble(resolution=0)
     rng = np.random.default_rng(7)
@@ -91,3 +91,53 @@ def test_distance_row_derivatives_match_differences():
         bar = np.max(np.abs(diffs[0] - diffs[1])) / 3
         assert bar <= 1e-4 * np.max(np.abs(want))
         assert np.max(np.abs(diffs[0] - want)) <= 1.5 * bar
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("separation", [0.78, 0.98])
+def test_held_distance_force_is_the_energy_derivative(separation):
+    """Bubbles of volumes 1 and 1.5 (a curved wall: a strict minimum, the reduced Hessian's
+    smallest eigenvalue positive), held 0.78 (pushed together: f < 0) and 0.98 (pulled apart:
+    f > 0) apart, on the 176-facet level: the multiplier equals the central difference of the
+    converged energy in the held distance, on that mesh, within the difference's own bar
+    |D(h) - D(2h)| / 3 (h = 0.005; measured: f = -0.94181 and 0.54841, bar / |f| 2.7e-4 and
+    1.8e-4, error / bar -0.9999 and -1.0000, the difference's error falling by 4.0003 and
+    4.0004 per halving)."""
+    sol = lisfem.minimize(double_bubble(resolution=1, separation=separation, volume_b=1.5))
+    assert sol.success, sol.message
+    assert sol.scene.n_facets == 176 and sol.levels[-1]["min_reduced_eigenvalue"] > 0
+    f = sol.pressures["d"]
+    assert f * (separation - 0.88) > 0                   # attract when pulled, repel when pushed
+    h = 0.005
+    e = {}
+    for k in (-2, -1, 1, 2):
+        s = lisfem.newton(with_separation(sol.scene, separation + k * h), tol=1e-12)
+        assert s.success, s.message
+        e[k] = s.energy
+    d1, d2 = (e[1] - e[-1]) / (2 * h), (e[2] - e[-2]) / (4 * h)
+    bar = abs(d1 - d2) / 3
+    assert bar <= 1e-3 * abs(f)
+    assert abs(d1 - f) <= 1.5 * bar
+    assert abs((d2 - f) / (d1 - f) - 4.0) <= 0.005
+
+
+@pytest.mark.slow
+def test_free_double_bubble_is_exact():
+    """The equal double bubble (volume 1 each) held at the exact free distance 5R/4 (levels of
+    44, 176 and 704 facets, solve_with_error): the energy and both pressures match the exact
+    standard double bubble within their bars, and the force is 0 within its bar (measured:
+    energy 9.138754 +- 3.5e-3 against 9.139422, pressures 3.046158 +- 1.8e-3 against 3.046474,
+    force 3.4e-3 +- 2.5e-2; the levels' energy errors 0.441, 0.104, 0.0254: order 2)."""
+    ex = exact()
+    est = lisfem.solve_with_error(double_bubble(resolution=2))
+    sol = est.solution
+    assert sol.success, sol.message
+    assert [lv["facets"] for lv in sol.levels] == [44, 176, 704]
+    err = [lv["energy"] - ex["energy"] for lv in sol.levels]
+    assert all(e > 0 for e in err) and abs(np.log2(err[1] / err[2]) - 2.0) < 0.05   # 2.03
+    for name, want in (("energy", ex["energy"]), ("pressure_a", ex["pressure"]),
+                       ("pressure_b", ex["pressure"])):
+        true = abs(est.best(name) - want)
+        assert true <= est.error(name) < 10 * true, name      # bars 5.2 and 5.7 x the errors
+    assert abs(est.best("pressure_d")) <= est.error("pressure_d") < 0.05 * ex["pressure"]
+    assert abs(sol.scene.terms[0].value(sol.scene) - ex["separation"]) <= 1e-11 * ex["separation"]

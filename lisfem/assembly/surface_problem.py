@@ -891,8 +891,10 @@ class SurfaceProblem:
                                    + np.arange(3)).ravel()].T)
         if self._centroids:        # a held centroid stops the motions that move it
             jac = self._terms_values(coords, derivatives=True)[3]
-            parts.append(jac @ R[:, (3 * np.flatnonzero(self.free)[:, None]
-                                     + np.arange(3)).ravel()].T)
+            P = jac @ R[:, (3 * np.flatnonzero(self.free)[:, None] + np.arange(3)).ravel()].T
+            # a row no rigid motion changes (a centroid distance) stops none: its product is
+            # round-off, which the rows' normalisation below would blow up to a unit row
+            parts.append(P[np.linalg.norm(P, axis=1) > 1e-9 * np.linalg.norm(jac, axis=1)])
         if not parts:
             return np.eye(6)
         A = np.vstack(parts)

@@ -90,13 +90,14 @@ def _start(side: float):
 
 
 def double_bubble(volume: float = 1.0, tension: float = 1.0, resolution: int = 2,
-                  separation: float | None = None) -> Surface:
+                  separation: float | None = None, volume_b: float | None = None) -> Surface:
     """Two bubbles ``"a"`` (``x < 0``) and ``"b"`` of volume ``volume`` each sharing a wall,
     every film of tension ``tension`` (energy per area), the distance between their centroids
     held at ``separation`` (a length; default the exact free one, :func:`exact`) by the term
     ``"d"``. ``resolution``: the 1->4 refinements of :func:`lisfem.minimize` after the coarse
     solve (44 facets; then 176, 704, 2,816)."""
-    for name, value in (("volume", volume), ("tension", tension)):
+    volume_b = volume if volume_b is None else volume_b
+    for name, value in (("volume", volume), ("volume_b", volume_b), ("tension", tension)):
         if not (np.isfinite(value) and value > 0):
             raise ValueError(f"double_bubble: {name} must be a finite positive number, "
                              f"got {value!r}")
@@ -108,7 +109,7 @@ def double_bubble(volume: float = 1.0, tension: float = 1.0, resolution: int = 2
     bodies = (SurfaceBody("a", tuple(g["a"] + g["wall"]), (1,) * (len(g["a"]) + len(g["wall"])),
                           target=volume),
               SurfaceBody("b", tuple(g["b"] + g["wall"]), (1,) * len(g["b"])
-                          + (-1,) * len(g["wall"]), target=volume))
+                          + (-1,) * len(g["wall"]), target=volume_b))
     return Surface.from_triangles(
         v, tri, bodies=bodies, facet_tension=float(tension),
         terms=(SurfaceCentroidDistance("d", "a", "b", float(d)),),
