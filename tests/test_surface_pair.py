@@ -139,5 +139,5 @@ def test_free_double_bubble_is_exact():
                        ("pressure_b", ex["pressure"])):
         true = abs(est.best(name) - want)
         assert true <= est.error(name) < 10 * true, name      # bars 5.2 and 5.7 x the errors
-    assert abs(est.best("pressure_d")) <= est.error("pressure_d") < 0.05 * ex["pressure"]
+    assert abs(est.best("pressure_d")) <= est.error("pressure_d") < 0.1     # bar 0.025
     assert abs(sol.scene.terms[0].value(sol.scene) - ex["separation"]) <= 1e-11 * ex["separation"]
