@@ -1,6 +1,7 @@
 """The centroid constraints: a body's centroid coordinate (:class:`Centroid`), or the distance
 between two bodies' centroids (:class:`CentroidDistance`), held at a target; the multiplier is a
-force.
+force. And the body's first moment as an energy (:class:`BodyPotential`, ``weight * M``: a
+uniform force field on one body, e.g. gravity's component along a tilted plate).
 
 One concept, the centroid of a body as a constraint term (:mod:`lisfem.model.terms`), for the
 string model (coordinate ``x`` or ``y``) and the axisymmetric model (the axial coordinate ``z``,
@@ -45,7 +46,7 @@ import numpy as np
 
 from lisfem.model.terms import EdgeIntegral, Term, blend_value, edge_arguments
 
-__all__ = ["Centroid", "CentroidDistance", "AXES"]
+__all__ = ["Centroid", "CentroidDistance", "BodyPotential", "body_potential", "AXES"]
 
 #: The axes a centroid may be taken along, by model (``"z"`` is the axisymmetric model's axis,
 #: the scene's ``y`` coordinate).
@@ -277,3 +278,61 @@ class CentroidDistance(Term):
     def value(self, scene) -> float:
         """``C_a - C_b`` at the scene's coordinates (NumPy)."""
         return self._one(0).value(scene) - self._one(1).value(scene)
+
+
+#: the model an axis belongs to (each axis names one model: ``x``, ``y`` the string model's,
+#: ``z`` the axisymmetric model's)
+_MODEL_OF_AXIS = {"x": "string", "y": "string", "z": "axisymmetric"}
+
+
+@dataclass(frozen=True, eq=False)
+class BodyPotential(EdgeIntegral):
+    """The energy ``modulus * M``, ``M = integral x_axis dV`` the first moment of body ``body``
+    (its signed edges' moment integrand, the table above): a uniform force field of strength
+    ``modulus`` (energy per length per volume; per unit depth in 2D) on that body, pushing it
+    towards ``-axis``. Gravity's component along a plate tilted by ``alpha`` (downhill ``-x``)
+    is ``modulus = density G sin(alpha)``. The string and axisymmetric models' counterpart of
+    :class:`lisfem.model.surface_centroid.SurfacePotential`; build it with
+    :func:`body_potential`.
+
+    An :class:`~lisfem.model.terms.EdgeIntegral` whose integrand is fixed by ``axis`` and whose
+    per-edge weights are ``modulus`` times the body's signed incidence (so refinement, which
+    carries the bodies, carries it); its coefficient is ``"modulus/<name>"``.
+    """
+
+    body: str = ""
+    axis: str = "x"
+
+    def __post_init__(self):
+        if self.axis not in _MODEL_OF_AXIS:
+            raise ValueError(f"body potential {self.name!r}: axis must be 'x', 'y' (string "
+                             f"model) or 'z' (axisymmetric model), got {self.axis!r}")
+        if self.body:      # (the assembly builds a bare one, without a body, for its kernel)
+            m, _ = _INTEGRANDS[(_MODEL_OF_AXIS[self.axis], self.axis)]
+            object.__setattr__(self, "integrand", m)
+            object.__setattr__(self, "order", _ORDER)
+        if self.role != "energy":
+            raise ValueError(f"body potential {self.name!r}: it is an energy, not a constraint")
+        EdgeIntegral.__post_init__(self)
+
+    def check(self, scene) -> None:
+        _check_centroid_body(scene, f"body potential {self.name!r}", self.axis, self.body)
+
+    def edge_weights(self, scene) -> np.ndarray:
+        """``(E,)``: the modulus times the body's signed incidence (the kernel coefficient)."""
+        return float(self.modulus) * Centroid(self.name, self.body, self.axis, 0.0)._incidence(
+            scene)
+
+    def compatible(self, other) -> str | None:
+        why = EdgeIntegral.compatible(self, other)
+        if why is None and (other.body, other.axis) != (self.body, self.axis):
+            return f"body potential {self.name!r}: its body or axis differs"
+        return why
+
+
+def body_potential(name: str, body: str, axis: str, weight: float) -> BodyPotential:
+    """The energy ``weight * integral x_axis dV`` of body ``body`` (:class:`BodyPotential`;
+    the arguments of :class:`lisfem.model.surface_centroid.SurfacePotential`)."""
+    if not body:
+        raise ValueError(f"body potential {name!r}: needs a body")
+    return BodyPotential(name, None, modulus=float(weight), body=body, axis=axis)
