@@ -19,7 +19,7 @@ substrate's energy density at each contact point times its ``x``).
 
 **What holds the drop.** Without hysteresis the drop slides, so something must hold it:
 
-- ``pinned=False`` (default): :class:`~lisfem.model.centroid.Centroid` ``"hold"`` holds the
+- the builder: :class:`~lisfem.model.centroid.Centroid` ``"hold"`` holds the
   droplet's centroid ``x`` at ``centroid`` (default 0). Its multiplier ``f = dE*/dc`` is the
   TOTAL weight along the slope, ``(rho_d V_d + rho_o V_o) G sin(alpha)``, exactly (a
   translation of the whole scene along ``x`` changes only the potentials, by that per unit,
@@ -28,9 +28,12 @@ substrate's energy density at each contact point times its ``x``).
   slope, so with ``rho_o = 0`` the held drop is the level drop under ``G cos(alpha)`` (equal
   uphill and downhill angles). The oil's weight along the slope is not cancelled: the ridges
   differ, and through the triple points so do the apparent angles.
-- ``pinned=True``: the droplet's inner contact points ``C1_down`` and ``C1_up`` are fixed where
-  the start puts them (full contact-angle hysteresis at the inner contact line); no centroid
-  row. The droplet's own weight along the slope then deforms it too.
+- :func:`pin_contacts`: the droplet's inner contact points ``C1_down`` and ``C1_up`` fixed where a
+  converged scene has them (a drop that settled on the level plate, then tilted: full
+  contact-angle hysteresis at the inner contact line); no centroid row. The droplet's own
+  weight along the slope then deforms it too. A pinned equilibrium exists only while the
+  oil-droplet interface leaves each pin above the substrate (:func:`lies_on_substrate`):
+  where it lies on the wall ``y >= 0`` next to a pin, the droplet would advance past it.
 """
 
 from __future__ import annotations
@@ -47,8 +50,8 @@ from lisfem.model.builtin_terms import Body, PointTerm
 from lisfem.model.centroid import Centroid, body_potential
 from lisfem.model.scene import Scene, coordinate_x
 
-__all__ = ["lis_droplet_tilted", "with_tilt", "measure_tilted", "OIL_MODES", "SIDES",
-           "total_weight_along_slope"]
+__all__ = ["lis_droplet_tilted", "with_tilt", "pin_contacts", "lies_on_substrate", "measure_tilted",
+           "OIL_MODES", "SIDES", "total_weight_along_slope"]
 
 KIND = "lis_droplet_tilted"
 OIL_MODES = ("shared", "separate")
@@ -69,7 +72,7 @@ def lis_droplet_tilted(*, theta_o: float, theta_w: float, theta_g: float,
                        theta_ow_cb: float, theta_og_cb: float, droplet_volume: float,
                        oil_volume: float, alpha: float, gravity: float,
                        droplet_density: float = 1.0, oil_density: float = 1.0,
-                       oil: str = "shared", pinned: bool = False, centroid: float = 0.0,
+                       oil: str = "shared", centroid: float = 0.0,
                        resolution: int = 16) -> Scene:
     """A whole 2D LIS droplet on a plate tilted by ``alpha`` (module docstring).
 
@@ -90,10 +93,8 @@ def lis_droplet_tilted(*, theta_o: float, theta_w: float, theta_g: float,
         The bodies' densities (>= 0).
     oil : {"shared", "separate"}, default "shared"
         One lubricant body for both ridges, or one per ridge.
-    pinned : bool, default False
-        Fix the droplet's inner contact points instead of holding its centroid.
     centroid : float, default 0
-        The held centroid ``x`` (``pinned=False``).
+        The held centroid ``x``.
     resolution : int, default 16
         Straight edges per ridge interface (the cap has ``2 resolution``).
 
@@ -102,7 +103,7 @@ def lis_droplet_tilted(*, theta_o: float, theta_w: float, theta_g: float,
     Scene
         The string-model scene: bodies ``droplet`` and ``oil`` (or ``oil_down``, ``oil_up``),
         landmarks ``T_<side>``, ``C1_<side>``, ``C2_<side>``, ``apex``; terms ``hold``
-        (unless pinned) and ``slope/<body>``; ``parameters`` with ``alpha``.
+        and ``slope/<body>``; ``parameters`` with ``alpha``.
 
     Raises
     ------
@@ -183,32 +184,39 @@ def lis_droplet_tilted(*, theta_o: float, theta_w: float, theta_g: float,
                         (-w_gas, w_gas), coordinate_x))
     contacts = {index[f"C{k}_{s}"] for k in (1, 2) for s in SIDES}
     vcons = tuple((0,) if i in contacts else (1,) for i in range(len(verts)))
-    fixed = np.zeros(len(verts), bool)
-    if pinned:
-        fixed[[index["C1_down"], index["C1_up"]]] = True
     tension = np.array([m["gamma_wg"], g_ow, g_og])[np.array(iface)]
     landmarks = {k: v for k, v in index.items() if isinstance(k, str)}
-    meta = dict(kind=KIND, model="string", oil=oil, pinned=bool(pinned), resolution=n,
+    meta = dict(kind=KIND, model="string", oil=oil, pinned=False, resolution=n,
                 droplet_volume=droplet_volume, oil_volume=oil_volume, alpha=float(alpha),
                 tilt_gravity=float(gravity), droplet_density=float(droplet_density),
                 oil_density=float(oil_density), gamma_ow=g_ow, gamma_wg=m["gamma_wg"],
                 gamma_og=g_og, **{k: m[k] for k in ("theta_o", "theta_w", "theta_g",
                                                     "theta_ow_cb", "theta_og_cb")})
-    hold = () if pinned else (Centroid("hold", "droplet", "x", float(centroid)),)
     scene = Scene(model="string", vertices=np.array(verts), edges=np.array(edges),
-                  tensions=tension, fixed=fixed, vertex_constraints=vcons,
+                  tensions=tension, fixed=np.zeros(len(verts), bool), vertex_constraints=vcons,
                   constraints=(SUBSTRATE, WALL), bodies=(drop,) + oils, point_terms=points,
                   edge_interface=np.array(iface), interface_names=INTERFACES,
-                  landmarks=landmarks, metadata=meta, terms=hold,
+                  landmarks=landmarks, metadata=meta,
+                  terms=(Centroid("hold", "droplet", "x", float(centroid)),),
                   parameters=dict(alpha=float(alpha)))
     return with_tilt(scene, alpha)
+
+
+def _tilted(scene, what: str) -> Scene:
+    """``scene`` if :func:`lis_droplet_tilted` built it, else ValueError naming ``what``."""
+    md = getattr(scene, "metadata", {})
+    missing = [k for k in ("C1_down", "C1_up", "T_down", "T_up") if k not in scene.landmarks]
+    if md.get("kind") != KIND or missing:
+        raise ValueError(f"{what}: not a lis_droplet_tilted scene (kind {md.get('kind')!r}"
+                         + (f", no landmarks {missing}" if missing else "") + ")")
+    return scene
 
 
 def with_tilt(scene: Scene, alpha: float) -> Scene:
     """The same scene (its mesh and state kept: a continuation start) on the plate tilted by
     ``alpha`` (radians): gravity ``G cos(alpha)`` normal to the plate and the slope potentials
     ``rho G sin(alpha)`` of every body, with the scene's ``G`` and densities."""
-    md = scene.metadata
+    md = _tilted(scene, "with_tilt").metadata
     G = md["tilt_gravity"]
     _check_tilt(alpha, G, 0.0, 0.0)
     slopes = tuple(body_potential(f"slope/{b.name}", b.name, "x",
@@ -217,6 +225,24 @@ def with_tilt(scene: Scene, alpha: float) -> Scene:
     return replace(scene, gravity=float(G * np.cos(alpha)), terms=terms,
                    parameters=dict(scene.parameters, alpha=float(alpha)),
                    metadata=dict(md, alpha=float(alpha)))
+
+
+def pin_contacts(scene: Scene) -> Scene:
+    """``scene`` (a converged tilted scene, e.g. on the level plate) with the droplet's inner
+    contact points ``C1_down``, ``C1_up`` fixed where they are and no centroid row: the start
+    of a sweep of the pinned drop (:func:`with_tilt` then tilts it)."""
+    _tilted(scene, "pin_contacts")
+    fixed = np.array(scene.fixed, bool)
+    fixed[[scene.landmarks["C1_down"], scene.landmarks["C1_up"]]] = True
+    return replace(scene, fixed=fixed, terms=tuple(t for t in scene.terms if t.name != "hold"),
+                   metadata=dict(scene.metadata, pinned=True))
+
+
+def lies_on_substrate(solution) -> bool:
+    """Does an interface vertex lie on the wall ``y >= 0`` (the solution's active set,
+    ``Solution.contacts``)? Next to a pin that is the oil-droplet interface lying flat on the
+    substrate: the droplet would advance past the pin, not a pinned equilibrium."""
+    return bool(solution.contacts)
 
 
 def total_weight_along_slope(scene: Scene) -> float:
