@@ -30,7 +30,7 @@ def table(title, sw):
         de = {k: np.degrees(p.error(f"theta_app_{k}")) for k in ("down", "up")}
         f = "-" if p.force is None else f"{p.force:.12f}"
         rel = "-" if p.force is None or p.weight == 0 else f"{p.force / p.weight - 1:.1e}"
-        print(f"| {np.degrees(p.alpha):.0f} | {f} | {rel} | {d['down']:.4f} | {de['down']:.1e} | "
+        print(f"| {np.degrees(p.alpha):g} | {f} | {rel} | {d['down']:.4f} | {de['down']:.1e} | "
               f"{d['up']:.4f} | {de['up']:.1e} | {p.best('h_down'):.5f} | "
               f"{p.error('h_down'):.1e} | {p.best('h_up'):.5f} | {p.error('h_up'):.1e} | "
               f"{p.best('oil_down'):.5f} | {p.best('oil_up'):.5f} |")
@@ -50,7 +50,8 @@ def main(argv=None):
     table("held centroid, heavy oil (rho_o = 1)", held)
     table("held centroid, weightless oil (rho_o = 0)", light)
     table("pinned inner contacts (rho_o = 1)", pinned)
-    plot_tilt([("held centroid", held), ("pinned inner contacts", pinned)], args.png)
+    plot_tilt([("held centroid", held), ("held, weightless oil", light),
+               ("pinned inner contacts", pinned)], args.png)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({k: [dict(alpha=p.alpha, values=p.values, errors=p.errors,
