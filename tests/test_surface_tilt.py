@@ -146,3 +146,32 @@ def test_centroid_row_derivatives_match_differences():
         bar = np.max(np.abs(diffs[0] - diffs[1])) / 3
         assert bar <= 1e-4 * np.max(np.abs(exact))
         assert np.max(np.abs(diffs[0] - exact)) <= 1.5 * bar
+
+
+@pytest.mark.slow
+def test_pinned_contact_line_tilts_the_angles(level_drop):
+    """The drop settled on the level plate under G = 1, its contact line pinned on the circle of
+    its mean contact radius (pinned_tilted_drop), then tilted: on the 96-facet mesh the angles
+    are equal on the level plate (measured difference 4e-12 deg, bound 1e-9 rad as above) and at
+    20 deg the downhill one is the larger (measured 92.30 against 77.74 deg; extrapolated over
+    four levels 94.8 and 79.8, docs/forces.md); the pinned vertices stay on the circle."""
+    from lisfem.exact.tilted_drop import pinned_tilted_drop
+    settled = lisfem.newton(tilted_drop(level_drop, alpha=0.0, gravity=G), tol=TOL)
+    assert settled.success, settled.message
+    angles = {}
+    for a in (0.0, 20.0):
+        scene = pinned_tilted_drop(settled.scene, alpha=np.radians(a), gravity=G)
+        assert not scene.terms[0].name.startswith("centroid")
+        sol = lisfem.newton(scene, tol=TOL)
+        assert sol.success, sol.message
+        angles[a] = contact_angles(sol.scene)
+        on = scene.fixed & ~np.asarray(level_drop.fixed, bool)
+        assert np.array_equal(np.asarray(sol.scene.vertices)[on], np.asarray(scene.vertices)[on])
+        r = np.hypot(*(np.asarray(scene.vertices)[on, :2]
+                       - np.asarray(scene.vertices)[on, :2].mean(axis=0)).T)
+        assert np.ptp(r) <= 1e-12 and r[0] == pytest.approx(scene.metadata["pinned_radius"])
+    assert abs(angles[0.0]["uphill"] - angles[0.0]["downhill"]) <= 1e-9
+    up, down = np.degrees(angles[20.0]["uphill"]), np.degrees(angles[20.0]["downhill"])
+    assert 77.0 < up < 78.5 and 91.5 < down < 93.0
+    with pytest.raises(ValueError, match="no edge lies on constraint 3"):
+        pinned_tilted_drop(settled.scene, alpha=0.1, gravity=G, constraint=3)

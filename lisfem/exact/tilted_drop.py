@@ -25,9 +25,10 @@ from dataclasses import replace
 
 import numpy as np
 
+from lisfem.model.surface import SurfaceBoundary
 from lisfem.model.surface_centroid import SurfaceCentroid, SurfacePotential
 
-__all__ = ["tilted_drop", "contact_angles"]
+__all__ = ["tilted_drop", "pinned_tilted_drop", "contact_angles"]
 
 
 def tilted_drop(drop, *, alpha: float, gravity: float, density: float = 1.0,
@@ -37,14 +38,7 @@ def tilted_drop(drop, *, alpha: float, gravity: float, density: float = 1.0,
     under gravity ``gravity`` (Surface Evolver's G) with the body's ``density``; the centroid's
     ``x`` held at ``centroid`` (default: where it is). The start is ``drop``'s mesh; its
     continuation stages are dropped (the mesh is taken as converged)."""
-    if len(drop.bodies) != 1:
-        raise ValueError(f"tilted_drop: needs a surface of one body, got {len(drop.bodies)}")
-    if not (np.isfinite(alpha) and abs(alpha) < np.pi / 2):
-        raise ValueError(f"tilted_drop: alpha = {alpha!r} must be a finite angle in "
-                         "(-pi/2, pi/2) radians")
-    for name, v in (("gravity", gravity), ("density", density)):
-        if not (np.isfinite(v) and v >= 0):
-            raise ValueError(f"tilted_drop: {name} = {v!r} must be finite and >= 0")
+    _check_tilt(alpha, gravity, density, len(drop.bodies))
     b = drop.bodies[0]
     c = SurfaceCentroid("centroid_x", b.name, "x", 0.0).value(drop) if centroid is None \
         else float(centroid)
@@ -56,6 +50,69 @@ def tilted_drop(drop, *, alpha: float, gravity: float, density: float = 1.0,
                    metadata=dict(drop.metadata, continuation=(), alpha=float(alpha),
                                  tilt_gravity=float(gravity)),
                    parameters=dict(drop.parameters, alpha=float(alpha)))
+
+
+def _circle(centre, radius):
+    cx, cy, R = float(centre[0]), float(centre[1]), float(radius)
+
+    def curve(p):
+        return ((cx + R * np.cos(p), cy + R * np.sin(p), 0.0),
+                (-R * np.sin(p), R * np.cos(p), 0.0))
+    return curve
+
+
+def pinned_tilted_drop(drop, *, alpha: float, gravity: float, density: float = 1.0,
+                       constraint: int = 0):
+    """``drop`` (a converged Surface of one body on the plane ``constraint``, ``z = 0``: a drop
+    that settled on the level plate) with its contact line pinned, on the plate tilted by
+    ``alpha`` (the frame of :func:`tilted_drop`): full contact-angle hysteresis. The contact
+    vertices go onto the circle (``z = 0``) about their mean position with their mean radius
+    (a parametric boundary, ``SurfaceBoundary`` ``"contact"``: refinement puts the new contact
+    vertices on it) and are fixed, the contact edges too; no centroid row (the pins hold the
+    drop); the potential ``"slope"`` and gravity ``G cos(alpha)`` as :func:`tilted_drop`. The
+    drop's own weight along the slope deforms it: the downhill angle grows, the uphill one
+    shrinks."""
+    _check_tilt(alpha, gravity, density, len(drop.bodies))
+    ec = drop.edge_constraints
+    vc = drop.vertex_constraints
+    on_e = np.array([constraint in cs for cs in ec], bool)
+    on_v = np.array([constraint in cs for cs in vc], bool)
+    if not on_e.any():
+        raise ValueError(f"pinned_tilted_drop: no edge lies on constraint {constraint}")
+    V = np.array(drop.vertices, dtype=float)
+    c = V[on_v, :2].mean(axis=0)
+    d = V[on_v, :2] - c
+    R = float(np.hypot(d[:, 0], d[:, 1]).mean())
+    p = np.full(len(V), np.nan)
+    p[on_v] = np.arctan2(d[:, 1], d[:, 0])
+    V[on_v, 0] = c[0] + R * np.cos(p[on_v])
+    V[on_v, 1] = c[1] + R * np.sin(p[on_v])
+    V[on_v, 2] = 0.0
+    vb = np.where(on_v, 0, -1)
+    eb = np.where(on_e, 0, -1)
+    b = drop.bodies[0]
+    return replace(drop, vertices=V, fixed=np.asarray(drop.fixed, bool) | on_v,
+                   edge_fixed=np.asarray(drop.edge_fixed, bool) | on_e,
+                   boundaries=(SurfaceBoundary("contact", _circle(c, R)),),
+                   vertex_boundary=vb, vertex_parameter=p, edge_boundary=eb,
+                   gravity=float(gravity * np.cos(alpha)),
+                   bodies=(replace(b, density=float(density)),),
+                   terms=(SurfacePotential("slope", b.name, "x",
+                                           float(density * gravity * np.sin(alpha))),),
+                   metadata=dict(drop.metadata, continuation=(), alpha=float(alpha),
+                                 tilt_gravity=float(gravity), pinned_radius=R),
+                   parameters=dict(drop.parameters, alpha=float(alpha)))
+
+
+def _check_tilt(alpha, gravity, density, n_bodies):
+    if n_bodies != 1:
+        raise ValueError(f"tilted_drop: needs a surface of one body, got {n_bodies}")
+    if not (np.isfinite(alpha) and abs(alpha) < np.pi / 2):
+        raise ValueError(f"tilted_drop: alpha = {alpha!r} must be a finite angle in "
+                         "(-pi/2, pi/2) radians")
+    for name, v in (("gravity", gravity), ("density", density)):
+        if not (np.isfinite(v) and v >= 0):
+            raise ValueError(f"tilted_drop: {name} = {v!r} must be finite and >= 0")
 
 
 def contact_angles(surface, constraint: int = 0) -> dict:
