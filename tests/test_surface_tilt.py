@@ -153,8 +153,8 @@ def test_pinned_contact_line_tilts_the_angles(level_drop):
     """The drop settled on the level plate under G = 1, its contact line pinned on the circle of
     its mean contact radius (pinned_tilted_drop), then tilted: on the 96-facet mesh the angles
     are equal on the level plate (measured difference 4e-12 deg, bound 1e-9 rad as above) and at
-    20 deg the downhill one is the larger (measured 92.30 against 77.74 deg; extrapolated over
-    four levels 94.8 and 79.8, docs/forces.md); the pinned vertices stay on the circle."""
+    20 deg the downhill one is the larger (measured 92.30 against 77.74 deg; 94.30 and 79.31
+    at 6,144 facets, docs/forces.md); the pinned vertices stay on the circle."""
     from lisfem.exact.tilted_drop import pinned_tilted_drop
     settled = lisfem.newton(tilted_drop(level_drop, alpha=0.0, gravity=G), tol=TOL)
     assert settled.success, settled.message
