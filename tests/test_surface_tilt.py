@@ -152,7 +152,7 @@ def test_centroid_row_derivatives_match_differences():
 def test_pinned_contact_line_tilts_the_angles(level_drop):
     """The drop settled on the level plate under G = 1, its contact line pinned on the circle of
     its mean contact radius (pinned_tilted_drop), then tilted: on the 96-facet mesh the angles
-    are equal on the level plate (measured difference 4e-12 deg, bound 1e-9 rad as above) and at
+    are equal on the level plate (to round-off: the vertices carry the residual) and at
     20 deg the downhill one is the larger (measured 92.30 against 77.74 deg; 94.30 and 79.31
     at 6,144 facets, docs/forces.md); the pinned vertices stay on the circle."""
     from lisfem.exact.tilted_drop import pinned_tilted_drop
@@ -166,11 +166,13 @@ def test_pinned_contact_line_tilts_the_angles(level_drop):
         assert sol.success, sol.message
         angles[a] = contact_angles(sol.scene)
         on = scene.fixed & ~np.asarray(level_drop.fixed, bool)
-        assert np.array_equal(np.asarray(sol.scene.vertices)[on], np.asarray(scene.vertices)[on])
+        moved = np.abs(np.asarray(sol.scene.vertices)[on] - np.asarray(scene.vertices)[on]).max()
+        assert moved <= 5e-13      # (0; under --perturb=1e-13 measured 1.1e-13: the start)
         r = np.hypot(*(np.asarray(scene.vertices)[on, :2]
                        - np.asarray(scene.vertices)[on, :2].mean(axis=0)).T)
         assert np.ptp(r) <= 1e-12 and r[0] == pytest.approx(scene.metadata["pinned_radius"])
-    assert abs(angles[0.0]["uphill"] - angles[0.0]["downhill"]) <= 1e-9
+    # (measured 2.4e-14 .. 8.9e-14 rad in three runs, plain and perturbed; 5e-13 allows ~5x)
+    assert abs(angles[0.0]["uphill"] - angles[0.0]["downhill"]) <= 5e-13
     up, down = np.degrees(angles[20.0]["uphill"]), np.degrees(angles[20.0]["downhill"])
     assert 77.0 < up < 78.5 and 91.5 < down < 93.0
     with pytest.raises(ValueError, match="no edge lies on constraint 3"):
