@@ -368,17 +368,17 @@ def test_load_fe_and_lisfem_run_refuse_a_soapfilm_file_clearly(tmp_path):
     with pytest.raises(FeError) as info:
         load_fe(SOAP / "mound.fe")
     assert "load_fe reads string-model files only" in info.value.message
-    # lisfem run solves SOAPFILM files (tests/test_soapfilm_run.py); what the surface assembly
-    # cannot do yet (a CONTENT integrand on a one-sided constraint, a wall) is refused by the
-    # reader, naming the file, the line and the constraint
+    # lisfem run solves SOAPFILM files (tests/test_soapfilm_run.py); a wall's CONTENT counts
+    # on the edges listed with it (tests/test_surface_walls_angles.py), but on a GLOBAL wall,
+    # where Surface Evolver counts it on no edge, it is refused by the reader, naming the file,
+    # the line and the constraint
     wall = tmp_path / "mound_wall.fe"
     wall.write_text((SOAP / "mound.fe").read_text().replace(
         "constraint 1   /* the table top */",
-        "constraint 2 nonnegative\nformula: x3 + 10\ncontent:\nc1: 0\nc2: 0\nc3: x\n\n"
-        "constraint 1   /* the table top */")
-        .replace("5   0.0  0.0 1.0\n", "5   0.0  0.0 1.0  constraint 2\n"))
+        "constraint 2 global nonnegative\nformula: x3 + 10\ncontent:\nc1: 0\nc2: 0\nc3: x\n\n"
+        "constraint 1   /* the table top */"))
     code, out, err = run_cli(["run", str(wall), "-q"])
-    assert code == 1 and "constraint 2: ENERGY or CONTENT integrands on a one-sided" in err
+    assert code == 1 and "constraint 2: ENERGY or CONTENT integrands on a GLOBAL one-sided" in err
     assert "mound_wall.fe:11:" in err and "Traceback" not in err
 
 

@@ -190,8 +190,9 @@ def test_kernels_have_disk_cache_keys():
 
 def test_walls_and_content_integrals_are_refused_by_name():
     # walls are implemented now (tests/test_surface_walls.py): a wall pair is no row until
-    # it is active; CONTENT integrals are assembled (tests/test_surface_content.py) except on
-    # a wall, where they are still refused by name
+    # it is active; CONTENT integrals are assembled on walls too (Surface Evolver's rule: on
+    # the edges that carry the wall, tests/test_surface_walls_angles.py); what is refused by
+    # name is a contact energy whose border edges run both ways
     v, f = icosahedron()
     wall = SurfaceConstraint("floor", lambda x, y, z, xp: z + 2.0, side=1)
     s = Surface.from_triangles(v, f, constraints=(wall,),
@@ -203,12 +204,13 @@ def test_walls_and_content_integrals_are_refused_by_name():
     assert SurfaceProblem(s, active_walls=[(0, 0)]).m == 1
     with pytest.raises(ValueError, match="active wall"):
         SurfaceProblem(s, active_walls=[(1, 0)])
-    tank = SurfaceConstraint("tank", lambda x, y, z, xp: z + 2.0, side=1,
-                             content=lambda x, y, z, xp: (0.0 * x, 0.0 * x, x))
-    s = Surface.from_triangles(v, f, constraints=(tank,),
-                               vertex_constraints=[(0,)] + [()] * 11)
-    with pytest.raises(NotImplementedError, match="CONTENT.*'tank'"):
-        SurfaceProblem(s)
+    from lisfem.mesh.start_shapes import open_cube, reverse_edges
+    drop = open_cube(1.0, 60.0)
+    SurfaceProblem(drop)                          # mound.fe's contact edges: one direction
+    bottom = [e for e, cs in enumerate(drop.edge_constraints) if cs]
+    with pytest.raises(ValueError, match="constraint 'z = 0': its ENERGY edges on the border "
+                                         "run both ways"):
+        SurfaceProblem(reverse_edges(drop, bottom[:1]))
 
 
 def test_folded_edges_and_angles():

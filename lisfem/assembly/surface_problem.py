@@ -44,10 +44,10 @@ Walls (one-sided constraints, ``side = +-1``, Surface Evolver's NONNEGATIVE/NONP
 (:meth:`SurfaceProblem.wall_values`); the pairs in ``active_walls`` are equality rows like any
 level set (their multiplier times ``side`` is the contact force, ``>= 0`` where the wall
 pushes), the others are no rows. The active set is chosen by :mod:`lisfem.solver.surface_walls`.
-A wall's ENERGY edge integral counts on its edges as an equality constraint's does.
-
-Not yet here: CONTENT integrals on a wall's edges (whose active set changes), refused with a
-message naming the constraint, never solved without them. The level-set and edge kernels are compiled per process (a Python formula has no
+A wall's ENERGY and CONTENT edge integrals count on the edges that carry it, on the wall or
+not, as an equality constraint's do (Surface Evolver 2.70's rule, measured: a NONNEGATIVE
+constraint's CONTENT on its edges changes ``body[1].volume`` whether their ends hit it or not).
+The level-set and edge kernels are compiled per process (a Python formula has no
 stable key for the disk cache); the facet kernels are cached on disk.
 """
 
@@ -204,17 +204,10 @@ def gap_kernel(formula, constant: float) -> Kernel:
 
 
 def _unsupported(surface: Surface) -> list:
-    """What the surface uses that this assembly does not implement yet: CONTENT integrals on a
-    one-sided constraint (a wall)."""
-    out = []
-    used = sorted({c for cs in surface.vertex_constraints for c in cs}
-                  | {c for cs in surface.edge_constraints for c in cs})
-    walls = [surface.constraints[c].name for c in used
-             if surface.constraints[c].side and surface.constraints[c].content is not None]
-    if walls:
-        out.append(f"CONTENT integrals on one-sided constraints (walls) {walls!r} are not "
-                   "implemented for surfaces yet")
-    return out
+    """What makes the surface's energy meaningless: a contact energy whose border edges run
+    both ways (:func:`lisfem.model.surface_integrals.contact_orientation_problems`)."""
+    from lisfem.model.surface_integrals import contact_orientation_problems
+    return contact_orientation_problems(surface)
 
 
 def _screw(x, t, w) -> np.ndarray:
@@ -251,10 +244,8 @@ class SurfaceProblem:
 
     Raises
     ------
-    NotImplementedError
-        The surface uses CONTENT integrals on a wall (not yet implemented for surfaces),
-        named in the message.
     ValueError
+        A contact energy whose edges on the border run both ways (named in the message).
         An ``active_walls`` pair that is not a free vertex on a one-sided constraint.
         A body with neither a target volume nor a prescribed pressure and a density (nothing
         would hold its volume), or no facet at all.
@@ -265,7 +256,7 @@ class SurfaceProblem:
             raise TypeError(f"SurfaceProblem needs a Surface, got {type(surface).__name__}")
         missing = _unsupported(surface)
         if missing:
-            raise NotImplementedError("; ".join(missing))
+            raise ValueError("; ".join(missing))
         if surface.n_facets == 0:
             raise ValueError("the surface has no facets")
         self.surface = surface

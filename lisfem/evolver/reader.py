@@ -142,12 +142,17 @@ class Reader:
     def refuse_soapfilm_features(self):
         """A curve file declared after its first declarations (``STRING`` below a constraint):
         what was read as SOAPFILM while the model was open is refused as the string model
-        refuses it (CONVEX, a boundary's X3, ``G`` in a formula)."""
+        refuses it (CONVEX, a boundary's X3, ``G`` in a formula, integrands on a wall)."""
         d = self.d
         for c in d.constraints:
             if c.convex_tok is not None:
                 raise self.err("CONVEX constraints (gap energy) are not supported by lisfem",
                                c.convex_tok)
+            if c.side and c.components:
+                raise self.err(f"constraint {c.key}: ENERGY or CONTENT integrands on a "
+                               "one-sided constraint are not supported by lisfem (a vertex "
+                               "would count only while it touches the wall); declare the "
+                               "integrands on a separate two-sided constraint", c.tok)
             nodes = list(c.nodes.values()) + [(n, "constraint integrand") for comps in
                                               c.components.values() for n, _ in comps.values()]
             for node, what in nodes:
@@ -487,11 +492,21 @@ class Reader:
                     comp = s.peek()
                 continue
             break
-        if side and (energy is not None or content is not None):
+        if side and (energy is not None or content is not None or components) and \
+                self.declared_string():
             raise self.err(f"constraint {key}: ENERGY or CONTENT integrands on a one-sided "
                            f"({side_tok.value.upper()}) constraint are not supported by lisfem "
                            f"(a vertex would count only while it touches the wall); declare "
                            f"the integrands on a separate two-sided constraint", side_tok)
+        if side and glob and components:
+            # SOAPFILM: a wall's integrands count on the edges listed with it, on it or not
+            # (Surface Evolver 2.70, measured); a GLOBAL wall's count on none there, but
+            # lisfem puts a GLOBAL wall on every edge (refinement hands it on)
+            raise self.err(f"constraint {key}: ENERGY or CONTENT integrands on a GLOBAL "
+                           f"one-sided ({side_tok.value.upper()}) constraint are not supported "
+                           f"by lisfem (Surface Evolver 2.70 counts them on no edge, measured); "
+                           f"declare the wall without GLOBAL on its contact edges, or the "
+                           f"integrands on a separate constraint", side_tok)
         self.d.constraint_ids[key] = len(self.d.constraints)
         self.d.constraints.append(ConstraintDecl(key, f"constraint{key}", formula, energy,
                                                  content, glob, side, nt, f_tok, nodes,

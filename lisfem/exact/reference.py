@@ -38,6 +38,8 @@ __all__ = [
     "cap_3d_exact",
     "CornerDropSolution",
     "corner_drop_exact",
+    "wall_cap_exact",
+    "wedge_drop_exact",
     "TankLensSolution",
     "tank_lens_exact",
     "meridian_profile",
@@ -200,6 +202,50 @@ def corner_drop_exact(volume: float, walls: int, gamma: float = 1.0) -> CornerDr
     f = 0.5 ** (walls + 1)
     R = (3.0 * volume / (4.0 * _PI * f)) ** (1.0 / 3.0)
     return CornerDropSolution(volume, walls, gamma, f, R, 2.0 * gamma / R,
+                              f * 4.0 * _PI * R * R * gamma)
+
+
+def wall_cap_exact(volume: float, theta: float, walls: int = 1,
+                   gamma: float = 1.0) -> Cap3DSolution:
+    """The drop of ``volume`` on the floor at the Young angle ``theta`` (radians) against
+    ``walls`` (1 or 2) perpendicular vertical walls that it wets at 90 degrees: the part
+    ``2^-walls`` (a half, a quarter) of the spherical cap of volume ``2^walls V``.
+
+    Derivation: reflecting the drop in each wall gives a drop on the floor of volume ``2^walls
+    V``, free area ``2^walls A`` and wetted area ``2^walls A_wet``, so the energies are in the
+    same ratio; a wall at 90 degrees costs nothing when wetted and the reflected surface meets
+    no wall, so the drop's minimum is the reflected problem's minimum, the cap
+    (:func:`cap_3d_exact`), which the reflections map to itself when its axis is the walls'
+    common line. Returned: the cap's fields for the drop itself (``volume``, ``surface_area``
+    and ``energy`` times ``2^-walls``; ``radius``, ``pressure = 2 gamma/R``,
+    ``contact_radius``, ``height`` as the cap's). With one wall the same holds for a drop
+    wetting the floor at 90 degrees and the wall at ``theta`` (reflect in the floor; the
+    cap then sits on the wall)."""
+    if walls not in (1, 2):
+        raise ValueError(f"walls must be 1 or 2, not {walls!r}")
+    f = 0.5 ** walls
+    c = cap_3d_exact(volume / f, theta, gamma)
+    return Cap3DSolution(volume, c.theta_young, gamma, c.radius, c.pressure, c.contact_radius,
+                         c.height, f * c.surface_area, f * c.energy)
+
+
+def wedge_drop_exact(volume: float, wedge: float, gamma: float = 1.0) -> CornerDropSolution:
+    """The drop of ``volume`` in a wedge of dihedral angle ``wedge`` (radians, in ``(0, pi]``)
+    between two planes that it wets at 90 degrees: the sector of the sphere centred on the
+    planes' common line, ``fraction = wedge / (2 pi)`` of it (``walls`` is 1).
+
+    Derivation: at 90 degrees the wetted areas cost nothing, so the energy is ``gamma`` times
+    the free area; a wedge of angle ``<= pi`` is a convex cone, in which the sets of least
+    relative perimeter at fixed volume are the balls centred on its vertex set, cut by it (the
+    isoperimetric inequality in convex cones, Lions and Pacella 1990). So ``V = fraction (4/3)
+    pi R^3``, ``E = fraction 4 pi R^2 gamma`` and ``P = 2 gamma / R`` (also ``dE/dV``)."""
+    if not volume > 0:
+        raise ValueError("volume must be positive")
+    if not 0.0 < wedge <= _PI:
+        raise ValueError(f"wedge must lie in (0, pi], not {wedge!r}")
+    f = wedge / (2.0 * _PI)
+    R = (3.0 * volume / (4.0 * _PI * f)) ** (1.0 / 3.0)
+    return CornerDropSolution(volume, 1, gamma, f, R, 2.0 * gamma / R,
                               f * 4.0 * _PI * R * R * gamma)
 
 

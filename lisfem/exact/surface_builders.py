@@ -186,18 +186,52 @@ def pendant_drop(*, bond: float = 1.0, volume: float = 1.0, radius: float = 1.0,
 
 
 def corner_drop(volume: float = 1.0, walls: int = 1, tension: float = 1.0,
-                resolution: int = 3):
-    """A drop of ``volume`` on the floor ``z = 0`` (an equality level set, 90 degrees, no
-    energy) against ``walls`` one-sided walls, ``x >= 0`` (1) and also ``y >= 0`` (2), that it
-    wets at 90 degrees; exact: :func:`lisfem.exact.reference.corner_drop_exact` (the quarter
-    and the eighth sphere).
+                resolution: int = 3, theta_floor: float = math.pi / 2,
+                theta_wall: float = math.pi / 2, wedge: float = math.pi / 2):
+    """A drop of ``volume`` on the floor ``z = 0`` (an equality level set) against ``walls``
+    one-sided walls, ``x >= 0`` (1) and also ``y >= 0`` (2), wetting the floor at the Young angle
+    ``theta_floor`` and each wall at ``theta_wall`` (radians, through the liquid; default 90
+    degrees, no contact energy). Exact answers: :func:`lisfem.exact.reference.corner_drop_exact`
+    (90 degrees everywhere: the quarter and eighth sphere), :func:`~lisfem.exact.reference.
+    wall_cap_exact` (the floor at any angle, the walls at 90 degrees; or one wall at any angle
+    and the floor at 90, the same problem turned about the corner line) and
+    :func:`~lisfem.exact.reference.wedge_drop_exact` (``wedge`` != 90 degrees).
 
-    The start is :func:`lisfem.mesh.start_shapes.open_box` of volume ``volume``: the cube
-    without its bottom face and without its faces on the walls (16 facets for one wall, 12 for
-    two), the walls on every vertex and edge (Surface Evolver's GLOBAL). Its contact lines on
-    the walls start on them and are held there; every other vertex is free to leave the walls
-    and held only if a step would carry it through. ``resolution``: the 1->4 refinements of
-    :func:`lisfem.minimize` (``metadata["refinements"]``, default 3).
+    ``wedge`` (one wall only): the dihedral angle between the floor and the wall, which is the
+    plane ``sin(wedge) x - cos(wedge) z = 0`` through the ``y`` axis (the liquid on the side
+    ``>= 0``); at any angle but 90 degrees the wall is not vertical, so it bounds part of the
+    volume's ``integral z dx dy``: the wall carries the CONTENT integrand ``c = (y z, 0, 0)``
+    along its edges (Stokes: around the wetted part of the wall, run as the facets run their
+    edges, it is that part's ``integral z n_z dA``, ``n`` out of the liquid; it vanishes on the
+    floor and on the corner line, so the floor's contact edges, which carry the GLOBAL wall too,
+    add nothing).
+
+    The start is :func:`lisfem.mesh.start_shapes.open_box` of volume ``volume`` (the cube
+    without its bottom face and its faces on the walls: 16 facets for one wall, 12 for two;
+    mapped onto the wedge by scaling the polar angle about the ``y`` axis by ``wedge / 90
+    deg``; a shear ``x -> x + z cot(wedge)`` folded the 60 degree wedge's coarsest level,
+    measured), the walls on every vertex and edge (Surface Evolver's GLOBAL); away from 90
+    degrees everywhere its contact edges are halved first (mound.fe's ``re``: 22 or 17
+    facets). Contact energies are Surface Evolver's
+    edge integrals ``integral w . dl`` along the contact edges, each in its stored direction, so
+    the builder stores every contact edge in the direction its facet runs it (a contact line
+    whose edges run both ways is no boundary of the wetted area: :func:`lisfem.model.
+    surface_integrals.contact_orientation_problems`, refused by the assembly):
+
+    - the floor (``theta_floor`` != 90 degrees): ``w = (-k y, 0, 0)`` on the constraint ``"z =
+      0"``, ``k = -tension cos(theta_floor)``: ``k`` times the wetted floor area (the closing
+      segments on the walls add nothing, ``dx = 0`` or ``y = 0`` there);
+    - a wall (``theta_wall`` != 90 degrees): its contact line goes on a separate equality
+      constraint, the wall's plane (``"x = 0"``, ``"y = 0"`` or ``"wall = 0"``: Surface Evolver's
+      way; lisfem, as Surface Evolver, counts an integrand on every edge that carries the
+      constraint, and the wall is GLOBAL), with ``w = k_w s (0, 1, 0)`` (``x = 0``; ``s`` the
+      distance from the corner line within the wall) or ``k_w z (1, 0, 0)`` (``y = 0``),
+      signed so that the integral is ``k_w`` times the wetted wall area; its vertices stay on
+      the wall (also the wall's pairs, which are then only checked).
+
+    Every other vertex is free to leave the walls and held only if a step would carry it
+    through. ``resolution``: the 1->4 refinements of :func:`lisfem.minimize`
+    (``metadata["refinements"]``, default 3).
     """
     from lisfem.mesh.start_shapes import open_box
     where = "corner_drop('surface')"
@@ -206,8 +240,113 @@ def corner_drop(volume: float = 1.0, walls: int = 1, tension: float = 1.0,
     resolution = _check_count("resolution", resolution, 0, where)
     if walls not in (1, 2):
         raise validation.InputError(f"{where}: walls must be 1 or 2, not {walls!r}")
+    for name, angle in (("theta_floor", theta_floor), ("theta_wall", theta_wall),
+                        ("wedge", wedge)):
+        if not (isinstance(angle, (int, float)) and 0.0 < float(angle) < math.pi):
+            raise validation.InputError(f"{where}: {name} must be an angle in (0, pi) radians, "
+                                        f"not {angle!r}")
+    right = abs(wedge - math.pi / 2) < 1e-12
+    if walls == 2 and not right:
+        raise validation.InputError(f"{where}: a wedge other than 90 degrees needs walls=1")
     side = volume ** (1.0 / 3.0)
     s = open_box(side, walls=("left", "front")[:walls], target=volume)
     s = replace(s, facet_tension=np.full(s.n_facets, tension))
-    return replace(s, metadata=dict(kind="corner_drop", model="surface", volume=volume,
-                                    walls=walls, tension=tension, refinements=resolution))
+    meta = dict(kind="corner_drop", model="surface", volume=volume, walls=walls,
+                tension=tension, refinements=resolution)
+    if right and theta_floor == math.pi / 2 and theta_wall == math.pi / 2:
+        return replace(s, metadata=meta)
+    meta.update(theta_floor=float(theta_floor), theta_wall=float(theta_wall),
+                wedge=float(wedge))
+    if not right:
+        s = _onto_wedge(s, float(wedge))
+    lines = theta_wall != math.pi / 2
+    # mound.fe's re: every contact edge halved (from the box's 16 facets the 45 degree floor's
+    # third level stalled, measured; from 22 it converges, as sessile_drop('surface') does)
+    from lisfem.mesh.triangles import refine
+    count = np.bincount(np.asarray(s.facet_edges).ravel(), minlength=s.n_edges)
+    s = refine(s, edges=count == 1)
+    out = _contact_energies(s, tension, float(theta_floor), float(theta_wall), float(wedge), lines)
+    # the coarsest level from 90 degrees in steps of at most DROP_ANGLE_STEP_DEG (both angles
+    # together), as sessile_drop('surface')
+    from lisfem.exact.catalogue import DROP_ANGLE_STEP_DEG
+    span = max(abs(theta_floor - math.pi / 2), abs(theta_wall - math.pi / 2))
+    n = int(math.ceil(math.degrees(span) / DROP_ANGLE_STEP_DEG - 1e-12))
+    stages = []
+    for i in range(n):
+        tf = math.pi / 2 + (theta_floor - math.pi / 2) * i / n
+        tw = math.pi / 2 + (theta_wall - math.pi / 2) * i / n
+        stage = _contact_energies(s, tension, tf, tw, float(wedge), lines)
+        stages.append((f"floor {math.degrees(tf):g} deg, wall {math.degrees(tw):g} deg",
+                       stage.constraints))
+    meta["continuation"] = tuple(stages)
+    return replace(out, metadata=meta, parameters=dict(volume=volume, tension=tension))
+
+
+def _onto_wedge(s, wedge):
+    """The open box sheared onto the wedge (``x -> x + z cot(wedge)``), its wall ``x >= 0``
+    replaced by ``sin(wedge) x - cos(wedge) z >= 0`` with the CONTENT ``(y z, 0, 0)``
+    (:func:`corner_drop`)."""
+    from lisfem.model.surface import SurfaceConstraint
+    sn, cs = math.sin(wedge), math.cos(wedge)
+    v = np.array(s.vertices)
+    r = np.hypot(v[:, 0], v[:, 2])
+    phi = np.arctan2(v[:, 2], v[:, 0]) * (wedge / (math.pi / 2))
+    v[:, 0], v[:, 2] = r * np.cos(phi), r * np.sin(phi)
+    v[:, 2] = np.where(np.abs(v[:, 2]) < 1e-15, 0.0, v[:, 2])
+    wall = SurfaceConstraint("wall >= 0", lambda x, y, z, xp: sn * x - cs * z, side=1,
+                             content=lambda x, y, z, xp: (y * z, 0.0 * z, 0.0 * z))
+    return replace(s, vertices=v, constraints=(s.constraints[0], wall) + s.constraints[2:])
+
+
+def _contact_energies(s, tension, theta_floor, theta_wall, wedge, lines):
+    """The contact energies of :func:`corner_drop` on the open box ``s``: the contact edges
+    stored as their facets run them, the floor's energy on constraint 0, each wall's contact
+    line on a new equality constraint with its energy (``lines``: also at 90 degrees, with
+    none, so that every continuation stage has the same constraints)."""
+    from lisfem.mesh.start_shapes import reverse_edges
+    from lisfem.model.surface import SurfaceConstraint
+    V = np.asarray(s.vertices)
+    count = np.bincount(np.asarray(s.facet_edges).ravel(), minlength=s.n_edges)
+    fe, fs = np.asarray(s.facet_edges), np.asarray(s.facet_signs)
+    run = np.zeros(s.n_edges, dtype=np.int64)        # the sign a boundary edge's facet runs it
+    for f in range(s.n_facets):
+        for e, g in zip(fe[f], fs[f]):
+            if count[e] == 1:
+                run[e] = g
+    s = reverse_edges(s, np.flatnonzero(run < 0).tolist())
+    E = np.asarray(s.edges)
+    boundary = count == 1
+    sn, cs = math.sin(wedge), math.cos(wedge)
+    cons = list(s.constraints)
+    vc = [list(c) for c in s.vertex_constraints]
+    ec = [list(c) for c in s.edge_constraints]
+    if theta_floor != math.pi / 2:
+        kf = -tension * math.cos(theta_floor)
+        cons[0] = replace(cons[0], energy=lambda x, y, z, xp: (-kf * y, 0.0 * y, 0.0 * y))
+    if lines:
+        k = -tension * math.cos(theta_wall)
+        planes = [("x = 0" if abs(wedge - math.pi / 2) < 1e-12 else "wall = 0",
+                   lambda x, y, z, xp: sn * x - cs * z,
+                   lambda p: (cs * p[:, 0] + sn * p[:, 2], p[:, 1]))]
+        if len(cons) > 2:
+            planes.append(("y = 0", lambda x, y, z, xp: y, lambda p: (p[:, 2], p[:, 0])))
+        for name, formula, coords in planes:
+            on_v = np.abs(formula(V[:, 0], V[:, 1], V[:, 2], np)) <= 1e-12 * (1 + np.abs(V).max())
+            line = np.flatnonzero(boundary & on_v[E].all(axis=1))
+            # the sign making integral of (s along the wall) d(t across it) the wetted area, as
+            # the facets run the line (Green's theorem in the wall's coordinates (s, t))
+            a, b = coords(V[E[line, 0]]), coords(V[E[line, 1]])
+            sgn = 1.0 if float(np.sum(0.5 * (a[0] + b[0]) * (b[1] - a[1]))) > 0 else -1.0
+            if name == "y = 0":
+                energy = (lambda q: lambda x, y, z, xp: (q * z, 0.0 * z, 0.0 * z))(sgn * k)
+            else:
+                energy = (lambda q: lambda x, y, z, xp: (0.0 * z, q * (cs * x + sn * z),
+                                                         0.0 * z))(sgn * k)
+            c = len(cons)
+            cons.append(SurfaceConstraint(name, formula, energy=energy))
+            for v in np.unique(E[line]):
+                vc[v].append(c)
+            for e in line:
+                ec[e].append(c)
+    return replace(s, constraints=tuple(cons), vertex_constraints=tuple(map(tuple, vc)),
+                   edge_constraints=tuple(map(tuple, ec)))

@@ -83,5 +83,54 @@ def surface_sessile(solution) -> dict:
                 **surface_common(solution))
 
 
+def contact_angles(surface, name: str) -> tuple:
+    """The contact angle along the contact line on the constraint ``name`` (a plane or a wall):
+    ``(theta, length)`` per edge that carries it and bounds one facet, ``theta`` (radians,
+    through the liquid) from ``cos(theta) = n . m``, ``n`` the facet's unit normal out of the
+    first body (its sign there), ``m`` the constraint's unit gradient at the edge's midpoint
+    turned into the liquid (towards the facet's third vertex). It is the angle of the facet
+    next to the line, so it converges to the drop's angle at first order in ``h`` only (the
+    facet's normal is the surface's at a third of its height); Young's law holds where the
+    mean of ``theta`` tends to the Young angle under refinement."""
+    from lisfem.assembly.problem import kernel_size
+    from lisfem.assembly.surface_problem import level_set_kernel
+    e = contact_edges(surface, name)
+    fe = np.asarray(surface.facet_edges)
+    count = np.bincount(fe.ravel(), minlength=surface.n_edges)
+    e = e[count[e] == 1]
+    if not len(e):
+        raise ValueError(f"no border edge carries the constraint {name!r}: no contact line")
+    con = [c for c in surface.constraints if c.name == name][0]
+    sign = np.zeros(surface.n_facets)
+    if surface.bodies:
+        b = surface.bodies[0]
+        sign[list(b.facets)] = b.signs
+    else:
+        sign[:] = 1.0
+    V = np.asarray(surface.vertices)
+    fv = np.asarray(surface.facet_vertices)
+    facet = np.array([int(np.flatnonzero((fe == k).any(axis=1))[0]) for k in e])
+    mid = 0.5 * (V[surface.edges[e, 0]] + V[surface.edges[e, 1]])
+    pts = np.empty((kernel_size(len(e)), 3))
+    pts[:] = mid[0]
+    pts[:len(e)] = mid
+    m = np.asarray(level_set_kernel(con.formula)(pts)[1])[:len(e)]
+    m = m / np.linalg.norm(m, axis=1, keepdims=True)
+    p = V[fv[facet]]
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]) * sign[facet, None]
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    third = p.sum(axis=1) - V[surface.edges[e, 0]] - V[surface.edges[e, 1]]
+    m = m * np.where(np.einsum("ki,ki->k", third - mid, m) < 0, -1.0, 1.0)[:, None]
+    theta = np.arccos(np.clip(np.einsum("ki,ki->k", n, m), -1.0, 1.0))
+    length = np.linalg.norm(V[surface.edges[e, 1]] - V[surface.edges[e, 0]], axis=1)
+    return theta, length
+
+
+def mean_contact_angle(surface, name: str) -> float:
+    """The length-weighted mean of :func:`contact_angles` (radians)."""
+    theta, length = contact_angles(surface, name)
+    return float(np.dot(theta, length) / length.sum())
+
+
 __all__ = ["contact_edges", "wetted_area", "interface_area", "enclosed_volume",
-           "surface_common", "surface_sessile"]
+           "surface_common", "surface_sessile", "contact_angles", "mean_contact_angle"]

@@ -103,8 +103,9 @@ def crude_cube(side: float = 1.0, target: float | None = None) -> Surface:
     return _closed(v, tri, target=target)
 
 
-def _reverse_edges(s: Surface, which) -> Surface:
-    """The same surface with the edges ``which`` stored the other way round."""
+def reverse_edges(s: Surface, which) -> Surface:
+    """The same surface with the edges ``which`` stored the other way round (the facets' loops
+    keep their direction: their signs on those edges flip)."""
     e = s.edges.copy()
     sg = s.facet_signs.copy()
     for k in which:
@@ -149,7 +150,7 @@ def open_cube(side: float = 1.0, angle_deg: float | None = 90.0, target: float |
     # counter-clockwise seen from above: the bottom edge of each side face as its loop runs it
     rev = [e for e in np.flatnonzero(bottom).tolist()
            if s.facet_signs[s.facet_edges == e][0] < 0]
-    return _reverse_edges(s, rev)
+    return reverse_edges(s, rev)
 
 
 #: the walls of :func:`open_box`: an open side face's plane as a one-sided level set

@@ -190,3 +190,34 @@ def gap_energies(surface) -> dict:
 def energy(surface) -> float:
     """The total energy (the sum of :func:`energy_terms`)."""
     return float(sum(energy_terms(surface).values()))
+
+
+def contact_orientation_problems(surface) -> list:
+    """Constraints whose ENERGY edges on the surface's border run both ways: for each
+    constraint with an ENERGY integrand, the edges that carry it and bound one facet (a contact
+    line) are compared with the direction their facet runs them; if some are stored along it
+    and others against it, the edge integral is not ``integral w . dl`` around the border of the
+    wetted region (Green's or Stokes's theorem needs one direction), so the energy is not the
+    wetted area's: a message per such constraint, naming it and an edge of each kind (empty
+    when all agree). Why it matters (measured): the drop against a wall at 75 degrees built with
+    its contact edges stored from the lower to the higher vertex index (2 of its 3 wall edges
+    against the line) had energy 2.26 at 16 facets, below the exact 2.598, its contact line
+    folded and the walls' active set cycled."""
+    fe, fs = np.asarray(surface.facet_edges), np.asarray(surface.facet_signs)
+    count = np.bincount(fe.ravel(), minlength=surface.n_edges)
+    run = np.zeros(surface.n_edges, dtype=np.int64)
+    one = count[fe] == 1
+    run[fe[one]] = fs[one]
+    out = []
+    for c, con in enumerate(surface.constraints):
+        if con.energy is None:
+            continue
+        edges = [e for e, cs in enumerate(surface.edge_constraints) if c in cs and run[e]]
+        along = [e for e in edges if run[e] > 0]
+        against = [e for e in edges if run[e] < 0]
+        if along and against:
+            out.append(f"constraint {con.name!r}: its ENERGY edges on the border run both ways "
+                       f"(edge {along[0]} as its facet runs it, edge {against[0]} against it), "
+                       "so the edge integral is not the wetted area's; store the contact edges "
+                       "in one direction around the line")
+    return out
