@@ -119,13 +119,15 @@ def test_a_soapfilm_wall_content_counts_as_surface_evolver_counts_it(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("scene, exact, ratio", [
-    (dict(theta_floor=d(75)), lambda: reference.wall_cap_exact(1.0, d(75)), (2.0, 6.0)),
-    (dict(wedge=d(120)), lambda: reference.wedge_drop_exact(1.0, d(120)), (2.0, 6.0)),
+    (dict(theta_floor=d(75)), lambda: reference.wall_cap_exact(1.0, d(75)), (3.5, 6.0)),
+    (dict(wedge=d(120)), lambda: reference.wedge_drop_exact(1.0, d(120)), (4.5, 7.0)),
 ])
 def test_wall_drops_against_their_exact_answers(scene, exact, ratio):
     """solve_with_error over 22, 88, 352 facets: the bars cover the true errors of the energy
-    and the pressure within the stated multiples (measured in docs/surface-model.md), every
-    level a true minimum, the levels' errors at order 2."""
+    and the pressure within the stated multiples (measured: the floor at 75 degrees 2.5983176
+    +- 1.5e-4, true error 3.1e-5, 4.8 times; the 120 degree wedge 3.3529801 +- 5.8e-4, true
+    9.8e-5, 5.9 times; the pressures' bars the same multiples), every level a true minimum,
+    the levels' errors at order 2. About 25 s each."""
     ex = exact()
     est = lisfem.solve_with_error(sb.corner_drop(1.0, resolution=2, **scene))
     assert est.solution.success, est.solution.message
@@ -136,3 +138,24 @@ def test_wall_drops_against_their_exact_answers(scene, exact, ratio):
     e = [lv["energy"] - ex.energy for lv in est.solution.levels]
     assert all(a > 0 for a in e)
     assert 3.7 < e[0] / e[1] < 4.4 and 3.8 < e[1] / e[2] < 4.4
+
+
+@pytest.mark.slow
+def test_both_planes_away_from_90_degrees_converge_to_young():
+    """The floor at 75 and the wall at 60 degrees (no closed form): 22, 88, 352 facets, each a
+    true minimum; the energy's level differences shrink at order 2 (measured ratio 4.11), and
+    the contact angle measured on each plane tends to its Young angle at order 1 (measured on
+    the floor 70.46, 72.67, 73.79 deg, on the wall 55.79, 57.83, 58.86 deg; their order-1
+    extrapolations 74.90 and 59.88). About 60 s."""
+    sol = lisfem.minimize(sb.corner_drop(1.0, resolution=2, theta_floor=d(75),
+                                         theta_wall=d(60)))
+    assert sol.success, sol.message
+    assert all(lv["negative_eigenvalues"] == 0 for lv in sol.levels)
+    e = [lv["energy"] for lv in sol.levels]
+    assert 3.9 < (e[0] - e[1]) / (e[1] - e[2]) < 4.3
+    for name, young in (("z = 0", 75.0), ("x = 0", 60.0)):
+        t = [math.degrees(mean_contact_angle(ls.scene, name)) for ls in sol.level_solutions]
+        err = [young - a for a in t]
+        assert all(x > 0 for x in err)
+        assert 1.8 < err[0] / err[1] < 2.1 and 1.8 < err[1] / err[2] < 2.1
+        assert abs(2 * t[2] - t[1] - young) < 0.15                  # measured 0.10, 0.12

@@ -64,6 +64,7 @@ from lisfem.runtime import roundoff
 from lisfem.solver.bordered import BorderedKKT, SingularKKT
 from lisfem.solver.inertia import reduced_negative_count
 from lisfem.solver.options import SolverOptions
+from lisfem.solver.pressed import pressed_rows
 from lisfem.solver.solution import NewtonResult
 from lisfem.solver.stability import reduced_min_eigenvalue
 from lisfem.solver.status import CONVERGED, INADMISSIBLE, LINE_SEARCH, MAX_ITER, NON_FINITE
@@ -257,6 +258,10 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         A = np.vstack([J, C.toarray()]) if prob.m else J
         H = lin.hess.tocsr()
         Hk, gk, Jk, Ck = H[keep][:, keep], g[keep], J[:, keep], C[:, keep]
+        # faces pressed flat on a plane: their in-plane null modes out of the inertia counts
+        # (lisfem.solver.pressed)
+        Pk = pressed_rows(prob, coords, keep) if prob.m else None
+        Cn = sp.vstack([Ck, Pk]).tocsr() if Pk is not None and Pk.shape[0] else Ck
         scale = float(np.abs(Hk.diagonal()).mean()) or 1.0
         if tangential_shift:
             M = prob.tangential_projector(coords)[keep][:, keep]
@@ -277,7 +282,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
             # the shift is chosen by the inertia: the shifted matrix must be positive definite
             # on the rows' tangent space (a convex model, also at a saddle); unknown inertia
             # falls back to the curvature along the step below
-            neg = reduced_negative_count(K, Jk, Ck)
+            neg = reduced_negative_count(K, Jk, Cn)
             if neg:
                 if M is not None and tx < TANGENTIAL_MAX * scale:
                     tx = max(4.0 * tx, 1e-4 * scale)     # damp the tangential modes first
@@ -386,7 +391,12 @@ def negative_eigenvalue_count(prob: SurfaceProblem, result: NewtonResult):
     if result.lin is None:
         return None
     lin = gauged(prob, result.coords, result.lin)
-    return reduced_negative_count(lin.hess, lin.volume_jac, lin.cons_jac)
+    C = lin.cons_jac
+    if prob.m:    # faces pressed flat on a plane: their exact null modes left out
+        keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(result.coords))
+        P = pressed_rows(prob, result.coords, keep)
+        C = sp.vstack([C, P]).tocsr() if P.shape[0] else C
+    return reduced_negative_count(lin.hess, lin.volume_jac, C)
 
 
 __all__ = ["run", "tension_force_norm", "negative_eigenvalue_count", "project_volumes", "kkt_residual", "volume_error", "constraint_errors", "true_minimum_check",
