@@ -159,3 +159,55 @@ def test_both_planes_away_from_90_degrees_converge_to_young():
         assert all(x > 0 for x in err)
         assert 1.8 < err[0] / err[1] < 2.1 and 1.8 < err[1] / err[2] < 2.1
         assert abs(2 * t[2] - t[1] - young) < 0.15                  # measured 0.10, 0.12
+
+
+def plates_drop(volume=1.0, gap=0.5, pressed_tension=1.0):
+    """A closed drop squeezed between the plates z = 0 and z = gap: the crude cube of that
+    height, its top and bottom faces held on the plates (equality constraints on their
+    vertices and edges), those faces' facets of tension ``pressed_tension``."""
+    from lisfem.mesh.start_shapes import crude_cube
+    from lisfem.model.surface import SurfaceConstraint
+    a = math.sqrt(volume / gap)
+    s = crude_cube(1.0, target=volume)
+    v = np.array(s.vertices) * np.array([a, a, gap]) - np.array([a / 2, a / 2, 0.0])
+    s = s.with_vertices(v)
+    lo = SurfaceConstraint("z = 0", lambda x, y, z, xp: z)
+    hi = SurfaceConstraint("z = gap", lambda x, y, z, xp: z - gap)
+    z = v[:, 2]
+    where = np.where(z == 0.0, 0, np.where(z == gap, 1, -1))
+    vc = tuple(() if w < 0 else (int(w),) for w in where)
+    ec = tuple((int(where[a_]),) if where[a_] >= 0 and where[a_] == where[b_] else ()
+               for a_, b_ in s.edges)
+    ft = where[s.facet_vertices]
+    pressed = (ft[:, 0] >= 0) & (ft == ft[:, :1]).all(axis=1)
+    return replace(s, constraints=(lo, hi), vertex_constraints=vc, edge_constraints=ec,
+                   facet_tension=np.where(pressed, pressed_tension, 1.0))
+
+
+def test_a_face_pressed_flat_has_its_null_modes_left_out_of_the_count():
+    """The 24-facet drop between two plates with its faces on them: the two face centres can
+    slide in their plates at no cost (four exact null directions: dense reduced eigenvalues
+    below 1e-12 in magnitude, measured 2.5e-16); lisfem.solver.pressed finds those two vertices
+    and, with their in-plane rows, the inertia count is 0 (a minimum on the complement), as
+    the dense eigenvalues of the same reduced Hessian say (the smallest 0.019, measured)."""
+    import scipy.linalg as sla
+    from lisfem.solver.pressed import pressed_rows, pressed_vertices
+    from lisfem.solver.tangential import gauged
+    sol = surface_driver.newton(plates_drop())
+    assert sol.success, sol.message
+    assert sol.levels[0]["negative_eigenvalues"] == 0
+    prob = SurfaceProblem(sol.scene)
+    x = sol.scene.vertices
+    centres = sorted(v for v, _, _ in pressed_vertices(prob, x))
+    assert len(centres) == 2 and sorted(np.round(x[centres, 2], 12)) == [0.0, 0.5]
+    lin = prob.linearize(x, [sol.pressures["1"]])
+    g = gauged(prob, x, lin)
+    keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(x))
+    H = g.hess.toarray()
+    A = np.vstack([g.volume_jac, g.cons_jac.toarray()])
+    Z = sla.null_space(A)
+    lam = np.linalg.eigvalsh(Z.T @ H @ Z)
+    assert np.sum(np.abs(lam) < 1e-12) == 4 and lam[np.abs(lam) >= 1e-12].min() > 0
+    Zp = sla.null_space(np.vstack([A, pressed_rows(prob, x, keep).toarray()]))
+    lam_p = np.linalg.eigvalsh(Zp.T @ H @ Zp)
+    assert Zp.shape[1] == Z.shape[1] - 4 and lam_p.min() > 0.01          # measured 0.019

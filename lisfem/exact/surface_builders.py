@@ -38,6 +38,9 @@ from lisfem.model import validation
 from lisfem.runtime import roundoff
 
 RING = "ring"
+#: the largest step (degrees) of corner_drop's continuation in its angles (the catalogue's
+#: DROP_ANGLE_STEP_DEG for sessile_drop('surface'))
+ANGLE_STEP_DEG = 15.0
 
 
 def _check_positive(name, value, where):
@@ -266,11 +269,10 @@ def corner_drop(volume: float = 1.0, walls: int = 1, tension: float = 1.0,
     count = np.bincount(np.asarray(s.facet_edges).ravel(), minlength=s.n_edges)
     s = refine(s, edges=count == 1)
     out = _contact_energies(s, tension, float(theta_floor), float(theta_wall), float(wedge), lines)
-    # the coarsest level from 90 degrees in steps of at most DROP_ANGLE_STEP_DEG (both angles
+    # the coarsest level from 90 degrees in steps of at most ANGLE_STEP_DEG (both angles
     # together), as sessile_drop('surface')
-    from lisfem.exact.catalogue import DROP_ANGLE_STEP_DEG
     span = max(abs(theta_floor - math.pi / 2), abs(theta_wall - math.pi / 2))
-    n = int(math.ceil(math.degrees(span) / DROP_ANGLE_STEP_DEG - 1e-12))
+    n = int(math.ceil(math.degrees(span) / ANGLE_STEP_DEG - 1e-12))
     stages = []
     for i in range(n):
         tf = math.pi / 2 + (theta_floor - math.pi / 2) * i / n
