@@ -92,7 +92,7 @@ def test_content_on_a_tilted_wall_gives_the_volume():
     assert symmetric_volume(x) == pytest.approx(1.0, rel=1e-11)
     facets_only = float(body_volumes(replace(x, constraints=tuple(
         replace(c, content=None) for c in x.constraints)))[0])
-    assert abs(facets_only - 1.0) > 0.1                                # the wall's part
+    assert 0.2 < facets_only - 1.0 < 0.25                  # the wall's part, measured -0.226
     ex = reference.wedge_drop_exact(1.0, d(120))
     assert 0.022 < sol.energy / ex.energy - 1 < 0.026                  # measured 2.38e-2
 
