@@ -44,41 +44,52 @@ def pressed_vertices(prob: SurfaceProblem, coords) -> list:
         return []
     X = np.asarray(coords, dtype=np.float64)
     fv = np.asarray(s.facet_vertices)
-    count = np.bincount(np.asarray(s.facet_edges).ravel(), minlength=s.n_edges)
-    border = np.zeros(s.n_vertices, bool)
-    border[np.asarray(s.edges)[count == 1].ravel()] = True
+    nv = s.n_vertices
+    rows = np.array(prob.cons_vertices, dtype=np.int64).reshape(-1, 2)
+    cons = np.unique(rows[:, 1])
+    on = np.zeros((nv, len(cons)), bool)                  # vertex on a row of constraint k
+    on[rows[:, 0], np.searchsorted(cons, rows[:, 1])] = True
     fixed = ~prob.free
-    rows_on: dict = {}
-    for v, c in prob.cons_vertices:
-        rows_on.setdefault(int(c), set()).add(int(v))
-    star: dict = {}
-    for f, tri in enumerate(fv.tolist()):
-        for v in tri:
-            star.setdefault(v, []).append(f)
+    if fixed.any():
+        for k, c in enumerate(cons.tolist()):
+            on[:, k] |= fixed & np.array([c in cs for cs in s.vertex_constraints])
+    allon = on[fv].all(axis=1)                            # (F, k): facet in constraint k
+    if not allon.any():
+        return []
+    count = np.bincount(np.asarray(s.facet_edges).ravel(), minlength=s.n_edges)
+    border = np.zeros(nv, bool)
+    border[np.asarray(s.edges)[count == 1].ravel()] = True
+    degree = np.bincount(fv.ravel(), minlength=nv)
     normals = np.cross(X[fv[:, 1]] - X[fv[:, 0]], X[fv[:, 2]] - X[fv[:, 0]])
     out = []
-    for c, verts in sorted(rows_on.items()):
-        on = np.zeros(s.n_vertices, bool)
-        on[list(verts)] = True
-        on |= fixed & np.array([c in cs for cs in s.vertex_constraints])
-        cand = [v for v in sorted(verts) if not border[v] and v in star
-                and all(on[fv[f]].all() for f in star[v])]
-        if not cand:
+    for k, c in enumerate(cons.tolist()):
+        if not allon[:, k].any():
+            continue
+        inside = np.bincount(fv[allon[:, k]].ravel(), minlength=nv)
+        has_row = np.zeros(nv, bool)
+        has_row[rows[rows[:, 1] == c, 0]] = True
+        cand = np.flatnonzero(has_row & ~border & (degree > 0) & (inside == degree))
+        if not len(cand):
             continue
         pts = np.empty((kernel_size(len(cand)), 3))
         pts[:] = X[cand[0]]
         pts[:len(cand)] = X[cand]
         g = np.asarray(level_set_kernel(s.constraints[c].formula)(pts)[1])[:len(cand)]
-        for v, gv in zip(cand, g):
-            gn = np.linalg.norm(gv)
-            if not gn:
-                continue
-            u = gv / gn
-            n = normals[star[v]]
-            nn = np.linalg.norm(n, axis=1)
-            if np.all(nn > 0) and np.all(np.linalg.norm(np.cross(n, u), axis=1)
-                                         <= PLANAR * nn):
-                out.append((v, c, u))
+        gn = np.linalg.norm(g, axis=1)
+        ok = gn > 0
+        u = g / np.where(ok, gn, 1.0)[:, None]
+        slot = -np.ones(nv, dtype=np.int64)
+        slot[cand] = np.arange(len(cand))
+        faces = np.flatnonzero(allon[:, k])
+        n = normals[faces]
+        nn = np.linalg.norm(n, axis=1)
+        for j in range(3):                  # each facet against the plane at its candidates
+            sl = slot[fv[faces, j]]
+            sel = sl >= 0
+            bad = (nn[sel] == 0) | (np.linalg.norm(np.cross(n[sel], u[sl[sel]]), axis=1)
+                                    > PLANAR * nn[sel])
+            ok[sl[sel][bad]] = False
+        out.extend((int(v), int(c), u[i]) for i, v in enumerate(cand) if ok[i])
     return out
 
 

@@ -64,7 +64,7 @@ from lisfem.runtime import roundoff
 from lisfem.solver.bordered import BorderedKKT, SingularKKT
 from lisfem.solver.inertia import reduced_negative_count
 from lisfem.solver.options import SolverOptions
-from lisfem.solver.pressed import pressed_rows
+from lisfem.solver.pressed import pressed_rows, pressed_vertices
 from lisfem.solver.solution import NewtonResult
 from lisfem.solver.stability import reduced_min_eigenvalue
 from lisfem.solver.status import CONVERGED, INADMISSIBLE, LINE_SEARCH, MAX_ITER, NON_FINITE
@@ -392,7 +392,8 @@ def negative_eigenvalue_count(prob: SurfaceProblem, result: NewtonResult):
         return None
     lin = gauged(prob, result.coords, result.lin)
     C = lin.cons_jac
-    if prob.m:    # faces pressed flat on a plane: their exact null modes left out
+    if prob.m and pressed_vertices(prob, result.coords):
+        # faces pressed flat on a plane: their exact null modes left out
         keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(result.coords))
         P = pressed_rows(prob, result.coords, keep)
         C = sp.vstack([C, P]).tocsr() if P.shape[0] else C
