@@ -187,9 +187,10 @@ def plates_drop(volume=1.0, gap=0.5, pressed_tension=1.0):
 def test_a_face_pressed_flat_has_its_null_modes_left_out_of_the_count():
     """The 24-facet drop between two plates with its faces on them: the two face centres can
     slide in their plates at no cost (four exact null directions: dense reduced eigenvalues
-    below 1e-12 in magnitude, measured 2.5e-16); lisfem.solver.pressed finds those two vertices
-    and, with their in-plane rows, the inertia count is 0 (a minimum on the complement), as
-    the dense eigenvalues of the same reduced Hessian say (the smallest 0.019, measured)."""
+    below 1e-8 in magnitude, measured 2.5e-16; the others above 1e-3);
+    lisfem.solver.pressed finds those two vertices and, with their in-plane rows, the inertia
+    count is 0 (a minimum on the complement), as the dense eigenvalues of the same reduced
+    Hessian say (the smallest 0.019, measured)."""
     import scipy.linalg as sla
     from lisfem.solver.pressed import pressed_rows, pressed_vertices
     from lisfem.solver.tangential import gauged
@@ -207,7 +208,7 @@ def test_a_face_pressed_flat_has_its_null_modes_left_out_of_the_count():
     A = np.vstack([g.volume_jac, g.cons_jac.toarray()])
     Z = sla.null_space(A)
     lam = np.linalg.eigvalsh(Z.T @ H @ Z)
-    assert np.sum(np.abs(lam) < 1e-12) == 4 and lam[np.abs(lam) >= 1e-12].min() > 0
+    assert np.sum(np.abs(lam) < 1e-8) == 4 and lam[np.abs(lam) >= 1e-8].min() > 1e-3
     Zp = sla.null_space(np.vstack([A, pressed_rows(prob, x, keep).toarray()]))
     lam_p = np.linalg.eigvalsh(Zp.T @ H @ Zp)
     assert Zp.shape[1] == Z.shape[1] - 4 and lam_p.min() > 0.01          # measured 0.019
