@@ -333,13 +333,19 @@ def solve_with_error(scene: Scene, *, options=None, solver=None,
     acc, opts = split_options(options, solver, keywords)
     if getattr(scene, "model", None) == "surface":   # a Surface: levels by 1->4 refinement
         from lisfem.accuracy.surface_levels import solve_surface_with_error
-        if counts is not None or start is not None or sensitivities:
-            raise NotImplementedError("solve_with_error on a Surface takes no counts, start or "
-                                      "sensitivities yet")
-        return ErrorEstimate(**solve_surface_with_error(
+        if counts is not None or start is not None:
+            raise NotImplementedError("solve_with_error on a Surface takes no counts or start "
+                                      "yet")
+        out = ErrorEstimate(**solve_surface_with_error(
             scene, accuracy=acc.accuracy, max_edges=acc.max_edges, max_seconds=acc.max_seconds,
             levels=acc.levels, order=acc.order, solver=opts, pressures=pressures,
             measure=default_measure(scene) if measure == "auto" else measure))
+        if sensitivities and out.success:      # lisfem.solver.surface_sensitivity
+            from lisfem.accuracy.surface_levels import surface_best_levels
+            from lisfem.solver.surface_sensitivity import surface_with_errors
+            out = replace(out, sensitivities=surface_with_errors(
+                out, sensitivities, estimator=surface_best_levels))
+        return out
     accuracy, max_edges, max_seconds = acc.accuracy, acc.max_edges, acc.max_seconds
     coarse, levels, order = acc.coarse, acc.levels, acc.order
     if measure == "auto":

@@ -201,7 +201,9 @@ def _surface_bubble(volume, tension, refinements, element):
                    bodies=(SurfaceBody("bubble", body.facets, body.signs, target=volume),),
                    metadata=dict(kind="free_bubble", model="surface", volume=volume,
                                  tension=tension, refinements=int(refinements)),
-                   parameters=dict(volume=volume, tension=tension))
+                   parameters=dict(volume=volume, tension=tension),
+                   laws={"tension/surface": _surface_tension_law,
+                         "target/bubble": _surface_volume_law})
 
 
 #: the largest step (degrees) of the coarse level's continuation in the contact angle
@@ -272,7 +274,33 @@ def _surface_drop(volume, theta_young, tension, refinements, gravity, density, e
                                  theta_young=theta_young, tension=tension,
                                  refinements=int(refinements), continuation=stages, **extra),
                    parameters=dict(volume=volume, theta_young=theta_young, tension=tension,
-                                   **extra))
+                                   **extra),
+                   laws=_surface_drop_laws(body.name, "z = 0", bool(gravity)))
+
+
+def _surface_tension_law(p, xp):
+    return 1.0 * p["tension"]
+
+
+def _surface_volume_law(p, xp):
+    return 1.0 * p["volume"]
+
+
+def _surface_contact_energy_law(p, x, y, z, xp):
+    """The contact plane's ENERGY integrand ``(-tension k y, 0, 0)``, ``k = -cos(theta)``
+    (:func:`_contact_plane`) as a law of the parameters (:mod:`lisfem.model.surface_parameters`)."""
+    return (p["tension"] * xp.cos(p["theta_young"]) * y, 0.0 * y, 0.0 * y)
+
+
+def _surface_drop_laws(body: str, plane: str, gravity: bool) -> dict:
+    """The laws of ``sessile_drop("surface")``: tension, volume, the Young angle in the
+    contact energy, and with gravity G and the density."""
+    laws = {"tension/surface": _surface_tension_law, f"target/{body}": _surface_volume_law,
+            f"energy/{plane}": _surface_contact_energy_law}
+    if gravity:
+        laws.update({"gravity": lambda p, xp: 1.0 * p["gravity"],
+                     f"density/{body}": lambda p, xp: 1.0 * p["density"]})
+    return laws
 
 
 def sessile_drop(model: str = "string", *, volume: float = 1.0, theta_young: float = np.pi / 2,

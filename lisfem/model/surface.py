@@ -210,6 +210,10 @@ class Surface:
     terms : tuple, default ()
         Centroid constraints and linear potentials on bodies
         (:mod:`lisfem.model.surface_centroid`).
+    laws : mapping, default {}
+        Coefficient address -> law of the ``parameters`` (:mod:`lisfem.model.surface_parameters`:
+        how the tensions, targets, gravity and constraint energies depend on them; what
+        sensitivities differentiate and sweeps vary).
     """
 
     vertices: np.ndarray
@@ -238,6 +242,7 @@ class Surface:
     metadata: Mapping = field(default_factory=dict)
     parameters: Mapping = field(default_factory=dict)
     terms: tuple = ()
+    laws: Mapping = field(default_factory=dict)
 
     model = MODEL
 

@@ -1,0 +1,274 @@
+"""Exact sensitivities of a converged surface equilibrium (the surface model's counterpart of
+:mod:`lisfem.solver.sensitivity`, which dispatches here for a
+:class:`~lisfem.solver.solution.SurfaceSolution`).
+
+At a converged state the KKT conditions of :mod:`lisfem.solver.tangential` hold,
+``g - J^T nu - C^T mu = 0``, ``c = 0`` (level sets and active walls), ``V - V0 = 0`` (volumes
+and centroid rows). Differentiating in a parameter ``p``,
+
+    [ H   C^T  J^T ] [ dX/dp ]      [ d(grad E)/dp ]
+    [ C   0    0   ] [ w_c   ] = -  [ 0            ],     d nu/dp = -w_b,  d mu/dp = -w_c
+    [ J   0    0   ] [ w_b   ]      [ -dV0/dp      ]
+
+with ``H`` the EXACT Hessian of the Lagrangian at the state and its least-squares multipliers
+(the assembly's JAX Hessians; no tangential shift: the shift ``mu_k T`` of the Newton steps
+vanishes with the residual and is no part of the KKT conditions, so the derivatives do not
+depend on it), the rigid motions that nothing stops pinned as in the solver
+(:meth:`~lisfem.assembly.surface_problem.SurfaceProblem.gauge_pins`: they are symmetries of the
+energy, the rows and the parameters' terms, so they change no derivative of the energy, the
+pressures or the measures below), factored by the solver's bordered solve
+(:class:`lisfem.solver.bordered.BorderedKKT`). ``d(grad E)/dp`` and the explicit ``dE/dp``
+come from the surface of the coefficients' derivatives
+(:func:`lisfem.model.surface_parameters.derivative_surface`: the energy is linear in every
+coefficient, the laws are differentiated by JAX), so they are exact. The energy's derivative
+is the envelope theorem's ``dE*/dp = dE/dp + nu . dV0/dp``; the chain rule ``g . dX/dp +
+dE/dp`` is computed beside it (``envelope_gap``).
+
+Quantities: ``energy``, ``pressure_<body>`` (a centroid row's force under its name too) and,
+for ``sessile_drop("surface")``, ``apex_height`` (the apex vertex's ``z``) and
+``contact_radius`` (``sqrt(A_w / pi)``, the wetted polygon's area ``A_w`` quadratic in the
+coordinates, so its derivative along ``dX/dp`` is its exact central difference there).
+Parameters: those with laws (``Surface.laws``: the builders' ``volume``, ``tension``,
+``theta_young`` in radians, ``gravity``, ``density``). Refused with
+:class:`~lisfem.solver.sensitivity.SensitivityError`: an unconverged solution, a saddle or a
+singular KKT matrix, a wall contact with about zero force or a free vertex touching a wall it
+is not held on (one-sided derivatives), a parameter the surface does not declare.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from lisfem.assembly.surface_problem import SurfaceProblem
+from lisfem.solver.sensitivity import DERIVATIVE_NOISE, SensitivityError, Sensitivities
+
+__all__ = ["surface_sensitivities", "surface_quantity_names", "surface_with_errors",
+           "SurfaceKKTPoint"]
+
+#: a wall contact force at most this fraction of the largest gradient entry counts as zero
+WEAK_CONTACT = 1e-8
+
+
+def _active_walls(solution, surface) -> list:
+    names = [c.name for c in surface.constraints]
+    forces = dict(solution.levels[-1].get("wall_forces", {})) if solution.levels else {}
+    return [(int(v), names.index(c)) for (v, c) in forces]
+
+
+class SurfaceKKTPoint:
+    """The KKT system of a converged :class:`~lisfem.solver.solution.SurfaceSolution`: its
+    problem (with the active walls), least-squares multipliers, the exact Hessian of the
+    Lagrangian, the gauge and the factorisation. Raises :class:`SensitivityError` where
+    implicit differentiation does not apply (module docstring)."""
+
+    def __init__(self, solution):
+        from lisfem.solver.bordered import BorderedKKT, SingularKKT
+        from lisfem.solver.inertia import reduced_negative_count
+        from lisfem.solver.tangential import kkt_residual, tension_force_norm
+
+        if not solution.success:
+            raise SensitivityError(f"the solution did not converge ({solution.message}): no "
+                                   f"derivative of an equilibrium that was not found")
+        s = solution.scene
+        self.solution, self.surface = solution, s
+        prob = SurfaceProblem(s, active_walls=_active_walls(solution, s))
+        self.prob = prob
+        self.coords = np.asarray(s.vertices, dtype=float)
+        nb = len(prob.body_names)
+        lin0 = prob.linearize(self.coords, np.zeros(nb), np.zeros(prob.m))
+        scale = None if (nb or prob.m) else tension_force_norm(prob, self.coords)
+        self.residual, self.nu_b, self.nu_c = kkt_residual(lin0, scale)
+        self.lin = prob.linearize(self.coords, self.nu_b, self.nu_c)
+        self._check_walls()
+        self.keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(self.coords))
+        k = self.keep
+        H = self.lin.hess.tocsr()[k][:, k]
+        C = self.lin.cons_jac.tocsr()[:, k]
+        J = np.atleast_2d(self.lin.volume_jac).reshape(nb, prob.n)[:, k]
+        neg = reduced_negative_count(H, J, C)
+        if neg:
+            raise SensitivityError(f"the solution is a saddle (the reduced Hessian has {neg} "
+                                   f"negative eigenvalues): no derivative")
+        self.negative = neg
+        try:
+            self.kkt = BorderedKKT(H, C, J)
+        except SingularKKT as exc:
+            raise SensitivityError(f"the KKT matrix at the solution is singular ({exc}): the "
+                                   f"equilibrium is not isolated (a fold, or a free motion)")
+
+    def _check_walls(self):
+        prob = self.prob
+        if not prob.n_walls:
+            return
+        from lisfem.solver.surface_walls import contact_forces
+        c, _ = prob.wall_values(self.coords)
+        size = float(np.linalg.norm(self.coords.max(axis=0) - self.coords.min(axis=0))) or 1.0
+        active = np.array([(int(v), int(w)) in prob.active_walls
+                           for v, w in zip(prob.wall_vertex, prob.wall_constraint)], bool)
+        loose = ~active & (c <= 1e-9 * size)
+        if loose.any():
+            i = int(np.flatnonzero(loose)[0])
+            raise SensitivityError(
+                f"vertex {int(prob.wall_vertex[i])} touches a wall it is not held on "
+                f"(distance {c[i]:.2e}): the wall is about to become active and the "
+                f"derivative is one-sided")
+        mu = contact_forces(prob, self.nu_c)
+        big = float(np.max(np.abs(self.lin.grad))) or 1.0
+        weak = active & (np.abs(mu) <= WEAK_CONTACT * big)
+        if weak.any():
+            i = int(np.flatnonzero(weak)[0])
+            raise SensitivityError(
+                f"vertex {int(prob.wall_vertex[i])} is held on a wall by a force of "
+                f"{mu[i]:.2e} (about zero): the contact is about to release and the "
+                f"derivative is one-sided")
+
+    def solve(self, d_grad, d_rows):
+        """``(dX (n,), d nu_b, d mu)`` for ``d(grad E)/dp`` (n,) and ``d(rows)/dp`` (volume and
+        centroid rows, :attr:`SurfaceProblem.body_names` order; ``V - V0``: ``-dV0/dp``)."""
+        prob, k = self.prob, self.keep
+        rhs = -np.r_[np.asarray(d_grad, float)[k], np.zeros(prob.m), np.asarray(d_rows, float)]
+        z = self.kkt.solve(rhs)
+        dX = np.zeros(prob.n)
+        dX[k] = z[: len(k)]
+        w_c = z[len(k): len(k) + prob.m]
+        w_b = z[len(k) + prob.m:]
+        return dX, -w_b, -w_c
+
+
+def _sessile(surface) -> bool:
+    return surface.metadata.get("kind") == "sessile_drop" and "apex" in surface.landmarks
+
+
+def surface_quantity_names(solution) -> tuple:
+    """``energy``, ``pressure_<name>`` of every body and centroid row and, for a sessile drop,
+    ``apex_height`` and ``contact_radius``."""
+    extra = ("apex_height", "contact_radius") if _sessile(solution.scene) else ()
+    return ("energy", *(f"pressure_{b}" for b in solution.pressures), *extra)
+
+
+def _measure_rates(surface, prob, dX, wanted) -> dict:
+    """The derivatives of the sessile drop's measures along ``dX`` (module docstring)."""
+    from lisfem.exact.surface_measure import wetted_area
+    out = {}
+    V = np.asarray(surface.vertices, dtype=float)
+    dV = prob.unpack(dX, np.zeros_like(V))
+    if "apex_height" in wanted:
+        out["apex_height"] = float(dV[int(surface.landmarks["apex"]), 2])
+    if "contact_radius" in wanted:
+        A = wetted_area(surface)
+        big = float(np.max(np.abs(dV))) or 1.0
+        t = 1e-3 * math.sqrt(A) / big     # the area is quadratic: exact for any t (no sign flip)
+        Ap, Am = (wetted_area(surface.with_vertices(V + s * t * dV)) for s in (1, -1))
+        out["contact_radius"] = (Ap - Am) / (2 * t) / (2 * math.sqrt(math.pi * A))
+    return out
+
+
+def surface_sensitivities(solution, wrt, quantities=None) -> Sensitivities:
+    """:func:`lisfem.sensitivities` of a converged surface solution (module docstring).
+
+    Parameters
+    ----------
+    solution : SurfaceSolution
+        A converged equilibrium (any level of ``minimize``).
+    wrt : sequence of str
+        Parameters the surface declares (``Surface.parameters`` with laws).
+    quantities : sequence of str, optional
+        Default every one of :func:`surface_quantity_names`.
+
+    Returns
+    -------
+    Sensitivities
+        ``{quantity: {parameter: derivative}}``; ``state[p]`` is ``d(vertices)/dp`` (N, 3).
+    """
+    from lisfem.model.surface_parameters import derivative_surface
+
+    s = solution.scene
+    wrt = list(dict.fromkeys(wrt))
+    if not wrt:
+        raise SensitivityError("no parameter to differentiate with respect to (wrt is empty)")
+    missing = [p for p in wrt if p not in s.parameters]
+    if missing:
+        raise SensitivityError(f"the surface has no parameter {', '.join(map(repr, missing))}; "
+                               f"its parameters are {', '.join(s.parameters) or 'none'}")
+    if not s.laws:
+        raise SensitivityError("the surface declares no laws (Surface.laws): how its "
+                               "coefficients depend on the parameters is unknown")
+    names = surface_quantity_names(solution)
+    want = list(names if quantities is None else quantities)
+    unknown = [q for q in want if q not in names]
+    if unknown:
+        raise SensitivityError(f"no derivative of {', '.join(unknown)}; the quantities here are "
+                               f"{', '.join(names)}")
+    pt = SurfaceKKTPoint(solution)
+    prob = pt.prob
+    values = {q: {} for q in want}
+    states, gaps = {}, {}
+    row_names = prob.body_names
+    prescribed = {b.name for b in s.bodies if b.pressure is not None}
+    for p in wrt:
+        D, target_rates = derivative_surface(s, p)
+        pd = SurfaceProblem(D)
+        lin_d = pd.linearize(pt.coords, np.zeros(len(pd.body_names)), np.zeros(pd.m))
+        dV0 = np.array([target_rates.get(n, 0.0) for n in row_names], dtype=float)
+        dX, dnu, _ = pt.solve(lin_d.grad, -dV0)
+        states[p] = prob.unpack(dX, np.zeros_like(pt.coords))
+        e_d = float(lin_d.energy)
+        env = e_d + float(pt.nu_b @ dV0) if len(dV0) else e_d
+        direct = float(pt.lin.grad @ dX) + e_d
+        gaps[p] = abs(env - direct) / max(abs(env), abs(direct), 1e-300)
+        if "energy" in values:
+            values["energy"][p] = env
+        rates = dict(zip(row_names, map(float, dnu)))
+        for b in D.bodies:
+            if b.name in prescribed:
+                rates[b.name] = float(b.pressure)
+        for name in solution.pressures:
+            if f"pressure_{name}" in values:
+                values[f"pressure_{name}"][p] = rates.get(name, 0.0)
+        measured = [q for q in want if q in ("apex_height", "contact_radius")]
+        if measured:
+            for q, v in _measure_rates(s, prob, dX, measured).items():
+                values[q][p] = v
+    return Sensitivities(values, {p: float(s.parameters[p]) for p in wrt}, states, gaps,
+                         solution.min_reduced_eigenvalue,
+                         "exact: implicit differentiation of the surface KKT system, dF/dp "
+                         "from the derivative surface (laws differentiated by JAX)",
+                         methods={p: "exact" for p in wrt})
+
+
+def surface_with_errors(estimate, wrt, *, estimator, quantities=None, levels: int = 4):
+    """The finest level's :class:`Sensitivities` of a surface :class:`~lisfem.accuracy.loop.
+    ErrorEstimate` with an error estimate per derivative from the last ``levels`` converged
+    levels (``estimator``: :func:`lisfem.accuracy.surface_levels.surface_best_levels`, passed
+    in because lisfem.accuracy calls this function; the levels' ``h`` halves from one to the
+    next). The finest level must give them (its errors raise); a coarser level that cannot
+    is left out."""
+    sol = estimate.solution
+    finest = surface_sensitivities(sol, wrt, quantities)
+    good = [x for x in sol.level_solutions if x.success]
+    if good and good[-1].scene.n_vertices == sol.scene.n_vertices:
+        good = good[:-1]
+    good = good[-(levels - 1):] if levels > 1 else []
+    ms, ed = [], []
+    for x in good:
+        try:
+            r = surface_sensitivities(x, wrt, list(finest))
+        except SensitivityError:
+            continue
+        ms.append({f"{q}|{p}": r[q][p] for q in r for p in r[q]})
+        ed.append(x.scene.n_facets)
+    ms.append({f"{q}|{p}": finest[q][p] for q in finest for p in finest[q]})
+    ed.append(sol.scene.n_facets)
+    errors = {q: {p: math.nan for p in finest[q]} for q in finest}
+    if len(ms) >= 2:
+        # h halves per 1->4 refinement: the levels' "edges" (1/h) are sqrt(facets)
+        best, err, _ = estimator(ms, [math.sqrt(e) for e in ed], noise=DERIVATIVE_NOISE)
+        for key, e in err.items():
+            q, p = key.split("|")
+            finest._values[q][p] = float(best[key])
+            errors[q][p] = float(e)
+    finest.errors = errors
+    return finest
+
