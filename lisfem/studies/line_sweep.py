@@ -25,7 +25,7 @@ import logging
 import math
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Iterable, Mapping
 
 import numpy as np
@@ -261,7 +261,10 @@ def _row(parameter, value, est, start, seconds) -> dict:
            "start": start, "coarse": est.attempts[-1]["coarse"] if est.attempts else None,
            "seconds": seconds, "nit": int(sol.nit),
            "nit_levels": ";".join(str(lv["nit"]) for lv in sol.levels),
-           "edges": max(sol.levels[-1]["edges"]) if sol.levels else None}
+           "edges": (sol.scene.n_edges if getattr(sol.scene, "model", None) == "surface"
+                     else max(sol.levels[-1]["edges"]) if sol.levels else None)}
+    if getattr(sol.scene, "model", None) == "surface":      # mesh edges and facets
+        row["facets"] = sol.scene.n_facets
     if not sol.success:
         return row
     row.update(est.measures)
@@ -491,17 +494,18 @@ def sweep_line(builder: Callable[..., Scene], parameter, values: Iterable | None
         meta.update(element=element, element_used=used)
     if acc.order != 2.0:    # the element's order for the estimates (4 for arcs); only then recorded
         meta["order"] = None if acc.order is None else float(acc.order)
+    loop = _surface_sweep if _is_surface_sweep(builder, fixed, parameter, values) else _sweep
     if csv is None:
-        return _sweep(builder, parameter, values, fixed, None, [], meta, continuation,
-                      measure, retry, keep_solutions, acc, opts)
+        return loop(builder, parameter, values, fixed, None, [], meta, continuation,
+                    measure, retry, keep_solutions, acc, opts)
     with CSVLock(csv):
         done = rows_to_resume(csv, meta, parameter, resume, force)
         if not done and os.path.exists(os.fspath(csv)):
             os.remove(os.fspath(csv))
         elif done:     # rewrite without a partial row, so appends start on a whole line
             write_rows(csv, done, meta)
-        return _sweep(builder, parameter, values, fixed, csv, done, meta, continuation,
-                      measure, retry, keep_solutions, acc, opts)
+        return loop(builder, parameter, values, fixed, csv, done, meta, continuation,
+                    measure, retry, keep_solutions, acc, opts)
 
 
 def _fold_check(prev, builder, fixed, parameter, prev_value, value):
@@ -618,6 +622,95 @@ def _sweep(builder, parameter, values, fixed, csv, done, meta, continuation, mea
         sols.append(est.solution if keep_solutions else None)
         if est.success:
             prev, prev_value = est.solution, value
+        if csv is not None:
+            append_row(csv, row, extra + rows, meta)
+        log.info("%s=%r: %s in %.2f s (%s)", parameter, value, est.solution.message,
+                 row["seconds"], row["nit_levels"])
+    return SweepResult(parameter=parameter, rows=tuple(rows),
+                       solutions=tuple(sols) if keep_solutions else (), settings=meta)
+
+
+# --- surfaces (the surface model: levels by 1->4 refinement) ------------------------------------
+
+def _is_surface_sweep(builder, fixed, parameter, values) -> bool:
+    """Does the builder make :class:`~lisfem.model.surface.Surface` scenes (the first value
+    that builds decides; none: the chain loop, whose rows then record the failures)?"""
+    for v in values:
+        try:
+            return getattr(builder(**fixed, **{parameter: v}), "model", None) == "surface"
+        except Exception:     # noqa: BLE001 - the loop records the builder's failure
+            continue
+    return False
+
+
+def surface_warm_start(previous, fresh, parameter):
+    """The continuation start of a surface sweep's next point: the previous point's COARSEST
+    converged level (``previous.level_solutions[0]``, its shape and mesh) with ``fresh``'s
+    parameters set by the laws (:func:`lisfem.model.surface_parameters.with_parameters`), so
+    the coarse-to-fine levels and their error estimates are made again from it; None when the
+    swept keyword is not a declared parameter of both, or another parameter differs too."""
+    from lisfem.model.surface_parameters import with_parameters
+    base = previous.level_solutions[0].scene if previous.level_solutions else previous.scene
+    if parameter not in fresh.parameters or parameter not in base.parameters or not base.laws:
+        return None
+    if set(fresh.parameters) != set(base.parameters):
+        return None
+    diff = {k: v for k, v in fresh.parameters.items() if not same_value(v, base.parameters[k])}
+    if set(diff) - {parameter}:
+        return None
+    out = with_parameters(base, **diff)
+    return replace(out, metadata=dict(out.metadata,
+                                      refinements=fresh.metadata.get("refinements", 0)))
+
+
+def _surface_sweep(builder, parameter, values, fixed, csv, done, meta, continuation, measure,
+                   retry, keep_solutions, acc, opts):
+    """The sweep loop for surfaces (:func:`sweep_line`): every point is
+    :func:`lisfem.solve_with_error` (levels by 1->4 refinement), started from the previous
+    point's coarsest equilibrium with the new value (:func:`surface_warm_start`), else from the
+    builder's start (its own continuation stages); a continuation start that fails is retried
+    once from the builder's. Rows are written as they finish; a failing point is a row with
+    ``success=False`` and the message, and the sweep goes on from the last good point."""
+    extra = [r for r in done if not any(same_value(r[parameter], v) for v in values)]
+    rows: list = []
+    sols: list = []
+    prev = None
+    for value in values:
+        old = next((r for r in done if same_value(r[parameter], value)), None)
+        if old is not None:
+            rows.append(old)
+            sols.append(None)
+            continue
+        t0 = time.perf_counter()
+        try:
+            fresh = builder(**fixed, **{parameter: value})
+        except Exception as exc:     # the builder's own message names the condition
+            row = {parameter: value, "success": False,
+                   "message": f"{type(exc).__name__}: {exc}", "start": "builder",
+                   "seconds": time.perf_counter() - t0, "nit": 0}
+            rows.append(row)
+            sols.append(None)
+            if csv is not None:
+                append_row(csv, row, extra + rows, meta)
+            log.warning("%s=%r: %s", parameter, value, row["message"])
+            continue
+        start, label = fresh, "builder"
+        if continuation and prev is not None:
+            warm = surface_warm_start(prev, fresh, parameter)
+            if warm is not None:
+                start, label = warm, "continuation"
+        est = solve_with_error(start, options=acc, solver=opts, measure=measure)
+        if not est.success and label != "builder":
+            log.info("%s=%r: continuation failed (%s); from the builder's start", parameter,
+                     value, est.solution.message)
+            est2 = solve_with_error(fresh, options=acc, solver=opts, measure=measure)
+            if est2.success:
+                est, label = est2, "builder (continuation failed)"
+        row = _row(parameter, value, est, label, time.perf_counter() - t0)
+        rows.append(row)
+        sols.append(est.solution if keep_solutions else None)
+        if est.success:
+            prev = est.solution
         if csv is not None:
             append_row(csv, row, extra + rows, meta)
         log.info("%s=%r: %s in %.2f s (%s)", parameter, value, est.solution.message,
