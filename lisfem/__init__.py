@@ -57,7 +57,7 @@ _PUBLIC = {
     "LISMeasures": ("lisfem.lis.measure", "LISMeasures"),
     "measure_drop": ("lisfem.exact.kind", "measure_drop"),     # the catalogue drops' measures
     # sensitivities and fits
-    "sensitivities": ("lisfem.solver.sensitivity", "sensitivities"),
+    "sensitivities": ("lisfem.solver.surface_sensitivity", "sensitivities"),   # any model
     "Sensitivities": ("lisfem.solver.sensitivity", "Sensitivities"),
     "SensitivityError": ("lisfem.solver.sensitivity", "SensitivityError"),
     "fit": ("lisfem.studies.fitting", "fit"),

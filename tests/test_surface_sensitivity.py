@@ -205,4 +205,5 @@ def test_surface_sweep_continuation_and_resume(tmp_path):
     again = lisfem.sweep(lisfem.sessile_drop, "theta_young", vals + [math.radians(60)],
                          fixed=dict(model="surface", resolution=1), csv=csv)
     assert [r["seconds"] for r in again.rows[:2]] == [r["seconds"] for r in res.rows]
-    assert again.rows[2]["success"] and again.rows[2]["start"] == "continuation"
+    # the resumed rows carry no equilibrium to continue from: the new point is the builder's
+    assert again.rows[2]["success"] and again.rows[2]["start"] == "builder"

@@ -621,12 +621,10 @@ def sensitivities(solution, wrt: Sequence[str], *, builder=None, params: Mapping
     wrt = list(dict.fromkeys(wrt))
     if not wrt:
         raise SensitivityError("no parameter to differentiate with respect to (wrt is empty)")
-    if getattr(solution.scene, "model", None) == "surface":    # lisfem.solver.surface_sensitivity
-        from lisfem.solver.surface_sensitivity import surface_sensitivities
-        if builder is not None:
-            raise SensitivityError("a surface's parameters are its laws (Surface.laws); "
-                                   "builder= is not supported for surfaces")
-        return surface_sensitivities(solution, wrt, quantities)
+    if getattr(solution.scene, "model", None) == "surface":
+        raise SensitivityError("a surface solution: lisfem.sensitivities "
+                               "(lisfem.solver.surface_sensitivity.sensitivities) differentiates "
+                               "it")
     scene = solution.scene
     model = parameter_model(scene, builder, params)
     model.check(wrt)
@@ -725,10 +723,6 @@ def with_errors(estimate, wrt, *, estimator, builder=None, params=None, quantiti
     from lisfem.mesh.resampling import chain_edge_counts
 
     sol = estimate.solution
-    if getattr(sol.scene, "model", None) == "surface":    # lisfem.solver.surface_sensitivity
-        from lisfem.solver.surface_sensitivity import surface_with_errors
-        return surface_with_errors(estimate, wrt, estimator=estimator,
-                                   quantities=quantities, levels=levels)
     finest = sensitivities(sol, wrt, builder=builder, params=params, quantities=quantities)
     good = [s for s in sol.level_solutions if s.success][-levels:]
     if good and good[-1].scene.n_vertices == sol.scene.n_vertices:

@@ -44,7 +44,7 @@ import numpy as np
 from lisfem.assembly.surface_problem import SurfaceProblem
 from lisfem.solver.sensitivity import DERIVATIVE_NOISE, SensitivityError, Sensitivities
 
-__all__ = ["surface_sensitivities", "surface_quantity_names", "surface_with_errors",
+__all__ = ["sensitivities", "surface_sensitivities", "surface_quantity_names", "surface_with_errors",
            "SurfaceKKTPoint"]
 
 #: a wall contact force at most this fraction of the largest gradient entry counts as zero
@@ -148,9 +148,18 @@ def surface_quantity_names(solution) -> tuple:
     return ("energy", *(f"pressure_{b}" for b in solution.pressures), *extra)
 
 
+def _wetted_area(surface, V, plane: str = "z = 0") -> float:
+    """The area enclosed by the edges on ``plane`` at coordinates ``V`` (the shoelace, as
+    :func:`lisfem.exact.surface_measure.wetted_area` measures it)."""
+    k = [c.name for c in surface.constraints].index(plane)
+    e = [i for i, cs in enumerate(surface.edge_constraints) if k in cs]
+    t, h = V[surface.edges[e, 0]], V[surface.edges[e, 1]]
+    return abs(0.5 * float(np.sum(t[:, 0] * h[:, 1] - h[:, 0] * t[:, 1])))
+
+
 def _measure_rates(surface, prob, dX, wanted) -> dict:
     """The derivatives of the sessile drop's measures along ``dX`` (module docstring)."""
-    from lisfem.exact.surface_measure import wetted_area
+    wetted_area = (lambda s_: _wetted_area(surface, np.asarray(s_.vertices, dtype=float)))
     out = {}
     V = np.asarray(surface.vertices, dtype=float)
     dV = prob.unpack(dX, np.zeros_like(V))
@@ -236,6 +245,47 @@ def surface_sensitivities(solution, wrt, quantities=None) -> Sensitivities:
                          "exact: implicit differentiation of the surface KKT system, dF/dp "
                          "from the derivative surface (laws differentiated by JAX)",
                          methods={p: "exact" for p in wrt})
+
+
+def sensitivities(solution, wrt, *, builder=None, params=None, quantities=None):
+    """``lisfem.sensitivities``: the derivatives of a solution's quantities with respect to its
+    parameters, for every model: a surface solution here (:func:`surface_sensitivities`; its
+    parameters are its laws, so ``builder``/``params`` are refused), any other by
+    :func:`lisfem.solver.sensitivity.sensitivities` (the arguments and result described there).
+
+    Parameters
+    ----------
+    solution : Solution or SurfaceSolution
+        A converged equilibrium.
+    wrt : sequence of str, or str
+        The parameters (a string: comma-separated names).
+    builder : callable, optional
+        Not for surfaces: how a chain scene depends on its parameters, with ``params``.
+    params : mapping, optional
+        Not for surfaces: the parameters' values for ``builder``.
+    quantities : sequence of str, optional
+        Default every one the model and kind have (energy, pressures, measures).
+
+    Returns
+    -------
+    Sensitivities
+        ``{quantity: {parameter: derivative}}``.
+
+    Raises
+    ------
+    SensitivityError
+        No parameter, an unknown one, a degenerate or unconverged equilibrium.
+    """
+    from lisfem.solver import sensitivity
+    if getattr(solution.scene, "model", None) != "surface":
+        return sensitivity.sensitivities(solution, wrt, builder=builder, params=params,
+                                         quantities=quantities)
+    if builder is not None or params is not None:
+        raise SensitivityError("a surface's parameters are its laws (Surface.laws); builder= "
+                               "and params= are not supported for surfaces")
+    if isinstance(wrt, str):
+        wrt = [w.strip() for w in wrt.split(",") if w.strip()]
+    return surface_sensitivities(solution, wrt, quantities)
 
 
 def surface_with_errors(estimate, wrt, *, estimator, quantities=None, levels: int = 4):
