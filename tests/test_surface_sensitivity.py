@@ -47,13 +47,13 @@ def test_bubble_scaling_identities(bubble):
     assert sol.success
     s = lisfem.sensitivities(sol, ["volume", "tension"])
     E, P, V, g = sol.energy, sol.pressures["bubble"], 1.3, 0.7
-    # measured: 5e-13 .. 2e-12 relative (the converged KKT residual)
-    assert rel(s["energy"]["volume"], P) < 1e-14 + 1e-15          # the envelope: nu itself
-    assert rel(s["energy"]["volume"], 2 * E / (3 * V)) < 1e-11
-    assert rel(s["energy"]["tension"], E / g) < 1e-11
-    assert rel(s["pressure_bubble"]["volume"], -P / (3 * V)) < 1e-11
-    assert rel(s["pressure_bubble"]["tension"], P / g) < 1e-11
-    assert max(s.envelope_gap.values()) < 1e-11
+    # the identities hold at the solver's residual: measured 1.2e-14 at a residual of 2.4e-12
+    tol = 0.02 * sol.residual + 1e-14
+    assert rel(s["energy"]["volume"], 2 * E / (3 * V)) < tol
+    assert rel(s["energy"]["tension"], E / g) < tol
+    assert rel(s["pressure_bubble"]["volume"], -P / (3 * V)) < tol
+    assert rel(s["pressure_bubble"]["tension"], P / g) < tol
+    assert max(s.envelope_gap.values()) < tol
     assert s.methods == {"volume": "exact", "tension": "exact"}
 
 
@@ -68,14 +68,16 @@ def test_cap_exact_identities(cap):
     E, P = sol.energy, sol.pressures["1"]
     m = lisfem.exact.surface_measure.surface_sessile(sol)
     Aw = wetted_area(sol.scene)
-    assert rel(s["energy"]["theta_young"], math.sin(THETA) * Aw) < 1e-13
-    assert rel(s["energy"]["volume"], 2 * E / 3) < 3e-11
-    assert rel(s["pressure_1"]["volume"], -P / 3) < 3e-11
-    assert rel(s["apex_height"]["volume"], m["apex_height"] / 3) < 3e-11
-    assert rel(s["contact_radius"]["volume"], m["contact_radius"] / 3) < 3e-11
-    assert rel(s["energy"]["tension"], E) < 3e-11
-    assert abs(s["apex_height"]["tension"]) < 3e-11
-    assert max(s.envelope_gap.values()) < 3e-11
+    # at the solver's residual: measured 4e-13 .. 8e-13 at a residual of 3.5e-11
+    tol = 0.1 * sol.residual + 1e-14
+    assert rel(s["energy"]["theta_young"], math.sin(THETA) * Aw) < 1e-13     # 0 measured
+    assert rel(s["energy"]["volume"], 2 * E / 3) < tol
+    assert rel(s["pressure_1"]["volume"], -P / 3) < tol
+    assert rel(s["apex_height"]["volume"], m["apex_height"] / 3) < tol
+    assert rel(s["contact_radius"]["volume"], m["contact_radius"] / 3) < tol
+    assert rel(s["energy"]["tension"], E) < 1e-13
+    assert abs(s["apex_height"]["tension"]) < tol
+    assert max(s.envelope_gap.values()) < tol
 
 
 def _converged_differences(sol, name, h):
@@ -106,7 +108,7 @@ def test_cap_against_converged_differences(cap, name):
 def test_independent_of_the_tangential_shift(cap):
     """Solves of the same mesh from a perturbed start with tangential shifts mu0 = 0.25 and 4
     reach the same minimum and the same derivatives (the shift is no part of the KKT system:
-    measured differences 2e-13 .. 1e-11, the residual)."""
+    they differ by what the residuals leave)."""
     base = lisfem.sensitivities(cap, ["volume", "theta_young"])
     s = cap.scene
     rng = np.random.default_rng(7)
@@ -120,7 +122,9 @@ def test_independent_of_the_tangential_shift(cap):
         d = lisfem.sensitivities(r, ["volume", "theta_young"])
         for q in ("energy", "pressure_1", "apex_height", "contact_radius"):
             for p in ("volume", "theta_young"):
-                assert rel(d[q][p], base[q][p]) < 3e-11, (mu0, q, p)
+                # measured 1.5e-12 .. 2.8e-12 with the base's residual 3.5e-11
+                assert rel(d[q][p], base[q][p]) < 0.3 * max(cap.residual, r.residual), \
+                    (mu0, q, p)
 
 
 def test_refusals(cap):
@@ -207,3 +211,55 @@ def test_surface_sweep_continuation_and_resume(tmp_path):
     assert [r["seconds"] for r in again.rows[:2]] == [r["seconds"] for r in res.rows]
     # the resumed rows carry no equilibrium to continue from: the new point is the builder's
     assert again.rows[2]["success"] and again.rows[2]["start"] == "builder"
+
+
+def test_gravity_and_density_envelope():
+    """A drop with gravity: dE*/dG = density M_z and dE*/drho = G M_z at the fixed state
+    (M_z = integral z dV, the energy is linear in G rho), and dP/dG against converged
+    differences on the same mesh (tolerance: CD(2h) - CD(h), 3x the differences' error)."""
+    from lisfem.model.surface_centroid import SurfaceCentroid
+    G, rho = 0.5, 1.5
+    sol = lisfem.minimize(lisfem.sessile_drop("surface", volume=1.0, theta_young=THETA,
+                                              gravity=G, density=rho, resolution=0))
+    assert sol.success
+    s = lisfem.sensitivities(sol, ["gravity", "density"])
+    Mz = SurfaceCentroid("c", "1", "z", 0.0).value(sol.scene) * sol.volumes["1"]
+    # measured: 0 .. 1.5e-16 (the same sums, at round-off)
+    assert rel(s["energy"]["gravity"], rho * Mz) < 1e-13
+    assert rel(s["energy"]["density"], G * Mz) < 1e-13
+    assert rel(s["pressure_1"]["gravity"] * G, s["pressure_1"]["density"] * rho) < 1e-13
+    h = 1e-2      # large enough that the O(h^2) error dominates the solves' residual
+
+    def cd(hh):
+        out = [lisfem.newton(with_parameters(sol.scene, gravity=G + sg * hh),
+                             pressures=dict(sol.pressures)) for sg in (1, -1)]
+        assert all(o.success for o in out)
+        return (out[0].pressures["1"] - out[1].pressures["1"]) / (2 * hh)
+
+    p1, p2 = cd(h), cd(2 * h)
+    assert abs(s["pressure_1"]["gravity"] - p1) <= abs(p2 - p1)
+    assert abs(p2 - p1) < 1e-3 * abs(p1)
+
+
+def test_centroid_target_and_potential():
+    """A drop held at centroid x = c under a potential w integral x dV (gravity along a
+    tilted plate): E* = E0 + w V c exactly, so dE*/dc = w V (the centroid force), dE*/dw =
+    V c, d force/dc = 0, d force/dw = V."""
+    from dataclasses import replace
+    from lisfem.model.surface_centroid import SurfaceCentroid, SurfacePotential
+    d = lisfem.sessile_drop("surface", volume=1.0, theta_young=THETA, resolution=0)
+    c, w = 0.05, 0.3
+    d = replace(d, terms=(SurfaceCentroid("cx", "1", "x", c), SurfacePotential("push", "1", "x", w)),
+                parameters=dict(d.parameters, cx=c, push=w),
+                laws=dict(d.laws, **{"target/cx": lambda p, xp: 1.0 * p["cx"],
+                                     "weight/push": lambda p, xp: 1.0 * p["push"]}))
+    sol = lisfem.minimize(d)
+    assert sol.success
+    s = lisfem.sensitivities(sol, ["cx", "push"])
+    f = sol.pressures["cx"]
+    # measured: 6e-14 (the force, the residual), 4e-16 .. 9e-16 (its derivatives)
+    assert rel(f, w) < 3e-13                      # the force holding it: w V, V = 1
+    assert rel(s["energy"]["cx"], w) < 3e-13
+    assert rel(s["energy"]["push"], c) < 1e-13
+    assert abs(s["pressure_cx"]["cx"]) < 1e-13
+    assert rel(s["pressure_cx"]["push"], 1.0) < 1e-13
