@@ -90,7 +90,7 @@ def _converged_differences(sol, name, h):
             (out[0].pressures["1"] - out[1].pressures["1"]) / (2 * h))
 
 
-@pytest.mark.parametrize("name", ["theta_young", "volume"])
+@pytest.mark.parametrize("name", ["theta_young", pytest.param("volume", marks=pytest.mark.slow)])
 def test_cap_against_converged_differences(cap, name):
     """The adjoint derivatives equal central differences of converged equilibria within the
     differences' own error: it is O(h^2) (measured: x4 from h to 2h), so CD(2h) - CD(h) is 3
@@ -105,6 +105,7 @@ def test_cap_against_converged_differences(cap, name):
     assert abs(e2 - e1) < 1e-6 * abs(e1) and abs(p2 - p1) < 1e-5 * abs(p1)
 
 
+@pytest.mark.slow
 def test_independent_of_the_tangential_shift(cap):
     """Solves of the same mesh from a perturbed start with tangential shifts mu0 = 0.25 and 4
     reach the same minimum and the same derivatives (the shift is no part of the KKT system:
@@ -213,6 +214,7 @@ def test_surface_sweep_continuation_and_resume(tmp_path):
     assert again.rows[2]["success"] and again.rows[2]["start"] == "builder"
 
 
+@pytest.mark.slow
 def test_gravity_and_density_envelope():
     """A drop with gravity: dE*/dG = density M_z and dE*/drho = G M_z at the fixed state
     (M_z = integral z dV, the energy is linear in G rho), and dP/dG against converged
@@ -241,6 +243,7 @@ def test_gravity_and_density_envelope():
     assert abs(p2 - p1) < 1e-3 * abs(p1)
 
 
+@pytest.mark.slow
 def test_centroid_target_and_potential():
     """A drop held at centroid x = c under a potential w integral x dV (gravity along a
     tilted plate): E* = E0 + w V c exactly, so dE*/dc = w V (the centroid force), dE*/dw =

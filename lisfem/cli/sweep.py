@@ -138,7 +138,16 @@ def command(args, out) -> int:
               file=sys.stderr)
         return 2
     if len(ranges) > 1 or args.scheduler or args.jobs not in (None, 1):
+        from lisfem.evolver.soapfilm import SurfaceFile
+        if isinstance(load(args.file, values, surface=True), SurfaceFile):
+            print(f"lisfem: {args.file}: a SOAPFILM file is swept along one PARAMETER (one "
+                  "--set NAME=START:STOP:COUNT); grids, --jobs and --scheduler are not "
+                  "supported for surfaces yet", file=sys.stderr)
+            return 2
         return grid_command(args, out, values, ranges)
+    from lisfem.evolver.soapfilm import SurfaceFile
+    if isinstance(load(args.file, values, surface=True), SurfaceFile):
+        return surface_command(args, out, values, ranges)
     (name, (start, stop, count)), = ranges.items()
     enable_compilation_cache()
     params, columns = _checked_inputs(args, values, ranges)
@@ -250,4 +259,67 @@ def grid_command(args, out, values, ranges) -> int:
             print(",".join(csv_cell(math.degrees(r[deg[c]]) if c in deg and
                                     isinstance(r.get(deg[c]), float) else r.get(c))
                            for c in cols), file=out)
+    return 0 if all(res.success) else 3
+
+
+class SurfaceFileBuilder:
+    """The Surface of a SOAPFILM file with PARAMETER values (the file re-read, its READ
+    section applied: :func:`lisfem.evolver.solve_surface.prepare_surface`), refined by
+    :func:`~lisfem.evolver.solve_surface.default_refinements` in each point's levels."""
+
+    def __init__(self, path, sets):
+        self.path, self.sets = os.path.abspath(path), dict(sets)
+
+    def __call__(self, **kw):
+        from dataclasses import replace
+        from lisfem.evolver.solve_surface import default_refinements, prepare_surface
+        model = load(self.path, {**self.sets, **kw}, surface=True)
+        surface, _ = prepare_surface(model)
+        return replace(surface, metadata=dict(surface.metadata,
+                                              refinements=default_refinements(model)))
+
+    def __repr__(self):
+        return f"SurfaceFileBuilder({self.path!r})"
+
+
+def surface_command(args, out, values, ranges) -> int:
+    """``lisfem sweep`` on a SOAPFILM file: one PARAMETER, each point the surface accuracy loop
+    (:func:`lisfem.solve_with_error`), continued from the previous point's coarsest level with
+    the file re-read at the new value (the surface loop of :mod:`lisfem.studies.line_sweep`).
+    The column is the PARAMETER in the file's units. Exit 3 if a point failed."""
+    from lisfem.studies.line_sweep import sweep_line
+    refused = [opt for opt, on in (("--arclength", args.arclength), ("--resolution",
+               args.resolution is not None), ("--element", args.element)) if on]
+    if refused:
+        print(f"lisfem: {args.file}: {', '.join(refused)} not supported when sweeping a SOAPFILM "
+              "file (a triangulated surface: levels by 1->4 refinement)", file=sys.stderr)
+        return 2
+    (name, (start, stop, count)), = ranges.items()
+    enable_compilation_cache()
+    build = SurfaceFileBuilder(args.file, values)
+    for v in sorted({start, stop}):
+        build(**{name: v})              # a bad file or value is reported before any solve
+    if args.csv:
+        check_output("--csv", args.csv)
+    params = load(args.file, values, surface=True).parameters
+    settings = dict(input=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
+                    parameters={k: v for k, v in params.items() if k != name}, model="surface")
+    res = sweep_line(build, name, sweep_values(start, stop, count), csv=args.csv, resume=True,
+                     force=args.force, settings=settings, options=accuracy_options(args))
+    if args.plot:
+        from lisfem.io.sweep_plot import plot_sweep
+        plot_sweep(res, args.plot)
+    if not args.quiet:
+        best = any("energy_best" in r for r in res.rows)
+        e = "energy_best" if best else "energy"
+        cols = [name, "success", "start", e, f"{e}_error", "facets", "nit", "seconds"]
+        print(",".join(c.replace("energy_best", "energy") for c in cols), file=out)
+        for r in res.rows:
+            row = dict(r)
+            if not best and "energy" in r:          # the finest mesh's value and its error
+                row["energy_error"] = r.get("energy_error")
+            print(",".join(summary_cells(row, cols, {})), file=out)
+        for r in res.rows:
+            if not r.get("success"):
+                print(f"{name} = {plain(r[name])}: {r.get('message')}", file=out)
     return 0 if all(res.success) else 3

@@ -38,7 +38,7 @@ from typing import Mapping
 import numpy as np
 
 __all__ = ["SCALAR_KINDS", "FIELD_KINDS", "check_laws", "with_parameters", "derivative_surface",
-           "coefficient_rates"]
+           "coefficient_rates", "with_data_of"]
 
 #: coefficient kinds whose law is ``law(p, xp)`` (a scalar)
 SCALAR_KINDS = ("tension", "target", "density", "pressure", "gravity", "weight")
@@ -219,3 +219,45 @@ def derivative_surface(surface, name: str):
     scalars, fields = coefficient_rates(surface, name)
     rates = {a[len("target/"):]: v for a, v in scalars.items() if a.startswith("target/")}
     return _apply(surface, scalars, fields, rates=True), rates
+
+
+def with_data_of(base, fresh):
+    """``base``'s mesh and state with ``fresh``'s physical data (a sweep's next point on the
+    previous point's mesh, when the surfaces have no laws: a SOAPFILM file re-read at the new
+    PARAMETER values), or None where the data cannot be mapped: other constraint, body,
+    interface or term names, or (on another number of facets) a facet tension that varies
+    within an interface of ``fresh``.
+    Taken from ``fresh``: the constraints (formulas and integrands), the bodies' targets,
+    densities and prescribed pressures, the facet tensions (facet by facet on a mesh of as many
+    facets, such as a file's mesh with edges flipped; else the tension of each interface),
+    gravity, the terms' targets and weights, the parameters and laws, and the metadata entries of the data
+    (``body_volconst``, ``gap_constant``, those named like a parameter)."""
+    if (len(base.constraints) != len(fresh.constraints)
+            or any(a.name != b.name or a.side != b.side
+                   for a, b in zip(base.constraints, fresh.constraints))
+            or [b.name for b in base.bodies] != [b.name for b in fresh.bodies]
+            or tuple(base.interface_names) != tuple(fresh.interface_names)
+            or [t.name for t in base.terms] != [t.name for t in fresh.terms]):
+        return None
+    tension = np.array(base.facet_tension, dtype=float)
+    ft, fi = np.asarray(fresh.facet_tension, float), np.asarray(fresh.facet_interface)
+    same_facets = base.n_facets == fresh.n_facets and np.array_equal(
+        np.asarray(base.facet_interface), fi)
+    for k in range(0 if same_facets else len(fresh.interface_names)):
+        t = ft[fi == k]
+        if len(t) and np.ptp(t) > 1e-14 * max(float(np.max(np.abs(t))), 1e-300):
+            return None
+        if len(t):
+            tension[np.asarray(base.facet_interface) == k] = t[0]
+    if same_facets:          # the same facets (a file's mesh, edges flipped): facet by facet
+        tension = ft.copy()
+    bodies = tuple(replace(b, target=f.target, density=f.density, pressure=f.pressure)
+                   for b, f in zip(base.bodies, fresh.bodies))
+    meta = {k: v for k, v in base.metadata.items() if k != "continuation"}
+    for k in ("body_volconst", "gap_constant", *fresh.parameters):
+        if k in fresh.metadata:
+            meta[k] = fresh.metadata[k]
+    return replace(base, facet_tension=tension, bodies=bodies,
+                   constraints=tuple(fresh.constraints), gravity=float(fresh.gravity),
+                   terms=tuple(fresh.terms), parameters=dict(fresh.parameters),
+                   laws=dict(fresh.laws or {}), metadata=meta)

@@ -649,8 +649,12 @@ def surface_warm_start(previous, fresh, parameter):
     parameters set by the laws (:func:`lisfem.model.surface_parameters.with_parameters`), so
     the coarse-to-fine levels and their error estimates are made again from it; None when the
     swept keyword is not a declared parameter of both, or another parameter differs too."""
-    from lisfem.model.surface_parameters import with_parameters
+    from lisfem.model.surface_parameters import with_data_of, with_parameters
     base = previous.level_solutions[0].scene if previous.level_solutions else previous.scene
+    if not base.laws and not fresh.laws:       # a file re-read at the new value: its data
+        out = with_data_of(base, fresh)
+        return None if out is None else replace(out, metadata=dict(
+            out.metadata, refinements=fresh.metadata.get("refinements", 0)))
     if parameter not in fresh.parameters or parameter not in base.parameters or not base.laws:
         return None
     if set(fresh.parameters) != set(base.parameters):
@@ -667,7 +671,9 @@ def _surface_sweep(builder, parameter, values, fixed, csv, done, meta, continuat
                    retry, keep_solutions, acc, opts):
     """The sweep loop for surfaces (:func:`sweep_line`): every point is
     :func:`lisfem.solve_with_error` (levels by 1->4 refinement), started from the previous
-    point's coarsest equilibrium with the new value (:func:`surface_warm_start`), else from the
+    point's coarsest equilibrium with the new value (:func:`surface_warm_start`: by the laws,
+    or for surfaces without laws, such as a SOAPFILM file re-read at the new value, with its
+    data, :func:`lisfem.model.surface_parameters.with_data_of`), else from the
     builder's start (its own continuation stages); a continuation start that fails is retried
     once from the builder's. Rows are written as they finish; a failing point is a row with
     ``success=False`` and the message, and the sweep goes on from the last good point."""
