@@ -266,3 +266,60 @@ def test_centroid_target_and_potential():
     assert rel(s["energy"]["push"], c) < 1e-13
     assert abs(s["pressure_cx"]["cx"]) < 1e-13
     assert rel(s["pressure_cx"]["push"], 1.0) < 1e-13
+
+
+CUBE_FE = """// a cube of volume vol relaxing to a sphere
+PARAMETER vol = 1
+vertices
+1  0.0 0.0 0.0
+2  1.0 0.0 0.0
+3  1.0 1.0 0.0
+4  0.0 1.0 0.0
+5  0.0 0.0 1.0
+6  1.0 0.0 1.0
+7  1.0 1.0 1.0
+8  0.0 1.0 1.0
+edges
+1   1 2
+2   2 3
+3   3 4
+4   4 1
+5   5 6
+6   6 7
+7   7 8
+8   8 5
+9   1 5
+10  2 6
+11  3 7
+12  4 8
+faces
+1   1 10 -5  -9
+2   2 11 -6 -10
+3   3 12 -7 -11
+4   4  9 -8 -12
+5   5  6  7   8
+6  -4 -3 -2  -1
+bodies
+1   1 2 3 4 5 6  volume vol
+"""
+
+
+@pytest.mark.slow
+def test_cli_sweep_of_a_soapfilm_parameter(tmp_path):
+    """``lisfem sweep FILE.fe --set vol=...`` on a SOAPFILM file: each point's extrapolated
+    energy within its error bar of the sphere ``(36 pi)^(1/3) V^(2/3)``, the second point
+    continued from the first, every row in the CSV."""
+    from helpers import run_cli
+    fe = tmp_path / "cube.fe"
+    fe.write_text(CUBE_FE)
+    csv = tmp_path / "out.csv"
+    code, out, err = run_cli(["sweep", str(fe), "--set", "vol=1:2:2", "--csv", str(csv)])
+    assert code == 0, err
+    import pandas as pd
+    df = pd.read_csv(csv, comment="#")
+    assert list(df["vol"]) == [1.0, 2.0] and list(df["start"]) == ["builder", "continuation"]
+    exact = (36 * math.pi) ** (1 / 3) * df["vol"] ** (2 / 3)
+    assert (abs(df["energy_extrapolated"] - exact) <= df["energy_extrapolated_error"]).all()
+    assert "vol,success,start,energy" in out
+    code, _, err = run_cli(["sweep", str(fe), "--set", "vol=1:2:2", "--set", "vol2=1:2:2"])
+    assert code == 2
