@@ -151,7 +151,7 @@ def test_laws_checked_and_derivative_surface(cap):
     D, rates = derivative_surface(s, "volume")
     assert rates == {"1": 1.0} and not np.any(D.facet_tension) and D.gravity == 0.0
     # with_parameters changes the coefficients on the same mesh, and drops the stages
-    t = with_parameters(s, volume=2.0, tension=3.0)
+    t = s.with_parameters(volume=2.0, tension=3.0)
     assert t.bodies[0].target == 2.0 and np.all(t.facet_tension == 3.0)
     assert "continuation" not in t.metadata and t.metadata["volume"] == 2.0
     assert np.array_equal(t.vertices, s.vertices)
@@ -188,6 +188,9 @@ def test_sweep_failures_are_rows(tmp_path):
     assert res.rows[1]["message"] and res.rows[1]["start"] == "builder"
     text = csv.read_text()
     assert text.count("\nFalse") == 0 and text.count(",False,") == 2
+    with pytest.raises(ValueError, match="method='natural'"):
+        lisfem.sweep(lisfem.sessile_drop, "theta_young", [1.0, 1.2],
+                     fixed=dict(model="surface"), method="arclength")
 
 
 @pytest.mark.slow

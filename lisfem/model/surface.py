@@ -396,6 +396,12 @@ class Surface:
         """The same surface with new vertex coordinates."""
         return replace(self, vertices=np.asarray(vertices, dtype=np.float64))
 
+    def with_parameters(self, **values) -> "Surface":
+        """The same mesh with the named parameters changed and the coefficients their laws
+        give (:func:`lisfem.model.surface_parameters.with_parameters`)."""
+        from lisfem.model.surface_parameters import with_parameters
+        return with_parameters(self, **values)
+
     # --- NumPy geometry (checks and reports; the solver uses the assembly's kernels) -------
 
     def facet_normals(self) -> np.ndarray:

@@ -449,6 +449,10 @@ def sweep_line(builder: Callable[..., Scene], parameter, values: Iterable | None
         raise ValueError(f"parameter {parameter!r} is also in fixed")
     values = [plain_value(v) for v in values]      # plain numbers: np.float64 -> float
     accuracy = acc.accuracy
+    surface = _is_surface_sweep(builder, fixed, parameter, values)
+    if surface and (method != "natural" or element is not None):
+        raise ValueError("a sweep of triangulated surfaces takes method='natural' and no "
+                         "element (flat facets; levels by 1->4 refinement)")
     if method == "arclength":     # pseudo-arclength continuation through folds
         if accuracy is not None:
             raise ValueError("method='arclength' follows the branch on the builder's mesh; it "
@@ -494,7 +498,7 @@ def sweep_line(builder: Callable[..., Scene], parameter, values: Iterable | None
         meta.update(element=element, element_used=used)
     if acc.order != 2.0:    # the element's order for the estimates (4 for arcs); only then recorded
         meta["order"] = None if acc.order is None else float(acc.order)
-    loop = _surface_sweep if _is_surface_sweep(builder, fixed, parameter, values) else _sweep
+    loop = _surface_sweep if surface else _sweep
     if csv is None:
         return loop(builder, parameter, values, fixed, None, [], meta, continuation,
                     measure, retry, keep_solutions, acc, opts)
@@ -634,7 +638,11 @@ def _sweep(builder, parameter, values, fixed, csv, done, meta, continuation, mea
 
 def _is_surface_sweep(builder, fixed, parameter, values) -> bool:
     """Does the builder make :class:`~lisfem.model.surface.Surface` scenes (the first value
-    that builds decides; none: the chain loop, whose rows then record the failures)?"""
+    that builds decides; none: the chain loop, whose rows then record the failures)? A
+    ``model`` keyword other than ``"surface"`` decides without building."""
+    model = fixed.get("model", "surface" if parameter != "model" else None)
+    if isinstance(model, str) and model != "surface":
+        return False
     for v in values:
         try:
             return getattr(builder(**fixed, **{parameter: v}), "model", None) == "surface"
