@@ -326,3 +326,27 @@ def test_cli_sweep_of_a_soapfilm_parameter(tmp_path):
     assert "vol,success,start,energy" in out
     code, _, err = run_cli(["sweep", str(fe), "--set", "vol=1:2:2", "--set", "vol2=1:2:2"])
     assert code == 2
+
+
+@pytest.mark.slow
+def test_cli_run_sensitivity_of_a_soapfilm_parameter(tmp_path):
+    """``lisfem run FILE.fe --sensitivity vol``: the interim derivatives (the file re-read at
+    vol +/- h, the implicit solve exact) satisfy the bubble's identities on the finest mesh,
+    dE/dV = P and dP/dV = -P/(3V) (measured 3e-12 and 4e-12 relative)."""
+    import json
+    from helpers import run_cli
+    fe = tmp_path / "cube.fe"
+    fe.write_text(CUBE_FE)
+    out_json = tmp_path / "out.json"
+    code, out, err = run_cli(["run", str(fe), "--set", "vol=1.3", "--sensitivity", "vol",
+                              "--json", str(out_json)])
+    assert code == 0, err
+    d = json.loads(out_json.read_text())
+    P = d["bodies"][0]["mesh_pressure"]
+    s = d["sensitivities"]
+    assert rel(s["energy"]["vol"], P) < 1.5e-11
+    assert rel(s["pressure_body1"]["vol"], -P / (3 * 1.3)) < 1.5e-11
+    assert d["sensitivity_methods"]["vol"].startswith("interim")
+    assert "pressure_body1" in out
+    code, _, err = run_cli(["run", str(fe), "--sensitivity", "nothing"])
+    assert code != 0 and "no PARAMETER nothing" in err

@@ -16,7 +16,7 @@ import sys
 
 from lisfem.model.numfmt import plain, with_error
 
-__all__ = ["reported", "summary_lines", "json_record", "run_surface"]
+__all__ = ["reported", "summary_lines", "json_record", "run_surface", "surface_file_sensitivities"]
 
 
 def reported(run) -> dict:
@@ -146,7 +146,7 @@ def run_surface(args, model, out) -> int:
     from lisfem.evolver.errors import FeError
     from lisfem.evolver.solve_file import run_file
     from lisfem.io import export
-    for opt in ("vtk", "plot", "sensitivity"):   # refused before any solve
+    for opt in ("vtk", "plot"):   # refused before any solve
         if getattr(args, opt, None):
             raise FeError(f"--{opt} is not available for SOAPFILM (surface model) files yet",
                           args.file, *model.model_at)
@@ -156,20 +156,77 @@ def run_surface(args, model, out) -> int:
                       max_edges=getattr(args, "max_edges", None),
                       max_seconds=getattr(args, "max_seconds", None))
     failed = False
+    sens = surface_file_sensitivities(args, model, run)
     if args.json:
         info = dict(source=os.path.abspath(args.file),
                     input_sha256=export.file_sha256(args.file), parameters=model.parameters,
                     commands=args.commands)
+        record = json_record(run, info)
+        if sens is not None:
+            record.update(sensitivities=sens.asdict(with_errors=False),
+                          sensitivity_methods=dict(sens.methods))
         try:
-            export.write_json(json_target(args), json_record(run, info))
+            export.write_json(json_target(args), record)
         except OSError as exc:
             print(f"lisfem: --json {args.json}: cannot write ({exc.strerror})", file=sys.stderr)
             failed = True
     if not args.quiet:
         for line in summary_lines(run, args.file):
             print(line, file=out)
+        if sens is not None:
+            from lisfem.cli.sensitivity import sensitivity_lines
+            for line in sensitivity_lines(sens):
+                print(line, file=out)
     if not run.success:
         why = run.verdict or run.solution.message
         print(f"lisfem: {args.file}: not converged: {why}", file=sys.stderr)
         return 3
     return 1 if failed else 0
+
+
+def surface_file_sensitivities(args, model, run):
+    """``--sensitivity`` on a SOAPFILM file: the derivatives of the finest solution's energy
+    and pressures in the file's PARAMETERs (in the file's units), by
+    :func:`lisfem.solver.surface_sensitivity.interim_sensitivities`: the file re-read at
+    ``p +/- h`` (``h = 1e-5 |p|``, 1e-5 at 0) and its data put on the solution's mesh; None
+    without ``--sensitivity`` or when the solve failed or ran ``--commands`` (said on
+    stderr). Raises SystemExit naming a PARAMETER the file does not have."""
+    from lisfem.cli.sensitivity import sensitivity_names
+    names = sensitivity_names(getattr(args, "sensitivity", None))
+    if not names:
+        return None
+    missing = [n for n in names if n not in model.parameters]
+    if missing:
+        raise SystemExit(f"lisfem: --sensitivity: {args.file} has no PARAMETER "
+                         f"{', '.join(missing)} (it has {', '.join(sorted(model.parameters))})")
+    sol = run.solution
+    if run.final is not None or sol is None or not run.success:
+        print(f"lisfem: {args.file}: --sensitivity: no derivatives of a solve that did not "
+              f"converge (or of a --commands script's final state)", file=sys.stderr)
+        return None
+    from lisfem.evolver.solve_file import load
+    from lisfem.evolver.solve_surface import prepare_surface
+    from lisfem.model.surface_parameters import with_data_of
+    from lisfem.solver.sensitivity import PARAMETER_STEP, SensitivityError
+    from lisfem.solver.surface_sensitivity import interim_sensitivities
+    sets = dict(args.sets or {})
+    scenes = {}
+    for n in names:
+        v = float(model.parameters[n])
+        h = PARAMETER_STEP * abs(v) if v else PARAMETER_STEP
+        pair = []
+        for sg in (-1, 1):
+            fresh = prepare_surface(load(args.file, {**sets, n: v + sg * h}, surface=True))[0]
+            moved = with_data_of(sol.scene, fresh, reference=run.start)
+            if moved is None:
+                print(f"lisfem: {args.file}: --sensitivity {n}: the file's data at {n} = "
+                      f"{v + sg * h:g} cannot be put on the solution's mesh (its facet "
+                      f"tensions change within an interface)", file=sys.stderr)
+                return None
+            pair.append(moved)
+        scenes[n] = (pair[0], pair[1], 2 * h)
+    try:
+        return interim_sensitivities(sol, scenes)
+    except SensitivityError as exc:
+        print(f"lisfem: {args.file}: --sensitivity: {exc}", file=sys.stderr)
+        return None

@@ -221,7 +221,7 @@ def derivative_surface(surface, name: str):
     return _apply(surface, scalars, fields, rates=True), rates
 
 
-def with_data_of(base, fresh):
+def with_data_of(base, fresh, reference=None):
     """``base``'s mesh and state with ``fresh``'s physical data (a sweep's next point on the
     previous point's mesh, when the surfaces have no laws: a SOAPFILM file re-read at the new
     PARAMETER values), or None where the data cannot be mapped: other constraint, body,
@@ -231,7 +231,10 @@ def with_data_of(base, fresh):
     densities and prescribed pressures, the facet tensions (facet by facet on a mesh of as many
     facets, such as a file's mesh with edges flipped; else the tension of each interface),
     gravity, the terms' targets and weights, the parameters and laws, and the metadata entries of the data
-    (``body_volconst``, ``gap_constant``, those named like a parameter)."""
+    (``body_volconst``, ``gap_constant``, those named like a parameter). ``reference``: the
+    surface ``base``'s data came from (e.g. the file at the solution's values), on ``fresh``'s
+    facets: where ``fresh``'s facet tensions equal its, ``base``'s are kept (a refined mesh
+    whose interface holds several tensions, when the parameter changes none)."""
     if (len(base.constraints) != len(fresh.constraints)
             or any(a.name != b.name or a.side != b.side
                    for a, b in zip(base.constraints, fresh.constraints))
@@ -243,13 +246,15 @@ def with_data_of(base, fresh):
     ft, fi = np.asarray(fresh.facet_tension, float), np.asarray(fresh.facet_interface)
     same_facets = base.n_facets == fresh.n_facets and np.array_equal(
         np.asarray(base.facet_interface), fi)
-    for k in range(0 if same_facets else len(fresh.interface_names)):
+    unchanged = (reference is not None and reference.n_facets == fresh.n_facets
+                 and np.array_equal(np.asarray(reference.facet_tension, float), ft))
+    for k in range(0 if same_facets or unchanged else len(fresh.interface_names)):
         t = ft[fi == k]
         if len(t) and np.ptp(t) > 1e-14 * max(float(np.max(np.abs(t))), 1e-300):
             return None
         if len(t):
             tension[np.asarray(base.facet_interface) == k] = t[0]
-    if same_facets:          # the same facets (a file's mesh, edges flipped): facet by facet
+    if same_facets and not unchanged:   # the same facets (a file's mesh, flipped): by facet
         tension = ft.copy()
     bodies = tuple(replace(b, target=f.target, density=f.density, pressure=f.pressure)
                    for b, f in zip(base.bodies, fresh.bodies))

@@ -44,7 +44,7 @@ import numpy as np
 from lisfem.assembly.surface_problem import SurfaceProblem
 from lisfem.solver.sensitivity import DERIVATIVE_NOISE, SensitivityError, Sensitivities
 
-__all__ = ["sensitivities", "surface_sensitivities", "surface_quantity_names", "surface_with_errors",
+__all__ = ["sensitivities", "surface_sensitivities", "interim_sensitivities", "surface_quantity_names", "surface_with_errors",
            "SurfaceKKTPoint"]
 
 #: a wall contact force at most this fraction of the largest gradient entry counts as zero
@@ -211,40 +211,82 @@ def surface_sensitivities(solution, wrt, quantities=None) -> Sensitivities:
         raise SensitivityError(f"no derivative of {', '.join(unknown)}; the quantities here are "
                                f"{', '.join(names)}")
     pt = SurfaceKKTPoint(solution)
-    prob = pt.prob
-    values = {q: {} for q in want}
-    states, gaps = {}, {}
-    row_names = prob.body_names
-    prescribed = {b.name for b in s.bodies if b.pressure is not None}
-    for p in wrt:
+
+    def rates(p):
         D, target_rates = derivative_surface(s, p)
         pd = SurfaceProblem(D)
         lin_d = pd.linearize(pt.coords, np.zeros(len(pd.body_names)), np.zeros(pd.m))
+        press = {b.name: float(b.pressure) for b in D.bodies if b.pressure is not None}
+        return lin_d.grad, float(lin_d.energy), target_rates, press
+
+    return _implicit(solution, pt, wrt, want, rates,
+                     "exact: implicit differentiation of the surface KKT system, dF/dp from the "
+                     "derivative surface (laws differentiated by JAX)",
+                     {p: "exact" for p in wrt})
+
+
+def _implicit(solution, pt, wrt, want, rates, method, methods) -> Sensitivities:
+    """The derivatives of ``want`` at the KKT point ``pt``: ``rates(p)`` gives ``d(grad E)/dp``
+    (n,), the explicit ``dE/dp``, ``d target/dp`` by row name and ``dP/dp`` of the prescribed
+    pressures by body name."""
+    s, prob = solution.scene, pt.prob
+    values = {q: {} for q in want}
+    states, gaps = {}, {}
+    row_names = prob.body_names
+    for p in wrt:
+        d_grad, e_d, target_rates, press = rates(p)
         dV0 = np.array([target_rates.get(n, 0.0) for n in row_names], dtype=float)
-        dX, dnu, _ = pt.solve(lin_d.grad, -dV0)
+        dX, dnu, _ = pt.solve(d_grad, -dV0)
         states[p] = prob.unpack(dX, np.zeros_like(pt.coords))
-        e_d = float(lin_d.energy)
         env = e_d + float(pt.nu_b @ dV0) if len(dV0) else e_d
         direct = float(pt.lin.grad @ dX) + e_d
         gaps[p] = abs(env - direct) / max(abs(env), abs(direct), 1e-300)
         if "energy" in values:
             values["energy"][p] = env
-        rates = dict(zip(row_names, map(float, dnu)))
-        for b in D.bodies:
-            if b.name in prescribed:
-                rates[b.name] = float(b.pressure)
+        d_press = dict(zip(row_names, map(float, dnu)))
+        d_press.update(press)
         for name in solution.pressures:
             if f"pressure_{name}" in values:
-                values[f"pressure_{name}"][p] = rates.get(name, 0.0)
+                values[f"pressure_{name}"][p] = d_press.get(name, 0.0)
         measured = [q for q in want if q in ("apex_height", "contact_radius")]
         if measured:
             for q, v in _measure_rates(s, prob, dX, measured).items():
                 values[q][p] = v
-    return Sensitivities(values, {p: float(s.parameters[p]) for p in wrt}, states, gaps,
-                         solution.min_reduced_eigenvalue,
-                         "exact: implicit differentiation of the surface KKT system, dF/dp "
-                         "from the derivative surface (laws differentiated by JAX)",
-                         methods={p: "exact" for p in wrt})
+    return Sensitivities(values, {p: float(s.parameters.get(p, math.nan)) for p in wrt},
+                         states, gaps, solution.min_reduced_eigenvalue, method,
+                         methods=methods)
+
+
+def interim_sensitivities(solution, scenes, quantities=None) -> Sensitivities:
+    """The derivatives of a converged surface solution in parameters that have no laws (a
+    SOAPFILM file's PARAMETERs): ``scenes[p] = (minus, plus, dp)``, the solution's mesh and
+    state with the physical data at ``p -/+ h`` (the file re-read and put on the mesh,
+    :func:`lisfem.model.surface_parameters.with_data_of`), ``dp = 2h``. The implicit solve is
+    the exact one (:class:`SurfaceKKTPoint`); ``d(grad E)/dp``, the explicit ``dE/dp`` and the
+    targets' and prescribed pressures' rates are central differences at the FIXED state (no
+    re-solve: the energy is linear in its data, so the difference's error is the data's
+    curvature in ``p`` times ``h^2``). ``methods`` says ``"interim"``."""
+    names = surface_quantity_names(solution)
+    want = list(names if quantities is None else quantities)
+    pt = SurfaceKKTPoint(solution)
+
+    def rates(p):
+        sm, sp_, dp = scenes[p]
+        out = []
+        for sc in (sm, sp_):
+            pr = SurfaceProblem(sc)
+            lin = pr.linearize(pt.coords, np.zeros(len(pr.body_names)), np.zeros(pr.m))
+            rows = dict(zip(pr.body_names, map(float, pr.targets)))
+            press = {b.name: float(b.pressure) for b in sc.bodies if b.pressure is not None}
+            out.append((lin.grad, float(lin.energy), rows, press))
+        (gm, em, rm, pm), (gp, ep, rp, pp) = out
+        return ((gp - gm) / dp, (ep - em) / dp, {n: (rp[n] - rm[n]) / dp for n in rp},
+                {n: (pp[n] - pm[n]) / dp for n in pp})
+
+    return _implicit(solution, pt, list(scenes), want, rates,
+                     "interim: central differences of the re-read data at the fixed state, the "
+                     "implicit solve exact", {p: "interim (the file re-read at p +/- h)"
+                                              for p in scenes})
 
 
 def sensitivities(solution, wrt, *, builder=None, params=None, quantities=None):
