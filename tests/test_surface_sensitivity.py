@@ -350,3 +350,20 @@ def test_cli_run_sensitivity_of_a_soapfilm_parameter(tmp_path):
     assert "pressure_body1" in out
     code, _, err = run_cli(["run", str(fe), "--sensitivity", "nothing"])
     assert code != 0 and "no PARAMETER nothing" in err
+
+
+def test_drop_in_a_corner_with_active_walls():
+    """A drop in a corner (the wall x >= 0 active on its contact vertices: rows of the KKT
+    system): the scaling identities dE/dV = 2E/(3V) and dP/dV = -P/(3V) hold on the mesh (the
+    planes pass through the origin; measured 1e-15)."""
+    from dataclasses import replace
+    from lisfem.exact import surface_builders as sb
+    s = sb.corner_drop(1.0, walls=1, resolution=1)
+    s = replace(s, parameters={"volume": 1.0},
+                laws={"target/1": lambda p, xp: 1.0 * p["volume"]})
+    sol = lisfem.minimize(s)
+    assert sol.success and sol.levels[-1]["wall_forces"]
+    d = lisfem.sensitivities(sol, ["volume"])
+    E, P = sol.energy, sol.pressures["1"]
+    assert rel(d["energy"]["volume"], 2 * E / 3) < 1e-13
+    assert rel(d["pressure_1"]["volume"], -P / 3) < 1e-13
