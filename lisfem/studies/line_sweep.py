@@ -640,7 +640,7 @@ def _is_surface_sweep(builder, fixed, parameter, values) -> bool:
     """Does the builder make :class:`~lisfem.model.surface.Surface` scenes (the first value
     that builds decides; none: the chain loop, whose rows then record the failures)? A
     ``model`` keyword other than ``"surface"`` decides without building."""
-    model = fixed.get("model", "surface" if parameter != "model" else None)
+    model = fixed.get("model")
     if isinstance(model, str) and model != "surface":
         return False
     for v in values:
