@@ -174,7 +174,7 @@ def test_cap_theta_derivative_against_closed_form():
                        ("energy", "volume", P)):
         err = s.error(q, p)
         assert abs(s[q][p] - want) <= err, (q, p, s[q][p], want, err)
-        assert err < 3e-3 * abs(want)
+        assert err < 5e-5 * abs(want)        # measured bars 8e-6 .. 1.1e-5, errors 2e-6
 
 
 def test_sweep_failures_are_rows(tmp_path):
