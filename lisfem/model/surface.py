@@ -210,6 +210,10 @@ class Surface:
     terms : tuple, default ()
         Centroid constraints and linear potentials on bodies
         (:mod:`lisfem.model.surface_centroid`).
+    laws : mapping, default {}
+        Coefficient address -> law of the ``parameters`` (:mod:`lisfem.model.surface_parameters`:
+        how the tensions, targets, gravity and constraint energies depend on them; what
+        sensitivities differentiate and sweeps vary).
     """
 
     vertices: np.ndarray
@@ -238,6 +242,7 @@ class Surface:
     metadata: Mapping = field(default_factory=dict)
     parameters: Mapping = field(default_factory=dict)
     terms: tuple = ()
+    laws: Mapping = field(default_factory=dict)
 
     model = MODEL
 
@@ -390,6 +395,12 @@ class Surface:
     def with_vertices(self, vertices) -> "Surface":
         """The same surface with new vertex coordinates."""
         return replace(self, vertices=np.asarray(vertices, dtype=np.float64))
+
+    def with_parameters(self, **values) -> "Surface":
+        """The same mesh with the named parameters changed and the coefficients their laws
+        give (:func:`lisfem.model.surface_parameters.with_parameters`)."""
+        from lisfem.model.surface_parameters import with_parameters
+        return with_parameters(self, **values)
 
     # --- NumPy geometry (checks and reports; the solver uses the assembly's kernels) -------
 

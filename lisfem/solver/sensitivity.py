@@ -621,6 +621,10 @@ def sensitivities(solution, wrt: Sequence[str], *, builder=None, params: Mapping
     wrt = list(dict.fromkeys(wrt))
     if not wrt:
         raise SensitivityError("no parameter to differentiate with respect to (wrt is empty)")
+    if getattr(solution.scene, "model", None) == "surface":
+        raise SensitivityError("a surface solution: lisfem.sensitivities "
+                               "(lisfem.solver.surface_sensitivity.sensitivities) differentiates "
+                               "it")
     scene = solution.scene
     model = parameter_model(scene, builder, params)
     model.check(wrt)
