@@ -5,8 +5,12 @@ Reported values follow the string model's rule (:func:`lisfem.cli.output.reporte
 accuracy target the best estimates (Richardson-extrapolated where the levels are asymptotic)
 with their errors; with levels but no target the finest mesh's values with their estimated
 errors; on the file's mesh alone (``--refine 0``) the mesh's values without an error (the
-discrete minimum of that mesh, not an estimate of the continuum one). Exit codes: 0 converged,
-3 not converged (the summary says which level failed and why).
+discrete minimum of that mesh, not an estimate of the continuum one). Exit codes: 0 converged
+(and, with ``--accuracy``, the target met), 3 not converged (the summary says which level failed
+and why) or an accuracy target missed (a cap such as ``--max-edges`` or ``--max-seconds``
+reached, the noise floor, a finer level that did not converge: standard error names the
+quantities, their estimated errors and tolerances, and the reason; the values reported are the
+best estimates with their bars, as when it is met).
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ import sys
 
 from lisfem.model.numfmt import plain, with_error
 
-__all__ = ["reported", "summary_lines", "json_record", "run_surface"]
+__all__ = ["reported", "summary_lines", "json_record", "run_surface", "target_missed"]
 
 
 def reported(run) -> dict:
@@ -141,7 +145,8 @@ def json_record(run, info: dict) -> dict:
 def run_surface(args, model, out) -> int:
     """Solve one SOAPFILM file (``args`` of ``lisfem run``, ``model`` its SurfaceFile), print
     the summary, write ``--json``; returns the exit code (0, 1 an output failed, 3 not
-    converged). ``--vtk``/``--plot``/``--sensitivity`` are refused before the solve."""
+    converged, or an accuracy target missed: :func:`target_missed`).
+    ``--vtk``/``--plot``/``--sensitivity`` are refused before the solve."""
     from lisfem.cli.output import json_target
     from lisfem.evolver.errors import FeError
     from lisfem.evolver.solve_file import run_file
@@ -172,4 +177,18 @@ def run_surface(args, model, out) -> int:
         why = run.verdict or run.solution.message
         print(f"lisfem: {args.file}: not converged: {why}", file=sys.stderr)
         return 3
+    missed = target_missed(run)
+    if missed:
+        print(f"lisfem: {args.file}: {missed}", file=sys.stderr)
+        return 3
     return 1 if failed else 0
+
+
+def target_missed(run) -> str | None:
+    """Why a converged run's accuracy target was not met (None: met, or no target): the
+    estimate's one-line summary, naming each missed quantity's estimated error and tolerance
+    and the reason the refinement stopped."""
+    est = run.estimate
+    if est is None or est.accuracy is None or est.target_met:
+        return None
+    return f"{est.summary()} (target {est.accuracy:g} relative)"

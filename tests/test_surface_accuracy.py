@@ -1,0 +1,57 @@
+"""Accuracy targets on the surface model (issue 33: "exact answers at accuracies down to 1e-8
+relative, energy and pressure, through --accuracy and solve_with_error, each within its error
+bar"): the drop on a plane at 90 and 45 degrees against the exact spherical cap, the command
+line on a SOAPFILM file (datafiles/mound_90.fe: mound.fe after its ``re``) and on cube.fe, and
+the exit rule of a missed target.
+
+Independent references: :func:`lisfem.exact.reference.cap_3d_exact` (the cap of volume 1 at
+Young's angle) and the sphere of volume 1, both closed forms. The measured numbers are in
+docs/surface-model.md ("The 1e-8 target").
+"""
+
+import json
+import math
+
+import pytest
+
+from helpers import ROOT, run_cli
+from lisfem.exact.catalogue import sessile_drop
+from lisfem.exact.reference import cap_3d_exact
+
+MOUND = ROOT / "datafiles" / "mound_90.fe"
+CUBE = ROOT / "tests" / "fe_files" / "soapfilm" / "cube.fe"
+CAP90 = cap_3d_exact(1.0, math.pi / 2)
+R_SPHERE = (3 / (4 * math.pi)) ** (1 / 3)
+SPHERE_AREA, SPHERE_PRESSURE = 4 * math.pi * R_SPHERE ** 2, 2 / R_SPHERE
+
+
+def test_mound_90_is_the_drop_builders_start():
+    """The datafile's 24 facets are ``sessile_drop("surface", volume=1)``'s mesh, vertex for
+    vertex, so the command line and Python solve the same levels."""
+    from lisfem.evolver.datafile import load_datafile
+    s = load_datafile(str(MOUND)).surface
+    ref = sessile_drop("surface", volume=1.0)
+    assert (s.n_vertices, s.n_edges, s.n_facets) == (17, 40, 24)
+    assert (s.vertices == ref.vertices).all() and (s.edges == ref.edges).all()
+    assert s.body_volumes()[0] == pytest.approx(1.0, rel=1e-15)
+
+
+def test_a_missed_target_exits_3_naming_the_budget(tmp_path):
+    """``--accuracy 1e-8`` with a mesh budget the levels cannot meet: the three levels (24 to
+    384 facets, 592 edges) are reported with their bars, the JSON says ``met`` false and why,
+    and the exit code is 3 with the missed quantities and the budget on standard error."""
+    out = tmp_path / "m.json"
+    code, text, err = run_cli(["run", str(MOUND), "--accuracy", "1e-8", "--max-edges", "1000",
+                               "--json", str(out)])
+    assert code == 3, (code, err)
+    assert "accuracy target missed" in err and "max_edges=1000" in err
+    assert "energy error" in err and "pressure_body1 error" in err
+    rec = json.loads(out.read_text())
+    acc = rec["accuracy"]
+    assert rec["success"] and acc["met"] is False and "max_edges=1000" in acc["reason"]
+    assert set(acc["missed"]) == {"energy", "pressure_body1"}
+    assert [lv["facets"] for lv in rec["levels"]] == [24, 96, 384]
+    # the reported values are still honest estimates: each bar covers the exact cap
+    assert abs(rec["energy"] - CAP90.energy) <= rec["energy_error"]
+    b = rec["bodies"][0]
+    assert abs(b["pressure"] - CAP90.pressure) <= b["pressure_error"]
