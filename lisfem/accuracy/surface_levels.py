@@ -39,6 +39,11 @@ MIN_REFINEMENTS = 2
 #: observed (not assumed) before they are extrapolated again
 SECOND_STEP_LEVELS = 5
 
+#: relative agreement of the second step's observed order with ``p + 2`` that earns the
+#: safety factor 1.25 (else 3): the closed surfaces' extrapolants show 3.87-3.99 (icosphere,
+#: cube), the drop's on a plane 3.5-3.7 (:func:`surface_best_levels`)
+SECOND_STEP_ORDER_MATCH = 0.05
+
 
 def surface_best_levels(level_measures, edges, *, order=2.0, noise=1e-10) -> tuple:
     """``(best, error, asymptotic)`` as :func:`lisfem.accuracy.extrapolation.best_levels`, with
@@ -48,8 +53,15 @@ def surface_best_levels(level_measures, edges, *, order=2.0, noise=1e-10) -> tup
     best_estimate` on the last four of them: their observed order must agree with ``p + 2``
     within 25% and their own extrapolants must converge), and that estimate replaces the
     first one when its error is smaller. Flat facets have ``E(h) = E* + a h^2 + b h^4 + ...``
-    (docs/surface-model.md table 5: the two steps gain four to five digits over one)."""
-    from lisfem.accuracy.extrapolation import best_estimate, relative_noise
+    (docs/surface-model.md table 5: the two steps gain four to five digits over one). Where the
+    extrapolants' observed order (of their last three) is more than
+    :data:`SECOND_STEP_ORDER_MATCH` off ``p + 2`` (a drop's contact line: 3.5-3.7 against 4,
+    measured on every level pair), the extrapolation at ``p + 2`` leaves part of their error
+    behind and the estimator's safety factor 1.25 is not earned: the bar is taken with
+    Roache's factor 3 for an unconfirmed order (3/1.25 times the estimator's), as the first step
+    does outside its asymptotic range (measured on the cap at 90 degrees: the estimator's own
+    bar 1.01 times the true error at 24,576 facets, 2.4 times with the factor)."""
+    from lisfem.accuracy.extrapolation import best_estimate, relative_noise, richardson
 
     best, err, asym = best_levels(level_measures, edges, order=order, noise=noise)
     lm = list(level_measures)
@@ -66,6 +78,9 @@ def surface_best_levels(level_measures, edges, *, order=2.0, noise=1e-10) -> tup
              for k in range(1, len(vals))][-4:]
         rr = [ed[k] / ed[k - 1] for k in range(2, len(vals))][-3:]
         b2, e2, a2 = best_estimate(R, rr, order + 2.0, noise=relative_noise(noise, name))
+        q = richardson(R[-3:], rr[-2:], None).order
+        if not abs(q - (order + 2.0)) <= SECOND_STEP_ORDER_MATCH * (order + 2.0):
+            e2 *= 3.0 / 1.25       # an order not confirmed: Roache's safety factor 3, not 1.25
         if a2 and e2 < err[name]:
             best[name], err[name] = b2, e2
     return best, err, asym
