@@ -14,6 +14,7 @@ import math
 
 import pytest
 
+import lisfem
 from helpers import ROOT, run_cli
 from lisfem.exact.catalogue import sessile_drop
 from lisfem.exact.reference import cap_3d_exact
@@ -55,3 +56,22 @@ def test_a_missed_target_exits_3_naming_the_budget(tmp_path):
     assert abs(rec["energy"] - CAP90.energy) <= rec["energy_error"]
     b = rec["bodies"][0]
     assert abs(b["pressure"] - CAP90.pressure) <= b["pressure_error"]
+
+
+@pytest.mark.slow
+def test_cap_at_45_degrees_meets_1e_8():
+    """``solve_with_error(sessile_drop("surface", theta_young=45 deg), accuracy=1e-8)``: six
+    levels, 24 to 24,576 facets, the target met by the second Richardson step; energy and
+    pressure each within its bar, the bar within a few times the true error (measured in
+    docs/surface-model.md, "The 1e-8 target")."""
+    exact = cap_3d_exact(1.0, math.radians(45.0))
+    est = lisfem.solve_with_error(sessile_drop("surface", volume=1.0,
+                                               theta_young=math.radians(45.0)),
+                                  accuracy=1e-8, max_edges=40000)
+    assert est.solution.success and est.target_met and est.reason is None
+    assert [h["facets"] for h in est.history] == [24, 96, 384, 1536, 6144, 24576]
+    for name, ref in (("energy", exact.energy), ("pressure_1", exact.pressure)):
+        true = abs(est.best(name) - ref)
+        assert true <= est.error(name) <= 1e-8 * abs(ref), (name, true, est.error(name))
+        assert est.error(name) < 3.5 * true, (name, true, est.error(name))
+
