@@ -1,11 +1,11 @@
 """Accuracy targets on the surface model (issue 33: "exact answers at accuracies down to 1e-8
 relative, energy and pressure, through --accuracy and solve_with_error, each within its error
 bar"): the drop on a plane at 90 and 45 degrees against the exact spherical cap, the command
-line on a SOAPFILM file (datafiles/mound_90.fe: mound.fe after its ``re``) and on cube.fe, and
+line on a SOAPFILM file (datafiles/mound_90.fe: mound.fe after its ``re``), and
 the exit rule of a missed target.
 
 Independent references: :func:`lisfem.exact.reference.cap_3d_exact` (the cap of volume 1 at
-Young's angle) and the sphere of volume 1, both closed forms. The measured numbers are in
+Young's angle), a closed form. The measured numbers are in
 docs/surface-model.md ("The 1e-8 target").
 """
 
@@ -20,10 +20,7 @@ from lisfem.exact.catalogue import sessile_drop
 from lisfem.exact.reference import cap_3d_exact
 
 MOUND = ROOT / "datafiles" / "mound_90.fe"
-CUBE = ROOT / "tests" / "fe_files" / "soapfilm" / "cube.fe"
 CAP90 = cap_3d_exact(1.0, math.pi / 2)
-R_SPHERE = (3 / (4 * math.pi)) ** (1 / 3)
-SPHERE_AREA, SPHERE_PRESSURE = 4 * math.pi * R_SPHERE ** 2, 2 / R_SPHERE
 
 
 def test_mound_90_is_the_drop_builders_start():
@@ -74,4 +71,31 @@ def test_cap_at_45_degrees_meets_1e_8():
         true = abs(est.best(name) - ref)
         assert true <= est.error(name) <= 1e-8 * abs(ref), (name, true, est.error(name))
         assert est.error(name) < 3.5 * true, (name, true, est.error(name))
+
+
+def _cli_at_1e_8(tmp_path, path):
+    """``lisfem run PATH --accuracy 1e-8 --max-edges 40000 --json``: (exit code, record)."""
+    out = tmp_path / "run.json"
+    code, _, err = run_cli(["run", str(path), "--accuracy", "1e-8", "--max-edges", "40000",
+                            "--json", str(out)])
+    return code, err, json.loads(out.read_text())
+
+
+@pytest.mark.slow
+def test_cli_meets_1e_8_on_the_90_degree_mound(tmp_path):
+    """datafiles/mound_90.fe from the command line: exit 0, the target met at 24,576 facets,
+    the JSON's energy and pressure each within its bar of the exact hemisphere, the bar at most
+    1e-8 relative and within a few times the true error. Measured: the Python run's levels to
+    all digits, energy 3.8383165765 +- 2.2e-8 and pressure 2.5588777177 +- 1.5e-8, true errors
+    2.3e-9 relative, the bars 2.4 times them (2.5 minutes of CPU time)."""
+    code, err, rec = _cli_at_1e_8(tmp_path, MOUND)
+    assert code == 0, err
+    assert rec["accuracy"]["met"] and rec["accuracy"]["reason"] is None
+    assert [lv["facets"] for lv in rec["levels"]] == [24, 96, 384, 1536, 6144, 24576]
+    b = rec["bodies"][0]
+    for value, bar, ref in ((rec["energy"], rec["energy_error"], CAP90.energy),
+                            (b["pressure"], b["pressure_error"], CAP90.pressure)):
+        true = abs(value - ref)
+        assert true <= bar <= 1e-8 * abs(ref), (value, bar, ref)
+        assert bar < 3.0 * true, (bar, true)
 
