@@ -41,7 +41,7 @@ SECOND_STEP_LEVELS = 5
 
 #: relative agreement of the second step's observed order with ``p + 2`` that earns the
 #: safety factor 1.25 (else 3): the closed surfaces' extrapolants show 3.87-3.99 (icosphere,
-#: cube), the drop's on a plane 3.5-3.7 (:func:`surface_best_levels`)
+#: cube), the drop's on a plane 3.4-3.7 (:func:`surface_best_levels`)
 SECOND_STEP_ORDER_MATCH = 0.05
 
 
@@ -55,8 +55,8 @@ def surface_best_levels(level_measures, edges, *, order=2.0, noise=1e-10) -> tup
     first one when its error is smaller. Flat facets have ``E(h) = E* + a h^2 + b h^4 + ...``
     (docs/surface-model.md table 5: the two steps gain four to five digits over one). Where the
     extrapolants' observed order (of their last three) is more than
-    :data:`SECOND_STEP_ORDER_MATCH` off ``p + 2`` (a drop's contact line: 3.5-3.7 against 4,
-    measured on every level pair), the extrapolation at ``p + 2`` leaves part of their error
+    :data:`SECOND_STEP_ORDER_MATCH` off ``p + 2`` (a drop's contact line: 3.4-3.7 against 4,
+    measured on every triple of levels), the extrapolation at ``p + 2`` leaves part of their error
     behind and the estimator's safety factor 1.25 is not earned: the bar is taken with
     Roache's factor 3 for an unconfirmed order (3/1.25 times the estimator's), as the first step
     does outside its asymptotic range (measured on the cap at 90 degrees: the estimator's own
