@@ -143,6 +143,7 @@ def add_limits(sp):
     from lisfem.accuracy.options import DEFAULT_MAX_EDGES
     sp.add_argument("--max-edges", type=resolution_arg, metavar="N", default=None,
                     help="with an accuracy target: never refine beyond N edges per curve "
+                    "(a SOAPFILM file: N mesh edges) "
                     f"(default {DEFAULT_MAX_EDGES})")
     sp.add_argument("--max-seconds", type=float, metavar="S", default=None,
                     help="with an accuracy target: start no finer level after S seconds")
