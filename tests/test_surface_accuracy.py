@@ -12,6 +12,7 @@ docs/surface-model.md ("The 1e-8 target").
 import json
 import math
 
+import numpy as np
 import pytest
 
 import lisfem
@@ -30,7 +31,10 @@ def test_mound_90_is_the_drop_builders_start():
     s = load_datafile(str(MOUND)).surface
     ref = sessile_drop("surface", volume=1.0)
     assert (s.n_vertices, s.n_edges, s.n_facets) == (17, 40, 24)
-    assert (s.vertices == ref.vertices).all() and (s.edges == ref.edges).all()
+    # (the builder's coordinates carry the round-off perturbation of --perturb: 1e-13)
+    assert np.allclose(s.vertices, ref.vertices, rtol=0, atol=1e-12)
+    assert (s.edges == ref.edges).all() and (s.facet_edges == ref.facet_edges).all()
+    assert (s.facet_signs == ref.facet_signs).all()
     assert s.body_volumes()[0] == pytest.approx(1.0, rel=1e-15)
 
 
