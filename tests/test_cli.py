@@ -183,3 +183,22 @@ def test_lis_axisymmetric_reports_theta_app_with_an_honest_error(tmp_path):
     assert abs(lis["theta_app_deg"] - np.degrees(ref.theta_app)) <= err
     assert abs(lis["pressure_ratio"] - ref.pressure_ratio) <= lis["pressure_ratio_error"]
     assert numfmt.with_error(lis["theta_app_deg"], err, "\N{DEGREE SIGN}") in text
+
+
+def test_a_missed_accuracy_target_exits_3_in_every_model():
+    """An accuracy target the limits do not let the refinement reach is not a success:
+    ``lisfem run`` (string model) and ``lisfem lis`` exit 3 and say on stderr which quantity
+    missed its tolerance and why the refinement stopped, while the report and JSON still hold
+    the best estimates with their bars (``accuracy.met`` false). The same limits with a
+    target the levels reach exit 0 (the control)."""
+    argv = ["run", "datafiles/sessile_drop_2d.fe", "--element", "linear", "--max-edges", "64",
+            "-q"]
+    missed = run_cli(argv + ["--accuracy", "1e-10"])
+    assert missed.code == 3, missed
+    assert "accuracy target missed" in missed.err and "energy error" in missed.err
+    assert "max_edges=64" in missed.err and "sessile_drop_2d.fe" in missed.err
+    met = run_cli(argv + ["--accuracy", "1e-3"])
+    assert met.code == 0 and "missed" not in met.err, met
+    lis = run_cli(["lis", "--model", "string", "--element", "linear", "--max-edges", "32",
+                   "--accuracy", "1e-10", "-q"])
+    assert lis.code == 3 and "accuracy target missed" in lis.err, lis

@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+import sys
 
 from lisfem.io import export
 from lisfem.model import kinds
@@ -19,7 +20,7 @@ from lisfem.runtime.compilation_cache import enable_compilation_cache
 from lisfem.cli.common import (Progress, accuracy_arg, add_element, add_limits, add_outputs,
                                add_verbosity, attach_progress, detach_progress,
                                isatty, log_solution, resolution_arg)
-from lisfem.cli.output import check_outputs, summary_lines, write_outputs
+from lisfem.cli.output import check_outputs, summary_lines, target_missed, write_outputs
 from lisfem.evolver.engine import Engine
 from lisfem.evolver.solve_file import DEFAULT_ACCURACY
 
@@ -61,7 +62,8 @@ def add_parser(sub):
 
 
 def command(args, out) -> int:
-    """Exit code 0 converged, 1 an output failed, 3 not converged."""
+    """Exit code 0 converged, 1 an output failed, 3 not converged or the accuracy target
+    missed (:func:`lisfem.cli.output.target_missed`)."""
     kind = kinds.for_command(COMMAND)          # the LIS layer, through the registry
     values = {k: getattr(args, k) for k in kind.command_defaults}
     # the values in the user's units (angles in degrees) before the builder checks them
@@ -98,5 +100,10 @@ def command(args, out) -> int:
         for line in summary_lines(engine, lis, "lis"):
             print(line, file=out)
     if not engine.solution.success:
+        return 3
+    est = engine.estimate
+    missed = target_missed(est) if est is not None and est.success else None
+    if missed:      # the best estimates with honest bars are reported, but not the asked accuracy
+        print(f"lisfem: lis: {missed}", file=sys.stderr)
         return 3
     return 1 if failed else 0

@@ -233,6 +233,17 @@ def summary_lines(engine, lis: dict | None, name: str = "") -> list[str]:
     return L
 
 
+def target_missed(est) -> str | None:
+    """Why a converged solve's accuracy target was not met (None: met, or no target): the
+    estimate's one-line summary, naming each missed quantity's estimated error and tolerance
+    and the reason the refinement stopped. ``lisfem run`` exits 3 on it, in every model."""
+    if est is None or est.accuracy is None or est.target_met:
+        return None
+    target = (", ".join(f"{k} {v:g}" for k, v in est.accuracy.items())
+              if isinstance(est.accuracy, dict) else f"{est.accuracy:g} relative")
+    return f"{est.summary()} (target {target})"
+
+
 def accuracy_block(est) -> dict | None:
     """The JSON ``accuracy`` entry: the target, whether it was met, by how much it was missed
     and why, the tolerances, and the estimated errors after every level."""

@@ -129,8 +129,9 @@ def check_vtk_writer(path: str) -> None:
 def run_one(args, out) -> int:
     """Run one file (``args.file``, outputs already resolved by :func:`file_args`); print its
     summary; returns its exit code (0 ok, 1 an output could not be written, 3 not converged:
-    the default solve failed, or a command script's final state is not an equilibrium,
-    :meth:`lisfem.evolver.engine.Engine.judge_final_state`).
+    the default solve failed, its accuracy target was missed
+    (:func:`lisfem.cli.output.target_missed`), or a command script's final state is not an
+    equilibrium, :meth:`lisfem.evolver.engine.Engine.judge_final_state`).
     Input errors are raised (the caller reports them)."""
     from lisfem.io import export
     from lisfem.cli.output import summary_lines, write_outputs
@@ -178,6 +179,13 @@ def run_one(args, out) -> int:
         if args.quiet:       # the warning was silenced with the summary: say why in one line
             print(f"lisfem: {args.file}: the solve failed: {sol.message}", file=sys.stderr)
         return 3
+    else:
+        from lisfem.cli.output import target_missed
+        est = engine.estimate if getattr(engine, "estimate", None) is not None else None
+        missed = target_missed(est) if est is not None and est.success else None
+        if missed:      # the values are the best estimates with honest bars, but not the asked
+            print(f"lisfem: {args.file}: {missed}", file=sys.stderr)
+            return 3
     return 1 if failed else 0
 
 

@@ -20,8 +20,7 @@ import sys
 
 from lisfem.model.numfmt import plain, with_error
 
-__all__ = ["reported", "summary_lines", "json_record", "run_surface", "surface_file_sensitivities",
-           "target_missed"]
+__all__ = ["reported", "summary_lines", "json_record", "run_surface", "surface_file_sensitivities"]
 
 
 def reported(run) -> dict:
@@ -146,7 +145,7 @@ def json_record(run, info: dict) -> dict:
 def run_surface(args, model, out) -> int:
     """Solve one SOAPFILM file (``args`` of ``lisfem run``, ``model`` its SurfaceFile), print
     the summary, write ``--json``; returns the exit code (0, 1 an output failed, 3 not
-    converged, or an accuracy target missed: :func:`target_missed`).
+    converged, or an accuracy target missed: :func:`lisfem.cli.output.target_missed`).
     ``--vtk``/``--plot``/``--sensitivity`` are refused before the solve."""
     from lisfem.cli.output import json_target
     from lisfem.evolver.errors import FeError
@@ -187,7 +186,8 @@ def run_surface(args, model, out) -> int:
         why = run.verdict or run.solution.message
         print(f"lisfem: {args.file}: not converged: {why}", file=sys.stderr)
         return 3
-    missed = target_missed(run)
+    from lisfem.cli.output import target_missed
+    missed = target_missed(run.estimate)
     if missed:
         print(f"lisfem: {args.file}: {missed}", file=sys.stderr)
         return 3
@@ -240,13 +240,3 @@ def surface_file_sensitivities(args, model, run):
     except SensitivityError as exc:
         print(f"lisfem: {args.file}: --sensitivity: {exc}", file=sys.stderr)
         return None
-
-
-def target_missed(run) -> str | None:
-    """Why a converged run's accuracy target was not met (None: met, or no target): the
-    estimate's one-line summary, naming each missed quantity's estimated error and tolerance
-    and the reason the refinement stopped."""
-    est = run.estimate
-    if est is None or est.accuracy is None or est.target_met:
-        return None
-    return f"{est.summary()} (target {est.accuracy:g} relative)"
