@@ -185,3 +185,29 @@ def evolver_numbers(path, commands, timeout=300):
     out = subprocess.run(["evolver", str(path)], input=commands + "\nq\n", capture_output=True,
                          text=True, timeout=timeout).stdout
     return [float(x) for x in re.findall(r"(?m)^E (\S+)$", out)]
+
+
+def check_lagrangian_derivatives(prob, x0, nu, direction):
+    """A :class:`~lisfem.assembly.surface_problem.SurfaceProblem`'s assembled gradient and
+    Hessian of the Lagrangian ``E - nu . rows`` at the vertices ``x0``, along ``direction``
+    (packed unknowns), against central differences of its assembled values and gradients at
+    steps 1e-3 and 2e-3: the differences' own ``h^2`` error (their change over the two steps,
+    / 3) must be small, and the exact derivative within 1.5 times it."""
+    import numpy as np
+    X0 = prob.pack(x0)
+
+    def lag(X):
+        e, rows = prob.values(prob.unpack(X, x0))
+        return e - nu @ rows
+
+    def grad_lag(X):
+        lin = prob.linearize(prob.unpack(X, x0), nu)
+        return lin.grad - lin.volume_jac.T @ nu
+
+    lin = prob.linearize(x0, nu)
+    g, H = grad_lag(X0), lin.hess.tocsr()
+    for exact, f in ((g @ direction, lag), (H @ direction, grad_lag)):
+        diffs = [(f(X0 + h * direction) - f(X0 - h * direction)) / (2 * h) for h in (1e-3, 2e-3)]
+        bar = np.max(np.abs(diffs[0] - diffs[1])) / 3
+        assert bar <= 1e-4 * np.max(np.abs(exact))
+        assert np.max(np.abs(diffs[0] - exact)) <= 1.5 * bar

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import lisfem
+from helpers import check_lagrangian_derivatives
 from lisfem.exact.tilted_drop import contact_angles, tilted_drop
 from lisfem.model.surface_centroid import SurfaceCentroid, SurfacePotential, moment
 
@@ -131,21 +132,7 @@ def test_centroid_row_derivatives_match_differences():
     rng = np.random.default_rng(3)
     d = rng.standard_normal(len(X0))
 
-    def lag(X):
-        e, rows = prob.values(prob.unpack(X, x0))
-        return e - nu @ rows
-
-    def grad_lag(X):
-        lin = prob.linearize(prob.unpack(X, x0), nu)
-        return lin.grad - lin.volume_jac.T @ nu
-
-    lin = prob.linearize(x0, nu)
-    g, H = grad_lag(X0), lin.hess.tocsr()
-    for exact, f in ((g @ d, lag), (H @ d, grad_lag)):
-        diffs = [(f(X0 + h * d) - f(X0 - h * d)) / (2 * h) for h in (1e-3, 2e-3)]
-        bar = np.max(np.abs(diffs[0] - diffs[1])) / 3
-        assert bar <= 1e-4 * np.max(np.abs(exact))
-        assert np.max(np.abs(diffs[0] - exact)) <= 1.5 * bar
+    check_lagrangian_derivatives(prob, x0, nu, d)
 
 
 @pytest.mark.slow
