@@ -202,3 +202,16 @@ def test_a_missed_accuracy_target_exits_3_in_every_model():
     lis = run_cli(["lis", "--model", "string", "--element", "linear", "--max-edges", "32",
                    "--accuracy", "1e-10", "-q"])
     assert lis.code == 3 and "accuracy target missed" in lis.err, lis
+
+
+def test_a_sweep_whose_points_miss_their_target_exits_3(tmp_path):
+    """``lisfem sweep --accuracy`` whose points converge but miss the target (the edge limit)
+    exits 3, counting them on stderr; the rows are in the CSV with ``target_met`` false. A
+    reachable target over the same points exits 0 (the control)."""
+    argv = ["sweep", "datafiles/sessile_drop_2d.fe", "--set", "theta_young=50:60:2",
+            "--element", "linear", "--max-edges", "64", "--force", "-q"]
+    missed = run_cli(argv + ["--accuracy", "1e-10", "--csv", str(tmp_path / "a.csv")])
+    assert missed.code == 3 and "2 of 2 points missed the accuracy target" in missed.err, missed
+    assert "max_edges=64" in missed.err
+    met = run_cli(argv + ["--accuracy", "1e-3", "--csv", str(tmp_path / "b.csv")])
+    assert met.code == 0 and "missed" not in met.err, met

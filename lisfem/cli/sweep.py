@@ -183,7 +183,7 @@ def command(args, out) -> int:
         print(",".join(cols), file=out)
         for r in res.rows:
             print(",".join(summary_cells(r, cols, deg)), file=out)
-    return 0 if all(res.success) else 3
+    return sweep_exit(res)
 
 
 def sweep_element(args):
@@ -259,7 +259,7 @@ def grid_command(args, out, values, ranges) -> int:
             print(",".join(csv_cell(math.degrees(r[deg[c]]) if c in deg and
                                     isinstance(r.get(deg[c]), float) else r.get(c))
                            for c in cols), file=out)
-    return 0 if all(res.success) else 3
+    return sweep_exit(res)
 
 
 class SurfaceFileBuilder:
@@ -322,4 +322,20 @@ def surface_command(args, out, values, ranges) -> int:
         for r in res.rows:
             if not r.get("success"):
                 print(f"{name} = {plain(r[name])}: {r.get('message')}", file=out)
-    return 0 if all(res.success) else 3
+    return sweep_exit(res)
+
+
+def sweep_exit(res) -> int:
+    """The sweep's exit code: 3 when a point did not converge, or when a point converged but
+    missed its accuracy target (``target_met`` false in its row: stderr counts them and names
+    the first), else 0. Every finished row is in the CSV either way."""
+    if not all(res.success):
+        return 3
+    missed = [r for r in res.rows if str(r.get("target_met", "")).lower() in ("false", "0")]
+    if missed:
+        first = missed[0]
+        why = first.get("accuracy_reason") or "see accuracy_reason in the CSV"
+        print(f"lisfem: sweep: {len(missed)} of {len(res.rows)} points missed the accuracy "
+              f"target (target_met false in their rows; the first: {why})", file=sys.stderr)
+        return 3
+    return 0
