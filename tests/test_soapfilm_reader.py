@@ -355,12 +355,15 @@ def test_soapfilm_features_read_before_a_late_string_keyword_are_refused(top, wo
     assert words in info.value.message and (info.value.line, info.value.column) == where
 
 
-def test_a_free_vertex_on_a_boundary_is_refused():
-    text = (SOAP / "cat.fe").read_text().replace("2    pi/3  boundary 1   fixed",
-                                                 "2    pi/3  boundary 1")
+def test_a_free_vertex_on_a_boundary_and_a_constraint_is_refused():
+    # a free boundary vertex slides along its curve (its parameter the unknown); one also on a
+    # level set is refused, naming the vertex and its line
+    text = (SOAP / "cat.fe").read_text().replace(
+        "2    pi/3  boundary 1   fixed", "2    pi/3  boundary 1 constraint 1").replace(
+        "vertices   //", "constraint 1\nformula: z = 1\n\nvertices   //")
     with pytest.raises(FeError) as info:
         load_datafile(text)
-    assert "vertex 2 is on BOUNDARY 1 but not FIXED" in info.value.message
+    assert "vertex 2 is free on BOUNDARY 1 and on a constraint" in info.value.message
     assert info.value.line == line_of(text, "2    pi/3  boundary 1")[0]
 
 

@@ -95,20 +95,26 @@ def test_a_boundary_edge_whose_curve_is_nowhere_near_is_refused():
 
 
 def test_a_free_vertex_on_a_boundary_is_refused_by_the_surface():
-    with pytest.raises(ValueError, match="not fixed: free vertices on a parametric boundary"):
+    # without a JAX-traceable xyz the parameter cannot be differentiated: refused by name
+    with pytest.raises(ValueError, match="vertex 0 is free on boundary 'b', which has no "
+                                         "JAX-traceable xyz"):
         Surface.from_triangles(
             [[0, 0, 0], [1, 0, 0], [0.5, 1, 0]], [[0, 1, 2]],
             boundaries=(SurfaceBoundary("b", lambda p: ((p, 0, 0), (1, 0, 0))),),
             vertex_boundary=[0, -1, -1], vertex_parameter=[0.0, np.nan, np.nan])
 
 
-def test_free_boundary_vertex_in_a_file_is_refused_with_its_line(tmp_path):
+def test_free_boundary_vertex_in_a_file_slides_on_its_curve(tmp_path):
+    # a vertex and an edge on a BOUNDARY without FIXED: read as a sliding vertex (its
+    # parameter the unknown), the edge free, both on the curve
     text = CAT.read_text().replace("1    0.00  boundary 1   fixed", "1    0.00  boundary 1")
+    text = text.replace("1    1  2  boundary 1   fixed", "1    1  2  boundary 1")
     f = tmp_path / "cat_free.fe"
     f.write_text(text)
-    with pytest.raises(FeError, match="vertex 1 is on BOUNDARY 1 but not FIXED") as e:
-        load_datafile(f)
-    assert e.value.line == 19
+    s = load_datafile(f).surface
+    assert s.sliding_vertices.tolist() == [0]
+    assert not s.edge_fixed[0] and s.edge_boundary[0] == 0
+    assert s.boundaries[0].xyz is not None
 
 
 def test_tension_force_norm_is_the_facets_area_gradients():

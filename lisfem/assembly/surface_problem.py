@@ -521,6 +521,12 @@ class SurfaceProblem:
         out[self.free] = np.asarray(X, dtype=np.float64).reshape(-1, 3)
         return out
 
+    def step_lengths(self, d, coords=None) -> np.ndarray:
+        """The displacement of each free vertex by the step ``d`` over the unknowns (length
+        units; ``coords`` is for problems whose unknowns are not all coordinates,
+        :mod:`lisfem.assembly.surface_boundary`)."""
+        return np.linalg.norm(np.asarray(d, dtype=np.float64).reshape(-1, 3), axis=1)
+
     def _q(self, coords):
         P = np.concatenate([np.asarray(coords, dtype=np.float64), _DUMMY])
         return P[self._fv].reshape(self.nk, 9)

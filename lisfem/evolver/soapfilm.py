@@ -5,7 +5,8 @@
 (:mod:`lisfem.evolver.reader`, :mod:`lisfem.evolver.soapfilm_sections`) and
 
 * puts the vertices on a parametric ``BOUNDARY`` at their curve's point ``(X1, X2, X3)(p1)``
-  (every such vertex and edge must be FIXED: the surface model has no boundary unknowns yet)
+  (a FIXED one stays there; a free one slides along its curve, its parameter the unknown:
+  :mod:`lisfem.assembly.surface_boundary`)
   and gives the Surface the curves (:class:`~lisfem.model.surface.SurfaceBoundary`), each
   vertex's curve and parameter and each edge's curve, so that refinement puts the midpoints of
   boundary edges on their curve;
@@ -244,10 +245,10 @@ def _place_boundary_vertices(d):
         if v.boundary is None:
             continue
         b = d.boundaries[v.boundary]
-        if not v.fixed:
-            raise d.error(f"vertex {v.id} is on BOUNDARY {b.key} but not FIXED: a free vertex "
-                          f"on a parametric boundary is not supported by the surface model "
-                          f"yet (declare it FIXED)", v.boundary_tok or v.tok)
+        if not v.fixed and v.cons:
+            raise d.error(f"vertex {v.id} is free on BOUNDARY {b.key} and on a constraint: a "
+                          f"free boundary vertex on a level set is not supported by the "
+                          f"surface model", v.boundary_tok or v.tok)
         try:
             xyz = [float(f.value_and_grad(v.parameter)[0]) for f in (b.x, b.y, b.z)]
         except (ArithmeticError, ValueError, TypeError, OverflowError):
@@ -256,11 +257,6 @@ def _place_boundary_vertices(d):
             raise d.error(f"vertex {v.id}: boundary {b.key} is not finite at p1 = "
                           f"{v.parameter:g}", v.tok)
         v.xy = xyz
-    for e in d.edges:
-        if e.boundary is not None and not e.fixed:
-            raise d.error(f"edge {e.id} is on BOUNDARY {d.boundaries[e.boundary].key} but not "
-                          f"FIXED: a free edge on a parametric boundary is not supported by "
-                          f"the surface model yet (declare it FIXED)", e.boundary_tok or e.tok)
 
 
 def _split_faces(d):
@@ -422,6 +418,10 @@ class _Curve:
         vg = [f.value_and_grad(float(p)) for f in self.formulas]
         return tuple(float(v) for v, _ in vg), tuple(float(g[0]) for _, g in vg)
 
+    def xyz(self, p):
+        """The three formulas in JAX at the parameters ``p`` (a free vertex's unknown)."""
+        return tuple(f(p) for f in self.formulas)
+
 
 def _boundaries(d):
     """The SurfaceBoundary of each BOUNDARY with an X3 formula, and the map from the
@@ -431,7 +431,8 @@ def _boundaries(d):
         if b.z is None:
             continue
         index[k] = len(out)
-        out.append(SurfaceBoundary(str(b.key), _Curve(b)))
+        curve = _Curve(b)
+        out.append(SurfaceBoundary(str(b.key), curve, xyz=curve.xyz))
     for e in d.edges:
         if e.boundary is None:
             continue

@@ -165,9 +165,9 @@ def run_surface_file(model, *, commands=None, refine: int | None = None, accurac
     if k < 0:
         raise FeError(f"--refine must be >= 0, not {k}", model.source, *model.model_at)
     surface, notes = prepare_surface(model, commands)
-    from lisfem.assembly.surface_problem import SurfaceProblem
+    from lisfem.assembly.surface_boundary import surface_problem
     try:                       # what the assembly cannot do yet: refused before any solve
-        SurfaceProblem(surface)
+        surface_problem(surface)
     except (NotImplementedError, ValueError) as exc:
         raise FeError(f"the surface cannot be solved by lisfem yet: {exc}", model.source,
                       *model.model_at) from None

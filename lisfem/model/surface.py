@@ -138,18 +138,42 @@ class SurfaceBoundary:
         ``curve(p) -> ((x, y, z), (dx/dp, dy/dp, dz/dp))`` at one parameter value ``p``
         (plain floats; length units, and length per unit of ``p``).
 
+    xyz : callable, optional
+        ``xyz(p) -> (x, y, z)``: the same curve, JAX-traceable in ``p`` (an array,
+        elementwise). Needed for free vertices on the curve: their unknown is the parameter,
+        and the assembly differentiates ``xyz`` twice (:mod:`lisfem.assembly.surface_boundary`).
+
     A vertex on it sits at ``curve(p)`` for its parameter (``Surface.vertex_parameter``); an
     edge on it (``Surface.edge_boundary``) is refined at the curve's point of the mean of its
-    ends' parameters (:func:`lisfem.mesh.triangles.refine`). Vertices and edges on a boundary
-    are fixed: the solver has no parameter unknowns in 3D.
+    ends' parameters (:func:`lisfem.mesh.triangles.refine`). A fixed vertex on a boundary stays
+    at its point; a free one slides along the curve (its parameter is the solver's unknown, as
+    Surface Evolver's boundary vertices carry ``p1``).
     """
 
     name: str
     curve: Callable
+    xyz: Callable | None = None
 
     def point(self, p) -> np.ndarray:
         """``curve(p)`` as a (3,) array."""
         return np.asarray(self.curve(float(p))[0], dtype=np.float64).reshape(3)
+
+    def parameter_near(self, point, p0, steps: int = 60) -> float:
+        """The parameter of the curve's point nearest ``point`` (3,), by Gauss-Newton from
+        ``p0`` (quadratic for a point on the curve), iterated to round-off; NaN where a
+        derivative vanishes or the curve is not finite."""
+        x = np.asarray(point, dtype=np.float64).reshape(3)
+        p = float(p0)
+        for _ in range(steps):
+            xv, dx = (np.asarray(u, dtype=np.float64).reshape(3) for u in self.curve(p))
+            dd = float(dx @ dx)
+            if not (dd > 0 and np.all(np.isfinite(xv))):
+                return float("nan")
+            step = float(dx @ (x - xv)) / dd
+            p += step
+            if abs(step) <= 4 * np.finfo(float).eps * max(1.0, abs(p)):
+                break
+        return p
 
 
 def _frozen(a, dtype, shape=None):
@@ -198,13 +222,13 @@ class Surface:
         Volumes with the field ``(x, y, z)/3`` instead of ``(0, 0, z)``.
     boundaries : tuple of SurfaceBoundary, default ()
     vertex_boundary : (N,) array of int, optional
-        Index into ``boundaries`` of each vertex's curve (-1: none, the default); such a
-        vertex must be fixed.
+        Index into ``boundaries`` of each vertex's curve (-1: none, the default); a free one
+        slides along its curve (its boundary needs ``xyz``; no constraint on it).
     vertex_parameter : (N,) array of float, optional
         Each boundary vertex's curve parameter (NaN for the others).
     edge_boundary : (E,) array of int, optional
-        Index into ``boundaries`` of each edge's curve (-1: none); such an edge must be fixed
-        and both its ends on that curve.
+        Index into ``boundaries`` of each edge's curve (-1: none); both its ends on that curve
+        (a free one, whose midpoint is free, needs the boundary's ``xyz``).
     landmarks, metadata, parameters : mapping, optional
         Named vertices; free-form information; the named parameters the scene was made for.
     terms : tuple, default ()
@@ -328,16 +352,21 @@ class Surface:
         if np.any(on & ~np.isfinite(vp)):
             raise ValueError(f"vertex {int(np.flatnonzero(on & ~np.isfinite(vp))[0])} is on a "
                              "boundary but its parameter is not finite")
-        if np.any(on & ~vals["fixed"]):
-            v = int(np.flatnonzero(on & ~vals["fixed"])[0])
-            raise ValueError(f"vertex {v} is on boundary {self.boundaries[vb[v]].name!r} but "
-                             "not fixed: free vertices on a parametric boundary (the parameter "
-                             "as an unknown) are not supported by the surface model")
+        for v in np.flatnonzero(on & ~vals["fixed"]).tolist():
+            if self.boundaries[vb[v]].xyz is None:
+                raise ValueError(f"vertex {v} is free on boundary {self.boundaries[vb[v]].name!r}"
+                                 ", which has no JAX-traceable xyz: a free boundary vertex's "
+                                 "parameter is an unknown, differentiated through xyz")
+            if len(self.vertex_constraints) > v and len(self.vertex_constraints[v]):
+                raise ValueError(f"vertex {v} is free on boundary {self.boundaries[vb[v]].name!r}"
+                                 " and on a constraint: a free boundary vertex on a level set or "
+                                 "wall is not supported")
         for e in np.flatnonzero(eb >= 0).tolist():
             b = eb[e]
-            if not vals["edge_fixed"][e]:
+            if not vals["edge_fixed"][e] and self.boundaries[b].xyz is None:
                 raise ValueError(f"edge {e} is on boundary {self.boundaries[b].name!r} but not "
-                                 "fixed (free boundary edges are not supported)")
+                                 "fixed, and the boundary has no JAX-traceable xyz (its "
+                                 "midpoint would be a free boundary vertex)")
             if not all(vb[w] == b for w in vals["edges"][e]):
                 raise ValueError(f"edge {e} is on boundary {self.boundaries[b].name!r} but its "
                                  "ends are not both on it")
@@ -388,8 +417,24 @@ class Surface:
         return self._facet_vertices
 
     def with_vertices(self, vertices) -> "Surface":
-        """The same surface with new vertex coordinates."""
-        return replace(self, vertices=np.asarray(vertices, dtype=np.float64))
+        """The same surface with new vertex coordinates; each free vertex on a boundary gets the
+        parameter of its curve's point nearest its new position (Gauss-Newton from its old
+        parameter), so that refinement's mean parameters follow the vertices as they slide."""
+        vertices = np.asarray(vertices, dtype=np.float64)
+        slide = np.flatnonzero((self.vertex_boundary >= 0) & ~self.fixed)
+        if not len(slide):
+            return replace(self, vertices=vertices)
+        par = np.array(self.vertex_parameter, dtype=np.float64)
+        for v in slide.tolist():
+            par[v] = self.boundaries[int(self.vertex_boundary[v])].parameter_near(
+                vertices[v], par[v])
+        return replace(self, vertices=vertices, vertex_parameter=par)
+
+    @property
+    def sliding_vertices(self) -> np.ndarray:
+        """Indices of the free vertices on a parametric boundary (their unknown is the
+        parameter)."""
+        return np.flatnonzero((self.vertex_boundary >= 0) & ~self.fixed)
 
     # --- NumPy geometry (checks and reports; the solver uses the assembly's kernels) -------
 

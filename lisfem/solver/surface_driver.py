@@ -19,7 +19,7 @@ from typing import Mapping
 
 import numpy as np
 
-from lisfem.assembly.surface_problem import SurfaceProblem
+from lisfem.assembly.surface_boundary import surface_problem
 from lisfem.runtime.kernels import require_float64
 from lisfem.solver import surface_walls, tangential
 from lisfem.solver.options import SolverOptions
@@ -186,7 +186,7 @@ def escape_saddles(prob, out, opts, history, level=0, **run_kw):
         if k == SADDLE_ESCAPES:
             break
         h = prob.mean_edge_length(out.coords)
-        big = float(np.linalg.norm(v.reshape(-1, 3), axis=1).max())
+        big = float(prob.step_lengths(v, out.coords).max())
         X0 = prob.pack(out.coords)
         trials = [prob.unpack(X0 + sg * SADDLE_STEP * h / big * v, out.coords) for sg in (1, -1)]
         e_plus, e_minus = (prob.values(c)[0] for c in trials)
@@ -266,7 +266,7 @@ def newton(surface, *, options: SolverOptions | None = None, pressures: Mapping 
     require_float64()
     opts = SolverOptions.resolve(options, tol=tol, vol_rtol=vol_rtol, max_iter=max_iter,
                                  check_stability=check_stability)
-    prob = SurfaceProblem(surface)
+    prob = surface_problem(surface)
     nu = None if pressures is None else np.array([pressures[b] for b in prob.body_names])
     history: list = []
     t0 = time.perf_counter()
@@ -346,7 +346,7 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
     current = surface
     nu = None
     out = None
-    prob = SurfaceProblem(current)
+    prob = surface_problem(current)
     if pressures is not None:
         nu = np.array([pressures[b] for b in prob.body_names], dtype=float)
     from lisfem.mesh.triangles import equiangulate as flip, refine
@@ -355,7 +355,7 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
     for lv in range(k + 1):
         if lv:
             current = refine(prob.surface.with_vertices(out.coords))
-            prob = SurfaceProblem(current)
+            prob = surface_problem(current)
         start, t0 = len(history), time.perf_counter()
         x0, done, pre, stage_failed = current.vertices, [], 0, False
         for label, cons in (stages if lv == 0 else ()):

@@ -54,6 +54,7 @@ from dataclasses import replace
 import numpy as np
 
 from lisfem.assembly.problem import kernel_size
+from lisfem.assembly.surface_boundary import surface_problem
 from lisfem.assembly.surface_problem import SurfaceProblem, level_set_kernel
 from lisfem.solver import tangential
 from lisfem.solver.options import SolverOptions
@@ -185,7 +186,7 @@ def run(surface, coords, nu_b=None, *, history=None, level: int = 0, **kw):
         A start vertex through a wall that it cannot be projected onto (its equality
         constraints fix the wall's direction).
     """
-    prob = SurfaceProblem(surface)
+    prob = surface_problem(surface)
     if not prob.n_walls:
         return prob, tangential.run(prob, coords, nu_b, history=history, level=level, **kw)
     coords = np.array(coords, dtype=np.float64)
@@ -209,7 +210,7 @@ def run(surface, coords, nu_b=None, *, history=None, level: int = 0, **kw):
     opts = kw.pop("options", None) or SolverOptions()
     budget = min(ROUND_ITERATIONS, opts.max_iter)
     for _ in range(MAX_ROUNDS):
-        prob = SurfaceProblem(surface, active_walls=active)
+        prob = surface_problem(surface, active_walls=active)
         is_active = np.array([p in active for p in pairs], bool)
         free_pairs = movable & ~is_active
 

@@ -307,7 +307,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                              - (mu_new @ (C @ d) if prob.m else 0.0))
                 ok = curv > 0 and desc < 0
             if ok:
-                big = float(np.linalg.norm(d.reshape(-1, 3), axis=1).max())
+                big = float(prob.step_lengths(d, coords).max())
                 alpha = min(1.0, 0.5 * h / big) if big > 0 else 1.0
                 capped = alpha < 1.0
                 slope = float(g @ d)
