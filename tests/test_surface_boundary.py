@@ -16,7 +16,6 @@ import pytest
 from helpers import ROOT, run_cli
 from lisfem.assembly.surface_problem import SurfaceProblem
 from lisfem.evolver.datafile import load_datafile
-from lisfem.evolver.errors import FeError
 from lisfem.evolver.solve_surface import run_surface_file
 from lisfem.exact.reference import catenoid_bridge
 from lisfem.mesh.triangles import refine
