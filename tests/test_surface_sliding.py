@@ -292,3 +292,28 @@ def test_a_film_sliding_along_straight_rods_converges_to_the_exact_helicoid_with
     assert all(3.5 < e0 / e1 < 4.5 for e0, e1 in zip(errs, errs[1:]))
     k = start.sliding_vertices
     assert np.abs(sol.scene.vertex_parameter[k] - start.vertex_parameter[k]).max() > 0.05
+
+
+def test_the_free_rings_rotation_is_their_one_free_rigid_motion_and_a_row_pins_one_parameter():
+    # cat_free.fe (24 facets): the rotation about the rings' common axis moves every ring
+    # vertex along its circle and changes nothing (a finite rotation of a perturbed state
+    # keeps energy and rings): the one free rigid motion; in the unknowns every parameter
+    # moves by the same angle, and an interior vertex by the rotation's velocity (-y, x, 0).
+    # The five others move a ring vertex off its circle. Without rows nothing is pinned (the
+    # tangential shift holds the exact zero); with a volume row one parameter is pinned
+    from lisfem.model.surface import SurfaceBody
+    s = _cat_free(0)
+    P = surface_problem(s)
+    modes = P.free_rigid_modes(s.vertices)
+    assert modes.shape == (1, P.n)
+    m = modes[0] / modes[0][P._sl_y[0]]
+    assert np.abs(m[P._sl_y] - 1.0).max() < 1e-15 * 10               # measured 4.4e-16
+    inner = np.setdiff1d(np.arange(P.n), P._sl_y).reshape(-1, 3)
+    x = s.vertices[np.setdiff1d(np.flatnonzero(~s.fixed), P.sliding)]
+    assert np.abs(m[inner] - np.stack([-x[:, 1], x[:, 0], 0 * x[:, 0]], axis=1)).max() \
+        < 1e-15 * 10
+    assert len(P.gauge_pins(s.vertices)) == 0
+    body = SurfaceBody("tube", tuple(range(s.n_facets)), (1,) * s.n_facets, target=1.0)
+    with_row = surface_problem(replace(s, bodies=(body,)))
+    pins = with_row.gauge_pins(s.vertices)
+    assert len(pins) == 1 and pins[0] in set(with_row._sl_y.tolist())
