@@ -355,7 +355,8 @@ BOUNDARY_NEWTON_STEPS = 60
 
 def boundary_midpoints(surface: Surface, edges):
     """``(points (k, 3), parameters (k,))`` of the new vertices of the boundary edges ``edges``
-    (each fixed, on ``surface.edge_boundary[e]``, both ends on that curve).
+    (each on ``surface.edge_boundary[e]``, both ends on that curve; a free edge's new vertex is
+    free and slides on the curve, :mod:`lisfem.assembly.surface_boundary`).
 
     The new vertex is the curve's point at the **mean of the ends' parameters** (Surface
     Evolver's ``interp_bdry_param`` rule), checked: that point must lie within half the edge's
