@@ -104,6 +104,16 @@ def test_sliding_vertices_stay_on_their_curves_and_refine_at_their_mean_paramete
             r.vertex_parameter[v])).max() < 1e-15 * 10
 
 
+def test_bunched_sliding_vertices_are_named():
+    s = _cat_free(0)
+    P = surface_problem(s)
+    assert P.bunching(s.vertices) is None                 # the file's equispaced rings
+    X = P.pack(s.vertices)
+    X[P._sl_y[1]] = X[P._sl_y[0]] + 1e-3                   # vertex 1 slides onto vertex 0
+    assert P.bunching(P.unpack(X)).startswith(
+        "sliding vertices 0 and 1 on boundary '1' have bunched (1.16e-03 apart")
+
+
 def test_a_sliding_vertex_off_its_curve_is_refused():
     s = _cat_free(0)
     P = surface_problem(s)
@@ -143,6 +153,7 @@ def test_lisfem_run_of_the_free_ring_catenoid_is_not_converged():
     code, out, err = run_cli(["run", str(SOAP / "cat_free.fe"), "--set", "ZMAX=0.55", "--set",
                               f"RMAX={RMAX!r}", "--refine", "1"])
     assert code == 3 and "not converged" in err
+    assert re.search(r"sliding vertices \d+ and \d+ on boundary '[12]' have bunched", err)
 
 
 @pytest.mark.slow

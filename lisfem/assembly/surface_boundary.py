@@ -284,6 +284,30 @@ class BoundarySurfaceProblem:
         T, _ = self.coordinate_map(coords)
         return (T.T @ self.inner.tangential_projector(coords) @ T).tocsr()
 
+    def bunching(self, coords, fraction: float = 0.05):
+        """What a failed solve should say when sliding vertices have bunched (free vertices on a
+        curved boundary pair up: docs/surface-model.md, "Free vertices on a ring bunch"): the
+        closest two sliding vertices on one curve, if they are nearer than ``fraction`` of the
+        mean edge length; else None."""
+        c = np.asarray(coords, dtype=np.float64)
+        h = self.inner.mean_edge_length(c)
+        best = None
+        for b in np.unique(self._sl_b).tolist():
+            idx = self.sliding[self._sl_b == b]
+            if len(idx) < 2:
+                continue
+            d = np.linalg.norm(c[idx][:, None] - c[idx][None], axis=2)
+            d[np.diag_indices(len(idx))] = np.inf
+            i, j = np.unravel_index(np.argmin(d), d.shape)
+            if d[i, j] < fraction * h and (best is None or d[i, j] < best[0]):
+                best = (float(d[i, j]), int(idx[i]), int(idx[j]), self.surface.boundaries[b].name)
+        if best is None:
+            return None
+        return (f"sliding vertices {best[1]} and {best[2]} on boundary {best[3]!r} have bunched "
+                f"({best[0]:.2e} apart, the mean edge length {h:.2e}): free vertices on a curved "
+                "boundary pair up and have no discrete minimum; fix them or use a straight "
+                "boundary")
+
     # -- rigid motions -------------------------------------------------------------------------
     def free_rigid_modes(self, coords) -> np.ndarray:
         """The rigid motions free on this problem as velocities ``(k, n)`` in these unknowns

@@ -59,6 +59,9 @@ def _level(prob, out, seconds, check_stability):
     eigenvalue nearest 0 decides (a saddle warning, as in the other models). Returns
     ``(out, record, min_eig, messages)``."""
     min_eig, neg, msgs = None, None, []
+    hint = None if out.converged else getattr(prob, "bunching", lambda c: None)(out.coords)
+    if hint:                 # sliding boundary vertices that paired up (surface_boundary)
+        out = replace(out, problems=out.problems + (hint,))
     if check_stability and out.converged and out.lin is not None:
         neg = _rowless_negative_count(prob, out)
         if neg is None:
