@@ -562,14 +562,7 @@ def _sweep(builder, parameter, values, fixed, csv, done, meta, continuation, mea
         try:
             fresh = builder(**fixed, **{parameter: value})
         except Exception as exc:     # the builder's own message names the condition
-            row = {parameter: value, "success": False,
-                   "message": f"{type(exc).__name__}: {exc}", "start": "builder",
-                   "seconds": time.perf_counter() - t0, "nit": 0}
-            rows.append(row)
-            sols.append(None)
-            if csv is not None:
-                append_row(csv, row, extra + rows, meta)
-            log.warning("%s=%r: %s", parameter, value, row["message"])
+            _keep_builder_failure(parameter, value, exc, t0, rows, sols, csv, extra, meta)
             continue
         start, label, nit_march = fresh, "builder", 0
         counts = chain_edge_counts(fresh)
@@ -699,14 +692,7 @@ def _surface_sweep(builder, parameter, values, fixed, csv, done, meta, continuat
         try:
             fresh = builder(**fixed, **{parameter: value})
         except Exception as exc:     # the builder's own message names the condition
-            row = {parameter: value, "success": False,
-                   "message": f"{type(exc).__name__}: {exc}", "start": "builder",
-                   "seconds": time.perf_counter() - t0, "nit": 0}
-            rows.append(row)
-            sols.append(None)
-            if csv is not None:
-                append_row(csv, row, extra + rows, meta)
-            log.warning("%s=%r: %s", parameter, value, row["message"])
+            _keep_builder_failure(parameter, value, exc, t0, rows, sols, csv, extra, meta)
             continue
         start, label = fresh, "builder"
         if continuation and prev is not None:
@@ -731,3 +717,16 @@ def _surface_sweep(builder, parameter, values, fixed, csv, done, meta, continuat
                  row["seconds"], row["nit_levels"])
     return SweepResult(parameter=parameter, rows=tuple(rows),
                        solutions=tuple(sols) if keep_solutions else (), settings=meta)
+
+
+def _keep_builder_failure(parameter, value, exc, t0, rows, sols, csv, extra, meta) -> None:
+    """A point whose builder raised: its row (``success`` False, the builder's message, start
+    "builder") appended to ``rows`` (and its empty solution to ``sols``), written to the CSV
+    at once when there is one, and logged."""
+    row = {parameter: value, "success": False, "message": f"{type(exc).__name__}: {exc}",
+           "start": "builder", "seconds": time.perf_counter() - t0, "nit": 0}
+    rows.append(row)
+    sols.append(None)
+    if csv is not None:
+        append_row(csv, row, extra + rows, meta)
+    log.warning("%s=%r: %s", parameter, value, row["message"])
