@@ -185,3 +185,46 @@ def test_two_levels_true_minima_energy_towards_the_axisymmetric_droplet():
     assert m0.theta_app.spread < 1e-9                        # measured 1.2e-12
     assert m1.theta_app.spread < 3e-6                        # measured 6.0e-7
     assert abs(m1.theta_app.mean - ax.best("theta_app")) < 0.03     # measured 8.8e-3 rad
+
+
+def _azimuths(s):
+    v = np.asarray(s.vertices)
+    return np.arctan2(v[:, 1], v[:, 0])
+
+
+def test_meridians_hold_each_vertex_and_place_each_midpoint():
+    """``meridians=True``: every vertex but the apex and every edge carry the meridian
+    constraint, zero on the start; refine_meridians (the surface's metadata["refine"]) keeps
+    every vertex's azimuth and puts each midpoint on its parent edge's mean azimuth, a multiple
+    of 2 pi / (2 n); the contact vertices stay on z = 0; below_substrate ignores the meridian
+    constraint."""
+    from lisfem.lis.droplet_surface import MERIDIANS, refine_meridians
+    from lisfem.mesh.triangles import constraint_values
+    from lisfem.solver.surface_driver import refine_level
+    n = 8
+    s = build(n_azimuth=n, meridians=True)
+    names = [c.name for c in s.constraints]
+    m = names.index(MERIDIANS)
+    apex = s.landmarks["apex"]
+    assert all((m in cs) == (v != apex) for v, cs in enumerate(s.vertex_constraints))
+    assert all(m in cs for cs in s.edge_constraints)
+    assert s.metadata["refine"] is refine_meridians
+    val, grad = constraint_values(s.constraints[m], np.delete(s.vertices, apex, axis=0))
+    assert np.max(np.abs(val)) < 1e-14 and np.min(np.linalg.norm(grad, axis=1)) > 1
+    r = refine_level(s)
+    assert r.metadata["meridian_azimuths"] == 2 * n
+    k = np.delete(_azimuths(r), r.landmarks["apex"]) / (2 * np.pi / (2 * n))
+    assert np.max(np.abs(k - np.round(k))) < 1e-12
+    assert np.allclose(_azimuths(r)[:s.n_vertices][np.arange(s.n_vertices) != apex],
+                       np.delete(_azimuths(s), apex), rtol=0, atol=1e-13)
+    val, _ = constraint_values(r.constraints[m], np.delete(r.vertices, r.landmarks["apex"],
+                                                           axis=0))
+    assert np.max(np.abs(val)) < 1e-13
+    rings = ring_vertices(r)
+    assert len(rings["triple"]) == 2 * n
+    assert np.all(r.vertices[rings["contact_og"], 2] == 0.0)
+    assert below_substrate(r) == pytest.approx(
+        min(r.vertices[v, 2] for v, cs in enumerate(r.vertex_constraints)
+            if not {0, 1}.intersection(cs)), abs=0)
+    with pytest.raises(ValueError, match="meridians must be True or False"):
+        build(meridians=1)

@@ -122,7 +122,6 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
         ``h`` halves from one to the next) and ``history`` has one record per level with
         ``facets``, ``edges`` (mesh edges), ``nit``, ``seconds`` and ``errors``.
     """
-    from lisfem.mesh.triangles import refine
     from lisfem.solver import surface_driver
     from lisfem.solver.options import SolverOptions
 
@@ -171,7 +170,7 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
                       f"of {', '.join(missed)}")
             break
         t1 = time.perf_counter()
-        new = surface_driver.newton(refine(last), pressures=dict(sols[-1].pressures),
+        new = surface_driver.newton(surface_driver.refine_level(last), pressures=dict(sols[-1].pressures),
                                     options=quiet)
         if not new.success:
             reason = (f"the level with {nxt} edges did not converge ({new.message}); the "

@@ -127,7 +127,8 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
         2D (a curve in the plane), 3D axisymmetric (a generating curve) or triangulated
         surfaces in 3D (:mod:`lisfem.lis.droplet_surface`: the whole droplet, no half scene;
         ``resolution`` is then the number of 1->4 refinements, default 2, and
-        ``surface_options`` are its ``n_azimuth``, ``wg_edges``, ``ridge_edges``).
+        ``surface_options`` are its ``n_azimuth``, ``wg_edges``, ``ridge_edges``,
+        ``meridians``).
     theta_o, theta_w, theta_g : float
         The Neumann angles in radians, each in ``(0, pi)``, with
         ``theta_o + theta_w + theta_g = 2 pi``.
@@ -147,7 +148,7 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
         the axisymmetric model); the arcs of the initial guess are the guess's circles.
     **surface_options
         ``model="surface"`` only: ``n_azimuth`` (default 12), ``wg_edges`` (3), ``ridge_edges``
-        (1) of :func:`lisfem.lis.droplet_surface.lis_droplet_surface`.
+        (1), ``meridians`` (False) of :func:`lisfem.lis.droplet_surface.lis_droplet_surface`.
 
     Returns
     -------

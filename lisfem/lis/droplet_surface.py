@@ -41,6 +41,8 @@ from lisfem.runtime import roundoff
 
 #: constraint names (both the plane ``z = 0``, with different wetting energies)
 INNER, OUTER = "substrate under droplet", "substrate under gas"
+#: the constraint holding each vertex (but the apex) in its meridian plane (``meridians=True``)
+MERIDIANS = "meridians"
 #: the guess's polyline resolution (edges per interface) sampled for the rings
 GUESS_RESOLUTION = 64
 
@@ -68,6 +70,43 @@ def _plane(x, y, z, xp):
     return z
 
 
+def meridian_constraint(n_next):
+    """The level set ``r sin(n_next phi / 2) = 0`` (``r``, ``phi`` the cylindrical radius and
+    azimuth about the ``z`` axis): the vertical half planes at the azimuths ``2 pi k / n_next``,
+    the azimuths of a mesh of ``n_next / 2`` vertices per ring and of its edges' midpoints.
+
+    Every vertex but the apex carries it, so no vertex moves azimuthally (an equality row per
+    vertex; the plane is exact, so a linearised step stays on it); every edge carries it, so
+    :func:`~lisfem.mesh.triangles.refine` projects each midpoint onto the nearest such plane,
+    its parent edge's mean azimuth (a chord's midpoint lies within ``pi / n_next`` of it unless
+    its ends' radii differ threefold). ``n_next`` must be even: the zeros are then exactly
+    those azimuths (``sin`` of half the angle, so no plane between them)."""
+    from lisfem.model.surface import SurfaceConstraint
+    n2 = 0.5 * int(n_next)
+
+    def formula(x, y, z, xp):
+        return xp.sqrt(x * x + y * y) * xp.sin(n2 * xp.arctan2(y, x))
+
+    return SurfaceConstraint(MERIDIANS, formula)
+
+
+def refine_meridians(surface):
+    """:func:`lisfem.mesh.triangles.refine` of a ``meridians=True`` droplet: the meridian
+    constraint first set to the refined mesh's azimuths (twice as many), so each midpoint goes
+    onto its parent edge's mean azimuth and every vertex keeps its own
+    (:func:`meridian_constraint`). The surface's ``metadata["refine"]``, which
+    :func:`lisfem.solver.surface_driver.minimize` and the accuracy loop use in place of
+    ``refine``."""
+    from lisfem.mesh.triangles import refine
+    names = [c.name for c in surface.constraints]
+    i = names.index(MERIDIANS)
+    n = 2 * int(surface.metadata["meridian_azimuths"])
+    cons = list(surface.constraints)
+    cons[i] = meridian_constraint(2 * n)
+    meta = dict(surface.metadata, meridian_azimuths=n)
+    return refine(replace(surface, constraints=tuple(cons), metadata=meta))
+
+
 def _check_count(name, value, minimum):
     if isinstance(value, bool) or int(value) != value or value < minimum:
         raise ValueError(f"lis_droplet('surface'): {name} must be an integer >= {minimum}, not "
@@ -76,7 +115,7 @@ def _check_count(name, value, minimum):
 
 
 def lis_droplet_surface(axi, *, resolution=None, n_azimuth=12, wg_edges=3, ridge_edges=1,
-                        parameters=()):
+                        meridians=False, parameters=()):
     """The LIS droplet as a :class:`~lisfem.model.surface.Surface` (module docstring), made by
     :func:`lisfem.lis.lis_droplet` ``("surface", ...)`` from the axisymmetric builder's
     initial guess ``axi`` (at :data:`GUESS_RESOLUTION` edges per interface), which carries the
@@ -92,6 +131,15 @@ def lis_droplet_surface(axi, *, resolution=None, n_azimuth=12, wg_edges=3, ridge
         Vertices per ring of the start.
     wg_edges, ridge_edges : int, default 3 and 1
         Rings (edges of the generating curve) of the cap and of each ridge interface.
+    meridians : bool, default False
+        Hold every vertex but the apex in its meridian plane (:func:`meridian_constraint`),
+        at every level (``metadata["refine"]`` is :func:`refine_meridians`). Without it the
+        finer levels' solves collapse facets at the contact lines (vertices sliding
+        azimuthally into needles: docs/surface-model.md "The LIS droplet in 3D"); with it the
+        discrete problem is the droplet's with azimuthally fixed vertices, whose solutions
+        converge to the same axisymmetric droplet. The edges being constrained, no edge
+        flips (equiangulation leaves the mesh as refined). For symmetric droplets only: it
+        also stops translations and rotations about the axis.
     parameters : tuple of str
         The named parameters copied from the metadata into ``parameters``.
 
@@ -160,6 +208,11 @@ def lis_droplet_surface(axi, *, resolution=None, n_azimuth=12, wg_edges=3, ridge
     c_out = -g_og * np.cos(meta0["theta_og_cb"])
     cons = (SurfaceConstraint(INNER, _plane, energy=_plane_energy(c_in)),
             SurfaceConstraint(OUTER, _plane, energy=_plane_energy(c_out)))
+    if not isinstance(meridians, (bool, np.bool_)):
+        raise ValueError(f"lis_droplet('surface'): meridians must be True or False, not "
+                         f"{meridians!r}")
+    if meridians:
+        cons += (meridian_constraint(2 * n),)
     nv = len(verts)
     on = np.full(nv, -1)
     on[inner], on[outer] = 0, 1
@@ -172,17 +225,19 @@ def lis_droplet_surface(axi, *, resolution=None, n_azimuth=12, wg_edges=3, ridge
     s = Surface.from_triangles(
         v, tri, facet_tension=tension, facet_interface=iface, interface_names=INTERFACES,
         constraints=cons, bodies=bodies,
-        vertex_constraints=tuple((int(c),) if c >= 0 else () for c in on))
+        vertex_constraints=tuple(((int(c),) if c >= 0 else ()) + ((2,) if meridians and i != apex
+                                                                   else ())
+                                 for i, c in enumerate(on)))
     # contact edges: on their constraint, run counter-clockwise seen from above (azimuth up)
     e = s.edges.copy()
     sg = s.facet_signs.copy()
-    econs = [()] * s.n_edges
+    econs = [(2,) if meridians else ()] * s.n_edges
     for line, c in ((inner, 0), (outer, 1)):
         for j in range(n):
             a, b = line[j], line[(j + 1) % n]
             idx = int(np.flatnonzero(((e[:, 0] == a) & (e[:, 1] == b))
                                      | ((e[:, 0] == b) & (e[:, 1] == a)))[0])
-            econs[idx] = (c,)
+            econs[idx] = (c,) + econs[idx]
             if e[idx, 0] != a:
                 e[idx] = (a, b)
                 sg[s.facet_edges == idx] *= -1
@@ -190,8 +245,10 @@ def lis_droplet_surface(axi, *, resolution=None, n_azimuth=12, wg_edges=3, ridge
                                      "theta_og_cb", "droplet_volume", "oil_volume", "gamma_ow",
                                      "gamma_wg", "gamma_og")}
     meta.update(kind=KIND, model="surface", refinements=k, n_azimuth=n, wg_edges=mw,
-                ridge_edges=mr, rings=dict(triple=tuple(triple), contact_ow=tuple(inner),
+                ridge_edges=mr, meridians=bool(meridians), rings=dict(triple=tuple(triple), contact_ow=tuple(inner),
                                            contact_og=tuple(outer)))
+    if meridians:
+        meta.update(meridian_azimuths=n, refine=refine_meridians)
     return replace(s, edges=e, facet_signs=sg, edge_constraints=tuple(econs),
                    landmarks=dict(apex=apex, triple=triple[0], contact_ow=inner[0],
                                   contact_og=outer[0]),
@@ -202,8 +259,11 @@ def below_substrate(surface, coords=None) -> float:
     """The lowest ``z`` of the vertices not on a contact line (> 0 for an admissible droplet:
     no interface may pass below the substrate, which is not a wall in the surface model)."""
     x = np.asarray(surface.vertices if coords is None else coords, float)
-    free = np.array([not cs for cs in surface.vertex_constraints])
+    names = [c.name for c in surface.constraints]
+    plane = {i for i, nm in enumerate(names) if nm in (INNER, OUTER)}
+    free = np.array([not plane.intersection(cs) for cs in surface.vertex_constraints])
     return float(x[free, 2].min()) if free.any() else float("inf")
 
 
-__all__ = ["lis_droplet_surface", "below_substrate", "INNER", "OUTER", "GUESS_RESOLUTION"]
+__all__ = ["lis_droplet_surface", "below_substrate", "meridian_constraint", "refine_meridians",
+           "INNER", "OUTER", "MERIDIANS", "GUESS_RESOLUTION"]

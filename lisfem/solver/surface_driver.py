@@ -280,6 +280,14 @@ def newton(surface, *, options: SolverOptions | None = None, pressures: Mapping 
                                       warnings=msgs))
 
 
+def refine_level(surface):
+    """The next level's mesh: ``surface.metadata["refine"](surface)`` where a builder set it
+    (e.g. :func:`lisfem.lis.droplet_surface.refine_meridians`, which updates a constraint with
+    the mesh), else :func:`lisfem.mesh.triangles.refine` (1->4)."""
+    from lisfem.mesh.triangles import refine
+    return (surface.metadata.get("refine") or refine)(surface)
+
+
 def minimize(surface, *, options: SolverOptions | None = None, refinements: int | None = None,
              pressures: Mapping | None = None, throw: bool = False,
              equiangulate: bool = True,
@@ -287,7 +295,8 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
              vol_rtol: float | None = None, max_iter: int | None = None,
              check_stability: bool | None = None, continuation=None) -> SurfaceSolution:
     """Coarse to fine on a surface: solve the given mesh, refine it 1->4
-    (:func:`lisfem.mesh.triangles.refine`), solve again from the refined equilibrium (and its
+    (:func:`refine_level`: :func:`lisfem.mesh.triangles.refine` unless the surface's metadata
+    names its own), solve again from the refined equilibrium (and its
     pressures), ``refinements`` times; after each solve, equiangulation and a new solve until
     no edge flips. A level that fails ends the schedule (reported, with the
     levels that converged in ``level_solutions``).
@@ -349,12 +358,12 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
     prob = SurfaceProblem(current)
     if pressures is not None:
         nu = np.array([pressures[b] for b in prob.body_names], dtype=float)
-    from lisfem.mesh.triangles import equiangulate as flip, refine
+    from lisfem.mesh.triangles import equiangulate as flip
     stages = tuple(surface.metadata.get("continuation", ()) if continuation is None
                    else continuation)
     for lv in range(k + 1):
         if lv:
-            current = refine(prob.surface.with_vertices(out.coords))
+            current = refine_level(prob.surface.with_vertices(out.coords))
             prob = SurfaceProblem(current)
         start, t0 = len(history), time.perf_counter()
         x0, done, pre, stage_failed = current.vertices, [], 0, False
@@ -413,4 +422,4 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
                                       message=message))
 
 
-__all__ = ["newton", "minimize", "escape_saddles", "stage_surface"]
+__all__ = ["newton", "minimize", "escape_saddles", "stage_surface", "refine_level"]
