@@ -228,3 +228,39 @@ def test_meridians_hold_each_vertex_and_place_each_midpoint():
             if not {0, 1}.intersection(cs)), abs=0)
     with pytest.raises(ValueError, match="meridians must be True or False"):
         build(meridians=1)
+
+
+@pytest.mark.slow
+def test_meridians_three_levels_energy_against_the_axisymmetric_droplet():
+    """meridians=True at the Fig. 3 parameters: the levels of 108, 432 and 1,728 facets are
+    true minima (inertia) with both volumes met, and solve_with_error's energy, 3.6843589 +-
+    4.0e-4, holds the axisymmetric droplet's 3.6840135 (difference 3.5e-4: the bar is 1.15
+    times it). The energy's differences shrink by 3.79 twice (order 1.92). Only the energy is
+    claimed: the estimator flags P_oil, theta_app and h as not yet asymptotic, and the bars of
+    P_droplet (2.3e-5) and r (2.6e-5) miss the axisymmetric values by 1.4e-4 and 6.1e-5
+    (docs/surface-model.md "The LIS droplet in 3D"). theta_app's spread around the triple line
+    is round-off on the 12-fold symmetric level and 2.4e-8, 2.8e-8 rad on the next two."""
+    ax = lisfem.solve_with_error(lisfem.lis_droplet("axisymmetric", **FIG3, resolution=16),
+                                 accuracy=1e-7)
+    assert ax.solution.success
+    est = lisfem.solve_with_error(build(meridians=True),
+                                  measure=lambda sol: measure_lis_surface(sol.scene).scalars())
+    sol = est.solution
+    assert sol.success, sol.message
+    assert [lv["facets"] for lv in sol.levels] == [108, 432, 1728]
+    assert all(lv["negative_eigenvalues"] == 0 for lv in sol.levels)
+    for ls in sol.level_solutions:
+        vol = surface_integrals.body_volumes(ls.scene)
+        assert vol == pytest.approx([FIG3["droplet_volume"], FIG3["oil_volume"]], rel=1e-11)
+        assert below_substrate(ls.scene) > 0
+    e = [lm["energy"] for lm in est.level_measures]
+    d = np.diff(e)
+    assert 3.6 < d[0] / d[1] < 4.0                                   # measured 3.79
+    diff = est.best("energy") - ax.best("energy")
+    bar = est.error("energy") + ax.error("energy")
+    assert abs(diff) <= bar                                          # 3.45e-4 <= 3.97e-4
+    assert bar < 3 * abs(diff)                                       # measured 1.15
+    assert est.asymptotic["energy"]
+    assert not est.asymptotic["pressure_oil"]                        # not claimed
+    spreads = [lm["theta_app_spread"] for lm in est.level_measures]
+    assert spreads[0] < 1e-12 and max(spreads[1:]) < 1e-7             # 2.4e-8, 2.8e-8
