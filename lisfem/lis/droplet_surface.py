@@ -28,6 +28,12 @@ The start is the axisymmetric builder's initial guess (a cap at the vanishing-ri
 two circular ridge arcs meeting it at the Neumann angles, sized to both volumes: not a solved
 profile), sampled at equal arc length and revolved with ``n_azimuth`` vertices per ring
 (:func:`lisfem.mesh.start_shapes.surface_of_revolution`'s diagonals).
+
+With free vertices the finer levels collapse facets at the contact lines (vertices slide
+azimuthally, and the discrete energy falls into the collapse); ``meridians=True`` holds every
+vertex but the apex in its meridian plane (:func:`meridian_constraint`, refined by
+:func:`refine_meridians`), a discretisation of the symmetric droplet whose levels converge
+(docs/surface-model.md "The LIS droplet in 3D").
 """
 
 from __future__ import annotations
