@@ -239,7 +239,9 @@ def test_meridians_three_levels_energy_against_the_axisymmetric_droplet():
     claimed: the estimator flags P_oil, theta_app and h as not yet asymptotic, and the bars of
     P_droplet (2.3e-5) and r (2.6e-5) miss the axisymmetric values by 1.4e-4 and 6.1e-5
     (docs/surface-model.md "The LIS droplet in 3D"). theta_app's spread around the triple line
-    is round-off on the 12-fold symmetric level and 2.4e-8, 2.8e-8 rad on the next two."""
+    is round-off on the 12-fold symmetric level and 2.4e-8, 2.8e-8 rad on the next two.
+    This agreement is measured at these parameters only: at Cassie-Baxter angles of 30 deg the
+    energy's bar is six times too small (docs). About 16 min on a loaded 2-core machine."""
     ax = lisfem.solve_with_error(lisfem.lis_droplet("axisymmetric", **FIG3, resolution=16),
                                  accuracy=1e-7)
     assert ax.solution.success
