@@ -185,3 +185,84 @@ def test_two_levels_true_minima_energy_towards_the_axisymmetric_droplet():
     assert m0.theta_app.spread < 1e-9                        # measured 1.2e-12
     assert m1.theta_app.spread < 3e-6                        # measured 6.0e-7
     assert abs(m1.theta_app.mean - ax.best("theta_app")) < 0.03     # measured 8.8e-3 rad
+
+
+def _azimuths(s):
+    v = np.asarray(s.vertices)
+    return np.arctan2(v[:, 1], v[:, 0])
+
+
+def test_meridians_hold_each_vertex_and_place_each_midpoint():
+    """``meridians=True``: every vertex but the apex and every edge carry the meridian
+    constraint, zero on the start; refine_meridians (the surface's metadata["refine"]) keeps
+    every vertex's azimuth and puts each midpoint on its parent edge's mean azimuth, a multiple
+    of 2 pi / (2 n); the contact vertices stay on z = 0; below_substrate ignores the meridian
+    constraint."""
+    from lisfem.lis.droplet_surface import MERIDIANS, refine_meridians
+    from lisfem.mesh.triangles import constraint_values
+    from lisfem.solver.surface_driver import refine_level
+    n = 8
+    s = build(n_azimuth=n, meridians=True)
+    names = [c.name for c in s.constraints]
+    m = names.index(MERIDIANS)
+    apex = s.landmarks["apex"]
+    assert all((m in cs) == (v != apex) for v, cs in enumerate(s.vertex_constraints))
+    assert all(m in cs for cs in s.edge_constraints)
+    assert s.metadata["refine"] is refine_meridians
+    val, grad = constraint_values(s.constraints[m], np.delete(s.vertices, apex, axis=0))
+    assert np.max(np.abs(val)) < 1e-14 and np.min(np.linalg.norm(grad, axis=1)) > 1
+    r = refine_level(s)
+    assert r.metadata["meridian_azimuths"] == 2 * n
+    k = np.delete(_azimuths(r), r.landmarks["apex"]) / (2 * np.pi / (2 * n))
+    assert np.max(np.abs(k - np.round(k))) < 1e-12
+    assert np.allclose(_azimuths(r)[:s.n_vertices][np.arange(s.n_vertices) != apex],
+                       np.delete(_azimuths(s), apex), rtol=0, atol=1e-13)
+    val, _ = constraint_values(r.constraints[m], np.delete(r.vertices, r.landmarks["apex"],
+                                                           axis=0))
+    assert np.max(np.abs(val)) < 1e-13
+    rings = ring_vertices(r)
+    assert len(rings["triple"]) == 2 * n
+    assert np.all(r.vertices[rings["contact_og"], 2] == 0.0)
+    assert below_substrate(r) == pytest.approx(
+        min(r.vertices[v, 2] for v, cs in enumerate(r.vertex_constraints)
+            if not {0, 1}.intersection(cs)), abs=0)
+    with pytest.raises(ValueError, match="meridians must be True or False"):
+        build(meridians=1)
+
+
+@pytest.mark.slow
+def test_meridians_three_levels_energy_against_the_axisymmetric_droplet():
+    """meridians=True at the Fig. 3 parameters: the levels of 108, 432 and 1,728 facets are
+    true minima (inertia) with both volumes met, and solve_with_error's energy, 3.6843589 +-
+    4.0e-4, holds the axisymmetric droplet's 3.6840135 (difference 3.5e-4: the bar is 1.15
+    times it). The energy's differences shrink by 3.79 twice (order 1.92). Only the energy is
+    claimed: the estimator flags P_oil, theta_app and h as not yet asymptotic, and the bars of
+    P_droplet (2.3e-5) and r (2.6e-5) miss the axisymmetric values by 1.4e-4 and 6.1e-5
+    (docs/surface-model.md "The LIS droplet in 3D"). theta_app's spread around the triple line
+    is round-off on the 12-fold symmetric level and 2.4e-8, 2.8e-8 rad on the next two.
+    This agreement is measured at these parameters only: at Cassie-Baxter angles of 30 deg the
+    energy's bar is six times too small (docs). About 16 min on a loaded 2-core machine."""
+    ax = lisfem.solve_with_error(lisfem.lis_droplet("axisymmetric", **FIG3, resolution=16),
+                                 accuracy=1e-7)
+    assert ax.solution.success
+    est = lisfem.solve_with_error(build(meridians=True),
+                                  measure=lambda sol: measure_lis_surface(sol.scene).scalars())
+    sol = est.solution
+    assert sol.success, sol.message
+    assert [lv["facets"] for lv in sol.levels] == [108, 432, 1728]
+    assert all(lv["negative_eigenvalues"] == 0 for lv in sol.levels)
+    for ls in sol.level_solutions:
+        vol = surface_integrals.body_volumes(ls.scene)
+        assert vol == pytest.approx([FIG3["droplet_volume"], FIG3["oil_volume"]], rel=1e-11)
+        assert below_substrate(ls.scene) > 0
+    e = [lm["energy"] for lm in est.level_measures]
+    d = np.diff(e)
+    assert 3.6 < d[0] / d[1] < 4.0                                   # measured 3.79
+    diff = est.best("energy") - ax.best("energy")
+    bar = est.error("energy") + ax.error("energy")
+    assert abs(diff) <= bar                                          # 3.45e-4 <= 3.97e-4
+    assert bar < 3 * abs(diff)                                       # measured 1.15
+    assert est.asymptotic["energy"]
+    assert not est.asymptotic["pressure_oil"]                        # not claimed
+    spreads = [lm["theta_app_spread"] for lm in est.level_measures]
+    assert spreads[0] < 1e-12 and max(spreads[1:]) < 1e-7             # 2.4e-8, 2.8e-8
