@@ -922,8 +922,8 @@ class SurfaceProblem:
             g, C, _ = self.constraint_values(self.unpack(X, c), derivatives=True)
             if not np.any(g):
                 break
-            Cd = C.toarray()
-            X = X - Cd.T @ np.linalg.lstsq(Cd @ Cd.T, g, rcond=None)[0]
+            C = sp.csr_matrix(C)       # sparse rows: C C^T costs their non-zeros, not m^2 n
+            X = X - C.T @ np.linalg.lstsq((C @ C.T).toarray(), g, rcond=None)[0]
         return self.unpack(X, c)
 
     @staticmethod
@@ -952,6 +952,16 @@ class SurfaceProblem:
         ValueError
             No well-conditioned choice (a degenerate, e.g. collinear, surface).
         """
+        c = np.asarray(coords, dtype=np.float64)
+        last = getattr(self, "_pins_at", None)     # the driver asks twice at the same state
+        if last is not None and last[0].shape == c.shape and np.array_equal(last[0], c):
+            return last[1].copy()
+        pins = self._gauge_pins(c)
+        self._pins_at = (c.copy(), pins.copy())
+        return pins
+
+    def _gauge_pins(self, coords) -> np.ndarray:
+        """:meth:`gauge_pins` computed (it keeps the last state's answer)."""
         null = self.null_rigid_modes(coords)
         if not len(null):
             return np.zeros(0, dtype=np.int64)
