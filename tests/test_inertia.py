@@ -45,3 +45,42 @@ def test_local_null_basis_refuses_dependent_rows_and_large_groups():
     C = sp.csr_matrix(np.array([[1.0, 2.0, 3.0, 0, 0, 0], [1.0, 2.0, 3.0, 0, 0, 0]]))
     assert local_null_basis(C, 6) is None
     assert local_null_basis(sp.csr_matrix(np.ones((1, 6))), 6, max_group=3) is None
+
+
+@pytest.mark.parametrize("seed", [4, 5])
+def test_shifted_inertia_counts_the_reduced_matrix_by_its_eigenvalues(seed):
+    """ShiftedInertia (one reduction, several shifts) against the dense definition: the number
+    of negative eigenvalues of Z^T (H + t T + l I) Z on the null space of the border J Z."""
+    from lisfem.solver.inertia import ShiftedInertia, reduced_negative_count
+
+    rng = np.random.default_rng(seed)
+    nv = 20
+    n = 3 * nv
+    C = _rows(rng, nv, couple=False)
+    # sparse like a mesh's Hessian (each unknown coupled to a few neighbours; the dense border
+    # row is then eliminated last), indefinite: a few shifts make it convex
+    X = sp.random(n, n, density=0.08, random_state=seed).toarray() + np.diag(
+        rng.uniform(-1.0, 1.0, n))
+    H = sp.csr_matrix(0.5 * (X + X.T))
+    nrm = rng.standard_normal((nv, 3))
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    T = sp.block_diag([np.eye(3) - np.outer(v, v) for v in nrm], format="csr")   # like I - n n^T
+    J = rng.standard_normal((1, n))
+    model = ShiftedInertia(H, T, J, C)
+    Z = local_null_basis(C, n).toarray()
+    B = (J @ Z)
+    Q = np.linalg.svd(B)[2][1:].T                       # null space of J Z
+    seen = set()
+    for t, lev in [(0.0, 0.0), (2.0, 0.0), (0.0, 3.0), (5.0, 6.0), (0.0, 40.0)]:
+        K = H.toarray() + t * T.toarray() + lev * np.eye(n)
+        w = np.linalg.eigvalsh(Q.T @ Z.T @ K @ Z @ Q)
+        assert np.min(np.abs(w)) > 1e-8                 # no eigenvalue near 0: a sharp count
+        expected = int(np.count_nonzero(w < 0))
+        got = model.count(t, lev)
+        # the same answer as the reduction of the shifted matrix, None included (an unpivoted
+        # factorisation of an indefinite matrix may not give an inertia: then both say so)
+        assert got == reduced_negative_count(sp.csr_matrix(K), J, C)
+        if got is not None:
+            assert got == expected
+            seen.add(expected)
+    assert 0 in seen and len(seen) > 1                  # both convex and indefinite cases

@@ -35,11 +35,16 @@ import scipy.sparse.linalg as spla
 
 def bordered_matrix(K, A) -> sp.csc_matrix:
     """``[[K, A^T], [A, 0]]`` (CSC) for ``K`` (n, n) and rows ``A`` (m, n) (dense or sparse)."""
-    K = sp.csc_matrix(K)
-    A = sp.csr_matrix(A) if sp.issparse(A) else sp.csr_matrix(np.atleast_2d(np.asarray(A)))
+    K = sp.coo_matrix(K)
+    A = sp.coo_matrix(A) if sp.issparse(A) else sp.coo_matrix(np.atleast_2d(np.asarray(A)))
     if A.shape[0] == 0:
-        return K
-    return sp.bmat([[K, A.T], [A, None]], format="csc")
+        return K.tocsc()
+    n, m = K.shape[0], A.shape[0]
+    # from triplets (scipy's bmat costs more than a small matrix's factorisation)
+    rows = np.concatenate([K.row, n + A.row, A.col])
+    cols = np.concatenate([K.col, A.col, n + A.row])
+    vals = np.concatenate([K.data, A.data, A.data])
+    return sp.csc_matrix((vals, (rows, cols)), shape=(n + m, n + m))
 
 
 def local_null_basis(C, n: int, max_group: int = 30):
@@ -122,6 +127,51 @@ def reduced_negative_count(K, A, C=None):
             return None
         K = (Z.T @ sp.csc_matrix(K) @ Z).tocsc()
         A = np.asarray(A) @ Z if not sp.issparse(A) else (A @ Z)
+    return _bordered_count(K, A)
+
+
+class ShiftedInertia:
+    """:func:`reduced_negative_count` of ``H + t T + l I`` for several shifts ``(t, l)`` on the
+    same rows (a Newton step's shift search): the local rows' null basis ``Z`` and the reduced
+    blocks ``Z^T H Z``, ``Z^T T Z``, ``Z^T Z`` and ``A Z`` are computed once, so each count is
+    one sum of sparse matrices and one factorisation. The counts are those of
+    :func:`reduced_negative_count` on the shifted matrix (the same reduced matrix, summed in
+    another order: equal up to round-off)."""
+
+    def __init__(self, H, T, A, C=None):
+        n = H.shape[0]
+        self.Z = None
+        self.ok = True
+        H = sp.csc_matrix(H)
+        T = None if T is None else sp.csc_matrix(T)
+        if C is not None and C.shape[0]:
+            Z = local_null_basis(C, n)
+            if Z is None:
+                self.ok = False
+                return
+            Zt = Z.T.tocsr()
+            self.H = (Zt @ H @ Z).tocsc()
+            self.T = None if T is None else (Zt @ T @ Z).tocsc()
+            self.I = (Zt @ Z).tocsc()
+            self.A = np.asarray(A) @ Z if not sp.issparse(A) else (A @ Z)
+        else:
+            self.H, self.T, self.I, self.A = H, T, sp.identity(n, format="csc"), A
+
+    def count(self, t: float = 0.0, lev: float = 0.0):
+        """The number of negative eigenvalues of ``H + t T + lev I`` on the rows' null space
+        (None where :func:`reduced_negative_count` would give None)."""
+        if not self.ok:
+            return None
+        K = self.H
+        if t and self.T is not None:
+            K = K + t * self.T
+        if lev:
+            K = K + lev * self.I
+        return _bordered_count(K, self.A)
+
+
+def _bordered_count(K, A):
+    """The inertia count of ``[[K, A^T], [A, 0]]`` minus the rows (module docstring)."""
     B = bordered_matrix(K, A)
     m = B.shape[0] - K.shape[0]
     try:
@@ -138,4 +188,4 @@ def reduced_negative_count(K, A, C=None):
     return neg if neg >= 0 else None
 
 
-__all__ = ["bordered_matrix", "local_null_basis", "reduced_negative_count"]
+__all__ = ["bordered_matrix", "local_null_basis", "reduced_negative_count", "ShiftedInertia"]

@@ -13,8 +13,9 @@ tangential modes (measured)"). Each step here solves the bordered KKT system
 ``H`` the exact Hessian of the Lagrangian ``L = E - nu (V - V0) - mu c`` (:mod:`lisfem.assembly.
 surface_problem`), ``C`` the level-set rows' Jacobian (values ``c``), ``T`` the per-vertex
 tangential projector ``I - n n^T`` (unit area-weighted vertex normals),
-``mu_k = mu0 * tension * min(1, r_k)`` with ``r_k`` the relative KKT residual (``mu0 = 1`` in
-units of the facet tension, as measured), ``J`` the body volumes' Jacobian; the new multipliers
+``mu_k = mu0 * tension * min(1, r_k)^2`` with ``r_k`` the relative KKT residual (``mu0 = 1`` in
+units of the facet tension, as measured; the power :data:`SHIFT_POWER` = 2: with ``min(1, r_k)``
+the shift kept the tangential modes' rate linear, 13-24 steps per level of a drop), ``J`` the body volumes' Jacobian; the new multipliers
 are ``nu = -w_b``, ``mu = -w_c``. The rigid motions nothing else stops (six for a bubble) are
 removed by leaving as many unknowns out of the step
 (:meth:`~lisfem.assembly.surface_problem.SurfaceProblem.gauge_pins`),
@@ -38,7 +39,11 @@ have positive curvature ``d_t.H d_t``. Always the step must descend on the Lagra
 vertex moves more than ``h/2`` per step (``h`` the mean edge length); backtracking on the
 energy at the target volumes (each trial point projected back onto the volumes by least-norm
 corrections); a step that had to be shortened keeps a shift for the next iteration; both shifts
-are divided by 4 at the next iteration.
+are divided by 4 at the next iteration, except that after a full step the model without the
+extra tangential shift is tried first (:data:`TRY_UNSHIFTED`; measured: a refined level started
+with ``tau`` near 2 and its division by 4 took ten steps to vanish). The inertia is
+counted at every step (measured: counting it only where the step's curvature refused the step,
+in Newton's phase, lost cat.fe's rowless catenoid, which then stalled at a residual of 3e-2).
 
 Termination on the FULL KKT residual over all free coordinates,
 ``r = |g - J^T nu_ls| / |g|`` with least-squares pressures ``nu_ls``, below ``tol``, and every
@@ -62,7 +67,7 @@ from lisfem.assembly.problem import Linearization
 from lisfem.assembly.surface_problem import SurfaceProblem
 from lisfem.runtime import roundoff
 from lisfem.solver.bordered import BorderedKKT, SingularKKT
-from lisfem.solver.inertia import reduced_negative_count
+from lisfem.solver.inertia import ShiftedInertia, reduced_negative_count
 from lisfem.solver.options import SolverOptions
 from lisfem.solver.solution import NewtonResult
 from lisfem.solver.stability import reduced_min_eigenvalue
@@ -75,6 +80,10 @@ LEVENBERG_TRIES = 60
 HALVINGS = 12
 #: the extra tangential shift's ceiling, in units of the mean Hessian diagonal
 TANGENTIAL_MAX = 1e2
+#: the vanishing tangential shift's power of the residual: ``mu_k = mu0 tension min(1, r_k)^p``
+SHIFT_POWER = 2.0
+#: after a full step, try the model without the extra tangential shift first (the inertia says)
+TRY_UNSHIFTED = True
 
 
 def _length_scale(coords) -> float:
@@ -227,6 +236,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
     keep = np.setdiff1d(np.arange(n), prob.gauge_pins(coords))   # the step's unknowns
     identity = sp.identity(len(keep), format="csr")
     lev_prev = tan_prev = 0.0
+    full_prev = False                   # the previous step was accepted at full length
     status = MAX_ITER
     kkt = None
     r, nu_ls, mu_ls, verr = np.inf, None, None, np.inf
@@ -254,22 +264,25 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
             break
         g, J = lin.grad, lin.volume_jac
         C = lin.cons_jac.tocsr()
-        A = np.vstack([J, C.toarray()]) if prob.m else J
         H = lin.hess.tocsr()
         Hk, gk, Jk, Ck = H[keep][:, keep], g[keep], J[:, keep], C[:, keep]
         scale = float(np.abs(Hk.diagonal()).mean()) or 1.0
         if tangential_shift:
             M = prob.tangential_projector(coords)[keep][:, keep]
-            mu = mu0 * prob.tension_scale() * min(1.0, r)
+            mu = mu0 * prob.tension_scale() * min(1.0, r) ** SHIFT_POWER
         else:
             M, mu = None, 0.0
         lev = lev_prev / 4.0 if lev_prev > 1e-6 * scale else 0.0
-        tx = tan_prev / 4.0 if (M is not None and tan_prev > 1e-6 * scale) else 0.0
+        tx_resume = tan_prev / 4.0 if (M is not None and tan_prev > 1e-6 * scale) else 0.0
+        # after a full step the unshifted model is tried first (TRY_UNSHIFTED): where the
+        # inertia says it is convex, the step is Newton's; else the schedule resumes
+        tx = 0.0 if (TRY_UNSHIFTED and full_prev and lev == 0.0) else tx_resume
         h = prob.mean_edge_length(coords)
         rhs = np.r_[-gk, -lin.cons, prob.targets - lin.volumes]
         E0 = prob.values(coords)[0]
         X0 = prob.pack(coords)
         accepted = capped = False
+        inertia = None                              # the rows' reduction, once per iteration
         for _ in range(LEVENBERG_TRIES):
             K = Hk if M is None or mu + tx == 0 else Hk + (mu + tx) * M
             if lev:
@@ -277,9 +290,13 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
             # the shift is chosen by the inertia: the shifted matrix must be positive definite
             # on the rows' tangent space (a convex model, also at a saddle); unknown inertia
             # falls back to the curvature along the step below
-            neg = reduced_negative_count(K, Jk, Ck)
+            if inertia is None:
+                inertia = ShiftedInertia(Hk, M, Jk, Ck)
+            neg = inertia.count(mu + tx if M is not None else 0.0, lev)
             if neg:
-                if M is not None and tx < TANGENTIAL_MAX * scale:
+                if tx == 0.0 and tx_resume > 0.0:
+                    tx = tx_resume
+                elif M is not None and tx < TANGENTIAL_MAX * scale:
                     tx = max(4.0 * tx, 1e-4 * scale)     # damp the tangential modes first
                 else:
                     lev = max(4.0 * lev, 1e-3 * scale)
@@ -300,7 +317,9 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                     # curvature along the step's part in the rows' tangent space (the part
                     # that restores a volume can have any curvature: scaling a sphere up at
                     # its pressure lowers A - P V)
-                    dt = d - A.T @ np.linalg.lstsq(A @ A.T, A @ d, rcond=None)[0] \
+                    A = sp.vstack([sp.csr_matrix(J), C], format="csr") if prob.m \
+                        else sp.csr_matrix(J)
+                    dt = d - A.T @ np.linalg.lstsq(_gram(A), A @ d, rcond=None)[0] \
                         if A.shape[0] else d
                     curv = float(dt @ (H @ dt)) if np.any(dt) else 1.0
                 desc = float(g @ d - (nu_new @ (J @ d) if nb else 0.0)
@@ -326,7 +345,9 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         # a step that had to be shortened raises the shift for the next iteration
         lev_prev = max(4.0 * lev, 1e-3 * scale) if (accepted and capped) else lev
         tan_prev = tx
+        full_prev = accepted and not capped
         record.update(step=alpha if accepted else 0.0, shift=lev)
+        log.debug("it %d r %.3e mu %.2e tx %.2e lev %.2e neg %s", it, r, mu, tx, lev, neg)
         if not accepted:
             status = LINE_SEARCH
             break
