@@ -10,16 +10,18 @@ cap_3d_exact`: energy = its cap area, independent of both programs). Errors are 
   ``clock`` (its process's CPU seconds since start, so its start-up and the reading of the file
   are left out) are printed by the command file.
 * lisfem: ``lisfem.solve_with_error(sessile_drop("surface", volume=1, theta_young=pi/2),
-  accuracy=A, max_edges=...)`` for each target ``A``, warm (the same call once before, so the
-  kernels are compiled; a second process loads them from the on-disk cache at about this cost).
+  accuracy=A, max_edges=...)`` for each target ``A``, warm (the call at the finest target once
+  before, so the kernels of every level are compiled; a second process loads them from the
+  on-disk cache at about this cost).
   Its columns: the finest level's facets, the Newton iterations summed over the levels, the
   estimate's error bar and its true error, CPU and wall seconds of the call.
-* The cost's growth: lisfem's per-level seconds against facets, the log-log slope of the last
-  levels (each level is a sparse Newton solve; the slope says how its cost grows).
+* The cost's growth: lisfem's per-level facets, Newton iterations and CPU seconds of the last
+  target's run, and the log-log slope of seconds against facets over its last three levels (each
+  level is a sparse Newton solve; the slope says how its cost grows).
 
 Times depend on the machine and its load (the CPU columns less than the wall ones); the errors
-do not. Usage: ``python benchmarks/bench_se_surface.py [--targets 1e-4 1e-5 1e-6] [--levels 6]
-[--max-edges 40000]``.
+do not. Usage: ``python benchmarks/bench_se_surface.py [--targets 1e-4 1e-5 1e-6 1e-7 1e-8]
+[--levels 6] [--max-edges 40000]``.
 """
 
 from __future__ import annotations
@@ -64,14 +66,23 @@ def run_se(levels: int, path: str = MOUND):
 def lisfem_rows(targets, max_edges: int):
     """lisfem's solve_with_error at each target (warm): dicts of the table's columns, and the
     per-level (facets, seconds) of the finest run."""
-    import lisfem
-    from lisfem.exact.reference import cap_3d_exact
+    import types
 
+    import lisfem
+    from lisfem.accuracy import surface_levels
+    from lisfem.exact.reference import cap_3d_exact
+    from lisfem.solver import surface_driver
+
+    # the levels' "seconds" in CPU seconds of this process (the drivers time them by
+    # perf_counter: wall seconds, which a shared machine's load inflates many times over)
+    cpu_clock = types.SimpleNamespace(perf_counter=time.process_time)
+    surface_driver.time = surface_levels.time = cpu_clock
     exact = cap_3d_exact(1.0, math.pi / 2).energy
     scene = lisfem.sessile_drop("surface", volume=1.0, theta_young=math.pi / 2)
     rows, levels = [], []
+    # compile once: the finest target's levels include every shape of the others'
+    lisfem.solve_with_error(scene, accuracy=min(targets), max_edges=max_edges)
     for target in targets:
-        lisfem.solve_with_error(scene, accuracy=target, max_edges=max_edges)   # compile
         c0, w0 = time.process_time(), time.perf_counter()
         est = lisfem.solve_with_error(scene, accuracy=target, max_edges=max_edges)
         cpu, wall = time.process_time() - c0, time.perf_counter() - w0
@@ -81,13 +92,13 @@ def lisfem_rows(targets, max_edges: int):
                          nit=sum(lv["nit"] for lv in sol.levels),
                          energy=est.best("energy"), bar=est.error("energy") / exact,
                          err=abs(est.best("energy") / exact - 1.0), cpu=cpu, wall=wall))
-        levels = [(lv["facets"], lv["seconds"]) for lv in sol.levels]
+        levels = [(lv["facets"], lv["seconds"], lv["nit"]) for lv in sol.levels]
     return rows, levels
 
 
 def slope(points):
     """The log-log slope of seconds against facets over the last three levels."""
-    pts = [(f, s) for f, s in points if s > 0][-3:]
+    pts = [(f, s) for f, s, *_ in points if s > 0][-3:]
     if len(pts) < 2:
         return float("nan")
     (f0, s0), (f1, s1) = pts[0], pts[-1]
@@ -121,8 +132,11 @@ def main(argv=None):
         print(f"| {r['target']:.0e} | {'yes' if r['met'] else 'no'} | {r['facets']:,} | "
               f"{r['nit']} | {r['energy']:.10f} | {r['bar']:.1e} | {r['err']:.1e} | "
               f"{r['cpu']:.2f} | {r['wall']:.2f} |")
-    print("\nlisfem's levels of the last run (facets, seconds):",
-          ", ".join(f"{f:,}: {s:.2f}" for f, s in levels))
+    print("\nlisfem's levels of the last run:")
+    print("| facets | Newton its | CPU s |")
+    print("|---:|---:|---:|")
+    for f, s, n in levels:
+        print(f"| {f:,} | {n} | {s:.2f} |")
     print(f"log-log slope of seconds against facets (last three levels): {slope(levels):.2f}")
 
 
