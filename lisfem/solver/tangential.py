@@ -15,8 +15,8 @@ surface_problem`), ``C`` the level-set rows' Jacobian (values ``c``), ``T`` the 
 tangential projector ``I - n n^T`` (unit area-weighted vertex normals),
 ``mu_k = mu0 * tension * min(1, r_k)^2`` with ``r_k`` the relative KKT residual (``mu0 = 1`` in
 units of the facet tension, as measured; the power :data:`SHIFT_POWER` = 2: with ``min(1, r_k)``
-the shift kept the tangential modes' rate linear, 13-24 steps per level of a drop), ``J`` the body volumes' Jacobian; the new multipliers
-are ``nu = -w_b``, ``mu = -w_c``. The rigid motions nothing else stops (six for a bubble) are
+the shift kept the tangential modes' rate linear, 13-24 steps per level of a drop), ``J`` the
+body volumes' Jacobian; the new multipliers are ``nu = -w_b``, ``mu = -w_c``. The rigid motions nothing else stops (six for a bubble) are
 removed by leaving as many unknowns out of the step
 (:meth:`~lisfem.assembly.surface_problem.SurfaceProblem.gauge_pins`),
 which changes no stationary point (but the path can depend on the choice: docs/surface-model.md,
