@@ -81,8 +81,10 @@ HALVINGS = 12
 #: the extra tangential shift's ceiling, in units of the mean Hessian diagonal
 TANGENTIAL_MAX = 1e2
 #: the vanishing tangential shift's power of the residual: ``mu_k = mu0 tension min(1, r_k)^p``
+#: (on surfaces with rows; 1 on a rowless surface)
 SHIFT_POWER = 2.0
-#: after a full step, try the model without the extra tangential shift first (the inertia says)
+#: after a full step, try the model without the extra tangential shift first (the inertia says;
+#: on surfaces with rows only)
 TRY_UNSHIFTED = True
 
 
@@ -237,6 +239,10 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
     identity = sp.identity(len(keep), format="csr")
     lev_prev = tan_prev = 0.0
     full_prev = False                   # the previous step was accepted at full length
+    # the schedule of SHIFT_POWER and TRY_UNSHIFTED on surfaces with rows (volumes or level
+    # sets); a rowless surface (cat.fe's catenoid) keeps the power 1 and the plain division
+    # (measured: with both, cat.fe --refine 3 stalled at 96 facets)
+    rows = bool(nb or prob.m)
     status = MAX_ITER
     kkt = None
     r, nu_ls, mu_ls, verr = np.inf, None, None, np.inf
@@ -269,14 +275,14 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         scale = float(np.abs(Hk.diagonal()).mean()) or 1.0
         if tangential_shift:
             M = prob.tangential_projector(coords)[keep][:, keep]
-            mu = mu0 * prob.tension_scale() * min(1.0, r) ** SHIFT_POWER
+            mu = mu0 * prob.tension_scale() * min(1.0, r) ** (SHIFT_POWER if rows else 1.0)
         else:
             M, mu = None, 0.0
         lev = lev_prev / 4.0 if lev_prev > 1e-6 * scale else 0.0
         tx_resume = tan_prev / 4.0 if (M is not None and tan_prev > 1e-6 * scale) else 0.0
         # after a full step the unshifted model is tried first (TRY_UNSHIFTED): where the
         # inertia says it is convex, the step is Newton's; else the schedule resumes
-        tx = 0.0 if (TRY_UNSHIFTED and full_prev and lev == 0.0) else tx_resume
+        tx = 0.0 if (TRY_UNSHIFTED and rows and full_prev and lev == 0.0) else tx_resume
         h = prob.mean_edge_length(coords)
         rhs = np.r_[-gk, -lin.cons, prob.targets - lin.volumes]
         E0 = prob.values(coords)[0]
