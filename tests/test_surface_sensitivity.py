@@ -47,8 +47,10 @@ def test_bubble_scaling_identities(bubble):
     assert sol.success
     s = lisfem.sensitivities(sol, ["volume", "tension"])
     E, P, V, g = sol.energy, sol.pressures["bubble"], 1.3, 0.7
-    # the identities hold at the solver's residual: measured 1.2e-14 at a residual of 2.4e-12
-    tol = 0.02 * sol.residual + 1e-14
+    # the identities hold at the solver's residual, above a round-off floor: measured 1.2e-14
+    # at a residual of 2.4e-12; in the suite's round-off perturbation mode (1e-13 relative) up
+    # to 5.2e-13, hence the floor
+    tol = 0.02 * sol.residual + 2e-12
     assert rel(s["energy"]["volume"], 2 * E / (3 * V)) < tol
     assert rel(s["energy"]["tension"], E / g) < tol
     assert rel(s["pressure_bubble"]["volume"], -P / (3 * V)) < tol
@@ -68,8 +70,11 @@ def test_cap_exact_identities(cap):
     E, P = sol.energy, sol.pressures["1"]
     m = lisfem.exact.surface_measure.surface_sessile(sol)
     Aw = wetted_area(sol.scene)
-    # at the solver's residual: measured 4e-13 .. 8e-13 at a residual of 3.5e-11
-    tol = 0.1 * sol.residual + 1e-14
+    # at the solver's residual, above a round-off floor: measured 4e-13 .. 8e-13 at a residual
+    # of 3.5e-11, and 1.4e-13 at 1.9e-13 (the residual Newton reaches since the r^2 shift): the
+    # floor is the KKT solve's round-off (its condition number times eps), and the suite's
+    # round-off perturbation mode (1e-13 relative) moves these by up to ~5e-13
+    tol = 0.1 * sol.residual + 2e-12
     assert rel(s["energy"]["theta_young"], math.sin(THETA) * Aw) < 1e-13     # 0 measured
     assert rel(s["energy"]["volume"], 2 * E / 3) < tol
     assert rel(s["pressure_1"]["volume"], -P / 3) < tol
