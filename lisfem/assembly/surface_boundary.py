@@ -39,7 +39,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from lisfem.assembly.problem import Linearization, kernel_size
-from lisfem.assembly.surface_problem import SurfaceProblem
+from lisfem.assembly.surface_problem import SurfaceProblem, rigid_velocities, screw_motion
 from lisfem.model.surface import Surface
 
 #: how far (relative to the surface's size) a sliding vertex may be from its curve when the
@@ -66,29 +66,6 @@ def curve_kernel(boundary):
         return X, D1, D2
 
     return jax.jit(all3)
-
-
-def _rigid_matrix(x) -> np.ndarray:
-    """``(3k, 6)``: the velocities ``t + w x x`` of points ``x (k, 3)`` per ``(t, w)``."""
-    A = np.zeros((3 * len(x), 6))
-    for i in range(3):
-        e = np.zeros(3)
-        e[i] = 1.0
-        A[i::3, i] = 1.0
-        A[:, 3 + i] = np.cross(e[None, :], x).ravel()
-    return A
-
-
-def _screw(x, t, w) -> np.ndarray:
-    """Points ``x (k, 3)`` moved by the flow for unit time of the velocity field ``t + w x x``
-    (the exponential of the 4x4 generator ``[[W, t], [0, 0]]``, ``W`` the cross product by
-    ``w``)."""
-    from scipy.linalg import expm
-    G = np.zeros((4, 4))
-    G[:3, :3] = [[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]]
-    G[:3, 3] = t
-    M = expm(G)
-    return np.asarray(x) @ M[:3, :3].T + M[:3, 3]
 
 
 def surface_problem(surface: Surface, active_walls=()):
@@ -356,7 +333,7 @@ class BoundarySurfaceProblem:
         free_idx = np.flatnonzero(inner.free)
         moving = free_idx
         v = np.asarray(velocity).reshape(-1, 3)
-        tw = np.linalg.lstsq(_rigid_matrix(c[moving]), v.ravel(), rcond=None)[0]
+        tw = np.linalg.lstsq(rigid_velocities(c[moving]), v.ravel(), rcond=None)[0]
         rng = np.random.default_rng(20261224)
         h = inner.mean_edge_length(c)
         p = self.parameters(c)
@@ -372,7 +349,7 @@ class BoundarySurfaceProblem:
             return True
         eps = 1e-2 * size / vmax
         moved = c.copy()
-        moved[moving] = _screw(c[moving], eps * tw[:3], eps * tw[3:])
+        moved[moving] = screw_motion(c[moving], eps * tw[:3], eps * tw[3:])
         for i, w in enumerate(self.sliding.tolist()):
             b = self.surface.boundaries[int(self._sl_b[i])]
             q = b.parameter_near(moved[w], p[i])

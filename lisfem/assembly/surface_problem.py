@@ -233,7 +233,18 @@ def _unsupported(surface: Surface) -> list:
     return contact_orientation_problems(surface)
 
 
-def _screw(x, t, w) -> np.ndarray:
+def rigid_velocities(x) -> np.ndarray:
+    """``(3k, 6)``: the velocities ``t + w x x`` of points ``x (k, 3)`` per ``(t, w)``."""
+    A = np.zeros((3 * len(x), 6))
+    for i in range(3):
+        e = np.zeros(3)
+        e[i] = 1.0
+        A[i::3, i] = 1.0
+        A[:, 3 + i] = np.cross(e[None, :], x).ravel()
+    return A
+
+
+def screw_motion(x, t, w) -> np.ndarray:
     """Points ``x (k, 3)`` moved by the flow for unit time of the velocity field ``t + w x x``:
     the rotation by ``theta = |w|`` about the axis along ``k = w / theta`` through ``o = w x t /
     theta^2`` and the translation ``t_par = (k . t) k`` along it, written without ``o``
@@ -911,7 +922,7 @@ class SurfaceProblem:
         c = self._onto_level_sets(c)       # a symmetry maps the level sets onto themselves
         moving = self._moving_part()
         x0 = np.asarray(coords, dtype=np.float64)
-        fit = self._rigid_matrix(x0[moving])
+        fit = rigid_velocities(x0[moving])
 
         def screw_of(velocity):                     # (t, w) of a rigid velocity field
             v = np.asarray(velocity, dtype=np.float64).reshape(-1, 3)[moving].ravel()
@@ -960,7 +971,7 @@ class SurfaceProblem:
             return True
         eps = 1e-2 * size / vmax
         moved = c.copy()
-        moved[idx] = _screw(c[idx], eps * tw[:3], eps * tw[3:])
+        moved[idx] = screw_motion(c[idx], eps * tw[:3], eps * tw[3:])
         fixed = ~self.free
         if np.any(np.linalg.norm(moved[fixed] - c[fixed], axis=1) > 1e-9 * size):
             return False
@@ -978,12 +989,12 @@ class SurfaceProblem:
                 if np.all(np.abs(g1 - g0) <= 1e-9 * gscale):
                     break
                 _, C1, _ = self.constraint_values(moved, derivatives=True)
-                M = self._rigid_matrix(moved[free_idx]).reshape(-1, 3, 6)
+                M = rigid_velocities(moved[free_idx]).reshape(-1, 3, 6)
                 M[~mov_free[free_idx]] = 0.0            # only the moving part moves
                 M = M.reshape(-1, 6)
                 d = proj @ np.linalg.lstsq(C1 @ M @ proj, -(g1 - g0), rcond=None)[0]
                 sel = np.flatnonzero(mov_free)
-                moved[sel] = _screw(moved[sel], d[:3], d[3:])
+                moved[sel] = screw_motion(moved[sel], d[:3], d[3:])
             else:
                 return False
         e0, v0 = self.values(c, all_bodies=True)
@@ -1007,17 +1018,6 @@ class SurfaceProblem:
             C = sp.csr_matrix(C)       # sparse rows: C C^T costs their non-zeros, not m^2 n
             X = X - C.T @ np.linalg.lstsq((C @ C.T).toarray(), g, rcond=None)[0]
         return self.unpack(X, c)
-
-    @staticmethod
-    def _rigid_matrix(x) -> np.ndarray:
-        """``(3k, 6)``: the velocities ``t + w x x`` of points ``x (k, 3)`` per ``(t, w)``."""
-        A = np.zeros((3 * len(x), 6))
-        for i in range(3):
-            e = np.zeros(3)
-            e[i] = 1.0
-            A[i::3, i] = 1.0
-            A[:, 3 + i] = np.cross(e[None, :], x).ravel()
-        return A
 
     def gauge_pins(self, coords) -> np.ndarray:
         """The unknowns a step leaves unchanged to remove the rigid motions nothing else stops
@@ -1153,4 +1153,5 @@ class SurfaceProblem:
         return out
 
 
-__all__ = ["SurfaceProblem", "facet_kernel", "facet_first_kernel", "gap_kernel"]
+__all__ = ["SurfaceProblem", "facet_kernel", "facet_first_kernel", "gap_kernel", "rigid_velocities",
+           "screw_motion"]
