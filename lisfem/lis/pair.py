@@ -48,7 +48,7 @@ from lisfem.model.builtin_terms import Body, PointTerm
 from lisfem.model.centroid import Centroid, CentroidDistance
 from lisfem.model.scene import Scene, coordinate_x
 
-__all__ = ["lis_drop_pair", "TOPOLOGIES", "with_separation", "on_substrate"]
+__all__ = ["lis_drop_pair", "TOPOLOGIES", "with_separation", "on_substrate", "half_string_drop"]
 
 TOPOLOGIES = ("separate", "merged")
 KIND = "lis_drop_pair"
@@ -60,6 +60,22 @@ def _law_distance(p, xp):
 
 def _law_pin(p, xp):
     return -0.5 * p["separation"]
+
+
+
+def half_string_drop(theta_o, theta_w, theta_g, theta_ow_cb, theta_og_cb, droplet_volume,
+                     oil_volume, resolution):
+    """``(half, n)``: the string model's half LIS droplet (``lis_droplet("string")``, one ridge
+    of area ``oil_volume``) that the whole-drop scenes (a drop pair, a tilted drop) mirror and
+    place, and its edges per interface ``n`` (``resolution`` as an int, at least 2, else a
+    ValueError)."""
+    n = int(resolution)
+    if n < 2:
+        raise ValueError(f"resolution must be at least 2 edges per interface, got {resolution!r}")
+    half = lis_droplet("string", theta_o=theta_o, theta_w=theta_w, theta_g=theta_g,
+                       theta_ow_cb=theta_ow_cb, theta_og_cb=theta_og_cb,
+                       droplet_volume=droplet_volume, oil_volume=oil_volume, resolution=n)
+    return half, n
 
 
 def lis_drop_pair(model: str = "string", *, separation: float, theta_o: float,
@@ -106,13 +122,8 @@ def lis_drop_pair(model: str = "string", *, separation: float, theta_o: float,
     s = check_positive("separation", separation)
     droplet_volume = check_positive("droplet_volume", droplet_volume)
     oil_volume = check_positive("oil_volume", oil_volume)
-    n = int(resolution)
-    if n < 2:
-        raise ValueError(f"resolution must be at least 2 edges per interface, got {resolution!r}")
-    half = lis_droplet("string", theta_o=theta_o, theta_w=theta_w, theta_g=theta_g,
-                       theta_ow_cb=theta_ow_cb, theta_og_cb=theta_og_cb,
-                       droplet_volume=droplet_volume, oil_volume=oil_volume / 4,
-                       resolution=n)
+    half, n = half_string_drop(theta_o, theta_w, theta_g, theta_ow_cb, theta_og_cb,
+                               droplet_volume, oil_volume / 4, resolution)
     V = np.asarray(half.vertices, float)
     m = half.metadata
     g_ow, g_wg, g_og = m["gamma_ow"], m["gamma_wg"], m["gamma_og"]

@@ -44,7 +44,7 @@ import numpy as np
 
 from lisfem.exact.catalogue import SUBSTRATE, WALL, check_positive, polygon_content
 from lisfem.exact.measure import angle_through_drop, end_tangent
-from lisfem.lis.droplet import lis_droplet
+from lisfem.lis.pair import half_string_drop
 from lisfem.lis.names import INTERFACES
 from lisfem.model.builtin_terms import Body, PointTerm
 from lisfem.model.centroid import Centroid, body_potential
@@ -118,12 +118,8 @@ def lis_droplet_tilted(*, theta_o: float, theta_w: float, theta_g: float,
         raise ValueError("lis_droplet_tilted: the centroid is not finite")
     droplet_volume = check_positive("droplet_volume", droplet_volume)
     oil_volume = check_positive("oil_volume", oil_volume)
-    n = int(resolution)
-    if n < 2:
-        raise ValueError(f"resolution must be at least 2 edges per interface, got {resolution!r}")
-    half = lis_droplet("string", theta_o=theta_o, theta_w=theta_w, theta_g=theta_g,
-                       theta_ow_cb=theta_ow_cb, theta_og_cb=theta_og_cb,
-                       droplet_volume=droplet_volume, oil_volume=oil_volume, resolution=n)
+    half, n = half_string_drop(theta_o, theta_w, theta_g, theta_ow_cb, theta_og_cb,
+                               droplet_volume, oil_volume, resolution)
     V = np.asarray(half.vertices, float)
     m = half.metadata
     wg, ow, og = V[:n + 1], np.r_[V[n:n + 1], V[n + 1:2 * n + 1]], np.r_[V[n:n + 1],
