@@ -240,3 +240,28 @@ def test_lisfem_run_cat_fe_set_converges_to_the_exact_catenoid_within_its_bar(tm
     assert abs(e - exact.area) < bar < 8 * abs(e - exact.area)
     assert [lv["facets"] for lv in d["levels"]] == [24, 96, 384, 1536]
     assert d["min_reduced_eigenvalue"] > 0
+
+
+@pytest.mark.parametrize("path, edge_line, vertex", [
+    ("tests/fe_files/soapfilm/cat.fe", "1    1  2  boundary 1   fixed", "2    pi/3  boundary 1   fixed"),
+    ("datafiles/cup_drop_boundary.fe", "2 2 3 boundary 1 tension wet", "3  0.0 boundary 1"),
+])
+def test_a_boundary_edge_with_an_end_off_its_boundary_is_refused_at_the_edge(path, edge_line,
+                                                                            vertex, tmp_path):
+    """Both models' readers (SOAPFILM and STRING) refuse an edge ON a boundary one of whose
+    vertices is not on it, naming the file, the edge's line, the edge, the boundary and the
+    vertex (one check, lisfem.evolver.checks.check_boundary_edges)."""
+    from lisfem.evolver import FeError
+    text = (ROOT / path).read_text()
+    assert edge_line in text and vertex in text
+    loose = "0 0 0" if "cat" in path else "0.0 0.0"   # the same vertex as a plain point
+    vid = vertex.split()[0]
+    text = text.replace(vertex, f"{vid} {loose}" + ("   fixed" if "cat" in path else ""), 1)
+    bad = tmp_path / "bad.fe"
+    bad.write_text(text)
+    with pytest.raises(FeError) as exc:
+        load_datafile(str(bad))
+    msg = str(exc.value)
+    line = next(k for k, ln in enumerate(text.splitlines(), 1) if ln.startswith(edge_line[:8]))
+    assert f"bad.fe:{line}:" in msg, msg
+    assert f"is on boundary 1 but its vertex {vid} is not" in msg, msg

@@ -19,6 +19,7 @@ from lisfem.model.boundary import place as boundary_place
 from lisfem.model.kinds import registered as registered_kinds
 from lisfem.model.scene import Scene
 from lisfem.model.builtin_terms import Body, LevelSet, PointTerm
+from lisfem.evolver import checks
 from lisfem.evolver import commands as C
 from lisfem.evolver import quantity_terms
 from lisfem.evolver.errors import FeError
@@ -202,14 +203,7 @@ def _check_boundaries(d, curves, vb, eb):
             raise d.error(f"vertex {v.id}: boundary {d.boundaries[v.boundary].key} at "
                           f"p1 = {v.parameter:g} is not a finite point; check its formulas",
                           v.boundary_tok)
-    for e in d.edges:
-        if e.boundary is None:
-            continue
-        for end in (e.tail, e.head):
-            if d.vertices[end].boundary != e.boundary:
-                raise d.error(f"edge {e.id} is on boundary {d.boundaries[e.boundary].key} but "
-                              f"its vertex {d.vertices[end].id} is not: expected both end "
-                              f"points on the edge's boundary", e.boundary_tok)
+    checks.check_boundary_edges(d)
 
 
 def with_pressure_body_volumes(scene: Scene) -> Scene:

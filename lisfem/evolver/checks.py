@@ -5,6 +5,7 @@ grammar alone cannot say.
 * :func:`check_parameters`: the parameters whose meaning lisfem knows (``resolution``, the LIS
   angles) hold valid values (:mod:`lisfem.model.validation`, shared with the Python builders);
 * :func:`element_type`: the element the file's model keywords choose;
+* :func:`check_boundary_edges`: a boundary edge's two ends are on its boundary (both models);
 * :func:`check_values`: the file has edges, every number the expressions produce at load is
   finite, and every body target is reachable (run on the built scene).
 
@@ -47,6 +48,21 @@ def check_parameters(d):
         if kind.datafile_parameters is not None:
             for name, exc in kind.datafile_parameters(env, set(d.overrides))[1]:
                 fail(name, exc)
+
+
+def check_boundary_edges(d):
+    """Every edge on a parametric ``BOUNDARY`` has both end vertices on that boundary (their
+    positions are the curve's formula at their parameters); else an error at the edge's
+    ``boundary`` token naming the edge, the boundary and the vertex."""
+    for e in d.edges:
+        if e.boundary is None:
+            continue
+        for end in (e.tail, e.head):
+            if d.vertices[end].boundary != e.boundary:
+                raise d.error(f"edge {e.id} is on boundary {d.boundaries[e.boundary].key} but "
+                              f"its vertex {d.vertices[end].id} is not: a boundary edge's ends "
+                              f"must be on its curve, given by their parameters",
+                              e.boundary_tok or e.tok)
 
 
 def check_overrides(d):

@@ -433,15 +433,7 @@ def _boundaries(d):
         index[k] = len(out)
         curve = _Curve(b)
         out.append(SurfaceBoundary(str(b.key), curve, xyz=curve.xyz))
-    for e in d.edges:
-        if e.boundary is None:
-            continue
-        for w in (e.tail, e.head):
-            if d.vertices[w].boundary != e.boundary:
-                raise d.error(f"edge {e.id} is on BOUNDARY {d.boundaries[e.boundary].key} but "
-                              f"its vertex {d.vertices[w].id} is not (a boundary edge's ends "
-                              f"must be on its curve, given by their parameters)",
-                              e.boundary_tok or e.tok)
+    checks.check_boundary_edges(d)
     return tuple(out), index
 
 
