@@ -20,6 +20,7 @@ from lisfem.assembly.surface_problem import SurfaceProblem
 from lisfem.evolver.datafile import load_datafile
 from lisfem.evolver.errors import FeError
 from lisfem.evolver.solve_surface import run_surface_file
+from lisfem.exact.reference import cap_3d_exact
 from lisfem.model import surface_integrals as SI
 
 SOAP = ROOT / "tests" / "fe_files" / "soapfilm"
@@ -109,6 +110,30 @@ def test_mound_coarse_to_fine_brackets_the_hemisphere():
     assert e_err <= est.finest_error("energy") <= 2 * e_err
     p_err = abs(est.value("pressure_body1") - HEMI_PRESSURE)
     assert p_err <= est.finest_error("pressure_body1") <= 2 * p_err
+
+
+@pytest.mark.parametrize("angle", [75, 45])
+def test_mound_away_from_90_degrees_brackets_the_exact_cap_with_its_error_bars(angle, tmp_path):
+    # mound.fe's own start away from 90 degrees: the second refinement (324 facets) stalled
+    # (at 75: a free vertex ran onto the contact line, smallest facet angle 4e-13 degrees);
+    # the driver now solves a failing refined level again from its start mesh equiangulated
+    # (16 flips). Measured against the spherical cap of volume 1: at 75 degrees energy error
+    # 7.53e-3 estimated 1.21e-2, pressure error 5.02e-3 estimated 8.06e-3; at 45 degrees
+    # 4.39e-3 estimated 7.39e-3, 2.92e-3 estimated 4.93e-3 (each bar 1.6-1.7 times its error)
+    cap = cap_3d_exact(1.0, math.radians(angle))
+    out = tmp_path / "m.json"
+    code, text, err = run_cli(["run", str(SOAP / "mound.fe"), "--set", f"angle={angle}",
+                               "--json", str(out)])
+    assert code == 0, err
+    rec = json.loads(out.read_text())
+    assert rec["mode"] == "estimate" and [lv["facets"] for lv in rec["levels"]] == [24, 84, 324]
+    assert rec["levels"][-1]["flipped_start"] > 0
+    e_err = abs(rec["energy"] - cap.energy)
+    assert e_err <= rec["energy_error"] <= 2 * e_err
+    b = rec["bodies"][0]
+    p_err = abs(b["pressure"] - cap.pressure)
+    assert p_err <= b["pressure_error"] <= 2 * p_err
+    assert rec["min_reduced_eigenvalue"] > 0 and not rec["warnings"]
 
 
 def test_a_solve_that_does_not_converge_exits_3(monkeypatch):

@@ -291,6 +291,28 @@ def refine_level(surface):
     return (surface.metadata.get("refine") or refine)(surface)
 
 
+def _flipped_start_retry(start, nu, opts, history, level, **run_kw):
+    """A refined level whose solve failed, solved again from its start mesh equiangulated first
+    (:func:`lisfem.mesh.triangles.equiangulate` on the refined mesh, before any Newton step), or
+    None when that mesh flips no edge. Returns ``(problem, result, flips)``.
+
+    Why: a 1->4 refinement of an equilibrium need not be Delaunay, and the thin facets it holds
+    can collapse during the Newton solve, which then stalls (Surface Evolver's mound.fe at a
+    75 degree contact angle: at the second refinement a free vertex next to a corner of the
+    file's square contact line ran onto a contact-line vertex, smallest facet angle 4e-13
+    degrees, residual stuck at 1.4e-2; the refined mesh flips 16 edges, and from there Newton
+    converges in 18 iterations). Flipping the failed state does not help: its collapsed facets
+    are already Delaunay-compatible. Only failing levels are retried, so a level that converges
+    stays the plain refinement of the one below."""
+    from lisfem.mesh.triangles import equiangulate as flip
+    flipped, count = flip(start)
+    if not count:
+        return None
+    prob, out = surface_walls.run(flipped, flipped.vertices, nu, options=opts, history=history,
+                                  level=level, **run_kw)
+    return prob, out, count
+
+
 def minimize(surface, *, options: SolverOptions | None = None, refinements: int | None = None,
              pressures: Mapping | None = None, throw: bool = False,
              equiangulate: bool = True,
@@ -398,6 +420,15 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
                                           history=history, level=lv,
                                           tangential_shift=tangential_shift, mu0=mu0)
             nit += out.nit
+        retried = 0
+        if lv and equiangulate and not stage_failed and not out.converged:
+            again = _flipped_start_retry(current, nu, opts, history, lv,
+                                         tangential_shift=tangential_shift, mu0=mu0)
+            if again is not None:
+                nit += again[1].nit
+                if again[1].converged:
+                    prob, out, retried = again
+                    flips += retried
         if opts.check_stability and not stage_failed:
             before = out.nit
             out = escape_saddles(prob, out, opts, history, level=lv,
@@ -407,6 +438,8 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
         out, record, min_eig, msgs = _level(prob, out, time.perf_counter() - t0,
                                             opts.check_stability)
         record["flips"] = flips
+        if retried:
+            record["flipped_start"] = retried
         if done:
             record["continuation"] = tuple(done)
         levels.append(record)
