@@ -341,7 +341,9 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
         (:func:`lisfem.mesh.triangles.equiangulate`, Surface Evolver's ``u``) and solve again,
         until no edge flips (at most :data:`EQUIANGULATION_ROUNDS` rounds); the flips are
         recorded per level (``levels[k]["flips"]``: a level that flipped is no longer the
-        refined mesh of the one before).
+        refined mesh of the one before). A refined level whose solve fails is solved once more
+        from its start mesh equiangulated (:func:`_flipped_start_retry`; the flips in
+        ``levels[k]["flipped_start"]``).
     pressures, throw, tangential_shift, mu0, tol, vol_rtol, max_iter, check_stability
         As in :func:`newton`.
     continuation : sequence of (label, constraints or mapping), optional
