@@ -60,8 +60,8 @@ def check_boundary_edges(d):
         for end in (e.tail, e.head):
             if d.vertices[end].boundary != e.boundary:
                 raise d.error(f"edge {e.id} is on boundary {d.boundaries[e.boundary].key} but "
-                              f"its vertex {d.vertices[end].id} is not: a boundary edge's ends "
-                              f"must be on its curve, given by their parameters",
+                              f"its vertex {d.vertices[end].id} is not: expected both end points "
+                              f"on the edge's boundary (given by their parameters)",
                               e.boundary_tok or e.tok)
 
 
