@@ -259,3 +259,19 @@ def test_an_accuracy_target_reports_the_extrapolated_sphere_with_its_error(tmp_p
     p_err = abs(b["pressure"] - SPHERE_PRESSURE)
     assert p_err <= b["pressure_error"] <= 5 * p_err
     assert rec["mesh_energy"] > rec["energy"]          # the finest mesh lies above
+
+
+@pytest.mark.parametrize("extra", [[], ["--commands", "g 4"]])
+def test_a_vertex_coordinate_whose_products_overflow_exits_3_at_once(tmp_path, extra):
+    """datafiles/corner_drop.fe with one coordinate 1e308 (a mutant the run fuzz drew): finite,
+    but its products overflow, and LAPACK's least squares on the resulting inf/NaN rows did
+    not return (the fuzz test hung there). The solve now refuses such a start at once
+    (tangential.MAX_COORDINATE): exit 3, the message naming the coordinate."""
+    text = (ROOT / "datafiles" / "corner_drop.fe").read_text()
+    old = "3   1.0  1.0 0.0  constraint 1"
+    assert old in text
+    bad = tmp_path / "huge.fe"
+    bad.write_text(text.replace(old, "3   1.0  1e308 0.0  constraint 1"))
+    res = run_cli(["run", str(bad), "-q", *extra])
+    assert res.code == 3, res
+    assert "above 1e+100 in magnitude (largest 1e+308)" in res.err, res.err

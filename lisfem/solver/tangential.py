@@ -126,6 +126,11 @@ def _gram(A) -> np.ndarray:
     return np.asarray((A @ A.T).todense())
 
 
+#: the largest vertex coordinate a solve starts from: squares and products of coordinates
+#: (areas, Gram matrices of the rows, rigid-motion fits) stay far from overflow below it
+MAX_COORDINATE = 1e100
+
+
 def project_volumes(prob: SurfaceProblem, coords, max_iter: int = 30) -> np.ndarray:
     """``coords`` moved onto the target volumes and the level sets by least-norm corrections
     ``dX = -A^T (A A^T)^-1 F`` (Newton on the rows ``F = [V - V0; g]``, ``A`` their Jacobian;
@@ -232,7 +237,16 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
     """
     opts = options or SolverOptions()
     history = [] if history is None else history
-    coords = project_volumes(prob, roundoff.initial_guess(np.array(coords, dtype=np.float64)))
+    start = np.array(coords, dtype=np.float64)
+    if not np.all(np.isfinite(start)) or np.max(np.abs(start), initial=0.0) > MAX_COORDINATE:
+        # products of such coordinates overflow (the rows' Gram matrix, the rigid motions'
+        # fits), and LAPACK's least squares on inf/NaN need not return: refused at the start
+        return NewtonResult(coords=start, nu_b=None, nu_c=None, status=NON_FINITE, nit=0,
+                            lin=None, kkt=None, residual=np.inf, volume_error=np.inf,
+                            problems=(f"a vertex coordinate is not finite or above "
+                                      f"{MAX_COORDINATE:g} in magnitude (largest "
+                                      f"{np.max(np.abs(start)):g}): its products overflow",))
+    coords = project_volumes(prob, roundoff.initial_guess(start))
     nu = None if nu_b is None else np.asarray(nu_b, dtype=float)
     mu_c = None
     n, nb = prob.n, len(prob.targets)
