@@ -128,8 +128,10 @@ def test_independent_of_the_tangential_shift(cap):
         d = lisfem.sensitivities(r, ["volume", "theta_young"])
         for q in ("energy", "pressure_1", "apex_height", "contact_radius"):
             for p in ("volume", "theta_young"):
-                # measured 1.5e-12 .. 2.8e-12 with the base's residual 3.5e-11
-                assert rel(d[q][p], base[q][p]) < 0.3 * max(cap.residual, r.residual), \
+                # measured 1.5e-12 .. 2.8e-12 with the base's residual 3.5e-11, 1.4e-13 at
+                # 1.9e-13 (the r^2 shift's residuals): above the KKT solve's round-off floor
+                # (2e-12, as the identities above)
+                assert rel(d[q][p], base[q][p]) < 0.3 * max(cap.residual, r.residual) + 2e-12, \
                     (mu0, q, p)
 
 
