@@ -52,20 +52,10 @@ CACHE = 64
 @lru_cache(maxsize=None)
 def curve_kernel(boundary):
     """The jitted ``p (k,) -> (x, x', x'')``, each ``(k, 3)``, of a boundary's ``xyz`` (forward
-    mode twice; compiled per curve and per padded size)."""
-    from lisfem.runtime.kernels import jax, jnp
-
-    def f(p):
-        return jnp.stack([jnp.asarray(c, dtype=float) + 0 * p for c in boundary.xyz(p)], axis=-1)
-
-    def d1(p):
-        return jax.jvp(f, (p,), (jnp.ones_like(p),))
-
-    def all3(p):
-        (X, D1), (_, D2) = jax.jvp(d1, (p,), (jnp.ones_like(p),))
-        return X, D1, D2
-
-    return jax.jit(all3)
+    mode twice, :func:`lisfem.model.boundary.curve_derivatives`; compiled per curve and per
+    padded size)."""
+    from lisfem.model.boundary import curve_derivatives
+    return curve_derivatives(boundary.xyz)
 
 
 def surface_problem(surface: Surface, active_walls=()):

@@ -56,14 +56,14 @@ class BoundaryCurve:
         return X, D1, D2
 
 
-@lru_cache(maxsize=None)
-def _derivative_kernel(curve: BoundaryCurve):
-    """The jitted ``p -> (X, X', X'')`` of one curve (forward mode, elementwise)."""
+def curve_derivatives(components):
+    """The jitted ``p (k,) -> (X, X', X'')``, each ``(k, d)``, of a parametric curve whose
+    ``components(p)`` are its ``d`` coordinate expressions (JAX-traceable, elementwise in
+    ``p``; a constant is broadcast): forward mode twice."""
     from lisfem.runtime.kernels import jax, jnp
 
     def f(p):
-        return jnp.stack([jnp.asarray(curve.x(p), dtype=float) + 0 * p,
-                          jnp.asarray(curve.y(p), dtype=float) + 0 * p], axis=-1)
+        return jnp.stack([jnp.asarray(c, dtype=float) + 0 * p for c in components(p)], axis=-1)
 
     def d1(p):
         return jax.jvp(f, (p,), (jnp.ones_like(p),))
@@ -73,6 +73,12 @@ def _derivative_kernel(curve: BoundaryCurve):
         return X, D1, D2
 
     return jax.jit(all3)
+
+
+@lru_cache(maxsize=None)
+def _derivative_kernel(curve: BoundaryCurve):
+    """The jitted ``p -> (X, X', X'')`` of one plane curve (:func:`curve_derivatives`)."""
+    return curve_derivatives(lambda p: (curve.x(p), curve.y(p)))
 
 
 def place(scene_boundaries, vertex_boundary, vertex_parameter, vertices) -> np.ndarray:
