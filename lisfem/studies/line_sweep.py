@@ -615,14 +615,9 @@ def _sweep(builder, parameter, values, fixed, csv, done, meta, continuation, mea
             row["element"] = est.solution.scene.element
         row["nit_march"] = nit_march
         row["nit"] += nit_march
-        rows.append(row)
-        sols.append(est.solution if keep_solutions else None)
+        _keep_solved(parameter, value, row, est, rows, sols, keep_solutions, csv, extra, meta)
         if est.success:
             prev, prev_value = est.solution, value
-        if csv is not None:
-            append_row(csv, row, extra + rows, meta)
-        log.info("%s=%r: %s in %.2f s (%s)", parameter, value, est.solution.message,
-                 row["seconds"], row["nit_levels"])
     return SweepResult(parameter=parameter, rows=tuple(rows),
                        solutions=tuple(sols) if keep_solutions else (), settings=meta)
 
@@ -707,14 +702,9 @@ def _surface_sweep(builder, parameter, values, fixed, csv, done, meta, continuat
             if est2.success:
                 est, label = est2, "builder (continuation failed)"
         row = _row(parameter, value, est, label, time.perf_counter() - t0)
-        rows.append(row)
-        sols.append(est.solution if keep_solutions else None)
+        _keep_solved(parameter, value, row, est, rows, sols, keep_solutions, csv, extra, meta)
         if est.success:
             prev = est.solution
-        if csv is not None:
-            append_row(csv, row, extra + rows, meta)
-        log.info("%s=%r: %s in %.2f s (%s)", parameter, value, est.solution.message,
-                 row["seconds"], row["nit_levels"])
     return SweepResult(parameter=parameter, rows=tuple(rows),
                        solutions=tuple(sols) if keep_solutions else (), settings=meta)
 
@@ -730,3 +720,15 @@ def _keep_builder_failure(parameter, value, exc, t0, rows, sols, csv, extra, met
     if csv is not None:
         append_row(csv, row, extra + rows, meta)
     log.warning("%s=%r: %s", parameter, value, row["message"])
+
+
+def _keep_solved(parameter, value, row, est, rows, sols, keep_solutions, csv, extra,
+                 meta) -> None:
+    """A solved point (converged or not): its row appended to ``rows`` (and its solution to
+    ``sols`` when they are kept), written to the CSV at once when there is one, and logged."""
+    rows.append(row)
+    sols.append(est.solution if keep_solutions else None)
+    if csv is not None:
+        append_row(csv, row, extra + rows, meta)
+    log.info("%s=%r: %s in %.2f s (%s)", parameter, value, est.solution.message,
+             row["seconds"], row["nit_levels"])
