@@ -585,6 +585,59 @@ class Reader:
             out.append(self.d.constraint_ids[key])
             first = False
 
+    def attribute_words(self, expected):
+        """The attribute words to the end of an element's line, each as ``(token, lower-case
+        word)`` once read; anything but a word is an error naming what was ``expected``."""
+        s = self.s
+        while True:
+            k = s.peek()
+            if k.kind in ("nl", "eof"):
+                return
+            if k.kind != "ident":
+                raise self.expected(expected, k)
+            s.next()
+            yield k, k.lower
+
+    def name_word(self, what):
+        """The word after a naming attribute (``NAME``, ``LANDMARK``, ``INTERFACE``): its token."""
+        nt = self.s.peek()
+        if nt.kind != "ident":
+            raise self.expected(what, nt)
+        self.s.next()
+        return nt
+
+    def signed_refs(self, table, kind, section, owner):
+        """The signed element numbers after an element's own (a face's edges, a body's faces):
+        ``[(index, +1 or -1, token)]``, ``-`` for the opposite orientation; a number not in
+        ``table`` is an error naming ``owner`` (``"face 3"``) and the ``section`` it belongs to."""
+        s, out = self.s, []
+        while s.peek().kind == "num" or (s.peek().is_op("-", "+") and s.peek(1).kind == "num"):
+            n, nt = self.integer(f"a {kind} number", signed=True)
+            if abs(n) not in table:
+                raise self.err(f"{owner}: {kind} {abs(n)} is not defined: expected a {kind} "
+                               f"number from the {section} section", nt)
+            out.append((table[abs(n)], 1 if n > 0 else -1, nt))
+        return out
+
+    def check_edge_chain(self, fid, refs, closed):
+        """Each oriented edge of face ``fid`` starts where the one before it ends (and, if
+        ``closed``, the first where the last ends: a SOAPFILM face is a closed loop)."""
+        d = self.d
+        pairs = list(zip(refs, refs[1:] + (refs[:1] if closed else [])))
+        for n, ((i, si, ti), (j, sj, tj)) in enumerate(pairs):
+            head = d.edges[i].head if si > 0 else d.edges[i].tail
+            tail = d.edges[j].tail if sj > 0 else d.edges[j].head
+            if head == tail:
+                continue
+            last = closed and n == len(pairs) - 1
+            where = ("the loop does not close: its last edge" if last
+                     else "edges do not chain: edge")
+            expect = "a closed loop, each edge" if closed else "an edge"
+            raise self.err(f"face {fid}: {where} {si * d.edges[i].id} ends at vertex "
+                           f"{d.vertices[head].id} but edge {sj * d.edges[j].id} starts at "
+                           f"vertex {d.vertices[tail].id}; expected {expect} starting where "
+                           f"the previous one ends", ti if last else tj)
+
     def section_vertices(self, t0):
         s = self.s
         for t in self.element_lines():
@@ -600,15 +653,9 @@ class Reader:
                 y = self.coordinate("y" if self.d.model == "string" else "z (y)")
                 v = VertexDecl(vid, [x, y], vt)
                 self.third_coordinate(v, x, y)
-            while True:
-                a = s.peek()
-                if a.kind in ("nl", "eof"):
-                    break
-                if a.kind != "ident":
-                    raise self.expected("a vertex attribute (FIXED, CONSTRAINT n, ...) — "
-                                        "vertices have 2 coordinates in SPACE_DIMENSION 2", a)
-                w = a.lower
-                s.next()
+            for a, w in self.attribute_words("a vertex attribute (FIXED, CONSTRAINT n, ...) "
+                                             "— vertices have 2 coordinates in "
+                                             "SPACE_DIMENSION 2"):
                 if w == "fixed":
                     v.fixed = True
                 elif w in ("constraint", "constraints"):
@@ -616,11 +663,7 @@ class Reader:
                 elif w == "bare":
                     pass
                 elif w == "landmark":
-                    nt = s.peek()
-                    if nt.kind != "ident":
-                        raise self.expected("a landmark name", nt)
-                    s.next()
-                    v.landmark = nt.value
+                    v.landmark = self.name_word("a landmark name").value
                 elif w in ("original", "color"):
                     self.const()
                 elif w in self.d.attributes["vertex"]:
@@ -684,7 +727,6 @@ class Reader:
         return self.d.vertex_ids[n], t
 
     def section_edges(self, t0):
-        s = self.s
         for t in self.element_lines():
             eid, et = self.element_id(self.d.edge_ids, "edge")
             a, at = self.vertex_ref()
@@ -693,15 +735,8 @@ class Reader:
                 raise self.err(f"edge {eid} joins vertex to itself: expected two different "
                                f"vertices", bt)
             e = EdgeDecl(eid, a, b, et)
-            while True:
-                k = s.peek()
-                if k.kind in ("nl", "eof"):
-                    break
-                if k.kind != "ident":
-                    raise self.expected("an edge attribute (TENSION, FIXED, CONSTRAINT n, ...)",
-                                        k)
-                w = k.lower
-                s.next()
+            for k, w in self.attribute_words("an edge attribute (TENSION, FIXED, "
+                                             "CONSTRAINT n, ...)"):
                 if w in ("tension", "density"):
                     e.tension = self.const("a tension value")
                     e.tension_node = self.last_node
@@ -718,11 +753,7 @@ class Reader:
                 elif w in ("bare", "nodisplay"):
                     pass
                 elif w == "interface":
-                    nt = s.peek()
-                    if nt.kind != "ident":
-                        raise self.expected("an interface name", nt)
-                    s.next()
-                    e.interface = nt.value
+                    e.interface = self.name_word("an interface name").value
                 elif w in self.d.attributes["edge"]:
                     e.attrs[w] = self.attr_values("edge", w)
                 elif w in self.d.quantities or w in self.d.instances:
@@ -737,33 +768,11 @@ class Reader:
         s = self.s
         for t in self.element_lines():
             fid, ft = self.element_id(self.d.face_ids, "face")
-            lst = []
-            while s.peek().kind == "num" or (s.peek().is_op("-", "+") and
-                                             s.peek(1).kind == "num"):
-                n, nt = self.integer("an edge number", signed=True)
-                if abs(n) not in self.d.edge_ids:
-                    raise self.err(f"edge {abs(n)} is not defined: expected an edge number "
-                                   f"from the EDGES section", nt)
-                lst.append((self.d.edge_ids[abs(n)], 1 if n > 0 else -1, nt))
+            lst = self.signed_refs(self.d.edge_ids, "edge", "EDGES", f"face {fid}")
             if not lst:
                 raise self.expected("the face's oriented edge numbers", s.peek())
-            for (i, si, _), (j, sj, tj) in zip(lst, lst[1:]):
-                head = (self.d.edges[i].head if si > 0 else self.d.edges[i].tail)
-                tail = (self.d.edges[j].tail if sj > 0 else self.d.edges[j].head)
-                if head != tail:
-                    ei, ej = self.d.edges[i].id, self.d.edges[j].id
-                    raise self.err(f"face {fid}: edges do not chain: edge {si * ei} ends at "
-                                   f"vertex {self.d.vertices[head].id} but edge {sj * ej} "
-                                   f"starts at vertex {self.d.vertices[tail].id}; expected "
-                                   f"an edge starting where the previous one ends", tj)
-            while True:
-                k = s.peek()
-                if k.kind in ("nl", "eof"):
-                    break
-                if k.kind != "ident":
-                    raise self.expected("a face attribute", k)
-                w = k.lower
-                s.next()
+            self.check_edge_chain(fid, lst, closed=False)
+            for k, w in self.attribute_words("a face attribute"):
                 if w in ("tension", "density", "color", "frontcolor", "backcolor", "phase",
                          "original", "opacity"):
                     self.const()
@@ -784,26 +793,13 @@ class Reader:
         s = self.s
         for t in self.element_lines():
             bid, bt = self.element_id(self.d.body_ids, "body")
-            faces = []
-            while s.peek().kind == "num" or (s.peek().is_op("-", "+") and
-                                             s.peek(1).kind == "num"):
-                n, nt = self.integer("a face number", signed=True)
-                if abs(n) not in self.d.face_ids:
-                    raise self.err(f"face {abs(n)} is not defined: expected a face number from "
-                                   f"the FACES section", nt)
-                faces.append((self.d.face_ids[abs(n)], 1 if n > 0 else -1))
+            faces = [(i, sg) for i, sg, _ in
+                     self.signed_refs(self.d.face_ids, "face", "FACES", f"body {bid}")]
             if not faces:
                 raise self.expected(f"the face numbers of body {bid} (a body needs a face)",
                                     s.peek())
             b = BodyDecl(bid, faces, bt)
-            while True:
-                k = s.peek()
-                if k.kind in ("nl", "eof"):
-                    break
-                if k.kind != "ident":
-                    raise self.expected("a body attribute (VOLUME, DENSITY, ...)", k)
-                w = k.lower
-                s.next()
+            for k, w in self.attribute_words("a body attribute (VOLUME, DENSITY, ...)"):
                 if w == "volume":
                     b.volume = self.const("a volume value")
                     b.nodes["target"] = self.last_node
@@ -822,10 +818,7 @@ class Reader:
                     b.nodes["pressure"] = self.last_node
                     b.pressure_tok = k
                 elif w == "name":
-                    nt = s.peek()
-                    if nt.kind != "ident":
-                        raise self.expected("a body name", nt)
-                    s.next()
+                    nt = self.name_word("a body name")
                     if any(o.name == nt.value for o in self.d.bodies):
                         raise self.err(f"duplicate body name {nt.value!r}: expected a new "
                                        f"name", nt)

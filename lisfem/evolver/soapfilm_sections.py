@@ -113,15 +113,8 @@ def vertices(r):
             y = r.coordinate("y")
             z = r.coordinate("z (SOAPFILM vertices have x y z)")
             v = VertexDecl(vid, [x, y, z], vt)
-        while True:
-            a = s.peek()
-            if a.kind in ("nl", "eof"):
-                break
-            if a.kind != "ident":
-                raise r.expected("a vertex attribute (FIXED, CONSTRAINT n, ...) — SOAPFILM "
-                                 "vertices have 3 coordinates", a)
-            w = a.lower
-            s.next()
+        for a, w in r.attribute_words("a vertex attribute (FIXED, CONSTRAINT n, ...) — "
+                                      "SOAPFILM vertices have 3 coordinates"):
             if w == "fixed":
                 v.fixed = True
             elif w in ("constraint", "constraints"):
@@ -155,14 +148,8 @@ def edges(r):
             raise r.err(f"edge {eid} joins vertex to itself: expected two different vertices",
                         bt)
         e = EdgeDecl(eid, a, b, et, tension=0.0)
-        while True:
-            k = s.peek()
-            if k.kind in ("nl", "eof"):
-                break
-            if k.kind != "ident":
-                raise r.expected("an edge attribute (FIXED, CONSTRAINT n, NO_REFINE, ...)", k)
-            w = k.lower
-            s.next()
+        for k, w in r.attribute_words("an edge attribute (FIXED, CONSTRAINT n, NO_REFINE, "
+                                      "...)"):
             if w in ("tension", "density"):
                 e.tension = r.const("a tension value")
                 e.tension_tok = k
@@ -205,40 +192,16 @@ def faces(r):
     s, d = r.s, r.d
     for _ in r.element_lines():
         fid, ft = r.element_id(d.face_ids, "face")
-        lst = []
-        while s.peek().kind == "num" or (s.peek().is_op("-", "+") and s.peek(1).kind == "num"):
-            n, nt = r.integer("an edge number", signed=True)
-            if abs(n) not in d.edge_ids:
-                raise r.err(f"face {fid}: edge {abs(n)} is not defined: expected an edge "
-                            f"number from the EDGES section", nt)
-            lst.append((d.edge_ids[abs(n)], 1 if n > 0 else -1, nt))
+        lst = r.signed_refs(d.edge_ids, "edge", "EDGES", f"face {fid}")
         if not lst:
             raise r.expected("the face's oriented edge numbers", s.peek())
         if len(lst) < 3:
             raise r.err(f"face {fid} has {len(lst)} edge{'s' if len(lst) > 1 else ''}: "
                         f"expected a closed loop of at least 3 edges", ft)
-        ring = lst + lst[:1]
-        for (i, si, ti), (j, sj, tj) in zip(ring, ring[1:]):
-            head = d.edges[i].head if si > 0 else d.edges[i].tail
-            tail = d.edges[j].tail if sj > 0 else d.edges[j].head
-            if head != tail:
-                ei, ej = d.edges[i].id, d.edges[j].id
-                last = j == lst[0][0] and tj is lst[0][2]
-                where = ("the loop does not close: its last edge" if last else "edges do not "
-                         "chain: edge")
-                raise r.err(f"face {fid}: {where} {si * ei} ends at vertex "
-                            f"{d.vertices[head].id} but edge {sj * ej} starts at vertex "
-                            f"{d.vertices[tail].id}; expected a closed loop, each edge "
-                            f"starting where the previous one ends", ti if last else tj)
+        r.check_edge_chain(fid, lst, closed=True)
         f = FaceDecl(fid, [(i, sg) for i, sg, _ in lst], ft)
-        while True:
-            k = s.peek()
-            if k.kind in ("nl", "eof"):
-                break
-            if k.kind != "ident":
-                raise r.expected("a face attribute (TENSION, FIXED, CONSTRAINT n, ...)", k)
-            w = k.lower
-            s.next()
+        for k, w in r.attribute_words("a face attribute (TENSION, FIXED, CONSTRAINT n, "
+                                      "...)"):
             if w in ("tension", "density"):
                 f.tension = r.const("a tension value")
             elif w in ("color", "frontcolor", "backcolor"):
@@ -274,24 +237,11 @@ def bodies(r):
     s, d = r.s, r.d
     for _ in r.element_lines():
         bid, bt = r.element_id(d.body_ids, "body")
-        fl = []
-        while s.peek().kind == "num" or (s.peek().is_op("-", "+") and s.peek(1).kind == "num"):
-            n, nt = r.integer("a face number", signed=True)
-            if abs(n) not in d.face_ids:
-                raise r.err(f"body {bid}: face {abs(n)} is not defined: expected a face number "
-                            f"from the FACES section", nt)
-            fl.append((d.face_ids[abs(n)], 1 if n > 0 else -1))
+        fl = [(i, sg) for i, sg, _ in r.signed_refs(d.face_ids, "face", "FACES", f"body {bid}")]
         if not fl:
             raise r.expected(f"the face numbers of body {bid} (a body needs a face)", s.peek())
         b = BodyDecl(bid, fl, bt)
-        while True:
-            k = s.peek()
-            if k.kind in ("nl", "eof"):
-                break
-            if k.kind != "ident":
-                raise r.expected("a body attribute (VOLUME, DENSITY, PRESSURE, ...)", k)
-            w = k.lower
-            s.next()
+        for k, w in r.attribute_words("a body attribute (VOLUME, DENSITY, PRESSURE, ...)"):
             if w == "volume":
                 b.volume = r.const("a volume value")
             elif w == "density":
@@ -308,10 +258,7 @@ def bodies(r):
             elif w == "centerofmass":
                 pass
             elif w == "name":
-                nt = s.peek()
-                if nt.kind != "ident":
-                    raise r.expected("a body name", nt)
-                s.next()
+                nt = r.name_word("a body name")
                 if any(o.name == nt.value for o in d.bodies):
                     raise r.err(f"duplicate body name {nt.value!r}: expected a new name", nt)
                 b.name = nt.value
