@@ -9,12 +9,40 @@ from typing import Mapping
 
 import numpy as np
 
-from lisfem.model.scene import Scene
 from lisfem.solver.status import CONVERGED, SolveError, status_message
 
 
 @dataclass(frozen=True)
-class Solution:
+class _SolvedFields:
+    """The fields both solutions share (each documents them for its model): the end state,
+    its energy, status, iterations, multipliers, residuals, levels and stability."""
+
+    x: np.ndarray
+    scene: object
+    energy: float
+    success: bool
+    status: int
+    message: str
+    nit: int
+    history: tuple
+    pressures: Mapping
+    volumes: Mapping
+    residual: float
+    volume_error: float
+    levels: tuple = ()
+    min_reduced_eigenvalue: float | None = None
+    warnings: tuple = ()
+    kkt: object = field(default=None, repr=False, compare=False)
+    level_solutions: tuple = field(default=(), repr=False, compare=False)
+
+    @property
+    def mesh(self):
+        """The final mesh (``scene``)."""
+        return self.scene
+
+
+@dataclass(frozen=True)
+class Solution(_SolvedFields):
     """Result of :func:`minimize` / :func:`newton` (SciPy-like names).
 
     Parameters
@@ -63,30 +91,9 @@ class Solution:
         round-off noise of measured quantities): ``x``, ``energy``, ``pressures`` each.
     """
 
-    x: np.ndarray
-    scene: Scene
-    energy: float
-    success: bool
-    status: int
-    message: str
-    nit: int
-    history: tuple
-    pressures: Mapping
-    volumes: Mapping
-    residual: float
-    volume_error: float
-    levels: tuple = ()
-    min_reduced_eigenvalue: float | None = None
-    warnings: tuple = ()
-    kkt: object = field(default=None, repr=False, compare=False)
-    level_solutions: tuple = field(default=(), repr=False, compare=False)
     attempts: tuple = ()
     contacts: tuple = ()
     probes: tuple = field(default=(), repr=False, compare=False)
-
-    @property
-    def mesh(self) -> Scene:
-        return self.scene
 
     def __repr__(self) -> str:
         """A few lines, as SciPy prints ``OptimizeResult`` (docs/outputs.md): status, energy,
@@ -187,7 +194,7 @@ def make_solution(prob, result: NewtonResult, history, levels, *, nit=None, mess
 
 
 @dataclass(frozen=True)
-class SurfaceSolution:
+class SurfaceSolution(_SolvedFields):
     """Result of :func:`minimize` / :func:`newton` on a :class:`~lisfem.model.surface.Surface`
     (the surface model): the field names of :class:`Solution`, for a mesh of triangles.
 
@@ -232,27 +239,6 @@ class SurfaceSolution:
         One SurfaceSolution per level, coarse to fine (minimize only).
     """
 
-    x: np.ndarray
-    scene: object
-    energy: float
-    success: bool
-    status: int
-    message: str
-    nit: int
-    history: tuple
-    pressures: Mapping
-    volumes: Mapping
-    residual: float
-    volume_error: float
-    levels: tuple = ()
-    min_reduced_eigenvalue: float | None = None
-    warnings: tuple = ()
-    kkt: object = field(default=None, repr=False, compare=False)
-    level_solutions: tuple = field(default=(), repr=False, compare=False)
-
-    @property
-    def mesh(self):
-        return self.scene
 
     def __repr__(self) -> str:
         """A few lines (as :class:`Solution`): status, energy, pressures, volumes, iterations,
