@@ -39,7 +39,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from lisfem.assembly.problem import Linearization, kernel_size
-from lisfem.assembly.surface_problem import SurfaceProblem, rigid_velocities, screw_motion
+from lisfem.assembly.surface_problem import (SurfaceProblem, pivoted_columns, rigid_velocities,
+                                             screw_motion)
 from lisfem.model.surface import Surface
 
 #: how far (relative to the surface's size) a sliding vertex may be from its curve when the
@@ -365,21 +366,8 @@ class BoundarySurfaceProblem:
         modes = self.free_rigid_modes(coords)
         if not len(modes):
             return np.zeros(0, dtype=np.int64)
-        from scipy.linalg import qr
-        chosen: list = []
-        for group in (self._sl_y, np.arange(self.n)):
-            need = len(modes) - len(chosen)
-            if need <= 0:
-                break
-            M = modes[:, group]
-            if chosen:
-                B = np.linalg.qr(modes[:, chosen])[0]
-                M = M - B @ (B.T @ M)
-            _, r, piv = qr(M, pivoting=True, mode="economic")
-            diag = np.abs(np.diag(r))
-            chosen += [int(group[piv[i]]) for i in range(min(need, len(diag)))
-                       if diag[i] > 1e-6 * max(diag.max(initial=0.0), 1e-300)
-                       and int(group[piv[i]]) not in chosen]
+        chosen = pivoted_columns(modes, (self._sl_y, np.arange(self.n)), len(modes),
+                                 lambda diag: 1e-6 * max(diag.max(initial=0.0), 1e-300))
         if len(chosen) != len(modes):
             raise ValueError(f"no gauge for the {len(modes)} free rigid motions of this "
                              "surface with sliding boundary vertices")

@@ -264,6 +264,30 @@ def screw_motion(x, t, w) -> np.ndarray:
     return x + x @ rot_minus_i.T + shift
 
 
+def pivoted_columns(modes, groups, k: int, min_pivot) -> list:
+    """Up to ``k`` columns of ``modes`` (rows: motions, columns: unknowns) on which the
+    motions are independent, taken group by group (each an index array, in order of
+    preference) by QR with column pivoting on what the columns chosen before leave
+    (``scipy.linalg.qr``); a pivot counts only above ``min_pivot(diag)``, the floor a caller
+    sets from the group's pivots. The gauge pins of a surface's free rigid motions."""
+    from scipy.linalg import qr
+    chosen: list = []
+    for group in groups:
+        need = k - len(chosen)
+        if need <= 0:
+            break
+        M = modes[:, group]
+        if chosen:
+            B = np.linalg.qr(modes[:, chosen])[0]
+            M = M - B @ (B.T @ M)
+        _, r, piv = qr(M, pivoting=True, mode="economic")
+        diag = np.abs(np.diag(r))
+        floor = min_pivot(diag)
+        chosen += [int(group[piv[i]]) for i in range(min(need, len(diag)))
+                   if diag[i] > floor and int(group[piv[i]]) not in chosen]
+    return chosen
+
+
 class SurfaceProblem:
     """A surface's topology compiled once: unknowns, padded facet arrays, kernels, scatter plans.
 
@@ -1085,7 +1109,6 @@ class SurfaceProblem:
         fail, and pinning a top corner's coordinate for the rotation made the 90 degree drop
         stall at a residual of 4e-4 (a twist of the contact line against the top that the
         steps did not remove; not diagnosed), where the top and a contact vertex converge."""
-        from scipy.linalg import qr
         k = len(modes)
         Q = np.linalg.qr(modes.T)[0].T                       # orthonormal rows, same span
         x = np.asarray(coords, dtype=np.float64)
@@ -1105,20 +1128,7 @@ class SurfaceProblem:
             groups.append((3 * np.asarray(on)[:, None] + np.arange(3)).ravel())
         groups.append(np.arange(self.n))
         colmax = float(np.linalg.norm(Q, axis=0).max())
-        chosen: list = []
-        for group in groups:
-            need = k - len(chosen)
-            if need <= 0:
-                break
-            M = Q[:, group]
-            if chosen:
-                B = np.linalg.qr(Q[:, chosen])[0]
-                M = M - B @ (B.T @ M)
-            _, r, piv = qr(M, pivoting=True, mode="economic")
-            diag = np.abs(np.diag(r))
-            take = [int(group[piv[i]]) for i in range(min(need, len(diag)))
-                    if diag[i] > 0.2 * colmax and int(group[piv[i]]) not in chosen]
-            chosen += take
+        chosen = pivoted_columns(Q, groups, k, lambda diag: 0.2 * colmax)
         return np.array(chosen, dtype=np.int64) if len(chosen) == k else None
 
     def folded_edges(self, coords) -> np.ndarray:
