@@ -28,6 +28,7 @@ from functools import lru_cache
 import numpy as np
 
 from lisfem.exact import measure as M
+from lisfem.mesh.curve_geometry import circle_fit_hessian, circle_fit_objective
 
 
 def quantities(solution) -> tuple:
@@ -51,11 +52,6 @@ def quantities(solution) -> tuple:
 #: every name :func:`quantities` can list (the hook's static list, for documentation)
 QUANTITIES = ("apex_height", "contact_radius", "theta_contact", "height", "neck_diameter",
               "equatorial_diameter", "shape_factor", "radius", "neck_radius")
-
-
-def _circle_objective(theta, P, jnp):
-    d = P - theta[:2]
-    return 0.5 * jnp.sum((jnp.sqrt(jnp.sum(d * d, axis=1)) - theta[2]) ** 2)
 
 
 @lru_cache(maxsize=32)
@@ -105,7 +101,7 @@ def _compiled(key):
             if model == "axisymmetric":
                 P = jnp.concatenate([P, P[1:-1] * jnp.array([-1.0, 1.0])])
             theta_star, H_inv = consts[:3], consts[3:].reshape(3, 3)
-            g = jax.grad(lambda t: _circle_objective(t, P, jnp))(theta_star)
+            g = jax.grad(lambda t: circle_fit_objective(t, P, jnp))(theta_star)
             out["radius"] = (theta_star - H_inv @ g)[2]
         return jnp.stack([out[n] for n in names])
 
@@ -177,7 +173,7 @@ def measure_gradients(solution, names=None):
             P = np.concatenate([P, P[1:-1] * np.array([-1.0, 1.0])])
         c, R = fit_circle(P)
         theta = np.r_[c, R]
-        consts = np.r_[theta, np.linalg.inv(_circle_hessian(P, theta)).ravel()]
+        consts = np.r_[theta, np.linalg.inv(circle_fit_hessian(P, theta)).ravel()]
         idx = (tuple(path),)
     key = (kind, names, scene.model, arc, nv, idx)
     vals, jac = (np.asarray(a) for a in _compiled(key)(S0, consts))
@@ -190,20 +186,6 @@ def measure_gradients(solution, names=None):
         values[n] = float(ref[n])
         d_state[n] = jac[i]
     return values, d_state, {n: {} for n in names}
-
-
-def _circle_hessian(P, theta):
-    """The Hessian of the least-squares circle objective in ``(cx, cy, R)`` (NumPy)."""
-    diff = np.asarray(P, float) - theta[:2]
-    dist = np.linalg.norm(diff, axis=1)
-    u = diff / dist[:, None]
-    w = (dist - theta[2]) / dist
-    uu = u[:, :, None] * u[:, None, :]
-    H = np.zeros((3, 3))
-    H[:2, :2] = uu.sum(axis=0) + (w[:, None, None] * (np.eye(2) - uu)).sum(axis=0)
-    H[:2, 2] = H[2, :2] = u.sum(axis=0)
-    H[2, 2] = len(P)
-    return H
 
 
 #: the pendant builder's parameters varied one at a time (the ring's radius moves a fixed

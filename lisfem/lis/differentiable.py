@@ -30,8 +30,8 @@ from lisfem.runtime.kernels import Kernel, jax, jnp
 from lisfem.lis.measure import body_names, measure_lis
 from lisfem.lis.measure_jacobian import gradients as closed_form_gradients
 from lisfem.model.elements import arc_points
-from lisfem.mesh.curve_geometry import (circle_through, fit_circle, interface_path,
-                                        turn_sign)
+from lisfem.mesh.curve_geometry import (circle_fit_hessian, circle_fit_objective,
+                                        circle_through, fit_circle, interface_path, turn_sign)
 
 #: the quantities :func:`measure_gradients` differentiates (names of :class:`LISMeasures`)
 QUANTITIES = ("theta_app", "theta_app_edge", "h", "r", "a", "b", "r_wg", "r_ow_fit3",
@@ -100,33 +100,12 @@ class _Path:
         return np.concatenate([pts.reshape(-1, 2), V[-1:]])
 
 
-def _fit_objective(theta, P):
-    d = P - theta[:2]
-    return 0.5 * jnp.sum((jnp.sqrt(jnp.sum(d * d, axis=1)) - theta[2]) ** 2)
-
-
-def _fit_hessian(P, theta):
-    """The Hessian of :func:`_fit_objective` in ``(cx, cy, R)`` at ``theta`` (NumPy):
-    ``H_cc = sum u u^T + (r/d)(I - u u^T)``, ``H_cR = sum u``, ``H_RR = len(P)``, with
-    ``d = |p - c|``, ``u = (p - c)/d``, ``r = d - R``."""
-    diff = np.asarray(P, float) - theta[:2]
-    dist = np.linalg.norm(diff, axis=1)
-    u = diff / dist[:, None]
-    w = (dist - theta[2]) / dist
-    uu = u[:, :, None] * u[:, None, :]
-    H = np.zeros((3, 3))
-    H[:2, :2] = uu.sum(axis=0) + (w[:, None, None] * (np.eye(2) - uu)).sum(axis=0)
-    H[:2, 2] = H[2, :2] = u.sum(axis=0)
-    H[2, 2] = len(P)
-    return H
-
-
 def _fit_circle_diff(P, theta_star, H_inv):
     """``(centre, radius)`` of the least-squares circle of ``P`` with its exact first
     derivative: one Newton step from the converged ``theta_star`` (module docstring), with the
     Hessian's inverse ``H_inv`` at the fit held constant (its derivative multiplies the
     gradient, which is zero there)."""
-    g = jax.grad(_fit_objective)(theta_star, P)
+    g = jax.grad(circle_fit_objective)(theta_star, P, jnp)
     t = theta_star - H_inv @ g
     return t[:2], t[2]
 
@@ -274,7 +253,7 @@ def measure_gradients(solution, quantities=QUANTITIES, *, with_tensions: bool = 
     consts = np.concatenate([
         np.r_[fits["wg"], fits["ow"], fits["og"],
               sign_wg, tan_sign, s_ow3, s_og3, s_owl, s_ogl, g_wg, g_ow, g_og],
-        *(np.linalg.inv(_fit_hessian(P0[k], fits[k])).ravel() for k in ("wg", "ow", "og"))])
+        *(np.linalg.inv(circle_fit_hessian(P0[k], fits[k])).ravel() for k in ("wg", "ow", "og"))])
     pr0 = np.array([solution.pressures[drop], solution.pressures[oil]], dtype=float)
     if method == "autodiff":
         vals, jS, jP, jT = (np.asarray(a) for a in _jacobian(spec)(S0, pr0, consts))

@@ -52,6 +52,31 @@ def fit_circle(points):
     return p[:2], float(abs(p[2]))
 
 
+def circle_fit_objective(theta, P, xp=np):
+    """The least-squares circle objective ``1/2 sum (|p - c| - R)^2`` that :func:`fit_circle`
+    minimises, in ``theta = (cx, cy, R)``; ``xp`` the array module (``jax.numpy`` for its
+    derivatives in the differentiable measures)."""
+    d = P - theta[:2]
+    return 0.5 * xp.sum((xp.sqrt(xp.sum(d * d, axis=1)) - theta[2]) ** 2)
+
+
+def circle_fit_hessian(P, theta):
+    """The Hessian of :func:`circle_fit_objective` in ``(cx, cy, R)`` at ``theta`` (NumPy): ``H_cc = sum u u^T +
+    (r/d)(I - u u^T)``, ``H_cR = sum u``, ``H_RR = len(P)``, with ``d = |p - c|``,
+    ``u = (p - c)/d``, ``r = d - R``. Its inverse at the fit is what the differentiable
+    measures hold constant in their one Newton step from the converged fit."""
+    diff = np.asarray(P, float) - theta[:2]
+    dist = np.linalg.norm(diff, axis=1)
+    u = diff / dist[:, None]
+    w = (dist - theta[2]) / dist
+    uu = u[:, :, None] * u[:, None, :]
+    H = np.zeros((3, 3))
+    H[:2, :2] = uu.sum(axis=0) + (w[:, None, None] * (np.eye(2) - uu)).sum(axis=0)
+    H[:2, 2] = H[2, :2] = u.sum(axis=0)
+    H[2, 2] = len(P)
+    return H
+
+
 def turn_sign(P, centre):
     """+1 if the path P turns counter-clockwise about ``centre`` (centre on its left)."""
     t = P[-1] - P[0]
