@@ -64,23 +64,7 @@ def block(measure):
         if not all(math.isfinite(float(p)) for p in dict(pressures).values()):
             return None
         m = measure(SimpleNamespace(scene=scene, pressures=dict(pressures))).asdict()
-        errors = {}
-        if estimate is not None:
-            target = estimate.accuracy is not None
-            have = estimate.best_values if target else estimate.estimates
-            for k in list(m):
-                if k in have and m[k] is not None:
-                    m[k] = estimate.best(k) if target else estimate.value(k)
-                    errors[k] = estimate.error(k) if target else estimate.finest_error(k)
-        for k in list(m):
-            if k in errors:
-                m[k + "_error"] = errors[k]
-        for k in ANGLES:
-            if k in m:
-                m[k + "_deg"] = None if m[k] is None else math.degrees(m[k])
-                if k in errors:
-                    m[k + "_deg_error"] = math.degrees(errors[k])
-        return m
+        return kinds.report_with_errors(m, estimate, ANGLES)
     return report
 
 

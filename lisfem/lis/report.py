@@ -12,6 +12,7 @@ from types import SimpleNamespace
 
 from lisfem.lis.measure import measure_lis
 from lisfem.lis.names import is_lis_scene
+from lisfem.model.kinds import report_with_errors
 from lisfem.model.numfmt import with_error
 
 #: angles of :class:`~lisfem.lis.measure.LISMeasures` that also get a ``*_deg`` entry
@@ -52,22 +53,7 @@ def lis_block(scene, pressures, estimate=None) -> dict | None:
     if not all(math.isfinite(float(p)) for p in dict(pressures).values()):
         return None
     m = measure_lis(SimpleNamespace(scene=scene, pressures=dict(pressures))).asdict()
-    errors = {}
-    if estimate is not None:
-        target = estimate.accuracy is not None
-        have = estimate.best_values if target else estimate.estimates
-        for k in list(m):
-            if k in have and m[k] is not None and k != "alpha":
-                m[k] = estimate.best(k) if target else estimate.value(k)
-                errors[k] = estimate.error(k) if target else estimate.finest_error(k)
-    for k in list(m):
-        if k in errors:
-            m[k + "_error"] = errors[k]
-    for k in ANGLES:
-        m[k + "_deg"] = None if m[k] is None else math.degrees(m[k])
-        if k in errors:
-            m[k + "_deg_error"] = math.degrees(errors[k])
-    return m
+    return report_with_errors(m, estimate, ANGLES, skip=("alpha",))
 
 
 def _fmt(v, unit="", err=None):

@@ -235,3 +235,30 @@ def for_command(command: str) -> ProblemKind:
     served = sorted(c for k in _KINDS.values() for c in k.commands)
     raise KeyError(f"no problem kind serves the subcommand {command!r}; the kinds serve "
                    f"{served}")
+
+
+def report_with_errors(m: dict, estimate, angles=(), skip=()) -> dict:
+    """A kind's ``report`` block from its measured values ``m`` (a dict, changed in place and
+    returned): with an :class:`~lisfem.accuracy.ErrorEstimate`, every quantity it estimates
+    (but those in ``skip``) gets its value from it, the best estimate with an accuracy target
+    (``estimate.best``), else the finest level's (``estimate.value``), and a sibling
+    ``<key>_error`` (same unit); each of ``angles`` in ``m`` (radians) also gets ``<key>_deg``
+    and, if estimated, ``<key>_deg_error`` (degrees)."""
+    import math
+    errors = {}
+    if estimate is not None:
+        target = estimate.accuracy is not None
+        have = estimate.best_values if target else estimate.estimates
+        for k in list(m):
+            if k in have and m[k] is not None and k not in skip:
+                m[k] = estimate.best(k) if target else estimate.value(k)
+                errors[k] = estimate.error(k) if target else estimate.finest_error(k)
+    for k in list(m):
+        if k in errors:
+            m[k + "_error"] = errors[k]
+    for k in angles:
+        if k in m:
+            m[k + "_deg"] = None if m[k] is None else math.degrees(m[k])
+            if k in errors:
+                m[k + "_deg_error"] = math.degrees(errors[k])
+    return m
