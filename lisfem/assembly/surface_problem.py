@@ -77,12 +77,9 @@ def _content_function(symmetric: bool):
     return facets.symmetric_content if symmetric else facets.content
 
 
-@lru_cache(maxsize=None)
-def facet_kernel(symmetric: bool, with_gravity: bool) -> Kernel:
-    """The fused per-facet kernel: ``(energy, dE/dq, content, dC/dq, d2L/dq2)`` of one facet at
-    ``(q, tension, w_grav, w_content)``, with ``energy = tension A + w_grav M`` and the
-    Lagrangian ``L = energy - w_content C`` (``w_content = sum_b s_bf nu_b``, prescribed
-    pressures included)."""
+def _facet_functions(symmetric: bool, with_gravity: bool):
+    """A facet's ``energy(q, tension, w_grav) = tension A + w_grav M`` and ``content(q)`` in
+    ``jax.numpy``, ``q`` its three corners (9,): what the facet kernels differentiate."""
     content = _content_function(symmetric)
 
     def energy(q, tension, w_grav):
@@ -93,6 +90,17 @@ def facet_kernel(symmetric: bool, with_gravity: bool) -> Kernel:
 
     def cont(q):
         return content(*_parts(q), xp=jnp)
+
+    return energy, cont
+
+
+@lru_cache(maxsize=None)
+def facet_kernel(symmetric: bool, with_gravity: bool) -> Kernel:
+    """The fused per-facet kernel: ``(energy, dE/dq, content, dC/dq, d2L/dq2)`` of one facet at
+    ``(q, tension, w_grav, w_content)``, with ``energy = tension A + w_grav M`` and the
+    Lagrangian ``L = energy - w_content C`` (``w_content = sum_b s_bf nu_b``, prescribed
+    pressures included)."""
+    energy, cont = _facet_functions(symmetric, with_gravity)
 
     def lagrangian(q, tension, w_grav, w_content):
         return energy(q, tension, w_grav) - w_content * cont(q)
@@ -109,16 +117,7 @@ def facet_kernel(symmetric: bool, with_gravity: bool) -> Kernel:
 def facet_first_kernel(symmetric: bool, with_gravity: bool) -> Kernel:
     """Values and the content gradient only, ``(energy, content, dC/dq)`` per facet: what a
     line search and the volume projection need, without the ``(9, 9)`` Hessians."""
-    content = _content_function(symmetric)
-
-    def energy(q, tension, w_grav):
-        e = tension * facets.area(*_parts(q), xp=jnp)
-        if with_gravity:
-            e = e + w_grav * facets.moment(*_parts(q), xp=jnp)
-        return e
-
-    def cont(q):
-        return content(*_parts(q), xp=jnp)
+    energy, cont = _facet_functions(symmetric, with_gravity)
 
     def first(q, tension, w_grav):
         return energy(q, tension, w_grav), cont(q), jax.grad(cont)(q)
