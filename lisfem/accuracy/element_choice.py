@@ -362,6 +362,7 @@ def _cover_round_off(est, resolved, kw):
     A probe scatter above :data:`ROUND_OFF_CAP` is not round-off (full Newton steps wander
     along a true zero mode, e.g. a free closed curve's translation) and is ignored."""
     from lisfem.accuracy.loop import default_measure
+    from lisfem.accuracy.options import missed_targets
     from lisfem.accuracy.noise import roundoff_noise
     measure = kw.get("measure", "auto")
     if measure == "auto":
@@ -371,8 +372,7 @@ def _cover_round_off(est, resolved, kw):
     for n in resolved:
         if n in err and noise.get(n, math.inf) <= ROUND_OFF_CAP:
             err[n] = max(err[n], noise[n] * abs(est.best_values[n]))
-    missed = {n: (err.get(n, math.inf), t) for n, t in est.targets.items()
-              if not err.get(n, math.inf) <= t}
+    missed = missed_targets(est.targets, err)
     out = replace(est, best_errors=err, missed=missed)
     if missed and est.target_met:
         out = replace(out, target_met=False, reason=(

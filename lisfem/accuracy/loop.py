@@ -22,7 +22,7 @@ from lisfem.accuracy.noise import (CORRECTION_TOL, NOISE_PER_RESIDUAL, PROBE_SAF
                                    measured_values, newton_correction, noise_floor, roundoff_noise)
 from lisfem.accuracy.extrapolation import best_levels, estimate_levels, relative_noise
 from lisfem.accuracy.options import DEFAULT_COARSE as _DEFAULT_COARSE
-from lisfem.accuracy.options import absolute_tolerances, split_options
+from lisfem.accuracy.options import absolute_tolerances, missed_targets, split_options
 from lisfem.model.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -420,8 +420,7 @@ def solve_with_error(scene: Scene, *, options=None, solver=None,
         best, err, _ = best_levels(lm, ed, order=order, noise=nz)
         err = corrected(err)
         targets = absolute_tolerances(accuracy, reported_names(sol.scene, lm[-1]), best)
-        missed = {n: (err.get(n, math.inf), t) for n, t in targets.items()
-                  if not err.get(n, math.inf) <= t}
+        missed = missed_targets(targets, err)
         if not missed:
             met, reason = True, None
             break

@@ -52,6 +52,13 @@ def absolute_tolerances(accuracy, names, best) -> dict:
     return {n: float(accuracy) * abs(best[n]) for n in names if n in best}
 
 
+def missed_targets(targets, errors) -> dict:
+    """name -> ``(estimated error, tolerance)`` of each target whose error is above its
+    tolerance (or missing or NaN: not estimated counts as missed)."""
+    return {n: (errors.get(n, math.inf), t) for n, t in targets.items()
+            if not errors.get(n, math.inf) <= t}
+
+
 def _whole(value) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 

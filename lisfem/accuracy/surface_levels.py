@@ -27,7 +27,7 @@ from typing import Mapping
 
 from lisfem.accuracy.extrapolation import best_levels, estimate_levels
 from lisfem.accuracy.noise import measured_values, noise_floor
-from lisfem.accuracy.options import absolute_tolerances
+from lisfem.accuracy.options import absolute_tolerances, missed_targets
 
 #: levels of the first pass when the surface does not say (``metadata["refinements"]``): three
 #: levels are the fewest a Richardson estimate with an observed order needs
@@ -164,8 +164,7 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
     while first.success and accuracy is not None:
         best, err, _ = surface_best_levels(lm, ed, order=order, noise=noise())
         targets = absolute_tolerances(accuracy, surface_reported_names(best), best)
-        missed = {n: (err.get(n, math.inf), t) for n, t in targets.items()
-                  if not err.get(n, math.inf) <= t}
+        missed = missed_targets(targets, err)
         if not missed:
             met, reason = True, None
             break
