@@ -144,18 +144,10 @@ _QUANTITY_WORDS = {"lagrange_multiplier", "tolerance", "modulus", "volconst", "m
                    "k_vector_order", "parameter_1", "conserved"}
 
 
-def _name(r, what):
-    t = r.s.peek()
-    if t.kind != "ident":
-        raise r.expected(what, t)
-    r.s.next()
-    return t
-
-
 def _new_name(r, what):
     """The name token of a new ``what`` ("quantity" or "method instance"): quantities and
     method instances share one namespace, so a name either has used is refused."""
-    nt = _name(r, f"a {what} name")
+    nt = r.name_word(f"a {what} name")
     if nt.lower in r.d.quantities or nt.lower in r.d.instances:
         raise r.err(f"{what} {nt.value!r} is defined twice: expected a new name", nt)
     return nt
@@ -197,7 +189,7 @@ def parse_method_instance(r, t):
 
 
 def _method(r, name):
-    mt = _name(r, "a method name")
+    mt = r.name_word("a method name")
     m = mt.lower
     if m in THREE_D_ONLY:
         raise r.err(f"METHOD {mt.value}: {THREE_D_ONLY[m]} is a 3D-only feature (space "
