@@ -160,14 +160,38 @@ def project_with_energy(prob: SurfaceProblem, coords, max_iter: int = 30):
     last = np.inf
     for _ in range(max_iter):
         c = prob.unpack(X, coords)
-        F, A, vols, energy = _rows(prob, c, with_energy=True)
+        energy, vols, J = prob.values(c, derivatives=True)
+        J = np.atleast_2d(J).reshape(-1, prob.n)
+        F = vols - prob.targets
+        C = None
+        if prob.m:
+            cons, C, _ = prob.constraint_values(c, derivatives=True)
+            F = np.r_[F, cons]
         err = constraint_errors(prob, c, vols, F[len(prob.targets):])
         if err < 1e-15 or err >= last:
             return c, energy
         last = err
-        X = X - A.T @ np.linalg.lstsq(_gram(A), F, rcond=None)[0]
+        X = X - _rows_transpose(J, C, np.linalg.lstsq(_block_gram(J, C), F, rcond=None)[0])
     c = prob.unpack(X, coords)
     return c, prob.values(c)[0]
+
+
+def _block_gram(J, C) -> np.ndarray:
+    """``A A^T`` (dense) of the rows ``A = [J; C]`` from the blocks (``J`` dense volume rows,
+    ``C`` sparse level-set rows or None): no sparse copy of the dense rows is built (the
+    construction of scipy matrices was a quarter of a coarse level's cost)."""
+    JJ = J @ J.T
+    if C is None or not C.shape[0]:
+        return JJ
+    CJ = np.asarray(C @ J.T)
+    return np.block([[JJ, CJ.T], [CJ, (C @ C.T).toarray()]])
+
+
+def _rows_transpose(J, C, w) -> np.ndarray:
+    """``A^T w`` for the rows ``A = [J; C]`` (:func:`_block_gram`)."""
+    nb = J.shape[0]
+    out = J.T @ w[:nb]
+    return out + C.T @ w[nb:] if C is not None and C.shape[0] else out
 
 
 def volume_error(prob: SurfaceProblem, vols) -> float:
@@ -204,14 +228,19 @@ def kkt_residual(lin: Linearization, scale: float | None = None):
     the residual is ``g`` itself and ``|g| / |g|`` is 1; the denominator is then ``scale``
     (:func:`tension_force_norm`, which does not vanish at the minimum) when it is given. Scenes
     with rows keep ``|g|``: their test is unchanged."""
-    g, J = lin.grad, lin.volume_jac
+    g = lin.grad
+    J = np.atleast_2d(np.asarray(lin.volume_jac, dtype=float)).reshape(-1, len(g))
     nb, m = J.shape[0], lin.cons_jac.shape[0]
-    A = sp.vstack([sp.csr_matrix(J), sp.csr_matrix(lin.cons_jac)], format="csr") if m \
-        else sp.csr_matrix(J)
-    nu = np.linalg.lstsq(_gram(A), A @ g, rcond=None)[0] if A.shape[0] else np.zeros(0)
+    C = sp.csr_matrix(lin.cons_jac) if m else None
+    rows = nb + m
+    if rows:
+        Ag = np.r_[J @ g, C @ g] if m else J @ g
+        nu = np.linalg.lstsq(_block_gram(J, C), Ag, rcond=None)[0]
+    else:
+        nu = np.zeros(0)
     gn = float(np.linalg.norm(g))
-    res = g - A.T @ nu if A.shape[0] else g
-    if not A.shape[0] and scale is not None:
+    res = g - _rows_transpose(J, C, nu) if rows else g
+    if not rows and scale is not None:
         gn = float(scale)
     return (float(np.linalg.norm(res)) / gn if gn > 0 else 0.0), nu[:nb], nu[nb:]
 
