@@ -184,7 +184,26 @@ def _block_gram(J, C) -> np.ndarray:
     if C is None or not C.shape[0]:
         return JJ
     CJ = np.asarray(C @ J.T)
-    return np.block([[JJ, CJ.T], [CJ, (C @ C.T).toarray()]])
+    return np.block([[JJ, CJ.T], [CJ, _level_set_gram(C)]])
+
+
+_LAST_GRAM: list = []
+
+
+def _level_set_gram(C) -> np.ndarray:
+    """``C C^T`` (dense) of the sparse level-set rows, kept for the last rows given: rows equal
+    in every entry (a plane's do not change from one step or correction to the next) reuse
+    it."""
+    C = sp.csr_matrix(C)
+    key = (C.shape, C.indptr, C.indices, C.data)
+    if _LAST_GRAM:
+        k, G = _LAST_GRAM[0]
+        if k[0] == key[0] and all(a.shape == b.shape and np.array_equal(a, b)
+                                  for a, b in zip(k[1:], key[1:])):
+            return G.copy()
+    G = (C @ C.T).toarray()
+    _LAST_GRAM[:] = [((C.shape, C.indptr.copy(), C.indices.copy(), C.data.copy()), G.copy())]
+    return G
 
 
 def _rows_transpose(J, C, w) -> np.ndarray:
@@ -387,9 +406,6 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         accepted = capped = False
         inertia = None                              # the rows' reduction, once per iteration
         for _ in range(LEVENBERG_TRIES):
-            K = Hk if M is None or mu + tx == 0 else Hk + (mu + tx) * M
-            if lev:
-                K = K + lev * identity
             # the shift is chosen by the inertia: the shifted matrix must be positive definite
             # on the rows' tangent space (a convex model, also at a saddle); unknown inertia
             # falls back to the curvature along the step below
@@ -404,6 +420,10 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                 else:
                     lev = max(4.0 * lev, 1e-3 * scale)
                 continue
+            # the shifted matrix (built once the inertia has accepted the shift)
+            K = Hk if M is None or mu + tx == 0 else Hk + (mu + tx) * M
+            if lev:
+                K = K + lev * identity
             try:
                 kkt, z = _step_solve(inertia, neg, K, Ck, Jk, rhs)
                 ok = bool(np.all(np.isfinite(z)))
