@@ -34,8 +34,8 @@ damped first. (Choosing the shift by the curvature of the unshifted Hessian alon
 as the first prototype did, cannot leave a saddle: as ``lev`` grows the step tends to
 ``-g/lev``, whose curvature is negative there; measured, the shift ratcheted to 1e9 and the
 solve stalled.) Where the inertia cannot be counted (:func:`~lisfem.solver.inertia.
-reduced_negative_count`, or its one-factorisation form, returns None) the step's part ``d_t`` in the rows' tangent space must
-have positive curvature ``d_t.H d_t``. Always the step must descend on the Lagrangian; no
+reduced_negative_count`, or its one-factorisation form, returns None) the step's part ``d_t``
+in the rows' tangent space must have positive curvature ``d_t.H d_t``. Always the step must descend on the Lagrangian; no
 vertex moves more than ``h/2`` per step (``h`` the mean edge length); backtracking on the
 energy at the target volumes (each trial point projected back onto the volumes by least-norm
 corrections); a step that had to be shortened keeps a shift for the next iteration; both shifts
@@ -113,18 +113,15 @@ def constraint_errors(prob: SurfaceProblem, coords, vols, cons) -> float:
     return err
 
 
-def _rows(prob: SurfaceProblem, coords, with_energy: bool = False):
-    """``(F, A, vols)``: the rows' residuals ``[V - V0; g]``, their Jacobian ``[J; C]`` (sparse
-    CSR: the volume rows are dense, a level-set row touches one vertex) and the volumes; with
-    ``with_energy`` also the energy there."""
-    energy, vols, J = prob.values(coords, derivatives=True)
+def _rows(prob: SurfaceProblem, coords):
+    """``(F, A)``: the rows' residuals ``[V - V0; g]`` and their Jacobian ``[J; C]`` (sparse
+    CSR: the volume rows are dense, a level-set row touches one vertex)."""
+    _, vols, J = prob.values(coords, derivatives=True)
     F, A = [vols - prob.targets], [sp.csr_matrix(np.atleast_2d(J).reshape(-1, prob.n))]
     if prob.m:
         cons, C, _ = prob.constraint_values(coords, derivatives=True)
         F.append(cons)
         A.append(sp.csr_matrix(C))
-    if with_energy:
-        return np.concatenate(F), sp.vstack(A, format="csr"), vols, energy
     return np.concatenate(F), sp.vstack(A, format="csr"), vols
 
 
@@ -145,6 +142,8 @@ def project_volumes(prob: SurfaceProblem, coords, max_iter: int = 30) -> np.ndar
     ``dX = -A^T (A A^T)^-1 F`` (Newton on the rows ``F = [V - V0; g]``, ``A`` their Jacobian;
     fixed vertices do not move), until every row's error (:func:`constraint_errors`) is below
     1e-15 or stops falling (at most ``max_iter``)."""
+    if not len(prob.targets) and not prob.m:
+        return np.asarray(coords, dtype=np.float64)
     return project_with_energy(prob, coords, max_iter)[0]
 
 
