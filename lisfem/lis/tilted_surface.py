@@ -1,0 +1,231 @@
+"""The 3D LIS droplet (surface model) on a plate tilted by ``alpha``, its lubricant heavy too:
+the builder, its re-tilting, the release of its meridian planes, and its uphill and downhill
+measures (issue 34, item 4; the 2D scene is :mod:`lisfem.lis.tilted`).
+
+**The frame.** As in 2D: the substrate stays ``z = 0`` and gravity is tilted,
+``g = -G (sin alpha, 0, cos alpha)``, so downhill is ``-x``. Each body of density ``rho``
+gains ``rho G cos(alpha) integral z dV`` (the surface's ``gravity`` with the bodies'
+densities) and ``rho G sin(alpha) integral x dV``
+(:class:`~lisfem.model.surface_centroid.SurfacePotential` ``"slope/<body>"``). The droplet and
+its ridge are :func:`lisfem.lis.lis_droplet` ``("surface", ...)``'s (one ``oil`` body: the
+ridge's ring, which can carry oil from the uphill side to the downhill one).
+
+**What holds the drop.** :class:`~lisfem.model.surface_centroid.SurfaceCentroid` ``"hold"``
+holds the droplet's centroid ``x`` at 0. Its multiplier ``f = dE*/dc`` (with the pressures)
+is the force that holds the drop.
+
+**Meridians (the choice made here).** With free vertices the LIS droplet's finer levels
+collapse facets at the contact lines (docs/surface-model.md "The LIS droplet in 3D"), so by
+default (``meridians=True``) every vertex but the apex is held in its meridian plane about the
+vertical axis through the held centroid (``x = y = 0``): the drop deforms freely in each
+plane (radius and height), only each vertex's azimuth is fixed. Those planes are fixed in
+space, so they too can push the drop along ``x``: the reaction is shared, and ``f`` equals the
+total weight along the slope ``W = (rho_d V_d + rho_o V_o) G sin(alpha)`` only up to the
+discretisation error (``f / W - 1`` falls with refinement; measured in docs/forces.md).
+:func:`release_meridians` drops the planes from a converged state (free vertices, the gauge
+pins the rigid motions the centroid row leaves): then a translation of the whole scene along
+``x`` is admissible, changes the potentials by ``W`` per unit, the centroid by 1 and nothing
+else (tensions, volumes and the contact lines' wetting areas are invariant), so **f = W
+exactly**, an identity of the KKT system on every mesh.
+
+Exact: ``f = W`` on free vertices; at ``alpha = 0`` the scene is
+:func:`lisfem.lis.lis_droplet` ``("surface")`` with gravity ``G`` and the densities, its
+centroid row's multiplier 0 and its state symmetric. Estimated: the angles, heights and
+radii (levels, Richardson), ``f / W - 1`` with meridians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from lisfem.exact.measure import angle_through_drop, end_tangent
+from lisfem.lis.droplet_surface import MERIDIANS
+from lisfem.lis.measure_surface import ring_vertices
+from lisfem.model.surface_centroid import SurfaceCentroid, SurfacePotential
+
+__all__ = ["lis_droplet_tilted_surface", "with_tilt_surface", "release_meridians",
+           "total_weight_along_slope_surface", "measure_tilted_surface", "SIDES", "KIND"]
+
+KIND = "lis_droplet_tilted_surface"
+#: the two sides: ``down`` at azimuth pi (``-x``, downhill), ``up`` at azimuth 0 (``+x``)
+SIDES = ("down", "up")
+
+
+def _check_tilt(alpha, gravity, rho_d, rho_o):
+    if not (np.isfinite(alpha) and 0 <= alpha < np.pi / 2):
+        raise ValueError(f"lis_droplet_tilted_surface: alpha = {alpha!r} must be a finite "
+                         "angle in [0, pi/2) radians")
+    for name, v in (("gravity", gravity), ("droplet_density", rho_d), ("oil_density", rho_o)):
+        if not (np.isfinite(v) and v >= 0):
+            raise ValueError(f"lis_droplet_tilted_surface: {name} = {v!r} must be finite "
+                             "and >= 0")
+
+
+def lis_droplet_tilted_surface(*, theta_o: float, theta_w: float, theta_g: float,
+                               theta_ow_cb: float, theta_og_cb: float, droplet_volume: float,
+                               oil_volume: float, alpha: float, gravity: float,
+                               droplet_density: float = 1.0, oil_density: float = 1.0,
+                               meridians: bool = True, n_azimuth: int = 12, wg_edges: int = 3,
+                               ridge_edges: int = 1, resolution: int | None = None):
+    """The 3D LIS droplet on a plate tilted by ``alpha`` (module docstring).
+
+    Parameters
+    ----------
+    theta_o, theta_w, theta_g, theta_ow_cb, theta_og_cb, droplet_volume, oil_volume
+        As :func:`lisfem.lis.lis_droplet` (radians; the droplet's and the whole ridge's
+        volumes).
+    alpha : float
+        The tilt (radians, in ``[0, pi/2)``); downhill is ``-x``.
+    gravity : float
+        ``G`` (energy per length^4 per density), >= 0.
+    droplet_density, oil_density : float, default 1
+        The bodies' densities (>= 0).
+    meridians : bool, default True
+        Hold every vertex but the apex in its meridian plane about ``x = y = 0``
+        (:func:`lisfem.lis.droplet_surface.meridian_constraint`); ``n_azimuth`` must then be
+        even (the downhill side is the meridian at azimuth pi).
+    n_azimuth, wg_edges, ridge_edges, resolution
+        As :func:`lisfem.lis.droplet_surface.lis_droplet_surface`.
+
+    Returns
+    -------
+    Surface
+        Bodies ``droplet``, ``oil`` with their densities; gravity ``G cos(alpha)``; terms
+        ``hold`` (the droplet's centroid ``x`` at 0), ``slope/droplet``, ``slope/oil``;
+        ``metadata`` with ``kind``, ``alpha``, ``tilt_gravity``; ``parameters`` with ``alpha``.
+
+    Raises
+    ------
+    ValueError
+        A tilt, gravity or density out of range, an odd ``n_azimuth`` with meridians, or the
+        level builder's own errors (angles, volumes, counts).
+    """
+    from lisfem.lis.droplet import lis_droplet
+
+    _check_tilt(alpha, gravity, droplet_density, oil_density)
+    if meridians and (isinstance(n_azimuth, int) and n_azimuth % 2):
+        raise ValueError(f"lis_droplet_tilted_surface: n_azimuth = {n_azimuth} must be even "
+                         "with meridians (a meridian at azimuth pi is the downhill side)")
+    s = lis_droplet("surface", theta_o=theta_o, theta_w=theta_w, theta_g=theta_g,
+                    theta_ow_cb=theta_ow_cb, theta_og_cb=theta_og_cb,
+                    droplet_volume=droplet_volume, oil_volume=oil_volume,
+                    resolution=resolution, n_azimuth=n_azimuth, wg_edges=wg_edges,
+                    ridge_edges=ridge_edges, meridians=meridians)
+    dens = {"droplet": float(droplet_density), "oil": float(oil_density)}
+    bodies = tuple(replace(b, density=dens[b.name]) for b in s.bodies)
+    s = replace(s, bodies=bodies, terms=(SurfaceCentroid("hold", "droplet", "x", 0.0),),
+                metadata=dict(s.metadata, kind=KIND, tilt_gravity=float(gravity),
+                              droplet_density=dens["droplet"], oil_density=dens["oil"]))
+    return with_tilt_surface(s, alpha)
+
+
+def _tilted(surface, what):
+    md = getattr(surface, "metadata", {})
+    if md.get("kind") != KIND:
+        raise ValueError(f"{what}: not a lis_droplet_tilted_surface surface (kind "
+                         f"{md.get('kind')!r})")
+    return md
+
+
+def with_tilt_surface(surface, alpha: float):
+    """The same surface (mesh and state kept: a continuation start) on the plate tilted by
+    ``alpha`` (radians): gravity ``G cos(alpha)`` and the slope potentials
+    ``rho G sin(alpha)`` of every body, with the surface's ``G`` and densities."""
+    md = _tilted(surface, "with_tilt_surface")
+    G = md["tilt_gravity"]
+    _check_tilt(alpha, G, 0.0, 0.0)
+    slopes = tuple(SurfacePotential(f"slope/{b.name}", b.name, "x",
+                                    float(b.density * G * np.sin(alpha)))
+                   for b in surface.bodies)
+    terms = tuple(t for t in surface.terms if not t.name.startswith("slope/")) + slopes
+    return replace(surface, gravity=float(G * np.cos(alpha)), terms=terms,
+                   parameters=dict(surface.parameters, alpha=float(alpha)),
+                   metadata=dict(md, alpha=float(alpha)))
+
+
+def release_meridians(surface):
+    """``surface`` without its meridian planes (every vertex free to move azimuthally; the
+    levels' own refinement rule dropped): the free-vertex problem on the same mesh, to be
+    solved from a converged meridian state (:func:`lisfem.newton`). On it the held centroid's
+    multiplier is the weight along the slope exactly (module docstring)."""
+    _tilted(surface, "release_meridians")
+    names = [c.name for c in surface.constraints]
+    if MERIDIANS not in names:
+        raise ValueError("release_meridians: the surface has no meridian constraint")
+    k = names.index(MERIDIANS)
+
+    def renumber(cs):
+        return tuple(c - (c > k) for c in cs if c != k)
+
+    md = {kk: v for kk, v in surface.metadata.items()
+          if kk not in ("refine", "meridian_azimuths")}
+    return replace(surface, constraints=tuple(c for i, c in enumerate(surface.constraints)
+                                              if i != k),
+                   vertex_constraints=tuple(renumber(cs) for cs in surface.vertex_constraints),
+                   edge_constraints=tuple(renumber(cs) for cs in surface.edge_constraints),
+                   metadata=dict(md, meridians=False))
+
+
+def total_weight_along_slope_surface(surface) -> float:
+    """``sum over bodies of rho V G sin(alpha)`` at the target volumes: what the held centroid's
+    multiplier must be on free vertices."""
+    md = _tilted(surface, "total_weight_along_slope_surface")
+    return float(sum(b.density * b.target for b in surface.bodies)
+                 * md["tilt_gravity"] * np.sin(md["alpha"]))
+
+
+def _on_meridian(x, idx, sign, what):
+    """The one vertex of ``idx`` in the meridian half plane on side ``sign`` (``y = 0``,
+    ``sign x > 0``)."""
+    p = x[idx]
+    scale = np.abs(p[:, :2]).max()
+    hit = idx[(np.abs(p[:, 1]) <= 1e-9 * scale) & (sign * p[:, 0] > 0)]
+    if len(hit) != 1:
+        raise ValueError(f"measure_tilted_surface: {len(hit)} {what} vertices in the meridian "
+                         f"plane on the {'up' if sign > 0 else 'down'}hill side, not 1 (the "
+                         "tilted droplet's measures need its meridians: an even n_azimuth)")
+    return int(hit[0])
+
+
+def measure_tilted_surface(solution_or_surface) -> dict:
+    """The uphill and downhill measures of a solved tilted 3D LIS droplet (lengths in scene
+    units, angles in radians), in its mirror plane ``y = 0`` (the meridians at azimuth 0, uphill,
+    and pi, downhill; the drop is symmetric in ``y``, so there the triple line is normal to the
+    plane):
+
+    ``theta_app_<side>`` the apparent angle through the droplet at the triple vertex ``T`` of
+    that meridian: the tangent there of the quadratic through ``T`` and the next two cap (wg)
+    vertices in the plane (:func:`lisfem.exact.measure.end_tangent`; second order in the ring
+    spacing, as the 2D measure); ``h_<side>`` the triple vertex's height (the ridge height),
+    ``r_<side>``, ``a_<side>``, ``b_<side>`` the triple vertex's and the inner and outer contact
+    vertices' distances along ``x`` from the droplet's centroid; ``centroid`` the droplet's
+    centroid ``x``; ``dtheta_app = theta_app_down - theta_app_up``, ``dh = h_down - h_up``.
+    Needs the meridians (or a free-vertex state whose mirror-plane vertices stayed in it)."""
+    surface = getattr(solution_or_surface, "scene", solution_or_surface)
+    x = np.asarray(surface.vertices, float)
+    rings = ring_vertices(surface)
+    fi = np.asarray(surface.facet_interface)
+    wg = np.unique(np.asarray(surface.facet_vertices)[fi == surface.interface_names.index("wg")])
+    c = SurfaceCentroid("c", "droplet", "x", 0.0).value(surface)
+    out = {"centroid": float(c)}
+    for side, sign in (("down", -1.0), ("up", 1.0)):
+        t = _on_meridian(x, np.asarray(rings["triple"]), sign, "triple-line")
+        p = x[wg]
+        scale = np.abs(p[:, :2]).max()
+        plane = wg[(np.abs(p[:, 1]) <= 1e-9 * scale) & (sign * p[:, 0] > 0)]
+        plane = plane[np.argsort(x[plane, 2])]
+        if len(plane) < 3 or plane[0] != t:
+            raise ValueError(f"measure_tilted_surface: the cap's meridian on the {side}hill "
+                             "side does not start at its triple vertex with two more vertices")
+        q = np.column_stack([sign * x[plane[:3], 0], x[plane[:3], 2]])
+        out[f"theta_app_{side}"] = float(angle_through_drop(end_tangent(q[0], q[1], q[2])))
+        out[f"h_{side}"] = float(x[t, 2])
+        out[f"r_{side}"] = float(sign * (x[t, 0] - c))
+        for key, ring in (("a", "contact_ow"), ("b", "contact_og")):
+            v = _on_meridian(x, np.asarray(rings[ring]), sign, ring)
+            out[f"{key}_{side}"] = float(sign * (x[v, 0] - c))
+    out["dtheta_app"] = out["theta_app_down"] - out["theta_app_up"]
+    out["dh"] = out["h_down"] - out["h_up"]
+    return out
