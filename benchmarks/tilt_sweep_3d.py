@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 import lisfem
+from lisfem.accuracy.noise import measured_values
 from lisfem.lis.pair_force import PAPER
 from lisfem.lis.tilted_surface import SIDES, lis_droplet_tilted_surface, \
     measure_tilted_surface, total_weight_along_slope_surface
@@ -31,11 +32,21 @@ NAMES = tuple(f"{q}_{s}" for q in ("theta_app", "h", "r", "a", "b") for s in SID
     + ("dtheta_app", "dh", "energy", "pressure_droplet", "pressure_oil", "pressure_hold")
 
 
-def point(alpha):
+def point(alpha, levels=3):
+    """One tilt: ``levels`` levels; with three, lisfem.solve_with_error's best values and bars,
+    with fewer, lisfem.minimize's levels only (no bars)."""
     s = lis_droplet_tilted_surface(**PAPER, **SCENE, alpha=alpha)
     t = time.perf_counter()
-    e = lisfem.solve_with_error(s, measure=measure_tilted_surface)
     W = total_weight_along_slope_surface(s)
+    if levels < 3:
+        sol = lisfem.minimize(s, refinements=levels - 1)
+        lv = [dict(facets=x.scene.n_facets, nit=int(x.nit), residual=float(x.residual),
+                   success=bool(x.success), f=float(x.pressures["hold"]),
+                   measures=dict(measured_values(x, measure_tilted_surface)))
+              for x in sol.level_solutions]
+        return dict(alpha=float(alpha), success=bool(sol.success), message=str(sol.message),
+                    weight=W, seconds=time.perf_counter() - t, levels=lv, best={}, error={})
+    e = lisfem.solve_with_error(s, measure=measure_tilted_surface)
     levels = [dict(facets=sol.scene.n_facets, nit=int(sol.nit), residual=float(sol.residual),
                    success=bool(sol.success), f=float(sol.pressures["hold"]),
                    measures={k: float(v) for k, v in lm.items()})
@@ -57,6 +68,15 @@ def table(points):
             continue
         rel = ", ".join("-" if p["weight"] == 0 else f"{lv['f'] / p['weight'] - 1:.1e}"
                         for lv in p["levels"])
+        if not p["best"]:          # fewer than three levels: each level's values, no bars
+            for lv in p["levels"]:
+                m = lv["measures"]
+                print(f"| {math.degrees(p['alpha']):g} ({lv['facets']} facets) | "
+                      f"{lv['f'] / p['weight'] - 1 if p['weight'] else 0:.1e} | "
+                      f"{math.degrees(m['theta_app_down']):.4f} | - | "
+                      f"{math.degrees(m['theta_app_up']):.4f} | - | {m['h_down']:.5f} | - | "
+                      f"{m['h_up']:.5f} | - |")
+            continue
         b, r = p["best"], p["error"]
         print(f"| {math.degrees(p['alpha']):g} | {rel} | {math.degrees(b['theta_app_down']):.4f}"
               f" | {math.degrees(r['theta_app_down']):.1e} | "
@@ -66,7 +86,7 @@ def table(points):
 
 def plot(points, path, dpi=150):
     """The apparent angles (a) and ridge heights (b) per level against the tilt, in lisfem's
-    style; the extrapolated values with their bars where every level converged."""
+    style; the extrapolated values with their bars where every point has them."""
     from lisfem.io.figure_style import colors, figure_style, new_figure, save_figure
 
     pts = [p for p in points if p["success"]]
@@ -77,13 +97,16 @@ def plot(points, path, dpi=150):
         c = colors(2)
         for j, (s, word) in enumerate((("down", "downhill"), ("up", "uphill"))):
             for k, (q, scale) in enumerate(((f"theta_app_{s}", 180 / math.pi), (f"h_{s}", 1.0))):
-                for lv, mark in zip(range(3), ("v", "^", "s")):
+                nl = min(len(p["levels"]) for p in pts)
+                for lv, (mark, line) in zip(range(nl), (("v", ":"), ("^", "--"), ("s", "-"))):
                     ax[k].plot(deg, [scale * p["levels"][lv]["measures"][q] for p in pts],
-                               mark, color=c[j], ms=3.0, mfc="none", lw=0,
+                               mark + line, color=c[j], ms=3.0, mfc="none", lw=0.8,
                                label=f"{word}, {pts[0]['levels'][lv]['facets']} facets")
-                ax[k].errorbar(deg, [scale * p["best"][q] for p in pts],
-                               [scale * p["error"][q] for p in pts], fmt="o-", color=c[j],
-                               ms=3.2, lw=0.9, capsize=1.5, label=f"{word}, extrapolated")
+                if all(p["best"] for p in pts):
+                    ax[k].errorbar(deg, [scale * p["best"][q] for p in pts],
+                                   [scale * p["error"][q] for p in pts], fmt="o-",
+                                   color=c[j], ms=3.2, lw=0.9, capsize=1.5,
+                                   label=f"{word}, extrapolated")
         ax[0].set_xlabel(r"tilt $\alpha$ (deg)")
         ax[0].set_ylabel(r"apparent angle $\theta_{app}$ (deg)")
         ax[0].set_title("(a) apparent angles, mirror plane")
@@ -102,6 +125,7 @@ def main(argv=None):
                     help="tilts in degrees")
     ap.add_argument("--json", default=None)
     ap.add_argument("--png", default=None)
+    ap.add_argument("--levels", type=int, default=3, help="levels per tilt (3: with bars)")
     ap.add_argument("--plot-only", action="store_true")
     args = ap.parse_args(argv)
     if args.plot_only:
@@ -110,7 +134,7 @@ def main(argv=None):
     else:
         points = []
         for a in args.alphas:
-            points.append(point(math.radians(a)))
+            points.append(point(math.radians(a), args.levels))
             if args.json:
                 with open(args.json, "w") as fh:
                     json.dump(points, fh, indent=1)
