@@ -23,6 +23,7 @@ import numpy as np
 
 import lisfem
 from lisfem.accuracy.noise import measured_values
+from lisfem.solver import surface_driver
 from lisfem.lis.pair_force import PAPER
 from lisfem.lis.tilted_surface import SIDES, lis_droplet_tilted_surface, \
     measure_tilted_surface, total_weight_along_slope_surface
@@ -39,7 +40,7 @@ def point(alpha, levels=3):
     t = time.perf_counter()
     W = total_weight_along_slope_surface(s)
     if levels < 3:
-        sol = lisfem.minimize(s, refinements=levels - 1)
+        sol = surface_driver.minimize(s, refinements=levels - 1)
         lv = [dict(facets=x.scene.n_facets, nit=int(x.nit), residual=float(x.residual),
                    success=bool(x.success), f=float(x.pressures["hold"]),
                    measures=dict(measured_values(x, measure_tilted_surface)))
