@@ -20,8 +20,9 @@ default (``meridians=True``) every vertex but the apex is held in its meridian p
 vertical axis through the held centroid (``x = y = 0``): the drop deforms freely in each
 plane (radius and height), only each vertex's azimuth is fixed. Those planes are fixed in
 space, so they too can push the drop along ``x``: the reaction is shared, and ``f`` equals the
-total weight along the slope ``W = (rho_d V_d + rho_o V_o) G sin(alpha)`` only up to the
-discretisation error (``f / W - 1`` falls with refinement; measured in docs/forces.md).
+total weight along the slope ``W = (rho_d V_d + rho_o V_o) G sin(alpha)`` only up to a
+discretisation error (measured in docs/forces.md: 1e-4 relative, not falling over the first two
+levels).
 :func:`release_meridians` drops the planes from a converged state (free vertices, the gauge
 pins the rigid motions the centroid row leaves): then a translation of the whole scene along
 ``x`` is admissible, changes the potentials by ``W`` per unit, the centroid by 1 and nothing
@@ -31,7 +32,7 @@ exactly**, an identity of the KKT system on every mesh.
 Exact: ``f = W`` on free vertices; at ``alpha = 0`` the scene is
 :func:`lisfem.lis.lis_droplet` ``("surface")`` with gravity ``G`` and the densities, its
 centroid row's multiplier 0 and its state symmetric. Estimated: the angles, heights and
-radii (levels, Richardson), ``f / W - 1`` with meridians.
+radii (levels), ``f / W - 1`` with meridians.
 """
 
 from __future__ import annotations
