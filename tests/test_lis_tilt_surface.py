@@ -7,7 +7,8 @@ independent builder:
 
 - with the meridian planes released (free vertices), the held centroid's multiplier is the
   total weight along the slope (rho_d V_d + rho_o V_o) G sin(alpha) (translation invariance),
-  at two tilts; with the planes it is not (they share the load: a discretisation error, small);
+  at two tilts; with the planes (fixed in space) it is not: they share the load (measured
+  f/W - 1 = 5e-5 to 7e-5 on this mesh);
 - on the level plate the tilted builder's state is lis_droplet("surface", meridians=True) with
   the same gravity and densities on the same mesh (energy, pressures, vertices), its centroid
   force 0 and its uphill and downhill measures equal;
