@@ -221,6 +221,18 @@ class SessileMeasures:
         return asdict(self)
 
 
+@dataclass(frozen=True)
+class SurfaceSessileMeasures(SessileMeasures):
+    """A sessile drop's measures on a triangulated surface: those of :class:`SessileMeasures`
+    (``theta_contact`` the mean force-balance angle) and the spread of the angle along the
+    contact line (:mod:`lisfem.exact.surface_measure`).
+
+    theta_contact_spread  max - min of the contact vertices' angles (radians)
+    """
+
+    theta_contact_spread: float = 0.0
+
+
 def contact_tangent(scene, path, P=None):
     """Unit tangent of the curve at ``path[0]`` along it: the element's own on arc edges,
     else :func:`end_tangent` of the first three vertices."""
@@ -239,7 +251,7 @@ def measure_sessile(solution) -> SessileMeasures:
     _finite_pressures(solution)
     if getattr(scene, "model", None) == "surface":     # lisfem.exact.surface_measure
         from lisfem.exact import surface_measure
-        return SessileMeasures(**surface_measure.surface_sessile(solution))
+        return SurfaceSessileMeasures(**surface_measure.surface_sessile(solution))
     apex, contact = _landmark(scene, "apex", SESSILE), _landmark(scene, "contact", SESSILE)
     V = np.asarray(scene.vertices)
     path = profile_path(scene, contact)

@@ -10,14 +10,19 @@ A sessile drop (``sessile_drop("surface")``, on the plane ``z = 0``, ``z`` up):
   polygon of the contact edges (the edges on the constraint ``"z = 0"``), by the shoelace
   formula;
 - ``enclosed_volume`` and ``surface_area``: the body's volume and the facets' total area;
-- ``theta_contact``: None (not measured on a surface: the angle of a facet against the plane
-  converges at first order in ``h`` only, so it would not extrapolate as the others do).
+- ``theta_contact``: the mean contact angle (radians, through the liquid) from the discrete
+  force balance at the contact vertices (:mod:`lisfem.exact.surface_contact_angle`: second
+  order in ``h``, as the others); ``theta_contact_spread``: its max - min over the contact
+  vertices (0 on the exact cap; first order: set by the mesh's irregular vertices, so its bar
+  is the estimator's outside the asymptotic range). The facet angle
+  (:func:`contact_angles`) converges at first order only.
 
 The other kinds on a surface (``free_bubble``, ``pendant_drop``, ``liquid_bridge``) have
 ``enclosed_volume`` and ``surface_area`` here; their shape measures are None (not yet).
 
-Every one is a vertex position or a sum over facets/edges of the discrete minimum, so its error
-is O(h^2) like the energy's and the accuracy loop extrapolates it the same way.
+Every one but the spread is a vertex position, a sum over facets/edges or a mean of the
+discrete minimum's forces, so its error is O(h^2) like the energy's and the accuracy loop
+extrapolates it the same way.
 """
 
 from __future__ import annotations
@@ -70,17 +75,21 @@ def surface_common(solution) -> dict:
 
 def surface_sessile(solution) -> dict:
     """The sessile drop's measures on a surface (module docstring): ``apex_height``,
-    ``contact_radius``, ``theta_contact`` (None), ``enclosed_volume``, ``surface_area``.
-    ``solution``: anything with ``scene`` (a Surface with the landmark ``apex``). Raises
+    ``contact_radius``, ``theta_contact``, ``theta_contact_spread``, ``enclosed_volume``,
+    ``surface_area``. ``solution``: a converged solve (``scene``: a Surface with the landmark
+    ``apex``; ``pressures``: the multipliers the contact angle's force balance needs). Raises
     ValueError without the landmark or the contact constraint."""
+    from lisfem.exact.surface_contact_angle import contact_angle_measures
     s = solution.scene
     if "apex" not in s.landmarks:
         raise ValueError("the surface has no landmark 'apex': not a sessile_drop('surface') "
                          "scene")
     V = np.asarray(s.vertices)
+    ang = contact_angle_measures(solution, "z = 0")
     return dict(apex_height=float(V[int(s.landmarks["apex"]), 2]),
-                contact_radius=math.sqrt(wetted_area(s) / math.pi), theta_contact=None,
-                **surface_common(solution))
+                contact_radius=math.sqrt(wetted_area(s) / math.pi),
+                theta_contact=ang["theta_contact"],
+                theta_contact_spread=ang["theta_contact_spread"], **surface_common(solution))
 
 
 def contact_angles(surface, name: str) -> tuple:

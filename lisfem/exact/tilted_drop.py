@@ -17,6 +17,10 @@ under gravity ``G cos(alpha)``; its pressure is that one's plus ``density G sin(
 (``c`` the held centroid). The uphill and downhill contact angles are therefore equal: a held
 centroid is not contact-line pinning (hysteresis), which is what makes a real drop on an
 incline asymmetric.
+
+The contact angles: :func:`pinned_angles` (the discrete force balance at the contact vertices,
+:mod:`lisfem.exact.surface_contact_angle`: second order, a measure for the accuracy loop's
+error bars) and :func:`contact_angles` (each contact edge's facet angle: first order).
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ import numpy as np
 from lisfem.model.surface import SurfaceBoundary
 from lisfem.model.surface_centroid import SurfaceCentroid, SurfacePotential
 
-__all__ = ["tilted_drop", "pinned_tilted_drop", "contact_angles"]
+__all__ = ["tilted_drop", "pinned_tilted_drop", "contact_angles", "pinned_angles"]
 
 
 def tilted_drop(drop, *, alpha: float, gravity: float, density: float = 1.0,
@@ -149,3 +153,15 @@ def contact_angles(surface, constraint: int = 0) -> dict:
     return dict(angles=ang, x=mx, y=my, uphill=float(ang[np.argmax(mx)]),
                 downhill=float(ang[np.argmin(mx)]), mean=float(ang.mean()),
                 spread=float(ang.max() - ang.min()))
+
+
+def pinned_angles(solution, constraint: int = 0) -> dict:
+    """The contact angles (radians, through the liquid) of a converged solve on the plane
+    ``constraint`` (``z = 0``) from the discrete force balance at the contact vertices
+    (:func:`lisfem.exact.surface_contact_angle.contact_angle_measures`): ``theta_uphill`` and
+    ``theta_downhill`` (at the contact vertex of largest / smallest ``x``, on the coarsest
+    mesh's vertices, so the same point on every level), ``theta_contact`` (the mean over the
+    line) and ``theta_contact_spread``. Every float field is a measure
+    ``solve_with_error(..., measure=pinned_angles)`` estimates (the spread first order only)."""
+    from lisfem.exact.surface_contact_angle import contact_angle_measures
+    return contact_angle_measures(solution, constraint)
