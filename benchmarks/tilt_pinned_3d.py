@@ -5,28 +5,28 @@ tilt, with error bars, for docs/forces.md.
 The drop: sessile_drop("surface"), volume 1, Young's angle 90 deg, settled on the level plate
 under G = 1 (density 1) on its 96-facet mesh; its contact line is then pinned on the circle of
 its mean contact radius and the plate tilted. Each tilt is solved coarse to fine (96, 384,
-1,536, 6,144 facets); the contact angles (per contact edge, its facet's angle: first order in
-the mesh size) are printed per level, with the order-1 Richardson extrapolation over the last
-three levels (lisfem.accuracy.extrapolation.richardson) and its observed order. On the level
-plate the pinned drop is axisymmetric: the exact Young-Laplace drop of volume 1 and Bond number 1
-with that contact radius (lisfem.exact.young_laplace, the Young angle found by Brent's method)
-gives the exact angle, which the extrapolation is checked against (it misses it: the
-extrapolation is no error bar yet, docs/forces.md).
+1,536, 6,144 facets) by lisfem.solve_with_error with the measure
+lisfem.exact.tilted_drop.pinned_angles: the uphill and downhill angles from the discrete force
+balance at the contact vertices of largest and smallest x (second order in the mesh size,
+lisfem.exact.surface_contact_angle), each with the loop's error bar, beside the facet angles
+(first order) of the finest level. On the level plate the pinned drop is axisymmetric: the
+exact Young-Laplace drop of volume 1 and Bond number 1 with that contact radius
+(lisfem.exact.young_laplace, the Young angle found by Brent's method) gives the exact angle,
+which the bars are checked against.
 
 Run: python benchmarks/tilt_pinned_3d.py [--alphas 0,10,20,30] (about 5 minutes per tilt)
 """
 
 import argparse
 import math
+from dataclasses import replace
 
 import numpy as np
 from scipy.optimize import brentq
 
 import lisfem
-from lisfem.accuracy.extrapolation import richardson
-from lisfem.exact.tilted_drop import contact_angles, pinned_tilted_drop, tilted_drop
+from lisfem.exact.tilted_drop import contact_angles, pinned_angles, pinned_tilted_drop, tilted_drop
 from lisfem.exact.young_laplace import sessile_drop_gravity
-from lisfem.solver.surface_driver import minimize
 
 
 def main(argv=None):
@@ -39,24 +39,27 @@ def main(argv=None):
     level = lisfem.newton(tilted_drop(base.scene, alpha=0.0, gravity=1.0))
     if not (base.success and level.success):
         raise SystemExit(f"the level drop failed: {base.message} / {level.message}")
-    print("| alpha | side | angle per level (deg) | order-1 extrapolation | its bar | observed "
-          "order |")
+    print("| alpha | side | force angle per level (deg) | best | its bar | facet angle, finest |")
     print("|---|---|---|---|---|---|")
     R = None
     for a in (float(x) for x in args.alphas.split(",")):
         sc = pinned_tilted_drop(level.scene, alpha=np.radians(a), gravity=1.0)
         R = sc.metadata["pinned_radius"]
-        sol = minimize(sc, refinements=args.refinements)
+        est = lisfem.solve_with_error(
+            replace(sc, metadata=dict(sc.metadata, refinements=args.refinements)),
+            measure=pinned_angles)
+        sol = est.solution
         if not sol.success:
             print(f"| {a:g} | failed: {sol.message} |")
             continue
-        ca = [contact_angles(s.scene) for s in sol.level_solutions]
+        fa = contact_angles(sol.level_solutions[-1].scene)
         for k in ("uphill", "downhill"):
-            v = np.degrees([c[k] for c in ca])
-            r = richardson(v, 2, order=1)
-            print(f"| {a:g} | {k} | {', '.join(f'{x:.3f}' for x in v)} | {r.extrapolated:.3f} | "
-                  f"{r.extrapolated_error:.1e} | {r.order:.2f} |", flush=True)
-    print("facets per level:", [lv["facets"] for lv in sol.levels])
+            v = [math.degrees(pinned_angles(s)[f"theta_{k}"]) for s in sol.level_solutions]
+            print(f"| {a:g} | {k} | {', '.join(f'{x:.4f}' for x in v)} | "
+                  f"{math.degrees(est.best(f'theta_{k}')):.4f} | "
+                  f"{math.degrees(est.error(f'theta_{k}')):.1e} | "
+                  f"{math.degrees(fa[k]):.3f} |", flush=True)
+    print("facets per level:", [lv["facets"] for lv in est.solution.levels])
     th = brentq(lambda t: sessile_drop_gravity("axisymmetric", volume=1.0, theta_young=t,
                                                bond=1.0).contact_radius - R, 0.5, 2.5,
                 xtol=1e-14)
