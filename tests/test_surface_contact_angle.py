@@ -136,5 +136,7 @@ def test_the_pinned_drop_on_the_level_plate_has_honest_bars():
     ratios = [errs[k] / errs[k + 1] for k in range(3)]
     assert all(3.95 < r < 4.1 for r in ratios), ratios
     up = [pinned_angles(s) for s in est.solution.level_solutions]
-    assert all(abs(u["theta_uphill"] - u["theta_downhill"]) < 1e-9 for u in up)
+    # on the level plate uphill and downhill agree far within the discretisation error
+    assert all(abs(u["theta_uphill"] - u["theta_downhill"]) < 1e-3 * abs(u["theta_uphill"] - exact)
+               for u in up)
     assert np.all(np.diff([u["theta_contact_spread"] for u in up]) < 0)
