@@ -86,6 +86,22 @@ def surface_best_levels(level_measures, edges, *, order=2.0, noise=1e-10) -> tup
     return best, err, asym
 
 
+#: the words of a stop because a finer level did not converge (:func:`stopped_at_a_failed_level`)
+LEVEL_FAILED = "did not converge"
+
+
+def stopped_at_a_failed_level(reason) -> bool:
+    """Did the accuracy loop stop because a finer level failed (its ``reason``)?"""
+    return bool(reason) and f"edges {LEVEL_FAILED} (" in reason
+
+
+def _rescue_note(sol) -> str:
+    rec = sol.levels[0] if sol.levels else {}
+    if not rec.get("rescued"):
+        return ""
+    return "; solved again after equiangulation and from its start mesh equiangulated, in vain"
+
+
 def surface_reported_names(measures: Mapping) -> tuple:
     """The quantities an accuracy target applies to: ``energy`` and every ``pressure_<body>``."""
     return tuple(n for n in measures if n == "energy" or n.startswith("pressure_"))
@@ -100,7 +116,9 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
     The first pass is :func:`lisfem.solver.surface_driver.minimize` with
     ``max(surface.metadata["refinements"], 2)`` refinements (at least three levels). With
     ``accuracy`` (relative, or a mapping name -> absolute tolerance), the finest equilibrium is
-    refined 1->4 and solved again (Newton from the previous pressures) until every reported
+    refined 1->4 and solved again (Newton from the previous pressures; a level that fails is
+    rescued as :func:`~lisfem.solver.surface_driver.minimize` rescues one, by
+    :func:`~lisfem.solver.surface_driver.rescue_refined_level`) until every reported
     quantity's estimated error meets it, the next level would have more than ``max_edges``
     mesh edges, ``max_seconds`` have passed, or a level fails (the finest good one is kept).
 
@@ -185,11 +203,12 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
                       f"of {', '.join(missed)}")
             break
         t1 = time.perf_counter()
-        new = surface_driver.newton(surface_driver.refine_level(last), pressures=dict(sols[-1].pressures),
-                                    options=quiet)
+        new = surface_driver.rescue_refined_level(surface_driver.refine_level(last),
+                                                  pressures=dict(sols[-1].pressures),
+                                                  options=quiet)
         if not new.success:
-            reason = (f"the level with {nxt} edges did not converge ({new.message}); the "
-                      "previous level is reported")
+            reason = (f"the level with {nxt} edges {LEVEL_FAILED} ({new.message}"
+                      f"{_rescue_note(new)}); the previous level is reported")
             break
         sols.append(new)
         lm.append(measured_values(new, measure))
@@ -227,4 +246,4 @@ def solve_surface_with_error(surface, *, accuracy=None, max_edges: int | None = 
         missed=MappingProxyType(missed), history=tuple(history), accuracy=accuracy)
 
 
-__all__ = ["solve_surface_with_error", "surface_reported_names"]
+__all__ = ["solve_surface_with_error", "surface_reported_names", "stopped_at_a_failed_level"]

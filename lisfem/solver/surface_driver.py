@@ -313,6 +313,74 @@ def _flipped_start_retry(start, nu, opts, history, level, **run_kw):
     return prob, out, count
 
 
+def _equiangulation_rounds(prob, out, nu, opts, history, level, **run_kw):
+    """Edge flips towards Delaunay (:func:`lisfem.mesh.triangles.equiangulate`) of the solved
+    state, then a new solve, until none flips (at most :data:`EQUIANGULATION_ROUNDS` rounds;
+    also after a failed solve: the flips repair thin facets, docs/surface-model.md table 1c).
+    Returns ``(problem, result, iterations, flips)``."""
+    from lisfem.mesh.triangles import equiangulate as flip
+    nit = flips = 0
+    for _ in range(EQUIANGULATION_ROUNDS):
+        flipped, count = flip(prob.surface.with_vertices(out.coords))
+        if not count:
+            break
+        flips += count
+        prob, out = surface_walls.run(flipped, flipped.vertices,
+                                      out.nu_b if out.converged else nu, options=opts,
+                                      history=history, level=level, **run_kw)
+        nit += out.nit
+    return prob, out, nit, flips
+
+
+def _retry_flipped_start(prob, out, start, nu, opts, history, level, **run_kw):
+    """A failed refined level ``(prob, out)`` replaced by :func:`_flipped_start_retry` from its
+    start mesh ``start`` where that converges (else kept). Returns ``(problem, result,
+    iterations of the retry, flips of the start: 0 when not replaced)``."""
+    again = _flipped_start_retry(start, nu, opts, history, level, **run_kw)
+    if again is None:
+        return prob, out, 0, 0
+    if again[1].converged:
+        return again[0], again[1], again[1].nit, again[2]
+    return prob, out, again[1].nit, 0
+
+
+def rescue_refined_level(surface, *, pressures: Mapping | None = None,
+                         options: SolverOptions | None = None) -> SurfaceSolution:
+    """Newton on a refined level's mesh ``surface`` as :func:`newton`, and where that fails,
+    what :func:`minimize` does to rescue a failing refined level: the failed state
+    equiangulated and solved again (:func:`_equiangulation_rounds`), then the start mesh
+    equiangulated and solved (:func:`_flipped_start_retry`). A level that converges at once
+    stays the plain mesh (no flip), as the accuracy loop's finer levels need
+    (:mod:`lisfem.accuracy.surface_levels`). ``levels[0]["flips"]`` counts the edges flipped
+    (``flipped_start`` those of a start that converged); ``levels[0]["rescued"]`` is True when
+    the first solve failed."""
+    require_float64()
+    opts = SolverOptions.resolve(options)
+    prob = surface_problem(surface)
+    nu = None if pressures is None else np.array([pressures[b] for b in prob.body_names])
+    history: list = []
+    t0 = time.perf_counter()
+    prob, out = surface_walls.run(surface, surface.vertices, nu, options=opts, history=history)
+    nit, flips, retried, failed = out.nit, 0, 0, not out.converged
+    if failed:
+        prob, out, more, flips = _equiangulation_rounds(prob, out, nu, opts, history, 0)
+        nit += more
+    if not out.converged:
+        prob, out, more, retried = _retry_flipped_start(prob, out, surface, nu, opts,
+                                                        history, 0)
+        nit, flips = nit + more, flips + retried
+    if opts.check_stability:
+        before = out.nit
+        out = escape_saddles(prob, out, opts, history)
+        nit += out.nit - before
+    out = replace(out, nit=nit)
+    out, record, min_eig, msgs = _level(prob, out, time.perf_counter() - t0, opts.check_stability)
+    record.update(flips=flips, rescued=failed)
+    if retried:
+        record["flipped_start"] = retried
+    return _solution(prob, out, history, [record], min_eig=min_eig, warnings=msgs)
+
+
 def minimize(surface, *, options: SolverOptions | None = None, refinements: int | None = None,
              pressures: Mapping | None = None, throw: bool = False,
              equiangulate: bool = True,
@@ -385,7 +453,6 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
     prob = surface_problem(current)
     if pressures is not None:
         nu = np.array([pressures[b] for b in prob.body_names], dtype=float)
-    from lisfem.mesh.triangles import equiangulate as flip
     stages = tuple(surface.metadata.get("continuation", ()) if continuation is None
                    else continuation)
     for lv in range(k + 1):
@@ -409,28 +476,16 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
         else:
             prob, out = surface_walls.run(current, x0, nu, options=opts, history=history,
                                           level=lv, tangential_shift=tangential_shift, mu0=mu0)
-        nit, flips = out.nit + pre, 0
-        for _ in range(EQUIANGULATION_ROUNDS if equiangulate and not stage_failed else 0):
-            # edge flips towards Delaunay, then a new solve, until none flips (also after a
-            # failed solve: the flips repair thin facets, docs/surface-model.md table 1c)
-            flipped, count = flip(prob.surface.with_vertices(out.coords))
-            if not count:
-                break
-            flips += count
-            prob, out = surface_walls.run(flipped, flipped.vertices,
-                                          out.nu_b if out.converged else nu, options=opts,
-                                          history=history, level=lv,
-                                          tangential_shift=tangential_shift, mu0=mu0)
-            nit += out.nit
-        retried = 0
+        nit, flips, retried = out.nit + pre, 0, 0
+        if equiangulate and not stage_failed:
+            prob, out, more, flips = _equiangulation_rounds(
+                prob, out, nu, opts, history, lv, tangential_shift=tangential_shift, mu0=mu0)
+            nit += more
         if lv and equiangulate and not stage_failed and not out.converged:
-            again = _flipped_start_retry(current, nu, opts, history, lv,
-                                         tangential_shift=tangential_shift, mu0=mu0)
-            if again is not None:
-                nit += again[1].nit
-                if again[1].converged:
-                    prob, out, retried = again
-                    flips += retried
+            prob, out, more, retried = _retry_flipped_start(
+                prob, out, current, nu, opts, history, lv,
+                tangential_shift=tangential_shift, mu0=mu0)
+            nit, flips = nit + more, flips + retried
         if opts.check_stability and not stage_failed:
             before = out.nit
             out = escape_saddles(prob, out, opts, history, level=lv,
@@ -460,4 +515,5 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
                                       message=message))
 
 
-__all__ = ["newton", "minimize", "escape_saddles", "stage_surface", "refine_level"]
+__all__ = ["newton", "minimize", "escape_saddles", "stage_surface", "refine_level",
+           "rescue_refined_level"]
