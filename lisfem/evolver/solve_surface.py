@@ -198,6 +198,14 @@ def run_surface_file(model, *, commands=None, refine: int | None = None, accurac
             from lisfem.mesh.triangles import refine
             again = refine(start)
             est = solve_with_error(again, accuracy=accuracy, solver=options, **kw)
+        if _levels_failed(model, est):
+            re_start = _constraint_edges_refined(start)
+            if re_start is not None:
+                again = solve_with_error(re_start, accuracy=accuracy, solver=options, **kw)
+                use = again.success and (again.target_met or not est.success)
+                notes += (_re_start_note(surface, re_start, est, again, use),)
+                log.info("%s", notes[-1])
+                est = again if use else est
         return SurfaceRun(model, surface, est.solution, est, "estimate", k, notes)
     if k == 0:
         log.info("surface solve: Newton on the file's mesh (%d facets)", surface.n_facets)
@@ -221,6 +229,45 @@ def _first_level_failed(model, sol) -> bool:
     on its own mesh, never refined first."""
     return (not model.dump and sol is not None and not sol.success
             and len(sol.levels) == 1)
+
+
+def _levels_failed(model, est) -> bool:
+    """Did a datafile's levels end at a level that did not converge (the first pass failed,
+    or the accuracy loop stopped at a failed finer level)? A dump is never restarted."""
+    from lisfem.accuracy.surface_levels import stopped_at_a_failed_level
+    return not model.dump and (not est.success or stopped_at_a_failed_level(est.reason))
+
+
+def _constraint_edges_refined(start):
+    """The file's mesh with every edge on a constraint halved (Surface Evolver's ``refine
+    edges where on_constraint 1``: the ``re`` that each of mound.fe's scripts runs first), or
+    None when no edge is on a constraint.
+
+    Why: from mound.fe's own cube (no ``re``) the contact row's free vertices have no minimum
+    to settle into at the fourth level (1,284 facets at 90 degrees): Newton lowers the energy
+    monotonically while a free vertex next to the contact line runs onto a contact vertex
+    (smallest facet angle 0), from the refined start, its averaged or equiangulated versions
+    and Surface Evolver's own state at that level alike; merging the collapsed vertex (``t``)
+    lets the next one collapse. From the ``re`` start every level converges (table 6)."""
+    import numpy as np
+    from lisfem.mesh.triangles import refine
+    mask = np.array([bool(c) for c in start.edge_constraints], dtype=bool) \
+        & ~np.asarray(start.edge_no_refine, dtype=bool)
+    if not mask.any():
+        return None
+    return refine(start, edges=mask)
+
+
+def _re_start_note(surface, re_start, est, again, used) -> str:
+    why = est.reason if est.success else est.solution.message
+    head = (f"the levels from the file's mesh ({surface.n_facets} facets) stopped at a level "
+            f"that did not converge ({why}); the levels started again from the file's mesh "
+            f"with its edges on constraints halved ({re_start.n_facets} facets, Surface "
+            "Evolver's 'refine edges where on_constraint')")
+    if used:
+        return head + ": that run is reported"
+    return head + (f": that run did not do better ({again.reason or again.solution.message});"
+                   " the first run is reported")
 
 
 def _refined_start_note(surface, sol) -> str:
