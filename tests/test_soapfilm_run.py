@@ -139,6 +139,78 @@ def test_mound_away_from_90_degrees_brackets_the_exact_cap_with_its_error_bars(a
     assert rec["min_reduced_eigenvalue"] > 0 and not rec["warnings"]
 
 
+def test_a_failing_refined_level_is_rescued_as_the_driver_rescues_one():
+    # the accuracy loop's finer levels go through surface_driver.rescue_refined_level, the
+    # driver's own rescue: mound.fe at 75 degrees, the 84-facet equilibrium refined 1->4 (324
+    # facets) stalls as a free vertex runs onto the contact line; from the start mesh
+    # equiangulated (16 flips) it converges. Measured against the spherical cap of volume 1:
+    # energy error 3.65e-2 at 84 facets, 7.53e-3 at 324 (ratio 4.85: order 2.3 in h)
+    from lisfem.solver import surface_driver
+    from lisfem.solver.options import SolverOptions
+    m = load_datafile(SOAP / "mound.fe", {"angle": 75})
+    coarse = surface_driver.minimize(m.surface, refinements=1)
+    assert coarse.success and [lv["facets"] for lv in coarse.levels] == [24, 84]
+    sol = surface_driver.rescue_refined_level(
+        surface_driver.refine_level(coarse.scene), pressures=dict(coarse.pressures),
+        options=SolverOptions().replace(check_stability=False))
+    rec = sol.levels[0]
+    assert sol.success and rec["rescued"] and rec["flipped_start"] == 16, sol.message
+    assert rec["facets"] == 324 and rec["min_angle"] > 20
+    cap = cap_3d_exact(1.0, math.radians(75))
+    ratio = (coarse.energy - cap.energy) / (sol.energy - cap.energy)
+    assert 4.5 < ratio < 5.2
+    assert 0 < sol.pressures["body1"] - cap.pressure < sol.energy - cap.energy
+
+
+#: mound.fe's own start at --accuracy 1e-4: every angle's fourth level from the cube (1,284
+#: facets) collapses a facet even after the rescue, and the levels start again from the file's
+#: mesh with its contact edges halved (mound.fe's re). Measured: the energy's bar over its true
+#: error 4.00 (30 degrees) to 4.99 (90); the pressure's the same ratio
+MOUND_ACCURACY_BAR_RATIO = 5.5
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("angle", [30, 40, 50, 60, 70, 80, 90])
+def test_mound_fe_from_its_own_start_meets_1e_4_at_every_angle(angle, tmp_path):
+    cap = cap_3d_exact(1.0, math.radians(angle))
+    out = tmp_path / "m.json"
+    code, text, err = run_cli(["run", str(SOAP / "mound.fe"), "--set", f"angle={angle}",
+                               "--accuracy", "1e-4", "--json", str(out)])
+    assert code == 0, err
+    rec = json.loads(out.read_text())
+    assert rec["accuracy"]["met"] and rec["success"]
+    assert any("edges on constraints halved" in n for n in rec["notes"])
+    assert [lv["facets"] for lv in rec["levels"]][0] == 28
+    e_err = abs(rec["energy"] - cap.energy)
+    assert e_err <= rec["energy_error"] <= MOUND_ACCURACY_BAR_RATIO * e_err
+    assert rec["energy_error"] <= 1e-4 * cap.energy
+    b = rec["bodies"][0]
+    p_err = abs(b["pressure"] - cap.pressure)
+    assert p_err <= b["pressure_error"] <= MOUND_ACCURACY_BAR_RATIO * p_err
+    assert rec["min_reduced_eigenvalue"] > 0 and not rec["warnings"]
+
+
+@pytest.mark.slow
+def test_mound_fe_at_60_degrees_converges_from_the_contact_edges_halved(tmp_path):
+    # 60 degrees, no target: the file's 24 facets give no minimum, the levels from them
+    # refined once collapse a facet at 324, and from the re start (28, 100, 388 facets) every
+    # level converges. Measured: energy error 3.87e-3 estimated 4.90e-3, pressure error
+    # 2.58e-3 estimated 3.27e-3 (each 1.27 times)
+    cap = cap_3d_exact(1.0, math.radians(60))
+    out = tmp_path / "m.json"
+    code, text, err = run_cli(["run", str(SOAP / "mound.fe"), "--set", "angle=60",
+                               "--json", str(out)])
+    assert code == 0, err
+    rec = json.loads(out.read_text())
+    assert [lv["facets"] for lv in rec["levels"]] == [28, 100, 388]
+    assert len(rec["notes"]) == 2 and "did not give a minimum" in rec["notes"][0]
+    e_err = abs(rec["energy"] - cap.energy)
+    assert e_err <= rec["energy_error"] <= 1.5 * e_err
+    b = rec["bodies"][0]
+    p_err = abs(b["pressure"] - cap.pressure)
+    assert p_err <= b["pressure_error"] <= 1.5 * p_err
+
+
 def test_a_solve_that_does_not_converge_exits_3(monkeypatch):
     from lisfem.solver import surface_driver
     monkeypatch.setattr(surface_driver, "newton",
