@@ -162,10 +162,10 @@ def test_a_failing_refined_level_is_rescued_as_the_driver_rescues_one():
     assert 0 < sol.pressures["body1"] - cap.pressure < sol.energy - cap.energy
 
 
-#: mound.fe's own start at --accuracy 1e-4: every angle's fourth level from the cube (1,284
-#: facets) collapses a facet even after the rescue, and the levels start again from the file's
-#: mesh with its contact edges halved (mound.fe's re). Measured: the energy's bar over its true
-#: error 4.00 (30 degrees) to 4.99 (90); the pressure's the same ratio
+#: mound.fe's own start at --accuracy 1e-4: at every angle a level from the cube collapses a
+#: facet even after the rescue (84 to 5,136 facets, docs/surface-model.md), and the levels start
+#: again from the file's mesh with its contact edges halved (mound.fe's re). Measured: the
+#: energy's bar over its true error 4.00 (30 degrees) to 4.99 (90); the pressure's the same
 MOUND_ACCURACY_BAR_RATIO = 5.5
 
 
