@@ -17,7 +17,10 @@ built and solves its :class:`~lisfem.model.surface.Surface` with the surface dri
 
 With levels (``refine`` >= 1), a datafile whose own mesh does not give a minimum (its first
 level fails: a saddle, or no convergence) is solved again from its mesh refined once, and the
-run's notes say so (sphere.fe: the 8-facet start's only equilibrium is a saddle).
+run's notes say so (sphere.fe: the 8-facet start's only equilibrium is a saddle). Levels that
+still stop at a level that does not converge (the first pass, or a finer level of the accuracy
+loop) start again from the file's mesh with its edges on constraints halved
+(:func:`_constraint_edges_refined`: mound.fe's ``re``), also said in the notes.
 
 The READ section of a SOAPFILM file may hold only what does not change the problem: the
 display toggles a dump writes (:data:`NO_EFFECT_TOGGLES`) and ``gravity on|off`` (``off`` sets
