@@ -40,6 +40,8 @@ __all__ = [
     "corner_drop_exact",
     "wall_cap_exact",
     "wedge_drop_exact",
+    "PlatesDropSolution",
+    "plates_drop_exact",
     "TankLensSolution",
     "tank_lens_exact",
     "meridian_profile",
@@ -247,6 +249,97 @@ def wedge_drop_exact(volume: float, wedge: float, gamma: float = 1.0) -> CornerD
     R = (3.0 * volume / (4.0 * _PI * f)) ** (1.0 / 3.0)
     return CornerDropSolution(volume, 1, gamma, f, R, 2.0 * gamma / R,
                               f * 4.0 * _PI * R * R * gamma)
+
+
+@dataclass(frozen=True)
+class PlatesDropSolution:
+    """A drop of ``volume`` between the parallel plates ``z = 0`` and ``z = gap``, wetting both
+    at the Young angle ``theta`` (radians, through the liquid): an axisymmetric bridge,
+    symmetric about the mid-plane. ``mid_radius``: its radius at mid-height (the neck when
+    ``theta < 90`` degrees, the belly above); ``contact_radius``: the contact circles';
+    ``pressure = gamma (kappa_1 + kappa_2)`` (liquid minus gas, also ``dE/dV``); ``area`` the
+    free surface's; ``energy = gamma (area - 2 cos(theta) pi contact_radius^2)``."""
+
+    volume: float
+    gap: float
+    theta: float
+    gamma: float
+    mid_radius: float
+    contact_radius: float
+    pressure: float
+    area: float
+    energy: float
+
+
+def _plates_profile(r0, p, half):
+    """Half the bridge of :func:`plates_drop_exact` from the mid-plane (radius ``r0``, vertical
+    tangent) up to ``z = half``, reduced pressure ``p = P / gamma``: ``(psi, r, volume, area)``
+    at the plate, or None if the profile turns back (``cos psi <= 0``) or reaches the axis."""
+    def rhs(s, y):
+        r, psi = y[0], y[2]
+        return [math.sin(psi), math.cos(psi), math.cos(psi) / r - p,
+                _PI * r * r * math.cos(psi), 2.0 * _PI * r]
+
+    def top(s, y):
+        return y[1] - half
+    top.terminal, top.direction = True, 1
+
+    def bad(s, y):
+        return min(math.cos(y[2]), y[0] / r0) - 1e-3
+    bad.terminal = True
+    out = integrate.solve_ivp(rhs, (0.0, 50.0 * (half + r0)), [r0, 0.0, 0.0, 0.0, 0.0],
+                              events=(top, bad), rtol=1e-12, atol=1e-14, method="DOP853")
+    if not len(out.t_events[0]):
+        return None
+    r, z, psi, vol, area = out.y_events[0][0]
+    return psi, r, vol, area
+
+
+def plates_drop_exact(volume: float, gap: float, theta: float,
+                      gamma: float = 1.0) -> PlatesDropSolution:
+    """The drop of ``volume`` between the plates ``z = 0`` and ``z = gap`` at the Young angle
+    ``theta`` (radians) on both: the axisymmetric bridge symmetric about the mid-plane.
+
+    At 90 degrees it is the cylinder ``R = sqrt(V / (pi gap))``: area ``2 pi R gap``, pressure
+    ``gamma / R``, the wetted areas costing nothing (closed form). Otherwise the Young-Laplace
+    equation of the meridian, in arc length ``s`` with the tangent's angle ``psi`` from the
+    ``z`` axis (``dr/ds = sin psi``, ``dz/ds = cos psi``, ``dpsi/ds = cos psi / r - P/gamma``;
+    its first integral ``r cos psi - P r^2 / (2 gamma)`` is constant, a Delaunay surface), is
+    integrated from the mid-plane (``psi = 0``, radius ``r0``) to the plate
+    (``scipy.integrate.solve_ivp``, DOP853, ``rtol=1e-12``), and ``(r0, P)`` are found by
+    ``scipy.optimize.root`` so that the plate meets it at ``psi = pi/2 - theta`` (the angle
+    through the liquid) and the volume is ``volume``, from the cylinder. Between the plates at
+    90 degrees the cylinder is stable for ``gap < pi R`` (the Rayleigh-Plateau mode of half a
+    wavelength); the other angles are solved in the same range (the equilibrium found is the
+    one continuous with the cylinder)."""
+    if not (volume > 0 and gap > 0 and gamma > 0):
+        raise ValueError("volume, gap and gamma must be positive")
+    if not 0.0 < theta < _PI:
+        raise ValueError(f"theta must lie in (0, pi), not {theta!r}")
+    R = math.sqrt(volume / (_PI * gap))
+    if abs(theta - _PI / 2) < 1e-15:
+        area = 2.0 * _PI * R * gap
+        return PlatesDropSolution(volume, gap, theta, gamma, R, R, gamma / R, area, gamma * area)
+    from scipy import optimize
+    half = 0.5 * gap
+
+    def resid(u):
+        got = _plates_profile(u[0], u[1], half)
+        if got is None:
+            return [1e3, 1e3]
+        psi, _, vol, _ = got
+        return [psi - (_PI / 2 - theta), (2.0 * vol - volume) / volume]
+
+    sol = optimize.root(resid, [R, 1.0 / R], method="hybr", options=dict(xtol=1e-13))
+    got = _plates_profile(sol.x[0], sol.x[1], half)
+    if not sol.success or got is None or max(abs(x) for x in resid(sol.x)) > 1e-10:
+        raise ValueError(f"plates_drop_exact: no bridge found for volume {volume}, gap {gap}, "
+                         f"theta {theta} ({sol.message})")
+    psi, rc, vol, area = got
+    area = 2.0 * area
+    return PlatesDropSolution(volume, gap, theta, gamma, float(sol.x[0]), float(rc),
+                              gamma * float(sol.x[1]), float(area),
+                              float(gamma * (area - 2.0 * math.cos(theta) * _PI * rc * rc)))
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,10 @@
 - :func:`corner_drop`: a drop on the floor ``z = 0`` against one or two one-sided walls
   (``x >= 0``, ``y >= 0``), 90 degrees on each plane: the quarter and eighth sphere of
   :func:`lisfem.exact.reference.corner_drop_exact`.
+- :func:`plates_drop`: a drop pressed between the parallel plates ``z = 0`` and ``z = gap``,
+  wetting both at one Young angle (an open tube, its rims on the plates, its vertices held in
+  their meridian planes): the bridge of :func:`lisfem.exact.reference.plates_drop_exact` (the
+  cylinder at 90 degrees).
 - :func:`pendant_drop`: a drop hanging below a ring of ``radius`` in the plane ``z = 0``, with
   gravity (``G = bond tension / radius^2``, density 1, Surface Evolver's ``z`` up).
 
@@ -282,6 +286,81 @@ def corner_drop(volume: float = 1.0, walls: int = 1, tension: float = 1.0,
                        stage.constraints))
     meta["continuation"] = tuple(stages)
     return replace(out, metadata=meta, parameters=dict(volume=volume, tension=tension))
+
+
+def plates_drop(volume: float = 1.0, gap: float = 1.0, theta: float = math.pi / 2,
+                tension: float = 1.0, n_azimuth: int = 6, rings: int | None = None,
+                resolution: int = 2):
+    """A drop of ``volume`` pressed between the plates ``z = 0`` and ``z = gap`` (equality level
+    sets), wetting both at the Young angle ``theta`` (radians, through the liquid): Surface
+    Evolver's way, an open tube whose rims are the contact lines on the plates, each plate's
+    wetted area in an edge energy. Exact answer :func:`lisfem.exact.reference.plates_drop_exact`
+    (the cylinder ``R = sqrt(V / (pi gap))`` at 90 degrees).
+
+    The start is :func:`lisfem.mesh.start_shapes.staggered_tube` on the cylinder of that
+    radius, ``n_azimuth`` vertices per ring, ``rings`` bands (default: near-equilateral
+    triangles, ``round(gap / (0.866 chord))``, at least 1); the top rim carries the top plate's
+    part of the volume as its CONTENT. Every vertex and edge carries the meridian constraint
+    (:func:`lisfem.mesh.meridians.meridian_constraint`, refined by ``refine_meridians``, the
+    surface's ``metadata["refine"]``): with free vertices the tube's discrete energy is a
+    saddle in azimuthal tangential modes (docs/surface-model.md, "A drop pressed between two
+    plates": measured negative reduced eigenvalues at the symmetric equilibrium, and Newton
+    leaves it into a collapsed mesh), so the symmetric drop is discretised with each vertex at
+    its azimuth. Contact energies: ``w = (-k y, 0, 0)`` on the bottom rim and ``(k y, 0, 0)``
+    on the top one (``k = -tension cos(theta)``; each rim stored as its facets run it, so each
+    integral is ``k`` times the plate's wetted area); away from 90 degrees the coarsest level
+    is reached by continuation in the angle (steps of at most :data:`ANGLE_STEP_DEG`).
+    ``resolution``: the 1->4 refinements of :func:`lisfem.minimize`."""
+    from lisfem.mesh.meridians import meridian_constraint, refine_meridians
+    from lisfem.mesh.start_shapes import staggered_tube
+    where = "plates_drop('surface')"
+    volume = _check_positive("volume", volume, where)
+    gap = _check_positive("gap", gap, where)
+    tension = _check_positive("tension", tension, where)
+    resolution = _check_count("resolution", resolution, 0, where)
+    n = _check_count("n_azimuth", n_azimuth, 3, where)
+    if not (isinstance(theta, (int, float)) and 0.0 < float(theta) < math.pi):
+        raise validation.InputError(f"{where}: theta must be an angle in (0, pi) radians, "
+                                    f"not {theta!r}")
+    R = math.sqrt(volume / (math.pi * gap))
+    chord = 2.0 * R * math.sin(math.pi / n)
+    m = (max(1, int(round(gap / (0.866 * chord)))) if rings is None
+         else _check_count("rings", rings, 1, where))
+    s = staggered_tube(R, gap, n, m, target=volume)
+    s = replace(s, facet_tension=np.full(s.n_facets, tension))
+    cons = s.constraints + (meridian_constraint(2 * n),)
+    k = len(cons) - 1
+    s = replace(s, constraints=cons,
+                vertex_constraints=tuple(vc + (k,) for vc in s.vertex_constraints),
+                edge_constraints=tuple(ec + (k,) for ec in s.edge_constraints))
+    # the sign of each rim's -y dx integral as its edges are stored (the wetted area, +1)
+    V, E = np.asarray(s.vertices), np.asarray(s.edges)
+    signs = []
+    for c in (0, 1):
+        rim = np.array([c in ec for ec in s.edge_constraints])
+        a, b = V[E[rim, 0]], V[E[rim, 1]]
+        signs.append(1.0 if float(np.sum(-0.5 * (a[:, 1] + b[:, 1]) * (b[:, 0] - a[:, 0]))) > 0
+                     else -1.0)
+
+    def staged(angle):
+        if angle == math.pi / 2:
+            return cons
+        kf = -tension * math.cos(angle)
+        out = list(cons)
+        for c in (0, 1):
+            q = signs[c] * kf
+            out[c] = replace(cons[c], energy=(lambda q: lambda x, y, z, xp: (
+                -q * y, 0.0 * y, 0.0 * y))(q))
+        return tuple(out)
+
+    meta = dict(kind="plates_drop", model="surface", volume=volume, gap=gap,
+                theta=float(theta), tension=tension, refinements=resolution,
+                meridian_azimuths=n, refine=refine_meridians)
+    steps = int(math.ceil(abs(math.degrees(theta) - 90.0) / ANGLE_STEP_DEG - 1e-12))
+    meta["continuation"] = tuple(
+        (f"plates {90.0 + (math.degrees(theta) - 90.0) * i / steps:g} deg",
+         staged(math.pi / 2 + (theta - math.pi / 2) * i / steps)) for i in range(steps))
+    return replace(s, constraints=staged(float(theta)), metadata=meta)
 
 
 def _onto_wedge(s, wedge):

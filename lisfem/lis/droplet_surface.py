@@ -43,12 +43,11 @@ from dataclasses import replace
 import numpy as np
 
 from lisfem.lis.names import INTERFACES, KIND
+from lisfem.mesh.meridians import MERIDIANS, meridian_constraint, refine_meridians
 from lisfem.runtime import roundoff
 
 #: constraint names (both the plane ``z = 0``, with different wetting energies)
 INNER, OUTER = "substrate under droplet", "substrate under gas"
-#: the constraint holding each vertex (but the apex) in its meridian plane (``meridians=True``)
-MERIDIANS = "meridians"
 #: the guess's polyline resolution (edges per interface) sampled for the rings
 GUESS_RESOLUTION = 64
 
@@ -74,43 +73,6 @@ def _plane_energy(c):
 
 def _plane(x, y, z, xp):
     return z
-
-
-def meridian_constraint(n_next):
-    """The level set ``r sin(n_next phi / 2) = 0`` (``r``, ``phi`` the cylindrical radius and
-    azimuth about the ``z`` axis): the vertical half planes at the azimuths ``2 pi k / n_next``,
-    the azimuths of a mesh of ``n_next / 2`` vertices per ring and of its edges' midpoints.
-
-    Every vertex but the apex carries it, so no vertex moves azimuthally (an equality row per
-    vertex; the plane is exact, so a linearised step stays on it); every edge carries it, so
-    :func:`~lisfem.mesh.triangles.refine` projects each midpoint onto the nearest such plane,
-    its parent edge's mean azimuth (a chord's midpoint lies within ``pi / n_next`` of it unless
-    its ends' radii differ threefold). ``n_next`` must be even: the zeros are then exactly
-    those azimuths (``sin`` of half the angle, so no plane between them)."""
-    from lisfem.model.surface import SurfaceConstraint
-    n2 = 0.5 * int(n_next)
-
-    def formula(x, y, z, xp):
-        return xp.sqrt(x * x + y * y) * xp.sin(n2 * xp.arctan2(y, x))
-
-    return SurfaceConstraint(MERIDIANS, formula)
-
-
-def refine_meridians(surface):
-    """:func:`lisfem.mesh.triangles.refine` of a ``meridians=True`` droplet: the meridian
-    constraint first set to the refined mesh's azimuths (twice as many), so each midpoint goes
-    onto its parent edge's mean azimuth and every vertex keeps its own
-    (:func:`meridian_constraint`). The surface's ``metadata["refine"]``, which
-    :func:`lisfem.solver.surface_driver.minimize` and the accuracy loop use in place of
-    ``refine``."""
-    from lisfem.mesh.triangles import refine
-    names = [c.name for c in surface.constraints]
-    i = names.index(MERIDIANS)
-    n = 2 * int(surface.metadata["meridian_azimuths"])
-    cons = list(surface.constraints)
-    cons[i] = meridian_constraint(2 * n)
-    meta = dict(surface.metadata, meridian_azimuths=n)
-    return refine(replace(surface, constraints=tuple(cons), metadata=meta))
 
 
 def _check_count(name, value, minimum):

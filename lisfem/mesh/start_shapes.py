@@ -8,7 +8,9 @@
   bottom vertices and edges on the constraint ``z = 0`` (with the contact-angle edge energy);
 - :func:`open_box`: the cube without its bottom face and without side faces that lean on
   walls (a drop in a corner: the bottom on ``z = 0``, the open sides on one-sided walls);
-- :func:`surface_of_revolution`: a generating curve ``(r_i, z_i)`` revolved about the z axis.
+- :func:`surface_of_revolution`: a generating curve ``(r_i, z_i)`` revolved about the z axis;
+- :func:`staggered_tube`: an open tube between the planes ``z = 0`` and ``z = height``, its
+  rings staggered by half an azimuth step (near-equilateral triangles).
 
 Every shape is returned with outward normals (facet sign +1 in its body) and, when closed, one
 body named ``"1"`` (Surface Evolver's first body). The icosahedron's triangles come from
@@ -278,4 +280,60 @@ def surface_of_revolution(r, z, n_azimuth: int, fixed_ends: bool = False,
     return s
 
 
-__all__ = ["icosahedron", "icosphere", "crude_cube", "open_cube", "open_box", "surface_of_revolution"]
+def staggered_tube(radius: float, height: float, n_azimuth: int, rings: int,
+                   target: float | None = None) -> Surface:
+    """An open tube of ``radius`` from ``z = 0`` to ``z = height``: ``rings + 1`` rings of
+    ``n_azimuth`` vertices at equal heights, ring ``k`` turned by half an azimuth step when
+    ``k`` is odd (its vertices at ``2 pi (j + k/2) / n``), each band between two rings cut into
+    ``2 n_azimuth`` triangles (the staggered lattice: no near-cocircular quadrilaterals, the
+    triangles near-equilateral when ``height / rings`` is about ``0.87`` times the chord).
+
+    Outward normals. Constraint 0 ``"z = 0"`` holds the bottom ring's vertices and edges,
+    constraint 1 ``"z = height"`` the top ring's, with the CONTENT ``(y z, 0, 0)`` along the
+    top rim: as the facets run it (clockwise seen from above) it is ``height`` times the area
+    the rim encloses, the top plate's part of ``integral z dx dy``; the bottom plate adds
+    nothing. So body ``"1"`` (volume ``target``, default the start's) holds exactly the liquid
+    between the planes. The rims' edges are stored as their facets run them (a contact energy
+    on them is then a wetted area). ``rings >= 1``, ``n_azimuth >= 3``."""
+    if not (radius > 0 and height > 0):
+        raise ValueError(f"staggered_tube: radius and height must be positive, not "
+                         f"{radius!r}, {height!r}")
+    n, m = int(n_azimuth), int(rings)
+    if n != n_azimuth or n < 3 or m != rings or m < 1:
+        raise ValueError(f"staggered_tube: n_azimuth >= 3 and rings >= 1 (integers), not "
+                         f"{n_azimuth!r}, {rings!r}")
+    k, j = np.meshgrid(np.arange(m + 1), np.arange(n), indexing="ij")
+    phi = 2.0 * np.pi * (j + 0.5 * (k % 2)) / n
+    v = np.column_stack([radius * np.cos(phi).ravel(), radius * np.sin(phi).ravel(),
+                         (height * k / m).ravel()])
+    v[:n, 2], v[m * n:, 2] = 0.0, float(height)
+    tri = []
+    for b in range(m):
+        for i in range(n):
+            p, q = b * n + i, b * n + (i + 1) % n
+            r, t = p + n, q + n
+            tri += [(p, q, r), (q, t, r)] if b % 2 == 0 else [(p, q, t), (p, t, r)]
+    tri = np.array(tri, dtype=np.int64)
+    where = np.full(len(v), -1)
+    where[:n], where[m * n:] = 0, 1
+    h = float(height)
+    lo = SurfaceConstraint("z = 0", lambda x, y, z, xp: z)
+    hi = SurfaceConstraint("z = height", lambda x, y, z, xp: z - h,
+                           content=lambda x, y, z, xp: (y * z, 0.0 * z, 0.0 * z))
+    body = SurfaceBody("1", tuple(range(len(tri))), (1,) * len(tri), target=target)
+    s = Surface.from_triangles(v, tri, constraints=(lo, hi), bodies=(body,),
+                               vertex_constraints=tuple(() if w < 0 else (int(w),)
+                                                        for w in where))
+    ec = tuple((int(where[a]),) if where[a] >= 0 and where[a] == where[b] else ()
+               for a, b in s.edges.tolist())
+    s = replace(s, edge_constraints=ec)
+    rim = [e for e, c in enumerate(ec) if c and s.facet_signs[s.facet_edges == e][0] < 0]
+    s = reverse_edges(s, rim)
+    if target is None:
+        from lisfem.model.surface_integrals import body_volumes
+        s = replace(s, bodies=(replace(body, target=float(body_volumes(s)[0])),))
+    return s
+
+
+__all__ = ["icosahedron", "icosphere", "crude_cube", "open_cube", "open_box", "surface_of_revolution",
+           "staggered_tube"]
