@@ -131,7 +131,7 @@ def test_plates_drop_against_the_exact_bridge(theta, ratio):
     the energy and the pressure (measured at 90 degrees 3.5447724 +- 9.1e-4, true error
     1.35e-4, 6.7 times; pressure 6.7 times; at 60 degrees 2.3708598 +- 1.36e-3, true 2.0e-4,
     6.8 times, pressure 7.0 times: above the 3-5 of the corner drops, so the bars are
-    conservative here). About 60 s and 150 s."""
+    conservative here). About 100 s and 120 s on a loaded machine."""
     ex = reference.plates_drop_exact(1.0, 1.0, d(theta))
     est = lisfem.solve_with_error(sb.plates_drop(1.0, 1.0, d(theta), resolution=2))
     assert est.solution.success, est.solution.message
