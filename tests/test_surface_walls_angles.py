@@ -212,3 +212,54 @@ def test_a_face_pressed_flat_has_its_null_modes_left_out_of_the_count():
     Zp = sla.null_space(np.vstack([A, pressed_rows(prob, x, keep).toarray()]))
     lam_p = np.linalg.eigvalsh(Zp.T @ H @ Zp)
     assert Zp.shape[1] == Z.shape[1] - 4 and lam_p.min() > 0.01          # measured 0.019
+
+
+def test_the_60_degree_wedge_on_its_lune_converges_level0():
+    """wedge_drop: the 60 degree wedge meshed as a lune about the corner line, its vertices in
+    planes through that line (corner_drop's mapped box collapses at the third level, the
+    diagnosis in docs/surface-model.md). The 12-facet level converges to a true minimum, its
+    volume by the symmetric field over the facets alone is 1 (the wall's CONTENT holds the
+    rest of integral z dx dy), 2.32e-2 above the exact sector (measured 2.3223e-2); the
+    floor's and the wall's contact vertices stay on their planes."""
+    from lisfem.exact.surface_builders import wedge_drop
+    ex = reference.wedge_drop_exact(1.0, d(60))
+    sol = surface_driver.newton(wedge_drop(1.0, d(60)))
+    assert sol.success, sol.message
+    assert sol.levels[0]["negative_eigenvalues"] == 0
+    x = sol.scene
+    assert symmetric_volume(x) == pytest.approx(1.0, rel=1e-11)
+    assert 0.0230 < sol.energy / ex.energy - 1 < 0.0234
+    v = x.vertices
+    wall = math.sin(d(60)) * v[:, 0] - math.cos(d(60)) * v[:, 2]
+    assert wall.min() > -1e-12 and np.sum(np.abs(wall) <= 1e-12) == 5      # tips and 3 more
+    assert np.sum(np.abs(v[:, 2]) <= 1e-12) == 5
+
+
+def test_wedge_drop_refuses_a_wedge_off_its_planes():
+    """2 pi n_phi / wedge must be an even integer (the floor and the wall among the meridian
+    planes): 50 degrees with n_phi 2 (14.4 planes) is refused by name; n_phi 5 (36) is built."""
+    from lisfem.exact.surface_builders import wedge_drop
+    from lisfem.model.validation import InputError
+    with pytest.raises(InputError, match="even integer"):
+        wedge_drop(1.0, d(50), n_phi=2)
+    assert wedge_drop(1.0, d(50), n_phi=5).n_facets == 2 * 5 + 2 * 2 * 5
+
+
+@pytest.mark.slow
+def test_the_60_degree_wedge_against_its_sector():
+    """solve_with_error on wedge_drop at 60 degrees over 12, 48, 192 facets: every level a true
+    minimum, the errors at order 2 (measured ratios 3.99, 3.99: 2.322e-2, 5.823e-3, 1.459e-3),
+    the bars covering the true errors of the energy and the pressure (measured 2.6613524 +-
+    2.0e-5, exact 2.6613401, true error 1.23e-5, 1.63 times; the pressure 1.63 times). About
+    80 s on a loaded machine."""
+    from lisfem.exact.surface_builders import wedge_drop
+    ex = reference.wedge_drop_exact(1.0, d(60))
+    est = lisfem.solve_with_error(wedge_drop(1.0, d(60), resolution=2))
+    assert est.solution.success, est.solution.message
+    assert all(lv["negative_eigenvalues"] == 0 for lv in est.solution.levels)
+    e = [lv["energy"] - ex.energy for lv in est.solution.levels]
+    assert all(a > 0 for a in e)
+    assert 3.9 < e[0] / e[1] < 4.1 and 3.9 < e[1] / e[2] < 4.1
+    for name, value in (("energy", ex.energy), ("pressure_1", ex.pressure)):
+        err = abs(est.best(name) - value)
+        assert 1.3 * err <= est.error(name) <= 2.2 * err, (name, err, est.error(name))

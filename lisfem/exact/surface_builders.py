@@ -11,6 +11,9 @@
   wetting both at one Young angle (an open tube, its rims on the plates, its vertices held in
   their meridian planes): the bridge of :func:`lisfem.exact.reference.plates_drop_exact` (the
   cylinder at 90 degrees).
+- :func:`wedge_drop`: a drop in a wedge of planes it wets at 90 degrees, meshed as a lune
+  about the corner line with its vertices in planes through that line: the sphere's sector of
+  :func:`lisfem.exact.reference.wedge_drop_exact`.
 - :func:`pendant_drop`: a drop hanging below a ring of ``radius`` in the plane ``z = 0``, with
   gravity (``G = bond tension / radius^2``, density 1, Surface Evolver's ``z`` up).
 
@@ -361,6 +364,88 @@ def plates_drop(volume: float = 1.0, gap: float = 1.0, theta: float = math.pi / 
         (f"plates {90.0 + (math.degrees(theta) - 90.0) * i / steps:g} deg",
          staged(math.pi / 2 + (theta - math.pi / 2) * i / steps)) for i in range(steps))
     return replace(s, constraints=staged(float(theta)), metadata=meta)
+
+
+def wedge_drop(volume: float = 1.0, wedge: float = math.pi / 3, tension: float = 1.0,
+               n_phi: int = 2, rings: int = 4, resolution: int = 2):
+    """A drop of ``volume`` in the wedge between the floor ``z = 0`` (an equality level set on
+    its contact line) and the wall ``sin(wedge) x - cos(wedge) z >= 0`` (GLOBAL, with the
+    CONTENT ``(y z, 0, 0)`` of :func:`corner_drop`), wetting both at 90 degrees: the problem of
+    ``corner_drop(wedge=...)`` on a mesh with the sector's symmetry. Exact answer
+    :func:`lisfem.exact.reference.wedge_drop_exact`.
+
+    The start is the sector of the sphere of that volume about the corner line (the ``y``
+    axis), meshed as a lune: its two tips on the corner line, ``rings - 1`` rings at equal polar
+    angles from the ``y`` axis, each of ``n_phi + 1`` vertices at equal angles about it from the
+    floor to the wall, each quadrilateral cut by alternating diagonals. Every vertex off the
+    floor, the wall and the corner line, and every interior edge, carries the meridian
+    constraint about the ``y`` axis (:func:`lisfem.mesh.meridians.meridian_constraint` with
+    ``axis="y"``, refined by ``refine_meridians``): on ``corner_drop``'s mapped box two free
+    vertices near the floor's contact line merge at the 60 degree wedge's third level as the
+    energy still falls (docs/surface-model.md, Walls), a tangential collapse that the planes
+    through the corner line rule out. ``2 pi n_phi / wedge`` must be an even integer (the
+    planes' count, so that the floor and the wall are among them)."""
+    from lisfem.mesh.meridians import meridian_constraint, refine_meridians
+    from lisfem.model.surface import Surface, SurfaceBody, SurfaceConstraint
+    where = "wedge_drop('surface')"
+    volume = _check_positive("volume", volume, where)
+    tension = _check_positive("tension", tension, where)
+    resolution = _check_count("resolution", resolution, 0, where)
+    nphi = _check_count("n_phi", n_phi, 1, where)
+    m = _check_count("rings", rings, 2, where)
+    if not (isinstance(wedge, (int, float)) and 0.0 < float(wedge) <= math.pi):
+        raise validation.InputError(f"{where}: wedge must be an angle in (0, pi] radians, "
+                                    f"not {wedge!r}")
+    w = float(wedge)
+    planes = 2.0 * math.pi * nphi / w
+    N = int(round(planes))
+    if abs(planes - N) > 1e-9 or N % 2:
+        raise validation.InputError(f"{where}: 2 pi n_phi / wedge must be an even integer (the "
+                                    f"meridian planes' count), not {planes!r}")
+    R = (3.0 * volume / (2.0 * w)) ** (1.0 / 3.0)
+    pts, idx = [(0.0, R, 0.0), (0.0, -R, 0.0)], {}
+    for k in range(1, m):
+        a = math.pi * k / m
+        for j in range(nphi + 1):
+            ph = w * j / nphi
+            idx[k, j] = len(pts)
+            pts.append((R * math.sin(a) * math.cos(ph), R * math.cos(a),
+                        R * math.sin(a) * math.sin(ph)))
+    tri = []
+    for j in range(nphi):
+        tri += [(0, idx[1, j], idx[1, j + 1]), (1, idx[m - 1, j], idx[m - 1, j + 1])]
+    for k in range(1, m - 1):
+        for j in range(nphi):
+            a, b, c, d = idx[k, j], idx[k, j + 1], idx[k + 1, j], idx[k + 1, j + 1]
+            tri += [(a, b, d), (a, d, c)] if (j + k) % 2 else [(a, b, c), (b, d, c)]
+    v, tri = np.array(pts), np.array(tri, dtype=np.int64)
+    for t in range(len(tri)):                               # outward: away from the centre
+        p = v[tri[t]]
+        if np.cross(p[1] - p[0], p[2] - p[0]) @ p.mean(axis=0) < 0:
+            tri[t] = tri[t][::-1]
+    v[np.abs(v) < 1e-15] = 0.0
+    sn, cs = math.sin(w), math.cos(w)
+    floor = SurfaceConstraint("z = 0", lambda x, y, z, xp: z)
+    wall = SurfaceConstraint("wall >= 0", lambda x, y, z, xp: sn * x - cs * z, side=1,
+                             content=lambda x, y, z, xp: (y * z, 0.0 * z, 0.0 * z))
+    on_floor = np.abs(v[:, 2]) <= 1e-12 * R
+    held = on_floor | (np.abs(sn * v[:, 0] - cs * v[:, 2]) <= 1e-12 * R)
+    held |= np.hypot(v[:, 0], v[:, 2]) <= 1e-12 * R          # the tips, on the corner line
+    vc = tuple(((0,) if on_floor[i] else ()) + (1,) + (() if held[i] else (2,))
+               for i in range(len(v)))
+    body = SurfaceBody("1", tuple(range(len(tri))), (1,) * len(tri), target=volume)
+    s = Surface.from_triangles(v, tri, constraints=(floor, wall, meridian_constraint(N, "y")),
+                               bodies=(body,), vertex_constraints=vc)
+    count = np.bincount(np.asarray(s.facet_edges).ravel(), minlength=s.n_edges)
+    ec = tuple(((0,) if on_floor[a] and on_floor[b] else ()) + (1,) + ((2,) if count[e] == 2
+                                                                       else ())
+               for e, (a, b) in enumerate(np.asarray(s.edges).tolist()))
+    s = replace(s, edge_constraints=ec, facet_tension=np.full(len(tri), tension))
+    s = _contact_energies(s, tension, math.pi / 2, math.pi / 2, w, False)
+    meta = dict(kind="wedge_drop", model="surface", volume=volume, wedge=w, tension=tension,
+                refinements=resolution, meridian_azimuths=N // 2, meridian_axis="y",
+                refine=refine_meridians)
+    return replace(s, metadata=meta)
 
 
 def _onto_wedge(s, wedge):

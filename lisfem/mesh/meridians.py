@@ -9,7 +9,8 @@ discretisation of the symmetric problem whose levels converge: the constraint is
 row per vertex, exact (planes), so a linearised step stays on it.
 
 Moved here from :mod:`lisfem.lis.droplet_surface` (which re-exports it) so that the core's
-builders (:func:`lisfem.exact.surface_builders.plates_drop`) use the same constraint.
+builders (:func:`lisfem.exact.surface_builders.plates_drop`, and about the ``y`` axis
+:func:`~lisfem.exact.surface_builders.wedge_drop`) use the same constraint.
 """
 
 from __future__ import annotations
@@ -20,9 +21,12 @@ from dataclasses import replace
 MERIDIANS = "meridians"
 
 
-def meridian_constraint(n_next):
+def meridian_constraint(n_next, axis: str = "z"):
     """The level set ``r sin(n_next phi / 2) = 0`` (``r``, ``phi`` the cylindrical radius and
-    azimuth about the ``z`` axis): the vertical half planes at the azimuths ``2 pi k / n_next``,
+    azimuth about the ``z`` axis, ``phi = atan2(y, x)``; ``axis="y"``: about the ``y`` axis,
+    ``r = sqrt(x^2 + z^2)``, ``phi = atan2(z, x)``, the planes through the ``y`` axis at the
+    polar angles ``2 pi k / n_next`` from ``+x`` towards ``+z``): the half planes at the
+    azimuths ``2 pi k / n_next``,
     the azimuths of a mesh of ``n_next / 2`` vertices per ring and of its edges' midpoints.
 
     Every vertex (but one on the axis) carries it, so no vertex moves azimuthally; every edge
@@ -32,9 +36,14 @@ def meridian_constraint(n_next):
     exactly those azimuths (``sin`` of half the angle, so no plane between them)."""
     from lisfem.model.surface import SurfaceConstraint
     n2 = 0.5 * int(n_next)
-
-    def formula(x, y, z, xp):
-        return xp.sqrt(x * x + y * y) * xp.sin(n2 * xp.arctan2(y, x))
+    if axis == "z":
+        def formula(x, y, z, xp):
+            return xp.sqrt(x * x + y * y) * xp.sin(n2 * xp.arctan2(y, x))
+    elif axis == "y":
+        def formula(x, y, z, xp):
+            return xp.sqrt(x * x + z * z) * xp.sin(n2 * xp.arctan2(z, x))
+    else:
+        raise ValueError(f"meridian_constraint: axis must be 'z' or 'y', not {axis!r}")
 
     return SurfaceConstraint(MERIDIANS, formula)
 
@@ -43,7 +52,8 @@ def refine_meridians(surface):
     """:func:`lisfem.mesh.triangles.refine` of a surface held in meridian planes: the meridian
     constraint (named :data:`MERIDIANS`) first set to the refined mesh's azimuths (twice
     ``surface.metadata["meridian_azimuths"]``), so each midpoint goes onto its parent edge's
-    mean azimuth and every vertex keeps its own (:func:`meridian_constraint`). Set as a
+    mean azimuth and every vertex keeps its own (:func:`meridian_constraint`, about
+    ``metadata.get("meridian_axis", "z")``). Set as a
     surface's ``metadata["refine"]``, which :func:`lisfem.solver.surface_driver.minimize` and
     the accuracy loop use in place of ``refine``."""
     from lisfem.mesh.triangles import refine
@@ -51,7 +61,7 @@ def refine_meridians(surface):
     i = names.index(MERIDIANS)
     n = 2 * int(surface.metadata["meridian_azimuths"])
     cons = list(surface.constraints)
-    cons[i] = meridian_constraint(2 * n)
+    cons[i] = meridian_constraint(2 * n, surface.metadata.get("meridian_axis", "z"))
     meta = dict(surface.metadata, meridian_azimuths=n)
     return refine(replace(surface, constraints=tuple(cons), metadata=meta))
 
