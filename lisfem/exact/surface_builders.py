@@ -7,6 +7,13 @@
 - :func:`corner_drop`: a drop on the floor ``z = 0`` against one or two one-sided walls
   (``x >= 0``, ``y >= 0``), 90 degrees on each plane: the quarter and eighth sphere of
   :func:`lisfem.exact.reference.corner_drop_exact`.
+- :func:`plates_drop`: a drop pressed between the parallel plates ``z = 0`` and ``z = gap``,
+  wetting both at one Young angle (an open tube, its rims on the plates, its vertices held in
+  their meridian planes): the bridge of :func:`lisfem.exact.reference.plates_drop_exact` (the
+  cylinder at 90 degrees).
+- :func:`wedge_drop`: a drop in a wedge of planes it wets at 90 degrees, meshed as a lune
+  about the corner line with its vertices in planes through that line: the sphere's sector of
+  :func:`lisfem.exact.reference.wedge_drop_exact`.
 - :func:`pendant_drop`: a drop hanging below a ring of ``radius`` in the plane ``z = 0``, with
   gravity (``G = bond tension / radius^2``, density 1, Surface Evolver's ``z`` up).
 
@@ -282,6 +289,163 @@ def corner_drop(volume: float = 1.0, walls: int = 1, tension: float = 1.0,
                        stage.constraints))
     meta["continuation"] = tuple(stages)
     return replace(out, metadata=meta, parameters=dict(volume=volume, tension=tension))
+
+
+def plates_drop(volume: float = 1.0, gap: float = 1.0, theta: float = math.pi / 2,
+                tension: float = 1.0, n_azimuth: int = 6, rings: int | None = None,
+                resolution: int = 2):
+    """A drop of ``volume`` pressed between the plates ``z = 0`` and ``z = gap`` (equality level
+    sets), wetting both at the Young angle ``theta`` (radians, through the liquid): Surface
+    Evolver's way, an open tube whose rims are the contact lines on the plates, each plate's
+    wetted area in an edge energy. Exact answer :func:`lisfem.exact.reference.plates_drop_exact`
+    (the cylinder ``R = sqrt(V / (pi gap))`` at 90 degrees).
+
+    The start is :func:`lisfem.mesh.start_shapes.staggered_tube` on the cylinder of that
+    radius, ``n_azimuth`` vertices per ring, ``rings`` bands (default: near-equilateral
+    triangles, ``round(gap / (0.866 chord))``, at least 1); the top rim carries the top plate's
+    part of the volume as its CONTENT. Every vertex and edge carries the meridian constraint
+    (:func:`lisfem.mesh.meridians.meridian_constraint`, refined by ``refine_meridians``, the
+    surface's ``metadata["refine"]``): with free vertices the tube's discrete energy is a
+    saddle in azimuthal tangential modes (docs/surface-model.md, "A drop pressed between two
+    plates": measured negative reduced eigenvalues at the symmetric equilibrium, and Newton
+    leaves it into a collapsed mesh), so the symmetric drop is discretised with each vertex at
+    its azimuth. Contact energies: ``w = (-k y, 0, 0)`` on the bottom rim and ``(k y, 0, 0)``
+    on the top one (``k = -tension cos(theta)``; each rim stored as its facets run it, so each
+    integral is ``k`` times the plate's wetted area); away from 90 degrees the coarsest level
+    is reached by continuation in the angle (steps of at most :data:`ANGLE_STEP_DEG`).
+    ``resolution``: the 1->4 refinements of :func:`lisfem.minimize`."""
+    from lisfem.mesh.meridians import meridian_constraint, refine_meridians
+    from lisfem.mesh.start_shapes import staggered_tube
+    where = "plates_drop('surface')"
+    volume = _check_positive("volume", volume, where)
+    gap = _check_positive("gap", gap, where)
+    tension = _check_positive("tension", tension, where)
+    resolution = _check_count("resolution", resolution, 0, where)
+    n = _check_count("n_azimuth", n_azimuth, 3, where)
+    if not (isinstance(theta, (int, float)) and 0.0 < float(theta) < math.pi):
+        raise validation.InputError(f"{where}: theta must be an angle in (0, pi) radians, "
+                                    f"not {theta!r}")
+    R = math.sqrt(volume / (math.pi * gap))
+    chord = 2.0 * R * math.sin(math.pi / n)
+    m = (max(1, int(round(gap / (0.866 * chord)))) if rings is None
+         else _check_count("rings", rings, 1, where))
+    s = staggered_tube(R, gap, n, m, target=volume)
+    s = replace(s, facet_tension=np.full(s.n_facets, tension))
+    cons = s.constraints + (meridian_constraint(2 * n),)
+    k = len(cons) - 1
+    s = replace(s, constraints=cons,
+                vertex_constraints=tuple(vc + (k,) for vc in s.vertex_constraints),
+                edge_constraints=tuple(ec + (k,) for ec in s.edge_constraints))
+    # the sign of each rim's -y dx integral as its edges are stored (the wetted area, +1)
+    V, E = np.asarray(s.vertices), np.asarray(s.edges)
+    signs = []
+    for c in (0, 1):
+        rim = np.array([c in ec for ec in s.edge_constraints])
+        a, b = V[E[rim, 0]], V[E[rim, 1]]
+        signs.append(1.0 if float(np.sum(-0.5 * (a[:, 1] + b[:, 1]) * (b[:, 0] - a[:, 0]))) > 0
+                     else -1.0)
+
+    def staged(angle):
+        if angle == math.pi / 2:
+            return cons
+        kf = -tension * math.cos(angle)
+        out = list(cons)
+        for c in (0, 1):
+            q = signs[c] * kf
+            out[c] = replace(cons[c], energy=(lambda q: lambda x, y, z, xp: (
+                -q * y, 0.0 * y, 0.0 * y))(q))
+        return tuple(out)
+
+    meta = dict(kind="plates_drop", model="surface", volume=volume, gap=gap,
+                theta=float(theta), tension=tension, refinements=resolution,
+                meridian_azimuths=n, refine=refine_meridians)
+    steps = int(math.ceil(abs(math.degrees(theta) - 90.0) / ANGLE_STEP_DEG - 1e-12))
+    meta["continuation"] = tuple(
+        (f"plates {90.0 + (math.degrees(theta) - 90.0) * i / steps:g} deg",
+         staged(math.pi / 2 + (theta - math.pi / 2) * i / steps)) for i in range(steps))
+    return replace(s, constraints=staged(float(theta)), metadata=meta)
+
+
+def wedge_drop(volume: float = 1.0, wedge: float = math.pi / 3, tension: float = 1.0,
+               n_phi: int = 2, rings: int = 4, resolution: int = 2):
+    """A drop of ``volume`` in the wedge between the floor ``z = 0`` (an equality level set on
+    its contact line) and the wall ``sin(wedge) x - cos(wedge) z >= 0`` (GLOBAL, with the
+    CONTENT ``(y z, 0, 0)`` of :func:`corner_drop`), wetting both at 90 degrees: the problem of
+    ``corner_drop(wedge=...)`` on a mesh with the sector's symmetry. Exact answer
+    :func:`lisfem.exact.reference.wedge_drop_exact`.
+
+    The start is the sector of the sphere of that volume about the corner line (the ``y``
+    axis), meshed as a lune: its two tips on the corner line, ``rings - 1`` rings at equal polar
+    angles from the ``y`` axis, each of ``n_phi + 1`` vertices at equal angles about it from the
+    floor to the wall, each quadrilateral cut by alternating diagonals. Every vertex off the
+    floor, the wall and the corner line, and every interior edge, carries the meridian
+    constraint about the ``y`` axis (:func:`lisfem.mesh.meridians.meridian_constraint` with
+    ``axis="y"``, refined by ``refine_meridians``): on ``corner_drop``'s mapped box two free
+    vertices near the floor's contact line merge at the 60 degree wedge's third level as the
+    energy still falls (docs/surface-model.md, Walls), a tangential collapse that the planes
+    through the corner line rule out. ``2 pi n_phi / wedge`` must be an even integer (the
+    planes' count, so that the floor and the wall are among them)."""
+    from lisfem.mesh.meridians import meridian_constraint, refine_meridians
+    from lisfem.model.surface import Surface, SurfaceBody, SurfaceConstraint
+    where = "wedge_drop('surface')"
+    volume = _check_positive("volume", volume, where)
+    tension = _check_positive("tension", tension, where)
+    resolution = _check_count("resolution", resolution, 0, where)
+    nphi = _check_count("n_phi", n_phi, 1, where)
+    m = _check_count("rings", rings, 2, where)
+    if not (isinstance(wedge, (int, float)) and 0.0 < float(wedge) <= math.pi):
+        raise validation.InputError(f"{where}: wedge must be an angle in (0, pi] radians, "
+                                    f"not {wedge!r}")
+    w = float(wedge)
+    planes = 2.0 * math.pi * nphi / w
+    N = int(round(planes))
+    if abs(planes - N) > 1e-9 or N % 2:
+        raise validation.InputError(f"{where}: 2 pi n_phi / wedge must be an even integer (the "
+                                    f"meridian planes' count), not {planes!r}")
+    R = (3.0 * volume / (2.0 * w)) ** (1.0 / 3.0)
+    pts, idx = [(0.0, R, 0.0), (0.0, -R, 0.0)], {}
+    for k in range(1, m):
+        a = math.pi * k / m
+        for j in range(nphi + 1):
+            ph = w * j / nphi
+            idx[k, j] = len(pts)
+            pts.append((R * math.sin(a) * math.cos(ph), R * math.cos(a),
+                        R * math.sin(a) * math.sin(ph)))
+    tri = []
+    for j in range(nphi):
+        tri += [(0, idx[1, j], idx[1, j + 1]), (1, idx[m - 1, j], idx[m - 1, j + 1])]
+    for k in range(1, m - 1):
+        for j in range(nphi):
+            a, b, c, d = idx[k, j], idx[k, j + 1], idx[k + 1, j], idx[k + 1, j + 1]
+            tri += [(a, b, d), (a, d, c)] if (j + k) % 2 else [(a, b, c), (b, d, c)]
+    v, tri = np.array(pts), np.array(tri, dtype=np.int64)
+    for t in range(len(tri)):                               # outward: away from the centre
+        p = v[tri[t]]
+        if np.cross(p[1] - p[0], p[2] - p[0]) @ p.mean(axis=0) < 0:
+            tri[t] = tri[t][::-1]
+    v[np.abs(v) < 1e-15] = 0.0
+    sn, cs = math.sin(w), math.cos(w)
+    floor = SurfaceConstraint("z = 0", lambda x, y, z, xp: z)
+    wall = SurfaceConstraint("wall >= 0", lambda x, y, z, xp: sn * x - cs * z, side=1,
+                             content=lambda x, y, z, xp: (y * z, 0.0 * z, 0.0 * z))
+    on_floor = np.abs(v[:, 2]) <= 1e-12 * R
+    held = on_floor | (np.abs(sn * v[:, 0] - cs * v[:, 2]) <= 1e-12 * R)
+    held |= np.hypot(v[:, 0], v[:, 2]) <= 1e-12 * R          # the tips, on the corner line
+    vc = tuple(((0,) if on_floor[i] else ()) + (1,) + (() if held[i] else (2,))
+               for i in range(len(v)))
+    body = SurfaceBody("1", tuple(range(len(tri))), (1,) * len(tri), target=volume)
+    s = Surface.from_triangles(v, tri, constraints=(floor, wall, meridian_constraint(N, "y")),
+                               bodies=(body,), vertex_constraints=vc)
+    count = np.bincount(np.asarray(s.facet_edges).ravel(), minlength=s.n_edges)
+    ec = tuple(((0,) if on_floor[a] and on_floor[b] else ()) + (1,) + ((2,) if count[e] == 2
+                                                                       else ())
+               for e, (a, b) in enumerate(np.asarray(s.edges).tolist()))
+    s = replace(s, edge_constraints=ec, facet_tension=np.full(len(tri), tension))
+    s = _contact_energies(s, tension, math.pi / 2, math.pi / 2, w, False)
+    meta = dict(kind="wedge_drop", model="surface", volume=volume, wedge=w, tension=tension,
+                refinements=resolution, meridian_azimuths=N // 2, meridian_axis="y",
+                refine=refine_meridians)
+    return replace(s, metadata=meta)
 
 
 def _onto_wedge(s, wedge):
