@@ -332,14 +332,18 @@ def test_cli_sweep_of_a_soapfilm_parameter(tmp_path):
     assert (abs(df["energy_extrapolated"] - exact) <= df["energy_extrapolated_error"]).all()
     assert "vol,success,start,energy" in out
     code, _, err = run_cli(["sweep", str(fe), "--set", "vol=1:2:2", "--set", "vol2=1:2:2"])
-    assert code == 2
+    assert code == 1 and "no such PARAMETER" in err and "vol2" in err
+    code, _, err = run_cli(["sweep", str(fe), "--set", "vol=1:2:2", "--scheduler", "x:1"])
+    assert code == 2 and "--scheduler not supported" in err
 
 
 @pytest.mark.slow
 def test_cli_run_sensitivity_of_a_soapfilm_parameter(tmp_path):
-    """``lisfem run FILE.fe --sensitivity vol``: the interim derivatives (the file re-read at
-    vol +/- h, the implicit solve exact) satisfy the bubble's identities on the finest mesh,
-    dE/dV = P and dP/dV = -P/(3V) (measured 3e-12 and 4e-12 relative)."""
+    """``lisfem run FILE.fe --sensitivity vol``: ``vol`` (the body's VOLUME) has a law
+    (lisfem.evolver.surface_laws), so its derivatives are exact on every level and
+    extrapolated with error bars: within them of the sphere's ``dE/dV = P = 2 E / (3 V)`` and
+    ``dP/dV = -P / (3 V)``, ``E = (36 pi)^(1/3) V^(2/3)`` (measured errors 2.6e-4 and 6.7e-5,
+    bars 9.6e-4 and 2.5e-4; the interim path: tests/test_surface_file_laws.py)."""
     import json
     from helpers import run_cli
     fe = tmp_path / "cube.fe"
@@ -349,11 +353,12 @@ def test_cli_run_sensitivity_of_a_soapfilm_parameter(tmp_path):
                               "--json", str(out_json)])
     assert code == 0, err
     d = json.loads(out_json.read_text())
-    P = d["bodies"][0]["mesh_pressure"]
     s = d["sensitivities"]
-    assert rel(s["energy"]["vol"], P) < 1.5e-11
-    assert rel(s["pressure_body1"]["vol"], -P / (3 * 1.3)) < 1.5e-11
-    assert d["sensitivity_methods"]["vol"].startswith("interim")
+    V = 1.3
+    P = 2 * (36 * math.pi) ** (1 / 3) * V ** (2 / 3) / (3 * V)
+    for q, exact in (("energy", P), ("pressure_body1", -P / (3 * V))):
+        assert abs(s[q]["vol"] - exact) <= s[q]["vol_error"] < 2e-3 * abs(exact), q
+    assert d["sensitivity_methods"]["vol"] == "exact"
     assert "pressure_body1" in out
     code, _, err = run_cli(["run", str(fe), "--sensitivity", "nothing"])
     assert code != 0 and "no PARAMETER nothing" in err

@@ -168,7 +168,7 @@ def run_surface(args, model, out) -> int:
                     commands=args.commands)
         record = json_record(run, info)
         if sens is not None:
-            record.update(sensitivities=sens.asdict(with_errors=False),
+            record.update(sensitivities=sens.asdict(),
                           sensitivity_methods=dict(sens.methods))
         try:
             export.write_json(json_target(args), record)
@@ -195,12 +195,16 @@ def run_surface(args, model, out) -> int:
 
 
 def surface_file_sensitivities(args, model, run):
-    """``--sensitivity`` on a SOAPFILM file: the derivatives of the finest solution's energy
-    and pressures in the file's PARAMETERs (in the file's units), by
-    :func:`lisfem.solver.surface_sensitivity.interim_sensitivities`: the file re-read at
-    ``p +/- h`` (``h = 1e-5 |p|``, 1e-5 at 0) and its data put on the solution's mesh; None
-    without ``--sensitivity`` or when the solve failed or ran ``--commands`` (said on
-    stderr). Raises SystemExit naming a PARAMETER the file does not have."""
+    """``--sensitivity`` on a SOAPFILM file: the derivatives of the solution's energy,
+    pressures and measures in the file's PARAMETERs (in the file's units). A PARAMETER the
+    surface declares (its coefficient laws, :mod:`lisfem.evolver.surface_laws`) is exact
+    (:func:`lisfem.solver.surface_sensitivity.surface_sensitivities`), on every level of an
+    estimate with the levels' error bars
+    (:func:`~lisfem.solver.surface_sensitivity.surface_with_errors`); any other
+    (``metadata["interim_parameters"]``: in a level set, a CONTENT integrand, ...) by
+    :func:`_interim`. None without ``--sensitivity`` or when the solve failed or ran
+    ``--commands`` (said on stderr). Raises SystemExit naming a PARAMETER the file does not
+    have."""
     from lisfem.cli.sensitivity import sensitivity_names
     names = sensitivity_names(getattr(args, "sensitivity", None))
     if not names:
@@ -214,11 +218,63 @@ def surface_file_sensitivities(args, model, run):
         print(f"lisfem: {args.file}: --sensitivity: no derivatives of a solve that did not "
               f"converge (or of a --commands script's final state)", file=sys.stderr)
         return None
+    from lisfem.solver.sensitivity import SensitivityError
+    exact = [n for n in names if n in sol.scene.parameters]
+    interim = [n for n in names if n not in exact]
+    parts = []
+    try:
+        if exact:
+            parts.append(_exact(run, exact))
+        if interim:
+            part = _interim(args, model, run, interim)
+            if part is None:
+                return None
+            parts.append(part)
+    except SensitivityError as exc:
+        print(f"lisfem: {args.file}: --sensitivity: {exc}", file=sys.stderr)
+        return None
+    return parts[0] if len(parts) == 1 else _merged(parts)
+
+
+def _exact(run, names):
+    from lisfem.solver.surface_sensitivity import surface_sensitivities, surface_with_errors
+    est = run.estimate
+    if est is not None and est.success:
+        from lisfem.accuracy.surface_levels import surface_best_levels
+        return surface_with_errors(est, names, estimator=surface_best_levels)
+    return surface_sensitivities(run.solution, names)
+
+
+def _merged(parts):
+    """One :class:`~lisfem.solver.sensitivity.Sensitivities` of the exact and the interim
+    parameters' (the same solution, the same quantities)."""
+    from lisfem.solver.sensitivity import Sensitivities
+    a = parts[0]
+    values = {q: {} for q in a}
+    errors = {q: {} for q in a}
+    params, state, gaps, methods = {}, {}, {}, {}
+    for s in parts:
+        for q in values:
+            values[q].update(s[q])
+            errors[q].update(s.errors.get(q, {}))
+        params.update(s.parameters)
+        state.update(s.state)
+        gaps.update(s.envelope_gap)
+        methods.update(s.methods)
+    return Sensitivities(values, params, state, gaps, a.min_eigenvalue,
+                         "; ".join(s.method for s in parts), errors=errors, methods=methods)
+
+
+def _interim(args, model, run, names):
+    """The PARAMETERs without laws: the file re-read at ``p +/- h`` (``h = 1e-5 |p|``, 1e-5 at
+    0) and its data put on the finest solution's mesh
+    (:func:`lisfem.solver.surface_sensitivity.interim_sensitivities`; no level errors)."""
     from lisfem.evolver.solve_file import load
     from lisfem.evolver.solve_surface import prepare_surface
     from lisfem.model.surface_parameters import with_data_of
-    from lisfem.solver.sensitivity import PARAMETER_STEP, SensitivityError
+    from lisfem.solver.sensitivity import PARAMETER_STEP
     from lisfem.solver.surface_sensitivity import interim_sensitivities
+    sol = run.solution
     sets = dict(args.sets or {})
     scenes = {}
     for n in names:
@@ -235,8 +291,8 @@ def surface_file_sensitivities(args, model, run):
                 return None
             pair.append(moved)
         scenes[n] = (pair[0], pair[1], 2 * h)
-    try:
-        return interim_sensitivities(sol, scenes)
-    except SensitivityError as exc:
-        print(f"lisfem: {args.file}: --sensitivity: {exc}", file=sys.stderr)
-        return None
+    where = run.start.metadata.get("interim_parameters", {})
+    out = interim_sensitivities(sol, scenes)
+    out.methods.update({n: f"interim (the file re-read at p +/- h; used in {where[n]})"
+                        for n in names if n in where})
+    return out

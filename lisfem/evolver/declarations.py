@@ -91,6 +91,7 @@ class FaceDecl:
     cons: list = field(default_factory=list)
     color: object = None
     original: int | None = None   # the face of the file it was split from (its id)
+    tension_node: object = None   # the TENSION expression's AST (for its parameter law)
 
 
 @dataclass(eq=False)

@@ -22,6 +22,8 @@
   same loops);
 * projects the vertices onto their constraints as Surface Evolver does on load
   (:mod:`lisfem.evolver.projection`; GLOBAL constraints go on every vertex);
+* gives the Surface the file's exact PARAMETERs and their coefficient laws
+  (:mod:`lisfem.evolver.surface_laws`; the others in ``metadata["interim_parameters"]``);
 * makes each constraint's formula and its ENERGY ``(e1, e2, e3)`` and CONTENT ``(c1, c2, c3)``
   integrands callables ``f(x, y, z, xp)`` (:class:`XpFunction`: the expression compiled once
   per array module, NumPy or jax.numpy, so the same source serves the NumPy checks and the JAX
@@ -296,7 +298,8 @@ def _split_faces(d):
 def _triangle(f, loop, keep_id=False):
     t = FaceDecl(f.id if keep_id else 0, list(loop), f.tok, tension=f.tension, fixed=f.fixed,
                  no_refine=f.no_refine, cons=list(f.cons), color=f.color,
-                 original=f.original if f.original is not None else f.id)
+                 original=f.original if f.original is not None else f.id,
+                 tension_node=f.tension_node)
     return t
 
 
@@ -344,6 +347,9 @@ def _assemble(d, owner, dump) -> SurfaceFile:
         "integral_order_1d": int(order),
         "gap_constant": float(d.metadata.get("gap_constant", 1.0)),
     }
+    from lisfem.evolver.surface_laws import surface_parameter_laws
+    exact, laws, interim = surface_parameter_laws(d)
+    metadata["interim_parameters"] = interim
     if dump:
         metadata["dump"] = dump
     if d.metadata:
@@ -372,7 +378,7 @@ def _assemble(d, owner, dump) -> SurfaceFile:
                                        for v in d.vertices], float),
             edge_boundary=np.array([-1 if e.boundary is None else bindex[e.boundary]
                                     for e in d.edges], np.int64),
-            metadata=metadata, parameters=dict(env))
+            metadata=metadata, parameters=exact, laws=laws)
     except ValueError as exc:          # the grammar's checks should make this unreachable
         raise FeError(f"the surface read is not valid: {exc}", d.path, 0, 0) from None
     bad = np.flatnonzero(~np.isfinite(surface.facet_tension))

@@ -241,6 +241,7 @@ def faces(r):
             s.next()
             if w in ("tension", "density"):
                 f.tension = r.const("a tension value")
+                f.tension_node = r.last_node
             elif w in ("color", "frontcolor", "backcolor"):
                 c = _color(r)
                 if w != "backcolor":
@@ -294,14 +295,17 @@ def bodies(r):
             s.next()
             if w == "volume":
                 b.volume = r.const("a volume value")
+                b.nodes["target"] = r.last_node
             elif w == "density":
                 b.density = r.const("a density value")
+                b.nodes["density"] = r.last_node
             elif w == "volconst":
                 b.volconst = _finite(r, k, r.const("a VOLCONST value"))
             elif w == "lagrange_multiplier":
                 b.lagrange_multiplier = _finite(r, k, r.const("a LAGRANGE_MULTIPLIER value"))
             elif w == "pressure":
                 b.pressure = r.const("a pressure value")
+                b.nodes["pressure"] = r.last_node
                 b.pressure_tok = k
             elif w == "actual_volume":
                 r.const("an ACTUAL_VOLUME value")

@@ -276,7 +276,7 @@ def interim_sensitivities(solution, scenes, quantities=None) -> Sensitivities:
         for sc in (sm, sp_):
             pr = SurfaceProblem(sc)
             lin = pr.linearize(pt.coords, np.zeros(len(pr.body_names)), np.zeros(pr.m))
-            rows = dict(zip(pr.body_names, map(float, pr.targets)))
+            rows = dict(zip(pr.body_names, map(float, _row_targets(pr))))
             press = {b.name: float(b.pressure) for b in sc.bodies if b.pressure is not None}
             out.append((lin.grad, float(lin.energy), rows, press))
         (gm, em, rm, pm), (gp, ep, rp, pp) = out
@@ -287,6 +287,15 @@ def interim_sensitivities(solution, scenes, quantities=None) -> Sensitivities:
                      "interim: central differences of the re-read data at the fixed state, the "
                      "implicit solve exact", {p: "interim (the file re-read at p +/- h)"
                                               for p in scenes})
+
+
+def _row_targets(prob) -> np.ndarray:
+    """The rows' targets ``V0`` as the rows ``V - V0`` see them: a body's target less its
+    VOLCONST (the rows measure ``V + VOLCONST``), then the centroid rows' targets."""
+    t = np.array(prob.targets, dtype=float)
+    nb = len(prob.constrained)
+    t[:nb] -= np.asarray(prob.volconst, dtype=float)[prob.constrained]
+    return t
 
 
 def sensitivities(solution, wrt, *, builder=None, params=None, quantities=None):
