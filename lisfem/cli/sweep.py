@@ -137,17 +137,11 @@ def command(args, out) -> int:
         print("lisfem: --arclength follows one parameter: give one --set NAME=START:STOP:COUNT",
               file=sys.stderr)
         return 2
-    if len(ranges) > 1 or args.scheduler or args.jobs not in (None, 1):
-        from lisfem.evolver.soapfilm import SurfaceFile
-        if isinstance(load(args.file, values, surface=True), SurfaceFile):
-            print(f"lisfem: {args.file}: a SOAPFILM file is swept along one PARAMETER (one "
-                  "--set NAME=START:STOP:COUNT); grids, --jobs and --scheduler are not "
-                  "supported for surfaces yet", file=sys.stderr)
-            return 2
-        return grid_command(args, out, values, ranges)
     from lisfem.evolver.soapfilm import SurfaceFile
     if isinstance(load(args.file, values, surface=True), SurfaceFile):
         return surface_command(args, out, values, ranges)
+    if len(ranges) > 1 or args.scheduler or args.jobs not in (None, 1):
+        return grid_command(args, out, values, ranges)
     (name, (start, stop, count)), = ranges.items()
     enable_compilation_cache()
     params, columns = _checked_inputs(args, values, ranges)
@@ -283,36 +277,52 @@ class SurfaceFileBuilder:
 
 
 def surface_command(args, out, values, ranges) -> int:
-    """``lisfem sweep`` on a SOAPFILM file: one PARAMETER, each point the surface accuracy loop
-    (:func:`lisfem.solve_with_error`), continued from the previous point's coarsest level with
-    the file re-read at the new value (the surface loop of :mod:`lisfem.studies.line_sweep`).
-    The column is the PARAMETER in the file's units. Exit 3 if a point failed."""
-    from lisfem.studies.line_sweep import sweep_line
+    """``lisfem sweep`` on a SOAPFILM file: each point the surface accuracy loop
+    (:func:`lisfem.solve_with_error`), continued from the previous point's coarsest level at
+    the new value (the surface loop of :mod:`lisfem.studies.line_sweep`: a PARAMETER with a
+    law by the laws, :func:`lisfem.model.surface_parameters.with_parameters`; one without,
+    the re-read file's data). Several ``--set`` ranges are a grid
+    (:func:`lisfem.studies.grid.sweep_grid`, lines along the first; one process unless
+    ``--jobs N``). The columns are the PARAMETERs in the file's units. Exit 3 if a point
+    failed, 2 for what a surface sweep does not take."""
     refused = [opt for opt, on in (("--arclength", args.arclength), ("--resolution",
-               args.resolution is not None), ("--element", args.element)) if on]
+               args.resolution is not None), ("--element", args.element),
+               ("--scheduler", args.scheduler)) if on]
     if refused:
         print(f"lisfem: {args.file}: {', '.join(refused)} not supported when sweeping a SOAPFILM "
               "file (a triangulated surface: levels by 1->4 refinement)", file=sys.stderr)
         return 2
-    (name, (start, stop, count)), = ranges.items()
     enable_compilation_cache()
     build = SurfaceFileBuilder(args.file, values)
-    for v in sorted({start, stop}):
-        build(**{name: v})              # a bad file or value is reported before any solve
+    for name, (start, stop, _) in ranges.items():
+        for v in sorted({start, stop}):
+            build(**{name: v})          # a bad file or value is reported before any solve
     if args.csv:
         check_output("--csv", args.csv)
     params = load(args.file, values, surface=True).parameters
     settings = dict(input=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
-                    parameters={k: v for k, v in params.items() if k != name}, model="surface")
-    res = sweep_line(build, name, sweep_values(start, stop, count), csv=args.csv, resume=True,
-                     force=args.force, settings=settings, options=accuracy_options(args))
+                    parameters={k: v for k, v in params.items() if k not in ranges},
+                    model="surface")
+    if len(ranges) == 1:
+        from lisfem.studies.line_sweep import sweep_line
+        (name, (start, stop, count)), = ranges.items()
+        res = sweep_line(build, name, sweep_values(start, stop, count), csv=args.csv,
+                         resume=True, force=args.force, settings=settings,
+                         options=accuracy_options(args))
+    else:
+        from lisfem.studies.grid import sweep_grid
+        grid = {n: sweep_values(*r) for n, r in ranges.items()}
+        res = sweep_grid(build, grid, csv=args.csv, force=args.force, settings=settings,
+                         jobs=args.jobs if args.jobs is not None else 1,
+                         progress=not args.quiet, options=accuracy_options(args))
     if args.plot:
         from lisfem.io.sweep_plot import plot_sweep
         plot_sweep(res, args.plot)
     if not args.quiet:
         best = any("energy_best" in r for r in res.rows)
         e = "energy_best" if best else "energy"
-        cols = [name, "success", "start", e, f"{e}_error", "facets", "nit", "seconds"]
+        names = list(ranges)
+        cols = [*names, "success", "start", e, f"{e}_error", "facets", "nit", "seconds"]
         print(",".join(c.replace("energy_best", "energy") for c in cols), file=out)
         for r in res.rows:
             row = dict(r)
@@ -321,7 +331,8 @@ def surface_command(args, out, values, ranges) -> int:
             print(",".join(summary_cells(row, cols, {})), file=out)
         for r in res.rows:
             if not r.get("success"):
-                print(f"{name} = {plain(r[name])}: {r.get('message')}", file=out)
+                at = ", ".join(f"{n} = {plain(r[n])}" for n in names)
+                print(f"{at}: {r.get('message')}", file=out)
     return sweep_exit(res)
 
 

@@ -643,11 +643,14 @@ def surface_warm_start(previous, fresh, parameter):
     """The continuation start of a surface sweep's next point: the previous point's COARSEST
     converged level (``previous.level_solutions[0]``, its shape and mesh) with ``fresh``'s
     parameters set by the laws (:func:`lisfem.model.surface_parameters.with_parameters`), so
-    the coarse-to-fine levels and their error estimates are made again from it; None when the
+    the coarse-to-fine levels and their error estimates are made again from it (a SOAPFILM
+    file's PARAMETER without a law, ``metadata["interim_parameters"]``: the re-read file's
+    data put on it, :func:`~lisfem.model.surface_parameters.with_data_of`); None when the
     swept keyword is not a declared parameter of both, or another parameter differs too."""
     from lisfem.model.surface_parameters import with_data_of, with_parameters
     base = previous.level_solutions[0].scene if previous.level_solutions else previous.scene
-    if not base.laws and not fresh.laws:       # a file re-read at the new value: its data
+    interim = parameter in fresh.metadata.get("interim_parameters", {})
+    if (not base.laws and not fresh.laws) or interim:   # a file re-read at the new value
         out = with_data_of(base, fresh)
         return None if out is None else replace(out, metadata=dict(
             out.metadata, refinements=fresh.metadata.get("refinements", 0)))
