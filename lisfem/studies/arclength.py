@@ -226,7 +226,7 @@ def _start_point(br, sol, lam, direction):
 
 
 def follow(first_solution, scene_at, start, stop, *, targets_only=False, ds=None,
-           max_steps=200, tol=1e-11, ds_min=None, ds_max=None, on_point=None):
+           max_steps=200, tol=1e-11, ds_min=None, ds_max=None, on_point=None, branch=None):
     """Follow the branch from ``first_solution`` (converged at ``start``) towards ``stop``.
 
     ``scene_at(lam)``: the scene at parameter ``lam`` (data only; the mesh is taken from the
@@ -235,13 +235,17 @@ def follow(first_solution, scene_at, start, stop, *, targets_only=False, ds=None
     :func:`locate_fold`), and the branch's system. The walk stops when the parameter leaves
     the interval between ``start`` and ``stop``, after ``max_steps`` steps, or when a step
     cannot be made (``ds`` below ``ds_min``). ``on_point(point, br)`` is called with every
-    branch point as soon as it is found.
+    branch point as soon as it is found. ``branch``: another model's system with the same
+    interface and a ``start_point(solution, lam, direction)`` (the surface model's,
+    :class:`lisfem.studies.surface_arclength.SurfaceBranch`), used instead of the chain's.
     """
     scale = abs(stop - start) or 1.0
-    br = _Branch(first_solution, scene_at, start, scale, targets_only)
+    br = branch if branch is not None else _Branch(first_solution, scene_at, start, scale,
+                                                   targets_only)
     w = br.weights()
     direction = 1.0 if stop >= start else -1.0
-    p = _start_point(br, first_solution, start, direction)
+    p = (br.start_point(first_solution, start, direction) if branch is not None
+         else _start_point(br, first_solution, start, direction))
     ds = 0.05 if ds is None else ds
     ds_min = 1e-6 if ds_min is None else ds_min
     ds_max = 0.25 if ds_max is None else ds_max

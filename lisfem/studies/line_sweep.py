@@ -450,9 +450,23 @@ def sweep_line(builder: Callable[..., Scene], parameter, values: Iterable | None
     values = [plain_value(v) for v in values]      # plain numbers: np.float64 -> float
     accuracy = acc.accuracy
     surface = _is_surface_sweep(builder, fixed, parameter, values)
-    if surface and (method != "natural" or element is not None):
-        raise ValueError("a sweep of triangulated surfaces takes method='natural' and no "
-                         "element (flat facets; levels by 1->4 refinement)")
+    if surface and (method not in ("natural", "arclength") or element is not None):
+        raise ValueError("a sweep of triangulated surfaces takes method='natural' or "
+                         "'arclength' and no element (flat facets; levels by 1->4 refinement)")
+    if surface and method == "arclength":
+        if accuracy is not None:
+            raise ValueError("method='arclength' follows the branch on the surface's levels; "
+                             "it takes no accuracy target")
+        from lisfem.studies.arclength import Fold
+        from lisfem.studies.surface_arclength import surface_sweep_arclength
+        res = surface_sweep_arclength(builder, parameter, list(values), fixed=fixed,
+                                      result=SweepResult, fold_class=Fold)
+        if csv is not None:
+            meta = dict(res.settings, **({"settings": dict(settings)} if settings else {}))
+            with CSVLock(csv):
+                rows_to_resume(csv, meta, parameter, resume=False, force=True)
+                write_rows(csv, list(res.rows), meta)
+        return res
     if method == "arclength":     # pseudo-arclength continuation through folds
         if accuracy is not None:
             raise ValueError("method='arclength' follows the branch on the builder's mesh; it "

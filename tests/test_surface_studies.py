@@ -1,0 +1,71 @@
+"""Studies of triangulated surfaces through the study API (lisfem.sweep): a 2-D grid of a
+surface builder's parameters, checked against the exact spherical caps."""
+
+import math
+
+import pytest
+
+import lisfem
+
+
+def cap(theta, V):
+    """The exact cap of volume V at Young's angle theta (radians): energy, pressure."""
+    c = math.cos(theta)
+    R = (3 * V / (math.pi * (2 + c) * (1 - c) ** 2)) ** (1 / 3)
+    return 2 * math.pi * R ** 2 * (1 - c) - c * math.pi * (R * math.sin(theta)) ** 2, 2 / R
+
+
+@pytest.mark.slow
+def test_grid_of_sessile_drops_against_exact_caps():
+    """``lisfem.sweep(sessile_drop, {"theta_young": ..., "volume": ...})`` with
+    ``model="surface"``: a grid, lines along theta (each second point continued by the laws),
+    every point's extrapolated energy and pressure (24 -> 384 facets) within its error bar of
+    the exact cap. Measured: errors 8e-5 .. 1.5e-4 (energy), 5e-5 .. 7e-5 (pressure), each
+    about 5 times below its bar."""
+    thetas, volumes = [math.radians(90), math.radians(75)], [1.0, 1.5]
+    res = lisfem.sweep(lisfem.sessile_drop, {"theta_young": thetas, "volume": volumes},
+                       fixed=dict(model="surface", resolution=0))
+    assert res.parameters == ("theta_young", "volume")
+    assert [(r["volume"], r["theta_young"]) for r in res.rows] == [
+        (v, t) for v in volumes for t in thetas]
+    assert [r["start"] for r in res.rows] == ["builder", "continuation"] * 2
+    for r in res.rows:
+        assert r["success"], r["message"]
+        E, P = cap(r["theta_young"], r["volume"])
+        for q, exact in (("energy", E), ("pressure_1", P)):
+            e = abs(r[f"{q}_extrapolated"] - exact)
+            assert e <= r[f"{q}_extrapolated_error"] < 2e-3 * exact, (q, r)
+
+
+@pytest.mark.slow
+def test_arclength_continuation_of_a_bubble_in_volume():
+    """``lisfem.sweep(free_bubble, "volume", [1, 2], method="arclength")`` with
+    ``model="surface"``: the branch followed on two levels, every point an equilibrium of the
+    finest mesh, checked by the discrete identities of a free bubble (its minimiser scales:
+    ``E = c V^(2/3)`` with one ``c`` for the mesh, ``P = 2 E / (3 V)``; measured to 1e-15
+    relative), the volume increasing along the branch to past 2, no fold."""
+    res = lisfem.sweep(lisfem.free_bubble, "volume", [1.0, 2.0], method="arclength",
+                       fixed=dict(model="surface", resolution=0))
+    rows = res.rows
+    assert len(rows) > 5 and not res.folds
+    assert rows[0]["volume"] == 1.0 and rows[-1]["volume"] >= 2.0
+    c = rows[0]["energy"]
+    for r in rows:
+        V, E, P = r["volume"], r["energy"], r["pressure_bubble"]
+        assert r["success"] and r["start"] == "arclength" and r["dparameter_ds"] > 0
+        assert abs(E / V ** (2 / 3) - c) < 1e-13 * c
+        assert abs(P - 2 * E / (3 * V)) < 1e-13 * P
+        assert r["min_eigenvalue"] > 0
+    assert all(b["volume"] > a["volume"] for a, b in zip(rows, rows[1:]))
+
+
+def test_arclength_refuses_what_a_surface_branch_does_not_take():
+    with pytest.raises(ValueError, match="no element"):
+        lisfem.sweep(lisfem.free_bubble, "volume", [1.0, 2.0], method="arclength",
+                     element="arc", fixed=dict(model="surface", resolution=0))
+    with pytest.raises(ValueError, match="no accuracy target"):
+        lisfem.sweep(lisfem.free_bubble, "volume", [1.0, 2.0], method="arclength",
+                     accuracy=1e-3, fixed=dict(model="surface", resolution=0))
+    with pytest.raises(ValueError, match="a parameter with laws"):
+        lisfem.sweep(lisfem.pendant_drop, "bond", [0.1, 0.2], method="arclength",
+                     fixed=dict(model="surface", resolution=0))     # a builder without laws
