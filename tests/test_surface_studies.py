@@ -42,8 +42,9 @@ def test_arclength_continuation_of_a_bubble_in_volume():
     """``lisfem.sweep(free_bubble, "volume", [1, 2], method="arclength")`` with
     ``model="surface"``: the branch followed on two levels, every point an equilibrium of the
     finest mesh, checked by the discrete identities of a free bubble (its minimiser scales:
-    ``E = c V^(2/3)`` with one ``c`` for the mesh, ``P = 2 E / (3 V)``; measured to 1e-15
-    relative), the volume increasing along the branch to past 2, no fold."""
+    ``E = c V^(2/3)`` with one ``c`` for the mesh, ``P = 2 E / (3 V)``; measured 2e-16 and
+    3e-16 relative, also under ``--perturb=1e-13`` seeds 1-3: the tolerance is that round-off
+    floor, 1e-13), the volume increasing along the branch to past 2, no fold."""
     res = lisfem.sweep(lisfem.free_bubble, "volume", [1.0, 2.0], method="arclength",
                        fixed=dict(model="surface", resolution=0))
     rows = res.rows

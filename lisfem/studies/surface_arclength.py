@@ -153,8 +153,9 @@ class SurfaceBranch:
 
     def start_point(self, solution, lam, direction):
         """The branch point of the converged first solution: multipliers by least squares
-        (:func:`lisfem.solver.tangential.kkt_residual`), the tangent towards increasing
-        ``lam`` times ``direction``."""
+        (:func:`lisfem.solver.tangential.kkt_residual`), polished by up to three Newton steps
+        of the KKT system at fixed ``lam`` (kept while the residual falls), the tangent towards
+        increasing ``lam`` times ``direction``."""
         from scipy.sparse.linalg import splu
         from lisfem.solver.tangential import kkt_residual
         from lisfem.studies.arclength import _Point
@@ -162,7 +163,17 @@ class SurfaceBranch:
         lin0 = prob.linearize(self.coords0, np.zeros(self.nb), np.zeros(self.m))
         _, nu_b, nu_c = kkt_residual(lin0)
         y = np.concatenate([self.X0[self.keep], nu_b, nu_c])
-        _, pt = self.residual(y, lam)
+        r, pt = self.residual(y, lam)
+        for _ in range(3):          # polish at fixed lam: the start to the corrector's residual
+            d = splu(self.jac_y(pt.lin)).solve(-r)
+            if not np.all(np.isfinite(d)):
+                break
+            y = y + d
+            r_new, pt_new = self.residual(y, lam)
+            if np.linalg.norm(r_new) >= np.linalg.norm(r):
+                y = y - d
+                break
+            r, pt = r_new, pt_new
         w = self.weights()
         dy = splu(self.jac_y(pt.lin)).solve(-self.g_lam(y, lam))
         t = np.concatenate([dy, [1.0]]) * direction
