@@ -68,5 +68,29 @@ def test_arclength_refuses_what_a_surface_branch_does_not_take():
         lisfem.sweep(lisfem.free_bubble, "volume", [1.0, 2.0], method="arclength",
                      accuracy=1e-3, fixed=dict(model="surface", resolution=0))
     with pytest.raises(ValueError, match="a parameter with laws"):
-        lisfem.sweep(lisfem.pendant_drop, "bond", [0.1, 0.2], method="arclength",
-                     fixed=dict(model="surface", resolution=0))     # a builder without laws
+        lisfem.sweep(lisfem.liquid_bridge, "separation", [1.0, 1.2], method="arclength",
+                     fixed=dict(model="surface", volume=3.0, resolution=0))   # not a law
+
+
+@pytest.mark.slow
+def test_arclength_through_the_fold_of_a_pendant_drop():
+    """``pendant_drop("surface", bond=2)`` continued in volume from 2.8 towards 3.0: the branch
+    turns back at the largest volume (the fold: the reduced Hessian's smallest eigenvalue and
+    ``dV/ds`` change sign), located on 40 and 160 facets and extrapolated, within its error
+    bar of the exact fold by shooting (lisfem.exact.young_laplace, independent of the surface
+    solver). Measured: 2.8683 and 2.9124 by level against 2.90651 (errors 0.038 and 0.0059,
+    the bar 0.13: two levels, three times their difference); the energy there 1.4e-4 from the
+    exact one."""
+    from lisfem.exact.young_laplace import pendant_drop_fold
+    res = lisfem.sweep(lisfem.pendant_drop, "volume", [2.8, 3.0], method="arclength",
+                       fixed=dict(model="surface", bond=2.0, resolution=0))
+    exact = pendant_drop_fold("axisymmetric", bond=2.0)
+    assert len(res.folds) == 1
+    f = res.folds[0]
+    assert abs(f.value - exact.volume) <= f.error < 0.2
+    assert abs(f.levels[1] - exact.volume) < abs(f.levels[0] - exact.volume)
+    assert abs(f.energy - exact.solution.energy) < 5e-4 * exact.solution.energy
+    eig = [r["min_eigenvalue"] for r in res.rows]
+    slope = [r["dparameter_ds"] for r in res.rows]
+    assert eig[0] > 0 > eig[-1] and slope[0] > 0 > slope[-1]
+    assert max(r["volume"] for r in res.rows) < exact.volume + 0.05

@@ -185,7 +185,16 @@ def pendant_drop(*, bond: float = 1.0, volume: float = 1.0, radius: float = 1.0,
         landmarks=dict(apex=int(s.landmarks["axis_start"]), contact=int(ring[0])),
         metadata=dict(kind="pendant_drop", model="surface", volume=volume, bond=bond,
                       radius=R, tension=tension, refinements=k),
-        parameters=dict(volume=volume, tension=tension))
+        parameters=dict(volume=volume, tension=tension, bond=bond),
+        laws=_pendant_laws(R))
+
+
+def _pendant_laws(R: float) -> dict:
+    """``pendant_drop("surface")``'s laws (:mod:`lisfem.model.surface_parameters`): the
+    tension, the drop's target volume and the gravity constant ``bond tension / R^2``."""
+    return {"tension/surface": lambda p, xp: 1.0 * p["tension"],
+            "target/drop": lambda p, xp: 1.0 * p["volume"],
+            "gravity": lambda p, xp: p["bond"] * p["tension"] / R ** 2}
 
 
 def corner_drop(volume: float = 1.0, walls: int = 1, tension: float = 1.0,
