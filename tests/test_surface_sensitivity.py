@@ -195,9 +195,9 @@ def test_sweep_failures_are_rows(tmp_path):
     assert res.rows[1]["message"] and res.rows[1]["start"] == "builder"
     text = csv.read_text()
     assert text.count("\nFalse") == 0 and text.count(",False,") == 2
-    with pytest.raises(ValueError, match="method='natural'"):
+    with pytest.raises(ValueError, match="method='natural' or 'arclength'"):
         lisfem.sweep(lisfem.sessile_drop, "theta_young", [1.0, 1.2],
-                     fixed=dict(model="surface"), method="arclength")
+                     fixed=dict(model="surface"), method="bisection")
 
 
 @pytest.mark.slow

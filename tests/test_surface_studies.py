@@ -38,16 +38,20 @@ def test_grid_of_sessile_drops_against_exact_caps():
 
 
 @pytest.mark.slow
-def test_arclength_continuation_of_a_bubble_in_volume():
+def test_arclength_continuation_of_a_bubble_in_volume(tmp_path):
     """``lisfem.sweep(free_bubble, "volume", [1, 2], method="arclength")`` with
     ``model="surface"``: the branch followed on two levels, every point an equilibrium of the
     finest mesh, checked by the discrete identities of a free bubble (its minimiser scales:
     ``E = c V^(2/3)`` with one ``c`` for the mesh, ``P = 2 E / (3 V)``; measured 2e-16 and
     3e-16 relative, also under ``--perturb=1e-13`` seeds 1-3: the tolerance is that round-off
     floor, 1e-13), the volume increasing along the branch to past 2, no fold."""
+    csv = tmp_path / "branch.csv"
     res = lisfem.sweep(lisfem.free_bubble, "volume", [1.0, 2.0], method="arclength",
-                       fixed=dict(model="surface", resolution=0))
+                       fixed=dict(model="surface", resolution=0), csv=csv)
     rows = res.rows
+    import pandas as pd
+    df = pd.read_csv(csv, comment="#")
+    assert list(df["volume"]) == [r["volume"] for r in rows]
     assert len(rows) > 5 and not res.folds
     assert rows[0]["volume"] == 1.0 and rows[-1]["volume"] >= 2.0
     c = rows[0]["energy"]
