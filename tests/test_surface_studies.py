@@ -98,3 +98,17 @@ def test_arclength_through_the_fold_of_a_pendant_drop():
     slope = [r["dparameter_ds"] for r in res.rows]
     assert eig[0] > 0 > eig[-1] and slope[0] > 0 > slope[-1]
     assert max(r["volume"] for r in res.rows) < exact.volume + 0.05
+
+
+def test_pendant_drop_laws():
+    """``pendant_drop("surface")``'s laws: the gravity constant ``bond tension / R^2``, the
+    target and the facet tensions follow ``with_parameters`` as the builder makes them."""
+    from lisfem.exact import catalogue
+    s = catalogue.pendant_drop("surface", bond=0.5, volume=1.0, radius=1.5, tension=2.0)
+    assert set(s.parameters) == {"volume", "tension", "bond"}
+    t = s.with_parameters(bond=0.8, volume=1.2, tension=3.0)
+    fresh = catalogue.pendant_drop("surface", bond=0.8, volume=1.2, radius=1.5, tension=3.0)
+    assert t.gravity == pytest.approx(fresh.gravity, rel=1e-15)
+    assert t.bodies[0].target == fresh.bodies[0].target
+    assert list(t.facet_tension) == list(fresh.facet_tension)
+    assert t.metadata["bond"] == 0.8
