@@ -450,9 +450,23 @@ def sweep_line(builder: Callable[..., Scene], parameter, values: Iterable | None
     values = [plain_value(v) for v in values]      # plain numbers: np.float64 -> float
     accuracy = acc.accuracy
     surface = _is_surface_sweep(builder, fixed, parameter, values)
-    if surface and (method != "natural" or element is not None):
-        raise ValueError("a sweep of triangulated surfaces takes method='natural' and no "
-                         "element (flat facets; levels by 1->4 refinement)")
+    if surface and (method not in ("natural", "arclength") or element is not None):
+        raise ValueError("a sweep of triangulated surfaces takes method='natural' or "
+                         "'arclength' and no element (flat facets; levels by 1->4 refinement)")
+    if surface and method == "arclength":
+        if accuracy is not None:
+            raise ValueError("method='arclength' follows the branch on the surface's levels; "
+                             "it takes no accuracy target")
+        from lisfem.studies.arclength import Fold
+        from lisfem.studies.surface_arclength import surface_sweep_arclength
+        res = surface_sweep_arclength(builder, parameter, list(values), fixed=fixed,
+                                      result=SweepResult, fold_class=Fold)
+        if csv is not None:
+            meta = dict(res.settings, **({"settings": dict(settings)} if settings else {}))
+            with CSVLock(csv):
+                rows_to_resume(csv, meta, parameter, resume=False, force=True)
+                write_rows(csv, list(res.rows), meta)
+        return res
     if method == "arclength":     # pseudo-arclength continuation through folds
         if accuracy is not None:
             raise ValueError("method='arclength' follows the branch on the builder's mesh; it "
@@ -643,11 +657,14 @@ def surface_warm_start(previous, fresh, parameter):
     """The continuation start of a surface sweep's next point: the previous point's COARSEST
     converged level (``previous.level_solutions[0]``, its shape and mesh) with ``fresh``'s
     parameters set by the laws (:func:`lisfem.model.surface_parameters.with_parameters`), so
-    the coarse-to-fine levels and their error estimates are made again from it; None when the
+    the coarse-to-fine levels and their error estimates are made again from it (a SOAPFILM
+    file's PARAMETER without a law, ``metadata["interim_parameters"]``: the re-read file's
+    data put on it, :func:`~lisfem.model.surface_parameters.with_data_of`); None when the
     swept keyword is not a declared parameter of both, or another parameter differs too."""
     from lisfem.model.surface_parameters import with_data_of, with_parameters
     base = previous.level_solutions[0].scene if previous.level_solutions else previous.scene
-    if not base.laws and not fresh.laws:       # a file re-read at the new value: its data
+    interim = parameter in fresh.metadata.get("interim_parameters", {})
+    if (not base.laws and not fresh.laws) or interim:   # a file re-read at the new value
         out = with_data_of(base, fresh)
         return None if out is None else replace(out, metadata=dict(
             out.metadata, refinements=fresh.metadata.get("refinements", 0)))
