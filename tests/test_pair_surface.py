@@ -1,0 +1,136 @@
+"""Half of a symmetric pair of 3D LIS drops: one drop next to its mirror plane
+(lisfem.lis.pair_surface, issue 34 item 3).
+
+Fast: the builder's clipped mesh (every vertex on or short of the plane, the corners on both the
+substrate and the plane, the contact edges counter-clockwise), its energy against an independent
+sum (tensions times areas plus the wetting weights times the clipped contact region's area,
+closed along the plane) and its oil volume against an independent field ((x - s/2, 0, 0): no
+flux through the substrate nor the plane), bad input. Slow: far apart the half scene is the
+single drop (same energy and pressures) and the force is 0.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import lisfem
+from lisfem.lis.droplet_surface import INNER, MERIDIANS, OUTER
+from lisfem.lis.measure_surface import ring_vertices
+from lisfem.lis.pair_surface import (CENTROID, MIRROR, beyond_mirror, lis_drop_mirror,
+                                     pair_force, with_separation)
+from lisfem.mesh.triangles import edge_facets
+from lisfem.model import surface_integrals
+
+D = math.radians
+FIG3 = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15),
+            droplet_volume=1.0, oil_volume=0.02)
+
+
+def drop(**kw):
+    return lisfem.lis_droplet("surface", **{**FIG3, "resolution": 0, "meridians": True, **kw})
+
+
+def _shoelace(p):
+    x, y = p[:, 0], p[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def _constraint(s, name):
+    return [c.name for c in s.constraints].index(name)
+
+
+@pytest.mark.parametrize("n_azimuth", [12, 24])
+def test_clipped_mesh(n_azimuth):
+    d = drop(n_azimuth=n_azimuth)
+    h = lis_drop_mirror(d, separation=1.66)
+    p = h.metadata["mirror_x"]
+    assert p == 0.83
+    k = _constraint(h, MIRROR)
+    on = np.array([k in cs for cs in h.vertex_constraints])
+    corners = np.flatnonzero(on & np.array([_constraint(h, OUTER) in cs
+                                            for cs in h.vertex_constraints]))
+    assert len(corners) == 2 and np.all(h.vertices[corners, 2] == 0.0)
+    assert on.sum() == h.metadata["clipped"] > 2
+    assert np.all(h.vertices[on, 0] == p)
+    assert beyond_mirror(h) < 0
+    # the plane vertices left their meridians; nobody else did
+    mer = _constraint(h, MERIDIANS)
+    assert not any(mer in h.vertex_constraints[i] for i in np.flatnonzero(on))
+    assert sum(mer in cs for cs in h.vertex_constraints) == d.n_vertices - 1 - (on.sum() - 2)
+    # the triple line is whole; the outer contact line an arc ending at the corners
+    ef = edge_facets(h)
+    assert sum(len(f) == 3 for f in ef) == n_azimuth
+    for name in (INNER, OUTER):
+        c = _constraint(h, name)
+        edges = [e for e, cs in enumerate(h.edge_constraints) if c in cs]
+        q = h.vertices[h.edges[edges]]
+        assert np.all(q[:, 0, 0] * q[:, 1, 1] - q[:, 0, 1] * q[:, 1, 0] > 0)
+        assert all(len(ef[e]) == 1 for e in edges)
+    plane_edges = [e for e, cs in enumerate(h.edge_constraints) if k in cs]
+    assert len(plane_edges) == on.sum() - 1             # a chain from corner to corner
+    assert all(len(ef[e]) == 1 for e in plane_edges)
+    assert h.terms[0].name == CENTROID and h.terms[0].target == 0.0
+
+
+def test_energy_and_volume_independent_sums():
+    h = lis_drop_mirror(drop(n_azimuth=24, ridge_edges=2), separation=1.66)
+    m, p = h.metadata, h.metadata["mirror_x"]
+    area = h.facet_areas()
+    fi = np.asarray(h.facet_interface)
+    tens = {0: m["gamma_wg"], 1: m["gamma_ow"], 2: m["gamma_og"]}
+    expect = sum(tens[i] * area[fi == i].sum() for i in range(3))
+    rings = ring_vertices(h)
+    for key, w in (("contact_ow", m["gamma_ow"] * math.cos(m["theta_ow_cb"])),
+                   ("contact_og", -m["gamma_og"] * math.cos(m["theta_og_cb"]))):
+        q = h.vertices[rings[key]]
+        # by azimuth from the plane round to the plane: the clipped region closes along x = p
+        order = np.argsort(np.mod(np.arctan2(q[:, 1], q[:, 0]), 2 * np.pi))
+        expect += w * _shoelace(q[order])
+    assert surface_integrals.energy(h) == pytest.approx(expect, rel=1e-12)
+    # the oil's volume by the field (x - p, 0, 0), tangent to both the substrate and the plane
+    x = h.vertices[h.facet_vertices]
+    nx = 0.5 * np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])[:, 0]
+    flux = (x[:, :, 0].mean(axis=1) - p) * nx
+    oil = [b for b in h.bodies if b.name == "oil"][0]
+    vol = float(sum(s * flux[f] for f, s in zip(oil.facets, oil.signs)))
+    got = dict(zip([b.name for b in h.bodies], surface_integrals.body_volumes(h)))["oil"]
+    assert got == pytest.approx(vol, rel=1e-12)
+    # unclipped far apart: the drop's own mesh and energy
+    d = drop()
+    far = lis_drop_mirror(d, separation=2.0)
+    assert far.metadata["clipped"] == 0
+    assert np.array_equal(far.vertices, d.vertices)
+    assert surface_integrals.energy(far) == surface_integrals.energy(d)
+
+
+def test_bad_input_is_refused():
+    d = drop()
+    with pytest.raises(ValueError, match="finite positive length"):
+        lis_drop_mirror(d, separation=-1.0)
+    with pytest.raises(ValueError, match="the drops would touch"):
+        lis_drop_mirror(d, separation=1.5)
+    with pytest.raises(ValueError, match="before refining"):
+        lis_drop_mirror(lisfem.mesh.triangles.refine(d), separation=1.66)
+    h = lis_drop_mirror(d, separation=1.66)
+    with pytest.raises(ValueError, match="lies beyond it"):
+        with_separation(h, 1.4)
+
+
+@pytest.mark.slow
+def test_far_apart_is_the_single_drop_with_no_force():
+    """The ridge short of the plane (s = 2: 0.13 between the outer contact line and the plane
+    at the start): the half scene is the single drop (its energy and pressures, both solved
+    on the coarsest mesh, 108 facets) and the force is 0 (the mesh is symmetric under
+    x -> -x). Bounds: the solver's identity floor (1e-12 relative), not the measured
+    differences (1e-15 .. 1e-14)."""
+    d = drop()
+    single = lisfem.newton(d)
+    half = lisfem.newton(lis_drop_mirror(d, separation=2.0))
+    assert single.success and half.success, (single.message, half.message)
+    assert half.min_reduced_eigenvalue > 0
+    assert beyond_mirror(half.scene) < -0.05
+    assert half.energy == pytest.approx(single.energy, rel=1e-12)
+    for body in ("droplet", "oil"):
+        assert half.pressures[body] == pytest.approx(single.pressures[body], rel=1e-12)
+    assert abs(pair_force(half)) < 1e-12 * abs(half.pressures["droplet"])
