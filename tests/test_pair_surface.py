@@ -113,6 +113,12 @@ def test_bad_input_is_refused():
     with pytest.raises(ValueError, match="before refining"):
         lis_drop_mirror(lisfem.mesh.triangles.refine(d), separation=1.66)
     h = lis_drop_mirror(d, separation=1.66)
+    moved = with_separation(h, 1.7)
+    k = _constraint(moved, MIRROR)
+    on = np.array([k in cs for cs in moved.vertex_constraints])
+    assert np.all(moved.vertices[on, 0] == 0.85) and moved.metadata["mirror_x"] == 0.85
+    assert np.array_equal(moved.vertices[~on], h.vertices[~on])
+    assert moved.constraints[k].formula(0.85, 0.3, 0.1, np) == 0.0
     with pytest.raises(ValueError, match="lies beyond it"):
         with_separation(h, 1.4)
 

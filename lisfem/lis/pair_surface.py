@@ -111,8 +111,10 @@ def _azimuth(p):
 
 
 def lis_drop_mirror(drop, *, separation):
-    """The half scene of two drops ``separation`` apart (module docstring) from ``drop``, an
-    unsolved :func:`lisfem.lis_droplet` ``("surface", ...)`` (its volumes are the half pair's).
+    """The half scene of two drops ``separation`` apart (module docstring) from ``drop``, a
+    :func:`lisfem.lis_droplet` ``("surface", ...)`` on its builder's (unrefined) mesh, as built
+    or solved with ``meridians=True`` (its vertices then stay in their meridians); its volumes
+    are the half pair's.
 
     The oil-gas interface's meridians (each from a triple-line vertex to the outer contact
     vertex at its azimuth) that cross the plane ``x = s/2`` are cut there: their vertices are
