@@ -18,7 +18,7 @@ import lisfem
 from lisfem.lis.droplet_surface import INNER, MERIDIANS, OUTER
 from lisfem.lis.measure_surface import ring_vertices
 from lisfem.lis.pair_surface import (CENTROID, MIRROR, beyond_mirror, lis_drop_mirror,
-                                     pair_force, with_separation)
+                                     pair_force, solve_half, with_separation)
 from lisfem.mesh.triangles import edge_facets
 from lisfem.model import surface_integrals
 
@@ -132,7 +132,7 @@ def test_far_apart_is_the_single_drop_with_no_force():
     differences (1e-15 .. 1e-14)."""
     d = drop()
     single = lisfem.newton(d)
-    half = lisfem.newton(lis_drop_mirror(d, separation=2.0))
+    half = solve_half(lis_drop_mirror(d, separation=2.0))
     assert single.success and half.success, (single.message, half.message)
     assert half.min_reduced_eigenvalue > 0
     assert beyond_mirror(half.scene) < -0.05
@@ -140,3 +140,25 @@ def test_far_apart_is_the_single_drop_with_no_force():
     for body in ("droplet", "oil"):
         assert half.pressures[body] == pytest.approx(single.pressures[body], rel=1e-12)
     assert abs(pair_force(half)) < 1e-12 * abs(half.pressures["droplet"])
+
+
+def test_solve_half_refuses_a_drop_through_its_image(monkeypatch):
+    """A converged state with a vertex beyond the mirror plane is not a half pair: refused."""
+    from lisfem.solver.status import INADMISSIBLE
+    h = lis_drop_mirror(drop(), separation=2.0)
+    cheat = h.with_vertices(np.where(np.arange(h.n_vertices)[:, None] == 0,
+                                     h.vertices + [1.0, 0.0, 0.0], h.vertices))
+    def newton(surface, **kw):
+        import dataclasses
+
+        from lisfem.solver.solution import SurfaceSolution
+        names = [f.name for f in dataclasses.fields(SurfaceSolution)]
+        vals = dict(x=cheat.vertices, scene=cheat, energy=0.0, success=True, status=0,
+                    message="converged", nit=0, history=(), pressures={}, volumes={},
+                    residual=0.0, volume_error=0.0, min_reduced_eigenvalue=1.0)
+        return SurfaceSolution(**{k: v for k, v in vals.items() if k in names})
+
+    monkeypatch.setattr(lisfem, "newton", newton)
+    sol = solve_half(h)
+    assert not sol.success and sol.status == INADMISSIBLE
+    assert "beyond it" in sol.message and "crosses its image" in sol.message

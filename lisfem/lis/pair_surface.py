@@ -42,8 +42,8 @@ import numpy as np
 
 from lisfem.lis.droplet_surface import INNER, MERIDIANS, OUTER
 
-__all__ = ["lis_drop_mirror", "with_separation", "pair_force", "beyond_mirror", "MIRROR",
-           "CENTROID"]
+__all__ = ["lis_drop_mirror", "with_separation", "pair_force", "beyond_mirror", "solve_half",
+           "MIRROR", "CENTROID"]
 
 #: the mirror plane's constraint name (``x = s/2``, no energy)
 MIRROR = "mirror plane"
@@ -75,6 +75,35 @@ def beyond_mirror(surface, coords=None) -> float:
     k = names.index(MIRROR)
     off = np.array([k not in cs for cs in surface.vertex_constraints])
     return float(x[off, 0].max() - surface.metadata["mirror_x"])
+
+
+def solve_half(surface, **newton_options):
+    """:func:`lisfem.newton` on a half scene, its converged result refused (``success`` False,
+    status INADMISSIBLE, the reason in the message) when a vertex off the mirror plane lies on
+    or beyond it (the mirror is a level set for its own vertices only, no wall), a free vertex
+    lies on or below the substrate (no wall either:
+    :func:`~lisfem.lis.droplet_surface.below_substrate`), or the eigenvalue nearest 0 is
+    negative (with the centroid row the inertia count is not available)."""
+    import lisfem
+    from lisfem.lis.droplet_surface import below_substrate
+    from lisfem.solver.status import INADMISSIBLE
+    sol = lisfem.newton(surface, **newton_options)
+    if not sol.success:
+        return sol
+    why = []
+    if beyond_mirror(sol.scene) >= 0:
+        why.append(f"a vertex off the mirror plane lies beyond it (x - s/2 = "
+                   f"{beyond_mirror(sol.scene):.3g}): the drop crosses its image")
+    if below_substrate(sol.scene) <= 0:
+        why.append(f"a free vertex lies below the substrate (z = "
+                   f"{below_substrate(sol.scene):.3g})")
+    if sol.min_reduced_eigenvalue is not None and sol.min_reduced_eigenvalue < 0:
+        why.append(f"a saddle: the reduced Hessian's eigenvalue nearest 0 is "
+                   f"{sol.min_reduced_eigenvalue:.3g}")
+    if not why:
+        return sol
+    return replace(sol, success=False, status=INADMISSIBLE,
+                   message="; ".join([sol.message] + why))
 
 
 def with_separation(surface, separation):
