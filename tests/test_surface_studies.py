@@ -64,6 +64,37 @@ def test_arclength_continuation_of_a_bubble_in_volume(tmp_path):
     assert all(b["volume"] > a["volume"] for a, b in zip(rows, rows[1:]))
 
 
+def test_an_interrupted_surface_branch_keeps_its_points(tmp_path, monkeypatch):
+    """A long sweep never loses finished results: the surface branch writes each finer-level
+    point to its CSV as soon as it is found, so a walk stopped at its fourth point (here an
+    interrupt raised when that point's row is made) leaves the three points before it in the
+    file, each an equilibrium (the free bubble's identity ``P = 2 E / (3 V)``)."""
+    from lisfem.studies import surface_arclength
+
+    class Stop(Exception):
+        pass
+
+    made = []
+    real_row = surface_arclength._row
+
+    def row_then_stop(*args):
+        if len(made) == 3:
+            raise Stop
+        made.append(1)
+        return real_row(*args)
+
+    monkeypatch.setattr(surface_arclength, "_row", row_then_stop)
+    csv = tmp_path / "branch.csv"
+    with pytest.raises(Stop):
+        lisfem.sweep(lisfem.free_bubble, "volume", [1.0, 2.0], method="arclength",
+                     fixed=dict(model="surface", resolution=0), csv=csv)
+    import pandas as pd
+    df = pd.read_csv(csv, comment="#")
+    assert len(df) == 3 and df["volume"].iloc[0] == 1.0
+    assert all(abs(P - 2 * E / (3 * V)) < 1e-13 * P
+               for V, E, P in zip(df["volume"], df["energy"], df["pressure_bubble"]))
+
+
 def test_arclength_refuses_what_a_surface_branch_does_not_take():
     with pytest.raises(ValueError, match="no element"):
         lisfem.sweep(lisfem.free_bubble, "volume", [1.0, 2.0], method="arclength",

@@ -459,14 +459,9 @@ def sweep_line(builder: Callable[..., Scene], parameter, values: Iterable | None
                              "it takes no accuracy target")
         from lisfem.studies.arclength import Fold
         from lisfem.studies.surface_arclength import surface_sweep_arclength
-        res = surface_sweep_arclength(builder, parameter, list(values), fixed=fixed,
-                                      result=SweepResult, fold_class=Fold)
-        if csv is not None:
-            meta = dict(res.settings, **({"settings": dict(settings)} if settings else {}))
-            with CSVLock(csv):
-                rows_to_resume(csv, meta, parameter, resume=False, force=True)
-                write_rows(csv, list(res.rows), meta)
-        return res
+        return surface_sweep_arclength(builder, parameter, list(values), fixed=fixed,
+                                       result=SweepResult, fold_class=Fold, csv=csv,
+                                       settings=settings)
     if method == "arclength":     # pseudo-arclength continuation through folds
         if accuracy is not None:
             raise ValueError("method='arclength' follows the branch on the builder's mesh; it "

@@ -199,12 +199,45 @@ def _row(parameter, br, pt, facets):
 
 
 def surface_sweep_arclength(builder, parameter, values, *, result, fold_class, fixed=None,
-                            levels=2, max_steps=200, ds=None):
+                            levels=2, max_steps=200, ds=None, csv=None, settings=None):
     """The branch of ``builder(**fixed, parameter=values[0])`` towards ``values[-1]`` on each
     of ``levels`` meshes (module docstring); a :class:`~lisfem.studies.line_sweep.SweepResult`
     (``result``) of the finest level's points and the folds (``fold_class``) with their
     values extrapolated over the levels. Raises ``RuntimeError`` if the first point does not
-    converge, ``ValueError`` for what the surface branch does not take."""
+    converge, ``ValueError`` for what the surface branch does not take.
+
+    ``csv=path``: the finest level's rows are written as they are found (each flushed and
+    synced, as the chain branch's: an interrupted branch keeps its points), under the settings
+    block of :mod:`lisfem.studies.sweep_csv` (``settings``: more entries for it); a rerun walks
+    the branch again and writes the file anew (a CSV not written by a lisfem sweep is never
+    overwritten)."""
+    if csv is None:
+        return _surface_branch(builder, parameter, values, result, fold_class, fixed, levels,
+                               max_steps, ds, None)
+    import os
+    from lisfem.studies.sweep_csv import CSVLock, append_row, rows_to_resume, write_rows
+    meta = dict(method="arclength", parameter=parameter, fixed=dict(fixed or {}),
+                model="surface", **({"settings": dict(settings)} if settings else {}))
+    written = []
+
+    def write(row):
+        written.append(row)
+        append_row(csv, row, written, meta)
+
+    with CSVLock(csv):
+        rows_to_resume(csv, meta, parameter, resume=False, force=True)   # refuses a foreign CSV
+        if os.path.exists(os.fspath(csv)):
+            os.remove(os.fspath(csv))
+        res = _surface_branch(builder, parameter, values, result, fold_class, fixed, levels,
+                              max_steps, ds, write)
+        write_rows(csv, written, meta)
+    return res
+
+
+def _surface_branch(builder, parameter, values, result, fold_class, fixed, levels, max_steps,
+                    ds, on_finest_row):
+    """:func:`surface_sweep_arclength` without the CSV; ``on_finest_row(row)`` is called with
+    each finest-level point's row as soon as it is found."""
     from lisfem.accuracy.extrapolation import best_estimate
     from lisfem.solver import surface_driver
     from lisfem.studies.arclength import follow
@@ -225,10 +258,13 @@ def surface_sweep_arclength(builder, parameter, values, *, result, fold_class, f
     level_sols = [x for x in sol.level_solutions if x.success] or [sol]
     scale = abs(stop - start) or 1.0
     runs = []
-    for ls in level_sols:
+    for k, ls in enumerate(level_sols):
         br = SurfaceBranch(ls, parameter, scale)
+        finest = on_finest_row is not None and k == len(level_sols) - 1
+        on_point = ((lambda pt, b, _n=ls.scene.n_facets: on_finest_row(_row(parameter, b, pt, _n)))
+                    if finest else None)
         pts, folds, br = follow(ls, br.scene_at, start, stop, ds=ds, max_steps=max_steps,
-                                branch=br)
+                                branch=br, on_point=on_point)
         runs.append((ls.scene.n_facets, pts, folds, br))
     facets, pts, folds, br = runs[-1]
     rows = tuple(_row(parameter, br, p, facets) for p in pts)
