@@ -149,7 +149,10 @@ class _Branch:
 
 
 @dataclass
-class _Point:
+class BranchPoint:
+    """One point of a followed branch: the state ``y``, the parameter ``lam``, the unit tangent
+    ``t`` in ``(y, lam)``, the linearisation ``lin``, the smallest reduced eigenvalue and the
+    corrector's Newton iterations (the chain's and the surface's branches alike)."""
     y: np.ndarray
     lam: float
     t: np.ndarray          # unit tangent (y, lam)
@@ -222,7 +225,7 @@ def _start_point(br, sol, lam, direction):
     dy = spla.splu(J).solve(-br.g_lam(y, lam))
     t = np.concatenate([dy, [1.0]]) * direction
     t /= math.sqrt(float(np.sum(w * t * t)))
-    return _Point(y, lam, t, lin, pt.min_eigenvalue)
+    return BranchPoint(y, lam, t, lin, pt.min_eigenvalue)
 
 
 def follow(first_solution, scene_at, start, stop, *, targets_only=False, ds=None,
@@ -263,7 +266,7 @@ def follow(first_solution, scene_at, start, stop, *, targets_only=False, ds=None
             continue
         y, lam, pt, nit = got
         t = _tangent(br, pt.lin, y, lam, p.t, w)
-        q = _Point(y, lam, t, pt.lin, pt.min_eigenvalue, nit)
+        q = BranchPoint(y, lam, t, pt.lin, pt.min_eigenvalue, nit)
         if p.t[-1] * t[-1] < 0 or (p.min_eig is not None and q.min_eig is not None
                                    and p.min_eig * q.min_eig < 0):
             f = locate_fold(br, p, q, w, tol)
@@ -303,7 +306,7 @@ def locate_fold(br, p, q, w, tol, max_iter=30):
         e = pt.min_eigenvalue
         if e is None:
             return None
-        best = _Point(y, lam, p.t, pt.lin, e)
+        best = BranchPoint(y, lam, p.t, pt.lin, e)
         if e * fb < 0:
             a, fa = b, fb
         else:

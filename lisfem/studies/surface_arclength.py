@@ -158,7 +158,7 @@ class SurfaceBranch:
         increasing ``lam`` times ``direction``."""
         from scipy.sparse.linalg import splu
         from lisfem.solver.tangential import kkt_residual
-        from lisfem.studies.arclength import _Point
+        from lisfem.studies.arclength import BranchPoint
         prob = self._problem(lam)
         lin0 = prob.linearize(self.coords0, np.zeros(self.nb), np.zeros(self.m))
         _, nu_b, nu_c = kkt_residual(lin0)
@@ -178,7 +178,7 @@ class SurfaceBranch:
         dy = splu(self.jac_y(pt.lin)).solve(-self.g_lam(y, lam))
         t = np.concatenate([dy, [1.0]]) * direction
         t /= math.sqrt(float(np.sum(w * t * t)))
-        return _Point(y, lam, t, pt.lin, pt.min_eigenvalue)
+        return BranchPoint(y, lam, t, pt.lin, pt.min_eigenvalue)
 
 
 def _targets(prob) -> np.ndarray:
