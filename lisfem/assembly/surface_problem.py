@@ -58,6 +58,7 @@ from functools import lru_cache
 import numpy as np
 import scipy.sparse as sp
 
+from lisfem.assembly.gram import gram_solve
 from lisfem.assembly.problem import Linearization, hessian_plan, kernel_size
 from lisfem.model import facets
 from lisfem.model.surface import Surface
@@ -1016,7 +1017,7 @@ class SurfaceProblem:
             if not np.any(g):
                 break
             C = sp.csr_matrix(C)       # sparse rows: C C^T costs their non-zeros, not m^2 n
-            X = X - C.T @ np.linalg.lstsq((C @ C.T).toarray(), g, rcond=None)[0]
+            X = X - C.T @ gram_solve(C, g)
         return self.unpack(X, c)
 
     def gauge_pins(self, coords) -> np.ndarray:

@@ -63,6 +63,7 @@ import logging
 import numpy as np
 import scipy.sparse as sp
 
+from lisfem.assembly.gram import gram_solve
 from lisfem.assembly.problem import Linearization
 from lisfem.assembly.surface_problem import SurfaceProblem
 from lisfem.runtime import roundoff
@@ -147,7 +148,7 @@ def project_volumes(prob: SurfaceProblem, coords, max_iter: int = 30) -> np.ndar
         if err < 1e-15 or err >= last:
             break
         last = err
-        X = X - A.T @ np.linalg.lstsq(_gram(A), F, rcond=None)[0]
+        X = X - A.T @ gram_solve(A, F)
     return prob.unpack(X, coords)
 
 
@@ -189,7 +190,7 @@ def kkt_residual(lin: Linearization, scale: float | None = None):
     nb, m = J.shape[0], lin.cons_jac.shape[0]
     A = sp.vstack([sp.csr_matrix(J), sp.csr_matrix(lin.cons_jac)], format="csr") if m \
         else sp.csr_matrix(J)
-    nu = np.linalg.lstsq(_gram(A), A @ g, rcond=None)[0] if A.shape[0] else np.zeros(0)
+    nu = gram_solve(A, A @ g) if A.shape[0] else np.zeros(0)
     gn = float(np.linalg.norm(g))
     res = g - A.T @ nu if A.shape[0] else g
     if not A.shape[0] and scale is not None:
@@ -344,7 +345,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                     # its pressure lowers A - P V)
                     A = sp.vstack([sp.csr_matrix(J), C], format="csr") if prob.m \
                         else sp.csr_matrix(J)
-                    dt = d - A.T @ np.linalg.lstsq(_gram(A), A @ d, rcond=None)[0] \
+                    dt = d - A.T @ gram_solve(A, A @ d) \
                         if A.shape[0] else d
                     curv = float(dt @ (H @ dt)) if np.any(dt) else 1.0
                 desc = float(g @ d - (nu_new @ (J @ d) if nb else 0.0)
