@@ -230,6 +230,37 @@ def test_meridians_hold_each_vertex_and_place_each_midpoint():
         build(meridians=1)
 
 
+def test_refine_meridians_puts_each_midpoint_on_its_edges_mean_azimuth():
+    """Each refined midpoint lies on its parent edge's mean azimuth (the mean of its ends' on the
+    meridian constraint), its radius and height the chord midpoint's, on meshes whose chords'
+    midpoints lie far off it (6 azimuths, then 12: Newton onto r sin(N phi / 2) could land on
+    another plane, as it did at oil volume 0.1: docs/surface-model.md)."""
+    from lisfem.lis.droplet_surface import MERIDIANS
+    from lisfem.solver.surface_driver import refine_level
+    s = build(n_azimuth=6, meridians=True, oil_volume=0.1)
+    for _ in range(2):
+        r = refine_level(s)
+        m = [c.name for c in s.constraints].index(MERIDIANS)
+        e = np.asarray(s.edges)
+        x = s.vertices
+        on = np.array([m in cs for cs in s.vertex_constraints])
+        phi = np.arctan2(x[:, 1], x[:, 0])
+        want = []
+        for a, b in e:
+            ends = [phi[v] for v in (a, b) if on[v]]
+            want.append(math.atan2(sum(math.sin(t) for t in ends),
+                                   sum(math.cos(t) for t in ends)))
+        y = r.vertices[s.n_vertices:]
+        assert len(y) == len(e)
+        got = np.arctan2(y[:, 1], y[:, 0])
+        assert np.max(np.abs(np.angle(np.exp(1j * (got - np.array(want)))))) < 1e-12
+        mid = 0.5 * (x[e[:, 0]] + x[e[:, 1]])
+        assert np.allclose(np.hypot(y[:, 0], y[:, 1]), np.hypot(mid[:, 0], mid[:, 1]),
+                           rtol=0, atol=1e-14)
+        assert np.allclose(y[:, 2], mid[:, 2], rtol=0, atol=1e-15)
+        s = r
+
+
 @pytest.mark.slow
 def test_meridians_three_levels_energy_against_the_axisymmetric_droplet():
     """meridians=True at the Fig. 3 parameters: the levels of 108, 432 and 1,728 facets are

@@ -110,7 +110,54 @@ def refine_meridians(surface):
     cons = list(surface.constraints)
     cons[i] = meridian_constraint(2 * n)
     meta = dict(surface.metadata, meridian_azimuths=n)
-    return refine(replace(surface, constraints=tuple(cons), metadata=meta))
+    s = replace(surface, constraints=tuple(cons), metadata=meta)
+    planes = {names.index(INNER), names.index(OUTER)}
+    others = [c for cs in s.edge_constraints for c in cs if c != i and c not in planes]
+    if others:
+        raise ValueError(f"refine_meridians: an edge carries a constraint other than "
+                         f"{MERIDIANS!r}, {INNER!r}, {OUTER!r} (index {others[0]})")
+
+    def chord_midpoint(point, cs):          # the meridian placement follows, edge by edge
+        p = np.array(point, dtype=np.float64)
+        if planes.intersection(cs):
+            p[2] = 0.0
+        return p
+
+    out = refine(s, project=chord_midpoint)
+    return replace(out, vertices=_onto_mean_azimuths(surface, out, i, 2 * n))
+
+
+def _onto_mean_azimuths(coarse, fine, i_mer, n_next):
+    """The refined vertices with each midpoint rotated about the ``z`` axis (radius and height
+    kept) onto its parent edge's mean azimuth: the mean of its ends' azimuths, those of the ends
+    on the meridian constraint (the apex has none). The default projection (Newton onto
+    ``r sin(n_next phi / 2)``) can land on another plane: measured at oil volume 0.1, cap
+    diagonals' chord midpoints 2.9 deg off their mean azimuth at a planes' spacing of 7.5 deg
+    went onto an end's azimuth, 0.12 away, and the refined level failed; on coarse meshes with
+    ends of very different radii the chord's midpoint is even nearer another plane. The new
+    vertices follow the old in the order of the edges (:func:`~lisfem.mesh.triangles.refine`);
+    ``ValueError`` if a mean azimuth is not one of the planes (an edge spanning more than one
+    azimuthal step)."""
+    e = np.asarray(coarse.edges)
+    x = np.asarray(coarse.vertices, float)
+    on = np.array([i_mer in cs for cs in coarse.vertex_constraints])
+    az = np.arctan2(x[:, 1], x[:, 0])
+    u = np.where(on[:, None], np.column_stack([np.cos(az), np.sin(az)]), 0.0)
+    w = u[e[:, 0]] + u[e[:, 1]]
+    want = np.arctan2(w[:, 1], w[:, 0])
+    step = 2.0 * np.pi / int(n_next)
+    k = np.round(want / step)
+    off = np.abs(want - k * step)
+    if np.any(off > 1e-6 * step) or np.any(np.hypot(w[:, 0], w[:, 1]) < 0.5):
+        j = int(np.argmax(off))
+        raise ValueError(f"refine_meridians: edge {j}'s ends are not on adjacent meridians "
+                         f"(mean azimuth {np.degrees(want[j]):.6f} deg, planes every "
+                         f"{np.degrees(step):.6f} deg)")
+    y = np.array(fine.vertices, dtype=np.float64)
+    m = slice(coarse.n_vertices, coarse.n_vertices + len(e))
+    r = np.hypot(y[m, 0], y[m, 1])
+    y[m, 0], y[m, 1] = r * np.cos(k * step), r * np.sin(k * step)
+    return y
 
 
 def _check_count(name, value, minimum):
