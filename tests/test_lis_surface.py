@@ -264,15 +264,16 @@ def test_refine_meridians_puts_each_midpoint_on_its_edges_mean_azimuth():
 @pytest.mark.slow
 def test_meridians_three_levels_energy_against_the_axisymmetric_droplet():
     """meridians=True at the Fig. 3 parameters: the levels of 108, 432 and 1,728 facets are
-    true minima (inertia) with both volumes met, and solve_with_error's energy, 3.6843589 +-
-    4.0e-4, holds the axisymmetric droplet's 3.6840135 (difference 3.5e-4: the bar is 1.15
-    times it). The energy's differences shrink by 3.79 twice (order 1.92). Only the energy is
-    claimed: the estimator flags P_oil, theta_app and h as not yet asymptotic, and the bars of
-    P_droplet (2.3e-5) and r (2.6e-5) miss the axisymmetric values by 1.4e-4 and 6.1e-5
-    (docs/surface-model.md "The LIS droplet in 3D"). theta_app's spread around the triple line
-    is round-off on the 12-fold symmetric level and 2.4e-8, 2.8e-8 rad on the next two.
-    This agreement is measured at these parameters only: at Cassie-Baxter angles of 30 deg the
-    energy's bar is six times too small (docs). About 16 min on a loaded 2-core machine."""
+    true minima (inertia) with both volumes met, and solve_with_error's energy, 3.6842342 +-
+    4.5e-4, holds the axisymmetric droplet's 3.6840135 (difference 2.2e-4: the bar is 2.0
+    times it; every midpoint on its edge's mean azimuth since refine_meridians rotates it
+    there, before which the third level differed: 3.6843589 +- 4.0e-4). The energy's
+    differences shrink by 3.77. Only the energy is claimed on three levels: the estimator flags
+    P_oil, theta_app and h as not yet asymptotic, and the bars of P_droplet and r are too
+    small (2.6x, 2.3x; docs/surface-model.md "The fourth level with meridians", where four
+    levels' bars hold every quantity: benchmarks/lis3d_levels.py). theta_app's spread around
+    the triple line is round-off on the 12-fold symmetric level and 2.4e-8, 3.4e-8 rad on the
+    next two. About 2 min of wall time at a load of 20 (16 min before the sparse Gram solves)."""
     ax = lisfem.solve_with_error(lisfem.lis_droplet("axisymmetric", **FIG3, resolution=16),
                                  accuracy=1e-7)
     assert ax.solution.success
@@ -288,12 +289,12 @@ def test_meridians_three_levels_energy_against_the_axisymmetric_droplet():
         assert below_substrate(ls.scene) > 0
     e = [lm["energy"] for lm in est.level_measures]
     d = np.diff(e)
-    assert 3.6 < d[0] / d[1] < 4.0                                   # measured 3.79
+    assert 3.6 < d[0] / d[1] < 4.0                                   # measured 3.77
     diff = est.best("energy") - ax.best("energy")
     bar = est.error("energy") + ax.error("energy")
-    assert abs(diff) <= bar                                          # 3.45e-4 <= 3.97e-4
-    assert bar < 3 * abs(diff)                                       # measured 1.15
+    assert abs(diff) <= bar                                          # 2.21e-4 <= 4.49e-4
+    assert bar < 3 * abs(diff)                                       # measured 2.03
     assert est.asymptotic["energy"]
     assert not est.asymptotic["pressure_oil"]                        # not claimed
     spreads = [lm["theta_app_spread"] for lm in est.level_measures]
-    assert spreads[0] < 1e-12 and max(spreads[1:]) < 1e-7             # 2.4e-8, 2.8e-8
+    assert spreads[0] < 1e-12 and max(spreads[1:]) < 1e-7             # 2.4e-8, 3.4e-8

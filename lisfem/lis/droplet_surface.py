@@ -82,11 +82,11 @@ def meridian_constraint(n_next):
     the azimuths of a mesh of ``n_next / 2`` vertices per ring and of its edges' midpoints.
 
     Every vertex but the apex carries it, so no vertex moves azimuthally (an equality row per
-    vertex; the plane is exact, so a linearised step stays on it); every edge carries it, so
-    :func:`~lisfem.mesh.triangles.refine` projects each midpoint onto the nearest such plane,
-    its parent edge's mean azimuth (a chord's midpoint lies within ``pi / n_next`` of it unless
-    its ends' radii differ threefold). ``n_next`` must be even: the zeros are then exactly
-    those azimuths (``sin`` of half the angle, so no plane between them)."""
+    vertex; the plane is exact, so a linearised step stays on it); every edge carries it, and
+    :func:`refine_meridians` puts each midpoint on its parent edge's mean azimuth by a rotation
+    (Newton onto this level set from the chord's midpoint can reach another of its planes).
+    ``n_next`` must be even: the zeros are then exactly those azimuths (``sin`` of half the
+    angle, so no plane between them)."""
     from lisfem.model.surface import SurfaceConstraint
     n2 = 0.5 * int(n_next)
 
