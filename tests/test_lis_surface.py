@@ -298,3 +298,31 @@ def test_meridians_three_levels_energy_against_the_axisymmetric_droplet():
     assert not est.asymptotic["pressure_oil"]                        # not claimed
     spreads = [lm["theta_app_spread"] for lm in est.level_measures]
     assert spreads[0] < 1e-12 and max(spreads[1:]) < 1e-7             # 2.4e-8, 3.4e-8
+
+
+@pytest.mark.slow
+def test_meridians_four_levels_every_bar_holds_the_axisymmetric_droplet():
+    """meridians=True at the Fig. 3 parameters, four levels (108 to 6,912 facets; the accuracy
+    loop stopped by max_edges after the fourth): every converged level a true minimum, and for
+    the energy, both pressures, theta_app, h, r, a and b the sum of the two error bars holds the
+    surface-minus-axisymmetric difference and is at most five times it (measured ratios 3.65,
+    1.24, 4.52, 4.63, 3.82, 1.24, 3.26, 4.32; docs/surface-model.md "The fourth level with
+    meridians", benchmarks/lis3d_levels.py). 14 s at a load of 1, about 3 min at a load of 20."""
+    ax = lisfem.solve_with_error(lisfem.lis_droplet("axisymmetric", **FIG3, resolution=16),
+                                 accuracy=1e-9)
+    assert ax.solution.success
+    est = lisfem.solve_with_error(build(meridians=True), accuracy=1e-9, max_edges=20000,
+                                  measure=lambda sol: measure_lis_surface(sol.scene).scalars())
+    sol = est.solution
+    assert sol.success, sol.message
+    assert [lv["facets"] for lv in sol.levels] == [108, 432, 1728, 6912]
+    assert all(lv["negative_eigenvalues"] == 0 for lv in sol.levels[:3])
+    assert sol.min_reduced_eigenvalue > 0                            # the finest: 2.1e-6
+    for ls in sol.level_solutions:
+        vol = surface_integrals.body_volumes(ls.scene)
+        assert vol == pytest.approx([FIG3["droplet_volume"], FIG3["oil_volume"]], rel=1e-11)
+        assert below_substrate(ls.scene) > 0
+    for name in ("energy", "pressure_droplet", "pressure_oil", "theta_app", "h", "r", "a", "b"):
+        diff = abs(est.best(name) - ax.best(name))
+        bar = est.error(name) + ax.error(name)
+        assert diff <= bar <= 5 * diff, (name, diff, bar)
