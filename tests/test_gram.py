@@ -2,7 +2,8 @@
 
 Fast: on the rows of the LIS droplet held in its meridian planes (every vertex on a level set,
 two dense volume rows) the sparse LU's solution agrees with NumPy's dense least squares within
-the round-off bound of the Gram matrix's condition number; dependent rows and small row sets
+the round-off bound of the Gram matrix's condition number (15 eps cond: both are round-off
+limited, and their difference, 0.4 to 4 eps cond, varies with the perturbation seed); dependent rows and small row sets
 take the dense least-squares path itself.
 """
 
@@ -39,9 +40,11 @@ def test_sparse_solve_agrees_with_dense_least_squares_on_meridian_rows():
         G = dense_gram(A)
         y0 = np.linalg.lstsq(G, F, rcond=None)[0]
         # both solve a nonsingular system: they differ by round-off amplified by cond(G)
-        bound = 2 * EPS * np.linalg.cond(G)      # measured 0.44 and 0.59 of eps cond
+        # measured 0.44-4.0 of eps cond (unperturbed and --perturb seeds 0-3)
+        bound = 15 * EPS * np.linalg.cond(G)
         assert np.linalg.norm(y - y0) <= bound * np.linalg.norm(y0)
-        assert np.linalg.norm(G @ y - F) <= 0.05 * EPS * np.linalg.norm(G, 2) * np.linalg.norm(y)  # 0.017
+        # backward error: measured 1e-4 to 0.020 of eps |G| |y| (the same runs)
+        assert np.linalg.norm(G @ y - F) <= 0.07 * EPS * np.linalg.norm(G, 2) * np.linalg.norm(y)
 
 
 def test_dependent_rows_take_the_dense_least_squares_solution():

@@ -18,6 +18,7 @@ from lisfem.lis.droplet_surface import INNER, OUTER, below_substrate
 from lisfem.lis.measure_surface import fit_sphere, measure_lis_surface, ring_vertices
 from lisfem.mesh.triangles import edge_facets, equiangulate, refine
 from lisfem.model import surface_integrals
+from lisfem.runtime import roundoff
 from lisfem.solver import surface_driver
 
 D = math.radians
@@ -210,16 +211,23 @@ def test_meridians_hold_each_vertex_and_place_each_midpoint():
     assert all(m in cs for cs in s.edge_constraints)
     assert s.metadata["refine"] is refine_meridians
     val, grad = constraint_values(s.constraints[m], np.delete(s.vertices, apex, axis=0))
-    assert np.max(np.abs(val)) < 1e-14 and np.min(np.linalg.norm(grad, axis=1)) > 1
+    # zero on the start but for the round-off perturbation mode's relative shift eps of each
+    # coordinate (--perturb): to first order |f| <= sqrt(3) eps |grad f| |x|
+    pert = roundoff.settings()
+    eps = pert[0] if pert else 0.0
+    pts = np.delete(s.vertices, apex, axis=0)
+    bound = 1e-14 + math.sqrt(3) * eps * np.linalg.norm(grad, axis=1) * np.linalg.norm(pts, axis=1)
+    assert np.all(np.abs(val) < bound) and np.min(np.linalg.norm(grad, axis=1)) > 1
     r = refine_level(s)
     assert r.metadata["meridian_azimuths"] == 2 * n
     k = np.delete(_azimuths(r), r.landmarks["apex"]) / (2 * np.pi / (2 * n))
     assert np.max(np.abs(k - np.round(k))) < 1e-12
     assert np.allclose(_azimuths(r)[:s.n_vertices][np.arange(s.n_vertices) != apex],
                        np.delete(_azimuths(s), apex), rtol=0, atol=1e-13)
-    val, _ = constraint_values(r.constraints[m], np.delete(r.vertices, r.landmarks["apex"],
-                                                           axis=0))
-    assert np.max(np.abs(val)) < 1e-13
+    pts = np.delete(r.vertices, r.landmarks["apex"], axis=0)
+    val, grad = constraint_values(r.constraints[m], pts)
+    bound = 1e-13 + math.sqrt(3) * eps * np.linalg.norm(grad, axis=1) * np.linalg.norm(pts, axis=1)
+    assert np.all(np.abs(val) < bound)
     rings = ring_vertices(r)
     assert len(rings["triple"]) == 2 * n
     assert np.all(r.vertices[rings["contact_og"], 2] == 0.0)
