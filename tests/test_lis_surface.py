@@ -18,6 +18,7 @@ from lisfem.lis.droplet_surface import INNER, OUTER, below_substrate
 from lisfem.lis.measure_surface import fit_sphere, measure_lis_surface, ring_vertices
 from lisfem.mesh.triangles import edge_facets, equiangulate, refine
 from lisfem.model import surface_integrals
+from lisfem.runtime import roundoff
 from lisfem.solver import surface_driver
 
 D = math.radians
@@ -210,16 +211,23 @@ def test_meridians_hold_each_vertex_and_place_each_midpoint():
     assert all(m in cs for cs in s.edge_constraints)
     assert s.metadata["refine"] is refine_meridians
     val, grad = constraint_values(s.constraints[m], np.delete(s.vertices, apex, axis=0))
-    assert np.max(np.abs(val)) < 1e-14 and np.min(np.linalg.norm(grad, axis=1)) > 1
+    # zero on the start but for the round-off perturbation mode's relative shift eps of each
+    # coordinate (--perturb): to first order |f| <= sqrt(3) eps |grad f| |x|
+    pert = roundoff.settings()
+    eps = pert[0] if pert else 0.0
+    pts = np.delete(s.vertices, apex, axis=0)
+    bound = 1e-14 + math.sqrt(3) * eps * np.linalg.norm(grad, axis=1) * np.linalg.norm(pts, axis=1)
+    assert np.all(np.abs(val) < bound) and np.min(np.linalg.norm(grad, axis=1)) > 1
     r = refine_level(s)
     assert r.metadata["meridian_azimuths"] == 2 * n
     k = np.delete(_azimuths(r), r.landmarks["apex"]) / (2 * np.pi / (2 * n))
     assert np.max(np.abs(k - np.round(k))) < 1e-12
     assert np.allclose(_azimuths(r)[:s.n_vertices][np.arange(s.n_vertices) != apex],
                        np.delete(_azimuths(s), apex), rtol=0, atol=1e-13)
-    val, _ = constraint_values(r.constraints[m], np.delete(r.vertices, r.landmarks["apex"],
-                                                           axis=0))
-    assert np.max(np.abs(val)) < 1e-13
+    pts = np.delete(r.vertices, r.landmarks["apex"], axis=0)
+    val, grad = constraint_values(r.constraints[m], pts)
+    bound = 1e-13 + math.sqrt(3) * eps * np.linalg.norm(grad, axis=1) * np.linalg.norm(pts, axis=1)
+    assert np.all(np.abs(val) < bound)
     rings = ring_vertices(r)
     assert len(rings["triple"]) == 2 * n
     assert np.all(r.vertices[rings["contact_og"], 2] == 0.0)
@@ -230,18 +238,50 @@ def test_meridians_hold_each_vertex_and_place_each_midpoint():
         build(meridians=1)
 
 
+def test_refine_meridians_puts_each_midpoint_on_its_edges_mean_azimuth():
+    """Each refined midpoint lies on its parent edge's mean azimuth (the mean of its ends' on the
+    meridian constraint), its radius and height the chord midpoint's, on meshes whose chords'
+    midpoints lie far off it (6 azimuths, then 12: Newton onto r sin(N phi / 2) could land on
+    another plane, as it did at oil volume 0.1: docs/surface-model.md)."""
+    from lisfem.lis.droplet_surface import MERIDIANS
+    from lisfem.solver.surface_driver import refine_level
+    s = build(n_azimuth=6, meridians=True, oil_volume=0.1)
+    for _ in range(2):
+        r = refine_level(s)
+        m = [c.name for c in s.constraints].index(MERIDIANS)
+        e = np.asarray(s.edges)
+        x = s.vertices
+        on = np.array([m in cs for cs in s.vertex_constraints])
+        phi = np.arctan2(x[:, 1], x[:, 0])
+        want = []
+        for a, b in e:
+            ends = [phi[v] for v in (a, b) if on[v]]
+            want.append(math.atan2(sum(math.sin(t) for t in ends),
+                                   sum(math.cos(t) for t in ends)))
+        y = r.vertices[s.n_vertices:]
+        assert len(y) == len(e)
+        got = np.arctan2(y[:, 1], y[:, 0])
+        assert np.max(np.abs(np.angle(np.exp(1j * (got - np.array(want)))))) < 1e-12
+        mid = 0.5 * (x[e[:, 0]] + x[e[:, 1]])
+        assert np.allclose(np.hypot(y[:, 0], y[:, 1]), np.hypot(mid[:, 0], mid[:, 1]),
+                           rtol=0, atol=1e-14)
+        assert np.allclose(y[:, 2], mid[:, 2], rtol=0, atol=1e-15)
+        s = r
+
+
 @pytest.mark.slow
 def test_meridians_three_levels_energy_against_the_axisymmetric_droplet():
     """meridians=True at the Fig. 3 parameters: the levels of 108, 432 and 1,728 facets are
-    true minima (inertia) with both volumes met, and solve_with_error's energy, 3.6843589 +-
-    4.0e-4, holds the axisymmetric droplet's 3.6840135 (difference 3.5e-4: the bar is 1.15
-    times it). The energy's differences shrink by 3.79 twice (order 1.92). Only the energy is
-    claimed: the estimator flags P_oil, theta_app and h as not yet asymptotic, and the bars of
-    P_droplet (2.3e-5) and r (2.6e-5) miss the axisymmetric values by 1.4e-4 and 6.1e-5
-    (docs/surface-model.md "The LIS droplet in 3D"). theta_app's spread around the triple line
-    is round-off on the 12-fold symmetric level and 2.4e-8, 2.8e-8 rad on the next two.
-    This agreement is measured at these parameters only: at Cassie-Baxter angles of 30 deg the
-    energy's bar is six times too small (docs). About 16 min on a loaded 2-core machine."""
+    true minima (inertia) with both volumes met, and solve_with_error's energy, 3.6842342 +-
+    4.5e-4, holds the axisymmetric droplet's 3.6840135 (difference 2.2e-4: the bar is 2.0
+    times it; every midpoint on its edge's mean azimuth since refine_meridians rotates it
+    there, before which the third level differed: 3.6843589 +- 4.0e-4). The energy's
+    differences shrink by 3.77. Only the energy is claimed on three levels: the estimator flags
+    P_oil, theta_app and h as not yet asymptotic, and the bars of P_droplet and r are too
+    small (2.6x, 2.3x; docs/surface-model.md "The fourth level with meridians", where four
+    levels' bars hold every quantity: benchmarks/lis3d_levels.py). theta_app's spread around
+    the triple line is round-off on the 12-fold symmetric level and 2.4e-8, 3.4e-8 rad on the
+    next two. About 2 min of wall time at a load of 20 (16 min before the sparse Gram solves)."""
     ax = lisfem.solve_with_error(lisfem.lis_droplet("axisymmetric", **FIG3, resolution=16),
                                  accuracy=1e-7)
     assert ax.solution.success
@@ -257,12 +297,40 @@ def test_meridians_three_levels_energy_against_the_axisymmetric_droplet():
         assert below_substrate(ls.scene) > 0
     e = [lm["energy"] for lm in est.level_measures]
     d = np.diff(e)
-    assert 3.6 < d[0] / d[1] < 4.0                                   # measured 3.79
+    assert 3.6 < d[0] / d[1] < 4.0                                   # measured 3.77
     diff = est.best("energy") - ax.best("energy")
     bar = est.error("energy") + ax.error("energy")
-    assert abs(diff) <= bar                                          # 3.45e-4 <= 3.97e-4
-    assert bar < 3 * abs(diff)                                       # measured 1.15
+    assert abs(diff) <= bar                                          # 2.21e-4 <= 4.49e-4
+    assert bar < 3 * abs(diff)                                       # measured 2.03
     assert est.asymptotic["energy"]
     assert not est.asymptotic["pressure_oil"]                        # not claimed
     spreads = [lm["theta_app_spread"] for lm in est.level_measures]
-    assert spreads[0] < 1e-12 and max(spreads[1:]) < 1e-7             # 2.4e-8, 2.8e-8
+    assert spreads[0] < 1e-12 and max(spreads[1:]) < 1e-7             # 2.4e-8, 3.4e-8
+
+
+@pytest.mark.slow
+def test_meridians_four_levels_every_bar_holds_the_axisymmetric_droplet():
+    """meridians=True at the Fig. 3 parameters, four levels (108 to 6,912 facets; the accuracy
+    loop stopped by max_edges after the fourth): every converged level a true minimum, and for
+    the energy, both pressures, theta_app, h, r, a and b the sum of the two error bars holds the
+    surface-minus-axisymmetric difference and is at most five times it (measured ratios 3.65,
+    1.24, 4.52, 4.63, 3.82, 1.24, 3.26, 4.32; docs/surface-model.md "The fourth level with
+    meridians", benchmarks/lis3d_levels.py). 14 s at a load of 1, about 3 min at a load of 20."""
+    ax = lisfem.solve_with_error(lisfem.lis_droplet("axisymmetric", **FIG3, resolution=16),
+                                 accuracy=1e-9)
+    assert ax.solution.success
+    est = lisfem.solve_with_error(build(meridians=True), accuracy=1e-9, max_edges=20000,
+                                  measure=lambda sol: measure_lis_surface(sol.scene).scalars())
+    sol = est.solution
+    assert sol.success, sol.message
+    assert [lv["facets"] for lv in sol.levels] == [108, 432, 1728, 6912]
+    assert all(lv["negative_eigenvalues"] == 0 for lv in sol.levels[:3])
+    assert sol.min_reduced_eigenvalue > 0                            # the finest: 2.1e-6
+    for ls in sol.level_solutions:
+        vol = surface_integrals.body_volumes(ls.scene)
+        assert vol == pytest.approx([FIG3["droplet_volume"], FIG3["oil_volume"]], rel=1e-11)
+        assert below_substrate(ls.scene) > 0
+    for name in ("energy", "pressure_droplet", "pressure_oil", "theta_app", "h", "r", "a", "b"):
+        diff = abs(est.best(name) - ax.best(name))
+        bar = est.error(name) + ax.error(name)
+        assert diff <= bar <= 5 * diff, (name, diff, bar)

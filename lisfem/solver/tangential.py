@@ -68,6 +68,7 @@ import logging
 import numpy as np
 import scipy.sparse as sp
 
+from lisfem.assembly.gram import SPARSE_ROWS, gram_solve
 from lisfem.assembly.problem import Linearization
 from lisfem.assembly.surface_problem import SurfaceProblem
 from lisfem.runtime import roundoff
@@ -170,9 +171,23 @@ def project_with_energy(prob: SurfaceProblem, coords, max_iter: int = 30):
         if err < 1e-15 or err >= last:
             return c, energy
         last = err
-        X = X - _rows_transpose(J, C, np.linalg.lstsq(_block_gram(J, C), F, rcond=None)[0])
+        X = X - _rows_transpose(J, C, _gram_weights(J, C, F))
     c = prob.unpack(X, coords)
     return c, prob.values(c)[0]
+
+
+def _gram_weights(J, C, F) -> np.ndarray:
+    """``(A A^T)^+ F`` for the rows ``A = [J; C]``: below :data:`~lisfem.assembly.gram.
+    SPARSE_ROWS` rows the dense Gram matrix from the blocks (:func:`_block_gram`, NumPy's
+    least squares), above it SuperLU on the stacked sparse rows
+    (:func:`~lisfem.assembly.gram.gram_solve`: a surface held in meridian planes has a row per
+    vertex, and the dense solve cost rows^3)."""
+    rows = J.shape[0] + (C.shape[0] if C is not None else 0)
+    if rows < SPARSE_ROWS:
+        return np.linalg.lstsq(_block_gram(J, C), F, rcond=None)[0]
+    A = sp.vstack([sp.csr_matrix(J), sp.csr_matrix(C)], format="csr") \
+        if C is not None and C.shape[0] else sp.csr_matrix(J)
+    return gram_solve(A, F)
 
 
 def _block_gram(J, C) -> np.ndarray:
@@ -253,7 +268,7 @@ def kkt_residual(lin: Linearization, scale: float | None = None):
     rows = nb + m
     if rows:
         Ag = np.r_[J @ g, C @ g] if m else J @ g
-        nu = np.linalg.lstsq(_block_gram(J, C), Ag, rcond=None)[0]
+        nu = _gram_weights(J, C, Ag)
     else:
         nu = np.zeros(0)
     gn = float(np.linalg.norm(g))
@@ -440,7 +455,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                     # its pressure lowers A - P V)
                     A = sp.vstack([sp.csr_matrix(J), C], format="csr") if prob.m \
                         else sp.csr_matrix(J)
-                    dt = d - A.T @ np.linalg.lstsq(_gram(A), A @ d, rcond=None)[0] \
+                    dt = d - A.T @ gram_solve(A, A @ d) \
                         if A.shape[0] else d
                     curv = float(dt @ (H @ dt)) if np.any(dt) else 1.0
                 desc = float(g @ d - (nu_new @ (J @ d) if nb else 0.0)
