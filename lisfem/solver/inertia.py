@@ -190,21 +190,33 @@ class ShiftedInertia:
         return _bordered_count(K, self.A)
 
 
-def _bordered_count(K, A):
-    """The inertia count of ``[[K, A^T], [A, 0]]`` minus the rows (module docstring)."""
-    B = bordered_matrix(K, A)
-    m = B.shape[0] - K.shape[0]
+def symmetric_lu(M):
+    """SuperLU factors of the symmetric sparse ``M`` with diagonal pivots and a symmetric
+    ordering (``MMD_AT_PLUS_A``), so that ``M = P L U P^T`` with ``U``'s diagonal the pivots of
+    an ``L D L^T``: ``(lu, pivots)``, or None where that fails (exactly singular in the
+    ordering, a row permutation other than the columns', a zero or non-finite pivot), in which
+    case no inertia may be read (Sylvester's law needs a congruence)."""
     try:
-        lu = spla.splu(B, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+        lu = spla.splu(sp.csc_matrix(M), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                        options=dict(SymmetricMode=True))
     except RuntimeError:            # exactly singular in this ordering
         return None
     if not np.array_equal(lu.perm_r, lu.perm_c):
         return None
     d = lu.U.diagonal()
-    if len(d) != B.shape[0] or not np.all(np.isfinite(d)) or np.any(d == 0.0):
+    if len(d) != M.shape[0] or not np.all(np.isfinite(d)) or np.any(d == 0.0):
         return None
-    neg = int(np.count_nonzero(d < 0)) - m
+    return lu, d
+
+
+def _bordered_count(K, A):
+    """The inertia count of ``[[K, A^T], [A, 0]]`` minus the rows (module docstring)."""
+    B = bordered_matrix(K, A)
+    m = B.shape[0] - K.shape[0]
+    got = symmetric_lu(B)
+    if got is None:
+        return None
+    neg = int(np.count_nonzero(got[1] < 0)) - m
     return neg if neg >= 0 else None
 
 

@@ -42,9 +42,8 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
-from lisfem.solver.inertia import ShiftedInertia
+from lisfem.solver.inertia import ShiftedInertia, symmetric_lu
 
 #: the whole system's relative residual a solution must reach (that of BorderedKKT)
 RESIDUAL_TOL = 1e-12
@@ -85,16 +84,10 @@ class ReducedKKT(ShiftedInertia):
             K = K + t * self.T
         if lev:
             K = K + lev * self.I
-        try:
-            lu = spla.splu(sp.csc_matrix(K), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                           options=dict(SymmetricMode=True))
-        except RuntimeError:                # exactly singular in this ordering
+        got = symmetric_lu(K)
+        if got is None:
             return None
-        if not np.array_equal(lu.perm_r, lu.perm_c):
-            return None
-        piv = lu.U.diagonal()
-        if len(piv) != K.shape[0] or not np.all(np.isfinite(piv)) or np.any(piv == 0.0):
-            return None
+        lu, piv = got
         neg = int(np.count_nonzero(piv < 0))
         nb = self.A.shape[0]
         Y = S = None

@@ -71,7 +71,24 @@ class Fold:
     pressures: dict = field(default_factory=dict)
 
 
-class _Branch:
+class BranchNorms:
+    """The arclength's norms, shared by the chain's and the surface's branch systems (each with
+    ``n`` unknowns, ``nb`` bodies, ``m`` level-set rows and ``lam_scale``): :meth:`weights` of
+    ``(y, lam)`` in the arclength (the coordinates averaged, the parameter over its range;
+    multipliers not counted) and the residual's :meth:`scale` (the largest gradient entry)."""
+
+    def weights(self):
+        w = np.zeros(self.n + self.nb + self.m + 1)
+        w[:self.n] = 1.0 / max(self.n, 1)
+        w[-1] = 1.0 / self.lam_scale ** 2
+        return w
+
+    def scale(self, lin):
+        g = np.abs(lin.grad).max() if lin.grad.size else 1.0
+        return max(g, 1e-300)
+
+
+class _Branch(BranchNorms):
     """The KKT system of one mesh (topology fixed) as a function of ``(y, lam)``."""
 
     def __init__(self, first_solution, scene_at, lam0, lam_scale, targets_only):
@@ -137,15 +154,6 @@ class _Branch:
         rm, _ = self.residual(y, lam - h)
         return (rp - rm) / (2 * h)
 
-    def weights(self):
-        w = np.zeros(self.n + self.nb + self.m + 1)
-        w[:self.n] = 1.0 / max(self.n, 1)
-        w[-1] = 1.0 / self.lam_scale ** 2
-        return w
-
-    def scale(self, lin):
-        g = np.abs(lin.grad).max() if lin.grad.size else 1.0
-        return max(g, 1e-300)
 
 
 @dataclass

@@ -30,6 +30,8 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
+from lisfem.studies.arclength import BranchNorms
+
 __all__ = ["SurfaceBranch", "surface_sweep_arclength", "DENSE_LIMIT"]
 
 #: the largest number of unknowns whose reduced Hessian's smallest eigenvalue is computed
@@ -74,7 +76,7 @@ class _SurfacePoint:
         return float(eigh(Z.T @ (0.5 * (H + H.T)) @ Z, eigvals_only=True)[0])
 
 
-class SurfaceBranch:
+class SurfaceBranch(BranchNorms):
     """The surface KKT system of one mesh as a function of ``(y, lam)`` (module docstring),
     with the interface :func:`lisfem.studies.arclength.follow` walks."""
 
@@ -141,15 +143,6 @@ class SurfaceBranch:
         dV0 = np.array([rates.get(b, 0.0) for b in self.prob.body_names], dtype=float)
         return np.concatenate([np.asarray(lin.grad)[self.keep], -dV0, np.zeros(self.m)])
 
-    def weights(self):
-        w = np.zeros(self.n + self.nb + self.m + 1)
-        w[:self.n] = 1.0 / max(self.n, 1)
-        w[-1] = 1.0 / self.lam_scale ** 2
-        return w
-
-    def scale(self, lin):
-        g = np.abs(lin.grad).max() if lin.grad.size else 1.0
-        return max(g, 1e-300)
 
     def start_point(self, solution, lam, direction):
         """The branch point of the converged first solution: multipliers by least squares
