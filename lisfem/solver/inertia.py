@@ -130,25 +130,6 @@ def reduced_negative_count(K, A, C=None):
     return _bordered_count(K, A)
 
 
-_LAST_BASIS: list = []
-
-
-def _cached_null_basis(C, n: int):
-    """:func:`local_null_basis`, kept for the last rows given: rows equal in every entry (a
-    plane's level-set rows do not change from one Newton step to the next) reuse it."""
-    C = sp.csr_matrix(C, copy=True)
-    C.sum_duplicates()
-    key = (n, C.shape, C.indptr, C.indices, C.data)
-    if _LAST_BASIS:
-        k, Z = _LAST_BASIS[0]
-        if k[:2] == key[:2] and all(a.shape == b.shape and np.array_equal(a, b)
-                                    for a, b in zip(k[2:], key[2:])):
-            return Z
-    Z = local_null_basis(C, n)
-    _LAST_BASIS[:] = [((n, C.shape, C.indptr.copy(), C.indices.copy(), C.data.copy()), Z)]
-    return Z
-
-
 class ShiftedInertia:
     """:func:`reduced_negative_count` of ``H + t T + l I`` for several shifts ``(t, l)`` on the
     same rows (a Newton step's shift search): the local rows' null basis ``Z`` and the reduced
@@ -164,12 +145,11 @@ class ShiftedInertia:
         H = sp.csc_matrix(H)
         T = None if T is None else sp.csc_matrix(T)
         if C is not None and C.shape[0]:
-            Z = _cached_null_basis(C, n)
+            Z = local_null_basis(C, n)
             if Z is None:
                 self.ok = False
                 return
-            self.Z = Z
-            self.Zt = Zt = Z.T.tocsr()
+            Zt = Z.T.tocsr()
             self.H = (Zt @ H @ Z).tocsc()
             self.T = None if T is None else (Zt @ T @ Z).tocsc()
             self.I = (Zt @ Z).tocsc()
@@ -190,33 +170,21 @@ class ShiftedInertia:
         return _bordered_count(K, self.A)
 
 
-def symmetric_lu(M):
-    """SuperLU factors of the symmetric sparse ``M`` with diagonal pivots and a symmetric
-    ordering (``MMD_AT_PLUS_A``), so that ``M = P L U P^T`` with ``U``'s diagonal the pivots of
-    an ``L D L^T``: ``(lu, pivots)``, or None where that fails (exactly singular in the
-    ordering, a row permutation other than the columns', a zero or non-finite pivot), in which
-    case no inertia may be read (Sylvester's law needs a congruence)."""
+def _bordered_count(K, A):
+    """The inertia count of ``[[K, A^T], [A, 0]]`` minus the rows (module docstring)."""
+    B = bordered_matrix(K, A)
+    m = B.shape[0] - K.shape[0]
     try:
-        lu = spla.splu(sp.csc_matrix(M), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+        lu = spla.splu(B, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                        options=dict(SymmetricMode=True))
     except RuntimeError:            # exactly singular in this ordering
         return None
     if not np.array_equal(lu.perm_r, lu.perm_c):
         return None
     d = lu.U.diagonal()
-    if len(d) != M.shape[0] or not np.all(np.isfinite(d)) or np.any(d == 0.0):
+    if len(d) != B.shape[0] or not np.all(np.isfinite(d)) or np.any(d == 0.0):
         return None
-    return lu, d
-
-
-def _bordered_count(K, A):
-    """The inertia count of ``[[K, A^T], [A, 0]]`` minus the rows (module docstring)."""
-    B = bordered_matrix(K, A)
-    m = B.shape[0] - K.shape[0]
-    got = symmetric_lu(B)
-    if got is None:
-        return None
-    neg = int(np.count_nonzero(got[1] < 0)) - m
+    neg = int(np.count_nonzero(d < 0)) - m
     return neg if neg >= 0 else None
 
 

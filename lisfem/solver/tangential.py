@@ -34,8 +34,8 @@ damped first. (Choosing the shift by the curvature of the unshifted Hessian alon
 as the first prototype did, cannot leave a saddle: as ``lev`` grows the step tends to
 ``-g/lev``, whose curvature is negative there; measured, the shift ratcheted to 1e9 and the
 solve stalled.) Where the inertia cannot be counted (:func:`~lisfem.solver.inertia.
-reduced_negative_count`, or its one-factorisation form, returns None) the step's part ``d_t``
-in the rows' tangent space must have positive curvature ``d_t.H d_t``. Always the step must descend on the Lagrangian; no
+reduced_negative_count` returns None) the step's part ``d_t`` in the rows' tangent space must
+have positive curvature ``d_t.H d_t``. Always the step must descend on the Lagrangian; no
 vertex moves more than ``h/2`` per step (``h`` the mean edge length); backtracking on the
 energy at the target volumes (each trial point projected back onto the volumes by least-norm
 corrections); a step that had to be shortened keeps a shift for the next iteration; both shifts
@@ -44,11 +44,6 @@ extra tangential shift is tried first (:data:`TRY_UNSHIFTED`; measured: a refine
 with ``tau`` near 2 and its division by 4 took ten steps to vanish). The inertia is
 counted at every step (measured: counting it only where the step's curvature refused the step,
 in Newton's phase, lost cat.fe's rowless catenoid, which then stalled at a residual of 3e-2).
-The count's factorisation also solves the step (:data:`ONE_FACTORISATION`,
-:mod:`lisfem.solver.reduced_kkt`; :class:`~lisfem.solver.bordered.BorderedKKT` where that
-solution's residual on the whole system is not small enough, or the count has rows the step
-has not: pressed faces), so each shift tried costs one sparse factorisation, not two; a trial
-point's projection onto the volumes gives its energy (:func:`project_with_energy`).
 
 Termination on the FULL KKT residual over all free coordinates,
 ``r = |g - J^T nu_ls| / |g|`` with least-squares pressures ``nu_ls``, below ``tol``, and every
@@ -68,15 +63,14 @@ import logging
 import numpy as np
 import scipy.sparse as sp
 
-from lisfem.assembly.gram import SPARSE_ROWS, gram_solve
+from lisfem.assembly.gram import gram_solve
 from lisfem.assembly.problem import Linearization
 from lisfem.assembly.surface_problem import SurfaceProblem
 from lisfem.runtime import roundoff
 from lisfem.solver.bordered import BorderedKKT, SingularKKT
-from lisfem.solver.inertia import ShiftedInertia
+from lisfem.solver.inertia import ShiftedInertia, reduced_negative_count
 from lisfem.solver.options import SolverOptions
 from lisfem.solver.pressed import pressed_rows, pressed_vertices
-from lisfem.solver.reduced_kkt import ReducedKKT, reduced_count
 from lisfem.solver.solution import NewtonResult
 from lisfem.solver.stability import reduced_min_eigenvalue
 from lisfem.solver.status import CONVERGED, INADMISSIBLE, LINE_SEARCH, MAX_ITER, NON_FINITE
@@ -145,86 +139,17 @@ def project_volumes(prob: SurfaceProblem, coords, max_iter: int = 30) -> np.ndar
     1e-15 or stops falling (at most ``max_iter``)."""
     if not len(prob.targets) and not prob.m:
         return np.asarray(coords, dtype=np.float64)
-    return project_with_energy(prob, coords, max_iter)[0]
-
-
-def project_with_energy(prob: SurfaceProblem, coords, max_iter: int = 30):
-    """``(coords, energy)``: :func:`project_volumes` and the energy at the projected state
-    (:meth:`SurfaceProblem.values`: the rows' last evaluation there gives it, so a line
-    search's trial costs no extra energy evaluation; computed anew only where the corrections
-    ran out of iterations)."""
-    if not len(prob.targets) and not prob.m:
-        c = np.asarray(coords, dtype=np.float64)
-        return c, prob.values(c)[0]
     X = prob.pack(coords)
     last = np.inf
     for _ in range(max_iter):
         c = prob.unpack(X, coords)
-        energy, vols, J = prob.values(c, derivatives=True)
-        J = np.atleast_2d(J).reshape(-1, prob.n)
-        F = vols - prob.targets
-        C = None
-        if prob.m:
-            cons, C, _ = prob.constraint_values(c, derivatives=True)
-            F = np.r_[F, cons]
+        F, A, vols = _rows(prob, c)
         err = constraint_errors(prob, c, vols, F[len(prob.targets):])
         if err < 1e-15 or err >= last:
-            return c, energy
+            break
         last = err
-        X = X - _rows_transpose(J, C, _gram_weights(J, C, F))
-    c = prob.unpack(X, coords)
-    return c, prob.values(c)[0]
-
-
-def _gram_weights(J, C, F) -> np.ndarray:
-    """``(A A^T)^+ F`` for the rows ``A = [J; C]``: below :data:`~lisfem.assembly.gram.
-    SPARSE_ROWS` rows the dense Gram matrix from the blocks (:func:`_block_gram`, NumPy's
-    least squares), above it SuperLU on the stacked sparse rows
-    (:func:`~lisfem.assembly.gram.gram_solve`: a surface held in meridian planes has a row per
-    vertex, and the dense solve cost rows^3)."""
-    rows = J.shape[0] + (C.shape[0] if C is not None else 0)
-    if rows < SPARSE_ROWS:
-        return np.linalg.lstsq(_block_gram(J, C), F, rcond=None)[0]
-    A = sp.vstack([sp.csr_matrix(J), sp.csr_matrix(C)], format="csr") \
-        if C is not None and C.shape[0] else sp.csr_matrix(J)
-    return gram_solve(A, F)
-
-
-def _block_gram(J, C) -> np.ndarray:
-    """``A A^T`` (dense) of the rows ``A = [J; C]`` from the blocks (``J`` dense volume rows,
-    ``C`` sparse level-set rows or None): no sparse copy of the dense rows is built (the
-    construction of scipy matrices was a quarter of a coarse level's cost)."""
-    JJ = J @ J.T
-    if C is None or not C.shape[0]:
-        return JJ
-    CJ = np.asarray(C @ J.T)
-    return np.block([[JJ, CJ.T], [CJ, _level_set_gram(C)]])
-
-
-_LAST_GRAM: list = []
-
-
-def _level_set_gram(C) -> np.ndarray:
-    """``C C^T`` (dense) of the sparse level-set rows, kept for the last rows given: rows equal
-    in every entry (a plane's do not change from one step or correction to the next) reuse
-    it."""
-    C = sp.csr_matrix(C)
-    key = (C.shape, C.indptr, C.indices, C.data)
-    if _LAST_GRAM:
-        k, G = _LAST_GRAM[0]
-        if k[0] == key[0] and all(a.shape == b.shape and np.array_equal(a, b)
-                                  for a, b in zip(k[1:], key[1:])):
-            return G.copy()
-    G = (C @ C.T).toarray()
-    _LAST_GRAM[:] = [((C.shape, C.indptr.copy(), C.indices.copy(), C.data.copy()), G.copy())]
-    return G
-
-
-def _rows_transpose(J, C, w) -> np.ndarray:
-    """``A^T w`` for the rows ``A = [J; C]`` (:func:`_block_gram`)."""
-    nb = J.shape[0]
-    out = J.T @ w[:nb]
-    return out + C.T @ w[nb:] if C is not None and C.shape[0] else out
+        X = X - A.T @ gram_solve(A, F)
+    return prob.unpack(X, coords)
 
 
 def volume_error(prob: SurfaceProblem, vols) -> float:
@@ -261,49 +186,16 @@ def kkt_residual(lin: Linearization, scale: float | None = None):
     the residual is ``g`` itself and ``|g| / |g|`` is 1; the denominator is then ``scale``
     (:func:`tension_force_norm`, which does not vanish at the minimum) when it is given. Scenes
     with rows keep ``|g|``: their test is unchanged."""
-    g = lin.grad
-    J = np.atleast_2d(np.asarray(lin.volume_jac, dtype=float)).reshape(-1, len(g))
+    g, J = lin.grad, lin.volume_jac
     nb, m = J.shape[0], lin.cons_jac.shape[0]
-    C = sp.csr_matrix(lin.cons_jac) if m else None
-    rows = nb + m
-    if rows:
-        Ag = np.r_[J @ g, C @ g] if m else J @ g
-        nu = _gram_weights(J, C, Ag)
-    else:
-        nu = np.zeros(0)
+    A = sp.vstack([sp.csr_matrix(J), sp.csr_matrix(lin.cons_jac)], format="csr") if m \
+        else sp.csr_matrix(J)
+    nu = gram_solve(A, A @ g) if A.shape[0] else np.zeros(0)
     gn = float(np.linalg.norm(g))
-    res = g - _rows_transpose(J, C, nu) if rows else g
-    if not rows and scale is not None:
+    res = g - A.T @ nu if A.shape[0] else g
+    if not A.shape[0] and scale is not None:
         gn = float(scale)
     return (float(np.linalg.norm(res)) / gn if gn > 0 else 0.0), nu[:nb], nu[nb:]
-
-
-#: one factorisation per step (:mod:`lisfem.solver.reduced_kkt`): the inertia's factors solve
-#: the step where its residual is small enough (False: BorderedKKT at every step, as before)
-ONE_FACTORISATION = True
-
-
-def _step_inertia(Hk, M, Jk, Ck, Cn):
-    """The inertia counter of a step: :class:`~lisfem.solver.reduced_kkt.ReducedKKT` (it also
-    solves the step) where the inertia's rows are the KKT system's (:data:`ONE_FACTORISATION`),
-    else :class:`~lisfem.solver.inertia.ShiftedInertia` on ``Cn`` (the level-set rows plus the
-    pressed faces' rows, which the step does not have)."""
-    if ONE_FACTORISATION and Cn.shape[0] == Ck.shape[0]:
-        return ReducedKKT(Hk, M, Jk, Ck)
-    return ShiftedInertia(Hk, M, Jk, Cn)
-
-
-def _step_solve(inertia, neg, K, Ck, Jk, rhs):
-    """``(kkt, z)``: the step's KKT solution from the inertia's factors where they give it
-    (:meth:`~lisfem.solver.reduced_kkt.ReducedKKT.solve`: a counted inertia and a small
-    residual on the whole system), else from :class:`~lisfem.solver.bordered.BorderedKKT`
-    (raises :class:`~lisfem.solver.bordered.SingularKKT`)."""
-    if neg is not None and isinstance(inertia, ReducedKKT):
-        z = inertia.solve(rhs, K)
-        if z is not None:
-            return inertia, z
-    kkt = BorderedKKT(K, Ck, Jk)
-    return kkt, kkt.solve(rhs)
 
 
 def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | None = None,
@@ -370,7 +262,6 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
     status = MAX_ITER
     kkt = None
     r, nu_ls, mu_ls, verr = np.inf, None, None, np.inf
-    E_here = None
     it = 0
     for it in range(opts.max_iter + 1):
         if nu is None or mu_c is None:
@@ -414,17 +305,19 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         tx = 0.0 if (TRY_UNSHIFTED and rows and full_prev and lev == 0.0) else tx_resume
         h = prob.mean_edge_length(coords)
         rhs = np.r_[-gk, -lin.cons, prob.targets - lin.volumes]
-        # the energy at this state: the accepted trial's (the same evaluation), else computed
-        E0 = E_here if E_here is not None else prob.values(coords)[0]
+        E0 = prob.values(coords)[0]
         X0 = prob.pack(coords)
         accepted = capped = False
         inertia = None                              # the rows' reduction, once per iteration
         for _ in range(LEVENBERG_TRIES):
+            K = Hk if M is None or mu + tx == 0 else Hk + (mu + tx) * M
+            if lev:
+                K = K + lev * identity
             # the shift is chosen by the inertia: the shifted matrix must be positive definite
             # on the rows' tangent space (a convex model, also at a saddle); unknown inertia
             # falls back to the curvature along the step below
             if inertia is None:
-                inertia = _step_inertia(Hk, M, Jk, Ck, Cn)
+                inertia = ShiftedInertia(Hk, M, Jk, Cn)   # pressed rows too
             neg = inertia.count(mu + tx if M is not None else 0.0, lev)
             if neg:
                 if tx == 0.0 and tx_resume > 0.0:
@@ -434,12 +327,9 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                 else:
                     lev = max(4.0 * lev, 1e-3 * scale)
                 continue
-            # the shifted matrix (built once the inertia has accepted the shift)
-            K = Hk if M is None or mu + tx == 0 else Hk + (mu + tx) * M
-            if lev:
-                K = K + lev * identity
             try:
-                kkt, z = _step_solve(inertia, neg, K, Ck, Jk, rhs)
+                kkt = BorderedKKT(K, Ck, Jk)
+                z = kkt.solve(rhs)
                 ok = bool(np.all(np.isfinite(z)))
             except SingularKKT:
                 ok = False
@@ -467,7 +357,8 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                 capped = alpha < 1.0
                 slope = float(g @ d)
                 for _ in range(HALVINGS):
-                    trial, Et = project_with_energy(prob, prob.unpack(X0 + alpha * d, coords))
+                    trial = project_volumes(prob, prob.unpack(X0 + alpha * d, coords))
+                    Et = prob.values(trial)[0]
                     if np.isfinite(Et) and (Et <= E0 + 1e-4 * alpha * min(slope, 0.0)
                                             or (r < 1e-6 and alpha == 1.0)):
                         accepted = True
@@ -486,7 +377,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         if not accepted:
             status = LINE_SEARCH
             break
-        coords, E_here = trial, Et
+        coords = trial
         nu, mu_c = nu_new, mu_new
         if stop_if is not None and stop_if(coords):
             r, nu_ls, mu_ls = kkt_residual(prob.linearize(coords, nu, mu_c))
@@ -548,11 +439,8 @@ def negative_eigenvalue_count(prob: SurfaceProblem, result: NewtonResult):
         keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(result.coords))
         P = pressed_rows(prob, result.coords, keep)
         C = sp.vstack([C, P]).tocsr() if P.shape[0] else C
-    # the count of reduced_negative_count, without the dense volume rows inside the sparse
-    # factorisation (lisfem.solver.reduced_kkt: Haynsworth's additivity)
-    return reduced_count(lin.hess, lin.volume_jac, C)
+    return reduced_negative_count(lin.hess, lin.volume_jac, C)
 
 
-__all__ = ["run", "tension_force_norm", "negative_eigenvalue_count", "project_volumes",
-           "project_with_energy", "kkt_residual", "volume_error", "constraint_errors", "true_minimum_check",
+__all__ = ["run", "tension_force_norm", "negative_eigenvalue_count", "project_volumes", "kkt_residual", "volume_error", "constraint_errors", "true_minimum_check",
            "gauged"]
