@@ -211,3 +211,44 @@ def check_lagrangian_derivatives(prob, x0, nu, direction):
         bar = np.max(np.abs(diffs[0] - diffs[1])) / 3
         assert bar <= 1e-4 * np.max(np.abs(exact))
         assert np.max(np.abs(diffs[0] - exact)) <= 1.5 * bar
+
+
+#: the unit cube of a SOAPFILM datafile, its vertices, edges and six outward faces (the cube.fe
+#: layout); :func:`soapfilm_cube` adds a header and the body line
+CUBE_ELEMENTS = """vertices
+1  0.0 0.0 0.0
+2  1.0 0.0 0.0
+3  1.0 1.0 0.0
+4  0.0 1.0 0.0
+5  0.0 0.0 1.0
+6  1.0 0.0 1.0
+7  1.0 1.0 1.0
+8  0.0 1.0 1.0
+edges
+1   1 2
+2   2 3
+3   3 4
+4   4 1
+5   5 6
+6   6 7
+7   7 8
+8   8 5
+9   1 5
+10  2 6
+11  3 7
+12  4 8
+faces
+1   1 10 -5  -9
+2   2 11 -6 -10
+3   3 12 -7 -11
+4   4  9 -8 -12
+5   5  6  7   8
+6  -4 -3 -2  -1
+"""
+
+
+def soapfilm_cube(header: str, body_attributes: str) -> str:
+    """A SOAPFILM datafile of the unit cube as one body: ``header`` (comment, PARAMETERs), the
+    cube's elements and ``bodies`` with ``1  1 2 3 4 5 6  <body_attributes>``."""
+    return f"{header}{CUBE_ELEMENTS}bodies\n1   1 2 3 4 5 6  {body_attributes}\n"
+

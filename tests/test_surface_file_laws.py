@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import soapfilm_cube
 
 from lisfem.evolver.datafile import load_datafile
 from lisfem.model import surface_integrals
@@ -179,41 +180,7 @@ def test_cli_mound_angle_sensitivity_with_level_bars(tmp_path):
     assert "pressure_body1" in out and "interim" not in out
 
 
-CUBE_VC = """// a cube of volume vol relaxing to a sphere; its VOLCONST vc has no law
-PARAMETER vol = 1.3
-PARAMETER vc = 0
-vertices
-1  0.0 0.0 0.0
-2  1.0 0.0 0.0
-3  1.0 1.0 0.0
-4  0.0 1.0 0.0
-5  0.0 0.0 1.0
-6  1.0 0.0 1.0
-7  1.0 1.0 1.0
-8  0.0 1.0 1.0
-edges
-1   1 2
-2   2 3
-3   3 4
-4   4 1
-5   5 6
-6   6 7
-7   7 8
-8   8 5
-9   1 5
-10  2 6
-11  3 7
-12  4 8
-faces
-1   1 10 -5  -9
-2   2 11 -6 -10
-3   3 12 -7 -11
-4   4  9 -8 -12
-5   5  6  7   8
-6  -4 -3 -2  -1
-bodies
-1   1 2 3 4 5 6  volume vol volconst vc
-"""
+CUBE_VC = soapfilm_cube("// a cube of volume vol relaxing to a sphere; its VOLCONST vc has no law\nPARAMETER vol = 1.3\nPARAMETER vc = 0\n", "volume vol volconst vc")
 
 
 @pytest.mark.slow
