@@ -106,13 +106,15 @@ def _formulas(obj, seen, depth=0):
             yield from _formulas(v, seen, depth + 1)
 
 
-def parameter_laws(d, scene) -> tuple:
-    """``(parameters, laws, interim)`` of the declarations ``d`` and their built ``scene``:
-    the exact PARAMETERs (name -> value), their coefficient laws, and every other PARAMETER
-    -> where it is used (why it is not exact)."""
+def parameter_uses(d, not_physics) -> tuple:
+    """What both models' law readers start from: ``(base, params, used, refuse, interim)``,
+    ``base`` the declarations' numeric values (name -> value), ``params`` the PARAMETERs in the
+    order declared but ``not_physics``, ``used(node)`` the PARAMETERs an expression node names,
+    ``refuse(names, where)`` recording each such PARAMETER as interim (not exact) with where it
+    is used, once, into ``interim`` (name -> where)."""
     base = {k: float(v) for k, v in d.env.items() if isinstance(v, (int, float))
             and not isinstance(v, bool)}
-    params = [k for k in d.param_toks if k in base and k not in NOT_PHYSICS]
+    params = [k for k in d.param_toks if k in base and k not in not_physics]
     pset = set(params)
     interim: dict = {}
 
@@ -123,6 +125,14 @@ def parameter_laws(d, scene) -> tuple:
         for n in sorted(names):
             interim.setdefault(n, where)
 
+    return base, params, used, refuse, interim
+
+
+def parameter_laws(d, scene) -> tuple:
+    """``(parameters, laws, interim)`` of the declarations ``d`` and their built ``scene``:
+    the exact PARAMETERs (name -> value), their coefficient laws, and every other PARAMETER
+    -> where it is used (why it is not exact)."""
+    base, params, used, refuse, interim = parameter_uses(d, NOT_PHYSICS)
     laws = {}
     handled = set()
     # tensions, one expression per interface

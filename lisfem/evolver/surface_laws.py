@@ -25,6 +25,7 @@ a parameter.
 from __future__ import annotations
 
 from lisfem.evolver.expr import array_functions, compile_node, names_in, to_text
+from lisfem.evolver.laws import parameter_uses
 
 __all__ = ["surface_parameter_laws", "EnergyLaw", "without_gravity"]
 
@@ -87,18 +88,8 @@ def surface_parameter_laws(d, interface: str = "surface") -> tuple:
     faces' split): the exact PARAMETERs (name -> value), their coefficient laws
     (:mod:`lisfem.model.surface_parameters` addresses), and every other PARAMETER -> where it
     is used (why it is not exact)."""
-    base = {k: float(v) for k, v in d.env.items() if isinstance(v, (int, float))
-            and not isinstance(v, bool)}
-    pset = {k for k in d.param_toks if k in base and k not in NOT_PHYSICS}
-    interim: dict = {}
-
-    def used(node):
-        return names_in(node) & pset if node is not None else set()
-
-    def refuse(names, where):
-        for n in sorted(names):
-            interim.setdefault(n, where)
-
+    base, params, used, refuse, interim = parameter_uses(d, NOT_PHYSICS)
+    pset = set(params)
     laws, handled = {}, set()
     nodes = [getattr(f, "tension_node", None) for f in d.faces]
     handled.update(id(n) for n in nodes if n is not None)
