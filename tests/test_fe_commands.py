@@ -208,6 +208,7 @@ def _json(path):
     return data["energy"], data["bodies"]["body1"]["pressure"]
 
 
+@pytest.mark.slow
 def test_commands_from_the_start_reach_the_discrete_minimum(tmp_path):
     # issue 31: "r; g 200; hessian" used to stop at residual 1.29 (energy 1.9707042) and exit 0
     from helpers import run_cli

@@ -214,6 +214,7 @@ def test_se_axi_quantities_pinned_run_agrees_with_native_to_its_error_bars(tmp_p
         assert ra["pressure_errors"][name] == pytest.approx(err, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_se_axi_quantities_accuracy_run_gives_the_young_laplace_pressures(tmp_path):
     """The accuracy-driven run (``--accuracy 1e-6``) of the named-quantity file: the pressures
     are the Young-Laplace shooting reference's to 1e-5 (measured 1.6e-8 and 7.3e-8)."""

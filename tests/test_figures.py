@@ -72,6 +72,7 @@ def test_2d_slopes_match_linear_expansion(study2d, angles):
         assert 0 < row[k + "_error"] < 0.01 * pred
 
 
+@pytest.mark.slow
 def test_cli_reproduce_fig6_quick(tmp_path):
     out = tmp_path / "figs"
     assert main(["reproduce", "fig6", "--quick", "--out", str(out), "-q"]) == 0

@@ -7,6 +7,7 @@ limited, and their difference, 0.4 to 4 eps cond, varies with the perturbation s
 take the dense least-squares path itself.
 """
 
+import functools
 import math
 
 import numpy as np
@@ -21,7 +22,10 @@ D = math.radians
 EPS = np.finfo(float).eps
 
 
+@functools.lru_cache(maxsize=None)
 def _droplet_rows(refinements):
+    """The droplet's rows after ``refinements`` levels, built once per session (two tests
+    read them; neither changes them)."""
     s = lisfem.lis_droplet("surface", theta_o=D(40), theta_w=D(160), theta_g=D(160),
                            theta_ow_cb=D(15), theta_og_cb=D(15), droplet_volume=1.0,
                            oil_volume=0.02, meridians=True)

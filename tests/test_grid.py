@@ -306,6 +306,7 @@ def test_resume_after_sigkill_of_the_process_and_its_workers(tmp_path):
         assert abs(r["pressure_drop_extrapolated"] - p) <= 3 * r["pressure_drop_error"] + 1e-9
 
 
+@pytest.mark.slow
 def test_dask_grid_equals_serial(serial):
     distributed = pytest.importorskip(
         "distributed", reason="dask.distributed (the [distributed] extra) is not installed")

@@ -118,6 +118,7 @@ def _sessile_exact(tension):
     return tension * math.sqrt(t - math.sin(t) * math.cos(t))
 
 
+@pytest.mark.slow
 def test_edit_anywhere_in_the_package_recompiles_the_kernels(tmp_path):
     """The 1.001 edit of ``LineTension.element_value`` (lisfem/model/builtin_terms.py, a module the
     kernel's trace reaches) in a copy of the package: with the disk cache on, the next process
@@ -422,6 +423,7 @@ print(json.dumps(dict(
 """
 
 
+@pytest.mark.slow
 def test_sensitivities_in_a_second_process_compile_nothing_and_match_fresh_bits(tmp_path):
     """README's sensitivity example (arcs; oil volume, a CB angle and theta_o, whose tensions
     give the pressure radii an explicit term) in fresh library processes: the first compiles

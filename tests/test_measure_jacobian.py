@@ -81,6 +81,7 @@ def test_unknown_method_is_refused():
         measure_gradients(solution("string", "linear"), method="finite")
 
 
+@pytest.mark.slow
 def test_arc_points_pullback_equals_jax_vjp_on_flat_and_bent_arcs():
     """The arc points' transposed Jacobian (PathJacobian.pullback) against JAX's vjp of the
     same points (differentiable._Path.points), with some arcs flat (turning 0 and 1e-9: the

@@ -112,7 +112,7 @@ def test_mound_coarse_to_fine_brackets_the_hemisphere():
     assert p_err <= est.finest_error("pressure_body1") <= 2 * p_err
 
 
-@pytest.mark.parametrize("angle", [75, 45])
+@pytest.mark.parametrize("angle", [75, pytest.param(45, marks=pytest.mark.slow)])
 def test_mound_away_from_90_degrees_brackets_the_exact_cap_with_its_error_bars(angle, tmp_path):
     # mound.fe's own start away from 90 degrees: the second refinement (324 facets) stalled
     # (at 75: a free vertex ran onto the contact line, smallest facet angle 4e-13 degrees);

@@ -134,6 +134,7 @@ def test_error_bar_covers_the_exact_energy(theta):
     assert true < bar < 6.0 * true
 
 
+@pytest.mark.slow
 def test_far_start_is_right_or_honestly_not_converged():
     """The 90-degree start solved at 30 degrees with no continuation (24 and 96 facets): either
     converged to true minima that agree with the continuation's coarse level and approach the

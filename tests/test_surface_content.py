@@ -90,6 +90,7 @@ def test_the_assembly_gives_sphere_fes_dump_total_energy_and_volume():
     assert terms["gap"] > 0 and terms["gravity"] > 0     # every part is present
 
 
+@pytest.mark.slow
 def test_gravity_off_sets_g_in_the_integrands_as_surface_evolver_does():
     from dataclasses import replace
 
@@ -104,6 +105,7 @@ def test_gravity_off_sets_g_in_the_integrands_as_surface_evolver_does():
     assert v[0] == pytest.approx(2.0943951032670549, rel=1e-10, abs=0)
 
 
+@pytest.mark.slow
 def test_content_and_gap_derivatives_against_central_differences():
     m = load_datafile(SOAP / "sphere_gogo.dmp")
     s = m.surface

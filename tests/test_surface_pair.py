@@ -60,6 +60,7 @@ def test_coincident_centroids_are_refused():
     assert d == pytest.approx(0.5, rel=10 * EPS) and np.all(np.isfinite(h))
 
 
+@pytest.mark.slow
 def test_distance_row_derivatives_match_differences():
     """The assembled gradient and Hessian of the Lagrangian with the distance row (exact JAX
     derivatives of the row in its eight integrals, the facet kernels' of the integrals) against
