@@ -82,10 +82,13 @@ def test_gravity_drop_coarse_level_by_continuation():
 def test_gravity_drop_against_axisymmetric(theta, G):
     """Four levels (24 to 1,536 facets), Richardson in h^2: energy, pressure and wetted radius
     within the sum of both bars of the axisymmetric drop's values, each bar above the true
-    error and within a few times it (measured: energy 5.0, 4.6; pressure 4.9, 5.1; wetted
-    radius 6.7, 4.4 times). The apex height's levels are not in the asymptotic range (its
-    error falls faster than h^2 here), so its bar is the finest level's change (measured 10.5
-    and 7.1 times the true error). At G = 0 also the exact cap."""
+    error and within a few times it, the bar at the extrapolants' own order 3.5-3.7
+    (surface_levels.extrapolant_order_bar; measured at 90 deg G = 0.5, 45 deg G = 2, 90 deg G =
+    0: energy 2.97, 3.16, 2.96; pressure 2.99, 3.67, 2.96; wetted radius 3.69, 2.95, 3.78 times,
+    where the order-2 bar of the extrapolants gave 4.0-6.9). The apex height's levels are not in
+    the asymptotic range (its error falls faster than h^2 here, then changes sign at 6,144
+    facets at 90 deg: a small h^2 term), so its bar is the finest level's change (measured 10.5,
+    7.1 and 11.2 times the true error). At G = 0 also the exact cap."""
     ref = _axisymmetric(theta, G)
     if G == 0.0:
         cap = cap_3d_exact(1.0, math.radians(theta))
@@ -96,14 +99,15 @@ def test_gravity_drop_against_axisymmetric(theta, G):
     sol = est.solution
     assert sol.success and len(sol.levels) == 4
     assert all(lv["negative_eigenvalues"] == 0 for lv in sol.levels)
-    for name, ax, ratio in (("energy", "energy", 6.0), ("pressure_1", "pressure_drop", 6.0),
-                            ("contact_radius", "contact_radius", 8.0),
-                            ("apex_height", "apex_height", 14.0)):
+    for name, ax, lo, hi in (("energy", "energy", 2.0, 4.5),
+                             ("pressure_1", "pressure_drop", 2.0, 5.0),
+                             ("contact_radius", "contact_radius", 2.0, 5.5),
+                             ("apex_height", "apex_height", 5.0, 14.0)):
         true = abs(est.best(name) - ref[ax][0])
         bar = est.error(name)
         assert true <= bar + ref[ax][1], (name, true, bar)
         assert true > 10 * ref[ax][1]            # the reference is far more accurate
-        assert bar < ratio * true, (name, bar, true)
+        assert lo * true < bar < hi * true, (name, bar, true)
     assert abs(est.best("enclosed_volume") - 1.0) < 1e-9
 
 

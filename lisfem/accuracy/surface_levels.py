@@ -25,7 +25,7 @@ from dataclasses import replace
 from types import MappingProxyType
 from typing import Mapping
 
-from lisfem.accuracy.extrapolation import best_levels, estimate_levels
+from lisfem.accuracy.extrapolation import best_levels, estimate_levels, relative_noise
 from lisfem.accuracy.noise import measured_values, noise_floor
 from lisfem.accuracy.options import absolute_tolerances, missed_targets
 
@@ -45,6 +45,44 @@ SECOND_STEP_LEVELS = 5
 SECOND_STEP_ORDER_MATCH = 0.05
 
 
+#: Roache's safety factor of a bar taken at an order observed on one triple of values (not
+#: confirmed by a second triple): the bar of the ``h^p`` extrapolant at the order its own
+#: extrapolants show (:func:`extrapolant_order_bar`)
+OBSERVED_ORDER_SAFETY = 3.0
+
+
+def extrapolant_order_bar(values, ratios, order=2.0, *, floor=0.0):
+    """The bar of the finest ``h^p`` extrapolant ``R_N`` at the order its extrapolants are
+    observed to converge, or None.
+
+    From the last four ``values`` (coarse to fine, ``ratios`` between them) the three
+    extrapolants ``R_k = v_k + (v_k - v_{k-1}) / (r^p - 1)`` give their observed order ``q``
+    (Roache's fixed point for unequal ratios); where ``p <= q <= p + 2`` (they converge, no
+    slower than the first step's order and no faster than the next even term of flat facets'
+    ``h^2, h^4`` expansion allows) the bar is Roache's grid convergence index of the
+    extrapolants at that order, ``F_s |R_N - R_{N/2}| / (r^q - 1)`` with ``F_s`` =
+    :data:`OBSERVED_ORDER_SAFETY` (3: the order of one triple, not confirmed), at least
+    ``floor``. None outside that range (fewer than four values, extrapolants that do not
+    converge, ``q`` below ``p``, where :func:`~lisfem.accuracy.extrapolation.best_estimate`'s
+    bar at ``min(q, p)`` is Roache's own, or above ``p + 2``, where its guard against a
+    cancellation applies). :func:`surface_best_levels` takes the smaller of this and the
+    estimator's ``1.25 |R_N - R_{N/2}| / (r^p - 1)``, which assumes the extrapolants converge
+    at only the first step's order: 6.25 times their error for a clean ``h^4`` second term
+    (docs/accuracy.md), against 3 here. Pure numerics on the values."""
+    from lisfem.accuracy.extrapolation import _observed_order
+
+    v = [float(x) for x in values][-4:]
+    r = [float(x) for x in ratios][-3:]
+    if len(v) < 4 or len(r) < 3 or order is None:
+        return None
+    R = [v[k] + (v[k] - v[k - 1]) / (r[k - 1] ** order - 1) for k in (1, 2, 3)]
+    da, db = R[1] - R[0], R[2] - R[1]
+    q = _observed_order(da, db, r[1], r[2])
+    if not (math.isfinite(q) and order <= q <= order + 2.0):
+        return None
+    return max(OBSERVED_ORDER_SAFETY * abs(db) / (r[2] ** q - 1), floor)
+
+
 def surface_best_levels(level_measures, edges, *, order=2.0, noise=1e-10) -> tuple:
     """``(best, error, asymptotic)`` as :func:`lisfem.accuracy.extrapolation.best_levels`, with
     a second Richardson step where it is proven: from :data:`SECOND_STEP_LEVELS` levels on,
@@ -61,13 +99,24 @@ def surface_best_levels(level_measures, edges, *, order=2.0, noise=1e-10) -> tup
     Roache's factor 3 for an unconfirmed order (3/1.25 times the estimator's), as the first step
     does outside its asymptotic range (measured on the cap at 90 degrees: the estimator's own
     bar 1.01 times the true error at 24,576 facets, 2.4 times with the factor)."""
-    from lisfem.accuracy.extrapolation import best_estimate, relative_noise, richardson
+    from lisfem.accuracy.extrapolation import best_estimate, richardson
 
     best, err, asym = best_levels(level_measures, edges, order=order, noise=noise)
     lm = list(level_measures)
+    ed = [float(e) for e in edges]
+    if order is not None and len(lm) >= 4:
+        for name in list(best):
+            vals = [m.get(name) for m in lm[-4:]]
+            if not asym.get(name) or any(v is None or not math.isfinite(v) for v in vals):
+                continue
+            floor = relative_noise(noise, name) * max(abs(v) for v in vals)
+            bar = extrapolant_order_bar(vals, [ed[k] / ed[k - 1] for k in range(len(ed) - 3,
+                                                                              len(ed))],
+                                        order, floor=floor)
+            if bar is not None and bar < err[name]:
+                err[name] = bar
     if order is None or len(lm) < SECOND_STEP_LEVELS:
         return best, err, asym
-    ed = [float(e) for e in edges]
     for name in list(best):
         if not asym.get(name):
             continue
