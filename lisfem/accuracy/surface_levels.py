@@ -6,7 +6,9 @@ Each level is a converged Newton solve to the true discrete minimum of its mesh
 (:func:`lisfem.solver.surface_driver.minimize`), started from the previous level's equilibrium
 refined 1->4, which halves the mesh size ``h``; flat facets give ``E(h) = E* + a h^2 + b h^4 +
 ...`` (docs/surface-model.md, table 5), so the estimates are those of the 2D loop
-(:func:`lisfem.accuracy.extrapolation.best_levels`, refinement ratio 2 in ``h``, ``order`` 2),
+(:func:`lisfem.accuracy.extrapolation.best_levels`, refinement ratio 2 in ``h``, ``order`` 2;
+from four levels an extrapolant's bar also at its extrapolants' own order,
+:func:`extrapolant_order_bar`),
 above the solver's noise floor (:func:`lisfem.accuracy.noise.noise_floor`: the relative ``tol``
 or ten times the levels' final residuals, which also bounds what convergence leaves in each
 level's values). Estimated: the energy, each body's pressure (``pressure_<body>``) and the
@@ -41,7 +43,9 @@ SECOND_STEP_LEVELS = 5
 
 #: relative agreement of the second step's observed order with ``p + 2`` that earns the
 #: safety factor 1.25 (else 3): the closed surfaces' extrapolants show 3.87-3.99 (icosphere,
-#: cube), the drop's on a plane 3.4-3.7 (:func:`surface_best_levels`)
+#: cube), the drop's on a plane 3.4-3.7 (:func:`surface_best_levels`): an ``h^4 log h`` term of
+#: the contact line, whose apparent order approaches 4 only as ``1 / |log h|`` and which the
+#: second step turns into a pure ``h^4`` (docs/surface-model.md, "The contact line's term")
 SECOND_STEP_ORDER_MATCH = 0.05
 
 
@@ -84,8 +88,10 @@ def extrapolant_order_bar(values, ratios, order=2.0, *, floor=0.0):
 
 
 def surface_best_levels(level_measures, edges, *, order=2.0, noise=1e-10) -> tuple:
-    """``(best, error, asymptotic)`` as :func:`lisfem.accuracy.extrapolation.best_levels`, with
-    a second Richardson step where it is proven: from :data:`SECOND_STEP_LEVELS` levels on,
+    """``(best, error, asymptotic)`` as :func:`lisfem.accuracy.extrapolation.best_levels`,
+    from four levels with the bar of an extrapolant at its extrapolants' observed order where
+    that is smaller (:func:`extrapolant_order_bar`), and with a second Richardson step where it
+    is proven: from :data:`SECOND_STEP_LEVELS` levels on,
     the ``h^p`` extrapolants ``R_k = v_k + (v_k - v_{k-1}) / (2^p - 1)`` of each quantity are
     themselves estimated at order ``p + 2`` (:func:`~lisfem.accuracy.extrapolation.
     best_estimate` on the last four of them: their observed order must agree with ``p + 2``
