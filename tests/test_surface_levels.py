@@ -90,7 +90,8 @@ def test_an_h4_log_h_term_is_held_on_every_window(a, b, c, hi):
 
 
 def test_the_bar_declines_where_the_order_is_not_between_2_and_4():
-    """None for fewer than four values, extrapolants that do not converge, an order below 2
+    """None for fewer than four values, extrapolants that do not converge or differ by no more
+    than the noise floor, an order below 2
     (an h^1.8 term: the estimator's own bar at min(q, 2) is Roache's) or above 4 (they
     straddle the limit: the estimator's guard applies)."""
     r = [2.0] * 3
@@ -101,7 +102,10 @@ def test_the_bar_declines_where_the_order_is_not_between_2_and_4():
     assert extrapolant_order_bar(fast, r) is None
     wobble = [1.0, 0.75, 0.7, 0.71]
     assert extrapolant_order_bar(wobble, r) is None
-    assert extrapolant_order_bar(_levels(lambda h: 1.0 + h * h + h ** 4, 4), r, None) is None
+    clean = _levels(lambda h: 1.0 + h * h + h ** 4, 4)
+    assert extrapolant_order_bar(clean, r, None) is None
+    assert extrapolant_order_bar(clean, r) is not None
+    assert extrapolant_order_bar(clean, r, floor=0.02) is None      # |R_N - R_{N/2}| 1.46e-2
 
 
 #: the 3D LIS droplet with meridians at Cassie-Baxter 30 deg, 108 to 6,912 facets, and the

@@ -67,7 +67,7 @@ def extrapolant_order_bar(values, ratios, order=2.0, *, floor=0.0):
     extrapolants at that order, ``F_s |R_N - R_{N/2}| / (r^q - 1)`` with ``F_s`` =
     :data:`OBSERVED_ORDER_SAFETY` (3: the order of one triple, not confirmed), at least
     ``floor``. None outside that range (fewer than four values, extrapolants that do not
-    converge, ``q`` below ``p``, where :func:`~lisfem.accuracy.extrapolation.best_estimate`'s
+    converge or whose last difference is within ``floor``, ``q`` below ``p``, where :func:`~lisfem.accuracy.extrapolation.best_estimate`'s
     bar at ``min(q, p)`` is Roache's own, or above ``p + 2``, where its guard against a
     cancellation applies). :func:`surface_best_levels` takes the smaller of this and the
     estimator's ``1.25 |R_N - R_{N/2}| / (r^p - 1)``, which assumes the extrapolants converge
@@ -81,6 +81,8 @@ def extrapolant_order_bar(values, ratios, order=2.0, *, floor=0.0):
         return None
     R = [v[k] + (v[k] - v[k - 1]) / (r[k - 1] ** order - 1) for k in (1, 2, 3)]
     da, db = R[1] - R[0], R[2] - R[1]
+    if abs(db) <= floor:         # at the noise: no order to observe
+        return None
     q = _observed_order(da, db, r[1], r[2])
     if not (math.isfinite(q) and order <= q <= order + 2.0):
         return None
