@@ -168,7 +168,7 @@ def test_a_failing_refined_level_is_rescued_as_the_driver_rescues_one():
 #: facet even after the rescue (84 to 5,136 facets, docs/surface-model.md), and the levels start
 #: again from the file's mesh with its contact edges halved (mound.fe's re). Measured: the
 #: energy's bar over its true error 4.00, 4.21, 4.57 at 30, 45, 60 degrees (three levels) and
-#: 2.96 at 90 (four levels: the bar at the extrapolants' own order 3.7, 4.99 before it,
+#: 2.89, 2.96 at 80, 90 (four levels: the bar at the extrapolants' own order, 4.99 before it at 90,
 #: accuracy.surface_levels.extrapolant_order_bar); the pressure's the same
 MOUND_ACCURACY_BAR_RATIO = 5.5
 
