@@ -6,7 +6,9 @@ Each level is a converged Newton solve to the true discrete minimum of its mesh
 (:func:`lisfem.solver.surface_driver.minimize`), started from the previous level's equilibrium
 refined 1->4, which halves the mesh size ``h``; flat facets give ``E(h) = E* + a h^2 + b h^4 +
 ...`` (docs/surface-model.md, table 5), so the estimates are those of the 2D loop
-(:func:`lisfem.accuracy.extrapolation.best_levels`, refinement ratio 2 in ``h``, ``order`` 2),
+(:func:`lisfem.accuracy.extrapolation.best_levels`, refinement ratio 2 in ``h``, ``order`` 2;
+from four levels an extrapolant's bar also at its extrapolants' own order,
+:func:`extrapolant_order_bar`),
 above the solver's noise floor (:func:`lisfem.accuracy.noise.noise_floor`: the relative ``tol``
 or ten times the levels' final residuals, which also bounds what convergence leaves in each
 level's values). Estimated: the energy, each body's pressure (``pressure_<body>``) and the
@@ -25,7 +27,7 @@ from dataclasses import replace
 from types import MappingProxyType
 from typing import Mapping
 
-from lisfem.accuracy.extrapolation import best_levels, estimate_levels
+from lisfem.accuracy.extrapolation import best_levels, estimate_levels, relative_noise
 from lisfem.accuracy.noise import measured_values, noise_floor
 from lisfem.accuracy.options import absolute_tolerances, missed_targets
 
@@ -41,13 +43,57 @@ SECOND_STEP_LEVELS = 5
 
 #: relative agreement of the second step's observed order with ``p + 2`` that earns the
 #: safety factor 1.25 (else 3): the closed surfaces' extrapolants show 3.87-3.99 (icosphere,
-#: cube), the drop's on a plane 3.4-3.7 (:func:`surface_best_levels`)
+#: cube), the drop's on a plane 3.4-3.7 (:func:`surface_best_levels`): an ``h^4 log h`` term of
+#: the contact line, whose apparent order approaches 4 only as ``1 / |log h|`` and which the
+#: second step turns into a pure ``h^4`` (docs/surface-model.md, "The contact line's term")
 SECOND_STEP_ORDER_MATCH = 0.05
 
 
+#: Roache's safety factor of a bar taken at an order observed on one triple of values (not
+#: confirmed by a second triple): the bar of the ``h^p`` extrapolant at the order its own
+#: extrapolants show (:func:`extrapolant_order_bar`)
+OBSERVED_ORDER_SAFETY = 3.0
+
+
+def extrapolant_order_bar(values, ratios, order=2.0, *, floor=0.0):
+    """The bar of the finest ``h^p`` extrapolant ``R_N`` at the order its extrapolants are
+    observed to converge, or None.
+
+    From the last four ``values`` (coarse to fine, ``ratios`` between them) the three
+    extrapolants ``R_k = v_k + (v_k - v_{k-1}) / (r^p - 1)`` give their observed order ``q``
+    (Roache's fixed point for unequal ratios); where ``p <= q <= p + 2`` (they converge, no
+    slower than the first step's order and no faster than the next even term of flat facets'
+    ``h^2, h^4`` expansion allows) the bar is Roache's grid convergence index of the
+    extrapolants at that order, ``F_s |R_N - R_{N/2}| / (r^q - 1)`` with ``F_s`` =
+    :data:`OBSERVED_ORDER_SAFETY` (3: the order of one triple, not confirmed), at least
+    ``floor``. None outside that range (fewer than four values, extrapolants that do not
+    converge or whose last difference is within ``floor``, ``q`` below ``p``, where :func:`~lisfem.accuracy.extrapolation.best_estimate`'s
+    bar at ``min(q, p)`` is Roache's own, or above ``p + 2``, where its guard against a
+    cancellation applies). :func:`surface_best_levels` takes the smaller of this and the
+    estimator's ``1.25 |R_N - R_{N/2}| / (r^p - 1)``, which assumes the extrapolants converge
+    at only the first step's order: 6.25 times their error for a clean ``h^4`` second term
+    (docs/accuracy.md), against 3 here. Pure numerics on the values."""
+    from lisfem.accuracy.extrapolation import _observed_order
+
+    v = [float(x) for x in values][-4:]
+    r = [float(x) for x in ratios][-3:]
+    if len(v) < 4 or len(r) < 3 or order is None:
+        return None
+    R = [v[k] + (v[k] - v[k - 1]) / (r[k - 1] ** order - 1) for k in (1, 2, 3)]
+    da, db = R[1] - R[0], R[2] - R[1]
+    if abs(db) <= floor:         # at the noise: no order to observe
+        return None
+    q = _observed_order(da, db, r[1], r[2])
+    if not (math.isfinite(q) and order <= q <= order + 2.0):
+        return None
+    return max(OBSERVED_ORDER_SAFETY * abs(db) / (r[2] ** q - 1), floor)
+
+
 def surface_best_levels(level_measures, edges, *, order=2.0, noise=1e-10) -> tuple:
-    """``(best, error, asymptotic)`` as :func:`lisfem.accuracy.extrapolation.best_levels`, with
-    a second Richardson step where it is proven: from :data:`SECOND_STEP_LEVELS` levels on,
+    """``(best, error, asymptotic)`` as :func:`lisfem.accuracy.extrapolation.best_levels`,
+    from four levels with the bar of an extrapolant at its extrapolants' observed order where
+    that is smaller (:func:`extrapolant_order_bar`), and with a second Richardson step where it
+    is proven: from :data:`SECOND_STEP_LEVELS` levels on,
     the ``h^p`` extrapolants ``R_k = v_k + (v_k - v_{k-1}) / (2^p - 1)`` of each quantity are
     themselves estimated at order ``p + 2`` (:func:`~lisfem.accuracy.extrapolation.
     best_estimate` on the last four of them: their observed order must agree with ``p + 2``
@@ -61,13 +107,24 @@ def surface_best_levels(level_measures, edges, *, order=2.0, noise=1e-10) -> tup
     Roache's factor 3 for an unconfirmed order (3/1.25 times the estimator's), as the first step
     does outside its asymptotic range (measured on the cap at 90 degrees: the estimator's own
     bar 1.01 times the true error at 24,576 facets, 2.4 times with the factor)."""
-    from lisfem.accuracy.extrapolation import best_estimate, relative_noise, richardson
+    from lisfem.accuracy.extrapolation import best_estimate, richardson
 
     best, err, asym = best_levels(level_measures, edges, order=order, noise=noise)
     lm = list(level_measures)
+    ed = [float(e) for e in edges]
+    if order is not None and len(lm) >= 4:
+        for name in list(best):
+            vals = [m.get(name) for m in lm[-4:]]
+            if not asym.get(name) or any(v is None or not math.isfinite(v) for v in vals):
+                continue
+            floor = relative_noise(noise, name) * max(abs(v) for v in vals)
+            bar = extrapolant_order_bar(vals, [ed[k] / ed[k - 1] for k in range(len(ed) - 3,
+                                                                              len(ed))],
+                                        order, floor=floor)
+            if bar is not None and bar < err[name]:
+                err[name] = bar
     if order is None or len(lm) < SECOND_STEP_LEVELS:
         return best, err, asym
-    ed = [float(e) for e in edges]
     for name in list(best):
         if not asym.get(name):
             continue
