@@ -51,7 +51,7 @@ class Richardson:
     asymptotic: bool
 
 
-def _observed_order(d1: float, d2: float, r1: float, r2: float) -> float:
+def observed_order(d1: float, d2: float, r1: float, r2: float) -> float:
     """Order p with d1/d2 = r2^p (r1^p - 1)/(r2^p - 1) (Roache's fixed point; r1 = r2 closed)."""
     if d1 == 0 or d2 == 0 or d1 * d2 < 0:
         return math.nan
@@ -96,7 +96,7 @@ def richardson(values: Sequence[float], ratios: float | Sequence[float] = 2,
     p_obs = math.nan
     if len(v) >= 3:
         d1 = float(v[-2] - v[-3])
-        p_obs = _observed_order(d1, d2, float(r[-2]), r2)
+        p_obs = observed_order(d1, d2, float(r[-2]), r2)
     if order is None:
         if not math.isfinite(p_obs):
             if len(v) < 3:

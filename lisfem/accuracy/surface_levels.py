@@ -73,7 +73,7 @@ def extrapolant_order_bar(values, ratios, order=2.0, *, floor=0.0):
     estimator's ``1.25 |R_N - R_{N/2}| / (r^p - 1)``, which assumes the extrapolants converge
     at only the first step's order: 6.25 times their error for a clean ``h^4`` second term
     (docs/accuracy.md), against 3 here. Pure numerics on the values."""
-    from lisfem.accuracy.extrapolation import _observed_order
+    from lisfem.accuracy.extrapolation import observed_order
 
     v = [float(x) for x in values][-4:]
     r = [float(x) for x in ratios][-3:]
@@ -83,7 +83,7 @@ def extrapolant_order_bar(values, ratios, order=2.0, *, floor=0.0):
     da, db = R[1] - R[0], R[2] - R[1]
     if abs(db) <= floor:         # at the noise: no order to observe
         return None
-    q = _observed_order(da, db, r[1], r[2])
+    q = observed_order(da, db, r[1], r[2])
     if not (math.isfinite(q) and order <= q <= order + 2.0):
         return None
     return max(OBSERVED_ORDER_SAFETY * abs(db) / (r[2] ** q - 1), floor)
