@@ -160,8 +160,10 @@ def run_surface(args, model, out) -> int:
                       refine=getattr(args, "refine", None), model=model,
                       max_edges=getattr(args, "max_edges", None),
                       max_seconds=getattr(args, "max_seconds", None))
-    failed = False
     sens = surface_file_sensitivities(args, model, run)
+    from lisfem.cli.sensitivity import sensitivity_names
+    # derivatives asked for and not given (said on stderr): a failure, exit 1
+    failed = sens is None and bool(sensitivity_names(getattr(args, "sensitivity", None)))
     if args.json:
         info = dict(source=os.path.abspath(args.file),
                     input_sha256=export.file_sha256(args.file), parameters=model.parameters,
@@ -267,32 +269,54 @@ def _merged(parts):
 
 def _interim(args, model, run, names):
     """The PARAMETERs without laws: the file re-read at ``p +/- h`` (``h = 1e-5 |p|``, 1e-5 at
-    0) and its data put on the finest solution's mesh
-    (:func:`lisfem.solver.surface_sensitivity.interim_sensitivities`; no level errors)."""
+    0), its data put on each level's mesh (:func:`lisfem.model.surface_parameters.with_data_of`,
+    its fixed vertices moved by :func:`~lisfem.model.surface_parameters.
+    with_fixed_vertices_of`) and the whole KKT residual differenced there
+    (:func:`lisfem.solver.surface_sensitivity.interim_sensitivities`), on every level of the
+    estimate with the levels' error bars (:func:`~lisfem.solver.surface_sensitivity.
+    surface_with_errors`; the finest solution alone without an estimate)."""
     from lisfem.evolver.solve_file import load
     from lisfem.evolver.solve_surface import prepare_surface
-    from lisfem.model.surface_parameters import with_data_of
-    from lisfem.solver.sensitivity import PARAMETER_STEP
-    from lisfem.solver.surface_sensitivity import interim_sensitivities
-    sol = run.solution
+    from lisfem.model.surface_parameters import with_data_of, with_fixed_vertices_of
+    from lisfem.solver.sensitivity import PARAMETER_STEP, SensitivityError
+    from lisfem.solver.surface_sensitivity import interim_sensitivities, surface_with_errors
     sets = dict(args.sets or {})
-    scenes = {}
+    fresh = {}
     for n in names:
         v = float(model.parameters[n])
         h = PARAMETER_STEP * abs(v) if v else PARAMETER_STEP
-        pair = []
-        for sg in (-1, 1):
-            fresh = prepare_surface(load(args.file, {**sets, n: v + sg * h}, surface=True))[0]
-            moved = with_data_of(sol.scene, fresh, reference=run.start)
-            if moved is None:
-                print(f"lisfem: {args.file}: --sensitivity {n}: the file's data at {n} = "
-                      f"{v + sg * h:g} cannot be put on the solution's mesh (its facet "
-                      f"tensions change within an interface)", file=sys.stderr)
-                return None
-            pair.append(moved)
-        scenes[n] = (pair[0], pair[1], 2 * h)
+        fresh[n] = ([prepare_surface(load(args.file, {**sets, n: v + sg * h}, surface=True))[0]
+                     for sg in (-1, 1)], 2 * h, v, h)
+
+    def scenes_of(x):
+        scenes = {}
+        for n, (pair, dp, v, h) in fresh.items():
+            moved = []
+            for sg, f in zip((-1, 1), pair):
+                m = with_data_of(x.scene, f, reference=run.start)
+                if m is None:
+                    raise SensitivityError(
+                        f"--sensitivity {n}: the file's data at {n} = {v + sg * h:g} cannot "
+                        f"be put on the solution's mesh (its facet tensions change within an "
+                        f"interface)")
+                try:
+                    m = with_fixed_vertices_of(m, f, run.start)
+                except ValueError as exc:
+                    raise SensitivityError(f"--sensitivity {n}: {exc}") from None
+                moved.append(m)
+            scenes[n] = (moved[0], moved[1], dp)
+        return scenes
+
+    def compute(x, quantities):
+        return interim_sensitivities(x, scenes_of(x), quantities)
+
+    est = run.estimate
+    if est is not None and est.success:
+        from lisfem.accuracy.surface_levels import surface_best_levels
+        out = surface_with_errors(est, names, estimator=surface_best_levels, compute=compute)
+    else:
+        out = compute(run.solution, None)
     where = run.start.metadata.get("interim_parameters", {})
-    out = interim_sensitivities(sol, scenes)
     out.methods.update({n: f"interim (the file re-read at p +/- h; used in {where[n]})"
                         for n in names if n in where})
     return out

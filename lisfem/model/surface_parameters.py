@@ -26,8 +26,11 @@ integral z dV``, ``-P V``, ``integral w . dl``, ``weight integral x dV``), so th
 same mesh with each coefficient replaced by its derivative in one parameter
 (:func:`derivative_surface`; the laws differentiated by ``jax.jvp``, the integrand's
 derivative a JAX function of ``x`` too) is the exact explicit derivative ``dE/dp`` at a fixed
-state, and its gradient is ``d(grad E)/dp``. Level-set formulas, CONTENT integrands and the
-CONVEX gap constant take no parameters (a parameter there has no law: not differentiated).
+state, and its gradient is ``d(grad E)/dp``. Level-set formulas, CONTENT integrands, VOLCONSTs,
+fixed vertices and the CONVEX gap constant take no laws: a SOAPFILM file's PARAMETER there is
+differentiated from the file re-read at ``p +/- h`` (:func:`with_data_of` puts its data on a
+mesh, :func:`with_fixed_vertices_of` its fixed vertices;
+:func:`lisfem.solver.surface_sensitivity.interim_sensitivities`).
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ from typing import Mapping
 import numpy as np
 
 __all__ = ["SCALAR_KINDS", "FIELD_KINDS", "check_laws", "with_parameters", "derivative_surface",
-           "coefficient_rates", "with_data_of"]
+           "coefficient_rates", "with_data_of", "with_fixed_vertices_of"]
 
 #: coefficient kinds whose law is ``law(p, xp)`` (a scalar)
 SCALAR_KINDS = ("tension", "target", "density", "pressure", "gravity", "weight")
@@ -266,3 +269,58 @@ def with_data_of(base, fresh, reference=None):
                    constraints=tuple(fresh.constraints), gravity=float(fresh.gravity),
                    terms=tuple(fresh.terms), parameters=dict(fresh.parameters),
                    laws=dict(fresh.laws or {}), metadata=meta)
+
+
+#: a refined fixed vertex is the midpoint of two fixed neighbours to this fraction of the size
+MIDPOINT_TOL = 1e-12
+
+
+def with_fixed_vertices_of(base, fresh, reference):
+    """``base`` (a level of the file's mesh: the file's vertices first, in its order, then
+    those refinement appended) with its FIXED vertices where ``fresh`` (the file re-read at
+    other PARAMETER values) puts them; ``reference`` is the file's surface at ``base``'s
+    values (``fresh``'s mesh). Free vertices are a start, not data: they are kept. A fixed
+    vertex of the file moves to ``fresh``'s place, one on a
+    BOUNDARY to ``fresh``'s curve at its parameter, one refinement made in a fixed edge
+    (the midpoint of two fixed neighbours, to :data:`MIDPOINT_TOL` of the size) to the midpoint
+    of its neighbours' new places (in index order: refinement appends). Returns ``base`` itself
+    when ``fresh`` moves no vertex of ``reference``. Raises ``ValueError`` naming a fixed
+    vertex whose new place is not known that way (e.g. a refined midpoint projected on a
+    curved constraint), or a mesh whose first vertices are not the file's."""
+    V0, V1 = (np.asarray(x.vertices, dtype=float) for x in (reference, fresh))
+    if V0.shape != V1.shape:
+        raise ValueError(f"the re-read file has {len(V1)} vertices, not {len(V0)}: its fixed "
+                         f"vertices cannot be matched")
+    fixed_ref = np.asarray(reference.fixed, bool)
+    if not np.any(V1[fixed_ref] != V0[fixed_ref]):
+        return base              # (a free vertex's coordinates are a start, not data)
+    X = np.array(base.vertices, dtype=float)
+    fixed = np.asarray(base.fixed, bool)
+    n0 = len(V0)
+    size = float(np.ptp(X, axis=0).max()) or 1.0
+    if len(X) < n0 or np.max(np.abs(X[:n0][fixed_ref] - V0[fixed_ref]), initial=0.0) > \
+            MIDPOINT_TOL * size:
+        raise ValueError("the mesh's first vertices are not the file's fixed vertices: the "
+                         "PARAMETER's vertex motion cannot be put on it")
+    out = X.copy()
+    out[:n0][fixed_ref] = V1[fixed_ref]
+    vb = np.asarray(base.vertex_boundary)
+    vp = np.asarray(base.vertex_parameter)
+    nbrs: dict = {}
+    for a, b in np.asarray(base.edges):
+        nbrs.setdefault(int(a), []).append(int(b))
+        nbrs.setdefault(int(b), []).append(int(a))
+    for i in np.flatnonzero(fixed[n0:]) + n0:
+        if vb[i] >= 0:
+            out[i] = fresh.boundaries[int(vb[i])].point(vp[i])
+            continue
+        cand = [j for j in nbrs.get(int(i), []) if j < i and fixed[j]]
+        pair = next(((a, b) for k, a in enumerate(cand) for b in cand[k + 1:]
+                     if np.max(np.abs(0.5 * (X[a] + X[b]) - X[i])) <= MIDPOINT_TOL * size),
+                    None)
+        if pair is None:
+            raise ValueError(f"fixed vertex {i + 1} of the refined mesh is not the midpoint of "
+                             f"two fixed neighbours (a midpoint projected on a curved "
+                             f"constraint?): where the PARAMETER moves it is not known")
+        out[i] = 0.5 * (out[pair[0]] + out[pair[1]])
+    return replace(base, vertices=out)

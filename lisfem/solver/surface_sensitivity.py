@@ -73,6 +73,12 @@ class SurfaceKKTPoint:
                                    f"derivative of an equilibrium that was not found")
         s = solution.scene
         self.solution, self.surface = solution, s
+        slide = s.sliding_vertices
+        if len(slide):
+            raise SensitivityError(
+                f"the surface has {len(slide)} vertices sliding on a BOUNDARY (vertex "
+                f"{int(slide[0])} first): their unknowns are boundary parameters, which the "
+                f"implicit solve here does not take; no derivative")
         prob = SurfaceProblem(s, active_walls=_active_walls(solution, s))
         self.prob = prob
         self.coords = np.asarray(s.vertices, dtype=float)
@@ -124,11 +130,14 @@ class SurfaceKKTPoint:
                 f"{mu[i]:.2e} (about zero): the contact is about to release and the "
                 f"derivative is one-sided")
 
-    def solve(self, d_grad, d_rows):
-        """``(dX (n,), d nu_b, d mu)`` for ``d(grad E)/dp`` (n,) and ``d(rows)/dp`` (volume and
-        centroid rows, :attr:`SurfaceProblem.body_names` order; ``V - V0``: ``-dV0/dp``)."""
+    def solve(self, d_grad, d_rows, d_cons=None):
+        """``(dX (n,), d nu_b, d mu)`` for ``d(grad E)/dp`` (n,) (of the Lagrangian's gradient
+        when the rows move too), ``d(rows)/dp`` (volume and centroid rows,
+        :attr:`SurfaceProblem.body_names` order; ``V - V0``: ``-dV0/dp``) and ``d(c)/dp`` of
+        the level-set rows at the fixed state (default 0)."""
         prob, k = self.prob, self.keep
-        rhs = -np.r_[np.asarray(d_grad, float)[k], np.zeros(prob.m), np.asarray(d_rows, float)]
+        dc = np.zeros(prob.m) if d_cons is None else np.asarray(d_cons, float)
+        rhs = -np.r_[np.asarray(d_grad, float)[k], dc, np.asarray(d_rows, float)]
         z = self.kkt.solve(rhs)
         dX = np.zeros(prob.n)
         dX[k] = z[: len(k)]
@@ -228,17 +237,24 @@ def surface_sensitivities(solution, wrt, quantities=None) -> Sensitivities:
 def _implicit(solution, pt, wrt, want, rates, method, methods) -> Sensitivities:
     """The derivatives of ``want`` at the KKT point ``pt``: ``rates(p)`` gives ``d(grad E)/dp``
     (n,), the explicit ``dE/dp``, ``d target/dp`` by row name and ``dP/dp`` of the prescribed
-    pressures by body name."""
+    pressures by body name, or those and a fifth entry ``{"rows", "cons", "lagrangian"}``
+    when the rows move with ``p`` (:func:`interim_sensitivities`): then the first entry is the
+    Lagrangian's gradient's rate, ``rows`` and ``cons`` the rows' rates at the fixed state and
+    ``lagrangian`` ``dL/dp`` (the envelope theorem's ``dE*/dp``)."""
     s, prob = solution.scene, pt.prob
     values = {q: {} for q in want}
     states, gaps = {}, {}
     row_names = prob.body_names
     for p in wrt:
-        d_grad, e_d, target_rates, press = rates(p)
+        d_grad, e_d, target_rates, press, *extra = rates(p)
         dV0 = np.array([target_rates.get(n, 0.0) for n in row_names], dtype=float)
-        dX, dnu, _ = pt.solve(d_grad, -dV0)
+        if extra:
+            dX, dnu, _ = pt.solve(d_grad, extra[0]["rows"], extra[0]["cons"])
+            env = float(extra[0]["lagrangian"])
+        else:
+            dX, dnu, _ = pt.solve(d_grad, -dV0)
+            env = e_d + float(pt.nu_b @ dV0) if len(dV0) else e_d
         states[p] = prob.unpack(dX, np.zeros_like(pt.coords))
-        env = e_d + float(pt.nu_b @ dV0) if len(dV0) else e_d
         direct = float(pt.lin.grad @ dX) + e_d
         gaps[p] = abs(env - direct) / max(abs(env), abs(direct), 1e-300)
         if "energy" in values:
@@ -259,43 +275,57 @@ def _implicit(solution, pt, wrt, want, rates, method, methods) -> Sensitivities:
 
 def interim_sensitivities(solution, scenes, quantities=None) -> Sensitivities:
     """The derivatives of a converged surface solution in parameters that have no laws (a
-    SOAPFILM file's PARAMETERs): ``scenes[p] = (minus, plus, dp)``, the solution's mesh and
-    state with the physical data at ``p -/+ h`` (the file re-read and put on the mesh,
-    :func:`lisfem.model.surface_parameters.with_data_of`), ``dp = 2h``. The implicit solve is
-    the exact one (:class:`SurfaceKKTPoint`); ``d(grad E)/dp``, the explicit ``dE/dp`` and the
-    targets' and prescribed pressures' rates are central differences at the FIXED state (no
-    re-solve: the energy is linear in its data, so the difference's error is the data's
-    curvature in ``p`` times ``h^2``). ``methods`` says ``"interim"``."""
+    SOAPFILM file's PARAMETERs in a level set, a CONTENT integrand, a VOLCONST, a fixed
+    vertex, ...): ``scenes[p] = (minus, plus, dp)``, the solution's mesh with the physical data
+    at ``p -/+ h`` (the file re-read and put on the mesh,
+    :func:`lisfem.model.surface_parameters.with_data_of`, its fixed vertices moved by
+    :func:`~lisfem.model.surface_parameters.with_fixed_vertices_of`), ``dp = 2h``.
+
+    The string model's method (:func:`lisfem.solver.sensitivity.residual_parameter_derivatives`,
+    its interim path): the whole KKT residual ``F = (g - J^T nu - C^T mu, c, V - V0)`` and the
+    Lagrangian ``L = E - nu (V - V0) - mu c`` are differenced in ``p`` at the FIXED free
+    coordinates and multipliers (no re-solve; the data are smooth closed forms of ``p``, so the
+    difference's error is their third derivative times ``h^2``, about 1e-10 relative at the
+    CLI's ``h = 1e-5 |p|``), then the implicit solve is the exact one
+    (:class:`SurfaceKKTPoint`); the energy's derivative is ``dL/dp`` (the envelope theorem: the
+    explicit ``dE/dp`` less the multiplier-weighted rates of the rows). Raises
+    :class:`SensitivityError` where a scene's rows differ from the solution's."""
     names = surface_quantity_names(solution)
     want = list(names if quantities is None else quantities)
     pt = SurfaceKKTPoint(solution)
+    prob = pt.prob
+    free = np.asarray(prob.free, bool)
+
+    def at(sc):
+        pr = SurfaceProblem(sc, active_walls=prob.active_walls)
+        if (pr.n, pr.m, pr.body_names) != (prob.n, prob.m, prob.body_names) \
+                or pr.cons_vertices != prob.cons_vertices:
+            raise SensitivityError("the re-read data do not give the solution's unknowns and "
+                                   "rows (another mesh, constraint or body): no derivative")
+        X = np.where(free[:, None], pt.coords, np.asarray(sc.vertices, dtype=float))
+        lin = pr.linearize(X, np.zeros(len(pr.body_names)), np.zeros(pr.m))
+        nb = len(pt.nu_b)
+        jac = np.atleast_2d(lin.volume_jac).reshape(nb, pr.n)
+        rows = np.asarray(lin.volumes, float) - np.asarray(pr.targets, float)
+        cons = np.asarray(lin.cons, float)
+        g_l = lin.grad - (jac.T @ pt.nu_b if nb else 0.0)
+        if pr.m:
+            g_l = g_l - lin.cons_jac.tocsr().T @ pt.nu_c
+        lag = float(lin.energy) - float(pt.nu_b @ rows) - float(pt.nu_c @ cons)
+        press = {b.name: float(b.pressure) for b in sc.bodies if b.pressure is not None}
+        return g_l, float(lin.energy), rows, cons, lag, press
 
     def rates(p):
         sm, sp_, dp = scenes[p]
-        out = []
-        for sc in (sm, sp_):
-            pr = SurfaceProblem(sc)
-            lin = pr.linearize(pt.coords, np.zeros(len(pr.body_names)), np.zeros(pr.m))
-            rows = dict(zip(pr.body_names, map(float, _row_targets(pr))))
-            press = {b.name: float(b.pressure) for b in sc.bodies if b.pressure is not None}
-            out.append((lin.grad, float(lin.energy), rows, press))
-        (gm, em, rm, pm), (gp, ep, rp, pp) = out
-        return ((gp - gm) / dp, (ep - em) / dp, {n: (rp[n] - rm[n]) / dp for n in rp},
-                {n: (pp[n] - pm[n]) / dp for n in pp})
+        (gm, em, rm, cm, lm, pm), (gp, ep, rp, cp, lp, pp) = at(sm), at(sp_)
+        extra = {"rows": (rp - rm) / dp, "cons": (cp - cm) / dp, "lagrangian": (lp - lm) / dp}
+        return ((gp - gm) / dp, (ep - em) / dp, {}, {n: (pp[n] - pm[n]) / dp for n in pp},
+                extra)
 
     return _implicit(solution, pt, list(scenes), want, rates,
-                     "interim: central differences of the re-read data at the fixed state, the "
-                     "implicit solve exact", {p: "interim (the file re-read at p +/- h)"
-                                              for p in scenes})
-
-
-def _row_targets(prob) -> np.ndarray:
-    """The rows' targets ``V0`` as the rows ``V - V0`` see them: a body's target less its
-    VOLCONST (the rows measure ``V + VOLCONST``), then the centroid rows' targets."""
-    t = np.array(prob.targets, dtype=float)
-    nb = len(prob.constrained)
-    t[:nb] -= np.asarray(prob.volconst, dtype=float)[prob.constrained]
-    return t
+                     "interim: central differences of the re-read data (the whole KKT residual "
+                     "and the Lagrangian) at the fixed state, the implicit solve exact",
+                     {p: "interim (the file re-read at p +/- h)" for p in scenes})
 
 
 def sensitivities(solution, wrt, *, builder=None, params=None, quantities=None):
@@ -339,15 +369,21 @@ def sensitivities(solution, wrt, *, builder=None, params=None, quantities=None):
     return surface_sensitivities(solution, wrt, quantities)
 
 
-def surface_with_errors(estimate, wrt, *, estimator, quantities=None, levels: int = 4):
+def surface_with_errors(estimate, wrt, *, estimator, quantities=None, levels: int = 4,
+                        compute=None):
     """The finest level's :class:`Sensitivities` of a surface :class:`~lisfem.accuracy.loop.
     ErrorEstimate` with an error estimate per derivative from the last ``levels`` converged
     levels (``estimator``: :func:`lisfem.accuracy.surface_levels.surface_best_levels`, passed
     in because lisfem.accuracy calls this function; the levels' ``h`` halves from one to the
     next). The finest level must give them (its errors raise); a coarser level that cannot
-    is left out."""
+    is left out. ``compute(solution, quantities)``: the derivatives of one level (default
+    :func:`surface_sensitivities` in ``wrt``; a SOAPFILM file's PARAMETERs without laws:
+    :func:`interim_sensitivities` with the re-read data put on that level)."""
+    if compute is None:
+        def compute(x, q):
+            return surface_sensitivities(x, wrt, q)
     sol = estimate.solution
-    finest = surface_sensitivities(sol, wrt, quantities)
+    finest = compute(sol, quantities)
     good = [x for x in sol.level_solutions if x.success]
     if good and good[-1].scene.n_vertices == sol.scene.n_vertices:
         good = good[:-1]
@@ -355,7 +391,7 @@ def surface_with_errors(estimate, wrt, *, estimator, quantities=None, levels: in
     ms, ed = [], []
     for x in good:
         try:
-            r = surface_sensitivities(x, wrt, list(finest))
+            r = compute(x, list(finest))
         except SensitivityError:
             continue
         ms.append({f"{q}|{p}": r[q][p] for q in r for p in r[q]})
