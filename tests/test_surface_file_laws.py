@@ -185,9 +185,11 @@ CUBE_VC = soapfilm_cube("// a cube of volume vol relaxing to a sphere; its VOLCO
 
 @pytest.mark.slow
 def test_cli_exact_and_interim_parameters_together(tmp_path):
-    """``--sensitivity vol,vc``: ``vol`` exact with level bars, ``vc`` (a VOLCONST: no law)
-    interim on the finest mesh; the rows measure ``V + vc``, so on every mesh ``dE/dvc =
-    -dE/dV = -P`` and ``dP/dvc = -dP/dV = P/(3 V)`` (measured to 3e-12 relative)."""
+    """``--sensitivity vol,vc``: ``vol`` exact, ``vc`` (a VOLCONST: no law) interim, both on
+    every level with level bars; the rows measure ``V + vc``, so on every mesh ``dE/dvc =
+    -dE/dV = -P`` and ``dP/dvc = -dP/dV = P/(3 V)`` (measured to 3e-12 relative on one level):
+    the two extrapolants are opposite (to 1e-9) and each lies within its bar of the sphere's
+    ``-P``, ``P/(3V)``."""
     from helpers import run_cli
     fe = tmp_path / "cube.fe"
     fe.write_text(CUBE_VC)
@@ -198,13 +200,13 @@ def test_cli_exact_and_interim_parameters_together(tmp_path):
     d = json.loads(out_json.read_text())
     s, m = d["sensitivities"], d["sensitivity_methods"]
     assert m["vol"] == "exact" and m["vc"].startswith("interim") and "VOLCONST" in m["vc"]
-    P = d["bodies"][0]["mesh_pressure"]
-    assert abs(s["energy"]["vc"] + P) < 1.5e-11 * P
-    assert abs(s["pressure_body1"]["vc"] - P / (3 * 1.3)) < 1.5e-11 * P
-    assert s["energy"]["vc_error"] is None          # no level errors (JSON null)
-    # vol: extrapolated, within its bar of the sphere's dE/dV = 2 (36 pi)^(1/3) / 3 V^(-1/3)
-    exact = 2 * (36 * math.pi) ** (1 / 3) / 3 * 1.3 ** (-1 / 3)
-    assert abs(s["energy"]["vol"] - exact) <= s["energy"]["vol_error"] < 1e-2 * exact
+    V = 1.3
+    P = 2 * (36 * math.pi) ** (1 / 3) / 3 * V ** (-1 / 3)       # the sphere's dE/dV
+    for q, exact in (("energy", P), ("pressure_body1", -P / (3 * V))):
+        assert abs(s[q]["vc"] + s[q]["vol"]) <= 1e-9 * abs(exact)
+        err_ = abs(s[q]["vc"] + exact)
+        assert err_ <= s[q]["vc_error"] <= 6 * err_, (q, s[q]["vc"], s[q]["vc_error"])
+        assert abs(s[q]["vol"] - exact) <= s[q]["vol_error"]
     assert "interim" in out
 
 

@@ -143,3 +143,44 @@ def test_pendant_drop_laws():
     assert t.bodies[0].target == fresh.bodies[0].target
     assert list(t.facet_tension) == list(fresh.facet_tension)
     assert t.metadata["bond"] == 0.8
+
+
+CUBE_VOL = "// a cube of volume vol relaxing to a sphere\nPARAMETER vol = 1\n"
+
+
+@pytest.mark.slow
+def test_cli_arclength_on_a_soapfilm_file(tmp_path):
+    """``lisfem sweep cube.fe --set vol=1:2:2 --arclength --csv OUT``: the branch of a SOAPFILM
+    cube relaxing to a sphere, followed in its PARAMETER ``vol`` (a law) on the file's three
+    levels (24, 96, 384 facets), every printed and written point an equilibrium of the finest
+    mesh by the bubble's discrete identities ``E = c V^(2/3)``, ``P = 2E/(3V)`` (measured
+    3e-16 relative), the volume rising past 2, no fold."""
+    import pandas as pd
+    from helpers import run_cli, soapfilm_cube
+    fe = tmp_path / "cube.fe"
+    fe.write_text(soapfilm_cube(CUBE_VOL, "volume vol"))
+    csv = tmp_path / "branch.csv"
+    code, out, err = run_cli(["sweep", str(fe), "--set", "vol=1:2:2", "--arclength", "--csv",
+                              str(csv)])
+    assert code == 0, err
+    df = pd.read_csv(csv, comment="#")
+    assert set(df["facets"]) == {384} and len(df) > 5 and df["vol"].iloc[-1] >= 2.0
+    c = df["energy"].iloc[0]
+    assert (abs(df["energy"] / df["vol"] ** (2 / 3) - c) < 1e-13 * c).all()
+    assert (abs(df["pressure_body1"] - 2 * df["energy"] / (3 * df["vol"]))
+            < 1e-13 * df["pressure_body1"]).all()
+    assert "vol,energy,pressure_body1" in out and "fold" not in out
+
+
+@pytest.mark.slow
+def test_cli_arclength_refuses_a_parameter_without_a_law(tmp_path):
+    """A PARAMETER in a level set has no law (the branch needs ``G_lam`` from one): exit 2, the
+    message naming the PARAMETER and where it is used, before any solve."""
+    from helpers import run_cli
+    fe = tmp_path / "zc.fe"
+    fe.write_text(open("datafiles/mound_90.fe").read()
+                  .replace("formula: x3 = 0", "formula: x3 = zc")
+                  .replace("PARAMETER angle = 90", "PARAMETER zc = 0\nPARAMETER angle = 90"))
+    code, out, err = run_cli(["sweep", str(fe), "--set", "zc=0:0.1:2", "--arclength"])
+    assert code == 2
+    assert "'zc' is not one" in err and "FORMULA of constraint 1" in err

@@ -285,7 +285,7 @@ def surface_command(args, out, values, ranges) -> int:
     (:func:`lisfem.studies.grid.sweep_grid`, lines along the first; one process unless
     ``--jobs N``). The columns are the PARAMETERs in the file's units. Exit 3 if a point
     failed, 2 for what a surface sweep does not take."""
-    refused = [opt for opt, on in (("--arclength", args.arclength), ("--resolution",
+    refused = [opt for opt, on in (("--resolution",
                args.resolution is not None), ("--element", args.element),
                ("--scheduler", args.scheduler)) if on]
     if refused:
@@ -303,6 +303,8 @@ def surface_command(args, out, values, ranges) -> int:
     settings = dict(input=os.path.abspath(args.file), input_sha256=export.file_sha256(args.file),
                     parameters={k: v for k, v in params.items() if k not in ranges},
                     model="surface")
+    if args.arclength:
+        return surface_arclength_command(args, out, build, ranges, settings)
     if len(ranges) == 1:
         from lisfem.studies.line_sweep import sweep_line
         (name, (start, stop, count)), = ranges.items()
@@ -334,6 +336,43 @@ def surface_command(args, out, values, ranges) -> int:
                 at = ", ".join(f"{n} = {plain(r[n])}" for n in names)
                 print(f"{at}: {r.get('message')}", file=out)
     return sweep_exit(res)
+
+
+def surface_arclength_command(args, out, build, ranges, settings) -> int:
+    """``lisfem sweep FILE.fe --set NAME=START:STOP:COUNT --arclength``: the branch of a
+    SOAPFILM file followed in one PARAMETER with a law (:mod:`lisfem.studies.surface_arclength`)
+    from START towards STOP (COUNT is not used: the step is controlled) on the file's levels
+    (its mesh refined as ``lisfem run`` refines it: three levels by default), the finest
+    level's points printed and written to ``--csv`` as found, each fold with its value
+    extrapolated over the levels. Exit 2 for what the branch does not take (a PARAMETER without
+    a law, walls, vertices sliding on a BOUNDARY: named on stderr), 3 if the first point does
+    not converge."""
+    from lisfem.studies.line_sweep import sweep_line
+    (name, (start, stop, _)), = ranges.items()
+    levels = int(build(**{name: start}).metadata.get("refinements", 1)) + 1
+    try:
+        res = sweep_line(build, name, [start, stop], method="arclength", csv=args.csv,
+                         settings=settings, levels=levels)
+    except ValueError as exc:
+        print(f"lisfem: {args.file}: --arclength: {exc}", file=sys.stderr)
+        return 2
+    except RuntimeError as exc:
+        print(f"lisfem: {args.file}: --arclength: {exc}", file=sys.stderr)
+        return 3
+    if args.plot:
+        from lisfem.io.sweep_plot import plot_sweep
+        plot_sweep(res, args.plot)
+    if not args.quiet:
+        cols = [name, "energy", *sorted(k for k in res.rows[0] if k.startswith("pressure_")),
+                "min_eigenvalue", "dparameter_ds", "facets"]
+        print(",".join(cols), file=out)
+        for r in res.rows:
+            print(",".join(summary_cells(r, cols, {})), file=out)
+    for f in res.folds:
+        levels_txt = ", ".join(f"{v:.6g}" for v in f.levels)
+        print(f"fold: {name} = {f.value:.10g} ± {f.error:.2g} (by level: {levels_txt})",
+              file=out)
+    return 0
 
 
 def sweep_exit(res) -> int:

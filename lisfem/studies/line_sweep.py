@@ -439,6 +439,7 @@ def sweep_line(builder: Callable[..., Scene], parameter, values: Iterable | None
     from lisfem.accuracy.options import DEFAULT_COARSE, DEFAULT_MAX_EDGES, split_options
     if "error_levels" in keywords:          # the sweep's old name of the record's levels
         keywords["levels"] = keywords.pop("error_levels")
+    branch_levels = keywords.get("levels")  # a surface branch: the meshes it is followed on
     # a sweep's old keywords: None meant "the default" (max_edges=None: the default cap)
     acc, opts = split_options(options, solver,
                               {k: v for k, v in keywords.items() if v is not None})
@@ -461,7 +462,7 @@ def sweep_line(builder: Callable[..., Scene], parameter, values: Iterable | None
         from lisfem.studies.surface_arclength import surface_sweep_arclength
         return surface_sweep_arclength(builder, parameter, list(values), fixed=fixed,
                                        result=SweepResult, fold_class=Fold, csv=csv,
-                                       settings=settings)
+                                       settings=settings, levels=branch_levels)
     if method == "arclength":     # pseudo-arclength continuation through folds
         if accuracy is not None:
             raise ValueError("method='arclength' follows the branch on the builder's mesh; it "

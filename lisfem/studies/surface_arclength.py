@@ -192,12 +192,14 @@ def _row(parameter, br, pt, facets):
 
 
 def surface_sweep_arclength(builder, parameter, values, *, result, fold_class, fixed=None,
-                            levels=2, max_steps=200, ds=None, csv=None, settings=None):
+                            levels=None, max_steps=200, ds=None, csv=None, settings=None):
     """The branch of ``builder(**fixed, parameter=values[0])`` towards ``values[-1]`` on each
-    of ``levels`` meshes (module docstring); a :class:`~lisfem.studies.line_sweep.SweepResult`
-    (``result``) of the finest level's points and the folds (``fold_class``) with their
-    values extrapolated over the levels. Raises ``RuntimeError`` if the first point does not
-    converge, ``ValueError`` for what the surface branch does not take.
+    of ``levels`` meshes (module docstring; default 2: the builder's mesh and its 1->4
+    refinement; three give the folds' order observed); a
+    :class:`~lisfem.studies.line_sweep.SweepResult` (``result``) of the finest level's points
+    and the folds (``fold_class``) with their values extrapolated over the levels. Raises
+    ``RuntimeError`` if the first point does not converge, ``ValueError`` for what the surface
+    branch does not take.
 
     ``csv=path``: the finest level's rows are written as they are found (each flushed and
     synced, as the chain branch's: an interrupted branch keeps its points), under the settings
@@ -241,9 +243,15 @@ def _surface_branch(builder, parameter, values, result, fold_class, fixed, level
     start, stop = values[0], values[-1]
     first = builder(**fixed, **{parameter: start})
     if parameter not in first.parameters or not first.laws:
+        why = (first.metadata.get("interim_parameters") or {}).get(parameter)
         raise ValueError(f"arclength on a surface follows a parameter with laws; "
-                         f"{parameter!r} is not one (the surface declares "
-                         f"{sorted(first.parameters)})")
+                         f"{parameter!r} is not one"
+                         + (f" (it is used in {why}, where no law is compiled)" if why else "")
+                         + f" (the surface declares {sorted(first.parameters)})")
+    if levels is None:
+        levels = 2
+    if int(levels) < 1:
+        raise ValueError(f"levels must be at least 1, got {levels!r}")
     sol = surface_driver.minimize(first, refinements=max(int(levels) - 1, 0))
     if not sol.success:
         raise RuntimeError(f"arclength: the first point {parameter} = {start!r} did not "

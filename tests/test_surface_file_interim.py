@@ -1,0 +1,261 @@
+"""A SOAPFILM file's PARAMETERs that have no law (in a level set, a CONTENT integrand, a
+VOLCONST, a fixed vertex): derivatives from the file re-read at ``p +/- h``, the whole KKT
+residual and the Lagrangian differenced at the fixed state, the implicit solve exact, on every
+level with the levels' error bars (lisfem.solver.surface_sensitivity.interim_sensitivities,
+lisfem.model.surface_parameters.with_fixed_vertices_of, ``lisfem run --sensitivity``).
+
+Checked against: central differences of converged equilibria on the same mesh (their own
+error from two steps), closed forms (the cap whose plane rises under a fixed facet volume:
+``dE/dzc = -P A``, ``dP/dzc = -P A / (3V)``; a liquid half filling a spherical tank, all of it
+scaling with the radius: ``dE/dR = 2E/R``, ``dP/dR = -P/R``, exact on every mesh and for the
+exact lens) and the scale identity of a drop pinned on a fixed square (``s dE/ds + 3V dE/dV =
+2E``, exact on every mesh).
+"""
+
+import json
+import math
+import types
+
+import numpy as np
+import pytest
+
+from lisfem.evolver.datafile import load_datafile
+from lisfem.evolver.solve_surface import prepare_surface
+from lisfem.mesh.triangles import refine
+from lisfem.model.surface_parameters import with_data_of, with_fixed_vertices_of
+from lisfem.solver import surface_driver
+from lisfem.solver.sensitivity import SensitivityError
+from lisfem.solver.surface_sensitivity import (SurfaceKKTPoint, interim_sensitivities,
+                                               surface_sensitivities)
+
+MOUND = "datafiles/mound_90.fe"
+SPHERE_G0 = "tests/fe_files/soapfilm/sphere_g0.fe"
+
+
+def _mound_text(*, zc=False, pinned=False):
+    """mound_90.fe with its plane at ``z = zc`` (a PARAMETER in the level set), or its contact
+    vertices and edges fixed at ``s`` times their places (a PARAMETER in fixed vertices) and
+    the volume ``vol``."""
+    src = open(MOUND).read()
+    head = "PARAMETER angle = 90"
+    out, sec = [], None
+    for line in src.splitlines():
+        t = line.split()
+        if t and t[0] in ("vertices", "edges", "faces", "bodies"):
+            sec = t[0]
+        if line.startswith(head):
+            line = head + ("\nPARAMETER zc = 0" if zc else "") + (
+                "\nPARAMETER s = 1\nPARAMETER vol = 1" if pinned else "")
+        elif zc and line.startswith("formula: x3 = 0"):
+            line = "formula: x3 = zc"
+        elif pinned and sec == "vertices" and "constraint 1" in line:
+            line = f"{t[0]}  s*{t[1]}  s*{t[2]}  {t[3]}  constraint 1 fixed"
+        elif pinned and sec == "edges" and "constraint 1" in line:
+            line += " fixed"
+        elif pinned and sec == "bodies" and line.strip().startswith("1 "):
+            line = line.replace("volume 1", "volume vol")
+        out.append(line)
+    return "\n".join(out) + "\n"
+
+
+def _cap(theta, V=1.0):
+    """The exact cap of volume V at Young's angle theta (radians): energy, pressure, wetted
+    area."""
+    c = math.cos(theta)
+    R = (3 * V / (math.pi * (2 + c) * (1 - c) ** 2)) ** (1 / 3)
+    A = math.pi * (R * math.sin(theta)) ** 2
+    return 2 * math.pi * R ** 2 * (1 - c) - c * A, 2 / R, A
+
+
+def _read(path, values):
+    return prepare_surface(load_datafile(str(path), parameters=values))[0]
+
+
+def _interim(sol, path, base, name, reference, h=None):
+    """The interim derivatives of ``sol`` in ``name``: the file at ``name -/+ h`` put on its
+    mesh, fixed vertices moved."""
+    v = base[name]
+    h = h or (1e-5 * abs(v) if v else 1e-5)
+    pair = []
+    for sg in (-1, 1):
+        fresh = _read(path, {**base, name: v + sg * h})
+        pair.append(with_fixed_vertices_of(with_data_of(sol.scene, fresh, reference=reference),
+                                           fresh, reference))
+    return interim_sensitivities(sol, {name: (pair[0], pair[1], 2 * h)})
+
+
+def test_fixed_vertices_follow_the_parameter_through_refinement(tmp_path):
+    """The fixed vertices of a refined mesh (midpoints of fixed edges, projected on their level
+    sets, then midpoints of those) go where the re-read file puts the file's: a square of fixed
+    contact vertices on a plane and sphere.fe's fixed display vertices on the sphere
+    ``|x| = rad``, both scaling with their PARAMETER, move by exactly that scale (measured
+    0 and 1.1e-16); the free vertices stay."""
+    fe = tmp_path / "pinned.fe"
+    fe.write_text(_mound_text(pinned=True))
+    for path, name in ((fe, "s"), (SPHERE_G0, "rad")):
+        ref = load_datafile(str(path)).surface
+        fresh = load_datafile(str(path), parameters={name: 1.1}).surface
+        mesh = refine(refine(ref))
+        moved = with_fixed_vertices_of(with_data_of(mesh, fresh, reference=ref), fresh, ref)
+        fx = np.asarray(mesh.fixed)
+        assert fx.sum() > (ref.fixed.sum() + 8)
+        assert np.max(np.abs(moved.vertices[fx] - 1.1 * mesh.vertices[fx])) <= 1e-15
+        assert np.array_equal(moved.vertices[~fx], mesh.vertices[~fx])
+    # a PARAMETER that moves no fixed vertex leaves the mesh as it is
+    ref = load_datafile(str(fe)).surface
+    mesh = refine(ref)
+    same = load_datafile(str(fe), parameters={"vol": 1.2}).surface
+    assert with_fixed_vertices_of(mesh, same, ref) is mesh
+
+
+def test_sliding_boundary_vertices_are_refused_by_name():
+    """cat_free.fe's free vertices slide on its rings (their unknowns are boundary parameters):
+    the implicit solve here does not take them, so no derivative, and the message says why."""
+    s = load_datafile("tests/fe_files/soapfilm/cat_free.fe").surface
+    assert len(s.sliding_vertices)
+    with pytest.raises(SensitivityError, match="sliding on a BOUNDARY"):
+        SurfaceKKTPoint(types.SimpleNamespace(success=True, scene=s, message=""))
+
+
+@pytest.mark.slow
+def test_a_parameter_in_a_level_set_against_converged_differences(tmp_path):
+    """mound_90.fe at 60 degrees with its plane at ``z = zc``, 24 facets: the interim
+    derivatives in ``zc`` equal central differences of converged equilibria at ``zc +/- h``
+    within the differences' own error (CD(2h) - CD(h) is three times CD(h)'s; measured
+    errors 5.3e-6 and 1.6e-6 against differences of 1.6e-5 and 5.3e-6). Main before session
+    13 reported 0 and 0 here (the level set's rows were left out)."""
+    fe = tmp_path / "zc.fe"
+    fe.write_text(_mound_text(zc=True))
+    base = {"angle": 60.0, "zc": 0.0}
+    ref = _read(fe, base)
+    sol = surface_driver.minimize(ref, refinements=0)
+    assert sol.success, sol.message
+    s = _interim(sol, fe, base, "zc", ref)
+    assert s.envelope_gap["zc"] < 1e-10
+
+    def converged(h):
+        out = []
+        for sg in (1, -1):
+            r = surface_driver.newton(with_data_of(sol.scene, _read(fe, {**base, "zc": sg * h}),
+                                                   reference=ref))
+            assert r.success, r.message
+            out.append(r)
+        return ((out[0].energy - out[1].energy) / (2 * h),
+                (out[0].pressures["body1"] - out[1].pressures["body1"]) / (2 * h))
+
+    (e1, p1), (e2, p2) = converged(1e-3), converged(2e-3)
+    assert abs(s["energy"]["zc"] - e1) <= abs(e2 - e1)
+    assert abs(s["pressure_body1"]["zc"] - p1) <= abs(p2 - p1)
+    assert abs(e2 - e1) < 1e-5 * abs(e1) and abs(p2 - p1) < 1e-5 * abs(p1)
+    assert s["energy"]["zc"] < -5.0 and s["pressure_body1"]["zc"] < -1.5
+
+
+@pytest.mark.slow
+def test_cli_level_set_parameter_with_level_bars(tmp_path):
+    """``lisfem run zc.fe --set angle=60 --sensitivity zc,angle``: the plane rises under a fixed
+    facet volume (no CONTENT: the volume counted is ``V + zc A``), so the cap loses ``A dzc``:
+    ``dE/dzc = -P A``, ``dP/dzc = -P A / (3V)`` (the exact cap, A its wetted area), extrapolated
+    over 24 -> 384 facets within their bars. Measured -5.4272 +- 0.0018 and -1.80907 +-
+    0.00060 against -5.42756 and -1.80919 (errors 3.6e-4 and 1.2e-4, the bars 5 times them)."""
+    from helpers import run_cli
+    fe = tmp_path / "zc.fe"
+    fe.write_text(_mound_text(zc=True))
+    out_json = tmp_path / "out.json"
+    code, out, err = run_cli(["run", str(fe), "--set", "angle=60", "--sensitivity", "zc,angle",
+                              "--json", str(out_json)])
+    assert code == 0, err
+    d = json.loads(out_json.read_text())
+    s, m = d["sensitivities"], d["sensitivity_methods"]
+    assert m["angle"] == "exact" and "FORMULA of constraint 1" in m["zc"]
+    _, P, A = _cap(math.radians(60.0))
+    for q, exact in (("energy", -P * A), ("pressure_body1", -P * A / 3)):
+        err_ = abs(s[q]["zc"] - exact)
+        assert err_ <= s[q]["zc_error"] <= 8 * err_, (q, s[q]["zc"], s[q]["zc_error"], exact)
+    assert "interim" in out and "-5.427" in out
+
+
+@pytest.mark.slow
+def test_a_parameter_in_fixed_vertices_obeys_the_scale_identity(tmp_path):
+    """mound_90.fe with its contact vertices fixed at ``s`` times their places (a drop pinned on
+    a square) and volume ``vol``, at 90 and 60 degrees, 24 facets: the discrete problem scales
+    (areas as ``s^2``, volumes as ``s^3``), so ``s dE/ds + 3 V dE/dV = 2E`` and ``s dP/ds + 3 V
+    dP/dV = -P`` hold on the mesh (measured 2e-10 and 3e-10 relative); ``dE/ds`` also equals
+    central differences of converged equilibria within their own error. (Refined once, the
+    pinned square's corners do not converge: a solver limit, docs/limitations.md.)"""
+    fe = tmp_path / "pinned.fe"
+    fe.write_text(_mound_text(pinned=True))
+    for angle in (90.0, 60.0):
+        base = {"angle": angle, "s": 1.0, "vol": 1.0}
+        ref = _read(fe, base)
+        sol = surface_driver.minimize(ref, refinements=0)
+        assert sol.success, sol.message
+        s = _interim(sol, fe, base, "s", ref)
+        v = surface_sensitivities(sol, ["vol"])
+        E, P = sol.energy, sol.pressures["body1"]
+        dEs, dPs = s["energy"]["s"], s["pressure_body1"]["s"]
+        assert abs(dEs + 3 * v["energy"]["vol"] - 2 * E) <= 1e-9 * E
+        assert abs(dPs + 3 * v["pressure_body1"]["vol"] + P) <= 1e-9 * P
+        if angle == 60.0:
+            out = []
+            for h in (2e-3, 4e-3):
+                pair = []
+                for sg in (1, -1):
+                    fresh = _read(fe, {**base, "s": 1 + sg * h})
+                    sc = with_fixed_vertices_of(with_data_of(sol.scene, fresh, reference=ref),
+                                                fresh, ref)
+                    r = surface_driver.newton(sc)
+                    assert r.success, r.message
+                    pair.append(r.energy)
+                out.append((pair[0] - pair[1]) / (2 * h))
+            assert abs(dEs - out[0]) <= abs(out[1] - out[0])
+
+
+def _held_tank(rad, deg=45.0, refined=True):
+    """sphere_g0.fe (no gravity) at tank radius ``rad``, its lens's centre held on the axis as
+    tests/test_surface_content.py holds it (the lens wanders otherwise)."""
+    from dataclasses import replace
+
+    from lisfem.model.surface import SurfaceConstraint
+    s = load_datafile(SPHERE_G0, parameters={"angle": deg, "rad": rad}).surface
+    centre = int(np.flatnonzero((np.abs(s.vertices[:, :2]).sum(axis=1) < 1e-12) & ~s.fixed)[0])
+    nc = len(s.constraints)
+    axis = (SurfaceConstraint("axis x", lambda x, y, z, xp: x),
+            SurfaceConstraint("axis y", lambda x, y, z, xp: y))
+    vc = list(s.vertex_constraints)
+    vc[centre] = vc[centre] + (nc, nc + 1)
+    s = replace(s, constraints=s.constraints + axis, vertex_constraints=tuple(vc))
+    return refine(s) if refined else s
+
+
+@pytest.mark.slow
+def test_a_tank_radius_in_level_set_content_energy_volume_and_fixed_vertices():
+    """sphere_g0.fe's ``rad`` is in the tank's level set, its wall ENERGY and CONTENT integrands,
+    the body's VOLUME and VOLCONST (half full) and the fixed display vertices: the liquid
+    scales with it, so ``dE/drad = 2E/rad`` and ``dP/drad = -P/rad`` on every level (measured
+    to 2e-9 relative), and the extrapolated derivatives lie within their bars of the exact
+    lens's (lisfem.exact.reference.tank_lens_exact at 45 degrees, ``2 E / R``, ``-P / R``)."""
+    import lisfem
+    from lisfem.accuracy.surface_levels import surface_best_levels
+    from lisfem.exact.reference import tank_lens_exact
+    from lisfem.solver.surface_sensitivity import surface_with_errors
+    est = lisfem.solve_with_error(_held_tank(1.0))
+    assert est.success, est.solution.message
+    ref = _held_tank(1.0, refined=False)
+    h = 1e-5
+    fresh = [_held_tank(1.0 + sg * h, refined=False) for sg in (-1, 1)]
+
+    def compute(x, quantities):
+        pair = [with_fixed_vertices_of(with_data_of(x.scene, f, reference=ref), f, ref)
+                for f in fresh]
+        r = interim_sensitivities(x, {"rad": (pair[0], pair[1], 2 * h)}, quantities)
+        E, P = x.energy, x.pressures["body1"]
+        assert abs(r["energy"]["rad"] - 2 * E) <= 2e-8 * abs(E)
+        assert abs(r["pressure_body1"]["rad"] + P) <= 2e-8 * abs(P)
+        return r
+
+    s = surface_with_errors(est, ["rad"], estimator=surface_best_levels, compute=compute)
+    ex = tank_lens_exact(2 * math.pi / 3, math.radians(45.0))
+    for q, exact in (("energy", 2 * ex.energy_from_equator), ("pressure_body1", -ex.pressure)):
+        err_ = abs(s[q]["rad"] - exact)
+        assert err_ <= s.errors[q]["rad"] <= 8 * err_, (q, s[q]["rad"], s.errors[q]["rad"],
+                                                       exact)
