@@ -2,7 +2,7 @@
 VOLCONST, a fixed vertex): derivatives from the file re-read at ``p +/- h``, the whole KKT
 residual and the Lagrangian differenced at the fixed state, the implicit solve exact, on every
 level with the levels' error bars (lisfem.solver.surface_sensitivity.interim_sensitivities,
-lisfem.model.surface_parameters.with_fixed_vertices_of, ``lisfem run --sensitivity``).
+lisfem.mesh.fixed_vertices.with_fixed_vertices_of, ``lisfem run --sensitivity``).
 
 Checked against: central differences of converged equilibria on the same mesh (their own
 error from two steps), closed forms (the cap whose plane rises under a fixed facet volume:
@@ -22,7 +22,8 @@ import pytest
 from lisfem.evolver.datafile import load_datafile
 from lisfem.evolver.solve_surface import prepare_surface
 from lisfem.mesh.triangles import refine
-from lisfem.model.surface_parameters import with_data_of, with_fixed_vertices_of
+from lisfem.mesh.fixed_vertices import with_fixed_vertices_of
+from lisfem.model.surface_parameters import with_data_of
 from lisfem.solver import surface_driver
 from lisfem.solver.sensitivity import SensitivityError
 from lisfem.solver.surface_sensitivity import (SurfaceKKTPoint, interim_sensitivities,
@@ -122,7 +123,7 @@ def test_a_parameter_in_a_level_set_against_converged_differences(tmp_path):
     """mound_90.fe at 60 degrees with its plane at ``z = zc``, 24 facets: the interim
     derivatives in ``zc`` equal central differences of converged equilibria at ``zc +/- h``
     within the differences' own error (CD(2h) - CD(h) is three times CD(h)'s; measured
-    errors 5.3e-6 and 1.6e-6 against differences of 1.6e-5 and 5.3e-6). Main before session
+    errors 5.3e-6 and 1.8e-6 against differences of 1.6e-5 and 5.3e-6). Main before session
     13 reported 0 and 0 here (the level set's rows were left out)."""
     fe = tmp_path / "zc.fe"
     fe.write_text(_mound_text(zc=True))
@@ -179,7 +180,8 @@ def test_a_parameter_in_fixed_vertices_obeys_the_scale_identity(tmp_path):
     """mound_90.fe with its contact vertices fixed at ``s`` times their places (a drop pinned on
     a square) and volume ``vol``, at 90 and 60 degrees, 24 facets: the discrete problem scales
     (areas as ``s^2``, volumes as ``s^3``), so ``s dE/ds + 3 V dE/dV = 2E`` and ``s dP/ds + 3 V
-    dP/dV = -P`` hold on the mesh (measured 2e-10 and 3e-10 relative); ``dE/ds`` also equals
+    dP/dV = -P`` hold on the mesh (measured 3.3e-11 .. 4.1e-11 and 1.0e-11 relative: the
+    data's difference); ``dE/ds`` also equals
     central differences of converged equilibria within their own error. (Refined once, the
     pinned square's corners do not converge: a solver limit, docs/limitations.md.)"""
     fe = tmp_path / "pinned.fe"
@@ -193,8 +195,8 @@ def test_a_parameter_in_fixed_vertices_obeys_the_scale_identity(tmp_path):
         v = surface_sensitivities(sol, ["vol"])
         E, P = sol.energy, sol.pressures["body1"]
         dEs, dPs = s["energy"]["s"], s["pressure_body1"]["s"]
-        assert abs(dEs + 3 * v["energy"]["vol"] - 2 * E) <= 1e-9 * E
-        assert abs(dPs + 3 * v["pressure_body1"]["vol"] + P) <= 1e-9 * P
+        assert abs(dEs + 3 * v["energy"]["vol"] - 2 * E) <= 2e-10 * E
+        assert abs(dPs + 3 * v["pressure_body1"]["vol"] + P) <= 5e-11 * P
         if angle == 60.0:
             out = []
             for h in (2e-3, 4e-3):
@@ -232,8 +234,12 @@ def test_a_tank_radius_in_level_set_content_energy_volume_and_fixed_vertices():
     """sphere_g0.fe's ``rad`` is in the tank's level set, its wall ENERGY and CONTENT integrands,
     the body's VOLUME and VOLCONST (half full) and the fixed display vertices: the liquid
     scales with it, so ``dE/drad = 2E/rad`` and ``dP/drad = -P/rad`` on every level (measured
-    to 2e-9 relative), and the extrapolated derivatives lie within their bars of the exact
-    lens's (lisfem.exact.reference.tank_lens_exact at 45 degrees, ``2 E / R``, ``-P / R``)."""
+    2.3e-11 .. 6.7e-11 and 1.1e-10 relative on 32, 128, 512 facets), and the extrapolated
+    derivatives lie within their bars of the exact lens's (lisfem.exact.reference.
+    tank_lens_exact at 45 degrees, ``2 E / R``, ``-P / R``): measured 5.1032 +- 0.0061 against
+    5.10221 (error 1.0e-3, the bar 5.9 times it, as the lens's own energy bar in
+    tests/test_surface_content.py) and 1.86835 +- 0.00038 against 1.86823 (1.2e-4, 3.1
+    times)."""
     import lisfem
     from lisfem.accuracy.surface_levels import surface_best_levels
     from lisfem.exact.reference import tank_lens_exact
@@ -249,8 +255,8 @@ def test_a_tank_radius_in_level_set_content_energy_volume_and_fixed_vertices():
                 for f in fresh]
         r = interim_sensitivities(x, {"rad": (pair[0], pair[1], 2 * h)}, quantities)
         E, P = x.energy, x.pressures["body1"]
-        assert abs(r["energy"]["rad"] - 2 * E) <= 2e-8 * abs(E)
-        assert abs(r["pressure_body1"]["rad"] + P) <= 2e-8 * abs(P)
+        assert abs(r["energy"]["rad"] - 2 * E) <= 3e-10 * abs(E)
+        assert abs(r["pressure_body1"]["rad"] + P) <= 5e-10 * abs(P)
         return r
 
     s = surface_with_errors(est, ["rad"], estimator=surface_best_levels, compute=compute)

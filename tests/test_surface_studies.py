@@ -38,6 +38,30 @@ def test_grid_of_sessile_drops_against_exact_caps():
 
 
 @pytest.mark.slow
+def test_grid_of_sessile_drops_in_two_worker_processes(tmp_path):
+    """The same grid with ``jobs=2``: its two lines (volume 1 and 1.5) in two worker processes
+    (each compiles the surface kernels again), the rows in the grid's order in the CSV, each
+    line's second point continued, every extrapolated energy and pressure within its error
+    bar of the exact cap (the same rows as ``jobs=1``: a worker runs the same inputs)."""
+    import pandas as pd
+    thetas, volumes = [math.radians(90), math.radians(75)], [1.0, 1.5]
+    csv = tmp_path / "grid.csv"
+    res = lisfem.sweep(lisfem.sessile_drop, {"theta_young": thetas, "volume": volumes},
+                       fixed=dict(model="surface", resolution=0), jobs=2, csv=csv)
+    assert [(r["volume"], r["theta_young"]) for r in res.rows] == [
+        (v, t) for v in volumes for t in thetas]
+    assert [r["start"] for r in res.rows] == ["builder", "continuation"] * 2
+    df = pd.read_csv(csv, comment="#")
+    assert list(df["volume"]) == [r["volume"] for r in res.rows]
+    for r in res.rows:
+        assert r["success"], r["message"]
+        E, P = cap(r["theta_young"], r["volume"])
+        for q, exact in (("energy", E), ("pressure_1", P)):
+            e = abs(r[f"{q}_extrapolated"] - exact)
+            assert e <= r[f"{q}_extrapolated_error"] < 2e-3 * exact, (q, r)
+
+
+@pytest.mark.slow
 def test_arclength_continuation_of_a_bubble_in_volume(tmp_path):
     """``lisfem.sweep(free_bubble, "volume", [1, 2], method="arclength")`` with
     ``model="surface"``: the branch followed on two levels, every point an equilibrium of the

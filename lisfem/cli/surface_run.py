@@ -270,14 +270,14 @@ def _merged(parts):
 def _interim(args, model, run, names):
     """The PARAMETERs without laws: the file re-read at ``p +/- h`` (``h = 1e-5 |p|``, 1e-5 at
     0), its data put on each level's mesh (:func:`lisfem.model.surface_parameters.with_data_of`,
-    its fixed vertices moved by :func:`~lisfem.model.surface_parameters.
-    with_fixed_vertices_of`) and the whole KKT residual differenced there
+    its fixed vertices moved by :func:`lisfem.mesh.fixed_vertices.with_fixed_vertices_of`) and the whole KKT residual differenced there
     (:func:`lisfem.solver.surface_sensitivity.interim_sensitivities`), on every level of the
     estimate with the levels' error bars (:func:`~lisfem.solver.surface_sensitivity.
     surface_with_errors`; the finest solution alone without an estimate)."""
     from lisfem.evolver.solve_file import load
     from lisfem.evolver.solve_surface import prepare_surface
-    from lisfem.model.surface_parameters import with_data_of, with_fixed_vertices_of
+    from lisfem.mesh.fixed_vertices import with_fixed_vertices_of
+    from lisfem.model.surface_parameters import with_data_of
     from lisfem.solver.sensitivity import PARAMETER_STEP, SensitivityError
     from lisfem.solver.surface_sensitivity import interim_sensitivities, surface_with_errors
     sets = dict(args.sets or {})

@@ -279,7 +279,7 @@ def interim_sensitivities(solution, scenes, quantities=None) -> Sensitivities:
     vertex, ...): ``scenes[p] = (minus, plus, dp)``, the solution's mesh with the physical data
     at ``p -/+ h`` (the file re-read and put on the mesh,
     :func:`lisfem.model.surface_parameters.with_data_of`, its fixed vertices moved by
-    :func:`~lisfem.model.surface_parameters.with_fixed_vertices_of`), ``dp = 2h``.
+    :func:`lisfem.mesh.fixed_vertices.with_fixed_vertices_of`), ``dp = 2h``.
 
     The string model's method (:func:`lisfem.solver.sensitivity.residual_parameter_derivatives`,
     its interim path): the whole KKT residual ``F = (g - J^T nu - C^T mu, c, V - V0)`` and the
