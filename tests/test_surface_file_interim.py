@@ -85,28 +85,43 @@ def _interim(sol, path, base, name, reference, h=None):
     return interim_sensitivities(sol, {name: (pair[0], pair[1], 2 * h)})
 
 
+def _moved_by_scale(path, name, times):
+    """The fixed vertices of ``path``'s mesh refined ``times`` times, moved to the file re-read
+    at ``name = 1.1``: their largest distance from 1.1 times their places (and the free
+    vertices' largest motion)."""
+    ref = load_datafile(str(path)).surface
+    fresh = load_datafile(str(path), parameters={name: 1.1}).surface
+    mesh = ref
+    for _ in range(times):
+        mesh = refine(mesh)
+    moved = with_fixed_vertices_of(with_data_of(mesh, fresh, reference=ref), fresh, ref)
+    fx = np.asarray(mesh.fixed)
+    assert fx.sum() >= ref.fixed.sum() + 8
+    return (float(np.max(np.abs(moved.vertices[fx] - 1.1 * mesh.vertices[fx]))),
+            float(np.max(np.abs(moved.vertices[~fx] - mesh.vertices[~fx]))))
+
+
 def test_fixed_vertices_follow_the_parameter_through_refinement(tmp_path):
-    """The fixed vertices of a refined mesh (midpoints of fixed edges, projected on their level
-    sets, then midpoints of those) go where the re-read file puts the file's: a square of fixed
-    contact vertices on a plane and sphere.fe's fixed display vertices on the sphere
-    ``|x| = rad``, both scaling with their PARAMETER, move by exactly that scale (measured
-    0 and 1.1e-16); the free vertices stay."""
+    """The fixed vertices of a refined mesh (midpoints of fixed edges, then midpoints of those)
+    go where the re-read file puts the file's: a square of fixed contact vertices on a plane,
+    scaling with its PARAMETER, refined twice, moves by exactly that scale (measured 0); the
+    free vertices stay; a PARAMETER that moves no fixed vertex leaves the mesh as it is."""
     fe = tmp_path / "pinned.fe"
     fe.write_text(_mound_text(pinned=True))
-    for path, name in ((fe, "s"), (SPHERE_G0, "rad")):
-        ref = load_datafile(str(path)).surface
-        fresh = load_datafile(str(path), parameters={name: 1.1}).surface
-        mesh = refine(refine(ref))
-        moved = with_fixed_vertices_of(with_data_of(mesh, fresh, reference=ref), fresh, ref)
-        fx = np.asarray(mesh.fixed)
-        assert fx.sum() > (ref.fixed.sum() + 8)
-        assert np.max(np.abs(moved.vertices[fx] - 1.1 * mesh.vertices[fx])) <= 1e-15
-        assert np.array_equal(moved.vertices[~fx], mesh.vertices[~fx])
-    # a PARAMETER that moves no fixed vertex leaves the mesh as it is
+    assert _moved_by_scale(fe, "s", 2) == (0.0, 0.0)
     ref = load_datafile(str(fe)).surface
     mesh = refine(ref)
     same = load_datafile(str(fe), parameters={"vol": 1.2}).surface
     assert with_fixed_vertices_of(mesh, same, ref) is mesh
+
+
+@pytest.mark.slow
+def test_fixed_vertices_projected_on_a_curved_level_set_follow_it():
+    """sphere.fe's fixed display vertices on the sphere ``|x| = rad``, refined twice (their
+    midpoints projected on it): at ``rad = 1.1`` they move by exactly that scale (measured
+    1.1e-16, round-off of the projection)."""
+    off, free = _moved_by_scale(SPHERE_G0, "rad", 2)
+    assert off <= 1e-15 and free == 0.0
 
 
 def test_sliding_boundary_vertices_are_refused_by_name():

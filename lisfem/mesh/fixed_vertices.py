@@ -58,16 +58,10 @@ def with_fixed_vertices_of(base, fresh, reference):
     out[:n0][fixed_ref] = V1[fixed_ref]
     vb = np.asarray(base.vertex_boundary)
     vp = np.asarray(base.vertex_parameter)
-    from lisfem.mesh.triangles import project_points
     vc = base.vertex_constraints
     before = replace(base, constraints=reference.constraints)    # the levels' own level sets
-
-    def midpoint(surface, P, a, b, i):     # the refined midpoint of a and b, as refine makes it
-        q = 0.5 * (P[a] + P[b])
-        if vc[i]:
-            q = project_points(surface, q[None], [tuple(vc[i])],
-                               [f"fixed vertex {i + 1}"])[0]
-        return q
+    gen = np.zeros(len(X), np.int64)          # 0: the file's vertices; a midpoint: 1 + its ends'
+    made = []                                 # (vertex, end, end) of each refined midpoint
 
     # the refined fixed vertices lie on chains of fixed edges between the file's vertices;
     # on a chain, the interior vertex made first (the lowest index) is the midpoint of the
@@ -81,19 +75,13 @@ def with_fixed_vertices_of(base, fresh, reference):
     done = np.zeros(len(X), bool)
     done[:n0] = True
 
-    def place(seg):
+    def place(seg):               # the chain's hierarchy (indices only)
         if len(seg) <= 2:
             return
         k = 1 + int(np.argmin(seg[1:-1]))
         i, u, w = seg[k], seg[0], seg[-1]
-        if vb[i] >= 0:
-            out[i] = fresh.boundaries[int(vb[i])].point(vp[i])
-        elif np.max(np.abs(midpoint(before, X, u, w, i) - X[i])) <= MIDPOINT_TOL * size:
-            out[i] = midpoint(base, out, u, w, i)
-        else:
-            raise ValueError(f"fixed vertex {i + 1} of the refined mesh is not the midpoint "
-                             f"of its chain's ends {u + 1} and {w + 1} (projected on its "
-                             f"constraints): where the PARAMETER moves it is not known")
+        gen[i] = 1 + max(gen[u], gen[w])
+        made.append((i, u, w))
         done[i] = True
         place(seg[:k + 1])
         place(seg[k:])
@@ -127,12 +115,35 @@ def with_fixed_vertices_of(base, fresh, reference):
                         raise ValueError("a chain of fixed edges closes on itself")
                 place(seg)
                 progress = True
-    left = np.flatnonzero(fixed & ~done)
-    for i in left:
-        if vb[i] >= 0:
-            out[i] = fresh.boundaries[int(vb[i])].point(vp[i])
-        else:
-            raise ValueError(f"fixed vertex {i + 1} of the refined mesh is on no chain of "
-                             f"fixed edges between the file's vertices: where the PARAMETER "
-                             f"moves it is not known")
+    left = np.flatnonzero(fixed & ~done & (vb < 0))
+    if len(left):
+        raise ValueError(f"fixed vertex {left[0] + 1} of the refined mesh is on no chain of "
+                         f"fixed edges between the file's vertices: where the PARAMETER moves "
+                         f"it is not known")
+    on_curve = np.flatnonzero(fixed & (vb >= 0))
+    on_curve = on_curve[on_curve >= n0]
+    for i in on_curve:                                  # a BOUNDARY's: at its curve's point
+        out[i] = fresh.boundaries[int(vb[i])].point(vp[i])
+
+    def midpoints(surface, P, rows):     # refined midpoints as refine makes them (projected)
+        q = np.array([0.5 * (P[u] + P[w]) for _, u, w in rows])
+        on = [k for k, (i, _, _) in enumerate(rows) if vc[i]]
+        if on:
+            from lisfem.mesh.triangles import project_points
+            q[on] = project_points(surface, q[on], [tuple(vc[rows[k][0]]) for k in on],
+                                   [f"fixed vertex {rows[k][0] + 1}" for k in on])
+        return q
+
+    for g in range(1, int(gen.max(initial=0)) + 1):     # a generation at a time (batched)
+        rows = [r for r in made if gen[r[0]] == g and vb[r[0]] < 0]
+        if not rows:
+            continue
+        idx = np.array([i for i, _, _ in rows])
+        off = np.max(np.abs(midpoints(before, X, rows) - X[idx]), axis=1)
+        if np.any(off > MIDPOINT_TOL * size):
+            i, u, w = rows[int(np.argmax(off))]
+            raise ValueError(f"fixed vertex {i + 1} of the refined mesh is not the midpoint "
+                             f"of its chain's ends {u + 1} and {w + 1} (projected on its "
+                             f"constraints): where the PARAMETER moves it is not known")
+        out[idx] = midpoints(base, out, rows)
     return replace(base, vertices=out)
