@@ -196,7 +196,6 @@ def test_cli_arclength_on_a_soapfilm_file(tmp_path):
     assert "vol,energy,pressure_body1" in out and "fold" not in out
 
 
-@pytest.mark.slow
 def test_cli_arclength_refuses_a_parameter_without_a_law(tmp_path):
     """A PARAMETER in a level set has no law (the branch needs ``G_lam`` from one): exit 2, the
     message naming the PARAMETER and where it is used, before any solve."""
