@@ -115,6 +115,28 @@ def test_fixed_vertices_follow_the_parameter_through_refinement(tmp_path):
     assert with_fixed_vertices_of(mesh, same, ref) is mesh
 
 
+def test_a_sweeps_continued_start_takes_the_new_fixed_vertices(tmp_path):
+    """A sweep's next point in a PARAMETER of fixed vertices starts from the previous point's
+    coarsest level with the re-read file's data AND its fixed vertices (before session 13 it
+    kept the old ones: the next point was the previous pinned square's drop); the free
+    vertices are the previous shape's. The reader names such a PARAMETER interim, where it is
+    used (before session 13 it was declared exact, with no law: derivative 0)."""
+    from lisfem.studies.line_sweep import surface_warm_start
+    fe = tmp_path / "pinned.fe"
+    fe.write_text(_mound_text(pinned=True))
+    prev = _read(fe, {"s": 1.0})
+    assert "s" not in prev.parameters and "vol" in prev.parameters
+    assert "coordinate of fixed vertex 1" in prev.metadata["interim_parameters"]["s"]
+    moved = prev.with_vertices(prev.vertices * np.array([1.0, 1.0, 1.3]))   # "a solved shape"
+    fresh = _read(fe, {"s": 1.1})
+    start = surface_warm_start(types.SimpleNamespace(level_solutions=[
+        types.SimpleNamespace(scene=moved)]), fresh, "s")
+    fx = np.asarray(prev.fixed)
+    assert np.array_equal(start.vertices[fx], fresh.vertices[fx])
+    assert np.max(np.abs(start.vertices[fx] - 1.1 * prev.vertices[fx])) <= 1e-15
+    assert np.array_equal(start.vertices[~fx], moved.vertices[~fx])
+
+
 @pytest.mark.slow
 def test_fixed_vertices_projected_on_a_curved_level_set_follow_it():
     """sphere.fe's fixed display vertices on the sphere ``|x| = rad``, refined twice (their

@@ -554,6 +554,7 @@ class Reader:
             raise
         if not math.isfinite(v):
             raise self.err(f"the {which} coordinate is not finite", t)
+        self.last_coordinate = (node, t)       # (the SOAPFILM reader's fixed vertices' data)
         return v
 
     def attr_values(self, kind, name):

@@ -101,6 +101,7 @@ def vertices(r):
     for _ in r.element_lines():
         vid, vt = r.element_id(d.vertex_ids, "vertex")
         x = r.coordinate("x")
+        coords = [r.last_coordinate]
         if s.peek().is_word("boundary"):          # k p1 BOUNDARY b: a point of a curve
             v = VertexDecl(vid, [0.0, 0.0, 0.0], vt)
             bt = s.next()
@@ -111,7 +112,9 @@ def vertices(r):
                             f"formula: expected X1, X2 and X3 in the SOAPFILM model", bt)
         else:
             y = r.coordinate("y")
+            coords.append(r.last_coordinate)
             z = r.coordinate("z (SOAPFILM vertices have x y z)")
+            coords.append(r.last_coordinate)
             v = VertexDecl(vid, [x, y, z], vt)
         for a, w in r.attribute_words("a vertex attribute (FIXED, CONSTRAINT n, ...) — "
                                       "SOAPFILM vertices have 3 coordinates"):
@@ -134,6 +137,11 @@ def vertices(r):
                 raise r.err(f"unknown vertex attribute {a.value!r}: expected FIXED, "
                             f"CONSTRAINT n, BARE, ORIGINAL n or an attribute declared with "
                             f"DEFINE", a)
+        if v.fixed:      # a fixed vertex's place is data (a free one's is a start): no law
+            for k, (node, tok) in enumerate(coords):
+                what = ("the parameter" if v.boundary is not None else
+                        f"the {'xyz'[k]} coordinate") + f" of fixed vertex {vid}"
+                d.const_nodes.append((what, node, tok))
         d.vertex_ids[vid] = len(d.vertices)
         d.vertices.append(v)
 

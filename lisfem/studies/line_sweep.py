@@ -662,6 +662,8 @@ def surface_warm_start(previous, fresh, parameter):
     interim = parameter in fresh.metadata.get("interim_parameters", {})
     if (not base.laws and not fresh.laws) or interim:   # a file re-read at the new value
         out = with_data_of(base, fresh)
+        if out is not None:
+            out = _with_fixed_vertices(out, base, fresh)
         return None if out is None else replace(out, metadata=dict(
             out.metadata, refinements=fresh.metadata.get("refinements", 0)))
     if parameter not in fresh.parameters or parameter not in base.parameters or not base.laws:
@@ -674,6 +676,26 @@ def surface_warm_start(previous, fresh, parameter):
     out = with_parameters(base, **diff)
     return replace(out, metadata=dict(out.metadata,
                                       refinements=fresh.metadata.get("refinements", 0)))
+
+
+def _with_fixed_vertices(out, base, fresh):
+    """``out`` (``base``'s mesh with ``fresh``'s data) with its fixed vertices where ``fresh``
+    (the file re-read at the new value) puts the file's
+    (:func:`lisfem.mesh.fixed_vertices.with_fixed_vertices_of`; a PARAMETER in a vertex's
+    coordinates or a BOUNDARY moves them), or None (the point then starts from the builder)
+    where that is not known."""
+    from lisfem.mesh.fixed_vertices import with_fixed_vertices_of
+    n = fresh.n_vertices
+    if out.n_vertices < n:
+        return None
+    fx = np.asarray(fresh.fixed, bool)
+    V = np.array(fresh.vertices, dtype=float)
+    V[fx] = np.asarray(base.vertices, dtype=float)[:n][fx]
+    reference = replace(fresh, vertices=V, constraints=base.constraints)
+    try:
+        return with_fixed_vertices_of(out, fresh, reference)
+    except ValueError:
+        return None
 
 
 def _surface_sweep(builder, parameter, values, fixed, csv, done, meta, continuation, measure,
