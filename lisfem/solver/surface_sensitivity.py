@@ -32,7 +32,11 @@ Parameters: those with laws (``Surface.laws``: the builders' ``volume``, ``tensi
 ``theta_young`` in radians, ``gravity``, ``density``). Refused with
 :class:`~lisfem.solver.sensitivity.SensitivityError`: an unconverged solution, a saddle or a
 singular KKT matrix, a wall contact with about zero force or a free vertex touching a wall it
-is not held on (one-sided derivatives), a parameter the surface does not declare.
+is not held on (one-sided derivatives), vertices sliding on a BOUNDARY (their unknowns are
+curve parameters), a parameter the surface does not declare. A SOAPFILM file's PARAMETER
+without a law (a level set, an integrand, a VOLCONST, a fixed vertex): the same implicit solve
+with the re-read data's whole KKT residual differenced (:func:`interim_sensitivities`), on each
+level through :func:`surface_with_errors`'s ``compute``.
 """
 
 from __future__ import annotations
