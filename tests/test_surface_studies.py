@@ -207,3 +207,18 @@ def test_cli_arclength_refuses_a_parameter_without_a_law(tmp_path):
     code, out, err = run_cli(["sweep", str(fe), "--set", "zc=0:0.1:2", "--arclength"])
     assert code == 2
     assert "'zc' is not one" in err and "FORMULA of constraint 1" in err
+
+
+def test_a_folds_bar_covers_levels_that_are_not_yet_monotone():
+    """``pendant_drop("surface", bond=2)``'s fold followed with ``levels=3`` (by hand: 31 min
+    on the loaded machine) gave 2.868257, 2.912442, 2.911184 on 40, 160, 640 facets against
+    2.906507 by shooting: the changes alternate in sign (not the asymptotic range) and the
+    extrapolated bar alone (0.0038) missed the true error (0.0047); the fold's bar is then at
+    least three times the largest change, and covers it. Two levels are as before."""
+    from lisfem.exact.young_laplace import pendant_drop_fold
+    from lisfem.studies.surface_arclength import fold_estimate
+    exact = pendant_drop_fold("axisymmetric", bond=2.0).volume
+    best, err = fold_estimate([2.868257, 2.912442, 2.911184])
+    assert abs(best - exact) <= err <= 3.0 * abs(2.912442 - 2.868257)
+    best2, err2 = fold_estimate([2.868257, 2.912442])
+    assert abs(best2 - exact) <= err2

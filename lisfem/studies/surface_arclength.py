@@ -32,7 +32,7 @@ import scipy.sparse as sp
 
 from lisfem.studies.arclength import BranchNorms
 
-__all__ = ["SurfaceBranch", "surface_sweep_arclength", "DENSE_LIMIT"]
+__all__ = ["SurfaceBranch", "surface_sweep_arclength", "fold_estimate", "DENSE_LIMIT"]
 
 #: the largest number of unknowns whose reduced Hessian's smallest eigenvalue is computed
 DENSE_LIMIT = 1500
@@ -191,6 +191,21 @@ def _row(parameter, br, pt, facets):
     return row
 
 
+def fold_estimate(values) -> tuple:
+    """``(value, error)`` of a fold from its values on meshes coarse to fine (``h`` halving):
+    :func:`lisfem.accuracy.extrapolation.best_estimate`, except that levels whose changes
+    alternate in sign are not in the asymptotic range: the error is then at least three times
+    the largest change (measured: the pendant drop's fold at bond 2 on 40, 160, 640 facets,
+    2.8683, 2.9124, 2.9112, whose extrapolated bar 0.0038 missed its true error 0.0047)."""
+    from lisfem.accuracy.extrapolation import best_estimate
+    vals = [float(v) for v in values]
+    best, err, _ = best_estimate(vals, [2.0] * (len(vals) - 1))
+    d = np.diff(vals)
+    if len(d) >= 2 and np.any(np.sign(d[1:]) != np.sign(d[:-1])):
+        err = max(float(err), 3.0 * float(np.max(np.abs(d))))
+    return float(best), float(err)
+
+
 def surface_sweep_arclength(builder, parameter, values, *, result, fold_class, fixed=None,
                             levels=None, max_steps=200, ds=None, csv=None, settings=None):
     """The branch of ``builder(**fixed, parameter=values[0])`` towards ``values[-1]`` on each
@@ -233,7 +248,6 @@ def _surface_branch(builder, parameter, values, result, fold_class, fixed, level
                     ds, on_finest_row):
     """:func:`surface_sweep_arclength` without the CSV; ``on_finest_row(row)`` is called with
     each finest-level point's row as soon as it is found."""
-    from lisfem.accuracy.extrapolation import best_estimate
     from lisfem.solver import surface_driver
     from lisfem.studies.arclength import follow
     fixed = dict(fixed or {})
@@ -272,10 +286,7 @@ def _surface_branch(builder, parameter, values, result, fold_class, fixed, level
     out = []
     for i, (lam, pt) in enumerate(folds):
         vals = [ff[i][0] for _, _, ff, _ in runs if len(ff) > i]
-        if len(vals) >= 2:
-            best, err, _ = best_estimate(vals, [2.0] * (len(vals) - 1))
-        else:
-            best, err = lam, math.nan
+        best, err = fold_estimate(vals) if len(vals) >= 2 else (lam, math.nan)
         row = _row(parameter, br, pt, facets)
         out.append(fold_class(parameter, float(best), float(err), tuple(vals),
                               tuple(r[0] for r in runs[:len(vals)]), row["energy"],
