@@ -38,6 +38,30 @@ def test_grid_of_sessile_drops_against_exact_caps():
 
 
 @pytest.mark.slow
+def test_grid_of_sessile_drops_in_two_worker_processes(tmp_path):
+    """The same grid with ``jobs=2``: its two lines (volume 1 and 1.5) in two worker processes
+    (each compiles the surface kernels again), the rows in the grid's order in the CSV, each
+    line's second point continued, every extrapolated energy and pressure within its error
+    bar of the exact cap (the same rows as ``jobs=1``: a worker runs the same inputs)."""
+    import pandas as pd
+    thetas, volumes = [math.radians(90), math.radians(75)], [1.0, 1.5]
+    csv = tmp_path / "grid.csv"
+    res = lisfem.sweep(lisfem.sessile_drop, {"theta_young": thetas, "volume": volumes},
+                       fixed=dict(model="surface", resolution=0), jobs=2, csv=csv)
+    assert [(r["volume"], r["theta_young"]) for r in res.rows] == [
+        (v, t) for v in volumes for t in thetas]
+    assert [r["start"] for r in res.rows] == ["builder", "continuation"] * 2
+    df = pd.read_csv(csv, comment="#")
+    assert list(df["volume"]) == [r["volume"] for r in res.rows]
+    for r in res.rows:
+        assert r["success"], r["message"]
+        E, P = cap(r["theta_young"], r["volume"])
+        for q, exact in (("energy", E), ("pressure_1", P)):
+            e = abs(r[f"{q}_extrapolated"] - exact)
+            assert e <= r[f"{q}_extrapolated_error"] < 2e-3 * exact, (q, r)
+
+
+@pytest.mark.slow
 def test_arclength_continuation_of_a_bubble_in_volume(tmp_path):
     """``lisfem.sweep(free_bubble, "volume", [1, 2], method="arclength")`` with
     ``model="surface"``: the branch followed on two levels, every point an equilibrium of the
@@ -143,3 +167,58 @@ def test_pendant_drop_laws():
     assert t.bodies[0].target == fresh.bodies[0].target
     assert list(t.facet_tension) == list(fresh.facet_tension)
     assert t.metadata["bond"] == 0.8
+
+
+CUBE_VOL = "// a cube of volume vol relaxing to a sphere\nPARAMETER vol = 1\n"
+
+
+@pytest.mark.slow
+def test_cli_arclength_on_a_soapfilm_file(tmp_path):
+    """``lisfem sweep cube.fe --set vol=1:2:2 --arclength --csv OUT``: the branch of a SOAPFILM
+    cube relaxing to a sphere, followed in its PARAMETER ``vol`` (a law) on the file's three
+    levels (24, 96, 384 facets), every printed and written point an equilibrium of the finest
+    mesh by the bubble's discrete identities ``E = c V^(2/3)``, ``P = 2E/(3V)`` (measured
+    3e-16 relative), the volume rising past 2, no fold."""
+    import pandas as pd
+    from helpers import run_cli, soapfilm_cube
+    fe = tmp_path / "cube.fe"
+    fe.write_text(soapfilm_cube(CUBE_VOL, "volume vol"))
+    csv = tmp_path / "branch.csv"
+    code, out, err = run_cli(["sweep", str(fe), "--set", "vol=1:2:2", "--arclength", "--csv",
+                              str(csv)])
+    assert code == 0, err
+    df = pd.read_csv(csv, comment="#")
+    assert set(df["facets"]) == {384} and len(df) > 5 and df["vol"].iloc[-1] >= 2.0
+    c = df["energy"].iloc[0]
+    assert (abs(df["energy"] / df["vol"] ** (2 / 3) - c) < 1e-13 * c).all()
+    assert (abs(df["pressure_body1"] - 2 * df["energy"] / (3 * df["vol"]))
+            < 1e-13 * df["pressure_body1"]).all()
+    assert "vol,energy,pressure_body1" in out and "fold" not in out
+
+
+def test_cli_arclength_refuses_a_parameter_without_a_law(tmp_path):
+    """A PARAMETER in a level set has no law (the branch needs ``G_lam`` from one): exit 2, the
+    message naming the PARAMETER and where it is used, before any solve."""
+    from helpers import run_cli
+    fe = tmp_path / "zc.fe"
+    fe.write_text(open("datafiles/mound_90.fe").read()
+                  .replace("formula: x3 = 0", "formula: x3 = zc")
+                  .replace("PARAMETER angle = 90", "PARAMETER zc = 0\nPARAMETER angle = 90"))
+    code, out, err = run_cli(["sweep", str(fe), "--set", "zc=0:0.1:2", "--arclength"])
+    assert code == 2
+    assert "'zc' is not one" in err and "FORMULA of constraint 1" in err
+
+
+def test_a_folds_bar_covers_levels_that_are_not_yet_monotone():
+    """``pendant_drop("surface", bond=2)``'s fold followed with ``levels=3`` (by hand: 31 min
+    on the loaded machine) gave 2.868257, 2.912442, 2.911184 on 40, 160, 640 facets against
+    2.906507 by shooting: the changes alternate in sign (not the asymptotic range) and the
+    extrapolated bar alone (0.0038) missed the true error (0.0047); the fold's bar is then at
+    least three times the largest change, and covers it. Two levels are as before."""
+    from lisfem.exact.young_laplace import pendant_drop_fold
+    from lisfem.studies.surface_arclength import fold_estimate
+    exact = pendant_drop_fold("axisymmetric", bond=2.0).volume
+    best, err = fold_estimate([2.868257, 2.912442, 2.911184])
+    assert abs(best - exact) <= err <= 3.0 * abs(2.912442 - 2.868257)
+    best2, err2 = fold_estimate([2.868257, 2.912442])
+    assert abs(best2 - exact) <= err2

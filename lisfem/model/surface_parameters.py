@@ -26,8 +26,11 @@ integral z dV``, ``-P V``, ``integral w . dl``, ``weight integral x dV``), so th
 same mesh with each coefficient replaced by its derivative in one parameter
 (:func:`derivative_surface`; the laws differentiated by ``jax.jvp``, the integrand's
 derivative a JAX function of ``x`` too) is the exact explicit derivative ``dE/dp`` at a fixed
-state, and its gradient is ``d(grad E)/dp``. Level-set formulas, CONTENT integrands and the
-CONVEX gap constant take no parameters (a parameter there has no law: not differentiated).
+state, and its gradient is ``d(grad E)/dp``. Level-set formulas, CONTENT integrands, VOLCONSTs,
+fixed vertices and the CONVEX gap constant take no laws: a SOAPFILM file's PARAMETER there is
+differentiated from the file re-read at ``p +/- h`` (:func:`with_data_of` puts its data on a
+mesh, :func:`lisfem.mesh.fixed_vertices.with_fixed_vertices_of` its fixed vertices;
+:func:`lisfem.solver.surface_sensitivity.interim_sensitivities`).
 """
 
 from __future__ import annotations
@@ -266,3 +269,4 @@ def with_data_of(base, fresh, reference=None):
                    constraints=tuple(fresh.constraints), gravity=float(fresh.gravity),
                    terms=tuple(fresh.terms), parameters=dict(fresh.parameters),
                    laws=dict(fresh.laws or {}), metadata=meta)
+

@@ -32,7 +32,7 @@ import scipy.sparse as sp
 
 from lisfem.studies.arclength import BranchNorms
 
-__all__ = ["SurfaceBranch", "surface_sweep_arclength", "DENSE_LIMIT"]
+__all__ = ["SurfaceBranch", "surface_sweep_arclength", "fold_estimate", "DENSE_LIMIT"]
 
 #: the largest number of unknowns whose reduced Hessian's smallest eigenvalue is computed
 DENSE_LIMIT = 1500
@@ -191,13 +191,30 @@ def _row(parameter, br, pt, facets):
     return row
 
 
+def fold_estimate(values) -> tuple:
+    """``(value, error)`` of a fold from its values on meshes coarse to fine (``h`` halving):
+    :func:`lisfem.accuracy.extrapolation.best_estimate`, except that levels whose changes
+    alternate in sign are not in the asymptotic range: the error is then at least three times
+    the largest change (measured: the pendant drop's fold at bond 2 on 40, 160, 640 facets,
+    2.8683, 2.9124, 2.9112, whose extrapolated bar 0.0038 missed its true error 0.0047)."""
+    from lisfem.accuracy.extrapolation import best_estimate
+    vals = [float(v) for v in values]
+    best, err, _ = best_estimate(vals, [2.0] * (len(vals) - 1))
+    d = np.diff(vals)
+    if len(d) >= 2 and np.any(np.sign(d[1:]) != np.sign(d[:-1])):
+        err = max(float(err), 3.0 * float(np.max(np.abs(d))))
+    return float(best), float(err)
+
+
 def surface_sweep_arclength(builder, parameter, values, *, result, fold_class, fixed=None,
-                            levels=2, max_steps=200, ds=None, csv=None, settings=None):
+                            levels=None, max_steps=200, ds=None, csv=None, settings=None):
     """The branch of ``builder(**fixed, parameter=values[0])`` towards ``values[-1]`` on each
-    of ``levels`` meshes (module docstring); a :class:`~lisfem.studies.line_sweep.SweepResult`
-    (``result``) of the finest level's points and the folds (``fold_class``) with their
-    values extrapolated over the levels. Raises ``RuntimeError`` if the first point does not
-    converge, ``ValueError`` for what the surface branch does not take.
+    of ``levels`` meshes (module docstring; default 2: the builder's mesh and its 1->4
+    refinement; three give the folds' order observed); a
+    :class:`~lisfem.studies.line_sweep.SweepResult` (``result``) of the finest level's points
+    and the folds (``fold_class``) with their values extrapolated over the levels. Raises
+    ``RuntimeError`` if the first point does not converge, ``ValueError`` for what the surface
+    branch does not take.
 
     ``csv=path``: the finest level's rows are written as they are found (each flushed and
     synced, as the chain branch's: an interrupted branch keeps its points), under the settings
@@ -231,7 +248,6 @@ def _surface_branch(builder, parameter, values, result, fold_class, fixed, level
                     ds, on_finest_row):
     """:func:`surface_sweep_arclength` without the CSV; ``on_finest_row(row)`` is called with
     each finest-level point's row as soon as it is found."""
-    from lisfem.accuracy.extrapolation import best_estimate
     from lisfem.solver import surface_driver
     from lisfem.studies.arclength import follow
     fixed = dict(fixed or {})
@@ -241,9 +257,15 @@ def _surface_branch(builder, parameter, values, result, fold_class, fixed, level
     start, stop = values[0], values[-1]
     first = builder(**fixed, **{parameter: start})
     if parameter not in first.parameters or not first.laws:
+        why = (first.metadata.get("interim_parameters") or {}).get(parameter)
         raise ValueError(f"arclength on a surface follows a parameter with laws; "
-                         f"{parameter!r} is not one (the surface declares "
-                         f"{sorted(first.parameters)})")
+                         f"{parameter!r} is not one"
+                         + (f" (it is used in {why}, where no law is compiled)" if why else "")
+                         + f" (the surface declares {sorted(first.parameters)})")
+    if levels is None:
+        levels = 2
+    if int(levels) < 1:
+        raise ValueError(f"levels must be at least 1, got {levels!r}")
     sol = surface_driver.minimize(first, refinements=max(int(levels) - 1, 0))
     if not sol.success:
         raise RuntimeError(f"arclength: the first point {parameter} = {start!r} did not "
@@ -264,10 +286,7 @@ def _surface_branch(builder, parameter, values, result, fold_class, fixed, level
     out = []
     for i, (lam, pt) in enumerate(folds):
         vals = [ff[i][0] for _, _, ff, _ in runs if len(ff) > i]
-        if len(vals) >= 2:
-            best, err, _ = best_estimate(vals, [2.0] * (len(vals) - 1))
-        else:
-            best, err = lam, math.nan
+        best, err = fold_estimate(vals) if len(vals) >= 2 else (lam, math.nan)
         row = _row(parameter, br, pt, facets)
         out.append(fold_class(parameter, float(best), float(err), tuple(vals),
                               tuple(r[0] for r in runs[:len(vals)]), row["energy"],
