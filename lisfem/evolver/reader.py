@@ -554,7 +554,7 @@ class Reader:
             raise
         if not math.isfinite(v):
             raise self.err(f"the {which} coordinate is not finite", t)
-        self.last_coordinate = (node, t)       # (the SOAPFILM reader's fixed vertices' data)
+        self.last_coordinate = (node, t)       # (both readers' fixed vertices' data)
         return v
 
     def attr_values(self, kind, name):
@@ -645,6 +645,8 @@ class Reader:
             vid, vt = self.element_id(self.d.vertex_ids, "vertex")
             xt = s.peek()
             x = self.coordinate("x" if self.d.model == "string" else "r (x)")
+            coords = [("the parameter" if s.peek().is_word("boundary") else
+                       "the x coordinate", self.last_coordinate)]
             if s.peek().is_word("boundary"):          # k p1 BOUNDARY b: a curve parameter
                 v = VertexDecl(vid, [0.0, 0.0], vt)
                 bt = s.next()
@@ -652,6 +654,7 @@ class Reader:
                 v.parameter = x
             else:
                 y = self.coordinate("y" if self.d.model == "string" else "z (y)")
+                coords.append(("the y coordinate", self.last_coordinate))
                 v = VertexDecl(vid, [x, y], vt)
                 self.third_coordinate(v, x, y)
             for a, w in self.attribute_words("a vertex attribute (FIXED, CONSTRAINT n, ...) "
@@ -677,6 +680,9 @@ class Reader:
                 else:
                     raise self.err(f"unknown vertex attribute {a.value!r}: expected FIXED, "
                                    f"CONSTRAINT n or an attribute declared with DEFINE", a)
+            if v.fixed:    # a fixed vertex's place is data (a free one's is a start): no law
+                for what, (node, tok) in coords:
+                    self.d.const_nodes.append((f"{what} of fixed vertex {vid}", node, tok))
             if self.d.model == "axisymmetric" and v.xy[0] < 0:
                 raise self.err(f"axisymmetric vertex {vid} has a negative radius "
                                f"{v.xy[0]:g}: expected r >= 0", xt)

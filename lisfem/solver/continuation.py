@@ -24,6 +24,11 @@ Interpolation, for ``t`` from 0 (start) to 1 (end):
   plus the end's function with weights ``t w1`` (two terms when the functions differ, so no new
   kernel is compiled along the path; one when they are the same).
 
+Fixed vertices are data, not unknowns: a PARAMETER in their coordinates moves them, linearly
+along the path (each step's solve keeps the path's fixed vertices and starts its free ones from
+the previous equilibrium); a fixed vertex on a BOUNDARY whose curve parameter changes has no
+path (``ValueError``).
+
 Level-set constraints must be the same at both ends (a changed constraint formula has no
 interpolation without new kernels): :func:`scene_path` raises ``ValueError`` otherwise.
 """
@@ -50,6 +55,10 @@ def _same_topology(a: Scene, b: Scene) -> str | None:
         return "the meshes differ"
     if not np.array_equal(a.fixed, b.fixed) or a.vertex_constraints != b.vertex_constraints:
         return "fixed vertices or vertex constraints differ"
+    pa_, pb_ = (getattr(x, "vertex_parameter", None) for x in (a, b))
+    if pa_ is not None and pb_ is not None and not np.array_equal(
+            np.asarray(pa_)[a.fixed], np.asarray(pb_)[b.fixed]):
+        return "a fixed vertex on a BOUNDARY moves"
     pa, pb = _physics_pair(a, b)
     if not pa.same_constraints(pb):
         return "constraint formulas differ"
@@ -77,14 +86,40 @@ def scene_path(start: Scene, end: Scene) -> Callable[[float], Scene]:
     if why:
         raise ValueError(f"no parameter path between the scenes: {why}")
     p0, p1 = _physics_pair(start, end)
+    fixed = np.flatnonzero(end.fixed)
+    x0, x1 = (np.asarray(sc.vertices, dtype=float)[fixed] for sc in (start, end))
+    moves = not np.array_equal(x0, x1)
 
     def path(t: float) -> Scene:
         t = float(t)
         if t >= 1.0:
             return end
-        return end.with_physics(p0.blend(p1, t))
+        sc = end.with_physics(p0.blend(p1, t))
+        if moves:
+            S = np.array(sc.state, dtype=float)
+            S[fixed] = (1.0 - t) * x0 + t * x1
+            sc = sc.with_state(S)
+        return sc
 
     return path
+
+
+def same_fixed_vertices(previous: Scene, fresh: Scene) -> bool:
+    """Do the two scenes hold the same FIXED vertices at the same places (in index order; the
+    meshes may differ)? A PARAMETER in a fixed vertex's coordinates moves them: then
+    ``previous``'s shape, which keeps its own, is no start for ``fresh``."""
+    a = np.asarray(previous.vertices, dtype=float)[np.asarray(previous.fixed, bool)]
+    b = np.asarray(fresh.vertices, dtype=float)[np.asarray(fresh.fixed, bool)]
+    return a.shape == b.shape and np.array_equal(a, b)
+
+
+def with_free_state(scene: Scene, state) -> Scene:
+    """``scene`` at ``state`` (another equilibrium of its mesh) except its FIXED vertices,
+    which stay where ``scene`` has them (they are data: a step along a path may move them)."""
+    fixed = np.flatnonzero(scene.fixed)
+    S = np.array(state, dtype=float)
+    S[fixed] = np.asarray(scene.vertices, dtype=float)[fixed]
+    return scene.with_state(S)
 
 
 @dataclass(frozen=True)
@@ -121,7 +156,7 @@ def walk(path: Callable[[float], Scene], solve: Callable, first, *, first_step: 
     steps, nit = [], 0
     while t < 1.0 and len(steps) < max_steps:
         t_new = min(1.0, t + dt)
-        scene = path(t_new).with_state(current.scene.state)
+        scene = with_free_state(path(t_new), current.scene.state)
         sol = solve(scene, current)
         nit += sol.nit
         steps.append(dict(t_from=t, t_to=t_new, success=bool(sol.success), nit=sol.nit))

@@ -74,24 +74,28 @@ class KKTPoint:
         """The number of unknowns (``Problem.n``)."""
         return self.prob.n
 
-    def linearization(self, prob=None):
+    def linearization(self, prob=None, state=None):
         """The :class:`~lisfem.assembly.problem.Linearization` at this state and multipliers,
         with the equal-edge and active-wall rows appended; ``prob``: another Problem of the
-        same mesh (other physical data; its walls with this point's active set and forces)."""
-        if prob is None:
+        same mesh (other physical data; its walls with this point's active set and forces);
+        ``state``: this state with its fixed vertices moved (other data, same free values)."""
+        if prob is None and state is None:
             if self._lin is None:
                 self._lin = self._linearize(self.prob, self.walls)
             return self._lin
+        prob = self.prob if prob is None else prob
+        C = self.state if state is None else np.asarray(state, dtype=float)
         walls = None
         if self.walls is not None:
             from lisfem.solver.walls import WallActiveSet
-            walls = WallActiveSet(prob, self.walls.scale, self.state)
+            walls = WallActiveSet(prob, self.walls.scale, C)
             walls.active[:] = self.walls.active
             walls.mu[walls.active] = self.mu
-        return self._linearize(prob, walls)
+        return self._linearize(prob, walls, C)
 
-    def _linearize(self, prob, walls):
-        C, m = self.state, self.prob.m
+    def _linearize(self, prob, walls, C=None):
+        C = self.state if C is None else C
+        m = self.prob.m
         lin = self.equal_edges.augment(prob.linearize(C, self.nu_b, self.nu_c[:m]), C,
                                        self.nu_c[m:self.m_fixed])
         return walls.augment(lin, C) if walls is not None else lin
@@ -107,13 +111,13 @@ class KKTPoint:
         lin = self.lin if lin is None else lin
         return lin.grad - lin.volume_jac.T @ self.nu_b - lin.cons_jac.T @ self.nu_c
 
-    def residual(self, prob=None, targets=None):
+    def residual(self, prob=None, targets=None, state=None):
         """``(F, lagrangian, energy)``: the KKT residual ``F = [grad L; g; V - V0]`` (the order
         of :meth:`solve`'s right-hand side) of ``prob`` (default this point's; same mesh) at
         this state and these multipliers, the Lagrangian and the energy. ``targets``: ``V0``
-        (default ``prob.targets``)."""
+        (default ``prob.targets``); ``state``: this state with its fixed vertices moved."""
         prob = self.prob if prob is None else prob
-        lin = self.linearization(None if prob is self.prob else prob)
+        lin = self.linearization(None if prob is self.prob else prob, state)
         cvol = lin.volumes - (prob.targets if targets is None else targets)
         F = np.r_[self.lagrangian_gradient(lin), lin.cons, cvol]
         lag = lin.energy - self.nu_b @ cvol - self.nu_c @ lin.cons

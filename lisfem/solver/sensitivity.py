@@ -222,6 +222,42 @@ def transplant(target: Scene, source: Scene) -> Scene:
     return out.with_state(target.state)
 
 
+def with_fixed_vertices_moved(target: Scene, before: Scene, after: Scene) -> Scene:
+    """``target`` with each FIXED vertex moved as the builder's scene moves it from ``before``
+    to ``after`` (one mesh: the builder at two parameter values): a PARAMETER in a fixed
+    vertex's coordinates is data the energy depends on, and ``transplant`` keeps ``target``'s
+    state. ``target``'s fixed vertices are matched to ``before``'s by their place (they never
+    move in a solve; to 1e-12 of the scene's size). Raises :class:`SensitivityError` where a
+    moved fixed vertex has no match, or a fixed vertex on a BOUNDARY moves (not supported)."""
+    fb, fa = np.flatnonzero(before.fixed), np.flatnonzero(after.fixed)
+    if not len(fb) and not len(fa):
+        return target
+    if before.n_vertices != after.n_vertices or not np.array_equal(fb, fa):
+        raise SensitivityError("the builder's fixed vertices differ between the two parameter "
+                               "values: no derivative with the fixed vertices moved")
+    P0, P1 = np.asarray(before.vertices, float)[fb], np.asarray(after.vertices, float)[fb]
+    pb, pa = (np.asarray(getattr(sc, "vertex_parameter", None) if getattr(
+        sc, "vertex_parameter", None) is not None else np.zeros(sc.n_vertices))[fb]
+        for sc in (before, after))
+    if np.array_equal(P0, P1) and np.array_equal(pb, pa):
+        return target
+    if not np.array_equal(pb, pa):
+        raise SensitivityError("a PARAMETER moves a fixed vertex on a BOUNDARY: its derivative "
+                               "is not supported")
+    V = np.array(target.vertices, dtype=float)
+    scale = max(float(np.max(np.abs(V))), 1.0)
+    for i in np.flatnonzero(target.fixed):
+        d = np.max(np.abs(P0 - V[i]), axis=1)
+        j = int(np.argmin(d))
+        if d[j] > 1e-12 * scale:
+            raise SensitivityError(f"fixed vertex {i} of the solution's mesh is not a fixed "
+                                   f"vertex of the rebuilt scene: it cannot be moved with it")
+        V[i] = P1[j]
+    S = np.array(target.state, dtype=float)
+    S[:target.n_vertices] = V
+    return target.with_state(S)
+
+
 def _data_gap(a: Scene, b: Scene) -> float:
     """The largest relative difference between two scenes' physical data (same mesh)."""
     gaps = [0.0]
@@ -409,7 +445,8 @@ def residual_parameter_derivatives(scene_or_builder, solution, wrt, *, point=Non
     model.check(wrt)
     pt = point if point is not None else KKTPoint(solution)
     base = model.values
-    here = transplant(solution.scene, model.build(dict(base)))
+    built = model.build(dict(base))
+    here = transplant(solution.scene, built)
     gap = _data_gap(here, solution.scene)
     if gap > 1e-10:
         raise SensitivityError(
@@ -423,13 +460,16 @@ def residual_parameter_derivatives(scene_or_builder, solution, wrt, *, point=Non
             vals = dict(base)
             vals[p] = float(base[p]) + s * h
             try:
-                sc = transplant(solution.scene, model.build(vals))
+                moved = model.build(vals)
+                sc = with_fixed_vertices_moved(transplant(solution.scene, moved), built, moved)
             except SensitivityError:
                 raise
             except Exception as exc:
                 raise SensitivityError(f"the builder fails at {p} = {vals[p]!r} ({exc}): no "
                                        f"derivative at this boundary of its range") from None
-            out.append((sc, pt.residual(Problem(sc))))
+            moved_state = (sc.state if not np.array_equal(sc.state, solution.scene.state)
+                           else None)     # a PARAMETER in a fixed vertex's coordinates
+            out.append((sc, pt.residual(Problem(sc), state=moved_state)))
         (sm, (Fm, Lm, Em)), (sp_, (Fp, Lp, Ep)) = out
         cols_F.append((Fp - Fm) / (2 * h))
         cols_L.append((Lp - Lm) / (2 * h))

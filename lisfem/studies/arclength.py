@@ -331,6 +331,8 @@ def _level_runs(builder, parameter, start, stop, fixed, levels, max_steps, ds, c
     ``on_finest(br, point, edges)`` is called with each branch point of the finest level as
     soon as it is found."""
     from lisfem.mesh.resampling import chain_edge_counts, resample
+    from lisfem.model.validation import InputError
+    from lisfem.solver.continuation import same_fixed_vertices
     from lisfem.solver.driver import minimize
     fresh0 = builder(**fixed, **{parameter: start})
     counts = chain_edge_counts(fresh0)
@@ -346,7 +348,13 @@ def _level_runs(builder, parameter, start, stop, fixed, levels, max_steps, ds, c
                                f"converge on {c} edges: {sol.message}")
 
         def scene_at(lam, _mesh=sol.scene):
-            out = continue_from(_mesh, builder(**fixed, **{parameter: lam}))
+            fresh = builder(**fixed, **{parameter: lam})
+            out = continue_from(_mesh, fresh)
+            if out is None and _mesh.model == fresh.model and not same_fixed_vertices(
+                    _mesh, fresh):
+                raise InputError(f"arclength: {parameter} moves fixed vertices (a PARAMETER in "
+                                 f"their coordinates): a branch needs one mesh and shape "
+                                 f"continued in the parameter; sweep it without --arclength")
             if out is None:
                 raise ValueError(f"the scene at {parameter} = {lam!r} is not the same kind of "
                                  f"problem as at {start!r}: it cannot be continued")

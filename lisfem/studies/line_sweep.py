@@ -194,7 +194,8 @@ class SweepResult:
 
 def continue_from(previous: Scene, fresh: Scene) -> Scene | None:
     """``previous``'s mesh and shape with ``fresh``'s physical data, or ``None`` when the two
-    scenes are not the same kind of problem.
+    scenes are not the same kind of problem, or ``fresh``'s fixed vertices are not
+    ``previous``'s (a PARAMETER moved them).
 
     Taken from ``fresh`` by name (:meth:`lisfem.model.scene.Scene.with_physics`): body targets,
     densities and prescribed pressures, the tension of every interface, point-term weights and
@@ -204,6 +205,9 @@ def continue_from(previous: Scene, fresh: Scene) -> Scene | None:
     """
     if previous.model != fresh.model:
         return None
+    from lisfem.solver.continuation import same_fixed_vertices
+    if not same_fixed_vertices(previous, fresh):
+        return None          # a PARAMETER moved fixed vertices: the point starts from the builder
     phys = fresh.physics()
     if phys.line_tension.per_interface is None or previous.physics().mismatch(phys):
         return None
