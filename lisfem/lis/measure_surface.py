@@ -12,6 +12,13 @@ and on each contact constraint). Lengths in scene units, angles in radians.
   substrate and the fitted sphere's tangent plane at ``p``, ``arccos(((p - c)/|p - c|)_z)``
   (the cap's outward normal makes the contact angle with ``+z``); the mean, the spread (largest
   minus smallest) and every value with its azimuth about the triple line's centroid.
+- ``theta_app_force`` (given the solution's pressures): at each triple vertex the wg
+  interface's angle to the substrate from the discrete force balance there (the Neumann
+  triangle, :func:`lisfem.exact.triple_line_angle.triple_line_angles`): the wg facets' tension
+  and pressure force on the vertex, per unit length, is ``gamma_wg`` times wg's conormal at
+  second order. Its mean converges faster than the fitted sphere's (docs/surface-model.md "The
+  apparent angle at the triple line"); ``theta_app`` stays the fitted sphere's (the reported
+  measure of earlier sessions), ``theta_app_force`` is reported beside it.
 - ``theta_app_facets`` at each triple vertex: the same from the area-weighted normal of the wg
   facets at that vertex (first order only, as the 2D ``theta_app_edge``).
 - ``h`` the triple line's heights; ``r``, ``a``, ``b`` the distances of the triple line and of
@@ -82,20 +89,32 @@ class SurfaceLISMeasures:
     b: RingStats
     r_wg: float
     lowest_z: float
+    theta_app_force: RingStats | None = None
 
     def scalars(self) -> dict:
         """name -> float: the means (``theta_app``, ``h``, ...), spreads (``*_spread``),
-        ``r_wg`` and ``lowest_z``."""
+        ``r_wg`` and ``lowest_z`` (``theta_app_force`` where it was measured)."""
         out = {"r_wg": self.r_wg, "lowest_z": self.lowest_z}
-        for name in ("theta_app", "theta_app_facets", "h", "r", "a", "b"):
+        for name in ("theta_app", "theta_app_facets", "h", "r", "a", "b", "theta_app_force"):
             st = getattr(self, name)
-            out[name], out[name + "_spread"] = st.mean, st.spread
+            if st is not None:
+                out[name], out[name + "_spread"] = st.mean, st.spread
         return out
 
 
-def measure_lis_surface(surface, coords=None) -> SurfaceLISMeasures:
-    """Measure a surface-model LIS droplet at ``coords`` (default its vertices)."""
+def measure_lis_surface(surface, coords=None, *, pressures=None) -> SurfaceLISMeasures:
+    """Measure a surface-model LIS droplet at ``coords`` (default its vertices).
+
+    ``surface`` is a Surface or a solution (anything with ``scene`` and ``pressures``, e.g. a
+    SurfaceSolution: its scene and pressures are used). With pressures (the solution's, or
+    ``pressures`` by body name) ``theta_app_force`` is measured too; without, it is None."""
+    from types import SimpleNamespace
+
     from lisfem.lis.droplet_surface import below_substrate
+    if hasattr(surface, "scene") and hasattr(surface, "pressures"):
+        if pressures is None:
+            pressures = surface.pressures
+        surface = surface.scene
     x = np.asarray(surface.vertices if coords is None else coords, float)
     rings = ring_vertices(surface)
     tri = x[rings["triple"]]
@@ -119,12 +138,22 @@ def measure_lis_surface(surface, coords=None) -> SurfaceLISMeasures:
         return np.arctan2(q[:, 1], q[:, 0]), np.hypot(q[:, 0], q[:, 1])
 
     az, rad = polar(rings["triple"])
+    force = None
+    if pressures is not None:
+        from dataclasses import replace
+
+        from lisfem.exact.triple_line_angle import triple_line_angles
+        at = surface if coords is None else replace(surface, vertices=x)
+        tl = triple_line_angles(SimpleNamespace(scene=at, pressures=dict(pressures)),
+                                interface="wg")
+        q = tl["points"][:, :2] - centre
+        force = _ring(np.arctan2(q[:, 1], q[:, 0]), tl["angles"])
     aza, ra = polar(rings["contact_ow"])
     azb, rb = polar(rings["contact_og"])
     return SurfaceLISMeasures(
         theta_app=_ring(az, theta), theta_app_facets=_ring(az, theta_f), h=_ring(az, tri[:, 2]),
         r=_ring(az, rad), a=_ring(aza, ra), b=_ring(azb, rb), r_wg=R,
-        lowest_z=below_substrate(surface, x))
+        lowest_z=below_substrate(surface, x), theta_app_force=force)
 
 
 __all__ = ["measure_lis_surface", "SurfaceLISMeasures", "RingStats", "fit_sphere",
