@@ -317,18 +317,26 @@ def _equiangulation_rounds(prob, out, nu, opts, history, level, **run_kw):
     """Edge flips towards Delaunay (:func:`lisfem.mesh.triangles.equiangulate`) of the solved
     state, then a new solve, until none flips (at most :data:`EQUIANGULATION_ROUNDS` rounds;
     also after a failed solve: the flips repair thin facets, docs/surface-model.md table 1c).
-    Returns ``(problem, result, iterations, flips)``."""
+    A round whose solve fails where the mesh before it had converged is undone: the converged
+    mesh and state are kept and the rounds end (the pinned drop at 20 deg, 6,144 facets:
+    converged in 9 iterations, then 8 flips next to the pinned line and a solve that collapsed
+    a facet; docs/forces.md). Returns ``(problem, result, iterations, flips)``, the iterations
+    including an undone round's."""
     from lisfem.mesh.triangles import equiangulate as flip
     nit = flips = 0
     for _ in range(EQUIANGULATION_ROUNDS):
         flipped, count = flip(prob.surface.with_vertices(out.coords))
         if not count:
             break
-        flips += count
+        kept = (prob, out) if out.converged else None
         prob, out = surface_walls.run(flipped, flipped.vertices,
                                       out.nu_b if out.converged else nu, options=opts,
                                       history=history, level=level, **run_kw)
         nit += out.nit
+        if kept is not None and not out.converged:
+            prob, out = kept
+            break
+        flips += count
     return prob, out, nit, flips
 
 
