@@ -33,11 +33,11 @@ SETS = {"fig3": {}, "cb30": dict(theta_ow_cb=D(30), theta_og_cb=D(30)),
 #: surface measure -> axisymmetric measure (angles in radians in both)
 NAMES = {"energy": "energy", "pressure_droplet": "pressure_droplet",
          "pressure_oil": "pressure_oil", "theta_app": "theta_app", "h": "h", "r": "r",
-         "a": "a", "b": "b"}
+         "a": "a", "b": "b", "theta_app_force": "theta_app"}
 
 
 def measure(sol):
-    return measure_lis_surface(sol.scene).scalars()
+    return measure_lis_surface(sol).scalars()      # with theta_app_force (the force balance)
 
 
 def run(tag, max_edges):

@@ -14,7 +14,8 @@ exact Young-Laplace drop of volume 1 and Bond number 1 with that contact radius
 (lisfem.exact.young_laplace, the Young angle found by Brent's method) gives the exact angle,
 which the bars are checked against.
 
-Run: python benchmarks/tilt_pinned_3d.py [--alphas 0,10,20,30] (about 5 minutes per tilt)
+Run: python benchmarks/tilt_pinned_3d.py [--alphas 0,10,20,30] [--refinements 3] (about 5 minutes per tilt;
+docs/forces.md has 5, 10, 15 and 20 deg, and a fifth level at 10 deg)
 """
 
 import argparse
