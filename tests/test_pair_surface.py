@@ -162,3 +162,75 @@ def test_solve_half_refuses_a_drop_through_its_image(monkeypatch):
     sol = solve_half(h)
     assert not sol.success and sol.status == INADMISSIBLE
     assert "beyond it" in sol.message and "crosses its image" in sol.message
+
+
+def _mirror_pairs(s, axis):
+    """For each vertex the index of its mirror image (coordinate ``axis`` negated) among the
+    vertices, or -1."""
+    x = np.asarray(s.vertices, float)
+    img = x.copy()
+    img[:, axis] *= -1
+    d = np.linalg.norm(x[None, :, :] - img[:, None, :], axis=2)
+    j = np.argmin(d, axis=1)
+    return np.where(d[np.arange(len(x)), j] < 1e-12, j, -1)
+
+
+@pytest.mark.parametrize("separation", [2.0, 1.72])
+def test_quarter_halves_the_half_scene(separation):
+    """The quarter (the half scene cut by y = 0): energy and volumes half the half scene's
+    (the cut adds nothing: independent of the builder's sums), volume targets halved, every
+    vertex on y = 0 held there (by its meridian plane or by the mirror y = 0), the mesh
+    symmetric under x -> -x (vertex for vertex and facet for facet) away from the clipped
+    ridge, and the force's factor 2."""
+    from lisfem.lis.pair_surface import MIRROR_Y, quarter
+    h = lis_drop_mirror(drop(n_azimuth=24, ridge_edges=2), separation=separation)
+    q = quarter(h)
+    assert q.metadata["quarter"]
+    if separation == 2.0:       # unclipped: both halves (y > 0, y < 0) of planar quads
+        assert surface_integrals.energy(q) == pytest.approx(
+            0.5 * surface_integrals.energy(h), rel=1e-13)
+        assert np.allclose(surface_integrals.body_volumes(q),
+                           0.5 * np.asarray(surface_integrals.body_volumes(h)), rtol=1e-13)
+    # the energy as tensions times areas plus the wetting weights times the contact regions'
+    # areas, each closed along y = 0 (and the outer one along the plane: the point (p, 0))
+    m, p = q.metadata, q.metadata["mirror_x"]
+    area = q.facet_areas()
+    fi = np.asarray(q.facet_interface)
+    expect = sum(m[f"gamma_{k}"] * area[fi == i].sum() for i, k in enumerate(("wg", "ow", "og")))
+    rings = ring_vertices(q)
+    for key, w in (("contact_ow", m["gamma_ow"] * math.cos(m["theta_ow_cb"])),
+                   ("contact_og", -m["gamma_og"] * math.cos(m["theta_og_cb"]))):
+        pts = q.vertices[[i for i in rings[key] if q.vertices[i, 2] == 0.0]]
+        pts = pts[np.argsort(np.arctan2(pts[:, 1], pts[:, 0]))]
+        if pts[0, 1] > 0:
+            pts = np.r_[pts, [[p, 0.0, 0.0]]]
+        expect += w * _shoelace(pts)
+    assert surface_integrals.energy(q) == pytest.approx(expect, rel=1e-12)
+    vols = dict(zip([b.name for b in q.bodies], surface_integrals.body_volumes(q)))
+    x = q.vertices[q.facet_vertices]
+    nx = 0.5 * np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])[:, 0]
+    flux = (x[:, :, 0].mean(axis=1) - p) * nx          # (x - p, 0, 0): tangent to z = 0, y = 0
+    oil = [b for b in q.bodies if b.name == "oil"][0]
+    assert vols["oil"] == pytest.approx(sum(g * flux[f] for f, g in zip(oil.facets, oil.signs)),
+                                        rel=1e-12)
+    assert [b.target for b in q.bodies] == [0.5, 0.01]
+    x = np.asarray(q.vertices)
+    assert x[:, 1].min() == 0.0
+    ky, km = _constraint(q, MIRROR_Y), _constraint(q, MERIDIANS)
+    on_y = x[:, 1] == 0.0
+    held = np.array([ky in cs or km in cs for cs in q.vertex_constraints])
+    assert np.array_equal(on_y, on_y & held)
+    assert on_y.sum() == 2 * (3 + 2 * 2) + 1         # azimuths 0 and pi of 7 rings, the apex
+    assert not any(ky in cs and km in cs for cs in q.vertex_constraints)
+    # symmetric under x -> -x except near the plane x = s/2
+    m = _mirror_pairs(q, 0)
+    far = np.abs(x[:, 0]) < 0.6 * h.metadata["mirror_x"]
+    assert np.all(m[far] >= 0)
+    facets = {tuple(sorted(f)) for f in np.asarray(q.facet_vertices).tolist()}
+    for f in np.asarray(q.facet_vertices).tolist():
+        if np.all(np.abs(x[f, 0]) < 0.5 * h.metadata["mirror_x"]):
+            assert tuple(sorted(m[f])) in facets
+    with pytest.raises(ValueError, match="divisible by 4"):
+        quarter(lis_drop_mirror(drop(n_azimuth=14), separation=2.0))
+    with pytest.raises(ValueError, match="not a half scene"):
+        quarter(q)

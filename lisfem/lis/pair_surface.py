@@ -43,12 +43,14 @@ import numpy as np
 from lisfem.lis.droplet_surface import INNER, MERIDIANS, OUTER
 
 __all__ = ["lis_drop_mirror", "with_separation", "pair_force", "beyond_mirror", "solve_half",
-           "MIRROR", "CENTROID"]
+           "MIRROR", "CENTROID", "quarter", "MIRROR_Y"]
 
 #: the mirror plane's constraint name (``x = s/2``, no energy)
 MIRROR = "mirror plane"
 #: the droplet's held centroid coordinate ``x`` (its multiplier is ``-f``)
 CENTROID = "centroid"
+#: the quarter's second mirror plane ``y = 0`` (:func:`quarter`, no energy)
+MIRROR_Y = "mirror plane y"
 
 
 def _mirror_constraint(p):
@@ -64,7 +66,9 @@ def _mirror_constraint(p):
 def pair_force(solution) -> float:
     """``f = dE_pair/ds = -lambda`` from a solved half scene (module docstring; ``f > 0``:
     the drops attract)."""
-    return -float(solution.pressures[CENTROID])
+    scene = getattr(solution, "scene", None)
+    quarter_ = bool(getattr(scene, "metadata", {}).get("quarter"))
+    return -(2.0 if quarter_ else 1.0) * float(solution.pressures[CENTROID])
 
 
 def beyond_mirror(surface, coords=None) -> float:
@@ -125,6 +129,28 @@ def with_separation(surface, separation):
         raise ValueError(f"with_separation: at s = {separation!r} a vertex off the mirror plane "
                          f"lies beyond it (x - s/2 = {beyond_mirror(out):.3g})")
     return out
+
+
+def _edges(s, vc, contact, extra=None):
+    """Edges of ``s`` with the constraints both their ends have (``extra = (k, on)``: the
+    constraint ``k`` given instead to an edge with no other whose ends are both ``on``), the
+    contact edges (on a constraint of ``contact``) turned counter-clockwise seen from above,
+    and the facets' signs to match."""
+    V2 = np.asarray(s.vertices, float)
+    e = s.edges.copy()
+    sg = s.facet_signs.copy()
+    econs = []
+    k, on = extra if extra is not None else (None, None)
+    for idx, (a, b) in enumerate(e.tolist()):
+        both = tuple(c for c in vc[a] if c in vc[b] and c != k)
+        if k is not None and on[a] and on[b] and not both:
+            both = (k,)
+        econs.append(both)
+        if any(c in both for c in contact) and \
+                V2[a, 0] * V2[b, 1] - V2[a, 1] * V2[b, 0] < 0:
+            e[idx] = (b, a)                       # counter-clockwise seen from above
+            sg[s.facet_edges == idx] *= -1
+    return e, sg, econs
 
 
 def _half(separation):
@@ -242,18 +268,9 @@ def lis_drop_mirror(drop, *, separation):
         V2, np.array(tri, np.int64), facet_tension=tension[parents],
         facet_interface=fi[parents], interface_names=drop.interface_names, constraints=cons,
         bodies=tuple(bodies), vertex_constraints=tuple(vc))
-    e = s.edges.copy()
-    sg = s.facet_signs.copy()
-    econs = []
-    for idx, (a, b) in enumerate(e.tolist()):
-        both = tuple(c for c in vc[a] if c in vc[b])
-        econs.append(both)
-        if (i_in in both or i_out in both) and \
-                V2[a, 0] * V2[b, 1] - V2[a, 1] * V2[b, 0] < 0:
-            e[idx] = (b, a)                       # counter-clockwise seen from above
-            sg[s.facet_edges == idx] *= -1
+    e, sg, econs = _edges(s, vc, (i_in, i_out))
     meta = dict(drop.metadata, separation=float(separation), mirror_x=p,
-                clipped=int(on_mirror.sum()))
+                clipped=int(on_mirror.sum()), corners=len(new_tri_parent))
     meta["rings"] = dict(drop.metadata["rings"])
     out = replace(s, edges=e, facet_signs=sg, edge_constraints=tuple(econs),
                   landmarks=dict(drop.landmarks), metadata=meta,
@@ -262,3 +279,96 @@ def lis_drop_mirror(drop, *, separation):
     if i_mer is None:
         out.metadata.pop("refine", None)
     return out
+
+
+def quarter(half):
+    """The quarter of a pair: the half scene ``half`` (of :func:`lis_drop_mirror`, unrefined)
+    cut by its own mirror plane ``y = 0`` (:data:`MIRROR_Y`, no energy), so that a mesh of
+    ``n_azimuth`` azimuths costs about what half of them cost in the half scene.
+
+    The facets with a vertex at ``y < 0`` go; the vertices on ``y = 0`` not held in a meridian
+    plane (which is ``y = 0`` there: the apex, a clipped vertex on the mirror plane ``x = s/2``)
+    get :data:`MIRROR_Y`, and so do the edges between two vertices on ``y = 0`` that carry no
+    other constraint. The volume targets are halved (the bodies' contents ``(0, 0, z)`` and
+    moments ``(0, 0, x z)`` are tangent to ``y = 0``, and the wetting integrand ``(-c y, 0, 0)``
+    vanishes on it, so the quarter's energy, volumes and the droplet's centroid ``x`` are half
+    the half scene's, its centroid the same). The pair force is then ``-2 lambda``
+    (:func:`pair_force`: ``E_quarter = E_pair / 4``). Its quad diagonals between the azimuths ``pi/2``
+    and ``pi`` are flipped (:func:`_mirror_diagonals`), so that the mesh is symmetric under
+    ``x -> -x`` too: far apart the force is then 0 on the mesh. ``ValueError`` if the number of
+    azimuths is not a multiple of 4 or ``half`` is refined."""
+    from lisfem.model.surface import Surface, SurfaceConstraint
+
+    meta = half.metadata
+    if "mirror_x" not in meta or meta.get("quarter"):
+        raise ValueError("quarter: not a half scene of lis_drop_mirror")
+    n = int(meta["n_azimuth"])
+    if n % 4 or half.n_vertices != _unrefined_count(half):
+        raise ValueError(f"quarter: the half scene needs a number of azimuths divisible by 4 and its "
+                         f"builder's mesh (n_azimuth {n}, {half.n_vertices} vertices)")
+    V = np.array(half.vertices, float)
+    scale = float(np.abs(V).max())
+    on_y = np.abs(V[:, 1]) <= 1e-12 * scale
+    V[on_y, 1] = 0.0
+    F = _mirror_diagonals(half, np.array(half.facet_vertices, np.int64))
+    keep_f = np.flatnonzero(np.all(V[F, 1] >= 0.0, axis=1))
+    used = np.unique(F[keep_f])
+    new = -np.ones(len(V), np.int64)
+    new[used] = np.arange(len(used))
+    names = [c.name for c in half.constraints]
+    i_mer = names.index(MERIDIANS) if MERIDIANS in names else None
+    k_y = len(names)
+    y0 = SurfaceConstraint(MIRROR_Y, lambda x, y, z, xp: y)
+    vc = []
+    for i in used:
+        cs = tuple(half.vertex_constraints[i])
+        if on_y[i] and (i_mer is None or i_mer not in cs):
+            cs = cs + (k_y,)
+        vc.append(cs)
+    fmap = -np.ones(half.n_facets, np.int64)
+    fmap[keep_f] = np.arange(len(keep_f))
+    bodies = []
+    for b in half.bodies:
+        fs = [(int(fmap[f]), sg) for f, sg in zip(b.facets, b.signs) if fmap[f] >= 0]
+        bodies.append(replace(b, facets=tuple(f for f, _ in fs), signs=tuple(g for _, g in fs),
+                              target=None if b.target is None else 0.5 * float(b.target)))
+    s = Surface.from_triangles(
+        V[used], new[F[keep_f]], facet_tension=np.asarray(half.facet_tension)[keep_f],
+        facet_interface=np.asarray(half.facet_interface)[keep_f],
+        interface_names=half.interface_names, constraints=tuple(half.constraints) + (y0,),
+        bodies=tuple(bodies), vertex_constraints=tuple(vc))
+    e, sg, econs = _edges(s, vc, (names.index(INNER), names.index(OUTER)),
+                          extra=(k_y, on_y[used]))
+    rings = {k: tuple(int(new[i]) for i in r if new[i] >= 0) for k, r in meta["rings"].items()}
+    marks = {k: int(new[i]) for k, i in half.landmarks.items() if new[i] >= 0}
+    return replace(s, edges=e, facet_signs=sg, edge_constraints=tuple(econs), landmarks=marks,
+                   metadata=dict(meta, rings=rings, quarter=True), terms=half.terms,
+                   parameters=dict(half.parameters))
+
+
+def _mirror_diagonals(half, F):
+    """The facets ``F`` of a half scene with the quad diagonals of the sectors between the
+    azimuths ``pi/2`` and ``pi`` flipped: the builder's bands turn one way all round, so the
+    quarter's mesh is then symmetric under ``x -> -x`` (and with its image in ``y = 0``, under
+    both mirrors), as the far-apart pair is."""
+    m = half.metadata
+    n, mw, mr = int(m["n_azimuth"]), int(m["wg_edges"]), int(m["ridge_edges"])
+    bases = [2 * n * b for b in range(mw - 1)]
+    o1 = 2 * n * (mw - 1) + n
+    bases += [o1 + 2 * n * b for b in range(2 * mr)]
+    F = F.copy()
+    for base in bases:
+        for j in range(n // 4, n // 2):
+            f, g = base + 2 * j, base + 2 * j + 1
+            (a, a1, b1), (a_, b1_, b) = F[f], F[g]
+            if a != a_ or b1 != b1_:
+                raise ValueError("quarter: the half scene's bands are not the builder's")
+            F[f], F[g] = (a, a1, b), (a1, b1, b)
+    return F
+
+
+def _unrefined_count(half):
+    m = half.metadata
+    n = int(m["n_azimuth"])
+    rings = int(m["wg_edges"]) + 2 * int(m["ridge_edges"])     # wg, ow and og rings
+    return n * rings + 1 + int(m.get("corners", 0))
