@@ -9,6 +9,7 @@ flux through the substrate nor the plane), bad input. Slow: far apart the half s
 single drop (same energy and pressures) and the force is 0.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -234,3 +235,79 @@ def test_quarter_halves_the_half_scene(separation):
         quarter(lis_drop_mirror(drop(n_azimuth=14), separation=2.0))
     with pytest.raises(ValueError, match="not a half scene"):
         quarter(q)
+
+
+def _unfold(q):
+    """The whole drop from a quarter: its vertices off y = 0 mirrored (y -> -y), its facets
+    mirrored with their order reversed (the normals stay outward), the mirror y = 0 dropped,
+    the volume targets doubled; the plane x = s/2 kept (no vertex may be on it: far apart)."""
+    from lisfem.lis.pair_surface import MIRROR_Y, _edges
+    from lisfem.model.surface import Surface
+    x = np.asarray(q.vertices, float)
+    assert not any(_constraint(q, MIRROR) in cs for cs in q.vertex_constraints)
+    off = np.flatnonzero(x[:, 1] > 0)
+    img = np.arange(len(x))
+    img[off] = len(x) + np.arange(len(off))
+    X = np.r_[x, x[off] * [1.0, -1.0, 1.0]]
+    F = np.asarray(q.facet_vertices)
+    F2 = np.r_[F, img[F][:, ::-1]]
+    ky = _constraint(q, MIRROR_Y)
+    cons = tuple(c for c in q.constraints if c.name != MIRROR_Y)
+    vc = [tuple(c for c in cs if c != ky) for cs in q.vertex_constraints]
+    vc = vc + [vc[i] for i in off]
+    nf = q.n_facets
+    bodies = tuple(dataclasses.replace(b, facets=tuple(b.facets) + tuple(nf + f for f in b.facets),
+                                       signs=tuple(b.signs) * 2, target=2 * b.target)
+                   for b in q.bodies)
+    s = Surface.from_triangles(X, F2, facet_tension=np.r_[q.facet_tension, q.facet_tension],
+                               facet_interface=np.r_[q.facet_interface, q.facet_interface],
+                               interface_names=q.interface_names, constraints=cons,
+                               bodies=bodies, vertex_constraints=tuple(vc))
+    e, sg, ec = _edges(s, vc, (_constraint(q, INNER), _constraint(q, OUTER)))
+    meta = dict(q.metadata, quarter=False)
+    return dataclasses.replace(s, edges=e, facet_signs=sg, edge_constraints=tuple(ec),
+                               metadata=meta, terms=q.terms, parameters=q.parameters)
+
+
+@pytest.mark.slow
+def test_quarter_far_apart_is_its_unfolded_drop_with_no_force():
+    """Far apart (s = 2, 12 azimuths, 54 facets): the quarter solved with its two mirror planes
+    and the whole drop unfolded from it (its image in y = 0 added, no mirror) solved alone give
+    the same state: twice the energy, the same pressures (1e-12 relative, the identity floor),
+    and the force is 0 on both (the quarter's mesh is symmetric under x -> -x)."""
+    from lisfem.lis.pair_surface import quarter
+    q = quarter(lis_drop_mirror(drop(), separation=2.0))
+    whole = _unfold(q)
+    assert surface_integrals.energy(whole) == pytest.approx(2 * surface_integrals.energy(q),
+                                                            rel=1e-13)
+    a, b = solve_half(q), solve_half(whole)
+    assert a.success and b.success, (a.message, b.message)
+    assert a.min_reduced_eigenvalue > 0 and b.min_reduced_eigenvalue > 0
+    assert 2 * a.energy == pytest.approx(b.energy, rel=1e-12)
+    for body in ("droplet", "oil"):
+        assert a.pressures[body] == pytest.approx(b.pressures[body], rel=1.5e-11)
+    for sol in (a, b):
+        assert abs(pair_force(sol)) < 1e-12 * abs(sol.pressures["droplet"])
+
+
+def test_plane_vertices_held_in_their_meridians():
+    """plane_meridians=True: the cut meridians' ends stay on their meridian planes as well as
+    on the mirror plane (the corners only on the plane and the substrate), and with_separation
+    moves them along their meridians (azimuths kept to round-off)."""
+    d = drop(n_azimuth=24)
+    h = lis_drop_mirror(d, separation=1.66, plane_meridians=True)
+    k, mer = _constraint(h, MIRROR), _constraint(h, MERIDIANS)
+    on = np.array([k in cs for cs in h.vertex_constraints])
+    held = np.array([mer in cs for cs in h.vertex_constraints])
+    corners = on & (h.vertices[:, 2] == 0.0)
+    assert corners.sum() == 2 and not np.any(held[corners])
+    assert np.all(held[on & ~corners]) and (on & ~corners).sum() == h.metadata["clipped"] - 2
+    x = h.vertices[on & ~corners]
+    step = 2 * np.pi / 24
+    az = np.arctan2(x[:, 1], x[:, 0])
+    assert np.allclose(az / step, np.round(az / step), rtol=0, atol=1e-12)
+    moved = with_separation(h, 1.7)
+    y = moved.vertices[on & ~corners]
+    assert np.all(y[:, 0] == 0.85)
+    assert np.allclose(np.arctan2(y[:, 1], y[:, 0]), az, rtol=0, atol=1e-14)
+    assert np.array_equal(moved.vertices[corners, 1], h.vertices[corners, 1])

@@ -113,12 +113,16 @@ def solve_half(surface, **newton_options):
 def with_separation(surface, separation):
     """``surface`` (a half scene of :func:`lis_drop_mirror`, e.g. converged) with the mirror
     plane moved to ``x = separation / 2``: the vertices on the plane move with it (in ``x``
-    only), the rest stay; the topology is kept (so the ridge must still reach the plane)."""
+    only; those also held in a meridian plane along it), the rest stay; the topology is kept
+    (so the ridge must still reach the plane)."""
     p = _half(separation)
     names = [c.name for c in surface.constraints]
     k = names.index(MIRROR)
     on = np.array([k in cs for cs in surface.vertex_constraints])
     v = np.array(surface.vertices, float)
+    i_mer = names.index(MERIDIANS) if MERIDIANS in names else None
+    held = on & np.array([i_mer is not None and i_mer in cs for cs in surface.vertex_constraints])
+    v[held, :2] *= (p / v[held, 0])[:, None]          # along their meridians
     v[on, 0] = p
     cons = list(surface.constraints)
     cons[k] = _mirror_constraint(p)
@@ -165,7 +169,7 @@ def _azimuth(p):
     return np.arctan2(p[..., 1], p[..., 0])
 
 
-def lis_drop_mirror(drop, *, separation):
+def lis_drop_mirror(drop, *, separation, plane_meridians=False):
     """The half scene of two drops ``separation`` apart (module docstring) from ``drop``, a
     :func:`lisfem.lis_droplet` ``("surface", ...)`` on its builder's (unrefined) mesh, as built
     or solved with ``meridians=True`` (its vertices then stay in their meridians); its volumes
@@ -178,6 +182,11 @@ def lis_drop_mirror(drop, *, separation):
     contact-line edge crossing the plane gets a corner vertex at the crossing, on both the
     substrate (``substrate under gas``) and the plane. Edges keep the constraints both their
     ends have (contact edges counter-clockwise seen from above, as the droplet's).
+
+    ``plane_meridians=True`` keeps the cut meridians' vertices on the plane in their meridian
+    planes too (each then slides on a vertical line of the plane; free in the plane they bunch,
+    as boundary vertices on a curved trace do), and :func:`with_separation` then moves them
+    along their meridians.
 
     Raises ValueError when the triple line, the cap or the oil-droplet interface would reach
     the plane (the drops would touch: not a pair of separate drops), or for a bad separation.
@@ -228,7 +237,7 @@ def lis_drop_mirror(drop, *, separation):
             V[col[j]] = pts[q] + u * (pts[q + 1] - pts[q])
         V[col[-1], 0] = p
         on_mirror[col[-1]] = True
-        vc[col[-1]] = (k_mir,)
+        vc[col[-1]] = (i_mer, k_mir) if plane_meridians and i_mer is not None else (k_mir,)
     # corners: outer contact edges with one end cut
     tri = [tuple(f) for f in F.tolist()]
     new_tri_parent = []
