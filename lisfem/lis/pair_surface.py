@@ -43,7 +43,7 @@ import numpy as np
 from lisfem.lis.droplet_surface import INNER, MERIDIANS, OUTER
 
 __all__ = ["lis_drop_mirror", "with_separation", "pair_force", "beyond_mirror", "solve_half",
-           "MIRROR", "CENTROID", "quarter", "MIRROR_Y"]
+           "MIRROR", "CENTROID", "quarter", "MIRROR_Y", "bridge_start"]
 
 #: the mirror plane's constraint name (``x = s/2``, no energy)
 MIRROR = "mirror plane"
@@ -51,6 +51,8 @@ MIRROR = "mirror plane"
 CENTROID = "centroid"
 #: the quarter's second mirror plane ``y = 0`` (:func:`quarter`, no energy)
 MIRROR_Y = "mirror plane y"
+#: the quarter's apex held on the ``z`` axis (``x = 0``; with meridians: their pole)
+AXIS = "apex on the axis"
 
 
 def _mirror_constraint(p):
@@ -145,8 +147,13 @@ def _edges(s, vc, contact, extra=None):
     sg = s.facet_signs.copy()
     econs = []
     k, on = extra if extra is not None else (None, None)
+    names = [c.name for c in s.constraints]
+    i_mer = names.index(MERIDIANS) if MERIDIANS in names else None
+    axis = np.hypot(V2[:, 0], V2[:, 1]) == 0.0
     for idx, (a, b) in enumerate(e.tolist()):
         both = tuple(c for c in vc[a] if c in vc[b] and c != k)
+        if i_mer is not None and ((axis[a] and i_mer in vc[b]) or (axis[b] and i_mer in vc[a])):
+            both = both + (i_mer,)     # an edge from the apex keeps its meridian, as built
         if k is not None and on[a] and on[b] and not both:
             both = (k,)
         econs.append(both)
@@ -300,7 +307,9 @@ def quarter(half):
     get :data:`MIRROR_Y`, and so do the edges between two vertices on ``y = 0`` that carry no
     other constraint. The volume targets are halved (the bodies' contents ``(0, 0, z)`` and
     moments ``(0, 0, x z)`` are tangent to ``y = 0``, and the wetting integrand ``(-c y, 0, 0)``
-    vanishes on it, so the quarter's energy, volumes and the droplet's centroid ``x`` are half
+    vanishes on it; with meridians the apex, the meridians' pole, is held on their axis too
+    (:data:`AXIS`, ``x = 0``: the edges from it keep their meridians, as built, and refine
+    onto them), so the quarter's energy, volumes and the droplet's centroid ``x`` are half
     the half scene's, its centroid the same). The pair force is then ``-2 lambda``
     (:func:`pair_force`: ``E_quarter = E_pair / 4``). Its quad diagonals between the azimuths ``pi/2``
     and ``pi`` are flipped (:func:`_mirror_diagonals`), so that the mesh is symmetric under
@@ -328,12 +337,18 @@ def quarter(half):
     i_mer = names.index(MERIDIANS) if MERIDIANS in names else None
     k_y = len(names)
     y0 = SurfaceConstraint(MIRROR_Y, lambda x, y, z, xp: y)
+    extra = (y0,)
+    apex = int(half.landmarks["apex"])
     vc = []
     for i in used:
         cs = tuple(half.vertex_constraints[i])
         if on_y[i] and (i_mer is None or i_mer not in cs):
             cs = cs + (k_y,)
+        if i == apex and i_mer is not None:
+            cs = cs + (k_y + 1,)           # the pole of the meridians stays on their axis
         vc.append(cs)
+    if i_mer is not None:
+        extra += (SurfaceConstraint(AXIS, lambda x, y, z, xp: x),)
     fmap = -np.ones(half.n_facets, np.int64)
     fmap[keep_f] = np.arange(len(keep_f))
     bodies = []
@@ -344,7 +359,7 @@ def quarter(half):
     s = Surface.from_triangles(
         V[used], new[F[keep_f]], facet_tension=np.asarray(half.facet_tension)[keep_f],
         facet_interface=np.asarray(half.facet_interface)[keep_f],
-        interface_names=half.interface_names, constraints=tuple(half.constraints) + (y0,),
+        interface_names=half.interface_names, constraints=tuple(half.constraints) + extra,
         bodies=tuple(bodies), vertex_constraints=tuple(vc))
     e, sg, econs = _edges(s, vc, (names.index(INNER), names.index(OUTER)),
                           extra=(k_y, on_y[used]))
@@ -381,3 +396,50 @@ def _unrefined_count(half):
     n = int(m["n_azimuth"])
     rings = int(m["wg_edges"]) + 2 * int(m["ridge_edges"])     # wg, ow and og rings
     return n * rings + 1 + int(m.get("corners", 0))
+
+
+def bridge_start(drop, *, separation, build_separation, top=0.85):
+    """A start for the merged ridge: the quarter (:func:`quarter`) of :func:`lis_drop_mirror`
+    at ``build_separation`` (smaller than ``separation``, so that the plane cuts the meridians
+    of a bridge as wide as the converged one; ``plane_meridians=True``) with a finite bridge,
+    moved to ``separation`` (:func:`with_separation`). ``drop``: a ``lis_droplet("surface",
+    meridians=True)`` drop, ideally the solved axisymmetric profile revolved
+    (:func:`lisfem.lis.droplet_surface.lis_droplet_surface` of a solved axisymmetric scene).
+
+    The clipped ridge is the single drop's cut by the plane, so its height there is the single
+    ridge's near its contact line, far below the bridge's (measured: every solve from it
+    drew the meniscus to the substrate or the triple line to the plane). Here each cut
+    meridian's end on the plane is lifted to ``top`` times the triple line's mean height times
+    ``sqrt(1 - (y / y_c)^2)`` (an arch down to the corner at ``y_c``; never lowered) and its
+    inner vertices are put on the straight segment from its triple vertex to it (in its
+    meridian plane). Lengths in the drop's units; ``0 < top``."""
+    if not top > 0 or not np.isfinite(top):
+        raise ValueError(f"bridge_start: top must be a positive fraction, got {top!r}")
+    if not float(build_separation) <= float(separation):
+        raise ValueError(f"bridge_start: build_separation {build_separation!r} must not exceed "
+                         f"the separation {separation!r}")
+    q = quarter(lis_drop_mirror(drop, separation=build_separation, plane_meridians=True))
+    x = np.array(q.vertices, float)
+    names = [c.name for c in q.constraints]
+    km = names.index(MIRROR)
+    on = np.array([km in cs for cs in q.vertex_constraints])
+    tri = np.array(q.metadata["rings"]["triple"])
+    F = np.asarray(q.facet_vertices)
+    og = np.unique(F[np.asarray(q.facet_interface) == 2])
+    az = _azimuth(x)
+    plane = np.flatnonzero(on & (x[:, 2] > 0))
+    if not len(plane):
+        raise ValueError(f"bridge_start: at build_separation {build_separation!r} the ridge "
+                         f"does not reach the plane")
+    yc = x[on & (x[:, 2] == 0), 1].max()
+    h = top * x[tri, 2].mean()
+    tset = set(tri.tolist())
+    for v in plane:
+        col = og[np.abs(az[og] - az[v]) < 1e-9]
+        t = [c for c in col if c in tset][0]
+        col = col[np.argsort(np.linalg.norm(x[col] - x[t], axis=1))]
+        x[v, 2] = max(h * np.sqrt(max(0.0, 1.0 - (x[v, 1] / yc) ** 2)), x[v, 2])
+        m = len(col) - 1
+        for j in range(1, m):
+            x[col[j]] = x[t] + j / m * (x[v] - x[t])
+    return with_separation(q.with_vertices(x), separation)

@@ -1,0 +1,96 @@
+"""Two 3D LIS drops whose ridges merge (lisfem.lis.pair_surface, issue 34 item 3): the
+quarter of the pair (mirror planes x = s/2 and y = 0) from ``bridge_start``, 48 azimuths,
+oil volume 0.1 per drop, the paper's Fig. 3 angles. All slow (each solve tens of seconds).
+
+- The merged ridge converges to a strict minimum (eigenvalue nearest 0 of the reduced
+  Hessian > 0: with the centroid row there is no inertia count), with a bridge on the plane
+  (its vertices above the substrate) and the triple line short of the plane; the drops attract
+  (f > 0), and less as they move apart.
+- The multiplier is the derivative of the converged energy in the held centroid (an identity
+  of the KKT system on the mesh: central difference, its h^2 term measured by halving h).
+- The multiplier against the central difference of the energy in the separation: with
+  meridian planes fixed in space the two differ on a mesh by a discretisation error (the
+  meridian rows share the load), which the refinement reduces.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import lisfem
+from lisfem.lis.droplet import PARAMETERS
+from lisfem.lis.droplet_surface import GUESS_RESOLUTION, below_substrate, lis_droplet_surface
+from lisfem.lis.pair_surface import (CENTROID, MIRROR, beyond_mirror, bridge_start, pair_force,
+                                     solve_half, with_separation)
+
+D = math.radians
+FIG3 = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15),
+            droplet_volume=1.0, oil_volume=0.1)
+
+
+def revolved(n_azimuth=48):
+    axi = lisfem.newton(lisfem.lis_droplet("axisymmetric", **FIG3, resolution=GUESS_RESOLUTION),
+                        throw=True).scene
+    return lis_droplet_surface(axi, resolution=0, parameters=PARAMETERS, n_azimuth=n_azimuth,
+                               ridge_edges=1, meridians=True)
+
+
+@pytest.fixture(scope="module")
+def merged():
+    """Converged quarters at s = 1.96, 1.97, 1.98 by continuation from the bridge start."""
+    q = bridge_start(revolved(), separation=1.96, build_separation=1.80)
+    out = {}
+    for s in (1.96, 1.97, 1.98):
+        sol = solve_half(with_separation(q, s))
+        assert sol.success, (s, sol.message)
+        out[s] = sol
+        q = sol.scene
+    return out
+
+
+@pytest.mark.slow
+def test_merged_ridge_is_a_strict_minimum_with_a_bridge(merged):
+    fs = []
+    for s, sol in merged.items():
+        sc = sol.scene
+        assert sol.min_reduced_eigenvalue > 0
+        k = [c.name for c in sc.constraints].index(MIRROR)
+        on = np.array([k in cs for cs in sc.vertex_constraints])
+        x = np.asarray(sc.vertices)
+        assert np.sum(on & (x[:, 2] > 0)) >= 4            # the bridge: lifted plane vertices
+        assert x[on, 2].max() > 0.1                       # its top (the ridge's is 0.158)
+        assert below_substrate(sc) > 0.01 and beyond_mirror(sc) < -0.01
+        fs.append(pair_force(sol))
+    assert fs[0] > fs[1] > fs[2] > 0.1
+
+
+@pytest.mark.slow
+def test_multiplier_is_the_energys_derivative_in_the_held_centroid(merged):
+    """lambda = dE*/dc on the mesh: the central difference of the converged energy in the
+    centroid target c at step d and d/2 (its h^2 term falls by 4: the bar is |D(d) - D(d/2)|/3)."""
+    from dataclasses import replace
+
+    from lisfem.model.surface_centroid import SurfaceCentroid
+    sol = merged[1.97]
+    lam = sol.pressures[CENTROID]
+
+    def energy(c):
+        q = replace(sol.scene, terms=(SurfaceCentroid(CENTROID, "droplet", "x", c),))
+        e = solve_half(q)
+        assert e.success, e.message
+        return e.energy
+
+    d1, d2 = [(energy(d) - energy(-d)) / (2 * d) for d in (0.004, 0.002)]
+    bar = abs(d1 - d2) / 3
+    assert abs(d2 - lam) < 3 * bar + 1e-9 * abs(lam)
+
+
+@pytest.mark.slow
+def test_force_against_the_energys_difference_in_the_separation(merged):
+    """f(1.97) against 4 (E(1.98) - E(1.96)) / 0.02 (the quarter's energy is E_pair / 4): on
+    48 azimuths they differ by MEASURED (the fixed meridian planes share the load)."""
+    f = pair_force(merged[1.97])
+    fd = 4 * (merged[1.98].energy - merged[1.96].energy) / 0.02
+    assert f > 0 and fd > 0
+    assert abs(f - fd) < 0.05 * f
