@@ -240,8 +240,9 @@ def test_quarter_halves_the_half_scene(separation):
 def _unfold(q):
     """The whole drop from a quarter: its vertices off y = 0 mirrored (y -> -y), its facets
     mirrored with their order reversed (the normals stay outward), the mirror y = 0 dropped,
-    the volume targets doubled; the plane x = s/2 kept (no vertex may be on it: far apart)."""
-    from lisfem.lis.pair_surface import MIRROR_Y, _edges
+    the apex's axis constraint dropped (the whole drop's apex is free, as built), the volume
+    targets doubled; the plane x = s/2 kept (no vertex may be on it: far apart)."""
+    from lisfem.lis.pair_surface import AXIS, MIRROR_Y, _edges
     from lisfem.model.surface import Surface
     x = np.asarray(q.vertices, float)
     assert not any(_constraint(q, MIRROR) in cs for cs in q.vertex_constraints)
@@ -251,9 +252,9 @@ def _unfold(q):
     X = np.r_[x, x[off] * [1.0, -1.0, 1.0]]
     F = np.asarray(q.facet_vertices)
     F2 = np.r_[F, img[F][:, ::-1]]
-    ky = _constraint(q, MIRROR_Y)
-    cons = tuple(c for c in q.constraints if c.name != MIRROR_Y)
-    vc = [tuple(c for c in cs if c != ky) for cs in q.vertex_constraints]
+    drop_ = {_constraint(q, MIRROR_Y), _constraint(q, AXIS)}     # the last two
+    cons = tuple(c for c in q.constraints if c.name not in (MIRROR_Y, AXIS))
+    vc = [tuple(c for c in cs if c not in drop_) for cs in q.vertex_constraints]
     vc = vc + [vc[i] for i in off]
     nf = q.n_facets
     bodies = tuple(dataclasses.replace(b, facets=tuple(b.facets) + tuple(nf + f for f in b.facets),

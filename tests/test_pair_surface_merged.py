@@ -68,7 +68,9 @@ def test_merged_ridge_is_a_strict_minimum_with_a_bridge(merged):
 @pytest.mark.slow
 def test_multiplier_is_the_energys_derivative_in_the_held_centroid(merged):
     """lambda = dE*/dc on the mesh: the central difference of the converged energy in the
-    centroid target c at step d and d/2 (its h^2 term falls by 4: the bar is |D(d) - D(d/2)|/3)."""
+    centroid target c at step d and d/2 (its h^2 term falls by 4: the bar is |D(d) - D(d/2)|/3).
+    Measured: D - lambda = -1.09e-5, -2.71e-6, -6.8e-7 at d = 0.004, 0.002, 0.001 (ratios 4.0),
+    so D(d/2) is 1.0 bar from lambda; bound 3 bars."""
     from dataclasses import replace
 
     from lisfem.model.surface_centroid import SurfaceCentroid
@@ -89,7 +91,11 @@ def test_multiplier_is_the_energys_derivative_in_the_held_centroid(merged):
 @pytest.mark.slow
 def test_force_against_the_energys_difference_in_the_separation(merged):
     """f(1.97) against 4 (E(1.98) - E(1.96)) / 0.02 (the quarter's energy is E_pair / 4): on
-    48 azimuths they differ by MEASURED (the fixed meridian planes share the load)."""
+    48 azimuths they differ by 2.9% of f (measured; 2.0% with the apex free in x; the difference's own h^2 term, f'' h^2 / 6
+    with f'' about 1.9 from the forces at neighbouring s, is 1.5e-4 of
+    it), a discretisation error of the meridian planes fixed in space, which share the load with
+    the centroid row; bound 5%. (The finer level, 96 azimuths, did not converge in the session:
+    docs/forces.md.)"""
     f = pair_force(merged[1.97])
     fd = 4 * (merged[1.98].energy - merged[1.96].energy) / 0.02
     assert f > 0 and fd > 0
