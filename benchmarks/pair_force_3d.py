@@ -3,8 +3,9 @@
 
 The quarter of the pair (two mirror planes, x = s/2 and y = 0) on 48 azimuths from
 ``bridge_start`` (the solved axisymmetric profile revolved, the plane built at
-``--build`` and the bridge lifted), followed by continuation in s on the coarse level; each
-separation's coarse state is refined once (``refine_meridians``: 96 azimuths) and solved again.
+``--build`` and the bridge lifted), followed by continuation in s on the coarse level
+(``--levels 2`` also refines each coarse state once, ``refine_meridians``, 96 azimuths: those
+solves did not converge in session 13, docs/forces.md).
 Per separation and level: the force ``f = -2 lambda`` (``pair_force``), the quarter's energy,
 the eigenvalue nearest 0 of the reduced Hessian (> 0: a strict minimum; with the centroid row
 there is no inertia count), and the central difference ``4 (E(s+h) - E(s-h)) / 2h`` of the
@@ -41,7 +42,7 @@ def revolved_drop(oil, n_azimuth=48):
                                ridge_edges=1, meridians=True)
 
 
-def sweep(separations, *, oil, build, levels=2, log=print):
+def sweep(separations, *, oil, build, levels=1, log=print):
     """Rows (dicts) per separation and level; stops at the first coarse solve that fails."""
     q = bridge_start(revolved_drop(oil), separation=separations[0], build_separation=build)
     rows = []
@@ -71,47 +72,37 @@ def sweep(separations, *, oil, build, levels=2, log=print):
 
 
 def table(rows, h):
-    """Markdown: per separation, the force per level, the finest change, and the central
-    difference of the energies at s +- h per level (where both neighbours converged)."""
-    by = {(r["s"], r["level"]): r for r in rows if r["ok"]}
-    ss = sorted({r["s"] for r in rows})
-    out = ["| s | f (48 az) | f (96 az) | change | 4 dE/ds (48) | 4 dE/ds (96) | eig (96) |",
+    """Markdown, the coarse level: per separation the force from the multiplier, the central
+    difference of the energies at s +- h (where both neighbours converged) and their gap, the
+    eigenvalue nearest 0, the pressures."""
+    by = {r["s"]: r for r in rows if r["ok"] and r["level"] == 0}
+    out = ["| s | f = -2 lambda | 4 dE/ds (difference) | gap | eigenvalue | P_droplet | P_oil |",
            "|---|---|---|---|---|---|---|"]
-    for s in ss:
-        f = [by.get((s, k), {}).get("f") for k in (0, 1)]
-        fd = []
-        for k in (0, 1):
-            a, b = by.get((round(s - h, 6), k)), by.get((round(s + h, 6), k))
-            fd.append(None if a is None or b is None else 4 * (b["E"] - a["E"]) / (2 * h))
-        eig = by.get((s, 1), {}).get("eig")
-        fmt = (lambda v, p=6: "-" if v is None else f"{v:.{p}f}")
-        ch = None if None in f else f[1] - f[0]
-        out.append(f"| {s:.2f} | {fmt(f[0])} | {fmt(f[1])} | "
-                   f"{'-' if ch is None else f'{ch:.1e}'} | {fmt(fd[0])} | {fmt(fd[1])} | "
-                   f"{'-' if eig is None else f'{eig:.2e}'} |")
+    for s in sorted(by):
+        r = by[s]
+        a, b = by.get(round(s - h, 6)), by.get(round(s + h, 6))
+        fd = None if a is None or b is None else 4 * (b["E"] - a["E"]) / (2 * h)
+        gap = "-" if fd is None else f"{(r['f'] - fd) / r['f']:.1%}"
+        out.append(f"| {s:.2f} | {r['f']:.5f} | {'-' if fd is None else f'{fd:.5f}'} | {gap} | "
+                   f"{r['eig']:.2e} | {r['P_droplet']:.5f} | {r['P_oil']:.5f} |")
     return "\n".join(out)
 
 
 def plot(rows, path, h):
+    """The force against the separation: the multiplier and the difference of energies."""
     from lisfem.io.figure_style import colors, figure_style, new_figure, save_figure
-    ok = [r for r in rows if r["ok"]]
+    by = {r["s"]: r for r in rows if r["ok"] and r["level"] == 0}
+    s = np.array(sorted(by))
     with figure_style():
         fig = new_figure(4.2, 3.0, 150)
         a = fig.subplots(1, 1)
-        c = colors(3)
-        for k, (mark, lab) in enumerate((("o", "48 azimuths"), ("s", "96 azimuths"))):
-            s = np.array([r["s"] for r in ok if r["level"] == k])
-            f = np.array([r["f"] for r in ok if r["level"] == k])
-            a.plot(s, f, mark, ms=3.5, color=c[k], label=f"multiplier, {lab}")
-        by = {(r["s"], r["level"]): r["E"] for r in ok}
-        sd, fd = [], []
-        for (s, k), E in sorted(by.items()):
-            if k == 1 and (round(s + h, 6), 1) in by and (round(s - h, 6), 1) in by:
-                sd.append(s)
-                fd.append(4 * (by[(round(s + h, 6), 1)] - by[(round(s - h, 6), 1)]) / (2 * h))
+        c = colors(2)
+        a.plot(s, [by[v]["f"] for v in s], "o", ms=3.5, color=c[0],
+               label=r"multiplier $-2\lambda$ (48 azimuths)")
+        sd = [v for v in s if round(v - h, 6) in by and round(v + h, 6) in by]
+        fd = [4 * (by[round(v + h, 6)]["E"] - by[round(v - h, 6)]["E"]) / (2 * h) for v in sd]
         if sd:
-            a.plot(sd, fd, "k+", ms=6, label="difference of energies, 96 az")
-        a.axhline(0.0, color="0.5", lw=0.7, ls="--", label="ridges apart: $f = 0$")
+            a.plot(sd, fd, "k+", ms=6, label="difference of energies $4\\,\\Delta E/\\Delta s$")
         a.set_xlabel("centroid separation $s$")
         a.set_ylabel(r"force $f = dE^*_{pair}/ds$")
         a.set_title("two 3D LIS drops, merged ridge ($f > 0$: attraction)", fontsize=8)
@@ -125,13 +116,15 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--oil", type=float, default=0.1)
     ap.add_argument("--build", type=float, default=1.80)
-    ap.add_argument("--separations", default="1.95,1.96,1.97,1.98,1.99,2.00")
+    ap.add_argument("--separations", default="1.95,1.94,1.93,1.92,1.91,1.90")
+    ap.add_argument("--levels", type=int, default=1,
+                    help="2: also refine once (96 azimuths; did not converge in session 13)")
     ap.add_argument("--png", default="docs/figures/pair_force_3d.png")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     ss = [float(v) for v in args.separations.split(",")]
-    rows = sweep(ss, oil=args.oil, build=args.build)
-    h = round(ss[1] - ss[0], 6)
+    rows = sweep(ss, oil=args.oil, build=args.build, levels=args.levels)
+    h = round(abs(ss[1] - ss[0]), 6)
     print(table(rows, h))
     if args.json:
         with open(args.json, "w") as fh:

@@ -31,7 +31,13 @@ everything but the plane is a symmetry, so ``lambda = -dE*_half/d(s/2)`` is an i
 KKT system on each mesh. With ``meridians=True`` (vertices held in planes through the ``z`` axis,
 as the single drop's finer levels need) the meridian rows also carry a (tangential) part of the
 balance, so the identity holds only in the limit ``h -> 0``: the two derivatives then differ by
-a discretisation error.
+a discretisation error (measured on the merged ridge's quarter, 48 azimuths: 2.9%).
+
+**The merged ridge** converges on the quarter (:func:`quarter`: the half cut by ``y = 0`` too)
+from :func:`bridge_start` (the plane's vertices held in their meridians, the bridge lifted, the
+plane built at a smaller separation so that it cuts as many meridians as the bridge is wide),
+then by continuation in ``s`` (:func:`with_separation`): docs/forces.md, where the attempts
+that failed are listed.
 """
 
 from __future__ import annotations
