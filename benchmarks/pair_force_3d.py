@@ -26,8 +26,9 @@ import numpy as np
 import lisfem
 from lisfem.lis.droplet import PARAMETERS
 from lisfem.lis.droplet_surface import GUESS_RESOLUTION, lis_droplet_surface
-from lisfem.lis.pair_surface import bridge_start, pair_force, solve_half, with_separation
-from lisfem.mesh.meridians import refine_meridians
+from lisfem.lis.pair_surface import (bridge_start, pair_force, refine_pair, solve_half,
+                                     with_separation)
+from lisfem.lis.pair_surface import refine_pair
 
 D = math.radians
 FIG3 = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15),
@@ -53,7 +54,7 @@ def sweep(separations, *, oil, build, levels=1, log=print):
         for level in range(levels):
             if level:
                 t0 = time.time()
-                state = solve_half(refine_meridians(state.scene), max_iter=40)
+                state = solve_half(refine_pair(state.scene), max_iter=40)
             else:
                 t0 = time.time()
             row = dict(s=s, level=level, ok=bool(state.success), facets=state.scene.n_facets,

@@ -312,3 +312,30 @@ def test_plane_vertices_held_in_their_meridians():
     assert np.all(y[:, 0] == 0.85)
     assert np.allclose(np.arctan2(y[:, 1], y[:, 0]), az, rtol=0, atol=1e-14)
     assert np.array_equal(moved.vertices[corners, 1], h.vertices[corners, 1])
+
+
+def test_refine_pair_holds_every_plane_vertex_on_a_vertical_line():
+    """bridge_start's quarter refined by refine_pair: every vertex on the mirror plane above
+    the substrate is also held in a vertical plane through the z axis (a meridian, or its own
+    'plane meridian' at its azimuth, which it lies on), so none is free to slide in the plane;
+    the corners stay on the plane and the substrate only."""
+    from lisfem.lis.pair_surface import bridge_start, refine_pair
+    q = bridge_start(drop(n_azimuth=24), separation=1.70, build_separation=1.62)
+    r = refine_pair(q)
+    assert r.n_vertices == q.n_vertices + q.n_edges
+    k, mer = _constraint(r, MIRROR), _constraint(r, MERIDIANS)
+    x = np.asarray(r.vertices)
+    extra = 0
+    for i, cs in enumerate(r.vertex_constraints):
+        if k not in cs:
+            continue
+        if x[i, 2] == 0.0:
+            assert _constraint(r, OUTER) in cs and len(cs) == 2
+            continue
+        assert len(cs) == 2
+        other = [c for c in cs if c != k][0]
+        if other != mer:
+            extra += 1
+            assert r.constraints[other].name == f"plane meridian {i}"
+            assert abs(r.constraints[other].formula(*x[i], np)) < 1e-15
+    assert extra >= 1

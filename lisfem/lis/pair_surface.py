@@ -49,7 +49,7 @@ import numpy as np
 from lisfem.lis.droplet_surface import INNER, MERIDIANS, OUTER
 
 __all__ = ["lis_drop_mirror", "with_separation", "pair_force", "beyond_mirror", "solve_half",
-           "MIRROR", "CENTROID", "quarter", "MIRROR_Y", "bridge_start"]
+           "MIRROR", "CENTROID", "quarter", "MIRROR_Y", "bridge_start", "refine_pair"]
 
 #: the mirror plane's constraint name (``x = s/2``, no energy)
 MIRROR = "mirror plane"
@@ -449,3 +449,28 @@ def bridge_start(drop, *, separation, build_separation, top=0.85):
         for j in range(1, m):
             x[col[j]] = x[t] + j / m * (x[v] - x[t])
     return with_separation(q.with_vertices(x), separation)
+
+
+def refine_pair(surface):
+    """:func:`lisfem.mesh.meridians.refine_meridians` of a half scene or quarter with the
+    plane's vertices in their meridians, each new vertex free in the mirror plane (the
+    midpoint of the edge from the last cut meridian's end to the corner, which has no
+    meridian) then held in the vertical plane through the ``z`` axis at its azimuth as well
+    (free, it slides down the plane to the substrate: measured on the merged ridge's
+    quarter, 96 azimuths, from 0.026 to 0.0045 above it in 12 Newton steps)."""
+    from lisfem.mesh.meridians import refine_meridians
+    from lisfem.model.surface import SurfaceConstraint
+    out = refine_meridians(surface)
+    names = [c.name for c in out.constraints]
+    k = names.index(MIRROR)
+    x = np.asarray(out.vertices, float)
+    cons = list(out.constraints)
+    vc = [tuple(cs) for cs in out.vertex_constraints]
+    for i in range(surface.n_vertices, out.n_vertices):
+        if vc[i] == (k,) and x[i, 2] > 0:
+            phi = float(np.arctan2(x[i, 1], x[i, 0]))
+            c, s = np.cos(phi), np.sin(phi)
+            cons.append(SurfaceConstraint(f"plane meridian {i}",
+                                          lambda X, Y, Z, xp, c=c, s=s: c * Y - s * X))
+            vc[i] = (k, len(cons) - 1)
+    return replace(out, constraints=tuple(cons), vertex_constraints=tuple(vc))
