@@ -28,7 +28,6 @@ from lisfem.lis.droplet import PARAMETERS
 from lisfem.lis.droplet_surface import GUESS_RESOLUTION, lis_droplet_surface
 from lisfem.lis.pair_surface import (bridge_start, pair_force, refine_pair, solve_half,
                                      with_separation)
-from lisfem.lis.pair_surface import refine_pair
 
 D = math.radians
 FIG3 = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15),
