@@ -4,7 +4,7 @@
 The quarter of the pair (two mirror planes, x = s/2 and y = 0) on 48 azimuths from
 ``bridge_start`` (the solved axisymmetric profile revolved, the plane built at
 ``--build`` and the bridge lifted), followed by continuation in s on the coarse level
-(``--levels 2`` also refines each coarse state once, ``refine_meridians``, 96 azimuths: those
+(``--levels 2`` also refines each coarse state once, ``refine_pair``, 96 azimuths: those
 solves did not converge in session 13, docs/forces.md).
 Per separation and level: the force ``f = -2 lambda`` (``pair_force``), the quarter's energy,
 the eigenvalue nearest 0 of the reduced Hessian (> 0: a strict minimum; with the centroid row
@@ -12,7 +12,8 @@ there is no inertia count), and the central difference ``4 (E(s+h) - E(s-h)) / 2
 converged energies of the neighbouring separations (the quarter's energy is a quarter of the
 pair's).
 
-Run: python benchmarks/pair_force_3d.py [--oil 0.1] [--png docs/figures/pair_force_3d.png]
+Run: python benchmarks/pair_force_3d.py [--oil 0.1] [--separations 1.95,1.94,1.93]
+     [--png docs/figures/pair_force_3d.png]
      [--json out.json]   (tens of minutes on a loaded 2-core machine)
 """
 
@@ -116,7 +117,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--oil", type=float, default=0.1)
     ap.add_argument("--build", type=float, default=1.80)
-    ap.add_argument("--separations", default="1.95,1.94,1.93,1.92,1.91,1.90")
+    ap.add_argument("--separations", default="1.95,1.96,1.97,1.98,1.99,2.0,2.02,2.04",
+                    help="continuation order (the close side: 1.95,1.94,1.93)")
     ap.add_argument("--levels", type=int, default=1,
                     help="2: also refine once (96 azimuths; did not converge in session 13)")
     ap.add_argument("--png", default="docs/figures/pair_force_3d.png")
