@@ -9,6 +9,7 @@ flux through the substrate nor the plane), bad input. Slow: far apart the half s
 single drop (same energy and pressures) and the force is 0.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -162,3 +163,179 @@ def test_solve_half_refuses_a_drop_through_its_image(monkeypatch):
     sol = solve_half(h)
     assert not sol.success and sol.status == INADMISSIBLE
     assert "beyond it" in sol.message and "crosses its image" in sol.message
+
+
+def _mirror_pairs(s, axis):
+    """For each vertex the index of its mirror image (coordinate ``axis`` negated) among the
+    vertices, or -1."""
+    x = np.asarray(s.vertices, float)
+    img = x.copy()
+    img[:, axis] *= -1
+    d = np.linalg.norm(x[None, :, :] - img[:, None, :], axis=2)
+    j = np.argmin(d, axis=1)
+    return np.where(d[np.arange(len(x)), j] < 1e-12, j, -1)
+
+
+@pytest.mark.parametrize("separation", [2.0, 1.72])
+def test_quarter_halves_the_half_scene(separation):
+    """The quarter (the half scene cut by y = 0): energy and volumes half the half scene's
+    (the cut adds nothing: independent of the builder's sums), volume targets halved, every
+    vertex on y = 0 held there (by its meridian plane or by the mirror y = 0), the mesh
+    symmetric under x -> -x (vertex for vertex and facet for facet) away from the clipped
+    ridge, and the force's factor 2."""
+    from lisfem.lis.pair_surface import MIRROR_Y, quarter
+    h = lis_drop_mirror(drop(n_azimuth=24, ridge_edges=2), separation=separation)
+    q = quarter(h)
+    assert q.metadata["quarter"]
+    if separation == 2.0:       # unclipped: both halves (y > 0, y < 0) of planar quads
+        assert surface_integrals.energy(q) == pytest.approx(
+            0.5 * surface_integrals.energy(h), rel=1e-13)
+        assert np.allclose(surface_integrals.body_volumes(q),
+                           0.5 * np.asarray(surface_integrals.body_volumes(h)), rtol=1e-13)
+    # the energy as tensions times areas plus the wetting weights times the contact regions'
+    # areas, each closed along y = 0 (and the outer one along the plane: the point (p, 0))
+    m, p = q.metadata, q.metadata["mirror_x"]
+    area = q.facet_areas()
+    fi = np.asarray(q.facet_interface)
+    expect = sum(m[f"gamma_{k}"] * area[fi == i].sum() for i, k in enumerate(("wg", "ow", "og")))
+    rings = ring_vertices(q)
+    for key, w in (("contact_ow", m["gamma_ow"] * math.cos(m["theta_ow_cb"])),
+                   ("contact_og", -m["gamma_og"] * math.cos(m["theta_og_cb"]))):
+        pts = q.vertices[[i for i in rings[key] if q.vertices[i, 2] == 0.0]]
+        pts = pts[np.argsort(np.arctan2(pts[:, 1], pts[:, 0]))]
+        if pts[0, 1] > 0:
+            pts = np.r_[pts, [[p, 0.0, 0.0]]]
+        expect += w * _shoelace(pts)
+    assert surface_integrals.energy(q) == pytest.approx(expect, rel=1e-12)
+    vols = dict(zip([b.name for b in q.bodies], surface_integrals.body_volumes(q)))
+    x = q.vertices[q.facet_vertices]
+    nx = 0.5 * np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0])[:, 0]
+    flux = (x[:, :, 0].mean(axis=1) - p) * nx          # (x - p, 0, 0): tangent to z = 0, y = 0
+    oil = [b for b in q.bodies if b.name == "oil"][0]
+    assert vols["oil"] == pytest.approx(sum(g * flux[f] for f, g in zip(oil.facets, oil.signs)),
+                                        rel=1e-12)
+    assert [b.target for b in q.bodies] == [0.5, 0.01]
+    x = np.asarray(q.vertices)
+    assert x[:, 1].min() == 0.0
+    ky, km = _constraint(q, MIRROR_Y), _constraint(q, MERIDIANS)
+    on_y = x[:, 1] == 0.0
+    held = np.array([ky in cs or km in cs for cs in q.vertex_constraints])
+    assert np.array_equal(on_y, on_y & held)
+    assert on_y.sum() == 2 * (3 + 2 * 2) + 1         # azimuths 0 and pi of 7 rings, the apex
+    assert not any(ky in cs and km in cs for cs in q.vertex_constraints)
+    # symmetric under x -> -x except near the plane x = s/2
+    m = _mirror_pairs(q, 0)
+    far = np.abs(x[:, 0]) < 0.6 * h.metadata["mirror_x"]
+    assert np.all(m[far] >= 0)
+    facets = {tuple(sorted(f)) for f in np.asarray(q.facet_vertices).tolist()}
+    for f in np.asarray(q.facet_vertices).tolist():
+        if np.all(np.abs(x[f, 0]) < 0.5 * h.metadata["mirror_x"]):
+            assert tuple(sorted(m[f])) in facets
+    with pytest.raises(ValueError, match="divisible by 4"):
+        quarter(lis_drop_mirror(drop(n_azimuth=14), separation=2.0))
+    with pytest.raises(ValueError, match="not a half scene"):
+        quarter(q)
+
+
+def _unfold(q):
+    """The whole drop from a quarter: its vertices off y = 0 mirrored (y -> -y), its facets
+    mirrored with their order reversed (the normals stay outward), the mirror y = 0 dropped,
+    the apex's axis constraint dropped (the whole drop's apex is free, as built), the volume
+    targets doubled; the plane x = s/2 kept (no vertex may be on it: far apart)."""
+    from lisfem.lis.pair_surface import AXIS, MIRROR_Y, _edges
+    from lisfem.model.surface import Surface
+    x = np.asarray(q.vertices, float)
+    assert not any(_constraint(q, MIRROR) in cs for cs in q.vertex_constraints)
+    off = np.flatnonzero(x[:, 1] > 0)
+    img = np.arange(len(x))
+    img[off] = len(x) + np.arange(len(off))
+    X = np.r_[x, x[off] * [1.0, -1.0, 1.0]]
+    F = np.asarray(q.facet_vertices)
+    F2 = np.r_[F, img[F][:, ::-1]]
+    drop_ = {_constraint(q, MIRROR_Y), _constraint(q, AXIS)}     # the last two
+    cons = tuple(c for c in q.constraints if c.name not in (MIRROR_Y, AXIS))
+    vc = [tuple(c for c in cs if c not in drop_) for cs in q.vertex_constraints]
+    vc = vc + [vc[i] for i in off]
+    nf = q.n_facets
+    bodies = tuple(dataclasses.replace(b, facets=tuple(b.facets) + tuple(nf + f for f in b.facets),
+                                       signs=tuple(b.signs) * 2, target=2 * b.target)
+                   for b in q.bodies)
+    s = Surface.from_triangles(X, F2, facet_tension=np.r_[q.facet_tension, q.facet_tension],
+                               facet_interface=np.r_[q.facet_interface, q.facet_interface],
+                               interface_names=q.interface_names, constraints=cons,
+                               bodies=bodies, vertex_constraints=tuple(vc))
+    e, sg, ec = _edges(s, vc, (_constraint(q, INNER), _constraint(q, OUTER)))
+    meta = dict(q.metadata, quarter=False)
+    return dataclasses.replace(s, edges=e, facet_signs=sg, edge_constraints=tuple(ec),
+                               metadata=meta, terms=q.terms, parameters=q.parameters)
+
+
+@pytest.mark.slow
+def test_quarter_far_apart_is_its_unfolded_drop_with_no_force():
+    """Far apart (s = 2, 12 azimuths, 54 facets): the quarter solved with its two mirror planes
+    and the whole drop unfolded from it (its image in y = 0 added, no mirror) solved alone give
+    the same state: twice the energy, the same pressures (1e-12 relative, the identity floor),
+    and the force is 0 on both (the quarter's mesh is symmetric under x -> -x)."""
+    from lisfem.lis.pair_surface import quarter
+    q = quarter(lis_drop_mirror(drop(), separation=2.0))
+    whole = _unfold(q)
+    assert surface_integrals.energy(whole) == pytest.approx(2 * surface_integrals.energy(q),
+                                                            rel=1e-13)
+    a, b = solve_half(q), solve_half(whole)
+    assert a.success and b.success, (a.message, b.message)
+    assert a.min_reduced_eigenvalue > 0 and b.min_reduced_eigenvalue > 0
+    assert 2 * a.energy == pytest.approx(b.energy, rel=1e-12)
+    for body in ("droplet", "oil"):
+        assert a.pressures[body] == pytest.approx(b.pressures[body], rel=1.5e-11)
+    for sol in (a, b):
+        assert abs(pair_force(sol)) < 1e-12 * abs(sol.pressures["droplet"])
+
+
+def test_plane_vertices_held_in_their_meridians():
+    """plane_meridians=True: the cut meridians' ends stay on their meridian planes as well as
+    on the mirror plane (the corners only on the plane and the substrate), and with_separation
+    moves them along their meridians (azimuths kept to round-off)."""
+    d = drop(n_azimuth=24)
+    h = lis_drop_mirror(d, separation=1.66, plane_meridians=True)
+    k, mer = _constraint(h, MIRROR), _constraint(h, MERIDIANS)
+    on = np.array([k in cs for cs in h.vertex_constraints])
+    held = np.array([mer in cs for cs in h.vertex_constraints])
+    corners = on & (h.vertices[:, 2] == 0.0)
+    assert corners.sum() == 2 and not np.any(held[corners])
+    assert np.all(held[on & ~corners]) and (on & ~corners).sum() == h.metadata["clipped"] - 2
+    x = h.vertices[on & ~corners]
+    step = 2 * np.pi / 24
+    az = np.arctan2(x[:, 1], x[:, 0])
+    assert np.allclose(az / step, np.round(az / step), rtol=0, atol=1e-12)
+    moved = with_separation(h, 1.7)
+    y = moved.vertices[on & ~corners]
+    assert np.all(y[:, 0] == 0.85)
+    assert np.allclose(np.arctan2(y[:, 1], y[:, 0]), az, rtol=0, atol=1e-14)
+    assert np.array_equal(moved.vertices[corners, 1], h.vertices[corners, 1])
+
+
+def test_refine_pair_holds_every_plane_vertex_on_a_vertical_line():
+    """bridge_start's quarter refined by refine_pair: every vertex on the mirror plane above
+    the substrate is also held in a vertical plane through the z axis (a meridian, or its own
+    'plane meridian' at its azimuth, which it lies on), so none is free to slide in the plane;
+    the corners stay on the plane and the substrate only."""
+    from lisfem.lis.pair_surface import bridge_start, refine_pair
+    q = bridge_start(drop(n_azimuth=24), separation=1.70, build_separation=1.62)
+    r = refine_pair(q)
+    assert r.n_vertices == q.n_vertices + q.n_edges
+    k, mer = _constraint(r, MIRROR), _constraint(r, MERIDIANS)
+    x = np.asarray(r.vertices)
+    extra = 0
+    for i, cs in enumerate(r.vertex_constraints):
+        if k not in cs:
+            continue
+        if x[i, 2] == 0.0:
+            assert _constraint(r, OUTER) in cs and len(cs) == 2
+            continue
+        assert len(cs) == 2
+        other = [c for c in cs if c != k][0]
+        if other != mer:
+            extra += 1
+            assert r.constraints[other].name == f"plane meridian {i}"
+            assert abs(r.constraints[other].formula(*x[i], np)) < 1e-15
+    assert extra >= 1

@@ -31,7 +31,13 @@ everything but the plane is a symmetry, so ``lambda = -dE*_half/d(s/2)`` is an i
 KKT system on each mesh. With ``meridians=True`` (vertices held in planes through the ``z`` axis,
 as the single drop's finer levels need) the meridian rows also carry a (tangential) part of the
 balance, so the identity holds only in the limit ``h -> 0``: the two derivatives then differ by
-a discretisation error.
+a discretisation error (measured on the merged ridge's quarter, 48 azimuths: 2.9%).
+
+**The merged ridge** converges on the quarter (:func:`quarter`: the half cut by ``y = 0`` too)
+from :func:`bridge_start` (the plane's vertices held in their meridians, the bridge lifted, the
+plane built at a smaller separation so that it cuts as many meridians as the bridge is wide),
+then by continuation in ``s`` (:func:`with_separation`): docs/forces.md, where the attempts
+that failed are listed.
 """
 
 from __future__ import annotations
@@ -43,12 +49,16 @@ import numpy as np
 from lisfem.lis.droplet_surface import INNER, MERIDIANS, OUTER
 
 __all__ = ["lis_drop_mirror", "with_separation", "pair_force", "beyond_mirror", "solve_half",
-           "MIRROR", "CENTROID"]
+           "MIRROR", "CENTROID", "quarter", "MIRROR_Y", "bridge_start", "refine_pair"]
 
 #: the mirror plane's constraint name (``x = s/2``, no energy)
 MIRROR = "mirror plane"
 #: the droplet's held centroid coordinate ``x`` (its multiplier is ``-f``)
 CENTROID = "centroid"
+#: the quarter's second mirror plane ``y = 0`` (:func:`quarter`, no energy)
+MIRROR_Y = "mirror plane y"
+#: the quarter's apex held on the ``z`` axis (``x = 0``; with meridians: their pole)
+AXIS = "apex on the axis"
 
 
 def _mirror_constraint(p):
@@ -64,7 +74,9 @@ def _mirror_constraint(p):
 def pair_force(solution) -> float:
     """``f = dE_pair/ds = -lambda`` from a solved half scene (module docstring; ``f > 0``:
     the drops attract)."""
-    return -float(solution.pressures[CENTROID])
+    scene = getattr(solution, "scene", None)
+    quarter_ = bool(getattr(scene, "metadata", {}).get("quarter"))
+    return -(2.0 if quarter_ else 1.0) * float(solution.pressures[CENTROID])
 
 
 def beyond_mirror(surface, coords=None) -> float:
@@ -109,12 +121,16 @@ def solve_half(surface, **newton_options):
 def with_separation(surface, separation):
     """``surface`` (a half scene of :func:`lis_drop_mirror`, e.g. converged) with the mirror
     plane moved to ``x = separation / 2``: the vertices on the plane move with it (in ``x``
-    only), the rest stay; the topology is kept (so the ridge must still reach the plane)."""
+    only; those also held in a meridian plane along it), the rest stay; the topology is kept
+    (so the ridge must still reach the plane)."""
     p = _half(separation)
     names = [c.name for c in surface.constraints]
     k = names.index(MIRROR)
     on = np.array([k in cs for cs in surface.vertex_constraints])
     v = np.array(surface.vertices, float)
+    i_mer = names.index(MERIDIANS) if MERIDIANS in names else None
+    held = on & np.array([i_mer is not None and i_mer in cs for cs in surface.vertex_constraints])
+    v[held, :2] *= (p / v[held, 0])[:, None]          # along their meridians
     v[on, 0] = p
     cons = list(surface.constraints)
     cons[k] = _mirror_constraint(p)
@@ -125,6 +141,33 @@ def with_separation(surface, separation):
         raise ValueError(f"with_separation: at s = {separation!r} a vertex off the mirror plane "
                          f"lies beyond it (x - s/2 = {beyond_mirror(out):.3g})")
     return out
+
+
+def _edges(s, vc, contact, extra=None):
+    """Edges of ``s`` with the constraints both their ends have (``extra = (k, on)``: the
+    constraint ``k`` given instead to an edge with no other whose ends are both ``on``), the
+    contact edges (on a constraint of ``contact``) turned counter-clockwise seen from above,
+    and the facets' signs to match."""
+    V2 = np.asarray(s.vertices, float)
+    e = s.edges.copy()
+    sg = s.facet_signs.copy()
+    econs = []
+    k, on = extra if extra is not None else (None, None)
+    names = [c.name for c in s.constraints]
+    i_mer = names.index(MERIDIANS) if MERIDIANS in names else None
+    axis = np.hypot(V2[:, 0], V2[:, 1]) == 0.0
+    for idx, (a, b) in enumerate(e.tolist()):
+        both = tuple(c for c in vc[a] if c in vc[b] and c != k)
+        if i_mer is not None and ((axis[a] and i_mer in vc[b]) or (axis[b] and i_mer in vc[a])):
+            both = both + (i_mer,)     # an edge from the apex keeps its meridian, as built
+        if k is not None and on[a] and on[b] and not both:
+            both = (k,)
+        econs.append(both)
+        if any(c in both for c in contact) and \
+                V2[a, 0] * V2[b, 1] - V2[a, 1] * V2[b, 0] < 0:
+            e[idx] = (b, a)                       # counter-clockwise seen from above
+            sg[s.facet_edges == idx] *= -1
+    return e, sg, econs
 
 
 def _half(separation):
@@ -139,7 +182,7 @@ def _azimuth(p):
     return np.arctan2(p[..., 1], p[..., 0])
 
 
-def lis_drop_mirror(drop, *, separation):
+def lis_drop_mirror(drop, *, separation, plane_meridians=False):
     """The half scene of two drops ``separation`` apart (module docstring) from ``drop``, a
     :func:`lisfem.lis_droplet` ``("surface", ...)`` on its builder's (unrefined) mesh, as built
     or solved with ``meridians=True`` (its vertices then stay in their meridians); its volumes
@@ -152,6 +195,11 @@ def lis_drop_mirror(drop, *, separation):
     contact-line edge crossing the plane gets a corner vertex at the crossing, on both the
     substrate (``substrate under gas``) and the plane. Edges keep the constraints both their
     ends have (contact edges counter-clockwise seen from above, as the droplet's).
+
+    ``plane_meridians=True`` keeps the cut meridians' vertices on the plane in their meridian
+    planes too (each then slides on a vertical line of the plane; free in the plane they bunch,
+    as boundary vertices on a curved trace do), and :func:`with_separation` then moves them
+    along their meridians.
 
     Raises ValueError when the triple line, the cap or the oil-droplet interface would reach
     the plane (the drops would touch: not a pair of separate drops), or for a bad separation.
@@ -202,7 +250,7 @@ def lis_drop_mirror(drop, *, separation):
             V[col[j]] = pts[q] + u * (pts[q + 1] - pts[q])
         V[col[-1], 0] = p
         on_mirror[col[-1]] = True
-        vc[col[-1]] = (k_mir,)
+        vc[col[-1]] = (i_mer, k_mir) if plane_meridians and i_mer is not None else (k_mir,)
     # corners: outer contact edges with one end cut
     tri = [tuple(f) for f in F.tolist()]
     new_tri_parent = []
@@ -242,18 +290,9 @@ def lis_drop_mirror(drop, *, separation):
         V2, np.array(tri, np.int64), facet_tension=tension[parents],
         facet_interface=fi[parents], interface_names=drop.interface_names, constraints=cons,
         bodies=tuple(bodies), vertex_constraints=tuple(vc))
-    e = s.edges.copy()
-    sg = s.facet_signs.copy()
-    econs = []
-    for idx, (a, b) in enumerate(e.tolist()):
-        both = tuple(c for c in vc[a] if c in vc[b])
-        econs.append(both)
-        if (i_in in both or i_out in both) and \
-                V2[a, 0] * V2[b, 1] - V2[a, 1] * V2[b, 0] < 0:
-            e[idx] = (b, a)                       # counter-clockwise seen from above
-            sg[s.facet_edges == idx] *= -1
+    e, sg, econs = _edges(s, vc, (i_in, i_out))
     meta = dict(drop.metadata, separation=float(separation), mirror_x=p,
-                clipped=int(on_mirror.sum()))
+                clipped=int(on_mirror.sum()), corners=len(new_tri_parent))
     meta["rings"] = dict(drop.metadata["rings"])
     out = replace(s, edges=e, facet_signs=sg, edge_constraints=tuple(econs),
                   landmarks=dict(drop.landmarks), metadata=meta,
@@ -262,3 +301,176 @@ def lis_drop_mirror(drop, *, separation):
     if i_mer is None:
         out.metadata.pop("refine", None)
     return out
+
+
+def quarter(half):
+    """The quarter of a pair: the half scene ``half`` (of :func:`lis_drop_mirror`, unrefined)
+    cut by its own mirror plane ``y = 0`` (:data:`MIRROR_Y`, no energy), so that a mesh of
+    ``n_azimuth`` azimuths costs about what half of them cost in the half scene.
+
+    The facets with a vertex at ``y < 0`` go; the vertices on ``y = 0`` not held in a meridian
+    plane (which is ``y = 0`` there: the apex, a clipped vertex on the mirror plane ``x = s/2``)
+    get :data:`MIRROR_Y`, and so do the edges between two vertices on ``y = 0`` that carry no
+    other constraint. The volume targets are halved (the bodies' contents ``(0, 0, z)`` and
+    moments ``(0, 0, x z)`` are tangent to ``y = 0``, and the wetting integrand ``(-c y, 0, 0)``
+    vanishes on it; with meridians the apex, the meridians' pole, is held on their axis too
+    (:data:`AXIS`, ``x = 0``: the edges from it keep their meridians, as built, and refine
+    onto them), so the quarter's energy, volumes and the droplet's centroid ``x`` are half
+    the half scene's, its centroid the same). The pair force is then ``-2 lambda``
+    (:func:`pair_force`: ``E_quarter = E_pair / 4``). Its quad diagonals between the azimuths ``pi/2``
+    and ``pi`` are flipped (:func:`_mirror_diagonals`), so that the mesh is symmetric under
+    ``x -> -x`` too: far apart the force is then 0 on the mesh. ``ValueError`` if the number of
+    azimuths is not a multiple of 4 or ``half`` is refined."""
+    from lisfem.model.surface import Surface, SurfaceConstraint
+
+    meta = half.metadata
+    if "mirror_x" not in meta or meta.get("quarter"):
+        raise ValueError("quarter: not a half scene of lis_drop_mirror")
+    n = int(meta["n_azimuth"])
+    if n % 4 or half.n_vertices != _unrefined_count(half):
+        raise ValueError(f"quarter: the half scene needs a number of azimuths divisible by 4 and its "
+                         f"builder's mesh (n_azimuth {n}, {half.n_vertices} vertices)")
+    V = np.array(half.vertices, float)
+    scale = float(np.abs(V).max())
+    on_y = np.abs(V[:, 1]) <= 1e-12 * scale
+    V[on_y, 1] = 0.0
+    F = _mirror_diagonals(half, np.array(half.facet_vertices, np.int64))
+    keep_f = np.flatnonzero(np.all(V[F, 1] >= 0.0, axis=1))
+    used = np.unique(F[keep_f])
+    new = -np.ones(len(V), np.int64)
+    new[used] = np.arange(len(used))
+    names = [c.name for c in half.constraints]
+    i_mer = names.index(MERIDIANS) if MERIDIANS in names else None
+    k_y = len(names)
+    y0 = SurfaceConstraint(MIRROR_Y, lambda x, y, z, xp: y)
+    extra = (y0,)
+    apex = int(half.landmarks["apex"])
+    vc = []
+    for i in used:
+        cs = tuple(half.vertex_constraints[i])
+        if on_y[i] and (i_mer is None or i_mer not in cs):
+            cs = cs + (k_y,)
+        if i == apex and i_mer is not None:
+            cs = cs + (k_y + 1,)           # the pole of the meridians stays on their axis
+        vc.append(cs)
+    if i_mer is not None:
+        extra += (SurfaceConstraint(AXIS, lambda x, y, z, xp: x),)
+    fmap = -np.ones(half.n_facets, np.int64)
+    fmap[keep_f] = np.arange(len(keep_f))
+    bodies = []
+    for b in half.bodies:
+        fs = [(int(fmap[f]), sg) for f, sg in zip(b.facets, b.signs) if fmap[f] >= 0]
+        bodies.append(replace(b, facets=tuple(f for f, _ in fs), signs=tuple(g for _, g in fs),
+                              target=None if b.target is None else 0.5 * float(b.target)))
+    s = Surface.from_triangles(
+        V[used], new[F[keep_f]], facet_tension=np.asarray(half.facet_tension)[keep_f],
+        facet_interface=np.asarray(half.facet_interface)[keep_f],
+        interface_names=half.interface_names, constraints=tuple(half.constraints) + extra,
+        bodies=tuple(bodies), vertex_constraints=tuple(vc))
+    e, sg, econs = _edges(s, vc, (names.index(INNER), names.index(OUTER)),
+                          extra=(k_y, on_y[used]))
+    rings = {k: tuple(int(new[i]) for i in r if new[i] >= 0) for k, r in meta["rings"].items()}
+    marks = {k: int(new[i]) for k, i in half.landmarks.items() if new[i] >= 0}
+    return replace(s, edges=e, facet_signs=sg, edge_constraints=tuple(econs), landmarks=marks,
+                   metadata=dict(meta, rings=rings, quarter=True), terms=half.terms,
+                   parameters=dict(half.parameters))
+
+
+def _mirror_diagonals(half, F):
+    """The facets ``F`` of a half scene with the quad diagonals of the sectors between the
+    azimuths ``pi/2`` and ``pi`` flipped: the builder's bands turn one way all round, so the
+    quarter's mesh is then symmetric under ``x -> -x`` (and with its image in ``y = 0``, under
+    both mirrors), as the far-apart pair is."""
+    m = half.metadata
+    n, mw, mr = int(m["n_azimuth"]), int(m["wg_edges"]), int(m["ridge_edges"])
+    bases = [2 * n * b for b in range(mw - 1)]
+    o1 = 2 * n * (mw - 1) + n
+    bases += [o1 + 2 * n * b for b in range(2 * mr)]
+    F = F.copy()
+    for base in bases:
+        for j in range(n // 4, n // 2):
+            f, g = base + 2 * j, base + 2 * j + 1
+            (a, a1, b1), (a_, b1_, b) = F[f], F[g]
+            if a != a_ or b1 != b1_:
+                raise ValueError("quarter: the half scene's bands are not the builder's")
+            F[f], F[g] = (a, a1, b), (a1, b1, b)
+    return F
+
+
+def _unrefined_count(half):
+    m = half.metadata
+    n = int(m["n_azimuth"])
+    rings = int(m["wg_edges"]) + 2 * int(m["ridge_edges"])     # wg, ow and og rings
+    return n * rings + 1 + int(m.get("corners", 0))
+
+
+def bridge_start(drop, *, separation, build_separation, top=0.85):
+    """A start for the merged ridge: the quarter (:func:`quarter`) of :func:`lis_drop_mirror`
+    at ``build_separation`` (smaller than ``separation``, so that the plane cuts the meridians
+    of a bridge as wide as the converged one; ``plane_meridians=True``) with a finite bridge,
+    moved to ``separation`` (:func:`with_separation`). ``drop``: a ``lis_droplet("surface",
+    meridians=True)`` drop, ideally the solved axisymmetric profile revolved
+    (:func:`lisfem.lis.droplet_surface.lis_droplet_surface` of a solved axisymmetric scene).
+
+    The clipped ridge is the single drop's cut by the plane, so its height there is the single
+    ridge's near its contact line, far below the bridge's (measured: every solve from it
+    drew the meniscus to the substrate or the triple line to the plane). Here each cut
+    meridian's end on the plane is lifted to ``top`` times the triple line's mean height times
+    ``sqrt(1 - (y / y_c)^2)`` (an arch down to the corner at ``y_c``; never lowered) and its
+    inner vertices are put on the straight segment from its triple vertex to it (in its
+    meridian plane). Lengths in the drop's units; ``0 < top``."""
+    if not top > 0 or not np.isfinite(top):
+        raise ValueError(f"bridge_start: top must be a positive fraction, got {top!r}")
+    if not float(build_separation) <= float(separation):
+        raise ValueError(f"bridge_start: build_separation {build_separation!r} must not exceed "
+                         f"the separation {separation!r}")
+    q = quarter(lis_drop_mirror(drop, separation=build_separation, plane_meridians=True))
+    x = np.array(q.vertices, float)
+    names = [c.name for c in q.constraints]
+    km = names.index(MIRROR)
+    on = np.array([km in cs for cs in q.vertex_constraints])
+    tri = np.array(q.metadata["rings"]["triple"])
+    F = np.asarray(q.facet_vertices)
+    og = np.unique(F[np.asarray(q.facet_interface) == 2])
+    az = _azimuth(x)
+    plane = np.flatnonzero(on & (x[:, 2] > 0))
+    if not len(plane):
+        raise ValueError(f"bridge_start: at build_separation {build_separation!r} the ridge "
+                         f"does not reach the plane")
+    yc = x[on & (x[:, 2] == 0), 1].max()
+    h = top * x[tri, 2].mean()
+    tset = set(tri.tolist())
+    for v in plane:
+        col = og[np.abs(az[og] - az[v]) < 1e-9]
+        t = [c for c in col if c in tset][0]
+        col = col[np.argsort(np.linalg.norm(x[col] - x[t], axis=1))]
+        x[v, 2] = max(h * np.sqrt(max(0.0, 1.0 - (x[v, 1] / yc) ** 2)), x[v, 2])
+        m = len(col) - 1
+        for j in range(1, m):
+            x[col[j]] = x[t] + j / m * (x[v] - x[t])
+    return with_separation(q.with_vertices(x), separation)
+
+
+def refine_pair(surface):
+    """:func:`lisfem.mesh.meridians.refine_meridians` of a half scene or quarter with the
+    plane's vertices in their meridians, each new vertex free in the mirror plane (the
+    midpoint of the edge from the last cut meridian's end to the corner, which has no
+    meridian) then held in the vertical plane through the ``z`` axis at its azimuth as well
+    (free, it slides down the plane to the substrate: measured on the merged ridge's
+    quarter, 96 azimuths, from 0.026 to 0.0045 above it in 12 Newton steps)."""
+    from lisfem.mesh.meridians import refine_meridians
+    from lisfem.model.surface import SurfaceConstraint
+    out = refine_meridians(surface)
+    names = [c.name for c in out.constraints]
+    k = names.index(MIRROR)
+    x = np.asarray(out.vertices, float)
+    cons = list(out.constraints)
+    vc = [tuple(cs) for cs in out.vertex_constraints]
+    for i in range(surface.n_vertices, out.n_vertices):
+        if vc[i] == (k,) and x[i, 2] > 0:
+            phi = float(np.arctan2(x[i, 1], x[i, 0]))
+            c, s = np.cos(phi), np.sin(phi)
+            cons.append(SurfaceConstraint(f"plane meridian {i}",
+                                          lambda X, Y, Z, xp, c=c, s=s: c * Y - s * X))
+            vc[i] = (k, len(cons) - 1)
+    return replace(out, constraints=tuple(cons), vertex_constraints=tuple(vc))
