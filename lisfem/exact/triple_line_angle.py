@@ -109,7 +109,7 @@ def _pressure_fields(solution) -> list:
         f = float(pres[t.name])
 
         def vol(body):                                # the row's own volume (its facets')
-            return sc._moment_and_volume(s, body, 0)[1]
+            return sc.moment_and_volume(s, body, 0)[1]
         if isinstance(t, sc.SurfaceCentroid):
             i, v = names.index(t.body), vol(t.body)
             lin[i, t.index] -= f / v

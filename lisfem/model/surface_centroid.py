@@ -82,7 +82,7 @@ class SurfaceCentroid:
 
     def value(self, surface) -> float:
         """``M / V`` at the surface's coordinates (NumPy)."""
-        m, v = _moment_and_volume(surface, self.body, self.index)
+        m, v = moment_and_volume(surface, self.body, self.index)
         return m / v
 
 
@@ -122,7 +122,7 @@ class SurfaceCentroidDistance:
         out = np.zeros((2, 3))
         for k, body in enumerate(self.bodies):
             for axis in range(3):
-                m, v = _moment_and_volume(surface, body, axis)
+                m, v = moment_and_volume(surface, body, axis)
                 out[k, axis] = m / v
         return out
 
@@ -153,10 +153,12 @@ class SurfacePotential:
         return AXES.index(self.axis)
 
     def energy(self, surface) -> float:
-        return self.weight * _moment_and_volume(surface, self.body, self.index)[0]
+        return self.weight * moment_and_volume(surface, self.body, self.index)[0]
 
 
-def _moment_and_volume(surface, body, axis):
+def moment_and_volume(surface, body, axis):
+    """``(first moment along axis, volume)`` of ``body`` from its signed facets' cones to the
+    origin (length^4 and length^3)."""
     b = next(bb for bb in surface.bodies if bb.name == body)
     fv = np.asarray(surface.facet_vertices)[np.asarray(b.facets, dtype=np.int64)]
     p = np.asarray(surface.vertices)[fv]
