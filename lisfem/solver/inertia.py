@@ -149,6 +149,7 @@ class ShiftedInertia:
             if Z is None:
                 self.ok = False
                 return
+            self.Z = Z
             Zt = Z.T.tocsr()
             self.H = (Zt @ H @ Z).tocsc()
             self.T = None if T is None else (Zt @ T @ Z).tocsc()

@@ -71,6 +71,7 @@ from lisfem.solver.bordered import BorderedKKT, SingularKKT
 from lisfem.solver.inertia import ShiftedInertia, reduced_negative_count
 from lisfem.solver.options import SolverOptions
 from lisfem.solver.pressed import pressed_rows, pressed_vertices
+from lisfem.solver.reduced_kkt import ReducedKKT
 from lisfem.solver.solution import NewtonResult
 from lisfem.solver.stability import reduced_min_eigenvalue
 from lisfem.solver.status import CONVERGED, INADMISSIBLE, LINE_SEARCH, MAX_ITER, NON_FINITE
@@ -198,6 +199,34 @@ def kkt_residual(lin: Linearization, scale: float | None = None):
     return (float(np.linalg.norm(res)) / gn if gn > 0 else 0.0), nu[:nb], nu[nb:]
 
 
+#: one factorisation per step (:mod:`lisfem.solver.reduced_kkt`): the inertia's factors solve
+#: the step where its residual is small enough (False: BorderedKKT at every step, as before)
+ONE_FACTORISATION = True
+
+
+def _step_inertia(Hk, M, Jk, Ck, Cn):
+    """The inertia counter of a step: :class:`~lisfem.solver.reduced_kkt.ReducedKKT` (it also
+    solves the step) where the inertia's rows are the KKT system's (:data:`ONE_FACTORISATION`),
+    else :class:`~lisfem.solver.inertia.ShiftedInertia` on ``Cn`` (the level-set rows plus the
+    pressed faces' rows, which the step does not have)."""
+    if ONE_FACTORISATION and Cn.shape[0] == Ck.shape[0]:
+        return ReducedKKT(Hk, M, Jk, Ck)
+    return ShiftedInertia(Hk, M, Jk, Cn)
+
+
+def _step_solve(inertia, neg, K, Ck, Jk, rhs):
+    """``(kkt, z)``: the step's KKT solution from the inertia's factors where they give it
+    (:meth:`~lisfem.solver.reduced_kkt.ReducedKKT.solve`: a counted inertia and a small
+    residual on the whole system), else from :class:`~lisfem.solver.bordered.BorderedKKT`
+    (raises :class:`~lisfem.solver.bordered.SingularKKT`)."""
+    if neg is not None and isinstance(inertia, ReducedKKT):
+        z = inertia.solve(rhs, K)
+        if z is not None:
+            return inertia, z
+    kkt = BorderedKKT(K, Ck, Jk)
+    return kkt, kkt.solve(rhs)
+
+
 def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | None = None,
         tangential_shift: bool = True, mu0: float = 1.0, history: list | None = None,
         level: int = 0, stop_if=None) -> NewtonResult:
@@ -317,7 +346,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
             # on the rows' tangent space (a convex model, also at a saddle); unknown inertia
             # falls back to the curvature along the step below
             if inertia is None:
-                inertia = ShiftedInertia(Hk, M, Jk, Cn)   # pressed rows too
+                inertia = _step_inertia(Hk, M, Jk, Ck, Cn)
             neg = inertia.count(mu + tx if M is not None else 0.0, lev)
             if neg:
                 if tx == 0.0 and tx_resume > 0.0:
@@ -328,8 +357,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                     lev = max(4.0 * lev, 1e-3 * scale)
                 continue
             try:
-                kkt = BorderedKKT(K, Ck, Jk)
-                z = kkt.solve(rhs)
+                kkt, z = _step_solve(inertia, neg, K, Ck, Jk, rhs)
                 ok = bool(np.all(np.isfinite(z)))
             except SingularKKT:
                 ok = False

@@ -1,0 +1,118 @@
+"""One factorisation per surface Newton step (lisfem/solver/reduced_kkt.ReducedKKT): its
+inertia count against the eigenvalues of the reduced Hessian computed densely (an independent
+null-space basis by SVD), its step against a dense solve of the whole KKT system, and its
+refusal (None, so the caller factors with pivoting) where the unpivoted factors are not
+accurate."""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from lisfem.solver.inertia import reduced_negative_count
+from lisfem.solver.reduced_kkt import RESIDUAL_TOL, ReducedKKT
+
+
+def _system(seed, nv=40, nb=1):
+    """A banded symmetric indefinite H (3 nv unknowns), a positive semidefinite T, level-set
+    rows of single vertices (one per constrained vertex) and ``nb`` dense volume rows."""
+    rng = np.random.default_rng(seed)
+    n = 3 * nv
+    B = sp.random(n, n, density=0.04, random_state=seed, format="csr")
+    H = (B + B.T + sp.diags(rng.uniform(-0.5, 3.0, n))).tocsr()
+    G = sp.random(n, n, density=0.02, random_state=seed + 7, format="csr")
+    T = (G @ G.T).tocsr()
+    verts = rng.choice(nv, size=nv // 4, replace=False)
+    rows = np.repeat(np.arange(len(verts)), 3)
+    cols = (3 * verts[:, None] + np.arange(3)).ravel()
+    C = sp.csr_matrix((rng.standard_normal(len(cols)), (rows, cols)), shape=(len(verts), n))
+    J = rng.standard_normal((nb, n))
+    return H, T, J, C
+
+
+def _dense_count(K, J, C):
+    N = sla.null_space(np.vstack([J, C.toarray()]))
+    return int(np.count_nonzero(np.linalg.eigvalsh(N.T @ K.toarray() @ N) < 0))
+
+
+@pytest.mark.parametrize("seed,nb", [(1, 1), (2, 1), (3, 2), (4, 0)])
+@pytest.mark.parametrize("t,lev", [(0.0, 0.0), (0.5, 0.0), (2.0, 1.0)])
+def test_count_is_the_reduced_inertia(seed, nb, t, lev):
+    H, T, J, C = _system(seed, nb=nb)
+    K = (H + t * T + lev * sp.identity(H.shape[0])).tocsr()
+    r = ReducedKKT(H, T, J, C)
+    neg = r.count(t, lev)
+    assert neg == _dense_count(K, J, C)
+    assert neg == reduced_negative_count(K, J, C)
+
+
+@pytest.mark.parametrize("seed,nb", [(1, 1), (2, 1), (3, 2), (4, 0)])
+def test_solve_is_the_kkt_solution(seed, nb):
+    H, T, J, C = _system(seed, nb=nb)
+    t, lev = 0.5, 0.2
+    n, m = H.shape[0], C.shape[0]
+    K = (H + t * T + lev * sp.identity(n)).tocsr()
+    rhs = np.random.default_rng(seed + 100).standard_normal(n + m + nb)
+    r = ReducedKKT(H, T, J, C)
+    assert r.count(t, lev) is not None
+    z = r.solve(rhs, K)
+    Cd = C.toarray()
+    full = np.block([[K.toarray(), Cd.T, J.T], [Cd, np.zeros((m, m + nb))],
+                     [J, np.zeros((nb, m + nb))]])
+    ref = np.linalg.solve(full, rhs)
+    assert z is not None and r.last_residual <= RESIDUAL_TOL
+    # the backward error on the whole system, recomputed densely (the test ReducedKKT makes)
+    back = np.max(np.abs(full @ z - rhs)) / (np.abs(full).sum(axis=1).max()
+                                              * np.max(np.abs(z)) + np.max(np.abs(rhs)))
+    assert back <= RESIDUAL_TOL
+    # forward error (measured: 6e-14 to 4.5e-13 relative, at condition numbers 1.5e4-3.4e4;
+    # that of a dense LU is the same size)
+    assert np.max(np.abs(z - ref)) <= 2e-12 * np.max(np.abs(ref))
+    assert np.array_equal(r.solve(rhs), z)          # the matrix is kept for later solves
+
+
+def test_a_solve_is_refused_where_the_residual_misses_the_test(monkeypatch):
+    """The refusal path: with a residual test no solution can pass, solve says None (the
+    caller then factors with pivoting, below)."""
+    from lisfem.solver import reduced_kkt
+
+    H, T, J, C = _system(1)
+    r = ReducedKKT(H, T, J, C)
+    assert r.count(0.5, 0.2) is not None
+    K = (H + 0.5 * T + 0.2 * sp.identity(H.shape[0])).tocsr()
+    monkeypatch.setattr(reduced_kkt, "RESIDUAL_TOL", -1.0)
+    assert r.solve(np.ones(H.shape[0] + C.shape[0] + 1), K) is None
+
+
+def _drop_levels(monkeypatch, mode):
+    import math
+
+    import lisfem
+    from lisfem.solver import reduced_kkt, surface_driver, tangential
+
+    with monkeypatch.context() as m:
+        if mode == "bordered":           # the step by BorderedKKT, as before
+            m.setattr(tangential, "ONE_FACTORISATION", False)
+        elif mode == "refused":          # every reduced solve refused: the fallback
+            m.setattr(reduced_kkt, "RESIDUAL_TOL", -1.0)
+        sol = surface_driver.minimize(lisfem.sessile_drop("surface", volume=1.0,
+                                                          theta_young=math.pi / 2),
+                                      refinements=1)
+    assert sol.success
+    return sol
+
+
+@pytest.mark.slow
+def test_one_factorisation_reaches_the_same_true_minima(monkeypatch):
+    """The drop's levels (24 and 96 facets) by the one-factorisation step, by BorderedKKT at
+    every step, and by the fallback when every reduced solve is refused: the same steps, the
+    same energies, each level a true minimum by inertia."""
+    one = _drop_levels(monkeypatch, "one")
+    for other in (_drop_levels(monkeypatch, "bordered"), _drop_levels(monkeypatch, "refused")):
+        for a, b in zip(one.levels, other.levels, strict=True):
+            assert a["facets"] == b["facets"] and a["nit"] == b["nit"]
+            assert a["negative_eigenvalues"] == 0 == b["negative_eigenvalues"]
+            # both converged below a residual of 1e-10 on one mesh (measured: equal to 1e-15
+            # relative; the bound is the facet sum's round-off, as in
+            # test_surface_newton_schedule)
+            assert abs(a["energy"] / b["energy"] - 1.0) < 1e-12
