@@ -10,7 +10,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from lisfem.solver.inertia import reduced_negative_count
-from lisfem.solver.reduced_kkt import RESIDUAL_TOL, ReducedKKT
+from lisfem.solver.reduced_kkt import RESIDUAL_TOL, ReducedKKT, reduced_count
 
 
 def _system(seed, nv=40, nb=1):
@@ -43,7 +43,7 @@ def test_count_is_the_reduced_inertia(seed, nb, t, lev):
     r = ReducedKKT(H, T, J, C)
     neg = r.count(t, lev)
     assert neg == _dense_count(K, J, C)
-    assert neg == reduced_negative_count(K, J, C)
+    assert neg == reduced_negative_count(K, J, C) == reduced_count(K, J, C)
 
 
 @pytest.mark.parametrize("seed,nb", [(1, 1), (2, 1), (3, 2), (4, 0)])

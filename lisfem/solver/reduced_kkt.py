@@ -184,4 +184,14 @@ class ReducedKKT(ShiftedInertia):
         return z if res <= RESIDUAL_TOL else None
 
 
-__all__ = ["ReducedKKT", "RESIDUAL_TOL"]
+def reduced_count(K, A, C=None):
+    """The number of negative eigenvalues of ``K`` on the null space of the dense rows ``A``
+    and the local rows ``C`` (those of :func:`lisfem.solver.inertia.reduced_negative_count`,
+    the same count) from one factorisation of ``Z^T K Z`` without the dense rows in it
+    (module docstring), or None where it cannot be counted."""
+    n = K.shape[0]
+    C = sp.csr_matrix((0, n)) if C is None else C
+    return ReducedKKT(K, None, A, C).count()
+
+
+__all__ = ["ReducedKKT", "RESIDUAL_TOL", "reduced_count"]

@@ -34,7 +34,7 @@ damped first. (Choosing the shift by the curvature of the unshifted Hessian alon
 as the first prototype did, cannot leave a saddle: as ``lev`` grows the step tends to
 ``-g/lev``, whose curvature is negative there; measured, the shift ratcheted to 1e9 and the
 solve stalled.) Where the inertia cannot be counted (:func:`~lisfem.solver.inertia.
-reduced_negative_count` returns None) the step's part ``d_t`` in the rows' tangent space must
+reduced_negative_count`, or its one-factorisation form, returns None) the step's part ``d_t`` in the rows' tangent space must
 have positive curvature ``d_t.H d_t``. Always the step must descend on the Lagrangian; no
 vertex moves more than ``h/2`` per step (``h`` the mean edge length); backtracking on the
 energy at the target volumes (each trial point projected back onto the volumes by least-norm
@@ -44,6 +44,11 @@ extra tangential shift is tried first (:data:`TRY_UNSHIFTED`; measured: a refine
 with ``tau`` near 2 and its division by 4 took ten steps to vanish). The inertia is
 counted at every step (measured: counting it only where the step's curvature refused the step,
 in Newton's phase, lost cat.fe's rowless catenoid, which then stalled at a residual of 3e-2).
+The count's factorisation also solves the step (:data:`ONE_FACTORISATION`,
+:mod:`lisfem.solver.reduced_kkt`; :class:`~lisfem.solver.bordered.BorderedKKT` where that
+solution's residual on the whole system is not small enough, or the count has rows the step
+has not: pressed faces), so each shift tried costs one sparse factorisation, not two; a trial
+point's projection onto the volumes gives its energy (:func:`project_with_energy`).
 
 Termination on the FULL KKT residual over all free coordinates,
 ``r = |g - J^T nu_ls| / |g|`` with least-squares pressures ``nu_ls``, below ``tol``, and every
@@ -68,10 +73,10 @@ from lisfem.assembly.problem import Linearization
 from lisfem.assembly.surface_problem import SurfaceProblem
 from lisfem.runtime import roundoff
 from lisfem.solver.bordered import BorderedKKT, SingularKKT
-from lisfem.solver.inertia import ShiftedInertia, reduced_negative_count
+from lisfem.solver.inertia import ShiftedInertia
 from lisfem.solver.options import SolverOptions
 from lisfem.solver.pressed import pressed_rows, pressed_vertices
-from lisfem.solver.reduced_kkt import ReducedKKT
+from lisfem.solver.reduced_kkt import ReducedKKT, reduced_count
 from lisfem.solver.solution import NewtonResult
 from lisfem.solver.stability import reduced_min_eigenvalue
 from lisfem.solver.status import CONVERGED, INADMISSIBLE, LINE_SEARCH, MAX_ITER, NON_FINITE
@@ -109,15 +114,18 @@ def constraint_errors(prob: SurfaceProblem, coords, vols, cons) -> float:
     return err
 
 
-def _rows(prob: SurfaceProblem, coords):
-    """``(F, A)``: the rows' residuals ``[V - V0; g]`` and their Jacobian ``[J; C]`` (sparse
-    CSR: the volume rows are dense, a level-set row touches one vertex)."""
-    _, vols, J = prob.values(coords, derivatives=True)
+def _rows(prob: SurfaceProblem, coords, with_energy: bool = False):
+    """``(F, A, vols)``: the rows' residuals ``[V - V0; g]``, their Jacobian ``[J; C]`` (sparse
+    CSR: the volume rows are dense, a level-set row touches one vertex) and the volumes; with
+    ``with_energy`` also the energy there."""
+    energy, vols, J = prob.values(coords, derivatives=True)
     F, A = [vols - prob.targets], [sp.csr_matrix(np.atleast_2d(J).reshape(-1, prob.n))]
     if prob.m:
         cons, C, _ = prob.constraint_values(coords, derivatives=True)
         F.append(cons)
         A.append(sp.csr_matrix(C))
+    if with_energy:
+        return np.concatenate(F), sp.vstack(A, format="csr"), vols, energy
     return np.concatenate(F), sp.vstack(A, format="csr"), vols
 
 
@@ -138,19 +146,29 @@ def project_volumes(prob: SurfaceProblem, coords, max_iter: int = 30) -> np.ndar
     ``dX = -A^T (A A^T)^-1 F`` (Newton on the rows ``F = [V - V0; g]``, ``A`` their Jacobian;
     fixed vertices do not move), until every row's error (:func:`constraint_errors`) is below
     1e-15 or stops falling (at most ``max_iter``)."""
+    return project_with_energy(prob, coords, max_iter)[0]
+
+
+def project_with_energy(prob: SurfaceProblem, coords, max_iter: int = 30):
+    """``(coords, energy)``: :func:`project_volumes` and the energy at the projected state
+    (:meth:`SurfaceProblem.values`: the rows' last evaluation there gives it, so a line
+    search's trial costs no extra energy evaluation; computed anew only where the corrections
+    ran out of iterations)."""
     if not len(prob.targets) and not prob.m:
-        return np.asarray(coords, dtype=np.float64)
+        c = np.asarray(coords, dtype=np.float64)
+        return c, prob.values(c)[0]
     X = prob.pack(coords)
     last = np.inf
     for _ in range(max_iter):
         c = prob.unpack(X, coords)
-        F, A, vols = _rows(prob, c)
+        F, A, vols, energy = _rows(prob, c, with_energy=True)
         err = constraint_errors(prob, c, vols, F[len(prob.targets):])
         if err < 1e-15 or err >= last:
-            break
+            return c, energy
         last = err
         X = X - A.T @ gram_solve(A, F)
-    return prob.unpack(X, coords)
+    c = prob.unpack(X, coords)
+    return c, prob.values(c)[0]
 
 
 def volume_error(prob: SurfaceProblem, vols) -> float:
@@ -291,6 +309,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
     status = MAX_ITER
     kkt = None
     r, nu_ls, mu_ls, verr = np.inf, None, None, np.inf
+    E_here = None
     it = 0
     for it in range(opts.max_iter + 1):
         if nu is None or mu_c is None:
@@ -334,7 +353,8 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         tx = 0.0 if (TRY_UNSHIFTED and rows and full_prev and lev == 0.0) else tx_resume
         h = prob.mean_edge_length(coords)
         rhs = np.r_[-gk, -lin.cons, prob.targets - lin.volumes]
-        E0 = prob.values(coords)[0]
+        # the energy at this state: the accepted trial's (the same evaluation), else computed
+        E0 = E_here if E_here is not None else prob.values(coords)[0]
         X0 = prob.pack(coords)
         accepted = capped = False
         inertia = None                              # the rows' reduction, once per iteration
@@ -385,8 +405,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                 capped = alpha < 1.0
                 slope = float(g @ d)
                 for _ in range(HALVINGS):
-                    trial = project_volumes(prob, prob.unpack(X0 + alpha * d, coords))
-                    Et = prob.values(trial)[0]
+                    trial, Et = project_with_energy(prob, prob.unpack(X0 + alpha * d, coords))
                     if np.isfinite(Et) and (Et <= E0 + 1e-4 * alpha * min(slope, 0.0)
                                             or (r < 1e-6 and alpha == 1.0)):
                         accepted = True
@@ -405,7 +424,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         if not accepted:
             status = LINE_SEARCH
             break
-        coords = trial
+        coords, E_here = trial, Et
         nu, mu_c = nu_new, mu_new
         if stop_if is not None and stop_if(coords):
             r, nu_ls, mu_ls = kkt_residual(prob.linearize(coords, nu, mu_c))
@@ -467,8 +486,11 @@ def negative_eigenvalue_count(prob: SurfaceProblem, result: NewtonResult):
         keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(result.coords))
         P = pressed_rows(prob, result.coords, keep)
         C = sp.vstack([C, P]).tocsr() if P.shape[0] else C
-    return reduced_negative_count(lin.hess, lin.volume_jac, C)
+    # the count of reduced_negative_count, without the dense volume rows inside the sparse
+    # factorisation (lisfem.solver.reduced_kkt: Haynsworth's additivity)
+    return reduced_count(lin.hess, lin.volume_jac, C)
 
 
-__all__ = ["run", "tension_force_norm", "negative_eigenvalue_count", "project_volumes", "kkt_residual", "volume_error", "constraint_errors", "true_minimum_check",
+__all__ = ["run", "tension_force_norm", "negative_eigenvalue_count", "project_volumes",
+           "project_with_energy", "kkt_residual", "volume_error", "constraint_errors", "true_minimum_check",
            "gauged"]
