@@ -130,6 +130,25 @@ def reduced_negative_count(K, A, C=None):
     return _bordered_count(K, A)
 
 
+_LAST_BASIS: list = []
+
+
+def _cached_null_basis(C, n: int):
+    """:func:`local_null_basis`, kept for the last rows given: rows equal in every entry (a
+    plane's level-set rows do not change from one Newton step to the next) reuse it."""
+    C = sp.csr_matrix(C, copy=True)
+    C.sum_duplicates()
+    key = (n, C.shape, C.indptr, C.indices, C.data)
+    if _LAST_BASIS:
+        k, Z = _LAST_BASIS[0]
+        if k[:2] == key[:2] and all(a.shape == b.shape and np.array_equal(a, b)
+                                    for a, b in zip(k[2:], key[2:])):
+            return Z
+    Z = local_null_basis(C, n)
+    _LAST_BASIS[:] = [((n, C.shape, C.indptr.copy(), C.indices.copy(), C.data.copy()), Z)]
+    return Z
+
+
 class ShiftedInertia:
     """:func:`reduced_negative_count` of ``H + t T + l I`` for several shifts ``(t, l)`` on the
     same rows (a Newton step's shift search): the local rows' null basis ``Z`` and the reduced
@@ -145,12 +164,12 @@ class ShiftedInertia:
         H = sp.csc_matrix(H)
         T = None if T is None else sp.csc_matrix(T)
         if C is not None and C.shape[0]:
-            Z = local_null_basis(C, n)
+            Z = _cached_null_basis(C, n)
             if Z is None:
                 self.ok = False
                 return
             self.Z = Z
-            Zt = Z.T.tocsr()
+            self.Zt = Zt = Z.T.tocsr()
             self.H = (Zt @ H @ Z).tocsc()
             self.T = None if T is None else (Zt @ T @ Z).tocsc()
             self.I = (Zt @ Z).tocsc()

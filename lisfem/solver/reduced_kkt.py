@@ -69,7 +69,8 @@ class ReducedKKT(ShiftedInertia):
         self.C = sp.csr_matrix(C) if C is not None else sp.csr_matrix((0, n))
         if self.ok:
             self.A = np.asarray(self.A).reshape(self.J.shape[0], self.H.shape[0])
-            self.Zt = self.Z.T.tocsr()
+            if getattr(self, "Zt", None) is None:
+                self.Zt = self.Z.T.tocsr()
             self._gram = (self.C @ self.C.T).toarray() if self.C.shape[0] else None
         self._lu = None
 
