@@ -34,8 +34,8 @@ damped first. (Choosing the shift by the curvature of the unshifted Hessian alon
 as the first prototype did, cannot leave a saddle: as ``lev`` grows the step tends to
 ``-g/lev``, whose curvature is negative there; measured, the shift ratcheted to 1e9 and the
 solve stalled.) Where the inertia cannot be counted (:func:`~lisfem.solver.inertia.
-reduced_negative_count`, or its one-factorisation form, returns None) the step's part ``d_t`` in the rows' tangent space must
-have positive curvature ``d_t.H d_t``. Always the step must descend on the Lagrangian; no
+reduced_negative_count`, or its one-factorisation form, returns None) the step's part ``d_t``
+in the rows' tangent space must have positive curvature ``d_t.H d_t``. Always the step must descend on the Lagrangian; no
 vertex moves more than ``h/2`` per step (``h`` the mean edge length); backtracking on the
 energy at the target volumes (each trial point projected back onto the volumes by least-norm
 corrections); a step that had to be shortened keeps a shift for the next iteration; both shifts
@@ -146,6 +146,8 @@ def project_volumes(prob: SurfaceProblem, coords, max_iter: int = 30) -> np.ndar
     ``dX = -A^T (A A^T)^-1 F`` (Newton on the rows ``F = [V - V0; g]``, ``A`` their Jacobian;
     fixed vertices do not move), until every row's error (:func:`constraint_errors`) is below
     1e-15 or stops falling (at most ``max_iter``)."""
+    if not len(prob.targets) and not prob.m:
+        return np.asarray(coords, dtype=np.float64)
     return project_with_energy(prob, coords, max_iter)[0]
 
 
@@ -359,9 +361,6 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         accepted = capped = False
         inertia = None                              # the rows' reduction, once per iteration
         for _ in range(LEVENBERG_TRIES):
-            K = Hk if M is None or mu + tx == 0 else Hk + (mu + tx) * M
-            if lev:
-                K = K + lev * identity
             # the shift is chosen by the inertia: the shifted matrix must be positive definite
             # on the rows' tangent space (a convex model, also at a saddle); unknown inertia
             # falls back to the curvature along the step below
@@ -376,6 +375,10 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                 else:
                     lev = max(4.0 * lev, 1e-3 * scale)
                 continue
+            # the shifted matrix (built once the inertia has accepted the shift)
+            K = Hk if M is None or mu + tx == 0 else Hk + (mu + tx) * M
+            if lev:
+                K = K + lev * identity
             try:
                 kkt, z = _step_solve(inertia, neg, K, Ck, Jk, rhs)
                 ok = bool(np.all(np.isfinite(z)))
