@@ -9,8 +9,8 @@ import pytest
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from lisfem.solver.inertia import reduced_negative_count
-from lisfem.solver.reduced_kkt import RESIDUAL_TOL, ReducedKKT, reduced_count
+from lisfem.solver.inertia import ShiftedInertia, reduced_negative_count
+from lisfem.solver.reduced_kkt import RESIDUAL_TOL, ReducedKKT
 
 
 def _system(seed, nv=40, nb=1):
@@ -43,7 +43,7 @@ def test_count_is_the_reduced_inertia(seed, nb, t, lev):
     r = ReducedKKT(H, T, J, C)
     neg = r.count(t, lev)
     assert neg == _dense_count(K, J, C)
-    assert neg == reduced_negative_count(K, J, C) == reduced_count(K, J, C)
+    assert neg == reduced_negative_count(K, J, C) == ShiftedInertia(H, T, J, C).count(t, lev)
 
 
 @pytest.mark.parametrize("seed,nb", [(1, 1), (2, 1), (3, 2), (4, 0)])
@@ -55,7 +55,7 @@ def test_solve_is_the_kkt_solution(seed, nb):
     rhs = np.random.default_rng(seed + 100).standard_normal(n + m + nb)
     r = ReducedKKT(H, T, J, C)
     assert r.count(t, lev) is not None
-    z = r.solve(rhs, K)
+    z = r.try_solve(rhs, K)
     Cd = C.toarray()
     full = np.block([[K.toarray(), Cd.T, J.T], [Cd, np.zeros((m, m + nb))],
                      [J, np.zeros((nb, m + nb))]])
@@ -69,6 +69,7 @@ def test_solve_is_the_kkt_solution(seed, nb):
     # that of a dense LU is the same size)
     assert np.max(np.abs(z - ref)) <= 2e-12 * np.max(np.abs(ref))
     assert np.array_equal(r.solve(rhs), z)          # the matrix is kept for later solves
+    assert np.array_equal(r.try_solve(rhs), z)
 
 
 def test_a_solve_is_refused_where_the_residual_misses_the_test(monkeypatch):
@@ -81,7 +82,11 @@ def test_a_solve_is_refused_where_the_residual_misses_the_test(monkeypatch):
     assert r.count(0.5, 0.2) is not None
     K = (H + 0.5 * T + 0.2 * sp.identity(H.shape[0])).tocsr()
     monkeypatch.setattr(reduced_kkt, "RESIDUAL_TOL", -1.0)
-    assert r.solve(np.ones(H.shape[0] + C.shape[0] + 1), K) is None
+    rhs = np.ones(H.shape[0] + C.shape[0] + 1)
+    assert r.try_solve(rhs, K) is None
+    # solve (the contract of BorderedKKT, kept by a NewtonResult) factors with pivoting then
+    from lisfem.solver.bordered import BorderedKKT
+    assert np.array_equal(r.solve(rhs), BorderedKKT(K, C, J).solve(rhs))
 
 
 def _drop_levels(monkeypatch, mode):

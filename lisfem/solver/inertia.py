@@ -130,25 +130,6 @@ def reduced_negative_count(K, A, C=None):
     return _bordered_count(K, A)
 
 
-_LAST_BASIS: list = []
-
-
-def _cached_null_basis(C, n: int):
-    """:func:`local_null_basis`, kept for the last rows given: rows equal in every entry (a
-    plane's level-set rows do not change from one Newton step to the next) reuse it."""
-    C = sp.csr_matrix(C, copy=True)
-    C.sum_duplicates()
-    key = (n, C.shape, C.indptr, C.indices, C.data)
-    if _LAST_BASIS:
-        k, Z = _LAST_BASIS[0]
-        if k[:2] == key[:2] and all(a.shape == b.shape and np.array_equal(a, b)
-                                    for a, b in zip(k[2:], key[2:])):
-            return Z
-    Z = local_null_basis(C, n)
-    _LAST_BASIS[:] = [((n, C.shape, C.indptr.copy(), C.indices.copy(), C.data.copy()), Z)]
-    return Z
-
-
 class ShiftedInertia:
     """:func:`reduced_negative_count` of ``H + t T + l I`` for several shifts ``(t, l)`` on the
     same rows (a Newton step's shift search): the local rows' null basis ``Z`` and the reduced
@@ -164,7 +145,7 @@ class ShiftedInertia:
         H = sp.csc_matrix(H)
         T = None if T is None else sp.csc_matrix(T)
         if C is not None and C.shape[0]:
-            Z = _cached_null_basis(C, n)
+            Z = local_null_basis(C, n)
             if Z is None:
                 self.ok = False
                 return
@@ -192,20 +173,29 @@ class ShiftedInertia:
 
 def _bordered_count(K, A):
     """The inertia count of ``[[K, A^T], [A, 0]]`` minus the rows (module docstring)."""
+    return bordered_factor(K, A)[0]
+
+
+def bordered_factor(K, A):
+    """``(count, lu)``: :func:`_bordered_count`'s count (None where it gives None) and the
+    SuperLU factors of the bordered matrix it was read from (None with a None count), so that
+    a caller can also solve with the very factorisation that gave the inertia
+    (:mod:`lisfem.solver.reduced_kkt`)."""
     B = bordered_matrix(K, A)
     m = B.shape[0] - K.shape[0]
     try:
         lu = spla.splu(B, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                        options=dict(SymmetricMode=True))
     except RuntimeError:            # exactly singular in this ordering
-        return None
+        return None, None
     if not np.array_equal(lu.perm_r, lu.perm_c):
-        return None
+        return None, None
     d = lu.U.diagonal()
     if len(d) != B.shape[0] or not np.all(np.isfinite(d)) or np.any(d == 0.0):
-        return None
+        return None, None
     neg = int(np.count_nonzero(d < 0)) - m
-    return neg if neg >= 0 else None
+    return (neg, lu) if neg >= 0 else (None, None)
 
 
-__all__ = ["bordered_matrix", "local_null_basis", "reduced_negative_count", "ShiftedInertia"]
+__all__ = ["bordered_matrix", "bordered_factor", "local_null_basis", "reduced_negative_count",
+           "ShiftedInertia"]

@@ -2,54 +2,61 @@
 
 A surface Newton step (:mod:`lisfem.solver.tangential`) needs two things of the shifted matrix
 ``K = H + t T + l I`` bordered by the level-set rows ``C`` (local: each touches one vertex) and
-the body volumes' rows ``J`` (dense, few): the number of negative eigenvalues of ``K`` on the
-rows' tangent space (the shift is raised until it is 0) and the solution of
+the dense rows ``J`` (body volumes, centroids, distances: few): the number of negative
+eigenvalues of ``K`` on the rows' tangent space (the shift is raised until it is 0) and the
+solution of
 
     [ K  C^T  J^T ] [ d   ]   [ r1 ]
     [ C  0    0   ] [ w_c ] = [ r2 ]
     [ J  0    0   ] [ w_b ]   [ r3 ]
 
-Both come here from ONE sparse factorisation. The level-set rows are removed exactly by their
-block-diagonal null basis ``Z`` (:func:`lisfem.solver.inertia.local_null_basis`, ``Z^T Z = I``),
-so ``K_r = Z^T K Z`` is factored (SuperLU in symmetric mode, no row pivoting, a fill-reducing
-symmetric ordering: an ``L D L^T``), and the volume rows ``A = J Z`` are bordered through the
-``nb x nb`` Schur complement ``S = A K_r^-1 A^T`` computed with the same factors.
+Both come here from ONE sparse factorisation, the inertia's own: the level-set rows are removed
+exactly by their block-diagonal null basis ``Z`` (:func:`lisfem.solver.inertia.local_null_basis`,
+``Z^T Z = I``), and the reduced bordered matrix ``B = [[Z^T K Z, A^T], [A, 0]]`` (``A = J Z``)
+is factored by :func:`lisfem.solver.inertia.bordered_factor` (SuperLU, symmetric mode, no row
+pivoting: an ``L D L^T``). The count is therefore that of
+:class:`~lisfem.solver.inertia.ShiftedInertia` bit for bit (the same matrix, summed in the same
+order, the same factorisation): the shift chosen, and so the path of a solve, is main's.
 
-* Inertia (Haynsworth's additivity, i.e. Sylvester's law on the block factorisation of the
-  bordered matrix): ``In([[K_r, A^T], [A, 0]]) = In(K_r) + In(-S)``, so the count on the rows'
-  tangent space is ``n_-(K_r) + n_+(S) - nb``. It is the count of
-  :func:`lisfem.solver.inertia.reduced_negative_count` (whose minimum-degree ordering puts the
-  dense volume rows last, the same elimination), without the dense rows inside the sparse
-  factorisation (which doubled its cost, measured: 15 ms against 8.5 ms at 1,536 facets).
-  None (unknown) where SuperLU left the symmetric permutation or a pivot of ``K_r`` or an
-  eigenvalue of ``S`` is zero or not finite.
-* Step: ``d = d_p + Z y`` with ``d_p = C^T (C C^T)^-1 r2`` (so ``C d = r2``), ``y`` from the
-  reduced bordered system by the Schur complement, and ``w_c`` the least-squares solution of
-  ``C^T w_c = r1 - K d - J^T w_b`` (exact: the reduced equations say that vector lies in the
-  rows' range). The factorisation has no pivoting for stability, so every solution is checked
-  on the WHOLE system: its residual must be below ``1e-12 (|K| |z| + |r|)`` (infinity norms,
-  the test of :class:`lisfem.solver.bordered.BorderedKKT`) after at most two steps of
-  iterative refinement with the same factors; otherwise :meth:`ReducedKKT.solve` returns None
-  and the caller factors the KKT matrix by :class:`~lisfem.solver.bordered.BorderedKKT`
-  (partial pivoting), as before.
+(Session 12's version factored ``Z^T K Z`` alone and bordered the dense rows by their Schur
+complement ``S = A (Z^T K Z)^-1 A^T``, Haynsworth's additivity. It is the same inertia in exact
+arithmetic, but not in floating point where ``Z^T K Z`` is singular and only the dense rows
+remove the null mode, e.g. a translation that a centroid row fixes, or a zero mode at round-off:
+then ``S`` is of size ``1/eps`` and its other eigenvalues' signs are round-off. Measured: the
+free double bubble's 44-facet level, eigenvalue -1.9e-16, was counted a saddle; that version
+also changed the counts along hard solves' paths.)
+
+Step: ``d = d_p + Z y`` with ``d_p = C^T (C C^T)^-1 r2`` (so ``C d = r2``), ``[y; w_b]`` from
+``B [y; w_b] = [Z^T (r1 - K d_p); r3 - J d_p]`` with the same factors, and ``w_c`` the
+least-squares solution of ``C^T w_c = r1 - K d - J^T w_b`` (exact: the reduced equations say
+that vector lies in the rows' range). The factors have no pivoting for stability, so every
+solution is checked on the WHOLE system: its residual must be below ``1e-12 (|K| |z| + |r|)``
+(infinity norms, the test of :class:`lisfem.solver.bordered.BorderedKKT`) after at most two
+steps of iterative refinement with the same factors; otherwise :meth:`ReducedKKT.solve`
+returns None and the caller factors the KKT matrix by
+:class:`~lisfem.solver.bordered.BorderedKKT` (partial pivoting), as main does at every step
+(:data:`FALLBACKS` counts how often).
 
 The library: SuperLU (scipy), as :mod:`lisfem.solver.inertia`; a pivoted symmetric-indefinite
 ``L D L^T`` (MUMPS, whose inertia is a by-product, or HSL's MA57) would need a compiled
-dependency for a gain the residual check already secures (the step is rejected, never wrong).
+dependency for a gain the residual check already secures (the step is refused, never wrong).
 """
 
 from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
-from lisfem.solver.inertia import ShiftedInertia
+from lisfem.assembly.gram import gram_solve
+from lisfem.solver.inertia import ShiftedInertia, bordered_factor
 
 #: the whole system's relative residual a solution must reach (that of BorderedKKT)
 RESIDUAL_TOL = 1e-12
 #: iterative refinement steps with the same factors
 REFINE_STEPS = 2
+#: ``{"solved": k, "refused": j}``: steps solved by the inertia's factors, and those refused
+#: (residual too large: the caller used BorderedKKT), since the process started
+FALLBACKS = {"solved": 0, "refused": 0}
 
 
 class ReducedKKT(ShiftedInertia):
@@ -71,12 +78,13 @@ class ReducedKKT(ShiftedInertia):
             self.A = np.asarray(self.A).reshape(self.J.shape[0], self.H.shape[0])
             if getattr(self, "Zt", None) is None:
                 self.Zt = self.Z.T.tocsr()
-            self._gram = (self.C @ self.C.T).toarray() if self.C.shape[0] else None
         self._lu = None
+        self.n, self.m, self.nb = n, self.C.shape[0], self.J.shape[0]
 
     def count(self, t: float = 0.0, lev: float = 0.0):
         """The number of negative eigenvalues of ``H + t T + lev I`` on the rows' null space, or
-        None (module docstring); the factors are kept for :meth:`solve` at this shift."""
+        None: :meth:`ShiftedInertia.count <lisfem.solver.inertia.ShiftedInertia.count>`'s
+        count (the same matrix and factorisation); the factors are kept for :meth:`solve`."""
         self._lu = None
         if not self.ok:
             return None
@@ -85,45 +93,19 @@ class ReducedKKT(ShiftedInertia):
             K = K + t * self.T
         if lev:
             K = K + lev * self.I
-        try:
-            lu = spla.splu(sp.csc_matrix(K), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                           options=dict(SymmetricMode=True))
-        except RuntimeError:                # exactly singular in this ordering
-            return None
-        if not np.array_equal(lu.perm_r, lu.perm_c):
-            return None
-        piv = lu.U.diagonal()
-        if len(piv) != K.shape[0] or not np.all(np.isfinite(piv)) or np.any(piv == 0.0):
-            return None
-        neg = int(np.count_nonzero(piv < 0))
-        nb = self.A.shape[0]
-        Y = S = None
-        if nb:
-            Y = lu.solve(np.ascontiguousarray(self.A.T))
-            S = self.A @ Y
-            S = 0.5 * (S + S.T)
-            if not np.all(np.isfinite(S)):
-                return None
-            ev = np.linalg.eigvalsh(S)
-            if np.any(ev == 0.0):
-                return None
-            neg += int(np.count_nonzero(ev > 0)) - nb
-        if neg < 0:
-            return None
-        self._lu, self._Y, self._S = lu, Y, S
+        neg, self._lu = bordered_factor(K, self.A)
         return neg
 
     def _reduced(self, f, h):
-        """``(y, w_b)``: ``[[K_r, A^T], [A, 0]] [y; w_b] = [f; h]`` by the Schur complement."""
-        y0 = self._lu.solve(f)
-        if not self.A.shape[0]:
-            return y0, np.zeros(0)
-        wb = np.linalg.solve(self._S, self.A @ y0 - h)
-        return y0 - self._Y @ wb, wb
+        """``(y, w_b)``: ``[[K_r, A^T], [A, 0]] [y; w_b] = [f; h]`` with the count's factors."""
+        nr = self.H.shape[0]
+        sol = self._lu.solve(np.r_[f, h])
+        return sol[:nr], sol[nr:]
 
     def _rows_lstsq(self, v):
-        """``(C C^T)^-1 v`` (least squares; the level-set rows' Gram matrix)."""
-        return np.linalg.lstsq(self._gram, v, rcond=None)[0]
+        """``(C C^T)^-1 v`` (the level-set rows' Gram matrix; :func:`lisfem.assembly.gram.
+        gram_solve`, sparse for many rows, least squares)."""
+        return gram_solve(self.C, v)
 
     def _solve_once(self, K, rhs):
         n, m = K.shape[0], self.C.shape[0]
@@ -135,7 +117,21 @@ class ReducedKKT(ShiftedInertia):
         wc = self._rows_lstsq(self.C @ rest) if m else np.zeros(0)
         return np.r_[d, wc, wb]
 
-    def solve(self, rhs, K=None):
+    def solve(self, rhs):
+        """:class:`~lisfem.solver.bordered.BorderedKKT`'s contract (the object a surface
+        NewtonResult keeps as ``kkt``): :meth:`try_solve` with the matrix of the last call
+        that gave it, else a BorderedKKT of that matrix (raises
+        :class:`~lisfem.solver.bordered.SingularKKT`); never None."""
+        z = self.try_solve(rhs)
+        if z is not None:
+            return z
+        from lisfem.solver.bordered import BorderedKKT, SingularKKT
+        K = getattr(self, "_K", None)
+        if K is None:
+            raise SingularKKT("no matrix was factored (the inertia was not counted)")
+        return BorderedKKT(K, self.C, self.J).solve(rhs)
+
+    def try_solve(self, rhs, K=None):
         """The KKT system's solution ``z = [d, w_c, w_b]`` at the shift of the last
         :meth:`count` (``K`` that shifted matrix, (n, n) sparse, kept for later calls without
         it; ``rhs`` of length n + m + nb), or None where the last count gave None or the
@@ -166,6 +162,7 @@ class ReducedKKT(ShiftedInertia):
 
         z = self._solve_once(K, rhs)
         if not np.all(np.isfinite(z)):
+            FALLBACKS["refused"] += 1
             return None
         mis = misfit(z)
         res = residual(z, mis)
@@ -182,17 +179,8 @@ class ReducedKKT(ShiftedInertia):
                 break
             z, mis, res = z_new, mis_new, res_new
         self.last_residual = res
+        FALLBACKS["solved" if res <= RESIDUAL_TOL else "refused"] += 1
         return z if res <= RESIDUAL_TOL else None
 
 
-def reduced_count(K, A, C=None):
-    """The number of negative eigenvalues of ``K`` on the null space of the dense rows ``A``
-    and the local rows ``C`` (those of :func:`lisfem.solver.inertia.reduced_negative_count`,
-    the same count) from one factorisation of ``Z^T K Z`` without the dense rows in it
-    (module docstring), or None where it cannot be counted."""
-    n = K.shape[0]
-    C = sp.csr_matrix((0, n)) if C is None else C
-    return ReducedKKT(K, None, A, C).count()
-
-
-__all__ = ["ReducedKKT", "RESIDUAL_TOL", "reduced_count"]
+__all__ = ["ReducedKKT", "RESIDUAL_TOL", "FALLBACKS"]

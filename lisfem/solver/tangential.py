@@ -73,10 +73,10 @@ from lisfem.assembly.problem import Linearization
 from lisfem.assembly.surface_problem import SurfaceProblem
 from lisfem.runtime import roundoff
 from lisfem.solver.bordered import BorderedKKT, SingularKKT
-from lisfem.solver.inertia import ShiftedInertia
+from lisfem.solver.inertia import ShiftedInertia, reduced_negative_count
 from lisfem.solver.options import SolverOptions
 from lisfem.solver.pressed import pressed_rows, pressed_vertices
-from lisfem.solver.reduced_kkt import ReducedKKT, reduced_count
+from lisfem.solver.reduced_kkt import ReducedKKT
 from lisfem.solver.solution import NewtonResult
 from lisfem.solver.stability import reduced_min_eigenvalue
 from lisfem.solver.status import CONVERGED, INADMISSIBLE, LINE_SEARCH, MAX_ITER, NON_FINITE
@@ -240,7 +240,7 @@ def _step_solve(inertia, neg, K, Ck, Jk, rhs):
     residual on the whole system), else from :class:`~lisfem.solver.bordered.BorderedKKT`
     (raises :class:`~lisfem.solver.bordered.SingularKKT`)."""
     if neg is not None and isinstance(inertia, ReducedKKT):
-        z = inertia.solve(rhs, K)
+        z = inertia.try_solve(rhs, K)
         if z is not None:
             return inertia, z
     kkt = BorderedKKT(K, Ck, Jk)
@@ -489,9 +489,7 @@ def negative_eigenvalue_count(prob: SurfaceProblem, result: NewtonResult):
         keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(result.coords))
         P = pressed_rows(prob, result.coords, keep)
         C = sp.vstack([C, P]).tocsr() if P.shape[0] else C
-    # the count of reduced_negative_count, without the dense volume rows inside the sparse
-    # factorisation (lisfem.solver.reduced_kkt: Haynsworth's additivity)
-    return reduced_count(lin.hess, lin.volume_jac, C)
+    return reduced_negative_count(lin.hess, lin.volume_jac, C)
 
 
 __all__ = ["run", "tension_force_norm", "negative_eigenvalue_count", "project_volumes",
