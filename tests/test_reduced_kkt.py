@@ -121,3 +121,35 @@ def test_one_factorisation_reaches_the_same_true_minima(monkeypatch):
             # relative; the bound is the facet sum's round-off, as in
             # test_surface_newton_schedule)
             assert abs(a["energy"] / b["energy"] - 1.0) < 1e-12
+
+
+@pytest.mark.slow
+def test_a_level_the_fast_path_loses_is_solved_again_on_the_default_path(monkeypatch):
+    """tangential.run's retry: where the one-factorisation solve does not converge (here every
+    factored step is reversed, so no step descends and the line search fails), the level is
+    solved again from the same start with BorderedKKT steps, and the result is that path's
+    exactly: the same steps, the same energy bit for bit, as with ONE_FACTORISATION False."""
+    import math
+
+    import lisfem
+    from lisfem.solver import reduced_kkt, surface_driver, tangential
+
+    def drop():
+        return lisfem.sessile_drop("surface", volume=1.0, theta_young=math.pi / 2)
+
+    with monkeypatch.context() as m:
+        m.setattr(tangential, "ONE_FACTORISATION", False)
+        ref = surface_driver.newton(drop())
+    true_solve = reduced_kkt.ReducedKKT.try_solve
+
+    def reversed_solve(self, rhs, K=None):
+        z = true_solve(self, rhs, K)
+        return None if z is None else -z
+
+    monkeypatch.setattr(reduced_kkt.ReducedKKT, "try_solve", reversed_solve)
+    before = reduced_kkt.FALLBACKS["level_retries"]
+    sol = surface_driver.newton(drop())
+    assert reduced_kkt.FALLBACKS["level_retries"] == before + 1
+    assert ref.success and sol.success
+    assert sol.nit == ref.nit and sol.energy == ref.energy
+    assert [h["residual"] for h in sol.history] == [h["residual"] for h in ref.history]

@@ -54,9 +54,11 @@ from lisfem.solver.inertia import ShiftedInertia, bordered_factor
 RESIDUAL_TOL = 1e-12
 #: iterative refinement steps with the same factors
 REFINE_STEPS = 2
-#: ``{"solved": k, "refused": j}``: steps solved by the inertia's factors, and those refused
-#: (residual too large: the caller used BorderedKKT), since the process started
-FALLBACKS = {"solved": 0, "refused": 0}
+#: ``{"solved": k, "refused": j, "level_retries": l}``: steps solved by the inertia's factors,
+#: those refused (residual too large: the caller used BorderedKKT), and level solves made again
+#: with BorderedKKT steps because the fast path's did not converge
+#: (:func:`lisfem.solver.tangential.run`), since the process started
+FALLBACKS = {"solved": 0, "refused": 0, "level_retries": 0}
 
 
 class ReducedKKT(ShiftedInertia):

@@ -76,7 +76,7 @@ from lisfem.solver.bordered import BorderedKKT, SingularKKT
 from lisfem.solver.inertia import ShiftedInertia, reduced_negative_count
 from lisfem.solver.options import SolverOptions
 from lisfem.solver.pressed import pressed_rows, pressed_vertices
-from lisfem.solver.reduced_kkt import ReducedKKT
+from lisfem.solver.reduced_kkt import FALLBACKS, ReducedKKT
 from lisfem.solver.solution import NewtonResult
 from lisfem.solver.stability import reduced_min_eigenvalue
 from lisfem.solver.status import CONVERGED, INADMISSIBLE, LINE_SEARCH, MAX_ITER, NON_FINITE
@@ -224,12 +224,12 @@ def kkt_residual(lin: Linearization, scale: float | None = None):
 ONE_FACTORISATION = True
 
 
-def _step_inertia(Hk, M, Jk, Ck, Cn):
+def _step_inertia(Hk, M, Jk, Ck, Cn, fast=True):
     """The inertia counter of a step: :class:`~lisfem.solver.reduced_kkt.ReducedKKT` (it also
     solves the step) where the inertia's rows are the KKT system's (:data:`ONE_FACTORISATION`),
     else :class:`~lisfem.solver.inertia.ShiftedInertia` on ``Cn`` (the level-set rows plus the
     pressed faces' rows, which the step does not have)."""
-    if ONE_FACTORISATION and Cn.shape[0] == Ck.shape[0]:
+    if fast and Cn.shape[0] == Ck.shape[0]:
         return ReducedKKT(Hk, M, Jk, Ck)
     return ShiftedInertia(Hk, M, Jk, Cn)
 
@@ -251,6 +251,17 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         tangential_shift: bool = True, mu0: float = 1.0, history: list | None = None,
         level: int = 0, stop_if=None) -> NewtonResult:
     """Newton/KKT iterations on one surface mesh (module docstring).
+
+    With :data:`ONE_FACTORISATION` the steps are solved by the inertia's factors first
+    (:mod:`lisfem.solver.reduced_kkt`); where that solve does not converge (any status but
+    converged, a stop by ``stop_if`` excepted) the solve is made again from the same start
+    with every step by :class:`~lisfem.solver.bordered.BorderedKKT` (the path of
+    ``ONE_FACTORISATION = False``), and that result is returned (its ``history`` only;
+    ``reduced_kkt.FALLBACKS["level_retries"]`` counts them). Why: the two step solvers agree to
+    round-off in backward error, but a KKT matrix whose soft tangential modes make it
+    ill-conditioned gives steps that differ up to 1e-3 relative in those modes (measured on
+    mound.fe at 60 degrees), and a hard solve's path (a facet collapsing or not) can turn on
+    them; so a solve the fast path loses is the default path's, not a new failure.
 
     Parameters
     ----------
@@ -285,6 +296,28 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         level-set multipliers, ``lin`` the linearisation there (at those multipliers), ``kkt``
         the last factorisation.
     """
+    kw = dict(options=options, tangential_shift=tangential_shift, mu0=mu0, level=level,
+              stop_if=stop_if)
+    if not ONE_FACTORISATION:
+        return _run(prob, coords, nu_b, history=history, fast=False, **kw)[0]
+    attempt: list = []
+    out, stopped, used = _run(prob, coords, nu_b, history=attempt, fast=True, **kw)
+    if out.status == CONVERGED or stopped or not used:
+        if history is not None:
+            history.extend(attempt)
+        return out
+    FALLBACKS["level_retries"] = FALLBACKS.get("level_retries", 0) + 1
+    log.info("level %d: the one-factorisation solve ended %s after %d steps; solved again "
+             "with BorderedKKT steps from the same start", level, out.status, out.nit)
+    return _run(prob, coords, nu_b, history=history, fast=False, **kw)[0]
+
+
+def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | None = None,
+         tangential_shift: bool = True, mu0: float = 1.0, history: list | None = None,
+         level: int = 0, stop_if=None, fast: bool = True):
+    """:func:`run`'s iterations: ``(result, stopped, used)``, ``stopped`` True where
+    ``stop_if`` ended them, ``used`` True where a step was solved by the inertia's factors
+    (``fast``: :func:`_step_inertia`)."""
     opts = options or SolverOptions()
     history = [] if history is None else history
     start = np.array(coords, dtype=np.float64)
@@ -295,7 +328,8 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                             lin=None, kkt=None, residual=np.inf, volume_error=np.inf,
                             problems=(f"a vertex coordinate is not finite or above "
                                       f"{MAX_COORDINATE:g} in magnitude (largest "
-                                      f"{np.max(np.abs(start)):g}): its products overflow",))
+                                      f"{np.max(np.abs(start)):g}): its products overflow",)), \
+            False, False
     coords = project_volumes(prob, roundoff.initial_guess(start))
     nu = None if nu_b is None else np.asarray(nu_b, dtype=float)
     mu_c = None
@@ -313,6 +347,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
     r, nu_ls, mu_ls, verr = np.inf, None, None, np.inf
     E_here = None
     it = 0
+    stopped = used = False
     for it in range(opts.max_iter + 1):
         if nu is None or mu_c is None:
             _, nu0, mu0_c = kkt_residual(prob.linearize(coords, np.zeros(nb)))
@@ -365,7 +400,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
             # on the rows' tangent space (a convex model, also at a saddle); unknown inertia
             # falls back to the curvature along the step below
             if inertia is None:
-                inertia = _step_inertia(Hk, M, Jk, Ck, Cn)
+                inertia = _step_inertia(Hk, M, Jk, Ck, Cn, fast)
             neg = inertia.count(mu + tx if M is not None else 0.0, lev)
             if neg:
                 if tx == 0.0 and tx_resume > 0.0:
@@ -381,6 +416,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                 K = K + lev * identity
             try:
                 kkt, z = _step_solve(inertia, neg, K, Ck, Jk, rhs)
+                used = used or isinstance(kkt, ReducedKKT)
                 ok = bool(np.all(np.isfinite(z)))
             except SingularKKT:
                 ok = False
@@ -431,6 +467,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         nu, mu_c = nu_new, mu_new
         if stop_if is not None and stop_if(coords):
             r, nu_ls, mu_ls = kkt_residual(prob.linearize(coords, nu, mu_c))
+            stopped = True
             break
     problems = ()
     lin_end = None
@@ -444,7 +481,8 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
             problems = (f"{len(folded)} edges fold the mesh (their two facets have opposite "
                         f"normals, e.g. edge {int(folded[0])})",)
     return NewtonResult(coords=coords, nu_b=nu_ls, nu_c=mu_ls, status=status, nit=it,
-                        lin=lin_end, kkt=kkt, residual=r, volume_error=verr, problems=problems)
+                        lin=lin_end, kkt=kkt, residual=r, volume_error=verr,
+                        problems=problems), stopped, used
 
 
 def gauged(prob: SurfaceProblem, coords, lin: Linearization) -> Linearization:
