@@ -63,7 +63,8 @@ FALLBACKS = {"solved": 0, "refused": 0, "level_retries": 0}
 
 class ReducedKKT(ShiftedInertia):
     """:class:`~lisfem.solver.inertia.ShiftedInertia` whose :meth:`count` keeps its
-    factorisation, so that :meth:`solve` gives the step at the same shift (module docstring).
+    factorisation, so that :meth:`try_solve` gives the step at the same shift (module
+    docstring).
 
     ``H`` (n, n) sparse symmetric, ``T`` (n, n) sparse or None, ``J`` (nb, n) dense volume rows,
     ``C`` (m, n) sparse local level-set rows: the rows of the KKT system and of the inertia
@@ -86,7 +87,7 @@ class ReducedKKT(ShiftedInertia):
     def count(self, t: float = 0.0, lev: float = 0.0):
         """The number of negative eigenvalues of ``H + t T + lev I`` on the rows' null space, or
         None: :meth:`ShiftedInertia.count <lisfem.solver.inertia.ShiftedInertia.count>`'s
-        count (the same matrix and factorisation); the factors are kept for :meth:`solve`."""
+        count (the same matrix and factorisation); the factors are kept for :meth:`try_solve`."""
         self._lu = None
         if not self.ok:
             return None

@@ -226,8 +226,8 @@ ONE_FACTORISATION = True
 
 def _step_inertia(Hk, M, Jk, Ck, Cn, fast=True):
     """The inertia counter of a step: :class:`~lisfem.solver.reduced_kkt.ReducedKKT` (it also
-    solves the step) where the inertia's rows are the KKT system's (:data:`ONE_FACTORISATION`),
-    else :class:`~lisfem.solver.inertia.ShiftedInertia` on ``Cn`` (the level-set rows plus the
+    solves the step) where ``fast`` (:func:`run`, :data:`ONE_FACTORISATION`) and the inertia's
+    rows are the KKT system's, else :class:`~lisfem.solver.inertia.ShiftedInertia` on ``Cn`` (the level-set rows plus the
     pressed faces' rows, which the step does not have)."""
     if fast and Cn.shape[0] == Ck.shape[0]:
         return ReducedKKT(Hk, M, Jk, Ck)
@@ -236,7 +236,7 @@ def _step_inertia(Hk, M, Jk, Ck, Cn, fast=True):
 
 def _step_solve(inertia, neg, K, Ck, Jk, rhs):
     """``(kkt, z)``: the step's KKT solution from the inertia's factors where they give it
-    (:meth:`~lisfem.solver.reduced_kkt.ReducedKKT.solve`: a counted inertia and a small
+    (:meth:`~lisfem.solver.reduced_kkt.ReducedKKT.try_solve`: a counted inertia and a small
     residual on the whole system), else from :class:`~lisfem.solver.bordered.BorderedKKT`
     (raises :class:`~lisfem.solver.bordered.SingularKKT`)."""
     if neg is not None and isinstance(inertia, ReducedKKT):
