@@ -149,7 +149,8 @@ class ShiftedInertia:
             if Z is None:
                 self.ok = False
                 return
-            Zt = Z.T.tocsr()
+            self.Z = Z
+            self.Zt = Zt = Z.T.tocsr()
             self.H = (Zt @ H @ Z).tocsc()
             self.T = None if T is None else (Zt @ T @ Z).tocsc()
             self.I = (Zt @ Z).tocsc()
@@ -172,20 +173,29 @@ class ShiftedInertia:
 
 def _bordered_count(K, A):
     """The inertia count of ``[[K, A^T], [A, 0]]`` minus the rows (module docstring)."""
+    return bordered_factor(K, A)[0]
+
+
+def bordered_factor(K, A):
+    """``(count, lu)``: :func:`_bordered_count`'s count (None where it gives None) and the
+    SuperLU factors of the bordered matrix it was read from (None with a None count), so that
+    a caller can also solve with the very factorisation that gave the inertia
+    (:mod:`lisfem.solver.reduced_kkt`)."""
     B = bordered_matrix(K, A)
     m = B.shape[0] - K.shape[0]
     try:
         lu = spla.splu(B, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                        options=dict(SymmetricMode=True))
     except RuntimeError:            # exactly singular in this ordering
-        return None
+        return None, None
     if not np.array_equal(lu.perm_r, lu.perm_c):
-        return None
+        return None, None
     d = lu.U.diagonal()
     if len(d) != B.shape[0] or not np.all(np.isfinite(d)) or np.any(d == 0.0):
-        return None
+        return None, None
     neg = int(np.count_nonzero(d < 0)) - m
-    return neg if neg >= 0 else None
+    return (neg, lu) if neg >= 0 else (None, None)
 
 
-__all__ = ["bordered_matrix", "local_null_basis", "reduced_negative_count", "ShiftedInertia"]
+__all__ = ["bordered_matrix", "bordered_factor", "local_null_basis", "reduced_negative_count",
+           "ShiftedInertia"]

@@ -34,8 +34,8 @@ damped first. (Choosing the shift by the curvature of the unshifted Hessian alon
 as the first prototype did, cannot leave a saddle: as ``lev`` grows the step tends to
 ``-g/lev``, whose curvature is negative there; measured, the shift ratcheted to 1e9 and the
 solve stalled.) Where the inertia cannot be counted (:func:`~lisfem.solver.inertia.
-reduced_negative_count` returns None) the step's part ``d_t`` in the rows' tangent space must
-have positive curvature ``d_t.H d_t``. Always the step must descend on the Lagrangian; no
+reduced_negative_count`, or its one-factorisation form, returns None) the step's part ``d_t``
+in the rows' tangent space must have positive curvature ``d_t.H d_t``. Always the step must descend on the Lagrangian; no
 vertex moves more than ``h/2`` per step (``h`` the mean edge length); backtracking on the
 energy at the target volumes (each trial point projected back onto the volumes by least-norm
 corrections); a step that had to be shortened keeps a shift for the next iteration; both shifts
@@ -44,6 +44,11 @@ extra tangential shift is tried first (:data:`TRY_UNSHIFTED`; measured: a refine
 with ``tau`` near 2 and its division by 4 took ten steps to vanish). The inertia is
 counted at every step (measured: counting it only where the step's curvature refused the step,
 in Newton's phase, lost cat.fe's rowless catenoid, which then stalled at a residual of 3e-2).
+The count's factorisation also solves the step (:data:`ONE_FACTORISATION`,
+:mod:`lisfem.solver.reduced_kkt`; :class:`~lisfem.solver.bordered.BorderedKKT` where that
+solution's residual on the whole system is not small enough, or the count has rows the step
+has not: pressed faces), so each shift tried costs one sparse factorisation, not two; a trial
+point's projection onto the volumes gives its energy (:func:`project_with_energy`).
 
 Termination on the FULL KKT residual over all free coordinates,
 ``r = |g - J^T nu_ls| / |g|`` with least-squares pressures ``nu_ls``, below ``tol``, and every
@@ -71,6 +76,7 @@ from lisfem.solver.bordered import BorderedKKT, SingularKKT
 from lisfem.solver.inertia import ShiftedInertia, reduced_negative_count
 from lisfem.solver.options import SolverOptions
 from lisfem.solver.pressed import pressed_rows, pressed_vertices
+from lisfem.solver.reduced_kkt import FALLBACKS, ReducedKKT
 from lisfem.solver.solution import NewtonResult
 from lisfem.solver.stability import reduced_min_eigenvalue
 from lisfem.solver.status import CONVERGED, INADMISSIBLE, LINE_SEARCH, MAX_ITER, NON_FINITE
@@ -108,15 +114,18 @@ def constraint_errors(prob: SurfaceProblem, coords, vols, cons) -> float:
     return err
 
 
-def _rows(prob: SurfaceProblem, coords):
-    """``(F, A)``: the rows' residuals ``[V - V0; g]`` and their Jacobian ``[J; C]`` (sparse
-    CSR: the volume rows are dense, a level-set row touches one vertex)."""
-    _, vols, J = prob.values(coords, derivatives=True)
+def _rows(prob: SurfaceProblem, coords, with_energy: bool = False):
+    """``(F, A, vols)``: the rows' residuals ``[V - V0; g]``, their Jacobian ``[J; C]`` (sparse
+    CSR: the volume rows are dense, a level-set row touches one vertex) and the volumes; with
+    ``with_energy`` also the energy there."""
+    energy, vols, J = prob.values(coords, derivatives=True)
     F, A = [vols - prob.targets], [sp.csr_matrix(np.atleast_2d(J).reshape(-1, prob.n))]
     if prob.m:
         cons, C, _ = prob.constraint_values(coords, derivatives=True)
         F.append(cons)
         A.append(sp.csr_matrix(C))
+    if with_energy:
+        return np.concatenate(F), sp.vstack(A, format="csr"), vols, energy
     return np.concatenate(F), sp.vstack(A, format="csr"), vols
 
 
@@ -139,17 +148,29 @@ def project_volumes(prob: SurfaceProblem, coords, max_iter: int = 30) -> np.ndar
     1e-15 or stops falling (at most ``max_iter``)."""
     if not len(prob.targets) and not prob.m:
         return np.asarray(coords, dtype=np.float64)
+    return project_with_energy(prob, coords, max_iter)[0]
+
+
+def project_with_energy(prob: SurfaceProblem, coords, max_iter: int = 30):
+    """``(coords, energy)``: :func:`project_volumes` and the energy at the projected state
+    (:meth:`SurfaceProblem.values`: the rows' last evaluation there gives it, so a line
+    search's trial costs no extra energy evaluation; computed anew only where the corrections
+    ran out of iterations)."""
+    if not len(prob.targets) and not prob.m:
+        c = np.asarray(coords, dtype=np.float64)
+        return c, prob.values(c)[0]
     X = prob.pack(coords)
     last = np.inf
     for _ in range(max_iter):
         c = prob.unpack(X, coords)
-        F, A, vols = _rows(prob, c)
+        F, A, vols, energy = _rows(prob, c, with_energy=True)
         err = constraint_errors(prob, c, vols, F[len(prob.targets):])
         if err < 1e-15 or err >= last:
-            break
+            return c, energy
         last = err
         X = X - A.T @ gram_solve(A, F)
-    return prob.unpack(X, coords)
+    c = prob.unpack(X, coords)
+    return c, prob.values(c)[0]
 
 
 def volume_error(prob: SurfaceProblem, vols) -> float:
@@ -198,10 +219,49 @@ def kkt_residual(lin: Linearization, scale: float | None = None):
     return (float(np.linalg.norm(res)) / gn if gn > 0 else 0.0), nu[:nb], nu[nb:]
 
 
+#: one factorisation per step (:mod:`lisfem.solver.reduced_kkt`): the inertia's factors solve
+#: the step where its residual is small enough (False: BorderedKKT at every step, as before)
+ONE_FACTORISATION = True
+
+
+def _step_inertia(Hk, M, Jk, Ck, Cn, fast=True):
+    """The inertia counter of a step: :class:`~lisfem.solver.reduced_kkt.ReducedKKT` (it also
+    solves the step) where ``fast`` (:func:`run`, :data:`ONE_FACTORISATION`) and the inertia's
+    rows are the KKT system's, else :class:`~lisfem.solver.inertia.ShiftedInertia` on ``Cn`` (the level-set rows plus the
+    pressed faces' rows, which the step does not have)."""
+    if fast and Cn.shape[0] == Ck.shape[0]:
+        return ReducedKKT(Hk, M, Jk, Ck)
+    return ShiftedInertia(Hk, M, Jk, Cn)
+
+
+def _step_solve(inertia, neg, K, Ck, Jk, rhs):
+    """``(kkt, z)``: the step's KKT solution from the inertia's factors where they give it
+    (:meth:`~lisfem.solver.reduced_kkt.ReducedKKT.try_solve`: a counted inertia and a small
+    residual on the whole system), else from :class:`~lisfem.solver.bordered.BorderedKKT`
+    (raises :class:`~lisfem.solver.bordered.SingularKKT`)."""
+    if neg is not None and isinstance(inertia, ReducedKKT):
+        z = inertia.try_solve(rhs, K)
+        if z is not None:
+            return inertia, z
+    kkt = BorderedKKT(K, Ck, Jk)
+    return kkt, kkt.solve(rhs)
+
+
 def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | None = None,
         tangential_shift: bool = True, mu0: float = 1.0, history: list | None = None,
         level: int = 0, stop_if=None) -> NewtonResult:
     """Newton/KKT iterations on one surface mesh (module docstring).
+
+    With :data:`ONE_FACTORISATION` the steps are solved by the inertia's factors first
+    (:mod:`lisfem.solver.reduced_kkt`); where that solve does not converge (any status but
+    converged, a stop by ``stop_if`` excepted) the solve is made again from the same start
+    with every step by :class:`~lisfem.solver.bordered.BorderedKKT` (the path of
+    ``ONE_FACTORISATION = False``), and that result is returned (its ``history`` only;
+    ``reduced_kkt.FALLBACKS["level_retries"]`` counts them). Why: the two step solvers agree to
+    round-off in backward error, but a KKT matrix whose soft tangential modes make it
+    ill-conditioned gives steps that differ up to 1e-3 relative in those modes (measured on
+    mound.fe at 60 degrees), and a hard solve's path (a facet collapsing or not) can turn on
+    them; so a solve the fast path loses is the default path's, not a new failure.
 
     Parameters
     ----------
@@ -236,6 +296,28 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         level-set multipliers, ``lin`` the linearisation there (at those multipliers), ``kkt``
         the last factorisation.
     """
+    kw = dict(options=options, tangential_shift=tangential_shift, mu0=mu0, level=level,
+              stop_if=stop_if)
+    if not ONE_FACTORISATION:
+        return _run(prob, coords, nu_b, history=history, fast=False, **kw)[0]
+    attempt: list = []
+    out, stopped, used = _run(prob, coords, nu_b, history=attempt, fast=True, **kw)
+    if out.status == CONVERGED or stopped or not used:
+        if history is not None:
+            history.extend(attempt)
+        return out
+    FALLBACKS["level_retries"] = FALLBACKS.get("level_retries", 0) + 1
+    log.info("level %d: the one-factorisation solve ended %s after %d steps; solved again "
+             "with BorderedKKT steps from the same start", level, out.status, out.nit)
+    return _run(prob, coords, nu_b, history=history, fast=False, **kw)[0]
+
+
+def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | None = None,
+         tangential_shift: bool = True, mu0: float = 1.0, history: list | None = None,
+         level: int = 0, stop_if=None, fast: bool = True):
+    """:func:`run`'s iterations: ``(result, stopped, used)``, ``stopped`` True where
+    ``stop_if`` ended them, ``used`` True where a step was solved by the inertia's factors
+    (``fast``: :func:`_step_inertia`)."""
     opts = options or SolverOptions()
     history = [] if history is None else history
     start = np.array(coords, dtype=np.float64)
@@ -246,7 +328,8 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                             lin=None, kkt=None, residual=np.inf, volume_error=np.inf,
                             problems=(f"a vertex coordinate is not finite or above "
                                       f"{MAX_COORDINATE:g} in magnitude (largest "
-                                      f"{np.max(np.abs(start)):g}): its products overflow",))
+                                      f"{np.max(np.abs(start)):g}): its products overflow",)), \
+            False, False
     coords = project_volumes(prob, roundoff.initial_guess(start))
     nu = None if nu_b is None else np.asarray(nu_b, dtype=float)
     mu_c = None
@@ -262,7 +345,9 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
     status = MAX_ITER
     kkt = None
     r, nu_ls, mu_ls, verr = np.inf, None, None, np.inf
+    E_here = None
     it = 0
+    stopped = used = False
     for it in range(opts.max_iter + 1):
         if nu is None or mu_c is None:
             _, nu0, mu0_c = kkt_residual(prob.linearize(coords, np.zeros(nb)))
@@ -305,19 +390,17 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         tx = 0.0 if (TRY_UNSHIFTED and rows and full_prev and lev == 0.0) else tx_resume
         h = prob.mean_edge_length(coords)
         rhs = np.r_[-gk, -lin.cons, prob.targets - lin.volumes]
-        E0 = prob.values(coords)[0]
+        # the energy at this state: the accepted trial's (the same evaluation), else computed
+        E0 = E_here if E_here is not None else prob.values(coords)[0]
         X0 = prob.pack(coords)
         accepted = capped = False
         inertia = None                              # the rows' reduction, once per iteration
         for _ in range(LEVENBERG_TRIES):
-            K = Hk if M is None or mu + tx == 0 else Hk + (mu + tx) * M
-            if lev:
-                K = K + lev * identity
             # the shift is chosen by the inertia: the shifted matrix must be positive definite
             # on the rows' tangent space (a convex model, also at a saddle); unknown inertia
             # falls back to the curvature along the step below
             if inertia is None:
-                inertia = ShiftedInertia(Hk, M, Jk, Cn)   # pressed rows too
+                inertia = _step_inertia(Hk, M, Jk, Ck, Cn, fast)
             neg = inertia.count(mu + tx if M is not None else 0.0, lev)
             if neg:
                 if tx == 0.0 and tx_resume > 0.0:
@@ -327,9 +410,13 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                 else:
                     lev = max(4.0 * lev, 1e-3 * scale)
                 continue
+            # the shifted matrix (built once the inertia has accepted the shift)
+            K = Hk if M is None or mu + tx == 0 else Hk + (mu + tx) * M
+            if lev:
+                K = K + lev * identity
             try:
-                kkt = BorderedKKT(K, Ck, Jk)
-                z = kkt.solve(rhs)
+                kkt, z = _step_solve(inertia, neg, K, Ck, Jk, rhs)
+                used = used or isinstance(kkt, ReducedKKT)
                 ok = bool(np.all(np.isfinite(z)))
             except SingularKKT:
                 ok = False
@@ -357,8 +444,7 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                 capped = alpha < 1.0
                 slope = float(g @ d)
                 for _ in range(HALVINGS):
-                    trial = project_volumes(prob, prob.unpack(X0 + alpha * d, coords))
-                    Et = prob.values(trial)[0]
+                    trial, Et = project_with_energy(prob, prob.unpack(X0 + alpha * d, coords))
                     if np.isfinite(Et) and (Et <= E0 + 1e-4 * alpha * min(slope, 0.0)
                                             or (r < 1e-6 and alpha == 1.0)):
                         accepted = True
@@ -377,10 +463,11 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
         if not accepted:
             status = LINE_SEARCH
             break
-        coords = trial
+        coords, E_here = trial, Et
         nu, mu_c = nu_new, mu_new
         if stop_if is not None and stop_if(coords):
             r, nu_ls, mu_ls = kkt_residual(prob.linearize(coords, nu, mu_c))
+            stopped = True
             break
     problems = ()
     lin_end = None
@@ -394,7 +481,8 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
             problems = (f"{len(folded)} edges fold the mesh (their two facets have opposite "
                         f"normals, e.g. edge {int(folded[0])})",)
     return NewtonResult(coords=coords, nu_b=nu_ls, nu_c=mu_ls, status=status, nit=it,
-                        lin=lin_end, kkt=kkt, residual=r, volume_error=verr, problems=problems)
+                        lin=lin_end, kkt=kkt, residual=r, volume_error=verr,
+                        problems=problems), stopped, used
 
 
 def gauged(prob: SurfaceProblem, coords, lin: Linearization) -> Linearization:
@@ -442,5 +530,6 @@ def negative_eigenvalue_count(prob: SurfaceProblem, result: NewtonResult):
     return reduced_negative_count(lin.hess, lin.volume_jac, C)
 
 
-__all__ = ["run", "tension_force_norm", "negative_eigenvalue_count", "project_volumes", "kkt_residual", "volume_error", "constraint_errors", "true_minimum_check",
+__all__ = ["run", "tension_force_norm", "negative_eigenvalue_count", "project_volumes",
+           "project_with_energy", "kkt_residual", "volume_error", "constraint_errors", "true_minimum_check",
            "gauged"]
