@@ -88,3 +88,17 @@ def test_a_sweep_moves_the_fixed_vertex_and_arclength_refuses(tmp_path):
     r = run_cli(["sweep", str(path), "--set", "w=1.0:1.5:3", "--arclength", "--csv",
                  str(tmp_path / "a.csv"), "-q"])
     assert r.code == 1 and "moves fixed vertices" in r.err
+
+
+def test_a_refused_sensitivity_exits_1(tmp_path, monkeypatch):
+    # derivatives asked for and not given are a failure (exit 1), with the reason on stderr;
+    # before, a string run printed the reason and exited 0
+    from lisfem.solver import sensitivity
+
+    def refuse(*a, **k):
+        raise sensitivity.SensitivityError("refused for the test")
+
+    monkeypatch.setattr(sensitivity, "with_errors", refuse)
+    monkeypatch.setattr(sensitivity, "sensitivities", refuse)
+    r = run_cli(["run", str(_file(tmp_path)), "--sensitivity", "gamma1", "-q"])
+    assert r.code == 1 and "refused for the test" in r.err

@@ -186,7 +186,10 @@ def run_one(args, out) -> int:
         if missed:      # the values are the best estimates with honest bars, but not the asked
             print(f"lisfem: {args.file}: {missed}", file=sys.stderr)
             return 3
-    return 1 if failed else 0
+    from lisfem.cli.sensitivity import sensitivity_names
+    # derivatives asked for and not given (said on stderr): a failure, exit 1, as on surfaces
+    refused = sens is None and bool(sensitivity_names(getattr(args, "sensitivity", None)))
+    return 1 if failed or refused else 0
 
 
 def file_failed(path: str, exc: Exception, verbose: bool) -> int:
