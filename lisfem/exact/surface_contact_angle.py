@@ -71,6 +71,35 @@ def _unit_gradient(formula, p) -> np.ndarray:
     return g / np.linalg.norm(g)
 
 
+def line_neighbours(edges, line_edges) -> dict:
+    """Vertex -> its neighbours along a line made of the ``line_edges`` (indices into the
+    ``(E, 2)`` vertex pairs ``edges``)."""
+    nb: dict = {}
+    for e in line_edges:
+        a, b = (int(x) for x in edges[e])
+        nb.setdefault(a, []).append(b)
+        nb.setdefault(b, []).append(a)
+    return nb
+
+
+def line_order(nb, good) -> list:
+    """``good`` (sorted vertices with two neighbours in ``nb``) ordered along the line when
+    every vertex of ``nb`` is one of them and they form one closed loop, else as given."""
+    if len(good) != len(nb):
+        return good
+    loop, prev = [good[0]], None
+    while True:
+        a, b = nb[loop[-1]]
+        nxt = b if a == prev else a
+        if nxt == loop[0]:
+            break
+        prev = loop[-1]
+        loop.append(nxt)
+        if len(loop) > len(good):
+            break
+    return loop if len(loop) == len(good) else good
+
+
 def contact_line_vertices(surface, constraint=0) -> tuple:
     """``(vertices, neighbours)``: the vertices of the contact line on ``constraint`` (index or
     name) that have exactly two contact-line neighbours and lie on no other equality constraint (the
@@ -88,11 +117,7 @@ def contact_line_vertices(surface, constraint=0) -> tuple:
     if not ce:
         raise ValueError(f"no border edge lies on constraint {surface.constraints[k].name!r}: "
                          "no contact line")
-    nb: dict = {}
-    for e in ce:
-        a, b = (int(x) for x in E[e])
-        nb.setdefault(a, []).append(b)
-        nb.setdefault(b, []).append(a)
+    nb = line_neighbours(E, ce)
     vc = surface.vertex_constraints
     V = np.asarray(surface.vertices, dtype=float)
     h = float(np.linalg.norm(V[E[ce, 1]] - V[E[ce, 0]], axis=1).mean())
@@ -114,20 +139,7 @@ def contact_line_vertices(surface, constraint=0) -> tuple:
     if not good:
         raise ValueError(f"no contact vertex on constraint {surface.constraints[k].name!r} has "
                          "two contact neighbours and no other constraint")
-    order = good
-    if len(good) == len(nb):                          # every vertex inner: try one loop
-        loop, prev = [good[0]], None
-        while True:
-            a, b = nb[loop[-1]]
-            nxt = b if a == prev else a
-            if nxt == loop[0]:
-                break
-            prev = loop[-1]
-            loop.append(nxt)
-            if len(loop) > len(good):
-                break
-        if len(loop) == len(good):
-            order = loop
+    order = line_order(nb, good)
     return np.array(order, dtype=np.int64), np.array([nb[v] for v in order], dtype=np.int64)
 
 

@@ -42,6 +42,8 @@ import math
 
 import numpy as np
 
+from lisfem.exact.surface_contact_angle import line_neighbours, line_order
+
 __all__ = ["triple_line_vertices", "triple_line_forces", "triple_line_angles"]
 
 
@@ -57,27 +59,12 @@ def triple_line_vertices(surface) -> tuple:
     if not len(te):
         raise ValueError("triple_line_vertices: no edge of the surface lies on three facets: "
                          "no triple line")
-    nb: dict = {}
-    for e in te:
-        a, b = (int(x) for x in E[e])
-        nb.setdefault(a, []).append(b)
-        nb.setdefault(b, []).append(a)
+    nb = line_neighbours(E, te)
     good = sorted(v for v, w in nb.items() if len(w) == 2)
     if not good:
         raise ValueError("triple_line_vertices: no triple-line vertex has two triple-line "
                          "neighbours")
-    order = good
-    if len(good) == len(nb):                          # every vertex inner: try one loop
-        loop, prev = [good[0]], None
-        while len(loop) <= len(good):
-            a, b = nb[loop[-1]]
-            nxt = b if a == prev else a
-            if nxt == loop[0]:
-                break
-            prev = loop[-1]
-            loop.append(nxt)
-        if len(loop) == len(good):
-            order = loop
+    order = line_order(nb, good)
     return np.array(order, dtype=np.int64), np.array([nb[v] for v in order], dtype=np.int64)
 
 
