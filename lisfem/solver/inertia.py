@@ -158,17 +158,21 @@ class ShiftedInertia:
         else:
             self.H, self.T, self.I, self.A = H, T, sp.identity(n, format="csc"), A
 
-    def count(self, t: float = 0.0, lev: float = 0.0):
-        """The number of negative eigenvalues of ``H + t T + lev I`` on the rows' null space
-        (None where :func:`reduced_negative_count` would give None)."""
-        if not self.ok:
-            return None
+    def shifted(self, t: float = 0.0, lev: float = 0.0):
+        """``H + t T + lev I`` (sparse), the matrix whose inertia :meth:`count` reads."""
         K = self.H
         if t and self.T is not None:
             K = K + t * self.T
         if lev:
             K = K + lev * self.I
-        return _bordered_count(K, self.A)
+        return K
+
+    def count(self, t: float = 0.0, lev: float = 0.0):
+        """The number of negative eigenvalues of ``H + t T + lev I`` on the rows' null space
+        (None where :func:`reduced_negative_count` would give None)."""
+        if not self.ok:
+            return None
+        return _bordered_count(self.shifted(t, lev), self.A)
 
 
 def _bordered_count(K, A):

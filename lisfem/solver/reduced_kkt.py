@@ -91,12 +91,7 @@ class ReducedKKT(ShiftedInertia):
         self._lu = None
         if not self.ok:
             return None
-        K = self.H
-        if t and self.T is not None:
-            K = K + t * self.T
-        if lev:
-            K = K + lev * self.I
-        neg, self._lu = bordered_factor(K, self.A)
+        neg, self._lu = bordered_factor(self.shifted(t, lev), self.A)
         return neg
 
     def _reduced(self, f, h):
