@@ -129,3 +129,126 @@ def test_heavy_oil_tilts_the_drop_as_in_2d():
         assert m["dtheta_app"] < -1e-3 and m["dh"] > 1e-3
     # the 2D ridges (a straight contact line) tilt more than the 3D ring
     assert m2["dtheta_app"] < m3["dtheta_app"] and m2["dh"] > m3["dh"]
+
+
+def test_refinement_with_the_apex_off_the_axis():
+    """A tilted state's apex (the one vertex on no constraint) leaves the axis; the meridian
+    refinement then takes each apex edge's midpoint onto its other end's azimuth (the apex has
+    no plane) instead of refusing the mesh (the mean with the apex's azimuth is off every
+    plane)."""
+    from lisfem.solver.surface_driver import refine_level
+    s = build(20.0)
+    apex = [v for v, cs in enumerate(s.vertex_constraints) if not cs]
+    assert len(apex) == 1
+    x = np.array(s.vertices)
+    x[apex[0], :2] += (0.004, 0.003)          # as the 108-facet solve at 20 deg moves it
+    r = refine_level(s.with_vertices(x))
+    e = np.asarray(s.edges)
+    ends = [(j, int(b if a == apex[0] else a)) for j, (a, b) in enumerate(e) if apex[0] in (a, b)]
+    assert len(ends) == 12
+    y = np.asarray(r.vertices)
+    for j, other in ends:
+        mid = y[s.n_vertices + j]
+        turn = np.angle(np.exp(1j * (np.arctan2(mid[1], mid[0]) - np.arctan2(x[other, 1],
+                                                                           x[other, 0]))))
+        assert abs(turn) <= 1e-12, j
+
+
+def test_mirror_release_keeps_the_mirror_meridians_only():
+    from lisfem.lis.tilted_surface import MIRROR, mirror_vertices
+    s = build(20.0)
+    m = release_meridians(s, mirror=True)
+    names = [c.name for c in m.constraints]
+    assert "meridians" not in names and names[-1] == MIRROR and m.metadata["mirror"] is True
+    on = [v for v, cs in enumerate(m.vertex_constraints) if names.index(MIRROR) in cs]
+    assert on == list(mirror_vertices(s))
+    x = np.asarray(s.vertices)
+    # the uphill and downhill meridians: 5 vertices each (3 cap rings' ends, triple line,
+    # two contacts... every meridian vertex but the apex), all on y = 0
+    assert len(on) == 10 and np.all(np.abs(x[on, 1]) <= 1e-12)
+    assert sorted(np.sign(x[on, 0])) == [-1.0] * 5 + [1.0] * 5
+    e = np.asarray(m.edges)
+    both = [j for j, (a, b) in enumerate(e) if a in on and b in on]
+    assert [j for j, cs in enumerate(m.edge_constraints) if names.index(MIRROR) in cs] == both
+    # free vertices elsewhere: only the substrate's rows remain on the others
+    assert release_meridians(s).metadata["mirror"] is False
+
+
+def _released(alpha_deg, refinements=0):
+    from lisfem.solver.surface_driver import refine_level
+    held = solve(build(alpha_deg))
+    for _ in range(refinements):
+        held = solve(refine_level(held.scene))
+    return held, solve(release_meridians(held.scene, mirror=True), tol=1e-12)
+
+
+def _zero_bound(check):
+    """The eigensolver's round-off floor: n eps times the Hessian's size."""
+    return check["unknowns"] * EPS * check["scale"]
+
+
+@pytest.mark.slow
+def test_free_release_has_a_zero_mode_the_mesh_turning_along_the_shape():
+    """With every vertex free the released state has an eigenvalue at round-off: the mesh turning
+    about the vertical axis along the drop's shape. Two contact vertices held off their places
+    by such a turn (y moved by 0.03 of a turn of 0.034 rad about the droplet's centroid) give
+    another equilibrium of the same energy, the same pressures and both bodies' centroids
+    where they were (but for a translation across the slope): a family, not a strict minimum (measured: energy equal to 1e-15 for turns up to
+    20 deg)."""
+    from lisfem.lis.tilted_surface import strict_minimum_check
+    from lisfem.model.surface import SurfaceConstraint
+    from lisfem.model.surface_centroid import SurfaceCentroid
+    held = solve(build(20.0))
+    free = solve(release_meridians(held.scene), tol=1e-12)
+    chk = strict_minimum_check(free)
+    assert chk["negative"] == 0 and abs(chk["min_eigenvalue"]) <= _zero_bound(chk)
+    sc = free.scene
+    x = np.asarray(sc.vertices)
+    c = [SurfaceCentroid("c", "droplet", a, 0.0).value(sc) for a in "xy"]
+    contact = [v for v, cs in enumerate(sc.vertex_constraints) if cs]
+    down = min(contact, key=lambda v: x[v, 0])
+    up = max(contact, key=lambda v: x[v, 0])
+    turn = 0.034
+    cons, vc = list(sc.constraints), list(sc.vertex_constraints)
+    for v in (down, up):
+        y0 = c[1] + (x[v, 0] - c[0]) * np.sin(turn) + (x[v, 1] - c[1]) * np.cos(turn)
+        vc[v] = tuple(vc[v]) + (len(cons),)
+        cons.append(SurfaceConstraint(f"turn{v}", lambda X, Y, Z, xp, y0=y0: Y - y0))
+    turned = solve(replace(sc, constraints=tuple(cons), vertex_constraints=tuple(vc)), tol=1e-12)
+    tol = residual_bound(free, turned)
+    assert abs(turned.energy - free.energy) <= tol * abs(free.energy)
+    for k in ("droplet", "oil", "hold"):
+        assert abs(turned.pressures[k] - free.pressures[k]) <= tol
+    def cen(s, b, a):
+        return SurfaceCentroid("c", b, a, 0.0).value(s)
+
+    # the bodies where they were (the family also translates across the slope, a symmetry)
+    for b in ("droplet", "oil"):
+        for a in "xz":
+            assert abs(cen(turned.scene, b, a) - cen(sc, b, a)) <= tol
+    assert abs((cen(turned.scene, "oil", "y") - cen(turned.scene, "droplet", "y"))
+               - (cen(sc, "oil", "y") - cen(sc, "droplet", "y"))) <= tol
+    moved = np.abs(np.asarray(turned.scene.vertices) - x).max()
+    assert moved > 0.01           # the mesh did turn (by about 0.03 at the contact line)
+
+
+@pytest.mark.slow
+def test_mirror_release_is_a_strict_minimum_with_f_equal_to_w_on_two_levels():
+    """The mirror gauge (uphill and downhill meridians in y = 0, every other vertex free) at 20
+    deg on 108 and 432 facets: a strict minimum (no negative eigenvalue by inertia, the one
+    nearest 0 far above round-off: measured 2.7e-3 on 108 facets), f = W to the residual bound,
+    the mirror plane's reactions summing to 0 (the translation across the slope) though each is
+    not (a discretisation error: measured up to 9e-3 on 108 facets)."""
+    from lisfem.lis.tilted_surface import mirror_reactions, strict_minimum_check
+    for refinements in (0, 1):
+        held, sol = _released(20.0, refinements)
+        W = total_weight_along_slope_surface(sol.scene)
+        bound = residual_bound(sol)
+        assert abs(sol.pressures["hold"] - W) <= bound, refinements
+        chk = strict_minimum_check(sol)
+        assert chk["negative"] == 0, refinements
+        assert chk["min_eigenvalue"] > 1e6 * _zero_bound(chk), refinements
+        rx = mirror_reactions(sol)
+        assert abs(rx.sum()) <= bound, refinements
+        assert np.abs(rx).max() > 1e3 * bound, refinements
+        assert sol.energy < held.energy

@@ -47,6 +47,8 @@ from lisfem.lis.measure_surface import ring_vertices
 from lisfem.model.surface_centroid import SurfaceCentroid, SurfacePotential
 
 __all__ = ["lis_droplet_tilted_surface", "with_tilt_surface", "release_meridians",
+           "mirror_constraint", "mirror_vertices", "mirror_reactions", "MIRROR",
+           "strict_minimum_check",
            "total_weight_along_slope_surface", "measure_tilted_surface", "SIDES", "KIND"]
 
 KIND = "lis_droplet_tilted_surface"
@@ -146,27 +148,120 @@ def with_tilt_surface(surface, alpha: float):
                    metadata=dict(md, alpha=float(alpha)))
 
 
-def release_meridians(surface):
-    """``surface`` without its meridian planes (every vertex free to move azimuthally; the
-    levels' own refinement rule dropped): the free-vertex problem on the same mesh, to be
-    solved from a converged meridian state (:func:`lisfem.newton`). On it the held centroid's
-    multiplier is the weight along the slope exactly (module docstring)."""
+#: the mirror plane's constraint :func:`release_meridians` keeps with ``mirror=True``
+MIRROR = "mirror"
+
+
+def mirror_constraint():
+    """The plane ``y = 0`` (the tilted scene's mirror plane, which holds the slope direction
+    ``x``), as a level set without edge integrands."""
+    from lisfem.model.surface import SurfaceConstraint
+    return SurfaceConstraint(MIRROR, lambda x, y, z, xp: y)
+
+
+def mirror_vertices(surface) -> np.ndarray:
+    """The vertices held in the meridian planes at azimuths 0 and pi (on ``y = 0``, off the
+    axis): the uphill and downhill meridians of the mirror plane."""
+    names = [c.name for c in surface.constraints]
+    if MERIDIANS not in names:
+        raise ValueError("release_meridians: the surface has no meridian constraint")
+    k = names.index(MERIDIANS)
+    x = np.asarray(surface.vertices, float)
+    r = np.hypot(x[:, 0], x[:, 1])
+    held = np.array([k in cs for cs in surface.vertex_constraints], dtype=bool)
+    on = held & (np.abs(x[:, 1]) <= 1e-9 * max(float(r.max(initial=0.0)), 1e-300)) \
+        & (r > 1e-9 * max(float(r.max(initial=0.0)), 1e-300))
+    return np.flatnonzero(on)
+
+
+def release_meridians(surface, *, mirror: bool = False):
+    """``surface`` without its meridian planes (the levels' own refinement rule dropped): the
+    free-vertex problem on the same mesh, to be solved from a converged meridian state
+    (:func:`lisfem.newton`). On it the held centroid's multiplier is the weight along the slope
+    exactly (module docstring).
+
+    ``mirror=True`` keeps the vertices of the uphill and downhill meridians (azimuths 0 and pi,
+    :func:`mirror_vertices`) in the mirror plane ``y = 0`` (:func:`mirror_constraint`; the
+    edges between two of them too, so refinement keeps their midpoints there). Free vertices
+    alone have a zero mode besides the translation across the slope: the mesh turning about
+    the vertical axis along the drop's shape (measured: an eigenvalue at round-off, energy flat
+    to 1e-15 over a turn of 20 deg); the mirror plane stops it and the translation across the
+    slope, so the state can be a strict minimum by the inertia test, and keeps the measures'
+    meridians. The plane ``y = 0`` contains the slope direction, so a translation of the
+    scene along ``x`` stays admissible and ``f = W`` stays exact; the plane's reactions
+    (along ``y``) sum to 0 (the translation across the slope is a symmetry) and are each a
+    discretisation error (the symmetric drop meets the plane without a force)."""
     _tilted(surface, "release_meridians")
     names = [c.name for c in surface.constraints]
     if MERIDIANS not in names:
         raise ValueError("release_meridians: the surface has no meridian constraint")
     k = names.index(MERIDIANS)
+    keep = set(mirror_vertices(surface).tolist()) if mirror else set()
+    m = len(surface.constraints) - 1            # the mirror row's index after the removal
 
-    def renumber(cs):
-        return tuple(c - (c > k) for c in cs if c != k)
+    def renumber(cs, on_mirror):
+        out = tuple(c - (c > k) for c in cs if c != k)
+        return out + (m,) if on_mirror else out
 
+    e = np.asarray(surface.edges)
+    vcons = tuple(renumber(cs, v in keep) for v, cs in enumerate(surface.vertex_constraints))
+    econs = tuple(renumber(cs, k in cs and int(e[j, 0]) in keep and int(e[j, 1]) in keep)
+                  for j, cs in enumerate(surface.edge_constraints))
+    cons = tuple(c for i, c in enumerate(surface.constraints) if i != k)
+    if mirror:
+        cons = cons + (mirror_constraint(),)
     md = {kk: v for kk, v in surface.metadata.items()
           if kk not in ("refine", "meridian_azimuths")}
-    return replace(surface, constraints=tuple(c for i, c in enumerate(surface.constraints)
-                                              if i != k),
-                   vertex_constraints=tuple(renumber(cs) for cs in surface.vertex_constraints),
-                   edge_constraints=tuple(renumber(cs) for cs in surface.edge_constraints),
-                   metadata=dict(md, meridians=False))
+    return replace(surface, constraints=cons, vertex_constraints=vcons, edge_constraints=econs,
+                   metadata=dict(md, meridians=False, mirror=bool(mirror)))
+
+
+def mirror_reactions(solution) -> np.ndarray:
+    """The mirror plane's reaction on each of its vertices (force along ``y``, energy per
+    length; :func:`release_meridians` with ``mirror=True``): ``-dL/dy_i`` of the Lagrangian
+    without the plane's rows, at the solution's state and multipliers, on the vertices that
+    carry the mirror constraint (in vertex order)."""
+    from lisfem.assembly.surface_problem import SurfaceProblem
+    surface = solution.scene
+    names = [c.name for c in surface.constraints]
+    if MIRROR not in names:
+        raise ValueError("mirror_reactions: the surface has no mirror constraint")
+    i = names.index(MIRROR)
+    prob = SurfaceProblem(surface)
+    x = np.asarray(surface.vertices, float)
+    nu = np.array([solution.pressures[b] for b in prob.body_names], dtype=float)
+    lin = prob.linearize(x, nu)
+    r = np.asarray(lin.grad) - nu @ np.asarray(lin.volume_jac)
+    full = np.zeros((prob.nv, 3))
+    full[np.flatnonzero(prob.free)] = r.reshape(-1, 3)
+    on = [v for v, cs in enumerate(surface.vertex_constraints) if i in cs]
+    return -full[on, 1]
+
+
+def strict_minimum_check(solution) -> dict:
+    """The true-minimum test of a converged tilted state, made afresh at its end state with
+    least-squares multipliers (:func:`lisfem.solver.tangential.kkt_residual`), the gauge pins
+    removed: ``negative``, the reduced Hessian's negative eigenvalues by inertia
+    (:func:`lisfem.solver.inertia.dense_reduced_negative_count`: a dense Bunch-Kaufman
+    factorisation, since SuperLU leaves the symmetric permutation on these meshes and the
+    driver's count is then None), and ``min_eigenvalue``, its eigenvalue nearest 0
+    (:func:`lisfem.solver.stability.reduced_min_eigenvalue`), with ``scale`` the Hessian's
+    largest entry. A strict minimum: ``negative == 0`` and ``min_eigenvalue`` far above
+    round-off (``scale`` times ``n eps``)."""
+    from lisfem.assembly.surface_problem import SurfaceProblem
+    from lisfem.solver import tangential
+    from lisfem.solver.inertia import dense_reduced_negative_count
+    from lisfem.solver.stability import reduced_min_eigenvalue
+
+    surface = solution.scene
+    prob = SurfaceProblem(surface)
+    x = np.asarray(surface.vertices, float)
+    _, nu_b, nu_c = tangential.kkt_residual(prob.linearize(x, np.zeros(len(prob.body_names))))
+    lin = tangential.gauged(prob, x, prob.linearize(x, nu_b, nu_c))
+    neg = dense_reduced_negative_count(lin.hess, lin.volume_jac, lin.cons_jac)
+    H = lin.hess.tocsr()
+    return dict(negative=neg, min_eigenvalue=reduced_min_eigenvalue(lin),
+                scale=float(abs(H).max()) if H.nnz else 0.0, unknowns=int(H.shape[0]))
 
 
 def total_weight_along_slope_surface(surface) -> float:

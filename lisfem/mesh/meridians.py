@@ -86,8 +86,10 @@ def mean_azimuth_midpoints(coarse, fine_vertices, i_mer, n_next, axis="z"):
     """The refined vertices (midpoint of coarse edge ``j`` at ``coarse.n_vertices + j``) with
     the midpoint of each edge on the meridian constraint ``i_mer`` rotated about the axis
     (radius and height kept) onto its parent edge's mean azimuth: the mean of its ends'
-    azimuths, of the ends off the axis (an end on the axis has none; an end held in its plane
-    by another constraint, a floor or wall through the axis, counts). Newton onto
+    azimuths, of the ends off the axis and held by a constraint (an end on the axis has none;
+    an end held in its plane by another constraint, a floor or wall through the axis, counts; a
+    free end, the apex of a tilted drop moved off the axis, has no plane and does not count).
+    Newton onto
     ``r sin(n_next phi / 2)`` from the chord's midpoint can land on another plane: measured on
     the 3D LIS droplet at oil volume 0.1, cap diagonals' chord midpoints 2.9 deg off their mean
     azimuth at a planes' spacing of 7.5 deg went onto an end's azimuth, 0.12 away, and the
@@ -98,6 +100,7 @@ def mean_azimuth_midpoints(coarse, fine_vertices, i_mer, n_next, axis="z"):
     x = np.asarray(coarse.vertices, float)
     rad = np.hypot(x[:, a], x[:, b])
     on = rad > 1e-9 * max(float(rad.max(initial=0.0)), np.finfo(float).tiny)   # off the axis
+    on &= np.array([len(cs) > 0 for cs in coarse.vertex_constraints], dtype=bool)  # in a plane
     az = np.arctan2(x[:, b], x[:, a])
     u = np.where(on[:, None], np.column_stack([np.cos(az), np.sin(az)]), 0.0)
     held = np.flatnonzero([i_mer in cs for cs in coarse.edge_constraints])

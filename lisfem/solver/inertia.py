@@ -130,6 +130,56 @@ def reduced_negative_count(K, A, C=None):
     return _bordered_count(K, A)
 
 
+def _block_inertia(d):
+    """``(negative, zero)`` counts of the block diagonal ``d`` (1x1 and 2x2 blocks, as
+    ``scipy.linalg.ldl`` returns it)."""
+    n, i, neg, zero = d.shape[0], 0, 0, 0
+    while i < n:
+        if i + 1 < n and d[i + 1, i] != 0.0:
+            a, b, c = d[i, i], d[i + 1, i], d[i + 1, i + 1]
+            det = a * c - b * b
+            if det < 0:
+                neg += 1
+            elif det == 0:
+                zero += 1
+                neg += int(a + c < 0)
+            else:
+                neg += 2 * int(a + c < 0)
+            i += 2
+        else:
+            neg += int(d[i, i] < 0)
+            zero += int(d[i, i] == 0 or not np.isfinite(d[i, i]))
+            i += 1
+    return neg, zero
+
+
+def dense_reduced_negative_count(K, A, C=None):
+    """:func:`reduced_negative_count` by a dense Bunch-Kaufman ``L D L^T`` (LAPACK ``sytrf``
+    through ``scipy.linalg.ldl``: symmetric pivoting always keeps the inertia, where SuperLU may
+    leave the symmetric permutation, e.g. on the 3D LIS droplet's meshes), for up to a few
+    thousand unknowns (cubic cost). The level-set rows ``C`` are removed first as there
+    (:func:`local_null_basis`); None when that fails or a pivot block is singular."""
+    import scipy.linalg as sla
+
+    K = sp.csc_matrix(K)
+    if C is not None and C.shape[0]:
+        Z = local_null_basis(C, K.shape[0])
+        if Z is None:
+            return None
+        K = Z.T @ K @ Z
+        A = np.asarray(A) @ Z if not sp.issparse(A) else (A @ Z)
+    B = bordered_matrix(sp.csc_matrix(K), A).toarray()
+    m = B.shape[0] - K.shape[0]
+    if not np.all(np.isfinite(B)):
+        return None
+    _, d, _ = sla.ldl(B, lower=True, hermitian=True, check_finite=False)
+    neg, zero = _block_inertia(d)
+    if zero:
+        return None
+    neg -= m
+    return neg if neg >= 0 else None
+
+
 class ShiftedInertia:
     """:func:`reduced_negative_count` of ``H + t T + l I`` for several shifts ``(t, l)`` on the
     same rows (a Newton step's shift search): the local rows' null basis ``Z`` and the reduced
@@ -188,4 +238,5 @@ def _bordered_count(K, A):
     return neg if neg >= 0 else None
 
 
-__all__ = ["bordered_matrix", "local_null_basis", "reduced_negative_count", "ShiftedInertia"]
+__all__ = ["bordered_matrix", "local_null_basis", "reduced_negative_count", "ShiftedInertia",
+           "dense_reduced_negative_count"]

@@ -1,0 +1,128 @@
+"""The 3D tilted LIS drop's levels with the mirror gauge, and their error bars: the uphill and
+downhill apparent angles and ridge heights against the tilt (issue 34, item 4, in 3D; the
+scene is :mod:`lisfem.lis.tilted_surface`, the 2D sweep :mod:`lisfem.lis.tilt_sweep`).
+
+**A level** (:func:`released_level`): the meridian state of that mesh (every vertex but the
+apex in its meridian plane; :func:`lisfem.newton` from the previous level's meridian state
+refined by its own rule, least-squares pressures), then released with the mirror gauge
+(:func:`~lisfem.lis.tilted_surface.release_meridians` ``mirror=True``: only the uphill and
+downhill meridians stay, in the plane ``y = 0``) and solved again. Recorded per level: the
+released state's measures (:func:`~lisfem.lis.tilted_surface.measure_tilted_surface`), the
+held centroid's multiplier ``f`` against the weight along the slope ``W`` (exact: ``f = W``),
+the true-minimum test (:func:`~lisfem.lis.tilted_surface.strict_minimum_check`), the mirror
+plane's reactions (their sum is 0 exactly), and the meridian state's ``f`` (not ``W``: its
+planes share the load). Where the release does not converge the level says so and keeps the
+meridian state's measures (``released`` False); the bars then mix no models: a sequence is
+estimated only over levels of one kind.
+
+**The bars** (:func:`level_bars`): Richardson in ``h^2`` over the levels
+(:func:`lisfem.accuracy.surface_levels.surface_best_levels`, the accuracy loop's estimator),
+each bar checked against the level sequence by the caller (docs/forces.md).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from lisfem.lis.pair_force import PAPER
+from lisfem.lis.tilted_surface import (SIDES, lis_droplet_tilted_surface,
+                                       measure_tilted_surface, mirror_reactions,
+                                       release_meridians, strict_minimum_check,
+                                       total_weight_along_slope_surface)
+
+__all__ = ["SCENE", "MEASURES", "released_level", "released_levels", "level_bars"]
+
+#: the study's scene besides the paper's Fig. 3 angles and droplet volume 1: the whole ridge's
+#: volume 0.02, ``G = 1``, both densities 1 (Bond number 1)
+SCENE = dict(oil_volume=0.02, gravity=1.0, droplet_density=1.0, oil_density=1.0)
+#: the measures estimated per tilt
+MEASURES = tuple(f"{q}_{s}" for q in ("theta_app", "h") for s in SIDES) + ("dtheta_app", "dh")
+
+
+def _solve(surface, tol, what):
+    import lisfem
+    sol = lisfem.newton(surface, tol=tol)
+    return sol, (None if sol.success else f"{what}: {sol.message}")
+
+
+def released_level(meridian_solution, *, tol: float = 1e-12) -> dict:
+    """One level's record from its converged meridian state (module docstring): ``facets``,
+    ``released`` (bool), ``message`` (why not), ``f``, ``weight``, ``f_meridians``,
+    ``residual``, ``check`` (:func:`strict_minimum_check`), ``reaction_sum`` and
+    ``reaction_max`` (the mirror plane's), ``energy``, ``pressures`` and ``measures``
+    (radians, scene lengths)."""
+    held = meridian_solution
+    W = total_weight_along_slope_surface(held.scene)
+    rec = dict(facets=int(held.scene.n_facets), weight=float(W),
+               f_meridians=float(held.pressures["hold"]), released=False, message=None)
+    free, why = _solve(release_meridians(held.scene, mirror=True), tol,
+                       "the mirror-gauged release")
+    sol = held
+    if why is None:
+        rx = mirror_reactions(free)
+        rec.update(released=True, reaction_sum=float(rx.sum()),
+                   reaction_max=float(np.abs(rx).max()), check=strict_minimum_check(free))
+        sol = free
+    else:
+        rec["message"] = why
+    rec.update(f=float(sol.pressures["hold"]), residual=float(sol.residual),
+               energy=float(sol.energy), pressures={k: float(v) for k, v in
+                                                    sol.pressures.items()},
+               measures={k: float(v) for k, v in measure_tilted_surface(sol).items()})
+    return rec
+
+
+def released_levels(alpha: float, levels: int = 3, *, tol: float = 1e-12, on_level=None,
+                    **scene) -> list:
+    """The records (:func:`released_level`) of ``levels`` levels at the tilt ``alpha``
+    (radians), coarse to fine from the builder's start (:data:`SCENE` and the paper's angles
+    unless ``scene`` overrides them; 12 azimuths, 108 facets at the coarsest, each level 4
+    times the facets). ``on_level(record)`` is called after each level (a long run keeps what
+    it has). Ends early, with the failed level's record (``meridians`` False), where a meridian
+    state does not converge."""
+    import lisfem
+    from lisfem.solver.surface_driver import refine_level
+
+    kw = dict(PAPER, **SCENE)
+    kw.update(scene)
+    surface = lis_droplet_tilted_surface(alpha=float(alpha), **kw)
+    out = []
+    for k in range(int(levels)):
+        t = time.perf_counter()
+        held = lisfem.newton(surface if k == 0 else refine_level(held.scene), tol=tol)
+        if not held.success:
+            rec = dict(facets=int(held.scene.n_facets), meridians=False, released=False,
+                       message=f"the meridian state: {held.message}")
+        else:
+            rec = dict(released_level(held, tol=tol), meridians=True)
+        rec["seconds"] = time.perf_counter() - t
+        out.append(rec)
+        if on_level is not None:
+            on_level(rec)
+        if not held.success:
+            break
+    return out
+
+
+def level_bars(records, names=MEASURES + ("energy",), *, order: float = 2.0,
+               noise: float = 1e-10) -> tuple:
+    """``(best, error, asymptotic)`` of ``names`` over the records' levels
+    (:func:`lisfem.accuracy.surface_levels.surface_best_levels`, ``h`` halving per level), on
+    the longest run of finest levels of one kind (all released, or all meridian); empty with
+    fewer than two."""
+    from lisfem.accuracy.surface_levels import surface_best_levels
+
+    ok = [r for r in records if r.get("meridians", True) and "measures" in r]
+    run = []
+    for r in reversed(ok):
+        if run and r["released"] != run[0]["released"]:
+            break
+        run.insert(0, r)
+    if len(run) < 2:
+        return {}, {}, {}
+    lm = [dict({n: r["measures"][n] for n in names if n in r["measures"]},
+               **({"energy": r["energy"]} if "energy" in names else {})) for r in run]
+    return surface_best_levels(lm, [2 ** k for k in range(len(lm))], order=order, noise=noise)
+
