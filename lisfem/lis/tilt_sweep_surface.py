@@ -88,10 +88,10 @@ def released_levels(alpha: float, levels: int = 3, *, tol: float = 1e-12, on_lev
     kw = dict(PAPER, **SCENE)
     kw.update(scene)
     surface = lis_droplet_tilted_surface(alpha=float(alpha), **kw)
-    out = []
-    for k in range(int(levels)):
+    out, held = [], None
+    for _ in range(int(levels)):
         t = time.perf_counter()
-        held = lisfem.newton(surface if k == 0 else refine_level(held.scene), tol=tol)
+        held = lisfem.newton(surface if held is None else refine_level(held.scene), tol=tol)
         if not held.success:
             rec = dict(facets=int(held.scene.n_facets), meridians=False, released=False,
                        message=f"the meridian state: {held.message}")
