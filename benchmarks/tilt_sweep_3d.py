@@ -1,117 +1,107 @@
 """Uphill and downhill apparent angles and ridge heights of the 3D LIS drop (surface model)
-against the tilt, at the paper's Fig. 3 angles (lisfem.lis.tilted_surface): the table and
-figure of docs/forces.md ("The 3D LIS drop on a tilted plate").
+against the tilt, at the paper's Fig. 3 angles, with error bars from the levels
+(lisfem.lis.tilt_sweep_surface): the table and figure of docs/forces.md ("The 3D LIS drop on a
+tilted plate").
 
-The scene: droplet volume 1, oil (ridge) volume 0.02, G = 1, both densities 1, vertices in
-their meridian planes (12 azimuths, 3 cap rings, 1 ridge ring: 108, 432, 1,728 facets). Each
-tilt is solved from the builder's start by lisfem.solve_with_error (three levels) with
-measure_tilted_surface; per level the measures and the held centroid's multiplier f (against
-the total weight along the slope W) are written to the JSON file after every tilt (a long run
-keeps what it has). Prints a Markdown table of the best values and bars.
+The scene: droplet volume 1, oil (ridge) volume 0.02, G = 1, both densities 1, 12 azimuths,
+3 cap rings, 1 ridge ring (108, 432, 1,728 facets). Each tilt: released_levels (the meridian
+state per level, from the builder's start, refined by the meridian rule; --release also
+releases each level and gauges its zero modes: f = W, the strict-minimum test); the records
+are written to the JSON file after every level (a long run keeps what it has). Prints, per
+tilt, each level's measures and the Richardson estimates with their bars (level_bars), and
+the check of the two-level bar against the third level.
 
-Run: python benchmarks/tilt_sweep_3d.py [--alphas 0 15 30] [--json out.json]
-         [--png docs/figures/tilt_sweep_3d.png]
-     python benchmarks/tilt_sweep_3d.py --plot-only --json out.json   (the figure from a run)
+Run: python benchmarks/tilt_sweep_3d.py [--alphas 0 10 20 30] [--levels 3] [--release]
+         [--json out.json] [--png docs/figures/tilt_sweep_3d.png]
+     python benchmarks/tilt_sweep_3d.py --plot-only --json a.json b.json --png ...
 """
 
 import argparse
 import json
 import math
-import time
 
 import numpy as np
 
-import lisfem
-from lisfem.accuracy.noise import measured_values
-from lisfem.solver import surface_driver
-from lisfem.lis.pair_force import PAPER
-from lisfem.lis.tilted_surface import SIDES, lis_droplet_tilted_surface, \
-    measure_tilted_surface, total_weight_along_slope_surface
+from lisfem.lis.tilt_sweep_surface import level_bars, released_levels
 
-SCENE = dict(oil_volume=0.02, gravity=1.0, droplet_density=1.0, oil_density=1.0)
-NAMES = tuple(f"{q}_{s}" for q in ("theta_app", "h", "r", "a", "b") for s in SIDES) \
-    + ("dtheta_app", "dh", "energy", "pressure_droplet", "pressure_oil", "pressure_hold")
+SHOWN = ("theta_app_down", "theta_app_up", "h_down", "h_up", "dtheta_app", "dh")
 
 
-def point(alpha, levels=3):
-    """One tilt: ``levels`` levels; with three, lisfem.solve_with_error's best values and bars,
-    with fewer, lisfem.minimize's levels only (no bars)."""
-    s = lis_droplet_tilted_surface(**PAPER, **SCENE, alpha=alpha)
-    t = time.perf_counter()
-    W = total_weight_along_slope_surface(s)
-    if levels < 3:
-        sol = surface_driver.minimize(s, refinements=levels - 1)
-        lv = [dict(facets=x.scene.n_facets, nit=int(x.nit), residual=float(x.residual),
-                   success=bool(x.success), f=float(x.pressures["hold"]),
-                   measures=dict(measured_values(x, measure_tilted_surface)))
-              for x in sol.level_solutions]
-        return dict(alpha=float(alpha), success=bool(sol.success), message=str(sol.message),
-                    weight=W, seconds=time.perf_counter() - t, levels=lv, best={}, error={})
-    e = lisfem.solve_with_error(s, measure=measure_tilted_surface)
-    levels = [dict(facets=sol.scene.n_facets, nit=int(sol.nit), residual=float(sol.residual),
-                   success=bool(sol.success), f=float(sol.pressures["hold"]),
-                   measures={k: float(v) for k, v in lm.items()})
-              for sol, lm in zip(e.solution.level_solutions, e.level_measures)]
-    ok = bool(e.success)
-    return dict(alpha=float(alpha), success=ok, message=str(e.solution.message), weight=W,
-                seconds=time.perf_counter() - t, levels=levels,
-                best={k: float(e.best(k)) for k in NAMES} if ok else {},
-                error={k: float(e.error(k)) for k in NAMES} if ok else {})
+def _scale(name):
+    return 180.0 / math.pi if "theta" in name else 1.0
+
+
+def bar_check(levels, name):
+    """``(bar from the first two levels, |third level - their estimate|)`` of ``name``, or
+    None with fewer than three levels."""
+    if len(levels) < 3:
+        return None
+    b2, e2, _ = level_bars(levels[:2], (name,))
+    return e2[name], abs(levels[2]["measures"][name] - b2[name])
 
 
 def table(points):
-    print("| alpha | f/W - 1 per level | theta_down | err | theta_up | err | h_down | err | "
-          "h_up | err |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| alpha | facets | f/W - 1 (meridians) | " + " | ".join(SHOWN) + " |")
+    print("|---:|---:|---:|" + "---:|" * len(SHOWN))
     for p in points:
-        if not p["success"]:
-            print(f"| {math.degrees(p['alpha']):g} | failed: {p['message']} |")
-            continue
-        rel = ", ".join("-" if p["weight"] == 0 else f"{lv['f'] / p['weight'] - 1:.1e}"
-                        for lv in p["levels"])
-        if not p["best"]:          # fewer than three levels: each level's values, no bars
-            for lv in p["levels"]:
-                m = lv["measures"]
-                print(f"| {math.degrees(p['alpha']):g} ({lv['facets']} facets) | "
-                      f"{lv['f'] / p['weight'] - 1 if p['weight'] else 0:.1e} | "
-                      f"{math.degrees(m['theta_app_down']):.4f} | - | "
-                      f"{math.degrees(m['theta_app_up']):.4f} | - | {m['h_down']:.5f} | - | "
-                      f"{m['h_up']:.5f} | - |")
-            continue
-        b, r = p["best"], p["error"]
-        print(f"| {math.degrees(p['alpha']):g} | {rel} | {math.degrees(b['theta_app_down']):.4f}"
-              f" | {math.degrees(r['theta_app_down']):.1e} | "
-              f"{math.degrees(b['theta_app_up']):.4f} | {math.degrees(r['theta_app_up']):.1e} | "
-              f"{b['h_down']:.5f} | {r['h_down']:.1e} | {b['h_up']:.5f} | {r['h_up']:.1e} |")
+        a = math.degrees(p["alpha"])
+        for lv in p["levels"]:
+            if "measures" not in lv:
+                print(f"| {a:g} | {lv['facets']} | failed: {lv.get('message')} |")
+                continue
+            m = lv["measures"]
+            rel = "-" if lv["weight"] == 0 else f"{lv['f_meridians'] / lv['weight'] - 1:.2e}"
+            print(f"| {a:g} | {lv['facets']} | {rel} | "
+                  + " | ".join(f"{_scale(n) * m[n]:.5f}" for n in SHOWN) + " |")
+        best, err, asym = level_bars(p["levels"])
+        if best:
+            print(f"| {a:g} | best | | " + " | ".join(
+                f"{_scale(n) * best[n]:.5f} +- {_scale(n) * err[n]:.1e}"
+                f"{'' if asym.get(n) else ' (n.a.)'}" for n in SHOWN) + " |")
+        checks = {n: bar_check(p["levels"], n) for n in SHOWN}
+        if all(c is not None for c in checks.values()):
+            print(f"| {a:g} | 2-level bar / 3rd-level miss | | " + " | ".join(
+                f"{_scale(n) * c[0]:.1e} / {_scale(n) * c[1]:.1e}"
+                for n, c in checks.items()) + " |")
+        for lv in p["levels"]:
+            if lv.get("released"):
+                c = lv["check"]
+                print(f"  released {lv['facets']}: f - W = {lv['f'] - lv['weight']:.1e}, "
+                      f"residual {lv['residual']:.1e}, negative {c['negative']}, "
+                      f"min eigenvalue {c['min_eigenvalue']:.2e}, gauge reactions "
+                      f"{max(abs(v) for v in lv['reactions']):.1e}")
 
 
 def plot(points, path, dpi=150):
-    """The apparent angles (a) and ridge heights (b) per level against the tilt, in lisfem's
-    style; the extrapolated values with their bars where every point has them."""
+    """Uphill and downhill apparent angles (a) and ridge heights (b) against the tilt: each
+    level's values, and the estimate with its bar where the tilt has one."""
     from lisfem.io.figure_style import colors, figure_style, new_figure, save_figure
 
-    pts = [p for p in points if p["success"]]
+    pts = sorted((p for p in points if p["levels"] and "measures" in p["levels"][0]),
+                 key=lambda p: p["alpha"])
     deg = np.degrees([p["alpha"] for p in pts])
     with figure_style():
         fig = new_figure(7.0, 2.9, dpi)
         ax = fig.subplots(1, 2)
         c = colors(2)
+        nl = min(len(p["levels"]) for p in pts)
         for j, (s, word) in enumerate((("down", "downhill"), ("up", "uphill"))):
-            for k, (q, scale) in enumerate(((f"theta_app_{s}", 180 / math.pi), (f"h_{s}", 1.0))):
-                nl = min(len(p["levels"]) for p in pts)
+            for k, q in enumerate((f"theta_app_{s}", f"h_{s}")):
+                sc = _scale(q)
                 for lv, (mark, line) in zip(range(nl), (("v", ":"), ("^", "--"), ("s", "-"))):
-                    ax[k].plot(deg, [scale * p["levels"][lv]["measures"][q] for p in pts],
-                               mark + line, color=c[j], ms=3.0, mfc="none", lw=0.8,
+                    ax[k].plot(deg, [sc * p["levels"][lv]["measures"][q] for p in pts],
+                               mark + line, color=c[j], ms=3.0, mfc="none", lw=0.7,
                                label=f"{word}, {pts[0]['levels'][lv]['facets']} facets")
-                if all(p["best"] for p in pts):
-                    ax[k].errorbar(deg, [scale * p["best"][q] for p in pts],
-                                   [scale * p["error"][q] for p in pts], fmt="o-",
-                                   color=c[j], ms=3.2, lw=0.9, capsize=1.5,
+                bars = [level_bars(p["levels"], (q,)) for p in pts]
+                if all(b[0] for b in bars):
+                    ax[k].errorbar(deg, [sc * b[0][q] for b in bars],
+                                   [sc * b[1][q] for b in bars], fmt="o-", color=c[j],
+                                   ms=3.2, lw=0.9, capsize=2.0,
                                    label=f"{word}, extrapolated")
         ax[0].set_xlabel(r"tilt $\alpha$ (deg)")
         ax[0].set_ylabel(r"apparent angle $\theta_{app}$ (deg)")
         ax[0].set_title("(a) apparent angles, mirror plane")
-        ax[0].legend(fontsize=5.5, loc="best")
+        ax[0].legend(fontsize=5.0, loc="best")
         ax[1].set_xlabel(r"tilt $\alpha$ (deg)")
         ax[1].set_ylabel("ridge height $h$ (triple line)")
         ax[1].set_title("(b) ridge heights")
@@ -122,25 +112,33 @@ def plot(points, path, dpi=150):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--alphas", type=float, nargs="+", default=[0.0, 15.0, 30.0],
+    ap.add_argument("--alphas", type=float, nargs="+", default=[0.0, 10.0, 20.0, 30.0],
                     help="tilts in degrees")
-    ap.add_argument("--json", default=None)
+    ap.add_argument("--levels", type=int, default=3)
+    ap.add_argument("--release", action="store_true",
+                    help="release each level too (f = W, the strict-minimum test)")
+    ap.add_argument("--json", nargs="+", default=None)
     ap.add_argument("--png", default=None)
-    ap.add_argument("--levels", type=int, default=3, help="levels per tilt (3: with bars)")
     ap.add_argument("--plot-only", action="store_true")
     args = ap.parse_args(argv)
     if args.plot_only:
-        with open(args.json) as fh:
-            points = json.load(fh)
+        points = [p for f in args.json for p in json.load(open(f))]
     else:
         points = []
         for a in args.alphas:
-            points.append(point(math.radians(a), args.levels))
-            if args.json:
-                with open(args.json, "w") as fh:
-                    json.dump(points, fh, indent=1)
-            print(f"alpha {a:g} deg: {points[-1]['success']} in {points[-1]['seconds']:.0f} s",
-                  flush=True)
+            p = dict(alpha=math.radians(a), levels=[])
+            points.append(p)
+
+            def keep(rec, p=p, a=a):
+                p["levels"].append(rec)
+                if args.json:
+                    with open(args.json[0], "w") as fh:
+                        json.dump(points, fh, indent=1, default=str)
+                print(f"alpha {a:g} deg, {rec['facets']} facets: {rec.get('seconds', 0):.0f} s",
+                      flush=True)
+
+            released_levels(math.radians(a), args.levels, on_level=keep, release=args.release)
+    points.sort(key=lambda p: p["alpha"])
     table(points)
     if args.png:
         plot(points, args.png)

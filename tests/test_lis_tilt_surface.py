@@ -174,14 +174,6 @@ def test_mirror_release_keeps_the_mirror_meridians_only():
     assert release_meridians(s).metadata["mirror"] is False
 
 
-def _released(alpha_deg, refinements=0):
-    from lisfem.solver.surface_driver import refine_level
-    held = solve(build(alpha_deg))
-    for _ in range(refinements):
-        held = solve(refine_level(held.scene))
-    return held, solve(release_meridians(held.scene, mirror=True), tol=1e-12)
-
-
 def _zero_bound(check):
     """The eigensolver's round-off floor: n eps times the Hessian's size."""
     return check["unknowns"] * EPS * check["scale"]
@@ -233,22 +225,25 @@ def test_free_release_has_a_zero_mode_the_mesh_turning_along_the_shape():
 
 
 @pytest.mark.slow
-def test_mirror_release_is_a_strict_minimum_with_f_equal_to_w_on_two_levels():
-    """The mirror gauge (uphill and downhill meridians in y = 0, every other vertex free) at 20
-    deg on 108 and 432 facets: a strict minimum (no negative eigenvalue by inertia, the one
-    nearest 0 far above round-off: measured 2.7e-3 on 108 facets), f = W to the residual bound,
-    the mirror plane's reactions summing to 0 (the translation across the slope) though each is
-    not (a discretisation error: measured up to 9e-3 on 108 facets)."""
-    from lisfem.lis.tilted_surface import mirror_reactions, strict_minimum_check
-    for refinements in (0, 1):
-        held, sol = _released(20.0, refinements)
-        W = total_weight_along_slope_surface(sol.scene)
-        bound = residual_bound(sol)
-        assert abs(sol.pressures["hold"] - W) <= bound, refinements
-        chk = strict_minimum_check(sol)
-        assert chk["negative"] == 0, refinements
-        assert chk["min_eigenvalue"] > 1e6 * _zero_bound(chk), refinements
-        rx = mirror_reactions(sol)
-        assert abs(rx.sum()) <= bound, refinements
-        assert np.abs(rx).max() > 1e3 * bound, refinements
-        assert sol.energy < held.energy
+def test_phase_pinned_release_is_a_strict_minimum_with_f_equal_to_w_on_two_levels():
+    """The released state (free vertices) with its two zero modes gauged (pin_phase: the
+    downhill and uphill triple vertices held at their y) at 20 deg on 108 and 432 facets: the
+    gauge moves nothing (Newton from the free state stops at once; the rows' reactions at
+    round-off: measured 1e-15 and 2e-15 on 108 facets), the state is a strict minimum (no
+    negative eigenvalue by inertia, the one nearest 0 far above round-off: measured 1.6e-3 on
+    108 facets), and f = W to the residual bound."""
+    from lisfem.lis.tilt_sweep_surface import released_levels
+    recs = released_levels(np.radians(20.0), 2)
+    assert [r["facets"] for r in recs] == [108, 432]
+    for r in recs:
+        assert r["released"], r["message"]
+        bound = max(5.0 * r["residual"] * max(max(abs(p) for p in r["pressures"].values()), 1.0),
+                    ROUNDOFF)
+        assert abs(r["f"] - r["weight"]) <= bound, r["facets"]
+        # the meridian state's planes share the load: f differs from W by far more
+        assert abs(r["f_meridians"] - r["weight"]) > 1e6 * bound, r["facets"]
+        chk = r["check"]
+        assert chk["negative"] == 0, r["facets"]
+        assert chk["min_eigenvalue"] > 1e6 * _zero_bound(chk), r["facets"]
+        assert max(abs(v) for v in r["reactions"]) <= bound, r["facets"]
+        assert r["energy_released"] < r["energy"]

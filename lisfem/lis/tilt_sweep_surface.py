@@ -1,19 +1,18 @@
-"""The 3D tilted LIS drop's levels with the mirror gauge, and their error bars: the uphill and
-downhill apparent angles and ridge heights against the tilt (issue 34, item 4, in 3D; the
-scene is :mod:`lisfem.lis.tilted_surface`, the 2D sweep :mod:`lisfem.lis.tilt_sweep`).
+"""The 3D tilted LIS drop's levels and their error bars: the uphill and downhill apparent
+angles and ridge heights against the tilt (issue 34, item 4, in 3D; the scene is
+:mod:`lisfem.lis.tilted_surface`, the 2D sweep :mod:`lisfem.lis.tilt_sweep`).
 
 **A level** (:func:`released_level`): the meridian state of that mesh (every vertex but the
 apex in its meridian plane; :func:`lisfem.newton` from the previous level's meridian state
-refined by its own rule, least-squares pressures), then released with the mirror gauge
-(:func:`~lisfem.lis.tilted_surface.release_meridians` ``mirror=True``: only the uphill and
-downhill meridians stay, in the plane ``y = 0``) and solved again. Recorded per level: the
-released state's measures (:func:`~lisfem.lis.tilted_surface.measure_tilted_surface`), the
-held centroid's multiplier ``f`` against the weight along the slope ``W`` (exact: ``f = W``),
-the true-minimum test (:func:`~lisfem.lis.tilted_surface.strict_minimum_check`), the mirror
-plane's reactions (their sum is 0 exactly), and the meridian state's ``f`` (not ``W``: its
-planes share the load). Where the release does not converge the level says so and keeps the
-meridian state's measures (``released`` False); the bars then mix no models: a sequence is
-estimated only over levels of one kind.
+refined by its own rule, least-squares pressures), whose measures
+(:func:`~lisfem.lis.tilted_surface.measure_tilted_surface`, in the mirror plane) are the
+level's; then, optionally, released (free vertices,
+:func:`~lisfem.lis.tilted_surface.release_meridians`) and its two zero modes gauged
+(:func:`~lisfem.lis.tilted_surface.pin_phase`): on that state the held centroid's multiplier
+``f`` is the weight along the slope ``W`` exactly, and the true-minimum test
+(:func:`~lisfem.lis.tilted_surface.strict_minimum_check`) and the gauge rows' reactions (at
+round-off: a gauge) are recorded. The released state has no meridians to measure in, so the
+measures stay the meridian state's.
 
 **The bars** (:func:`level_bars`): Richardson in ``h^2`` over the levels
 (:func:`lisfem.accuracy.surface_levels.surface_best_levels`, the accuracy loop's estimator),
@@ -24,11 +23,10 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 
 from lisfem.lis.pair_force import PAPER
-from lisfem.lis.tilted_surface import (SIDES, lis_droplet_tilted_surface,
-                                       measure_tilted_surface, mirror_reactions,
+from lisfem.lis.tilted_surface import (PHASE, SIDES, lis_droplet_tilted_surface,
+                                       measure_tilted_surface, pin_phase, plane_reactions,
                                        release_meridians, strict_minimum_check,
                                        total_weight_along_slope_surface)
 
@@ -47,40 +45,41 @@ def _solve(surface, tol, what):
     return sol, (None if sol.success else f"{what}: {sol.message}")
 
 
-def released_level(meridian_solution, *, tol: float = 1e-12) -> dict:
+def released_level(meridian_solution, *, tol: float = 1e-12, release: bool = True) -> dict:
     """One level's record from its converged meridian state (module docstring): ``facets``,
-    ``released`` (bool), ``message`` (why not), ``f``, ``weight``, ``f_meridians``,
-    ``residual``, ``check`` (:func:`strict_minimum_check`), ``reaction_sum`` and
-    ``reaction_max`` (the mirror plane's), ``energy``, ``pressures`` and ``measures``
-    (radians, scene lengths)."""
+    ``measures`` (the meridian state's, radians and scene lengths), ``energy``, ``pressures``,
+    ``f_meridians`` and ``weight``; with ``release``, the released state's ``released``
+    (converged), ``message`` (why not), ``f``, ``residual``, ``energy_released``, ``check``
+    (:func:`strict_minimum_check`) and ``reactions`` (the phase gauge's two rows'). With
+    ``release=False`` the meridian state's record only."""
     held = meridian_solution
     W = total_weight_along_slope_surface(held.scene)
     rec = dict(facets=int(held.scene.n_facets), weight=float(W),
-               f_meridians=float(held.pressures["hold"]), released=False, message=None)
-    free, why = _solve(release_meridians(held.scene, mirror=True), tol,
-                       "the mirror-gauged release")
-    sol = held
+               f_meridians=float(held.pressures["hold"]), residual_meridians=float(
+                   held.residual), energy=float(held.energy),
+               pressures={k: float(v) for k, v in held.pressures.items()},
+               measures={k: float(v) for k, v in measure_tilted_surface(held).items()},
+               released=False, message="not released (release=False)")
+    if not release:
+        return rec
+    free, why = _solve(release_meridians(held.scene), tol, "the release")
     if why is None:
-        rx = mirror_reactions(free)
-        rec.update(released=True, reaction_sum=float(rx.sum()),
-                   reaction_max=float(np.abs(rx).max()), check=strict_minimum_check(free))
-        sol = free
-    else:
-        rec["message"] = why
-    rec.update(f=float(sol.pressures["hold"]), residual=float(sol.residual),
-               energy=float(sol.energy), pressures={k: float(v) for k, v in
-                                                    sol.pressures.items()},
-               measures={k: float(v) for k, v in measure_tilted_surface(sol).items()})
+        free, why = _solve(pin_phase(free), tol, "the phase-pinned release")
+    rec["message"] = why
+    if why is None:
+        rec.update(released=True, f=float(free.pressures["hold"]), residual=float(free.residual),
+                   energy_released=float(free.energy), check=strict_minimum_check(free),
+                   reactions=[float(v) for v in plane_reactions(free, PHASE)])
     return rec
 
 
 def released_levels(alpha: float, levels: int = 3, *, tol: float = 1e-12, on_level=None,
-                    **scene) -> list:
+                    release: bool = True, **scene) -> list:
     """The records (:func:`released_level`) of ``levels`` levels at the tilt ``alpha``
     (radians), coarse to fine from the builder's start (:data:`SCENE` and the paper's angles
     unless ``scene`` overrides them; 12 azimuths, 108 facets at the coarsest, each level 4
     times the facets). ``on_level(record)`` is called after each level (a long run keeps what
-    it has). Ends early, with the failed level's record (``meridians`` False), where a meridian
+    it has); ``release=False``: the meridian states only. Ends early, with the failed level's record (``meridians`` False), where a meridian
     state does not converge."""
     import lisfem
     from lisfem.solver.surface_driver import refine_level
@@ -96,7 +95,7 @@ def released_levels(alpha: float, levels: int = 3, *, tol: float = 1e-12, on_lev
             rec = dict(facets=int(held.scene.n_facets), meridians=False, released=False,
                        message=f"the meridian state: {held.message}")
         else:
-            rec = dict(released_level(held, tol=tol), meridians=True)
+            rec = dict(released_level(held, tol=tol, release=release), meridians=True)
         rec["seconds"] = time.perf_counter() - t
         out.append(rec)
         if on_level is not None:
@@ -114,12 +113,7 @@ def level_bars(records, names=MEASURES + ("energy",), *, order: float = 2.0,
     fewer than two."""
     from lisfem.accuracy.surface_levels import surface_best_levels
 
-    ok = [r for r in records if r.get("meridians", True) and "measures" in r]
-    run = []
-    for r in reversed(ok):
-        if run and r["released"] != run[0]["released"]:
-            break
-        run.insert(0, r)
+    run = [r for r in records if r.get("meridians", True) and "measures" in r]
     if len(run) < 2:
         return {}, {}, {}
     lm = [dict({n: r["measures"][n] for n in names if n in r["measures"]},

@@ -48,7 +48,7 @@ from lisfem.model.surface_centroid import SurfaceCentroid, SurfacePotential
 
 __all__ = ["lis_droplet_tilted_surface", "with_tilt_surface", "release_meridians",
            "mirror_constraint", "mirror_vertices", "mirror_reactions", "MIRROR",
-           "strict_minimum_check",
+           "strict_minimum_check", "pin_phase", "plane_reactions", "PHASE",
            "total_weight_along_slope_surface", "measure_tilted_surface", "SIDES", "KIND"]
 
 KIND = "lis_droplet_tilted_surface"
@@ -216,17 +216,46 @@ def release_meridians(surface, *, mirror: bool = False):
                    metadata=dict(md, meridians=False, mirror=bool(mirror)))
 
 
-def mirror_reactions(solution) -> np.ndarray:
-    """The mirror plane's reaction on each of its vertices (force along ``y``, energy per
-    length; :func:`release_meridians` with ``mirror=True``): ``-dL/dy_i`` of the Lagrangian
-    without the plane's rows, at the solution's state and multipliers, on the vertices that
-    carry the mirror constraint (in vertex order)."""
+#: the names of the phase gauge's two rows (:func:`pin_phase`)
+PHASE = ("phase/down", "phase/up")
+
+
+def pin_phase(solution_or_surface):
+    """A free-vertex tilted state (:func:`release_meridians` without ``mirror``) with the gauge
+    of its two zero modes: the downhill and uphill triple vertices (the triple line's vertices of
+    smallest and largest ``x``) held at their ``y`` (rows ``phase/down``, ``phase/up``: planes
+    ``y = y_v``). The free state's equilibria form a family, the translation across the slope
+    and the mesh turning along the drop's shape (equal energy; ``tests/test_lis_tilt_surface``),
+    which these rows fix; a converged state stays one, its rows' reactions at round-off (the
+    family's energy is flat) and ``f = W`` exact (the planes contain the slope direction)."""
+    surface = getattr(solution_or_surface, "scene", solution_or_surface)
+    _tilted(surface, "pin_phase")
+    if surface.metadata.get("meridians", True) or surface.metadata.get("mirror"):
+        raise ValueError("pin_phase: the surface must be released without the mirror plane "
+                         "(release_meridians(surface))")
+    from lisfem.model.surface import SurfaceConstraint
+    x = np.asarray(surface.vertices, float)
+    tri = np.asarray(ring_vertices(surface)["triple"])
+    ends = (int(tri[np.argmin(x[tri, 0])]), int(tri[np.argmax(x[tri, 0])]))
+    cons, vc = list(surface.constraints), list(surface.vertex_constraints)
+    for name, v in zip(PHASE, ends):
+        y0 = float(x[v, 1])
+        vc[v] = tuple(vc[v]) + (len(cons),)
+        cons.append(SurfaceConstraint(name, lambda X, Y, Z, xp, y0=y0: Y - y0))
+    return replace(surface, constraints=tuple(cons), vertex_constraints=tuple(vc),
+                   metadata=dict(surface.metadata, phase_pinned=ends))
+
+
+def plane_reactions(solution, names) -> np.ndarray:
+    """The reactions along ``y`` (energy per length) of the rows ``names`` (planes ``y =
+    const``) on the vertices that carry them, as :func:`mirror_reactions`."""
     from lisfem.assembly.surface_problem import SurfaceProblem
     surface = solution.scene
-    names = [c.name for c in surface.constraints]
-    if MIRROR not in names:
-        raise ValueError("mirror_reactions: the surface has no mirror constraint")
-    i = names.index(MIRROR)
+    all_names = [c.name for c in surface.constraints]
+    missing = [n for n in names if n not in all_names]
+    if missing:
+        raise ValueError(f"plane_reactions: the surface has no constraint {missing[0]!r}")
+    idx = {all_names.index(n) for n in names}
     prob = SurfaceProblem(surface)
     x = np.asarray(surface.vertices, float)
     nu = np.array([solution.pressures[b] for b in prob.body_names], dtype=float)
@@ -234,8 +263,18 @@ def mirror_reactions(solution) -> np.ndarray:
     r = np.asarray(lin.grad) - nu @ np.asarray(lin.volume_jac)
     full = np.zeros((prob.nv, 3))
     full[np.flatnonzero(prob.free)] = r.reshape(-1, 3)
-    on = [v for v, cs in enumerate(surface.vertex_constraints) if i in cs]
+    on = [v for v, cs in enumerate(surface.vertex_constraints) if idx.intersection(cs)]
     return -full[on, 1]
+
+
+def mirror_reactions(solution) -> np.ndarray:
+    """The mirror plane's reaction on each of its vertices (force along ``y``, energy per
+    length; :func:`release_meridians` with ``mirror=True``): ``-dL/dy_i`` of the Lagrangian
+    without the plane's rows, at the solution's state and multipliers, on the vertices that
+    carry the mirror constraint (in vertex order)."""
+    if MIRROR not in [c.name for c in solution.scene.constraints]:
+        raise ValueError("mirror_reactions: the surface has no mirror constraint")
+    return plane_reactions(solution, (MIRROR,))
 
 
 def strict_minimum_check(solution) -> dict:
