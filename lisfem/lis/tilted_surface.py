@@ -27,9 +27,12 @@ levels).
 pins the rigid motions the centroid row leaves): then a translation of the whole scene along
 ``x`` is admissible, changes the potentials by ``W`` per unit, the centroid by 1 and nothing
 else (tensions, volumes and the contact lines' wetting areas are invariant), so **f = W
-exactly**, an identity of the KKT system on every mesh.
+exactly**, an identity of the KKT system on every mesh. The free state has two zero modes, the
+translation across the slope and the mesh turning along the drop's shape (a family of equal
+energy, not a rigid motion); :func:`pin_phase` gauges both (two triple vertices held at their
+``y``), and :func:`strict_minimum_check` then shows a strict minimum by inertia.
 
-Exact: ``f = W`` on free vertices; at ``alpha = 0`` the scene is
+Exact: ``f = W`` on free vertices (phase-pinned: a strict minimum); at ``alpha = 0`` the scene is
 :func:`lisfem.lis.lis_droplet` ``("surface")`` with gravity ``G`` and the densities, its
 centroid row's multiplier 0 and its state symmetric. Estimated: the angles, heights and
 radii (levels), ``f / W - 1`` with meridians.
