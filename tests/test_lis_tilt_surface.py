@@ -193,7 +193,9 @@ def test_free_release_has_a_zero_mode_the_mesh_turning_along_the_shape():
     held = solve(build(20.0))
     free = solve(release_meridians(held.scene), tol=1e-12)
     chk = strict_minimum_check(free)
-    assert chk["negative"] == 0 and abs(chk["min_eigenvalue"]) <= _zero_bound(chk)
+    # the zero eigenvalue's sign is round-off's (measured -4.9e-16 plain, and counted negative
+    # under --perturb=1e-13:3): the inertia cannot call this state a strict minimum
+    assert chk["negative"] in (0, 1) and abs(chk["min_eigenvalue"]) <= _zero_bound(chk)
     sc = free.scene
     x = np.asarray(sc.vertices)
     c = [SurfaceCentroid("c", "droplet", a, 0.0).value(sc) for a in "xy"]
