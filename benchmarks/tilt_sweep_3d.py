@@ -34,7 +34,7 @@ def _scale(name):
 def bar_check(levels, name):
     """``(bar from the first two levels, |third level - their estimate|)`` of ``name``, or
     None with fewer than three levels."""
-    if len(levels) < 3:
+    if len(levels) < 3 or not all("measures" in lv for lv in levels[:3]):
         return None
     b2, e2, _ = level_bars(levels[:2], (name,))
     return e2[name], abs(levels[2]["measures"][name] - b2[name])
@@ -97,7 +97,7 @@ def plot(points, path, dpi=150):
                     ax[k].errorbar(deg, [sc * b[0][q] for b in bars],
                                    [sc * b[1][q] for b in bars], fmt="o-", color=c[j],
                                    ms=3.2, lw=0.9, capsize=2.0,
-                                   label=f"{word}, extrapolated")
+                                   label=f"{word}, estimate and bar")
         ax[0].set_xlabel(r"tilt $\alpha$ (deg)")
         ax[0].set_ylabel(r"apparent angle $\theta_{app}$ (deg)")
         ax[0].set_title("(a) apparent angles, mirror plane")

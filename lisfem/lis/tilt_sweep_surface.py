@@ -78,7 +78,9 @@ def released_levels(alpha: float, levels: int = 3, *, tol: float = 1e-12, on_lev
     """The records (:func:`released_level`) of ``levels`` levels at the tilt ``alpha``
     (radians), coarse to fine from the builder's start (:data:`SCENE` and the paper's angles
     unless ``scene`` overrides them; 12 azimuths, 108 facets at the coarsest, each level 4
-    times the facets). ``on_level(record)`` is called after each level (a long run keeps what
+    times the facets; a refined level that does not converge from least-squares pressures is
+    solved from the coarser level's, rescued as :func:`lisfem.solver.surface_driver.minimize`
+    rescues one). ``on_level(record)`` is called after each level (a long run keeps what
     it has); ``release=False``: the meridian states only. Ends early, with the failed level's record (``meridians`` False), where a meridian
     state does not converge."""
     import lisfem
@@ -87,10 +89,21 @@ def released_levels(alpha: float, levels: int = 3, *, tol: float = 1e-12, on_lev
     kw = dict(PAPER, **SCENE)
     kw.update(scene)
     surface = lis_droplet_tilted_surface(alpha=float(alpha), **kw)
+    from lisfem.solver.options import SolverOptions
+    from lisfem.solver.surface_driver import rescue_refined_level
+
     out, held = [], None
     for _ in range(int(levels)):
         t = time.perf_counter()
-        held = lisfem.newton(surface if held is None else refine_level(held.scene), tol=tol)
+        if held is None:
+            held = lisfem.newton(surface, tol=tol)
+        else:
+            fine = refine_level(held.scene)
+            prev = dict(held.pressures)
+            held = lisfem.newton(fine, tol=tol)
+            if not held.success:       # from the coarser level's pressures, then as minimize
+                held = rescue_refined_level(fine, pressures=prev,
+                                            options=SolverOptions.resolve(None, tol=tol))
         if not held.success:
             rec = dict(facets=int(held.scene.n_facets), meridians=False, released=False,
                        message=f"the meridian state: {held.message}")
