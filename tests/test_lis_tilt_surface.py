@@ -249,3 +249,17 @@ def test_phase_pinned_release_is_a_strict_minimum_with_f_equal_to_w_on_two_level
         assert chk["min_eigenvalue"] > 1e6 * _zero_bound(chk), r["facets"]
         assert max(abs(v) for v in r["reactions"]) <= bound, r["facets"]
         assert r["energy_released"] < r["energy"]
+
+
+def test_level_bars_extrapolate_in_h_squared_over_the_measured_levels():
+    """level_bars on records whose measure is exactly 1 + 0.3 h^2 (h halving per level): the
+    estimate is 1 to round-off; a level without measures (a failed one) is left out."""
+    from lisfem.lis.tilt_sweep_surface import level_bars
+    recs = [dict(facets=108 * 4 ** k, meridians=True, energy=2.0 - 0.5 * 4.0 ** -k,
+                 measures={"h_down": 1.0 + 0.3 * 4.0 ** -k}) for k in range(3)]
+    best, err, _ = level_bars(recs, ("h_down", "energy"))
+    assert abs(best["h_down"] - 1.0) <= 10 * EPS and abs(best["energy"] - 2.0) <= 10 * EPS
+    assert err["h_down"] >= 0.0
+    failed = recs + [dict(facets=108 * 64, meridians=False, released=False, message="x")]
+    assert level_bars(failed, ("h_down",))[0] == level_bars(recs, ("h_down",))[0]
+    assert level_bars(recs[:1], ("h_down",)) == ({}, {}, {})
