@@ -74,7 +74,8 @@ def table(points):
 
 def plot(points, path, dpi=150):
     """Uphill and downhill apparent angles (a) and ridge heights (b) against the tilt: each
-    level's values, and the estimate with its bar where the tilt has one."""
+    level's values (every tilt's first levels), and the estimate with its bar where the tilt
+    has three levels."""
     from lisfem.io.figure_style import colors, figure_style, new_figure, save_figure
 
     pts = sorted((p for p in points if p["levels"] and "measures" in p["levels"][0]),
@@ -92,12 +93,14 @@ def plot(points, path, dpi=150):
                     ax[k].plot(deg, [sc * p["levels"][lv]["measures"][q] for p in pts],
                                mark + line, color=c[j], ms=3.0, mfc="none", lw=0.7,
                                label=f"{word}, {pts[0]['levels'][lv]['facets']} facets")
-                bars = [level_bars(p["levels"], (q,)) for p in pts]
-                if all(b[0] for b in bars):
-                    ax[k].errorbar(deg, [sc * b[0][q] for b in bars],
-                                   [sc * b[1][q] for b in bars], fmt="o-", color=c[j],
+                # the estimate and its bar where a tilt has three levels (two give no order)
+                three = [(d, level_bars(p["levels"], (q,))) for d, p in zip(deg, pts)
+                         if sum("measures" in lv for lv in p["levels"]) >= 3]
+                if three:
+                    ax[k].errorbar([d for d, _ in three], [sc * b[0][q] for _, b in three],
+                                   [sc * b[1][q] for _, b in three], fmt="o", color=c[j],
                                    ms=3.2, lw=0.9, capsize=2.0,
-                                   label=f"{word}, estimate and bar")
+                                   label=f"{word}, estimate and bar (3 levels)")
         ax[0].set_xlabel(r"tilt $\alpha$ (deg)")
         ax[0].set_ylabel(r"apparent angle $\theta_{app}$ (deg)")
         ax[0].set_title("(a) apparent angles, mirror plane")
