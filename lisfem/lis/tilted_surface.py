@@ -27,9 +27,12 @@ levels).
 pins the rigid motions the centroid row leaves): then a translation of the whole scene along
 ``x`` is admissible, changes the potentials by ``W`` per unit, the centroid by 1 and nothing
 else (tensions, volumes and the contact lines' wetting areas are invariant), so **f = W
-exactly**, an identity of the KKT system on every mesh.
+exactly**, an identity of the KKT system on every mesh. The free state has two zero modes, the
+translation across the slope and the mesh turning along the drop's shape (a family of equal
+energy, not a rigid motion); :func:`pin_phase` gauges both (two triple vertices held at their
+``y``), and :func:`strict_minimum_check` then shows a strict minimum by inertia.
 
-Exact: ``f = W`` on free vertices; at ``alpha = 0`` the scene is
+Exact: ``f = W`` on free vertices (phase-pinned: a strict minimum); at ``alpha = 0`` the scene is
 :func:`lisfem.lis.lis_droplet` ``("surface")`` with gravity ``G`` and the densities, its
 centroid row's multiplier 0 and its state symmetric. Estimated: the angles, heights and
 radii (levels), ``f / W - 1`` with meridians.
@@ -47,6 +50,8 @@ from lisfem.lis.measure_surface import ring_vertices
 from lisfem.model.surface_centroid import SurfaceCentroid, SurfacePotential
 
 __all__ = ["lis_droplet_tilted_surface", "with_tilt_surface", "release_meridians",
+           "mirror_constraint", "mirror_vertices", "mirror_reactions", "MIRROR",
+           "strict_minimum_check", "pin_phase", "plane_reactions", "PHASE",
            "total_weight_along_slope_surface", "measure_tilted_surface", "SIDES", "KIND"]
 
 KIND = "lis_droplet_tilted_surface"
@@ -146,27 +151,159 @@ def with_tilt_surface(surface, alpha: float):
                    metadata=dict(md, alpha=float(alpha)))
 
 
-def release_meridians(surface):
-    """``surface`` without its meridian planes (every vertex free to move azimuthally; the
-    levels' own refinement rule dropped): the free-vertex problem on the same mesh, to be
-    solved from a converged meridian state (:func:`lisfem.newton`). On it the held centroid's
-    multiplier is the weight along the slope exactly (module docstring)."""
+#: the mirror plane's constraint :func:`release_meridians` keeps with ``mirror=True``
+MIRROR = "mirror"
+
+
+def mirror_constraint():
+    """The plane ``y = 0`` (the tilted scene's mirror plane, which holds the slope direction
+    ``x``), as a level set without edge integrands."""
+    from lisfem.model.surface import SurfaceConstraint
+    return SurfaceConstraint(MIRROR, lambda x, y, z, xp: y)
+
+
+def mirror_vertices(surface) -> np.ndarray:
+    """The vertices held in the meridian planes at azimuths 0 and pi (on ``y = 0``, off the
+    axis): the uphill and downhill meridians of the mirror plane."""
+    names = [c.name for c in surface.constraints]
+    if MERIDIANS not in names:
+        raise ValueError("release_meridians: the surface has no meridian constraint")
+    k = names.index(MERIDIANS)
+    x = np.asarray(surface.vertices, float)
+    r = np.hypot(x[:, 0], x[:, 1])
+    held = np.array([k in cs for cs in surface.vertex_constraints], dtype=bool)
+    on = held & (np.abs(x[:, 1]) <= 1e-9 * max(float(r.max(initial=0.0)), 1e-300)) \
+        & (r > 1e-9 * max(float(r.max(initial=0.0)), 1e-300))
+    return np.flatnonzero(on)
+
+
+def release_meridians(surface, *, mirror: bool = False):
+    """``surface`` without its meridian planes (the levels' own refinement rule dropped): the
+    free-vertex problem on the same mesh, to be solved from a converged meridian state
+    (:func:`lisfem.newton`). On it the held centroid's multiplier is the weight along the slope
+    exactly (module docstring).
+
+    ``mirror=True`` keeps the vertices of the uphill and downhill meridians (azimuths 0 and pi,
+    :func:`mirror_vertices`) in the mirror plane ``y = 0`` (:func:`mirror_constraint`; the
+    edges between two of them too, so refinement keeps their midpoints there). Free vertices
+    alone have a zero mode besides the translation across the slope: the mesh turning about
+    the vertical axis along the drop's shape (measured: an eigenvalue at round-off, energy flat
+    to 1e-15 over a turn of 20 deg); the mirror plane stops it and the translation across the
+    slope, so the state can be a strict minimum by the inertia test, and keeps the measures'
+    meridians. The plane ``y = 0`` contains the slope direction, so a translation of the
+    scene along ``x`` stays admissible and ``f = W`` stays exact; the plane's reactions
+    (along ``y``) sum to 0 (the translation across the slope is a symmetry) and are each a
+    discretisation error (the symmetric drop meets the plane without a force)."""
     _tilted(surface, "release_meridians")
     names = [c.name for c in surface.constraints]
     if MERIDIANS not in names:
         raise ValueError("release_meridians: the surface has no meridian constraint")
     k = names.index(MERIDIANS)
+    keep = set(mirror_vertices(surface).tolist()) if mirror else set()
+    m = len(surface.constraints) - 1            # the mirror row's index after the removal
 
-    def renumber(cs):
-        return tuple(c - (c > k) for c in cs if c != k)
+    def renumber(cs, on_mirror):
+        out = tuple(c - (c > k) for c in cs if c != k)
+        return out + (m,) if on_mirror else out
 
+    e = np.asarray(surface.edges)
+    vcons = tuple(renumber(cs, v in keep) for v, cs in enumerate(surface.vertex_constraints))
+    econs = tuple(renumber(cs, k in cs and int(e[j, 0]) in keep and int(e[j, 1]) in keep)
+                  for j, cs in enumerate(surface.edge_constraints))
+    cons = tuple(c for i, c in enumerate(surface.constraints) if i != k)
+    if mirror:
+        cons = cons + (mirror_constraint(),)
     md = {kk: v for kk, v in surface.metadata.items()
           if kk not in ("refine", "meridian_azimuths")}
-    return replace(surface, constraints=tuple(c for i, c in enumerate(surface.constraints)
-                                              if i != k),
-                   vertex_constraints=tuple(renumber(cs) for cs in surface.vertex_constraints),
-                   edge_constraints=tuple(renumber(cs) for cs in surface.edge_constraints),
-                   metadata=dict(md, meridians=False))
+    return replace(surface, constraints=cons, vertex_constraints=vcons, edge_constraints=econs,
+                   metadata=dict(md, meridians=False, mirror=bool(mirror)))
+
+
+#: the names of the phase gauge's two rows (:func:`pin_phase`)
+PHASE = ("phase/down", "phase/up")
+
+
+def pin_phase(solution_or_surface):
+    """A free-vertex tilted state (:func:`release_meridians` without ``mirror``) with the gauge
+    of its two zero modes: the downhill and uphill triple vertices (the triple line's vertices of
+    smallest and largest ``x``) held at their ``y`` (rows ``phase/down``, ``phase/up``: planes
+    ``y = y_v``). The free state's equilibria form a family, the translation across the slope
+    and the mesh turning along the drop's shape (equal energy; ``tests/test_lis_tilt_surface``),
+    which these rows fix; a converged state stays one, its rows' reactions at round-off (the
+    family's energy is flat) and ``f = W`` exact (the planes contain the slope direction)."""
+    surface = getattr(solution_or_surface, "scene", solution_or_surface)
+    _tilted(surface, "pin_phase")
+    if surface.metadata.get("meridians", True) or surface.metadata.get("mirror"):
+        raise ValueError("pin_phase: the surface must be released without the mirror plane "
+                         "(release_meridians(surface))")
+    from lisfem.model.surface import SurfaceConstraint
+    x = np.asarray(surface.vertices, float)
+    tri = np.asarray(ring_vertices(surface)["triple"])
+    ends = (int(tri[np.argmin(x[tri, 0])]), int(tri[np.argmax(x[tri, 0])]))
+    cons, vc = list(surface.constraints), list(surface.vertex_constraints)
+    for name, v in zip(PHASE, ends):
+        y0 = float(x[v, 1])
+        vc[v] = tuple(vc[v]) + (len(cons),)
+        cons.append(SurfaceConstraint(name, lambda X, Y, Z, xp, y0=y0: Y - y0))
+    return replace(surface, constraints=tuple(cons), vertex_constraints=tuple(vc),
+                   metadata=dict(surface.metadata, phase_pinned=ends))
+
+
+def plane_reactions(solution, names) -> np.ndarray:
+    """The reactions along ``y`` (energy per length) of the rows ``names`` (planes ``y =
+    const``) on the vertices that carry them, as :func:`mirror_reactions`."""
+    from lisfem.assembly.surface_problem import SurfaceProblem
+    surface = solution.scene
+    all_names = [c.name for c in surface.constraints]
+    missing = [n for n in names if n not in all_names]
+    if missing:
+        raise ValueError(f"plane_reactions: the surface has no constraint {missing[0]!r}")
+    idx = {all_names.index(n) for n in names}
+    prob = SurfaceProblem(surface)
+    x = np.asarray(surface.vertices, float)
+    nu = np.array([solution.pressures[b] for b in prob.body_names], dtype=float)
+    lin = prob.linearize(x, nu)
+    r = np.asarray(lin.grad) - nu @ np.asarray(lin.volume_jac)
+    full = np.zeros((prob.nv, 3))
+    full[np.flatnonzero(prob.free)] = r.reshape(-1, 3)
+    on = [v for v, cs in enumerate(surface.vertex_constraints) if idx.intersection(cs)]
+    return -full[on, 1]
+
+
+def mirror_reactions(solution) -> np.ndarray:
+    """The mirror plane's reaction on each of its vertices (force along ``y``, energy per
+    length; :func:`release_meridians` with ``mirror=True``): ``-dL/dy_i`` of the Lagrangian
+    without the plane's rows, at the solution's state and multipliers, on the vertices that
+    carry the mirror constraint (in vertex order)."""
+    if MIRROR not in [c.name for c in solution.scene.constraints]:
+        raise ValueError("mirror_reactions: the surface has no mirror constraint")
+    return plane_reactions(solution, (MIRROR,))
+
+
+def strict_minimum_check(solution) -> dict:
+    """The true-minimum test of a converged tilted state, made afresh at its end state with
+    least-squares multipliers (:func:`lisfem.solver.tangential.kkt_residual`), the gauge pins
+    removed: ``negative``, the reduced Hessian's negative eigenvalues by inertia
+    (:func:`lisfem.solver.inertia.dense_reduced_negative_count`: a dense Bunch-Kaufman
+    factorisation, since SuperLU leaves the symmetric permutation on these meshes and the
+    driver's count is then None), and ``min_eigenvalue``, its eigenvalue nearest 0
+    (:func:`lisfem.solver.stability.reduced_min_eigenvalue`), with ``scale`` the Hessian's
+    largest entry. A strict minimum: ``negative == 0`` and ``min_eigenvalue`` far above
+    round-off (``scale`` times ``n eps``)."""
+    from lisfem.assembly.surface_problem import SurfaceProblem
+    from lisfem.solver import tangential
+    from lisfem.solver.inertia import dense_reduced_negative_count
+    from lisfem.solver.stability import reduced_min_eigenvalue
+
+    surface = solution.scene
+    prob = SurfaceProblem(surface)
+    x = np.asarray(surface.vertices, float)
+    _, nu_b, nu_c = tangential.kkt_residual(prob.linearize(x, np.zeros(len(prob.body_names))))
+    lin = tangential.gauged(prob, x, prob.linearize(x, nu_b, nu_c))
+    neg = dense_reduced_negative_count(lin.hess, lin.volume_jac, lin.cons_jac)
+    H = lin.hess.tocsr()
+    return dict(negative=neg, min_eigenvalue=reduced_min_eigenvalue(lin),
+                scale=float(abs(H).max()) if H.nnz else 0.0, unknowns=int(H.shape[0]))
 
 
 def total_weight_along_slope_surface(surface) -> float:

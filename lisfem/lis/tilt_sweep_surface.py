@@ -1,0 +1,135 @@
+"""The 3D tilted LIS drop's levels and their error bars: the uphill and downhill apparent
+angles and ridge heights against the tilt (issue 34, item 4, in 3D; the scene is
+:mod:`lisfem.lis.tilted_surface`, the 2D sweep :mod:`lisfem.lis.tilt_sweep`).
+
+**A level** (:func:`released_level`): the meridian state of that mesh (every vertex but the
+apex in its meridian plane; :func:`lisfem.newton` from the previous level's meridian state
+refined by its own rule, least-squares pressures), whose measures
+(:func:`~lisfem.lis.tilted_surface.measure_tilted_surface`, in the mirror plane) are the
+level's; then, optionally, released (free vertices,
+:func:`~lisfem.lis.tilted_surface.release_meridians`) and its two zero modes gauged
+(:func:`~lisfem.lis.tilted_surface.pin_phase`): on that state the held centroid's multiplier
+``f`` is the weight along the slope ``W`` exactly, and the true-minimum test
+(:func:`~lisfem.lis.tilted_surface.strict_minimum_check`) and the gauge rows' reactions (at
+round-off: a gauge) are recorded. The released state has no meridians to measure in, so the
+measures stay the meridian state's.
+
+**The bars** (:func:`level_bars`): Richardson in ``h^2`` over the levels
+(:func:`lisfem.accuracy.surface_levels.surface_best_levels`, the accuracy loop's estimator),
+each bar checked against the level sequence by the caller (docs/forces.md).
+"""
+
+from __future__ import annotations
+
+import time
+
+
+from lisfem.lis.pair_force import PAPER
+from lisfem.lis.tilted_surface import (PHASE, SIDES, lis_droplet_tilted_surface,
+                                       measure_tilted_surface, pin_phase, plane_reactions,
+                                       release_meridians, strict_minimum_check,
+                                       total_weight_along_slope_surface)
+
+__all__ = ["SCENE", "MEASURES", "released_level", "released_levels", "level_bars"]
+
+#: the study's scene besides the paper's Fig. 3 angles and droplet volume 1: the whole ridge's
+#: volume 0.02, ``G = 1``, both densities 1 (Bond number 1)
+SCENE = dict(oil_volume=0.02, gravity=1.0, droplet_density=1.0, oil_density=1.0)
+#: the measures estimated per tilt
+MEASURES = tuple(f"{q}_{s}" for q in ("theta_app", "h") for s in SIDES) + ("dtheta_app", "dh")
+
+
+def _solve(surface, tol, what):
+    import lisfem
+    sol = lisfem.newton(surface, tol=tol)
+    return sol, (None if sol.success else f"{what}: {sol.message}")
+
+
+def released_level(meridian_solution, *, tol: float = 1e-12, release: bool = True) -> dict:
+    """One level's record from its converged meridian state (module docstring): ``facets``,
+    ``measures`` (the meridian state's, radians and scene lengths), ``energy``, ``pressures``,
+    ``f_meridians`` and ``weight``; with ``release``, the released state's ``released``
+    (converged), ``message`` (why not), ``f``, ``residual``, ``energy_released``, ``check``
+    (:func:`strict_minimum_check`) and ``reactions`` (the phase gauge's two rows'). With
+    ``release=False`` the meridian state's record only."""
+    held = meridian_solution
+    W = total_weight_along_slope_surface(held.scene)
+    rec = dict(facets=int(held.scene.n_facets), weight=float(W),
+               f_meridians=float(held.pressures["hold"]), residual_meridians=float(
+                   held.residual), energy=float(held.energy),
+               pressures={k: float(v) for k, v in held.pressures.items()},
+               measures={k: float(v) for k, v in measure_tilted_surface(held).items()},
+               released=False, message="not released (release=False)")
+    if not release:
+        return rec
+    free, why = _solve(release_meridians(held.scene), tol, "the release")
+    if why is None:
+        free, why = _solve(pin_phase(free), tol, "the phase-pinned release")
+    rec["message"] = why
+    if why is None:
+        rec.update(released=True, f=float(free.pressures["hold"]), residual=float(free.residual),
+                   energy_released=float(free.energy), check=strict_minimum_check(free),
+                   reactions=[float(v) for v in plane_reactions(free, PHASE)])
+    return rec
+
+
+def released_levels(alpha: float, levels: int = 3, *, tol: float = 1e-12, on_level=None,
+                    release: bool = True, **scene) -> list:
+    """The records (:func:`released_level`) of ``levels`` levels at the tilt ``alpha``
+    (radians), coarse to fine from the builder's start (:data:`SCENE` and the paper's angles
+    unless ``scene`` overrides them; 12 azimuths, 108 facets at the coarsest, each level 4
+    times the facets; a refined level that does not converge from least-squares pressures is
+    solved from the coarser level's, rescued as :func:`lisfem.solver.surface_driver.minimize`
+    rescues one). ``on_level(record)`` is called after each level (a long run keeps what
+    it has); ``release=False``: the meridian states only. Ends early, with the failed level's record (``meridians`` False), where a meridian
+    state does not converge."""
+    import lisfem
+    from lisfem.solver.surface_driver import refine_level
+
+    kw = dict(PAPER, **SCENE)
+    kw.update(scene)
+    surface = lis_droplet_tilted_surface(alpha=float(alpha), **kw)
+    from lisfem.solver.options import SolverOptions
+    from lisfem.solver.surface_driver import rescue_refined_level
+
+    out, held = [], None
+    for _ in range(int(levels)):
+        t = time.perf_counter()
+        if held is None:
+            held = lisfem.newton(surface, tol=tol)
+        else:
+            fine = refine_level(held.scene)
+            prev = dict(held.pressures)
+            held = lisfem.newton(fine, tol=tol)
+            if not held.success:       # from the coarser level's pressures, then as minimize
+                held = rescue_refined_level(fine, pressures=prev,
+                                            options=SolverOptions.resolve(None, tol=tol))
+        if not held.success:
+            rec = dict(facets=int(held.scene.n_facets), meridians=False, released=False,
+                       message=f"the meridian state: {held.message}")
+        else:
+            rec = dict(released_level(held, tol=tol, release=release), meridians=True)
+        rec["seconds"] = time.perf_counter() - t
+        out.append(rec)
+        if on_level is not None:
+            on_level(rec)
+        if not held.success:
+            break
+    return out
+
+
+def level_bars(records, names=MEASURES + ("energy",), *, order: float = 2.0,
+               noise: float = 1e-10) -> tuple:
+    """``(best, error, asymptotic)`` of ``names`` over the records' levels
+    (:func:`lisfem.accuracy.surface_levels.surface_best_levels`, ``h`` halving per level), on
+    the longest run of finest levels of one kind (all released, or all meridian); empty with
+    fewer than two."""
+    from lisfem.accuracy.surface_levels import surface_best_levels
+
+    run = [r for r in records if r.get("meridians", True) and "measures" in r]
+    if len(run) < 2:
+        return {}, {}, {}
+    lm = [dict({n: r["measures"][n] for n in names if n in r["measures"]},
+               **({"energy": r["energy"]} if "energy" in names else {})) for r in run]
+    return surface_best_levels(lm, [2 ** k for k in range(len(lm))], order=order, noise=noise)
+
