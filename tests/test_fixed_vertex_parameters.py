@@ -102,3 +102,18 @@ def test_a_refused_sensitivity_exits_1(tmp_path, monkeypatch):
     monkeypatch.setattr(sensitivity, "sensitivities", refuse)
     r = run_cli(["run", str(_file(tmp_path)), "--sensitivity", "gamma1", "-q"])
     assert r.code == 1 and "refused for the test" in r.err
+
+
+def test_a_fit_moves_the_fixed_vertex(tmp_path):
+    # the fit's next equilibrium started from the last one's shape, the vertex left where it
+    # was: now a moved fixed vertex solves the rebuilt file (studies/fitting)
+    out = tmp_path / "fit.json"
+    E, dE = _exact(1.5)
+    r = run_cli(["fit", str(_file(tmp_path)), "--data", f"energy={E!r}:0.001", "--free", "w",
+                 "--json", str(out), "-q"])
+    assert r.code == 0, r.err
+    res = json.loads(out.read_text())
+    # the energy is exact: w is recovered to the fit's tolerance (measured 2e-16), its 1-sigma
+    # error is sigma / (dE/dw)
+    assert res["status"] == 0 and res["params"]["w"] == pytest.approx(1.5, abs=1e-9)
+    assert res["errors"]["w"] == pytest.approx(0.001 / dE, rel=1e-6)

@@ -275,6 +275,7 @@ class _Equilibria:
         return self.model.build(dict(values))
 
     def solve(self, values):
+        from lisfem.solver.continuation import same_fixed_vertices
         from lisfem.solver.driver import minimize, newton
         self.nfev += 1
         if self.last is None:
@@ -285,6 +286,13 @@ class _Equilibria:
                 self.declared = all(n in declared for n in self.names)
             return sol
         fresh = self.scene(values)
+        if not self.declared and not same_fixed_vertices(self.last.scene, fresh):
+            # a PARAMETER moved fixed vertices (data): the last shape keeps its own, so it is
+            # no start; solve the rebuilt scene as the first point was solved
+            sol = minimize(fresh, **self.solve_kw)
+            if sol.success:
+                self.last = sol
+            return sol
         sc = fresh if self.declared else transplant(self.last.scene, fresh)
         sol = newton(sc, pressures=dict(self.last.pressures), **self.solve_kw)
         if not sol.success:      # walk there from the last equilibrium's data
