@@ -252,3 +252,22 @@ def soapfilm_cube(header: str, body_attributes: str) -> str:
     cube's elements and ``bodies`` with ``1  1 2 3 4 5 6  <body_attributes>``."""
     return f"{header}{CUBE_ELEMENTS}bodies\n1   1 2 3 4 5 6  {body_attributes}\n"
 
+
+def held_on_axis(surface):
+    """``surface`` (sphere_g0.fe's lens in its tank) with the free surface's centre vertex held
+    on the axis by two level sets, ``x = 0`` and ``y = 0``: without gravity the lens's tilts are
+    symmetries of the continuum but not of the chord-evaluated integrands, and the lens wanders
+    otherwise (tests/test_surface_content.py, tests/test_surface_file_interim.py)."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from lisfem.model.surface import SurfaceConstraint
+    s = surface
+    centre = int(np.flatnonzero((np.abs(s.vertices[:, :2]).sum(axis=1) < 1e-12) & ~s.fixed)[0])
+    nc = len(s.constraints)
+    axis = (SurfaceConstraint("axis x", lambda x, y, z, xp: x),
+            SurfaceConstraint("axis y", lambda x, y, z, xp: y))
+    vc = list(s.vertex_constraints)
+    vc[centre] = vc[centre] + (nc, nc + 1)
+    return replace(s, constraints=s.constraints + axis, vertex_constraints=tuple(vc))

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize as sp_minimize
 
-from helpers import ROOT
+from helpers import ROOT, held_on_axis
 from lisfem.assembly.surface_problem import SurfaceProblem, gap_kernel
 from lisfem.evolver.datafile import load_datafile
 from lisfem.exact.reference import tank_lens_exact
@@ -215,19 +215,10 @@ def _held_lens(deg):
     chord-evaluated integrands, and the lens wanders (measured: 150 iterations, residual 0.7,
     reported as not converged). By the mesh's symmetry the two rows' multipliers vanish at the
     symmetric state, so they change no stationary point there."""
-    from dataclasses import replace
-
     from lisfem.mesh.triangles import refine
-    from lisfem.model.surface import SurfaceConstraint
     s = load_datafile(SOAP / "sphere_g0.fe", parameters={"angle": deg}).surface
     assert s.gravity == 0.0
-    centre = int(np.flatnonzero((np.abs(s.vertices[:, :2]).sum(axis=1) < 1e-12) & ~s.fixed)[0])
-    nc = len(s.constraints)
-    axis = (SurfaceConstraint("axis x", lambda x, y, z, xp: x),
-            SurfaceConstraint("axis y", lambda x, y, z, xp: y))
-    vc = list(s.vertex_constraints)
-    vc[centre] = vc[centre] + (nc, nc + 1)
-    return refine(replace(s, constraints=s.constraints + axis, vertex_constraints=tuple(vc)))
+    return refine(held_on_axis(s))
 
 
 @pytest.mark.slow

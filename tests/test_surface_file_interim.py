@@ -19,6 +19,7 @@ import types
 import numpy as np
 import pytest
 
+from helpers import held_on_axis
 from lisfem.evolver.datafile import load_datafile
 from lisfem.evolver.solve_surface import prepare_surface
 from lisfem.mesh.triangles import refine
@@ -252,17 +253,7 @@ def test_a_parameter_in_fixed_vertices_obeys_the_scale_identity(tmp_path):
 def _held_tank(rad, deg=45.0, refined=True):
     """sphere_g0.fe (no gravity) at tank radius ``rad``, its lens's centre held on the axis as
     tests/test_surface_content.py holds it (the lens wanders otherwise)."""
-    from dataclasses import replace
-
-    from lisfem.model.surface import SurfaceConstraint
-    s = load_datafile(SPHERE_G0, parameters={"angle": deg, "rad": rad}).surface
-    centre = int(np.flatnonzero((np.abs(s.vertices[:, :2]).sum(axis=1) < 1e-12) & ~s.fixed)[0])
-    nc = len(s.constraints)
-    axis = (SurfaceConstraint("axis x", lambda x, y, z, xp: x),
-            SurfaceConstraint("axis y", lambda x, y, z, xp: y))
-    vc = list(s.vertex_constraints)
-    vc[centre] = vc[centre] + (nc, nc + 1)
-    s = replace(s, constraints=s.constraints + axis, vertex_constraints=tuple(vc))
+    s = held_on_axis(load_datafile(SPHERE_G0, parameters={"angle": deg, "rad": rad}).surface)
     return refine(s) if refined else s
 
 
