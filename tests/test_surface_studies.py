@@ -15,6 +15,17 @@ def cap(theta, V):
     return 2 * math.pi * R ** 2 * (1 - c) - c * math.pi * (R * math.sin(theta)) ** 2, 2 / R
 
 
+def _rows_within_their_bars_of_the_cap(res):
+    """Every row of a sessile-drop grid converged, its extrapolated energy and pressure within
+    its error bar of the exact cap, the bar below 2e-3 of the value."""
+    for r in res.rows:
+        assert r["success"], r["message"]
+        E, P = cap(r["theta_young"], r["volume"])
+        for q, exact in (("energy", E), ("pressure_1", P)):
+            e = abs(r[f"{q}_extrapolated"] - exact)
+            assert e <= r[f"{q}_extrapolated_error"] < 2e-3 * exact, (q, r)
+
+
 @pytest.mark.slow
 def test_grid_of_sessile_drops_against_exact_caps():
     """``lisfem.sweep(sessile_drop, {"theta_young": ..., "volume": ...})`` with
@@ -29,12 +40,7 @@ def test_grid_of_sessile_drops_against_exact_caps():
     assert [(r["volume"], r["theta_young"]) for r in res.rows] == [
         (v, t) for v in volumes for t in thetas]
     assert [r["start"] for r in res.rows] == ["builder", "continuation"] * 2
-    for r in res.rows:
-        assert r["success"], r["message"]
-        E, P = cap(r["theta_young"], r["volume"])
-        for q, exact in (("energy", E), ("pressure_1", P)):
-            e = abs(r[f"{q}_extrapolated"] - exact)
-            assert e <= r[f"{q}_extrapolated_error"] < 2e-3 * exact, (q, r)
+    _rows_within_their_bars_of_the_cap(res)
 
 
 @pytest.mark.slow
@@ -53,12 +59,7 @@ def test_grid_of_sessile_drops_in_two_worker_processes(tmp_path):
     assert [r["start"] for r in res.rows] == ["builder", "continuation"] * 2
     df = pd.read_csv(csv, comment="#")
     assert list(df["volume"]) == [r["volume"] for r in res.rows]
-    for r in res.rows:
-        assert r["success"], r["message"]
-        E, P = cap(r["theta_young"], r["volume"])
-        for q, exact in (("energy", E), ("pressure_1", P)):
-            e = abs(r[f"{q}_extrapolated"] - exact)
-            assert e <= r[f"{q}_extrapolated_error"] < 2e-3 * exact, (q, r)
+    _rows_within_their_bars_of_the_cap(res)
 
 
 @pytest.mark.slow
