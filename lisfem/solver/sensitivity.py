@@ -236,14 +236,13 @@ def with_fixed_vertices_moved(target: Scene, before: Scene, after: Scene) -> Sce
         raise SensitivityError("the builder's fixed vertices differ between the two parameter "
                                "values: no derivative with the fixed vertices moved")
     P0, P1 = np.asarray(before.vertices, float)[fb], np.asarray(after.vertices, float)[fb]
-    pb, pa = (np.asarray(getattr(sc, "vertex_parameter", None) if getattr(
-        sc, "vertex_parameter", None) is not None else np.zeros(sc.n_vertices))[fb]
-        for sc in (before, after))
-    if np.array_equal(P0, P1) and np.array_equal(pb, pa):
-        return target
+    pb, pa = (np.zeros(len(fb)) if sc.vertex_parameter is None
+              else np.asarray(sc.vertex_parameter)[fb] for sc in (before, after))
     if not np.array_equal(pb, pa):
         raise SensitivityError("a PARAMETER moves a fixed vertex on a BOUNDARY: its derivative "
                                "is not supported")
+    if np.array_equal(P0, P1):
+        return target
     V = np.array(target.vertices, dtype=float)
     scale = max(float(np.max(np.abs(V))), 1.0)
     for i in np.flatnonzero(target.fixed):
