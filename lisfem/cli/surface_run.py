@@ -77,6 +77,8 @@ def summary_lines(run, name: str = "") -> list[str]:
     L = [f"{head}surface model (SOAPFILM{', a dump' if f.dump else ''}), {s.n_facets} facets, "
          f"{s.n_vertices} vertices, {s.n_edges} edges (the file: {run.start.n_facets} facets)"]
     L.append(f"  solve         {_mode_text(run)}")
+    if getattr(run, "walked", ""):
+        L.append(f"  start         {run.walked}")
     if sol is not None:
         nit = run.nit if run.nit is not None else sol.nit
         L.append(f"  solver        {sol.message} ({nit} Newton iterations, residual "
@@ -139,7 +141,7 @@ def json_record(run, info: dict) -> dict:
         energy=rep["energy"], energy_error=rep["energy_error"],
         mesh_energy=sol.energy if sol is not None else None, bodies=bodies,
         levels=[dict(lv) for lv in sol.levels] if sol is not None else [], accuracy=acc,
-        notes=list(run.notes))
+        notes=list(run.notes), walked=run.walked or None)
 
 
 def run_surface(args, model, out) -> int:

@@ -20,7 +20,10 @@ level fails: a saddle, or no convergence) is solved again from its mesh refined 
 run's notes say so (sphere.fe: the 8-facet start's only equilibrium is a saddle). Levels that
 still stop at a level that does not converge (the first pass, or a finer level of the accuracy
 loop) start again from the file's mesh with its edges on constraints halved
-(:func:`_constraint_edges_refined`: mound.fe's ``re``), also said in the notes.
+(:func:`_constraint_edges_refined`: mound.fe's ``re``), also said in the notes. If they still
+fail and ``--set`` changed a PARAMETER, the levels start from the file's mesh solved at its own
+values and walked to the requested ones (:mod:`lisfem.evolver.parameter_walk`), said in the
+notes and in :attr:`SurfaceRun.walked`.
 
 The READ section of a SOAPFILM file may hold only what does not change the problem: the
 display toggles a dump writes (:data:`NO_EFFECT_TOGGLES`) and ``gravity on|off`` (``off`` sets
@@ -70,6 +73,8 @@ class SurfaceRun:
     verdict      after ``--commands``: why the final state is not a converged equilibrium
                  (None if it is: :meth:`~lisfem.evolver.surface_engine.SurfaceEngine.judge_final_state`)
     final        after ``--commands``: the engine's final Surface (else None)
+    walked       how the reported levels' start was walked from the file's own PARAMETER
+                 values to the ``--set`` ones (:mod:`lisfem.evolver.parameter_walk`), or ""
     nit          after ``--commands``: the script's Newton iterations, all solves (else None:
                  ``solution.nit``)
     """
@@ -84,6 +89,7 @@ class SurfaceRun:
     verdict: str | None = None
     final: object = None
     nit: int | None = None
+    walked: str = ""
 
     @property
     def success(self) -> bool:
@@ -188,7 +194,6 @@ def run_surface_file(model, *, commands=None, refine: int | None = None, accurac
                           notes + tuple(engine.notes), verdict=why, final=engine.surface,
                           nit=engine.nit)
     if accuracy is not None or k >= 2:
-        from lisfem.accuracy.loop import solve_with_error
         start = replace(surface, metadata={**surface.metadata, "refinements": k})
         log.info("surface solve: %d refinements%s", k,
                  f", then on until the estimated errors are below {accuracy:g} relative"
@@ -196,22 +201,19 @@ def run_surface_file(model, *, commands=None, refine: int | None = None, accurac
         kw = {} if accuracy is None else {k_: v for k_, v in
                                            (("max_edges", max_edges),
                                             ("max_seconds", max_seconds)) if v is not None}
-        est = solve_with_error(start, accuracy=accuracy, solver=options, **kw)
-        if _first_level_failed(model, est.solution):
-            notes += (_refined_start_note(surface, est.solution),)
-            log.info("%s", notes[-1])
-            from lisfem.mesh.triangles import refine
-            again = refine(start)
-            est = solve_with_error(again, accuracy=accuracy, solver=options, **kw)
+        est, more = _levels_with_rescues(model, surface, start, accuracy, options, kw)
+        notes += more
+        walk = ""
         if _levels_failed(model, est):
-            re_start = _constraint_edges_refined(start)
-            if re_start is not None:
-                again = solve_with_error(re_start, accuracy=accuracy, solver=options, **kw)
+            from lisfem.evolver.parameter_walk import walked_start
+            walked, how = walked_start(model, k, prepare_surface, options)
+            if walked is not None:
+                again, more = _levels_with_rescues(model, walked, walked, accuracy, options, kw)
                 use = again.success and (again.target_met or not est.success)
-                notes += (_re_start_note(surface, re_start, est, again, use),)
+                notes += (_walk_note(est, how, again, use),) + (more if use else ())
                 log.info("%s", notes[-1])
-                est = again if use else est
-        return SurfaceRun(model, surface, est.solution, est, "estimate", k, notes)
+                est, walk = (again, how) if use else (est, walk)
+        return SurfaceRun(model, surface, est.solution, est, "estimate", k, notes, walked=walk)
     if k == 0:
         log.info("surface solve: Newton on the file's mesh (%d facets)", surface.n_facets)
         sol = surface_driver.newton(surface, options=options)
@@ -223,6 +225,38 @@ def run_surface_file(model, *, commands=None, refine: int | None = None, accurac
         notes += (_refined_start_note(surface, sol),)
         sol = surface_driver.minimize(refine(surface), options=options, refinements=k)
     return SurfaceRun(model, surface, sol, None, "levels", k, notes)
+
+
+def _levels_with_rescues(model, surface, start, accuracy, options, kw):
+    """:func:`lisfem.accuracy.loop.solve_with_error` from ``start``, then its two rescues (the
+    start refined once when its first level fails; the edges on constraints halved when the
+    levels stop at a failed one): ``(estimate, notes)``."""
+    from lisfem.accuracy.loop import solve_with_error
+    notes = ()
+    est = solve_with_error(start, accuracy=accuracy, solver=options, **kw)
+    if _first_level_failed(model, est.solution):
+        notes += (_refined_start_note(surface, est.solution),)
+        log.info("%s", notes[-1])
+        from lisfem.mesh.triangles import refine
+        est = solve_with_error(refine(start), accuracy=accuracy, solver=options, **kw)
+    if _levels_failed(model, est):
+        re_start = _constraint_edges_refined(start)
+        if re_start is not None:
+            again = solve_with_error(re_start, accuracy=accuracy, solver=options, **kw)
+            use = again.success and (again.target_met or not est.success)
+            notes += (_re_start_note(surface, re_start, est, again, use),)
+            log.info("%s", notes[-1])
+            est = again if use else est
+    return est, notes
+
+
+def _walk_note(est, how, again, used) -> str:
+    why = est.reason if est.success else est.solution.message
+    head = f"the levels from the file's start stopped at a level that did not converge ({why}); {how}"
+    if used:
+        return head + ": that run is reported"
+    return head + (f": that run did not do better ({again.reason or again.solution.message});"
+                   " the first run is reported")
 
 
 def _first_level_failed(model, sol) -> bool:
