@@ -305,6 +305,9 @@ def test_read_section_commands_are_parsed_where_the_parser_can():
     ("SOAPFILM\nSURFACE_DIMENSION 1\n", "SURFACE_DIMENSION 1 in a file that declared SOAPFILM",
      2),
     ("SOAPFILM\nSTRING\n", "STRING in a file that declared SOAPFILM", 2),
+    ("define edge attribute ang real\nconstraint 1\nformula: z = 0\nenergy:\ne1: -cos(ang)*y"
+     "\ne2: 0\ne3: 0\n" + _tetra_body("volume 1"), "'ang' in a constraint energy integrand is "
+     "the edge attribute the file DEFINEs", 5),
 ])
 def test_unsupported_input_is_refused_by_name_and_line(text, words, line):
     if isinstance(line, str):          # the line of that word

@@ -13,6 +13,7 @@ are :mod:`lisfem.evolver.checks`. The supported subset is listed in :mod:`lisfem
 from __future__ import annotations
 
 import math
+import re
 from typing import Mapping
 
 from lisfem.model import validation
@@ -118,7 +119,24 @@ class Reader:
         env = self.d.env
         if not self.declared_string():     # SOAPFILM: G is the gravity constant (sphere.fe)
             env = {**env, "g": self.d.gravity}
-        return compile_formula(node, env, self.path, self.coords(), what=what), node
+        return self.compiled(node, env, self.coords(), what), node
+
+    def compiled(self, node, env, coords, what):
+        """:func:`~lisfem.evolver.expr.compile_formula`, with a name the file DEFINEs as an
+        element attribute (addload_example.fe's ``angle`` in a constraint's ENERGY) refused as
+        that, not as an undefined parameter."""
+        try:
+            return compile_formula(node, env, self.path, coords, what=what)
+        except FeError as exc:
+            m = re.match(r"undefined parameter '([^']*)'", exc.message)
+            kinds = [k for k, names in self.d.attributes.items()
+                     if m and m.group(1).lower() in names]
+            if not kinds:
+                raise
+            raise FeError(f"{m.group(1)!r} in a {what} is the {kinds[0]} attribute the file "
+                          f"DEFINEs: element attributes in formulas and integrands are not "
+                          "supported by lisfem (a PARAMETER is)", exc.path, exc.line,
+                          exc.column) from None
 
     def coords(self):
         """The coordinate names a formula may use so far: ``x y`` in a plane file, ``x y z`` in
@@ -156,7 +174,7 @@ class Reader:
             nodes = list(c.nodes.values()) + [(n, "constraint integrand") for comps in
                                               c.components.values() for n, _ in comps.values()]
             for node, what in nodes:
-                compile_formula(node, d.env, self.path, COORDS_3D, what=what)
+                self.compiled(node, d.env, COORDS_3D, what)
         for b in d.boundaries:
             if b.z is not None:
                 raise self.err("a BOUNDARY with an x3 formula (a space curve) is not supported "
