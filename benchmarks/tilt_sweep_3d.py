@@ -24,7 +24,8 @@ import numpy as np
 
 from lisfem.lis.tilt_sweep_surface import level_bars, released_levels
 
-SHOWN = ("theta_app_down", "theta_app_up", "h_down", "h_up", "dtheta_app", "dh")
+SHOWN = ("theta_app_down", "theta_app_up", "h_down", "h_up", "dtheta_app", "dh",
+         "theta_force_down", "theta_force_up", "dtheta_force")
 
 
 def _scale(name):

@@ -263,3 +263,29 @@ def test_level_bars_extrapolate_in_h_squared_over_the_measured_levels():
     failed = recs + [dict(facets=108 * 64, meridians=False, released=False, message="x")]
     assert level_bars(failed, ("h_down",))[0] == level_bars(recs, ("h_down",))[0]
     assert level_bars(recs[:1], ("h_down",)) == ({}, {}, {})
+
+
+@pytest.mark.slow
+def test_force_balance_angle_on_the_level_plate_is_the_symmetric_droplets():
+    """force_angles_tilted at alpha = 0 (the tilted builder: its pressure field has the held
+    centroid's term, multiplier 0, and zero slope weights) is theta_app_force of
+    lis_droplet("surface", meridians=True) with the same gravity and densities, solved on the
+    same mesh, at every triple vertex, to the residual bound; the uphill and downhill values
+    are equal (measured 1.4568348 rad, 83.47 deg, on 108 facets; differences 1e-14)."""
+    from lisfem.lis.measure_surface import measure_lis_surface
+    from lisfem.lis.tilted_surface import FORCE_MEASURES, force_angles_tilted
+    tilted = solve(build(0.0))
+    plain = lisfem.lis_droplet("surface", **PAPER, oil_volume=OIL, meridians=True)
+    plain = replace(plain, gravity=G, bodies=tuple(replace(b, density=1.0)
+                                                     for b in plain.bodies))
+    ref = solve(plain)
+    tol = residual_bound(tilted, ref)
+    fa = force_angles_tilted(tilted)
+    sym = measure_lis_surface(ref).theta_app_force
+    assert len(fa["angles"]) == len(sym.values) == 12
+    assert np.abs(np.sort(fa["angles"]) - np.sort(sym.values)).max() <= tol
+    assert abs(fa["theta_force_down"] - fa["theta_force_up"]) <= tol
+    assert abs(fa["theta_force_mean"] - sym.mean) <= tol
+    m = measure_tilted_surface(tilted)
+    assert all(m[k] == fa[k] for k in FORCE_MEASURES)
+    assert "theta_force_down" not in measure_tilted_surface(tilted.scene)

@@ -25,18 +25,24 @@ import time
 
 
 from lisfem.lis.pair_force import PAPER
-from lisfem.lis.tilted_surface import (PHASE, SIDES, lis_droplet_tilted_surface,
+from lisfem.lis.tilted_surface import (FORCE_MEASURES, PHASE, SIDES, lis_droplet_tilted_surface,
                                        measure_tilted_surface, pin_phase, plane_reactions,
                                        release_meridians, strict_minimum_check,
                                        total_weight_along_slope_surface)
 
-__all__ = ["SCENE", "MEASURES", "released_level", "released_levels", "level_bars"]
+__all__ = ["SCENE", "MEASURES", "TOL", "released_level", "released_levels", "level_bars"]
 
 #: the study's scene besides the paper's Fig. 3 angles and droplet volume 1: the whole ridge's
 #: volume 0.02, ``G = 1``, both densities 1 (Bond number 1)
 SCENE = dict(oil_volume=0.02, gravity=1.0, droplet_density=1.0, oil_density=1.0)
 #: the measures estimated per tilt
-MEASURES = tuple(f"{q}_{s}" for q in ("theta_app", "h") for s in SIDES) + ("dtheta_app", "dh")
+MEASURES = tuple(f"{q}_{s}" for q in ("theta_app", "h") for s in SIDES) + ("dtheta_app", "dh") \
+    + FORCE_MEASURES
+#: Newton's relative KKT tolerance on every level: 20 times the round-off floor the residual
+#: reaches on the tilted 1,728-facet level (measured 5e-12: at the former 1e-12 that level
+#: "did not converge", stalling at 5e-12 for 50 steps; the level plate's symmetric state
+#: reaches 3.5e-13); a value error of that order is far below the levels' differences
+TOL = 1e-10
 
 
 def _solve(surface, tol, what):
@@ -45,7 +51,7 @@ def _solve(surface, tol, what):
     return sol, (None if sol.success else f"{what}: {sol.message}")
 
 
-def released_level(meridian_solution, *, tol: float = 1e-12, release: bool = True) -> dict:
+def released_level(meridian_solution, *, tol: float = TOL, release: bool = True) -> dict:
     """One level's record from its converged meridian state (module docstring): ``facets``,
     ``measures`` (the meridian state's, radians and scene lengths), ``energy``, ``pressures``,
     ``f_meridians`` and ``weight``; with ``release``, the released state's ``released``
@@ -73,7 +79,7 @@ def released_level(meridian_solution, *, tol: float = 1e-12, release: bool = Tru
     return rec
 
 
-def released_levels(alpha: float, levels: int = 3, *, tol: float = 1e-12, on_level=None,
+def released_levels(alpha: float, levels: int = 3, *, tol: float = TOL, on_level=None,
                     release: bool = True, **scene) -> list:
     """The records (:func:`released_level`) of ``levels`` levels at the tilt ``alpha``
     (radians), coarse to fine from the builder's start (:data:`SCENE` and the paper's angles

@@ -52,7 +52,8 @@ from lisfem.model.surface_centroid import SurfaceCentroid, SurfacePotential
 __all__ = ["lis_droplet_tilted_surface", "with_tilt_surface", "release_meridians",
            "mirror_constraint", "mirror_vertices", "mirror_reactions", "MIRROR",
            "strict_minimum_check", "pin_phase", "plane_reactions", "PHASE",
-           "total_weight_along_slope_surface", "measure_tilted_surface", "SIDES", "KIND"]
+           "total_weight_along_slope_surface", "measure_tilted_surface", "SIDES", "KIND",
+           "force_angles_tilted", "FORCE_MEASURES"]
 
 KIND = "lis_droplet_tilted_surface"
 #: the two sides: ``down`` at azimuth pi (``-x``, downhill), ``up`` at azimuth 0 (``+x``)
@@ -340,7 +341,9 @@ def measure_tilted_surface(solution_or_surface) -> dict:
     ``r_<side>``, ``a_<side>``, ``b_<side>`` the triple vertex's and the inner and outer contact
     vertices' distances along ``x`` from the droplet's centroid; ``centroid`` the droplet's
     centroid ``x``; ``dtheta_app = theta_app_down - theta_app_up``, ``dh = h_down - h_up``.
-    Needs the meridians (or a free-vertex state whose mirror-plane vertices stayed in it)."""
+    Given a solution (its multipliers) also :data:`FORCE_MEASURES`, the force-balance angles
+    (:func:`force_angles_tilted`). Needs the meridians (or a free-vertex state whose
+    mirror-plane vertices stayed in it)."""
     surface = getattr(solution_or_surface, "scene", solution_or_surface)
     x = np.asarray(surface.vertices, float)
     rings = ring_vertices(surface)
@@ -366,4 +369,45 @@ def measure_tilted_surface(solution_or_surface) -> dict:
             out[f"{key}_{side}"] = float(sign * (x[v, 0] - c))
     out["dtheta_app"] = out["theta_app_down"] - out["theta_app_up"]
     out["dh"] = out["h_down"] - out["h_up"]
+    if hasattr(solution_or_surface, "pressures"):
+        fa = force_angles_tilted(solution_or_surface)
+        out.update({k: fa[k] for k in FORCE_MEASURES})
+    return out
+
+
+#: the force-balance measures :func:`measure_tilted_surface` adds given a solution's multipliers
+FORCE_MEASURES = ("theta_force_down", "theta_force_up", "theta_force_mean", "dtheta_force")
+
+
+def force_angles_tilted(solution) -> dict:
+    """The apparent angle from the discrete force balance at every triple vertex of a solved
+    tilted droplet (:func:`lisfem.exact.triple_line_angle.triple_line_angles`, interface ``wg``
+    through the droplet; radians): the wg facets' tension and pressure force on each triple
+    vertex, the pressure field with the tilt's terms (gravity ``G cos(alpha)``, the slope
+    potentials and the held centroid's uniform body force ``-f / V``), is ``gamma_wg`` times
+    wg's conormal at second order, at every azimuth, tilted or not. It needs the state and its
+    multipliers only (no meridian plane enters the wg force; a plane's reaction is on the sum of
+    the three interfaces' forces): the meridian and the released states both have it.
+
+    Returns ``angles`` and ``azimuth`` (about the vertical axis through the droplet's held
+    centroid, ``x = c``, ``y = 0``; radians, sorted), ``vertices`` (in that order),
+    ``theta_force_down`` and ``theta_force_up`` (at the triple vertex in the mirror plane
+    ``y = 0`` on each side, as :func:`measure_tilted_surface`), ``theta_force_mean`` (the plain
+    mean over the vertices) and ``dtheta_force = down - up``."""
+    from lisfem.exact.triple_line_angle import triple_line_angles
+    surface = solution.scene
+    _tilted(surface, "force_angles_tilted")
+    tl = triple_line_angles(solution, interface="wg", body="droplet")
+    x = np.asarray(surface.vertices, float)
+    c = SurfaceCentroid("c", "droplet", "x", 0.0).value(surface)
+    v = np.asarray(tl["vertices"])
+    az = np.arctan2(x[v, 1], x[v, 0] - c)
+    order = np.argsort(az)
+    ang = np.asarray(tl["angles"], float)
+    out = dict(angles=ang[order], azimuth=az[order], vertices=v[order],
+               theta_force_mean=float(ang.mean()))
+    for side, sign in (("down", -1.0), ("up", 1.0)):
+        t = _on_meridian(x, v, sign, "triple-line")
+        out[f"theta_force_{side}"] = float(ang[int(np.flatnonzero(v == t)[0])])
+    out["dtheta_force"] = out["theta_force_down"] - out["theta_force_up"]
     return out
