@@ -24,6 +24,10 @@ import numpy as np
 
 from lisfem.lis.tilt_sweep_surface import level_bars, released_levels
 
+#: the axisymmetric level-plate reference (lisfem.lis.tilt_sweep_surface.axisymmetric_level_plate)
+#: once --axisymmetric computed it
+AXI = []
+
 SHOWN = ("theta_app_down", "theta_app_up", "h_down", "h_up", "dtheta_app", "dh",
          "theta_force_down", "theta_force_up", "dtheta_force")
 
@@ -32,13 +36,13 @@ def _scale(name):
     return 180.0 / math.pi if "theta" in name else 1.0
 
 
-def bar_check(levels, name):
-    """``(bar from the first two levels, |third level - their estimate|)`` of ``name``, or
-    None with fewer than three levels."""
-    if len(levels) < 3 or not all("measures" in lv for lv in levels[:3]):
+def bar_check(levels, name, k=2):
+    """``(bar from the first k levels, |level k+1 - their estimate|)`` of ``name``, or None
+    without k + 1 converged levels."""
+    if len(levels) < k + 1 or not all("measures" in lv for lv in levels[:k + 1]):
         return None
-    b2, e2, _ = level_bars(levels[:2], (name,))
-    return e2[name], abs(levels[2]["measures"][name] - b2[name])
+    b, e, _ = level_bars(levels[:k], (name,))
+    return e[name], abs(levels[k]["measures"][name] - b[name])
 
 
 def table(points):
@@ -59,11 +63,24 @@ def table(points):
             print(f"| {a:g} | best | | " + " | ".join(
                 f"{_scale(n) * best[n]:.5f} +- {_scale(n) * err[n]:.1e}"
                 f"{'' if asym.get(n) else ' (n.a.)'}" for n in SHOWN) + " |")
-        checks = {n: bar_check(p["levels"], n) for n in SHOWN}
-        if all(c is not None for c in checks.values()):
-            print(f"| {a:g} | 2-level bar / 3rd-level miss | | " + " | ".join(
-                f"{_scale(n) * c[0]:.1e} / {_scale(n) * c[1]:.1e}"
-                for n, c in checks.items()) + " |")
+        for k in (2, 3):
+            checks = {n: bar_check(p["levels"], n, k) for n in SHOWN}
+            if all(c is not None for c in checks.values()):
+                print(f"| {a:g} | {k}-level bar / next level's miss | | " + " | ".join(
+                    f"{_scale(n) * c[0]:.1e} / {_scale(n) * c[1]:.1e}"
+                    for n, c in checks.items()) + " |")
+        if p["alpha"] == 0 and AXI:
+            ax = AXI[0]
+            print(f"| 0 | axisymmetric theta_app {math.degrees(ax[0]['theta_app']):.6f} +- "
+                  f"{math.degrees(ax[1]['theta_app']):.1e} deg, h {ax[0]['h']:.7f} +- "
+                  f"{ax[1]['h']:.1e} |")
+            if best:
+                for n, q in (("theta_app_down", "theta_app"), ("theta_force_down", "theta_app"),
+                             ("h_down", "h")):
+                    miss = abs(best[n] - ax[0][q])
+                    print(f"  {n}: best {_scale(n) * best[n]:.5f} +- {_scale(n) * err[n]:.1e}, "
+                          f"|best - axisymmetric| {_scale(n) * miss:.1e}, bar / miss "
+                          f"{(err[n] + ax[1][q]) / miss if miss else float('inf'):.2f}")
         for lv in p["levels"]:
             if lv.get("released"):
                 c = lv["check"]
@@ -124,7 +141,12 @@ def main(argv=None):
     ap.add_argument("--json", nargs="+", default=None)
     ap.add_argument("--png", default=None)
     ap.add_argument("--plot-only", action="store_true")
+    ap.add_argument("--axisymmetric", action="store_true",
+                    help="check alpha = 0 against the axisymmetric droplet (a minute)")
     args = ap.parse_args(argv)
+    if args.axisymmetric:
+        from lisfem.lis.tilt_sweep_surface import axisymmetric_level_plate
+        AXI.append(axisymmetric_level_plate())
     if args.plot_only:
         points = [p for f in args.json for p in json.load(open(f))]
     else:

@@ -30,7 +30,8 @@ from lisfem.lis.tilted_surface import (FORCE_MEASURES, PHASE, SIDES, lis_droplet
                                        release_meridians, strict_minimum_check,
                                        total_weight_along_slope_surface)
 
-__all__ = ["SCENE", "MEASURES", "TOL", "released_level", "released_levels", "level_bars"]
+__all__ = ["SCENE", "MEASURES", "TOL", "released_level", "released_levels", "level_bars",
+           "axisymmetric_level_plate"]
 
 #: the study's scene besides the paper's Fig. 3 angles and droplet volume 1: the whole ridge's
 #: volume 0.02, ``G = 1``, both densities 1 (Bond number 1)
@@ -139,3 +140,48 @@ def level_bars(records, names=MEASURES + ("energy",), *, order: float = 2.0,
                **({"energy": r["energy"]} if "energy" in names else {})) for r in run]
     return surface_best_levels(lm, [2 ** k for k in range(len(lm))], order=order, noise=noise)
 
+
+
+def axisymmetric_level_plate(*, accuracy: float = 1e-9, resolution: int = 16, **scene) -> tuple:
+    """``(best, error, asymptotic)`` of the axisymmetric droplet that the tilted drop is on the
+    level plate (:func:`lisfem.lis.lis_droplet` ``("axisymmetric")`` with :data:`SCENE`'s
+    gravity and densities and the paper's angles unless ``scene`` overrides them), by
+    :func:`lisfem.solve_with_error` to ``accuracy``: ``theta_app`` (radians) as
+    :func:`~lisfem.lis.tilted_surface.measure_tilted_surface` measures it (the tangent at the
+    triple point of the quadratic through it and the next two cap vertices, second order; the
+    axisymmetric scene's own ``theta_app`` is a circle fitted to the whole cap, which gravity
+    bends, so not this quantity), ``h``, ``r``, ``a``, ``b`` and ``energy``. The reference of
+    the 3D levels at ``alpha = 0``, the 3D force-balance angle included (both converge to the
+    cap's angle at the triple line)."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    import lisfem
+    from lisfem.exact.measure import angle_through_drop, end_tangent
+    from lisfem.lis.measure import measure_lis
+    from lisfem.mesh.curve_geometry import interface_path
+
+    kw = dict(PAPER, **SCENE)
+    kw.update(scene)
+    dens = {"droplet": kw.pop("droplet_density"), "oil": kw.pop("oil_density")}
+    G = kw.pop("gravity")
+    s = lisfem.lis_droplet("axisymmetric", resolution=resolution, **kw)
+    s = replace(s, gravity=float(G), bodies=tuple(replace(b, density=float(dens[b.name]))
+                                                  for b in s.bodies))
+
+    def measure(sol):
+        sc = sol.scene
+        V = np.asarray(sc.vertices, float)
+        p = interface_path(sc, "wg", sc.landmarks["triple"])
+        m = measure_lis(sol)
+        return dict(theta_app=float(angle_through_drop(end_tangent(V[p[0]], V[p[1]], V[p[2]]))),
+                    h=m.h, r=m.r, a=m.a, b=m.b)
+
+    est = lisfem.solve_with_error(s, accuracy=accuracy, measure=measure)
+    if not est.solution.success:
+        raise RuntimeError(f"axisymmetric_level_plate: the axisymmetric droplet did not "
+                           f"converge: {est.solution.message}")
+    names = ("theta_app", "h", "r", "a", "b", "energy")
+    return ({n: float(est.best(n)) for n in names}, {n: float(est.error(n)) for n in names},
+            {n: bool(est.asymptotic.get(n)) for n in names})
