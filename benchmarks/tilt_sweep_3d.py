@@ -91,23 +91,24 @@ def table(points):
 
 
 def plot(points, path, dpi=150):
-    """Uphill and downhill apparent angles (a) and ridge heights (b) against the tilt: each
-    level's values (every tilt's first levels), and the estimate with its bar where the tilt
-    has three levels."""
+    """Uphill and downhill apparent angles, the quadratic's (a) and the force balance's (b),
+    and ridge heights (c) against the tilt: each level's values (every tilt's first levels),
+    and the estimate with its bar where the tilt has three levels or more."""
     from lisfem.io.figure_style import colors, figure_style, new_figure, save_figure
 
     pts = sorted((p for p in points if p["levels"] and "measures" in p["levels"][0]),
                  key=lambda p: p["alpha"])
     deg = np.degrees([p["alpha"] for p in pts])
     with figure_style():
-        fig = new_figure(7.0, 2.9, dpi)
-        ax = fig.subplots(1, 2)
+        fig = new_figure(9.6, 3.0, dpi)
+        ax = fig.subplots(1, 3)
         c = colors(2)
-        nl = min(len(p["levels"]) for p in pts)
+        nl = min(sum("measures" in lv for lv in p["levels"]) for p in pts)
         for j, (s, word) in enumerate((("down", "downhill"), ("up", "uphill"))):
-            for k, q in enumerate((f"theta_app_{s}", f"h_{s}")):
+            for k, q in enumerate((f"theta_app_{s}", f"theta_force_{s}", f"h_{s}")):
                 sc = _scale(q)
-                for lv, (mark, line) in zip(range(nl), (("v", ":"), ("^", "--"), ("s", "-"))):
+                for lv, (mark, line) in zip(range(nl), (("v", ":"), ("^", "--"), ("s", "-"),
+                                                        ("D", "-."))):
                     ax[k].plot(deg, [sc * p["levels"][lv]["measures"][q] for p in pts],
                                mark + line, color=c[j], ms=3.0, mfc="none", lw=0.7,
                                label=f"{word}, {pts[0]['levels'][lv]['facets']} facets")
@@ -118,14 +119,14 @@ def plot(points, path, dpi=150):
                     ax[k].errorbar([d for d, _ in three], [sc * b[0][q] for _, b in three],
                                    [sc * b[1][q] for _, b in three], fmt="o", color=c[j],
                                    ms=3.2, lw=0.9, capsize=2.0,
-                                   label=f"{word}, estimate and bar (3 levels)")
-        ax[0].set_xlabel(r"tilt $\alpha$ (deg)")
-        ax[0].set_ylabel(r"apparent angle $\theta_{app}$ (deg)")
-        ax[0].set_title("(a) apparent angles, mirror plane")
-        ax[0].legend(fontsize=5.0, loc="best")
-        ax[1].set_xlabel(r"tilt $\alpha$ (deg)")
-        ax[1].set_ylabel("ridge height $h$ (triple line)")
-        ax[1].set_title("(b) ridge heights")
+                                   label=f"{word}, estimate and bar")
+        for k, (ylab, title) in enumerate(((r"$\theta_{app}$ (deg)", "(a) quadratic at the triple vertex"),
+                                           (r"$\theta_{app}$ (deg)", "(b) force balance"),
+                                           ("ridge height $h$", "(c) ridge heights"))):
+            ax[k].set_xlabel(r"tilt $\alpha$ (deg)")
+            ax[k].set_ylabel(ylab)
+            ax[k].set_title(title)
+        ax[0].legend(fontsize=4.5, loc="best")
         fig.tight_layout()
     save_figure(fig, path, dpi=dpi)
     return fig

@@ -289,3 +289,36 @@ def test_force_balance_angle_on_the_level_plate_is_the_symmetric_droplets():
     m = measure_tilted_surface(tilted)
     assert all(m[k] == fa[k] for k in FORCE_MEASURES)
     assert "theta_force_down" not in measure_tilted_surface(tilted.scene)
+
+
+@pytest.mark.slow
+def test_three_tilted_levels_converge_and_the_two_level_bars_hold_the_third():
+    """At 10 deg the meridian states of 108, 432 and 1,728 facets converge (the third used to
+    stall: its KKT residual reaches 2.4e-9 in 5 steps and then a round-off floor of 4-5e-12,
+    above the former tolerance 1e-12; tilt_sweep_surface.TOL is 1e-10). The levels' changes
+    shrink by about 2 (h, dh, the force-balance angles: first order on these levels, so the
+    h^2 estimator flags them not asymptotic), and each two-level bar holds the third level's
+    miss, at 5.7 to 7.5 times it (measured; the estimator's non-asymptotic bar is three times
+    the last change, which then falls by ~2.1). The quadratic theta_app is left out: its
+    changes fall by 60-160 (1.24 deg, then 0.008 and 0.022), no order at all. The meridian
+    planes' share of the load falls at the third level (f / W - 1: 6.6e-5, 1.4e-4, 4.6e-5)."""
+    from lisfem.lis.tilt_sweep_surface import TOL, level_bars, released_levels
+    recs = released_levels(np.radians(10.0), 3, release=False)
+    assert [r["facets"] for r in recs] == [108, 432, 1728]
+    assert all(r["meridians"] and r["residual_meridians"] < TOL for r in recs)
+    rel = [r["f_meridians"] / r["weight"] - 1 for r in recs]
+    assert 0 < rel[2] < 0.5 * rel[1]                                 # 4.6e-5 < 0.5 * 1.4e-4
+    names = ("h_down", "h_up", "dh", "theta_force_down", "theta_force_up", "dtheta_force",
+             "dtheta_app")
+    best, err, asym = level_bars(recs[:2], names)
+    for n in names:
+        miss = abs(recs[2]["measures"][n] - best[n])
+        assert 3.0 * miss <= err[n] <= 8.0 * miss, (n, err[n], miss)   # measured 5.7-7.5
+        d = [recs[k + 1]["measures"][n] - recs[k]["measures"][n] for k in (0, 1)]
+        assert 1.8 < d[0] / d[1] < 2.7, n                             # measured 1.90-2.51
+    three = level_bars(recs, names)[2]
+    assert not any(three.values())                                   # not claimed asymptotic
+    # downhill the ridge is the higher and the angle the smaller, on every level
+    for r in recs:
+        m = r["measures"]
+        assert m["dh"] > 0 and m["dtheta_app"] < 0 and m["dtheta_force"] < 0
