@@ -8,11 +8,15 @@ The scene: droplet volume 1, oil (ridge) volume 0.02, G = 1, both densities 1, 1
 state per level, from the builder's start, refined by the meridian rule; --release also
 releases each level and gauges its zero modes: f = W, the strict-minimum test); the records
 are written to the JSON file after every level (a long run keeps what it has). Prints, per
-tilt, each level's measures and the Richardson estimates with their bars (level_bars), and
-the check of the two-level bar against the third level.
+tilt, each level's measures (the quadratic theta_app and the force-balance angle theta_force
+at the mirror plane's triple vertices, the ridge heights) and the Richardson estimates with
+their bars (level_bars), and the check of each k-level bar against level k + 1; --axisymmetric
+also checks the level plate's estimates against the axisymmetric droplet
+(axisymmetric_level_plate). Newton's tolerance is tilt_sweep_surface.TOL (1e-10: the tilted
+1,728-facet level's residual floor is 5e-12).
 
-Run: python benchmarks/tilt_sweep_3d.py [--alphas 0 10 20 30] [--levels 3] [--release]
-         [--json out.json] [--png docs/figures/tilt_sweep_3d.png]
+Run: python benchmarks/tilt_sweep_3d.py [--alphas 0 10 20] [--levels 4] [--release]
+         [--axisymmetric] [--json out.json] [--png docs/figures/tilt_sweep_3d.png]
      python benchmarks/tilt_sweep_3d.py --plot-only --json a.json b.json --png ...
 """
 
