@@ -13,7 +13,9 @@ independent builder:
   the same gravity and densities on the same mesh (energy, pressures, vertices), its centroid
   force 0 and its uphill and downhill measures equal;
 - on a tilted plate the oil drains downhill: the downhill ridge is the higher and its apparent
-  angle the smaller, as in the 2D study (lisfem.lis.tilted), whose asymmetry is larger here.
+  angle the smaller, as in the 2D study (lisfem.lis.tilted), whose asymmetry is larger here;
+- the force-balance angle on the level plate is the symmetric droplet's at every triple vertex;
+  three tilted levels (to 1,728 facets) converge and each two-level bar holds the third level.
 """
 
 from dataclasses import replace
