@@ -8,11 +8,15 @@ The scene: droplet volume 1, oil (ridge) volume 0.02, G = 1, both densities 1, 1
 state per level, from the builder's start, refined by the meridian rule; --release also
 releases each level and gauges its zero modes: f = W, the strict-minimum test); the records
 are written to the JSON file after every level (a long run keeps what it has). Prints, per
-tilt, each level's measures and the Richardson estimates with their bars (level_bars), and
-the check of the two-level bar against the third level.
+tilt, each level's measures (the quadratic theta_app and the force-balance angle theta_force
+at the mirror plane's triple vertices, the ridge heights) and the Richardson estimates with
+their bars (level_bars), and the check of each k-level bar against level k + 1; --axisymmetric
+also checks the level plate's estimates against the axisymmetric droplet
+(axisymmetric_level_plate). Newton's tolerance is tilt_sweep_surface.TOL (1e-10: the tilted
+1,728-facet level's residual floor is 5e-12).
 
-Run: python benchmarks/tilt_sweep_3d.py [--alphas 0 10 20 30] [--levels 3] [--release]
-         [--json out.json] [--png docs/figures/tilt_sweep_3d.png]
+Run: python benchmarks/tilt_sweep_3d.py [--alphas 0 10 20] [--levels 4] [--release]
+         [--axisymmetric] [--json out.json] [--png docs/figures/tilt_sweep_3d.png]
      python benchmarks/tilt_sweep_3d.py --plot-only --json a.json b.json --png ...
 """
 
@@ -24,20 +28,25 @@ import numpy as np
 
 from lisfem.lis.tilt_sweep_surface import level_bars, released_levels
 
-SHOWN = ("theta_app_down", "theta_app_up", "h_down", "h_up", "dtheta_app", "dh")
+#: the axisymmetric level-plate reference (lisfem.lis.tilt_sweep_surface.axisymmetric_level_plate)
+#: once --axisymmetric computed it
+AXI = []
+
+SHOWN = ("theta_app_down", "theta_app_up", "h_down", "h_up", "dtheta_app", "dh",
+         "theta_force_down", "theta_force_up", "dtheta_force")
 
 
 def _scale(name):
     return 180.0 / math.pi if "theta" in name else 1.0
 
 
-def bar_check(levels, name):
-    """``(bar from the first two levels, |third level - their estimate|)`` of ``name``, or
-    None with fewer than three levels."""
-    if len(levels) < 3 or not all("measures" in lv for lv in levels[:3]):
+def bar_check(levels, name, k=2):
+    """``(bar from the first k levels, |level k+1 - their estimate|)`` of ``name``, or None
+    without k + 1 converged levels."""
+    if len(levels) < k + 1 or not all("measures" in lv for lv in levels[:k + 1]):
         return None
-    b2, e2, _ = level_bars(levels[:2], (name,))
-    return e2[name], abs(levels[2]["measures"][name] - b2[name])
+    b, e, _ = level_bars(levels[:k], (name,))
+    return e[name], abs(levels[k]["measures"][name] - b[name])
 
 
 def table(points):
@@ -58,11 +67,24 @@ def table(points):
             print(f"| {a:g} | best | | " + " | ".join(
                 f"{_scale(n) * best[n]:.5f} +- {_scale(n) * err[n]:.1e}"
                 f"{'' if asym.get(n) else ' (n.a.)'}" for n in SHOWN) + " |")
-        checks = {n: bar_check(p["levels"], n) for n in SHOWN}
-        if all(c is not None for c in checks.values()):
-            print(f"| {a:g} | 2-level bar / 3rd-level miss | | " + " | ".join(
-                f"{_scale(n) * c[0]:.1e} / {_scale(n) * c[1]:.1e}"
-                for n, c in checks.items()) + " |")
+        for k in (2, 3):
+            checks = {n: bar_check(p["levels"], n, k) for n in SHOWN}
+            if all(c is not None for c in checks.values()):
+                print(f"| {a:g} | {k}-level bar / next level's miss | | " + " | ".join(
+                    f"{_scale(n) * c[0]:.1e} / {_scale(n) * c[1]:.1e}"
+                    for n, c in checks.items()) + " |")
+        if p["alpha"] == 0 and AXI:
+            ax = AXI[0]
+            print(f"| 0 | axisymmetric theta_app {math.degrees(ax[0]['theta_app']):.6f} +- "
+                  f"{math.degrees(ax[1]['theta_app']):.1e} deg, h {ax[0]['h']:.7f} +- "
+                  f"{ax[1]['h']:.1e} |")
+            if best:
+                for n, q in (("theta_app_down", "theta_app"), ("theta_force_down", "theta_app"),
+                             ("h_down", "h")):
+                    miss = abs(best[n] - ax[0][q])
+                    print(f"  {n}: best {_scale(n) * best[n]:.5f} +- {_scale(n) * err[n]:.1e}, "
+                          f"|best - axisymmetric| {_scale(n) * miss:.1e}, bar / miss "
+                          f"{(err[n] + ax[1][q]) / miss if miss else float('inf'):.2f}")
         for lv in p["levels"]:
             if lv.get("released"):
                 c = lv["check"]
@@ -73,23 +95,24 @@ def table(points):
 
 
 def plot(points, path, dpi=150):
-    """Uphill and downhill apparent angles (a) and ridge heights (b) against the tilt: each
-    level's values (every tilt's first levels), and the estimate with its bar where the tilt
-    has three levels."""
+    """Uphill and downhill apparent angles, the quadratic's (a) and the force balance's (b),
+    and ridge heights (c) against the tilt: each level's values (every tilt's first levels),
+    and the estimate with its bar where the tilt has three levels or more."""
     from lisfem.io.figure_style import colors, figure_style, new_figure, save_figure
 
     pts = sorted((p for p in points if p["levels"] and "measures" in p["levels"][0]),
                  key=lambda p: p["alpha"])
     deg = np.degrees([p["alpha"] for p in pts])
     with figure_style():
-        fig = new_figure(7.0, 2.9, dpi)
-        ax = fig.subplots(1, 2)
+        fig = new_figure(9.6, 3.0, dpi)
+        ax = fig.subplots(1, 3)
         c = colors(2)
-        nl = min(len(p["levels"]) for p in pts)
+        nl = min(sum("measures" in lv for lv in p["levels"]) for p in pts)
         for j, (s, word) in enumerate((("down", "downhill"), ("up", "uphill"))):
-            for k, q in enumerate((f"theta_app_{s}", f"h_{s}")):
+            for k, q in enumerate((f"theta_app_{s}", f"theta_force_{s}", f"h_{s}")):
                 sc = _scale(q)
-                for lv, (mark, line) in zip(range(nl), (("v", ":"), ("^", "--"), ("s", "-"))):
+                for lv, (mark, line) in zip(range(nl), (("v", ":"), ("^", "--"), ("s", "-"),
+                                                        ("D", "-."))):
                     ax[k].plot(deg, [sc * p["levels"][lv]["measures"][q] for p in pts],
                                mark + line, color=c[j], ms=3.0, mfc="none", lw=0.7,
                                label=f"{word}, {pts[0]['levels'][lv]['facets']} facets")
@@ -100,14 +123,14 @@ def plot(points, path, dpi=150):
                     ax[k].errorbar([d for d, _ in three], [sc * b[0][q] for _, b in three],
                                    [sc * b[1][q] for _, b in three], fmt="o", color=c[j],
                                    ms=3.2, lw=0.9, capsize=2.0,
-                                   label=f"{word}, estimate and bar (3 levels)")
-        ax[0].set_xlabel(r"tilt $\alpha$ (deg)")
-        ax[0].set_ylabel(r"apparent angle $\theta_{app}$ (deg)")
-        ax[0].set_title("(a) apparent angles, mirror plane")
-        ax[0].legend(fontsize=5.0, loc="best")
-        ax[1].set_xlabel(r"tilt $\alpha$ (deg)")
-        ax[1].set_ylabel("ridge height $h$ (triple line)")
-        ax[1].set_title("(b) ridge heights")
+                                   label=f"{word}, estimate and bar")
+        for k, (ylab, title) in enumerate(((r"$\theta_{app}$ (deg)", "(a) quadratic at the triple vertex"),
+                                           (r"$\theta_{app}$ (deg)", "(b) force balance"),
+                                           ("ridge height $h$", "(c) ridge heights"))):
+            ax[k].set_xlabel(r"tilt $\alpha$ (deg)")
+            ax[k].set_ylabel(ylab)
+            ax[k].set_title(title)
+        ax[0].legend(fontsize=4.5, loc="best")
         fig.tight_layout()
     save_figure(fig, path, dpi=dpi)
     return fig
@@ -123,7 +146,12 @@ def main(argv=None):
     ap.add_argument("--json", nargs="+", default=None)
     ap.add_argument("--png", default=None)
     ap.add_argument("--plot-only", action="store_true")
+    ap.add_argument("--axisymmetric", action="store_true",
+                    help="check alpha = 0 against the axisymmetric droplet (a minute)")
     args = ap.parse_args(argv)
+    if args.axisymmetric:
+        from lisfem.lis.tilt_sweep_surface import axisymmetric_level_plate
+        AXI.append(axisymmetric_level_plate())
     if args.plot_only:
         points = [p for f in args.json for p in json.load(open(f))]
     else:
