@@ -14,9 +14,9 @@ import math
 import pytest
 
 from lisfem.accuracy.extrapolation import best_levels
-from lisfem.accuracy.surface_levels import (OBSERVED_ORDER_SAFETY, extrapolant_order_bar,
-                                            surface_best_levels)
-from lisfem.exact.reference import cap_3d_exact
+from lisfem.accuracy.surface_levels import (OBSERVED_ORDER_SAFETY, ORDER_ABOVE_MARGIN,
+                                            extrapolant_order_bar, surface_best_levels)
+from lisfem.exact.reference import cap_3d_exact, catenoid_bridge, plates_drop_exact
 
 #: the drop's level energies, 24 to 24,576 facets (volume 1; table 6 and the 1e-8 table)
 CAP_LEVELS = {
@@ -123,3 +123,86 @@ def test_lis_droplet_four_levels_at_cb30(name, lo, hi):
     best, err, asym = surface_best_levels([{name: v} for v in values], ED[:4], noise=1e-10)
     ratio = err[name] / abs(best[name] - ax)
     assert asym[name] and lo < ratio < hi, ratio
+
+
+def _exact(case):
+    kind, name = case.split(".")
+    if kind.startswith("plates"):
+        ex = plates_drop_exact(1.0, 1.0, math.radians(float(kind[6:])))
+        return ex.energy if name == "energy" else ex.pressure
+    if kind == "catenoid":
+        return catenoid_bridge(0.8).area
+    return cap_3d_exact(1.0, math.radians(90.0)).contact_radius
+
+
+#: measured levels whose h^2 extrapolants converge slightly faster than order 4 (their observed
+#: order in the comment): the plates drop (24 to 1,536 facets), the catenoid of neck 0.8 between
+#: rings of radius 1 (40 to 2,560 facets, lid included), the drop's wetted radius at 90 degrees
+#: (24 to 6,144 facets, mound.fe's re start; the last four levels decide), each with the bar over
+#: its true error measured with and without the margin above 4 (docs/surface-model.md, "Bars of
+#: four levels")
+ABOVE_FOUR = {
+    "plates90.energy": ((3.677389902178, 3.576294875429, 3.552653032206, 3.546837793491),
+                        3.27, 6.81),                                          # 4.10
+    "plates90.pressure": ((1.885777524003, 1.799024856513, 1.77899386233, 1.774082538657),
+                          3.28, 6.83),                                        # 4.10
+    "plates60.energy": ((2.581837622806, 2.42116353241, 2.383435701759, 2.374144609358),
+                        3.31, 6.90),                                          # 4.11
+    "plates60.pressure": ((0.8755350609158, 0.7435023503598, 0.7123370878468,
+                           0.7046486475932), 3.49, 7.27),                     # 4.16
+    "catenoid.energy": ((6.455091564102, 6.525737723844, 6.549031452833, 6.555154386923),
+                        3.61, 7.52),                                          # 4.23
+    "cap90.contact_radius": ((0.803093809899, 0.7867319940644, 0.7828609437164,
+                              0.7819087716343, 0.7816716190893), 3.53, 7.36),  # 4.13
+}
+
+
+@pytest.mark.parametrize("case", sorted(ABOVE_FOUR))
+def test_extrapolants_slightly_faster_than_order_4_get_the_order_4_bar(case):
+    """Extrapolants whose observed order is within ORDER_ABOVE_MARGIN above 4: the bar is
+    Roache's at order 4 on the estimator's guard (the previous difference at order 4), about
+    3.3-3.6 times the true error against the exact answer, where the guard with the order-2 bar
+    gave 6.8-7.5 (measured)."""
+    values, measured, before = ABOVE_FOUR[case]
+    exact = _exact(case)
+    n = len(values)
+    ratio, asym = _ratio(values, exact, n)
+    assert asym and measured - 0.3 < ratio < measured + 0.3, ratio
+    old, _ = _ratio(values, exact, n, rule=best_levels)
+    if n == 4:                   # from five levels the second step is tried as well
+        assert before - 0.3 < old < before + 0.3, old
+
+
+def _from_extrapolant_errors(errors, first=0.1):
+    """Values ``v_0 = 1 + first, v_k`` whose h^2 extrapolants ``R_k = v_k + (v_k - v_{k-1}) / 3``
+    have the given errors from the limit 1."""
+    v = [1.0 + first]
+    for e in errors:
+        v.append((3.0 * (1.0 + e) + v[-1]) / 4.0)
+    return v
+
+
+def test_a_straddle_above_the_margin_keeps_the_guard():
+    """The one straddle measured (axisymmetric theta_app, docs/accuracy.md item 3: extrapolant
+    errors -3.6e-4, -7.5e-6, +5.9e-6, order 4.72) is above 4 (1 + ORDER_ABOVE_MARGIN): no
+    order bar, the estimator's guard, which holds it (1.5 times); the order-4 bar would fail."""
+    v = _from_extrapolant_errors([-3.6e-4, -7.5e-6, 5.9e-6])
+    r = [2.0] * 3
+    assert 4.0 * (1.0 + ORDER_ABOVE_MARGIN) < math.log2(3.525e-4 / 1.34e-5) < 4.8
+    assert extrapolant_order_bar(v, r) is None
+    ratio, asym = _ratio(v, 1.0, 4)
+    assert asym and 1.3 < ratio < 1.7, ratio
+    assert OBSERVED_ORDER_SAFETY * 1.34e-5 / 15.0 < 5.9e-6      # at order 4: 0.45 times
+
+
+def test_a_one_sided_h6_term_above_order_4_is_held_about_3_times():
+    """E = 1 + h^2 + h^4 + c h^6 with c = 0.02 .. 0.3: the extrapolants converge at order
+    4.03-4.34 and their error is below |R_N - R_{N/2}| / 15, so the order-4 bar on the guard's
+    difference holds it 3.07-4.09 times (measured; the guard with the order-2 bar 6.4-8.5)."""
+    for c in (0.02, 0.1, 0.3):
+        v = _levels(lambda h: 1.0 + h * h + h ** 4 + c * h ** 6, 4)
+        R = [v[k] + (v[k] - v[k - 1]) / 3 for k in (1, 2, 3)]
+        q = math.log2((R[1] - R[0]) / (R[2] - R[1]))
+        assert 4.0 < q <= 4.0 * (1.0 + ORDER_ABOVE_MARGIN), (c, q)
+        ratio, asym = _ratio(v, 1.0, 4, noise=1e-16)
+        assert asym and 3.0 < ratio < 4.3, (c, q, ratio)

@@ -55,6 +55,15 @@ SECOND_STEP_ORDER_MATCH = 0.05
 OBSERVED_ORDER_SAFETY = 3.0
 
 
+#: how far above ``p + 2`` (relative) the extrapolants' observed order may be and still take
+#: the bar at order ``p + 2`` (:func:`extrapolant_order_bar`): the plates' 4.10, the catenoid's
+#: 4.23 and a drop's wetted radius at 4.13 are a one-sided ``h^6`` term of a few per cent (with
+#: ``h^4`` and ``h^6`` alone, ``q <= 4.4`` is an ``h^6`` term at most 3% of the ``h^4`` one at
+#: the finest level, where a straddle shows ``q >= 6.3``); the one straddle measured, theta_app's
+#: 4.72 on axisymmetric levels (docs/accuracy.md item 3), is 18% above and keeps the guard
+ORDER_ABOVE_MARGIN = 0.1
+
+
 def extrapolant_order_bar(values, ratios, order=2.0, *, floor=0.0):
     """The bar of the finest ``h^p`` extrapolant ``R_N`` at the order its extrapolants are
     observed to converge, or None.
@@ -84,9 +93,12 @@ def extrapolant_order_bar(values, ratios, order=2.0, *, floor=0.0):
     if abs(db) <= floor:         # at the noise: no order to observe
         return None
     q = observed_order(da, db, r[1], r[2])
-    if not (math.isfinite(q) and order <= q <= order + 2.0):
+    top = order + 2.0
+    if not (math.isfinite(q) and order <= q <= top * (1.0 + ORDER_ABOVE_MARGIN)):
         return None
-    return max(OBSERVED_ORDER_SAFETY * abs(db) / (r[2] ** q - 1), floor)
+    if q > top:      # the estimator's guard: the previous difference at order p + 2
+        db = abs(da) / r[2] ** top
+    return max(OBSERVED_ORDER_SAFETY * abs(db) / (r[2] ** min(q, top) - 1), floor)
 
 
 def surface_best_levels(level_measures, edges, *, order=2.0, noise=1e-10) -> tuple:
