@@ -75,9 +75,12 @@ def extrapolant_order_bar(values, ratios, order=2.0, *, floor=0.0):
     ``h^2, h^4`` expansion allows) the bar is Roache's grid convergence index of the
     extrapolants at that order, ``F_s |R_N - R_{N/2}| / (r^q - 1)`` with ``F_s`` =
     :data:`OBSERVED_ORDER_SAFETY` (3: the order of one triple, not confirmed), at least
-    ``floor``. None outside that range (fewer than four values, extrapolants that do not
+    ``floor``; where ``p + 2 < q <= (p + 2)(1 +`` :data:`ORDER_ABOVE_MARGIN` ``)`` it is the
+    index at order ``p + 2`` on the estimator's guard, ``F_s |R_{N/2} - R_{N/4}| / (r^(p + 2)
+    (r^(p + 2) - 1))`` (the previous difference, as if the last one were a cancellation). None
+    outside that range (fewer than four values, extrapolants that do not
     converge or whose last difference is within ``floor``, ``q`` below ``p``, where :func:`~lisfem.accuracy.extrapolation.best_estimate`'s
-    bar at ``min(q, p)`` is Roache's own, or above ``p + 2``, where its guard against a
+    bar at ``min(q, p)`` is Roache's own, or above the margin, where its guard against a
     cancellation applies). :func:`surface_best_levels` takes the smaller of this and the
     estimator's ``1.25 |R_N - R_{N/2}| / (r^p - 1)``, which assumes the extrapolants converge
     at only the first step's order: 6.25 times their error for a clean ``h^4`` second term
