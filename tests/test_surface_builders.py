@@ -98,8 +98,10 @@ def test_pendant_start_is_the_cap_through_the_ring():
 def test_catenoid_area_order_two_and_error_bar():
     """The bridge at the catenoid's volume: levels of 40 .. 2,560 facets (lid included),
     measured E/A - 1 = -1.56e-2, -4.80e-3, -1.25e-3, -3.15e-4 (order 1.99 on the last pair);
-    solve_with_error 6.5571954 +- 2.0e-4, the exact 6.5572214 (true error 2.6e-5), pressure
-    -4.0e-5 +- 4.5e-4 (exact 0); the same numbers under LISFEM_PERTURB=1e-13:1."""
+    solve_with_error 6.5571954 +- 9.4e-5, the exact 6.5572214 (true error 2.6e-5: the bar 3.61
+    times it, the extrapolants' order 4.23; 7.5 times before the order-4 bar,
+    accuracy.surface_levels.ORDER_ABOVE_MARGIN), pressure -4.0e-5 +- 4.5e-4 (exact 0); the
+    same numbers under LISFEM_PERTURB=1e-13:1."""
     s = catalogue.liquid_bridge("surface", volume=CAT.volume, separation=CAT.separation)
     est = lisfem.solve_with_error(s)
     sol = est.solution
@@ -111,7 +113,7 @@ def test_catenoid_area_order_two_and_error_bar():
     assert all(lv["min_reduced_eigenvalue"] > 0 for lv in sol.levels)
     best, bar = est.best("energy"), est.error("energy")
     true = abs(best - CAT.area)
-    assert true <= bar < 10 * true                           # measured: bar 7.5 x the error
+    assert 3.0 * true < bar < 4.3 * true                     # measured: bar 3.61 x the error
     assert abs(est.best("pressure_bridge")) <= est.error("pressure_bridge")
     assert est.error("pressure_bridge") < 2e-3               # measured 4.5e-4
 
@@ -119,9 +121,10 @@ def test_catenoid_area_order_two_and_error_bar():
 @pytest.mark.slow
 def test_bridge_cross_model_against_axisymmetric():
     """The bridge at volume 2.4 (pressure -0.18) between the catenoid's rings: the surface
-    model's extrapolated area 6.5781480 +- 1.3e-4 and pressure -0.181620 +- 1.5e-4 against the
-    axisymmetric model's 6.578166880 +- 6.6e-10 and -0.1815975 +- 3.8e-10 (differences
-    1.9e-5 and 2.3e-5: within both bars)."""
+    model's extrapolated area 6.5783251 +- 6.3e-5 and pressure -0.1815995 +- 8.1e-5 against the
+    axisymmetric model's 6.578344063 +- 6.6e-10 and -0.1815769 +- 3.8e-10 (differences
+    1.9e-5 and 2.3e-5: the bars 3.32 and 3.58 times them, the extrapolants' orders 4.12 and
+    3.83; 7 and 6.5 times before the order-4 bar)."""
     V, H = 2.4, CAT.separation
     ax = lisfem.solve_with_error(catalogue.liquid_bridge("axisymmetric", volume=V,
                                                          separation=H), accuracy=1e-8)
@@ -131,16 +134,17 @@ def test_bridge_cross_model_against_axisymmetric():
         diff = abs(su.best(name) - ax.best(name))
         bars = su.error(name) + ax.error(name)
         assert diff <= bars, (name, diff, bars)
-        assert bars < 20 * diff                              # measured: 7 and 6.5 x
+        assert 2.7 * diff < bars < 4.3 * diff                # measured: 3.32 and 3.58 x
 
 
 @pytest.mark.slow
 def test_pendant_drop_cross_model_against_axisymmetric():
     """The pendant drop at bond 0.5, volume 1 (gravity, the ring pinned): levels of 40 ..
     2,560 facets, 8-9 Newton iterations each, no flips, E/E_axi - 1 = -2.59e-2 .. -5.08e-4
-    (order 1.99 on the last pair); the surface model's 4.0746574 +- 1.7e-4 and pressure
-    1.5338395 +- 5.2e-5 against the axisymmetric 4.074684079 +- 9.2e-10 and 1.533848240 +-
-    1.6e-9 (differences 2.7e-5 and 8.7e-6: within both bars)."""
+    (order 1.99 on the last pair); the surface model's 4.0746574 +- 8.1e-5 and pressure
+    1.5338395 +- 3.1e-5 against the axisymmetric 4.074684079 +- 9.2e-10 and 1.533848240 +-
+    1.6e-9 (differences 2.7e-5 and 8.7e-6: the bars 3.03 and 3.50 times them, the
+    extrapolants' orders 4.01 and 3.72; 6.3 times the energy's before the order-4 bar)."""
     B, V = 0.5, 1.0
     ax = lisfem.solve_with_error(catalogue.pendant_drop("axisymmetric", bond=B, volume=V),
                                  accuracy=1e-8)
@@ -154,4 +158,4 @@ def test_pendant_drop_cross_model_against_axisymmetric():
         diff = abs(su.best(name) - ax.best(name))
         bars = su.error(name) + ax.error(name)
         assert diff <= bars, (name, diff, bars)
-        assert bars < 20 * diff                              # measured: 6.3 and 5.9 x
+        assert 2.5 * diff < bars < 4.3 * diff                # measured: 3.03 and 3.50 x
