@@ -142,3 +142,80 @@ def test_plates_drop_against_the_exact_bridge(theta, ratio):
     for name, value in (("energy", ex.energy), ("pressure_1", ex.pressure)):
         err = abs(est.best(name) - value)
         assert ratio[0] * err <= est.error(name) <= ratio[1] * err, (name, err, est.error(name))
+
+
+def test_free_vertices_builder_has_no_meridians_and_no_continuation():
+    """plates_drop(meridians=False): the staggered tube's vertices free (no meridian constraint
+    on any vertex or edge, no refine hook) and no continuation in the angle (its 90 degree
+    stage is the saddle above); the same start mesh as with meridians."""
+    held = sb.plates_drop(1.0, 1.0, d(120))
+    free = sb.plates_drop(1.0, 1.0, d(120), meridians=False)
+    assert MERIDIANS not in [c.name for c in free.constraints]
+    assert "refine" not in free.metadata and free.metadata["continuation"] == ()
+    assert len(held.metadata["continuation"]) == 2
+    assert np.array_equal(free.vertices, held.vertices) and free.n_facets == 24
+    assert energy(free) == pytest.approx(energy(held), rel=1e-14)
+
+
+def _free_reduced_eigenvalues(sol):
+    """The dense eigenvalues of the Hessian of the Lagrangian of ``sol``'s scene without its
+    meridian constraint, on the tangent space of the volume and the plates (gauge removed),
+    and the reduced gradient relative to the gradient (the held state is stationary in the
+    free problem: each vertex on a mirror plane of the mesh)."""
+    import scipy.linalg as sla
+    from lisfem.solver.tangential import gauged
+    s = sol.scene
+    k = [c.name for c in s.constraints].index(MERIDIANS)
+    free = replace(s, constraints=s.constraints[:k],
+                   vertex_constraints=tuple(tuple(c for c in vc if c != k)
+                                            for vc in s.vertex_constraints),
+                   edge_constraints=tuple(tuple(c for c in ec if c != k)
+                                          for ec in s.edge_constraints), metadata={})
+    prob = SurfaceProblem(free)
+    p = sol.pressures["1"]
+    lin = gauged(prob, free.vertices, prob.linearize(free.vertices, [p]))
+    Z = sla.null_space(np.vstack([lin.volume_jac, lin.cons_jac.toarray()]))
+    g = np.abs(Z.T @ (lin.grad - p * lin.volume_jac[0])).max() / np.abs(lin.grad).max()
+    return np.linalg.eigvalsh(Z.T @ lin.hess.toarray() @ Z), g
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("theta, negative", [(60, 2), (100, 0)])
+def test_the_free_saddle_is_the_straight_or_necked_tube(theta, negative):
+    """The diagnosis across angles: at the 24-facet equilibrium held in the meridian planes
+    the free problem's smallest reduced eigenvalues are (measured) -0.144 and -0.033 at 60
+    degrees (a neck), -4.2e-3 and -1.5e-3 at 90 (the cylinder), and +1.08e-2 at 100,
+    +1.5e-2 at 105, +2.3e-2 at 110, +2.0e-2 at 120 (a barrel): the tangential (ring twist)
+    modes fall where the meridian is straight or necked and are stiff where it bulges. The
+    exact cylinder is stable (gap 1 < pi R = 1.77), so the saddle is the discretisation's."""
+    sol = surface_driver.minimize(sb.plates_drop(1.0, 1.0, d(theta), resolution=0))
+    assert sol.success, sol.message
+    lam, g = _free_reduced_eigenvalues(sol)
+    assert g < 1e-9
+    assert np.sum(lam < 0) == negative, lam[:4]
+    if negative:
+        assert lam[negative - 1] < -0.02                   # measured -0.0327
+    else:
+        assert lam[0] > 5e-3                               # measured +1.08e-2
+
+
+@pytest.mark.slow
+def test_free_vertices_converge_on_an_obtuse_drop_against_the_exact_bridge():
+    """Free vertices at 120 degrees (a drop pressed between non-wetting plates, bulging):
+    solve_with_error over 24, 96, 384 facets, every level a true minimum by inertia, no flip,
+    smallest angle about 51 degrees, order 2 (measured ratios 4.19, 4.05), and the bars cover
+    the true errors (measured: energy 4.3923481 +- 7.1e-4, exact 4.3924545, true error 1.06e-4,
+    6.7 times; pressure 2.7000374 +- 6.1e-4, exact 2.7001130, 8.1 times). About 50 s."""
+    ex = reference.plates_drop_exact(1.0, 1.0, d(120))
+    est = lisfem.solve_with_error(sb.plates_drop(1.0, 1.0, d(120), resolution=2,
+                                                 meridians=False))
+    assert est.solution.success, est.solution.message
+    assert all(lv["negative_eigenvalues"] == 0 for lv in est.solution.levels)
+    assert all(lv["min_angle"] > 45 for lv in est.solution.levels)
+    e = [lv["energy"] - ex.energy for lv in est.solution.levels]
+    assert all(a > 0 for a in e)
+    assert 4.1 < e[0] / e[1] < 4.3 and 3.95 < e[1] / e[2] < 4.15
+    for name, value, ratio in (("energy", ex.energy, (5.5, 8.0)),
+                               ("pressure_1", ex.pressure, (6.5, 9.5))):
+        err = abs(est.best(name) - value)
+        assert ratio[0] * err <= est.error(name) <= ratio[1] * err, (name, err, est.error(name))

@@ -302,7 +302,7 @@ def corner_drop(volume: float = 1.0, walls: int = 1, tension: float = 1.0,
 
 def plates_drop(volume: float = 1.0, gap: float = 1.0, theta: float = math.pi / 2,
                 tension: float = 1.0, n_azimuth: int = 6, rings: int | None = None,
-                resolution: int = 2):
+                resolution: int = 2, meridians: bool = True):
     """A drop of ``volume`` pressed between the plates ``z = 0`` and ``z = gap`` (equality level
     sets), wetting both at the Young angle ``theta`` (radians, through the liquid): Surface
     Evolver's way, an open tube whose rims are the contact lines on the plates, each plate's
@@ -322,7 +322,14 @@ def plates_drop(volume: float = 1.0, gap: float = 1.0, theta: float = math.pi / 
     on the top one (``k = -tension cos(theta)``; each rim stored as its facets run it, so each
     integral is ``k`` times the plate's wetted area); away from 90 degrees the coarsest level
     is reached by continuation in the angle (steps of at most :data:`ANGLE_STEP_DEG`).
-    ``resolution``: the 1->4 refinements of :func:`lisfem.minimize`."""
+    ``resolution``: the 1->4 refinements of :func:`lisfem.minimize`.
+
+    ``meridians=False``: the vertices free, no continuation (its 90 degree stage is the
+    saddle). The held equilibrium is then a minimum of the free problem only where the drop
+    bulges (measured: the free reduced Hessian's smallest eigenvalue -0.144 at 60 degrees,
+    -4.2e-3 at 90, +1.1e-2 at 100, +2.0e-2 at 120 on 24 facets), so free vertices converge
+    at obtuse angles (120 and 135 degrees: three levels, true minima) and not at 90 or
+    below."""
     from lisfem.mesh.meridians import meridian_constraint, refine_meridians
     from lisfem.mesh.start_shapes import staggered_tube
     where = "plates_drop('surface')"
@@ -340,11 +347,13 @@ def plates_drop(volume: float = 1.0, gap: float = 1.0, theta: float = math.pi / 
          else _check_count("rings", rings, 1, where))
     s = staggered_tube(R, gap, n, m, target=volume)
     s = replace(s, facet_tension=np.full(s.n_facets, tension))
-    cons = s.constraints + (meridian_constraint(2 * n),)
-    k = len(cons) - 1
-    s = replace(s, constraints=cons,
-                vertex_constraints=tuple(vc + (k,) for vc in s.vertex_constraints),
-                edge_constraints=tuple(ec + (k,) for ec in s.edge_constraints))
+    cons = s.constraints
+    if meridians:
+        cons = cons + (meridian_constraint(2 * n),)
+        k = len(cons) - 1
+        s = replace(s, constraints=cons,
+                    vertex_constraints=tuple(vc + (k,) for vc in s.vertex_constraints),
+                    edge_constraints=tuple(ec + (k,) for ec in s.edge_constraints))
     # the sign of each rim's -y dx integral as its edges are stored (the wetted area, +1)
     V, E = np.asarray(s.vertices), np.asarray(s.edges)
     signs = []
@@ -366,9 +375,13 @@ def plates_drop(volume: float = 1.0, gap: float = 1.0, theta: float = math.pi / 
         return tuple(out)
 
     meta = dict(kind="plates_drop", model="surface", volume=volume, gap=gap,
-                theta=float(theta), tension=tension, refinements=resolution,
-                meridian_azimuths=n, refine=refine_meridians)
-    steps = int(math.ceil(abs(math.degrees(theta) - 90.0) / ANGLE_STEP_DEG - 1e-12))
+                theta=float(theta), tension=tension, refinements=resolution)
+    if meridians:
+        meta.update(meridian_azimuths=n, refine=refine_meridians)
+    # free vertices: no continuation, its 90 degree stage is the saddle (measured; from the
+    # start the obtuse angles converge directly)
+    steps = (int(math.ceil(abs(math.degrees(theta) - 90.0) / ANGLE_STEP_DEG - 1e-12))
+             if meridians else 0)
     meta["continuation"] = tuple(
         (f"plates {90.0 + (math.degrees(theta) - 90.0) * i / steps:g} deg",
          staged(math.pi / 2 + (theta - math.pi / 2) * i / steps)) for i in range(steps))
