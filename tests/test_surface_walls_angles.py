@@ -263,3 +263,43 @@ def test_the_60_degree_wedge_against_its_sector():
     for name, value in (("energy", ex.energy), ("pressure_1", ex.pressure)):
         err = abs(est.best(name) - value)
         assert 1.3 * err <= est.error(name) <= 2.2 * err, (name, err, est.error(name))
+
+
+def test_wedge_drop_with_free_vertices_has_no_meridian_planes():
+    """wedge_drop(meridians=False): the same lune start, no meridian constraint on any vertex
+    or edge and no refine hook, the floor and the GLOBAL wall kept; any wedge is built (no
+    planes' count to meet: 50 degrees with n_phi 2)."""
+    from lisfem.exact.surface_builders import wedge_drop
+    held, free = wedge_drop(1.0, d(60)), wedge_drop(1.0, d(60), meridians=False)
+    assert [c.name for c in free.constraints] == [c.name for c in held.constraints][:2]
+    assert all(set(vc) <= {0, 1} and 1 in vc for vc in free.vertex_constraints)
+    assert all(set(ec) <= {0, 1} for ec in free.edge_constraints)
+    assert "refine" not in free.metadata
+    assert np.array_equal(free.vertices, held.vertices)
+    assert wedge_drop(1.0, d(50), meridians=False).n_facets == 12
+
+
+@pytest.mark.slow
+def test_the_60_degree_wedge_with_free_vertices_against_its_sector():
+    """The lune with free vertices (no meridian planes; on the sphere's sector the tangential
+    modes are stiff): solve_with_error over 12, 48, 192 facets, every level a true minimum by
+    inertia, order 2 (measured ratios 4.05, 4.02: 2.3223e-2, 5.734e-3, 1.425e-3 above the
+    sector), every vertex on its side of the wall and the floor's contact line on the floor;
+    the bars cover the true errors (measured 2.6613087 +- 9.3e-5, exact 2.6613401, true error
+    3.1e-5, 2.98 times; the pressure 1.7742058 +- 6.2e-5, exact 1.7742267, 2.98 times).
+    About 25 s."""
+    from lisfem.exact.surface_builders import wedge_drop
+    ex = reference.wedge_drop_exact(1.0, d(60))
+    est = lisfem.solve_with_error(wedge_drop(1.0, d(60), resolution=2, meridians=False))
+    assert est.solution.success, est.solution.message
+    assert all(lv["negative_eigenvalues"] == 0 for lv in est.solution.levels)
+    e = [lv["energy"] - ex.energy for lv in est.solution.levels]
+    assert all(a > 0 for a in e)
+    assert 3.95 < e[0] / e[1] < 4.15 and 3.95 < e[1] / e[2] < 4.15
+    v = est.solution.scene.vertices
+    diag = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    assert (math.sin(d(60)) * v[:, 0] - math.cos(d(60)) * v[:, 2]).min() > -1e-9 * diag
+    assert v[:, 2].min() > -1e-9 * diag
+    for name, value in (("energy", ex.energy), ("pressure_1", ex.pressure)):
+        err = abs(est.best(name) - value)
+        assert 2.3 * err <= est.error(name) <= 3.8 * err, (name, err, est.error(name))

@@ -389,7 +389,7 @@ def plates_drop(volume: float = 1.0, gap: float = 1.0, theta: float = math.pi / 
 
 
 def wedge_drop(volume: float = 1.0, wedge: float = math.pi / 3, tension: float = 1.0,
-               n_phi: int = 2, rings: int = 4, resolution: int = 2):
+               n_phi: int = 2, rings: int = 4, resolution: int = 2, meridians: bool = True):
     """A drop of ``volume`` in the wedge between the floor ``z = 0`` (an equality level set on
     its contact line) and the wall ``sin(wedge) x - cos(wedge) z >= 0`` (GLOBAL, with the
     CONTENT ``(y z, 0, 0)`` of :func:`corner_drop`), wetting both at 90 degrees: the problem of
@@ -406,7 +406,9 @@ def wedge_drop(volume: float = 1.0, wedge: float = math.pi / 3, tension: float =
     vertices near the floor's contact line merge at the 60 degree wedge's third level as the
     energy still falls (docs/surface-model.md, Walls), a tangential collapse that the planes
     through the corner line rule out. ``2 pi n_phi / wedge`` must be an even integer (the
-    planes' count, so that the floor and the wall are among them)."""
+    planes' count, so that the floor and the wall are among them). ``meridians=False``: the
+    same lune with its vertices free (no planes, any ``wedge``): measured, it converges too
+    (60 degrees, 12 to 768 facets, true minima), so the collapse is the mapped box's."""
     from lisfem.mesh.meridians import meridian_constraint, refine_meridians
     from lisfem.model.surface import Surface, SurfaceBody, SurfaceConstraint
     where = "wedge_drop('surface')"
@@ -421,7 +423,7 @@ def wedge_drop(volume: float = 1.0, wedge: float = math.pi / 3, tension: float =
     w = float(wedge)
     planes = 2.0 * math.pi * nphi / w
     N = int(round(planes))
-    if abs(planes - N) > 1e-9 or N % 2:
+    if meridians and (abs(planes - N) > 1e-9 or N % 2):
         raise validation.InputError(f"{where}: 2 pi n_phi / wedge must be an even integer (the "
                                     f"meridian planes' count), not {planes!r}")
     R = (3.0 * volume / (2.0 * w)) ** (1.0 / 3.0)
@@ -453,20 +455,21 @@ def wedge_drop(volume: float = 1.0, wedge: float = math.pi / 3, tension: float =
     on_floor = np.abs(v[:, 2]) <= 1e-12 * R
     held = on_floor | (np.abs(sn * v[:, 0] - cs * v[:, 2]) <= 1e-12 * R)
     held |= np.hypot(v[:, 0], v[:, 2]) <= 1e-12 * R          # the tips, on the corner line
-    vc = tuple(((0,) if on_floor[i] else ()) + (1,) + (() if held[i] else (2,))
+    vc = tuple(((0,) if on_floor[i] else ()) + (1,) + (() if held[i] or not meridians else (2,))
                for i in range(len(v)))
     body = SurfaceBody("1", tuple(range(len(tri))), (1,) * len(tri), target=volume)
-    s = Surface.from_triangles(v, tri, constraints=(floor, wall, meridian_constraint(N, "y")),
-                               bodies=(body,), vertex_constraints=vc)
+    cons = (floor, wall) + ((meridian_constraint(N, "y"),) if meridians else ())
+    s = Surface.from_triangles(v, tri, constraints=cons, bodies=(body,), vertex_constraints=vc)
     count = np.bincount(np.asarray(s.facet_edges).ravel(), minlength=s.n_edges)
-    ec = tuple(((0,) if on_floor[a] and on_floor[b] else ()) + (1,) + ((2,) if count[e] == 2
-                                                                       else ())
+    ec = tuple(((0,) if on_floor[a] and on_floor[b] else ()) + (1,)
+               + ((2,) if count[e] == 2 and meridians else ())
                for e, (a, b) in enumerate(np.asarray(s.edges).tolist()))
     s = replace(s, edge_constraints=ec, facet_tension=np.full(len(tri), tension))
     s = _contact_energies(s, tension, math.pi / 2, math.pi / 2, w, False)
     meta = dict(kind="wedge_drop", model="surface", volume=volume, wedge=w, tension=tension,
-                refinements=resolution, meridian_azimuths=N // 2, meridian_axis="y",
-                refine=refine_meridians)
+                refinements=resolution)
+    if meridians:
+        meta.update(meridian_azimuths=N // 2, meridian_axis="y", refine=refine_meridians)
     return replace(s, metadata=meta)
 
 
