@@ -220,8 +220,8 @@ def test_a_parameter_in_fixed_vertices_obeys_the_scale_identity(tmp_path):
     (areas as ``s^2``, volumes as ``s^3``), so ``s dE/ds + 3 V dE/dV = 2E`` and ``s dP/ds + 3 V
     dP/dV = -P`` hold on the mesh (measured 3.3e-11 .. 4.1e-11 and 1.0e-11 relative: the
     data's difference); ``dE/ds`` also equals
-    central differences of converged equilibria within their own error. (Refined once, the
-    pinned square's corners do not converge: a solver limit, docs/limitations.md.)"""
+    central differences of converged equilibria within their own error. (The refined levels
+    of the pinned square: tests/test_surface_pinned_square.py.)"""
     fe = tmp_path / "pinned.fe"
     fe.write_text(_mound_text(pinned=True))
     for angle in (90.0, 60.0):

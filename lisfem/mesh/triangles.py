@@ -655,6 +655,21 @@ def average_vertices(surface: Surface) -> Surface:
 # --- short edges (Surface Evolver's t) ---------------------------------------------------------
 
 
+def refine_averaged(surface: Surface, sweeps: int = 5) -> Surface:
+    """:func:`refine`, then ``sweeps`` rounds of :func:`average_vertices` (Surface Evolver's
+    ``r; V; V; ...``): a refine hook (``metadata["refine"]`` of :func:`lisfem.minimize`) for
+    meshes whose refined start Newton leaves into a collapse. Measured on a drop pinned by
+    fixed vertices on a square (docs/surface-model.md): from the plain refined start the
+    384-facet level merges two vertices at a corner; after 5 sweeps it converges to a true
+    minimum (after 1 sweep to a nearby one whose smallest angle is 1.2 degrees)."""
+    if int(sweeps) != sweeps or sweeps < 0:
+        raise ValueError(f"refine_averaged: sweeps must be a non-negative integer, not {sweeps!r}")
+    s = refine(surface)
+    for _ in range(int(sweeps)):
+        s = average_vertices(s)
+    return s
+
+
 def _collapser(s: Surface, project):
     """The state of a run of edge collapses on ``s`` and its operations (a namespace:
     ``try_pair(a, b) -> bool``, ``root(v)``, ``x``, ``tri``, ``alive_f``, ``finish()``); the
@@ -983,7 +998,7 @@ def edge_length_stats(surface: Surface) -> dict:
             "ratio": float(ln.max() / ln.min())}
 
 
-__all__ = ["refine", "boundary_midpoints", "refine_skinny", "equiangulate", "delaunay_defects", "opposite_angle_sums", "average_vertices",
+__all__ = ["refine", "refine_averaged", "boundary_midpoints", "refine_skinny", "equiangulate", "delaunay_defects", "opposite_angle_sums", "average_vertices",
            "delete_short_edges", "remove_thin_facets", "project_points", "constraint_values", "euler_characteristic",
            "edge_facets", "facet_angles", "min_angle_deg", "facet_quality", "edge_lengths",
            "edge_length_stats"]
