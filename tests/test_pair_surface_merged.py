@@ -11,6 +11,8 @@ oil volume 0.1 per drop, the paper's Fig. 3 angles. All slow (each solve tens of
 - The multiplier against the central difference of the energy in the separation: with
   meridian planes fixed in space the two differ on a mesh by a discretisation error (the
   meridian rows share the load), which the refinement reduces.
+- The mirror plane's multipliers (``plane_force``) are the derivative of the converged energy
+  in the separation on the mesh: the central differences at h and h/2 fall onto them as h^2.
 """
 
 import math
@@ -22,7 +24,7 @@ import lisfem
 from lisfem.lis.droplet import PARAMETERS
 from lisfem.lis.droplet_surface import GUESS_RESOLUTION, below_substrate, lis_droplet_surface
 from lisfem.lis.pair_surface import (CENTROID, MIRROR, beyond_mirror, bridge_start, pair_force,
-                                     solve_half, with_separation)
+                                     plane_force, solve_half, with_separation)
 
 D = math.radians
 FIG3 = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15),
@@ -38,21 +40,22 @@ def revolved(n_azimuth=48):
 
 @pytest.fixture(scope="module")
 def merged():
-    """Converged quarters at s = 1.96, 1.97, 1.98 by continuation from the bridge start."""
-    q = bridge_start(revolved(), separation=1.96, build_separation=1.80)
-    out = {}
-    for s in (1.96, 1.97, 1.98):
-        sol = solve_half(with_separation(q, s))
+    """Converged quarters at s = 1.96, 1.965, 1.97, 1.975, 1.98 by continuation from the
+    bridge start (each from the converged state nearest it)."""
+    out = {1.96: solve_half(bridge_start(revolved(), separation=1.96, build_separation=1.80))}
+    assert out[1.96].success, out[1.96].message
+    for s in (1.97, 1.98, 1.965, 1.975):
+        near = min(out, key=lambda t: abs(t - s))
+        sol = solve_half(with_separation(out[near].scene, s))
         assert sol.success, (s, sol.message)
         out[s] = sol
-        q = sol.scene
-    return out
+    return dict(sorted(out.items()))
 
 
 @pytest.mark.slow
 def test_merged_ridge_is_a_strict_minimum_with_a_bridge(merged):
     fs = []
-    for s, sol in merged.items():
+    for s, sol in ((s, merged[s]) for s in (1.96, 1.97, 1.98)):
         sc = sol.scene
         assert sol.min_reduced_eigenvalue > 0
         k = [c.name for c in sc.constraints].index(MIRROR)
@@ -100,3 +103,20 @@ def test_force_against_the_energys_difference_in_the_separation(merged):
     fd = 4 * (merged[1.98].energy - merged[1.96].energy) / 0.02
     assert f > 0 and fd > 0
     assert abs(f - fd) < 0.05 * f
+
+
+@pytest.mark.slow
+def test_plane_force_is_the_energys_derivative_in_the_separation(merged):
+    """plane_force(1.97) = 2 sum mu_plane = 4 dE*/ds on the mesh (envelope theorem; meridians
+    kept): the central differences D(h) = 4 (E(s+h) - E(s-h)) / 2h at h = 0.01 and 0.005 fall
+    onto it as h^2 (measured D - f = 3.14e-5, 7.86e-6: ratio 4.0, and 1.25e-4 at h = 0.02), so
+    with the bar |D(h) - D(h/2)| / 3 (7.85e-6) D(h/2) is 1.0 bar from f (bound 3 bars) and the
+    Richardson value (4 D(h/2) - D(h)) / 3 is 1.1e-8 from it (0.0014 bar; bound 0.005 bar: the h^4 term).
+    The centroid's -2 lambda is 3.0% above it (the meridians' share of the load)."""
+    f = plane_force(merged[1.97])
+    D = {h: 4 * (merged[round(1.97 + h, 6)].energy - merged[round(1.97 - h, 6)].energy) / (2 * h)
+         for h in (0.01, 0.005)}
+    bar = abs(D[0.01] - D[0.005]) / 3
+    assert 0 < D[0.005] - f < 3 * bar
+    assert abs((4 * D[0.005] - D[0.01]) / 3 - f) < 0.005 * bar
+    assert 0.02 < (pair_force(merged[1.97]) - f) / f < 0.04

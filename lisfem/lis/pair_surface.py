@@ -49,7 +49,8 @@ import numpy as np
 from lisfem.lis.droplet_surface import INNER, MERIDIANS, OUTER
 
 __all__ = ["lis_drop_mirror", "with_separation", "pair_force", "beyond_mirror", "solve_half",
-           "MIRROR", "CENTROID", "quarter", "MIRROR_Y", "bridge_start", "refine_pair"]
+           "MIRROR", "CENTROID", "quarter", "MIRROR_Y", "bridge_start", "refine_pair",
+           "plane_force", "plane_multipliers"]
 
 #: the mirror plane's constraint name (``x = s/2``, no energy)
 MIRROR = "mirror plane"
@@ -77,6 +78,39 @@ def pair_force(solution) -> float:
     scene = getattr(solution, "scene", None)
     quarter_ = bool(getattr(scene, "metadata", {}).get("quarter"))
     return -(2.0 if quarter_ else 1.0) * float(solution.pressures[CENTROID])
+
+
+def plane_multipliers(solution) -> dict:
+    """Constraint name -> the sum of its level-set rows' multipliers ``mu`` (the Lagrangian
+    ``L = E - P (V - V0) - mu c``), least squares at the solution's end state
+    (:func:`lisfem.solver.tangential.kkt_residual`; at a converged state the KKT multipliers).
+    For the mirror plane ``c = x - s/2`` the sum is ``dE*/d(s/2)`` (envelope theorem), the
+    plane's total reaction along ``x``."""
+    from lisfem.assembly.surface_problem import SurfaceProblem
+    from lisfem.solver.tangential import kkt_residual
+    surface = solution.scene
+    prob = SurfaceProblem(surface)
+    x = np.asarray(surface.vertices, float)
+    _, _, nu_c = kkt_residual(prob.linearize(x, np.zeros(len(prob.body_names))))
+    names = [c.name for c in surface.constraints]
+    out = dict.fromkeys(names, 0.0)
+    for (_, c), mu in zip(prob.cons_vertices, np.asarray(nu_c, float)):
+        out[names[c]] += float(mu)
+    return out
+
+
+def plane_force(solution) -> float:
+    """``f = dE*_pair/ds`` from the mirror plane's multipliers: ``2 sum mu`` on a quarter,
+    ``sum mu`` on a half scene (:func:`plane_multipliers`; energy per length, ``f > 0``: the
+    drops attract). Exact on every mesh, with or without meridians: ``s`` enters the problem
+    only through the plane ``x = s/2``, so this is the derivative of the converged energy in
+    ``s`` (envelope theorem). :func:`pair_force` (``-2 lambda``) equals it only where nothing
+    else fixed in space takes load along ``x``: with meridians the planes and the apex's axis
+    do, and by the balance of forces along ``x`` ``f = -2 (lambda + R)`` with ``R`` their
+    reaction (docs/forces.md)."""
+    scene = getattr(solution, "scene", None)
+    quarter_ = bool(getattr(scene, "metadata", {}).get("quarter"))
+    return (2.0 if quarter_ else 1.0) * plane_multipliers(solution)[MIRROR]
 
 
 def beyond_mirror(surface, coords=None) -> float:
@@ -474,3 +508,4 @@ def refine_pair(surface):
                                           lambda X, Y, Z, xp, c=c, s=s: c * Y - s * X))
             vc[i] = (k, len(cons) - 1)
     return replace(out, constraints=tuple(cons), vertex_constraints=tuple(vc))
+
