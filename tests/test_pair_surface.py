@@ -5,7 +5,8 @@ Fast: the builder's clipped mesh (every vertex on or short of the plane, the cor
 substrate and the plane, the contact edges counter-clockwise), its energy against an independent
 sum (tensions times areas plus the wetting weights times the clipped contact region's area,
 closed along the plane) and its oil volume against an independent field ((x - s/2, 0, 0): no
-flux through the substrate nor the plane), bad input. Slow: far apart the half scene is the
+flux through the substrate nor the plane), bad input (plane_force refuses an unconverged
+solve). Slow: far apart the half scene is the
 single drop (same energy and pressures) and the force is 0.
 """
 
@@ -339,3 +340,13 @@ def test_refine_pair_holds_every_plane_vertex_on_a_vertical_line():
             assert r.constraints[other].name == f"plane meridian {i}"
             assert abs(r.constraints[other].formula(*x[i], np)) < 1e-15
     assert extra >= 1
+
+
+def test_plane_force_refuses_an_unconverged_solve():
+    """The plane's multipliers of a solve that did not converge are no derivative: refused."""
+    from types import SimpleNamespace
+
+    from lisfem.lis.pair_surface import plane_force
+    bad = SimpleNamespace(success=False, message="line search failed", scene=None)
+    with pytest.raises(ValueError, match="did not converge"):
+        plane_force(bad)

@@ -85,7 +85,11 @@ def plane_multipliers(solution) -> dict:
     ``L = E - P (V - V0) - mu c``), least squares at the solution's end state
     (:func:`lisfem.solver.tangential.kkt_residual`; at a converged state the KKT multipliers).
     For the mirror plane ``c = x - s/2`` the sum is ``dE*/d(s/2)`` (envelope theorem), the
-    plane's total reaction along ``x``."""
+    plane's total reaction along ``x``. ``ValueError`` for a solution that did not converge
+    (its multipliers are no derivative)."""
+    if not getattr(solution, "success", False):
+        raise ValueError(f"plane_multipliers: the solve did not converge "
+                         f"({getattr(solution, 'message', 'no solution')}): no force")
     from lisfem.assembly.surface_problem import SurfaceProblem
     from lisfem.solver.tangential import kkt_residual
     surface = solution.scene
