@@ -742,20 +742,41 @@ class SurfaceProblem:
         Jacobian ``(m, n)`` (CSR) and the per-row Hessians ``(m, 3, 3)`` when
         ``derivatives``."""
         P = np.concatenate([np.asarray(coords, dtype=np.float64), _DUMMY])
-        vals, rows, cols, data, hs = [], [], [], [], []
-        for kern, vid, k, (c_rows, c_cols, _, _) in self._cons:
+        vals, data, hs = [], [], []
+        for kern, vid, k, _ in self._cons:
             f, g, h = (np.asarray(a)[:k] for a in kern(P[vid]))
             vals.append(f)
-            rows.append(c_rows)
-            cols.append(c_cols)
             data.append(g.ravel())
             hs.append(h)
         val = np.concatenate(vals) if vals else np.zeros(0)
         if not derivatives:
             return val
-        cat = (lambda a, dt=float: np.concatenate(a) if a else np.zeros(0, dt))
-        jac = sp.csr_matrix((cat(data), (cat(rows, int), cat(cols, int))), shape=(self.m, self.n))
+        jac = self._constraint_jacobian(np.concatenate(data) if data else np.zeros(0))
         return val, jac, (np.concatenate(hs) if hs else np.zeros((0, 3, 3)))
+
+    def _constraint_jacobian(self, data) -> sp.csr_matrix:
+        """The level-set rows' Jacobian ``(m, n)`` (CSR) from the rows' gradient entries
+        ``data`` (the order of the ``_cons`` plans). Its sparsity pattern is the topology's, so
+        it is sorted once per problem and each call only permutes ``data`` into it: the same
+        matrix (canonical CSR, explicit zeros kept) as ``csr_matrix((data, (rows, cols)))``,
+        whose conversion from triplets re-sorts the pattern at every call. Where two entries
+        share a place (not for one row per vertex and constraint) that constructor is used,
+        since it sums them."""
+        plan = getattr(self, "_cjac_plan", None)
+        if plan is None:
+            cat = (lambda a: np.concatenate(a) if a else np.zeros(0, np.int64))
+            rows = cat([pl[0] for _, _, _, pl in self._cons]).astype(np.int64)
+            cols = cat([pl[1] for _, _, _, pl in self._cons]).astype(np.int64)
+            order = np.lexsort((cols, rows))
+            r, c = rows[order], cols[order]
+            unique = not np.any((r[1:] == r[:-1]) & (c[1:] == c[:-1]))
+            indptr = np.r_[0, np.cumsum(np.bincount(r, minlength=self.m))]
+            plan = self._cjac_plan = (unique, order, c, indptr, rows, cols)
+        unique, order, c, indptr, rows, cols = plan
+        if not unique:
+            return sp.csr_matrix((data, (rows, cols)), shape=(self.m, self.n))
+        return sp.csr_matrix((np.asarray(data, dtype=float)[order], c.copy(), indptr.copy()),
+                             shape=(self.m, self.n))
 
     @property
     def n_walls(self) -> int:
@@ -895,10 +916,14 @@ class SurfaceProblem:
         not found.)"""
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
+        cached = getattr(self, "_moving_mask", None)      # topology only: once per problem
+        if cached is not None:
+            return cached.copy()
         e = self.surface.edges
         g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(self.nv, self.nv))
         _, label = connected_components(g, directed=False)
-        return np.isin(label, np.unique(label[self.free]))
+        self._moving_mask = np.isin(label, np.unique(label[self.free]))
+        return self._moving_mask.copy()
 
     def null_rigid_modes(self, coords) -> np.ndarray:
         """The rigid motions that no fixed vertex and no level-set row stops, as orthonormal
@@ -952,7 +977,9 @@ class SurfaceProblem:
             v = np.asarray(velocity, dtype=np.float64).reshape(-1, 3)[moving].ravel()
             return np.linalg.lstsq(fit, v, rcond=None)[0]
 
-        if not len(null) or all(self._is_symmetry(c, screw_of(a @ R), moving) for a in null):
+        base: dict = {}             # the perturbed state's values, shared by every candidate
+        if not len(null) or all(self._is_symmetry(c, screw_of(a @ R), moving, base)
+                                for a in null):
             return null
         centre = x0[self.free].mean(axis=0)
         screws = []
@@ -960,7 +987,7 @@ class SurfaceProblem:
             e = np.zeros(3)
             e[k] = 1.0
             screws += [np.r_[e, 0, 0, 0], np.r_[-np.cross(e, centre), e], np.r_[0, 0, 0, e]]
-        passing = [tw for tw in screws if self._is_symmetry(c, tw, moving)]
+        passing = [tw for tw in screws if self._is_symmetry(c, tw, moving, base)]
         if not passing:
             return np.zeros((0, 6))
         fields = [np.where(moving[:, None], tw[:3] + np.cross(tw[3:], x0), 0.0).ravel()
@@ -972,7 +999,22 @@ class SurfaceProblem:
         keep = int(np.sum(sv > 1e-9 * max(sv.max(initial=0.0), 1.0)))
         return u[:, :keep].T
 
-    def _is_symmetry(self, coords, tw, moving) -> bool:
+    def _symmetry_base(self, c, base: dict) -> dict:
+        """:meth:`_is_symmetry`'s values at the unmoved state ``c`` (the level-set values,
+        their Jacobian and scale, the energy and every volume and the energy's scale), computed
+        once into ``base`` and reused by the next candidates at the same state (the same
+        evaluations, so the same answers)."""
+        if "e0" not in base:
+            size = float(np.linalg.norm(c.max(axis=0) - c.min(axis=0))) or 1.0
+            if self.m:
+                base["g0"], C, _ = self.constraint_values(c, derivatives=True)
+                base["gscale"] = float(np.max(np.abs(C.data), initial=1.0)) * size
+            base["e0"], base["v0"] = self.values(c, all_bodies=True)
+            base["escale"] = max(abs(base["e0"]),
+                                 self.tension_scale() * float(self.surface.total_area(False)))
+        return base
+
+    def _is_symmetry(self, coords, tw, moving, base: dict | None = None) -> bool:
         """Does the rigid motion of velocity ``t + w x x`` (``tw = (t, w)``) of the vertices
         ``moving`` (mask) leave the problem at ``coords`` unchanged? Applied as a finite motion
         (the screw it is the velocity of, scaled to move a vertex by 1/100 of the surface's
@@ -984,7 +1026,8 @@ class SurfaceProblem:
         equator is not): every constrained vertex is on its level sets and the energy and
         every volume are unchanged, each within 1e-9 of its scale (a non-symmetry changes them
         at first or second order in the motion, 1e-4 of their scale or more, and round-off is
-        1e-16)."""
+        1e-16). ``base``: a dict shared by calls at the same ``coords``
+        (:meth:`_symmetry_base`)."""
         c = np.asarray(coords, dtype=np.float64)
         tw = np.asarray(tw, dtype=np.float64)
         size = float(np.linalg.norm(c.max(axis=0) - c.min(axis=0))) or 1.0
@@ -1001,10 +1044,9 @@ class SurfaceProblem:
             return False
         moved[fixed] = c[fixed]
         mov_free = moving & self.free
+        base = self._symmetry_base(c, {} if base is None else base)
         if self.m:
-            _, C, _ = self.constraint_values(c, derivatives=True)
-            gscale = float(np.max(np.abs(C.data), initial=1.0)) * size
-            g0 = self.constraint_values(c)
+            gscale, g0 = base["gscale"], base["g0"]
             free_idx = np.flatnonzero(self.free)
             u = tw / np.linalg.norm(tw)
             proj = np.eye(6) - np.outer(u, u)       # corrections other than the motion itself
@@ -1021,9 +1063,8 @@ class SurfaceProblem:
                 moved[sel] = screw_motion(moved[sel], d[:3], d[3:])
             else:
                 return False
-        e0, v0 = self.values(c, all_bodies=True)
+        e0, v0, escale = base["e0"], base["v0"], base["escale"]
         e1, v1 = self.values(moved, all_bodies=True)
-        escale = max(abs(e0), self.tension_scale() * float(self.surface.total_area(False)))
         if abs(e1 - e0) > 1e-9 * escale:
             return False
         return bool(np.all(np.abs(v1 - v0) <= 1e-9 * np.maximum(np.abs(v0), size ** 3)))

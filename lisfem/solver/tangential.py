@@ -492,11 +492,22 @@ def gauged(prob: SurfaceProblem, coords, lin: Linearization) -> Linearization:
     of the Hessian of the Lagrangian at a stationary point, so the reduced Hessian is positive
     definite on this space exactly when it is on the complement of the rigid motions; its
     eigenvalues are those of the pinned metric, as in the prototype's table 3.)"""
+    last = getattr(prob, "_gauged_at", None)   # the end-of-level checks ask twice
+    if last is not None and last[0] is lin and _same_state(last[1], coords):
+        return last[2]
     keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(coords))
     H = lin.hess.tocsr()[keep][:, keep].tocoo()
     C = lin.cons_jac.tocsr()[:, keep].tocoo()
-    return Linearization(lin.energy, lin.grad[keep], lin.volumes, lin.volume_jac[:, keep],
-                         lin.cons, C, H, all_volumes=lin.all_volumes)
+    out = Linearization(lin.energy, lin.grad[keep], lin.volumes, lin.volume_jac[:, keep],
+                        lin.cons, C, H, all_volumes=lin.all_volumes)
+    prob._gauged_at = (lin, np.array(coords, dtype=np.float64), out)
+    return out
+
+
+def _same_state(a, b) -> bool:
+    """Are the coordinates ``a`` and ``b`` the same state, bit for bit?"""
+    b = np.asarray(b, dtype=np.float64)
+    return a.shape == b.shape and np.array_equal(a, b)
 
 
 def true_minimum_check(prob: SurfaceProblem, result: NewtonResult):
