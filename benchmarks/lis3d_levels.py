@@ -14,7 +14,14 @@ axisymmetric value and its bar, their difference, the ratio (sum of the bars) / 
 (>= 1: the bars hold it; the claim needs it within about 3-5) and the estimator's own
 asymptotic flag.
 
+``--meridians contact`` solves ``lis_droplet("surface", meridians="contact")`` instead: only the
+contact lines' vertices held in their meridian planes, every other vertex free, no flips
+(docs/surface-model.md "Free vertices on four levels"); the spreads of both theta_app measures
+around the triple line are printed per level with their ratios (level to level) and observed
+orders ``log2`` of them.
+
 Run: python benchmarks/lis3d_levels.py [--sets fig3,cb30,oil01] [--max-edges 20000]
+[--meridians all|contact]
 (with the Gram solves of lisfem.assembly.gram the 6,912-facet level takes minutes, not hours)
 """
 
@@ -40,7 +47,7 @@ def measure(sol):
     return measure_lis_surface(sol).scalars()      # with theta_app_force (the force balance)
 
 
-def run(tag, max_edges):
+def run(tag, max_edges, meridians=True):
     kw = {**BASE, **SETS[tag]}
     t0 = time.perf_counter()
     ax = lisfem.solve_with_error(lisfem.lis_droplet("axisymmetric", **kw, resolution=16),
@@ -48,7 +55,7 @@ def run(tag, max_edges):
     print(f"## {tag}: axisymmetric reference {time.perf_counter() - t0:.0f} s, "
           f"success {ax.solution.success}", flush=True)
     t0 = time.perf_counter()
-    est = lisfem.solve_with_error(lisfem.lis_droplet("surface", **kw, meridians=True),
+    est = lisfem.solve_with_error(lisfem.lis_droplet("surface", **kw, meridians=meridians),
                                   accuracy=1e-9, max_edges=max_edges, measure=measure,
                                   levels=4)
     sol = est.solution
@@ -67,6 +74,12 @@ def run(tag, max_edges):
               f"{float(ls.residual):.1e} | {vals} | {lv['theta_app_spread']:.2e} | "
               f"{lv['lowest_z']:.4f} |", flush=True)
     print("min reduced eigenvalue (finest level):", sol.min_reduced_eigenvalue)
+    for key in ("theta_app_spread", "theta_app_force_spread"):
+        sp = [measure(ls)[key] for ls in sol.level_solutions]
+        rat = [a / b if b else math.inf for a, b in zip(sp[:-1], sp[1:])]
+        print(f"{key}: " + ", ".join(f"{v:.3e}" for v in sp) + "; ratios "
+              + ", ".join(f"{q:.2f}" for q in rat) + "; orders "
+              + ", ".join(f"{math.log2(q):.2f}" if 0 < q < math.inf else "-" for q in rat))
     print("| quantity | surface | bar | axisymmetric | bar | difference | bars / |diff| | "
           "asymptotic |")
     print("|---|---:|---:|---:|---:|---:|---:|---|")
@@ -83,9 +96,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--sets", default="fig3,cb30,oil01")
     ap.add_argument("--max-edges", type=int, default=20000)
+    ap.add_argument("--meridians", choices=("all", "contact"), default="all")
     args = ap.parse_args(argv)
     for tag in args.sets.split(","):
-        run(tag, args.max_edges)
+        run(tag, args.max_edges, True if args.meridians == "all" else "contact")
 
 
 if __name__ == "__main__":

@@ -234,8 +234,39 @@ def test_meridians_hold_each_vertex_and_place_each_midpoint():
     assert below_substrate(r) == pytest.approx(
         min(r.vertices[v, 2] for v, cs in enumerate(r.vertex_constraints)
             if not {0, 1}.intersection(cs)), abs=0)
-    with pytest.raises(ValueError, match="meridians must be True or False"):
+    with pytest.raises(ValueError, match="meridians must be True, False or 'contact'"):
         build(meridians=1)
+
+
+def test_contact_meridians_hold_only_the_contact_lines():
+    """``meridians="contact"``: the meridian constraint on the two contact lines' vertices and
+    edges only (every other vertex, the triple line's too, free); no flips between levels
+    (``metadata["equiangulate"]`` False); refine_meridians keeps each contact vertex's azimuth
+    and puts each contact midpoint on its edge's mean azimuth, the other midpoints staying the
+    chords' midpoints."""
+    from lisfem.lis.droplet_surface import CONTACT, INNER, MERIDIANS, OUTER
+    from lisfem.solver.surface_driver import refine_level
+    n = 8
+    s = build(n_azimuth=n, meridians=CONTACT)
+    names = [c.name for c in s.constraints]
+    m, lines = names.index(MERIDIANS), {names.index(INNER), names.index(OUTER)}
+    for cs in s.vertex_constraints + s.edge_constraints:
+        assert (m in cs) == bool(lines.intersection(cs))
+    assert sum(m in cs for cs in s.vertex_constraints) == 2 * n
+    assert sum(m in cs for cs in s.edge_constraints) == 2 * n
+    assert s.metadata["meridians"] == CONTACT and s.metadata["equiangulate"] is False
+    r = refine_level(s)
+    assert r.metadata["meridian_azimuths"] == 2 * n
+    rings = ring_vertices(r)
+    for key in ("contact_ow", "contact_og"):
+        k = _azimuths(r)[rings[key]] / (2 * np.pi / (2 * n))
+        assert len(k) == 2 * n and np.max(np.abs(k - np.round(k))) < 1e-12
+    held = [v for v, cs in enumerate(r.vertex_constraints) if m in cs]
+    assert sorted(held) == sorted(np.r_[rings["contact_ow"], rings["contact_og"]].tolist())
+    e = np.asarray(s.edges)
+    free = [j for j, cs in enumerate(s.edge_constraints) if not cs]
+    mid = 0.5 * (s.vertices[e[free, 0]] + s.vertices[e[free, 1]])
+    assert np.array_equal(r.vertices[s.n_vertices + np.asarray(free)], mid)
 
 
 def test_refine_meridians_puts_each_midpoint_on_its_edges_mean_azimuth():

@@ -33,7 +33,11 @@ With free vertices the finer levels collapse facets at the contact lines (vertic
 azimuthally, and the discrete energy falls into the collapse); ``meridians=True`` holds every
 vertex but the apex in its meridian plane (:func:`meridian_constraint`, refined by
 :func:`refine_meridians`), a discretisation of the symmetric droplet whose levels converge
-(docs/surface-model.md "The LIS droplet in 3D").
+(docs/surface-model.md "The LIS droplet in 3D"). ``meridians="contact"`` holds only the two
+contact lines' vertices there, every other vertex (the triple line's too) free, and keeps each
+level's refined topology (``metadata["equiangulate"] = False``): its four levels converge to
+true minima and its triple line's azimuthal spread is a measured discretisation error
+(docs/surface-model.md "Free vertices on four levels").
 """
 
 from __future__ import annotations
@@ -48,6 +52,8 @@ from lisfem.runtime import roundoff
 
 #: constraint names (both the plane ``z = 0``, with different wetting energies)
 INNER, OUTER = "substrate under droplet", "substrate under gas"
+#: ``meridians=CONTACT``: only the contact lines' vertices held in their meridian planes
+CONTACT = "contact"
 #: the guess's polyline resolution (edges per interface) sampled for the rings
 GUESS_RESOLUTION = 64
 
@@ -99,8 +105,15 @@ def lis_droplet_surface(axi, *, resolution=None, n_azimuth=12, wg_edges=3, ridge
         Vertices per ring of the start.
     wg_edges, ridge_edges : int, default 3 and 1
         Rings (edges of the generating curve) of the cap and of each ridge interface.
-    meridians : bool, default False
-        Hold every vertex but the apex in its meridian plane (:func:`meridian_constraint`),
+    meridians : bool or "contact", default False
+        ``"contact"``: hold only the vertices (and edges) of the two contact lines in their
+        meridian planes, every other vertex free, and no edge flips between levels
+        (``metadata["equiangulate"] = False``, which :func:`lisfem.minimize` honours): with free
+        contact vertices the inner contact line's vertices slide together on the fourth level
+        (6,912 facets) and the discrete energy falls into that collapse, and equiangulation
+        between levels makes the third collapse (docs/surface-model.md "Free vertices on four
+        levels"). ``True``: hold every vertex but the apex in its meridian plane
+        (:func:`meridian_constraint`),
         at every level (``metadata["refine"]`` is :func:`refine_meridians`). Without it the
         finer levels' solves collapse facets at the contact lines (vertices sliding
         azimuthally into needles: docs/surface-model.md "The LIS droplet in 3D"); with it the
@@ -176,9 +189,10 @@ def lis_droplet_surface(axi, *, resolution=None, n_azimuth=12, wg_edges=3, ridge
     c_out = -g_og * np.cos(meta0["theta_og_cb"])
     cons = (SurfaceConstraint(INNER, _plane, energy=_plane_energy(c_in)),
             SurfaceConstraint(OUTER, _plane, energy=_plane_energy(c_out)))
-    if not isinstance(meridians, (bool, np.bool_)):
-        raise ValueError(f"lis_droplet('surface'): meridians must be True or False, not "
-                         f"{meridians!r}")
+    contact_only = isinstance(meridians, str) and meridians == CONTACT
+    if not (contact_only or isinstance(meridians, (bool, np.bool_))):
+        raise ValueError(f"lis_droplet('surface'): meridians must be True, False or "
+                         f"{CONTACT!r}, not {meridians!r}")
     if meridians:
         cons += (meridian_constraint(2 * n),)
     nv = len(verts)
@@ -193,19 +207,20 @@ def lis_droplet_surface(axi, *, resolution=None, n_azimuth=12, wg_edges=3, ridge
     s = Surface.from_triangles(
         v, tri, facet_tension=tension, facet_interface=iface, interface_names=INTERFACES,
         constraints=cons, bodies=bodies,
-        vertex_constraints=tuple(((int(c),) if c >= 0 else ()) + ((2,) if meridians and i != apex
-                                                                   else ())
+        vertex_constraints=tuple(((int(c),) if c >= 0 else ())
+                                 + ((2,) if meridians and i != apex and (c >= 0 or not contact_only)
+                                    else ())
                                  for i, c in enumerate(on)))
     # contact edges: on their constraint, run counter-clockwise seen from above (azimuth up)
     e = s.edges.copy()
     sg = s.facet_signs.copy()
-    econs = [(2,) if meridians else ()] * s.n_edges
+    econs = [(2,) if meridians and not contact_only else ()] * s.n_edges
     for line, c in ((inner, 0), (outer, 1)):
         for j in range(n):
             a, b = line[j], line[(j + 1) % n]
             idx = int(np.flatnonzero(((e[:, 0] == a) & (e[:, 1] == b))
                                      | ((e[:, 0] == b) & (e[:, 1] == a)))[0])
-            econs[idx] = (c,) + econs[idx]
+            econs[idx] = (c,) + ((2,) if contact_only else econs[idx])
             if e[idx, 0] != a:
                 e[idx] = (a, b)
                 sg[s.facet_edges == idx] *= -1
@@ -213,10 +228,12 @@ def lis_droplet_surface(axi, *, resolution=None, n_azimuth=12, wg_edges=3, ridge
                                      "theta_og_cb", "droplet_volume", "oil_volume", "gamma_ow",
                                      "gamma_wg", "gamma_og")}
     meta.update(kind=KIND, model="surface", refinements=k, n_azimuth=n, wg_edges=mw,
-                ridge_edges=mr, meridians=bool(meridians), rings=dict(triple=tuple(triple), contact_ow=tuple(inner),
+                ridge_edges=mr, meridians=CONTACT if contact_only else bool(meridians), rings=dict(triple=tuple(triple), contact_ow=tuple(inner),
                                            contact_og=tuple(outer)))
     if meridians:
         meta.update(meridian_azimuths=n, refine=refine_meridians)
+    if contact_only:
+        meta.update(equiangulate=False)
     return replace(s, edges=e, facet_signs=sg, edge_constraints=tuple(econs),
                    landmarks=dict(apex=apex, triple=triple[0], contact_ow=inner[0],
                                   contact_og=outer[0]),
@@ -234,4 +251,4 @@ def below_substrate(surface, coords=None) -> float:
 
 
 __all__ = ["lis_droplet_surface", "below_substrate", "meridian_constraint", "refine_meridians",
-           "INNER", "OUTER", "MERIDIANS", "GUESS_RESOLUTION"]
+           "INNER", "OUTER", "MERIDIANS", "GUESS_RESOLUTION", "CONTACT"]

@@ -391,7 +391,7 @@ def rescue_refined_level(surface, *, pressures: Mapping | None = None,
 
 def minimize(surface, *, options: SolverOptions | None = None, refinements: int | None = None,
              pressures: Mapping | None = None, throw: bool = False,
-             equiangulate: bool = True,
+             equiangulate: bool | None = None,
              tangential_shift: bool = True, mu0: float = 1.0, tol: float | None = None,
              vol_rtol: float | None = None, max_iter: int | None = None,
              check_stability: bool | None = None, continuation=None) -> SurfaceSolution:
@@ -412,8 +412,10 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
     refinements : int, optional
         1->4 refinements after the first solve; default ``surface.metadata["refinements"]``
         (set by the builders, e.g. ``free_bubble("surface")``), else 0.
-    equiangulate : bool, default True
-        After each level's solve (converged or not), flip edges towards Delaunay
+    equiangulate : bool, optional
+        Default ``surface.metadata.get("equiangulate", True)`` (a builder whose meshes must keep
+        their refined topology sets False: the 3D LIS droplet with its contact lines held,
+        docs/surface-model.md "Free vertices on four levels"). After each level's solve (converged or not), flip edges towards Delaunay
         (:func:`lisfem.mesh.triangles.equiangulate`, Surface Evolver's ``u``) and solve again,
         until no edge flips (at most :data:`EQUIANGULATION_ROUNDS` rounds); the flips are
         recorded per level (``levels[k]["flips"]``: a level that flipped is no longer the
@@ -450,6 +452,8 @@ def minimize(surface, *, options: SolverOptions | None = None, refinements: int 
     opts = SolverOptions.resolve(options, tol=tol, vol_rtol=vol_rtol, max_iter=max_iter,
                                  check_stability=check_stability)
     k = int(surface.metadata.get("refinements", 0) if refinements is None else refinements)
+    if equiangulate is None:
+        equiangulate = bool(surface.metadata.get("equiangulate", True))
     if k < 0:
         raise ValueError(f"refinements must be >= 0, not {k}")
     history: list = []
