@@ -16,7 +16,7 @@ import pytest
 import lisfem
 from lisfem.lis.droplet_surface import INNER, OUTER, below_substrate
 from lisfem.lis.measure_surface import fit_sphere, measure_lis_surface, ring_vertices
-from lisfem.mesh.triangles import edge_facets, equiangulate, refine
+from lisfem.mesh.triangles import edge_facets, equiangulate, min_angle_deg, refine
 from lisfem.model import surface_integrals
 from lisfem.runtime import roundoff
 from lisfem.solver import surface_driver
@@ -365,3 +365,61 @@ def test_meridians_four_levels_every_bar_holds_the_axisymmetric_droplet():
         diff = abs(est.best(name) - ax.best(name))
         bar = est.error(name) + ax.error(name)
         assert diff <= bar <= 5 * diff, (name, diff, bar)
+
+
+def _contact_levels(**kw):
+    """solve_with_error on ``meridians="contact"``, four levels (stopped by max_edges after the
+    6,912-facet one), and the axisymmetric reference (resolution 16, accuracy 1e-9)."""
+    from lisfem.lis.droplet_surface import CONTACT
+    ax = lisfem.solve_with_error(lisfem.lis_droplet("axisymmetric", **FIG3, **kw,
+                                                    resolution=16), accuracy=1e-9)
+    assert ax.solution.success
+    est = lisfem.solve_with_error(build(meridians=CONTACT, **kw), accuracy=1e-9,
+                                  max_edges=20000,
+                                  measure=lambda sol: measure_lis_surface(sol).scalars())
+    sol = est.solution
+    assert sol.success, sol.message
+    assert [lv["facets"] for lv in sol.levels] == [108, 432, 1728, 6912]
+    assert all(lv["negative_eigenvalues"] == 0 for lv in sol.levels[:3])
+    assert sol.min_reduced_eigenvalue > 0
+    assert all(lv.get("flips", 0) == 0 for lv in sol.levels)       # the refined meshes kept
+    for ls in sol.level_solutions:
+        vol = surface_integrals.body_volumes(ls.scene)
+        assert vol == pytest.approx([FIG3["droplet_volume"], kw.get("oil_volume",
+                                                                    FIG3["oil_volume"])],
+                                    rel=1e-11)
+        assert below_substrate(ls.scene) > 0
+        assert min_angle_deg(ls.scene) > 8                           # measured 10.8 to 11.4
+    return ax, est, [measure_lis_surface(ls).scalars() for ls in sol.level_solutions]
+
+
+@pytest.mark.slow
+def test_contact_meridians_four_free_levels_theta_app_and_its_spread():
+    """meridians="contact" at the Fig. 3 parameters (every vertex free but the contact lines'):
+    four levels (108 to 6,912 facets) are true minima with both volumes met, no flips and no
+    facet thinner than 8 deg. theta_app's mean (the fitted sphere's and the force balance's)
+    holds the axisymmetric droplet's 1.4552973 within the sum of the bars (measured: the bars
+    7.9 and 7.7 times the differences 4.4e-5 and 3.4e-5: loose, not too small), its error
+    falling by 3.1, 3.1, 3.6 (sphere) and 3.4, 3.4, 3.8 (force), towards the estimator's order
+    2; so does the energy's bar (1.24 times). theta_app's spread around the triple line is
+    round-off on the 12-fold symmetric coarsest level and falls by 4.2 and 4.7 (force balance:
+    observed orders 2.1, 2.2, the mean's order 2) and by 20 and 3.4 (the fitted sphere's: 6.3e-7,
+    3.2e-8, 9.3e-9 rad). About 3 min at a load of 18 (docs/surface-model.md "Free vertices on
+    four levels")."""
+    ax, est, lm = _contact_levels()
+    for name, axname in (("theta_app", "theta_app"), ("theta_app_force", "theta_app"),
+                         ("energy", "energy")):
+        diff = abs(est.best(name) - ax.best(axname))
+        bar = est.error(name) + ax.error(axname)
+        assert diff <= bar <= 10 * diff, (name, diff, bar)           # 7.86, 7.66, 1.24
+    th = ax.best("theta_app")
+    for name, lo, hi in (("theta_app", 2.8, 4.0), ("theta_app_force", 3.1, 4.0)):
+        err = [x[name] - th for x in lm]
+        assert all(e > 0 for e in err)
+        ratios = [err[k] / err[k + 1] for k in range(3)]
+        assert all(lo < q < hi for q in ratios), (name, ratios)     # 3.09 3.09 3.64; 3.41 3.40 3.78
+    sp = [x["theta_app_force_spread"] for x in lm]
+    assert sp[0] < 1e-12
+    assert 3.5 < sp[1] / sp[2] < 5.5 and 3.5 < sp[2] / sp[3] < 5.5, sp   # 4.18, 4.70
+    sp = [x["theta_app_spread"] for x in lm]
+    assert sp[0] < 1e-12 and sp[1] / sp[2] > 10 and 2.5 < sp[2] / sp[3] < 4.5, sp  # 20.0, 3.41
