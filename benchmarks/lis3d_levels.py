@@ -61,6 +61,12 @@ def run(tag, max_edges, meridians=True):
     sol = est.solution
     print(f"surface: {time.perf_counter() - t0:.0f} s, success {sol.success} "
           f"({sol.message}); stop: {est.reason}", flush=True)
+    if not sol.success:            # the first pass failed: its levels, no estimates
+        for lv, ls in zip(sol.levels, sol.level_solutions):
+            print(f"level of {lv['facets']} facets: converged {ls.success}, {lv['nit']} Newton "
+                  f"iterations, energy {ls.energy:.10g}, residual {float(ls.residual):.1e}, "
+                  f"negative eigenvalues {lv.get('negative_eigenvalues')}", flush=True)
+        return False
     print("| facets | Newton its | seconds | neg. eig. | residual | " + " | ".join(NAMES) +
           " | theta_app spread (rad) | lowest z |")
     print("|" + "---:|" * (len(NAMES) + 7))
@@ -90,6 +96,7 @@ def run(tag, max_edges, meridians=True):
         ratio = (e + ea) / abs(d) if d else math.inf
         print(f"| {n} | {b:.10g} | {e:.2e} | {a:.10g} | {ea:.1e} | {d:.2e} | {ratio:.2f} | "
               f"{est.asymptotic.get(n)} |", flush=True)
+    return True
 
 
 def main(argv=None):
@@ -98,8 +105,10 @@ def main(argv=None):
     ap.add_argument("--max-edges", type=int, default=20000)
     ap.add_argument("--meridians", choices=("all", "contact"), default="all")
     args = ap.parse_args(argv)
-    for tag in args.sets.split(","):
-        run(tag, args.max_edges, True if args.meridians == "all" else "contact")
+    failed = [tag for tag in args.sets.split(",")
+              if not run(tag, args.max_edges, True if args.meridians == "all" else "contact")]
+    if failed:
+        raise SystemExit(f"lis3d_levels: the surface solve failed for {', '.join(failed)}")
 
 
 if __name__ == "__main__":
