@@ -21,7 +21,7 @@ around the triple line are printed per level with their ratios (level to level) 
 orders ``log2`` of them.
 
 Run: python benchmarks/lis3d_levels.py [--sets fig3,cb30,oil01] [--max-edges 20000]
-[--meridians all|contact]
+[--meridians all|contact] [--ridge-edges 1]
 (with the Gram solves of lisfem.assembly.gram the 6,912-facet level takes minutes, not hours)
 """
 
@@ -47,7 +47,7 @@ def measure(sol):
     return measure_lis_surface(sol).scalars()      # with theta_app_force (the force balance)
 
 
-def run(tag, max_edges, meridians=True):
+def run(tag, max_edges, meridians=True, ridge_edges=1):
     kw = {**BASE, **SETS[tag]}
     t0 = time.perf_counter()
     ax = lisfem.solve_with_error(lisfem.lis_droplet("axisymmetric", **kw, resolution=16),
@@ -55,7 +55,8 @@ def run(tag, max_edges, meridians=True):
     print(f"## {tag}: axisymmetric reference {time.perf_counter() - t0:.0f} s, "
           f"success {ax.solution.success}", flush=True)
     t0 = time.perf_counter()
-    est = lisfem.solve_with_error(lisfem.lis_droplet("surface", **kw, meridians=meridians),
+    est = lisfem.solve_with_error(lisfem.lis_droplet("surface", **kw, meridians=meridians,
+                                                     ridge_edges=ridge_edges),
                                   accuracy=1e-9, max_edges=max_edges, measure=measure,
                                   levels=4)
     sol = est.solution
@@ -104,9 +105,11 @@ def main(argv=None):
     ap.add_argument("--sets", default="fig3,cb30,oil01")
     ap.add_argument("--max-edges", type=int, default=20000)
     ap.add_argument("--meridians", choices=("all", "contact"), default="all")
+    ap.add_argument("--ridge-edges", type=int, default=1)
     args = ap.parse_args(argv)
     failed = [tag for tag in args.sets.split(",")
-              if not run(tag, args.max_edges, True if args.meridians == "all" else "contact")]
+              if not run(tag, args.max_edges, True if args.meridians == "all" else "contact",
+                         args.ridge_edges)]
     if failed:
         raise SystemExit(f"lis3d_levels: the surface solve failed for {', '.join(failed)}")
 
