@@ -367,19 +367,19 @@ def test_meridians_four_levels_every_bar_holds_the_axisymmetric_droplet():
         assert diff <= bar <= 5 * diff, (name, diff, bar)
 
 
-def _contact_levels(**kw):
-    """solve_with_error on ``meridians="contact"``, four levels (stopped by max_edges after the
-    6,912-facet one), and the axisymmetric reference (resolution 16, accuracy 1e-9)."""
+def _contact_levels(facets=(108, 432, 1728, 6912), ridge_edges=1, **kw):
+    """solve_with_error on ``meridians="contact"``, four levels (``facets``; stopped by
+    max_edges after the fourth), and the axisymmetric reference (resolution 16, accuracy 1e-9)."""
     from lisfem.lis.droplet_surface import CONTACT
-    ax = lisfem.solve_with_error(lisfem.lis_droplet("axisymmetric", **FIG3, **kw,
+    ax = lisfem.solve_with_error(lisfem.lis_droplet("axisymmetric", **{**FIG3, **kw},
                                                     resolution=16), accuracy=1e-9)
     assert ax.solution.success
-    est = lisfem.solve_with_error(build(meridians=CONTACT, **kw), accuracy=1e-9,
-                                  max_edges=20000,
+    est = lisfem.solve_with_error(build(meridians=CONTACT, ridge_edges=ridge_edges, **kw),
+                                  accuracy=1e-9, max_edges=30000,
                                   measure=lambda sol: measure_lis_surface(sol).scalars())
     sol = est.solution
     assert sol.success, sol.message
-    assert [lv["facets"] for lv in sol.levels] == [108, 432, 1728, 6912]
+    assert [lv["facets"] for lv in sol.levels] == list(facets)
     assert all(lv["negative_eigenvalues"] == 0 for lv in sol.levels[:3])
     assert sol.min_reduced_eigenvalue > 0
     assert all(lv.get("flips", 0) == 0 for lv in sol.levels)       # the refined meshes kept
@@ -389,7 +389,7 @@ def _contact_levels(**kw):
                                                                     FIG3["oil_volume"])],
                                     rel=1e-11)
         assert below_substrate(ls.scene) > 0
-        assert min_angle_deg(ls.scene) > 8                           # measured 10.8 to 11.4
+        assert min_angle_deg(ls.scene) > 8                  # measured 10.8 to 11.4, 13.5 to 13.9
     return ax, est, [measure_lis_surface(ls).scalars() for ls in sol.level_solutions]
 
 
@@ -423,3 +423,27 @@ def test_contact_meridians_four_free_levels_theta_app_and_its_spread():
     assert 3.5 < sp[1] / sp[2] < 5.5 and 3.5 < sp[2] / sp[3] < 5.5, sp   # 4.18, 4.70
     sp = [x["theta_app_spread"] for x in lm]
     assert sp[0] < 1e-12 and sp[1] / sp[2] > 10 and 2.5 < sp[2] / sp[3] < 4.5, sp  # 20.0, 3.41
+
+
+@pytest.mark.slow
+def test_contact_meridians_four_free_levels_at_oil_volume_0_1_with_two_ridge_rings():
+    """meridians="contact" at oil volume 0.1 (CB 15 deg), which needs two rings per ridge
+    interface (with one its third level collapses halfway up the ow interface,
+    docs/surface-model.md "Free vertices on four levels"): four levels (156 to 9,984 facets) are
+    true minima; theta_app's finest value (the estimator finds it not asymptotic), the force
+    balance's and the energy hold the axisymmetric values within bars of 1.13, 1.23 and 1.25
+    times the differences (1.6e-4, 3.3e-4 rad, 6.5e-4); the errors of theta_app fall by 4.6,
+    3.4, 3.7, and its spread by 11.0 then 4.07 (fitted sphere), 7.4 then 5.3 (force balance).
+    About 1 min at a load of 20."""
+    ax, est, lm = _contact_levels(facets=(156, 624, 2496, 9984), ridge_edges=2, oil_volume=0.1)
+    for name, axname in (("theta_app", "theta_app"), ("theta_app_force", "theta_app"),
+                         ("energy", "energy")):
+        diff = abs(est.best(name) - ax.best(axname))
+        bar = est.error(name) + ax.error(axname)
+        assert diff <= bar <= 5 * diff, (name, diff, bar)            # 1.13, 1.23, 1.25
+    err = [x["theta_app"] - ax.best("theta_app") for x in lm]
+    ratios = [err[k] / err[k + 1] for k in range(3)]
+    assert all(3.0 < q < 5.0 for q in ratios), ratios                # 4.64, 3.37, 3.70
+    for name, lo, hi in (("theta_app_spread", 3.2, 5.0), ("theta_app_force_spread", 4.0, 6.5)):
+        sp = [x[name] for x in lm]
+        assert sp[0] < 1e-12 and sp[1] > sp[2] and lo < sp[2] / sp[3] < hi, (name, sp)  # 4.07, 5.27

@@ -37,9 +37,10 @@ vertex but the apex in its meridian plane (:func:`meridian_constraint`, refined 
 contact lines' vertices there, every other vertex (the triple line's too) free, and keeps each
 level's refined topology (``metadata["equiangulate"] = False``): at the paper's Fig. 3
 parameters its four levels converge to true minima and its triple line's azimuthal spread is a
-measured discretisation error falling at order 2; at Cassie-Baxter 30 deg the fourth level and
-at oil volume 0.1 the third collapse in the ow band, free vertices sliding azimuthally together
-(docs/surface-model.md "Free vertices on four levels").
+measured discretisation error falling at order 2 (so at oil volume 0.1 with ``ridge_edges=2``;
+with one ridge ring its third level collapses); at Cassie-Baxter 30 deg the fourth level
+collapses in the ow band, free vertices sliding azimuthally together (docs/surface-model.md
+"Free vertices on four levels").
 """
 
 from __future__ import annotations
