@@ -99,14 +99,21 @@ def test_released_force_is_the_total_weight_along_the_slope(alpha_deg):
     assert free.energy < held.energy
 
 
-@pytest.mark.slow
-def test_level_plate_is_the_plain_droplet_and_symmetric():
+def _level_plate_and_plain_droplet():
+    """The tilted builder at alpha = 0 and lis_droplet("surface", meridians=True) with the
+    same gravity and densities, each solved on its coarsest mesh, and the residual bound of
+    their comparison."""
     tilted = solve(build(0.0))
     plain = lisfem.lis_droplet("surface", **PAPER, oil_volume=OIL, meridians=True)
     plain = replace(plain, gravity=G, bodies=tuple(replace(b, density=1.0)
                                                      for b in plain.bodies))
     ref = solve(plain)
-    tol = residual_bound(tilted, ref)
+    return tilted, ref, residual_bound(tilted, ref)
+
+
+@pytest.mark.slow
+def test_level_plate_is_the_plain_droplet_and_symmetric():
+    tilted, ref, tol = _level_plate_and_plain_droplet()
     assert abs(tilted.energy - ref.energy) <= tol * abs(ref.energy)
     for b in ("droplet", "oil"):
         assert abs(tilted.pressures[b] - ref.pressures[b]) <= tol
@@ -276,12 +283,7 @@ def test_force_balance_angle_on_the_level_plate_is_the_symmetric_droplets():
     are equal (measured 1.4568348 rad, 83.47 deg, on 108 facets; differences 1e-14)."""
     from lisfem.lis.measure_surface import measure_lis_surface
     from lisfem.lis.tilted_surface import FORCE_MEASURES, force_angles_tilted
-    tilted = solve(build(0.0))
-    plain = lisfem.lis_droplet("surface", **PAPER, oil_volume=OIL, meridians=True)
-    plain = replace(plain, gravity=G, bodies=tuple(replace(b, density=1.0)
-                                                     for b in plain.bodies))
-    ref = solve(plain)
-    tol = residual_bound(tilted, ref)
+    tilted, ref, tol = _level_plate_and_plain_droplet()
     fa = force_angles_tilted(tilted)
     sym = measure_lis_surface(ref).theta_app_force
     assert len(fa["angles"]) == len(sym.values) == 12

@@ -105,13 +105,7 @@ def test_free_vertices_make_the_cylinder_a_saddle(cylinder24):
     from lisfem.solver.tangential import gauged
     sol = cylinder24
     assert sol.success, sol.message
-    s = sol.scene
-    k = [c.name for c in s.constraints].index(MERIDIANS)
-    free = replace(s, constraints=s.constraints[:k],
-                   vertex_constraints=tuple(tuple(c for c in vc if c != k)
-                                            for vc in s.vertex_constraints),
-                   edge_constraints=tuple(tuple(c for c in ec if c != k)
-                                          for ec in s.edge_constraints), metadata={})
+    free = _without_meridians(sol.scene)
     prob = SurfaceProblem(free)
     x = free.vertices
     lin = gauged(prob, x, prob.linearize(x, [sol.pressures["1"]]))
@@ -157,6 +151,17 @@ def test_free_vertices_builder_has_no_meridians_and_no_continuation():
     assert energy(free) == pytest.approx(energy(held), rel=1e-14)
 
 
+def _without_meridians(s):
+    """The scene ``s`` without its meridian constraint (the builder appends it last), its
+    vertices free of it."""
+    k = [c.name for c in s.constraints].index(MERIDIANS)
+    return replace(s, constraints=s.constraints[:k],
+                   vertex_constraints=tuple(tuple(c for c in vc if c != k)
+                                            for vc in s.vertex_constraints),
+                   edge_constraints=tuple(tuple(c for c in ec if c != k)
+                                          for ec in s.edge_constraints), metadata={})
+
+
 def _free_reduced_eigenvalues(sol):
     """The dense eigenvalues of the Hessian of the Lagrangian of ``sol``'s scene without its
     meridian constraint, on the tangent space of the volume and the plates (gauge removed),
@@ -164,13 +169,7 @@ def _free_reduced_eigenvalues(sol):
     free problem: each vertex on a mirror plane of the mesh)."""
     import scipy.linalg as sla
     from lisfem.solver.tangential import gauged
-    s = sol.scene
-    k = [c.name for c in s.constraints].index(MERIDIANS)
-    free = replace(s, constraints=s.constraints[:k],
-                   vertex_constraints=tuple(tuple(c for c in vc if c != k)
-                                            for vc in s.vertex_constraints),
-                   edge_constraints=tuple(tuple(c for c in ec if c != k)
-                                          for ec in s.edge_constraints), metadata={})
+    free = _without_meridians(sol.scene)
     prob = SurfaceProblem(free)
     p = sol.pressures["1"]
     lin = gauged(prob, free.vertices, prob.linearize(free.vertices, [p]))
