@@ -242,9 +242,11 @@ def test_phase_pinned_release_is_a_strict_minimum_with_f_equal_to_w_on_two_level
     gauge moves nothing (Newton from the free state stops at once; the rows' reactions at
     round-off: measured 1e-15 and 2e-15 on 108 facets), the state is a strict minimum (no
     negative eigenvalue by inertia, the one nearest 0 far above round-off: measured 1.6e-3 on
-    108 facets), and f = W to the residual bound."""
+    108 facets), and f = W to the residual bound. Solved to 1e-12 (these two levels reach it;
+    the sweep's TOL, 1e-10, is for its third level's round-off floor of 5e-12), so the bound is
+    at round-off, a million times below the meridian state's miss."""
     from lisfem.lis.tilt_sweep_surface import released_levels
-    recs = released_levels(np.radians(20.0), 2)
+    recs = released_levels(np.radians(20.0), 2, tol=1e-12)
     assert [r["facets"] for r in recs] == [108, 432]
     for r in recs:
         assert r["released"], r["message"]
