@@ -212,7 +212,8 @@ def run_surface_file(model, *, commands=None, refine: int | None = None, accurac
                 use = again.success and (again.target_met or not est.success)
                 notes += (_walk_note(est, how, again, use),) + (more if use else ())
                 log.info("%s", notes[-1])
-                est, walk = (again, how) if use else (est, walk)
+                if use:
+                    est, walk = again, how
         return SurfaceRun(model, surface, est.solution, est, "estimate", k, notes, walked=walk)
     if k == 0:
         log.info("surface solve: Newton on the file's mesh (%d facets)", surface.n_facets)

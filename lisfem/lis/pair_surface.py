@@ -512,4 +512,3 @@ def refine_pair(surface):
                                           lambda X, Y, Z, xp, c=c, s=s: c * Y - s * X))
             vc[i] = (k, len(cons) - 1)
     return replace(out, constraints=tuple(cons), vertex_constraints=tuple(vc))
-

@@ -141,7 +141,6 @@ def level_bars(records, names=MEASURES + ("energy",), *, order: float = 2.0,
     return surface_best_levels(lm, [2 ** k for k in range(len(lm))], order=order, noise=noise)
 
 
-
 def axisymmetric_level_plate(*, accuracy: float = 1e-9, resolution: int = 16, **scene) -> tuple:
     """``(best, error, asymptotic)`` of the axisymmetric droplet that the tilted drop is on the
     level plate (:func:`lisfem.lis.lis_droplet` ``("axisymmetric")`` with :data:`SCENE`'s
