@@ -350,3 +350,44 @@ def test_plane_force_refuses_an_unconverged_solve():
     bad = SimpleNamespace(success=False, message="line search failed", scene=None)
     with pytest.raises(ValueError, match="did not converge"):
         plane_force(bad)
+
+
+def test_hold_on_rays_puts_the_plane_vertices_on_rays_with_no_x_row():
+    """bridge_start(..., rays=True): every vertex on the mirror plane above the substrate and
+    off y = 0 is held on its ray from (s/2, 0, 0) (which it lies on: z cos psi = y sin psi), not
+    in its meridian, and the ray's gradient has no x component (no load along x); the edges
+    from it have no meridian; the top (on y = 0) and the corners are as before. refine_pair
+    puts each new plane vertex on its own ray and every new vertex on some constraint."""
+    from lisfem.lis.pair_surface import RAYS, bridge_start, hold_on_rays, refine_pair
+    q0 = bridge_start(drop(n_azimuth=24), separation=1.70, build_separation=1.62)
+    q = bridge_start(drop(n_azimuth=24), separation=1.70, build_separation=1.62, rays=True)
+    assert np.array_equal(q.vertices, q0.vertices) and q.metadata["plane_rays"]
+    k, mer = _constraint(q, MIRROR), _constraint(q, MERIDIANS)
+    x = np.asarray(q.vertices)
+    rays = 0
+    for i, cs in enumerate(q.vertex_constraints):
+        if k not in cs or x[i, 2] == 0.0 or x[i, 1] == 0.0:
+            assert cs == q0.vertex_constraints[i]
+            continue
+        (other,) = [c for c in cs if c != k]
+        con = q.constraints[other]
+        assert con.name == f"{RAYS} {i}" and mer not in cs
+        assert abs(con.formula(*x[i], np)) < 1e-15
+        assert con.formula(x[i, 0] + 1.0, x[i, 1], x[i, 2], np) == con.formula(*x[i], np)
+        rays += 1
+        for e, (a, b) in enumerate(np.asarray(q.edges)):
+            if i in (a, b):
+                assert mer not in q.edge_constraints[e]
+    assert rays >= 1
+    with pytest.raises(ValueError, match="no plane vertex"):
+        hold_on_rays(q)
+    r = refine_pair(q)
+    xr = np.asarray(r.vertices)
+    for i in range(q.n_vertices, r.n_vertices):
+        cs = r.vertex_constraints[i]
+        assert cs, f"new vertex {i} is free"
+        if k in cs and xr[i, 2] > 0 and xr[i, 1] > 0:
+            (other,) = [c for c in cs if c != k]
+            assert r.constraints[other].name == f"{RAYS} {i}"
+        elif k not in cs and r.constraints[cs[-1]].name == f"plane meridian {i}":
+            assert len(cs) == 1 and abs(r.constraints[cs[0]].formula(*xr[i], np)) < 1e-15

@@ -50,7 +50,7 @@ from lisfem.lis.droplet_surface import INNER, MERIDIANS, OUTER
 
 __all__ = ["lis_drop_mirror", "with_separation", "pair_force", "beyond_mirror", "solve_half",
            "MIRROR", "CENTROID", "quarter", "MIRROR_Y", "bridge_start", "refine_pair",
-           "plane_force", "plane_multipliers"]
+           "plane_force", "plane_multipliers", "hold_on_rays", "RAYS"]
 
 #: the mirror plane's constraint name (``x = s/2``, no energy)
 MIRROR = "mirror plane"
@@ -58,6 +58,8 @@ MIRROR = "mirror plane"
 CENTROID = "centroid"
 #: the quarter's second mirror plane ``y = 0`` (:func:`quarter`, no energy)
 MIRROR_Y = "mirror plane y"
+#: the prefix of the rays' names (:func:`hold_on_rays`: ``"plane ray <vertex>"``)
+RAYS = "plane ray"
 #: the quarter's apex held on the ``z`` axis (``x = 0``; with meridians: their pole)
 AXIS = "apex on the axis"
 
@@ -442,7 +444,7 @@ def _unrefined_count(half):
     return n * rings + 1 + int(m.get("corners", 0))
 
 
-def bridge_start(drop, *, separation, build_separation, top=0.85):
+def bridge_start(drop, *, separation, build_separation, top=0.85, rays=False):
     """A start for the merged ridge: the quarter (:func:`quarter`) of :func:`lis_drop_mirror`
     at ``build_separation`` (smaller than ``separation``, so that the plane cuts the meridians
     of a bridge as wide as the converged one; ``plane_meridians=True``) with a finite bridge,
@@ -456,7 +458,8 @@ def bridge_start(drop, *, separation, build_separation, top=0.85):
     meridian's end on the plane is lifted to ``top`` times the triple line's mean height times
     ``sqrt(1 - (y / y_c)^2)`` (an arch down to the corner at ``y_c``; never lowered) and its
     inner vertices are put on the straight segment from its triple vertex to it (in its
-    meridian plane). Lengths in the drop's units; ``0 < top``."""
+    meridian plane). Lengths in the drop's units; ``0 < top``. ``rays=True``: the plane's
+    vertices then held on rays instead of their meridians (:func:`hold_on_rays`)."""
     if not top > 0 or not np.isfinite(top):
         raise ValueError(f"bridge_start: top must be a positive fraction, got {top!r}")
     if not float(build_separation) <= float(separation):
@@ -486,7 +489,50 @@ def bridge_start(drop, *, separation, build_separation, top=0.85):
         m = len(col) - 1
         for j in range(1, m):
             x[col[j]] = x[t] + j / m * (x[v] - x[t])
-    return with_separation(q.with_vertices(x), separation)
+    out = with_separation(q.with_vertices(x), separation)
+    return hold_on_rays(out) if rays else out
+
+
+def _ray_constraint(name, psi):
+    from lisfem.model.surface import SurfaceConstraint
+    c, s = float(np.cos(psi)), float(np.sin(psi))
+    return SurfaceConstraint(name, lambda X, Y, Z, xp, c=c, s=s: c * Z - s * Y)
+
+
+def hold_on_rays(surface):
+    """The quarter ``surface`` (of :func:`bridge_start`, plane vertices in their meridians) with
+    each vertex on the mirror plane above the substrate and off ``y = 0`` held on the ray of
+    the plane from the point ``(s/2, 0, 0)`` (on the substrate below the bridge's top) through
+    it (``z cos psi - y sin psi = 0``, ``psi`` its angle above the substrate at the call;
+    :data:`RAYS` ``<vertex>``) instead of its meridian; the edges from it drop the meridian.
+
+    Why rays (measured, docs/forces.md): held on vertical lines (their meridians), the plane
+    vertices' ``y`` are fixed while the corner (on the substrate and the plane) moves along
+    ``y``: on a finer mesh the last cut meridian's line lies near the corner and its vertex sinks
+    onto the substrate there. A ray meets the substrate only at ``y = 0``, so no plane vertex
+    can reach the corner, and the corner, at ``psi = 0``, crosses no ray as it moves. The rays
+    contain the ``x`` direction (their rows have no ``x`` component), so they take no load
+    along ``x``. :func:`refine_pair` holds each new plane vertex on its own ray."""
+    names = [c.name for c in surface.constraints]
+    k = names.index(MIRROR)
+    i_mer = names.index(MERIDIANS)
+    x = np.asarray(surface.vertices, float)
+    cons = list(surface.constraints)
+    vc = [tuple(cs) for cs in surface.vertex_constraints]
+    moved = set()
+    for i, cs in enumerate(vc):
+        if k in cs and i_mer in cs and x[i, 2] > 0 and x[i, 1] > 0:
+            cons.append(_ray_constraint(f"{RAYS} {i}", float(np.arctan2(x[i, 2], x[i, 1]))))
+            vc[i] = (k, len(cons) - 1)
+            moved.add(i)
+    if not moved:
+        raise ValueError("hold_on_rays: no plane vertex above the substrate off y = 0 is held "
+                         "in its meridian (not a bridge_start quarter)")
+    e = np.asarray(surface.edges)
+    econs = tuple(tuple(c for c in cs if not (c == i_mer and (int(a) in moved or int(b) in moved)))
+                  for (a, b), cs in zip(e, surface.edge_constraints))
+    return replace(surface, constraints=tuple(cons), vertex_constraints=tuple(vc),
+                   edge_constraints=econs, metadata=dict(surface.metadata, plane_rays=True))
 
 
 def refine_pair(surface):
@@ -495,7 +541,11 @@ def refine_pair(surface):
     midpoint of the edge from the last cut meridian's end to the corner, which has no
     meridian) then held in the vertical plane through the ``z`` axis at its azimuth as well
     (free, it slides down the plane to the substrate: measured on the merged ridge's
-    quarter, 96 azimuths, from 0.026 to 0.0045 above it in 12 Newton steps)."""
+    quarter, 96 azimuths, from 0.026 to 0.0045 above it in 12 Newton steps). With the plane's
+    vertices on rays (:func:`hold_on_rays`) each new plane vertex is held on its own ray
+    instead, and the midpoint of an edge from a ray vertex to a meridian vertex (no
+    constraint of its parent edge) in the vertical plane through the ``z`` axis at its
+    azimuth."""
     from lisfem.mesh.meridians import refine_meridians
     from lisfem.model.surface import SurfaceConstraint
     out = refine_meridians(surface)
@@ -504,11 +554,15 @@ def refine_pair(surface):
     x = np.asarray(out.vertices, float)
     cons = list(out.constraints)
     vc = [tuple(cs) for cs in out.vertex_constraints]
+    rays = bool(surface.metadata.get("plane_rays"))
     for i in range(surface.n_vertices, out.n_vertices):
-        if vc[i] == (k,) and x[i, 2] > 0:
+        if rays and vc[i] == (k,) and x[i, 2] > 0 and x[i, 1] > 0:
+            cons.append(_ray_constraint(f"{RAYS} {i}", float(np.arctan2(x[i, 2], x[i, 1]))))
+            vc[i] = (k, len(cons) - 1)
+        elif (vc[i] == (k,) and x[i, 2] > 0) or (rays and vc[i] == ()):
             phi = float(np.arctan2(x[i, 1], x[i, 0]))
             c, s = np.cos(phi), np.sin(phi)
             cons.append(SurfaceConstraint(f"plane meridian {i}",
                                           lambda X, Y, Z, xp, c=c, s=s: c * Y - s * X))
-            vc[i] = (k, len(cons) - 1)
+            vc[i] = vc[i] + (len(cons) - 1,)
     return replace(out, constraints=tuple(cons), vertex_constraints=tuple(vc))
