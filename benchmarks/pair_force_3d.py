@@ -1,22 +1,23 @@
 """The force between two 3D LIS drops whose ridges merge, against their separation
 (lisfem.lis.pair_surface, issue 34 item 3): the table and figure of docs/forces.md.
 
-The quarter of the pair (two mirror planes, x = s/2 and y = 0) on 48 azimuths from
-``bridge_start`` (the solved axisymmetric profile revolved, the plane built at
-``--build`` and the bridge lifted), followed by continuation in s, each separation from the
-converged state nearest it (``--mesh 96,6,2``: the builder's mesh at half the spacing, instead
-of a refinement, docs/forces.md).
-Per separation: the force ``f = 2 sum mu_plane`` (``plane_force``: the mirror plane's
-multipliers, exact on the mesh), the centroid's ``-2 lambda`` (``pair_force``), the quarter's energy,
-the eigenvalue nearest 0 of the reduced Hessian (> 0: a strict minimum; with the centroid row
-there is no inertia count), and the central difference ``4 (E(s+h) - E(s-h)) / 2h`` of the
-converged energies of the neighbouring separations (the quarter's energy is a quarter of the
-pair's).
+The quarter of the pair (two mirror planes, x = s/2 and y = 0) on each level's builder mesh
+(``--levels 48,3,1:96,6,2``: n_azimuth, wg_edges, ridge_edges; each the one before at half the
+spacing in every direction) from ``bridge_start(..., rays=True)`` (the solved axisymmetric
+profile revolved, the plane built at ``--build``, the bridge lifted, the plane's vertices on
+rays), followed by continuation in s on that level, each separation from the converged state
+nearest it. Per level and separation: the force ``f = 2 sum mu_plane`` (``plane_force``: the
+mirror plane's multipliers, the derivative of the converged energy in s on the mesh), the
+centroid's ``-2 lambda`` (``pair_force``), the quarter's energy, the eigenvalue nearest 0 of
+the reduced Hessian (> 0: a strict minimum; with the centroid row there is no inertia count).
+Across the levels: ``lisfem.accuracy.extrapolation.best_estimate`` of f (two levels: the finest
+value, its bar the last difference |f_N - f_N/2|, three times the h^2 estimate), and on the
+finest level the central difference ``4 (E(s+h) - E(s-h)) / 2h`` of the neighbouring
+separations' energies (the quarter's energy is a quarter of the pair's).
 
-Run: python benchmarks/pair_force_3d.py [--oil 0.1] [--separations 1.95,1.94,1.93,1.96,...]
-     [--mesh 48,3,1] [--h 0.01]
-     [--png docs/figures/pair_force_3d.png]
-     [--json out.json]   (tens of minutes on a loaded 2-core machine)
+Run: python benchmarks/pair_force_3d.py [--oil 0.1] [--separations 1.97,1.98,...]
+     [--levels 48,3,1:96,6,2] [--h 0.01] [--png docs/figures/pair_force_3d.png]
+     [--json out.json] [--from-json out.json]   (tens of minutes on a loaded 2-core machine)
 """
 
 import argparse
@@ -47,22 +48,22 @@ def revolved_drop(oil, n_azimuth=48, wg_edges=3, ridge_edges=1):
 
 def sweep(separations, *, oil, build, mesh=(48, 3, 1), log=print):
     """Rows (dicts) per separation on the builder's mesh ``mesh = (n_azimuth, wg_edges,
-    ridge_edges)``: the first from ``bridge_start``, each next one by continuation from the
-    converged state nearest it (``with_separation``); a separation whose solve fails gets its
-    row (``ok`` False) and continues nobody."""
+    ridge_edges)``: the first from ``bridge_start`` (plane vertices on rays), each next one by
+    continuation from the converged state nearest it (``with_separation``); a separation
+    whose solve fails gets its row (``ok`` False) and continues nobody."""
     q = bridge_start(revolved_drop(oil, *mesh), separation=separations[0],
-                     build_separation=build)
+                     build_separation=build, rays=True)
     rows, done = [], {}
     for s in separations:
         if done:
             q = with_separation(done[min(done, key=lambda u: abs(u - s))].scene, s)
         t0 = time.time()
-        state = solve_half(q, max_iter=60)
-        row = dict(s=s, ok=bool(state.success), facets=state.scene.n_facets,
+        state = solve_half(q, max_iter=80)
+        row = dict(s=s, mesh=list(mesh), ok=bool(state.success), facets=state.scene.n_facets,
                    f=plane_force(state) if state.success else None,
                    f_centroid=pair_force(state), E=float(state.energy),
                    eig=state.min_reduced_eigenvalue, P_droplet=state.pressures["droplet"],
-                   P_oil=state.pressures["oil"], message=state.message,
+                   P_oil=state.pressures["oil"], message=state.message, nit=state.nit,
                    seconds=round(time.time() - t0))
         log(json.dumps(row))
         rows.append(row)
@@ -73,43 +74,68 @@ def sweep(separations, *, oil, build, mesh=(48, 3, 1), log=print):
     return rows
 
 
-def table(rows, h):
-    """Markdown, the coarse level: per separation the force from the plane's multipliers, the
-    central difference of the energies at s +- h (where both neighbours converged) and its
-    excess over f (the difference's h^2 term), the centroid's -2 lambda and its gap, the
-    eigenvalue nearest 0, the pressures."""
-    by = {r["s"]: r for r in rows if r["ok"]}
-    out = ["| s | f = 2 sum mu_plane | 4 dE/ds (difference) | difference - f | -2 lambda | "
-           "(-2 lambda - f) / f | eigenvalue | P_droplet | P_oil |",
-           "|---|---|---|---|---|---|---|---|---|"]
-    for s in sorted(by):
-        r = by[s]
-        a, b = by.get(round(s - h, 6)), by.get(round(s + h, 6))
-        fd = None if a is None or b is None else 4 * (b["E"] - a["E"]) / (2 * h)
-        dd = "-" if fd is None else f"{fd - r['f']:.1e}"
-        out.append(f"| {s:.2f} | {r['f']:.5f} | {'-' if fd is None else f'{fd:.5f}'} | {dd} | "
-                   f"{r['f_centroid']:.5f} | {(r['f_centroid'] - r['f']) / r['f']:.1%} | "
-                   f"{r['eig']:.2e} | {r['P_droplet']:.5f} | {r['P_oil']:.5f} |")
+def estimates(levels):
+    """Per separation converged on every level: ``(best, bar)`` of f across the levels
+    (:func:`lisfem.accuracy.extrapolation.best_estimate`, ratio 2, order 2)."""
+    from lisfem.accuracy.extrapolation import best_estimate
+    by = [{r["s"]: r for r in rows if r["ok"]} for rows in levels]
+    out = {}
+    for s in sorted(set.intersection(*[set(b) for b in by])):
+        best, bar, _ = best_estimate([b[s]["f"] for b in by], 2, 2.0)
+        out[s] = (best, bar)
+    return out
+
+
+def table(levels, h):
+    """Markdown: per separation the force from the plane's multipliers on each level, the
+    best estimate and its bar (:func:`estimates`), on the finest level the central difference
+    of the energies at s +- h (where both neighbours converged) less f, the centroid's
+    ``-2 lambda`` against f on each level, the finest level's eigenvalue nearest 0 and
+    pressures."""
+    by = [{r["s"]: r for r in rows if r["ok"]} for rows in levels]
+    fine = by[-1]
+    est = estimates(levels)
+    names = [f"{r['facets']} facets" for r in (next(iter(b.values())) for b in by)]
+    head = (["s"] + [f"f ({n})" for n in names] + ["f: best +- bar", "difference - f (finest)"]
+            + [f"(-2 lambda - f) / f ({n})" for n in names]
+            + ["eigenvalue (finest)", "P_droplet (finest)", "P_oil (finest)"])
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for s in sorted(set().union(*[set(b) for b in by])):
+        r = fine.get(s)
+        a, b = fine.get(round(s - h, 6)), fine.get(round(s + h, 6))
+        fd = None if r is None or a is None or b is None else 4 * (b["E"] - a["E"]) / (2 * h)
+        cells = [f"{s:.2f}"] + [f"{lv[s]['f']:.5f}" if s in lv else "-" for lv in by]
+        cells.append(f"{est[s][0]:.4f} +- {est[s][1]:.4f}" if s in est else "-")
+        cells.append("-" if fd is None else f"{fd - r['f']:.1e}")
+        cells += [f"{(lv[s]['f_centroid'] - lv[s]['f']) / lv[s]['f']:.2%}" if s in lv else "-"
+                  for lv in by]
+        cells += ["-"] * 3 if r is None else [f"{r['eig']:.2e}", f"{r['P_droplet']:.5f}",
+                                              f"{r['P_oil']:.5f}"]
+        out.append("| " + " | ".join(cells) + " |")
     return "\n".join(out)
 
 
-def plot(rows, path, h):
-    """The force against the separation: the multiplier and the difference of energies."""
+def plot(levels, path, h):
+    """The force against the separation: the plane's multipliers on each level, the best
+    estimate with its bar, the centroid's -2 lambda on the finest level."""
     from lisfem.io.figure_style import colors, figure_style, new_figure, save_figure
-    by = {r["s"]: r for r in rows if r["ok"]}
-    s = np.array(sorted(by))
+    by = [{r["s"]: r for r in rows if r["ok"]} for rows in levels]
+    est = estimates(levels)
     with figure_style():
         fig = new_figure(4.2, 3.0, 150)
         a = fig.subplots(1, 1)
-        c = colors(2)
-        a.plot(s, [by[v]["f"] for v in s], "o", ms=3.5, color=c[0],
-               label=rf"plane's multipliers $2\sum\mu$ ({by[s[0]]['facets']} facets)")
-        a.plot(s, [by[v]["f_centroid"] for v in s], "s", ms=2.5, mfc="none", color=c[1],
-               label=r"centroid's multiplier $-2\lambda$ (meridians share the load)")
-        sd = [v for v in s if round(v - h, 6) in by and round(v + h, 6) in by]
-        fd = [4 * (by[round(v + h, 6)]["E"] - by[round(v - h, 6)]["E"]) / (2 * h) for v in sd]
-        if sd:
-            a.plot(sd, fd, "k+", ms=6, label="difference of energies $4\\,\\Delta E/\\Delta s$")
+        c = colors(len(by) + 2)
+        for k, lv in enumerate(by):
+            s = np.array(sorted(lv))
+            a.plot(s, [lv[v]["f"] for v in s], "o-", ms=3.0, lw=0.8, color=c[k],
+                   label=rf"$2\sum\mu$, {lv[s[0]]['facets']} facets")
+        s = np.array(sorted(by[-1]))
+        a.plot(s, [by[-1][v]["f_centroid"] for v in s], "s", ms=2.5, mfc="none",
+               color=c[len(by) - 1], label=r"$-2\lambda$, finest")
+        if est:
+            se = np.array(sorted(est))
+            a.errorbar(se, [est[v][0] for v in se], yerr=[est[v][1] for v in se], fmt="none",
+                       ecolor="k", capsize=2.5, lw=0.8, label="best estimate and bar")
         a.set_xlabel("centroid separation $s$")
         a.set_ylabel(r"force $f = dE^*_{pair}/ds$")
         a.set_title("two 3D LIS drops, merged ridge ($f > 0$: attraction)", fontsize=8)
@@ -123,25 +149,30 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--oil", type=float, default=0.1)
     ap.add_argument("--build", type=float, default=1.80)
-    ap.add_argument("--separations",
-                    default="1.95,1.94,1.93,1.96,1.97,1.98,1.99,2.0,2.02,2.04",
+    ap.add_argument("--separations", default="1.96,1.97,1.98,1.99,2.0,2.01,2.02",
                     help="continuation order (each from the converged state nearest it)")
-    ap.add_argument("--mesh", default="48,3,1", help="n_azimuth,wg_edges,ridge_edges")
+    ap.add_argument("--levels", default="48,3,1:96,6,2",
+                    help="the levels' meshes n_azimuth,wg_edges,ridge_edges, coarse to fine")
     ap.add_argument("--h", type=float, default=0.01, help="the central difference's step")
     ap.add_argument("--png", default="docs/figures/pair_force_3d.png")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--from-json", default=None,
+                    help="the table and figure from a previous run's --json (no solve)")
     args = ap.parse_args(argv)
     ss = [float(v) for v in args.separations.split(",")]
-    mesh = tuple(int(v) for v in args.mesh.split(","))
-    rows = sweep(ss, oil=args.oil, build=args.build, mesh=mesh)
-    h = args.h
-    print(table(rows, h))
+    meshes = [tuple(int(v) for v in m.split(",")) for m in args.levels.split(":")]
+    if args.from_json:
+        with open(args.from_json) as fh:
+            levels = json.load(fh)
+    else:
+        levels = [sweep(ss, oil=args.oil, build=args.build, mesh=m) for m in meshes]
+    print(table(levels, args.h))
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump(rows, fh, indent=1)
+            json.dump(levels, fh, indent=1)
     if args.png:
-        plot(rows, args.png, h)
-    if not all(r["ok"] for r in rows):
+        plot(levels, args.png, args.h)
+    if not all(r["ok"] for rows in levels for r in rows):
         raise SystemExit("pair_force_3d: a solve failed (see its row)")
 
 

@@ -31,13 +31,16 @@ everything but the plane is a symmetry, so ``lambda = -dE*_half/d(s/2)`` is an i
 KKT system on each mesh. With ``meridians=True`` (vertices held in planes through the ``z`` axis,
 as the single drop's finer levels need) the meridian rows also carry a (tangential) part of the
 balance, so the identity holds only in the limit ``h -> 0``: the two derivatives then differ by
-a discretisation error (measured on the merged ridge's quarter, 48 azimuths: 2.9%).
+a discretisation error (measured on the merged ridge's quarter: 2.9% at 48 azimuths, 0.75% at
+96, falling as ``h^2``; the algebra in docs/forces.md).
 
 **The merged ridge** converges on the quarter (:func:`quarter`: the half cut by ``y = 0`` too)
 from :func:`bridge_start` (the plane's vertices held in their meridians, the bridge lifted, the
 plane built at a smaller separation so that it cuts as many meridians as the bridge is wide),
 then by continuation in ``s`` (:func:`with_separation`): docs/forces.md, where the attempts
-that failed are listed.
+that failed are listed. Its second level (the builder's mesh at half the spacing) converges
+with the plane's vertices on rays instead of their meridians (:func:`hold_on_rays`,
+``bridge_start(..., rays=True)``).
 """
 
 from __future__ import annotations
