@@ -10,8 +10,8 @@ nearest it. Per level and separation: the force ``f = 2 sum mu_plane`` (``plane_
 mirror plane's multipliers, the derivative of the converged energy in s on the mesh), the
 centroid's ``-2 lambda`` (``pair_force``), the quarter's energy, the eigenvalue nearest 0 of
 the reduced Hessian (> 0: a strict minimum; with the centroid row there is no inertia count).
-Across the levels: ``lisfem.accuracy.extrapolation.best_estimate`` of f (two levels: the finest
-value, its bar the last difference |f_N - f_N/2|, three times the h^2 estimate), and on the
+Across the levels: the finest f with its bar (Roache's grid convergence index of the last two
+levels, safety factor 3 at order 2: the last difference |f_N - f_N/2|), and on the
 finest level the central difference ``4 (E(s+h) - E(s-h)) / 2h`` of the neighbouring
 separations' energies (the quarter's energy is a quarter of the pair's).
 
@@ -75,20 +75,23 @@ def sweep(separations, *, oil, build, mesh=(48, 3, 1), log=print):
 
 
 def estimates(levels):
-    """Per separation converged on every level: ``(best, bar)`` of f across the levels
-    (:func:`lisfem.accuracy.extrapolation.best_estimate`, ratio 2, order 2)."""
-    from lisfem.accuracy.extrapolation import best_estimate
-    by = [{r["s"]: r for r in rows if r["ok"]} for rows in levels]
+    """Per separation converged on the last two levels: ``(f, bar)``, the finest level's f and
+    Roache's grid convergence index of two levels at the formal order 2 (ratio 2), ``F_s |d| /
+    (2^2 - 1)`` with ``F_s`` = 3 (:data:`lisfem.accuracy.surface_levels.OBSERVED_ORDER_SAFETY`,
+    the factor for an order not observed), i.e. ``|d|``, the last difference. Checked in
+    docs/forces.md on a third level (``tests/test_pair_surface_levels.py``)."""
+    from lisfem.accuracy.surface_levels import OBSERVED_ORDER_SAFETY
+    by = [{r["s"]: r for r in rows if r["ok"]} for rows in levels[-2:]]
     out = {}
-    for s in sorted(set.intersection(*[set(b) for b in by])):
-        best, bar, _ = best_estimate([b[s]["f"] for b in by], 2, 2.0)
-        out[s] = (best, bar)
+    for s in sorted(set(by[0]) & set(by[-1])):
+        d = by[-1][s]["f"] - by[0][s]["f"]
+        out[s] = (by[-1][s]["f"], OBSERVED_ORDER_SAFETY * abs(d) / (2.0 ** 2 - 1.0))
     return out
 
 
 def table(levels, h):
     """Markdown: per separation the force from the plane's multipliers on each level, the
-    best estimate and its bar (:func:`estimates`), on the finest level the central difference
+    finest value and its bar (:func:`estimates`), on the finest level the central difference
     of the energies at s +- h (where both neighbours converged) less f, the centroid's
     ``-2 lambda`` against f on each level, the finest level's eigenvalue nearest 0 and
     pressures."""
@@ -96,7 +99,7 @@ def table(levels, h):
     fine = by[-1]
     est = estimates(levels)
     names = [f"{r['facets']} facets" for r in (next(iter(b.values())) for b in by)]
-    head = (["s"] + [f"f ({n})" for n in names] + ["f: best +- bar", "difference - f (finest)"]
+    head = (["s"] + [f"f ({n})" for n in names] + ["f (finest) +- bar", "difference - f (finest)"]
             + [f"(-2 lambda - f) / f ({n})" for n in names]
             + ["eigenvalue (finest)", "P_droplet (finest)", "P_oil (finest)"])
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -116,8 +119,8 @@ def table(levels, h):
 
 
 def plot(levels, path, h):
-    """The force against the separation: the plane's multipliers on each level, the best
-    estimate with its bar, the centroid's -2 lambda on the finest level."""
+    """The force against the separation: the plane's multipliers on each level, the finest
+    level's value with its bar, the centroid's -2 lambda on the finest level."""
     from lisfem.io.figure_style import colors, figure_style, new_figure, save_figure
     by = [{r["s"]: r for r in rows if r["ok"]} for rows in levels]
     est = estimates(levels)
@@ -135,7 +138,7 @@ def plot(levels, path, h):
         if est:
             se = np.array(sorted(est))
             a.errorbar(se, [est[v][0] for v in se], yerr=[est[v][1] for v in se], fmt="none",
-                       ecolor="k", capsize=2.5, lw=0.8, label="best estimate and bar")
+                       ecolor="k", capsize=2.5, lw=0.8, label="finest level and its bar")
         a.set_xlabel("centroid separation $s$")
         a.set_ylabel(r"force $f = dE^*_{pair}/ds$")
         a.set_title("two 3D LIS drops, merged ridge ($f > 0$: attraction)", fontsize=8)
