@@ -13,6 +13,9 @@ continuation. All slow (the fine level's first solve is 50-60 Newton steps, minu
 - The centroid's -2 lambda exceeds f by 2 R (the meridian frame's reaction along x,
   docs/forces.md "Which multiplier is the force"), a discretisation error that falls by 4 from
   the first level to the second (h^2).
+- The bar against the next finer level: on three levels (32, 2, 1), (64, 4, 2), (128, 8, 4) at
+  s = 1.98, the two-level bar of the middle one (benchmarks/pair_force_3d.py) against the
+  change to the third (the third level's solve is about 11 minutes on the loaded machine).
 """
 
 import math
@@ -34,15 +37,15 @@ SEPARATIONS = (1.96, 1.97, 1.98)
 MESHES = ((48, 3, 1), (96, 6, 2))
 
 
-def _level(mesh):
+def _level(mesh, separations=SEPARATIONS, build=1.80):
     axi = lisfem.newton(lisfem.lis_droplet("axisymmetric", **FIG3, resolution=GUESS_RESOLUTION),
                         throw=True).scene
     n, wg, ridge = mesh
     drop = lis_droplet_surface(axi, resolution=0, parameters=PARAMETERS, n_azimuth=n,
                                wg_edges=wg, ridge_edges=ridge, meridians=True)
     out = {}
-    q = bridge_start(drop, separation=SEPARATIONS[0], build_separation=1.80, rays=True)
-    for s in SEPARATIONS:
+    q = bridge_start(drop, separation=separations[0], build_separation=build, rays=True)
+    for s in separations:
         if out:
             q = with_separation(out[round(s - 0.01, 6)].scene, s)
         sol = solve_half(q, max_iter=80)
@@ -89,3 +92,27 @@ def test_centroid_gap_falls_as_h_squared(levels):
         gap = [(pair_force(lv[s]) - plane_force(lv[s])) / plane_force(lv[s]) for lv in levels]
         assert gap[0] > gap[1] > 0
         assert 3.5 < gap[0] / gap[1] < 4.5
+
+
+@pytest.fixture(scope="module")
+def three_levels():
+    """s = 1.98 on each level from its own bridge_start, built at 1.78 (every level then cuts
+    the meridians up to 28.125 deg and none beyond 30, the corner lying near 28.5 deg)."""
+    return [_level(m, (1.98,), build=1.78)[1.98] for m in ((32, 2, 1), (64, 4, 2), (128, 8, 4))]
+
+
+def test_the_bar_against_the_next_finer_level(three_levels):
+    """f = 0.206551, 0.189497, 0.184438 on the three levels (113, 481, 1985 facets; observed
+    order 1.75). The bar of the middle level's f from the first two, Roache's index with
+    safety 3 at order 2 (|d| = 0.01705, as benchmarks/pair_force_3d.py gives the table's), is
+    3.37 times the change to the third level (0.00506) and 2.4 times the middle level's error
+    that the three levels give (0.0072 at the observed order): bounds, the change below the bar
+    and above a fifth of it; the order between 1.5 and 2.5. The third level is a strict
+    minimum (eigenvalue nearest 0: 1.6e-4)."""
+    f = [plane_force(sol) for sol in three_levels]
+    assert three_levels[-1].min_reduced_eigenvalue > 0
+    bar = 3.0 * abs(f[1] - f[0]) / 3.0
+    change = abs(f[2] - f[1])
+    assert f[0] > f[1] > f[2] > 0
+    assert bar / 5 < change < bar
+    assert 1.5 < math.log2((f[0] - f[1]) / (f[1] - f[2])) < 2.5

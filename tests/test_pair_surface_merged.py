@@ -97,8 +97,9 @@ def test_force_against_the_energys_difference_in_the_separation(merged):
     48 azimuths they differ by 2.9% of f (measured; 2.0% with the apex free in x; the difference's own h^2 term, f'' h^2 / 6
     with f'' about 1.9 from the forces at neighbouring s, is 1.5e-4 of
     it), a discretisation error of the meridian planes fixed in space, which share the load with
-    the centroid row; bound 5%. (The finer level, 96 azimuths, did not converge in the session:
-    docs/forces.md.)"""
+    the centroid row; bound 5%. (The finer level, 96 azimuths, did not converge with the plane's
+    vertices in their meridians; with them on rays it does, and the gap falls as h^2:
+    tests/test_pair_surface_levels.py.)"""
     f = pair_force(merged[1.97])
     fd = 4 * (merged[1.98].energy - merged[1.96].energy) / 0.02
     assert f > 0 and fd > 0
