@@ -2,7 +2,8 @@
 item 3): the quarter of the pair from ``bridge_start(..., rays=True)`` on the builder's meshes
 (48, 3, 1) and (96, 6, 2) (n_azimuth, wg_edges, ridge_edges: the second at half the spacing in
 every direction), oil volume 0.1 per drop, the paper's Fig. 3 angles, s = 1.96, 1.97, 1.98 by
-continuation. All slow (the fine level's first solve is 50-60 Newton steps, minutes).
+continuation. All slow (the fine level's first solve is 50-60 Newton steps; measured on 2
+cores under a load of about 15: the two-level fixture 12 minutes, the three-level one 13).
 
 - The second level converges to a strict minimum with its bridge (without rays it stalled
   at every separation tried: docs/forces.md).
