@@ -64,7 +64,7 @@ from lisfem.model import facets
 from lisfem.model.surface import Surface
 from lisfem.model.surface_integrals import edge_points
 from lisfem.runtime import roundoff
-from lisfem.runtime.kernels import Kernel, jax, jnp
+from lisfem.runtime.kernels import Kernel, jax, jnp, run_program
 
 #: the dummy vertices of padded facets: a unit right triangle (area 1/2, finite derivatives)
 _DUMMY = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -224,6 +224,30 @@ def gap_kernel(formula, constant: float) -> Kernel:
         return f(q), jax.grad(f)(q), jax.hessian(f)(q)
 
     return Kernel(jax.vmap(full), key=None)
+
+
+@lru_cache(maxsize=None)
+def quantity_kernel(method):
+    """A named quantity's method (:class:`lisfem.model.surface_quantities.QuantityMethod`) on
+    one facet ``q (9,)`` or edge ``q = (tail, head) (6,)``: its integral with sign +1, gradient
+    and Hessian, by JAX autodiff of the method's own NumPy/JAX formula
+    (:mod:`lisfem.model.facets`), for a batch ``(k, 9)`` or ``(k, 6)``. A datafile's integrand
+    has no name of its own, so the program is kept on disk under the digest of its lowered
+    text (:func:`lisfem.runtime.kernels.run_program`: a second run compiles nothing; the
+    first compile of a facet method took 6-25 s on the loaded test machine)."""
+    local = method.local(jnp)
+    if method.element == "facet":
+        def f(q):
+            return local(q[0:3], q[3:6], q[6:9])
+    else:
+        def f(q):
+            return local(q[0:3], q[3:6])
+
+    def full(q):
+        return f(q), jax.grad(f)(q), jax.hessian(f)(q)
+
+    batch = jax.vmap(full)
+    return lambda q: run_program(batch, q, label="surface quantity", identity=method)
 
 
 def _unsupported(surface: Surface) -> list:
@@ -478,6 +502,8 @@ class SurfaceProblem:
         self.n_body_rows = len(self.constrained)
         names = list(self.all_body_names)
         for t in getattr(surface, "terms", ()):
+            if not hasattr(t, "body") and not hasattr(t, "bodies"):   # a named quantity
+                continue
             if hasattr(t, "bodies"):              # SurfaceCentroidDistance: one row, two bodies
                 self._centroids.append(self._distance_record(t, names))
                 continue
@@ -489,6 +515,65 @@ class SurfaceProblem:
         if self._centroids:
             self.body_names = self.body_names + tuple(t.name for t, *_ in self._centroids)
             self.targets = np.r_[self.targets, [t.target for t, *_ in self._centroids]]
+        self._setup_quantities(surface)
+
+    def _setup_quantities(self, surface):
+        """Named quantities (:class:`lisfem.model.surface_quantities.SurfaceQuantity`): per
+        method instance its elements, factors ``modulus_q modulus_m orientation`` and scatter
+        plan; a FIXED quantity's row follows the centroid rows (its name joins
+        :attr:`body_names`, its multiplier is reported with the pressures). INFO_ONLY ones
+        are not assembled."""
+        from lisfem.model.surface_quantities import quantities
+        self._quantities, self._quantity_terms = [], []
+        for t in quantities(surface):
+            if t.kind == "info_only":
+                continue
+            self._quantity_terms.append(t)
+            for m in t.methods:
+                w = m.weights(surface)
+                idx = np.flatnonzero(w != 0)
+                if not len(idx):
+                    continue
+                if m.element == "facet":
+                    verts = self._fv[idx]
+                else:
+                    verts = self.edges[idx]
+                dofs = self.dof[verts].reshape(len(idx), -1)
+                coef = float(t.modulus) * float(m.modulus) * w[idx]
+                self._quantities.append((t.name, quantity_kernel(m), verts, coef, dofs,
+                                         hessian_plan(dofs)))
+        rows = [t for t in self._quantity_terms if t.is_row]
+        if rows:
+            self.body_names = self.body_names + tuple(t.name for t in rows)
+            self.targets = np.r_[self.targets, [t.target for t in rows]]
+        self._quantity_rows = bool(rows)
+
+    def _quantity_values(self, coords, derivatives: bool) -> dict:
+        """``{name: [Q, gradient (n,), Hessian rows, cols, data]}`` of the assembled quantities
+        (gradient and triplets only with ``derivatives``). Raises FloatingPointError naming
+        the quantity where an integrand is not finite."""
+        P = np.concatenate([np.asarray(coords, dtype=np.float64), _DUMMY])
+        out = {t.name: [float(t.volconst), np.zeros(self.n) if derivatives else None,
+                        [], [], []] for t in self._quantity_terms}
+        for name, kern, verts, coef, dofs, (hsel, hr, hc) in self._quantities:
+            k, width = verts.shape
+            vv = np.empty((kernel_size(k), width), dtype=np.int64)
+            vv[:] = self.nv + np.arange(width)
+            vv[:k] = verts
+            f, g, h = (np.asarray(a)[:k] for a in kern(P[vv].reshape(len(vv), 3 * width)))
+            if not np.all(np.isfinite(f)):
+                raise FloatingPointError(f"quantity {name}: its integrand is not finite on "
+                                         f"{'facet' if width == 3 else 'edge'} vertices "
+                                         f"{verts[int(np.flatnonzero(~np.isfinite(f))[0])].tolist()}")
+            rec = out[name]
+            rec[0] += float(coef @ f)
+            if derivatives:
+                ok = dofs >= 0
+                rec[1] += np.bincount(dofs[ok], weights=(coef[:, None] * g)[ok], minlength=self.n)
+                rec[2].append(hr)
+                rec[3].append(hc)
+                rec[4].append((coef[:, None, None] * h).ravel()[hsel])
+        return out
 
     def _moments(self, coords, rec, derivatives, axis=None):
         """``(M, V)`` of a term's body (``M`` along ``axis``, default the term's), with their
@@ -538,6 +623,21 @@ class SurfaceProblem:
             if derivatives:
                 jac.append(out[2] / V - M / V ** 2 * out[3])
                 pieces.append(("centroid", None, out))
+        if self._quantity_terms:                  # named quantities: energies, then rows
+            qv = self._quantity_values(coords, derivatives)
+            for t in self._quantity_terms:
+                val, g, hr, hc, hd = qv[t.name]
+                if t.is_row:
+                    vals.append(val)
+                else:
+                    energy += val
+                if derivatives:
+                    if t.is_row:
+                        jac.append(g)
+                    else:
+                        grad += g
+                    pieces.append(("quantity row" if t.is_row else "quantity", None,
+                                   (hr, hc, hd)))
         vals = np.array(vals, dtype=float)
         if not derivatives:
             return energy, vals
@@ -548,6 +648,15 @@ class SurfaceProblem:
             rows, cols, data = [], [], []
             k = 0
             for kind, weight, out in pieces:
+                if kind in ("quantity", "quantity row"):     # (rows, cols, data) lists
+                    c = 1.0
+                    if kind == "quantity row":
+                        c = -float(nu[k])
+                        k += 1
+                    rows += out[0]
+                    cols += out[1]
+                    data += [c * d for d in out[2]]
+                    continue
                 if kind == "distance":            # (value, jac, Hessian triplets of the row)
                     r, c_, d = out[2](-float(nu[k]))
                     k += 1
@@ -666,7 +775,7 @@ class SurfaceProblem:
         if len(vols) and np.any(self.fixed_pressure):
             energy -= float(self.fixed_pressure @ vols)
         out = vols if all_bodies else vols[self.constrained]
-        if self._centroids or self._potentials:          # Surface.terms
+        if self._centroids or self._potentials or self._quantity_terms:          # Surface.terms
             t = self._terms_values(coords, derivatives)
             energy += t[0]
             if not all_bodies:
@@ -853,7 +962,7 @@ class SurfaceProblem:
             cjac = cjac.tocoo()
         cb = self.constrained
         rvals, rjac = vols[cb], vjac[cb]
-        if self._centroids or self._potentials:          # Surface.terms
+        if self._centroids or self._potentials or self._quantity_terms:          # Surface.terms
             te, tv, tg, tj, th = self._terms_values(coords, derivatives=True)
             energy += te
             grad = grad + tg
@@ -946,7 +1055,8 @@ class SurfaceProblem:
             _, C, _ = self.constraint_values(coords, derivatives=True)
             parts.append(C @ R[:, (3 * np.flatnonzero(self.free)[:, None]
                                    + np.arange(3)).ravel()].T)
-        if self._centroids:        # a held centroid stops the motions that move it
+        if self._centroids or self._quantity_rows:    # a held centroid or quantity stops
+            # the motions that move it
             jac = self._terms_values(coords, derivatives=True)[3]
             P = jac @ R[:, (3 * np.flatnonzero(self.free)[:, None] + np.arange(3)).ravel()].T
             # a row no rigid motion changes (a centroid distance) stops none: its product is

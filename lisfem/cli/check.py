@@ -92,6 +92,22 @@ def check_surface(path: str, model, out) -> int:
         fields = "".join(f", {w} integrand" for w in ("energy", "content") if getattr(c, w))
         print(f"  constraint {c.name}: {kind}{fields}, on {nv} vertices and {ne} edges",
               file=out)
+    from lisfem.model.surface_quantities import quantities
+    qstart = s.metadata.get("quantity_start_pressure", {})
+    for q in quantities(s):
+        try:
+            val = f"{q.value(s):.15g}"
+        except ValueError as exc:
+            print(f"{path}: the quantity at load cannot be evaluated: {exc}", file=out)
+            return 1
+        kind = (f"FIXED = {q.target:.15g}" if q.kind == "fixed" else q.kind.upper())
+        where = "; ".join(f"{m.method} " + ("GLOBAL" if (m.facets if m.element == "facet"
+                                                        else m.edges) is None else
+                                            "on " + ", ".join(
+                                                (m.facets or m.edges).keys()))
+                          for m in q.methods)
+        lm = (f", lagrange_multiplier {qstart[q.name]:.15g}" if q.name in qstart else "")
+        print(f"  quantity {q.name}: {kind}, value at load {val} ({where}){lm}", file=out)
     for note in model.notes:
         if "READ command not parsed" in note:    # a command the user may mean to run
             print(f"  {note}", file=out)

@@ -96,6 +96,15 @@ def summary_lines(run, name: str = "") -> list[str]:
             target = plain(b.target) if b.pressure is None else "(pressure)"
             L.append(f"  {b.name:<12}  {plain(rep['volumes'].get(b.name, float('nan'))):>14}  "
                      f"{target:>14}  {with_error(rep['pressures'].get(b.name, 0.0), rep['pressure_errors'].get(b.name))}")
+    qrows = _quantity_rows(s, rep)
+    if qrows:
+        L.append(f"  {'quantity':<12}  {'kind':<9}  {'value':>14}  {'target':>14}  multiplier")
+        for r in qrows:
+            mult = ("" if r["multiplier"] is None else
+                    with_error(r["multiplier"], r["multiplier_error"]))
+            target = "" if r["target"] is None else plain(r["target"])
+            L.append(f"  {r['name']:<12}  {r['kind']:<9}  {plain(r['value']):>14}  "
+                     f"{target:>14}  {mult}")
     eig = sol.min_reduced_eigenvalue if sol is not None else None
     if run.success:
         L.append("  minimum       " + ("not checked" if eig is None else
@@ -105,6 +114,19 @@ def summary_lines(run, name: str = "") -> list[str]:
         L.append(f"  dump          Surface Evolver's energy of the file's mesh {plain(se)}; "
                  f"lisfem's minus it {rep['energy'] - se:.3e}")
     return L
+
+
+def _quantity_rows(s, rep) -> list:
+    """The named quantities of the final surface ``s``: name, kind, value (on that mesh,
+    NumPy), target and, for a FIXED one, its multiplier ``dE*/d target`` with its error (from
+    ``rep``, :func:`reported`: the pressures' table, where it is reported)."""
+    from lisfem.model.surface_quantities import quantities
+    out = []
+    for q in quantities(s):
+        out.append(dict(name=q.name, kind=q.kind, value=q.value(s), target=q.target,
+                        multiplier=rep["pressures"].get(q.name) if q.is_row else None,
+                        multiplier_error=rep["pressure_errors"].get(q.name)))
+    return out
 
 
 def json_record(run, info: dict) -> dict:
@@ -140,6 +162,7 @@ def json_record(run, info: dict) -> dict:
         file_facets=run.start.n_facets,
         energy=rep["energy"], energy_error=rep["energy_error"],
         mesh_energy=sol.energy if sol is not None else None, bodies=bodies,
+        quantities=_quantity_rows(s, rep),
         levels=[dict(lv) for lv in sol.levels] if sol is not None else [], accuracy=acc,
         notes=list(run.notes), walked=run.walked or None)
 

@@ -92,6 +92,7 @@ class FaceDecl:
     color: object = None
     original: int | None = None   # the face of the file it was split from (its id)
     tension_node: object = None   # the TENSION expression's AST (for its parameter law)
+    quantities: list = field(default_factory=list)  # named quantities/instances (name, sign, tok)
 
 
 @dataclass(eq=False)

@@ -54,11 +54,16 @@ METHODS = {
     "density_edge_length": ("edge", None), "edge_area": ("edge", None),
     "edge_scalar_integral": ("edge", "scalar"), "edge_vector_integral": ("edge", "vector"),
     "edge_general_integral": ("edge", "general"), "vertex_scalar_integral": ("vertex", "scalar"),
+    # the surface model's (SOAPFILM files: lisfem.evolver.soapfilm_quantities)
+    "facet_vector_integral": ("facet", "vector"), "facet_scalar_integral": ("facet", "scalar"),
 }
+#: the methods a SOAPFILM file's quantities may use (lisfem.model.surface_quantities)
+SURFACE_METHODS = {"facet_vector_integral", "facet_scalar_integral", "edge_vector_integral",
+                   "edge_scalar_integral"}
 #: the edge integrals (lisfem.model.terms.EdgeIntegral, per-edge weights: AttachedEdgeIntegral)
 INTEGRALS = {"edge_scalar_integral", "edge_vector_integral", "edge_general_integral"}
 #: the methods whose instances take the orientation of ``name-`` on an element
-ORIENTABLE = {"edge_area", "edge_vector_integral"}
+ORIENTABLE = {"edge_area", "edge_vector_integral", "facet_vector_integral"}
 #: Surface Evolver's default INTEGRAL_ORDER_1D (2.70): the degree integrated exactly
 DEFAULT_INTEGRAL_ORDER_1D = 3
 #: methods of 3D curves: refused as 3D-only features
@@ -148,6 +153,10 @@ def _new_name(r, what):
     """The name token of a new ``what`` ("quantity" or "method instance"): quantities and
     method instances share one namespace, so a name either has used is refused."""
     nt = r.name_word(f"a {what} name")
+    forward = getattr(r.d, "forward_quantities", set())
+    if nt.lower in forward and what == "quantity":
+        forward.discard(nt.lower)
+        return nt
     if nt.lower in r.d.quantities or nt.lower in r.d.instances:
         raise r.err(f"{what} {nt.value!r} is defined twice: expected a new name", nt)
     return nt
@@ -159,6 +168,15 @@ def parse_quantity(r, t):
     nt = _new_name(r, "quantity")
     name = nt.lower
     kt = s.peek()
+    if kt.is_op(";") or kt.kind in ("nl", "eof"):   # a dump's forward declaration,
+        if kt.is_op(";"):                              # ``quantity vol;``
+            s.next()
+        forward = getattr(d, "forward_quantities", None)
+        if forward is None:
+            forward = set()
+            setattr(d, "forward_quantities", forward)
+        forward.add(name)
+        return
     if kt.is_word("conserved"):
         raise r.err("CONSERVED quantities are not supported by lisfem (use FIXED)", kt)
     if not kt.is_word(*KINDS):

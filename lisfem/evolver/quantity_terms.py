@@ -157,6 +157,11 @@ def build(d, tensions, edge_attributes, bodies, point_terms, terms):
         raise d.error("named quantities are supported in the linear string model only "
                       "(not with AXISYMMETRIC or QUADRATIC)", tok.tok)
     check_attachments(d)
+    for inst in [i for q in d.quantities.values() for i in q.instances] + list(
+            d.instances.values()):
+        if inst.element == "facet":
+            raise d.error(f"METHOD {inst.method} integrates over facets: it needs the SOAPFILM "
+                          f"model (a surface), not a string-model file", inst.tok)
     specs = {}
     order = d.integral_order_1d or DEFAULT_INTEGRAL_ORDER_1D
     nodes = max(1, math.ceil((order + 1) / 2))      # Gauss-Legendre exact to degree order

@@ -322,11 +322,14 @@ class Reader:
             return quantities.parse_quantity(self, t)
         if w == "method_instance":
             return quantities.parse_method_instance(self, t)
-        if w in ("integral_order_1d", "integral_order"):
+        if w in ("integral_order_1d", "integral_order", "integral_order_2d"):
             n, nt = self.integer(f"an integer after {w.upper()}")
             if n < 1:
                 raise self.err(f"{w.upper()} {n}: expected a positive integer", nt)
-            self.d.integral_order_1d = n
+            if w != "integral_order_2d":
+                self.d.integral_order_1d = n
+            if w != "integral_order_1d":      # the SOAPFILM facet quantities' cubature degree
+                self.d.metadata["integral_order_2d"] = n
             return
         if w == "gravity_constant":
             self.d.gravity = self.const("a value after GRAVITY_CONSTANT")

@@ -24,6 +24,8 @@
   (:mod:`lisfem.evolver.projection`; GLOBAL constraints go on every vertex);
 * gives the Surface the file's exact PARAMETERs and their coefficient laws
   (:mod:`lisfem.evolver.surface_laws`; the others in ``metadata["interim_parameters"]``);
+* builds the named quantities (``QUANTITY``, ``METHOD_INSTANCE``) as ``Surface.terms``
+  (:mod:`lisfem.evolver.soapfilm_quantities`);
 * makes each constraint's formula and its ENERGY ``(e1, e2, e3)`` and CONTENT ``(c1, c2, c3)``
   integrands callables ``f(x, y, z, xp)`` (:class:`XpFunction`: the expression compiled once
   per array module, NumPy or jax.numpy, so the same source serves the NumPy checks and the JAX
@@ -223,23 +225,12 @@ def _refuse_unsupported(d):
     if d.element_tok is not None:
         raise d.error("ELEMENT is not supported in the SOAPFILM model (flat facets only)",
                       d.element_tok)
-    for what, table in (("QUANTITY", d.quantities), ("METHOD_INSTANCE", d.instances)):
-        for name, q in table.items():
-            raise d.error(f"named quantities ({what} {name}) are not supported by lisfem's "
-                          f"SOAPFILM reader", getattr(q, "tok", None) or _FileStart(d.path))
     if not d.vertices:
         raise FeError("a SOAPFILM file without vertices: expected a VERTICES section", d.path,
                       1, 1)
     if not d.faces:
         raise d.error("a SOAPFILM file without faces: expected a FACES section (the surface "
                       "model is made of facets)", d.vertices[0].tok)
-
-
-@dataclass(frozen=True)
-class _FileStart:
-    path: str
-    line: int = 1
-    col: int = 1
 
 
 def _place_boundary_vertices(d):
@@ -299,7 +290,7 @@ def _triangle(f, loop, keep_id=False):
     t = FaceDecl(f.id if keep_id else 0, list(loop), f.tok, tension=f.tension, fixed=f.fixed,
                  no_refine=f.no_refine, cons=list(f.cons), color=f.color,
                  original=f.original if f.original is not None else f.id,
-                 tension_node=f.tension_node)
+                 tension_node=f.tension_node, quantities=list(f.quantities))
     return t
 
 
@@ -347,9 +338,16 @@ def _assemble(d, owner, dump) -> SurfaceFile:
         "integral_order_1d": int(order),
         "gap_constant": float(d.metadata.get("gap_constant", 1.0)),
     }
+    from lisfem.evolver.soapfilm_quantities import build as build_quantities
     from lisfem.evolver.surface_laws import surface_parameter_laws
     exact, laws, interim = surface_parameter_laws(d)
+    qterms, facet_label, iface_names = build_quantities(d, fenv)
+    if "tension/surface" in laws:          # the faces labelled by a quantity: the same law
+        laws.update({f"tension/{n}": laws["tension/surface"] for n in iface_names[1:]})
     metadata["interim_parameters"] = interim
+    metadata["quantity_start_pressure"] = {q.name: float(q.lagrange_multiplier)
+                                           for q in d.quantities.values()
+                                           if q.lagrange_multiplier is not None}
     if dump:
         metadata["dump"] = dump
     if d.metadata:
@@ -378,7 +376,8 @@ def _assemble(d, owner, dump) -> SurfaceFile:
                                        for v in d.vertices], float),
             edge_boundary=np.array([-1 if e.boundary is None else bindex[e.boundary]
                                     for e in d.edges], np.int64),
-            metadata=metadata, parameters=exact, laws=laws)
+            facet_interface=np.array(facet_label, np.int64), interface_names=iface_names,
+            terms=qterms, metadata=metadata, parameters=exact, laws=laws)
     except ValueError as exc:          # the grammar's checks should make this unreachable
         raise FeError(f"the surface read is not valid: {exc}", d.path, 0, 0) from None
     bad = np.flatnonzero(~np.isfinite(surface.facet_tension))

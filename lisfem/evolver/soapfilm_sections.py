@@ -187,7 +187,7 @@ def edges(r):
             elif w in d.attributes["edge"]:
                 e.attrs[w] = r.attr_values("edge", w)
             elif w in d.quantities or w in d.instances:
-                _refuse(r, k, f"a named quantity on an edge ({k.value})")
+                e.quantities.append(r.attachment(w, k))
             else:
                 raise r.err(f"unknown edge attribute {k.value!r}: expected FIXED, "
                             f"CONSTRAINT n, BOUNDARY n, NO_REFINE, COLOR n or BARE", k)
@@ -234,7 +234,7 @@ def faces(r):
             elif w in d.attributes["facet"]:
                 r.attr_values("facet", w)
             elif w in d.quantities or w in d.instances:
-                _refuse(r, k, f"a named quantity on a face ({k.value})")
+                f.quantities.append(r.attachment(w, k))
             else:
                 raise r.err(f"unknown face attribute {k.value!r}: expected TENSION, DENSITY, "
                             f"FIXED, NO_REFINE, CONSTRAINT n, COLOR c or ORIGINAL n", k)

@@ -89,3 +89,68 @@ def edge_vector_integral(field, q0, q1, points: int = 4, xp=None):
         f = field(p[..., 0], p[..., 1], p[..., 2], xp)
         total = total + w * (f[0] * d[..., 0] + f[1] * d[..., 1] + f[2] * d[..., 2])
     return total
+
+
+def triangle_rule(order: int):
+    """Barycentric points ``(k, 3)`` and weights ``(k,)`` (summing to 1) of a cubature rule on
+    the triangle exact for polynomials of degree ``order``: the conical (Stroud) product of two
+    ``n``-point Gauss-Legendre rules, ``n = ceil((order + 2) / 2)``, through the collapsed map
+    ``(u, v) -> (1 - u, u (1 - v), u v)`` (Jacobian ``u``, one degree more in ``u``). Written
+    here rather than taken from a cubature library: it is a few lines of NumPy's Gauss-Legendre
+    nodes, exact to the stated degree (checked against the monomials' exact integrals in
+    tests/test_surface_quantities.py), and Surface Evolver's own rule (``INTEGRAL_ORDER_2D``,
+    default 6) is exact to the same degree, so polynomial integrands give its numbers."""
+    n = max(1, -(-(int(order) + 2) // 2))
+    t, w = gauss_legendre(n)
+    u, v = np.meshgrid(t, t, indexing="ij")
+    wu, wv = np.meshgrid(w, w, indexing="ij")
+    u, v = u.ravel(), v.ravel()
+    bary = np.stack([1.0 - u, u * (1.0 - v), u * v], axis=1)
+    weights = 2.0 * (wu * wv).ravel() * u
+    return bary, weights / weights.sum()
+
+
+def _rule_points(p0, p1, p2, bary, xp):
+    """The rule's points on the facet: ``(x, y, z)``, each ``(..., k)`` (all points at once, so
+    an integrand is called once per facet: a small graph for JAX to differentiate)."""
+    b = xp.asarray(bary)
+    return [p0[..., i, None] * b[:, 0] + p1[..., i, None] * b[:, 1] + p2[..., i, None] * b[:, 2]
+            for i in range(3)]
+
+
+def facet_vector_integral(field, p0, p1, p2, order: int = 6, xp=None):
+    """The flux ``integral q . n dA`` of ``field(x, y, z, xp) -> (q1, q2, q3)`` through the flat
+    facet ``p0 p1 p2`` (``n`` its unit normal by the right-hand rule of the loop order: Surface
+    Evolver's ``facet_vector_integral``), by :func:`triangle_rule` of degree ``order``: on a
+    flat facet ``n dA`` is the constant area-weighted normal :func:`normal`, so the flux is
+    ``sum_i w_i q(x_i) . N``. ``field`` is called once, on arrays of the rule's points."""
+    xp = xp or array_module(p0, p1, p2)
+    bary, weights = triangle_rule(order)
+    N = normal(p0, p1, p2, xp)
+    x, y, z = _rule_points(p0, p1, p2, bary, xp)
+    q = field(x, y, z, xp)
+    flux = q[0] * N[..., 0, None] + q[1] * N[..., 1, None] + q[2] * N[..., 2, None]
+    return xp.sum(flux * xp.asarray(weights), axis=-1)
+
+
+def facet_scalar_integral(f, p0, p1, p2, order: int = 6, xp=None):
+    """``integral f dA`` of ``f(x, y, z, xp)`` over the flat facet ``p0 p1 p2`` (Surface
+    Evolver's ``facet_scalar_integral``), by :func:`triangle_rule` of degree ``order`` (``f``
+    called once, on arrays of the rule's points)."""
+    xp = xp or array_module(p0, p1, p2)
+    bary, weights = triangle_rule(order)
+    x, y, z = _rule_points(p0, p1, p2, bary, xp)
+    return area(p0, p1, p2, xp) * xp.sum(f(x, y, z, xp) * xp.asarray(weights), axis=-1)
+
+
+def edge_scalar_integral(f, q0, q1, points: int = 2, xp=None):
+    """``integral f ds`` of ``f(x, y, z, xp)`` along the straight edge ``q0 -> q1`` by
+    ``points``-point Gauss-Legendre (Surface Evolver's ``edge_scalar_integral``)."""
+    xp = xp or array_module(q0, q1)
+    nodes, weights = gauss_legendre(points)
+    d = q1 - q0
+    total = 0.0
+    for t, w in zip(nodes.tolist(), weights.tolist()):
+        p = q0 + t * d
+        total = total + w * f(p[..., 0], p[..., 1], p[..., 2], xp)
+    return xp.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2]) * total

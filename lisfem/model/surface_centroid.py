@@ -169,14 +169,19 @@ def moment_and_volume(surface, body, axis):
 
 
 def check_terms(surface) -> None:
-    """Every term names a body of the surface; names are unique and not a body's."""
+    """Every term names a body of the surface (a named quantity names none); names are unique
+    and not a body's."""
+    from lisfem.model.surface_quantities import SurfaceQuantity
     names = [b.name for b in surface.bodies]
     seen = set()
     for t in surface.terms:
-        if not isinstance(t, (SurfaceCentroid, SurfaceCentroidDistance, SurfacePotential)):
-            raise TypeError(f"surface terms must be SurfaceCentroid, SurfaceCentroidDistance or "
-                            f"SurfacePotential, got {type(t).__name__}")
-        for body in getattr(t, "bodies", (getattr(t, "body", None),)):
+        if not isinstance(t, (SurfaceCentroid, SurfaceCentroidDistance, SurfacePotential,
+                              SurfaceQuantity)):
+            raise TypeError(f"surface terms must be SurfaceCentroid, SurfaceCentroidDistance, "
+                            f"SurfacePotential or SurfaceQuantity, got {type(t).__name__}")
+        bodies = () if isinstance(t, SurfaceQuantity) else getattr(
+            t, "bodies", (getattr(t, "body", None),))
+        for body in bodies:
             if body not in names:
                 raise ValueError(f"surface term {t.name!r} refers to unknown body {body!r}; "
                                  f"the surface's are {names}")

@@ -15,6 +15,8 @@ Energy (Surface Evolver's, term by term, :func:`energy_terms`):
   constrnt.htm);
 * ``gap``: the gap energy of the edges on a ``CONVEX`` constraint, FIXED edges left out
   (:func:`gap_energies`).
+* ``quantities`` (only on a surface with ENERGY named quantities): their sum
+  (:mod:`lisfem.model.surface_quantities`).
 
 Body volume (:func:`body_volumes`): the facets' content (``(0, 0, z)`` field, or ``(x, y,
 z)/3`` with ``symmetric_content``), plus each constraint's CONTENT integrand ``c``: for every
@@ -132,6 +134,10 @@ def energy_terms(surface) -> dict:
     terms["constraint energy"] = float(sum(v.sum() for v in
                                            edge_integrals(surface, "energy").values()))
     terms["gap"] = float(sum(v.sum() for v in gap_energies(surface).values()))
+    from lisfem.model.surface_quantities import quantities
+    from lisfem.model.surface_quantities import energy as quantity_energy
+    if any(q.in_energy for q in quantities(surface)):
+        terms["quantities"] = quantity_energy(surface)
     return terms
 
 
