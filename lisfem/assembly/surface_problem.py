@@ -227,14 +227,17 @@ def gap_kernel(formula, constant: float) -> Kernel:
 
 
 @lru_cache(maxsize=None)
-def quantity_kernel(method):
+def quantity_kernel(method, derivatives: int = 2):
     """A named quantity's method (:class:`lisfem.model.surface_quantities.QuantityMethod`) on
     one facet ``q (9,)`` or edge ``q = (tail, head) (6,)``: its integral with sign +1, gradient
     and Hessian, by JAX autodiff of the method's own NumPy/JAX formula
     (:mod:`lisfem.model.facets`), for a batch ``(k, 9)`` or ``(k, 6)``. A datafile's integrand
     has no name of its own, so the program is kept on disk under the digest of its lowered
     text (:func:`lisfem.runtime.kernels.run_program`: a second run compiles nothing; the
-    first compile of a facet method took 6-25 s on the loaded test machine)."""
+    first compile of a facet method took 6-25 s on the loaded test machine). ``derivatives``
+    0, 1 or 2: the outputs ``(value,)``, ``(value, gradient)`` or all three (a line search
+    needs values only: measured on qmound.fe, the Hessians at every trial point were half the
+    run)."""
     local = method.local(jnp)
     if method.element == "facet":
         def f(q):
@@ -244,10 +247,12 @@ def quantity_kernel(method):
             return local(q[0:3], q[3:6])
 
     def full(q):
-        return f(q), jax.grad(f)(q), jax.hessian(f)(q)
+        out = (f(q), jax.grad(f)(q), jax.hessian(f)(q))
+        return out[: derivatives + 1]
 
     batch = jax.vmap(full)
-    return lambda q: run_program(batch, q, label="surface quantity", identity=method)
+    return lambda q: run_program(batch, q, label=f"surface quantity {derivatives}",
+                                 identity=method)
 
 
 def _unsupported(surface: Surface) -> list:
@@ -540,27 +545,28 @@ class SurfaceProblem:
                     verts = self.edges[idx]
                 dofs = self.dof[verts].reshape(len(idx), -1)
                 coef = float(t.modulus) * float(m.modulus) * w[idx]
-                self._quantities.append((t.name, quantity_kernel(m), verts, coef, dofs,
-                                         hessian_plan(dofs)))
+                self._quantities.append((t.name, m, verts, coef, dofs, hessian_plan(dofs)))
         rows = [t for t in self._quantity_terms if t.is_row]
         if rows:
             self.body_names = self.body_names + tuple(t.name for t in rows)
             self.targets = np.r_[self.targets, [t.target for t in rows]]
         self._quantity_rows = bool(rows)
 
-    def _quantity_values(self, coords, derivatives: bool) -> dict:
+    def _quantity_values(self, coords, derivatives: bool, hessian: bool = True) -> dict:
         """``{name: [Q, gradient (n,), Hessian rows, cols, data]}`` of the assembled quantities
-        (gradient and triplets only with ``derivatives``). Raises FloatingPointError naming
-        the quantity where an integrand is not finite."""
+        (gradient only with ``derivatives``, triplets only with ``hessian`` too). Raises
+        FloatingPointError naming the quantity where an integrand is not finite."""
+        level = 0 if not derivatives else (2 if hessian else 1)
         P = np.concatenate([np.asarray(coords, dtype=np.float64), _DUMMY])
         out = {t.name: [float(t.volconst), np.zeros(self.n) if derivatives else None,
                         [], [], []] for t in self._quantity_terms}
-        for name, kern, verts, coef, dofs, (hsel, hr, hc) in self._quantities:
+        for name, method, verts, coef, dofs, (hsel, hr, hc) in self._quantities:
             k, width = verts.shape
             vv = np.empty((kernel_size(k), width), dtype=np.int64)
             vv[:] = self.nv + np.arange(width)
             vv[:k] = verts
-            f, g, h = (np.asarray(a)[:k] for a in kern(P[vv].reshape(len(vv), 3 * width)))
+            outs = quantity_kernel(method, level)(P[vv].reshape(len(vv), 3 * width))
+            f, g, h = ([np.asarray(a)[:k] for a in outs] + [None, None])[:3]
             if not np.all(np.isfinite(f)):
                 raise FloatingPointError(f"quantity {name}: its integrand is not finite on "
                                          f"{'facet' if width == 3 else 'edge'} vertices "
@@ -570,6 +576,7 @@ class SurfaceProblem:
             if derivatives:
                 ok = dofs >= 0
                 rec[1] += np.bincount(dofs[ok], weights=(coef[:, None] * g)[ok], minlength=self.n)
+            if h is not None:
                 rec[2].append(hr)
                 rec[3].append(hc)
                 rec[4].append((coef[:, None, None] * h).ravel()[hsel])
@@ -595,7 +602,7 @@ class SurfaceProblem:
         return M, V, gM, gV, (hr, hc, (w[:, None, None] * hm).ravel()[hsel]), \
             (hr, hc, (w[:, None, None] * hv).ravel()[hsel])
 
-    def _terms_values(self, coords, derivatives=False):
+    def _terms_values(self, coords, derivatives=False, with_hessian=True):
         """The potentials' energy, the centroid rows' values ``M / V`` and, with
         ``derivatives``, the potentials' gradient, the rows' Jacobian ``(r, n)`` and, for
         :meth:`linearize`, a function of the rows' multipliers giving the Hessian triplets of
@@ -624,7 +631,7 @@ class SurfaceProblem:
                 jac.append(out[2] / V - M / V ** 2 * out[3])
                 pieces.append(("centroid", None, out))
         if self._quantity_terms:                  # named quantities: energies, then rows
-            qv = self._quantity_values(coords, derivatives)
+            qv = self._quantity_values(coords, derivatives, with_hessian)
             for t in self._quantity_terms:
                 val, g, hr, hc, hd = qv[t.name]
                 if t.is_row:
@@ -776,7 +783,7 @@ class SurfaceProblem:
             energy -= float(self.fixed_pressure @ vols)
         out = vols if all_bodies else vols[self.constrained]
         if self._centroids or self._potentials or self._quantity_terms:          # Surface.terms
-            t = self._terms_values(coords, derivatives)
+            t = self._terms_values(coords, derivatives, with_hessian=False)
             energy += t[0]
             if not all_bodies:
                 out = np.r_[out, t[1]]
@@ -1057,7 +1064,7 @@ class SurfaceProblem:
                                    + np.arange(3)).ravel()].T)
         if self._centroids or self._quantity_rows:    # a held centroid or quantity stops
             # the motions that move it
-            jac = self._terms_values(coords, derivatives=True)[3]
+            jac = self._terms_values(coords, derivatives=True, with_hessian=False)[3]
             P = jac @ R[:, (3 * np.flatnonzero(self.free)[:, None] + np.arange(3)).ravel()].T
             # a row no rigid motion changes (a centroid distance) stops none: its product is
             # round-off, which the rows' normalisation below would blow up to a unit row

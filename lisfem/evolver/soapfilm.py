@@ -302,6 +302,15 @@ def _field(c, which, env):
                           for k in (1, 2, 3)])
 
 
+def _integrand(nodes, env):
+    """A named quantity's integrand: ``f(x, y, z, xp)`` of a SCALAR_INTEGRAND, or the field
+    ``(q1, q2, q3)`` of a VECTOR_INTEGRAND (a component not given is 0)."""
+    if "f" in nodes:
+        return XpFunction(nodes["f"][0], env)
+    return XpVectorField([XpFunction(nodes[k][0], env) if k in nodes else None
+                          for k in ("q1", "q2", "q3")])
+
+
 def _assemble(d, owner, dump) -> SurfaceFile:
     env = dict(d.env)
     fenv = {**env, "g": float(d.gravity)}     # G in an expression: the gravity constant
@@ -341,7 +350,7 @@ def _assemble(d, owner, dump) -> SurfaceFile:
     from lisfem.evolver.soapfilm_quantities import build as build_quantities
     from lisfem.evolver.surface_laws import surface_parameter_laws
     exact, laws, interim = surface_parameter_laws(d)
-    qterms, facet_label, iface_names = build_quantities(d, fenv)
+    qterms, facet_label, iface_names = build_quantities(d, lambda nodes: _integrand(nodes, fenv))
     if "tension/surface" in laws:          # the faces labelled by a quantity: the same law
         laws.update({f"tension/{n}": laws["tension/surface"] for n in iface_names[1:]})
     metadata["interim_parameters"] = interim

@@ -56,20 +56,13 @@ def _listed(d, inst, elements):
     return {i: (1 if s > 0 else -1) for i, s in out.items() if s}
 
 
-def _integrand(inst, env):
-    from lisfem.evolver.soapfilm import XpFunction, XpVectorField
-    if "f" in inst.nodes:
-        return XpFunction(inst.nodes["f"][0], env)
-    return XpVectorField([XpFunction(inst.nodes[k][0], env) if k in inst.nodes else None
-                          for k in ("q1", "q2", "q3")])
-
-
-def build(d, env) -> tuple:
+def build(d, integrand) -> tuple:
     """``(terms, facet labels, interface names)`` of the file's quantities: the
     SurfaceQuantity terms (in declaration order), each facet's index into the interface names
-    (``d.faces`` after the split) and the names (``"surface"`` first). ``env``: the
-    expressions' values (PARAMETERs, ``g`` the gravity constant). Raises FeError by file, line
-    and name for what is not supported."""
+    (``d.faces`` after the split) and the names (``"surface"`` first). ``integrand(nodes)``:
+    the callable of an instance's integrand ASTs (``{"f": ...}`` or ``{"q1": ...}``; the
+    reader's, with the PARAMETERs and ``G`` bound). Raises FeError by file, line and name for
+    what is not supported."""
     insts = _all_instances(d)
     for inst in insts:
         if inst.method not in SURFACE_METHODS:
@@ -119,7 +112,7 @@ def build(d, env) -> tuple:
             elif inst.element == "edge" and not inst.glob:
                 edges = _constraint_of(d, q, inst)
             methods.append(QuantityMethod(
-                inst.method, _integrand(inst, env), modulus=float(inst.modulus),
+                inst.method, integrand(inst.nodes), modulus=float(inst.modulus),
                 facets=facets, edges=edges,
                 order=order2 if inst.element == "facet" else order1,
                 name=inst.name or ""))

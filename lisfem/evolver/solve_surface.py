@@ -54,7 +54,10 @@ DEFAULT_REFINEMENTS = 2
 #: READ-section toggles of a dump that change nothing lisfem computes (display, recalculation)
 NO_EFFECT_TOGGLES = frozenset({"autorecalc", "gv_binary", "metric_conversion", "autodisplay",
                                "autopop", "autochop", "quiet", "brightness",
-                               "conj_grad"})     # Surface Evolver's gradient method (sphere.fe's dump)
+                               "conj_grad",      # Surface Evolver's gradient method (sphere.fe's dump)
+                               # a dump of a file with named quantities (qmound.fe's): Surface
+                               # Evolver's own energies computed as quantities, the same values
+                               "convert_to_quantities"})
 
 
 @dataclass(frozen=True)

@@ -100,7 +100,7 @@ class SurfaceEngine:
         pressures = dict(self.solution.pressures) if self.solution is not None else None
         if pressures is not None:
             names = {b.name for b in self.surface.bodies
-                     if b.pressure is None and b.target is not None}
+                     if b.pressure is None and b.target is not None} | _row_terms(self.surface)
             pressures = {k: v for k, v in pressures.items() if k in names}
             if set(pressures) != names:
                 pressures = None
@@ -193,7 +193,8 @@ class SurfaceEngine:
         self.parameters[name] = float(value)
         again = load_datafile(self.model.source, parameters=self.parameters)
         constraints = constraints_with(self.model.source, self.parameters, self.surface.gravity)
-        s = replace(self.surface, constraints=constraints, boundaries=again.surface.boundaries)
+        s = replace(self.surface, constraints=constraints, boundaries=again.surface.boundaries,
+                    terms=_fresh_quantities(self.surface.terms, again.surface.terms))
         if s.boundaries:
             s = s.with_vertices(place_on_boundaries(s))
         self._changed(s, f"{name} := {float(value):g}")
@@ -268,6 +269,24 @@ class SurfaceEngine:
             self.solution = replace(self.solution, success=False, status=STATE_CHANGED,
                                     message=f"not an equilibrium: {why}")
         return why
+
+
+def _fresh_quantities(terms, fresh) -> tuple:
+    """``terms`` with each named quantity replaced by the one of the re-read file ``fresh``
+    (its integrands, target and moduli at the new PARAMETER values; the facets' interface
+    labels are the file's, so its attachments still hold)."""
+    from lisfem.model.surface_quantities import SurfaceQuantity
+    by_name = {t.name: t for t in fresh if isinstance(t, SurfaceQuantity)}
+    return tuple(by_name.get(t.name, t) if isinstance(t, SurfaceQuantity) else t for t in terms)
+
+
+def _row_terms(surface) -> set:
+    """The names of ``Surface.terms`` that are constraint rows (their multipliers are among
+    the pressures): centroids, centroid distances, FIXED named quantities."""
+    from lisfem.model.surface_centroid import SurfacePotential
+    from lisfem.model.surface_quantities import SurfaceQuantity
+    return {t.name for t in surface.terms if not isinstance(t, SurfacePotential)
+            and (not isinstance(t, SurfaceQuantity) or t.is_row)}
 
 
 #: ``refine edges where on_constraint N`` (the interpreter's Unsupported text)

@@ -1,0 +1,243 @@
+"""Named quantities on surfaces (SOAPFILM files): :mod:`lisfem.model.surface_quantities`, the
+reader (:mod:`lisfem.evolver.soapfilm_quantities`) and the assembly's rows and energies
+(:mod:`lisfem.assembly.surface_problem`), each against a closed form or Surface Evolver 2.70.
+
+Files (tests/fe_files/soapfilm/README.md): ``quant_box.fe`` (lisfem-written: the unit cube
+with one quantity of each method, their closed forms in its header) and Surface Evolver's
+dump of it right after reading; ``qmound.fe`` (Surface Evolver's example: mound.fe with its
+volume as a FIXED ``facet_vector_integral`` quantity and gravity 1) and its dump after
+``gogo``.
+"""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from helpers import ROOT, fe_error, line_of, no_saddle_warnings, run_cli
+from lisfem.evolver.errors import FeError
+from lisfem.assembly.surface_problem import SurfaceProblem
+from lisfem.evolver.datafile import load_datafile
+from lisfem.mesh.triangles import refine
+from lisfem.model import facets as F
+from lisfem.model import surface_integrals as SI
+from lisfem.model import surface_quantities as SQ
+
+SOAP = ROOT / "tests" / "fe_files" / "soapfilm"
+
+#: quant_box.fe's quantities: the closed form on the unit cube (the file's header) and
+#: Surface Evolver 2.70's value of the file's mesh (``printf "%.17g", name.value`` right after
+#: reading: its own cubature's round-off is up to 4e-15 relative)
+BOX = {"flux": (0.5, 0.49999999999999806), "xsq": (7 / 3, 2.3333333333333246),
+       "loop": (1.0, 0.99999999999999978), "len2": (5 / 3, 1.6666666666666663),
+       "top": (2.0, 1.9999999999999918), "topdown": (-1.0, -0.99999999999999589),
+       "vol": (1.0, 0.99999999999999589)}
+#: Surface Evolver 2.70 on qmound.fe after ``gogo`` (``printf "%.15g"``): total_energy,
+#: vol.pressure; the same as mound.fe's body after ``G 1; gogo`` (4.12755007960291,
+#: 2.93143486580848)
+QMOUND_GOGO = (4.12755007960292, 2.93143486580849)
+
+
+def _z_field(x, y, z, xp):
+    return (0.0 * x, 0.0 * x, z)
+
+
+def test_triangle_rule_is_exact_to_its_degree():
+    """Every monomial ``x^a y^b`` of degree up to ``order`` over the reference triangle, whose
+    mean is ``2 a! b! / (a + b + 2)!`` (measured error at most 2.2e-16)."""
+    for order in range(0, 9):
+        bary, w = F.triangle_rule(order)
+        assert w.sum() == pytest.approx(1.0, abs=1e-15) and np.all(w > 0)
+        for a in range(order + 1):
+            for b in range(order + 1 - a):
+                exact = 2 * math.factorial(a) * math.factorial(b) / math.factorial(a + b + 2)
+                got = float(np.sum(w * bary[:, 1] ** a * bary[:, 2] ** b))
+                assert got == pytest.approx(exact, abs=1e-14), (order, a, b)
+
+
+@pytest.mark.parametrize("name", sorted(BOX))
+def test_each_method_against_its_closed_form_and_surface_evolver(name):
+    """quant_box.fe: each quantity's value on the file's mesh equals its closed form and
+    Surface Evolver's value, and so do those of the mesh refined twice (the listed faces'
+    labels and the listed edges' constraint carried to the new facets and edges; flat faces
+    and polynomial integrands, so the rules are exact). Measured: at most 1.9e-16 from the
+    closed forms."""
+    s = load_datafile(str(SOAP / "quant_box.fe")).surface
+    exact, se = BOX[name]
+    assert SQ.values(s)[name] == pytest.approx(exact, rel=1e-14)
+    assert SQ.values(s)[name] == pytest.approx(se, rel=1e-14)
+    fine = refine(refine(s))
+    assert fine.n_facets == 16 * s.n_facets
+    assert SQ.values(fine)[name] == pytest.approx(exact, rel=1e-14)
+
+
+def test_surface_evolvers_dump_of_the_box_reads_the_same_quantities():
+    """Surface Evolver's dump of quant_box.fe (its faces split, the attachments written on
+    each triangle, ``quantity top;`` forward declarations): the same values."""
+    s = load_datafile(str(SOAP / "quant_box_read.dmp")).surface
+    for name, (exact, _) in BOX.items():
+        assert SQ.values(s)[name] == pytest.approx(exact, rel=1e-14), name
+
+
+def _box_pair():
+    """quant_box.fe's cube with its volume held (a) by the body (target 1) and (b) by a FIXED
+    quantity ``vol`` (the flux of (0, 0, z), GLOBAL), at vertices moved off the cube."""
+    s = load_datafile(str(SOAP / "quant_box.fe")).surface
+    rng = np.random.default_rng(7)
+    x = s.vertices.copy()
+    x[~s.fixed] += 0.05 * rng.uniform(-1, 1, (int((~s.fixed).sum()), 3))
+    x[np.array([0 in c for c in s.vertex_constraints]), 2] = 0.0
+    s = s.with_vertices(x)
+    body = replace(s, terms=(), bodies=(replace(s.bodies[0], target=1.0),))
+    q = SQ.SurfaceQuantity("vol", "fixed", (SQ.QuantityMethod("facet_vector_integral",
+                                                              _z_field),), target=1.0)
+    return body, replace(s, terms=(q,)), x
+
+
+def test_fixed_flux_quantity_is_the_volume_constraint():
+    """The FIXED flux of (0, 0, z) through every facet is the body's volume row: the same
+    value, Jacobian and Lagrangian Hessian (at the multiplier 2.5) as the body's, from
+    independent kernels (the facet content's and the quantity's cubature). Measured: equal
+    to 0 (value), 4.8e-16 (Jacobian), 1.4e-16 (Hessian) of their largest entry."""
+    body, quant, x = _box_pair()
+    pb, pq = SurfaceProblem(body), SurfaceProblem(quant)
+    assert pq.body_names == ("vol",) and pb.body_names == ("body1",)
+    eb, vb, jb = pb.values(x, derivatives=True)
+    eq, vq, jq = pq.values(x, derivatives=True)
+    assert eq == pytest.approx(eb, rel=1e-14)
+    np.testing.assert_allclose(vq, vb, rtol=1e-14)
+    np.testing.assert_allclose(jq, jb, rtol=0, atol=1e-14 * np.abs(jb).max())
+    lb, lq = pb.linearize(x, [2.5]), pq.linearize(x, [2.5])
+    np.testing.assert_allclose(lq.grad, lb.grad, rtol=0, atol=1e-14 * np.abs(lb.grad).max())
+    hb, hq = lb.hess.toarray(), lq.hess.toarray()
+    np.testing.assert_allclose(hq, hb, rtol=0, atol=1e-14 * np.abs(hb).max())
+
+
+def test_energy_flux_quantity_is_a_prescribed_pressure():
+    """An ENERGY quantity ``-P * flux of (0, 0, z)`` (MODULUS ``-P``) is the energy ``-P V`` of
+    a body of prescribed pressure ``P``: the same energy (also in NumPy), gradient and Hessian
+    (measured: 0, 4.2e-16 NumPy; 2.9e-16 and 9.7e-17 of the largest entry)."""
+    body, _, x = _box_pair()
+    P = 1.7
+    pres = replace(body, bodies=(replace(body.bodies[0], target=None, pressure=P),))
+    q = SQ.SurfaceQuantity("work", "energy", (SQ.QuantityMethod("facet_vector_integral",
+                                                                _z_field),), modulus=-P)
+    quant = replace(pres, bodies=(replace(pres.bodies[0], pressure=None),), terms=(q,))
+    lb, lq = SurfaceProblem(pres).linearize(x, []), SurfaceProblem(quant).linearize(x, [])
+    assert lq.energy == pytest.approx(lb.energy, rel=1e-14)
+    assert SI.energy(quant) == pytest.approx(lb.energy, rel=1e-14)      # NumPy, independent
+    np.testing.assert_allclose(lq.grad, lb.grad, rtol=0, atol=1e-14 * np.abs(lb.grad).max())
+    np.testing.assert_allclose(lq.hess.toarray(), lb.hess.toarray(), rtol=0,
+                               atol=1e-14 * np.abs(lb.hess.toarray()).max())
+
+
+def test_qmound_dump_energy_is_surface_evolvers():
+    """Surface Evolver's dump of qmound.fe after ``gogo``: lisfem's energy of its vertices
+    equals the dump's total energy (measured 8.6e-16 relative; the issue asks 1e-10), the
+    quantity ``vol`` is 1 and its LAGRANGE_MULTIPLIER is read (the start, not used)."""
+    m = load_datafile(str(SOAP / "qmound_gogo.dmp"))
+    s = m.surface
+    assert SI.energy(s) == pytest.approx(m.dump["total_energy"], rel=1e-10)
+    assert m.dump["total_energy"] == QMOUND_GOGO[0]
+    assert SQ.values(s)["vol"] == pytest.approx(1.0, rel=1e-13)
+    assert s.metadata["quantity_start_pressure"] == {"vol": QMOUND_GOGO[1]}
+
+
+_TET = ("vertices\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0 0 1\nedges\n1 1 2\n2 2 3\n3 3 1\n4 1 4\n"
+        "5 2 4\n6 3 4\nfaces\n1 -3 -2 -1\n2 1 5 -4\n3 2 6 -5\n4 3 4 -6\nbodies\n1 1 2 3 4\n")
+
+
+@pytest.mark.parametrize("text, words, at", [
+    ("quantity q energy method edge_length global\n" + _TET,
+     "named quantities with METHOD edge_length are not supported in lisfem's SOAPFILM", "edge_length"),
+    ("quantity q energy method facet_area global\n" + _TET,
+     "METHOD facet_area is not supported by lisfem", "facet_area"),
+    ("quantity q energy method edge_scalar_integral\nscalar_integrand: 1\n"
+     + _TET.replace("1 1 2\n", "1 1 2 q\n"),
+     "not exactly the edges of one constraint", "edge_scalar_integral"),
+    ("quantity q energy method facet_scalar_integral global\nscalar_integrand: 1\n"
+     + _TET.replace("1 0 0 0\n", "1 0 0 0 q\n"), "a named quantity on a vertex", "0 q"),
+])
+def test_unsupported_quantities_are_refused_by_file_line_and_name(text, words, at):
+    with pytest.raises(FeError) as info:
+        load_datafile(text)
+    e = info.value
+    assert words in e.message and e.line == line_of(text, at)[0], str(e)
+
+
+def test_a_facet_method_in_a_string_file_is_refused():
+    text = ("SPACE_DIMENSION 2\nquantity q energy method facet_scalar_integral global\n"
+            "scalar_integrand: 1\nvertices\n1 0 0\n2 1 0\n3 0 1\nedges\n1 1 2\n2 2 3\n"
+            "3 3 1\n")
+    e = fe_error(text)
+    assert "needs the SOAPFILM model" in e.message, str(e)
+    assert e.line == line_of(text, "facet_scalar_integral")[0]
+
+
+# --- solves (slow: each several seconds of compiling and Newton steps) ---------------------------
+
+def _mound_with_gravity_1():
+    """mound.fe with gravity 1 (its constraints hold no ``G``): the body-volume twin of
+    qmound.fe."""
+    m = load_datafile(str(SOAP / "mound.fe"))
+    return replace(m.surface, gravity=1.0)
+
+
+@pytest.mark.slow
+def test_qmound_on_its_mesh_equals_mound_with_gravity():
+    """Newton on the file's mesh: qmound.fe (volume held by the FIXED quantity) and mound.fe
+    with gravity 1 (held by the body) reach the same minimum, and the quantity's multiplier is
+    the body's pressure. Measured: energies 4.31702062... equal to 1e-15, multiplier and
+    pressure 3.0580481 equal to 2e-14 relative."""
+    from lisfem.solver.surface_driver import newton
+    q = newton(load_datafile(str(SOAP / "qmound.fe")).surface)
+    b = newton(_mound_with_gravity_1())
+    assert q.success and b.success
+    assert q.energy == pytest.approx(b.energy, rel=1e-12)
+    assert q.pressures["vol"] == pytest.approx(b.pressures["body1"], rel=1e-10)
+
+
+@pytest.mark.slow
+def test_qmound_levels_against_mound_within_the_bars(tmp_path):
+    """``lisfem run qmound.fe`` (three levels, error bars) against mound.fe at gravity 1: the
+    same energy and pressure (the multiplier of ``vol``), within the bars (measured: 4.128 ±
+    0.014 and 2.9313 ± 0.0093 both, equal to 1e-10: the meshes differ only in the display
+    facet, refined in qmound.fe, which carries no energy)."""
+    import json
+    out = {}
+    mound_g1 = tmp_path / "mound_g1.fe"
+    mound_g1.write_text((SOAP / "mound.fe").read_text().replace(
+        "gravity_constant 0", "gravity_constant 1"))
+    for name, path in (("q", SOAP / "qmound.fe"), ("b", mound_g1)):
+        js = tmp_path / f"{name}.json"
+        with no_saddle_warnings():
+            code, _, err = run_cli(["run", str(path), "-q", "--json", str(js)])
+        assert code == 0, err
+        out[name] = json.loads(js.read_text())
+    q, b = out["q"], out["b"]
+    pq = next(r for r in q["quantities"] if r["name"] == "vol")
+    pb = b["bodies"][0]
+    assert abs(q["energy"] - b["energy"]) <= min(q["energy_error"], b["energy_error"])
+    assert abs(pq["multiplier"] - pb["pressure"]) <= min(pq["multiplier_error"],
+                                                          pb["pressure_error"])
+    assert q["energy"] == pytest.approx(b["energy"], rel=1e-9)
+    assert pq["multiplier"] == pytest.approx(pb["pressure"], rel=1e-9)
+
+
+@pytest.mark.slow
+def test_qmound_gogo_and_its_dump_end_at_or_below_surface_evolver():
+    """``lisfem run qmound.fe --commands gogo`` and Newton on Surface Evolver's own dump after
+    ``gogo`` both converge at or below Surface Evolver's energy 4.12755007960292 (measured:
+    4.1255422 both, the same mesh: Surface Evolver leaves its vertices unrelaxed along the
+    surface, as on mound.fe)."""
+    for argv in (["run", str(SOAP / "qmound.fe"), "--commands", "gogo", "--json", "-"],
+                 ["run", str(SOAP / "qmound_gogo.dmp"), "--json", "-"]):
+        import json
+        with no_saddle_warnings():
+            code, text, err = run_cli(argv)
+        assert code == 0, err
+        rec = json.loads(text[text.index("{"):])
+        assert rec["success"] and rec["energy"] <= QMOUND_GOGO[0]
+        vol = next(r for r in rec["quantities"] if r["name"] == "vol")
+        assert vol["value"] == pytest.approx(1.0, rel=1e-12)
