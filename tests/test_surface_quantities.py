@@ -144,6 +144,26 @@ def test_qmound_dump_energy_is_surface_evolvers():
     assert s.metadata["quantity_start_pressure"] == {"vol": QMOUND_GOGO[1]}
 
 
+#: Surface Evolver 2.70 on tankex.fe (``printf "%.17g"``): total_energy and arb_grav.value
+#: as read; after ``g 10; r; g 10`` (the state of tankex_g10rg10.dmp); after 2000 more ``g``
+#: on that mesh (converged: 2000 more change no digit), with body[1].pressure
+TANKEX = {"read": (2.3572361663282546, 0.0),
+          "g10rg10": (1.7422380522069327, -0.21485554928222533),
+          "converged": (1.6376204014632516, -0.24127703043213711, -1.1905150899148711)}
+
+
+@pytest.mark.parametrize("name, key", [("tankex.fe", "read"), ("tankex_g10rg10.dmp", "g10rg10")])
+def test_tankex_energy_with_its_gravity_quantity_is_surface_evolvers(name, key):
+    """tankex.fe (gravity along y as an ENERGY ``facet_vector_integral``, beside CONVEX gap
+    energy and the walls' ENERGY and CONTENT integrands) as read and Surface Evolver's dump
+    after ``g 10; r; g 10``: lisfem's energy and the quantity's value equal Surface Evolver's
+    (measured: 0 and 8.9e-16 relative; the quantity -0.214855549282226 to 1e-15)."""
+    s = load_datafile(str(SOAP / name)).surface
+    energy, grav = TANKEX[key]
+    assert SI.energy(s) == pytest.approx(energy, rel=1e-13)
+    assert SQ.values(s)["arb_grav"] == pytest.approx(grav, rel=1e-13, abs=1e-15)
+
+
 _TET = ("vertices\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0 0 1\nedges\n1 1 2\n2 2 3\n3 3 1\n4 1 4\n"
         "5 2 4\n6 3 4\nfaces\n1 -3 -2 -1\n2 1 5 -4\n3 2 6 -5\n4 3 4 -6\nbodies\n1 1 2 3 4\n")
 
@@ -188,22 +208,23 @@ def _mound_with_gravity_1():
 def test_qmound_on_its_mesh_equals_mound_with_gravity():
     """Newton on the file's mesh: qmound.fe (volume held by the FIXED quantity) and mound.fe
     with gravity 1 (held by the body) reach the same minimum, and the quantity's multiplier is
-    the body's pressure. Measured: energies 4.31702062... equal to 1e-15, multiplier and
-    pressure 3.0580481 equal to 2e-14 relative."""
+    the body's pressure. Measured: energies 4.3170206 equal to 2.1e-16, multiplier and
+    pressure 3.0580481 equal to 4.4e-16 relative."""
     from lisfem.solver.surface_driver import newton
     q = newton(load_datafile(str(SOAP / "qmound.fe")).surface)
     b = newton(_mound_with_gravity_1())
     assert q.success and b.success
     assert q.energy == pytest.approx(b.energy, rel=1e-12)
-    assert q.pressures["vol"] == pytest.approx(b.pressures["body1"], rel=1e-10)
+    assert q.pressures["vol"] == pytest.approx(b.pressures["body1"], rel=1e-12)
 
 
 @pytest.mark.slow
 def test_qmound_levels_against_mound_within_the_bars(tmp_path):
     """``lisfem run qmound.fe`` (three levels, error bars) against mound.fe at gravity 1: the
     same energy and pressure (the multiplier of ``vol``), within the bars (measured: 4.128 ±
-    0.014 and 2.9313 ± 0.0093 both, equal to 1e-10: the meshes differ only in the display
-    facet, refined in qmound.fe, which carries no energy)."""
+    0.014 and 2.9313 ± 0.0093 both, the energies equal, the multipliers to 1.7e-14: the
+    meshes differ only in the display facet, refined in qmound.fe, which carries no
+    energy)."""
     import json
     out = {}
     mound_g1 = tmp_path / "mound_g1.fe"
@@ -221,8 +242,8 @@ def test_qmound_levels_against_mound_within_the_bars(tmp_path):
     assert abs(q["energy"] - b["energy"]) <= min(q["energy_error"], b["energy_error"])
     assert abs(pq["multiplier"] - pb["pressure"]) <= min(pq["multiplier_error"],
                                                           pb["pressure_error"])
-    assert q["energy"] == pytest.approx(b["energy"], rel=1e-9)
-    assert pq["multiplier"] == pytest.approx(pb["pressure"], rel=1e-9)
+    assert q["energy"] == pytest.approx(b["energy"], rel=1e-12)
+    assert pq["multiplier"] == pytest.approx(pb["pressure"], rel=1e-12)
 
 
 @pytest.mark.slow
