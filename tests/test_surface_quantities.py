@@ -157,7 +157,7 @@ def test_tankex_energy_with_its_gravity_quantity_is_surface_evolvers(name, key):
     """tankex.fe (gravity along y as an ENERGY ``facet_vector_integral``, beside CONVEX gap
     energy and the walls' ENERGY and CONTENT integrands) as read and Surface Evolver's dump
     after ``g 10; r; g 10``: lisfem's energy and the quantity's value equal Surface Evolver's
-    (measured: 0 and 8.9e-16 relative; the quantity -0.214855549282226 to 1e-15)."""
+    (measured: 0 and 6.4e-16 relative; the quantity -0.21485554928 to 6.1e-16)."""
     s = load_datafile(str(SOAP / name)).surface
     energy, grav = TANKEX[key]
     assert SI.energy(s) == pytest.approx(energy, rel=1e-13)
