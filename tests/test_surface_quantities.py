@@ -262,3 +262,20 @@ def test_qmound_gogo_and_its_dump_end_at_or_below_surface_evolver():
         assert rec["success"] and rec["energy"] <= QMOUND_GOGO[0]
         vol = next(r for r in rec["quantities"] if r["name"] == "vol")
         assert vol["value"] == pytest.approx(1.0, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_qmound_gogo2_sets_the_angle_and_ends_below_surface_evolver():
+    """``gogo2`` (``angle := 45``: the file re-read at the new PARAMETER, its quantity
+    rebuilt; ``re; g 5; V; V; r; ...``) converges below Surface Evolver's energy for the same
+    commands, 2.03185998802746 (its ``vol.pressure`` 1.45952273791098; measured: lisfem
+    2.0306739, multiplier 1.454082, 27 Newton iterations)."""
+    import json
+    with no_saddle_warnings():
+        code, text, err = run_cli(["run", str(SOAP / "qmound.fe"), "--commands", "gogo2",
+                                   "--json", "-"])
+    assert code == 0, err
+    rec = json.loads(text[text.index("{"):])
+    assert rec["success"] and rec["energy"] <= 2.03185998802746
+    vol = next(r for r in rec["quantities"] if r["name"] == "vol")
+    assert vol["value"] == pytest.approx(1.0, rel=1e-12)
