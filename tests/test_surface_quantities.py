@@ -279,3 +279,51 @@ def test_qmound_gogo2_sets_the_angle_and_ends_below_surface_evolver():
     assert rec["success"] and rec["energy"] <= 2.03185998802746
     vol = next(r for r in rec["quantities"] if r["name"] == "vol")
     assert vol["value"] == pytest.approx(1.0, rel=1e-12)
+
+
+def test_mutated_quantity_files_raise_only_feerror():
+    """The reader's contract on damaged input, for the quantities' grammar and attachments: a
+    Surface whose quantities evaluate (or say which element is not finite) or an FeError, never
+    another exception (200 mutants of quant_box.fe, qmound.fe and tankex.fe, seed 7; measured
+    with 400: 68 read, 332 refused, no other exception)."""
+    import random
+    import re
+    from lisfem.evolver.errors import FeError
+    sources = [(SOAP / n).read_text() for n in ("quant_box.fe", "qmound.fe", "tankex.fe")]
+    rng = random.Random(7)
+    words = ["-", "q1:", "q2:", "q3:", "scalar_integrand:", "vector_integrand:", "quantity",
+             "method", "global", "modulus 2", "fixed = 1", "energy", "info_only", "top",
+             "top-", "loop", "vol", "facet_vector_integral", "edge_scalar_integral",
+             "edge_length", "constraint 1", "\n", "x", "z", "faces", "edges", "volconst 1",
+             "0", "1e308", "lagrange_multiplier 1"]
+    refused = 0
+    for _ in range(200):
+        text = rng.choice(sources)
+        for _ in range(rng.randint(1, 3)):
+            lines = text.split("\n")
+            k = rng.randrange(4)
+            if k == 0 and len(lines) > 1:
+                del lines[rng.randrange(len(lines))]
+                text = "\n".join(lines)
+            elif k == 1:
+                i = rng.randrange(len(text) + 1)
+                text = text[:i] + " " + rng.choice(words) + " " + text[i:]
+            elif k == 2:
+                text = text[:rng.randrange(len(text) + 1)]
+            else:
+                found = list(re.finditer(r"(?<![\w.])\d+", text))
+                if found:
+                    m = rng.choice(found)
+                    text = text[:m.start()] + rng.choice(["0", "-1", "7", "99"]) + \
+                        text[m.end():]
+        try:
+            m = load_datafile(text)
+        except FeError:
+            refused += 1
+            continue
+        if hasattr(m, "surface"):
+            try:
+                SQ.values(m.surface)
+            except ValueError as exc:          # a non-finite integrand, named
+                assert "is not finite on" in str(exc)
+    assert 0 < refused < 200

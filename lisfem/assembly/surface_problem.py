@@ -22,7 +22,9 @@ Energy (energy units; lengths in the surface's units)::
 ``(0, 0, z)`` or, with ``symmetric_content``, ``(x, y, z)/3``), ``P_b`` a prescribed pressure,
 ``w_c`` a constraint's ENERGY field along the edges carrying it (FIXED edges too, as Surface
 Evolver 2.70 and :mod:`lisfem.model.surface_integrals` count them), each in its own direction,
-``gap_e`` the gap energy of an edge on a ``CONVEX`` constraint (:func:`gap_kernel`). The
+``gap_e`` the gap energy of an edge on a ``CONVEX`` constraint (:func:`gap_kernel`), plus the
+ENERGY named quantities of ``Surface.terms`` (a FIXED one is a constraint row after the
+centroid rows: :meth:`SurfaceProblem._setup_quantities`, :func:`quantity_kernel`). The
 volume ``V_b = sum_{f in b} s_bf C_f + sum_c sum_e W_eb integral_e c_c . dl + VOLCONST_b`` adds
 a constraint's CONTENT field ``c_c`` along its edges with Surface Evolver's sign rule, ``W_eb =
 sum over the body's facets f holding e of s_bf times e's sign in f's loop``. Edge integrals
