@@ -138,7 +138,7 @@ def test_qmound_dump_energy_is_surface_evolvers():
     quantity ``vol`` is 1 and its LAGRANGE_MULTIPLIER is read (the start, not used)."""
     m = load_datafile(str(SOAP / "qmound_gogo.dmp"))
     s = m.surface
-    assert SI.energy(s) == pytest.approx(m.dump["total_energy"], rel=1e-10)
+    assert SI.energy(s) == pytest.approx(m.dump["total_energy"], rel=5e-11)
     assert m.dump["total_energy"] == QMOUND_GOGO[0]
     assert SQ.values(s)["vol"] == pytest.approx(1.0, rel=1e-13)
     assert s.metadata["quantity_start_pressure"] == {"vol": QMOUND_GOGO[1]}
@@ -327,3 +327,32 @@ def test_mutated_quantity_files_raise_only_feerror():
             except ValueError as exc:          # a non-finite integrand, named
                 assert "is not finite on" in str(exc)
     assert 0 < refused < 200
+
+
+@pytest.mark.slow
+def test_a_parameter_in_a_quantity_integrand_is_differenced_not_dropped(tmp_path):
+    """A PARAMETER inside a quantity's integrand (``q3: qz*z``) or its target (``fixed = vp``)
+    is interim: the file re-read at ``p +/- h`` and differenced, never a zero derivative (it
+    was 0 for ``qz`` before: the integrand's use went unseen). With ``qz * V = vp`` held,
+    ``dE*/dvp = lambda`` (the multiplier from the solve, ``dE*/d target``) and, as the volume
+    is ``vp / qz`` and ``lambda = p / qz`` with p the drop's pressure, ``dE*/dqz = p dV/dqz =
+    -(vp / qz) lambda`` (measured at vp = 1.5, qz = 1.2: 1.1e-11 and 1.4e-11 relative)."""
+    import json
+    text = (SOAP / "qmound.fe").read_text()
+    text = text.replace("PARAMETER angle = 90", "PARAMETER angle = 90\nPARAMETER vp = 1.5\n"
+                        "PARAMETER qz = 1.2", 1)
+    text = text.replace("fixed = 1 method", "fixed = vp method", 1)
+    assert "q3:  z" in text
+    path = tmp_path / "qparam.fe"
+    path.write_text(text.replace("q3:  z", "q3:  qz*z", 1))
+    with no_saddle_warnings():
+        code, out, err = run_cli(["run", str(path), "--refine", "0", "--sensitivity", "vp,qz",
+                                  "--json", "-"])
+    assert code == 0, err
+    rec = json.loads(out[out.index("{"):])
+    lam = next(r for r in rec["quantities"] if r["name"] == "vol")["multiplier"]
+    dE = rec["sensitivities"]["energy"]
+    assert rec["sensitivity_methods"]["qz"].startswith("interim")
+    assert "QUANTITY vol" in rec["sensitivity_methods"]["qz"]
+    assert dE["vp"] == pytest.approx(lam, rel=5e-11)
+    assert dE["qz"] == pytest.approx(-(1.5 / 1.2) * lam, rel=5e-11)

@@ -137,6 +137,11 @@ def surface_parameter_laws(d, interface: str = "surface") -> tuple:
         for f in (b.x, b.y, b.z):
             if f is not None:
                 refuse(used(f.node), f"the formula of BOUNDARY {b.key}")
+    for inst in _quantity_instances(d):       # a named quantity's integrands: re-read, differenced
+        line = getattr(inst.tok, "line", "?")
+        for node, what in inst.nodes.values():
+            where = f"QUANTITY {inst.quantity}" if inst.quantity else f"METHOD_INSTANCE {inst.name}"
+            refuse(used_g(node), f"the {what} of {where} at line {line}")
     for what, node, tok in d.const_nodes:
         if id(node) not in handled and used(node):
             refuse(used(node), f"{what} at line {getattr(tok, 'line', '?')}")
@@ -148,6 +153,22 @@ def surface_parameter_laws(d, interface: str = "surface") -> tuple:
             refuse(_law_names(laws.pop(a)) & pset, f"the law {a} (with an interim PARAMETER)")
     exact = {n: base[n] for n in d.param_toks if n in pset and n not in interim}
     return exact, laws, interim
+
+
+def _quantity_instances(d) -> list:
+    """Every method instance of the file's named quantities, once (inside a QUANTITY or a
+    METHOD_INSTANCE)."""
+    out, seen = [], set()
+    for q in getattr(d, "quantities", {}).values():
+        for inst in getattr(q, "instances", ()):
+            if id(inst) not in seen:
+                seen.add(id(inst))
+                out.append(inst)
+    for inst in getattr(d, "instances", {}).values():
+        if id(inst) not in seen and hasattr(inst, "nodes"):
+            seen.add(id(inst))
+            out.append(inst)
+    return out
 
 
 def _law_names(law) -> set:
