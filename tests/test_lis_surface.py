@@ -146,8 +146,9 @@ def test_bad_input_is_refused():
 @pytest.mark.slow
 def test_coarsest_level_is_a_true_minimum_with_both_volumes():
     """The 108-facet start solved: converged, no negative eigenvalue (inertia), both volumes
-    met, every free vertex above the substrate, pressures of the axisymmetric signs."""
-    s = build()
+    met, every free vertex above the substrate, pressures of the axisymmetric signs. Every
+    vertex free (``meridians=False``; the default holds the contact lines' azimuths)."""
+    s = build(meridians=False)
     sol = surface_driver.minimize(s, refinements=0)
     assert sol.success, sol.message
     lv = sol.levels[0]
@@ -170,7 +171,7 @@ def test_two_levels_true_minima_energy_towards_the_axisymmetric_droplet():
                                  accuracy=1e-7)
     assert ax.solution.success
     e_axi = ax.best("energy")
-    sol = surface_driver.minimize(build(), refinements=1)
+    sol = surface_driver.minimize(build(meridians=False), refinements=1)    # every vertex free
     assert sol.success, sol.message
     diffs = []
     for lv, ls in zip(sol.levels, sol.level_solutions):
@@ -255,6 +256,9 @@ def test_contact_meridians_hold_only_the_contact_lines():
     assert sum(m in cs for cs in s.vertex_constraints) == 2 * n
     assert sum(m in cs for cs in s.edge_constraints) == 2 * n
     assert s.metadata["meridians"] == CONTACT and s.metadata["equiangulate"] is False
+    default = build(n_azimuth=n)                     # the default holds the contact lines
+    assert default.metadata["meridians"] == CONTACT and default.vertex_constraints == \
+        s.vertex_constraints and default.edge_constraints == s.edge_constraints
     r = refine_level(s)
     assert r.metadata["meridian_azimuths"] == 2 * n
     rings = ring_vertices(r)
@@ -267,6 +271,35 @@ def test_contact_meridians_hold_only_the_contact_lines():
     free = [j for j, cs in enumerate(s.edge_constraints) if not cs]
     mid = 0.5 * (s.vertices[e[free, 0]] + s.vertices[e[free, 1]])
     assert np.array_equal(r.vertices[s.n_vertices + np.asarray(free)], mid)
+
+
+@pytest.mark.slow
+def test_default_contact_lines_held_a_gauge_the_free_mesh_agrees():
+    """The default (``meridians="contact"``) against every vertex free (``meridians=False``,
+    without flips, ``metadata["equiangulate"] = False``) at the Fig. 3 parameters, levels 108 to
+    1,728 facets: both true minima on every level, and their difference (the azimuthal
+    reactions at the contact vertices) falls far faster than the discretisation error, so the
+    held azimuths are a gauge of the lines' parametrisation (docs/surface-model.md "The default:
+    contact lines held"). Measured: energy 3.47e-3, 6.84e-6, 2.99e-9 apart (falling by 507 and
+    2,287) while the levels' energies change by 4.0e-2 and 9.7e-3 (by 4); theta_app 3.8e-3,
+    7.5e-6, 7.6e-8 rad apart, the oil's pressure 8.1e-2, 1.2e-3, 1.1e-5. About 1 min."""
+    out = {}
+    for mer in ("contact", False):
+        s = build(meridians=mer)
+        s = replace(s, metadata={**s.metadata, "equiangulate": False})
+        sol = surface_driver.minimize(s, refinements=2)
+        assert sol.success, (mer, sol.message)
+        assert all(lv["negative_eigenvalues"] == 0 for lv in sol.levels)
+        out[mer] = [(ls.energy, measure_lis_surface(ls).theta_app.mean, ls.pressures["oil"])
+                    for ls in sol.level_solutions]
+    held, free = out["contact"], out[False]
+    diff = [[abs(a - b) for a, b in zip(f, h)] for f, h in zip(free, held)]
+    change = [abs(held[k + 1][0] - held[k][0]) for k in range(2)]     # 4.0e-2, 9.7e-3
+    assert 2e-3 < diff[0][0] < 5e-3                                     # 3.47e-3: 108 facets
+    assert diff[1][0] < 2e-5 and diff[2][0] < 1.5e-8                    # 6.84e-6, 2.99e-9
+    assert diff[2][0] < 5e-6 * change[1]                                # 3.1e-7 of it
+    assert diff[1][1] < 3e-5 and diff[2][1] < 4e-7                      # 7.5e-6, 7.6e-8 rad
+    assert diff[1][2] < 5e-3 and diff[2][2] < 5e-5                      # 1.2e-3, 1.1e-5
 
 
 def test_refine_meridians_puts_each_midpoint_on_its_edges_mean_azimuth():
