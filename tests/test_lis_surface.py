@@ -205,6 +205,9 @@ def test_meridians_hold_each_vertex_and_place_each_midpoint():
     from lisfem.solver.surface_driver import refine_level
     n = 8
     s = build(n_azimuth=n, meridians=True)
+    default = build(n_azimuth=n)                     # the default: every vertex in its plane
+    assert default.metadata["meridians"] is True and default.vertex_constraints == \
+        s.vertex_constraints and default.edge_constraints == s.edge_constraints
     names = [c.name for c in s.constraints]
     m = names.index(MERIDIANS)
     apex = s.landmarks["apex"]
@@ -256,9 +259,6 @@ def test_contact_meridians_hold_only_the_contact_lines():
     assert sum(m in cs for cs in s.vertex_constraints) == 2 * n
     assert sum(m in cs for cs in s.edge_constraints) == 2 * n
     assert s.metadata["meridians"] == CONTACT and s.metadata["equiangulate"] is False
-    default = build(n_azimuth=n)                     # the default holds the contact lines
-    assert default.metadata["meridians"] == CONTACT and default.vertex_constraints == \
-        s.vertex_constraints and default.edge_constraints == s.edge_constraints
     r = refine_level(s)
     assert r.metadata["meridian_azimuths"] == 2 * n
     rings = ring_vertices(r)
@@ -274,13 +274,13 @@ def test_contact_meridians_hold_only_the_contact_lines():
 
 
 @pytest.mark.slow
-def test_default_contact_lines_held_a_gauge_the_free_mesh_agrees():
-    """The default (``meridians="contact"``) against every vertex free (``meridians=False``,
+def test_contact_lines_held_a_gauge_the_free_mesh_agrees():
+    """The contact lines held (``meridians="contact"``) against every vertex free (``meridians=False``,
     without flips, ``metadata["equiangulate"] = False``) at the Fig. 3 parameters, levels 108 to
     1,728 facets: both true minima on every level, and their difference (the azimuthal
     reactions at the contact vertices) falls far faster than the discretisation error, so the
     held azimuths are a gauge of the lines' parametrisation (docs/surface-model.md "The default:
-    contact lines held"). Measured: energy 3.47e-3, 6.84e-6, 2.99e-9 apart (falling by 507 and
+    meridian planes"). Measured: energy 3.47e-3, 6.84e-6, 2.99e-9 apart (falling by 507 and
     2,287) while the levels' energies change by 4.0e-2 and 9.7e-3 (by 4); theta_app 3.8e-3,
     7.5e-6, 7.6e-8 rad apart, the oil's pressure 8.1e-2, 1.2e-3, 1.1e-5. About 1 min."""
     out = {}
@@ -400,6 +400,39 @@ def test_meridians_four_levels_every_bar_holds_the_axisymmetric_droplet():
         assert diff <= bar <= 5 * diff, (name, diff, bar)
 
 
+@pytest.mark.slow
+def test_default_four_levels_at_cassie_baxter_20_every_bar_holds():
+    """The default (``meridians=True``) at Cassie-Baxter angles of 20 deg (the Fig. 3 Neumann
+    angles, oil volume 0.02), a parameter set where ``meridians="contact"``'s third level
+    collapses (docs/surface-model.md "The default: meridian planes"): four levels (108 to 6,912
+    facets) are true minima, and for the energy, both pressures, both theta_app measures, h, r,
+    a and b the sum of the bars holds the axisymmetric droplet's value within 5.5 times the
+    difference (measured 3.57, 1.24, 5.02, 4.41, 4.25, 4.22, 1.24, 3.84, 3.75). 64 s at a
+    load of 12."""
+    kw = dict(theta_ow_cb=D(20), theta_og_cb=D(20))
+    ax = lisfem.solve_with_error(lisfem.lis_droplet("axisymmetric", **{**FIG3, **kw},
+                                                    resolution=16), accuracy=1e-9)
+    assert ax.solution.success
+    est = lisfem.solve_with_error(build(**kw), accuracy=1e-9, max_edges=20000,
+                                  measure=lambda sol: measure_lis_surface(sol).scalars())
+    sol = est.solution
+    assert sol.success, sol.message
+    assert sol.scene.metadata["meridians"] is True
+    assert [lv["facets"] for lv in sol.levels] == [108, 432, 1728, 6912]
+    assert all(lv["negative_eigenvalues"] == 0 for lv in sol.levels[:3])
+    assert sol.min_reduced_eigenvalue > 0
+    for ls in sol.level_solutions:
+        vol = surface_integrals.body_volumes(ls.scene)
+        assert vol == pytest.approx([FIG3["droplet_volume"], FIG3["oil_volume"]], rel=1e-11)
+        assert below_substrate(ls.scene) > 0
+    for name in ("energy", "pressure_droplet", "pressure_oil", "theta_app", "theta_app_force",
+                 "h", "r", "a", "b"):
+        axname = "theta_app" if name == "theta_app_force" else name
+        diff = abs(est.best(name) - ax.best(axname))
+        bar = est.error(name) + ax.error(axname)
+        assert diff <= bar <= 5.5 * diff, (name, diff, bar)
+
+
 def _contact_levels(facets=(108, 432, 1728, 6912), ridge_edges=1, **kw):
     """solve_with_error on ``meridians="contact"``, four levels (``facets``; stopped by
     max_edges after the fourth), and the axisymmetric reference (resolution 16, accuracy 1e-9)."""
@@ -445,6 +478,12 @@ def test_contact_meridians_four_free_levels_theta_app_and_its_spread():
         diff = abs(est.best(name) - ax.best(axname))
         bar = est.error(name) + ax.error(axname)
         assert diff <= bar <= 10 * diff, (name, diff, bar)           # 7.86, 7.66, 1.24
+    # the issue's cross-model check of h, r and the pressures: every bar holds the axisymmetric
+    # value (measured ratios bar / difference 9.12, 1.24, 2.92, 1.14: h's loose, as theta_app's)
+    for name, top in (("h", 12), ("r", 5), ("pressure_droplet", 5), ("pressure_oil", 5)):
+        diff = abs(est.best(name) - ax.best(name))
+        bar = est.error(name) + ax.error(name)
+        assert diff <= bar <= top * diff, (name, diff, bar)
     th = ax.best("theta_app")
     for name, lo, hi in (("theta_app", 2.8, 4.0), ("theta_app_force", 3.1, 4.0)):
         err = [x[name] - th for x in lm]
@@ -474,6 +513,12 @@ def test_contact_meridians_four_free_levels_at_oil_volume_0_1_with_two_ridge_rin
         diff = abs(est.best(name) - ax.best(axname))
         bar = est.error(name) + ax.error(axname)
         assert diff <= bar <= 5 * diff, (name, diff, bar)            # 1.13, 1.23, 1.25
+    # h, r and the pressures (the issue's cross-model check): every bar holds the axisymmetric
+    # value; h's and r's within 1.22-1.26 times the difference, the pressures' loose (18.7, 17.9)
+    for name, top in (("h", 5), ("r", 5), ("pressure_droplet", 24), ("pressure_oil", 24)):
+        diff = abs(est.best(name) - ax.best(name))
+        bar = est.error(name) + ax.error(name)
+        assert diff <= bar <= top * diff, (name, diff, bar)
     err = [x["theta_app"] - ax.best("theta_app") for x in lm]
     ratios = [err[k] / err[k + 1] for k in range(3)]
     assert all(3.0 < q < 5.0 for q in ratios), ratios                # 4.64, 3.37, 3.70

@@ -148,7 +148,7 @@ def lis_droplet(model: str = "string", *, theta_o: float, theta_w: float, theta_
         the axisymmetric model); the arcs of the initial guess are the guess's circles.
     **surface_options
         ``model="surface"`` only: ``n_azimuth`` (default 12), ``wg_edges`` (3), ``ridge_edges``
-        (1), ``meridians`` (``"contact"``, the default, True or False) of
+        (1), ``meridians`` (True, the default, ``"contact"`` or False) of
         :func:`lisfem.lis.droplet_surface.lis_droplet_surface`.
 
     Returns

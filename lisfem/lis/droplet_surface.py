@@ -29,25 +29,24 @@ two circular ridge arcs meeting it at the Neumann angles, sized to both volumes:
 profile), sampled at equal arc length and revolved with ``n_azimuth`` vertices per ring
 (:func:`lisfem.mesh.start_shapes.surface_of_revolution`'s diagonals).
 
-By default (``meridians="contact"``) the two contact lines' vertices are held in their
-meridian planes, every other vertex (the triple line's, the cap's, the ridge's) free in all three
-directions, and each level keeps its refined topology (``metadata["equiangulate"] = False``). A
-contact vertex's azimuth is a gauge of the line's parametrisation, not a physical constraint: the
-continuous energy does not change when the line's points slide along it, so the planes' reactions
-are a discretisation error that vanishes with ``h`` (measured: the fully free levels' energies
-3.5e-3, 6.8e-6, 2.9e-9 from these, falling far faster than the discretisation error of 1e-2 to
-1e-3; docs/surface-model.md "The default: contact lines held"). With the contact vertices free
-(``meridians=False``) the fourth level (6,912 facets) has no discrete minimum: two inner contact
-vertices slide together as the energy falls (5.3e-7 below the held minimum), and with
-:func:`lisfem.minimize`'s flips the third level collapses already. At the paper's Fig. 3
-parameters the default's four levels converge to true minima and its triple line's azimuthal
-spread is a measured discretisation error falling at order 2 (so at oil volume 0.1 with
-``ridge_edges=2``; with one ridge ring its third level collapses); at Cassie-Baxter 30 deg the
-fourth level collapses in the ow band, free vertices sliding azimuthally together
-(docs/surface-model.md "Free vertices on four levels"). ``meridians=True`` holds every vertex
-but the apex in its meridian plane (:func:`meridian_constraint`, refined by
-:func:`refine_meridians`), a discretisation of the symmetric droplet whose levels converge
-(docs/surface-model.md "The LIS droplet in 3D").
+By default (``meridians=True``, since session 15) every vertex but the apex is held in its
+meridian plane (:func:`meridian_constraint`, refined by :func:`refine_meridians`): a gauge of
+the surface's parametrisation (the continuous energy does not change when points slide along
+the surface), under which four levels converge to true minima at every parameter set measured
+(the paper's Fig. 3, Cassie-Baxter 20 and 30 deg, oil volume 0.1) and every error bar holds the
+axisymmetric droplet's value. ``meridians="contact"`` holds only the two contact lines'
+vertices there (every other vertex, the triple line's too, free; no flips between levels,
+``metadata["equiangulate"] = False``): its azimuths are a gauge of the lines' parametrisation
+(the fully free levels' energies are 3.5e-3, 6.8e-6, 2.9e-9 from its, falling far faster than
+the discretisation error) and at the Fig. 3 parameters its four levels converge, the triple
+line's azimuthal spread a measured discretisation error falling at order 2 (so at oil volume
+0.1 with ``ridge_edges=2``); elsewhere free ridge vertices slide azimuthally together as the
+discrete energy falls and a finer level collapses (Cassie-Baxter 20 deg: the third level; 30
+deg: the fourth; oil volume 0.1 with one ridge ring: the third). With every vertex free
+(``meridians=False``) the fourth level has no discrete minimum (two inner contact vertices
+slide together, the energy falling 5.3e-7 below the held minimum), and with
+:func:`lisfem.minimize`'s flips the third collapses already (docs/surface-model.md "The
+default: meridian planes", "Free vertices on four levels").
 """
 
 from __future__ import annotations
@@ -99,7 +98,7 @@ def _check_count(name, value, minimum):
 
 
 def lis_droplet_surface(axi, *, resolution=None, n_azimuth=12, wg_edges=3, ridge_edges=1,
-                        meridians=CONTACT, parameters=()):
+                        meridians=True, parameters=()):
     """The LIS droplet as a :class:`~lisfem.model.surface.Surface` (module docstring), made by
     :func:`lisfem.lis.lis_droplet` ``("surface", ...)`` from the axisymmetric builder's
     initial guess ``axi`` (at :data:`GUESS_RESOLUTION` edges per interface), which carries the
@@ -115,21 +114,19 @@ def lis_droplet_surface(axi, *, resolution=None, n_azimuth=12, wg_edges=3, ridge
         Vertices per ring of the start.
     wg_edges, ridge_edges : int, default 3 and 1
         Rings (edges of the generating curve) of the cap and of each ridge interface.
-    meridians : "contact" (default), True or False
-        ``"contact"``: hold only the vertices (and edges) of the two contact lines in their
-        meridian planes (a gauge of each line's parametrisation: module docstring), every other
-        vertex free, and no edge flips between levels (``metadata["equiangulate"] = False``,
-        which :func:`lisfem.minimize` honours). ``False``: every vertex free, flips between
-        solves; its levels solve to true minima on two levels only (with flips the third
-        collapses at the contact lines; without them the fourth, 6,912 facets, has no discrete
-        minimum: two inner contact vertices slide together as the energy falls:
-        docs/surface-model.md "Free vertices on four levels"). ``True``: hold every vertex but
-        the apex in its meridian plane (:func:`meridian_constraint`), at every level
-        (``metadata["refine"]`` is :func:`refine_meridians`), a discretisation of the droplet
-        with azimuthally fixed vertices whose solutions converge to the same axisymmetric
-        droplet. The edges being constrained, no edge flips (equiangulation leaves the mesh as
-        refined). For symmetric droplets only: it also stops translations and rotations about
-        the axis.
+    meridians : True (default), "contact" or False
+        ``True``: hold every vertex but the apex in its meridian plane
+        (:func:`meridian_constraint`), at every level (``metadata["refine"]`` is
+        :func:`refine_meridians`), a discretisation of the droplet with azimuthally fixed
+        vertices whose solutions converge to the same axisymmetric droplet; the edges being
+        constrained, no edge flips. For symmetric droplets only: it also stops translations and
+        rotations about the axis. ``"contact"``: hold only the vertices (and edges) of the two
+        contact lines in their meridian planes, every other vertex free, and no edge flips
+        between levels (``metadata["equiangulate"] = False``, which :func:`lisfem.minimize`
+        honours): four levels at the Fig. 3 parameters, a finer level collapsing at others
+        (module docstring). ``False``: every vertex free, flips between solves; two levels
+        (with flips the third collapses at the contact lines; without them the fourth, 6,912
+        facets, has no discrete minimum: docs/surface-model.md "Free vertices on four levels").
     parameters : tuple of str
         The named parameters copied from the metadata into ``parameters``.
 
