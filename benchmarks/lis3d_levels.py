@@ -4,7 +4,7 @@ with both error bars, for docs/surface-model.md ("The fourth level with meridian
 
 Each parameter set (``--sets``): ``fig3`` the paper's Fig. 3 angles (theta_o 40, theta_w =
 theta_g = 160 deg, Cassie-Baxter 15 deg, droplet volume 1, oil volume 0.02); ``cb30`` the same
-with Cassie-Baxter angles of 30 deg; ``oil01`` with oil volume 0.1. The surface droplet is
+with Cassie-Baxter angles of 30 deg (``cb20``: 20 deg); ``oil01`` with oil volume 0.1. The surface droplet is
 solved by ``lisfem.solve_with_error`` (levels by 1->4 refinement, Richardson in h^2, the second
 step from five levels) with a target it cannot meet (1e-9: the levels are far from it, and it is above the solver's noise floor of 1e-10) and ``max_edges`` stopping it after the
 fourth level; the reference is ``lis_droplet("axisymmetric", resolution=16)`` through
@@ -36,6 +36,7 @@ D = math.radians
 BASE = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15),
             theta_og_cb=D(15), droplet_volume=1.0, oil_volume=0.02)
 SETS = {"fig3": {}, "cb30": dict(theta_ow_cb=D(30), theta_og_cb=D(30)),
+        "cb20": dict(theta_ow_cb=D(20), theta_og_cb=D(20)),
         "oil01": dict(oil_volume=0.1)}
 #: surface measure -> axisymmetric measure (angles in radians in both)
 NAMES = {"energy": "energy", "pressure_droplet": "pressure_droplet",
