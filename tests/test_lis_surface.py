@@ -401,15 +401,17 @@ def test_meridians_four_levels_every_bar_holds_the_axisymmetric_droplet():
 
 
 @pytest.mark.slow
-def test_default_four_levels_at_cassie_baxter_20_every_bar_holds():
-    """The default (``meridians=True``) at Cassie-Baxter angles of 20 deg (the Fig. 3 Neumann
-    angles, oil volume 0.02), a parameter set where ``meridians="contact"``'s third level
-    collapses (docs/surface-model.md "The default: meridian planes"): four levels (108 to 6,912
-    facets) are true minima, and for the energy, both pressures, both theta_app measures, h, r,
-    a and b the sum of the bars holds the axisymmetric droplet's value within 5.5 times the
-    difference (measured 3.57, 1.24, 5.02, 4.41, 4.25, 4.22, 1.24, 3.84, 3.75). 64 s at a
-    load of 12."""
-    kw = dict(theta_ow_cb=D(20), theta_og_cb=D(20))
+@pytest.mark.parametrize("cb_deg", [20, 30])
+def test_default_four_levels_at_cassie_baxter_angles_every_bar_holds(cb_deg):
+    """The default (``meridians=True``) at Cassie-Baxter angles of 20 and 30 deg (the Fig. 3
+    Neumann angles, oil volume 0.02), where ``meridians="contact"``'s third (20 deg) and fourth
+    (30 deg) levels collapse (docs/surface-model.md "The default: meridian planes"): four
+    levels (108 to 6,912 facets) are true minima, and for the energy, both pressures, both
+    theta_app measures, h, r, a and b the sum of the bars holds the axisymmetric droplet's
+    value within 5.5 times the difference (measured at 20 deg 3.57, 1.24, 5.02, 4.41, 4.25,
+    4.22, 1.24, 3.84, 3.75; at 30 deg 3.59, 1.24, 5.13, 3.45, 4.91, 4.90, 1.24, 4.29, 4.55).
+    64 s at a load of 12."""
+    kw = dict(theta_ow_cb=D(cb_deg), theta_og_cb=D(cb_deg))
     ax = lisfem.solve_with_error(lisfem.lis_droplet("axisymmetric", **{**FIG3, **kw},
                                                     resolution=16), accuracy=1e-9)
     assert ax.solution.success
