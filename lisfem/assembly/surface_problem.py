@@ -1172,6 +1172,106 @@ class SurfaceProblem:
         chosen = pivoted_columns(Q, groups, k, lambda diag: 0.2 * colmax)
         return np.array(chosen, dtype=np.int64) if len(chosen) == k else None
 
+    def gauge_frame(self, coords):
+        """The gauge of a Newton step as ``(pins, Q)``: the step is ``d = Q d'`` and leaves the
+        unknowns ``pins`` of ``d'`` at 0. ``Q`` ``(n, n)`` (sparse, orthogonal) is the identity
+        except on the pinned vertices, where it turns their three unknowns into a frame built
+        from the rigid motions themselves; None (coordinate pins, :meth:`gauge_pins`) for a free
+        surface (six motions) and where the frame below is not well conditioned.
+
+        The frame (``k < 6`` free rigid motions, a drop on a plane): vertex by vertex, in the
+        preference order of :meth:`_partial_pins` (the vertex farthest from every constrained
+        or fixed vertex, then the constrained vertices, then any), the vertex whose velocities
+        under the motions not yet removed are largest (the block's largest singular value) is
+        pinned along those velocities (the right singular vectors above 0.2 of the largest
+        block norm): for the drop the top's horizontal plane (the two translations), then the
+        azimuthal direction of the contact vertex farthest from the vertical through the top
+        (the rotation). Pinned so, the step's gauge is a geometric rule, the same for the
+        state moved by any rigid motion, where coordinate pins (``x`` or ``y`` of a vertex) turn
+        with the axes: measured on mound.fe at 150 degrees, the refined 84-facet level of the
+        24-facet minimum converged or not depending only on the minimum's azimuth (turned by
+        0 and 90 degrees: not converged; by 4 to 80 degrees: converged). Which vertex wins a
+        tie (a symmetric mesh) still follows the vertex numbering."""
+        c = np.asarray(coords, dtype=np.float64)
+        last = getattr(self, "_frame_at", None)
+        if last is not None and last[0].shape == c.shape and np.array_equal(last[0], c):
+            return last[1].copy(), last[2]
+        pins = self.gauge_pins(c)
+        null = self.null_rigid_modes(c)
+        out = (pins, None)
+        if 0 < len(null) < 6:
+            frame = self._rigid_frame(c, null @ self.rigid_modes(c))
+            if frame is not None:
+                out = frame
+        self._frame_at = (c.copy(), out[0].copy(), out[1])
+        return out[0].copy(), out[1]
+
+    def _rigid_frame(self, coords, modes):
+        """:meth:`gauge_frame`'s frame for ``modes`` ``(k, n)`` (``k < 6``): ``(pins, Q)``, or
+        None where it takes more than ``k`` directions or the pinned directions leave the
+        motions worse conditioned than 1e8."""
+        k = len(modes)
+        A = np.linalg.qr(modes.T)[0].T                        # orthonormal rows, same span
+        x = np.asarray(coords, dtype=np.float64)
+        held = np.zeros(self.nv, dtype=bool)
+        held[[v for v, _ in self.cons_vertices]] = True
+        held |= ~self.free
+        free_idx = np.flatnonzero(self.free)
+        nfree = len(free_idx)
+        blocks = A.reshape(k, nfree, 3)
+        plain = [i for i, v in enumerate(free_idx) if not held[v]]
+        groups = []
+        if plain and held.any():
+            d = np.min(np.linalg.norm(x[free_idx[plain]][:, None, :] - x[held][None, :, :],
+                                      axis=2), axis=1)
+            groups.append([plain[int(np.argmax(d))]])
+        on = [i for i, v in enumerate(free_idx) if held[v]]
+        if on:
+            groups.append(on)
+        groups.append(list(range(nfree)))
+        floor = 0.2 * max(float(np.linalg.norm(blocks[:, i, :], 2)) for i in range(nfree))
+        rows: list = []                        # pinned (vertex, unit direction) pairs
+        frames: dict = {}
+        for group in groups:
+            if len(rows) >= k:
+                break
+            cons = np.array([u @ blocks[:, i, :].T for i, u in rows]) if rows \
+                else np.zeros((0, k))
+            _, sv, vt = np.linalg.svd(cons) if rows else (None, np.zeros(0), None)
+            rank = int(np.sum(sv > 1e-9)) if rows else 0
+            N = vt[rank:].T if rows else np.eye(k)               # motions not yet removed
+            if not N.shape[1]:
+                break
+            best, best_s = None, floor
+            for i in group:
+                if i in frames:
+                    continue
+                s_i = float(np.linalg.norm(N.T @ blocks[:, i, :], 2))
+                if s_i > best_s * (1.0 + 1e-9):
+                    best, best_s = i, s_i
+            if best is None:
+                continue
+            _, sv_b, vt_b = np.linalg.svd(N.T @ blocks[:, best, :])
+            take = [j for j in range(min(len(sv_b), k - len(rows))) if sv_b[j] > floor]
+            basis = np.linalg.svd(vt_b[take].T)[0] if take else None     # (3, 3) orthonormal
+            if basis is None:
+                continue
+            frames[best] = (basis, len(take))
+            rows += [(best, basis[:, j]) for j in range(len(take))]
+        if len(rows) != k:
+            return None
+        P = np.array([u @ blocks[:, i, :].T for i, u in rows])             # (k, k)
+        if not np.linalg.cond(P) <= 1e8:
+            return None
+        Q = sp.lil_matrix((self.n, self.n))
+        Q.setdiag(1.0)
+        pins = []
+        for i, (basis, m) in frames.items():
+            idx = 3 * i + np.arange(3)
+            Q[idx[:, None], idx[None, :]] = basis
+            pins += [3 * i + j for j in range(m)]
+        return np.sort(np.array(pins, dtype=np.int64)), Q.tocsr()
+
     def folded_edges(self, coords) -> np.ndarray:
         """Indices of the edges whose two facets have opposite normals (``n_a . n_b < 0``, a
         fold of more than 90 degrees between neighbours): the mark of a folded mesh."""

@@ -334,7 +334,11 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
     nu = None if nu_b is None else np.asarray(nu_b, dtype=float)
     mu_c = None
     n, nb = prob.n, len(prob.targets)
-    keep = np.setdiff1d(np.arange(n), prob.gauge_pins(coords))   # the step's unknowns
+    # the step's gauge: d = Q d' with the unknowns `pins` of d' left at 0 (a frame of the
+    # rigid motions where the surface offers one, else coordinate pins: Q None)
+    pins, Q = (prob.gauge_frame(coords) if hasattr(prob, "gauge_frame")
+               else (prob.gauge_pins(coords), None))
+    keep = np.setdiff1d(np.arange(n), pins)                      # the step's unknowns
     identity = sp.identity(len(keep), format="csr")
     lev_prev = tan_prev = 0.0
     full_prev = False                   # the previous step was accepted at full length
@@ -372,14 +376,14 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
         g, J = lin.grad, lin.volume_jac
         C = lin.cons_jac.tocsr()
         H = lin.hess.tocsr()
-        Hk, gk, Jk, Ck = H[keep][:, keep], g[keep], J[:, keep], C[:, keep]
+        Hk, gk, Jk, Ck = _in_frame(Q, keep, H, g, J, C)
         # faces pressed flat on a plane: their in-plane null modes out of the inertia counts
         # (lisfem.solver.pressed)
         Pk = pressed_rows(prob, coords, keep) if prob.m else None
         Cn = sp.vstack([Ck, Pk]).tocsr() if Pk is not None and Pk.shape[0] else Ck
         scale = float(np.abs(Hk.diagonal()).mean()) or 1.0
         if tangential_shift:
-            M = prob.tangential_projector(coords)[keep][:, keep]
+            M = _in_frame(Q, keep, prob.tangential_projector(coords))[0]
             mu = mu0 * prob.tension_scale() * min(1.0, r) ** (SHIFT_POWER if rows else 1.0)
         else:
             M, mu = None, 0.0
@@ -423,6 +427,8 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
             if ok:
                 d = np.zeros(n)
                 d[keep] = z[: len(keep)]
+                if Q is not None:
+                    d = Q @ d
                 mu_new = -z[len(keep): len(keep) + prob.m]
                 nu_new = -z[len(keep) + prob.m:]
                 curv = 1.0
@@ -483,6 +489,21 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
     return NewtonResult(coords=coords, nu_b=nu_ls, nu_c=mu_ls, status=status, nit=it,
                         lin=lin_end, kkt=kkt, residual=r, volume_error=verr,
                         problems=problems), stopped, used
+
+
+def _in_frame(Q, keep, H, g=None, J=None, C=None):
+    """The step's matrices in the gauge's frame (``d = Q d'``, :meth:`SurfaceProblem.
+    gauge_frame`) without the pinned unknowns: ``Q^T H Q``, ``Q^T g``, ``J Q``, ``C Q`` on
+    ``keep`` (those given; ``Q`` None: the coordinates themselves)."""
+    if Q is not None:
+        H = (Q.T @ H @ Q).tocsr()
+        g = None if g is None else Q.T @ g
+        J = None if J is None else np.asarray(J @ Q)
+        C = None if C is None else (C @ Q).tocsr()
+    out = [H[keep][:, keep]]
+    if g is not None:
+        out += [g[keep], J[:, keep], C[:, keep]]
+    return out
 
 
 def gauged(prob: SurfaceProblem, coords, lin: Linearization) -> Linearization:
