@@ -2,9 +2,12 @@
 (:mod:`lisfem.evolver.parameter_walk`), the rescue of ``lisfem run FILE.fe --set ...`` when the
 levels from the file's start fail.
 
-mound.fe at 150 degrees: from the file's cube the second level (84 facets) does not converge,
-nor after its two other rescues (the start refined once, the edges on the plane halved); the
-walk 90 -> 150 gives levels that converge, checked against the exact spherical cap
+mound.fe at 150 degrees: with the coordinate pins of session 14 (the Newton step's gauge
+before :meth:`~lisfem.assembly.surface_problem.SurfaceProblem.gauge_frame`) the second level
+(84 facets) from the file's cube did not converge, nor after its two other rescues (the start
+refined once, the edges on the plane halved); the walk 90 -> 150 gave levels that converge.
+With the frame gauge the file's own start converges directly (the walk is not tried); the
+walk is checked as the rescue under the old gauge, against the exact spherical cap
 (:func:`lisfem.exact.reference.cap_3d_exact`) and, on the coarsest mesh, against the minimum
 the file's own start reaches there directly (path independence)."""
 
@@ -53,22 +56,50 @@ def test_walked_start_is_the_coarse_minimum_the_file_reaches_directly():
     assert walked.pressures["body1"] == pytest.approx(direct.pressures["body1"], rel=1e-9)
 
 
-@pytest.mark.slow
-def test_run_at_150_degrees_converges_through_the_walk(tmp_path):
-    """``lisfem run mound.fe --set angle=150``: exit 0, the summary's ``start`` line and the
-    JSON say the start was walked, the energy and pressure hold the exact cap within their
-    bars (the finest level's change: 1.2-1.3 times the true error, measured)."""
+#: ``lisfem run`` with the Newton step's gauge of session 14 (coordinate pins, no frame)
+_OLD_GAUGE = ("from lisfem.assembly.surface_problem import SurfaceProblem as S; "
+              "S.gauge_frame = lambda self, c: (self.gauge_pins(c), None); "
+              "from lisfem.cli import console_main; console_main()")
+
+
+def _check_cap(rec):
+    """The energy and pressure of a run's JSON hold the exact cap within their bars (the finest
+    level's change: 1.2-1.3 times the true error, measured)."""
     from lisfem.exact.reference import cap_3d_exact
-    out = tmp_path / "r.json"
-    p = subprocess.run([sys.executable, "-m", "lisfem", "run", str(MOUND), "--set",
-                        "angle=150", "--json", str(out)], capture_output=True, text=True)
-    assert p.returncode == 0, p.stderr
-    assert "  start         the file was solved at its own PARAMETER values" in p.stdout
-    rec = json.loads(out.read_text())
-    assert rec["success"] and "angle 90 -> 150" in rec["walked"]
     exact = cap_3d_exact(volume=1.0, theta_young=math.radians(150))
     err = abs(rec["energy"] - exact.energy)
     assert err <= rec["energy_error"] <= 5 * err
     body, = rec["bodies"]
     perr = abs(body["pressure"] - exact.pressure)
     assert perr <= body["pressure_error"] <= 5 * perr
+
+
+@pytest.mark.slow
+def test_run_at_150_degrees_converges_through_the_walk(tmp_path):
+    """``lisfem run mound.fe --set angle=150`` with the coordinate-pinned gauge of session 14,
+    where the levels from the file's start fail at 84 facets: exit 0, the summary's ``start``
+    line and the JSON say the start was walked, the cap within the bars."""
+    out = tmp_path / "r.json"
+    p = subprocess.run([sys.executable, "-c", _OLD_GAUGE, "run", str(MOUND), "--set",
+                        "angle=150", "--json", str(out)], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert "  start         the file was solved at its own PARAMETER values" in p.stdout
+    rec = json.loads(out.read_text())
+    assert rec["success"] and "angle 90 -> 150" in rec["walked"]
+    _check_cap(rec)
+
+
+@pytest.mark.slow
+def test_run_at_150_degrees_converges_directly(tmp_path):
+    """The same run with the frame gauge: exit 0 from the file's own start, no walk (no
+    ``start`` line, ``walked`` empty), the same levels (24, 84, 324 facets) and the cap within
+    the bars."""
+    out = tmp_path / "r.json"
+    p = subprocess.run([sys.executable, "-m", "lisfem", "run", str(MOUND), "--set",
+                        "angle=150", "--json", str(out)], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert "  start  " not in p.stdout
+    rec = json.loads(out.read_text())
+    assert rec["success"] and not rec.get("walked")
+    assert [lv["facets"] for lv in rec["levels"]] == [24, 84, 324]
+    _check_cap(rec)
