@@ -2,12 +2,12 @@
 (:mod:`lisfem.evolver.parameter_walk`), the rescue of ``lisfem run FILE.fe --set ...`` when the
 levels from the file's start fail.
 
-mound.fe at 150 degrees: with the coordinate pins of session 14 (the Newton step's gauge
-before :meth:`~lisfem.assembly.surface_problem.SurfaceProblem.gauge_frame`) the second level
-(84 facets) from the file's cube did not converge, nor after its two other rescues (the start
+mound.fe at 150 degrees: with the pinned steps alone (session 14, before the orthogonal
+gauge's rescue :data:`lisfem.solver.tangential.ORTHOGONAL_RESCUE`) the second level (84
+facets) from the file's cube did not converge, nor after its two other rescues (the start
 refined once, the edges on the plane halved); the walk 90 -> 150 gave levels that converge.
-With the frame gauge the file's own start converges directly (the walk is not tried); the
-walk is checked as the rescue under the old gauge, against the exact spherical cap
+With that rescue the file's own start converges directly (the walk is not tried); the walk is
+checked as the rescue without it, against the exact spherical cap
 (:func:`lisfem.exact.reference.cap_3d_exact`) and, on the coarsest mesh, against the minimum
 the file's own start reaches there directly (path independence)."""
 
@@ -56,9 +56,8 @@ def test_walked_start_is_the_coarse_minimum_the_file_reaches_directly():
     assert walked.pressures["body1"] == pytest.approx(direct.pressures["body1"], rel=1e-9)
 
 
-#: ``lisfem run`` with the Newton step's gauge of session 14 (coordinate pins, no frame)
-_OLD_GAUGE = ("from lisfem.assembly.surface_problem import SurfaceProblem as S; "
-              "S.gauge_frame = lambda self, c: (self.gauge_pins(c), None); "
+#: ``lisfem run`` with the pinned Newton steps alone (session 14: no orthogonal-gauge rescue)
+_OLD_GAUGE = ("import lisfem.solver.tangential as t; t.ORTHOGONAL_RESCUE = False; "
               "from lisfem.cli import console_main; console_main()")
 
 
@@ -76,8 +75,8 @@ def _check_cap(rec):
 
 @pytest.mark.slow
 def test_run_at_150_degrees_converges_through_the_walk(tmp_path):
-    """``lisfem run mound.fe --set angle=150`` with the coordinate-pinned gauge of session 14,
-    where the levels from the file's start fail at 84 facets: exit 0, the summary's ``start``
+    """``lisfem run mound.fe --set angle=150`` with the pinned steps alone (session 14), where
+    the levels from the file's start fail at 84 facets: exit 0, the summary's ``start``
     line and the JSON say the start was walked, the cap within the bars."""
     out = tmp_path / "r.json"
     p = subprocess.run([sys.executable, "-c", _OLD_GAUGE, "run", str(MOUND), "--set",
@@ -91,7 +90,7 @@ def test_run_at_150_degrees_converges_through_the_walk(tmp_path):
 
 @pytest.mark.slow
 def test_run_at_150_degrees_converges_directly(tmp_path):
-    """The same run with the frame gauge: exit 0 from the file's own start, no walk (no
+    """The same run with the orthogonal gauge's rescue: exit 0 from the file's own start, no walk (no
     ``start`` line, ``walked`` empty), the same levels (24, 84, 324 facets) and the cap within
     the bars."""
     out = tmp_path / "r.json"

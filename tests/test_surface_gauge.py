@@ -1,15 +1,17 @@
-"""The Newton step's gauge on a surface with free rigid motions (a drop on a plane) is a
-geometric rule (:meth:`lisfem.assembly.surface_problem.SurfaceProblem.gauge_frame`), so the
-solve's outcome does not depend on where the drop sits on the plane, how it is turned, or how
-its vertices are numbered.
+"""The Newton step's gauge on a surface with free rigid motions (a drop on a plane): where the
+pinned steps fail, the steps orthogonal to the rigid motions (:data:`lisfem.solver.tangential.
+ORTHOGONAL_RESCUE`), so the solve's outcome does not depend on where the drop sits on the
+plane, how it is turned, or how its vertices are numbered.
 
 Found in session 14: from congruent 24-facet minima of mound.fe at 150 degrees (the one the
 file's cube reaches and the one its parameter walk reaches, turned by 8.1 degrees about the
 vertical and moved on the plane), Newton on the refined 84-facet mesh converged from one and
 not from the other. The cause measured: coordinate pins (``x`` or ``y`` of a vertex) turn with
 the axes, not with the drop; the refined level converged or not with the minimum's azimuth
-alone (turned by 0 and 90 degrees: not; 4 to 80 degrees: yes). With the frame every
-azimuth, translation and numbering takes the same 7 and 8 Newton steps to the same energy."""
+alone (turned by 0 and 90 degrees: not; -40 to 40 degrees but 0: yes). A solve whose pinned
+steps fail is now made again with every step orthogonal to the rigid motions
+(:func:`lisfem.solver.tangential._orthogonal_gauge`: no pins left in the step), so every
+azimuth, translation and numbering converges to the same energy."""
 
 import pathlib
 from dataclasses import replace
@@ -70,45 +72,45 @@ def _perturbed(surface, seed=7, size=0.05):
     return surface.with_vertices(v)
 
 
-def _pinned_directions(prob, coords):
-    """Per pinned vertex, the projector onto the directions the step may not take there."""
-    pins, Q = prob.gauge_frame(coords)
-    assert Q is not None
-    free_idx = np.flatnonzero(prob.free)
-    Qd = Q.toarray()
-    out = {}
-    for p in pins:
-        i = int(p) // 3
-        u = Qd[3 * i: 3 * i + 3, p]
-        out.setdefault(int(free_idx[i]), np.zeros((3, 3)))
-        out[int(free_idx[i])] += np.outer(u, u)
-    return out
+def _one_step(surface, orthogonal):
+    """The state after one Newton step of :func:`lisfem.solver.tangential._run` (pinned or in
+    the orthogonal gauge) from ``surface``'s vertices."""
+    from lisfem.solver.options import SolverOptions
+    from lisfem.solver.tangential import _run
+    out = _run(SurfaceProblem(surface), surface.vertices, options=SolverOptions(max_iter=1),
+               orthogonal=orthogonal)[0]
+    assert out.nit == 1
+    return np.asarray(out.coords)
 
 
-def test_the_frame_turns_with_the_drop_and_follows_its_vertices():
-    """On an asymmetric start (no ties), the pinned vertices and directions of a turned and
-    moved drop are the first's turned, those of a renumbered drop the first's renumbered;
-    the coordinate pins (gauge_pins) do not turn. Frame: the top's horizontal plane and one
-    contact vertex's azimuth (3 directions, the 3 free rigid motions)."""
+@pytest.mark.slow
+def test_the_orthogonal_step_turns_with_the_drop_and_follows_its_vertices():
+    """On an asymmetric start (no ties), one step in the orthogonal gauge of a drop turned by
+    37 degrees and moved on the plane is the first drop's step turned and moved, and of a
+    renumbered drop its step renumbered (measured: 5e-14 and 8e-14 of the step, about 0.2;
+    bound: a few times the Newton tolerance, which a --perturb seed's 1e-13 start does not
+    reach). The pinned step of the turned drop is not (its pins turn with the axes: measured
+    0.27 of the step apart). About 25 s on a loaded machine (six steps, each problem's rigid
+    motions found by their finite test)."""
     s = _perturbed(_mound_start())
-    prob = SurfaceProblem(s)
-    base = _pinned_directions(prob, s.vertices)
-    assert sum(int(round(np.trace(P))) for P in base.values()) == 3
+    x0 = np.asarray(s.vertices)
     t = np.radians(37.0)
     R = np.array([[np.cos(t), -np.sin(t), 0], [np.sin(t), np.cos(t), 0], [0, 0, 1]])
     m = _moved(s, 37.0, (0.3, -0.7))
-    turned = _pinned_directions(SurfaceProblem(m), m.vertices)
-    assert turned.keys() == base.keys()
-    for v, P in base.items():
-        assert np.allclose(turned[v], R @ P @ R.T, atol=1e-9)
+    shift = np.asarray(m.vertices)[0] - x0[0] @ R.T
     perm = np.random.default_rng(3).permutation(s.n_vertices)
     r = _relabelled(s, perm)
-    renumbered = _pinned_directions(SurfaceProblem(r), r.vertices)
-    inv = np.empty_like(perm)
-    inv[perm] = np.arange(len(perm))
-    assert {int(inv[v]) for v in base} == set(renumbered)
-    for v, P in base.items():
-        assert np.allclose(renumbered[int(inv[v])], P, atol=1e-9)
+    step = _one_step(s, True) - x0
+    size = np.abs(step).max()
+    assert size > 0.1
+    turned = (_one_step(m, True) - shift) @ R - x0
+    renumbered = np.empty_like(step)
+    renumbered[perm] = _one_step(r, True) - x0[perm]
+    assert np.abs(turned - step).max() < 5 * NEWTON_TOL * size
+    assert np.abs(renumbered - step).max() < 5 * NEWTON_TOL * size
+    pinned = _one_step(s, False) - x0
+    pinned_turned = (_one_step(m, False) - shift) @ R - x0
+    assert np.abs(pinned_turned - pinned).max() > 0.1 * np.abs(pinned).max()
 
 
 @pytest.mark.slow
@@ -116,8 +118,9 @@ def test_congruent_coarse_minima_give_the_same_refined_levels():
     """mound.fe at 150 degrees: the file's 24-facet minimum turned by 0, 8.11 (the walk's
     azimuth), 45 and 90 degrees, moved on the plane, and renumbered: two refinements from each
     converge on every level, to the same energy and pressure within a few times the Newton
-    tolerance (measured: equal to 2 units in the last digit, with 7 and 8 Newton steps on
-    the refined levels every time; before the frame 0 and 90 degrees failed at 84 facets)."""
+    tolerance (measured: equal to 2 units in the last digit; 0 and 90 degrees through the
+    orthogonal gauge's rescue, 7 and 8 Newton steps on the refined levels, where the pinned
+    steps failed at 84 facets). About 60 s."""
     from lisfem.solver import surface_driver
     s0 = _mound_start()
     coarse = surface_driver.minimize(replace(s0, metadata={**s0.metadata, "refinements": 0}),

@@ -91,6 +91,13 @@ TANGENTIAL_MAX = 1e2
 #: the vanishing tangential shift's power of the residual: ``mu_k = mu0 tension min(1, r_k)^p``
 #: (on surfaces with rows; 1 on a rowless surface)
 SHIFT_POWER = 2.0
+#: a solve whose pinned steps fail (both step solvers) is made again from the same start with
+#: every step in the orthogonal gauge (:func:`_orthogonal_gauge`), where free rigid motions
+#: are pinned: its outcome does not depend on the pins, so not on where the drop sits, how it
+#: is turned or how its vertices are numbered (docs/surface-model.md, "The Newton step's
+#: gauge"); it is a rescue, not the default, because the pinned steps converge where it
+#: does not (measured: the 45 degree cap's 1,536-facet level)
+ORTHOGONAL_RESCUE = True
 #: after a full step, try the model without the extra tangential shift first (the inertia says;
 #: on surfaces with rows only)
 TRY_UNSHIFTED = True
@@ -261,7 +268,12 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
     round-off in backward error, but a KKT matrix whose soft tangential modes make it
     ill-conditioned gives steps that differ up to 1e-3 relative in those modes (measured on
     mound.fe at 60 degrees), and a hard solve's path (a facet collapsing or not) can turn on
-    them; so a solve the fast path loses is the default path's, not a new failure.
+    them; so a solve the fast path loses is the default path's, not a new failure. Where the
+    surface has free rigid motions (gauge pins) and that solve fails too, it is made once more
+    from the same start with every step orthogonal to the rigid motions
+    (:data:`ORTHOGONAL_RESCUE`, :func:`_orthogonal_gauge`), and that result is returned where
+    it converges: a step that holds no choice of pins, so the same for the drop moved or
+    turned on its plane or its vertices renumbered.
 
     Parameters
     ----------
@@ -298,26 +310,40 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
     """
     kw = dict(options=options, tangential_shift=tangential_shift, mu0=mu0, level=level,
               stop_if=stop_if)
-    if not ONE_FACTORISATION:
-        return _run(prob, coords, nu_b, history=history, fast=False, **kw)[0]
     attempt: list = []
-    out, stopped, used = _run(prob, coords, nu_b, history=attempt, fast=True, **kw)
-    if out.status == CONVERGED or stopped or not used:
-        if history is not None:
-            history.extend(attempt)
-        return out
-    FALLBACKS["level_retries"] = FALLBACKS.get("level_retries", 0) + 1
-    log.info("level %d: the one-factorisation solve ended %s after %d steps; solved again "
-             "with BorderedKKT steps from the same start", level, out.status, out.nit)
-    return _run(prob, coords, nu_b, history=history, fast=False, **kw)[0]
+    if not ONE_FACTORISATION:
+        out, stopped, _ = _run(prob, coords, nu_b, history=attempt, fast=False, **kw)
+    else:
+        out, stopped, used = _run(prob, coords, nu_b, history=attempt, fast=True, **kw)
+        if not (out.status == CONVERGED or stopped or not used):
+            FALLBACKS["level_retries"] = FALLBACKS.get("level_retries", 0) + 1
+            log.info("level %d: the one-factorisation solve ended %s after %d steps; solved "
+                     "again with BorderedKKT steps from the same start", level, out.status,
+                     out.nit)
+            attempt = []
+            out, stopped, _ = _run(prob, coords, nu_b, history=attempt, fast=False, **kw)
+    if out.status != CONVERGED and not stopped and ORTHOGONAL_RESCUE \
+            and isinstance(prob, SurfaceProblem) and len(prob.gauge_pins(coords)):
+        third: list = []
+        alt, stopped, _ = _run(prob, coords, nu_b, history=third, fast=True, orthogonal=True,
+                               **kw)
+        log.info("level %d: the pinned solve ended %s; solved again in the orthogonal gauge "
+                 "from the same start: %s after %d steps", level, out.status, alt.status,
+                 alt.nit)
+        if alt.status == CONVERGED or stopped:
+            out, attempt = alt, third
+    if history is not None:
+        history.extend(attempt)
+    return out
 
 
 def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | None = None,
          tangential_shift: bool = True, mu0: float = 1.0, history: list | None = None,
-         level: int = 0, stop_if=None, fast: bool = True):
+         level: int = 0, stop_if=None, fast: bool = True, orthogonal: bool = False):
     """:func:`run`'s iterations: ``(result, stopped, used)``, ``stopped`` True where
     ``stop_if`` ended them, ``used`` True where a step was solved by the inertia's factors
-    (``fast``: :func:`_step_inertia`)."""
+    (``fast``: :func:`_step_inertia`); ``orthogonal``: every step in the orthogonal gauge
+    (:func:`_orthogonal_gauge`)."""
     opts = options or SolverOptions()
     history = [] if history is None else history
     start = np.array(coords, dtype=np.float64)
@@ -336,9 +362,11 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
     n, nb = prob.n, len(prob.targets)
     # the step's gauge: d = Q d' with the unknowns `pins` of d' left at 0 (a frame of the
     # rigid motions where the surface offers one, else coordinate pins: Q None)
-    pins, Q = (prob.gauge_frame(coords) if hasattr(prob, "gauge_frame")
-               else (prob.gauge_pins(coords), None))
+    pins = prob.gauge_pins(coords)
     keep = np.setdiff1d(np.arange(n), pins)                      # the step's unknowns
+    # orthogonal: the step made orthogonal to the rigid motions the pins remove (motions
+    # about the free vertices' centroid, _orthogonal_gauge), so the pins' choice drops out
+    null = prob.null_rigid_modes(coords) if orthogonal and len(pins) else None
     identity = sp.identity(len(keep), format="csr")
     lev_prev = tan_prev = 0.0
     full_prev = False                   # the previous step was accepted at full length
@@ -376,14 +404,18 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
         g, J = lin.grad, lin.volume_jac
         C = lin.cons_jac.tocsr()
         H = lin.hess.tocsr()
-        Hk, gk, Jk, Ck = _in_frame(Q, keep, H, g, J, C)
+        Hk, gk, Jk, Ck = H[keep][:, keep], g[keep], J[:, keep], C[:, keep]
         # faces pressed flat on a plane: their in-plane null modes out of the inertia counts
         # (lisfem.solver.pressed)
         Pk = pressed_rows(prob, coords, keep) if prob.m else None
         Cn = sp.vstack([Ck, Pk]).tocsr() if Pk is not None and Pk.shape[0] else Ck
-        scale = float(np.abs(Hk.diagonal()).mean()) or 1.0
+        # the Hessian's scale (the shifts' unit); in the orthogonal gauge from every vertex's
+        # trace, which no pin and no turn of the axes changes
+        scale = (float(np.abs(Hk.diagonal()).mean()) if null is None
+                 else float(np.abs(H.diagonal().reshape(-1, 3).sum(axis=1)).mean() / 3.0)) \
+            or 1.0
         if tangential_shift:
-            M = _in_frame(Q, keep, prob.tangential_projector(coords))[0]
+            M = prob.tangential_projector(coords)[keep][:, keep]
             mu = mu0 * prob.tension_scale() * min(1.0, r) ** (SHIFT_POWER if rows else 1.0)
         else:
             M, mu = None, 0.0
@@ -406,13 +438,8 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
             if inertia is None:
                 inertia = _step_inertia(Hk, M, Jk, Ck, Cn, fast)
             neg = inertia.count(mu + tx if M is not None else 0.0, lev)
-            if neg:
-                if tx == 0.0 and tx_resume > 0.0:
-                    tx = tx_resume
-                elif M is not None and tx < TANGENTIAL_MAX * scale:
-                    tx = max(4.0 * tx, 1e-4 * scale)     # damp the tangential modes first
-                else:
-                    lev = max(4.0 * lev, 1e-3 * scale)
+            if neg and null is None:
+                tx, lev = _raised(tx, lev, tx_resume, M is not None, scale)
                 continue
             # the shifted matrix (built once the inertia has accepted the shift)
             K = Hk if M is None or mu + tx == 0 else Hk + (mu + tx) * M
@@ -422,13 +449,28 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
                 kkt, z = _step_solve(inertia, neg, K, Ck, Jk, rhs)
                 used = used or isinstance(kkt, ReducedKKT)
                 ok = bool(np.all(np.isfinite(z)))
+                d_pins = None
+                if ok and null is not None:
+                    z, d_pins, dneg = _orthogonal_gauge(
+                        kkt, z, K, Ck, Jk, H, prob.tangential_projector(coords)
+                        if M is not None else None, mu + tx if M is not None else 0.0, lev,
+                        C, J, g, null @ prob.rigid_modes(coords), keep, pins)
+                    ok = d_pins is not None and bool(np.all(np.isfinite(z)))
+                    if neg is not None and (not ok or neg + dneg > 0):
+                        # the model's negative eigenvalues on the orthogonal gauge's space
+                        # (the pinned count corrected): more shift, as for a pinned step
+                        tx, lev = _raised(tx, lev, tx_resume, M is not None, scale)
+                        continue
+                    neg = None if neg is None else neg + dneg
+                elif neg:
+                    ok = False
             except SingularKKT:
                 ok = False
             if ok:
                 d = np.zeros(n)
                 d[keep] = z[: len(keep)]
-                if Q is not None:
-                    d = Q @ d
+                if d_pins is not None:
+                    d[pins] = d_pins
                 mu_new = -z[len(keep): len(keep) + prob.m]
                 nu_new = -z[len(keep) + prob.m:]
                 curv = 1.0
@@ -491,19 +533,72 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
                         problems=problems), stopped, used
 
 
-def _in_frame(Q, keep, H, g=None, J=None, C=None):
-    """The step's matrices in the gauge's frame (``d = Q d'``, :meth:`SurfaceProblem.
-    gauge_frame`) without the pinned unknowns: ``Q^T H Q``, ``Q^T g``, ``J Q``, ``C Q`` on
-    ``keep`` (those given; ``Q`` None: the coordinates themselves)."""
-    if Q is not None:
-        H = (Q.T @ H @ Q).tocsr()
-        g = None if g is None else Q.T @ g
-        J = None if J is None else np.asarray(J @ Q)
-        C = None if C is None else (C @ Q).tocsr()
-    out = [H[keep][:, keep]]
-    if g is not None:
-        out += [g[keep], J[:, keep], C[:, keep]]
-    return out
+def _raised(tx, lev, tx_resume, tangential, scale):
+    """The shifts after a model with negative curvature: the extra tangential shift resumed or
+    raised first (up to :data:`TANGENTIAL_MAX` times ``scale``), then the Levenberg shift."""
+    if tx == 0.0 and tx_resume > 0.0:
+        return tx_resume, lev
+    if tangential and tx < TANGENTIAL_MAX * scale:
+        return max(4.0 * tx, 1e-4 * scale), lev     # damp the tangential modes first
+    return tx, max(4.0 * lev, 1e-3 * scale)
+
+
+def _orthogonal_gauge(kkt, z, K, Ck, Jk, H, T, t, lev, C, J, g, modes, keep, pins):
+    """The step of the pinned system ``z = [d_k, w_c, w_b]`` (``kkt`` its factors, ``K`` its
+    shifted matrix on ``keep``) turned into the step orthogonal to the rigid motions ``modes``
+    ``(k, n)``: the same model (``H + t T + lev I``, the rows) minimised with the pinned
+    unknowns free and the rows ``R d = 0`` (``R`` orthonormal ``modes``) instead, so that no
+    choice of pins is left in it. The ``2k`` new unknowns (the pins' step, the new rows'
+    multipliers) are eliminated through the pinned factors (``2k`` more solves) and a dense
+    ``(2k, 2k)`` Schur complement ``S``. Returns ``(z, d_pins, neg)``: ``z`` the kept part,
+    ``d_pins`` the pinned unknowns' step (None where ``S`` is singular), ``neg`` the number of
+    negative eigenvalues of the model on the orthogonal gauge's space minus those on the
+    pinned one's (Haynsworth's inertia additivity: ``neg(S) - k``, possibly negative)."""
+    R = np.linalg.qr(np.asarray(modes, dtype=np.float64).T)[0].T         # (k, n) orthonormal
+    k = len(pins)
+    n = H.shape[0]
+    E_p = sp.csr_matrix((np.ones(k), (pins, np.arange(k))), shape=(n, k))
+    cols = H @ E_p
+    if T is not None and t:
+        cols = cols + t * (T @ E_p)
+    cols = np.asarray(cols.todense()) + lev * E_p.toarray()           # (n, k): K's pin columns
+    K_kp, K_pp = cols[keep], cols[pins]
+    m, nb = Ck.shape[0], Jk.shape[0]
+    Cp = np.asarray(C[:, pins].todense()) if m else np.zeros((0, k))
+    Jp = np.asarray(J[:, pins]).reshape(nb, k)
+    B = np.zeros((len(z), 2 * k))
+    B[: len(keep), :k] = K_kp
+    B[len(keep): len(keep) + m, :k] = Cp
+    B[len(keep) + m:, :k] = Jp
+    B[: len(keep), k:] = R[:, keep].T
+    cache: dict = {}
+    Y = np.column_stack([_solve_with(kkt, K, Ck, Jk, B[:, j], cache) for j in range(2 * k)])
+    E = np.zeros((2 * k, 2 * k))
+    E[:k, :k] = K_pp
+    E[:k, k:] = R[:, pins].T
+    E[k:, :k] = R[:, pins]
+    f = np.r_[-np.asarray(g)[pins], np.zeros(k)]
+    S = E - B.T @ Y
+    try:
+        u = np.linalg.solve(S, f - B.T @ z)
+    except np.linalg.LinAlgError:
+        return z, None, 0
+    lam = np.linalg.eigvalsh(0.5 * (S + S.T))
+    return z - Y @ u, u[:k], int(np.sum(lam < 0)) - k
+
+
+def _solve_with(kkt, K, Ck, Jk, rhs, cache: dict):
+    """``kkt``'s solution for another right-hand side (the factors of the step's shift K);
+    where the inertia's factors do not give it, a BorderedKKT of ``K``, made once per
+    ``cache``."""
+    if isinstance(kkt, ReducedKKT):
+        z = kkt.try_solve(rhs, K)
+        if z is not None:
+            return z
+        if "bordered" not in cache:
+            cache["bordered"] = BorderedKKT(K, Ck, Jk)
+        return cache["bordered"].solve(rhs)
+    return kkt.solve(rhs)
 
 
 def gauged(prob: SurfaceProblem, coords, lin: Linearization) -> Linearization:
