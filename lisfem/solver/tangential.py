@@ -20,7 +20,10 @@ body volumes' Jacobian; the new multipliers are ``nu = -w_b``, ``mu = -w_c``. Th
 removed by leaving as many unknowns out of the step
 (:meth:`~lisfem.assembly.surface_problem.SurfaceProblem.gauge_pins`),
 which changes no stationary point (but the path can depend on the choice: docs/surface-model.md,
-"What is implemented"). Only the
+"What is implemented"); a solve whose pinned steps fail is made again with every step
+orthogonal to the rigid motions (:func:`_orthogonal_gauge`, :data:`ORTHOGONAL_RESCUE`: no
+choice left, so the same for the drop turned, moved or renumbered; docs/surface-model.md,
+"The Newton step's gauge"). Only the
 matrix is shifted, never the gradient, so the fixed points are exactly the stationary points of
 the full discrete energy, and the shift vanishes with the residual (the last steps are Newton's).
 
