@@ -242,6 +242,10 @@ class Linearization:
     # operation: converting to CSR here, and again when the solver appends its own terms and
     # the KKT matrix is assembled, cost more than the factorisation of a small system)
     all_volumes: np.ndarray | None = None   # every body's volume (prescribed-pressure ones too)
+    # ``(U (n, r), lam (r,))`` or None: where set, ``hess`` is only the sparse part and the
+    # Hessian is ``hess + U diag(lam) U^T`` (lisfem.solver.low_rank; only
+    # SurfaceProblem.linearize_low_rank sets it, for the surface solver's steps and checks)
+    low_rank: tuple | None = None
 
 
 class Problem:

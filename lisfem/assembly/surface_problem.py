@@ -233,6 +233,28 @@ def _unsupported(surface: Surface) -> list:
     return contact_orientation_problems(surface)
 
 
+def low_rank_columns(terms, n: int):
+    """``(U, lam)`` (``U`` (n, r), ``lam`` (r,)) of low-rank Hessian blocks ``(idx, G, S)``:
+    ``G`` (k, len(idx)) gradients on the unknowns ``idx``, ``S`` (k, k) symmetric, the block
+    ``G^T S G``; each ``S`` is diagonalised (``S = Q diag(lam) Q^T``, its columns ``G^T Q``),
+    exactly zero eigenvalues dropped; None when no block is left (the form
+    :mod:`lisfem.solver.low_rank` borders)."""
+    cols, lams = [], []
+    for idx, G, S in terms:
+        S = 0.5 * (np.asarray(S, float) + np.asarray(S, float).T)
+        if not np.any(S):
+            continue
+        w, Q = np.linalg.eigh(S)
+        keep = w != 0.0
+        U = np.zeros((n, int(keep.sum())))
+        U[idx] = np.asarray(G, float).T @ Q[:, keep]
+        cols.append(U)
+        lams.append(w[keep])
+    if not cols:
+        return None
+    return np.hstack(cols), np.concatenate(lams)
+
+
 def rigid_velocities(x) -> np.ndarray:
     """``(3k, 6)``: the velocities ``t + w x x`` of points ``x (k, 3)`` per ``(t, w)``."""
     A = np.zeros((3 * len(x), 6))
@@ -543,13 +565,15 @@ class SurfaceProblem:
             return energy, vals
         jac = np.array(jac).reshape(len(vals), self.n)
 
-        def hessian(nu):
-            """Triplets of the terms' Hessian in the Lagrangian, rows' multipliers ``nu``."""
+        def hessian(nu, low_rank=None):
+            """Triplets of the terms' Hessian in the Lagrangian, rows' multipliers ``nu``;
+            with a list ``low_rank``, the rows' dense low-rank blocks are appended to it as
+            ``(idx, G, S)`` (the block ``G^T S G`` on the unknowns ``idx``) instead."""
             rows, cols, data = [], [], []
             k = 0
             for kind, weight, out in pieces:
                 if kind == "distance":            # (value, jac, Hessian triplets of the row)
-                    r, c_, d = out[2](-float(nu[k]))
+                    r, c_, d = out[2](-float(nu[k]), low_rank)
                     k += 1
                     rows += r
                     cols += c_
@@ -569,6 +593,10 @@ class SurfaceProblem:
                 data += [c / V * hM[2], -c * M / V ** 2 * hV[2]]
                 idx = np.flatnonzero((gM != 0) | (gV != 0))
                 a, b = gM[idx], gV[idx]
+                if low_rank is not None:          # the same block as G^T S G, G = [a; b]
+                    low_rank.append((idx, np.vstack([a, b]), c * np.array(
+                        [[0.0, -1.0 / V ** 2], [-1.0 / V ** 2, 2 * M / V ** 3]])))
+                    continue
                 dense = (-(np.outer(a, b) + np.outer(b, a)) / V ** 2
                          + 2 * M / V ** 3 * np.outer(b, b))
                 rows.append(np.repeat(idx, len(idx)))
@@ -605,12 +633,15 @@ class SurfaceProblem:
         hess = [outs[j][4 + k] for j, k in order]                     # 8 triplets
         jac = dphi @ grads
 
-        def hessian(c):
+        def hessian(c, low_rank=None):
             rows = [h[0] for h in hess]
             cols = [h[1] for h in hess]
             data = [c * dphi[k] * h[2] for k, h in enumerate(hess)]
             idx = np.flatnonzero(np.any(grads != 0, axis=0))
             g = grads[:, idx]
+            if low_rank is not None:              # the block g^T (c d2phi) g, kept apart
+                low_rank.append((idx, g, c * d2phi))
+                return rows, cols, data
             rows.append(np.repeat(idx, len(idx)))
             cols.append(np.tile(idx, len(idx)))
             data.append(c * (g.T @ d2phi @ g).ravel())
@@ -857,7 +888,7 @@ class SurfaceProblem:
             te, tv, tg, tj, th = self._terms_values(coords, derivatives=True)
             energy += te
             grad = grad + tg
-            r, c_, d = th(nu_t)
+            r, c_, d = th(nu_t, getattr(self, "_low_rank_terms", None))
             rows += r
             cols += c_
             data += d
@@ -866,6 +897,21 @@ class SurfaceProblem:
                                                      np.concatenate(cols))), shape=(n, n))
         return Linearization(energy, grad, rvals, rjac, cons, cjac, hess,
                              all_volumes=vols)
+
+    def linearize_low_rank(self, coords, nu_b, nu_c=None) -> Linearization:
+        """:meth:`linearize` with the centroid rows' dense low-rank Hessian blocks kept apart:
+        ``hess`` is the sparse part and ``low_rank = (U, lam)`` the rest, the Hessian being
+        ``hess + U diag(lam) U^T`` (:mod:`lisfem.solver.low_rank`, which keeps the step's
+        factorisation sparse and its inertia exact); ``low_rank`` None without such rows."""
+        from dataclasses import replace
+
+        self._low_rank_terms = []
+        try:
+            lin = self.linearize(coords, nu_b, nu_c)
+            terms = self._low_rank_terms
+        finally:
+            self._low_rank_terms = None
+        return replace(lin, low_rank=low_rank_columns(terms, self.n))
 
     def vertex_normals(self, coords) -> np.ndarray:
         """Unit area-weighted vertex normals ``(N, 3)`` (zero at a vertex of no facet)."""
@@ -1204,5 +1250,5 @@ class SurfaceProblem:
         return out
 
 
-__all__ = ["SurfaceProblem", "facet_kernel", "facet_first_kernel", "gap_kernel", "rigid_velocities",
+__all__ = ["SurfaceProblem", "facet_kernel", "facet_first_kernel", "gap_kernel", "rigid_velocities", "low_rank_columns",
            "screw_motion"]

@@ -74,6 +74,9 @@ from lisfem.assembly.surface_problem import SurfaceProblem
 from lisfem.runtime import roundoff
 from lisfem.solver.bordered import BorderedKKT, SingularKKT
 from lisfem.solver.inertia import ShiftedInertia, reduced_negative_count
+from lisfem.solver.low_rank import (augmented_step_matrix, diagonal, hessian_operator,
+                                    low_rank_min_eigenvalue, low_rank_negative_count,
+                                    pad_columns, restrict, step_inertia)
 from lisfem.solver.options import SolverOptions
 from lisfem.solver.pressed import pressed_rows, pressed_vertices
 from lisfem.solver.reduced_kkt import FALLBACKS, ReducedKKT
@@ -247,6 +250,29 @@ def _step_solve(inertia, neg, K, Ck, Jk, rhs):
     return kkt, kkt.solve(rhs)
 
 
+def _linearizer(prob):
+    """``(linearize, low)``: :meth:`SurfaceProblem.linearize_low_rank` and True where the
+    surface asks for its centroid rows' dense blocks to be kept apart
+    (``metadata["low_rank_centroids"]``, :mod:`lisfem.solver.low_rank`), else
+    ``prob.linearize`` and False."""
+    if getattr(prob, "surface", None) is not None and hasattr(prob, "linearize_low_rank") \
+            and prob.surface.metadata.get("low_rank_centroids"):
+        return prob.linearize_low_rank, True
+    return prob.linearize, False
+
+
+def _low_rank_step_solve(inertia, neg, K, Ck, Jk, rhs, lrk, Hk):
+    """:func:`_step_solve` on the augmented system (:mod:`lisfem.solver.low_rank`: ``K``
+    the shifted sparse matrix, ``lrk`` its term, ``Hk`` the unshifted one for the extra
+    pivots' scale); ``z`` is returned without the extra unknowns."""
+    n, r = K.shape[0], len(lrk[1])
+    Ka = augmented_step_matrix(K, lrk, Hk)
+    ra = np.r_[rhs[:n], np.zeros(r), rhs[n:]]
+    kkt, z = _step_solve(inertia, neg, Ka, pad_columns(sp.csr_matrix(Ck), r),
+                         pad_columns(Jk, r), ra)
+    return kkt, np.r_[z[:n], z[n + r:]]
+
+
 def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | None = None,
         tangential_shift: bool = True, mu0: float = 1.0, history: list | None = None,
         level: int = 0, stop_if=None) -> NewtonResult:
@@ -348,12 +374,13 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
     E_here = None
     it = 0
     stopped = used = False
+    linearize, low = _linearizer(prob)          # low: the centroids' low-rank blocks apart
     for it in range(opts.max_iter + 1):
         if nu is None or mu_c is None:
             _, nu0, mu0_c = kkt_residual(prob.linearize(coords, np.zeros(nb)))
             nu = nu0 if nu is None else nu
             mu_c = mu0_c
-        lin = prob.linearize(coords, nu, mu_c)
+        lin = linearize(coords, nu, mu_c)
         if not (np.isfinite(lin.energy) and np.all(np.isfinite(lin.grad))
                 and np.all(np.isfinite(lin.volume_jac))):
             status = NON_FINITE
@@ -377,7 +404,8 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
         # (lisfem.solver.pressed)
         Pk = pressed_rows(prob, coords, keep) if prob.m else None
         Cn = sp.vstack([Ck, Pk]).tocsr() if Pk is not None and Pk.shape[0] else Ck
-        scale = float(np.abs(Hk.diagonal()).mean()) or 1.0
+        lrk = restrict(lin.low_rank, keep) if low else None
+        scale = float(np.abs(Hk.diagonal() + diagonal(lrk, len(keep))).mean()) or 1.0
         if tangential_shift:
             M = prob.tangential_projector(coords)[keep][:, keep]
             mu = mu0 * prob.tension_scale() * min(1.0, r) ** (SHIFT_POWER if rows else 1.0)
@@ -400,7 +428,8 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
             # on the rows' tangent space (a convex model, also at a saddle); unknown inertia
             # falls back to the curvature along the step below
             if inertia is None:
-                inertia = _step_inertia(Hk, M, Jk, Ck, Cn, fast)
+                inertia = _step_inertia(Hk, M, Jk, Ck, Cn, fast) if lrk is None else \
+                    step_inertia(Hk, M, Jk, Ck, Cn, lrk, fast)
             neg = inertia.count(mu + tx if M is not None else 0.0, lev)
             if neg:
                 if tx == 0.0 and tx_resume > 0.0:
@@ -415,7 +444,8 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
             if lev:
                 K = K + lev * identity
             try:
-                kkt, z = _step_solve(inertia, neg, K, Ck, Jk, rhs)
+                kkt, z = _step_solve(inertia, neg, K, Ck, Jk, rhs) if lrk is None else \
+                    _low_rank_step_solve(inertia, neg, K, Ck, Jk, rhs, lrk, Hk)
                 used = used or isinstance(kkt, ReducedKKT)
                 ok = bool(np.all(np.isfinite(z)))
             except SingularKKT:
@@ -434,7 +464,9 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
                         else sp.csr_matrix(J)
                     dt = d - A.T @ gram_solve(A, A @ d) \
                         if A.shape[0] else d
-                    curv = float(dt @ (H @ dt)) if np.any(dt) else 1.0
+                    Hd = H @ dt if lin.low_rank is None else \
+                        hessian_operator(H, lin.low_rank) @ dt
+                    curv = float(dt @ Hd) if np.any(dt) else 1.0
                 desc = float(g @ d - (nu_new @ (J @ d) if nb else 0.0)
                              - (mu_new @ (C @ d) if prob.m else 0.0))
                 ok = curv > 0 and desc < 0
@@ -466,14 +498,14 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
         coords, E_here = trial, Et
         nu, mu_c = nu_new, mu_new
         if stop_if is not None and stop_if(coords):
-            r, nu_ls, mu_ls = kkt_residual(prob.linearize(coords, nu, mu_c))
+            r, nu_ls, mu_ls = kkt_residual(linearize(coords, nu, mu_c))
             stopped = True
             break
     problems = ()
     lin_end = None
     if status != NON_FINITE:
-        lin_end = prob.linearize(coords, nu_ls if nu_ls is not None else nu,
-                                 mu_ls if mu_ls is not None else mu_c)
+        lin_end = linearize(coords, nu_ls if nu_ls is not None else nu,
+                            mu_ls if mu_ls is not None else mu_c)
     if status == CONVERGED:
         folded = prob.folded_edges(coords)
         if len(folded):
@@ -481,7 +513,7 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
             problems = (f"{len(folded)} edges fold the mesh (their two facets have opposite "
                         f"normals, e.g. edge {int(folded[0])})",)
     return NewtonResult(coords=coords, nu_b=nu_ls, nu_c=mu_ls, status=status, nit=it,
-                        lin=lin_end, kkt=kkt, residual=r, volume_error=verr,
+                        lin=lin_end, kkt=None if low else kkt, residual=r, volume_error=verr,
                         problems=problems), stopped, used
 
 
@@ -499,7 +531,8 @@ def gauged(prob: SurfaceProblem, coords, lin: Linearization) -> Linearization:
     H = lin.hess.tocsr()[keep][:, keep].tocoo()
     C = lin.cons_jac.tocsr()[:, keep].tocoo()
     out = Linearization(lin.energy, lin.grad[keep], lin.volumes, lin.volume_jac[:, keep],
-                        lin.cons, C, H, all_volumes=lin.all_volumes)
+                        lin.cons, C, H, all_volumes=lin.all_volumes,
+                        low_rank=restrict(lin.low_rank, keep))
     prob._gauged_at = (lin, np.array(coords, dtype=np.float64), out)
     return out
 
@@ -519,7 +552,9 @@ def true_minimum_check(prob: SurfaceProblem, result: NewtonResult):
     energy."""
     if result.lin is None:
         return None
-    return reduced_min_eigenvalue(gauged(prob, result.coords, result.lin))
+    lin = gauged(prob, result.coords, result.lin)
+    return reduced_min_eigenvalue(lin) if lin.low_rank is None else \
+        low_rank_min_eigenvalue(lin)
 
 
 def negative_eigenvalue_count(prob: SurfaceProblem, result: NewtonResult):
@@ -538,6 +573,8 @@ def negative_eigenvalue_count(prob: SurfaceProblem, result: NewtonResult):
         keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(result.coords))
         P = pressed_rows(prob, result.coords, keep)
         C = sp.vstack([C, P]).tocsr() if P.shape[0] else C
+    if lin.low_rank is not None:
+        return low_rank_negative_count(lin.hess, lin.low_rank, lin.volume_jac, C)
     return reduced_negative_count(lin.hess, lin.volume_jac, C)
 
 
