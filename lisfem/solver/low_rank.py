@@ -36,7 +36,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from lisfem.solver.inertia import ShiftedInertia, reduced_negative_count
+from lisfem.solver.inertia import (ShiftedInertia, dense_reduced_negative_count,
+                                   reduced_negative_count)
 from lisfem.solver.reduced_kkt import ReducedKKT
 
 __all__ = ["restrict", "augment", "offset", "pad_square", "pad_columns",
@@ -140,15 +141,18 @@ def hessian_operator(H, low_rank) -> spla.LinearOperator:
                                matvec=lambda v: H @ np.ravel(v) + U @ (lam * (U.T @ np.ravel(v))))
 
 
-def low_rank_negative_count(H, low_rank, A, C=None):
+def low_rank_negative_count(H, low_rank, A, C=None, dense: bool = False):
     """:func:`lisfem.solver.inertia.reduced_negative_count` of the whole Hessian
     ``H + U diag(lam) U^T`` on the null space of the rows ``A`` (dense) and ``C`` (sparse local
     rows), from the augmented matrix (module docstring): its count minus :func:`offset`; None
-    where that count is None."""
+    where that count is None. ``dense``: the augmented matrix's count by
+    :func:`lisfem.solver.inertia.dense_reduced_negative_count` (Bunch-Kaufman, always an
+    inertia; cubic cost) instead of SuperLU's symmetric mode."""
     r = size(low_rank)
     Ka = augment(H, low_rank)
     Ca = None if C is None else pad_columns(sp.csr_matrix(C), r)
-    neg = reduced_negative_count(Ka, pad_columns(A, r), Ca)
+    count = dense_reduced_negative_count if dense else reduced_negative_count
+    neg = count(Ka, pad_columns(A, r), Ca)
     if neg is None:
         return None
     neg -= offset(low_rank)
