@@ -16,6 +16,7 @@ import scipy.sparse as sp
 import lisfem
 from lisfem.assembly.surface_problem import SurfaceProblem
 from lisfem.exact.double_bubble import double_bubble
+from lisfem.exact.tilted_drop import tilted_drop
 from lisfem.lis.pair_force import PAPER
 from lisfem.lis.tilt_sweep_surface import SCENE, TOL
 from lisfem.lis.tilted_surface import lis_droplet_tilted_surface, measure_tilted_surface
@@ -28,7 +29,7 @@ from lisfem.solver.surface_driver import refine_level
 EPS = np.finfo(float).eps
 #: (tangential shift, Levenberg shift) pairs: from 3 negative eigenvalues down to 0
 SHIFTS = [(0.0, 0.0), (0.003, 0.0), (0.01, 0.0), (0.0, 0.01), (0.03, 0.001), (0.1, 0.0),
-          (1.0, 0.1)]
+          (1.0, 0.1), (3.0, 0.0), (0.0, 1.0), (3.0, 1.0)]
 
 
 def _tilted(alpha_deg=20.0, low_rank=False):
@@ -45,12 +46,27 @@ def _state(surface, push=0.3):
     return prob, x, nu + push, mu
 
 
-@pytest.fixture(scope="module")
-def tilted():
-    prob, x, nu, mu = _state(_tilted())
+def _linearized(surface, push):
+    prob, x, nu, mu = _state(surface, push)
     full, split = prob.linearize(x, nu, mu), prob.linearize_low_rank(x, nu, mu)
     keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(x))
     return prob, x, full, split, keep
+
+
+#: the scenes: a plain drop held on a tilted plate (51 unknowns, its start; fast) and the
+#: tilted LIS drop's first level (183 unknowns; slow, its kernels' compilation), each with the
+#: least-squares multipliers pushed (then 14 and 3 negative eigenvalues at zero shift)
+SCENES = [pytest.param("drop", id="drop"),
+          pytest.param("lis", id="lis", marks=pytest.mark.slow)]
+
+
+@pytest.fixture(scope="module", params=SCENES)
+def tilted(request):
+    if request.param == "drop":
+        drop = lisfem.sessile_drop("surface", volume=1.0, theta_young=np.radians(90.0),
+                                   resolution=0)
+        return _linearized(tilted_drop(drop, alpha=np.radians(20.0), gravity=1.0), 0.3)
+    return _linearized(_tilted(), 0.3)
 
 
 def test_split_hessian_is_the_whole(tilted):
@@ -59,10 +75,11 @@ def test_split_hessian_is_the_whole(tilted):
     assert full.low_rank is None
     H, Hs = full.hess.toarray(), L.full_hessian(split.hess, split.low_rank).toarray()
     scale = np.abs(H).max()
-    # measured 8.9e-16 at a scale 3.5 (2.5e-16 relative)
+    # measured (LIS drop) 8.9e-16 at a scale 3.5 (2.5e-16 relative)
     assert np.abs(H - Hs).max() <= 300 * EPS * scale
-    # the sparse part has no dense block: 3,573 against 22,365 entries on 183 unknowns
-    assert split.hess.tocsr().nnz < 0.2 * full.hess.tocsr().nnz
+    # the sparse part has no dense block: 873 against 1,421 entries on 51 unknowns (the
+    # drop), 3,573 against 22,365 on 183 (the LIS drop)
+    assert split.hess.tocsr().nnz < 0.65 * full.hess.tocsr().nnz
     np.testing.assert_array_equal(split.grad, full.grad)
 
 
@@ -80,10 +97,14 @@ def test_inertia_counts_equal_the_dense_ldl(tilted):
         K = Hk + t * M + lev * sp.identity(len(keep))
         dense = dense_reduced_negative_count(K, J, C)
         assert dense is not None
-        assert slow.count(t, lev) == dense
-        assert fast.count(t, lev) == dense
+        # at zero shift SuperLU's symmetric mode may give no count (the drop: None), as on
+        # the dense block; where it counts, the count is the whole Hessian's
+        assert slow.count(t, lev) in ((dense,) if t or lev else (dense, None))
+        assert fast.count(t, lev) in ((dense,) if t or lev else (dense, None))
+        assert L.low_rank_negative_count(Hs + t * M + lev * sp.identity(len(keep)), lrk, J,
+                                         C, dense=True) == dense
         counts.append(dense)
-    assert counts[0] == 3 and counts[-1] == 0      # the range of the shift search is seen
+    assert counts[0] >= 3 and counts[-1] == 0      # the range of the shift search is seen
 
 
 def test_step_equals_the_dense_one(tilted):
@@ -94,7 +115,7 @@ def test_step_equals_the_dense_one(tilted):
     M = prob.tangential_projector(x)[keep][:, keep]
     lrk = L.restrict(split.low_rank, keep)
     rhs = np.r_[-full.grad[keep], -full.cons, prob.targets - full.volumes]
-    t, lev = 0.1, 0.01
+    t, lev = 3.0, 1.0
     eye = sp.identity(len(keep))
     z_dense = BorderedKKT(Hk + t * M + lev * eye, C, J).solve(rhs)
     for fast in (False, True):

@@ -81,14 +81,17 @@ def released_level(meridian_solution, *, tol: float = TOL, release: bool = True)
 
 
 def released_levels(alpha: float, levels: int = 3, *, tol: float = TOL, on_level=None,
-                    release: bool = True, **scene) -> list:
+                    release: bool = True, low_rank: bool = True, **scene) -> list:
     """The records (:func:`released_level`) of ``levels`` levels at the tilt ``alpha``
     (radians), coarse to fine from the builder's start (:data:`SCENE` and the paper's angles
     unless ``scene`` overrides them; 12 azimuths, 108 facets at the coarsest, each level 4
     times the facets; a refined level that does not converge from least-squares pressures is
     solved from the coarser level's, rescued as :func:`lisfem.solver.surface_driver.minimize`
     rescues one). ``on_level(record)`` is called after each level (a long run keeps what
-    it has); ``release=False``: the meridian states only. Ends early, with the failed level's record (``meridians`` False), where a meridian
+    it has); ``release=False``: the meridian states only; ``low_rank`` (default): the held
+    centroid's dense Hessian block kept apart and bordered (metadata ``low_rank_centroids``,
+    :mod:`lisfem.solver.low_rank`: the same steps and inertia, a sparse factorisation; False:
+    assembled dense, session 14's path). Ends early, with the failed level's record (``meridians`` False), where a meridian
     state does not converge."""
     import lisfem
     from lisfem.solver.surface_driver import refine_level
@@ -96,6 +99,9 @@ def released_levels(alpha: float, levels: int = 3, *, tol: float = TOL, on_level
     kw = dict(PAPER, **SCENE)
     kw.update(scene)
     surface = lis_droplet_tilted_surface(alpha=float(alpha), **kw)
+    if low_rank:
+        from dataclasses import replace
+        surface = replace(surface, metadata=dict(surface.metadata, low_rank_centroids=True))
     from lisfem.solver.options import SolverOptions
     from lisfem.solver.surface_driver import rescue_refined_level
 
