@@ -1,0 +1,65 @@
+"""The tilted 3D LIS drop's fourth level (6,912 facets) through the held centroid's bordered
+Hessian block (lisfem.solver.low_rank), and the bars of three and four levels
+(lisfem.lis.tilt_sweep_surface.level_bars) checked against a finer level and, on the level
+plate, against the axisymmetric droplet (docs/forces.md "The 3D LIS drop on a tilted plate").
+
+Slow: four levels take 3-6 minutes (a loaded machine), the fourth about 170 s of it.
+"""
+
+import numpy as np
+import pytest
+
+from lisfem.lis.tilt_sweep_surface import (TOL, axisymmetric_level_plate, level_bars,
+                                           released_levels)
+
+pytestmark = pytest.mark.slow
+
+#: the measures with an order on these levels (the quadratic theta_app has none)
+ORDERED = ("h_down", "h_up", "theta_force_down", "theta_force_up", "dtheta_force")
+
+
+def _levels(alpha_deg):
+    recs = released_levels(np.radians(alpha_deg), 4, release=False)
+    assert [r["facets"] for r in recs] == [108, 432, 1728, 6912]
+    assert all(r["meridians"] and r["residual_meridians"] < TOL for r in recs)
+    return recs
+
+
+def test_four_tilted_levels_and_the_three_level_bars_hold_the_fourth():
+    """At 20 deg: four levels converge; the levels' changes shrink by 2.1-2.5 and then by
+    2.8-3.1 (towards the order-2 ratio 4: the first-order look of three levels was
+    pre-asymptotic); the three-level bars (the estimator's non-asymptotic ones, three times the
+    last change) hold the fourth level at 6.2-9.5 times its miss, and the four-level estimates
+    are asymptotic for the heights and force-balance angles."""
+    recs = _levels(20.0)
+    names = ORDERED + ("dh", "dtheta_app")
+    b3, e3, a3 = level_bars(recs[:3], names)
+    b4, e4, a4 = level_bars(recs, names)
+    for n in names:
+        v = [r["measures"][n] for r in recs]
+        d = np.diff(v)
+        assert 1.8 < d[0] / d[1] < 2.6, n              # measured 1.90-2.50
+        assert 2.6 < d[1] / d[2] < 3.4, n              # measured 2.81-3.13
+        miss = abs(v[3] - b3[n])
+        assert 5.0 * miss <= e3[n] <= 11.0 * miss, (n, e3[n], miss)  # measured 6.2-9.5
+        assert not a3[n]
+    for n in ORDERED:
+        assert a4[n], n
+        assert e4[n] < 0.05 * e3[n], n                 # measured 0.017-0.021 of e3
+
+
+def test_four_level_bars_on_the_level_plate_hold_the_axisymmetric_droplet():
+    """At 0 deg the four-level estimates of the ridge height and the force-balance angle hold
+    the axisymmetric droplet's (solve_with_error to 1e-9) at 3.8 times the miss; the errors of
+    the levels against it shrink by 2.4-2.6, 3.2-3.3, 3.7 (order 2 emerging)."""
+    recs = _levels(0.0)
+    ax, ax_err, _ = axisymmetric_level_plate()
+    b4, e4, a4 = level_bars(recs, ("h_down", "theta_force_down"))
+    for n, q in (("h_down", "h"), ("theta_force_down", "theta_app")):
+        err = [abs(r["measures"][n] - ax[q]) for r in recs]
+        ratios = [err[k] / err[k + 1] for k in range(3)]
+        assert 2.2 < ratios[0] < 2.8 and 3.0 < ratios[1] < 3.5 and 3.4 < ratios[2] < 4.0, \
+            (n, ratios)                                # measured 2.42/2.62, 3.16/3.26, 3.68/3.73
+        assert a4[n]
+        miss = abs(b4[n] - ax[q])
+        assert 3.0 * miss <= e4[n] + ax_err[q] <= 5.0 * miss, (n, e4[n], miss)   # 3.82, 3.84
