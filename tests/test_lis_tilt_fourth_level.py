@@ -29,7 +29,7 @@ def test_four_tilted_levels_and_the_three_level_bars_hold_the_fourth():
     """At 20 deg: four levels converge; the levels' changes shrink by 2.1-2.5 and then by
     2.8-3.1 (towards the order-2 ratio 4: the first-order look of three levels was
     pre-asymptotic); the three-level bars (the estimator's non-asymptotic ones, three times the
-    last change) hold the fourth level at 6.2-9.5 times its miss, and the four-level estimates
+    last change) hold the fourth level at 6.2-9.6 times its miss, and the four-level estimates
     are asymptotic for the heights and force-balance angles."""
     recs = _levels(20.0)
     names = ORDERED + ("dh", "dtheta_app")
@@ -41,7 +41,7 @@ def test_four_tilted_levels_and_the_three_level_bars_hold_the_fourth():
         assert 1.8 < d[0] / d[1] < 2.6, n              # measured 1.90-2.50
         assert 2.6 < d[1] / d[2] < 3.4, n              # measured 2.81-3.13
         miss = abs(v[3] - b3[n])
-        assert 5.0 * miss <= e3[n] <= 11.0 * miss, (n, e3[n], miss)  # measured 6.2-9.5
+        assert 5.0 * miss <= e3[n] <= 11.0 * miss, (n, e3[n], miss)  # measured 6.2-9.6
         assert not a3[n]
     for n in ORDERED:
         assert a4[n], n
