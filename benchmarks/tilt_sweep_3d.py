@@ -4,7 +4,8 @@ against the tilt, at the paper's Fig. 3 angles, with error bars from the levels
 tilted plate").
 
 The scene: droplet volume 1, oil (ridge) volume 0.02, G = 1, both densities 1, 12 azimuths,
-3 cap rings, 1 ridge ring (108, 432, 1,728 facets). Each tilt: released_levels (the meridian
+3 cap rings, 1 ridge ring (108, 432, 1,728, 6,912 facets with --levels 4: the held centroid's
+block bordered, lisfem.solver.low_rank). Each tilt: released_levels (the meridian
 state per level, from the builder's start, refined by the meridian rule; --release also
 releases each level and gauges its zero modes: f = W, the strict-minimum test); the records
 are written to the JSON file after every level (a long run keeps what it has). Prints, per

@@ -42,7 +42,9 @@ MEASURES = tuple(f"{q}_{s}" for q in ("theta_app", "h") for s in SIDES) + ("dthe
 #: Newton's relative KKT tolerance on every level: 20 times the round-off floor the residual
 #: reaches on the tilted 1,728-facet level (measured 5e-12: at the former 1e-12 that level
 #: "did not converge", stalling at 5e-12 for 50 steps; the level plate's symmetric state
-#: reaches 3.5e-13); a value error of that order is far below the levels' differences
+#: reaches 3.5e-13); a value error of that order is far below the levels' differences. (That
+#: floor was the round-off of the assembled dense centroid block: bordered, ``low_rank=True``,
+#: the third level reaches 1.5e-14 to 2.3e-14 and the fourth 2.8e-13 to 7.6e-12.)
 TOL = 1e-10
 
 
