@@ -377,7 +377,7 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
     linearize, low = _linearizer(prob)          # low: the centroids' low-rank blocks apart
     for it in range(opts.max_iter + 1):
         if nu is None or mu_c is None:
-            _, nu0, mu0_c = kkt_residual(prob.linearize(coords, np.zeros(nb)))
+            _, nu0, mu0_c = kkt_residual(linearize(coords, np.zeros(nb)))
             nu = nu0 if nu is None else nu
             mu_c = mu0_c
         lin = linearize(coords, nu, mu_c)
