@@ -23,7 +23,10 @@ matrix is the whole Hessian, so by Haynsworth's inertia additivity
 same holds for the reduced bordered matrices of :mod:`lisfem.solver.inertia`: the count of the
 whole Hessian on the rows' tangent space is the augmented matrix's count minus
 :func:`offset` (the number of positive ``lam``). Shifts (the tangential projector, the
-Levenberg identity) act on ``x`` only (:func:`pad_square`, :func:`x_identity`).
+Levenberg identity) act on ``x`` only (:func:`pad_square`, :func:`x_identity`). The pivots'
+signs are read from SuperLU's unpivoted symmetric factorisation (as there) only where it is
+backward stable (:func:`checked_count`): a tiny pivot on the way gives any signs (measured: 15
+for 14 on a drop's start under ``--perturb``, growth 1e27), and then the count is None.
 
 Hand-written rather than a library's: Woodbury on the sparse factor would need ``S^-1`` and a
 nonsingular sparse part, and gives no inertia; bordering is a few lines on the existing
@@ -36,8 +39,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from lisfem.solver.inertia import (ShiftedInertia, dense_reduced_negative_count,
-                                   reduced_negative_count)
+from lisfem.solver.inertia import (ShiftedInertia, bordered_factor, bordered_matrix,
+                                   dense_reduced_negative_count, local_null_basis)
 from lisfem.solver.reduced_kkt import ReducedKKT
 
 __all__ = ["restrict", "augment", "offset", "pad_square", "pad_columns",
@@ -151,8 +154,17 @@ def low_rank_negative_count(H, low_rank, A, C=None, dense: bool = False):
     r = size(low_rank)
     Ka = augment(H, low_rank)
     Ca = None if C is None else pad_columns(sp.csr_matrix(C), r)
-    count = dense_reduced_negative_count if dense else reduced_negative_count
-    neg = count(Ka, pad_columns(A, r), Ca)
+    Aa = pad_columns(A, r)
+    if dense:
+        neg = dense_reduced_negative_count(Ka, Aa, Ca)
+    else:
+        if Ca is not None and Ca.shape[0]:
+            Z = local_null_basis(Ca, Ka.shape[0])
+            if Z is None:
+                return None
+            Ka = (Z.T @ Ka @ Z).tocsc()
+            Aa = np.asarray(Aa) @ Z
+        neg = checked_count(Ka, Aa)
     if neg is None:
         return None
     neg -= offset(low_rank)
@@ -195,6 +207,33 @@ def low_rank_min_eigenvalue(lin, k: int = 3):
         return None
     nu = nu[np.abs(nu) > 0]
     return float(np.min(1.0 / nu)) if len(nu) else None
+
+
+#: the largest relative backward error of the unpivoted factorisation whose pivots' signs are
+#: taken as the inertia (a solve with a fixed vector): a stable ``L D L^T`` gives 1e-16, one
+#: through a tiny pivot (growth 1e27, measured on a drop's start under ``--perturb``) 3e-2
+BACKWARD_TOL = 1e-10
+
+
+def checked_count(K, A):
+    """``bordered_factor(K, A)``'s count where the factorisation is backward stable: the
+    solve of ``B x = b`` (``B = [[K, A^T], [A, 0]]``, ``b`` fixed pseudo-random) has a relative
+    residual ``|B x - b| / (|B| |x| + |b|)`` (infinity norms) of at most :data:`BACKWARD_TOL`,
+    so the signs of the pivots are the inertia of a matrix that close to ``B``; else None (an
+    unpivoted ``L D L^T`` through a tiny pivot gives any signs)."""
+    return _checked(K, A)[0]
+
+
+def _checked(K, A):
+    neg, lu = bordered_factor(K, A)
+    if lu is None:
+        return None, None
+    B = bordered_matrix(K, A)
+    b = np.random.default_rng(20261225).standard_normal(B.shape[0])
+    x = lu.solve(b)
+    scale = float(abs(B).sum(axis=1).max()) * float(np.max(np.abs(x))) + float(np.max(np.abs(b)))
+    res = float(np.max(np.abs(B @ x - b))) / scale if np.all(np.isfinite(x)) else np.inf
+    return (neg, lu) if res <= BACKWARD_TOL else (None, None)
 
 
 def _x_only(inertia, n: int, r: int):
@@ -242,7 +281,11 @@ class LowRankShiftedInertia(ShiftedInertia):
         _x_only(self, n, r)
 
     def count(self, t: float = 0.0, lev: float = 0.0):
-        neg = super().count(t, lev)
+        """The whole Hessian's count (:func:`checked_count` of the augmented matrix minus
+        ``off``), or None."""
+        if not self.ok:
+            return None
+        neg = checked_count(self.shifted(t, lev), self.A)
         if neg is None:
             return None
         neg -= self.off
@@ -260,9 +303,12 @@ class LowRankReducedKKT(ReducedKKT):
         _x_only(self, n, r)
 
     def count(self, t: float = 0.0, lev: float = 0.0):
-        neg = super().count(t, lev)
+        """As :meth:`LowRankShiftedInertia.count`; the factors are kept for ``try_solve``."""
+        self._lu = None
+        if not self.ok:
+            return None
+        neg, self._lu = _checked(self.shifted(t, lev), self.A)
         if neg is None:
-            self._lu = None
             return None
         neg -= self.off
         if neg < 0:
@@ -272,4 +318,4 @@ class LowRankReducedKKT(ReducedKKT):
 
 
 __all__ += ["step_inertia", "augmented_step_matrix", "LowRankShiftedInertia",
-            "LowRankReducedKKT", "pivot_scale"]
+            "LowRankReducedKKT", "pivot_scale", "checked_count", "BACKWARD_TOL"]
