@@ -3,7 +3,7 @@ Hessian block (lisfem.solver.low_rank), and the bars of three and four levels
 (lisfem.lis.tilt_sweep_surface.level_bars) checked against a finer level and, on the level
 plate, against the axisymmetric droplet (docs/forces.md "The 3D LIS drop on a tilted plate").
 
-Slow: four levels take 3-6 minutes (a loaded machine), the fourth about 170 s of it.
+Slow: four levels take about 2 minutes (93-117 s at a load of 12 on 2 cores).
 """
 
 import numpy as np
