@@ -254,9 +254,10 @@ def _linearizer(prob):
     """``(linearize, low)``: :meth:`SurfaceProblem.linearize_low_rank` and True where the
     surface asks for its centroid rows' dense blocks to be kept apart
     (``metadata["low_rank_centroids"]``, :mod:`lisfem.solver.low_rank`), else
-    ``prob.linearize`` and False."""
-    if getattr(prob, "surface", None) is not None and hasattr(prob, "linearize_low_rank") \
-            and prob.surface.metadata.get("low_rank_centroids"):
+    ``prob.linearize`` and False (also for a problem whose unknowns are not the coordinates,
+    :class:`~lisfem.assembly.surface_boundary.BoundarySurfaceProblem`: its inner problem's
+    blocks are in coordinates)."""
+    if isinstance(prob, SurfaceProblem) and prob.surface.metadata.get("low_rank_centroids"):
         return prob.linearize_low_rank, True
     return prob.linearize, False
 
