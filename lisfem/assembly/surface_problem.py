@@ -8,7 +8,8 @@ JAX); their gradients ``(9,)`` and Hessians ``(9, 9)`` come from JAX autodiff un
 ``jax.jit(jax.vmap(...))`` through :class:`lisfem.runtime.kernels.Kernel` (compiled once per
 shape, kept in the on-disk kernel cache), and are scattered into ``scipy.sparse`` with plans
 built once per topology. Facet counts are padded to :func:`~lisfem.assembly.problem.kernel_size`
-batches, so refinement levels share compiled kernels; padded facets sit on three dummy vertices
+batches, so refinement levels share compiled kernels (the contact-line kernels, level-set
+rows and constraint edge integrals, to :func:`line_batch`'s smaller ones); padded facets sit on three dummy vertices
 forming a unit right triangle and have zero weights, so their values and derivatives are exactly
 zero and finite.
 
@@ -68,6 +69,19 @@ from lisfem.runtime.kernels import Kernel, jax, jnp
 
 #: the dummy vertices of padded facets: a unit right triangle (area 1/2, finite derivatives)
 _DUMMY = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+#: the batch of the kernels along a contact line (the level-set rows' vertices, the constraint
+#: edge integrals' edges) for up to this many: a line has few (64 edges at 1,536 facets), and a
+#: kernel's cost is its padded batch's (the facets' 1024 cost them 0.5 ms a call; 128, 0.03 ms)
+LINE_BATCH = 128
+
+
+def line_batch(k: int) -> int:
+    """The batch a contact-line kernel is evaluated on for ``k`` vertices or edges:
+    :data:`LINE_BATCH` up to that many, else :func:`~lisfem.assembly.problem.kernel_size`
+    (so a problem compiles at most one more shape than with ``kernel_size`` alone)."""
+    return LINE_BATCH if k <= LINE_BATCH else kernel_size(k)
 
 
 def _parts(q):
@@ -400,7 +414,7 @@ class SurfaceProblem:
                                   dtype=float)
         for c, verts in sorted(by_constraint.items()):
             k = len(verts)
-            vid = np.full(kernel_size(k), verts[0], dtype=np.int64)
+            vid = np.full(line_batch(k), verts[0], dtype=np.int64)
             vid[:k] = verts
             d = dof[np.asarray(verts)]                                   # (k, 3)
             r0 = len(self.cons_vertices)
@@ -446,7 +460,7 @@ class SurfaceProblem:
         k = len(edges)
         if not k:
             return None
-        ends = np.empty((kernel_size(k), 2), dtype=np.int64)
+        ends = np.empty((line_batch(k), 2), dtype=np.int64)
         ends[:] = (self.nv, self.nv + 1)                # padded: a dummy edge, weight 0
         ends[:k] = self.edges[edges]
         edofs = self.dof[ends[:k]].reshape(k, 6)
