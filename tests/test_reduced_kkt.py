@@ -153,3 +153,79 @@ def test_a_level_the_fast_path_loses_is_solved_again_on_the_default_path(monkeyp
     assert ref.success and sol.success
     assert sol.nit == ref.nit and sol.energy == ref.energy
     assert [h["residual"] for h in sol.history] == [h["residual"] for h in ref.history]
+
+
+def _one_by_one(inertia, mu, lev, schedule):
+    """The shift search of session 14: each shift of the schedule in order, the first whose
+    count is not positive (0, or None: no inertia)."""
+    return next((t for t in schedule if not inertia.count(mu + t, lev)), schedule[-1])
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 5, 8])
+@pytest.mark.parametrize("tx,resume", [(0.0, 0.0), (0.0, 0.37), (0.02, 0.0)])
+def test_bisected_shift_search_is_the_one_by_one_search(seed, tx, resume):
+    """tangential.first_convex_shift on the tangential schedule against trying every shift in
+    order: the same shift (the count cannot grow with the shift: T is positive semidefinite),
+    with at most 2 + log2(len) factorisations where the one-by-one search needs one per shift
+    up to it. A shift counted twice is factored once (the memo)."""
+    from lisfem.solver.tangential import _tangential_schedule, first_convex_shift
+
+    H, _, J, C = _system(seed)
+    n = H.shape[0]
+    # T = I - n n^T / 2 per vertex (positive definite, so that a large shift makes every
+    # count 0; the solver's projector I - n n^T is semidefinite)
+    nrm = np.random.default_rng(seed).standard_normal((n // 3, 3))
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    T = sp.block_diag([np.eye(3) - 0.5 * np.outer(v, v) for v in nrm], format="csr")
+    H = (H - 2.0 * sp.identity(n)).tocsr()            # indefinite: several negative modes
+    scale = float(np.abs(H.diagonal()).mean())
+    schedule = _tangential_schedule(tx, resume, scale)
+    assert len(schedule) >= 5 and schedule[-1] >= 1e2 * scale > schedule[-2]
+    ref = ShiftedInertia(H, T, J, C)
+    want = _one_by_one(ref, 0.01, 0.0, schedule)
+    r = ReducedKKT(H, T, J, C)
+    got = first_convex_shift(r, 0.01, 0.0, schedule)
+    assert got == want
+    probes = len(r._factored)
+    assert probes <= 2 + int(np.ceil(np.log2(len(schedule))))
+    if schedule.index(want) >= 6:          # measured: shift 8 or 9 of 11, 4-5 factorisations
+        assert probes < schedule.index(want)
+    # the caller's count of the chosen shift comes from the memo, with its factors
+    neg = r.count(0.01 + got, 0.0)
+    assert len(r._factored) == probes and neg == ref.count(0.01 + got, 0.0)
+    if neg == 0:
+        K = (H + (0.01 + got) * T).tocsr()
+        rhs = np.ones(n + C.shape[0] + J.shape[0])
+        fresh = ReducedKKT(H, T, J, C)
+        assert fresh.count(0.01 + got, 0.0) == 0
+        assert np.array_equal(r.try_solve(rhs, K), fresh.try_solve(rhs, K))
+
+
+class _Scripted:
+    """An inertia whose counts along a schedule 0, 1, 2, ... are given."""
+
+    def __init__(self, counts):
+        self.counts, self.asked = counts, []
+
+    def count(self, t, lev=0.0):
+        self.asked.append(int(t))
+        return self.counts[int(t)]
+
+
+@pytest.mark.parametrize("counts", [
+    [3, 3, 3, 2, 2, 1, 1, 1, 0, 0, 0], [2, 0, 0, 0, 0, 0], [4, 3, 2, 1, 1, 1, 1, 1, 1],
+    [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0], [5, 0], [2, 2, 2, None, 1, 0, 0, 0],
+    [2, 2, None, None, 0, 0, 0, 0, 0]])
+def test_shift_search_on_scripted_counts(counts):
+    """The search's answer on given count sequences: the first 0 of a non-increasing one (the
+    last shift where there is none); where a probe has no count (None) the search goes on one
+    by one from the lowest shift it has not ruled out, and stops at the first None or 0."""
+    from lisfem.solver.tangential import first_convex_shift
+
+    schedule = [float(k) for k in range(len(counts))]
+    got = first_convex_shift(_Scripted(counts), 0.0, 0.0, schedule)
+    if None not in counts:
+        assert got == next((k for k, c in enumerate(counts) if c == 0), len(counts) - 1)
+    else:
+        assert counts[int(got)] in (0, None)
+        assert all(c for c in counts[:int(got)] if c is not None)

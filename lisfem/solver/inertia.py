@@ -219,10 +219,14 @@ class ShiftedInertia:
 
     def count(self, t: float = 0.0, lev: float = 0.0):
         """The number of negative eigenvalues of ``H + t T + lev I`` on the rows' null space
-        (None where :func:`reduced_negative_count` would give None)."""
+        (None where :func:`reduced_negative_count` would give None). A shift counted before is
+        not factored again (its count is kept: a shift search may probe it first)."""
         if not self.ok:
             return None
-        return _bordered_count(self.shifted(t, lev), self.A)
+        memo = self.__dict__.setdefault("_counts", {})
+        if (t, lev) not in memo:
+            memo[(t, lev)] = _bordered_count(self.shifted(t, lev), self.A)
+        return memo[(t, lev)]
 
 
 def _bordered_count(K, A):

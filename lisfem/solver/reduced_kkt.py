@@ -87,11 +87,18 @@ class ReducedKKT(ShiftedInertia):
     def count(self, t: float = 0.0, lev: float = 0.0):
         """The number of negative eigenvalues of ``H + t T + lev I`` on the rows' null space, or
         None: :meth:`ShiftedInertia.count <lisfem.solver.inertia.ShiftedInertia.count>`'s
-        count (the same matrix and factorisation); the factors are kept for :meth:`try_solve`."""
+        count (the same matrix and factorisation); the factors are kept for :meth:`try_solve`,
+        and a shift counted before is not factored again."""
         self._lu = None
         if not self.ok:
             return None
+        memo = self.__dict__.setdefault("_factored", {})
+        if (t, lev) in memo:          # probed before (a shift search): its count and factors
+            neg, self._lu = memo[(t, lev)]
+            return neg
         neg, self._lu = bordered_factor(self.shifted(t, lev), self.A)
+        # the factors are kept only where they can solve a step (a count of 0)
+        memo[(t, lev)] = (neg, self._lu if neg == 0 else None)
         return neg
 
     def _reduced(self, f, h):

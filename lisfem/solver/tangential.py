@@ -28,8 +28,9 @@ Globalisation (the contact-line recipe, docs/surface-model.md "Table 6"): the sh
 by the INERTIA of the shifted bordered matrix (:mod:`lisfem.solver.inertia`): while the shifted
 Hessian has a negative eigenvalue on the rows' tangent space, an extra tangential shift
 ``tau T`` is raised (from ``1e-4`` of the mean Hessian diagonal, times 4, up to
-:data:`TANGENTIAL_MAX` times it), then a Levenberg shift ``lev I`` (from ``1e-3`` of it, times
-4), so each step minimises a convex model also at a saddle, and the soft tangential modes are
+:data:`TANGENTIAL_MAX` times it; at a level's first step this schedule is searched by
+bisection, :func:`first_convex_shift`, the same shift with fewer factorisations), then a
+Levenberg shift ``lev I`` (from ``1e-3`` of it, times 4), so each step minimises a convex model also at a saddle, and the soft tangential modes are
 damped first. (Choosing the shift by the curvature of the unshifted Hessian along the step,
 as the first prototype did, cannot leave a saddle: as ``lev`` grows the step tends to
 ``-g/lev``, whose curvature is negative there; measured, the shift ratcheted to 1e9 and the
@@ -247,6 +248,55 @@ def _step_solve(inertia, neg, K, Ck, Jk, rhs):
     return kkt, kkt.solve(rhs)
 
 
+def _tangential_schedule(tx: float, tx_resume: float, scale: float) -> list:
+    """The extra tangential shifts the step's search tries after ``tx``, in order: the
+    resumed shift ``tx_resume`` after 0 (when it is positive), then times 4 from ``1e-4`` of
+    ``scale`` (the mean Hessian diagonal), up to the first at or above :data:`TANGENTIAL_MAX`
+    times ``scale`` (where the Levenberg shift takes over). The same values, computed the same
+    way, as the one-by-one search of :func:`run` before session 15."""
+    out = []
+    while tx < TANGENTIAL_MAX * scale:
+        tx = tx_resume if (tx == 0.0 and tx_resume > 0.0) else max(4.0 * tx, 1e-4 * scale)
+        out.append(tx)
+    return out
+
+
+def first_convex_shift(inertia, mu: float, lev: float, schedule) -> float:
+    """The first shift ``tx`` of ``schedule`` at which ``inertia.count(mu + tx, lev)`` is 0
+    (the shifted Hessian positive definite on the rows' tangent space), else the schedule's
+    last; found by testing the first and bisecting the rest.
+
+    The count cannot grow with ``tx``: ``T`` (the tangential projector) is positive
+    semidefinite, so ``H + (mu + tx) T`` only grows with ``tx`` (Weyl's monotonicity) and the
+    number of its negative eigenvalues on a fixed subspace only falls. So the first zero of
+    the schedule is the one a search of every shift in order finds, with about ``log2`` of its
+    counts (a refined level's first step: 5 factorisations, not 9). Round-off near a zero
+    eigenvalue could break the order; the shift returned is then still one whose own count
+    says convex (the caller counts it again; a count above 0 is the caller's to handle, as
+    before). A count of None (no inertia) stops the search where the one-by-one search would
+    have stopped: from there the shifts are tried in order."""
+    def count(j):
+        return inertia.count(mu + schedule[j], lev)
+
+    if not schedule:
+        return 0.0
+    if not count(0):
+        return schedule[0]
+    lo, hi = 1, len(schedule) - 1      # the first zero is in schedule[lo:hi + 1], or none
+    found = None
+    while lo <= hi:
+        mid = (lo + hi) // 2
+        c = count(mid)
+        if c is None:      # not countable there: one by one from lo, as the search was
+            return next((schedule[j] for j in range(lo, len(schedule)) if not count(j)),
+                        schedule[-1])
+        if c == 0:
+            found, hi = mid, mid - 1
+        else:
+            lo = mid + 1
+    return schedule[found if found is not None else -1]
+
+
 def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | None = None,
         tangential_shift: bool = True, mu0: float = 1.0, history: list | None = None,
         level: int = 0, stop_if=None) -> NewtonResult:
@@ -402,6 +452,15 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
             if inertia is None:
                 inertia = _step_inertia(Hk, M, Jk, Ck, Cn, fast)
             neg = inertia.count(mu + tx if M is not None else 0.0, lev)
+            if neg and it == 0 and M is not None and tx < TANGENTIAL_MAX * scale:
+                # a level's first step (no shift to resume from: the one that needs the
+                # largest, nine counts one by one on a refined mound): the schedule's next
+                # tangential shifts searched by bisection (the count falls as the shift
+                # grows); its choice is counted again from the memo. Later steps, which
+                # mostly take the first or second shift tried, search one by one as before.
+                tx = first_convex_shift(inertia, mu, lev, _tangential_schedule(
+                    tx, tx_resume, scale))
+                neg = inertia.count(mu + tx, lev)
             if neg:
                 if tx == 0.0 and tx_resume > 0.0:
                     tx = tx_resume
