@@ -180,6 +180,38 @@ def test_fixed_vertices_are_not_unknowns_and_the_gauge_pins_what_remains():
         assert np.abs(modes @ row).max() < 1e-12 * np.linalg.norm(row)
 
 
+def test_rigid_modes_passed_at_one_state_are_not_tested_again_at_another():
+    """null_rigid_modes' finite symmetry test is made once per problem for the same space of
+    motions: the drop on a plane (two translations in it, the rotation about its normal) at
+    its start, then at a state turned about the vertical and shifted along the plane, then
+    at a state whose free vertices are perturbed: the motions are found at every state (as a
+    fresh problem finds them there, with its own test), the test is made only at the first."""
+    import math
+
+    import lisfem
+
+    surface = lisfem.sessile_drop("surface", volume=1.0, theta_young=math.pi / 2)
+    prob = SurfaceProblem(surface)
+    calls = []
+    real = prob._is_symmetry
+    prob._is_symmetry = lambda *a, **k: calls.append(1) or real(*a, **k)
+    x = surface.vertices
+    a = 0.3
+    turn = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    moved = x @ turn.T + np.array([0.2, -0.1, 0.0])
+    rng = np.random.default_rng(5)
+    bumpy = x + 0.02 * rng.uniform(-1, 1, x.shape) * np.array([1, 1, 0])   # stays on z = 0
+    tested = []
+    for state in (x, moved, bumpy):
+        null = prob.null_rigid_modes(state)
+        tested.append(len(calls))
+        fresh = SurfaceProblem(surface).null_rigid_modes(state)
+        assert null.shape == fresh.shape == (3, 6)
+        # the same space of motions (orthonormal rows: the projectors agree)
+        assert np.abs(null.T @ null - fresh.T @ fresh).max() < 1e-9
+    assert tested == [3, 3, 3]
+
+
 def test_kernels_have_disk_cache_keys():
     # a key makes the kernel cache store the compiled executable (lisfem.runtime.kernels)
     for sym in (False, True):

@@ -258,6 +258,16 @@ def rigid_velocities(x) -> np.ndarray:
     return A
 
 
+def _row_basis(rows) -> np.ndarray:
+    """An orthonormal basis ``(r, d)`` of the span of ``rows`` ``(k, d)`` (SVD, rank cut 1e-9
+    of the largest singular value)."""
+    A = np.atleast_2d(np.asarray(rows, dtype=np.float64))
+    if not A.size:
+        return np.zeros((0, A.shape[1] if A.ndim == 2 else 6))
+    _, sv, vt = np.linalg.svd(A, full_matrices=False)
+    return vt[: int(np.sum(sv > 1e-9 * sv.max()))]
+
+
 def screw_motion(x, t, w) -> np.ndarray:
     """Points ``x (k, 3)`` moved by the flow for unit time of the velocity field ``t + w x x``:
     the rotation by ``theta = |w|`` about the axis along ``k = w / theta`` through ``o = w x t /
@@ -974,26 +984,27 @@ class SurfaceProblem:
         _, sv, vt = np.linalg.svd(A)
         rank = int(np.sum(sv > 1e-9 * max(sv.max(initial=0.0), 1.0)))
         null = vt[rank:]
-        # the finite test at a perturbed state (a fixed pseudo-random 1/20 of the mean edge
-        # length on every free vertex): a symmetry of the problem holds everywhere, while a
-        # symmetric state can hide a near-symmetry's defect to high order (sphere.fe's flat
-        # start without gravity: the tilts' defect there is below 1e-9)
-        c = np.asarray(coords, dtype=np.float64).copy()
-        rng = np.random.default_rng(20261224)
-        c[self.free] += 0.05 * self.mean_edge_length(c) * rng.uniform(-1.0, 1.0,
-                                                                       (int(self.free.sum()), 3))
-        c = self._onto_level_sets(c)       # a symmetry maps the level sets onto themselves
         moving = self._moving_part()
         x0 = np.asarray(coords, dtype=np.float64)
         fit = rigid_velocities(x0[moving])
 
-        def screw_of(velocity):                     # (t, w) of a rigid velocity field
-            v = np.asarray(velocity, dtype=np.float64).reshape(-1, 3)[moving].ravel()
-            return np.linalg.lstsq(fit, v, rcond=None)[0]
-
+        # (t, w) of the candidates' velocity fields, by one least-squares solve for all
+        V = (null @ R).reshape(len(null), -1, 3)[:, moving].reshape(len(null), -1)
+        candidates = list(np.linalg.lstsq(fit, V.T, rcond=None)[0].T) if len(null) else []
+        if self._passed_before(candidates):       # these motions passed at another state
+            return null
+        # the finite test at a perturbed state (a fixed pseudo-random 1/20 of the mean edge
+        # length on every free vertex): a symmetry of the problem holds everywhere, while a
+        # symmetric state can hide a near-symmetry's defect to high order (sphere.fe's flat
+        # start without gravity: the tilts' defect there is below 1e-9)
+        c = x0.copy()
+        rng = np.random.default_rng(20261224)
+        c[self.free] += 0.05 * self.mean_edge_length(c) * rng.uniform(-1.0, 1.0,
+                                                                       (int(self.free.sum()), 3))
+        c = self._onto_level_sets(c)       # a symmetry maps the level sets onto themselves
         base: dict = {}             # the perturbed state's values, shared by every candidate
-        if not len(null) or all(self._is_symmetry(c, screw_of(a @ R), moving, base)
-                                for a in null):
+        if all(self._is_symmetry(c, tw, moving, base) for tw in candidates):
+            self._passed_screws = getattr(self, "_passed_screws", []) + [_row_basis(candidates)]
             return null
         centre = x0[self.free].mean(axis=0)
         screws = []
@@ -1012,6 +1023,20 @@ class SurfaceProblem:
         u, sv, _ = np.linalg.svd(coef, full_matrices=False)
         keep = int(np.sum(sv > 1e-9 * max(sv.max(initial=0.0), 1.0)))
         return u[:, :keep].T
+
+    def _passed_before(self, screws) -> bool:
+        """Do the candidate motions ``screws`` (``(t, w)`` rows, velocity ``t + w x x``: screws
+        in the fixed frame, not of the state) span a space whose every basis motion passed
+        :meth:`_is_symmetry` before on this problem (at another state, e.g. the level's start
+        when its end is gauged)? Then they pass again: a symmetry of the problem is one at
+        every state, which is why the test is made at a perturbed state, and the symmetries'
+        velocities form a vector space. Spaces are the same when each basis is within 1e-9 of
+        the other's span (round-off is 1e-15; the first-order test's rank cut is 1e-9)."""
+        if not len(screws):
+            return True
+        B = _row_basis(screws)
+        return any(P.shape == B.shape and np.linalg.norm(B - (B @ P.T) @ P) <= 1e-9
+                   for P in getattr(self, "_passed_screws", ()))
 
     def _symmetry_base(self, c, base: dict) -> dict:
         """:meth:`_is_symmetry`'s values at the unmoved state ``c`` (the level-set values,
