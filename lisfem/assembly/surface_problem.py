@@ -989,8 +989,10 @@ class SurfaceProblem:
         fit = rigid_velocities(x0[moving])
 
         # (t, w) of the candidates' velocity fields, by one least-squares solve for all
-        V = (null @ R).reshape(len(null), -1, 3)[:, moving].reshape(len(null), -1)
-        candidates = list(np.linalg.lstsq(fit, V.T, rcond=None)[0].T) if len(null) else []
+        candidates = []
+        if len(null):
+            V = (null @ R).reshape(len(null), -1, 3)[:, moving].reshape(len(null), -1)
+            candidates = list(np.linalg.lstsq(fit, V.T, rcond=None)[0].T)
         if self._passed_before(candidates):       # these motions passed at another state
             return null
         # the finite test at a perturbed state (a fixed pseudo-random 1/20 of the mean edge
