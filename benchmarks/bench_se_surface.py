@@ -32,7 +32,8 @@ Both programs' CPU seconds are taken in the same run, one after the other; the m
 (printed: the 1-minute load average) inflates both, so only the same run's numbers are
 compared. The errors do not depend on it. Usage: ``python benchmarks/bench_se_surface.py
 [--targets 1e-4 1e-5 1e-6 1e-7 1e-8] [--levels 6] [--se-repeats 3] [--repeats 3]
-[--max-edges 40000]``.
+[--max-edges 40000]``; ``--phases``: lisfem's call alone, its CPU seconds per phase
+(:func:`phase_table`).
 """
 
 from __future__ import annotations
@@ -205,6 +206,85 @@ def slope(points):
     return math.log(s1 / s0) / math.log(f1 / f0)
 
 
+#: the phases of lisfem's call that ``--phases`` times: (label, module, owner class or None,
+#: function name); inclusive CPU seconds, so nested phases overlap (the gauge pins are inside
+#: the Newton iterations at a level's start and inside the end-of-level checks at its end)
+PHASES = (
+    ("Newton iterations (tangential._run)", "lisfem.solver.tangential", None, "_run"),
+    ("inertia factorisations (bordered_factor)", "lisfem.solver.inertia", None,
+     "bordered_factor"),
+    ("linearisations (SurfaceProblem.linearize)", "lisfem.assembly.surface_problem",
+     "SurfaceProblem", "linearize"),
+    ("projections (project_with_energy)", "lisfem.solver.tangential", None,
+     "project_with_energy"),
+    ("step solves (ReducedKKT.try_solve)", "lisfem.solver.reduced_kkt", "ReducedKKT",
+     "try_solve"),
+    ("gauge pins (SurfaceProblem._gauge_pins)", "lisfem.assembly.surface_problem",
+     "SurfaceProblem", "_gauge_pins"),
+    ("  of which finite symmetry tests (_is_symmetry)", "lisfem.assembly.surface_problem",
+     "SurfaceProblem", "_is_symmetry"),
+    ("end-of-level inertia count", "lisfem.solver.tangential", None,
+     "negative_eigenvalue_count"),
+    ("end-of-level eigenvalue nearest 0", "lisfem.solver.tangential", None,
+     "true_minimum_check"),
+    ("measuring each level (measured_values)", "lisfem.accuracy.surface_levels", None,
+     "measured_values"),
+)
+
+
+def phase_table(target: float, max_edges: int, repeats: int = 3):
+    """lisfem's warm call at ``target`` timed per phase (:data:`PHASES`): ``(rows, total)``,
+    rows ``(label, CPU s per call, calls per call)`` averaged over ``repeats`` calls after a
+    warm-up call, ``total`` the whole call's CPU seconds (the mean). The timers wrap the
+    functions (module attributes, so their callers' lookups find them); their own cost is a
+    few microseconds a call."""
+    import functools
+    import importlib
+
+    import lisfem
+    from lisfem.solver import reduced_kkt
+
+    acc = {label: [0, 0.0] for label, *_ in PHASES}
+    undo = []
+
+    def timed(label, f):
+        @functools.wraps(f)
+        def w(*a, **k):
+            c0 = time.process_time()
+            try:
+                return f(*a, **k)
+            finally:
+                acc[label][0] += 1
+                acc[label][1] += time.process_time() - c0
+        return w
+
+    for label, modname, owner, name in PHASES:
+        mod = importlib.import_module(modname)
+        obj = getattr(mod, owner) if owner else mod
+        if not hasattr(obj, name):
+            continue
+        f = getattr(obj, name)
+        undo.append((obj, name, f))
+        setattr(obj, name, timed(label, f))
+        if name == "bordered_factor" and hasattr(reduced_kkt, name):   # imported by name
+            undo.append((reduced_kkt, name, reduced_kkt.bordered_factor))
+            reduced_kkt.bordered_factor = getattr(obj, name)
+    try:
+        scene = lisfem.sessile_drop("surface", volume=1.0, theta_young=math.pi / 2)
+        lisfem.solve_with_error(scene, accuracy=target, max_edges=max_edges)
+        for v in acc.values():
+            v[:] = [0, 0.0]
+        c0 = time.process_time()
+        for _ in range(max(1, repeats)):
+            lisfem.solve_with_error(scene, accuracy=target, max_edges=max_edges)
+        total = (time.process_time() - c0) / max(1, repeats)
+    finally:
+        for obj, name, f in reversed(undo):
+            setattr(obj, name, f)
+    r = max(1, repeats)
+    return [(label, t / r, n / r) for label, (n, t) in acc.items()], total
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--targets", type=float, nargs="+", default=[1e-4, 1e-5, 1e-6])
@@ -213,7 +293,19 @@ def main(argv=None):
                     "recipe")
     ap.add_argument("--repeats", type=int, default=3, help="warm lisfem calls per target")
     ap.add_argument("--max-edges", type=int, default=40000)
+    ap.add_argument("--phases", action="store_true", help="only lisfem's call at the first "
+                    "target, its CPU seconds per phase (no Surface Evolver)")
     args = ap.parse_args(argv)
+    if args.phases:
+        rows, total = phase_table(args.targets[0], args.max_edges, args.repeats)
+        print(f"lisfem's warm call at {args.targets[0]:g}, per phase (mean of "
+              f"{max(1, args.repeats)} calls; load average {load_average():.2f}):")
+        print("| phase | CPU s | calls |")
+        print("|---|---:|---:|")
+        print(f"| the whole call | {total:.3f} | 1 |")
+        for label, t, n in rows:
+            print(f"| {label} | {t:.3f} | {n:g} |")
+        return
     from lisfem.exact.reference import cap_3d_exact
     exact = cap_3d_exact(1.0, math.pi / 2).energy
     print(f"mound.fe at 90 deg, volume 1: exact energy {exact:.12f} (the hemisphere); "
