@@ -84,3 +84,38 @@ def test_shifted_inertia_counts_the_reduced_matrix_by_its_eigenvalues(seed):
             assert got == expected
             seen.add(expected)
     assert 0 in seen and len(seen) > 1                  # both convex and indefinite cases
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_bordered_factor_reuses_its_ordering_with_the_same_counts_and_solves(seed):
+    """bordered_factor keeps the fill-reducing ordering of a sparsity pattern: a second matrix
+    of that pattern (other values) is factored in it without SuperLU's ordering, with the count
+    of the dense definition (eigenvalues of the reduced matrix on the rows' null space) and a
+    solve whose backward error is round-off (measured 2e-16..7.4e-15)."""
+    import scipy.linalg as sla
+
+    from lisfem.solver import inertia
+
+    rng = np.random.default_rng(seed)
+    n = 90
+    R = sp.random(n, n, density=0.05, random_state=seed, format="csr")
+    pattern = (R + R.T + sp.identity(n)).tocsr()
+    A = rng.standard_normal((2, n))
+    inertia._ORDERINGS.clear()
+    for k, shift in enumerate((3.0, 0.5, -0.2)):    # the same pattern; counts 8 to 48
+        K = pattern.copy()
+        K.data = rng.standard_normal(K.nnz)
+        K = (K + K.T).tocsr() * 0.5 + shift * sp.identity(n, format="csr")
+        K = K.tocsr()
+        K.data[K.data == 0] = 1e-3            # no cancellation: the pattern stays the same
+        neg, lu = inertia.bordered_factor(K, A)
+        N = sla.null_space(A)
+        want = int(np.count_nonzero(np.linalg.eigvalsh(N.T @ K.toarray() @ N) < 0))
+        assert neg == want
+        B = inertia.bordered_matrix(K, A).toarray()
+        b = rng.standard_normal(n + 2)
+        x = lu.solve(b)
+        assert np.abs(B @ x - b).max() <= 3e-14 * (np.abs(B).sum(axis=1).max()
+                                                    * np.abs(x).max() + np.abs(b).max())
+        assert isinstance(lu, inertia._PermutedLU) == (k > 0)     # ordered once
+    assert len(inertia._ORDERINGS) == 1          # one pattern, its ordering found once
