@@ -222,7 +222,8 @@ class ShiftedInertia:
     def count(self, t: float = 0.0, lev: float = 0.0):
         """The number of negative eigenvalues of ``H + t T + lev I`` on the rows' null space
         (None where :func:`reduced_negative_count` would give None). A shift counted before is
-        not factored again (its count is kept: a shift search may probe it first)."""
+        not factored again (its count is kept: a shift search may probe it first; the blocks
+        must not be changed after the first count)."""
         if not self.ok:
             return None
         memo = self.__dict__.setdefault("_counts", {})
