@@ -602,4 +602,4 @@ def negative_eigenvalue_count(prob: SurfaceProblem, result: NewtonResult):
 
 __all__ = ["run", "tension_force_norm", "negative_eigenvalue_count", "project_volumes",
            "project_with_energy", "kkt_residual", "volume_error", "constraint_errors", "true_minimum_check",
-           "gauged"]
+           "gauged", "first_convex_shift"]
