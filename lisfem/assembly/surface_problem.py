@@ -8,7 +8,8 @@ JAX); their gradients ``(9,)`` and Hessians ``(9, 9)`` come from JAX autodiff un
 ``jax.jit(jax.vmap(...))`` through :class:`lisfem.runtime.kernels.Kernel` (compiled once per
 shape, kept in the on-disk kernel cache), and are scattered into ``scipy.sparse`` with plans
 built once per topology. Facet counts are padded to :func:`~lisfem.assembly.problem.kernel_size`
-batches, so refinement levels share compiled kernels; padded facets sit on three dummy vertices
+batches, so refinement levels share compiled kernels (the contact-line kernels, level-set
+rows and constraint edge integrals, to :func:`line_batch`'s smaller ones); padded facets sit on three dummy vertices
 forming a unit right triangle and have zero weights, so their values and derivatives are exactly
 zero and finite.
 
@@ -70,6 +71,19 @@ from lisfem.runtime.kernels import Kernel, jax, jnp, run_program
 
 #: the dummy vertices of padded facets: a unit right triangle (area 1/2, finite derivatives)
 _DUMMY = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+#: the batch of the kernels along a contact line (the level-set rows' vertices, the constraint
+#: edge integrals' edges) for up to this many: a line has few (64 edges at 1,536 facets), and a
+#: kernel's cost is its padded batch's (the facets' 1024 cost them 0.5 ms a call; 128, 0.03 ms)
+LINE_BATCH = 128
+
+
+def line_batch(k: int) -> int:
+    """The batch a contact-line kernel is evaluated on for ``k`` vertices or edges:
+    :data:`LINE_BATCH` up to that many, else :func:`~lisfem.assembly.problem.kernel_size`
+    (so a problem compiles at most one more shape than with ``kernel_size`` alone)."""
+    return LINE_BATCH if k <= LINE_BATCH else kernel_size(k)
 
 
 def _parts(q):
@@ -297,6 +311,16 @@ def rigid_velocities(x) -> np.ndarray:
     return A
 
 
+def _row_basis(rows) -> np.ndarray:
+    """An orthonormal basis ``(r, d)`` of the span of ``rows`` ``(k, d)`` (SVD, rank cut 1e-9
+    of the largest singular value)."""
+    A = np.atleast_2d(np.asarray(rows, dtype=np.float64))
+    if not A.size:
+        return np.zeros((0, A.shape[1] if A.ndim == 2 else 6))
+    _, sv, vt = np.linalg.svd(A, full_matrices=False)
+    return vt[: int(np.sum(sv > 1e-9 * sv.max()))]
+
+
 def screw_motion(x, t, w) -> np.ndarray:
     """Points ``x (k, 3)`` moved by the flow for unit time of the velocity field ``t + w x x``:
     the rotation by ``theta = |w|`` about the axis along ``k = w / theta`` through ``o = w x t /
@@ -453,7 +477,7 @@ class SurfaceProblem:
                                   dtype=float)
         for c, verts in sorted(by_constraint.items()):
             k = len(verts)
-            vid = np.full(kernel_size(k), verts[0], dtype=np.int64)
+            vid = np.full(line_batch(k), verts[0], dtype=np.int64)
             vid[:k] = verts
             d = dof[np.asarray(verts)]                                   # (k, 3)
             r0 = len(self.cons_vertices)
@@ -499,7 +523,7 @@ class SurfaceProblem:
         k = len(edges)
         if not k:
             return None
-        ends = np.empty((kernel_size(k), 2), dtype=np.int64)
+        ends = np.empty((line_batch(k), 2), dtype=np.int64)
         ends[:] = (self.nv, self.nv + 1)                # padded: a dummy edge, weight 0
         ends[:k] = self.edges[edges]
         edofs = self.dof[ends[:k]].reshape(k, 6)
@@ -1125,26 +1149,29 @@ class SurfaceProblem:
         _, sv, vt = np.linalg.svd(A)
         rank = int(np.sum(sv > 1e-9 * max(sv.max(initial=0.0), 1.0)))
         null = vt[rank:]
-        # the finite test at a perturbed state (a fixed pseudo-random 1/20 of the mean edge
-        # length on every free vertex): a symmetry of the problem holds everywhere, while a
-        # symmetric state can hide a near-symmetry's defect to high order (sphere.fe's flat
-        # start without gravity: the tilts' defect there is below 1e-9)
-        c = np.asarray(coords, dtype=np.float64).copy()
-        rng = np.random.default_rng(20261224)
-        c[self.free] += 0.05 * self.mean_edge_length(c) * rng.uniform(-1.0, 1.0,
-                                                                       (int(self.free.sum()), 3))
-        c = self._onto_level_sets(c)       # a symmetry maps the level sets onto themselves
         moving = self._moving_part()
         x0 = np.asarray(coords, dtype=np.float64)
         fit = rigid_velocities(x0[moving])
 
-        def screw_of(velocity):                     # (t, w) of a rigid velocity field
-            v = np.asarray(velocity, dtype=np.float64).reshape(-1, 3)[moving].ravel()
-            return np.linalg.lstsq(fit, v, rcond=None)[0]
-
+        # (t, w) of the candidates' velocity fields, by one least-squares solve for all
+        candidates = []
+        if len(null):
+            V = (null @ R).reshape(len(null), -1, 3)[:, moving].reshape(len(null), -1)
+            candidates = list(np.linalg.lstsq(fit, V.T, rcond=None)[0].T)
+        if self._passed_before(candidates):       # these motions passed at another state
+            return null
+        # the finite test at a perturbed state (a fixed pseudo-random 1/20 of the mean edge
+        # length on every free vertex): a symmetry of the problem holds everywhere, while a
+        # symmetric state can hide a near-symmetry's defect to high order (sphere.fe's flat
+        # start without gravity: the tilts' defect there is below 1e-9)
+        c = x0.copy()
+        rng = np.random.default_rng(20261224)
+        c[self.free] += 0.05 * self.mean_edge_length(c) * rng.uniform(-1.0, 1.0,
+                                                                       (int(self.free.sum()), 3))
+        c = self._onto_level_sets(c)       # a symmetry maps the level sets onto themselves
         base: dict = {}             # the perturbed state's values, shared by every candidate
-        if not len(null) or all(self._is_symmetry(c, screw_of(a @ R), moving, base)
-                                for a in null):
+        if all(self._is_symmetry(c, tw, moving, base) for tw in candidates):
+            self._passed_screws = getattr(self, "_passed_screws", []) + [_row_basis(candidates)]
             return null
         centre = x0[self.free].mean(axis=0)
         screws = []
@@ -1163,6 +1190,20 @@ class SurfaceProblem:
         u, sv, _ = np.linalg.svd(coef, full_matrices=False)
         keep = int(np.sum(sv > 1e-9 * max(sv.max(initial=0.0), 1.0)))
         return u[:, :keep].T
+
+    def _passed_before(self, screws) -> bool:
+        """Do the candidate motions ``screws`` (``(t, w)`` rows, velocity ``t + w x x``: screws
+        in the fixed frame, not of the state) span a space whose every basis motion passed
+        :meth:`_is_symmetry` before on this problem (at another state, e.g. the level's start
+        when its end is gauged)? Then they pass again: a symmetry of the problem is one at
+        every state, which is why the test is made at a perturbed state, and the symmetries'
+        velocities form a vector space. Spaces are the same when each basis is within 1e-9 of
+        the other's span (round-off is 1e-15; the first-order test's rank cut is 1e-9)."""
+        if not len(screws):
+            return True
+        B = _row_basis(screws)
+        return any(P.shape == B.shape and np.linalg.norm(B - (B @ P.T) @ P) <= 1e-9
+                   for P in getattr(self, "_passed_screws", ()))
 
     def _symmetry_base(self, c, base: dict) -> dict:
         """:meth:`_is_symmetry`'s values at the unmoved state ``c`` (the level-set values,
