@@ -119,3 +119,25 @@ def test_bordered_factor_reuses_its_ordering_with_the_same_counts_and_solves(see
                                                     * np.abs(x).max() + np.abs(b).max())
         assert isinstance(lu, inertia._PermutedLU) == (k > 0)     # ordered once
     assert len(inertia._ORDERINGS) == 1          # one pattern, its ordering found once
+
+
+def test_a_count_through_a_tiny_pivot_is_refused():
+    """An unpivoted ``L D L^T`` of ``[[1e-17, 1], [1, 1]]`` in its natural order has the pivots
+    1e-17 and -1e17: factors grown by 1e17, whose signs need not be an inertia (they can give
+    any count). The solve's backward error exposes it (``backward_stable`` False); in the
+    other order the factors are stable. ``bordered_factor`` (whatever ordering SuperLU picks)
+    gives either None or the true count, 1 (eigenvalues 1.618 and -0.618)."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+    from lisfem.solver.inertia import backward_stable, bordered_factor
+    K = sp.csc_matrix(np.array([[1e-17, 1.0], [1.0, 1.0]]))
+    opts = dict(diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
+    tiny_first = spla.splu(K, permc_spec="NATURAL", **opts)
+    assert abs(tiny_first.U.diagonal()[0]) < 1e-16
+    assert not backward_stable(K, tiny_first)
+    P = sp.csc_matrix(np.array([[0.0, 1.0], [1.0, 0.0]]))
+    swapped = (P @ K @ P).tocsc()                        # [[1, 1], [1, 1e-17]]
+    assert backward_stable(swapped, spla.splu(swapped, permc_spec="NATURAL", **opts))
+    for M in (K, swapped):
+        count, _ = bordered_factor(M, sp.csr_matrix((0, 2)))
+        assert count in (None, 1)

@@ -8,8 +8,9 @@ basis of the null space of ``A``). The negative eigenvalues of ``B`` are counted
 pivots of ``P B P^T = L D U`` computed by SuperLU (scipy) in symmetric mode without row pivoting
 (``diag_pivot_thresh=0``) and with the same permutation on rows and columns: then ``U = D L^T``
 and ``D`` has the inertia of ``B``. If SuperLU did not keep a symmetric permutation, or a pivot
-is zero or not finite, the count is not an inertia and :func:`reduced_negative_count` returns
-None (the caller falls back to an eigenvalue estimate).
+is zero or not finite, or the factors are not backward stable (:func:`backward_stable`: an
+unpivoted factorisation through a tiny pivot), the count is not an inertia and
+:func:`reduced_negative_count` returns None (the caller falls back to an eigenvalue estimate).
 
 Level-set rows (each touches the few coordinates of one vertex) make SuperLU leave the
 symmetric permutation (measured on a drop's contact line), so :func:`reduced_negative_count`
@@ -309,8 +310,37 @@ def bordered_factor(K, A):
     if len(d) != B.shape[0] or not np.all(np.isfinite(d)) or np.any(d == 0.0):
         return None, None
     neg = int(np.count_nonzero(d < 0)) - m
-    return (neg, lu) if neg >= 0 else (None, None)
+    if neg < 0 or not backward_stable(B, lu):
+        return None, None
+    return neg, lu
 
 
-__all__ = ["bordered_matrix", "bordered_factor", "local_null_basis", "reduced_negative_count",
+#: the largest relative residual of a solve with the factors at which their pivots' signs are
+#: read as an inertia (:func:`backward_stable`)
+BACKWARD_TOL = 1e-10
+#: how many factorisations :func:`backward_stable` refused (a diagnostic for the tests)
+UNSTABLE = {"count": 0}
+
+
+def backward_stable(B, lu) -> bool:
+    """Whether the unpivoted factors ``lu`` of ``B`` are backward stable: the solve of ``B x =
+    b`` (``b`` fixed pseudo-random) has a relative residual ``|B x - b| / (|B| |x| + |b|)``
+    (infinity norms) of at most :data:`BACKWARD_TOL`, so that the pivots' signs are the inertia
+    of a matrix that close to ``B``. An unpivoted ``L D L^T`` through a tiny pivot can give any
+    signs (measured by session 15 on a tilted LIS drop under a 1e-13 perturbation: 15
+    negative eigenvalues counted where there are 14); such a count is refused (None), as for a
+    zero pivot. Costs one solve and one product with ``B``."""
+    b = np.random.default_rng(20261225).standard_normal(B.shape[0])
+    x = lu.solve(b)
+    if not np.all(np.isfinite(x)):
+        UNSTABLE["count"] += 1
+        return False
+    scale = float(abs(B).sum(axis=1).max()) * float(np.max(np.abs(x))) + float(np.max(np.abs(b)))
+    ok = float(np.max(np.abs(B @ x - b))) <= BACKWARD_TOL * scale
+    if not ok:
+        UNSTABLE["count"] += 1
+    return ok
+
+
+__all__ = ["bordered_matrix", "bordered_factor", "backward_stable", "BACKWARD_TOL", "local_null_basis", "reduced_negative_count",
            "ShiftedInertia", "dense_reduced_negative_count"]

@@ -39,7 +39,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from lisfem.solver.inertia import (ShiftedInertia, bordered_factor, bordered_matrix,
+from lisfem.solver.inertia import (BACKWARD_TOL, ShiftedInertia, bordered_factor,
                                    dense_reduced_negative_count, local_null_basis)
 from lisfem.solver.reduced_kkt import ReducedKKT
 
@@ -212,28 +212,17 @@ def low_rank_min_eigenvalue(lin, k: int = 3):
 #: the largest relative backward error of the unpivoted factorisation whose pivots' signs are
 #: taken as the inertia (a solve with a fixed vector): a stable ``L D L^T`` gives 1e-16, one
 #: through a tiny pivot (growth 1e27, measured on a drop's start under ``--perturb``) 3e-2
-BACKWARD_TOL = 1e-10
-
-
 def checked_count(K, A):
-    """``bordered_factor(K, A)``'s count where the factorisation is backward stable: the
-    solve of ``B x = b`` (``B = [[K, A^T], [A, 0]]``, ``b`` fixed pseudo-random) has a relative
-    residual ``|B x - b| / (|B| |x| + |b|)`` (infinity norms) of at most :data:`BACKWARD_TOL`,
-    so the signs of the pivots are the inertia of a matrix that close to ``B``; else None (an
-    unpivoted ``L D L^T`` through a tiny pivot gives any signs)."""
-    return _checked(K, A)[0]
+    """``bordered_factor(K, A)``'s count, which is read only where the factorisation is
+    backward stable (:func:`lisfem.solver.inertia.backward_stable`: the solve of ``B x = b``,
+    ``B = [[K, A^T], [A, 0]]``, has a relative residual of at most
+    :data:`~lisfem.solver.inertia.BACKWARD_TOL`), else None (an unpivoted ``L D L^T`` through a
+    tiny pivot gives any signs)."""
+    return bordered_factor(K, A)[0]
 
 
 def _checked(K, A):
-    neg, lu = bordered_factor(K, A)
-    if lu is None:
-        return None, None
-    B = bordered_matrix(K, A)
-    b = np.random.default_rng(20261225).standard_normal(B.shape[0])
-    x = lu.solve(b)
-    scale = float(abs(B).sum(axis=1).max()) * float(np.max(np.abs(x))) + float(np.max(np.abs(b)))
-    res = float(np.max(np.abs(B @ x - b))) / scale if np.all(np.isfinite(x)) else np.inf
-    return (neg, lu) if res <= BACKWARD_TOL else (None, None)
+    return bordered_factor(K, A)
 
 
 def _x_only(inertia, n: int, r: int):
