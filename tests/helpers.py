@@ -271,3 +271,27 @@ def held_on_axis(surface):
     vc = list(s.vertex_constraints)
     vc[centre] = vc[centre] + (nc, nc + 1)
     return replace(s, constraints=s.constraints + axis, vertex_constraints=tuple(vc))
+
+
+def mutant(sources, words, rng):
+    """A damaged datafile for the readers' contract tests: one of ``sources`` with one to three
+    random edits by ``rng`` (a ``random.Random``): a line deleted, one of ``words`` inserted, the
+    text cut short, or an integer replaced by 0, -1, 7 or 99."""
+    text = rng.choice(sources)
+    for _ in range(rng.randint(1, 3)):
+        lines = text.split("\n")
+        k = rng.randrange(4)
+        if k == 0 and len(lines) > 1:
+            del lines[rng.randrange(len(lines))]
+            text = "\n".join(lines)
+        elif k == 1:
+            i = rng.randrange(len(text) + 1)
+            text = text[:i] + " " + rng.choice(words) + " " + text[i:]
+        elif k == 2:
+            text = text[:rng.randrange(len(text) + 1)]
+        else:
+            found = list(re.finditer(r"(?<![\w.])\d+", text))
+            if found:
+                m = rng.choice(found)
+                text = text[:m.start()] + rng.choice(["0", "-1", "7", "99"]) + text[m.end():]
+    return text

@@ -15,7 +15,7 @@ import re
 import numpy as np
 import pytest
 
-from helpers import ROOT, evolver_numbers, line_of, run_cli, run_python
+from helpers import ROOT, evolver_numbers, line_of, mutant, run_cli, run_python
 from lisfem.evolver import FeError, load_fe
 from lisfem.evolver.datafile import load_datafile
 from lisfem.evolver.soapfilm import SurfaceFile, XpFunction
@@ -453,24 +453,7 @@ def test_mutated_soapfilm_files_raise_only_feerror():
              "-1", "0", "1e308", "color red", "original"]
     outcomes = {"ok": 0, "FeError": 0}
     for _ in range(300):
-        text = rng.choice(sources)
-        for _ in range(rng.randint(1, 3)):
-            lines = text.split("\n")
-            k = rng.randrange(4)
-            if k == 0 and len(lines) > 1:
-                del lines[rng.randrange(len(lines))]
-                text = "\n".join(lines)
-            elif k == 1:
-                i = rng.randrange(len(text) + 1)
-                text = text[:i] + " " + rng.choice(words) + " " + text[i:]
-            elif k == 2:
-                text = text[:rng.randrange(len(text) + 1)]
-            else:
-                found = list(re.finditer(r"(?<![\w.])\d+", text))
-                if found:
-                    m = rng.choice(found)
-                    text = text[:m.start()] + rng.choice(["0", "-1", "7", "99"]) + \
-                        text[m.end():]
+        text = mutant(sources, words, rng)
         try:
             m = load_datafile(text)
         except FeError as exc:

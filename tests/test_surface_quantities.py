@@ -15,7 +15,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from helpers import ROOT, fe_error, line_of, no_saddle_warnings, run_cli
+from helpers import ROOT, fe_error, line_of, mutant, no_saddle_warnings, run_cli
 from lisfem.evolver.errors import FeError
 from lisfem.assembly.surface_problem import SurfaceProblem
 from lisfem.evolver.datafile import load_datafile
@@ -287,7 +287,6 @@ def test_mutated_quantity_files_raise_only_feerror():
     another exception (200 mutants of quant_box.fe, qmound.fe and tankex.fe, seed 7; measured
     with 400: 68 read, 332 refused, no other exception)."""
     import random
-    import re
     from lisfem.evolver.errors import FeError
     sources = [(SOAP / n).read_text() for n in ("quant_box.fe", "qmound.fe", "tankex.fe")]
     rng = random.Random(7)
@@ -298,24 +297,7 @@ def test_mutated_quantity_files_raise_only_feerror():
              "0", "1e308", "lagrange_multiplier 1"]
     refused = 0
     for _ in range(200):
-        text = rng.choice(sources)
-        for _ in range(rng.randint(1, 3)):
-            lines = text.split("\n")
-            k = rng.randrange(4)
-            if k == 0 and len(lines) > 1:
-                del lines[rng.randrange(len(lines))]
-                text = "\n".join(lines)
-            elif k == 1:
-                i = rng.randrange(len(text) + 1)
-                text = text[:i] + " " + rng.choice(words) + " " + text[i:]
-            elif k == 2:
-                text = text[:rng.randrange(len(text) + 1)]
-            else:
-                found = list(re.finditer(r"(?<![\w.])\d+", text))
-                if found:
-                    m = rng.choice(found)
-                    text = text[:m.start()] + rng.choice(["0", "-1", "7", "99"]) + \
-                        text[m.end():]
+        text = mutant(sources, words, rng)
         try:
             m = load_datafile(text)
         except FeError:

@@ -181,7 +181,8 @@ def low_rank_min_eigenvalue(lin, k: int = 3):
     from dataclasses import replace
 
     from lisfem.solver.bordered import BorderedKKT, SingularKKT
-    from lisfem.solver.stability import DENSE_LIMIT, reduced_min_eigenvalue
+    from lisfem.solver.stability import (DENSE_LIMIT, nearest_zero_by_lanczos,
+                                         reduced_min_eigenvalue)
 
     lr = getattr(lin, "low_rank", None)
     n = lin.hess.shape[0]
@@ -197,21 +198,9 @@ def low_rank_min_eigenvalue(lin, k: int = 3):
                         pad_columns(lin.volume_jac, r))
     except SingularKKT:
         return None
-    zeros = np.zeros(r + m)
-    op = spla.LinearOperator((n, n), dtype=float,
-                             matvec=lambda v: K.solve(np.r_[np.ravel(v), zeros])[:n])
-    try:
-        nu = spla.eigsh(op, k=k, which="LM", tol=1e-8, v0=np.ones(n),
-                        return_eigenvectors=False)
-    except (spla.ArpackNoConvergence, spla.ArpackError):
-        return None
-    nu = nu[np.abs(nu) > 0]
-    return float(np.min(1.0 / nu)) if len(nu) else None
+    return nearest_zero_by_lanczos(K, n, r + m, k)
 
 
-#: the largest relative backward error of the unpivoted factorisation whose pivots' signs are
-#: taken as the inertia (a solve with a fixed vector): a stable ``L D L^T`` gives 1e-16, one
-#: through a tiny pivot (growth 1e27, measured on a drop's start under ``--perturb``) 3e-2
 def checked_count(K, A):
     """``bordered_factor(K, A)``'s count, which is read only where the factorisation is
     backward stable (:func:`lisfem.solver.inertia.backward_stable`: the solve of ``B x = b``,

@@ -59,8 +59,6 @@ def _controller():
 
 
 def _reduced_min_eig_lanczos(lin, k: int = 3):
-    import scipy.sparse.linalg as spla
-
     n = lin.hess.shape[0]
     m = lin.cons_jac.shape[0] + lin.volume_jac.shape[0]
     if n - m < k + 2:
@@ -69,7 +67,18 @@ def _reduced_min_eig_lanczos(lin, k: int = 3):
         K = BorderedKKT(lin.hess, lin.cons_jac, lin.volume_jac)
     except SingularKKT:
         return None
-    zeros = np.zeros(m)
+    return nearest_zero_by_lanczos(K, n, m, k)
+
+
+def nearest_zero_by_lanczos(K, n: int, extra: int, k: int = 3):
+    """The smallest of the ``k`` eigenvalues nearest zero of the reduced Hessian whose
+    bordered system ``K`` (a :class:`~lisfem.solver.bordered.BorderedKKT`: ``n`` unknowns
+    first, then ``extra`` further unknowns and rows) is factored: shift-invert Lanczos
+    (scipy's ``eigsh``), each application ``x`` of ``K [x; 0] = [v; 0]``; None where ARPACK
+    does not converge or every eigenvalue is infinite."""
+    import scipy.sparse.linalg as spla
+
+    zeros = np.zeros(extra)
     op = spla.LinearOperator((n, n), dtype=float,
                              matvec=lambda v: K.solve(np.r_[np.ravel(v), zeros])[:n])
     try:
