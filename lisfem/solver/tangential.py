@@ -443,8 +443,7 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
     nu = None if nu_b is None else np.asarray(nu_b, dtype=float)
     mu_c = None
     n, nb = prob.n, len(prob.targets)
-    # the step's gauge: d = Q d' with the unknowns `pins` of d' left at 0 (a frame of the
-    # rigid motions where the surface offers one, else coordinate pins: Q None)
+    # the step's gauge: the unknowns `pins` left out of the step (gauge_pins' coordinates)
     pins = prob.gauge_pins(coords)
     keep = np.setdiff1d(np.arange(n), pins)                      # the step's unknowns
     # orthogonal: the step made orthogonal to the rigid motions the pins remove (motions
