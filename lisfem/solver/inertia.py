@@ -342,5 +342,6 @@ def backward_stable(B, lu) -> bool:
     return ok
 
 
-__all__ = ["bordered_matrix", "bordered_factor", "backward_stable", "BACKWARD_TOL", "local_null_basis", "reduced_negative_count",
-           "ShiftedInertia", "dense_reduced_negative_count"]
+__all__ = ["bordered_matrix", "bordered_factor", "backward_stable", "BACKWARD_TOL",
+           "local_null_basis", "reduced_negative_count", "ShiftedInertia",
+           "dense_reduced_negative_count"]
