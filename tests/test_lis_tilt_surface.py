@@ -238,9 +238,9 @@ def test_free_release_has_a_zero_mode_the_mesh_turning_along_the_shape():
 @pytest.mark.slow
 def test_phase_pinned_release_is_a_strict_minimum_with_f_equal_to_w_on_two_levels():
     """The released state (free vertices) with its two zero modes gauged (pin_phase: the
-    downhill and uphill triple vertices held at their y) at 20 deg on 108 and 432 facets: the
-    gauge moves nothing (Newton from the free state stops at once; the rows' reactions at
-    round-off: measured 1e-15 and 2e-15 on 108 facets), the state is a strict minimum (no
+    downhill and uphill triple vertices held at their y) at 20 deg on 108 and 432 facets,
+    released and pinned in one solve from the meridian state: the gauge moves nothing (the
+    rows' reactions at round-off: measured 1e-15 and 2e-15 on 108 facets), the state is a strict minimum (no
     negative eigenvalue by inertia, the one nearest 0 far above round-off: measured 1.6e-3 on
     108 facets), and f = W to the residual bound. Solved to 1e-12 (these two levels reach it;
     the sweep's TOL, 1e-10, is for its third level's round-off floor of 5e-12), so the bound is

@@ -71,9 +71,13 @@ def released_level(meridian_solution, *, tol: float = TOL, release: bool = True)
                released=False, message="not released (release=False)")
     if not release:
         return rec
-    free, why = _solve(release_meridians(held.scene), tol, "the release")
-    if why is None:
-        free, why = _solve(pin_phase(free), tol, "the phase-pinned release")
+    # released and phase-pinned in one solve: the released state alone has the mesh's turning
+    # along the drop's shape as an exact zero mode, so its true-minimum test would be decided
+    # by round-off (measured: 0 or 1 negative eigenvalue at 432 facets as the factorisation's
+    # round-off changed); the pinned vertices are the meridian state's uphill and downhill
+    # triple vertices, in the symmetry plane y = 0, where the released state has them too
+    free, why = _solve(pin_phase(release_meridians(held.scene)), tol,
+                       "the phase-pinned release")
     rec["message"] = why
     if why is None:
         rec.update(released=True, f=float(free.pressures["hold"]), residual=float(free.residual),
