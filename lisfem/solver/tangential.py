@@ -404,7 +404,8 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
             out, stopped, _ = _run(prob, coords, nu_b, history=attempt, fast=False, **kw)
     # the orthogonal gauge's step (:func:`_orthogonal_gauge`) works on the sparse Hessian:
     # not on a surface whose centroid blocks are kept apart (:func:`_linearizer`)
-    if out.status != CONVERGED and not stopped and ORTHOGONAL_RESCUE \
+    # (nor after a refused or non-finite state: no gauge there, and nothing to rescue)
+    if out.status not in (CONVERGED, NON_FINITE) and not stopped and ORTHOGONAL_RESCUE \
             and isinstance(prob, SurfaceProblem) and not _linearizer(prob)[1] \
             and len(prob.gauge_pins(coords)):
         third: list = []
