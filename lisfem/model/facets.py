@@ -81,13 +81,24 @@ def edge_vector_integral(field, q0, q1, points: int = 4, xp=None):
     (w1, w2, w3)`` by ``points``-point Gauss-Legendre (exact for polynomial ``w`` of degree up
     to ``2 points - 1``)."""
     xp = xp or array_module(q0, q1)
+
+    def tangential(x, y, z, d):
+        f = field(x, y, z, xp)
+        return f[0] * d[..., 0] + f[1] * d[..., 1] + f[2] * d[..., 2]
+
+    return _gauss_along_edge(tangential, q0, q1, points)
+
+
+def _gauss_along_edge(g, q0, q1, points: int):
+    """``sum_i w_i g(x_i, y_i, z_i, d)`` over the ``points``-point Gauss-Legendre rule on the
+    straight edge ``q0 -> q1`` (``d = q1 - q0``; weights summing to 1): the edge integrals'
+    common loop."""
     nodes, weights = gauss_legendre(points)
     d = q1 - q0
     total = 0.0
     for t, w in zip(nodes.tolist(), weights.tolist()):
         p = q0 + t * d
-        f = field(p[..., 0], p[..., 1], p[..., 2], xp)
-        total = total + w * (f[0] * d[..., 0] + f[1] * d[..., 1] + f[2] * d[..., 2])
+        total = total + w * g(p[..., 0], p[..., 1], p[..., 2], d)
     return total
 
 
@@ -147,10 +158,6 @@ def edge_scalar_integral(f, q0, q1, points: int = 2, xp=None):
     """``integral f ds`` of ``f(x, y, z, xp)`` along the straight edge ``q0 -> q1`` by
     ``points``-point Gauss-Legendre (Surface Evolver's ``edge_scalar_integral``)."""
     xp = xp or array_module(q0, q1)
-    nodes, weights = gauss_legendre(points)
+    total = _gauss_along_edge(lambda x, y, z, d: f(x, y, z, xp), q0, q1, points)
     d = q1 - q0
-    total = 0.0
-    for t, w in zip(nodes.tolist(), weights.tolist()):
-        p = q0 + t * d
-        total = total + w * f(p[..., 0], p[..., 1], p[..., 2], xp)
     return xp.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2]) * total
