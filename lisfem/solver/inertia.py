@@ -318,8 +318,6 @@ def bordered_factor(K, A):
 #: the largest relative residual of a solve with the factors at which their pivots' signs are
 #: read as an inertia (:func:`backward_stable`)
 BACKWARD_TOL = 1e-10
-#: how many factorisations :func:`backward_stable` refused (a diagnostic for the tests)
-UNSTABLE = {"count": 0}
 
 
 def backward_stable(B, lu) -> bool:
@@ -333,13 +331,9 @@ def backward_stable(B, lu) -> bool:
     b = np.random.default_rng(20261225).standard_normal(B.shape[0])
     x = lu.solve(b)
     if not np.all(np.isfinite(x)):
-        UNSTABLE["count"] += 1
         return False
     scale = float(abs(B).sum(axis=1).max()) * float(np.max(np.abs(x))) + float(np.max(np.abs(b)))
-    ok = float(np.max(np.abs(B @ x - b))) <= BACKWARD_TOL * scale
-    if not ok:
-        UNSTABLE["count"] += 1
-    return ok
+    return float(np.max(np.abs(B @ x - b))) <= BACKWARD_TOL * scale
 
 
 __all__ = ["bordered_matrix", "bordered_factor", "backward_stable", "BACKWARD_TOL",
