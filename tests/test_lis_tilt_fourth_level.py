@@ -3,7 +3,8 @@ Hessian block (lisfem.solver.low_rank), and the bars of three and four levels
 (lisfem.lis.tilt_sweep_surface.level_bars) checked against a finer level and, on the level
 plate, against the axisymmetric droplet (docs/forces.md "The 3D LIS drop on a tilted plate").
 
-Slow: four levels take about 2 minutes (93-117 s at a load of 12 on 2 cores).
+Slow: four levels take about 2 minutes (93-117 s at a load of 12 on 2 cores; 25-60 s on a quiet
+machine since the bordered block).
 """
 
 import numpy as np
@@ -63,3 +64,32 @@ def test_four_level_bars_on_the_level_plate_hold_the_axisymmetric_droplet():
         assert a4[n]
         miss = abs(b4[n] - ax[q])
         assert 3.0 * miss <= e4[n] + ax_err[q] <= 5.0 * miss, (n, e4[n], miss)   # 3.82, 3.84
+
+
+@pytest.mark.parametrize("alpha_deg", [10.0, 30.0])
+def test_comoving_force_is_the_weight_and_every_level_a_strict_minimum(alpha_deg):
+    """Four levels (108 to 6,912 facets) solved to 1e-12 at 10 and 30 deg: with the meridian
+    planes moving with the held centroid (comoving_force: the same states, each plane's net
+    force along x zero) the held centroid's multiplier is the weight along the slope W to
+    round-off on every level, within 1e-10 W (measured |f - W| / W: 1.4e-12 at 10 deg and
+    1.3e-12 at 30 deg on the fourth level, 1.7e-14 to 5.9e-13 on the first three: the KKT
+    residual's component along the translation, 0.13 to 4.0 times the residual |r|; 1e-10 W is
+    the issue's round-off criterion, set above these round-off values rather than at 3-5 times
+    them, and 1e5 below the fixed planes' miss) and within the Cauchy-Schwarz bound |r| |t|;
+    the fixed planes' f misses W by 1.2e-5 to 1.4e-4 relative. Every level is a strict minimum
+    by the driver's inertia count on the bordered centroid block (0 negative eigenvalues), its
+    eigenvalue nearest 0 (3.6e-3, 3.8e-4, 2.8e-5, 1.9e-6: falling 9-15 times per level) at
+    least 1.3e5 times the round-off bound n eps |H|, so the count is not round-off's. 60-80 s
+    per tilt on 2 shared cores (30-40 s quiet)."""
+    recs = released_levels(np.radians(alpha_deg), 4, tol=1e-12, release=False)
+    assert [r["facets"] for r in recs] == [108, 432, 1728, 6912]
+    for r in recs:
+        assert r["meridians"] and r["residual_meridians"] < 1e-12, r["facets"]
+        W, c, chk = r["weight"], r["comoving"], r["check_meridians"]
+        err = abs(r["f_comoving"] - W)
+        assert err <= 1e-10 * W and err <= c["bound"], (r["facets"], err / W)
+        assert abs(r["f_meridians"] / W - 1) > 1e-5, r["facets"]          # 1.2e-5 .. 1.4e-4
+        assert chk["negative"] == 0, r["facets"]
+        assert chk["min_eigenvalue"] > 1e4 * chk["zero_bound"], r["facets"]
+    lam = [r["check_meridians"]["min_eigenvalue"] for r in recs]
+    assert all(8.0 < lam[k] / lam[k + 1] < 20.0 for k in range(3)), lam

@@ -262,6 +262,37 @@ def test_phase_pinned_release_is_a_strict_minimum_with_f_equal_to_w_on_two_level
         assert r["energy_released"] < r["energy"]
 
 
+def test_comoving_planes_carry_the_whole_weight_on_the_meridian_state():
+    """At 20 deg on 108 facets (the meridian state solved to 1e-12): with the meridian planes
+    moving with the held centroid (comoving_force: the same state, each plane's net force along
+    x zero) the held centroid's multiplier is W to round-off (measured |f - W| / W = 8.1e-15,
+    the test's 1e-10 the issue's round-off criterion; the Cauchy-Schwarz bound |r| |t| of the
+    KKT residual 3.5e-13 W), while the fixed planes' f misses W by 6.24e-5 relative (their
+    share of the load, which comoving_force adds back).
+    The state is a strict minimum by the driver's inertia count on the bordered centroid block
+    (0 negative eigenvalues), its eigenvalue nearest 0 (3.6e-3) 1e10 times the round-off bound
+    (1.8e-13), so the count is not round-off's."""
+    from types import SimpleNamespace
+
+    from lisfem.lis.tilted_surface import comoving_force, meridian_minimum_check
+    s = build(20.0)
+    s = replace(s, metadata=dict(s.metadata, low_rank_centroids=True))
+    held = solve(s, tol=1e-12)
+    W = total_weight_along_slope_surface(held.scene)
+    c = comoving_force(held)
+    assert abs(c["f"] - W) <= c["bound"] and abs(c["f"] - W) <= 1e-10 * W
+    assert abs(c["f_meridians"] - held.pressures["hold"]) <= c["bound"]
+    assert abs(c["f_meridians"] / W - 1) > 1e-5         # the fixed planes: 6.24e-5
+    chk = meridian_minimum_check(held)
+    assert chk["negative"] == 0
+    assert chk["min_eigenvalue"] > 1e6 * chk["zero_bound"]
+    with pytest.raises(ValueError, match="meridian"):
+        comoving_force(SimpleNamespace(scene=build(20.0, meridians=False)))
+    with pytest.raises(ValueError, match="not a lis_droplet_tilted_surface"):
+        comoving_force(SimpleNamespace(scene=lisfem.lis_droplet(
+            "surface", **PAPER, oil_volume=OIL)))
+
+
 def test_level_bars_extrapolate_in_h_squared_over_the_measured_levels():
     """level_bars on records whose measure is exactly 1 + 0.3 h^2 (h halving per level): the
     estimate is 1 to round-off; a level without measures (a failed one) is left out."""

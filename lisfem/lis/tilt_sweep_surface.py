@@ -25,8 +25,9 @@ import time
 
 
 from lisfem.lis.pair_force import PAPER
-from lisfem.lis.tilted_surface import (FORCE_MEASURES, PHASE, SIDES, lis_droplet_tilted_surface,
-                                       measure_tilted_surface, pin_phase, plane_reactions,
+from lisfem.lis.tilted_surface import (FORCE_MEASURES, PHASE, SIDES, comoving_force,
+                                       lis_droplet_tilted_surface, measure_tilted_surface,
+                                       meridian_minimum_check, pin_phase, plane_reactions,
                                        release_meridians, strict_minimum_check,
                                        total_weight_along_slope_surface)
 
@@ -63,12 +64,14 @@ def released_level(meridian_solution, *, tol: float = TOL, release: bool = True)
     ``release=False`` the meridian state's record only."""
     held = meridian_solution
     W = total_weight_along_slope_surface(held.scene)
-    rec = dict(facets=int(held.scene.n_facets), weight=float(W),
+    rec = dict(facets=int(held.scene.n_facets), weight=float(W), nit_meridians=int(held.nit),
                f_meridians=float(held.pressures["hold"]), residual_meridians=float(
                    held.residual), energy=float(held.energy),
                pressures={k: float(v) for k, v in held.pressures.items()},
                measures={k: float(v) for k, v in measure_tilted_surface(held).items()},
+               comoving=comoving_force(held), check_meridians=meridian_minimum_check(held),
                released=False, message="not released (release=False)")
+    rec["f_comoving"] = rec["comoving"]["f"]
     if not release:
         return rec
     # released and phase-pinned in one solve: the released state alone has the mesh's turning
@@ -81,6 +84,7 @@ def released_level(meridian_solution, *, tol: float = TOL, release: bool = True)
     rec["message"] = why
     if why is None:
         rec.update(released=True, f=float(free.pressures["hold"]), residual=float(free.residual),
+                   nit_released=int(free.nit),
                    energy_released=float(free.energy), check=strict_minimum_check(free),
                    reactions=[float(v) for v in plane_reactions(free, PHASE)])
     return rec

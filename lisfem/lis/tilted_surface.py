@@ -53,7 +53,7 @@ __all__ = ["lis_droplet_tilted_surface", "with_tilt_surface", "release_meridians
            "mirror_constraint", "mirror_vertices", "mirror_reactions", "MIRROR",
            "strict_minimum_check", "pin_phase", "plane_reactions", "PHASE",
            "total_weight_along_slope_surface", "measure_tilted_surface", "SIDES", "KIND",
-           "force_angles_tilted", "FORCE_MEASURES"]
+           "force_angles_tilted", "FORCE_MEASURES", "comoving_force", "meridian_minimum_check"]
 
 KIND = "lis_droplet_tilted_surface"
 #: the two sides: ``down`` at azimuth pi (``-x``, downhill), ``up`` at azimuth 0 (``+x``)
@@ -305,6 +305,83 @@ def strict_minimum_check(solution) -> dict:
     H = lin.hess.tocsr()
     return dict(negative=neg, min_eigenvalue=reduced_min_eigenvalue(lin),
                 scale=float(abs(H).max()) if H.nnz else 0.0, unknowns=int(H.shape[0]))
+
+
+def comoving_force(solution) -> dict:
+    """The held centroid's multiplier of a converged meridian state when its meridian planes
+    move with the drop: each plane about the vertical axis through the held centroid,
+    ``-sin(phi_i) (x_i - c) + cos(phi_i) y_i = 0`` with ``c`` the droplet's centroid ``x``
+    (energy per length, as ``f``). At ``c = 0`` these are the meridian planes, so the meridian
+    state is that formulation's equilibrium too, with the same reduced Hessian (the same
+    feasible set and Lagrangian); but a translation of the whole scene along ``x`` is now
+    admissible, each plane's net force along ``x`` is 0, and its ``f`` is the weight along the
+    slope ``W`` exactly (an identity of the KKT system, as on free vertices,
+    :func:`release_meridians`). With ``mu_i`` the planes' least-squares multipliers, ``C_i``
+    their gradients and ``t`` the translation along ``x``: ``f = f_meridians + sum_i mu_i C_i
+    t`` (the fixed planes' share of the load added back), and ``W - f = r . t`` for the KKT
+    residual vector ``r``.
+
+    Returns ``f``, ``f_meridians`` (the hold's least-squares multiplier with the planes fixed,
+    the solution's ``f``), ``plane_share`` (``f - f_meridians``), ``residual`` (the relative KKT
+    residual), ``residual_force`` (``|r|``, energy per length) and ``bound``, what ``|f - W|``
+    cannot exceed: ``|r| |t|`` (Cauchy-Schwarz; ``|t|`` the square root of the free vertices'
+    number) plus ``10 eps sum_i |g_i t_i|`` (the round-off of ``g . t``, ``g`` the energy
+    gradient). Measured ``|r . t|`` is 0.13 to 3.2 times ``|r|`` on four levels at 10, 20 and
+    30 deg (docs/forces.md)."""
+    from lisfem.assembly.surface_problem import SurfaceProblem
+    from lisfem.solver import tangential
+
+    surface = solution.scene
+    _tilted(surface, "comoving_force")
+    names = [c.name for c in surface.constraints]
+    if MERIDIANS not in names:
+        raise ValueError("comoving_force: the surface has no meridian constraint")
+    prob = SurfaceProblem(surface)
+    x = np.asarray(surface.vertices, float)
+    lin = prob.linearize_low_rank(x, np.zeros(len(prob.body_names)))
+    res, nu_b, nu_c = tangential.kkt_residual(lin)
+    t = prob.pack(np.tile([1.0, 0.0, 0.0], (len(x), 1)))
+    k = names.index(MERIDIANS)
+    rows = np.array([c == k for _, c in prob.cons_vertices], dtype=bool)
+    share = float(nu_c[rows] @ (lin.cons_jac.tocsr() @ t)[rows])
+    f_mer = float(nu_b[prob.body_names.index("hold")])
+    g = np.asarray(lin.grad, float)
+    r_abs = float(res * np.linalg.norm(g))
+    eps = np.finfo(float).eps
+    return dict(f=f_mer + share, f_meridians=f_mer, plane_share=share, residual=float(res),
+                residual_force=r_abs,
+                bound=r_abs * float(np.linalg.norm(t)) + 10.0 * eps * float(np.abs(g * t).sum()))
+
+
+def meridian_minimum_check(solution) -> dict:
+    """The true-minimum verdict of a converged meridian state, from the driver's own check at
+    its end state (:func:`lisfem.solver.tangential.negative_eigenvalue_count`: the inertia of
+    the bordered reduced KKT matrix, with a held centroid's block bordered where
+    ``metadata["low_rank_centroids"]``, read only from backward-stable factors; and the
+    eigenvalue nearest 0, :func:`lisfem.solver.tangential.true_minimum_check`): ``negative``
+    (None where not counted), ``min_eigenvalue``, ``zero_bound`` (``n eps`` times the largest
+    entry of the Hessian of the Lagrangian, bounded as that of its sparse part plus the largest
+    diagonal entry of its low-rank part: an eigenvalue below it cannot be told from 0) and
+    ``unknowns``. A strict minimum: ``negative == 0`` and ``min_eigenvalue`` far above
+    ``zero_bound`` (then the count is not decided by round-off). Costs one linearization."""
+    from lisfem.assembly.surface_problem import SurfaceProblem
+
+    level = solution.levels[-1]
+    prob = SurfaceProblem(solution.scene)
+    x = np.asarray(solution.scene.vertices, float)
+    nu = np.array([solution.pressures[b] for b in prob.body_names], dtype=float)
+    lin = prob.linearize_low_rank(x, nu)
+    H = lin.hess.tocsr()
+    n = int(H.shape[0])
+    low = 0.0
+    if lin.low_rank is not None:               # |U diag(lam) U^T|_ij <= max_i sum_k U_ik^2 |lam_k|
+        U, lam = lin.low_rank
+        low = float(((U * U) @ np.abs(lam)).max(initial=0.0))
+    scale = (float(abs(H).max()) if H.nnz else 0.0) + low
+    neg, lam = level.get("negative_eigenvalues"), level.get("min_reduced_eigenvalue")
+    return dict(negative=None if neg is None else int(neg),
+                min_eigenvalue=None if lam is None else float(lam),
+                zero_bound=n * float(np.finfo(float).eps) * scale, unknowns=n)
 
 
 def total_weight_along_slope_surface(surface) -> float:
