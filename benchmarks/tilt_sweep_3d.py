@@ -7,16 +7,19 @@ The scene: droplet volume 1, oil (ridge) volume 0.02, G = 1, both densities 1, 1
 3 cap rings, 1 ridge ring (108, 432, 1,728, 6,912 facets with --levels 4: the held centroid's
 block bordered, lisfem.solver.low_rank). Each tilt: released_levels (the meridian
 state per level, from the builder's start, refined by the meridian rule; --release also
-releases each level and gauges its zero modes: f = W, the strict-minimum test); the records
+releases each level and gauges its zero modes: f = W, the strict-minimum test; it converges on
+the first two levels only); every level also prints its held centroid's multiplier with the
+meridian planes moving with the drop (f = W to round-off) and its true-minimum verdict by
+inertia (negative eigenvalues, the one nearest 0, n eps |H|); the records
 are written to the JSON file after every level (a long run keeps what it has). Prints, per
 tilt, each level's measures (the quadratic theta_app and the force-balance angle theta_force
 at the mirror plane's triple vertices, the ridge heights) and the Richardson estimates with
 their bars (level_bars), and the check of each k-level bar against level k + 1; --axisymmetric
 also checks the level plate's estimates against the axisymmetric droplet
-(axisymmetric_level_plate). Newton's tolerance is tilt_sweep_surface.TOL (1e-10: the tilted
-1,728-facet level's residual floor is 5e-12).
+(axisymmetric_level_plate). Newton's tolerance is tilt_sweep_surface.TOL (1e-10) unless
+--tol (the f = W table of docs/forces.md: --tol 1e-12).
 
-Run: python benchmarks/tilt_sweep_3d.py [--alphas 0 10 20] [--levels 4] [--release]
+Run: python benchmarks/tilt_sweep_3d.py [--alphas 0 10 20] [--levels 4] [--release] [--tol 1e-12]
          [--axisymmetric] [--json out.json] [--png docs/figures/tilt_sweep_3d.png]
      python benchmarks/tilt_sweep_3d.py --plot-only --json a.json b.json --png ...
 """
@@ -27,7 +30,7 @@ import math
 
 import numpy as np
 
-from lisfem.lis.tilt_sweep_surface import level_bars, released_levels
+from lisfem.lis.tilt_sweep_surface import TOL, level_bars, released_levels
 
 #: the axisymmetric level-plate reference (lisfem.lis.tilt_sweep_surface.axisymmetric_level_plate)
 #: once --axisymmetric computed it
@@ -87,6 +90,15 @@ def table(points):
                           f"|best - axisymmetric| {_scale(n) * miss:.1e}, bar / miss "
                           f"{(err[n] + ax[1][q]) / miss if miss else float('inf'):.2f}")
         for lv in p["levels"]:
+            c = lv.get("comoving")
+            k = lv.get("check_meridians")
+            if c is not None and k is not None and lv["weight"]:
+                lam = k["min_eigenvalue"]
+                print(f"  moving planes {lv['facets']}: (f - W) / W = "
+                      f"{(lv['f_comoving'] - lv['weight']) / lv['weight']:.1e} (bound "
+                      f"{c['bound'] / lv['weight']:.1e}), negative {k['negative']}, nearest 0 "
+                      f"{'-' if lam is None else f'{lam:.2e}'}, n eps |H| {k['zero_bound']:.1e}")
+        for lv in p["levels"]:
             if lv.get("released"):
                 c = lv["check"]
                 print(f"  released {lv['facets']}: f - W = {lv['f'] - lv['weight']:.1e}, "
@@ -144,6 +156,8 @@ def main(argv=None):
     ap.add_argument("--levels", type=int, default=3)
     ap.add_argument("--release", action="store_true",
                     help="release each level too (f = W, the strict-minimum test)")
+    ap.add_argument("--tol", type=float, default=TOL,
+                    help="Newton's relative KKT tolerance (the tests of f = W use 1e-12)")
     ap.add_argument("--json", nargs="+", default=None)
     ap.add_argument("--png", default=None)
     ap.add_argument("--plot-only", action="store_true")
@@ -169,7 +183,8 @@ def main(argv=None):
                 print(f"alpha {a:g} deg, {rec['facets']} facets: {rec.get('seconds', 0):.0f} s",
                       flush=True)
 
-            released_levels(math.radians(a), args.levels, on_level=keep, release=args.release)
+            released_levels(math.radians(a), args.levels, on_level=keep, release=args.release,
+                            tol=args.tol)
     points.sort(key=lambda p: p["alpha"])
     table(points)
     if args.png:

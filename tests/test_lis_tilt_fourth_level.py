@@ -31,7 +31,8 @@ def test_four_tilted_levels_and_the_three_level_bars_hold_the_fourth():
     2.8-3.1 (towards the order-2 ratio 4: the first-order look of three levels was
     pre-asymptotic); the three-level bars (the estimator's non-asymptotic ones, three times the
     last change) hold the fourth level at 6.2-9.6 times its miss, and the four-level estimates
-    are asymptotic for the heights and force-balance angles."""
+    are asymptotic for the heights and force-balance angles; on every level the co-moving planes'
+    f is W to the residual's bound and the state a strict minimum by inertia."""
     recs = _levels(20.0)
     names = ORDERED + ("dh", "dtheta_app")
     b3, e3, a3 = level_bars(recs[:3], names)
@@ -47,6 +48,13 @@ def test_four_tilted_levels_and_the_three_level_bars_hold_the_fourth():
     for n in ORDERED:
         assert a4[n], n
         assert e4[n] < 0.05 * e3[n], n                 # measured 0.017-0.021 of e3
+    # the same levels (Newton to TOL) with the planes moving with the drop: f = W within the
+    # KKT residual's Cauchy-Schwarz bound (measured |f - W| / W 1.6e-10 on the first level,
+    # whose residual is 9e-11, and 2e-14 to 5e-13 on the others); strict minima by inertia
+    for r in recs:
+        assert abs(r["f_comoving"] - r["weight"]) <= r["comoving"]["bound"], r["facets"]
+        chk = r["check_meridians"]
+        assert chk["negative"] == 0 and chk["min_eigenvalue"] > 1e4 * chk["zero_bound"]
 
 
 def test_four_level_bars_on_the_level_plate_hold_the_axisymmetric_droplet():

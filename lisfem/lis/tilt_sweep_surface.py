@@ -6,13 +6,17 @@ angles and ridge heights against the tilt (issue 34, item 4, in 3D; the scene is
 apex in its meridian plane; :func:`lisfem.newton` from the previous level's meridian state
 refined by its own rule, least-squares pressures), whose measures
 (:func:`~lisfem.lis.tilted_surface.measure_tilted_surface`, in the mirror plane) are the
-level's; then, optionally, released (free vertices,
-:func:`~lisfem.lis.tilted_surface.release_meridians`) and its two zero modes gauged
+level's, with the held centroid's multiplier when the planes move with the drop
+(:func:`~lisfem.lis.tilted_surface.comoving_force`: ``W`` to round-off, the same state) and
+the state's true-minimum verdict by inertia
+(:func:`~lisfem.lis.tilted_surface.meridian_minimum_check`); then, optionally, released
+(free vertices, :func:`~lisfem.lis.tilted_surface.release_meridians`) and its two zero modes gauged
 (:func:`~lisfem.lis.tilted_surface.pin_phase`): on that state the held centroid's multiplier
 ``f`` is the weight along the slope ``W`` exactly, and the true-minimum test
 (:func:`~lisfem.lis.tilted_surface.strict_minimum_check`) and the gauge rows' reactions (at
 round-off: a gauge) are recorded. The released state has no meridians to measure in, so the
-measures stay the meridian state's.
+measures stay the meridian state's; the release converges on the first two levels only (on the
+third the contact vertices slide and a facet collapses: docs/forces.md).
 
 **The bars** (:func:`level_bars`): Richardson in ``h^2`` over the levels
 (:func:`lisfem.accuracy.surface_levels.surface_best_levels`, the accuracy loop's estimator),
@@ -58,9 +62,11 @@ def _solve(surface, tol, what):
 def released_level(meridian_solution, *, tol: float = TOL, release: bool = True) -> dict:
     """One level's record from its converged meridian state (module docstring): ``facets``,
     ``measures`` (the meridian state's, radians and scene lengths), ``energy``, ``pressures``,
-    ``f_meridians`` and ``weight``; with ``release``, the released state's ``released``
-    (converged), ``message`` (why not), ``f``, ``residual``, ``energy_released``, ``check``
-    (:func:`strict_minimum_check`) and ``reactions`` (the phase gauge's two rows'). With
+    ``f_meridians``, ``weight``, ``nit_meridians``, ``f_comoving`` and ``comoving``
+    (:func:`comoving_force`), ``check_meridians`` (:func:`meridian_minimum_check`); with
+    ``release``, the released state's ``released``
+    (converged), ``message`` (why not), ``f``, ``residual``, ``energy_released``, ``nit_released``,
+    ``check`` (:func:`strict_minimum_check`) and ``reactions`` (the phase gauge's two rows'). With
     ``release=False`` the meridian state's record only."""
     held = meridian_solution
     W = total_weight_along_slope_surface(held.scene)
@@ -98,7 +104,9 @@ def released_levels(alpha: float, levels: int = 3, *, tol: float = TOL, on_level
     times the facets; a refined level that does not converge from least-squares pressures is
     solved from the coarser level's, rescued as :func:`lisfem.solver.surface_driver.minimize`
     rescues one). ``on_level(record)`` is called after each level (a long run keeps what
-    it has); ``release=False``: the meridian states only; ``low_rank`` (default): the held
+    it has); ``release=False``: the meridian states only (with ``release``, the levels
+    finer than the first whose release fails are not released: measured, the third level's
+    fails at 10, 20 and 30 deg, docs/forces.md); ``low_rank`` (default): the held
     centroid's dense Hessian block kept apart and bordered (metadata ``low_rank_centroids``,
     :mod:`lisfem.solver.low_rank`: the same steps and inertia, a sparse factorisation; False:
     assembled dense, session 14's path). Ends early, with the failed level's record (``meridians`` False), where a meridian
@@ -115,7 +123,7 @@ def released_levels(alpha: float, levels: int = 3, *, tol: float = TOL, on_level
     from lisfem.solver.options import SolverOptions
     from lisfem.solver.surface_driver import rescue_refined_level
 
-    out, held = [], None
+    out, held, skip = [], None, False
     for _ in range(int(levels)):
         t = time.perf_counter()
         if held is None:
@@ -131,7 +139,11 @@ def released_levels(alpha: float, levels: int = 3, *, tol: float = TOL, on_level
             rec = dict(facets=int(held.scene.n_facets), meridians=False, released=False,
                        message=f"the meridian state: {held.message}")
         else:
-            rec = dict(released_level(held, tol=tol, release=release), meridians=True)
+            rec = dict(released_level(held, tol=tol, release=release and not skip),
+                       meridians=True)
+            if release and skip:
+                rec["message"] = "not released: a coarser level's release did not converge"
+            skip = skip or (release and not rec["released"])   # from the third on: minutes
         rec["seconds"] = time.perf_counter() - t
         out.append(rec)
         if on_level is not None:

@@ -30,9 +30,14 @@ else (tensions, volumes and the contact lines' wetting areas are invariant), so 
 exactly**, an identity of the KKT system on every mesh. The free state has two zero modes, the
 translation across the slope and the mesh turning along the drop's shape (a family of equal
 energy, not a rigid motion); :func:`pin_phase` gauges both (two triple vertices held at their
-``y``), and :func:`strict_minimum_check` then shows a strict minimum by inertia.
+``y``), and :func:`strict_minimum_check` then shows a strict minimum by inertia. The free
+release converges on the first two levels only (on the third the contact vertices slide along
+the contact lines and a facet collapses); on every level :func:`comoving_force` gives the
+meridian state's ``f`` with its planes moving with the drop (about the held centroid's axis),
+which is ``W`` exactly on the same state (a strict minimum by :func:`meridian_minimum_check`).
 
-Exact: ``f = W`` on free vertices (phase-pinned: a strict minimum); at ``alpha = 0`` the scene is
+Exact: ``f = W`` on free vertices (phase-pinned: a strict minimum) and with the planes moving
+with the drop (:func:`comoving_force`); at ``alpha = 0`` the scene is
 :func:`lisfem.lis.lis_droplet` ``("surface")`` with gravity ``G`` and the densities, its
 centroid row's multiplier 0 and its state symmetric. Estimated: the angles, heights and
 radii (levels), ``f / W - 1`` with meridians.
