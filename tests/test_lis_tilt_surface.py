@@ -271,10 +271,12 @@ def test_comoving_planes_carry_the_whole_weight_on_the_meridian_state():
     share of the load, which comoving_force adds back).
     The state is a strict minimum by the driver's inertia count on the bordered centroid block
     (0 negative eigenvalues), its eigenvalue nearest 0 (3.6e-3) 1e10 times the round-off bound
-    (1.8e-13), so the count is not round-off's."""
+    (1.8e-13), so the count is not round-off's; a dense Bunch-Kaufman count of the assembled
+    Hessian (strict_minimum_check) agrees, and its eigenvalue nearest 0 too (to 1.9e-13 relative)."""
     from types import SimpleNamespace
 
-    from lisfem.lis.tilted_surface import comoving_force, meridian_minimum_check
+    from lisfem.lis.tilted_surface import (comoving_force, meridian_minimum_check,
+                                           strict_minimum_check)
     s = build(20.0)
     s = replace(s, metadata=dict(s.metadata, low_rank_centroids=True))
     held = solve(s, tol=1e-12)
@@ -286,6 +288,11 @@ def test_comoving_planes_carry_the_whole_weight_on_the_meridian_state():
     chk = meridian_minimum_check(held)
     assert chk["negative"] == 0
     assert chk["min_eigenvalue"] > 1e6 * chk["zero_bound"]
+    # the driver's sparse bordered count against a dense Bunch-Kaufman of the whole Hessian
+    dense = strict_minimum_check(held)
+    assert dense["negative"] == 0
+    # (measured 1.9e-13 relative: two computations of one eigenvalue, so a bound above round-off)
+    assert abs(dense["min_eigenvalue"] - chk["min_eigenvalue"]) <= 1e-10 * chk["min_eigenvalue"]
     with pytest.raises(ValueError, match="meridian"):
         comoving_force(SimpleNamespace(scene=build(20.0, meridians=False)))
     with pytest.raises(ValueError, match="not a lis_droplet_tilted_surface"):
