@@ -331,7 +331,7 @@ def comoving_force(solution) -> dict:
     residual), ``residual_force`` (``|r|``, energy per length) and ``bound``, what ``|f - W|``
     cannot exceed: ``|r| |t|`` (Cauchy-Schwarz; ``|t|`` the square root of the free vertices'
     number) plus ``10 eps sum_i |g_i t_i|`` (the round-off of ``g . t``, ``g`` the energy
-    gradient). Measured ``|r . t|`` is 0.13 to 3.2 times ``|r|`` on four levels at 10, 20 and
+    gradient). Measured ``|r . t|`` is 0.13 to 4.0 times ``|r|`` on four levels at 10, 20 and
     30 deg (docs/forces.md)."""
     from lisfem.assembly.surface_problem import SurfaceProblem
     from lisfem.solver import tangential
