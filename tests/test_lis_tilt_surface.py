@@ -268,7 +268,8 @@ def test_comoving_planes_carry_the_whole_weight_on_the_meridian_state():
     x zero) the held centroid's multiplier is W to round-off (measured |f - W| / W = 8.1e-15,
     the test's 1e-10 the issue's round-off criterion; the Cauchy-Schwarz bound |r| |t| of the
     KKT residual 3.5e-13 W), while the fixed planes' f misses W by 6.24e-5 relative (their
-    share of the load, which comoving_force adds back).
+    share of the load, which comoving_force adds back); that f is the central difference of the
+    converged energy in the held centroid (to 1.45e-9 relative at h = 1e-3).
     The state is a strict minimum by the driver's inertia count on the bordered centroid block
     (0 negative eigenvalues), its eigenvalue nearest 0 (3.6e-3) 1e10 times the round-off bound
     (1.8e-13), so the count is not round-off's; a dense Bunch-Kaufman count of the assembled
@@ -285,6 +286,17 @@ def test_comoving_planes_carry_the_whole_weight_on_the_meridian_state():
     assert abs(c["f"] - W) <= c["bound"] and abs(c["f"] - W) <= 1e-10 * W
     assert abs(c["f_meridians"] - held.pressures["hold"]) <= c["bound"]
     assert abs(c["f_meridians"] / W - 1) > 1e-5         # the fixed planes: 6.24e-5
+    # the fixed planes' f is the converged energy's derivative in the held centroid (central
+    # difference, h = 1e-3: measured 1.45e-9 relative, falling as h^2), so their share is real
+    from lisfem.model.surface_centroid import SurfaceCentroid
+    h, E = 1e-3, []
+    for sign in (1.0, -1.0):
+        moved = replace(held.scene, terms=tuple(
+            SurfaceCentroid("hold", "droplet", "x", sign * h) if t.name == "hold" else t
+            for t in held.scene.terms))
+        E.append(solve(moved, tol=1e-12, pressures=dict(held.pressures)).energy)
+    fd = (E[0] - E[1]) / (2 * h)
+    assert abs(fd - c["f_meridians"]) <= 5e-9 * c["f_meridians"]
     chk = meridian_minimum_check(held)
     assert chk["negative"] == 0
     assert chk["min_eigenvalue"] > 1e6 * chk["zero_bound"]
