@@ -350,3 +350,51 @@ def test_surface_kernels_come_from_the_disk_cache_bit_for_bit(tmp_path):
     assert second["compiled"] == 0 and second["loaded"] == first["compiled"]
     assert {k: first[k] for k in ("energy", "x", "pressure")} == \
         {k: second[k] for k in ("energy", "x", "pressure")}
+
+
+def _triangle_soup(n, rng):
+    """``(3 n, 3)`` corners of ``n`` separate, well-shaped triangles (a unit right triangle
+    each, perturbed by 0.1 and moved about)."""
+    base = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    tri = base[None] + 0.1 * rng.normal(size=(n, 3, 3)) + rng.normal(size=(n, 1, 3))
+    return tri.reshape(3 * n, 3)
+
+
+def test_facet_batch_follows_the_mesh_across_batch_boundaries():
+    """The facet kernels run on a batch sized to the mesh (``facet_batch``: powers of two from
+    32), one compiled shape per batch. Problems of 33, 31, 65, 32, 129 and again 33 facets (a
+    batch's size, one past it, one below it, growing and shrinking) are evaluated in that
+    order: each energy is the NumPy sum of its facet areas and each derivative the central
+    difference of the assembled energy, on the LAST facet too, so a kernel left over from a
+    smaller batch (its facets past the old batch dropped) or a larger one would fail.
+    Measured (seeds 11-15): energies within 2.2e-16 relative of the NumPy sums (1e-12 is the
+    module's round-off bound for sums of areas); gradients within 2.2e-9 of the largest entry,
+    Hessian-vector products within 5.4e-7 of theirs (truncation EPS^2; bounds 1e-8 and 2e-6)."""
+    from lisfem.assembly.surface_problem import FACET_BATCH_MIN, facet_batch
+
+    assert [facet_batch(n) for n in (1, 32, 33, 64, 65, 1024, 1025)] == \
+        [FACET_BATCH_MIN, 32, 64, 64, 128, 1024, 2048]
+    rng = np.random.default_rng(11)
+    for n in (33, 31, 65, 32, 129, 33):
+        v = _triangle_soup(n, rng)
+        f = np.arange(3 * n).reshape(n, 3)
+        s = Surface.from_triangles(v, f)
+        prob = SurfaceProblem(s)
+        assert prob.nk == facet_batch(n) >= n
+        p = v[f]
+        area = facets.area(p[:, 0], p[:, 1], p[:, 2]).sum()
+        np.testing.assert_allclose(prob.values(v)[0], area, rtol=1e-12)
+        lin = prob.linearize(v, np.zeros(0))
+        np.testing.assert_allclose(lin.energy, area, rtol=1e-12)
+        X = prob.pack(v)
+        d = rng.normal(size=prob.n)
+        for k in (0, prob.n - 1):            # the first facet's unknown and the last one's
+            dX = np.zeros(prob.n)
+            dX[k] = EPS
+            fd = (prob.values(prob.unpack(X + dX))[0]
+                  - prob.values(prob.unpack(X - dX))[0]) / (2 * EPS)
+            assert abs(fd - lin.grad[k]) < 1e-8 * np.abs(lin.grad).max()
+        fd_h = (prob.linearize(prob.unpack(X + EPS * d), np.zeros(0)).grad
+                - prob.linearize(prob.unpack(X - EPS * d), np.zeros(0)).grad) / (2 * EPS)
+        Hd = lin.hess @ d
+        assert np.abs(fd_h - Hd).max() < 2e-6 * np.abs(Hd).max()

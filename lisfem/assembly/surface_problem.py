@@ -7,9 +7,9 @@ the integrands are :mod:`lisfem.model.facets` with ``xp = jax.numpy`` (one sourc
 JAX); their gradients ``(9,)`` and Hessians ``(9, 9)`` come from JAX autodiff under
 ``jax.jit(jax.vmap(...))`` through :class:`lisfem.runtime.kernels.Kernel` (compiled once per
 shape, kept in the on-disk kernel cache), and are scattered into ``scipy.sparse`` with plans
-built once per topology. Facet counts are padded to :func:`~lisfem.assembly.problem.kernel_size`
-batches, so refinement levels share compiled kernels (the contact-line kernels, level-set
-rows and constraint edge integrals, to :func:`line_batch`'s smaller ones); padded facets sit on three dummy vertices
+built once per topology. Facet counts are padded to :func:`facet_batch`'s power-of-two
+batches sized to the mesh (each batch compiled once and cached; the contact-line kernels,
+level-set rows and constraint edge integrals, to :func:`line_batch`'s); padded facets sit on three dummy vertices
 forming a unit right triangle and have zero weights, so their values and derivatives are exactly
 zero and finite.
 
@@ -71,6 +71,20 @@ from lisfem.runtime.kernels import Kernel, jax, jnp, run_program
 
 #: the dummy vertices of padded facets: a unit right triangle (area 1/2, finite derivatives)
 _DUMMY = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+#: the smallest facet batch (:func:`facet_batch`)
+FACET_BATCH_MIN = 32
+
+
+def facet_batch(nf: int) -> int:
+    """The batch the facet kernels are evaluated on for ``nf`` facets: the next power of two,
+    at least :data:`FACET_BATCH_MIN` (a kernel's cost is its padded batch's: the fused
+    Hessian kernel took 2.5 ms a call on 1,024 facets, 0.3 ms on 32, so the coarse levels of a
+    refinement no longer pay for 1,024; each batch is its own compiled shape, kept in the
+    kernel cache, :class:`lisfem.runtime.kernels.Kernel`, so a mesh that grows past a batch
+    is evaluated by the next batch's kernel, never by a smaller one's)."""
+    return max(FACET_BATCH_MIN, 1 << max(0, int(nf - 1).bit_length()))
 
 
 #: the batch of the kernels along a contact line (the level-set rows' vertices, the constraint
@@ -403,7 +417,7 @@ class SurfaceProblem:
         dof[free_idx] = 3 * np.arange(len(free_idx))[:, None] + np.arange(3)[None, :]
         self.dof = dof
         self.n = 3 * len(free_idx)
-        self.nk = kernel_size(nf)
+        self.nk = facet_batch(nf)
         fv = np.empty((self.nk, 3), dtype=np.int64)
         fv[:nf] = surface.facet_vertices
         fv[nf:] = nv + np.arange(3)[None, :]
