@@ -318,6 +318,37 @@ def test_constraint_rows_and_edge_energy_against_central_differences():
     assert abs(prob.values(x)[0] - plain - edge_sum) < 1e-12 * plain
 
 
+def test_hessian_pattern_found_once_serves_every_state():
+    """The Hessian's sparsity pattern is found at a problem's first linearisation and each
+    later one only sums its values into it (``SurfaceProblem._hessian_csr``). At a second
+    state (every vertex moved by 0.05) the Hessian (facets, the level set's rows and the edge
+    energy) is canonical CSR on the first one's pattern, and its product with random
+    directions is the central difference of the Lagrangian's gradient there. Measured, three
+    directions: 8.0e-8 of the largest entry of the product (seeds 3-5 of the state: up to
+    1.1e-7; truncation EPS^2 along a direction of length ~10; bound 4e-7)."""
+    s = _constrained_bubble()
+    prob = SurfaceProblem(s)
+    nu, mu = np.array([0.9]), np.array([0.3, -0.5, 0.8, 0.2])
+    first = prob.linearize(s.vertices, nu, mu).hess
+    rng = np.random.default_rng(2)
+    x1 = s.vertices + 0.05 * rng.normal(size=s.vertices.shape)
+    lin = prob.linearize(x1, nu, mu)
+    H = lin.hess
+    assert H.format == "csr" and H.has_canonical_format
+    assert np.array_equal(H.indptr, first.indptr) and np.array_equal(H.indices, first.indices)
+
+    def lagrangian_grad(l):
+        return l.grad - nu[0] * l.volume_jac[0] - l.cons_jac.toarray().T @ mu
+
+    X = prob.pack(x1)
+    for _ in range(3):
+        d = rng.normal(size=prob.n)
+        fd = (lagrangian_grad(prob.linearize(prob.unpack(X + EPS * d), nu, mu))
+              - lagrangian_grad(prob.linearize(prob.unpack(X - EPS * d), nu, mu))) / (2 * EPS)
+        Hd = H @ d
+        assert np.abs(fd - Hd).max() < 4e-7 * np.abs(Hd).max()
+
+
 _SURFACE_SOLVER = """
 import json
 import lisfem
@@ -362,20 +393,20 @@ def _triangle_soup(n, rng):
 
 def test_facet_batch_follows_the_mesh_across_batch_boundaries():
     """The facet kernels run on a batch sized to the mesh (``facet_batch``: powers of two from
-    32), one compiled shape per batch. Problems of 33, 31, 65, 32, 129 and again 33 facets (a
+    32), one compiled shape per batch. Problems of 33, 31, 65, 32, 128 and again 33 facets (a
     batch's size, one past it, one below it, growing and shrinking) are evaluated in that
     order: each energy is the NumPy sum of its facet areas and each derivative the central
     difference of the assembled energy, on the LAST facet too, so a kernel left over from a
     smaller batch (its facets past the old batch dropped) or a larger one would fail.
     Measured (seeds 11-15): energies within 2.2e-16 relative of the NumPy sums (1e-12 is the
     module's round-off bound for sums of areas); gradients within 2.2e-9 of the largest entry,
-    Hessian-vector products within 5.4e-7 of theirs (truncation EPS^2; bounds 1e-8 and 2e-6)."""
+    Hessian-vector products within 2.7e-7 of theirs (truncation EPS^2; bounds 1e-8 and 1e-6)."""
     from lisfem.assembly.surface_problem import FACET_BATCH_MIN, facet_batch
 
     assert [facet_batch(n) for n in (1, 32, 33, 64, 65, 1024, 1025)] == \
         [FACET_BATCH_MIN, 32, 64, 64, 128, 1024, 2048]
     rng = np.random.default_rng(11)
-    for n in (33, 31, 65, 32, 129, 33):
+    for n in (33, 31, 65, 32, 128, 33):
         v = _triangle_soup(n, rng)
         f = np.arange(3 * n).reshape(n, 3)
         s = Surface.from_triangles(v, f)
@@ -397,4 +428,4 @@ def test_facet_batch_follows_the_mesh_across_batch_boundaries():
         fd_h = (prob.linearize(prob.unpack(X + EPS * d), np.zeros(0)).grad
                 - prob.linearize(prob.unpack(X - EPS * d), np.zeros(0)).grad) / (2 * EPS)
         Hd = lin.hess @ d
-        assert np.abs(fd_h - Hd).max() < 2e-6 * np.abs(Hd).max()
+        assert np.abs(fd_h - Hd).max() < 1e-6 * np.abs(Hd).max()

@@ -1049,10 +1049,34 @@ class SurfaceProblem:
             cols += c_
             data += d
             rvals, rjac = np.r_[rvals, tv], np.vstack([rjac, tj])
-        hess = sp.coo_matrix((np.concatenate(data), (np.concatenate(rows),
-                                                     np.concatenate(cols))), shape=(n, n))
+            hess = sp.coo_matrix((np.concatenate(data), (np.concatenate(rows),
+                                                         np.concatenate(cols))), shape=(n, n))
+        else:                  # every triplet's place is the topology's: one plan per problem
+            hess = self._hessian_csr(rows, cols, np.concatenate(data))
         return Linearization(energy, grad, rvals, rjac, cons, cjac, hess,
                              all_volumes=vols)
+
+    def _hessian_csr(self, rows, cols, data) -> sp.csr_matrix:
+        """The Hessian ``(n, n)`` (canonical CSR, explicit zeros kept) of the triplets whose
+        rows and columns are the lists ``rows``, ``cols`` of this problem's own scatter plans
+        (the facets', the constraint edge terms', the level-set rows': fixed by the topology)
+        and whose values are ``data``. The pattern (sorted places, each triplet's place) is
+        found once per problem; each call sums ``data`` into it by ``np.bincount`` (in the
+        triplets' order, so ``LISFEM_PERTURB``'s permuted plans still permute the sums). The
+        same matrix as ``coo_matrix(...).tocsr()``, whose conversion sorts the triplets at
+        every call, up to the order of the duplicates' sums (round-off)."""
+        n = self.n
+        if not n:
+            return sp.csr_matrix((0, 0))
+        plan = getattr(self, "_hess_plan", None)
+        if plan is None or len(plan[0]) != len(data):
+            r, c = np.concatenate(rows).astype(np.int64), np.concatenate(cols).astype(np.int64)
+            places, slot = np.unique(r * n + c, return_inverse=True)
+            indptr = np.r_[0, np.cumsum(np.bincount(places // n, minlength=n))]
+            plan = self._hess_plan = (slot.ravel(), places % n, indptr)
+        slot, indices, indptr = plan
+        vals = np.bincount(slot, weights=data, minlength=len(indices))
+        return sp.csr_matrix((vals, indices.copy(), indptr.copy()), shape=(n, n))
 
     def linearize_low_rank(self, coords, nu_b, nu_c=None) -> Linearization:
         """:meth:`linearize` with the centroid rows' dense low-rank Hessian blocks kept apart:
