@@ -47,6 +47,32 @@ def test_local_null_basis_refuses_dependent_rows_and_large_groups():
     assert local_null_basis(sp.csr_matrix(np.ones((1, 6))), 6, max_group=3) is None
 
 
+def test_local_null_basis_grouping_kept_per_pattern_serves_new_values():
+    """The grouping of the rows is kept per sparsity pattern (``inertia._null_plan``) and each
+    call makes its own SVDs: new values on a kept pattern, a new pattern of the same shape and
+    number of entries, and a pattern whose first values were rank deficient (None) each give
+    the null space of their own rows. Measured: |C Z| and |Z^T Z - I| up to 5.1e-16 (the
+    bound 2e-14 is n eps for the 90 unknowns, round-off's own scale, not the last digits')."""
+    rng = np.random.default_rng(7)
+    nv = 30
+    C = _rows(rng, nv, True)
+    first = local_null_basis(C, 3 * nv)
+    moved = C.copy()
+    moved.data = rng.standard_normal(len(moved.data))            # the same pattern
+    other = _rows(np.random.default_rng(8), nv, True)          # another pattern
+    dep = sp.csr_matrix(np.array([[1.0, 2.0, 3.0, 0, 0, 0], [1.0, 2.0, 3.0, 0, 0, 0]]))
+    indep = dep.copy()
+    indep.data = np.array([1.0, 2.0, 3.0, -2.0, 0.5, 1.0])
+    assert local_null_basis(dep, 6) is None
+    for rows, n in ((moved, 3 * nv), (other, 3 * nv), (C, 3 * nv), (indep, 6)):
+        Z = local_null_basis(rows, n)
+        dense = rows.toarray()
+        assert Z.shape == (n, n - np.linalg.matrix_rank(dense))
+        assert np.abs(dense @ Z.toarray()).max() < 2e-14
+        assert np.abs((Z.T @ Z).toarray() - np.eye(Z.shape[1])).max() < 2e-14
+    assert np.abs(local_null_basis(C, 3 * nv).toarray() - first.toarray()).max() == 0.0
+
+
 @pytest.mark.parametrize("seed", [4, 5])
 def test_shifted_inertia_counts_the_reduced_matrix_by_its_eigenvalues(seed):
     """ShiftedInertia (one reduction, several shifts) against the dense definition: the number

@@ -50,23 +50,34 @@ def bordered_matrix(K, A) -> sp.csc_matrix:
     return sp.csc_matrix((vals, (rows, cols)), shape=(n + m, n + m))
 
 
-def local_null_basis(C, n: int, max_group: int = 30):
-    """``Z`` (n, n - rank) sparse, block diagonal: an orthonormal basis of the null space of the
-    rows ``C`` (sparse, m x n) when the rows only couple small groups of unknowns (at most
-    ``max_group``; level-set rows of single vertices); None otherwise or when a group's rows are
-    not of full rank. Unknowns that no row touches keep a unit column each; the groups' SVDs
-    are batched by their shape (NumPy's stacked ``svd``), so the cost does not grow with a
-    Python loop over the groups."""
+#: the groupings of the last few row patterns (:func:`local_null_basis`): pattern key ->
+#: (indptr, indices, plan)
+_NULL_PLANS: OrderedDict = OrderedDict()
+#: how many row patterns :data:`_NULL_PLANS` keeps (a Newton level has one or two)
+NULL_PLANS_KEPT = 8
+
+
+def _null_plan(C, n: int, max_group: int):
+    """The part of :func:`local_null_basis` that depends on the rows' pattern only (``C``
+    canonical CSR): ``None`` where a group is too large or has more rows than unknowns, else
+    ``(identity, shapes, ncols)``, ``identity`` the ``(rows, cols)`` of the unit columns of
+    the unknowns no row touches, ``shapes`` per group shape ``(ng, nr)`` the places of the
+    rows' entries in the stacked local blocks and the blocks' global rows and columns. Found
+    once per pattern and kept (:data:`_NULL_PLANS`; a Newton level's rows keep theirs)."""
     from scipy.sparse.csgraph import connected_components
 
-    C = sp.csr_matrix(C)
-    if C.shape[0] == 0:
-        return sp.identity(n, format="csc")
-    Cc = C.tocoo()
+    key = (n, max_group, C.shape, hash(C.indptr.tobytes()), hash(C.indices.tobytes()))
+    hit = _NULL_PLANS.get(key)
+    if hit is not None and np.array_equal(hit[0], C.indptr) and np.array_equal(hit[1], C.indices):
+        _NULL_PLANS.move_to_end(key)
+        return hit[2]
+    m = C.shape[0]
+    crow = np.repeat(np.arange(m), np.diff(C.indptr))        # the entries' rows (CSR order)
+    ccol = C.indices.astype(np.int64)
     # unknowns joined through a common row (each row's first unknown to the others)
-    first = np.full(C.shape[0], -1, dtype=np.int64)
-    order = np.lexsort((Cc.col, Cc.row))
-    rows, cols = Cc.row[order], Cc.col[order]
+    first = np.full(m, -1, dtype=np.int64)
+    order = np.lexsort((ccol, crow))
+    rows, cols = crow[order], ccol[order]
     start = np.r_[True, rows[1:] != rows[:-1]]
     first[rows[start]] = cols[start]
     link = sp.coo_matrix((np.ones(len(rows)), (first[rows], cols)), shape=(n, n))
@@ -82,40 +93,68 @@ def local_null_basis(C, n: int, max_group: int = 30):
     rbounds = np.r_[0, np.cumsum(nrows)]
     rpos = np.empty(len(row_group), dtype=np.int64)
     rpos[row_order] = np.arange(len(row_group)) - rbounds[row_group[row_order]]
-    if np.any(size[nrows > 0] > max_group):
-        return None
+    plan = None
     k_of = size - nrows                                       # null-space columns per group
-    if np.any(k_of < 0):
+    if not (np.any(size[nrows > 0] > max_group) or np.any(k_of < 0)):
+        col0 = np.r_[0, np.cumsum(k_of)]                      # each group's first column
+        idx = np.flatnonzero(nrows[label] == 0)               # unknowns no row touches
+        identity = (idx, col0[label[idx]] + pos[idx])
+        shapes = []
+        for ng, nr in sorted({(int(size[g]), int(nrows[g])) for g in np.flatnonzero(nrows > 0)}):
+            groups = np.flatnonzero((size == ng) & (nrows == nr))
+            slot = np.full(ncomp, -1, dtype=np.int64)
+            slot[groups] = np.arange(len(groups))
+            sel = np.flatnonzero(slot[row_group[crow]] >= 0)
+            places = (slot[row_group[crow[sel]]], rpos[crow[sel]], pos[ccol[sel]])
+            k = ng - nr
+            gidx = members[bounds[groups][:, None] + np.arange(ng)]     # (G, ng)
+            shapes.append((ng, nr, len(groups), sel, places,
+                           np.repeat(gidx, k, axis=1).ravel(),
+                           np.tile(col0[groups][:, None] + np.arange(k), (1, ng)).ravel()))
+        plan = (identity, shapes, int(col0[-1]))
+    _NULL_PLANS[key] = (C.indptr.copy(), C.indices.copy(), plan)
+    while len(_NULL_PLANS) > NULL_PLANS_KEPT:
+        _NULL_PLANS.popitem(last=False)
+    return plan
+
+
+def local_null_basis(C, n: int, max_group: int = 30):
+    """``Z`` (n, n - rank) sparse, block diagonal: an orthonormal basis of the null space of the
+    rows ``C`` (sparse, m x n) when the rows only couple small groups of unknowns (at most
+    ``max_group``; level-set rows of single vertices); None otherwise or when a group's rows are
+    not of full rank. Unknowns that no row touches keep a unit column each; the groups' SVDs
+    are batched by their shape (NumPy's stacked ``svd``), so the cost does not grow with a
+    Python loop over the groups. The grouping depends on the rows' pattern only and is found
+    once per pattern (:func:`_null_plan`); each call makes the groups' SVDs."""
+    C = sp.csr_matrix(C)
+    if C.shape[0] == 0:
+        return sp.identity(n, format="csc")
+    if not C.has_canonical_format:
+        C = C.copy()
+        C.sum_duplicates()
+    plan = _null_plan(C, n, max_group)
+    if plan is None:
         return None
-    col0 = np.r_[0, np.cumsum(k_of)]                          # each group's first column
+    (id_rows, id_cols), shapes, ncols = plan
     blocks_r, blocks_c, blocks_v = [], [], []
-    idx = np.flatnonzero(nrows[label] == 0)                   # unknowns no row touches: identity
-    if len(idx):
-        blocks_r.append(idx)
-        blocks_c.append(col0[label[idx]] + pos[idx])
-        blocks_v.append(np.ones(len(idx)))
-    shapes = {(int(size[g]), int(nrows[g])) for g in np.flatnonzero(nrows > 0)}
-    for ng, nr in sorted(shapes):
-        groups = np.flatnonzero((size == ng) & (nrows == nr))
-        slot = np.full(ncomp, -1, dtype=np.int64)
-        slot[groups] = np.arange(len(groups))
-        local = np.zeros((len(groups), nr, ng))
-        sel = slot[row_group[Cc.row]] >= 0
-        np.add.at(local, (slot[row_group[Cc.row[sel]]], rpos[Cc.row[sel]], pos[Cc.col[sel]]),
-                  Cc.data[sel])
+    if len(id_rows):
+        blocks_r.append(id_rows)
+        blocks_c.append(id_cols)
+        blocks_v.append(np.ones(len(id_rows)))
+    for ng, nr, ngroups, sel, places, br, bc in shapes:
+        local = np.zeros((ngroups, nr, ng))
+        np.add.at(local, places, C.data[sel])
         _, sv, vt = np.linalg.svd(local)                      # sv (G, nr), vt (G, ng, ng)
         if np.any(sv.min(axis=1) <= 1e-12 * sv.max(axis=1)):
             return None
         Zg = vt[:, nr:, :].transpose(0, 2, 1)                 # (G, ng, k): null-space columns
-        k = ng - nr
-        idx = members[bounds[groups][:, None] + np.arange(ng)]          # (G, ng)
-        blocks_r.append(np.repeat(idx, k, axis=1).ravel())
-        blocks_c.append(np.tile(col0[groups][:, None] + np.arange(k), (1, ng)).ravel())
-        blocks_v.append(Zg.reshape(len(groups), -1))
+        blocks_r.append(br)
+        blocks_c.append(bc)
+        blocks_v.append(Zg.reshape(ngroups, -1))
     blocks_v = [np.ravel(v) for v in blocks_v]
     return sp.csc_matrix((np.concatenate(blocks_v),
                           (np.concatenate(blocks_r), np.concatenate(blocks_c))),
-                         shape=(n, int(col0[-1])))
+                         shape=(n, ncols))
 
 
 def reduced_negative_count(K, A, C=None):
@@ -332,7 +371,9 @@ def backward_stable(B, lu) -> bool:
     x = lu.solve(b)
     if not np.all(np.isfinite(x)):
         return False
-    scale = float(abs(B).sum(axis=1).max()) * float(np.max(np.abs(x))) + float(np.max(np.abs(b)))
+    # |B|'s largest row sum (B is CSC: its entries' rows are its indices)
+    rowsum = np.bincount(B.indices, weights=np.abs(B.data), minlength=B.shape[0])
+    scale = float(rowsum.max()) * float(np.max(np.abs(x))) + float(np.max(np.abs(b)))
     return float(np.max(np.abs(B @ x - b))) <= BACKWARD_TOL * scale
 
 
