@@ -392,21 +392,21 @@ def _triangle_soup(n, rng):
 
 
 def test_facet_batch_follows_the_mesh_across_batch_boundaries():
-    """The facet kernels run on a batch sized to the mesh (``facet_batch``: powers of two from
-    32), one compiled shape per batch. Problems of 33, 31, 65, 32, 128 and again 33 facets (a
+    """The facet kernels run on a batch sized to the mesh (``facet_batch``: 32, 48, 64, 96, ...),
+    one compiled shape per batch. Problems of 33, 31, 96, 97, 32 and again 33 facets (a
     batch's size, one past it, one below it, growing and shrinking) are evaluated in that
     order: each energy is the NumPy sum of its facet areas and each derivative the central
     difference of the assembled energy, on the LAST facet too, so a kernel left over from a
     smaller batch (its facets past the old batch dropped) or a larger one would fail.
     Measured (seeds 11-15): energies within 2.2e-16 relative of the NumPy sums (1e-12 is the
-    module's round-off bound for sums of areas); gradients within 2.2e-9 of the largest entry,
-    Hessian-vector products within 2.7e-7 of theirs (truncation EPS^2; bounds 1e-8 and 1e-6)."""
+    module's round-off bound for sums of areas); gradients within 1.4e-9 of the largest entry,
+    Hessian-vector products within 3.5e-7 of theirs (truncation EPS^2; bounds 6e-9 and 1e-6)."""
     from lisfem.assembly.surface_problem import FACET_BATCH_MIN, facet_batch
 
-    assert [facet_batch(n) for n in (1, 32, 33, 64, 65, 1024, 1025)] == \
-        [FACET_BATCH_MIN, 32, 64, 64, 128, 1024, 2048]
+    assert [facet_batch(n) for n in (1, 32, 33, 48, 49, 96, 97, 1536, 1537)] == \
+        [FACET_BATCH_MIN, 32, 48, 48, 64, 96, 128, 1536, 2048]
     rng = np.random.default_rng(11)
-    for n in (33, 31, 65, 32, 128, 33):
+    for n in (33, 31, 96, 97, 32, 33):
         v = _triangle_soup(n, rng)
         f = np.arange(3 * n).reshape(n, 3)
         s = Surface.from_triangles(v, f)
@@ -424,7 +424,7 @@ def test_facet_batch_follows_the_mesh_across_batch_boundaries():
             dX[k] = EPS
             fd = (prob.values(prob.unpack(X + dX))[0]
                   - prob.values(prob.unpack(X - dX))[0]) / (2 * EPS)
-            assert abs(fd - lin.grad[k]) < 1e-8 * np.abs(lin.grad).max()
+            assert abs(fd - lin.grad[k]) < 6e-9 * np.abs(lin.grad).max()
         fd_h = (prob.linearize(prob.unpack(X + EPS * d), np.zeros(0)).grad
                 - prob.linearize(prob.unpack(X - EPS * d), np.zeros(0)).grad) / (2 * EPS)
         Hd = lin.hess @ d

@@ -7,8 +7,8 @@ the integrands are :mod:`lisfem.model.facets` with ``xp = jax.numpy`` (one sourc
 JAX); their gradients ``(9,)`` and Hessians ``(9, 9)`` come from JAX autodiff under
 ``jax.jit(jax.vmap(...))`` through :class:`lisfem.runtime.kernels.Kernel` (compiled once per
 shape, kept in the on-disk kernel cache), and are scattered into ``scipy.sparse`` with plans
-built once per topology. Facet counts are padded to :func:`facet_batch`'s power-of-two
-batches sized to the mesh (each batch compiled once and cached; the contact-line kernels,
+built once per topology. Facet counts are padded to :func:`facet_batch`'s batches sized to
+the mesh (each batch compiled once and cached; the contact-line kernels,
 level-set rows and constraint edge integrals, to :func:`line_batch`'s); padded facets sit on three dummy vertices
 forming a unit right triangle and have zero weights, so their values and derivatives are exactly
 zero and finite.
@@ -78,13 +78,18 @@ FACET_BATCH_MIN = 32
 
 
 def facet_batch(nf: int) -> int:
-    """The batch the facet kernels are evaluated on for ``nf`` facets: the next power of two,
-    at least :data:`FACET_BATCH_MIN` (a kernel's cost is its padded batch's: the fused
-    Hessian kernel took 2.5 ms a call on 1,024 facets, 0.3 ms on 32, so the coarse levels of a
-    refinement no longer pay for 1,024; each batch is its own compiled shape, kept in the
-    kernel cache, :class:`lisfem.runtime.kernels.Kernel`, so a mesh that grows past a batch
-    is evaluated by the next batch's kernel, never by a smaller one's)."""
-    return max(FACET_BATCH_MIN, 1 << max(0, int(nf - 1).bit_length()))
+    """The batch the facet kernels are evaluated on for ``nf`` facets: the smallest of the
+    sizes ``2^k`` and ``3 2^(k-1)`` (32, 48, 64, 96, 128, 192, ...) that holds them, at least
+    :data:`FACET_BATCH_MIN`. A kernel's cost is its padded batch's (the fused Hessian kernel
+    took 2.5 ms a call on 1,024 facets, 0.3 ms on 32), so a coarse level does not pay for a
+    fine one's batch, and the padding is at most a third of the batch; a refinement's levels
+    (``4^k`` times a start of 24 facets: 96, 384, 1,536, 6,144) fit their batch exactly.
+    Each batch is its own compiled shape, kept in the kernel cache
+    (:class:`lisfem.runtime.kernels.Kernel`, per shape), so a mesh that grows past a batch is
+    evaluated by the next batch's kernel, never by a smaller one's."""
+    n = max(int(nf), FACET_BATCH_MIN)
+    p = 1 << (n - 1).bit_length()               # the power of two at or above n
+    return 3 * p // 4 if 3 * p // 4 >= n else p
 
 
 #: the batch of the kernels along a contact line (the level-set rows' vertices, the constraint
