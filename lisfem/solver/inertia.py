@@ -371,8 +371,9 @@ def backward_stable(B, lu) -> bool:
     x = lu.solve(b)
     if not np.all(np.isfinite(x)):
         return False
-    # |B|'s largest row sum (B is CSC: its entries' rows are its indices)
-    rowsum = np.bincount(B.indices, weights=np.abs(B.data), minlength=B.shape[0])
+    # |B|'s largest row sum (in CSC the entries' rows are the indices)
+    Bc = sp.csc_matrix(B)
+    rowsum = np.bincount(Bc.indices, weights=np.abs(Bc.data), minlength=B.shape[0])
     scale = float(rowsum.max()) * float(np.max(np.abs(x))) + float(np.max(np.abs(b)))
     return float(np.max(np.abs(B @ x - b))) <= BACKWARD_TOL * scale
 
