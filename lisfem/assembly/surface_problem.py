@@ -8,10 +8,10 @@ JAX); their gradients ``(9,)`` and Hessians ``(9, 9)`` come from JAX autodiff un
 ``jax.jit(jax.vmap(...))`` through :class:`lisfem.runtime.kernels.Kernel` (compiled once per
 shape, kept in the on-disk kernel cache), and are scattered into ``scipy.sparse`` with plans
 built once per topology. Facet counts are padded to :func:`facet_batch`'s batches sized to
-the mesh (each batch compiled once and cached; the contact-line kernels,
-level-set rows and constraint edge integrals, to :func:`line_batch`'s); padded facets sit on three dummy vertices
-forming a unit right triangle and have zero weights, so their values and derivatives are exactly
-zero and finite.
+the mesh (each batch compiled once and cached; the contact-line kernels, level-set rows and
+constraint edge integrals, to :func:`line_batch`'s); padded facets sit on three dummy
+vertices forming a unit right triangle and have zero weights, so their values and
+derivatives are exactly zero and finite.
 
 Energy (energy units; lengths in the surface's units)::
 
