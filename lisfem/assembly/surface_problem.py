@@ -1453,5 +1453,5 @@ class SurfaceProblem:
         return out
 
 
-__all__ = ["SurfaceProblem", "facet_kernel", "facet_first_kernel", "gap_kernel", "rigid_velocities", "low_rank_columns",
+__all__ = ["SurfaceProblem", "facet_batch", "facet_kernel", "facet_first_kernel", "gap_kernel", "rigid_velocities", "low_rank_columns",
            "screw_motion"]
