@@ -7,11 +7,11 @@ the integrands are :mod:`lisfem.model.facets` with ``xp = jax.numpy`` (one sourc
 JAX); their gradients ``(9,)`` and Hessians ``(9, 9)`` come from JAX autodiff under
 ``jax.jit(jax.vmap(...))`` through :class:`lisfem.runtime.kernels.Kernel` (compiled once per
 shape, kept in the on-disk kernel cache), and are scattered into ``scipy.sparse`` with plans
-built once per topology. Facet counts are padded to :func:`~lisfem.assembly.problem.kernel_size`
-batches, so refinement levels share compiled kernels (the contact-line kernels, level-set
-rows and constraint edge integrals, to :func:`line_batch`'s smaller ones); padded facets sit on three dummy vertices
-forming a unit right triangle and have zero weights, so their values and derivatives are exactly
-zero and finite.
+built once per topology. Facet counts are padded to :func:`facet_batch`'s batches sized to
+the mesh (each batch compiled once and cached; the contact-line kernels, level-set rows and
+constraint edge integrals, to :func:`line_batch`'s); padded facets sit on three dummy
+vertices forming a unit right triangle and have zero weights, so their values and
+derivatives are exactly zero and finite.
 
 Energy (energy units; lengths in the surface's units)::
 
@@ -71,6 +71,25 @@ from lisfem.runtime.kernels import Kernel, jax, jnp, run_program
 
 #: the dummy vertices of padded facets: a unit right triangle (area 1/2, finite derivatives)
 _DUMMY = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+#: the smallest facet batch (:func:`facet_batch`)
+FACET_BATCH_MIN = 32
+
+
+def facet_batch(nf: int) -> int:
+    """The batch the facet kernels are evaluated on for ``nf`` facets: the smallest of the
+    sizes ``2^k`` and ``3 2^(k-1)`` (32, 48, 64, 96, 128, 192, ...) that holds them, at least
+    :data:`FACET_BATCH_MIN`. A kernel's cost is its padded batch's (the fused Hessian kernel
+    took 2.5 ms a call on 1,024 facets, 0.3 ms on 32), so a coarse level does not pay for a
+    fine one's batch, and the padding is at most a third of the batch; a refinement's levels
+    (``4^k`` times a start of 24 facets: 96, 384, 1,536, 6,144) fit their batch exactly.
+    Each batch is its own compiled shape, kept in the kernel cache
+    (:class:`lisfem.runtime.kernels.Kernel`, per shape), so a mesh that grows past a batch is
+    evaluated by the next batch's kernel, never by a smaller one's."""
+    n = max(int(nf), FACET_BATCH_MIN)
+    p = 1 << (n - 1).bit_length()               # the power of two at or above n
+    return 3 * p // 4 if 3 * p // 4 >= n else p
 
 
 #: the batch of the kernels along a contact line (the level-set rows' vertices, the constraint
@@ -403,7 +422,7 @@ class SurfaceProblem:
         dof[free_idx] = 3 * np.arange(len(free_idx))[:, None] + np.arange(3)[None, :]
         self.dof = dof
         self.n = 3 * len(free_idx)
-        self.nk = kernel_size(nf)
+        self.nk = facet_batch(nf)
         fv = np.empty((self.nk, 3), dtype=np.int64)
         fv[:nf] = surface.facet_vertices
         fv[nf:] = nv + np.arange(3)[None, :]
@@ -1035,10 +1054,34 @@ class SurfaceProblem:
             cols += c_
             data += d
             rvals, rjac = np.r_[rvals, tv], np.vstack([rjac, tj])
-        hess = sp.coo_matrix((np.concatenate(data), (np.concatenate(rows),
-                                                     np.concatenate(cols))), shape=(n, n))
+            hess = sp.coo_matrix((np.concatenate(data), (np.concatenate(rows),
+                                                         np.concatenate(cols))), shape=(n, n))
+        else:                  # every triplet's place is the topology's: one plan per problem
+            hess = self._hessian_csr(rows, cols, np.concatenate(data))
         return Linearization(energy, grad, rvals, rjac, cons, cjac, hess,
                              all_volumes=vols)
+
+    def _hessian_csr(self, rows, cols, data) -> sp.csr_matrix:
+        """The Hessian ``(n, n)`` (canonical CSR, explicit zeros kept) of the triplets whose
+        rows and columns are the lists ``rows``, ``cols`` of this problem's own scatter plans
+        (the facets', the constraint edge terms', the level-set rows': fixed by the topology)
+        and whose values are ``data``. The pattern (sorted places, each triplet's place) is
+        found once per problem; each call sums ``data`` into it by ``np.bincount`` (in the
+        triplets' order, so ``LISFEM_PERTURB``'s permuted plans still permute the sums). The
+        same matrix as ``coo_matrix(...).tocsr()``, whose conversion sorts the triplets at
+        every call, up to the order of the duplicates' sums (round-off)."""
+        n = self.n
+        if not n:
+            return sp.csr_matrix((0, 0))
+        plan = getattr(self, "_hess_plan", None)
+        if plan is None or len(plan[0]) != len(data):
+            r, c = np.concatenate(rows).astype(np.int64), np.concatenate(cols).astype(np.int64)
+            places, slot = np.unique(r * n + c, return_inverse=True)
+            indptr = np.r_[0, np.cumsum(np.bincount(places // n, minlength=n))]
+            plan = self._hess_plan = (slot.ravel(), places % n, indptr)
+        slot, indices, indptr = plan
+        vals = np.bincount(slot, weights=data, minlength=len(indices))
+        return sp.csr_matrix((vals, indices.copy(), indptr.copy()), shape=(n, n))
 
     def linearize_low_rank(self, coords, nu_b, nu_c=None) -> Linearization:
         """:meth:`linearize` with the centroid rows' dense low-rank Hessian blocks kept apart:
@@ -1410,5 +1453,5 @@ class SurfaceProblem:
         return out
 
 
-__all__ = ["SurfaceProblem", "facet_kernel", "facet_first_kernel", "gap_kernel", "rigid_velocities", "low_rank_columns",
+__all__ = ["SurfaceProblem", "facet_batch", "facet_kernel", "facet_first_kernel", "gap_kernel", "rigid_velocities", "low_rank_columns",
            "screw_motion"]
