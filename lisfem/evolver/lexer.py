@@ -218,6 +218,15 @@ def tokenize(text: str, path: str = "<string>", mode: str = "data", *,
         op = next((o for o in _MULTI_OPS if text.startswith(o, i)), None)
         if op is None and ch in _SINGLE_OPS:
             op = ch
+        if op is None and ch == "'" and mode == "cmd" and text[i + 2:i + 3] == "'" \
+                and text[i + 1:i + 2].isalpha():
+            # Surface Evolver's quoted single-letter command ('r': the built-in r, inside a
+            # redefinition of it, mylarcube.fe): a token no command parses, so its command is
+            # left out with a note naming its line (never run as the redefined r)
+            emit("quoted", text[i:i + 3], line, col)
+            col += 3
+            i += 3
+            continue
         if op is None:
             raise FeError(f"unexpected character {ch!r}", path, line, col)
         if mode == "data" and op in (",", ";", ":", "::"):

@@ -48,6 +48,7 @@ UNSUPPORTED_TOP = {
     "functions": "user FUNCTION declarations", "procedures": "PROCEDURE declarations",
     "function": "user FUNCTION declarations", "procedure": "PROCEDURE declarations",
     "autopop": None, "autochop": None,
+    "wulff": "WULFF (a crystalline integrand: energy by Wulff vectors)",
 }
 _IGNORED_FLAGS = {"keep_originals", "linear", "effective_area", "conj_grad", "check_increase",
                   "runge_kutta", "approximate_curvature", "hessian_normal", "hessian_quiet",
@@ -278,6 +279,10 @@ class Reader:
                     raise self.err("SURFACE_DIMENSION 1 in a file that declared SOAPFILM: "
                                    "expected one model", nt)
                 self.d.string_seen = True
+            if n != want and w == "space_dimension" and n not in (2, 3):
+                raise self.err(f"SPACE_DIMENSION {n} is not supported: lisfem reads curves in "
+                               "the plane (SPACE_DIMENSION 2, or 3 in one coordinate plane) and "
+                               "surfaces in space (SPACE_DIMENSION 3)", nt)
             if n != want:
                 raise self.err(f"{w.upper()} {n} is not supported: lisfem reads the 2D string "
                                f"model ({w.upper()} {want})", nt)
