@@ -338,3 +338,50 @@ def test_a_parameter_in_a_quantity_integrand_is_differenced_not_dropped(tmp_path
     assert "QUANTITY vol" in rec["sensitivity_methods"]["qz"]
     assert dE["vp"] == pytest.approx(lam, rel=5e-11)
     assert dE["qz"] == pytest.approx(-(1.5 / 1.2) * lam, rel=5e-11)
+
+
+#: Surface Evolver 2.70 on gravity_quantity.fe (``printf "%.17g"``: total_energy, gq.value)
+#: after each step of GRAVITY_SCRIPT: G = 2, 0, 0 (``kk := 2`` after ``gravity off``), 0
+#: (``recalc``), 2 (``gravity on``, kk = 2), 0 (``G 3; gravity off``), 3 (``gravity on``)
+GRAVITY_SE = [(11.999999999999984, 3.9999999999999849), (5.0, 0.0), (5.0, 0.0), (5.0, 0.0),
+              (15.99999999999997, 7.9999999999999698), (5.0, 0.0),
+              (21.499999999999954, 11.999999999999956)]
+GRAVITY_STEPS = [(2, 1), (0, 1), (0, 2), (0, 2), (2, 2), (0, 2), (3, 2)]     # (G, kk)
+GRAVITY_SCRIPT = ("gravity off; P kk := 2; P recalc; P gravity on; P G 3; gravity off; P "
+                  "gravity on; P")
+
+
+def test_g_in_integrands_follows_gravity_off_on_and_g_as_in_surface_evolver():
+    """``G`` in a named quantity's integrand (and in a constraint's ENERGY integrand) is the
+    gravity constant in effect, as in Surface Evolver: 0 after ``gravity off``, also when a
+    PARAMETER assignment rebuilds the integrands afterwards (it re-read the file's G before),
+    the last constant after ``gravity on``, ``v`` after ``G v``. Each printed energy and
+    quantity value equals the closed form ``5 + (3/2 + 2 kk) G`` (the file's header) and
+    Surface Evolver 2.70's (measured: equal to the closed form to the last digit; Surface
+    Evolver's cubature differs from it by up to 1.6e-15 relative)."""
+    p = 'printf "E %.17g %.17g\\n", total_energy, gq.value;'
+    script = p + " " + GRAVITY_SCRIPT.replace("P", p)
+    code, out, err = run_cli(["run", str(SOAP / "gravity_quantity.fe"), "--commands", script])
+    assert code == 3, err                       # the script ends with no solve
+    printed = [tuple(map(float, line.split()[1:])) for line in out.splitlines()
+               if line.startswith("E ")]
+    assert len(printed) == len(GRAVITY_SE)
+    for (energy, gq), (g, kk), (se_energy, se_gq) in zip(printed, GRAVITY_STEPS, GRAVITY_SE):
+        assert energy == pytest.approx(5 + (1.5 + 2 * kk) * g, rel=1e-12, abs=1e-12)
+        assert gq == pytest.approx(2 * kk * g, rel=1e-12, abs=1e-12)
+        assert energy == pytest.approx(se_energy, rel=1e-12, abs=1e-12)
+        assert gq == pytest.approx(se_gq, rel=1e-12, abs=1e-12)
+
+
+def test_gravity_off_in_the_read_section_sets_g_in_the_quantities_too(tmp_path):
+    """A READ section's ``gravity off`` (applied before the default solve,
+    :func:`lisfem.evolver.solve_surface.prepare_surface`) sets G to 0 in a named quantity's
+    integrand as in the constraints': gravity_quantity.fe's energy is then its area 5 and its
+    quantity 0 (it kept G = 2 before: 4)."""
+    from lisfem.evolver.solve_surface import prepare_surface
+    path = tmp_path / "gq_off.fe"
+    path.write_text((SOAP / "gravity_quantity.fe").read_text() + "\nread\ngravity off\n")
+    surface, notes = prepare_surface(load_datafile(str(path)))
+    assert SQ.values(surface)["gq"] == 0.0
+    assert SI.energy(surface) == pytest.approx(5.0, rel=1e-13)
+    assert any("gravity off" in n for n in notes)

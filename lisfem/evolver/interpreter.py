@@ -210,9 +210,9 @@ class _Context:
 
     def surface_command(self, c: C.Unsupported) -> bool:
         """The commands only a surface engine runs (:mod:`lisfem.evolver.surface_engine`):
-        ``refine edges where on_constraint N``, ``w AREA`` and ``U`` (the conjugate-gradient
-        toggle of Surface Evolver's gradient method: no effect on lisfem's Newton, noted);
-        True if run."""
+        ``refine edges where on_constraint N``, ``w AREA``, ``G VALUE`` (the gravity constant)
+        and ``U`` (the conjugate-gradient toggle of Surface Evolver's gradient method: no
+        effect on lisfem's Newton, noted); True if run."""
         e = self.engine
         if c.name == "refine" and hasattr(e, "refine_edges_on_constraint"):
             from lisfem.evolver.surface_engine import REFINE_ON_CONSTRAINT
@@ -225,6 +225,14 @@ class _Context:
                     pass
                 e.refine_edges_on_constraint(key, c.line, c.col)
                 return True
+        if c.name == "G" and hasattr(e, "set_gravity"):
+            try:
+                value = float((c.text or "").replace(" ", ""))
+            except ValueError:
+                raise FeError(f"'G' needs a gravity constant, e.g. 'G 5', not {c.text!r}",
+                              c.path or self.path, c.line, c.col) from None
+            e.set_gravity(value)
+            return True
         if c.name == "U" and hasattr(e, "conjugate_gradient_toggle"):
             e.conjugate_gradient_toggle(c.line)
             return True

@@ -287,7 +287,10 @@ def _options_and_methods(r, q, inst):
                         raise r.expected(f"{k.upper()} in the vector integrand")
                     s.next()
                     cur.nodes[k] = (_integrand(r, f"{cur.method} {k}"), f"{cur.method} {k}")
-            cur.compile(d.path, d.env, r.coords(), {})
+            # SOAPFILM: G is the gravity constant in an integrand too, as in the constraints'
+            # (Reader.formula); the string model's quantities keep their own names
+            env = d.env if r.declared_string() else {**d.env, "g": d.gravity}
+            cur.compile(d.path, env, r.coords(), {})
 
 
 def _params_of(method):

@@ -55,7 +55,7 @@ from lisfem.evolver.projection import project
 from lisfem.model.surface import Surface, SurfaceBody, SurfaceBoundary, SurfaceConstraint
 
 __all__ = ["SurfaceFile", "XpFunction", "XpVectorField", "build_surface", "dump_header",
-           "constraints_with", "UNSUPPORTED_MESSAGE"]
+           "constraints_with", "surface_with", "UNSUPPORTED_MESSAGE"]
 
 #: what :func:`lisfem.evolver.datafile.load_fe` (the string model's loader) says of a SOAPFILM
 #: file
@@ -200,13 +200,16 @@ def build_surface(d, text: str | None = None) -> SurfaceFile:
     return _assemble(d, split, dump_header(text or ""))
 
 
-def constraints_with(source: str, parameters, gravity: float) -> tuple:
-    """The constraints of the SOAPFILM file ``source`` (formulas, ENERGY and CONTENT
-    integrands) built again with the PARAMETER values ``parameters`` and the gravity constant
-    ``gravity`` as ``G`` (Surface Evolver's ``gravity off`` sets ``G`` to 0 in every
-    expression too: measured on sphere.fe, whose tank wall's integrands hold the wall's part
-    of the gravity energy, ``total_energy`` 2.72005758563914 -> 2.69241296781493 after ``g 5;
-    r; g 5``). Raises FeError as the reader does."""
+def surface_with(source: str, parameters, gravity: float):
+    """The :class:`~lisfem.model.surface.Surface` of the SOAPFILM file ``source`` built again
+    with the PARAMETER values ``parameters`` and the gravity constant ``gravity`` as ``G`` in
+    every expression: the constraints' formulas and ENERGY and CONTENT integrands and the named
+    quantities' integrands. Surface Evolver's ``gravity off`` sets ``G`` to 0 in every
+    expression, ``gravity on`` restores it and ``G v`` sets it (measured on sphere.fe, whose
+    tank wall's integrands hold the wall's part of the gravity energy, ``total_energy``
+    2.72005758563914 -> 2.69241296781493 after ``g 5; r; g 5``, and on
+    tests/fe_files/soapfilm/gravity_quantity.fe, a quantity ``kk*G*x^2``). Raises FeError as
+    the reader does."""
     from lisfem.evolver.reader import Reader
     try:
         with open(source, encoding="utf-8", errors="replace") as fh:
@@ -215,7 +218,13 @@ def constraints_with(source: str, parameters, gravity: float) -> tuple:
         raise FeError(f"cannot read file ({exc.strerror})", source, 0, 0) from None
     d = Reader(text, source, parameters).read()
     d.gravity = float(gravity)
-    return build_surface(d, text).surface.constraints
+    return build_surface(d, text).surface
+
+
+def constraints_with(source: str, parameters, gravity: float) -> tuple:
+    """The constraints of :func:`surface_with` (formulas, ENERGY and CONTENT integrands with
+    ``G`` the given gravity constant)."""
+    return surface_with(source, parameters, gravity).constraints
 
 
 def _refuse_unsupported(d):

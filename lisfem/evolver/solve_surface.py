@@ -116,11 +116,13 @@ def prepare_surface(model, commands=None):
         name = getattr(cmd, "name", "")
         if isinstance(cmd, C.Toggle) and name == "gravity":
             if not cmd.state and surface.gravity:       # G in the integrands too
-                from lisfem.evolver.soapfilm import constraints_with
+                from lisfem.evolver.soapfilm import surface_with
+                from lisfem.evolver.surface_engine import fresh_quantities
                 from lisfem.evolver.surface_laws import without_gravity
-                surface = replace(surface, gravity=0.0, constraints=constraints_with(
-                    model.source, model.parameters, 0.0),
-                    laws=without_gravity(surface.laws or {}))
+                again = surface_with(model.source, model.parameters, 0.0)
+                surface = replace(surface, gravity=0.0, constraints=again.constraints,
+                                  terms=fresh_quantities(surface.terms, again.terms),
+                                  laws=without_gravity(surface.laws or {}))
             notes.append(f"line {cmd.line}: gravity {'on' if cmd.state else 'off'}")
             continue
         if name in NO_EFFECT_TOGGLES and isinstance(cmd, (C.Toggle, C.Unsupported)):

@@ -21,8 +21,11 @@ same protocol and the same exit rule:
   the new value (the file read again with it; the mesh kept), as Surface Evolver recomputes them,
   and the parametric boundaries: each boundary vertex moves to its curve's new point at its
   parameter (:func:`place_on_boundaries`; cat.fe's ``rmax := 1; zmax := 0.55; recalc``);
-  ``gravity off`` (``on``) sets the gravity constant to 0 (the file's) and rebuilds them with
-  ``G`` at that value, as Surface Evolver does (:func:`~lisfem.evolver.soapfilm.constraints_with`);
+  ``gravity off`` (``on``) sets the gravity constant to 0 (back to the last one set) and
+  ``G v`` to ``v`` (``v = 0``: off), and each rebuilds the constraints' integrands and the named
+  quantities' with ``G`` at that value, as Surface Evolver does
+  (:func:`~lisfem.evolver.soapfilm.surface_with`; a PARAMETER assignment rebuilds them at the
+  current ``G``);
 * ``conj_grad`` (a toggle of Surface Evolver's gradient method) has no effect: lisfem's ``g``
   is already Newton's method, as with ``hessian_normal``.
 
@@ -42,7 +45,7 @@ from lisfem.evolver.errors import FeError
 
 log = logging.getLogger("lisfem.cli")
 
-__all__ = ["SurfaceEngine", "place_on_boundaries"]
+__all__ = ["SurfaceEngine", "fresh_quantities", "place_on_boundaries"]
 
 #: toggles accepted on a surface without effect in lisfem (noted)
 NO_EFFECT = frozenset({"hessian_normal", "autorecalc", "gv_binary", "metric_conversion",
@@ -83,6 +86,7 @@ class SurfaceEngine:
         self.surface = surface
         self.options = options
         self.parameters = dict(model.parameters)
+        self.gravity_constant = float(surface.gravity)   # what ``gravity on`` restores
         self.solution = None
         self.changed_by = None
         self.last_solve = None
@@ -188,13 +192,13 @@ class SurfaceEngine:
     def set_parameter(self, name, value):
         if name not in self.parameters or self.parameters[name] == float(value):
             return
-        from lisfem.evolver.datafile import load_datafile
-        from lisfem.evolver.soapfilm import constraints_with
+        from lisfem.evolver.soapfilm import surface_with
         self.parameters[name] = float(value)
-        again = load_datafile(self.model.source, parameters=self.parameters)
-        constraints = constraints_with(self.model.source, self.parameters, self.surface.gravity)
-        s = replace(self.surface, constraints=constraints, boundaries=again.surface.boundaries,
-                    terms=_fresh_quantities(self.surface.terms, again.surface.terms))
+        # the file again at the new values, G at the session's gravity constant (not the
+        # file's: after ``gravity off`` it stays 0 in the integrands, as in Surface Evolver)
+        again = surface_with(self.model.source, self.parameters, self.surface.gravity)
+        s = replace(self.surface, constraints=again.constraints, boundaries=again.boundaries,
+                    terms=fresh_quantities(self.surface.terms, again.terms))
         if s.boundaries:
             s = s.with_vertices(place_on_boundaries(s))
         self._changed(s, f"{name} := {float(value):g}")
@@ -209,21 +213,39 @@ class SurfaceEngine:
             self.notes.append(f"{name} {'on' if state else 'off'} (no effect in lisfem)")
             return
         if name == "gravity":
-            # G in the constraints' integrands follows the toggle, as in Surface Evolver
-            g = float(self.model.surface.gravity) if state else 0.0
-            if g != self.surface.gravity:
-                from lisfem.evolver.soapfilm import constraints_with
-                cons = constraints_with(self.model.source, self.parameters, g)
-                self._changed(replace(self.surface, gravity=g, constraints=cons),
+            self._regravitate(self.gravity_constant if state else 0.0,
                               f"gravity {'on' if state else 'off'}")
             return
         raise FeError(f"toggle {name!r} is not supported on a surface", self.model.source, 0, 0)
+
+    def set_gravity(self, value):
+        """``G v``: the gravity constant set to ``v`` (Surface Evolver: gravity on with that
+        constant; ``G 0`` turns it off, and ``gravity on`` then restores 0)."""
+        self.gravity_constant = float(value)
+        self._regravitate(self.gravity_constant, f"G {float(value):g}")
+
+    def _regravitate(self, g: float, what: str):
+        """The gravity constant ``g`` on the bodies and as ``G`` in every integrand (the
+        constraints' and the named quantities', :func:`~lisfem.evolver.soapfilm.surface_with`),
+        as in Surface Evolver."""
+        if g == self.surface.gravity:
+            return
+        from lisfem.evolver.soapfilm import surface_with
+        again = surface_with(self.model.source, self.parameters, g)
+        self._changed(replace(self.surface, gravity=g, constraints=again.constraints,
+                              terms=fresh_quantities(self.surface.terms, again.terms)), what)
 
     # -- values -------------------------------------------------------------------------------
     @property
     def total_energy(self) -> float:
         from lisfem.model import surface_integrals
         return surface_integrals.energy(self.surface)
+
+    @property
+    def g(self) -> float:
+        """``G`` in a command's expression: the gravity constant in effect (0 after
+        ``gravity off``, as Surface Evolver prints it)."""
+        return float(self.surface.gravity)
 
     @property
     def total_area(self) -> float:
@@ -253,6 +275,28 @@ class SurfaceEngine:
         bodies[j] = replace(b, target=float(value))
         self._changed(replace(self.surface, bodies=tuple(bodies)), f"{name} target")
 
+    def quantities(self) -> dict:
+        """The named quantities (``name.value``, ``name.pressure``, ``list quantities``):
+        name -> ``{"kind", "value", "target", "pressure", "modulus"}``, the value at the
+        current vertices, the pressure (a FIXED one's multiplier) from the last solve; {}
+        without any."""
+        from lisfem.model.surface_quantities import quantities
+        out = {}
+        for q in quantities(self.surface):
+            pressure = None
+            if q.kind == "fixed":
+                pressure = self.pressure(q.name)
+            out[q.name] = {"kind": q.kind, "value": q.value(self.surface), "target": q.target,
+                           "pressure": pressure, "modulus": q.modulus}
+        return out
+
+    def set_quantity_target(self, name, value):
+        """``set quantity name target v`` (``name.target := v``): a FIXED quantity's target."""
+        from lisfem.model.surface_quantities import SurfaceQuantity
+        terms = tuple(replace(t, target=float(value)) if isinstance(t, SurfaceQuantity)
+                      and t.name == name else t for t in self.surface.terms)
+        self._changed(replace(self.surface, terms=terms), f"a new target of quantity {name}")
+
     # -- the exit rule ------------------------------------------------------------------------
     def not_equilibrium(self):
         """Why the current state is not a converged equilibrium (None if it is): the string
@@ -271,7 +315,7 @@ class SurfaceEngine:
         return why
 
 
-def _fresh_quantities(terms, fresh) -> tuple:
+def fresh_quantities(terms, fresh) -> tuple:
     """``terms`` with each named quantity replaced by the one of the re-read file ``fresh``
     (its integrands, target and moduli at the new PARAMETER values; the facets' interface
     labels are the file's, so its attachments still hold)."""
