@@ -1,0 +1,99 @@
+"""Surface Evolver 2.70's 25 example datafiles (Debian ``evolver-doc``, copied unchanged into
+tests/fe_files/soapfilm/; ``slidestr.fe`` is tests/fe_files/slidestr.fe): every one is either
+read, with its energy at load equal to Surface Evolver's, or refused by ``lisfem check`` and
+``lisfem run`` with one message naming the file, the line and the feature; never a Python
+traceback. The survey with the solves is the table in docs/datafiles.md ("Surface Evolver's
+examples"); the solves that take seconds are the slow tests at the end.
+"""
+
+import pytest
+
+from helpers import ROOT, no_saddle_warnings, run_cli
+from lisfem.evolver.datafile import load_datafile
+from lisfem.model import integrals
+from lisfem.model import surface_integrals as SI
+
+SOAP = ROOT / "tests" / "fe_files" / "soapfilm"
+
+#: Surface Evolver 2.70's ``total_energy`` right after reading (``printf "%.17g"``)
+READ = {"cat.fe": 18.106553999999999, "catbody.fe": 6.6000000000000005,
+        "catman.fe": 6.6000000000000005, "cube.fe": 6.0, "mound.fe": 5.0, "octa.fe": 24.0,
+        "popstr.fe": 2.8284271247461903, "qmound.fe": 5.5, "quad.fe": 4.4721359549995796,
+        "slidestr.fe": 6.9710537227038802, "sphere.fe": 2.9428090415820636,
+        "tankex.fe": 2.3572361663282546}
+
+#: file -> (line, words of the message): the first unsupported feature of each
+REFUSED = {
+    "100grain.fe": (10, "the TORUS model is not supported"),
+    "addload_example.fe": (25, "element attributes in formulas and integrands are not "
+                               "supported"),
+    "column.fe": (19, "CONTENT integrands on a BOUNDARY are not supported"),
+    "crystal.fe": (5, "WULFF (a crystalline integrand"),
+    "knotty.fe": (15, "a BOUNDARY with an x3 formula (a space curve) is not supported"),
+    "metric.fe": (14, "a background METRIC is not supported"),
+    "mylarcube.fe": (53, "METHOD facet_volume is not supported"),
+    "phelanc.fe": (32, "the TORUS model is not supported"),
+    "quadm.fe": (8, "a background METRIC is not supported"),
+    "relaxed.fe": (4, "SPACE_DIMENSION 5 is not supported"),
+    "simplex3.fe": (6, "the simplex model is not supported"),
+    "symtest.fe": (7, "SYMMETRY_GROUP is not supported"),
+    "twointor.fe": (5, "the TORUS model is not supported"),
+}
+
+
+def _path(name):
+    return ROOT / "tests" / "fe_files" / name if name == "slidestr.fe" else SOAP / name
+
+
+def test_the_survey_covers_the_25_examples():
+    assert len(READ) + len(REFUSED) == 25
+    assert not set(READ) & set(REFUSED)
+
+
+@pytest.mark.parametrize("name", sorted(READ))
+def test_an_example_read_has_surface_evolvers_energy_at_load(name):
+    """Measured: equal to Surface Evolver's to at most 4.0e-16 relative (catbody.fe and
+    catman.fe; the rest to the last digit); the bound is kept above round-off."""
+    model = load_datafile(str(_path(name)))
+    if hasattr(model, "surface"):
+        energy = SI.energy(model.surface)
+    else:
+        energy = integrals.energy(model.scene)
+    assert energy == pytest.approx(READ[name], rel=1e-13, abs=0)
+    code, out, err = run_cli(["check", str(_path(name))])
+    assert code == 0 and ": ok: " in out and "Traceback" not in out + err, out + err
+    assert " nan" not in out.lower(), out
+
+
+@pytest.mark.parametrize("name", sorted(REFUSED))
+@pytest.mark.parametrize("command", ["check", "run"])
+def test_an_unsupported_example_is_refused_by_file_line_and_name(name, command):
+    line, words = REFUSED[name]
+    path = str(_path(name))
+    code, out, err = run_cli([command, path])
+    text = out + err
+    assert code == 1, text
+    assert "Traceback" not in text
+    assert f"{path}:{line}:" in text and words in text, text
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, se_normal_off, se_default", [
+    ("quad.fe", 4.3181845973941426, 4.3182029472111338),
+    ("catman.fe", 6.4323921116573688, 6.4337334658631811),
+])
+def test_an_example_gogo_ends_at_surface_evolvers_discrete_minimum(name, se_normal_off,
+                                                                    se_default):
+    """``lisfem run FILE --commands gogo`` (quad.fe: ``r; g 5; r; g 5; r; g 5; hessian;
+    hessian``, 256 facets; catman.fe: ``g; u; r; g 50; g 200``, 96 facets) ends converged at
+    the minimum Surface Evolver 2.70 reaches with ``hessian_normal off; gogo; hessian;
+    hessian`` (``hessian`` once more on catman.fe), below its default ``gogo``'s (which
+    leaves the vertices unrelaxed along the surface). Measured: 0 and 6.8e-13 relative (catman.fe
+    after 90 Newton iterations); about 3 s each."""
+    with no_saddle_warnings():
+        code, out, err = run_cli(["run", str(_path(name)), "-q", "--commands",
+                                  'gogo; printf "E %.17g\\n", total_energy;'])
+    assert code == 0, err
+    energy = float(next(s for s in out.splitlines() if s.startswith("E ")).split()[1])
+    assert energy == pytest.approx(se_normal_off, rel=3e-12, abs=0)
+    assert energy < se_default
