@@ -385,3 +385,17 @@ def test_gravity_off_in_the_read_section_sets_g_in_the_quantities_too(tmp_path):
     assert SQ.values(surface)["gq"] == 0.0
     assert SI.energy(surface) == pytest.approx(5.0, rel=1e-13)
     assert any("gravity off" in n for n in notes)
+
+
+def test_a_surface_script_reads_and_sets_a_quantity():
+    """On a surface, ``name.value`` is the quantity at the current vertices (qmound.fe's
+    ``vol``: its cube's volume, exactly 1 as read), ``set quantity vol target v`` changes the
+    FIXED quantity's target and marks the state as changed (exit 3 without a solve after it);
+    before, the surface engine had no quantities (``name.value`` was refused)."""
+    script = ('printf "Q %.17g %.17g\\n", vol.value, vol.target; set quantity vol target 1.2; '
+              'printf "Q %.17g %.17g\\n", vol.value, vol.target;')
+    code, out, err = run_cli(["run", str(SOAP / "qmound.fe"), "-q", "--commands", script])
+    assert code == 3, err
+    rows = [tuple(map(float, s.split()[1:])) for s in out.splitlines() if s.startswith("Q ")]
+    assert rows[0] == pytest.approx((1.0, 1.0), rel=1e-14)
+    assert rows[1] == pytest.approx((1.0, 1.2), rel=1e-14)
