@@ -97,3 +97,20 @@ def test_an_example_gogo_ends_at_surface_evolvers_discrete_minimum(name, se_norm
     energy = float(next(s for s in out.splitlines() if s.startswith("E ")).split()[1])
     assert energy == pytest.approx(se_normal_off, rel=3e-12, abs=0)
     assert energy < se_default
+
+
+@pytest.mark.slow
+def test_tankex_is_not_reported_converged_and_its_newton_leaves_the_tank():
+    """tankex.fe's discrete problem has no minimum in the tank (docs/surface-model.md, "Named
+    quantities (SOAPFILM files)"): Newton on the file's 8 facets falls below Surface Evolver's
+    own (folded) end state 1.6376204 of the 32-facet mesh and carries a wall vertex through
+    the tank's base ``y = 0``, which nothing in the file forbids; it is reported not converged.
+    Measured: energy 1.4511 after 50 iterations, residual 0.22, lowest ``y`` -0.168; about
+    60 s on a loaded 2-core machine."""
+    from lisfem.solver import surface_driver
+    surface = load_datafile(str(SOAP / "tankex.fe")).surface
+    with no_saddle_warnings():
+        sol = surface_driver.newton(surface)
+    assert not sol.success
+    assert sol.energy < 1.6376204014632516
+    assert sol.x[:, 1].min() < 0.0
