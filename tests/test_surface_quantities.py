@@ -342,13 +342,14 @@ def test_a_parameter_in_a_quantity_integrand_is_differenced_not_dropped(tmp_path
 
 #: Surface Evolver 2.70 on gravity_quantity.fe (``printf "%.17g"``: total_energy, gq.value)
 #: after each step of GRAVITY_SCRIPT: G = 2, 0, 0 (``kk := 2`` after ``gravity off``), 0
-#: (``recalc``), 2 (``gravity on``, kk = 2), 0 (``G 3; gravity off``), 3 (``gravity on``)
+#: (``recalc``), 2 (``gravity on``, kk = 2), 0 (``G 3; gravity off``), 3 (``gravity on``),
+#: 0 (``G 0; gravity on``: on with the constant 0)
 GRAVITY_SE = [(11.999999999999984, 3.9999999999999849), (5.0, 0.0), (5.0, 0.0), (5.0, 0.0),
               (15.99999999999997, 7.9999999999999698), (5.0, 0.0),
-              (21.499999999999954, 11.999999999999956)]
-GRAVITY_STEPS = [(2, 1), (0, 1), (0, 2), (0, 2), (2, 2), (0, 2), (3, 2)]     # (G, kk)
+              (21.499999999999954, 11.999999999999956), (5.0, 0.0)]
+GRAVITY_STEPS = [(2, 1), (0, 1), (0, 2), (0, 2), (2, 2), (0, 2), (3, 2), (0, 2)]   # (G, kk)
 GRAVITY_SCRIPT = ("gravity off; P kk := 2; P recalc; P gravity on; P G 3; gravity off; P "
-                  "gravity on; P")
+                  "gravity on; P G 0; gravity on; P")
 
 
 def test_g_in_integrands_follows_gravity_off_on_and_g_as_in_surface_evolver():
@@ -390,12 +391,14 @@ def test_gravity_off_in_the_read_section_sets_g_in_the_quantities_too(tmp_path):
 def test_a_surface_script_reads_and_sets_a_quantity():
     """On a surface, ``name.value`` is the quantity at the current vertices (qmound.fe's
     ``vol``: its cube's volume, exactly 1 as read), ``set quantity vol target v`` changes the
-    FIXED quantity's target and marks the state as changed (exit 3 without a solve after it);
+    FIXED quantity's target and marks the state as changed (exit 3 without a solve after it),
+    and ``gravity off`` (which rebuilds the quantities with ``G = 0``) keeps that target;
     before, the surface engine had no quantities (``name.value`` was refused)."""
-    script = ('printf "Q %.17g %.17g\\n", vol.value, vol.target; set quantity vol target 1.2; '
-              'printf "Q %.17g %.17g\\n", vol.value, vol.target;')
+    p = 'printf "Q %.17g %.17g\\n", vol.value, vol.target;'
+    script = f"{p} set quantity vol target 1.2; {p} gravity off; {p}"
     code, out, err = run_cli(["run", str(SOAP / "qmound.fe"), "-q", "--commands", script])
     assert code == 3, err
     rows = [tuple(map(float, s.split()[1:])) for s in out.splitlines() if s.startswith("Q ")]
     assert rows[0] == pytest.approx((1.0, 1.0), rel=1e-14)
     assert rows[1] == pytest.approx((1.0, 1.2), rel=1e-14)
+    assert rows[2] == pytest.approx((1.0, 1.2), rel=1e-14)     # G's rebuild keeps the target

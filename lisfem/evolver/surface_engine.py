@@ -219,8 +219,8 @@ class SurfaceEngine:
         raise FeError(f"toggle {name!r} is not supported on a surface", self.model.source, 0, 0)
 
     def set_gravity(self, value):
-        """``G v``: the gravity constant set to ``v`` (Surface Evolver: gravity on with that
-        constant; ``G 0`` turns it off, and ``gravity on`` then restores 0)."""
+        """``G v``: the gravity constant set to ``v`` (Surface Evolver 2.70: gravity on with
+        that constant; ``G 0`` turns it off, and ``gravity on`` then keeps 0, measured)."""
         self.gravity_constant = float(value)
         self._regravitate(self.gravity_constant, f"G {float(value):g}")
 
@@ -232,8 +232,9 @@ class SurfaceEngine:
             return
         from lisfem.evolver.soapfilm import surface_with
         again = surface_with(self.model.source, self.parameters, g)
+        terms = fresh_quantities(self.surface.terms, again.terms, keep_targets=True)
         self._changed(replace(self.surface, gravity=g, constraints=again.constraints,
-                              terms=fresh_quantities(self.surface.terms, again.terms)), what)
+                              terms=terms), what)
 
     # -- values -------------------------------------------------------------------------------
     @property
@@ -315,13 +316,21 @@ class SurfaceEngine:
         return why
 
 
-def fresh_quantities(terms, fresh) -> tuple:
+def fresh_quantities(terms, fresh, keep_targets: bool = False) -> tuple:
     """``terms`` with each named quantity replaced by the one of the re-read file ``fresh``
     (its integrands, target and moduli at the new PARAMETER values; the facets' interface
-    labels are the file's, so its attachments still hold)."""
+    labels are the file's, so its attachments still hold). ``keep_targets``: each FIXED
+    quantity keeps its current target (a change of ``G`` only: a script's ``set quantity
+    ... target`` stands)."""
     from lisfem.model.surface_quantities import SurfaceQuantity
     by_name = {t.name: t for t in fresh if isinstance(t, SurfaceQuantity)}
-    return tuple(by_name.get(t.name, t) if isinstance(t, SurfaceQuantity) else t for t in terms)
+    out = []
+    for t in terms:
+        new = by_name.get(t.name, t) if isinstance(t, SurfaceQuantity) else t
+        if keep_targets and new is not t and t.target is not None:
+            new = replace(new, target=t.target)
+        out.append(new)
+    return tuple(out)
 
 
 def _row_terms(surface) -> set:
