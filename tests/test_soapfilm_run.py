@@ -265,14 +265,16 @@ def test_a_dumps_display_toggles_are_accepted_and_noted():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("script, dump", [("gogo", "mound_gogo.dmp"),
-                                          ("gogo2", "mound_gogo2.dmp")])
+                                          ("gogo2", "mound_gogo2.dmp"),
+                                          ("gogo3", "mound_gogo3.dmp")])
 def test_mounds_scripts_end_at_the_minimum_of_surface_evolvers_own_mesh(script, dump, tmp_path):
     # mound.fe's gogo (re; g 5; r; g 5; r; g 5; hessian; hessian) and gogo2 (angle := 45, V
     # between the steps) make Surface Evolver's mesh (388 facets, 214 vertices, 600 edges);
     # lisfem's final state is the discrete minimum of that mesh: Newton on Surface Evolver's
     # dump of the same script gives the same energy (measured: 1e-16 relative; the tolerance
     # is the solver's noise floor, 1e-10 relative: each solve stops at its own residual),
-    # below Surface Evolver's own
+    # below Surface Evolver's own; gogo3 (``G 5``: the gravity constant set by the script)
+    # likewise (measured 5.0786409, 3.7e-3 below)
     out = tmp_path / "s.json"
     code, text, err = run_cli(["run", str(SOAP / "mound.fe"), "--commands", script,
                                "--json", str(out)])
