@@ -114,3 +114,12 @@ def test_tankex_is_not_reported_converged_and_its_newton_leaves_the_tank():
     assert not sol.success
     assert sol.energy < 1.6376204014632516
     assert sol.x[:, 1].min() < 0.0
+
+
+@pytest.mark.parametrize("name, line", [("octa.fe", 55), ("popstr.fe", 22)])
+def test_an_examples_popping_script_is_refused_at_its_line(name, line):
+    """octa.fe's and popstr.fe's ``gogo`` start with ``o`` (vertex popping, a change of
+    topology lisfem does not make): refused by file, line and name before anything runs."""
+    path = str(_path(name))
+    code, out, err = run_cli(["run", path, "--commands", "gogo"])
+    assert code == 1 and f"{path}:{line}:" in err and "'o' (vertex popping)" in err, err
