@@ -359,7 +359,8 @@ def test_g_in_integrands_follows_gravity_off_on_and_g_as_in_surface_evolver():
     the last constant after ``gravity on``, ``v`` after ``G v``. Each printed energy and
     quantity value equals the closed form ``5 + (3/2 + 2 kk) G`` (the file's header) and
     Surface Evolver 2.70's (measured: equal to the closed form to the last digit; Surface
-    Evolver's cubature differs from it by up to 1.6e-15 relative)."""
+    Evolver's cubature differs from it by up to 1.6e-15 relative; 1e-13 keeps the bound above
+    round-off, as the other energy comparisons here)."""
     p = 'printf "E %.17g %.17g\\n", total_energy, gq.value;'
     script = p + " " + GRAVITY_SCRIPT.replace("P", p)
     code, out, err = run_cli(["run", str(SOAP / "gravity_quantity.fe"), "--commands", script])
@@ -368,10 +369,10 @@ def test_g_in_integrands_follows_gravity_off_on_and_g_as_in_surface_evolver():
                if line.startswith("E ")]
     assert len(printed) == len(GRAVITY_SE)
     for (energy, gq), (g, kk), (se_energy, se_gq) in zip(printed, GRAVITY_STEPS, GRAVITY_SE):
-        assert energy == pytest.approx(5 + (1.5 + 2 * kk) * g, rel=1e-12, abs=1e-12)
-        assert gq == pytest.approx(2 * kk * g, rel=1e-12, abs=1e-12)
-        assert energy == pytest.approx(se_energy, rel=1e-12, abs=1e-12)
-        assert gq == pytest.approx(se_gq, rel=1e-12, abs=1e-12)
+        assert energy == pytest.approx(5 + (1.5 + 2 * kk) * g, rel=1e-13, abs=1e-13)
+        assert gq == pytest.approx(2 * kk * g, rel=1e-13, abs=1e-13)
+        assert energy == pytest.approx(se_energy, rel=1e-13, abs=1e-13)
+        assert gq == pytest.approx(se_gq, rel=1e-13, abs=1e-13)
 
 
 def test_gravity_off_in_the_read_section_sets_g_in_the_quantities_too(tmp_path):
