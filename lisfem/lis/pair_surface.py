@@ -53,7 +53,7 @@ from lisfem.lis.droplet_surface import INNER, MERIDIANS, OUTER
 
 __all__ = ["lis_drop_mirror", "with_separation", "pair_force", "beyond_mirror", "solve_half",
            "MIRROR", "CENTROID", "quarter", "MIRROR_Y", "bridge_start", "refine_pair",
-           "plane_force", "plane_multipliers", "hold_on_rays", "RAYS"]
+           "plane_force", "plane_multipliers", "plane_force_derivative", "hold_on_rays", "RAYS"]
 
 #: the mirror plane's constraint name (``x = s/2``, no energy)
 MIRROR = "mirror plane"
@@ -120,6 +120,35 @@ def plane_force(solution) -> float:
     scene = getattr(solution, "scene", None)
     quarter_ = bool(getattr(scene, "metadata", {}).get("quarter"))
     return (2.0 if quarter_ else 1.0) * plane_multipliers(solution)[MIRROR]
+
+
+def plane_force_derivative(solution) -> float:
+    """``df/ds``, the derivative of :func:`plane_force` in the separation ``s`` (units of
+    ``gamma_wg``: force per length per length; ``< 0`` where the attraction weakens as the drops
+    move apart), by implicit differentiation of the KKT system at the converged state (no
+    re-solve, no difference step).
+
+    ``s`` enters the problem only through the mirror plane's rows ``c_i = x_i - s/2``, so
+    ``d(grad E)/ds = 0``, the volume and centroid rows do not move, and ``dc_i/ds = -1/2``
+    on the plane's rows: one linear solve with the factorised KKT matrix of the exact Hessian
+    of the Lagrangian (:class:`lisfem.solver.surface_sensitivity.SurfaceKKTPoint`, the generic
+    surface sensitivities' machinery; least-squares multipliers as :func:`plane_multipliers`)
+    gives ``d mu/ds``, and ``df/ds = 2 sum d mu_i/ds`` on a quarter (``sum`` on a half scene).
+    The derivative of the force on the mesh (with the plane's vertices on rays or in their
+    meridians alike: neither depends on ``s``), checked against central differences of the
+    converged forces (docs/forces.md). Raises
+    :class:`~lisfem.solver.sensitivity.SensitivityError` for an unconverged solution, a saddle
+    or a singular KKT matrix."""
+    from lisfem.solver.surface_sensitivity import SurfaceKKTPoint
+    pt = SurfaceKKTPoint(solution)
+    prob = pt.prob
+    names = [c.name for c in solution.scene.constraints]
+    k = names.index(MIRROR)
+    on_plane = np.array([c == k for _, c in prob.cons_vertices], bool)
+    d_cons = np.where(on_plane, -0.5, 0.0)
+    _, _, d_mu = pt.solve(np.zeros(prob.n), np.zeros(len(prob.body_names)), d_cons)
+    quarter_ = bool(solution.scene.metadata.get("quarter"))
+    return (2.0 if quarter_ else 1.0) * float(np.sum(np.asarray(d_mu, float)[on_plane]))
 
 
 def beyond_mirror(surface, coords=None) -> float:
