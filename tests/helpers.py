@@ -295,3 +295,23 @@ def mutant(sources, words, rng):
                 m = rng.choice(found)
                 text = text[:m.start()] + rng.choice(["0", "-1", "7", "99"]) + text[m.end():]
     return text
+
+
+# --- the 3D pair of LIS drops --------------------------------------------------------------------
+
+def pair_slope_checks(states, s=1.97, h=0.01):
+    """For the 3D pair's ``df/ds`` (``states``: separation -> converged quarter, with ``s``,
+    ``s +- h`` and ``s +- h/2``): ``(g, e1, e2, term1, term2, richardson)`` at ``s``, with g the
+    df/ds of the sensitivities (``plane_force_derivative``), e = D - g at h and h/2 (D the
+    central difference of the converged ``plane_force``), term = g'' h^2 / 6 from the
+    sensitivities at s +- h (and +- h/2), and the Richardson value (4 D(h/2) - D(h)) / 3 less
+    g."""
+    from lisfem.lis.pair_surface import plane_force, plane_force_derivative
+    f = {t: plane_force(sol) for t, sol in states.items()}
+    g = {t: plane_force_derivative(sol) for t, sol in states.items()}
+    r = lambda t: round(t, 6)      # noqa: E731
+    d1 = (f[r(s + h)] - f[r(s - h)]) / (2 * h)
+    d2 = (f[r(s + h / 2)] - f[r(s - h / 2)]) / h
+    term1 = (g[r(s + h)] - 2 * g[s] + g[r(s - h)]) / 6
+    term2 = (g[r(s + h / 2)] - 2 * g[s] + g[r(s - h / 2)]) / 6
+    return g[s], d1 - g[s], d2 - g[s], term1, term2, (4 * d2 - d1) / 3 - g[s]

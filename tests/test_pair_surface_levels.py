@@ -1,9 +1,11 @@
 """Two 3D LIS drops with a merged ridge on two levels (lisfem.lis.pair_surface, issue 34
 item 3): the quarter of the pair from ``bridge_start(..., rays=True)`` on the builder's meshes
 (48, 3, 1) and (96, 6, 2) (n_azimuth, wg_edges, ridge_edges: the second at half the spacing in
-every direction), oil volume 0.1 per drop, the paper's Fig. 3 angles, s = 1.96, 1.97, 1.98 by
+every direction), oil volume 0.1 per drop, the paper's Fig. 3 angles, s = 1.96, 1.97, 1.98 (and 1.965, 1.975) by
 continuation. All slow (the fine level's first solve is 50-60 Newton steps; measured on 2
-cores under a load of about 15: the two-level fixture 12 minutes, the three-level one 13).
+cores under a load of about 15: the two-level fixture 12 minutes, the three-level one 13;
+session 16, a load of about 6 and the half steps 1.965, 1.975 added: 110 s and 151 s, the
+file 4.6 minutes).
 
 - The second level converges to a strict minimum with its bridge (without rays it stalled
   at every separation tried: docs/forces.md).
@@ -14,6 +16,9 @@ cores under a load of about 15: the two-level fixture 12 minutes, the three-leve
 - The centroid's -2 lambda exceeds f by 2 R (the meridian frame's reaction along x,
   docs/forces.md "Which multiplier is the force"), a discretisation error that falls by 4 from
   the first level to the second (h^2).
+- df/ds from the sensitivities (plane_force_derivative) is the derivative of the converged
+  forces on the finer level (tests/test_pair_surface_slope.py: the coarse one, fast), and its
+  two-level bar (at order 1: df/ds converges at first order) is checked on three levels.
 - The bar against the next finer level: on three levels (32, 2, 1), (64, 4, 2), (128, 8, 4) at
   s = 1.98, the two-level bar of the middle one (benchmarks/pair_force_3d.py) against the
   change to the third (the third level's solve is about 11 minutes on the loaded machine).
@@ -27,7 +32,9 @@ import lisfem
 from lisfem.lis.droplet import PARAMETERS
 from lisfem.lis.droplet_surface import GUESS_RESOLUTION, below_substrate, lis_droplet_surface
 from lisfem.lis.pair_surface import (MIRROR, beyond_mirror, bridge_start, pair_force, plane_force,
-                                     solve_half, with_separation)
+                                     plane_force_derivative, solve_half, with_separation)
+
+from helpers import pair_slope_checks
 
 pytestmark = pytest.mark.slow
 
@@ -35,10 +42,12 @@ D = math.radians
 FIG3 = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15),
             droplet_volume=1.0, oil_volume=0.1)
 SEPARATIONS = (1.96, 1.97, 1.98)
+#: the continuation's order: SEPARATIONS, then the half steps for df/ds's check
+ORDER = SEPARATIONS + (1.965, 1.975)
 MESHES = ((48, 3, 1), (96, 6, 2))
 
 
-def _level(mesh, separations=SEPARATIONS, build=1.80):
+def _level(mesh, separations=ORDER, build=1.80):
     axi = lisfem.newton(lisfem.lis_droplet("axisymmetric", **FIG3, resolution=GUESS_RESOLUTION),
                         throw=True).scene
     n, wg, ridge = mesh
@@ -48,7 +57,7 @@ def _level(mesh, separations=SEPARATIONS, build=1.80):
     q = bridge_start(drop, separation=separations[0], build_separation=build, rays=True)
     for s in separations:
         if out:
-            q = with_separation(out[round(s - 0.01, 6)].scene, s)
+            q = with_separation(out[min(out, key=lambda t: abs(t - s))].scene, s)
         sol = solve_half(q, max_iter=80)
         assert sol.success, (mesh, s, sol.message)
         out[s] = sol
@@ -95,6 +104,21 @@ def test_centroid_gap_falls_as_h_squared(levels):
         assert 3.5 < gap[0] / gap[1] < 4.5
 
 
+def test_df_ds_is_the_forces_derivative_on_the_finer_level(levels):
+    """As tests/test_pair_surface_slope.py on the coarse level, at s = 1.97 on the 913-facet
+    level. Measured: df/ds = -1.3700667; D - df/ds = 9.2878e-4 at h = 0.01 and 2.3230e-4 at
+    h/2 (ratio 3.9982); the h^2 term from the sensitivities 9.2840e-4 and 2.3228e-4, what is
+    left 3.8e-7 and 2.3e-8 (the h^4 terms); the Richardson value 1.4e-7 from df/ds. Bounds:
+    the ratio within 0.01 of 4, the rest at h below 1.5e-6, the Richardson value within
+    6e-7."""
+    g, e1, e2, term1, term2, rich = pair_slope_checks(levels[1])
+    assert g < 0 and e1 > 0 and e2 > 0
+    assert abs(e1 / e2 - 4.0) < 0.01
+    assert abs(e1 - term1) < 1.5e-6
+    assert abs(e2 - term2) < 1.5e-6 / 4
+    assert abs(rich) < 6e-7
+
+
 @pytest.fixture(scope="module")
 def three_levels():
     """s = 1.98 on each level from its own bridge_start, built at 1.78 (every level then cuts
@@ -117,3 +141,20 @@ def test_the_bar_against_the_next_finer_level(three_levels):
     assert f[0] > f[1] > f[2] > 0
     assert bar / 5 < change < bar
     assert 1.5 < math.log2((f[0] - f[1]) / (f[1] - f[2])) < 2.5
+
+
+def test_the_df_ds_bar_against_the_next_finer_level(three_levels):
+    """df/ds from the sensitivities on the same three levels at s = 1.98: -1.12510, -1.33870,
+    -1.45091 (observed order 0.93: first order, where f's is 1.75). The middle level's error
+    that the three give at that order is 0.2364 (the change 0.1122 and the finest level's own
+    0.1242); the two-level bar at order 1 (benchmarks/pair_force_3d.py, 3 |d| = 0.6408) is
+    2.71 times it (at order 2, |d| = 0.2136, it would be 0.90 times it: too small). Bounds: the
+    order between 0.7 and 1.2, the bar between 1 and 4 times the error."""
+    g = [plane_force_derivative(sol) for sol in three_levels]
+    d1, d2 = g[1] - g[0], g[2] - g[1]
+    assert d1 < 0 and d2 < 0
+    order = math.log2(d1 / d2)
+    assert 0.7 < order < 1.2
+    error = abs(d2) + abs(d2) / (2.0 ** order - 1.0)
+    bar = 3.0 * abs(d1) / (2.0 ** 1 - 1.0)
+    assert error < bar < 4 * error

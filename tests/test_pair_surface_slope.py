@@ -1,7 +1,8 @@
-"""df/ds of the 3D pair force from the sensitivities (lisfem.lis.pair_surface.plane_force_derivative,
-issue 34 item 3): the quarter of the pair on the coarse level of docs/forces.md's table (the
-builder's mesh (48, 3, 1), 217 facets, from ``bridge_start(..., rays=True)`` at s = 1.96 built
-at 1.80, then continuation), oil volume 0.1 per drop, the paper's Fig. 3 angles.
+"""df/ds of the 3D pair force from the sensitivities (issue 34 item 3,
+lisfem.lis.pair_surface.plane_force_derivative): the quarter of the pair on the coarse level
+of docs/forces.md's table (the builder's mesh (48, 3, 1), 217 facets, from
+``bridge_start(..., rays=True)`` at s = 1.96 built at 1.80, then continuation), oil volume 0.1
+per drop, the paper's Fig. 3 angles. About 16 s (measured on 2 shared cores).
 
 ``df/ds`` (one linear KKT solve at the converged state) is checked against the central
 differences of the converged forces ``f = plane_force`` at the neighbouring separations, which
@@ -18,9 +19,11 @@ import pytest
 import lisfem
 from lisfem.lis.droplet import PARAMETERS
 from lisfem.lis.droplet_surface import GUESS_RESOLUTION, lis_droplet_surface
-from lisfem.lis.pair_surface import (bridge_start, plane_force, plane_force_derivative,
-                                     solve_half, with_separation)
+from lisfem.lis.pair_surface import (bridge_start, plane_force_derivative, solve_half,
+                                     with_separation)
 from lisfem.solver.sensitivity import SensitivityError
+
+from helpers import pair_slope_checks
 
 D = math.radians
 FIG3 = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15),
@@ -47,20 +50,6 @@ def continued(mesh, order, build=1.80):
     return out
 
 
-def slope_checks(states, s=1.97, h=0.01):
-    """``(g, e1, e2, term1, term2, richardson)`` at ``s``: g = df/ds from the sensitivities,
-    e = D - g at h and h/2, term = g'' h^2 / 6 from the sensitivities at s +- h (and +- h/2),
-    and the Richardson value (4 D(h/2) - D(h)) / 3 less g."""
-    f = {t: plane_force(sol) for t, sol in states.items()}
-    g = {t: plane_force_derivative(sol) for t, sol in states.items()}
-    r = lambda t: round(t, 6)      # noqa: E731
-    d1 = (f[r(s + h)] - f[r(s - h)]) / (2 * h)
-    d2 = (f[r(s + h / 2)] - f[r(s - h / 2)]) / h
-    term1 = (g[r(s + h)] - 2 * g[s] + g[r(s - h)]) / 6
-    term2 = (g[r(s + h / 2)] - 2 * g[s] + g[r(s - h / 2)]) / 6
-    return g[s], d1 - g[s], d2 - g[s], term1, term2, (4 * d2 - d1) / 3 - g[s]
-
-
 @pytest.fixture(scope="module")
 def coarse():
     return continued((48, 3, 1), (1.96, 1.97, 1.98, 1.965, 1.975))
@@ -72,7 +61,7 @@ def test_df_ds_is_the_forces_derivative_on_the_coarse_level(coarse):
     7.3263e-5, what is left 1.8e-7 and 9e-9 (the h^4 terms, ratio 20); the Richardson value
     6.4e-8 from df/ds. Bounds: the ratio within 0.01 of 4, the rest at h below 8e-7, the
     Richardson value within 3e-7."""
-    g, e1, e2, term1, term2, rich = slope_checks(coarse)
+    g, e1, e2, term1, term2, rich = pair_slope_checks(coarse)
     assert g < 0                                   # the attraction weakens with s
     assert e1 > 0 and e2 > 0
     assert abs(e1 / e2 - 4.0) < 0.01
