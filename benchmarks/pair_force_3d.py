@@ -13,7 +13,14 @@ the reduced Hessian (> 0: a strict minimum; with the centroid row there is no in
 Across the levels: the finest f with its bar (Roache's grid convergence index of the last two
 levels, safety factor 3 at order 2: the last difference |f_N - f_N/2|), and on the
 finest level the central difference ``4 (E(s+h) - E(s-h)) / 2h`` of the neighbouring
-separations' energies (the quarter's energy is a quarter of the pair's).
+separations' energies (the quarter's energy is a quarter of the pair's). The second table:
+``df/ds`` per level from the sensitivities (``plane_force_derivative``: one linear KKT solve at
+each converged state) against the central difference ``(f(s+h) - f(s-h)) / 2h`` of the
+converged forces on the same level, and the finest level's value with its bar (Roache's
+index at order 1, ``3 |d|``: df/ds converges at first order). With three levels or more a
+third table checks the bars: the observed orders of the last three levels and the middle
+level's two-level bar against the error they give it (``--levels 32,2,1:64,4,2:128,8,4
+--build 1.78``, docs/forces.md).
 
 Run: python benchmarks/pair_force_3d.py [--oil 0.1] [--separations 1.97,1.98,...]
      [--levels 48,3,1:96,6,2] [--h 0.01] [--png docs/figures/pair_force_3d.png]
@@ -30,8 +37,8 @@ import numpy as np
 import lisfem
 from lisfem.lis.droplet import PARAMETERS
 from lisfem.lis.droplet_surface import GUESS_RESOLUTION, lis_droplet_surface
-from lisfem.lis.pair_surface import (bridge_start, pair_force, plane_force, solve_half,
-                                     with_separation)
+from lisfem.lis.pair_surface import (bridge_start, pair_force, plane_force,
+                                     plane_force_derivative, solve_half, with_separation)
 
 D = math.radians
 FIG3 = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15),
@@ -61,6 +68,7 @@ def sweep(separations, *, oil, build, mesh=(48, 3, 1), log=print):
         state = solve_half(q, max_iter=80)
         row = dict(s=s, mesh=list(mesh), ok=bool(state.success), facets=state.scene.n_facets,
                    f=plane_force(state) if state.success else None,
+                   dfds=plane_force_derivative(state) if state.success else None,
                    f_centroid=pair_force(state), E=float(state.energy),
                    eig=state.min_reduced_eigenvalue, P_droplet=state.pressures["droplet"],
                    P_oil=state.pressures["oil"], message=state.message, nit=state.nit,
@@ -74,19 +82,67 @@ def sweep(separations, *, oil, build, mesh=(48, 3, 1), log=print):
     return rows
 
 
-def estimates(levels):
-    """Per separation converged on the last two levels: ``(f, bar)``, the finest level's f and
-    Roache's grid convergence index of two levels at the formal order 2 (ratio 2), ``F_s |d| /
-    (2^2 - 1)`` with ``F_s`` = 3 (:data:`lisfem.accuracy.surface_levels.OBSERVED_ORDER_SAFETY`,
-    the factor for an order not observed), i.e. ``|d|``, the last difference. Checked in
-    docs/forces.md on a third level (``tests/test_pair_surface_levels.py``)."""
+def _sep(s):
+    """A separation for the tables: two decimals, three where it has them (1.965)."""
+    return f"{s:.2f}" if round(s, 2) == s else f"{s:.3f}"
+
+
+#: the order each quantity's two-level bar assumes: f's formal order 2; df/ds converges at
+#: first order (observed 0.89 to 0.98 at every separation on the levels (32, 2, 1), (64, 4, 2),
+#: (128, 8, 4): docs/forces.md), so its bar at order 2 would understate its error
+BAR_ORDER = {"f": 2.0, "dfds": 1.0}
+
+
+def estimates(levels, key="f"):
+    """Per separation converged on the last two levels: ``(value, bar)``, the finest level's
+    ``key`` (``"f"`` or ``"dfds"``) and Roache's grid convergence index of two levels (ratio 2)
+    at the order :data:`BAR_ORDER` assumes, ``F_s |d| / (2^p - 1)`` with ``F_s`` = 3
+    (:data:`lisfem.accuracy.surface_levels.OBSERVED_ORDER_SAFETY`, the factor for an order not
+    observed on these levels): ``|d|``, the last difference, for f (p = 2), ``3 |d|`` for df/ds
+    (p = 1). Checked on a third level at every separation (:func:`check_table`, docs/forces.md;
+    ``tests/test_pair_surface_levels.py`` at one)."""
     from lisfem.accuracy.surface_levels import OBSERVED_ORDER_SAFETY
-    by = [{r["s"]: r for r in rows if r["ok"]} for rows in levels[-2:]]
+    by = [{r["s"]: r for r in rows if r["ok"] and r.get(key) is not None} for rows in levels[-2:]]
     out = {}
     for s in sorted(set(by[0]) & set(by[-1])):
-        d = by[-1][s]["f"] - by[0][s]["f"]
-        out[s] = (by[-1][s]["f"], OBSERVED_ORDER_SAFETY * abs(d) / (2.0 ** 2 - 1.0))
+        d = by[-1][s][key] - by[0][s][key]
+        out[s] = (by[-1][s][key],
+                  OBSERVED_ORDER_SAFETY * abs(d) / (2.0 ** BAR_ORDER[key] - 1.0))
     return out
+
+
+def check_table(levels):
+    """Markdown, for three levels or more: per separation converged on the last three and per
+    quantity (f, df/ds), the observed order ``p = log2(d1 / d2)`` of the last three levels,
+    the middle level's error that they give at that order (``|d2| + |d2| / (2^p - 1)``: the
+    change to the finest level and the finest level's own Richardson error) and the middle
+    level's two-level bar (:func:`estimates` of the first two of the three) divided by it
+    (> 1: the bar covers the error), and the three levels' ``best_estimate``
+    (:func:`lisfem.accuracy.extrapolation.best_estimate`, formal order 2: the Richardson value
+    where the observed order agrees with it, else the finest value and its wider bar)."""
+    from lisfem.accuracy.extrapolation import best_estimate
+    if len(levels) < 3:
+        return ""
+    by = [{r["s"]: r for r in rows if r["ok"] and r.get("dfds") is not None}
+          for rows in levels[-3:]]
+    head = ["s"]
+    for key in BAR_ORDER:
+        head += [f"{key} (3 levels)", f"order of {key}", f"bar / error ({key}, middle level)",
+                 f"best_estimate of {key}"]
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for s in sorted(set(by[0]) & set(by[1]) & set(by[2])):
+        cells = [_sep(s)]
+        for key in BAR_ORDER:
+            v = [lv[s][key] for lv in by]
+            d1, d2 = v[1] - v[0], v[2] - v[1]
+            p = math.log2(d1 / d2) if d1 * d2 > 0 else math.nan
+            err = abs(d2) + abs(d2) / (2.0 ** p - 1.0) if p > 0 else math.nan
+            bar = estimates([levels[-3], levels[-2]], key)[s][1]
+            best, e, _ = best_estimate(v, 2, 2.0)
+            cells += [", ".join(f"{x:.5f}" for x in v), f"{p:.2f}", f"{bar / err:.2f}",
+                      f"{best:.5f} +- {e:.5f}"]
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out)
 
 
 def table(levels, h):
@@ -107,7 +163,7 @@ def table(levels, h):
         r = fine.get(s)
         a, b = fine.get(round(s - h, 6)), fine.get(round(s + h, 6))
         fd = None if r is None or a is None or b is None else 4 * (b["E"] - a["E"]) / (2 * h)
-        cells = [f"{s:.2f}"] + [f"{lv[s]['f']:.5f}" if s in lv else "-" for lv in by]
+        cells = [_sep(s)] + [f"{lv[s]['f']:.5f}" if s in lv else "-" for lv in by]
         cells.append(f"{est[s][0]:.4f} +- {est[s][1]:.4f}" if s in est else "-")
         cells.append("-" if fd is None else f"{fd - r['f']:.1e}")
         cells += [f"{(lv[s]['f_centroid'] - lv[s]['f']) / lv[s]['f']:.2%}" if s in lv else "-"
@@ -118,31 +174,76 @@ def table(levels, h):
     return "\n".join(out)
 
 
+def slope_table(levels, h):
+    """Markdown: per separation ``df/ds`` from the sensitivities on each level, the central
+    difference of that level's converged forces at s +- h less it (where both neighbours
+    converged), and the finest value with its bar (:func:`estimates` of ``dfds``). Rows from
+    a ``--json`` written before ``dfds`` was recorded show "-"."""
+    by = [{r["s"]: r for r in rows if r["ok"]} for rows in levels]
+    est = estimates(levels, "dfds")
+    names = [f"{r['facets']} facets" for r in (next(iter(b.values())) for b in by)]
+    head = ["s"]
+    for n in names:
+        head += [f"df/ds ({n})", f"difference - df/ds ({n})"]
+    head.append("df/ds (finest) +- bar")
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for s in sorted(set().union(*[set(b) for b in by])):
+        cells = [_sep(s)]
+        for lv in by:
+            r = lv.get(s)
+            g = None if r is None else r.get("dfds")
+            a, b = lv.get(round(s - h, 6)), lv.get(round(s + h, 6))
+            fd = None if a is None or b is None else (b["f"] - a["f"]) / (2 * h)
+            cells.append("-" if g is None else f"{g:.5f}")
+            cells.append("-" if g is None or fd is None else f"{fd - g:.1e}")
+        cells.append(f"{est[s][0]:.4f} +- {est[s][1]:.4f}" if s in est else "-")
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
 def plot(levels, path, h):
-    """The force against the separation: the plane's multipliers on each level, the finest
-    level's value with its bar, the centroid's -2 lambda on the finest level."""
+    """Left: the force against the separation, the plane's multipliers on each level, the
+    finest level's value with its bar, the centroid's -2 lambda on the finest level. Right:
+    df/ds from the sensitivities on each level (lines), the central differences of each
+    level's converged forces at s +- h (open circles), the finest level's bar."""
     from lisfem.io.figure_style import colors, figure_style, new_figure, save_figure
     by = [{r["s"]: r for r in rows if r["ok"]} for rows in levels]
     est = estimates(levels)
+    est_g = estimates(levels, "dfds")
     with figure_style():
-        fig = new_figure(4.2, 3.0, 150)
-        a = fig.subplots(1, 1)
+        fig = new_figure(8.4, 3.0, 150)
+        a, b = fig.subplots(1, 2)
         c = colors(len(by) + 2)
         for k, lv in enumerate(by):
             s = np.array(sorted(lv))
             a.plot(s, [lv[v]["f"] for v in s], "o-", ms=3.0, lw=0.8, color=c[k],
                    label=rf"$2\sum\mu$, {lv[s[0]]['facets']} facets")
+            sg = [v for v in s if lv[v].get("dfds") is not None]
+            if sg:
+                b.plot(sg, [lv[v]["dfds"] for v in sg], "-", lw=0.8, color=c[k],
+                       label=f"sensitivities, {lv[s[0]]['facets']} facets")
+            sd = [v for v in s if round(v - h, 6) in lv and round(v + h, 6) in lv]
+            if sd:
+                b.plot(sd, [(lv[round(v + h, 6)]["f"] - lv[round(v - h, 6)]["f"]) / (2 * h)
+                            for v in sd], "o", ms=3.5, mfc="none", color=c[k],
+                       label=f"$(f(s+h) - f(s-h))/2h$, $h$ = {h:g}")
         s = np.array(sorted(by[-1]))
         a.plot(s, [by[-1][v]["f_centroid"] for v in s], "s", ms=2.5, mfc="none",
                color=c[len(by) - 1], label=r"$-2\lambda$, finest")
-        if est:
-            se = np.array(sorted(est))
-            a.errorbar(se, [est[v][0] for v in se], yerr=[est[v][1] for v in se], fmt="none",
-                       ecolor="k", capsize=2.5, lw=0.8, label="finest level and its bar")
+        for ax, e in ((a, est), (b, est_g)):
+            if e:
+                se = np.array(sorted(e))
+                ax.errorbar(se, [e[v][0] for v in se], yerr=[e[v][1] for v in se],
+                            fmt="none", ecolor="k", capsize=2.5, lw=0.8,
+                            label="finest level and its bar")
         a.set_xlabel("centroid separation $s$")
         a.set_ylabel(r"force $f = dE^*_{pair}/ds$")
         a.set_title("two 3D LIS drops, merged ridge ($f > 0$: attraction)", fontsize=8)
         a.legend(fontsize=6.0, loc="best")
+        b.set_xlabel("centroid separation $s$")
+        b.set_ylabel(r"$df/ds$")
+        b.set_title("its derivative from the sensitivities", fontsize=8)
+        b.legend(fontsize=6.0, loc="best")
         fig.tight_layout()
     save_figure(fig, path, dpi=150)
     return fig
@@ -152,7 +253,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--oil", type=float, default=0.1)
     ap.add_argument("--build", type=float, default=1.80)
-    ap.add_argument("--separations", default="1.96,1.97,1.98,1.99,2.0,2.01,2.02",
+    ap.add_argument("--separations", default="1.96,1.97,1.98,1.99,2.0,2.01,2.02,1.965,1.975",
                     help="continuation order (each from the converged state nearest it)")
     ap.add_argument("--levels", default="48,3,1:96,6,2",
                     help="the levels' meshes n_azimuth,wg_edges,ridge_edges, coarse to fine")
@@ -170,6 +271,11 @@ def main(argv=None):
     else:
         levels = [sweep(ss, oil=args.oil, build=args.build, mesh=m) for m in meshes]
     print(table(levels, args.h))
+    print()
+    print(slope_table(levels, args.h))
+    if len(levels) >= 3:
+        print()
+        print(check_table(levels))
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(levels, fh, indent=1)
