@@ -1,11 +1,11 @@
 """Two 3D LIS drops with a merged ridge on two levels (lisfem.lis.pair_surface, issue 34
 item 3): the quarter of the pair from ``bridge_start(..., rays=True)`` on the builder's meshes
 (48, 3, 1) and (96, 6, 2) (n_azimuth, wg_edges, ridge_edges: the second at half the spacing in
-every direction), oil volume 0.1 per drop, the paper's Fig. 3 angles, s = 1.96, 1.97, 1.98 (and 1.965, 1.975) by
-continuation. All slow (the fine level's first solve is 50-60 Newton steps; measured on 2
-cores under a load of about 15: the two-level fixture 12 minutes, the three-level one 13;
-session 16, a load of about 6 and the half steps 1.965, 1.975 added: 110 s and 151 s, the
-file 4.6 minutes).
+every direction), oil volume 0.1 per drop, the paper's Fig. 3 angles, s = 1.96, 1.97, 1.98
+(and 1.965, 1.975) by continuation. All slow (the fine level's first solve is 50-60 Newton
+steps; measured on 2 cores under a load of about 15: the two-level fixture 12 minutes, the
+three-level one 13; session 16, a load of about 6 and the half steps 1.965, 1.975 added:
+110 s and 151 s, the file 4.6 minutes).
 
 - The second level converges to a strict minimum with its bridge (without rays it stalled
   at every separation tried: docs/forces.md).
