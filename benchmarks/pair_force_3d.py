@@ -4,27 +4,29 @@
 The quarter of the pair (two mirror planes, x = s/2 and y = 0) on each level's builder mesh
 (``--levels 48,3,1:96,6,2``: n_azimuth, wg_edges, ridge_edges; each the one before at half the
 spacing in every direction) from ``bridge_start(..., rays=True)`` (the solved axisymmetric
-profile revolved, the plane built at ``--build``, the bridge lifted, the plane's vertices on
-rays), followed by continuation in s on that level, each separation from the converged state
-nearest it. Per level and separation: the force ``f = 2 sum mu_plane`` (``plane_force``: the
-mirror plane's multipliers, the derivative of the converged energy in s on the mesh), the
-centroid's ``-2 lambda`` (``pair_force``), the quarter's energy, the eigenvalue nearest 0 of
-the reduced Hessian (> 0: a strict minimum; with the centroid row there is no inertia count).
-Across the levels: the finest f with its bar (Roache's grid convergence index of the last two
-levels, safety factor 3 at order 2: the last difference |f_N - f_N/2|), and on the
-finest level the central difference ``4 (E(s+h) - E(s-h)) / 2h`` of the neighbouring
-separations' energies (the quarter's energy is a quarter of the pair's). The second table:
-``df/ds`` per level from the sensitivities (``plane_force_derivative``: one linear KKT solve at
-each converged state) against the central difference ``(f(s+h) - f(s-h)) / 2h`` of the
-converged forces on the same level, and the finest level's value with its bar (Roache's
-index at order 1, ``3 |d|``: df/ds converges at first order). With three levels or more a
-third table checks the bars: the observed orders of the last three levels and the middle
-level's two-level bar against the error they give it (``--levels 32,2,1:64,4,2:128,8,4
---build 1.78``, docs/forces.md).
+profile revolved, the plane built at ``--build``, one value per level or one for all, the bridge
+lifted, the plane's vertices on rays), followed by continuation in s on that level, each
+separation from the converged state nearest it. Per level and separation: the force ``f = 2 sum
+mu_plane`` (``plane_force``: the mirror plane's multipliers, the derivative of the converged
+energy in s on the mesh), the centroid's ``-2 lambda`` (``pair_force``), the quarter's energy,
+the eigenvalue nearest 0 of the reduced Hessian (> 0: a strict minimum; with the centroid row
+there is no inertia count). Across the levels: the finest f with its bar (Roache's grid
+convergence index of the last two levels, safety factor 3 at order 2: the last difference |f_N -
+f_N/2|), and on the finest level the central difference ``4 (E(s+h) - E(s-h)) / 2h`` of the
+neighbouring separations' energies (the quarter's energy is a quarter of the pair's). The second
+table: ``df/ds`` per level from the sensitivities (``plane_force_derivative``: one linear KKT
+solve at each converged state) against the central difference ``(f(s+h) - f(s-h)) / 2h`` of the
+converged forces on the same level, and the finest level's value with its bar (Roache's index at
+order 1, ``3 |d|``: df/ds converges at first order). With three levels or more a third table
+checks the bars: the observed orders of the last three levels and the middle level's two-level
+bar against the error they give it (``--levels 32,2,1:64,4,2:128,8,4 --build 1.78``; the table's
+own third level at one separation: ``--levels 48,3,1:96,6,2:192,12,4 --build 1.80,1.80,1.78
+--separations 1.98``; docs/forces.md).
 
 Run: python benchmarks/pair_force_3d.py [--oil 0.1] [--separations 1.97,1.98,...]
-     [--levels 48,3,1:96,6,2] [--h 0.01] [--png docs/figures/pair_force_3d.png]
-     [--json out.json] [--from-json out.json]   (tens of minutes on a loaded 2-core machine)
+     [--levels 48,3,1:96,6,2] [--build 1.80] [--h 0.01]
+     [--png docs/figures/pair_force_3d.png] [--json out.json] [--from-json out.json]
+     (tens of minutes on a loaded 2-core machine)
 """
 
 import argparse
@@ -252,7 +254,9 @@ def plot(levels, path, h):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--oil", type=float, default=0.1)
-    ap.add_argument("--build", type=float, default=1.80)
+    ap.add_argument("--build", default="1.80",
+                    help="the separation bridge_start builds the plane at: one value, or one "
+                         "per level (comma-separated)")
     ap.add_argument("--separations", default="1.96,1.97,1.98,1.99,2.0,2.01,2.02,1.965,1.975",
                     help="continuation order (each from the converged state nearest it)")
     ap.add_argument("--levels", default="48,3,1:96,6,2",
@@ -269,7 +273,13 @@ def main(argv=None):
         with open(args.from_json) as fh:
             levels = json.load(fh)
     else:
-        levels = [sweep(ss, oil=args.oil, build=args.build, mesh=m) for m in meshes]
+        builds = [float(v) for v in args.build.split(",")]
+        if len(builds) == 1:
+            builds *= len(meshes)
+        if len(builds) != len(meshes):
+            raise SystemExit(f"pair_force_3d: --build gives {len(builds)} values for "
+                             f"{len(meshes)} levels")
+        levels = [sweep(ss, oil=args.oil, build=b, mesh=m) for b, m in zip(builds, meshes)]
     print(table(levels, args.h))
     print()
     print(slope_table(levels, args.h))

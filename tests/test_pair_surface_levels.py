@@ -109,13 +109,13 @@ def test_df_ds_is_the_forces_derivative_on_the_finer_level(levels):
     level. Measured: df/ds = -1.3700667; D - df/ds = 9.2878e-4 at h = 0.01 and 2.3230e-4 at
     h/2 (ratio 3.9982); the h^2 term from the sensitivities 9.2840e-4 and 2.3228e-4, what is
     left 3.8e-7 and 2.3e-8 (the h^4 terms); the Richardson value 1.4e-7 from df/ds. Bounds:
-    the ratio within 0.01 of 4, the rest at h below 1.5e-6, the Richardson value within
-    6e-7."""
+    the ratio within 0.008 of 4, the rest below 1.5e-6 at h and 1e-7 at h/2, the Richardson
+    value within 6e-7."""
     g, e1, e2, term1, term2, rich = pair_slope_checks(levels[1])
     assert g < 0 and e1 > 0 and e2 > 0
-    assert abs(e1 / e2 - 4.0) < 0.01
+    assert abs(e1 / e2 - 4.0) < 0.008
     assert abs(e1 - term1) < 1.5e-6
-    assert abs(e2 - term2) < 1.5e-6 / 4
+    assert abs(e2 - term2) < 1e-7
     assert abs(rich) < 6e-7
 
 

@@ -59,14 +59,14 @@ def test_df_ds_is_the_forces_derivative_on_the_coarse_level(coarse):
     """Measured at s = 1.97: df/ds = -1.0819158; D - df/ds = 2.9290e-4 at h = 0.01 and
     7.3272e-5 at h/2 (ratio 3.9974, h^2: 4); the h^2 term g'' h^2 / 6 = 2.9272e-4 and
     7.3263e-5, what is left 1.8e-7 and 9e-9 (the h^4 terms, ratio 20); the Richardson value
-    6.4e-8 from df/ds. Bounds: the ratio within 0.01 of 4, the rest at h below 8e-7, the
-    Richardson value within 3e-7."""
+    6.4e-8 from df/ds. Bounds: the ratio within 0.01 of 4, the rest below 8e-7 at h and 5e-8
+    at h/2, the Richardson value within 3e-7."""
     g, e1, e2, term1, term2, rich = pair_slope_checks(coarse)
     assert g < 0                                   # the attraction weakens with s
     assert e1 > 0 and e2 > 0
     assert abs(e1 / e2 - 4.0) < 0.01
     assert abs(e1 - term1) < 8e-7
-    assert abs(e2 - term2) < 8e-7 / 4
+    assert abs(e2 - term2) < 5e-8
     assert abs(rich) < 3e-7
 
 
