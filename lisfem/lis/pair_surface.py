@@ -40,7 +40,9 @@ plane built at a smaller separation so that it cuts as many meridians as the bri
 then by continuation in ``s`` (:func:`with_separation`): docs/forces.md, where the attempts
 that failed are listed. Its second level (the builder's mesh at half the spacing) converges
 with the plane's vertices on rays instead of their meridians (:func:`hold_on_rays`,
-``bridge_start(..., rays=True)``).
+``bridge_start(..., rays=True)``). The force is :func:`plane_force` (the plane's multipliers)
+and its derivative in ``s`` :func:`plane_force_derivative` (one linear KKT solve at the
+converged state).
 """
 
 from __future__ import annotations
