@@ -110,12 +110,6 @@ def test_held_distance_force_is_the_energy_derivative(separation):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="bisected (session 16) to the orthogonal gauge's rescue: the "
-                   "pinned steps fail on every level of this scene, and the rescue converges the "
-                   "44-facet level to a state with a collapsed facet (smallest angle 0.03 deg, "
-                   "energy 9.580857) where the failed state's equiangulation gave 33.9 deg "
-                   "(9.581427); the 704-facet level of that lineage fails in both gauges. With "
-                   "the rescue off the test passes (docs/limitations.md)", strict=False)
 def test_free_double_bubble_is_exact():
     """The equal double bubble (volume 1 each) held at the exact free distance 5R/4 (levels of
     44, 176 and 704 facets, solve_with_error): the energy and both pressures match the exact

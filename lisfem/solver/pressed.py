@@ -121,4 +121,140 @@ def pressed_rows(prob: SurfaceProblem, coords, keep=None) -> sp.csr_matrix:
     return sp.csr_matrix((val, (r, cidx)), shape=(k, len(keep)))
 
 
-__all__ = ["pressed_vertices", "pressed_rows", "PLANAR"]
+def flat_star_vertices(prob: SurfaceProblem, coords, grad, jac, keep=None,
+                       hess=None) -> list:
+    """``[(vertex, normal u, t1, t2)]``: the free vertices whose stars are flat and on nothing
+    else, with their star's unit normal and an orthonormal basis ``t1, t2`` of its plane, each
+    vertex's unknowns all in ``keep`` (default all).
+
+    A vertex on no level set and no parametric boundary, on no border edge, every unknown of it
+    in ``keep`` (no gauge pin), whose facets' normals are all parallel to their mean (sine below
+    :data:`PLANAR`), and along whose in-plane directions ``e`` the energy gradient ``grad (n,)``
+    and the rows' Jacobian ``jac (r, n)`` vanish (``|g . e|`` and each ``|J e|`` at most
+    :data:`PLANAR` times their vertex's largest entry, or round-off where that is 0): sliding
+    it in the plane changes no area and no content to first order (the star's planar region is
+    fixed by its border). Such directions are null in the energy where the star's net content
+    weight in the Lagrangian is 0 (the free double bubble's flat shared wall at equal
+    pressures), and there a Newton step's component along them is left to round-off and to the
+    coupling with the rest of the mesh: the vertex drifts until a facet collapses (measured:
+    the double bubble's wall centre, 0.35 in 7 steps; docs/limitations.md). The Newton step
+    holds them (:func:`lisfem.solver.tangential.run`); no stationary point changes, because
+    convergence is judged by the full residual, in which these unknowns take part.
+
+    With ``hess`` (the Hessian of the Lagrangian ``(n, n)``), only the directions that are also
+    null in it (``|H e|`` at most :data:`PLANAR` times the largest entry of ``H``) are returned:
+    those the true-minimum test may leave out, as for pressed faces."""
+    s = prob.surface
+    keep = np.arange(prob.n) if keep is None else np.asarray(keep)
+    col = -np.ones(prob.n, dtype=np.int64)
+    col[keep] = np.arange(len(keep))
+    X = np.asarray(coords, dtype=np.float64)
+    fv = np.asarray(s.facet_vertices)
+    nv = s.n_vertices
+    count = np.bincount(np.asarray(s.facet_edges).ravel(), minlength=s.n_edges)
+    blocked = np.zeros(nv, bool)
+    blocked[np.asarray(s.edges)[count == 1].ravel()] = True
+    blocked[[v for v, _ in prob.cons_vertices]] = True
+    blocked |= np.array([len(cs) > 0 for cs in s.vertex_constraints], dtype=bool) \
+        if len(s.vertex_constraints) == nv else False
+    vb = getattr(s, "vertex_boundary", None)
+    if vb is not None and len(vb) == nv:
+        blocked |= np.asarray(vb) >= 0
+    degree = np.bincount(fv.ravel(), minlength=nv)
+    normals = np.cross(X[fv[:, 1]] - X[fv[:, 0]], X[fv[:, 2]] - X[fv[:, 0]])
+    nn = np.linalg.norm(normals, axis=1)
+    g = np.asarray(grad, dtype=np.float64)
+    J = np.atleast_2d(np.asarray(jac, dtype=np.float64)) if jac is not None else None
+    H = None if hess is None else sp.csr_matrix(hess)
+    hmax = float(abs(H).max()) if H is not None and H.nnz else 0.0
+    eps = np.finfo(float).eps
+    # the flat stars, vectorised: each vertex's mean normal and its facets' largest sine to it
+    mean = np.zeros((nv, 3))
+    for j in range(3):
+        np.add.at(mean, fv[:, j], normals)
+    mn = np.linalg.norm(mean, axis=1)
+    unit = np.divide(mean, mn[:, None], out=np.zeros_like(mean), where=mn[:, None] > 0)
+    worst = np.zeros(nv)
+    for j in range(3):
+        sine = np.linalg.norm(np.cross(normals, unit[fv[:, j]]), axis=1) \
+            / np.where(nn > 0, nn, 1.0)
+        sine[nn == 0] = np.inf
+        np.maximum.at(worst, fv[:, j], sine)
+    out = []
+    for v in np.flatnonzero(~blocked & (degree > 0) & (mn > 0) & (worst <= PLANAR)):
+        d = prob.dof[v]
+        if np.any(d < 0) or np.any(col[d] < 0):
+            continue
+        u = unit[v]
+        a = np.eye(3)[int(np.argmin(np.abs(u)))]
+        t1 = np.cross(u, a)
+        t1 /= np.linalg.norm(t1)
+        t2 = np.cross(u, t1)
+        gv = g[d]
+        ok = True
+        for t in (t1, t2):
+            if abs(gv @ t) > PLANAR * float(np.abs(gv).max()) + 16 * eps:
+                ok = False
+            if J is not None and J.shape[0]:
+                Jv = J[:, d]
+                if np.any(np.abs(Jv @ t) > PLANAR * np.abs(Jv).max(axis=1) + 16 * eps):
+                    ok = False
+            if ok and H is not None:
+                e = np.zeros(prob.n)
+                e[d] = t
+                if float(np.abs(H @ e).max()) > PLANAR * hmax:
+                    ok = False
+        if ok:
+            out.append((int(v), u, t1, t2))
+    return out
+
+
+def flat_star_rows(prob: SurfaceProblem, coords, grad, jac, keep=None,
+                   hess=None) -> sp.csr_matrix:
+    """The rows of :func:`flat_star_vertices`: two per vertex (its in-plane directions
+    ``t1, t2``), over the unknowns ``keep`` (default all). Shape ``(rows, len(keep))``."""
+    keep = np.arange(prob.n) if keep is None else np.asarray(keep)
+    col = -np.ones(prob.n, dtype=np.int64)
+    col[keep] = np.arange(len(keep))
+    r, cidx, val = [], [], []
+    k = 0
+    for v, _, t1, t2 in flat_star_vertices(prob, coords, grad, jac, keep, hess):
+        for t in (t1, t2):
+            r += [k] * 3
+            cidx += col[prob.dof[v]].tolist()
+            val += t.tolist()
+            k += 1
+    return sp.csr_matrix((val, (r, cidx)), shape=(k, len(keep)))
+
+
+def centre_null_stars(prob: SurfaceProblem, coords, lin, keep=None):
+    """``(coords, moved)``: each vertex of :func:`flat_star_vertices` whose in-plane
+    directions are null in the Lagrangian ``lin`` (its Hessian checked) moved within its star's
+    plane to the mean of its neighbours' projections, where no facet of its star turns over or
+    loses more than half its area; ``moved`` the number moved. Along exact null directions the
+    energy and every row are unchanged, so a converged state stays one (to round-off: the
+    caller solves again from it); what changes is only where the vertex sits in a continuum of
+    equal minima, which the Newton path would otherwise choose (the free double bubble's flat
+    wall: its centre drifted until a facet collapsed)."""
+    s = prob.surface
+    X = np.array(coords, dtype=np.float64)
+    fv = np.asarray(s.facet_vertices)
+    moved = 0
+    for v, u, _, _ in flat_star_vertices(prob, X, lin.grad, lin.volume_jac, keep, lin.hess):
+        star = fv[np.any(fv == v, axis=1)]
+        link = np.unique(star[star != v])
+        step = X[link].mean(axis=0) - X[v]
+        step -= (step @ u) * u
+        before = np.cross(X[star[:, 1]] - X[star[:, 0]], X[star[:, 2]] - X[star[:, 0]]) @ u
+        Y = X.copy()
+        Y[v] = X[v] + step
+        after = np.cross(Y[star[:, 1]] - Y[star[:, 0]], Y[star[:, 2]] - Y[star[:, 0]]) @ u
+        if np.all(np.sign(after) == np.sign(before)) and np.all(np.abs(after)
+                                                              >= 0.5 * np.abs(before)):
+            X = Y
+            moved += 1
+    return X, moved
+
+
+__all__ = ["pressed_vertices", "pressed_rows", "flat_star_vertices", "flat_star_rows",
+           "centre_null_stars", "PLANAR"]

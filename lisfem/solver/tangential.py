@@ -68,6 +68,7 @@ inadmissible, never as converged. Whether it is a minimum is checked by the driv
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -82,7 +83,8 @@ from lisfem.solver.low_rank import (augmented_step_matrix, diagonal, hessian_ope
                                     low_rank_min_eigenvalue, low_rank_negative_count,
                                     pad_columns, restrict, step_inertia)
 from lisfem.solver.options import SolverOptions
-from lisfem.solver.pressed import pressed_rows, pressed_vertices
+from lisfem.solver.pressed import (centre_null_stars, flat_star_rows, pressed_rows,
+                                   pressed_vertices)
 from lisfem.solver.reduced_kkt import FALLBACKS, ReducedKKT
 from lisfem.solver.solution import NewtonResult
 from lisfem.solver.stability import reduced_min_eigenvalue
@@ -105,6 +107,11 @@ SHIFT_POWER = 2.0
 #: gauge"); it is a rescue, not the default, because the pinned steps converge where it
 #: does not (measured: the 45 degree cap's 1,536-facet level)
 ORTHOGONAL_RESCUE = True
+#: hold the in-plane directions of flat stars of free vertices in the Newton step
+#: (:func:`lisfem.solver.pressed.flat_star_rows`), leave those null in the Lagrangian out of
+#: the true-minimum tests, and centre their vertices at a converged state
+#: (:func:`lisfem.solver.pressed.centre_null_stars`)
+HOLD_FLAT_STARS = True
 #: after a full step, try the model without the extra tangential shift first (the inertia says;
 #: on surfaces with rows only)
 TRY_UNSHIFTED = True
@@ -416,6 +423,21 @@ def run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | Non
                  alt.nit)
         if alt.status == CONVERGED or stopped:
             out, attempt = alt, third
+    if out.status == CONVERGED and HOLD_FLAT_STARS and isinstance(prob, SurfaceProblem) \
+            and out.lin is not None and out.lin.low_rank is None:
+        # vertices on exact null modes (flat stars at a zero net content weight) moved to
+        # their neighbours' mean at no cost, and the state solved again from there: the mesh
+        # of a continuum of equal minima chosen by its geometry, not by the path
+        keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(out.coords))
+        centred, moved = centre_null_stars(prob, out.coords, out.lin, keep)
+        if moved:
+            again: list = []
+            alt, _, _ = _run(prob, centred, out.nu_b, history=again, fast=True, **kw)
+            log.info("level %d: %d vertices on null modes centred; solved again: %s after %d "
+                     "steps", level, moved, alt.status, alt.nit)
+            if alt.status == CONVERGED:
+                out = replace(alt, nit=out.nit + alt.nit)
+                attempt = attempt + again
     if history is not None:
         history.extend(attempt)
     return out
@@ -489,6 +511,16 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
         C = lin.cons_jac.tocsr()
         H = lin.hess.tocsr()
         Hk, gk, Jk, Ck = H[keep][:, keep], g[keep], J[:, keep], C[:, keep]
+        # flat stars of free vertices on nothing else: their in-plane directions held in the
+        # step, rows after the level sets' (lisfem.solver.pressed.flat_star_rows; where they
+        # are null the step's component along them is left to round-off and the vertex
+        # drifts until a facet collapses)
+        Fk = flat_star_rows(prob, coords, g, J, keep) if HOLD_FLAT_STARS else None
+        nf_rows = 0 if Fk is None else Fk.shape[0]
+        if nf_rows:
+            Ck = sp.vstack([Ck, Fk]).tocsr()
+            C = sp.vstack([C, sp.csr_matrix((Fk.data, keep[Fk.indices], Fk.indptr),
+                                            shape=(nf_rows, n))]).tocsr()
         # faces pressed flat on a plane: their in-plane null modes out of the inertia counts
         # (lisfem.solver.pressed)
         Pk = pressed_rows(prob, coords, keep) if prob.m else None
@@ -511,7 +543,7 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
         # inertia says it is convex, the step is Newton's; else the schedule resumes
         tx = 0.0 if (TRY_UNSHIFTED and rows and full_prev and lev == 0.0) else tx_resume
         h = prob.mean_edge_length(coords)
-        rhs = np.r_[-gk, -lin.cons, prob.targets - lin.volumes]
+        rhs = np.r_[-gk, -lin.cons, np.zeros(nf_rows), prob.targets - lin.volumes]
         # the energy at this state: the accepted trial's (the same evaluation), else computed
         E0 = E_here if E_here is not None else prob.values(coords)[0]
         X0 = prob.pack(coords)
@@ -570,13 +602,13 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
                 if d_pins is not None:
                     d[pins] = d_pins
                 mu_new = -z[len(keep): len(keep) + prob.m]
-                nu_new = -z[len(keep) + prob.m:]
+                nu_new = -z[len(keep) + prob.m + nf_rows:]
                 curv = 1.0
                 if neg is None:
                     # curvature along the step's part in the rows' tangent space (the part
                     # that restores a volume can have any curvature: scaling a sphere up at
                     # its pressure lowers A - P V)
-                    A = sp.vstack([sp.csr_matrix(J), C], format="csr") if prob.m \
+                    A = sp.vstack([sp.csr_matrix(J), C], format="csr") if C.shape[0] \
                         else sp.csr_matrix(J)
                     dt = d - A.T @ gram_solve(A, A @ d) \
                         if A.shape[0] else d
@@ -584,7 +616,7 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
                         hessian_operator(H, lin.low_rank) @ dt
                     curv = float(dt @ Hd) if np.any(dt) else 1.0
                 desc = float(g @ d - (nu_new @ (J @ d) if nb else 0.0)
-                             - (mu_new @ (C @ d) if prob.m else 0.0))
+                             - (mu_new @ (C[: prob.m] @ d) if prob.m else 0.0))
                 ok = curv > 0 and desc < 0
             if ok:
                 big = float(prob.step_lengths(d, coords).max())
@@ -737,8 +769,27 @@ def true_minimum_check(prob: SurfaceProblem, result: NewtonResult):
     if result.lin is None:
         return None
     lin = gauged(prob, result.coords, result.lin)
+    F = _null_flat_rows(prob, result)
+    if F is not None:
+        lin = replace(lin, cons=np.r_[lin.cons, np.zeros(F.shape[0])],
+                      cons_jac=sp.vstack([lin.cons_jac, F]).tocoo())
     return reduced_min_eigenvalue(lin) if lin.low_rank is None else \
         low_rank_min_eigenvalue(lin)
+
+
+def _null_flat_rows(prob: SurfaceProblem, result: NewtonResult):
+    """The rows (over the gauge's kept unknowns) of the flat stars' in-plane directions that
+    are null in the end state's Lagrangian too (:func:`lisfem.solver.pressed.flat_star_rows`
+    with its Hessian): exact null directions of the energy and the rows, which the true-minimum
+    tests leave out as they leave out pressed faces' (their eigenvalues are round-off of either
+    sign); None where there are none, or where the Hessian has low-rank blocks (not checked
+    there: nothing is left out)."""
+    lin = result.lin
+    if lin is None or lin.low_rank is not None or not HOLD_FLAT_STARS:
+        return None
+    keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(result.coords))
+    F = flat_star_rows(prob, result.coords, lin.grad, lin.volume_jac, keep, hess=lin.hess)
+    return F if F.shape[0] else None
 
 
 def negative_eigenvalue_count(prob: SurfaceProblem, result: NewtonResult):
@@ -757,6 +808,9 @@ def negative_eigenvalue_count(prob: SurfaceProblem, result: NewtonResult):
         keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(result.coords))
         P = pressed_rows(prob, result.coords, keep)
         C = sp.vstack([C, P]).tocsr() if P.shape[0] else C
+    F = _null_flat_rows(prob, result)
+    if F is not None:                        # flat stars' exact null modes left out
+        C = sp.vstack([C, F]).tocsr()
     if lin.low_rank is not None:
         return low_rank_negative_count(lin.hess, lin.low_rank, lin.volume_jac, C)
     return reduced_negative_count(lin.hess, lin.volume_jac, C)
