@@ -181,16 +181,19 @@ EDGE_POINTS = 4
 
 
 @lru_cache(maxsize=None)
-def edge_energy_kernel(field, points: int = EDGE_POINTS) -> Kernel:
+def edge_energy_kernel(field, points: int = EDGE_POINTS, derivatives: bool = True) -> Kernel:
     """``integral w . dl`` along one straight edge ``q = (tail, head)`` (6,) of a constraint's
-    ENERGY (or CONTENT) field ``w``, with its gradient (6,) and Hessian (6, 6)."""
+    ENERGY (or CONTENT) field ``w``, with its gradient (6,) and Hessian (6, 6); without
+    ``derivatives`` the value alone, what a projection's and a line search's evaluations need
+    (on mound.fe's 128-edge batch 0.035 ms a call against the full kernel's 0.092 ms:
+    docs/benchmarks.md, "Session 16, second round")."""
     def f(q):
         return facets.edge_vector_integral(field, q[0:3], q[3:6], points=points, xp=jnp)
 
     def full(q):
         return f(q), jax.grad(f)(q), jax.hessian(f)(q)
 
-    return Kernel(jax.vmap(full), key=None)
+    return Kernel(jax.vmap(full if derivatives else f), key=None)
 
 
 @lru_cache(maxsize=None)
@@ -519,17 +522,20 @@ class SurfaceProblem:
             if con.energy is not None:
                 group = self._edge_group(np.flatnonzero(on[c]))
                 if group is not None:
-                    self._edge_terms.append((edge_energy_kernel(con.energy, pts), *group))
+                    self._edge_terms.append((edge_energy_kernel(con.energy, pts), *group,
+                                             edge_energy_kernel(con.energy, pts, False)))
             if con.convex:
                 group = self._edge_group(np.flatnonzero(on[c] & ~efixed))
                 if group is not None:
-                    self._edge_terms.append((gap_kernel(con.formula, gap_k), *group))
+                    # (no values-only gap kernel: gap kernels are compiled per problem)
+                    self._edge_terms.append((gap_kernel(con.formula, gap_k), *group, None))
             if con.content is not None:
                 edges = np.flatnonzero(on[c])
                 group = self._edge_group(edges)
                 if group is not None:
                     W = self._content_weights(edges)
-                    self._content_terms.append((edge_energy_kernel(con.content, pts), *group, W))
+                    self._content_terms.append((edge_energy_kernel(con.content, pts), *group, W,
+                                                edge_energy_kernel(con.content, pts, False)))
         self.volconst = np.array([float(surface.metadata.get("body_volconst", {}).get(b.name, 0.0))
                                   for b in bodies])
 
@@ -887,8 +893,11 @@ class SurfaceProblem:
         total = 0.0
         grad = np.zeros(self.n) if derivatives else None
         trip = ([], [], [])
-        for kern, ends, k, (g_sel, g_idx, h_sel, h_rows, h_cols) in self._edge_terms:
+        for kern, ends, k, (g_sel, g_idx, h_sel, h_rows, h_cols), value in self._edge_terms:
             q = np.concatenate([P[ends[:, 0]], P[ends[:, 1]]], axis=1)
+            if not derivatives and value is not None:        # the values-only kernel
+                total += float(np.asarray(value(q))[:k].sum())
+                continue
             f, g, h = (np.asarray(a)[:k] for a in kern(q))
             total += float(f.sum())
             if derivatives:
@@ -908,9 +917,13 @@ class SurfaceProblem:
         if not self._content_terms:
             return vols, jac, trip
         P = np.concatenate([np.asarray(coords, dtype=np.float64), _DUMMY])
-        for kern, ends, k, (g_sel, g_idx, h_sel, h_rows, h_cols), W in self._content_terms:
+        for kern, ends, k, (g_sel, g_idx, h_sel, h_rows, h_cols), W, value in \
+                self._content_terms:
             q = np.concatenate([P[ends[:, 0]], P[ends[:, 1]]], axis=1)
-            f, g, h = (np.asarray(a)[:k] for a in kern(q))
+            if derivatives:
+                f, g, h = (np.asarray(a)[:k] for a in kern(q))
+            else:                                            # the values-only kernel
+                f = np.asarray(value(q))[:k]
             bad = np.flatnonzero(~np.isfinite(f))
             if len(bad):
                 raise FloatingPointError(
