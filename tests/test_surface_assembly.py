@@ -430,3 +430,81 @@ def test_facet_batch_follows_the_mesh_across_batch_boundaries():
                 - prob.linearize(prob.unpack(X - EPS * d), np.zeros(0)).grad) / (2 * EPS)
         Hd = lin.hess @ d
         assert np.abs(fd_h - Hd).max() < 1e-6 * np.abs(Hd).max()
+
+
+def test_edge_and_level_set_kernels_are_keyed_by_their_formula():
+    """The constraint edge integrands' and level-set formulas' kernels are kept on disk under
+    their formula's identity (code and closure values, lisfem.runtime.kernels.
+    function_identity): the same builder twice gives one key, another contact angle (another
+    constant in the integrand's closure) another key and other numbers, the values-only kernel
+    its own key; a formula outside the package or closing over an array gets none (compiled
+    per process, never stored)."""
+    from math import radians
+
+    import lisfem
+    from lisfem.assembly.surface_problem import edge_energy_kernel, level_set_kernel
+
+    def plane(deg):
+        s = lisfem.sessile_drop("surface", theta_young=radians(deg))
+        return s.constraints[0]
+
+    a, b, c = plane(60), plane(60), plane(120)
+    assert a.energy is not b.energy                                   # two builder calls
+    ka, kb, kc = (edge_energy_kernel(p.energy, 4) for p in (a, b, c))
+    assert ka.key is not None and ka.key == kb.key and ka.key != kc.key
+    assert edge_energy_kernel(a.energy, 4, False).key not in (None, ka.key)
+    assert edge_energy_kernel(a.energy, 3).key != ka.key               # another rule
+    assert level_set_kernel(a.formula).key == level_set_kernel(c.formula).key is not None
+    # the integrand -tension (-cos theta) y dx on the edge (0, 1, 0) -> (1, 1, 0): cos(theta)
+    q = np.zeros((8, 6))
+    q[:, 1], q[:, 3], q[:, 4] = 1.0, 1.0, 1.0
+    for p, kern, deg in ((a, ka, 60), (c, kc, 120)):
+        f = np.asarray(edge_energy_kernel(p.energy, 4, False)(q))
+        assert np.asarray(kern(q)[0]) == pytest.approx(f, rel=1e-15, abs=1e-15)
+        assert f == pytest.approx(np.cos(radians(deg)), rel=1e-14)
+    arr = np.array([1.0])
+    assert level_set_kernel(lambda x, y, z, xp: z - arr[0]).key is None   # an array: no key
+    assert level_set_kernel(lambda x, y, z, xp: z).key is None           # not the package's
+
+
+_SESSILE_SOLVER = """
+import json, math, sys
+import lisfem
+from lisfem.runtime import kernels as _jax
+from lisfem.solver import surface_driver
+drop = lisfem.sessile_drop("surface", theta_young=math.radians(float(sys.argv[1])))
+sol = surface_driver.minimize(drop, refinements=1)
+print(json.dumps(dict(energy=sol.energy.hex(), x=[float(a).hex() for a in sol.x.ravel()],
+                      success=sol.success, compiled=_jax.stats.compiled,
+                      loaded=_jax.stats.loaded)))
+"""
+
+
+@pytest.mark.slow
+def test_contact_kernels_from_the_disk_cache_are_never_another_angles(tmp_path):
+    """A sessile surface drop (its plane's level set and contact-energy integrand are kernels
+    keyed by their formula) solved in fresh processes: the second at the same angle loads every
+    kernel (none compiled) and gets the first's numbers bit for bit; another angle compiles its
+    own contact-energy kernels (the cached ones hold the other angle's constant) and gets the
+    numbers of a process with an empty cache, bit for bit."""
+    import json
+    from helpers import run_python
+
+    script = tmp_path / "solve.py"
+    script.write_text(_SESSILE_SOLVER)
+
+    def run(deg, folder):
+        env = dict(LISFEM_KERNEL_CACHE_DIR=str(tmp_path / folder), LISFEM_KERNEL_CACHE="1")
+        p = run_python(str(script), str(deg), env=env)
+        assert p.returncode == 0, p.stderr
+        return json.loads(p.stdout.strip().splitlines()[-1])
+
+    first, second = run(70, "k"), run(70, "k")
+    # (the first process may load what it stored itself: equal formulas, one key)
+    assert first["success"] and first["compiled"] > 0
+    assert second["compiled"] == 0 and second["loaded"] == first["compiled"] + first["loaded"]
+    assert (first["energy"], first["x"]) == (second["energy"], second["x"])
+    other, fresh = run(110, "k"), run(110, "empty")
+    assert other["success"] and 0 < other["compiled"] < first["compiled"]
+    assert (other["energy"], other["x"]) == (fresh["energy"], fresh["x"])
+    assert other["energy"] != first["energy"]

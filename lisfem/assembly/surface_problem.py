@@ -67,7 +67,7 @@ from lisfem.model import facets
 from lisfem.model.surface import Surface
 from lisfem.model.surface_integrals import edge_points
 from lisfem.runtime import roundoff
-from lisfem.runtime.kernels import Kernel, jax, jnp, run_program
+from lisfem.runtime.kernels import Kernel, function_identity, jax, jnp, run_program
 
 #: the dummy vertices of padded facets: a unit right triangle (area 1/2, finite derivatives)
 _DUMMY = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -162,17 +162,29 @@ def facet_first_kernel(symmetric: bool, with_gravity: bool) -> Kernel:
                                         bool(with_gravity)))
 
 
+def _formula_disk_key(label: str, fn, *extra):
+    """A disk-cache key for a kernel of the Python function ``fn`` (a level-set formula, an
+    edge integrand): ``(label, identity, *extra)`` where ``fn``'s
+    :func:`~lisfem.runtime.kernels.function_identity` is lisfem's own (its code and closure
+    values, stable across processes: the builders' closures, a datafile's compiled
+    expressions), else None (compiled per process, never stored). Two functions that differ in
+    any constant or line of code get different keys; the shapes are the key's other part."""
+    identity, in_package = function_identity(fn)
+    return (label, identity, *extra) if in_package else None
+
+
 @lru_cache(maxsize=None)
 def level_set_kernel(formula) -> Kernel:
     """A level-set formula's value, gradient (3,) and Hessian (3, 3) at one vertex
-    ``p = (x, y, z)``; compiled per process (Python formulas have no stable key)."""
+    ``p = (x, y, z)``; kept on disk when the formula has a stable identity
+    (:func:`_formula_disk_key`), else compiled per process."""
     def f(p):
         return formula(p[0], p[1], p[2], jnp)
 
     def full(p):
         return f(p), jax.grad(f)(p), jax.hessian(f)(p)
 
-    return Kernel(jax.vmap(full), key=None)
+    return Kernel(jax.vmap(full), key=_formula_disk_key("surface level set", formula))
 
 
 #: Gauss-Legendre points of the constraint edge integrals when a caller gives none (the
@@ -193,7 +205,9 @@ def edge_energy_kernel(field, points: int = EDGE_POINTS, derivatives: bool = Tru
     def full(q):
         return f(q), jax.grad(f)(q), jax.hessian(f)(q)
 
-    return Kernel(jax.vmap(full if derivatives else f), key=None)
+    return Kernel(jax.vmap(full if derivatives else f),
+                  key=_formula_disk_key("surface edge integral", field, int(points),
+                                        bool(derivatives)))
 
 
 @lru_cache(maxsize=None)
