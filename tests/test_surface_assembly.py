@@ -438,8 +438,10 @@ def test_edge_and_level_set_kernels_are_keyed_by_their_formula():
     function_identity): the same builder twice gives one key, another contact angle (another
     constant in the integrand's closure) another key and other numbers, the values-only kernel
     its own key; a formula outside the package or closing over an array gets none (compiled
-    per process, never stored)."""
+    per process, never stored), as does a datafile's formula (an object, not a function)."""
     from math import radians
+
+    from helpers import ROOT
 
     import lisfem
     from lisfem.assembly.surface_problem import edge_energy_kernel, level_set_kernel
@@ -465,6 +467,9 @@ def test_edge_and_level_set_kernels_are_keyed_by_their_formula():
     arr = np.array([1.0])
     assert level_set_kernel(lambda x, y, z, xp: z - arr[0]).key is None   # an array: no key
     assert level_set_kernel(lambda x, y, z, xp: z).key is None           # not the package's
+    from lisfem.evolver.datafile import load_datafile
+    dump = load_datafile(ROOT / "tests" / "fe_files" / "soapfilm" / "sphere_gogo.dmp").surface
+    assert level_set_kernel(dump.constraints[0].formula).key is None      # a datafile's object
 
 
 _SESSILE_SOLVER = """

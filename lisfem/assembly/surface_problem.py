@@ -166,9 +166,10 @@ def _formula_disk_key(label: str, fn, *extra):
     """A disk-cache key for a kernel of the Python function ``fn`` (a level-set formula, an
     edge integrand): ``(label, identity, *extra)`` where ``fn``'s
     :func:`~lisfem.runtime.kernels.function_identity` is lisfem's own (its code and closure
-    values, stable across processes: the builders' closures, a datafile's compiled
-    expressions), else None (compiled per process, never stored). Two functions that differ in
-    any constant or line of code get different keys; the shapes are the key's other part."""
+    values, stable across processes: the builders' closures), else None (compiled per process,
+    never stored: a caller's function, one closing over an array, a datafile's formula, which
+    is an object, not a plain function). Two functions that differ in any constant or line of
+    code get different keys; the shapes are the key's other part."""
     identity, in_package = function_identity(fn)
     return (label, identity, *extra) if in_package else None
 
