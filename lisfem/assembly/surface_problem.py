@@ -67,7 +67,7 @@ from lisfem.model import facets
 from lisfem.model.surface import Surface
 from lisfem.model.surface_integrals import edge_points
 from lisfem.runtime import roundoff
-from lisfem.runtime.kernels import Kernel, jax, jnp, run_program
+from lisfem.runtime.kernels import Kernel, function_identity, jax, jnp, run_program
 
 #: the dummy vertices of padded facets: a unit right triangle (area 1/2, finite derivatives)
 _DUMMY = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -162,17 +162,30 @@ def facet_first_kernel(symmetric: bool, with_gravity: bool) -> Kernel:
                                         bool(with_gravity)))
 
 
+def _formula_disk_key(label: str, fn, *extra):
+    """A disk-cache key for a kernel of the Python function ``fn`` (a level-set formula, an
+    edge integrand): ``(label, identity, *extra)`` where ``fn``'s
+    :func:`~lisfem.runtime.kernels.function_identity` is lisfem's own (its code and closure
+    values, stable across processes: the builders' closures), else None (compiled per process,
+    never stored: a caller's function, one closing over an array, a datafile's formula, which
+    is an object, not a plain function). Two functions that differ in any constant or line of
+    code get different keys; the shapes are the key's other part."""
+    identity, in_package = function_identity(fn)
+    return (label, identity, *extra) if in_package else None
+
+
 @lru_cache(maxsize=None)
 def level_set_kernel(formula) -> Kernel:
     """A level-set formula's value, gradient (3,) and Hessian (3, 3) at one vertex
-    ``p = (x, y, z)``; compiled per process (Python formulas have no stable key)."""
+    ``p = (x, y, z)``; kept on disk when the formula has a stable identity
+    (:func:`_formula_disk_key`), else compiled per process."""
     def f(p):
         return formula(p[0], p[1], p[2], jnp)
 
     def full(p):
         return f(p), jax.grad(f)(p), jax.hessian(f)(p)
 
-    return Kernel(jax.vmap(full), key=None)
+    return Kernel(jax.vmap(full), key=_formula_disk_key("surface level set", formula))
 
 
 #: Gauss-Legendre points of the constraint edge integrals when a caller gives none (the
@@ -181,16 +194,21 @@ EDGE_POINTS = 4
 
 
 @lru_cache(maxsize=None)
-def edge_energy_kernel(field, points: int = EDGE_POINTS) -> Kernel:
+def edge_energy_kernel(field, points: int = EDGE_POINTS, derivatives: bool = True) -> Kernel:
     """``integral w . dl`` along one straight edge ``q = (tail, head)`` (6,) of a constraint's
-    ENERGY (or CONTENT) field ``w``, with its gradient (6,) and Hessian (6, 6)."""
+    ENERGY (or CONTENT) field ``w``, with its gradient (6,) and Hessian (6, 6); without
+    ``derivatives`` the value alone, what a projection's and a line search's evaluations need
+    (on mound.fe's 128-edge batch 0.035 ms a call against the full kernel's 0.092 ms:
+    docs/benchmarks.md, "Session 16, second round")."""
     def f(q):
         return facets.edge_vector_integral(field, q[0:3], q[3:6], points=points, xp=jnp)
 
     def full(q):
         return f(q), jax.grad(f)(q), jax.hessian(f)(q)
 
-    return Kernel(jax.vmap(full), key=None)
+    return Kernel(jax.vmap(full if derivatives else f),
+                  key=_formula_disk_key("surface edge integral", field, int(points),
+                                        bool(derivatives)))
 
 
 @lru_cache(maxsize=None)
@@ -519,17 +537,20 @@ class SurfaceProblem:
             if con.energy is not None:
                 group = self._edge_group(np.flatnonzero(on[c]))
                 if group is not None:
-                    self._edge_terms.append((edge_energy_kernel(con.energy, pts), *group))
+                    self._edge_terms.append((edge_energy_kernel(con.energy, pts), *group,
+                                             edge_energy_kernel(con.energy, pts, False)))
             if con.convex:
                 group = self._edge_group(np.flatnonzero(on[c] & ~efixed))
                 if group is not None:
-                    self._edge_terms.append((gap_kernel(con.formula, gap_k), *group))
+                    # (no values-only gap kernel: gap kernels are compiled per problem)
+                    self._edge_terms.append((gap_kernel(con.formula, gap_k), *group, None))
             if con.content is not None:
                 edges = np.flatnonzero(on[c])
                 group = self._edge_group(edges)
                 if group is not None:
                     W = self._content_weights(edges)
-                    self._content_terms.append((edge_energy_kernel(con.content, pts), *group, W))
+                    self._content_terms.append((edge_energy_kernel(con.content, pts), *group, W,
+                                                edge_energy_kernel(con.content, pts, False)))
         self.volconst = np.array([float(surface.metadata.get("body_volconst", {}).get(b.name, 0.0))
                                   for b in bodies])
 
@@ -887,8 +908,11 @@ class SurfaceProblem:
         total = 0.0
         grad = np.zeros(self.n) if derivatives else None
         trip = ([], [], [])
-        for kern, ends, k, (g_sel, g_idx, h_sel, h_rows, h_cols) in self._edge_terms:
+        for kern, ends, k, (g_sel, g_idx, h_sel, h_rows, h_cols), value in self._edge_terms:
             q = np.concatenate([P[ends[:, 0]], P[ends[:, 1]]], axis=1)
+            if not derivatives and value is not None:        # the values-only kernel
+                total += float(np.asarray(value(q))[:k].sum())
+                continue
             f, g, h = (np.asarray(a)[:k] for a in kern(q))
             total += float(f.sum())
             if derivatives:
@@ -908,9 +932,13 @@ class SurfaceProblem:
         if not self._content_terms:
             return vols, jac, trip
         P = np.concatenate([np.asarray(coords, dtype=np.float64), _DUMMY])
-        for kern, ends, k, (g_sel, g_idx, h_sel, h_rows, h_cols), W in self._content_terms:
+        for kern, ends, k, (g_sel, g_idx, h_sel, h_rows, h_cols), W, value in \
+                self._content_terms:
             q = np.concatenate([P[ends[:, 0]], P[ends[:, 1]]], axis=1)
-            f, g, h = (np.asarray(a)[:k] for a in kern(q))
+            if derivatives:
+                f, g, h = (np.asarray(a)[:k] for a in kern(q))
+            else:                                            # the values-only kernel
+                f = np.asarray(value(q))[:k]
             bad = np.flatnonzero(~np.isfinite(f))
             if len(bad):
                 raise FloatingPointError(
