@@ -299,6 +299,36 @@ def mutant(sources, words, rng):
 
 # --- the 3D pair of LIS drops --------------------------------------------------------------------
 
+def pair_quarters_continued(mesh, order, build=1.80):
+    """Converged quarters of the 3D LIS pair (oil volume 0.1 per drop, the paper's Fig. 3
+    angles) at the separations ``order`` on the builder's ``mesh`` ``(n_azimuth, wg_edges,
+    ridge_edges)``: the first from ``bridge_start(..., rays=True)`` built at ``build``, each next
+    one from the converged state nearest it (as benchmarks/pair_force_3d.py does). ``{s:
+    solution}``; every solve must converge (asserted, naming the mesh and separation)."""
+    import math
+    import lisfem
+    from lisfem.lis.droplet import PARAMETERS
+    from lisfem.lis.droplet_surface import GUESS_RESOLUTION, lis_droplet_surface
+    from lisfem.lis.pair_surface import bridge_start, solve_half, with_separation
+    D = math.radians
+    fig3 = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15),
+                theta_og_cb=D(15), droplet_volume=1.0, oil_volume=0.1)
+    axi = lisfem.newton(lisfem.lis_droplet("axisymmetric", **fig3, resolution=GUESS_RESOLUTION),
+                        throw=True).scene
+    n, wg, ridge = mesh
+    drop = lis_droplet_surface(axi, resolution=0, parameters=PARAMETERS, n_azimuth=n,
+                               wg_edges=wg, ridge_edges=ridge, meridians=True)
+    out = {}
+    q = bridge_start(drop, separation=order[0], build_separation=build, rays=True)
+    for s in order:
+        if out:
+            q = with_separation(out[min(out, key=lambda t: abs(t - s))].scene, s)
+        sol = solve_half(q, max_iter=80)
+        assert sol.success, (mesh, s, sol.message)
+        out[s] = sol
+    return out
+
+
 def pair_slope_checks(states, s=1.97, h=0.01):
     """For the 3D pair's ``df/ds`` (``states``: separation -> converged quarter, with ``s``,
     ``s +- h`` and ``s +- h/2``): ``(g, e1, e2, term1, term2, richardson)`` at ``s``, with g the

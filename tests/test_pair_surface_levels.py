@@ -28,19 +28,14 @@ import math
 
 import pytest
 
-import lisfem
-from lisfem.lis.droplet import PARAMETERS
-from lisfem.lis.droplet_surface import GUESS_RESOLUTION, below_substrate, lis_droplet_surface
-from lisfem.lis.pair_surface import (MIRROR, beyond_mirror, bridge_start, pair_force, plane_force,
-                                     plane_force_derivative, solve_half, with_separation)
+from lisfem.lis.droplet_surface import below_substrate
+from lisfem.lis.pair_surface import (MIRROR, beyond_mirror, pair_force, plane_force,
+                                     plane_force_derivative)
 
-from helpers import pair_slope_checks
+from helpers import pair_quarters_continued, pair_slope_checks
 
 pytestmark = pytest.mark.slow
 
-D = math.radians
-FIG3 = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15),
-            droplet_volume=1.0, oil_volume=0.1)
 SEPARATIONS = (1.96, 1.97, 1.98)
 #: the continuation's order: SEPARATIONS, then the half steps for df/ds's check
 ORDER = SEPARATIONS + (1.965, 1.975)
@@ -48,20 +43,7 @@ MESHES = ((48, 3, 1), (96, 6, 2))
 
 
 def _level(mesh, separations=ORDER, build=1.80):
-    axi = lisfem.newton(lisfem.lis_droplet("axisymmetric", **FIG3, resolution=GUESS_RESOLUTION),
-                        throw=True).scene
-    n, wg, ridge = mesh
-    drop = lis_droplet_surface(axi, resolution=0, parameters=PARAMETERS, n_azimuth=n,
-                               wg_edges=wg, ridge_edges=ridge, meridians=True)
-    out = {}
-    q = bridge_start(drop, separation=separations[0], build_separation=build, rays=True)
-    for s in separations:
-        if out:
-            q = with_separation(out[min(out, key=lambda t: abs(t - s))].scene, s)
-        sol = solve_half(q, max_iter=80)
-        assert sol.success, (mesh, s, sol.message)
-        out[s] = sol
-    return out
+    return pair_quarters_continued(mesh, separations, build)
 
 
 @pytest.fixture(scope="module")

@@ -12,47 +12,18 @@ ratio 4). The finer level (913 facets) is checked the same way in
 tests/test_pair_surface_levels.py (slow).
 """
 
-import math
 
 import pytest
 
-import lisfem
-from lisfem.lis.droplet import PARAMETERS
-from lisfem.lis.droplet_surface import GUESS_RESOLUTION, lis_droplet_surface
-from lisfem.lis.pair_surface import (bridge_start, plane_force_derivative, solve_half,
-                                     with_separation)
+from lisfem.lis.pair_surface import plane_force_derivative
 from lisfem.solver.sensitivity import SensitivityError
 
-from helpers import pair_slope_checks
-
-D = math.radians
-FIG3 = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15),
-            droplet_volume=1.0, oil_volume=0.1)
-
-
-def continued(mesh, order, build=1.80):
-    """Converged quarters at the separations ``order`` on the builder's ``mesh``: the first from
-    ``bridge_start`` (rays), each next one from the converged state nearest it (as
-    benchmarks/pair_force_3d.py does, so the rays are the table's)."""
-    axi = lisfem.newton(lisfem.lis_droplet("axisymmetric", **FIG3, resolution=GUESS_RESOLUTION),
-                        throw=True).scene
-    n, wg, ridge = mesh
-    drop = lis_droplet_surface(axi, resolution=0, parameters=PARAMETERS, n_azimuth=n,
-                               wg_edges=wg, ridge_edges=ridge, meridians=True)
-    out = {}
-    q = bridge_start(drop, separation=order[0], build_separation=build, rays=True)
-    for s in order:
-        if out:
-            q = with_separation(out[min(out, key=lambda t: abs(t - s))].scene, s)
-        sol = solve_half(q, max_iter=80)
-        assert sol.success, (mesh, s, sol.message)
-        out[s] = sol
-    return out
+from helpers import pair_quarters_continued, pair_slope_checks
 
 
 @pytest.fixture(scope="module")
 def coarse():
-    return continued((48, 3, 1), (1.96, 1.97, 1.98, 1.965, 1.975))
+    return pair_quarters_continued((48, 3, 1), (1.96, 1.97, 1.98, 1.965, 1.975))
 
 
 def test_df_ds_is_the_forces_derivative_on_the_coarse_level(coarse):
