@@ -299,6 +299,44 @@ def mutant(sources, words, rng):
 
 # --- the 3D pair of LIS drops --------------------------------------------------------------------
 
+def unfold_quarter(q):
+    """The whole drop from a quarter: its vertices off y = 0 mirrored (y -> -y), its facets
+    mirrored with their order reversed (the normals stay outward), the mirror y = 0 dropped,
+    the apex's axis constraint dropped (the whole drop's apex is free, as built), the volume
+    targets doubled; the plane x = s/2 kept (no vertex may be on it: far apart)."""
+    import dataclasses
+    import numpy as np
+    from lisfem.lis.droplet_surface import INNER, OUTER
+    from lisfem.lis.pair_surface import AXIS, MIRROR, MIRROR_Y, _edges
+    from lisfem.model.surface import Surface
+    names = [c.name for c in q.constraints]
+    _constraint = lambda s, name: names.index(name)      # noqa: E731
+    x = np.asarray(q.vertices, float)
+    assert not any(_constraint(q, MIRROR) in cs for cs in q.vertex_constraints)
+    off = np.flatnonzero(x[:, 1] > 0)
+    img = np.arange(len(x))
+    img[off] = len(x) + np.arange(len(off))
+    X = np.r_[x, x[off] * [1.0, -1.0, 1.0]]
+    F = np.asarray(q.facet_vertices)
+    F2 = np.r_[F, img[F][:, ::-1]]
+    drop_ = {_constraint(q, MIRROR_Y), _constraint(q, AXIS)}     # the last two
+    cons = tuple(c for c in q.constraints if c.name not in (MIRROR_Y, AXIS))
+    vc = [tuple(c for c in cs if c not in drop_) for cs in q.vertex_constraints]
+    vc = vc + [vc[i] for i in off]
+    nf = q.n_facets
+    bodies = tuple(dataclasses.replace(b, facets=tuple(b.facets) + tuple(nf + f for f in b.facets),
+                                       signs=tuple(b.signs) * 2, target=2 * b.target)
+                   for b in q.bodies)
+    s = Surface.from_triangles(X, F2, facet_tension=np.r_[q.facet_tension, q.facet_tension],
+                               facet_interface=np.r_[q.facet_interface, q.facet_interface],
+                               interface_names=q.interface_names, constraints=cons,
+                               bodies=bodies, vertex_constraints=tuple(vc))
+    e, sg, ec = _edges(s, vc, (_constraint(q, INNER), _constraint(q, OUTER)))
+    meta = dict(q.metadata, quarter=False)
+    return dataclasses.replace(s, edges=e, facet_signs=sg, edge_constraints=tuple(ec),
+                               metadata=meta, terms=q.terms, parameters=q.parameters)
+
+
 def pair_quarters_continued(mesh, order, build=1.80):
     """Converged quarters of the 3D LIS pair (oil volume 0.1 per drop, the paper's Fig. 3
     angles) at the separations ``order`` on the builder's ``mesh`` ``(n_azimuth, wg_edges,

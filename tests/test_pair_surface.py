@@ -10,7 +10,6 @@ solve). Slow: far apart the half scene is the
 single drop (same energy and pressures) and the force is 0.
 """
 
-import dataclasses
 import math
 
 import numpy as np
@@ -23,6 +22,8 @@ from lisfem.lis.pair_surface import (CENTROID, MIRROR, beyond_mirror, lis_drop_m
                                      pair_force, solve_half, with_separation)
 from lisfem.mesh.triangles import edge_facets
 from lisfem.model import surface_integrals
+
+from helpers import unfold_quarter
 
 D = math.radians
 FIG3 = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15),
@@ -238,39 +239,6 @@ def test_quarter_halves_the_half_scene(separation):
         quarter(q)
 
 
-def _unfold(q):
-    """The whole drop from a quarter: its vertices off y = 0 mirrored (y -> -y), its facets
-    mirrored with their order reversed (the normals stay outward), the mirror y = 0 dropped,
-    the apex's axis constraint dropped (the whole drop's apex is free, as built), the volume
-    targets doubled; the plane x = s/2 kept (no vertex may be on it: far apart)."""
-    from lisfem.lis.pair_surface import AXIS, MIRROR_Y, _edges
-    from lisfem.model.surface import Surface
-    x = np.asarray(q.vertices, float)
-    assert not any(_constraint(q, MIRROR) in cs for cs in q.vertex_constraints)
-    off = np.flatnonzero(x[:, 1] > 0)
-    img = np.arange(len(x))
-    img[off] = len(x) + np.arange(len(off))
-    X = np.r_[x, x[off] * [1.0, -1.0, 1.0]]
-    F = np.asarray(q.facet_vertices)
-    F2 = np.r_[F, img[F][:, ::-1]]
-    drop_ = {_constraint(q, MIRROR_Y), _constraint(q, AXIS)}     # the last two
-    cons = tuple(c for c in q.constraints if c.name not in (MIRROR_Y, AXIS))
-    vc = [tuple(c for c in cs if c not in drop_) for cs in q.vertex_constraints]
-    vc = vc + [vc[i] for i in off]
-    nf = q.n_facets
-    bodies = tuple(dataclasses.replace(b, facets=tuple(b.facets) + tuple(nf + f for f in b.facets),
-                                       signs=tuple(b.signs) * 2, target=2 * b.target)
-                   for b in q.bodies)
-    s = Surface.from_triangles(X, F2, facet_tension=np.r_[q.facet_tension, q.facet_tension],
-                               facet_interface=np.r_[q.facet_interface, q.facet_interface],
-                               interface_names=q.interface_names, constraints=cons,
-                               bodies=bodies, vertex_constraints=tuple(vc))
-    e, sg, ec = _edges(s, vc, (_constraint(q, INNER), _constraint(q, OUTER)))
-    meta = dict(q.metadata, quarter=False)
-    return dataclasses.replace(s, edges=e, facet_signs=sg, edge_constraints=tuple(ec),
-                               metadata=meta, terms=q.terms, parameters=q.parameters)
-
-
 @pytest.mark.slow
 def test_quarter_far_apart_is_its_unfolded_drop_with_no_force():
     """Far apart (s = 2, 12 azimuths, 54 facets): the quarter solved with its two mirror planes
@@ -279,7 +247,7 @@ def test_quarter_far_apart_is_its_unfolded_drop_with_no_force():
     and the force is 0 on both (the quarter's mesh is symmetric under x -> -x)."""
     from lisfem.lis.pair_surface import quarter
     q = quarter(lis_drop_mirror(drop(), separation=2.0))
-    whole = _unfold(q)
+    whole = unfold_quarter(q)
     assert surface_integrals.energy(whole) == pytest.approx(2 * surface_integrals.energy(q),
                                                             rel=1e-13)
     a, b = solve_half(q), solve_half(whole)
