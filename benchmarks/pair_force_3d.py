@@ -22,9 +22,14 @@ checks the bars: the observed orders of the last three levels and the middle lev
 bar against the error they give it (``--levels 32,2,1:64,4,2:128,8,4 --build 1.78``; the table's
 own third level at one separation: ``--levels 48,3,1:96,6,2:192,12,4 --build 1.80,1.80,1.78
 --separations 1.98``; docs/forces.md).
+``--topology``: also the separate ridges on each level (the quarter solved far apart, its
+energy the like-for-like one: :func:`separate_state`) and a first table of the merged branch's
+energy against theirs with the separation where they cross (:func:`topology_table`; the
+branch continued past 2.02 with ``--separations ...,2.10,2.12,2.125,2.13,2.135,2.14 --png ""``,
+failed solves then allowed: the branch's end; docs/forces.md "Which topology is lower").
 
 Run: python benchmarks/pair_force_3d.py [--oil 0.1] [--separations 1.97,1.98,...]
-     [--levels 48,3,1:96,6,2] [--build 1.80] [--h 0.01]
+     [--levels 48,3,1:96,6,2] [--build 1.80] [--h 0.01] [--topology]
      [--png docs/figures/pair_force_3d.png] [--json out.json] [--from-json out.json]
      (tens of minutes on a loaded 2-core machine)
 """
@@ -39,8 +44,9 @@ import numpy as np
 import lisfem
 from lisfem.lis.droplet import PARAMETERS
 from lisfem.lis.droplet_surface import GUESS_RESOLUTION, lis_droplet_surface
-from lisfem.lis.pair_surface import (bridge_start, pair_force, plane_force,
-                                     plane_force_derivative, solve_half, with_separation)
+from lisfem.lis.pair_surface import (bridge_start, lis_drop_mirror, pair_force, plane_force,
+                                     plane_force_derivative, quarter, solve_half,
+                                     with_separation)
 
 D = math.radians
 FIG3 = dict(theta_o=D(40), theta_w=D(160), theta_g=D(160), theta_ow_cb=D(15), theta_og_cb=D(15),
@@ -82,6 +88,99 @@ def sweep(separations, *, oil, build, mesh=(48, 3, 1), log=print):
         elif not done:
             break
     return rows
+
+
+#: a separation at which, at oil volume 0.1, nothing reaches the mirror plane on any level
+#: (the single ridge's outer contact line at x = 1.018 in the axisymmetric model)
+FAR = 2.2
+
+
+def separate_state(oil, mesh, far=FAR):
+    """The separate-ridge state on the level ``mesh``: the quarter of two drops ``far`` apart
+    (nothing reaches the plane: two single drops that do not interact), solved. A dict: its
+    energy ``E`` (4 E is the pair's; the like-for-like single drop is the whole drop unfolded
+    from this quarter, with its quad diagonals, not the builder's drop:
+    tests/test_pair_surface_topology.py), ``reach`` (the outer contact line's largest x: the
+    separate ridges exist for s >= 2 reach on this level), its eigenvalue nearest 0, the force
+    (0 by the mesh's symmetry)."""
+    state = solve_half(quarter(lis_drop_mirror(revolved_drop(oil, *mesh), separation=far)))
+    if not state.success:
+        raise SystemExit(f"pair_force_3d: the separate ridges on {mesh} did not converge: "
+                         f"{state.message}")
+    return dict(mesh=list(mesh), E=float(state.energy), facets=state.scene.n_facets,
+                reach=float(np.asarray(state.scene.vertices)[:, 0].max()),
+                eig=state.min_reduced_eigenvalue, f=plane_force(state))
+
+
+def crossing(rows, separate):
+    """Where the merged branch's energy ``4 E`` meets the separate ridges' on one level: the
+    root of the cubic Hermite interpolant of ``4 (E(s) - E_separate)`` between the first two
+    neighbouring converged separations whose differences change sign, its derivative the
+    force ``f`` (the exact derivative of the converged energy on the mesh). None if the sign
+    does not change."""
+    ok = sorted((r for r in rows if r["ok"]), key=lambda r: r["s"])
+    for a, b in zip(ok, ok[1:]):
+        ya, yb = 4 * (a["E"] - separate["E"]), 4 * (b["E"] - separate["E"])
+        if ya * yb > 0:
+            continue
+        h = b["s"] - a["s"]
+        # the Hermite cubic in t = (s - s_a) / h with values ya, yb and slopes h f_a, h f_b
+        m0, m1 = h * a["f"], h * b["f"]
+        poly = np.polynomial.Polynomial([ya, m0, -3 * ya + 3 * yb - 2 * m0 - m1,
+                                         2 * ya - 2 * yb + m0 + m1])
+        t = [r.real for r in poly.roots() if abs(r.imag) < 1e-12 and -1e-12 <= r.real <= 1 + 1e-12]
+        return a["s"] + h * min(t)
+    return None
+
+
+#: the two-level bar's order for the energy differences: that of the separate ridges' energy
+#: against the axisymmetric model's (observed 1.73 on the levels (48, 3, 1), (96, 6, 2):
+#: docs/forces.md "Which topology is lower")
+ENERGY_ORDER = 1.73
+
+
+def topology_table(levels, separates):
+    """Markdown: per separation the merged branch's energy per pair against the separate
+    ridges' on the same level, ``4 (E_merged - E_separate)`` (on a level where the separate
+    ridges would overlap, ``s < 2 reach``, the value is in brackets: no separate state there),
+    and the finest level's value with Roache's two-level bar at :data:`ENERGY_ORDER`
+    (``3 |d| / (2^p - 1)``), where both levels have it; then per level the reach and the
+    crossing (:func:`crossing`)."""
+    from lisfem.accuracy.surface_levels import OBSERVED_ORDER_SAFETY
+    by = [{r["s"]: r for r in rows if r["ok"]} for rows in levels]
+    names = [f"{sep['facets']} facets" for sep in separates]
+    head = (["s"] + [f"4 (E_merged - E_separate) ({n})" for n in names]
+            + ["finest +- bar"])
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for s in sorted(set().union(*[set(b) for b in by])):
+        cells, vals = [_sep(s)], []
+        for lv, sep in zip(by, separates):
+            if s not in lv:
+                cells.append("-")
+                vals.append(None)
+                continue
+            d = 4 * (lv[s]["E"] - sep["E"])
+            exists = s >= 2 * sep["reach"]
+            cells.append(f"{d:.2e}" if exists else f"({d:.2e})")
+            vals.append(d if exists else None)
+        if len(vals) > 1 and vals[-1] is not None and vals[-2] is not None:
+            bar = OBSERVED_ORDER_SAFETY * abs(vals[-1] - vals[-2]) / (2.0 ** ENERGY_ORDER - 1)
+            cells.append(f"{vals[-1]:.2e} +- {bar:.1e}")
+        else:
+            cells.append("-")
+        out.append("| " + " | ".join(cells) + " |")
+    out.append("")
+    out.append("| level | 4 E_separate | reach (2 reach: the separate ridges touch) | "
+               "eigenvalue | crossing s* | last converged s | first failed s |")
+    out.append("|---|---|---|---|---|---|---|")
+    for rows, sep, n in zip(levels, separates, names):
+        good = [r["s"] for r in rows if r["ok"]]
+        bad = [r["s"] for r in rows if not r["ok"] and r["s"] > max(good)]
+        s_star = crossing(rows, sep)
+        out.append(f"| {n} | {4 * sep['E']:.7f} | {sep['reach']:.5f} ({2 * sep['reach']:.4f}) | "
+                   f"{sep['eig']:.2e} | {'-' if s_star is None else f'{s_star:.4f}'} | "
+                   f"{max(good):g} | {'-' if not bad else f'{min(bad):g}'} |")
+    return "\n".join(out)
 
 
 def _sep(s):
@@ -263,6 +362,10 @@ def main(argv=None):
                     help="the levels' meshes n_azimuth,wg_edges,ridge_edges, coarse to fine")
     ap.add_argument("--h", type=float, default=0.01, help="the central difference's step")
     ap.add_argument("--png", default="docs/figures/pair_force_3d.png")
+    ap.add_argument("--topology", action="store_true",
+                    help="also solve the separate ridges on each level and print the merged "
+                         "branch's energy against theirs (docs/forces.md, which topology is "
+                         "lower)")
     ap.add_argument("--json", default=None)
     ap.add_argument("--from-json", default=None,
                     help="the table and figure from a previous run's --json (no solve)")
@@ -280,6 +383,10 @@ def main(argv=None):
             raise SystemExit(f"pair_force_3d: --build gives {len(builds)} values for "
                              f"{len(meshes)} levels")
         levels = [sweep(ss, oil=args.oil, build=b, mesh=m) for b, m in zip(builds, meshes)]
+    if args.topology:
+        separates = [separate_state(args.oil, m) for m in meshes]
+        print(topology_table(levels, separates))
+        print()
     print(table(levels, args.h))
     print()
     print(slope_table(levels, args.h))
@@ -291,7 +398,7 @@ def main(argv=None):
             json.dump(levels, fh, indent=1)
     if args.png:
         plot(levels, args.png, args.h)
-    if not all(r["ok"] for rows in levels for r in rows):
+    if not all(r["ok"] for rows in levels for r in rows) and not args.topology:
         raise SystemExit("pair_force_3d: a solve failed (see its row)")
 
 
