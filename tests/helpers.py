@@ -310,16 +310,16 @@ def unfold_quarter(q):
     from lisfem.lis.pair_surface import AXIS, MIRROR, MIRROR_Y, _edges
     from lisfem.model.surface import Surface
     names = [c.name for c in q.constraints]
-    _constraint = lambda s, name: names.index(name)      # noqa: E731
+    index = names.index                 # a constraint's index by its name
     x = np.asarray(q.vertices, float)
-    assert not any(_constraint(q, MIRROR) in cs for cs in q.vertex_constraints)
+    assert not any(index(MIRROR) in cs for cs in q.vertex_constraints)
     off = np.flatnonzero(x[:, 1] > 0)
     img = np.arange(len(x))
     img[off] = len(x) + np.arange(len(off))
     X = np.r_[x, x[off] * [1.0, -1.0, 1.0]]
     F = np.asarray(q.facet_vertices)
     F2 = np.r_[F, img[F][:, ::-1]]
-    drop_ = {_constraint(q, MIRROR_Y), _constraint(q, AXIS)}     # the last two
+    drop_ = {index(MIRROR_Y), index(AXIS)}     # the last two
     cons = tuple(c for c in q.constraints if c.name not in (MIRROR_Y, AXIS))
     vc = [tuple(c for c in cs if c not in drop_) for cs in q.vertex_constraints]
     vc = vc + [vc[i] for i in off]
@@ -331,7 +331,7 @@ def unfold_quarter(q):
                                facet_interface=np.r_[q.facet_interface, q.facet_interface],
                                interface_names=q.interface_names, constraints=cons,
                                bodies=bodies, vertex_constraints=tuple(vc))
-    e, sg, ec = _edges(s, vc, (_constraint(q, INNER), _constraint(q, OUTER)))
+    e, sg, ec = _edges(s, vc, (index(INNER), index(OUTER)))
     meta = dict(q.metadata, quarter=False)
     return dataclasses.replace(s, edges=e, facet_signs=sg, edge_constraints=tuple(ec),
                                metadata=meta, terms=q.terms, parameters=q.parameters)

@@ -50,10 +50,10 @@ def separate():
 def test_separate_ridges_like_for_like(separate):
     """4 E_quarter(far) = 2 E(the whole drop unfolded from it, solved alone) to round-off
     (measured 1e-15 relative; bound 1e-12), with no force (0 by the mesh's symmetry x -> -x).
-    The builder's drop solved alone is 1.17e-3 above the unfolded one (3.6025969 against
-    3.6014253 per drop; 2.9e-4 on the level (96, 6, 2), a ratio 3.97: h^2), about the size of
+    The builder's drop solved alone is 1.1716e-3 above the unfolded one (3.6025969 against
+    3.6014253 per drop, exact on the meshes to the solves' tolerance: bound 1e-5 relative; 2.9e-4 on the level (96, 6, 2), a ratio 3.99: h^2), about the size of
     E_merged - E_separate near the crossing: the comparison must use the quarter's mesh. The
-    far quarter's outer contact line reaches x = 0.98877 (the axisymmetric profile's 1.0177
+    far quarter's outer contact line reaches x = 0.9887696 (bound 1e-6; the axisymmetric profile's 1.0177
     on 64 segments), so on this level separate ridges exist for s >= 1.9775.
 
     The unfolded drop solved alone converges to the quarter's state but is a saddle on this
@@ -73,9 +73,9 @@ def test_separate_ridges_like_for_like(separate):
     builder = lisfem.newton(drop)
     assert builder.success
     gap = builder.energy - whole.energy
-    assert 0.6 * 1.17e-3 < gap < 1.5 * 1.17e-3, gap
+    assert gap == pytest.approx(1.1716250e-3, rel=1e-5)
     reach = float(np.asarray(far.scene.vertices)[:, 0].max())
-    assert reach == pytest.approx(0.98877, abs=5e-5)
+    assert reach == pytest.approx(0.9887696, abs=1e-6)
 
 
 @pytest.mark.slow
@@ -84,7 +84,7 @@ def test_merged_energy_crosses_the_separate_one_on_the_branch(separate):
     2.12; every state a strict minimum) against the separate ridges on the same level: 4 (E_q(s) -
     E_q(far)) is -0.0200 at 1.96, -9.7e-5 at 2.10 and +1.2e-3 at 2.12 (measured), so on this
     level the merged ridge is lower up to s = 2.101 and higher beyond (its branch ends between
-    2.12 and 2.14, where the bridge sinks to the substrate). The energies' differences also
+    2.125 and 2.13: benchmarks/pair_force_3d.py --topology). The energies' differences also
     integrate the force (plane_force = dE_pair/ds = 4 dE_q/ds): E_q(2.10) - E_q(1.96) =
     0.0049782 against the trapezoidal sum of plane_force / 4, which is 2.6e-7 above it (the
     trapezoid's own h^2 error; bound 1e-6)."""
