@@ -514,8 +514,10 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
         # flat stars of free vertices on nothing else: their in-plane directions held in the
         # step, rows after the level sets' (lisfem.solver.pressed.flat_star_rows; where they
         # are null the step's component along them is left to round-off and the vertex
-        # drifts until a facet collapses)
-        Fk = flat_star_rows(prob, coords, g, J, keep) if HOLD_FLAT_STARS else None
+        # drifts until a facet collapses); not on a BoundarySurfaceProblem, whose unknowns
+        # include curve parameters
+        Fk = flat_star_rows(prob, coords, g, J, keep) \
+            if HOLD_FLAT_STARS and isinstance(prob, SurfaceProblem) else None
         nf_rows = 0 if Fk is None else Fk.shape[0]
         if nf_rows:
             Ck = sp.vstack([Ck, Fk]).tocsr()
@@ -785,7 +787,8 @@ def _null_flat_rows(prob: SurfaceProblem, result: NewtonResult):
     sign); None where there are none, or where the Hessian has low-rank blocks (not checked
     there: nothing is left out)."""
     lin = result.lin
-    if lin is None or lin.low_rank is not None or not HOLD_FLAT_STARS:
+    if lin is None or lin.low_rank is not None or not HOLD_FLAT_STARS \
+            or not isinstance(prob, SurfaceProblem):
         return None
     keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(result.coords))
     F = flat_star_rows(prob, result.coords, lin.grad, lin.volume_jac, keep, hess=lin.hess)
