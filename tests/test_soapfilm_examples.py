@@ -123,3 +123,69 @@ def test_an_examples_popping_script_is_refused_at_its_line(name, line):
     path = str(_path(name))
     code, out, err = run_cli(["run", path, "--commands", "gogo"])
     assert code == 1 and f"{path}:{line}:" in err and "'o' (vertex popping)" in err, err
+
+
+def _necked_bridge(ring_radius, half_height, volume):
+    """The axisymmetric surface of constant mean curvature through two rings of radius
+    ``ring_radius`` at ``z = +-half_height``, symmetric about ``z = 0``, enclosing ``volume``
+    with the discs of the rings: ``(area, pressure)``. Independent of lisfem: the meridian
+    from its neck ``r = a`` (tangent along ``z``) by arclength, ``dphi/ds = cos(phi)/r - p``
+    (``phi`` the tangent's angle from the ``z`` axis), shot in ``(a, p)`` with scipy
+    (``solve_ivp``, ``fsolve``) to the ring and the volume. ``p`` is the pressure inside
+    minus outside (lisfem's sign: negative for this neck)."""
+    import numpy as np
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import fsolve
+
+    def meridian(a, p):
+        def rhs(s, y):
+            r, z, phi, vol, area = y
+            return [np.sin(phi), np.cos(phi), np.cos(phi) / r - p,
+                    np.pi * r * r * np.cos(phi), 2 * np.pi * r]
+        at_ring = lambda s, y: y[1] - half_height
+        at_ring.terminal = True
+        sol = solve_ivp(rhs, [0, 20], [a, 0, 0, 0, 0], events=at_ring, rtol=1e-12, atol=1e-13)
+        return sol.y_events[0][0]
+
+    def misfit(x):
+        y = meridian(*x)
+        return [y[0] - ring_radius, 2 * y[3] - volume]
+    a, p = fsolve(misfit, (0.38, -0.3), xtol=1e-13)
+    assert max(map(abs, misfit((a, p)))) < 1e-12
+    return 2 * meridian(a, p)[4], p
+
+
+@pytest.mark.slow
+def test_catbody_fe_from_its_own_prism_converges_to_the_necked_bridge_within_its_bars(tmp_path):
+    """``lisfem run catbody.fe`` from the file's prism (read volume 3.456, target 1.1): its
+    24 facets, their plain refinement and the equiangulated refinement once (96 facets) give no
+    minimum (Surface Evolver's own ``u; r; g 300`` collapses at 96 facets, energy 6.7502, step
+    scale 4e-8); from the file's mesh equiangulated and refined twice the levels 384 -> 1536
+    -> 6144 facets are true minima (docs/datafiles.md). Measured against the exact
+    axisymmetric bridge (area 6.9993632, pressure -0.169482, :func:`_necked_bridge`): the
+    finest level 6.9972697 +- 0.0027 (error 2.1e-3), pressure -0.16469 +- 0.0063 (error
+    4.8e-3); the Richardson estimates 6.9993975 +- 0.00025 (error 3.4e-5) and -0.169708
+    +- 0.0019 (error 2.3e-4). The 1536-facet level (the topology of Surface Evolver's
+    ``gogo``, ``u`` and three ``r``) 6.9908861, below ``gogo``'s 6.9919139. 41 s here (95 s
+    on a loaded machine)."""
+    import json
+    exact_area, exact_pressure = _necked_bridge(1.0, 0.55, 1.1)
+    out = tmp_path / "catbody.json"
+    with no_saddle_warnings():
+        code, text, err = run_cli(["run", str(SOAP / "catbody.fe"), "--json", str(out)])
+    assert code == 0, err
+    rep = json.loads(out.read_text())
+    assert [lv["facets"] for lv in rep["levels"]] == [384, 1536, 6144]
+    assert all(lv["negative_eigenvalues"] == 0 for lv in rep["levels"])
+    assert any("equiangulated" in note and "refined 2 times" in note for note in rep["notes"])
+    assert abs(rep["energy"] - exact_area) <= rep["energy_error"]
+    assert abs(rep["energy"] - exact_area) < 6e-3
+    (body,) = rep["bodies"]
+    assert abs(body["pressure"] - exact_pressure) <= body["pressure_error"]
+    assert abs(body["pressure"] - exact_pressure) < 1.5e-2
+    best, bars = rep["accuracy"]["best_values"], rep["accuracy"]["best_errors"]
+    assert abs(best["energy"] - exact_area) <= bars["energy"]
+    assert abs(best["energy"] - exact_area) < 1.5e-4
+    assert abs(best["pressure_body1"] - exact_pressure) <= bars["pressure_body1"]
+    assert abs(best["pressure_body1"] - exact_pressure) < 1e-3
+    assert rep["levels"][1]["energy"] < 6.9919138751301        # Surface Evolver's gogo

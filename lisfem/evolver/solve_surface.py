@@ -245,6 +245,11 @@ def _levels_with_rescues(model, surface, start, accuracy, options, kw):
         log.info("%s", notes[-1])
         from lisfem.mesh.triangles import refine
         est = solve_with_error(refine(start), accuracy=accuracy, solver=options, **kw)
+    if _first_level_failed(model, est.solution):
+        again, note = _equiangulated_start_levels(surface, start, est, accuracy, options, kw)
+        notes += (note,)
+        log.info("%s", note)
+        est = again if again is not None else est
     if _levels_failed(model, est):
         re_start = _constraint_edges_refined(start)
         if re_start is not None:
@@ -254,6 +259,64 @@ def _levels_with_rescues(model, surface, start, accuracy, options, kw):
             log.info("%s", notes[-1])
             est = again if use else est
     return est, notes
+
+
+#: at most this many 1->4 refinements of the file's mesh equiangulated, as the levels' start
+#: when the file's mesh and its plain refinement give no minimum (:func:`_equiangulated_start_levels`)
+EQUIANGULATED_START_REFINEMENTS = 2
+
+#: Newton's iteration limit at least, on the levels from such a start (catbody.fe: 83 iterations
+#: from its prism refined twice, the residual rising between iterations 50 and 72 while the
+#: neck forms; the default limit of 50 stops it)
+EQUIANGULATED_START_MAX_ITER = 200
+
+
+def _equiangulated_start_levels(surface, start, est, accuracy, options, kw):
+    """The levels again from the file's mesh equiangulated (Surface Evolver's ``u``, which its
+    scripts run first) and refined once, then twice (at most
+    :data:`EQUIANGULATED_START_REFINEMENTS`), with Newton's iteration limit raised to
+    :data:`EQUIANGULATED_START_MAX_ITER`: the first such start whose own level converges gives
+    the levels (``(estimate, note)``), else ``(None, note)``. A refinement once of a mesh that
+    flips no edge is the plain refinement already tried, and is skipped.
+
+    Why (catbody.fe, a prism of 6 quads between two fixed rings, read volume 3.456, target
+    1.1): its 24 facets have no minimum at the target (before ``u`` the fixed vertical edges
+    keep the neck from forming; after it the six free vertices reach no smaller volume than
+    2.358); at 96 facets there is none either: Newton ends at energy 6.76 (residual 0.96), and
+    Surface Evolver's own ``u; r; g 300`` descends to 6.7502 with its step scale falling to
+    4e-8 (a collapsing mesh); its ``gogo`` passes that level after 5 ``g`` steps. From the
+    equiangulated prism refined twice (384 facets) Newton converges in 83 iterations to a true
+    minimum (energy 6.9635546, smallest angle 22.8 degrees)."""
+    from lisfem.accuracy.loop import solve_with_error
+    from lisfem.mesh.triangles import equiangulate, refine
+    from lisfem.solver.options import SolverOptions
+    opts = SolverOptions.resolve(options)
+    opts = opts.replace(max_iter=max(opts.max_iter, EQUIANGULATED_START_MAX_ITER))
+    current, flips = equiangulate(start)
+    tried = []
+    for times in range(1, EQUIANGULATED_START_REFINEMENTS + 1):
+        current = refine(current)
+        if times == 1 and not flips:
+            continue
+        again = solve_with_error(current, accuracy=accuracy, solver=opts, **kw)
+        if not _converged_first(again):
+            tried.append(f"{current.n_facets} facets: {again.solution.message}")
+            continue
+        return again, (f"the file's mesh ({surface.n_facets} facets) and its refinement did "
+                       f"not give a minimum ({est.solution.message}); the levels start from "
+                       f"the file's mesh equiangulated ({flips} edges flipped, Surface "
+                       f"Evolver's 'u') and refined {times} time{'s' if times > 1 else ''} "
+                       f"({current.n_facets} facets), Newton's iteration limit "
+                       f"{opts.max_iter}")
+    return None, (f"the file's mesh ({surface.n_facets} facets) and its refinement did not give "
+                  f"a minimum ({est.solution.message}); nor did the file's mesh equiangulated "
+                  f"({flips} edges flipped) and refined ({'; '.join(tried) or 'nothing tried'})")
+
+
+def _converged_first(est) -> bool:
+    """Did the levels' first level converge (a true minimum)?"""
+    levels = est.solution.levels
+    return bool(levels) and (len(levels) > 1 or est.solution.success)
 
 
 def _walk_note(est, how, again, used) -> str:
