@@ -17,7 +17,9 @@ built and solves its :class:`~lisfem.model.surface.Surface` with the surface dri
 
 With levels (``refine`` >= 1), a datafile whose own mesh does not give a minimum (its first
 level fails: a saddle, or no convergence) is solved again from its mesh refined once, and the
-run's notes say so (sphere.fe: the 8-facet start's only equilibrium is a saddle). Levels that
+run's notes say so (sphere.fe: the 8-facet start's only equilibrium is a saddle); if that
+fails too, from its mesh equiangulated and refined once, then twice
+(:func:`_equiangulated_start_levels`: catbody.fe). Levels that
 still stop at a level that does not converge (the first pass, or a finer level of the accuracy
 loop) start again from the file's mesh with its edges on constraints halved
 (:func:`_constraint_edges_refined`: mound.fe's ``re``), also said in the notes. If they still
@@ -235,7 +237,8 @@ def run_surface_file(model, *, commands=None, refine: int | None = None, accurac
 
 def _levels_with_rescues(model, surface, start, accuracy, options, kw):
     """:func:`lisfem.accuracy.loop.solve_with_error` from ``start``, then its two rescues (the
-    start refined once when its first level fails; the edges on constraints halved when the
+    start refined once when its first level fails, then equiangulated and refined once or
+    twice (:func:`_equiangulated_start_levels`); the edges on constraints halved when the
     levels stop at a failed one): ``(estimate, notes)``."""
     from lisfem.accuracy.loop import solve_with_error
     notes = ()
