@@ -284,8 +284,8 @@ def _equiangulated_start_levels(surface, start, est, accuracy, options, kw):
 
     Why (catbody.fe, a prism of 6 quads between two fixed rings, read volume 3.456, target
     1.1): its 24 facets have no minimum at the target (before ``u`` the fixed vertical edges
-    keep the neck from forming; after it the six free vertices reach no smaller volume than
-    2.358); at 96 facets there is none either: Newton ends at energy 6.76 (residual 0.96), and
+    keep the neck from forming; after it Newton on the six free vertices stalls at volume
+    2.358, where the volume's gradient vanishes in the six-fold symmetric state); at 96 facets there is none either: Newton ends at energy 6.76 (residual 0.96), and
     Surface Evolver's own ``u; r; g 300`` descends to 6.7502 with its step scale falling to
     4e-8 (a collapsing mesh); its ``gogo`` passes that level after 5 ``g`` steps. From the
     equiangulated prism refined twice (384 facets) Newton converges in 83 iterations to a true
