@@ -164,9 +164,12 @@ def test_a_failing_refined_level_is_rescued_as_the_driver_rescues_one():
     assert 0 < sol.pressures["body1"] - cap.pressure < sol.energy - cap.energy
 
 
-#: mound.fe's own start at --accuracy 1e-4: at every angle a level from the cube collapses a
+#: mound.fe's own start at --accuracy 1e-4: at most angles a level from the cube collapses a
 #: facet even after the rescue (84 to 5,136 facets, docs/surface-model.md), and the levels start
-#: again from the file's mesh with its contact edges halved (mound.fe's re). Measured: the
+#: again from the file's mesh with its contact edges halved (mound.fe's re); at 70 degrees since
+#: session 16 (the flat stars' hold) the cube's own levels converge (24 to 5,124 facets, bar
+#: 3.97 times the error), so which path a run takes is not asserted (it turns on a facet
+#: collapsing or not): either must meet the target within its bar. Measured: the
 #: energy's bar over its true error 4.00, 4.21, 4.57 at 30, 45, 60 degrees (three levels) and
 #: 2.89, 2.96 at 80, 90 (four levels: the bar at the extrapolants' own order, 4.99 before it at 90,
 #: accuracy.surface_levels.extrapolant_order_bar); the pressure's the same
@@ -183,8 +186,9 @@ def test_mound_fe_from_its_own_start_meets_1e_4_at_every_angle(angle, tmp_path):
     assert code == 0, err
     rec = json.loads(out.read_text())
     assert rec["accuracy"]["met"] and rec["success"]
-    assert any("edges on constraints halved" in n for n in rec["notes"])
-    assert [lv["facets"] for lv in rec["levels"]][0] == 28
+    halved = any("edges on constraints halved" in n for n in rec["notes"])
+    # the restart from the contact edges halved starts at 28 facets, the cube's own at 24
+    assert [lv["facets"] for lv in rec["levels"]][0] == (28 if halved else 24)
     e_err = abs(rec["energy"] - cap.energy)
     assert e_err <= rec["energy_error"] <= MOUND_ACCURACY_BAR_RATIO * e_err
     assert rec["energy_error"] <= 1e-4 * cap.energy
