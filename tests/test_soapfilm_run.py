@@ -166,10 +166,11 @@ def test_a_failing_refined_level_is_rescued_as_the_driver_rescues_one():
 
 #: mound.fe's own start at --accuracy 1e-4: at most angles a level from the cube collapses a
 #: facet even after the rescue (84 to 5,136 facets, docs/surface-model.md), and the levels start
-#: again from the file's mesh with its contact edges halved (mound.fe's re); at 70 degrees since
-#: session 16 (the flat stars' hold) the cube's own levels converge (24 to 5,124 facets, bar
-#: 3.97 times the error), so which path a run takes is not asserted (it turns on a facet
-#: collapsing or not): either must meet the target within its bar. Measured: the
+#: again from the file's mesh with its contact edges halved (mound.fe's re); which path a run
+#: takes turns on a facet collapsing or not (a version of session 16's flat stars' hold that
+#: held a drop's flat top made the cube's own levels converge at 70 degrees: 24 to 5,124
+#: facets, bar 3.97 times the error), so it is not asserted: either must meet the target
+#: within its bar. Measured: the
 #: energy's bar over its true error 4.00, 4.21, 4.57 at 30, 45, 60 degrees (three levels) and
 #: 2.89, 2.96 at 80, 90 (four levels: the bar at the extrapolants' own order, 4.99 before it at 90,
 #: accuracy.surface_levels.extrapolant_order_bar); the pressure's the same
@@ -199,24 +200,30 @@ def test_mound_fe_from_its_own_start_meets_1e_4_at_every_angle(angle, tmp_path):
 
 
 @pytest.mark.slow
-def test_mound_fe_at_60_degrees_converges_from_the_contact_edges_halved(tmp_path):
-    # 60 degrees, no target: the file's 24 facets give no minimum, the levels from them
-    # refined once collapse a facet at 324, and from the re start (28, 100, 388 facets) every
-    # level converges. Measured: energy error 3.87e-3 estimated 4.90e-3, pressure error
-    # 2.58e-3 estimated 3.27e-3 (each 1.27 times)
+def test_mound_fe_at_60_degrees_converges_and_its_bars_hold_the_cap(tmp_path):
+    # 60 degrees, no target. Before session 16 the file's 24 facets gave no minimum (a facet
+    # collapsing), the levels from them refined once collapsed a facet at 324, and the levels
+    # restarted from the contact edges halved (28, 100, 388 facets): energy error 3.87e-3
+    # estimated 4.90e-3, pressure error 2.58e-3 estimated 3.27e-3 (each 1.27 times). Since
+    # session 16 the cube's own levels converge (24, 84, 324 facets, each a true minimum; no
+    # note): energy error 6.02e-3
+    # estimated 9.97e-3, pressure error 4.02e-3 estimated 6.65e-3 (each 1.66 times). Which path
+    # a run takes turns on a facet collapsing or not, so it is not asserted; either path's
+    # bars must hold the exact cap.
     cap = cap_3d_exact(1.0, math.radians(60))
     out = tmp_path / "m.json"
     code, text, err = run_cli(["run", str(SOAP / "mound.fe"), "--set", "angle=60",
                                "--json", str(out)])
     assert code == 0, err
     rec = json.loads(out.read_text())
-    assert [lv["facets"] for lv in rec["levels"]] == [28, 100, 388]
-    assert len(rec["notes"]) == 2 and "did not give a minimum" in rec["notes"][0]
+    halved = any("edges on constraints halved" in n for n in rec["notes"])
+    assert [lv["facets"] for lv in rec["levels"]] == ([28, 100, 388] if halved
+                                                      else [24, 84, 324])
     e_err = abs(rec["energy"] - cap.energy)
-    assert e_err <= rec["energy_error"] <= 1.5 * e_err
+    assert e_err <= rec["energy_error"] <= 2.0 * e_err
     b = rec["bodies"][0]
     p_err = abs(b["pressure"] - cap.pressure)
-    assert p_err <= b["pressure_error"] <= 1.5 * p_err
+    assert p_err <= b["pressure_error"] <= 2.0 * p_err
 
 
 def test_a_solve_that_does_not_converge_exits_3(monkeypatch):

@@ -137,13 +137,15 @@ def flat_star_vertices(prob: SurfaceProblem, coords, grad, jac, keep=None,
     weight in the Lagrangian is 0 (the free double bubble's flat shared wall at equal
     pressures), and there a Newton step's component along them is left to round-off and to the
     coupling with the rest of the mesh: the vertex drifts until a facet collapses (measured:
-    the double bubble's wall centre, 0.35 in 7 steps; docs/limitations.md). The Newton step
-    holds them (:func:`lisfem.solver.tangential.run`); no stationary point changes, because
-    convergence is judged by the full residual, in which these unknowns take part.
+    the double bubble's wall centre, 0.35 in 7 steps; docs/surface-model.md). The Newton step
+    holds those null in its Hessian (:func:`lisfem.solver.tangential.run`); no stationary point
+    changes, because convergence is judged by the full residual, in which these unknowns take
+    part.
 
     With ``hess`` (the Hessian of the Lagrangian ``(n, n)``), only the directions that are also
-    null in it (``|H e|`` at most :data:`PLANAR` times the largest entry of ``H``) are returned:
-    those the true-minimum test may leave out, as for pressed faces."""
+    null in it (``|H e|`` at most :data:`PLANAR` times the largest entry of ``H``, one sparse
+    product for all) are returned: those the step holds and the true-minimum test may leave
+    out, as for pressed faces."""
     s = prob.surface
     keep = np.arange(prob.n) if keep is None else np.asarray(keep)
     col = -np.ones(prob.n, dtype=np.int64)
@@ -199,14 +201,17 @@ def flat_star_vertices(prob: SurfaceProblem, coords, grad, jac, keep=None,
                 Jv = J[:, d]
                 if np.any(np.abs(Jv @ t) > PLANAR * np.abs(Jv).max(axis=1) + 16 * eps):
                     ok = False
-            if ok and H is not None:
-                e = np.zeros(prob.n)
-                e[d] = t
-                if float(np.abs(H @ e).max()) > PLANAR * hmax:
-                    ok = False
         if ok:
             out.append((int(v), u, t1, t2))
-    return out
+    if H is None or not out:
+        return out
+    # null in the Hessian too: |H e| for every candidate direction at once (one sparse product)
+    cols = np.repeat(np.arange(2 * len(out)), 3)
+    rows = np.concatenate([np.tile(prob.dof[v], 2) for v, *_ in out])
+    vals = np.concatenate([np.r_[t1, t2] for _, _, t1, t2 in out])
+    E = sp.csr_matrix((vals, (rows, cols)), shape=(prob.n, 2 * len(out)))
+    He = abs(H @ E).max(axis=0).toarray().ravel()
+    return [rec for i, rec in enumerate(out) if max(He[2 * i], He[2 * i + 1]) <= PLANAR * hmax]
 
 
 def flat_star_rows(prob: SurfaceProblem, coords, grad, jac, keep=None,

@@ -511,12 +511,13 @@ def _run(prob: SurfaceProblem, coords, nu_b=None, *, options: SolverOptions | No
         C = lin.cons_jac.tocsr()
         H = lin.hess.tocsr()
         Hk, gk, Jk, Ck = H[keep][:, keep], g[keep], J[:, keep], C[:, keep]
-        # flat stars of free vertices on nothing else: their in-plane directions held in the
-        # step, rows after the level sets' (lisfem.solver.pressed.flat_star_rows; where they
-        # are null the step's component along them is left to round-off and the vertex
-        # drifts until a facet collapses); not on a BoundarySurfaceProblem, whose unknowns
-        # include curve parameters
-        Fk = flat_star_rows(prob, coords, g, J, keep) \
+        # flat stars of free vertices on nothing else whose in-plane directions are null in
+        # this state's Lagrangian too: held in the step, rows after the level sets'
+        # (lisfem.solver.pressed.flat_star_rows; unheld, the step's component along them is
+        # left to round-off and the vertex drifts until a facet collapses); only where null,
+        # so that a flat start of a drop (a cube's top, H e != 0 at a nonzero pressure) keeps
+        # its path; not on a BoundarySurfaceProblem, whose unknowns include curve parameters
+        Fk = flat_star_rows(prob, coords, g, J, keep, hess=H) \
             if HOLD_FLAT_STARS and isinstance(prob, SurfaceProblem) else None
         nf_rows = 0 if Fk is None else Fk.shape[0]
         if nf_rows:
