@@ -121,6 +121,29 @@ def pressed_rows(prob: SurfaceProblem, coords, keep=None) -> sp.csr_matrix:
     return sp.csr_matrix((val, (r, cidx)), shape=(k, len(keep)))
 
 
+def _star_topology(prob: SurfaceProblem):
+    """``(blocked, degree)`` per vertex of ``prob``'s surface: on a border edge, a level-set
+    row, a constraint or a parametric boundary; and its number of facets. Topology only, so
+    found once per problem (the Newton step asks at every iteration)."""
+    cached = getattr(prob, "_star_topology", None)
+    if cached is not None:
+        return cached
+    s = prob.surface
+    nv = s.n_vertices
+    count = np.bincount(np.asarray(s.facet_edges).ravel(), minlength=s.n_edges)
+    blocked = np.zeros(nv, bool)
+    blocked[np.asarray(s.edges)[count == 1].ravel()] = True
+    blocked[[v for v, _ in prob.cons_vertices]] = True
+    blocked |= np.array([len(cs) > 0 for cs in s.vertex_constraints], dtype=bool) \
+        if len(s.vertex_constraints) == nv else False
+    vb = getattr(s, "vertex_boundary", None)
+    if vb is not None and len(vb) == nv:
+        blocked |= np.asarray(vb) >= 0
+    degree = np.bincount(np.asarray(s.facet_vertices).ravel(), minlength=nv)
+    prob._star_topology = (blocked, degree)
+    return blocked, degree
+
+
 def flat_star_vertices(prob: SurfaceProblem, coords, grad, jac, keep=None,
                        hess=None) -> list:
     """``[(vertex, normal u, t1, t2)]``: the free vertices whose stars are flat and on nothing
@@ -153,16 +176,7 @@ def flat_star_vertices(prob: SurfaceProblem, coords, grad, jac, keep=None,
     X = np.asarray(coords, dtype=np.float64)
     fv = np.asarray(s.facet_vertices)
     nv = s.n_vertices
-    count = np.bincount(np.asarray(s.facet_edges).ravel(), minlength=s.n_edges)
-    blocked = np.zeros(nv, bool)
-    blocked[np.asarray(s.edges)[count == 1].ravel()] = True
-    blocked[[v for v, _ in prob.cons_vertices]] = True
-    blocked |= np.array([len(cs) > 0 for cs in s.vertex_constraints], dtype=bool) \
-        if len(s.vertex_constraints) == nv else False
-    vb = getattr(s, "vertex_boundary", None)
-    if vb is not None and len(vb) == nv:
-        blocked |= np.asarray(vb) >= 0
-    degree = np.bincount(fv.ravel(), minlength=nv)
+    blocked, degree = _star_topology(prob)
     normals = np.cross(X[fv[:, 1]] - X[fv[:, 0]], X[fv[:, 2]] - X[fv[:, 0]])
     nn = np.linalg.norm(normals, axis=1)
     g = np.asarray(grad, dtype=np.float64)

@@ -791,9 +791,14 @@ def _null_flat_rows(prob: SurfaceProblem, result: NewtonResult):
     if lin is None or lin.low_rank is not None or not HOLD_FLAT_STARS \
             or not isinstance(prob, SurfaceProblem):
         return None
+    last = getattr(prob, "_null_flat_at", None)   # both end-of-level checks ask
+    if last is not None and last[0] is lin and _same_state(last[1], result.coords):
+        return last[2]
     keep = np.setdiff1d(np.arange(prob.n), prob.gauge_pins(result.coords))
     F = flat_star_rows(prob, result.coords, lin.grad, lin.volume_jac, keep, hess=lin.hess)
-    return F if F.shape[0] else None
+    F = F if F.shape[0] else None
+    prob._null_flat_at = (lin, np.array(result.coords, dtype=np.float64), F)
+    return F
 
 
 def negative_eigenvalue_count(prob: SurfaceProblem, result: NewtonResult):
